@@ -1,0 +1,10 @@
+find_package(SQLite3 REQUIRED)
+
+add_library(tsmpc_recording STATIC
+  schema.cpp
+  run_writer.cpp
+  run_reader.cpp)
+target_include_directories(tsmpc_recording PUBLIC ${PROJECT_SOURCE_DIR}/common)
+target_link_libraries(tsmpc_recording
+  PUBLIC SQLite::SQLite3 Threads::Threads
+  PRIVATE tsmpc_warnings)

@@ -1,0 +1,232 @@
+// The run database: one SQLite file per deployment holding every recorded run.
+// Schema, writer and reader live together so the three cannot drift apart.
+//
+// Schema version 1 (PRAGMA user_version = 1, mirrored in meta('schema_version')):
+//   runs(run_id PK, started_at, ended_at NULL, mode, scenario, config_json, complete)
+//   plant_state(run_id, step, t, x1..x6, u_prev1..u_prev3, ydes1..ydes3)       PK(run_id, step)
+//   membership(run_id, step, theta1, theta2, mu1..mu4, outside)                 PK(run_id, step)
+//   local_control(run_id, step, region, controller_id, u1..u3, du1..du3,
+//                 status, iterations, solve_us)          PK(run_id, step, region, controller_id)
+//   command(run_id, step, u1..u3, regions_mask, degraded)                       PK(run_id, step)
+//   controller_config(run_id, region, controller_id, method, nc, np, lambda_json,
+//                     strength, received_step)
+//   events(run_id, step, kind, source, text)
+// Times are ISO 8601 UTC strings; the row structs below carry everything but run_id,
+// which the writer takes from the run opened by begin_run().
+#pragma once
+
+#include <array>
+#include <chrono>
+#include <condition_variable>
+#include <cstddef>
+#include <cstdint>
+#include <deque>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <string_view>
+#include <thread>
+#include <variant>
+#include <vector>
+
+struct sqlite3;
+
+namespace tsmpc::recording {
+
+inline constexpr int kSchemaVersion = 1;
+
+struct RunInfo {
+  std::string run_id;
+  std::string started_at;  // ISO 8601 UTC; begin_run() fills it with now() when empty
+  std::optional<std::string> ended_at;
+  std::string mode;
+  std::string scenario;
+  std::string config_json;
+  bool complete = false;  // set by end_run(); false means the recorder stopped early
+};
+
+struct PlantStateRow {
+  std::int64_t step = 0;
+  double t = 0;
+  std::array<double, 6> x{};
+  std::array<double, 3> u_prev{};
+  std::array<double, 3> ydes{};
+};
+
+struct MembershipRow {
+  std::int64_t step = 0;
+  double theta1 = 0, theta2 = 0;
+  std::array<double, 4> mu{};
+  bool outside = false;  // premise variables outside the modelled sector
+};
+
+struct LocalControlRow {
+  std::int64_t step = 0;
+  int region = 0;
+  std::string controller_id;
+  std::array<double, 3> u{};
+  std::array<double, 3> du{};
+  int status = 0;
+  int iterations = 0;
+  double solve_us = 0;
+};
+
+struct CommandRow {
+  std::int64_t step = 0;
+  std::array<double, 3> u{};
+  std::int64_t regions_mask = 0;
+  bool degraded = false;
+};
+
+struct ControllerConfigRow {
+  int region = 0;
+  std::string controller_id;
+  std::string method;
+  int nc = 0, np = 0;
+  std::string lambda_json;
+  int strength = 0;
+  std::int64_t received_step = 0;
+};
+
+struct EventRow {
+  std::int64_t step = 0;
+  std::string kind;
+  std::string source;
+  std::string text;
+};
+
+// Thrown (by writer and reader) when a file's schema version is not kSchemaVersion.
+class SchemaVersionError : public std::runtime_error {
+ public:
+  SchemaVersionError(const std::filesystem::path& file, int found);
+  int found() const noexcept { return found_; }
+  int expected() const noexcept { return kSchemaVersion; }
+
+ private:
+  int found_;
+};
+
+// "run X is incomplete (recorder stopped before end_run)" — the one wording tools print.
+std::string incomplete_run_warning(std::string_view run_id);
+
+// Current UTC time as ISO 8601 with milliseconds, e.g. 2024-05-01T12:00:00.123Z.
+std::string utc_now_iso8601();
+
+struct WriterOptions {
+  std::size_t batch_rows = 1000;                  // rows per transaction at most
+  std::chrono::milliseconds max_latency{50};      // a queued row waits at most this long
+};
+
+struct WriterStats {
+  std::uint64_t rows_queued = 0;     // data rows accepted by push()
+  std::uint64_t rows_committed = 0;  // data rows inside committed transactions
+  std::uint64_t rows_failed = 0;     // rows SQLite rejected (e.g. duplicate key); see last_error
+  std::uint64_t batches = 0;         // committed transactions
+};
+
+namespace detail {
+struct DbCloser {
+  void operator()(sqlite3* db) const noexcept;
+};
+using DbPtr = std::unique_ptr<sqlite3, DbCloser>;
+struct EndRun {
+  std::string ended_at;
+};
+using Item = std::variant<RunInfo, EndRun, PlantStateRow, MembershipRow, LocalControlRow,
+                          CommandRow, ControllerConfigRow, EventRow>;
+}  // namespace detail
+
+// Writes runs from any number of producer threads. push() only enqueues under a mutex; a
+// background thread owns the SQLite connection and commits batches. WAL + synchronous=NORMAL:
+// a committed batch survives the process being killed (not necessarily a power cut).
+class RunWriter {
+ public:
+  explicit RunWriter(const std::filesystem::path& file, WriterOptions options = {});
+  ~RunWriter();  // flushes what is queued and joins; does NOT end_run (the run stays incomplete)
+  RunWriter(const RunWriter&) = delete;
+  RunWriter& operator=(const RunWriter&) = delete;
+
+  // Opens a run; following rows belong to it. Throws std::logic_error if one is already open.
+  void begin_run(RunInfo info);
+  // Marks the open run complete with ended_at = now and waits for it to be committed.
+  void end_run();
+
+  // Enqueue only; throw std::logic_error when no run is open.
+  void push(const PlantStateRow& row);
+  void push(const MembershipRow& row);
+  void push(const LocalControlRow& row);
+  void push(const CommandRow& row);
+  void push(const ControllerConfigRow& row);
+  void push(const EventRow& row);
+
+  // Blocks until every row queued before the call has been written; returns the counters.
+  WriterStats flush();
+  WriterStats stats() const;
+  std::string last_error() const;  // empty when nothing failed
+  const std::filesystem::path& file() const noexcept { return file_; }
+
+ private:
+  void enqueue(detail::Item item, bool is_row);
+  void run_loop();
+  void write_batch(std::vector<detail::Item>& batch);
+
+  std::filesystem::path file_;
+  WriterOptions options_;
+  detail::DbPtr db_;
+  struct Statements;
+  std::unique_ptr<Statements> stmts_;
+
+  mutable std::mutex mu_;
+  std::condition_variable work_cv_;
+  std::condition_variable done_cv_;
+  std::deque<detail::Item> queue_;
+  std::uint64_t enqueued_ = 0;   // items (rows + run markers) ever queued
+  std::uint64_t processed_ = 0;  // items taken off the queue and written (or failed)
+  std::size_t flush_waiters_ = 0;
+  bool stop_ = false;
+  bool run_open_ = false;
+  WriterStats stats_;
+  std::string last_error_;
+  std::thread worker_;  // last member: started after everything above exists
+};
+
+// Read-only view of a run database (SQLITE_OPEN_READONLY: the database and WAL files are never
+// written; SQLite may still update the shared-memory index file *-shm of a WAL database).
+class RunReader {
+ public:
+  // Throws std::runtime_error naming the file if it cannot be opened, SchemaVersionError when
+  // its schema version differs from kSchemaVersion.
+  explicit RunReader(const std::filesystem::path& file);
+  ~RunReader();
+  RunReader(RunReader&&) noexcept;
+  RunReader& operator=(RunReader&&) noexcept;
+
+  const std::filesystem::path& file() const noexcept { return file_; }
+  int schema_version() const noexcept { return kSchemaVersion; }
+
+  std::vector<RunInfo> runs() const;  // ordered by started_at, run_id
+  bool empty() const;                 // no runs recorded
+  std::optional<RunInfo> find_run(std::string_view run_id) const;
+  std::vector<std::string> incomplete_runs() const;  // ids of runs with complete = 0
+
+  // Each table of one run, ordered by step (then region, controller_id).
+  std::vector<PlantStateRow> plant_state(std::string_view run_id) const;
+  std::vector<MembershipRow> membership(std::string_view run_id) const;
+  std::vector<LocalControlRow> local_control(std::string_view run_id) const;
+  std::vector<CommandRow> commands(std::string_view run_id) const;
+  std::vector<ControllerConfigRow> controller_configs(std::string_view run_id) const;
+  std::vector<EventRow> events(std::string_view run_id) const;
+
+  // Every table (all runs) as <dir>/<table>.csv with a header row (RFC 4180 quoting, doubles
+  // in shortest round-trip form, NULL as an empty field). Creates dir; returns the files.
+  std::vector<std::filesystem::path> export_csv(const std::filesystem::path& dir) const;
+
+ private:
+  std::filesystem::path file_;
+  detail::DbPtr db_;
+};
+
+}  // namespace tsmpc::recording

@@ -1,0 +1,238 @@
+#include <algorithm>
+
+#include "recording/sqlite_util.hpp"
+
+namespace tsmpc::recording {
+
+using detail::Stmt;
+
+// One prepared statement per table, prepared once on the constructor's thread and then used
+// only by the worker thread.
+struct RunWriter::Statements {
+  explicit Statements(sqlite3* db)
+      : begin(db, "BEGIN"),
+        commit(db, "COMMIT"),
+        rollback(db, "ROLLBACK"),
+        run(db,
+            "INSERT INTO runs(run_id, started_at, ended_at, mode, scenario, config_json, complete)"
+            " VALUES(?1, ?2, NULL, ?3, ?4, ?5, 0)"),
+        end_run(db, "UPDATE runs SET ended_at = ?2, complete = 1 WHERE run_id = ?1"),
+        plant(db,
+              "INSERT INTO plant_state VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12,"
+              " ?13, ?14, ?15)"),
+        membership(db, "INSERT INTO membership VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"),
+        local(db,
+              "INSERT INTO local_control VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12,"
+              " ?13)"),
+        command(db, "INSERT INTO command VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7)"),
+        config(db, "INSERT INTO controller_config VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"),
+        event(db, "INSERT INTO events VALUES(?1, ?2, ?3, ?4, ?5)") {}
+
+  Stmt begin, commit, rollback, run, end_run, plant, membership, local, command, config, event;
+  std::string run_id;  // the run rows are attributed to, as seen in queue order
+};
+
+namespace {
+
+template <std::size_t N>
+int bind_array(Stmt& s, int first, const std::array<double, N>& a) {
+  for (std::size_t i = 0; i < N; ++i) s.bind(first + static_cast<int>(i), a[i]);
+  return first + static_cast<int>(N);
+}
+
+}  // namespace
+
+RunWriter::RunWriter(const std::filesystem::path& file, WriterOptions options)
+    : file_(file), options_(options) {
+  options_.batch_rows = std::max<std::size_t>(options_.batch_rows, 1);
+  db_ = detail::open_db(file_, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_NOMUTEX);
+  try {
+    detail::ensure_schema(db_.get(), file_);
+    // WAL: a crash loses at most the open transaction, and readers never block the recorder.
+    Stmt wal(db_.get(), "PRAGMA journal_mode = WAL");
+    if (!wal.step() || wal.col_text(0) != "wal") throw std::runtime_error("cannot enable WAL");
+    detail::exec(db_.get(), "PRAGMA synchronous = NORMAL");
+    stmts_ = std::make_unique<Statements>(db_.get());
+  } catch (const SchemaVersionError&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw std::runtime_error(file_.string() + ": " + e.what());
+  }
+  worker_ = std::thread([this] { run_loop(); });
+}
+
+RunWriter::~RunWriter() {
+  {
+    std::lock_guard lk(mu_);
+    stop_ = true;
+  }
+  work_cv_.notify_all();
+  worker_.join();  // the worker drains the queue before it exits
+  stmts_.reset();  // statements before the connection they belong to
+}
+
+void RunWriter::enqueue(detail::Item item, bool is_row) {
+  std::size_t size = 0;
+  {
+    std::lock_guard lk(mu_);
+    if (is_row && !run_open_) throw std::logic_error("RunWriter::push before begin_run");
+    queue_.push_back(std::move(item));
+    ++enqueued_;
+    if (is_row) ++stats_.rows_queued;
+    size = queue_.size();
+  }
+  // Wake the worker only when it has something new to decide on.
+  if (size == 1 || size >= options_.batch_rows) work_cv_.notify_one();
+}
+
+void RunWriter::begin_run(RunInfo info) {
+  if (info.run_id.empty()) throw std::invalid_argument("RunWriter::begin_run: empty run_id");
+  if (info.started_at.empty()) info.started_at = utc_now_iso8601();
+  {
+    std::lock_guard lk(mu_);
+    if (run_open_) throw std::logic_error("RunWriter::begin_run: a run is already open");
+    run_open_ = true;
+  }
+  enqueue(std::move(info), false);
+}
+
+void RunWriter::end_run() {
+  {
+    std::lock_guard lk(mu_);
+    if (!run_open_) throw std::logic_error("RunWriter::end_run: no run is open");
+    run_open_ = false;
+  }
+  enqueue(detail::EndRun{utc_now_iso8601()}, false);
+  flush();
+}
+
+void RunWriter::push(const PlantStateRow& row) { enqueue(row, true); }
+void RunWriter::push(const MembershipRow& row) { enqueue(row, true); }
+void RunWriter::push(const LocalControlRow& row) { enqueue(row, true); }
+void RunWriter::push(const CommandRow& row) { enqueue(row, true); }
+void RunWriter::push(const ControllerConfigRow& row) { enqueue(row, true); }
+void RunWriter::push(const EventRow& row) { enqueue(row, true); }
+
+WriterStats RunWriter::flush() {
+  std::unique_lock lk(mu_);
+  const auto target = enqueued_;
+  ++flush_waiters_;
+  work_cv_.notify_one();  // do not sit out max_latency: someone is waiting
+  done_cv_.wait(lk, [&] { return processed_ >= target; });
+  --flush_waiters_;
+  return stats_;
+}
+
+WriterStats RunWriter::stats() const {
+  std::lock_guard lk(mu_);
+  return stats_;
+}
+
+std::string RunWriter::last_error() const {
+  std::lock_guard lk(mu_);
+  return last_error_;
+}
+
+void RunWriter::run_loop() {
+  std::vector<detail::Item> batch;
+  std::unique_lock lk(mu_);
+  for (;;) {
+    work_cv_.wait(lk, [&] { return stop_ || !queue_.empty(); });
+    if (queue_.empty()) break;  // stop_ and drained
+    // Let a batch accumulate, but never hold a row longer than max_latency.
+    const auto deadline = std::chrono::steady_clock::now() + options_.max_latency;
+    work_cv_.wait_until(lk, deadline, [&] {
+      return stop_ || flush_waiters_ > 0 || queue_.size() >= options_.batch_rows;
+    });
+    const std::size_t n = std::min(queue_.size(), options_.batch_rows);
+    batch.clear();
+    std::move(queue_.begin(), queue_.begin() + static_cast<std::ptrdiff_t>(n),
+              std::back_inserter(batch));
+    queue_.erase(queue_.begin(), queue_.begin() + static_cast<std::ptrdiff_t>(n));
+    lk.unlock();
+    write_batch(batch);  // SQLite work happens without the lock: producers never wait on disk
+    lk.lock();
+    processed_ += n;
+    done_cv_.notify_all();
+  }
+}
+
+void RunWriter::write_batch(std::vector<detail::Item>& batch) {
+  auto& s = *stmts_;
+  std::uint64_t ok_rows = 0, failed = 0;
+  std::string error;
+  bool committed = false;
+  auto insert = [&](const detail::Item& item) {
+    if (const auto* r = std::get_if<RunInfo>(&item)) {
+      s.run_id = r->run_id;
+      s.run.bind(1, r->run_id).bind(2, r->started_at).bind(3, r->mode).bind(4, r->scenario);
+      s.run.bind(5, r->config_json).run();
+      return false;
+    }
+    if (const auto* e = std::get_if<detail::EndRun>(&item)) {
+      s.end_run.bind(1, s.run_id).bind(2, e->ended_at).run();
+      return false;
+    }
+    if (const auto* r = std::get_if<PlantStateRow>(&item)) {
+      auto& q = s.plant;
+      q.bind(1, s.run_id).bind(2, r->step).bind(3, r->t);
+      bind_array(q, bind_array(q, bind_array(q, 4, r->x), r->u_prev), r->ydes);
+      q.run();
+    } else if (const auto* r = std::get_if<MembershipRow>(&item)) {
+      auto& q = s.membership;
+      q.bind(1, s.run_id).bind(2, r->step).bind(3, r->theta1).bind(4, r->theta2);
+      bind_array(q, 5, r->mu);
+      q.bind(9, r->outside).run();
+    } else if (const auto* r = std::get_if<LocalControlRow>(&item)) {
+      auto& q = s.local;
+      q.bind(1, s.run_id).bind(2, r->step).bind(3, r->region).bind(4, r->controller_id);
+      bind_array(q, bind_array(q, 5, r->u), r->du);
+      q.bind(11, r->status).bind(12, r->iterations).bind(13, r->solve_us).run();
+    } else if (const auto* r = std::get_if<CommandRow>(&item)) {
+      auto& q = s.command;
+      q.bind(1, s.run_id).bind(2, r->step);
+      bind_array(q, 3, r->u);
+      q.bind(6, r->regions_mask).bind(7, r->degraded).run();
+    } else if (const auto* r = std::get_if<ControllerConfigRow>(&item)) {
+      auto& q = s.config;
+      q.bind(1, s.run_id).bind(2, r->region).bind(3, r->controller_id).bind(4, r->method);
+      q.bind(5, r->nc).bind(6, r->np).bind(7, r->lambda_json).bind(8, r->strength);
+      q.bind(9, r->received_step).run();
+    } else if (const auto* r = std::get_if<EventRow>(&item)) {
+      s.event.bind(1, s.run_id).bind(2, r->step).bind(3, r->kind).bind(4, r->source);
+      s.event.bind(5, r->text).run();
+    }
+    return true;
+  };
+
+  try {
+    s.begin.run();
+    // One bad row (say a duplicate step) must not cost the rest of the batch.
+    for (const auto& item : batch) {
+      try {
+        if (insert(item)) ++ok_rows;
+      } catch (const std::exception& e) {
+        if (item.index() > 1) ++failed;
+        error = e.what();
+      }
+    }
+    s.commit.run();
+    committed = true;
+  } catch (const std::exception& e) {
+    try {
+      s.rollback.run();
+    } catch (const std::exception&) {  // no transaction left to roll back
+    }
+    failed += ok_rows;
+    ok_rows = 0;
+    error = std::string("batch not committed: ") + e.what();
+  }
+
+  std::lock_guard lk(mu_);
+  stats_.rows_committed += ok_rows;
+  stats_.rows_failed += failed;
+  if (committed) ++stats_.batches;
+  if (!error.empty()) last_error_ = error;
+}
+
+}  // namespace tsmpc::recording

@@ -1,0 +1,3 @@
+add_executable(test_recording test_recording.cpp)
+target_link_libraries(test_recording PRIVATE tsmpc_recording GTest::gtest_main tsmpc_warnings)
+gtest_discover_tests(test_recording)

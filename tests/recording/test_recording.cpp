@@ -1,0 +1,433 @@
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "recording/run_db.hpp"
+
+namespace fs = std::filesystem;
+using namespace tsmpc::recording;
+
+namespace {
+
+// A fresh directory per test, removed afterwards.
+class RecordingTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::temp_directory_path() /
+           ("tsmpc_rec_" + std::string(info->name()) + "_" + std::to_string(::getpid()));
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    std::error_code ec;
+    fs::permissions(dir_ / "run.db", fs::perms::owner_read | fs::perms::owner_write, ec);
+    fs::remove_all(dir_, ec);
+  }
+  fs::path db() const { return dir_ / "run.db"; }
+  fs::path dir_;
+};
+
+RunInfo make_run(const std::string& id) {
+  RunInfo r;
+  r.run_id = id;
+  r.started_at = "2024-01-01T00:00:00.000Z";
+  r.mode = "sim";
+  r.scenario = "step_roll";
+  r.config_json = R"({"Ts":0.01,"note":"a, \"quoted\" value"})";
+  return r;
+}
+
+PlantStateRow plant(std::int64_t k) {
+  PlantStateRow r;
+  r.step = k;
+  r.t = 0.01 * static_cast<double>(k);
+  for (int i = 0; i < 6; ++i) r.x[i] = 0.1 * i + 1e-3 * static_cast<double>(k) + 1.0 / 3.0;
+  r.u_prev = {1.5, -2.25, 1e-9 * static_cast<double>(k)};
+  r.ydes = {0.1, 0.2, 0.3};
+  return r;
+}
+
+// Raw sqlite for setting up foreign files in the tests.
+void raw_exec(const fs::path& file, const char* sql) {
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(file.c_str(), &db), SQLITE_OK);
+  ASSERT_EQ(sqlite3_exec(db, sql, nullptr, nullptr, nullptr), SQLITE_OK) << sqlite3_errmsg(db);
+  sqlite3_close(db);
+}
+
+// Kills and reaps a forked child if a failed assertion returns before the test did.
+struct ChildGuard {
+  pid_t pid;
+  bool reaped = false;
+  ~ChildGuard() {
+    if (pid > 0 && !reaped) {
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, nullptr, 0);
+    }
+  }
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+TEST_F(RecordingTest, RoundTripEveryTable) {
+  MembershipRow m{7, 0.25, -0.5, {0.1, 0.2, 0.3, 0.4}, true};
+  LocalControlRow lc1{7, 2, "mpc-b", {1, 2, 3}, {0.1, 0.2, 0.3}, 0, 12, 85.5};
+  LocalControlRow lc0{7, 0, "mpc-a", {4, 5, 6}, {-0.1, -0.2, -0.3}, 3, 40, 120.25};
+  CommandRow c{7, {0.5, 0.6, 0.7}, 0b1011, true};
+  ControllerConfigRow cfg{1, "mpc-a", "analytical", 3, 20, "[1.0,2.0,3.0]", 2, 0};
+  EventRow ev{9, "degraded", "fusion", "region 3 silent, text with\nnewline"};
+  {
+    RunWriter w(db());
+    w.begin_run(make_run("r1"));
+    w.push(plant(1));
+    w.push(plant(0));  // out of order on purpose: the reader orders by step
+    w.push(m);
+    w.push(lc1);
+    w.push(lc0);
+    w.push(c);
+    w.push(cfg);
+    w.push(ev);
+    w.end_run();
+    EXPECT_TRUE(w.last_error().empty()) << w.last_error();
+  }
+  RunReader r(db());
+  EXPECT_EQ(r.schema_version(), 1);
+  ASSERT_FALSE(r.empty());
+  const auto runs = r.runs();
+  ASSERT_EQ(runs.size(), 1u);
+  EXPECT_EQ(runs[0].run_id, "r1");
+  EXPECT_EQ(runs[0].started_at, "2024-01-01T00:00:00.000Z");
+  EXPECT_EQ(runs[0].mode, "sim");
+  EXPECT_EQ(runs[0].scenario, "step_roll");
+  EXPECT_EQ(runs[0].config_json, make_run("r1").config_json);
+  EXPECT_TRUE(runs[0].complete);
+  ASSERT_TRUE(runs[0].ended_at.has_value());
+  EXPECT_TRUE(r.incomplete_runs().empty());
+
+  const auto ps = r.plant_state("r1");
+  ASSERT_EQ(ps.size(), 2u);
+  for (std::int64_t k = 0; k < 2; ++k) {
+    const auto want = plant(k);
+    EXPECT_EQ(ps[k].step, k);
+    EXPECT_EQ(ps[k].t, want.t);
+    EXPECT_EQ(ps[k].x, want.x);  // bit-exact: REAL is an IEEE double
+    EXPECT_EQ(ps[k].u_prev, want.u_prev);
+    EXPECT_EQ(ps[k].ydes, want.ydes);
+  }
+  const auto ms = r.membership("r1");
+  ASSERT_EQ(ms.size(), 1u);
+  EXPECT_EQ(ms[0].step, 7);
+  EXPECT_EQ(ms[0].theta1, 0.25);
+  EXPECT_EQ(ms[0].theta2, -0.5);
+  EXPECT_EQ(ms[0].mu, m.mu);
+  EXPECT_TRUE(ms[0].outside);
+
+  const auto lc = r.local_control("r1");
+  ASSERT_EQ(lc.size(), 2u);
+  EXPECT_EQ(lc[0].region, 0);  // ordered by region within the step
+  EXPECT_EQ(lc[0].controller_id, "mpc-a");
+  EXPECT_EQ(lc[0].u, lc0.u);
+  EXPECT_EQ(lc[0].du, lc0.du);
+  EXPECT_EQ(lc[0].status, 3);
+  EXPECT_EQ(lc[0].iterations, 40);
+  EXPECT_EQ(lc[0].solve_us, 120.25);
+  EXPECT_EQ(lc[1].region, 2);
+  EXPECT_EQ(lc[1].controller_id, "mpc-b");
+
+  const auto cs = r.commands("r1");
+  ASSERT_EQ(cs.size(), 1u);
+  EXPECT_EQ(cs[0].u, c.u);
+  EXPECT_EQ(cs[0].regions_mask, 0b1011);
+  EXPECT_TRUE(cs[0].degraded);
+
+  const auto cf = r.controller_configs("r1");
+  ASSERT_EQ(cf.size(), 1u);
+  EXPECT_EQ(cf[0].region, 1);
+  EXPECT_EQ(cf[0].controller_id, "mpc-a");
+  EXPECT_EQ(cf[0].method, "analytical");
+  EXPECT_EQ(cf[0].nc, 3);
+  EXPECT_EQ(cf[0].np, 20);
+  EXPECT_EQ(cf[0].lambda_json, "[1.0,2.0,3.0]");
+  EXPECT_EQ(cf[0].strength, 2);
+
+  const auto es = r.events("r1");
+  ASSERT_EQ(es.size(), 1u);
+  EXPECT_EQ(es[0].step, 9);
+  EXPECT_EQ(es[0].kind, "degraded");
+  EXPECT_EQ(es[0].source, "fusion");
+  EXPECT_EQ(es[0].text, ev.text);
+
+  EXPECT_TRUE(r.plant_state("nope").empty());
+  EXPECT_FALSE(r.find_run("nope").has_value());
+}
+
+TEST_F(RecordingTest, ExportCsvHasHeaderAndQuoting) {
+  {
+    RunWriter w(db());
+    w.begin_run(make_run("r1"));
+    w.push(plant(0));
+    w.push(EventRow{0, "note", "test", "a,b \"c\""});
+    w.end_run();
+  }
+  RunReader r(db());
+  const auto files = r.export_csv(dir_ / "csv");
+  ASSERT_EQ(files.size(), 8u);
+  for (const auto& f : files) EXPECT_TRUE(fs::exists(f)) << f;
+  const auto ps = slurp(dir_ / "csv" / "plant_state.csv");
+  EXPECT_EQ(ps.rfind("run_id,step,t,x1,x2,x3,x4,x5,x6,u_prev1,u_prev2,u_prev3,ydes1,ydes2,ydes3\r\n",
+                     0),
+            0u)
+      << ps;
+  EXPECT_NE(ps.find("r1,0,0,0.3333333333333333,"), std::string::npos) << ps;
+  const auto ev = slurp(dir_ / "csv" / "events.csv");
+  EXPECT_NE(ev.find("\"a,b \"\"c\"\"\""), std::string::npos) << ev;
+  const auto meta = slurp(dir_ / "csv" / "meta.csv");
+  EXPECT_NE(meta.find("schema_version,1"), std::string::npos) << meta;
+}
+
+TEST_F(RecordingTest, BatchingCountersAndOneFlush) {
+  constexpr int kRows = 20000;
+  WriterOptions opt;
+  opt.batch_rows = 500;
+  opt.max_latency = std::chrono::milliseconds(50);
+  RunWriter w(db(), opt);
+  w.begin_run(make_run("big"));
+  for (int k = 0; k < kRows; ++k) w.push(plant(k));
+  const auto st = w.flush();
+  EXPECT_EQ(st.rows_queued, static_cast<std::uint64_t>(kRows));
+  EXPECT_EQ(st.rows_committed, static_cast<std::uint64_t>(kRows));
+  EXPECT_EQ(st.rows_failed, 0u);
+  // Batches hold at most batch_rows items, and rows really were grouped.
+  EXPECT_GE(st.batches, static_cast<std::uint64_t>(kRows / 500));
+  EXPECT_LE(st.batches, static_cast<std::uint64_t>(kRows / 2));
+  RunReader r(db());  // concurrent reader while the writer is still open
+  const auto ps = r.plant_state("big");
+  ASSERT_EQ(ps.size(), static_cast<std::size_t>(kRows));
+  EXPECT_EQ(ps.back().step, kRows - 1);
+}
+
+TEST_F(RecordingTest, DuplicateRowIsCountedNotFatal) {
+  RunWriter w(db());
+  w.begin_run(make_run("dup"));
+  w.push(plant(0));
+  w.push(plant(0));
+  w.push(plant(1));
+  const auto st = w.flush();
+  EXPECT_EQ(st.rows_committed, 2u);
+  EXPECT_EQ(st.rows_failed, 1u);
+  EXPECT_FALSE(w.last_error().empty());
+}
+
+TEST_F(RecordingTest, PushBeforeBeginRunThrows) {
+  RunWriter w(db());
+  EXPECT_THROW(w.push(plant(0)), std::logic_error);
+  EXPECT_THROW(w.end_run(), std::logic_error);
+}
+
+TEST_F(RecordingTest, KillNineMidRunKeepsCommittedRows) {
+  constexpr int kFlushed = 3000;
+  int fds[2];
+  ASSERT_EQ(::pipe(fds), 0);
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    // Child: no gtest macros here, just exit codes.
+    ::close(fds[0]);
+    try {
+      RunWriter w(db(), WriterOptions{200, std::chrono::milliseconds(5)});
+      w.begin_run(make_run("killed"));
+      for (int k = 0; k < kFlushed; ++k) w.push(plant(k));
+      w.flush();
+      const char ok = 'F';
+      if (::write(fds[1], &ok, 1) != 1) ::_exit(3);
+      // Keep writing so the kill lands amid open transactions.
+      for (std::int64_t k = kFlushed;; ++k) {
+        w.push(plant(k));
+        if (k % 100 == 0) ::usleep(100);
+      }
+    } catch (...) {
+      ::_exit(2);
+    }
+  }
+  ChildGuard guard{pid};
+  ::close(fds[1]);
+  char c = 0;
+  ASSERT_EQ(::read(fds[0], &c, 1), 1) << "child failed before flush";
+  ASSERT_EQ(c, 'F');
+  ::close(fds[0]);
+  ::usleep(30000);  // let it get some batches further
+  ASSERT_EQ(::kill(pid, SIGKILL), 0);
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  guard.reaped = true;
+  ASSERT_TRUE(WIFSIGNALED(status));
+  EXPECT_EQ(WTERMSIG(status), SIGKILL);
+
+  RunReader r(db());
+  const auto run = r.find_run("killed");
+  ASSERT_TRUE(run.has_value());
+  EXPECT_FALSE(run->complete);
+  EXPECT_EQ(r.incomplete_runs(), std::vector<std::string>{"killed"});
+  const auto ps = r.plant_state("killed");
+  ASSERT_GE(ps.size(), static_cast<std::size_t>(kFlushed));
+  for (std::size_t k = 0; k < ps.size(); ++k) {  // a gap-free prefix: whole batches only
+    ASSERT_EQ(ps[k].step, static_cast<std::int64_t>(k));
+    ASSERT_EQ(ps[k].x, plant(static_cast<std::int64_t>(k)).x);
+  }
+  // The recovered file is still writable by a new recorder (WAL replay is sound).
+  RunWriter again(db());
+  again.begin_run(make_run("after"));
+  again.end_run();
+}
+
+TEST_F(RecordingTest, SelfKillAfterFlushKeepsRows) {
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    try {
+      RunWriter w(db());
+      w.begin_run(make_run("self"));
+      for (int k = 0; k < 100; ++k) w.push(plant(k));
+      w.flush();
+      for (int k = 100; k < 200; ++k) w.push(plant(k));  // queued, maybe not written
+      ::raise(SIGKILL);
+    } catch (...) {
+    }
+    ::_exit(2);
+  }
+  int status = 0;
+  ASSERT_EQ(::waitpid(pid, &status, 0), pid);
+  ASSERT_TRUE(WIFSIGNALED(status));
+  RunReader r(db());
+  const auto ps = r.plant_state("self");
+  EXPECT_GE(ps.size(), 100u);
+  EXPECT_LE(ps.size(), 200u);
+}
+
+TEST_F(RecordingTest, NewerSchemaVersionRejected) {
+  { RunWriter w(db()); }
+  raw_exec(db(), "PRAGMA user_version = 2");
+  try {
+    RunReader r(db());
+    FAIL() << "expected SchemaVersionError";
+  } catch (const SchemaVersionError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find(db().string()), std::string::npos) << msg;
+    EXPECT_NE(msg.find("version 2"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("newer"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("1"), std::string::npos) << msg;
+    EXPECT_EQ(e.found(), 2);
+    EXPECT_EQ(e.expected(), 1);
+  }
+  EXPECT_THROW(RunWriter w(db()), SchemaVersionError);
+}
+
+TEST_F(RecordingTest, OlderOrForeignSchemaRejected) {
+  raw_exec(db(), "CREATE TABLE something(a); PRAGMA user_version = 0;");
+  try {
+    RunReader r(db());
+    FAIL() << "expected SchemaVersionError";
+  } catch (const SchemaVersionError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find(db().string()), std::string::npos) << msg;
+    EXPECT_NE(msg.find("older"), std::string::npos) << msg;
+    EXPECT_EQ(e.found(), 0);
+  }
+  // The writer refuses too, and leaves the foreign file alone (no WAL switch).
+  EXPECT_THROW(RunWriter w(db()), SchemaVersionError);
+  EXPECT_FALSE(fs::exists(dir_ / "run.db-wal"));
+}
+
+TEST_F(RecordingTest, MissingFileIsAnErrorNotCreated) {
+  try {
+    RunReader r(db());
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(db().string()), std::string::npos);
+  }
+  EXPECT_FALSE(fs::exists(db()));
+}
+
+TEST_F(RecordingTest, EmptyDatabaseHasNoRuns) {
+  { RunWriter w(db()); }
+  RunReader r(db());
+  EXPECT_TRUE(r.empty());
+  EXPECT_TRUE(r.runs().empty());
+}
+
+TEST_F(RecordingTest, IncompleteRunFlagged) {
+  {
+    RunWriter w(db());
+    w.begin_run(make_run("done"));
+    w.end_run();
+    w.begin_run(make_run("cut"));
+    w.push(plant(0));
+  }  // destructor flushes but does not end the run
+  RunReader r(db());
+  EXPECT_EQ(r.incomplete_runs(), std::vector<std::string>{"cut"});
+  const auto run = r.find_run("cut");
+  ASSERT_TRUE(run.has_value());
+  EXPECT_FALSE(run->complete);
+  EXPECT_FALSE(run->ended_at.has_value());
+  EXPECT_EQ(r.plant_state("cut").size(), 1u);
+  EXPECT_EQ(incomplete_run_warning("cut"),
+            "run cut is incomplete (recorder stopped before end_run)");
+}
+
+TEST_F(RecordingTest, ReaderNeverModifiesFile) {
+  {
+    RunWriter w(db());
+    w.begin_run(make_run("r"));
+    for (int k = 0; k < 50; ++k) w.push(plant(k));
+    w.end_run();
+  }
+  const auto before = slurp(db());
+  struct stat st_before {};
+  ASSERT_EQ(::stat(db().c_str(), &st_before), 0);
+  // Write permission removed: any attempt to write the database would fail loudly.
+  fs::permissions(db(), fs::perms::owner_read | fs::perms::group_read | fs::perms::others_read);
+  {
+    RunReader r(db());
+    EXPECT_EQ(r.plant_state("r").size(), 50u);
+    EXPECT_EQ(r.incomplete_runs().size(), 0u);
+    r.export_csv(dir_ / "csv");
+  }
+  struct stat st_after {};
+  ASSERT_EQ(::stat(db().c_str(), &st_after), 0);
+  EXPECT_EQ(st_after.st_size, st_before.st_size);
+  EXPECT_EQ(st_after.st_mtim.tv_sec, st_before.st_mtim.tv_sec);
+  EXPECT_EQ(st_after.st_mtim.tv_nsec, st_before.st_mtim.tv_nsec);
+  EXPECT_EQ(slurp(db()), before);
+  // No WAL content was produced by the reader.
+  EXPECT_TRUE(!fs::exists(dir_ / "run.db-wal") || fs::file_size(dir_ / "run.db-wal") == 0);
+}
+
+TEST_F(RecordingTest, WriterUsesWal) {
+  RunWriter w(db());
+  w.begin_run(make_run("r"));
+  w.push(plant(0));
+  w.flush();
+  sqlite3* raw = nullptr;
+  ASSERT_EQ(sqlite3_open_v2(db().c_str(), &raw, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  sqlite3_stmt* s = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(raw, "PRAGMA journal_mode", -1, &s, nullptr), SQLITE_OK);
+  ASSERT_EQ(sqlite3_step(s), SQLITE_ROW);
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(s, 0)), "wal");
+  sqlite3_finalize(s);
+  sqlite3_close(raw);
+}
