@@ -1,0 +1,3 @@
+add_executable(test_metrics test_metrics.cpp)
+target_link_libraries(test_metrics PRIVATE tsmpc_metrics GTest::gtest_main tsmpc_warnings)
+gtest_discover_tests(test_metrics)
