@@ -1,0 +1,59 @@
+#pragma once
+// The in-process TSMPC closed loop: the reference the distributed system is checked against.
+// One step is exactly the sequence the services run, calling the same functions:
+//   estimator: memberships(x(k)) -> mu(k)
+//   worker j:  LocalMpc::update({x(k), x(k-1), u(k-1), y_des(k)}) -> u_j(k)
+//   blender:   blend(mu(k), u_j(k)) -> u(k)
+//   plant:     CvodePlant::advance(x(k), u(k), Ts) -> x(k+1)
+// Deterministic: no clocks or threads influence the numbers.
+#include <iosfwd>
+#include <vector>
+
+#include "control/blend.hpp"
+#include "control/config.hpp"
+
+namespace tsmpc::control {
+
+/// Everything that happened at one sample.
+struct StepRecord {
+  int step = 0;
+  double t = 0.0;
+  Vec6 x = Vec6::Zero();       ///< x(k)
+  Vec6 x_prev = Vec6::Zero();  ///< x(k-1) (x(0) at k = 0)
+  Vec3 u_prev = Vec3::Zero();  ///< u(k-1)
+  Vec3 y_des = Vec3::Zero();   ///< y_des(k)
+  Memberships mem;             ///< weights used for u(k)
+  std::array<LocalControl, kRegions> local;    ///< each local controller's answer
+  std::array<UpdateStatus, kRegions> status{};  ///< each local controller's status
+  BlendResult blend;           ///< u(k), applied over [t_k, t_k + Ts)
+};
+
+/// Replace region `tuning.region`'s controller from `step` on (a live swap, in-process).
+struct TuningChange {
+  int step = 0;
+  RegionTuning tuning;
+};
+
+struct ClosedLoopOptions {
+  std::vector<TuningChange> changes;  ///< scheduled controller swaps
+  int steps = -1;                     ///< override scenario.steps when > 0
+};
+
+struct ClosedLoopResult {
+  std::vector<StepRecord> steps;
+  Vec6 final_state = Vec6::Zero();  ///< x(N), after the last command
+  long integrator_steps = 0;        ///< CVODE internal steps
+};
+
+/// The four local controllers of a tuning set, built and activated (not real-time).
+std::array<std::unique_ptr<LocalMpc>, kRegions> make_controllers(const SystemConfig& cfg, const TuningSet& tuning);
+
+/// Runs the scenario. Throws std::runtime_error if the plant integration fails.
+ClosedLoopResult run_closed_loop(const SystemConfig& cfg, const TuningSet& tuning,
+                                 const ClosedLoopOptions& options = {});
+
+/// One CSV row per sample: step,t,phi..psi_dot,u1..u3,mu1..mu4,ydes1..3, then per region the
+/// local command, its QP status and iterations. Full precision (round-trips doubles).
+void write_csv(std::ostream& out, const ClosedLoopResult& r);
+
+}  // namespace tsmpc::control

@@ -1,0 +1,345 @@
+#include "control/config.hpp"
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+namespace tsmpc::control {
+
+namespace {
+
+// Reads typed values out of a YAML tree; every error names the dotted key.
+struct Reader {
+  std::string source;
+
+  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
+    throw ConfigError(source + ": " + key + ": " + what);
+  }
+
+  void only_keys(const YAML::Node& n, const std::string& key, std::initializer_list<const char*> allowed) const {
+    if (!n.IsMap()) fail(key.empty() ? "(top level)" : key, "must be a map");
+    std::set<std::string> ok(allowed.begin(), allowed.end());
+    for (const auto& kv : n) {
+      const auto k = kv.first.as<std::string>();
+      if (!ok.count(k)) fail(key.empty() ? k : key + "." + k, "unknown key");
+    }
+  }
+
+  YAML::Node child(const YAML::Node& n, const std::string& key, const char* name, bool required) const {
+    const YAML::Node c = n[name];
+    if (!c && required) fail(join(key, name), "missing required key");
+    return c;
+  }
+
+  static std::string join(const std::string& a, const char* b) { return a.empty() ? b : a + "." + b; }
+
+  double number(const YAML::Node& n, const std::string& key) const {
+    if (!n.IsScalar()) fail(key, "must be a number");
+    double v;
+    try {
+      v = n.as<double>();
+    } catch (const YAML::Exception&) {
+      fail(key, "must be a number, got '" + n.Scalar() + "'");
+    }
+    if (std::isnan(v)) fail(key, "is NaN");
+    return v;
+  }
+
+  double number(const YAML::Node& parent, const std::string& key, const char* name, bool required, double def) const {
+    const YAML::Node c = child(parent, key, name, required);
+    return c ? number(c, join(key, name)) : def;
+  }
+
+  long integer(const YAML::Node& parent, const std::string& key, const char* name, bool required, long def) const {
+    const YAML::Node c = child(parent, key, name, required);
+    if (!c) return def;
+    const std::string k = join(key, name);
+    if (!c.IsScalar()) fail(k, "must be an integer");
+    try {
+      return c.as<long>();
+    } catch (const YAML::Exception&) {
+      fail(k, "must be an integer, got '" + c.Scalar() + "'");
+    }
+  }
+
+  bool boolean(const YAML::Node& parent, const std::string& key, const char* name, bool def) const {
+    const YAML::Node c = parent[name];
+    if (!c) return def;
+    try {
+      return c.as<bool>();
+    } catch (const YAML::Exception&) {
+      fail(join(key, name), "must be true or false");
+    }
+  }
+
+  std::string text(const YAML::Node& parent, const std::string& key, const char* name, bool required,
+                   const std::string& def) const {
+    const YAML::Node c = child(parent, key, name, required);
+    if (!c) return def;
+    if (!c.IsScalar()) fail(join(key, name), "must be a string");
+    return c.Scalar();
+  }
+
+  Eigen::VectorXd vector(const YAML::Node& n, const std::string& key) const {
+    if (!n.IsSequence()) fail(key, "must be a list of numbers");
+    Eigen::VectorXd v(n.size());
+    for (std::size_t i = 0; i < n.size(); ++i) v[i] = number(n[i], key + "[" + std::to_string(i) + "]");
+    return v;
+  }
+
+  template <int N>
+  Eigen::Matrix<double, N, 1> fixed(const YAML::Node& parent, const std::string& key, const char* name,
+                                    bool required, const Eigen::Matrix<double, N, 1>& def) const {
+    const YAML::Node c = child(parent, key, name, required);
+    if (!c) return def;
+    const Eigen::VectorXd v = vector(c, join(key, name));
+    if (v.size() != N) fail(join(key, name), "must have " + std::to_string(N) + " entries, got " + std::to_string(v.size()));
+    return v;
+  }
+};
+
+RegionTuning parse_region(const Reader& r, const YAML::Node& n, const std::string& key) {
+  r.only_keys(n, key, {"region", "nc", "np", "lambda", "controller_id", "diagnostics"});
+  RegionTuning t;
+  t.region = static_cast<int>(r.integer(n, key, "region", true, 0));
+  t.nc = static_cast<int>(r.integer(n, key, "nc", true, 0));
+  t.np = static_cast<int>(r.integer(n, key, "np", true, 0));
+  const std::string lk = key + ".lambda";
+  const YAML::Node l = r.child(n, key, "lambda", true);
+  const Eigen::VectorXd v = r.vector(l, lk);
+  if (v.size() == kNu * t.nc) {
+    t.lambda = v;
+  } else if (v.size() == kNu) {  // one value per input, repeated over the control horizon
+    t.lambda = v.replicate(t.nc, 1);
+  } else {
+    r.fail(lk, "must have n_in*Nc = " + std::to_string(kNu * t.nc) + " (or n_in = 3) values, got " +
+                   std::to_string(v.size()));
+  }
+  try {
+    validate(t);
+  } catch (const std::invalid_argument& e) {
+    r.fail(key, e.what());
+  }
+  return t;
+}
+
+TuningSet parse_tuning_with(const Reader& r, const YAML::Node& n, const std::string& key) {
+  if (!n.IsMap()) r.fail(key.empty() ? "(top level)" : key, "must be a map");
+  TuningSet ts;
+  ts.method = r.text(n, key, "method", false, "manual");
+  const YAML::Node regs = r.child(n, key, "regions", true);
+  const std::string rk = Reader::join(key, "regions");
+  if (!regs.IsSequence() || regs.size() != kRegions) r.fail(rk, "must be a list of 4 regions");
+  std::array<bool, kRegions> seen{};
+  for (std::size_t i = 0; i < regs.size(); ++i) {
+    const RegionTuning t = parse_region(r, regs[i], rk + "[" + std::to_string(i) + "]");
+    if (seen[t.region - 1]) r.fail(rk, "region " + std::to_string(t.region) + " appears twice");
+    seen[t.region - 1] = true;
+    ts.regions[t.region - 1] = t;
+  }
+  return ts;
+}
+
+}  // namespace
+
+Vec3 Scenario::reference_at(int k) const {
+  const double t = k * Ts + 1e-3 * Ts;
+  Vec3 y = Vec3::Zero();
+  for (const auto& r : references)
+    if (r.t <= t) y = r.y_des;
+  return y;
+}
+
+TuningSet parse_tuning(const YAML::Node& node, const std::string& where) {
+  return parse_tuning_with(Reader{where}, node, "");
+}
+
+TuningSet load_tuning_file(const std::string& path) {
+  YAML::Node n;
+  try {
+    n = YAML::LoadFile(path);
+  } catch (const YAML::BadFile&) {
+    throw ConfigError(path + ": cannot open tuning file");
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(path + ": malformed YAML: " + e.what());
+  }
+  const Reader r{path};
+  if (!n.IsMap()) r.fail("(top level)", "must be a map");
+  return parse_tuning_with(r, n, "");
+}
+
+YAML::Node tuning_to_yaml(const TuningSet& t) {
+  YAML::Node n;
+  n["method"] = t.method;
+  for (const auto& reg : t.regions) {
+    YAML::Node r;
+    r["region"] = reg.region;
+    r["nc"] = reg.nc;
+    r["np"] = reg.np;
+    for (int i = 0; i < reg.lambda.size(); ++i) r["lambda"].push_back(reg.lambda[i]);
+    r["lambda"].SetStyle(YAML::EmitterStyle::Flow);
+    n["regions"].push_back(r);
+  }
+  return n;
+}
+
+void write_tuning_file(const std::string& path, const TuningSet& t, const YAML::Node& extra) {
+  YAML::Node n = tuning_to_yaml(t);
+  if (extra && extra.IsMap())
+    for (const auto& kv : extra) n[kv.first.as<std::string>()] = kv.second;
+  YAML::Emitter out;
+  out.SetDoublePrecision(17);
+  out << n;
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::trunc);
+    if (!f) throw std::runtime_error(path + ": cannot write tuning file");
+    f << "# tsmpc tuning file (written by tsmpc)\n" << out.c_str() << "\n";
+    if (!f.flush()) throw std::runtime_error(path + ": write failed");
+  }
+  std::filesystem::rename(tmp, path);
+}
+
+SystemConfig parse_system_config(const std::string& text, const std::string& source, const std::string& base_dir) {
+  const Reader r{source};
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(source + ": malformed YAML: " + e.what());
+  }
+  r.only_keys(root, "", {"vehicle", "premises", "scenario", "constraints", "mpc", "integrator", "tuning"});
+  SystemConfig c;
+  c.source = source;
+  c.source_text = text;
+
+  if (const auto v = root["vehicle"]) {
+    r.only_keys(v, "vehicle", {"Ixx", "Iyy", "Izz", "k", "l", "lambda_tr"});
+    auto& p = c.vehicle;
+    p.Ixx = r.number(v, "vehicle", "Ixx", false, p.Ixx);
+    p.Iyy = r.number(v, "vehicle", "Iyy", false, p.Iyy);
+    p.Izz = r.number(v, "vehicle", "Izz", false, p.Izz);
+    p.k = r.number(v, "vehicle", "k", false, p.k);
+    p.l = r.number(v, "vehicle", "l", false, p.l);
+    p.lambda_tr = r.number(v, "vehicle", "lambda_tr", false, p.lambda_tr);
+  }
+  if (const auto v = root["premises"]) {
+    r.only_keys(v, "premises", {"theta1", "theta2"});
+    for (int p = 0; p < 2; ++p) {
+      const char* name = p == 0 ? "theta1" : "theta2";
+      const Eigen::Vector2d b = r.fixed<2>(v, "premises", name, false,
+                                           Eigen::Vector2d(c.premises.lo[p], c.premises.hi[p]));
+      c.premises.lo[p] = b[0];
+      c.premises.hi[p] = b[1];
+    }
+  }
+  const YAML::Node sc = r.child(root, "", "scenario", true);
+  r.only_keys(sc, "scenario", {"name", "Ts", "steps", "x0", "u_prev0", "references"});
+  auto& s = c.scenario;
+  s.name = r.text(sc, "scenario", "name", false, s.name);
+  s.Ts = r.number(sc, "scenario", "Ts", true, 0.0);
+  if (!(s.Ts > 0.0) || !std::isfinite(s.Ts)) r.fail("scenario.Ts", "must be finite and > 0");
+  const long steps = r.integer(sc, "scenario", "steps", true, 0);
+  if (steps < 1 || steps > 100000000) r.fail("scenario.steps", "must be in 1..1e8");
+  s.steps = static_cast<int>(steps);
+  s.x0 = r.fixed<kNx>(sc, "scenario", "x0", false, s.x0);
+  s.u_prev0 = r.fixed<kNu>(sc, "scenario", "u_prev0", false, s.u_prev0);
+  if (!s.x0.allFinite()) r.fail("scenario.x0", "must be finite");
+  if (!s.u_prev0.allFinite()) r.fail("scenario.u_prev0", "must be finite");
+  const YAML::Node refs = r.child(sc, "scenario", "references", true);
+  if (!refs.IsSequence() || refs.size() == 0) r.fail("scenario.references", "must be a non-empty list");
+  s.references.clear();
+  for (std::size_t i = 0; i < refs.size(); ++i) {
+    const std::string k = "scenario.references[" + std::to_string(i) + "]";
+    r.only_keys(refs[i], k, {"t", "y_des"});
+    ReferenceStep rs;
+    rs.t = r.number(refs[i], k, "t", true, 0.0);
+    rs.y_des = r.fixed<kNy>(refs[i], k, "y_des", true, Vec3::Zero());
+    if (!std::isfinite(rs.t) || !rs.y_des.allFinite()) r.fail(k, "must be finite");
+    if (!s.references.empty() && rs.t < s.references.back().t) r.fail(k + ".t", "references must be in time order");
+    s.references.push_back(rs);
+  }
+
+  const YAML::Node cs = r.child(root, "", "constraints", true);
+  r.only_keys(cs, "constraints", {"u_min", "u_max", "du_min", "du_max", "x_min", "x_max"});
+  auto& b = c.bounds;
+  b.u_min = r.fixed<kNu>(cs, "constraints", "u_min", true, b.u_min);
+  b.u_max = r.fixed<kNu>(cs, "constraints", "u_max", true, b.u_max);
+  b.du_min = r.fixed<kNu>(cs, "constraints", "du_min", true, b.du_min);
+  b.du_max = r.fixed<kNu>(cs, "constraints", "du_max", true, b.du_max);
+  b.x_min = r.fixed<kNx>(cs, "constraints", "x_min", false, b.x_min);
+  b.x_max = r.fixed<kNx>(cs, "constraints", "x_max", false, b.x_max);
+
+  if (const auto m = root["mpc"]) {
+    r.only_keys(m, "mpc", {"output_weight", "soft_constraints", "qp"});
+    c.output_weight = r.number(m, "mpc", "output_weight", false, c.output_weight);
+    if (const auto sw = m["soft_constraints"]) {
+      r.only_keys(sw, "mpc.soft_constraints", {"linear", "quadratic"});
+      c.soft.linear = r.number(sw, "mpc.soft_constraints", "linear", false, c.soft.linear);
+      c.soft.quadratic = r.number(sw, "mpc.soft_constraints", "quadratic", false, c.soft.quadratic);
+    }
+    if (const auto q = m["qp"]) {
+      r.only_keys(q, "mpc.qp", {"max_iterations", "tolerance", "warm_start"});
+      c.qp.max_iterations = static_cast<int>(r.integer(q, "mpc.qp", "max_iterations", false, c.qp.max_iterations));
+      c.qp.tolerance = r.number(q, "mpc.qp", "tolerance", false, c.qp.tolerance);
+      c.qp.warm_start = r.boolean(q, "mpc.qp", "warm_start", c.qp.warm_start);
+      if (c.qp.max_iterations < 1) r.fail("mpc.qp.max_iterations", "must be >= 1");
+      if (!(c.qp.tolerance > 0)) r.fail("mpc.qp.tolerance", "must be > 0");
+    }
+  }
+  if (const auto ig = root["integrator"]) {
+    r.only_keys(ig, "integrator", {"rtol", "atol", "max_steps"});
+    c.integrator.rtol = r.number(ig, "integrator", "rtol", false, c.integrator.rtol);
+    c.integrator.atol = r.number(ig, "integrator", "atol", false, c.integrator.atol);
+    c.integrator.max_steps = r.integer(ig, "integrator", "max_steps", false, c.integrator.max_steps);
+    if (!(c.integrator.rtol > 0) || !(c.integrator.atol > 0) || c.integrator.max_steps < 1)
+      r.fail("integrator", "rtol, atol and max_steps must be > 0");
+  }
+
+  const YAML::Node tn = r.child(root, "", "tuning", true);
+  if (tn.IsMap() && tn["file"]) {
+    r.only_keys(tn, "tuning", {"file"});
+    std::filesystem::path f = r.text(tn, "tuning", "file", true, "");
+    if (f.is_relative()) f = std::filesystem::path(base_dir) / f;
+    c.tuning = load_tuning_file(f.string());
+  } else {
+    c.tuning = parse_tuning_with(r, tn, "tuning");
+  }
+
+  try {
+    validate(c.vehicle);
+    validate(c.premises);
+    validate(c.bounds);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(source + ": " + e.what());
+  }
+  if (!(c.output_weight > 0) || !std::isfinite(c.output_weight)) r.fail("mpc.output_weight", "must be finite and > 0");
+  if (!(c.soft.linear >= 0) || !(c.soft.quadratic > 0)) r.fail("mpc.soft_constraints", "linear >= 0, quadratic > 0");
+  if (((s.u_prev0 - b.u_min).array() < 0).any() || ((b.u_max - s.u_prev0).array() < 0).any())
+    r.fail("scenario.u_prev0", "must lie within constraints.u_min/u_max");
+  return c;
+}
+
+SystemConfig load_system_config(const std::string& path) {
+  std::ifstream f(path);
+  if (!f) throw ConfigError(path + ": cannot open configuration file");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const auto dir = std::filesystem::path(path).parent_path();
+  return parse_system_config(ss.str(), path, dir.empty() ? "." : dir.string());
+}
+
+LocalMpcProblem make_local_problem(const SystemConfig& cfg, const RegionTuning& tuning) {
+  const auto th = vertex_premises(cfg.premises, tuning.region - 1);
+  LocalMpcProblem p;
+  p.model = discretize_zoh(lpv_model(cfg.vehicle, th[0], th[1]), cfg.scenario.Ts);
+  p.tuning = tuning;
+  p.bounds = cfg.bounds;
+  p.soft = cfg.soft;
+  p.output_weight = cfg.output_weight;
+  return p;
+}
+
+}  // namespace tsmpc::control

@@ -1,0 +1,78 @@
+#pragma once
+// The system configuration (YAML) shared by tsmpc-sim, the tuners and every service: vehicle,
+// T-S premises, scenario, constraints, MPC and solver settings, and the tunings of the four
+// local controllers. Loading validates everything and names the offending key.
+#include <yaml-cpp/yaml.h>
+
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "control/mpc.hpp"
+#include "control/plant.hpp"
+#include "control/ts_model.hpp"
+
+namespace tsmpc::control {
+
+/// Bad configuration: the message names the file and the key.
+class ConfigError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// y_des from time t on (piecewise constant).
+struct ReferenceStep {
+  double t = 0.0;
+  Vec3 y_des = Vec3::Zero();
+};
+
+struct Scenario {
+  std::string name = "paper-step";    ///< shown in recordings
+  double Ts = 0.1;                    ///< sample time, s
+  int steps = 100;                    ///< samples to run
+  Vec6 x0 = Vec6::Zero();             ///< initial state
+  Vec3 u_prev0 = Vec3::Zero();        ///< u(-1)
+  std::vector<ReferenceStep> references{{0.0, Vec3(0.6, 0.5, 1.0)}};
+  /// y_des(k): the last reference whose time is <= k Ts (with a tolerance of Ts/1000).
+  Vec3 reference_at(int k) const;
+};
+
+/// The four local controllers' tunings, in region order (regions[j].region == j + 1).
+struct TuningSet {
+  std::string method = "manual";  ///< manual, analytical, pso, ...
+  std::array<RegionTuning, kRegions> regions;
+};
+
+struct SystemConfig {
+  VehicleParams vehicle;
+  PremiseBounds premises;
+  Scenario scenario;
+  MpcBounds bounds;
+  SoftConstraintWeights soft;
+  double output_weight = 1.0;
+  qp::QpSettings qp;
+  IntegratorSettings integrator;
+  TuningSet tuning;
+  std::string source;       ///< file the configuration came from
+  std::string source_text;  ///< its text, recorded with every run
+};
+
+/// Loads and validates; throws ConfigError naming the file and key.
+SystemConfig load_system_config(const std::string& path);
+SystemConfig parse_system_config(const std::string& yaml_text, const std::string& source,
+                                 const std::string& base_dir = ".");
+
+/// A tuning file as written by tsmpc-tune: `method`, `regions: [{region, nc, np, lambda}]`,
+/// optional `inputs` and `diagnostics` maps (kept opaque here).
+TuningSet load_tuning_file(const std::string& path);
+TuningSet parse_tuning(const YAML::Node& node, const std::string& where);
+
+/// Writes a tuning file atomically (temporary file + rename: never a half file). `extra` is
+/// merged at the top level (inputs, diagnostics, wall time).
+void write_tuning_file(const std::string& path, const TuningSet& tuning, const YAML::Node& extra = {});
+YAML::Node tuning_to_yaml(const TuningSet& tuning);
+
+/// The local QP of `tuning.region` for this configuration: ZOH of the vertex model at Ts.
+LocalMpcProblem make_local_problem(const SystemConfig& cfg, const RegionTuning& tuning);
+
+}  // namespace tsmpc::control

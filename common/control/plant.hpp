@@ -1,0 +1,41 @@
+#pragma once
+// The nonlinear plant integrated with SUNDIALS CVODE over one sample with the command held
+// (zero-order hold). Each sample restarts the integrator (CVodeReInit) because the input jumps at
+// sample boundaries; this also makes x(k+1) a function of (x(k), u(k)) only, so the in-process
+// loop and the plant service produce bit-identical trajectories.
+#include <memory>
+
+#include "control/vehicle.hpp"
+
+namespace tsmpc::control {
+
+/// CVODE settings. Adams-Moulton with fixed-point iteration: the attitude model is not stiff.
+struct IntegratorSettings {
+  double rtol = 1e-10;       ///< relative tolerance
+  double atol = 1e-12;       ///< absolute tolerance
+  long max_steps = 100000;   ///< internal steps per sample before CVODE gives up
+};
+
+class CvodePlant {
+ public:
+  /// Not real-time: creates the SUNDIALS context, vector and integrator.
+  CvodePlant(const VehicleParams& params, const IntegratorSettings& settings = {});
+  ~CvodePlant();
+  CvodePlant(const CvodePlant&) = delete;
+  CvodePlant& operator=(const CvodePlant&) = delete;
+
+  /// Integrates x_dot = f(x, u) from x over [0, dt] with u held. Throws std::runtime_error with
+  /// CVODE's flag when the integration fails (a plant fault, not a recoverable condition).
+  Vec6 advance(const Vec6& x, const Vec3& u, double dt);
+
+  long total_steps() const;  ///< CVODE internal steps since construction (diagnostics)
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Fixed-step classical RK4 of the same ODE: the independent oracle for CVODE in tests.
+Vec6 rk4_advance(const VehicleParams& p, const Vec6& x, const Vec3& u, double dt, int substeps);
+
+}  // namespace tsmpc::control

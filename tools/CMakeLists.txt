@@ -1,0 +1,6 @@
+# Command-line tools (not services): each folder is one program's wiring and CLI.
+foreach(tool tsmpc-sim tsmpc-tune tsmpc-analyze tsmpc-launch tsmpcctl)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${tool}/CMakeLists.txt)
+    add_subdirectory(${tool})
+  endif()
+endforeach()

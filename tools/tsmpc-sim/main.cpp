@@ -1,0 +1,56 @@
+// tsmpc-sim: runs a scenario with the in-process TSMPC closed loop and writes one CSV row per
+// sample. The reference run the distributed system is checked against.
+#include <CLI/CLI.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+
+#include "control/closed_loop.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{"tsmpc-sim: in-process Takagi-Sugeno MPC closed loop of the QTW attitude"};
+  std::string config_path, out_path, tuning_path;
+  int steps = -1;
+  bool quiet = false;
+  app.add_option("--config", config_path, "system configuration (YAML)")->required();
+  app.add_option("--out", out_path, "CSV output, one row per sample")->required();
+  app.add_option("--tuning", tuning_path, "tuning file (overrides the configuration's tuning)");
+  app.add_option("--steps", steps, "number of samples (overrides scenario.steps)")->check(CLI::PositiveNumber);
+  app.add_flag("-q,--quiet", quiet, "no summary on stdout");
+  CLI11_PARSE(app, argc, argv);
+
+  using namespace tsmpc::control;
+  try {
+    SystemConfig cfg = load_system_config(config_path);
+    if (!tuning_path.empty()) cfg.tuning = load_tuning_file(tuning_path);
+    ClosedLoopOptions opt;
+    opt.steps = steps;
+    const auto t0 = std::chrono::steady_clock::now();
+    const ClosedLoopResult res = run_closed_loop(cfg, cfg.tuning, opt);
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+    const std::string tmp = out_path + ".tmp";
+    {
+      std::ofstream f(tmp, std::ios::trunc);
+      if (!f) throw std::runtime_error(out_path + ": cannot write");
+      write_csv(f, res);
+      if (!f.flush()) throw std::runtime_error(out_path + ": write failed");
+    }
+    if (std::rename(tmp.c_str(), out_path.c_str()) != 0) throw std::runtime_error(out_path + ": rename failed");
+
+    if (!quiet) {
+      const auto& last = res.steps.back();
+      std::printf("tsmpc-sim: %zu samples of '%s' (tuning: %s) in %.3f s -> %s\n", res.steps.size(),
+                  cfg.scenario.name.c_str(), cfg.tuning.method.c_str(), wall, out_path.c_str());
+      const Vec3 y(res.final_state[0], res.final_state[2], res.final_state[4]);
+      const Vec3 err = last.y_des - y;
+      std::printf("  final tracking error  phi %.3e  theta %.3e  psi %.3e rad\n", err[0], err[1], err[2]);
+    }
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tsmpc-sim: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}
