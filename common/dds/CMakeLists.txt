@@ -1,0 +1,14 @@
+# tsmpc_dds: RAII DDS entities, the QoS of every topic, validation, signals, logging.
+# Added from idl/CMakeLists.txt (it needs the generated types of tsmpc_idl).
+find_package(spdlog REQUIRED)
+find_package(CLI11 REQUIRED)
+
+add_library(tsmpc_dds STATIC
+  src/entities.cpp
+  src/qos.cpp
+  src/validate.cpp
+  src/signals.cpp
+  src/log.cpp
+  src/service.cpp)
+target_include_directories(tsmpc_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(tsmpc_dds PUBLIC tsmpc_idl spdlog::spdlog CLI11::CLI11 Threads::Threads PRIVATE tsmpc_warnings)

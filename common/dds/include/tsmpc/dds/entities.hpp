@@ -1,0 +1,212 @@
+#pragma once
+// RAII for DDS entities. A Participant owns the DomainParticipant, one Publisher, one Subscriber
+// and the topics; Writer/Reader hold a shared_ptr to it, so the participant outlives every
+// endpoint whatever the destruction order in a service, and its destructor calls
+// delete_contained_entities() then delete_participant(). No raw new/delete anywhere.
+#include <chrono>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <fastdds/dds/core/condition/GuardCondition.hpp>
+#include <fastdds/dds/core/condition/StatusCondition.hpp>
+#include <fastdds/dds/core/condition/WaitSet.hpp>
+#include <fastdds/dds/domain/DomainParticipant.hpp>
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/dds/topic/Topic.hpp>
+#include <fastdds/dds/topic/TypeSupport.hpp>
+
+#include <tsmpc/dds/qos.hpp>
+#include <tsmpc/dds/topics.hpp>
+
+namespace tsmpc::dds {
+
+namespace fdds = eprosima::fastdds::dds;
+
+class DdsError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct ParticipantDeleter {
+  void operator()(fdds::DomainParticipant* p) const noexcept;
+};
+using ParticipantHandle = std::unique_ptr<fdds::DomainParticipant, ParticipantDeleter>;
+
+class Participant {
+ public:
+  // domain: 0..232 (UDP port mapping limit).
+  static std::shared_ptr<Participant> create(int domain, const std::string& name,
+                                             const qos::ParticipantTiming& timing = {});
+  ~Participant();
+  Participant(const Participant&) = delete;
+  Participant& operator=(const Participant&) = delete;
+
+  fdds::DomainParticipant* get() const { return participant_.get(); }
+  fdds::Publisher* publisher() const { return publisher_; }
+  fdds::Subscriber* subscriber() const { return subscriber_; }
+  int domain() const { return domain_; }
+
+  // Registers T's type (once) and creates/returns its topic (name from TypeTraits).
+  template <class T>
+  fdds::Topic* topic() {
+    return topic_impl(TypeTraits<T>::topic_name,
+                      [] { return fdds::TypeSupport(new typename TypeTraits<T>::PubSubType()); });
+  }
+
+ private:
+  struct Key {};
+
+ public:
+  explicit Participant(Key) {}
+
+ private:
+  template <class F>
+  fdds::Topic* topic_impl(const std::string& name, F make_type) {
+    std::lock_guard lock(mutex_);
+    if (auto it = topics_.find(name); it != topics_.end()) return it->second;
+    fdds::TypeSupport type = make_type();
+    if (type.register_type(participant_.get()) != ReturnCode_ok())
+      throw DdsError("cannot register type " + type.get_type_name());
+    fdds::Topic* t = participant_->create_topic(name, type.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
+    if (!t) throw DdsError("cannot create topic " + name);
+    topics_.emplace(name, t);
+    return t;
+  }
+  static eprosima::fastrtps::types::ReturnCode_t ReturnCode_ok() {
+    return eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
+  }
+
+  ParticipantHandle participant_;
+  fdds::Publisher* publisher_ = nullptr;    // owned by participant_ (delete_contained_entities)
+  fdds::Subscriber* subscriber_ = nullptr;  // owned by participant_
+  std::map<std::string, fdds::Topic*> topics_;
+  std::mutex mutex_;
+  int domain_ = 0;
+};
+
+using ParticipantPtr = std::shared_ptr<Participant>;
+
+template <class T>
+class Writer {
+ public:
+  Writer(ParticipantPtr p, const fdds::DataWriterQos& q) : p_(std::move(p)) {
+    w_ = p_->publisher()->create_datawriter(p_->topic<T>(), q);
+    if (!w_) throw DdsError(std::string("cannot create writer on ") + TypeTraits<T>::topic_name +
+                            " (inconsistent QoS?)");
+  }
+  ~Writer() {
+    if (w_) p_->publisher()->delete_datawriter(w_);
+  }
+  Writer(const Writer&) = delete;
+  Writer& operator=(const Writer&) = delete;
+
+  bool write(const T& sample) { return w_->write(const_cast<T*>(&sample)); }
+  int matched() const {
+    fdds::PublicationMatchedStatus st;
+    w_->get_publication_matched_status(st);
+    return st.current_count;
+  }
+  // Waits (bounded) until every matched reliable reader acked what was written.
+  bool wait_acked(std::chrono::milliseconds timeout) {
+    return w_->wait_for_acknowledgments(qos::to_duration(timeout)) ==
+           eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
+  }
+  void assert_liveliness() { w_->assert_liveliness(); }
+  uint32_t offered_deadline_missed_total() const {
+    fdds::OfferedDeadlineMissedStatus st;
+    w_->get_offered_deadline_missed_status(st);
+    return static_cast<uint32_t>(st.total_count);
+  }
+  fdds::StatusCondition& condition(fdds::StatusMask mask) {
+    auto& c = w_->get_statuscondition();
+    c.set_enabled_statuses(mask);
+    return c;
+  }
+  fdds::DataWriter* get() const { return w_; }
+
+ private:
+  ParticipantPtr p_;
+  fdds::DataWriter* w_ = nullptr;
+};
+
+template <class T>
+class Reader {
+ public:
+  Reader(ParticipantPtr p, const fdds::DataReaderQos& q) : p_(std::move(p)) {
+    r_ = p_->subscriber()->create_datareader(p_->topic<T>(), q);
+    if (!r_) throw DdsError(std::string("cannot create reader on ") + TypeTraits<T>::topic_name +
+                            " (inconsistent QoS?)");
+    // data_available by default: a WaitSet attached to condition() wakes on new samples.
+    r_->get_statuscondition().set_enabled_statuses(fdds::StatusMask::data_available());
+  }
+  ~Reader() {
+    if (r_) p_->subscriber()->delete_datareader(r_);
+  }
+  Reader(const Reader&) = delete;
+  Reader& operator=(const Reader&) = delete;
+
+  // Takes one valid sample; false when none is left.
+  bool take(T& sample) {
+    fdds::SampleInfo info;
+    while (r_->take_next_sample(&sample, &info) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) {
+      if (info.valid_data) return true;
+    }
+    return false;
+  }
+  bool take(T& sample, fdds::SampleInfo& info) {
+    while (r_->take_next_sample(&sample, &info) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) {
+      if (info.valid_data) return true;
+    }
+    return false;
+  }
+  int matched() const {
+    fdds::SubscriptionMatchedStatus st;
+    r_->get_subscription_matched_status(st);
+    return st.current_count;
+  }
+  uint32_t requested_deadline_missed_total() const {
+    fdds::RequestedDeadlineMissedStatus st;
+    r_->get_requested_deadline_missed_status(st);
+    return static_cast<uint32_t>(st.total_count);
+  }
+  fdds::StatusCondition& condition() { return r_->get_statuscondition(); }
+  fdds::StatusCondition& condition(fdds::StatusMask mask) {
+    auto& c = r_->get_statuscondition();
+    c.set_enabled_statuses(mask);
+    return c;
+  }
+  fdds::DataReader* get() const { return r_; }
+
+ private:
+  ParticipantPtr p_;
+  fdds::DataReader* r_ = nullptr;
+};
+
+// A WaitSet that detaches its conditions on destruction (a condition must not outlive the
+// WaitSet it is attached to, nor be destroyed while attached).
+class Waiter {
+ public:
+  Waiter() = default;
+  ~Waiter();
+  Waiter(const Waiter&) = delete;
+  Waiter& operator=(const Waiter&) = delete;
+  void attach(fdds::Condition& c);
+  // Returns the triggered conditions (empty on timeout).
+  std::vector<fdds::Condition*> wait(std::chrono::nanoseconds timeout);
+  std::vector<fdds::Condition*> wait_forever();
+
+ private:
+  fdds::WaitSet ws_;
+  std::vector<fdds::Condition*> attached_;
+};
+
+}  // namespace tsmpc::dds

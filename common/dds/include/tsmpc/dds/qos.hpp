@@ -1,0 +1,55 @@
+#pragma once
+// The QoS of every topic, defined here and only here (see docs/topics.md for the reasons).
+#include <chrono>
+#include <string>
+
+#include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
+#include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+
+namespace tsmpc::dds {
+
+enum class Mode { lockstep, realtime };
+Mode parse_mode(const std::string& s);  // throws std::invalid_argument
+const char* to_string(Mode m);
+
+using Period = std::chrono::nanoseconds;
+
+namespace qos {
+namespace fdds = eprosima::fastdds::dds;
+
+struct ParticipantTiming {
+  // Fast DDS default: lease 20 s, announcements 3 s. A crashed process would keep its
+  // readers/writers matched for 20 s; we want it gone within a few hundred ms.
+  std::chrono::milliseconds lease{500};
+  std::chrono::milliseconds announcement{100};
+};
+fdds::DomainParticipantQos participant(const std::string& name, const ParticipantTiming& timing = {});
+
+// Loop topics. period = the realtime wall-clock period (ignored in lockstep).
+fdds::DataWriterQos plant_state_writer(Mode mode, Period period);
+fdds::DataReaderQos plant_state_reader(Mode mode, Period period);
+fdds::DataWriterQos membership_writer(Mode mode, Period period);
+fdds::DataReaderQos membership_reader(Mode mode, Period period);
+fdds::DataWriterQos local_control_writer(Mode mode, Period period, int strength);
+fdds::DataReaderQos local_control_reader(Mode mode, Period period);
+fdds::DataWriterQos command_writer(Mode mode, Period period);
+fdds::DataReaderQos command_reader(Mode mode, Period period);
+
+// Durable/system topics (same in both modes).
+fdds::DataWriterQos controller_config_writer();
+fdds::DataReaderQos controller_config_reader();
+fdds::DataWriterQos run_event_writer();
+fdds::DataReaderQos run_event_reader();
+fdds::DataWriterQos run_info_writer();
+fdds::DataReaderQos run_info_reader();
+
+// The recorder reads everything and must lose nothing: KEEP_ALL on every reader.
+fdds::DataReaderQos recorder_reader(fdds::DataReaderQos base);
+
+// MANUAL_BY_TOPIC liveliness lease of the local-control writers.
+Period local_control_lease(Mode mode, Period period);
+
+eprosima::fastrtps::Duration_t to_duration(Period p);
+}  // namespace qos
+}  // namespace tsmpc::dds

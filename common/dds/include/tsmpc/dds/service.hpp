@@ -1,0 +1,89 @@
+#pragma once
+// What every service shares: the common CLI options, the participant, the RunEvent writer,
+// refusals (logged, counted, published as events), readiness. Wiring only, no control math.
+#include <atomic>
+#include <chrono>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include <tsmpc/dds/entities.hpp>
+#include <tsmpc/dds/log.hpp>
+#include <tsmpc/dds/qos.hpp>
+#include <tsmpc/dds/signals.hpp>
+#include <tsmpc/dds/validate.hpp>
+
+namespace tsmpc::dds {
+
+struct CommonOptions {
+  int domain = 0;
+  std::string mode = "lockstep";
+  double period_s = 0.0;  // realtime wall-clock period; 0 = the scenario's Ts
+  std::string log_level = "info";
+  int lease_ms = 500;
+  double startup_timeout_s = 60.0;
+  bool exit_on_stop = true;
+};
+
+// --config FILE (TOML/INI, keys = long option names), --domain, --mode, --period, --log-level,
+// --participant-lease-ms, --startup-timeout, --exit-on-stop.
+void add_common_options(CLI::App& app, CommonOptions& o);
+
+// Parses argv; on --help prints and exits 0, on bad input prints a clear message and exits 2.
+// Returns only on success.
+void parse_or_exit(CLI::App& app, int argc, char** argv);
+
+class ServiceContext {
+ public:
+  ServiceContext(std::string name, const CommonOptions& o, ShutdownSignal& sig);
+  ~ServiceContext();
+
+  const std::string& name() const { return name_; }
+  Mode mode() const { return mode_; }
+  Period period() const { return period_; }
+  void set_period(Period p) { period_ = p; }
+  const CommonOptions& options() const { return opts_; }
+  ParticipantPtr participant() const { return participant_; }
+  spdlog::logger& log() { return *log_; }
+  ShutdownSignal& shutdown() { return sig_; }
+
+  void set_run_id(const std::string& id) { run_id_ = id; }
+  const std::string& run_id() const { return run_id_; }
+
+  void event(tsmpc::msg::RunEventKind kind, uint32_t step, const std::string& text);
+  // Logs (rate-limited), counts and publishes a refused_message event. Never act on the sample.
+  void refuse(const char* topic_name, uint32_t step, const std::string& reason);
+  uint64_t refused() const { return refused_.load(); }
+
+  // Waits until pred() holds, re-evaluated on each trigger of conds (and of the shutdown guard).
+  // False on timeout or shutdown.
+  bool wait_until(const std::function<bool()>& pred, const std::vector<fdds::Condition*>& conds,
+                  std::chrono::nanoseconds timeout);
+
+  // Publishes a READY event (the plant starts the run when every expected service is ready).
+  void ready(const std::string& text) { event(tsmpc::msg::RunEventKind::EVENT_READY, 0, text); }
+
+  // Flushes the event writer (bounded) before shutdown.
+  void flush();
+
+ private:
+  std::string name_;
+  CommonOptions opts_;
+  Mode mode_;
+  Period period_{0};
+  ShutdownSignal& sig_;
+  std::shared_ptr<spdlog::logger> log_;
+  ParticipantPtr participant_;
+  std::unique_ptr<Writer<tsmpc::msg::RunEvent>> events_;
+  std::string run_id_;
+  std::atomic<uint64_t> refused_{0};
+};
+
+// Helpers to fill message fields.
+std::string iso_now_utc();
+
+}  // namespace tsmpc::dds

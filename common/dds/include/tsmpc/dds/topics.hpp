@@ -1,0 +1,45 @@
+#pragma once
+// Topic names and the type <-> PubSubType mapping. One place for every topic of the system.
+#include <tsmpc.h>
+#include <tsmpcPubSubTypes.h>
+
+namespace tsmpc::dds {
+
+namespace topic {
+inline constexpr const char* plant_state = "tsmpc/plant_state";
+inline constexpr const char* membership = "tsmpc/membership";
+inline constexpr const char* local_control = "tsmpc/local_control";
+inline constexpr const char* command = "tsmpc/command";
+inline constexpr const char* controller_config = "tsmpc/controller_config";
+inline constexpr const char* run_event = "tsmpc/run_event";
+inline constexpr const char* run_info = "tsmpc/run_info";
+}  // namespace topic
+
+inline constexpr int kRegions = 4;
+inline constexpr int kNx = 6;
+inline constexpr int kNu = 3;
+inline constexpr int kNy = 3;
+
+template <class T>
+struct TypeTraits;
+
+#define TSMPC_DDS_TYPE(T, TOPIC)                                  \
+  template <>                                                     \
+  struct TypeTraits<tsmpc::msg::T> {                              \
+    using PubSubType = tsmpc::msg::T##PubSubType;                 \
+    static constexpr const char* topic_name = TOPIC;              \
+  };
+
+TSMPC_DDS_TYPE(PlantState, topic::plant_state)
+TSMPC_DDS_TYPE(Membership, topic::membership)
+TSMPC_DDS_TYPE(LocalControl, topic::local_control)
+TSMPC_DDS_TYPE(Command, topic::command)
+TSMPC_DDS_TYPE(ControllerConfig, topic::controller_config)
+TSMPC_DDS_TYPE(RunEvent, topic::run_event)
+TSMPC_DDS_TYPE(RunInfo, topic::run_info)
+#undef TSMPC_DDS_TYPE
+
+const char* to_string(tsmpc::msg::RunEventKind kind);
+const char* to_string(tsmpc::msg::Method method);
+
+}  // namespace tsmpc::dds

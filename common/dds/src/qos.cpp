@@ -1,0 +1,192 @@
+#include <tsmpc/dds/qos.hpp>
+
+#include <stdexcept>
+
+namespace tsmpc::dds {
+
+Mode parse_mode(const std::string& s) {
+  if (s == "lockstep") return Mode::lockstep;
+  if (s == "realtime") return Mode::realtime;
+  throw std::invalid_argument("unknown mode '" + s + "' (expected lockstep or realtime)");
+}
+
+const char* to_string(Mode m) { return m == Mode::lockstep ? "lockstep" : "realtime"; }
+
+namespace qos {
+namespace {
+
+// Lockstep: every sample of the loop is needed (the run must be deterministic and the recording
+// complete), so RELIABLE + KEEP_ALL: the writer only drops a sample once every reader acked it.
+// TRANSIENT_LOCAL on both sides so a reader that matches a little late still gets what was written.
+constexpr int kLockstepMaxSamples = 512;
+// Realtime: only the latest value is useful; RELIABLE (repair a lost fragment within the period)
+// with a short KEEP_LAST so a stalled reader never blocks a writer.
+constexpr int kRealtimeDepth = 4;
+constexpr int kRecorderMaxSamples = 100000;
+
+template <class Q>
+void loop_common(Q& q, Mode mode) {
+  q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+  if (mode == Mode::lockstep) {
+    q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
+    q.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
+    q.resource_limits().max_samples = kLockstepMaxSamples;
+    q.resource_limits().max_instances = 8;
+    q.resource_limits().max_samples_per_instance = kLockstepMaxSamples;
+    q.resource_limits().allocated_samples = 16;
+  } else {
+    q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
+    q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
+    q.history().depth = kRealtimeDepth;
+  }
+}
+
+template <class Q>
+void deadline(Q& q, Mode mode, Period period) {
+  // Lockstep: the run goes as fast as the machine allows; no deadline (infinite, the default).
+  if (mode == Mode::realtime && period.count() > 0) q.deadline().period = to_duration(period);
+}
+
+fdds::DataWriterQos writer_base(Mode mode) {
+  fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
+  loop_common(q, mode);
+  q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(1, 0);
+  // Synchronous publication: the sample leaves in write(), one thread less on the hot path.
+  q.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
+  return q;
+}
+
+fdds::DataReaderQos reader_base(Mode mode) {
+  fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
+  loop_common(q, mode);
+  return q;
+}
+
+}  // namespace
+
+eprosima::fastrtps::Duration_t to_duration(Period p) {
+  const auto s = std::chrono::duration_cast<std::chrono::seconds>(p);
+  const auto ns = (p - s).count();
+  return eprosima::fastrtps::Duration_t(static_cast<int32_t>(s.count()), static_cast<uint32_t>(ns));
+}
+
+fdds::DomainParticipantQos participant(const std::string& name, const ParticipantTiming& timing) {
+  fdds::DomainParticipantQos q = fdds::PARTICIPANT_QOS_DEFAULT;
+  q.name(name);
+  auto& d = q.wire_protocol().builtin.discovery_config;
+  d.leaseDuration = to_duration(timing.lease);
+  d.leaseDuration_announcementperiod = to_duration(timing.announcement);
+  return q;
+}
+
+fdds::DataWriterQos plant_state_writer(Mode mode, Period period) {
+  auto q = writer_base(mode);
+  deadline(q, mode, period);
+  return q;
+}
+fdds::DataReaderQos plant_state_reader(Mode mode, Period period) {
+  auto q = reader_base(mode);
+  deadline(q, mode, period);
+  return q;
+}
+fdds::DataWriterQos membership_writer(Mode mode, Period period) {
+  auto q = writer_base(mode);
+  deadline(q, mode, period);
+  return q;
+}
+fdds::DataReaderQos membership_reader(Mode mode, Period period) {
+  auto q = reader_base(mode);
+  deadline(q, mode, period);
+  return q;
+}
+
+Period local_control_lease(Mode mode, Period period) {
+  if (mode == Mode::realtime && period.count() > 0) return 3 * period;  // a few periods
+  return std::chrono::seconds(2);  // lockstep: generous; a step may wait on the slowest process
+}
+
+fdds::DataWriterQos local_control_writer(Mode mode, Period period, int strength) {
+  auto q = writer_base(mode);
+  deadline(q, mode, period);
+  q.ownership().kind = fdds::EXCLUSIVE_OWNERSHIP_QOS;
+  q.ownership_strength().value = static_cast<uint32_t>(strength);
+  // MANUAL_BY_TOPIC: asserted by every write, so liveliness reflects the controller itself
+  // (AUTOMATIC would be asserted by the middleware even with a hung worker thread).
+  q.liveliness().kind = fdds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
+  q.liveliness().lease_duration = to_duration(local_control_lease(mode, period));
+  q.liveliness().announcement_period = to_duration(local_control_lease(mode, period) / 2);
+  return q;
+}
+fdds::DataReaderQos local_control_reader(Mode mode, Period period) {
+  auto q = reader_base(mode);
+  deadline(q, mode, period);
+  if (mode == Mode::lockstep) q.resource_limits().max_samples = 4 * kLockstepMaxSamples;
+  q.ownership().kind = fdds::EXCLUSIVE_OWNERSHIP_QOS;
+  q.liveliness().kind = fdds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
+  q.liveliness().lease_duration = to_duration(local_control_lease(mode, period));
+  return q;
+}
+fdds::DataWriterQos command_writer(Mode mode, Period period) {
+  auto q = writer_base(mode);
+  deadline(q, mode, period);
+  return q;
+}
+fdds::DataReaderQos command_reader(Mode mode, Period period) {
+  auto q = reader_base(mode);
+  deadline(q, mode, period);
+  return q;
+}
+
+fdds::DataWriterQos controller_config_writer() {
+  fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
+  q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+  q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
+  q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
+  q.history().depth = 1;  // per instance (region, controller_id): the current config
+  return q;
+}
+fdds::DataReaderQos controller_config_reader() {
+  fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
+  q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+  q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
+  q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
+  q.history().depth = 1;
+  return q;
+}
+fdds::DataWriterQos run_event_writer() {
+  fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
+  q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+  q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(0, 100000000);
+  q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
+  q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
+  q.history().depth = 1000;  // events are rare except deadline misses; a late recorder gets the last 1000
+  q.resource_limits().max_samples = 1000;
+  q.resource_limits().max_samples_per_instance = 1000;
+  q.resource_limits().allocated_samples = 16;
+  return q;
+}
+fdds::DataReaderQos run_event_reader() {
+  fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
+  q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+  q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
+  q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
+  q.history().depth = 1000;
+  q.resource_limits().max_samples = 1000;
+  q.resource_limits().max_samples_per_instance = 1000;
+  q.resource_limits().allocated_samples = 16;
+  return q;
+}
+fdds::DataWriterQos run_info_writer() { return controller_config_writer(); }
+fdds::DataReaderQos run_info_reader() { return controller_config_reader(); }
+
+fdds::DataReaderQos recorder_reader(fdds::DataReaderQos base) {
+  base.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
+  base.resource_limits().max_samples = kRecorderMaxSamples;
+  base.resource_limits().max_samples_per_instance = kRecorderMaxSamples;
+  base.resource_limits().max_instances = 64;
+  base.resource_limits().allocated_samples = 64;
+  return base;
+}
+
+}  // namespace qos
+}  // namespace tsmpc::dds

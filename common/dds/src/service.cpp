@@ -1,0 +1,103 @@
+#include <tsmpc/dds/service.hpp>
+
+#include <cstdio>
+#include <ctime>
+#include <iostream>
+
+namespace tsmpc::dds {
+
+void add_common_options(CLI::App& app, CommonOptions& o) {
+  app.set_config("--config", "", "Service config file (TOML/INI; keys are the long option names)");
+  app.add_option("--domain", o.domain, "DDS domain id")->check(CLI::Range(0, 232))->capture_default_str();
+  app.add_option("--mode", o.mode, "lockstep | realtime")
+      ->check(CLI::IsMember({"lockstep", "realtime"}))
+      ->capture_default_str();
+  app.add_option("--period", o.period_s, "Realtime wall-clock period in s (0 = the scenario's Ts)")
+      ->check(CLI::Range(0.0, 10.0))
+      ->capture_default_str();
+  app.add_option("--log-level", o.log_level, "trace|debug|info|warn|error|critical|off")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}))
+      ->capture_default_str();
+  app.add_option("--participant-lease-ms", o.lease_ms, "DDS participant lease (ms)")
+      ->check(CLI::Range(50, 60000))
+      ->capture_default_str();
+  app.add_option("--startup-timeout", o.startup_timeout_s, "Seconds to wait for the other services")
+      ->check(CLI::Range(0.1, 3600.0))
+      ->capture_default_str();
+  app.add_option("--exit-on-stop", o.exit_on_stop, "Exit when the plant publishes the stop event")
+      ->capture_default_str();
+}
+
+void parse_or_exit(CLI::App& app, int argc, char** argv) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    std::exit(app.exit(e));
+  } catch (const CLI::CallForAllHelp& e) {
+    std::exit(app.exit(e));
+  } catch (const CLI::Success& e) {
+    std::exit(app.exit(e));
+  } catch (const CLI::ParseError& e) {
+    std::cerr << app.get_name() << ": error: " << e.what() << "\n"
+              << "Run with --help for more information.\n";
+    std::exit(2);
+  }
+}
+
+ServiceContext::ServiceContext(std::string name, const CommonOptions& o, ShutdownSignal& sig)
+    : name_(std::move(name)), opts_(o), mode_(parse_mode(o.mode)), sig_(sig) {
+  log_ = make_logger(name_, o.log_level);
+  period_ = std::chrono::duration_cast<Period>(std::chrono::duration<double>(o.period_s));
+  qos::ParticipantTiming timing;
+  timing.lease = std::chrono::milliseconds(o.lease_ms);
+  timing.announcement = std::chrono::milliseconds(std::max(10, o.lease_ms / 5));
+  participant_ = Participant::create(o.domain, "tsmpc-" + name_, timing);
+  events_ = std::make_unique<Writer<tsmpc::msg::RunEvent>>(participant_, qos::run_event_writer());
+}
+
+ServiceContext::~ServiceContext() = default;
+
+void ServiceContext::event(tsmpc::msg::RunEventKind kind, uint32_t step, const std::string& text) {
+  tsmpc::msg::RunEvent e;
+  e.run_id(run_id_.substr(0, 64));
+  e.step(step);
+  e.kind(kind);
+  e.source(name_.substr(0, 32));
+  e.text(text.substr(0, 512));
+  events_->write(e);
+}
+
+void ServiceContext::refuse(const char* topic_name, uint32_t step, const std::string& reason) {
+  const uint64_t n = ++refused_;
+  if (n <= 20 || n % 1000 == 0)
+    log_->warn("refused {} sample (step {}): {} [{} refused so far]", topic_name, step, reason, n);
+  event(tsmpc::msg::RunEventKind::EVENT_REFUSED_MESSAGE, step, std::string(topic_name) + ": " + reason);
+}
+
+bool ServiceContext::wait_until(const std::function<bool()>& pred, const std::vector<fdds::Condition*>& conds,
+                                std::chrono::nanoseconds timeout) {
+  Waiter w;
+  w.attach(sig_.guard());
+  for (auto* c : conds) w.attach(*c);
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (!pred()) {
+    if (sig_.requested()) return false;
+    const auto left = deadline - std::chrono::steady_clock::now();
+    if (left <= std::chrono::nanoseconds(0)) return false;
+    w.wait(left);
+  }
+  return true;
+}
+
+void ServiceContext::flush() { events_->wait_acked(std::chrono::milliseconds(1000)); }
+
+std::string iso_now_utc() {
+  std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+}  // namespace tsmpc::dds
