@@ -1,0 +1,115 @@
+// The constrained local MPC: KKT of the real QPs of a run, the unconstrained limit, input handling.
+#include <gtest/gtest.h>
+
+#include "control/closed_loop.hpp"
+#include "qp/kkt.hpp"
+
+using namespace tsmpc::control;
+
+namespace {
+SystemConfig default_config() { return load_system_config(TSMPC_SOURCE_DIR "/deploy/config/paper-step.yaml"); }
+}  // namespace
+
+TEST(LocalMpc, EveryQpOfTheDefaultRunSatisfiesKkt) {
+  const SystemConfig cfg = default_config();
+  auto ctl = make_controllers(cfg, cfg.tuning);
+  CvodePlant plant(cfg.vehicle, cfg.integrator);
+  Vec6 x = cfg.scenario.x0, x_prev = x;
+  Vec3 u_prev = cfg.scenario.u_prev0;
+  int active_rows_seen = 0;
+  for (int k = 0; k < cfg.scenario.steps; ++k) {
+    const MpcInput in{x, x_prev, u_prev, cfg.scenario.reference_at(k)};
+    std::array<Vec3, kRegions> ul;
+    for (int j = 0; j < kRegions; ++j) {
+      LocalControl out;
+      ASSERT_EQ(ctl[j]->update(in, out), UpdateStatus::Ok) << "k=" << k << " region " << j + 1;
+      const auto& m = *ctl[j];
+      const auto rep = tsmpc::qp::check_kkt(m.hessian(), m.last_gradient(), m.constraint_matrix(), m.last_lower(),
+                                            m.last_upper(), m.solver().x(), m.solver().y());
+      EXPECT_LT(rep.max(), 1e-8) << "k=" << k << " region " << j + 1;
+      active_rows_seen += (m.solver().y().array() != 0.0).count();
+      ul[j] = out.u;
+    }
+    const BlendResult b = blend(memberships(cfg.premises, x).mu, ul, kAllRegions, u_prev);
+    x_prev = x;
+    x = plant.advance(x, b.u, cfg.scenario.Ts);
+    u_prev = b.u;
+  }
+  EXPECT_GT(active_rows_seen, 50);  // the default scenario really is constrained
+}
+
+TEST(LocalMpc, UnconstrainedLimitEqualsTheGainLaw) {
+  SystemConfig cfg = default_config();
+  cfg.bounds.u_min.setConstant(-1e6);
+  cfg.bounds.u_max.setConstant(1e6);
+  cfg.bounds.du_min.setConstant(-1e6);
+  cfg.bounds.du_max.setConstant(1e6);
+  cfg.bounds.x_min.setConstant(-std::numeric_limits<double>::infinity());
+  cfg.bounds.x_max.setConstant(std::numeric_limits<double>::infinity());
+  LocalMpc mpc(make_local_problem(cfg, cfg.tuning.regions[2]), cfg.qp);
+  mpc.activate();
+  EXPECT_EQ(mpc.num_soft_rows(), 0);
+  const UnconstrainedGains g = unconstrained_gains(mpc.augmented(), mpc.prediction(), cfg.tuning.regions[2].lambda);
+  MpcInput in;
+  in.x << 0.1, 0.2, -0.1, 0.05, 0.3, -0.1;
+  in.x_prev << 0.09, 0.19, -0.09, 0.04, 0.29, -0.08;
+  in.u_prev << 0.01, -0.02, 0.005;
+  in.y_des << 0.6, 0.5, 1.0;
+  LocalControl out;
+  ASSERT_EQ(mpc.update(in, out), UpdateStatus::Ok);
+  Eigen::VectorXd xa(kNa);
+  xa << in.x - in.x_prev, in.x[0], in.x[2], in.x[4];
+  const Eigen::Vector3d du = g.K_y * in.y_des - g.K_mpc * xa;
+  EXPECT_LT((out.du - du).norm(), 1e-10);
+  EXPECT_LT((out.u - (in.u_prev + du)).norm(), 1e-10);
+  EXPECT_EQ(out.iterations, 0);
+}
+
+TEST(LocalMpc, RespectsBoxesAndRejectsNaN) {
+  const SystemConfig cfg = default_config();
+  LocalMpc mpc(make_local_problem(cfg, cfg.tuning.regions[0]), cfg.qp);
+  MpcInput in;
+  in.y_des << 0.6, 0.5, 1.0;
+  LocalControl out;
+  EXPECT_EQ(mpc.update(in, out), UpdateStatus::NotActive);
+  mpc.activate();
+  ASSERT_EQ(mpc.update(in, out), UpdateStatus::Ok);
+  for (int i = 0; i < kNu; ++i) {
+    EXPECT_LE(out.du[i], cfg.bounds.du_max[i] + 1e-12);
+    EXPECT_GE(out.du[i], cfg.bounds.du_min[i] - 1e-12);
+  }
+  EXPECT_NEAR(out.du[0], cfg.bounds.du_max[0], 1e-12);  // large step: rate limit active
+  in.x[3] = std::numeric_limits<double>::quiet_NaN();
+  in.u_prev << 0.01, 0.02, 0.03;
+  EXPECT_EQ(mpc.update(in, out), UpdateStatus::RejectedInput);
+  EXPECT_EQ(out.du, Vec3::Zero());
+  EXPECT_EQ(out.u, in.u_prev);  // holds, never acts on the bad sample
+}
+
+TEST(LocalMpc, SoftStateBoundHoldsTheRateOfRoll) {
+  // Tighten |phi_dot| <= 0.2 rad/s: the closed loop must respect it up to a small soft violation.
+  SystemConfig cfg = default_config();
+  cfg.bounds.x_min[1] = -0.2;
+  cfg.bounds.x_max[1] = 0.2;
+  const ClosedLoopResult r = run_closed_loop(cfg, cfg.tuning);
+  double max_rate = 0;
+  for (const auto& s : r.steps) max_rate = std::max(max_rate, std::abs(s.x[1]));
+  const ClosedLoopResult free = run_closed_loop(default_config(), default_config().tuning);
+  double free_rate = 0;
+  for (const auto& s : free.steps) free_rate = std::max(free_rate, std::abs(s.x[1]));
+  EXPECT_GT(free_rate, 0.4);        // without the bound the roll rate goes well beyond 0.2
+  EXPECT_LT(max_rate, 0.2 * 1.05);  // the linear prediction is not the nonlinear plant: 5 % slack
+}
+
+TEST(LocalMpc, RejectsBadProblems) {
+  const SystemConfig cfg = default_config();
+  RegionTuning t = cfg.tuning.regions[0];
+  t.np = t.nc;
+  EXPECT_THROW(LocalMpc(make_local_problem(cfg, t), cfg.qp), std::invalid_argument);
+  t = cfg.tuning.regions[0];
+  t.lambda[4] = -1.0;
+  EXPECT_THROW(LocalMpc(make_local_problem(cfg, t), cfg.qp), std::invalid_argument);
+  t = cfg.tuning.regions[0];
+  t.lambda.conservativeResize(7);
+  EXPECT_THROW(LocalMpc(make_local_problem(cfg, t), cfg.qp), std::invalid_argument);
+}
