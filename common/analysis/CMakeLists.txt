@@ -1,0 +1,7 @@
+find_package(nlohmann_json REQUIRED)
+
+add_library(tsmpc_analysis STATIC record.cpp analyze.cpp writers.cpp plot.cpp)
+target_include_directories(tsmpc_analysis PUBLIC ${PROJECT_SOURCE_DIR}/common)
+target_link_libraries(tsmpc_analysis
+  PUBLIC tsmpc_recording tsmpc_metrics tsmpc_control
+  PRIVATE nlohmann_json::nlohmann_json tsmpc_warnings)

@@ -1,0 +1,216 @@
+#pragma once
+// Recorded-run analysis: the paper's performance indexes (tuning-and-metrics.md section 3) per
+// output channel, the loop's health, and the completeness of a run, computed from a run database
+// (common/recording) so in-process and distributed runs are analysed by the same code.
+//
+//   record_closed_loop  writes an in-process ClosedLoopResult into the recorder's schema
+//   analyze_run         RunReader + run id -> RunReport (indexes, health, completeness, series)
+//   compare_runs        several RunReports -> one table with the better value per row marked
+//   write_*             Markdown (any ostream), CSV and JSON files
+//   plot_*              PNG files drawn by gnuplot (a data file + a script, `gnuplot script`)
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <ostream>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "control/closed_loop.hpp"
+#include "control/config.hpp"
+#include "metrics/indexes.hpp"
+#include "recording/run_db.hpp"
+
+namespace tsmpc::analysis {
+
+/// Nothing could be analysed (unknown run, no samples, ...): the message says why.
+class AnalysisError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+inline constexpr int kChannels = 3;  // outputs phi, theta, psi paired with inputs u1..u3
+inline constexpr int kRegions = control::kRegions;
+
+// ---------------------------------------------------------------------------------------------
+// Recording an in-process run.
+
+struct RecordOptions {
+  std::string mode = "in-process";  ///< runs.mode
+  std::string started_at;           ///< empty: now
+  bool end_run = true;              ///< false leaves the run incomplete (as a killed recorder)
+  /// Swaps that were passed to run_closed_loop (ClosedLoopOptions::changes): each one adds a
+  /// controller_config row and a controller_change event; its controller id is
+  /// "<region's id>-s<step>".
+  std::vector<control::TuningChange> changes;
+  /// Tuning the run started with; cfg.tuning when not set.
+  std::optional<control::TuningSet> tuning;
+};
+
+/// The default controller ids: "<method>-r<region>" (region 1..4).
+std::array<std::string, kRegions> default_controller_ids(const control::TuningSet& tuning);
+
+/// Writes `result` as run `run_id` into `writer`, in the schema the recorder uses:
+///   runs         config_json = {"system_file", "mode", "steps", "ts", "tuning_method",
+///                "system_yaml": cfg.source_text} (the plant's RunInfo format)
+///   plant_state  x(k), u_prev = the command of step k-1 (u_prev0 at k = 0), y_des(k)
+///   membership   theta, mu, outside
+///   local_control one row per region: u, du, status = int(qp::QpStatus), iterations, solve_us
+///   command      u(k), regions_mask, degraded
+///   controller_config one row per region (method, nc, np, lambda as a JSON array), plus swaps
+///   events       start (step 0) and stop (step N, text = N) from source "in-process"
+/// Then flushes, and calls end_run() unless options.end_run is false.
+/// Throws std::logic_error if a run is already open in `writer`, std::runtime_error if a row
+/// was rejected (e.g. a duplicate run id).
+void record_closed_loop(const control::ClosedLoopResult& result, const control::SystemConfig& cfg,
+                        recording::RunWriter& writer, const std::string& run_id,
+                        const std::array<std::string, kRegions>& controller_ids,
+                        const RecordOptions& options = {});
+
+// ---------------------------------------------------------------------------------------------
+// Analysis.
+
+/// The time series of one run (aligned with plant_state steps; NaN where a row is missing).
+struct RunSeries {
+  std::vector<std::int64_t> step;
+  std::vector<double> t;
+  std::array<std::vector<double>, kChannels> y;     ///< phi, theta, psi = x1, x3, x5
+  std::array<std::vector<double>, kChannels> ydes;  ///< references
+  std::array<std::vector<double>, kChannels> u;     ///< blended command u(k) (command table)
+  std::array<std::vector<double>, kRegions> mu;     ///< memberships
+  /// local[j][i]: region j+1's command on channel i (the row of the controller that answered;
+  /// with several controllers per region, the last one in controller_id order).
+  std::array<std::array<std::vector<double>, kChannels>, kRegions> local;
+  std::array<std::vector<double>, kRegions> solve_us;  ///< every solve time of region j+1
+  std::optional<std::array<double, kChannels>> u_min, u_max;  ///< input bounds from the config
+};
+
+/// Indexes of one channel (output i with input u_i). NaN where an index is undefined (no rise,
+/// no settling, no step, no samples) with the reason in `note`.
+struct ChannelIndexes {
+  std::string output;  ///< "phi", "theta", "psi"
+  std::string input;   ///< "u1", "u2", "u3"
+  double y0 = 0, r = 0;
+  double rt = 0, st = 0, ov = 0, se = 0;
+  bool rose = false, settled = false;
+  double sdi = 0;  ///< the run's SDI (the same for every channel); NaN when unavailable
+  double varu = 0, cse = 0, cee = 0;
+  std::string note;
+};
+
+struct RegionHealth {
+  int region = 1;
+  metrics::Summary solve_us{0, 0, 0, 0, 0};  ///< n = 0 when the region never answered
+  std::map<std::string, std::int64_t> status_counts;  ///< qp::to_string(status) -> rows
+  std::int64_t not_solved = 0;                        ///< rows whose status is not Solved
+  std::vector<std::string> controller_ids;            ///< distinct ids seen in local_control
+  double spectral_radius = 0;  ///< rho(A - B K_mpc) of the controller used for SDI; NaN if none
+  std::string sdi_controller;  ///< controller_config row the radius was computed from
+};
+
+struct TableCount {
+  std::string table;
+  std::int64_t rows = 0;
+  std::int64_t expected = 0;  ///< from the plant_state steps (local_control: 4 per step)
+  bool ok() const { return rows >= expected; }
+};
+
+struct RunReport {
+  std::filesystem::path file;
+  recording::RunInfo info;
+  std::int64_t steps = 0;  ///< plant_state rows
+  double Ts = 0;           ///< from the config, else from the sample times
+  std::array<ChannelIndexes, kChannels> channels;
+
+  bool sdi_available = false;
+  std::string sdi_note;  ///< why SDI is unavailable, or how it was computed
+  double sdi = 0;        ///< NaN when unavailable
+
+  std::array<RegionHealth, kRegions> regions;
+  std::int64_t degraded_steps = 0;   ///< command rows with degraded = 1
+  std::int64_t outside_steps = 0;    ///< membership rows with outside = 1
+  std::int64_t deadline_misses = 0;  ///< events of kind "deadline_miss"
+  std::int64_t controller_changes = 0;  ///< events of kind "controller_change"
+  std::map<std::string, std::int64_t> event_counts;  ///< every kind
+
+  std::vector<TableCount> completeness;  ///< membership, local_control, command, events(start/stop)
+  bool complete = false;  ///< runs.complete and every table has its rows
+  std::vector<std::string> warnings;  ///< e.g. recording::incomplete_run_warning(run_id)
+
+  RunSeries series;
+};
+
+/// Analyses run `run_id` (empty: the last run by started_at). Throws AnalysisError when the
+/// database holds no runs, the run is unknown (the message lists the ids) or has no plant_state
+/// rows. An incomplete run is analysed and flagged (complete = false, warnings).
+RunReport analyze_run(const recording::RunReader& reader, const std::string& run_id = {});
+
+/// The spectral radius rho(A - B K_mpc) of one region's unconstrained closed loop (eq. 13-14).
+double closed_loop_spectral_radius(const control::SystemConfig& cfg, const control::RegionTuning& tuning);
+
+/// Parses a run's config_json: the plant's JSON with "system_yaml" (and "system_file" for the
+/// base directory of relative paths), or a bare SystemConfig YAML text. nullopt + `why` if not.
+std::optional<control::SystemConfig> config_of_run(const recording::RunInfo& info, std::string* why = nullptr);
+
+// ---------------------------------------------------------------------------------------------
+// Comparison.
+
+/// Index names in table order and the rule: lower is better except for SDI (higher is better).
+inline const std::array<const char*, 8> kIndexNames{"RT", "ST", "OV", "SE", "SDI", "VARU", "CSE", "CEE"};
+bool lower_is_better(const std::string& index);
+double index_value(const ChannelIndexes& c, const std::string& index);
+
+struct CompareRow {
+  std::string channel;  ///< "phi/u1"
+  std::string index;    ///< one of kIndexNames
+  std::vector<double> values;  ///< one per run
+  std::vector<bool> best;      ///< marked runs: the best finite value (every tie); none if all equal
+};
+
+struct Comparison {
+  std::vector<std::string> labels;  ///< one per run: "<file stem>:<run id>"
+  std::vector<CompareRow> rows;     ///< channel-major, kIndexNames order
+};
+
+Comparison compare_runs(const std::vector<RunReport>& reports);
+
+// ---------------------------------------------------------------------------------------------
+// Writers. Numbers are printed with 6 significant digits in Markdown, full precision in CSV/JSON;
+// NaN is "n/a" in Markdown, empty in CSV and null in JSON.
+
+void write_markdown(std::ostream& out, const RunReport& report);
+void write_markdown(std::ostream& out, const Comparison& cmp, const std::vector<RunReport>& reports);
+/// channel,output,input,y0,r,RT,ST,OV,SE,SDI,VARU,CSE,CEE,rose,settled,note
+void write_indexes_csv(const std::filesystem::path& file, const RunReport& report);
+/// region,n,median_us,p99_us,max_us,mean_us,not_solved,<status counts...>,spectral_radius
+void write_health_csv(const std::filesystem::path& file, const RunReport& report);
+/// channel,index,<label 1>,<label 1>_best,...
+void write_compare_csv(const std::filesystem::path& file, const Comparison& cmp);
+void write_json(const std::filesystem::path& file, const RunReport& report);
+void write_compare_json(const std::filesystem::path& file, const Comparison& cmp);
+
+// ---------------------------------------------------------------------------------------------
+// Plots (gnuplot, pngcairo terminal when available, else png). Each throws std::runtime_error
+// with gnuplot's message when gnuplot is missing or fails.
+
+struct PlotOptions {
+  int width = 1000, height = 750;  ///< pixels of every PNG
+  std::string gnuplot = "gnuplot";  ///< program (searched in PATH)
+};
+
+/// The report's plots, written into `dir`: outputs.png (Fig. 3), controls.png (Fig. 4),
+/// memberships.png, local_vs_blended.png, solve_times.png. Returns the files.
+std::vector<std::filesystem::path> plot_report(const RunReport& report, const std::filesystem::path& dir,
+                                               const PlotOptions& options = {});
+/// Overlays: compare_outputs.png, compare_controls.png.
+std::vector<std::filesystem::path> plot_compare(const std::vector<RunReport>& reports,
+                                                const std::vector<std::string>& labels,
+                                                const std::filesystem::path& dir, const PlotOptions& options = {});
+
+/// Throws std::invalid_argument when `output` is (or is the -wal/-shm/-journal of) one of the
+/// input databases, so an analysis never writes over what it reads.
+void ensure_not_input(const std::filesystem::path& output, const std::vector<std::filesystem::path>& inputs);
+
+}  // namespace tsmpc::analysis

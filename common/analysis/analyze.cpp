@@ -1,0 +1,310 @@
+// analyze_run: indexes, health and completeness of one recorded run.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <nlohmann/json.hpp>
+#include <unordered_map>
+
+#include "analysis/analysis.hpp"
+#include "control/prediction.hpp"
+#include "qp/dense_qp.hpp"
+
+namespace tsmpc::analysis {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr std::array<const char*, kChannels> kOutputs{"phi", "theta", "psi"};
+constexpr std::array<const char*, kChannels> kInputs{"u1", "u2", "u3"};
+
+std::string status_name(int status) {
+  if (status >= static_cast<int>(qp::QpStatus::Solved) && status <= static_cast<int>(qp::QpStatus::NotSetUp))
+    return qp::to_string(static_cast<qp::QpStatus>(status));
+  return "status " + std::to_string(status);
+}
+
+// lambda_json of a controller_config row: n_in*Nc values, or n_in values held over Nc.
+std::optional<control::RegionTuning> tuning_of(const recording::ControllerConfigRow& c, std::string& why) {
+  control::RegionTuning t;
+  t.region = c.region;
+  t.nc = c.nc;
+  t.np = c.np;
+  try {
+    const auto j = nlohmann::json::parse(c.lambda_json);
+    const auto v = j.get<std::vector<double>>();
+    Eigen::VectorXd l = Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+    if (l.size() == control::kNu && c.nc > 1) l = l.replicate(c.nc, 1).eval();
+    t.lambda = l;
+    control::validate(t);
+  } catch (const std::exception& e) {
+    why = "controller " + c.controller_id + " (region " + std::to_string(c.region) + "): " + e.what();
+    return std::nullopt;
+  }
+  return t;
+}
+
+}  // namespace
+
+std::optional<control::SystemConfig> config_of_run(const recording::RunInfo& info, std::string* why) {
+  auto fail = [&](const std::string& w) -> std::optional<control::SystemConfig> {
+    if (why) *why = w;
+    return std::nullopt;
+  };
+  std::string yaml = info.config_json, source = "run " + info.run_id + " config_json", base = ".";
+  const auto j = nlohmann::json::parse(info.config_json, nullptr, false);
+  if (!j.is_discarded() && j.is_object()) {
+    if (j.value("system_yaml_truncated", false))
+      return fail("the run's config_json holds no system YAML (it was truncated by the plant)");
+    if (!j.contains("system_yaml") || !j["system_yaml"].is_string())
+      return fail("the run's config_json has no \"system_yaml\" text");
+    yaml = j["system_yaml"].get<std::string>();
+    if (j.contains("system_file") && j["system_file"].is_string()) {
+      const std::filesystem::path f = j["system_file"].get<std::string>();
+      if (!f.empty()) {
+        source = f.string() + " (from run " + info.run_id + ")";
+        if (f.has_parent_path()) base = f.parent_path().string();
+      }
+    }
+  }
+  if (yaml.empty()) return fail("the run's config_json is empty");
+  try {
+    return control::parse_system_config(yaml, source, base);
+  } catch (const std::exception& e) {
+    return fail(std::string("cannot parse the run's configuration: ") + e.what());
+  }
+}
+
+double closed_loop_spectral_radius(const control::SystemConfig& cfg, const control::RegionTuning& tuning) {
+  const control::LocalMpcProblem prob = control::make_local_problem(cfg, tuning);
+  const control::AugmentedModel a = control::augment(prob.model);
+  const control::PredictionMatrices p = control::prediction_matrices(a, tuning.np, tuning.nc);
+  return control::unconstrained_gains(a, p, tuning.lambda).spectral_radius;
+}
+
+RunReport analyze_run(const recording::RunReader& reader, const std::string& run_id_in) {
+  const std::string file = reader.file().string();
+  const auto runs = reader.runs();
+  if (runs.empty()) throw AnalysisError(file + ": no runs recorded (empty run database)");
+  std::string run_id = run_id_in.empty() ? runs.back().run_id : run_id_in;
+  const auto info = reader.find_run(run_id);
+  if (!info) {
+    std::string ids;
+    for (const auto& r : runs) ids += (ids.empty() ? "" : ", ") + r.run_id;
+    throw AnalysisError(file + ": no run '" + run_id + "' (runs: " + ids + ")");
+  }
+
+  RunReport rep;
+  rep.file = reader.file();
+  rep.info = *info;
+  const auto ps = reader.plant_state(run_id);
+  if (ps.empty()) throw AnalysisError(file + ": run " + run_id + " has no plant_state rows: nothing to analyse");
+  const auto mem = reader.membership(run_id);
+  const auto loc = reader.local_control(run_id);
+  const auto cmd = reader.commands(run_id);
+  const auto ccf = reader.controller_configs(run_id);
+  const auto ev = reader.events(run_id);
+  const auto n = static_cast<std::int64_t>(ps.size());
+  rep.steps = n;
+
+  // --- configuration (for Ts, bounds and SDI)
+  std::string cfg_why;
+  const auto cfg = config_of_run(rep.info, &cfg_why);
+  std::optional<std::int64_t> planned_steps;
+  {
+    const auto j = nlohmann::json::parse(rep.info.config_json, nullptr, false);
+    if (!j.is_discarded() && j.is_object() && j.contains("steps") && j["steps"].is_number_integer())
+      planned_steps = j["steps"].get<std::int64_t>();
+    if (cfg)
+      rep.Ts = cfg->scenario.Ts;
+    else if (!j.is_discarded() && j.is_object() && j.contains("ts") && j["ts"].is_number())
+      rep.Ts = j["ts"].get<double>();
+  }
+  if (!(rep.Ts > 0) && n >= 2) rep.Ts = (ps.back().t - ps.front().t) / static_cast<double>(n - 1);
+
+  // --- series
+  RunSeries& s = rep.series;
+  std::unordered_map<std::int64_t, std::size_t> index;
+  for (std::size_t k = 0; k < ps.size(); ++k) {
+    index[ps[k].step] = k;
+    s.step.push_back(ps[k].step);
+    s.t.push_back(ps[k].t);
+    for (int i = 0; i < kChannels; ++i) {
+      s.y[i].push_back(ps[k].x[2 * i]);
+      s.ydes[i].push_back(ps[k].ydes[i]);
+    }
+  }
+  const std::size_t N = ps.size();
+  for (auto& v : s.u) v.assign(N, kNaN);
+  for (auto& v : s.mu) v.assign(N, kNaN);
+  for (auto& r : s.local)
+    for (auto& v : r) v.assign(N, kNaN);
+  for (const auto& c : cmd)
+    if (auto it = index.find(c.step); it != index.end())
+      for (int i = 0; i < kChannels; ++i) s.u[i][it->second] = c.u[i];
+  for (const auto& m : mem) {
+    if (m.outside) ++rep.outside_steps;
+    if (auto it = index.find(m.step); it != index.end())
+      for (int j = 0; j < kRegions; ++j) s.mu[j][it->second] = m.mu[j];
+  }
+  std::array<std::string, kRegions> last_controller;
+  std::array<std::int64_t, kRegions> last_controller_step;
+  last_controller_step.fill(-1);
+  for (int j = 0; j < kRegions; ++j) rep.regions[j].region = j + 1;
+  for (const auto& l : loc) {
+    if (l.region < 1 || l.region > kRegions) continue;
+    const int j = l.region - 1;
+    auto& h = rep.regions[j];
+    s.solve_us[j].push_back(l.solve_us);
+    ++h.status_counts[status_name(l.status)];
+    if (l.status != static_cast<int>(qp::QpStatus::Solved)) ++h.not_solved;
+    if (std::find(h.controller_ids.begin(), h.controller_ids.end(), l.controller_id) == h.controller_ids.end())
+      h.controller_ids.push_back(l.controller_id);
+    if (l.step >= last_controller_step[j]) {
+      last_controller_step[j] = l.step;
+      last_controller[j] = l.controller_id;
+    }
+    if (auto it = index.find(l.step); it != index.end())
+      for (int i = 0; i < kChannels; ++i) s.local[j][i][it->second] = l.u[i];
+  }
+  for (int j = 0; j < kRegions; ++j)
+    if (!s.solve_us[j].empty()) rep.regions[j].solve_us = metrics::summarize(s.solve_us[j]);
+  if (cfg) {
+    std::array<double, kChannels> lo{}, hi{};
+    for (int i = 0; i < kChannels; ++i) {
+      lo[i] = cfg->bounds.u_min[i];
+      hi[i] = cfg->bounds.u_max[i];
+    }
+    s.u_min = lo;
+    s.u_max = hi;
+  }
+
+  // --- health
+  for (const auto& c : cmd)
+    if (c.degraded) ++rep.degraded_steps;
+  for (const auto& e : ev) ++rep.event_counts[e.kind];
+  auto count = [&](const char* k) {
+    const auto it = rep.event_counts.find(k);
+    return it == rep.event_counts.end() ? std::int64_t{0} : it->second;
+  };
+  rep.deadline_misses = count("deadline_miss");
+  rep.controller_changes = count("controller_change");
+
+  // --- SDI from the config's vertex models and the controller_config rows
+  std::array<double, kRegions> rho;
+  rho.fill(kNaN);
+  if (!cfg) {
+    rep.sdi_note = "SDI unavailable: " + cfg_why;
+  } else {
+    std::string why;
+    bool ok = true;
+    std::vector<std::string> from_config;
+    for (int j = 0; j < kRegions && ok; ++j) {
+      // The controller that answered last in this region; else the strongest, latest config row.
+      const recording::ControllerConfigRow* pick = nullptr;
+      for (const auto& c : ccf)
+        if (c.region == j + 1 && c.controller_id == last_controller[j]) pick = &c;
+      if (!pick)
+        for (const auto& c : ccf)
+          if (c.region == j + 1 && (!pick || c.strength > pick->strength ||
+                                    (c.strength == pick->strength && c.received_step >= pick->received_step)))
+            pick = &c;
+      std::optional<control::RegionTuning> t;
+      if (pick) {
+        t = tuning_of(*pick, why);
+        rep.regions[j].sdi_controller = pick->controller_id;
+      } else {
+        t = cfg->tuning.regions[j];
+        rep.regions[j].sdi_controller = "(config tuning)";
+        from_config.push_back(std::to_string(j + 1));
+      }
+      if (!t) {
+        ok = false;
+        break;
+      }
+      try {
+        rho[j] = closed_loop_spectral_radius(*cfg, *t);
+      } catch (const std::exception& e) {
+        why = "region " + std::to_string(j + 1) + ": " + e.what();
+        ok = false;
+      }
+    }
+    if (ok) {
+      rep.sdi_available = true;
+      rep.sdi = metrics::stability_degree_index(rho);
+      rep.sdi_note = "SDI = 100 (1 - max_j rho(A_j - B_j K_mpc,j)) from the run's configuration and controller_config rows";
+      if (!from_config.empty()) {
+        std::string r;
+        for (const auto& x : from_config) r += (r.empty() ? "" : ",") + x;
+        rep.sdi_note += "; regions " + r + " have no controller_config row: the configuration's tuning was used";
+      }
+    } else {
+      rep.sdi_note = "SDI unavailable: " + why;
+    }
+  }
+  if (!rep.sdi_available) rep.sdi = kNaN;
+  for (int j = 0; j < kRegions; ++j) rep.regions[j].spectral_radius = rho[j];
+
+  // --- indexes per channel
+  for (int i = 0; i < kChannels; ++i) {
+    ChannelIndexes& c = rep.channels[i];
+    c.output = kOutputs[i];
+    c.input = kInputs[i];
+    c.y0 = s.y[i].front();
+    c.r = s.ydes[i].back();
+    c.sdi = rep.sdi;
+    try {
+      const auto st = metrics::step_indexes(s.y[i], rep.Ts, c.y0, c.r);
+      c.rt = st.rise_time;
+      c.st = st.settling_time;
+      c.ov = st.overshoot_pct;
+      c.se = st.static_error;
+      c.rose = st.rose;
+      c.settled = st.settled;
+      if (!st.rose) c.note = "never reaches 90 % of the step";
+      else if (!st.settled) c.note = "not settled within the record";
+    } catch (const std::exception& e) {
+      c.rt = c.st = c.ov = kNaN;
+      c.se = std::abs(c.r - s.y[i].back());
+      c.note = std::string("step indexes undefined: ") + e.what();
+    }
+    std::vector<double> u;
+    for (const auto& r : cmd) u.push_back(r.u[i]);
+    if (u.empty()) {
+      c.varu = c.cse = c.cee = kNaN;
+      c.note += std::string(c.note.empty() ? "" : "; ") + "no command rows";
+    } else {
+      try {
+        const auto ci = metrics::control_indexes(u, rep.Ts, ps.front().u_prev[i]);
+        c.varu = ci.varu;
+        c.cse = ci.cse;
+        c.cee = ci.cee;
+      } catch (const std::exception& e) {
+        c.varu = c.cse = c.cee = kNaN;
+        c.note += std::string(c.note.empty() ? "" : "; ") + "control indexes undefined: " + e.what();
+      }
+    }
+  }
+
+  // --- completeness
+  const std::int64_t starts = count("start"), stops = count("stop");
+  rep.completeness = {
+      {"plant_state", n, planned_steps ? *planned_steps : n},
+      {"membership", static_cast<std::int64_t>(mem.size()), n},
+      {"local_control", static_cast<std::int64_t>(loc.size()), n * kRegions},
+      {"command", static_cast<std::int64_t>(cmd.size()), n},
+      {"controller_config", static_cast<std::int64_t>(ccf.size()), kRegions},
+      {"events(start+stop)", (starts > 0 ? 1 : 0) + (stops > 0 ? 1 : 0), 2},
+  };
+  rep.complete = rep.info.complete;
+  if (!rep.info.complete) rep.warnings.push_back(recording::incomplete_run_warning(run_id));
+  for (const auto& t : rep.completeness)
+    if (!t.ok()) {
+      rep.complete = false;
+      rep.warnings.push_back("table " + t.table + " of run " + run_id + " has " + std::to_string(t.rows) +
+                             " rows, expected " + std::to_string(t.expected));
+    }
+  if (!rep.sdi_available) rep.warnings.push_back(rep.sdi_note);
+  return rep;
+}
+
+}  // namespace tsmpc::analysis

@@ -1,0 +1,293 @@
+// Plots drawn by gnuplot: this file writes data files and a script into a private temporary
+// directory, runs `gnuplot script` (posix_spawnp, no shell) and checks its exit status.
+#include <fcntl.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <mutex>
+#include <sstream>
+
+#include "analysis/analysis.hpp"
+
+extern char** environ;
+
+namespace tsmpc::analysis {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+// A private temporary directory, removed on destruction.
+class TempDir {
+ public:
+  TempDir() {
+    static std::atomic<unsigned> counter{0};
+    for (int attempt = 0; attempt < 100; ++attempt) {
+      path_ = fs::temp_directory_path() /
+              ("tsmpc-plot-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
+      if (fs::create_directory(path_)) return;
+    }
+    throw std::runtime_error("cannot create a temporary directory for gnuplot");
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
+// gnuplot single-quoted string: '' is a literal quote.
+std::string q(const std::string& s) {
+  std::string o = "'";
+  for (char c : s) o += c == '\'' ? std::string("''") : std::string(1, c);
+  return o + "'";
+}
+
+std::string num(double v) {
+  if (!std::isfinite(v)) return "NaN";
+  char b[40];
+  std::snprintf(b, sizeof b, "%.17g", v);
+  return b;
+}
+
+int spawn_wait(const std::string& program, const std::vector<std::string>& args, const fs::path& log) {
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+  posix_spawn_file_actions_addopen(&fa, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, STDOUT_FILENO, STDERR_FILENO);
+  std::vector<std::string> all{program};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : all) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  const int rc = posix_spawnp(&pid, program.c_str(), &fa, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  if (rc != 0) return -1;
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0)
+    if (errno != EINTR) return -1;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+}
+
+std::string read_all(const fs::path& p) {
+  std::ifstream f(p);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+// pngcairo when gnuplot has it, else png (checked once per program).
+std::string terminal(const PlotOptions& o) {
+  static std::mutex mu;
+  static std::map<std::string, std::string> cache;
+  std::lock_guard lock(mu);
+  if (auto it = cache.find(o.gnuplot); it != cache.end()) return it->second;
+  TempDir tmp;
+  const fs::path script = tmp.path() / "probe.gp";
+  std::ofstream(script) << "set terminal pngcairo\n";
+  const int rc = spawn_wait(o.gnuplot, {script.string()}, tmp.path() / "probe.log");
+  if (rc < 0) throw std::runtime_error("cannot run '" + o.gnuplot + "' (is gnuplot installed and in PATH?)");
+  return cache[o.gnuplot] = rc == 0 ? "pngcairo" : "png";
+}
+
+// Runs one script; `body` plots into `png`.
+void run_gnuplot(const PlotOptions& o, const TempDir& tmp, const fs::path& png, const std::string& body,
+                 const std::string& name) {
+  const std::string term = terminal(o);
+  const fs::path script = tmp.path() / (name + ".gp");
+  {
+    std::ofstream f(script);
+    f << "set terminal " << term << " size " << o.width << "," << o.height
+      << (term == "pngcairo" ? " font 'Sans,10'" : "") << " noenhanced\n"
+      << "set output " << q(fs::absolute(png).string()) << "\n"
+      << "set datafile missing 'NaN'\nset grid\nset key outside right top\n"
+      << body << "unset multiplot\nset output\n";
+    if (!f) throw std::runtime_error(script.string() + ": cannot write");
+  }
+  const fs::path log = tmp.path() / (name + ".log");
+  const int rc = spawn_wait(o.gnuplot, {script.string()}, log);
+  if (rc < 0) throw std::runtime_error("cannot run '" + o.gnuplot + "' (is gnuplot installed and in PATH?)");
+  if (rc != 0) throw std::runtime_error("gnuplot failed on " + png.filename().string() + " (exit " +
+                                        std::to_string(rc) + "): " + read_all(log));
+  if (!fs::exists(png) || fs::file_size(png) == 0)
+    throw std::runtime_error("gnuplot wrote no " + png.string() + ": " + read_all(log));
+}
+
+constexpr std::array<const char*, kChannels> kOut{"phi", "theta", "psi"};
+constexpr std::array<const char*, kChannels> kIn{"u1 (tau_phi)", "u2 (tau_theta)", "u3 (tau_psi)"};
+
+// Columns: 1 t | 2-4 y | 5-7 ydes | 8-10 u | 11-14 mu | 15-26 local u (region-major).
+fs::path write_series(const RunSeries& s, const fs::path& file) {
+  std::ofstream f(file);
+  f << "# t y1 y2 y3 ydes1 ydes2 ydes3 u1 u2 u3 mu1 mu2 mu3 mu4 local(j,i)\n";
+  for (std::size_t k = 0; k < s.t.size(); ++k) {
+    f << num(s.t[k]);
+    for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.y[i][k]);
+    for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.ydes[i][k]);
+    for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.u[i][k]);
+    for (int j = 0; j < kRegions; ++j) f << ' ' << num(s.mu[j][k]);
+    for (int j = 0; j < kRegions; ++j)
+      for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.local[j][i][k]);
+    f << '\n';
+  }
+  if (!f) throw std::runtime_error(file.string() + ": cannot write");
+  return file;
+}
+
+std::string layout(const std::string& title) {
+  return "set multiplot layout 3,1 title " + q(title) + "\nset lmargin 12\nset rmargin 22\n";
+}
+
+std::string bounds_lines(const RunSeries& s, int i) {
+  if (!s.u_min || !s.u_max) return "";
+  return ", " + num((*s.u_min)[i]) + " w l dt 3 lw 1.5 lc rgb 'red' t 'u_min', " + num((*s.u_max)[i]) +
+         " w l dt 3 lw 1.5 lc rgb 'red' t 'u_max'";
+}
+
+std::string yrange_for_bounds(const RunSeries& s, int i) {
+  if (!s.u_min || !s.u_max) return "set autoscale y\n";
+  const double lo = (*s.u_min)[i], hi = (*s.u_max)[i];
+  if (!std::isfinite(lo) || !std::isfinite(hi)) return "set autoscale y\n";
+  const double pad = 0.1 * (hi - lo);
+  return "set yrange [" + num(lo - pad) + ":" + num(hi + pad) + "]\n";
+}
+
+}  // namespace
+
+std::vector<fs::path> plot_report(const RunReport& r, const fs::path& dir, const PlotOptions& o) {
+  fs::create_directories(dir);
+  TempDir tmp;
+  const RunSeries& s = r.series;
+  const std::string data = q(write_series(s, tmp.path() / "series.dat").string());
+  const std::string id = r.info.run_id;
+  std::vector<fs::path> out;
+
+  {  // outputs with references (Fig. 3)
+    std::ostringstream b;
+    b << layout("Outputs and references, run " + id) << "set xlabel 't [s]'\n";
+    for (int i = 0; i < kChannels; ++i)
+      b << "set ylabel " << q(std::string(kOut[i]) + " [rad]") << "\nplot " << data << " u 1:" << 2 + i
+        << " w l lw 2 t " << q(kOut[i]) << ", " << data << " u 1:" << 5 + i << " w l dt 2 lw 1.5 lc rgb 'black' t "
+        << q(std::string(kOut[i]) + "_des") << "\n";
+    out.push_back(dir / "outputs.png");
+    run_gnuplot(o, tmp, out.back(), b.str(), "outputs");
+  }
+  {  // control signals with bounds (Fig. 4)
+    std::ostringstream b;
+    b << layout("Control signals and bounds, run " + id) << "set xlabel 't [s]'\n";
+    for (int i = 0; i < kChannels; ++i)
+      b << yrange_for_bounds(s, i) << "set ylabel " << q(std::string(kIn[i]) + " [N m]") << "\nplot " << data
+        << " u 1:" << 8 + i << " w steps lw 2 t " << q(std::string("u") + std::to_string(i + 1))
+        << bounds_lines(s, i) << "\n";
+    out.push_back(dir / "controls.png");
+    run_gnuplot(o, tmp, out.back(), b.str(), "controls");
+  }
+  {  // memberships
+    std::ostringstream b;
+    b << "set title " << q("Memberships, run " + id) << "\nset xlabel 't [s]'\nset ylabel 'mu'\nset yrange [-0.05:1.05]\nplot ";
+    for (int j = 0; j < kRegions; ++j)
+      b << (j ? ", " : "") << data << " u 1:" << 11 + j << " w l lw 2 t " << q("mu" + std::to_string(j + 1) + " (OA" + std::to_string(j + 1) + ")");
+    b << "\n";
+    out.push_back(dir / "memberships.png");
+    run_gnuplot(o, tmp, out.back(), b.str(), "memberships");
+  }
+  {  // local versus blended commands
+    std::ostringstream b;
+    b << layout("Local versus blended commands, run " + id) << "set xlabel 't [s]'\n";
+    for (int i = 0; i < kChannels; ++i) {
+      b << "set ylabel " << q(std::string(kIn[i]) + " [N m]") << "\nplot ";
+      for (int j = 0; j < kRegions; ++j)
+        b << data << " u 1:" << 15 + 3 * j + i << " w steps lw 1 t " << q("OA" + std::to_string(j + 1)) << ", ";
+      b << data << " u 1:" << 8 + i << " w steps lw 2.5 lc rgb 'black' t 'blended'\n";
+    }
+    out.push_back(dir / "local_vs_blended.png");
+    run_gnuplot(o, tmp, out.back(), b.str(), "local");
+  }
+  {  // solve-time histogram, bins computed here
+    std::vector<double> all;
+    for (const auto& v : s.solve_us) all.insert(all.end(), v.begin(), v.end());
+    std::ostringstream b;
+    b << "set title " << q("QP solve times, run " + id) << "\nset xlabel 'solve time [us]'\nset ylabel 'solves'\n";
+    if (all.empty()) {
+      b << "set label 1 'no solve times recorded' at graph 0.5,0.5 center\nset xrange [0:1]\nset yrange [0:1]\n"
+           "plot -1 notitle\n";
+    } else {
+      const int bins = 40;
+      const double lo = *std::min_element(all.begin(), all.end());
+      double hi = *std::max_element(all.begin(), all.end());
+      if (!(hi > lo)) hi = lo + 1;
+      const double w = (hi - lo) / bins;
+      std::vector<std::array<long, kRegions>> count(bins, std::array<long, kRegions>{});
+      for (int j = 0; j < kRegions; ++j)
+        for (double v : s.solve_us[j]) ++count[std::clamp(static_cast<int>((v - lo) / w), 0, bins - 1)][j];
+      const fs::path hist = tmp.path() / "hist.dat";
+      {
+        std::ofstream f(hist);
+        for (int k = 0; k < bins; ++k) {
+          f << num(lo + (k + 0.5) * w);
+          for (int j = 0; j < kRegions; ++j) f << ' ' << count[k][j];
+          f << '\n';
+        }
+      }
+      b << "set style fill transparent solid 0.35 noborder\nset boxwidth " << num(w) << " absolute\nplot ";
+      for (int j = 0; j < kRegions; ++j)
+        b << (j ? ", " : "") << q(hist.string()) << " u 1:" << 2 + j << " w boxes t " << q("OA" + std::to_string(j + 1));
+      b << "\n";
+    }
+    out.push_back(dir / "solve_times.png");
+    run_gnuplot(o, tmp, out.back(), b.str(), "solve_times");
+  }
+  return out;
+}
+
+std::vector<fs::path> plot_compare(const std::vector<RunReport>& reports, const std::vector<std::string>& labels,
+                                   const fs::path& dir, const PlotOptions& o) {
+  if (reports.empty()) throw std::invalid_argument("plot_compare: no runs");
+  fs::create_directories(dir);
+  TempDir tmp;
+  std::vector<std::string> data;
+  for (std::size_t k = 0; k < reports.size(); ++k)
+    data.push_back(q(write_series(reports[k].series, tmp.path() / ("run" + std::to_string(k) + ".dat")).string()));
+  auto label = [&](std::size_t k) { return k < labels.size() ? labels[k] : reports[k].info.run_id; };
+  std::vector<fs::path> out;
+  {
+    std::ostringstream b;
+    b << layout("Outputs of " + std::to_string(reports.size()) + " runs") << "set xlabel 't [s]'\n";
+    for (int i = 0; i < kChannels; ++i) {
+      b << "set ylabel " << q(std::string(kOut[i]) + " [rad]") << "\nplot ";
+      for (std::size_t k = 0; k < reports.size(); ++k)
+        b << data[k] << " u 1:" << 2 + i << " w l lw 2 t " << q(label(k)) << ", ";
+      b << data[0] << " u 1:" << 5 + i << " w l dt 2 lw 1.5 lc rgb 'black' t " << q(std::string(kOut[i]) + "_des") << "\n";
+    }
+    out.push_back(dir / "compare_outputs.png");
+    run_gnuplot(o, tmp, out.back(), b.str(), "compare_outputs");
+  }
+  {
+    std::ostringstream b;
+    b << layout("Control signals of " + std::to_string(reports.size()) + " runs") << "set xlabel 't [s]'\n";
+    for (int i = 0; i < kChannels; ++i) {
+      b << yrange_for_bounds(reports[0].series, i) << "set ylabel " << q(std::string(kIn[i]) + " [N m]") << "\nplot ";
+      for (std::size_t k = 0; k < reports.size(); ++k)
+        b << (k ? ", " : "") << data[k] << " u 1:" << 8 + i << " w steps lw 2 t " << q(label(k));
+      b << bounds_lines(reports[0].series, i) << "\n";
+    }
+    out.push_back(dir / "compare_controls.png");
+    run_gnuplot(o, tmp, out.back(), b.str(), "compare_controls");
+  }
+  return out;
+}
+
+}  // namespace tsmpc::analysis

@@ -1,0 +1,133 @@
+// record_closed_loop: an in-process run written in the recorder's schema.
+#include <nlohmann/json.hpp>
+
+#include "analysis/analysis.hpp"
+
+namespace tsmpc::analysis {
+
+namespace {
+
+std::string lambda_json(const Eigen::VectorXd& lambda) {
+  std::vector<double> v(lambda.data(), lambda.data() + lambda.size());
+  return nlohmann::json(v).dump();
+}
+
+template <int N>
+std::array<double, N> arr(const Eigen::Matrix<double, N, 1>& v) {
+  std::array<double, N> a{};
+  for (int i = 0; i < N; ++i) a[i] = v[i];
+  return a;
+}
+
+}  // namespace
+
+std::array<std::string, kRegions> default_controller_ids(const control::TuningSet& tuning) {
+  std::array<std::string, kRegions> ids;
+  for (int j = 0; j < kRegions; ++j) ids[j] = tuning.method + "-r" + std::to_string(j + 1);
+  return ids;
+}
+
+void record_closed_loop(const control::ClosedLoopResult& result, const control::SystemConfig& cfg,
+                        recording::RunWriter& writer, const std::string& run_id,
+                        const std::array<std::string, kRegions>& controller_ids, const RecordOptions& options) {
+  const control::TuningSet& tuning = options.tuning ? *options.tuning : cfg.tuning;
+  const auto n = static_cast<std::int64_t>(result.steps.size());
+
+  recording::RunInfo info;
+  info.run_id = run_id;
+  info.started_at = options.started_at;
+  info.mode = options.mode;
+  info.scenario = cfg.scenario.name;
+  const nlohmann::json cj = {{"system_file", cfg.source},        {"mode", options.mode},
+                             {"steps", n},                       {"ts", cfg.scenario.Ts},
+                             {"period", 0.0},                    {"tuning_method", tuning.method},
+                             {"system_yaml", cfg.source_text}};
+  info.config_json = cj.dump();
+  writer.begin_run(info);
+
+  const std::string source = "in-process";
+  writer.push(recording::EventRow{0, "start", source, "in-process closed loop, " + std::to_string(n) + " steps"});
+
+  for (int j = 0; j < kRegions; ++j) {
+    const auto& t = tuning.regions[j];
+    recording::ControllerConfigRow c;
+    c.region = j + 1;
+    c.controller_id = controller_ids[j];
+    c.method = tuning.method;
+    c.nc = t.nc;
+    c.np = t.np;
+    c.lambda_json = lambda_json(t.lambda);
+    c.strength = 0;
+    c.received_step = 0;
+    writer.push(c);
+  }
+
+  std::array<std::string, kRegions> active = controller_ids;
+  for (std::int64_t k = 0; k < n; ++k) {
+    const auto& s = result.steps[static_cast<std::size_t>(k)];
+    for (const auto& ch : options.changes) {
+      if (ch.step != k) continue;
+      const int j = ch.tuning.region - 1;
+      if (j < 0 || j >= kRegions) throw std::invalid_argument("RecordOptions.changes: region out of range 1..4");
+      active[j] = controller_ids[j] + "-s" + std::to_string(k);
+      recording::ControllerConfigRow c;
+      c.region = ch.tuning.region;
+      c.controller_id = active[j];
+      c.method = tuning.method;
+      c.nc = ch.tuning.nc;
+      c.np = ch.tuning.np;
+      c.lambda_json = lambda_json(ch.tuning.lambda);
+      c.strength = 0;
+      c.received_step = k;
+      writer.push(c);
+      writer.push(recording::EventRow{k, "controller_change", source,
+                                      "region " + std::to_string(j + 1) + " -> " + active[j]});
+    }
+
+    recording::PlantStateRow p;
+    p.step = s.step;
+    p.t = s.t;
+    p.x = arr<6>(s.x);
+    // u_prev = the command of the previous step (the scenario's u(-1) at k = 0)
+    p.u_prev = k == 0 ? arr<3>(cfg.scenario.u_prev0) : arr<3>(result.steps[static_cast<std::size_t>(k - 1)].blend.u);
+    p.ydes = arr<3>(s.y_des);
+    writer.push(p);
+
+    recording::MembershipRow m;
+    m.step = s.step;
+    m.theta1 = s.mem.theta[0];
+    m.theta2 = s.mem.theta[1];
+    m.mu = s.mem.mu;
+    m.outside = s.mem.outside();
+    writer.push(m);
+
+    for (int j = 0; j < kRegions; ++j) {
+      const auto& l = s.local[j];
+      recording::LocalControlRow r;
+      r.step = s.step;
+      r.region = j + 1;
+      r.controller_id = active[j];
+      r.u = arr<3>(l.u);
+      r.du = arr<3>(l.du);
+      r.status = static_cast<int>(l.qp_status);
+      r.iterations = l.iterations;
+      r.solve_us = l.solve_us;
+      writer.push(r);
+    }
+
+    recording::CommandRow c;
+    c.step = s.step;
+    c.u = arr<3>(s.blend.u);
+    c.regions_mask = s.blend.regions_mask;
+    c.degraded = s.blend.degraded;
+    writer.push(c);
+  }
+  writer.push(recording::EventRow{n, "stop", source, std::to_string(n)});
+  const auto st = writer.flush();
+  if (st.rows_failed > 0)
+    throw std::runtime_error("record_closed_loop: " + std::to_string(st.rows_failed) +
+                             " rows rejected: " + writer.last_error());
+  if (options.end_run) writer.end_run();
+}
+
+}  // namespace tsmpc::analysis

@@ -1,0 +1,307 @@
+// Comparison, Markdown, CSV and JSON writers.
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+
+#include "analysis/analysis.hpp"
+
+namespace tsmpc::analysis {
+
+namespace {
+
+std::string md_num(double v) {
+  if (!std::isfinite(v)) return "n/a";
+  char b[32];
+  std::snprintf(b, sizeof b, "%.6g", v);
+  return b;
+}
+
+std::string csv_num(double v) {
+  if (!std::isfinite(v)) return "";
+  char b[40];
+  std::snprintf(b, sizeof b, "%.17g", v);
+  return b;
+}
+
+std::string csv_field(const std::string& s) {
+  if (s.find_first_of(",\"\n\r") == std::string::npos) return s;
+  std::string q = "\"";
+  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
+std::string md_cell(const std::string& s) {
+  std::string o;
+  for (char c : s) o += c == '|' ? std::string("\\|") : std::string(1, c);
+  return o;
+}
+
+nlohmann::json jnum(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
+std::ofstream open_out(const std::filesystem::path& file) {
+  std::ofstream f(file, std::ios::trunc);
+  if (!f) throw std::runtime_error(file.string() + ": cannot write");
+  return f;
+}
+
+void close_out(std::ofstream& f, const std::filesystem::path& file) {
+  f.flush();
+  if (!f) throw std::runtime_error(file.string() + ": write failed");
+}
+
+const char* unit(const std::string& index) {
+  if (index == "RT" || index == "ST") return "s";
+  if (index == "OV" || index == "SDI") return "%";
+  if (index == "SE") return "rad";
+  return "";
+}
+
+}  // namespace
+
+bool lower_is_better(const std::string& index) { return index != "SDI"; }
+
+double index_value(const ChannelIndexes& c, const std::string& index) {
+  if (index == "RT") return c.rt;
+  if (index == "ST") return c.st;
+  if (index == "OV") return c.ov;
+  if (index == "SE") return c.se;
+  if (index == "SDI") return c.sdi;
+  if (index == "VARU") return c.varu;
+  if (index == "CSE") return c.cse;
+  if (index == "CEE") return c.cee;
+  throw std::invalid_argument("unknown index '" + index + "'");
+}
+
+Comparison compare_runs(const std::vector<RunReport>& reports) {
+  Comparison cmp;
+  for (const auto& r : reports) cmp.labels.push_back(r.file.stem().string() + ":" + r.info.run_id);
+  for (int i = 0; i < kChannels; ++i)
+    for (const char* idx : kIndexNames) {
+      CompareRow row;
+      row.index = idx;
+      row.channel = reports.empty() ? "" : reports[0].channels[i].output + "/" + reports[0].channels[i].input;
+      bool any = false, all_equal = true;
+      double best = 0;
+      for (const auto& r : reports) {
+        const double v = index_value(r.channels[i], idx);
+        row.values.push_back(v);
+        if (!std::isfinite(v)) {
+          all_equal = false;
+          continue;
+        }
+        if (any && v != best) all_equal = false;
+        if (!any || (lower_is_better(idx) ? v < best : v > best)) best = v;
+        any = true;
+      }
+      for (double v : row.values) row.best.push_back(any && !all_equal && std::isfinite(v) && v == best);
+      if (reports.size() < 2) row.best.assign(row.values.size(), false);
+      cmp.rows.push_back(std::move(row));
+    }
+  return cmp;
+}
+
+void write_markdown(std::ostream& out, const RunReport& r) {
+  out << "# Run " << r.info.run_id << "\n\n";
+  for (const auto& w : r.warnings) out << "> **WARNING:** " << w << "\n";
+  if (!r.warnings.empty()) out << "\n";
+  out << "- file: `" << r.file.string() << "`\n"
+      << "- mode: " << r.info.mode << ", scenario: " << r.info.scenario << "\n"
+      << "- started: " << r.info.started_at << ", ended: " << (r.info.ended_at ? *r.info.ended_at : "(not ended)")
+      << "\n"
+      << "- steps: " << r.steps << ", Ts = " << md_num(r.Ts) << " s, complete: " << (r.complete ? "yes" : "NO")
+      << "\n\n";
+  out << "## Performance indexes\n\n"
+      << "| output | input | RT [s] | ST [s] | OV [%] | SE [rad] | SDI [%] | VARU | CSE | CEE | note |\n"
+      << "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+  for (const auto& c : r.channels)
+    out << "| " << c.output << " | " << c.input << " | " << md_num(c.rt) << " | " << md_num(c.st) << " | "
+        << md_num(c.ov) << " | " << md_num(c.se) << " | " << md_num(c.sdi) << " | " << md_num(c.varu) << " | "
+        << md_num(c.cse) << " | " << md_num(c.cee) << " | " << md_cell(c.note) << " |\n";
+  out << "\n" << r.sdi_note << ".\n\n";
+  out << "## Loop health\n\n"
+      << "| region | controllers | solves | median [us] | p99 [us] | max [us] | not solved | statuses | rho |\n"
+      << "|---|---|---:|---:|---:|---:|---:|---|---:|\n";
+  for (const auto& h : r.regions) {
+    std::string ids, st;
+    for (const auto& id : h.controller_ids) ids += (ids.empty() ? "" : ", ") + id;
+    for (const auto& [k, v] : h.status_counts) st += (st.empty() ? "" : ", ") + k + " " + std::to_string(v);
+    const bool any = h.solve_us.n > 0;
+    out << "| OA" << h.region << " | " << md_cell(ids) << " | " << h.solve_us.n << " | "
+        << (any ? md_num(h.solve_us.median) : "n/a") << " | " << (any ? md_num(h.solve_us.p99) : "n/a") << " | "
+        << (any ? md_num(h.solve_us.max) : "n/a") << " | " << h.not_solved << " | " << st << " | "
+        << md_num(h.spectral_radius) << " |\n";
+  }
+  out << "\n- degraded steps: " << r.degraded_steps << "\n- deadline misses: " << r.deadline_misses
+      << "\n- controller changes: " << r.controller_changes << "\n- steps outside the T-S sector: " << r.outside_steps
+      << "\n- events:";
+  if (r.event_counts.empty()) out << " none";
+  for (const auto& [k, v] : r.event_counts) out << " " << k << " " << v << ";";
+  out << "\n\n## Completeness\n\n| table | rows | expected | |\n|---|---:|---:|---|\n";
+  for (const auto& t : r.completeness)
+    out << "| " << t.table << " | " << t.rows << " | " << t.expected << " | " << (t.ok() ? "ok" : "MISSING") << " |\n";
+  out << "\n";
+}
+
+void write_markdown(std::ostream& out, const Comparison& cmp, const std::vector<RunReport>& reports) {
+  out << "# Comparison of " << cmp.labels.size() << " runs\n\n";
+  for (const auto& r : reports)
+    for (const auto& w : r.warnings) out << "> **WARNING:** " << r.file.string() << ": " << w << "\n";
+  out << "\n`*` marks the better value per row: lower is better for RT, ST, OV, SE, VARU, CSE, CEE; "
+         "higher is better for SDI (ties are all marked; nothing is marked when every run is equal).\n\n";
+  out << "| channel | index |";
+  for (const auto& l : cmp.labels) out << " " << md_cell(l) << " |";
+  out << "\n|---|---|";
+  for (std::size_t k = 0; k < cmp.labels.size(); ++k) out << "---:|";
+  out << "\n";
+  for (const auto& row : cmp.rows) {
+    const char* u = unit(row.index);
+    out << "| " << row.channel << " | " << row.index << (*u ? std::string(" [") + u + "]" : "") << " |";
+    for (std::size_t k = 0; k < row.values.size(); ++k)
+      out << " " << md_num(row.values[k]) << (row.best[k] ? " *" : "") << " |";
+    out << "\n";
+  }
+  out << "\n## Loop health\n\n| run | median solve [us] | p99 [us] | max [us] | not solved | degraded | "
+         "deadline misses | controller changes | complete |\n|---|---:|---:|---:|---:|---:|---:|---:|---|\n";
+  for (std::size_t k = 0; k < reports.size(); ++k) {
+    const auto& r = reports[k];
+    std::vector<double> all;
+    std::int64_t bad = 0;
+    for (int j = 0; j < kRegions; ++j) {
+      all.insert(all.end(), r.series.solve_us[j].begin(), r.series.solve_us[j].end());
+      bad += r.regions[j].not_solved;
+    }
+    const bool any = !all.empty();
+    const auto s = any ? metrics::summarize(all) : metrics::Summary{0, 0, 0, 0, 0};
+    out << "| " << md_cell(cmp.labels[k]) << " | " << (any ? md_num(s.median) : "n/a") << " | "
+        << (any ? md_num(s.p99) : "n/a") << " | " << (any ? md_num(s.max) : "n/a") << " | " << bad << " | "
+        << r.degraded_steps << " | " << r.deadline_misses << " | " << r.controller_changes << " | "
+        << (r.complete ? "yes" : "NO") << " |\n";
+  }
+  out << "\n";
+}
+
+void write_indexes_csv(const std::filesystem::path& file, const RunReport& r) {
+  auto f = open_out(file);
+  f << "channel,output,input,y0,r,RT,ST,OV,SE,SDI,VARU,CSE,CEE,rose,settled,note\n";
+  for (int i = 0; i < kChannels; ++i) {
+    const auto& c = r.channels[i];
+    f << i + 1 << ',' << c.output << ',' << c.input << ',' << csv_num(c.y0) << ',' << csv_num(c.r) << ','
+      << csv_num(c.rt) << ',' << csv_num(c.st) << ',' << csv_num(c.ov) << ',' << csv_num(c.se) << ','
+      << csv_num(c.sdi) << ',' << csv_num(c.varu) << ',' << csv_num(c.cse) << ',' << csv_num(c.cee) << ','
+      << int(c.rose) << ',' << int(c.settled) << ',' << csv_field(c.note) << '\n';
+  }
+  close_out(f, file);
+}
+
+void write_health_csv(const std::filesystem::path& file, const RunReport& r) {
+  std::set<std::string> statuses;
+  for (const auto& h : r.regions)
+    for (const auto& [k, v] : h.status_counts) statuses.insert(k);
+  auto f = open_out(file);
+  f << "region,n,median_us,p99_us,max_us,mean_us,not_solved";
+  for (const auto& s : statuses) f << ',' << csv_field("status_" + s);
+  f << ",spectral_radius\n";
+  for (const auto& h : r.regions) {
+    const bool any = h.solve_us.n > 0;
+    f << h.region << ',' << h.solve_us.n << ',' << (any ? csv_num(h.solve_us.median) : "") << ','
+      << (any ? csv_num(h.solve_us.p99) : "") << ',' << (any ? csv_num(h.solve_us.max) : "") << ','
+      << (any ? csv_num(h.solve_us.mean) : "") << ',' << h.not_solved;
+    for (const auto& s : statuses) {
+      const auto it = h.status_counts.find(s);
+      f << ',' << (it == h.status_counts.end() ? 0 : it->second);
+    }
+    f << ',' << csv_num(h.spectral_radius) << '\n';
+  }
+  close_out(f, file);
+}
+
+void write_compare_csv(const std::filesystem::path& file, const Comparison& cmp) {
+  auto f = open_out(file);
+  f << "channel,index";
+  for (const auto& l : cmp.labels) f << ',' << csv_field(l) << ',' << csv_field(l + "_best");
+  f << '\n';
+  for (const auto& row : cmp.rows) {
+    f << row.channel << ',' << row.index;
+    for (std::size_t k = 0; k < row.values.size(); ++k) f << ',' << csv_num(row.values[k]) << ',' << int(row.best[k]);
+    f << '\n';
+  }
+  close_out(f, file);
+}
+
+void write_json(const std::filesystem::path& file, const RunReport& r) {
+  nlohmann::json j;
+  j["file"] = r.file.string();
+  j["run_id"] = r.info.run_id;
+  j["mode"] = r.info.mode;
+  j["scenario"] = r.info.scenario;
+  j["started_at"] = r.info.started_at;
+  j["ended_at"] = r.info.ended_at ? nlohmann::json(*r.info.ended_at) : nlohmann::json(nullptr);
+  j["recorded_complete"] = r.info.complete;
+  j["complete"] = r.complete;
+  j["warnings"] = r.warnings;
+  j["steps"] = r.steps;
+  j["Ts"] = r.Ts;
+  j["sdi"] = {{"available", r.sdi_available}, {"value", jnum(r.sdi)}, {"note", r.sdi_note}};
+  for (const auto& c : r.channels)
+    j["channels"].push_back({{"output", c.output}, {"input", c.input}, {"y0", c.y0},   {"r", c.r},
+                             {"RT", jnum(c.rt)},   {"ST", jnum(c.st)},   {"OV", jnum(c.ov)},
+                             {"SE", jnum(c.se)},   {"SDI", jnum(c.sdi)}, {"VARU", jnum(c.varu)},
+                             {"CSE", jnum(c.cse)}, {"CEE", jnum(c.cee)}, {"rose", c.rose},
+                             {"settled", c.settled}, {"note", c.note}});
+  for (const auto& h : r.regions) {
+    nlohmann::json x = {{"region", h.region},
+                        {"controller_ids", h.controller_ids},
+                        {"status_counts", h.status_counts},
+                        {"not_solved", h.not_solved},
+                        {"spectral_radius", jnum(h.spectral_radius)},
+                        {"sdi_controller", h.sdi_controller}};
+    if (h.solve_us.n > 0)
+      x["solve_us"] = {{"n", h.solve_us.n},     {"median", h.solve_us.median}, {"p99", h.solve_us.p99},
+                       {"max", h.solve_us.max}, {"mean", h.solve_us.mean}};
+    else
+      x["solve_us"] = {{"n", 0}};
+    j["regions"].push_back(x);
+  }
+  j["health"] = {{"degraded_steps", r.degraded_steps},
+                 {"deadline_misses", r.deadline_misses},
+                 {"controller_changes", r.controller_changes},
+                 {"outside_steps", r.outside_steps},
+                 {"events", r.event_counts}};
+  for (const auto& t : r.completeness)
+    j["completeness"].push_back({{"table", t.table}, {"rows", t.rows}, {"expected", t.expected}, {"ok", t.ok()}});
+  auto f = open_out(file);
+  f << j.dump(2) << '\n';
+  close_out(f, file);
+}
+
+void write_compare_json(const std::filesystem::path& file, const Comparison& cmp) {
+  nlohmann::json j;
+  j["labels"] = cmp.labels;
+  j["rule"] = "lower is better for RT, ST, OV, SE, VARU, CSE, CEE; higher is better for SDI";
+  j["rows"] = nlohmann::json::array();
+  for (const auto& row : cmp.rows) {
+    nlohmann::json v = nlohmann::json::array();
+    for (double x : row.values) v.push_back(jnum(x));
+    j["rows"].push_back({{"channel", row.channel}, {"index", row.index}, {"values", v}, {"best", row.best}});
+  }
+  auto f = open_out(file);
+  f << j.dump(2) << '\n';
+  close_out(f, file);
+}
+
+void ensure_not_input(const std::filesystem::path& output, const std::vector<std::filesystem::path>& inputs) {
+  namespace fs = std::filesystem;
+  const fs::path o = fs::weakly_canonical(fs::absolute(output));
+  for (const auto& in : inputs) {
+    const fs::path i = fs::weakly_canonical(fs::absolute(in));
+    for (const char* suffix : {"", "-wal", "-shm", "-journal"})
+      if (o == fs::path(i.string() + suffix))
+        throw std::invalid_argument(output.string() + " is the input database " + in.string() +
+                                    (*suffix ? std::string(" (") + suffix + ")" : "") + ": refusing to write over it");
+  }
+}
+
+}  // namespace tsmpc::analysis

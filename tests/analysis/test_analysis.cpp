@@ -1,0 +1,447 @@
+// Recorded-run analysis on a real short recording: the in-process closed loop of the default
+// scenario, written with record_closed_loop into a temporary run database.
+#include <gtest/gtest.h>
+#include <sqlite3.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+
+#include "analysis/analysis.hpp"
+
+namespace fs = std::filesystem;
+namespace an = tsmpc::analysis;
+namespace ctl = tsmpc::control;
+namespace rec = tsmpc::recording;
+
+namespace {
+
+const std::string kConfig = std::string(TSMPC_SOURCE_DIR) + "/deploy/config/paper-step.yaml";
+
+struct LoopRun {
+  ctl::SystemConfig cfg;
+  ctl::ClosedLoopResult result;
+};
+
+LoopRun make_run(double lambda) {
+  LoopRun r{ctl::load_system_config(kConfig), {}};
+  for (auto& t : r.cfg.tuning.regions) t.lambda.setConstant(lambda);
+  r.result = ctl::run_closed_loop(r.cfg, r.cfg.tuning);
+  return r;
+}
+
+const LoopRun& run_lambda1() {
+  static const LoopRun r = make_run(1.0);
+  return r;
+}
+const LoopRun& run_lambda01() {
+  static const LoopRun r = make_run(0.1);
+  return r;
+}
+
+// A unique temporary directory per test, removed at the end.
+class TempDir {
+ public:
+  TempDir() {
+    std::random_device rd;
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    path_ = fs::temp_directory_path() /
+            ("tsmpc-analysis-" + std::string(info ? info->name() : "x") + "-" + std::to_string(::getpid()) + "-" +
+             std::to_string(rd()));
+    fs::create_directories(path_);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path_, ec);
+  }
+  const fs::path& path() const { return path_; }
+
+ private:
+  fs::path path_;
+};
+
+fs::path record(const fs::path& db, const LoopRun& run, const std::string& id, bool end = true) {
+  rec::RunWriter w(db);
+  an::RecordOptions o;
+  o.end_run = end;
+  an::record_closed_loop(run.result, run.cfg, w, id, an::default_controller_ids(run.cfg.tuning), o);
+  return db;
+}
+
+std::string read_bytes(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream s;
+  s << f.rdbuf();
+  return s.str();
+}
+
+std::vector<std::string> lines(const fs::path& p) {
+  std::ifstream f(p);
+  std::vector<std::string> out;
+  for (std::string l; std::getline(f, l);) {
+    if (!l.empty() && l.back() == '\r') l.pop_back();
+    out.push_back(l);
+  }
+  return out;
+}
+
+std::vector<double> output(const ctl::ClosedLoopResult& r, int i) {
+  std::vector<double> y;
+  for (const auto& s : r.steps) y.push_back(s.x[2 * i]);
+  return y;
+}
+std::vector<double> input(const ctl::ClosedLoopResult& r, int i) {
+  std::vector<double> u;
+  for (const auto& s : r.steps) u.push_back(s.blend.u[i]);
+  return u;
+}
+
+void expect_same(double a, double b) {
+  if (std::isnan(b)) {
+    EXPECT_TRUE(std::isnan(a));
+  } else {
+    EXPECT_NEAR(a, b, 1e-12 * (1 + std::abs(b)));
+  }
+}
+
+struct Png {
+  bool signature = false;
+  std::uint32_t width = 0, height = 0;
+  std::uintmax_t size = 0;
+};
+
+Png read_png(const fs::path& p) {
+  Png png;
+  const std::string b = read_bytes(p);
+  png.size = b.size();
+  static const unsigned char sig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  if (b.size() < 24) return png;
+  png.signature = std::equal(sig, sig + 8, reinterpret_cast<const unsigned char*>(b.data()));
+  if (b.compare(12, 4, "IHDR") != 0) return png;
+  auto be32 = [&](std::size_t o) {
+    const auto* u = reinterpret_cast<const unsigned char*>(b.data()) + o;
+    return (std::uint32_t(u[0]) << 24) | (std::uint32_t(u[1]) << 16) | (std::uint32_t(u[2]) << 8) | u[3];
+  };
+  png.width = be32(16);
+  png.height = be32(20);
+  return png;
+}
+
+// Runs the tool, stdout and stderr into files; returns the exit status.
+struct ToolRun {
+  int rc;
+  std::string out, err;
+};
+ToolRun tool(const TempDir& tmp, const std::string& args) {
+  const fs::path o = tmp.path() / "tool.out", e = tmp.path() / "tool.err";
+  const std::string cmd = std::string("'") + TSMPC_ANALYZE_EXE + "' " + args + " >'" + o.string() + "' 2>'" +
+                          e.string() + "'";
+  const int st = std::system(cmd.c_str());
+  return {WIFEXITED(st) ? WEXITSTATUS(st) : -1, read_bytes(o), read_bytes(e)};
+}
+
+}  // namespace
+
+TEST(Analysis, ReportIndexesEqualDirectMetrics) {
+  TempDir tmp;
+  const LoopRun& run = run_lambda1();
+  const fs::path db = record(tmp.path() / "run.db", run, "r1");
+  rec::RunReader reader(db);
+  const an::RunReport rep = an::analyze_run(reader, "r1");
+  ASSERT_EQ(rep.steps, static_cast<std::int64_t>(run.result.steps.size()));
+  EXPECT_TRUE(rep.complete);
+  EXPECT_TRUE(rep.warnings.empty()) << rep.warnings.front();
+  EXPECT_DOUBLE_EQ(rep.Ts, run.cfg.scenario.Ts);
+  ASSERT_TRUE(rep.sdi_available) << rep.sdi_note;
+
+  std::vector<double> rho;
+  for (const auto& t : run.cfg.tuning.regions) rho.push_back(an::closed_loop_spectral_radius(run.cfg, t));
+  const double sdi = tsmpc::metrics::stability_degree_index(rho);
+  EXPECT_NEAR(rep.sdi, sdi, 1e-12);
+
+  for (int i = 0; i < an::kChannels; ++i) {
+    const auto y = output(run.result, i);
+    const double r = run.result.steps.back().y_des[i];
+    const auto st = tsmpc::metrics::step_indexes(y, run.cfg.scenario.Ts, y.front(), r);
+    const auto ci = tsmpc::metrics::control_indexes(input(run.result, i), run.cfg.scenario.Ts, run.cfg.scenario.u_prev0[i]);
+    const auto& c = rep.channels[i];
+    SCOPED_TRACE(c.output);
+    expect_same(c.rt, st.rise_time);
+    expect_same(c.st, st.settling_time);
+    expect_same(c.ov, st.overshoot_pct);
+    expect_same(c.se, st.static_error);
+    expect_same(c.varu, ci.varu);
+    expect_same(c.cse, ci.cse);
+    expect_same(c.cee, ci.cee);
+    EXPECT_NEAR(c.sdi, sdi, 1e-12);
+  }
+  for (const auto& h : rep.regions) {
+    EXPECT_EQ(h.solve_us.n, run.result.steps.size());
+    EXPECT_EQ(h.controller_ids.size(), 1u);
+  }
+  EXPECT_EQ(rep.deadline_misses, 0);
+  EXPECT_EQ(rep.controller_changes, 0);
+
+  // Markdown, CSV and JSON with the three channels.
+  std::ostringstream md;
+  an::write_markdown(md, rep);
+  for (const char* ch : {"| phi | u1 |", "| theta | u2 |", "| psi | u3 |"}) EXPECT_NE(md.str().find(ch), std::string::npos) << ch;
+  EXPECT_EQ(md.str().find("WARNING"), std::string::npos);
+  an::write_indexes_csv(tmp.path() / "indexes.csv", rep);
+  const auto csv = lines(tmp.path() / "indexes.csv");
+  ASSERT_EQ(csv.size(), 4u);
+  EXPECT_EQ(csv[0].rfind("channel,output,input,y0,r,RT,ST,OV,SE,SDI,VARU,CSE,CEE", 0), 0u);
+  an::write_json(tmp.path() / "report.json", rep);
+  const auto j = nlohmann::json::parse(read_bytes(tmp.path() / "report.json"));
+  ASSERT_EQ(j["channels"].size(), 3u);
+  for (int i = 0; i < 3; ++i) {
+    const auto& c = rep.channels[i];
+    if (std::isfinite(c.rt)) {
+      EXPECT_DOUBLE_EQ(j["channels"][i]["RT"].get<double>(), c.rt);
+    }
+    if (std::isfinite(c.st)) {
+      EXPECT_DOUBLE_EQ(j["channels"][i]["ST"].get<double>(), c.st);
+    }
+    EXPECT_DOUBLE_EQ(j["channels"][i]["OV"].get<double>(), c.ov);
+    EXPECT_DOUBLE_EQ(j["channels"][i]["SE"].get<double>(), c.se);
+  }
+  EXPECT_TRUE(j["complete"].get<bool>());
+}
+
+TEST(Analysis, ToolReportWritesEveryFileAndLeavesTheInputUnchanged) {
+  TempDir tmp;
+  const fs::path db = record(tmp.path() / "run.db", run_lambda1(), "r1");
+  const std::string before = read_bytes(db);
+  const fs::path out = tmp.path() / "out";
+  const auto t = tool(tmp, "--width 640 --height 480 report '" + db.string() + "' --out '" + out.string() + "'");
+  ASSERT_EQ(t.rc, 0) << t.err;
+  EXPECT_NE(t.out.find("| phi | u1 |"), std::string::npos) << t.out;
+  for (const char* f : {"report.md", "indexes.csv", "health.csv", "report.json"})
+    EXPECT_GT(fs::file_size(out / f), 0u) << f;
+  for (const char* f : {"outputs.png", "controls.png", "memberships.png", "local_vs_blended.png", "solve_times.png"}) {
+    const Png p = read_png(out / f);
+    SCOPED_TRACE(f);
+    EXPECT_GT(p.size, 1000u);
+    EXPECT_TRUE(p.signature);
+    EXPECT_EQ(p.width, 640u);
+    EXPECT_EQ(p.height, 480u);
+  }
+  EXPECT_EQ(read_bytes(db), before);  // the input database's bytes are unchanged
+  // Output onto the input is refused.
+  const auto bad = tool(tmp, "report '" + db.string() + "' --out '" + db.string() + "'");
+  EXPECT_NE(bad.rc, 0);
+  EXPECT_NE(bad.err.find("input database"), std::string::npos) << bad.err;
+  EXPECT_EQ(read_bytes(db), before);
+}
+
+TEST(Analysis, LibraryPlotsHaveTheRequestedSize) {
+  TempDir tmp;
+  const fs::path db = record(tmp.path() / "run.db", run_lambda1(), "r1");
+  rec::RunReader reader(db);
+  const auto rep = an::analyze_run(reader);
+  an::PlotOptions o;
+  o.width = 800;
+  o.height = 600;
+  auto files = an::plot_report(rep, tmp.path() / "plots", o);
+  const auto more = an::plot_compare({rep, rep}, {"a", "b"}, tmp.path() / "plots", o);
+  files.insert(files.end(), more.begin(), more.end());
+  ASSERT_EQ(files.size(), 7u);
+  for (const auto& f : files) {
+    const Png p = read_png(f);
+    SCOPED_TRACE(f.string());
+    EXPECT_TRUE(p.signature);
+    EXPECT_EQ(p.width, 800u);
+    EXPECT_EQ(p.height, 600u);
+  }
+}
+
+TEST(Analysis, CompareMarksTheBetterValuePerRow) {
+  TempDir tmp;
+  const fs::path a = record(tmp.path() / "lambda1.db", run_lambda1(), "l1");
+  const fs::path b = record(tmp.path() / "lambda01.db", run_lambda01(), "l01");
+  std::vector<an::RunReport> reps;
+  reps.push_back(an::analyze_run(rec::RunReader(a)));
+  reps.push_back(an::analyze_run(rec::RunReader(b)));
+  const an::Comparison cmp = an::compare_runs(reps);
+  ASSERT_EQ(cmp.rows.size(), 3u * an::kIndexNames.size());
+  EXPECT_EQ(cmp.labels[0], "lambda1:l1");
+  EXPECT_EQ(cmp.labels[1], "lambda01:l01");
+
+  // Independent values: RT/ST/OV/SE/VARU/CSE/CEE from the closed-loop results, SDI from the gains.
+  auto direct = [](const LoopRun& run, int i, const std::string& idx) {
+    const auto y = output(run.result, i);
+    const double Ts = run.cfg.scenario.Ts;
+    const auto st = tsmpc::metrics::step_indexes(y, Ts, y.front(), run.result.steps.back().y_des[i]);
+    const auto ci = tsmpc::metrics::control_indexes(input(run.result, i), Ts, 0.0);
+    std::vector<double> rho;
+    for (const auto& t : run.cfg.tuning.regions) rho.push_back(an::closed_loop_spectral_radius(run.cfg, t));
+    if (idx == "RT") return st.rise_time;
+    if (idx == "ST") return st.settling_time;
+    if (idx == "OV") return st.overshoot_pct;
+    if (idx == "SE") return st.static_error;
+    if (idx == "SDI") return tsmpc::metrics::stability_degree_index(rho);
+    if (idx == "VARU") return ci.varu;
+    if (idx == "CSE") return ci.cse;
+    return ci.cee;
+  };
+  int marked = 0;
+  for (std::size_t k = 0; k < cmp.rows.size(); ++k) {
+    const auto& row = cmp.rows[k];
+    const int ch = static_cast<int>(k / an::kIndexNames.size());
+    SCOPED_TRACE(row.channel + " " + row.index);
+    const double va = direct(run_lambda1(), ch, row.index), vb = direct(run_lambda01(), ch, row.index);
+    expect_same(row.values[0], va);
+    expect_same(row.values[1], vb);
+    const bool lower = row.index != "SDI";
+    EXPECT_EQ(an::lower_is_better(row.index), lower);
+    if (std::isfinite(va) && std::isfinite(vb) && va != vb) {
+      EXPECT_EQ(row.best[0], lower ? va < vb : va > vb);
+      EXPECT_EQ(row.best[1], lower ? vb < va : vb > va);
+      ++marked;
+    } else if (std::isfinite(va) != std::isfinite(vb)) {
+      EXPECT_EQ(row.best[0], std::isfinite(va));
+      EXPECT_EQ(row.best[1], std::isfinite(vb));
+    } else {
+      EXPECT_FALSE(row.best[0]);
+      EXPECT_FALSE(row.best[1]);
+    }
+  }
+  EXPECT_GT(marked, 10);  // the two tunings differ on most rows
+
+  // The Markdown marks the same cells; the tool writes the files and the overlaid plots.
+  std::ostringstream md;
+  an::write_markdown(md, cmp, reps);
+  EXPECT_NE(md.str().find(" *"), std::string::npos);
+  const fs::path out = tmp.path() / "cmp";
+  const auto t = tool(tmp, "--width 700 --height 500 compare '" + a.string() + "' '" + b.string() + "' --out '" +
+                               out.string() + "'");
+  ASSERT_EQ(t.rc, 0) << t.err;
+  EXPECT_EQ(t.out, md.str());
+  for (const char* f : {"compare_outputs.png", "compare_controls.png"}) {
+    const Png p = read_png(out / f);
+    EXPECT_TRUE(p.signature) << f;
+    EXPECT_EQ(p.width, 700u);
+    EXPECT_EQ(p.height, 500u);
+  }
+  const auto j = nlohmann::json::parse(read_bytes(out / "compare.json"));
+  ASSERT_EQ(j["rows"].size(), cmp.rows.size());
+  for (std::size_t k = 0; k < cmp.rows.size(); ++k)
+    EXPECT_EQ(j["rows"][k]["best"].get<std::vector<bool>>(), cmp.rows[k].best);
+}
+
+TEST(Analysis, ExportWritesEveryTableWithItsRows) {
+  TempDir tmp;
+  const LoopRun& run = run_lambda1();
+  const fs::path db = record(tmp.path() / "run.db", run, "r1");
+  const fs::path dir = tmp.path() / "csv";
+  const auto t = tool(tmp, "export '" + db.string() + "' --csv '" + dir.string() + "'");
+  ASSERT_EQ(t.rc, 0) << t.err;
+  const std::size_t n = run.result.steps.size();
+  const std::map<std::string, std::size_t> rows{{"runs", 1},         {"plant_state", n},   {"membership", n},
+                                                {"local_control", 4 * n}, {"command", n}, {"controller_config", 4},
+                                                {"events", 2}};
+  for (const auto& [table, count] : rows) {
+    SCOPED_TRACE(table);
+    const auto l = lines(dir / (table + ".csv"));
+    ASSERT_FALSE(l.empty());
+    EXPECT_EQ(l.size() - 1, count);
+  }
+}
+
+TEST(Analysis, IncompleteRunIsReportedAsIncomplete) {
+  TempDir tmp;
+  const fs::path db = record(tmp.path() / "run.db", run_lambda1(), "cut", /*end=*/false);
+  const auto rep = an::analyze_run(rec::RunReader(db), "cut");
+  EXPECT_FALSE(rep.complete);
+  ASSERT_FALSE(rep.warnings.empty());
+  EXPECT_EQ(rep.warnings.front(), rec::incomplete_run_warning("cut"));
+  const auto t = tool(tmp, "report '" + db.string() + "' --out '" + (tmp.path() / "o").string() + "'");
+  EXPECT_EQ(t.rc, 0) << t.err;  // reported anyway
+  EXPECT_NE(t.err.find(rec::incomplete_run_warning("cut")), std::string::npos) << t.err;
+  EXPECT_NE(t.out.find("WARNING"), std::string::npos);
+  EXPECT_NE(t.out.find("complete: NO"), std::string::npos);
+}
+
+TEST(Analysis, OtherSchemaVersionIsRefused) {
+  TempDir tmp;
+  const fs::path db = tmp.path() / "future.db";
+  {
+    sqlite3* h = nullptr;
+    ASSERT_EQ(sqlite3_open(db.c_str(), &h), SQLITE_OK);
+    ASSERT_EQ(sqlite3_exec(h, "CREATE TABLE runs(run_id TEXT); PRAGMA user_version = 7;", nullptr, nullptr, nullptr),
+              SQLITE_OK);
+    sqlite3_close(h);
+  }
+  const std::string before = read_bytes(db);
+  EXPECT_THROW(rec::RunReader{db}, rec::SchemaVersionError);
+  const auto t = tool(tmp, "report '" + db.string() + "' --out '" + (tmp.path() / "o").string() + "'");
+  EXPECT_EQ(t.rc, 2);
+  EXPECT_NE(t.err.find("schema version 7 is newer"), std::string::npos) << t.err;
+  EXPECT_FALSE(fs::exists(tmp.path() / "o"));
+  EXPECT_EQ(read_bytes(db), before);
+}
+
+TEST(Analysis, MissingEmptyAndUnknownRunAreClearErrors) {
+  TempDir tmp;
+  auto t = tool(tmp, "report '" + (tmp.path() / "nope.db").string() + "'");
+  EXPECT_EQ(t.rc, 2);
+  EXPECT_NE(t.err.find("no such file"), std::string::npos) << t.err;
+  EXPECT_FALSE(fs::exists(tmp.path() / "nope.db"));
+
+  const fs::path empty = tmp.path() / "empty.db";
+  { rec::RunWriter w(empty); }
+  t = tool(tmp, "report '" + empty.string() + "'");
+  EXPECT_EQ(t.rc, 3);
+  EXPECT_NE(t.err.find("no runs recorded"), std::string::npos) << t.err;
+
+  const fs::path db = record(tmp.path() / "run.db", run_lambda1(), "r1");
+  EXPECT_THROW(an::analyze_run(rec::RunReader(db), "r9"), an::AnalysisError);
+  t = tool(tmp, "report '" + db.string() + "' --run r9");
+  EXPECT_EQ(t.rc, 3);
+  EXPECT_NE(t.err.find("no run 'r9' (runs: r1)"), std::string::npos) << t.err;
+}
+
+TEST(Analysis, SdiUnavailableWhenTheConfigCannotBeParsed) {
+  TempDir tmp;
+  const fs::path db = tmp.path() / "run.db";
+  {
+    rec::RunWriter w(db);
+    LoopRun run = run_lambda1();
+    run.cfg.source_text = "vehicle: [not, a, map]";
+    an::record_closed_loop(run.result, run.cfg, w, "r1", an::default_controller_ids(run.cfg.tuning));
+  }
+  const auto rep = an::analyze_run(rec::RunReader(db));
+  EXPECT_FALSE(rep.sdi_available);
+  EXPECT_TRUE(std::isnan(rep.sdi));
+  EXPECT_NE(rep.sdi_note.find("SDI unavailable"), std::string::npos);
+  EXPECT_TRUE(std::isfinite(rep.channels[0].ov));  // the other indexes are still computed
+}
+
+TEST(Analysis, ControllerChangesAreRecordedAndCounted) {
+  TempDir tmp;
+  LoopRun run{ctl::load_system_config(kConfig), {}};
+  ctl::ClosedLoopOptions opt;
+  opt.steps = 30;
+  ctl::RegionTuning t2 = run.cfg.tuning.regions[1];
+  t2.lambda.setConstant(0.5);
+  opt.changes.push_back({10, t2});
+  run.result = ctl::run_closed_loop(run.cfg, run.cfg.tuning, opt);
+  const fs::path db = tmp.path() / "run.db";
+  {
+    rec::RunWriter w(db);
+    an::RecordOptions o;
+    o.changes = opt.changes;
+    an::record_closed_loop(run.result, run.cfg, w, "sw", an::default_controller_ids(run.cfg.tuning), o);
+  }
+  const auto rep = an::analyze_run(rec::RunReader(db));
+  EXPECT_EQ(rep.controller_changes, 1);
+  EXPECT_EQ(rep.regions[1].controller_ids.size(), 2u);
+  EXPECT_EQ(rep.regions[1].sdi_controller, "manual-r2-s10");
+  EXPECT_NEAR(rep.regions[1].spectral_radius, an::closed_loop_spectral_radius(run.cfg, t2), 1e-12);
+  // The plan had 100 steps but the config says so too: the 30-step run is complete as recorded.
+  EXPECT_EQ(rep.steps, 30);
+}
