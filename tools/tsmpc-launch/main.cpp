@@ -1,0 +1,121 @@
+// tsmpc-launch: runs a Docker Compose file natively (no Docker). See docs/launch.md.
+//   tsmpc-launch up     [-f FILE] [--profile P ...] [--bin-dir DIR] [--project-name NAME]
+//                       [--timeout S] [--exit-with SERVICE] [--[no-]clean-shm]
+//   tsmpc-launch ps     [-f FILE] [--project-name NAME]
+//   tsmpc-launch config [-f FILE] [--profile P ...] [--services]
+#include "compose.hpp"
+#include "supervisor.hpp"
+
+#include <CLI/CLI.hpp>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+
+namespace tl = tsmpc::launch;
+
+namespace {
+
+tl::Project load(const std::string& file, const std::vector<std::string>& profiles) {
+  tl::LoadOptions opt;
+  opt.profiles = profiles;
+  opt.env = tl::current_environment();
+  tl::Project p = tl::load_compose_file(file, opt);
+  for (const auto& w : p.warnings) spdlog::warn("{}", w);
+  for (const auto& i : p.infos) spdlog::info("{}", i);
+  return p;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  auto logger = spdlog::stderr_color_st("tsmpc-launch");
+  logger->set_pattern("%n %^%l%$: %v");
+  spdlog::set_default_logger(logger);
+
+  CLI::App app{"tsmpc-launch: runs a Docker Compose file natively, without Docker"};
+  app.require_subcommand(1);
+  std::string file = "deploy/compose.yaml";
+  std::vector<std::string> profiles;
+  std::string project_name;
+  std::string bin_dir = tl::self_dir().string();
+  double timeout_s = -1;
+  std::string exit_with;
+  bool clean_shm = true;
+  bool services_only = false;
+  bool quiet = false;
+
+  auto* up = app.add_subcommand("up", "start the services and supervise them until they end");
+  auto* ps = app.add_subcommand("ps", "list the services of a running `up`");
+  auto* config = app.add_subcommand("config", "print the resolved services in start order");
+  for (auto* sub : {up, ps, config})
+    sub->add_option("-f,--file", file, "compose file")->capture_default_str();
+  for (auto* sub : {up, config})
+    sub->add_option("--profile", profiles, "enable services of this profile (repeatable; * = all)");
+  for (auto* sub : {up, ps})
+    sub->add_option("-p,--project-name", project_name,
+                    "project name (default: compose `name`, else the file's directory name)");
+  up->add_option("--bin-dir", bin_dir, "directory prepended to PATH for the services")
+      ->capture_default_str();
+  up->add_option("--timeout", timeout_s,
+                 "stop grace period in seconds for every service (overrides stop_grace_period)");
+  up->add_option("--exit-with", exit_with,
+                 "when SERVICE exits, stop the others and exit with its code "
+                 "(overrides x-tsmpc-exit-with)");
+  up->add_flag("--clean-shm,!--no-clean-shm", clean_shm,
+               "after shutdown remove unused Fast DDS shared-memory files (default on)");
+  config->add_flag("--services", services_only, "print only the service names, in start order");
+  app.add_flag("-q,--quiet", quiet, "only warnings and errors from the launcher itself");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  if (quiet) spdlog::set_level(spdlog::level::warn);
+
+  try {
+    const auto env = tl::current_environment();
+    if (*ps) {
+      const auto name = tl::peek_project_name(file, project_name, env);
+      return tl::run_ps(tl::state_file_path(name), stdout);
+    }
+    tl::Project project = load(file, profiles);
+    if (*config) {
+      if (services_only) {
+        for (const auto& s : project.services) std::cout << s.name << '\n';
+      } else {
+        std::cout << tl::to_yaml(project);
+      }
+      return 0;
+    }
+    tl::UpOptions opt;
+    opt.bin_dir = bin_dir;
+    if (timeout_s >= 0)
+      opt.timeout = std::chrono::milliseconds(static_cast<long long>(timeout_s * 1000 + 0.5));
+    opt.exit_with = exit_with;
+    if (!exit_with.empty() && project.find(exit_with) == nullptr) {
+      spdlog::error("--exit-with names service '{}', which is not defined or not enabled", exit_with);
+      return 2;
+    }
+    opt.project = tl::project_name(project, project_name, env);
+    opt.state_file = tl::state_file_path(opt.project);
+    opt.clean_shm = clean_shm;
+    if (!project.disabled.empty()) {
+      std::string d;
+      for (const auto& s : project.disabled) d += (d.empty() ? "" : ", ") + s;
+      spdlog::info("not enabled by the selected profiles: {}", d);
+    }
+    spdlog::info("project '{}': {} service(s), state file {}", opt.project, project.services.size(),
+                 opt.state_file.string());
+    return tl::run_up(project, opt);
+  } catch (const tl::ComposeError& e) {
+    spdlog::error("{}", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    spdlog::error("{}", e.what());
+    return 2;
+  }
+}

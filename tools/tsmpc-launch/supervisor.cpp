@@ -1,0 +1,866 @@
+#include "supervisor.hpp"
+
+#include <spdlog/spdlog.h>
+#include <yaml-cpp/yaml.h>
+
+#include <dirent.h>
+#include <fcntl.h>
+#include <poll.h>
+#include <sys/prctl.h>
+#include <sys/signalfd.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <csignal>
+#include <cstring>
+#include <ctime>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <thread>
+
+namespace tsmpc::launch {
+
+// ---------------------------------------------------------------------------- RAII handles
+
+Fd& Fd::operator=(Fd&& o) noexcept {
+  if (this != &o) {
+    reset();
+    fd_ = o.release();
+  }
+  return *this;
+}
+Fd::~Fd() { reset(); }
+void Fd::reset() {
+  if (fd_ >= 0) ::close(fd_);
+  fd_ = -1;
+}
+
+ChildProcess& ChildProcess::operator=(ChildProcess&& o) noexcept {
+  if (this != &o) {
+    reset();
+    pid_ = o.pid_;
+    o.pid_ = -1;
+  }
+  return *this;
+}
+ChildProcess::~ChildProcess() { reset(); }
+void ChildProcess::reset() {
+  if (pid_ > 0) {
+    ::kill(-pid_, SIGKILL);
+    ::kill(pid_, SIGKILL);
+    int st = 0;
+    while (::waitpid(pid_, &st, 0) < 0 && errno == EINTR) {
+    }
+    pid_ = -1;
+  }
+}
+void ChildProcess::kill_group(int sig) const {
+  if (pid_ > 0 && ::kill(-pid_, sig) < 0) ::kill(pid_, sig);
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using std::chrono::milliseconds;
+
+// ---------------------------------------------------------------------------- helpers
+
+std::string json_escape(std::string_view s) {
+  std::string out;
+  for (char c : s) {
+    switch (c) {
+      case '"': out += "\\\""; break;
+      case '\\': out += "\\\\"; break;
+      case '\n': out += "\\n"; break;
+      case '\t': out += "\\t"; break;
+      default:
+        if (static_cast<unsigned char>(c) < 0x20) {
+          char buf[8];
+          std::snprintf(buf, sizeof buf, "\\u%04x", c);
+          out += buf;
+        } else {
+          out += c;
+        }
+    }
+  }
+  return out;
+}
+
+// Field 22 of /proc/PID/stat (start time in clock ticks since boot), 0 if unavailable.
+unsigned long long proc_start_time(pid_t pid) {
+  std::ifstream f("/proc/" + std::to_string(pid) + "/stat");
+  std::string line;
+  if (!std::getline(f, line)) return 0;
+  const auto rp = line.rfind(')');
+  if (rp == std::string::npos) return 0;
+  std::istringstream rest(line.substr(rp + 2));
+  std::string field;
+  for (int i = 3; i <= 22 && rest >> field; ++i)
+    if (i == 22) return std::stoull(field);
+  return 0;
+}
+
+bool pid_alive(pid_t pid, unsigned long long start_time) {
+  if (pid <= 0) return false;
+  if (::kill(pid, 0) < 0 && errno != EPERM) return false;
+  std::ifstream f("/proc/" + std::to_string(pid) + "/stat");
+  std::string line;
+  if (std::getline(f, line)) {
+    const auto rp = line.rfind(')');
+    if (rp != std::string::npos && rp + 2 < line.size() && line[rp + 2] == 'Z') return false;
+  }
+  return start_time == 0 || proc_start_time(pid) == start_time;
+}
+
+std::string format_duration(double seconds) {
+  if (seconds < 0) seconds = 0;
+  const auto s = static_cast<long long>(seconds);
+  char buf[64];
+  if (s < 60) std::snprintf(buf, sizeof buf, "%llds", s);
+  else if (s < 3600) std::snprintf(buf, sizeof buf, "%lldm%02llds", s / 60, s % 60);
+  else std::snprintf(buf, sizeof buf, "%lldh%02lldm", s / 3600, (s / 60) % 60);
+  return buf;
+}
+
+double wall_seconds() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+std::string exit_description(int status) {
+  if (WIFEXITED(status)) return "exited with code " + std::to_string(WEXITSTATUS(status));
+  if (WIFSIGNALED(status)) return "killed by " + signal_name(WTERMSIG(status)) +
+                                  " (code " + std::to_string(128 + WTERMSIG(status)) + ")";
+  return "exited";
+}
+
+int exit_code_of(int status) {
+  if (WIFEXITED(status)) return WEXITSTATUS(status);
+  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
+  return 1;
+}
+
+// Searches `name` through the ':'-separated `path`; empty if not found.
+std::string find_executable(const std::string& name, const std::string& path) {
+  if (name.find('/') != std::string::npos) return name;
+  std::stringstream ss(path);
+  std::string dir;
+  while (std::getline(ss, dir, ':')) {
+    const std::string cand = (dir.empty() ? std::string(".") : dir) + "/" + name;
+    struct stat st {};
+    if (::stat(cand.c_str(), &st) == 0 && S_ISREG(st.st_mode) && ::access(cand.c_str(), X_OK) == 0)
+      return cand;
+  }
+  return {};
+}
+
+// Restores the signal mask and SIGPIPE disposition on scope exit.
+class SignalScope {
+ public:
+  SignalScope() {
+    sigemptyset(&set_);
+    for (int s : {SIGINT, SIGTERM, SIGHUP, SIGCHLD}) sigaddset(&set_, s);
+    ::sigprocmask(SIG_BLOCK, &set_, &old_);
+    fd_ = Fd(::signalfd(-1, &set_, SFD_CLOEXEC | SFD_NONBLOCK));
+    if (!fd_) throw std::runtime_error(std::string("signalfd: ") + std::strerror(errno));
+    old_pipe_ = ::signal(SIGPIPE, SIG_IGN);
+  }
+  SignalScope(const SignalScope&) = delete;
+  SignalScope& operator=(const SignalScope&) = delete;
+  ~SignalScope() {
+    ::signal(SIGPIPE, old_pipe_);
+    ::sigprocmask(SIG_SETMASK, &old_, nullptr);
+  }
+  [[nodiscard]] int fd() const { return fd_.get(); }
+
+ private:
+  sigset_t set_{}, old_{};
+  Fd fd_;
+  void (*old_pipe_)(int) = SIG_DFL;
+};
+
+// ---------------------------------------------------------------------------- supervisor
+
+enum class State { Waiting, Running, Restarting, Stopping, Exited, Stopped, Skipped };
+
+const char* state_name(State s) {
+  switch (s) {
+    case State::Waiting: return "waiting";
+    case State::Running: return "running";
+    case State::Restarting: return "restarting";
+    case State::Stopping: return "stopping";
+    case State::Exited: return "exited";
+    case State::Stopped: return "stopped";
+    case State::Skipped: return "not-started";
+  }
+  return "?";
+}
+
+bool is_final(State s) { return s == State::Exited || s == State::Stopped || s == State::Skipped; }
+
+struct Runtime {
+  const Service* svc = nullptr;
+  State state = State::Waiting;
+  ChildProcess child;
+  unsigned long long start_ticks = 0;
+  int restarts = 0;
+  int last_exit = -1;
+  bool ever_started = false;
+  bool signalled = false;  // stop signal sent
+  bool killed = false;     // SIGKILL sent
+  Clock::time_point started{}, restart_at{}, kill_at{};
+  double started_wall = 0;
+  milliseconds backoff{100};
+};
+
+struct Stream {
+  Fd fd;
+  std::string buf;
+  std::size_t svc = 0;
+};
+
+class Supervisor {
+ public:
+  Supervisor(const Project& p, const UpOptions& o) : project_(p), opt_(o) {
+    exit_with_ = opt_.exit_with.empty() ? p.exit_with : opt_.exit_with;
+    for (const auto& s : p.services) {
+      rt_.emplace_back();
+      rt_.back().svc = &s;
+      width_ = std::max(width_, s.name.size());
+    }
+    const char* path = std::getenv("PATH");
+    path_ = opt_.bin_dir.empty() ? std::string(path ? path : "/usr/bin:/bin")
+                                 : opt_.bin_dir.string() + ":" + (path ? path : "/usr/bin:/bin");
+  }
+  Supervisor(const Supervisor&) = delete;
+  Supervisor& operator=(const Supervisor&) = delete;
+  ~Supervisor() {
+    if (!opt_.state_file.empty()) {
+      std::error_code ec;
+      std::filesystem::remove(opt_.state_file, ec);
+    }
+  }
+
+  int run();
+
+ private:
+  std::size_t index_of(const std::string& name) const {
+    for (std::size_t i = 0; i < rt_.size(); ++i)
+      if (rt_[i].svc->name == name) return i;
+    return rt_.size();
+  }
+  void print_line(std::size_t svc, std::string_view line);
+  void start_ready();
+  void spawn(Runtime& r);
+  void on_exit(Runtime& r, int status);
+  void begin_stop(const std::string& reason);
+  void advance_stop();
+  void force_kill();
+  void reap();
+  void read_stream(Stream& s, bool& eof);
+  void write_state();
+  [[nodiscard]] milliseconds grace(const Runtime& r) const {
+    return opt_.timeout ? *opt_.timeout : r.svc->stop_grace_period;
+  }
+
+  const Project& project_;
+  const UpOptions& opt_;
+  std::vector<Runtime> rt_;
+  std::vector<Stream> streams_;
+  std::string exit_with_;
+  std::string path_;
+  std::size_t width_ = 0;
+  bool stopping_ = false;
+  int stop_requests_ = 0;
+  bool failure_ = false;
+  std::optional<int> exit_with_code_;
+  bool dirty_ = true;
+};
+
+void Supervisor::print_line(std::size_t svc, std::string_view line) {
+  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+  std::string out = rt_[svc].svc->name;
+  out.resize(width_, ' ');
+  out += " | ";
+  out += line;
+  out += '\n';
+  std::fwrite(out.data(), 1, out.size(), opt_.out);
+  std::fflush(opt_.out);
+}
+
+void Supervisor::start_ready() {
+  if (stopping_) return;
+  for (auto& r : rt_) {
+    if (r.state != State::Waiting) continue;
+    bool ready = true;
+    for (const auto& d : r.svc->depends_on) {
+      const Runtime& dep = rt_[index_of(d.service)];
+      if (d.condition == DependCondition::Started) {
+        if (dep.state == State::Skipped) {
+          spdlog::error("{}: not started: dependency '{}' was not started", r.svc->name, d.service);
+          r.state = State::Skipped;
+          failure_ = true;
+          dirty_ = true;
+          ready = false;
+          break;
+        }
+        if (!dep.ever_started) ready = false;
+      } else {
+        if (dep.state == State::Exited && dep.last_exit == 0) continue;
+        if (is_final(dep.state)) {
+          spdlog::error("{}: not started: dependency '{}' did not complete successfully (exit code {})",
+                        r.svc->name, d.service, dep.last_exit);
+          r.state = State::Skipped;
+          failure_ = true;
+          dirty_ = true;
+          ready = false;
+          break;
+        }
+        ready = false;
+      }
+    }
+    if (ready) spawn(r);
+  }
+}
+
+void Supervisor::spawn(Runtime& r) {
+  const Service& s = *r.svc;
+  const auto argv_s = s.argv();
+
+  // Child environment: the launcher's, PATH with --bin-dir first, then the service's.
+  Env env = current_environment();
+  env["PATH"] = path_;
+  for (const auto& [k, v] : s.environment) env[k] = v;
+  const std::string exe = find_executable(argv_s[0], env["PATH"]);
+
+  std::filesystem::path wd = s.working_dir;
+  if (!wd.empty() && !std::filesystem::is_directory(wd)) {
+    spdlog::warn("{}: working_dir '{}' does not exist here; using the launcher's directory",
+                 s.name, wd.string());
+    wd.clear();
+  }
+
+  r.ever_started = true;
+  r.started = Clock::now();
+  r.started_wall = wall_seconds();
+  r.signalled = r.killed = false;
+  dirty_ = true;
+
+  if (exe.empty()) {
+    spdlog::error("{}: executable '{}' not found in PATH ({})", s.name, argv_s[0], env["PATH"]);
+    r.state = State::Running;
+    on_exit(r, 127 << 8);
+    return;
+  }
+
+  std::vector<std::string> env_s;
+  for (const auto& [k, v] : env) env_s.push_back(k + "=" + v);
+  std::vector<char*> argv, envp;
+  for (const auto& a : argv_s) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  for (const auto& e : env_s) envp.push_back(const_cast<char*>(e.c_str()));
+  envp.push_back(nullptr);
+  const std::string wd_s = wd.string();
+
+  int out_p[2], err_p[2];
+  if (::pipe2(out_p, O_CLOEXEC) < 0) throw std::runtime_error(std::string("pipe: ") + std::strerror(errno));
+  Fd out_r(out_p[0]), out_w(out_p[1]);
+  if (::pipe2(err_p, O_CLOEXEC) < 0) throw std::runtime_error(std::string("pipe: ") + std::strerror(errno));
+  Fd err_r(err_p[0]), err_w(err_p[1]);
+
+  const pid_t pid = ::fork();
+  if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
+  if (pid == 0) {
+    // Child: async-signal-safe calls only.
+    ::setpgid(0, 0);
+    sigset_t none;
+    sigemptyset(&none);
+    ::sigprocmask(SIG_SETMASK, &none, nullptr);
+    ::signal(SIGPIPE, SIG_DFL);
+    const int devnull = ::open("/dev/null", O_RDONLY);
+    if (devnull >= 0) ::dup2(devnull, 0);
+    ::dup2(out_w.get(), 1);
+    ::dup2(err_w.get(), 2);
+    if (!wd_s.empty() && ::chdir(wd_s.c_str()) < 0) {
+      const char msg[] = "tsmpc-launch: cannot chdir to working_dir\n";
+      [[maybe_unused]] auto n = ::write(2, msg, sizeof msg - 1);
+      ::_exit(126);
+    }
+    ::execve(exe.c_str(), argv.data(), envp.data());
+    const char msg[] = "tsmpc-launch: exec failed: ";
+    [[maybe_unused]] auto n1 = ::write(2, msg, sizeof msg - 1);
+    [[maybe_unused]] auto n2 = ::write(2, exe.c_str(), exe.size());
+    [[maybe_unused]] auto n3 = ::write(2, "\n", 1);
+    ::_exit(errno == ENOENT ? 127 : 126);
+  }
+  ::setpgid(pid, pid);  // also in the parent, against the race with the first killpg
+  r.child = ChildProcess(pid);
+  r.start_ticks = proc_start_time(pid);
+  r.state = State::Running;
+  out_w.reset();
+  err_w.reset();
+  for (Fd* f : {&out_r, &err_r}) {
+    ::fcntl(f->get(), F_SETFL, ::fcntl(f->get(), F_GETFL) | O_NONBLOCK);
+    streams_.push_back(Stream{std::move(*f), {}, static_cast<std::size_t>(&r - rt_.data())});
+  }
+  if (r.restarts == 0) spdlog::info("{}: started (pid {})", s.name, pid);
+  else spdlog::info("{}: restarted (pid {}, restart {})", s.name, pid, r.restarts);
+}
+
+void Supervisor::on_exit(Runtime& r, int status) {
+  const Service& s = *r.svc;
+  const int code = exit_code_of(status);
+  r.child.kill_group(SIGKILL);  // like a container: the rest of its group goes with it
+  r.child.reaped();
+  r.last_exit = code;
+  r.start_ticks = 0;
+  dirty_ = true;
+  const auto ran = Clock::now() - r.started;
+
+  if (r.state == State::Stopping || stopping_) {
+    spdlog::info("{}: {} (stopped)", s.name, exit_description(status));
+    r.state = State::Stopped;
+    return;
+  }
+  bool restart = false;
+  if (s.restart == RestartPolicy::Always) restart = true;
+  else if (s.restart == RestartPolicy::OnFailure && code != 0)
+    restart = s.max_restarts < 0 || r.restarts < s.max_restarts;
+
+  if (restart) {
+    if (ran > std::chrono::seconds(10)) r.backoff = milliseconds(100);
+    ++r.restarts;
+    r.state = State::Restarting;
+    r.restart_at = Clock::now() + r.backoff;
+    const std::string limit = s.max_restarts < 0 ? "" : "/" + std::to_string(s.max_restarts);
+    spdlog::warn("{}: {}; restarting in {} ms (restart {}{}, policy {})", s.name,
+                 exit_description(status), r.backoff.count(), r.restarts, limit,
+                 s.restart_string());
+    r.backoff = std::min(r.backoff * 2, milliseconds(2000));
+    return;
+  }
+  r.state = State::Exited;
+  if (code != 0) {
+    failure_ = true;
+    if (s.restart == RestartPolicy::OnFailure)
+      spdlog::error("{}: {}; restart limit reached ({} restarts)", s.name, exit_description(status),
+                    r.restarts);
+    else
+      spdlog::error("{}: {}", s.name, exit_description(status));
+  } else {
+    spdlog::info("{}: {}", s.name, exit_description(status));
+  }
+  if (s.name == exit_with_) {
+    exit_with_code_ = code;
+    begin_stop("'" + s.name + "' exited (exit-with)");
+  }
+}
+
+void Supervisor::begin_stop(const std::string& reason) {
+  if (!stopping_) spdlog::info("stopping all services: {}", reason);
+  stopping_ = true;
+  dirty_ = true;
+  for (auto& r : rt_) {
+    if (r.state == State::Waiting) r.state = State::Skipped;
+    if (r.state == State::Restarting) r.state = State::Stopped;
+  }
+  advance_stop();
+}
+
+// Reverse dependency order: a service is signalled once no running service depends on it.
+void Supervisor::advance_stop() {
+  if (!stopping_) return;
+  for (auto& r : rt_) {
+    if (r.state != State::Running || r.signalled) continue;
+    bool dependents_down = true;
+    for (const auto& other : rt_) {
+      if (other.state != State::Running && other.state != State::Stopping) continue;
+      for (const auto& d : other.svc->depends_on)
+        if (d.service == r.svc->name) dependents_down = false;
+    }
+    if (!dependents_down) continue;
+    const auto g = grace(r);
+    spdlog::info("{}: stopping ({}, grace {} ms)", r.svc->name, r.svc->stop_signal_name, g.count());
+    r.child.kill_group(r.svc->stop_signal);
+    r.signalled = true;
+    r.state = State::Stopping;
+    r.kill_at = Clock::now() + g;
+    dirty_ = true;
+  }
+}
+
+void Supervisor::force_kill() {
+  for (auto& r : rt_) {
+    if ((r.state == State::Running || r.state == State::Stopping) && !r.killed) {
+      spdlog::warn("{}: killing (SIGKILL)", r.svc->name);
+      r.child.kill_group(SIGKILL);
+      r.killed = true;
+      r.state = State::Stopping;
+    }
+  }
+}
+
+void Supervisor::reap() {
+  for (;;) {
+    int status = 0;
+    const pid_t pid = ::waitpid(-1, &status, WNOHANG);
+    if (pid <= 0) return;
+    for (auto& r : rt_) {
+      if (r.child.pid() == pid) {
+        on_exit(r, status);
+        break;
+      }
+    }
+    // Other pids: orphaned grandchildren reparented to us (we are a child subreaper).
+  }
+}
+
+void Supervisor::read_stream(Stream& s, bool& eof) {
+  char buf[8192];
+  for (;;) {
+    const ssize_t n = ::read(s.fd.get(), buf, sizeof buf);
+    if (n > 0) {
+      s.buf.append(buf, static_cast<std::size_t>(n));
+      std::size_t start = 0;
+      for (std::size_t nl; (nl = s.buf.find('\n', start)) != std::string::npos; start = nl + 1)
+        print_line(s.svc, std::string_view(s.buf).substr(start, nl - start));
+      s.buf.erase(0, start);
+      if (s.buf.size() > 65536) {  // a very long line without newline: flush it
+        print_line(s.svc, s.buf);
+        s.buf.clear();
+      }
+      continue;
+    }
+    if (n == 0) {
+      if (!s.buf.empty()) print_line(s.svc, s.buf);
+      s.buf.clear();
+      eof = true;
+      return;
+    }
+    if (errno == EINTR) continue;
+    if (errno != EAGAIN && errno != EWOULDBLOCK) eof = true;
+    return;
+  }
+}
+
+void Supervisor::write_state() {
+  if (!dirty_ || opt_.state_file.empty()) return;
+  dirty_ = false;
+  std::ostringstream j;
+  j << "{\n  \"project\": \"" << json_escape(opt_.project) << "\",\n  \"compose_file\": \""
+    << json_escape(project_.file.string()) << "\",\n  \"launcher_pid\": " << ::getpid()
+    << ",\n  \"launcher_start\": " << proc_start_time(::getpid())
+    << ",\n  \"stopping\": " << (stopping_ ? "true" : "false") << ",\n  \"services\": [";
+  for (std::size_t i = 0; i < rt_.size(); ++i) {
+    const auto& r = rt_[i];
+    char started[64];
+    std::snprintf(started, sizeof started, "%.3f", r.started_wall);
+    j << (i ? "," : "") << "\n    {\"name\": \"" << json_escape(r.svc->name)
+      << "\", \"pid\": " << (r.child.pid() > 0 ? r.child.pid() : 0)
+      << ", \"start_ticks\": " << r.start_ticks << ", \"state\": \"" << state_name(r.state)
+      << "\", \"restarts\": " << r.restarts << ", \"started_at\": " << started
+      << ", \"exit_code\": " << r.last_exit << "}";
+  }
+  j << "\n  ]\n}\n";
+  const auto tmp = opt_.state_file.string() + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::trunc);
+    f << j.str();
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, opt_.state_file, ec);
+  if (ec) spdlog::warn("cannot write state file {}: {}", opt_.state_file.string(), ec.message());
+}
+
+int Supervisor::run() {
+  SignalScope sig;
+  ::prctl(PR_SET_CHILD_SUBREAPER, 1);
+  const auto launched = std::chrono::system_clock::now();
+
+  start_ready();
+  std::optional<Clock::time_point> drain_deadline;
+  for (;;) {
+    write_state();
+    const bool all_final =
+        std::all_of(rt_.begin(), rt_.end(), [](const Runtime& r) { return is_final(r.state); });
+    if (all_final) {
+      // Give the pipes a moment to deliver what the last processes wrote, then leave.
+      if (streams_.empty()) break;
+      if (!drain_deadline) drain_deadline = Clock::now() + milliseconds(1000);
+      if (Clock::now() >= *drain_deadline) break;
+    }
+
+    // Nearest timer: restarts, SIGKILL deadlines, drain.
+    auto now = Clock::now();
+    std::optional<Clock::time_point> next = drain_deadline;
+    auto consider = [&](Clock::time_point t) { if (!next || t < *next) next = t; };
+    for (const auto& r : rt_) {
+      if (r.state == State::Restarting) consider(r.restart_at);
+      if (r.state == State::Stopping && !r.killed) consider(r.kill_at);
+    }
+    int timeout_ms = -1;
+    if (next) {
+      timeout_ms = static_cast<int>(
+          std::max<long long>(0, std::chrono::duration_cast<milliseconds>(*next - now).count() + 1));
+    }
+
+    std::vector<pollfd> pfds;
+    pfds.push_back({sig.fd(), POLLIN, 0});
+    for (const auto& s : streams_) pfds.push_back({s.fd.get(), POLLIN, 0});
+    const int n = ::poll(pfds.data(), pfds.size(), timeout_ms);
+    if (n < 0 && errno != EINTR) throw std::runtime_error(std::string("poll: ") + std::strerror(errno));
+
+    // Output first, so that what a process printed comes before the news of its exit.
+    std::vector<std::size_t> closed;
+    for (std::size_t i = 1; i < pfds.size(); ++i) {
+      if (pfds[i].revents == 0) continue;
+      bool eof = false;
+      read_stream(streams_[i - 1], eof);
+      if (eof) closed.push_back(i - 1);
+    }
+    for (auto it = closed.rbegin(); it != closed.rend(); ++it)
+      streams_.erase(streams_.begin() + static_cast<std::ptrdiff_t>(*it));
+
+    if (pfds[0].revents & POLLIN) {
+      signalfd_siginfo si{};
+      while (::read(sig.fd(), &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
+        const int signo = static_cast<int>(si.ssi_signo);
+        if (signo == SIGCHLD) continue;
+        ++stop_requests_;
+        if (stop_requests_ == 1) {
+          begin_stop("received " + signal_name(signo));
+        } else {
+          spdlog::warn("received {} again: killing everything", signal_name(signo));
+          force_kill();
+        }
+      }
+      reap();
+    }
+    reap();  // cheap; also covers a SIGCHLD coalesced with other signals
+
+    now = Clock::now();
+    for (auto& r : rt_) {
+      if (r.state == State::Restarting && now >= r.restart_at) {
+        if (stopping_) r.state = State::Stopped;
+        else spawn(r);
+      }
+      if (r.state == State::Stopping && !r.killed && now >= r.kill_at) {
+        spdlog::warn("{}: did not stop within {} ms; sending SIGKILL", r.svc->name, grace(r).count());
+        r.child.kill_group(SIGKILL);
+        r.killed = true;
+      }
+    }
+    start_ready();
+    advance_stop();
+  }
+  streams_.clear();
+
+  // Orphans reparented to us that escaped their process group: kill and reap them.
+  if (DIR* d = ::opendir("/proc")) {
+    const std::string me = std::to_string(::getpid());
+    std::vector<pid_t> orphans;
+    while (dirent* e = ::readdir(d)) {
+      if (!std::isdigit(static_cast<unsigned char>(e->d_name[0]))) continue;
+      std::ifstream f(std::string("/proc/") + e->d_name + "/stat");
+      std::string line;
+      if (!std::getline(f, line)) continue;
+      const auto rp = line.rfind(')');
+      if (rp == std::string::npos) continue;
+      std::istringstream rest(line.substr(rp + 2));
+      std::string state, ppid;
+      rest >> state >> ppid;
+      if (ppid == me) orphans.push_back(static_cast<pid_t>(std::stol(e->d_name)));
+    }
+    ::closedir(d);
+    for (pid_t p : orphans) {
+      spdlog::warn("killing left-over process {}", p);
+      ::kill(p, SIGKILL);
+    }
+  }
+  while (::waitpid(-1, nullptr, WNOHANG) > 0) {
+  }
+  ::prctl(PR_SET_CHILD_SUBREAPER, 0);
+
+  if (opt_.clean_shm) {
+    const int removed = clean_shm(launched);
+    if (removed > 0) spdlog::info("removed {} unused Fast DDS shared-memory file(s)", removed);
+  }
+  if (exit_with_code_) {
+    spdlog::info("exit code {} (from '{}')", *exit_with_code_, exit_with_);
+    return *exit_with_code_;
+  }
+  if (failure_) spdlog::error("a service failed; exit code 1");
+  return failure_ ? 1 : 0;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------- public API
+
+std::filesystem::path self_dir() {
+  std::error_code ec;
+  auto p = std::filesystem::read_symlink("/proc/self/exe", ec);
+  return ec ? std::filesystem::current_path() : p.parent_path();
+}
+
+std::filesystem::path state_file_path(const std::string& project) {
+  const char* xdg = std::getenv("XDG_RUNTIME_DIR");
+  std::filesystem::path dir = "/tmp";
+  std::error_code ec;
+  if (xdg != nullptr && *xdg != '\0' && std::filesystem::is_directory(xdg, ec)) dir = xdg;
+  return dir / ("tsmpc-launch-" + project + ".json");
+}
+
+int run_up(const Project& project, const UpOptions& options) {
+  if (!options.state_file.empty() && std::filesystem::exists(options.state_file)) {
+    try {
+      const YAML::Node s = YAML::LoadFile(options.state_file.string());
+      const auto pid = s["launcher_pid"].as<pid_t>(0);
+      if (pid_alive(pid, s["launcher_start"].as<unsigned long long>(0)) && pid != ::getpid()) {
+        spdlog::error("project '{}' is already running (launcher pid {}, state file {}); "
+                      "use another --project-name", options.project, pid, options.state_file.string());
+        return 2;
+      }
+    } catch (const YAML::Exception&) {
+      // stale or partial: overwrite
+    }
+  }
+  Supervisor sup(project, options);
+  return sup.run();
+}
+
+int run_ps(const std::filesystem::path& state_file, std::FILE* out) {
+  YAML::Node s;
+  try {
+    s = YAML::LoadFile(state_file.string());
+  } catch (const YAML::BadFile&) {
+    std::fprintf(out, "%-7s %8s %-12s %8s %8s\n", "SERVICE", "PID", "STATE", "RESTARTS", "UPTIME");
+    std::fflush(out);
+    spdlog::info("nothing runs: no state file {}", state_file.string());
+    return 0;
+  } catch (const YAML::Exception& e) {
+    spdlog::error("cannot read state file {}: {}", state_file.string(), e.what());
+    return 2;
+  }
+  const auto lpid = s["launcher_pid"].as<pid_t>(0);
+  const bool launcher_alive = pid_alive(lpid, s["launcher_start"].as<unsigned long long>(0));
+  std::size_t w = 7;
+  for (const auto& e : s["services"]) w = std::max(w, e["name"].as<std::string>().size());
+  std::fprintf(out, "%-*s %8s %-12s %8s %8s\n", static_cast<int>(w), "SERVICE", "PID", "STATE",
+               "RESTARTS", "UPTIME");
+  const double now = wall_seconds();
+  for (const auto& e : s["services"]) {
+    const auto pid = e["pid"].as<pid_t>(0);
+    std::string state = e["state"].as<std::string>("?");
+    const bool live = state == "running" || state == "stopping";
+    std::string uptime = "-";
+    if (live) {
+      if (!launcher_alive || !pid_alive(pid, e["start_ticks"].as<unsigned long long>(0)))
+        state = "gone";
+      else
+        uptime = format_duration(now - e["started_at"].as<double>(now));
+    } else if (state == "exited" || state == "stopped") {
+      state += "(" + std::to_string(e["exit_code"].as<int>(-1)) + ")";
+    }
+    const std::string pid_s = live && pid > 0 ? std::to_string(pid) : "-";
+    std::fprintf(out, "%-*s %8s %-12s %8d %8s\n", static_cast<int>(w),
+                 e["name"].as<std::string>().c_str(), pid_s.c_str(), state.c_str(),
+                 e["restarts"].as<int>(0), uptime.c_str());
+  }
+  std::fflush(out);
+  if (!launcher_alive)
+    spdlog::warn("launcher pid {} is not running: stale state file {}", lpid, state_file.string());
+  return 0;
+}
+
+int clean_shm(std::chrono::system_clock::time_point since, const std::filesystem::path& shm_dir) {
+  // 1. Fast DDS's own cleaner, when installed (fastdds-tools): removes unused segments.
+  const char* path = std::getenv("PATH");
+  const std::string fastdds = find_executable("fastdds", path ? path : "/usr/bin:/bin");
+  if (!fastdds.empty() && shm_dir == "/dev/shm") {
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      ::setpgid(0, 0);
+      const int devnull = ::open("/dev/null", O_RDWR);
+      if (devnull >= 0) {
+        ::dup2(devnull, 0);
+        ::dup2(devnull, 1);
+        ::dup2(devnull, 2);
+      }
+      sigset_t none;
+      sigemptyset(&none);
+      ::sigprocmask(SIG_SETMASK, &none, nullptr);
+      ::execl(fastdds.c_str(), "fastdds", "shm", "clean", static_cast<char*>(nullptr));
+      ::_exit(127);
+    }
+    if (pid > 0) {
+      ChildProcess child(pid);
+      const auto deadline = Clock::now() + std::chrono::seconds(15);
+      int st = 0;
+      while (Clock::now() < deadline) {
+        const pid_t w = ::waitpid(pid, &st, WNOHANG);
+        if (w == pid) {
+          child.reaped();
+          break;
+        }
+        if (w < 0 && errno != EINTR) {
+          child.reaped();
+          break;
+        }
+        std::this_thread::sleep_for(milliseconds(20));
+      }
+      // a child still running here is killed and reaped by ~ChildProcess
+    }
+  }
+
+  // 2. Native pass: our children's files (changed since we started) that nobody holds.
+  std::vector<std::filesystem::path> candidates;
+  std::error_code ec;
+  const auto since_s = std::chrono::duration_cast<std::chrono::seconds>(since.time_since_epoch()).count();
+  for (const auto& e : std::filesystem::directory_iterator(shm_dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("fastrtps_", 0) != 0 && name.rfind("fast_datasharing_", 0) != 0 &&
+        name.rfind("sem.fastrtps_", 0) != 0)
+      continue;
+    struct stat st {};
+    if (::lstat(e.path().c_str(), &st) != 0 || !S_ISREG(st.st_mode)) continue;
+    if (st.st_ctime < since_s) continue;  // older than the launcher: not ours
+    candidates.push_back(e.path());
+  }
+  if (candidates.empty()) return 0;
+
+  std::set<std::string> in_use;
+  if (DIR* d = ::opendir("/proc")) {
+    while (dirent* e = ::readdir(d)) {
+      if (!std::isdigit(static_cast<unsigned char>(e->d_name[0]))) continue;
+      const std::string base = std::string("/proc/") + e->d_name;
+      for (const auto& fd : std::filesystem::directory_iterator(base + "/fd", ec)) {
+        std::error_code ec2;
+        const auto target = std::filesystem::read_symlink(fd.path(), ec2);
+        if (!ec2) in_use.insert(target.string());
+      }
+      std::ifstream maps(base + "/maps");
+      std::string line;
+      while (std::getline(maps, line)) {
+        const auto slash = line.find('/');
+        if (slash != std::string::npos) in_use.insert(line.substr(slash));
+      }
+    }
+    ::closedir(d);
+  }
+  int removed = 0;
+  for (const auto& p : candidates) {
+    if (in_use.count(p.string()) != 0) continue;
+    if (std::filesystem::remove(p, ec)) {
+      spdlog::debug("removed {}", p.string());
+      ++removed;
+    }
+  }
+  return removed;
+}
+
+}  // namespace tsmpc::launch
