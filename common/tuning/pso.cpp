@@ -1,0 +1,183 @@
+#include "tuning/pso.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <random>
+#include <string>
+#include <thread>
+
+#include "control/closed_loop.hpp"
+#include "tuning/sdp.hpp"
+
+namespace tsmpc::tuning {
+
+CostBreakdown closed_loop_cost(const control::SystemConfig& cfg, const control::TuningSet& tuning,
+                               const CostSettings& c) {
+  CostBreakdown b;
+  control::ClosedLoopResult r;
+  try {
+    r = control::run_closed_loop(cfg, tuning);
+  } catch (const std::exception&) {
+    b.sim_failed = true;
+    b.total = std::numeric_limits<double>::infinity();
+    return b;
+  }
+  const double Ts = cfg.scenario.Ts;
+  const int N = static_cast<int>(r.steps.size());
+  for (int k = 0; k <= N; ++k) {
+    const control::Vec6& x = k < N ? r.steps[static_cast<std::size_t>(k)].x : r.final_state;
+    const control::Vec3 yd = k < N ? r.steps[static_cast<std::size_t>(k)].y_des : cfg.scenario.reference_at(N);
+    const control::Vec3 y(x[0], x[2], x[4]);
+    for (int i = 0; i < 3; ++i) b.itae[static_cast<std::size_t>(i)] += Ts * (k * Ts) * std::abs(yd[i] - y[i]);
+  }
+  for (const auto& s : r.steps) {
+    for (int i = 0; i < 3; ++i) b.cse[static_cast<std::size_t>(i)] += Ts * s.blend.u[i] * s.blend.u[i];
+    for (const auto st : s.status)
+      if (st != control::UpdateStatus::Ok) ++b.qp_failures;
+  }
+  b.total = c.failure_penalty * b.qp_failures;
+  for (int i = 0; i < 3; ++i) b.total += b.itae[static_cast<std::size_t>(i)] + c.energy_weight * b.cse[static_cast<std::size_t>(i)];
+  if (!std::isfinite(b.total)) b.total = std::numeric_limits<double>::infinity();
+  return b;
+}
+
+void validate(const PsoSettings& s) {
+  if (s.population < 1) throw TuningError("pso: population must be >= 1");
+  if (s.iterations < 0) throw TuningError("pso: iterations must be >= 0");
+  if (!(s.log10_min < s.log10_max) || !std::isfinite(s.log10_min) || !std::isfinite(s.log10_max))
+    throw TuningError("pso: need finite log10_min < log10_max");
+  if (s.nc < 1 || s.np <= s.nc) throw TuningError("pso: need 1 <= nc < np");
+  if (!(s.vmax_fraction > 0.0)) throw TuningError("pso: vmax_fraction must be > 0");
+  if (s.threads < 0) throw TuningError("pso: threads must be >= 0");
+  if (!(s.inertia >= 0.0) || !(s.c1 >= 0.0) || !(s.c2 >= 0.0)) throw TuningError("pso: w, c1, c2 must be >= 0");
+}
+
+control::TuningSet pso_tuning_set(const Eigen::VectorXd& x, int nc, int np) {
+  control::TuningSet t;
+  t.method = "pso";
+  for (int j = 0; j < control::kRegions; ++j) {
+    auto& r = t.regions[static_cast<std::size_t>(j)];
+    r.region = j + 1;
+    r.nc = nc;
+    r.np = np;
+    r.lambda.resize(control::kNu * nc);
+    for (int m = 0; m < nc; ++m)
+      for (int i = 0; i < control::kNu; ++i) r.lambda[m * control::kNu + i] = std::pow(10.0, x[j * control::kNu + i]);
+  }
+  return t;
+}
+
+PsoResult run_pso(const control::SystemConfig& cfg, const PsoSettings& s,
+                  const std::function<void(const PsoProgress&)>& progress) {
+  validate(s);
+  const auto t0 = std::chrono::steady_clock::now();
+  constexpr int D = control::kRegions * control::kNu;
+  const int P = s.population;
+  const double lo = s.log10_min, hi = s.log10_max;
+  const double vmax = s.vmax_fraction * (hi - lo);
+  int threads = s.threads > 0 ? s.threads : static_cast<int>(std::thread::hardware_concurrency());
+  threads = std::clamp(threads, 1, P);
+
+  std::mt19937_64 rng(s.seed);
+  std::uniform_real_distribution<double> U01(0.0, 1.0);
+  std::vector<Eigen::VectorXd> x(static_cast<std::size_t>(P)), v(static_cast<std::size_t>(P));
+  for (int p = 0; p < P; ++p) {
+    auto& xp = x[static_cast<std::size_t>(p)];
+    auto& vp = v[static_cast<std::size_t>(p)];
+    xp.resize(D);
+    vp.resize(D);
+    for (int d = 0; d < D; ++d) xp[d] = lo + (hi - lo) * U01(rng);
+    for (int d = 0; d < D; ++d) vp[d] = vmax * (2.0 * U01(rng) - 1.0);
+  }
+
+  PsoResult res;
+  res.settings = s;
+  res.threads = threads;
+  std::vector<CostBreakdown> cost(static_cast<std::size_t>(P));
+  auto evaluate_all = [&]() {
+    std::atomic<int> next{0};
+    auto work = [&]() {
+      for (int p = next.fetch_add(1); p < P; p = next.fetch_add(1))
+        cost[static_cast<std::size_t>(p)] =
+            closed_loop_cost(cfg, pso_tuning_set(x[static_cast<std::size_t>(p)], s.nc, s.np), s.cost);
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < threads; ++t) pool.emplace_back(work);
+    work();
+    for (auto& t : pool) t.join();
+    res.simulations += P;
+  };
+
+  std::vector<Eigen::VectorXd> pbest = x;
+  std::vector<double> pbest_cost(static_cast<std::size_t>(P), std::numeric_limits<double>::infinity());
+  Eigen::VectorXd gbest = x[0];
+  double gbest_cost = std::numeric_limits<double>::infinity();
+  CostBreakdown gbest_breakdown;
+  gbest_breakdown.total = gbest_cost;
+  auto update_bests = [&]() {
+    for (int p = 0; p < P; ++p) {
+      const auto& c = cost[static_cast<std::size_t>(p)];
+      if (c.total < pbest_cost[static_cast<std::size_t>(p)]) {
+        pbest_cost[static_cast<std::size_t>(p)] = c.total;
+        pbest[static_cast<std::size_t>(p)] = x[static_cast<std::size_t>(p)];
+      }
+      if (c.total < gbest_cost) {
+        gbest_cost = c.total;
+        gbest = x[static_cast<std::size_t>(p)];
+        gbest_breakdown = c;
+      }
+    }
+    res.history.push_back(gbest_cost);
+  };
+  auto report = [&](int it) {
+    if (!progress) return;
+    PsoProgress pr;
+    pr.iteration = it;
+    pr.iterations = s.iterations;
+    pr.best_cost = gbest_cost;
+    pr.evaluations = res.simulations;
+    pr.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    progress(pr);
+  };
+
+  evaluate_all();
+  update_bests();
+  report(0);
+  for (int it = 1; it <= s.iterations; ++it) {
+    for (int p = 0; p < P; ++p) {
+      auto& xp = x[static_cast<std::size_t>(p)];
+      auto& vp = v[static_cast<std::size_t>(p)];
+      const auto& pb = pbest[static_cast<std::size_t>(p)];
+      for (int d = 0; d < D; ++d) {
+        const double r1 = U01(rng), r2 = U01(rng);
+        double vd = s.inertia * vp[d] + s.c1 * r1 * (pb[d] - xp[d]) + s.c2 * r2 * (gbest[d] - xp[d]);
+        vd = std::clamp(vd, -vmax, vmax);
+        double xd = xp[d] + vd;
+        if (xd < lo) {
+          xd = lo;
+          vd = 0.0;
+        } else if (xd > hi) {
+          xd = hi;
+          vd = 0.0;
+        }
+        xp[d] = xd;
+        vp[d] = vd;
+      }
+    }
+    evaluate_all();
+    update_bests();
+    report(it);
+  }
+  if (!std::isfinite(gbest_cost)) throw TuningError("pso: every closed-loop simulation failed");
+  res.best_log10 = gbest;
+  res.best_cost = gbest_cost;
+  res.best_breakdown = gbest_breakdown;
+  res.tuning = pso_tuning_set(gbest, s.nc, s.np);
+  res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return res;
+}
+
+}  // namespace tsmpc::tuning

@@ -1,0 +1,20 @@
+#pragma once
+// What the tuners write next to the tuning (the `inputs` and `diagnostics` maps of the tuning
+// file) and the readable derivation printed by `tsmpc-tune analytical --explain`.
+#include <yaml-cpp/yaml.h>
+
+#include <string>
+
+#include "tuning/analytical.hpp"
+#include "tuning/pso.hpp"
+
+namespace tsmpc::tuning {
+
+/// {inputs: ..., diagnostics: ...} for write_tuning_file's `extra`.
+YAML::Node analytical_extra(const control::SystemConfig& cfg, const AnalyticalResult& r);
+YAML::Node pso_extra(const control::SystemConfig& cfg, const PsoResult& r);
+
+/// One table per step (III-A, III-B, III-C) per region, plain text.
+std::string explain(const AnalyticalResult& r);
+
+}  // namespace tsmpc::tuning

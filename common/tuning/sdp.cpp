@@ -1,0 +1,182 @@
+#include "tuning/sdp.hpp"
+
+#include <dsdp5.h>
+
+#include <cmath>
+#include <memory>
+#include <vector>
+
+namespace tsmpc::tuning {
+namespace {
+
+// RAII owner of a DSDP solver; the cones created from it are owned by it (DSDPDestroy frees them).
+struct DsdpDeleter {
+  void operator()(DSDP_C* d) const noexcept {
+    if (d) DSDPDestroy(d);
+  }
+};
+using DsdpHandle = std::unique_ptr<DSDP_C, DsdpDeleter>;
+
+void check(int info, const char* what) {
+  if (info != 0) throw TuningError(std::string("SDP (DSDP) failed in ") + what + " (error code " + std::to_string(info) + ")");
+}
+
+const char* reason_text(DSDPTerminationReason r) {
+  switch (r) {
+    case DSDP_CONVERGED: return "converged";
+    case DSDP_INFEASIBLE_START: return "infeasible start";
+    case DSDP_SMALL_STEPS: return "small steps (numerical difficulties)";
+    case DSDP_INDEFINITE_SCHUR_MATRIX: return "indefinite Schur matrix";
+    case DSDP_MAX_IT: return "maximum iterations reached";
+    case DSDP_NUMERICAL_ERROR: return "numerical error";
+    case DSDP_UPPERBOUND: return "objective bound reached";
+    case DSDP_USER_TERMINATION: return "user termination";
+    case CONTINUE_ITERATING: return "not finished";
+  }
+  return "unknown";
+}
+
+const char* type_text(DSDPSolutionType t) {
+  switch (t) {
+    case DSDP_PDUNKNOWN: return "unknown";
+    case DSDP_PDFEASIBLE: return "primal-dual feasible";
+    case DSDP_UNBOUNDED: return "dual unbounded (primal infeasible)";
+    case DSDP_INFEASIBLE: return "dual infeasible (primal unbounded)";
+  }
+  return "unknown";
+}
+
+// Packed lower-triangular index of (i, j), i >= j: DSDP's default symmetric storage.
+int packed(int i, int j) { return i >= j ? i * (i + 1) / 2 + j : j * (j + 1) / 2 + i; }
+
+}  // namespace
+
+double norm2(const Eigen::MatrixXd& M) {
+  if (M.size() == 0) return 0.0;
+  return Eigen::JacobiSVD<Eigen::MatrixXd>(M).singularValues()(0);
+}
+
+Eigen::MatrixXd norm_lmi_block(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const Eigen::MatrixXd& K,
+                               double gamma) {
+  const Eigen::Index n = A.rows();
+  Eigen::MatrixXd L(2 * n, 2 * n);
+  const Eigen::MatrixXd Acl = A - B * K;
+  L.topLeftCorner(n, n) = -gamma * Eigen::MatrixXd::Identity(n, n);
+  L.bottomRightCorner(n, n) = -gamma * Eigen::MatrixXd::Identity(n, n);
+  L.topRightCorner(n, n) = Acl;
+  L.bottomLeftCorner(n, n) = Acl.transpose();
+  return L;
+}
+
+NormLmiClosedForm norm_lmi_closed_form(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
+  const Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod(B);
+  NormLmiClosedForm c;
+  c.K = cod.solve(A);  // B^+ A (minimum-norm least squares)
+  c.gamma = norm2(A - B * c.K);
+  return c;
+}
+
+NormLmiResult solve_norm_lmi(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const SdpSettings& s) {
+  const int n = static_cast<int>(A.rows());
+  const int nu = static_cast<int>(B.cols());
+  if (A.cols() != n || B.rows() != n || nu < 1)
+    throw TuningError("SDP: A must be square and B must have as many rows as A");
+  if (!A.allFinite() || !B.allFinite()) throw TuningError("SDP: A or B has non-finite entries");
+  const int m = 1 + nu * n;  // y = [gamma, vec_rowmajor(K)]
+  const int dim = 2 * n;
+
+  // DSDP solves  max b'y  s.t.  C - sum_i y_i A_i >= 0 (PSD), y_i numbered 1..m, C is index 0.
+  // The LMI of eq. (16) times -1:  M(gamma, K) = [[gamma I, A - B K], [(A - B K)', gamma I]] >= 0.
+  //   C     = [[0, A], [A', 0]]
+  //   A_1   = -I                                   (gamma)
+  //   A_rc  = [[0, B e_r e_c'], [e_c e_r' B', 0]]  (K(r, c), because -K_rc A_rc adds -B e_r e_c' K_rc)
+  // b = (-1, 0, ..., 0): maximise -gamma.
+  DSDP raw = nullptr;
+  check(DSDPCreate(m, &raw), "DSDPCreate");
+  DsdpHandle dsdp(raw);
+  SDPCone cone = nullptr;
+  check(DSDPCreateSDPCone(dsdp.get(), 1, &cone), "DSDPCreateSDPCone");
+  check(SDPConeSetBlockSize(cone, 0, dim), "SDPConeSetBlockSize");
+  check(SDPConeSetSparsity(cone, 0, m + 1), "SDPConeSetSparsity");
+
+  // DSDP keeps pointers to the data arrays: they must outlive DSDPSolve.
+  std::vector<std::vector<int>> idx(static_cast<std::size_t>(m + 1));
+  std::vector<std::vector<double>> val(static_cast<std::size_t>(m + 1));
+  for (int c = 0; c < n; ++c)
+    for (int r = 0; r < n; ++r)
+      if (A(r, c) != 0.0) {
+        idx[0].push_back(packed(n + c, r));  // lower-left block entry (n + c, r) = A(r, c)
+        val[0].push_back(A(r, c));
+      }
+  for (int i = 0; i < n; ++i) {
+    idx[1].push_back(packed(i, i));
+    val[1].push_back(-1.0);
+    idx[1].push_back(packed(n + i, n + i));
+    val[1].push_back(-1.0);
+  }
+  for (int r = 0; r < nu; ++r)
+    for (int c = 0; c < n; ++c) {
+      const int v = 2 + r * n + c;
+      for (int p = 0; p < n; ++p)
+        if (B(p, r) != 0.0) {
+          idx[v].push_back(packed(n + c, p));
+          val[v].push_back(B(p, r));
+        }
+    }
+  for (int v = 0; v <= m; ++v) {
+    if (idx[v].empty()) continue;
+    check(SDPConeSetASparseVecMat(cone, 0, v, dim, 1.0, 0, idx[v].data(), val[v].data(),
+                                  static_cast<int>(idx[v].size())),
+          "SDPConeSetASparseVecMat");
+  }
+  check(DSDPSetDualObjective(dsdp.get(), 1, -1.0), "DSDPSetDualObjective");
+  for (int v = 2; v <= m; ++v) check(DSDPSetDualObjective(dsdp.get(), v, 0.0), "DSDPSetDualObjective");
+  // Start inside the cone: gamma0 = 1 + ||A||_2 with K = 0 makes M strictly positive definite.
+  check(DSDPSetY0(dsdp.get(), 1, 1.0 + 1.01 * norm2(A)), "DSDPSetY0");
+  check(DSDPSetYBounds(dsdp.get(), -s.variable_bound, s.variable_bound), "DSDPSetYBounds");
+  check(DSDPSetGapTolerance(dsdp.get(), s.gap_tolerance), "DSDPSetGapTolerance");
+  check(DSDPSetMaxIts(dsdp.get(), s.max_iterations), "DSDPSetMaxIts");
+  check(DSDPSetStandardMonitor(dsdp.get(), 0), "DSDPSetStandardMonitor");
+  check(DSDPSetup(dsdp.get()), "DSDPSetup");
+  check(DSDPSolve(dsdp.get()), "DSDPSolve");
+
+  DSDPTerminationReason reason = CONTINUE_ITERATING;
+  DSDPSolutionType type = DSDP_PDUNKNOWN;
+  check(DSDPStopReason(dsdp.get(), &reason), "DSDPStopReason");
+  check(DSDPGetSolutionType(dsdp.get(), &type), "DSDPGetSolutionType");
+  NormLmiResult res;
+  res.stop_reason = reason_text(reason);
+  res.solution_type = type_text(type);
+  DSDPGetIts(dsdp.get(), &res.iterations);
+  DSDPGetPPObjective(dsdp.get(), &res.primal_objective);
+  DSDPGetDDObjective(dsdp.get(), &res.dual_objective);
+  res.relative_gap = std::abs(res.primal_objective - res.dual_objective) / (1.0 + std::abs(res.dual_objective));
+  if (type == DSDP_UNBOUNDED || type == DSDP_INFEASIBLE)
+    throw TuningError("SDP (DSDP) reports the LMI problem " + res.solution_type);
+  // DSDP may stop with a numerical reason after it has already closed the gap (its last steps
+  // near the optimum are ill-conditioned); such a solution is accepted when the gap is below
+  // accept_gap. Anything else is a failure.
+  res.converged = reason == DSDP_CONVERGED;
+  if (!res.converged && !(res.relative_gap <= s.accept_gap))
+    throw TuningError("SDP (DSDP) did not converge: " + res.stop_reason + " (solution type: " + res.solution_type +
+                      ", relative gap " + std::to_string(res.relative_gap) + ")");
+
+  std::vector<double> y(static_cast<std::size_t>(m));
+  check(DSDPGetY(dsdp.get(), y.data(), m), "DSDPGetY");
+  res.gamma = y[0];
+  res.K.resize(nu, n);
+  for (int r = 0; r < nu; ++r)
+    for (int c = 0; c < n; ++c) res.K(r, c) = y[static_cast<std::size_t>(1 + r * n + c)];
+  res.achieved_norm = norm2(A - B * res.K);
+  res.lmi_max_eigenvalue =
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(norm_lmi_block(A, B, res.K, res.gamma), Eigen::EigenvaluesOnly)
+          .eigenvalues()
+          .maxCoeff();
+  if (!std::isfinite(res.gamma) || !res.K.allFinite()) throw TuningError("SDP (DSDP) returned non-finite values");
+  if (!(res.lmi_max_eigenvalue < 0.0))
+    throw TuningError("SDP (DSDP) returned a point that does not satisfy the LMI (max eigenvalue " +
+                      std::to_string(res.lmi_max_eigenvalue) + ")");
+  return res;
+}
+
+}  // namespace tsmpc::tuning

@@ -1,0 +1,105 @@
+// tsmpc-tune: tunes the four local MPCs of a configuration and writes a tuning file that
+// tsmpc-sim (--tuning FILE) and the configuration loader (tuning: {file: FILE}) accept.
+//   tsmpc-tune analytical --config FILE --out tuned.yaml [--explain] [settings]
+//   tsmpc-tune pso        --config FILE --out tuned.yaml [--seed N --population P --iterations I]
+// Errors (unknown method, bad settings, uncontrollable model, SDP failure) exit non-zero and
+// never leave an output file (write_tuning_file is atomic and runs only after success).
+#include <CLI/CLI.hpp>
+
+#include <cstdio>
+#include <iostream>
+#include <string>
+
+#include "control/config.hpp"
+#include "tuning/analytical.hpp"
+#include "tuning/pso.hpp"
+#include "tuning/report.hpp"
+
+namespace {
+
+int fail(const std::string& msg) {
+  std::fprintf(stderr, "tsmpc-tune: error: %s\n", msg.c_str());
+  return 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace tsmpc;
+  if (argc >= 2 && argv[1][0] != '-') {
+    const std::string m = argv[1];
+    if (m != "analytical" && m != "pso")
+      return fail("unknown method '" + m + "' (expected 'analytical' or 'pso')");
+  }
+  CLI::App app{"tsmpc-tune: tuning of the TSMPC local controllers (analytical per the paper, or PSO)"};
+  app.require_subcommand(1);
+  std::string config_path, out_path;
+
+  tuning::AnalyticalSettings as;
+  bool explain = false;
+  std::string scale = "none";
+  auto* an = app.add_subcommand("analytical", "the paper's analytical tuner (sec. III): Nc, Np, lambda per region");
+  an->add_option("--config", config_path, "system configuration (YAML)")->required();
+  an->add_option("--out", out_path, "tuning file to write")->required();
+  an->add_flag("--explain", explain, "print the derivation of every step for every region");
+  an->add_option("--np0", as.np0, "Np0: prediction horizon of H in III-A")->capture_default_str();
+  an->add_option("--nc0", as.nc0, "Nc0: control horizon of H in III-A")->capture_default_str();
+  an->add_option("--lambda0", as.lambda0, "lambda on every move inside H in III-A")->capture_default_str();
+  an->add_option("--input-scale", scale, "input scaling of H in III-A: none (N m) or umax (u / u_max)")
+      ->check(CLI::IsMember({"none", "umax"}))
+      ->capture_default_str();
+  an->add_option("--np-min", as.np_min, "smallest candidate Np (0 = Nc + 1)")->capture_default_str();
+  an->add_option("--np-max", as.np_max, "largest candidate Np")->capture_default_str();
+  an->add_option("--rho-tol", as.rho_tolerance, "fallback: smallest Np with rho <= min rho + tol")
+      ->capture_default_str();
+  an->add_option("--gamma-max", as.gamma_max, "bound on gamma in eq. (15)")->capture_default_str();
+  an->add_option("--lambda-factor", as.lambda_factor, "Rbar_opt = factor * Phi'Phi (eq. 21: 0.5)")
+      ->capture_default_str();
+
+  tuning::PsoSettings ps;
+  bool quiet = false;
+  auto* pso = app.add_subcommand("pso", "particle swarm baseline over lambda (Nc, Np fixed)");
+  pso->add_option("--config", config_path, "system configuration (YAML)")->required();
+  pso->add_option("--out", out_path, "tuning file to write")->required();
+  pso->add_option("--seed", ps.seed, "std::mt19937_64 seed")->capture_default_str();
+  pso->add_option("--population", ps.population, "particles")->capture_default_str();
+  pso->add_option("--iterations", ps.iterations, "swarm iterations")->capture_default_str();
+  pso->add_option("--log10-min", ps.log10_min, "lower bound of log10 lambda")->capture_default_str();
+  pso->add_option("--log10-max", ps.log10_max, "upper bound of log10 lambda")->capture_default_str();
+  pso->add_option("--nc", ps.nc, "fixed control horizon")->capture_default_str();
+  pso->add_option("--np", ps.np, "fixed prediction horizon")->capture_default_str();
+  pso->add_option("--threads", ps.threads, "evaluation threads (0 = all cores)")->capture_default_str();
+  pso->add_option("--energy-weight", ps.cost.energy_weight, "weight of the control energy in the cost")
+      ->capture_default_str();
+  pso->add_flag("-q,--quiet", quiet, "no progress lines on stderr");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    const control::SystemConfig cfg = control::load_system_config(config_path);
+    if (an->parsed()) {
+      if (scale == "umax")
+        for (int i = 0; i < 3; ++i) as.input_scale[i] = std::max(std::abs(cfg.bounds.u_min[i]), std::abs(cfg.bounds.u_max[i]));
+      const tuning::AnalyticalResult r = tuning::tune_analytical(cfg, as);
+      if (explain) std::cout << tuning::explain(r) << std::flush;
+      control::write_tuning_file(out_path, r.tuning, tuning::analytical_extra(cfg, r));
+      std::fprintf(stderr, "tsmpc-tune: analytical tuning of %d regions in %.3f ms -> %s\n", control::kRegions,
+                   1e3 * r.wall_time_s, out_path.c_str());
+      for (const auto& g : r.regions)
+        std::fprintf(stderr, "  OA%d: Nc=%d Np=%d (%s) rho=%.6f\n", g.region, g.tuning.nc, g.tuning.np,
+                     g.np.rule.c_str(), g.rho);
+    } else {
+      auto progress = [&](const tuning::PsoProgress& p) {
+        if (quiet) return;
+        std::fprintf(stderr, "pso: iteration %3d/%d  best cost %.6f  evaluations %ld  elapsed %.2f s\n", p.iteration,
+                     p.iterations, p.best_cost, p.evaluations, p.elapsed_s);
+      };
+      const tuning::PsoResult r = tuning::run_pso(cfg, ps, progress);
+      control::write_tuning_file(out_path, r.tuning, tuning::pso_extra(cfg, r));
+      std::fprintf(stderr, "tsmpc-tune: pso best cost %.6f after %ld closed-loop simulations on %d threads in %.2f s -> %s\n",
+                   r.best_cost, r.simulations, r.threads, r.wall_time_s, out_path.c_str());
+    }
+  } catch (const std::exception& e) {
+    return fail(e.what());
+  }
+  return 0;
+}
