@@ -160,13 +160,18 @@ std::optional<control::SystemConfig> config_of_run(const recording::RunInfo& inf
 /// Index names in table order and the rule: lower is better except for SDI (higher is better).
 inline const std::array<const char*, 8> kIndexNames{"RT", "ST", "OV", "SE", "SDI", "VARU", "CSE", "CEE"};
 bool lower_is_better(const std::string& index);
+/// Values this close count as equal when marking the better one (numerical noise such as a
+/// static error of 1e-14 vs 1e-13 rad is not a difference): |a - b| <= 1e-9 max(1, |a|, |b|).
+inline constexpr double kTieTolerance = 1e-9;
+bool same_value(double a, double b);
 double index_value(const ChannelIndexes& c, const std::string& index);
 
 struct CompareRow {
   std::string channel;  ///< "phi/u1"
   std::string index;    ///< one of kIndexNames
   std::vector<double> values;  ///< one per run
-  std::vector<bool> best;      ///< marked runs: the best finite value (every tie); none if all equal
+  std::vector<bool> best;      ///< marked runs: the best finite value (every tie, see same_value);
+                               ///< none when every run is tied (or undefined)
 };
 
 struct Comparison {

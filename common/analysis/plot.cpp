@@ -61,6 +61,12 @@ std::string num(double v) {
   return b;
 }
 
+std::string short_num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%.4g", v);
+  return b;
+}
+
 int spawn_wait(const std::string& program, const std::vector<std::string>& args, const fs::path& log) {
   posix_spawn_file_actions_t fa;
   posix_spawn_file_actions_init(&fa);
@@ -228,6 +234,16 @@ std::vector<fs::path> plot_report(const RunReport& r, const fs::path& dir, const
       const int bins = 40;
       const double lo = *std::min_element(all.begin(), all.end());
       double hi = *std::max_element(all.begin(), all.end());
+      // Rare outliers (a page fault, a preemption) would squash the histogram: beyond 10x the
+      // p99 they are gathered in the last bin and named in a label.
+      const double p99 = metrics::summarize(all).p99;
+      if (hi > 10 * p99 && p99 > lo) {
+        const auto above = std::count_if(all.begin(), all.end(), [&](double v) { return v > p99; });
+        b << "set label 2 " << q(std::to_string(above) + " solves above the p99 " + short_num(p99) + " us (max " + short_num(hi) +
+                                 " us) are counted in the last bin")
+          << " at graph 0.98,0.95 right\n";
+        hi = p99;
+      }
       if (!(hi > lo)) hi = lo + 1;
       const double w = (hi - lo) / bins;
       std::vector<std::array<long, kRegions>> count(bins, std::array<long, kRegions>{});

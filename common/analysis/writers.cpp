@@ -1,5 +1,6 @@
 // Comparison, Markdown, CSV and JSON writers.
 #include <cmath>
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -63,6 +64,10 @@ const char* unit(const std::string& index) {
 
 bool lower_is_better(const std::string& index) { return index != "SDI"; }
 
+bool same_value(double a, double b) {
+  return std::abs(a - b) <= kTieTolerance * std::max({1.0, std::abs(a), std::abs(b)});
+}
+
 double index_value(const ChannelIndexes& c, const std::string& index) {
   if (index == "RT") return c.rt;
   if (index == "ST") return c.st;
@@ -83,20 +88,22 @@ Comparison compare_runs(const std::vector<RunReport>& reports) {
       CompareRow row;
       row.index = idx;
       row.channel = reports.empty() ? "" : reports[0].channels[i].output + "/" + reports[0].channels[i].input;
-      bool any = false, all_equal = true;
+      bool any = false;
       double best = 0;
       for (const auto& r : reports) {
         const double v = index_value(r.channels[i], idx);
         row.values.push_back(v);
-        if (!std::isfinite(v)) {
-          all_equal = false;
-          continue;
-        }
-        if (any && v != best) all_equal = false;
+        if (!std::isfinite(v)) continue;
         if (!any || (lower_is_better(idx) ? v < best : v > best)) best = v;
         any = true;
       }
-      for (double v : row.values) row.best.push_back(any && !all_equal && std::isfinite(v) && v == best);
+      bool all_tied = true;
+      for (double v : row.values) {
+        const bool b = any && std::isfinite(v) && same_value(v, best);
+        row.best.push_back(b);
+        all_tied = all_tied && b;
+      }
+      if (all_tied) row.best.assign(row.values.size(), false);
       if (reports.size() < 2) row.best.assign(row.values.size(), false);
       cmp.rows.push_back(std::move(row));
     }
@@ -148,9 +155,10 @@ void write_markdown(std::ostream& out, const RunReport& r) {
 void write_markdown(std::ostream& out, const Comparison& cmp, const std::vector<RunReport>& reports) {
   out << "# Comparison of " << cmp.labels.size() << " runs\n\n";
   for (const auto& r : reports)
-    for (const auto& w : r.warnings) out << "> **WARNING:** " << r.file.string() << ": " << w << "\n";
-  out << "\n`*` marks the better value per row: lower is better for RT, ST, OV, SE, VARU, CSE, CEE; "
-         "higher is better for SDI (ties are all marked; nothing is marked when every run is equal).\n\n";
+    for (const auto& w : r.warnings) out << "> **WARNING:** " << r.file.string() << ": " << w << "\n\n";
+  out << "`*` marks the better value per row: lower is better for RT, ST, OV, SE, VARU, CSE, CEE; "
+         "higher is better for SDI. Values within 1e-9 (relative to max(1, |value|)) count as equal: ties "
+         "are all marked, and nothing is marked when every run is equal or undefined.\n\n";
   out << "| channel | index |";
   for (const auto& l : cmp.labels) out << " " << md_cell(l) << " |";
   out << "\n|---|---|";

@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -298,7 +299,8 @@ TEST(Analysis, CompareMarksTheBetterValuePerRow) {
     expect_same(row.values[1], vb);
     const bool lower = row.index != "SDI";
     EXPECT_EQ(an::lower_is_better(row.index), lower);
-    if (std::isfinite(va) && std::isfinite(vb) && va != vb) {
+    if (std::isfinite(va) && std::isfinite(vb) &&
+        std::abs(va - vb) > 1e-9 * std::max({1.0, std::abs(va), std::abs(vb)})) {
       EXPECT_EQ(row.best[0], lower ? va < vb : va > vb);
       EXPECT_EQ(row.best[1], lower ? vb < va : vb > va);
       ++marked;

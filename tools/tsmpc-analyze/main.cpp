@@ -2,6 +2,9 @@
 //   report RUN.db [--run ID] [--out DIR]      Markdown on stdout; CSV, JSON, PNGs into DIR
 //   compare A.db B.db ... [--run ID] [--out DIR]  indexes side by side, better value marked
 //   export RUN.db --csv DIR                   every table as CSV
+//   simulate CONFIG.yaml --db OUT.db [--run ID] [--tuning FILE]
+//                                             records the in-process closed loop (for analysis
+//                                             without the distributed system)
 // Exit codes: 0 ok (also for an incomplete run, with a warning), 1 usage, 2 cannot read the input
 // (missing file, not a run database, other schema version), 3 nothing to analyse (empty database,
 // unknown run, no samples), 4 an output could not be written (e.g. gnuplot failed).
@@ -152,6 +155,30 @@ int cmd_export(const fs::path& db, const fs::path& dir) {
   return 0;
 }
 
+int cmd_simulate(const std::string& config, const std::string& tuning, const fs::path& db, std::string run) {
+  namespace ctl = tsmpc::control;
+  ctl::SystemConfig cfg;
+  try {
+    cfg = ctl::load_system_config(config);
+    if (!tuning.empty()) cfg.tuning = ctl::load_tuning_file(tuning);
+  } catch (const std::exception& e) {
+    throw Failure{2, e.what()};
+  }
+  if (run.empty()) run = "sim-" + cfg.scenario.name + "-" + cfg.tuning.method;
+  const ctl::ClosedLoopResult res = ctl::run_closed_loop(cfg, cfg.tuning);
+  try {
+    rec::RunWriter w(db);
+    an::record_closed_loop(res, cfg, w, run, an::default_controller_ids(cfg.tuning));
+  } catch (const rec::SchemaVersionError& e) {
+    throw Failure{2, e.what()};
+  } catch (const std::exception& e) {
+    throw Failure{4, db.string() + ": " + e.what()};
+  }
+  std::fprintf(stderr, "tsmpc-analyze: recorded run %s (%zu steps) into %s\n", run.c_str(), res.steps.size(),
+               db.c_str());
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -179,11 +206,19 @@ int main(int argc, char** argv) {
   exp->add_option("db", e_db, "run database")->required();
   exp->add_option("--csv", e_dir, "output directory")->required();
 
+  std::string s_cfg, s_tuning, s_db, s_run;
+  auto* sim = app.add_subcommand("simulate", "run the in-process closed loop and record it as a run");
+  sim->add_option("config", s_cfg, "system configuration (YAML)")->required();
+  sim->add_option("--db", s_db, "run database to append to (created if missing)")->required();
+  sim->add_option("--run", s_run, "run id (default: sim-<scenario>-<method>)");
+  sim->add_option("--tuning", s_tuning, "tuning file (overrides the configuration's tuning)");
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (report->parsed()) return cmd_report(r_db, r_run, r_out, width, height);
     if (compare->parsed()) return cmd_compare(c_dbs, c_run, c_out, width, height);
     if (exp->parsed()) return cmd_export(e_db, e_dir);
+    if (sim->parsed()) return cmd_simulate(s_cfg, s_tuning, s_db, s_run);
   } catch (const Failure& f) {
     std::fprintf(stderr, "tsmpc-analyze: error: %s\n", f.message.c_str());
     return f.code;
