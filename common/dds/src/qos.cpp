@@ -30,9 +30,10 @@ void loop_common(Q& q, Mode mode) {
   if (mode == Mode::lockstep) {
     q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
     q.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
-    q.resource_limits().max_samples = kLockstepMaxSamples;
-    q.resource_limits().max_instances = 8;
+    // Fast DDS requires max_samples >= max_instances * max_samples_per_instance.
+    q.resource_limits().max_instances = 4;  // LocalControl: one instance per region
     q.resource_limits().max_samples_per_instance = kLockstepMaxSamples;
+    q.resource_limits().max_samples = 4 * kLockstepMaxSamples;
     q.resource_limits().allocated_samples = 16;
   } else {
     q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
@@ -50,6 +51,8 @@ void deadline(Q& q, Mode mode, Period period) {
 fdds::DataWriterQos writer_base(Mode mode) {
   fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
   loop_common(q, mode);
+  // Data-sharing off: explicit SHM/UDP transports only (see docs/topics.md, Fast DDS 2.9 notes).
+  q.data_sharing().off();
   q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(1, 0);
   // Synchronous publication: the sample leaves in write(), one thread less on the hot path.
   q.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
@@ -59,6 +62,7 @@ fdds::DataWriterQos writer_base(Mode mode) {
 fdds::DataReaderQos reader_base(Mode mode) {
   fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
   loop_common(q, mode);
+  q.data_sharing().off();
   return q;
 }
 
@@ -120,7 +124,6 @@ fdds::DataWriterQos local_control_writer(Mode mode, Period period, int strength)
 fdds::DataReaderQos local_control_reader(Mode mode, Period period) {
   auto q = reader_base(mode);
   deadline(q, mode, period);
-  if (mode == Mode::lockstep) q.resource_limits().max_samples = 4 * kLockstepMaxSamples;
   q.ownership().kind = fdds::EXCLUSIVE_OWNERSHIP_QOS;
   q.liveliness().kind = fdds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
   q.liveliness().lease_duration = to_duration(local_control_lease(mode, period));
@@ -160,6 +163,7 @@ fdds::DataWriterQos run_event_writer() {
   q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
   q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
   q.history().depth = 1000;  // events are rare except deadline misses; a late recorder gets the last 1000
+  q.resource_limits().max_instances = 1;
   q.resource_limits().max_samples = 1000;
   q.resource_limits().max_samples_per_instance = 1000;
   q.resource_limits().allocated_samples = 16;
@@ -171,6 +175,7 @@ fdds::DataReaderQos run_event_reader() {
   q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
   q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
   q.history().depth = 1000;
+  q.resource_limits().max_instances = 1;
   q.resource_limits().max_samples = 1000;
   q.resource_limits().max_samples_per_instance = 1000;
   q.resource_limits().allocated_samples = 16;
@@ -181,9 +186,9 @@ fdds::DataReaderQos run_info_reader() { return controller_config_reader(); }
 
 fdds::DataReaderQos recorder_reader(fdds::DataReaderQos base) {
   base.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
-  base.resource_limits().max_samples = kRecorderMaxSamples;
+  base.resource_limits().max_instances = 4;
   base.resource_limits().max_samples_per_instance = kRecorderMaxSamples;
-  base.resource_limits().max_instances = 64;
+  base.resource_limits().max_samples = 4 * kRecorderMaxSamples;
   base.resource_limits().allocated_samples = 64;
   return base;
 }

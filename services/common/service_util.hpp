@@ -1,0 +1,95 @@
+#pragma once
+// Small wiring helpers shared by the services: message <-> Eigen copies, step tracking, the
+// stop/ready watcher on the RunEvent topic, loading the system configuration. No control math.
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <set>
+#include <string>
+
+#include <tsmpc/dds/service.hpp>
+
+#include "control/config.hpp"
+#include "control/types.hpp"
+
+namespace tsmpc::svc {
+
+namespace msg = tsmpc::msg;
+using tsmpc::dds::Mode;
+
+template <int N>
+Eigen::Matrix<double, N, 1> to_vec(const std::array<double, N>& a) {
+  Eigen::Matrix<double, N, 1> v;
+  for (int i = 0; i < N; ++i) v[i] = a[static_cast<std::size_t>(i)];
+  return v;
+}
+template <int N>
+std::array<double, N> to_arr(const Eigen::Matrix<double, N, 1>& v) {
+  std::array<double, N> a{};
+  for (int i = 0; i < N; ++i) a[static_cast<std::size_t>(i)] = v[i];
+  return a;
+}
+
+// Lockstep: after the first accepted step every step must be the previous + 1.
+// Realtime: steps must increase (gaps are samples we never saw; they are counted).
+class StepTracker {
+ public:
+  explicit StepTracker(Mode mode) : mode_(mode) {}
+  // nullopt = accepted (and remembered); otherwise the refusal reason.
+  std::optional<std::string> accept(uint32_t step) {
+    if (last_) {
+      if (mode_ == Mode::lockstep && step != *last_ + 1)
+        return "step " + std::to_string(step) + " != expected " + std::to_string(*last_ + 1);
+      if (mode_ == Mode::realtime && step <= *last_)
+        return "step " + std::to_string(step) + " not after " + std::to_string(*last_);
+      if (step > *last_ + 1) gaps_ += step - *last_ - 1;
+    }
+    last_ = step;
+    return std::nullopt;
+  }
+  std::optional<uint32_t> last() const { return last_; }
+  uint64_t gaps() const { return gaps_; }
+
+ private:
+  Mode mode_;
+  std::optional<uint32_t> last_;
+  uint64_t gaps_ = 0;
+};
+
+// Reads the RunEvent topic: the plant's stop, everyone's ready.
+class EventWatcher {
+ public:
+  explicit EventWatcher(tsmpc::dds::ParticipantPtr p)
+      : reader_(std::move(p), tsmpc::dds::qos::run_event_reader()) {}
+  // Takes what arrived; returns true when the plant's stop event was seen.
+  bool poll() {
+    msg::RunEvent e;
+    while (reader_.take(e)) {
+      if (e.kind() == msg::RunEventKind::EVENT_READY) ready_.insert(e.source().to_string());
+      if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant") stopped_ = true;
+    }
+    return stopped_;
+  }
+  bool stopped() const { return stopped_; }
+  const std::set<std::string>& ready() const { return ready_; }
+  eprosima::fastdds::dds::StatusCondition& condition() { return reader_.condition(); }
+
+ private:
+  tsmpc::dds::Reader<msg::RunEvent> reader_;
+  std::set<std::string> ready_;
+  bool stopped_ = false;
+};
+
+inline tsmpc::control::SystemConfig load_system(const std::string& path) {
+  return tsmpc::control::load_system_config(path);  // throws ConfigError naming file and key
+}
+
+inline eprosima::fastdds::dds::StatusMask matched_mask() {
+  return eprosima::fastdds::dds::StatusMask::publication_matched();
+}
+
+inline std::chrono::nanoseconds seconds(double s) {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::duration<double>(s));
+}
+
+}  // namespace tsmpc::svc

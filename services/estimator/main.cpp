@@ -1,0 +1,89 @@
+// tsmpc-estimator: premises and memberships of every plant state (common/control memberships()).
+#include <cstdio>
+
+#include "service_util.hpp"
+
+#include "control/ts_model.hpp"
+
+namespace tdds = tsmpc::dds;
+namespace control = tsmpc::control;
+namespace qp = tsmpc::qp;
+using namespace tsmpc::svc;
+namespace fdds = eprosima::fastdds::dds;
+
+int main(int argc, char** argv) {
+  tdds::ShutdownSignal sig;  // first: blocks SIGINT/SIGTERM before any thread exists
+  CLI::App app{"tsmpc-estimator: publishes the T-S memberships of every plant state"};
+  tdds::CommonOptions o;
+  tdds::add_common_options(app, o);
+  std::string system_path;
+  int expect_readers = 2;
+  app.add_option("--system", system_path, "System configuration (YAML), e.g. deploy/config/paper-step.yaml")
+      ->required()
+      ->check(CLI::ExistingFile);
+  app.add_option("--expect-readers", expect_readers, "Membership readers to wait for (blender, recorder)")
+      ->check(CLI::Range(0, 64))
+      ->capture_default_str();
+  tdds::parse_or_exit(app, argc, argv);
+
+  try {
+    const control::SystemConfig cfg = load_system(system_path);
+    tdds::ServiceContext ctx("estimator", o, sig);
+    if (ctx.period().count() == 0) ctx.set_period(seconds(cfg.scenario.Ts));
+    auto part = ctx.participant();
+    tdds::Reader<msg::PlantState> states(part, tdds::qos::plant_state_reader(ctx.mode(), ctx.period()));
+    tdds::Writer<msg::Membership> out(part, tdds::qos::membership_writer(ctx.mode(), ctx.period()));
+    EventWatcher events(part);
+
+    ctx.log().info("domain {}, mode {}, waiting for the plant and {} membership readers", o.domain,
+                   tdds::to_string(ctx.mode()), expect_readers);
+    if (!ctx.wait_until([&] { return states.matched() >= 1 && out.matched() >= expect_readers; },
+                        {&states.condition(fdds::StatusMask::subscription_matched()), &out.condition(matched_mask())},
+                        seconds(o.startup_timeout_s))) {
+      if (sig.requested()) return 0;
+      ctx.log().error("start-up timeout: plant matched {}, membership readers {}/{}", states.matched(),
+                      out.matched(), expect_readers);
+      return 3;
+    }
+    states.condition(fdds::StatusMask::data_available());
+    ctx.ready("memberships matched " + std::to_string(out.matched()));
+
+    tdds::Waiter w;
+    w.attach(sig.guard());
+    w.attach(states.condition());
+    w.attach(events.condition());
+    StepTracker steps(ctx.mode());
+    uint64_t published = 0;
+    while (!sig.requested()) {
+      w.wait_forever();
+      msg::PlantState s;
+      while (states.take(s)) {
+        if (auto bad = tdds::invalid(s)) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
+        if (auto bad = steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
+        if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
+        const control::Memberships m = control::memberships(cfg.premises, to_vec<6>(s.x()));
+        msg::Membership mm;
+        mm.run_id(s.run_id());
+        mm.step(s.step());
+        mm.theta(m.theta);
+        mm.mu(m.mu);
+        mm.outside(m.outside());
+        out.write(mm);
+        ++published;
+        if (m.outside())
+          ctx.event(msg::RunEventKind::EVENT_OUTSIDE_REGION, s.step(),
+                    "premises outside their bounds (clamped): theta = [" + std::to_string(m.theta[0]) + ", " +
+                        std::to_string(m.theta[1]) + "]");
+      }
+      if (events.poll() && o.exit_on_stop) break;
+    }
+    ctx.log().info("stopping: {} memberships published, {} refused, {} step gaps", published, ctx.refused(),
+                   steps.gaps());
+    out.wait_acked(std::chrono::milliseconds(1000));
+    ctx.flush();
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tsmpc-estimator: error: %s\n", e.what());
+    return 1;
+  }
+}

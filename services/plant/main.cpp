@@ -1,0 +1,217 @@
+// tsmpc-plant: owns the scenario and the run id; integrates the nonlinear plant with the core's
+// CVODE plant over each sample with the received command held, and publishes the plant state.
+// Lockstep: publish x(k), wait for u(k), integrate. Realtime: a wall-clock timer with period
+// --period; at each tick the latest command is applied (held if u(k) did not arrive in time).
+#include <unistd.h>
+
+#include <cstdio>
+#include <ctime>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+#include <thread>
+
+#include "service_util.hpp"
+
+#include "control/plant.hpp"
+
+namespace tdds = tsmpc::dds;
+namespace control = tsmpc::control;
+namespace qp = tsmpc::qp;
+using namespace tsmpc::svc;
+namespace fdds = eprosima::fastdds::dds;
+using Clock = std::chrono::steady_clock;
+
+static std::string make_run_id() {
+  std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%dT%H%M%SZ", &tm);
+  std::random_device rd;
+  return std::string("run-") + buf + "-" + std::to_string(::getpid()) + "-" + std::to_string(rd() % 10000);
+}
+
+static std::vector<std::string> split(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ','))
+    if (!item.empty()) out.push_back(item);
+  return out;
+}
+
+int main(int argc, char** argv) {
+  tdds::ShutdownSignal sig;
+  CLI::App app{"tsmpc-plant: the QTW attitude plant (CVODE), owner of the scenario and the run id"};
+  tdds::CommonOptions o;
+  tdds::add_common_options(app, o);
+  std::string system_path, run_id;
+  std::string wait_for = "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder";
+  int steps_override = -1, expect_readers = 6;
+  double step_timeout_s = 10.0;
+  app.add_option("--system", system_path, "System configuration (YAML): vehicle, scenario, integrator")
+      ->required()
+      ->check(CLI::ExistingFile);
+  app.add_option("--run-id", run_id, "Run id (default: run-<UTC time>-<pid>-<n>)");
+  app.add_option("--steps", steps_override, "Number of samples (overrides scenario.steps)")->check(CLI::PositiveNumber);
+  app.add_option("--wait-for", wait_for, "Services whose ready event starts the run (comma-separated; '' = none)")
+      ->capture_default_str();
+  app.add_option("--expect-readers", expect_readers, "PlantState readers to wait for")
+      ->check(CLI::Range(0, 64))
+      ->capture_default_str();
+  app.add_option("--step-timeout", step_timeout_s, "Lockstep: seconds to wait for a command before a fault")
+      ->check(CLI::Range(0.01, 3600.0))
+      ->capture_default_str();
+  tdds::parse_or_exit(app, argc, argv);
+
+  try {
+    const control::SystemConfig cfg = load_system(system_path);
+    const auto& sc = cfg.scenario;
+    const int n = steps_override > 0 ? steps_override : sc.steps;
+    if (run_id.empty()) run_id = make_run_id();
+    if (run_id.size() > 64) throw std::invalid_argument("--run-id longer than 64 characters");
+    tdds::ServiceContext ctx("plant", o, sig);
+    if (ctx.period().count() == 0) ctx.set_period(seconds(sc.Ts));
+    ctx.set_run_id(run_id);
+    const bool realtime = ctx.mode() == Mode::realtime;
+    auto part = ctx.participant();
+    tdds::Writer<msg::PlantState> out(part, tdds::qos::plant_state_writer(ctx.mode(), ctx.period()));
+    tdds::Reader<msg::Command> cmds(part, tdds::qos::command_reader(ctx.mode(), ctx.period()));
+    tdds::Writer<msg::RunInfo> info_w(part, tdds::qos::run_info_writer());
+    EventWatcher events(part);
+    control::CvodePlant plant(cfg.vehicle, cfg.integrator);
+
+    msg::RunInfo info;
+    info.run_id(run_id);
+    info.mode(tdds::to_string(ctx.mode()));
+    info.scenario(sc.name.substr(0, 128));
+    info.steps(static_cast<uint32_t>(n));
+    info.ts(sc.Ts);
+    info.period(realtime ? std::chrono::duration<double>(ctx.period()).count() : 0.0);
+    info.started_at(tdds::iso_now_utc());
+    nlohmann::json cj = {{"system_file", cfg.source}, {"mode", tdds::to_string(ctx.mode())}, {"steps", n},
+                         {"ts", sc.Ts}, {"period", info.period()}, {"tuning_method", cfg.tuning.method},
+                         {"system_yaml", cfg.source_text}};
+    std::string cjs = cj.dump();
+    if (cjs.size() > 8192) {
+      cj.erase("system_yaml");
+      cj["system_yaml_truncated"] = true;
+      cjs = cj.dump();
+    }
+    info.config_json(cjs);
+    info_w.write(info);
+
+    const auto expected = split(wait_for);
+    ctx.log().info("run {}: '{}' {} steps, Ts {} s, mode {}{}, domain {}; waiting for {} services", run_id, sc.name, n,
+                   sc.Ts, tdds::to_string(ctx.mode()),
+                   realtime ? fmt::format(" period {} ms", ctx.period().count() / 1e6) : std::string(), o.domain,
+                   expected.size());
+    auto all_ready = [&] {
+      events.poll();
+      for (const auto& s : expected)
+        if (!events.ready().count(s)) return false;
+      return out.matched() >= expect_readers && cmds.matched() >= 1;
+    };
+    if (!ctx.wait_until(all_ready,
+                        {&events.condition(), &out.condition(matched_mask()),
+                         &cmds.condition(fdds::StatusMask::subscription_matched())},
+                        seconds(o.startup_timeout_s))) {
+      if (sig.requested()) return 0;
+      std::string missing;
+      for (const auto& s : expected)
+        if (!events.ready().count(s)) missing += " " + s;
+      ctx.log().error("start-up timeout: not ready:{}; state readers {}/{}, command writers {}", missing,
+                      out.matched(), expect_readers, cmds.matched());
+      ctx.event(msg::RunEventKind::EVENT_FAULT, 0, "start-up timeout, not ready:" + missing);
+      ctx.flush();
+      return 3;
+    }
+    cmds.condition(fdds::StatusMask::data_available());
+    ctx.event(msg::RunEventKind::EVENT_START, 0, "run " + run_id + " started (" + tdds::to_string(ctx.mode()) + ")");
+
+    tdds::Waiter w;
+    w.attach(sig.guard());
+    w.attach(cmds.condition());
+
+    control::Vec6 x = sc.x0, x_prev = sc.x0;
+    control::Vec3 u_prev = sc.u_prev0;
+    control::Vec3 u_latest = sc.u_prev0;
+    uint64_t late = 0, missed = 0, degraded = 0;
+    const auto t_start = Clock::now();
+    auto next_tick = t_start;
+    int k = 0;
+    bool fault = false;
+    msg::PlantState s;
+    s.run_id(run_id);
+    for (; k < n && !sig.requested(); ++k) {
+      s.step(static_cast<uint32_t>(k));
+      s.t(k * sc.Ts);
+      s.x(to_arr<6>(x));
+      s.x_prev(to_arr<6>(x_prev));
+      s.u_prev(to_arr<3>(u_prev));
+      s.y_des(to_arr<3>(sc.reference_at(k)));
+      out.write(s);
+
+      // Wait for u(k): lockstep until it comes (bounded), realtime until the next tick.
+      next_tick += std::chrono::duration_cast<Clock::duration>(ctx.period());
+      const auto limit = realtime ? next_tick : Clock::now() + seconds(step_timeout_s);
+      std::optional<control::Vec3> u_k;
+      while (!sig.requested()) {
+        msg::Command c;
+        while (cmds.take(c)) {
+          if (auto bad = tdds::invalid(c)) { ctx.refuse(tdds::topic::command, c.step(), *bad); continue; }
+          if (c.run_id().to_string() != run_id) { ctx.refuse(tdds::topic::command, c.step(), "run id '" + c.run_id().to_string() + "' is not " + run_id); continue; }
+          if (c.step() != static_cast<uint32_t>(k)) {
+            if (realtime && c.step() < static_cast<uint32_t>(k)) {
+              ++late;
+              ctx.event(msg::RunEventKind::EVENT_LATE_SAMPLE, c.step(), "command arrived after its period");
+            } else {
+              ctx.refuse(tdds::topic::command, c.step(), "step " + std::to_string(c.step()) + " != expected " + std::to_string(k));
+            }
+            continue;
+          }
+          if (c.degraded()) ++degraded;
+          u_k = to_vec<3>(c.u());
+        }
+        if (u_k && !realtime) break;
+        const auto now = Clock::now();
+        if (now >= limit) break;
+        w.wait(limit - now);
+      }
+      if (sig.requested()) break;
+      if (!u_k) {
+        if (!realtime) {
+          ctx.log().error("step {}: no command within {} s", k, step_timeout_s);
+          ctx.event(msg::RunEventKind::EVENT_FAULT, static_cast<uint32_t>(k), "no command within the step timeout");
+          fault = true;
+          break;
+        }
+        ++missed;
+        if (missed <= 20 || missed % 1000 == 0)
+          ctx.log().warn("step {}: command missed its period, holding the latest [{} missed]", k, missed);
+        ctx.event(msg::RunEventKind::EVENT_DEADLINE_MISS, static_cast<uint32_t>(k),
+                  "command u(k) not received within the period; latest command held");
+      }
+      const control::Vec3 u = u_k ? *u_k : u_latest;
+      u_latest = u;
+      x_prev = x;
+      x = plant.advance(x, u, sc.Ts);
+      u_prev = u;
+    }
+    const double wall = std::chrono::duration<double>(Clock::now() - t_start).count();
+    nlohmann::json fin = {{"steps", k}, {"wall_s", wall}, {"steps_per_s", wall > 0 ? k / wall : 0.0},
+                          {"final_state", std::vector<double>(x.data(), x.data() + 6)},
+                          {"late_commands", late}, {"missed_commands", missed}, {"degraded_commands", degraded},
+                          {"refused", ctx.refused()}, {"fault", fault}, {"interrupted", sig.requested()}};
+    ctx.event(msg::RunEventKind::EVENT_STOP, static_cast<uint32_t>(k), fin.dump());
+    ctx.log().info("run {} ended after {} steps in {:.3f} s ({:.0f} steps/s); missed {}, late {}, degraded {}, refused {}",
+                   run_id, k, wall, wall > 0 ? k / wall : 0.0, missed, late, degraded, ctx.refused());
+    out.wait_acked(std::chrono::milliseconds(1000));
+    ctx.flush();
+    return fault ? 4 : 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tsmpc-plant: error: %s\n", e.what());
+    return 1;
+  }
+}

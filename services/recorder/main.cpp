@@ -1,0 +1,228 @@
+// tsmpc-recorder: subscribes to every topic and writes the run to SQLite through the recording
+// library (recording::RunWriter: push() only enqueues, a background thread commits batches), so
+// the DDS threads and the loop are never slowed down by the database.
+#include <cstdio>
+#include <nlohmann/json.hpp>
+
+#include "service_util.hpp"
+
+#include "recording/run_db.hpp"
+
+namespace tdds = tsmpc::dds;
+namespace control = tsmpc::control;
+namespace qp = tsmpc::qp;
+namespace recording = tsmpc::recording;
+using namespace tsmpc::svc;
+namespace fdds = eprosima::fastdds::dds;
+using Clock = std::chrono::steady_clock;
+
+int main(int argc, char** argv) {
+  tdds::ShutdownSignal sig;
+  CLI::App app{"tsmpc-recorder: records every topic of a run into a SQLite run database"};
+  tdds::CommonOptions o;
+  tdds::add_common_options(app, o);
+  std::string db_path = "tsmpc-runs.db";
+  int expect_workers = 4;
+  double drain_s = 5.0;
+  app.add_option("--db", db_path, "Run database (SQLite, created if missing; runs are appended)")->capture_default_str();
+  app.add_option("--expect-workers", expect_workers, "LocalControl writers to wait for at start-up")
+      ->check(CLI::Range(0, 64))
+      ->capture_default_str();
+  app.add_option("--drain-timeout", drain_s, "Seconds to wait for the last samples after the stop event")
+      ->check(CLI::Range(0.0, 600.0))
+      ->capture_default_str();
+  tdds::parse_or_exit(app, argc, argv);
+
+  try {
+    tdds::ServiceContext ctx("recorder", o, sig);
+    const Mode mode = ctx.mode();
+    auto part = ctx.participant();
+    const auto rq = [](fdds::DataReaderQos q) { return tdds::qos::recorder_reader(std::move(q)); };
+    // Realtime period is unknown until RunInfo; deadlines are the loop's business, not ours.
+    const tdds::Period none{0};
+    tdds::Reader<msg::PlantState> states(part, rq(tdds::qos::plant_state_reader(mode, none)));
+    tdds::Reader<msg::Membership> mems(part, rq(tdds::qos::membership_reader(mode, none)));
+    tdds::Reader<msg::LocalControl> locals(part, rq(tdds::qos::local_control_reader(mode, none)));
+    tdds::Reader<msg::Command> cmds(part, rq(tdds::qos::command_reader(mode, none)));
+    tdds::Reader<msg::ControllerConfig> configs(part, tdds::qos::controller_config_reader());
+    tdds::Reader<msg::RunEvent> events(part, rq(tdds::qos::run_event_reader()));
+    tdds::Reader<msg::RunInfo> infos(part, tdds::qos::run_info_reader());
+
+    recording::RunWriter db(db_path);
+    ctx.log().info("domain {}, mode {}, recording to {}", o.domain, tdds::to_string(mode), db_path);
+
+    // Start-up: the loop writers matched and the plant's RunInfo received.
+    std::optional<msg::RunInfo> info;
+    const auto sm = fdds::StatusMask::subscription_matched();
+    infos.condition(fdds::StatusMask::data_available());
+    if (!ctx.wait_until(
+            [&] {
+              msg::RunInfo ri;
+              while (infos.take(ri)) info = ri;
+              return info && states.matched() >= 1 && mems.matched() >= 1 && locals.matched() >= expect_workers &&
+                     cmds.matched() >= 1;
+            },
+            {&infos.condition(), &states.condition(sm), &mems.condition(sm), &locals.condition(sm), &cmds.condition(sm)},
+            seconds(o.startup_timeout_s))) {
+      if (sig.requested()) return 0;
+      ctx.log().error("start-up timeout: run info {}, plant {}, estimator {}, workers {}/{}, blender {}",
+                      info ? "yes" : "no", states.matched(), mems.matched(), locals.matched(), expect_workers,
+                      cmds.matched());
+      return 3;
+    }
+    ctx.set_run_id(info->run_id().to_string());
+    recording::RunInfo ri;
+    ri.run_id = info->run_id().to_string();
+    ri.started_at = info->started_at().to_string();
+    ri.mode = info->mode().to_string();
+    ri.scenario = info->scenario().to_string();
+    ri.config_json = info->config_json().to_string();
+    db.begin_run(ri);
+    for (auto* c : {&states.condition(), &mems.condition(), &locals.condition(), &cmds.condition(),
+                    &configs.condition(), &events.condition()})
+      c->set_enabled_statuses(fdds::StatusMask::data_available());
+    ctx.ready("recording run " + ri.run_id + " to " + db_path);
+    ctx.log().info("recording run {} ({} steps)", ri.run_id, info->steps());
+
+    tdds::Waiter w;
+    w.attach(sig.guard());
+    for (auto* c : {&states.condition(), &mems.condition(), &locals.condition(), &cmds.condition(),
+                    &configs.condition(), &events.condition()})
+      w.attach(*c);
+
+    uint64_t n_state = 0, n_mem = 0, n_local = 0, n_cmd = 0, n_event = 0;
+    int64_t last_step = -1;
+    std::optional<uint32_t> stop_steps;
+    std::optional<Clock::time_point> drain_until;
+    const std::string& run = ri.run_id;
+    auto own_run = [&](const std::string& id, const char* topic, uint32_t step) {
+      if (id == run) return true;
+      ctx.refuse(topic, step, "run id '" + id + "' is not the recorded run " + run);
+      return false;
+    };
+    auto refuse_row = [&](const char* topic, uint32_t step, const std::string& why) {
+      ctx.refuse(topic, step, why);  // published as an event; recorded when it comes back
+    };
+
+    for (;;) {
+      if (drain_until)
+        w.wait(*drain_until - Clock::now());
+      else
+        w.wait_forever();
+      if (sig.requested()) break;
+
+      msg::PlantState s;
+      while (states.take(s)) {
+        if (auto bad = tdds::invalid(s)) { refuse_row(tdds::topic::plant_state, s.step(), *bad); continue; }
+        if (!own_run(s.run_id().to_string(), tdds::topic::plant_state, s.step())) continue;
+        recording::PlantStateRow r;
+        r.step = s.step();
+        r.t = s.t();
+        r.x = s.x();
+        r.u_prev = s.u_prev();
+        r.ydes = s.y_des();
+        db.push(r);
+        ++n_state;
+        last_step = std::max<int64_t>(last_step, s.step());
+      }
+      msg::Membership m;
+      while (mems.take(m)) {
+        if (auto bad = tdds::invalid(m)) { refuse_row(tdds::topic::membership, m.step(), *bad); continue; }
+        if (!own_run(m.run_id().to_string(), tdds::topic::membership, m.step())) continue;
+        recording::MembershipRow r;
+        r.step = m.step();
+        r.theta1 = m.theta()[0];
+        r.theta2 = m.theta()[1];
+        r.mu = m.mu();
+        r.outside = m.outside();
+        db.push(r);
+        ++n_mem;
+      }
+      msg::LocalControl l;
+      while (locals.take(l)) {
+        if (auto bad = tdds::invalid(l)) { refuse_row(tdds::topic::local_control, l.step(), *bad); continue; }
+        if (!own_run(l.run_id().to_string(), tdds::topic::local_control, l.step())) continue;
+        recording::LocalControlRow r;
+        r.step = l.step();
+        r.region = l.region();
+        r.controller_id = l.controller_id().to_string();
+        r.u = l.u();
+        r.du = l.du();
+        r.status = l.qp_status();
+        r.iterations = static_cast<int>(l.iterations());
+        r.solve_us = l.solve_us();
+        db.push(r);
+        ++n_local;
+      }
+      msg::Command c;
+      while (cmds.take(c)) {
+        if (auto bad = tdds::invalid(c)) { refuse_row(tdds::topic::command, c.step(), *bad); continue; }
+        if (!own_run(c.run_id().to_string(), tdds::topic::command, c.step())) continue;
+        recording::CommandRow r;
+        r.step = c.step();
+        r.u = c.u();
+        r.regions_mask = c.regions_mask();
+        r.degraded = c.degraded();
+        db.push(r);
+        ++n_cmd;
+      }
+      msg::ControllerConfig cc;
+      while (configs.take(cc)) {
+        if (!tdds::region_in_range(cc.region())) {
+          refuse_row(tdds::topic::controller_config, 0, "region " + std::to_string(int(cc.region())) + " out of range 1..4");
+          continue;
+        }
+        recording::ControllerConfigRow r;
+        r.region = cc.region();
+        r.controller_id = cc.controller_id().to_string();
+        r.method = tdds::to_string(cc.method());
+        r.nc = cc.nc();
+        r.np = cc.np();
+        r.lambda_json = nlohmann::json(cc.lambda()).dump();
+        r.strength = cc.strength();
+        r.received_step = last_step < 0 ? 0 : last_step;
+        db.push(r);
+      }
+      msg::RunEvent e;
+      while (events.take(e)) {
+        if (e.run_id().size() != 0 && e.run_id().to_string() != run) continue;  // another run's event (same domain)
+        recording::EventRow r;
+        r.step = e.step();
+        r.kind = tdds::to_string(e.kind());
+        r.source = e.source().to_string();
+        r.text = e.text().to_string();
+        db.push(r);
+        ++n_event;
+        if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant" && !stop_steps) {
+          stop_steps = e.step();
+          drain_until = Clock::now() + seconds(drain_s);
+          ctx.log().info("stop event: {} steps; draining", *stop_steps);
+        }
+      }
+      if (stop_steps) {
+        const uint64_t k = *stop_steps;
+        const bool complete = n_state >= k && n_mem >= k && n_cmd >= k &&
+                              (mode == Mode::realtime || n_local >= k * static_cast<uint64_t>(expect_workers));
+        if (complete || (mode == Mode::realtime) || Clock::now() >= *drain_until) {
+          if (!complete && mode == Mode::lockstep)
+            ctx.log().warn("drain timeout: states {}/{}, memberships {}/{}, local {}/{}, commands {}/{}", n_state, k,
+                           n_mem, k, n_local, k * expect_workers, n_cmd, k);
+          if (complete || mode == Mode::realtime) break;
+          break;
+        }
+      }
+    }
+    const bool ended = stop_steps.has_value();
+    if (ended) db.end_run();  // marks complete with ended_at, waits for the commit
+    const auto st = db.flush();
+    ctx.log().info("{} run {}: {} states, {} memberships, {} local controls, {} commands, {} events; "
+                   "{} rows committed in {} batches, {} failed{}",
+                   ended ? "recorded" : "interrupted", run, n_state, n_mem, n_local, n_cmd, n_event, st.rows_committed,
+                   st.batches, st.rows_failed, st.rows_failed ? " (" + db.last_error() + ")" : std::string());
+    ctx.flush();
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tsmpc-recorder: error: %s\n", e.what());
+    return 1;
+  }
+}
