@@ -661,3 +661,30 @@ TEST(LaunchShm, RemovesOnlyUnusedRecentFastDdsFiles) {
   EXPECT_EQ(tl::clean_shm(std::chrono::system_clock::now() + 5s, dir.path()), 0);
   EXPECT_TRUE(fs::exists(dir / "fastrtps_held"));
 }
+
+TEST(LaunchShm, UpRemovesSegmentsLeftByItsServicesButNotHeldOnes) {
+  TempDir dir;
+  const std::string tag = dir.project().substr(dir.project().size() - 6);
+  const fs::path left = "/dev/shm/fastrtps_tsmpclaunchtest_" + tag;
+  const fs::path left_el = left.string() + "_el";
+  const fs::path held = "/dev/shm/fastrtps_tsmpclaunchheld_" + tag;
+  write_file(dir / "compose.yaml", "services:\n  dds:\n    command: sh -c 'echo seg > " +
+                                       left.string() + "; echo lock > " + left_el.string() +
+                                       "; echo $$$$ > d.tmp && mv d.tmp d.pid; exec sleep 1000'\n");
+  Launcher l(dir, {"up", "-f", "compose.yaml", "-p", dir.project()});
+  ASSERT_TRUE(wait_for([&] { return fs::exists(dir / "d.pid"); })) << l.output();
+  write_file(held, "held by the test");
+  tl::Fd fd(::open(held.c_str(), O_RDONLY | O_CLOEXEC));
+  ASSERT_TRUE(fd);
+  EXPECT_TRUE(fs::exists(left));
+  l.signal(SIGTERM);
+  ASSERT_EQ(l.wait(), 0) << l.output();
+  EXPECT_FALSE(fs::exists(left)) << l.output();
+  EXPECT_FALSE(fs::exists(left_el)) << l.output();
+  EXPECT_TRUE(fs::exists(held)) << "a file open by a living process must stay";
+  EXPECT_TRUE(pid_gone(read_pid(dir / "d.pid")));
+  std::error_code ec;
+  fs::remove(held, ec);
+  fs::remove(left, ec);
+  fs::remove(left_el, ec);
+}
