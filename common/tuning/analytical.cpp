@@ -1,6 +1,11 @@
 #include "tuning/analytical.hpp"
 
+#include <algorithm>
+#include <atomic>
 #include <chrono>
+#include <exception>
+#include <thread>
+#include <vector>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -21,15 +26,37 @@ VectorXd move_scale(const Eigen::Vector3d& s, int nu, int nc) {
   return d;
 }
 
-/// H = (Phi_s'Phi_s + lambda0 I)^-1 with Phi_s = Phi diag(d).
-MatrixXd hessian_inverse_scaled(const control::AugmentedModel& a, int np, int nc, double lambda0,
-                                const Eigen::Vector3d& scale) {
-  const auto p = control::prediction_matrices(a, np, nc);
-  const VectorXd d = move_scale(scale, static_cast<int>(a.B.cols()), nc);
+/// The Gram matrix G = Phi_s'Phi_s of the scaled prediction at (np, nc_max), Phi_s = Phi diag(d).
+/// The Phi of a shorter control horizon nc is the leading n_in nc columns of Phi(np, nc_max), so
+/// its Gram matrix is the leading block of G: one prediction serves every nc <= nc_max.
+MatrixXd scaled_gram(const control::AugmentedModel& a, int np, int nc_max, const Eigen::Vector3d& scale) {
+  const auto p = control::prediction_matrices(a, np, nc_max);
+  const VectorXd d = move_scale(scale, static_cast<int>(a.B.cols()), nc_max);
   const MatrixXd Phis = p.Phi * d.asDiagonal();
-  MatrixXd G = Phis.transpose() * Phis;
-  G.diagonal().array() += lambda0;
-  return G.ldlt().solve(MatrixXd::Identity(G.rows(), G.cols()));
+  return Phis.transpose() * Phis;
+}
+
+/// Singular values of H = (G_nc + lambda0 I)^-1, descending, G_nc the leading block of G.
+/// H is symmetric positive definite: its singular values are its eigenvalues 1 / (mu_k + lambda0),
+/// mu_k the eigenvalues of G_nc (tests check this against an SVD of H built independently).
+VectorXd h_singular_values_from_gram_eigs(const VectorXd& mu_ascending, double lambda0) {
+  VectorXd sv(mu_ascending.size());
+  for (Eigen::Index k = 0; k < sv.size(); ++k) sv[k] = 1.0 / (std::max(mu_ascending[k], 0.0) + lambda0);
+  return sv;  // mu ascending -> sigma descending
+}
+
+VectorXd gram_eigs(const MatrixXd& G, int nu, int nc) {
+  return Eigen::SelfAdjointEigenSolver<MatrixXd>(G.topLeftCorner(nu * nc, nu * nc), Eigen::EigenvaluesOnly).eigenvalues();
+}
+
+/// The leading np row blocks of a prediction at a longer horizon: F and Phi of horizon np.
+control::PredictionMatrices leading(const control::PredictionMatrices& p, int ny, int np) {
+  control::PredictionMatrices q;
+  q.F = p.F.topRows(ny * np);
+  q.Phi = p.Phi.topRows(ny * np);
+  q.np = np;
+  q.nc = p.nc;
+  return q;
 }
 
 int nc_from_erank(double erank, int nu, int nc_max, bool* clamped, int* rounded) {
@@ -40,18 +67,6 @@ int nc_from_erank(double erank, int nu, int nc_max, bool* clamped, int* rounded)
   if (nc > nc_max) nc = nc_max;
   if (clamped) *clamped = nc != r;
   return nc;
-}
-
-/// H is symmetric positive definite, so its singular values are its eigenvalues: the symmetric
-/// eigensolver gives them several times faster than an SVD (tests check both agree).
-VectorXd spd_singular_values(const MatrixXd& H) {
-  VectorXd ev = Eigen::SelfAdjointEigenSolver<MatrixXd>(H, Eigen::EigenvaluesOnly).eigenvalues();
-  return ev.reverse();  // descending
-}
-
-double cond(const MatrixXd& H) {
-  const VectorXd sv = spd_singular_values(H);
-  return sv(0) / sv(sv.size() - 1);
 }
 
 int controllability_rank(const control::AugmentedModel& a, double tol) {
@@ -90,6 +105,7 @@ void validate(const AnalyticalSettings& s) {
   if (!(s.gamma_max > 0.0)) throw TuningError("analytical: gamma_max must be > 0");
   if (!(s.lambda_factor > 0.0) || !std::isfinite(s.lambda_factor))
     throw TuningError("analytical: lambda_factor must be finite and > 0");
+  if (s.threads < 0) throw TuningError("analytical: threads must be >= 0");
   if (!(s.controllability_tolerance > 0.0 && s.controllability_tolerance < 1.0))
     throw TuningError("analytical: controllability_tolerance must be in (0, 1)");
 }
@@ -120,21 +136,32 @@ RegionResult tune_local_model(const control::AugmentedModel& a, int region, cons
   ncs.np0 = s.np0;
   ncs.nc0 = s.nc0;
   ncs.lambda0 = s.lambda0;
-  const MatrixXd H0 = hessian_inverse_scaled(a, s.np0, s.nc0, s.lambda0, s.input_scale);
-  ncs.h0 = effective_rank_of_spectrum(spd_singular_values(H0));
+  int nc_gram = s.nc0;
+  for (int nc0 : s.sensitivity_nc0)
+    if (nc0 >= 1 && nc0 < s.np0) nc_gram = std::max(nc_gram, nc0);
+  const MatrixXd G = scaled_gram(a, s.np0, nc_gram, s.input_scale);
+  const VectorXd mu0 = gram_eigs(G, nu, s.nc0);
+  ncs.h0 = effective_rank_of_spectrum(h_singular_values_from_gram_eigs(mu0, s.lambda0));
   ncs.cond_h0 = ncs.h0.sigma(0) / ncs.h0.sigma(ncs.h0.sigma.size() - 1);
   ncs.erank_per_input = ncs.h0.erank / nu;
   ncs.nc = nc_from_erank(ncs.h0.erank, nu, s.np0 - 1, &ncs.clamped, &ncs.nc_rounded);
-  ncs.cond_h = cond(hessian_inverse_scaled(a, s.np0, ncs.nc, s.lambda0, s.input_scale));
+  if (ncs.nc <= nc_gram) {
+    const VectorXd sv = h_singular_values_from_gram_eigs(gram_eigs(G, nu, ncs.nc), s.lambda0);
+    ncs.cond_h = sv(0) / sv(sv.size() - 1);
+  } else {  // Nc above every Nc0 considered (only when erank/n_in > Nc0)
+    const MatrixXd Gc = scaled_gram(a, s.np0, ncs.nc, s.input_scale);
+    const VectorXd sv = h_singular_values_from_gram_eigs(gram_eigs(Gc, nu, ncs.nc), s.lambda0);
+    ncs.cond_h = sv(0) / sv(sv.size() - 1);
+  }
   for (int nc0 : s.sensitivity_nc0) {
     if (nc0 < 1 || nc0 >= s.np0) continue;
+    const VectorXd mu = nc0 == s.nc0 ? mu0 : gram_eigs(G, nu, nc0);
     for (double l0 : s.sensitivity_lambda0) {
       if (!(l0 > 0.0)) continue;
       NcSensitivity row;
       row.nc0 = nc0;
       row.lambda0 = l0;
-      row.erank =
-          effective_rank_of_spectrum(spd_singular_values(hessian_inverse_scaled(a, s.np0, nc0, l0, s.input_scale))).erank;
+      row.erank = effective_rank_of_spectrum(h_singular_values_from_gram_eigs(mu, l0)).erank;
       row.nc = nc_from_erank(row.erank, nu, s.np0 - 1, nullptr, nullptr);
       ncs.sensitivity.push_back(row);
     }
@@ -158,7 +185,7 @@ RegionResult tune_local_model(const control::AugmentedModel& a, int region, cons
   // pseudo-inverse, H Phi'Phi = M := Khat F^+ Phi, so (Phi'Phi)^opt = Rbar M (I - M)^-1, at
   // (Np0, Nc) with Rbar = lambda0 (physical units).
   {
-    const auto p0 = control::prediction_matrices(a, s.np0, nc);
+    const auto p0 = control::prediction_matrices(a, s.np0, nc);  // Np0 > Nc0 >= ... checked: Nc < Np0
     const MatrixXd Acl = a.A - a.B * nps.lmi.K;
     MatrixXd Khat(nu * nc, nA);
     MatrixXd Kl = nps.lmi.K;
@@ -196,9 +223,12 @@ RegionResult tune_local_model(const control::AugmentedModel& a, int region, cons
     }
   }
   nps.rho_min = std::numeric_limits<double>::infinity();
+  // One prediction at np_max; the prediction of a shorter horizon is its leading row blocks.
+  const int ny = static_cast<int>(a.C.rows());
+  const auto pmax = control::prediction_matrices(a, s.np_max, nc);
   for (int np = np_lo; np <= s.np_max; ++np) {
-    const auto p = control::prediction_matrices(a, np, nc);
-    const VectorXd lam = s.lambda_factor * (p.Phi.transpose() * p.Phi).diagonal();
+    const auto p = leading(pmax, ny, np);
+    const VectorXd lam = s.lambda_factor * p.Phi.colwise().squaredNorm().transpose();  // diag(Phi'Phi)
     const auto g = control::unconstrained_gains(a, p, lam);
     NpCandidate c;
     c.np = np;
@@ -277,11 +307,32 @@ AnalyticalResult tune_analytical(const control::SystemConfig& cfg, const Analyti
   AnalyticalResult res;
   res.settings = s;
   res.tuning.method = "analytical";
-  for (int j = 0; j < control::kRegions; ++j) {
-    res.regions[j] = tune_local_model(region_model(cfg, j + 1), j + 1, s);
-    res.regions[j].premises = control::vertex_premises(cfg.premises, j);
-    res.tuning.regions[j] = res.regions[j].tuning;
+  std::array<std::exception_ptr, control::kRegions> errors{};
+  auto one = [&](int j) {
+    try {
+      res.regions[j] = tune_local_model(region_model(cfg, j + 1), j + 1, s);
+      res.regions[j].premises = control::vertex_premises(cfg.premises, j);
+    } catch (...) {
+      errors[j] = std::current_exception();
+    }
+  };
+  int threads = s.threads > 0 ? s.threads : static_cast<int>(std::thread::hardware_concurrency());
+  threads = std::clamp(threads, 1, control::kRegions);
+  if (threads == 1) {
+    for (int j = 0; j < control::kRegions; ++j) one(j);
+  } else {
+    std::atomic<int> next{0};
+    auto work = [&]() {
+      for (int j = next.fetch_add(1); j < control::kRegions; j = next.fetch_add(1)) one(j);
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < threads; ++t) pool.emplace_back(work);
+    work();
+    for (auto& t : pool) t.join();
   }
+  for (const auto& e : errors)  // the first failing region, in region order (deterministic)
+    if (e) std::rethrow_exception(e);
+  for (int j = 0; j < control::kRegions; ++j) res.tuning.regions[j] = res.regions[j].tuning;
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }

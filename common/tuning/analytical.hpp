@@ -44,6 +44,11 @@ struct AnalyticalSettings {
 
   // --- III-C: weights -------------------------------------------------------------------
   double lambda_factor = 0.5;  ///< Rbar_opt = lambda_factor * Phi'Phi (eq. 21: 1/2)
+
+  // --- execution ----------------------------------------------------------------------------
+  /// The four regions are independent: threads to tune them on (0 = hardware concurrency,
+  /// 1 = sequential). The numbers do not depend on it.
+  int threads = 0;
 };
 
 /// Throws TuningError naming the setting (e.g. Np0 <= Nc0).

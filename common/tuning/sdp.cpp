@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <memory>
+#include <mutex>
 #include <vector>
 
 namespace tsmpc::tuning {
@@ -44,6 +45,13 @@ const char* type_text(DSDPSolutionType t) {
     case DSDP_INFEASIBLE: return "dual infeasible (primal unbounded)";
   }
   return "unknown";
+}
+
+// DSDP 5.8 keeps mutable global state (operation tables filled on first use, event counters):
+// it is not reentrant, so every solve holds this lock. Everything else in the tuner runs freely.
+std::mutex& dsdp_mutex() {
+  static std::mutex m;
+  return m;
 }
 
 // Packed lower-triangular index of (i, j), i >= j: DSDP's default symmetric storage.
@@ -91,6 +99,7 @@ NormLmiResult solve_norm_lmi(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   //   A_1   = -I                                   (gamma)
   //   A_rc  = [[0, B e_r e_c'], [e_c e_r' B', 0]]  (K(r, c), because -K_rc A_rc adds -B e_r e_c' K_rc)
   // b = (-1, 0, ..., 0): maximise -gamma.
+  const std::lock_guard<std::mutex> lock(dsdp_mutex());
   DSDP raw = nullptr;
   check(DSDPCreate(m, &raw), "DSDPCreate");
   DsdpHandle dsdp(raw);

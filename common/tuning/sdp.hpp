@@ -46,7 +46,8 @@ struct NormLmiResult {
 };
 
 /// Solves the LMI with DSDP. Throws TuningError when DSDP fails, does not converge, or reports
-/// the problem infeasible or unbounded (the message carries DSDP's reason).
+/// the problem infeasible or unbounded (the message carries DSDP's reason). Thread-safe: DSDP is
+/// not reentrant, so concurrent calls are serialised on an internal mutex.
 NormLmiResult solve_norm_lmi(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const SdpSettings& s = {});
 
 /// The block matrix of eq. (16) at (gamma, K).

@@ -160,8 +160,12 @@ TEST(Analytical, LambdaIsHalfDiagonalOfPhiTPhiComputedIndependently) {
 
 TEST(Analytical, DeterministicAndStableOnDefaultModel) {
   const auto cfg = default_config();
-  const auto r1 = tuning::tune_analytical(cfg);
-  const auto r2 = tuning::tune_analytical(cfg);
+  tuning::AnalyticalSettings seq;
+  seq.threads = 1;
+  tuning::AnalyticalSettings par;
+  par.threads = 4;
+  const auto r1 = tuning::tune_analytical(cfg, seq);
+  const auto r2 = tuning::tune_analytical(cfg, par);  // regions on threads: same numbers
   for (int j = 0; j < 4; ++j) {
     const auto& a = r1.regions[static_cast<std::size_t>(j)];
     const auto& b = r2.regions[static_cast<std::size_t>(j)];
