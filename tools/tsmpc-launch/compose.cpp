@@ -44,10 +44,13 @@ const std::set<std::string, std::less<>> kImplementedKeys = {
 const std::set<std::string, std::less<>> kContainerKeys = {
     "image", "build", "network_mode", "ipc", "container_name", "volumes", "init"};
 
+using KeyUses = std::vector<std::pair<std::string, std::vector<std::string>>>;
+
 struct Context {
   const Env& env;
   Project& project;
   std::string where;  // for messages: "service 'plant'"
+  KeyUses* container_keys = nullptr;  // container-only key -> services using it
 
   std::string str(const Node& n, std::string_view key) const {
     if (!n.IsScalar()) fail(where + ": '" + std::string(key) + "' must be a string");
@@ -204,7 +207,7 @@ void parse_depends_on(Service& s, const Node& n, const Context& ctx,
 
 Service parse_service(const std::string& name, const Node& raw, std::size_t index,
                       const Context& top, std::vector<std::string>& optional_deps) {
-  Context ctx{top.env, top.project, "service '" + name + "'"};
+  Context ctx{top.env, top.project, "service '" + name + "'", top.container_keys};
   if (!raw.IsMap()) fail(ctx.where + " must be a mapping");
   const Node n = resolve_merge(raw);
   Service s;
@@ -242,8 +245,13 @@ Service parse_service(const std::string& name, const Node& raw, std::size_t inde
         fail(ctx.where + ": " + e.what());
       }
     } else if (kContainerKeys.count(key) != 0) {
-      top.project.infos.push_back(ctx.where + ": key '" + key +
-                                  "' applies to containers only; ignored natively");
+      auto it = std::find_if(top.container_keys->begin(), top.container_keys->end(),
+                             [&](const auto& u) { return u.first == key; });
+      if (it == top.container_keys->end()) {
+        top.container_keys->push_back({key, {}});
+        it = top.container_keys->end() - 1;
+      }
+      it->second.push_back(name);
     } else if (key.rfind("x-", 0) == 0) {
       // extension: accepted silently
     } else {
@@ -325,7 +333,8 @@ Project load(const Node& root, const std::filesystem::path& file, const std::fil
     }
   }
   if (!root.IsMap()) fail("the compose file must be a mapping with a 'services' key");
-  Context top{env, project, "top level"};
+  KeyUses container_keys;
+  Context top{env, project, "top level", &container_keys};
 
   Node services_node;
   for (const auto& kv : root) {
@@ -356,6 +365,12 @@ Project load(const Node& root, const std::filesystem::path& file, const std::fil
         }))
       fail("invalid service name '" + name + "' (allowed: letters, digits, '_', '-', '.')");
     all.push_back(parse_service(name, kv.second, index++, top, optional_deps[name]));
+  }
+  for (const auto& [key, users] : container_keys) {  // one info line per key
+    std::string list;
+    for (const auto& u : users) list += (list.empty() ? "" : ", ") + u;
+    project.infos.push_back("key '" + key + "' applies to containers only; ignored natively (" +
+                            (users.size() == 1 ? "service " : "services ") + list + ")");
   }
   std::set<std::string, std::less<>> names;
   for (const auto& s : all) names.insert(s.name);
