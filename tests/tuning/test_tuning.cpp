@@ -5,7 +5,10 @@
 #include <filesystem>
 #include <random>
 
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <cstdlib>
 
 #include "control/config.hpp"
 #include "control/prediction.hpp"
@@ -301,4 +304,44 @@ TEST(Pso, RejectsBadSettings) {
   s.log10_min = 2;
   s.log10_max = 1;
   EXPECT_THROW(tuning::validate(s), tuning::TuningError);
+}
+
+TEST(NormLmi, FailsCleanlyOnBadInput) {
+  MatrixXd A = MatrixXd::Identity(3, 3), B = MatrixXd::Ones(3, 1);
+  A(0, 0) = std::nan("");
+  EXPECT_THROW(tuning::solve_norm_lmi(A, B), tuning::TuningError);
+  EXPECT_THROW(tuning::solve_norm_lmi(MatrixXd::Identity(3, 3), MatrixXd::Ones(2, 1)), tuning::TuningError);
+}
+
+// ---------------------------------------------------------------- tsmpc-tune CLI
+namespace {
+int run(const std::string& args) {
+  const std::string cmd = std::string(TSMPC_TUNE_EXE) + " " + args + " >/dev/null 2>&1";
+  const int rc = std::system(cmd.c_str());
+  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+}
+}  // namespace
+
+TEST(Cli, WritesLoadableFilesAndRefusesBadInput) {
+  const auto dir = std::filesystem::temp_directory_path() / ("tsmpc_tune_cli_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string cfg = TSMPC_DEFAULT_CONFIG;
+  const auto a = (dir / "a.yaml").string(), p = (dir / "p.yaml").string(), bad = (dir / "bad.yaml").string();
+  ASSERT_EQ(run("analytical --config " + cfg + " --out " + a + " --explain"), 0);
+  ASSERT_EQ(run("pso --config " + cfg + " --out " + p + " --population 3 --iterations 1 --seed 5 -q"), 0);
+  const auto ta = control::load_tuning_file(a), tp = control::load_tuning_file(p);
+  EXPECT_EQ(ta.method, "analytical");
+  EXPECT_EQ(tp.method, "pso");
+  EXPECT_EQ(tp.regions[0].nc, 5);
+  const YAML::Node na = YAML::LoadFile(a), np = YAML::LoadFile(p);
+  EXPECT_TRUE(na["inputs"] && na["diagnostics"]["regions"] && na["diagnostics"]["wall_time_s"]);
+  EXPECT_EQ(np["diagnostics"]["simulations"].as<long>(), 6);
+  EXPECT_NE(run("gradient --config " + cfg + " --out " + bad), 0);
+  EXPECT_NE(run("analytical --config " + cfg + " --out " + bad + " --np0 5 --nc0 5"), 0);
+  EXPECT_NE(run("analytical --config " + cfg + " --out " + bad + " --np-max 4"), 0);
+  EXPECT_NE(run("pso --config " + cfg + " --out " + bad + " --population 0"), 0);
+  EXPECT_NE(run("analytical --config /nonexistent.yaml --out " + bad), 0);
+  EXPECT_FALSE(std::filesystem::exists(bad));
+  EXPECT_FALSE(std::filesystem::exists(bad + ".tmp"));
+  std::filesystem::remove_all(dir);
 }
