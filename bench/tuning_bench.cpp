@@ -3,7 +3,7 @@
 // over repetitions, the PSO wall time and simulation count, the ratio, and both tunings'
 // closed-loop cost (the PSO's cost function) with the step indexes of each output.
 //   tuning_bench [--config FILE] [--reps N] [--seed S] [--population P] [--iterations I]
-//                [--analytical-threads T]   (0 = all cores, the default; 1 = sequential)
+//                [--analytical-threads T]   (1 = sequential, the default; 0 = all cores)
 #include <chrono>
 #include <cmath>
 #include <cstdio>

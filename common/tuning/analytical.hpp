@@ -47,8 +47,9 @@ struct AnalyticalSettings {
 
   // --- execution ----------------------------------------------------------------------------
   /// The four regions are independent: threads to tune them on (0 = hardware concurrency,
-  /// 1 = sequential). The numbers do not depend on it.
-  int threads = 0;
+  /// 1 = sequential, the default: on the loaded 2-core target threads only widened the tail).
+  /// The numbers do not depend on it.
+  int threads = 1;
 };
 
 /// Throws TuningError naming the setting (e.g. Np0 <= Nc0).

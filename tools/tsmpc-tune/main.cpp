@@ -53,6 +53,8 @@ int main(int argc, char** argv) {
   an->add_option("--rho-tol", as.rho_tolerance, "fallback: smallest Np with rho <= min rho + tol")
       ->capture_default_str();
   an->add_option("--gamma-max", as.gamma_max, "bound on gamma in eq. (15)")->capture_default_str();
+  an->add_option("--threads", as.threads, "threads for the four regions (0 = all cores, 1 = sequential)")
+      ->capture_default_str();
   an->add_option("--lambda-factor", as.lambda_factor, "Rbar_opt = factor * Phi'Phi (eq. 21: 0.5)")
       ->capture_default_str();
 
