@@ -19,6 +19,7 @@ namespace {
 // complete), so RELIABLE + KEEP_ALL: the writer only drops a sample once every reader acked it.
 // TRANSIENT_LOCAL on both sides so a reader that matches a little late still gets what was written.
 constexpr int kLockstepMaxSamples = 512;
+constexpr int kMaxInstances = 256;  // LocalControl key is an octet
 // Realtime: only the latest value is useful; RELIABLE (repair a lost fragment within the period)
 // with a short KEEP_LAST so a stalled reader never blocks a writer.
 constexpr int kRealtimeDepth = 4;
@@ -31,14 +32,19 @@ void loop_common(Q& q, Mode mode) {
     q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
     q.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
     // Fast DDS requires max_samples >= max_instances * max_samples_per_instance.
-    q.resource_limits().max_instances = 4;  // LocalControl: one instance per region
+    // LocalControl is keyed by an octet: room for all 256 so that samples of an out-of-range
+    // region (refused by the services) can never use up an instance a real region needs.
+    q.resource_limits().max_instances = kMaxInstances;
     q.resource_limits().max_samples_per_instance = kLockstepMaxSamples;
-    q.resource_limits().max_samples = 4 * kLockstepMaxSamples;
+    q.resource_limits().max_samples = kMaxInstances * kLockstepMaxSamples;
     q.resource_limits().allocated_samples = 16;
   } else {
     q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
     q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
     q.history().depth = kRealtimeDepth;
+    q.resource_limits().max_instances = kMaxInstances;
+    q.resource_limits().max_samples_per_instance = kRealtimeDepth;
+    q.resource_limits().max_samples = kMaxInstances * kRealtimeDepth;
   }
 }
 
@@ -186,9 +192,9 @@ fdds::DataReaderQos run_info_reader() { return controller_config_reader(); }
 
 fdds::DataReaderQos recorder_reader(fdds::DataReaderQos base) {
   base.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
-  base.resource_limits().max_instances = 4;
+  base.resource_limits().max_instances = kMaxInstances;
   base.resource_limits().max_samples_per_instance = kRecorderMaxSamples;
-  base.resource_limits().max_samples = 4 * kRecorderMaxSamples;
+  base.resource_limits().max_samples = kMaxInstances * kRecorderMaxSamples;
   base.resource_limits().allocated_samples = 64;
   return base;
 }

@@ -1,0 +1,46 @@
+#pragma once
+// Child processes for integration tests: fork/exec, event-based waits on pidfds (no sleeps),
+// and a ProcessGroup that terminates and reaps every child it started.
+#include <sys/types.h>
+
+#include <chrono>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace tsmpc::test {
+
+class Process {
+ public:
+  Process(const std::string& name, const std::vector<std::string>& argv, const std::string& log_file);
+  ~Process();
+  Process(const Process&) = delete;
+  Process& operator=(const Process&) = delete;
+
+  pid_t pid() const { return pid_; }
+  const std::string& name() const { return name_; }
+  const std::string& log_file() const { return log_; }
+  // Waits for exit (pidfd poll); returns the exit code (128+sig if killed) or nullopt on timeout.
+  std::optional<int> wait(std::chrono::milliseconds timeout);
+  bool running() const { return !status_; }
+  void signal(int sig);
+  // SIGCONT + SIGTERM, wait up to `grace`, then SIGKILL and reap.
+  void terminate(std::chrono::milliseconds grace = std::chrono::milliseconds(5000));
+
+ private:
+  std::string name_, log_;
+  pid_t pid_ = -1;
+  int pidfd_ = -1;
+  std::optional<int> status_;
+};
+
+// Unique DDS domain of a test (hash of its full name), in [100, 230].
+int domain_for(const std::string& test_name);
+
+// Removes the Fast DDS shared-memory files no live process holds (`fastdds shm clean`: it only
+// deletes segments whose lock is free, so tests running in parallel are not disturbed).
+void clean_shm();
+
+std::string read_file(const std::string& path);
+
+}  // namespace tsmpc::test
