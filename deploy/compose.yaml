@@ -1,0 +1,98 @@
+# tsmpc deployment: one service per process of the distributed TSMPC.
+#
+# Runs with Docker (`docker compose -f deploy/compose.yaml up`, image from deploy/Dockerfile) and,
+# on machines without Docker, natively with our launcher from the repository root:
+#   build/bin/tsmpc-launch up [-f deploy/compose.yaml] [--profile standby]
+#
+# Environment (interpolated by both docker compose and tsmpc-launch):
+#   TSMPC_DOMAIN   DDS domain id (default 0)           TSMPC_MODE    lockstep | realtime
+#   TSMPC_SYSTEM   system configuration (YAML)         TSMPC_PERIOD  realtime period, s (0 = Ts)
+#   TSMPC_DB       run database (SQLite)               TSMPC_PROFILES Fast DDS XML (transport)
+#   TSMPC_TUNING_OA1..4  per-region tuning files (default: the system file's own tuning)
+#
+# Every service exits when the plant publishes the end of the run, so `up` returns when the run
+# is over; the recorder stops last, after draining what it received.
+name: tsmpc
+
+x-tsmpc-service: &tsmpc
+  image: tsmpc:latest
+  build:
+    context: ..
+    dockerfile: deploy/Dockerfile
+  # Fast DDS uses shared memory between processes on one host: containers must share the host's
+  # IPC namespace (/dev/shm segments) and network namespace (so the SHM locators and the UDP
+  # discovery addresses they announce are the same host's), hence host mode for both.
+  network_mode: host
+  ipc: host
+  environment:
+    FASTRTPS_DEFAULT_PROFILES_FILE: ${TSMPC_PROFILES:-deploy/fastdds/shm.xml}
+  stop_signal: SIGTERM
+  stop_grace_period: 10s
+
+services:
+  recorder:
+    <<: *tsmpc
+    command: >-
+      tsmpc-recorder --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} --db ${TSMPC_DB:-runs/tsmpc-runs.db}
+    restart: "no"
+
+  estimator:
+    <<: *tsmpc
+    command: >-
+      tsmpc-estimator --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+    depends_on: [recorder]
+    restart: on-failure:3
+
+  mpc-oa1:
+    <<: *tsmpc
+    command: >-
+      tsmpc-mpc-worker --region 1 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+      ${TSMPC_TUNING_OA1:+--tuning ${TSMPC_TUNING_OA1}}
+    depends_on: [recorder]
+    restart: on-failure:3
+
+  mpc-oa2:
+    <<: *tsmpc
+    command: >-
+      tsmpc-mpc-worker --region 2 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+      ${TSMPC_TUNING_OA2:+--tuning ${TSMPC_TUNING_OA2}}
+    depends_on: [recorder]
+    restart: on-failure:3
+
+  mpc-oa3:
+    <<: *tsmpc
+    command: >-
+      tsmpc-mpc-worker --region 3 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+      ${TSMPC_TUNING_OA3:+--tuning ${TSMPC_TUNING_OA3}}
+    depends_on: [recorder]
+    restart: on-failure:3
+
+  mpc-oa4:
+    <<: *tsmpc
+    command: >-
+      tsmpc-mpc-worker --region 4 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+      ${TSMPC_TUNING_OA4:+--tuning ${TSMPC_TUNING_OA4}}
+    depends_on: [recorder]
+    restart: on-failure:3
+
+  blender:
+    <<: *tsmpc
+    command: >-
+      tsmpc-blender --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+    depends_on: [recorder, estimator, mpc-oa1, mpc-oa2, mpc-oa3, mpc-oa4]
+    restart: on-failure:3
+
+  plant:
+    <<: *tsmpc
+    command: >-
+      tsmpc-plant --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+    depends_on: [recorder, estimator, blender]
+    restart: "no"
