@@ -20,11 +20,11 @@ TEST(Qos, LocalControlIsExclusiveWithManualLivelinessOfAFewPeriods) {
   EXPECT_EQ(q.deadline().period, tdds::qos::to_duration(10ms));
 }
 
-TEST(Qos, LockstepLoopTopicsAreReliableKeepAllDurable) {
+TEST(Qos, LockstepLoopTopicsAreReliableKeepAllVolatile) {
   auto w = tdds::qos::plant_state_writer(tdds::Mode::lockstep, {});
   EXPECT_EQ(w.reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
   EXPECT_EQ(w.history().kind, fdds::KEEP_ALL_HISTORY_QOS);
-  EXPECT_EQ(w.durability().kind, fdds::TRANSIENT_LOCAL_DURABILITY_QOS);
+  EXPECT_EQ(w.durability().kind, fdds::VOLATILE_DURABILITY_QOS);
   auto p = tdds::qos::participant("x");
   EXPECT_EQ(p.wire_protocol().builtin.discovery_config.leaseDuration, tdds::qos::to_duration(500ms));
 }

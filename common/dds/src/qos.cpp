@@ -17,8 +17,11 @@ namespace {
 
 // Lockstep: every sample of the loop is needed (the run must be deterministic and the recording
 // complete), so RELIABLE + KEEP_ALL: the writer only drops a sample once every reader acked it.
-// TRANSIENT_LOCAL on both sides so a reader that matches a little late still gets what was written.
-constexpr int kLockstepMaxSamples = 512;
+// VOLATILE: with TRANSIENT_LOCAL, Fast DDS 2.9 keeps acked samples in a KEEP_ALL history and the
+// writer blocks once max_samples_per_instance is reached (measured: the loop stopped at step 512).
+// No sample is lost at start-up: every loop writer is matched before the plant writes state 0
+// (the READY protocol), and a reliable writer keeps each sample until its matched readers ack it.
+constexpr int kLockstepMaxSamples = 2048;
 constexpr int kMaxInstances = 256;  // LocalControl key is an octet
 // Realtime: only the latest value is useful; RELIABLE (repair a lost fragment within the period)
 // with a short KEEP_LAST so a stalled reader never blocks a writer.
@@ -29,7 +32,7 @@ template <class Q>
 void loop_common(Q& q, Mode mode) {
   q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   if (mode == Mode::lockstep) {
-    q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
+    q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
     q.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
     // Fast DDS requires max_samples >= max_instances * max_samples_per_instance.
     // LocalControl is keyed by an octet: room for all 256 so that samples of an out-of-range
@@ -60,6 +63,10 @@ fdds::DataWriterQos writer_base(Mode mode) {
   // Data-sharing off: explicit SHM/UDP transports only (see docs/topics.md, Fast DDS 2.9 notes).
   q.data_sharing().off();
   q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(1, 0);
+  // Fast DDS default heartbeat period is 3 s: a KEEP_ALL writer frees a sample only once it is
+  // acked, and readers ack on heartbeats, so at 2,000 steps/s the history filled (512 samples)
+  // before the first ack and write() blocked. 20 ms keeps acks flowing far ahead of the limit.
+  q.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 20000000);
   // Synchronous publication: the sample leaves in write(), one thread less on the hot path.
   q.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
   return q;
