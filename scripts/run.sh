@@ -18,7 +18,7 @@ export TSMPC_DB=${TSMPC_DB:-runs/tsmpc-runs.db}
 log=$(mktemp /tmp/tsmpc-main.XXXXXX.log)
 echo "== launching deploy/compose.yaml (domain ${TSMPC_DOMAIN:-0}, ${TSMPC_MODE:-lockstep}); log: $log"
 rc=0
-"$BUILD_DIR"/bin/tsmpc-launch up -f deploy/compose.yaml -q > "$log" 2>&1 || rc=$?
+"$BUILD_DIR"/bin/tsmpc-launch up -f deploy/compose.yaml > "$log" 2>&1 || rc=$?
 if [ "$rc" -ne 0 ]; then
   echo "run failed (tsmpc-launch exit $rc); last lines of the log:" >&2
   tail -n 30 "$log" >&2

@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+
 namespace tsmpc::dds {
 
 Mode parse_mode(const std::string& s) {
@@ -88,7 +90,10 @@ eprosima::fastrtps::Duration_t to_duration(Period p) {
 }
 
 fdds::DomainParticipantQos participant(const std::string& name, const ParticipantTiming& timing) {
-  fdds::DomainParticipantQos q = fdds::PARTICIPANT_QOS_DEFAULT;
+  // Start from the factory's default, which is the default participant profile of the XML file
+  // in FASTRTPS_DEFAULT_PROFILES_FILE when one is loaded (transports, discovery server: see
+  // deploy/fastdds/); the timing that the control loop depends on is then always ours.
+  fdds::DomainParticipantQos q = fdds::DomainParticipantFactory::get_instance()->get_default_participant_qos();
   q.name(name);
   auto& d = q.wire_protocol().builtin.discovery_config;
   d.leaseDuration = to_duration(timing.lease);
