@@ -9,6 +9,9 @@
 #   TSMPC_SYSTEM   system configuration (YAML)         TSMPC_PERIOD  realtime period, s (0 = Ts)
 #   TSMPC_DB       run database (SQLite)               TSMPC_PROFILES Fast DDS XML (transport)
 #   TSMPC_TUNING_OA1..4  per-region tuning files (default: the system file's own tuning)
+#   TSMPC_SECURITY_DIR   secure mode: DDS Security material from deploy/security/init.sh DIR
+#                        (empty = plain; each service uses the identity of its name; with Docker
+#                        mount DIR read-only at the same path). Not with discovery-server.xml.
 #
 # Every service exits when the plant publishes the end of the run, so `up` returns when the run
 # is over; the recorder stops last, after draining what it received.
@@ -26,6 +29,7 @@ x-tsmpc-service: &tsmpc
   ipc: host
   environment:
     FASTRTPS_DEFAULT_PROFILES_FILE: ${TSMPC_PROFILES:-deploy/fastdds/shm.xml}
+    TSMPC_SECURITY_DIR: ${TSMPC_SECURITY_DIR:-}
   stop_signal: SIGTERM
   stop_grace_period: 10s
 

@@ -4,6 +4,8 @@
 
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 
+#include <tsmpc/dds/security.hpp>
+
 namespace tsmpc::dds {
 
 Mode parse_mode(const std::string& s) {
@@ -98,6 +100,8 @@ fdds::DomainParticipantQos participant(const std::string& name, const Participan
   auto& d = q.wire_protocol().builtin.discovery_config;
   d.leaseDuration = to_duration(timing.lease);
   d.leaseDuration_announcementperiod = to_duration(timing.announcement);
+  // DDS Security when TSMPC_SECURITY_DIR is set (refuses the Discovery Server; security.hpp).
+  if (const auto sec = security::from_env(name)) security::apply(q, *sec);
   return q;
 }
 

@@ -1,6 +1,7 @@
 #include <tsmpc/dds/service.hpp>
 
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <iostream>
 
@@ -26,6 +27,10 @@ void add_common_options(CLI::App& app, CommonOptions& o) {
       ->capture_default_str();
   app.add_option("--exit-on-stop", o.exit_on_stop, "Exit when the plant publishes the stop event")
       ->capture_default_str();
+  // DDS Security: same as TSMPC_SECURITY_DIR (the option sets it; see docs/security.md).
+  app.add_option_function<std::string>(
+      "--security-dir", [](const std::string& d) { ::setenv("TSMPC_SECURITY_DIR", d.c_str(), 1); },
+      "DDS Security material (deploy/security/init.sh DIR); identity = the service name");
 }
 
 void parse_or_exit(CLI::App& app, int argc, char** argv) {

@@ -8,7 +8,9 @@
 #include <memory>
 #include <mutex>
 #include <stdexcept>
+#include <optional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <fastdds/dds/core/condition/GuardCondition.hpp>
@@ -25,6 +27,7 @@
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
 #include <tsmpc/dds/qos.hpp>
+#include <tsmpc/dds/security.hpp>
 #include <tsmpc/dds/topics.hpp>
 
 namespace tsmpc::dds {
@@ -55,6 +58,17 @@ class Participant {
   fdds::Subscriber* subscriber() const { return subscriber_; }
   int domain() const { return domain_; }
 
+  // DDS Security (security.hpp): the settings when secure, and the publisher/subscriber of a
+  // topic (the default ones, except LocalControl in the secure mode: partition region-N for an
+  // mpc-worker-N identity, region-1..4 for readers).
+  const std::optional<security::Settings>& security() const { return security_; }
+  fdds::Publisher* publisher_for(const std::string& topic_name);
+  fdds::Subscriber* subscriber_for(const std::string& topic_name);
+  // Secure mode: true when the writer of a LocalControl sample (SampleInfo::publication_handle)
+  // publishes in the partition of the sample's region; counts and logs the refusals. Plain: true.
+  bool local_control_allowed(const fdds::InstanceHandle_t& writer, int region);
+  uint64_t partition_refusals() const { return partition_refusals_; }
+
   // Registers T's type (once) and creates/returns its topic (name from TypeTraits).
   template <class T>
   fdds::Topic* topic() {
@@ -66,7 +80,7 @@ class Participant {
   struct Key {};
 
  public:
-  explicit Participant(Key) {}
+  explicit Participant(Key);
 
  private:
   template <class F>
@@ -85,6 +99,13 @@ class Participant {
     return eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
   }
 
+  class PartitionTracker;  // DomainParticipantListener: remote writer GUID -> partitions
+  std::optional<security::Settings> security_;
+  std::unique_ptr<PartitionTracker> tracker_;  // declared before participant_: outlives it
+  fdds::Publisher* partition_publisher_ = nullptr;    // secure LocalControl writer
+  fdds::Subscriber* partition_subscriber_ = nullptr;  // secure LocalControl readers
+  uint64_t partition_refusals_ = 0;
+
   ParticipantHandle participant_;
   fdds::Publisher* publisher_ = nullptr;    // owned by participant_ (delete_contained_entities)
   fdds::Subscriber* subscriber_ = nullptr;  // owned by participant_
@@ -99,12 +120,13 @@ template <class T>
 class Writer {
  public:
   Writer(ParticipantPtr p, const fdds::DataWriterQos& q) : p_(std::move(p)) {
-    w_ = p_->publisher()->create_datawriter(p_->topic<T>(), q);
+    pub_ = p_->publisher_for(TypeTraits<T>::topic_name);
+    w_ = pub_->create_datawriter(p_->topic<T>(), q);
     if (!w_) throw DdsError(std::string("cannot create writer on ") + TypeTraits<T>::topic_name +
                             " (inconsistent QoS?)");
   }
   ~Writer() {
-    if (w_) p_->publisher()->delete_datawriter(w_);
+    if (w_) pub_->delete_datawriter(w_);
   }
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
@@ -135,6 +157,7 @@ class Writer {
 
  private:
   ParticipantPtr p_;
+  fdds::Publisher* pub_ = nullptr;
   fdds::DataWriter* w_ = nullptr;
 };
 
@@ -142,14 +165,15 @@ template <class T>
 class Reader {
  public:
   Reader(ParticipantPtr p, const fdds::DataReaderQos& q) : p_(std::move(p)) {
-    r_ = p_->subscriber()->create_datareader(p_->topic<T>(), q);
+    sub_ = p_->subscriber_for(TypeTraits<T>::topic_name);
+    r_ = sub_->create_datareader(p_->topic<T>(), q);
     if (!r_) throw DdsError(std::string("cannot create reader on ") + TypeTraits<T>::topic_name +
                             " (inconsistent QoS?)");
     // data_available by default: a WaitSet attached to condition() wakes on new samples.
     r_->get_statuscondition().set_enabled_statuses(fdds::StatusMask::data_available());
   }
   ~Reader() {
-    if (r_) p_->subscriber()->delete_datareader(r_);
+    if (r_) sub_->delete_datareader(r_);
   }
   Reader(const Reader&) = delete;
   Reader& operator=(const Reader&) = delete;
@@ -157,14 +181,16 @@ class Reader {
   // Takes one valid sample; false when none is left.
   bool take(T& sample) {
     fdds::SampleInfo info;
-    while (r_->take_next_sample(&sample, &info) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) {
-      if (info.valid_data) return true;
-    }
-    return false;
+    return take(sample, info);
   }
   bool take(T& sample, fdds::SampleInfo& info) {
     while (r_->take_next_sample(&sample, &info) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) {
-      if (info.valid_data) return true;
+      if (!info.valid_data) continue;
+      if constexpr (std::is_same_v<T, tsmpc::msg::LocalControl>) {
+        // Secure mode: a worker may only speak for the region of its partition.
+        if (!p_->local_control_allowed(info.publication_handle, sample.region())) continue;
+      }
+      return true;
     }
     return false;
   }
@@ -188,6 +214,7 @@ class Reader {
 
  private:
   ParticipantPtr p_;
+  fdds::Subscriber* sub_ = nullptr;
   fdds::DataReader* r_ = nullptr;
 };
 

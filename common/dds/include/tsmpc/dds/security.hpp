@@ -1,0 +1,48 @@
+#pragma once
+// DDS Security of a participant (builtin PKI-DH, Access-Permissions, AES-GCM-GMAC), selected by the
+// environment: TSMPC_SECURITY_DIR = the directory made by deploy/security/init.sh (or the common
+// option --security-dir, which sets it), TSMPC_SECURITY_IDENTITY = the identity to use (default:
+// the participant name without its "tsmpc-" prefix, i.e. the service name). See docs/security.md.
+//
+// Per-region restriction of LocalControl: DDS permissions cannot restrict a key, so in the secure
+// mode an mpc-worker-N identity writes LocalControl in partition "region-N" (the only one its
+// permissions allow), LocalControl readers subscribe to region-1..4, and Reader<LocalControl>
+// drops (logs and counts) a sample whose region is not its writer's partition.
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
+
+namespace tsmpc::dds::security {
+
+class SecurityError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+struct Settings {
+  std::string dir;       // absolute
+  std::string identity;  // e.g. "plant", "mpc-worker-3"
+};
+
+// nullopt when TSMPC_SECURITY_DIR is unset or empty (the plain deployment).
+std::optional<Settings> from_env(const std::string& participant_name);
+
+// Adds the dds.sec.* properties to q. Throws SecurityError (clear message) when a file is missing
+// or when q / the environment selects the Discovery Server (Fast DDS 2.9 cannot secure it).
+void apply(eprosima::fastdds::dds::DomainParticipantQos& q, const Settings& s);
+
+// "region-N".
+std::string region_partition(int region);
+// The partition in which `identity` writes LocalControl: region-N for mpc-worker-N (any suffix
+// after N, e.g. mpc-worker-2-standby, keeps N), empty for other identities.
+std::string local_control_partition(const std::string& identity);
+// The partitions of a LocalControl reader: region-1..region-4.
+std::vector<std::string> local_control_reader_partitions();
+
+// The message for a secure participant that Fast DDS refused to create.
+std::string creation_failure(const Settings& s, int domain);
+
+}  // namespace tsmpc::dds::security

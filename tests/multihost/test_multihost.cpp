@@ -1,0 +1,314 @@
+// Across hosts: three network namespaces (plant + estimator in A, the four workers in B, blender +
+// recorder in C) joined by veth pairs through a bridge namespace, UDPv4 only with the interfaces
+// white-listed to each namespace's own address. The default scenario in lockstep equals the
+// one-host run to 1e-12 with simple (multicast) discovery and with the Discovery Server; a cut link
+// degrades a realtime run (deadline events) and the run recovers; in lockstep the run pauses and
+// resumes without losing or duplicating a step. Needs root and `ip netns` (skipped otherwise).
+#include <gtest/gtest.h>
+#include <stdlib.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <thread>
+
+#include "process.hpp"
+#include "recording/run_db.hpp"
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using tsmpc::test::Process;
+namespace rec = tsmpc::recording;
+
+namespace {
+
+const std::string kBin = TSMPC_BIN_DIR;
+const std::string kSrc = TSMPC_SOURCE_DIR;
+const std::string kSystem = kSrc + "/deploy/config/paper-step.yaml";
+
+int sh(const std::string& cmd) { return std::system((cmd + " >/dev/null 2>&1").c_str()); }
+std::string out_of(const std::string& cmd) {
+  std::string r;
+  if (FILE* f = ::popen(cmd.c_str(), "r")) {
+    char buf[256];
+    while (std::fgets(buf, sizeof buf, f)) r += buf;
+    ::pclose(f);
+  }
+  return r;
+}
+
+std::string skip_reason() {
+  if (::geteuid() != 0) return "test_multihost needs root (network namespaces)";
+  const std::string probe = "tsmpc-mh-probe-" + std::to_string(::getpid());
+  if (sh("ip netns add " + probe) != 0) return "`ip netns add` is not available here";
+  sh("ip netns del " + probe);
+  return {};
+}
+
+enum class Discovery { simple, server };
+
+class Multihost : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (const std::string why = skip_reason(); !why.empty()) GTEST_SKIP() << why;
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    name_ = std::string(info->test_suite_name()) + "." + info->name();
+    domain_ = tsmpc::test::domain_for(name_);
+    char tmpl[] = "/tmp/tsmpc-mh-XXXXXX";
+    ASSERT_NE(::mkdtemp(tmpl), nullptr);
+    dir_ = tmpl;
+    prefix_ = "tsmpc-mh-" + std::to_string(::getpid()) + "-" + std::to_string(++counter_);
+    created_ = true;
+    ASSERT_EQ(sh("ip netns add " + ns("br")), 0);
+    ASSERT_EQ(sh("ip -n " + ns("br") + " link add br0 type bridge mcast_snooping 0"), 0);
+    ASSERT_EQ(sh("ip -n " + ns("br") + " link set br0 up"), 0);
+    for (int i = 0; i < 3; ++i) {
+      const std::string h = host(i);
+      ASSERT_EQ(sh("ip netns add " + ns(h)), 0);
+      ASSERT_EQ(sh("ip -n " + ns("br") + " link add v" + h + " type veth peer name eth0 netns " + ns(h)), 0);
+      ASSERT_EQ(sh("ip -n " + ns("br") + " link set v" + h + " master br0 up"), 0);
+      ASSERT_EQ(sh("ip -n " + ns(h) + " addr add " + addr(i) + "/24 dev eth0"), 0);
+      ASSERT_EQ(sh("ip -n " + ns(h) + " link set eth0 up"), 0);
+      ASSERT_EQ(sh("ip -n " + ns(h) + " link set lo up"), 0);
+      ASSERT_EQ(sh("ip -n " + ns(h) + " route add 224.0.0.0/4 dev eth0"), 0);  // RTPS multicast
+    }
+  }
+  void TearDown() override {
+    for (auto& p : procs_) p->terminate();
+    if (HasFailure())
+      for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << tsmpc::test::read_file(p->log_file());
+    procs_.clear();
+    if (created_) {
+      for (const char* h : {"a", "b", "c", "br"}) sh("ip netns del " + ns(h));
+      tsmpc::test::clean_shm();
+      std::error_code ec;
+      fs::remove_all(dir_, ec);
+    }
+  }
+
+  static std::string host(int i) { return std::string(1, static_cast<char>('a' + i)); }
+  static std::string addr(int i) { return "10.77.1." + std::to_string(i + 1); }
+  std::string ns(const std::string& h) const { return prefix_ + "-" + h; }
+
+  // The Fast DDS profile of a namespace: UDPv4 only, white-listed to its address; as a client
+  // of the Discovery Server at C's address when asked.
+  std::string profile(int i, Discovery d) {
+    const std::string path = dir_ + "/fastdds-" + host(i) + (d == Discovery::server ? "-ds" : "") + ".xml";
+    std::ofstream f(path);
+    f << "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n<dds><profiles "
+         "xmlns=\"http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles\">\n"
+         "<transport_descriptors><transport_descriptor><transport_id>mh_udp</transport_id><type>UDPv4</type>"
+         "<interfaceWhiteList><address>"
+      << addr(i)
+      << "</address></interfaceWhiteList></transport_descriptor></transport_descriptors>\n"
+         "<participant profile_name=\"mh\" is_default_profile=\"true\"><rtps>"
+         "<userTransports><transport_id>mh_udp</transport_id></userTransports>"
+         "<useBuiltinTransports>false</useBuiltinTransports>";
+    if (d == Discovery::server)
+      f << "<builtin><discovery_config><discoveryProtocol>CLIENT</discoveryProtocol><discoveryServersList>"
+           "<RemoteServer prefix=\"44.53.00.5f.45.50.52.4f.53.49.4d.41\"><metatrafficUnicastLocatorList><locator>"
+           "<udpv4><address>"
+        << addr(2)
+        << "</address><port>11811</port></udpv4></locator></metatrafficUnicastLocatorList></RemoteServer>"
+           "</discoveryServersList></discovery_config></builtin>";
+    f << "</rtps></participant>\n</profiles></dds>\n";
+    return path;
+  }
+
+  Process& spawn(const std::string& name, std::vector<std::string> argv, int host_index, Discovery d) {
+    std::vector<std::string> a = {"/usr/sbin/ip", "netns", "exec", ns(host(host_index)), "/usr/bin/env",
+                                  "FASTRTPS_DEFAULT_PROFILES_FILE=" + profile(host_index, d)};
+    a.insert(a.end(), argv.begin(), argv.end());
+    procs_.push_back(std::make_unique<Process>(name, a, dir_ + "/" + name + ".log"));
+    return *procs_.back();
+  }
+  Process& service(const std::string& name, std::vector<std::string> args, int host_index, Discovery d,
+                   const std::vector<std::string>& common) {
+    const std::string exe = name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name;
+    args.insert(args.begin(), kBin + "/tsmpc-" + exe);
+    args.insert(args.end(), common.begin(), common.end());
+    args.insert(args.end(), {"--domain", std::to_string(domain_), "--startup-timeout", "40"});
+    return spawn(name, args, host_index, d);
+  }
+  // plant + estimator in A (0), workers in B (1), blender + recorder in C (2).
+  void start_system(Discovery d, const std::vector<std::string>& common, const std::vector<std::string>& plant_extra) {
+    if (d == Discovery::server) {
+      std::vector<std::string> a = {"/usr/sbin/ip", "netns", "exec", ns("c"), "/usr/bin/fast-discovery-server",
+                                    "-i", "0", "-l", addr(2), "-p", "11811"};
+      procs_.push_back(std::make_unique<Process>("discovery-server", a, dir_ + "/discovery-server.log"));
+    }
+    service("recorder", {"--db", db()}, 2, d, common);
+    service("estimator", {"--system", kSystem}, 0, d, common);
+    for (int r = 1; r <= 4; ++r)
+      service("mpc-worker-" + std::to_string(r), {"--system", kSystem, "--region", std::to_string(r)}, 1, d, common);
+    service("blender", {"--system", kSystem}, 2, d, common);
+    std::vector<std::string> pa = {"--system", kSystem, "--run-id", "mh"};
+    pa.insert(pa.end(), plant_extra.begin(), plant_extra.end());
+    service("plant", pa, 0, d, common);
+  }
+  Process& proc(const std::string& name) {
+    for (auto& p : procs_)
+      if (p->name() == name) return *p;
+    throw std::runtime_error("no process " + name);
+  }
+  void expect_clean_exit(const std::string& name, std::chrono::milliseconds timeout) {
+    auto rc = proc(name).wait(timeout);
+    ASSERT_TRUE(rc.has_value()) << name << " did not exit";
+    EXPECT_EQ(*rc, 0) << name << " exit code";
+  }
+  std::string db() const { return dir_ + "/runs.db"; }
+  uint64_t tx_bytes(int i) {
+    return std::strtoull(out_of("ip netns exec " + ns(host(i)) + " cat /sys/class/net/eth0/statistics/tx_bytes").c_str(),
+                         nullptr, 10);
+  }
+  void link(int i, bool up) {
+    ASSERT_EQ(sh("ip -n " + ns("br") + " link set v" + host(i) + (up ? " up" : " down")), 0);
+  }
+  // Recorded plant states so far (the recorder commits in batches; 0 before the run exists).
+  std::size_t recorded_states() {
+    try {
+      rec::RunReader r(db());
+      return r.plant_state("mh").size();
+    } catch (const std::exception&) {
+      return 0;
+    }
+  }
+  bool wait_recorded(std::size_t n, std::chrono::seconds timeout) {
+    const auto end = std::chrono::steady_clock::now() + timeout;
+    while (std::chrono::steady_clock::now() < end) {
+      if (recorded_states() >= n) return true;
+      std::this_thread::sleep_for(50ms);
+    }
+    return false;
+  }
+
+  static inline int counter_ = 0;
+  bool created_ = false;
+  std::string name_, dir_, prefix_;
+  int domain_ = 0;
+  std::vector<std::unique_ptr<Process>> procs_;
+};
+
+// The one-host lockstep run of the default scenario (shared memory, root namespace), once.
+const std::vector<rec::PlantStateRow>& one_host_reference() {
+  static std::vector<rec::PlantStateRow> ref = [] {
+    char tmpl[] = "/tmp/tsmpc-mh-ref-XXXXXX";
+    if (!::mkdtemp(tmpl)) return std::vector<rec::PlantStateRow>{};
+    const std::string d = tmpl, dom = std::to_string(tsmpc::test::domain_for("Multihost.one_host_reference"));
+    std::vector<std::unique_ptr<Process>> ps;
+    auto start = [&](const std::string& name, std::vector<std::string> a) {
+      const std::string exe = name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name;
+      a.insert(a.begin(), kBin + "/tsmpc-" + exe);
+      a.insert(a.end(), {"--domain", dom, "--startup-timeout", "40"});
+      ps.push_back(std::make_unique<Process>(name, a, d + "/" + name + ".log"));
+      return ps.back().get();
+    };
+    Process* recorder = start("recorder", {"--db", d + "/runs.db"});
+    start("estimator", {"--system", kSystem});
+    for (int r = 1; r <= 4; ++r) start("mpc-worker-" + std::to_string(r), {"--system", kSystem, "--region", std::to_string(r)});
+    start("blender", {"--system", kSystem});
+    Process* plant = start("plant", {"--system", kSystem, "--run-id", "ref"});
+    plant->wait(60s);
+    recorder->wait(30s);
+    std::vector<rec::PlantStateRow> st;
+    try {
+      st = rec::RunReader(d + "/runs.db").plant_state("ref");
+    } catch (const std::exception&) {
+    }
+    ps.clear();
+    std::error_code ec;
+    fs::remove_all(d, ec);
+    return st;
+  }();
+  return ref;
+}
+
+void expect_equal_to_reference(const std::string& db) {
+  const auto& ref = one_host_reference();
+  ASSERT_EQ(ref.size(), 100u) << "one-host reference run failed";
+  rec::RunReader r(db);
+  auto info = r.find_run("mh");
+  ASSERT_TRUE(info);
+  EXPECT_TRUE(info->complete);
+  const auto st = r.plant_state("mh");
+  ASSERT_EQ(st.size(), ref.size());
+  for (std::size_t k = 0; k < st.size(); ++k) {
+    ASSERT_EQ(st[k].step, ref[k].step);
+    for (std::size_t i = 0; i < 6; ++i) ASSERT_NEAR(st[k].x[i], ref[k].x[i], 1e-12) << "x" << i << " step " << k;
+    for (std::size_t i = 0; i < 3; ++i) ASSERT_NEAR(st[k].u_prev[i], ref[k].u_prev[i], 1e-12) << "u" << i << " step " << k;
+  }
+  EXPECT_EQ(r.commands("mh").size(), 100u);
+  EXPECT_EQ(r.local_control("mh").size(), 400u);
+}
+
+}  // namespace
+
+TEST_F(Multihost, LockstepUdpAcrossNamespacesEqualsOneHost) {
+  start_system(Discovery::simple, {}, {});
+  expect_clean_exit("plant", 60s);
+  expect_clean_exit("recorder", 30s);
+  expect_equal_to_reference(db());
+  // Every namespace really sent its traffic over its veth (its own address, white-listed).
+  for (int i = 0; i < 3; ++i) EXPECT_GT(tx_bytes(i), 50000u) << "namespace " << host(i);
+}
+
+TEST_F(Multihost, LockstepDiscoveryServerAcrossNamespacesEqualsOneHost) {
+  start_system(Discovery::server, {}, {});
+  expect_clean_exit("plant", 60s);
+  expect_clean_exit("recorder", 30s);
+  expect_equal_to_reference(db());
+  for (int i = 0; i < 3; ++i) EXPECT_GT(tx_bytes(i), 50000u) << "namespace " << host(i);
+}
+
+TEST_F(Multihost, RealtimeCutLinkDegradesAndRecovers) {
+  // 50 ms periods; the workers' link is cut for 0.5 s (10 periods) once 20 states are recorded.
+  start_system(Discovery::simple, {"--mode", "realtime", "--period", "0.05", "--participant-lease-ms", "2000"},
+               {"--steps", "160"});
+  ASSERT_TRUE(wait_recorded(20, 40s)) << "the run did not start";
+  link(1, false);
+  std::this_thread::sleep_for(500ms);
+  link(1, true);
+  expect_clean_exit("plant", 40s);
+  expect_clean_exit("recorder", 30s);
+  rec::RunReader r(db());
+  const auto cmds = r.commands("mh");
+  ASSERT_GT(cmds.size(), 100u);
+  std::size_t degraded = 0;
+  for (const auto& c : cmds) degraded += c.degraded ? 1 : 0;
+  EXPECT_GE(degraded, 5u) << "the cut was not seen by the blender";
+  // Recovered: the last 20 commands blend all four regions again.
+  for (std::size_t k = cmds.size() - 20; k < cmds.size(); ++k) {
+    EXPECT_EQ(cmds[k].regions_mask, 0x0F) << "command " << cmds[k].step;
+    EXPECT_FALSE(cmds[k].degraded);
+  }
+  std::size_t misses = 0;
+  for (const auto& e : r.events("mh")) misses += e.kind == "deadline_miss" ? 1 : 0;
+  EXPECT_GE(misses, 5u) << "no deadline_miss events recorded";
+}
+
+TEST_F(Multihost, LockstepCutLinkPausesAndResumesWithoutLosingAStep) {
+  const std::size_t n = 3000;
+  start_system(Discovery::simple, {"--participant-lease-ms", "5000"}, {"--steps", std::to_string(n), "--step-timeout", "20"});
+  ASSERT_TRUE(wait_recorded(300, 40s)) << "the run did not start";
+  link(1, false);
+  std::this_thread::sleep_for(300ms);
+  const std::size_t during = recorded_states();
+  std::this_thread::sleep_for(900ms);
+  const std::size_t later = recorded_states();
+  link(1, true);
+  EXPECT_EQ(during, later) << "the lockstep run advanced with its workers cut off";
+  expect_clean_exit("plant", 60s);
+  expect_clean_exit("recorder", 30s);
+  rec::RunReader r(db());
+  auto info = r.find_run("mh");
+  ASSERT_TRUE(info);
+  EXPECT_TRUE(info->complete);
+  const auto st = r.plant_state("mh");
+  ASSERT_EQ(st.size(), n);
+  for (std::size_t k = 0; k < n; ++k) ASSERT_EQ(st[k].step, static_cast<int64_t>(k));
+  EXPECT_EQ(r.commands("mh").size(), n);
+  EXPECT_EQ(r.local_control("mh").size(), 4 * n);
+  for (const auto& e : r.events("mh")) EXPECT_NE(e.kind, "fault") << e.text;
+}

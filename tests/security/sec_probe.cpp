@@ -1,0 +1,121 @@
+// sec_probe: a small DDS participant for the security tests (its security comes from the
+// environment like every service's: TSMPC_SECURITY_DIR, TSMPC_SECURITY_IDENTITY).
+//   sec_probe pub-state   DOMAIN SECONDS            PlantState writer (10 ms)
+//   sec_probe sub-state   DOMAIN SECONDS            PlantState reader
+//   sec_probe pub-command DOMAIN SECONDS RUN_ID     wild Commands for steps 0..999 (1 ms)
+//   sec_probe pub-local   DOMAIN SECONDS REGION     LocalControl samples claiming REGION (10 ms)
+//   sec_probe sub-local   DOMAIN SECONDS            LocalControl reader
+// Prints "writer-refused: ..." when the writer cannot be created, "matched N" on every change of
+// the matched count, and at the end "summary matched_max=M received=R refused=F".
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <exception>
+#include <string>
+#include <thread>
+
+#include <tsmpc/dds/entities.hpp>
+
+namespace tdds = tsmpc::dds;
+namespace msg = tsmpc::msg;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+struct Counter {
+  int last = -1, max = 0;
+  void see(int m) {
+    if (m != last) {
+      std::printf("matched %d\n", m);
+      std::fflush(stdout);
+      last = m;
+    }
+    if (m > max) max = m;
+  }
+};
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 4) {
+    std::fprintf(stderr, "usage: sec_probe MODE DOMAIN SECONDS [ARG]\n");
+    return 2;
+  }
+  const std::string mode = argv[1];
+  const int domain = std::atoi(argv[2]);
+  const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(std::atof(argv[3])));
+  const std::string arg = argc > 4 ? argv[4] : "";
+  const auto rt = tdds::Mode::realtime;
+  const tdds::Period period = std::chrono::milliseconds(10);
+  try {
+    auto p = tdds::Participant::create(domain, "tsmpc-probe");
+    std::printf("participant created\n");
+    std::fflush(stdout);
+    Counter c;
+    uint64_t received = 0;
+    if (mode == "pub-state" || mode == "pub-command" || mode == "pub-local") {
+      try {
+        if (mode == "pub-state") {
+          tdds::Writer<msg::PlantState> w(p, tdds::qos::plant_state_writer(rt, period));
+          msg::PlantState s;
+          for (uint32_t k = 0; Clock::now() < end; ++k) {
+            s.step(k);
+            w.write(s);
+            c.see(w.matched());
+            std::this_thread::sleep_for(std::chrono::milliseconds(10));
+          }
+        } else if (mode == "pub-command") {
+          tdds::Writer<msg::Command> w(p, tdds::qos::command_writer(rt, period));
+          msg::Command m;
+          m.run_id(arg);
+          m.u({1e3, -1e3, 1e3});
+          m.regions_mask(0x0F);
+          for (uint32_t k = 0; Clock::now() < end; k = (k + 1) % 1000) {
+            m.step(k);
+            w.write(m);
+            c.see(w.matched());
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
+          }
+        } else {
+          tdds::Writer<msg::LocalControl> w(p, tdds::qos::local_control_writer(rt, period, 1000));
+          msg::LocalControl m;
+          m.region(static_cast<uint8_t>(std::atoi(arg.c_str())));
+          m.u({1e3, 1e3, 1e3});
+          for (uint32_t k = 0; Clock::now() < end; ++k) {
+            m.step(k);
+            w.write(m);
+            c.see(w.matched());
+            std::this_thread::sleep_for(std::chrono::milliseconds(10));
+          }
+        }
+      } catch (const tdds::DdsError& e) {
+        std::printf("writer-refused: %s\n", e.what());
+        std::fflush(stdout);
+        return 0;
+      }
+    } else if (mode == "sub-state") {
+      tdds::Reader<msg::PlantState> r(p, tdds::qos::plant_state_reader(rt, period));
+      msg::PlantState s;
+      while (Clock::now() < end) {
+        while (r.take(s)) ++received;
+        c.see(r.matched());
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      }
+    } else if (mode == "sub-local") {
+      tdds::Reader<msg::LocalControl> r(p, tdds::qos::local_control_reader(rt, period));
+      msg::LocalControl s;
+      while (Clock::now() < end) {
+        while (r.take(s)) ++received;
+        c.see(r.matched());
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      }
+    } else {
+      std::fprintf(stderr, "sec_probe: unknown mode %s\n", mode.c_str());
+      return 2;
+    }
+    std::printf("summary matched_max=%d received=%llu refused=%llu\n", c.max, static_cast<unsigned long long>(received),
+                static_cast<unsigned long long>(p->partition_refusals()));
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "sec_probe: error: %s\n", e.what());
+    return 1;
+  }
+}

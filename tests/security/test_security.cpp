@@ -1,0 +1,279 @@
+// DDS Security of the distributed system: the secure profile (deploy/security/init.sh material,
+// TSMPC_SECURITY_DIR) runs the default scenario to the plain result; a foreign CA is not matched;
+// an identity without the right to publish commands cannot make the plant act; a tampered
+// permissions file stops a service at start-up; security + Discovery Server is refused.
+#include <gtest/gtest.h>
+#include <stdlib.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <regex>
+
+#include "process.hpp"
+#include "recording/run_db.hpp"
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using tsmpc::test::Process;
+
+namespace {
+
+const std::string kBin = TSMPC_BIN_DIR;
+const std::string kSrc = TSMPC_SOURCE_DIR;
+const std::string kSystem = kSrc + "/deploy/config/paper-step.yaml";
+const std::string kProbe = TSMPC_PROBE;
+using Env = std::map<std::string, std::string>;
+
+int run_cmd(const std::string& cmd) { return std::system(cmd.c_str()); }
+
+// Security material shared by the suite: a good CA, a foreign CA, a rogue permissions CA.
+std::string g_root;
+
+class Security : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    char tmpl[] = "/tmp/tsmpc-sec-XXXXXX";
+    ASSERT_NE(::mkdtemp(tmpl), nullptr);
+    g_root = tmpl;
+    for (const char* d : {"good", "foreign", "rogue-ca"})
+      ASSERT_EQ(run_cmd(kSrc + "/deploy/security/init.sh " + g_root + "/" + d + " >/dev/null"), 0) << d;
+  }
+  static void TearDownTestSuite() {
+    std::error_code ec;
+    fs::remove_all(g_root, ec);
+  }
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    name_ = std::string(info->test_suite_name()) + "." + info->name();
+    domain_ = tsmpc::test::domain_for(name_);
+    dir_ = g_root + "/" + info->name();
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    for (auto& p : procs_) p->terminate();
+    if (HasFailure())
+      for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << tsmpc::test::read_file(p->log_file());
+    procs_.clear();
+    tsmpc::test::clean_shm();
+  }
+
+  // Starts argv with the extra environment (set around fork, restored after).
+  Process& spawn(const std::string& name, const std::vector<std::string>& argv, const Env& env = {}) {
+    std::map<std::string, std::optional<std::string>> saved;
+    for (const auto& [k, v] : env) {
+      const char* old = ::getenv(k.c_str());
+      saved[k] = old ? std::optional<std::string>(old) : std::nullopt;
+      ::setenv(k.c_str(), v.c_str(), 1);
+    }
+    procs_.push_back(std::make_unique<Process>(name, argv, dir_ + "/" + name + ".log"));
+    for (const auto& [k, v] : saved) {
+      if (v) ::setenv(k.c_str(), v->c_str(), 1);
+      else ::unsetenv(k.c_str());
+    }
+    return *procs_.back();
+  }
+  Process& service(const std::string& name, std::vector<std::string> args, int domain, const Env& env) {
+    const std::string exe = name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name;
+    args.insert(args.begin(), kBin + "/tsmpc-" + exe);
+    for (std::string a : {"--domain", std::to_string(domain).c_str(), "--startup-timeout", "60"}) args.push_back(a);
+    return spawn(name + "@" + std::to_string(domain), args, env);
+  }
+  // The eight services (lockstep, default scenario) on `domain`; returns the database path.
+  std::string run_system(int domain, const Env& env, const std::string& run_id) {
+    const std::string db = dir_ + "/runs-" + std::to_string(domain) + (env.empty() ? "-plain" : "-secure") + ".db";
+    service("recorder", {"--db", db}, domain, env);
+    service("estimator", {"--system", kSystem}, domain, env);
+    for (int r = 1; r <= 4; ++r)
+      service("mpc-worker-" + std::to_string(r), {"--system", kSystem, "--region", std::to_string(r)}, domain, env);
+    service("blender", {"--system", kSystem}, domain, env);
+    Process& plant = service("plant", {"--system", kSystem, "--run-id", run_id}, domain, env);
+    auto rc = plant.wait(90s);
+    EXPECT_TRUE(rc.has_value()) << "plant did not finish";
+    if (rc) EXPECT_EQ(*rc, 0) << "plant exit code";
+    for (auto& p : procs_)
+      if (p->name() == "recorder@" + std::to_string(domain)) {
+        auto r = p->wait(30s);
+        EXPECT_TRUE(r && *r == 0) << "recorder exit";
+      }
+    return db;
+  }
+  Env secure(const std::string& material = "good") const { return {{"TSMPC_SECURITY_DIR", g_root + "/" + material}}; }
+
+  std::string name_, dir_;
+  int domain_ = 0;
+  std::vector<std::unique_ptr<Process>> procs_;
+};
+
+std::vector<tsmpc::recording::PlantStateRow> states_of(const std::string& db) {
+  tsmpc::recording::RunReader r(db);
+  auto runs = r.runs();
+  EXPECT_EQ(runs.size(), 1u);
+  if (runs.empty()) return {};
+  EXPECT_TRUE(runs.front().complete);
+  return r.plant_state(runs.front().run_id);
+}
+
+void expect_same_states(const std::vector<tsmpc::recording::PlantStateRow>& a,
+                        const std::vector<tsmpc::recording::PlantStateRow>& b) {
+  ASSERT_EQ(a.size(), 100u);
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t k = 0; k < a.size(); ++k) {
+    ASSERT_EQ(a[k].step, b[k].step);
+    for (int i = 0; i < 6; ++i) ASSERT_NEAR(a[k].x[static_cast<std::size_t>(i)], b[k].x[static_cast<std::size_t>(i)], 1e-12) << "x" << i << " step " << k;
+    for (int i = 0; i < 3; ++i) ASSERT_NEAR(a[k].u_prev[static_cast<std::size_t>(i)], b[k].u_prev[static_cast<std::size_t>(i)], 1e-12) << "u" << i << " step " << k;
+  }
+}
+
+// "summary matched_max=M received=R refused=F" of a probe log.
+struct Summary {
+  int matched = -1;
+  long received = -1, refused = -1;
+  bool writer_refused = false;
+};
+Summary summary_of(const std::string& log) {
+  Summary s;
+  const std::string t = tsmpc::test::read_file(log);
+  std::smatch m;
+  if (std::regex_search(t, m, std::regex("summary matched_max=(\\d+) received=(\\d+) refused=(\\d+)"))) {
+    s.matched = std::stoi(m[1]);
+    s.received = std::stol(m[2]);
+    s.refused = std::stol(m[3]);
+  }
+  s.writer_refused = t.find("writer-refused") != std::string::npos;
+  return s;
+}
+
+}  // namespace
+
+TEST_F(Security, SecureLockstepRunEqualsPlainRun) {
+  const std::string plain = run_system(domain_, {}, "sec-plain");
+  const std::string sec = run_system(domain_ + 1 > 230 ? 100 : domain_ + 1, secure(), "sec-secure");
+  expect_same_states(states_of(plain), states_of(sec));
+  tsmpc::recording::RunReader r(sec);
+  const auto cmds = r.commands("sec-secure");
+  ASSERT_EQ(cmds.size(), 100u);
+  for (const auto& c : cmds) EXPECT_EQ(c.regions_mask, 0x0F);
+  EXPECT_EQ(r.local_control("sec-secure").size(), 400u);
+}
+
+TEST_F(Security, ParticipantOfAnotherCaIsNotMatched) {
+  const std::string d = std::to_string(domain_);
+  auto id = [&](const std::string& material, const std::string& who) {
+    Env e = secure(material);
+    e["TSMPC_SECURITY_IDENTITY"] = who;
+    return e;
+  };
+  Process& pub = spawn("pub", {kProbe, "pub-state", d, "8"}, id("good", "plant"));
+  Process& good = spawn("good-reader", {kProbe, "sub-state", d, "7"}, id("good", "estimator"));
+  Process& bad = spawn("foreign-reader", {kProbe, "sub-state", d, "7"}, id("foreign", "estimator"));
+  for (Process* p : {&pub, &good, &bad}) {
+    auto rc = p->wait(30s);
+    ASSERT_TRUE(rc && *rc == 0) << p->name();
+  }
+  const Summary sp = summary_of(pub.log_file()), sg = summary_of(good.log_file()), sb = summary_of(bad.log_file());
+  EXPECT_EQ(sg.matched, 1);
+  EXPECT_GT(sg.received, 0);
+  EXPECT_EQ(sb.matched, 0) << "a participant with a certificate of another CA was matched";
+  EXPECT_EQ(sb.received, 0);
+  EXPECT_EQ(sp.matched, 1) << "the writer matched more than the legitimate reader";
+}
+
+TEST_F(Security, IdentityWithoutCommandPermissionCannotCommandThePlant) {
+  // (a) A valid identity whose permissions do not allow publishing commands: refused locally.
+  Env ctl = secure();
+  ctl["TSMPC_SECURITY_IDENTITY"] = "tsmpcctl";
+  Process& local = spawn("tsmpcctl-command", {kProbe, "pub-command", std::to_string(domain_), "2", "x"}, ctl);
+  auto rc = local.wait(30s);
+  ASSERT_TRUE(rc && *rc == 0);
+  EXPECT_TRUE(summary_of(local.log_file()).writer_refused) << "tsmpcctl could create a Command writer";
+
+  // (b) The same valid identity (stolen key) with permissions it signed itself (another
+  // permissions CA) that grant everything, publishing wild commands for the run during the run.
+  const std::string rogue = g_root + "/rogue";
+  fs::create_directories(rogue + "/tsmpcctl");
+  fs::copy_file(g_root + "/good/identity_ca.pem", rogue + "/identity_ca.pem", fs::copy_options::overwrite_existing);
+  fs::copy_file(g_root + "/rogue-ca/permissions_ca.pem", rogue + "/permissions_ca.pem", fs::copy_options::overwrite_existing);
+  fs::copy_file(g_root + "/rogue-ca/governance.smime", rogue + "/governance.smime", fs::copy_options::overwrite_existing);
+  for (const char* f : {"cert.pem", "key.pem"})
+    fs::copy_file(g_root + "/good/tsmpcctl/" + f, rogue + "/tsmpcctl/" + f, fs::copy_options::overwrite_existing);
+  {
+    std::ofstream x(rogue + "/tsmpcctl/permissions.xml");
+    x << "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<dds><permissions><grant name=\"tsmpcctl\">"
+         "<subject_name>CN=tsmpcctl,O=tsmpc</subject_name><validity><not_before>2000-01-01T00:00:00</not_before>"
+         "<not_after>2099-01-01T00:00:00</not_after></validity><allow_rule><domains><id_range><min>0</min><max>232</max>"
+         "</id_range></domains><publish><topics><topic>*</topic></topics></publish><subscribe><topics><topic>*</topic>"
+         "</topics></subscribe></allow_rule><default>DENY</default></grant></permissions></dds>\n";
+  }
+  ASSERT_EQ(run_cmd("openssl smime -sign -in " + rogue + "/tsmpcctl/permissions.xml -text -out " + rogue +
+                    "/tsmpcctl/permissions.smime -signer " + g_root + "/rogue-ca/ca/ca.pem -inkey " + g_root +
+                    "/rogue-ca/ca/ca.key"),
+            0);
+  const int sd = domain_ + 1 > 230 ? 100 : domain_ + 1;
+  Env intruder = secure("rogue");
+  intruder["TSMPC_SECURITY_IDENTITY"] = "tsmpcctl";
+  Process& wild = spawn("intruder", {kProbe, "pub-command", std::to_string(sd), "120", "sec-intruded"}, intruder);
+  const std::string plain = run_system(domain_, {}, "sec-plain");
+  const std::string sec = run_system(sd, secure(), "sec-intruded");
+  wild.terminate();
+  const std::string log = tsmpc::test::read_file(wild.log_file());
+  EXPECT_NE(log.find("participant created"), std::string::npos) << log;
+  EXPECT_EQ(log.find("matched 1"), std::string::npos) << "the intruder's command writer was matched:\n" << log;
+  expect_same_states(states_of(plain), states_of(sec));
+  tsmpc::recording::RunReader r(sec);
+  const auto cmds = r.commands("sec-intruded");
+  ASSERT_EQ(cmds.size(), 100u);  // the recorder saw the blender's commands only
+  for (const auto& c : cmds) EXPECT_LT(std::abs(c.u[0]), 1e2);
+}
+
+TEST_F(Security, WorkerCannotSpeakForAnotherRegion) {
+  const std::string d = std::to_string(domain_);
+  Env w1 = secure(), bl = secure();
+  w1["TSMPC_SECURITY_IDENTITY"] = "mpc-worker-1";
+  bl["TSMPC_SECURITY_IDENTITY"] = "blender";
+  Process& liar = spawn("worker1-claims-region2", {kProbe, "pub-local", d, "7", "2"}, w1);
+  Process& reader = spawn("blender-reader", {kProbe, "sub-local", d, "6"}, bl);
+  for (Process* p : {&liar, &reader}) {
+    auto rc = p->wait(30s);
+    ASSERT_TRUE(rc && *rc == 0) << p->name();
+  }
+  const Summary s = summary_of(reader.log_file());
+  EXPECT_EQ(s.matched, 1);  // partition region-1 is the worker's right ...
+  EXPECT_EQ(s.received, 0);  // ... but its region-2 samples are dropped
+  EXPECT_GT(s.refused, 0);
+}
+
+TEST_F(Security, TamperedPermissionsStopTheServiceAtStartup) {
+  const std::string t = dir_ + "/material";
+  fs::copy(g_root + "/good", t, fs::copy_options::recursive);
+  const std::string perm = t + "/plant/permissions.smime";
+  std::string text = tsmpc::test::read_file(perm);
+  const auto at = text.find("<topic>tsmpc/command</topic>");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 28, "<topic>tsmpc/*</topic>      ");  // grant itself every topic
+  std::ofstream(perm, std::ios::trunc) << text;
+  Process& plant = service("plant", {"--system", kSystem, "--startup-timeout", "5"}, domain_,
+                           {{"TSMPC_SECURITY_DIR", t}});
+  auto rc = plant.wait(30s);
+  ASSERT_TRUE(rc.has_value());
+  EXPECT_EQ(*rc, 1);
+  const std::string log = tsmpc::test::read_file(plant.log_file());
+  EXPECT_NE(log.find("cannot create the secure participant of identity 'plant'"), std::string::npos) << log;
+  EXPECT_NE(log.find("DDS Security refused"), std::string::npos) << log;
+}
+
+TEST_F(Security, SecurityWithDiscoveryServerIsRefused) {
+  for (const Env& extra : {Env{{"ROS_DISCOVERY_SERVER", "127.0.0.1:11811"}},
+                           Env{{"FASTRTPS_DEFAULT_PROFILES_FILE", kSrc + "/deploy/fastdds/discovery-server.xml"}}}) {
+    Env e = secure();
+    e.insert(extra.begin(), extra.end());
+    Process& plant = service("plant", {"--system", kSystem, "--startup-timeout", "5"}, domain_, e);
+    auto rc = plant.wait(30s);
+    ASSERT_TRUE(rc.has_value());
+    EXPECT_EQ(*rc, 1);
+    const std::string log = tsmpc::test::read_file(plant.log_file());
+    EXPECT_NE(log.find("cannot be combined with the Discovery Server in Fast DDS 2.9"), std::string::npos) << log;
+    procs_.clear();
+  }
+}
