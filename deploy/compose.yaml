@@ -15,6 +15,12 @@
 #
 # Every service exits when the plant publishes the end of the run, so `up` returns when the run
 # is over; the recorder stops last, after draining what it received.
+#
+# Controllers (docs/operations.md): each worker has a fixed --controller-id (inside containers
+# every process is pid 1, so the default id <method>-r<N>-<pid> would not be unique) and an
+# ownership --strength (primary 10). Profile `standby` adds a hot standby per region
+# (mpc-oaN-standby, strength 5): it answers every step, the readers use it only when the primary
+# is dead or stops answering. `tsmpcctl swap` replaces a controller live (strength + 10).
 name: tsmpc
 
 x-tsmpc-service: &tsmpc
@@ -39,6 +45,8 @@ services:
     command: >-
       tsmpc-recorder --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --db ${TSMPC_DB:-runs/tsmpc-runs.db}
+    # Container: the run database outlives the container (relative to this file: ../runs).
+    volumes: ["../runs:/opt/tsmpc/runs"]
     restart: "no"
 
   estimator:
@@ -55,6 +63,18 @@ services:
       tsmpc-mpc-worker --region 1 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_TUNING_OA1:+--tuning ${TSMPC_TUNING_OA1}}
+      --controller-id oa1-primary --strength 10
+    depends_on: [recorder]
+    restart: on-failure:3
+
+  mpc-oa1-standby:
+    <<: *tsmpc
+    command: >-
+      tsmpc-mpc-worker --region 1 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+      ${TSMPC_TUNING_OA1:+--tuning ${TSMPC_TUNING_OA1}}
+      --controller-id oa1-standby --strength 5
+    profiles: [standby]
     depends_on: [recorder]
     restart: on-failure:3
 
@@ -64,6 +84,18 @@ services:
       tsmpc-mpc-worker --region 2 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_TUNING_OA2:+--tuning ${TSMPC_TUNING_OA2}}
+      --controller-id oa2-primary --strength 10
+    depends_on: [recorder]
+    restart: on-failure:3
+
+  mpc-oa2-standby:
+    <<: *tsmpc
+    command: >-
+      tsmpc-mpc-worker --region 2 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+      ${TSMPC_TUNING_OA2:+--tuning ${TSMPC_TUNING_OA2}}
+      --controller-id oa2-standby --strength 5
+    profiles: [standby]
     depends_on: [recorder]
     restart: on-failure:3
 
@@ -73,6 +105,18 @@ services:
       tsmpc-mpc-worker --region 3 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_TUNING_OA3:+--tuning ${TSMPC_TUNING_OA3}}
+      --controller-id oa3-primary --strength 10
+    depends_on: [recorder]
+    restart: on-failure:3
+
+  mpc-oa3-standby:
+    <<: *tsmpc
+    command: >-
+      tsmpc-mpc-worker --region 3 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+      ${TSMPC_TUNING_OA3:+--tuning ${TSMPC_TUNING_OA3}}
+      --controller-id oa3-standby --strength 5
+    profiles: [standby]
     depends_on: [recorder]
     restart: on-failure:3
 
@@ -82,6 +126,18 @@ services:
       tsmpc-mpc-worker --region 4 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_TUNING_OA4:+--tuning ${TSMPC_TUNING_OA4}}
+      --controller-id oa4-primary --strength 10
+    depends_on: [recorder]
+    restart: on-failure:3
+
+  mpc-oa4-standby:
+    <<: *tsmpc
+    command: >-
+      tsmpc-mpc-worker --region 4 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+      ${TSMPC_TUNING_OA4:+--tuning ${TSMPC_TUNING_OA4}}
+      --controller-id oa4-standby --strength 5
+    profiles: [standby]
     depends_on: [recorder]
     restart: on-failure:3
 

@@ -2,9 +2,20 @@
 // u(k) with the core's blend() (common/control/blend.hpp). Lockstep: waits for everything.
 // Realtime: waits until a deadline within the period, then blends over the regions that answered
 // (renormalised, degraded) or holds (du = 0) if none did.
+//
+// Controllers (docs/operations.md): per region and step exactly one local control is used. The
+// LocalControl reader is EXCLUSIVE (only the strongest live writer's samples are delivered); if two
+// controllers' samples of one step still arrive (ownership changing between them), the stronger
+// one is kept and the other counted as superseded. Whenever the controller used for a region
+// changes, a controller_change event is published at that step ("region=N from=A to=B
+// strength=S"). Lockstep: when a LocalControl writer is lost (dead owner) while a step waits for
+// its region, the region's other workers are asked to write that step again (AdminRequest RESEND).
+#include <unistd.h>
+
 #include <cstdio>
 #include <map>
 #include <optional>
+#include <set>
 
 #include "service_util.hpp"
 
@@ -70,6 +81,10 @@ int main(int argc, char** argv) {
     tdds::Reader<msg::LocalControl> locals(part, tdds::qos::local_control_reader(ctx.mode(), ctx.period()));
     tdds::Writer<msg::Command> out(part, tdds::qos::command_writer(ctx.mode(), ctx.period()));
     EventWatcher events(part);
+    tdds::Reader<msg::AdminRequest> admin_in(part, tdds::qos::run_event_reader());
+    tdds::Reader<msg::AdminReply> replies_in(part, tdds::qos::run_event_reader());
+    tdds::Writer<msg::AdminReply> admin_out(part, tdds::qos::run_event_writer());
+    tdds::Writer<msg::AdminRequest> requests_out(part, tdds::qos::run_event_writer());
 
     ctx.log().info("domain {}, mode {}{}", o.domain, tdds::to_string(ctx.mode()),
                    realtime ? fmt::format(", period {} ms, deadline {} ms", ctx.period().count() / 1e6,
@@ -89,8 +104,10 @@ int main(int argc, char** argv) {
                       expect_readers);
       return 3;
     }
-    for (auto* c : {&states.condition(), &mems.condition(), &locals.condition()})
-      c->set_enabled_statuses(fdds::StatusMask::data_available());
+    for (auto* c : {&states.condition(), &mems.condition()}) c->set_enabled_statuses(fdds::StatusMask::data_available());
+    // LocalControl: also wake when a writer is lost (liveliness or match), to ask for a resend.
+    locals.condition().set_enabled_statuses(fdds::StatusMask::data_available() << fdds::StatusMask::liveliness_changed()
+                                            << fdds::StatusMask::subscription_matched());
     ctx.ready("workers " + std::to_string(locals.matched()));
 
     tdds::Waiter w;
@@ -99,6 +116,20 @@ int main(int argc, char** argv) {
     w.attach(mems.condition());
     w.attach(locals.condition());
     w.attach(events.condition());
+    w.attach(admin_in.condition());
+    w.attach(replies_in.condition());
+
+    // Per region: the controller used at the last blended step (empty before step 0).
+    struct Used {
+      std::string id, previous;
+      int32_t strength = 0;
+      uint32_t since = 0;
+    };
+    std::array<Used, tdds::kRegions> used{};
+    std::set<std::string> retiring;  // controllers that handed over (their loss is no failure)
+    std::optional<Clock::time_point> resend_at;
+    int resend_rounds = 0;
+    uint64_t superseded = 0, resend_requests = 0, admin_seq = 0;
 
     std::map<uint32_t, Pending> pending;
     std::optional<uint32_t> last_done;
@@ -133,6 +164,19 @@ int main(int argc, char** argv) {
       for (int j = 0; j < control::kRegions; ++j) {
         const auto& l = p.local[static_cast<std::size_t>(j)];
         u_local[static_cast<std::size_t>(j)] = l ? to_vec<3>(l->u()) : u_prev;
+      }
+      for (int j = 0; j < control::kRegions; ++j) {
+        const auto& l = p.local[static_cast<std::size_t>(j)];
+        auto& u = used[static_cast<std::size_t>(j)];
+        if (!l || l->controller_id() == u.id) continue;
+        u.previous = u.id.empty() ? "-" : u.id;
+        u.id = l->controller_id().to_string();
+        u.strength = l->strength();
+        u.since = step;
+        ctx.log().info("step {}: region {} controller {} -> {} (strength {})", step, j + 1, u.previous, u.id, u.strength);
+        ctx.event(msg::RunEventKind::EVENT_CONTROLLER_CHANGE, step,
+                  "region=" + std::to_string(j + 1) + " from=" + u.previous + " to=" + u.id +
+                      " strength=" + std::to_string(u.strength));
       }
       msg::Command c;
       c.run_id(s.run_id());
@@ -171,10 +215,30 @@ int main(int argc, char** argv) {
       std::optional<Clock::time_point> next;
       for (auto& [k, p] : pending)
         if (p.deadline && (!next || *p.deadline < *next)) next = p.deadline;
+      if (resend_at && (!next || *resend_at < *next)) next = resend_at;
       if (next)
         w.wait(*next - Clock::now());
       else
         w.wait_forever();
+
+      // A LocalControl writer lost (killed owner, or a worker that exited): lockstep re-asks.
+      const fdds::StatusMask changes = locals.get()->get_status_changes();
+      if (changes.is_active(fdds::StatusMask::liveliness_changed()) ||
+          changes.is_active(fdds::StatusMask::subscription_matched())) {
+        fdds::LivelinessChangedStatus lv;
+        locals.get()->get_liveliness_changed_status(lv);
+        fdds::SubscriptionMatchedStatus ms;
+        locals.get()->get_subscription_matched_status(ms);
+        if (lv.not_alive_count_change > 0 || lv.alive_count_change < 0 || ms.current_count_change < 0) {
+          ctx.log().info("a local-control writer was lost (alive {}, matched {})", lv.alive_count, ms.current_count);
+          if (!realtime) {
+            // 20 ms: every reader of the topic (the recorder too) releases the dead owner's
+            // instance within this margin, so the standby's repeated sample reaches them all.
+            resend_at = Clock::now() + std::chrono::milliseconds(20);
+            resend_rounds = 0;
+          }
+        }
+      }
 
       msg::PlantState s;
       while (states.take(s)) {
@@ -199,7 +263,17 @@ int main(int argc, char** argv) {
         if (auto bad = tdds::invalid(l)) { ctx.refuse(tdds::topic::local_control, l.step(), *bad); continue; }
         if (!admit(tdds::topic::local_control, l.step())) continue;
         auto& slot = pending[l.step()].local[static_cast<std::size_t>(l.region() - 1)];
-        if (slot) { ctx.refuse(tdds::topic::local_control, l.step(), "duplicate for region " + std::to_string(l.region())); continue; }
+        if (slot) {
+          // Two answers of one step: ownership changed between them, or a standby wrote its
+          // answer again. Exactly one is used: the stronger one (the first on a tie).
+          ++superseded;
+          if (l.strength() > slot->strength()) {
+            ctx.log().info("step {} region {}: {} (strength {}) supersedes {}", l.step(), int(l.region()),
+                           l.controller_id().to_string(), l.strength(), slot->controller_id().to_string());
+            slot = l;
+          }
+          continue;
+        }
         slot = l;
       }
 
@@ -227,11 +301,63 @@ int main(int argc, char** argv) {
         else
           break;
       }
+
+      // Lockstep resend: the oldest open step still lacks a region whose controller was lost.
+      if (resend_at && Clock::now() >= *resend_at) {
+        resend_at.reset();
+        auto it = pending.begin();
+        if (it != pending.end() && it->second.state) {
+          int asked = 0;
+          for (int j = 0; j < control::kRegions; ++j) {
+            if (it->second.local[static_cast<std::size_t>(j)]) continue;
+            if (retiring.count(used[static_cast<std::size_t>(j)].id)) continue;  // its successor answers
+            msg::AdminRequest rq;
+            rq.request_id("blender-" + std::to_string(::getpid()) + "-" + std::to_string(++admin_seq));
+            rq.kind(msg::AdminKind::ADMIN_RESEND);
+            rq.region(static_cast<uint8_t>(j + 1));
+            rq.sender("blender");
+            rq.step(it->first);
+            requests_out.write(rq);
+            ++asked;
+            ++resend_requests;
+            ctx.log().warn("step {}: region {} lost its controller {}; asking its standby to answer again", it->first,
+                           j + 1, used[static_cast<std::size_t>(j)].id);
+          }
+          if (asked && ++resend_rounds < 50) resend_at = Clock::now() + std::chrono::milliseconds(200);
+        }
+      }
+
+      msg::AdminReply rp;
+      while (replies_in.take(rp))
+        if (rp.kind() == msg::AdminKind::ADMIN_GRANT || rp.kind() == msg::AdminKind::ADMIN_RETIRED)
+          retiring.insert(rp.controller_id().to_string());
+      msg::AdminRequest rq;
+      while (admin_in.take(rq)) {
+        if (rq.kind() != msg::AdminKind::ADMIN_STATUS) continue;
+        for (int j = 0; j < control::kRegions; ++j) {
+          if (rq.region() != 0 && rq.region() != j + 1) continue;
+          const auto& u = used[static_cast<std::size_t>(j)];
+          msg::AdminReply r;
+          r.request_id(rq.request_id());
+          r.kind(msg::AdminKind::ADMIN_OWNER);
+          r.region(static_cast<uint8_t>(j + 1));
+          r.controller_id(u.id);
+          r.source("blender");
+          r.role("blender");
+          r.strength(u.strength);
+          r.answered(last_done.has_value());
+          r.last_step(last_done.value_or(0));
+          r.step(u.since);
+          r.peer(u.previous);
+          admin_out.write(r);
+        }
+      }
       if (events.poll() && o.exit_on_stop) break;
     }
-    ctx.log().info("stopping: {} commands ({} degraded, {} held), {} late samples, {} refused, {} reader deadline misses",
-                   published, degraded, held, late, ctx.refused(),
-                   locals.requested_deadline_missed_total());
+    ctx.log().info("stopping: {} commands ({} degraded, {} held), {} late samples, {} refused, {} reader deadline "
+                   "misses, {} superseded local controls, {} resend requests",
+                   published, degraded, held, late, ctx.refused(), locals.requested_deadline_missed_total(),
+                   superseded, resend_requests);
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return 0;

@@ -1,8 +1,22 @@
 // tsmpc-mpc-worker --region N: one local MPC of the core (control::LocalMpc). A pure function of
 // each PlantState sample (apart from the QP warm start, which does not change the solution).
+//
+// Live swap and hot standby (docs/operations.md):
+// - every worker answers every state it may answer; EXCLUSIVE ownership of the LocalControl
+//   instance (region) makes readers deliver only the strongest live writer's samples;
+// - `--takeover` joins a running loop: the worker asks the region's owner for a step boundary
+//   (AdminRequest HANDOVER), answers nothing before the owner's GRANT{step s}, then answers every
+//   step >= s; the old owner answers every step < s, then exits (AdminReply RETIRED). The sets of
+//   steps are disjoint, so no step is missing or answered twice, in lockstep and in realtime;
+// - a standby (lower --strength) answers every step too and, on the blender's RESEND request
+//   (lockstep: the owner died while the blender waited for step k), writes its answer to k again,
+//   which readers now accept since the dead owner lost the instance.
 #include <unistd.h>
 
 #include <cstdio>
+#include <deque>
+#include <set>
+#include <sstream>
 
 #include "service_util.hpp"
 
@@ -13,12 +27,28 @@ namespace control = tsmpc::control;
 namespace qp = tsmpc::qp;
 using namespace tsmpc::svc;
 namespace fdds = eprosima::fastdds::dds;
+using Clock = std::chrono::steady_clock;
 
-static msg::Method method_of(const std::string& m) {
+namespace {
+
+msg::Method method_of(const std::string& m) {
   if (m == "analytical") return msg::Method::METHOD_ANALYTICAL;
   if (m == "manual") return msg::Method::METHOD_MANUAL;
   return msg::Method::METHOD_METAHEURISTIC;  // pso, gwo, ...
 }
+
+// "region=2 from=a to=b strength=20" -> field("to") = "b".
+std::string field(const std::string& text, const std::string& key) {
+  std::istringstream is(text);
+  for (std::string tok; is >> tok;)
+    if (tok.size() > key.size() && tok.compare(0, key.size(), key) == 0 && tok[key.size()] == '=')
+      return tok.substr(key.size() + 1);
+  return {};
+}
+
+constexpr std::size_t kKeep = 64;  // answers kept for RESEND, states held while joining
+
+}  // namespace
 
 int main(int argc, char** argv) {
   tdds::ShutdownSignal sig;
@@ -27,6 +57,8 @@ int main(int argc, char** argv) {
   tdds::add_common_options(app, o);
   std::string system_path, tuning_path, controller_id;
   int region = 0, strength = 10, expect_readers = 2;
+  bool takeover = false;
+  double takeover_timeout_s = 5.0;
   app.add_option("--system", system_path, "System configuration (YAML)")->required()->check(CLI::ExistingFile);
   app.add_option("--region", region, "Region 1..4 (OA1..OA4)")->required()->check(CLI::Range(1, 4));
   app.add_option("--tuning", tuning_path, "Tuning file (tsmpc-tune output); default: the system file's tuning")
@@ -37,6 +69,12 @@ int main(int argc, char** argv) {
   app.add_option("--controller-id", controller_id, "Controller id (default: <method>-r<region>-<pid>)");
   app.add_option("--expect-readers", expect_readers, "LocalControl readers to wait for (blender, recorder)")
       ->check(CLI::Range(0, 64))
+      ->capture_default_str();
+  app.add_flag("--takeover", takeover,
+               "Join a running loop: ask the region's owner for a step boundary and answer from it on");
+  app.add_option("--takeover-timeout", takeover_timeout_s,
+                 "--takeover: seconds to wait for the owner's grant before taking over alone")
+      ->check(CLI::Range(0.1, 600.0))
       ->capture_default_str();
   tdds::parse_or_exit(app, argc, argv);
 
@@ -56,8 +94,16 @@ int main(int argc, char** argv) {
     tdds::Reader<msg::PlantState> states(part, tdds::qos::plant_state_reader(ctx.mode(), ctx.period()));
     tdds::Writer<msg::LocalControl> out(part, tdds::qos::local_control_writer(ctx.mode(), ctx.period(), strength));
     tdds::Writer<msg::ControllerConfig> config(part, tdds::qos::controller_config_writer());
-    EventWatcher events(part);
+    tdds::Reader<msg::RunEvent> events(part, tdds::qos::run_event_reader());
+    // Admin topics: reliable and durable like the run events (a request written before a
+    // reader matched still reaches it); request ids make every handler idempotent.
+    tdds::Reader<msg::AdminRequest> admin_in(part, tdds::qos::run_event_reader());
+    tdds::Reader<msg::AdminReply> replies_in(part, tdds::qos::run_event_reader());
+    tdds::Writer<msg::AdminReply> admin_out(part, tdds::qos::run_event_writer());
+    tdds::Writer<msg::AdminRequest> requests_out(part, tdds::qos::run_event_writer());
 
+    const std::vector<double> lambda(tuning.lambda.data(), tuning.lambda.data() + tuning.lambda.size());
+    const std::string tuning_file = tuning_path.empty() ? system_path : tuning_path;
     msg::ControllerConfig cc;
     cc.region(static_cast<uint8_t>(region));
     cc.controller_id(controller_id);
@@ -65,16 +111,13 @@ int main(int argc, char** argv) {
     cc.nc(static_cast<uint16_t>(tuning.nc));
     cc.np(static_cast<uint16_t>(tuning.np));
     cc.ts(cfg.scenario.Ts);
-    cc.lambda(std::vector<double>(tuning.lambda.data(), tuning.lambda.data() + tuning.lambda.size()));
+    cc.lambda(lambda);
     cc.strength(strength);
-    cc.tuning_file(tuning_path.empty() ? system_path : tuning_path);
-    config.write(cc);  // durable: the blender/recorder/late joiners get it
-    ctx.log().info("region {} controller {} ({}, Nc {}, Np {}), strength {}, domain {}, mode {}", region,
+    cc.tuning_file(tuning_file);
+    config.write(cc);  // durable: the recorder and late joiners get it
+    ctx.log().info("region {} controller {} ({}, Nc {}, Np {}), strength {}, domain {}, mode {}{}", region,
                    controller_id, cfg.tuning.method, tuning.nc, tuning.np, strength, o.domain,
-                   tdds::to_string(ctx.mode()));
-    ctx.event(msg::RunEventKind::EVENT_CONTROLLER_CHANGE, 0,
-              "region " + std::to_string(region) + " controller " + controller_id + " up (strength " +
-                  std::to_string(strength) + ")");
+                   tdds::to_string(ctx.mode()), takeover ? ", taking over" : "");
 
     if (!ctx.wait_until([&] { return states.matched() >= 1 && out.matched() >= expect_readers; },
                         {&states.condition(fdds::StatusMask::subscription_matched()), &out.condition(matched_mask())},
@@ -85,49 +128,217 @@ int main(int argc, char** argv) {
       return 3;
     }
     states.condition(fdds::StatusMask::data_available());
-    ctx.ready("local control readers " + std::to_string(out.matched()));
+    ctx.ready("controller " + controller_id + " strength " + std::to_string(strength) + ", local control readers " +
+              std::to_string(out.matched()));
 
-    tdds::Waiter w;
-    w.attach(sig.guard());
-    w.attach(states.condition());
-    w.attach(events.condition());
-    StepTracker steps(ctx.mode());
-    uint64_t published = 0, failed = 0;
+    enum class Role { active, joining, retiring };
+    Role role = takeover ? Role::joining : Role::active;
+    std::optional<uint32_t> answer_from;   // first step this worker may answer (granted)
+    std::optional<uint32_t> retire_at;     // first step of the new owner: answer every step before
+    std::optional<uint32_t> last_answered;
+    std::string owner;                     // the controller the blender uses for this region
+    std::string successor;
+    std::deque<msg::PlantState> held;      // joining: states seen before the grant
+    std::deque<msg::LocalControl> answers; // the last kKeep answers, for RESEND
+    std::set<std::string> handled;         // admin request ids already handled
+    uint64_t n_requests = 0;
+    const std::string handover_id = controller_id + "-handover";
+    const auto join_deadline = Clock::now() + seconds(takeover_timeout_s);
+    bool done = false, retired = false;
+
+    if (takeover) {
+      msg::AdminRequest rq;
+      rq.request_id(handover_id);
+      rq.kind(msg::AdminKind::ADMIN_HANDOVER);
+      rq.region(static_cast<uint8_t>(region));
+      rq.sender(controller_id);
+      rq.strength(strength);
+      requests_out.write(rq);
+      ++n_requests;
+      ctx.log().info("asked region {}'s owner for a step boundary (strength {})", region, strength);
+    }
+
+    auto role_name = [&]() -> std::string {
+      if (role == Role::joining) return "joining";
+      if (role == Role::retiring) return "retiring";
+      if (owner == controller_id) return "active";
+      return owner.empty() ? "ready" : "standby";
+    };
+    auto reply = [&](msg::AdminKind kind, const std::string& request_id) {
+      msg::AdminReply r;
+      r.request_id(request_id);
+      r.kind(kind);
+      r.region(static_cast<uint8_t>(region));
+      r.controller_id(controller_id);
+      r.source(name);
+      r.role(role_name());
+      r.strength(strength);
+      r.method(method_of(cfg.tuning.method));
+      r.nc(static_cast<uint16_t>(tuning.nc));
+      r.np(static_cast<uint16_t>(tuning.np));
+      r.lambda(lambda);
+      r.answered(last_answered.has_value());
+      r.last_step(last_answered.value_or(0));
+      r.step(retire_at.value_or(answer_from.value_or(0)));
+      r.peer(successor);
+      r.text(tuning_file);
+      admin_out.write(r);
+    };
+
     control::LocalControl lc;
     msg::LocalControl m;
     m.region(static_cast<uint8_t>(region));
     m.controller_id(controller_id);
     m.strength(strength);
-    while (!sig.requested()) {
-      w.wait_forever();
+    uint64_t published = 0, failed = 0, resent = 0;
+    auto answer = [&](const msg::PlantState& s) {
+      if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
+      const control::MpcInput in{to_vec<6>(s.x()), to_vec<6>(s.x_prev()), to_vec<3>(s.u_prev()), to_vec<3>(s.y_des())};
+      const control::UpdateStatus st = mpc.update(in, lc);
+      if (st != control::UpdateStatus::Ok) {
+        ++failed;
+        ctx.event(msg::RunEventKind::EVENT_FAULT, s.step(),
+                  std::string("local MPC: ") + control::to_string(st) + " (" + qp::to_string(lc.qp_status) +
+                      "), holding u(k-1)");
+      }
+      m.run_id(s.run_id());
+      m.step(s.step());
+      m.u(to_arr<3>(lc.u));
+      m.du(to_arr<3>(lc.du));
+      m.qp_status(static_cast<int32_t>(lc.qp_status));
+      m.iterations(static_cast<uint32_t>(lc.iterations));
+      m.solve_us(lc.solve_us);
+      out.write(m);
+      ++published;
+      last_answered = s.step();
+      answers.push_back(m);
+      if (answers.size() > kKeep) answers.pop_front();
+    };
+    // One accepted state: answer it, hold it (joining), or retire on the successor's first step.
+    auto on_state = [&](const msg::PlantState& s) {
+      if (role == Role::joining) {
+        held.push_back(s);
+        if (held.size() > kKeep) held.pop_front();
+        return;
+      }
+      if (answer_from && s.step() < *answer_from) return;  // the old owner's step
+      if (retire_at && s.step() >= *retire_at) {
+        retired = true;
+        return;
+      }
+      answer(s);
+    };
+    auto become_active = [&](uint32_t from, const std::string& why) {
+      role = Role::active;
+      answer_from = from;
+      ctx.log().info("region {}: answering from step {} ({})", region, from, why);
+      std::deque<msg::PlantState> h;
+      h.swap(held);
+      for (const auto& s : h) on_state(s);
+    };
+
+    tdds::Waiter w;
+    w.attach(sig.guard());
+    w.attach(states.condition());
+    w.attach(events.condition());
+    w.attach(admin_in.condition());
+    w.attach(replies_in.condition());
+    StepTracker steps(ctx.mode());
+    while (!sig.requested() && !done && !retired) {
+      if (role == Role::joining)
+        w.wait(std::max<Clock::duration>(join_deadline - Clock::now(), Clock::duration::zero()));
+      else
+        w.wait(std::chrono::seconds(1));
+
+      // Grants first: a state taken in this round is then answered (or not) by the new role.
+      msg::AdminReply rp;
+      while (replies_in.take(rp)) {
+        if (rp.kind() != msg::AdminKind::ADMIN_GRANT || rp.peer() != controller_id || role != Role::joining) continue;
+        become_active(rp.step(), "granted by " + rp.controller_id().to_string());
+      }
+      if (role == Role::joining && Clock::now() >= join_deadline) {
+        const uint32_t from = held.empty() ? (steps.last() ? *steps.last() + 1 : 0) : held.back().step();
+        ctx.log().warn("region {}: no grant within {} s (no live owner?): taking over alone from step {}", region,
+                       takeover_timeout_s, from);
+        become_active(from, "no grant");
+      }
+
       msg::PlantState s;
-      while (states.take(s)) {
+      while (!retired && states.take(s)) {
         if (auto bad = tdds::invalid(s)) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
         if (auto bad = steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
-        if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
-        const control::MpcInput in{to_vec<6>(s.x()), to_vec<6>(s.x_prev()), to_vec<3>(s.u_prev()),
-                                   to_vec<3>(s.y_des())};
-        const control::UpdateStatus st = mpc.update(in, lc);
-        if (st != control::UpdateStatus::Ok) {
-          ++failed;
-          ctx.event(msg::RunEventKind::EVENT_FAULT, s.step(),
-                    std::string("local MPC: ") + control::to_string(st) + " (" + qp::to_string(lc.qp_status) +
-                        "), holding u(k-1)");
-        }
-        m.run_id(s.run_id());
-        m.step(s.step());
-        m.u(to_arr<3>(lc.u));
-        m.du(to_arr<3>(lc.du));
-        m.qp_status(static_cast<int32_t>(lc.qp_status));
-        m.iterations(static_cast<uint32_t>(lc.iterations));
-        m.solve_us(lc.solve_us);
-        out.write(m);
-        ++published;
+        on_state(s);
       }
-      if (events.poll() && o.exit_on_stop) break;
+
+      msg::RunEvent e;
+      while (events.take(e)) {
+        if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant" && o.exit_on_stop) done = true;
+        if (e.kind() == msg::RunEventKind::EVENT_CONTROLLER_CHANGE && e.source() == "blender" &&
+            field(e.text().to_string(), "region") == std::to_string(region))
+          owner = field(e.text().to_string(), "to");
+      }
+
+      msg::AdminRequest rq;
+      while (admin_in.take(rq)) {
+        if (!handled.insert(rq.request_id().to_string()).second) continue;
+        if (rq.region() != 0 && rq.region() != region) continue;
+        if (rq.target().size() != 0 && rq.target() != controller_id) continue;
+        if (rq.sender() == controller_id) continue;
+        switch (rq.kind()) {
+          case msg::AdminKind::ADMIN_STATUS:
+            reply(msg::AdminKind::ADMIN_STATUS, rq.request_id().to_string());
+            break;
+          case msg::AdminKind::ADMIN_HANDOVER: {
+            // Only the region's owner grants (a standby never does); before the run nobody
+            // answered and the first worker asked grants from step 0.
+            const bool is_owner = owner == controller_id || (owner.empty() && !last_answered);
+            if (role != Role::active || !is_owner || rq.strength() <= strength) {
+              ctx.log().info("handover request from {} (strength {}) ignored: {} {} strength {}", rq.sender().to_string(),
+                             rq.strength(), role_name(), controller_id, strength);
+              break;
+            }
+            retire_at = last_answered ? *last_answered + 2 : 0;  // one more step of margin (realtime)
+            successor = rq.sender().to_string();
+            role = Role::retiring;
+            ctx.log().info("region {}: handing over to {} from step {} (last answered {})", region, successor,
+                           *retire_at, last_answered ? std::to_string(*last_answered) : std::string("none"));
+            reply(msg::AdminKind::ADMIN_GRANT, rq.request_id().to_string());
+            if (steps.last() && *steps.last() >= *retire_at) retired = true;
+            break;
+          }
+          case msg::AdminKind::ADMIN_RETIRE:
+            if (rq.target() != controller_id) break;  // never retire on a broadcast
+            ctx.log().info("retire requested by {}", rq.sender().to_string());
+            retire_at = last_answered ? *last_answered + 1 : 0;
+            role = Role::retiring;
+            retired = true;
+            break;
+          case msg::AdminKind::ADMIN_RESEND:
+            if (owner == controller_id) break;  // the owner's sample was delivered already
+            for (const auto& a : answers)
+              if (a.step() == rq.step()) {
+                out.write(a);
+                ++resent;
+                ctx.log().info("region {}: step {} written again (blender's request {})", region, rq.step(),
+                               rq.request_id().to_string());
+              }
+            break;
+          default:
+            break;
+        }
+      }
     }
-    ctx.log().info("stopping: {} local controls published ({} not solved), {} refused", published, failed,
-                   ctx.refused());
+    if (retired) {
+      out.wait_acked(std::chrono::milliseconds(1000));
+      role = Role::retiring;
+      reply(msg::AdminKind::ADMIN_RETIRED, "");
+      ctx.log().info("region {}: retired after step {}{}", region,
+                     last_answered ? std::to_string(*last_answered) : std::string("none"),
+                     successor.empty() ? std::string() : ", successor " + successor);
+      admin_out.wait_acked(std::chrono::milliseconds(1000));
+    }
+    ctx.log().info("stopping: {} local controls published ({} not solved, {} written again), {} refused", published,
+                   failed, resent, ctx.refused());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return 0;

@@ -127,7 +127,10 @@ fdds::DataReaderQos membership_reader(Mode mode, Period period) {
 }
 
 Period local_control_lease(Mode mode, Period period) {
-  if (mode == Mode::realtime && period.count() > 0) return 3 * period;  // a few periods
+  // Realtime: 2 periods. A standby must own the region within 3 periods of the owner's death:
+  // the last sample arrived <= 1 period before the death, the lease ends 2 periods after it and
+  // the standby's next sample follows within one more period (docs/operations.md, measured).
+  if (mode == Mode::realtime && period.count() > 0) return 2 * period;
   return std::chrono::seconds(2);  // lockstep: generous; a step may wait on the slowest process
 }
 

@@ -13,6 +13,8 @@ inline constexpr const char* command = "tsmpc/command";
 inline constexpr const char* controller_config = "tsmpc/controller_config";
 inline constexpr const char* run_event = "tsmpc/run_event";
 inline constexpr const char* run_info = "tsmpc/run_info";
+inline constexpr const char* admin_request = "tsmpc/admin_request";  // tsmpcctl, swap, standby
+inline constexpr const char* admin_reply = "tsmpc/admin_reply";
 }  // namespace topic
 
 inline constexpr int kRegions = 4;
@@ -37,6 +39,8 @@ TSMPC_DDS_TYPE(Command, topic::command)
 TSMPC_DDS_TYPE(ControllerConfig, topic::controller_config)
 TSMPC_DDS_TYPE(RunEvent, topic::run_event)
 TSMPC_DDS_TYPE(RunInfo, topic::run_info)
+TSMPC_DDS_TYPE(AdminRequest, topic::admin_request)
+TSMPC_DDS_TYPE(AdminReply, topic::admin_reply)
 #undef TSMPC_DDS_TYPE
 
 const char* to_string(tsmpc::msg::RunEventKind kind);

@@ -1,0 +1,508 @@
+// Live swap, hot standby and the deployment files (docs/operations.md). Real processes over real
+// DDS, a fixed domain per test (90..93), synchronised on DDS samples and process exits; every
+// process started (also the worker tsmpcctl spawns: the test is a child subreaper) is reaped and
+// the shared-memory files are cleaned.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <stdlib.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <memory>
+#include <regex>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include <tsmpc/dds/entities.hpp>
+#include <tsmpc/dds/qos.hpp>
+
+#include "control/closed_loop.hpp"
+#include "control/config.hpp"
+#include "process.hpp"
+#include "recording/run_db.hpp"
+#ifdef TSMPC_LAUNCH_EXE
+#include "compose.hpp"
+#endif
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using tsmpc::test::Process;
+namespace tdds = tsmpc::dds;
+namespace msg = tsmpc::msg;
+namespace control = tsmpc::control;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+const std::string kBin = TSMPC_BIN_DIR;
+const std::string kSrc = TSMPC_SOURCE_DIR;
+const std::string kSystem = kSrc + "/deploy/config/paper-step.yaml";
+
+std::string field(const std::string& text, const std::string& key) {
+  std::istringstream is(text);
+  for (std::string tok; is >> tok;)
+    if (tok.rfind(key + "=", 0) == 0) return tok.substr(key.size() + 1);
+  return {};
+}
+
+// The cmdlines of live processes that mention `--domain D` (our services).
+std::vector<std::string> processes_on_domain(int domain) {
+  std::vector<std::string> found;
+  for (const auto& e : fs::directory_iterator("/proc")) {
+    const std::string pid = e.path().filename();
+    if (pid.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream f(e.path() / "cmdline");
+    std::string raw((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+    std::vector<std::string> args;
+    std::stringstream ss(raw);
+    for (std::string a; std::getline(ss, a, '\0');) args.push_back(a);
+    for (std::size_t i = 0; i + 1 < args.size(); ++i)
+      if (args[i] == "--domain" && args[i + 1] == std::to_string(domain) &&
+          args[0].find("tsmpc") != std::string::npos) {
+        std::string c;
+        for (const auto& a : args) c += a + " ";
+        found.push_back(pid + ": " + c);
+        break;
+      }
+  }
+  return found;
+}
+
+// Fast DDS files in /dev/shm modified since `since` that no live process holds open or mapped.
+std::vector<std::string> orphan_shm_files(fs::file_time_type since) {
+  std::set<std::string> held;
+  for (const auto& e : fs::directory_iterator("/proc")) {
+    const std::string pid = e.path().filename();
+    if (pid.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::error_code ec;
+    for (const auto& fd : fs::directory_iterator(e.path() / "fd", ec)) {
+      std::error_code ec2;
+      const auto t = fs::read_symlink(fd.path(), ec2);
+      if (!ec2) held.insert(t.string());
+    }
+    std::ifstream maps(e.path() / "maps");
+    for (std::string line; std::getline(maps, line);) {
+      const auto p = line.find("/dev/shm/");
+      if (p != std::string::npos) held.insert(line.substr(p));
+    }
+  }
+  std::vector<std::string> orphans;
+  for (const auto& e : fs::directory_iterator("/dev/shm")) {
+    const std::string n = e.path().filename();
+    if (n.rfind("fastrtps_", 0) != 0 && n.rfind("fast_datasharing", 0) != 0) continue;
+    std::error_code ec;
+    const auto t = fs::last_write_time(e.path(), ec);
+    if (ec || t < since) continue;
+    if (!held.count(e.path().string()) && !held.count(e.path().string() + " (deleted)")) orphans.push_back(n);
+  }
+  return orphans;
+}
+
+class Swap : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ::prctl(PR_SET_CHILD_SUBREAPER, 1);  // the worker tsmpcctl spawns becomes our child
+    char tmpl[] = "/tmp/tsmpc-swap-XXXXXX";
+    ASSERT_NE(::mkdtemp(tmpl), nullptr);
+    dir_ = tmpl;
+    db_ = dir_ + "/runs.db";
+  }
+  void TearDown() override {
+    for (auto& p : procs_) p->terminate();
+    for (pid_t pid : adopted_) {
+      ::kill(pid, SIGTERM);
+      int st = 0;
+      for (int i = 0; i < 50 && ::waitpid(pid, &st, WNOHANG) == 0; ++i) std::this_thread::sleep_for(100ms);
+      if (::kill(pid, 0) == 0) {
+        ::kill(pid, SIGKILL);
+        ::waitpid(pid, &st, 0);
+      }
+    }
+    if (HasFailure())
+      for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << tsmpc::test::read_file(p->log_file());
+    procs_.clear();
+    tsmpc::test::clean_shm();
+    std::error_code ec;
+    if (!HasFailure()) fs::remove_all(dir_, ec);
+  }
+
+  Process& start(const std::string& name, const std::string& exe, std::vector<std::string> args) {
+    args.insert(args.begin(), kBin + "/" + exe);
+    procs_.push_back(std::make_unique<Process>(name, args, dir_ + "/" + name + ".log"));
+    return *procs_.back();
+  }
+  Process& proc(const std::string& name) {
+    for (auto& p : procs_)
+      if (p->name() == name) return *p;
+    throw std::runtime_error("no process " + name);
+  }
+  // The eight processes with fixed controller ids (oaN-primary), plus extra workers.
+  void start_system(int domain, const std::string& mode, double period, int steps,
+                    const std::vector<std::vector<std::string>>& extra_workers = {}) {
+    const std::vector<std::string> c{"--domain", std::to_string(domain), "--mode", mode, "--period",
+                                     std::to_string(period), "--startup-timeout", "60"};
+    auto with = [&](std::vector<std::string> a) {
+      a.insert(a.end(), c.begin(), c.end());
+      return a;
+    };
+    start("recorder", "tsmpc-recorder", with({"--db", db_}));
+    start("estimator", "tsmpc-estimator", with({"--system", kSystem}));
+    for (int r = 1; r <= 4; ++r)
+      start("mpc-oa" + std::to_string(r), "tsmpc-mpc-worker",
+            with({"--system", kSystem, "--region", std::to_string(r), "--controller-id",
+                  "oa" + std::to_string(r) + "-primary"}));
+    for (const auto& w : extra_workers) start(w.front(), "tsmpc-mpc-worker", with({w.begin() + 1, w.end()}));
+    start("blender", "tsmpc-blender", with({"--system", kSystem}));
+    start("plant", "tsmpc-plant", with({"--system", kSystem, "--steps", std::to_string(steps)}));
+  }
+  void expect_exit(const std::string& name, int code = 0, std::chrono::milliseconds timeout = 120s) {
+    auto rc = proc(name).wait(timeout);
+    ASSERT_TRUE(rc.has_value()) << name << " did not exit";
+    EXPECT_EQ(*rc, code) << name << " exit code";
+  }
+  std::string only_run(const tsmpc::recording::RunReader& r) {
+    auto runs = r.runs();
+    EXPECT_EQ(runs.size(), 1u);
+    return runs.empty() ? std::string() : runs.front().run_id;
+  }
+
+  std::string dir_, db_;
+  std::vector<std::unique_ptr<Process>> procs_;
+  std::vector<pid_t> adopted_;
+};
+
+// Waits (WaitSet) until `n` commands with step >= `from` were seen; false on timeout.
+bool wait_commands(tdds::Reader<msg::Command>& cr, uint32_t from, std::chrono::seconds timeout) {
+  tdds::Waiter w;
+  w.attach(cr.condition());
+  const auto until = Clock::now() + timeout;
+  while (Clock::now() < until) {
+    w.wait(200ms);
+    msg::Command c;
+    while (cr.take(c))
+      if (c.step() >= from) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+#ifdef TSMPC_LAUNCH_EXE
+// (a) tsmpc-launch runs deploy/compose.yaml (env overrides for domain, db, mode) and SIGTERM
+// brings every service down with no process or shared-memory file left.
+TEST_F(Swap, LauncherStartsComposeServicesAndSigtermLeavesNothing) {
+  const int domain = 90;
+  const auto since = fs::file_time_type::clock::now() - 1s;
+  ::setenv("TSMPC_DOMAIN", std::to_string(domain).c_str(), 1);
+  ::setenv("TSMPC_DB", db_.c_str(), 1);
+  ::setenv("TSMPC_MODE", "realtime", 1);
+  ::setenv("TSMPC_PERIOD", "0.05", 1);  // 100 steps = 5 s: SIGTERM arrives mid-run
+  ::setenv("TSMPC_SYSTEM", kSystem.c_str(), 1);
+  ::setenv("TSMPC_PROFILES", (kSrc + "/deploy/fastdds/shm.xml").c_str(), 1);
+  procs_.push_back(std::make_unique<Process>(
+      "launch",
+      std::vector<std::string>{TSMPC_LAUNCH_EXE, "up", "-f", kSrc + "/deploy/compose.yaml", "--bin-dir", kBin,
+                               "-p", "tsmpc-swap-test"},
+      dir_ + "/launch.log"));
+  for (const char* v : {"TSMPC_DOMAIN", "TSMPC_DB", "TSMPC_MODE", "TSMPC_PERIOD", "TSMPC_SYSTEM", "TSMPC_PROFILES"})
+    ::unsetenv(v);
+  {
+    auto part = tdds::Participant::create(domain, "observer");
+    tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, 50ms));
+    ASSERT_TRUE(wait_commands(cr, 5, 60s)) << "the deployment never commanded the plant";
+    const auto running = processes_on_domain(domain);
+    EXPECT_EQ(running.size(), 8u) << "the eight default services run";
+  }  // the observer leaves before the shutdown
+  proc("launch").signal(SIGTERM);
+  auto rc = proc("launch").wait(60s);
+  ASSERT_TRUE(rc.has_value()) << "the launcher did not stop";
+  EXPECT_EQ(*rc, 0);
+  const std::string out = tsmpc::test::read_file(dir_ + "/launch.log");
+  for (const char* s : {"recorder", "estimator", "mpc-oa1", "mpc-oa2", "mpc-oa3", "mpc-oa4", "blender", "plant"})
+    EXPECT_NE(out.find(std::string(s) + " "), std::string::npos) << s << " printed nothing";
+  EXPECT_TRUE(processes_on_domain(domain).empty()) << processes_on_domain(domain).front();
+  const auto orphans = orphan_shm_files(since);
+  EXPECT_TRUE(orphans.empty()) << orphans.size() << " shared-memory files left, e.g. " << orphans.front();
+}
+#endif
+
+// (b) Live swap in lockstep with tsmpcctl: exactly one local control per region and step, the old
+// controller before s and the new one from s on, equal to the in-process loop that switches at s.
+TEST_F(Swap, LockstepSwapWithTsmpcctlIsExactAndMatchesInProcessSwitch) {
+  const int domain = 91, steps = 12000, region = 2;
+  const control::SystemConfig cfg = control::load_system_config(kSystem);
+  control::TuningSet tuned = cfg.tuning;
+  tuned.method = "manual";
+  for (auto& r : tuned.regions) r.lambda *= 4.0;  // a clearly different controller
+  const std::string tuning_file = dir_ + "/oa2-heavy.yaml";
+  control::write_tuning_file(tuning_file, tuned);
+
+  start_system(domain, "lockstep", 0.0, steps);
+  {
+    auto part = tdds::Participant::create(domain, "observer");
+    tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}));
+    ASSERT_TRUE(wait_commands(cr, 10, 90s)) << "the run did not start";
+  }
+  Process& ctl = start("tsmpcctl", "tsmpcctl",
+                       {"swap", "--region", std::to_string(region), "--tuning", tuning_file, "--domain",
+                        std::to_string(domain), "--system", kSystem, "--controller-id", "oa2-heavy", "--log",
+                        dir_ + "/oa2-heavy.log"});
+  auto crc = ctl.wait(60s);
+  ASSERT_TRUE(crc.has_value()) << "tsmpcctl swap did not return";
+  const std::string out = tsmpc::test::read_file(ctl.log_file());
+  std::smatch m;
+  if (std::regex_search(out, m, std::regex("pid ([0-9]+)"))) adopted_.push_back(std::stoi(m[1]));
+  ASSERT_EQ(*crc, 0) << out;
+  ASSERT_TRUE(std::regex_search(out, m, std::regex("-> oa2-heavy from step ([0-9]+)"))) << out;
+  const int s = std::stoi(m[1]);
+  ASSERT_GT(s, 0);
+  ASSERT_LT(s, steps) << "the swap must happen during the run";
+  expect_exit("mpc-oa2", 0, 30s);  // the old controller exits after its last step
+  EXPECT_TRUE(proc("plant").running()) << "the old controller exits before the run ends";
+  expect_exit("plant", 0, 180s);
+  expect_exit("recorder", 0, 60s);
+  for (pid_t pid : adopted_) {
+    int st = 0;
+    for (int i = 0; i < 300 && ::waitpid(pid, &st, WNOHANG) == 0; ++i) std::this_thread::sleep_for(100ms);
+    EXPECT_TRUE(WIFEXITED(st) && WEXITSTATUS(st) == 0) << "new worker exit status " << st;
+  }
+  adopted_.clear();
+
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  auto info = r.find_run(run);
+  ASSERT_TRUE(info);
+  EXPECT_TRUE(info->complete);
+  const auto st = r.plant_state(run);
+  const auto cmd = r.commands(run);
+  const auto loc = r.local_control(run);  // ordered by step, region
+  ASSERT_EQ(st.size(), static_cast<std::size_t>(steps));
+  ASSERT_EQ(cmd.size(), static_cast<std::size_t>(steps));
+  ASSERT_EQ(loc.size(), static_cast<std::size_t>(4 * steps)) << "exactly one local control per region and step";
+  for (int k = 0; k < steps; ++k)
+    for (int j = 0; j < 4; ++j) {
+      const auto& l = loc[static_cast<std::size_t>(4 * k + j)];
+      ASSERT_EQ(l.step, k);
+      ASSERT_EQ(l.region, j + 1);
+      const std::string want = (j + 1 == region && k >= s) ? "oa2-heavy" : "oa" + std::to_string(j + 1) + "-primary";
+      ASSERT_EQ(l.controller_id, want) << "step " << k << " region " << j + 1;
+    }
+  for (const auto& c : cmd) ASSERT_EQ(c.regions_mask, 0x0F);
+  int changes = 0;
+  for (const auto& e : r.events(run))
+    if (e.kind == "controller_change" && e.source == "blender" && field(e.text, "region") == "2" && e.step > 0) {
+      ++changes;
+      EXPECT_EQ(e.step, s);
+      EXPECT_EQ(field(e.text, "from"), "oa2-primary");
+      EXPECT_EQ(field(e.text, "to"), "oa2-heavy");
+    }
+  EXPECT_EQ(changes, 1) << "the recorder logs the change once, at step s";
+
+  // The in-process loop switching region 2's tuning at the same step.
+  control::ClosedLoopOptions opt;
+  opt.steps = steps;
+  control::TuningChange ch;
+  ch.step = s;
+  ch.tuning = tuned.regions[region - 1];
+  opt.changes.push_back(ch);
+  const auto ref = control::run_closed_loop(cfg, cfg.tuning, opt);
+  ASSERT_EQ(ref.steps.size(), static_cast<std::size_t>(steps));
+  const double tol = 1e-12;
+  double worst = 0;
+  for (int k = 0; k < steps; ++k) {
+    const auto& rk = ref.steps[static_cast<std::size_t>(k)];
+    for (int i = 0; i < 6; ++i) {
+      worst = std::max(worst, std::abs(st[static_cast<std::size_t>(k)].x[static_cast<std::size_t>(i)] - rk.x[i]));
+      ASSERT_NEAR(st[static_cast<std::size_t>(k)].x[static_cast<std::size_t>(i)], rk.x[i], tol) << "x" << i << " step " << k;
+    }
+    for (int i = 0; i < 3; ++i)
+      ASSERT_NEAR(cmd[static_cast<std::size_t>(k)].u[static_cast<std::size_t>(i)], rk.blend.u[i], tol) << "u step " << k;
+    for (int j = 0; j < 4; ++j)
+      for (int i = 0; i < 3; ++i)
+        ASSERT_NEAR(loc[static_cast<std::size_t>(4 * k + j)].u[static_cast<std::size_t>(i)],
+                    rk.local[static_cast<std::size_t>(j)].u[i], tol)
+            << "local u region " << j + 1 << " step " << k;
+  }
+  // The swap changed the trajectory (otherwise the comparison would prove nothing).
+  control::ClosedLoopOptions plain;
+  plain.steps = steps;
+  const auto unswapped = control::run_closed_loop(cfg, cfg.tuning, plain);
+  double diff = 0;
+  for (int k = s + 1; k < steps; ++k)
+    for (int j = 0; j < 3; ++j)
+      diff = std::max(diff, std::abs(unswapped.steps[static_cast<std::size_t>(k)].local[1].u[j] -
+                                     ref.steps[static_cast<std::size_t>(k)].local[1].u[j]));
+  std::cout << "swap at step " << s << " of " << steps << "; max |x - x_inprocess| = " << worst
+            << "; region 2 local u differs from the unswapped loop by up to " << diff << "\n";
+}
+
+// (c) Hot standby in realtime: kill -9 the primary of region 2; the standby's samples arrive
+// within 3 periods, commands keep coming every period, the recorder logs the change.
+TEST_F(Swap, RealtimeFailoverToStandbyWithinThreePeriods) {
+  const int domain = 92, steps = 500;
+  const auto period = 10ms;
+  start_system(domain, "realtime", 0.01, steps,
+               {{"mpc-oa2-standby", "--system", kSystem, "--region", "2", "--controller-id", "oa2-standby",
+                 "--strength", "5"}});
+  auto part = tdds::Participant::create(domain, "observer");
+  tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, period));
+  tdds::Reader<msg::LocalControl> lr(part, tdds::qos::local_control_reader(tdds::Mode::realtime, period));
+  tdds::Waiter w;
+  w.attach(cr.condition());
+  w.attach(lr.condition());
+  std::optional<Clock::time_point> killed, standby_first;
+  std::optional<uint32_t> kill_step;
+  std::optional<Clock::time_point> last_cmd;
+  Clock::duration max_gap{0};
+  int standby_before_kill = 0;
+  const auto until = Clock::now() + 90s;
+  while (proc("plant").running() && Clock::now() < until) {
+    w.wait(100ms);
+    msg::Command c;
+    while (cr.take(c)) {
+      const auto now = Clock::now();
+      if (killed && last_cmd && now - *killed < 2s) max_gap = std::max(max_gap, now - *last_cmd);
+      last_cmd = now;
+      if (!killed && c.step() >= 150) {
+        proc("mpc-oa2").signal(SIGKILL);
+        killed = Clock::now();
+        kill_step = c.step();
+      }
+    }
+    msg::LocalControl l;
+    while (lr.take(l)) {
+      if (l.region() != 2 || l.controller_id() != "oa2-standby") continue;
+      if (!killed) ++standby_before_kill;
+      else if (!standby_first) standby_first = Clock::now();
+    }
+    if (proc("plant").wait(0ms)) break;
+  }
+  ASSERT_TRUE(killed) << "the run never reached step 150";
+  ASSERT_TRUE(standby_first) << "the standby never took over";
+  const double takeover_ms = std::chrono::duration<double, std::milli>(*standby_first - *killed).count();
+  const double gap_ms = std::chrono::duration<double, std::milli>(max_gap).count();
+  std::cout << "takeover: standby's first sample " << takeover_ms << " ms after kill -9 (period 10 ms); "
+            << "largest gap between commands " << gap_ms << " ms\n";
+  EXPECT_EQ(standby_before_kill, 0) << "the primary owns region 2 while alive";
+  EXPECT_LE(takeover_ms, 3.0 * 10.0) << "takeover within 3 periods";
+  EXPECT_LT(gap_ms, 2.5 * 10.0) << "a command every period";
+  expect_exit("plant", 0, 60s);
+  expect_exit("recorder", 0, 60s);
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  const auto cmds = r.commands(run);
+  std::set<int64_t> cmd_steps;
+  for (const auto& c : cmds) cmd_steps.insert(c.step);
+  for (int64_t k = *kill_step; k < steps; ++k) EXPECT_TRUE(cmd_steps.count(k)) << "no command for step " << k;
+  std::optional<int64_t> change_step;
+  for (const auto& e : r.events(run))
+    if (e.kind == "controller_change" && e.source == "blender" && field(e.text, "region") == "2" &&
+        field(e.text, "to") == "oa2-standby")
+      change_step = e.step;
+  ASSERT_TRUE(change_step) << "the recorder logs the change";
+  EXPECT_GE(*change_step, static_cast<int64_t>(*kill_step));
+  EXPECT_LE(*change_step, static_cast<int64_t>(*kill_step) + 5);
+  // From the change on, region 2's recorded controls are the standby's.
+  for (const auto& l : r.local_control(run))
+    if (l.region == 2 && l.step > *change_step) {
+      ASSERT_EQ(l.controller_id, "oa2-standby") << "step " << l.step;
+    }
+}
+
+// (d) deploy/Dockerfile and deploy/compose.yaml: syntax, and consistency with the launcher.
+TEST_F(Swap, DockerfileAndComposeAreConsistentWithTheLauncher) {
+  // Dockerfile: instructions (continuations joined), base image, dependency script, build, install.
+  std::ifstream df(kSrc + "/deploy/Dockerfile");
+  ASSERT_TRUE(df) << "deploy/Dockerfile missing";
+  std::vector<std::pair<std::string, std::string>> ins;
+  std::string line, cur;
+  while (std::getline(df, line)) {
+    if (cur.empty() && (line.empty() || line[0] == '#')) continue;
+    const bool cont = !line.empty() && line.back() == '\\';
+    cur += cont ? line.substr(0, line.size() - 1) + " " : line;
+    if (cont) continue;
+    std::istringstream is(cur);
+    std::string kw;
+    is >> kw;
+    std::string rest;
+    std::getline(is, rest);
+    ins.emplace_back(kw, rest);
+    cur.clear();
+  }
+  ASSERT_TRUE(cur.empty()) << "dangling line continuation";
+  const std::set<std::string> known{"FROM", "RUN", "CMD", "LABEL", "EXPOSE", "ENV", "ADD", "COPY", "ENTRYPOINT",
+                                    "VOLUME", "USER", "WORKDIR", "ARG", "ONBUILD", "STOPSIGNAL", "HEALTHCHECK", "SHELL"};
+  ASSERT_FALSE(ins.empty());
+  EXPECT_EQ(ins.front().first, "FROM");
+  std::string all_run, workdir;
+  bool base = false, deps_copied = false, deploy_copied = false;
+  for (const auto& [kw, rest] : ins) {
+    EXPECT_TRUE(known.count(kw)) << "unknown Dockerfile instruction " << kw;
+    if (kw == "FROM") base = rest.find("debian:12") != std::string::npos || rest.find("bookworm") != std::string::npos;
+    if (kw == "RUN") all_run += rest + "\n";
+    if (kw == "WORKDIR") workdir = rest;
+    if (kw == "COPY" && rest.find("scripts/install-deps.sh") != std::string::npos) deps_copied = true;
+    if (kw == "COPY" && rest.find("deploy/ /opt/tsmpc/deploy") != std::string::npos) deploy_copied = true;
+  }
+  EXPECT_TRUE(base) << "Debian 12 base image";
+  EXPECT_TRUE(deps_copied && all_run.find("install-deps.sh") != std::string::npos) << "the project's install-deps.sh";
+  EXPECT_NE(all_run.find("cmake --build"), std::string::npos);
+  EXPECT_NE(workdir.find("/opt/tsmpc"), std::string::npos);
+  EXPECT_TRUE(deploy_copied);
+
+#ifdef TSMPC_LAUNCH_EXE
+  // Compose: parsed by the launcher's own parser with every profile; the same services, each
+  // with a container set-up and a command whose binary is built here and installed by the image.
+  namespace launch = tsmpc::launch;
+  launch::LoadOptions lo;
+  lo.profiles = {"*"};
+  lo.env = {};
+  lo.read_dotenv = false;
+  const launch::Project p = launch::load_compose_file(kSrc + "/deploy/compose.yaml", lo);
+  for (const auto& wmsg : p.warnings)
+    EXPECT_EQ(wmsg.find("not implemented"), std::string::npos) << "launcher warning: " << wmsg;
+  std::set<std::string> names;
+  for (const auto& s : p.services) names.insert(s.name);
+  const std::set<std::string> expected{"recorder", "estimator", "mpc-oa1", "mpc-oa2", "mpc-oa3", "mpc-oa4", "blender",
+                                       "plant", "mpc-oa1-standby", "mpc-oa2-standby", "mpc-oa3-standby",
+                                       "mpc-oa4-standby"};
+  EXPECT_EQ(names, expected);
+  std::set<std::string> ids;
+  for (const auto& s : p.services) {
+    const auto argv = s.argv();
+    ASSERT_FALSE(argv.empty()) << s.name;
+    const std::string exe = argv.front();
+    EXPECT_TRUE(fs::exists(kBin + "/" + exe)) << s.name << ": " << exe << " is not built";
+    EXPECT_NE(all_run.find("/bin/" + exe + " "), std::string::npos) << s.name << ": the image does not install " << exe;
+    for (std::size_t i = 0; i + 1 < argv.size(); ++i) {
+      if (argv[i] == "--system" || argv[i] == "--config") {
+        EXPECT_TRUE(fs::exists(kSrc + "/" + argv[i + 1])) << s.name << ": " << argv[i + 1] << " not in deploy/";
+      }
+      if (argv[i] == "--controller-id") {
+        EXPECT_TRUE(ids.insert(argv[i + 1]).second) << "duplicate id " << argv[i + 1];
+      }
+    }
+    const bool standby = s.name.find("standby") != std::string::npos;
+    EXPECT_EQ(standby, std::find(s.profiles.begin(), s.profiles.end(), "standby") != s.profiles.end()) << s.name;
+  }
+  EXPECT_EQ(ids.size(), 8u) << "every worker has its own controller id";
+  // Container keys docker compose needs (the launcher reports them as container-only infos).
+  std::string infos;
+  for (const auto& i : p.infos) infos += i + "\n";
+  for (const char* k : {"image", "build", "network_mode", "ipc"})
+    EXPECT_NE(infos.find(std::string("'") + k + "'"), std::string::npos) << "compose lacks " << k << "\n" << infos;
+  // The launcher itself accepts the file with every profile.
+  Process cfgp("config", {TSMPC_LAUNCH_EXE, "config", "-f", kSrc + "/deploy/compose.yaml", "--profile", "*"},
+               dir_ + "/config.log");
+  auto rc = cfgp.wait(30s);
+  ASSERT_TRUE(rc);
+  EXPECT_EQ(*rc, 0) << tsmpc::test::read_file(dir_ + "/config.log");
+#endif
+}

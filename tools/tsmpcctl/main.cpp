@@ -1,0 +1,364 @@
+// tsmpcctl: operates a running tsmpc deployment over DDS (docs/operations.md).
+//   tsmpcctl status [--domain D]
+//   tsmpcctl swap --region N --tuning FILE [--domain D] [--system FILE] [--strength S]
+// Everything goes over the admin topics (tsmpc/admin_request, tsmpc/admin_reply) of the same
+// DDS domain as the loop: no side channel to the launcher. `swap` starts the new worker itself
+// (a detached process, --takeover, a higher strength); the worker and the region's owner agree on
+// the step boundary, the old owner exits; tsmpcctl reports the step from the blender's
+// controller_change event.
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+
+#include <tsmpc/dds/entities.hpp>
+#include <tsmpc/dds/qos.hpp>
+#include <tsmpc/dds/topics.hpp>
+
+namespace tdds = tsmpc::dds;
+namespace msg = tsmpc::msg;
+namespace fdds = eprosima::fastdds::dds;
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+using namespace std::chrono_literals;
+
+namespace {
+
+std::string field(const std::string& text, const std::string& key) {
+  std::istringstream is(text);
+  for (std::string tok; is >> tok;)
+    if (tok.size() > key.size() && tok.compare(0, key.size(), key) == 0 && tok[key.size()] == '=')
+      return tok.substr(key.size() + 1);
+  return {};
+}
+
+int env_domain() {
+  const char* d = std::getenv("TSMPC_DOMAIN");
+  return d && *d ? std::atoi(d) : 0;
+}
+
+// The admin endpoints of one tsmpcctl invocation.
+struct Bus {
+  explicit Bus(int domain)
+      : part(tdds::Participant::create(domain, "tsmpcctl-" + std::to_string(::getpid()))),
+        requests(part, tdds::qos::run_event_writer()),
+        replies(part, tdds::qos::run_event_reader()),
+        events(part, tdds::qos::run_event_reader()),
+        infos(part, tdds::qos::run_info_reader()) {
+    w.attach(replies.condition());
+    w.attach(events.condition());
+    w.attach(infos.condition());
+    w.attach(requests.condition(fdds::StatusMask::publication_matched()));
+  }
+  tdds::ParticipantPtr part;
+  tdds::Writer<msg::AdminRequest> requests;
+  tdds::Reader<msg::AdminReply> replies;
+  tdds::Reader<msg::RunEvent> events;
+  tdds::Reader<msg::RunInfo> infos;
+  tdds::Waiter w;
+  std::optional<msg::RunInfo> info;
+  std::vector<msg::AdminReply> got;  // replies to our request
+  std::vector<msg::RunEvent> changes;  // controller_change events (blender)
+  std::vector<msg::AdminReply> others;  // unsolicited replies (grants, retirements)
+  std::string request_id;
+
+  void drain() {
+    msg::RunInfo ri;
+    while (infos.take(ri)) info = ri;
+    msg::AdminReply r;
+    while (replies.take(r)) {
+      if (!request_id.empty() && r.request_id() == request_id)
+        got.push_back(r);
+      else
+        others.push_back(r);
+    }
+    msg::RunEvent e;
+    while (events.take(e))
+      if (e.kind() == msg::RunEventKind::EVENT_CONTROLLER_CHANGE && e.source() == "blender") changes.push_back(e);
+  }
+
+  // Discovery: waits until the admin readers matched our writer and the count is stable.
+  int discover(std::chrono::milliseconds timeout) {
+    const auto until = Clock::now() + timeout;
+    int last = -1;
+    auto stable_since = Clock::now();
+    while (Clock::now() < until) {
+      const int m = requests.matched();
+      if (m != last) {
+        last = m;
+        stable_since = Clock::now();
+      }
+      if (m > 0 && Clock::now() - stable_since > 300ms) break;
+      w.wait(50ms);
+      drain();
+    }
+    return last;
+  }
+
+  // STATUS to everyone; collects replies until none came for 300 ms (at most `timeout`).
+  std::vector<msg::AdminReply> status(std::chrono::milliseconds timeout) {
+    request_id = "tsmpcctl-" + std::to_string(::getpid()) + "-status";
+    got.clear();
+    msg::AdminRequest rq;
+    rq.request_id(request_id);
+    rq.kind(msg::AdminKind::ADMIN_STATUS);
+    rq.region(0);
+    rq.sender("tsmpcctl-" + std::to_string(::getpid()));
+    requests.write(rq);
+    const auto until = Clock::now() + timeout;
+    std::size_t n = 0;
+    auto quiet_since = Clock::now();
+    while (Clock::now() < until) {
+      w.wait(50ms);
+      drain();
+      if (got.size() != n) {
+        n = got.size();
+        quiet_since = Clock::now();
+      }
+      if (n > 0 && Clock::now() - quiet_since > 300ms) break;
+    }
+    return got;
+  }
+};
+
+std::string lambda_summary(const std::vector<double>& l) {
+  if (l.empty()) return "-";
+  const auto [mn, mx] = std::minmax_element(l.begin(), l.end());
+  char buf[96];
+  if (*mn == *mx)
+    std::snprintf(buf, sizeof buf, "%zu x %.4g", l.size(), *mn);
+  else
+    std::snprintf(buf, sizeof buf, "%zu in [%.4g, %.4g]", l.size(), *mn, *mx);
+  return buf;
+}
+
+struct Region {
+  std::optional<msg::AdminReply> owner;       // the blender's view
+  std::vector<msg::AdminReply> workers;
+};
+
+std::map<int, Region> by_region(const std::vector<msg::AdminReply>& rs) {
+  std::map<int, Region> m;
+  for (const auto& r : rs) {
+    if (r.kind() == msg::AdminKind::ADMIN_OWNER)
+      m[r.region()].owner = r;
+    else if (r.kind() == msg::AdminKind::ADMIN_STATUS)
+      m[r.region()].workers.push_back(r);
+  }
+  for (auto& [k, reg] : m)
+    std::sort(reg.workers.begin(), reg.workers.end(),
+              [](const msg::AdminReply& a, const msg::AdminReply& b) { return a.strength() > b.strength(); });
+  return m;
+}
+
+int cmd_status(int domain) {
+  Bus bus(domain);
+  const int matched = bus.discover(3000ms);
+  if (matched <= 0) {
+    std::fprintf(stderr, "tsmpcctl: nothing answers on domain %d (no worker or blender running?)\n", domain);
+    return 1;
+  }
+  const auto rs = bus.status(3000ms);
+  if (bus.info)
+    std::printf("run %s  mode %s  scenario %s  steps %u\n", bus.info->run_id().c_str(), bus.info->mode().c_str(),
+                bus.info->scenario().c_str(), bus.info->steps());
+  std::printf("%-6s %-28s %-8s %8s %-13s %4s %4s %-24s %10s\n", "REGION", "CONTROLLER", "ROLE", "STRENGTH", "METHOD",
+              "NC", "NP", "LAMBDA", "LAST STEP");
+  for (const auto& [region, reg] : by_region(rs)) {
+    const std::string active = reg.owner ? reg.owner->controller_id().to_string() : std::string();
+    for (const auto& w : reg.workers) {
+      std::string role = w.role().to_string();
+      if (!active.empty()) role = w.controller_id() == active ? "active" : (role == "active" ? "standby" : role);
+      std::printf("%-6d %-28s %-8s %8d %-13s %4u %4u %-24s %10s\n", region, w.controller_id().c_str(), role.c_str(),
+                  w.strength(), tdds::to_string(w.method()), w.nc(), w.np(), lambda_summary(w.lambda()).c_str(),
+                  w.answered() ? std::to_string(w.last_step()).c_str() : "-");
+    }
+    if (reg.owner && !active.empty())
+      std::printf("%-6d blender uses %s since step %u (last blended step %u)\n", region, active.c_str(),
+                  reg.owner->step(), reg.owner->last_step());
+  }
+  return 0;
+}
+
+fs::path self_dir() {
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? fs::path() : exe.parent_path();
+}
+
+// Starts the worker detached (own session, output to `log`); it outlives tsmpcctl.
+pid_t spawn(const std::vector<std::string>& argv, const std::string& log) {
+  std::vector<char*> args;
+  for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+  args.push_back(nullptr);
+  const pid_t pid = ::fork();
+  if (pid < 0) throw std::runtime_error("fork failed");
+  if (pid == 0) {
+    ::setsid();
+    const int in = ::open("/dev/null", O_RDONLY);
+    const int out = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    if (in >= 0) ::dup2(in, 0);
+    if (out >= 0) {
+      ::dup2(out, 1);
+      ::dup2(out, 2);
+    }
+    ::execvp(args[0], args.data());
+    std::fprintf(stderr, "tsmpcctl: cannot run %s\n", args[0]);
+    ::_exit(127);
+  }
+  return pid;
+}
+
+struct SwapOptions {
+  int domain = 0, region = 0, strength = -1;
+  std::string tuning, system = "deploy/config/paper-step.yaml", controller_id, log, worker;
+  double timeout_s = 30.0;
+};
+
+int cmd_swap(const SwapOptions& o) {
+  Bus bus(o.domain);
+  if (bus.discover(3000ms) <= 0) {
+    std::fprintf(stderr, "tsmpcctl: nothing answers on domain %d (no worker or blender running?)\n", o.domain);
+    return 1;
+  }
+  const auto regions = by_region(bus.status(3000ms));
+  const auto it = regions.find(o.region);
+  if (it == regions.end() || it->second.workers.empty()) {
+    std::fprintf(stderr, "tsmpcctl: no controller of region %d answers on domain %d\n", o.region, o.domain);
+    return 1;
+  }
+  const Region& reg = it->second;
+  const std::string old_id = reg.owner && reg.owner->controller_id().size() != 0
+                                 ? reg.owner->controller_id().to_string()
+                                 : reg.workers.front().controller_id().to_string();
+  int max_strength = 0;
+  for (const auto& w : reg.workers) max_strength = std::max(max_strength, static_cast<int>(w.strength()));
+  const int strength = o.strength >= 0 ? o.strength : max_strength + 10;
+  if (strength <= max_strength) {
+    std::fprintf(stderr, "tsmpcctl: --strength %d must exceed region %d's strongest controller (%d)\n", strength,
+                 o.region, max_strength);
+    return 2;
+  }
+  for (auto until = Clock::now() + 3s; !bus.info && Clock::now() < until;) {
+    bus.w.wait(100ms);
+    bus.drain();
+  }
+  if (!bus.info) {
+    std::fprintf(stderr, "tsmpcctl: no run information on domain %d (is the plant running?)\n", o.domain);
+    return 1;
+  }
+  const std::string mode = bus.info->mode().to_string();
+  const std::string id = o.controller_id.empty()
+                             ? fs::path(o.tuning).stem().string() + "-r" + std::to_string(o.region) + "-" +
+                                   std::to_string(::getpid())
+                             : o.controller_id;
+  std::string worker = o.worker;
+  if (worker.empty()) {
+    const fs::path local = self_dir() / "tsmpc-mpc-worker";
+    worker = fs::exists(local) ? local.string() : std::string("tsmpc-mpc-worker");
+  }
+  const std::string log = o.log.empty() ? (fs::temp_directory_path() / ("tsmpcctl-" + id + ".log")).string() : o.log;
+  char period[32];
+  std::snprintf(period, sizeof period, "%.9g", mode == "realtime" ? bus.info->period() : 0.0);
+  const std::vector<std::string> argv{worker, "--region", std::to_string(o.region), "--tuning", o.tuning, "--system",
+                                      o.system, "--domain", std::to_string(o.domain), "--mode", mode, "--period",
+                                      period, "--strength", std::to_string(strength), "--controller-id", id,
+                                      "--takeover", "--startup-timeout", "30"};
+  const pid_t pid = spawn(argv, log);
+  std::printf("tsmpcctl: region %d: started %s (pid %d, strength %d, %s), log %s\n", o.region, id.c_str(),
+              static_cast<int>(pid), strength, mode.c_str(), log.c_str());
+  std::fflush(stdout);
+
+  bool granted = false, changed = false, retired = false;
+  std::optional<Clock::time_point> changed_at;
+  const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.timeout_s));
+  while (Clock::now() < until) {
+    bus.w.wait(100ms);
+    bus.drain();
+    for (const auto& r : bus.others) {
+      if (r.kind() == msg::AdminKind::ADMIN_GRANT && r.peer() == id && !granted) {
+        granted = true;
+        std::printf("tsmpcctl: region %d: %s grants from step %u\n", o.region, r.controller_id().c_str(), r.step());
+      }
+      if (r.kind() == msg::AdminKind::ADMIN_RETIRED && r.peer() == id && !retired) {
+        retired = true;
+        std::printf("tsmpcctl: region %d: %s answered its last step %u and exits\n", o.region,
+                    r.controller_id().c_str(), r.last_step());
+      }
+    }
+    bus.others.clear();
+    for (const auto& e : bus.changes) {
+      const std::string t = e.text().to_string();
+      if (!changed && field(t, "region") == std::to_string(o.region) && field(t, "to") == id) {
+        changed = true;
+        changed_at = Clock::now();
+        std::printf("tsmpcctl: region %d: %s -> %s from step %u\n", o.region, field(t, "from").c_str(), id.c_str(),
+                    e.step());
+      }
+    }
+    bus.changes.clear();
+    std::fflush(stdout);
+    if (changed && (retired || Clock::now() - *changed_at > 3s)) return 0;
+    int status = 0;
+    if (::waitpid(pid, &status, WNOHANG) == pid) {
+      std::fprintf(stderr, "tsmpcctl: the new worker exited (%s %d) before taking over; see %s\n",
+                   WIFEXITED(status) ? "code" : "signal", WIFEXITED(status) ? WEXITSTATUS(status) : WTERMSIG(status),
+                   log.c_str());
+      return 1;
+    }
+  }
+  std::fprintf(stderr, "tsmpcctl: region %d: no takeover by %s within %.0f s%s\n", o.region, id.c_str(), o.timeout_s,
+               granted ? " (granted, but the blender never used it)" : "");
+  if (!granted) ::kill(pid, SIGTERM);  // leave the deployment as it was
+  (void)old_id;
+  return 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"tsmpcctl: status and live controller swap of a running tsmpc deployment (docs/operations.md)"};
+  app.require_subcommand(1);
+  int status_domain = env_domain();
+  auto* st = app.add_subcommand("status", "Per region: active controller, strength, method, Nc/Np/lambda, last step");
+  st->add_option("--domain", status_domain, "DDS domain (default $TSMPC_DOMAIN or 0)")->check(CLI::Range(0, 232));
+  SwapOptions so;
+  so.domain = env_domain();
+  auto* sw = app.add_subcommand("swap", "Replace region N's controller at a step boundary (new worker, new tuning)");
+  sw->add_option("--region", so.region, "Region 1..4")->required()->check(CLI::Range(1, 4));
+  sw->add_option("--tuning", so.tuning, "Tuning file of the new controller")->required()->check(CLI::ExistingFile);
+  sw->add_option("--domain", so.domain, "DDS domain (default $TSMPC_DOMAIN or 0)")->check(CLI::Range(0, 232));
+  sw->add_option("--system", so.system, "System configuration of the deployment")
+      ->check(CLI::ExistingFile)
+      ->capture_default_str();
+  sw->add_option("--strength", so.strength, "Ownership strength (default: region's strongest + 10)");
+  sw->add_option("--controller-id", so.controller_id, "Controller id (default <tuning stem>-r<N>-<pid>)");
+  sw->add_option("--log", so.log, "Output of the new worker (default $TMPDIR/tsmpcctl-<id>.log)");
+  sw->add_option("--worker", so.worker, "mpc-worker executable (default: next to tsmpcctl, else PATH)");
+  sw->add_option("--timeout", so.timeout_s, "Seconds to wait for the takeover")->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;
+  }
+  try {
+    if (*st) return cmd_status(status_domain);
+    return cmd_swap(so);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tsmpcctl: error: %s\n", e.what());
+    return 1;
+  }
+}
