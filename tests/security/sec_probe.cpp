@@ -5,9 +5,17 @@
 //   sec_probe pub-command DOMAIN SECONDS RUN_ID     wild Commands for steps 0..999 (1 ms)
 //   sec_probe pub-local   DOMAIN SECONDS REGION     LocalControl samples claiming REGION (10 ms)
 //   sec_probe sub-local   DOMAIN SECONDS            LocalControl reader
+//   sec_probe latency     DOMAIN SECONDS [PERIOD_S] observer (used by scripts/soak.sh): for each
+//                         step, the time from PlantState k to Command k at this process (one
+//                         full loop state -> workers/estimator -> blender -> command); prints
+//                         "latency n=.. p50_us=.. p90_us=.. p99_us=.. p999_us=.. max_us=..".
 // Prints "writer-refused: ..." when the writer cannot be created, "matched N" on every change of
 // the matched count, and at the end "summary matched_max=M received=R refused=F".
+#include <algorithm>
+#include <csignal>
 #include <chrono>
+#include <map>
+#include <vector>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -21,6 +29,8 @@ namespace msg = tsmpc::msg;
 using Clock = std::chrono::steady_clock;
 
 namespace {
+volatile std::sig_atomic_t g_stop = 0;
+void on_term(int) { g_stop = 1; }
 struct Counter {
   int last = -1, max = 0;
   void see(int m) {
@@ -107,6 +117,38 @@ int main(int argc, char** argv) {
         c.see(r.matched());
         std::this_thread::sleep_for(std::chrono::milliseconds(5));
       }
+    } else if (mode == "latency") {
+      const tdds::Period per = std::chrono::duration_cast<tdds::Period>(
+          std::chrono::duration<double>(arg.empty() ? 0.001 : std::atof(arg.c_str())));
+      tdds::Reader<msg::PlantState> states(p, tdds::qos::plant_state_reader(rt, per));
+      tdds::Reader<msg::Command> cmds(p, tdds::qos::command_reader(rt, per));
+      tdds::Waiter w;
+      w.attach(states.condition());
+      w.attach(cmds.condition());
+      std::map<uint32_t, Clock::time_point> seen;
+      std::vector<double> us;
+      msg::PlantState s;
+      msg::Command m;
+      std::signal(SIGTERM, on_term);
+      std::signal(SIGINT, on_term);
+      while (Clock::now() < end && !g_stop) {
+        w.wait(std::chrono::milliseconds(100));
+        const auto now = Clock::now();
+        while (states.take(s)) seen.emplace(s.step(), now);
+        while (cmds.take(m)) {
+          auto it = seen.find(m.step());
+          if (it != seen.end()) {
+            us.push_back(std::chrono::duration<double, std::micro>(now - it->second).count());
+            seen.erase(seen.begin(), std::next(it));
+          }
+        }
+        if (seen.size() > 100000) seen.clear();
+      }
+      std::sort(us.begin(), us.end());
+      auto q = [&](double f) { return us.empty() ? 0.0 : us[std::min(us.size() - 1, static_cast<std::size_t>(f * static_cast<double>(us.size())))]; };
+      std::printf("latency n=%zu p50_us=%.0f p90_us=%.0f p99_us=%.0f p999_us=%.0f max_us=%.0f\n", us.size(), q(0.5),
+                  q(0.9), q(0.99), q(0.999), us.empty() ? 0.0 : us.back());
+      return 0;
     } else {
       std::fprintf(stderr, "sec_probe: unknown mode %s\n", mode.c_str());
       return 2;

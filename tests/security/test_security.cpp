@@ -69,15 +69,21 @@ class Security : public ::testing::Test {
     }
     procs_.push_back(std::make_unique<Process>(name, argv, dir_ + "/" + name + ".log"));
     for (const auto& [k, v] : saved) {
-      if (v) ::setenv(k.c_str(), v->c_str(), 1);
-      else ::unsetenv(k.c_str());
+      if (v) {
+        ::setenv(k.c_str(), v->c_str(), 1);
+      } else {
+        ::unsetenv(k.c_str());
+      }
     }
     return *procs_.back();
   }
   Process& service(const std::string& name, std::vector<std::string> args, int domain, const Env& env) {
     const std::string exe = name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name;
     args.insert(args.begin(), kBin + "/tsmpc-" + exe);
-    for (std::string a : {"--domain", std::to_string(domain).c_str(), "--startup-timeout", "60"}) args.push_back(a);
+    args.insert(args.end(), {"--domain", std::to_string(domain), "--startup-timeout", "60"});
+    // Secure: a 2 s participant lease. With the 500 ms default, on this loaded 2-core machine a
+    // pair's authentication handshake sometimes outlived the lease and the pair never matched.
+    if (env.count("TSMPC_SECURITY_DIR")) args.insert(args.end(), {"--participant-lease-ms", "2000"});
     return spawn(name + "@" + std::to_string(domain), args, env);
   }
   // The eight services (lockstep, default scenario) on `domain`; returns the database path.
@@ -91,7 +97,9 @@ class Security : public ::testing::Test {
     Process& plant = service("plant", {"--system", kSystem, "--run-id", run_id}, domain, env);
     auto rc = plant.wait(90s);
     EXPECT_TRUE(rc.has_value()) << "plant did not finish";
-    if (rc) EXPECT_EQ(*rc, 0) << "plant exit code";
+    if (rc) {
+      EXPECT_EQ(*rc, 0) << "plant exit code";
+    }
     for (auto& p : procs_)
       if (p->name() == "recorder@" + std::to_string(domain)) {
         auto r = p->wait(30s);
@@ -253,7 +261,7 @@ TEST_F(Security, TamperedPermissionsStopTheServiceAtStartup) {
   ASSERT_NE(at, std::string::npos);
   text.replace(at, 28, "<topic>tsmpc/*</topic>      ");  // grant itself every topic
   std::ofstream(perm, std::ios::trunc) << text;
-  Process& plant = service("plant", {"--system", kSystem, "--startup-timeout", "5"}, domain_,
+  Process& plant = service("plant", {"--system", kSystem}, domain_,
                            {{"TSMPC_SECURITY_DIR", t}});
   auto rc = plant.wait(30s);
   ASSERT_TRUE(rc.has_value());
@@ -268,7 +276,7 @@ TEST_F(Security, SecurityWithDiscoveryServerIsRefused) {
                            Env{{"FASTRTPS_DEFAULT_PROFILES_FILE", kSrc + "/deploy/fastdds/discovery-server.xml"}}}) {
     Env e = secure();
     e.insert(extra.begin(), extra.end());
-    Process& plant = service("plant", {"--system", kSystem, "--startup-timeout", "5"}, domain_, e);
+    Process& plant = service("plant", {"--system", kSystem}, domain_, e);
     auto rc = plant.wait(30s);
     ASSERT_TRUE(rc.has_value());
     EXPECT_EQ(*rc, 1);

@@ -95,6 +95,9 @@ fdds::DomainParticipantQos participant(const std::string& name, const Participan
   // Start from the factory's default, which is the default participant profile of the XML file
   // in FASTRTPS_DEFAULT_PROFILES_FILE when one is loaded (transports, discovery server: see
   // deploy/fastdds/); the timing that the control loop depends on is then always ours.
+  // load_profiles() first: Fast DDS 2.9 loads the XML file only in create_participant(), after
+  // this copy of the default would have been taken (idempotent).
+  fdds::DomainParticipantFactory::get_instance()->load_profiles();
   fdds::DomainParticipantQos q = fdds::DomainParticipantFactory::get_instance()->get_default_participant_qos();
   q.name(name);
   auto& d = q.wire_protocol().builtin.discovery_config;

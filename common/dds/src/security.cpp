@@ -15,7 +15,7 @@ std::string env(const char* name) {
   const char* v = std::getenv(name);
   return v ? std::string(v) : std::string();
 }
-std::string file_uri(const fs::path& p) { return "file:" + p.string(); }
+std::string file_uri(const fs::path& p) { return "file://" + p.string(); }
 }  // namespace
 
 std::optional<Settings> from_env(const std::string& participant_name) {
