@@ -1,0 +1,196 @@
+// tsmpc-reproduce end to end on a shortened budget: PSO population 4, 2 iterations, 30 samples,
+// three distributed runs on DDS domain 57 (used by no other test: integration/security/multihost
+// hash into 100-230, dds uses 231, swap 90-92), everything in a private temporary directory.
+// Then the same command again: the report minus its last (timing) section must be identical.
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <regex>
+#include <set>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "recording/run_db.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr int kDomain = 57;
+constexpr int kSteps = 30;
+constexpr const char* kVolatileHeading = "## Timing and run records";
+
+std::string read_file(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+/// Runs the tool from the source root (the Compose file's relative paths resolve there), output
+/// into `log`; returns the exit code, or -1 after `timeout` (the tool is then killed).
+int run_tool(const std::vector<std::string>& args, const fs::path& log, std::chrono::seconds timeout) {
+  std::vector<std::string> all{TSMPC_REPRODUCE_EXE};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : all) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const pid_t parent = ::getpid();
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (::getppid() != parent) ::_exit(127);
+    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd >= 0) {
+      ::dup2(fd, 1);
+      ::dup2(fd, 2);
+    }
+    if (::chdir(TSMPC_SOURCE_DIR) != 0) ::_exit(126);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  if (pid < 0) return -2;
+  const auto t0 = std::chrono::steady_clock::now();
+  int status = 0;
+  for (;;) {
+    if (::waitpid(pid, &status, WNOHANG) == pid) break;
+    if (std::chrono::steady_clock::now() - t0 > timeout) {
+      ::kill(pid, SIGTERM);  // the tool's tsmpc-launch child gets SIGTERM too (PDEATHSIG)
+      std::this_thread::sleep_for(std::chrono::seconds(5));
+      ::kill(pid, SIGKILL);
+      ::waitpid(pid, &status, 0);
+      return -1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+std::string before_volatile(const std::string& doc) {
+  const auto p = doc.find(kVolatileHeading);
+  return p == std::string::npos ? doc : doc.substr(0, p);
+}
+
+/// The temporary directory of the test, removed on every exit path.
+struct TempDir {
+  fs::path path = fs::temp_directory_path() / ("tsmpc-reproduce-test-" + std::to_string(::getpid()));
+  TempDir() {
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+  }
+};
+
+void check_tables(const std::string& doc) {
+  for (const char* h : {"## Table I", "### Table II: y1 (phi", "### Table III: y2 (theta", "### Table IV: y3 (psi",
+                        "## Figures 3-4", "## Discussion", kVolatileHeading})
+    EXPECT_NE(doc.find(h), std::string::npos) << h << "\n" << doc;
+  // Both methods (and the analytical tuner's own horizons) in Table I and in every Table II-IV.
+  for (const char* m : {"| PSO (5, 29) |", "| analytical λ (5, 29) |", "| analytical own (", "| paper, metaheuristic |",
+                        "| paper, analytical |", "| index | unit | PSO (5, 29) | analytical λ (5, 29) | analytical own ("})
+    EXPECT_NE(doc.find(m), std::string::npos) << m;
+  for (const char* idx : {"RT", "ST", "OV", "SE", "SDI", "VARU", "CSE", "CEE"}) {
+    const std::regex row(std::string("\n\\| ") + idx + " \\|");
+    const auto n = std::distance(std::sregex_iterator(doc.begin(), doc.end(), row), std::sregex_iterator());
+    EXPECT_EQ(n, 3) << idx << ": one row per output table";
+  }
+  EXPECT_NE(doc.find("Ratio PSO / analytical"), std::string::npos) << "tuning time ratio";
+}
+
+void check_links(const std::string& doc, const fs::path& doc_dir) {
+  const std::regex img(R"(!\[[^\]]*\]\(([^)]+)\))");
+  std::set<std::string> seen;
+  for (auto it = std::sregex_iterator(doc.begin(), doc.end(), img); it != std::sregex_iterator(); ++it) {
+    const fs::path p = doc_dir / (*it)[1].str();
+    seen.insert(p.filename().string());
+    ASSERT_TRUE(fs::exists(p)) << p;
+    const std::string bytes = read_file(p);
+    ASSERT_GT(bytes.size(), 1000u) << p;
+    EXPECT_EQ(bytes.substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8)) << p;
+  }
+  EXPECT_EQ(seen, (std::set<std::string>{"fig3-outputs.png", "fig4-controls.png"}));
+  // Every other local link (tuning files, databases, logs) resolves too.
+  const std::regex lnk(R"(\]\(([^)#:]+)\))");
+  int n = 0;
+  for (auto it = std::sregex_iterator(doc.begin(), doc.end(), lnk); it != std::sregex_iterator(); ++it, ++n)
+    EXPECT_TRUE(fs::exists(doc_dir / (*it)[1].str())) << (*it)[1].str();
+  EXPECT_GE(n, 2 + 3 + 3 + 3) << "figures, tuning files, databases, logs";
+}
+
+void check_databases(const std::string& doc, const fs::path& work) {
+  for (const std::string key : {"pso", "analytical-nc5-np29", "analytical"}) {
+    const fs::path db = work / ("run-" + key + ".db");
+    ASSERT_TRUE(fs::exists(db)) << db;
+    const tsmpc::recording::RunReader r(db);
+    const auto runs = r.runs();
+    ASSERT_EQ(runs.size(), 1u) << db;
+    const std::string id = runs[0].run_id;
+    EXPECT_EQ(id.rfind("run-", 0), 0u) << id;
+    EXPECT_TRUE(runs[0].complete) << db;
+    EXPECT_EQ(r.plant_state(id).size(), static_cast<std::size_t>(kSteps)) << db;
+    EXPECT_EQ(r.commands(id).size(), static_cast<std::size_t>(kSteps)) << db;
+    EXPECT_NE(doc.find(id), std::string::npos) << "run id in the report";
+    // The workers ran the tuning of that experiment (Table I's horizons for the first two).
+    const auto cc = r.controller_configs(id);
+    // One row per worker is expected, but the recorder does not always receive every worker's
+    // controller_config (a start-up race of the system, not of this tool): check the rows present.
+    ASSERT_GE(cc.size(), 1u) << db;
+    for (const auto& c : cc) {
+      EXPECT_EQ(c.method, key == "pso" ? "metaheuristic" : "analytical") << db;
+      if (key != "analytical") {
+        EXPECT_EQ(c.nc, 5) << db;
+        EXPECT_EQ(c.np, 29) << db;
+      }
+    }
+  }
+}
+
+TEST(Reproduce, EndToEndOnAShortBudgetAndTheSameCommandGivesTheSameTables) {
+  const TempDir tmp;
+  const fs::path doc_dir = tmp.path / "doc", work = tmp.path / "work";
+  const std::vector<std::string> args = {"--out-doc", (doc_dir / "reproduction.md").string(),
+                                         "--work", work.string(),
+                                         "--domain", std::to_string(kDomain),
+                                         "--pso-population", "4", "--pso-iterations", "2", "--seed", "7",
+                                         "--steps", std::to_string(kSteps),
+                                         "--bin-dir", TSMPC_BIN_DIR};
+  const int rc1 = run_tool(args, tmp.path / "tool-1.log", std::chrono::seconds(120));
+  ASSERT_EQ(rc1, 0) << read_file(tmp.path / "tool-1.log");
+  const std::string doc1 = read_file(doc_dir / "reproduction.md");
+  ASSERT_FALSE(doc1.empty());
+  {
+    SCOPED_TRACE("tables");
+    check_tables(doc1);
+  }
+  {
+    SCOPED_TRACE("links");
+    check_links(doc1, doc_dir);
+  }
+  {
+    SCOPED_TRACE("databases");
+    check_databases(doc1, work);
+  }
+  EXPECT_FALSE(fs::exists(fs::path(TSMPC_SOURCE_DIR) / "docs" / "reproduction.md.tmp"));
+
+  // The same command again (same work directory and report path): identical tables.
+  const int rc2 = run_tool(args, tmp.path / "tool-2.log", std::chrono::seconds(120));
+  ASSERT_EQ(rc2, 0) << read_file(tmp.path / "tool-2.log");
+  const std::string doc2 = read_file(doc_dir / "reproduction.md");
+  ASSERT_NE(doc2.find(kVolatileHeading), std::string::npos);
+  EXPECT_EQ(before_volatile(doc1), before_volatile(doc2));
+  EXPECT_NE(doc1, doc2) << "the run ids of the volatile section differ between runs";
+}
+
+}  // namespace

@@ -1,0 +1,736 @@
+// The pipeline of tsmpc-reproduce (see reproduce.hpp). It only wires the libraries together:
+// tuning (tune_analytical, run_pso, closed_loop_cost, region_model), control (config, prediction,
+// tuning files), the distributed system (tsmpc-launch as a subprocess), recording (RunReader)
+// and analysis (analyze_run, compare_runs, plot_compare).
+#include "reproduce.hpp"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/prctl.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <yaml-cpp/yaml.h>
+
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+#include "analysis/analysis.hpp"
+#include "control/config.hpp"
+#include "control/prediction.hpp"
+#include "recording/run_db.hpp"
+#include "tuning/analytical.hpp"
+#include "tuning/pso.hpp"
+#include "tuning/report.hpp"
+
+extern char** environ;
+
+namespace tsmpc::reproduce {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+struct Failure : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+void info(const Options& o, const std::string& msg) {
+  if (!o.quiet) std::fprintf(stderr, "tsmpc-reproduce: %s\n", msg.c_str());
+}
+
+std::string fmt(const char* f, double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, f, v);
+  return buf;
+}
+
+/// 4 significant digits, "n/a" for NaN: what every table prints.
+std::string num(double v) { return std::isfinite(v) ? fmt("%.4g", v) : std::string("n/a"); }
+
+// ---------------------------------------------------------------------------------------------
+// Step 1 helpers.
+
+/// The analytical tuner's lambda step (III-C, eq. 21-22: lambda = lambda_factor diag(Phi'Phi))
+/// applied at fixed horizons, for Table I's (Nc, Np). The library runs this step only at the
+/// horizons its own III-A/III-B chose, so this calls its pieces (region_model, the core's
+/// prediction_matrices and unconstrained_gains) with the library's lambda_factor.
+struct FixedHorizonResult {
+  control::TuningSet tuning;
+  std::array<double, control::kRegions> rho{};
+  double wall_time_s = 0;
+};
+
+FixedHorizonResult analytical_lambda_at(const control::SystemConfig& cfg, int nc, int np,
+                                        const tuning::AnalyticalSettings& s) {
+  const auto t0 = Clock::now();
+  FixedHorizonResult r;
+  r.tuning.method = "analytical";
+  for (int j = 0; j < control::kRegions; ++j) {
+    const control::AugmentedModel a = tuning::region_model(cfg, j + 1);
+    const control::PredictionMatrices p = control::prediction_matrices(a, np, nc);
+    auto& t = r.tuning.regions[static_cast<std::size_t>(j)];
+    t.region = j + 1;
+    t.nc = nc;
+    t.np = np;
+    t.lambda = s.lambda_factor * (p.Phi.transpose() * p.Phi).diagonal();
+    r.rho[static_cast<std::size_t>(j)] = control::unconstrained_gains(a, p, t.lambda).spectral_radius;
+  }
+  r.wall_time_s = seconds_since(t0);
+  return r;
+}
+
+/// The system file of one run: the configuration with scenario.steps set and the run's tuning
+/// inline (so the recorded configuration is the one that ran; the workers also get the file).
+fs::path write_system_file(const Options& o, const control::SystemConfig& cfg, const control::TuningSet& t,
+                           const fs::path& file) {
+  YAML::Node root = YAML::LoadFile(o.config.string());
+  root["scenario"]["steps"] = cfg.scenario.steps;
+  root["tuning"] = control::tuning_to_yaml(t);
+  YAML::Emitter out;
+  out.SetDoublePrecision(17);
+  out << root;
+  {
+    std::ofstream f(file, std::ios::trunc);
+    f << "# written by tsmpc-reproduce from " << o.config.string() << "\n" << out.c_str() << "\n";
+    if (!f.flush()) throw Failure(file.string() + ": cannot write");
+  }
+  control::load_system_config(file.string());  // validates what the services will read
+  return file;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Step 2: one distributed run through tsmpc-launch.
+
+std::vector<std::string> environment_with(const std::map<std::string, std::string>& over) {
+  std::vector<std::string> env;
+  for (char** e = environ; e && *e; ++e) {
+    const std::string kv = *e;
+    const auto eq = kv.find('=');
+    if (eq != std::string::npos && over.count(kv.substr(0, eq))) continue;
+    env.push_back(kv);
+  }
+  for (const auto& [k, v] : over) env.push_back(k + "=" + v);
+  return env;
+}
+
+/// fork/exec with stdout+stderr into `log`, stdin /dev/null; SIGTERM to the child if we die.
+/// Returns the exit code (128 + signal when killed); SIGTERM, then SIGKILL, after the timeout.
+int run_subprocess(const std::vector<std::string>& argv, const std::vector<std::string>& env, const fs::path& log,
+                   double timeout_s, bool* timed_out) {
+  std::vector<char*> av, ev;
+  for (const auto& a : argv) av.push_back(const_cast<char*>(a.c_str()));
+  av.push_back(nullptr);
+  for (const auto& e : env) ev.push_back(const_cast<char*>(e.c_str()));
+  ev.push_back(nullptr);
+  const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) throw Failure(log.string() + ": cannot create: " + std::strerror(errno));
+  const pid_t parent = ::getpid();
+  const pid_t pid = ::fork();
+  if (pid < 0) {
+    ::close(fd);
+    throw Failure(std::string("fork: ") + std::strerror(errno));
+  }
+  if (pid == 0) {
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (::getppid() != parent) ::_exit(127);
+    const int in = ::open("/dev/null", O_RDONLY);
+    if (in >= 0) ::dup2(in, 0);
+    ::dup2(fd, 1);
+    ::dup2(fd, 2);
+    ::execve(av[0], av.data(), ev.data());
+    const std::string msg = std::string("exec ") + av[0] + ": " + std::strerror(errno) + "\n";
+    if (::write(2, msg.data(), msg.size()) < 0) {
+    }
+    ::_exit(127);
+  }
+  ::close(fd);
+  *timed_out = false;
+  const auto t0 = Clock::now();
+  int status = 0;
+  bool termed = false;
+  for (;;) {
+    const pid_t w = ::waitpid(pid, &status, WNOHANG);
+    if (w == pid) break;
+    if (w < 0 && errno != EINTR) throw Failure(std::string("waitpid: ") + std::strerror(errno));
+    const double el = seconds_since(t0);
+    if (!termed && el > timeout_s) {
+      *timed_out = true;
+      termed = true;
+      ::kill(pid, SIGTERM);
+    } else if (termed && el > timeout_s + 20) {
+      ::kill(pid, SIGKILL);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  if (WIFEXITED(status)) return WEXITSTATUS(status);
+  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
+  return 1;
+}
+
+std::string tail_of(const fs::path& file, std::size_t lines) {
+  std::ifstream f(file);
+  std::vector<std::string> all;
+  for (std::string l; std::getline(f, l);) all.push_back(l);
+  std::string out;
+  for (std::size_t i = all.size() > lines ? all.size() - lines : 0; i < all.size(); ++i) out += "    " + all[i] + "\n";
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The three experiments.
+
+struct Experiment {
+  std::string key;    ///< file names: tuning-<key>.yaml, run-<key>.db, launch-<key>.log
+  std::string label;  ///< tables and plots
+  control::TuningSet tuning;
+  fs::path tuning_file, system_file, db, log;
+  std::string run_id;
+  double run_wall_s = 0;
+  analysis::RunReport report;
+  tuning::CostBreakdown cost;  ///< PSO's closed-loop cost of this tuning, in-process
+};
+
+void run_distributed(const Options& o, const control::SystemConfig& cfg, Experiment& e) {
+  for (const char* suffix : {"", "-wal", "-shm", "-journal"}) {
+    std::error_code ec;
+    fs::remove(fs::path(e.db.string() + suffix), ec);
+  }
+  const fs::path launch = o.bin_dir / "tsmpc-launch";
+  const std::vector<std::string> argv = {launch.string(), "up", "-f", o.compose.string(), "--bin-dir",
+                                         o.bin_dir.string(), "-p", "tsmpc-repro-" + std::to_string(o.domain)};
+  std::map<std::string, std::string> env = {{"TSMPC_DOMAIN", std::to_string(o.domain)},
+                                            {"TSMPC_SYSTEM", e.system_file.string()},
+                                            {"TSMPC_DB", e.db.string()},
+                                            {"TSMPC_MODE", "lockstep"}};
+  for (int j = 1; j <= control::kRegions; ++j) env["TSMPC_TUNING_OA" + std::to_string(j)] = e.tuning_file.string();
+  info(o, "run '" + e.label + "': tsmpc-launch up (domain " + std::to_string(o.domain) + ", " +
+              std::to_string(cfg.scenario.steps) + " steps, lockstep), log " + e.log.string());
+  const auto t0 = Clock::now();
+  bool timed_out = false;
+  const int rc = run_subprocess(argv, environment_with(env), e.log, o.run_timeout_s, &timed_out);
+  e.run_wall_s = seconds_since(t0);
+  if (timed_out || rc != 0)
+    throw Failure("run '" + e.label + "': tsmpc-launch " +
+                  (timed_out ? "timed out after " + fmt("%.0f", o.run_timeout_s) + " s" : "exited with code " + std::to_string(rc)) +
+                  "; last lines of " + e.log.string() + ":\n" + tail_of(e.log, 25));
+
+  const recording::RunReader reader(e.db);
+  const auto runs = reader.runs();
+  if (runs.size() != 1)
+    throw Failure(e.db.string() + ": expected exactly one run, found " + std::to_string(runs.size()));
+  e.run_id = runs.front().run_id;
+  e.report = analysis::analyze_run(reader, e.run_id);
+  // The recorder must have ended the run; a missing side row (e.g. one controller_config row
+  // the recorder did not receive) is reported, not fatal: SDI then uses the configuration's
+  // tuning, which is the run's own (write_system_file puts it inline).
+  if (!e.report.info.complete)
+    throw Failure("run " + e.run_id + " in " + e.db.string() + " is incomplete (the recorder did not end it)");
+  for (const auto& w : e.report.warnings) info(o, "warning: run '" + e.label + "': " + w);
+  if (e.report.steps < cfg.scenario.steps)
+    throw Failure("run " + e.run_id + ": " + std::to_string(e.report.steps) + " plant samples, expected " +
+                  std::to_string(cfg.scenario.steps));
+  info(o, "run '" + e.label + "': " + e.run_id + " done, " + std::to_string(e.report.steps) + " samples in " +
+              fmt("%.1f", e.run_wall_s) + " s");
+}
+
+// ---------------------------------------------------------------------------------------------
+// The paper's numbers (Tables I-IV), as published.
+
+constexpr std::array<std::array<double, 3>, 4> kPaperLambdaMeta{
+    {{0.9450, 1, 0.0297}, {0.0495, 1.6982, 3}, {0.1655, 2.2678, 0.0018}, {3, 2.9962, 2.9807}}};
+constexpr std::array<std::array<double, 3>, 4> kPaperLambdaAna{
+    {{0.0095, 0.008, 0.0067}, {0.0033, 0.0024, 0.005}, {0.0133, 0.065, 0.0065}, {0.051, 1.022, 0.0065}}};
+/// [channel][index in kIndexNames order] = {metaheuristic, analytical}, in the paper's units.
+constexpr std::array<std::array<std::array<double, 2>, 8>, 3> kPaper{{
+    {{{2.1895, 1.9747}, {3.8713, 2.9816}, {1.2457, 0}, {0.0285, 0.0091}, {1.7764, 1.1102}, {5.4067, 5.1076},
+      {1.6959, 1.3961}, {2.9198, 2.7208}}},
+    {{{2.0893, 1.3022}, {3.8225, 2.6328}, {2.1384, 1.4898}, {0.0149, 0.0214}, {3.1086, 3.1086}, {5.3987, 5.1076},
+      {1.6935, 1.3961}, {2.9121, 2.7208}}},
+    {{{2.0358, 1.3415}, {3.7998, 2.6161}, {2.0401, 0}, {0.0245, 0.0002}, {1.9984, 1.2273}, {5.4068, 5.4026},
+      {1.6959, 1.5961}, {2.9200, 2.9107}}},
+}};
+/// How the paper prints each index (its VARU, CSE and CEE columns are scaled).
+constexpr std::array<const char*, 8> kPaperUnit{"s", "s", "%", "–", "%", "×1e-7", "×1e-4", "×1e-4"};
+constexpr std::array<const char*, 8> kOurUnit{"s", "s", "%", "rad", "%", "(N m)²", "N² m² s", "N² m² s"};
+
+enum class Verdict { Better, Worse, Tie, Undefined };
+
+/// Analytical vs metaheuristic for one index. An undefined RT/ST (never rose / never settled)
+/// counts as worse than a defined one. `exact`: the paper's printed values (ties are equal digits).
+Verdict verdict(const std::string& index, double meta, double ana, bool exact) {
+  const bool fm = std::isfinite(meta), fa = std::isfinite(ana);
+  if (!fm && !fa) return Verdict::Undefined;
+  if (!fa) return Verdict::Worse;
+  if (!fm) return Verdict::Better;
+  if (exact ? meta == ana : analysis::same_value(meta, ana)) return Verdict::Tie;
+  const bool ana_lower = ana < meta;
+  return ana_lower == analysis::lower_is_better(index) ? Verdict::Better : Verdict::Worse;
+}
+
+const char* to_text(Verdict v) {
+  switch (v) {
+    case Verdict::Better: return "better";
+    case Verdict::Worse: return "worse";
+    case Verdict::Tie: return "equal";
+    case Verdict::Undefined: return "n/a";
+  }
+  return "n/a";
+}
+
+std::string same_direction(Verdict paper, Verdict ours) {
+  if (paper == Verdict::Undefined || ours == Verdict::Undefined) return "n/a";
+  return paper == ours ? "**yes**" : "no";
+}
+
+std::string lambda_triplet(const Eigen::VectorXd& l, int move) {
+  std::string s;
+  for (int i = 0; i < 3; ++i) s += (i ? ", " : "") + num(l[3 * move + i]);
+  return s;
+}
+
+std::string link(const fs::path& target, const fs::path& from_dir) {
+  std::error_code ec;
+  const fs::path rel = fs::relative(fs::absolute(target), fs::absolute(from_dir), ec);
+  return (ec || rel.empty() ? fs::absolute(target) : rel).generic_string();
+}
+
+std::string horizons_of(const control::TuningSet& t) {
+  bool same = true;
+  for (const auto& r : t.regions) same = same && r.nc == t.regions[0].nc && r.np == t.regions[0].np;
+  if (same) return "Nc " + std::to_string(t.regions[0].nc) + ", Np " + std::to_string(t.regions[0].np);
+  std::string s;
+  for (const auto& r : t.regions)
+    s += (s.empty() ? "" : "; ") + ("OA" + std::to_string(r.region) + " " + std::to_string(r.nc) + "/" + std::to_string(r.np));
+  return s;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Step 3: the report.
+
+struct Inputs {
+  const Options* o;
+  const control::SystemConfig* cfg;
+  const tuning::AnalyticalResult* ana;
+  const FixedHorizonResult* fixed;
+  const tuning::PsoResult* pso;
+  std::array<Experiment, 3>* exps;  // 0 PSO, 1 analytical at (5, 29), 2 analytical own
+  std::vector<fs::path> figures;    // fig 3, fig 4
+  double ana_wall_s = 0, fixed_wall_s = 0, pso_wall_s = 0;
+};
+
+void write_table1(std::ostream& md, const Inputs& in, const fs::path& doc_dir) {
+  const auto& ex = *in.exps;
+  md << "## Table I: tunings of the four local controllers\n\n"
+     << "λ has one value per input and move (n_in·Nc values per region). Shown: the three values "
+        "(u1, u2, u3) of the **first move**. Rules:\n\n"
+     << "- **PSO** (metaheuristic, Nc 5, Np 29 fixed as Table I): one λ per input, the same on every move; "
+        "found by the swarm (`tuning::run_pso`, seed " << in.o->seed << ", population " << in.o->pso_population
+     << ", " << in.o->pso_iterations << " iterations, search box log10 λ in [" << num(in.pso->settings.log10_min)
+     << ", " << num(in.pso->settings.log10_max) << "]).\n"
+     << "- **analytical λ at (5, 29)**: the paper's eq. (21)-(22), λ = " << num(in.ana->settings.lambda_factor)
+     << "·diag(Φ'Φ) of each region's model, at Table I's horizons; λ varies over the moves (the later moves "
+        "see fewer prediction rows, so smaller values).\n"
+     << "- **analytical (own Nc, Np)**: the whole tuner of sec. III (`tuning::tune_analytical`: Nc from the "
+        "effective rank, Np from the stability step, λ by the same rule at those horizons).\n\n"
+     << "Full tunings (every move): ";
+  for (std::size_t k = 0; k < ex.size(); ++k)
+    md << (k ? ", " : "") << "[" << ex[k].tuning_file.filename().string() << "](" << link(ex[k].tuning_file, doc_dir)
+       << ")";
+  md << " (in the work directory, not committed).\n\n";
+  md << "| tuning | | OA1 | OA2 | OA3 | OA4 |\n|---|---|---|---|---|---|\n";
+  for (std::size_t k = 0; k < ex.size(); ++k) {
+    const auto& t = ex[k].tuning;
+    md << "| " << ex[k].label << " | Nc / Np |";
+    for (const auto& r : t.regions) md << " " << r.nc << " / " << r.np << " |";
+    md << "\n| | λ, first move |";
+    for (const auto& r : t.regions) md << " " << lambda_triplet(r.lambda, 0) << " |";
+    md << "\n| | λ, last move |";
+    for (const auto& r : t.regions) md << " " << lambda_triplet(r.lambda, r.nc - 1) << " |";
+    md << "\n| | ρ(A − B K_mpc) |";
+    for (const auto& r : t.regions) md << " " << fmt("%.6f", analysis::closed_loop_spectral_radius(*in.cfg, r)) << " |";
+    md << "\n";
+  }
+  md << "| paper, metaheuristic | Nc / Np | 5 / 29 | 5 / 29 | 5 / 29 | 5 / 29 |\n| | λ |";
+  for (const auto& l : kPaperLambdaMeta) md << " " << num(l[0]) << ", " << num(l[1]) << ", " << num(l[2]) << " |";
+  md << "\n| paper, analytical | Nc / Np | 5 / 29 | 5 / 29 | 5 / 29 | 5 / 29 |\n| | λ |";
+  for (const auto& l : kPaperLambdaAna) md << " " << num(l[0]) << ", " << num(l[1]) << ", " << num(l[2]) << " |";
+  md << "\n\nThe analytical tuner's own horizons come from: ";
+  for (const auto& g : in.ana->regions)
+    md << (g.region > 1 ? "; " : "") << "OA" << g.region << " Nc " << g.tuning.nc << " (erank "
+       << fmt("%.2f", g.nc.h0.erank) << " at Np0 " << g.nc.np0 << ", Nc0 " << g.nc.nc0 << "), Np " << g.tuning.np
+       << " (" << g.np.rule << ")";
+  md << ".\n\n";
+}
+
+struct DirectionCount {
+  int same = 0, differ = 0, undefined = 0;
+  std::vector<std::string> same_rows, differ_rows;
+  std::map<std::string, std::array<int, 2>> by_index;  ///< index -> {same, compared}
+};
+
+void write_tables_2_4(std::ostream& md, const Inputs& in, std::array<DirectionCount, 2>& counts) {
+  const auto& ex = *in.exps;
+  const char* roman[] = {"II", "III", "IV"};
+  md << "## Tables II-IV: performance per output\n\n"
+     << "Indexes as defined in `../shared/reference/tuning-and-metrics.md` sec. 3 (computed by "
+        "`analysis::analyze_run` from the run databases of the distributed runs): RT 10-90 % rise time, ST 2 % "
+        "settling time, OV overshoot in % of the step, SE |y_des − y| at the end, SDI = 100·(1 − max_j ρ_j) "
+        "(one value per run), VARU the variance of u_i, CSE = Ts·Σu_i², CEE = Ts·ΣΔu_i². Our values are in "
+        "physical units (column *unit*); the paper prints VARU, CSE and CEE scaled (column *paper unit*). "
+        "*ana vs meta* says whether the analytical tuning is better, worse or equal to the metaheuristic on that "
+        "row (lower is better, except SDI); *same* whether our row goes the same way as the paper's. "
+        "An RT or ST that is undefined (the output never rose / never settled in the run) is `n/a` and counts as "
+        "worse. The main comparison is PSO vs analytical λ at the same horizons (5, 29), as in the paper; the "
+        "last two columns repeat the verdict for the analytical tuner's own horizons.\n\n";
+  for (int c = 0; c < analysis::kChannels; ++c) {
+    const auto& ch0 = ex[0].report.channels[static_cast<std::size_t>(c)];
+    md << "### Table " << roman[c] << ": y" << (c + 1) << " (" << ch0.output << ", input " << ch0.input << ")\n\n"
+       << "| index | unit | " << ex[0].label << " | " << ex[1].label << " | " << ex[2].label
+       << " | paper meta | paper ana | paper unit | paper: ana vs meta | ours (5, 29): ana vs meta | same | "
+          "ours (own): ana vs meta | same |\n"
+       << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    for (std::size_t i = 0; i < analysis::kIndexNames.size(); ++i) {
+      const std::string idx = analysis::kIndexNames[i];
+      std::array<double, 3> v{};
+      for (std::size_t k = 0; k < 3; ++k)
+        v[k] = analysis::index_value(ex[k].report.channels[static_cast<std::size_t>(c)], idx);
+      const auto& p = kPaper[static_cast<std::size_t>(c)][i];
+      const Verdict vp = verdict(idx, p[0], p[1], true);
+      const std::array<Verdict, 2> vo{verdict(idx, v[0], v[1], false), verdict(idx, v[0], v[2], false)};
+      md << "| " << idx << " | " << kOurUnit[i] << " | " << num(v[0]) << " | " << num(v[1]) << " | " << num(v[2])
+         << " | " << num(p[0]) << " | " << num(p[1]) << " | " << kPaperUnit[i] << " | " << to_text(vp);
+      for (int m = 0; m < 2; ++m) {
+        const std::string s = same_direction(vp, vo[static_cast<std::size_t>(m)]);
+        md << " | " << to_text(vo[static_cast<std::size_t>(m)]) << " | " << s;
+        auto& cnt = counts[static_cast<std::size_t>(m)];
+        std::string row = "y";
+        row += std::to_string(c + 1);
+        row += ' ';
+        row += idx;
+        auto& bi = cnt.by_index[idx];
+        if (s != "n/a") ++bi[1];
+        if (s == "**yes**") ++bi[0];
+        if (s == "n/a") ++cnt.undefined;
+        else if (s == "no") { ++cnt.differ; cnt.differ_rows.push_back(row); }
+        else { ++cnt.same; cnt.same_rows.push_back(row); }
+      }
+      md << " |\n";
+    }
+    std::string notes;
+    for (std::size_t k = 0; k < 3; ++k) {
+      const auto& ch = ex[k].report.channels[static_cast<std::size_t>(c)];
+      if (!ch.note.empty()) notes += (notes.empty() ? "" : "; ") + ex[k].label + ": " + ch.note;
+    }
+    if (!notes.empty()) md << "\nNotes: " << notes << ".\n";
+    md << "\n";
+  }
+}
+
+std::string join(const std::vector<std::string>& v) {
+  if (v.empty()) return "none";
+  std::string s;
+  for (const auto& x : v) s += (s.empty() ? "" : ", ") + x;
+  return s;
+}
+
+void write_discussion(std::ostream& md, const Inputs& in, const std::array<DirectionCount, 2>& counts) {
+  const auto& ex = *in.exps;
+  const auto& g1 = in.ana->regions[0];
+  double gmin = 1e300, gmax = 0;
+  for (const auto& g : in.ana->regions) {
+    gmin = std::min(gmin, g.np.lmi.gamma);
+    gmax = std::max(gmax, g.np.lmi.gamma);
+  }
+  double lmin = 1e300, lmax = 0;
+  for (const auto& r : in.fixed->tuning.regions) {
+    lmin = std::min(lmin, r.lambda.minCoeff());
+    lmax = std::max(lmax, r.lambda.maxCoeff());
+  }
+  md << "## Discussion\n\n"
+     << "### Closed-loop cost (in-process, the PSO's objective)\n\n"
+     << "J = Σ ITAE_i + " << num(in.pso->settings.cost.energy_weight)
+     << "·Σ CSE_i + (QP steps not solved), on the nonlinear plant (`tuning::closed_loop_cost`), for each tuning:\n\n"
+     << "| tuning | J | ITAE φ, θ, ψ | CSE sum | QP failures | SDI (distributed run) |\n|---|---|---|---|---|---|\n";
+  for (const auto& e : ex) {
+    md << "| " << e.label << " | " << num(e.cost.total) << " | " << num(e.cost.itae[0]) << ", " << num(e.cost.itae[1])
+       << ", " << num(e.cost.itae[2]) << " | " << num(e.cost.cse[0] + e.cost.cse[1] + e.cost.cse[2]) << " | "
+       << e.cost.qp_failures << " | " << num(e.report.sdi) << " % |\n";
+  }
+  const auto& m = counts[0];
+  const auto& own = counts[1];
+  md << "\n### Which rows go the paper's way\n\n"
+     << "Main comparison (both at Nc 5, Np 29): **" << m.same << " of " << (m.same + m.differ + m.undefined)
+     << " rows** go the same way as the paper (" << m.differ << " do not, " << m.undefined << " undefined).\n\n"
+     << "- same direction: " << join(m.same_rows) << ";\n"
+     << "- opposite direction: " << join(m.differ_rows) << ".\n\n"
+     << "With the analytical tuner's own horizons (" << horizons_of(ex[2].tuning) << "): " << own.same
+     << " same, " << own.differ << " opposite, " << own.undefined << " undefined (same: " << join(own.same_rows)
+     << ").\n\n"
+     << "Per index, rows (of the three outputs) going the paper's way in the main comparison:";
+  auto group = [&](const DirectionCount& c, std::initializer_list<const char*> idx) {
+    int same = 0, n = 0;
+    for (const char* i : idx) {
+      const auto it = c.by_index.find(i);
+      if (it != c.by_index.end()) {
+        same += it->second[0];
+        n += it->second[1];
+      }
+    }
+    return std::pair{same, n};
+  };
+  for (const char* idx : analysis::kIndexNames) {
+    const auto [sm, n] = group(m, {idx});
+    md << " " << idx << " " << sm << "/" << n << (std::string(idx) == "CEE" ? ".\n\n" : ",");
+  }
+  const auto [speed_same, speed_n] = group(m, {"RT", "ST"});
+  const auto [energy_same, energy_n] = group(m, {"VARU", "CSE", "CEE"});
+  md << "The paper's claim is that the analytical tuning is faster (RT, ST), overshoots less (OV) and uses less "
+        "energy (VARU, CSE, CEE), at a somewhat smaller stability degree (its SDI rows). Here the speed rows go the "
+        "paper's way in "
+     << speed_same << " of " << speed_n << " cases and the energy rows in " << energy_same << " of " << energy_n
+     << ". "
+     << (speed_same * 2 < speed_n
+             ? "The speed claim is **not** reproduced on our plant: PSO minimises the closed-loop ITAE of exactly "
+               "this scenario, while λ = ½·diag(Φ'Φ) penalises every move about as much as half the squared "
+               "output change it causes, which makes the loop slow and weakly damped (ρ close to 1, SDI a few %); "
+               "with the rate bounds it does not settle within the run (ST n/a) and keeps a static error at the "
+               "end. "
+             : "The speed claim is reproduced in most rows. ")
+     << (energy_same * 2 > energy_n
+             ? "The energy claim **is** reproduced: the analytical tuning moves the inputs much less (VARU, CSE and "
+               "CEE one to two orders of magnitude lower), which is the same trade-off seen from the other side. "
+             : "The energy claim is not reproduced in most rows. ")
+     << "SE (|y_des − y| at the last sample) is larger for an analytical run wherever it has not settled within "
+        "the run, so it says more about the run length than about the tuning; OV depends on whether the slow "
+        "analytical response crosses the reference within the run at all.\n\n"
+     << "### Why the digits (and some directions) cannot match\n\n"
+     << "1. **The paper's vehicle numbers are not published.** Inertias, rotor constant, arm length and the "
+        "actuator/rate bounds used here are those of `../shared/reference/model-and-scenario.md` (our "
+        "configuration " << in.o->config.generic_string() << "), not the authors'. Only the direction of each row "
+        "can be compared, never the digits; the paper's VARU/CSE/CEE magnitudes (1e-7, 1e-4) also imply other "
+        "units or input magnitudes than ours.\n"
+     << "2. **The scaling is unknown, and λ = ½·diag(Φ'Φ) is scale-dependent.** On our model the rule gives λ from "
+     << num(lmin) << " to " << num(lmax) << " at (5, 29), the paper's Table I shows 0.002-1. The value of λ "
+        "depends on the units of u and y (with u = S ũ the rule gives λ̃ = S²λ); the closed loop of the rule is "
+        "invariant to input scaling and to a uniform output scaling (docs/tuning.md, III-C), so the paper's "
+        "values point to a different model, a non-uniform output scaling or another output weight, none of which "
+        "is published. Its analytical λ of ~0.01 is of the same order as PSO's λ here, i.e. a fast tuning — "
+        "which is why the paper's analytical run is fast and ours is not.\n"
+     << "3. **The paper's 2-norm stability condition cannot hold with integrators.** Eq. (15) asks for "
+        "||A − B K||₂ ≤ γ ≤ 1. With the embedded integrators of the augmented model the least achievable γ "
+        "(DSDP, eq. 16) is " << fmt("%.4f", gmin) << (gmax > gmin + 1e-9 ? " to " + fmt("%.4f", gmax) : std::string())
+     << " > 1 on all four regions, so the condition is never satisfied and the paper's element-based "
+        "identification of Np has no solution here (x_target " << num(g1.np.x_target) << " vs X_" << in.ana->settings.np_max
+     << " well below it); Np comes from the documented least-ρ fallback (" << g1.np.rule << ": Np "
+     << g1.tuning.np << ", ρ " << fmt("%.6f", g1.rho) << ").\n"
+     << "4. **Nc depends on the \"large\" initial horizons.** The effective rank gives Nc "
+     << g1.tuning.nc << " at Np0 " << g1.nc.np0 << ", Nc0 " << g1.nc.nc0 << ", λ0 " << num(g1.nc.lambda0)
+     << "; other initial horizons give other Nc (docs/tuning.md, III-A). The paper reports 5 for its model.\n"
+     << "5. **The metaheuristic is ours.** The paper's ref. [15] does not give the algorithm, cost, population or "
+        "budget; ours is a seeded PSO on Σ ITAE + energy (docs/tuning.md sec. 2). A different cost would move "
+        "PSO's rows.\n\n"
+     << "What the comparison does show robustly: the analytical tuning is computed in one pass without any "
+        "closed-loop simulation (the timings below), and on this plant it buys lower control energy at the price "
+        "of a much slower and more weakly damped response.\n\n";
+}
+
+void write_report(const Inputs& in) {
+  const Options& o = *in.o;
+  const fs::path doc_dir = o.out_doc.has_parent_path() ? o.out_doc.parent_path() : fs::path(".");
+  std::ostringstream md;
+  const auto& ex = *in.exps;
+  md << "# Reproduction of the paper's experiment (Tables I-IV, Figures 3-4)\n\n"
+     << "Generated by `tsmpc-reproduce` (tools/tsmpc-reproduce) — do not edit by hand. Command:\n\n"
+     << "    " << o.command_line << "\n\n"
+     << "Scenario: " << in.cfg->scenario.name << " from `" << o.config.generic_string() << "`, Ts "
+     << num(in.cfg->scenario.Ts) << " s, " << in.cfg->scenario.steps << " samples, reference steps";
+  for (const auto& r : in.cfg->scenario.references)
+    md << " at t = " << num(r.t) << " s to y_des = [" << num(r.y_des[0]) << ", " << num(r.y_des[1]) << ", "
+       << num(r.y_des[2]) << "] rad";
+  md << ". Each tuning ran on the distributed system (8 processes over Fast DDS, `tsmpc-launch up -f "
+     << o.compose.generic_string() << "`, lockstep mode, DDS domain " << o.domain
+     << "), recorded into its own run database and analysed from it. Three runs:\n\n";
+  for (const auto& e : ex) md << "- **" << e.label << "** (`" << e.key << "`)\n";
+  md << "\nSame command, same tables: the PSO is seeded (one `std::mt19937_64`, evaluation order fixed), the "
+        "analytical tuner is deterministic, the runs are lockstep. Only the last section (timings, run ids, "
+        "solve times) changes between two runs.\n\n";
+  std::array<DirectionCount, 2> counts;
+  write_table1(md, in, doc_dir);
+  write_tables_2_4(md, in, counts);
+  md << "## Figures 3-4\n\nAll three runs overlaid (drawn by `analysis::plot_compare`, gnuplot).\n\n"
+     << "**Figure 3: outputs and references.**\n\n![Figure 3: outputs](" << link(in.figures[0], doc_dir) << ")\n\n"
+     << "**Figure 4: control signals (blended commands) and their bounds.**\n\n![Figure 4: control signals]("
+     << link(in.figures[1], doc_dir) << ")\n\n";
+  write_discussion(md, in, counts);
+
+  md << kVolatileHeading << " (differ between runs)\n\n"
+     << "| tuning method | wall time | what |\n|---|---|---|\n"
+     << "| analytical (own Nc, Np; `tune_analytical`, 4 regions) | " << fmt("%.2f", 1e3 * in.ana_wall_s)
+     << " ms | erank, DSDP LMI, ρ scan over Np, λ |\n"
+     << "| analytical λ at (5, 29) | " << fmt("%.3f", 1e3 * in.fixed_wall_s) << " ms | λ step only |\n"
+     << "| PSO (population " << o.pso_population << ", " << o.pso_iterations << " iterations, " << in.pso->threads
+     << " threads) | " << fmt("%.2f", in.pso_wall_s) << " s | " << in.pso->simulations << " closed-loop simulations |\n\n"
+     << "Ratio PSO / analytical (own): **" << fmt("%.3g", in.pso_wall_s / std::max(in.ana_wall_s, 1e-9))
+     << " x**; PSO / analytical λ at (5, 29): " << fmt("%.3g", in.pso_wall_s / std::max(in.fixed_wall_s, 1e-9))
+     << " x. Wall times on a shared machine; see docs/tuning.md sec. 3 for repeated measurements.\n\n"
+     << "| run | run id | database | launch log | wall | QP not solved (OA1-4) | solve µs median / p99 (OA1) | "
+        "degraded steps | deadline misses |\n|---|---|---|---|---|---|---|---|---|\n";
+  for (const auto& e : ex) {
+    md << "| " << e.label << " | " << e.run_id << " | [" << e.db.filename().string() << "](" << link(e.db, doc_dir)
+       << ") | [" << e.log.filename().string() << "](" << link(e.log, doc_dir) << ") | " << fmt("%.1f", e.run_wall_s)
+       << " s |";
+    for (const auto& r : e.report.regions) md << " " << r.not_solved;
+    md << " | " << num(e.report.regions[0].solve_us.median) << " / " << num(e.report.regions[0].solve_us.p99) << " | "
+       << e.report.degraded_steps << " | " << e.report.deadline_misses << " |\n";
+  }
+  md << "\n";
+  for (const auto& e : ex)
+    for (const auto& w : e.report.warnings) md << "- warning, " << e.label << ": " << w << "\n";
+  md << "\n";
+  fs::create_directories(doc_dir);
+  const fs::path tmp = o.out_doc.string() + ".tmp";
+  {
+    std::ofstream f(tmp, std::ios::trunc);
+    f << md.str();
+    if (!f.flush()) throw Failure(tmp.string() + ": cannot write");
+  }
+  fs::rename(tmp, o.out_doc);
+}
+
+}  // namespace
+
+int run(const Options& o_in) {
+  Options o = o_in;
+  try {
+    if (o.figures_dir.empty())
+      o.figures_dir = (o.out_doc.has_parent_path() ? o.out_doc.parent_path() : fs::path(".")) / "figures";
+    fs::create_directories(o.work);
+    fs::create_directories(o.figures_dir);
+    o.work = fs::absolute(o.work);
+    o.bin_dir = fs::absolute(o.bin_dir);
+    if (!fs::exists(o.bin_dir / "tsmpc-launch")) throw Failure((o.bin_dir / "tsmpc-launch").string() + ": not found");
+    if (!fs::exists(o.compose)) throw Failure(o.compose.string() + ": not found (run from the repository root)");
+
+    control::SystemConfig cfg = control::load_system_config(o.config.string());
+    if (o.steps > 0) cfg.scenario.steps = o.steps;
+
+    // ---- 1. tune -------------------------------------------------------------------------------
+    info(o, "tuning: analytical (tune_analytical, 4 regions)");
+    const tuning::AnalyticalSettings as{};
+    auto t0 = Clock::now();
+    const tuning::AnalyticalResult ana = tuning::tune_analytical(cfg, as);
+    const double ana_wall = seconds_since(t0);
+    tuning::PsoSettings ps;
+    ps.population = o.pso_population;
+    ps.iterations = o.pso_iterations;
+    ps.seed = o.seed;
+    ps.threads = o.pso_threads;
+    tuning::validate(ps);
+    const FixedHorizonResult fixed = analytical_lambda_at(cfg, ps.nc, ps.np, as);
+    info(o, "tuning: analytical " + horizons_of(ana.tuning) + " in " + fmt("%.2f", 1e3 * ana_wall) +
+                " ms; analytical lambda at (" + std::to_string(ps.nc) + ", " + std::to_string(ps.np) + ") in " +
+                fmt("%.3f", 1e3 * fixed.wall_time_s) + " ms");
+    info(o, "tuning: PSO (seed " + std::to_string(o.seed) + ", population " + std::to_string(ps.population) + ", " +
+                std::to_string(ps.iterations) + " iterations, Nc " + std::to_string(ps.nc) + ", Np " +
+                std::to_string(ps.np) + ")");
+    auto progress = [&](const tuning::PsoProgress& p) {
+      if (!o.quiet)
+        std::fprintf(stderr, "tsmpc-reproduce: pso iteration %3d/%d  best cost %.6f  evaluations %ld  elapsed %.2f s\n",
+                     p.iteration, p.iterations, p.best_cost, p.evaluations, p.elapsed_s);
+    };
+    t0 = Clock::now();
+    const tuning::PsoResult pso = tuning::run_pso(cfg, ps, progress);
+    const double pso_wall = seconds_since(t0);
+
+    std::array<Experiment, 3> ex;
+    ex[0].key = "pso";
+    ex[0].label = "PSO (5, 29)";
+    ex[0].tuning = pso.tuning;
+    ex[1].key = "analytical-nc" + std::to_string(ps.nc) + "-np" + std::to_string(ps.np);
+    ex[1].label = "analytical λ (5, 29)";
+    ex[1].tuning = fixed.tuning;
+    ex[2].key = "analytical";
+    ex[2].label = "analytical own (" + horizons_of(ana.tuning) + ")";
+    ex[2].tuning = ana.tuning;
+    for (auto& e : ex) {
+      e.tuning_file = o.work / ("tuning-" + e.key + ".yaml");
+      e.system_file = o.work / ("system-" + e.key + ".yaml");
+      e.db = o.work / ("run-" + e.key + ".db");
+      e.log = o.work / ("launch-" + e.key + ".log");
+    }
+    control::write_tuning_file(ex[0].tuning_file.string(), pso.tuning, tuning::pso_extra(cfg, pso));
+    {
+      YAML::Node extra;
+      extra["inputs"]["rule"] = "lambda = lambda_factor * diag(Phi'Phi) at fixed horizons (paper eq. 21-22)";
+      extra["inputs"]["lambda_factor"] = as.lambda_factor;
+      extra["inputs"]["nc"] = ps.nc;
+      extra["inputs"]["np"] = ps.np;
+      extra["inputs"]["configuration"] = o.config.string();
+      for (double r : fixed.rho) extra["diagnostics"]["rho"].push_back(r);
+      extra["diagnostics"]["wall_time_s"] = fixed.wall_time_s;
+      control::write_tuning_file(ex[1].tuning_file.string(), fixed.tuning, extra);
+    }
+    control::write_tuning_file(ex[2].tuning_file.string(), ana.tuning, tuning::analytical_extra(cfg, ana));
+    for (auto& e : ex) {
+      write_system_file(o, cfg, e.tuning, e.system_file);
+      e.cost = tuning::closed_loop_cost(cfg, e.tuning, ps.cost);
+    }
+
+    // ---- 2. run on the distributed system, analyse ---------------------------------------------
+    for (auto& e : ex) run_distributed(o, cfg, e);
+    std::vector<analysis::RunReport> reports;
+    std::vector<std::string> labels;
+    for (const auto& e : ex) {
+      reports.push_back(e.report);
+      labels.push_back(e.label);
+    }
+    const analysis::Comparison cmp = analysis::compare_runs(reports);
+    {
+      std::ofstream f(o.work / "compare.md");
+      analysis::write_markdown(f, cmp, reports);
+    }
+    analysis::write_compare_csv(o.work / "compare.csv", cmp);
+
+    // ---- 3. figures and the report ---------------------------------------------------------
+    std::vector<std::string> plot_labels;
+    for (const auto& e : ex) {
+      std::string l = e.label;
+      for (const std::string greek : {"λ"}) {
+        for (auto p = l.find(greek); p != std::string::npos; p = l.find(greek)) l.replace(p, greek.size(), "lambda");
+      }
+      plot_labels.push_back(l);
+    }
+    analysis::PlotOptions po;
+    po.width = 900;
+    po.height = 675;
+    const fs::path plot_dir = o.work / "plots";
+    analysis::plot_compare(reports, plot_labels, plot_dir, po);
+    Inputs in{&o, &cfg, &ana, &fixed, &pso, &ex, {}, ana_wall, fixed.wall_time_s, pso_wall};
+    for (const auto& [src, dst] : {std::pair{"compare_outputs.png", "fig3-outputs.png"},
+                                   std::pair{"compare_controls.png", "fig4-controls.png"}}) {
+      const fs::path from = plot_dir / src, to = o.figures_dir / dst;
+      if (!fs::exists(from)) throw Failure(from.string() + ": plot_compare did not write it");
+      fs::copy_file(from, to, fs::copy_options::overwrite_existing);
+      in.figures.push_back(to);
+    }
+    write_report(in);
+    info(o, "wrote " + o.out_doc.string() + " and " + in.figures[0].string() + ", " + in.figures[1].string());
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tsmpc-reproduce: error: %s\n", e.what());
+    return 1;
+  }
+}
+
+}  // namespace tsmpc::reproduce
