@@ -1,6 +1,10 @@
 #include "process.hpp"
 
 #include <fcntl.h>
+#include <sys/stat.h>
+
+#include <cerrno>
+#include <cstdlib>
 #include <poll.h>
 #include <signal.h>
 #include <sys/syscall.h>
@@ -11,6 +15,7 @@
 #include <functional>
 #include <sstream>
 #include <stdexcept>
+#include <vector>
 
 namespace tsmpc::test {
 
@@ -67,8 +72,58 @@ void Process::terminate(std::chrono::milliseconds grace) {
   wait(std::chrono::milliseconds(10000));
 }
 
+namespace {
+// Claims are removed when the test process exits normally (a crashed test leaves a stale claim,
+// which the next claimant detects by its dead pid).
+void release_at_exit(const std::string& path) {
+  static std::vector<std::string> claims;
+  static const bool registered = [] {
+    std::atexit([] {
+      for (const auto& c : claims) ::unlink(c.c_str());
+    });
+    return true;
+  }();
+  (void)registered;
+  claims.push_back(path);
+}
+}  // namespace
+
+// A hash alone collides (15 tests in 131 ids: ~55 % chance of a pair), and two tests on one
+// domain see each other's samples. So the hash is only where the search starts: the id is
+// claimed with an exclusive lock file naming the owner's pid and test; a file whose pid is gone
+// is stale (ctest runs each test in its own process, so a claim lives as long as its test).
 int domain_for(const std::string& test_name) {
-  return 100 + static_cast<int>(std::hash<std::string>{}(test_name) % 131);
+  constexpr int kFirst = 100, kCount = 131;
+  const std::string dir = "/tmp/tsmpc-test-domains";
+  ::mkdir(dir.c_str(), 0777);
+  const std::string me = std::to_string(::getpid()) + " " + test_name;
+  const int start = static_cast<int>(std::hash<std::string>{}(test_name) % kCount);
+  for (int i = 0; i < kCount; ++i) {
+    const int id = kFirst + (start + i) % kCount;
+    const std::string path = dir + "/" + std::to_string(id);
+    for (int tries = 0; tries < 3; ++tries) {  // a stale claim is removed, then retried
+      const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL, 0644);
+      if (fd >= 0) {
+        const bool ok = ::write(fd, me.data(), me.size()) == static_cast<ssize_t>(me.size());
+        ::close(fd);
+        if (ok) {
+          release_at_exit(path);
+          return id;
+        }
+        ::unlink(path.c_str());
+        continue;
+      }
+      const std::string owner = read_file(path);
+      if (owner == me) return id;  // the same test asking again
+      const long pid = std::atol(owner.c_str());
+      if (pid <= 0 || (::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH)) {
+        ::unlink(path.c_str());  // stale (its test has ended) or half-written
+        continue;
+      }
+      break;  // held by a live test: next id
+    }
+  }
+  throw std::runtime_error("domain_for: no free DDS domain id in [100, 230]");
 }
 
 void clean_shm() {

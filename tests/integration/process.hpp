@@ -34,7 +34,8 @@ class Process {
   std::optional<int> status_;
 };
 
-// Unique DDS domain of a test (hash of its full name), in [100, 230].
+// A DDS domain id in [100, 230] that no other running test holds (claimed with a lock file
+// in /tmp/tsmpc-test-domains; the hash of the test's name is only the first candidate).
 int domain_for(const std::string& test_name);
 
 // Removes the Fast DDS shared-memory files no live process holds (`fastdds shm clean`: it only
