@@ -493,6 +493,26 @@ void write_discussion(std::ostream& md, const Inputs& in, const std::array<Direc
     const auto [sm, n] = group(m, {idx});
     md << " " << idx << " " << sm << "/" << n << (std::string(idx) == "CEE" ? ".\n\n" : ",");
   }
+  // Ranges the prose quotes, from the main comparison (PSO = ex[0], analytical at (5, 29) = ex[1]).
+  double ov_ana_min = 1e300, ov_ana_max = 0, ov_pso_max = 0, ratio_min = 1e300, ratio_max = 0;
+  for (std::size_t c = 0; c < 3; ++c) {
+    ov_ana_min = std::min(ov_ana_min, ex[1].report.channels[c].ov);
+    ov_ana_max = std::max(ov_ana_max, ex[1].report.channels[c].ov);
+    ov_pso_max = std::max(ov_pso_max, ex[0].report.channels[c].ov);
+    for (const char* idx : {"VARU", "CSE", "CEE"}) {
+      const double r = analysis::index_value(ex[0].report.channels[c], idx) /
+                       analysis::index_value(ex[1].report.channels[c], idx);
+      if (std::isfinite(r)) {
+        ratio_min = std::min(ratio_min, r);
+        ratio_max = std::max(ratio_max, r);
+      }
+    }
+  }
+  double lpso_min = 1e300, lpso_max = 0;
+  for (const auto& r : ex[0].tuning.regions) {
+    lpso_min = std::min(lpso_min, r.lambda.minCoeff());
+    lpso_max = std::max(lpso_max, r.lambda.maxCoeff());
+  }
   const auto [speed_same, speed_n] = group(m, {"RT", "ST"});
   const auto [energy_same, energy_n] = group(m, {"VARU", "CSE", "CEE"});
   md << "The paper's claim is that the analytical tuning is faster (RT, ST), overshoots less (OV) and uses less "
@@ -504,16 +524,21 @@ void write_discussion(std::ostream& md, const Inputs& in, const std::array<Direc
              ? "The speed claim is **not** reproduced on our plant: PSO minimises the closed-loop ITAE of exactly "
                "this scenario, while λ = ½·diag(Φ'Φ) penalises every move about as much as half the squared "
                "output change it causes, which makes the loop slow and weakly damped (ρ close to 1, SDI a few %); "
-               "with the rate bounds it does not settle within the run (ST n/a) and keeps a static error at the "
-               "end. "
+               "under the rate bounds it settles late or not at all within the run (ST n/a) and still has a "
+               "static error at the last sample. "
              : "The speed claim is reproduced in most rows. ")
      << (energy_same * 2 > energy_n
-             ? "The energy claim **is** reproduced: the analytical tuning moves the inputs much less (VARU, CSE and "
-               "CEE one to two orders of magnitude lower), which is the same trade-off seen from the other side. "
-             : "The energy claim is not reproduced in most rows. ")
-     << "SE (|y_des − y| at the last sample) is larger for an analytical run wherever it has not settled within "
-        "the run, so it says more about the run length than about the tuning; OV depends on whether the slow "
-        "analytical response crosses the reference within the run at all.\n\n"
+             ? "The energy claim **is** reproduced: the analytical tuning moves the inputs much less (PSO's VARU, "
+               "CSE and CEE are " + fmt("%.3g", ratio_min) + " to " + fmt("%.3g", ratio_max) +
+                   " times the analytical ones), the same trade-off seen from the other side. "
+             : std::string("The energy claim is not reproduced in most rows. "))
+     << "Overshoot: the analytical (5, 29) run overshoots " << num(ov_ana_min) << "-" << num(ov_ana_max)
+     << " % against at most " << num(ov_pso_max)
+     << " % for PSO (lightly damped poles under the rate bounds), so the paper's \"less overshoot\" is "
+        "reversed here. SE (|y_des − y| at the last sample) is larger for an analytical run wherever it has not "
+        "converged within the run, so it says more about the run length than about the tuning. SDI (one value per "
+        "run, repeated in the three tables): the analytical tuning has the smaller stability degree in both the "
+        "paper and here; the y2 row differs only because the paper prints equal SDI there.\n\n"
      << "### Why the digits (and some directions) cannot match\n\n"
      << "1. **The paper's vehicle numbers are not published.** Inertias, rotor constant, arm length and the "
         "actuator/rate bounds used here are those of `../shared/reference/model-and-scenario.md` (our "
@@ -525,8 +550,10 @@ void write_discussion(std::ostream& md, const Inputs& in, const std::array<Direc
         "depends on the units of u and y (with u = S ũ the rule gives λ̃ = S²λ); the closed loop of the rule is "
         "invariant to input scaling and to a uniform output scaling (docs/tuning.md, III-C), so the paper's "
         "values point to a different model, a non-uniform output scaling or another output weight, none of which "
-        "is published. Its analytical λ of ~0.01 is of the same order as PSO's λ here, i.e. a fast tuning — "
-        "which is why the paper's analytical run is fast and ours is not.\n"
+        "is published. Its analytical λ (0.002-1) lie inside the range PSO finds here ("
+     << num(lpso_min) << "-" << num(lpso_max)
+     << "), i.e. they are a fast tuning on a plant like ours, which is consistent with the paper's analytical "
+        "run being fast while ours, at λ ~ 1e4-1e5, is not.\n"
      << "3. **The paper's 2-norm stability condition cannot hold with integrators.** Eq. (15) asks for "
         "||A − B K||₂ ≤ γ ≤ 1. With the embedded integrators of the augmented model the least achievable γ "
         "(DSDP, eq. 16) is " << fmt("%.4f", gmin) << (gmax > gmin + 1e-9 ? " to " + fmt("%.4f", gmax) : std::string())
