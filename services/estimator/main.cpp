@@ -1,5 +1,6 @@
 // tsmpc-estimator: premises and memberships of every plant state (common/control memberships()).
 #include <cstdio>
+#include <vector>
 
 #include "service_util.hpp"
 
@@ -53,32 +54,51 @@ int main(int argc, char** argv) {
     w.attach(states.condition());
     w.attach(events.condition());
     StepTracker steps(ctx.mode());
-    uint64_t published = 0;
+    uint64_t published = 0, write_failures = 0, skipped = 0;
+    const bool realtime = ctx.mode() == Mode::realtime;
     while (!sig.requested()) {
       w.wait_forever();
+      // Lockstep: every state in order. Realtime: only the newest state is worth an answer (an
+      // older one's period is over); the skipped ones are counted.
+      std::vector<msg::PlantState> todo;
       msg::PlantState s;
       while (states.take(s)) {
         if (auto bad = tdds::invalid(s)) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
         if (auto bad = steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
         if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
-        const control::Memberships m = control::memberships(cfg.premises, to_vec<6>(s.x()));
+        if (realtime && !todo.empty()) {
+          ++skipped;
+          todo.back() = s;
+        } else {
+          todo.push_back(s);
+        }
+      }
+      for (const msg::PlantState& st : todo) {
+        const control::Memberships m = control::memberships(cfg.premises, to_vec<6>(st.x()));
         msg::Membership mm;
-        mm.run_id(s.run_id());
-        mm.step(s.step());
+        mm.run_id(st.run_id());
+        mm.step(st.step());
         mm.theta(m.theta);
         mm.mu(m.mu);
         mm.outside(m.outside());
-        out.write(mm);
-        ++published;
+        if (!out.write(mm)) {
+          ++write_failures;
+          if (write_failures <= 20 || write_failures % 1000 == 0)
+            ctx.log().error("step {}: Membership write() failed [{} failures]", st.step(), write_failures);
+          ctx.event(msg::RunEventKind::EVENT_FAULT, st.step(), "membership write() failed");
+        } else {
+          ++published;
+        }
         if (m.outside())
-          ctx.event(msg::RunEventKind::EVENT_OUTSIDE_REGION, s.step(),
+          ctx.event(msg::RunEventKind::EVENT_OUTSIDE_REGION, st.step(),
                     "premises outside their bounds (clamped): theta = [" + std::to_string(m.theta[0]) + ", " +
                         std::to_string(m.theta[1]) + "]");
       }
+      todo.clear();
       if (events.poll() && o.exit_on_stop) break;
     }
-    ctx.log().info("stopping: {} memberships published, {} refused, {} step gaps", published, ctx.refused(),
-                   steps.gaps());
+    ctx.log().info("stopping: {} memberships published, {} write failures, {} stale states skipped (realtime), "
+                   "{} refused, {} step gaps", published, write_failures, skipped, ctx.refused(), steps.gaps());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return 0;

@@ -1,9 +1,14 @@
 // tsmpc-plant: owns the scenario and the run id; integrates the nonlinear plant with the core's
 // CVODE plant over each sample with the received command held, and publishes the plant state.
 // Lockstep: publish x(k), wait for u(k), integrate. Realtime: a wall-clock timer with period
-// --period; at each tick the latest command is applied (held if u(k) did not arrive in time).
+// --period, which must equal the scenario's Ts (the controllers are discretised at Ts; a
+// different period would be a model mismatch, so it is refused): state k is published at tick k
+// (t_start + k P); u(k) is applied as soon as it arrives, and if it has not arrived by tick k+1
+// the latest command received is held (counted, deadline_miss event). Each tick integrates P of
+// simulated time, i.e. the plant runs in real time. The plant never blocks on a missing command.
 #include <unistd.h>
 
+#include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <nlohmann/json.hpp>
@@ -75,6 +80,18 @@ int main(int argc, char** argv) {
     if (ctx.period().count() == 0) ctx.set_period(seconds(sc.Ts));
     ctx.set_run_id(run_id);
     const bool realtime = ctx.mode() == Mode::realtime;
+    if (realtime) {
+      const double period_s = std::chrono::duration<double>(ctx.period()).count();
+      if (std::abs(period_s - sc.Ts) > 1e-9 * std::max(1.0, sc.Ts)) {
+        std::fprintf(stderr,
+                     "tsmpc-plant: error: realtime --period %g s differs from the scenario's Ts %g s (%s): the "
+                     "controllers are discretised at Ts, so the plant integrates exactly one Ts per wall-clock tick. "
+                     "Use a system configuration whose scenario.Ts is the period (e.g. "
+                     "deploy/config/paper-step-1ms.yaml for 1 ms) or omit --period.\n",
+                     period_s, sc.Ts, system_path.c_str());
+        return 2;
+      }
+    }
     auto part = ctx.participant();
     tdds::Writer<msg::PlantState> out(part, tdds::qos::plant_state_writer(ctx.mode(), ctx.period()));
     tdds::Reader<msg::Command> cmds(part, tdds::qos::command_reader(ctx.mode(), ctx.period()));
@@ -100,7 +117,7 @@ int main(int argc, char** argv) {
       cjs = cj.dump();
     }
     info.config_json(cjs);
-    info_w.write(info);
+    if (!info_w.write(info)) throw std::runtime_error("cannot publish RunInfo (write failed)");
 
     const auto expected = split(wait_for);
     ctx.log().info("run {}: '{}' {} steps, Ts {} s, mode {}{}, domain {}; waiting for {} services", run_id, sc.name, n,
@@ -133,29 +150,44 @@ int main(int argc, char** argv) {
     tdds::Waiter w;
     w.attach(sig.guard());
     w.attach(cmds.condition());
+    tdds::Waiter tick_w;  // realtime: the wait for the next tick (commands stay queued meanwhile)
+    tick_w.attach(sig.guard());
 
     control::Vec6 x = sc.x0, x_prev = sc.x0;
     control::Vec3 u_prev = sc.u_prev0;
-    control::Vec3 u_latest = sc.u_prev0;
-    uint64_t late = 0, missed = 0, degraded = 0;
+    control::Vec3 u_latest = sc.u_prev0;            // realtime: newest command received (any step)
+    std::optional<uint32_t> latest_step;            // its step
+    uint64_t late = 0, missed = 0, degraded = 0, write_failures = 0, overruns = 0, on_time = 0;
+    const auto period = std::chrono::duration_cast<Clock::duration>(ctx.period());
     const auto t_start = Clock::now();
-    auto next_tick = t_start;
     int k = 0;
     bool fault = false;
     msg::PlantState s;
     s.run_id(run_id);
+    auto write_failed = [&](uint32_t step) {
+      ++write_failures;
+      if (write_failures <= 20 || write_failures % 1000 == 0)
+        ctx.log().error("step {}: PlantState write() failed [{} failures]", step, write_failures);
+      ctx.event(msg::RunEventKind::EVENT_FAULT, step, "plant_state write() failed");
+    };
     for (; k < n && !sig.requested(); ++k) {
+      const auto tick = t_start + k * period;  // state k is due at tick k
+      if (realtime) {
+        // Integration of step k-1 is done: wait (never busy) for the tick of state k.
+        while (!sig.requested() && Clock::now() < tick) tick_w.wait(tick - Clock::now());
+        if (sig.requested()) break;
+        if (Clock::now() > tick + period / 2) ++overruns;  // state published more than P/2 late
+      }
       s.step(static_cast<uint32_t>(k));
       s.t(k * sc.Ts);
       s.x(to_arr<6>(x));
       s.x_prev(to_arr<6>(x_prev));
       s.u_prev(to_arr<3>(u_prev));
       s.y_des(to_arr<3>(sc.reference_at(k)));
-      out.write(s);
+      if (!out.write(s)) write_failed(static_cast<uint32_t>(k));
 
-      // Wait for u(k): lockstep until it comes (bounded), realtime until the next tick.
-      next_tick += std::chrono::duration_cast<Clock::duration>(ctx.period());
-      const auto limit = realtime ? next_tick : Clock::now() + seconds(step_timeout_s);
+      // Wait for u(k): lockstep until it comes (bounded), realtime until tick k+1.
+      const auto limit = realtime ? tick + period : Clock::now() + seconds(step_timeout_s);
       std::optional<control::Vec3> u_k;
       while (!sig.requested()) {
         msg::Command c;
@@ -164,17 +196,24 @@ int main(int argc, char** argv) {
           if (c.run_id().to_string() != run_id) { ctx.refuse(tdds::topic::command, c.step(), "run id '" + c.run_id().to_string() + "' is not " + run_id); continue; }
           if (c.step() != static_cast<uint32_t>(k)) {
             if (realtime && c.step() < static_cast<uint32_t>(k)) {
+              // Late: its period is over, but it is newer than what we hold: it becomes the
+              // latest command (held if u(k) does not arrive in time).
               ++late;
               ctx.event(msg::RunEventKind::EVENT_LATE_SAMPLE, c.step(), "command arrived after its period");
+              if (!latest_step || c.step() > *latest_step) {
+                latest_step = c.step();
+                u_latest = to_vec<3>(c.u());
+              }
             } else {
               ctx.refuse(tdds::topic::command, c.step(), "step " + std::to_string(c.step()) + " != expected " + std::to_string(k));
             }
             continue;
           }
+          if (u_k) { ctx.refuse(tdds::topic::command, c.step(), "duplicate command"); continue; }
           if (c.degraded()) ++degraded;
           u_k = to_vec<3>(c.u());
         }
-        if (u_k && !realtime) break;
+        if (u_k) break;  // both modes: apply u(k) as soon as it is here
         const auto now = Clock::now();
         if (now >= limit) break;
         w.wait(limit - now);
@@ -189,24 +228,32 @@ int main(int argc, char** argv) {
         }
         ++missed;
         if (missed <= 20 || missed % 1000 == 0)
-          ctx.log().warn("step {}: command missed its period, holding the latest [{} missed]", k, missed);
+          ctx.log().warn("step {}: command missed its period, holding the latest (step {}) [{} missed]", k,
+                         latest_step ? std::to_string(*latest_step) : std::string("none"), missed);
         ctx.event(msg::RunEventKind::EVENT_DEADLINE_MISS, static_cast<uint32_t>(k),
                   "command u(k) not received within the period; latest command held");
+      } else {
+        ++on_time;
+        latest_step = static_cast<uint32_t>(k);
+        u_latest = *u_k;
       }
       const control::Vec3 u = u_k ? *u_k : u_latest;
-      u_latest = u;
       x_prev = x;
-      x = plant.advance(x, u, sc.Ts);
+      x = plant.advance(x, u, sc.Ts);  // realtime: Ts == period, one tick of real time
       u_prev = u;
     }
     const double wall = std::chrono::duration<double>(Clock::now() - t_start).count();
     nlohmann::json fin = {{"steps", k}, {"wall_s", wall}, {"steps_per_s", wall > 0 ? k / wall : 0.0},
                           {"final_state", std::vector<double>(x.data(), x.data() + 6)},
                           {"late_commands", late}, {"missed_commands", missed}, {"degraded_commands", degraded},
+                          {"on_time_commands", on_time}, {"overruns", overruns}, {"write_failures", write_failures},
+                          {"states_published", k}, {"period_s", info.period()},
                           {"refused", ctx.refused()}, {"fault", fault}, {"interrupted", sig.requested()}};
     ctx.event(msg::RunEventKind::EVENT_STOP, static_cast<uint32_t>(k), fin.dump());
-    ctx.log().info("run {} ended after {} steps in {:.3f} s ({:.0f} steps/s); missed {}, late {}, degraded {}, refused {}",
-                   run_id, k, wall, wall > 0 ? k / wall : 0.0, missed, late, degraded, ctx.refused());
+    ctx.log().info("run {} ended after {} steps in {:.3f} s ({:.0f} steps/s); missed {}, late {}, degraded {}, "
+                   "overruns {}, write failures {}, refused {}",
+                   run_id, k, wall, wall > 0 ? k / wall : 0.0, missed, late, degraded, overruns, write_failures,
+                   ctx.refused());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return fault ? 4 : 0;

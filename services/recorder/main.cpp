@@ -1,11 +1,18 @@
 // tsmpc-recorder: subscribes to every topic and writes the run to SQLite through the recording
 // library (recording::RunWriter: push() only enqueues, a background thread commits batches), so
-// the DDS threads and the loop are never slowed down by the database.
+// the DDS threads and the loop are never slowed down by the database. It takes samples in
+// batches (at most one wake-up per --batch-ms, the samples wait in the KEEP_ALL reader
+// histories meanwhile): waking for each of the ~7 samples of a step cost the loop CPU on 2 cores.
+// After the plant's stop event it drains until it holds every sample up to the announced step
+// count, every loop writer is gone (nothing more can come) or the drain timeout, and reports
+// completeness. End-of-run summary with common/metrics.
+#include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
 #include "service_util.hpp"
 
+#include "metrics/indexes.hpp"
 #include "recording/run_db.hpp"
 
 namespace tdds = tsmpc::dds;
@@ -16,6 +23,52 @@ using namespace tsmpc::svc;
 namespace fdds = eprosima::fastdds::dds;
 using Clock = std::chrono::steady_clock;
 
+namespace {
+
+// Final tracking error, rise/settling time and overshoot per axis (over the last reference
+// segment) and the QP solve time median/p99, all from common/metrics.
+void log_summary(spdlog::logger& log, const std::vector<std::array<double, 3>>& y,
+                 const std::vector<std::array<double, 3>>& ydes, std::vector<double> solve_us, double Ts,
+                 uint64_t n_state) {
+  if (y.empty() || n_state == 0) return;
+  const char* axis[3] = {"phi", "theta", "psi"};
+  const std::size_t last = y.size() - 1;
+  std::string err;
+  for (int i = 0; i < 3; ++i) err += fmt::format(" {} {:.3e}", axis[i], ydes[last][i] - y[last][i]);
+  log.info("final tracking error (y_des - y at step {}):{} rad", last, err);
+  for (int i = 0; i < 3; ++i) {
+    // Last reference segment: from the last change of y_des_i; indexes need every step of it.
+    std::size_t from = last;
+    while (from > 0 && ydes[from - 1][i] == ydes[last][i]) --from;
+    std::vector<double> seg;
+    bool gap = false;
+    for (std::size_t k = from; k <= last; ++k) {
+      gap = gap || std::isnan(y[k][i]);
+      seg.push_back(y[k][i]);
+    }
+    const double y0 = from > 0 && !std::isnan(y[from - 1][i]) ? y[from - 1][i] : seg.front();
+    if (gap || seg.size() < 2 || !(Ts > 0) || ydes[last][i] == y0) {
+      log.info("{}: step indexes not computed ({})", axis[i], gap ? "missing states" : "no step in the segment");
+      continue;
+    }
+    try {
+      const auto si = tsmpc::metrics::step_indexes(seg, Ts, y0, ydes[last][i]);
+      log.info("{}: RT {:.3f} s{}, ST {:.3f} s{}, OV {:.2f} %, static error {:.3e} (step at {:.3f} s)", axis[i],
+               si.rise_time, si.rose ? "" : " (never rose)", si.settling_time, si.settled ? "" : " (not settled)",
+               si.overshoot_pct, si.static_error, static_cast<double>(from) * Ts);
+    } catch (const std::exception& e) {
+      log.info("{}: step indexes not computed ({})", axis[i], e.what());
+    }
+  }
+  if (!solve_us.empty()) {
+    const auto sm = tsmpc::metrics::summarize(solve_us);
+    log.info("QP solve time: median {:.1f} us, p99 {:.1f} us, max {:.1f} us over {} solves", sm.median, sm.p99, sm.max,
+             sm.n);
+  }
+}
+
+}  // namespace
+
 int main(int argc, char** argv) {
   tdds::ShutdownSignal sig;
   CLI::App app{"tsmpc-recorder: records every topic of a run into a SQLite run database"};
@@ -24,12 +77,16 @@ int main(int argc, char** argv) {
   std::string db_path = "tsmpc-runs.db";
   int expect_workers = 4;
   double drain_s = 5.0;
+  int batch_ms = 10;
   app.add_option("--db", db_path, "Run database (SQLite, created if missing; runs are appended)")->capture_default_str();
   app.add_option("--expect-workers", expect_workers, "LocalControl writers to wait for at start-up")
       ->check(CLI::Range(0, 64))
       ->capture_default_str();
   app.add_option("--drain-timeout", drain_s, "Seconds to wait for the last samples after the stop event")
       ->check(CLI::Range(0.0, 600.0))
+      ->capture_default_str();
+  app.add_option("--batch-ms", batch_ms, "Take samples at most once per this many ms (0 = on every sample)")
+      ->check(CLI::Range(0, 1000))
       ->capture_default_str();
   tdds::parse_or_exit(app, argc, argv);
 
@@ -90,10 +147,16 @@ int main(int argc, char** argv) {
                     &configs.condition(), &events.condition()})
       w.attach(*c);
 
+    tdds::Waiter pause;  // batching: only the shutdown guard
+    pause.attach(sig.guard());
+    // Summary inputs (one concept, one place: common/metrics).
+    std::vector<std::array<double, 3>> y_by_step, ydes_by_step;  // index = step
+    std::vector<double> solve_us;
     uint64_t n_state = 0, n_mem = 0, n_local = 0, n_cmd = 0, n_event = 0;
     int64_t last_step = -1;
     std::optional<uint32_t> stop_steps;
     std::optional<Clock::time_point> drain_until;
+    bool drained_after_gone = false;
     const std::string& run = ri.run_id;
     auto own_run = [&](const std::string& id, const char* topic, uint32_t step) {
       if (id == run) return true;
@@ -106,7 +169,7 @@ int main(int argc, char** argv) {
 
     for (;;) {
       if (drain_until)
-        w.wait(*drain_until - Clock::now());
+        w.wait(std::min<Clock::duration>(*drain_until - Clock::now(), std::chrono::milliseconds(50)));
       else
         w.wait_forever();
       if (sig.requested()) break;
@@ -124,6 +187,14 @@ int main(int argc, char** argv) {
         db.push(r);
         ++n_state;
         last_step = std::max<int64_t>(last_step, s.step());
+        if (s.step() < 10000000) {
+          if (y_by_step.size() <= s.step()) {
+            y_by_step.resize(s.step() + 1, {NAN, NAN, NAN});
+            ydes_by_step.resize(s.step() + 1, {NAN, NAN, NAN});
+          }
+          y_by_step[s.step()] = {s.x()[0], s.x()[2], s.x()[4]};
+          ydes_by_step[s.step()] = s.y_des();
+        }
       }
       msg::Membership m;
       while (mems.take(m)) {
@@ -153,6 +224,7 @@ int main(int argc, char** argv) {
         r.solve_us = l.solve_us();
         db.push(r);
         ++n_local;
+        solve_us.push_back(l.solve_us());
       }
       msg::Command c;
       while (cmds.take(c)) {
@@ -201,16 +273,33 @@ int main(int argc, char** argv) {
       }
       if (stop_steps) {
         const uint64_t k = *stop_steps;
-        const bool complete = n_state >= k && n_mem >= k && n_cmd >= k &&
-                              (mode == Mode::realtime || n_local >= k * static_cast<uint64_t>(expect_workers));
-        if (complete || (mode == Mode::realtime) || Clock::now() >= *drain_until) {
-          if (!complete && mode == Mode::lockstep)
-            ctx.log().warn("drain timeout: states {}/{}, memberships {}/{}, local {}/{}, commands {}/{}", n_state, k,
-                           n_mem, k, n_local, k * expect_workers, n_cmd, k);
-          if (complete || mode == Mode::realtime) break;
+        const bool complete = n_state >= k && n_mem >= k && n_cmd >= k && n_local >= k * static_cast<uint64_t>(expect_workers);
+        // Every loop writer gone (the services exit after the stop, once their samples are
+        // acked): what is not in our histories now will never come.
+        const bool writers_gone = states.matched() == 0 && mems.matched() == 0 && locals.matched() == 0 &&
+                                  cmds.matched() == 0;
+        if (complete || Clock::now() >= *drain_until || (writers_gone && drained_after_gone)) {
+          recording::EventRow r;
+          r.step = static_cast<uint32_t>(k);
+          r.source = "recorder";
+          r.kind = complete ? "recording_complete" : "recording_incomplete";
+          r.text = nlohmann::json({{"steps", k}, {"states", n_state}, {"memberships", n_mem}, {"local_controls", n_local},
+                                   {"commands", n_cmd}, {"expected_local_controls", k * expect_workers},
+                                   {"reason", complete ? "complete" : writers_gone ? "writers gone" : "drain timeout"}})
+                       .dump();
+          db.push(r);
+          if (complete)
+            ctx.log().info("drained: every sample of the {} steps recorded", k);
+          else
+            ctx.log().warn("recording incomplete ({}): states {}/{}, memberships {}/{}, local {}/{}, commands {}/{}",
+                           writers_gone ? "every loop writer is gone" : "drain timeout", n_state, k, n_mem, k, n_local,
+                           k * expect_workers, n_cmd, k);
           break;
         }
+        drained_after_gone = writers_gone;  // one more take after they left, then stop
+        if (writers_gone) continue;
       }
+      if (batch_ms > 0 && !stop_steps) pause.wait(std::chrono::milliseconds(batch_ms));
     }
     const bool ended = stop_steps.has_value();
     if (ended) db.end_run();  // marks complete with ended_at, waits for the commit
@@ -219,6 +308,7 @@ int main(int argc, char** argv) {
                    "{} rows committed in {} batches, {} failed{}",
                    ended ? "recorded" : "interrupted", run, n_state, n_mem, n_local, n_cmd, n_event, st.rows_committed,
                    st.batches, st.rows_failed, st.rows_failed ? " (" + db.last_error() + ")" : std::string());
+    if (ended) log_summary(ctx.log(), y_by_step, ydes_by_step, solve_us, info->ts(), n_state);
     ctx.flush();
     return 0;
   } catch (const std::exception& e) {

@@ -72,10 +72,10 @@ class System : public ::testing::Test {
       return a;
     };
     start("recorder", with({"--db", db_}));
-    start("estimator", with({"--system", kSystem}));
-    for (int r = 1; r <= 4; ++r) start("mpc-worker-" + std::to_string(r), with({"--system", kSystem, "--region", std::to_string(r)}));
-    start("blender", with({"--system", kSystem}));
-    auto pa = with({"--system", kSystem});
+    start("estimator", with({"--system", system_}));
+    for (int r = 1; r <= 4; ++r) start("mpc-worker-" + std::to_string(r), with({"--system", system_, "--region", std::to_string(r)}));
+    start("blender", with({"--system", system_}));
+    auto pa = with({"--system", system_});
     pa.insert(pa.end(), plant_extra.begin(), plant_extra.end());
     start("plant", pa);
   }
@@ -90,6 +90,18 @@ class System : public ::testing::Test {
     return runs.empty() ? std::string() : runs.front().run_id;
   }
 
+  // The default scenario with another Ts (realtime needs --period == Ts): written to the test dir.
+  std::string system_with_ts(const std::string& ts) {
+    std::string text = tsmpc::test::read_file(kSystem);
+    const auto pos = text.find("Ts: 0.1\n");
+    if (pos == std::string::npos) throw std::runtime_error("paper-step.yaml has no 'Ts: 0.1'");
+    text.replace(pos, 8, "Ts: " + ts + "\n");
+    const std::string path = dir_ + "/system-ts-" + ts + ".yaml";
+    std::ofstream(path) << text;
+    return path;
+  }
+
+  std::string system_ = kSystem;
   std::string name_, dir_, db_;
   int domain_ = 0;
   std::vector<std::unique_ptr<Process>> procs_;
@@ -260,6 +272,7 @@ TEST_F(System, BadMessagesAreRefusedAndRecorded) {
 
 TEST_F(System, RealtimeWithStoppedWorkerDegradesAndKeepsCommanding) {
   const int steps = 400;  // 4 s at 10 ms
+  system_ = system_with_ts("0.01");  // realtime: the period is the scenario's Ts
   start_system("realtime", 0.01, {"--steps", std::to_string(steps)});
   auto part = tdds::Participant::create(domain_, "observer");
   tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, std::chrono::milliseconds(10)));
@@ -312,4 +325,18 @@ TEST_F(System, RealtimeWithStoppedWorkerDegradesAndKeepsCommanding) {
   const auto pos = stop_text.find("\"missed_commands\":");
   ASSERT_NE(pos, std::string::npos) << stop_text;
   EXPECT_EQ(std::stoi(stop_text.substr(pos + 18)), plant_misses_events);
+}
+
+TEST_F(System, RealtimePeriodOtherThanTsIsRefused) {
+  // The controllers are discretised at the scenario's Ts: a realtime period that differs is a
+  // model mismatch, refused with exit 2 and a message naming both and the way out.
+  auto args = common("realtime", 0.001);
+  args.insert(args.begin(), {"--system", kSystem, "--wait-for", "", "--expect-readers", "0"});
+  auto& p = start("plant", args);
+  auto rc = p.wait(30s);
+  ASSERT_TRUE(rc.has_value());
+  EXPECT_EQ(*rc, 2);
+  const std::string log = tsmpc::test::read_file(p.log_file());
+  EXPECT_NE(log.find("differs from the scenario's Ts"), std::string::npos) << log;
+  EXPECT_NE(log.find("paper-step-1ms.yaml"), std::string::npos) << log;
 }

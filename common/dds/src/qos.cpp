@@ -28,8 +28,10 @@ namespace {
 constexpr int kLockstepMaxSamples = 2048;
 constexpr int kMaxInstances = 256;  // LocalControl key is an octet
 // Realtime: only the latest value is useful; RELIABLE (repair a lost fragment within the period)
-// with a short KEEP_LAST so a stalled reader never blocks a writer.
-constexpr int kRealtimeDepth = 4;
+// with KEEP_LAST so a stalled reader never blocks a writer. Depth 32: at a 1 ms period a process
+// descheduled for a few ms (2 cores, 8 processes) lost states with depth 4, and a blender that
+// never saw state k could not close step k; 32 periods of history cost nothing (bounded samples).
+constexpr int kRealtimeDepth = 32;
 constexpr int kRecorderMaxSamples = 100000;
 
 template <class Q>

@@ -69,7 +69,11 @@ void ServiceContext::event(tsmpc::msg::RunEventKind kind, uint32_t step, const s
   e.kind(kind);
   e.source(name_.substr(0, 32));
   e.text(text.substr(0, 512));
-  events_->write(e);
+  if (!events_->write(e)) {  // cannot be published as an event itself: logged and counted
+    const uint64_t n = ++event_write_failures_;
+    if (n <= 20 || n % 1000 == 0)
+      log_->error("RunEvent write() failed ({} at step {}) [{} failures]", to_string(kind), step, n);
+  }
 }
 
 void ServiceContext::refuse(const char* topic_name, uint32_t step, const std::string& reason) {

@@ -58,6 +58,7 @@ class ServiceContext {
   // Logs (rate-limited), counts and publishes a refused_message event. Never act on the sample.
   void refuse(const char* topic_name, uint32_t step, const std::string& reason);
   uint64_t refused() const { return refused_.load(); }
+  uint64_t event_write_failures() const { return event_write_failures_.load(); }
 
   // Waits until pred() holds, re-evaluated on each trigger of conds (and of the shutdown guard).
   // False on timeout or shutdown.
@@ -81,6 +82,7 @@ class ServiceContext {
   std::unique_ptr<Writer<tsmpc::msg::RunEvent>> events_;
   std::string run_id_;
   std::atomic<uint64_t> refused_{0};
+  std::atomic<uint64_t> event_write_failures_{0};
 };
 
 // Helpers to fill message fields.
