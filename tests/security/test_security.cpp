@@ -80,15 +80,35 @@ class Security : public ::testing::Test {
   Process& service(const std::string& name, std::vector<std::string> args, int domain, const Env& env) {
     const std::string exe = name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name;
     args.insert(args.begin(), kBin + "/tsmpc-" + exe);
-    args.insert(args.end(), {"--domain", std::to_string(domain), "--startup-timeout", "60"});
-    // Secure: a 2 s participant lease. With the 500 ms default, on this loaded 2-core machine a
-    // pair's authentication handshake sometimes outlived the lease and the pair never matched.
-    if (env.count("TSMPC_SECURITY_DIR")) args.insert(args.end(), {"--participant-lease-ms", "2000"});
+    // Secure: 20 s start-up timeout, then run_system retries (see kSecureAttempts).
+    args.insert(args.end(), {"--domain", std::to_string(domain), "--startup-timeout",
+                             env.count("TSMPC_SECURITY_DIR") ? "20" : "60"});
     return spawn(name + "@" + std::to_string(domain), args, env);
   }
   // The eight services (lockstep, default scenario) on `domain`; returns the database path.
+  // Fast DDS 2.9 + security: in about half of the 8-process start-ups on this machine one
+  // endpoint pair never matches (the reader logs "Cannot find remote writer ... encode_reader_
+  // submessage": an endpoint crypto token lost at start-up; docs/security.md). The services
+  // then exit 3 (start-up timeout), which the launcher's restart policy retries; so does this.
+  static constexpr int kSecureAttempts = 4;
   std::string run_system(int domain, const Env& env, const std::string& run_id) {
-    const std::string db = dir_ + "/runs-" + std::to_string(domain) + (env.empty() ? "-plain" : "-secure") + ".db";
+    const int attempts = env.count("TSMPC_SECURITY_DIR") ? kSecureAttempts : 1;
+    for (int a = 1;; ++a) {
+      const std::size_t first = procs_.size();
+      const std::string db = run_once(domain, env, run_id, a == attempts);
+      if (!db.empty() || a == attempts) return db;
+      std::cerr << "secure start-up did not match every pair (attempt " << a << "), retrying\n";
+      for (std::size_t i = first; i < procs_.size(); ++i) procs_[i]->terminate();
+      std::error_code ec;
+      fs::remove(db_path(domain, env), ec);
+    }
+  }
+  std::string db_path(int domain, const Env& env) const {
+    return dir_ + "/runs-" + std::to_string(domain) + (env.empty() ? "-plain" : "-secure") + ".db";
+  }
+  // "" when the plant gave up at start-up (exit 3) and `last` is false.
+  std::string run_once(int domain, const Env& env, const std::string& run_id, bool last) {
+    const std::string db = db_path(domain, env);
     service("recorder", {"--db", db}, domain, env);
     service("estimator", {"--system", kSystem}, domain, env);
     for (int r = 1; r <= 4; ++r)
@@ -96,12 +116,13 @@ class Security : public ::testing::Test {
     service("blender", {"--system", kSystem}, domain, env);
     Process& plant = service("plant", {"--system", kSystem, "--run-id", run_id}, domain, env);
     auto rc = plant.wait(90s);
+    if (!last && rc && *rc == 3) return "";
     EXPECT_TRUE(rc.has_value()) << "plant did not finish";
     if (rc) {
       EXPECT_EQ(*rc, 0) << "plant exit code";
     }
     for (auto& p : procs_)
-      if (p->name() == "recorder@" + std::to_string(domain)) {
+      if (p->name() == "recorder@" + std::to_string(domain) && p->running()) {
         auto r = p->wait(30s);
         EXPECT_TRUE(r && *r == 0) << "recorder exit";
       }
