@@ -6,6 +6,7 @@
 // After the plant's stop event it drains until it holds every sample up to the announced step
 // count, every loop writer is gone (nothing more can come) or the drain timeout, and reports
 // completeness. End-of-run summary with common/metrics.
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <nlohmann/json.hpp>
@@ -109,22 +110,35 @@ int main(int argc, char** argv) {
     ctx.log().info("domain {}, mode {}, recording to {}", o.domain, tdds::to_string(mode), db_path);
 
     // Start-up: the loop writers matched and the plant's RunInfo received.
+    // The workers' configurations are durable but arrive on their own schedule; a short run can end
+    // before a late one is delivered, so they are collected here, before the recorder says ready.
     std::optional<msg::RunInfo> info;
+    std::vector<msg::ControllerConfig> early_configs;
+    std::array<bool, 256> config_region{};
+    int config_regions = 0;
     const auto sm = fdds::StatusMask::subscription_matched();
     infos.condition(fdds::StatusMask::data_available());
+    configs.condition(fdds::StatusMask::data_available());
     if (!ctx.wait_until(
             [&] {
               msg::RunInfo ri;
               while (infos.take(ri)) info = ri;
+              msg::ControllerConfig cc;
+              while (configs.take(cc)) {
+                if (tdds::region_in_range(cc.region()) && !config_region[cc.region()]) ++config_regions;
+                config_region[cc.region()] = true;
+                early_configs.push_back(cc);
+              }
               return info && states.matched() >= 1 && mems.matched() >= 1 && locals.matched() >= expect_workers &&
-                     cmds.matched() >= 1;
+                     cmds.matched() >= 1 && config_regions >= expect_workers;
             },
-            {&infos.condition(), &states.condition(sm), &mems.condition(sm), &locals.condition(sm), &cmds.condition(sm)},
+            {&infos.condition(), &configs.condition(), &states.condition(sm), &mems.condition(sm), &locals.condition(sm),
+             &cmds.condition(sm)},
             seconds(o.startup_timeout_s))) {
       if (sig.requested()) return 0;
-      ctx.log().error("start-up timeout: run info {}, plant {}, estimator {}, workers {}/{}, blender {}",
+      ctx.log().error("start-up timeout: run info {}, plant {}, estimator {}, workers {}/{}, blender {}, configs {}/{}",
                       info ? "yes" : "no", states.matched(), mems.matched(), locals.matched(), expect_workers,
-                      cmds.matched());
+                      cmds.matched(), config_regions, expect_workers);
       return 3;
     }
     ctx.set_run_id(info->run_id().to_string());
@@ -166,6 +180,23 @@ int main(int argc, char** argv) {
     auto refuse_row = [&](const char* topic, uint32_t step, const std::string& why) {
       ctx.refuse(topic, step, why);  // published as an event; recorded when it comes back
     };
+    auto record_config = [&](const msg::ControllerConfig& cc) {
+      if (!tdds::region_in_range(cc.region())) {
+        refuse_row(tdds::topic::controller_config, 0, "region " + std::to_string(int(cc.region())) + " out of range 1..4");
+        return;
+      }
+      recording::ControllerConfigRow r;
+      r.region = cc.region();
+      r.controller_id = cc.controller_id().to_string();
+      r.method = tdds::to_string(cc.method());
+      r.nc = cc.nc();
+      r.np = cc.np();
+      r.lambda_json = nlohmann::json(cc.lambda()).dump();
+      r.strength = cc.strength();
+      r.received_step = last_step < 0 ? 0 : last_step;
+      db.push(r);
+    };
+    for (const auto& cc : early_configs) record_config(cc);
 
     for (;;) {
       if (drain_until)
@@ -239,22 +270,7 @@ int main(int argc, char** argv) {
         ++n_cmd;
       }
       msg::ControllerConfig cc;
-      while (configs.take(cc)) {
-        if (!tdds::region_in_range(cc.region())) {
-          refuse_row(tdds::topic::controller_config, 0, "region " + std::to_string(int(cc.region())) + " out of range 1..4");
-          continue;
-        }
-        recording::ControllerConfigRow r;
-        r.region = cc.region();
-        r.controller_id = cc.controller_id().to_string();
-        r.method = tdds::to_string(cc.method());
-        r.nc = cc.nc();
-        r.np = cc.np();
-        r.lambda_json = nlohmann::json(cc.lambda()).dump();
-        r.strength = cc.strength();
-        r.received_step = last_step < 0 ? 0 : last_step;
-        db.push(r);
-      }
+      while (configs.take(cc)) record_config(cc);
       msg::RunEvent e;
       while (events.take(e)) {
         if (e.run_id().size() != 0 && e.run_id().to_string() != run) continue;  // another run's event (same domain)
