@@ -6,4 +6,4 @@ target_compile_definitions(test_reproduce PRIVATE
   TSMPC_BIN_DIR="${TSMPC_RUNTIME_DIR}"
   TSMPC_REPRODUCE_EXE="$<TARGET_FILE:tsmpc-reproduce>")
 add_dependencies(test_reproduce tsmpc-reproduce)
-gtest_discover_tests(test_reproduce PROPERTIES TIMEOUT 240)
+gtest_discover_tests(test_reproduce PROPERTIES TIMEOUT 240 RESOURCE_LOCK dds_processes)
