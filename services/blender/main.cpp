@@ -1,7 +1,11 @@
 // tsmpc-blender: for step k, the memberships mu(k) and the four local controls u_j(k) ->
 // u(k) with the core's blend() (common/control/blend.hpp). Lockstep: waits for everything.
 // Realtime: waits until a deadline within the period, then blends over the regions that answered
-// (renormalised, degraded) or holds (du = 0) if none did.
+// (renormalised, degraded) or holds (du = 0) if none did. Realtime never gets stuck on a step
+// whose state never came: such a step is dropped when a newer state exists, when its first sample
+// is kStalePeriods periods old, or when a sample of a step beyond the window arrives (the window
+// then moves so that the newest step is inside it; every step passed over is dropped). Dropped
+// steps are counted and recorded (late_sample events). Lockstep never drops a step.
 //
 // Controllers (docs/operations.md): per region and step exactly one local control is used. The
 // LocalControl reader is EXCLUSIVE (only the strongest live writer's samples are delivered); if two
@@ -12,6 +16,7 @@
 // its region, the region's other workers are asked to write that step again (AdminRequest RESEND).
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <map>
 #include <optional>
@@ -35,6 +40,7 @@ struct Pending {
   std::optional<msg::Membership> mem;
   std::array<std::optional<msg::LocalControl>, tdds::kRegions> local;
   std::optional<Clock::time_point> deadline;
+  std::optional<Clock::time_point> stale_at;  // realtime: drop the step if its state is not here by then
   uint8_t mask() const {
     uint8_t m = 0;
     for (int j = 0; j < tdds::kRegions; ++j)
@@ -44,7 +50,10 @@ struct Pending {
   bool complete() const { return state && mem && mask() == control::kAllRegions; }
 };
 
-constexpr uint32_t kWindow = 64;  // steps ahead of the last blended one we accept (buffered)
+constexpr uint32_t kWindow = 64;  // steps ahead of the last closed one we accept (buffered)
+// Realtime: a step whose plant state has not arrived this many periods after its first sample
+// (local control or memberships) is dropped: the state was lost (KEEP_LAST) or is hopelessly late.
+constexpr int kStalePeriods = 4;
 
 }  // namespace
 
@@ -132,29 +141,67 @@ int main(int argc, char** argv) {
     uint64_t superseded = 0, resend_requests = 0, admin_seq = 0;
 
     std::map<uint32_t, Pending> pending;
-    std::optional<uint32_t> last_done;
-    uint64_t published = 0, degraded = 0, held = 0, late = 0, misses = 0;
+    std::optional<uint32_t> last_done;  // last blended step
+    std::optional<uint32_t> closed;     // last closed step: blended, or (realtime) dropped
+    uint64_t published = 0, degraded = 0, held = 0, late = 0, misses = 0, dropped = 0, resyncs = 0;
+    uint64_t write_failures = 0, drops = 0;
+    const auto stale_after = std::chrono::duration_cast<Clock::duration>(ctx.period() * kStalePeriods);
+    // Every write() is checked: logged (rate-limited), counted, a fault event; never thrown.
+    auto checked = [&](bool ok, const char* what, uint32_t step) {
+      if (ok) return true;
+      ++write_failures;
+      if (write_failures <= 20 || write_failures % 1000 == 0)
+        ctx.log().error("step {}: {} write() failed [{} failures]", step, what, write_failures);
+      ctx.event(msg::RunEventKind::EVENT_FAULT, step, std::string(what) + " write() failed");
+      return false;
+    };
+    // Realtime: close every open step below `base` without a command (counted, one event).
+    auto drop_below = [&](uint32_t base, const std::string& why) {
+      const uint32_t from = closed ? *closed + 1 : (pending.empty() ? base : std::min(base, pending.begin()->first));
+      if (base <= from) return;
+      const uint64_t n = base - from;
+      dropped += n;
+      ++drops;
+      pending.erase(pending.begin(), pending.lower_bound(base));
+      closed = base - 1;
+      if (drops <= 20 || drops % 1000 == 0)
+        ctx.log().warn("steps {}..{} dropped without a command: {} [{} dropped]", from, base - 1, why, dropped);
+      ctx.event(msg::RunEventKind::EVENT_LATE_SAMPLE, from,
+                "steps " + std::to_string(from) + ".." + std::to_string(base - 1) + " dropped: " + why);
+    };
     StepTracker state_steps(ctx.mode());
 
     // A sample for `step`: refused if it is stale (lockstep) or too far ahead; late in realtime.
+    // Realtime: a step beyond the window moves the window (the blender follows the newest step).
     auto admit = [&](const char* topic, uint32_t step) -> bool {
-      if (last_done && step <= *last_done) {
+      if (closed && step <= *closed) {
         if (realtime) {
           ++late;
           if (late <= 20 || late % 1000 == 0)
-            ctx.log().warn("late {} sample for step {} (step {} already blended) [{} late]", topic, step, *last_done, late);
+            ctx.log().warn("late {} sample for step {} (step {} already closed) [{} late]", topic, step, *closed, late);
           ctx.event(msg::RunEventKind::EVENT_LATE_SAMPLE, step, std::string(topic) + " arrived after the blend");
         } else {
-          ctx.refuse(topic, step, "step already blended (last " + std::to_string(*last_done) + ")");
+          ctx.refuse(topic, step, "step already blended (last " + std::to_string(*closed) + ")");
         }
         return false;
       }
-      const uint32_t base = last_done ? *last_done + 1 : 0;
-      if (last_done && step >= base + kWindow) {
-        ctx.refuse(topic, step, "step too far ahead of " + std::to_string(base));
-        return false;
+      const uint32_t base = closed ? *closed + 1 : 0;
+      if (closed && step >= base + kWindow) {
+        if (!realtime) {
+          ctx.refuse(topic, step, "step too far ahead of " + std::to_string(base));
+          return false;
+        }
+        ++resyncs;
+        drop_below(step - kWindow + 1, std::string(topic) + " of step " + std::to_string(step) +
+                                           " is beyond the window of " + std::to_string(kWindow) + " steps");
       }
       return true;
+    };
+    // A new open step (realtime): when to give up on its state.
+    auto open_step = [&](uint32_t step) -> Pending& {
+      auto& p = pending[step];
+      if (realtime && !p.stale_at) p.stale_at = Clock::now() + budget + stale_after;
+      return p;
     };
 
     auto publish = [&](uint32_t step, Pending& p) {
@@ -193,7 +240,7 @@ int main(int argc, char** argv) {
         c.degraded(true);
         ++held;
       }
-      out.write(c);
+      checked(out.write(c), "command", step);
       ++published;
       if (c.degraded()) {
         ++degraded;
@@ -207,6 +254,7 @@ int main(int argc, char** argv) {
         ctx.event(msg::RunEventKind::EVENT_DEADLINE_MISS, step, "blend deadline: missing" + missing);
       }
       last_done = step;
+      closed = step;
       pending.erase(pending.begin(), pending.upper_bound(step));
     };
 
@@ -215,6 +263,10 @@ int main(int argc, char** argv) {
       std::optional<Clock::time_point> next;
       for (auto& [k, p] : pending)
         if (p.deadline && (!next || *p.deadline < *next)) next = p.deadline;
+      if (!pending.empty()) {  // only the oldest open step is ever dropped as stale
+        const Pending& h = pending.begin()->second;
+        if (!h.state && h.stale_at && (!next || *h.stale_at < *next)) next = h.stale_at;
+      }
       if (resend_at && (!next || *resend_at < *next)) next = resend_at;
       if (next)
         w.wait(*next - Clock::now());
@@ -246,7 +298,7 @@ int main(int argc, char** argv) {
         if (auto bad = state_steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
         if (!admit(tdds::topic::plant_state, s.step())) continue;
         if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
-        auto& p = pending[s.step()];
+        auto& p = open_step(s.step());
         p.state = s;
         if (realtime) p.deadline = Clock::now() + budget;
       }
@@ -254,7 +306,7 @@ int main(int argc, char** argv) {
       while (mems.take(m)) {
         if (auto bad = tdds::invalid(m)) { ctx.refuse(tdds::topic::membership, m.step(), *bad); continue; }
         if (!admit(tdds::topic::membership, m.step())) continue;
-        auto& p = pending[m.step()];
+        auto& p = open_step(m.step());
         if (p.mem) { ctx.refuse(tdds::topic::membership, m.step(), "duplicate memberships"); continue; }
         p.mem = m;
       }
@@ -262,7 +314,7 @@ int main(int argc, char** argv) {
       while (locals.take(l)) {
         if (auto bad = tdds::invalid(l)) { ctx.refuse(tdds::topic::local_control, l.step(), *bad); continue; }
         if (!admit(tdds::topic::local_control, l.step())) continue;
-        auto& slot = pending[l.step()].local[static_cast<std::size_t>(l.region() - 1)];
+        auto& slot = open_step(l.step()).local[static_cast<std::size_t>(l.region() - 1)];
         if (slot) {
           // Two answers of one step: ownership changed between them, or a standby wrote its
           // answer again. Exactly one is used: the stronger one (the first on a tie).
@@ -286,10 +338,11 @@ int main(int argc, char** argv) {
         if (!p.state) {  // state k not yet here: never blend without u(k-1)
           bool later_state = false;
           for (auto j = std::next(it); j != pending.end(); ++j) later_state = later_state || j->second.state.has_value();
-          if (realtime && later_state) {  // state k was never seen (realtime KEEP_LAST): drop the step
-            ++late;
-            ctx.event(msg::RunEventKind::EVENT_LATE_SAMPLE, it->first, "plant state never received; step skipped");
-            pending.erase(it);
+          const bool stale = realtime && p.stale_at && Clock::now() >= *p.stale_at;
+          if (realtime && (later_state || stale)) {  // state k never seen (KEEP_LAST) or far too late
+            drop_below(it->first + 1, later_state ? "plant state never received, a newer state exists"
+                                                  : "plant state not received within " +
+                                                        std::to_string(kStalePeriods) + " periods");
             continue;
           }
           break;
@@ -317,7 +370,7 @@ int main(int argc, char** argv) {
             rq.region(static_cast<uint8_t>(j + 1));
             rq.sender("blender");
             rq.step(it->first);
-            requests_out.write(rq);
+            checked(requests_out.write(rq), "admin resend request", it->first);
             ++asked;
             ++resend_requests;
             ctx.log().warn("step {}: region {} lost its controller {}; asking its standby to answer again", it->first,
@@ -349,15 +402,16 @@ int main(int argc, char** argv) {
           r.last_step(last_done.value_or(0));
           r.step(u.since);
           r.peer(u.previous);
-          admin_out.write(r);
+          checked(admin_out.write(r), "admin owner reply", last_done.value_or(0));
         }
       }
       if (events.poll() && o.exit_on_stop) break;
     }
-    ctx.log().info("stopping: {} commands ({} degraded, {} held), {} late samples, {} refused, {} reader deadline "
-                   "misses, {} superseded local controls, {} resend requests",
-                   published, degraded, held, late, ctx.refused(), locals.requested_deadline_missed_total(),
-                   superseded, resend_requests);
+    ctx.log().info("stopping: {} commands ({} degraded, {} held), {} late samples, {} steps dropped ({} window "
+                   "moves), {} refused, {} reader deadline misses, {} superseded local controls, {} resend requests, "
+                   "{} write failures",
+                   published, degraded, held, late, dropped, resyncs, ctx.refused(),
+                   locals.requested_deadline_missed_total(), superseded, resend_requests, write_failures);
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return 0;

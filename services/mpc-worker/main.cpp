@@ -102,6 +102,17 @@ int main(int argc, char** argv) {
     tdds::Writer<msg::AdminReply> admin_out(part, tdds::qos::run_event_writer());
     tdds::Writer<msg::AdminRequest> requests_out(part, tdds::qos::run_event_writer());
 
+    // Every write() is checked: logged (rate-limited), counted, a fault event; never thrown.
+    uint64_t write_failures = 0;
+    auto checked = [&](bool ok, const char* what, uint32_t step) {
+      if (ok) return true;
+      ++write_failures;
+      if (write_failures <= 20 || write_failures % 1000 == 0)
+        ctx.log().error("step {}: {} write() failed [{} failures]", step, what, write_failures);
+      ctx.event(msg::RunEventKind::EVENT_FAULT, step, std::string(what) + " write() failed");
+      return false;
+    };
+
     const std::vector<double> lambda(tuning.lambda.data(), tuning.lambda.data() + tuning.lambda.size());
     const std::string tuning_file = tuning_path.empty() ? system_path : tuning_path;
     msg::ControllerConfig cc;
@@ -114,7 +125,7 @@ int main(int argc, char** argv) {
     cc.lambda(lambda);
     cc.strength(strength);
     cc.tuning_file(tuning_file);
-    config.write(cc);  // durable: the recorder and late joiners get it
+    checked(config.write(cc), "controller_config", 0);  // durable: the recorder and late joiners get it
     ctx.log().info("region {} controller {} ({}, Nc {}, Np {}), strength {}, domain {}, mode {}{}", region,
                    controller_id, cfg.tuning.method, tuning.nc, tuning.np, strength, o.domain,
                    tdds::to_string(ctx.mode()), takeover ? ", taking over" : "");
@@ -153,7 +164,7 @@ int main(int argc, char** argv) {
       rq.region(static_cast<uint8_t>(region));
       rq.sender(controller_id);
       rq.strength(strength);
-      requests_out.write(rq);
+      checked(requests_out.write(rq), "admin handover request", 0);
       ++n_requests;
       ctx.log().info("asked region {}'s owner for a step boundary (strength {})", region, strength);
     }
@@ -182,7 +193,7 @@ int main(int argc, char** argv) {
       r.step(retire_at.value_or(answer_from.value_or(0)));
       r.peer(successor);
       r.text(tuning_file);
-      admin_out.write(r);
+      checked(admin_out.write(r), "admin reply", last_answered.value_or(0));
     };
 
     control::LocalControl lc;
@@ -208,7 +219,7 @@ int main(int argc, char** argv) {
       m.qp_status(static_cast<int32_t>(lc.qp_status));
       m.iterations(static_cast<uint32_t>(lc.iterations));
       m.solve_us(lc.solve_us);
-      out.write(m);
+      checked(out.write(m), "local_control", s.step());
       ++published;
       last_answered = s.step();
       answers.push_back(m);
@@ -317,7 +328,7 @@ int main(int argc, char** argv) {
             if (owner == controller_id) break;  // the owner's sample was delivered already
             for (const auto& a : answers)
               if (a.step() == rq.step()) {
-                out.write(a);
+                checked(out.write(a), "local_control (resend)", a.step());
                 ++resent;
                 ctx.log().info("region {}: step {} written again (blender's request {})", region, rq.step(),
                                rq.request_id().to_string());
@@ -337,8 +348,9 @@ int main(int argc, char** argv) {
                      successor.empty() ? std::string() : ", successor " + successor);
       admin_out.wait_acked(std::chrono::milliseconds(1000));
     }
-    ctx.log().info("stopping: {} local controls published ({} not solved, {} written again), {} refused", published,
-                   failed, resent, ctx.refused());
+    ctx.log().info("stopping: {} local controls published ({} not solved, {} written again), {} refused, {} write "
+                   "failures",
+                   published, failed, resent, ctx.refused(), write_failures);
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return 0;
