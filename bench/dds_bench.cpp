@@ -1,0 +1,430 @@
+// dds_bench: the 8 real processes (lockstep, domain 232) against the in-process loop
+// (control::run_closed_loop) of the same scenario, in the same run.
+//
+// - Throughput: the plant's own stop report (steps/s) and, as seen by the bench participant, the
+//   time from the first plant_state reception to the stop event.
+// - Per-hop latency from SampleInfo: a passive (best-effort) bench subscriber on every loop topic
+//   records source_timestamp (writer's clock) and reception_timestamp (bench's clock; same host,
+//   same clock). Hops: state(k) -> membership(k), state(k) -> slowest local_control(k),
+//   last input of step k -> command(k), command(k) -> state(k+1); sensor-to-actuator =
+//   state(k) publication -> command(k) reception; plus each topic's delivery (reception - source).
+//
+// Usage: dds_bench [--steps N] [--domain D] [--keep]   (binaries: the directory of dds_bench)
+// Never a test: it prints a table. Every child is terminated and reaped; `fastdds shm clean` at
+// the end.
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <optional>
+#include <regex>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <tsmpc/dds/entities.hpp>
+#include <tsmpc/dds/qos.hpp>
+#include <tsmpc/dds/topics.hpp>
+
+#include "control/closed_loop.hpp"
+#include "control/config.hpp"
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+namespace tdds = tsmpc::dds;
+namespace msg = tsmpc::msg;
+namespace fdds = eprosima::fastdds::dds;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+struct Child {
+  std::string name;
+  pid_t pid = -1;
+  std::optional<int> status;
+};
+
+pid_t spawn(const std::vector<std::string>& argv, const std::string& log) {
+  posix_spawn_file_actions_t fa;
+  posix_spawn_file_actions_init(&fa);
+  posix_spawn_file_actions_addopen(&fa, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&fa, STDOUT_FILENO, STDERR_FILENO);
+  posix_spawn_file_actions_addopen(&fa, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
+  std::vector<char*> a;
+  for (const auto& s : argv) a.push_back(const_cast<char*>(s.c_str()));
+  a.push_back(nullptr);
+  pid_t pid = -1;
+  const int rc = posix_spawnp(&pid, a[0], &fa, nullptr, a.data(), environ);
+  posix_spawn_file_actions_destroy(&fa);
+  if (rc != 0) throw std::runtime_error("posix_spawn " + argv[0] + ": " + std::strerror(rc));
+  return pid;
+}
+
+// Reaps what has exited; true when every child has.
+bool reap(std::vector<Child>& cs) {
+  bool all = true;
+  for (auto& c : cs) {
+    if (c.status) continue;
+    int st = 0;
+    const pid_t r = ::waitpid(c.pid, &st, WNOHANG);
+    if (r == c.pid)
+      c.status = st;
+    else
+      all = false;
+  }
+  return all;
+}
+
+void reap_until(std::vector<Child>& cs, std::chrono::milliseconds timeout) {
+  const auto end = Clock::now() + timeout;
+  while (!reap(cs) && Clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+}
+
+// SIGTERM, then SIGKILL; every child reaped (by pid only).
+void stop_all(std::vector<Child>& cs) {
+  reap_until(cs, std::chrono::milliseconds(0));
+  for (auto& c : cs)
+    if (!c.status) ::kill(c.pid, SIGTERM);
+  reap_until(cs, std::chrono::milliseconds(5000));
+  for (auto& c : cs)
+    if (!c.status) ::kill(c.pid, SIGKILL);
+  for (auto& c : cs)
+    if (!c.status) {
+      int st = 0;
+      if (::waitpid(c.pid, &st, 0) == c.pid) c.status = st;
+    }
+}
+
+std::string loadavg() {
+  std::ifstream f("/proc/loadavg");
+  std::string a, b, c;
+  f >> a >> b >> c;
+  return a + " " + b + " " + c;
+}
+
+int64_t ns(const eprosima::fastrtps::rtps::Time_t& t) { return t.to_ns(); }
+int64_t now_realtime_ns() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_REALTIME, &ts);
+  return int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
+}
+
+struct Stamp {
+  int64_t src = 0, recv = 0;  // ns, system clock; 0 = not seen
+  bool seen() const { return src != 0; }
+};
+struct StepStamps {
+  Stamp state, mem, cmd;
+  std::array<Stamp, tdds::kRegions> local{};
+};
+
+struct Stats {
+  std::size_t n = 0;
+  double median = NAN, p99 = NAN, max = NAN;
+};
+Stats stats(std::vector<double> v) {
+  Stats s;
+  s.n = v.size();
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  auto q = [&](double p) { return v[std::min(v.size() - 1, static_cast<std::size_t>(std::floor(p * double(v.size() - 1) + 0.5)))]; };
+  s.median = q(0.5);
+  s.p99 = q(0.99);
+  s.max = v.back();
+  return s;
+}
+
+fdds::DataReaderQos passive(fdds::DataReaderQos q) {
+  // Best effort: the bench never acknowledges, so it cannot hold back a KEEP_ALL writer.
+  q.reliability().kind = fdds::BEST_EFFORT_RELIABILITY_QOS;
+  q.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
+  q.resource_limits().max_samples = -1;  // unlimited (keyed local_control: 256 instances)
+  q.resource_limits().max_samples_per_instance = 100000;
+  q.resource_limits().allocated_samples = 4096;
+  return q;
+}
+
+std::string field_after(const std::string& text, const std::string& key) {
+  const auto p = text.find("\"" + key + "\":");
+  if (p == std::string::npos) return "";
+  auto b = p + key.size() + 3;
+  auto e = text.find_first_of(",}", b);
+  return text.substr(b, e - b);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int steps = 3000, domain = 232;
+  bool keep = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--steps" && i + 1 < argc)
+      steps = std::atoi(argv[++i]);
+    else if (a == "--domain" && i + 1 < argc)
+      domain = std::atoi(argv[++i]);
+    else if (a == "--keep")
+      keep = true;
+    else {
+      std::fprintf(stderr, "usage: dds_bench [--steps N] [--domain 0..232] [--keep]\n");
+      return 2;
+    }
+  }
+  if (steps < 10 || domain < 0 || domain > 232) {
+    std::fprintf(stderr, "dds_bench: --steps >= 10, --domain 0..232\n");
+    return 2;
+  }
+  const fs::path bin = fs::read_symlink("/proc/self/exe").parent_path();
+  char tmpl[] = "/tmp/dds-bench-XXXXXX";
+  if (!::mkdtemp(tmpl)) {
+    std::perror("mkdtemp");
+    return 1;
+  }
+  const fs::path dir = tmpl;
+  const std::string load_before = loadavg();
+
+  // The system configuration: paper-step with scenario.steps overridden.
+  std::string yaml;
+  {
+    std::ifstream in(std::string(TSMPC_SOURCE_DIR) + "/deploy/config/paper-step.yaml");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    yaml = ss.str();
+  }
+  const std::regex steps_re(R"(\n  steps: *[0-9]+)");
+  if (!std::regex_search(yaml, steps_re)) {
+    std::fprintf(stderr, "dds_bench: no scenario.steps in paper-step.yaml\n");
+    return 1;
+  }
+  yaml = std::regex_replace(yaml, steps_re, "\n  steps: " + std::to_string(steps), std::regex_constants::format_first_only);
+  const std::string system = (dir / "system.yaml").string();
+  std::ofstream(system) << yaml;
+
+  std::vector<Child> children;
+  std::vector<StepStamps> st(static_cast<std::size_t>(steps) + 1);
+  int rc = 0;
+  double plant_steps_per_s = NAN, bench_steps_per_s = NAN, plant_wall = NAN;
+  int64_t first_state_ns = 0, stop_ns = 0;
+  uint64_t n_samples = 0, recv_fallback = 0;
+  bool stopped = false;
+  try {
+    auto part = tdds::Participant::create(domain, "dds_bench");
+    const auto mode = tdds::Mode::lockstep;
+    const tdds::Period period{0};
+    tdds::Reader<msg::PlantState> states(part, passive(tdds::qos::plant_state_reader(mode, period)));
+    tdds::Reader<msg::Membership> mems(part, passive(tdds::qos::membership_reader(mode, period)));
+    tdds::Reader<msg::LocalControl> locals(part,
+                                           passive(tdds::qos::local_control_reader(mode, period)));
+    tdds::Reader<msg::Command> cmds(part, passive(tdds::qos::command_reader(mode, period)));
+    tdds::Reader<msg::RunEvent> events(part, tdds::qos::run_event_reader());
+
+    const std::vector<std::string> common = {"--domain", std::to_string(domain), "--mode", "lockstep",
+                                             "--startup-timeout", "120", "--log-level", "warn"};
+    auto start = [&](const std::string& name, const std::string& exe, std::vector<std::string> args) {
+      args.insert(args.begin(), (bin / exe).string());
+      args.insert(args.end(), common.begin(), common.end());
+      children.push_back({name, spawn(args, (dir / (name + ".log")).string()), std::nullopt});
+    };
+    start("recorder", "tsmpc-recorder", {"--db", (dir / "runs.db").string()});
+    start("estimator", "tsmpc-estimator", {"--system", system});
+    for (int r = 1; r <= 4; ++r)
+      start("mpc-worker-" + std::to_string(r), "tsmpc-mpc-worker", {"--system", system, "--region", std::to_string(r)});
+    start("blender", "tsmpc-blender", {"--system", system});
+    start("plant", "tsmpc-plant", {"--system", system});
+    std::printf("dds_bench: %d steps, lockstep, domain %d, 8 processes from %s, work dir %s\n", steps, domain,
+                bin.c_str(), dir.c_str());
+    std::fflush(stdout);
+
+    tdds::Waiter w;
+    for (auto* c : {&states.condition(), &mems.condition(), &locals.condition(), &cmds.condition(), &events.condition()})
+      w.attach(*c);
+    auto recv_of = [&](const fdds::SampleInfo& info) {
+      int64_t r = ns(info.reception_timestamp);
+      if (r <= 0) {
+        ++recv_fallback;
+        r = now_realtime_ns();
+      }
+      return r;
+    };
+    auto slot = [&](uint32_t step) -> StepStamps* {
+      return step < st.size() ? &st[step] : nullptr;
+    };
+    const auto give_up = Clock::now() + std::chrono::seconds(900);
+    std::optional<Clock::time_point> after_stop;
+    while (Clock::now() < give_up) {
+      w.wait(std::chrono::milliseconds(200));
+      fdds::SampleInfo info;
+      msg::PlantState s;
+      while (states.take(s, info))
+        if (auto* p = slot(s.step())) {
+          p->state = {ns(info.source_timestamp), recv_of(info)};
+          if (!first_state_ns) first_state_ns = p->state.recv;
+          ++n_samples;
+        }
+      msg::Membership m;
+      while (mems.take(m, info))
+        if (auto* p = slot(m.step())) {
+          p->mem = {ns(info.source_timestamp), recv_of(info)};
+          ++n_samples;
+        }
+      msg::LocalControl l;
+      while (locals.take(l, info))
+        if (auto* p = slot(l.step()); p && l.region() >= 1 && l.region() <= tdds::kRegions) {
+          p->local[static_cast<std::size_t>(l.region() - 1)] = {ns(info.source_timestamp), recv_of(info)};
+          ++n_samples;
+        }
+      msg::Command c;
+      while (cmds.take(c, info))
+        if (auto* p = slot(c.step())) {
+          p->cmd = {ns(info.source_timestamp), recv_of(info)};
+          ++n_samples;
+        }
+      msg::RunEvent e;
+      while (events.take(e, info)) {
+        if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant" && !stopped) {
+          stopped = true;
+          stop_ns = recv_of(info);
+          const std::string text = e.text().to_string();
+          plant_steps_per_s = std::atof(field_after(text, "steps_per_s").c_str());
+          plant_wall = std::atof(field_after(text, "wall_s").c_str());
+          after_stop = Clock::now();
+        }
+        if (e.kind() == msg::RunEventKind::EVENT_FAULT)
+          std::printf("  fault event from %s at step %u: %s\n", e.source().to_string().c_str(), e.step(),
+                      e.text().to_string().c_str());
+      }
+      // After the stop: a short drain for samples in flight, then out.
+      if (after_stop && Clock::now() - *after_stop > std::chrono::milliseconds(500)) break;
+      if (reap(children) && !stopped) {
+        std::fprintf(stderr, "dds_bench: every process exited before the stop event\n");
+        rc = 1;
+        break;
+      }
+    }
+    if (!stopped && rc == 0) {
+      std::fprintf(stderr, "dds_bench: no stop event within the time limit\n");
+      rc = 1;
+    }
+    reap_until(children, std::chrono::milliseconds(20000));  // --exit-on-stop: they leave on their own
+    stop_all(children);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "dds_bench: error: %s\n", e.what());
+    stop_all(children);
+    rc = 1;
+  }
+  const std::string load_after = loadavg();
+  for (const auto& c : children)
+    if (c.status && !(WIFEXITED(*c.status) && WEXITSTATUS(*c.status) == 0))
+      std::printf("  %s: %s %d (log %s)\n", c.name.c_str(), WIFEXITED(*c.status) ? "exit" : "signal",
+                  WIFEXITED(*c.status) ? WEXITSTATUS(*c.status) : WTERMSIG(*c.status),
+                  (dir / (c.name + ".log")).c_str());
+
+  // In-process loop of the same scenario, same run.
+  double inproc_steps_per_s = NAN, inproc_wall = NAN;
+  try {
+    const auto cfg = tsmpc::control::load_system_config(system);
+    const auto t0 = Clock::now();
+    const auto res = tsmpc::control::run_closed_loop(cfg, cfg.tuning);
+    inproc_wall = std::chrono::duration<double>(Clock::now() - t0).count();
+    inproc_steps_per_s = double(res.steps.size()) / inproc_wall;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "dds_bench: in-process loop: %s\n", e.what());
+    rc = 1;
+  }
+
+  // Hops (us).
+  std::vector<double> d_state, d_mem, d_local, d_cmd;  // delivery to the bench: recv - src
+  std::vector<double> h_mem, h_local, h_local_each, h_cmd, h_next, s2a, cycle;
+  const double us = 1e-3;
+  std::size_t complete = 0;
+  for (std::size_t k = 0; k < st.size(); ++k) {
+    const auto& p = st[k];
+    if (p.state.seen()) d_state.push_back(double(p.state.recv - p.state.src) * us);
+    if (p.mem.seen()) d_mem.push_back(double(p.mem.recv - p.mem.src) * us);
+    if (p.cmd.seen()) d_cmd.push_back(double(p.cmd.recv - p.cmd.src) * us);
+    int64_t last_local = 0;
+    bool all_local = true;
+    for (const auto& l : p.local) {
+      if (!l.seen()) { all_local = false; continue; }
+      d_local.push_back(double(l.recv - l.src) * us);
+      if (p.state.seen()) h_local_each.push_back(double(l.src - p.state.src) * us);
+      last_local = std::max(last_local, l.src);
+    }
+    if (!p.state.seen()) continue;
+    if (p.mem.seen()) h_mem.push_back(double(p.mem.src - p.state.src) * us);
+    if (all_local) h_local.push_back(double(last_local - p.state.src) * us);
+    if (p.cmd.seen()) {
+      s2a.push_back(double(p.cmd.recv - p.state.src) * us);
+      if (all_local && p.mem.seen()) {
+        h_cmd.push_back(double(p.cmd.src - std::max(last_local, p.mem.src)) * us);
+        ++complete;
+      }
+      if (k + 1 < st.size() && st[k + 1].state.seen()) h_next.push_back(double(st[k + 1].state.src - p.cmd.src) * us);
+    }
+    if (k + 1 < st.size() && st[k + 1].state.seen()) cycle.push_back(double(st[k + 1].state.src - p.state.src) * us);
+  }
+  if (first_state_ns && stop_ns > first_state_ns)
+    bench_steps_per_s = double(steps) / (double(stop_ns - first_state_ns) * 1e-9);
+
+  std::printf("\nload average before: %s, after: %s (%u CPUs)\n", load_before.c_str(), load_after.c_str(),
+              std::thread::hardware_concurrency());
+  std::printf("samples seen by the bench: %llu (steps with every sample: %zu of %d)%s\n",
+              static_cast<unsigned long long>(n_samples), complete, steps,
+              recv_fallback ? " [reception_timestamp missing: bench clock at take() used]" : "");
+  std::printf("\n| throughput | steps/s | wall s |\n|---|---|---|\n");
+  std::printf("| 8 processes, plant's report | %.0f | %.3f |\n", plant_steps_per_s, plant_wall);
+  std::printf("| 8 processes, bench (first state -> stop event) | %.0f | %.3f |\n", bench_steps_per_s,
+              first_state_ns && stop_ns ? double(stop_ns - first_state_ns) * 1e-9 : NAN);
+  std::printf("| in-process run_closed_loop | %.0f | %.3f |\n", inproc_steps_per_s, inproc_wall);
+  std::printf("| ratio distributed / in-process | %.3f | |\n", plant_steps_per_s / inproc_steps_per_s);
+
+  std::printf("\n| latency (us) | n | median | p99 | max |\n|---|---|---|---|---|\n");
+  auto row = [](const char* name, const std::vector<double>& v) {
+    const Stats s = stats(v);
+    std::printf("| %s | %zu | %.1f | %.1f | %.1f |\n", name, s.n, s.median, s.p99, s.max);
+  };
+  row("hop state(k) -> membership(k) written", h_mem);
+  row("hop state(k) -> local_control(k) written (each region)", h_local_each);
+  row("hop state(k) -> slowest local_control(k) written", h_local);
+  row("hop last input of k -> command(k) written", h_cmd);
+  row("hop command(k) written -> state(k+1) written", h_next);
+  row("sensor-to-actuator: state(k) written -> command(k) received", s2a);
+  row("cycle: state(k) -> state(k+1) written", cycle);
+  row("delivery plant_state (bench recv - src)", d_state);
+  row("delivery membership", d_mem);
+  row("delivery local_control", d_local);
+  row("delivery command", d_cmd);
+
+  // Clean up: segments no live process holds.
+  {
+    std::vector<Child> clean;
+    try {
+      clean.push_back({"shm-clean", spawn({"fastdds", "shm", "clean"}, (dir / "shm-clean.log").string()), std::nullopt});
+      reap_until(clean, std::chrono::milliseconds(30000));
+      stop_all(clean);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "dds_bench: fastdds shm clean: %s\n", e.what());
+    }
+  }
+  if (!keep && rc == 0) {
+    std::error_code ec;
+    fs::remove_all(dir, ec);
+  } else {
+    std::printf("work dir kept: %s\n", dir.c_str());
+  }
+  return rc;
+}
