@@ -327,6 +327,67 @@ TEST_F(System, RealtimeWithStoppedWorkerDegradesAndKeepsCommanding) {
   EXPECT_EQ(std::stoi(stop_text.substr(pos + 18)), plant_misses_events);
 }
 
+// The blender paused for far more than its 64-step window (and its 32-deep histories): when it
+// resumes, every state it gets is beyond the window. It must drop the stale steps (counted,
+// late_sample event) and follow the newest state, not refuse everything for the rest of the run.
+TEST_F(System, RealtimeBlenderPausedBeyondItsWindowFollowsTheNewestState) {
+  const int steps = 500;  // 5 s at 10 ms
+  system_ = system_with_ts("0.01");
+  // A participant lease longer than the pause: the blender stays matched (no rediscovery after
+  // the pause; that is another test's subject), so only the window logic is exercised.
+  auto rt = common("realtime", 0.01);
+  rt.insert(rt.end(), {"--participant-lease-ms", "10000"});
+  auto with = [&](std::vector<std::string> a) {
+    a.insert(a.end(), rt.begin(), rt.end());
+    return a;
+  };
+  start("recorder", with({"--db", db_}));
+  start("estimator", with({"--system", system_}));
+  for (int r = 1; r <= 4; ++r) start("mpc-worker-" + std::to_string(r), with({"--system", system_, "--region", std::to_string(r)}));
+  start("blender", with({"--system", system_}));
+  start("plant", with({"--system", system_, "--steps", std::to_string(steps)}));
+  auto part = tdds::Participant::create(domain_, "observer");
+  tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, std::chrono::milliseconds(10)));
+  tdds::Waiter w;
+  w.attach(cr.condition());
+  std::optional<uint32_t> stopped_at;
+  std::optional<std::chrono::steady_clock::time_point> stop_time;
+  bool resumed = false;
+  uint32_t max_after = 0;
+  const auto until = std::chrono::steady_clock::now() + 60s;
+  while (proc("plant").running() && std::chrono::steady_clock::now() < until) {
+    w.wait(50ms);
+    msg::Command c;
+    while (cr.take(c)) {
+      if (!stopped_at && c.step() >= 50) {
+        proc("blender").signal(SIGSTOP);
+        stopped_at = c.step();
+        stop_time = std::chrono::steady_clock::now();
+      }
+      if (resumed) max_after = std::max(max_after, c.step());
+    }
+    if (stop_time && !resumed && std::chrono::steady_clock::now() - *stop_time > 1500ms) {  // ~150 periods
+      proc("blender").signal(SIGCONT);
+      resumed = true;
+    }
+    if (proc("plant").wait(0ms)) break;
+  }
+  ASSERT_TRUE(stopped_at);
+  ASSERT_TRUE(resumed);
+  EXPECT_GT(max_after, *stopped_at + 150) << "the blender must command again after the pause";
+  expect_clean_exit("plant", 30s);
+  expect_clean_exit("recorder", 30s);
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  int dropped_events = 0;
+  for (const auto& e : r.events(run))
+    if (e.kind == "late_sample" && e.source == "blender" && e.text.find("dropped") != std::string::npos) ++dropped_events;
+  EXPECT_GE(dropped_events, 1) << "the stale steps are recorded";
+  const auto cmds = r.commands(run);
+  ASSERT_FALSE(cmds.empty());
+  EXPECT_GT(cmds.back().step, static_cast<std::int64_t>(steps - 50)) << "commands until the end of the run";
+}
+
 TEST_F(System, RealtimePeriodOtherThanTsIsRefused) {
   // The controllers are discretised at the scenario's Ts: a realtime period that differs is a
   // model mismatch, refused with exit 2 and a message naming both and the way out.
