@@ -138,4 +138,15 @@ std::string read_file(const std::string& path) {
   return ss.str();
 }
 
+std::string system_with_ts(const std::string& src, const std::string& ts, const std::string& dir) {
+  std::string text = read_file(src);
+  const std::string from = "Ts: 0.1\n";
+  const auto at = text.find(from);
+  if (at == std::string::npos) throw std::runtime_error("system_with_ts: no 'Ts: 0.1' in " + src);
+  text.replace(at, from.size(), "Ts: " + ts + "\n");
+  const std::string path = dir + "/system-ts" + ts + ".yaml";
+  std::ofstream(path) << text;
+  return path;
+}
+
 }  // namespace tsmpc::test

@@ -44,4 +44,9 @@ void clean_shm();
 
 std::string read_file(const std::string& path);
 
+// Realtime runs need the scenario's Ts to equal the wall-clock period (the plant refuses anything
+// else): writes a copy of the system file `src` with `Ts: 0.1` replaced by `Ts: <ts>` into `dir`
+// and returns its path.
+std::string system_with_ts(const std::string& src, const std::string& ts, const std::string& dir);
+
 }  // namespace tsmpc::test

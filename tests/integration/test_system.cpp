@@ -91,15 +91,7 @@ class System : public ::testing::Test {
   }
 
   // The default scenario with another Ts (realtime needs --period == Ts): written to the test dir.
-  std::string system_with_ts(const std::string& ts) {
-    std::string text = tsmpc::test::read_file(kSystem);
-    const auto pos = text.find("Ts: 0.1\n");
-    if (pos == std::string::npos) throw std::runtime_error("paper-step.yaml has no 'Ts: 0.1'");
-    text.replace(pos, 8, "Ts: " + ts + "\n");
-    const std::string path = dir_ + "/system-ts-" + ts + ".yaml";
-    std::ofstream(path) << text;
-    return path;
-  }
+  std::string system_with_ts(const std::string& ts) { return tsmpc::test::system_with_ts(kSystem, ts, dir_); }
 
   std::string system_ = kSystem;
   std::string name_, dir_, db_;

@@ -148,11 +148,11 @@ class Multihost : public ::testing::Test {
       procs_.push_back(std::make_unique<Process>("discovery-server", a, dir_ + "/discovery-server.log"));
     }
     service("recorder", {"--db", db()}, 2, d, common);
-    service("estimator", {"--system", kSystem}, 0, d, common);
+    service("estimator", {"--system", system_}, 0, d, common);
     for (int r = 1; r <= 4; ++r)
-      service("mpc-worker-" + std::to_string(r), {"--system", kSystem, "--region", std::to_string(r)}, 1, d, common);
-    service("blender", {"--system", kSystem}, 2, d, common);
-    std::vector<std::string> pa = {"--system", kSystem, "--run-id", "mh"};
+      service("mpc-worker-" + std::to_string(r), {"--system", system_, "--region", std::to_string(r)}, 1, d, common);
+    service("blender", {"--system", system_}, 2, d, common);
+    std::vector<std::string> pa = {"--system", system_, "--run-id", "mh"};
     pa.insert(pa.end(), plant_extra.begin(), plant_extra.end());
     service("plant", pa, 0, d, common);
   }
@@ -196,6 +196,7 @@ class Multihost : public ::testing::Test {
   bool created_ = false;
   std::string name_, dir_, prefix_;
   int domain_ = 0;
+  std::string system_ = kSystem;  // the system file every service gets
   std::vector<std::unique_ptr<Process>> procs_;
 };
 
@@ -278,6 +279,7 @@ TEST_F(Multihost, DISABLED_LockstepDiscoveryServerAcrossNamespacesEqualsOneHost)
 
 TEST_F(Multihost, RealtimeCutLinkDegradesAndRecovers) {
   // 50 ms periods; the workers' link is cut for 0.5 s (10 periods) once 20 states are recorded.
+  system_ = tsmpc::test::system_with_ts(kSystem, "0.05", dir_);
   start_system(Discovery::simple, {"--mode", "realtime", "--period", "0.05", "--participant-lease-ms", "2000"},
                {"--steps", "160"});
   ASSERT_TRUE(wait_recorded(20, 40s)) << "the run did not start";

@@ -168,6 +168,7 @@ class Swap : public ::testing::Test {
     ASSERT_TRUE(rc.has_value()) << name << " did not exit";
     EXPECT_EQ(*rc, code) << name << " exit code";
   }
+  std::string system_with_ts(const std::string& ts) { return tsmpc::test::system_with_ts(kSystem, ts, dir_); }
   std::string only_run(const tsmpc::recording::RunReader& r) {
     auto runs = r.runs();
     EXPECT_EQ(runs.size(), 1u);
@@ -205,7 +206,7 @@ TEST_F(Swap, LauncherStartsComposeServicesAndSigtermLeavesNothing) {
   ::setenv("TSMPC_DB", db_.c_str(), 1);
   ::setenv("TSMPC_MODE", "realtime", 1);
   ::setenv("TSMPC_PERIOD", "0.05", 1);  // 100 steps = 5 s: SIGTERM arrives mid-run
-  ::setenv("TSMPC_SYSTEM", kSystem.c_str(), 1);
+  ::setenv("TSMPC_SYSTEM", system_with_ts("0.05").c_str(), 1);
   ::setenv("TSMPC_PROFILES", (kSrc + "/deploy/fastdds/shm.xml").c_str(), 1);
   procs_.push_back(std::make_unique<Process>(
       "launch",
@@ -366,9 +367,11 @@ TEST_F(Swap, LockstepSwapWithTsmpcctlIsExactAndMatchesInProcessSwitch) {
 TEST_F(Swap, RealtimeFailoverToStandbyWithinThreePeriods) {
   const int domain = 92, steps = 500;
   const auto period = 10ms;
+  const std::string system = system_with_ts("0.01");
   start_system(domain, "realtime", 0.01, steps,
-               {{"mpc-oa2-standby", "--system", kSystem, "--region", "2", "--controller-id", "oa2-standby",
-                 "--strength", "5"}});
+               {{"mpc-oa2-standby", "--system", system, "--region", "2", "--controller-id", "oa2-standby",
+                 "--strength", "5"}},
+               system);
   auto part = tdds::Participant::create(domain, "observer");
   tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, period));
   tdds::Reader<msg::LocalControl> lr(part, tdds::qos::local_control_reader(tdds::Mode::realtime, period));
