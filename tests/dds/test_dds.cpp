@@ -16,11 +16,11 @@ TEST(Qos, LocalControlIsExclusiveWithManualLivelinessOfAFewPeriods) {
   EXPECT_EQ(q.ownership().kind, fdds::EXCLUSIVE_OWNERSHIP_QOS);
   EXPECT_EQ(q.ownership_strength().value, 42u);
   EXPECT_EQ(q.liveliness().kind, fdds::MANUAL_BY_TOPIC_LIVELINESS_QOS);
-  // Lease 2 periods, so a standby owns the region within 3 periods of the owner's death; the
+  // Lease 1.5 periods, so a standby owns the region within 3 periods of the owner's death; the
   // deadline equals the lease (a 1-period deadline let Fast DDS 2.9 hand a live owner's region
   // to the standby whenever one write was a little late).
-  EXPECT_EQ(q.liveliness().lease_duration, tdds::qos::to_duration(20ms));
-  EXPECT_EQ(q.deadline().period, tdds::qos::to_duration(20ms));
+  EXPECT_EQ(q.liveliness().lease_duration, tdds::qos::to_duration(15ms));
+  EXPECT_EQ(q.deadline().period, tdds::qos::to_duration(15ms));
 }
 
 TEST(Qos, LockstepLoopTopicsAreReliableKeepAllVolatile) {

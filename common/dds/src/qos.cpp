@@ -132,10 +132,12 @@ fdds::DataReaderQos membership_reader(Mode mode, Period period) {
 }
 
 Period local_control_lease(Mode mode, Period period) {
-  // Realtime: 2 periods. A standby must own the region within 3 periods of the owner's death:
-  // the last sample arrived <= 1 period before the death, the lease ends 2 periods after it and
-  // the standby's next sample follows within one more period (docs/operations.md, measured).
-  if (mode == Mode::realtime && period.count() > 0) return 2 * period;
+  // Realtime: 1.5 periods. A standby must own the region within 3 periods of the owner's death:
+  // the lease ends at most 1.5 periods after the owner's last write and the standby's next sample
+  // follows within one more period, which leaves half a period for delivery and scheduling (with
+  // a 2-period lease the bound was exactly 3 periods and a loaded machine exceeded it: 30.5 ms at
+  // 10 ms). Half a period of jitter on a live owner's write is still tolerated.
+  if (mode == Mode::realtime && period.count() > 0) return 3 * period / 2;
   return std::chrono::seconds(2);  // lockstep: generous; a step may wait on the slowest process
 }
 
