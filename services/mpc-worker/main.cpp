@@ -7,7 +7,11 @@
 // - `--takeover` joins a running loop: the worker asks the region's owner for a step boundary
 //   (AdminRequest HANDOVER), answers nothing before the owner's GRANT{step s}, then answers every
 //   step >= s; the old owner answers every step < s, then exits (AdminReply RETIRED). The sets of
-//   steps are disjoint, so no step is missing or answered twice, in lockstep and in realtime;
+//   steps are disjoint, so no step is missing or answered twice, in lockstep and in realtime.
+//   The request goes out only once the joiner holds a state k0: a reader matched on its own side
+//   can still be unknown to the plant's writer, and a VOLATILE state written before the writer
+//   matched never arrives (seen under load: the loop stalled at s). Holding k0 proves every later
+//   state arrives, so the owner grants s = max(its last answer + 2, k0);
 // - a standby (lower --strength) answers every step too and, on the blender's RESEND request
 //   (lockstep: the owner died while the blender waited for step k), writes its answer to k again,
 //   which readers now accept since the dead owner lost the instance.
@@ -154,20 +158,23 @@ int main(int argc, char** argv) {
     std::set<std::string> handled;         // admin request ids already handled
     uint64_t n_requests = 0;
     const std::string handover_id = controller_id + "-handover";
-    const auto join_deadline = Clock::now() + seconds(takeover_timeout_s);
+    std::optional<Clock::time_point> join_deadline;  // joining: set when the request is sent
     bool done = false, retired = false;
 
-    if (takeover) {
+    auto ask_handover = [&](uint32_t first_held) {
       msg::AdminRequest rq;
       rq.request_id(handover_id);
       rq.kind(msg::AdminKind::ADMIN_HANDOVER);
       rq.region(static_cast<uint8_t>(region));
       rq.sender(controller_id);
       rq.strength(strength);
-      checked(requests_out.write(rq), "admin handover request", 0);
+      rq.step(first_held);
+      checked(requests_out.write(rq), "admin handover request", first_held);
       ++n_requests;
-      ctx.log().info("asked region {}'s owner for a step boundary (strength {})", region, strength);
-    }
+      join_deadline = Clock::now() + seconds(takeover_timeout_s);
+      ctx.log().info("asked region {}'s owner for a step boundary (strength {}, holding states from step {})", region,
+                     strength, first_held);
+    };
 
     auto role_name = [&]() -> std::string {
       if (role == Role::joining) return "joining";
@@ -256,8 +263,8 @@ int main(int argc, char** argv) {
     w.attach(replies_in.condition());
     StepTracker steps(ctx.mode());
     while (!sig.requested() && !done && !retired) {
-      if (role == Role::joining)
-        w.wait(std::max<Clock::duration>(join_deadline - Clock::now(), Clock::duration::zero()));
+      if (role == Role::joining && join_deadline)
+        w.wait(std::max<Clock::duration>(*join_deadline - Clock::now(), Clock::duration::zero()));
       else
         w.wait(std::chrono::seconds(1));
 
@@ -267,7 +274,7 @@ int main(int argc, char** argv) {
         if (rp.kind() != msg::AdminKind::ADMIN_GRANT || rp.peer() != controller_id || role != Role::joining) continue;
         become_active(rp.step(), "granted by " + rp.controller_id().to_string());
       }
-      if (role == Role::joining && Clock::now() >= join_deadline) {
+      if (role == Role::joining && join_deadline && Clock::now() >= *join_deadline) {
         const uint32_t from = held.empty() ? (steps.last() ? *steps.last() + 1 : 0) : held.back().step();
         ctx.log().warn("region {}: no grant within {} s (no live owner?): taking over alone from step {}", region,
                        takeover_timeout_s, from);
@@ -280,6 +287,7 @@ int main(int argc, char** argv) {
         if (auto bad = steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
         on_state(s);
       }
+      if (role == Role::joining && !join_deadline && !held.empty()) ask_handover(held.front().step());
 
       msg::RunEvent e;
       while (events.take(e)) {
@@ -308,7 +316,8 @@ int main(int argc, char** argv) {
                              rq.strength(), role_name(), controller_id, strength);
               break;
             }
-            retire_at = last_answered ? *last_answered + 2 : 0;  // one more step of margin (realtime)
+            // One more step of margin (realtime); never before the first state the joiner holds.
+            retire_at = std::max<uint32_t>(last_answered ? *last_answered + 2 : 0, rq.step());
             successor = rq.sender().to_string();
             role = Role::retiring;
             ctx.log().info("region {}: handing over to {} from step {} (last answered {})", region, successor,

@@ -73,6 +73,7 @@ struct Bus {
   std::vector<msg::RunEvent> changes;  // controller_change events (blender)
   std::vector<msg::AdminReply> others;  // unsolicited replies (grants, retirements)
   std::string request_id;
+  int requests_sent = 0;
 
   void drain() {
     msg::RunInfo ri;
@@ -109,7 +110,7 @@ struct Bus {
 
   // STATUS to everyone; collects replies until none came for 300 ms (at most `timeout`).
   std::vector<msg::AdminReply> status(std::chrono::milliseconds timeout) {
-    request_id = "tsmpcctl-" + std::to_string(::getpid()) + "-status";
+    request_id = "tsmpcctl-" + std::to_string(::getpid()) + "-status-" + std::to_string(++requests_sent);
     got.clear();
     msg::AdminRequest rq;
     rq.request_id(request_id);
@@ -233,7 +234,14 @@ int cmd_swap(const SwapOptions& o) {
     std::fprintf(stderr, "tsmpcctl: nothing answers on domain %d (no worker or blender running?)\n", o.domain);
     return 1;
   }
-  const auto regions = by_region(bus.status(3000ms));
+  // A loaded machine may deliver a worker's reply after the quiet window (or before discovery of
+  // every admin reader settled): ask again until region N answers, up to 10 s.
+  std::map<int, Region> regions;
+  for (const auto until = Clock::now() + 10s; Clock::now() < until;) {
+    regions = by_region(bus.status(3000ms));
+    const auto r = regions.find(o.region);
+    if (r != regions.end() && !r->second.workers.empty()) break;
+  }
   const auto it = regions.find(o.region);
   if (it == regions.end() || it->second.workers.empty()) {
     std::fprintf(stderr, "tsmpcctl: no controller of region %d answers on domain %d\n", o.region, o.domain);

@@ -93,6 +93,10 @@ eprosima::fastrtps::Duration_t to_duration(Period p) {
   return eprosima::fastrtps::Duration_t(static_cast<int32_t>(s.count()), static_cast<uint32_t>(ns));
 }
 
+std::chrono::milliseconds participant_lease(Mode mode) {
+  return mode == Mode::lockstep ? std::chrono::milliseconds(10000) : std::chrono::milliseconds(2000);
+}
+
 fdds::DomainParticipantQos participant(const std::string& name, const ParticipantTiming& timing) {
   // Start from the factory's default, which is the default participant profile of the XML file
   // in FASTRTPS_DEFAULT_PROFILES_FILE when one is loaded (transports, discovery server: see

@@ -19,8 +19,9 @@ void add_common_options(CLI::App& app, CommonOptions& o) {
   app.add_option("--log-level", o.log_level, "trace|debug|info|warn|error|critical|off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}))
       ->capture_default_str();
-  app.add_option("--participant-lease-ms", o.lease_ms, "DDS participant lease (ms)")
-      ->check(CLI::Range(50, 60000))
+  app.add_option("--participant-lease-ms", o.lease_ms,
+                 "DDS participant lease (ms); 0 = by mode (lockstep 10000, realtime 2000)")
+      ->check(CLI::Range(0, 60000))
       ->capture_default_str();
   app.add_option("--startup-timeout", o.startup_timeout_s, "Seconds to wait for the other services")
       ->check(CLI::Range(0.1, 3600.0))
@@ -54,8 +55,8 @@ ServiceContext::ServiceContext(std::string name, const CommonOptions& o, Shutdow
   log_ = make_logger(name_, o.log_level);
   period_ = std::chrono::duration_cast<Period>(std::chrono::duration<double>(o.period_s));
   qos::ParticipantTiming timing;
-  timing.lease = std::chrono::milliseconds(o.lease_ms);
-  timing.announcement = std::chrono::milliseconds(std::max(10, o.lease_ms / 5));
+  timing.lease = o.lease_ms > 0 ? std::chrono::milliseconds(o.lease_ms) : qos::participant_lease(mode_);
+  timing.announcement = std::max<std::chrono::milliseconds>(std::chrono::milliseconds(10), timing.lease / 5);
   participant_ = Participant::create(o.domain, "tsmpc-" + name_, timing);
   events_ = std::make_unique<Writer<tsmpc::msg::RunEvent>>(participant_, qos::run_event_writer());
 }

@@ -19,11 +19,18 @@ namespace qos {
 namespace fdds = eprosima::fastdds::dds;
 
 struct ParticipantTiming {
-  // Fast DDS default: lease 20 s, announcements 3 s. A crashed process would keep its
-  // readers/writers matched for 20 s; we want it gone within a few hundred ms.
-  std::chrono::milliseconds lease{500};
-  std::chrono::milliseconds announcement{100};
+  std::chrono::milliseconds lease{2000};
+  std::chrono::milliseconds announcement{400};
 };
+// The services' participant lease. It is NOT what detects a dead or hung controller: that is
+// the local-control writer liveliness (local_control_lease) and the deadlines. A remote
+// participant whose lease expires is unmatched and re-discovered, and every VOLATILE sample
+// written in between is lost to it; with 500 ms, processes starved of CPU on a loaded 2-core
+// machine were dropped and re-matched mid-run, which stalled lockstep runs (a lost state or
+// local control) and left realtime readers without plant state. Lockstep: 10 s (a lost sample
+// stops the run); realtime: 2 s (a crashed process's endpoints are gone after 2 s; Fast DDS's
+// default is 20 s).
+std::chrono::milliseconds participant_lease(Mode mode);
 fdds::DomainParticipantQos participant(const std::string& name, const ParticipantTiming& timing = {});
 
 // Loop topics. period = the realtime wall-clock period (ignored in lockstep).

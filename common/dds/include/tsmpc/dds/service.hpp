@@ -24,7 +24,7 @@ struct CommonOptions {
   std::string mode = "lockstep";
   double period_s = 0.0;  // realtime wall-clock period; 0 = the scenario's Ts
   std::string log_level = "info";
-  int lease_ms = 500;
+  int lease_ms = 0;  // participant lease; 0 = qos::participant_lease(mode)
   double startup_timeout_s = 60.0;
   bool exit_on_stop = true;
 };
