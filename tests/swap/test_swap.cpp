@@ -109,6 +109,12 @@ class Swap : public ::testing::Test {
  protected:
   void SetUp() override {
     ::prctl(PR_SET_CHILD_SUBREAPER, 1);  // the worker tsmpcctl spawns becomes our child
+    // The shipped UDP profile for these processes (the launcher test selects shm.xml itself).
+    // With Fast DDS's default SHM transport and the CPU saturated, a worker joining a running
+    // loop was sometimes discovered only after ~10 s and the loop then crawled at 20-25 steps/s
+    // until the end (every step waiting for a reliable repair); with UDP only, never in the same
+    // runs (docs/operations.md, "Known limits").
+    ::setenv("FASTRTPS_DEFAULT_PROFILES_FILE", (kSrc + "/deploy/fastdds/udp.xml").c_str(), 1);
     char tmpl[] = "/tmp/tsmpc-swap-XXXXXX";
     ASSERT_NE(::mkdtemp(tmpl), nullptr);
     dir_ = tmpl;
@@ -194,6 +200,23 @@ bool wait_commands(tdds::Reader<msg::Command>& cr, uint32_t from, std::chrono::s
   return false;
 }
 
+// Waits for the plant's (durable) START event. An observer creates its loop readers only after
+// it: the services' start-up conditions count matched readers, and an observer's command reader
+// matched during start-up stood in for the recorder's, which then missed command 0.
+bool wait_run_started(const tdds::ParticipantPtr& part, std::chrono::seconds timeout) {
+  tdds::Reader<msg::RunEvent> er(part, tdds::qos::run_event_reader());
+  tdds::Waiter w;
+  w.attach(er.condition());
+  const auto until = Clock::now() + timeout;
+  while (Clock::now() < until) {
+    w.wait(200ms);
+    msg::RunEvent e;
+    while (er.take(e))
+      if (e.kind() == msg::RunEventKind::EVENT_START && e.source() == "plant") return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 #ifdef TSMPC_LAUNCH_EXE
@@ -217,6 +240,7 @@ TEST_F(Swap, LauncherStartsComposeServicesAndSigtermLeavesNothing) {
     ::unsetenv(v);
   {
     auto part = tdds::Participant::create(domain, "observer");
+    ASSERT_TRUE(wait_run_started(part, 60s)) << "the deployment never started a run";
     tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, 50ms));
     ASSERT_TRUE(wait_commands(cr, 5, 60s)) << "the deployment never commanded the plant";
     const auto running = processes_on_domain(domain);
@@ -265,6 +289,7 @@ TEST_F(Swap, LockstepSwapWithTsmpcctlIsExactAndMatchesInProcessSwitch) {
   start_system(domain, "lockstep", 0.0, steps, {}, system);
   {
     auto part = tdds::Participant::create(domain, "observer");
+    ASSERT_TRUE(wait_run_started(part, 90s)) << "the run did not start";
     tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}));
     ASSERT_TRUE(wait_commands(cr, 10, 90s)) << "the run did not start";
   }
@@ -373,6 +398,7 @@ TEST_F(Swap, RealtimeFailoverToStandbyWithinThreePeriods) {
                  "--strength", "5"}},
                system);
   auto part = tdds::Participant::create(domain, "observer");
+  ASSERT_TRUE(wait_run_started(part, 60s)) << "the run did not start";
   tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, period));
   tdds::Reader<msg::LocalControl> lr(part, tdds::qos::local_control_reader(tdds::Mode::realtime, period));
   tdds::Waiter w;
@@ -444,6 +470,76 @@ TEST_F(Swap, RealtimeFailoverToStandbyWithinThreePeriods) {
     if (l.region == 2 && l.step > *change_step) {
       ASSERT_EQ(l.controller_id, "oa2-standby") << "step " << l.step;
     }
+}
+
+// (c') Hot standby in lockstep: kill -9 region 2's primary mid-run. No step may be skipped: the
+// loop pauses (liveliness lease), the blender asks the standby to answer the waiting step again,
+// and the run ends equal to the in-process loop (the standby has the same tuning) to 1e-12.
+TEST_F(Swap, LockstepFailoverToStandbySkipsNoStep) {
+  const int domain = 93, steps = 3000, kill_at = 500;
+  start_system(domain, "lockstep", 0.0, steps,
+               {{"mpc-oa2-standby", "--system", kSystem, "--region", "2", "--controller-id", "oa2-standby",
+                 "--strength", "5"}});
+  {
+    auto part = tdds::Participant::create(domain, "observer");
+    ASSERT_TRUE(wait_run_started(part, 90s)) << "the run did not start";
+    tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}));
+    ASSERT_TRUE(wait_commands(cr, kill_at, 120s)) << "the run never reached step " << kill_at;
+  }
+  proc("mpc-oa2").signal(SIGKILL);
+  ASSERT_TRUE(proc("mpc-oa2").wait(10s).has_value());
+  expect_exit("plant", 0, 180s);
+  expect_exit("recorder", 0, 60s);
+  expect_exit("mpc-oa2-standby", 0, 30s);
+
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  auto info = r.find_run(run);
+  ASSERT_TRUE(info);
+  EXPECT_TRUE(info->complete);
+  const auto st = r.plant_state(run);
+  const auto cmd = r.commands(run);
+  ASSERT_EQ(st.size(), static_cast<std::size_t>(steps)) << "every step ran";
+  ASSERT_EQ(cmd.size(), static_cast<std::size_t>(steps)) << "every step was commanded";
+  for (int k = 0; k < steps; ++k) {
+    ASSERT_EQ(cmd[static_cast<std::size_t>(k)].step, k);
+    ASSERT_EQ(cmd[static_cast<std::size_t>(k)].regions_mask, 0x0F) << "step " << k << " blended every region";
+    ASSERT_FALSE(cmd[static_cast<std::size_t>(k)].degraded) << "step " << k;
+  }
+  std::optional<int64_t> change_step;
+  for (const auto& e : r.events(run))
+    if (e.kind == "controller_change" && e.source == "blender" && field(e.text, "region") == "2" &&
+        field(e.text, "to") == "oa2-standby")
+      change_step = e.step;
+  ASSERT_TRUE(change_step) << "the recorder logs the change";
+  EXPECT_GE(*change_step, kill_at);
+  std::set<int64_t> region2_steps;
+  for (const auto& l : r.local_control(run))
+    if (l.region == 2) {
+      region2_steps.insert(l.step);
+      if (l.step > *change_step) {
+        ASSERT_EQ(l.controller_id, "oa2-standby") << "step " << l.step;
+      }
+    }
+  EXPECT_EQ(region2_steps.size(), static_cast<std::size_t>(steps)) << "region 2 answered every step";
+  // The same trajectory as the in-process loop: nothing was lost, repeated or reordered.
+  const control::SystemConfig cfg = control::load_system_config(kSystem);
+  control::ClosedLoopOptions opt;
+  opt.steps = steps;
+  const auto ref = control::run_closed_loop(cfg, cfg.tuning, opt);
+  double worst = 0;
+  for (int k = 0; k < steps; ++k) {
+    for (int i = 0; i < 6; ++i)
+      worst = std::max(worst, std::abs(st[static_cast<std::size_t>(k)].x[static_cast<std::size_t>(i)] -
+                                       ref.steps[static_cast<std::size_t>(k)].x[i]));
+    for (int i = 0; i < 3; ++i)
+      ASSERT_NEAR(cmd[static_cast<std::size_t>(k)].u[static_cast<std::size_t>(i)],
+                  ref.steps[static_cast<std::size_t>(k)].blend.u[i], 1e-12)
+          << "u step " << k;
+  }
+  EXPECT_LE(worst, 1e-12);
+  std::cout << "lockstep failover: killed at step >= " << kill_at << ", standby used from step " << *change_step
+            << "; max |x - x_inprocess| = " << worst << "\n";
 }
 
 // (d) deploy/Dockerfile and deploy/compose.yaml: syntax, and consistency with the launcher.
