@@ -86,11 +86,12 @@ class Security : public ::testing::Test {
     return spawn(name + "@" + std::to_string(domain), args, env);
   }
   // The eight services (lockstep, default scenario) on `domain`; returns the database path.
-  // Fast DDS 2.9 + security: in about half of the 8-process start-ups on this machine one
+  // Fast DDS 2.9 + security: in about 4 of 10 of the 8-process start-ups on this machine one
   // endpoint pair never matches (the reader logs "Cannot find remote writer ... encode_reader_
   // submessage": an endpoint crypto token lost at start-up; docs/security.md). The services
   // then exit 3 (start-up timeout), which the launcher's restart policy retries; so does this.
-  static constexpr int kSecureAttempts = 4;
+  // Measured ~40 % failed start-ups: 8 attempts leave ~0.07 % for a test to fail on the race.
+  static constexpr int kSecureAttempts = 8;
   std::string run_system(int domain, const Env& env, const std::string& run_id) {
     const int attempts = env.count("TSMPC_SECURITY_DIR") ? kSecureAttempts : 1;
     for (int a = 1;; ++a) {
