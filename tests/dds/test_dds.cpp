@@ -28,8 +28,18 @@ TEST(Qos, LockstepLoopTopicsAreReliableKeepAllVolatile) {
   EXPECT_EQ(w.reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
   EXPECT_EQ(w.history().kind, fdds::KEEP_ALL_HISTORY_QOS);
   EXPECT_EQ(w.durability().kind, fdds::VOLATILE_DURABILITY_QOS);
-  auto p = tdds::qos::participant("x");
-  EXPECT_EQ(p.wire_protocol().builtin.discovery_config.leaseDuration, tdds::qos::to_duration(500ms));
+  // The participant lease is not the failure detector: long in lockstep (an expiry loses VOLATILE
+  // samples and stalls the run), 2 s in realtime, and always far above the local-control
+  // liveliness lease that hands a region to its standby.
+  EXPECT_EQ(tdds::qos::participant_lease(tdds::Mode::lockstep), 10000ms);
+  EXPECT_EQ(tdds::qos::participant_lease(tdds::Mode::realtime), 2000ms);
+  EXPECT_LT(tdds::qos::local_control_lease(tdds::Mode::realtime, 10ms) * 10,
+            tdds::qos::participant_lease(tdds::Mode::realtime));
+  tdds::qos::ParticipantTiming t{tdds::qos::participant_lease(tdds::Mode::lockstep), 2000ms};
+  auto p = tdds::qos::participant("x", t);
+  EXPECT_EQ(p.wire_protocol().builtin.discovery_config.leaseDuration, tdds::qos::to_duration(10000ms));
+  EXPECT_EQ(p.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod,
+            tdds::qos::to_duration(2000ms));
 }
 
 TEST(Validate, RefusesNonFiniteAndOutOfRangeRegion) {

@@ -106,7 +106,8 @@ class Multihost : public ::testing::Test {
          "<transport_descriptors><transport_descriptor><transport_id>mh_udp</transport_id><type>UDPv4</type>"
          "<interfaceWhiteList><address>"
       << addr(i)
-      << "</address></interfaceWhiteList></transport_descriptor></transport_descriptors>\n"
+      << "</address>" << (d == Discovery::server ? "<address>127.0.0.1</address>" : "")
+      << "</interfaceWhiteList></transport_descriptor></transport_descriptors>\n"
          "<participant profile_name=\"mh\" is_default_profile=\"true\"><rtps>"
          "<userTransports><transport_id>mh_udp</transport_id></userTransports>"
          "<useBuiltinTransports>false</useBuiltinTransports>";
@@ -263,10 +264,12 @@ TEST_F(Multihost, LockstepUdpAcrossNamespacesEqualsOneHost) {
   for (int i = 0; i < 3; ++i) EXPECT_GT(tx_bytes(i), 50000u) << "namespace " << host(i);
 }
 
-// DISABLED: fails here (see docs/operations.md "Across hosts"): with every participant a CLIENT of
-// fast-discovery-server in namespace C, the participants in C (blender, recorder) match nobody and
-// the others only partly; simple discovery across the same namespaces passes. Open item.
-TEST_F(Multihost, DISABLED_LockstepDiscoveryServerAcrossNamespacesEqualsOneHost) {
+// Every participant a CLIENT of fast-discovery-server in namespace C: no multicast at all. The
+// client profiles white-list loopback too: Fast DDS sends to a peer whose locator is one of this
+// host's own addresses over 127.0.0.1, so without it the participants of C (blender, recorder,
+// and the server) reached nobody in their own namespace (the test failed that way until
+// 2026-12-15). Loopback is per namespace: traffic between namespaces still crosses the veths.
+TEST_F(Multihost, LockstepDiscoveryServerAcrossNamespacesEqualsOneHost) {
   // fast-discovery-server (2.9) serves domain 0 and ignores other domains' participants; these
   // namespaces are private networks (UDP only, no shared memory), so domain 0 is safe here.
   domain_ = 0;
