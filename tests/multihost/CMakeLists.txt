@@ -5,4 +5,4 @@ target_link_libraries(test_multihost PRIVATE tsmpc_recording GTest::gtest_main t
 target_compile_definitions(test_multihost PRIVATE
   TSMPC_BIN_DIR="${TSMPC_RUNTIME_DIR}" TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(test_multihost tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder)
-gtest_discover_tests(test_multihost PROPERTIES TIMEOUT 120 RUN_SERIAL TRUE)
+gtest_discover_tests(test_multihost PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)

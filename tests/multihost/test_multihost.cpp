@@ -201,12 +201,17 @@ class Multihost : public ::testing::Test {
   std::vector<std::unique_ptr<Process>> procs_;
 };
 
-// The one-host lockstep run of the default scenario (shared memory, root namespace), once.
-const std::vector<rec::PlantStateRow>& one_host_reference() {
-  static std::vector<rec::PlantStateRow> ref = [] {
+// The one-host lockstep run of the default scenario (shared memory, root namespace): the baseline
+// the namespace runs are compared with, not the subject of these tests. Computed once; a start-up
+// that fails is run again on a fresh domain (at most 3 times): the CI run of 2026-12-15 saw this
+// baseline's 8 processes match nobody within their 40 s start-up (an intermittent Fast DDS
+// discovery failure also seen with tsmpc-reproduce, reported in the issue notes).
+std::vector<rec::PlantStateRow> one_host_run(int attempt) {
+  {
     char tmpl[] = "/tmp/tsmpc-mh-ref-XXXXXX";
     if (!::mkdtemp(tmpl)) return std::vector<rec::PlantStateRow>{};
-    const std::string d = tmpl, dom = std::to_string(tsmpc::test::domain_for("Multihost.one_host_reference"));
+    const std::string d = tmpl,
+                      dom = std::to_string(tsmpc::test::domain_for("Multihost.one_host_reference." + std::to_string(attempt)));
     std::vector<std::unique_ptr<Process>> ps;
     auto start = [&](const std::string& name, std::vector<std::string> a) {
       const std::string exe = name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name;
@@ -230,6 +235,16 @@ const std::vector<rec::PlantStateRow>& one_host_reference() {
     ps.clear();
     std::error_code ec;
     fs::remove_all(d, ec);
+    return st;
+  }
+}
+const std::vector<rec::PlantStateRow>& one_host_reference() {
+  static const std::vector<rec::PlantStateRow> ref = [] {
+    std::vector<rec::PlantStateRow> st;
+    for (int attempt = 1; attempt <= 3 && st.size() != 100u; ++attempt) {
+      st = one_host_run(attempt);
+      if (st.size() != 100u) std::cerr << "one-host reference run failed (attempt " << attempt << ")\n";
+    }
     return st;
   }();
   return ref;
