@@ -207,36 +207,34 @@ class Multihost : public ::testing::Test {
 // baseline's 8 processes match nobody within their 40 s start-up (an intermittent Fast DDS
 // discovery failure also seen with tsmpc-reproduce, reported in the issue notes).
 std::vector<rec::PlantStateRow> one_host_run(int attempt) {
-  {
-    char tmpl[] = "/tmp/tsmpc-mh-ref-XXXXXX";
-    if (!::mkdtemp(tmpl)) return std::vector<rec::PlantStateRow>{};
-    const std::string d = tmpl,
-                      dom = std::to_string(tsmpc::test::domain_for("Multihost.one_host_reference." + std::to_string(attempt)));
-    std::vector<std::unique_ptr<Process>> ps;
-    auto start = [&](const std::string& name, std::vector<std::string> a) {
-      const std::string exe = name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name;
-      a.insert(a.begin(), kBin + "/tsmpc-" + exe);
-      a.insert(a.end(), {"--domain", dom, "--startup-timeout", "40"});
-      ps.push_back(std::make_unique<Process>(name, a, d + "/" + name + ".log"));
-      return ps.back().get();
-    };
-    Process* recorder = start("recorder", {"--db", d + "/runs.db"});
-    start("estimator", {"--system", kSystem});
-    for (int r = 1; r <= 4; ++r) start("mpc-worker-" + std::to_string(r), {"--system", kSystem, "--region", std::to_string(r)});
-    start("blender", {"--system", kSystem});
-    Process* plant = start("plant", {"--system", kSystem, "--run-id", "ref"});
-    plant->wait(60s);
-    recorder->wait(30s);
-    std::vector<rec::PlantStateRow> st;
-    try {
-      st = rec::RunReader(d + "/runs.db").plant_state("ref");
-    } catch (const std::exception&) {
-    }
-    ps.clear();
-    std::error_code ec;
-    fs::remove_all(d, ec);
-    return st;
+  char tmpl[] = "/tmp/tsmpc-mh-ref-XXXXXX";
+  if (!::mkdtemp(tmpl)) return std::vector<rec::PlantStateRow>{};
+  const std::string d = tmpl,
+                    dom = std::to_string(tsmpc::test::domain_for("Multihost.one_host_reference." + std::to_string(attempt)));
+  std::vector<std::unique_ptr<Process>> ps;
+  auto start = [&](const std::string& name, std::vector<std::string> a) {
+    const std::string exe = name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name;
+    a.insert(a.begin(), kBin + "/tsmpc-" + exe);
+    a.insert(a.end(), {"--domain", dom, "--startup-timeout", "40"});
+    ps.push_back(std::make_unique<Process>(name, a, d + "/" + name + ".log"));
+    return ps.back().get();
+  };
+  Process* recorder = start("recorder", {"--db", d + "/runs.db"});
+  start("estimator", {"--system", kSystem});
+  for (int r = 1; r <= 4; ++r) start("mpc-worker-" + std::to_string(r), {"--system", kSystem, "--region", std::to_string(r)});
+  start("blender", {"--system", kSystem});
+  Process* plant = start("plant", {"--system", kSystem, "--run-id", "ref"});
+  plant->wait(60s);
+  recorder->wait(30s);
+  std::vector<rec::PlantStateRow> st;
+  try {
+    st = rec::RunReader(d + "/runs.db").plant_state("ref");
+  } catch (const std::exception&) {
   }
+  ps.clear();
+  std::error_code ec;
+  fs::remove_all(d, ec);
+  return st;
 }
 const std::vector<rec::PlantStateRow>& one_host_reference() {
   static const std::vector<rec::PlantStateRow> ref = [] {

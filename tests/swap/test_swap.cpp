@@ -180,6 +180,21 @@ class Swap : public ::testing::Test {
     EXPECT_EQ(runs.size(), 1u);
     return runs.empty() ? std::string() : runs.front().run_id;
   }
+  // The recording's only run, which must have ended (complete), with its states and commands.
+  struct Recorded {
+    std::string run;
+    std::vector<tsmpc::recording::PlantStateRow> st;
+    std::vector<tsmpc::recording::CommandRow> cmd;
+  };
+  Recorded read_ended_run(const tsmpc::recording::RunReader& r) {
+    Recorded out;
+    out.run = only_run(r);
+    auto info = r.find_run(out.run);
+    EXPECT_TRUE(info && info->complete) << "run " << out.run << " did not end";
+    out.st = r.plant_state(out.run);
+    out.cmd = r.commands(out.run);
+    return out;
+  }
 
   std::string dir_, db_;
   std::vector<std::unique_ptr<Process>> procs_;
@@ -318,12 +333,7 @@ TEST_F(Swap, LockstepSwapWithTsmpcctlIsExactAndMatchesInProcessSwitch) {
   adopted_.clear();
 
   tsmpc::recording::RunReader r(db_);
-  const std::string run = only_run(r);
-  auto info = r.find_run(run);
-  ASSERT_TRUE(info);
-  EXPECT_TRUE(info->complete);
-  const auto st = r.plant_state(run);
-  const auto cmd = r.commands(run);
+  const auto [run, st, cmd] = read_ended_run(r);
   const auto loc = r.local_control(run);  // ordered by step, region
   ASSERT_EQ(st.size(), static_cast<std::size_t>(steps));
   ASSERT_EQ(cmd.size(), static_cast<std::size_t>(steps));
@@ -497,12 +507,7 @@ TEST_F(Swap, LockstepFailoverToStandbySkipsNoStep) {
   expect_exit("mpc-oa2-standby", 0, 30s);
 
   tsmpc::recording::RunReader r(db_);
-  const std::string run = only_run(r);
-  auto info = r.find_run(run);
-  ASSERT_TRUE(info);
-  EXPECT_TRUE(info->complete);
-  const auto st = r.plant_state(run);
-  const auto cmd = r.commands(run);
+  const auto [run, st, cmd] = read_ended_run(r);
   ASSERT_EQ(st.size(), static_cast<std::size_t>(steps)) << "every step ran";
   ASSERT_EQ(cmd.size(), static_cast<std::size_t>(steps)) << "every step was commanded";
   for (int k = 0; k < steps; ++k) {
