@@ -201,6 +201,17 @@ class Swap : public ::testing::Test {
   std::vector<pid_t> adopted_;
 };
 
+// The step of the last blender controller_change of `region` to controller `to`, if any.
+std::optional<int64_t> last_change_to(const tsmpc::recording::RunReader& r, const std::string& run, int region,
+                                      const std::string& to) {
+  std::optional<int64_t> step;
+  for (const auto& e : r.events(run))
+    if (e.kind == "controller_change" && e.source == "blender" && field(e.text, "region") == std::to_string(region) &&
+        field(e.text, "to") == to)
+      step = e.step;
+  return step;
+}
+
 // Waits (WaitSet) until a sample of `r` satisfies `pred`; false on timeout.
 template <class T, class Pred>
 bool wait_for_sample(tdds::Reader<T>& r, Pred pred, std::chrono::seconds timeout) {
@@ -471,11 +482,7 @@ TEST_F(Swap, RealtimeFailoverToStandbyWithinThreePeriods) {
   // writer at the same moment, and on 2 cores that cost one period once in ~12 runs (CI,
   // 2026-12-15: step k+3 held step k+2's command).
   EXPECT_LE(plant_misses, 1) << "the plant held a command more than once during the takeover";
-  std::optional<int64_t> change_step;
-  for (const auto& e : r.events(run))
-    if (e.kind == "controller_change" && e.source == "blender" && field(e.text, "region") == "2" &&
-        field(e.text, "to") == "oa2-standby")
-      change_step = e.step;
+  const std::optional<int64_t> change_step = last_change_to(r, run, 2, "oa2-standby");
   ASSERT_TRUE(change_step) << "the recorder logs the change";
   EXPECT_GE(*change_step, static_cast<int64_t>(*kill_step));
   EXPECT_LE(*change_step, static_cast<int64_t>(*kill_step) + 5);
@@ -515,11 +522,7 @@ TEST_F(Swap, LockstepFailoverToStandbySkipsNoStep) {
     ASSERT_EQ(cmd[static_cast<std::size_t>(k)].regions_mask, 0x0F) << "step " << k << " blended every region";
     ASSERT_FALSE(cmd[static_cast<std::size_t>(k)].degraded) << "step " << k;
   }
-  std::optional<int64_t> change_step;
-  for (const auto& e : r.events(run))
-    if (e.kind == "controller_change" && e.source == "blender" && field(e.text, "region") == "2" &&
-        field(e.text, "to") == "oa2-standby")
-      change_step = e.step;
+  const std::optional<int64_t> change_step = last_change_to(r, run, 2, "oa2-standby");
   ASSERT_TRUE(change_step) << "the recorder logs the change";
   EXPECT_GE(*change_step, kill_at);
   std::set<int64_t> region2_steps;
