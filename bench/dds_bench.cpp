@@ -9,7 +9,9 @@
 //   last input of step k -> command(k), command(k) -> state(k+1); sensor-to-actuator =
 //   state(k) publication -> command(k) reception; plus each topic's delivery (reception - source).
 //
-// Usage: dds_bench [--steps N] [--domain D] [--keep]   (binaries: the directory of dds_bench)
+// Usage: dds_bench [--steps N] [--runs N] [--domain D] [--keep]   (binaries: dds_bench's directory)
+// Throughput is measured in --runs runs (default 3) without the bench's loop readers (median
+// reported), then once with them for the latencies.
 // Never a test: it prints a table. Every child is terminated and reaped; `fastdds shm clean` at
 // the end.
 #include <fcntl.h>
@@ -166,70 +168,45 @@ std::string field_after(const std::string& text, const std::string& key) {
   return text.substr(b, e - b);
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  int steps = 3000, domain = 232;
-  bool keep = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--steps" && i + 1 < argc)
-      steps = std::atoi(argv[++i]);
-    else if (a == "--domain" && i + 1 < argc)
-      domain = std::atoi(argv[++i]);
-    else if (a == "--keep")
-      keep = true;
-    else {
-      std::fprintf(stderr, "usage: dds_bench [--steps N] [--domain 0..232] [--keep]\n");
-      return 2;
-    }
-  }
-  if (steps < 10 || domain < 0 || domain > 232) {
-    std::fprintf(stderr, "dds_bench: --steps >= 10, --domain 0..232\n");
-    return 2;
-  }
-  const fs::path bin = fs::read_symlink("/proc/self/exe").parent_path();
-  char tmpl[] = "/tmp/dds-bench-XXXXXX";
-  if (!::mkdtemp(tmpl)) {
-    std::perror("mkdtemp");
-    return 1;
-  }
-  const fs::path dir = tmpl;
-  const std::string load_before = loadavg();
-
-  // The system configuration: paper-step with scenario.steps overridden.
-  std::string yaml;
-  {
-    std::ifstream in(std::string(TSMPC_SOURCE_DIR) + "/deploy/config/paper-step.yaml");
-    std::stringstream ss;
-    ss << in.rdbuf();
-    yaml = ss.str();
-  }
-  const std::regex steps_re(R"(\n  steps: *[0-9]+)");
-  if (!std::regex_search(yaml, steps_re)) {
-    std::fprintf(stderr, "dds_bench: no scenario.steps in paper-step.yaml\n");
-    return 1;
-  }
-  yaml = std::regex_replace(yaml, steps_re, "\n  steps: " + std::to_string(steps), std::regex_constants::format_first_only);
-  const std::string system = (dir / "system.yaml").string();
-  std::ofstream(system) << yaml;
-
-  std::vector<Child> children;
-  std::vector<StepStamps> st(static_cast<std::size_t>(steps) + 1);
+// One run of the 8 processes. observe: the bench's own best-effort readers on every loop topic
+// (latency); without them the bench reads only the run events (throughput without the
+// observer's ~7 extra deliveries per step).
+struct RunResult {
   int rc = 0;
-  double plant_steps_per_s = NAN, bench_steps_per_s = NAN, plant_wall = NAN;
+  double plant_steps_per_s = NAN, plant_wall = NAN;
   int64_t first_state_ns = 0, stop_ns = 0;
   uint64_t n_samples = 0, recv_fallback = 0;
+  std::vector<StepStamps> st;
+};
+
+RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string& system, int steps, int domain,
+                     bool observe, const std::string& tag) {
+  RunResult res;
+  res.st.resize(static_cast<std::size_t>(steps) + 1);
+  auto& st = res.st;
+  int& rc = res.rc;
+  double& plant_steps_per_s = res.plant_steps_per_s;
+  double& plant_wall = res.plant_wall;
+  int64_t& first_state_ns = res.first_state_ns;
+  int64_t& stop_ns = res.stop_ns;
+  uint64_t& n_samples = res.n_samples;
+  uint64_t& recv_fallback = res.recv_fallback;
+  std::vector<Child> children;
   bool stopped = false;
   try {
-    auto part = tdds::Participant::create(domain, "dds_bench");
+    auto part = tdds::Participant::create(domain, "dds_bench");  // an extra participant id (qos.hpp)
     const auto mode = tdds::Mode::lockstep;
     const tdds::Period period{0};
-    tdds::Reader<msg::PlantState> states(part, passive(tdds::qos::plant_state_reader(mode, period)));
-    tdds::Reader<msg::Membership> mems(part, passive(tdds::qos::membership_reader(mode, period)));
-    tdds::Reader<msg::LocalControl> locals(part,
-                                           passive(tdds::qos::local_control_reader(mode, period)));
-    tdds::Reader<msg::Command> cmds(part, passive(tdds::qos::command_reader(mode, period)));
+    std::optional<tdds::Reader<msg::PlantState>> states;
+    std::optional<tdds::Reader<msg::Membership>> mems;
+    std::optional<tdds::Reader<msg::LocalControl>> locals;
+    std::optional<tdds::Reader<msg::Command>> cmds;
+    if (observe) {
+      states.emplace(part, passive(tdds::qos::plant_state_reader(mode, period)));
+      mems.emplace(part, passive(tdds::qos::membership_reader(mode, period)));
+      locals.emplace(part, passive(tdds::qos::local_control_reader(mode, period)));
+      cmds.emplace(part, passive(tdds::qos::command_reader(mode, period)));
+    }
     tdds::Reader<msg::RunEvent> events(part, tdds::qos::run_event_reader());
 
     const std::vector<std::string> common = {"--domain", std::to_string(domain), "--mode", "lockstep",
@@ -237,7 +214,7 @@ int main(int argc, char** argv) {
     auto start = [&](const std::string& name, const std::string& exe, std::vector<std::string> args) {
       args.insert(args.begin(), (bin / exe).string());
       args.insert(args.end(), common.begin(), common.end());
-      children.push_back({name, spawn(args, (dir / (name + ".log")).string()), std::nullopt});
+      children.push_back({name, spawn(args, (dir / (tag + "-" + name + ".log")).string()), std::nullopt});
     };
     start("recorder", "tsmpc-recorder", {"--db", (dir / "runs.db").string()});
     start("estimator", "tsmpc-estimator", {"--system", system});
@@ -245,13 +222,14 @@ int main(int argc, char** argv) {
       start("mpc-worker-" + std::to_string(r), "tsmpc-mpc-worker", {"--system", system, "--region", std::to_string(r)});
     start("blender", "tsmpc-blender", {"--system", system});
     start("plant", "tsmpc-plant", {"--system", system});
-    std::printf("dds_bench: %d steps, lockstep, domain %d, 8 processes from %s, work dir %s\n", steps, domain,
-                bin.c_str(), dir.c_str());
+    std::printf("dds_bench: %s: %d steps, lockstep, domain %d, 8 processes from %s%s\n", tag.c_str(), steps, domain,
+                bin.c_str(), observe ? ", observed on every loop topic" : ", not observed");
     std::fflush(stdout);
 
     tdds::Waiter w;
-    for (auto* c : {&states.condition(), &mems.condition(), &locals.condition(), &cmds.condition(), &events.condition()})
-      w.attach(*c);
+    w.attach(events.condition());
+    if (observe)
+      for (auto* c : {&states->condition(), &mems->condition(), &locals->condition(), &cmds->condition()}) w.attach(*c);
     auto recv_of = [&](const fdds::SampleInfo& info) {
       int64_t r = ns(info.reception_timestamp);
       if (r <= 0) {
@@ -269,26 +247,26 @@ int main(int argc, char** argv) {
       w.wait(std::chrono::milliseconds(200));
       fdds::SampleInfo info;
       msg::PlantState s;
-      while (states.take(s, info))
+      while (observe && states->take(s, info))
         if (auto* p = slot(s.step())) {
           p->state = {ns(info.source_timestamp), recv_of(info)};
           if (!first_state_ns) first_state_ns = p->state.recv;
           ++n_samples;
         }
       msg::Membership m;
-      while (mems.take(m, info))
+      while (observe && mems->take(m, info))
         if (auto* p = slot(m.step())) {
           p->mem = {ns(info.source_timestamp), recv_of(info)};
           ++n_samples;
         }
       msg::LocalControl l;
-      while (locals.take(l, info))
+      while (observe && locals->take(l, info))
         if (auto* p = slot(l.step()); p && l.region() >= 1 && l.region() <= tdds::kRegions) {
           p->local[static_cast<std::size_t>(l.region() - 1)] = {ns(info.source_timestamp), recv_of(info)};
           ++n_samples;
         }
       msg::Command c;
-      while (cmds.take(c, info))
+      while (observe && cmds->take(c, info))
         if (auto* p = slot(c.step())) {
           p->cmd = {ns(info.source_timestamp), recv_of(info)};
           ++n_samples;
@@ -326,12 +304,82 @@ int main(int argc, char** argv) {
     stop_all(children);
     rc = 1;
   }
-  const std::string load_after = loadavg();
   for (const auto& c : children)
     if (c.status && !(WIFEXITED(*c.status) && WEXITSTATUS(*c.status) == 0))
       std::printf("  %s: %s %d (log %s)\n", c.name.c_str(), WIFEXITED(*c.status) ? "exit" : "signal",
                   WIFEXITED(*c.status) ? WEXITSTATUS(*c.status) : WTERMSIG(*c.status),
-                  (dir / (c.name + ".log")).c_str());
+                  (dir / (tag + "-" + c.name + ".log")).c_str());
+
+  return res;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  int steps = 3000, domain = 232, runs = 3;
+  bool keep = false;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--steps" && i + 1 < argc)
+      steps = std::atoi(argv[++i]);
+    else if (a == "--domain" && i + 1 < argc)
+      domain = std::atoi(argv[++i]);
+    else if (a == "--runs" && i + 1 < argc)
+      runs = std::atoi(argv[++i]);
+    else if (a == "--keep")
+      keep = true;
+    else {
+      std::fprintf(stderr, "usage: dds_bench [--steps N] [--runs N] [--domain 0..232] [--keep]\n");
+      return 2;
+    }
+  }
+  if (steps < 10 || domain < 0 || domain > 232 || runs < 1 || runs > 50) {
+    std::fprintf(stderr, "dds_bench: --steps >= 10, --runs 1..50, --domain 0..232\n");
+    return 2;
+  }
+  const fs::path bin = fs::read_symlink("/proc/self/exe").parent_path();
+  char tmpl[] = "/tmp/dds-bench-XXXXXX";
+  if (!::mkdtemp(tmpl)) {
+    std::perror("mkdtemp");
+    return 1;
+  }
+  const fs::path dir = tmpl;
+  const std::string load_before = loadavg();
+
+  // The system configuration: paper-step with scenario.steps overridden.
+  std::string yaml;
+  {
+    std::ifstream in(std::string(TSMPC_SOURCE_DIR) + "/deploy/config/paper-step.yaml");
+    std::stringstream ss;
+    ss << in.rdbuf();
+    yaml = ss.str();
+  }
+  const std::regex steps_re(R"(\n  steps: *[0-9]+)");
+  if (!std::regex_search(yaml, steps_re)) {
+    std::fprintf(stderr, "dds_bench: no scenario.steps in paper-step.yaml\n");
+    return 1;
+  }
+  yaml = std::regex_replace(yaml, steps_re, "\n  steps: " + std::to_string(steps), std::regex_constants::format_first_only);
+  const std::string system = (dir / "system.yaml").string();
+  std::ofstream(system) << yaml;
+
+  // Throughput without the observer (runs times: the machine is shared), then one observed run
+  // for the latencies; the in-process loop after them, in the same invocation.
+  int rc = 0;
+  std::vector<double> unobserved;
+  for (int i = 0; i < runs; ++i) {
+    const RunResult r = run_system(bin, dir, system, steps, domain, false, "unobserved-" + std::to_string(i + 1));
+    if (r.rc) rc = r.rc;
+    else unobserved.push_back(r.plant_steps_per_s);
+  }
+  RunResult obs = run_system(bin, dir, system, steps, domain, true, "observed");
+  if (obs.rc) rc = obs.rc;
+  const std::string load_after = loadavg();
+  const auto& st = obs.st;
+  const double plant_steps_per_s = obs.plant_steps_per_s, plant_wall = obs.plant_wall;
+  const int64_t first_state_ns = obs.first_state_ns, stop_ns = obs.stop_ns;
+  const uint64_t n_samples = obs.n_samples, recv_fallback = obs.recv_fallback;
+  double bench_steps_per_s = NAN;
 
   // In-process loop of the same scenario, same run.
   double inproc_steps_per_s = NAN, inproc_wall = NAN;
@@ -385,12 +433,18 @@ int main(int argc, char** argv) {
   std::printf("samples seen by the bench: %llu (steps with every sample: %zu of %d)%s\n",
               static_cast<unsigned long long>(n_samples), complete, steps,
               recv_fallback ? " [reception_timestamp missing: bench clock at take() used]" : "");
+  const Stats u = stats(unobserved);
+  double u_min = NAN;
+  if (!unobserved.empty()) u_min = *std::min_element(unobserved.begin(), unobserved.end());
   std::printf("\n| throughput | steps/s | wall s |\n|---|---|---|\n");
-  std::printf("| 8 processes, plant's report | %.0f | %.3f |\n", plant_steps_per_s, plant_wall);
-  std::printf("| 8 processes, bench (first state -> stop event) | %.0f | %.3f |\n", bench_steps_per_s,
+  std::printf("| 8 processes, not observed: median of %zu runs (min, max), plant's report | %.0f (%.0f, %.0f) | |\n",
+              u.n, u.median, u_min, u.max);
+  std::printf("| 8 processes, observed: plant's report | %.0f | %.3f |\n", plant_steps_per_s, plant_wall);
+  std::printf("| 8 processes, observed: bench (first state -> stop event) | %.0f | %.3f |\n", bench_steps_per_s,
               first_state_ns && stop_ns ? double(stop_ns - first_state_ns) * 1e-9 : NAN);
   std::printf("| in-process run_closed_loop | %.0f | %.3f |\n", inproc_steps_per_s, inproc_wall);
-  std::printf("| ratio distributed / in-process | %.3f | |\n", plant_steps_per_s / inproc_steps_per_s);
+  std::printf("| ratio distributed (not observed, median) / in-process | %.3f | |\n", u.median / inproc_steps_per_s);
+  std::printf("| ratio distributed (observed) / in-process | %.3f | |\n", plant_steps_per_s / inproc_steps_per_s);
 
   std::printf("\n| latency (us) | n | median | p99 | max |\n|---|---|---|---|---|\n");
   auto row = [](const char* name, const std::vector<double>& v) {

@@ -19,6 +19,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <map>
+#include <mutex>
 #include <optional>
 #include <set>
 
@@ -117,16 +118,6 @@ int main(int argc, char** argv) {
     // LocalControl: also wake when a writer is lost (liveliness or match), to ask for a resend.
     locals.condition().set_enabled_statuses(fdds::StatusMask::data_available() << fdds::StatusMask::liveliness_changed()
                                             << fdds::StatusMask::subscription_matched());
-    ctx.ready("workers " + std::to_string(locals.matched()));
-
-    tdds::Waiter w;
-    w.attach(sig.guard());
-    w.attach(states.condition());
-    w.attach(mems.condition());
-    w.attach(locals.condition());
-    w.attach(events.condition());
-    w.attach(admin_in.condition());
-    w.attach(replies_in.condition());
 
     // Per region: the controller used at the last blended step (empty before step 0).
     struct Used {
@@ -258,101 +249,143 @@ int main(int argc, char** argv) {
       pending.erase(pending.begin(), pending.upper_bound(step));
     };
 
+    // Lockstep: every loop sample is handled on the receive thread (tdds::DataCallback: one
+    // wake-up per delivery) and the step blended there; this thread handles the control plane
+    // (lost writers and resends, admin requests, events). Realtime: this thread does it all, as
+    // it must wake at the deadlines anyway. Both run under `lock`.
+    std::mutex lock;
+    auto take_states = [&] {
+        msg::PlantState s;
+        while (states.take(s)) {
+          if (auto bad = tdds::invalid(s)) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
+          if (auto bad = state_steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
+          if (!admit(tdds::topic::plant_state, s.step())) continue;
+          if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
+          auto& p = open_step(s.step());
+          p.state = s;
+          if (realtime) p.deadline = Clock::now() + budget;
+        }
+    };
+    auto take_mems = [&] {
+        msg::Membership m;
+        while (mems.take(m)) {
+          if (auto bad = tdds::invalid(m)) { ctx.refuse(tdds::topic::membership, m.step(), *bad); continue; }
+          if (!admit(tdds::topic::membership, m.step())) continue;
+          auto& p = open_step(m.step());
+          if (p.mem) { ctx.refuse(tdds::topic::membership, m.step(), "duplicate memberships"); continue; }
+          p.mem = m;
+        }
+    };
+    auto take_locals = [&] {
+        msg::LocalControl l;
+        while (locals.take(l)) {
+          if (auto bad = tdds::invalid(l)) { ctx.refuse(tdds::topic::local_control, l.step(), *bad); continue; }
+          if (!admit(tdds::topic::local_control, l.step())) continue;
+          auto& slot = open_step(l.step()).local[static_cast<std::size_t>(l.region() - 1)];
+          if (slot) {
+            // Two answers of one step: ownership changed between them, or a standby wrote its
+            // answer again. Exactly one is used: the stronger one (the first on a tie).
+            ++superseded;
+            if (l.strength() > slot->strength()) {
+              ctx.log().info("step {} region {}: {} (strength {}) supersedes {}", l.step(), int(l.region()),
+                             l.controller_id().to_string(), l.strength(), slot->controller_id().to_string());
+              slot = l;
+            }
+            continue;
+          }
+          slot = l;
+        }
+    };
+    auto blend_ready = [&] {
+        // Blend in step order: complete steps at once; in realtime also expired deadlines, and an
+        // older step is closed as soon as a newer state exists.
+        for (;;) {
+          if (pending.empty()) break;
+          auto it = pending.begin();
+          Pending& p = it->second;
+          if (!p.state) {  // state k not yet here: never blend without u(k-1)
+            bool later_state = false;
+            for (auto j = std::next(it); j != pending.end(); ++j) later_state = later_state || j->second.state.has_value();
+            const bool stale = realtime && p.stale_at && Clock::now() >= *p.stale_at;
+            if (realtime && (later_state || stale)) {  // state k never seen (KEEP_LAST) or far too late
+              drop_below(it->first + 1, later_state ? "plant state never received, a newer state exists"
+                                                    : "plant state not received within " +
+                                                          std::to_string(kStalePeriods) + " periods");
+              continue;
+            }
+            break;
+          }
+          const bool expired = realtime && p.deadline && Clock::now() >= *p.deadline;
+          const bool superseded = realtime && std::next(it) != pending.end() && std::next(it)->second.state;
+          if (p.complete() || expired || superseded)
+            publish(it->first, p);
+          else
+            break;
+        }
+    };
+    std::vector<tdds::DataCallbackGuard> hot;
+    if (!realtime) {  // before READY: no loop sample is written before every service is ready
+      hot.push_back(states.on_data(lock, [&] { take_states(); blend_ready(); }));
+      hot.push_back(mems.on_data(lock, [&] { take_mems(); blend_ready(); }));
+      hot.push_back(locals.on_data(lock, [&] { take_locals(); blend_ready(); }));
+    }
+    ctx.ready("workers " + std::to_string(locals.matched()));
+
+    tdds::Waiter w;
+    w.attach(sig.guard());
+    w.attach(states.condition());
+    w.attach(mems.condition());
+    w.attach(locals.condition());
+    w.attach(events.condition());
+    w.attach(admin_in.condition());
+    w.attach(replies_in.condition());
+    for (auto& h : hot) w.attach(h.failed());
     while (!sig.requested()) {
       // Realtime: wake at the earliest open deadline.
       std::optional<Clock::time_point> next;
-      for (auto& [k, p] : pending)
-        if (p.deadline && (!next || *p.deadline < *next)) next = p.deadline;
-      if (!pending.empty()) {  // only the oldest open step is ever dropped as stale
-        const Pending& h = pending.begin()->second;
-        if (!h.state && h.stale_at && (!next || *h.stale_at < *next)) next = h.stale_at;
+      {
+        std::lock_guard g(lock);
+        for (auto& [k, p] : pending)
+          if (p.deadline && (!next || *p.deadline < *next)) next = p.deadline;
+        if (!pending.empty()) {  // only the oldest open step is ever dropped as stale
+          const Pending& h = pending.begin()->second;
+          if (!h.state && h.stale_at && (!next || *h.stale_at < *next)) next = h.stale_at;
+        }
+        if (resend_at && (!next || *resend_at < *next)) next = resend_at;
       }
-      if (resend_at && (!next || *resend_at < *next)) next = resend_at;
       if (next)
         w.wait(*next - Clock::now());
       else
         w.wait_forever();
+      for (auto& h : hot) h.rethrow_if_failed();
 
       // A LocalControl writer lost (killed owner, or a worker that exited): lockstep re-asks.
+      // Read before taking `lock`: the reader's status takes the reader's own mutex.
       const fdds::StatusMask changes = locals.get()->get_status_changes();
-      if (changes.is_active(fdds::StatusMask::liveliness_changed()) ||
-          changes.is_active(fdds::StatusMask::subscription_matched())) {
-        fdds::LivelinessChangedStatus lv;
+      fdds::LivelinessChangedStatus lv;
+      fdds::SubscriptionMatchedStatus ms;
+      const bool status_changed = changes.is_active(fdds::StatusMask::liveliness_changed()) ||
+                                  changes.is_active(fdds::StatusMask::subscription_matched());
+      if (status_changed) {
         locals.get()->get_liveliness_changed_status(lv);
-        fdds::SubscriptionMatchedStatus ms;
         locals.get()->get_subscription_matched_status(ms);
-        if (lv.not_alive_count_change > 0 || lv.alive_count_change < 0 || ms.current_count_change < 0) {
-          ctx.log().info("a local-control writer was lost (alive {}, matched {})", lv.alive_count, ms.current_count);
-          if (!realtime) {
-            // 20 ms: every reader of the topic (the recorder too) releases the dead owner's
-            // instance within this margin, so the standby's repeated sample reaches them all.
-            resend_at = Clock::now() + std::chrono::milliseconds(20);
-            resend_rounds = 0;
-          }
+      }
+      std::lock_guard g(lock);
+      if (status_changed &&
+          (lv.not_alive_count_change > 0 || lv.alive_count_change < 0 || ms.current_count_change < 0)) {
+        ctx.log().info("a local-control writer was lost (alive {}, matched {})", lv.alive_count, ms.current_count);
+        if (!realtime) {
+          // 20 ms: every reader of the topic (the recorder too) releases the dead owner's
+          // instance within this margin, so the standby's repeated sample reaches them all.
+          resend_at = Clock::now() + std::chrono::milliseconds(20);
+          resend_rounds = 0;
         }
       }
-
-      msg::PlantState s;
-      while (states.take(s)) {
-        if (auto bad = tdds::invalid(s)) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
-        if (auto bad = state_steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
-        if (!admit(tdds::topic::plant_state, s.step())) continue;
-        if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
-        auto& p = open_step(s.step());
-        p.state = s;
-        if (realtime) p.deadline = Clock::now() + budget;
-      }
-      msg::Membership m;
-      while (mems.take(m)) {
-        if (auto bad = tdds::invalid(m)) { ctx.refuse(tdds::topic::membership, m.step(), *bad); continue; }
-        if (!admit(tdds::topic::membership, m.step())) continue;
-        auto& p = open_step(m.step());
-        if (p.mem) { ctx.refuse(tdds::topic::membership, m.step(), "duplicate memberships"); continue; }
-        p.mem = m;
-      }
-      msg::LocalControl l;
-      while (locals.take(l)) {
-        if (auto bad = tdds::invalid(l)) { ctx.refuse(tdds::topic::local_control, l.step(), *bad); continue; }
-        if (!admit(tdds::topic::local_control, l.step())) continue;
-        auto& slot = open_step(l.step()).local[static_cast<std::size_t>(l.region() - 1)];
-        if (slot) {
-          // Two answers of one step: ownership changed between them, or a standby wrote its
-          // answer again. Exactly one is used: the stronger one (the first on a tie).
-          ++superseded;
-          if (l.strength() > slot->strength()) {
-            ctx.log().info("step {} region {}: {} (strength {}) supersedes {}", l.step(), int(l.region()),
-                           l.controller_id().to_string(), l.strength(), slot->controller_id().to_string());
-            slot = l;
-          }
-          continue;
-        }
-        slot = l;
-      }
-
-      // Blend in step order: complete steps at once; in realtime also expired deadlines, and an
-      // older step is closed as soon as a newer state exists.
-      for (;;) {
-        if (pending.empty()) break;
-        auto it = pending.begin();
-        Pending& p = it->second;
-        if (!p.state) {  // state k not yet here: never blend without u(k-1)
-          bool later_state = false;
-          for (auto j = std::next(it); j != pending.end(); ++j) later_state = later_state || j->second.state.has_value();
-          const bool stale = realtime && p.stale_at && Clock::now() >= *p.stale_at;
-          if (realtime && (later_state || stale)) {  // state k never seen (KEEP_LAST) or far too late
-            drop_below(it->first + 1, later_state ? "plant state never received, a newer state exists"
-                                                  : "plant state not received within " +
-                                                        std::to_string(kStalePeriods) + " periods");
-            continue;
-          }
-          break;
-        }
-        const bool expired = realtime && p.deadline && Clock::now() >= *p.deadline;
-        const bool superseded = realtime && std::next(it) != pending.end() && std::next(it)->second.state;
-        if (p.complete() || expired || superseded)
-          publish(it->first, p);
-        else
-          break;
+      if (realtime) {
+        take_states();
+        take_mems();
+        take_locals();
+        blend_ready();
       }
 
       // Lockstep resend: the oldest open step still lacks a region whose controller was lost.
@@ -407,6 +440,7 @@ int main(int argc, char** argv) {
       }
       if (events.poll() && o.exit_on_stop) break;
     }
+    hot.clear();  // from here on this thread alone
     ctx.log().info("stopping: {} commands ({} degraded, {} held), {} late samples, {} steps dropped ({} window "
                    "moves), {} refused, {} reader deadline misses, {} superseded local controls, {} resend requests, "
                    "{} write failures",

@@ -1,5 +1,6 @@
 // tsmpc-estimator: premises and memberships of every plant state (common/control memberships()).
 #include <cstdio>
+#include <mutex>
 #include <vector>
 
 #include "service_util.hpp"
@@ -46,21 +47,16 @@ int main(int argc, char** argv) {
                       out.matched(), expect_readers);
       return 3;
     }
-    states.condition(fdds::StatusMask::data_available());
-    ctx.ready("memberships matched " + std::to_string(out.matched()));
-
-    tdds::Waiter w;
-    w.attach(sig.guard());
-    w.attach(states.condition());
-    w.attach(events.condition());
+    // The hot path runs on the receive thread (tdds::DataCallback): one wake-up per state.
+    std::mutex lock;
     StepTracker steps(ctx.mode());
     uint64_t published = 0, write_failures = 0, skipped = 0;
     const bool realtime = ctx.mode() == Mode::realtime;
-    while (!sig.requested()) {
-      w.wait_forever();
+    std::vector<msg::PlantState> todo;
+    msg::Membership mm;
+    auto on_states = [&] {
       // Lockstep: every state in order. Realtime: only the newest state is worth an answer (an
       // older one's period is over); the skipped ones are counted.
-      std::vector<msg::PlantState> todo;
       msg::PlantState s;
       while (states.take(s)) {
         if (auto bad = tdds::invalid(s)) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
@@ -75,7 +71,6 @@ int main(int argc, char** argv) {
       }
       for (const msg::PlantState& st : todo) {
         const control::Memberships m = control::memberships(cfg.premises, to_vec<6>(st.x()));
-        msg::Membership mm;
         mm.run_id(st.run_id());
         mm.step(st.step());
         mm.theta(m.theta);
@@ -95,8 +90,20 @@ int main(int argc, char** argv) {
                         std::to_string(m.theta[1]) + "]");
       }
       todo.clear();
+    };
+    auto hot = states.on_data(lock, on_states);  // before READY: no state is written before every service is ready
+    ctx.ready("memberships matched " + std::to_string(out.matched()));
+
+    tdds::Waiter w;
+    w.attach(sig.guard());
+    w.attach(events.condition());
+    w.attach(hot.failed());
+    while (!sig.requested()) {
+      w.wait_forever();
+      hot.rethrow_if_failed();
       if (events.poll() && o.exit_on_stop) break;
     }
+    hot.stop();
     ctx.log().info("stopping: {} memberships published, {} write failures, {} stale states skipped (realtime), "
                    "{} refused, {} step gaps", published, write_failures, skipped, ctx.refused(), steps.gaps());
     out.wait_acked(std::chrono::milliseconds(1000));

@@ -19,6 +19,7 @@
 
 #include <cstdio>
 #include <deque>
+#include <mutex>
 #include <set>
 #include <sstream>
 
@@ -50,7 +51,8 @@ std::string field(const std::string& text, const std::string& key) {
   return {};
 }
 
-constexpr std::size_t kKeep = 64;  // answers kept for RESEND, states held while joining
+constexpr std::size_t kKeep = 64;
+constexpr int kPrimaryStrength = 10;  // the default --strength  // answers kept for RESEND, states held while joining
 
 }  // namespace
 
@@ -60,7 +62,7 @@ int main(int argc, char** argv) {
   tdds::CommonOptions o;
   tdds::add_common_options(app, o);
   std::string system_path, tuning_path, controller_id;
-  int region = 0, strength = 10, expect_readers = 2;
+  int region = 0, strength = kPrimaryStrength, expect_readers = 2;
   bool takeover = false;
   double takeover_timeout_s = 5.0;
   app.add_option("--system", system_path, "System configuration (YAML)")->required()->check(CLI::ExistingFile);
@@ -92,6 +94,9 @@ int main(int argc, char** argv) {
     mpc.activate();
 
     const std::string name = "mpc-worker-" + std::to_string(region);
+    // A second worker of the region (standby, takeover) must not share the primary's ports.
+    if (o.participant_id < 0 && (takeover || strength != kPrimaryStrength))
+      o.participant_id = tdds::qos::extra_participant_id();
     tdds::ServiceContext ctx(name, o, sig);
     if (ctx.period().count() == 0) ctx.set_period(seconds(cfg.scenario.Ts));
     auto part = ctx.participant();
@@ -142,9 +147,6 @@ int main(int argc, char** argv) {
                       out.matched(), expect_readers);
       return 3;
     }
-    states.condition(fdds::StatusMask::data_available());
-    ctx.ready("controller " + controller_id + " strength " + std::to_string(strength) + ", local control readers " +
-              std::to_string(out.matched()));
 
     enum class Role { active, joining, retiring };
     Role role = takeover ? Role::joining : Role::active;
@@ -255,20 +257,52 @@ int main(int argc, char** argv) {
       for (const auto& s : h) on_state(s);
     };
 
+    // The states are handled on the receive thread (tdds::DataCallback: one wake-up per state);
+    // this thread handles the control plane (grants, admin requests, events, the join timeout).
+    // Both run under `lock`.
+    std::mutex lock;
+    fdds::GuardCondition wake;  // the handler changed something this thread waits on
+    StepTracker steps(ctx.mode());
+    auto on_states = [&] {
+      msg::PlantState s;
+      while (!retired && states.take(s)) {
+        if (auto bad = tdds::invalid(s)) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
+        if (auto bad = steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
+        on_state(s);
+      }
+      if (role == Role::joining && !join_deadline && !held.empty()) {
+        ask_handover(held.front().step());
+        wake.set_trigger_value(true);
+      }
+      if (retired) wake.set_trigger_value(true);
+    };
+    auto hot = states.on_data(lock, on_states);  // before READY (a joiner's first states wait for the next one)
+    ctx.ready("controller " + controller_id + " strength " + std::to_string(strength) + ", local control readers " +
+              std::to_string(out.matched()));
+
     tdds::Waiter w;
     w.attach(sig.guard());
-    w.attach(states.condition());
+    w.attach(wake);
     w.attach(events.condition());
     w.attach(admin_in.condition());
     w.attach(replies_in.condition());
-    StepTracker steps(ctx.mode());
-    while (!sig.requested() && !done && !retired) {
-      if (role == Role::joining && join_deadline)
-        w.wait(std::max<Clock::duration>(*join_deadline - Clock::now(), Clock::duration::zero()));
+    w.attach(hot.failed());
+    while (!sig.requested()) {
+      std::optional<Clock::time_point> until;
+      {
+        std::lock_guard g(lock);
+        if (done || retired) break;
+        if (role == Role::joining && join_deadline) until = join_deadline;
+      }
+      if (until)
+        w.wait(std::max<Clock::duration>(*until - Clock::now(), Clock::duration::zero()));
       else
         w.wait(std::chrono::seconds(1));
+      wake.set_trigger_value(false);
+      hot.rethrow_if_failed();
+      std::lock_guard g(lock);
 
-      // Grants first: a state taken in this round is then answered (or not) by the new role.
+      // Grants first: the states held meanwhile are then answered (or not) by the new role.
       msg::AdminReply rp;
       while (replies_in.take(rp)) {
         if (rp.kind() != msg::AdminKind::ADMIN_GRANT || rp.peer() != controller_id || role != Role::joining) continue;
@@ -280,14 +314,6 @@ int main(int argc, char** argv) {
                        takeover_timeout_s, from);
         become_active(from, "no grant");
       }
-
-      msg::PlantState s;
-      while (!retired && states.take(s)) {
-        if (auto bad = tdds::invalid(s)) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
-        if (auto bad = steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
-        on_state(s);
-      }
-      if (role == Role::joining && !join_deadline && !held.empty()) ask_handover(held.front().step());
 
       msg::RunEvent e;
       while (events.take(e)) {
@@ -348,6 +374,7 @@ int main(int argc, char** argv) {
         }
       }
     }
+    hot.stop();  // from here on this thread alone
     if (retired) {
       out.wait_acked(std::chrono::milliseconds(1000));
       role = Role::retiring;

@@ -144,14 +144,8 @@ int main(int argc, char** argv) {
       ctx.flush();
       return 3;
     }
-    cmds.condition(fdds::StatusMask::data_available());
+    cmds.condition(fdds::StatusMask::data_available());  // realtime: the service thread takes them
     ctx.event(msg::RunEventKind::EVENT_START, 0, "run " + run_id + " started (" + tdds::to_string(ctx.mode()) + ")");
-
-    tdds::Waiter w;
-    w.attach(sig.guard());
-    w.attach(cmds.condition());
-    tdds::Waiter tick_w;  // realtime: the wait for the next tick (commands stay queued meanwhile)
-    tick_w.attach(sig.guard());
 
     control::Vec6 x = sc.x0, x_prev = sc.x0;
     control::Vec3 u_prev = sc.u_prev0;
@@ -164,68 +158,123 @@ int main(int argc, char** argv) {
     bool fault = false;
     msg::PlantState s;
     s.run_id(run_id);
-    auto write_failed = [&](uint32_t step) {
-      ++write_failures;
-      if (write_failures <= 20 || write_failures % 1000 == 0)
-        ctx.log().error("step {}: PlantState write() failed [{} failures]", step, write_failures);
-      ctx.event(msg::RunEventKind::EVENT_FAULT, step, "plant_state write() failed");
-    };
-    for (; k < n && !sig.requested(); ++k) {
-      const auto tick = t_start + k * period;  // state k is due at tick k
-      if (realtime) {
-        // Integration of step k-1 is done: wait (never busy) for the tick of state k.
-        while (!sig.requested() && Clock::now() < tick) tick_w.wait(tick - Clock::now());
-        if (sig.requested()) break;
-        if (Clock::now() > tick + period / 2) ++overruns;  // state published more than P/2 late
-      }
+    auto publish_state = [&] {
       s.step(static_cast<uint32_t>(k));
       s.t(k * sc.Ts);
       s.x(to_arr<6>(x));
       s.x_prev(to_arr<6>(x_prev));
       s.u_prev(to_arr<3>(u_prev));
       s.y_des(to_arr<3>(sc.reference_at(k)));
-      if (!out.write(s)) write_failed(static_cast<uint32_t>(k));
+      if (out.write(s)) return;
+      ++write_failures;
+      if (write_failures <= 20 || write_failures % 1000 == 0)
+        ctx.log().error("step {}: PlantState write() failed [{} failures]", k, write_failures);
+      ctx.event(msg::RunEventKind::EVENT_FAULT, static_cast<uint32_t>(k), "plant_state write() failed");
+    };
+    // Takes the commands that arrived; u_k is set when u(k) is among them.
+    auto take_commands = [&](std::optional<control::Vec3>& u_k) {
+      msg::Command c;
+      while (cmds.take(c)) {
+        if (auto bad = tdds::invalid(c)) { ctx.refuse(tdds::topic::command, c.step(), *bad); continue; }
+        if (c.run_id().to_string() != run_id) { ctx.refuse(tdds::topic::command, c.step(), "run id '" + c.run_id().to_string() + "' is not " + run_id); continue; }
+        if (c.step() != static_cast<uint32_t>(k)) {
+          if (realtime && c.step() < static_cast<uint32_t>(k)) {
+            // Late: its period is over, but it is newer than what we hold: it becomes the
+            // latest command (held if u(k) does not arrive in time).
+            ++late;
+            ctx.event(msg::RunEventKind::EVENT_LATE_SAMPLE, c.step(), "command arrived after its period");
+            if (!latest_step || c.step() > *latest_step) {
+              latest_step = c.step();
+              u_latest = to_vec<3>(c.u());
+            }
+          } else {
+            ctx.refuse(tdds::topic::command, c.step(), "step " + std::to_string(c.step()) + " != expected " + std::to_string(k));
+          }
+          continue;
+        }
+        if (u_k) { ctx.refuse(tdds::topic::command, c.step(), "duplicate command"); continue; }
+        if (c.degraded()) ++degraded;
+        u_k = to_vec<3>(c.u());
+      }
+    };
+    auto apply = [&](const control::Vec3& u) {
+      x_prev = x;
+      x = plant.advance(x, u, sc.Ts);  // realtime: Ts == period, one tick of real time
+      u_prev = u;
+    };
 
-      // Wait for u(k): lockstep until it comes (bounded), realtime until tick k+1.
-      const auto limit = realtime ? tick + period : Clock::now() + seconds(step_timeout_s);
+    if (!realtime) {
+      // Lockstep: u(k) is applied and state k+1 written on the receive thread as soon as u(k)
+      // arrives (tdds::DataCallback: one wake-up per command); this thread only watches the step
+      // timeout and the end of the run.
+      std::mutex lock;
+      fdds::GuardCondition finished;
+      auto last_progress = Clock::now();
+      auto hot = cmds.on_data(lock, [&] {
+        std::optional<control::Vec3> u_k;
+        take_commands(u_k);
+        if (!u_k || k >= n || fault) return;
+        ++on_time;
+        apply(*u_k);
+        ++k;
+        last_progress = Clock::now();
+        if (k < n)
+          publish_state();
+        else
+          finished.set_trigger_value(true);
+      });
+      tdds::Waiter w;
+      w.attach(sig.guard());
+      w.attach(finished);
+      w.attach(hot.failed());
+      {
+        std::lock_guard g(lock);
+        publish_state();  // state 0
+      }
+      while (!sig.requested()) {
+        Clock::time_point due;
+        {
+          std::lock_guard g(lock);
+          if (k >= n) break;
+          due = last_progress + std::chrono::duration_cast<Clock::duration>(seconds(step_timeout_s));
+          if (Clock::now() >= due) {
+            ctx.log().error("step {}: no command within {} s", k, step_timeout_s);
+            ctx.event(msg::RunEventKind::EVENT_FAULT, static_cast<uint32_t>(k), "no command within the step timeout");
+            fault = true;
+            break;
+          }
+        }
+        w.wait(due - Clock::now());
+        hot.rethrow_if_failed();
+      }
+      hot.stop();  // from here on this thread alone
+    }
+
+    tdds::Waiter w;  // realtime: a command arrived
+    w.attach(sig.guard());
+    w.attach(cmds.condition());
+    tdds::Waiter tick_w;  // realtime: the wait for the next tick (commands stay queued meanwhile)
+    tick_w.attach(sig.guard());
+    for (; realtime && k < n && !sig.requested(); ++k) {
+      const auto tick = t_start + k * period;  // state k is due at tick k
+      // Integration of step k-1 is done: wait (never busy) for the tick of state k.
+      while (!sig.requested() && Clock::now() < tick) tick_w.wait(tick - Clock::now());
+      if (sig.requested()) break;
+      if (Clock::now() > tick + period / 2) ++overruns;  // state published more than P/2 late
+      publish_state();
+
+      // Wait for u(k) until tick k+1; apply it as soon as it is here.
+      const auto limit = tick + period;
       std::optional<control::Vec3> u_k;
       while (!sig.requested()) {
-        msg::Command c;
-        while (cmds.take(c)) {
-          if (auto bad = tdds::invalid(c)) { ctx.refuse(tdds::topic::command, c.step(), *bad); continue; }
-          if (c.run_id().to_string() != run_id) { ctx.refuse(tdds::topic::command, c.step(), "run id '" + c.run_id().to_string() + "' is not " + run_id); continue; }
-          if (c.step() != static_cast<uint32_t>(k)) {
-            if (realtime && c.step() < static_cast<uint32_t>(k)) {
-              // Late: its period is over, but it is newer than what we hold: it becomes the
-              // latest command (held if u(k) does not arrive in time).
-              ++late;
-              ctx.event(msg::RunEventKind::EVENT_LATE_SAMPLE, c.step(), "command arrived after its period");
-              if (!latest_step || c.step() > *latest_step) {
-                latest_step = c.step();
-                u_latest = to_vec<3>(c.u());
-              }
-            } else {
-              ctx.refuse(tdds::topic::command, c.step(), "step " + std::to_string(c.step()) + " != expected " + std::to_string(k));
-            }
-            continue;
-          }
-          if (u_k) { ctx.refuse(tdds::topic::command, c.step(), "duplicate command"); continue; }
-          if (c.degraded()) ++degraded;
-          u_k = to_vec<3>(c.u());
-        }
-        if (u_k) break;  // both modes: apply u(k) as soon as it is here
+        take_commands(u_k);
+        if (u_k) break;
         const auto now = Clock::now();
         if (now >= limit) break;
         w.wait(limit - now);
       }
       if (sig.requested()) break;
       if (!u_k) {
-        if (!realtime) {
-          ctx.log().error("step {}: no command within {} s", k, step_timeout_s);
-          ctx.event(msg::RunEventKind::EVENT_FAULT, static_cast<uint32_t>(k), "no command within the step timeout");
-          fault = true;
-          break;
-        }
         ++missed;
         if (missed <= 20 || missed % 1000 == 0)
           ctx.log().warn("step {}: command missed its period, holding the latest (step {}) [{} missed]", k,
@@ -237,10 +286,7 @@ int main(int argc, char** argv) {
         latest_step = static_cast<uint32_t>(k);
         u_latest = *u_k;
       }
-      const control::Vec3 u = u_k ? *u_k : u_latest;
-      x_prev = x;
-      x = plant.advance(x, u, sc.Ts);  // realtime: Ts == period, one tick of real time
-      u_prev = u;
+      apply(u_k ? *u_k : u_latest);
     }
     const double wall = std::chrono::duration<double>(Clock::now() - t_start).count();
     nlohmann::json fin = {{"steps", k}, {"wall_s", wall}, {"steps_per_s", wall > 0 ? k / wall : 0.0},

@@ -2,6 +2,11 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <mutex>
+#include <set>
+#include <string>
+#include <stdexcept>
+#include <vector>
 
 #include <tsmpc/dds/entities.hpp>
 #include <tsmpc/dds/qos.hpp>
@@ -35,11 +40,34 @@ TEST(Qos, LockstepLoopTopicsAreReliableKeepAllVolatile) {
   EXPECT_EQ(tdds::qos::participant_lease(tdds::Mode::realtime), 2000ms);
   EXPECT_LT(tdds::qos::local_control_lease(tdds::Mode::realtime, 10ms) * 10,
             tdds::qos::participant_lease(tdds::Mode::realtime));
-  tdds::qos::ParticipantTiming t{tdds::qos::participant_lease(tdds::Mode::lockstep), 2000ms};
+  tdds::qos::ParticipantSettings t{tdds::qos::participant_lease(tdds::Mode::lockstep), 2000ms};
   auto p = tdds::qos::participant("x", t);
   EXPECT_EQ(p.wire_protocol().builtin.discovery_config.leaseDuration, tdds::qos::to_duration(10000ms));
   EXPECT_EQ(p.wire_protocol().builtin.discovery_config.leaseDuration_announcementperiod,
             tdds::qos::to_duration(2000ms));
+}
+
+// Each service has its own participant id (its own ports), so services starting together never
+// probe each other's shared-memory ports; everything else is outside that range.
+TEST(Qos, EveryServiceHasItsOwnParticipantIdAndOthersAreOutsideTheirRange) {
+  std::set<int> ids;
+  for (const char* s : {"plant", "estimator", "mpc-worker-1", "mpc-worker-2", "mpc-worker-3", "mpc-worker-4",
+                        "blender", "recorder"}) {
+    const int id = tdds::qos::participant_id(std::string("tsmpc-") + s);
+    EXPECT_GE(id, 0) << s;
+    EXPECT_LT(id, 8) << s;
+    ids.insert(id);
+    EXPECT_EQ(tdds::qos::participant(std::string("tsmpc-") + s).wire_protocol().participant_id, id);
+  }
+  EXPECT_EQ(ids.size(), 8u);
+  for (const char* other : {"tsmpcctl", "dds-bench", "tsmpc-mpc-worker-5", "tsmpc-injector"}) {
+    const int id = tdds::qos::participant_id(other);
+    EXPECT_GE(id, 8) << other;
+    EXPECT_LT(7400 + 250 * 232 + 11 + 2 * id, 65536) << other;  // a valid UDP port even at domain 232
+  }
+  tdds::qos::ParticipantSettings explicit_id;
+  explicit_id.participant_id = 42;
+  EXPECT_EQ(tdds::qos::participant("tsmpc-plant", explicit_id).wire_protocol().participant_id, 42);
 }
 
 TEST(Validate, RefusesNonFiniteAndOutOfRangeRegion) {
@@ -97,4 +125,81 @@ TEST(Entities, EveryTopicQosCreatesEndpointsAndASampleRoundTrips) {
   tdds::Reader<tsmpc::msg::RunEvent> er(part, tdds::qos::recorder_reader(tdds::qos::run_event_reader()));
   tdds::Writer<tsmpc::msg::RunInfo> iw(part, tdds::qos::run_info_writer());
   tdds::Reader<tsmpc::msg::RunInfo> ir(part, tdds::qos::run_info_reader());
+}
+
+// Reader::on_data: the handler runs (under the service's lock) for arriving samples and takes
+// them itself; an exception in it never reaches the middleware's thread but the service thread
+// (failed() + rethrow_if_failed); after stop() the handler never runs again.
+TEST(Entities, DataCallbackHandlesSamplesReportsItsExceptionAndStops) {
+  auto part = tdds::Participant::create(89, "test-dds-callback");
+  const auto mode = tdds::Mode::lockstep;
+  tdds::Writer<tsmpc::msg::PlantState> w(part, tdds::qos::plant_state_writer(mode, {}));
+  tdds::Reader<tsmpc::msg::PlantState> r(part, tdds::qos::plant_state_reader(mode, {}));
+  tdds::Reader<tsmpc::msg::PlantState> r2(part, tdds::qos::plant_state_reader(mode, {}));
+  std::mutex lock;
+  fdds::GuardCondition progressed;
+  std::vector<uint32_t> seen, seen2;
+  auto hot = r.on_data(lock, [&] {
+    tsmpc::msg::PlantState s;
+    while (r.take(s)) {
+      if (s.step() == 3) throw std::runtime_error("handler failed at step 3");
+      seen.push_back(s.step());
+    }
+    progressed.set_trigger_value(true);
+  });
+  auto hot2 = r2.on_data(lock, [&] {
+    tsmpc::msg::PlantState s;
+    while (r2.take(s)) seen2.push_back(s.step());
+    progressed.set_trigger_value(true);
+  });
+  EXPECT_THROW((void)r.on_data(lock, [] {}), tdds::DdsError);  // one handler per reader
+  {
+    tdds::Waiter m;
+    m.attach(w.condition(fdds::StatusMask::publication_matched()));
+    while (w.matched() < 2) ASSERT_FALSE(m.wait(5s).empty());
+  }
+  tdds::Waiter ws;
+  ws.attach(progressed);
+  ws.attach(hot.failed());
+  auto wait_until = [&](auto pred) {
+    for (;;) {
+      {
+        std::lock_guard g(lock);
+        if (pred()) return true;
+      }
+      if (ws.wait(5s).empty()) return false;
+      progressed.set_trigger_value(false);
+    }
+  };
+  tsmpc::msg::PlantState s;
+  for (uint32_t k = 0; k < 3; ++k) {
+    s.step(k);
+    ASSERT_TRUE(w.write(s));
+  }
+  ASSERT_TRUE(wait_until([&] { return seen.size() == 3 && seen2.size() == 3; }));
+  EXPECT_EQ(seen, (std::vector<uint32_t>{0, 1, 2}));
+  EXPECT_EQ(seen2, (std::vector<uint32_t>{0, 1, 2}));
+  EXPECT_NO_THROW(hot.rethrow_if_failed());
+
+  // r2's handler stops; its reader then keeps what arrives (the service thread may take it).
+  hot2.stop();
+  auto& c2 = r2.condition(fdds::StatusMask::data_available());
+  tdds::Waiter w2;
+  w2.attach(c2);
+  s.step(3);
+  ASSERT_TRUE(w.write(s));  // r's handler throws on it
+  ASSERT_FALSE(ws.wait(5s).empty());
+  ASSERT_TRUE(hot.failed().get_trigger_value());
+  EXPECT_THROW(hot.rethrow_if_failed(), std::runtime_error);
+  tsmpc::msg::PlantState got;
+  bool taken = r2.take(got);
+  for (int i = 0; i < 10 && !taken; ++i) {
+    w2.wait(1s);
+    taken = r2.take(got);
+  }
+  ASSERT_TRUE(taken);
+  EXPECT_EQ(got.step(), 3u);
+  std::lock_guard g(lock);
+  EXPECT_EQ(seen2.size(), 3u);  // the stopped handler did not run
+  EXPECT_EQ(seen.size(), 3u);   // nor did the failed one
 }

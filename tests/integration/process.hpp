@@ -41,6 +41,9 @@ int domain_for(const std::string& test_name);
 // Removes the Fast DDS shared-memory files no live process holds (`fastdds shm clean`: it only
 // deletes segments whose lock is free, so tests running in parallel are not disturbed).
 void clean_shm();
+// Removes the named mutexes of `domain`'s shared-memory ports whose port is gone (left by killed
+// processes). Call only while holding the domain (domain_for does).
+void remove_orphan_port_mutexes(int domain);
 
 std::string read_file(const std::string& path);
 

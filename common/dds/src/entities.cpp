@@ -80,12 +80,12 @@ bool Participant::local_control_allowed(const fdds::InstanceHandle_t& writer, in
 }
 
 std::shared_ptr<Participant> Participant::create(int domain, const std::string& name,
-                                                 const qos::ParticipantTiming& timing) {
+                                                 const qos::ParticipantSettings& settings) {
   if (domain < 0 || domain > 232) throw DdsError("domain id " + std::to_string(domain) + " out of range 0..232");
   auto self = std::make_shared<Participant>(Key{});
   self->domain_ = domain;
   self->security_ = security::from_env(name);
-  const fdds::DomainParticipantQos pq = qos::participant(name, timing);  // adds the security properties
+  const fdds::DomainParticipantQos pq = qos::participant(name, settings);  // adds the security properties
   if (self->security_) self->tracker_ = std::make_unique<PartitionTracker>();
   self->participant_.reset(fdds::DomainParticipantFactory::get_instance()->create_participant(
       static_cast<fdds::DomainId_t>(domain), pq, self->tracker_.get(), fdds::StatusMask::none()));

@@ -1,5 +1,8 @@
 #include <tsmpc/dds/qos.hpp>
 
+#include <unistd.h>
+
+#include <map>
 #include <stdexcept>
 
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
@@ -97,7 +100,17 @@ std::chrono::milliseconds participant_lease(Mode mode) {
   return mode == Mode::lockstep ? std::chrono::milliseconds(10000) : std::chrono::milliseconds(2000);
 }
 
-fdds::DomainParticipantQos participant(const std::string& name, const ParticipantTiming& timing) {
+int participant_id(const std::string& participant_name) {
+  static const std::map<std::string, int> ids = {
+      {"tsmpc-plant", 0},        {"tsmpc-estimator", 1},    {"tsmpc-mpc-worker-1", 2}, {"tsmpc-mpc-worker-2", 3},
+      {"tsmpc-mpc-worker-3", 4}, {"tsmpc-mpc-worker-4", 5}, {"tsmpc-blender", 6},      {"tsmpc-recorder", 7}};
+  const auto it = ids.find(participant_name);
+  return it != ids.end() ? it->second : extra_participant_id();
+}
+
+int extra_participant_id() { return 8 + static_cast<int>(::getpid() % 48); }
+
+fdds::DomainParticipantQos participant(const std::string& name, const ParticipantSettings& settings) {
   // Start from the factory's default, which is the default participant profile of the XML file
   // in FASTRTPS_DEFAULT_PROFILES_FILE when one is loaded (transports, discovery server: see
   // deploy/fastdds/); the timing that the control loop depends on is then always ours.
@@ -107,8 +120,11 @@ fdds::DomainParticipantQos participant(const std::string& name, const Participan
   fdds::DomainParticipantQos q = fdds::DomainParticipantFactory::get_instance()->get_default_participant_qos();
   q.name(name);
   auto& d = q.wire_protocol().builtin.discovery_config;
-  d.leaseDuration = to_duration(timing.lease);
-  d.leaseDuration_announcementperiod = to_duration(timing.announcement);
+  d.leaseDuration = to_duration(settings.lease);
+  d.leaseDuration_announcementperiod = to_duration(settings.announcement);
+  // Our own ports (participant_id above) unless the XML profile fixed them.
+  if (q.wire_protocol().participant_id < 0)
+    q.wire_protocol().participant_id = settings.participant_id >= 0 ? settings.participant_id : participant_id(name);
   // DDS Security when TSMPC_SECURITY_DIR is set (refuses the Discovery Server; security.hpp).
   if (const auto sec = security::from_env(name)) security::apply(q, *sec);
   return q;

@@ -5,6 +5,8 @@
 #include <ctime>
 #include <iostream>
 
+#include <fastdds/dds/log/Log.hpp>
+
 namespace tsmpc::dds {
 
 void add_common_options(CLI::App& app, CommonOptions& o) {
@@ -22,6 +24,10 @@ void add_common_options(CLI::App& app, CommonOptions& o) {
   app.add_option("--participant-lease-ms", o.lease_ms,
                  "DDS participant lease (ms); 0 = by mode (lockstep 10000, realtime 2000)")
       ->check(CLI::Range(0, 60000))
+      ->capture_default_str();
+  app.add_option("--participant-id", o.participant_id,
+                 "DDS participant id, i.e. the ports; -1 = the service's own (docs/topics.md)")
+      ->check(CLI::Range(-1, 119))
       ->capture_default_str();
   app.add_option("--startup-timeout", o.startup_timeout_s, "Seconds to wait for the other services")
       ->check(CLI::Range(0.1, 3600.0))
@@ -54,10 +60,14 @@ ServiceContext::ServiceContext(std::string name, const CommonOptions& o, Shutdow
     : name_(std::move(name)), opts_(o), mode_(parse_mode(o.mode)), sig_(sig) {
   log_ = make_logger(name_, o.log_level);
   period_ = std::chrono::duration_cast<Period>(std::chrono::duration<double>(o.period_s));
-  qos::ParticipantTiming timing;
-  timing.lease = o.lease_ms > 0 ? std::chrono::milliseconds(o.lease_ms) : qos::participant_lease(mode_);
-  timing.announcement = std::max<std::chrono::milliseconds>(std::chrono::milliseconds(10), timing.lease / 5);
-  participant_ = Participant::create(o.domain, "tsmpc-" + name_, timing);
+  // Fast DDS's own warnings (transport, discovery) into the service's output: the default is
+  // errors only, and a start-up that never matches left no trace of why.
+  eprosima::fastdds::dds::Log::SetVerbosity(eprosima::fastdds::dds::Log::Kind::Warning);
+  qos::ParticipantSettings settings;
+  settings.lease = o.lease_ms > 0 ? std::chrono::milliseconds(o.lease_ms) : qos::participant_lease(mode_);
+  settings.announcement = std::max<std::chrono::milliseconds>(std::chrono::milliseconds(10), settings.lease / 5);
+  settings.participant_id = o.participant_id;
+  participant_ = Participant::create(o.domain, "tsmpc-" + name_, settings);
   events_ = std::make_unique<Writer<tsmpc::msg::RunEvent>>(participant_, qos::run_event_writer());
 }
 

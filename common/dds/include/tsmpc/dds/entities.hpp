@@ -4,6 +4,8 @@
 // endpoint whatever the destruction order in a service, and its destructor calls
 // delete_contained_entities() then delete_participant(). No raw new/delete anywhere.
 #include <chrono>
+#include <exception>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -11,6 +13,7 @@
 #include <optional>
 #include <string>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include <fastdds/dds/core/condition/GuardCondition.hpp>
@@ -21,6 +24,7 @@
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
+#include <fastdds/dds/subscriber/DataReaderListener.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/dds/subscriber/Subscriber.hpp>
 #include <fastdds/dds/topic/Topic.hpp>
@@ -48,7 +52,7 @@ class Participant {
  public:
   // domain: 0..232 (UDP port mapping limit).
   static std::shared_ptr<Participant> create(int domain, const std::string& name,
-                                             const qos::ParticipantTiming& timing = {});
+                                             const qos::ParticipantSettings& settings = {});
   ~Participant();
   Participant(const Participant&) = delete;
   Participant& operator=(const Participant&) = delete;
@@ -161,6 +165,68 @@ class Writer {
   fdds::DataWriter* w_ = nullptr;
 };
 
+// Receive-thread dispatch (Reader::on_data): Fast DDS calls on_data_available on the thread of
+// the transport that received the sample, so a handler run there costs one thread wake-up per
+// delivery instead of two (transport thread, then the service thread behind a WaitSet); measured
+// in docs/performance.md. Fast DDS calls it with the reader's own mutex held, hence the rules:
+// - the handler takes only from its own reader, never blocks, and it is the only code that takes
+//   from that reader (another thread taking while holding `lock` would invert the lock order);
+// - every handler of a service and the service thread's own work share one mutex (`lock`).
+class DataCallback : public fdds::DataReaderListener {
+ public:
+  DataCallback(std::mutex& lock, std::function<void()> handler) : lock_(lock), handler_(std::move(handler)) {}
+  void on_data_available(fdds::DataReader*) override {
+    std::lock_guard g(lock_);
+    if (!handler_) return;
+    try {
+      handler_();
+    } catch (...) {  // never into the middleware's thread: stop, and let the service thread rethrow
+      error_ = std::current_exception();
+      handler_ = nullptr;
+      failed_.set_trigger_value(true);
+    }
+  }
+  // The handler never runs again once this returns (a running one is waited for). Not with `lock` held.
+  void stop() {
+    std::lock_guard g(lock_);
+    handler_ = nullptr;
+  }
+  // Triggered when the handler threw (attach it to the service thread's WaitSet).
+  fdds::GuardCondition& failed() { return failed_; }
+  // Service thread, without `lock` held: rethrows what the handler threw.
+  void rethrow_if_failed() {
+    std::lock_guard g(lock_);
+    if (error_) std::rethrow_exception(error_);
+  }
+
+ private:
+  std::mutex& lock_;
+  std::function<void()> handler_;
+  std::exception_ptr error_;
+  fdds::GuardCondition failed_;
+};
+
+// Returned by Reader::on_data: stops the handler when it goes out of scope. Declare it after
+// everything the handler uses, so that it is destroyed first (also on an exception).
+class [[nodiscard]] DataCallbackGuard {
+ public:
+  explicit DataCallbackGuard(DataCallback* c) : c_(c) {}
+  ~DataCallbackGuard() { stop(); }
+  DataCallbackGuard(DataCallbackGuard&& o) noexcept : c_(std::exchange(o.c_, nullptr)) {}
+  DataCallbackGuard(const DataCallbackGuard&) = delete;
+  DataCallbackGuard& operator=(const DataCallbackGuard&) = delete;
+  DataCallbackGuard& operator=(DataCallbackGuard&&) = delete;
+  // The handler never runs again once this returns. Not with the handler's lock held.
+  void stop() {
+    if (c_) c_->stop();
+  }
+  fdds::GuardCondition& failed() { return c_->failed(); }
+  void rethrow_if_failed() { c_->rethrow_if_failed(); }
+
+ private:
+  DataCallback* c_;
+};
+
 template <class T>
 class Reader {
  public:
@@ -173,7 +239,7 @@ class Reader {
     r_->get_statuscondition().set_enabled_statuses(fdds::StatusMask::data_available());
   }
   ~Reader() {
-    if (r_) sub_->delete_datareader(r_);
+    if (r_) sub_->delete_datareader(r_);  // no callback after this; callback_ (a member) dies next
   }
   Reader(const Reader&) = delete;
   Reader& operator=(const Reader&) = delete;
@@ -212,10 +278,26 @@ class Reader {
   }
   fdds::DataReader* get() const { return r_; }
 
+  // Runs handler (under lock) on the receive thread whenever samples arrive (DataCallback's rules).
+  // Install it before the samples can come (before READY): one that arrived earlier is only handled
+  // with the next one. Once installed, the WaitSet no longer wakes on this reader's data.
+  DataCallbackGuard on_data(std::mutex& lock, std::function<void()> handler) {
+    if (callback_) throw DdsError(std::string("a data callback is already set on ") + TypeTraits<T>::topic_name);
+    callback_ = std::make_unique<DataCallback>(lock, std::move(handler));
+    auto& c = r_->get_statuscondition();
+    fdds::StatusMask enabled = c.get_enabled_statuses();
+    c.set_enabled_statuses(enabled >> fdds::StatusMask::data_available());
+    if (r_->set_listener(callback_.get(), fdds::StatusMask::data_available()) !=
+        eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK)
+      throw DdsError(std::string("cannot set the data callback on ") + TypeTraits<T>::topic_name);
+    return DataCallbackGuard(callback_.get());
+  }
+
  private:
   ParticipantPtr p_;
   fdds::Subscriber* sub_ = nullptr;
   fdds::DataReader* r_ = nullptr;
+  std::unique_ptr<DataCallback> callback_;  // outlives r_ (deleted in ~Reader's body)
 };
 
 // A WaitSet that detaches its conditions on destruction (a condition must not outlive the

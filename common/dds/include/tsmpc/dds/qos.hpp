@@ -18,9 +18,10 @@ using Period = std::chrono::nanoseconds;
 namespace qos {
 namespace fdds = eprosima::fastdds::dds;
 
-struct ParticipantTiming {
-  std::chrono::milliseconds lease{2000};
-  std::chrono::milliseconds announcement{400};
+struct ParticipantSettings {
+  std::chrono::milliseconds lease{2000};        // participant lease (participant_lease below)
+  std::chrono::milliseconds announcement{400};  // SPDP announcement period
+  int participant_id = -1;                      // ports; -1 = participant_id(name)
 };
 // The services' participant lease. It is NOT what detects a dead or hung controller: that is
 // the local-control writer liveliness (local_control_lease) and the deadlines. A remote
@@ -31,7 +32,19 @@ struct ParticipantTiming {
 // stops the run); realtime: 2 s (a crashed process's endpoints are gone after 2 s; Fast DDS's
 // default is 20 s).
 std::chrono::milliseconds participant_lease(Mode mode);
-fdds::DomainParticipantQos participant(const std::string& name, const ParticipantTiming& timing = {});
+fdds::DomainParticipantQos participant(const std::string& name, const ParticipantSettings& settings = {});
+
+// The participant id, which fixes a participant's ports (7400 + 250 d + 10/11 + 2 id). Fast DDS's
+// automatic id makes every process probe the ports from id 0 upwards, so eight services starting
+// together open each other's shared-memory ports, and a port's health check (1 s) can declare a
+// live but descheduled owner dead and take its port: that participant then receives nothing and
+// matches nobody (seen on this loaded 2-core machine as start-ups where one service never
+// matched). Each service therefore has its own id: plant 0, estimator 1, mpc-worker-N 1+N,
+// blender 6, recorder 7 (by participant name "tsmpc-<service>"); any other participant, and a
+// second worker of a region (standby, takeover), gets extra_participant_id().
+int participant_id(const std::string& participant_name);
+// 8 + pid mod 48: outside the services' ids, and ports below 65536 up to domain 232.
+int extra_participant_id();
 
 // Loop topics. period = the realtime wall-clock period (ignored in lockstep).
 fdds::DataWriterQos plant_state_writer(Mode mode, Period period);

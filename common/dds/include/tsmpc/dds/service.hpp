@@ -25,12 +25,13 @@ struct CommonOptions {
   double period_s = 0.0;  // realtime wall-clock period; 0 = the scenario's Ts
   std::string log_level = "info";
   int lease_ms = 0;  // participant lease; 0 = qos::participant_lease(mode)
+  int participant_id = -1;  // -1 = qos::participant_id(service)
   double startup_timeout_s = 60.0;
   bool exit_on_stop = true;
 };
 
 // --config FILE (TOML/INI, keys = long option names), --domain, --mode, --period, --log-level,
-// --participant-lease-ms, --startup-timeout, --exit-on-stop.
+// --participant-lease-ms, --participant-id, --startup-timeout, --exit-on-stop.
 void add_common_options(CLI::App& app, CommonOptions& o);
 
 // Parses argv; on --help prints and exits 0, on bad input prints a clear message and exits 2.
