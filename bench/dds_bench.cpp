@@ -157,6 +157,10 @@ fdds::DataReaderQos passive(fdds::DataReaderQos q) {
   q.resource_limits().max_samples = -1;  // unlimited (keyed local_control: 256 instances)
   q.resource_limits().max_samples_per_instance = 100000;
   q.resource_limits().allocated_samples = 4096;
+  // No liveliness requirement: with a finite lease Fast DDS re-arms a timer on the event thread
+  // for every sample received (docs/performance.md), an observer cost the services do not have
+  // to share. An infinite requested lease is compatible with every offered one.
+  q.liveliness().lease_duration = eprosima::fastrtps::c_TimeInfinite;
   return q;
 }
 
