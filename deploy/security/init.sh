@@ -93,21 +93,21 @@ T=tsmpc
 ADMIN=("pub $T/admin_request" "pub $T/admin_reply" "sub $T/admin_request" "sub $T/admin_reply")
 rules_for() {
   case $1 in
-    plant) printf '%s\n' "pub $T/plant_state" "pub $T/run_info" "pub $T/run_event" \
+    plant) printf '%s\n' "pub $T/plant_state" "pub $T/run_info" "pub $T/run_event" "pub $T/run_diagnostic" \
                          "sub $T/command" "sub $T/run_event" ;;
-    estimator) printf '%s\n' "pub $T/membership" "pub $T/run_event" "sub $T/plant_state" "sub $T/run_event" ;;
+    estimator) printf '%s\n' "pub $T/membership" "pub $T/run_event" "pub $T/run_diagnostic" "sub $T/plant_state" "sub $T/run_event" ;;
     mpc-worker-*) local n=${1#mpc-worker-}
       # Local control only in its own region's partition (DDS permissions cannot restrict a key;
       # the readers check that a sample's region matches its writer's partition).
-      printf '%s\n' "pub $T/local_control region-$n" "pub $T/controller_config" "pub $T/run_event" \
+      printf '%s\n' "pub $T/local_control region-$n" "pub $T/controller_config" "pub $T/run_event" "pub $T/run_diagnostic" \
                     "sub $T/plant_state" "sub $T/run_event" "${ADMIN[@]}" ;;
-    blender) printf '%s\n' "pub $T/command" "pub $T/run_event" "sub $T/plant_state" "sub $T/membership" \
+    blender) printf '%s\n' "pub $T/command" "pub $T/run_event" "pub $T/run_diagnostic" "sub $T/plant_state" "sub $T/membership" \
                            "sub $T/local_control region-1 region-2 region-3 region-4" "sub $T/run_event" \
                            "${ADMIN[@]}" ;;
     # The recorder publishes nothing but its READY/refusal events (the start-up protocol).
-    recorder|tsmpcctl) printf '%s\n' "pub $T/run_event" "sub $T/plant_state" "sub $T/membership" \
+    recorder|tsmpcctl) printf '%s\n' "pub $T/run_event" "pub $T/run_diagnostic" "sub $T/plant_state" "sub $T/membership" \
                            "sub $T/local_control region-1 region-2 region-3 region-4" "sub $T/command" \
-                           "sub $T/controller_config" "sub $T/run_event" "sub $T/run_info" \
+                           "sub $T/controller_config" "sub $T/run_event" "sub $T/run_diagnostic" "sub $T/run_info" \
                            "sub $T/admin_request" "sub $T/admin_reply"
                if [[ $1 == tsmpcctl ]]; then echo "pub $T/admin_request"; fi ;;
   esac

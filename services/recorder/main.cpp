@@ -104,6 +104,7 @@ int main(int argc, char** argv) {
     tdds::Reader<msg::Command> cmds(part, rq(tdds::qos::command_reader(mode, none)));
     tdds::Reader<msg::ControllerConfig> configs(part, tdds::qos::controller_config_reader());
     tdds::Reader<msg::RunEvent> events(part, rq(tdds::qos::run_event_reader()));
+    tdds::Reader<msg::RunEvent> diagnostics(part, rq(tdds::qos::run_event_reader()), tdds::topic::run_diagnostic);
     tdds::Reader<msg::RunInfo> infos(part, tdds::qos::run_info_reader());
 
     recording::RunWriter db(db_path);
@@ -150,7 +151,7 @@ int main(int argc, char** argv) {
     ri.config_json = info->config_json().to_string();
     db.begin_run(ri);
     for (auto* c : {&states.condition(), &mems.condition(), &locals.condition(), &cmds.condition(),
-                    &configs.condition(), &events.condition()})
+                    &configs.condition(), &events.condition(), &diagnostics.condition()})
       c->set_enabled_statuses(fdds::StatusMask::data_available());
     ctx.ready("recording run " + ri.run_id + " to " + db_path);
     ctx.log().info("recording run {} ({} steps)", ri.run_id, info->steps());
@@ -158,7 +159,7 @@ int main(int argc, char** argv) {
     tdds::Waiter w;
     w.attach(sig.guard());
     for (auto* c : {&states.condition(), &mems.condition(), &locals.condition(), &cmds.condition(),
-                    &configs.condition(), &events.condition()})
+                    &configs.condition(), &events.condition(), &diagnostics.condition()})
       w.attach(*c);
 
     tdds::Waiter pause;  // batching: only the shutdown guard
@@ -272,7 +273,8 @@ int main(int argc, char** argv) {
       msg::ControllerConfig cc;
       while (configs.take(cc)) record_config(cc);
       msg::RunEvent e;
-      while (events.take(e)) {
+      // Diagnostics first: the plant's stop waits until its diagnostics are acked.
+      while (diagnostics.take(e) || events.take(e)) {
         if (e.run_id().size() != 0 && e.run_id().to_string() != run) continue;  // another run's event (same domain)
         recording::EventRow r;
         r.step = e.step();

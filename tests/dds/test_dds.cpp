@@ -10,6 +10,8 @@
 
 #include <tsmpc/dds/entities.hpp>
 #include <tsmpc/dds/qos.hpp>
+#include <tsmpc/dds/service.hpp>
+#include <tsmpc/dds/signals.hpp>
 #include <tsmpc/dds/validate.hpp>
 
 namespace tdds = tsmpc::dds;
@@ -202,4 +204,47 @@ TEST(Entities, DataCallbackHandlesSamplesReportsItsExceptionAndStops) {
   std::lock_guard g(lock);
   EXPECT_EQ(seen2.size(), 3u);  // the stopped handler did not run
   EXPECT_EQ(seen.size(), 3u);   // nor did the failed one
+}
+
+// Per-step diagnostics go to run_diagnostic (read by the recorder only), control events to
+// run_event (read by every service): a deadline miss never reaches a service's event reader.
+TEST(Entities, DiagnosticEventsGoToTheirOwnTopicAndControlEventsStayOnRunEvent) {
+  using K = tsmpc::msg::RunEventKind;
+  for (K k : {K::EVENT_DEADLINE_MISS, K::EVENT_LATE_SAMPLE, K::EVENT_REFUSED_MESSAGE, K::EVENT_OUTSIDE_REGION,
+              K::EVENT_DEGRADED})
+    EXPECT_TRUE(tdds::is_diagnostic(k)) << tdds::to_string(k);
+  for (K k : {K::EVENT_START, K::EVENT_STOP, K::EVENT_READY, K::EVENT_FAULT, K::EVENT_CONTROLLER_CHANGE})
+    EXPECT_FALSE(tdds::is_diagnostic(k)) << tdds::to_string(k);
+
+  tdds::ShutdownSignal sig;
+  tdds::CommonOptions o;
+  o.domain = 88;
+  tdds::ServiceContext ctx("test-events", o, sig);
+  auto part = tdds::Participant::create(88, "test-events-reader");
+  tdds::Reader<tsmpc::msg::RunEvent> control(part, tdds::qos::run_event_reader());
+  tdds::Reader<tsmpc::msg::RunEvent> diag(part, tdds::qos::run_event_reader(), tdds::topic::run_diagnostic);
+  tdds::Waiter m;
+  m.attach(control.condition(fdds::StatusMask::subscription_matched()));
+  m.attach(diag.condition(fdds::StatusMask::subscription_matched()));
+  while (control.matched() < 1 || diag.matched() < 1) ASSERT_FALSE(m.wait(5s).empty());
+  ctx.event(K::EVENT_DEADLINE_MISS, 5, "miss");
+  ctx.event(K::EVENT_FAULT, 6, "fault");
+  ctx.event(K::EVENT_STOP, 7, "stop");  // waits until the miss is acked
+
+  std::vector<tsmpc::msg::RunEvent> got_control, got_diag;
+  tdds::Waiter d;
+  d.attach(control.condition(fdds::StatusMask::data_available()));
+  d.attach(diag.condition(fdds::StatusMask::data_available()));
+  for (int i = 0; i < 50 && (got_control.size() < 2 || got_diag.size() < 1); ++i) {
+    tsmpc::msg::RunEvent e;
+    while (control.take(e)) got_control.push_back(e);
+    while (diag.take(e)) got_diag.push_back(e);
+    if (got_control.size() < 2 || got_diag.size() < 1) d.wait(200ms);
+  }
+  ASSERT_EQ(got_diag.size(), 1u);
+  EXPECT_EQ(got_diag[0].kind(), K::EVENT_DEADLINE_MISS);
+  EXPECT_EQ(got_diag[0].step(), 5u);
+  ASSERT_EQ(got_control.size(), 2u);
+  EXPECT_EQ(got_control[0].kind(), K::EVENT_FAULT);
+  EXPECT_EQ(got_control[1].kind(), K::EVENT_STOP);
 }

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <atomic>
 #include <map>
 #include <stdexcept>
 
@@ -108,7 +109,11 @@ int participant_id(const std::string& participant_name) {
   return it != ids.end() ? it->second : extra_participant_id();
 }
 
-int extra_participant_id() { return 8 + static_cast<int>(::getpid() % 48); }
+int extra_participant_id() {
+  // Distinct within the process too: Fast DDS refuses a second participant with the same id.
+  static std::atomic<int> next{0};
+  return 8 + static_cast<int>((::getpid() + next++) % 48);
+}
 
 fdds::DomainParticipantQos participant(const std::string& name, const ParticipantSettings& settings) {
   // Start from the factory's default, which is the default participant profile of the XML file

@@ -69,6 +69,8 @@ ServiceContext::ServiceContext(std::string name, const CommonOptions& o, Shutdow
   settings.participant_id = o.participant_id;
   participant_ = Participant::create(o.domain, "tsmpc-" + name_, settings);
   events_ = std::make_unique<Writer<tsmpc::msg::RunEvent>>(participant_, qos::run_event_writer());
+  diagnostics_ =
+      std::make_unique<Writer<tsmpc::msg::RunEvent>>(participant_, qos::run_event_writer(), topic::run_diagnostic);
 }
 
 ServiceContext::~ServiceContext() = default;
@@ -80,7 +82,9 @@ void ServiceContext::event(tsmpc::msg::RunEventKind kind, uint32_t step, const s
   e.kind(kind);
   e.source(name_.substr(0, 32));
   e.text(text.substr(0, 512));
-  if (!events_->write(e)) {  // cannot be published as an event itself: logged and counted
+  const bool diagnostic = is_diagnostic(kind);
+  if (kind == tsmpc::msg::RunEventKind::EVENT_STOP) diagnostics_->wait_acked(std::chrono::milliseconds(1000));
+  if (!(diagnostic ? diagnostics_ : events_)->write(e)) {  // cannot be published as an event itself: logged and counted
     const uint64_t n = ++event_write_failures_;
     if (n <= 20 || n % 1000 == 0)
       log_->error("RunEvent write() failed ({} at step {}) [{} failures]", to_string(kind), step, n);
@@ -109,7 +113,10 @@ bool ServiceContext::wait_until(const std::function<bool()>& pred, const std::ve
   return true;
 }
 
-void ServiceContext::flush() { events_->wait_acked(std::chrono::milliseconds(1000)); }
+void ServiceContext::flush() {
+  diagnostics_->wait_acked(std::chrono::milliseconds(1000));
+  events_->wait_acked(std::chrono::milliseconds(1000));
+}
 
 std::string iso_now_utc() {
   std::time_t t = std::time(nullptr);

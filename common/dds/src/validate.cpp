@@ -55,6 +55,25 @@ const char* to_string(tsmpc::msg::RunEventKind kind) {
   return "unknown";
 }
 
+bool is_diagnostic(tsmpc::msg::RunEventKind kind) {
+  using K = tsmpc::msg::RunEventKind;
+  switch (kind) {
+    case K::EVENT_DEADLINE_MISS:
+    case K::EVENT_REFUSED_MESSAGE:
+    case K::EVENT_LATE_SAMPLE:
+    case K::EVENT_DEGRADED:
+    case K::EVENT_OUTSIDE_REGION:
+      return true;
+    case K::EVENT_START:
+    case K::EVENT_STOP:
+    case K::EVENT_FAULT:
+    case K::EVENT_CONTROLLER_CHANGE:
+    case K::EVENT_READY:
+      return false;
+  }
+  return false;
+}
+
 const char* to_string(tsmpc::msg::Method method) {
   using M = tsmpc::msg::Method;
   switch (method) {

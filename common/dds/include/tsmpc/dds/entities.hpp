@@ -73,11 +73,11 @@ class Participant {
   bool local_control_allowed(const fdds::InstanceHandle_t& writer, int region);
   uint64_t partition_refusals() const { return partition_refusals_; }
 
-  // Registers T's type (once) and creates/returns its topic (name from TypeTraits).
+  // Registers T's type (once) and creates/returns a topic of it: by default TypeTraits' topic,
+  // or another one of the same type (RunEvent: run_event and run_diagnostic).
   template <class T>
-  fdds::Topic* topic() {
-    return topic_impl(TypeTraits<T>::topic_name,
-                      [] { return fdds::TypeSupport(new typename TypeTraits<T>::PubSubType()); });
+  fdds::Topic* topic(const char* name = TypeTraits<T>::topic_name) {
+    return topic_impl(name, [] { return fdds::TypeSupport(new typename TypeTraits<T>::PubSubType()); });
   }
 
  private:
@@ -123,11 +123,11 @@ using ParticipantPtr = std::shared_ptr<Participant>;
 template <class T>
 class Writer {
  public:
-  Writer(ParticipantPtr p, const fdds::DataWriterQos& q) : p_(std::move(p)) {
-    pub_ = p_->publisher_for(TypeTraits<T>::topic_name);
-    w_ = pub_->create_datawriter(p_->topic<T>(), q);
-    if (!w_) throw DdsError(std::string("cannot create writer on ") + TypeTraits<T>::topic_name +
-                            " (inconsistent QoS?)");
+  Writer(ParticipantPtr p, const fdds::DataWriterQos& q, const char* topic_name = TypeTraits<T>::topic_name)
+      : p_(std::move(p)) {
+    pub_ = p_->publisher_for(topic_name);
+    w_ = pub_->create_datawriter(p_->topic<T>(topic_name), q);
+    if (!w_) throw DdsError(std::string("cannot create writer on ") + topic_name + " (inconsistent QoS?)");
   }
   ~Writer() {
     if (w_) pub_->delete_datawriter(w_);
@@ -230,11 +230,11 @@ class [[nodiscard]] DataCallbackGuard {
 template <class T>
 class Reader {
  public:
-  Reader(ParticipantPtr p, const fdds::DataReaderQos& q) : p_(std::move(p)) {
-    sub_ = p_->subscriber_for(TypeTraits<T>::topic_name);
-    r_ = sub_->create_datareader(p_->topic<T>(), q);
-    if (!r_) throw DdsError(std::string("cannot create reader on ") + TypeTraits<T>::topic_name +
-                            " (inconsistent QoS?)");
+  Reader(ParticipantPtr p, const fdds::DataReaderQos& q, const char* topic_name = TypeTraits<T>::topic_name)
+      : p_(std::move(p)) {
+    sub_ = p_->subscriber_for(topic_name);
+    r_ = sub_->create_datareader(p_->topic<T>(topic_name), q);
+    if (!r_) throw DdsError(std::string("cannot create reader on ") + topic_name + " (inconsistent QoS?)");
     // data_available by default: a WaitSet attached to condition() wakes on new samples.
     r_->get_statuscondition().set_enabled_statuses(fdds::StatusMask::data_available());
   }

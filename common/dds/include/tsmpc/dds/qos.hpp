@@ -43,7 +43,9 @@ fdds::DomainParticipantQos participant(const std::string& name, const Participan
 // blender 6, recorder 7 (by participant name "tsmpc-<service>"); any other participant, and a
 // second worker of a region (standby, takeover), gets extra_participant_id().
 int participant_id(const std::string& participant_name);
-// 8 + pid mod 48: outside the services' ids, and ports below 65536 up to domain 232.
+// 8 + (pid + n) mod 48 for the process's n-th call: outside the services' ids, distinct within
+// a process (Fast DDS refuses a second participant with the same id), ports below 65536 up to
+// domain 232.
 int extra_participant_id();
 
 // Loop topics. period = the realtime wall-clock period (ignored in lockstep).

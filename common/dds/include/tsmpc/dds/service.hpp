@@ -55,6 +55,9 @@ class ServiceContext {
   void set_run_id(const std::string& id) { run_id_ = id; }
   const std::string& run_id() const { return run_id_; }
 
+  // Publishes a RunEvent: on topic::run_diagnostic when is_diagnostic(kind), else on run_event.
+  // The STOP event first waits (bounded) until the diagnostics written before it are acked, so a
+  // recorder that has the stop has every diagnostic before it too.
   void event(tsmpc::msg::RunEventKind kind, uint32_t step, const std::string& text);
   // Logs (rate-limited), counts and publishes a refused_message event. Never act on the sample.
   void refuse(const char* topic_name, uint32_t step, const std::string& reason);
@@ -81,6 +84,7 @@ class ServiceContext {
   std::shared_ptr<spdlog::logger> log_;
   ParticipantPtr participant_;
   std::unique_ptr<Writer<tsmpc::msg::RunEvent>> events_;
+  std::unique_ptr<Writer<tsmpc::msg::RunEvent>> diagnostics_;
   std::string run_id_;
   std::atomic<uint64_t> refused_{0};
   std::atomic<uint64_t> event_write_failures_{0};

@@ -12,6 +12,8 @@ inline constexpr const char* local_control = "tsmpc/local_control";
 inline constexpr const char* command = "tsmpc/command";
 inline constexpr const char* controller_config = "tsmpc/controller_config";
 inline constexpr const char* run_event = "tsmpc/run_event";
+// RunEvent samples of the per-step kinds (is_diagnostic): read by the recorder and tools only.
+inline constexpr const char* run_diagnostic = "tsmpc/run_diagnostic";
 inline constexpr const char* run_info = "tsmpc/run_info";
 inline constexpr const char* admin_request = "tsmpc/admin_request";  // tsmpcctl, swap, standby
 inline constexpr const char* admin_reply = "tsmpc/admin_reply";
@@ -44,6 +46,12 @@ TSMPC_DDS_TYPE(AdminReply, topic::admin_reply)
 #undef TSMPC_DDS_TYPE
 
 const char* to_string(tsmpc::msg::RunEventKind kind);
+// Per-step diagnostics (deadline_miss, late_sample, refused_message, outside_region, degraded):
+// up to a few per period, so they go to topic::run_diagnostic, which no service reads. The
+// control events (start, stop, ready, fault, controller_change) stay on topic::run_event, which
+// every service reads: at 1 ms, one event per miss delivered to all nine readers was itself the
+// load that made the loop miss (docs/operations.md, "Soak").
+bool is_diagnostic(tsmpc::msg::RunEventKind kind);
 const char* to_string(tsmpc::msg::Method method);
 
 }  // namespace tsmpc::dds
