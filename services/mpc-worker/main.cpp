@@ -263,13 +263,25 @@ int main(int argc, char** argv) {
     std::mutex lock;
     fdds::GuardCondition wake;  // the handler changed something this thread waits on
     StepTracker steps(ctx.mode());
+    // Realtime: only the newest state is worth an answer (an older one's period is over and the
+    // blender has closed it); answering a backlog only deepens it. The skipped ones are counted.
+    const bool realtime = ctx.mode() == Mode::realtime;
+    uint64_t skipped = 0;
+    std::optional<msg::PlantState> newest;
     auto on_states = [&] {
       msg::PlantState s;
       while (!retired && states.take(s)) {
         if (auto bad = tdds::invalid(s)) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
         if (auto bad = steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
-        on_state(s);
+        if (!realtime) {
+          on_state(s);
+          continue;
+        }
+        if (newest) ++skipped;
+        newest = s;
       }
+      if (newest && !retired) on_state(*newest);
+      newest.reset();
       if (role == Role::joining && !join_deadline && !held.empty()) {
         ask_handover(held.front().step());
         wake.set_trigger_value(true);
@@ -384,9 +396,9 @@ int main(int argc, char** argv) {
                      successor.empty() ? std::string() : ", successor " + successor);
       admin_out.wait_acked(std::chrono::milliseconds(1000));
     }
-    ctx.log().info("stopping: {} local controls published ({} not solved, {} written again), {} refused, {} write "
-                   "failures",
-                   published, failed, resent, ctx.refused(), write_failures);
+    ctx.log().info("stopping: {} local controls published ({} not solved, {} written again), {} stale states "
+                   "skipped (realtime), {} refused, {} write failures",
+                   published, failed, resent, skipped, ctx.refused(), write_failures);
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return 0;

@@ -72,6 +72,28 @@ TEST(Qos, EveryServiceHasItsOwnParticipantIdAndOthersAreOutsideTheirRange) {
   EXPECT_EQ(tdds::qos::participant("tsmpc-plant", explicit_id).wire_protocol().participant_id, 42);
 }
 
+// Data-sharing is off everywhere: Fast DDS 2.9 turns it on automatically for bounded types, and a
+// late-joining TRANSIENT_LOCAL reader over data-sharing sometimes never got the writer's sample.
+TEST(Qos, DataSharingIsOffOnEveryEndpoint) {
+  namespace q = tdds::qos;
+  for (auto mode : {tdds::Mode::lockstep, tdds::Mode::realtime}) {
+    for (const auto& w : {q::plant_state_writer(mode, 10ms), q::membership_writer(mode, 10ms),
+                          q::local_control_writer(mode, 10ms, 1), q::command_writer(mode, 10ms)})
+      EXPECT_EQ(w.data_sharing().kind(), fdds::OFF);
+    for (const auto& r : {q::plant_state_reader(mode, 10ms), q::membership_reader(mode, 10ms),
+                          q::local_control_reader(mode, 10ms), q::command_reader(mode, 10ms)}) {
+      EXPECT_EQ(r.data_sharing().kind(), fdds::OFF);
+      EXPECT_EQ(q::recorder_reader(r).data_sharing().kind(), fdds::OFF);
+    }
+  }
+  for (const auto& w : {q::controller_config_writer(), q::run_event_writer(), q::run_info_writer()})
+    EXPECT_EQ(w.data_sharing().kind(), fdds::OFF);
+  for (const auto& r : {q::controller_config_reader(), q::run_event_reader(), q::run_info_reader()}) {
+    EXPECT_EQ(r.data_sharing().kind(), fdds::OFF);
+    EXPECT_EQ(q::recorder_reader(r).data_sharing().kind(), fdds::OFF);
+  }
+}
+
 TEST(Validate, RefusesNonFiniteAndOutOfRangeRegion) {
   tsmpc::msg::PlantState s;
   EXPECT_FALSE(tdds::invalid(s));

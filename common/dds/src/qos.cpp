@@ -201,8 +201,15 @@ fdds::DataReaderQos command_reader(Mode mode, Period period) {
   return q;
 }
 
+// Data-sharing off on every endpoint, not only the loop ones: Fast DDS 2.9 enables it
+// automatically for bounded types, and a late-joining TRANSIENT_LOCAL reader matched over
+// data-sharing sometimes never received the writer's sample (seen as a recorder that matched
+// the plant but waited 60 s for its RunInfo; Fast DDS's warning: "configured to have a large
+// history ... but the history size used with writer ... will be 3 max samples",
+// add_datasharing_writer). The SHM transport carries these samples instead.
 fdds::DataWriterQos controller_config_writer() {
   fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
+  q.data_sharing().off();
   q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
   q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
@@ -211,6 +218,7 @@ fdds::DataWriterQos controller_config_writer() {
 }
 fdds::DataReaderQos controller_config_reader() {
   fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
+  q.data_sharing().off();
   q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
   q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
@@ -219,6 +227,7 @@ fdds::DataReaderQos controller_config_reader() {
 }
 fdds::DataWriterQos run_event_writer() {
   fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
+  q.data_sharing().off();
   q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(0, 100000000);
   q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
@@ -232,6 +241,7 @@ fdds::DataWriterQos run_event_writer() {
 }
 fdds::DataReaderQos run_event_reader() {
   fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
+  q.data_sharing().off();
   q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
   q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
