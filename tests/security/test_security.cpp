@@ -90,16 +90,31 @@ class Security : public ::testing::Test {
   // endpoint pair never matches (the reader logs "Cannot find remote writer ... encode_reader_
   // submessage": an endpoint crypto token lost at start-up; docs/security.md). The services
   // then exit 3 (start-up timeout), which the launcher's restart policy retries; so does this.
-  // Measured ~40 % failed start-ups: 8 attempts leave ~0.07 % for a test to fail on the race.
-  static constexpr int kSecureAttempts = 8;
+  // Measured ~40 % failed start-ups (2026-12-12), 50 % (2026-12-15: 17 of 34, with the
+  // participant ids fixed or automatic alike; Fast DDS: "No key material yet"): 10 attempts
+  // leave ~0.1 % for a test to fail on the race (10 x 22 s within the 300 s ctest timeout).
+  static constexpr int kSecureAttempts = 10;
   std::string run_system(int domain, const Env& env, const std::string& run_id) {
     const int attempts = env.count("TSMPC_SECURITY_DIR") ? kSecureAttempts : 1;
     for (int a = 1;; ++a) {
       const std::size_t first = procs_.size();
       const std::string db = run_once(domain, env, run_id, a == attempts);
       if (!db.empty() || a == attempts) return db;
-      std::cerr << "secure start-up did not match every pair (attempt " << a << "), retrying\n";
+      std::cerr << "secure start-up did not match every pair (attempt " << a << "), retrying; what Fast DDS said:\n";
       for (std::size_t i = first; i < procs_.size(); ++i) procs_[i]->terminate();
+      // The middleware's own warnings and errors of the failed attempt (the services log them),
+      // each distinct message once with its count (seen: "No key material yet", thousands).
+      for (std::size_t i = first; i < procs_.size(); ++i) {
+        std::map<std::string, int> said;
+        std::istringstream log(tsmpc::test::read_file(procs_[i]->log_file()));
+        for (std::string line; std::getline(log, line);) {
+          const auto at = line.find(" Warning]") != std::string::npos ? line.find(" Warning]") : line.find(" Error]");
+          if (at == std::string::npos) continue;
+          const auto from = line.rfind('[', at);
+          ++said[line.substr(from == std::string::npos ? 0 : from)];
+        }
+        for (const auto& [text, n] : said) std::cerr << "  " << procs_[i]->name() << " x" << n << ": " << text << "\n";
+      }
       std::error_code ec;
       fs::remove(db_path(domain, env), ec);
     }
