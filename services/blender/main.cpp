@@ -188,22 +188,10 @@ int main(int argc, char** argv) {
       }
       return true;
     };
-    // Realtime: the service thread sleeps until `planned` (the earliest deadline it knew of); a
-    // handler that opens an earlier one wakes it.
-    fdds::GuardCondition rearm;
-    std::optional<Clock::time_point> planned;
-    auto wake_by = [&](Clock::time_point t) {
-      if (planned && *planned <= t) return;
-      planned = t;
-      rearm.set_trigger_value(true);
-    };
     // A new open step (realtime): when to give up on its state.
     auto open_step = [&](uint32_t step) -> Pending& {
       auto& p = pending[step];
-      if (realtime && !p.stale_at) {
-        p.stale_at = Clock::now() + budget + stale_after;
-        wake_by(*p.stale_at);
-      }
+      if (realtime && !p.stale_at) p.stale_at = Clock::now() + budget + stale_after;
       return p;
     };
 
@@ -261,10 +249,10 @@ int main(int argc, char** argv) {
       pending.erase(pending.begin(), pending.upper_bound(step));
     };
 
-    // Every loop sample is handled on the receive thread (tdds::DataCallback: one wake-up per
-    // delivery) and a complete step blended there; this thread handles the control plane (lost
-    // writers and resends, admin requests, events) and, in realtime, the deadlines: it sleeps
-    // until the earliest one and blends what has expired. Both run under `lock`.
+    // Lockstep: every loop sample is handled on the receive thread (tdds::DataCallback: one
+    // wake-up per delivery) and the step blended there; this thread handles the control plane
+    // (lost writers and resends, admin requests, events). Realtime: this thread does it all, as
+    // it must wake at the deadlines anyway. Both run under `lock`.
     std::mutex lock;
     auto take_states = [&] {
         msg::PlantState s;
@@ -275,10 +263,7 @@ int main(int argc, char** argv) {
           if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
           auto& p = open_step(s.step());
           p.state = s;
-          if (realtime) {
-            p.deadline = Clock::now() + budget;
-            wake_by(*p.deadline);
-          }
+          if (realtime) p.deadline = Clock::now() + budget;
         }
     };
     auto take_mems = [&] {
@@ -338,10 +323,12 @@ int main(int argc, char** argv) {
             break;
         }
     };
-    std::vector<tdds::DataCallbackGuard> hot;  // before READY: no loop sample comes before it
-    hot.push_back(states.on_data(lock, [&] { take_states(); blend_ready(); }));
-    hot.push_back(mems.on_data(lock, [&] { take_mems(); blend_ready(); }));
-    hot.push_back(locals.on_data(lock, [&] { take_locals(); blend_ready(); }));
+    std::vector<tdds::DataCallbackGuard> hot;
+    if (!realtime) {  // before READY: no loop sample is written before every service is ready
+      hot.push_back(states.on_data(lock, [&] { take_states(); blend_ready(); }));
+      hot.push_back(mems.on_data(lock, [&] { take_mems(); blend_ready(); }));
+      hot.push_back(locals.on_data(lock, [&] { take_locals(); blend_ready(); }));
+    }
     ctx.ready("workers " + std::to_string(locals.matched()));
 
     tdds::Waiter w;
@@ -353,7 +340,6 @@ int main(int argc, char** argv) {
     w.attach(admin_in.condition());
     w.attach(replies_in.condition());
     for (auto& h : hot) w.attach(h.failed());
-    w.attach(rearm);
     while (!sig.requested()) {
       // Realtime: wake at the earliest open deadline.
       std::optional<Clock::time_point> next;
@@ -366,13 +352,11 @@ int main(int argc, char** argv) {
           if (!h.state && h.stale_at && (!next || *h.stale_at < *next)) next = h.stale_at;
         }
         if (resend_at && (!next || *resend_at < *next)) next = resend_at;
-        planned = next;
       }
       if (next)
         w.wait(*next - Clock::now());
       else
         w.wait_forever();
-      rearm.set_trigger_value(false);
       for (auto& h : hot) h.rethrow_if_failed();
 
       // A LocalControl writer lost (killed owner, or a worker that exited): lockstep re-asks.
@@ -397,7 +381,12 @@ int main(int argc, char** argv) {
           resend_rounds = 0;
         }
       }
-      if (realtime) blend_ready();  // the deadlines that expired meanwhile
+      if (realtime) {
+        take_states();
+        take_mems();
+        take_locals();
+        blend_ready();
+      }
 
       // Lockstep resend: the oldest open step still lacks a region whose controller was lost.
       if (resend_at && Clock::now() >= *resend_at) {
