@@ -256,9 +256,7 @@ int main(int argc, char** argv) {
     std::mutex lock;
     auto take_states = [&] {
         msg::PlantState s;
-        while (states.take(s)) {
-          if (auto bad = tdds::invalid(s)) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
-          if (auto bad = state_steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
+        while (take_state(states, state_steps, ctx, s)) {
           if (!admit(tdds::topic::plant_state, s.step())) continue;
           if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
           auto& p = open_step(s.step());

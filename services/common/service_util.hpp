@@ -56,6 +56,24 @@ class StepTracker {
   uint64_t gaps_ = 0;
 };
 
+// Takes the next plant state that is valid (tdds::invalid) and in step order (steps); every
+// other one is refused (logged, counted, an event), never acted on. False when none is left.
+inline bool take_state(tsmpc::dds::Reader<msg::PlantState>& r, StepTracker& steps, tsmpc::dds::ServiceContext& ctx,
+                       msg::PlantState& s) {
+  while (r.take(s)) {
+    if (auto bad = tsmpc::dds::invalid(s)) {
+      ctx.refuse(tsmpc::dds::topic::plant_state, s.step(), *bad);
+      continue;
+    }
+    if (auto bad = steps.accept(s.step())) {
+      ctx.refuse(tsmpc::dds::topic::plant_state, s.step(), *bad);
+      continue;
+    }
+    return true;
+  }
+  return false;
+}
+
 // Reads the RunEvent topic: the plant's stop, everyone's ready.
 class EventWatcher {
  public:

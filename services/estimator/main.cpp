@@ -58,9 +58,7 @@ int main(int argc, char** argv) {
       // Lockstep: every state in order. Realtime: only the newest state is worth an answer (an
       // older one's period is over); the skipped ones are counted.
       msg::PlantState s;
-      while (states.take(s)) {
-        if (auto bad = tdds::invalid(s)) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
-        if (auto bad = steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
+      while (take_state(states, steps, ctx, s)) {
         if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
         if (realtime && !todo.empty()) {
           ++skipped;

@@ -270,9 +270,7 @@ int main(int argc, char** argv) {
     std::optional<msg::PlantState> newest;
     auto on_states = [&] {
       msg::PlantState s;
-      while (!retired && states.take(s)) {
-        if (auto bad = tdds::invalid(s)) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
-        if (auto bad = steps.accept(s.step())) { ctx.refuse(tdds::topic::plant_state, s.step(), *bad); continue; }
+      while (!retired && take_state(states, steps, ctx, s)) {
         if (!realtime) {
           on_state(s);
           continue;
