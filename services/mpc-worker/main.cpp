@@ -51,8 +51,8 @@ std::string field(const std::string& text, const std::string& key) {
   return {};
 }
 
-constexpr std::size_t kKeep = 64;
-constexpr int kPrimaryStrength = 10;  // the default --strength  // answers kept for RESEND, states held while joining
+constexpr std::size_t kKeep = 64;     // answers kept for RESEND, states held while joining
+constexpr int kPrimaryStrength = 10;  // the default --strength
 
 }  // namespace
 
@@ -267,9 +267,9 @@ int main(int argc, char** argv) {
     // blender has closed it); answering a backlog only deepens it. The skipped ones are counted.
     const bool realtime = ctx.mode() == Mode::realtime;
     uint64_t skipped = 0;
-    std::optional<msg::PlantState> newest;
     auto on_states = [&] {
       msg::PlantState s;
+      std::optional<msg::PlantState> newest;
       while (!retired && take_state(states, steps, ctx, s)) {
         if (!realtime) {
           on_state(s);
@@ -279,7 +279,6 @@ int main(int argc, char** argv) {
         newest = s;
       }
       if (newest && !retired) on_state(*newest);
-      newest.reset();
       if (role == Role::joining && !join_deadline && !held.empty()) {
         ask_handover(held.front().step());
         wake.set_trigger_value(true);
