@@ -9,6 +9,11 @@
 //   last input of step k -> command(k), command(k) -> state(k+1); sensor-to-actuator =
 //   state(k) publication -> command(k) reception; plus each topic's delivery (reception - source).
 //
+// - Cost per step of each process, from /proc between the plant's start and stop events: CPU
+//   time (utime + stime, every thread) and context switches (voluntary + involuntary, summed
+//   over /proc/PID/task/*): steadier than throughput on a shared machine, and what a change to
+//   the QoS or the dispatch actually moves.
+//
 // Usage: dds_bench [--steps N] [--runs N] [--domain D] [--keep]   (binaries: dds_bench's directory)
 // Throughput is measured in --runs runs (default 3) without the bench's loop readers (median
 // reported), then once with them for the latencies.
@@ -125,6 +130,43 @@ int64_t now_realtime_ns() {
   return int64_t(ts.tv_sec) * 1000000000 + ts.tv_nsec;
 }
 
+// CPU seconds and context switches of one process so far (every thread); zeros once it is gone.
+struct ProcCost {
+  double cpu_s = 0;
+  double ctx = 0;
+};
+ProcCost proc_cost(pid_t pid) {
+  ProcCost c;
+  const std::string base = "/proc/" + std::to_string(pid);
+  {
+    std::ifstream in(base + "/stat");
+    std::string line;
+    if (!std::getline(in, line)) return c;
+    const auto rp = line.rfind(')');  // comm may hold spaces
+    if (rp == std::string::npos) return c;
+    std::istringstream rest(line.substr(rp + 2));
+    std::string f;
+    unsigned long long utime = 0, stime = 0;
+    for (int i = 3; i <= 15 && rest >> f; ++i) {  // fields 14 and 15: utime, stime (clock ticks)
+      if (i == 14) utime = std::stoull(f);
+      if (i == 15) stime = std::stoull(f);
+    }
+    c.cpu_s = double(utime + stime) / double(::sysconf(_SC_CLK_TCK));
+  }
+  std::error_code ec;
+  for (const auto& t : fs::directory_iterator(base + "/task", ec)) {
+    std::ifstream in(t.path() / "status");
+    std::string key;
+    double v = 0;
+    std::string line;
+    while (std::getline(in, line)) {
+      std::istringstream ls(line);
+      if (ls >> key >> v && (key == "voluntary_ctxt_switches:" || key == "nonvoluntary_ctxt_switches:")) c.ctx += v;
+    }
+  }
+  return c;
+}
+
 struct Stamp {
   int64_t src = 0, recv = 0;  // ns, system clock; 0 = not seen
   bool seen() const { return src != 0; }
@@ -181,6 +223,9 @@ struct RunResult {
   int64_t first_state_ns = 0, stop_ns = 0;
   uint64_t n_samples = 0, recv_fallback = 0;
   std::vector<StepStamps> st;
+  // Per process (children order): cost between the plant's start and stop events.
+  std::vector<std::string> names;
+  std::vector<ProcCost> cost;
 };
 
 RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string& system, int steps, int domain,
@@ -245,6 +290,12 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
     auto slot = [&](uint32_t step) -> StepStamps* {
       return step < st.size() ? &st[step] : nullptr;
     };
+    std::vector<ProcCost> cost_at_start;
+    auto snapshot = [&] {
+      std::vector<ProcCost> v;
+      for (const auto& c : children) v.push_back(c.status ? ProcCost{} : proc_cost(c.pid));
+      return v;
+    };
     const auto give_up = Clock::now() + std::chrono::seconds(900);
     std::optional<Clock::time_point> after_stop;
     while (Clock::now() < give_up) {
@@ -277,8 +328,17 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
         }
       msg::RunEvent e;
       while (events.take(e, info)) {
+        if (e.kind() == msg::RunEventKind::EVENT_START && e.source() == "plant" && cost_at_start.empty())
+          cost_at_start = snapshot();
         if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant" && !stopped) {
           stopped = true;
+          if (!cost_at_start.empty()) {
+            const auto end = snapshot();
+            for (std::size_t i = 0; i < children.size(); ++i) {
+              res.names.push_back(children[i].name);
+              res.cost.push_back({end[i].cpu_s - cost_at_start[i].cpu_s, end[i].ctx - cost_at_start[i].ctx});
+            }
+          }
           stop_ns = recv_of(info);
           const std::string text = e.text().to_string();
           plant_steps_per_s = std::atof(field_after(text, "steps_per_s").c_str());
@@ -371,10 +431,15 @@ int main(int argc, char** argv) {
   // for the latencies; the in-process loop after them, in the same invocation.
   int rc = 0;
   std::vector<double> unobserved;
+  std::vector<RunResult> costed;  // unobserved runs with a cost snapshot
   for (int i = 0; i < runs; ++i) {
-    const RunResult r = run_system(bin, dir, system, steps, domain, false, "unobserved-" + std::to_string(i + 1));
+    RunResult r = run_system(bin, dir, system, steps, domain, false, "unobserved-" + std::to_string(i + 1));
     if (r.rc) rc = r.rc;
     else unobserved.push_back(r.plant_steps_per_s);
+    if (!r.rc && !r.cost.empty()) {
+      r.st.clear();
+      costed.push_back(std::move(r));
+    }
   }
   RunResult obs = run_system(bin, dir, system, steps, domain, true, "observed");
   if (obs.rc) rc = obs.rc;
@@ -466,6 +531,30 @@ int main(int argc, char** argv) {
   row("delivery membership", d_mem);
   row("delivery local_control", d_local);
   row("delivery command", d_cmd);
+
+  // Cost per step, not observed: per process, the median over the runs (start -> stop events).
+  if (!costed.empty()) {
+    std::printf("\n| cost per step, not observed (median of %zu runs) | CPU us | context switches |\n|---|---|---|\n",
+                costed.size());
+    std::vector<double> cpu_total, ctx_total;
+    for (const auto& r : costed) {
+      double c = 0, x = 0;
+      for (const auto& p : r.cost) { c += p.cpu_s; x += p.ctx; }
+      cpu_total.push_back(c * 1e6 / steps);
+      ctx_total.push_back(x / steps);
+    }
+    const auto& names = costed.front().names;
+    for (std::size_t i = 0; i < names.size(); ++i) {
+      std::vector<double> c, x;
+      for (const auto& r : costed)
+        if (i < r.cost.size()) {
+          c.push_back(r.cost[i].cpu_s * 1e6 / steps);
+          x.push_back(r.cost[i].ctx / steps);
+        }
+      std::printf("| %s | %.0f | %.1f |\n", names[i].c_str(), stats(c).median, stats(x).median);
+    }
+    std::printf("| **all 8 processes** | **%.0f** | **%.1f** |\n", stats(cpu_total).median, stats(ctx_total).median);
+  }
 
   // Clean up: segments no live process holds.
   {

@@ -77,6 +77,7 @@ fdds::DataWriterQos writer_base(Mode mode) {
   // acked, and readers ack on heartbeats, so at 2,000 steps/s the history filled (512 samples)
   // before the first ack and write() blocked. 20 ms keeps acks flowing far ahead of the limit.
   q.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 20000000);
+  q.reliable_writer_qos().times.nackSupressionDuration = eprosima::fastrtps::Duration_t(0, 5000000);
   // Synchronous publication: the sample leaves in write(), one thread less on the hot path.
   q.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
   return q;
