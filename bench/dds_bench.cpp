@@ -14,7 +14,7 @@
 //   over /proc/PID/task/*): steadier than throughput on a shared machine, and what a change to
 //   the QoS or the dispatch actually moves.
 //
-// Usage: dds_bench [--steps N] [--runs N] [--domain D] [--keep]   (binaries: dds_bench's directory)
+// Usage: dds_bench [--steps N] [--runs N] [--domain D] [--system FILE] [--keep]   (binaries: dds_bench's directory)
 // Throughput is measured in --runs runs (default 3) without the bench's loop readers (median
 // reported), then once with them for the latencies.
 // Never a test: it prints a table. Every child is terminated and reaped; `fastdds shm clean` at
@@ -382,6 +382,7 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
 int main(int argc, char** argv) {
   int steps = 3000, domain = 232, runs = 3;
   bool keep = false;
+  std::string source = std::string(TSMPC_SOURCE_DIR) + "/deploy/config/paper-step.yaml";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--steps" && i + 1 < argc)
@@ -390,10 +391,12 @@ int main(int argc, char** argv) {
       domain = std::atoi(argv[++i]);
     else if (a == "--runs" && i + 1 < argc)
       runs = std::atoi(argv[++i]);
+    else if (a == "--system" && i + 1 < argc)
+      source = argv[++i];
     else if (a == "--keep")
       keep = true;
     else {
-      std::fprintf(stderr, "usage: dds_bench [--steps N] [--runs N] [--domain 0..232] [--keep]\n");
+      std::fprintf(stderr, "usage: dds_bench [--steps N] [--runs N] [--domain 0..232] [--system FILE] [--keep]\n");
       return 2;
     }
   }
@@ -410,17 +413,21 @@ int main(int argc, char** argv) {
   const fs::path dir = tmpl;
   const std::string load_before = loadavg();
 
-  // The system configuration: paper-step with scenario.steps overridden.
+  // The system configuration (default paper-step) with scenario.steps overridden.
   std::string yaml;
   {
-    std::ifstream in(std::string(TSMPC_SOURCE_DIR) + "/deploy/config/paper-step.yaml");
+    std::ifstream in(source);
+    if (!in) {
+      std::fprintf(stderr, "dds_bench: cannot read --system %s\n", source.c_str());
+      return 2;
+    }
     std::stringstream ss;
     ss << in.rdbuf();
     yaml = ss.str();
   }
   const std::regex steps_re(R"(\n  steps: *[0-9]+)");
   if (!std::regex_search(yaml, steps_re)) {
-    std::fprintf(stderr, "dds_bench: no scenario.steps in paper-step.yaml\n");
+    std::fprintf(stderr, "dds_bench: no scenario.steps in %s\n", source.c_str());
     return 1;
   }
   yaml = std::regex_replace(yaml, steps_re, "\n  steps: " + std::to_string(steps), std::regex_constants::format_first_only);

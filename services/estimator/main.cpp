@@ -1,6 +1,7 @@
 // tsmpc-estimator: premises and memberships of every plant state (common/control memberships()).
 #include <cstdio>
 #include <mutex>
+#include <optional>
 #include <vector>
 
 #include "service_util.hpp"
@@ -54,6 +55,7 @@ int main(int argc, char** argv) {
     const bool realtime = ctx.mode() == Mode::realtime;
     std::vector<msg::PlantState> todo;
     msg::Membership mm;
+    std::optional<uint32_t> outside_since;  // first step of the current stretch outside the premise bounds
     auto on_states = [&] {
       // Lockstep: every state in order. Realtime: only the newest state is worth an answer (an
       // older one's period is over); the skipped ones are counted.
@@ -82,10 +84,20 @@ int main(int argc, char** argv) {
         } else {
           ++published;
         }
-        if (m.outside())
+        // On the transitions only: every membership sample carries its own `outside` flag (the
+        // recording has it per step), and an event per step outside was, at 1 ms, one more
+        // delivery per period to the recorder for nothing new.
+        if (m.outside() && !outside_since) {
+          outside_since = st.step();
           ctx.event(msg::RunEventKind::EVENT_OUTSIDE_REGION, st.step(),
-                    "premises outside their bounds (clamped): theta = [" + std::to_string(m.theta[0]) + ", " +
+                    "premises left their bounds (clamped from here): theta = [" + std::to_string(m.theta[0]) + ", " +
                         std::to_string(m.theta[1]) + "]");
+        } else if (!m.outside() && outside_since) {
+          ctx.event(msg::RunEventKind::EVENT_OUTSIDE_REGION, st.step(),
+                    "premises back within their bounds after " + std::to_string(st.step() - *outside_since) +
+                        " steps outside (from step " + std::to_string(*outside_since) + ")");
+          outside_since.reset();
+        }
       }
       todo.clear();
     };

@@ -77,7 +77,17 @@ fdds::DataWriterQos writer_base(Mode mode) {
   // acked, and readers ack on heartbeats, so at 2,000 steps/s the history filled (512 samples)
   // before the first ack and write() blocked. 20 ms keeps acks flowing far ahead of the limit.
   q.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 20000000);
+  // Fast DDS 2.9 re-arms a nack-suppression timer per remote reader on every write, and a
+  // timer re-armed while idle wakes the participant's event thread; with the default 0 s the
+  // timer fires at once, so every write cost one such wake-up per reader. 5 ms: one per 5 ms
+  // (measured, docs/performance.md). Only NACKs for samples sent < 5 ms ago are ignored; the
+  // next heartbeat asks again (repairs here are rare: shared memory on one host).
   q.reliable_writer_qos().times.nackSupressionDuration = eprosima::fastrtps::Duration_t(0, 5000000);
+  // No heartbeat piggybacked on data: Fast DDS 2.9 adds one to every write while a reader's
+  // acks lag behind the oldest sample held (KEEP_LAST realtime under load), and every reader
+  // answers each with an ACKNACK: under overload the repair traffic grew with the lag (1 ms
+  // soak: loop p50 45 ms with, 12 ms without). The 20 ms periodic heartbeat stays.
+  q.reliable_writer_qos().disable_heartbeat_piggyback = true;
   // Synchronous publication: the sample leaves in write(), one thread less on the hot path.
   q.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
   return q;
