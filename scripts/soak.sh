@@ -5,7 +5,8 @@
 # Reports: deadline misses (plant: commands that missed their period; blender: degraded blends
 # and reader deadline misses), loop latency percentiles (PlantState k -> Command k at an observer
 # participant, tsmpc_sec_probe latency), VmHWM (peak RSS) and VmRSS of every process at the start
-# and the end of the run (/proc/PID/status), and recorder completeness (published vs stored per
+# and the end of the run (/proc/PID/status), CPU % of one core per process over the run
+# (/proc/PID/stat), and recorder completeness (published vs stored per
 # topic). Not a unit test: run it by hand (docs/operations.md, "Soak").
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
@@ -57,8 +58,11 @@ start plant "$bin/tsmpc-plant" "${common[@]}" --system "$system" --steps "$steps
 echo "soak: $steps steps at $period s (~$duration s), domain $domain, logs $logs"
 
 # Memory: first sample once the run has started (the recorder holds the run), last before exit.
-declare -A hwm0 rss0 hwm1 rss1
+declare -A hwm0 rss0 hwm1 rss1 cpu0 cpu1
 status_kb() { awk -v k="$2:" '$1 == k { print $2 }' "/proc/$1/status" 2>/dev/null || true; }
+# CPU seconds so far (utime + stime of every thread; the fields after the parenthesised comm).
+cpu_s() { sed 's/.*) //' "/proc/$1/stat" 2>/dev/null | awk -v hz="$(getconf CLK_TCK)" '{ printf "%.2f", ($12 + $13) / hz }' || true; }
+t0="" t1=
 started=0
 while kill -0 "${pid[plant]}" 2>/dev/null; do
   if [[ $started == 0 ]] && [[ -f $db ]] && [[ $(sqlite3 "$db" "select count(*) from plant_state where run_id='$run_id'" 2>/dev/null || echo 0) -gt 0 ]]; then
@@ -68,9 +72,11 @@ while kill -0 "${pid[plant]}" 2>/dev/null; do
     [[ $n == latency ]] && continue
     h=$(status_kb "${pid[$n]}" VmHWM); r=$(status_kb "${pid[$n]}" VmRSS)
     [[ -n $h ]] || continue
-    if [[ $started == 1 && -z ${hwm0[$n]:-} ]]; then hwm0[$n]=$h; rss0[$n]=$r; fi
-    hwm1[$n]=$h; rss1[$n]=$r
+    c=$(cpu_s "${pid[$n]}")
+    if [[ $started == 1 && -z ${hwm0[$n]:-} ]]; then hwm0[$n]=$h; rss0[$n]=$r; cpu0[$n]=$c; t0=${t0:-$(date +%s.%N)}; fi
+    hwm1[$n]=$h; rss1[$n]=$r; cpu1[$n]=$c
   done
+  [[ $started == 1 ]] && t1=$(date +%s.%N)
   sleep "$sample"
 done
 plant_rc=0; wait "${pid[plant]}" || plant_rc=$?
@@ -89,9 +95,15 @@ grep -o 'stopping: .*' "$logs/blender.log" | tail -1 | sed 's/^/blender: /' || t
 echo "deadline_miss events recorded: $(q "select count(*) from events where run_id='$run_id' and kind='deadline_miss'")"
 [[ -f $logs/latency.log ]] && grep -o 'latency .*' "$logs/latency.log" | sed 's/^/loop /' || echo "loop latency: (no tsmpc_sec_probe found)"
 echo
-printf '%-14s %12s %12s %12s %12s\n' process "HWM0 kB" "HWM1 kB" "RSS0 kB" "RSS1 kB"
+# CPU %: of one core, between the first and the last sample of the run (the latency observer,
+# when present, is not counted: it is the soak's, not the system's).
+cpu_pct() {
+  [[ -n ${cpu0[$1]:-} && -n ${cpu1[$1]:-} && -n $t0 && -n $t1 ]] || { echo "?"; return; }
+  awk -v a="${cpu0[$1]}" -v b="${cpu1[$1]}" -v t0="$t0" -v t1="$t1" 'BEGIN { if (t1 > t0) printf "%.0f", 100 * (b - a) / (t1 - t0); else print "?" }'
+}
+printf '%-14s %12s %12s %12s %12s %8s\n' process "HWM0 kB" "HWM1 kB" "RSS0 kB" "RSS1 kB" "CPU %"
 for n in plant estimator mpc-worker-1 mpc-worker-2 mpc-worker-3 mpc-worker-4 blender recorder; do
-  printf '%-14s %12s %12s %12s %12s\n' "$n" "${hwm0[$n]:-?}" "${hwm1[$n]:-?}" "${rss0[$n]:-?}" "${rss1[$n]:-?}"
+  printf '%-14s %12s %12s %12s %12s %8s\n' "$n" "${hwm0[$n]:-?}" "${hwm1[$n]:-?}" "${rss0[$n]:-?}" "${rss1[$n]:-?}" "$(cpu_pct "$n")"
 done
 echo
 pub_state=$(grep -o 'ended after [0-9]*' "$logs/plant.log" | grep -o '[0-9]*$' || echo "?")

@@ -72,6 +72,22 @@ TEST(Qos, EveryServiceHasItsOwnParticipantIdAndOthersAreOutsideTheirRange) {
   EXPECT_EQ(tdds::qos::participant("tsmpc-plant", explicit_id).wire_protocol().participant_id, 42);
 }
 
+// --participant-id's upper bound follows the domain: the largest id whose user unicast port
+// (RTPS default mapping 7400 + 250 d + 11 + 2 id) is a port, and at most 119 (the next domain's
+// ports start 250 above). Checked against that arithmetic for every domain the services accept.
+TEST(Qos, MaxParticipantIdKeepsEveryPortValidOnEveryDomain) {
+  for (int d = 0; d <= 232; ++d) {
+    const int max_id = tdds::qos::max_participant_id(d);
+    const auto port = [d](int id) { return 7400 + 250 * d + 11 + 2 * id; };
+    EXPECT_LE(port(max_id), 65535) << "domain " << d;
+    EXPECT_TRUE(max_id == 119 || port(max_id + 1) > 65535) << "domain " << d << ": " << max_id << " is not the largest";
+    EXPECT_GE(max_id, 55) << "domain " << d << ": the extra participant ids (8..55) must fit";
+  }
+  EXPECT_EQ(tdds::qos::max_participant_id(0), 119);
+  EXPECT_EQ(tdds::qos::max_participant_id(231), 119);
+  EXPECT_EQ(tdds::qos::max_participant_id(232), 62);
+}
+
 // Data-sharing is off everywhere: Fast DDS 2.9 turns it on automatically for bounded types, and a
 // late-joining TRANSIENT_LOCAL reader over data-sharing sometimes never got the writer's sample.
 TEST(Qos, DataSharingIsOffOnEveryEndpoint) {

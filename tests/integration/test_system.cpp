@@ -393,3 +393,15 @@ TEST_F(System, RealtimePeriodOtherThanTsIsRefused) {
   EXPECT_NE(log.find("differs from the scenario's Ts"), std::string::npos) << log;
   EXPECT_NE(log.find("paper-step-1ms.yaml"), std::string::npos) << log;
 }
+
+TEST_F(System, ParticipantIdWhosePortsDoNotExistIsRefused) {
+  // Domain 232 leaves room for ids up to 62 (ports <= 65535): 63 is a usage error naming the
+  // option, the domain and the bound, before any DDS entity exists.
+  auto& p = start("estimator", {"--system", kSystem, "--domain", "232", "--participant-id", "63"});
+  auto rc = p.wait(30s);
+  ASSERT_TRUE(rc.has_value());
+  EXPECT_EQ(*rc, 2);
+  const std::string log = tsmpc::test::read_file(p.log_file());
+  EXPECT_NE(log.find("--participant-id"), std::string::npos) << log;
+  EXPECT_NE(log.find("domain 232 (at most 62)"), std::string::npos) << log;
+}

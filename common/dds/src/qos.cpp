@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <map>
 #include <stdexcept>
@@ -124,6 +125,12 @@ int extra_participant_id() {
   // Distinct within the process too: Fast DDS refuses a second participant with the same id.
   static std::atomic<int> next{0};
   return 8 + static_cast<int>((::getpid() + next++) % 48);
+}
+
+int max_participant_id(int domain) {
+  constexpr int kPortBase = 7400, kDomainGain = 250, kUserUnicastOffset = 11, kParticipantGain = 2;
+  const int fit = (65535 - kPortBase - kDomainGain * domain - kUserUnicastOffset) / kParticipantGain;
+  return std::min(119, fit);
 }
 
 fdds::DomainParticipantQos participant(const std::string& name, const ParticipantSettings& settings) {

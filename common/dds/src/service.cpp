@@ -29,6 +29,13 @@ void add_common_options(CLI::App& app, CommonOptions& o) {
                  "DDS participant id, i.e. the ports; -1 = the service's own (docs/topics.md)")
       ->check(CLI::Range(-1, 119))
       ->capture_default_str();
+  // The id's range depends on the domain (the ports): checked once both are known.
+  app.final_callback([&o] {
+    const int max_id = qos::max_participant_id(o.domain);
+    if (o.participant_id > max_id)
+      throw CLI::ValidationError("--participant-id", std::to_string(o.participant_id) + " gives ports above 65535 on domain " +
+                                                         std::to_string(o.domain) + " (at most " + std::to_string(max_id) + ")");
+  });
   app.add_option("--startup-timeout", o.startup_timeout_s, "Seconds to wait for the other services")
       ->check(CLI::Range(0.1, 3600.0))
       ->capture_default_str();

@@ -47,6 +47,10 @@ int participant_id(const std::string& participant_name);
 // a process (Fast DDS refuses a second participant with the same id), ports below 65536 up to
 // domain 232.
 int extra_participant_id();
+// The largest participant id whose ports exist on `domain` under the RTPS default port mapping
+// (user unicast port 7400 + 250 domain + 11 + 2 id <= 65535) and stay below the next domain's
+// ports (id <= 119): 119 up to domain 231, 62 at domain 232.
+int max_participant_id(int domain);
 
 // Loop topics. period = the realtime wall-clock period (ignored in lockstep).
 fdds::DataWriterQos plant_state_writer(Mode mode, Period period);
