@@ -87,7 +87,7 @@ fdds::DataWriterQos writer_base(Mode mode) {
   // No heartbeat piggybacked on data: Fast DDS 2.9 adds one to every write while a reader's
   // acks lag behind the oldest sample held (KEEP_LAST realtime under load), and every reader
   // answers each with an ACKNACK: under overload the repair traffic grew with the lag (1 ms
-  // soak: loop p50 45 ms with, 12 ms without). The 20 ms periodic heartbeat stays.
+  // soak, one pair with and without: loop p50 45 vs 12 ms). The 20 ms periodic heartbeat stays.
   q.reliable_writer_qos().disable_heartbeat_piggyback = true;
   // Synchronous publication: the sample leaves in write(), one thread less on the hot path.
   q.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
