@@ -419,6 +419,8 @@ int main(int argc, char** argv) {
     std::ifstream in(source);
     if (!in) {
       std::fprintf(stderr, "dds_bench: cannot read --system %s\n", source.c_str());
+      std::error_code ec;
+      fs::remove_all(dir, ec);
       return 2;
     }
     std::stringstream ss;
@@ -428,6 +430,8 @@ int main(int argc, char** argv) {
   const std::regex steps_re(R"(\n  steps: *[0-9]+)");
   if (!std::regex_search(yaml, steps_re)) {
     std::fprintf(stderr, "dds_bench: no scenario.steps in %s\n", source.c_str());
+    std::error_code ec;
+    fs::remove_all(dir, ec);
     return 1;
   }
   yaml = std::regex_replace(yaml, steps_re, "\n  steps: " + std::to_string(steps), std::regex_constants::format_first_only);
