@@ -13,3 +13,9 @@ add_library(tsmpc_dds STATIC
   src/security.cpp)
 target_include_directories(tsmpc_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(tsmpc_dds PUBLIC tsmpc_idl spdlog::spdlog CLI11::CLI11 Threads::Threads PRIVATE tsmpc_warnings)
+
+# tsmpc_shm: removal of Fast DDS shared-memory files nobody holds (no Fast DDS dependency, so
+# that the launcher can use it).
+add_library(tsmpc_shm STATIC src/shm.cpp)
+target_include_directories(tsmpc_shm PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(tsmpc_shm PRIVATE tsmpc_warnings)

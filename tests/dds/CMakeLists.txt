@@ -1,3 +1,3 @@
 add_executable(test_dds test_dds.cpp)
-target_link_libraries(test_dds PRIVATE tsmpc_dds GTest::gtest_main tsmpc_warnings)
+target_link_libraries(test_dds PRIVATE tsmpc_dds tsmpc_shm GTest::gtest_main tsmpc_warnings)
 gtest_discover_tests(test_dds)

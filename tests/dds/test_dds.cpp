@@ -1,7 +1,13 @@
 // Unit tests of the DDS layer: QoS consistency, validation, RAII entities on a private domain.
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <unistd.h>
+
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <mutex>
 #include <set>
 #include <string>
@@ -10,6 +16,7 @@
 
 #include <tsmpc/dds/entities.hpp>
 #include <tsmpc/dds/qos.hpp>
+#include <tsmpc/dds/shm.hpp>
 #include <tsmpc/dds/service.hpp>
 #include <tsmpc/dds/signals.hpp>
 #include <tsmpc/dds/validate.hpp>
@@ -86,6 +93,39 @@ TEST(Qos, MaxParticipantIdKeepsEveryPortValidOnEveryDomain) {
   EXPECT_EQ(tdds::qos::max_participant_id(0), 119);
   EXPECT_EQ(tdds::qos::max_participant_id(231), 119);
   EXPECT_EQ(tdds::qos::max_participant_id(232), 62);
+}
+
+// A domain's port files are its 250 ports' segments and named mutexes, nothing of the next
+// domain; only the ones no process holds (open or mapped) are removed.
+TEST(Shm, DomainPortFilesNobodyHoldsAreRemoved) {
+  char tmpl[] = "/tmp/tsmpc-shm-XXXXXX";
+  ASSERT_NE(::mkdtemp(tmpl), nullptr);
+  const std::filesystem::path dir = tmpl;
+  const int domain = 7, first = 7400 + 250 * domain;  // 9150
+  auto touch = [&](const std::string& name) { std::ofstream(dir / name) << "x"; };
+  touch("fastrtps_port" + std::to_string(first + 10));                        // killed owner's port
+  touch("sem.fastrtps_port" + std::to_string(first + 10) + "_mutex");         // and its mutex
+  touch("fastrtps_port" + std::to_string(first + 249));                       // last port of the domain
+  touch("fastrtps_port" + std::to_string(first + 12));                        // held: mapped below
+  touch("fastrtps_port" + std::to_string(first + 250));                       // the next domain's
+  touch("fastrtps_0123456789abcdef");                                         // a segment, not a port
+  const auto files = tdds::shm::domain_port_files(domain, dir);
+  EXPECT_EQ(files.size(), 4u);
+  const std::string held = (dir / ("fastrtps_port" + std::to_string(first + 12))).string();
+  const int fd = ::open(held.c_str(), O_RDONLY);
+  ASSERT_GE(fd, 0);
+  void* map = ::mmap(nullptr, 1, PROT_READ, MAP_SHARED, fd, 0);
+  ASSERT_NE(map, MAP_FAILED);
+  ::close(fd);  // held through the mapping alone now
+  EXPECT_EQ(tdds::shm::remove_unheld(files), 3);
+  EXPECT_TRUE(std::filesystem::exists(held));
+  EXPECT_TRUE(std::filesystem::exists(dir / ("fastrtps_port" + std::to_string(first + 250))));
+  EXPECT_TRUE(std::filesystem::exists(dir / "fastrtps_0123456789abcdef"));
+  EXPECT_FALSE(std::filesystem::exists(dir / ("fastrtps_port" + std::to_string(first + 10))));
+  ::munmap(map, 1);
+  EXPECT_EQ(tdds::shm::remove_unheld(tdds::shm::domain_port_files(domain, dir)), 1);
+  std::error_code ec;
+  std::filesystem::remove_all(dir, ec);
 }
 
 // Data-sharing is off everywhere: Fast DDS 2.9 turns it on automatically for bounded types, and a

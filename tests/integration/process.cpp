@@ -17,7 +17,10 @@
 #include <stdexcept>
 #include <vector>
 
+#include <tsmpc/dds/shm.hpp>
+
 namespace tsmpc::test {
+namespace shm = tsmpc::dds::shm;
 
 Process::Process(const std::string& name, const std::vector<std::string>& argv, const std::string& log_file)
     : name_(name), log_(log_file) {
@@ -92,20 +95,6 @@ void release_at_exit(const std::string& path) {
 // domain see each other's samples. So the hash is only where the search starts: the id is
 // claimed with an exclusive lock file naming the owner's pid and test; a file whose pid is gone
 // is stale (ctest runs each test in its own process, so a claim lives as long as its test).
-void remove_orphan_port_mutexes(int domain) {
-  // A process killed while it held a port's named mutex leaves it locked; the next participant
-  // to open that port waits 2 s, then Fast DDS breaks the mutex. Only the domain's own ports,
-  // only once the port itself is gone (`fastdds shm clean` removed it), only while we hold the
-  // domain: nobody else can be opening those ports.
-  const int first = 7400 + 250 * domain;
-  for (int port = first; port < first + 250; ++port) {
-    const std::string base = "/dev/shm/fastrtps_port" + std::to_string(port);
-    const std::string mutex = "/dev/shm/sem.fastrtps_port" + std::to_string(port) + "_mutex";
-    struct stat st {};
-    if (::stat(mutex.c_str(), &st) == 0 && ::stat(base.c_str(), &st) != 0) ::unlink(mutex.c_str());
-  }
-}
-
 int domain_for(const std::string& test_name) {
   constexpr int kFirst = 100, kCount = 131;
   const std::string dir = "/tmp/tsmpc-test-domains";
@@ -122,7 +111,9 @@ int domain_for(const std::string& test_name) {
         ::close(fd);
         if (ok) {
           release_at_exit(path);
-          remove_orphan_port_mutexes(id);
+          // A killed process of an earlier test left its ports here: a port's named mutex left
+          // locked makes the next participant to open that port wait 2 s.
+          shm::remove_unheld(shm::domain_port_files(id));
           return id;
         }
         ::unlink(path.c_str());
@@ -141,9 +132,10 @@ int domain_for(const std::string& test_name) {
   throw std::runtime_error("domain_for: no free DDS domain id in [100, 230]");
 }
 
-void clean_shm() {
+void clean_shm(int domain) {
   Process p("shm-clean", {"/usr/bin/fastdds", "shm", "clean"}, "/dev/null");
   p.wait(std::chrono::milliseconds(30000));
+  if (domain >= 0) shm::remove_unheld(shm::domain_port_files(domain));
 }
 
 std::string read_file(const std::string& path) {

@@ -38,12 +38,12 @@ class Process {
 // in /tmp/tsmpc-test-domains; the hash of the test's name is only the first candidate).
 int domain_for(const std::string& test_name);
 
-// Removes the Fast DDS shared-memory files no live process holds (`fastdds shm clean`: it only
-// deletes segments whose lock is free, so tests running in parallel are not disturbed).
-void clean_shm();
-// Removes the named mutexes of `domain`'s shared-memory ports whose port is gone (left by killed
-// processes). Call only while holding the domain (domain_for does).
-void remove_orphan_port_mutexes(int domain);
+// Removes the Fast DDS shared-memory files no live process holds: `fastdds shm clean` (it only
+// deletes segments whose lock is free, so tests running in parallel are not disturbed), then,
+// with a domain, that domain's port files nobody holds (a killed process leaves its ports and
+// their named mutexes, which `fastdds shm clean` does not remove). Call with the domain only
+// while holding it (domain_for): no other test uses its ports.
+void clean_shm(int domain = -1);
 
 std::string read_file(const std::string& path);
 

@@ -44,7 +44,7 @@ class System : public ::testing::Test {
     if (HasFailure())
       for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << tsmpc::test::read_file(p->log_file());
     procs_.clear();
-    tsmpc::test::clean_shm();
+    tsmpc::test::clean_shm(domain_);
     std::error_code ec;
     fs::remove_all(dir_, ec);
   }

@@ -86,7 +86,7 @@ class Multihost : public ::testing::Test {
         const int rc = std::system(("ip netns del " + ns(h)).c_str());
         if (rc != 0) std::cerr << "teardown: ip netns del " << ns(h) << " failed (" << rc << ")\n";
       }
-      tsmpc::test::clean_shm();
+      tsmpc::test::clean_shm(domain_);
       std::error_code ec;
       fs::remove_all(dir_, ec);
     }

@@ -56,7 +56,7 @@ class Security : public ::testing::Test {
     if (HasFailure())
       for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << tsmpc::test::read_file(p->log_file());
     procs_.clear();
-    tsmpc::test::clean_shm();
+    tsmpc::test::clean_shm(domain_);
   }
 
   // Starts argv with the extra environment (set around fork, restored after).

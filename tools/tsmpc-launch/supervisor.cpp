@@ -1,5 +1,7 @@
 #include "supervisor.hpp"
 
+#include <tsmpc/dds/shm.hpp>
+
 #include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>
 
@@ -822,48 +824,8 @@ int clean_shm(std::chrono::system_clock::time_point since, const std::filesystem
   }
 
   // 2. Native pass: our children's files (changed since we started) that nobody holds.
-  std::vector<std::filesystem::path> candidates;
-  std::error_code ec;
-  const auto since_s = std::chrono::duration_cast<std::chrono::seconds>(since.time_since_epoch()).count();
-  for (const auto& e : std::filesystem::directory_iterator(shm_dir, ec)) {
-    const std::string name = e.path().filename().string();
-    if (name.rfind("fastrtps_", 0) != 0 && name.rfind("fast_datasharing_", 0) != 0 &&
-        name.rfind("sem.fastrtps_", 0) != 0)
-      continue;
-    struct stat st {};
-    if (::lstat(e.path().c_str(), &st) != 0 || !S_ISREG(st.st_mode)) continue;
-    if (st.st_ctime < since_s) continue;  // older than the launcher: not ours
-    candidates.push_back(e.path());
-  }
-  if (candidates.empty()) return 0;
-
-  std::set<std::string> in_use;
-  if (DIR* d = ::opendir("/proc")) {
-    while (dirent* e = ::readdir(d)) {
-      if (!std::isdigit(static_cast<unsigned char>(e->d_name[0]))) continue;
-      const std::string base = std::string("/proc/") + e->d_name;
-      for (const auto& fd : std::filesystem::directory_iterator(base + "/fd", ec)) {
-        std::error_code ec2;
-        const auto target = std::filesystem::read_symlink(fd.path(), ec2);
-        if (!ec2) in_use.insert(target.string());
-      }
-      std::ifstream maps(base + "/maps");
-      std::string line;
-      while (std::getline(maps, line)) {
-        const auto slash = line.find('/');
-        if (slash != std::string::npos) in_use.insert(line.substr(slash));
-      }
-    }
-    ::closedir(d);
-  }
-  int removed = 0;
-  for (const auto& p : candidates) {
-    if (in_use.count(p.string()) != 0) continue;
-    if (std::filesystem::remove(p, ec)) {
-      spdlog::debug("removed {}", p.string());
-      ++removed;
-    }
-  }
+  const int removed = tsmpc::dds::shm::remove_unheld(tsmpc::dds::shm::files_since(since, shm_dir));
+  if (removed > 0) spdlog::debug("removed {} unheld shared-memory files", removed);
   return removed;
 }
 
