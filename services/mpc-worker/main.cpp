@@ -17,6 +17,7 @@
 //   which readers now accept since the dead owner lost the instance.
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <deque>
 #include <mutex>
@@ -296,6 +297,13 @@ int main(int argc, char** argv) {
     w.attach(admin_in.condition());
     w.attach(replies_in.condition());
     w.attach(hot.failed());
+    // Lockstep: the whole loop pauses while a step waits (a failover waits out the dead owner's
+    // 2 s lease), and the live controllers write nothing meanwhile; their liveliness, asserted
+    // only by writes, ran out with the dead one's (CI, 2026-12-15: every local-control writer
+    // "lost" at once after a kill). An idle worker therefore asserts it every lease/4. Under
+    // `lock`, which the handler holds while it computes: a handler hung mid-step stops it, so a
+    // hung controller still loses its region. Realtime needs none: states come every period.
+    const auto keepalive = std::chrono::duration_cast<Clock::duration>(tdds::qos::local_control_lease(ctx.mode(), ctx.period()) / 4);
     while (!sig.requested()) {
       std::optional<Clock::time_point> until;
       {
@@ -303,13 +311,15 @@ int main(int argc, char** argv) {
         if (done || retired) break;
         if (role == Role::joining && join_deadline) until = join_deadline;
       }
+      const Clock::duration idle = realtime ? Clock::duration(std::chrono::seconds(1)) : keepalive;
       if (until)
-        w.wait(std::max<Clock::duration>(*until - Clock::now(), Clock::duration::zero()));
+        w.wait(std::clamp<Clock::duration>(*until - Clock::now(), Clock::duration::zero(), idle));
       else
-        w.wait(std::chrono::seconds(1));
+        w.wait(idle);
       wake.set_trigger_value(false);
       hot.rethrow_if_failed();
       std::lock_guard g(lock);
+      if (!realtime) out.assert_liveliness();
 
       // Grants first: the states held meanwhile are then answered (or not) by the new role.
       msg::AdminReply rp;

@@ -12,6 +12,7 @@
 #include <set>
 #include <string>
 #include <stdexcept>
+#include <thread>
 #include <vector>
 
 #include <tsmpc/dds/entities.hpp>
@@ -286,6 +287,50 @@ TEST(Entities, DataCallbackHandlesSamplesReportsItsExceptionAndStops) {
 
 // Per-step diagnostics go to run_diagnostic (read by the recorder only), control events to
 // run_event (read by every service): a deadline miss never reaches a service's event reader.
+// An idle worker keeps its local-control writer alive with assert_liveliness() alone (no
+// sample): Fast DDS sends a heartbeat with the liveliness flag, and the reader's lease is
+// renewed; once the assertions stop, the writer is reported not alive within the lease. This is
+// what keeps the live controllers owning their regions while a lockstep failover pauses the loop.
+TEST(Entities, AssertedLivelinessKeepsAnIdleLocalControlWriterAlive) {
+  const auto period = 100ms;  // realtime QoS: lease 1.5 periods = 150 ms
+  auto wp = tdds::Participant::create(87, "test-dds-liveliness-writer");
+  auto rp = tdds::Participant::create(87, "test-dds-liveliness-reader");
+  tdds::Writer<tsmpc::msg::LocalControl> w(wp, tdds::qos::local_control_writer(tdds::Mode::realtime, period, 10));
+  tdds::Reader<tsmpc::msg::LocalControl> r(rp, tdds::qos::local_control_reader(tdds::Mode::realtime, period));
+  auto liveliness = [&] {
+    fdds::LivelinessChangedStatus st;
+    r.get()->get_liveliness_changed_status(st);
+    return st;
+  };
+  {
+    tdds::Waiter m;
+    m.attach(w.condition(fdds::StatusMask::publication_matched()));
+    while (w.matched() < 1) ASSERT_FALSE(m.wait(5s).empty());
+  }
+  tsmpc::msg::LocalControl l;
+  l.region(1);
+  l.controller_id("test");
+  ASSERT_TRUE(w.write(l));
+  {
+    tdds::Waiter m;
+    m.attach(r.condition(fdds::StatusMask::liveliness_changed()));
+    while (liveliness().alive_count < 1) ASSERT_FALSE(m.wait(5s).empty());
+  }
+  // Six leases without a sample, asserted every 30 ms (the stimulus under test, not a wait).
+  for (int i = 0; i < 30; ++i) {
+    w.assert_liveliness();
+    std::this_thread::sleep_for(30ms);
+  }
+  EXPECT_EQ(liveliness().not_alive_count, 0) << "an asserting writer was reported not alive";
+  EXPECT_EQ(liveliness().alive_count, 1);
+  // No more assertions: lost within the lease (bounded wait on the status event).
+  tdds::Waiter m;
+  m.attach(r.condition(fdds::StatusMask::liveliness_changed()));
+  const auto give_up = std::chrono::steady_clock::now() + 5s;
+  while (liveliness().alive_count != 0 && std::chrono::steady_clock::now() < give_up) (void)m.wait(1s);
+  EXPECT_EQ(liveliness().alive_count, 0) << "a silent writer stayed alive";
+}
+
 TEST(Entities, DiagnosticEventsGoToTheirOwnTopicAndControlEventsStayOnRunEvent) {
   using K = tsmpc::msg::RunEventKind;
   for (K k : {K::EVENT_DEADLINE_MISS, K::EVENT_LATE_SAMPLE, K::EVENT_REFUSED_MESSAGE, K::EVENT_OUTSIDE_REGION,
