@@ -232,6 +232,7 @@ std::vector<rec::PlantStateRow> one_host_run(int attempt) {
   } catch (const std::exception&) {
   }
   ps.clear();
+  tsmpc::test::clean_shm(std::stoi(dom));  // its processes are gone: the domain's port files too
   std::error_code ec;
   fs::remove_all(d, ec);
   return st;
