@@ -48,6 +48,7 @@ class Security : public ::testing::Test {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
     name_ = std::string(info->test_suite_name()) + "." + info->name();
     domain_ = tsmpc::test::domain_for(name_);
+    second_domain_ = tsmpc::test::domain_for(name_ + ".second");  // the secure run beside the plain one
     dir_ = g_root + "/" + info->name();
     fs::create_directories(dir_);
   }
@@ -57,6 +58,7 @@ class Security : public ::testing::Test {
       for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << tsmpc::test::read_file(p->log_file());
     procs_.clear();
     tsmpc::test::clean_shm(domain_);
+    tsmpc::test::clean_shm(second_domain_);
   }
 
   // Starts argv with the extra environment (set around fork, restored after).
@@ -148,6 +150,7 @@ class Security : public ::testing::Test {
 
   std::string name_, dir_;
   int domain_ = 0;
+  int second_domain_ = 0;
   std::vector<std::unique_ptr<Process>> procs_;
 };
 
@@ -194,7 +197,7 @@ Summary summary_of(const std::string& log) {
 
 TEST_F(Security, SecureLockstepRunEqualsPlainRun) {
   const std::string plain = run_system(domain_, {}, "sec-plain");
-  const std::string sec = run_system(domain_ + 1 > 230 ? 100 : domain_ + 1, secure(), "sec-secure");
+  const std::string sec = run_system(second_domain_, secure(), "sec-secure");
   expect_same_states(states_of(plain), states_of(sec));
   tsmpc::recording::RunReader r(sec);
   const auto cmds = r.commands("sec-secure");
@@ -255,7 +258,7 @@ TEST_F(Security, IdentityWithoutCommandPermissionCannotCommandThePlant) {
                     "/tsmpcctl/permissions.smime -signer " + g_root + "/rogue-ca/ca/ca.pem -inkey " + g_root +
                     "/rogue-ca/ca/ca.key"),
             0);
-  const int sd = domain_ + 1 > 230 ? 100 : domain_ + 1;
+  const int sd = second_domain_;
   Env intruder = secure("rogue");
   intruder["TSMPC_SECURITY_IDENTITY"] = "tsmpcctl";
   Process& wild = spawn("intruder", {kProbe, "pub-command", std::to_string(sd), "120", "sec-intruded"}, intruder);
