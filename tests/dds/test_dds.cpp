@@ -96,16 +96,6 @@ TEST(Qos, MaxParticipantIdKeepsEveryPortValidOnEveryDomain) {
   EXPECT_EQ(tdds::qos::max_participant_id(232), 62);
 }
 
-// The DDS tests here own domains 87, 88, 89 and 231: once they have all run (every participant
-// deleted), the port files Fast DDS sometimes leaves behind on those domains are removed.
-class RemoveOwnDomainPortFiles : public ::testing::Environment {
- public:
-  void TearDown() override {
-    for (int d : {87, 88, 89, 231}) tdds::shm::remove_unheld(tdds::shm::domain_port_files(d));
-  }
-};
-const auto* const kRemoveOwnDomainPortFiles = ::testing::AddGlobalTestEnvironment(new RemoveOwnDomainPortFiles);
-
 // A domain's port files are its 250 ports' segments and named mutexes, nothing of the next
 // domain; only the ones no process holds (open or mapped) are removed.
 TEST(Shm, DomainPortFilesNobodyHoldsAreRemoved) {
