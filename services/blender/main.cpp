@@ -373,9 +373,11 @@ int main(int argc, char** argv) {
           (lv.not_alive_count_change > 0 || lv.alive_count_change < 0 || ms.current_count_change < 0)) {
         ctx.log().info("a local-control writer was lost (alive {}, matched {})", lv.alive_count, ms.current_count);
         if (!realtime) {
-          // 20 ms: every reader of the topic (the recorder too) releases the dead owner's
-          // instance within this margin, so the standby's repeated sample reaches them all.
-          resend_at = Clock::now() + std::chrono::milliseconds(20);
+          // 200 ms: every reader of the topic (the recorder too) releases the dead owner's
+          // instance within this margin, so the standby's repeated sample reaches them all
+          // (20 ms was too short once under CI load: the recorder, later than the blender to
+          // notice the loss, dropped the repeated sample and missed one local control).
+          resend_at = Clock::now() + std::chrono::milliseconds(200);
           resend_rounds = 0;
         }
       }
