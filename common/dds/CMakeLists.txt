@@ -10,7 +10,8 @@ add_library(tsmpc_dds STATIC
   src/signals.cpp
   src/log.cpp
   src/service.cpp
-  src/security.cpp)
+  src/security.cpp
+  src/admission.cpp)
 target_include_directories(tsmpc_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(tsmpc_dds PUBLIC tsmpc_idl spdlog::spdlog CLI11::CLI11 Threads::Threads PRIVATE tsmpc_warnings)
 

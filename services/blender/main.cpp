@@ -269,6 +269,7 @@ int main(int argc, char** argv) {
         while (mems.take(m)) {
           if (auto bad = tdds::invalid(m)) { ctx.refuse(tdds::topic::membership, m.step(), *bad); continue; }
           if (!admit(tdds::topic::membership, m.step())) continue;
+          mems.bind_to_last_writer();  // the estimator of the first valid membership is the run's
           auto& p = open_step(m.step());
           if (p.mem) { ctx.refuse(tdds::topic::membership, m.step(), "duplicate memberships"); continue; }
           p.mem = m;
@@ -443,9 +444,10 @@ int main(int argc, char** argv) {
     hot.clear();  // from here on this thread alone
     ctx.log().info("stopping: {} commands ({} degraded, {} held), {} late samples, {} steps dropped ({} window "
                    "moves), {} refused, {} reader deadline misses, {} superseded local controls, {} resend requests, "
-                   "{} write failures",
+                   "{} write failures, {} foreign samples ({} intrusions)",
                    published, degraded, held, late, dropped, resyncs, ctx.refused(),
-                   locals.requested_deadline_missed_total(), superseded, resend_requests, write_failures);
+                   locals.requested_deadline_missed_total(), superseded, resend_requests, write_failures,
+                   states.foreign() + mems.foreign() + locals.foreign(), ctx.intrusions());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return 0;

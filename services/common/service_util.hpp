@@ -2,6 +2,7 @@
 // Small wiring helpers shared by the services: message <-> Eigen copies, step tracking, the
 // stop/ready watcher on the RunEvent topic, loading the system configuration. No control math.
 #include <array>
+#include <map>
 #include <cstdint>
 #include <optional>
 #include <set>
@@ -57,7 +58,8 @@ class StepTracker {
 };
 
 // Takes the next plant state that is valid (tdds::invalid) and in step order (steps); every
-// other one is refused (logged, counted, an event), never acted on. False when none is left.
+// other one is refused (logged, counted, an event), never acted on. The first valid one binds
+// the reader to its plant (admission.hpp). False when none is left.
 inline bool take_state(tsmpc::dds::Reader<msg::PlantState>& r, StepTracker& steps, tsmpc::dds::ServiceContext& ctx,
                        msg::PlantState& s) {
   while (r.take(s)) {
@@ -69,6 +71,7 @@ inline bool take_state(tsmpc::dds::Reader<msg::PlantState>& r, StepTracker& step
       ctx.refuse(tsmpc::dds::topic::plant_state, s.step(), *bad);
       continue;
     }
+    r.bind_to_last_writer();  // the plant of the first valid state is the run's plant
     return true;
   }
   return false;
@@ -83,18 +86,29 @@ class EventWatcher {
   bool poll() {
     msg::RunEvent e;
     while (reader_.take(e)) {
-      if (e.kind() == msg::RunEventKind::EVENT_READY) ready_.insert(e.source().to_string());
+      if (e.kind() == msg::RunEventKind::EVENT_READY) {
+        ready_.insert(e.source().to_string());
+        ready_from_.emplace(e.source().to_string(),
+                            eprosima::fastrtps::rtps::iHandle2GUID(reader_.last_writer()).guidPrefix);
+      }
       if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant") stopped_ = true;
     }
     return stopped_;
   }
   bool stopped() const { return stopped_; }
   const std::set<std::string>& ready() const { return ready_; }
+  // The participant that wrote `source`'s first READY event (binds the plant to the blender).
+  std::optional<tsmpc::dds::GuidPrefix> ready_participant(const std::string& source) const {
+    const auto it = ready_from_.find(source);
+    if (it == ready_from_.end()) return std::nullopt;
+    return it->second;
+  }
   eprosima::fastdds::dds::StatusCondition& condition() { return reader_.condition(); }
 
  private:
   tsmpc::dds::Reader<msg::RunEvent> reader_;
   std::set<std::string> ready_;
+  std::map<std::string, tsmpc::dds::GuidPrefix> ready_from_;
   bool stopped_ = false;
 };
 

@@ -115,7 +115,8 @@ int main(int argc, char** argv) {
     }
     hot.stop();
     ctx.log().info("stopping: {} memberships published, {} write failures, {} stale states skipped (realtime), "
-                   "{} refused, {} step gaps", published, write_failures, skipped, ctx.refused(), steps.gaps());
+                   "{} refused, {} step gaps, {} foreign samples ({} intrusions)", published, write_failures, skipped,
+                   ctx.refused(), steps.gaps(), states.foreign(), ctx.intrusions());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return 0;

@@ -404,8 +404,9 @@ int main(int argc, char** argv) {
       admin_out.wait_acked(std::chrono::milliseconds(1000));
     }
     ctx.log().info("stopping: {} local controls published ({} not solved, {} written again), {} stale states "
-                   "skipped (realtime), {} refused, {} write failures",
-                   published, failed, resent, skipped, ctx.refused(), write_failures);
+                   "skipped (realtime), {} refused, {} write failures, {} foreign samples ({} intrusions)",
+                   published, failed, resent, skipped, ctx.refused(), write_failures, states.foreign(),
+                   ctx.intrusions());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return 0;

@@ -144,6 +144,8 @@ int main(int argc, char** argv) {
       ctx.flush();
       return 3;
     }
+    // Commands only from the blender whose READY started the run (admission.hpp).
+    if (const auto b = events.ready_participant("blender")) cmds.bind_to(*b);
     cmds.condition(fdds::StatusMask::data_available());  // realtime: the service thread takes them
     ctx.event(msg::RunEventKind::EVENT_START, 0, "run " + run_id + " started (" + tdds::to_string(ctx.mode()) + ")");
 
@@ -294,7 +296,8 @@ int main(int argc, char** argv) {
                           {"late_commands", late}, {"missed_commands", missed}, {"degraded_commands", degraded},
                           {"on_time_commands", on_time}, {"overruns", overruns}, {"write_failures", write_failures},
                           {"states_published", k}, {"period_s", info.period()},
-                          {"refused", ctx.refused()}, {"fault", fault}, {"interrupted", sig.requested()}};
+                          {"refused", ctx.refused()}, {"foreign_commands", cmds.foreign()},
+                          {"intrusions", ctx.intrusions()}, {"fault", fault}, {"interrupted", sig.requested()}};
     ctx.event(msg::RunEventKind::EVENT_STOP, static_cast<uint32_t>(k), fin.dump());
     ctx.log().info("run {} ended after {} steps in {:.3f} s ({:.0f} steps/s); missed {}, late {}, degraded {}, "
                    "overruns {}, write failures {}, refused {}",

@@ -303,6 +303,10 @@ int main(int argc, char** argv) {
           r.kind = complete ? "recording_complete" : "recording_incomplete";
           r.text = nlohmann::json({{"steps", k}, {"states", n_state}, {"memberships", n_mem}, {"local_controls", n_local},
                                    {"commands", n_cmd}, {"expected_local_controls", k * expect_workers},
+                                   // Samples of writers the deployment does not expect: not stored (admission.hpp).
+                                   {"foreign_samples", {{"plant_state", states.foreign()}, {"membership", mems.foreign()},
+                                                        {"local_control", locals.foreign()}, {"command", cmds.foreign()}}},
+                                   {"intrusions", ctx.intrusions()},
                                    {"reason", complete ? "complete" : writers_gone ? "writers gone" : "drain timeout"}})
                        .dump();
           db.push(r);

@@ -1,7 +1,11 @@
 #include <tsmpc/dds/entities.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <cstdio>
+#include <cstdlib>
+#include <set>
+#include <sstream>
 
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/rtps/common/InstanceHandle.h>
@@ -14,32 +18,169 @@ void ParticipantDeleter::operator()(fdds::DomainParticipant* p) const noexcept {
   fdds::DomainParticipantFactory::get_instance()->delete_participant(p);
 }
 
-// Secure mode: which partitions each discovered remote writer publishes in (from discovery; a
-// writer is always discovered before it is matched, hence before any of its samples arrives).
-class Participant::PartitionTracker : public fdds::DomainParticipantListener {
+// What discovery tells about the remote side: each participant's announcement (USER_DATA) and
+// liveness, and in the secure mode each writer's partitions. Participant discovery precedes
+// endpoint discovery and matching, so a sample's writer is always known here before the sample.
+class Participant::DiscoveryTracker : public fdds::DomainParticipantListener {
  public:
+  using Guid = eprosima::fastrtps::rtps::GUID_t;
+  struct Remote {
+    std::optional<admission::Announcement> announced;
+    std::string name;
+    bool alive = true;
+  };
+
+  explicit DiscoveryTracker(std::string deployment) : deployment_(std::move(deployment)) {}
+
+  void on_participant_discovery(fdds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
+    using S = eprosima::fastrtps::rtps::ParticipantDiscoveryInfo::DISCOVERY_STATUS;
+    std::lock_guard lock(mutex_);
+    Remote& r = remotes_[info.info.m_guid.guidPrefix];
+    r.name = info.info.m_participantName.to_string();
+    if (info.status == S::DISCOVERED_PARTICIPANT || info.status == S::CHANGED_QOS_PARTICIPANT) {
+      const auto& ud = info.info.m_userData;
+      r.announced = admission::decode(std::vector<uint8_t>(ud.begin(), ud.end()));
+      r.alive = true;
+    } else {
+      r.alive = false;  // removed, dropped or ignored; the entry stays for the names in reports
+    }
+    ++epoch_;
+  }
+
   void on_publisher_discovery(fdds::DomainParticipant*, eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
     using S = eprosima::fastrtps::rtps::WriterDiscoveryInfo::DISCOVERY_STATUS;
-    std::lock_guard lock(mutex_);
-    const auto& guid = info.info.guid();
-    if (info.status == S::REMOVED_WRITER) {
-      partitions_.erase(guid);
-      return;
+    const Guid guid = info.info.guid();
+    const std::string topic = info.info.topicName().to_string();
+    std::optional<Intrusion> intrusion;
+    {
+      std::lock_guard lock(mutex_);
+      if (info.status == S::REMOVED_WRITER) {
+        partitions_.erase(guid);
+        return;
+      }
+      std::vector<std::string> names;
+      for (const auto& n : info.info.m_qos.m_partition.names()) names.push_back(n);
+      partitions_[guid] = std::move(names);
+      if (!watched_.count(topic)) return;
+      const auto it = remotes_.find(guid.guidPrefix);
+      const std::optional<admission::Announcement> announced =
+          it != remotes_.end() ? it->second.announced : std::nullopt;
+      const auto v = admission::judge(topic, 0, announced, deployment_);
+      if (v != admission::Verdict::admitted) intrusion = report_locked(topic, guid, v);
     }
-    std::vector<std::string> names;
-    for (const auto& n : info.info.m_qos.m_partition.names()) names.push_back(n);
-    partitions_[guid] = std::move(names);
+    if (intrusion) deliver(*intrusion);
   }
-  bool writes_in(const eprosima::fastrtps::rtps::GUID_t& guid, const std::string& partition) {
+
+  bool writes_in(const Guid& guid, const std::string& partition) {
     std::lock_guard lock(mutex_);
     auto it = partitions_.find(guid);
     return it != partitions_.end() && std::find(it->second.begin(), it->second.end(), partition) != it->second.end();
   }
 
+  admission::Verdict admit(const std::string& topic, const Guid& writer, int region, std::optional<GuidPrefix>& bound) {
+    std::optional<Intrusion> intrusion;
+    admission::Verdict v;
+    {
+      std::lock_guard lock(mutex_);
+      const auto it = remotes_.find(writer.guidPrefix);
+      // A writer of this process's own participant is never remote: it is ours.
+      const bool own = writer.guidPrefix == own_prefix_;
+      const std::optional<admission::Announcement> announced =
+          own ? std::optional<admission::Announcement>(own_) : it != remotes_.end() ? it->second.announced : std::nullopt;
+      v = admission::judge(topic, region, announced, deployment_);
+      if (v == admission::Verdict::admitted && bound && *bound != writer.guidPrefix) {
+        const auto b = remotes_.find(*bound);
+        if (b != remotes_.end() && b->second.alive)
+          v = admission::Verdict::not_bound;
+        else
+          bound = writer.guidPrefix;  // the bound participant left: its successor takes over
+      }
+      if (v != admission::Verdict::admitted) intrusion = report_locked(topic, writer, v);
+    }
+    if (intrusion) deliver(*intrusion);
+    return v;
+  }
+
+  void watch(const std::string& topic) {
+    std::lock_guard lock(mutex_);
+    watched_.insert(topic);
+  }
+  void set_sink(std::function<void(const Intrusion&)> sink) {
+    std::lock_guard lock(sink_mutex_);
+    sink_ = std::move(sink);
+  }
+  void set_own(const GuidPrefix& prefix, const admission::Announcement& a) {
+    std::lock_guard lock(mutex_);
+    own_prefix_ = prefix;
+    own_ = a;
+  }
+  uint64_t epoch() const { return epoch_.load(std::memory_order_acquire); }
+  bool alive(const GuidPrefix& p) const {
+    std::lock_guard lock(mutex_);
+    const auto it = remotes_.find(p);
+    return p == own_prefix_ || (it != remotes_.end() && it->second.alive);
+  }
+  std::vector<std::pair<GuidPrefix, admission::Announcement>> announced_peers() const {
+    std::lock_guard lock(mutex_);
+    std::vector<std::pair<GuidPrefix, admission::Announcement>> out;
+    for (const auto& [p, r] : remotes_)
+      if (r.alive && r.announced) out.emplace_back(p, *r.announced);
+    return out;
+  }
+
  private:
-  std::mutex mutex_;
-  std::map<eprosima::fastrtps::rtps::GUID_t, std::vector<std::string>> partitions_;
+  // Once per writer: the intrusion to deliver, or nullopt when it was reported already.
+  std::optional<Intrusion> report_locked(const std::string& topic, const Guid& writer, admission::Verdict v) {
+    if (!reported_.insert(writer).second) return std::nullopt;
+    Intrusion i;
+    i.topic = topic;
+    std::ostringstream g;
+    g << writer;
+    i.writer = g.str();
+    const auto it = remotes_.find(writer.guidPrefix);
+    if (it != remotes_.end()) {
+      i.participant = it->second.name;
+      if (it->second.announced)
+        i.announced = "service=" + it->second.announced->service + " deployment=" + it->second.announced->deployment;
+    }
+    if (i.announced.empty()) i.announced = "none";
+    i.verdict = v;
+    return i;
+  }
+  void deliver(const Intrusion& i) {
+    std::lock_guard lock(sink_mutex_);
+    if (sink_) sink_(i);
+  }
+
+  const std::string deployment_;
+  mutable std::mutex mutex_;
+  std::map<GuidPrefix, Remote> remotes_;
+  std::map<Guid, std::vector<std::string>> partitions_;
+  std::set<std::string> watched_;
+  std::set<Guid> reported_;
+  GuidPrefix own_prefix_;
+  admission::Announcement own_;
+  std::atomic<uint64_t> epoch_{1};
+  std::mutex sink_mutex_;
+  std::function<void(const Intrusion&)> sink_;
 };
+
+std::string Intrusion::text() const {
+  return "writer " + writer + " of participant '" + participant + "' (announced: " + announced + ") on " + topic +
+         ": " + admission::to_string(verdict) + "; its samples are not acted on";
+}
+
+admission::Verdict Participant::admit(const std::string& topic, const fdds::InstanceHandle_t& writer, int region,
+                                      std::optional<GuidPrefix>& bound) {
+  return tracker_->admit(topic, eprosima::fastrtps::rtps::iHandle2GUID(writer), region, bound);
+}
+void Participant::watch(const std::string& topic) { tracker_->watch(topic); }
+void Participant::set_intrusion_sink(std::function<void(const Intrusion&)> sink) { tracker_->set_sink(std::move(sink)); }
+uint64_t Participant::discovery_epoch() const { return tracker_->epoch(); }
+bool Participant::alive(const GuidPrefix& p) const { return tracker_->alive(p); }
+std::vector<std::pair<GuidPrefix, admission::Announcement>> Participant::announced_peers() const {
+  return tracker_->announced_peers();
+}
 
 fdds::Publisher* Participant::publisher_for(const std::string& topic_name) {
   if (!security_ || topic_name != topic::local_control) return publisher_;
@@ -67,7 +208,7 @@ fdds::Subscriber* Participant::subscriber_for(const std::string& topic_name) {
 }
 
 bool Participant::local_control_allowed(const fdds::InstanceHandle_t& writer, int region) {
-  if (!security_ || !tracker_) return true;
+  if (!security_) return true;
   const auto guid = eprosima::fastrtps::rtps::iHandle2GUID(writer);
   if (tracker_->writes_in(guid, security::region_partition(region))) return true;
   const uint64_t n = ++partition_refusals_;
@@ -85,12 +226,24 @@ std::shared_ptr<Participant> Participant::create(int domain, const std::string& 
   auto self = std::make_shared<Participant>(Key{});
   self->domain_ = domain;
   self->security_ = security::from_env(name);
+  self->announcement_ = admission::own(name);
   const fdds::DomainParticipantQos pq = qos::participant(name, settings);  // adds the security properties
-  if (self->security_) self->tracker_ = std::make_unique<PartitionTracker>();
+  if (const auto why = qos::network_exposure(pq)) {
+    self->exposure_ = *why;
+    if (!self->security_ && !qos::insecure_network_allowed()) {
+      const char* f = std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE");
+      throw NetworkExposureError("participant '" + name + "': the transport profile " + (f ? std::string(f) : "(none)") +
+                                 " exposes it to the network (" + *why +
+                                 "); run with DDS Security (TSMPC_SECURITY_DIR, docs/security.md) or accept the "
+                                 "exposure with --insecure-network / TSMPC_INSECURE_NETWORK=1");
+    }
+  }
+  self->tracker_ = std::make_unique<DiscoveryTracker>(self->announcement_.deployment);
   self->participant_.reset(fdds::DomainParticipantFactory::get_instance()->create_participant(
       static_cast<fdds::DomainId_t>(domain), pq, self->tracker_.get(), fdds::StatusMask::none()));
   if (!self->participant_ && self->security_) throw DdsError(security::creation_failure(*self->security_, domain));
   if (!self->participant_) throw DdsError("cannot create participant on domain " + std::to_string(domain));
+  self->tracker_->set_own(self->participant_->guid().guidPrefix, self->announcement_);
   self->publisher_ = self->participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
   self->subscriber_ = self->participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
   if (!self->publisher_ || !self->subscriber_) throw DdsError("cannot create publisher/subscriber");

@@ -2,12 +2,21 @@
 
 #include <unistd.h>
 
+#include <cstdint>
+#include <cstdlib>
+
 #include <algorithm>
 #include <atomic>
 #include <map>
 #include <stdexcept>
 
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/rtps/transport/SocketTransportDescriptor.h>
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <fastrtps/utils/IPLocator.h>
+
+#include <tsmpc/dds/admission.hpp>
 
 #include <tsmpc/dds/security.hpp>
 
@@ -133,15 +142,81 @@ int max_participant_id(int domain) {
   return std::min(119, fit);
 }
 
+namespace {
+
+// The default when no XML profile chose the transports: nothing leaves this host. Shared memory
+// for user data; UDPv4 on loopback only (white-list 127.0.0.1) for discovery and for peers
+// without shared memory; no multicast at all (a multicast socket is bound to the group address
+// and would join it on every interface): discovery announces to the unicast ports of every
+// participant id on 127.0.0.1 that services (0-7), standbys and tools (8-55) use. A participant
+// whose id is outside that range still finds the services: its own announcements reach them, and
+// they answer it directly.
+void local_transports(fdds::DomainParticipantQos& q) {
+  namespace rtps = eprosima::fastdds::rtps;
+  auto shm = std::make_shared<rtps::SharedMemTransportDescriptor>();
+  shm->segment_size(2 * 1024 * 1024);  // the history of a 1 ms loop; 512 kB overflowed at start-up
+  auto udp = std::make_shared<rtps::UDPv4TransportDescriptor>();
+  udp->interfaceWhiteList.emplace_back(kLoopback);
+  udp->maxInitialPeersRange = kLocalParticipantIds;
+  q.transport().use_builtin_transports = false;
+  q.transport().user_transports = {shm, udp};
+  auto& b = q.wire_protocol().builtin;
+  eprosima::fastrtps::rtps::Locator_t meta;
+  meta.kind = LOCATOR_KIND_UDPv4;
+  eprosima::fastrtps::rtps::IPLocator::setIPv4(meta, kLoopback);
+  meta.port = 0;  // the participant id's metatraffic port (filled by Fast DDS)
+  b.metatrafficUnicastLocatorList.clear();
+  b.metatrafficUnicastLocatorList.push_back(meta);
+  b.metatrafficMulticastLocatorList.clear();
+  b.initialPeersList.clear();
+  b.initialPeersList.push_back(meta);  // port 0: ids 0..maxInitialPeersRange-1
+}
+
+bool loopback(const std::string& address) {
+  return address.rfind("127.", 0) == 0 || address == "::1" || address == "localhost" || address == "lo";
+}
+
+}  // namespace
+
+std::optional<std::string> network_exposure(const fdds::DomainParticipantQos& q) {
+  namespace rtps = eprosima::fastdds::rtps;
+  if (const char* ds = std::getenv("ROS_DISCOVERY_SERVER"); ds && *ds)
+    return std::string("ROS_DISCOVERY_SERVER=") + ds + " (a Discovery Server over UDP)";
+  if (q.transport().use_builtin_transports) return std::string("Fast DDS's builtin UDPv4 transport (every interface, multicast)");
+  for (const auto& t : q.transport().user_transports) {
+    if (std::dynamic_pointer_cast<rtps::SharedMemTransportDescriptor>(t)) continue;
+    const auto sock = std::dynamic_pointer_cast<rtps::SocketTransportDescriptor>(t);
+    if (!sock) return std::string("a transport of a kind tsmpc cannot check");
+    if (sock->interfaceWhiteList.empty()) return std::string("a UDP/TCP transport without an interface white-list (every interface)");
+    for (const auto& a : sock->interfaceWhiteList)
+      if (!loopback(a)) return "a UDP/TCP transport white-listing " + a;
+  }
+  return std::nullopt;
+}
+
+bool insecure_network_allowed() {
+  const char* v = std::getenv("TSMPC_INSECURE_NETWORK");
+  return v && std::string(v) == "1";
+}
+
 fdds::DomainParticipantQos participant(const std::string& name, const ParticipantSettings& settings) {
   // Start from the factory's default, which is the default participant profile of the XML file
   // in FASTRTPS_DEFAULT_PROFILES_FILE when one is loaded (transports, discovery server: see
   // deploy/fastdds/); the timing that the control loop depends on is then always ours.
   // load_profiles() first: Fast DDS 2.9 loads the XML file only in create_participant(), after
   // this copy of the default would have been taken (idempotent).
+  // An empty FASTRTPS_DEFAULT_PROFILES_FILE (compose.yaml's default) means no file.
+  if (const char* f = std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE"); f && !*f) ::unsetenv("FASTRTPS_DEFAULT_PROFILES_FILE");
   fdds::DomainParticipantFactory::get_instance()->load_profiles();
   fdds::DomainParticipantQos q = fdds::DomainParticipantFactory::get_instance()->get_default_participant_qos();
   q.name(name);
+  // No XML profile chose the transports: the local default (closed to the network).
+  if (q.transport().use_builtin_transports && q.transport().user_transports.empty() &&
+      q.wire_protocol().builtin.discovery_config.discoveryProtocol == eprosima::fastrtps::rtps::DiscoveryProtocol_t::SIMPLE)
+    local_transports(q);
+  // Who this participant is, for the admission of its samples by the others (admission.hpp).
+  const auto ud = admission::encode(admission::own(name));
+  q.user_data().setValue(std::vector<eprosima::fastrtps::rtps::octet>(ud.begin(), ud.end()));
   auto& d = q.wire_protocol().builtin.discovery_config;
   d.leaseDuration = to_duration(settings.lease);
   d.leaseDuration_announcementperiod = to_duration(settings.announcement);

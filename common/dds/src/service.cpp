@@ -45,6 +45,11 @@ void add_common_options(CLI::App& app, CommonOptions& o) {
   app.add_option_function<std::string>(
       "--security-dir", [](const std::string& d) { ::setenv("TSMPC_SECURITY_DIR", d.c_str(), 1); },
       "DDS Security material (deploy/security/init.sh DIR); identity = the service name");
+  // Same as TSMPC_INSECURE_NETWORK=1: a profile that reaches beyond this host runs without
+  // DDS Security only when asked for by name (docs/operations.md).
+  app.add_flag_callback(
+      "--insecure-network", [] { ::setenv("TSMPC_INSECURE_NETWORK", "1", 1); },
+      "Allow a transport profile that reaches other hosts without DDS Security (logged, recorded)");
 }
 
 void parse_or_exit(CLI::App& app, int argc, char** argv) {
@@ -74,17 +79,62 @@ ServiceContext::ServiceContext(std::string name, const CommonOptions& o, Shutdow
   settings.lease = o.lease_ms > 0 ? std::chrono::milliseconds(o.lease_ms) : qos::participant_lease(mode_);
   settings.announcement = std::max<std::chrono::milliseconds>(std::chrono::milliseconds(10), settings.lease / 5);
   settings.participant_id = o.participant_id;
-  participant_ = Participant::create(o.domain, "tsmpc-" + name_, settings);
+  try {
+    participant_ = Participant::create(o.domain, "tsmpc-" + name_, settings);
+  } catch (const NetworkExposureError& e) {
+    std::fprintf(stderr, "tsmpc-%s: error: %s\n", name_.c_str(), e.what());
+    std::exit(2);  // a configuration the user has to change; nothing was started or recorded
+  }
   events_ = std::make_unique<Writer<tsmpc::msg::RunEvent>>(participant_, qos::run_event_writer());
   diagnostics_ =
       std::make_unique<Writer<tsmpc::msg::RunEvent>>(participant_, qos::run_event_writer(), topic::run_diagnostic);
+  reporter_ = std::thread([this] {
+    std::unique_lock lock(intrusion_mutex_);
+    while (true) {
+      intrusion_cv_.wait(lock, [this] { return stopping_ || !pending_.empty(); });
+      if (pending_.empty()) return;
+      const Intrusion i = pending_.front();
+      pending_.pop_front();
+      lock.unlock();
+      log_->warn("intrusion: {}", i.text());
+      event(tsmpc::msg::RunEventKind::EVENT_INTRUSION, 0, i.text());
+      lock.lock();
+    }
+  });
+  participant_->set_intrusion_sink([this](const Intrusion& i) {
+    ++intrusions_;
+    {
+      std::lock_guard g(intrusion_mutex_);
+      pending_.push_back(i);
+    }
+    intrusion_cv_.notify_one();
+  });
+  if (!participant_->exposure().empty()) {
+    const std::string why = participant_->security() ? "exposed to the network with DDS Security: "
+                                                     : "INSECURE: exposed to the network without DDS Security "
+                                                       "(--insecure-network): ";
+    if (participant_->security())
+      log_->info("{}{}", why, participant_->exposure());
+    else {
+      log_->warn("{}{}; any host that reaches this one can read and write every topic", why, participant_->exposure());
+      event(tsmpc::msg::RunEventKind::EVENT_INSECURE_NETWORK, 0, why + participant_->exposure());
+    }
+  }
 }
 
-ServiceContext::~ServiceContext() = default;
+ServiceContext::~ServiceContext() {
+  participant_->set_intrusion_sink(nullptr);  // no report after this
+  {
+    std::lock_guard g(intrusion_mutex_);
+    stopping_ = true;
+  }
+  intrusion_cv_.notify_one();
+  if (reporter_.joinable()) reporter_.join();  // publishes what was pending
+}
 
 void ServiceContext::event(tsmpc::msg::RunEventKind kind, uint32_t step, const std::string& text) {
   tsmpc::msg::RunEvent e;
-  e.run_id(run_id_.substr(0, 64));
+  e.run_id(run_id().substr(0, 64));
   e.step(step);
   e.kind(kind);
   e.source(name_.substr(0, 32));

@@ -51,6 +51,8 @@ const char* to_string(tsmpc::msg::RunEventKind kind) {
     case K::EVENT_LATE_SAMPLE: return "late_sample";
     case K::EVENT_DEGRADED: return "degraded";
     case K::EVENT_OUTSIDE_REGION: return "outside_region";
+    case K::EVENT_INTRUSION: return "intrusion";
+    case K::EVENT_INSECURE_NETWORK: return "insecure_network";
   }
   return "unknown";
 }
@@ -69,6 +71,8 @@ bool is_diagnostic(tsmpc::msg::RunEventKind kind) {
     case K::EVENT_FAULT:
     case K::EVENT_CONTROLLER_CHANGE:
     case K::EVENT_READY:
+    case K::EVENT_INTRUSION:         // once per foreign writer
+    case K::EVENT_INSECURE_NETWORK:  // once per service
       return false;
   }
   return false;

@@ -30,6 +30,11 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 
+#include <fastdds/dds/common/InstanceHandle.hpp>
+#include <fastdds/rtps/common/Guid.h>
+#include <fastdds/rtps/common/InstanceHandle.h>
+
+#include <tsmpc/dds/admission.hpp>
 #include <tsmpc/dds/qos.hpp>
 #include <tsmpc/dds/security.hpp>
 #include <tsmpc/dds/topics.hpp>
@@ -42,15 +47,33 @@ class DdsError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
 };
+// A participant whose transports reach beyond this host, neither secure nor allowed by
+// --insecure-network / TSMPC_INSECURE_NETWORK=1 (qos::network_exposure).
+class NetworkExposureError : public DdsError {
+ public:
+  using DdsError::DdsError;
+};
 
 struct ParticipantDeleter {
   void operator()(fdds::DomainParticipant* p) const noexcept;
 };
 using ParticipantHandle = std::unique_ptr<fdds::DomainParticipant, ParticipantDeleter>;
+using GuidPrefix = eprosima::fastrtps::rtps::GuidPrefix_t;
+
+// A writer on a loop topic that the deployment does not expect (admission.hpp).
+struct Intrusion {
+  std::string topic;
+  std::string writer;       // its GUID
+  std::string participant;  // its participant's name as discovered ("" when unknown)
+  std::string announced;    // its announcement, "service=... deployment=...", or "none"
+  admission::Verdict verdict;
+  std::string text() const;  // one line naming all of the above
+};
 
 class Participant {
  public:
-  // domain: 0..232 (UDP port mapping limit).
+  // domain: 0..232 (UDP port mapping limit). Throws NetworkExposureError for a participant
+  // exposed to the network without DDS Security or an explicit --insecure-network.
   static std::shared_ptr<Participant> create(int domain, const std::string& name,
                                              const qos::ParticipantSettings& settings = {});
   ~Participant();
@@ -72,6 +95,26 @@ class Participant {
   // publishes in the partition of the sample's region; counts and logs the refusals. Plain: true.
   bool local_control_allowed(const fdds::InstanceHandle_t& writer, int region);
   uint64_t partition_refusals() const { return partition_refusals_; }
+
+  // Admission (admission.hpp). The verdict on a sample of `topic` (region: LocalControl's key)
+  // from `writer`; `bound`: the participant the reader is bound to (kept while it is alive,
+  // dropped when it left). A writer judged not admitted is reported once to the intrusion sink.
+  admission::Verdict admit(const std::string& topic, const fdds::InstanceHandle_t& writer, int region,
+                           std::optional<GuidPrefix>& bound);
+  // Readers of loop topics register their topic: a remote writer discovered on it whose
+  // participant is not admitted is reported at discovery, before it writes anything.
+  void watch(const std::string& topic);
+  // Called once per foreign writer, from a middleware thread or a reader's taking thread:
+  // must not block (ServiceContext queues it). Set it before creating readers.
+  void set_intrusion_sink(std::function<void(const Intrusion&)> sink);
+  // Changes whenever a remote participant appears, changes or leaves (readers cache verdicts).
+  uint64_t discovery_epoch() const;
+  bool alive(const GuidPrefix& p) const;
+  // The live remote participants that announced themselves as tsmpc services.
+  std::vector<std::pair<GuidPrefix, admission::Announcement>> announced_peers() const;
+  const admission::Announcement& announcement() const { return announcement_; }
+  // Why this participant's traffic can leave this host (qos::network_exposure); "" when it cannot.
+  const std::string& exposure() const { return exposure_; }
 
   // Registers T's type (once) and creates/returns a topic of it: by default TypeTraits' topic,
   // or another one of the same type (RunEvent: run_event and run_diagnostic).
@@ -103,9 +146,11 @@ class Participant {
     return eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
   }
 
-  class PartitionTracker;  // DomainParticipantListener: remote writer GUID -> partitions
+  class DiscoveryTracker;  // DomainParticipantListener: announcements, writers' topics and partitions
   std::optional<security::Settings> security_;
-  std::unique_ptr<PartitionTracker> tracker_;  // declared before participant_: outlives it
+  admission::Announcement announcement_;
+  std::string exposure_;
+  std::unique_ptr<DiscoveryTracker> tracker_;  // declared before participant_: outlives it
   fdds::Publisher* partition_publisher_ = nullptr;    // secure LocalControl writer
   fdds::Subscriber* partition_subscriber_ = nullptr;  // secure LocalControl readers
   uint64_t partition_refusals_ = 0;
@@ -231,7 +276,8 @@ template <class T>
 class Reader {
  public:
   Reader(ParticipantPtr p, const fdds::DataReaderQos& q, const char* topic_name = TypeTraits<T>::topic_name)
-      : p_(std::move(p)) {
+      : p_(std::move(p)), topic_(topic_name), loop_(admission::is_loop_topic(topic_name)) {
+    if (loop_) p_->watch(topic_);
     sub_ = p_->subscriber_for(topic_name);
     r_ = sub_->create_datareader(p_->topic<T>(topic_name), q);
     if (!r_) throw DdsError(std::string("cannot create reader on ") + topic_name + " (inconsistent QoS?)");
@@ -252,14 +298,38 @@ class Reader {
   bool take(T& sample, fdds::SampleInfo& info) {
     while (r_->take_next_sample(&sample, &info) == eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK) {
       if (!info.valid_data) continue;
+      int region = 0;
       if constexpr (std::is_same_v<T, tsmpc::msg::LocalControl>) {
         // Secure mode: a worker may only speak for the region of its partition.
         if (!p_->local_control_allowed(info.publication_handle, sample.region())) continue;
+        region = sample.region();
       }
+      if (loop_ && !admitted(info.publication_handle, region)) {
+        ++foreign_;
+        continue;
+      }
+      last_writer_ = info.publication_handle;
       return true;
     }
     return false;
   }
+  // Loop topics: from here on, only samples of the participant that wrote the last sample taken
+  // (while it is alive). Call it once that sample proved valid.
+  void bind_to_last_writer() {
+    if (!loop_ || bound_) return;
+    bound_ = eprosima::fastrtps::rtps::iHandle2GUID(last_writer_).guidPrefix;
+    cached_ = fdds::HANDLE_NIL;
+  }
+  // Binds to the participant of a writer seen elsewhere (e.g. the writer of its READY event).
+  void bind_to(const GuidPrefix& p) {
+    if (!loop_) return;
+    bound_ = p;
+    cached_ = fdds::HANDLE_NIL;
+  }
+  const std::optional<GuidPrefix>& bound() const { return bound_; }
+  // Samples not acted on because their writer is not admitted (admission.hpp).
+  uint64_t foreign() const { return foreign_; }
+  const fdds::InstanceHandle_t& last_writer() const { return last_writer_; }
   int matched() const {
     fdds::SubscriptionMatchedStatus st;
     r_->get_subscription_matched_status(st);
@@ -294,10 +364,29 @@ class Reader {
   }
 
  private:
+  // The verdict is cached for the last admitted writer until discovery changes anything.
+  bool admitted(const fdds::InstanceHandle_t& writer, int region) {
+    const uint64_t epoch = p_->discovery_epoch();
+    if (writer == cached_ && region == cached_region_ && epoch == cached_epoch_) return true;
+    if (p_->admit(topic_, writer, region, bound_) != admission::Verdict::admitted) return false;
+    cached_ = writer;
+    cached_region_ = region;
+    cached_epoch_ = epoch;
+    return true;
+  }
+
   ParticipantPtr p_;
+  std::string topic_;
+  bool loop_ = false;
   fdds::Subscriber* sub_ = nullptr;
   fdds::DataReader* r_ = nullptr;
   std::unique_ptr<DataCallback> callback_;  // outlives r_ (deleted in ~Reader's body)
+  fdds::InstanceHandle_t last_writer_;
+  std::optional<GuidPrefix> bound_;
+  fdds::InstanceHandle_t cached_;
+  int cached_region_ = 0;
+  uint64_t cached_epoch_ = 0;
+  uint64_t foreign_ = 0;
 };
 
 // A WaitSet that detaches its conditions on destruction (a condition must not outlive the

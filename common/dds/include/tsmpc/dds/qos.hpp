@@ -1,6 +1,7 @@
 #pragma once
 // The QoS of every topic, defined here and only here (see docs/topics.md for the reasons).
 #include <chrono>
+#include <optional>
 #include <string>
 
 #include <fastdds/dds/domain/qos/DomainParticipantQos.hpp>
@@ -32,7 +33,19 @@ struct ParticipantSettings {
 // stops the run); realtime: 2 s (a crashed process's endpoints are gone after 2 s; Fast DDS's
 // default is 20 s).
 std::chrono::milliseconds participant_lease(Mode mode);
+// The participant QoS: the XML default profile when FASTRTPS_DEFAULT_PROFILES_FILE names one
+// (deploy/fastdds/), else the local transports (this host only: shared memory and UDP on
+// loopback, no multicast); our timing, ids and USER_DATA announcement (admission.hpp); the
+// security properties when TSMPC_SECURITY_DIR is set.
 fdds::DomainParticipantQos participant(const std::string& name, const ParticipantSettings& settings = {});
+// What in q lets traffic leave this host, or nullopt when nothing does. Participant::create
+// refuses an exposed participant unless it is secure or insecure_network_allowed().
+std::optional<std::string> network_exposure(const fdds::DomainParticipantQos& q);
+// TSMPC_INSECURE_NETWORK=1 (set by the common option --insecure-network).
+bool insecure_network_allowed();
+inline constexpr const char* kLoopback = "127.0.0.1";
+// Participant ids the local transports announce to: services 0-7, extra_participant_id() 8-55.
+inline constexpr uint32_t kLocalParticipantIds = 56;
 
 // The participant id, which fixes a participant's ports (7400 + 250 d + 10/11 + 2 id). Fast DDS's
 // automatic id makes every process probe the ports from id 0 upwards, so eight services starting

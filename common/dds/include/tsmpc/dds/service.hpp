@@ -3,10 +3,14 @@
 // refusals (logged, counted, published as events), readiness. Wiring only, no control math.
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <CLI/CLI.hpp>
@@ -31,13 +35,19 @@ struct CommonOptions {
 };
 
 // --config FILE (TOML/INI, keys = long option names), --domain, --mode, --period, --log-level,
-// --participant-lease-ms, --participant-id, --startup-timeout, --exit-on-stop.
+// --participant-lease-ms, --participant-id, --startup-timeout, --exit-on-stop, --security-dir,
+// --insecure-network.
 void add_common_options(CLI::App& app, CommonOptions& o);
 
 // Parses argv; on --help prints and exits 0, on bad input prints a clear message and exits 2.
 // Returns only on success.
 void parse_or_exit(CLI::App& app, int argc, char** argv);
 
+// A service's context. Its constructor exits 2 (message on stderr) when the transport profile
+// exposes the participant to the network without DDS Security or --insecure-network; with
+// --insecure-network it logs a warning and publishes an insecure_network event. Intrusions
+// (admission.hpp) are logged and published as intrusion events, once per foreign writer, from
+// a thread of the context's own (never from the middleware's threads or the hot path).
 class ServiceContext {
  public:
   ServiceContext(std::string name, const CommonOptions& o, ShutdownSignal& sig);
@@ -52,8 +62,15 @@ class ServiceContext {
   spdlog::logger& log() { return *log_; }
   ShutdownSignal& shutdown() { return sig_; }
 
-  void set_run_id(const std::string& id) { run_id_ = id; }
-  const std::string& run_id() const { return run_id_; }
+  void set_run_id(const std::string& id) {
+    std::lock_guard g(run_id_mutex_);
+    run_id_ = id;
+  }
+  std::string run_id() const {
+    std::lock_guard g(run_id_mutex_);
+    return run_id_;
+  }
+  uint64_t intrusions() const { return intrusions_.load(); }
 
   // Publishes a RunEvent: on topic::run_diagnostic when is_diagnostic(kind), else on run_event.
   // The STOP event first waits (bounded) until the diagnostics written before it are acked, so a
@@ -85,9 +102,17 @@ class ServiceContext {
   ParticipantPtr participant_;
   std::unique_ptr<Writer<tsmpc::msg::RunEvent>> events_;
   std::unique_ptr<Writer<tsmpc::msg::RunEvent>> diagnostics_;
+  mutable std::mutex run_id_mutex_;
   std::string run_id_;
   std::atomic<uint64_t> refused_{0};
   std::atomic<uint64_t> event_write_failures_{0};
+  std::atomic<uint64_t> intrusions_{0};
+  // Intrusion reports, published by reporter_.
+  std::mutex intrusion_mutex_;
+  std::condition_variable intrusion_cv_;
+  std::deque<Intrusion> pending_;
+  bool stopping_ = false;
+  std::thread reporter_;  // last: started once everything it uses exists
 };
 
 // Helpers to fill message fields.

@@ -1,0 +1,59 @@
+#pragma once
+// Which writers the system obeys on its loop topics (docs/security.md, "Who may write").
+//
+// Every tsmpc participant announces itself in its USER_DATA: the service it runs and the
+// deployment it belongs to (TSMPC_DEPLOYMENT, set per launch by tsmpc-launch and
+// scripts/run-system.sh). A reader on a loop topic admits a sample only when the participant of
+// its writer announced the service that writes that topic (plant_state: plant, membership:
+// estimator, command: blender, local_control of region N: mpc-worker-N) in the reader's own
+// deployment and, once the reader is bound to a writer participant (the READY protocol, or the
+// first valid sample), only that participant while it is alive.
+//
+// Plain mode: this guards against mistakes (a second deployment, a stray tool, a test program
+// on the same domain); anyone who forges the announcement gets through. Only DDS Security
+// (permissions bound to authenticated identities) stops a forger.
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace tsmpc::dds::admission {
+
+struct Announcement {
+  std::string service;     // "plant", "mpc-worker-2", "tsmpcctl-123", ...
+  std::string deployment;  // the process's TSMPC_DEPLOYMENT ("" when unset)
+  bool operator==(const Announcement& o) const { return service == o.service && deployment == o.deployment; }
+};
+
+// USER_DATA bytes: "tsmpc/1 service=<s> deployment=<d>" (printable, readable in any DDS tool).
+std::vector<uint8_t> encode(const Announcement& a);
+// nullopt when the bytes are not a tsmpc announcement (a foreign participant).
+std::optional<Announcement> decode(const std::vector<uint8_t>& user_data);
+
+// The announcement of a participant created here: the service is the participant name without
+// its "tsmpc-" prefix, the deployment is TSMPC_DEPLOYMENT.
+Announcement own(const std::string& participant_name);
+// TSMPC_DEPLOYMENT, or "" when unset.
+std::string deployment_from_env();
+
+// The service that writes `topic`; region = LocalControl's key. nullopt: not a loop topic
+// (anyone may write it; the services check those samples' contents).
+std::optional<std::string> expected_writer(const std::string& topic, int region = 0);
+bool is_loop_topic(const std::string& topic);
+
+enum class Verdict {
+  admitted,
+  not_announced,     // the writer's participant announced nothing tsmpc (or is unknown)
+  wrong_service,     // announced another service (e.g. a tool writing commands)
+  wrong_region,      // an mpc-worker speaking for another region
+  other_deployment,  // the right service of another deployment
+  not_bound,         // the right service, but the reader is bound to another live participant
+};
+const char* to_string(Verdict v);
+
+// The verdict on a sample of `topic` whose writer's participant announced `announced` (nullopt:
+// nothing). `own_deployment`: the reader's deployment.
+Verdict judge(const std::string& topic, int region, const std::optional<Announcement>& announced,
+              const std::string& own_deployment);
+
+}  // namespace tsmpc::dds::admission
