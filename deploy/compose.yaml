@@ -7,7 +7,7 @@
 # Environment (interpolated by both docker compose and tsmpc-launch):
 #   TSMPC_DOMAIN   DDS domain id (default 0)           TSMPC_MODE    lockstep | realtime
 #   TSMPC_SYSTEM   system configuration (YAML)         TSMPC_PERIOD  realtime period, s (0 = Ts)
-#   TSMPC_DB       run database (SQLite)               TSMPC_PROFILES Fast DDS XML (transport)
+#   TSMPC_DB       run database (SQLite)               TSMPC_PROFILES Fast DDS XML (transport; empty = this host only)
 #   TSMPC_TUNING_OA1..4  per-region tuning files (default: the system file's own tuning)
 #   TSMPC_SECURITY_DIR   secure mode: DDS Security material from deploy/security/init.sh DIR
 #                        (empty = plain; each service uses the identity of its name; with Docker
@@ -34,8 +34,17 @@ x-tsmpc-service: &tsmpc
   network_mode: host
   ipc: host
   environment:
-    FASTRTPS_DEFAULT_PROFILES_FILE: ${TSMPC_PROFILES:-deploy/fastdds/shm.xml}
+    # Empty (the default): closed to the network. The services then use shared memory and UDP on
+    # 127.0.0.1 only, no multicast (common/dds qos.cpp). udp.xml and discovery-server.xml reach
+    # other hosts: the services refuse to start with them unless TSMPC_SECURITY_DIR is set (DDS
+    # Security) or TSMPC_INSECURE_NETWORK=1 says so explicitly (a warning in every log and an
+    # insecure_network event in the run). docs/operations.md, docs/security.md.
+    FASTRTPS_DEFAULT_PROFILES_FILE: ${TSMPC_PROFILES:-}
     TSMPC_SECURITY_DIR: ${TSMPC_SECURITY_DIR:-}
+    TSMPC_INSECURE_NETWORK: ${TSMPC_INSECURE_NETWORK:-}
+    # The services obey only writers of their own deployment (tsmpc-launch sets a token per
+    # `up` when none is given; with Docker Compose set it yourself for a unique one).
+    TSMPC_DEPLOYMENT: ${TSMPC_DEPLOYMENT:-}
   stop_signal: SIGTERM
   stop_grace_period: 10s
 

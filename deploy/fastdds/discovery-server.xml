@@ -5,7 +5,9 @@
      Edit the address for your network, or leave this file out and set
      ROS_DISCOVERY_SERVER=<ip>:11811 in every service's environment (Fast DDS turns a default
      participant into a client of that server).
-     Fast DDS 2.9 cannot combine DDS Security with the Discovery Server (that came in 2.10). -->
+     Fast DDS 2.9 cannot combine DDS Security with the Discovery Server (that came in 2.10), so this
+     profile runs only with an explicit TSMPC_INSECURE_NETWORK=1 / --insecure-network: every host
+     that reaches the server and the services can read and write every topic (docs/security.md). -->
 <dds>
   <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
     <transport_descriptors>

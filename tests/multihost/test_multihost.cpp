@@ -123,8 +123,10 @@ class Multihost : public ::testing::Test {
   }
 
   Process& spawn(const std::string& name, std::vector<std::string> argv, int host_index, Discovery d) {
+    // The hosts' profiles reach beyond loopback: the services run them only when told so.
     std::vector<std::string> a = {"/usr/sbin/ip", "netns", "exec", ns(host(host_index)), "/usr/bin/env",
-                                  "FASTRTPS_DEFAULT_PROFILES_FILE=" + profile(host_index, d)};
+                                  "FASTRTPS_DEFAULT_PROFILES_FILE=" + profile(host_index, d),
+                                  "TSMPC_INSECURE_NETWORK=1"};
     a.insert(a.end(), argv.begin(), argv.end());
     procs_.push_back(std::make_unique<Process>(name, a, dir_ + "/" + name + ".log"));
     return *procs_.back();

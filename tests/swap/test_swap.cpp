@@ -109,12 +109,12 @@ class Swap : public ::testing::Test {
  protected:
   void SetUp() override {
     ::prctl(PR_SET_CHILD_SUBREAPER, 1);  // the worker tsmpcctl spawns becomes our child
-    // The shipped UDP profile for these processes (the launcher test selects shm.xml itself).
-    // With Fast DDS's default SHM transport and the CPU saturated, a worker joining a running
-    // loop was sometimes discovered only after ~10 s and the loop then crawled at 20-25 steps/s
-    // until the end (every step waiting for a reliable repair); with UDP only, never in the same
-    // runs (docs/operations.md, "Known limits").
-    ::setenv("FASTRTPS_DEFAULT_PROFILES_FILE", (kSrc + "/deploy/fastdds/udp.xml").c_str(), 1);
+    // UDP only, on loopback (the launcher test uses the default transports). With Fast DDS's SHM
+    // transport and the CPU saturated, a worker joining a running loop was sometimes discovered
+    // only after ~10 s and the loop then crawled at 20-25 steps/s until the end (every step
+    // waiting for a reliable repair); with UDP only, never in the same runs (docs/operations.md,
+    // "Known limits").
+    ::setenv("FASTRTPS_DEFAULT_PROFILES_FILE", (kSrc + "/deploy/fastdds/udp-loopback.xml").c_str(), 1);
     char tmpl[] = "/tmp/tsmpc-swap-XXXXXX";
     ASSERT_NE(::mkdtemp(tmpl), nullptr);
     dir_ = tmpl;
@@ -255,7 +255,7 @@ TEST_F(Swap, LauncherStartsComposeServicesAndSigtermLeavesNothing) {
   ::setenv("TSMPC_MODE", "realtime", 1);
   ::setenv("TSMPC_PERIOD", "0.05", 1);  // 100 steps = 5 s: SIGTERM arrives mid-run
   ::setenv("TSMPC_SYSTEM", system_with_ts("0.05").c_str(), 1);
-  ::setenv("TSMPC_PROFILES", (kSrc + "/deploy/fastdds/shm.xml").c_str(), 1);
+  ::setenv("TSMPC_PROFILES", "", 1);  // the default transports (this host only)
   procs_.push_back(std::make_unique<Process>(
       "launch",
       std::vector<std::string>{TSMPC_LAUNCH_EXE, "up", "-f", kSrc + "/deploy/compose.yaml", "--bin-dir", kBin,

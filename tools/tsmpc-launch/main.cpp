@@ -10,8 +10,11 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 
 namespace tl = tsmpc::launch;
@@ -77,6 +80,17 @@ int main(int argc, char** argv) {
   }
   if (quiet) spdlog::set_level(spdlog::level::warn);
 
+  // One deployment token per `up` (admission.hpp): the services obey only writers that
+  // announce it, so a second deployment on the same domain is never obeyed. A token already in
+  // the environment is kept (a test or an operator joining on purpose).
+  if (*up) {
+    const char* d = std::getenv("TSMPC_DEPLOYMENT");
+    if (!d || !*d) {
+      const std::string token = "launch-" + std::to_string(::getpid()) + "-" +
+                                std::to_string(std::chrono::system_clock::now().time_since_epoch().count());
+      ::setenv("TSMPC_DEPLOYMENT", token.c_str(), 1);
+    }
+  }
   try {
     const auto env = tl::current_environment();
     if (*ps) {

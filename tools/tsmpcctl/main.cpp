@@ -69,6 +69,7 @@ struct Bus {
   tdds::Reader<msg::RunInfo> infos;
   tdds::Waiter w;
   std::optional<msg::RunInfo> info;
+  fdds::InstanceHandle_t info_writer;  // the plant's RunInfo writer
   std::vector<msg::AdminReply> got;  // replies to our request
   std::vector<msg::RunEvent> changes;  // controller_change events (blender)
   std::vector<msg::AdminReply> others;  // unsolicited replies (grants, retirements)
@@ -77,7 +78,10 @@ struct Bus {
 
   void drain() {
     msg::RunInfo ri;
-    while (infos.take(ri)) info = ri;
+    while (infos.take(ri)) {
+      info = ri;
+      info_writer = infos.last_writer();
+    }
     msg::AdminReply r;
     while (replies.take(r)) {
       if (!request_id.empty() && r.request_id() == request_id)
@@ -268,6 +272,11 @@ int cmd_swap(const SwapOptions& o) {
     return 1;
   }
   const std::string mode = bus.info->mode().to_string();
+  // The new worker joins the plant's deployment (admission.hpp): the running system's readers
+  // obey only workers that announce it. Joining is what the operator asked for.
+  const auto plant = eprosima::fastrtps::rtps::iHandle2GUID(bus.info_writer).guidPrefix;
+  for (const auto& [prefix, a] : bus.part->announced_peers())
+    if (prefix == plant && a.service == "plant") ::setenv("TSMPC_DEPLOYMENT", a.deployment.c_str(), 1);
   const std::string id = o.controller_id.empty()
                              ? fs::path(o.tuning).stem().string() + "-r" + std::to_string(o.region) + "-" +
                                    std::to_string(::getpid())

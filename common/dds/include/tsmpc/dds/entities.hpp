@@ -221,6 +221,10 @@ class DataCallback : public fdds::DataReaderListener {
  public:
   DataCallback(std::mutex& lock, std::function<void()> handler) : lock_(lock), handler_(std::move(handler)) {}
   void on_data_available(fdds::DataReader*) override {
+    // `lock` may be gone once stopped (a service's scope ended while samples still arrive, e.g.
+    // from a writer that goes on after the run): never touch it then. state_ outlives both.
+    std::lock_guard s(state_);
+    if (stopped_) return;
     std::lock_guard g(lock_);
     if (!handler_) return;
     try {
@@ -231,20 +235,23 @@ class DataCallback : public fdds::DataReaderListener {
       failed_.set_trigger_value(true);
     }
   }
-  // The handler never runs again once this returns (a running one is waited for). Not with `lock` held.
+  // The handler never runs again once this returns (a running one is waited for), and `lock` is
+  // never taken again. Not with `lock` held.
   void stop() {
-    std::lock_guard g(lock_);
-    handler_ = nullptr;
+    std::lock_guard s(state_);
+    stopped_ = true;
   }
   // Triggered when the handler threw (attach it to the service thread's WaitSet).
   fdds::GuardCondition& failed() { return failed_; }
   // Service thread, without `lock` held: rethrows what the handler threw.
   void rethrow_if_failed() {
-    std::lock_guard g(lock_);
+    std::lock_guard s(state_);  // error_ is set under state_
     if (error_) std::rethrow_exception(error_);
   }
 
  private:
+  std::mutex state_;  // taken before lock_
+  bool stopped_ = false;
   std::mutex& lock_;
   std::function<void()> handler_;
   std::exception_ptr error_;

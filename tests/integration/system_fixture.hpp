@@ -1,0 +1,179 @@
+#pragma once
+// The fixture of the system-level tests: the eight service processes on a domain of the test's
+// own, their logs on failure, and the checks of a complete recording. Shared by test_system and
+// test_trust.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <stdlib.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <sstream>
+
+#include <tsmpc/dds/entities.hpp>
+#include <tsmpc/dds/qos.hpp>
+
+#include "process.hpp"
+#include "recording/run_db.hpp"
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+using tsmpc::test::Process;
+namespace tdds = tsmpc::dds;
+namespace msg = tsmpc::msg;
+
+namespace {
+
+const std::string kBin = TSMPC_BIN_DIR;
+const std::string kSystem = std::string(TSMPC_SOURCE_DIR) + "/deploy/config/paper-step.yaml";
+
+class System : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    name_ = std::string(info->test_suite_name()) + "." + info->name();
+    domain_ = tsmpc::test::domain_for(name_);
+    char tmpl[] = "/tmp/tsmpc-it-XXXXXX";
+    ASSERT_NE(::mkdtemp(tmpl), nullptr);
+    dir_ = tmpl;
+    db_ = dir_ + "/runs.db";
+  }
+  void TearDown() override {
+    for (auto& p : procs_) p->terminate();
+    if (HasFailure())
+      for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << tsmpc::test::read_file(p->log_file());
+    procs_.clear();
+    tsmpc::test::clean_shm(domain_);
+    std::error_code ec;
+    fs::remove_all(dir_, ec);
+  }
+
+  Process& start(const std::string& name, std::vector<std::string> args) {
+    args.insert(args.begin(), kBin + "/tsmpc-" + (name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name));
+    procs_.push_back(std::make_unique<Process>(name, args, dir_ + "/" + name + ".log"));
+    return *procs_.back();
+  }
+  Process& proc(const std::string& name) {
+    for (auto& p : procs_)
+      if (p->name() == name) return *p;
+    throw std::runtime_error("no process " + name);
+  }
+  std::vector<std::string> common(const std::string& mode, double period) const {
+    return {"--domain", std::to_string(domain_), "--mode", mode, "--period", std::to_string(period),
+            "--startup-timeout", "60"};
+  }
+  // The eight processes. plant_extra: e.g. --steps, --wait-for.
+  void start_system(const std::string& mode = "lockstep", double period = 0.0,
+                    std::vector<std::string> plant_extra = {}) {
+    auto c = common(mode, period);
+    auto with = [&](std::vector<std::string> a) {
+      a.insert(a.end(), c.begin(), c.end());
+      return a;
+    };
+    start("recorder", with({"--db", db_}));
+    start("estimator", with({"--system", system_}));
+    for (int r = 1; r <= 4; ++r) start("mpc-worker-" + std::to_string(r), with({"--system", system_, "--region", std::to_string(r)}));
+    start("blender", with({"--system", system_}));
+    auto pa = with({"--system", system_});
+    pa.insert(pa.end(), plant_extra.begin(), plant_extra.end());
+    start("plant", pa);
+  }
+  void expect_clean_exit(const std::string& name, std::chrono::milliseconds timeout = 90s) {
+    auto rc = proc(name).wait(timeout);
+    ASSERT_TRUE(rc.has_value()) << name << " did not exit";
+    EXPECT_EQ(*rc, 0) << name << " exit code";
+  }
+  std::string only_run(const tsmpc::recording::RunReader& r) {
+    auto runs = r.runs();
+    EXPECT_EQ(runs.size(), 1u);
+    return runs.empty() ? std::string() : runs.front().run_id;
+  }
+
+  // The default scenario with another Ts (realtime needs --period == Ts): written to the test dir.
+  std::string system_with_ts(const std::string& ts) { return tsmpc::test::system_with_ts(kSystem, ts, dir_); }
+
+  std::string system_ = kSystem;
+  std::string name_, dir_, db_;
+  int domain_ = 0;
+  std::vector<std::unique_ptr<Process>> procs_;
+};
+
+// tsmpc-sim CSV: header -> column.
+std::map<std::string, std::vector<std::string>> read_csv(const std::string& path) {
+  std::ifstream f(path);
+  std::string line;
+  std::getline(f, line);
+  std::vector<std::string> names;
+  std::stringstream hs(line);
+  for (std::string c; std::getline(hs, c, ',');) names.push_back(c);
+  std::map<std::string, std::vector<std::string>> cols;
+  while (std::getline(f, line)) {
+    std::stringstream ls(line);
+    std::size_t i = 0;
+    for (std::string c; std::getline(ls, c, ',') && i < names.size(); ++i) cols[names[i]].push_back(c);
+  }
+  return cols;
+}
+
+void check_complete(const tsmpc::recording::RunReader& r, const std::string& run, std::size_t steps) {
+  auto info = r.find_run(run);
+  ASSERT_TRUE(info);
+  EXPECT_TRUE(info->complete);
+  EXPECT_EQ(info->mode, "lockstep");
+  const auto st = r.plant_state(run);
+  ASSERT_EQ(st.size(), steps);
+  for (std::size_t k = 0; k < steps; ++k) EXPECT_EQ(st[k].step, static_cast<int64_t>(k));
+  EXPECT_EQ(r.membership(run).size(), steps);
+  EXPECT_EQ(r.local_control(run).size(), 4 * steps);
+  const auto cmds = r.commands(run);
+  ASSERT_EQ(cmds.size(), steps);
+  for (const auto& c : cmds) {
+    EXPECT_EQ(c.regions_mask, 0x0F);
+    EXPECT_FALSE(c.degraded);
+  }
+  EXPECT_EQ(r.controller_configs(run).size(), 4u);
+  int starts = 0, stops = 0;
+  for (const auto& e : r.events(run)) {
+    starts += e.kind == "start";
+    stops += e.kind == "stop";
+  }
+  EXPECT_EQ(starts, 1);
+  EXPECT_EQ(stops, 1);
+}
+
+// The recording of `run` equals the in-process loop's CSV (tsmpc-sim --out, 17 digits: exact) to
+// `tol` (0: bit for bit), sample for sample: states, memberships, commands and every local control.
+void expect_equal_to_sim(const tsmpc::recording::RunReader& r, const std::string& run, const std::string& csv,
+                         double tol = 1e-12) {
+  auto cols = read_csv(csv);
+  ASSERT_EQ(cols["step"].size(), 100u);
+  auto val = [&](const std::string& c, std::size_t k) { return std::stod(cols.at(c).at(k)); };
+  const auto st = r.plant_state(run);
+  const auto mem = r.membership(run);
+  const auto cmd = r.commands(run);
+  const auto loc = r.local_control(run);  // ordered by step, region
+  ASSERT_EQ(st.size(), 100u);
+  ASSERT_EQ(mem.size(), 100u);
+  ASSERT_EQ(cmd.size(), 100u);
+  ASSERT_EQ(loc.size(), 400u);
+  const char* xs[] = {"phi", "phi_dot", "theta", "theta_dot", "psi", "psi_dot"};
+  for (std::size_t k = 0; k < 100; ++k) {
+    for (int i = 0; i < 6; ++i) ASSERT_NEAR(st[k].x[i], val(xs[i], k), tol) << "x" << i << " step " << k;
+    for (int j = 0; j < 4; ++j) ASSERT_NEAR(mem[k].mu[j], val("mu" + std::to_string(j + 1), k), tol) << "mu step " << k;
+    for (int i = 0; i < 3; ++i) ASSERT_NEAR(cmd[k].u[i], val("u" + std::to_string(i + 1), k), tol) << "u step " << k;
+    for (int j = 0; j < 4; ++j) {
+      const auto& l = loc[4 * k + j];
+      ASSERT_EQ(l.step, static_cast<int64_t>(k));
+      ASSERT_EQ(l.region, j + 1);
+      for (int i = 0; i < 3; ++i)
+        ASSERT_NEAR(l.u[i], val("oa" + std::to_string(j + 1) + "_u" + std::to_string(i + 1), k), tol)
+            << "local u region " << j + 1 << " step " << k;
+    }
+  }
+}
+
+}  // namespace
