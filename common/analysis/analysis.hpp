@@ -117,6 +117,24 @@ struct TableCount {
   bool ok() const { return rows >= expected; }
 };
 
+/// A step k whose applied input u(k) (plant_state(k+1).u_prev) is not what the recording says.
+struct ActuationMismatch {
+  std::int64_t step = 0;                               ///< k
+  std::array<double, 3> applied{};                     ///< what the plant reports it applied
+  std::optional<std::array<double, 3>> recorded;       ///< command(k), when recorded
+  std::string why;
+};
+/// The u(k) the plant reports in plant_state(k+1) against the recorded command(k), or a documented
+/// hold (a deadline_miss event of the plant at step k, and the held u is a recorded command of an
+/// earlier step or the u applied before). Exact comparison: the plant reports what it applied.
+struct ActuationCheck {
+  std::int64_t checked = 0;  ///< steps compared (every plant_state but the first)
+  std::int64_t holds = 0;    ///< of those, documented holds
+  std::vector<ActuationMismatch> mismatches;
+  bool ok() const { return mismatches.empty(); }
+};
+ActuationCheck check_actuation(const recording::RunReader& reader, const std::string& run_id);
+
 struct RunReport {
   std::filesystem::path file;
   recording::RunInfo info;
@@ -137,6 +155,7 @@ struct RunReport {
 
   std::vector<TableCount> completeness;  ///< membership, local_control, command, events(start/stop)
   bool complete = false;  ///< runs.complete and every table has its rows
+  ActuationCheck actuation;  ///< applied inputs against the recorded commands
   std::vector<std::string> warnings;  ///< e.g. recording::incomplete_run_warning(run_id)
 
   RunSeries series;

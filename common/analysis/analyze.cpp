@@ -304,6 +304,11 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
                              " rows, expected " + std::to_string(t.expected));
     }
   if (!rep.sdi_available) rep.warnings.push_back(rep.sdi_note);
+  rep.actuation = check_actuation(reader, run_id);
+  if (!rep.actuation.ok())
+    rep.warnings.push_back(std::to_string(rep.actuation.mismatches.size()) + " of " +
+                           std::to_string(rep.actuation.checked) +
+                           " steps: the input the plant applied is not the recorded command (section Actuation)");
   return rep;
 }
 

@@ -149,6 +149,19 @@ void write_markdown(std::ostream& out, const RunReport& r) {
   out << "\n\n## Completeness\n\n| table | rows | expected | |\n|---|---:|---:|---|\n";
   for (const auto& t : r.completeness)
     out << "| " << t.table << " | " << t.rows << " | " << t.expected << " | " << (t.ok() ? "ok" : "MISSING") << " |\n";
+  const auto& a = r.actuation;
+  out << "\n## Actuation\n\nThe u(k) the plant reports in plant_state(k+1) against the recorded command(k): "
+      << a.checked << " steps checked, " << (a.checked - a.holds - static_cast<std::int64_t>(a.mismatches.size()))
+      << " equal, " << a.holds << " documented holds (deadline_miss), " << a.mismatches.size() << " mismatches.\n";
+  if (!a.mismatches.empty()) {
+    out << "\n| step k | applied u(k) | recorded command(k) | |\n|---:|---|---|---|\n";
+    auto vec = [](const std::array<double, 3>& v) {
+      return md_num(v[0]) + ", " + md_num(v[1]) + ", " + md_num(v[2]);
+    };
+    for (const auto& m : a.mismatches)
+      out << "| " << m.step << " | " << vec(m.applied) << " | " << (m.recorded ? vec(*m.recorded) : "none") << " | "
+          << md_cell(m.why) << " |\n";
+  }
   out << "\n";
 }
 
@@ -253,6 +266,11 @@ void write_json(const std::filesystem::path& file, const RunReport& r) {
   j["steps"] = r.steps;
   j["Ts"] = r.Ts;
   j["sdi"] = {{"available", r.sdi_available}, {"value", jnum(r.sdi)}, {"note", r.sdi_note}};
+  nlohmann::json mism = nlohmann::json::array();
+  for (const auto& m : r.actuation.mismatches)
+    mism.push_back({{"step", m.step}, {"applied", m.applied},
+                    {"recorded", m.recorded ? nlohmann::json(*m.recorded) : nlohmann::json(nullptr)}, {"why", m.why}});
+  j["actuation"] = {{"checked", r.actuation.checked}, {"holds", r.actuation.holds}, {"mismatches", mism}};
   for (const auto& c : r.channels)
     j["channels"].push_back({{"output", c.output}, {"input", c.input}, {"y0", c.y0},   {"r", c.r},
                              {"RT", jnum(c.rt)},   {"ST", jnum(c.st)},   {"OV", jnum(c.ov)},

@@ -447,3 +447,65 @@ TEST(Analysis, ControllerChangesAreRecordedAndCounted) {
   // The plan had 100 steps but the config says so too: the 30-step run is complete as recorded.
   EXPECT_EQ(rep.steps, 30);
 }
+
+TEST(Analysis, ActuationOfAConsistentRunHasNoMismatch) {
+  TempDir tmp;
+  const fs::path db = record(tmp.path() / "run.db", run_lambda1(), "r1");
+  const auto rep = an::analyze_run(rec::RunReader(db));
+  EXPECT_EQ(rep.actuation.checked, rep.steps - 1);
+  EXPECT_EQ(rep.actuation.holds, 0);
+  EXPECT_TRUE(rep.actuation.ok());
+}
+
+// A hand-made recording: step 1's command missed its period and the plant held u(0) (documented
+// by its deadline_miss event), step 2's applied input is not the recorded command, step 3 has no
+// command and no hold. The check lists exactly steps 2 and 3.
+TEST(Analysis, ActuationListsEveryStepWhereTheAppliedInputIsNotTheRecordedCommand) {
+  TempDir tmp;
+  const fs::path db = tmp.path() / "run.db";
+  {
+    rec::RunWriter w(db);
+    rec::RunInfo info;
+    info.run_id = "hand";
+    info.mode = "realtime";
+    info.scenario = "hand-made";
+    info.config_json = "{}";
+    w.begin_run(info);
+    const std::array<std::array<double, 3>, 5> applied{{{0, 0, 0}, {1, 1, 1}, {1, 1, 1}, {9, 9, 9}, {4, 4, 4}}};
+    for (int k = 0; k < 5; ++k) {
+      rec::PlantStateRow s;
+      s.step = k;
+      s.u_prev = applied[static_cast<std::size_t>(k)];
+      w.push(s);
+    }
+    for (const auto& [k, u] : std::vector<std::pair<int, std::array<double, 3>>>{{0, {1, 1, 1}}, {2, {2, 2, 2}}}) {
+      rec::CommandRow c;
+      c.step = k;
+      c.u = u;
+      w.push(c);
+    }
+    rec::EventRow miss;
+    miss.step = 1;
+    miss.kind = "deadline_miss";
+    miss.source = "plant";
+    w.push(miss);
+    w.end_run();
+  }
+  rec::RunReader r(db);
+  const auto a = an::check_actuation(r, "hand");
+  EXPECT_EQ(a.checked, 4);
+  EXPECT_EQ(a.holds, 1);
+  ASSERT_EQ(a.mismatches.size(), 2u);
+  EXPECT_EQ(a.mismatches[0].step, 2);
+  ASSERT_TRUE(a.mismatches[0].recorded);
+  EXPECT_EQ((*a.mismatches[0].recorded)[0], 2.0);
+  EXPECT_EQ(a.mismatches[0].applied[0], 9.0);
+  EXPECT_EQ(a.mismatches[1].step, 3);
+  EXPECT_FALSE(a.mismatches[1].recorded);
+  // The report says so.
+  const auto rep = an::analyze_run(r, "hand");
+  std::ostringstream md;
+  an::write_markdown(md, rep);
+  EXPECT_NE(md.str().find("2 mismatches"), std::string::npos) << md.str();
+  EXPECT_NE(md.str().find("| 2 | 9, 9, 9 | 2, 2, 2 |"), std::string::npos) << md.str();
+}

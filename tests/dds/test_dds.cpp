@@ -371,3 +371,117 @@ TEST(Entities, DiagnosticEventsGoToTheirOwnTopicAndControlEventsStayOnRunEvent) 
   EXPECT_EQ(got_control[0].kind(), K::EVENT_FAULT);
   EXPECT_EQ(got_control[1].kind(), K::EVENT_STOP);
 }
+
+// ---- Admission (admission.hpp) and the closed default (qos::network_exposure) ----
+
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+
+#include <tsmpc/dds/admission.hpp>
+
+namespace adm = tsmpc::dds::admission;
+
+TEST(Admission, AnnouncementRoundTripsAndOtherUserDataIsNoAnnouncement) {
+  const adm::Announcement a{"mpc-worker-3", "launch-42"};
+  const auto bytes = adm::encode(a);
+  EXPECT_EQ(std::string(bytes.begin(), bytes.end()), "tsmpc/1 service=mpc-worker-3 deployment=launch-42");
+  ASSERT_TRUE(adm::decode(bytes));
+  EXPECT_EQ(*adm::decode(bytes), a);
+  const adm::Announcement empty_deployment{"plant", ""};
+  EXPECT_EQ(*adm::decode(adm::encode(empty_deployment)), empty_deployment);
+  const std::string other = "some vendor's user data";
+  EXPECT_FALSE(adm::decode(std::vector<uint8_t>(other.begin(), other.end())));
+  EXPECT_FALSE(adm::decode({}));
+  const std::string no_service = "tsmpc/1 deployment=x";
+  EXPECT_FALSE(adm::decode(std::vector<uint8_t>(no_service.begin(), no_service.end())));
+  // The service is the participant name without "tsmpc-".
+  EXPECT_EQ(adm::own("tsmpc-blender").service, "blender");
+  EXPECT_EQ(adm::own("observer").service, "observer");
+}
+
+TEST(Admission, EachLoopTopicObeysOnlyItsServiceOfItsDeployment) {
+  using V = adm::Verdict;
+  auto judge = [](const char* topic, int region, std::optional<adm::Announcement> a) {
+    return adm::judge(topic, region, a, "d1");
+  };
+  const std::vector<std::pair<const char*, std::string>> writer_of = {
+      {tdds::topic::plant_state, "plant"}, {tdds::topic::membership, "estimator"}, {tdds::topic::command, "blender"}};
+  for (const auto& [topic, service] : writer_of) {
+    EXPECT_EQ(judge(topic, 0, adm::Announcement{service, "d1"}), V::admitted) << topic;
+    EXPECT_EQ(judge(topic, 0, adm::Announcement{service, "d2"}), V::other_deployment) << topic;
+    EXPECT_EQ(judge(topic, 0, std::nullopt), V::not_announced) << topic;
+    for (const char* other : {"plant", "estimator", "blender", "recorder", "mpc-worker-1", "tsmpcctl-7"})
+      if (other != service) EXPECT_EQ(judge(topic, 0, adm::Announcement{other, "d1"}), V::wrong_service) << topic << " " << other;
+  }
+  for (int r = 1; r <= 4; ++r) {
+    const std::string mine = "mpc-worker-" + std::to_string(r);
+    EXPECT_EQ(judge(tdds::topic::local_control, r, adm::Announcement{mine, "d1"}), V::admitted);
+    EXPECT_EQ(judge(tdds::topic::local_control, r % 4 + 1, adm::Announcement{mine, "d1"}), V::wrong_region);
+    EXPECT_EQ(judge(tdds::topic::local_control, 0, adm::Announcement{mine, "d1"}), V::admitted);  // discovery
+  }
+  // Out of range: left to validation (the sample is refused as invalid), but only from a worker.
+  EXPECT_EQ(judge(tdds::topic::local_control, 7, adm::Announcement{"mpc-worker-1", "d1"}), V::admitted);
+  EXPECT_EQ(judge(tdds::topic::local_control, 1, adm::Announcement{"blender", "d1"}), V::wrong_service);
+  EXPECT_EQ(judge(tdds::topic::local_control, 1, adm::Announcement{"mpc-worker-9", "d1"}), V::wrong_service);
+  // Other topics are not the loop's: anyone may write them (their contents are checked).
+  for (const char* t : {tdds::topic::run_event, tdds::topic::admin_request, tdds::topic::run_info})
+    EXPECT_EQ(judge(t, 0, std::nullopt), V::admitted) << t;
+}
+
+TEST(Qos, DefaultTransportsKeepEverythingOnThisHost) {
+  ::unsetenv("FASTRTPS_DEFAULT_PROFILES_FILE");
+  ::unsetenv("ROS_DISCOVERY_SERVER");
+  const auto q = tdds::qos::participant("tsmpc-plant");
+  EXPECT_FALSE(tdds::qos::network_exposure(q)) << *tdds::qos::network_exposure(q);
+  EXPECT_FALSE(q.transport().use_builtin_transports);
+  ASSERT_EQ(q.transport().user_transports.size(), 2u);
+  EXPECT_TRUE(std::dynamic_pointer_cast<eprosima::fastdds::rtps::SharedMemTransportDescriptor>(q.transport().user_transports[0]));
+  const auto udp = std::dynamic_pointer_cast<eprosima::fastdds::rtps::UDPv4TransportDescriptor>(q.transport().user_transports[1]);
+  ASSERT_TRUE(udp);
+  EXPECT_EQ(udp->interfaceWhiteList, std::vector<std::string>{"127.0.0.1"});
+  EXPECT_EQ(udp->maxInitialPeersRange, tdds::qos::kLocalParticipantIds);
+  const auto& b = q.wire_protocol().builtin;
+  EXPECT_TRUE(b.metatrafficMulticastLocatorList.empty());
+  ASSERT_EQ(b.metatrafficUnicastLocatorList.size(), 1u);
+  ASSERT_EQ(b.initialPeersList.size(), 1u);
+  for (const auto& l : {*b.metatrafficUnicastLocatorList.begin(), *b.initialPeersList.begin()})
+    EXPECT_EQ(eprosima::fastrtps::rtps::IPLocator::toIPv4string(l), "127.0.0.1");
+  // Every extra participant id is among the announced ones.
+  for (int i = 0; i < 200; ++i) EXPECT_LT(tdds::qos::extra_participant_id(), static_cast<int>(tdds::qos::kLocalParticipantIds));
+  // The USER_DATA announces the service.
+  const auto& ud = q.user_data().getValue();
+  ASSERT_TRUE(adm::decode(std::vector<uint8_t>(ud.begin(), ud.end())));
+  EXPECT_EQ(adm::decode(std::vector<uint8_t>(ud.begin(), ud.end()))->service, "plant");
+}
+
+TEST(Qos, NetworkProfileIsRefusedWithoutSecurityOrAnExplicitInsecureNetwork) {
+  ::unsetenv("TSMPC_SECURITY_DIR");
+  ::unsetenv("TSMPC_INSECURE_NETWORK");
+  ASSERT_EQ(fdds::DomainParticipantFactory::get_instance()->load_XML_profiles_file(
+                std::string(TSMPC_SOURCE_DIR) + "/deploy/fastdds/udp.xml"),
+            eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK);
+  const auto q = tdds::qos::participant("tsmpc-plant");
+  ASSERT_TRUE(tdds::qos::network_exposure(q));
+  EXPECT_NE(tdds::qos::network_exposure(q)->find("white-list"), std::string::npos) << *tdds::qos::network_exposure(q);
+  try {
+    tdds::Participant::create(86, "tsmpc-test-exposed");
+    FAIL() << "an exposed participant was created";
+  } catch (const tdds::NetworkExposureError& e) {
+    EXPECT_NE(std::string(e.what()).find("--insecure-network"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("TSMPC_SECURITY_DIR"), std::string::npos) << e.what();
+  }
+  ::setenv("TSMPC_INSECURE_NETWORK", "1", 1);
+  auto p = tdds::Participant::create(86, "tsmpc-test-exposed");
+  EXPECT_FALSE(p->exposure().empty());
+  ::unsetenv("TSMPC_INSECURE_NETWORK");
+}
+
+TEST(Qos, UdpLoopbackProfileIsClosedToTheNetwork) {
+  ASSERT_EQ(fdds::DomainParticipantFactory::get_instance()->load_XML_profiles_file(
+                std::string(TSMPC_SOURCE_DIR) + "/deploy/fastdds/udp-loopback.xml"),
+            eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK);
+  const auto q = tdds::qos::participant("tsmpc-plant");
+  EXPECT_FALSE(q.transport().use_builtin_transports);
+  EXPECT_FALSE(tdds::qos::network_exposure(q)) << *tdds::qos::network_exposure(q);
+  EXPECT_TRUE(q.wire_protocol().builtin.metatrafficMulticastLocatorList.empty());
+}

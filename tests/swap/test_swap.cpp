@@ -115,6 +115,9 @@ class Swap : public ::testing::Test {
     // waiting for a reliable repair); with UDP only, never in the same runs (docs/operations.md,
     // "Known limits").
     ::setenv("FASTRTPS_DEFAULT_PROFILES_FILE", (kSrc + "/deploy/fastdds/udp-loopback.xml").c_str(), 1);
+    // One deployment for the services, the launcher's and this test's observers (admission.hpp:
+    // an observer of another deployment would not take the blender's commands).
+    ::setenv("TSMPC_DEPLOYMENT", "swap-test", 1);
     char tmpl[] = "/tmp/tsmpc-swap-XXXXXX";
     ASSERT_NE(::mkdtemp(tmpl), nullptr);
     dir_ = tmpl;

@@ -82,11 +82,11 @@ class Participant::DiscoveryTracker : public fdds::DomainParticipantListener {
     admission::Verdict v;
     {
       std::lock_guard lock(mutex_);
+      // A writer of this participant is the process itself: always obeyed.
+      if (writer.guidPrefix == own_prefix_) return admission::Verdict::admitted;
       const auto it = remotes_.find(writer.guidPrefix);
-      // A writer of this process's own participant is never remote: it is ours.
-      const bool own = writer.guidPrefix == own_prefix_;
       const std::optional<admission::Announcement> announced =
-          own ? std::optional<admission::Announcement>(own_) : it != remotes_.end() ? it->second.announced : std::nullopt;
+          it != remotes_.end() ? it->second.announced : std::nullopt;
       v = admission::judge(topic, region, announced, deployment_);
       if (v == admission::Verdict::admitted && bound && *bound != writer.guidPrefix) {
         const auto b = remotes_.find(*bound);
@@ -109,10 +109,9 @@ class Participant::DiscoveryTracker : public fdds::DomainParticipantListener {
     std::lock_guard lock(sink_mutex_);
     sink_ = std::move(sink);
   }
-  void set_own(const GuidPrefix& prefix, const admission::Announcement& a) {
+  void set_own(const GuidPrefix& prefix) {
     std::lock_guard lock(mutex_);
     own_prefix_ = prefix;
-    own_ = a;
   }
   uint64_t epoch() const { return epoch_.load(std::memory_order_acquire); }
   bool alive(const GuidPrefix& p) const {
@@ -159,7 +158,6 @@ class Participant::DiscoveryTracker : public fdds::DomainParticipantListener {
   std::set<std::string> watched_;
   std::set<Guid> reported_;
   GuidPrefix own_prefix_;
-  admission::Announcement own_;
   std::atomic<uint64_t> epoch_{1};
   std::mutex sink_mutex_;
   std::function<void(const Intrusion&)> sink_;
@@ -243,7 +241,7 @@ std::shared_ptr<Participant> Participant::create(int domain, const std::string& 
       static_cast<fdds::DomainId_t>(domain), pq, self->tracker_.get(), fdds::StatusMask::none()));
   if (!self->participant_ && self->security_) throw DdsError(security::creation_failure(*self->security_, domain));
   if (!self->participant_) throw DdsError("cannot create participant on domain " + std::to_string(domain));
-  self->tracker_->set_own(self->participant_->guid().guidPrefix, self->announcement_);
+  self->tracker_->set_own(self->participant_->guid().guidPrefix);
   self->publisher_ = self->participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
   self->subscriber_ = self->participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
   if (!self->publisher_ || !self->subscriber_) throw DdsError("cannot create publisher/subscriber");
