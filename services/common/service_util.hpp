@@ -80,18 +80,21 @@ inline bool take_state(tsmpc::dds::Reader<msg::PlantState>& r, StepTracker& step
 // Reads the RunEvent topic: the plant's stop, everyone's ready.
 class EventWatcher {
  public:
-  explicit EventWatcher(tsmpc::dds::ParticipantPtr p)
-      : reader_(std::move(p), tsmpc::dds::qos::run_event_reader()) {}
-  // Takes what arrived; returns true when the plant's stop event was seen.
+  explicit EventWatcher(tsmpc::dds::ParticipantPtr p) : p_(p), reader_(std::move(p), tsmpc::dds::qos::run_event_reader()) {}
+  // Takes what arrived; returns true when the plant's stop event was seen. Only a participant
+  // that announced itself as the plant of this deployment can stop the run (admission.hpp), and
+  // only a READY from the participant of the service it names can bind a reader to it.
   bool poll() {
     msg::RunEvent e;
     while (reader_.take(e)) {
+      const bool from_source = p_->announced_as(reader_.last_writer(), e.source().to_string());
       if (e.kind() == msg::RunEventKind::EVENT_READY) {
         ready_.insert(e.source().to_string());
-        ready_from_.emplace(e.source().to_string(),
-                            eprosima::fastrtps::rtps::iHandle2GUID(reader_.last_writer()).guidPrefix);
+        if (from_source)
+          ready_from_.emplace(e.source().to_string(),
+                              eprosima::fastrtps::rtps::iHandle2GUID(reader_.last_writer()).guidPrefix);
       }
-      if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant") stopped_ = true;
+      if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant" && from_source) stopped_ = true;
     }
     return stopped_;
   }
@@ -106,6 +109,7 @@ class EventWatcher {
   eprosima::fastdds::dds::StatusCondition& condition() { return reader_.condition(); }
 
  private:
+  tsmpc::dds::ParticipantPtr p_;
   tsmpc::dds::Reader<msg::RunEvent> reader_;
   std::set<std::string> ready_;
   std::map<std::string, tsmpc::dds::GuidPrefix> ready_from_;

@@ -336,6 +336,8 @@ int main(int argc, char** argv) {
 
       msg::RunEvent e;
       while (events.take(e)) {
+        // Only the plant's and the blender's own participants speak for them (admission.hpp).
+        if (!part->announced_as(events.last_writer(), e.source().to_string())) continue;
         if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant" && o.exit_on_stop) done = true;
         if (e.kind() == msg::RunEventKind::EVENT_CONTROLLER_CHANGE && e.source() == "blender" &&
             field(e.text().to_string(), "region") == std::to_string(region))

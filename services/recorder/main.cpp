@@ -274,16 +274,21 @@ int main(int argc, char** argv) {
       while (configs.take(cc)) record_config(cc);
       msg::RunEvent e;
       // Diagnostics first: the plant's stop waits until its diagnostics are acked.
-      while (diagnostics.take(e) || events.take(e)) {
+      for (;;) {
+        const bool diagnostic = diagnostics.take(e);
+        if (!diagnostic && !events.take(e)) break;
         if (e.run_id().size() != 0 && e.run_id().to_string() != run) continue;  // another run's event (same domain)
+        // An event whose writer's participant is not the service it names is recorded as what
+        // it is, and never acted on (admission.hpp).
+        const bool genuine = part->announced_as((diagnostic ? diagnostics : events).last_writer(), e.source().to_string());
         recording::EventRow r;
         r.step = e.step();
         r.kind = tdds::to_string(e.kind());
-        r.source = e.source().to_string();
+        r.source = genuine ? e.source().to_string() : "foreign:" + e.source().to_string();
         r.text = e.text().to_string();
         db.push(r);
         ++n_event;
-        if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant" && !stop_steps) {
+        if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant" && genuine && !stop_steps) {
           stop_steps = e.step();
           drain_until = Clock::now() + seconds(drain_s);
           ctx.log().info("stop event: {} steps; draining", *stop_steps);

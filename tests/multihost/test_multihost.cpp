@@ -12,6 +12,7 @@
 #include <iostream>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <thread>
 
@@ -278,6 +279,14 @@ TEST_F(Multihost, LockstepUdpAcrossNamespacesEqualsOneHost) {
   expect_equal_to_reference(db());
   // Every namespace really sent its traffic over its veth (its own address, white-listed).
   for (int i = 0; i < 3; ++i) EXPECT_GT(tx_bytes(i), 50000u) << "namespace " << host(i);
+  // Exposed without DDS Security, by explicit choice (TSMPC_INSECURE_NETWORK=1): every service
+  // says so in the run, once.
+  std::map<std::string, int> insecure;
+  for (const auto& e : rec::RunReader(db()).events("mh"))
+    if (e.kind == "insecure_network") ++insecure[e.source];
+  for (const char* s : {"plant", "estimator", "mpc-worker-1", "mpc-worker-2", "mpc-worker-3", "mpc-worker-4", "blender",
+                        "recorder"})
+    EXPECT_EQ(insecure[s], 1) << s;
 }
 
 // Every participant a CLIENT of fast-discovery-server in namespace C: no multicast at all. The

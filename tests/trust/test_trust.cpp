@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "analysis/analysis.hpp"
 #include "system_fixture.hpp"
 
 namespace {
@@ -163,6 +164,8 @@ TEST_F(Trust, ForeignCommandsOnTheDefaultDeploymentAreNeverObeyed) {
       EXPECT_NE(e.text.find("announced: none"), std::string::npos) << e.text;
     }
     if (e.kind == "stop" && e.source == "plant") plant_stop = nlohmann::json::parse(e.text);
+    if (e.kind == "ready" && e.source.find("intruder") != std::string::npos)
+      EXPECT_EQ(e.source, "foreign:intruder") << "an event is recorded as what it is";
     if (e.kind == "recording_complete") recorder_done = nlohmann::json::parse(e.text);
   }
   EXPECT_EQ(intrusions["plant"], 1);
@@ -174,6 +177,10 @@ TEST_F(Trust, ForeignCommandsOnTheDefaultDeploymentAreNeverObeyed) {
   const int stored_apart = recorder_done->at("foreign_samples").at("command").get<int>();
   EXPECT_GE(stored_apart, 1) << recorder_done->dump();
   EXPECT_LE(stored_apart, foreign_commands);
+  // And the plant applied exactly what the recording says (tsmpc-analyze report's check).
+  const auto actuation = tsmpc::analysis::check_actuation(r, run);
+  EXPECT_EQ(actuation.checked, 99);
+  EXPECT_TRUE(actuation.ok()) << actuation.mismatches.size() << " mismatches";
 }
 
 // From another network namespace (another host, with its own /dev/shm) a participant with Fast
@@ -228,4 +235,19 @@ TEST_F(Trust, AnotherNetworkNamespaceCannotReachTheDefaultDeployment) {
   EXPECT_EQ(summary_field(log, "tsmpc_participants"), "0") << log;
   EXPECT_EQ(log.find("tsmpc-"), std::string::npos) << "a tsmpc participant was discovered:\n" << log;
   expect_clean_exit("recorder");
+}
+
+// A profile that reaches other hosts (deploy/fastdds/udp.xml) is refused, before anything is
+// created or sent, unless DDS Security or --insecure-network says otherwise: exit 2 and a message
+// naming the profile and both ways out. (The run with --insecure-network: Multihost tests.)
+TEST_F(Trust, NetworkProfileWithoutSecurityOrInsecureNetworkIsRefused) {
+  const std::string udp = std::string(TSMPC_SOURCE_DIR) + "/deploy/fastdds/udp.xml";
+  ::setenv("FASTRTPS_DEFAULT_PROFILES_FILE", udp.c_str(), 1);
+  Process& est = start("estimator", {"--domain", std::to_string(domain_), "--system", system_});
+  ::unsetenv("FASTRTPS_DEFAULT_PROFILES_FILE");
+  ASSERT_EQ(est.wait(30s).value_or(-1), 2);
+  const std::string log = tsmpc::test::read_file(est.log_file());
+  EXPECT_NE(log.find(udp), std::string::npos) << log;
+  EXPECT_NE(log.find("--insecure-network"), std::string::npos) << log;
+  EXPECT_NE(log.find("TSMPC_SECURITY_DIR"), std::string::npos) << log;
 }

@@ -119,6 +119,11 @@ class Participant::DiscoveryTracker : public fdds::DomainParticipantListener {
     const auto it = remotes_.find(p);
     return p == own_prefix_ || (it != remotes_.end() && it->second.alive);
   }
+  std::optional<admission::Announcement> announced(const GuidPrefix& p) const {
+    std::lock_guard lock(mutex_);
+    const auto it = remotes_.find(p);
+    return it != remotes_.end() ? it->second.announced : std::nullopt;
+  }
   std::vector<std::pair<GuidPrefix, admission::Announcement>> announced_peers() const {
     std::lock_guard lock(mutex_);
     std::vector<std::pair<GuidPrefix, admission::Announcement>> out;
@@ -176,6 +181,11 @@ void Participant::watch(const std::string& topic) { tracker_->watch(topic); }
 void Participant::set_intrusion_sink(std::function<void(const Intrusion&)> sink) { tracker_->set_sink(std::move(sink)); }
 uint64_t Participant::discovery_epoch() const { return tracker_->epoch(); }
 bool Participant::alive(const GuidPrefix& p) const { return tracker_->alive(p); }
+std::optional<admission::Announcement> Participant::announced_by(const fdds::InstanceHandle_t& writer) const {
+  const auto prefix = eprosima::fastrtps::rtps::iHandle2GUID(writer).guidPrefix;
+  if (participant_ && prefix == participant_->guid().guidPrefix) return announcement_;
+  return tracker_->announced(prefix);
+}
 std::vector<std::pair<GuidPrefix, admission::Announcement>> Participant::announced_peers() const {
   return tracker_->announced_peers();
 }

@@ -110,6 +110,15 @@ class Participant {
   // Changes whenever a remote participant appears, changes or leaves (readers cache verdicts).
   uint64_t discovery_epoch() const;
   bool alive(const GuidPrefix& p) const;
+  // What the participant of `writer` announced (this participant's own announcement for its own
+  // writers); nullopt when it announced nothing tsmpc or is unknown.
+  std::optional<admission::Announcement> announced_by(const fdds::InstanceHandle_t& writer) const;
+  // True when the participant of `writer` announced `service` in this participant's deployment
+  // (e.g. a RunEvent whose source it names really comes from that service).
+  bool announced_as(const fdds::InstanceHandle_t& writer, const std::string& service) const {
+    const auto a = announced_by(writer);
+    return a && a->service == service && a->deployment == announcement_.deployment;
+  }
   // The live remote participants that announced themselves as tsmpc services.
   std::vector<std::pair<GuidPrefix, admission::Announcement>> announced_peers() const;
   const admission::Announcement& announcement() const { return announcement_; }
