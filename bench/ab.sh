@@ -1,0 +1,44 @@
+#!/usr/bin/env bash
+# Interleaved A/B of dds_bench between two builds on this machine, same sitting: A B A B ...
+# (pairs), each a dds_bench of --runs unobserved lockstep runs. Prints, per build, the median over
+# all its runs of steps/s and of CPU us and context switches per step (all 8 processes), and the
+# ratios B/A. The machine is shared and noisy: interleaving spreads the noise over both builds.
+#
+#   bench/ab.sh A_BIN_DIR B_BIN_DIR [--pairs N (4)] [--runs N (3)] [--steps N (3000)] [--domain D (77)]
+set -euo pipefail
+a=${1:?A_BIN_DIR}; b=${2:?B_BIN_DIR}; shift 2
+pairs=4 runs=3 steps=3000 domain=77
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --pairs) pairs=$2; shift 2 ;; --runs) runs=$2; shift 2 ;;
+    --steps) steps=$2; shift 2 ;; --domain) domain=$2; shift 2 ;;
+    *) echo "ab.sh: unknown argument '$1'" >&2; exit 2 ;;
+  esac
+done
+for d in "$a" "$b"; do [ -x "$d/dds_bench" ] || { echo "ab.sh: no dds_bench in $d" >&2; exit 2; }; done
+out=$(mktemp -d /tmp/tsmpc-ab.XXXXXX)
+for p in $(seq 1 "$pairs"); do
+  for side in A B; do
+    dir=$a; [ $side = B ] && dir=$b
+    "$dir/dds_bench" --runs "$runs" --steps "$steps" --domain "$domain" > "$out/$side-$p.txt" 2>&1 ||
+      { echo "ab.sh: dds_bench of $side failed (pair $p), see $out/$side-$p.txt" >&2; exit 1; }
+    echo "ab.sh: pair $p/$pairs $side done" >&2
+  done
+done
+python3 - "$out" "$pairs" <<'PY'
+import re, statistics, sys, glob
+out, pairs = sys.argv[1], int(sys.argv[2])
+def parse(f):
+    t = open(f).read()
+    m = re.search(r"not observed: median of \d+ runs \(min, max\), plant's report \| (\d+) \((\d+), (\d+)\)", t)
+    cpu = re.search(r"\*\*all 8 processes\*\* \| \*\*(\d+)\*\* \| \*\*([\d.]+)\*\*", t)
+    return (int(m.group(1)) if m else None, int(cpu.group(1)) if cpu else None, float(cpu.group(2)) if cpu else None)
+res = {s: [parse(f"{out}/{s}-{p}.txt") for p in range(1, pairs + 1)] for s in "AB"}
+med = {s: [statistics.median([r[i] for r in res[s] if r[i] is not None]) for i in range(3)] for s in "AB"}
+print("| build | steps/s (median of pairs' medians) | CPU us/step | ctx switches/step | per pair steps/s |")
+print("|---|---:|---:|---:|---|")
+for s in "AB":
+    print(f"| {s} | {med[s][0]:.0f} | {med[s][1]:.0f} | {med[s][2]:.1f} | {', '.join(str(r[0]) for r in res[s])} |")
+print(f"| B/A | {med['B'][0]/med['A'][0]:.3f} | {med['B'][1]/med['A'][1]:.3f} | {med['B'][2]/med['A'][2]:.3f} | |")
+print(f"(raw outputs: {out})")
+PY
