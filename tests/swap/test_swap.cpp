@@ -321,10 +321,15 @@ TEST_F(Swap, LockstepSwapWithTsmpcctlIsExactAndMatchesInProcessSwitch) {
     tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}));
     ASSERT_TRUE(wait_commands(cr, 10, 90s)) << "the run did not start";
   }
-  Process& ctl = start("tsmpcctl", "tsmpcctl",
-                       {"swap", "--region", std::to_string(region), "--tuning", tuning_file, "--domain",
-                        std::to_string(domain), "--system", system, "--controller-id", "oa2-heavy", "--log",
-                        dir_ + "/oa2-heavy.log"});
+  // tsmpcctl without the deployment token, as from another shell: the worker it starts must join
+  // the running plant's deployment by itself, or the blender would not obey it.
+  procs_.push_back(std::make_unique<Process>(
+      "tsmpcctl",
+      std::vector<std::string>{"/usr/bin/env", "-u", "TSMPC_DEPLOYMENT", kBin + "/tsmpcctl", "swap", "--region",
+                               std::to_string(region), "--tuning", tuning_file, "--domain", std::to_string(domain),
+                               "--system", system, "--controller-id", "oa2-heavy", "--log", dir_ + "/oa2-heavy.log"},
+      dir_ + "/tsmpcctl.log"));
+  Process& ctl = *procs_.back();
   auto crc = ctl.wait(60s);
   ASSERT_TRUE(crc.has_value()) << "tsmpcctl swap did not return";
   const std::string out = tsmpc::test::read_file(ctl.log_file());
