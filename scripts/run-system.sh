@@ -41,6 +41,8 @@ fi
 mkdir -p "$logs"
 
 common=(--domain "$domain" --mode "$mode" --period "$period" --system "$system")
+# One deployment token for the eight processes (they obey only writers that announce it; docs/topics.md).
+export TSMPC_DEPLOYMENT="${TSMPC_DEPLOYMENT:-run-system-$$-$(date +%s%N)}"
 pids=()
 cleanup() {
   for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done
