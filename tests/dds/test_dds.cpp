@@ -8,7 +8,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <mutex>
+#include <sstream>
 #include <set>
 #include <string>
 #include <stdexcept>
@@ -484,4 +486,98 @@ TEST(Qos, UdpLoopbackProfileIsClosedToTheNetwork) {
   EXPECT_FALSE(q.transport().use_builtin_transports);
   EXPECT_FALSE(tdds::qos::network_exposure(q)) << *tdds::qos::network_exposure(q);
   EXPECT_TRUE(q.wire_protocol().builtin.metatrafficMulticastLocatorList.empty());
+}
+
+#include <condition_variable>
+
+// Two real participants in this process and three unwelcome ones: a loop reader takes only the
+// expected service's samples, counts the others, reports each unwelcome writer once (at
+// discovery when its participant is not the service, at its first sample when it is a second,
+// unbound one), and once bound obeys only the participant it is bound to.
+TEST(Entities, LoopReaderObeysOnlyTheExpectedWriterAndReportsEveryOtherOnce) {
+  constexpr int d = 84;
+  auto settings = [] {
+    tdds::qos::ParticipantSettings s;
+    s.participant_id = tdds::qos::extra_participant_id();
+    return s;
+  };
+  auto reader_p = tdds::Participant::create(d, "tsmpc-estimator", settings());
+  std::mutex m;
+  std::condition_variable cv;
+  std::vector<tdds::Intrusion> seen;
+  reader_p->set_intrusion_sink([&](const tdds::Intrusion& i) {
+    std::lock_guard g(m);
+    seen.push_back(i);
+    cv.notify_all();
+  });
+  const auto mode = tdds::Mode::lockstep;
+  tdds::Reader<tsmpc::msg::PlantState> r(reader_p, tdds::qos::plant_state_reader(mode, {}));
+  auto plant = tdds::Participant::create(d, "tsmpc-plant", settings());
+  auto stranger = tdds::Participant::create(d, "stranger", settings());
+  auto impostor = tdds::Participant::create(d, "tsmpc-plant", settings());
+  ::setenv("TSMPC_DEPLOYMENT", "another", 1);
+  auto other = tdds::Participant::create(d, "tsmpc-plant", settings());
+  ::unsetenv("TSMPC_DEPLOYMENT");
+  tdds::Writer<tsmpc::msg::PlantState> wp(plant, tdds::qos::plant_state_writer(mode, {}));
+  tdds::Writer<tsmpc::msg::PlantState> ws(stranger, tdds::qos::plant_state_writer(mode, {}));
+  tdds::Writer<tsmpc::msg::PlantState> wi(impostor, tdds::qos::plant_state_writer(mode, {}));
+  tdds::Writer<tsmpc::msg::PlantState> wo(other, tdds::qos::plant_state_writer(mode, {}));
+  // Both sides matched (a VOLATILE sample written before its writer matched the reader is lost).
+  for (auto* w : {&wp, &ws, &wi, &wo}) {
+    tdds::Waiter wait;
+    wait.attach(w->condition(fdds::StatusMask::publication_matched()));
+    while (w->matched() < 1) ASSERT_FALSE(wait.wait(10s).empty()) << "a writer never matched the reader";
+  }
+  auto guid = [](const tdds::Writer<tsmpc::msg::PlantState>& w) {
+    std::ostringstream s;
+    s << w.get()->guid();
+    return s.str();
+  };
+  auto state = [](uint32_t step) {
+    tsmpc::msg::PlantState s;
+    s.step(step);
+    return s;
+  };
+  // Takes until a sample of `step` from the plant arrived and `foreign` were refused.
+  auto take_until = [&](uint32_t step, uint64_t foreign) {
+    tdds::Waiter w;
+    w.attach(r.condition(fdds::StatusMask::data_available()));
+    bool got = false;
+    for (auto until = std::chrono::steady_clock::now() + 10s; std::chrono::steady_clock::now() < until;) {
+      tsmpc::msg::PlantState s;
+      while (r.take(s)) {
+        EXPECT_EQ(s.step(), step) << "a sample not from the plant was taken";
+        got = got || s.step() == step;
+      }
+      if (got && r.foreign() >= foreign) return true;
+      w.wait(1s);
+    }
+    return false;
+  };
+  ASSERT_TRUE(ws.write(state(100)));  // a stranger: refused
+  ASSERT_TRUE(wo.write(state(101)));  // a plant of another deployment: refused
+  ASSERT_TRUE(wp.write(state(0)));
+  ASSERT_TRUE(take_until(0, 2));
+  r.bind_to_last_writer();  // the plant of the first valid state
+  ASSERT_TRUE(wi.write(state(102)));  // a second plant, not the one bound: refused
+  ASSERT_TRUE(wp.write(state(1)));
+  ASSERT_TRUE(take_until(1, 3));
+  ASSERT_TRUE(ws.write(state(103)));  // reported once already
+  ASSERT_TRUE(wp.write(state(2)));
+  ASSERT_TRUE(take_until(2, 4));
+  EXPECT_EQ(r.foreign(), 4u);
+  std::unique_lock lock(m);
+  ASSERT_TRUE(cv.wait_for(lock, 10s, [&] { return seen.size() >= 3; }));
+  EXPECT_EQ(seen.size(), 3u);
+  std::map<std::string, tdds::admission::Verdict> by_writer;
+  for (const auto& i : seen) {
+    EXPECT_EQ(i.topic, tdds::topic::plant_state);
+    EXPECT_TRUE(by_writer.emplace(i.writer, i.verdict).second) << "reported twice: " << i.text();
+  }
+  EXPECT_EQ(by_writer[guid(ws)], tdds::admission::Verdict::wrong_service);  // it announces "stranger"
+  EXPECT_EQ(by_writer[guid(wo)], tdds::admission::Verdict::other_deployment);
+  EXPECT_EQ(by_writer[guid(wi)], tdds::admission::Verdict::not_bound);
+  EXPECT_EQ(by_writer.count(guid(wp)), 0u);
+  for (const auto& i : seen)
+    if (i.writer == guid(ws)) EXPECT_EQ(i.participant, "stranger") << i.text();
 }
