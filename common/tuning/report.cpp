@@ -264,4 +264,48 @@ std::string explain(const AnalyticalResult& r) {
   return o;
 }
 
+YAML::Node certificate_yaml(const CertifyResult& c) {
+  YAML::Node n;
+  n["certified"] = c.certified;
+  n["verdict"] = c.verdict;
+  n["condition"] = c.held >= 0 ? key_of(c.conditions[static_cast<std::size_t>(c.held)].condition) : "none";
+  n["alpha"] = c.alpha;
+  n["cond_p"] = c.held >= 0 ? c.conditions[static_cast<std::size_t>(c.held)].cond_p : std::nan("");
+  n["max_rho_local"] = c.max_rho_local;
+  n["max_rho_pairs"] = c.max_rho_pairs;
+  n["max_rho_frozen"] = c.max_rho_frozen;
+  n["scaling"] = seq(c.scaling);
+  n["seconds"] = c.seconds;
+  for (const auto& k : c.conditions) {
+    YAML::Node q;
+    q["condition"] = key_of(k.condition);
+    q["holds"] = k.holds;
+    q["alpha_lower_bound"] = k.alpha_lower_bound;
+    q["alpha"] = k.alpha;
+    q["cond_p"] = k.cond_p;
+    q["cond_p_alpha"] = k.cond_p_alpha;
+    q["lmi_min_eigenvalue"] = k.lmi_min_eigenvalue;
+    q["sampled_contraction"] = k.sampled_contraction;
+    q["stop_reason"] = k.stop_reason;
+    q["solution_type"] = k.solution_type;
+    q["relative_gap"] = k.relative_gap;
+    q["margin_t"] = k.margin_t;
+    q["solves"] = k.solves;
+    q["iterations"] = k.iterations;
+    q["seconds"] = k.seconds;
+    if (!k.note.empty()) q["note"] = k.note;
+    n["conditions"].push_back(q);
+  }
+  if (!c.certified) {
+    YAML::Node ce;
+    ce["found"] = c.counterexample.found;
+    ce["growth_rate"] = c.counterexample.found ? c.counterexample.growth_rate : std::nan("");
+    ce["best_rate"] = c.counterexample.best_rate;
+    ce["sequences"] = c.counterexample.sequences;
+    for (const auto& mu : c.counterexample.period) ce["period"].push_back(seq(mu));
+    n["counterexample"] = ce;
+  }
+  return n;
+}
+
 }  // namespace tsmpc::tuning

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "tuning/analytical.hpp"
+#include "tuning/certify.hpp"
 #include "tuning/pso.hpp"
 
 namespace tsmpc::tuning {
@@ -13,6 +14,9 @@ namespace tsmpc::tuning {
 /// {inputs: ..., diagnostics: ...} for write_tuning_file's `extra`.
 YAML::Node analytical_extra(const control::SystemConfig& cfg, const AnalyticalResult& r);
 YAML::Node pso_extra(const control::SystemConfig& cfg, const PsoResult& r);
+
+/// The certificate of the blended loop (tuning/certify.hpp) for diagnostics.certificate.
+YAML::Node certificate_yaml(const CertifyResult& c);
 
 /// One table per step (III-A, III-B, III-C) per region, plain text.
 std::string explain(const AnalyticalResult& r);

@@ -188,4 +188,110 @@ NormLmiResult solve_norm_lmi(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   return res;
 }
 
+void LmiBlock::add(int variable, const Eigen::MatrixXd& M) {
+  if (M.rows() != size || M.cols() != size)
+    throw TuningError("LMI block: coefficient is " + std::to_string(M.rows()) + "x" + std::to_string(M.cols()) +
+                      ", block is " + std::to_string(size));
+  for (int c = 0; c < size; ++c)
+    for (int r = c; r < size; ++r)
+      if (M(r, c) != 0.0) entries.push_back({variable, r, c, M(r, c)});
+}
+
+Eigen::MatrixXd LmiBlock::evaluate(const Eigen::VectorXd& y) const {
+  Eigen::MatrixXd F = constant.size() ? constant : Eigen::MatrixXd::Zero(size, size);
+  Eigen::MatrixXd D = Eigen::MatrixXd::Zero(size, size);  // lower triangle of sum y_i F_i
+  for (const auto& e : entries) D(e.row, e.col) += y[e.variable] * e.value;
+  Eigen::MatrixXd S = D + D.transpose();
+  S.diagonal() = D.diagonal();
+  F += S;
+  return 0.5 * (F + F.transpose());
+}
+
+LmiSolution solve_lmi_program(const LmiProgram& p, const SdpSettings& s) {
+  const int m = p.variables;
+  const int nb = static_cast<int>(p.blocks.size());
+  if (m < 1 || nb < 1) throw TuningError("LMI program: no variables or no blocks");
+  if (p.objective.size() != m || p.start.size() != m)
+    throw TuningError("LMI program: objective and start must have one entry per variable");
+  if (!p.objective.allFinite() || !p.start.allFinite()) throw TuningError("LMI program: non-finite objective or start");
+
+  // DSDP: max b'y s.t. C - sum_i y_i A_i >= 0, so C = F0 and A_i = -F_i; variables 1..m, C is 0.
+  // Its sparse data must outlive DSDPSolve: build every array first, then hand out pointers.
+  struct Mat {
+    std::vector<int> idx;
+    std::vector<double> val;
+  };
+  std::vector<std::vector<Mat>> data(static_cast<std::size_t>(nb));
+  for (int k = 0; k < nb; ++k) {
+    const LmiBlock& b = p.blocks[static_cast<std::size_t>(k)];
+    if (b.size < 1) throw TuningError("LMI program: block " + std::to_string(k) + " has size < 1");
+    if (b.constant.size() && (b.constant.rows() != b.size || b.constant.cols() != b.size))
+      throw TuningError("LMI program: constant of block " + std::to_string(k) + " has the wrong size");
+    auto& d = data[static_cast<std::size_t>(k)];
+    d.resize(static_cast<std::size_t>(m + 1));
+    if (b.constant.size())
+      for (int c = 0; c < b.size; ++c)
+        for (int r = c; r < b.size; ++r)
+          if (b.constant(r, c) != 0.0) {
+            d[0].idx.push_back(packed(r, c));
+            d[0].val.push_back(b.constant(r, c));
+          }
+    for (const auto& e : b.entries) {
+      if (e.variable < 0 || e.variable >= m || e.row < e.col || e.row >= b.size)
+        throw TuningError("LMI program: bad entry in block " + std::to_string(k));
+      auto& q = d[static_cast<std::size_t>(e.variable + 1)];
+      q.idx.push_back(packed(e.row, e.col));
+      q.val.push_back(-e.value);
+    }
+  }
+
+  const std::lock_guard<std::mutex> lock(dsdp_mutex());
+  DSDP raw = nullptr;
+  check(DSDPCreate(m, &raw), "DSDPCreate");
+  DsdpHandle dsdp(raw);
+  SDPCone cone = nullptr;
+  check(DSDPCreateSDPCone(dsdp.get(), nb, &cone), "DSDPCreateSDPCone");
+  for (int k = 0; k < nb; ++k) {
+    const int n = p.blocks[static_cast<std::size_t>(k)].size;
+    check(SDPConeSetBlockSize(cone, k, n), "SDPConeSetBlockSize");
+    auto& d = data[static_cast<std::size_t>(k)];
+    int nnzmats = 0;
+    for (const auto& q : d) nnzmats += q.idx.empty() ? 0 : 1;
+    check(SDPConeSetSparsity(cone, k, nnzmats), "SDPConeSetSparsity");
+    for (int v = 0; v <= m; ++v) {
+      auto& q = d[static_cast<std::size_t>(v)];
+      if (q.idx.empty()) continue;
+      check(SDPConeSetASparseVecMat(cone, k, v, n, 1.0, 0, q.idx.data(), q.val.data(), static_cast<int>(q.idx.size())),
+            "SDPConeSetASparseVecMat");
+    }
+  }
+  for (int v = 0; v < m; ++v) {
+    check(DSDPSetDualObjective(dsdp.get(), v + 1, p.objective[v]), "DSDPSetDualObjective");
+    check(DSDPSetY0(dsdp.get(), v + 1, p.start[v]), "DSDPSetY0");
+  }
+  check(DSDPSetYBounds(dsdp.get(), -s.variable_bound, s.variable_bound), "DSDPSetYBounds");
+  check(DSDPSetGapTolerance(dsdp.get(), s.gap_tolerance), "DSDPSetGapTolerance");
+  check(DSDPSetMaxIts(dsdp.get(), s.max_iterations), "DSDPSetMaxIts");
+  check(DSDPSetStandardMonitor(dsdp.get(), 0), "DSDPSetStandardMonitor");
+  check(DSDPSetup(dsdp.get()), "DSDPSetup");
+  const int solve_info = DSDPSolve(dsdp.get());
+
+  LmiSolution res;
+  DSDPTerminationReason reason = CONTINUE_ITERATING;
+  DSDPSolutionType type = DSDP_PDUNKNOWN;
+  DSDPStopReason(dsdp.get(), &reason);
+  DSDPGetSolutionType(dsdp.get(), &type);
+  res.stop_reason = solve_info == 0 ? reason_text(reason) : "DSDPSolve error " + std::to_string(solve_info);
+  res.solution_type = type_text(type);
+  DSDPGetIts(dsdp.get(), &res.iterations);
+  DSDPGetPPObjective(dsdp.get(), &res.primal_objective);
+  DSDPGetDDObjective(dsdp.get(), &res.dual_objective);
+  res.relative_gap = std::abs(res.primal_objective - res.dual_objective) / (1.0 + std::abs(res.dual_objective));
+  res.y.resize(m);
+  check(DSDPGetY(dsdp.get(), res.y.data(), m), "DSDPGetY");
+  res.usable = solve_info == 0 && type != DSDP_UNBOUNDED && type != DSDP_INFEASIBLE && res.y.allFinite() &&
+               (reason == DSDP_CONVERGED || res.relative_gap <= s.accept_gap);
+  return res;
+}
+
 }  // namespace tsmpc::tuning

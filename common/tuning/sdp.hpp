@@ -9,6 +9,7 @@
 #include <Eigen/Dense>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace tsmpc::tuning {
 
@@ -63,5 +64,53 @@ NormLmiClosedForm norm_lmi_closed_form(const Eigen::MatrixXd& A, const Eigen::Ma
 
 /// Largest singular value.
 double norm2(const Eigen::MatrixXd& M);
+
+// ---------------------------------------------------------------------------------------------
+// A general LMI program for DSDP (used by the stability certificate, tuning/certify.hpp):
+//
+//   max b'y  over y in R^m  s.t.  F_k(y) = F0_k + sum_i y_i F_ik >= 0 (PSD) for every block k,
+//                                 |y_i| <= SdpSettings::variable_bound.
+//
+// Blocks are symmetric; only the lower triangle of each coefficient is read, zeros are dropped.
+
+/// One symmetric block F0 + sum_i y_i F_i >= 0.
+struct LmiBlock {
+  int size = 0;                    ///< dimension of the block
+  Eigen::MatrixXd constant;        ///< F0 (size x size); empty = zero
+  struct Entry {
+    int variable;  ///< 0-based index into y
+    int row, col;  ///< lower triangle, row >= col
+    double value;  ///< F_variable(row, col) (= F_variable(col, row))
+  };
+  std::vector<Entry> entries;      ///< the coefficient matrices, sparse
+  /// Adds y_variable * M (M symmetric, size x size; exact zeros are not stored).
+  void add(int variable, const Eigen::MatrixXd& M);
+  /// F(y) as a dense matrix, for a posteriori checks.
+  Eigen::MatrixXd evaluate(const Eigen::VectorXd& y) const;
+};
+
+struct LmiProgram {
+  int variables = 0;            ///< m
+  Eigen::VectorXd objective;    ///< b (m), maximised
+  Eigen::VectorXd start;        ///< y0 (m): DSDP starts from it; strictly feasible is best
+  std::vector<LmiBlock> blocks;
+};
+
+/// What DSDP returned. A returned point is never trusted by itself: the caller verifies it.
+struct LmiSolution {
+  bool usable = false;          ///< DSDP converged, or stopped with relative gap <= accept_gap
+  Eigen::VectorXd y;            ///< DSDP's dual point (the LMI variables)
+  double primal_objective = 0;  ///< DSDP's PP objective
+  double dual_objective = 0;    ///< DSDP's DD objective (= b'y)
+  double relative_gap = 0;      ///< |P - D| / (1 + |D|)
+  int iterations = 0;           ///< DSDP iterations
+  std::string stop_reason;      ///< e.g. "converged"
+  std::string solution_type;    ///< e.g. "primal-dual feasible"
+};
+
+/// Solves with DSDP (serialised on the same mutex as solve_norm_lmi). Throws TuningError only
+/// for malformed programs or DSDP API errors; a solve that does not converge is returned with
+/// usable = false and DSDP's reason.
+LmiSolution solve_lmi_program(const LmiProgram& p, const SdpSettings& s = {});
 
 }  // namespace tsmpc::tuning

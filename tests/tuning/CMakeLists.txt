@@ -1,4 +1,4 @@
-add_executable(test_tuning test_tuning.cpp)
+add_executable(test_tuning test_tuning.cpp test_certify.cpp)
 target_link_libraries(test_tuning PRIVATE tsmpc_tuning GTest::gtest_main tsmpc_warnings)
 target_compile_definitions(test_tuning PRIVATE TSMPC_DEFAULT_CONFIG="${PROJECT_SOURCE_DIR}/deploy/config/paper-step.yaml")
 gtest_discover_tests(test_tuning)

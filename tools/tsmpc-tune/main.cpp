@@ -2,8 +2,10 @@
 // tsmpc-sim (--tuning FILE) and the configuration loader (tuning: {file: FILE}) accept.
 //   tsmpc-tune analytical --config FILE --out tuned.yaml [--explain] [settings]
 //   tsmpc-tune pso        --config FILE --out tuned.yaml [--seed N --population P --iterations I]
+//   tsmpc-tune certify    TUNING.yaml --config FILE [--tolerance T --margin M --no-bisect ...]
 // Errors (unknown method, bad settings, uncontrollable model, SDP failure) exit non-zero and
 // never leave an output file (write_tuning_file is atomic and runs only after success).
+// certify exits 0 certified, 1 not certified, 2 bad input (or anything that prevents a verdict).
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
@@ -12,14 +14,37 @@
 
 #include "control/config.hpp"
 #include "tuning/analytical.hpp"
+#include "tuning/certify.hpp"
 #include "tuning/pso.hpp"
 #include "tuning/report.hpp"
 
 namespace {
 
-int fail(const std::string& msg) {
+int fail(const std::string& msg, int code = 1) {
   std::fprintf(stderr, "tsmpc-tune: error: %s\n", msg.c_str());
-  return 1;
+  return code;
+}
+
+void print_progress(const tsmpc::tuning::CertifyProgress& p) {
+  std::fprintf(stderr, "certify: %-40s solve %2d  a = %.6f  %s  bracket [%.6f, %.6f]  %.2f s\n",
+               tsmpc::tuning::to_string(p.condition), p.solve, p.alpha, p.verified ? "holds   " : "no      ", p.lo,
+               p.hi, p.elapsed_s);
+}
+
+/// The certificate of a tuning, into the diagnostics of the file the tuner writes, and one line on
+/// stderr. A failure of the certificate does not fail the tuning: it is reported instead.
+void add_certificate(const tsmpc::control::SystemConfig& cfg, const tsmpc::control::TuningSet& t, YAML::Node& extra) {
+  using namespace tsmpc;
+  try {
+    tuning::CertifySettings s;
+    s.stop_at_first = true;  // the most conservative condition that holds, with its decay rate
+    const tuning::CertifyResult c = tuning::certify(tuning::blended_loop(cfg, t), s);
+    extra["diagnostics"]["certificate"] = tuning::certificate_yaml(c);
+    std::fprintf(stderr, "  blended loop: %s (%.2f s)\n", c.verdict.c_str(), c.seconds);
+  } catch (const std::exception& e) {
+    extra["diagnostics"]["certificate"]["error"] = e.what();
+    std::fprintf(stderr, "  blended loop: no certificate: %s\n", e.what());
+  }
 }
 
 }  // namespace
@@ -28,9 +53,10 @@ int main(int argc, char** argv) {
   using namespace tsmpc;
   if (argc >= 2 && argv[1][0] != '-') {
     const std::string m = argv[1];
-    if (m != "analytical" && m != "pso")
-      return fail("unknown method '" + m + "' (expected 'analytical' or 'pso')");
+    if (m != "analytical" && m != "pso" && m != "certify")
+      return fail("unknown method '" + m + "' (expected 'analytical', 'pso' or 'certify')");
   }
+  const bool certifying = argc >= 2 && std::string(argv[1]) == "certify";
   CLI::App app{"tsmpc-tune: tuning of the TSMPC local controllers (analytical per the paper, or PSO)"};
   app.require_subcommand(1);
   std::string config_path, out_path;
@@ -74,7 +100,54 @@ int main(int argc, char** argv) {
   pso->add_option("--energy-weight", ps.cost.energy_weight, "weight of the control energy in the cost")
       ->capture_default_str();
   pso->add_flag("-q,--quiet", quiet, "no progress lines on stderr");
-  CLI11_PARSE(app, argc, argv);
+
+  tuning::CertifySettings cs;
+  std::string tuning_path;
+  bool no_bisect = false, no_scaling = false;
+  auto* cert = app.add_subcommand("certify", "stability certificate of the blended loop of a tuning (LMIs, DSDP)");
+  cert->add_option("tuning", tuning_path, "tuning file (as tsmpc-tune writes it)")->required();
+  cert->add_option("--config", config_path, "system configuration (YAML)")->required();
+  cert->add_option("--tolerance", cs.alpha_tolerance, "bisection tolerance on the decay rate")->capture_default_str();
+  cert->add_option("--margin", cs.margin, "a posteriori check: lambda_min of every LMI matrix >= margin * norm")
+      ->capture_default_str();
+  cert->add_flag("--no-bisect", no_bisect, "only the test at decay rate 1 (no best decay rate)");
+  cert->add_flag("--no-scaling", no_scaling, "no diagonal balancing of the state");
+  cert->add_flag("--stop-at-first", cs.stop_at_first, "stop at the first (most conservative) condition that holds");
+  cert->add_option("--periodic-length", cs.periodic_length, "longest membership period of the counterexample search")
+      ->capture_default_str();
+  cert->add_flag("-q,--quiet", quiet, "no progress lines on stderr");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return certifying && code != 0 ? 2 : code;
+  }
+
+  if (cert->parsed()) {
+    cs.bisect = !no_bisect;
+    cs.scale_states = !no_scaling;
+    control::SystemConfig cfg;
+    control::TuningSet t;
+    tuning::BlendedLoop loop;
+    try {
+      cfg = control::load_system_config(config_path);
+      t = control::load_tuning_file(tuning_path);
+      loop = tuning::blended_loop(cfg, t);
+      tuning::validate(cs);
+    } catch (const std::exception& e) {
+      return fail(e.what(), 2);
+    }
+    try {
+      std::fprintf(stderr, "tsmpc-tune: certifying %s (method %s) on %s\n", tuning_path.c_str(), t.method.c_str(),
+                   config_path.c_str());
+      const tuning::CertifyResult r =
+          tuning::certify(loop, cs, quiet ? std::function<void(const tuning::CertifyProgress&)>{} : print_progress);
+      std::cout << tuning::certificate_text(r) << std::flush;
+      return r.certified ? 0 : 1;
+    } catch (const std::exception& e) {
+      return fail(std::string("no verdict: ") + e.what(), 2);
+    }
+  }
 
   try {
     const control::SystemConfig cfg = control::load_system_config(config_path);
@@ -83,12 +156,14 @@ int main(int argc, char** argv) {
         for (int i = 0; i < 3; ++i) as.input_scale[i] = std::max(std::abs(cfg.bounds.u_min[i]), std::abs(cfg.bounds.u_max[i]));
       const tuning::AnalyticalResult r = tuning::tune_analytical(cfg, as);
       if (explain) std::cout << tuning::explain(r) << std::flush;
-      control::write_tuning_file(out_path, r.tuning, tuning::analytical_extra(cfg, r));
+      YAML::Node extra = tuning::analytical_extra(cfg, r);
       std::fprintf(stderr, "tsmpc-tune: analytical tuning of %d regions in %.3f ms -> %s\n", control::kRegions,
                    1e3 * r.wall_time_s, out_path.c_str());
       for (const auto& g : r.regions)
         std::fprintf(stderr, "  OA%d: Nc=%d Np=%d (%s) rho=%.6f\n", g.region, g.tuning.nc, g.tuning.np,
                      g.np.rule.c_str(), g.rho);
+      add_certificate(cfg, r.tuning, extra);
+      control::write_tuning_file(out_path, r.tuning, extra);
     } else {
       auto progress = [&](const tuning::PsoProgress& p) {
         if (quiet) return;
@@ -96,9 +171,11 @@ int main(int argc, char** argv) {
                      p.iterations, p.best_cost, p.evaluations, p.elapsed_s);
       };
       const tuning::PsoResult r = tuning::run_pso(cfg, ps, progress);
-      control::write_tuning_file(out_path, r.tuning, tuning::pso_extra(cfg, r));
+      YAML::Node extra = tuning::pso_extra(cfg, r);
       std::fprintf(stderr, "tsmpc-tune: pso best cost %.6f after %ld closed-loop simulations on %d threads in %.2f s -> %s\n",
                    r.best_cost, r.simulations, r.threads, r.wall_time_s, out_path.c_str());
+      add_certificate(cfg, r.tuning, extra);
+      control::write_tuning_file(out_path, r.tuning, extra);
     }
   } catch (const std::exception& e) {
     return fail(e.what());

@@ -1,0 +1,662 @@
+#include "tuning/certify.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+
+#include "control/prediction.hpp"
+
+namespace tsmpc::tuning {
+namespace {
+
+using Eigen::MatrixXd;
+using Eigen::VectorXd;
+using Clock = std::chrono::steady_clock;
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+std::string fmt(const char* f, ...) {
+  char buf[1024];
+  va_list ap;
+  va_start(ap, f);
+  std::vsnprintf(buf, sizeof buf, f, ap);
+  va_end(ap);
+  return buf;
+}
+
+double spectral_radius(const MatrixXd& M) { return M.eigenvalues().cwiseAbs().maxCoeff(); }
+
+double lambda_min(const MatrixXd& S) {
+  return Eigen::SelfAdjointEigenSolver<MatrixXd>(S, Eigen::EigenvaluesOnly).eigenvalues()(0);
+}
+
+double cond_spd(const MatrixXd& S) {
+  const VectorXd e = Eigen::SelfAdjointEigenSolver<MatrixXd>(S, Eigen::EigenvaluesOnly).eigenvalues();
+  return e(0) > 0 ? e(e.size() - 1) / e(0) : std::numeric_limits<double>::infinity();
+}
+
+/// All points of the simplex in R^r with coordinates k / N.
+std::vector<VectorXd> simplex_grid(int r, int N) {
+  std::vector<VectorXd> out;
+  VectorXd mu(r);
+  std::function<void(int, int)> rec = [&](int i, int left) {
+    if (i == r - 1) {
+      mu[i] = static_cast<double>(left) / N;
+      out.push_back(mu);
+      return;
+    }
+    for (int k = 0; k <= left; ++k) {
+      mu[i] = static_cast<double>(k) / N;
+      rec(i + 1, left - k);
+    }
+  };
+  rec(0, N);
+  return out;
+}
+
+/// Candidate memberships of the counterexample search, with their premise weights (product set).
+struct Candidates {
+  std::vector<VectorXd> mu;
+  std::vector<std::array<double, 2>> ab;
+};
+
+Candidates candidates(const BlendedLoop& loop, int points) {
+  Candidates c;
+  if (loop.two_premise_product) {
+    for (int p = 0; p < points; ++p)
+      for (int q = 0; q < points; ++q) {
+        const double a = points > 1 ? static_cast<double>(p) / (points - 1) : 0.5;
+        const double b = points > 1 ? static_cast<double>(q) / (points - 1) : 0.5;
+        c.mu.push_back(product_memberships(a, b));
+        c.ab.push_back({a, b});
+      }
+  } else {
+    c.mu = simplex_grid(loop.regions(), std::max(1, points - 1));
+    c.ab.assign(c.mu.size(), {kNaN, kNaN});
+  }
+  return c;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The LMIs of one condition at one decay rate, in the scaled coordinates.
+
+/// sum_t coef_t Q_{i_t j_t}(P) with the (2,2) Lyapunov matrix P_l.
+struct Term {
+  double coef;
+  int i, j;
+};
+struct Combination {
+  int l = 0;  ///< index of the P in the off-diagonal and (2,2) blocks
+  std::vector<Term> terms;
+};
+
+/// The combinations whose positivity the condition requires (Schur form, see certify.hpp).
+std::vector<Combination> combinations(Condition c, int r) {
+  std::vector<Combination> out;
+  auto relaxed = [&](int l, bool tuan) {
+    for (int i = 0; i < r; ++i) out.push_back({l, {{1.0, i, i}}});
+    for (int i = 0; i < r; ++i)
+      for (int j = 0; j < r; ++j) {
+        if (i == j) continue;
+        if (tuan) {
+          out.push_back({l, {{2.0 / (r - 1), i, i}, {1.0, i, j}, {1.0, j, i}}});
+        } else if (i < j) {
+          out.push_back({l, {{1.0, i, j}, {1.0, j, i}}});
+        }
+      }
+  };
+  switch (c) {
+    case Condition::QuadraticPairs:
+      for (int i = 0; i < r; ++i)
+        for (int j = 0; j < r; ++j) out.push_back({0, {{1.0, i, j}}});
+      break;
+    case Condition::QuadraticTanakaWang: relaxed(0, false); break;
+    case Condition::QuadraticTuan: relaxed(0, true); break;
+    case Condition::MembershipDependent:
+      for (int l = 0; l < r; ++l) relaxed(l, true);
+      break;
+  }
+  return out;
+}
+
+int lyapunov_count(Condition c, int r) { return c == Condition::MembershipDependent ? r : 1; }
+
+struct Program {
+  LmiProgram lmi;
+  int n = 0, nP = 0, nn = 0, t_var = 0;
+  int first_p_block = 0;  ///< blocks [first_p_block, end) are P_k >= tI and I - P_k >= 0
+};
+
+int sym_index(int a, int b) { return a >= b ? a * (a + 1) / 2 + b : b * (b + 1) / 2 + a; }
+
+MatrixXd basis(int n, int a, int b) {
+  MatrixXd E = MatrixXd::Zero(n, n);
+  E(a, b) = 1.0;
+  E(b, a) = 1.0;
+  return E;
+}
+
+Program build_program(Condition cond, const std::vector<std::vector<MatrixXd>>& G, double alpha) {
+  const int r = static_cast<int>(G.size());
+  const int n = static_cast<int>(G[0][0].rows());
+  Program p;
+  p.n = n;
+  p.nP = lyapunov_count(cond, r);
+  p.nn = n * (n + 1) / 2;
+  p.t_var = p.nP * p.nn;
+  p.lmi.variables = p.t_var + 1;
+  const double a2 = alpha * alpha;
+  for (const Combination& cb : combinations(cond, r)) {
+    LmiBlock blk;
+    blk.size = 2 * n;
+    for (int k = 0; k < p.nP; ++k) {
+      bool involved = cb.l == k;
+      for (const Term& t : cb.terms) involved = involved || (p.nP > 1 ? (t.i == k || t.j == k) : true);
+      if (!involved) continue;
+      for (int a = 0; a < n; ++a)
+        for (int b = 0; b <= a; ++b) {
+          const MatrixXd E = basis(n, a, b);
+          MatrixXd M = MatrixXd::Zero(2 * n, 2 * n);
+          for (const Term& t : cb.terms) {
+            // (1,1) block a^2 (P_i + P_j) / 2: with one P it is a^2 P.
+            const double w = p.nP > 1 ? 0.5 * ((t.i == k) + (t.j == k)) : 1.0;
+            if (w != 0.0) M.topLeftCorner(n, n) += t.coef * a2 * w * E;
+            if (cb.l == k) {
+              const MatrixXd EG = E * G[static_cast<std::size_t>(t.i)][static_cast<std::size_t>(t.j)];
+              M.bottomLeftCorner(n, n) += t.coef * EG;
+              M.topRightCorner(n, n) += t.coef * EG.transpose();
+              M.bottomRightCorner(n, n) += t.coef * E;
+            }
+          }
+          blk.add(k * p.nn + sym_index(a, b), M);
+        }
+    }
+    blk.add(p.t_var, -MatrixXd::Identity(2 * n, 2 * n));
+    p.lmi.blocks.push_back(std::move(blk));
+  }
+  p.first_p_block = static_cast<int>(p.lmi.blocks.size());
+  for (int k = 0; k < p.nP; ++k) {
+    LmiBlock lo, hi;  // P_k - t I >= 0 and I - P_k >= 0 (normalisation: the LMIs are homogeneous in P)
+    lo.size = hi.size = n;
+    hi.constant = MatrixXd::Identity(n, n);
+    for (int a = 0; a < n; ++a)
+      for (int b = 0; b <= a; ++b) {
+        const MatrixXd E = basis(n, a, b);
+        lo.add(k * p.nn + sym_index(a, b), E);
+        hi.add(k * p.nn + sym_index(a, b), -E);
+      }
+    lo.add(p.t_var, -MatrixXd::Identity(n, n));
+    p.lmi.blocks.push_back(std::move(lo));
+    p.lmi.blocks.push_back(std::move(hi));
+  }
+  p.lmi.objective = VectorXd::Zero(p.lmi.variables);
+  p.lmi.objective[p.t_var] = 1.0;  // max t: the largest margin by which every LMI holds
+  // Start strictly inside: P_k = I/2, t below the smallest eigenvalue of every block there.
+  VectorXd y = VectorXd::Zero(p.lmi.variables);
+  for (int k = 0; k < p.nP; ++k)
+    for (int a = 0; a < n; ++a) y[k * p.nn + sym_index(a, a)] = 0.5;
+  double lmin = 0.5;
+  for (std::size_t b = 0; b < p.lmi.blocks.size(); ++b)
+    if (static_cast<int>(b) < p.first_p_block) lmin = std::min(lmin, lambda_min(p.lmi.blocks[b].evaluate(y)));
+  y[p.t_var] = lmin - 1.0;
+  p.lmi.start = y;
+  return p;
+}
+
+std::vector<MatrixXd> lyapunov_matrices(const Program& p, const VectorXd& y) {
+  std::vector<MatrixXd> P;
+  for (int k = 0; k < p.nP; ++k) {
+    MatrixXd M(p.n, p.n);
+    for (int a = 0; a < p.n; ++a)
+      for (int b = 0; b <= a; ++b) M(a, b) = M(b, a) = y[k * p.nn + sym_index(a, b)];
+    P.push_back(M);
+  }
+  return P;
+}
+
+struct Outcome {
+  bool verified = false;
+  double min_normalised = kNaN;  ///< min over LMI matrices (without t) of lambda_min / max(1, ||.||)
+  double min_p = kNaN;           ///< min lambda_min(P_k)
+  std::vector<MatrixXd> P;       ///< scaled coordinates
+  LmiSolution sol;
+};
+
+/// Solves at one alpha and checks the returned point in double precision, whatever DSDP says.
+Outcome solve_and_verify(Condition cond, const std::vector<std::vector<MatrixXd>>& G, double alpha,
+                         const CertifySettings& s, int* blocks, int* variables) {
+  const Program p = build_program(cond, G, alpha);
+  *blocks = static_cast<int>(p.lmi.blocks.size());
+  *variables = p.lmi.variables;
+  Outcome o;
+  o.sol = solve_lmi_program(p.lmi, s.sdp);
+  if (!o.sol.y.allFinite()) return o;
+  VectorXd y0 = o.sol.y;
+  y0[p.t_var] = 0.0;  // the LMIs themselves, without the margin variable
+  o.min_normalised = std::numeric_limits<double>::infinity();
+  for (int b = 0; b < p.first_p_block; ++b) {
+    const MatrixXd M = p.lmi.blocks[static_cast<std::size_t>(b)].evaluate(y0);
+    const double scale = std::max(1.0, M.cwiseAbs().rowwise().sum().maxCoeff());  // >= ||M||_2
+    o.min_normalised = std::min(o.min_normalised, lambda_min(M) / scale);
+  }
+  o.P = lyapunov_matrices(p, o.sol.y);
+  o.min_p = std::numeric_limits<double>::infinity();
+  for (const auto& P : o.P) o.min_p = std::min(o.min_p, lambda_min(P));
+  o.verified = o.min_normalised >= s.margin && o.min_p >= s.margin;
+  return o;
+}
+
+std::vector<MatrixXd> unscale(const std::vector<MatrixXd>& Pz, const VectorXd& d) {
+  // V = z' P_z z with z = D^-1 x, so P_x = D^-1 P_z D^-1.
+  std::vector<MatrixXd> out;
+  const VectorXd dinv = d.cwiseInverse();
+  for (const auto& P : Pz) out.push_back(dinv.asDiagonal() * P * dinv.asDiagonal());
+  return out;
+}
+
+double max_cond(const std::vector<MatrixXd>& P) {
+  double c = 0;
+  for (const auto& M : P) c = std::max(c, cond_spd(M));
+  return c;
+}
+
+/// max over mu(k) on the simplex grid, mu(k+1) at the vertices, of sqrt(V(k+1) / V(k)) maximised
+/// over x: sqrt(lambda_max(L^-1 G' P(mu+) G L^-T)), P(mu) = L L'. Original coordinates.
+double sampled_contraction(const BlendedLoop& loop, const std::vector<MatrixXd>& P, int grid) {
+  const int r = loop.regions();
+  double worst = 0;
+  for (const VectorXd& mu : simplex_grid(r, grid)) {
+    const MatrixXd Gm = loop.blend(mu);
+    MatrixXd Pm = MatrixXd::Zero(loop.states(), loop.states());
+    for (std::size_t k = 0; k < P.size(); ++k) Pm += (P.size() > 1 ? mu[static_cast<Eigen::Index>(k)] : 1.0) * P[k];
+    const Eigen::LLT<MatrixXd> llt(Pm);
+    if (llt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
+    const MatrixXd Linv = llt.matrixL().solve(MatrixXd::Identity(loop.states(), loop.states()));
+    for (const auto& Pn : P) {
+      const MatrixXd S = Linv * Gm.transpose() * Pn * Gm * Linv.transpose();
+      const double e = Eigen::SelfAdjointEigenSolver<MatrixXd>(0.5 * (S + S.transpose()), Eigen::EigenvaluesOnly)
+                           .eigenvalues()
+                           .maxCoeff();
+      worst = std::max(worst, std::sqrt(std::max(0.0, e)));
+    }
+  }
+  return worst;
+}
+
+Counterexample search_counterexample(const BlendedLoop& loop, const CertifySettings& s) {
+  Counterexample ce;
+  // Constant memberships on a fine grid: growth rate rho(G(mu)).
+  const Candidates fine = candidates(loop, s.frozen_grid);
+  for (std::size_t k = 0; k < fine.mu.size(); ++k) {
+    ++ce.sequences;
+    const double rate = spectral_radius(loop.blend(fine.mu[k]));
+    if (rate > ce.best_rate) {
+      ce.best_rate = rate;
+      ce.period = {fine.mu[k]};
+      ce.premise_weights = {fine.ab[k]};
+    }
+  }
+  // Periodic sequences over a coarse grid: rho(G(mu_L-1) ... G(mu_0))^(1/L), depth first.
+  const Candidates coarse = candidates(loop, s.periodic_grid);
+  std::vector<MatrixXd> Gc;
+  for (const auto& mu : coarse.mu) Gc.push_back(loop.blend(mu));
+  std::vector<int> seq;
+  std::function<void(const MatrixXd&)> rec = [&](const MatrixXd& prod) {
+    const int L = static_cast<int>(seq.size());
+    if (L >= 2) {
+      ++ce.sequences;
+      const double rate = std::pow(spectral_radius(prod), 1.0 / L);
+      if (rate > ce.best_rate * (1 + 1e-12)) {
+        ce.best_rate = rate;
+        ce.period.clear();
+        ce.premise_weights.clear();
+        for (int q : seq) {
+          ce.period.push_back(coarse.mu[static_cast<std::size_t>(q)]);
+          ce.premise_weights.push_back(coarse.ab[static_cast<std::size_t>(q)]);
+        }
+      }
+    }
+    if (L == s.periodic_length) return;
+    for (int q = 0; q < static_cast<int>(Gc.size()); ++q) {
+      seq.push_back(q);
+      rec(Gc[static_cast<std::size_t>(q)] * prod);
+      seq.pop_back();
+    }
+  };
+  rec(MatrixXd::Identity(loop.states(), loop.states()));
+  // A growth rate within round-off of 1 is no counterexample.
+  ce.found = ce.best_rate > 1.0 + 1e-9;
+  if (ce.found) ce.growth_rate = ce.best_rate;
+  return ce;
+}
+
+const char* reference_of(Condition c) {
+  switch (c) {
+    case Condition::QuadraticPairs: return "common P, every G_ij";
+    case Condition::QuadraticTanakaWang: return "Tanaka, Ikeda & Wang 1998";
+    case Condition::QuadraticTuan: return "Tuan, Apkarian, Narikiyo & Yamamoto 2001";
+    case Condition::MembershipDependent: return "Daafouz & Bernussou 2001, Guerra & Vermeiren 2004; Tuan et al. 2001";
+  }
+  return "";
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+
+MatrixXd BlendedLoop::G(int i, int j) const {
+  return A[static_cast<std::size_t>(i)] - B[static_cast<std::size_t>(i)] * K[static_cast<std::size_t>(j)];
+}
+
+MatrixXd BlendedLoop::blend(const VectorXd& mu) const {
+  MatrixXd S = MatrixXd::Zero(states(), states());
+  for (int i = 0; i < regions(); ++i)
+    for (int j = 0; j < regions(); ++j)
+      if (mu[i] * mu[j] != 0.0) S += mu[i] * mu[j] * G(i, j);
+  return S;
+}
+
+void validate(const BlendedLoop& loop) {
+  const int r = loop.regions();
+  if (r < 1) throw TuningError("blended loop: no regions");
+  if (static_cast<int>(loop.B.size()) != r || static_cast<int>(loop.K.size()) != r)
+    throw TuningError("blended loop: A, B and K must have one matrix per region");
+  if (loop.two_premise_product && r != 4) throw TuningError("blended loop: the two-premise product set has 4 regions");
+  const int n = loop.states();
+  if (n < 1) throw TuningError("blended loop: empty state");
+  for (int i = 0; i < r; ++i) {
+    const auto& A = loop.A[static_cast<std::size_t>(i)];
+    const auto& B = loop.B[static_cast<std::size_t>(i)];
+    const auto& K = loop.K[static_cast<std::size_t>(i)];
+    const std::string w = "blended loop, region " + std::to_string(i + 1) + ": ";
+    if (A.rows() != n || A.cols() != n) throw TuningError(w + "A is not " + std::to_string(n) + "x" + std::to_string(n));
+    if (B.rows() != n || B.cols() < 1) throw TuningError(w + "B must have " + std::to_string(n) + " rows");
+    if (K.rows() != B.cols() || K.cols() != n) throw TuningError(w + "K must be n_in x n");
+    if (B.cols() != loop.B[0].cols()) throw TuningError(w + "every B must have the same number of inputs");
+    if (!A.allFinite() || !B.allFinite() || !K.allFinite()) throw TuningError(w + "non-finite entries");
+  }
+}
+
+BlendedLoop blended_loop(const control::SystemConfig& cfg, const control::TuningSet& tuning) {
+  BlendedLoop loop;
+  loop.two_premise_product = true;
+  for (int j = 0; j < control::kRegions; ++j) {
+    const control::RegionTuning& t = tuning.regions[static_cast<std::size_t>(j)];
+    const std::string w = "tuning region " + std::to_string(j + 1) + ": ";
+    if (t.region != j + 1) throw TuningError(w + "has region number " + std::to_string(t.region));
+    try {
+      const control::LocalMpcProblem prob = control::make_local_problem(cfg, t);
+      const control::AugmentedModel a = control::augment(prob.model);
+      const control::PredictionMatrices p = control::prediction_matrices(a, t.np, t.nc);
+      // The QP weighs the outputs by output_weight: its unconstrained gain is that of lambda / q.
+      const auto g = control::unconstrained_gains(a, p, t.lambda / cfg.output_weight);
+      loop.A.push_back(a.A);
+      loop.B.push_back(a.B);
+      loop.K.push_back(g.K_mpc);
+    } catch (const TuningError&) {
+      throw;
+    } catch (const std::exception& e) {
+      throw TuningError(w + e.what());
+    }
+  }
+  validate(loop);
+  return loop;
+}
+
+VectorXd product_memberships(double a, double b) {
+  VectorXd mu(4);
+  mu << a * b, a * (1 - b), (1 - a) * b, (1 - a) * (1 - b);
+  return mu;
+}
+
+const char* to_string(Condition c) {
+  switch (c) {
+    case Condition::QuadraticPairs: return "quadratic, all pairs";
+    case Condition::QuadraticTanakaWang: return "quadratic, Tanaka-Wang relaxation";
+    case Condition::QuadraticTuan: return "quadratic, Tuan relaxation";
+    case Condition::MembershipDependent: return "membership-dependent (poly-quadratic)";
+  }
+  return "unknown";
+}
+
+const char* key_of(Condition c) {
+  switch (c) {
+    case Condition::QuadraticPairs: return "quadratic_pairs";
+    case Condition::QuadraticTanakaWang: return "quadratic_tanaka_wang";
+    case Condition::QuadraticTuan: return "quadratic_tuan";
+    case Condition::MembershipDependent: return "membership_dependent";
+  }
+  return "unknown";
+}
+
+void validate(const CertifySettings& s) {
+  if (!(s.alpha_tolerance > 0 && s.alpha_tolerance < 1)) throw TuningError("certify: alpha_tolerance must be in (0, 1)");
+  if (!(s.margin > 0 && s.margin < 1e-2)) throw TuningError("certify: margin must be in (0, 1e-2)");
+  if (s.simplex_grid < 1) throw TuningError("certify: simplex_grid must be >= 1");
+  if (s.frozen_grid < 2) throw TuningError("certify: frozen_grid must be >= 2");
+  if (s.periodic_grid < 2) throw TuningError("certify: periodic_grid must be >= 2");
+  if (s.periodic_length < 1 || s.periodic_length > 8) throw TuningError("certify: periodic_length must be in [1, 8]");
+  if (s.conditions.empty()) throw TuningError("certify: no condition to try");
+  for (std::size_t i = 0; i < s.conditions.size(); ++i)
+    for (std::size_t j = 0; j < i; ++j)
+      if (s.conditions[i] == s.conditions[j]) throw TuningError("certify: a condition is listed twice");
+}
+
+VectorXd balancing_scaling(const BlendedLoop& loop) {
+  const int n = loop.states();
+  MatrixXd M = MatrixXd::Zero(n, n);
+  for (int i = 0; i < loop.regions(); ++i)
+    for (int j = 0; j < loop.regions(); ++j) M += loop.G(i, j).cwiseAbs();
+  VectorXd d = VectorXd::Ones(n);
+  // Parlett & Reinsch (1969): scale state k by a power of 2 until its off-diagonal row and column
+  // sums are within a factor 2 (exact in floating point, so D costs no round-off).
+  for (int sweep = 0; sweep < 100; ++sweep) {
+    bool changed = false;
+    for (int k = 0; k < n; ++k) {
+      double c = 0, r = 0;
+      for (int q = 0; q < n; ++q)
+        if (q != k) {
+          c += M(q, k);
+          r += M(k, q);
+        }
+      if (c == 0 || r == 0) continue;
+      const double s0 = c + r;
+      double f = 1, cf2 = c;  // cf2 = c f^2: the column sum after scaling, times f
+      while (cf2 < r / 2) {
+        f *= 2;
+        cf2 *= 4;
+      }
+      while (cf2 >= r * 2) {
+        f /= 2;
+        cf2 /= 4;
+      }
+      if (!((cf2 + r) / f < 0.95 * s0)) f = 1;  // not worth it
+      if (f != 1) {
+        M.col(k) *= f;  // G_z = D^-1 G D: column k times d_k, row k over d_k
+        M.row(k) /= f;
+        d[k] *= f;
+        changed = true;
+      }
+    }
+    if (!changed) break;
+  }
+  return d;
+}
+
+CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
+                      const std::function<void(const CertifyProgress&)>& progress) {
+  const auto t0 = Clock::now();
+  validate(loop);
+  validate(s);
+  const int r = loop.regions(), n = loop.states();
+  CertifyResult res;
+
+  // Necessary bounds, from the spectra alone.
+  for (int i = 0; i < r; ++i)
+    for (int j = 0; j < r; ++j) {
+      const double rho = spectral_radius(loop.G(i, j));
+      if (i == j) res.max_rho_local = std::max(res.max_rho_local, rho);
+      if (rho > res.max_rho_pairs) {
+        res.max_rho_pairs = rho;
+        res.worst_pair_i = i;
+        res.worst_pair_j = j;
+      }
+    }
+  double rho_tw = res.max_rho_local;
+  for (int i = 0; i < r; ++i)
+    for (int j = i + 1; j < r; ++j) rho_tw = std::max(rho_tw, spectral_radius(0.5 * (loop.G(i, j) + loop.G(j, i))));
+  for (const VectorXd& mu : simplex_grid(r, s.simplex_grid))
+    res.max_rho_frozen = std::max(res.max_rho_frozen, spectral_radius(loop.blend(mu)));
+
+  // Scaled pairs G_z = D^-1 G D.
+  res.scaling = s.scale_states ? balancing_scaling(loop) : VectorXd::Ones(n);
+  std::vector<std::vector<MatrixXd>> Gz(static_cast<std::size_t>(r));
+  for (int i = 0; i < r; ++i)
+    for (int j = 0; j < r; ++j)
+      Gz[static_cast<std::size_t>(i)].push_back(res.scaling.cwiseInverse().asDiagonal() * loop.G(i, j) *
+                                                res.scaling.asDiagonal());
+
+  for (Condition c : s.conditions) {
+    if (r == 1 && c != Condition::QuadraticPairs) continue;  // one region: the relaxations say nothing more
+    const auto tc = Clock::now();
+    ConditionResult cr;
+    cr.condition = c;
+    switch (c) {
+      case Condition::QuadraticPairs: cr.alpha_lower_bound = res.max_rho_pairs; break;
+      case Condition::QuadraticTanakaWang: cr.alpha_lower_bound = rho_tw; break;
+      default: cr.alpha_lower_bound = res.max_rho_frozen; break;
+    }
+    auto report = [&](double alpha, bool ok, double lo, double hi) {
+      if (progress) progress({c, cr.solves, alpha, ok, lo, hi, seconds_since(t0)});
+    };
+    Outcome one = solve_and_verify(c, Gz, 1.0, s, &cr.blocks, &cr.variables);
+    ++cr.solves;
+    cr.iterations += one.sol.iterations;
+    cr.stop_reason = one.sol.stop_reason;
+    cr.solution_type = one.sol.solution_type;
+    cr.relative_gap = one.sol.relative_gap;
+    cr.margin_t = one.sol.dual_objective;
+    cr.lmi_min_eigenvalue = std::min(one.min_normalised, one.min_p);
+    cr.holds = one.verified;
+    report(1.0, one.verified, std::min(cr.alpha_lower_bound, 1.0), 1.0);
+    if (cr.holds) {
+      cr.P = unscale(one.P, res.scaling);
+      cr.cond_p = max_cond(cr.P);
+      cr.sampled_contraction = sampled_contraction(loop, cr.P, s.simplex_grid);
+      if (!(cr.sampled_contraction < 1.0)) {
+        // The LMIs verified but their consequence does not: a defect, never a certificate.
+        cr.holds = false;
+        cr.note = fmt("LMIs verified but the sampled check failed (contraction %.6g): not accepted",
+                      cr.sampled_contraction);
+      }
+    } else {
+      cr.note = cr.alpha_lower_bound >= 1.0
+                    ? fmt("cannot hold: a matrix it bounds has spectral radius %.6f >= 1", cr.alpha_lower_bound)
+                    : fmt("infeasible at decay rate 1 (margin t = %.3g, smallest normalised eigenvalue %.3g; "
+                          "DSDP: %s)",
+                          cr.margin_t, cr.lmi_min_eigenvalue, cr.stop_reason.c_str());
+    }
+    if (cr.holds) {
+      double lo = cr.alpha_lower_bound, hi = 1.0;
+      std::vector<MatrixXd> best = one.P;
+      if (s.bisect) {
+        while (hi - lo > s.alpha_tolerance) {
+          const double mid = 0.5 * (lo + hi);
+          int b = 0, v = 0;
+          Outcome o = solve_and_verify(c, Gz, mid, s, &b, &v);
+          ++cr.solves;
+          cr.iterations += o.sol.iterations;
+          if (o.verified) {
+            hi = mid;
+            best = o.P;
+          } else {
+            lo = mid;
+          }
+          report(mid, o.verified, lo, hi);
+        }
+      }
+      cr.alpha = hi;
+      cr.P_alpha = unscale(best, res.scaling);
+      cr.cond_p_alpha = max_cond(cr.P_alpha);
+    }
+    cr.seconds = seconds_since(tc);
+    res.conditions.push_back(cr);
+    if (cr.holds) {
+      if (res.held < 0) res.held = static_cast<int>(res.conditions.size()) - 1;
+      res.alpha = std::isnan(res.alpha) ? cr.alpha : std::min(res.alpha, cr.alpha);
+      if (s.stop_at_first) break;
+    }
+  }
+  res.certified = res.held >= 0;
+  if (res.certified) {
+    const auto& h = res.conditions[static_cast<std::size_t>(res.held)];
+    res.verdict = fmt("certified by %s (%s): V(k+1) <= a^2 V(k), decay rate a = %.5f, cond(P) = %.3g",
+                      to_string(h.condition), reference_of(h.condition), h.alpha, h.cond_p);
+    const ConditionResult* best = &h;
+    for (const auto& c : res.conditions)
+      if (c.holds && c.alpha < best->alpha) best = &c;
+    if (best != &h) res.verdict += fmt("; best decay rate %.5f (%s)", best->alpha, to_string(best->condition));
+  } else {
+    res.counterexample = search_counterexample(loop, s);
+    if (res.counterexample.found)
+      res.verdict = fmt("not certified: counterexample, the linear blended loop grows by a factor %.6f per sample "
+                        "along a periodic membership sequence of length %d",
+                        res.counterexample.growth_rate, static_cast<int>(res.counterexample.period.size()));
+    else
+      res.verdict = "not certified (the conditions are only sufficient)";
+  }
+  res.seconds = seconds_since(t0);
+  return res;
+}
+
+std::string certificate_text(const CertifyResult& r) {
+  std::string o;
+  o += "Stability certificate of the blended loop x+ = sum_i sum_j mu_i mu_j (A_i - B_i K_j) x\n";
+  o += fmt("  spectral radius: local loops max_j rho(G_jj) = %.6f, pairs max_ij rho(G_ij) = %.6f (i=%d, j=%d),\n"
+           "  constant blends max rho(G(mu)) on the simplex grid = %.6f\n",
+           r.max_rho_local, r.max_rho_pairs, r.worst_pair_i + 1, r.worst_pair_j + 1, r.max_rho_frozen);
+  o += "  state scaling x = D z, D = [";
+  for (Eigen::Index k = 0; k < r.scaling.size(); ++k) o += fmt(k ? " %g" : "%g", r.scaling[k]);
+  o += "]\n";
+  o += "  condition                                  holds  a lower bound  decay rate a  cond(P)     DSDP at a=1"
+       "                 gap      solves  time\n";
+  for (const auto& c : r.conditions) {
+    o += fmt("  %-42s %-5s  %.6f       %-12s  %-10s  %-26s  %.1e  %6d  %.2f s\n", to_string(c.condition),
+             c.holds ? "yes" : "no", c.alpha_lower_bound, c.holds ? fmt("%.5f", c.alpha).c_str() : "-",
+             c.holds ? fmt("%.3g", c.cond_p).c_str() : "-", c.stop_reason.c_str(), c.relative_gap, c.solves,
+             c.seconds);
+    if (!c.note.empty()) o += "      " + c.note + "\n";
+    if (c.holds)
+      o += fmt("      verified: smallest normalised LMI eigenvalue %.3g; sampled contraction of sqrt(V) %.6f; "
+               "cond(P) at the best a %.3g\n",
+               c.lmi_min_eigenvalue, c.sampled_contraction, c.cond_p_alpha);
+  }
+  if (!r.certified) {
+    const auto& ce = r.counterexample;
+    if (ce.found) {
+      o += fmt("  counterexample: growth factor %.6f per sample, period %d, repeated:\n", ce.growth_rate,
+               static_cast<int>(ce.period.size()));
+      for (std::size_t k = 0; k < ce.period.size(); ++k) {
+        o += fmt("    mu(%d) = [", static_cast<int>(k));
+        for (Eigen::Index i = 0; i < ce.period[k].size(); ++i) o += fmt(i ? " %.4f" : "%.4f", ce.period[k][i]);
+        o += "]";
+        if (!std::isnan(ce.premise_weights[k][0]))
+          o += fmt("  (lower-vertex weights of theta1, theta2: %.3f, %.3f)", ce.premise_weights[k][0],
+                   ce.premise_weights[k][1]);
+        o += "\n";
+      }
+    } else {
+      o += fmt("  no growing membership sequence found (%ld searched, largest growth factor %.6f per sample)\n",
+               ce.sequences, ce.best_rate);
+    }
+  }
+  o += fmt("verdict: %s\n", r.verdict.c_str());
+  o += fmt("time: %.2f s\n", r.seconds);
+  return o;
+}
+
+}  // namespace tsmpc::tuning
