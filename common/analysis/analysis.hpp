@@ -128,6 +128,14 @@ struct RunReport {
   std::string sdi_note;  ///< why SDI is unavailable, or how it was computed
   double sdi = 0;        ///< NaN when unavailable
 
+  /// Stability certificate of the blended loop (tuning/certify.hpp) for the same tunings as SDI:
+  /// the most conservative LMI condition that holds at decay rate 1, or a growing membership
+  /// sequence, or "not certified (the conditions are only sufficient)". No decay-rate bisection
+  /// here (tsmpc-tune certify gives it).
+  bool certificate_available = false;
+  bool certified = false;
+  std::string certificate;  ///< the verdict, or why it is unavailable
+
   std::array<RegionHealth, kRegions> regions;
   std::int64_t degraded_steps = 0;   ///< command rows with degraded = 1
   std::int64_t outside_steps = 0;    ///< membership rows with outside = 1

@@ -8,6 +8,7 @@
 #include "analysis/analysis.hpp"
 #include "control/prediction.hpp"
 #include "qp/dense_qp.hpp"
+#include "tuning/certify.hpp"
 
 namespace tsmpc::analysis {
 
@@ -194,10 +195,12 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
   rho.fill(kNaN);
   if (!cfg) {
     rep.sdi_note = "SDI unavailable: " + cfg_why;
+    rep.certificate = "certificate unavailable: " + cfg_why;
   } else {
     std::string why;
     bool ok = true;
     std::vector<std::string> from_config;
+    control::TuningSet used;  // what SDI is computed from, for the certificate
     for (int j = 0; j < kRegions && ok; ++j) {
       // The controller that answered last in this region; else the strongest, latest config row.
       const recording::ControllerConfigRow* pick = nullptr;
@@ -221,6 +224,7 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
         ok = false;
         break;
       }
+      used.regions[j] = *t;
       try {
         rho[j] = closed_loop_spectral_radius(*cfg, *t);
       } catch (const std::exception& e) {
@@ -239,6 +243,22 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
       }
     } else {
       rep.sdi_note = "SDI unavailable: " + why;
+    }
+    if (ok) {
+      try {
+        tuning::CertifySettings cs;
+        cs.bisect = false;
+        cs.stop_at_first = true;
+        cs.counterexample_first = true;
+        const tuning::CertifyResult c = tuning::certify(tuning::blended_loop(*cfg, used), cs);
+        rep.certificate_available = true;
+        rep.certified = c.certified;
+        rep.certificate = c.verdict;
+      } catch (const std::exception& e) {
+        rep.certificate = std::string("certificate unavailable: ") + e.what();
+      }
+    } else {
+      rep.certificate = "certificate unavailable: " + why;
     }
   }
   if (!rep.sdi_available) rep.sdi = kNaN;

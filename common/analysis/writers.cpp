@@ -128,6 +128,8 @@ void write_markdown(std::ostream& out, const RunReport& r) {
         << md_num(c.ov) << " | " << md_num(c.se) << " | " << md_num(c.sdi) << " | " << md_num(c.varu) << " | "
         << md_num(c.cse) << " | " << md_num(c.cee) << " | " << md_cell(c.note) << " |\n";
   out << "\n" << r.sdi_note << ".\n\n";
+  out << "Blended-loop stability certificate (unconstrained region, `tsmpc-tune certify` for the decay rate): "
+      << r.certificate << ".\n\n";
   out << "## Loop health\n\n"
       << "| region | controllers | solves | median [us] | p99 [us] | max [us] | not solved | statuses | rho |\n"
       << "|---|---|---:|---:|---:|---:|---:|---|---:|\n";
@@ -253,6 +255,7 @@ void write_json(const std::filesystem::path& file, const RunReport& r) {
   j["steps"] = r.steps;
   j["Ts"] = r.Ts;
   j["sdi"] = {{"available", r.sdi_available}, {"value", jnum(r.sdi)}, {"note", r.sdi_note}};
+  j["certificate"] = {{"available", r.certificate_available}, {"certified", r.certified}, {"verdict", r.certificate}};
   for (const auto& c : r.channels)
     j["channels"].push_back({{"output", c.output}, {"input", c.input}, {"y0", c.y0},   {"r", c.r},
                              {"RT", jnum(c.rt)},   {"ST", jnum(c.st)},   {"OV", jnum(c.ov)},

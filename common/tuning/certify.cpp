@@ -520,7 +520,13 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
       Gz[static_cast<std::size_t>(i)].push_back(res.scaling.cwiseInverse().asDiagonal() * loop.G(i, j) *
                                                 res.scaling.asDiagonal());
 
+  bool searched = false;
+  if (s.counterexample_first) {
+    res.counterexample = search_counterexample(loop, s);
+    searched = true;
+  }
   for (Condition c : s.conditions) {
+    if (res.counterexample.found) break;  // no condition can hold along a growing sequence
     if (r == 1 && c != Condition::QuadraticPairs) continue;  // one region: the relaxations say nothing more
     const auto tc = Clock::now();
     ConditionResult cr;
@@ -601,7 +607,7 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
       if (c.holds && c.alpha < best->alpha) best = &c;
     if (best != &h) res.verdict += fmt("; best decay rate %.5f (%s)", best->alpha, to_string(best->condition));
   } else {
-    res.counterexample = search_counterexample(loop, s);
+    if (!searched) res.counterexample = search_counterexample(loop, s);
     if (res.counterexample.found)
       res.verdict = fmt("not certified: counterexample, the linear blended loop grows by a factor %.6f per sample "
                         "along a periodic membership sequence of length %d",
@@ -623,12 +629,12 @@ std::string certificate_text(const CertifyResult& r) {
   for (Eigen::Index k = 0; k < r.scaling.size(); ++k) o += fmt(k ? " %g" : "%g", r.scaling[k]);
   o += "]\n";
   o += "  condition                                  holds  a lower bound  decay rate a  cond(P)     DSDP at a=1"
-       "                 gap      solves  time\n";
+       "                 gap      solves  its   time\n";
   for (const auto& c : r.conditions) {
-    o += fmt("  %-42s %-5s  %.6f       %-12s  %-10s  %-26s  %.1e  %6d  %.2f s\n", to_string(c.condition),
+    o += fmt("  %-42s %-5s  %.6f       %-12s  %-10s  %-26s  %.1e  %6d  %4d  %.2f s\n", to_string(c.condition),
              c.holds ? "yes" : "no", c.alpha_lower_bound, c.holds ? fmt("%.5f", c.alpha).c_str() : "-",
              c.holds ? fmt("%.3g", c.cond_p).c_str() : "-", c.stop_reason.c_str(), c.relative_gap, c.solves,
-             c.seconds);
+             c.iterations, c.seconds);
     if (!c.note.empty()) o += "      " + c.note + "\n";
     if (c.holds)
       o += fmt("      verified: smallest normalised LMI eigenvalue %.3g; sampled contraction of sqrt(V) %.6f; "
@@ -649,6 +655,7 @@ std::string certificate_text(const CertifyResult& r) {
                    ce.premise_weights[k][1]);
         o += "\n";
       }
+      if (r.conditions.empty()) o += "  (the LMIs were not solved: no condition can hold along this sequence)\n";
     } else {
       o += fmt("  no growing membership sequence found (%ld searched, largest growth factor %.6f per sample)\n",
                ce.sequences, ce.best_rate);

@@ -84,6 +84,9 @@ struct CertifySettings {
   bool scale_states = true;   ///< diagonal similarity x = D z balancing sum_ij |G_ij| (powers of 2)
   bool bisect = true;         ///< false: only the test at a = 1 (no best decay rate)
   bool stop_at_first = false; ///< stop after the first (most conservative) condition that holds
+  /// Search the counterexample before the LMIs and skip them when one exists (no condition can
+  /// hold then: each covers every membership sequence). Faster; the LMIs' status is not reported.
+  bool counterexample_first = false;
   /// The conditions tried, in this order (default: all four, most conservative first).
   std::vector<Condition> conditions{kConditions.begin(), kConditions.end()};
   int simplex_grid = 8;       ///< frozen-membership bound: simplex points with coordinates k / simplex_grid
@@ -147,7 +150,7 @@ struct CertifyResult {
   int worst_pair_i = 0, worst_pair_j = 0;  ///< 0-based, where max_rho_pairs is attained
   double max_rho_frozen = 0;  ///< max rho(G(mu)) over the simplex grid
   Eigen::VectorXd scaling;    ///< D of x = D z (ones when scaling is off)
-  Counterexample counterexample;  ///< searched only when not certified
+  Counterexample counterexample;  ///< searched when not certified (or first, counterexample_first)
   std::string verdict;        ///< one line, e.g. "certified: quadratic, Tuan et al. 2001; decay rate 0.97"
   double seconds = 0;
 };

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "analysis/analysis.hpp"
+#include "tuning/certify.hpp"
 
 namespace fs = std::filesystem;
 namespace an = tsmpc::analysis;
@@ -192,6 +193,18 @@ TEST(Analysis, ReportIndexesEqualDirectMetrics) {
   an::write_markdown(md, rep);
   for (const char* ch : {"| phi | u1 |", "| theta | u2 |", "| psi | u3 |"}) EXPECT_NE(md.str().find(ch), std::string::npos) << ch;
   EXPECT_EQ(md.str().find("WARNING"), std::string::npos);
+  // The blended-loop certificate next to SDI: the verdict of the library for the same tunings.
+  ASSERT_TRUE(rep.certificate_available) << rep.certificate;
+  {
+    tsmpc::tuning::CertifySettings cs;
+    cs.bisect = false;
+    cs.stop_at_first = true;
+    const auto c = tsmpc::tuning::certify(tsmpc::tuning::blended_loop(run.cfg, run.cfg.tuning), cs);
+    EXPECT_EQ(rep.certified, c.certified);
+    EXPECT_EQ(rep.certificate, c.verdict);
+  }
+  EXPECT_NE(md.str().find("Blended-loop stability certificate"), std::string::npos);
+  EXPECT_NE(md.str().find(rep.certificate), std::string::npos);
   an::write_indexes_csv(tmp.path() / "indexes.csv", rep);
   const auto csv = lines(tmp.path() / "indexes.csv");
   ASSERT_EQ(csv.size(), 4u);
@@ -199,6 +212,8 @@ TEST(Analysis, ReportIndexesEqualDirectMetrics) {
   an::write_json(tmp.path() / "report.json", rep);
   const auto j = nlohmann::json::parse(read_bytes(tmp.path() / "report.json"));
   ASSERT_EQ(j["channels"].size(), 3u);
+  EXPECT_EQ(j["certificate"]["verdict"].get<std::string>(), rep.certificate);
+  EXPECT_EQ(j["certificate"]["certified"].get<bool>(), rep.certified);
   for (int i = 0; i < 3; ++i) {
     const auto& c = rep.channels[i];
     if (std::isfinite(c.rt)) {

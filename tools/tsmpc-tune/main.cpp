@@ -38,6 +38,7 @@ void add_certificate(const tsmpc::control::SystemConfig& cfg, const tsmpc::contr
   try {
     tuning::CertifySettings s;
     s.stop_at_first = true;  // the most conservative condition that holds, with its decay rate
+    s.counterexample_first = true;
     const tuning::CertifyResult c = tuning::certify(tuning::blended_loop(cfg, t), s);
     extra["diagnostics"]["certificate"] = tuning::certificate_yaml(c);
     std::fprintf(stderr, "  blended loop: %s (%.2f s)\n", c.verdict.c_str(), c.seconds);
