@@ -107,6 +107,10 @@ void check_tables(const std::string& doc) {
     EXPECT_EQ(n, 3) << idx << ": one row per output table";
   }
   EXPECT_NE(doc.find("Ratio PSO / analytical"), std::string::npos) << "tuning time ratio";
+  // The blended-loop certificate of each of the three tunings in Table I.
+  const std::regex cert(R"(\n\| \| blended loop \(`tsmpc-tune certify`\) \| (certified: |\*\*not certified\*\*: grows by |not certified \(the conditions are only sufficient\)))");
+  const auto nc = std::distance(std::sregex_iterator(doc.begin(), doc.end(), cert), std::sregex_iterator());
+  EXPECT_EQ(nc, 3) << "one certificate row per tuning in Table I";
 }
 
 void check_links(const std::string& doc, const fs::path& doc_dir) {

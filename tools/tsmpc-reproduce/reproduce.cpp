@@ -28,6 +28,7 @@
 #include "control/prediction.hpp"
 #include "recording/run_db.hpp"
 #include "tuning/analytical.hpp"
+#include "tuning/certify.hpp"
 #include "tuning/pso.hpp"
 #include "tuning/report.hpp"
 
@@ -199,7 +200,22 @@ struct Experiment {
   double run_wall_s = 0;
   analysis::RunReport report;
   tuning::CostBreakdown cost;  ///< PSO's closed-loop cost of this tuning, in-process
+  tuning::CertifyResult certificate;  ///< blended-loop certificate of the tuning (Table I)
 };
+
+/// Table I's cell: the most conservative condition that held and its decay rate, or the growth
+/// of the counterexample, or "not certified (the conditions are only sufficient)".
+std::string certificate_cell(const tuning::CertifyResult& c) {
+  if (c.certified) {
+    const auto& h = c.conditions[static_cast<std::size_t>(c.held)];
+    return std::string("certified: ") + tuning::to_string(h.condition) + ", decay rate " + fmt("%.4f", h.alpha) +
+           ", cond(P) " + fmt("%.3g", h.cond_p);
+  }
+  if (c.counterexample.found)
+    return "**not certified**: grows by " + fmt("%.4f", c.counterexample.growth_rate) +
+           " per sample along a membership period of " + std::to_string(c.counterexample.period.size());
+  return c.verdict;
+}
 
 void run_distributed(const Options& o, const control::SystemConfig& cfg, Experiment& e) {
   for (const char* suffix : {"", "-wal", "-shm", "-journal"}) {
@@ -359,7 +375,9 @@ void write_table1(std::ostream& md, const Inputs& in, const fs::path& doc_dir) {
     for (const auto& r : t.regions) md << " " << lambda_triplet(r.lambda, r.nc - 1) << " |";
     md << "\n| | ρ(A − B K_mpc) |";
     for (const auto& r : t.regions) md << " " << fmt("%.6f", analysis::closed_loop_spectral_radius(*in.cfg, r)) << " |";
-    md << "\n";
+    const auto& c = ex[k].certificate;
+    md << "\n| | blended loop (`tsmpc-tune certify`) | " << certificate_cell(c) << "; max ρ(A_i − B_i K_j) "
+       << fmt("%.4f", c.max_rho_pairs) << " | | | |\n";
   }
   md << "| paper, metaheuristic | Nc / Np | 5 / 29 | 5 / 29 | 5 / 29 | 5 / 29 |\n| | λ |";
   for (const auto& l : kPaperLambdaMeta) md << " " << num(l[0]) << ", " << num(l[1]) << ", " << num(l[2]) << " |";
@@ -370,7 +388,13 @@ void write_table1(std::ostream& md, const Inputs& in, const fs::path& doc_dir) {
     md << (g.region > 1 ? "; " : "") << "OA" << g.region << " Nc " << g.tuning.nc << " (erank "
        << fmt("%.2f", g.nc.h0.erank) << " at Np0 " << g.nc.np0 << ", Nc0 " << g.nc.nc0 << "), Np " << g.tuning.np
        << " (" << g.np.rule << ")";
-  md << ".\n\n";
+  md << ".\n\n"
+     << "The blended-loop row certifies x+ = Σ_i Σ_j μ_i μ_j (A_i − B_i K_j) x, the unconstrained TSMPC loop "
+        "on the blend of the augmented vertex models, for every membership sequence (LMIs solved with DSDP, "
+        "docs/tuning.md section 5): the most conservative condition that holds with its decay rate "
+        "(V(k+1) ≤ a² V(k)), or a periodic membership sequence along which that linear loop grows. It does "
+        "not cover the input and rate bounds (active in these runs) nor the nonlinear plant outside its T-S "
+        "sector.\n\n";
 }
 
 struct DirectionCount {
@@ -712,6 +736,12 @@ int run(const Options& o_in) {
     for (auto& e : ex) {
       write_system_file(o, cfg, e.tuning, e.system_file);
       e.cost = tuning::closed_loop_cost(cfg, e.tuning, ps.cost);
+      tuning::CertifySettings cs;
+      cs.stop_at_first = true;
+      cs.counterexample_first = true;
+      e.certificate = tuning::certify(tuning::blended_loop(cfg, e.tuning), cs);
+      info(o, "certificate of " + e.label + ": " + e.certificate.verdict + " (" + fmt("%.2f", e.certificate.seconds) +
+                  " s)");
     }
 
     // ---- 2. run on the distributed system, analyse ---------------------------------------------
