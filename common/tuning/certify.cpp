@@ -600,8 +600,10 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
   res.certified = res.held >= 0;
   if (res.certified) {
     const auto& h = res.conditions[static_cast<std::size_t>(res.held)];
-    res.verdict = fmt("certified by %s (%s): V(k+1) <= a^2 V(k), decay rate a = %.5f, cond(P) = %.3g",
-                      to_string(h.condition), reference_of(h.condition), h.alpha, h.cond_p);
+    res.verdict = s.bisect ? fmt("certified by %s (%s): V(k+1) <= a^2 V(k), decay rate a = %.5f, cond(P) = %.3g",
+                                 to_string(h.condition), reference_of(h.condition), h.alpha, h.cond_p)
+                           : fmt("certified by %s (%s): V(k+1) < V(k), cond(P) = %.3g (decay rate not bisected)",
+                                 to_string(h.condition), reference_of(h.condition), h.cond_p);
     const ConditionResult* best = &h;
     for (const auto& c : res.conditions)
       if (c.holds && c.alpha < best->alpha) best = &c;

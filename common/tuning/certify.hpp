@@ -107,7 +107,8 @@ struct ConditionResult {
   /// (pairs: G_ij; Tanaka-Wang: G_ii, (G_ij + G_ji)/2; Tuan and membership-dependent: G(mu) on
   /// the simplex grid, which they bound for every constant mu).
   double alpha_lower_bound = 0;
-  double alpha = std::numeric_limits<double>::quiet_NaN();  ///< best verified decay rate (NaN if not held)
+  /// Best verified decay rate (NaN if not held; 1 when held without bisection).
+  double alpha = std::numeric_limits<double>::quiet_NaN();
   double cond_p = std::numeric_limits<double>::quiet_NaN();  ///< max_k cond(P_k) at a = 1, original coordinates
   double cond_p_alpha = std::numeric_limits<double>::quiet_NaN();  ///< the same at the best a
   /// At a = 1: min over the LMI matrices of lambda_min / max(1, ||.||_2) (holds needs > margin).

@@ -272,6 +272,23 @@ TEST(Certify, ReproducesTheSpectralRadiiOfTheIssue) {
   EXPECT_NE(r.conditions[0].note.find("cannot hold"), std::string::npos);
 }
 
+TEST(Certify, ReferenceIsACommonEquilibriumSoTheErrorFollowsTheBlendedLoop) {
+  // Du_j = K_y,j y_des - K_j x: x* = [0; y_des] is a fixed point of every pair with its reference
+  // term, so e = x - x* obeys e+ = G(mu) e for any memberships and a constant y_des (docs/tuning.md).
+  const auto cfg = default_config();
+  const auto& t = analytical_tuning();
+  VectorXd xs = VectorXd::Zero(9);
+  xs.tail(3) << 0.6, 0.5, 1.0;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j) {
+      const auto ai = tuning::region_model(cfg, i + 1), aj = tuning::region_model(cfg, j + 1);
+      const auto& r = t.regions[static_cast<std::size_t>(j)];
+      const auto g = control::unconstrained_gains(aj, control::prediction_matrices(aj, r.np, r.nc), r.lambda);
+      const VectorXd next = (ai.A - ai.B * g.K_mpc) * xs + ai.B * g.K_y * xs.tail(3);
+      EXPECT_LT((next - xs).norm(), 1e-9 * xs.norm()) << i << j;
+    }
+}
+
 TEST(Certify, AnalyticalTuningCertificateSurvivesRandomAndAdversarialMemberships) {
   const auto& r = analytical_quadratic();
   ASSERT_TRUE(r.certified) << r.verdict;
