@@ -435,6 +435,8 @@ TEST(Analysis, SdiUnavailableWhenTheConfigCannotBeParsed) {
   EXPECT_FALSE(rep.sdi_available);
   EXPECT_TRUE(std::isnan(rep.sdi));
   EXPECT_NE(rep.sdi_note.find("SDI unavailable"), std::string::npos);
+  EXPECT_FALSE(rep.certificate_available);
+  EXPECT_EQ(rep.certificate.rfind("certificate unavailable: ", 0), 0u) << rep.certificate;
   EXPECT_TRUE(std::isfinite(rep.channels[0].ov));  // the other indexes are still computed
 }
 

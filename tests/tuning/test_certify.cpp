@@ -255,6 +255,41 @@ TEST(Certify, MembershipDependentIsNoMoreConservativeThanTuanOnScalarLoops) {
   EXPECT_EQ(r.conditions[1].P.size(), 2u);
 }
 
+TEST(Certify, ProductMembershipsAreTheControllersMemberships) {
+  // The counterexample search stays in the set the estimator can produce: control::memberships
+  // of a state with premises (phi_dot, psi_dot), F0 = (hi - theta) / (hi - lo).
+  const auto cfg = default_config();
+  std::mt19937_64 g(9);
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  for (int k = 0; k < 50; ++k) {
+    control::Vec6 x = control::Vec6::Zero();
+    x[1] = U(g);  // phi_dot = theta1
+    x[5] = U(g);  // psi_dot = theta2
+    const auto m = control::memberships(cfg.premises, x);
+    const double a = (cfg.premises.hi[0] - x[1]) / (cfg.premises.hi[0] - cfg.premises.lo[0]);
+    const double b = (cfg.premises.hi[1] - x[5]) / (cfg.premises.hi[1] - cfg.premises.lo[1]);
+    const VectorXd mu = tuning::product_memberships(a, b);
+    for (int i = 0; i < 4; ++i) EXPECT_NEAR(mu[i], m.mu[static_cast<std::size_t>(i)], 1e-12);
+  }
+}
+
+TEST(Certify, GainsUseTheQpOutputWeight) {
+  // The QP minimises q |Y - R|^2 + dU' Rbar dU: its unconstrained first move is the first rows of
+  // (q Phi'Phi + Rbar)^-1 q Phi'F, written here without dividing lambda by q.
+  auto cfg = default_config();
+  cfg.output_weight = 3.0;
+  const auto& t = analytical_tuning();
+  const auto loop = tuning::blended_loop(cfg, t);
+  for (int j = 0; j < 4; ++j) {
+    const auto a = tuning::region_model(cfg, j + 1);
+    const auto& r = t.regions[static_cast<std::size_t>(j)];
+    const auto p = control::prediction_matrices(a, r.np, r.nc);
+    const MatrixXd H = 3.0 * p.Phi.transpose() * p.Phi + MatrixXd(r.lambda.asDiagonal());
+    const MatrixXd K = H.ldlt().solve(3.0 * p.Phi.transpose() * p.F).topRows(3);
+    EXPECT_LT((loop.K[static_cast<std::size_t>(j)] - K).norm(), 1e-9 * K.norm()) << j;
+  }
+}
+
 // ---------------------------------------------------------------- the vehicle
 TEST(Certify, ReproducesTheSpectralRadiiOfTheIssue) {
   const auto cfg = default_config();
