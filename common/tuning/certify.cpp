@@ -328,7 +328,57 @@ Counterexample search_counterexample(const BlendedLoop& loop, const CertifySetti
     }
   };
   rec(MatrixXd::Identity(loop.states(), loop.states()));
+  ce.longest = std::max(1, s.periodic_length);
   // A growth rate within round-off of 1 is no counterexample.
+  ce.found = ce.best_rate > 1.0 + 1e-9;
+  if (ce.found) ce.growth_rate = ce.best_rate;
+  return ce;
+}
+
+/// Periodic sequences on an na x nb grid of the product memberships, moving at most one cell per
+/// premise per sample (the closing step too); each cycle is counted once (it starts at its
+/// smallest grid index).
+Counterexample rate_limited_search(const BlendedLoop& loop, int na, int nb, int length) {
+  Counterexample ce;
+  std::vector<MatrixXd> G;
+  std::vector<std::array<int, 2>> cell;
+  for (int p = 0; p < na; ++p)
+    for (int q = 0; q < nb; ++q) {
+      G.push_back(loop.blend(product_memberships(static_cast<double>(p) / (na - 1), static_cast<double>(q) / (nb - 1))));
+      cell.push_back({p, q});
+    }
+  auto near = [&](int u, int v) {
+    return std::abs(cell[static_cast<std::size_t>(u)][0] - cell[static_cast<std::size_t>(v)][0]) <= 1 &&
+           std::abs(cell[static_cast<std::size_t>(u)][1] - cell[static_cast<std::size_t>(v)][1]) <= 1;
+  };
+  std::vector<int> seq;
+  std::function<void(const MatrixXd&)> rec = [&](const MatrixXd& prod) {
+    const int L = static_cast<int>(seq.size());
+    if (L >= 1 && near(seq.front(), seq.back())) {
+      ++ce.sequences;
+      const double rate = std::pow(spectral_radius(prod), 1.0 / L);
+      if (rate > ce.best_rate * (1 + 1e-12)) {
+        ce.best_rate = rate;
+        ce.period.clear();
+        ce.premise_weights.clear();
+        for (int q : seq) {
+          const auto& c = cell[static_cast<std::size_t>(q)];
+          const double a = static_cast<double>(c[0]) / (na - 1), b = static_cast<double>(c[1]) / (nb - 1);
+          ce.period.push_back(product_memberships(a, b));
+          ce.premise_weights.push_back({a, b});
+        }
+      }
+    }
+    if (L == length) return;
+    for (int k = 0; k < static_cast<int>(G.size()); ++k) {
+      if (L > 0 && (k < seq.front() || !near(k, seq.back()))) continue;
+      seq.push_back(k);
+      rec(G[static_cast<std::size_t>(k)] * prod);
+      seq.pop_back();
+    }
+  };
+  rec(MatrixXd::Identity(loop.states(), loop.states()));
+  ce.longest = length;
   ce.found = ce.best_rate > 1.0 + 1e-9;
   if (ce.found) ce.growth_rate = ce.best_rate;
   return ce;
@@ -441,6 +491,12 @@ void validate(const CertifySettings& s) {
   if (s.periodic_grid < 2) throw TuningError("certify: periodic_grid must be >= 2");
   if (s.periodic_length < 1 || s.periodic_length > 8) throw TuningError("certify: periodic_length must be in [1, 8]");
   if (s.conditions.empty()) throw TuningError("certify: no condition to try");
+  for (double w : s.max_weight_step)
+    if (!(w >= 0 && w <= 1)) throw TuningError("certify: max_weight_step must be in [0, 1] (0 = off)");
+  if ((s.max_weight_step[0] > 0) != (s.max_weight_step[1] > 0))
+    throw TuningError("certify: max_weight_step needs both premises (or neither)");
+  if (s.rate_limited_length < 1 || s.rate_limited_length > 8)
+    throw TuningError("certify: rate_limited_length must be in [1, 8]");
   for (std::size_t i = 0; i < s.conditions.size(); ++i)
     for (std::size_t j = 0; j < i; ++j)
       if (s.conditions[i] == s.conditions[j]) throw TuningError("certify: a condition is listed twice");
@@ -610,6 +666,13 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
     if (best != &h) res.verdict += fmt("; best decay rate %.5f (%s)", best->alpha, to_string(best->condition));
   } else {
     if (!searched) res.counterexample = search_counterexample(loop, s);
+    const auto& w = s.max_weight_step;
+    if (w[0] > 0 && w[1] > 0 && loop.two_premise_product) {
+      const int na = static_cast<int>(std::ceil(1.0 / w[0] - 1e-12)) + 1;
+      const int nb = static_cast<int>(std::ceil(1.0 / w[1] - 1e-12)) + 1;
+      res.rate_limited = rate_limited_search(loop, na, nb, s.rate_limited_length);
+      res.rate_limited_searched = true;
+    }
     if (res.counterexample.found)
       res.verdict = fmt("not certified: counterexample, the linear blended loop grows by a factor %.6f per sample "
                         "along a periodic membership sequence of length %d",
@@ -662,6 +725,14 @@ std::string certificate_text(const CertifyResult& r) {
       o += fmt("  no growing membership sequence found (%ld searched, largest growth factor %.6f per sample)\n",
                ce.sequences, ce.best_rate);
     }
+  }
+  if (r.rate_limited_searched) {
+    const auto& rl = r.rate_limited;
+    o += fmt("  rate-limited search (lower-vertex weights a, b change by at most one grid cell per sample, "
+             "periods <= %d, %ld sequences): largest growth factor %.6f per sample%s\n",
+             rl.longest, rl.sequences, rl.best_rate, rl.found ? " (grows)" : " (no growing sequence found)");
+    for (std::size_t k = 0; k < rl.period.size(); ++k)
+      o += fmt("    (a, b)(%d) = (%.3f, %.3f)\n", static_cast<int>(k), rl.premise_weights[k][0], rl.premise_weights[k][1]);
   }
   o += fmt("verdict: %s\n", r.verdict.c_str());
   o += fmt("time: %.2f s\n", r.seconds);

@@ -93,6 +93,11 @@ struct CertifySettings {
   int frozen_grid = 21;       ///< counterexample search, constant memberships: points per premise (or simplex)
   int periodic_grid = 3;      ///< counterexample search, periodic sequences: points per premise
   int periodic_length = 4;    ///< longest period searched
+  /// Optional second search (product memberships only; 0 = off): periodic sequences whose
+  /// lower-vertex weights (a, b) change by at most these amounts per sample, as a rate-limited
+  /// premise can make them (grid cells no larger than the steps, one cell per sample).
+  std::array<double, 2> max_weight_step{0.0, 0.0};
+  int rate_limited_length = 5;  ///< longest period of the rate-limited search
   SdpSettings sdp;            ///< DSDP options
 };
 
@@ -138,6 +143,7 @@ struct Counterexample {
   std::vector<Eigen::VectorXd> period;  ///< mu(0..L-1)
   std::vector<std::array<double, 2>> premise_weights;  ///< (a, b) of each mu, product set only
   long sequences = 0;        ///< sequences examined
+  int longest = 0;           ///< longest period searched
   double best_rate = 0;      ///< the largest rate seen (the found one, or the best below 1)
 };
 
@@ -152,6 +158,9 @@ struct CertifyResult {
   double max_rho_frozen = 0;  ///< max rho(G(mu)) over the simplex grid
   Eigen::VectorXd scaling;    ///< D of x = D z (ones when scaling is off)
   Counterexample counterexample;  ///< searched when not certified (or first, counterexample_first)
+  /// The rate-limited search (max_weight_step), when not certified and enabled; `found` = grows.
+  Counterexample rate_limited;
+  bool rate_limited_searched = false;
   std::string verdict;        ///< one line, e.g. "certified: quadratic, Tuan et al. 2001; decay rate 0.97"
   double seconds = 0;
 };

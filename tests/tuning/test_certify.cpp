@@ -430,6 +430,46 @@ TEST(Certify, UncertifiedPsoTuningHasACounterexampleThatGrowsInSimulation) {
   const double rate = std::exp(log_growth / (L * periods));
   EXPECT_GT(rate, 1.0);
   EXPECT_NEAR(rate, ce.growth_rate, 0.03 * ce.growth_rate);
+
+  // Rate-limited search: with whole-range steps its grid is the four vertices and every vertex
+  // sequence is allowed, so its best rate is the brute-force maximum over vertex sequences of
+  // length <= 4 computed here; with small steps its best period respects them and its rate is
+  // what simulation gives.
+  tuning::CertifySettings q = s;
+  q.conditions = {Condition::QuadraticPairs};
+  q.max_weight_step = {1.0, 1.0};
+  q.rate_limited_length = 4;
+  const auto wide = tuning::certify(tuning::blended_loop(cfg, pso.tuning), q);
+  ASSERT_TRUE(wide.rate_limited_searched);
+  double brute = 0;
+  for (int L = 1; L <= 4; ++L)
+    for (int code = 0; code < (1 << (2 * L)); ++code) {
+      MatrixXd prod = MatrixXd::Identity(9, 9);
+      for (int k = 0; k < L; ++k) prod = G[(code >> (2 * k)) & 3][(code >> (2 * k)) & 3] * prod;
+      brute = std::max(brute, std::pow(rho(prod), 1.0 / L));
+    }
+  EXPECT_NEAR(wide.rate_limited.best_rate, brute, 1e-9 * brute);
+  q.max_weight_step = {0.25, 0.125};
+  q.rate_limited_length = 4;
+  const auto slow = tuning::certify(tuning::blended_loop(cfg, pso.tuning), q);
+  const auto& rl = slow.rate_limited;
+  ASSERT_FALSE(rl.period.empty());
+  const int Lr = static_cast<int>(rl.period.size());
+  for (int k = 0; k < Lr; ++k) {
+    const auto& u = rl.premise_weights[static_cast<std::size_t>(k)];
+    const auto& v = rl.premise_weights[static_cast<std::size_t>((k + 1) % Lr)];
+    EXPECT_LE(std::abs(u[0] - v[0]), 0.25 + 1e-12);
+    EXPECT_LE(std::abs(u[1] - v[1]), 0.125 + 1e-12);
+  }
+  x = random_state(g);
+  log_growth = 0;
+  for (int k = 0; k < Lr * periods; ++k) {
+    x = blend(G, rl.period[static_cast<std::size_t>(k % Lr)]) * x;
+    log_growth += std::log(x.norm());
+    x /= x.norm();
+  }
+  EXPECT_NEAR(std::exp(log_growth / (Lr * periods)), rl.best_rate, 0.03 * rl.best_rate);
+  EXPECT_EQ(rl.found, rl.best_rate > 1.0 + 1e-9);
 }
 
 TEST(Certify, ScalingChangesNeitherTheVerdictNorTheDecayRate) {
@@ -545,6 +585,8 @@ TEST(CertifyCli, ExitCodesAndVerdicts) {
   EXPECT_NE(out.find("/nonexistent.yaml"), std::string::npos) << out;
   EXPECT_EQ(run_tune("certify " + a + " --config " + cfg + " --margin 0", &out), 2);
   EXPECT_NE(out.find("margin"), std::string::npos) << out;
+  EXPECT_EQ(run_tune("certify " + a + " --config " + cfg + " --max-premise-step 0,0.1", &out), 2);
+  EXPECT_NE(out.find("--max-premise-step"), std::string::npos) << out;
   EXPECT_EQ(run_tune("certify --config " + cfg, &out), 2);  // no tuning file
   std::filesystem::remove_all(dir);
 }

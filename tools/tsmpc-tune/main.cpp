@@ -116,6 +116,12 @@ int main(int argc, char** argv) {
   cert->add_flag("--stop-at-first", cs.stop_at_first, "stop at the first (most conservative) condition that holds");
   cert->add_option("--periodic-length", cs.periodic_length, "longest membership period of the counterexample search")
       ->capture_default_str();
+  std::vector<double> premise_step;
+  cert->add_option("--max-premise-step", premise_step,
+                   "also search growing sequences whose premises (theta1, theta2) change by at most these "
+                   "amounts per sample (rad/s), e.g. 0.29,0.1")
+      ->expected(2)
+      ->delimiter(',');
   cert->add_flag("-q,--quiet", quiet, "no progress lines on stderr");
   try {
     app.parse(argc, argv);
@@ -134,6 +140,14 @@ int main(int argc, char** argv) {
       cfg = control::load_system_config(config_path);
       t = control::load_tuning_file(tuning_path);
       loop = tuning::blended_loop(cfg, t);
+      if (!premise_step.empty()) {
+        for (int p = 0; p < 2; ++p) {
+          const double range = cfg.premises.hi[static_cast<std::size_t>(p)] - cfg.premises.lo[static_cast<std::size_t>(p)];
+          if (!(premise_step[static_cast<std::size_t>(p)] > 0))
+            throw std::invalid_argument("--max-premise-step: both steps must be > 0");
+          cs.max_weight_step[static_cast<std::size_t>(p)] = std::min(1.0, premise_step[static_cast<std::size_t>(p)] / range);
+        }
+      }
       tuning::validate(cs);
     } catch (const std::exception& e) {
       return fail(e.what(), 2);
