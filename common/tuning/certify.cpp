@@ -1,4 +1,5 @@
 #include "tuning/certify.hpp"
+#include "tuning/report.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -19,14 +20,6 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-std::string fmt(const char* f, ...) {
-  char buf[1024];
-  va_list ap;
-  va_start(ap, f);
-  std::vsnprintf(buf, sizeof buf, f, ap);
-  va_end(ap);
-  return buf;
-}
 
 double spectral_radius(const MatrixXd& M) { return M.eigenvalues().cwiseAbs().maxCoeff(); }
 
@@ -612,13 +605,13 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
       if (!(cr.sampled_contraction < 1.0)) {
         // The LMIs verified but their consequence does not: a defect, never a certificate.
         cr.holds = false;
-        cr.note = fmt("LMIs verified but the sampled check failed (contraction %.6g): not accepted",
+        cr.note = printf_text("LMIs verified but the sampled check failed (contraction %.6g): not accepted",
                       cr.sampled_contraction);
       }
     } else {
       cr.note = cr.alpha_lower_bound >= 1.0
-                    ? fmt("cannot hold: a matrix it bounds has spectral radius %.6f >= 1", cr.alpha_lower_bound)
-                    : fmt("infeasible at decay rate 1 (margin t = %.3g, smallest normalised eigenvalue %.3g; "
+                    ? printf_text("cannot hold: a matrix it bounds has spectral radius %.6f >= 1", cr.alpha_lower_bound)
+                    : printf_text("infeasible at decay rate 1 (margin t = %.3g, smallest normalised eigenvalue %.3g; "
                           "DSDP: %s)",
                           cr.margin_t, cr.lmi_min_eigenvalue, cr.stop_reason.c_str());
     }
@@ -656,14 +649,14 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
   res.certified = res.held >= 0;
   if (res.certified) {
     const auto& h = res.conditions[static_cast<std::size_t>(res.held)];
-    res.verdict = s.bisect ? fmt("certified by %s (%s): V(k+1) <= a^2 V(k), decay rate a = %.5f, cond(P) = %.3g",
+    res.verdict = s.bisect ? printf_text("certified by %s (%s): V(k+1) <= a^2 V(k), decay rate a = %.5f, cond(P) = %.3g",
                                  to_string(h.condition), reference_of(h.condition), h.alpha, h.cond_p)
-                           : fmt("certified by %s (%s): V(k+1) < V(k), cond(P) = %.3g (decay rate not bisected)",
+                           : printf_text("certified by %s (%s): V(k+1) < V(k), cond(P) = %.3g (decay rate not bisected)",
                                  to_string(h.condition), reference_of(h.condition), h.cond_p);
     const ConditionResult* best = &h;
     for (const auto& c : res.conditions)
       if (c.holds && c.alpha < best->alpha) best = &c;
-    if (best != &h) res.verdict += fmt("; best decay rate %.5f (%s)", best->alpha, to_string(best->condition));
+    if (best != &h) res.verdict += printf_text("; best decay rate %.5f (%s)", best->alpha, to_string(best->condition));
   } else {
     if (!searched) res.counterexample = search_counterexample(loop, s);
     const auto& w = s.max_weight_step;
@@ -674,7 +667,7 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
       res.rate_limited_searched = true;
     }
     if (res.counterexample.found)
-      res.verdict = fmt("not certified: counterexample, the linear blended loop grows by a factor %.6f per sample "
+      res.verdict = printf_text("not certified: counterexample, the linear blended loop grows by a factor %.6f per sample "
                         "along a periodic membership sequence of length %d",
                         res.counterexample.growth_rate, static_cast<int>(res.counterexample.period.size()));
     else
@@ -687,55 +680,55 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
 std::string certificate_text(const CertifyResult& r) {
   std::string o;
   o += "Stability certificate of the blended loop x+ = sum_i sum_j mu_i mu_j (A_i - B_i K_j) x\n";
-  o += fmt("  spectral radius: local loops max_j rho(G_jj) = %.6f, pairs max_ij rho(G_ij) = %.6f (i=%d, j=%d),\n"
+  o += printf_text("  spectral radius: local loops max_j rho(G_jj) = %.6f, pairs max_ij rho(G_ij) = %.6f (i=%d, j=%d),\n"
            "  constant blends max rho(G(mu)) on the simplex grid = %.6f\n",
            r.max_rho_local, r.max_rho_pairs, r.worst_pair_i + 1, r.worst_pair_j + 1, r.max_rho_frozen);
   o += "  state scaling x = D z, D = [";
-  for (Eigen::Index k = 0; k < r.scaling.size(); ++k) o += fmt(k ? " %g" : "%g", r.scaling[k]);
+  for (Eigen::Index k = 0; k < r.scaling.size(); ++k) o += printf_text(k ? " %g" : "%g", r.scaling[k]);
   o += "]\n";
   o += "  condition                                  holds  a lower bound  decay rate a  cond(P)     DSDP at a=1"
        "                 gap      solves  its   time\n";
   for (const auto& c : r.conditions) {
-    o += fmt("  %-42s %-5s  %.6f       %-12s  %-10s  %-26s  %.1e  %6d  %4d  %.2f s\n", to_string(c.condition),
-             c.holds ? "yes" : "no", c.alpha_lower_bound, c.holds ? fmt("%.5f", c.alpha).c_str() : "-",
-             c.holds ? fmt("%.3g", c.cond_p).c_str() : "-", c.stop_reason.c_str(), c.relative_gap, c.solves,
+    o += printf_text("  %-42s %-5s  %.6f       %-12s  %-10s  %-26s  %.1e  %6d  %4d  %.2f s\n", to_string(c.condition),
+             c.holds ? "yes" : "no", c.alpha_lower_bound, c.holds ? printf_text("%.5f", c.alpha).c_str() : "-",
+             c.holds ? printf_text("%.3g", c.cond_p).c_str() : "-", c.stop_reason.c_str(), c.relative_gap, c.solves,
              c.iterations, c.seconds);
     if (!c.note.empty()) o += "      " + c.note + "\n";
     if (c.holds)
-      o += fmt("      verified: smallest normalised LMI eigenvalue %.3g; sampled contraction of sqrt(V) %.6f; "
+      o += printf_text("      verified: smallest normalised LMI eigenvalue %.3g; sampled contraction of sqrt(V) %.6f; "
                "cond(P) at the best a %.3g\n",
                c.lmi_min_eigenvalue, c.sampled_contraction, c.cond_p_alpha);
   }
   if (!r.certified) {
     const auto& ce = r.counterexample;
     if (ce.found) {
-      o += fmt("  counterexample: growth factor %.6f per sample, period %d, repeated:\n", ce.growth_rate,
+      o += printf_text("  counterexample: growth factor %.6f per sample, period %d, repeated:\n", ce.growth_rate,
                static_cast<int>(ce.period.size()));
       for (std::size_t k = 0; k < ce.period.size(); ++k) {
-        o += fmt("    mu(%d) = [", static_cast<int>(k));
-        for (Eigen::Index i = 0; i < ce.period[k].size(); ++i) o += fmt(i ? " %.4f" : "%.4f", ce.period[k][i]);
+        o += printf_text("    mu(%d) = [", static_cast<int>(k));
+        for (Eigen::Index i = 0; i < ce.period[k].size(); ++i) o += printf_text(i ? " %.4f" : "%.4f", ce.period[k][i]);
         o += "]";
         if (!std::isnan(ce.premise_weights[k][0]))
-          o += fmt("  (lower-vertex weights of theta1, theta2: %.3f, %.3f)", ce.premise_weights[k][0],
+          o += printf_text("  (lower-vertex weights of theta1, theta2: %.3f, %.3f)", ce.premise_weights[k][0],
                    ce.premise_weights[k][1]);
         o += "\n";
       }
       if (r.conditions.empty()) o += "  (the LMIs were not solved: no condition can hold along this sequence)\n";
     } else {
-      o += fmt("  no growing membership sequence found (%ld searched, largest growth factor %.6f per sample)\n",
+      o += printf_text("  no growing membership sequence found (%ld searched, largest growth factor %.6f per sample)\n",
                ce.sequences, ce.best_rate);
     }
   }
   if (r.rate_limited_searched) {
     const auto& rl = r.rate_limited;
-    o += fmt("  rate-limited search (lower-vertex weights a, b change by at most one grid cell per sample, "
+    o += printf_text("  rate-limited search (lower-vertex weights a, b change by at most one grid cell per sample, "
              "periods <= %d, %ld sequences): largest growth factor %.6f per sample%s\n",
              rl.longest, rl.sequences, rl.best_rate, rl.found ? " (grows)" : " (no growing sequence found)");
     for (std::size_t k = 0; k < rl.period.size(); ++k)
-      o += fmt("    (a, b)(%d) = (%.3f, %.3f)\n", static_cast<int>(k), rl.premise_weights[k][0], rl.premise_weights[k][1]);
+      o += printf_text("    (a, b)(%d) = (%.3f, %.3f)\n", static_cast<int>(k), rl.premise_weights[k][0], rl.premise_weights[k][1]);
   }
-  o += fmt("verdict: %s\n", r.verdict.c_str());
-  o += fmt("time: %.2f s\n", r.seconds);
+  o += printf_text("verdict: %s\n", r.verdict.c_str());
+  o += printf_text("time: %.2f s\n", r.seconds);
   return o;
 }
 

@@ -43,16 +43,17 @@ YAML::Node config_inputs(const control::SystemConfig& cfg) {
   return n;
 }
 
-std::string fmt(const char* f, ...) {
-  char buf[512];
+
+}  // namespace
+
+std::string printf_text(const char* f, ...) {
+  char buf[1024];
   va_list ap;
   va_start(ap, f);
   std::vsnprintf(buf, sizeof buf, f, ap);
   va_end(ap);
   return buf;
 }
-
-}  // namespace
 
 YAML::Node analytical_extra(const control::SystemConfig& cfg, const AnalyticalResult& r) {
   const auto& s = r.settings;
@@ -209,56 +210,56 @@ YAML::Node pso_extra(const control::SystemConfig& cfg, const PsoResult& r) {
 std::string explain(const AnalyticalResult& r) {
   std::string o;
   const auto& s = r.settings;
-  o += fmt("Analytical tuning (paper sec. III), %d regions, %.3f ms\n", control::kRegions, 1e3 * r.wall_time_s);
-  o += fmt("settings: Np0=%d Nc0=%d lambda0=%g input_scale=[%g %g %g] Np in [%s, %d] rho_tol=%g gamma_max=%g "
+  o += printf_text("Analytical tuning (paper sec. III), %d regions, %.3f ms\n", control::kRegions, 1e3 * r.wall_time_s);
+  o += printf_text("settings: Np0=%d Nc0=%d lambda0=%g input_scale=[%g %g %g] Np in [%s, %d] rho_tol=%g gamma_max=%g "
            "lambda_factor=%g\n",
            s.np0, s.nc0, s.lambda0, s.input_scale[0], s.input_scale[1], s.input_scale[2],
            s.np_min > 0 ? std::to_string(s.np_min).c_str() : "Nc+1", s.np_max, s.rho_tolerance, s.gamma_max,
            s.lambda_factor);
   for (const auto& g : r.regions) {
-    o += fmt("\n=== region OA%d  (theta1, theta2) = (%g, %g)  controllability rank %d ===\n", g.region, g.premises[0],
+    o += printf_text("\n=== region OA%d  (theta1, theta2) = (%g, %g)  controllability rank %d ===\n", g.region, g.premises[0],
              g.premises[1], g.controllability_rank);
     o += "III-A  Nc from the effective rank of H = (Phi'Phi + lambda0 I)^-1\n";
-    o += fmt("  H at Np0=%d, Nc0=%d, lambda0=%g: %d singular values\n", g.nc.np0, g.nc.nc0, g.nc.lambda0,
+    o += printf_text("  H at Np0=%d, Nc0=%d, lambda0=%g: %d singular values\n", g.nc.np0, g.nc.nc0, g.nc.lambda0,
              static_cast<int>(g.nc.h0.sigma.size()));
     o += "    k   sigma_k        p_k\n";
     for (Eigen::Index k = 0; k < g.nc.h0.sigma.size(); ++k)
-      o += fmt("  %3d   %.6e   %.6f\n", static_cast<int>(k + 1), g.nc.h0.sigma[k], g.nc.h0.p[k]);
-    o += fmt("  entropy E = %.6f nats   erank = exp(E) = %.4f   erank/n_in = %.4f\n", g.nc.h0.entropy, g.nc.h0.erank,
+      o += printf_text("  %3d   %.6e   %.6f\n", static_cast<int>(k + 1), g.nc.h0.sigma[k], g.nc.h0.p[k]);
+    o += printf_text("  entropy E = %.6f nats   erank = exp(E) = %.4f   erank/n_in = %.4f\n", g.nc.h0.entropy, g.nc.h0.erank,
              g.nc.erank_per_input);
-    o += fmt("  Nc = round(erank/n_in) = %d%s -> Nc = %d   cond(H) at Nc0: %.4e   at Nc: %.4e\n", g.nc.nc_rounded,
+    o += printf_text("  Nc = round(erank/n_in) = %d%s -> Nc = %d   cond(H) at Nc0: %.4e   at Nc: %.4e\n", g.nc.nc_rounded,
              g.nc.clamped ? " (clamped to 1 <= Nc < Np0)" : "", g.nc.nc, g.nc.cond_h0, g.nc.cond_h);
     if (!g.nc.sensitivity.empty()) {
       o += "  dependence on the free parameters (at Np0):   Nc0   lambda0     erank   Nc\n";
       for (const auto& q : g.nc.sensitivity)
-        o += fmt("                                             %4d   %8.3g  %8.4f  %3d\n", q.nc0, q.lambda0, q.erank, q.nc);
+        o += printf_text("                                             %4d   %8.3g  %8.4f  %3d\n", q.nc0, q.lambda0, q.erank, q.nc);
     }
     o += "III-B  Np: LMI (15)-(16), element-based identification, spectral radius\n";
-    o += fmt("  SDP (DSDP): min gamma s.t. [[-gI, A-BK],[(A-BK)', -gI]] < 0 -> gamma = %.9f (%s, %d its, gap %.1e)\n",
+    o += printf_text("  SDP (DSDP): min gamma s.t. [[-gI, A-BK],[(A-BK)', -gI]] < 0 -> gamma = %.9f (%s, %d its, gap %.1e)\n",
              g.np.lmi.gamma, g.np.lmi.stop_reason.c_str(), g.np.lmi.iterations, g.np.lmi.relative_gap);
-    o += fmt("  closed form ||(I - B B^+) A||_2 = %.9f   ||A - B K_opt||_2 = %.9f   LMI max eig = %.3e\n",
+    o += printf_text("  closed form ||(I - B B^+) A||_2 = %.9f   ||A - B K_opt||_2 = %.9f   LMI max eig = %.3e\n",
              g.np.gamma_closed_form, g.np.lmi.achieved_norm, g.np.lmi.lmi_max_eigenvalue);
-    o += fmt("  gamma <= %g (eq. 15 sufficient condition): %s   rho(A - B K_opt) = %.6f\n", s.gamma_max,
+    o += printf_text("  gamma <= %g (eq. 15 sufficient condition): %s   rho(A - B K_opt) = %.6f\n", s.gamma_max,
              g.np.norm_condition_holds ? "holds" : "does NOT hold", g.np.rho_lmi_gain);
-    o += fmt("  (Phi'Phi)^opt(0,0) implied by K_opt: %.6g (%s); matched terms of X_Np: %d\n", g.np.x_target,
+    o += printf_text("  (Phi'Phi)^opt(0,0) implied by K_opt: %.6g (%s); matched terms of X_Np: %d\n", g.np.x_target,
              g.np.x_target_valid ? "valid" : "invalid", g.np.matched_terms);
     if (g.np.identification_found)
-      o += fmt("  identified Np = %d, rho there = %.6f\n", g.np.np_identified, g.np.rho_identified);
+      o += printf_text("  identified Np = %d, rho there = %.6f\n", g.np.np_identified, g.np.rho_identified);
     o += "     Np        X_Np          rho(A - B K_mpc)\n";
     for (const auto& c : g.np.candidates)
-      o += fmt("   %4d   %12.5e   %.6f%s\n", c.np, c.x_np, c.rho,
+      o += printf_text("   %4d   %12.5e   %.6f%s\n", c.np, c.x_np, c.rho,
                c.np == g.np.np ? "   <- chosen" : (c.np == g.np.np_rho_min ? "   <- least rho" : ""));
-    o += fmt("  least rho %.6f at Np=%d; smallest Np within %.1e of it: %d\n", g.np.rho_min, g.np.np_rho_min,
+    o += printf_text("  least rho %.6f at Np=%d; smallest Np within %.1e of it: %d\n", g.np.rho_min, g.np.np_rho_min,
              s.rho_tolerance, g.np.np_fallback);
-    o += fmt("  Np = %d by rule '%s': %s\n", g.np.np, g.np.rule.c_str(), g.np.reason.c_str());
-    o += fmt("III-C  lambda = %g * diag(Phi'Phi) at Nc=%d, Np=%d\n", s.lambda_factor, g.tuning.nc, g.tuning.np);
+    o += printf_text("  Np = %d by rule '%s': %s\n", g.np.np, g.np.rule.c_str(), g.np.reason.c_str());
+    o += printf_text("III-C  lambda = %g * diag(Phi'Phi) at Nc=%d, Np=%d\n", s.lambda_factor, g.tuning.nc, g.tuning.np);
     o += "    move  input   diag(Phi'Phi)      lambda\n";
     for (Eigen::Index i = 0; i < g.lambda.lambda.size(); ++i)
-      o += fmt("    %4d  %5d   %13.6e   %13.6e\n", static_cast<int>(i / control::kNu + 1),
+      o += printf_text("    %4d  %5d   %13.6e   %13.6e\n", static_cast<int>(i / control::kNu + 1),
                static_cast<int>(i % control::kNu + 1), g.lambda.phitphi_diag[i], g.lambda.lambda[i]);
-    o += fmt("result OA%d: Nc=%d Np=%d  rho(A - B K_mpc) = %.6f  (%s)\n", g.region, g.tuning.nc, g.tuning.np, g.rho,
+    o += printf_text("result OA%d: Nc=%d Np=%d  rho(A - B K_mpc) = %.6f  (%s)\n", g.region, g.tuning.nc, g.tuning.np, g.rho,
              g.rho < 1.0 ? "Schur stable" : "NOT Schur stable");
-    o += fmt("time: III-A %.3f ms, SDP %.3f ms, III-B rest %.3f ms, III-C %.3f ms\n", g.ms_nc, g.ms_sdp, g.ms_np,
+    o += printf_text("time: III-A %.3f ms, SDP %.3f ms, III-B rest %.3f ms, III-C %.3f ms\n", g.ms_nc, g.ms_sdp, g.ms_np,
              g.ms_lambda);
   }
   return o;
