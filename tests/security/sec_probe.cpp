@@ -56,7 +56,11 @@ int main(int argc, char** argv) {
   const auto rt = tdds::Mode::realtime;
   const tdds::Period period = std::chrono::milliseconds(10);
   try {
-    auto p = tdds::Participant::create(domain, "tsmpc-probe");
+    // It announces the service of its identity (admission.hpp), on ports of its own.
+    const char* id = std::getenv("TSMPC_SECURITY_IDENTITY");
+    tdds::qos::ParticipantSettings settings;
+    settings.participant_id = tdds::qos::extra_participant_id();
+    auto p = tdds::Participant::create(domain, std::string("tsmpc-") + (id && *id ? id : "probe"), settings);
     std::printf("participant created\n");
     std::fflush(stdout);
     Counter c;
