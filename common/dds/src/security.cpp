@@ -1,7 +1,12 @@
 #include <tsmpc/dds/security.hpp>
 
+#include <dlfcn.h>
+
+#include <atomic>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <mutex>
 
 #include <tsmpc/dds/topics.hpp>
 
@@ -90,4 +95,85 @@ std::string creation_failure(const Settings& s, int domain) {
          "failed above). Regenerate with deploy/security/init.sh, see docs/security.md.";
 }
 
+// --- Workaround for a Fast DDS 2.9.1 start-up race (docs/security.md, "Why secure start-ups hung") ---
+//
+// SecurityManager::match_builtin_endpoints() and match_builtin_key_exchange_endpoints() fill one
+// shared temporary WriterProxyData/ReaderProxyData member each (temp_stateless_*, temp_volatile_*)
+// without a lock, and are called concurrently: discovered_participant() runs on whichever receive
+// thread delivered a new participant's DATA(p) (SHM and UDP, multicast and unicast: one thread each),
+// participant_authorized() on the threads that deliver handshake messages. Two participants
+// discovered at the same moment then overwrite each other's GUID/locators: the stateless (handshake)
+// reader matches a wrong writer GUID and drops every handshake message of the real one, so that
+// pair never authenticates and never sees each other's endpoints. Fixed upstream in 2.9.2 (#3373,
+// "Replaced SecurityManager temporary ProxyDatas with ProxyPools"); Debian 12 ships 2.9.1.
+//
+// These two functions are exported and libfastrtps calls them through its PLT, so a definition
+// here (linked into every tsmpc executable, which exports it because libfastrtps defines the same
+// symbol) interposes and serialises them, one mutex per temporary; it then calls the library's own
+// code (dlsym RTLD_NEXT). Lock order stays acyclic: the stateless-reader thread may hold that
+// reader's mutex when it enters key-exchange matching, which takes only its own mutex and the
+// volatile endpoints' ones; discovered_participant() holds no Fast DDS lock when it enters.
+namespace {
+using MatchFn = void (*)(void* security_manager, const void* participant_proxy_data);
+
+struct Serialised {
+  Serialised(const char* s, const char* w) : symbol(s), what(w) {}
+  const char* symbol;
+  const char* what;
+  std::mutex mutex;
+  std::atomic<std::uint64_t> overlaps{0};
+  MatchFn original() {
+    static_assert(sizeof(void*) == sizeof(MatchFn));
+    void* f = ::dlsym(RTLD_NEXT, symbol);
+    if (!f) {
+      std::fprintf(stderr, "tsmpc dds security: %s not found in Fast DDS (%s): cannot serialise it\n", what,
+                   ::dlerror());
+      std::abort();
+    }
+    return reinterpret_cast<MatchFn>(f);
+  }
+  void call(MatchFn fn, void* self, const void* pdata) {
+    std::unique_lock<std::mutex> lock(mutex, std::try_to_lock);
+    if (!lock.owns_lock()) {  // the 2.9.1 race would have happened here
+      const std::uint64_t n = ++overlaps;
+      if (n <= 20 || n % 100 == 0)
+        std::fprintf(stderr,
+                     "tsmpc dds security: serialised concurrent Fast DDS %s (2.9.1 start-up race, "
+                     "docs/security.md) [%llu]\n",
+                     what, static_cast<unsigned long long>(n));
+      lock.lock();
+    }
+    fn(self, pdata);
+  }
+};
+
+Serialised g_stateless{"_ZN8eprosima8fastrtps4rtps8security15SecurityManager23match_builtin_endpointsERKNS1_"
+                       "20ParticipantProxyDataE",
+                       "SecurityManager::match_builtin_endpoints"};
+Serialised g_volatile{"_ZN8eprosima8fastrtps4rtps8security15SecurityManager36match_builtin_key_exchange_"
+                      "endpointsERKNS1_20ParticipantProxyDataE",
+                      "SecurityManager::match_builtin_key_exchange_endpoints"};
+}  // namespace
+
+std::uint64_t serialised_match_overlaps() { return g_stateless.overlaps + g_volatile.overlaps; }
+
 }  // namespace tsmpc::dds::security
+
+// The interposers: same symbol names as the Fast DDS 2.9.1 members (this, const ParticipantProxyData&).
+extern "C" {
+void tsmpc_sec_match_builtin_endpoints(void* self, const void* pdata) __asm__(
+    "_ZN8eprosima8fastrtps4rtps8security15SecurityManager23match_builtin_endpointsERKNS1_20ParticipantProxyDataE");
+void tsmpc_sec_match_builtin_key_exchange_endpoints(void* self, const void* pdata) __asm__(
+    "_ZN8eprosima8fastrtps4rtps8security15SecurityManager36match_builtin_key_exchange_endpointsERKNS1_"
+    "20ParticipantProxyDataE");
+}
+
+__attribute__((visibility("default"), used)) void tsmpc_sec_match_builtin_endpoints(void* self, const void* pdata) {
+  static const auto fn = tsmpc::dds::security::g_stateless.original();
+  tsmpc::dds::security::g_stateless.call(fn, self, pdata);
+}
+__attribute__((visibility("default"), used)) void tsmpc_sec_match_builtin_key_exchange_endpoints(void* self,
+                                                                                                 const void* pdata) {
+  static const auto fn = tsmpc::dds::security::g_volatile.original();
+  tsmpc::dds::security::g_volatile.call(fn, self, pdata);
+}

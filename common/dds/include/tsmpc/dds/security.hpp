@@ -8,6 +8,7 @@
 // mode an mpc-worker-N identity writes LocalControl in partition "region-N" (the only one its
 // permissions allow), LocalControl readers subscribe to region-1..4, and Reader<LocalControl>
 // drops (logs and counts) a sample whose region is not its writer's partition.
+#include <cstdint>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -44,5 +45,10 @@ std::vector<std::string> local_control_reader_partitions();
 
 // The message for a secure participant that Fast DDS refused to create.
 std::string creation_failure(const Settings& s, int domain);
+
+// How often this process serialised two concurrent calls of Fast DDS 2.9.1's
+// SecurityManager::match_builtin_endpoints / match_builtin_key_exchange_endpoints (each one would
+// have corrupted a handshake or key-exchange match; security.cpp, docs/security.md).
+std::uint64_t serialised_match_overlaps();
 
 }  // namespace tsmpc::dds::security
