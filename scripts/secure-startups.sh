@@ -6,8 +6,8 @@
 # database, killed after --limit seconds. A launch is completed when the launcher exits 0 within
 # the limit and the database holds one complete run of 100 plant states and 100 commands.
 # Start-up = launch to the blender's first blended step (its "step 0:" log line). Prints one line
-# per launch, then "K of N launches completed; start-up median / p99 / max S / S / S s" and, when
-# any service re-created its secure participant (docs/security.md), how often.
+# per launch, then "K of N launches completed; start-up median / p99 / max S / S / S s", and how
+# often the services serialised Fast DDS 2.9.1's racy builtin matching (docs/security.md).
 # Logs of failed launches are kept in --logs (default: a new /tmp directory). Not a unit test.
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
@@ -65,7 +65,7 @@ clean_domain_shm() {
 }
 trap 'release' EXIT
 
-ok=0 recreated=0
+ok=0 serialised=0
 times=()
 for ((i = 1; i <= n; ++i)); do
   claim
@@ -88,13 +88,13 @@ for ((i = 1; i <= n; ++i)); do
   first=$(grep -m1 -oE '^blender +\| [0-9T:.-]+ \[blender\] info step 0:' <<<"$plain" | grep -oE '[0-9]{4}-[0-9-]+T[0-9:.]+' || true)
   startup=""
   [[ -n $first ]] && startup=$(awk -v a="$(date -u -d "${first/T/ }" +%s.%N)" -v b="$t0" 'BEGIN { printf "%.2f", a - b }')
-  rec=$(grep -cE 'secure participant re-created' <<<"$plain" || true)
-  recreated=$((recreated + rec))
+  ser=$(grep -cE 'tsmpc dds security: serialised concurrent' <<<"$plain" || true)
+  serialised=$((serialised + ser))
   wall=$(awk -v a="$t1" -v b="$t0" 'BEGIN { printf "%.2f", a - b }')
   if [[ $rc -eq 0 && $states -eq 100 && $cmds -eq 100 && $complete -eq 1 && -n $startup ]]; then
     ok=$((ok + 1))
     times+=("$startup")
-    echo "launch $i: completed, domain $used, start-up $startup s, total $wall s, participants re-created $rec"
+    echo "launch $i: completed, domain $used, start-up $startup s, total $wall s, serialised matches $ser"
     [[ $keep -eq 1 ]] || rm -f "$log" "$db"
   else
     echo "launch $i: FAILED (launcher rc $rc, $states states, $cmds commands, complete $complete, total $wall s), log $log"
@@ -111,6 +111,6 @@ stats=$(printf '%s\n' "${times[@]:-}" | sort -n | awk 'NF { v[++n] = $1 } END {
   p = int(0.99 * n + 0.999999); if (p < 1) p = 1; if (p > n) p = n
   printf "%.2f / %.2f / %.2f", med, v[p], v[n] }')
 echo "$ok of $n launches completed; start-up median / p99 / max $stats s"
-[[ $recreated -gt 0 ]] && echo "secure participants re-created (counted workaround, docs/security.md): $recreated"
+echo "concurrent Fast DDS matches serialised (calls Fast DDS 2.9.1 would have run concurrently on shared data, docs/security.md): $serialised"
 echo "logs: $logs"
 [[ $ok -eq $n ]]

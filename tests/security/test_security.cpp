@@ -82,30 +82,18 @@ class Security : public ::testing::Test {
   Process& service(const std::string& name, std::vector<std::string> args, int domain, const Env& env) {
     const std::string exe = name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name;
     args.insert(args.begin(), kBin + "/tsmpc-" + exe);
-    // Secure: 20 s start-up timeout, then run_system retries (see kSecureAttempts).
-    args.insert(args.end(), {"--domain", std::to_string(domain), "--startup-timeout",
-                             env.count("TSMPC_SECURITY_DIR") ? "20" : "60"});
+    args.insert(args.end(), {"--domain", std::to_string(domain), "--startup-timeout", "60"});
     return spawn(name + "@" + std::to_string(domain), args, env);
   }
-  // The eight services (lockstep, default scenario) on `domain`; returns the database path.
-  // Fast DDS 2.9 + security: in about 4 of 10 of the 8-process start-ups on this machine one
-  // endpoint pair never matches (the reader logs "Cannot find remote writer ... encode_reader_
-  // submessage": an endpoint crypto token lost at start-up; docs/security.md). The services
-  // then exit 3 (start-up timeout), which the launcher's restart policy retries; so does this.
-  // Measured ~40 % failed start-ups (2026-12-12), 50 % (2026-12-15: 17 of 34, with the
-  // participant ids fixed or automatic alike; Fast DDS: "No key material yet"): 10 attempts
-  // leave ~0.1 % for a test to fail on the race (10 x 22 s within the 300 s ctest timeout).
-  static constexpr int kSecureAttempts = 10;
+  // The eight services (lockstep, default scenario) on `domain`, started once: a secure start-up
+  // that does not complete fails the test (no retry). Fast DDS 2.9.1 left one participant pair
+  // unauthenticated in about half of the secure start-ups; common/dds serialises the racy
+  // SecurityManager calls (security.cpp, docs/security.md). On failure, each distinct Fast DDS
+  // warning/error of every service is printed once with its count.
   std::string run_system(int domain, const Env& env, const std::string& run_id) {
-    const int attempts = env.count("TSMPC_SECURITY_DIR") ? kSecureAttempts : 1;
-    for (int a = 1;; ++a) {
-      const std::size_t first = procs_.size();
-      const std::string db = run_once(domain, env, run_id, a == attempts);
-      if (!db.empty() || a == attempts) return db;
-      std::cerr << "secure start-up did not match every pair (attempt " << a << "), retrying; what Fast DDS said:\n";
-      for (std::size_t i = first; i < procs_.size(); ++i) procs_[i]->terminate();
-      // The middleware's own warnings and errors of the failed attempt (the services log them),
-      // each distinct message once with its count (seen: "No key material yet", thousands).
+    const std::size_t first = procs_.size();
+    const std::string db = run_once(domain, env, run_id);
+    if (HasFailure()) {
       for (std::size_t i = first; i < procs_.size(); ++i) {
         std::map<std::string, int> said;
         std::istringstream log(tsmpc::test::read_file(procs_[i]->log_file()));
@@ -117,15 +105,13 @@ class Security : public ::testing::Test {
         }
         for (const auto& [text, n] : said) std::cerr << "  " << procs_[i]->name() << " x" << n << ": " << text << "\n";
       }
-      std::error_code ec;
-      fs::remove(db_path(domain, env), ec);
     }
+    return db;
   }
   std::string db_path(int domain, const Env& env) const {
     return dir_ + "/runs-" + std::to_string(domain) + (env.empty() ? "-plain" : "-secure") + ".db";
   }
-  // "" when the plant gave up at start-up (exit 3) and `last` is false.
-  std::string run_once(int domain, const Env& env, const std::string& run_id, bool last) {
+  std::string run_once(int domain, const Env& env, const std::string& run_id) {
     const std::string db = db_path(domain, env);
     service("recorder", {"--db", db}, domain, env);
     service("estimator", {"--system", kSystem}, domain, env);
@@ -134,7 +120,6 @@ class Security : public ::testing::Test {
     service("blender", {"--system", kSystem}, domain, env);
     Process& plant = service("plant", {"--system", kSystem, "--run-id", run_id}, domain, env);
     auto rc = plant.wait(90s);
-    if (!last && rc && *rc == 3) return "";
     EXPECT_TRUE(rc.has_value()) << "plant did not finish";
     if (rc) {
       EXPECT_EQ(*rc, 0) << "plant exit code";
@@ -216,15 +201,22 @@ TEST_F(Security, ParticipantOfAnotherCaIsNotMatched) {
   Process& pub = spawn("pub", {kProbe, "pub-state", d, "8"}, id("good", "plant"));
   Process& good = spawn("good-reader", {kProbe, "sub-state", d, "7"}, id("good", "estimator"));
   Process& bad = spawn("foreign-reader", {kProbe, "sub-state", d, "7"}, id("foreign", "estimator"));
-  for (Process* p : {&pub, &good, &bad}) {
+  // No credentials at all: a plain participant on the secure domain (unauthenticated ones are not
+  // allowed by the governance).
+  Process& plain = spawn("plain-reader", {kProbe, "sub-state", d, "7"});
+  for (Process* p : {&pub, &good, &bad, &plain}) {
     auto rc = p->wait(30s);
     ASSERT_TRUE(rc && *rc == 0) << p->name();
   }
-  const Summary sp = summary_of(pub.log_file()), sg = summary_of(good.log_file()), sb = summary_of(bad.log_file());
+  const Summary sp = summary_of(pub.log_file()), sg = summary_of(good.log_file()), sb = summary_of(bad.log_file()),
+                sn = summary_of(plain.log_file());
+  // The legitimate reader matched and received during the same window: discovery worked.
   EXPECT_EQ(sg.matched, 1);
   EXPECT_GT(sg.received, 0);
   EXPECT_EQ(sb.matched, 0) << "a participant with a certificate of another CA was matched";
   EXPECT_EQ(sb.received, 0);
+  EXPECT_EQ(sn.matched, 0) << "a participant without credentials was matched";
+  EXPECT_EQ(sn.received, 0);
   EXPECT_EQ(sp.matched, 1) << "the writer matched more than the legitimate reader";
 }
 
@@ -236,6 +228,9 @@ TEST_F(Security, IdentityWithoutCommandPermissionCannotCommandThePlant) {
   auto rc = local.wait(30s);
   ASSERT_TRUE(rc && *rc == 0);
   EXPECT_TRUE(summary_of(local.log_file()).writer_refused) << "tsmpcctl could create a Command writer";
+  // ... by access control (Fast DDS's builtin Access-Permissions), not by anything else.
+  EXPECT_NE(tsmpc::test::read_file(local.log_file()).find("tsmpc/command topic not found in allow rule"), std::string::npos)
+      << tsmpc::test::read_file(local.log_file());
 
   // (b) The same valid identity (stolen key) with permissions it signed itself (another
   // permissions CA) that grant everything, publishing wild commands for the run during the run.
@@ -268,6 +263,12 @@ TEST_F(Security, IdentityWithoutCommandPermissionCannotCommandThePlant) {
   const std::string log = tsmpc::test::read_file(wild.log_file());
   EXPECT_NE(log.find("participant created"), std::string::npos) << log;
   EXPECT_EQ(log.find("matched 1"), std::string::npos) << "the intruder's command writer was matched:\n" << log;
+  // Refused by the plant's access control: its permissions document is not signed by our CA.
+  bool plant_refused = false;
+  for (auto& p : procs_)
+    if (p->name() == "plant@" + std::to_string(sd))
+      plant_refused = tsmpc::test::read_file(p->log_file()).find("Error validating remote permissions") != std::string::npos;
+  EXPECT_TRUE(plant_refused) << "the plant did not log Fast DDS's access-control refusal of the intruder";
   expect_same_states(states_of(plain), states_of(sec));
   tsmpc::recording::RunReader r(sec);
   const auto cmds = r.commands("sec-intruded");
