@@ -413,7 +413,9 @@ TEST(Admission, EachLoopTopicObeysOnlyItsServiceOfItsDeployment) {
     EXPECT_EQ(judge(topic, 0, adm::Announcement{service, "d2"}), V::other_deployment) << topic;
     EXPECT_EQ(judge(topic, 0, std::nullopt), V::not_announced) << topic;
     for (const char* other : {"plant", "estimator", "blender", "recorder", "mpc-worker-1", "tsmpcctl-7"})
-      if (other != service) EXPECT_EQ(judge(topic, 0, adm::Announcement{other, "d1"}), V::wrong_service) << topic << " " << other;
+      if (other != service) {
+        EXPECT_EQ(judge(topic, 0, adm::Announcement{other, "d1"}), V::wrong_service) << topic << " " << other;
+      }
   }
   for (int r = 1; r <= 4; ++r) {
     const std::string mine = "mpc-worker-" + std::to_string(r);
@@ -579,5 +581,7 @@ TEST(Entities, LoopReaderObeysOnlyTheExpectedWriterAndReportsEveryOtherOnce) {
   EXPECT_EQ(by_writer[guid(wi)], tdds::admission::Verdict::not_bound);
   EXPECT_EQ(by_writer.count(guid(wp)), 0u);
   for (const auto& i : seen)
-    if (i.writer == guid(ws)) EXPECT_EQ(i.participant, "stranger") << i.text();
+    if (i.writer == guid(ws)) {
+      EXPECT_EQ(i.participant, "stranger") << i.text();
+    }
 }

@@ -111,7 +111,9 @@ TEST_F(Trust, DefaultRealtimeRunBindsOnlyLoopback) {
   int total = 0;
   for (const auto& [name, pid] : who) {
     const auto socks = inet_sockets(pid);
-    if (name != "test observer") EXPECT_FALSE(socks.empty()) << name << " has no inet socket (is it running?)";
+    if (name != "test observer") {
+      EXPECT_FALSE(socks.empty()) << name << " has no inet socket (is it running?)";
+    }
     for (const auto& s : socks) {
       ++total;
       EXPECT_TRUE(on_loopback(s)) << name << " has a socket off loopback: " << s;
@@ -164,8 +166,9 @@ TEST_F(Trust, ForeignCommandsOnTheDefaultDeploymentAreNeverObeyed) {
       EXPECT_NE(e.text.find("announced: none"), std::string::npos) << e.text;
     }
     if (e.kind == "stop" && e.source == "plant") plant_stop = nlohmann::json::parse(e.text);
-    if (e.kind == "ready" && e.source.find("intruder") != std::string::npos)
+    if (e.kind == "ready" && e.source.find("intruder") != std::string::npos) {
       EXPECT_EQ(e.source, "foreign:intruder") << "an event is recorded as what it is";
+    }
     if (e.kind == "recording_complete") recorder_done = nlohmann::json::parse(e.text);
   }
   EXPECT_EQ(intrusions["plant"], 1);
