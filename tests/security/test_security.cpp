@@ -11,6 +11,8 @@
 #include <memory>
 #include <regex>
 
+#include <tsmpc/dds/security.hpp>
+
 #include "process.hpp"
 #include "recording/run_db.hpp"
 
@@ -189,6 +191,21 @@ TEST_F(Security, SecureLockstepRunEqualsPlainRun) {
   ASSERT_EQ(cmds.size(), 100u);
   for (const auto& c : cmds) EXPECT_EQ(c.regions_mask, 0x0F);
   EXPECT_EQ(r.local_control("sec-secure").size(), 400u);
+}
+
+// The Fast DDS 2.9.1 start-up race workaround (common/dds/src/security.cpp) is in effect in this
+// process and exported by every secure executable (otherwise libfastrtps calls its own code).
+TEST(SecurityStartupRace, MatchingIsSerialisedInEveryExecutable) {
+  EXPECT_TRUE(tsmpc::dds::security::startup_race_workaround_active());
+  for (const std::string exe : {"tsmpc-plant", "tsmpc-estimator", "tsmpc-mpc-worker", "tsmpc-blender", "tsmpc-recorder",
+                                "tsmpcctl"}) {
+    for (const char* sym : {"_ZN8eprosima8fastrtps4rtps8security15SecurityManager23match_builtin_endpointsERKNS1_20Par"
+                            "ticipantProxyDataE",
+                            "_ZN8eprosima8fastrtps4rtps8security15SecurityManager36match_builtin_key_exchange_endpoint"
+                            "sERKNS1_20ParticipantProxyDataE"})
+      EXPECT_EQ(run_cmd("nm -D --defined-only " + kBin + "/" + exe + " | grep -q " + sym), 0) << exe << " " << sym;
+  }
+  EXPECT_EQ(run_cmd("nm -D --defined-only " + kProbe + " | grep -q match_builtin_endpoints"), 0);
 }
 
 TEST_F(Security, ParticipantOfAnotherCaIsNotMatched) {

@@ -69,6 +69,13 @@ void apply(fdds::DomainParticipantQos& q, const Settings& s) {
   add("dds.sec.access.builtin.Access-Permissions.governance", file_uri(files[2]));
   add("dds.sec.access.builtin.Access-Permissions.permissions", file_uri(files[5]));
   add("dds.sec.crypto.plugin", "builtin.AES-GCM-GMAC");
+  static std::once_flag checked;  // see the workaround at the end of this file
+  std::call_once(checked, [] {
+    if (!startup_race_workaround_active())
+      std::fprintf(stderr,
+                   "tsmpc dds security: warning: this executable does not interpose Fast DDS 2.9.1's racy "
+                   "SecurityManager matching (docs/security.md): secure start-ups may hang\n");
+  });
 }
 
 std::string region_partition(int region) { return "region-" + std::to_string(region); }
@@ -159,6 +166,7 @@ std::uint64_t serialised_match_overlaps() { return g_stateless.overlaps + g_vola
 
 }  // namespace tsmpc::dds::security
 
+
 // The interposers: same symbol names as the Fast DDS 2.9.1 members (this, const ParticipantProxyData&).
 extern "C" {
 void tsmpc_sec_match_builtin_endpoints(void* self, const void* pdata) __asm__(
@@ -177,3 +185,12 @@ __attribute__((visibility("default"), used)) void tsmpc_sec_match_builtin_key_ex
   static const auto fn = tsmpc::dds::security::g_volatile.original();
   tsmpc::dds::security::g_volatile.call(fn, self, pdata);
 }
+
+namespace tsmpc::dds::security {
+bool startup_race_workaround_active() {
+  // What libfastrtps's PLT calls resolve to: ours only if this executable exports the symbols.
+  return ::dlsym(RTLD_DEFAULT, g_stateless.symbol) == reinterpret_cast<void*>(&tsmpc_sec_match_builtin_endpoints) &&
+         ::dlsym(RTLD_DEFAULT, g_volatile.symbol) ==
+             reinterpret_cast<void*>(&tsmpc_sec_match_builtin_key_exchange_endpoints);
+}
+}  // namespace tsmpc::dds::security

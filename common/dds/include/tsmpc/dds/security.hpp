@@ -50,5 +50,8 @@ std::string creation_failure(const Settings& s, int domain);
 // SecurityManager::match_builtin_endpoints / match_builtin_key_exchange_endpoints (each one would
 // have corrupted a handshake or key-exchange match; security.cpp, docs/security.md).
 std::uint64_t serialised_match_overlaps();
+// True when libfastrtps's calls of those two functions reach the serialising definitions of
+// security.cpp, i.e. this executable exports them (every executable linking tsmpc_dds does).
+bool startup_race_workaround_active();
 
 }  // namespace tsmpc::dds::security
