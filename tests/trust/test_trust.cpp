@@ -6,6 +6,7 @@
 #include <dirent.h>
 #include <unistd.h>
 
+#include <array>
 #include <cstring>
 #include <optional>
 #include <set>
@@ -184,6 +185,41 @@ TEST_F(Trust, ForeignCommandsOnTheDefaultDeploymentAreNeverObeyed) {
   const auto actuation = tsmpc::analysis::check_actuation(r, run);
   EXPECT_EQ(actuation.checked, 99);
   EXPECT_TRUE(actuation.ok()) << actuation.mismatches.size() << " mismatches";
+}
+
+// The same intruder against a realtime run (10 ms), where a matched command with the right step
+// used to be applied as it came (theta ran away): no recorded command and no applied input is
+// ever the intruder's, the vehicle follows its reference, and the intrusion is recorded.
+TEST_F(Trust, ForeignCommandsInARealtimeRunAreNeverObeyed) {
+  system_ = system_with_ts("0.01");
+  procs_.push_back(std::make_unique<Process>(
+      "foreign",
+      std::vector<std::string>{kForeign, "--domain", std::to_string(domain_), "--attack", "--deadline-ms", "1",
+                               "--readers", "2"},
+      dir_ + "/foreign.log"));
+  start_system("realtime", 0.01,
+               {"--steps", "300", "--wait-for",
+                "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder,intruder"});
+  expect_clean_exit("plant");
+  expect_clean_exit("recorder");
+  ASSERT_EQ(proc("foreign").wait(30s).value_or(-1), 0);
+  const std::string log = tsmpc::test::read_file(proc("foreign").log_file());
+  ASSERT_GE(std::atoi(summary_field(log, "commands").c_str()), 100) << log;
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  const std::array<double, 3> intruder{50.0, -50.0, 50.0};
+  for (const auto& c : r.commands(run)) ASSERT_NE(c.u, intruder) << "an intruder's command was recorded at step " << c.step;
+  const auto states = r.plant_state(run);
+  ASSERT_EQ(states.size(), 300u);
+  for (const auto& s : states) ASSERT_NE(s.u_prev, intruder) << "the plant applied the intruder's command at step " << s.step - 1;
+  // The blended loop stays near its reference (1 rad steps; the intruder's full torque would
+  // take an angle to hundreds of radians in 3 s).
+  for (const auto& st : states)
+    for (int i = 0; i < 3; ++i) ASSERT_LT(std::abs(st.x[2 * i] - st.ydes[i]), 1.5) << "axis " << i << " step " << st.step;
+  EXPECT_TRUE(tsmpc::analysis::check_actuation(r, run).ok());
+  int intrusions = 0;
+  for (const auto& e : r.events(run)) intrusions += e.kind == "intrusion" && e.source == "plant";
+  EXPECT_EQ(intrusions, 1);
 }
 
 // From another network namespace (another host, with its own /dev/shm) a participant with Fast

@@ -155,6 +155,14 @@ void ServiceContext::refuse(const char* topic_name, uint32_t step, const std::st
   event(tsmpc::msg::RunEventKind::EVENT_REFUSED_MESSAGE, step, std::string(topic_name) + ": " + reason);
 }
 
+void ServiceContext::ready(const std::string& text) {
+  std::string t = text;
+  if (participant_->security())
+    t += "; secure start-up: " + std::to_string(security::serialised_match_overlaps()) +
+         " concurrent builtin matchings serialised (docs/security.md)";
+  event(tsmpc::msg::RunEventKind::EVENT_READY, 0, t);
+}
+
 bool ServiceContext::wait_until(const std::function<bool()>& pred, const std::vector<fdds::Condition*>& conds,
                                 std::chrono::nanoseconds timeout) {
   Waiter w;

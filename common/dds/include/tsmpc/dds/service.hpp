@@ -87,7 +87,9 @@ class ServiceContext {
                   std::chrono::nanoseconds timeout);
 
   // Publishes a READY event (the plant starts the run when every expected service is ready).
-  void ready(const std::string& text) { event(tsmpc::msg::RunEventKind::EVENT_READY, 0, text); }
+  // Secure mode: the text also says how many of Fast DDS 2.9.1's racy builtin matchings were
+  // serialised so far (security::serialised_match_overlaps), so the run records it.
+  void ready(const std::string& text);
 
   // Flushes the event writer (bounded) before shutdown.
   void flush();
