@@ -85,7 +85,21 @@ std::string summary_field(const std::string& log, const std::string& key) {
   return {};
 }
 
-class Trust : public System {};
+class Trust : public System {
+ protected:
+  // The foreign commander (tests/trust/foreign_participant.cpp): answers every state with a
+  // full-torque command, offering a 1 ms deadline; READY ("intruder") once plant and recorder
+  // matched its writer. The plant is started with it in --wait-for (kWaitForIntruder).
+  void start_intruder() {
+    procs_.push_back(std::make_unique<Process>(
+        "foreign",
+        std::vector<std::string>{kForeign, "--domain", std::to_string(domain_), "--attack", "--deadline-ms", "1",
+                                 "--readers", "2"},
+        dir_ + "/foreign.log"));
+  }
+  static constexpr const char* kWaitForIntruder =
+      "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder,intruder";
+};
 
 }  // namespace
 
@@ -135,13 +149,8 @@ TEST_F(Trust, ForeignCommandsOnTheDefaultDeploymentAreNeverObeyed) {
   const std::string csv = dir_ + "/sim.csv";
   Process sim("sim", {kBin + "/tsmpc-sim", "--config", kSystem, "--out", csv, "--quiet"}, dir_ + "/sim.log");
   ASSERT_EQ(sim.wait(60s).value_or(-1), 0);
-  procs_.push_back(std::make_unique<Process>(
-      "foreign",
-      std::vector<std::string>{kForeign, "--domain", std::to_string(domain_), "--attack", "--deadline-ms", "1",
-                               "--readers", "2"},
-      dir_ + "/foreign.log"));
-  start_system("lockstep", 0.0,
-               {"--wait-for", "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder,intruder"});
+  start_intruder();
+  start_system("lockstep", 0.0, {"--wait-for", kWaitForIntruder});
   expect_clean_exit("plant");
   expect_clean_exit("recorder");
   ASSERT_EQ(proc("foreign").wait(30s).value_or(-1), 0) << "the foreign program did not see the run end";
@@ -192,14 +201,8 @@ TEST_F(Trust, ForeignCommandsOnTheDefaultDeploymentAreNeverObeyed) {
 // ever the intruder's, the vehicle follows its reference, and the intrusion is recorded.
 TEST_F(Trust, ForeignCommandsInARealtimeRunAreNeverObeyed) {
   system_ = system_with_ts("0.01");
-  procs_.push_back(std::make_unique<Process>(
-      "foreign",
-      std::vector<std::string>{kForeign, "--domain", std::to_string(domain_), "--attack", "--deadline-ms", "1",
-                               "--readers", "2"},
-      dir_ + "/foreign.log"));
-  start_system("realtime", 0.01,
-               {"--steps", "300", "--wait-for",
-                "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder,intruder"});
+  start_intruder();
+  start_system("realtime", 0.01, {"--steps", "300", "--wait-for", kWaitForIntruder});
   expect_clean_exit("plant");
   expect_clean_exit("recorder");
   ASSERT_EQ(proc("foreign").wait(30s).value_or(-1), 0);
