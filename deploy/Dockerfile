@@ -28,7 +28,8 @@ RUN cmake -S /src -B /src/build -G Ninja -DCMAKE_BUILD_TYPE=Release \
 WORKDIR /opt/tsmpc
 COPY deploy/ /opt/tsmpc/deploy/
 RUN mkdir -p /opt/tsmpc/runs
-ENV FASTRTPS_DEFAULT_PROFILES_FILE=/opt/tsmpc/deploy/fastdds/shm.xml
+# No transport profile: the closed default (shared memory, UDP on 127.0.0.1; common/dds qos.cpp),
+# which with `network_mode: host` and `ipc: host` spans the containers of one host.
 
 # Default: the whole deployment in one container with the native launcher; compose overrides
 # the command per service.
