@@ -93,6 +93,10 @@ TEST_F(System, BadMessagesAreRefusedAndRecorded) {
     lc.step(0);
     lc.controller_id("injector");
     ASSERT_TRUE(lw.write(lc));
+    // Every reader holds the bad samples before the run starts (READY below): a reader bound to
+    // the real plant would otherwise refuse a late one as an intrusion, not as invalid.
+    ASSERT_TRUE(sw.wait_acked(5000ms));
+    ASSERT_TRUE(lw.wait_acked(5000ms));
     msg::RunEvent ready;
     ready.run_id(run_id);
     ready.kind(msg::RunEventKind::EVENT_READY);

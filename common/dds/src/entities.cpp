@@ -71,10 +71,12 @@ class Participant::DiscoveryTracker : public fdds::DomainParticipantListener {
     if (intrusion) deliver(*intrusion);
   }
 
-  bool writes_in(const Guid& guid, const std::string& partition) {
+  // nullopt: discovery has not reported this writer (yet).
+  std::optional<bool> writes_in(const Guid& guid, const std::string& partition) {
     std::lock_guard lock(mutex_);
     auto it = partitions_.find(guid);
-    return it != partitions_.end() && std::find(it->second.begin(), it->second.end(), partition) != it->second.end();
+    if (it == partitions_.end()) return std::nullopt;
+    return std::find(it->second.begin(), it->second.end(), partition) != it->second.end();
   }
 
   admission::Verdict admit(const std::string& topic, const Guid& writer, int region, std::optional<GuidPrefix>& bound) {
@@ -218,7 +220,16 @@ fdds::Subscriber* Participant::subscriber_for(const std::string& topic_name) {
 bool Participant::local_control_allowed(const fdds::InstanceHandle_t& writer, int region) {
   if (!security_) return true;
   const auto guid = eprosima::fastrtps::rtps::iHandle2GUID(writer);
-  if (tracker_->writes_in(guid, security::region_partition(region))) return true;
+  const auto in = tracker_->writes_in(guid, security::region_partition(region));
+  if (in.value_or(false)) return true;
+  // Seen on a loaded machine (secure lockstep run, 1 start-up in 6 next to a CPU spinner): the
+  // first samples of a matched writer arrive before Fast DDS 2.9 reports that writer to the
+  // participant listener, so its partition is not known yet. Then the admission that follows in
+  // Reader::take decides (its authenticated participant must announce mpc-worker-<region>).
+  if (!in) {
+    ++partition_unknown_;
+    return true;
+  }
   const uint64_t n = ++partition_refusals_;
   if (n <= 20 || n % 1000 == 0)
     std::fprintf(stderr,

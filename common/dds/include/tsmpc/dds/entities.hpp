@@ -91,10 +91,14 @@ class Participant {
   const std::optional<security::Settings>& security() const { return security_; }
   fdds::Publisher* publisher_for(const std::string& topic_name);
   fdds::Subscriber* subscriber_for(const std::string& topic_name);
-  // Secure mode: true when the writer of a LocalControl sample (SampleInfo::publication_handle)
-  // publishes in the partition of the sample's region; counts and logs the refusals. Plain: true.
+  // Secure mode: false when the writer of a LocalControl sample (SampleInfo::publication_handle)
+  // publishes in another partition than the sample's region (counted, logged); true when it
+  // publishes in it or discovery has not reported its partitions yet (then admission decides).
+  // Plain: true.
   bool local_control_allowed(const fdds::InstanceHandle_t& writer, int region);
   uint64_t partition_refusals() const { return partition_refusals_; }
+  // Samples whose writer's partition discovery had not reported yet (left to admission).
+  uint64_t partition_unknown() const { return partition_unknown_; }
 
   // Admission (admission.hpp). The verdict on a sample of `topic` (region: LocalControl's key)
   // from `writer`; `bound`: the participant the reader is bound to (kept while it is alive,
@@ -163,6 +167,7 @@ class Participant {
   fdds::Publisher* partition_publisher_ = nullptr;    // secure LocalControl writer
   fdds::Subscriber* partition_subscriber_ = nullptr;  // secure LocalControl readers
   uint64_t partition_refusals_ = 0;
+  uint64_t partition_unknown_ = 0;
 
   ParticipantHandle participant_;
   fdds::Publisher* publisher_ = nullptr;    // owned by participant_ (delete_contained_entities)
