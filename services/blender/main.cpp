@@ -258,7 +258,7 @@ int main(int argc, char** argv) {
         msg::PlantState s;
         while (take_state(states, state_steps, ctx, s)) {
           if (!admit(tdds::topic::plant_state, s.step())) continue;
-          if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
+          if (!ctx.has_run_id()) ctx.set_run_id(s.run_id().to_string());
           auto& p = open_step(s.step());
           p.state = s;
           if (realtime) p.deadline = Clock::now() + budget;

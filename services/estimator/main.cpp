@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
       // older one's period is over); the skipped ones are counted.
       msg::PlantState s;
       while (take_state(states, steps, ctx, s)) {
-        if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
+        if (!ctx.has_run_id()) ctx.set_run_id(s.run_id().to_string());
         if (realtime && !todo.empty()) {
           ++skipped;
           todo.back() = s;

@@ -213,7 +213,7 @@ int main(int argc, char** argv) {
     m.strength(strength);
     uint64_t published = 0, failed = 0, resent = 0;
     auto answer = [&](const msg::PlantState& s) {
-      if (ctx.run_id().empty()) ctx.set_run_id(s.run_id().to_string());
+      if (!ctx.has_run_id()) ctx.set_run_id(s.run_id().to_string());
       const control::MpcInput in{to_vec<6>(s.x()), to_vec<6>(s.x_prev()), to_vec<3>(s.u_prev()), to_vec<3>(s.y_des())};
       const control::UpdateStatus st = mpc.update(in, lc);
       if (st != control::UpdateStatus::Ok) {

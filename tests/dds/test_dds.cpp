@@ -474,9 +474,15 @@ TEST(Qos, NetworkProfileIsRefusedWithoutSecurityOrAnExplicitInsecureNetwork) {
     EXPECT_NE(std::string(e.what()).find("--insecure-network"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("TSMPC_SECURITY_DIR"), std::string::npos) << e.what();
   }
+  // Allowed only by the exact value "1". (Creating the exposed participant here would put its
+  // multicast on this machine's real interfaces; that path runs in the Multihost tests, inside
+  // their private namespaces, where every service records its insecure_network event.)
+  for (const char* v : {"0", "yes", ""}) {
+    ::setenv("TSMPC_INSECURE_NETWORK", v, 1);
+    EXPECT_FALSE(tdds::qos::insecure_network_allowed()) << "'" << v << "'";
+  }
   ::setenv("TSMPC_INSECURE_NETWORK", "1", 1);
-  auto p = tdds::Participant::create(86, "tsmpc-test-exposed");
-  EXPECT_FALSE(p->exposure().empty());
+  EXPECT_TRUE(tdds::qos::insecure_network_allowed());
   ::unsetenv("TSMPC_INSECURE_NETWORK");
 }
 

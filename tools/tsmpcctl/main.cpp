@@ -18,6 +18,7 @@
 #include <iostream>
 #include <map>
 #include <sstream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -275,8 +276,17 @@ int cmd_swap(const SwapOptions& o) {
   // The new worker joins the plant's deployment (admission.hpp): the running system's readers
   // obey only workers that announce it. Joining is what the operator asked for.
   const auto plant = eprosima::fastrtps::rtps::iHandle2GUID(bus.info_writer).guidPrefix;
-  for (const auto& [prefix, a] : bus.part->announced_peers())
-    if (prefix == plant && a.service == "plant") ::setenv("TSMPC_DEPLOYMENT", a.deployment.c_str(), 1);
+  std::optional<std::string> deployment;
+  for (auto until = Clock::now() + 3s; !deployment && Clock::now() < until; bus.w.wait(100ms))
+    for (const auto& [prefix, a] : bus.part->announced_peers())
+      if (prefix == plant && a.service == "plant") deployment = a.deployment;
+  if (!deployment) {
+    std::fprintf(stderr, "tsmpcctl: the RunInfo writer on domain %d does not announce itself as a tsmpc plant: "
+                         "not starting a worker its blender would not obey\n", o.domain);
+    return 1;
+  }
+  ::setenv("TSMPC_DEPLOYMENT", deployment->c_str(), 1);
+  std::printf("tsmpcctl: joining deployment '%s' of the running plant\n", deployment->c_str());
   const std::string id = o.controller_id.empty()
                              ? fs::path(o.tuning).stem().string() + "-r" + std::to_string(o.region) + "-" +
                                    std::to_string(::getpid())

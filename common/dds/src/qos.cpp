@@ -154,7 +154,7 @@ namespace {
 void local_transports(fdds::DomainParticipantQos& q) {
   namespace rtps = eprosima::fastdds::rtps;
   auto shm = std::make_shared<rtps::SharedMemTransportDescriptor>();
-  shm->segment_size(2 * 1024 * 1024);  // the history of a 1 ms loop; 512 kB overflowed at start-up
+  shm->segment_size(2 * 1024 * 1024);  // as deploy/fastdds/shm.xml had (Fast DDS's default: 512 kB)
   auto udp = std::make_shared<rtps::UDPv4TransportDescriptor>();
   udp->interfaceWhiteList.emplace_back(kLoopback);
   udp->maxInitialPeersRange = kLocalParticipantIds;

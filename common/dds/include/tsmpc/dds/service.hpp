@@ -65,7 +65,10 @@ class ServiceContext {
   void set_run_id(const std::string& id) {
     std::lock_guard g(run_id_mutex_);
     run_id_ = id;
+    has_run_id_.store(!id.empty(), std::memory_order_release);
   }
+  // Lock- and allocation-free (the hot path asks on every state).
+  bool has_run_id() const { return has_run_id_.load(std::memory_order_acquire); }
   std::string run_id() const {
     std::lock_guard g(run_id_mutex_);
     return run_id_;
@@ -106,6 +109,7 @@ class ServiceContext {
   std::unique_ptr<Writer<tsmpc::msg::RunEvent>> diagnostics_;
   mutable std::mutex run_id_mutex_;
   std::string run_id_;
+  std::atomic<bool> has_run_id_{false};
   std::atomic<uint64_t> refused_{0};
   std::atomic<uint64_t> event_write_failures_{0};
   std::atomic<uint64_t> intrusions_{0};
