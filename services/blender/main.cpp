@@ -104,13 +104,13 @@ int main(int argc, char** argv) {
     if (!ctx.wait_until(
             [&] {
               return states.matched() >= 1 && mems.matched() >= 1 && locals.matched() >= expect_workers &&
-                     out.matched() >= expect_readers;
+                     out.matched_in_deployment() >= expect_readers;
             },
             {&states.condition(sm), &mems.condition(sm), &locals.condition(sm), &out.condition(matched_mask())},
             seconds(o.startup_timeout_s))) {
       if (sig.requested()) return 0;
       ctx.log().error("start-up timeout: plant {}, estimator {}, workers {}/{}, command readers {}/{}",
-                      states.matched(), mems.matched(), locals.matched(), expect_workers, out.matched(),
+                      states.matched(), mems.matched(), locals.matched(), expect_workers, out.matched_in_deployment(),
                       expect_readers);
       return 3;
     }

@@ -40,12 +40,12 @@ int main(int argc, char** argv) {
 
     ctx.log().info("domain {}, mode {}, waiting for the plant and {} membership readers", o.domain,
                    tdds::to_string(ctx.mode()), expect_readers);
-    if (!ctx.wait_until([&] { return states.matched() >= 1 && out.matched() >= expect_readers; },
+    if (!ctx.wait_until([&] { return states.matched() >= 1 && out.matched_in_deployment() >= expect_readers; },
                         {&states.condition(fdds::StatusMask::subscription_matched()), &out.condition(matched_mask())},
                         seconds(o.startup_timeout_s))) {
       if (sig.requested()) return 0;
       ctx.log().error("start-up timeout: plant matched {}, membership readers {}/{}", states.matched(),
-                      out.matched(), expect_readers);
+                      out.matched_in_deployment(), expect_readers);
       return 3;
     }
     // The hot path runs on the receive thread (tdds::DataCallback): one wake-up per state.

@@ -140,12 +140,12 @@ int main(int argc, char** argv) {
                    controller_id, cfg.tuning.method, tuning.nc, tuning.np, strength, o.domain,
                    tdds::to_string(ctx.mode()), takeover ? ", taking over" : "");
 
-    if (!ctx.wait_until([&] { return states.matched() >= 1 && out.matched() >= expect_readers; },
+    if (!ctx.wait_until([&] { return states.matched() >= 1 && out.matched_in_deployment() >= expect_readers; },
                         {&states.condition(fdds::StatusMask::subscription_matched()), &out.condition(matched_mask())},
                         seconds(o.startup_timeout_s))) {
       if (sig.requested()) return 0;
       ctx.log().error("start-up timeout: plant matched {}, local-control readers {}/{}", states.matched(),
-                      out.matched(), expect_readers);
+                      out.matched_in_deployment(), expect_readers);
       return 3;
     }
 

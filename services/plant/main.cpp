@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
   app.add_option("--steps", steps_override, "Number of samples (overrides scenario.steps)")->check(CLI::PositiveNumber);
   app.add_option("--wait-for", wait_for, "Services whose ready event starts the run (comma-separated; '' = none)")
       ->capture_default_str();
-  app.add_option("--expect-readers", expect_readers, "PlantState readers to wait for")
+  app.add_option("--expect-readers", expect_readers, "PlantState readers of this deployment to wait for (a foreign reader does not count)")
       ->check(CLI::Range(0, 64))
       ->capture_default_str();
   app.add_option("--step-timeout", step_timeout_s, "Lockstep: seconds to wait for a command before a fault")
@@ -128,7 +128,7 @@ int main(int argc, char** argv) {
       events.poll();
       for (const auto& s : expected)
         if (!events.ready().count(s)) return false;
-      return out.matched() >= expect_readers && cmds.matched() >= 1;
+      return out.matched_in_deployment() >= expect_readers && cmds.matched() >= 1;
     };
     if (!ctx.wait_until(all_ready,
                         {&events.condition(), &out.condition(matched_mask()),
@@ -139,7 +139,7 @@ int main(int argc, char** argv) {
       for (const auto& s : expected)
         if (!events.ready().count(s)) missing += " " + s;
       ctx.log().error("start-up timeout: not ready:{}; state readers {}/{}, command writers {}", missing,
-                      out.matched(), expect_readers, cmds.matched());
+                      out.matched_in_deployment(), expect_readers, cmds.matched());
       ctx.event(msg::RunEventKind::EVENT_FAULT, 0, "start-up timeout, not ready:" + missing);
       ctx.flush();
       return 3;

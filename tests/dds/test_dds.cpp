@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -590,4 +591,39 @@ TEST(Entities, LoopReaderObeysOnlyTheExpectedWriterAndReportsEveryOtherOnce) {
     if (i.writer == guid(ws)) {
       EXPECT_EQ(i.participant, "stranger") << i.text();
     }
+}
+
+// A reader of another deployment matches a writer like any other (DDS matches on topic and QoS),
+// but a start-up never counts it: the plant once started a run with a foreign state reader in
+// the count while a worker's reader was not yet matched on its side, and that worker never got
+// state 0 (VOLATILE).
+TEST(Entities, StartUpCountsOnlyTheReadersOfItsOwnDeployment) {
+  constexpr int d = 85;
+  auto settings = [] {
+    tdds::qos::ParticipantSettings s;
+    s.participant_id = tdds::qos::extra_participant_id();
+    return s;
+  };
+  const auto mode = tdds::Mode::lockstep;
+  auto plant = tdds::Participant::create(d, "tsmpc-plant", settings());
+  tdds::Writer<tsmpc::msg::PlantState> w(plant, tdds::qos::plant_state_writer(mode, {}));
+  ::setenv("TSMPC_DEPLOYMENT", "another", 1);
+  auto foreign = tdds::Participant::create(d, "tsmpc-estimator", settings());
+  ::unsetenv("TSMPC_DEPLOYMENT");
+  tdds::Reader<tsmpc::msg::PlantState> rf(foreign, tdds::qos::plant_state_reader(mode, {}));
+  tdds::Waiter wait;
+  wait.attach(w.condition(fdds::StatusMask::publication_matched()));
+  while (w.matched_participants().size() < 1) ASSERT_FALSE(wait.wait(10s).empty()) << "the foreign reader never matched";
+  EXPECT_EQ(w.matched(), 1);
+  EXPECT_EQ(w.matched_in_deployment(), 0) << "a reader of another deployment was counted";
+
+  auto ours = tdds::Participant::create(d, "tsmpc-estimator", settings());
+  tdds::Reader<tsmpc::msg::PlantState> ro(ours, tdds::qos::plant_state_reader(mode, {}));
+  tdds::Reader<tsmpc::msg::PlantState> own(plant, tdds::qos::plant_state_reader(mode, {}));  // its own participant
+  while (w.matched_participants().size() < 3) ASSERT_FALSE(wait.wait(10s).empty()) << "our readers never matched";
+  EXPECT_EQ(w.matched(), 3);
+  EXPECT_EQ(w.matched_in_deployment(), 2);
+  const auto peers = w.matched_participants();
+  EXPECT_EQ(std::count(peers.begin(), peers.end(), foreign->get()->guid().guidPrefix), 1);
+  EXPECT_EQ(std::count(peers.begin(), peers.end(), ours->get()->guid().guidPrefix), 1);
 }

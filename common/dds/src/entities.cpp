@@ -188,6 +188,32 @@ std::optional<admission::Announcement> Participant::announced_by(const fdds::Ins
   if (participant_ && prefix == participant_->guid().guidPrefix) return announcement_;
   return tracker_->announced(prefix);
 }
+int Participant::in_deployment(const std::vector<GuidPrefix>& peers) const {
+  int n = 0;
+  for (const auto& prefix : peers) {
+    if (participant_ && prefix == participant_->guid().guidPrefix) {
+      ++n;
+      continue;
+    }
+    const auto a = tracker_->announced(prefix);
+    if (a && a->deployment == announcement_.deployment) ++n;
+  }
+  return n;
+}
+
+void MatchedReaders::on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& st) {
+  std::lock_guard lock(mutex_);
+  if (st.current_count_change > 0) readers_.insert(st.last_subscription_handle);
+  if (st.current_count_change < 0) readers_.erase(st.last_subscription_handle);
+}
+
+std::vector<GuidPrefix> MatchedReaders::participants() const {
+  std::lock_guard lock(mutex_);
+  std::vector<GuidPrefix> out;
+  for (const auto& h : readers_) out.push_back(eprosima::fastrtps::rtps::iHandle2GUID(h).guidPrefix);
+  return out;
+}
+
 std::vector<std::pair<GuidPrefix, admission::Announcement>> Participant::announced_peers() const {
   return tracker_->announced_peers();
 }

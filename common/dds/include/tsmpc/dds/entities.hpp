@@ -11,6 +11,7 @@
 #include <mutex>
 #include <stdexcept>
 #include <optional>
+#include <set>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -22,6 +23,7 @@
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/DataWriterListener.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
@@ -123,6 +125,8 @@ class Participant {
     const auto a = announced_by(writer);
     return a && a->service == service && a->deployment == announcement_.deployment;
   }
+  // How many of `peers` are this participant or announced a tsmpc service of its deployment.
+  int in_deployment(const std::vector<GuidPrefix>& peers) const;
   // The live remote participants that announced themselves as tsmpc services.
   std::vector<std::pair<GuidPrefix, admission::Announcement>> announced_peers() const;
   const admission::Announcement& announcement() const { return announcement_; }
@@ -179,13 +183,27 @@ class Participant {
 
 using ParticipantPtr = std::shared_ptr<Participant>;
 
+// A writer's listener: the readers it matched, one by one (Fast DDS 2.9 does not implement
+// DataWriter::get_matched_subscriptions). Called on the middleware's discovery thread.
+class MatchedReaders : public fdds::DataWriterListener {
+ public:
+  void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& st) override;
+  // The participants of the readers matched now (one entry per reader).
+  std::vector<GuidPrefix> participants() const;
+
+ private:
+  mutable std::mutex mutex_;
+  std::set<fdds::InstanceHandle_t> readers_;
+};
+
 template <class T>
 class Writer {
  public:
   Writer(ParticipantPtr p, const fdds::DataWriterQos& q, const char* topic_name = TypeTraits<T>::topic_name)
-      : p_(std::move(p)) {
+      : p_(std::move(p)), matches_(std::make_unique<MatchedReaders>()) {
     pub_ = p_->publisher_for(topic_name);
-    w_ = pub_->create_datawriter(p_->topic<T>(topic_name), q);
+    w_ = pub_->create_datawriter(p_->topic<T>(topic_name), q, matches_.get(),
+                                 fdds::StatusMask::publication_matched());
     if (!w_) throw DdsError(std::string("cannot create writer on ") + topic_name + " (inconsistent QoS?)");
   }
   ~Writer() {
@@ -200,6 +218,13 @@ class Writer {
     w_->get_publication_matched_status(st);
     return st.current_count;
   }
+  // The matched readers whose participant is this one or announces this deployment (admission.hpp):
+  // what a start-up waits for. A foreign reader matches too (DDS matches by topic and QoS), and
+  // counting it could start a run before a reader of ours is matched on this side, which loses
+  // a VOLATILE sample written meanwhile.
+  int matched_in_deployment() const { return p_->in_deployment(matches_->participants()); }
+  // The participants of the matched readers (one entry per reader), as the listener saw them.
+  std::vector<GuidPrefix> matched_participants() const { return matches_->participants(); }
   // Waits (bounded) until every matched reliable reader acked what was written.
   bool wait_acked(std::chrono::milliseconds timeout) {
     return w_->wait_for_acknowledgments(qos::to_duration(timeout)) ==
@@ -220,6 +245,7 @@ class Writer {
 
  private:
   ParticipantPtr p_;
+  std::unique_ptr<MatchedReaders> matches_;  // outlives w_ (deleted in ~Writer's body)
   fdds::Publisher* pub_ = nullptr;
   fdds::DataWriter* w_ = nullptr;
 };
