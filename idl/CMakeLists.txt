@@ -34,3 +34,6 @@ target_link_libraries(tsmpc_idl PUBLIC fastrtps fastcdr)
 
 # The DDS layer (common/dds) needs the generated types, so it is added from here.
 add_subdirectory(${PROJECT_SOURCE_DIR}/common/dds ${CMAKE_BINARY_DIR}/common/dds)
+
+# The services' decisions, on the generated types and the control core (common/loop).
+add_subdirectory(${PROJECT_SOURCE_DIR}/common/loop ${CMAKE_BINARY_DIR}/common/loop)

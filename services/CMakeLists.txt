@@ -2,7 +2,7 @@
 # the control math is common/control (tsmpc_control), the DDS layer common/dds (tsmpc_dds).
 add_library(tsmpc_service_util INTERFACE)
 target_include_directories(tsmpc_service_util INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/common)
-target_link_libraries(tsmpc_service_util INTERFACE tsmpc_dds tsmpc_control)
+target_link_libraries(tsmpc_service_util INTERFACE tsmpc_dds tsmpc_control tsmpc_loop)
 
 find_package(nlohmann_json REQUIRED)
 

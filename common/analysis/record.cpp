@@ -69,6 +69,7 @@ void record_closed_loop(const control::ClosedLoopResult& result, const control::
       if (ch.step != k) continue;
       const int j = ch.tuning.region - 1;
       if (j < 0 || j >= kRegions) throw std::invalid_argument("RecordOptions.changes: region out of range 1..4");
+      const std::string previous = active[j];
       active[j] = controller_ids[j] + "-s" + std::to_string(k);
       recording::ControllerConfigRow c;
       c.region = ch.tuning.region;
@@ -80,8 +81,9 @@ void record_closed_loop(const control::ClosedLoopResult& result, const control::
       c.strength = 0;
       c.received_step = k;
       writer.push(c);
-      writer.push(recording::EventRow{k, "controller_change", source,
-                                      "region " + std::to_string(j + 1) + " -> " + active[j]});
+      recording::EventRow change{k, "controller_change", source, "region " + std::to_string(j + 1) + " -> " + active[j], {}};
+      change.change = recording::ControllerChange{j + 1, previous, active[j], 0};
+      writer.push(change);
     }
 
     recording::PlantStateRow p;

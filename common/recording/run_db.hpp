@@ -1,7 +1,7 @@
 // The run database: one SQLite file per deployment holding every recorded run.
 // Schema, writer and reader live together so the three cannot drift apart.
 //
-// Schema version 1 (PRAGMA user_version = 1, mirrored in meta('schema_version')):
+// Schema version 2 (PRAGMA user_version = 2, mirrored in meta('schema_version')):
 //   runs(run_id PK, started_at, ended_at NULL, mode, scenario, config_json, complete)
 //   plant_state(run_id, step, t, x1..x6, u_prev1..u_prev3, ydes1..ydes3)       PK(run_id, step)
 //   membership(run_id, step, theta1, theta2, mu1..mu4, outside)                 PK(run_id, step)
@@ -10,7 +10,8 @@
 //   command(run_id, step, u1..u3, regions_mask, degraded)                       PK(run_id, step)
 //   controller_config(run_id, region, controller_id, method, nc, np, lambda_json,
 //                     strength, received_step)
-//   events(run_id, step, kind, source, text)
+//   events(run_id, step, kind, source, text, region, from_controller, to_controller, strength)
+//     (the last four: controller_change's typed fields, NULL for the other kinds; version 2)
 // Times are ISO 8601 UTC strings; the row structs below carry everything but run_id,
 // which the writer takes from the run opened by begin_run().
 #pragma once
@@ -36,7 +37,7 @@ struct sqlite3;
 
 namespace tsmpc::recording {
 
-inline constexpr int kSchemaVersion = 1;
+inline constexpr int kSchemaVersion = 2;
 
 struct RunInfo {
   std::string run_id;
@@ -91,11 +92,20 @@ struct ControllerConfigRow {
   std::int64_t received_step = 0;
 };
 
+// controller_change: region's controller from the event's step on, and the one before.
+struct ControllerChange {
+  int region = 0;
+  std::string from;  // "-" before the region's first controller
+  std::string to;
+  int strength = 0;
+};
+
 struct EventRow {
   std::int64_t step = 0;
   std::string kind;
   std::string source;
-  std::string text;
+  std::string text;                       // for people; programs read the typed fields
+  std::optional<ControllerChange> change;  // kind "controller_change"
 };
 
 // Thrown (by writer and reader) when a file's schema version is not kSchemaVersion.

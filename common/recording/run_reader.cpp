@@ -162,13 +162,16 @@ std::vector<ControllerConfigRow> RunReader::controller_configs(std::string_view 
 
 std::vector<EventRow> RunReader::events(std::string_view run_id) const {
   return load<EventRow>(db_.get(),
-                        "SELECT step, kind, source, text FROM events WHERE run_id = ?1"
-                        " ORDER BY step, rowid",
+                        "SELECT step, kind, source, text, region, from_controller, to_controller, strength"
+                        " FROM events WHERE run_id = ?1 ORDER BY step, rowid",
                         run_id, [](EventRow& r, const Stmt& s) {
                           r.step = s.col_int(0);
                           r.kind = s.col_text(1);
                           r.source = s.col_text(2);
                           r.text = s.col_text(3);
+                          if (!s.col_null(4))
+                            r.change = ControllerChange{static_cast<int>(s.col_int(4)), s.col_text(5), s.col_text(6),
+                                                        static_cast<int>(s.col_int(7))};
                         });
 }
 

@@ -26,7 +26,7 @@ struct RunWriter::Statements {
               " ?13)"),
         command(db, "INSERT INTO command VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7)"),
         config(db, "INSERT INTO controller_config VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"),
-        event(db, "INSERT INTO events VALUES(?1, ?2, ?3, ?4, ?5)") {}
+        event(db, "INSERT INTO events VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)") {}
 
   Stmt begin, commit, rollback, run, end_run, plant, membership, local, command, config, event;
   std::string run_id;  // the run rows are attributed to, as seen in queue order
@@ -200,7 +200,13 @@ void RunWriter::write_batch(std::vector<detail::Item>& batch) {
       q.bind(9, r->received_step).run();
     } else if (const auto* r = std::get_if<EventRow>(&item)) {
       s.event.bind(1, s.run_id).bind(2, r->step).bind(3, r->kind).bind(4, r->source);
-      s.event.bind(5, r->text).run();
+      s.event.bind(5, r->text);
+      if (r->change) {
+        s.event.bind(6, r->change->region).bind(7, r->change->from).bind(8, r->change->to).bind(9, r->change->strength);
+      } else {
+        s.event.bind_null(6).bind_null(7).bind_null(8).bind_null(9);
+      }
+      s.event.run();
     }
     return true;
   };

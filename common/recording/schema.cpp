@@ -1,4 +1,4 @@
-// Schema version 1 and the SQLite helpers shared by writer and reader.
+// Schema version 2 and the SQLite helpers shared by writer and reader.
 #include <ctime>
 #include <string>
 
@@ -41,7 +41,8 @@ CREATE TABLE controller_config(
   received_step INTEGER);
 CREATE INDEX controller_config_run ON controller_config(run_id, received_step);
 CREATE TABLE events(
-  run_id TEXT NOT NULL, step INTEGER, kind TEXT NOT NULL, source TEXT, text TEXT);
+  run_id TEXT NOT NULL, step INTEGER, kind TEXT NOT NULL, source TEXT, text TEXT,
+  region INTEGER, from_controller TEXT, to_controller TEXT, strength INTEGER);
 CREATE INDEX events_run ON events(run_id, step);
 )sql";
 

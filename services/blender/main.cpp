@@ -212,9 +212,16 @@ int main(int argc, char** argv) {
         u.strength = l->strength();
         u.since = step;
         ctx.log().info("step {}: region {} controller {} -> {} (strength {})", step, j + 1, u.previous, u.id, u.strength);
-        ctx.event(msg::RunEventKind::EVENT_CONTROLLER_CHANGE, step,
-                  "region=" + std::to_string(j + 1) + " from=" + u.previous + " to=" + u.id +
-                      " strength=" + std::to_string(u.strength));
+        msg::RunEvent e;
+        e.kind(msg::RunEventKind::EVENT_CONTROLLER_CHANGE);
+        e.step(step);
+        e.region(static_cast<uint8_t>(j + 1));
+        e.from_controller(u.previous);
+        e.to_controller(u.id);
+        e.strength(u.strength);
+        e.text("region " + std::to_string(j + 1) + ": " + u.previous + " -> " + u.id + " (strength " +
+               std::to_string(u.strength) + ")");
+        ctx.event(std::move(e));
       }
       msg::Command c;
       c.run_id(s.run_id());

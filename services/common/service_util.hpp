@@ -12,6 +12,7 @@
 
 #include "control/config.hpp"
 #include "control/types.hpp"
+#include "loop/reporter.hpp"
 
 namespace tsmpc::svc {
 
@@ -114,6 +115,25 @@ class EventWatcher {
   std::set<std::string> ready_;
   std::map<std::string, tsmpc::dds::GuidPrefix> ready_from_;
   bool stopped_ = false;
+};
+
+// The loop classes report through the service's context.
+class ContextReporter : public tsmpc::loop::Reporter {
+ public:
+  explicit ContextReporter(tsmpc::dds::ServiceContext& ctx) : ctx_(ctx) {}
+  using Reporter::event;
+  void event(msg::RunEvent e) override { ctx_.event(std::move(e)); }
+  void refuse(const char* topic, uint32_t step, const std::string& reason) override { ctx_.refuse(topic, step, reason); }
+  void log(tsmpc::loop::Level level, const std::string& text) override {
+    switch (level) {
+      case tsmpc::loop::Level::info: ctx_.log().info("{}", text); break;
+      case tsmpc::loop::Level::warn: ctx_.log().warn("{}", text); break;
+      case tsmpc::loop::Level::error: ctx_.log().error("{}", text); break;
+    }
+  }
+
+ private:
+  tsmpc::dds::ServiceContext& ctx_;
 };
 
 inline tsmpc::control::SystemConfig load_system(const std::string& path) {

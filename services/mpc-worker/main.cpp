@@ -43,14 +43,6 @@ msg::Method method_of(const std::string& m) {
   return msg::Method::METHOD_METAHEURISTIC;  // pso, gwo, ...
 }
 
-// "region=2 from=a to=b strength=20" -> field("to") = "b".
-std::string field(const std::string& text, const std::string& key) {
-  std::istringstream is(text);
-  for (std::string tok; is >> tok;)
-    if (tok.size() > key.size() && tok.compare(0, key.size(), key) == 0 && tok[key.size()] == '=')
-      return tok.substr(key.size() + 1);
-  return {};
-}
 
 constexpr std::size_t kKeep = 64;     // answers kept for RESEND, states held while joining
 constexpr int kPrimaryStrength = 10;  // the default --strength
@@ -339,9 +331,8 @@ int main(int argc, char** argv) {
         // Only the plant's and the blender's own participants speak for them (admission.hpp).
         if (!part->announced_as(events.last_writer(), e.source().to_string())) continue;
         if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant" && o.exit_on_stop) done = true;
-        if (e.kind() == msg::RunEventKind::EVENT_CONTROLLER_CHANGE && e.source() == "blender" &&
-            field(e.text().to_string(), "region") == std::to_string(region))
-          owner = field(e.text().to_string(), "to");
+        if (e.kind() == msg::RunEventKind::EVENT_CONTROLLER_CHANGE && e.source() == "blender" && e.region() == region)
+          owner = e.to_controller().to_string();
       }
 
       msg::AdminRequest rq;

@@ -286,6 +286,9 @@ int main(int argc, char** argv) {
         r.kind = tdds::to_string(e.kind());
         r.source = genuine ? e.source().to_string() : "foreign:" + e.source().to_string();
         r.text = e.text().to_string();
+        if (e.kind() == msg::RunEventKind::EVENT_CONTROLLER_CHANGE)
+          r.change = recording::ControllerChange{e.region(), e.from_controller().to_string(),
+                                                 e.to_controller().to_string(), e.strength()};
         db.push(r);
         ++n_event;
         if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant" && genuine && !stop_steps) {

@@ -90,7 +90,8 @@ TEST_F(RecordingTest, RoundTripEveryTable) {
   LocalControlRow lc0{7, 0, "mpc-a", {4, 5, 6}, {-0.1, -0.2, -0.3}, 3, 40, 120.25};
   CommandRow c{7, {0.5, 0.6, 0.7}, 0b1011, true};
   ControllerConfigRow cfg{1, "mpc-a", "analytical", 3, 20, "[1.0,2.0,3.0]", 2, 0};
-  EventRow ev{9, "degraded", "fusion", "region 3 silent, text with\nnewline"};
+  EventRow ev{9, "degraded", "fusion", "region 3 silent, text with\nnewline", {}};
+  EventRow change{10, "controller_change", "blender", "region 2: a -> b", ControllerChange{2, "a", "b", 20}};
   {
     RunWriter w(db());
     w.begin_run(make_run("r1"));
@@ -102,11 +103,12 @@ TEST_F(RecordingTest, RoundTripEveryTable) {
     w.push(c);
     w.push(cfg);
     w.push(ev);
+    w.push(change);
     w.end_run();
     EXPECT_TRUE(w.last_error().empty()) << w.last_error();
   }
   RunReader r(db());
-  EXPECT_EQ(r.schema_version(), 1);
+  EXPECT_EQ(r.schema_version(), kSchemaVersion);
   ASSERT_FALSE(r.empty());
   const auto runs = r.runs();
   ASSERT_EQ(runs.size(), 1u);
@@ -166,11 +168,17 @@ TEST_F(RecordingTest, RoundTripEveryTable) {
   EXPECT_EQ(cf[0].strength, 2);
 
   const auto es = r.events("r1");
-  ASSERT_EQ(es.size(), 1u);
+  ASSERT_EQ(es.size(), 2u);
   EXPECT_EQ(es[0].step, 9);
   EXPECT_EQ(es[0].kind, "degraded");
   EXPECT_EQ(es[0].source, "fusion");
   EXPECT_EQ(es[0].text, ev.text);
+  EXPECT_FALSE(es[0].change.has_value());
+  ASSERT_TRUE(es[1].change.has_value());
+  EXPECT_EQ(es[1].change->region, 2);
+  EXPECT_EQ(es[1].change->from, "a");
+  EXPECT_EQ(es[1].change->to, "b");
+  EXPECT_EQ(es[1].change->strength, 20);
 
   EXPECT_TRUE(r.plant_state("nope").empty());
   EXPECT_FALSE(r.find_run("nope").has_value());
@@ -197,7 +205,7 @@ TEST_F(RecordingTest, ExportCsvHasHeaderAndQuoting) {
   const auto ev = slurp(dir_ / "csv" / "events.csv");
   EXPECT_NE(ev.find("\"a,b \"\"c\"\"\""), std::string::npos) << ev;
   const auto meta = slurp(dir_ / "csv" / "meta.csv");
-  EXPECT_NE(meta.find("schema_version,1"), std::string::npos) << meta;
+  EXPECT_NE(meta.find("schema_version," + std::to_string(kSchemaVersion)), std::string::npos) << meta;
 }
 
 TEST_F(RecordingTest, BatchingCountersAndOneFlush) {
@@ -321,18 +329,19 @@ TEST_F(RecordingTest, SelfKillAfterFlushKeepsRows) {
 
 TEST_F(RecordingTest, NewerSchemaVersionRejected) {
   { RunWriter w(db()); }
-  raw_exec(db(), "PRAGMA user_version = 2");
+  const int newer = kSchemaVersion + 1;
+  raw_exec(db(), ("PRAGMA user_version = " + std::to_string(newer)).c_str());
   try {
     RunReader r(db());
     FAIL() << "expected SchemaVersionError";
   } catch (const SchemaVersionError& e) {
     const std::string msg = e.what();
     EXPECT_NE(msg.find(db().string()), std::string::npos) << msg;
-    EXPECT_NE(msg.find("version 2"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("version " + std::to_string(newer)), std::string::npos) << msg;
     EXPECT_NE(msg.find("newer"), std::string::npos) << msg;
-    EXPECT_NE(msg.find("1"), std::string::npos) << msg;
-    EXPECT_EQ(e.found(), 2);
-    EXPECT_EQ(e.expected(), 1);
+    EXPECT_NE(msg.find(std::to_string(kSchemaVersion)), std::string::npos) << msg;
+    EXPECT_EQ(e.found(), newer);
+    EXPECT_EQ(e.expected(), kSchemaVersion);
   }
   EXPECT_THROW(RunWriter w(db()), SchemaVersionError);
 }

@@ -45,13 +45,6 @@ const std::string kBin = TSMPC_BIN_DIR;
 const std::string kSrc = TSMPC_SOURCE_DIR;
 const std::string kSystem = kSrc + "/deploy/config/paper-step.yaml";
 
-std::string field(const std::string& text, const std::string& key) {
-  std::istringstream is(text);
-  for (std::string tok; is >> tok;)
-    if (tok.rfind(key + "=", 0) == 0) return tok.substr(key.size() + 1);
-  return {};
-}
-
 // The cmdlines of live processes that mention `--domain D` (our services).
 std::vector<std::string> processes_on_domain(int domain) {
   std::vector<std::string> found;
@@ -209,8 +202,8 @@ std::optional<int64_t> last_change_to(const tsmpc::recording::RunReader& r, cons
                                       const std::string& to) {
   std::optional<int64_t> step;
   for (const auto& e : r.events(run))
-    if (e.kind == "controller_change" && e.source == "blender" && field(e.text, "region") == std::to_string(region) &&
-        field(e.text, "to") == to)
+    if (e.kind == "controller_change" && e.source == "blender" && e.change && e.change->region == region &&
+        e.change->to == to)
       step = e.step;
   return step;
 }
@@ -368,11 +361,11 @@ TEST_F(Swap, LockstepSwapWithTsmpcctlIsExactAndMatchesInProcessSwitch) {
   for (const auto& c : cmd) ASSERT_EQ(c.regions_mask, 0x0F);
   int changes = 0;
   for (const auto& e : r.events(run))
-    if (e.kind == "controller_change" && e.source == "blender" && field(e.text, "region") == "2" && e.step > 0) {
+    if (e.kind == "controller_change" && e.source == "blender" && e.change && e.change->region == 2 && e.step > 0) {
       ++changes;
       EXPECT_EQ(e.step, s);
-      EXPECT_EQ(field(e.text, "from"), "oa2-primary");
-      EXPECT_EQ(field(e.text, "to"), "oa2-heavy");
+      EXPECT_EQ(e.change->from, "oa2-primary");
+      EXPECT_EQ(e.change->to, "oa2-heavy");
     }
   EXPECT_EQ(changes, 1) << "the recorder logs the change once, at step s";
 

@@ -37,13 +37,6 @@ using namespace std::chrono_literals;
 
 namespace {
 
-std::string field(const std::string& text, const std::string& key) {
-  std::istringstream is(text);
-  for (std::string tok; is >> tok;)
-    if (tok.size() > key.size() && tok.compare(0, key.size(), key) == 0 && tok[key.size()] == '=')
-      return tok.substr(key.size() + 1);
-  return {};
-}
 
 int env_domain() {
   const char* d = std::getenv("TSMPC_DOMAIN");
@@ -327,11 +320,10 @@ int cmd_swap(const SwapOptions& o) {
     }
     bus.others.clear();
     for (const auto& e : bus.changes) {
-      const std::string t = e.text().to_string();
-      if (!changed && field(t, "region") == std::to_string(o.region) && field(t, "to") == id) {
+      if (!changed && e.region() == o.region && e.to_controller() == id) {
         changed = true;
         changed_at = Clock::now();
-        std::printf("tsmpcctl: region %d: %s -> %s from step %u\n", o.region, field(t, "from").c_str(), id.c_str(),
+        std::printf("tsmpcctl: region %d: %s -> %s from step %u\n", o.region, e.from_controller().c_str(), id.c_str(),
                     e.step());
       }
     }

@@ -7,6 +7,8 @@
 
 #include <fastdds/dds/log/Log.hpp>
 
+#include "loop/reporter.hpp"  // worth_logging (header only)
+
 namespace tsmpc::dds {
 
 void add_common_options(CLI::App& app, CommonOptions& o) {
@@ -134,23 +136,37 @@ ServiceContext::~ServiceContext() {
 
 void ServiceContext::event(tsmpc::msg::RunEventKind kind, uint32_t step, const std::string& text) {
   tsmpc::msg::RunEvent e;
-  e.run_id(run_id().substr(0, 64));
   e.step(step);
   e.kind(kind);
-  e.source(name_.substr(0, 32));
   e.text(text.substr(0, 512));
+  event(std::move(e));
+}
+
+bool ServiceContext::checked_write(bool ok, const char* what, uint32_t step) {
+  if (ok) return true;
+  const uint64_t n = ++write_failures_;
+  if (tsmpc::loop::worth_logging(n)) log_->error("step {}: {} write() failed [{} failures]", step, what, n);
+  event(tsmpc::msg::RunEventKind::EVENT_FAULT, step, std::string(what) + " write() failed");
+  return false;
+}
+
+void ServiceContext::event(tsmpc::msg::RunEvent e) {
+  const auto kind = e.kind();
+  const uint32_t step = e.step();
+  e.run_id(run_id().substr(0, 64));
+  e.source(name_.substr(0, 32));
   const bool diagnostic = is_diagnostic(kind);
   if (kind == tsmpc::msg::RunEventKind::EVENT_STOP) diagnostics_->wait_acked(std::chrono::milliseconds(1000));
   if (!(diagnostic ? diagnostics_ : events_)->write(e)) {  // cannot be published as an event itself: logged and counted
     const uint64_t n = ++event_write_failures_;
-    if (n <= 20 || n % 1000 == 0)
+    if (tsmpc::loop::worth_logging(n))
       log_->error("RunEvent write() failed ({} at step {}) [{} failures]", to_string(kind), step, n);
   }
 }
 
 void ServiceContext::refuse(const char* topic_name, uint32_t step, const std::string& reason) {
   const uint64_t n = ++refused_;
-  if (n <= 20 || n % 1000 == 0)
+  if (tsmpc::loop::worth_logging(n))
     log_->warn("refused {} sample (step {}): {} [{} refused so far]", topic_name, step, reason, n);
   event(tsmpc::msg::RunEventKind::EVENT_REFUSED_MESSAGE, step, std::string(topic_name) + ": " + reason);
 }

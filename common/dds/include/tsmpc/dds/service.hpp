@@ -79,6 +79,12 @@ class ServiceContext {
   // The STOP event first waits (bounded) until the diagnostics written before it are acked, so a
   // recorder that has the stop has every diagnostic before it too.
   void event(tsmpc::msg::RunEventKind kind, uint32_t step, const std::string& text);
+  // The same for an event with typed fields filled in (run id and source are set here).
+  void event(tsmpc::msg::RunEvent e);
+  // Every write() of a service's loop or control writers goes through this: a failed one is
+  // counted, logged (rate-limited) and published as a fault event, never thrown. Returns ok.
+  bool checked_write(bool ok, const char* what, uint32_t step);
+  uint64_t write_failures() const { return write_failures_.load(); }
   // Logs (rate-limited), counts and publishes a refused_message event. Never act on the sample.
   void refuse(const char* topic_name, uint32_t step, const std::string& reason);
   uint64_t refused() const { return refused_.load(); }
@@ -112,6 +118,7 @@ class ServiceContext {
   std::atomic<bool> has_run_id_{false};
   std::atomic<uint64_t> refused_{0};
   std::atomic<uint64_t> event_write_failures_{0};
+  std::atomic<uint64_t> write_failures_{0};
   std::atomic<uint64_t> intrusions_{0};
   // Intrusion reports, published by reporter_.
   std::mutex intrusion_mutex_;
