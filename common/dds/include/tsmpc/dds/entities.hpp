@@ -382,6 +382,21 @@ class Reader {
     r_->get_subscription_matched_status(st);
     return st.current_count;
   }
+  // Since the last call: whether a matched writer was lost (not alive any more, or unmatched);
+  // `detail` says how many are alive and matched now. Enable liveliness_changed and
+  // subscription_matched on condition() to be woken for it. Not from a DataCallback.
+  bool writer_lost(std::string* detail = nullptr) {
+    const fdds::StatusMask changes = r_->get_status_changes();
+    if (!changes.is_active(fdds::StatusMask::liveliness_changed()) &&
+        !changes.is_active(fdds::StatusMask::subscription_matched()))
+      return false;
+    fdds::LivelinessChangedStatus lv;
+    fdds::SubscriptionMatchedStatus ms;
+    r_->get_liveliness_changed_status(lv);  // both reset their status change
+    r_->get_subscription_matched_status(ms);
+    if (detail) *detail = "alive " + std::to_string(lv.alive_count) + ", matched " + std::to_string(ms.current_count);
+    return lv.not_alive_count_change > 0 || lv.alive_count_change < 0 || ms.current_count_change < 0;
+  }
   uint32_t requested_deadline_missed_total() const {
     fdds::RequestedDeadlineMissedStatus st;
     r_->get_requested_deadline_missed_status(st);

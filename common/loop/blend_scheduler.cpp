@@ -1,0 +1,269 @@
+#include "loop/blend_scheduler.hpp"
+
+#include <algorithm>
+#include <utility>
+
+#include <tsmpc/dds/topics.hpp>  // the topic names refusals name (constants only)
+
+namespace tsmpc::loop {
+
+namespace msg = tsmpc::msg;
+using tsmpc::control::Vec3;
+
+namespace {
+
+Vec3 vec3(const std::array<double, 3>& a) { return Vec3(a[0], a[1], a[2]); }
+std::array<double, 3> arr3(const Vec3& v) { return {v[0], v[1], v[2]}; }
+
+constexpr const char* kState = tsmpc::dds::topic::plant_state;
+constexpr const char* kMembership = tsmpc::dds::topic::membership;
+constexpr const char* kLocal = tsmpc::dds::topic::local_control;
+
+}  // namespace
+
+uint8_t BlendScheduler::Pending::mask() const {
+  uint8_t m = 0;
+  for (int j = 0; j < kRegions; ++j)
+    if (local[static_cast<std::size_t>(j)]) m |= static_cast<uint8_t>(1u << j);
+  return m;
+}
+
+BlendScheduler::BlendScheduler(BlendSettings settings, Reporter& reporter,
+                               std::function<void(const msg::Command&)> publish)
+    : s_(settings), r_(reporter), publish_(std::move(publish)) {}
+
+// A sample for `step`: refused if its step is closed (lockstep) or too far ahead; late in
+// realtime, where a step beyond the window moves the window (the blender follows the newest step).
+bool BlendScheduler::admit(const char* topic, uint32_t step) {
+  if (closed_ && step <= *closed_) {
+    if (s_.realtime) {
+      ++n_.late;
+      if (worth_logging(n_.late))
+        r_.log(Level::warn, "late " + std::string(topic) + " sample for step " + std::to_string(step) + " (step " +
+                                std::to_string(*closed_) + " already closed) [" + std::to_string(n_.late) + " late]");
+      r_.event(msg::RunEventKind::EVENT_LATE_SAMPLE, step, std::string(topic) + " arrived after the blend");
+    } else {
+      r_.refuse(topic, step, "step already blended (last " + std::to_string(*closed_) + ")");
+    }
+    return false;
+  }
+  const uint32_t base = closed_ ? *closed_ + 1 : 0;
+  if (closed_ && step >= base + s_.window) {
+    if (!s_.realtime) {
+      r_.refuse(topic, step, "step too far ahead of " + std::to_string(base));
+      return false;
+    }
+    ++n_.window_moves;
+    drop_below(step - s_.window + 1, std::string(topic) + " of step " + std::to_string(step) +
+                                         " is beyond the window of " + std::to_string(s_.window) + " steps");
+  }
+  return true;
+}
+
+BlendScheduler::Pending& BlendScheduler::open_step(uint32_t step, Clock::time_point now) {
+  auto& p = pending_[step];
+  if (s_.realtime && !p.stale_at) p.stale_at = now + s_.budget + s_.stale_after;
+  return p;
+}
+
+// Realtime: closes every open step below `base` without a command (counted, one event).
+void BlendScheduler::drop_below(uint32_t base, const std::string& why) {
+  const uint32_t from =
+      closed_ ? *closed_ + 1 : (pending_.empty() ? base : std::min(base, pending_.begin()->first));
+  if (base <= from) return;
+  n_.dropped += base - from;
+  ++n_.drops;
+  pending_.erase(pending_.begin(), pending_.lower_bound(base));
+  closed_ = base - 1;
+  const std::string range = std::to_string(from) + ".." + std::to_string(base - 1);
+  if (worth_logging(n_.drops))
+    r_.log(Level::warn,
+           "steps " + range + " dropped without a command: " + why + " [" + std::to_string(n_.dropped) + " dropped]");
+  r_.event(msg::RunEventKind::EVENT_LATE_SAMPLE, from, "steps " + range + " dropped: " + why);
+}
+
+void BlendScheduler::on_state(const msg::PlantState& s, Clock::time_point now) {
+  if (!admit(kState, s.step())) return;
+  auto& p = open_step(s.step(), now);
+  p.state = s;
+  if (s_.realtime) p.deadline = now + s_.budget;
+}
+
+void BlendScheduler::on_membership(const msg::Membership& m, Clock::time_point now) {
+  if (!admit(kMembership, m.step())) return;
+  auto& p = open_step(m.step(), now);
+  if (p.mem) {
+    r_.refuse(kMembership, m.step(), "duplicate memberships");
+    return;
+  }
+  p.mem = m;
+}
+
+void BlendScheduler::on_local(const msg::LocalControl& l, Clock::time_point now) {
+  if (!admit(kLocal, l.step())) return;
+  auto& slot = open_step(l.step(), now).local[static_cast<std::size_t>(l.region() - 1)];
+  if (!slot) {
+    slot = l;
+    return;
+  }
+  ++n_.superseded;  // the stronger one is used (the first on a tie)
+  if (l.strength() > slot->strength()) {
+    r_.log(Level::info, "step " + std::to_string(l.step()) + " region " + std::to_string(int(l.region())) + ": " +
+                            l.controller_id().to_string() + " (strength " + std::to_string(l.strength()) +
+                            ") supersedes " + slot->controller_id().to_string());
+    slot = l;
+  }
+}
+
+void BlendScheduler::publish(uint32_t step, Pending& p) {
+  const msg::PlantState& s = *p.state;
+  const Vec3 u_prev = vec3(s.u_prev());
+  std::array<Vec3, kRegions> u_local;
+  for (int j = 0; j < kRegions; ++j) {
+    const auto& l = p.local[static_cast<std::size_t>(j)];
+    u_local[static_cast<std::size_t>(j)] = l ? vec3(l->u()) : u_prev;
+  }
+  for (int j = 0; j < kRegions; ++j) {
+    const auto& l = p.local[static_cast<std::size_t>(j)];
+    auto& u = used_[static_cast<std::size_t>(j)];
+    if (!l || l->controller_id() == u.id) continue;
+    u.previous = u.id.empty() ? "-" : u.id;
+    u.id = l->controller_id().to_string();
+    u.strength = l->strength();
+    u.since = step;
+    const std::string change = "region " + std::to_string(j + 1) + ": " + u.previous + " -> " + u.id +
+                               " (strength " + std::to_string(u.strength) + ")";
+    r_.log(Level::info, "step " + std::to_string(step) + ": " + change);
+    msg::RunEvent e;
+    e.kind(msg::RunEventKind::EVENT_CONTROLLER_CHANGE);
+    e.step(step);
+    e.region(static_cast<uint8_t>(j + 1));
+    e.from_controller(u.previous);
+    e.to_controller(u.id);
+    e.strength(u.strength);
+    e.text(change);
+    r_.event(std::move(e));
+  }
+  msg::Command c;
+  c.run_id(s.run_id());
+  c.step(step);
+  if (p.mem) {
+    const auto b = tsmpc::control::blend(p.mem->mu(), u_local, p.mask(), u_prev);
+    c.u(arr3(b.u));
+    c.regions_mask(b.regions_mask);
+    c.degraded(b.degraded);
+    if (b.held) ++n_.held;
+  } else {  // no memberships: nothing to weigh with, hold u(k-1)
+    c.u(s.u_prev());
+    c.regions_mask(0);
+    c.degraded(true);
+    ++n_.held;
+  }
+  publish_(c);
+  ++n_.published;
+  if (c.degraded()) {
+    ++n_.degraded;
+    std::string missing;
+    if (!p.mem) missing += " memberships";
+    for (int j = 0; j < kRegions; ++j)
+      if (!p.local[static_cast<std::size_t>(j)]) missing += " region" + std::to_string(j + 1);
+    if (worth_logging(n_.degraded))
+      r_.log(Level::warn, "step " + std::to_string(step) + ": degraded command, missing:" + missing + " [" +
+                              std::to_string(n_.degraded) + " degraded]");
+    r_.event(msg::RunEventKind::EVENT_DEADLINE_MISS, step, "blend deadline: missing" + missing);
+  }
+  last_done_ = step;
+  closed_ = step;
+  pending_.erase(pending_.begin(), pending_.upper_bound(step));
+}
+
+void BlendScheduler::blend_ready(Clock::time_point now) {
+  while (!pending_.empty()) {
+    auto it = pending_.begin();
+    Pending& p = it->second;
+    if (!p.state) {  // never blend without u(k-1)
+      bool later_state = false;
+      for (auto j = std::next(it); j != pending_.end(); ++j) later_state = later_state || j->second.state.has_value();
+      const bool stale = s_.realtime && p.stale_at && now >= *p.stale_at;
+      if (s_.realtime && (later_state || stale)) {  // state k lost (KEEP_LAST) or far too late
+        drop_below(it->first + 1, later_state ? "plant state never received, a newer state exists"
+                                              : "plant state not received within " +
+                                                    std::to_string(s_.stale_periods) + " periods");
+        continue;
+      }
+      break;
+    }
+    const bool expired = s_.realtime && p.deadline && now >= *p.deadline;
+    const bool newer_state = s_.realtime && std::next(it) != pending_.end() && std::next(it)->second.state;
+    if (!(p.complete() || expired || newer_state)) break;
+    publish(it->first, p);
+  }
+}
+
+std::optional<Clock::time_point> BlendScheduler::next_wake() const {
+  std::optional<Clock::time_point> next;
+  auto earliest = [&next](const std::optional<Clock::time_point>& t) {
+    if (t && (!next || *t < *next)) next = t;
+  };
+  for (const auto& [k, p] : pending_) earliest(p.deadline);
+  // Only the oldest open step is ever dropped as stale.
+  if (!pending_.empty() && !pending_.begin()->second.state) earliest(pending_.begin()->second.stale_at);
+  earliest(resend_at_);
+  return next;
+}
+
+void BlendScheduler::on_writer_lost(Clock::time_point now) {
+  if (s_.realtime) return;  // realtime blends degraded at the deadline instead
+  resend_at_ = now + s_.resend_interval;
+  resend_rounds_ = 0;
+}
+
+std::vector<msg::AdminRequest> BlendScheduler::due_resends(Clock::time_point now) {
+  std::vector<msg::AdminRequest> out;
+  if (!resend_at_ || now < *resend_at_) return out;
+  resend_at_.reset();
+  const auto it = pending_.begin();
+  if (it == pending_.end() || !it->second.state) return out;
+  for (int j = 0; j < kRegions; ++j) {
+    if (it->second.local[static_cast<std::size_t>(j)]) continue;
+    const std::string& lost = used_[static_cast<std::size_t>(j)].id;
+    if (retiring_.count(lost)) continue;  // its successor answers
+    msg::AdminRequest rq;
+    rq.request_id(s_.request_prefix + "-" + std::to_string(++request_seq_));
+    rq.kind(msg::AdminKind::ADMIN_RESEND);
+    rq.region(static_cast<uint8_t>(j + 1));
+    rq.sender("blender");
+    rq.step(it->first);
+    out.push_back(rq);
+    ++n_.resend_requests;
+    r_.log(Level::warn, "step " + std::to_string(it->first) + ": region " + std::to_string(j + 1) +
+                            " lost its controller " + lost + "; asking its standby to answer again");
+  }
+  if (!out.empty() && ++resend_rounds_ < s_.max_resend_rounds) resend_at_ = now + s_.resend_interval;
+  return out;
+}
+
+std::vector<msg::AdminReply> BlendScheduler::owners(const msg::AdminRequest& status) const {
+  std::vector<msg::AdminReply> out;
+  if (status.kind() != msg::AdminKind::ADMIN_STATUS) return out;
+  for (int j = 0; j < kRegions; ++j) {
+    if (status.region() != 0 && status.region() != j + 1) continue;
+    const auto& u = used_[static_cast<std::size_t>(j)];
+    msg::AdminReply r;
+    r.request_id(status.request_id());
+    r.kind(msg::AdminKind::ADMIN_OWNER);
+    r.region(static_cast<uint8_t>(j + 1));
+    r.controller_id(u.id);
+    r.source("blender");
+    r.role("blender");
+    r.strength(u.strength);
+    r.answered(last_done_.has_value());
+    r.last_step(last_done_.value_or(0));
+    r.step(u.since);
+    r.peer(u.previous);
+    out.push_back(r);
+  }
+  return out;
+}
+
+}  // namespace tsmpc::loop

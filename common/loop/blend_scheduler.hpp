@@ -1,0 +1,136 @@
+#pragma once
+// The blender's decisions, without DDS: which step to blend when, with which samples, and what
+// to do when samples are missing, late or superseded.
+//
+// Step window: samples of steps after the last closed one are buffered per step (Pending).
+// Lockstep blends a step when its state, its memberships and all four local controls are in, in
+// step order, and never drops one. Realtime blends at the deadline (budget after state k
+// arrived) over the regions that answered (renormalised, degraded) or holds u(k-1) when none
+// did; it never gets stuck on a step whose state never came: such a step is dropped when a newer
+// state exists, when its first sample is stale_after + budget old, or when a sample beyond the
+// window arrives (the window moves so that the newest step is inside it). Dropped steps are
+// counted and reported (late_sample events).
+//
+// Controllers: per region and step exactly one local control is used; of two for one step (an
+// ownership change between them, or a standby writing again) the stronger is kept. A change of
+// the controller used for a region is reported at its step as a typed controller_change event.
+// Lockstep resend: when a LocalControl writer is lost while the oldest step waits for its
+// region, that region's other workers are asked to write the step again (AdminRequest RESEND),
+// every resend_interval, up to max_resend_rounds rounds; a controller that handed over or retired
+// is not asked for (its successor answers).
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "control/blend.hpp"
+#include "loop/reporter.hpp"
+
+namespace tsmpc::loop {
+
+constexpr int kRegions = tsmpc::control::kRegions;
+
+struct BlendSettings {
+  bool realtime = false;                  ///< false: lockstep (waits for everything, never drops)
+  Clock::duration budget{};               ///< realtime: blend this long after state k arrived
+  Clock::duration stale_after{};          ///< realtime: drop a step without state this long after budget
+  int stale_periods = 4;                  ///< stale_after in periods (for the reports' text)
+  uint32_t window = 64;                   ///< steps ahead of the last closed one that are buffered
+  /// lockstep: the first resend this long after the loss, and between rounds. Every reader of the
+  /// topic (the recorder too) must have released the dead owner's instance by then, or it drops
+  /// the standby's repeated sample (20 ms was too short under load).
+  Clock::duration resend_interval = std::chrono::milliseconds(200);
+  int max_resend_rounds = 50;             ///< lockstep: resend rounds after a lost writer
+  std::string request_prefix = "blender";  ///< AdminRequest ids: "<prefix>-<n>" (unique per process)
+};
+
+struct BlendCounters {
+  uint64_t published = 0;   ///< commands produced
+  uint64_t degraded = 0;    ///< of which degraded (a region or the memberships missing)
+  uint64_t held = 0;        ///< of which held u(k-1) (nothing to blend)
+  uint64_t late = 0;        ///< realtime: samples of a step already closed
+  uint64_t dropped = 0;     ///< realtime: steps closed without a command
+  uint64_t window_moves = 0;  ///< realtime: samples beyond the window that moved it
+  uint64_t drops = 0;       ///< realtime: drop decisions (each closes one or more steps)
+  uint64_t superseded = 0;  ///< second local controls of a (step, region)
+  uint64_t resend_requests = 0;  ///< lockstep: RESEND requests asked for
+};
+
+// The controller a region's local controls came from at the last blended step.
+struct UsedController {
+  std::string id;        ///< empty before the region's first blended step
+  std::string previous;  ///< "-" for the first
+  int32_t strength = 0;
+  uint32_t since = 0;    ///< the step it was first used at
+};
+
+
+class BlendScheduler {
+ public:
+  // `publish` receives every command, in step order; it must not call back into the scheduler.
+  BlendScheduler(BlendSettings settings, Reporter& reporter, std::function<void(const tsmpc::msg::Command&)> publish);
+
+  // Samples already validated (tdds::invalid) and admitted (their writer is the expected one).
+  // The state must also be in step order (StepTracker). Each is refused, counted late or taken.
+  void on_state(const tsmpc::msg::PlantState& s, Clock::time_point now);
+  void on_membership(const tsmpc::msg::Membership& m, Clock::time_point now);
+  void on_local(const tsmpc::msg::LocalControl& l, Clock::time_point now);
+
+  // Blends, in step order, every step that is due: complete; realtime also an expired deadline or
+  // a newer state; drops (realtime) an oldest step whose state is stale or superseded.
+  void blend_ready(Clock::time_point now);
+
+  // When blend_ready or due_resends next has something to do without a new sample (realtime
+  // deadlines and stale steps, the lockstep resend timer); nullopt: only a sample can change it.
+  std::optional<Clock::time_point> next_wake() const;
+
+  // Lockstep: a LocalControl writer was lost; resend rounds start resend_interval from now.
+  void on_writer_lost(Clock::time_point now);
+  // A controller handed over or retired: its loss is not a failure, its successor answers.
+  void on_retiring(const std::string& controller_id) { retiring_.insert(controller_id); }
+  // The RESEND requests due now (each counted and logged): one per region without a local
+  // control of the oldest open step; the next round is scheduled if any was due.
+  std::vector<tsmpc::msg::AdminRequest> due_resends(Clock::time_point now);
+  // The answer to an ADMIN_STATUS request: one ADMIN_OWNER reply per region it asks about.
+  std::vector<tsmpc::msg::AdminReply> owners(const tsmpc::msg::AdminRequest& status) const;
+
+  const std::array<UsedController, kRegions>& used() const { return used_; }
+  std::optional<uint32_t> last_blended() const { return last_done_; }
+  const BlendCounters& counters() const { return n_; }
+  std::size_t open_steps() const { return pending_.size(); }
+
+ private:
+  struct Pending {
+    std::optional<tsmpc::msg::PlantState> state;
+    std::optional<tsmpc::msg::Membership> mem;
+    std::array<std::optional<tsmpc::msg::LocalControl>, kRegions> local;
+    std::optional<Clock::time_point> deadline;  // realtime: blend by then
+    std::optional<Clock::time_point> stale_at;  // realtime: drop the step if its state is not here by then
+    uint8_t mask() const;
+    bool complete() const { return state && mem && mask() == tsmpc::control::kAllRegions; }
+  };
+
+  bool admit(const char* topic, uint32_t step);
+  Pending& open_step(uint32_t step, Clock::time_point now);
+  void drop_below(uint32_t base, const std::string& why);
+  void publish(uint32_t step, Pending& p);
+
+  BlendSettings s_;
+  Reporter& r_;
+  std::function<void(const tsmpc::msg::Command&)> publish_;
+  std::map<uint32_t, Pending> pending_;
+  std::optional<uint32_t> last_done_;  // last blended step
+  std::optional<uint32_t> closed_;     // last closed step: blended, or (realtime) dropped
+  std::array<UsedController, kRegions> used_{};
+  std::set<std::string> retiring_;
+  std::optional<Clock::time_point> resend_at_;
+  int resend_rounds_ = 0;
+  uint64_t request_seq_ = 0;
+  BlendCounters n_;
+};
+
+}  // namespace tsmpc::loop
