@@ -248,9 +248,8 @@ bool Participant::local_control_allowed(const fdds::InstanceHandle_t& writer, in
   const auto guid = eprosima::fastrtps::rtps::iHandle2GUID(writer);
   const auto in = tracker_->writes_in(guid, security::region_partition(region));
   if (in.value_or(false)) return true;
-  // Seen on a loaded machine (secure lockstep run, 1 start-up in 6 next to a CPU spinner): the
-  // first samples of a matched writer arrive before Fast DDS 2.9 reports that writer to the
-  // participant listener, so its partition is not known yet. Then the admission that follows in
+  // Fast DDS 2.9 can deliver a matched writer's first samples before it reports the writer to the
+  // participant listener: its partition is unknown then, and the admission that follows in
   // Reader::take decides (its authenticated participant must announce mpc-worker-<region>).
   if (!in) {
     ++partition_unknown_;

@@ -296,10 +296,8 @@ fdds::DataReaderQos command_reader(Mode mode, Period period) {
 
 // Data-sharing off on every endpoint, not only the loop ones: Fast DDS 2.9 enables it
 // automatically for bounded types, and a late-joining TRANSIENT_LOCAL reader matched over
-// data-sharing sometimes never received the writer's sample (seen as a recorder that matched
-// the plant but waited 60 s for its RunInfo; Fast DDS's warning: "configured to have a large
-// history ... but the history size used with writer ... will be 3 max samples",
-// add_datasharing_writer). The SHM transport carries these samples instead.
+// data-sharing can miss the writer's sample (its history is cut to 3 samples; docs/operations.md,
+// "Start-ups that never completed"). The SHM transport carries these samples instead.
 fdds::DataWriterQos controller_config_writer() {
   fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
   q.data_sharing().off();
