@@ -14,7 +14,7 @@ target_compile_definitions(tuning_bench PRIVATE TSMPC_SOURCE_DIR="${PROJECT_SOUR
 # The 8 real processes (lockstep, domain 232) vs run_closed_loop of the same scenario, same run:
 # steps/s, ratio, per-hop latency from SampleInfo source/reception timestamps.
 add_executable(dds_bench dds_bench.cpp)
-target_link_libraries(dds_bench PRIVATE tsmpc_dds tsmpc_control tsmpc_warnings)
+target_link_libraries(dds_bench PRIVATE tsmpc_proc tsmpc_dds tsmpc_control tsmpc_warnings)
 target_compile_definitions(dds_bench PRIVATE TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 set_target_properties(dds_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${TSMPC_RUNTIME_DIR})
 add_dependencies(dds_bench tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder)

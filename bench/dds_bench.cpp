@@ -19,10 +19,7 @@
 // reported), then once with them for the latencies.
 // Never a test: it prints a table. Every child is terminated and reaped; `fastdds shm clean` at
 // the end.
-#include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -48,11 +45,11 @@
 
 #include "control/closed_loop.hpp"
 #include "control/config.hpp"
-
-extern char** environ;
+#include "proc/process.hpp"
 
 namespace fs = std::filesystem;
 namespace tdds = tsmpc::dds;
+namespace proc = tsmpc::proc;
 namespace msg = tsmpc::msg;
 namespace fdds = eprosima::fastdds::dds;
 using Clock = std::chrono::steady_clock;
@@ -61,59 +58,38 @@ namespace {
 
 struct Child {
   std::string name;
-  pid_t pid = -1;
-  std::optional<int> status;
+  proc::Child proc;
 };
 
-pid_t spawn(const std::vector<std::string>& argv, const std::string& log) {
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&fa, STDOUT_FILENO, STDERR_FILENO);
-  posix_spawn_file_actions_addopen(&fa, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
-  std::vector<char*> a;
-  for (const auto& s : argv) a.push_back(const_cast<char*>(s.c_str()));
-  a.push_back(nullptr);
-  pid_t pid = -1;
-  const int rc = posix_spawnp(&pid, a[0], &fa, nullptr, a.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  if (rc != 0) throw std::runtime_error("posix_spawn " + argv[0] + ": " + std::strerror(rc));
-  return pid;
+proc::Child spawn(const std::vector<std::string>& argv, const std::string& log) {
+  proc::Options o;
+  o.argv = argv;
+  o.search_path = true;
+  o.out = proc::Stream::file(log);
+  o.err = proc::Stream::to_stdout();
+  return proc::Child::spawn(o);
 }
 
 // Reaps what has exited; true when every child has.
 bool reap(std::vector<Child>& cs) {
   bool all = true;
-  for (auto& c : cs) {
-    if (c.status) continue;
-    int st = 0;
-    const pid_t r = ::waitpid(c.pid, &st, WNOHANG);
-    if (r == c.pid)
-      c.status = st;
-    else
-      all = false;
-  }
+  for (auto& c : cs)
+    if (!c.proc.try_wait()) all = false;
   return all;
 }
 
 void reap_until(std::vector<Child>& cs, std::chrono::milliseconds timeout) {
   const auto end = Clock::now() + timeout;
-  while (!reap(cs) && Clock::now() < end) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  for (auto& c : cs)
+    c.proc.wait(std::max(std::chrono::milliseconds(0), std::chrono::duration_cast<std::chrono::milliseconds>(end - Clock::now())));
 }
 
-// SIGTERM, then SIGKILL; every child reaped (by pid only).
+// SIGTERM, then SIGKILL; every child reaped.
 void stop_all(std::vector<Child>& cs) {
-  reap_until(cs, std::chrono::milliseconds(0));
-  for (auto& c : cs)
-    if (!c.status) ::kill(c.pid, SIGTERM);
+  for (auto& c : cs) c.proc.signal(SIGTERM);
   reap_until(cs, std::chrono::milliseconds(5000));
-  for (auto& c : cs)
-    if (!c.status) ::kill(c.pid, SIGKILL);
-  for (auto& c : cs)
-    if (!c.status) {
-      int st = 0;
-      if (::waitpid(c.pid, &st, 0) == c.pid) c.status = st;
-    }
+  for (auto& c : cs) c.proc.signal(SIGKILL);
+  for (auto& c : cs) c.proc.wait();
 }
 
 std::string loadavg() {
@@ -263,7 +239,7 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
     auto start = [&](const std::string& name, const std::string& exe, std::vector<std::string> args) {
       args.insert(args.begin(), (bin / exe).string());
       args.insert(args.end(), common.begin(), common.end());
-      children.push_back({name, spawn(args, (dir / (tag + "-" + name + ".log")).string()), std::nullopt});
+      children.push_back(Child{name, spawn(args, (dir / (tag + "-" + name + ".log")).string())});
     };
     start("recorder", "tsmpc-recorder", {"--db", (dir / "runs.db").string()});
     start("estimator", "tsmpc-estimator", {"--system", system});
@@ -293,7 +269,7 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
     std::vector<ProcCost> cost_at_start;
     auto snapshot = [&] {
       std::vector<ProcCost> v;
-      for (const auto& c : children) v.push_back(c.status ? ProcCost{} : proc_cost(c.pid));
+      for (const auto& c : children) v.push_back(c.proc.running() ? proc_cost(c.proc.pid()) : ProcCost{});
       return v;
     };
     const auto give_up = Clock::now() + std::chrono::seconds(900);
@@ -369,9 +345,8 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
     rc = 1;
   }
   for (const auto& c : children)
-    if (c.status && !(WIFEXITED(*c.status) && WEXITSTATUS(*c.status) == 0))
-      std::printf("  %s: %s %d (log %s)\n", c.name.c_str(), WIFEXITED(*c.status) ? "exit" : "signal",
-                  WIFEXITED(*c.status) ? WEXITSTATUS(*c.status) : WTERMSIG(*c.status),
+    if (const auto& e = c.proc.exit(); e && !e->success())
+      std::printf("  %s: %s %d (log %s)\n", c.name.c_str(), e->signaled ? "signal" : "exit", e->value,
                   (dir / (tag + "-" + c.name + ".log")).c_str());
 
   return res;
@@ -404,7 +379,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "dds_bench: --steps >= 10, --runs 1..50, --domain 0..232\n");
     return 2;
   }
-  const fs::path bin = fs::read_symlink("/proc/self/exe").parent_path();
+  const fs::path bin = proc::self_dir();
   char tmpl[] = "/tmp/dds-bench-XXXXXX";
   if (!::mkdtemp(tmpl)) {
     std::perror("mkdtemp");
@@ -569,11 +544,13 @@ int main(int argc, char** argv) {
 
   // Clean up: segments no live process holds.
   {
-    std::vector<Child> clean;
+    proc::Options o;
+    o.argv = {"fastdds", "shm", "clean"};
+    o.search_path = true;
+    o.out = proc::Stream::file(dir / "shm-clean.log");
+    o.err = proc::Stream::to_stdout();
     try {
-      clean.push_back({"shm-clean", spawn({"fastdds", "shm", "clean"}, (dir / "shm-clean.log").string()), std::nullopt});
-      reap_until(clean, std::chrono::milliseconds(30000));
-      stop_all(clean);
+      proc::run(o, std::chrono::seconds(30), std::chrono::seconds(5));
     } catch (const std::exception& e) {
       std::fprintf(stderr, "dds_bench: fastdds shm clean: %s\n", e.what());
     }

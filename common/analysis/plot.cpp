@@ -1,8 +1,5 @@
 // Plots drawn by gnuplot: this file writes data files and a script into a private temporary
-// directory, runs `gnuplot script` (posix_spawnp, no shell) and checks its exit status.
-#include <fcntl.h>
-#include <spawn.h>
-#include <sys/wait.h>
+// directory, runs `gnuplot script` (proc::run, no shell) and checks its exit status.
 #include <unistd.h>
 
 #include <algorithm>
@@ -14,8 +11,7 @@
 #include <sstream>
 
 #include "analysis/analysis.hpp"
-
-extern char** environ;
+#include "proc/process.hpp"
 
 namespace tsmpc::analysis {
 
@@ -67,25 +63,19 @@ std::string short_num(double v) {
   return b;
 }
 
+// Exit code of `program args...` (no shell, output into `log`), or -1 if it cannot be started.
 int spawn_wait(const std::string& program, const std::vector<std::string>& args, const fs::path& log) {
-  posix_spawn_file_actions_t fa;
-  posix_spawn_file_actions_init(&fa);
-  posix_spawn_file_actions_addopen(&fa, STDIN_FILENO, "/dev/null", O_RDONLY, 0);
-  posix_spawn_file_actions_addopen(&fa, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&fa, STDOUT_FILENO, STDERR_FILENO);
-  std::vector<std::string> all{program};
-  all.insert(all.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (auto& a : all) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  pid_t pid = 0;
-  const int rc = posix_spawnp(&pid, program.c_str(), &fa, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&fa);
-  if (rc != 0) return -1;
-  int status = 0;
-  while (::waitpid(pid, &status, 0) < 0)
-    if (errno != EINTR) return -1;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + (WIFSIGNALED(status) ? WTERMSIG(status) : 0);
+  proc::Options o;
+  o.argv = {program};
+  o.argv.insert(o.argv.end(), args.begin(), args.end());
+  o.search_path = true;
+  o.out = proc::Stream::file(log);
+  o.err = proc::Stream::to_stdout();
+  try {
+    return proc::run(o).exit.code();
+  } catch (const proc::SpawnError&) {
+    return -1;
+  }
 }
 
 std::string read_all(const fs::path& p) {

@@ -1,12 +1,14 @@
 #pragma once
-// Child processes for integration tests: fork/exec, event-based waits on pidfds (no sleeps),
-// and a ProcessGroup that terminates and reaps every child it started.
+// Child processes for integration tests (on proc::Child: pidfd waits, no sleeps): each is
+// terminated and reaped by its destructor.
 #include <sys/types.h>
 
 #include <chrono>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include "proc/process.hpp"
 
 namespace tsmpc::test {
 
@@ -17,21 +19,19 @@ class Process {
   Process(const Process&) = delete;
   Process& operator=(const Process&) = delete;
 
-  pid_t pid() const { return pid_; }
+  pid_t pid() const { return child_.pid(); }
   const std::string& name() const { return name_; }
   const std::string& log_file() const { return log_; }
   // Waits for exit (pidfd poll); returns the exit code (128+sig if killed) or nullopt on timeout.
   std::optional<int> wait(std::chrono::milliseconds timeout);
-  bool running() const { return !status_; }
+  bool running() const { return child_.running(); }
   void signal(int sig);
   // SIGCONT + SIGTERM, wait up to `grace`, then SIGKILL and reap.
   void terminate(std::chrono::milliseconds grace = std::chrono::milliseconds(5000));
 
  private:
   std::string name_, log_;
-  pid_t pid_ = -1;
-  int pidfd_ = -1;
-  std::optional<int> status_;
+  proc::Child child_;
 };
 
 // A DDS domain id in [100, 230] that no other running test holds (claimed with a lock file

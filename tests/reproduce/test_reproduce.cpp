@@ -2,11 +2,8 @@
 // three distributed runs on DDS domain 57 (used by no other test: integration/security/multihost
 // hash into 100-230, dds uses 231, swap 90-92), everything in a private temporary directory.
 // Then the same command again: the report minus its last (timing) section must be identical.
-#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
-#include <sys/prctl.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -19,6 +16,7 @@
 #include <thread>
 #include <vector>
 
+#include "proc/process.hpp"
 #include "recording/run_db.hpp"
 
 namespace fs = std::filesystem;
@@ -37,42 +35,19 @@ std::string read_file(const fs::path& p) {
 }
 
 /// Runs the tool from the source root (the Compose file's relative paths resolve there), output
-/// into `log`; returns the exit code, or -1 after `timeout` (the tool is then killed).
+/// into `log`; returns the exit code, or -1 after `timeout` (the tool is then stopped: SIGTERM,
+/// which its tsmpc-launch child gets too through PDEATHSIG, then SIGKILL after 5 s).
 int run_tool(const std::vector<std::string>& args, const fs::path& log, std::chrono::seconds timeout) {
-  std::vector<std::string> all{TSMPC_REPRODUCE_EXE};
-  all.insert(all.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (auto& a : all) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  const pid_t parent = ::getpid();
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (::getppid() != parent) ::_exit(127);
-    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (fd >= 0) {
-      ::dup2(fd, 1);
-      ::dup2(fd, 2);
-    }
-    if (::chdir(TSMPC_SOURCE_DIR) != 0) ::_exit(126);
-    ::execv(argv[0], argv.data());
-    ::_exit(127);
-  }
-  if (pid < 0) return -2;
-  const auto t0 = std::chrono::steady_clock::now();
-  int status = 0;
-  for (;;) {
-    if (::waitpid(pid, &status, WNOHANG) == pid) break;
-    if (std::chrono::steady_clock::now() - t0 > timeout) {
-      ::kill(pid, SIGTERM);  // the tool's tsmpc-launch child gets SIGTERM too (PDEATHSIG)
-      std::this_thread::sleep_for(std::chrono::seconds(5));
-      ::kill(pid, SIGKILL);
-      ::waitpid(pid, &status, 0);
-      return -1;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+  tsmpc::proc::Options o;
+  o.argv = {TSMPC_REPRODUCE_EXE};
+  o.argv.insert(o.argv.end(), args.begin(), args.end());
+  o.in = tsmpc::proc::Stream::inherit();
+  o.out = tsmpc::proc::Stream::file(log);
+  o.err = tsmpc::proc::Stream::to_stdout();
+  o.cwd = TSMPC_SOURCE_DIR;
+  o.parent_death_signal = SIGTERM;
+  const auto r = tsmpc::proc::run(o, timeout, std::chrono::seconds(5));
+  return r.timed_out ? -1 : r.exit.code();
 }
 
 std::string before_volatile(const std::string& doc) {

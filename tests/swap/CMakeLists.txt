@@ -2,7 +2,7 @@
 # domain id per test (90..93, below the integration tests' hashed range 100..230).
 add_executable(test_swap test_swap.cpp ${CMAKE_CURRENT_SOURCE_DIR}/../integration/process.cpp)
 target_include_directories(test_swap PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../integration)
-target_link_libraries(test_swap PRIVATE tsmpc_dds tsmpc_shm tsmpc_recording tsmpc_control GTest::gtest_main tsmpc_warnings)
+target_link_libraries(test_swap PRIVATE tsmpc_proc tsmpc_dds tsmpc_shm tsmpc_recording tsmpc_control GTest::gtest_main tsmpc_warnings)
 if(TARGET tsmpc_launch)
   target_link_libraries(test_swap PRIVATE tsmpc_launch)
   target_compile_definitions(test_swap PRIVATE TSMPC_LAUNCH_EXE="$<TARGET_FILE:tsmpc-launch>")

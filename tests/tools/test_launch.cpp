@@ -3,12 +3,12 @@
 // bounded poll on an event (a file appears, the launcher exits), never a fixed sleep.
 #include "compose.hpp"
 #include "supervisor.hpp"
+#include "proc/process.hpp"
 
 #include <gtest/gtest.h>
 
 #include <fcntl.h>
 #include <signal.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -25,6 +25,7 @@
 
 namespace fs = std::filesystem;
 namespace tl = tsmpc::launch;
+namespace proc = tsmpc::proc;
 using namespace std::chrono_literals;
 
 namespace {
@@ -107,80 +108,47 @@ class TempDir {
   fs::path path_;
 };
 
-// The launcher run as a child process (own process group), output to DIR/out.log.
+// The launcher run as a child process (own process group), output to DIR/out.log; killed with
+// its group and reaped on destruction.
 class Launcher {
  public:
   Launcher(const TempDir& dir, const std::vector<std::string>& args) : log_(dir / "out.log") {
-    std::vector<std::string> a = {TSMPC_LAUNCH_EXE};
-    a.insert(a.end(), args.begin(), args.end());
-    std::vector<char*> argv;
-    for (auto& s : a) argv.push_back(s.data());
-    argv.push_back(nullptr);
-    const std::string cwd = dir.path().string();
-    const std::string log = log_.string();
-    pid_ = ::fork();
-    if (pid_ == 0) {
-      ::setpgid(0, 0);
-      const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-      ::dup2(fd, 1);
-      ::dup2(fd, 2);
-      if (::chdir(cwd.c_str()) != 0) ::_exit(120);
-      ::execv(argv[0], argv.data());
-      ::_exit(121);
-    }
+    proc::Options o;
+    o.argv = {TSMPC_LAUNCH_EXE};
+    o.argv.insert(o.argv.end(), args.begin(), args.end());
+    o.in = proc::Stream::inherit();
+    o.out = proc::Stream::file(log_, /*append=*/true);
+    o.err = proc::Stream::to_stdout();
+    o.cwd = dir.path();
+    o.group = proc::Group::own_group;
+    child_ = proc::Child::spawn(o);
   }
-  Launcher(const Launcher&) = delete;
-  Launcher& operator=(const Launcher&) = delete;
-  ~Launcher() {
-    if (pid_ > 0 && !status_) {
-      ::kill(-pid_, SIGKILL);
-      ::kill(pid_, SIGKILL);
-      ::waitpid(pid_, nullptr, 0);
-    }
-  }
-  [[nodiscard]] pid_t pid() const { return pid_; }
-  void signal(int sig) const { ::kill(pid_, sig); }
+  [[nodiscard]] pid_t pid() const { return child_.pid(); }
+  void signal(int sig) { child_.signal(sig); }
   // Exit code (128+N when killed by signal N), or nullopt on timeout.
   std::optional<int> wait(std::chrono::milliseconds timeout = kTimeout) {
-    if (status_) return status_;
-    wait_for([&] {
-      int st = 0;
-      if (::waitpid(pid_, &st, WNOHANG) == pid_)
-        status_ = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-      return status_.has_value();
-    }, timeout);
-    return status_;
+    const auto e = child_.wait(timeout);
+    return e ? std::optional<int>(e->code()) : std::nullopt;
   }
   [[nodiscard]] std::string output() const { return read_file(log_); }
 
  private:
   fs::path log_;
-  pid_t pid_ = -1;
-  std::optional<int> status_;
+  proc::Child child_;
 };
 
 // Runs the launcher synchronously (for `config` / `ps`), returning exit code and output.
 std::pair<int, std::string> run_launcher(const TempDir& dir, const std::vector<std::string>& args,
                                          const std::string& log_name) {
-  fs::path log = dir / log_name;
-  std::vector<std::string> a = {TSMPC_LAUNCH_EXE};
-  a.insert(a.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (auto& s : a) argv.push_back(s.data());
-  argv.push_back(nullptr);
-  const std::string cwd = dir.path().string();
-  const pid_t pid = ::fork();
-  if (pid == 0) {
-    const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    ::dup2(fd, 1);
-    ::dup2(fd, 2);
-    if (::chdir(cwd.c_str()) != 0) ::_exit(120);
-    ::execv(argv[0], argv.data());
-    ::_exit(121);
-  }
-  int st = 0;
-  ::waitpid(pid, &st, 0);
-  return {WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st), read_file(log)};
+  const fs::path log = dir / log_name;
+  proc::Options o;
+  o.argv = {TSMPC_LAUNCH_EXE};
+  o.argv.insert(o.argv.end(), args.begin(), args.end());
+  o.in = proc::Stream::inherit();
+  o.out = proc::Stream::file(log);
+  o.err = proc::Stream::to_stdout();
+  o.cwd = dir.path();
+  return {proc::run(o).exit.code(), read_file(log)};
 }
 
 tl::Project parse(const std::string& yaml, std::vector<std::string> profiles = {},
@@ -649,7 +617,7 @@ TEST(LaunchShm, RemovesOnlyUnusedRecentFastDdsFiles) {
   write_file(dir / "fastrtps_0123456789abcdef_el", "lock");
   write_file(dir / "fastrtps_held", "in use");
   write_file(dir / "unrelated_file", "keep");
-  tl::Fd held(::open((dir / "fastrtps_held").c_str(), O_RDONLY | O_CLOEXEC));
+  proc::Fd held(::open((dir / "fastrtps_held").c_str(), O_RDONLY | O_CLOEXEC));
   ASSERT_TRUE(held);
   EXPECT_EQ(tl::clean_shm(since, dir.path()), 2);
   EXPECT_FALSE(fs::exists(dir / "fastrtps_0123456789abcdef"));
@@ -674,7 +642,7 @@ TEST(LaunchShm, UpRemovesSegmentsLeftByItsServicesButNotHeldOnes) {
   Launcher l(dir, {"up", "-f", "compose.yaml", "-p", dir.project()});
   ASSERT_TRUE(wait_for([&] { return fs::exists(dir / "d.pid"); })) << l.output();
   write_file(held, "held by the test");
-  tl::Fd fd(::open(held.c_str(), O_RDONLY | O_CLOEXEC));
+  proc::Fd fd(::open(held.c_str(), O_RDONLY | O_CLOEXEC));
   ASSERT_TRUE(fd);
   EXPECT_TRUE(fs::exists(left));
   l.signal(SIGTERM);

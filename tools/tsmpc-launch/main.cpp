@@ -5,6 +5,7 @@
 //   tsmpc-launch config [-f FILE] [--profile P ...] [--services]
 #include "compose.hpp"
 #include "supervisor.hpp"
+#include "proc/process.hpp"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/sinks/stdout_color_sinks.h>
@@ -43,7 +44,7 @@ int main(int argc, char** argv) {
   std::string file = "deploy/compose.yaml";
   std::vector<std::string> profiles;
   std::string project_name;
-  std::string bin_dir = tl::self_dir().string();
+  std::string bin_dir = tsmpc::proc::self_dir().string();
   double timeout_s = -1;
   std::string exit_with;
   bool clean_shm = true;

@@ -2,6 +2,8 @@
 
 #include <tsmpc/dds/shm.hpp>
 
+#include "proc/process.hpp"
+
 #include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>
 
@@ -27,48 +29,11 @@
 
 namespace tsmpc::launch {
 
-// ---------------------------------------------------------------------------- RAII handles
-
-Fd& Fd::operator=(Fd&& o) noexcept {
-  if (this != &o) {
-    reset();
-    fd_ = o.release();
-  }
-  return *this;
-}
-Fd::~Fd() { reset(); }
-void Fd::reset() {
-  if (fd_ >= 0) ::close(fd_);
-  fd_ = -1;
-}
-
-ChildProcess& ChildProcess::operator=(ChildProcess&& o) noexcept {
-  if (this != &o) {
-    reset();
-    pid_ = o.pid_;
-    o.pid_ = -1;
-  }
-  return *this;
-}
-ChildProcess::~ChildProcess() { reset(); }
-void ChildProcess::reset() {
-  if (pid_ > 0) {
-    ::kill(-pid_, SIGKILL);
-    ::kill(pid_, SIGKILL);
-    int st = 0;
-    while (::waitpid(pid_, &st, 0) < 0 && errno == EINTR) {
-    }
-    pid_ = -1;
-  }
-}
-void ChildProcess::kill_group(int sig) const {
-  if (pid_ > 0 && ::kill(-pid_, sig) < 0) ::kill(pid_, sig);
-}
-
 namespace {
 
 using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
+using proc::Fd;
 
 // ---------------------------------------------------------------------------- helpers
 
@@ -133,31 +98,9 @@ double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
 
-std::string exit_description(int status) {
-  if (WIFEXITED(status)) return "exited with code " + std::to_string(WEXITSTATUS(status));
-  if (WIFSIGNALED(status)) return "killed by " + signal_name(WTERMSIG(status)) +
-                                  " (code " + std::to_string(128 + WTERMSIG(status)) + ")";
-  return "exited";
-}
-
-int exit_code_of(int status) {
-  if (WIFEXITED(status)) return WEXITSTATUS(status);
-  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
-  return 1;
-}
-
-// Searches `name` through the ':'-separated `path`; empty if not found.
-std::string find_executable(const std::string& name, const std::string& path) {
-  if (name.find('/') != std::string::npos) return name;
-  std::stringstream ss(path);
-  std::string dir;
-  while (std::getline(ss, dir, ':')) {
-    const std::string cand = (dir.empty() ? std::string(".") : dir) + "/" + name;
-    struct stat st {};
-    if (::stat(cand.c_str(), &st) == 0 && S_ISREG(st.st_mode) && ::access(cand.c_str(), X_OK) == 0)
-      return cand;
-  }
-  return {};
+std::string exit_description(const proc::Exit& e) {
+  if (!e.signaled) return "exited with code " + std::to_string(e.value);
+  return "killed by " + signal_name(e.value) + " (code " + std::to_string(e.code()) + ")";
 }
 
 // Restores the signal mask and SIGPIPE disposition on scope exit.
@@ -207,7 +150,7 @@ bool is_final(State s) { return s == State::Exited || s == State::Stopped || s =
 struct Runtime {
   const Service* svc = nullptr;
   State state = State::Waiting;
-  ChildProcess child;
+  proc::Child child;
   unsigned long long start_ticks = 0;
   int restarts = 0;
   int last_exit = -1;
@@ -258,7 +201,7 @@ class Supervisor {
   void print_line(std::size_t svc, std::string_view line);
   void start_ready();
   void spawn(Runtime& r);
-  void on_exit(Runtime& r, int status);
+  void on_exit(Runtime& r, const proc::Exit& e);
   void begin_stop(const std::string& reason);
   void advance_stop();
   void force_kill();
@@ -331,19 +274,24 @@ void Supervisor::start_ready() {
 
 void Supervisor::spawn(Runtime& r) {
   const Service& s = *r.svc;
-  const auto argv_s = s.argv();
 
   // Child environment: the launcher's, PATH with --bin-dir first, then the service's.
-  Env env = current_environment();
-  env["PATH"] = path_;
-  for (const auto& [k, v] : s.environment) env[k] = v;
-  const std::string exe = find_executable(argv_s[0], env["PATH"]);
+  proc::Options o;
+  o.argv = s.argv();
+  o.search_path = true;
+  o.env["PATH"] = path_;
+  for (const auto& [k, v] : s.environment) o.env[k] = v;
+  o.in = proc::Stream::null();
+  o.out = proc::Stream::pipe();
+  o.err = proc::Stream::pipe();
+  o.group = proc::Group::own_group;  // stop signals reach the service's whole group
+  o.parent_death_signal = SIGKILL;   // a SIGKILLed launcher leaves no service behind
 
-  std::filesystem::path wd = s.working_dir;
-  if (!wd.empty() && !std::filesystem::is_directory(wd)) {
+  o.cwd = s.working_dir;
+  if (!o.cwd.empty() && !std::filesystem::is_directory(o.cwd)) {
     spdlog::warn("{}: working_dir '{}' does not exist here; using the launcher's directory",
-                 s.name, wd.string());
-    wd.clear();
+                 s.name, o.cwd.string());
+    o.cwd.clear();
   }
 
   r.ever_started = true;
@@ -352,64 +300,25 @@ void Supervisor::spawn(Runtime& r) {
   r.signalled = r.killed = false;
   dirty_ = true;
 
-  if (exe.empty()) {
-    spdlog::error("{}: executable '{}' not found in PATH ({})", s.name, argv_s[0], env["PATH"]);
+  if (proc::find_in_path(o.argv[0], o.env["PATH"]).empty()) {
+    spdlog::error("{}: executable '{}' not found in PATH ({})", s.name, o.argv[0], o.env["PATH"]);
     r.state = State::Running;
-    on_exit(r, 127 << 8);
+    on_exit(r, proc::Exit{false, 127});
     return;
   }
-
-  std::vector<std::string> env_s;
-  for (const auto& [k, v] : env) env_s.push_back(k + "=" + v);
-  std::vector<char*> argv, envp;
-  for (const auto& a : argv_s) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  for (const auto& e : env_s) envp.push_back(const_cast<char*>(e.c_str()));
-  envp.push_back(nullptr);
-  const std::string wd_s = wd.string();
-
-  int out_p[2], err_p[2];
-  if (::pipe2(out_p, O_CLOEXEC) < 0) throw std::runtime_error(std::string("pipe: ") + std::strerror(errno));
-  Fd out_r(out_p[0]), out_w(out_p[1]);
-  if (::pipe2(err_p, O_CLOEXEC) < 0) throw std::runtime_error(std::string("pipe: ") + std::strerror(errno));
-  Fd err_r(err_p[0]), err_w(err_p[1]);
-
-  const pid_t parent = ::getpid();
-  const pid_t pid = ::fork();
-  if (pid < 0) throw std::runtime_error(std::string("fork: ") + std::strerror(errno));
-  if (pid == 0) {
-    // Child: async-signal-safe calls only.
-    ::setpgid(0, 0);
-    // If the launcher itself is SIGKILLed, its services do not outlive it.
-    ::prctl(PR_SET_PDEATHSIG, SIGKILL);
-    if (::getppid() != parent) ::_exit(125);
-    sigset_t none;
-    sigemptyset(&none);
-    ::sigprocmask(SIG_SETMASK, &none, nullptr);
-    ::signal(SIGPIPE, SIG_DFL);
-    const int devnull = ::open("/dev/null", O_RDONLY);
-    if (devnull >= 0) ::dup2(devnull, 0);
-    ::dup2(out_w.get(), 1);
-    ::dup2(err_w.get(), 2);
-    if (!wd_s.empty() && ::chdir(wd_s.c_str()) < 0) {
-      const char msg[] = "tsmpc-launch: cannot chdir to working_dir\n";
-      [[maybe_unused]] auto n = ::write(2, msg, sizeof msg - 1);
-      ::_exit(126);
-    }
-    ::execve(exe.c_str(), argv.data(), envp.data());
-    const char msg[] = "tsmpc-launch: exec failed: ";
-    [[maybe_unused]] auto n1 = ::write(2, msg, sizeof msg - 1);
-    [[maybe_unused]] auto n2 = ::write(2, exe.c_str(), exe.size());
-    [[maybe_unused]] auto n3 = ::write(2, "\n", 1);
-    ::_exit(errno == ENOENT ? 127 : 126);
+  try {
+    r.child = proc::Child::spawn(o);
+  } catch (const proc::SpawnError& e) {
+    // Like a shell: 127 when the program is missing, 126 when it cannot be run.
+    spdlog::error("{}: cannot start: {}", s.name, e.what());
+    r.state = State::Running;
+    on_exit(r, proc::Exit{false, e.stage() == "exec" && e.error() == ENOENT ? 127 : 126});
+    return;
   }
-  ::setpgid(pid, pid);  // also in the parent, against the race with the first killpg
-  r.child = ChildProcess(pid);
+  const pid_t pid = r.child.pid();
   r.start_ticks = proc_start_time(pid);
   r.state = State::Running;
-  out_w.reset();
-  err_w.reset();
-  for (Fd* f : {&out_r, &err_r}) {
+  for (Fd* f : {&r.child.stdout_pipe(), &r.child.stderr_pipe()}) {
     ::fcntl(f->get(), F_SETFL, ::fcntl(f->get(), F_GETFL) | O_NONBLOCK);
     streams_.push_back(Stream{std::move(*f), {}, static_cast<std::size_t>(&r - rt_.data())});
   }
@@ -417,11 +326,10 @@ void Supervisor::spawn(Runtime& r) {
   else spdlog::info("{}: restarted (pid {}, restart {})", s.name, pid, r.restarts);
 }
 
-void Supervisor::on_exit(Runtime& r, int status) {
+// The child is reaped (with the rest of its group: like a container, proc::Child).
+void Supervisor::on_exit(Runtime& r, const proc::Exit& status) {
   const Service& s = *r.svc;
-  const int code = exit_code_of(status);
-  r.child.kill_group(SIGKILL);  // like a container: the rest of its group goes with it
-  r.child.reaped();
+  const int code = status.code();
   r.last_exit = code;
   r.start_ticks = 0;
   dirty_ = true;
@@ -491,7 +399,7 @@ void Supervisor::advance_stop() {
     if (!dependents_down) continue;
     const auto g = grace(r);
     spdlog::info("{}: stopping ({}, grace {} ms)", r.svc->name, r.svc->stop_signal_name, g.count());
-    r.child.kill_group(r.svc->stop_signal);
+    r.child.signal_group(r.svc->stop_signal);
     r.signalled = true;
     r.state = State::Stopping;
     r.kill_at = Clock::now() + g;
@@ -503,7 +411,7 @@ void Supervisor::force_kill() {
   for (auto& r : rt_) {
     if ((r.state == State::Running || r.state == State::Stopping) && !r.killed) {
       spdlog::warn("{}: killing (SIGKILL)", r.svc->name);
-      r.child.kill_group(SIGKILL);
+      r.child.signal_group(SIGKILL);
       r.killed = true;
       r.state = State::Stopping;
     }
@@ -512,16 +420,19 @@ void Supervisor::force_kill() {
 
 void Supervisor::reap() {
   for (;;) {
-    int status = 0;
-    const pid_t pid = ::waitpid(-1, &status, WNOHANG);
-    if (pid <= 0) return;
+    // Look first (WNOWAIT): a service is reaped by its proc::Child, which also takes its group.
+    siginfo_t si{};
+    if (::waitid(P_ALL, 0, &si, WEXITED | WNOHANG | WNOWAIT) < 0 || si.si_pid == 0) return;
+    bool ours = false;
     for (auto& r : rt_) {
-      if (r.child.pid() == pid) {
-        on_exit(r, status);
+      if (r.child.running() && r.child.pid() == si.si_pid) {
+        ours = true;
+        if (const auto e = r.child.try_wait()) on_exit(r, *e);
         break;
       }
     }
     // Other pids: orphaned grandchildren reparented to us (we are a child subreaper).
+    if (!ours) ::waitpid(si.si_pid, nullptr, 0);
   }
 }
 
@@ -566,7 +477,7 @@ void Supervisor::write_state() {
     char started[64];
     std::snprintf(started, sizeof started, "%.3f", r.started_wall);
     j << (i ? "," : "") << "\n    {\"name\": \"" << json_escape(r.svc->name)
-      << "\", \"pid\": " << (r.child.pid() > 0 ? r.child.pid() : 0)
+      << "\", \"pid\": " << (r.child.running() ? r.child.pid() : 0)
       << ", \"start_ticks\": " << r.start_ticks << ", \"state\": \"" << state_name(r.state)
       << "\", \"restarts\": " << r.restarts << ", \"started_at\": " << started
       << ", \"exit_code\": " << r.last_exit << "}";
@@ -656,7 +567,7 @@ int Supervisor::run() {
       }
       if (r.state == State::Stopping && !r.killed && now >= r.kill_at) {
         spdlog::warn("{}: did not stop within {} ms; sending SIGKILL", r.svc->name, grace(r).count());
-        r.child.kill_group(SIGKILL);
+        r.child.signal_group(SIGKILL);
         r.killed = true;
       }
     }
@@ -706,12 +617,6 @@ int Supervisor::run() {
 }  // namespace
 
 // ---------------------------------------------------------------------------- public API
-
-std::filesystem::path self_dir() {
-  std::error_code ec;
-  auto p = std::filesystem::read_symlink("/proc/self/exe", ec);
-  return ec ? std::filesystem::current_path() : p.parent_path();
-}
 
 std::filesystem::path state_file_path(const std::string& project) {
   const char* xdg = std::getenv("XDG_RUNTIME_DIR");
@@ -786,40 +691,16 @@ int run_ps(const std::filesystem::path& state_file, std::FILE* out) {
 int clean_shm(std::chrono::system_clock::time_point since, const std::filesystem::path& shm_dir) {
   // 1. Fast DDS's own cleaner, when installed (fastdds-tools): removes unused segments.
   const char* path = std::getenv("PATH");
-  const std::string fastdds = find_executable("fastdds", path ? path : "/usr/bin:/bin");
+  const std::string fastdds = proc::find_in_path("fastdds", path ? path : "/usr/bin:/bin").string();
   if (!fastdds.empty() && shm_dir == "/dev/shm") {
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-      ::setpgid(0, 0);
-      const int devnull = ::open("/dev/null", O_RDWR);
-      if (devnull >= 0) {
-        ::dup2(devnull, 0);
-        ::dup2(devnull, 1);
-        ::dup2(devnull, 2);
-      }
-      sigset_t none;
-      sigemptyset(&none);
-      ::sigprocmask(SIG_SETMASK, &none, nullptr);
-      ::execl(fastdds.c_str(), "fastdds", "shm", "clean", static_cast<char*>(nullptr));
-      ::_exit(127);
-    }
-    if (pid > 0) {
-      ChildProcess child(pid);
-      const auto deadline = Clock::now() + std::chrono::seconds(15);
-      int st = 0;
-      while (Clock::now() < deadline) {
-        const pid_t w = ::waitpid(pid, &st, WNOHANG);
-        if (w == pid) {
-          child.reaped();
-          break;
-        }
-        if (w < 0 && errno != EINTR) {
-          child.reaped();
-          break;
-        }
-        std::this_thread::sleep_for(milliseconds(20));
-      }
-      // a child still running here is killed and reaped by ~ChildProcess
+    proc::Options o;
+    o.argv = {fastdds, "shm", "clean"};
+    o.out = o.err = proc::Stream::null();
+    o.group = proc::Group::own_group;
+    try {
+      proc::run(o, std::chrono::seconds(15), milliseconds(0));  // a hung cleaner is killed
+    } catch (const proc::SpawnError& e) {
+      spdlog::debug("fastdds shm clean: {}", e.what());
     }
   }
 

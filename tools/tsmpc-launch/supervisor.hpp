@@ -4,8 +4,6 @@
 
 #include "compose.hpp"
 
-#include <sys/types.h>
-
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -14,45 +12,6 @@
 #include <vector>
 
 namespace tsmpc::launch {
-
-// Owns a file descriptor; closes it on destruction.
-class Fd {
- public:
-  Fd() = default;
-  explicit Fd(int fd) : fd_(fd) {}
-  Fd(Fd&& o) noexcept : fd_(o.release()) {}
-  Fd& operator=(Fd&& o) noexcept;
-  Fd(const Fd&) = delete;
-  Fd& operator=(const Fd&) = delete;
-  ~Fd();
-  [[nodiscard]] int get() const { return fd_; }
-  int release() { const int f = fd_; fd_ = -1; return f; }
-  void reset();
-  explicit operator bool() const { return fd_ >= 0; }
-
- private:
-  int fd_ = -1;
-};
-
-// Owns a child process that leads its own process group: on destruction, a child not yet reaped
-// has its whole group SIGKILLed and is reaped.
-class ChildProcess {
- public:
-  ChildProcess() = default;
-  explicit ChildProcess(pid_t pid) : pid_(pid) {}
-  ChildProcess(ChildProcess&& o) noexcept : pid_(o.pid_) { o.pid_ = -1; }
-  ChildProcess& operator=(ChildProcess&& o) noexcept;
-  ChildProcess(const ChildProcess&) = delete;
-  ChildProcess& operator=(const ChildProcess&) = delete;
-  ~ChildProcess();
-  [[nodiscard]] pid_t pid() const { return pid_; }
-  void reaped() { pid_ = -1; }  // waitpid() returned it
-  void kill_group(int sig) const;
-
- private:
-  void reset();  // SIGKILL the group and reap, if not reaped yet
-  pid_t pid_ = -1;
-};
 
 struct UpOptions {
   std::filesystem::path bin_dir;                  // prepended to PATH for the children
@@ -78,8 +37,5 @@ std::filesystem::path state_file_path(const std::string& project);
 // no living process has open or mapped; runs `fastdds shm clean` first when available.
 // Returns the number of files removed by the native pass.
 int clean_shm(std::chrono::system_clock::time_point since, const std::filesystem::path& shm_dir = "/dev/shm");
-
-// Directory of the running executable (/proc/self/exe).
-std::filesystem::path self_dir();
 
 }  // namespace tsmpc::launch

@@ -5,21 +5,14 @@
 // Run from the repository root (the Compose file's relative paths resolve there).
 // Exit codes: 0 ok, 1 a step failed (message on stderr), 2 bad command line.
 #include <CLI/CLI.hpp>
-#include <unistd.h>
 
 #include <filesystem>
 #include <string>
 
+#include "proc/process.hpp"
 #include "reproduce.hpp"
 
 namespace {
-
-std::filesystem::path own_dir(const char* argv0) {
-  std::error_code ec;
-  const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
-  if (!ec) return exe.parent_path();
-  return std::filesystem::absolute(argv0).parent_path();
-}
 
 std::string quote(const std::string& a) {
   if (!a.empty() && a.find_first_of(" \t\"'\\$") == std::string::npos) return a;
@@ -65,7 +58,7 @@ int main(int argc, char** argv) {
   o.work = work;
   o.figures_dir = figures;
   o.compose = compose;
-  o.bin_dir = bin_dir.empty() ? own_dir(argv[0]) : std::filesystem::path(bin_dir);
+  o.bin_dir = bin_dir.empty() ? tsmpc::proc::self_dir() : std::filesystem::path(bin_dir);
   o.command_line = "tsmpc-reproduce";
   for (int i = 1; i < argc; ++i) o.command_line += " " + quote(argv[i]);
   return tsmpc::reproduce::run(o);

@@ -4,11 +4,7 @@
 // and analysis (analyze_run, compare_runs, plot_compare).
 #include "reproduce.hpp"
 
-#include <fcntl.h>
 #include <signal.h>
-#include <sys/prctl.h>
-#include <sys/wait.h>
-#include <unistd.h>
 #include <yaml-cpp/yaml.h>
 
 #include <array>
@@ -26,13 +22,12 @@
 #include "analysis/analysis.hpp"
 #include "control/config.hpp"
 #include "control/prediction.hpp"
+#include "proc/process.hpp"
 #include "recording/run_db.hpp"
 #include "tuning/analytical.hpp"
 #include "tuning/certify.hpp"
 #include "tuning/pso.hpp"
 #include "tuning/report.hpp"
-
-extern char** environ;
 
 namespace tsmpc::reproduce {
 namespace {
@@ -113,72 +108,6 @@ fs::path write_system_file(const Options& o, const control::SystemConfig& cfg, c
 // ---------------------------------------------------------------------------------------------
 // Step 2: one distributed run through tsmpc-launch.
 
-std::vector<std::string> environment_with(const std::map<std::string, std::string>& over) {
-  std::vector<std::string> env;
-  for (char** e = environ; e && *e; ++e) {
-    const std::string kv = *e;
-    const auto eq = kv.find('=');
-    if (eq != std::string::npos && over.count(kv.substr(0, eq))) continue;
-    env.push_back(kv);
-  }
-  for (const auto& [k, v] : over) env.push_back(k + "=" + v);
-  return env;
-}
-
-/// fork/exec with stdout+stderr into `log`, stdin /dev/null; SIGTERM to the child if we die.
-/// Returns the exit code (128 + signal when killed); SIGTERM, then SIGKILL, after the timeout.
-int run_subprocess(const std::vector<std::string>& argv, const std::vector<std::string>& env, const fs::path& log,
-                   double timeout_s, bool* timed_out) {
-  std::vector<char*> av, ev;
-  for (const auto& a : argv) av.push_back(const_cast<char*>(a.c_str()));
-  av.push_back(nullptr);
-  for (const auto& e : env) ev.push_back(const_cast<char*>(e.c_str()));
-  ev.push_back(nullptr);
-  const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  if (fd < 0) throw Failure(log.string() + ": cannot create: " + std::strerror(errno));
-  const pid_t parent = ::getpid();
-  const pid_t pid = ::fork();
-  if (pid < 0) {
-    ::close(fd);
-    throw Failure(std::string("fork: ") + std::strerror(errno));
-  }
-  if (pid == 0) {
-    ::prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (::getppid() != parent) ::_exit(127);
-    const int in = ::open("/dev/null", O_RDONLY);
-    if (in >= 0) ::dup2(in, 0);
-    ::dup2(fd, 1);
-    ::dup2(fd, 2);
-    ::execve(av[0], av.data(), ev.data());
-    const std::string msg = std::string("exec ") + av[0] + ": " + std::strerror(errno) + "\n";
-    if (::write(2, msg.data(), msg.size()) < 0) {
-    }
-    ::_exit(127);
-  }
-  ::close(fd);
-  *timed_out = false;
-  const auto t0 = Clock::now();
-  int status = 0;
-  bool termed = false;
-  for (;;) {
-    const pid_t w = ::waitpid(pid, &status, WNOHANG);
-    if (w == pid) break;
-    if (w < 0 && errno != EINTR) throw Failure(std::string("waitpid: ") + std::strerror(errno));
-    const double el = seconds_since(t0);
-    if (!termed && el > timeout_s) {
-      *timed_out = true;
-      termed = true;
-      ::kill(pid, SIGTERM);
-    } else if (termed && el > timeout_s + 20) {
-      ::kill(pid, SIGKILL);
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  if (WIFEXITED(status)) return WEXITSTATUS(status);
-  if (WIFSIGNALED(status)) return 128 + WTERMSIG(status);
-  return 1;
-}
-
 std::string tail_of(const fs::path& file, std::size_t lines) {
   std::ifstream f(file);
   std::vector<std::string> all;
@@ -233,8 +162,21 @@ void run_distributed(const Options& o, const control::SystemConfig& cfg, Experim
   info(o, "run '" + e.label + "': tsmpc-launch up (domain " + std::to_string(o.domain) + ", " +
               std::to_string(cfg.scenario.steps) + " steps, lockstep), log " + e.log.string());
   const auto t0 = Clock::now();
-  bool timed_out = false;
-  const int rc = run_subprocess(argv, environment_with(env), e.log, o.run_timeout_s, &timed_out);
+  proc::Options po;
+  po.argv = argv;
+  po.env = env;
+  po.out = proc::Stream::file(e.log);
+  po.err = proc::Stream::to_stdout();
+  po.parent_death_signal = SIGTERM;  // the launcher stops its services if we die
+  proc::Result res;
+  try {
+    res = proc::run(po, std::chrono::milliseconds(static_cast<long long>(o.run_timeout_s * 1000)),
+                    std::chrono::seconds(20));
+  } catch (const proc::SpawnError& x) {
+    throw Failure("run '" + e.label + "': " + x.what());
+  }
+  const bool timed_out = res.timed_out;
+  const int rc = res.exit.code();
   e.run_wall_s = seconds_since(t0);
   if (timed_out || rc != 0)
     throw Failure("run '" + e.label + "': tsmpc-launch " +

@@ -6,8 +6,6 @@
 // (a detached process, --takeover, a higher strength); the worker and the region's owner agree on
 // the step boundary, the old owner exits; tsmpcctl reports the step from the blender's
 // controller_change event.
-#include <fcntl.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -27,6 +25,8 @@
 #include <tsmpc/dds/entities.hpp>
 #include <tsmpc/dds/qos.hpp>
 #include <tsmpc/dds/topics.hpp>
+
+#include "proc/process.hpp"
 
 namespace tdds = tsmpc::dds;
 namespace msg = tsmpc::msg;
@@ -191,35 +191,6 @@ int cmd_status(int domain) {
   return 0;
 }
 
-fs::path self_dir() {
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  return ec ? fs::path() : exe.parent_path();
-}
-
-// Starts the worker detached (own session, output to `log`); it outlives tsmpcctl.
-pid_t spawn(const std::vector<std::string>& argv, const std::string& log) {
-  std::vector<char*> args;
-  for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-  args.push_back(nullptr);
-  const pid_t pid = ::fork();
-  if (pid < 0) throw std::runtime_error("fork failed");
-  if (pid == 0) {
-    ::setsid();
-    const int in = ::open("/dev/null", O_RDONLY);
-    const int out = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-    if (in >= 0) ::dup2(in, 0);
-    if (out >= 0) {
-      ::dup2(out, 1);
-      ::dup2(out, 2);
-    }
-    ::execvp(args[0], args.data());
-    std::fprintf(stderr, "tsmpcctl: cannot run %s\n", args[0]);
-    ::_exit(127);
-  }
-  return pid;
-}
-
 struct SwapOptions {
   int domain = 0, region = 0, strength = -1;
   std::string tuning, system = "deploy/config/paper-step.yaml", controller_id, log, worker;
@@ -286,7 +257,7 @@ int cmd_swap(const SwapOptions& o) {
                              : o.controller_id;
   std::string worker = o.worker;
   if (worker.empty()) {
-    const fs::path local = self_dir() / "tsmpc-mpc-worker";
+    const fs::path local = tsmpc::proc::sibling_program("tsmpc-mpc-worker");
     worker = fs::exists(local) ? local.string() : std::string("tsmpc-mpc-worker");
   }
   const std::string log = o.log.empty() ? (fs::temp_directory_path() / ("tsmpcctl-" + id + ".log")).string() : o.log;
@@ -296,7 +267,25 @@ int cmd_swap(const SwapOptions& o) {
                                       o.system, "--domain", std::to_string(o.domain), "--mode", mode, "--period",
                                       period, "--strength", std::to_string(strength), "--controller-id", id,
                                       "--takeover", "--startup-timeout", "30"};
-  const pid_t pid = spawn(argv, log);
+  // Detached (own session, output appended to `log`): the worker outlives tsmpcctl on every path.
+  tsmpc::proc::Options po;
+  po.argv = argv;
+  po.search_path = true;
+  po.out = tsmpc::proc::Stream::file(log, /*append=*/true);
+  po.err = tsmpc::proc::Stream::to_stdout();
+  po.group = tsmpc::proc::Group::own_session;
+  tsmpc::proc::Child child;
+  try {
+    child = tsmpc::proc::Child::spawn(po);
+  } catch (const tsmpc::proc::SpawnError& e) {
+    std::fprintf(stderr, "tsmpcctl: cannot start the worker: %s\n", e.what());
+    return 1;
+  }
+  struct Detach {
+    tsmpc::proc::Child& c;
+    ~Detach() { c.detach(); }
+  } detach{child};
+  const pid_t pid = child.pid();
   std::printf("tsmpcctl: region %d: started %s (pid %d, strength %d, %s), log %s\n", o.region, id.c_str(),
               static_cast<int>(pid), strength, mode.c_str(), log.c_str());
   std::fflush(stdout);
@@ -330,17 +319,15 @@ int cmd_swap(const SwapOptions& o) {
     bus.changes.clear();
     std::fflush(stdout);
     if (changed && (retired || Clock::now() - *changed_at > 3s)) return 0;
-    int status = 0;
-    if (::waitpid(pid, &status, WNOHANG) == pid) {
+    if (const auto e = child.try_wait()) {
       std::fprintf(stderr, "tsmpcctl: the new worker exited (%s %d) before taking over; see %s\n",
-                   WIFEXITED(status) ? "code" : "signal", WIFEXITED(status) ? WEXITSTATUS(status) : WTERMSIG(status),
-                   log.c_str());
+                   e->signaled ? "signal" : "code", e->value, log.c_str());
       return 1;
     }
   }
   std::fprintf(stderr, "tsmpcctl: region %d: no takeover by %s within %.0f s%s\n", o.region, id.c_str(), o.timeout_s,
                granted ? " (granted, but the blender never used it)" : "");
-  if (!granted) ::kill(pid, SIGTERM);  // leave the deployment as it was
+  if (!granted) child.signal(SIGTERM);  // leave the deployment as it was
   (void)old_id;
   return 1;
 }
