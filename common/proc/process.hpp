@@ -1,6 +1,9 @@
 // Child processes for the tools, the benchmarks and the tests: one way to start a program
-// (fork + exec, no shell), to wait for it with a timeout (pidfd: no polling sleeps, no pid-reuse
-// races), to stop it and to reap it. No Fast DDS dependency.
+// (no shell), to wait for it with a timeout (pidfd: no polling sleeps, no pid-reuse races), to
+// stop it and to reap it. No Fast DDS dependency.
+// fork + execve rather than posix_spawn: posix_spawn cannot set a parent-death signal, which the
+// launcher's services and tsmpc-reproduce's launcher rely on. The child runs only
+// async-signal-safe calls between the two (everything else is prepared before the fork).
 #pragma once
 
 #include <sys/types.h>
