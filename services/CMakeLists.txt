@@ -12,7 +12,7 @@ function(tsmpc_service name dir)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${TSMPC_RUNTIME_DIR})
 endfunction()
 
-tsmpc_service(tsmpc-plant plant nlohmann_json::nlohmann_json)
+tsmpc_service(tsmpc-plant plant tsmpc_recording nlohmann_json::nlohmann_json)
 tsmpc_service(tsmpc-estimator estimator)
 tsmpc_service(tsmpc-mpc-worker mpc-worker)
 tsmpc_service(tsmpc-blender blender)

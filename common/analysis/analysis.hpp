@@ -53,8 +53,8 @@ struct RecordOptions {
 std::array<std::string, kRegions> default_controller_ids(const control::TuningSet& tuning);
 
 /// Writes `result` as run `run_id` into `writer`, in the schema the recorder uses:
-///   runs         config_json = {"system_file", "mode", "steps", "ts", "tuning_method",
-///                "system_yaml": cfg.source_text} (the plant's RunInfo format)
+///   runs         config_json = recording::RunConfig (the plant's RunInfo format) with
+///                "system_yaml" = cfg.source_text, never truncated
 ///   plant_state  x(k), u_prev = the command of step k-1 (u_prev0 at k = 0), y_des(k)
 ///   membership   theta, mu, outside
 ///   local_control one row per region: u, du, status = int(qp::QpStatus), iterations, solve_us

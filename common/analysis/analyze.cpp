@@ -8,6 +8,7 @@
 #include "analysis/analysis.hpp"
 #include "control/prediction.hpp"
 #include "qp/dense_qp.hpp"
+#include "recording/run_config.hpp"
 #include "tuning/certify.hpp"
 
 namespace tsmpc::analysis {
@@ -52,19 +53,15 @@ std::optional<control::SystemConfig> config_of_run(const recording::RunInfo& inf
     return std::nullopt;
   };
   std::string yaml = info.config_json, source = "run " + info.run_id + " config_json", base = ".";
-  const auto j = nlohmann::json::parse(info.config_json, nullptr, false);
-  if (!j.is_discarded() && j.is_object()) {
-    if (j.value("system_yaml_truncated", false))
+  if (const auto rc = recording::RunConfig::from_json(info.config_json)) {
+    if (rc->system_yaml_truncated)
       return fail("the run's config_json holds no system YAML (it was truncated by the plant)");
-    if (!j.contains("system_yaml") || !j["system_yaml"].is_string())
-      return fail("the run's config_json has no \"system_yaml\" text");
-    yaml = j["system_yaml"].get<std::string>();
-    if (j.contains("system_file") && j["system_file"].is_string()) {
-      const std::filesystem::path f = j["system_file"].get<std::string>();
-      if (!f.empty()) {
-        source = f.string() + " (from run " + info.run_id + ")";
-        if (f.has_parent_path()) base = f.parent_path().string();
-      }
+    if (!rc->system_yaml) return fail("the run's config_json has no \"system_yaml\" text");
+    yaml = *rc->system_yaml;
+    const std::filesystem::path f = rc->system_file;
+    if (!f.empty()) {
+      source = f.string() + " (from run " + info.run_id + ")";
+      if (f.has_parent_path()) base = f.parent_path().string();
     }
   }
   if (yaml.empty()) return fail("the run's config_json is empty");
@@ -112,13 +109,12 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
   const auto cfg = config_of_run(rep.info, &cfg_why);
   std::optional<std::int64_t> planned_steps;
   {
-    const auto j = nlohmann::json::parse(rep.info.config_json, nullptr, false);
-    if (!j.is_discarded() && j.is_object() && j.contains("steps") && j["steps"].is_number_integer())
-      planned_steps = j["steps"].get<std::int64_t>();
+    const auto rc = recording::RunConfig::from_json(rep.info.config_json);
+    if (rc) planned_steps = rc->steps;
     if (cfg)
       rep.Ts = cfg->scenario.Ts;
-    else if (!j.is_discarded() && j.is_object() && j.contains("ts") && j["ts"].is_number())
-      rep.Ts = j["ts"].get<double>();
+    else if (rc && rc->ts)
+      rep.Ts = *rc->ts;
   }
   if (!(rep.Ts > 0) && n >= 2) rep.Ts = (ps.back().t - ps.front().t) / static_cast<double>(n - 1);
 

@@ -2,6 +2,7 @@
 #include <nlohmann/json.hpp>
 
 #include "analysis/analysis.hpp"
+#include "recording/run_config.hpp"
 
 namespace tsmpc::analysis {
 
@@ -38,11 +39,14 @@ void record_closed_loop(const control::ClosedLoopResult& result, const control::
   info.started_at = options.started_at;
   info.mode = options.mode;
   info.scenario = cfg.scenario.name;
-  const nlohmann::json cj = {{"system_file", cfg.source},        {"mode", options.mode},
-                             {"steps", n},                       {"ts", cfg.scenario.Ts},
-                             {"period", 0.0},                    {"tuning_method", tuning.method},
-                             {"system_yaml", cfg.source_text}};
-  info.config_json = cj.dump();
+  info.config_json = recording::RunConfig{.system_file = cfg.source,
+                                          .mode = options.mode,
+                                          .steps = n,
+                                          .ts = cfg.scenario.Ts,
+                                          .period = 0.0,
+                                          .tuning_method = tuning.method,
+                                          .system_yaml = cfg.source_text}
+                         .to_json();
   writer.begin_run(info);
 
   const std::string source = "in-process";

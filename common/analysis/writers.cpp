@@ -8,10 +8,13 @@
 #include <sstream>
 
 #include "analysis/analysis.hpp"
+#include "recording/csv.hpp"
 
 namespace tsmpc::analysis {
 
 namespace {
+
+using recording::csv_field;
 
 std::string md_num(double v) {
   if (!std::isfinite(v)) return "n/a";
@@ -25,13 +28,6 @@ std::string csv_num(double v) {
   char b[40];
   std::snprintf(b, sizeof b, "%.17g", v);
   return b;
-}
-
-std::string csv_field(const std::string& s) {
-  if (s.find_first_of(",\"\n\r") == std::string::npos) return s;
-  std::string q = "\"";
-  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
-  return q + "\"";
 }
 
 std::string md_cell(const std::string& s) {

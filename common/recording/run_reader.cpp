@@ -1,6 +1,7 @@
 #include <charconv>
 #include <fstream>
 
+#include "recording/csv.hpp"
 #include "recording/sqlite_util.hpp"
 
 namespace tsmpc::recording {
@@ -29,20 +30,6 @@ RunInfo read_run(const Stmt& s) {
 
 constexpr const char* kRunColumns =
     "SELECT run_id, started_at, ended_at, mode, scenario, config_json, complete FROM runs";
-
-// RFC 4180: quote only when needed, doubling embedded quotes.
-void write_csv_field(std::ostream& out, std::string_view v) {
-  if (v.find_first_of(",\"\r\n") == std::string_view::npos) {
-    out << v;
-    return;
-  }
-  out << '"';
-  for (char c : v) {
-    if (c == '"') out << '"';
-    out << c;
-  }
-  out << '"';
-}
 
 template <typename Row, typename Fill>
 std::vector<Row> load(sqlite3* db, const char* sql, std::string_view run_id, Fill fill) {
@@ -187,7 +174,7 @@ std::vector<std::filesystem::path> RunReader::export_csv(const std::filesystem::
     const int ncol = sqlite3_column_count(s.get());
     for (int c = 0; c < ncol; ++c) {
       if (c) out << ',';
-      write_csv_field(out, sqlite3_column_name(s.get(), c));
+      out << csv_field(sqlite3_column_name(s.get(), c));
     }
     out << "\r\n";
     while (s.step()) {
@@ -207,7 +194,7 @@ std::vector<std::filesystem::path> RunReader::export_csv(const std::filesystem::
             break;
           }
           default:
-            write_csv_field(out, s.col_text(c));
+            out << csv_field(s.col_text(c));
         }
       }
       out << "\r\n";

@@ -19,6 +19,7 @@
 #include "service_util.hpp"
 
 #include "control/plant.hpp"
+#include "recording/run_config.hpp"
 
 namespace tdds = tsmpc::dds;
 namespace control = tsmpc::control;
@@ -107,16 +108,14 @@ int main(int argc, char** argv) {
     info.ts(sc.Ts);
     info.period(realtime ? std::chrono::duration<double>(ctx.period()).count() : 0.0);
     info.started_at(tdds::iso_now_utc());
-    nlohmann::json cj = {{"system_file", cfg.source}, {"mode", tdds::to_string(ctx.mode())}, {"steps", n},
-                         {"ts", sc.Ts}, {"period", info.period()}, {"tuning_method", cfg.tuning.method},
-                         {"system_yaml", cfg.source_text}};
-    std::string cjs = cj.dump();
-    if (cjs.size() > 8192) {
-      cj.erase("system_yaml");
-      cj["system_yaml_truncated"] = true;
-      cjs = cj.dump();
-    }
-    info.config_json(cjs);
+    const tsmpc::recording::RunConfig run_config{.system_file = cfg.source,
+                                                 .mode = tdds::to_string(ctx.mode()),
+                                                 .steps = n,
+                                                 .ts = sc.Ts,
+                                                 .period = info.period(),
+                                                 .tuning_method = cfg.tuning.method,
+                                                 .system_yaml = cfg.source_text};
+    info.config_json(run_config.to_json(tsmpc::recording::kRunInfoConfigJsonLimit));
     if (!info_w.write(info)) throw std::runtime_error("cannot publish RunInfo (write failed)");
 
     const auto expected = split(wait_for);

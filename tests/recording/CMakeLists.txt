@@ -1,3 +1,4 @@
-add_executable(test_recording test_recording.cpp)
-target_link_libraries(test_recording PRIVATE tsmpc_recording GTest::gtest_main tsmpc_warnings)
+find_package(nlohmann_json REQUIRED)
+add_executable(test_recording test_recording.cpp test_csv.cpp test_run_config.cpp)
+target_link_libraries(test_recording PRIVATE tsmpc_recording nlohmann_json::nlohmann_json GTest::gtest_main tsmpc_warnings)
 gtest_discover_tests(test_recording)

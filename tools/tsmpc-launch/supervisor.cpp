@@ -2,6 +2,7 @@
 
 #include <tsmpc/dds/shm.hpp>
 
+#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
 #include <yaml-cpp/yaml.h>
 
@@ -71,27 +72,6 @@ using Clock = std::chrono::steady_clock;
 using std::chrono::milliseconds;
 
 // ---------------------------------------------------------------------------- helpers
-
-std::string json_escape(std::string_view s) {
-  std::string out;
-  for (char c : s) {
-    switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\t': out += "\\t"; break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", c);
-          out += buf;
-        } else {
-          out += c;
-        }
-    }
-  }
-  return out;
-}
 
 // Field 22 of /proc/PID/stat (start time in clock ticks since boot), 0 if unavailable.
 unsigned long long proc_start_time(pid_t pid) {
@@ -556,26 +536,26 @@ void Supervisor::read_stream(Stream& s, bool& eof) {
 void Supervisor::write_state() {
   if (!dirty_ || opt_.state_file.empty()) return;
   dirty_ = false;
-  std::ostringstream j;
-  j << "{\n  \"project\": \"" << json_escape(opt_.project) << "\",\n  \"compose_file\": \""
-    << json_escape(project_.file.string()) << "\",\n  \"launcher_pid\": " << ::getpid()
-    << ",\n  \"launcher_start\": " << proc_start_time(::getpid())
-    << ",\n  \"stopping\": " << (stopping_ ? "true" : "false") << ",\n  \"services\": [";
-  for (std::size_t i = 0; i < rt_.size(); ++i) {
-    const auto& r = rt_[i];
-    char started[64];
-    std::snprintf(started, sizeof started, "%.3f", r.started_wall);
-    j << (i ? "," : "") << "\n    {\"name\": \"" << json_escape(r.svc->name)
-      << "\", \"pid\": " << (r.child.pid() > 0 ? r.child.pid() : 0)
-      << ", \"start_ticks\": " << r.start_ticks << ", \"state\": \"" << state_name(r.state)
-      << "\", \"restarts\": " << r.restarts << ", \"started_at\": " << started
-      << ", \"exit_code\": " << r.last_exit << "}";
-  }
-  j << "\n  ]\n}\n";
+  nlohmann::json services = nlohmann::json::array();
+  for (const auto& r : rt_)
+    services.push_back({{"name", r.svc->name},
+                        {"pid", r.child.pid() > 0 ? r.child.pid() : 0},
+                        {"start_ticks", r.start_ticks},
+                        {"state", state_name(r.state)},
+                        {"restarts", r.restarts},
+                        {"started_at", r.started_wall},
+                        {"exit_code", r.last_exit}});
+  const nlohmann::json j = {{"project", opt_.project},
+                            {"compose_file", project_.file.string()},
+                            {"launcher_pid", ::getpid()},
+                            {"launcher_start", proc_start_time(::getpid())},
+                            {"stopping", stopping_},
+                            {"services", std::move(services)}};
   const auto tmp = opt_.state_file.string() + ".tmp";
   {
     std::ofstream f(tmp, std::ios::trunc);
-    f << j.str();
+    // Names and paths are not guaranteed UTF-8: replace what is not rather than throw.
+    f << j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
   }
   std::error_code ec;
   std::filesystem::rename(tmp, opt_.state_file, ec);

@@ -1,0 +1,54 @@
+#include "recording/run_config.hpp"
+
+#include <nlohmann/json.hpp>
+
+namespace tsmpc::recording {
+
+using nlohmann::json;
+
+// nlohmann's conversions (found by argument-dependent lookup).
+void to_json(json& j, const RunConfig& c) {
+  j = json{{"system_file", c.system_file}, {"mode", c.mode}, {"tuning_method", c.tuning_method}};
+  if (c.steps) j["steps"] = *c.steps;
+  if (c.ts) j["ts"] = *c.ts;
+  if (c.period) j["period"] = *c.period;
+  if (c.system_yaml) j["system_yaml"] = *c.system_yaml;
+  if (c.system_yaml_truncated) j["system_yaml_truncated"] = true;
+}
+
+void from_json(const json& j, RunConfig& c) {
+  c = RunConfig{};
+  auto text = [&](const char* key) -> std::optional<std::string> {
+    const auto it = j.find(key);
+    if (it == j.end() || !it->is_string()) return std::nullopt;
+    return it->get<std::string>();
+  };
+  c.system_file = text("system_file").value_or("");
+  c.mode = text("mode").value_or("");
+  c.tuning_method = text("tuning_method").value_or("");
+  c.system_yaml = text("system_yaml");
+  if (const auto it = j.find("steps"); it != j.end() && it->is_number_integer()) c.steps = it->get<std::int64_t>();
+  if (const auto it = j.find("ts"); it != j.end() && it->is_number()) c.ts = it->get<double>();
+  if (const auto it = j.find("period"); it != j.end() && it->is_number()) c.period = it->get<double>();
+  if (const auto it = j.find("system_yaml_truncated"); it != j.end() && it->is_boolean())
+    c.system_yaml_truncated = it->get<bool>();
+}
+
+std::string RunConfig::to_json(std::size_t limit) const {
+  json j = *this;
+  std::string s = j.dump();
+  if (s.size() > limit && j.contains("system_yaml")) {
+    j.erase("system_yaml");
+    j["system_yaml_truncated"] = true;
+    s = j.dump();
+  }
+  return s;
+}
+
+std::optional<RunConfig> RunConfig::from_json(std::string_view text) {
+  const json j = json::parse(text, nullptr, false);
+  if (j.is_discarded() || !j.is_object()) return std::nullopt;
+  return j.get<RunConfig>();
+}
+
+}  // namespace tsmpc::recording

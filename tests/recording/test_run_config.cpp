@@ -1,0 +1,95 @@
+// recording::RunConfig: the run configuration JSON (RunInfo.config_json), written by the plant and
+// the in-process recorder, read by the analysis.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "recording/run_config.hpp"
+
+using tsmpc::recording::kRunInfoConfigJsonLimit;
+using tsmpc::recording::RunConfig;
+
+namespace {
+
+RunConfig sample(std::string yaml) {
+  return RunConfig{.system_file = "/opt/tsmpc/deploy/config/paper-step.yaml",
+                   .mode = "realtime",
+                   .steps = 300,
+                   .ts = 0.01,
+                   .period = 0.01,
+                   .tuning_method = "pso",
+                   .system_yaml = std::move(yaml)};
+}
+
+void expect_same(const RunConfig& a, const RunConfig& b) {
+  EXPECT_EQ(a.system_file, b.system_file);
+  EXPECT_EQ(a.mode, b.mode);
+  EXPECT_EQ(a.steps, b.steps);
+  EXPECT_EQ(a.ts, b.ts);
+  EXPECT_EQ(a.period, b.period);
+  EXPECT_EQ(a.tuning_method, b.tuning_method);
+  EXPECT_EQ(a.system_yaml, b.system_yaml);
+  EXPECT_EQ(a.system_yaml_truncated, b.system_yaml_truncated);
+}
+
+}  // namespace
+
+TEST(RecordingRunConfig, RoundTripKeepsEveryMember) {
+  const RunConfig c = sample("scenario:\n  name: \"step\" # a, b\n  Ts: 0.01\n");
+  const auto back = RunConfig::from_json(c.to_json(kRunInfoConfigJsonLimit));
+  ASSERT_TRUE(back);
+  expect_same(*back, c);
+  EXPECT_FALSE(back->system_yaml_truncated);
+}
+
+TEST(RecordingRunConfig, WritesThePlantsMemberNames) {
+  const auto j = nlohmann::json::parse(sample("x: 1\n").to_json());
+  EXPECT_EQ(j, nlohmann::json::parse(R"({"system_file": "/opt/tsmpc/deploy/config/paper-step.yaml",
+      "mode": "realtime", "steps": 300, "ts": 0.01, "period": 0.01, "tuning_method": "pso",
+      "system_yaml": "x: 1\n"})"));
+}
+
+TEST(RecordingRunConfig, YamlThatDoesNotFitIsLeftOutAndFlagged) {
+  const RunConfig fits = sample(std::string(kRunInfoConfigJsonLimit - 400, 'y'));
+  const std::string fits_json = fits.to_json(kRunInfoConfigJsonLimit);
+  EXPECT_LE(fits_json.size(), kRunInfoConfigJsonLimit);
+  EXPECT_FALSE(RunConfig::from_json(fits_json)->system_yaml_truncated);
+
+  const RunConfig big = sample(std::string(kRunInfoConfigJsonLimit, 'y'));
+  const std::string s = big.to_json(kRunInfoConfigJsonLimit);
+  EXPECT_LE(s.size(), kRunInfoConfigJsonLimit);
+  const auto back = RunConfig::from_json(s);
+  ASSERT_TRUE(back);
+  EXPECT_TRUE(back->system_yaml_truncated);
+  EXPECT_FALSE(back->system_yaml);
+  RunConfig want = big;
+  want.system_yaml.reset();
+  want.system_yaml_truncated = true;
+  expect_same(*back, want);
+  // Without a limit (in-process recordings) nothing is left out.
+  const auto whole = RunConfig::from_json(big.to_json());
+  ASSERT_TRUE(whole);
+  EXPECT_EQ(whole->system_yaml, big.system_yaml);
+  EXPECT_FALSE(whole->system_yaml_truncated);
+}
+
+TEST(RecordingRunConfig, LimitCountsTheEscapedText) {
+  // 3000 quotes are 6000 bytes once escaped: over the limit though the YAML itself is not.
+  const RunConfig c = sample(std::string(3000, '"') + std::string(2500, 'y'));
+  EXPECT_TRUE(RunConfig::from_json(c.to_json(kRunInfoConfigJsonLimit))->system_yaml_truncated);
+}
+
+TEST(RecordingRunConfig, ReaderToleratesOtherShapes) {
+  EXPECT_FALSE(RunConfig::from_json("vehicle:\n  mass: 1\n"));  // bare YAML of older runs
+  EXPECT_FALSE(RunConfig::from_json("[1, 2]"));
+  EXPECT_FALSE(RunConfig::from_json(""));
+  const auto partial = RunConfig::from_json(R"({"steps": 2.5, "ts": "0.1", "system_yaml": 3, "mode": "lockstep"})");
+  ASSERT_TRUE(partial);
+  EXPECT_FALSE(partial->steps);
+  EXPECT_FALSE(partial->ts);
+  EXPECT_FALSE(partial->period);
+  EXPECT_FALSE(partial->system_yaml);
+  EXPECT_FALSE(partial->system_yaml_truncated);
+  EXPECT_EQ(partial->mode, "lockstep");
+  EXPECT_EQ(partial->system_file, "");
+}
