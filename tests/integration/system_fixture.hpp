@@ -1,7 +1,6 @@
 #pragma once
 // The fixture of the system-level tests: the eight service processes on a domain of the test's
-// own, their logs on failure, and the checks of a complete recording. Shared by test_system and
-// test_trust.
+// own (SystemTest), and the checks of a complete recording. Shared by test_system and test_trust.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <stdlib.h>
@@ -19,6 +18,7 @@
 
 #include "process.hpp"
 #include "recording/run_db.hpp"
+#include "system_test.hpp"
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
@@ -28,39 +28,14 @@ namespace msg = tsmpc::msg;
 
 namespace {
 
-const std::string kBin = TSMPC_BIN_DIR;
-const std::string kSystem = std::string(TSMPC_SOURCE_DIR) + "/deploy/config/paper-step.yaml";
+using tsmpc::test::kBin;
+using tsmpc::test::kSystem;
 
-class System : public ::testing::Test {
+class System : public tsmpc::test::SystemTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    name_ = std::string(info->test_suite_name()) + "." + info->name();
-    domain_ = tsmpc::test::domain_for(name_);
-    char tmpl[] = "/tmp/tsmpc-it-XXXXXX";
-    ASSERT_NE(::mkdtemp(tmpl), nullptr);
-    dir_ = tmpl;
-    db_ = dir_ + "/runs.db";
-  }
-  void TearDown() override {
-    for (auto& p : procs_) p->terminate();
-    if (HasFailure())
-      for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << tsmpc::test::read_file(p->log_file());
-    procs_.clear();
-    tsmpc::test::clean_shm(domain_);
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-
+  // Starts the service `name` (tsmpc-<name>; mpc-worker-N: tsmpc-mpc-worker) with `args`.
   Process& start(const std::string& name, std::vector<std::string> args) {
-    args.insert(args.begin(), kBin + "/tsmpc-" + (name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name));
-    procs_.push_back(std::make_unique<Process>(name, args, dir_ + "/" + name + ".log"));
-    return *procs_.back();
-  }
-  Process& proc(const std::string& name) {
-    for (auto& p : procs_)
-      if (p->name() == name) return *p;
-    throw std::runtime_error("no process " + name);
+    return start_service({name, tsmpc::test::service_exe(name), std::move(args)});
   }
   std::vector<std::string> common(const std::string& mode, double period) const {
     return {"--domain", std::to_string(domain_), "--mode", mode, "--period", std::to_string(period),
@@ -69,37 +44,11 @@ class System : public ::testing::Test {
   // The eight processes. plant_extra: e.g. --steps, --wait-for.
   void start_system(const std::string& mode = "lockstep", double period = 0.0,
                     std::vector<std::string> plant_extra = {}) {
-    auto c = common(mode, period);
-    auto with = [&](std::vector<std::string> a) {
-      a.insert(a.end(), c.begin(), c.end());
-      return a;
-    };
-    start("recorder", with({"--db", db_}));
-    start("estimator", with({"--system", system_}));
-    for (int r = 1; r <= 4; ++r) start("mpc-worker-" + std::to_string(r), with({"--system", system_, "--region", std::to_string(r)}));
-    start("blender", with({"--system", system_}));
-    auto pa = with({"--system", system_});
-    pa.insert(pa.end(), plant_extra.begin(), plant_extra.end());
-    start("plant", pa);
+    const auto c = common(mode, period);
+    for (const auto& s : tsmpc::test::deployment(system_, db_, plant_extra)) start_service(s, c);
   }
-  void expect_clean_exit(const std::string& name, std::chrono::milliseconds timeout = 90s) {
-    auto rc = proc(name).wait(timeout);
-    ASSERT_TRUE(rc.has_value()) << name << " did not exit";
-    EXPECT_EQ(*rc, 0) << name << " exit code";
-  }
-  std::string only_run(const tsmpc::recording::RunReader& r) {
-    auto runs = r.runs();
-    EXPECT_EQ(runs.size(), 1u);
-    return runs.empty() ? std::string() : runs.front().run_id;
-  }
-
-  // The default scenario with another Ts (realtime needs --period == Ts): written to the test dir.
-  std::string system_with_ts(const std::string& ts) { return tsmpc::test::system_with_ts(kSystem, ts, dir_); }
 
   std::string system_ = kSystem;
-  std::string name_, dir_, db_;
-  int domain_ = 0;
-  std::vector<std::unique_ptr<Process>> procs_;
 };
 
 // tsmpc-sim CSV: header -> column.

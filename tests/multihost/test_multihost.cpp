@@ -18,6 +18,7 @@
 
 #include "process.hpp"
 #include "recording/run_db.hpp"
+#include "system_test.hpp"
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
@@ -26,9 +27,7 @@ namespace rec = tsmpc::recording;
 
 namespace {
 
-const std::string kBin = TSMPC_BIN_DIR;
-const std::string kSrc = TSMPC_SOURCE_DIR;
-const std::string kSystem = kSrc + "/deploy/config/paper-step.yaml";
+using tsmpc::test::kSystem;
 
 int sh(const std::string& cmd) { return std::system((cmd + " >/dev/null 2>&1").c_str()); }
 std::string out_of(const std::string& cmd) {
@@ -51,16 +50,13 @@ std::string skip_reason() {
 
 enum class Discovery { simple, server };
 
-class Multihost : public ::testing::Test {
+class Multihost : public tsmpc::test::SystemTest {
  protected:
+  Multihost() : SystemTest({.dir_prefix = "tsmpc-mh"}) {}
   void SetUp() override {
     if (const std::string why = skip_reason(); !why.empty()) GTEST_SKIP() << why;
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    name_ = std::string(info->test_suite_name()) + "." + info->name();
-    domain_ = tsmpc::test::domain_for(name_);
-    char tmpl[] = "/tmp/tsmpc-mh-XXXXXX";
-    ASSERT_NE(::mkdtemp(tmpl), nullptr);
-    dir_ = tmpl;
+    SystemTest::SetUp();
+    if (HasFatalFailure()) return;
     prefix_ = "tsmpc-mh-" + std::to_string(::getpid()) + "-" + std::to_string(++counter_);
     created_ = true;
     ASSERT_EQ(sh("ip netns add " + ns("br")), 0);
@@ -77,19 +73,11 @@ class Multihost : public ::testing::Test {
       ASSERT_EQ(sh("ip -n " + ns(h) + " route add 224.0.0.0/4 dev eth0"), 0);  // RTPS multicast
     }
   }
-  void TearDown() override {
-    for (auto& p : procs_) p->terminate();
-    if (HasFailure())
-      for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << tsmpc::test::read_file(p->log_file());
-    procs_.clear();
-    if (created_) {
-      for (const char* h : {"a", "b", "c", "br"}) {
-        const int rc = std::system(("ip netns del " + ns(h)).c_str());
-        if (rc != 0) std::cerr << "teardown: ip netns del " << ns(h) << " failed (" << rc << ")\n";
-      }
-      tsmpc::test::clean_shm(domain_);
-      std::error_code ec;
-      fs::remove_all(dir_, ec);
+  void after_processes() override {
+    if (!created_) return;
+    for (const char* h : {"a", "b", "c", "br"}) {
+      const int rc = std::system(("ip netns del " + ns(h)).c_str());
+      if (rc != 0) std::cerr << "teardown: ip netns del " << ns(h) << " failed (" << rc << ")\n";
     }
   }
 
@@ -123,52 +111,32 @@ class Multihost : public ::testing::Test {
     return path;
   }
 
-  Process& spawn(const std::string& name, std::vector<std::string> argv, int host_index, Discovery d) {
+  // `argv` in the namespace of host `host_index`, with that host's profile.
+  Process& spawn_on(int host_index, Discovery d, const std::string& name, const std::vector<std::string>& argv) {
     // The hosts' profiles reach beyond loopback: the services run them only when told so.
     std::vector<std::string> a = {"/usr/sbin/ip", "netns", "exec", ns(host(host_index)), "/usr/bin/env",
                                   "FASTRTPS_DEFAULT_PROFILES_FILE=" + profile(host_index, d),
                                   "TSMPC_INSECURE_NETWORK=1"};
     a.insert(a.end(), argv.begin(), argv.end());
-    procs_.push_back(std::make_unique<Process>(name, a, dir_ + "/" + name + ".log"));
-    return *procs_.back();
-  }
-  Process& service(const std::string& name, std::vector<std::string> args, int host_index, Discovery d,
-                   const std::vector<std::string>& common) {
-    const std::string exe = name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name;
-    args.insert(args.begin(), kBin + "/tsmpc-" + exe);
-    args.insert(args.end(), common.begin(), common.end());
-    args.insert(args.end(), {"--domain", std::to_string(domain_), "--startup-timeout", "40"});
-    return spawn(name, args, host_index, d);
+    return spawn(name, a);
   }
   // plant + estimator in A (0), workers in B (1), blender + recorder in C (2).
   void start_system(Discovery d, const std::vector<std::string>& common, const std::vector<std::string>& plant_extra) {
     if (d == Discovery::server) {
       // The server too is UDP-only and white-listed (its default shared-memory locators are
       // unreachable for clients without the SHM transport).
-      std::vector<std::string> a = {"/usr/sbin/ip", "netns", "exec", ns("c"), "/usr/bin/env",
-                                    "FASTRTPS_DEFAULT_PROFILES_FILE=" + profile(2, Discovery::simple),
-                                    "/usr/bin/fast-discovery-server",
-                                    "-i", "0", "-l", addr(2), "-p", "11811"};
-      procs_.push_back(std::make_unique<Process>("discovery-server", a, dir_ + "/discovery-server.log"));
+      spawn("discovery-server", {"/usr/sbin/ip", "netns", "exec", ns("c"), "/usr/bin/env",
+                                 "FASTRTPS_DEFAULT_PROFILES_FILE=" + profile(2, Discovery::simple),
+                                 "/usr/bin/fast-discovery-server", "-i", "0", "-l", addr(2), "-p", "11811"});
     }
-    service("recorder", {"--db", db()}, 2, d, common);
-    service("estimator", {"--system", system_}, 0, d, common);
-    for (int r = 1; r <= 4; ++r)
-      service("mpc-worker-" + std::to_string(r), {"--system", system_, "--region", std::to_string(r)}, 1, d, common);
-    service("blender", {"--system", system_}, 2, d, common);
-    std::vector<std::string> pa = {"--system", system_, "--run-id", "mh"};
-    pa.insert(pa.end(), plant_extra.begin(), plant_extra.end());
-    service("plant", pa, 0, d, common);
-  }
-  Process& proc(const std::string& name) {
-    for (auto& p : procs_)
-      if (p->name() == name) return *p;
-    throw std::runtime_error("no process " + name);
-  }
-  void expect_clean_exit(const std::string& name, std::chrono::milliseconds timeout) {
-    auto rc = proc(name).wait(timeout);
-    ASSERT_TRUE(rc.has_value()) << name << " did not exit";
-    EXPECT_EQ(*rc, 0) << name << " exit code";
+    std::vector<std::string> plant_args = {"--run-id", "mh"};
+    plant_args.insert(plant_args.end(), plant_extra.begin(), plant_extra.end());
+    for (const auto& s : tsmpc::test::deployment(system_, db(), plant_args)) {
+      const int h = s.region ? 1 : (s.name == "plant" || s.name == "estimator") ? 0 : 2;
+      std::vector<std::string> extra = common;
+      extra.insert(extra.end(), {"--domain", std::to_string(domain_), "--startup-timeout", "40"});
+      spawn_on(h, d, s.name, tsmpc::test::command_of(s, extra));
+    }
   }
   std::string db() const { return dir_ + "/runs.db"; }
   uint64_t tx_bytes(int i) {
@@ -198,10 +166,8 @@ class Multihost : public ::testing::Test {
 
   static inline int counter_ = 0;
   bool created_ = false;
-  std::string name_, dir_, prefix_;
-  int domain_ = 0;
+  std::string prefix_;
   std::string system_ = kSystem;  // the system file every service gets
-  std::vector<std::unique_ptr<Process>> procs_;
 };
 
 // The one-host lockstep run of the default scenario (shared memory, root namespace): the baseline
@@ -215,18 +181,12 @@ std::vector<rec::PlantStateRow> one_host_run(int attempt) {
   const std::string d = tmpl,
                     dom = std::to_string(tsmpc::test::domain_for("Multihost.one_host_reference." + std::to_string(attempt)));
   std::vector<std::unique_ptr<Process>> ps;
-  auto start = [&](const std::string& name, std::vector<std::string> a) {
-    const std::string exe = name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name;
-    a.insert(a.begin(), kBin + "/tsmpc-" + exe);
-    a.insert(a.end(), {"--domain", dom, "--startup-timeout", "40"});
-    ps.push_back(std::make_unique<Process>(name, a, d + "/" + name + ".log"));
-    return ps.back().get();
-  };
-  Process* recorder = start("recorder", {"--db", d + "/runs.db"});
-  start("estimator", {"--system", kSystem});
-  for (int r = 1; r <= 4; ++r) start("mpc-worker-" + std::to_string(r), {"--system", kSystem, "--region", std::to_string(r)});
-  start("blender", {"--system", kSystem});
-  Process* plant = start("plant", {"--system", kSystem, "--run-id", "ref"});
+  for (const auto& s : tsmpc::test::deployment(kSystem, d + "/runs.db", {"--run-id", "ref"})) {
+    ps.push_back(std::make_unique<Process>(
+        s.name, tsmpc::test::command_of(s, {"--domain", dom, "--startup-timeout", "40"}), d + "/" + s.name + ".log"));
+  }
+  Process* recorder = ps.front().get();  // started first
+  Process* plant = ps.back().get();      // started last
   plant->wait(60s);
   recorder->wait(30s);
   std::vector<rec::PlantStateRow> st;

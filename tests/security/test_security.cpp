@@ -15,6 +15,7 @@
 
 #include "process.hpp"
 #include "recording/run_db.hpp"
+#include "system_test.hpp"
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
@@ -22,18 +23,18 @@ using tsmpc::test::Process;
 
 namespace {
 
-const std::string kBin = TSMPC_BIN_DIR;
-const std::string kSrc = TSMPC_SOURCE_DIR;
-const std::string kSystem = kSrc + "/deploy/config/paper-step.yaml";
+using tsmpc::test::kBin;
+using tsmpc::test::kSrc;
+using tsmpc::test::kSystem;
 const std::string kProbe = TSMPC_PROBE;
-using Env = std::map<std::string, std::string>;
+using Env = tsmpc::test::SystemTest::Env;
 
 int run_cmd(const std::string& cmd) { return std::system(cmd.c_str()); }
 
 // Security material shared by the suite: a good CA, a foreign CA, a rogue permissions CA.
 std::string g_root;
 
-class Security : public ::testing::Test {
+class Security : public tsmpc::test::SystemTest {
  protected:
   static void SetUpTestSuite() {
     char tmpl[] = "/tmp/tsmpc-sec-XXXXXX";
@@ -47,45 +48,22 @@ class Security : public ::testing::Test {
     fs::remove_all(g_root, ec);
   }
   void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    name_ = std::string(info->test_suite_name()) + "." + info->name();
-    domain_ = tsmpc::test::domain_for(name_);
+    SystemTest::SetUp();
+    if (HasFatalFailure()) return;
     second_domain_ = tsmpc::test::domain_for(name_ + ".second");  // the secure run beside the plain one
-    dir_ = g_root + "/" + info->name();
-    fs::create_directories(dir_);
   }
-  void TearDown() override {
-    for (auto& p : procs_) p->terminate();
-    if (HasFailure())
-      for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << tsmpc::test::read_file(p->log_file());
-    procs_.clear();
-    tsmpc::test::clean_shm(domain_);
-    tsmpc::test::clean_shm(second_domain_);
+  // Each test's directory is in the suite's, beside the security material.
+  std::string make_dir() override {
+    const std::string d = g_root + "/" + ::testing::UnitTest::GetInstance()->current_test_info()->name();
+    std::error_code ec;
+    fs::create_directories(d, ec);
+    return ec ? std::string() : d;
   }
+  void after_processes() override { tsmpc::test::clean_shm(second_domain_); }
 
-  // Starts argv with the extra environment (set around fork, restored after).
-  Process& spawn(const std::string& name, const std::vector<std::string>& argv, const Env& env = {}) {
-    std::map<std::string, std::optional<std::string>> saved;
-    for (const auto& [k, v] : env) {
-      const char* old = ::getenv(k.c_str());
-      saved[k] = old ? std::optional<std::string>(old) : std::nullopt;
-      ::setenv(k.c_str(), v.c_str(), 1);
-    }
-    procs_.push_back(std::make_unique<Process>(name, argv, dir_ + "/" + name + ".log"));
-    for (const auto& [k, v] : saved) {
-      if (v) {
-        ::setenv(k.c_str(), v->c_str(), 1);
-      } else {
-        ::unsetenv(k.c_str());
-      }
-    }
-    return *procs_.back();
-  }
   Process& service(const std::string& name, std::vector<std::string> args, int domain, const Env& env) {
-    const std::string exe = name.rfind("mpc-worker", 0) == 0 ? "mpc-worker" : name;
-    args.insert(args.begin(), kBin + "/tsmpc-" + exe);
-    args.insert(args.end(), {"--domain", std::to_string(domain), "--startup-timeout", "60"});
-    return spawn(name + "@" + std::to_string(domain), args, env);
+    return start_service({name + "@" + std::to_string(domain), tsmpc::test::service_exe(name), std::move(args)},
+                         {"--domain", std::to_string(domain), "--startup-timeout", "60"}, env);
   }
   // The eight services (lockstep, default scenario) on `domain`, started once: a secure start-up
   // that does not complete fails the test (no retry). Fast DDS 2.9.1 left one participant pair
@@ -115,12 +93,8 @@ class Security : public ::testing::Test {
   }
   std::string run_once(int domain, const Env& env, const std::string& run_id) {
     const std::string db = db_path(domain, env);
-    service("recorder", {"--db", db}, domain, env);
-    service("estimator", {"--system", kSystem}, domain, env);
-    for (int r = 1; r <= 4; ++r)
-      service("mpc-worker-" + std::to_string(r), {"--system", kSystem, "--region", std::to_string(r)}, domain, env);
-    service("blender", {"--system", kSystem}, domain, env);
-    Process& plant = service("plant", {"--system", kSystem, "--run-id", run_id}, domain, env);
+    for (const auto& s : tsmpc::test::deployment(kSystem, db, {"--run-id", run_id})) service(s.name, s.args, domain, env);
+    Process& plant = *procs_.back();  // started last
     auto rc = plant.wait(90s);
     EXPECT_TRUE(rc.has_value()) << "plant did not finish";
     if (rc) {
@@ -135,10 +109,7 @@ class Security : public ::testing::Test {
   }
   Env secure(const std::string& material = "good") const { return {{"TSMPC_SECURITY_DIR", g_root + "/" + material}}; }
 
-  std::string name_, dir_;
-  int domain_ = 0;
   int second_domain_ = 0;
-  std::vector<std::unique_ptr<Process>> procs_;
 };
 
 std::vector<tsmpc::recording::PlantStateRow> states_of(const std::string& db) {

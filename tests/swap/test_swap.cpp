@@ -27,6 +27,7 @@
 #include "control/config.hpp"
 #include "process.hpp"
 #include "recording/run_db.hpp"
+#include "system_test.hpp"
 #ifdef TSMPC_LAUNCH_EXE
 #include "compose.hpp"
 #endif
@@ -41,9 +42,9 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
-const std::string kBin = TSMPC_BIN_DIR;
-const std::string kSrc = TSMPC_SOURCE_DIR;
-const std::string kSystem = kSrc + "/deploy/config/paper-step.yaml";
+using tsmpc::test::kBin;
+using tsmpc::test::kSrc;
+using tsmpc::test::kSystem;
 
 // The cmdlines of live processes that mention `--domain D` (our services).
 std::vector<std::string> processes_on_domain(int domain) {
@@ -98,8 +99,9 @@ std::vector<std::string> orphan_shm_files(fs::file_time_type since) {
   return orphans;
 }
 
-class Swap : public ::testing::Test {
+class Swap : public tsmpc::test::SystemTest {
  protected:
+  Swap() : SystemTest({.dir_prefix = "tsmpc-swap", .own_domain = false, .keep_dir_on_failure = true}) {}
   void SetUp() override {
     ::prctl(PR_SET_CHILD_SUBREAPER, 1);  // the worker tsmpcctl spawns becomes our child
     // UDP only, on loopback (the launcher test uses the default transports). With Fast DDS's SHM
@@ -111,13 +113,10 @@ class Swap : public ::testing::Test {
     // One deployment for the services, the launcher's and this test's observers (admission.hpp:
     // an observer of another deployment would not take the blender's commands).
     ::setenv("TSMPC_DEPLOYMENT", "swap-test", 1);
-    char tmpl[] = "/tmp/tsmpc-swap-XXXXXX";
-    ASSERT_NE(::mkdtemp(tmpl), nullptr);
-    dir_ = tmpl;
-    db_ = dir_ + "/runs.db";
+    SystemTest::SetUp();
   }
-  void TearDown() override {
-    for (auto& p : procs_) p->terminate();
+  // The workers tsmpcctl started (adopted as their subreaper).
+  void after_processes() override {
     for (pid_t pid : adopted_) {
       ::kill(pid, SIGTERM);
       int st = 0;
@@ -127,54 +126,23 @@ class Swap : public ::testing::Test {
         ::waitpid(pid, &st, 0);
       }
     }
-    if (HasFailure())
-      for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << tsmpc::test::read_file(p->log_file());
-    procs_.clear();
-    tsmpc::test::clean_shm();
-    std::error_code ec;
-    if (!HasFailure()) fs::remove_all(dir_, ec);
   }
 
-  Process& start(const std::string& name, const std::string& exe, std::vector<std::string> args) {
-    args.insert(args.begin(), kBin + "/" + exe);
-    procs_.push_back(std::make_unique<Process>(name, args, dir_ + "/" + name + ".log"));
-    return *procs_.back();
-  }
-  Process& proc(const std::string& name) {
-    for (auto& p : procs_)
-      if (p->name() == name) return *p;
-    throw std::runtime_error("no process " + name);
-  }
-  // The eight processes with fixed controller ids (oaN-primary), plus extra workers.
+  // The eight processes with fixed controller ids (oaN-primary), plus extra workers ({name, args...}).
   void start_system(int domain, const std::string& mode, double period, int steps,
                     const std::vector<std::vector<std::string>>& extra_workers = {},
                     const std::string& system = kSystem) {
     const std::vector<std::string> c{"--domain", std::to_string(domain), "--mode", mode, "--period",
                                      std::to_string(period), "--startup-timeout", "60"};
-    auto with = [&](std::vector<std::string> a) {
-      a.insert(a.end(), c.begin(), c.end());
-      return a;
-    };
-    start("recorder", "tsmpc-recorder", with({"--db", db_}));
-    start("estimator", "tsmpc-estimator", with({"--system", system}));
-    for (int r = 1; r <= 4; ++r)
-      start("mpc-oa" + std::to_string(r), "tsmpc-mpc-worker",
-            with({"--system", system, "--region", std::to_string(r), "--controller-id",
-                  "oa" + std::to_string(r) + "-primary"}));
-    for (const auto& w : extra_workers) start(w.front(), "tsmpc-mpc-worker", with({w.begin() + 1, w.end()}));
-    start("blender", "tsmpc-blender", with({"--system", system}));
-    start("plant", "tsmpc-plant", with({"--system", system, "--steps", std::to_string(steps)}));
-  }
-  void expect_exit(const std::string& name, int code = 0, std::chrono::milliseconds timeout = 120s) {
-    auto rc = proc(name).wait(timeout);
-    ASSERT_TRUE(rc.has_value()) << name << " did not exit";
-    EXPECT_EQ(*rc, code) << name << " exit code";
-  }
-  std::string system_with_ts(const std::string& ts) { return tsmpc::test::system_with_ts(kSystem, ts, dir_); }
-  std::string only_run(const tsmpc::recording::RunReader& r) {
-    auto runs = r.runs();
-    EXPECT_EQ(runs.size(), 1u);
-    return runs.empty() ? std::string() : runs.front().run_id;
+    for (auto s : tsmpc::test::deployment(system, db_, {"--steps", std::to_string(steps)})) {
+      if (s.name == "blender")
+        for (const auto& w : extra_workers) start_service({w.front(), "tsmpc-mpc-worker", {w.begin() + 1, w.end()}}, c);
+      if (s.region) {
+        s.name = "mpc-oa" + std::to_string(s.region);
+        s.args.insert(s.args.end(), {"--controller-id", "oa" + std::to_string(s.region) + "-primary"});
+      }
+      start_service(s, c);
+    }
   }
   // The recording's only run, which must have ended (complete), with its states and commands.
   struct Recorded {
@@ -192,8 +160,6 @@ class Swap : public ::testing::Test {
     return out;
   }
 
-  std::string dir_, db_;
-  std::vector<std::unique_ptr<Process>> procs_;
   std::vector<pid_t> adopted_;
 };
 

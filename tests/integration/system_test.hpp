@@ -1,0 +1,174 @@
+#pragma once
+// The base of the system-level test fixtures (System and Trust, Security, Multihost, Swap): a
+// directory of the test's own and a DDS domain no other running test holds, the processes the
+// test starts (terminated at the end, their logs printed when the test failed), and the removal
+// of the shared-memory files they leave. The suites add only what is theirs (environment, network
+// namespaces, security material, controller ids).
+#include <gtest/gtest.h>
+#include <stdlib.h>
+
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "process.hpp"
+#include "recording/run_db.hpp"
+
+namespace tsmpc::test {
+
+inline const std::string kBin = TSMPC_BIN_DIR;
+inline const std::string kSrc = TSMPC_SOURCE_DIR;
+inline const std::string kSystem = kSrc + "/deploy/config/paper-step.yaml";
+
+// One process of a deployment: its name (also its log file's), its executable in kBin and the
+// arguments of its role.
+struct ServiceSpec {
+  std::string name, exe;
+  std::vector<std::string> args;
+  int region = 0;  // 1..4 for an mpc-worker
+};
+
+// The executable of a service named as the default deployment names them ("mpc-worker-3" runs
+// tsmpc-mpc-worker).
+inline std::string service_exe(const std::string& name) {
+  return "tsmpc-" + (name.rfind("mpc-worker", 0) == 0 ? std::string("mpc-worker") : name);
+}
+
+// The eight processes of the default deployment in start order (the plant last), with their
+// role arguments: recorder --db, estimator, the four workers (--region r) and blender --system,
+// plant --system followed by `plant_args`.
+inline std::vector<ServiceSpec> deployment(const std::string& system, const std::string& db,
+                                           const std::vector<std::string>& plant_args = {}) {
+  std::vector<ServiceSpec> s;
+  s.push_back({"recorder", "tsmpc-recorder", {"--db", db}});
+  s.push_back({"estimator", "tsmpc-estimator", {"--system", system}});
+  for (int r = 1; r <= 4; ++r)
+    s.push_back({"mpc-worker-" + std::to_string(r), "tsmpc-mpc-worker", {"--system", system, "--region", std::to_string(r)}, r});
+  s.push_back({"blender", "tsmpc-blender", {"--system", system}});
+  ServiceSpec plant{"plant", "tsmpc-plant", {"--system", system}};
+  plant.args.insert(plant.args.end(), plant_args.begin(), plant_args.end());
+  s.push_back(std::move(plant));
+  return s;
+}
+
+// What a suite's directory and domain are.
+struct SystemTestOptions {
+  std::string dir_prefix = "tsmpc-it";  // the test's directory: /tmp/<prefix>-XXXXXX
+  // Claim a domain (domain_for, in domain_) and clean its port files at the end; a suite that
+  // uses fixed domains says false, and then only `fastdds shm clean` runs at the end.
+  bool own_domain = true;
+  bool keep_dir_on_failure = false;  // for the logs and databases of a failed test
+};
+
+// The command line of `s`, with `extra` arguments after its own.
+inline std::vector<std::string> command_of(const ServiceSpec& s, const std::vector<std::string>& extra = {}) {
+  std::vector<std::string> argv{kBin + "/" + s.exe};
+  argv.insert(argv.end(), s.args.begin(), s.args.end());
+  argv.insert(argv.end(), extra.begin(), extra.end());
+  return argv;
+}
+
+class SystemTest : public ::testing::Test {
+ public:
+  using Env = std::map<std::string, std::string>;
+
+ protected:
+  explicit SystemTest(SystemTestOptions options = {}) : options_(std::move(options)) {}
+
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    name_ = std::string(info->test_suite_name()) + "." + info->name();
+    if (options_.own_domain) domain_ = domain_for(name_);
+    dir_ = make_dir();
+    ASSERT_FALSE(dir_.empty()) << "cannot make the test directory";
+    db_ = dir_ + "/runs.db";
+    prepared_ = true;
+  }
+
+  void TearDown() override {
+    for (auto& p : procs_) p->terminate();
+    if (HasFailure())
+      for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << read_file(p->log_file());
+    procs_.clear();
+    if (!prepared_) return;
+    after_processes();
+    if (options_.own_domain) {
+      clean_shm(domain_);
+    } else {
+      clean_shm();
+    }
+    std::error_code ec;
+    if (!(options_.keep_dir_on_failure && HasFailure())) std::filesystem::remove_all(dir_, ec);
+  }
+
+  // The test's directory; "" if it cannot be made.
+  virtual std::string make_dir() {
+    std::string tmpl = "/tmp/" + options_.dir_prefix + "-XXXXXX";
+    return ::mkdtemp(tmpl.data()) ? tmpl : std::string();
+  }
+  // Runs once every process the test started is gone, before the shared-memory files and the
+  // directory are removed (not when SetUp did not get that far).
+  virtual void after_processes() {}
+
+  // Starts argv (its log: <dir>/<name>.log) with `env` added to this process's environment.
+  Process& spawn(const std::string& name, const std::vector<std::string>& argv, const Env& env = {}) {
+    // Set around the fork and restored after: Process passes this process's environment on.
+    std::map<std::string, std::optional<std::string>> saved;
+    for (const auto& [k, v] : env) {
+      const char* old = ::getenv(k.c_str());
+      saved[k] = old ? std::optional<std::string>(old) : std::nullopt;
+      ::setenv(k.c_str(), v.c_str(), 1);
+    }
+    procs_.push_back(std::make_unique<Process>(name, argv, dir_ + "/" + name + ".log"));
+    for (const auto& [k, v] : saved) {
+      if (v) {
+        ::setenv(k.c_str(), v->c_str(), 1);
+      } else {
+        ::unsetenv(k.c_str());
+      }
+    }
+    return *procs_.back();
+  }
+  // The service `s` with `extra` arguments after its own.
+  Process& start_service(const ServiceSpec& s, const std::vector<std::string>& extra = {}, const Env& env = {}) {
+    return spawn(s.name, command_of(s, extra), env);
+  }
+
+  Process& proc(const std::string& name) {
+    for (auto& p : procs_)
+      if (p->name() == name) return *p;
+    throw std::runtime_error("no process " + name);
+  }
+  void expect_exit(const std::string& name, int code, std::chrono::milliseconds timeout) {
+    auto rc = proc(name).wait(timeout);
+    ASSERT_TRUE(rc.has_value()) << name << " did not exit";
+    EXPECT_EQ(*rc, code) << name << " exit code";
+  }
+  void expect_clean_exit(const std::string& name, std::chrono::milliseconds timeout = std::chrono::seconds(90)) {
+    expect_exit(name, 0, timeout);
+  }
+
+  std::string only_run(const recording::RunReader& r) {
+    auto runs = r.runs();
+    EXPECT_EQ(runs.size(), 1u);
+    return runs.empty() ? std::string() : runs.front().run_id;
+  }
+  // The default scenario with another Ts (realtime needs --period == Ts): written to the test dir.
+  std::string system_with_ts(const std::string& ts) { return test::system_with_ts(kSystem, ts, dir_); }
+
+  std::string name_, dir_, db_;
+  int domain_ = 0;
+  std::vector<std::unique_ptr<Process>> procs_;
+
+ private:
+  SystemTestOptions options_;
+  bool prepared_ = false;
+};
+
+}  // namespace tsmpc::test
