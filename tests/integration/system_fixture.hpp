@@ -38,8 +38,7 @@ class System : public tsmpc::test::SystemTest {
     return start_service({name, tsmpc::test::service_exe(name), std::move(args)});
   }
   std::vector<std::string> common(const std::string& mode, double period) const {
-    return {"--domain", std::to_string(domain_), "--mode", mode, "--period", std::to_string(period),
-            "--startup-timeout", "60"};
+    return tsmpc::test::run_args(domain_, mode, period);
   }
   // The eight processes. plant_extra: e.g. --steps, --wait-for.
   void start_system(const std::string& mode = "lockstep", double period = 0.0,

@@ -57,6 +57,13 @@ inline std::vector<ServiceSpec> deployment(const std::string& system, const std:
   return s;
 }
 
+// The arguments every service of a run gets: its domain, the loop mode and period, and 60 s to
+// find its peers.
+inline std::vector<std::string> run_args(int domain, const std::string& mode, double period) {
+  return {"--domain", std::to_string(domain), "--mode", mode, "--period", std::to_string(period),
+          "--startup-timeout", "60"};
+}
+
 // What a suite's directory and domain are.
 struct SystemTestOptions {
   std::string dir_prefix = "tsmpc-it";  // the test's directory: /tmp/<prefix>-XXXXXX

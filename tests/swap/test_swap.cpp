@@ -132,8 +132,7 @@ class Swap : public tsmpc::test::SystemTest {
   void start_system(int domain, const std::string& mode, double period, int steps,
                     const std::vector<std::vector<std::string>>& extra_workers = {},
                     const std::string& system = kSystem) {
-    const std::vector<std::string> c{"--domain", std::to_string(domain), "--mode", mode, "--period",
-                                     std::to_string(period), "--startup-timeout", "60"};
+    const auto c = tsmpc::test::run_args(domain, mode, period);
     for (auto s : tsmpc::test::deployment(system, db_, {"--steps", std::to_string(steps)})) {
       if (s.name == "blender")
         for (const auto& w : extra_workers) start_service({w.front(), "tsmpc-mpc-worker", {w.begin() + 1, w.end()}}, c);
