@@ -7,6 +7,7 @@
 #include "service_util.hpp"
 
 #include "control/ts_model.hpp"
+#include "loop/premise_watch.hpp"
 
 namespace tdds = tsmpc::dds;
 namespace control = tsmpc::control;
@@ -51,11 +52,12 @@ int main(int argc, char** argv) {
     // The hot path runs on the receive thread (tdds::DataCallback): one wake-up per state.
     std::mutex lock;
     StepTracker steps(ctx.mode());
-    uint64_t published = 0, write_failures = 0, skipped = 0;
+    uint64_t published = 0, skipped = 0;
     const bool realtime = ctx.mode() == Mode::realtime;
     std::vector<msg::PlantState> todo;
     msg::Membership mm;
-    std::optional<uint32_t> outside_since;  // first step of the current stretch outside the premise bounds
+    ContextReporter rep(ctx);
+    tsmpc::loop::PremiseWatch premises;
     auto on_states = [&] {
       // Lockstep: every state in order. Realtime: only the newest state is worth an answer (an
       // older one's period is over); the skipped ones are counted.
@@ -76,28 +78,8 @@ int main(int argc, char** argv) {
         mm.theta(m.theta);
         mm.mu(m.mu);
         mm.outside(m.outside());
-        if (!out.write(mm)) {
-          ++write_failures;
-          if (write_failures <= 20 || write_failures % 1000 == 0)
-            ctx.log().error("step {}: Membership write() failed [{} failures]", st.step(), write_failures);
-          ctx.event(msg::RunEventKind::EVENT_FAULT, st.step(), "membership write() failed");
-        } else {
-          ++published;
-        }
-        // On the transitions only: every membership sample carries its own `outside` flag (the
-        // recording has it per step), and an event per step outside was, at 1 ms, one more
-        // delivery per period to the recorder for nothing new.
-        if (m.outside() && !outside_since) {
-          outside_since = st.step();
-          ctx.event(msg::RunEventKind::EVENT_OUTSIDE_REGION, st.step(),
-                    "premises left their bounds (clamped from here): theta = [" + std::to_string(m.theta[0]) + ", " +
-                        std::to_string(m.theta[1]) + "]");
-        } else if (!m.outside() && outside_since) {
-          ctx.event(msg::RunEventKind::EVENT_OUTSIDE_REGION, st.step(),
-                    "premises back within their bounds after " + std::to_string(st.step() - *outside_since) +
-                        " steps outside (from step " + std::to_string(*outside_since) + ")");
-          outside_since.reset();
-        }
+        if (ctx.checked_write(out.write(mm), "Membership", st.step())) ++published;
+        premises.observe(st.step(), m.outside(), m.theta, rep);
       }
       todo.clear();
     };
@@ -115,7 +97,7 @@ int main(int argc, char** argv) {
     }
     hot.stop();
     ctx.log().info("stopping: {} memberships published, {} write failures, {} stale states skipped (realtime), "
-                   "{} refused, {} step gaps, {} foreign samples ({} intrusions)", published, write_failures, skipped,
+                   "{} refused, {} step gaps, {} foreign samples ({} intrusions)", published, ctx.write_failures(), skipped,
                    ctx.refused(), steps.gaps(), states.foreign(), ctx.intrusions());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();

@@ -1,0 +1,215 @@
+// The recorder's completeness accounting (loop::Completeness), its end-of-run summary
+// (loop::RunSummary) and the estimator's premise-bounds events (loop::PremiseWatch).
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "fakes.hpp"
+#include "loop/completeness.hpp"
+#include "loop/premise_watch.hpp"
+#include "loop/run_summary.hpp"
+
+namespace tsmpc::loop {
+namespace {
+
+using namespace std::chrono_literals;
+using test::FakeClock;
+using test::RecordingReporter;
+
+msg::RunEvent stop_event(const char* source, uint32_t steps) {
+  msg::RunEvent e;
+  e.kind(msg::RunEventKind::EVENT_STOP);
+  e.source(source);
+  e.step(steps);
+  return e;
+}
+
+bool has(const std::string& text, const std::string& part) { return text.find(part) != std::string::npos; }
+
+// 2 workers, 5 s drain, run "run-a"; `steps` steps recorded on every topic.
+struct CompletenessTest : ::testing::Test {
+  FakeClock clock;
+  RecordingReporter rep;
+  Completeness acct{2, 5s};
+  void SetUp() override { acct.begin("run-a"); }
+  void record_steps(uint32_t steps, bool last_command = true, int last_locals = 2) {
+    for (uint32_t k = 0; k < steps; ++k) {
+      const bool last = k + 1 == steps;
+      acct.recorded(LoopTopic::plant_state, k);
+      acct.recorded(LoopTopic::membership, k);
+      for (int w = 0; w < (last ? last_locals : 2); ++w) acct.recorded(LoopTopic::local_control, k);
+      if (!last || last_command) acct.recorded(LoopTopic::command, k);
+    }
+  }
+  std::optional<RecordingVerdict> check(bool writers_gone = false, ForeignCounts f = {}, uint64_t intrusions = 0) {
+    return acct.check(writers_gone, f, intrusions, clock.now(), rep);
+  }
+};
+
+TEST_F(CompletenessTest, CompleteRunEndsAsSoonAsEverySampleIsHeld) {
+  record_steps(3);
+  EXPECT_FALSE(check());  // not stopped: no verdict however much is held
+  acct.event(stop_event("plant", 3), true, clock.now(), rep);
+  ASSERT_EQ(rep.logs.size(), 1u);
+  EXPECT_EQ(rep.logs[0], "info stop event: 3 steps; draining");
+  const auto v = check();
+  ASSERT_TRUE(v);
+  EXPECT_TRUE(v->complete);
+  EXPECT_STREQ(v->kind(), "recording_complete");
+  EXPECT_EQ(v->reason, "complete");
+  EXPECT_EQ(v->steps, 3u);
+  EXPECT_EQ(v->json,
+            R"({"commands":3,"expected_local_controls":6,"foreign_samples":{"command":0,"local_control":0,)"
+            R"("membership":0,"plant_state":0},"intrusions":0,"local_controls":6,"memberships":3,"reason":"complete",)"
+            R"("states":3,"steps":3})");
+  EXPECT_EQ(rep.logs.back(), "info drained: every sample of the 3 steps recorded");
+  EXPECT_EQ(acct.counts().events, 1u);
+  EXPECT_EQ(acct.received_step(), 2u);
+}
+
+TEST_F(CompletenessTest, MissingSampleArrivingLateCompletesTheRecording) {
+  record_steps(3, /*last_command=*/false);
+  acct.event(stop_event("plant", 3), true, clock.now(), rep);
+  EXPECT_FALSE(acct.complete());
+  EXPECT_FALSE(check());
+  clock.advance(4s);
+  EXPECT_FALSE(check());
+  acct.recorded(LoopTopic::command, 2);  // the last command, late but within the drain
+  const auto v = check();
+  ASSERT_TRUE(v);
+  EXPECT_TRUE(v->complete);
+  EXPECT_EQ(v->reason, "complete");
+}
+
+TEST_F(CompletenessTest, DrainTimeoutIsIncompleteAndSaysWhatIsMissing) {
+  record_steps(3, true, /*last_locals=*/1);
+  acct.event(stop_event("plant", 3), true, clock.now(), rep);
+  clock.advance(4999ms);
+  EXPECT_FALSE(check());
+  clock.advance(1ms);
+  const auto v = check();
+  ASSERT_TRUE(v);
+  EXPECT_FALSE(v->complete);
+  EXPECT_STREQ(v->kind(), "recording_incomplete");
+  EXPECT_EQ(v->reason, "drain timeout");
+  EXPECT_TRUE(has(v->json, R"("local_controls":5)")) << v->json;
+  EXPECT_TRUE(has(v->json, R"("expected_local_controls":6)")) << v->json;
+  EXPECT_TRUE(has(v->json, R"("reason":"drain timeout")")) << v->json;
+  EXPECT_EQ(rep.logs.back(),
+            "warn recording incomplete (drain timeout): states 3/3, memberships 3/3, local 5/6, commands 3/3");
+}
+
+TEST_F(CompletenessTest, WritersGoneEndsTheDrainAfterOneMoreTake) {
+  record_steps(2, /*last_command=*/false);
+  acct.event(stop_event("plant", 2), true, clock.now(), rep);
+  EXPECT_FALSE(check(/*writers_gone=*/true));  // one more take: what they acked may still be in the histories
+  const auto v = check(true);
+  ASSERT_TRUE(v);
+  EXPECT_FALSE(v->complete);
+  EXPECT_EQ(v->reason, "writers gone");
+  EXPECT_TRUE(has(rep.logs.back(), "recording incomplete (every loop writer is gone): states 2/2")) << rep.logs.back();
+  EXPECT_TRUE(has(rep.logs.back(), "commands 1/2")) << rep.logs.back();
+}
+
+TEST_F(CompletenessTest, WritersBackBeforeTheSecondTakeKeepTheDrainGoing) {
+  record_steps(2, false);
+  acct.event(stop_event("plant", 2), true, clock.now(), rep);
+  EXPECT_FALSE(check(true));
+  EXPECT_FALSE(check(false));
+  EXPECT_FALSE(check(true));  // gone again: one more take first
+  EXPECT_TRUE(check(true));
+}
+
+TEST_F(CompletenessTest, SamplesAndEventsOfAnotherRunAreNotTheRecordedRun) {
+  EXPECT_TRUE(acct.own_run("run-a", "plant_state", 4, rep));
+  EXPECT_TRUE(rep.refusals.empty());
+  EXPECT_FALSE(acct.own_run("run-b", "command", 7, rep));
+  ASSERT_EQ(rep.refusals.size(), 1u);
+  EXPECT_EQ(rep.refusals[0].topic, "command");
+  EXPECT_EQ(rep.refusals[0].step, 7u);
+  EXPECT_EQ(rep.refusals[0].reason, "run id 'run-b' is not the recorded run run-a");
+  EXPECT_TRUE(acct.own_event("run-a"));
+  EXPECT_TRUE(acct.own_event(""));  // written before the service knew the run
+  EXPECT_FALSE(acct.own_event("run-b"));
+}
+
+TEST_F(CompletenessTest, OnlyThePlantsFirstGenuineStopStartsTheDrain) {
+  acct.event(stop_event("blender", 3), true, clock.now(), rep);
+  acct.event(stop_event("plant", 3), /*genuine=*/false, clock.now(), rep);
+  EXPECT_FALSE(acct.draining());
+  EXPECT_FALSE(acct.wait_for(clock.now()));  // before the stop: wait for samples
+  acct.event(stop_event("plant", 3), true, clock.now(), rep);
+  clock.advance(1s);
+  acct.event(stop_event("plant", 9), true, clock.now(), rep);  // a repeat changes neither count nor deadline
+  EXPECT_EQ(acct.stop_steps(), 3u);
+  EXPECT_EQ(acct.counts().events, 4u);
+  EXPECT_EQ(acct.wait_for(clock.now()), Clock::duration(50ms));
+  clock.advance(3980ms);
+  EXPECT_EQ(acct.wait_for(clock.now()), Clock::duration(20ms));
+  record_steps(3);
+  EXPECT_TRUE(check());
+}
+
+TEST_F(CompletenessTest, ForeignSamplesAndIntrusionsAreCountedInTheVerdict) {
+  record_steps(1);
+  acct.event(stop_event("plant", 1), true, clock.now(), rep);
+  const auto v = check(false, ForeignCounts{.plant_state = 1, .membership = 0, .local_control = 3, .command = 2}, 4);
+  ASSERT_TRUE(v);
+  EXPECT_TRUE(v->complete);  // stored apart: they neither complete nor spoil the run
+  EXPECT_TRUE(has(v->json, R"("foreign_samples":{"command":2,"local_control":3,"membership":0,"plant_state":1})"))
+      << v->json;
+  EXPECT_TRUE(has(v->json, R"("intrusions":4)")) << v->json;
+}
+
+TEST(Completeness, StartupCountsDistinctRegionsInRange) {
+  Completeness acct(4, 5s);
+  for (int r : {1, 2, 2, 0, 5, 255, 4}) acct.config_seen(r);
+  EXPECT_EQ(acct.config_regions(), 3);
+  EXPECT_EQ(acct.received_step(), 0u);  // no state yet
+}
+
+TEST(RunSummary, NothingBeforeAState) { EXPECT_TRUE(RunSummary().lines(0.01).empty()); }
+
+TEST(RunSummary, StepIndexesOverTheLastReferenceSegment) {
+  RunSummary s;
+  // phi steps from 0 to 1 at step 2 and follows it; theta never gets a reference step; psi has a
+  // hole (NaN) in its last segment.
+  for (uint32_t k = 0; k < 40; ++k) {
+    const double phi = k < 2 ? 0.0 : 1.0 - std::exp(-0.5 * (k - 1));
+    const double psi = k == 30 ? NAN : k >= 2 ? 0.1 : 0.0;
+    s.state(k, {phi, 0, 0, 0, psi, 0}, {k >= 2 ? 1.0 : 0.0, 0.0, k >= 2 ? 0.1 : 0.0});
+  }
+  s.solve(10);
+  s.solve(30);
+  const auto lines = s.lines(0.01);
+  ASSERT_EQ(lines.size(), 5u);
+  EXPECT_TRUE(has(lines[0], "final tracking error (y_des - y at step 39): phi ")) << lines[0];
+  EXPECT_TRUE(has(lines[1], "phi: RT ")) << lines[1];
+  EXPECT_TRUE(has(lines[1], "(step at 0.020 s)")) << lines[1];
+  EXPECT_EQ(lines[2], "theta: step indexes not computed (no step in the segment)");
+  EXPECT_EQ(lines[3], "psi: step indexes not computed (missing states)");
+  EXPECT_TRUE(has(lines[4], "QP solve time: median ")) << lines[4];
+  EXPECT_TRUE(has(lines[4], "over 2 solves")) << lines[4];
+}
+
+TEST(PremiseWatch, EventsOnTheTransitionsOnly) {
+  RecordingReporter rep;
+  PremiseWatch w;
+  w.observe(0, false, {0.1, 0.2}, rep);
+  w.observe(1, true, {2.5, 0.2}, rep);
+  w.observe(2, true, {2.6, 0.2}, rep);
+  w.observe(3, true, {2.7, 0.2}, rep);
+  EXPECT_EQ(w.outside_since(), 1u);
+  w.observe(4, false, {0.3, 0.2}, rep);
+  w.observe(5, false, {0.3, 0.2}, rep);
+  EXPECT_FALSE(w.outside_since());
+  ASSERT_EQ(rep.events.size(), 2u);
+  EXPECT_EQ(rep.count(msg::RunEventKind::EVENT_OUTSIDE_REGION), 2);
+  EXPECT_EQ(rep.events[0].step(), 1u);
+  EXPECT_EQ(rep.events[0].text(), "premises left their bounds (clamped from here): theta = [2.500000, 0.200000]");
+  EXPECT_EQ(rep.events[1].step(), 4u);
+  EXPECT_EQ(rep.events[1].text(), "premises back within their bounds after 3 steps outside (from step 1)");
+}
+
+}  // namespace
+}  // namespace tsmpc::loop
