@@ -3,9 +3,9 @@
 // the DDS threads and the loop are never slowed down by the database. It takes samples in
 // batches (at most one wake-up per --batch-ms, the samples wait in the KEEP_ALL reader
 // histories meanwhile): waking for each of the ~7 samples of a step cost the loop CPU on 2 cores.
-// What it holds of the run, the drain after the plant's stop and the verdict: loop::Completeness;
-// the end-of-run summary: loop::RunSummary. This file is the wiring.
+// What it holds of the run, the drain after the stop and the verdict: loop::Completeness.
 #include <cstdio>
+#include <type_traits>
 #include <nlohmann/json.hpp>
 
 #include "service_util.hpp"
@@ -31,25 +31,10 @@ recording::MembershipRow row(const msg::Membership& m) {
 }
 recording::LocalControlRow row(const msg::LocalControl& l) {
   return {.step = l.step(), .region = l.region(), .controller_id = l.controller_id().to_string(), .u = l.u(),
-          .du = l.du(), .status = l.qp_status(), .iterations = static_cast<int>(l.iterations()),
-          .solve_us = l.solve_us()};
+          .du = l.du(), .status = l.qp_status(), .iterations = static_cast<int>(l.iterations()), .solve_us = l.solve_us()};
 }
 recording::CommandRow row(const msg::Command& c) {
   return {.step = c.step(), .u = c.u(), .regions_mask = c.regions_mask(), .degraded = c.degraded()};
-}
-
-// Stores what arrived on a loop topic; invalid samples and another run's are refused, not stored.
-template <class T, class F>
-void take_loop(tdds::Reader<T>& reader, const char* topic, loop::LoopTopic t, loop::Completeness& acct,
-               loop::Reporter& rep, recording::RunWriter& db, F&& stored) {
-  T s;
-  while (reader.take(s)) {
-    if (auto bad = tdds::invalid(s)) { rep.refuse(topic, s.step(), *bad); continue; }
-    if (!acct.own_run(s.run_id().to_string(), topic, s.step(), rep)) continue;
-    db.push(row(s));
-    acct.recorded(t, s.step());
-    stored(s);
-  }
 }
 
 }  // namespace
@@ -60,19 +45,15 @@ int main(int argc, char** argv) {
   tdds::CommonOptions o;
   tdds::add_common_options(app, o);
   std::string db_path = "tsmpc-runs.db";
-  int expect_workers = 4;
+  int expect_workers = 4, batch_ms = 10;
   double drain_s = 5.0;
-  int batch_ms = 10;
   app.add_option("--db", db_path, "Run database (SQLite, created if missing; runs are appended)")->capture_default_str();
   app.add_option("--expect-workers", expect_workers, "LocalControl writers to wait for at start-up")
-      ->check(CLI::Range(0, 64))
-      ->capture_default_str();
+      ->check(CLI::Range(0, 64))->capture_default_str();
   app.add_option("--drain-timeout", drain_s, "Seconds to wait for the last samples after the stop event")
-      ->check(CLI::Range(0.0, 600.0))
-      ->capture_default_str();
+      ->check(CLI::Range(0.0, 600.0))->capture_default_str();
   app.add_option("--batch-ms", batch_ms, "Take samples at most once per this many ms (0 = on every sample)")
-      ->check(CLI::Range(0, 1000))
-      ->capture_default_str();
+      ->check(CLI::Range(0, 1000))->capture_default_str();
   tdds::parse_or_exit(app, argc, argv);
 
   try {
@@ -95,9 +76,8 @@ int main(int argc, char** argv) {
     recording::RunWriter db(db_path);
     ctx.log().info("domain {}, mode {}, recording to {}", o.domain, tdds::to_string(mode), db_path);
 
-    // Start-up: the loop writers matched and the plant's RunInfo received.
-    // The workers' configurations are durable but arrive on their own schedule; a short run can end
-    // before a late one is delivered, so they are collected here, before the recorder says ready.
+    // Start-up: the loop writers matched and the plant's RunInfo received. The workers' configurations are
+    // durable but come on their own schedule (a short run can end first): they are collected before READY.
     loop::Completeness acct(expect_workers, seconds(drain_s));
     std::optional<msg::RunInfo> info;
     std::vector<msg::ControllerConfig> early_configs;
@@ -109,10 +89,7 @@ int main(int argc, char** argv) {
               msg::RunInfo ri;
               while (infos.take(ri)) info = ri;
               msg::ControllerConfig cc;
-              while (configs.take(cc)) {
-                acct.config_seen(cc.region());
-                early_configs.push_back(cc);
-              }
+              while (configs.take(cc)) { acct.config_seen(cc.region()); early_configs.push_back(cc); }
               return info && states.matched() >= 1 && mems.matched() >= 1 && locals.matched() >= expect_workers &&
                      cmds.matched() >= 1 && acct.config_regions() >= expect_workers;
             },
@@ -130,7 +107,6 @@ int main(int argc, char** argv) {
     db.begin_run({.run_id = info->run_id().to_string(), .started_at = info->started_at().to_string(),
                   .ended_at = std::nullopt, .mode = info->mode().to_string(), .scenario = info->scenario().to_string(),
                   .config_json = info->config_json().to_string(), .complete = false});
-    const std::string& run = acct.run_id();
     tdds::Waiter w;
     w.attach(sig.guard());
     for (auto* c : {&states.condition(), &mems.condition(), &locals.condition(), &cmds.condition(),
@@ -138,12 +114,11 @@ int main(int argc, char** argv) {
       c->set_enabled_statuses(fdds::StatusMask::data_available());
       w.attach(*c);
     }
-    ctx.ready("recording run " + run + " to " + db_path);
-    ctx.log().info("recording run {} ({} steps)", run, info->steps());
-
+    ctx.ready("recording run " + acct.run_id() + " to " + db_path);
+    ctx.log().info("recording run {} ({} steps)", acct.run_id(), info->steps());
     tdds::Waiter pause;  // batching: only the shutdown guard
     pause.attach(sig.guard());
-    loop::RunSummary summary;
+    loop::RunSummary summary;  // end-of-run indexes (common/metrics)
     auto record_config = [&](const msg::ControllerConfig& cc) {
       if (!tdds::region_in_range(cc.region())) {
         ctx.refuse(tdds::topic::controller_config, 0, "region " + std::to_string(int(cc.region())) + " out of range 1..4");
@@ -155,20 +130,25 @@ int main(int argc, char** argv) {
           .received_step = acct.received_step()});
     };
     for (const auto& cc : early_configs) record_config(cc);
+    // Stores what arrived on a loop topic; invalid samples and another run's are refused, not stored.
+    auto take_loop = [&]<class T>(tdds::Reader<T>& reader, const char* topic, loop::LoopTopic t) {
+      for (T s; reader.take(s);) {
+        if (auto bad = tdds::invalid(s)) { rep.refuse(topic, s.step(), *bad); continue; }
+        if (!acct.own_run(s.run_id().to_string(), topic, s.step(), rep)) continue;
+        db.push(row(s));
+        acct.recorded(t, s.step());
+        if constexpr (std::is_same_v<T, msg::PlantState>) summary.state(s.step(), s.x(), s.y_des());
+        if constexpr (std::is_same_v<T, msg::LocalControl>) summary.solve(s.solve_us());
+      }
+    };
 
     for (;;) {
-      if (const auto d = acct.wait_for(Clock::now()))
-        w.wait(*d);
-      else
-        w.wait_forever();
+      if (const auto d = acct.wait_for(Clock::now())) w.wait(*d); else w.wait_forever();
       if (sig.requested()) break;
-
-      take_loop(states, tdds::topic::plant_state, loop::LoopTopic::plant_state, acct, rep, db,
-                [&](const msg::PlantState& s) { summary.state(s.step(), s.x(), s.y_des()); });
-      take_loop(mems, tdds::topic::membership, loop::LoopTopic::membership, acct, rep, db, [](const auto&) {});
-      take_loop(locals, tdds::topic::local_control, loop::LoopTopic::local_control, acct, rep, db,
-                [&](const msg::LocalControl& l) { summary.solve(l.solve_us()); });
-      take_loop(cmds, tdds::topic::command, loop::LoopTopic::command, acct, rep, db, [](const auto&) {});
+      take_loop(states, tdds::topic::plant_state, loop::LoopTopic::plant_state);
+      take_loop(mems, tdds::topic::membership, loop::LoopTopic::membership);
+      take_loop(locals, tdds::topic::local_control, loop::LoopTopic::local_control);
+      take_loop(cmds, tdds::topic::command, loop::LoopTopic::command);
       msg::ControllerConfig cc;
       while (configs.take(cc)) record_config(cc);
       msg::RunEvent e;
@@ -180,13 +160,13 @@ int main(int argc, char** argv) {
         // An event whose writer's participant is not the service it names is recorded as what
         // it is, and never acted on (admission.hpp).
         const bool genuine = part->announced_as((diagnostic ? diagnostics : events).last_writer(), e.source().to_string());
-        recording::EventRow r{.step = e.step(), .kind = tdds::to_string(e.kind()),
-                              .source = genuine ? e.source().to_string() : "foreign:" + e.source().to_string(),
-                              .text = e.text().to_string(), .change = std::nullopt};
-        if (e.kind() == msg::RunEventKind::EVENT_CONTROLLER_CHANGE)
-          r.change = recording::ControllerChange{e.region(), e.from_controller().to_string(),
-                                                 e.to_controller().to_string(), e.strength()};
-        db.push(r);
+        const bool change = e.kind() == msg::RunEventKind::EVENT_CONTROLLER_CHANGE;
+        db.push(recording::EventRow{
+            .step = e.step(), .kind = tdds::to_string(e.kind()),
+            .source = genuine ? e.source().to_string() : "foreign:" + e.source().to_string(), .text = e.text().to_string(),
+            .change = change ? std::optional(recording::ControllerChange{e.region(), e.from_controller().to_string(),
+                                                                         e.to_controller().to_string(), e.strength()})
+                             : std::nullopt});
         acct.event(e, genuine, Clock::now(), rep);
       }
       // Every loop writer gone (the services exit after the stop, once their samples are acked):
@@ -207,11 +187,10 @@ int main(int argc, char** argv) {
     const auto& n = acct.counts();
     ctx.log().info("{} run {}: {} states, {} memberships, {} local controls, {} commands, {} events; "
                    "{} rows committed in {} batches, {} failed{}",
-                   ended ? "recorded" : "interrupted", run, n.states, n.memberships, n.local_controls, n.commands,
+                   ended ? "recorded" : "interrupted", acct.run_id(), n.states, n.memberships, n.local_controls, n.commands,
                    n.events, st.rows_committed, st.batches, st.rows_failed,
                    st.rows_failed ? " (" + db.last_error() + ")" : std::string());
-    if (ended)
-      for (const auto& line : summary.lines(info->ts())) ctx.log().info("{}", line);
+    if (ended) for (const auto& line : summary.lines(info->ts())) ctx.log().info("{}", line);
     ctx.flush();
     return 0;
   } catch (const std::exception& e) {

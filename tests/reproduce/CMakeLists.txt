@@ -7,3 +7,7 @@ target_compile_definitions(test_reproduce PRIVATE
   TSMPC_REPRODUCE_EXE="$<TARGET_FILE:tsmpc-reproduce>")
 add_dependencies(test_reproduce tsmpc-reproduce)
 gtest_discover_tests(test_reproduce PROPERTIES TIMEOUT 240 RESOURCE_LOCK dds_processes)
+# The report's conclusions alone: branches chosen by the numbers (no processes).
+add_executable(test_conclusions test_conclusions.cpp)
+target_link_libraries(test_conclusions PRIVATE tsmpc_reproduce_conclusions GTest::gtest_main tsmpc_warnings)
+gtest_discover_tests(test_conclusions TEST_PREFIX Reproduce.)

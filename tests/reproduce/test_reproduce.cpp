@@ -161,6 +161,44 @@ void check_databases(const std::string& doc, const fs::path& work) {
   }
 }
 
+/// The conclusions of the discussion follow the numbers printed next to them (the statement
+/// each comparison selects, tools/tsmpc-reproduce/conclusions.cpp). Returns where the analytical
+/// λ lie against PSO's range, the conclusion the second vehicle flips.
+std::string check_conclusions(const std::string& doc) {
+  const std::string number = R"(([0-9.]+(?:e[+-][0-9]+)?))";
+  std::smatch m;
+  const std::regex rows(R"(Here the speed rows go the paper's way in (\d+) of (\d+) cases and the energy rows in (\d+) of (\d+)\. )");
+  EXPECT_TRUE(std::regex_search(doc, m, rows)) << "speed and energy rows";
+  if (m.empty()) return "";
+  const int speed = std::stoi(m[1]), speed_n = std::stoi(m[2]), energy = std::stoi(m[3]), energy_n = std::stoi(m[4]);
+  const std::string after = m.suffix();
+  if (2 * speed < speed_n) EXPECT_EQ(after.rfind("The speed claim is **not** reproduced", 0), 0u) << after.substr(0, 200);
+  if (2 * speed > speed_n) EXPECT_EQ(after.rfind("The speed claim is reproduced in most rows", 0), 0u) << after.substr(0, 200);
+  if (2 * speed == speed_n && speed_n > 0)
+    EXPECT_EQ(after.rfind("The speed claim is reproduced in half of the rows", 0), 0u) << after.substr(0, 200);
+  if (2 * energy > energy_n) EXPECT_NE(after.find("The energy claim **is** reproduced"), std::string::npos);
+  if (2 * energy < energy_n) EXPECT_NE(after.find("The energy claim is not reproduced in most rows"), std::string::npos);
+  EXPECT_EQ(doc.find("λ ~ 1e4-1e5"), std::string::npos) << "a range not computed from the numbers";
+
+  const std::regex lam("the range PSO finds here \\(" + number + "-" + number + "\\); ours, at λ " + number + "-" +
+                       number + ", lie (above PSO's whole range|below PSO's whole range|within or across PSO's range)");
+  EXPECT_TRUE(std::regex_search(doc, m, lam)) << "analytical λ against PSO's range";
+  if (m.empty()) return "";
+  const double pso_lo = std::stod(m[1]), pso_hi = std::stod(m[2]), ana_lo = std::stod(m[3]), ana_hi = std::stod(m[4]);
+  const std::string where = m[5];
+  // The printed values are rounded to 4 digits: compare them with a margin.
+  if (ana_lo > pso_hi * 1.001) EXPECT_EQ(where, "above PSO's whole range");
+  else if (ana_hi < pso_lo * 0.999) EXPECT_EQ(where, "below PSO's whole range");
+  else if (ana_lo < pso_hi * 0.999 && ana_hi > pso_lo * 1.001) EXPECT_EQ(where, "within or across PSO's range");
+  const std::regex from("On our model the rule gives λ from " + number + " to " + number + " at \\(5, 29\\)");
+  EXPECT_TRUE(std::regex_search(doc, m, from));
+  if (!m.empty()) {
+    EXPECT_EQ(std::stod(m[1]), ana_lo);
+    EXPECT_EQ(std::stod(m[2]), ana_hi);
+  }
+  return where;
+}
+
 TEST(Reproduce, EndToEndOnAShortBudgetAndTheSameCommandGivesTheSameTables) {
   const TempDir tmp;
   const fs::path doc_dir = tmp.path / "doc", work = tmp.path / "work";
@@ -186,6 +224,10 @@ TEST(Reproduce, EndToEndOnAShortBudgetAndTheSameCommandGivesTheSameTables) {
     SCOPED_TRACE("databases");
     check_databases(doc1, work);
   }
+  {
+    SCOPED_TRACE("conclusions");
+    EXPECT_EQ(check_conclusions(doc1), "above PSO's whole range");
+  }
   EXPECT_FALSE(fs::exists(fs::path(TSMPC_SOURCE_DIR) / "docs" / "reproduction.md.tmp"));
 
   // The same command again (same work directory and report path): identical tables.
@@ -195,6 +237,30 @@ TEST(Reproduce, EndToEndOnAShortBudgetAndTheSameCommandGivesTheSameTables) {
   ASSERT_NE(doc2.find(kVolatileHeading), std::string::npos);
   EXPECT_EQ(before_volatile(doc1), before_volatile(doc2));
   EXPECT_NE(doc1, doc2) << "the run ids of the volatile section differ between runs";
+}
+
+}  // namespace
+
+namespace {
+
+// A vehicle with 100 times the inertias (tests/reproduce/heavy-vehicle.yaml): λ = ½·diag(Φ'Φ)
+// scales with B², so the analytical λ fall by 1e4 and leave the side of PSO's range they lie
+// on for the default vehicle; the report must say so, and every conclusion follow its numbers.
+TEST(Reproduce, ConclusionsFollowTheNumbersOnASecondVehicle) {
+  const TempDir tmp;
+  const fs::path doc = tmp.path / "doc" / "reproduction.md";
+  const std::vector<std::string> args = {"--config", (fs::path(TSMPC_SOURCE_DIR) / "tests/reproduce/heavy-vehicle.yaml").string(),
+                                         "--out-doc", doc.string(),
+                                         "--work", (tmp.path / "work").string(),
+                                         "--domain", std::to_string(kDomain),
+                                         "--pso-population", "4", "--pso-iterations", "2", "--seed", "7",
+                                         "--steps", std::to_string(kSteps),
+                                         "--bin-dir", TSMPC_BIN_DIR};
+  const int rc = run_tool(args, tmp.path / "tool.log", std::chrono::seconds(120));
+  ASSERT_EQ(rc, 0) << read_file(tmp.path / "tool.log");
+  const std::string text = read_file(doc);
+  check_tables(text);
+  EXPECT_NE(check_conclusions(text), "above PSO's whole range");
 }
 
 }  // namespace

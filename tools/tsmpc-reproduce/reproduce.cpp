@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "analysis/analysis.hpp"
+#include "conclusions.hpp"
 #include "control/config.hpp"
 #include "control/prediction.hpp"
 #include "recording/run_db.hpp"
@@ -49,15 +50,6 @@ struct Failure : std::runtime_error {
 void info(const Options& o, const std::string& msg) {
   if (!o.quiet) std::fprintf(stderr, "tsmpc-reproduce: %s\n", msg.c_str());
 }
-
-std::string fmt(const char* f, double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, f, v);
-  return buf;
-}
-
-/// 4 significant digits, "n/a" for NaN: what every table prints.
-std::string num(double v) { return std::isfinite(v) ? fmt("%.4g", v) : std::string("n/a"); }
 
 // ---------------------------------------------------------------------------------------------
 // Step 1 helpers.
@@ -471,11 +463,6 @@ std::string join(const std::vector<std::string>& v) {
 void write_discussion(std::ostream& md, const Inputs& in, const std::array<DirectionCount, 2>& counts) {
   const auto& ex = *in.exps;
   const auto& g1 = in.ana->regions[0];
-  double gmin = 1e300, gmax = 0;
-  for (const auto& g : in.ana->regions) {
-    gmin = std::min(gmin, g.np.lmi.gamma);
-    gmax = std::max(gmax, g.np.lmi.gamma);
-  }
   double lmin = 1e300, lmax = 0;
   for (const auto& r : in.fixed->tuning.regions) {
     lmin = std::min(lmin, r.lambda.minCoeff());
@@ -513,56 +500,68 @@ void write_discussion(std::ostream& md, const Inputs& in, const std::array<Direc
     }
     return std::pair{same, n};
   };
+  const auto to_share = [](std::pair<int, int> p) { return Share{p.first, p.second}; };
   for (const char* idx : analysis::kIndexNames) {
     const auto [sm, n] = group(m, {idx});
     md << " " << idx << " " << sm << "/" << n << (std::string(idx) == "CEE" ? ".\n\n" : ",");
   }
-  // Ranges the prose quotes, from the main comparison (PSO = ex[0], analytical at (5, 29) = ex[1]).
-  double ov_ana_min = 1e300, ov_ana_max = 0, ov_pso_max = 0, ratio_min = 1e300, ratio_max = 0;
-  for (std::size_t c = 0; c < 3; ++c) {
-    ov_ana_min = std::min(ov_ana_min, ex[1].report.channels[c].ov);
-    ov_ana_max = std::max(ov_ana_max, ex[1].report.channels[c].ov);
-    ov_pso_max = std::max(ov_pso_max, ex[0].report.channels[c].ov);
+  // The numbers the conclusions are chosen by (main comparison: PSO = ex[0], analytical at (5, 29) = ex[1]).
+  Facts f;
+  f.speed = to_share(group(m, {"RT", "ST"}));
+  f.energy = to_share(group(m, {"VARU", "CSE", "CEE"}));
+  f.energy_ratio_min = 1e300;
+  f.energy_ratio_max = -1e300;
+  f.channels = analysis::kChannels;
+  for (std::size_t c = 0; c < analysis::kChannels; ++c) {
+    f.ov_ana[c] = ex[1].report.channels[c].ov;
+    f.ov_pso[c] = ex[0].report.channels[c].ov;
+    f.unsettled_ana += !ex[1].report.channels[c].settled;
+    f.paper_sdi[c] = kPaper[c][4];
     for (const char* idx : {"VARU", "CSE", "CEE"}) {
       const double r = analysis::index_value(ex[0].report.channels[c], idx) /
                        analysis::index_value(ex[1].report.channels[c], idx);
       if (std::isfinite(r)) {
-        ratio_min = std::min(ratio_min, r);
-        ratio_max = std::max(ratio_max, r);
+        f.energy_ratio_min = std::min(f.energy_ratio_min, r);
+        f.energy_ratio_max = std::max(f.energy_ratio_max, r);
       }
     }
   }
-  double lpso_min = 1e300, lpso_max = 0;
+  f.sdi_ana = ex[1].report.sdi;
+  f.sdi_pso = ex[0].report.sdi;
+  f.lambda_ana_min = lmin;
+  f.lambda_ana_max = lmax;
+  f.lambda_pso_min = 1e300;
   for (const auto& r : ex[0].tuning.regions) {
-    lpso_min = std::min(lpso_min, r.lambda.minCoeff());
-    lpso_max = std::max(lpso_max, r.lambda.maxCoeff());
+    f.lambda_pso_min = std::min(f.lambda_pso_min, r.lambda.minCoeff());
+    f.lambda_pso_max = std::max(f.lambda_pso_max, r.lambda.maxCoeff());
   }
-  const auto [speed_same, speed_n] = group(m, {"RT", "ST"});
-  const auto [energy_same, energy_n] = group(m, {"VARU", "CSE", "CEE"});
+  f.lambda_paper_min = 1e300;
+  for (const auto& l : kPaperLambdaAna)
+    for (double v : l) {
+      f.lambda_paper_min = std::min(f.lambda_paper_min, v);
+      f.lambda_paper_max = std::max(f.lambda_paper_max, v);
+    }
+  for (const auto& g : in.ana->regions) {
+    f.gamma.push_back(g.np.lmi.gamma);
+    f.np_found += g.np.identification_found;
+    f.np_identified += g.np.rule == "element-based identification";
+  }
+  f.gamma_max = in.ana->settings.gamma_max;
+  f.np_rule = g1.np.rule;
+  f.np = g1.tuning.np;
+  f.np_max = in.ana->settings.np_max;
+  f.rho = g1.rho;
+  f.x_target = g1.np.x_target;
+  f.x_np_max = NAN;
+  for (const auto& c : g1.np.candidates)
+    if (c.np == f.np_max) f.x_np_max = c.x_np;
+
   md << "The paper's claim is that the analytical tuning is faster (RT, ST), overshoots less (OV) and uses less "
         "energy (VARU, CSE, CEE), at a somewhat smaller stability degree (its SDI rows). Here the speed rows go the "
         "paper's way in "
-     << speed_same << " of " << speed_n << " cases and the energy rows in " << energy_same << " of " << energy_n
-     << ". "
-     << (speed_same * 2 < speed_n
-             ? "The speed claim is **not** reproduced on our plant: PSO minimises the closed-loop ITAE of exactly "
-               "this scenario, while λ = ½·diag(Φ'Φ) penalises every move about as much as half the squared "
-               "output change it causes, which makes the loop slow and weakly damped (ρ close to 1, SDI a few %); "
-               "under the rate bounds it settles late or not at all within the run (ST n/a) and still has a "
-               "static error at the last sample. "
-             : "The speed claim is reproduced in most rows. ")
-     << (energy_same * 2 > energy_n
-             ? "The energy claim **is** reproduced: the analytical tuning moves the inputs much less (PSO's VARU, "
-               "CSE and CEE are " + fmt("%.3g", ratio_min) + " to " + fmt("%.3g", ratio_max) +
-                   " times the analytical ones), the same trade-off seen from the other side. "
-             : std::string("The energy claim is not reproduced in most rows. "))
-     << "Overshoot: the analytical (5, 29) run overshoots " << num(ov_ana_min) << "-" << num(ov_ana_max)
-     << " % against at most " << num(ov_pso_max)
-     << " % for PSO (lightly damped poles under the rate bounds), so the paper's \"less overshoot\" is "
-        "reversed here. SE (|y_des − y| at the last sample) is larger for an analytical run wherever it has not "
-        "converged within the run, so it says more about the run length than about the tuning. SDI (one value per "
-        "run, repeated in the three tables): the analytical tuning has the smaller stability degree in both the "
-        "paper and here; the y2 row differs only because the paper prints equal SDI there.\n\n"
+     << f.speed.same << " of " << f.speed.n << " cases and the energy rows in " << f.energy.same << " of "
+     << f.energy.n << ". " << speed_conclusion(f) << energy_conclusion(f) << overshoot_conclusion(f)
+     << static_error_conclusion(f) << sdi_conclusion(f) << "\n\n"
      << "### Why the digits (and some directions) cannot match\n\n"
      << "1. **The paper's vehicle numbers are not published.** Inertias, rotor constant, arm length and the "
         "actuator/rate bounds used here are those of `../shared/reference/model-and-scenario.md` (our "
@@ -570,30 +569,20 @@ void write_discussion(std::ostream& md, const Inputs& in, const std::array<Direc
         "can be compared, never the digits; the paper's VARU/CSE/CEE magnitudes (1e-7, 1e-4) also imply other "
         "units or input magnitudes than ours.\n"
      << "2. **The scaling is unknown, and λ = ½·diag(Φ'Φ) is scale-dependent.** On our model the rule gives λ from "
-     << num(lmin) << " to " << num(lmax) << " at (5, 29), the paper's Table I shows 0.002-1. The value of λ "
+     << num(lmin) << " to " << num(lmax) << " at (5, 29), the paper's Table I shows "
+     << num(f.lambda_paper_min) << "-" << num(f.lambda_paper_max) << ". The value of λ "
         "depends on the units of u and y (with u = S ũ the rule gives λ̃ = S²λ); the closed loop of the rule is "
         "invariant to input scaling and to a uniform output scaling (docs/tuning.md, III-C), so the paper's "
         "values point to a different model, a non-uniform output scaling or another output weight, none of which "
-        "is published. Its analytical λ (0.002-1) lie inside the range PSO finds here ("
-     << num(lpso_min) << "-" << num(lpso_max)
-     << "), i.e. they are a fast tuning on a plant like ours, which is consistent with the paper's analytical "
-        "run being fast while ours, at λ ~ 1e4-1e5, is not.\n"
-     << "3. **The paper's 2-norm stability condition cannot hold with integrators.** Eq. (15) asks for "
-        "||A − B K||₂ ≤ γ ≤ 1. With the embedded integrators of the augmented model the least achievable γ "
-        "(DSDP, eq. 16) is " << fmt("%.4f", gmin) << (gmax > gmin + 1e-9 ? " to " + fmt("%.4f", gmax) : std::string())
-     << " > 1 on all four regions, so the condition is never satisfied and the paper's element-based "
-        "identification of Np has no solution here (x_target " << num(g1.np.x_target) << " vs X_" << in.ana->settings.np_max
-     << " well below it); Np comes from the documented least-ρ fallback (" << g1.np.rule << ": Np "
-     << g1.tuning.np << ", ρ " << fmt("%.6f", g1.rho) << ").\n"
+        "is published. " << lambda_conclusion(f) << "\n"
+     << "3. " << gamma_conclusion(f) << "\n"
      << "4. **Nc depends on the \"large\" initial horizons.** The effective rank gives Nc "
      << g1.tuning.nc << " at Np0 " << g1.nc.np0 << ", Nc0 " << g1.nc.nc0 << ", λ0 " << num(g1.nc.lambda0)
      << "; other initial horizons give other Nc (docs/tuning.md, III-A). The paper reports 5 for its model.\n"
      << "5. **The metaheuristic is ours.** The paper's ref. [15] does not give the algorithm, cost, population or "
         "budget; ours is a seeded PSO on Σ ITAE + energy (docs/tuning.md sec. 2). A different cost would move "
         "PSO's rows.\n\n"
-     << "What the comparison does show robustly: the analytical tuning is computed in one pass without any "
-        "closed-loop simulation (the timings below), and on this plant it buys lower control energy at the price "
-        "of a much slower and more weakly damped response.\n\n";
+     << overall_conclusion(f) << "\n\n";
 }
 
 void write_report(const Inputs& in) {
