@@ -158,6 +158,11 @@ TEST(Conclusions, OverallFollowsEnergySpeedAndSdi) {
   s = overall_conclusion(f);
   EXPECT_TRUE(has(s, "does not use less control energy in most rows (1 of 9 energy rows), and is faster too")) << s;
   EXPECT_TRUE(has(s, "with a stability degree not below PSO's")) << s;
+  f.speed = {3, 6};
+  EXPECT_TRUE(has(overall_conclusion(f), "and is faster in half of the speed rows (3 of 6)"));
+  f.speed = {0, 0};
+  s = overall_conclusion(f);
+  EXPECT_TRUE(has(s, "energy rows) (no speed row could be compared), with")) << s;
 }
 
 }  // namespace

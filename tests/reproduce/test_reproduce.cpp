@@ -172,24 +172,37 @@ std::string check_conclusions(const std::string& doc) {
   if (m.empty()) return "";
   const int speed = std::stoi(m[1]), speed_n = std::stoi(m[2]), energy = std::stoi(m[3]), energy_n = std::stoi(m[4]);
   const std::string after = m.suffix();
-  if (2 * speed < speed_n) EXPECT_EQ(after.rfind("The speed claim is **not** reproduced", 0), 0u) << after.substr(0, 200);
-  if (2 * speed > speed_n) EXPECT_EQ(after.rfind("The speed claim is reproduced in most rows", 0), 0u) << after.substr(0, 200);
-  if (2 * speed == speed_n && speed_n > 0)
-    EXPECT_EQ(after.rfind("The speed claim is reproduced in half of the rows", 0), 0u) << after.substr(0, 200);
-  if (2 * energy > energy_n) EXPECT_NE(after.find("The energy claim **is** reproduced"), std::string::npos);
-  if (2 * energy < energy_n) EXPECT_NE(after.find("The energy claim is not reproduced in most rows"), std::string::npos);
+  const std::string head = after.substr(0, 200);
+  const auto starts = [&](const char* text) { return after.rfind(text, 0) == 0; };
+  const auto contains = [&](const char* text) { return after.find(text) != std::string::npos; };
+  if (2 * speed < speed_n) {
+    EXPECT_TRUE(starts("The speed claim is **not** reproduced")) << head;
+  } else if (2 * speed > speed_n) {
+    EXPECT_TRUE(starts("The speed claim is reproduced in most rows")) << head;
+  } else if (speed_n > 0) {
+    EXPECT_TRUE(starts("The speed claim is reproduced in half of the rows")) << head;
+  }
+  if (2 * energy > energy_n) {
+    EXPECT_TRUE(contains("The energy claim **is** reproduced")) << head;
+  } else if (2 * energy < energy_n) {
+    EXPECT_TRUE(contains("The energy claim is not reproduced in most rows")) << head;
+  }
   EXPECT_EQ(doc.find("λ ~ 1e4-1e5"), std::string::npos) << "a range not computed from the numbers";
 
-  const std::regex lam("the range PSO finds here \\(" + number + "-" + number + "\\); ours, at λ " + number + "-" +
+  const std::regex lam("the range PSO finds here \\(" + number + "-" + number + "\\)[^;]*; ours, at λ " + number + "-" +
                        number + ", lie (above PSO's whole range|below PSO's whole range|within or across PSO's range)");
   EXPECT_TRUE(std::regex_search(doc, m, lam)) << "analytical λ against PSO's range";
   if (m.empty()) return "";
   const double pso_lo = std::stod(m[1]), pso_hi = std::stod(m[2]), ana_lo = std::stod(m[3]), ana_hi = std::stod(m[4]);
   const std::string where = m[5];
   // The printed values are rounded to 4 digits: compare them with a margin.
-  if (ana_lo > pso_hi * 1.001) EXPECT_EQ(where, "above PSO's whole range");
-  else if (ana_hi < pso_lo * 0.999) EXPECT_EQ(where, "below PSO's whole range");
-  else if (ana_lo < pso_hi * 0.999 && ana_hi > pso_lo * 1.001) EXPECT_EQ(where, "within or across PSO's range");
+  if (ana_lo > pso_hi * 1.001) {
+    EXPECT_EQ(where, "above PSO's whole range");
+  } else if (ana_hi < pso_lo * 0.999) {
+    EXPECT_EQ(where, "below PSO's whole range");
+  } else if (ana_lo < pso_hi * 0.999 && ana_hi > pso_lo * 1.001) {
+    EXPECT_EQ(where, "within or across PSO's range");
+  }
   const std::regex from("On our model the rule gives λ from " + number + " to " + number + " at \\(5, 29\\)");
   EXPECT_TRUE(std::regex_search(doc, m, from));
   if (!m.empty()) {

@@ -195,12 +195,12 @@ std::string overall_conclusion(const Facts& f) {
   const Majority e = majority(f.energy), v = majority(f.speed);
   s += e == Majority::most ? "uses less control energy (" + of(f.energy) + " energy rows)"
                            : "does not use less control energy in most rows (" + of(f.energy) + " energy rows)";
-  if (v == Majority::few)
-    s += ", at the price of a slower response (" + of(f.speed) + " speed rows go the paper's way)";
-  else if (v == Majority::most)
-    s += ", and is faster too (" + of(f.speed) + " speed rows)";
-  else
-    s += ", and is not slower in most speed rows (" + of(f.speed) + ")";
+  switch (v) {
+    case Majority::few: s += ", at the price of a slower response (" + of(f.speed) + " speed rows go the paper's way)"; break;
+    case Majority::most: s += ", and is faster too (" + of(f.speed) + " speed rows)"; break;
+    case Majority::half: s += ", and is faster in half of the speed rows (" + of(f.speed) + ")"; break;
+    case Majority::none: s += " (no speed row could be compared)"; break;
+  }
   const int d = compare(f.sdi_ana, f.sdi_pso);
   s += d < 0 ? ", with a smaller stability degree (" + sdi_pair(f) + ")."
              : ", with a stability degree not below PSO's (" + sdi_pair(f) + ").";
