@@ -187,6 +187,17 @@ std::string check_conclusions(const std::string& doc) {
   } else if (2 * energy < energy_n) {
     EXPECT_TRUE(contains("The energy claim is not reproduced in most rows")) << head;
   }
+  const std::regex sdi("here the analytical tuning has the (smaller|larger|same) stability degree \\(SDI " + number +
+                       " % against " + number + " % for PSO\\)");
+  EXPECT_TRUE(std::regex_search(after, m, sdi)) << "SDI here";
+  if (!m.empty()) {
+    const double ana = std::stod(m[2]), pso = std::stod(m[3]);
+    if (ana < pso * 0.999) {
+      EXPECT_EQ(m[1].str(), "smaller");
+    } else if (ana > pso * 1.001) {
+      EXPECT_EQ(m[1].str(), "larger");
+    }
+  }
   EXPECT_EQ(doc.find("λ ~ 1e4-1e5"), std::string::npos) << "a range not computed from the numbers";
 
   const std::regex lam("the range PSO finds here \\(" + number + "-" + number + "\\)[^;]*; ours, at λ " + number + "-" +
