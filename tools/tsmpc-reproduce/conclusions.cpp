@@ -58,7 +58,7 @@ std::string speed_conclusion(const Facts& f) {
   const int d = compare(f.sdi_ana, f.sdi_pso);
   s += d < 0 ? "The analytical loop is the less damped one (" + sdi_pair(f) + ")"
              : "The analytical loop is not the less damped one (" + sdi_pair(f) + ")";
-  s += f.unsettled_ana > 0 ? "; under the rate bounds it does not settle within the run on " +
+  s += f.unsettled_ana > 0 ? "; it does not settle within the run on " +
                                  of(f.unsettled_ana, f.channels) + " outputs (ST n/a). "
                            : "; it settles within the run on every output. ";
   return s;
