@@ -53,7 +53,8 @@ std::vector<std::string> RunSummary::lines(double Ts) const {
     }
     const double y0 = from > 0 && !std::isnan(y_[from - 1][i]) ? y_[from - 1][i] : seg.front();
     if (gap || seg.size() < 2 || !(Ts > 0) || ydes_[last][i] == y0) {
-      out.push_back(format("%s: step indexes not computed (%s)", axis[i], gap ? "missing states" : "no step in the segment"));
+      out.push_back(
+          format("%s: step indexes not computed (%s)", axis[i], gap ? "missing states" : "no step in the segment"));
       continue;
     }
     try {

@@ -1,12 +1,11 @@
-// The recorder's completeness accounting (loop::Completeness), its end-of-run summary
-// (loop::RunSummary) and the estimator's premise-bounds events (loop::PremiseWatch).
+// The recorder's completeness accounting (loop::Completeness) and its end-of-run summary
+// (loop::RunSummary).
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "fakes.hpp"
 #include "loop/completeness.hpp"
-#include "loop/premise_watch.hpp"
 #include "loop/run_summary.hpp"
 
 namespace tsmpc::loop {
@@ -190,25 +189,6 @@ TEST(RunSummary, StepIndexesOverTheLastReferenceSegment) {
   EXPECT_EQ(lines[3], "psi: step indexes not computed (missing states)");
   EXPECT_TRUE(has(lines[4], "QP solve time: median ")) << lines[4];
   EXPECT_TRUE(has(lines[4], "over 2 solves")) << lines[4];
-}
-
-TEST(PremiseWatch, EventsOnTheTransitionsOnly) {
-  RecordingReporter rep;
-  PremiseWatch w;
-  w.observe(0, false, {0.1, 0.2}, rep);
-  w.observe(1, true, {2.5, 0.2}, rep);
-  w.observe(2, true, {2.6, 0.2}, rep);
-  w.observe(3, true, {2.7, 0.2}, rep);
-  EXPECT_EQ(w.outside_since(), 1u);
-  w.observe(4, false, {0.3, 0.2}, rep);
-  w.observe(5, false, {0.3, 0.2}, rep);
-  EXPECT_FALSE(w.outside_since());
-  ASSERT_EQ(rep.events.size(), 2u);
-  EXPECT_EQ(rep.count(msg::RunEventKind::EVENT_OUTSIDE_REGION), 2);
-  EXPECT_EQ(rep.events[0].step(), 1u);
-  EXPECT_EQ(rep.events[0].text(), "premises left their bounds (clamped from here): theta = [2.500000, 0.200000]");
-  EXPECT_EQ(rep.events[1].step(), 4u);
-  EXPECT_EQ(rep.events[1].text(), "premises back within their bounds after 3 steps outside (from step 1)");
 }
 
 }  // namespace

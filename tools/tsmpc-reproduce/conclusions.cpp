@@ -76,7 +76,8 @@ std::string energy_conclusion(const Facts& f) {
              (ratios && f.energy_ratio_min > 1 ? "the analytical tuning moves the inputs less on every energy row ("
                                                       + quoted + "). "
                                                 : quoted + ". ");
-    case Majority::half: return "The energy claim is reproduced in half of the rows (" + of(f.energy) + "; " + quoted + "). ";
+    case Majority::half:
+      return "The energy claim is reproduced in half of the rows (" + of(f.energy) + "; " + quoted + "). ";
     case Majority::few: break;
   }
   return "The energy claim is not reproduced in most rows (" + of(f.energy) + "; " + quoted + "). ";
@@ -145,10 +146,17 @@ std::string lambda_conclusion(const Facts& f) {
        (f.lambda_ana_min > f.lambda_pso_max   ? "above PSO's whole range"
         : f.lambda_ana_max < f.lambda_pso_min ? "below PSO's whole range"
                                               : "within or across PSO's range");
+  const std::string rows = of(f.speed);
   switch (majority(f.speed)) {
-    case Majority::few: s += ", and our analytical run is the slower one (" + of(f.speed) + " speed rows go the paper's way)"; break;
-    case Majority::most: s += ", and our analytical run is the faster one (" + of(f.speed) + " speed rows go the paper's way)"; break;
-    case Majority::half: s += ", and our analytical run is faster in half of the speed rows (" + of(f.speed) + ")"; break;
+    case Majority::few:
+      s += ", and our analytical run is the slower one (" + rows + " speed rows go the paper's way)";
+      break;
+    case Majority::most:
+      s += ", and our analytical run is the faster one (" + rows + " speed rows go the paper's way)";
+      break;
+    case Majority::half:
+      s += ", and our analytical run is faster in half of the speed rows (" + rows + ")";
+      break;
     case Majority::none: break;
   }
   return s + ".";
@@ -195,11 +203,20 @@ std::string overall_conclusion(const Facts& f) {
   const Majority e = majority(f.energy), v = majority(f.speed);
   s += e == Majority::most ? "uses less control energy (" + of(f.energy) + " energy rows)"
                            : "does not use less control energy in most rows (" + of(f.energy) + " energy rows)";
+  const std::string rows = of(f.speed);
   switch (v) {
-    case Majority::few: s += ", at the price of a slower response (" + of(f.speed) + " speed rows go the paper's way)"; break;
-    case Majority::most: s += ", and is faster too (" + of(f.speed) + " speed rows)"; break;
-    case Majority::half: s += ", and is faster in half of the speed rows (" + of(f.speed) + ")"; break;
-    case Majority::none: s += " (no speed row could be compared)"; break;
+    case Majority::few:
+      s += ", at the price of a slower response (" + rows + " speed rows go the paper's way)";
+      break;
+    case Majority::most:
+      s += ", and is faster too (" + rows + " speed rows)";
+      break;
+    case Majority::half:
+      s += ", and is faster in half of the speed rows (" + rows + ")";
+      break;
+    case Majority::none:
+      s += " (no speed row could be compared)";
+      break;
   }
   const int d = compare(f.sdi_ana, f.sdi_pso);
   s += d < 0 ? ", with a smaller stability degree (" + sdi_pair(f) + ")."
