@@ -12,6 +12,7 @@
 
 #include "control/config.hpp"
 #include "control/types.hpp"
+#include "loop/arrays.hpp"
 #include "loop/reporter.hpp"
 
 namespace tsmpc::svc {
@@ -19,18 +20,8 @@ namespace tsmpc::svc {
 namespace msg = tsmpc::msg;
 using tsmpc::dds::Mode;
 
-template <int N>
-Eigen::Matrix<double, N, 1> to_vec(const std::array<double, N>& a) {
-  Eigen::Matrix<double, N, 1> v;
-  for (int i = 0; i < N; ++i) v[i] = a[static_cast<std::size_t>(i)];
-  return v;
-}
-template <int N>
-std::array<double, N> to_arr(const Eigen::Matrix<double, N, 1>& v) {
-  std::array<double, N> a{};
-  for (int i = 0; i < N; ++i) a[static_cast<std::size_t>(i)] = v[i];
-  return a;
-}
+using tsmpc::loop::to_arr;  // message arrays <-> Eigen (loop/arrays.hpp)
+using tsmpc::loop::to_vec;
 
 // Lockstep: after the first accepted step every step must be the previous + 1.
 // Realtime: steps must increase (gaps are samples we never saw; they are counted).

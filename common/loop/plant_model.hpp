@@ -1,0 +1,39 @@
+#pragma once
+// The simulated plant over a run: x(k), x(k-1) and u(k-1) as the controllers read them, advanced
+// by the core's CVODE plant one Ts at a time. tsmpc::loop::StepClock decides what is applied when.
+#include <cstdint>
+#include <ctime>
+#include <functional>
+#include <string>
+
+#include "control/config.hpp"
+#include "control/plant.hpp"
+#include "loop/step_clock.hpp"
+
+namespace tsmpc::loop {
+
+class PlantModel final : public StepClock::Plant {
+ public:
+  using Write = std::function<void(const tsmpc::msg::PlantState&)>;
+  // Not real-time (creates the integrator). cfg must outlive the model; write publishes a state.
+  PlantModel(const control::SystemConfig& cfg, const std::string& run_id, Write write);
+  // State k of the run (t = k Ts, the reference y_des(k)).
+  const tsmpc::msg::PlantState& state(uint32_t k);
+  void publish(uint32_t k) override { write_(state(k)); }
+  // Integrates one Ts with u held; u becomes u(k-1) of the next state.
+  void apply(const control::Vec3& u) override;
+  const control::Vec6& x() const { return x_; }
+
+ private:
+  const control::Scenario& sc_;
+  control::CvodePlant plant_;
+  control::Vec6 x_, x_prev_;
+  control::Vec3 u_prev_;
+  tsmpc::msg::PlantState s_;
+  Write write_;
+};
+
+// A new run's id: "run-<UTC time>-<pid>-<nonce>" (unique across hosts and restarts in practice).
+std::string new_run_id(std::time_t utc, long pid, unsigned nonce);
+
+}  // namespace tsmpc::loop

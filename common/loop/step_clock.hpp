@@ -1,0 +1,98 @@
+#pragma once
+// The plant's step clock: which command is applied at each step, when, and what counts as a
+// miss, a late sample or a fault. The integration (control::CvodePlant) and the writer sit
+// behind Plant; time is passed in.
+//
+// Lockstep: state k is published, u(k) awaited; when it arrives it is applied and state k+1
+// published at once. No u(k) within the step timeout is a fault (the run ends).
+// Realtime: state k is due at tick k = start + k P, and P must equal the scenario's Ts (the
+// controllers are discretised at Ts). u(k) is applied as soon as it arrives; without it by tick
+// k+1 the latest command received is held (a deadline miss). The plant never waits longer, so it
+// runs in real time.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include "control/types.hpp"
+#include "loop/reporter.hpp"
+
+namespace tsmpc::loop {
+
+class StepClock {
+ public:
+  class Plant {
+   public:
+    virtual ~Plant() = default;
+    virtual void publish(uint32_t k) = 0;            // writes state k
+    virtual void apply(const control::Vec3& u) = 0;  // integrates one Ts with u held
+  };
+  struct Config {
+    bool realtime = false;
+    uint32_t steps = 0;
+    std::string run_id;  // commands of another run are refused
+    Clock::duration period{};       // realtime: the tick
+    double step_timeout_s = 10.0;   // lockstep: the wait for u(k) before a fault
+    control::Vec3 u0 = control::Vec3::Zero();  // held until the first command arrives
+    std::string topic = "command";  // the topic refusals name
+  };
+  struct Counts {
+    uint64_t late = 0;      // realtime: commands that arrived after their period
+    uint64_t missed = 0;    // realtime: periods without u(k) (the latest held)
+    uint64_t degraded = 0;  // applied commands flagged degraded by the blender
+    uint64_t on_time = 0;   // u(k) applied at step k
+    uint64_t overruns = 0;  // realtime: states published more than P/2 after their tick
+  };
+
+  StepClock(Config cfg, Plant& plant, Reporter& rep);
+  // Realtime: the tick must be the scenario's Ts (a different one would be a model mismatch).
+  static bool period_fits(double period_s, double ts) { return std::abs(period_s - ts) <= 1e-9 * std::max(1.0, ts); }
+
+  // The run starts now (tick 0); lockstep publishes state 0.
+  void start(Clock::time_point now);
+  // One command as it arrived, with the reason it is malformed, if it is (tdds::invalid): u(k) is
+  // kept for step k, once; a late one (realtime, step < k) becomes the latest command if it is
+  // newer; the rest are refused.
+  void command(const tsmpc::msg::Command& c, const std::optional<std::string>& invalid = std::nullopt);
+
+  // Lockstep, after the commands of one delivery: applies u(k) if it came and publishes state
+  // k+1. True when that ended the run.
+  bool lockstep_step(Clock::time_point now);
+  // Lockstep: the time by which u(k) must arrive; nullopt once the run is over, or when it just
+  // passed (a fault: logged and reported).
+  std::optional<Clock::time_point> lockstep_due(Clock::time_point now);
+
+  // Realtime, once per step: wait for tick(), publish(now), take commands until has_command()
+  // or period_end(), then end_period().
+  Clock::time_point tick() const { return start_ + static_cast<int64_t>(k_) * cfg_.period; }
+  void publish(Clock::time_point now);
+  bool has_command() const { return u_k_.has_value(); }
+  Clock::time_point period_end() const { return tick() + cfg_.period; }
+  void end_period();
+
+  bool running() const { return k_ < cfg_.steps && !fault_; }
+  uint32_t step() const { return k_; }  // steps run (the state being awaited)
+  bool fault() const { return fault_; }
+  const Counts& counts() const { return n_; }
+  Clock::time_point started() const { return start_; }
+  std::optional<uint32_t> latest_step() const { return latest_step_; }
+  const control::Vec3& latest() const { return u_latest_; }
+
+ private:
+  void refuse(uint32_t step, const std::string& reason) { rep_.refuse(cfg_.topic.c_str(), step, reason); }
+
+  Config cfg_;
+  Plant& plant_;
+  Reporter& rep_;
+  uint32_t k_ = 0;
+  bool fault_ = false;
+  Clock::time_point start_{};
+  Clock::time_point last_progress_{};  // lockstep: the last step applied (or the start)
+  std::optional<control::Vec3> u_k_;    // u(k), when it came
+  control::Vec3 u_latest_;              // realtime: the newest command received (any step)
+  std::optional<uint32_t> latest_step_; // its step
+  Counts n_;
+};
+
+}  // namespace tsmpc::loop

@@ -1,0 +1,29 @@
+#pragma once
+// One region's local MPC as the mpc-worker runs it: a plant state in, the LocalControl sample
+// out. A pure function of the state apart from the QP warm start, which does not change the
+// solution.
+#include <cstdint>
+#include <string>
+
+#include "control/mpc.hpp"
+#include "loop/reporter.hpp"
+
+namespace tsmpc::loop {
+
+class WorkerMpc {
+ public:
+  // mpc is activated by the caller (not real-time).
+  WorkerMpc(control::LocalMpc& mpc, uint8_t region, const std::string& controller_id, int32_t strength);
+  // Solves state s. A failed solve is a fault event, and the sample holds u(k-1).
+  const tsmpc::msg::LocalControl& answer(const tsmpc::msg::PlantState& s, Reporter& rep);
+  uint64_t answered() const { return answered_; }
+  uint64_t failed() const { return failed_; }  // answers that hold u(k-1)
+
+ private:
+  control::LocalMpc& mpc_;
+  control::LocalControl lc_;
+  tsmpc::msg::LocalControl m_;
+  uint64_t answered_ = 0, failed_ = 0;
+};
+
+}  // namespace tsmpc::loop

@@ -1,0 +1,76 @@
+// tsmpc::loop::WorkerMpc: one region's answer to a plant state, on the real configuration.
+#include <gtest/gtest.h>
+
+#include <limits>
+
+#include "control/config.hpp"
+#include "fakes.hpp"
+#include "loop/worker_mpc.hpp"
+
+namespace loop = tsmpc::loop;
+namespace msg = tsmpc::msg;
+namespace control = tsmpc::control;
+
+namespace {
+
+struct Region2 {
+  Region2()
+      : cfg(control::load_system_config(TSMPC_SOURCE_DIR "/deploy/config/paper-step.yaml")),
+        mpc(control::make_local_problem(cfg, cfg.tuning.regions[1]), cfg.qp),
+        solver(mpc, 2, "oa2-primary", 10) {
+    mpc.activate();
+  }
+  msg::PlantState state(uint32_t k) const {
+    msg::PlantState s;
+    s.run_id("run-1");
+    s.step(k);
+    const control::Vec6& x = cfg.scenario.x0;
+    const control::Vec3& u = cfg.scenario.u_prev0;
+    s.x({x[0], x[1], x[2], x[3], x[4], x[5]});
+    s.x_prev(s.x());
+    s.u_prev({u[0], u[1], u[2]});
+    const control::Vec3 y = cfg.scenario.reference_at(static_cast<int>(k));
+    s.y_des({y[0], y[1], y[2]});
+    return s;
+  }
+  control::SystemConfig cfg;
+  control::LocalMpc mpc;
+  loop::WorkerMpc solver;
+  loop::test::RecordingReporter rep;
+};
+
+}  // namespace
+
+TEST(WorkerMpc, AnswersAStateWithTheRegionsLocalControl) {
+  Region2 r;
+  const msg::LocalControl& a = r.solver.answer(r.state(3), r.rep);
+  EXPECT_EQ(a.region(), 2);
+  EXPECT_EQ(a.controller_id(), "oa2-primary");
+  EXPECT_EQ(a.strength(), 10);
+  EXPECT_EQ(a.run_id(), "run-1");
+  EXPECT_EQ(a.step(), 3u);
+  EXPECT_EQ(a.qp_status(), 0);
+  for (std::size_t i = 0; i < 3; ++i) EXPECT_DOUBLE_EQ(a.u()[i], r.state(3).u_prev()[i] + a.du()[i]);
+  EXPECT_EQ(r.solver.answered(), 1u);
+  EXPECT_EQ(r.solver.failed(), 0u);
+  EXPECT_TRUE(r.rep.events.empty());
+}
+
+TEST(WorkerMpc, AnUnsolvedStateIsAFaultAndHoldsTheLastCommand) {
+  Region2 r;
+  msg::PlantState s = r.state(4);
+  s.x()[0] = std::numeric_limits<double>::quiet_NaN();
+  const msg::LocalControl& a = r.solver.answer(s, r.rep);
+  EXPECT_EQ(a.step(), 4u);
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_EQ(a.du()[i], 0.0);
+    EXPECT_EQ(a.u()[i], s.u_prev()[i]);
+  }
+  EXPECT_EQ(r.solver.failed(), 1u);
+  EXPECT_EQ(r.solver.answered(), 1u);
+  ASSERT_EQ(r.rep.count(msg::RunEventKind::EVENT_FAULT), 1);
+  EXPECT_EQ(r.rep.events[0].step(), 4u);
+  EXPECT_NE(r.rep.events[0].text().to_string().find("local MPC: rejected_input"), std::string::npos)
+      << r.rep.events[0].text().to_string();
+  EXPECT_NE(r.rep.events[0].text().to_string().find("holding u(k-1)"), std::string::npos);
+}
