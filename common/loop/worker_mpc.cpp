@@ -33,4 +33,23 @@ const msg::LocalControl& WorkerMpc::answer(const msg::PlantState& s, Reporter& r
   return m_;
 }
 
+msg::ControllerConfig controller_config(const control::SystemConfig& cfg, int region, const std::string& controller_id,
+                                        int32_t strength, const std::string& tuning_file) {
+  const control::RegionTuning& t = cfg.tuning.regions[static_cast<std::size_t>(region - 1)];
+  const std::string& m = cfg.tuning.method;
+  msg::ControllerConfig cc;
+  cc.region(static_cast<uint8_t>(region));
+  cc.controller_id(controller_id);
+  cc.method(m == "analytical" ? msg::Method::METHOD_ANALYTICAL
+            : m == "manual"   ? msg::Method::METHOD_MANUAL
+                              : msg::Method::METHOD_METAHEURISTIC);  // pso, gwo, ...
+  cc.nc(static_cast<uint16_t>(t.nc));
+  cc.np(static_cast<uint16_t>(t.np));
+  cc.ts(cfg.scenario.Ts);
+  cc.lambda(std::vector<double>(t.lambda.data(), t.lambda.data() + t.lambda.size()));
+  cc.strength(strength);
+  cc.tuning_file(tuning_file);
+  return cc;
+}
+
 }  // namespace tsmpc::loop

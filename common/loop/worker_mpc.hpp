@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <string>
 
+#include "control/config.hpp"
 #include "control/mpc.hpp"
 #include "loop/reporter.hpp"
 
@@ -25,5 +26,12 @@ class WorkerMpc {
   tsmpc::msg::LocalControl m_;
   uint64_t answered_ = 0, failed_ = 0;
 };
+
+// What a worker announces (durable ControllerConfig: the recorder and late joiners read it, and
+// its admin replies carry the same): the region's tuning in cfg, the ownership strength, the file
+// the tuning came from.
+tsmpc::msg::ControllerConfig controller_config(const control::SystemConfig& cfg, int region,
+                                               const std::string& controller_id, int32_t strength,
+                                               const std::string& tuning_file);
 
 }  // namespace tsmpc::loop

@@ -19,17 +19,7 @@ using namespace tsmpc::svc;
 namespace fdds = eprosima::fastdds::dds;
 using Clock = std::chrono::steady_clock;
 
-namespace {
-
-msg::Method method_of(const std::string& m) {
-  if (m == "analytical") return msg::Method::METHOD_ANALYTICAL;
-  if (m == "manual") return msg::Method::METHOD_MANUAL;
-  return msg::Method::METHOD_METAHEURISTIC;  // pso, gwo, ...
-}
-
 constexpr int kPrimaryStrength = 10;  // the default --strength
-
-}  // namespace
 
 int main(int argc, char** argv) {
   tdds::ShutdownSignal sig;
@@ -86,18 +76,8 @@ int main(int argc, char** argv) {
     tdds::Writer<msg::AdminReply> admin_out(part, tdds::qos::run_event_writer());
     tdds::Writer<msg::AdminRequest> requests_out(part, tdds::qos::run_event_writer());
 
-    const std::vector<double> lambda(tuning.lambda.data(), tuning.lambda.data() + tuning.lambda.size());
-    const std::string tuning_file = tuning_path.empty() ? system_path : tuning_path;
-    msg::ControllerConfig cc;
-    cc.region(static_cast<uint8_t>(region));
-    cc.controller_id(controller_id);
-    cc.method(method_of(cfg.tuning.method));
-    cc.nc(static_cast<uint16_t>(tuning.nc));
-    cc.np(static_cast<uint16_t>(tuning.np));
-    cc.ts(cfg.scenario.Ts);
-    cc.lambda(lambda);
-    cc.strength(strength);
-    cc.tuning_file(tuning_file);
+    const msg::ControllerConfig cc = tsmpc::loop::controller_config(cfg, region, controller_id, strength,
+                                                                    tuning_path.empty() ? system_path : tuning_path);
     ctx.checked_write(config.write(cc), "controller_config", 0);  // durable: the recorder and late joiners get it
     ctx.log().info("region {} controller {} ({}, Nc {}, Np {}), strength {}, domain {}, mode {}{}", region,
                    controller_id, cfg.tuning.method, tuning.nc, tuning.np, strength, o.domain,

@@ -1,6 +1,5 @@
-// tsmpc-plant: owns the scenario and the run id, publishes the plant state and applies the
-// blender's commands. What is applied when (lockstep, realtime) is tsmpc::loop::StepClock's
-// decision, the integration tsmpc::loop::PlantModel's; this file wires them to DDS.
+// tsmpc-plant: owns the scenario and the run id. Which command is applied when is the decision of
+// tsmpc::loop::StepClock, the integration tsmpc::loop::PlantModel's; this file wires them to DDS.
 #include <unistd.h>
 
 #include <cstdio>
@@ -124,8 +123,9 @@ int main(int argc, char** argv) {
     ctx.event(msg::RunEventKind::EVENT_START, 0, "run " + run_id + " started (" + tdds::to_string(ctx.mode()) + ")");
 
     ContextReporter reporter(ctx);
-    tsmpc::loop::StepClock clock({realtime, static_cast<uint32_t>(n), run_id, std::chrono::duration_cast<Clock::duration>(
-                                  ctx.period()), step_timeout_s, sc.u_prev0, tdds::topic::command}, model, reporter);
+    tsmpc::loop::StepClock clock(
+        {realtime, static_cast<uint32_t>(n), run_id, ctx.period(), step_timeout_s, sc.u_prev0, tdds::topic::command},
+        model, reporter);
     auto take_commands = [&] {  // the commands that arrived; true once u(k) is here
       for (msg::Command c; cmds.take(c);) clock.command(c, tdds::invalid(c));
       return clock.has_command();

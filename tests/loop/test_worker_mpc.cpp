@@ -74,3 +74,26 @@ TEST(WorkerMpc, AnUnsolvedStateIsAFaultAndHoldsTheLastCommand) {
       << r.rep.events[0].text().to_string();
   EXPECT_NE(r.rep.events[0].text().to_string().find("holding u(k-1)"), std::string::npos);
 }
+
+TEST(WorkerMpc, TheAnnouncedConfigurationIsTheRegionsTuning) {
+  control::SystemConfig cfg = control::load_system_config(TSMPC_SOURCE_DIR "/deploy/config/paper-step.yaml");
+  const control::RegionTuning& t = cfg.tuning.regions[2];
+  const msg::ControllerConfig cc = loop::controller_config(cfg, 3, "oa3-primary", 7, "tuning.yaml");
+  EXPECT_EQ(cc.region(), 3);
+  EXPECT_EQ(cc.controller_id(), "oa3-primary");
+  EXPECT_EQ(cc.strength(), 7);
+  EXPECT_EQ(cc.nc(), t.nc);
+  EXPECT_EQ(cc.np(), t.np);
+  EXPECT_EQ(cc.ts(), cfg.scenario.Ts);
+  ASSERT_EQ(cc.lambda().size(), static_cast<std::size_t>(t.lambda.size()));
+  for (std::size_t i = 0; i < cc.lambda().size(); ++i) EXPECT_EQ(cc.lambda()[i], t.lambda[static_cast<int>(i)]);
+  EXPECT_EQ(cc.tuning_file(), "tuning.yaml");
+  const std::pair<const char*, msg::Method> methods[] = {{"analytical", msg::Method::METHOD_ANALYTICAL},
+                                                        {"manual", msg::Method::METHOD_MANUAL},
+                                                        {"pso", msg::Method::METHOD_METAHEURISTIC},
+                                                        {"gwo", msg::Method::METHOD_METAHEURISTIC}};
+  for (const auto& [name, method] : methods) {
+    cfg.tuning.method = name;
+    EXPECT_EQ(loop::controller_config(cfg, 3, "x", 7, "").method(), method) << name;
+  }
+}
