@@ -48,6 +48,7 @@ class Handover {
   };
   enum class Role { active, joining, retiring };
 
+  // Not thread-safe: the worker calls it from two threads under one lock.
   Handover(Config cfg, Outputs out, Reporter& rep);
 
   // Receive thread: each state accepted in step order, then end_of_batch(). Lockstep handles

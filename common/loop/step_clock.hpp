@@ -45,6 +45,7 @@ class StepClock {
     uint64_t overruns = 0;  // realtime: states published more than P/2 after their tick
   };
 
+  // Not thread-safe: lockstep calls it from two threads under one lock.
   StepClock(Config cfg, Plant& plant, Reporter& rep);
   // Realtime: the tick must be the scenario's Ts (a different one would be a model mismatch).
   static bool period_fits(double period_s, double ts) { return std::abs(period_s - ts) <= 1e-9 * std::max(1.0, ts); }
