@@ -9,13 +9,6 @@ namespace msg = tsmpc::msg;
 
 namespace {
 
-// Shortest round-trip text of a double, as the services' fmt "{}" prints it (5 -> "5").
-std::string number(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
-
 std::string step_or_none(const std::optional<uint32_t>& s) { return s ? std::to_string(*s) : std::string("none"); }
 
 }  // namespace

@@ -1,5 +1,7 @@
 #include "loop/reporter.hpp"
 
+#include <charconv>
+
 namespace tsmpc::loop {
 
 const char* to_string(Level level) {
@@ -9,6 +11,12 @@ const char* to_string(Level level) {
     case Level::error: return "error";
   }
   return "?";
+}
+
+std::string number(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
 }
 
 }  // namespace tsmpc::loop

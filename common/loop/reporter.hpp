@@ -33,6 +33,9 @@ class Reporter {
 // Repeated conditions are logged the first 20 times, then every 1000th (events are not limited).
 const char* to_string(Level level);
 
+// Shortest round-trip text of a double, as the services' fmt "{}" prints it (5 -> "5").
+std::string number(double v);
+
 inline bool worth_logging(uint64_t n) { return n <= 20 || n % 1000 == 0; }
 
 }  // namespace tsmpc::loop

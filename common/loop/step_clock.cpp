@@ -10,13 +10,6 @@ namespace msg = tsmpc::msg;
 
 namespace {
 
-// Shortest round-trip text of a double, as the services' fmt "{}" prints it (10 -> "10").
-std::string number(double v) {
-  char buf[32];
-  const auto r = std::to_chars(buf, buf + sizeof buf, v);
-  return std::string(buf, r.ptr);
-}
-
 
 }  // namespace
 
