@@ -1,7 +1,19 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages tsmpc needs, only when some are missing.
 # Idempotent: a second run with everything present does nothing but check.
+#   install-deps.sh            what building, testing and running need
+#   install-deps.sh --runtime  only the shared libraries the installed programs load (the
+#                              runtime stage of deploy/Dockerfile)
 set -euo pipefail
+
+RUNTIME_PACKAGES=(
+  libfastrtps2.9 libfastcdr1 libfoonathan-memory0.7.2 libtinyxml2-9 libssl3
+  libsundials-cvode6
+  libyaml-cpp0.7
+  libsqlite3-0
+  libspdlog1.10 libfmt9
+  libdsdp-5.8gf liblapack3 libblas3 libgfortran5
+)
 
 PACKAGES=(
   build-essential cmake ninja-build pkg-config
@@ -19,6 +31,13 @@ PACKAGES=(
   gnuplot-nox
   openssl iproute2 procps
 )
+
+if [ "${1:-}" = "--runtime" ]; then
+  PACKAGES=("${RUNTIME_PACKAGES[@]}")
+elif [ $# -gt 0 ]; then
+  echo "install-deps: unknown option '$1' (only --runtime)" >&2
+  exit 2
+fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do
