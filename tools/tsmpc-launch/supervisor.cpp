@@ -6,7 +6,6 @@
 
 #include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
-#include <yaml-cpp/yaml.h>
 
 #include <dirent.h>
 #include <fcntl.h>
@@ -24,6 +23,7 @@
 #include <ctime>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -606,61 +606,66 @@ std::filesystem::path state_file_path(const std::string& project) {
   return dir / ("tsmpc-launch-" + project + ".json");
 }
 
+// The state file (write_state) as JSON; nullopt when it does not exist, a discarded value when
+// it cannot be parsed (stale or partial).
+static std::optional<nlohmann::json> read_state(const std::filesystem::path& state_file) {
+  std::ifstream f(state_file);
+  if (!f) return std::nullopt;
+  return nlohmann::json::parse(f, nullptr, /*allow_exceptions=*/false);
+}
+
 int run_up(const Project& project, const UpOptions& options) {
-  if (!options.state_file.empty() && std::filesystem::exists(options.state_file)) {
-    try {
-      const YAML::Node s = YAML::LoadFile(options.state_file.string());
-      const auto pid = s["launcher_pid"].as<pid_t>(0);
-      if (pid_alive(pid, s["launcher_start"].as<unsigned long long>(0)) && pid != ::getpid()) {
+  if (!options.state_file.empty()) {
+    if (const auto s = read_state(options.state_file); s && s->is_object()) {
+      const auto pid = s->value("launcher_pid", pid_t{0});
+      if (pid_alive(pid, s->value("launcher_start", 0ull)) && pid != ::getpid()) {
         spdlog::error("project '{}' is already running (launcher pid {}, state file {}); "
                       "use another --project-name", options.project, pid, options.state_file.string());
         return 2;
       }
-    } catch (const YAML::Exception&) {
-      // stale or partial: overwrite
-    }
+    }  // absent, stale or partial: overwritten
   }
   Supervisor sup(project, options);
   return sup.run();
 }
 
 int run_ps(const std::filesystem::path& state_file, std::FILE* out) {
-  YAML::Node s;
-  try {
-    s = YAML::LoadFile(state_file.string());
-  } catch (const YAML::BadFile&) {
+  const auto state = read_state(state_file);
+  if (!state) {
     std::fprintf(out, "%-7s %8s %-12s %8s %8s\n", "SERVICE", "PID", "STATE", "RESTARTS", "UPTIME");
     std::fflush(out);
     spdlog::info("nothing runs: no state file {}", state_file.string());
     return 0;
-  } catch (const YAML::Exception& e) {
-    spdlog::error("cannot read state file {}: {}", state_file.string(), e.what());
+  }
+  if (!state->is_object() || !state->contains("services") || !(*state)["services"].is_array()) {
+    spdlog::error("cannot read state file {}: not a tsmpc-launch state (JSON object with services)",
+                  state_file.string());
     return 2;
   }
-  const auto lpid = s["launcher_pid"].as<pid_t>(0);
-  const bool launcher_alive = pid_alive(lpid, s["launcher_start"].as<unsigned long long>(0));
+  const nlohmann::json& s = *state;
+  const auto lpid = s.value("launcher_pid", pid_t{0});
+  const bool launcher_alive = pid_alive(lpid, s.value("launcher_start", 0ull));
   std::size_t w = 7;
-  for (const auto& e : s["services"]) w = std::max(w, e["name"].as<std::string>().size());
+  for (const auto& e : s["services"]) w = std::max(w, e.value("name", std::string()).size());
   std::fprintf(out, "%-*s %8s %-12s %8s %8s\n", static_cast<int>(w), "SERVICE", "PID", "STATE",
                "RESTARTS", "UPTIME");
   const double now = wall_seconds();
   for (const auto& e : s["services"]) {
-    const auto pid = e["pid"].as<pid_t>(0);
-    std::string state = e["state"].as<std::string>("?");
-    const bool live = state == "running" || state == "stopping";
+    const auto pid = e.value("pid", pid_t{0});
+    std::string st = e.value("state", std::string("?"));
+    const bool live = st == "running" || st == "stopping";
     std::string uptime = "-";
     if (live) {
-      if (!launcher_alive || !pid_alive(pid, e["start_ticks"].as<unsigned long long>(0)))
-        state = "gone";
+      if (!launcher_alive || !pid_alive(pid, e.value("start_ticks", 0ull)))
+        st = "gone";
       else
-        uptime = format_duration(now - e["started_at"].as<double>(now));
-    } else if (state == "exited" || state == "stopped") {
-      state += "(" + std::to_string(e["exit_code"].as<int>(-1)) + ")";
+        uptime = format_duration(now - e.value("started_at", now));
+    } else if (st == "exited" || st == "stopped") {
+      st += "(" + std::to_string(e.value("exit_code", -1)) + ")";
     }
     const std::string pid_s = live && pid > 0 ? std::to_string(pid) : "-";
-    std::fprintf(out, "%-*s %8s %-12s %8d %8s\n", static_cast<int>(w),
-                 e["name"].as<std::string>().c_str(), pid_s.c_str(), state.c_str(),
-                 e["restarts"].as<int>(0), uptime.c_str());
+    std::fprintf(out, "%-*s %8s %-12s %8d %8s\n", static_cast<int>(w), e.value("name", std::string()).c_str(),
+                 pid_s.c_str(), st.c_str(), e.value("restarts", 0), uptime.c_str());
   }
   std::fflush(out);
   if (!launcher_alive)

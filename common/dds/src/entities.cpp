@@ -10,6 +10,8 @@
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/rtps/common/InstanceHandle.h>
 
+#include "loop/reporter.hpp"  // worth_logging (header only)
+
 namespace tsmpc::dds {
 
 void ParticipantDeleter::operator()(fdds::DomainParticipant* p) const noexcept {
@@ -256,7 +258,7 @@ bool Participant::local_control_allowed(const fdds::InstanceHandle_t& writer, in
     return true;
   }
   const uint64_t n = ++partition_refusals_;
-  if (n <= 20 || n % 1000 == 0)
+  if (tsmpc::loop::worth_logging(n))
     std::fprintf(stderr,
                  "tsmpc dds security: refused a LocalControl sample for region %d: its writer does not publish in "
                  "partition %s [%llu refused]\n",
