@@ -11,7 +11,8 @@
 //   controller_config(run_id, region, controller_id, method, nc, np, lambda_json,
 //                     strength, received_step)
 //   events(run_id, step, kind, source, text, region, from_controller, to_controller, strength)
-//     (the last four: controller_change's typed fields, NULL for the other kinds; version 2)
+//     (the last four: controller_change's typed fields, NULL for the other kinds; version 2:
+//     a RunWriter adds them to a version 1 file in place, a RunReader reads version 1 as it is)
 // Times are ISO 8601 UTC strings; the row structs below carry everything but run_id,
 // which the writer takes from the run opened by begin_run().
 #pragma once
@@ -108,7 +109,8 @@ struct EventRow {
   std::optional<ControllerChange> change;  // kind "controller_change"
 };
 
-// Thrown (by writer and reader) when a file's schema version is not kSchemaVersion.
+// Thrown (by writer and reader) when a file's schema version is neither kSchemaVersion nor one
+// they migrate (writer) or read (reader): 1.
 class SchemaVersionError : public std::runtime_error {
  public:
   SchemaVersionError(const std::filesystem::path& file, int found);
@@ -215,7 +217,8 @@ class RunReader {
   RunReader& operator=(RunReader&&) noexcept;
 
   const std::filesystem::path& file() const noexcept { return file_; }
-  int schema_version() const noexcept { return kSchemaVersion; }
+  // The file's version: kSchemaVersion, or 1 (read as it is; a RunWriter migrates it to 2).
+  int schema_version() const noexcept { return version_; }
 
   std::vector<RunInfo> runs() const;  // ordered by started_at, run_id
   bool empty() const;                 // no runs recorded
@@ -237,6 +240,7 @@ class RunReader {
  private:
   std::filesystem::path file_;
   detail::DbPtr db_;
+  int version_ = kSchemaVersion;
 };
 
 }  // namespace tsmpc::recording

@@ -45,7 +45,7 @@ std::vector<Row> load(sqlite3* db, const char* sql, std::string_view run_id, Fil
 RunReader::RunReader(const std::filesystem::path& file) : file_(file) {
   // open_v2 with READONLY fails on a missing file instead of creating one.
   db_ = detail::open_db(file_, SQLITE_OPEN_READONLY | SQLITE_OPEN_NOMUTEX);
-  detail::check_schema(db_.get(), file_);
+  version_ = detail::check_schema(db_.get(), file_, 1);
 }
 
 RunReader::~RunReader() = default;
@@ -149,8 +149,10 @@ std::vector<ControllerConfigRow> RunReader::controller_configs(std::string_view 
 
 std::vector<EventRow> RunReader::events(std::string_view run_id) const {
   return load<EventRow>(db_.get(),
-                        "SELECT step, kind, source, text, region, from_controller, to_controller, strength"
-                        " FROM events WHERE run_id = ?1 ORDER BY step, rowid",
+                        version_ >= 2 ? "SELECT step, kind, source, text, region, from_controller, to_controller,"
+                                        " strength FROM events WHERE run_id = ?1 ORDER BY step, rowid"
+                                      : "SELECT step, kind, source, text, NULL, NULL, NULL, NULL"
+                                        " FROM events WHERE run_id = ?1 ORDER BY step, rowid",
                         run_id, [](EventRow& r, const Stmt& s) {
                           r.step = s.col_int(0);
                           r.kind = s.col_text(1);

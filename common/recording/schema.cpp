@@ -46,6 +46,9 @@ CREATE TABLE events(
 CREATE INDEX events_run ON events(run_id, step);
 )sql";
 
+// The oldest version a writer migrates (in place, additively) and a reader reads.
+constexpr int kOldestMigrated = 1;
+
 std::string describe_mismatch(const std::filesystem::path& file, int found) {
   const std::string head = file.string() + ": run database schema version " + std::to_string(found);
   const std::string want = std::to_string(kSchemaVersion);
@@ -165,25 +168,27 @@ std::int64_t query_int(sqlite3* db, const char* sql) {
   return s.step() ? s.col_int(0) : 0;
 }
 
-void check_schema(sqlite3* db, const std::filesystem::path& file) {
+int check_schema(sqlite3* db, const std::filesystem::path& file, int min_version) {
   std::int64_t version = 0;
   try {
     version = query_int(db, "PRAGMA user_version");
   } catch (const std::exception& e) {
     throw std::runtime_error(file.string() + ": not a readable SQLite database: " + e.what());
   }
-  if (version != kSchemaVersion) throw SchemaVersionError(file, static_cast<int>(version));
+  if (version < min_version || version > kSchemaVersion) throw SchemaVersionError(file, static_cast<int>(version));
   // meta must agree: a mismatch means someone edited one but not the other.
   Stmt meta(db, "SELECT value FROM meta WHERE key = 'schema_version'");
-  if (!meta.step() || meta.col_text(0) != std::to_string(kSchemaVersion))
+  if (!meta.step() || meta.col_text(0) != std::to_string(version))
     throw std::runtime_error(file.string() + ": meta.schema_version disagrees with user_version " +
                              std::to_string(version));
+  return static_cast<int>(version);
 }
 
 void ensure_schema(sqlite3* db, const std::filesystem::path& file) {
   // Refuse a foreign or other-version file before writing anything to it (not even the WAL switch).
   const auto found = query_int(db, "PRAGMA user_version");
-  if (found != 0 && found != kSchemaVersion) throw SchemaVersionError(file, static_cast<int>(found));
+  if (found != 0 && (found < kOldestMigrated || found > kSchemaVersion))
+    throw SchemaVersionError(file, static_cast<int>(found));
   if (found == 0 && query_int(db, "SELECT count(*) FROM sqlite_schema") != 0)
     throw SchemaVersionError(file, 0);
   // BEGIN IMMEDIATE: two writers racing on a fresh file must not both create the schema.
@@ -196,6 +201,14 @@ void ensure_schema(sqlite3* db, const std::filesystem::path& file) {
       exec(db, ("INSERT INTO meta(key, value) VALUES('schema_version', '" +
                 std::to_string(kSchemaVersion) + "')").c_str());
       exec(db, ("PRAGMA user_version = " + std::to_string(kSchemaVersion)).c_str());
+    } else if (version == 1) {
+      // 1 -> 2: controller_change's typed fields, NULL in the rows written before.
+      exec(db, "ALTER TABLE events ADD COLUMN region INTEGER;"
+               "ALTER TABLE events ADD COLUMN from_controller TEXT;"
+               "ALTER TABLE events ADD COLUMN to_controller TEXT;"
+               "ALTER TABLE events ADD COLUMN strength INTEGER;"
+               "UPDATE meta SET value = '2' WHERE key = 'schema_version';"
+               "PRAGMA user_version = 2;");
     }
     exec(db, "COMMIT");
   } catch (...) {

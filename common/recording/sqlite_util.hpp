@@ -53,7 +53,8 @@ std::int64_t query_int(sqlite3* db, const char* sql);
 // Creates the schema on a fresh file, else checks the version (SchemaVersionError if foreign).
 void ensure_schema(sqlite3* db, const std::filesystem::path& file);
 // Checks the version of an existing file without writing to it.
-void check_schema(sqlite3* db, const std::filesystem::path& file);
+// Returns the file's schema version; throws SchemaVersionError outside [min_version, kSchemaVersion].
+int check_schema(sqlite3* db, const std::filesystem::path& file, int min_version = kSchemaVersion);
 
 // The tables in dependency order, for export.
 inline constexpr const char* kTables[] = {"meta",    "runs",    "plant_state",

@@ -346,6 +346,46 @@ TEST_F(RecordingTest, NewerSchemaVersionRejected) {
   EXPECT_THROW(RunWriter w(db()), SchemaVersionError);
 }
 
+// A version 1 file (before controller_change's typed fields) is read as it is and migrated in
+// place, additively, by the first writer that opens it: no recorded row is lost.
+TEST_F(RecordingTest, VersionOneFileIsReadAndMigratedInPlace) {
+  {
+    RunWriter w(db());
+    w.begin_run(make_run("old"));
+    w.push(EventRow{3, "controller_change", "blender", "region 1: - -> a", ControllerChange{1, "-", "a", 10}});
+    w.end_run();
+  }
+  // Turn it into what version 1 wrote (SQLite >= 3.35 drops columns).
+  raw_exec(db(), "ALTER TABLE events DROP COLUMN region; ALTER TABLE events DROP COLUMN from_controller;"
+                 "ALTER TABLE events DROP COLUMN to_controller; ALTER TABLE events DROP COLUMN strength;"
+                 "UPDATE meta SET value = '1' WHERE key = 'schema_version'; PRAGMA user_version = 1;");
+  {
+    RunReader r(db());
+    EXPECT_EQ(r.schema_version(), 1);
+    const auto es = r.events("old");
+    ASSERT_EQ(es.size(), 1u);
+    EXPECT_EQ(es[0].text, "region 1: - -> a");
+    EXPECT_FALSE(es[0].change.has_value());
+  }
+  {
+    RunWriter w(db());
+    w.begin_run(make_run("new"));
+    w.push(EventRow{4, "controller_change", "blender", "region 2: - -> b", ControllerChange{2, "-", "b", 20}});
+    w.end_run();
+    EXPECT_TRUE(w.last_error().empty()) << w.last_error();
+  }
+  RunReader r(db());
+  EXPECT_EQ(r.schema_version(), kSchemaVersion);
+  ASSERT_EQ(r.events("old").size(), 1u);
+  EXPECT_FALSE(r.events("old")[0].change.has_value());
+  const auto es = r.events("new");
+  ASSERT_EQ(es.size(), 1u);
+  ASSERT_TRUE(es[0].change.has_value());
+  EXPECT_EQ(es[0].change->region, 2);
+  EXPECT_EQ(es[0].change->to, "b");
+  EXPECT_EQ(r.runs().size(), 2u);
+}
+
 TEST_F(RecordingTest, OlderOrForeignSchemaRejected) {
   raw_exec(db(), "CREATE TABLE something(a); PRAGMA user_version = 0;");
   try {
