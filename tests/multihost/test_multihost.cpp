@@ -172,9 +172,9 @@ class Multihost : public tsmpc::test::SystemTest {
 
 // The one-host lockstep run of the default scenario (shared memory, root namespace): the baseline
 // the namespace runs are compared with, not the subject of these tests. Computed once; a start-up
-// that fails is run again on a fresh domain (at most 3 times): the CI run of 2026-12-15 saw this
-// baseline's 8 processes match nobody within their 40 s start-up (an intermittent Fast DDS
-// discovery failure also seen with tsmpc-reproduce, reported in the issue notes).
+// that fails is run again on a fresh domain (at most 3 times). This retry predates the start-up
+// fixes in docs/operations.md ("Start-ups that never completed") and is to be removed once runs
+// show it never triggers: a retried start-up hides a defect.
 std::vector<rec::PlantStateRow> one_host_run(int attempt) {
   char tmpl[] = "/tmp/tsmpc-mh-ref-XXXXXX";
   if (!::mkdtemp(tmpl)) return std::vector<rec::PlantStateRow>{};
@@ -252,8 +252,8 @@ TEST_F(Multihost, LockstepUdpAcrossNamespacesEqualsOneHost) {
 // Every participant a CLIENT of fast-discovery-server in namespace C: no multicast at all. The
 // client profiles white-list loopback too: Fast DDS sends to a peer whose locator is one of this
 // host's own addresses over 127.0.0.1, so without it the participants of C (blender, recorder,
-// and the server) reached nobody in their own namespace (the test failed that way until
-// 2026-12-15). Loopback is per namespace: traffic between namespaces still crosses the veths.
+// and the server) would reach nobody in their own namespace. Loopback is per namespace: traffic
+// between namespaces still crosses the veths.
 TEST_F(Multihost, LockstepDiscoveryServerAcrossNamespacesEqualsOneHost) {
   // fast-discovery-server (2.9) serves domain 0 and ignores other domains' participants; these
   // namespaces are private networks (UDP only, no shared memory), so domain 0 is safe here.

@@ -445,8 +445,7 @@ TEST_F(Swap, RealtimeFailoverToStandbyWithinThreePeriods) {
   // The plant never goes without a command: every step above has one, and the observer saw one
   // at least every 2.5 periods. At most one of these 10 ticks may apply the newest command held
   // from the step before (u(k) arriving after the tick): every participant processes the dead
-  // writer at the same moment, and on 2 cores that cost one period once in ~12 runs (CI,
-  // 2026-12-15: step k+3 held step k+2's command).
+  // writer at the same moment, which on 2 cores can cost one period (docs/operations.md).
   EXPECT_LE(plant_misses, 1) << "the plant held a command more than once during the takeover";
   const std::optional<int64_t> change_step = last_change_to(r, run, 2, "oa2-standby");
   ASSERT_TRUE(change_step) << "the recorder logs the change";
