@@ -29,6 +29,18 @@ namespace tdds = tsmpc::dds;
 namespace fdds = eprosima::fastdds::dds;
 using namespace std::chrono_literals;
 
+namespace {
+// The fixed domains of these tests (one test each, outside domain_for's 100..230): their Fast DDS
+// port files outlive the participants, so each run removes the ones no process holds any more.
+class ShmCleanup : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    for (int d : {84, 85, 86, 87, 88, 89, 231}) tdds::shm::remove_unheld(tdds::shm::domain_port_files(d));
+  }
+};
+const auto* const kShmCleanup = ::testing::AddGlobalTestEnvironment(new ShmCleanup);
+}  // namespace
+
 TEST(Qos, LocalControlIsExclusiveWithManualLivelinessOfAFewPeriods) {
   auto q = tdds::qos::local_control_writer(tdds::Mode::realtime, 10ms, 42);
   EXPECT_EQ(q.ownership().kind, fdds::EXCLUSIVE_OWNERSHIP_QOS);

@@ -171,15 +171,14 @@ class Multihost : public tsmpc::test::SystemTest {
 };
 
 // The one-host lockstep run of the default scenario (shared memory, root namespace): the baseline
-// the namespace runs are compared with, not the subject of these tests. Computed once; a start-up
-// that fails is run again on a fresh domain (at most 3 times). This retry predates the start-up
-// fixes in docs/operations.md ("Start-ups that never completed") and is to be removed once runs
-// show it never triggers: a retried start-up hides a defect.
-std::vector<rec::PlantStateRow> one_host_run(int attempt) {
+// the namespace runs are compared with, not the subject of these tests. Computed once, with no
+// second chance: a failed start-up fails the tests that compare with it, and the services' logs
+// are printed.
+std::vector<rec::PlantStateRow> one_host_run() {
   char tmpl[] = "/tmp/tsmpc-mh-ref-XXXXXX";
   if (!::mkdtemp(tmpl)) return std::vector<rec::PlantStateRow>{};
   const std::string d = tmpl,
-                    dom = std::to_string(tsmpc::test::domain_for("Multihost.one_host_reference." + std::to_string(attempt)));
+                    dom = std::to_string(tsmpc::test::domain_for("Multihost.one_host_reference"));
   std::vector<std::unique_ptr<Process>> ps;
   for (const auto& s : tsmpc::test::deployment(kSystem, d + "/runs.db", {"--run-id", "ref"})) {
     ps.push_back(std::make_unique<Process>(
@@ -194,6 +193,10 @@ std::vector<rec::PlantStateRow> one_host_run(int attempt) {
     st = rec::RunReader(d + "/runs.db").plant_state("ref");
   } catch (const std::exception&) {
   }
+  if (st.size() != 100u) {
+    std::cerr << "one-host reference run failed: " << st.size() << " states recorded\n";
+    for (const auto& p : ps) std::cerr << "---- " << p->name() << " ----\n" << tsmpc::test::read_file(p->log_file());
+  }
   ps.clear();
   tsmpc::test::clean_shm(std::stoi(dom));  // its processes are gone: the domain's port files too
   std::error_code ec;
@@ -201,14 +204,7 @@ std::vector<rec::PlantStateRow> one_host_run(int attempt) {
   return st;
 }
 const std::vector<rec::PlantStateRow>& one_host_reference() {
-  static const std::vector<rec::PlantStateRow> ref = [] {
-    std::vector<rec::PlantStateRow> st;
-    for (int attempt = 1; attempt <= 3 && st.size() != 100u; ++attempt) {
-      st = one_host_run(attempt);
-      if (st.size() != 100u) std::cerr << "one-host reference run failed (attempt " << attempt << ")\n";
-    }
-    return st;
-  }();
+  static const std::vector<rec::PlantStateRow> ref = one_host_run();
   return ref;
 }
 

@@ -1,6 +1,8 @@
 #include "proc/process.hpp"
 
 #include <gtest/gtest.h>
+#include <poll.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -45,14 +47,15 @@ bool gone(pid_t pid) {
   return rp != std::string::npos && rp + 2 < line.size() && line[rp + 2] == 'Z';
 }
 
-// The reparented grandchild is reaped by init asynchronously: wait for it, bounded.
+// A process that is not our child (a reparented grandchild) has ended: its pidfd becomes
+// readable when it exits (an event, no polling of /proc); ESRCH means it was reaped already.
 bool gone_within(pid_t pid, std::chrono::milliseconds limit) {
-  const auto end = std::chrono::steady_clock::now() + limit;
-  while (!gone(pid)) {
-    if (std::chrono::steady_clock::now() > end) return false;
-    std::this_thread::sleep_for(10ms);
-  }
-  return true;
+  const int fd = static_cast<int>(::syscall(SYS_pidfd_open, pid, 0));
+  if (fd < 0) return errno == ESRCH;
+  pollfd p{fd, POLLIN, 0};
+  const int rc = ::poll(&p, 1, static_cast<int>(limit.count()));
+  ::close(fd);
+  return rc == 1 && gone(pid);
 }
 
 std::string slurp(const fs::path& p) {
