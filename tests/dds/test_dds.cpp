@@ -35,7 +35,7 @@ namespace {
 class ShmCleanup : public ::testing::Environment {
  public:
   void TearDown() override {
-    for (int d : {84, 85, 86, 87, 88, 89, 231}) tdds::shm::remove_unheld(tdds::shm::domain_port_files(d));
+    for (int d : {83, 84, 85, 86, 87, 88, 89, 231}) tdds::shm::remove_unheld(tdds::shm::domain_port_files(d));
   }
 };
 const auto* const kShmCleanup = ::testing::AddGlobalTestEnvironment(new ShmCleanup);
@@ -51,6 +51,28 @@ TEST(Qos, LocalControlIsExclusiveWithManualLivelinessOfAFewPeriods) {
   // to the standby whenever one write was a little late).
   EXPECT_EQ(q.liveliness().lease_duration, tdds::qos::to_duration(15ms));
   EXPECT_EQ(q.deadline().period, tdds::qos::to_duration(15ms));
+}
+
+// Timers are load (issue 16): no DDS deadline where the services detect a missed period
+// themselves, and heartbeats spaced so that lockstep's KEEP_ALL history is still acked far ahead
+// of its limit and a realtime reader can still ask for a lost sample the writer holds.
+TEST(Qos, LoopTimersAreOnlyWhereTheyAreNeeded) {
+  namespace q = tdds::qos;
+  for (auto mode : {tdds::Mode::lockstep, tdds::Mode::realtime}) {
+    for (const auto& w : {q::plant_state_writer(mode, 4ms), q::membership_writer(mode, 4ms), q::command_writer(mode, 4ms)})
+      EXPECT_EQ(w.deadline().period, eprosima::fastrtps::c_TimeInfinite);
+    for (const auto& r : {q::plant_state_reader(mode, 4ms), q::membership_reader(mode, 4ms), q::command_reader(mode, 4ms)})
+      EXPECT_EQ(r.deadline().period, eprosima::fastrtps::c_TimeInfinite);
+  }
+  const auto hb = [](tdds::Mode m, tdds::Period p) {
+    return q::plant_state_writer(m, p).reliable_writer_qos().times.heartbeatPeriod;
+  };
+  EXPECT_EQ(hb(tdds::Mode::lockstep, {}), q::to_duration(100ms));
+  EXPECT_EQ(hb(tdds::Mode::realtime, 4ms), q::to_duration(64ms));   // half of 32 periods of history
+  EXPECT_EQ(hb(tdds::Mode::realtime, 1ms), q::to_duration(20ms));   // floor
+  EXPECT_EQ(hb(tdds::Mode::realtime, 100ms), q::to_duration(100ms));  // ceiling
+  EXPECT_EQ(q::local_control_writer(tdds::Mode::realtime, 4ms, 1).reliable_writer_qos().times.heartbeatPeriod,
+            q::to_duration(64ms));
 }
 
 TEST(Qos, LockstepLoopTopicsAreReliableKeepAllVolatile) {
@@ -221,6 +243,25 @@ TEST(Entities, EveryTopicQosCreatesEndpointsAndASampleRoundTrips) {
   tdds::Reader<tsmpc::msg::RunEvent> er(part, tdds::qos::recorder_reader(tdds::qos::run_event_reader()));
   tdds::Writer<tsmpc::msg::RunInfo> iw(part, tdds::qos::run_info_writer());
   tdds::Reader<tsmpc::msg::RunInfo> ir(part, tdds::qos::run_info_reader());
+}
+
+// A start-up wait on a writer's matched condition must not spin: Fast DDS 2.9 keeps the condition
+// triggered after a match until the status is read, also when a listener saw the match (the
+// count matched_in_deployment() keeps). Waiting again after consume_matched_status times out.
+TEST(Entities, AConsumedMatchedStatusNoLongerWakesAWait) {
+  auto part = tdds::Participant::create(83, "test-dds-matched");
+  tdds::Writer<tsmpc::msg::Command> w(part, tdds::qos::command_writer(tdds::Mode::lockstep, {}));
+  tdds::Waiter ws;
+  ws.attach(w.condition(fdds::StatusMask::publication_matched()));
+  EXPECT_TRUE(ws.wait(50ms).empty()) << "nothing matched yet";
+  tdds::Reader<tsmpc::msg::Command> r(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}));
+  while (w.matched_in_deployment() < 1) ASSERT_FALSE(ws.wait(5s).empty()) << "the reader never matched";
+  // The listener's count does not read the status: the condition stays set, the wait returns at once.
+  const auto again = ws.wait(5s);
+  ASSERT_EQ(again.size(), 1u);
+  tdds::consume_matched_status(*again.front());
+  EXPECT_TRUE(ws.wait(100ms).empty()) << "a consumed matched status woke the wait again";
+  EXPECT_EQ(w.matched(), 1);
 }
 
 // Reader::on_data: the handler runs (under the service's lock) for arriving samples and takes

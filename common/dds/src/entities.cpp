@@ -315,6 +315,21 @@ std::vector<fdds::Condition*> Waiter::wait(std::chrono::nanoseconds timeout) {
   return {active.begin(), active.end()};
 }
 
+void consume_matched_status(fdds::Condition& c) {
+  auto* sc = dynamic_cast<fdds::StatusCondition*>(&c);
+  if (!sc) return;
+  fdds::Entity* e = sc->get_entity();
+  const fdds::StatusMask changed = e->get_status_changes();
+  if (auto* w = dynamic_cast<fdds::DataWriter*>(e); w && changed.is_active(fdds::StatusMask::publication_matched())) {
+    fdds::PublicationMatchedStatus st;
+    w->get_publication_matched_status(st);
+  } else if (auto* r = dynamic_cast<fdds::DataReader*>(e);
+             r && changed.is_active(fdds::StatusMask::subscription_matched())) {
+    fdds::SubscriptionMatchedStatus st;
+    r->get_subscription_matched_status(st);
+  }
+}
+
 std::vector<fdds::Condition*> Waiter::wait_forever() {
   fdds::ConditionSeq active;
   ws_.wait(active, eprosima::fastrtps::c_TimeInfinite);

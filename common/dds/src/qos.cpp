@@ -77,16 +77,29 @@ void deadline(Q& q, Mode mode, Period period) {
   if (mode == Mode::realtime && period.count() > 0) q.deadline().period = to_duration(period);
 }
 
-fdds::DataWriterQos writer_base(Mode mode) {
+// Periodic heartbeats are time-driven load: each one reaches every matched reader, which arms a
+// response timer (an event-thread wake-up) and answers with an ACKNACK, about three wake-ups per
+// writer-reader pair and heartbeat, ~25 pairs here, whatever the rate (docs/performance.md,
+// issue 16: 20 -> 100 ms cut a fifth of the context switches of a 250 Hz run).
+// Lockstep: a KEEP_ALL writer frees a sample only once acked, and readers ack on heartbeats (the
+// Fast DDS default of 3 s filled the 2048-sample history at 2,000 steps/s before the first ack);
+// 100 ms holds at most ~200 samples at that rate, and end-of-run wait_acked() waits < 100 ms.
+// Realtime: KEEP_LAST frees without acks; heartbeats only let a reader ask for a lost sample,
+// which must still be in the writer's history (kRealtimeDepth periods): half of it, so a loss is
+// asked for while the writer still holds it, within [20 ms, 100 ms].
+Period heartbeat_period(Mode mode, Period period) {
+  using std::chrono::milliseconds;
+  if (mode == Mode::lockstep || period.count() <= 0) return milliseconds(100);
+  return std::clamp<Period>(period * kRealtimeDepth / 2, milliseconds(20), milliseconds(100));
+}
+
+fdds::DataWriterQos writer_base(Mode mode, Period period) {
   fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
   loop_common(q, mode);
   // Data-sharing off: explicit SHM/UDP transports only (see docs/topics.md, Fast DDS 2.9 notes).
   q.data_sharing().off();
   q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(1, 0);
-  // Fast DDS default heartbeat period is 3 s: a KEEP_ALL writer frees a sample only once it is
-  // acked, and readers ack on heartbeats, so at 2,000 steps/s the history filled (512 samples)
-  // before the first ack and write() blocked. 20 ms keeps acks flowing far ahead of the limit.
-  q.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 20000000);
+  q.reliable_writer_qos().times.heartbeatPeriod = to_duration(heartbeat_period(mode, period));
   // Fast DDS 2.9 re-arms a nack-suppression timer per remote reader on every write, and a
   // timer re-armed while idle wakes the participant's event thread; with the default 0 s the
   // timer fires at once, so every write cost one such wake-up per reader. 5 ms: one per 5 ms
@@ -228,26 +241,15 @@ fdds::DomainParticipantQos participant(const std::string& name, const Participan
   return q;
 }
 
-fdds::DataWriterQos plant_state_writer(Mode mode, Period period) {
-  auto q = writer_base(mode);
-  deadline(q, mode, period);
-  return q;
-}
-fdds::DataReaderQos plant_state_reader(Mode mode, Period period) {
-  auto q = reader_base(mode);
-  deadline(q, mode, period);
-  return q;
-}
-fdds::DataWriterQos membership_writer(Mode mode, Period period) {
-  auto q = writer_base(mode);
-  deadline(q, mode, period);
-  return q;
-}
-fdds::DataReaderQos membership_reader(Mode mode, Period period) {
-  auto q = reader_base(mode);
-  deadline(q, mode, period);
-  return q;
-}
+// No DDS deadline on plant_state, membership and command: the services detect a missed period
+// themselves (the plant's held command, the blender's degraded command, each counted and an
+// event), and a reader deadline re-arms a timer on every sample (an event-thread wake-up per
+// sample per reader, ~8 per step: docs/performance.md, issue 16). local_control keeps its
+// deadline, which is part of the ownership hand-off.
+fdds::DataWriterQos plant_state_writer(Mode mode, Period period) { return writer_base(mode, period); }
+fdds::DataReaderQos plant_state_reader(Mode mode, Period) { return reader_base(mode); }
+fdds::DataWriterQos membership_writer(Mode mode, Period period) { return writer_base(mode, period); }
+fdds::DataReaderQos membership_reader(Mode mode, Period) { return reader_base(mode); }
 
 Period local_control_lease(Mode mode, Period period) {
   // Realtime: 1.5 periods. A standby must own the region within 3 periods of the owner's death:
@@ -260,7 +262,7 @@ Period local_control_lease(Mode mode, Period period) {
 }
 
 fdds::DataWriterQos local_control_writer(Mode mode, Period period, int strength) {
-  auto q = writer_base(mode);
+  auto q = writer_base(mode, period);
   // Deadline = the liveliness lease (2T), not T: Fast DDS 2.9 takes the instance from an owner
   // that misses its deadline, and with a deadline of T the period's jitter alone handed region
   // after region to a standby while the primary was alive (measured: 34 standby samples in 150
@@ -283,16 +285,8 @@ fdds::DataReaderQos local_control_reader(Mode mode, Period period) {
   q.liveliness().lease_duration = to_duration(local_control_lease(mode, period));
   return q;
 }
-fdds::DataWriterQos command_writer(Mode mode, Period period) {
-  auto q = writer_base(mode);
-  deadline(q, mode, period);
-  return q;
-}
-fdds::DataReaderQos command_reader(Mode mode, Period period) {
-  auto q = reader_base(mode);
-  deadline(q, mode, period);
-  return q;
-}
+fdds::DataWriterQos command_writer(Mode mode, Period period) { return writer_base(mode, period); }
+fdds::DataReaderQos command_reader(Mode mode, Period) { return reader_base(mode); }
 
 // Data-sharing off on every endpoint, not only the loop ones: Fast DDS 2.9 enables it
 // automatically for bounded types, and a late-joining TRANSIENT_LOCAL reader matched over

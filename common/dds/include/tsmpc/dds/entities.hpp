@@ -453,6 +453,13 @@ class Reader {
 
 // A WaitSet that detaches its conditions on destruction (a condition must not outlive the
 // WaitSet it is attached to, nor be destroyed while attached).
+// Clears a triggered matched status (publication or subscription) of the entity behind a status
+// condition, as reading the status does. Fast DDS 2.9 triggers the condition on every match,
+// also when a listener saw it, and clears it only when the status is read: a wait loop whose
+// predicate does not read that status (a count kept by the listener, or a && that stops early)
+// would find the condition triggered at once, and spin a core, until the predicate holds.
+void consume_matched_status(fdds::Condition& c);
+
 class Waiter {
  public:
   Waiter() = default;
