@@ -1,10 +1,6 @@
 #include <tsmpc/dds/service.hpp>
 
-#include <sched.h>
-
-#include <cerrno>
 #include <cstdio>
-#include <cstring>
 #include <cstdlib>
 #include <ctime>
 #include <iostream>
@@ -47,11 +43,6 @@ void add_common_options(CLI::App& app, CommonOptions& o) {
       ->capture_default_str();
   app.add_option("--exit-on-stop", o.exit_on_stop, "Exit when the plant publishes the stop event")
       ->capture_default_str();
-  app.add_option("--rt-priority", o.rt_priority,
-                 "SCHED_FIFO priority (1-99) of every thread of this service, set before DDS starts its "
-                 "threads; 0 = the default scheduler (docs/operations.md, realtime)")
-      ->check(CLI::Range(0, 99))
-      ->capture_default_str();
   // DDS Security: same as TSMPC_SECURITY_DIR (the option sets it; see docs/security.md).
   app.add_option_function<std::string>(
       "--security-dir", [](const std::string& d) { ::setenv("TSMPC_SECURITY_DIR", d.c_str(), 1); },
@@ -82,20 +73,6 @@ void parse_or_exit(CLI::App& app, int argc, char** argv) {
 ServiceContext::ServiceContext(std::string name, const CommonOptions& o, ShutdownSignal& sig)
     : name_(std::move(name)), opts_(o), mode_(parse_mode(o.mode)), sig_(sig) {
   log_ = make_logger(name_, o.log_level);
-  // Before the participant: every thread Fast DDS starts (receive, event, discovery) inherits the
-  // policy, so none of them can be starved by another thread of the loop (a FIFO receive thread
-  // beside CFS event threads starved the timers: docs/performance.md). Not inherited across fork.
-  if (o.rt_priority > 0) {
-    sched_param sp{};
-    sp.sched_priority = o.rt_priority;
-    if (::sched_setscheduler(0, SCHED_FIFO | SCHED_RESET_ON_FORK, &sp) != 0) {
-      std::fprintf(stderr, "tsmpc-%s: error: --rt-priority %d: cannot use SCHED_FIFO: %s (needs root, CAP_SYS_NICE or an "
-                           "rtprio limit; in a container: cap_add SYS_NICE)\n",
-                   name_.c_str(), o.rt_priority, std::strerror(errno));
-      std::exit(2);
-    }
-    log_->info("SCHED_FIFO priority {} for every thread of this service", o.rt_priority);
-  }
   period_ = std::chrono::duration_cast<Period>(std::chrono::duration<double>(o.period_s));
   // Fast DDS's own warnings (transport, discovery) into the service's output: the default is
   // errors only, and a start-up that never matches left no trace of why.

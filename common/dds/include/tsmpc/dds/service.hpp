@@ -32,12 +32,11 @@ struct CommonOptions {
   int participant_id = -1;  // -1 = qos::participant_id(service)
   double startup_timeout_s = 60.0;
   bool exit_on_stop = true;
-  int rt_priority = 0;  // SCHED_FIFO priority of every thread of the process; 0 = the default scheduler
 };
 
 // --config FILE (TOML/INI, keys = long option names), --domain, --mode, --period, --log-level,
-// --participant-lease-ms, --participant-id, --startup-timeout, --exit-on-stop, --rt-priority,
-// --security-dir, --insecure-network.
+// --participant-lease-ms, --participant-id, --startup-timeout, --exit-on-stop, --security-dir,
+// --insecure-network.
 void add_common_options(CLI::App& app, CommonOptions& o);
 
 // Parses argv; on --help prints and exits 0, on bad input prints a clear message and exits 2.
