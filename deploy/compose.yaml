@@ -20,7 +20,11 @@
 # every process is pid 1, so the default id <method>-r<N>-<pid> would not be unique) and an
 # ownership --strength (primary 10). Profile `standby` adds a hot standby per region
 # (mpc-oaN-standby, strength 5): it answers every step, the readers use it only when the primary
-# is dead or stops answering. `tsmpcctl swap` replaces a controller live (strength + 10).
+# is dead or stops answering, which they notice only with failover on:
+#   TSMPC_FAILOVER=1 tsmpc-launch up --profile standby
+# (--failover on the workers, the blender and the recorder: local-control liveliness and
+# deadlines, about half of a step's context switches, so off unless there is a standby).
+# `tsmpcctl swap` replaces a controller live (strength + 10), failover or not.
 name: tsmpc
 
 x-tsmpc-service: &tsmpc
@@ -53,7 +57,7 @@ services:
     <<: *tsmpc
     command: >-
       tsmpc-recorder --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
-      --period ${TSMPC_PERIOD:-0} --db ${TSMPC_DB:-runs/tsmpc-runs.db}
+      --period ${TSMPC_PERIOD:-0} --db ${TSMPC_DB:-runs/tsmpc-runs.db} ${TSMPC_FAILOVER:+--failover}
     # Container: the run database outlives the container (relative to this file: ../runs).
     volumes: ["../runs:/opt/tsmpc/runs"]
     restart: "no"
@@ -72,7 +76,7 @@ services:
       tsmpc-mpc-worker --region 1 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_TUNING_OA1:+--tuning ${TSMPC_TUNING_OA1}}
-      --controller-id oa1-primary --strength 10
+      --controller-id oa1-primary --strength 10 ${TSMPC_FAILOVER:+--failover}
     depends_on: [recorder]
     restart: on-failure:3
 
@@ -82,7 +86,7 @@ services:
       tsmpc-mpc-worker --region 1 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_TUNING_OA1:+--tuning ${TSMPC_TUNING_OA1}}
-      --controller-id oa1-standby --strength 5
+      --controller-id oa1-standby --strength 5 ${TSMPC_FAILOVER:+--failover}
     profiles: [standby]
     depends_on: [recorder]
     restart: on-failure:3
@@ -93,7 +97,7 @@ services:
       tsmpc-mpc-worker --region 2 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_TUNING_OA2:+--tuning ${TSMPC_TUNING_OA2}}
-      --controller-id oa2-primary --strength 10
+      --controller-id oa2-primary --strength 10 ${TSMPC_FAILOVER:+--failover}
     depends_on: [recorder]
     restart: on-failure:3
 
@@ -103,7 +107,7 @@ services:
       tsmpc-mpc-worker --region 2 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_TUNING_OA2:+--tuning ${TSMPC_TUNING_OA2}}
-      --controller-id oa2-standby --strength 5
+      --controller-id oa2-standby --strength 5 ${TSMPC_FAILOVER:+--failover}
     profiles: [standby]
     depends_on: [recorder]
     restart: on-failure:3
@@ -114,7 +118,7 @@ services:
       tsmpc-mpc-worker --region 3 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_TUNING_OA3:+--tuning ${TSMPC_TUNING_OA3}}
-      --controller-id oa3-primary --strength 10
+      --controller-id oa3-primary --strength 10 ${TSMPC_FAILOVER:+--failover}
     depends_on: [recorder]
     restart: on-failure:3
 
@@ -124,7 +128,7 @@ services:
       tsmpc-mpc-worker --region 3 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_TUNING_OA3:+--tuning ${TSMPC_TUNING_OA3}}
-      --controller-id oa3-standby --strength 5
+      --controller-id oa3-standby --strength 5 ${TSMPC_FAILOVER:+--failover}
     profiles: [standby]
     depends_on: [recorder]
     restart: on-failure:3
@@ -135,7 +139,7 @@ services:
       tsmpc-mpc-worker --region 4 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_TUNING_OA4:+--tuning ${TSMPC_TUNING_OA4}}
-      --controller-id oa4-primary --strength 10
+      --controller-id oa4-primary --strength 10 ${TSMPC_FAILOVER:+--failover}
     depends_on: [recorder]
     restart: on-failure:3
 
@@ -145,7 +149,7 @@ services:
       tsmpc-mpc-worker --region 4 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_TUNING_OA4:+--tuning ${TSMPC_TUNING_OA4}}
-      --controller-id oa4-standby --strength 5
+      --controller-id oa4-standby --strength 5 ${TSMPC_FAILOVER:+--failover}
     profiles: [standby]
     depends_on: [recorder]
     restart: on-failure:3
@@ -155,6 +159,7 @@ services:
     command: >-
       tsmpc-blender --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+      ${TSMPC_FAILOVER:+--failover}
     depends_on: [recorder, estimator, mpc-oa1, mpc-oa2, mpc-oa3, mpc-oa4]
     restart: on-failure:3
 

@@ -54,7 +54,7 @@ int main(int argc, char** argv) {
     auto part = ctx.participant();
     tdds::Reader<msg::PlantState> states(part, tdds::qos::plant_state_reader(ctx.mode(), ctx.period()));
     tdds::Reader<msg::Membership> mems(part, tdds::qos::membership_reader(ctx.mode(), ctx.period()));
-    tdds::Reader<msg::LocalControl> locals(part, tdds::qos::local_control_reader(ctx.mode(), ctx.period()));
+    tdds::Reader<msg::LocalControl> locals(part, tdds::qos::local_control_reader(ctx.mode(), ctx.period(), ctx.failover()));
     tdds::Writer<msg::Command> out(part, tdds::qos::command_writer(ctx.mode(), ctx.period()));
     EventWatcher events(part);
     tdds::Reader<msg::AdminRequest> admin_in(part, tdds::qos::run_event_reader());

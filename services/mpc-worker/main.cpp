@@ -66,7 +66,7 @@ int main(int argc, char** argv) {
     if (ctx.period().count() == 0) ctx.set_period(seconds(cfg.scenario.Ts));
     auto part = ctx.participant();
     tdds::Reader<msg::PlantState> states(part, tdds::qos::plant_state_reader(ctx.mode(), ctx.period()));
-    tdds::Writer<msg::LocalControl> out(part, tdds::qos::local_control_writer(ctx.mode(), ctx.period(), strength));
+    tdds::Writer<msg::LocalControl> out(part, tdds::qos::local_control_writer(ctx.mode(), ctx.period(), strength, ctx.failover()));
     tdds::Writer<msg::ControllerConfig> config(part, tdds::qos::controller_config_writer());
     tdds::Reader<msg::RunEvent> events(part, tdds::qos::run_event_reader());
     // Admin topics: reliable and durable like the run events (a request written before a
@@ -135,7 +135,7 @@ int main(int argc, char** argv) {
     // and the live controllers write nothing meanwhile, so their liveliness, asserted only by
     // writes, would run out with the dead one's. An idle worker asserts it every lease/4, under
     // `lock`: a handler hung mid-step stops it, so a hung controller still loses its region.
-    // Realtime needs none: states come every period.
+    // Realtime needs none: states come every period; nor does a deployment without failover.
     const auto keepalive = std::chrono::duration_cast<Clock::duration>(tdds::qos::local_control_lease(ctx.mode(), ctx.period()) / 4);
     while (!sig.requested()) {
       std::optional<Clock::time_point> until;
@@ -149,7 +149,7 @@ int main(int argc, char** argv) {
       wake.set_trigger_value(false);
       hot.rethrow_if_failed();
       std::lock_guard g(lock);
-      if (!realtime) out.assert_liveliness();
+      if (!realtime && o.failover) out.assert_liveliness();
       msg::AdminReply rp;
       while (replies_in.take(rp)) ho.reply(rp);
       ho.tick(Clock::now());

@@ -66,7 +66,7 @@ int main(int argc, char** argv) {
     const tdds::Period none{0};
     tdds::Reader<msg::PlantState> states(part, rq(tdds::qos::plant_state_reader(mode, none)));
     tdds::Reader<msg::Membership> mems(part, rq(tdds::qos::membership_reader(mode, none)));
-    tdds::Reader<msg::LocalControl> locals(part, rq(tdds::qos::local_control_reader(mode, none)));
+    tdds::Reader<msg::LocalControl> locals(part, rq(tdds::qos::local_control_reader(mode, none, ctx.failover())));
     tdds::Reader<msg::Command> cmds(part, rq(tdds::qos::command_reader(mode, none)));
     tdds::Reader<msg::ControllerConfig> configs(part, tdds::qos::controller_config_reader());
     tdds::Reader<msg::RunEvent> events(part, rq(tdds::qos::run_event_reader()));

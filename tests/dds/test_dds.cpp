@@ -42,7 +42,7 @@ const auto* const kShmCleanup = ::testing::AddGlobalTestEnvironment(new ShmClean
 }  // namespace
 
 TEST(Qos, LocalControlIsExclusiveWithManualLivelinessOfAFewPeriods) {
-  auto q = tdds::qos::local_control_writer(tdds::Mode::realtime, 10ms, 42);
+  auto q = tdds::qos::local_control_writer(tdds::Mode::realtime, 10ms, 42, tdds::qos::Failover::on);
   EXPECT_EQ(q.ownership().kind, fdds::EXCLUSIVE_OWNERSHIP_QOS);
   EXPECT_EQ(q.ownership_strength().value, 42u);
   EXPECT_EQ(q.liveliness().kind, fdds::MANUAL_BY_TOPIC_LIVELINESS_QOS);
@@ -51,6 +51,27 @@ TEST(Qos, LocalControlIsExclusiveWithManualLivelinessOfAFewPeriods) {
   // to the standby whenever one write was a little late).
   EXPECT_EQ(q.liveliness().lease_duration, tdds::qos::to_duration(15ms));
   EXPECT_EQ(q.deadline().period, tdds::qos::to_duration(15ms));
+  const auto r = tdds::qos::local_control_reader(tdds::Mode::realtime, 10ms, tdds::qos::Failover::on);
+  EXPECT_EQ(r.liveliness().lease_duration, tdds::qos::to_duration(15ms));
+  EXPECT_EQ(r.deadline().period, tdds::qos::to_duration(15ms));
+}
+
+// Without failover (the default deployment: no standby) ownership is still exclusive (live swap
+// by strength) but no timer runs per sample: no liveliness lease, no deadline.
+TEST(Qos, LocalControlWithoutFailoverHasNoPerSampleTimers) {
+  for (auto mode : {tdds::Mode::lockstep, tdds::Mode::realtime}) {
+    const auto w = tdds::qos::local_control_writer(mode, 10ms, 7);
+    const auto r = tdds::qos::local_control_reader(mode, 10ms);
+    EXPECT_EQ(w.ownership().kind, fdds::EXCLUSIVE_OWNERSHIP_QOS);
+    EXPECT_EQ(w.ownership_strength().value, 7u);
+    EXPECT_EQ(r.ownership().kind, fdds::EXCLUSIVE_OWNERSHIP_QOS);
+    for (const auto& l : {w.liveliness(), r.liveliness()}) {
+      EXPECT_EQ(l.kind, fdds::AUTOMATIC_LIVELINESS_QOS);
+      EXPECT_EQ(l.lease_duration, eprosima::fastrtps::c_TimeInfinite);
+    }
+    EXPECT_EQ(w.deadline().period, eprosima::fastrtps::c_TimeInfinite);
+    EXPECT_EQ(r.deadline().period, eprosima::fastrtps::c_TimeInfinite);
+  }
 }
 
 // Timers are load (issue 16): no DDS deadline where the services detect a missed period
@@ -351,8 +372,10 @@ TEST(Entities, AssertedLivelinessKeepsAnIdleLocalControlWriterAlive) {
   const auto period = 100ms;  // realtime QoS: lease 1.5 periods = 150 ms
   auto wp = tdds::Participant::create(87, "test-dds-liveliness-writer");
   auto rp = tdds::Participant::create(87, "test-dds-liveliness-reader");
-  tdds::Writer<tsmpc::msg::LocalControl> w(wp, tdds::qos::local_control_writer(tdds::Mode::realtime, period, 10));
-  tdds::Reader<tsmpc::msg::LocalControl> r(rp, tdds::qos::local_control_reader(tdds::Mode::realtime, period));
+  tdds::Writer<tsmpc::msg::LocalControl> w(
+      wp, tdds::qos::local_control_writer(tdds::Mode::realtime, period, 10, tdds::qos::Failover::on));
+  tdds::Reader<tsmpc::msg::LocalControl> r(
+      rp, tdds::qos::local_control_reader(tdds::Mode::realtime, period, tdds::qos::Failover::on));
   auto liveliness = [&] {
     fdds::LivelinessChangedStatus st;
     r.get()->get_liveliness_changed_status(st);

@@ -131,8 +131,9 @@ class Swap : public tsmpc::test::SystemTest {
   // The eight processes with fixed controller ids (oaN-primary), plus extra workers ({name, args...}).
   void start_system(int domain, const std::string& mode, double period, int steps,
                     const std::vector<std::vector<std::string>>& extra_workers = {},
-                    const std::string& system = kSystem) {
-    const auto c = tsmpc::test::run_args(domain, mode, period);
+                    const std::string& system = kSystem, bool failover = false) {
+    auto c = tsmpc::test::run_args(domain, mode, period);
+    if (failover) c.push_back("--failover");  // hot standby: every service (qos::Failover)
     for (auto s : tsmpc::test::deployment(system, db_, {"--steps", std::to_string(steps)})) {
       if (s.name == "blender")
         for (const auto& w : extra_workers) start_service({w.front(), "tsmpc-mpc-worker", {w.begin() + 1, w.end()}}, c);
@@ -382,11 +383,12 @@ TEST_F(Swap, RealtimeFailoverToStandbyWithinThreePeriods) {
   start_system(domain, "realtime", 0.01, steps,
                {{"mpc-oa2-standby", "--system", system, "--region", "2", "--controller-id", "oa2-standby",
                  "--strength", "5"}},
-               system);
+               system, /*failover=*/true);
   auto part = tdds::Participant::create(domain, "observer");
   ASSERT_TRUE(wait_run_started(part, 60s)) << "the run did not start";
   tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, period));
-  tdds::Reader<msg::LocalControl> lr(part, tdds::qos::local_control_reader(tdds::Mode::realtime, period));
+  tdds::Reader<msg::LocalControl> lr(
+      part, tdds::qos::local_control_reader(tdds::Mode::realtime, period, tdds::qos::Failover::on));
   tdds::Waiter w;
   w.attach(cr.condition());
   w.attach(lr.condition());
@@ -465,7 +467,8 @@ TEST_F(Swap, LockstepFailoverToStandbySkipsNoStep) {
   const int domain = 93, steps = 3000, kill_at = 500;
   start_system(domain, "lockstep", 0.0, steps,
                {{"mpc-oa2-standby", "--system", kSystem, "--region", "2", "--controller-id", "oa2-standby",
-                 "--strength", "5"}});
+                 "--strength", "5"}},
+               kSystem, /*failover=*/true);
   {
     auto part = tdds::Participant::create(domain, "observer");
     ASSERT_TRUE(wait_run_started(part, 90s)) << "the run did not start";

@@ -261,15 +261,16 @@ Period local_control_lease(Mode mode, Period period) {
   return std::chrono::seconds(2);  // lockstep: generous; a step may wait on the slowest process
 }
 
-fdds::DataWriterQos local_control_writer(Mode mode, Period period, int strength) {
+fdds::DataWriterQos local_control_writer(Mode mode, Period period, int strength, Failover failover) {
   auto q = writer_base(mode, period);
+  q.ownership().kind = fdds::EXCLUSIVE_OWNERSHIP_QOS;
+  q.ownership_strength().value = static_cast<uint32_t>(strength);
+  if (failover == Failover::off) return q;  // AUTOMATIC liveliness, infinite lease, no deadline
   // Deadline = the liveliness lease (2T), not T: Fast DDS 2.9 takes the instance from an owner
   // that misses its deadline, and with a deadline of T the period's jitter alone handed region
   // after region to a standby while the primary was alive (measured: 34 standby samples in 150
   // steps at 10 ms). A dead owner loses the instance after 2T either way.
   deadline(q, mode, period.count() > 0 ? local_control_lease(mode, period) : period);
-  q.ownership().kind = fdds::EXCLUSIVE_OWNERSHIP_QOS;
-  q.ownership_strength().value = static_cast<uint32_t>(strength);
   // MANUAL_BY_TOPIC: asserted by every write, so liveliness reflects the controller itself
   // (AUTOMATIC would be asserted by the middleware even with a hung worker thread).
   q.liveliness().kind = fdds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
@@ -277,10 +278,11 @@ fdds::DataWriterQos local_control_writer(Mode mode, Period period, int strength)
   q.liveliness().announcement_period = to_duration(local_control_lease(mode, period) / 2);
   return q;
 }
-fdds::DataReaderQos local_control_reader(Mode mode, Period period) {
+fdds::DataReaderQos local_control_reader(Mode mode, Period period, Failover failover) {
   auto q = reader_base(mode);
-  deadline(q, mode, period.count() > 0 ? local_control_lease(mode, period) : period);  // see the writer
   q.ownership().kind = fdds::EXCLUSIVE_OWNERSHIP_QOS;
+  if (failover == Failover::off) return q;
+  deadline(q, mode, period.count() > 0 ? local_control_lease(mode, period) : period);  // see the writer
   q.liveliness().kind = fdds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
   q.liveliness().lease_duration = to_duration(local_control_lease(mode, period));
   return q;

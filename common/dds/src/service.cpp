@@ -43,6 +43,9 @@ void add_common_options(CLI::App& app, CommonOptions& o) {
       ->capture_default_str();
   app.add_option("--exit-on-stop", o.exit_on_stop, "Exit when the plant publishes the stop event")
       ->capture_default_str();
+  app.add_flag("--failover", o.failover,
+               "Hot standby deployment: a dead or hung controller's region passes to its standby "
+               "(local-control liveliness and deadline; the same on every service; docs/operations.md)");
   // DDS Security: same as TSMPC_SECURITY_DIR (the option sets it; see docs/security.md).
   app.add_option_function<std::string>(
       "--security-dir", [](const std::string& d) { ::setenv("TSMPC_SECURITY_DIR", d.c_str(), 1); },

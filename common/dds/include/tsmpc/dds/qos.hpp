@@ -70,8 +70,18 @@ fdds::DataWriterQos plant_state_writer(Mode mode, Period period);
 fdds::DataReaderQos plant_state_reader(Mode mode, Period period);
 fdds::DataWriterQos membership_writer(Mode mode, Period period);
 fdds::DataReaderQos membership_reader(Mode mode, Period period);
-fdds::DataWriterQos local_control_writer(Mode mode, Period period, int strength);
-fdds::DataReaderQos local_control_reader(Mode mode, Period period);
+// Failover to a hot standby, a property of the whole deployment (--failover on every service,
+// compose: TSMPC_FAILOVER=1): on, a local-control writer's MANUAL_BY_TOPIC liveliness
+// (local_control_lease) and, in realtime, its deadline release a dead or hung owner's region to
+// the next strongest writer; off (the default), ownership is EXCLUSIVE all the same (a stronger
+// writer takes a region from its next sample: live swap) but a dead owner keeps its region until
+// its participant lease ends. The machinery costs an event-thread wake-up per write and per
+// sample received, about half of all context switches of a step (docs/performance.md), so it is
+// paid only by deployments that have a standby to fail over to. A reader with failover on does
+// not match a writer without it (the liveliness it requests is not offered).
+enum class Failover { off, on };
+fdds::DataWriterQos local_control_writer(Mode mode, Period period, int strength, Failover failover = Failover::off);
+fdds::DataReaderQos local_control_reader(Mode mode, Period period, Failover failover = Failover::off);
 fdds::DataWriterQos command_writer(Mode mode, Period period);
 fdds::DataReaderQos command_reader(Mode mode, Period period);
 
@@ -86,7 +96,7 @@ fdds::DataReaderQos run_info_reader();
 // The recorder reads everything and must lose nothing: KEEP_ALL on every reader.
 fdds::DataReaderQos recorder_reader(fdds::DataReaderQos base);
 
-// MANUAL_BY_TOPIC liveliness lease of the local-control writers.
+// MANUAL_BY_TOPIC liveliness lease of the local-control writers (with failover on).
 Period local_control_lease(Mode mode, Period period);
 
 eprosima::fastrtps::Duration_t to_duration(Period p);

@@ -32,11 +32,12 @@ struct CommonOptions {
   int participant_id = -1;  // -1 = qos::participant_id(service)
   double startup_timeout_s = 60.0;
   bool exit_on_stop = true;
+  bool failover = false;  // qos::Failover of the local-control endpoints (hot standby deployments)
 };
 
 // --config FILE (TOML/INI, keys = long option names), --domain, --mode, --period, --log-level,
-// --participant-lease-ms, --participant-id, --startup-timeout, --exit-on-stop, --security-dir,
-// --insecure-network.
+// --participant-lease-ms, --participant-id, --startup-timeout, --exit-on-stop, --failover,
+// --security-dir, --insecure-network.
 void add_common_options(CLI::App& app, CommonOptions& o);
 
 // Parses argv; on --help prints and exits 0, on bad input prints a clear message and exits 2.
@@ -58,6 +59,7 @@ class ServiceContext {
   Period period() const { return period_; }
   void set_period(Period p) { period_ = p; }
   const CommonOptions& options() const { return opts_; }
+  qos::Failover failover() const { return opts_.failover ? qos::Failover::on : qos::Failover::off; }
   ParticipantPtr participant() const { return participant_; }
   spdlog::logger& log() { return *log_; }
   ShutdownSignal& shutdown() { return sig_; }
