@@ -19,3 +19,11 @@ target_compile_definitions(dds_bench PRIVATE TSMPC_SOURCE_DIR="${PROJECT_SOURCE_
 set_target_properties(dds_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${TSMPC_RUNTIME_DIR})
 add_dependencies(dds_bench tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder)
 # ---- end dds_bench ---------------------------------------------------------------------------
+
+# ---- pingpong (owner: dds) -------------------------------------------------------------------
+# The middleware floor: two processes ping-ponging a PlantState with the loop's QoS and dispatch;
+# CPU and context switches per delivery, against which dds_bench's cost per delivery is read.
+add_executable(pingpong pingpong.cpp)
+target_link_libraries(pingpong PRIVATE tsmpc_proc tsmpc_dds tsmpc_warnings)
+set_target_properties(pingpong PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${TSMPC_RUNTIME_DIR})
+# ---- end pingpong ----------------------------------------------------------------------------

@@ -1,0 +1,40 @@
+# The default scenario ("paper step") sampled at 2 ms (500 Hz) for the
+# realtime mode at --period 0.002 (the plant refuses a realtime period that differs from Ts).
+# Same vehicle, reference, constraints and solver as paper-step-1ms.yaml, for the reasons it
+# gives (rate limits du per sample, a short control horizon), except:
+#  - Ts = 0.002 s, 5000 samples (10 s of real time; scripts/soak.sh and bench/capacity.sh set
+#    their own length);
+#  - Np = 150: the same 0.3 s prediction horizon as the 1 ms file's Np = 300.
+vehicle: {Ixx: 0.03504, Iyy: 0.02011, Izz: 0.05504, k: 5.0e-6, l: 0.2, lambda_tr: 0.1}
+premises:
+  theta1: [-1.0, 1.0]   # phi_dot, rad/s
+  theta2: [-1.0, 1.0]   # psi_dot, rad/s
+scenario:
+  name: paper-step-2ms
+  Ts: 0.002
+  steps: 5000
+  x0: [0, 0, 0, 0, 0, 0]
+  u_prev0: [0, 0, 0]
+  references:
+    - {t: 0.0, y_des: [0.6, 0.5, 1.0]}
+constraints:
+  u_min: [-0.1, -0.1, -0.05]
+  u_max: [0.1, 0.1, 0.05]
+  du_min: [-0.02, -0.02, -0.01]
+  du_max: [0.02, 0.02, 0.01]
+  # soft state boxes; .inf = unbounded. |phi|,|theta| <= pi/2; |phi_dot|,|psi_dot| <= 1 (premise region)
+  x_min: [-1.5707963267948966, -1.0, -1.5707963267948966, -.inf, -.inf, -1.0]
+  x_max: [1.5707963267948966, 1.0, 1.5707963267948966, .inf, .inf, 1.0]
+mpc:
+  output_weight: 1.0          # R1 = I
+  soft_constraints: {linear: 1000.0, quadratic: 100.0}
+  qp: {max_iterations: 500, tolerance: 1.0e-10, warm_start: true}
+integrator: {rtol: 1.0e-10, atol: 1.0e-12, max_steps: 6000000}
+# lambda = 1.0 for every move until a tuner sets it (tsmpc-tune writes a file for `tuning: {file: ...}`)
+tuning:
+  method: manual
+  regions:
+    - {region: 1, nc: 3, np: 150, lambda: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]}
+    - {region: 2, nc: 3, np: 150, lambda: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]}
+    - {region: 3, nc: 3, np: 150, lambda: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]}
+    - {region: 4, nc: 3, np: 150, lambda: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]}
