@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "process.hpp"
+#include "proc/process.hpp"
 #include "recording/run_db.hpp"
 
 namespace tsmpc::test {
@@ -154,8 +155,21 @@ class SystemTest : public ::testing::Test {
   }
   void expect_exit(const std::string& name, int code, std::chrono::milliseconds timeout) {
     auto rc = proc(name).wait(timeout);
+    if (!rc) print_stacks(name);
     ASSERT_TRUE(rc.has_value()) << name << " did not exit";
     EXPECT_EQ(*rc, code) << name << " exit code";
+  }
+  // A process that does not exit is evidence to keep: every thread's stack (gdb, when the
+  // machine has it), printed before the fixture kills it.
+  void print_stacks(const std::string& name) {
+    const auto gdb = tsmpc::proc::find_in_path("gdb", ::getenv("PATH") ? ::getenv("PATH") : "");
+    if (gdb.empty()) return;
+    tsmpc::proc::Options o;
+    o.argv = {gdb.string(), "-batch", "-p", std::to_string(proc(name).pid()), "-ex", "thread apply all bt"};
+    o.out = tsmpc::proc::Stream::pipe();
+    o.err = tsmpc::proc::Stream::to_stdout();
+    const auto r = tsmpc::proc::run(o, std::chrono::seconds(60));
+    std::cout << "---- " << name << " did not exit; its threads:\n" << r.out << "---- end of " << name << "\n";
   }
   void expect_clean_exit(const std::string& name, std::chrono::milliseconds timeout = std::chrono::seconds(90)) {
     expect_exit(name, 0, timeout);
