@@ -4,6 +4,8 @@
 #   install-deps.sh            what building, testing and running need
 #   install-deps.sh --runtime  only the shared libraries the installed programs load (the
 #                              runtime stage of deploy/Dockerfile)
+#   install-deps.sh --containers  what building and running the image with podman needs here
+#                              (scripts/container-image.sh, the `container` tests; docs/launch.md)
 set -euo pipefail
 
 RUNTIME_PACKAGES=(
@@ -14,6 +16,9 @@ RUNTIME_PACKAGES=(
   libspdlog1.10 libfmt9
   libdsdp-5.8gf liblapack3 libblas3 libgfortran5
 )
+
+# crun refuses this machine's cgroup v1, hence runc; no registry, hence debootstrap for debian:12.
+CONTAINER_PACKAGES=(podman runc debootstrap)
 
 PACKAGES=(
   build-essential cmake ninja-build pkg-config
@@ -34,8 +39,10 @@ PACKAGES=(
 
 if [ "${1:-}" = "--runtime" ]; then
   PACKAGES=("${RUNTIME_PACKAGES[@]}")
+elif [ "${1:-}" = "--containers" ]; then
+  PACKAGES=("${CONTAINER_PACKAGES[@]}")
 elif [ $# -gt 0 ]; then
-  echo "install-deps: unknown option '$1' (only --runtime)" >&2
+  echo "install-deps: unknown option '$1' (--runtime or --containers)" >&2
   exit 2
 fi
 
