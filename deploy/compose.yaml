@@ -1,13 +1,17 @@
 # tsmpc deployment: one service per process of the distributed TSMPC.
 #
-# Runs with Docker (`docker compose -f deploy/compose.yaml up`, image from deploy/Dockerfile) and,
-# on machines without Docker, natively with our launcher from the repository root:
-#   build/bin/tsmpc-launch up [-f deploy/compose.yaml] [--profile standby]
+# Three ways to run it (docs/launch.md), from the repository root:
+#   build/bin/tsmpc-launch up [-f deploy/compose.yaml] [--profile standby]      natively
+#   build/bin/tsmpc-launch up --engine podman [--image tsmpc:<hash>] [...]     one podman container per service
+#   docker compose -f deploy/compose.yaml up [--profile standby]               (or tsmpc-launch --engine docker)
+# The image: scripts/container-image.sh [--from-build build] (deploy/Dockerfile).
 #
 # Environment (interpolated by both docker compose and tsmpc-launch):
 #   TSMPC_DOMAIN   DDS domain id (default 0)           TSMPC_MODE    lockstep | realtime
 #   TSMPC_SYSTEM   system configuration (YAML)         TSMPC_PERIOD  realtime period, s (0 = Ts)
 #   TSMPC_DB       run database (SQLite)               TSMPC_PROFILES Fast DDS XML (transport; empty = this host only)
+#   TSMPC_RUNS     containers: the host directory mounted as runs/ in the recorder's container
+#                  (default ../runs, relative to this file); with it, TSMPC_DB=runs/NAME.db
 #   TSMPC_TUNING_OA1..4  per-region tuning files (default: the system file's own tuning)
 #   TSMPC_SECURITY_DIR   secure mode: DDS Security material from deploy/security/init.sh DIR
 #                        (empty = plain; each service uses the identity of its name; with Docker
@@ -54,8 +58,8 @@ services:
     command: >-
       tsmpc-recorder --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --db ${TSMPC_DB:-runs/tsmpc-runs.db}
-    # Container: the run database outlives the container (relative to this file: ../runs).
-    volumes: ["../runs:/opt/tsmpc/runs"]
+    # Container: the run database outlives the container (default relative to this file: ../runs).
+    volumes: ["${TSMPC_RUNS:-../runs}:/opt/tsmpc/runs"]
     restart: "no"
 
   estimator:

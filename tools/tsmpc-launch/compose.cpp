@@ -43,6 +43,7 @@ const std::set<std::string, std::less<>> kImplementedKeys = {
     "profiles", "working_dir", "stop_signal", "stop_grace_period"};
 const std::set<std::string, std::less<>> kContainerKeys = {
     "image", "build", "network_mode", "ipc", "container_name", "volumes", "init"};
+const std::set<std::string, std::less<>> kEngineKeys = {"image", "network_mode", "ipc", "volumes"};
 
 using KeyUses = std::vector<std::pair<std::string, std::vector<std::string>>>;
 
@@ -229,7 +230,8 @@ Service parse_service(const std::string& name, const Node& raw, std::size_t inde
     } else if (key == "profiles") {
       s.profiles = ctx.list(v, key);
     } else if (key == "working_dir") {
-      std::filesystem::path wd = ctx.str(v, key);
+      s.container_working_dir = ctx.str(v, key);
+      const std::filesystem::path wd = s.container_working_dir;
       s.working_dir = wd.is_absolute() ? wd : top.project.dir / wd;
     } else if (key == "stop_signal") {
       try {
@@ -245,6 +247,16 @@ Service parse_service(const std::string& name, const Node& raw, std::size_t inde
         fail(ctx.where + ": " + e.what());
       }
     } else if (kContainerKeys.count(key) != 0) {
+      if (key == "image") s.image = ctx.str(v, key);
+      if (key == "network_mode") s.network_mode = ctx.str(v, key);
+      if (key == "ipc") s.ipc = ctx.str(v, key);
+      if (key == "volumes") {  // natively ignored: only a container run refuses what it cannot read
+        for (const auto& e : v) {
+          if (e.IsScalar()) s.volumes.push_back(ctx.str(e, key));
+          else s.volume_error = "'volumes': only the short syntax HOST:CONTAINER[:MODE] is implemented";
+        }
+        if (!v.IsSequence()) s.volume_error = "'volumes' must be a list";
+      }
       auto it = std::find_if(top.container_keys->begin(), top.container_keys->end(),
                              [&](const auto& u) { return u.first == key; });
       if (it == top.container_keys->end()) {
@@ -367,10 +379,14 @@ Project load(const Node& root, const std::filesystem::path& file, const std::fil
     all.push_back(parse_service(name, kv.second, index++, top, optional_deps[name]));
   }
   for (const auto& [key, users] : container_keys) {  // one info line per key
+    // The container runner (engine.hpp) uses these; it builds no images and names containers itself.
+    if (options.containers && kEngineKeys.count(key) != 0) continue;
     std::string list;
     for (const auto& u : users) list += (list.empty() ? "" : ", ") + u;
-    project.infos.push_back("key '" + key + "' applies to containers only; ignored natively (" +
-                            (users.size() == 1 ? "service " : "services ") + list + ")");
+    project.infos.push_back("key '" + key + "' " +
+                            (options.containers ? "is not used by the container runner"
+                                                : "applies to containers only; ignored natively") +
+                            " (" + (users.size() == 1 ? "service " : "services ") + list + ")");
   }
   std::set<std::string, std::less<>> names;
   for (const auto& s : all) names.insert(s.name);
@@ -722,6 +738,10 @@ std::string to_yaml(const Project& project) {
     if (!s.profiles.empty()) e << YAML::Key << "profiles" << YAML::Value << YAML::Flow << s.profiles;
     if (!s.working_dir.empty())
       e << YAML::Key << "working_dir" << YAML::Value << s.working_dir.string();
+    if (!s.image.empty()) e << YAML::Key << "image" << YAML::Value << s.image;
+    if (!s.network_mode.empty()) e << YAML::Key << "network_mode" << YAML::Value << s.network_mode;
+    if (!s.ipc.empty()) e << YAML::Key << "ipc" << YAML::Value << s.ipc;
+    if (!s.volumes.empty()) e << YAML::Key << "volumes" << YAML::Value << YAML::Flow << s.volumes;
     e << YAML::Key << "stop_signal" << YAML::Value << s.stop_signal_name;
     e << YAML::Key << "stop_grace_period" << YAML::Value
       << (std::to_string(s.stop_grace_period.count()) + "ms");

@@ -1,8 +1,10 @@
-// Docker Compose file model and parser for tsmpc-launch (native runner, no Docker).
+// Docker Compose file model and parser for tsmpc-launch (native runner, or a container engine's
+// CLI: engine.hpp).
 //
 // Only the subset of the Compose specification that makes sense for native processes is
-// implemented; container-only keys are accepted and ignored (reported as info), every other key
-// is reported as a warning. See docs/launch.md.
+// implemented, plus the container keys the engine runner honours (image, network_mode, ipc,
+// volumes); natively those are accepted and ignored (reported as info), every other key is
+// reported as a warning. See docs/launch.md.
 #pragma once
 
 #include <chrono>
@@ -43,6 +45,13 @@ struct Service {
   int stop_signal = 15;                      // SIGTERM
   std::string stop_signal_name = "SIGTERM";
   std::chrono::milliseconds stop_grace_period{10000};
+  // Container keys: used by `up --engine podman|docker` (engine.hpp), ignored natively.
+  std::string image;
+  std::string network_mode;                  // empty when not given
+  std::string ipc;                           // empty when not given
+  std::vector<std::string> volumes;          // short syntax as written (interpolated)
+  std::string volume_error;                  // volumes the container runner cannot read (why)
+  std::string container_working_dir;         // working_dir as written: a path in the container
 
   [[nodiscard]] std::vector<std::string> argv() const;
   [[nodiscard]] std::string restart_string() const;
@@ -67,6 +76,7 @@ struct LoadOptions {
   std::vector<std::string> profiles;         // selected profiles ("*" selects all)
   Env env;                                   // interpolation source (the launcher's environment)
   bool read_dotenv = true;                   // also read `.env` next to the compose file
+  bool containers = false;                   // for a container engine: no "ignored natively" infos
 };
 
 // The process environment as a map.

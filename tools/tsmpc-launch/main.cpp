@@ -1,9 +1,12 @@
-// tsmpc-launch: runs a Docker Compose file natively (no Docker). See docs/launch.md.
+// tsmpc-launch: runs a Docker Compose file natively (no Docker), or each service in a container
+// of its own through podman's or docker's CLI. See docs/launch.md.
 //   tsmpc-launch up     [-f FILE] [--profile P ...] [--bin-dir DIR] [--project-name NAME]
 //                       [--timeout S] [--exit-with SERVICE] [--[no-]clean-shm]
+//                       [--engine native|podman|docker] [--image IMAGE]
 //   tsmpc-launch ps     [-f FILE] [--project-name NAME]
 //   tsmpc-launch config [-f FILE] [--profile P ...] [--services]
 #include "compose.hpp"
+#include "engine.hpp"
 #include "supervisor.hpp"
 #include "proc/process.hpp"
 
@@ -16,20 +19,66 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <iostream>
 
 namespace tl = tsmpc::launch;
 
 namespace {
 
-tl::Project load(const std::string& file, const std::vector<std::string>& profiles) {
+tl::Project load(const std::string& file, const std::vector<std::string>& profiles, bool containers) {
   tl::LoadOptions opt;
   opt.profiles = profiles;
+  opt.containers = containers;
   opt.env = tl::current_environment();
   tl::Project p = tl::load_compose_file(file, opt);
   for (const auto& w : p.warnings) spdlog::warn("{}", w);
   for (const auto& i : p.infos) spdlog::info("{}", i);
   return p;
+}
+
+// --engine podman|docker: checks every service can run as a container before anything starts
+// (ComposeError -> exit 2), creates missing bind-mount sources as Docker Compose does, and points
+// podman at the compose directory's containers.conf when none is set. False: refused (logged).
+bool prepare_engine(tl::Engine engine, const std::string& image, const tl::Project& project,
+                    tl::UpOptions& opt) {
+  const std::string program = tl::engine_program(engine);
+  // The services' PATH (--bin-dir first), where the supervisor will look for the CLI.
+  const char* env_path = std::getenv("PATH");
+  const std::string path = opt.bin_dir.string() + ":" + (env_path ? env_path : "/usr/bin:/bin");
+  if (tsmpc::proc::find_in_path(program, path).empty()) {
+    spdlog::error("--engine {}: '{}' not found in {}", program, program, path);
+    return false;
+  }
+  opt.engine = engine;
+  opt.image = image;
+  // What the launcher itself set for the services (natively they inherit its environment).
+  opt.container_env = {{"TSMPC_DEPLOYMENT", std::getenv("TSMPC_DEPLOYMENT")}};
+  for (const auto& s : project.services) {
+    tl::ContainerRun probe;
+    probe.engine = engine;
+    probe.name = "probe";
+    probe.image = image;
+    (void)tl::container_argv(s, project, probe);  // throws what cannot be honoured
+    for (const auto& b : tl::binds(s, project)) {
+      if (std::filesystem::exists(b.source)) continue;
+      std::filesystem::create_directories(b.source);
+      spdlog::info("{}: created the volume's host directory {}", s.name, b.source);
+    }
+  }
+  if (engine == tl::Engine::Podman) {
+    const char* conf = std::getenv("CONTAINERS_CONF");
+    const auto ours = project.dir / "podman" / "containers.conf";
+    if ((conf == nullptr || *conf == '\0') && std::filesystem::exists(ours)) {
+      ::setenv("CONTAINERS_CONF", ours.c_str(), 1);
+      spdlog::info("CONTAINERS_CONF unset: using {}", ours.string());
+    } else if (conf != nullptr && *conf != '\0') {
+      spdlog::info("CONTAINERS_CONF={}", conf);
+    }
+  }
+  spdlog::info("engine {}: each service in a container of its own (image {})", program,
+               image.empty() ? std::string("from the file") : image);
+  return true;
 }
 
 }  // namespace
@@ -50,6 +99,8 @@ int main(int argc, char** argv) {
   bool clean_shm = true;
   bool services_only = false;
   bool quiet = false;
+  std::string engine_name = "native";
+  std::string image;
 
   auto* up = app.add_subcommand("up", "start the services and supervise them until they end");
   auto* ps = app.add_subcommand("ps", "list the services of a running `up`");
@@ -68,6 +119,12 @@ int main(int argc, char** argv) {
   up->add_option("--exit-with", exit_with,
                  "when SERVICE exits, stop the others and exit with its code "
                  "(overrides x-tsmpc-exit-with)");
+  up->add_option("--engine", engine_name,
+                 "native: the services as processes here; podman or docker: each service in a "
+                 "container of its own (`<engine> run --rm`, supervised like a process)")
+      ->capture_default_str();
+  up->add_option("--image", image, "with --engine: run every service from IMAGE (e.g. tsmpc:<hash>) "
+                                   "instead of the file's `image`");
   up->add_flag("--clean-shm,!--no-clean-shm", clean_shm,
                "after shutdown remove unused Fast DDS shared-memory files (default on)");
   config->add_flag("--services", services_only, "print only the service names, in start order");
@@ -98,7 +155,12 @@ int main(int argc, char** argv) {
       const auto name = tl::peek_project_name(file, project_name, env);
       return tl::run_ps(tl::state_file_path(name), stdout);
     }
-    tl::Project project = load(file, profiles);
+    const tl::Engine engine = *up ? tl::parse_engine(engine_name) : tl::Engine::Native;
+    if (engine == tl::Engine::Native && !image.empty()) {
+      spdlog::error("--image '{}' needs --engine podman or docker", image);
+      return 2;
+    }
+    tl::Project project = load(file, profiles, engine != tl::Engine::Native);
     if (*config) {
       if (services_only) {
         for (const auto& s : project.services) std::cout << s.name << '\n';
@@ -119,6 +181,7 @@ int main(int argc, char** argv) {
     opt.project = tl::project_name(project, project_name, env);
     opt.state_file = tl::state_file_path(opt.project);
     opt.clean_shm = clean_shm;
+    if (engine != tl::Engine::Native && !prepare_engine(engine, image, project, opt)) return 2;
     if (!project.disabled.empty()) {
       std::string d;
       for (const auto& s : project.disabled) d += (d.empty() ? "" : ", ") + s;

@@ -204,6 +204,7 @@ class Supervisor {
   bool failure_ = false;
   std::optional<int> exit_with_code_;
   bool dirty_ = true;
+  std::vector<std::string> containers_;  // every container name started (engine runs)
 };
 
 void Supervisor::print_line(std::size_t svc, std::string_view line) {
@@ -267,7 +268,22 @@ void Supervisor::spawn(Runtime& r) {
   o.group = proc::Group::own_group;  // stop signals reach the service's whole group
   o.parent_death_signal = SIGKILL;   // a SIGKILLed launcher leaves no service behind
 
-  o.cwd = s.working_dir;
+  if (opt_.engine != Engine::Native) {
+    // The service is the engine CLI in the foreground; working_dir is a path in the container.
+    ContainerRun run;
+    run.engine = opt_.engine;
+    run.name = opt_.project + "-" + s.name + "-" + std::to_string(::getpid()) + "-" +
+               std::to_string(r.restarts);
+    run.image = opt_.image;
+    run.labels = {"io.tsmpc.launch.project=" + opt_.project};
+    run.env = opt_.container_env;
+    o.argv = container_argv(s, project_, run);
+    containers_.push_back(run.name);
+    // A SIGKILLed launcher: the CLI hands the stop signal to the service, whose exit then lets
+    // `run --rm` remove the container (a SIGKILL would leave it running, unsupervised).
+    o.parent_death_signal = s.stop_signal;
+  }
+  o.cwd = opt_.engine == Engine::Native ? s.working_dir : std::filesystem::path();
   if (!o.cwd.empty() && !std::filesystem::is_directory(o.cwd)) {
     spdlog::warn("{}: working_dir '{}' does not exist here; using the launcher's directory",
                  s.name, o.cwd.string());
@@ -555,6 +571,25 @@ int Supervisor::run() {
     advance_stop();
   }
   streams_.clear();
+
+  // A CLI killed (second Ctrl-C, grace over) before its --rm removed the container leaves the
+  // container running: remove every one started, by name, before the orphans (conmon) go.
+  if (opt_.engine != Engine::Native && !containers_.empty()) {
+    proc::Options o;
+    o.argv = remove_argv(opt_.engine, containers_);
+    o.search_path = true;
+    o.env["PATH"] = path_;  // the CLI the services ran
+    o.out = o.err = proc::Stream::null();
+    o.group = proc::Group::own_group;
+    try {
+      const auto res = proc::run(o, std::chrono::seconds(60), milliseconds(0));
+      if (res.timed_out || res.exit.code() != 0)
+        spdlog::warn("{} rm -f of this run's containers: {}", engine_program(opt_.engine),
+                     res.timed_out ? std::string("timed out") : exit_description(res.exit));
+    } catch (const proc::SpawnError& e) {
+      spdlog::warn("{} rm -f: {}", engine_program(opt_.engine), e.what());
+    }
+  }
 
   // Orphans reparented to us that escaped their process group: kill and reap them.
   if (DIR* d = ::opendir("/proc")) {

@@ -1,8 +1,10 @@
-// Native supervisor for a parsed compose Project: starts services in dependency order, prefixes
-// their output, applies restart policies, stops everything in reverse order on SIGINT/SIGTERM.
+// Supervisor for a parsed compose Project: starts services (native processes, or a container
+// engine's CLI per service) in dependency order, prefixes their output, applies restart
+// policies, stops everything in reverse order on SIGINT/SIGTERM.
 #pragma once
 
 #include "compose.hpp"
+#include "engine.hpp"
 
 #include <chrono>
 #include <cstdio>
@@ -21,6 +23,12 @@ struct UpOptions {
   std::filesystem::path state_file;               // empty: no state file
   bool clean_shm = true;
   std::FILE* out = stdout;                        // prefixed service output
+  // Not Native: every service is `<engine> run` in the foreground (engine.hpp container_argv),
+  // named <project>-<service>-<launcher pid>-<start>, with `image` overriding the file's (when
+  // set) and `container_env` given to each; on the way out `<engine> rm -f` by name.
+  Engine engine = Engine::Native;
+  std::string image;
+  std::vector<std::pair<std::string, std::string>> container_env;
 };
 
 // Runs the project until every service has exited, or until SIGINT/SIGTERM/SIGHUP (or the
