@@ -20,10 +20,12 @@
 namespace tsmpc::test {
 namespace shm = tsmpc::dds::shm;
 
-Process::Process(const std::string& name, const std::vector<std::string>& argv, const std::string& log_file)
+Process::Process(const std::string& name, const std::vector<std::string>& argv, const std::string& log_file,
+                 const std::string& cwd)
     : name_(name), log_(log_file) {
   proc::Options o;
   o.argv = argv;
+  o.cwd = cwd;
   o.in = proc::Stream::inherit();
   o.out = proc::Stream::file(log_file);
   o.err = proc::Stream::to_stdout();

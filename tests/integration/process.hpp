@@ -14,7 +14,9 @@ namespace tsmpc::test {
 
 class Process {
  public:
-  Process(const std::string& name, const std::vector<std::string>& argv, const std::string& log_file);
+  // `cwd` empty: this process's working directory.
+  Process(const std::string& name, const std::vector<std::string>& argv, const std::string& log_file,
+          const std::string& cwd = {});
   ~Process();
   Process(const Process&) = delete;
   Process& operator=(const Process&) = delete;

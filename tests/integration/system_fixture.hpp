@@ -18,6 +18,7 @@
 
 #include "process.hpp"
 #include "recording/run_db.hpp"
+#include "recording_checks.hpp"
 #include "system_test.hpp"
 
 namespace fs = std::filesystem;
@@ -30,6 +31,7 @@ namespace {
 
 using tsmpc::test::kBin;
 using tsmpc::test::kSystem;
+using tsmpc::test::check_complete;
 
 class System : public tsmpc::test::SystemTest {
  protected:
@@ -65,32 +67,6 @@ std::map<std::string, std::vector<std::string>> read_csv(const std::string& path
     for (std::string c; std::getline(ls, c, ',') && i < names.size(); ++i) cols[names[i]].push_back(c);
   }
   return cols;
-}
-
-void check_complete(const tsmpc::recording::RunReader& r, const std::string& run, std::size_t steps) {
-  auto info = r.find_run(run);
-  ASSERT_TRUE(info);
-  EXPECT_TRUE(info->complete);
-  EXPECT_EQ(info->mode, "lockstep");
-  const auto st = r.plant_state(run);
-  ASSERT_EQ(st.size(), steps);
-  for (std::size_t k = 0; k < steps; ++k) EXPECT_EQ(st[k].step, static_cast<int64_t>(k));
-  EXPECT_EQ(r.membership(run).size(), steps);
-  EXPECT_EQ(r.local_control(run).size(), 4 * steps);
-  const auto cmds = r.commands(run);
-  ASSERT_EQ(cmds.size(), steps);
-  for (const auto& c : cmds) {
-    EXPECT_EQ(c.regions_mask, 0x0F);
-    EXPECT_FALSE(c.degraded);
-  }
-  EXPECT_EQ(r.controller_configs(run).size(), 4u);
-  int starts = 0, stops = 0;
-  for (const auto& e : r.events(run)) {
-    starts += e.kind == "start";
-    stops += e.kind == "stop";
-  }
-  EXPECT_EQ(starts, 1);
-  EXPECT_EQ(stops, 1);
 }
 
 // The recording of `run` equals the in-process loop's CSV (tsmpc-sim --out, 17 digits: exact) to

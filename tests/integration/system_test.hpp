@@ -123,8 +123,10 @@ class SystemTest : public ::testing::Test {
   // directory are removed (not when SetUp did not get that far).
   virtual void after_processes() {}
 
-  // Starts argv (its log: <dir>/<name>.log) with `env` added to this process's environment.
-  Process& spawn(const std::string& name, const std::vector<std::string>& argv, const Env& env = {}) {
+  // Starts argv (its log: <dir>/<name>.log) with `env` added to this process's environment, in
+  // `cwd` (empty: this process's working directory).
+  Process& spawn(const std::string& name, const std::vector<std::string>& argv, const Env& env = {},
+                 const std::string& cwd = {}) {
     // Set around the fork and restored after: Process passes this process's environment on.
     std::map<std::string, std::optional<std::string>> saved;
     for (const auto& [k, v] : env) {
@@ -132,7 +134,7 @@ class SystemTest : public ::testing::Test {
       saved[k] = old ? std::optional<std::string>(old) : std::nullopt;
       ::setenv(k.c_str(), v.c_str(), 1);
     }
-    procs_.push_back(std::make_unique<Process>(name, argv, dir_ + "/" + name + ".log"));
+    procs_.push_back(std::make_unique<Process>(name, argv, dir_ + "/" + name + ".log", cwd));
     for (const auto& [k, v] : saved) {
       if (v) {
         ::setenv(k.c_str(), v->c_str(), 1);

@@ -1,7 +1,9 @@
-// tsmpc-launch: Compose parsing (order, interpolation, profiles, unknown keys, errors) and
-// end-to-end runs of the built launcher with /bin/sh services (no DDS needed). Every wait is a
+// tsmpc-launch: Compose parsing (order, interpolation, profiles, unknown keys, errors), the
+// container engine's argv of a service, and end-to-end runs of the built launcher with /bin/sh
+// services and a /bin/sh stand-in for the engine CLI (no DDS, no podman needed). Every wait is a
 // bounded poll on an event (a file appears, the launcher exits), never a fixed sleep.
 #include "compose.hpp"
+#include "engine.hpp"
 #include "supervisor.hpp"
 #include "proc/process.hpp"
 
@@ -606,6 +608,208 @@ TEST(LaunchUp, BinDirIsSearchedFirst) {
                    "--bin-dir", (dir / "bin").string()});
   ASSERT_EQ(l.wait(), 0) << l.output();
   EXPECT_NE(l.output().find("fake | fake --domain 3"), std::string::npos) << l.output();
+}
+
+// ---------------------------------------------------------------------------- container engines
+
+namespace {
+
+// A service as deploy/compose.yaml writes them (host network and IPC, a volume relative to the
+// file), in a file at /srv/tsmpc/deploy.
+const char* kContainerYaml = R"(
+name: tsmpc
+x-base: &base
+  image: tsmpc:latest
+  build: {context: .., dockerfile: deploy/Dockerfile}
+  network_mode: host
+  ipc: host
+  environment:
+    TSMPC_DEPLOYMENT: ${TSMPC_DEPLOYMENT:-}
+    EMPTY: ""
+  stop_signal: SIGINT
+  stop_grace_period: 2500ms
+services:
+  recorder:
+    <<: *base
+    command: tsmpc-recorder --domain 7 --db runs/x.db
+    volumes: ["../runs:/opt/tsmpc/runs", "/etc/tsmpc:/etc/tsmpc:ro", "~/sec:/sec"]
+  tool:
+    <<: *base
+    entrypoint: [tsmpcctl, --verbose]
+    command: ["swap", "--region", "2"]
+    working_dir: /opt/tsmpc/deploy
+)";
+
+tl::Project container_project(tl::Env env = {}) {
+  tl::LoadOptions opt;
+  opt.env = std::move(env);
+  opt.read_dotenv = false;
+  opt.containers = true;
+  return tl::load_compose_string(kContainerYaml, "/srv/tsmpc/deploy", opt);
+}
+
+tl::Project one_service(const std::string& keys) {
+  tl::LoadOptions opt;
+  opt.read_dotenv = false;
+  opt.containers = true;
+  return tl::load_compose_string("services:\n  s:\n    command: x\n" + keys, "/srv", opt);
+}
+
+std::string refusal(const tl::Project& p, tl::Engine engine = tl::Engine::Podman) {
+  tl::ContainerRun run;
+  run.engine = engine;
+  run.name = "n";
+  try {
+    (void)tl::container_argv(p.services.front(), p, run);
+  } catch (const tl::ComposeError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+}  // namespace
+
+TEST(ContainerArgv, ServiceBecomesForegroundRunWithTheFilesKeys) {
+  ::setenv("HOME", "/home/op", 1);
+  const auto p = container_project({{"TSMPC_DEPLOYMENT", "dep-1"}});
+  tl::ContainerRun run;
+  run.engine = tl::Engine::Podman;
+  run.name = "tsmpc-recorder-42-0";
+  run.labels = {"io.tsmpc.launch.project=tsmpc"};
+  run.env = {{"TSMPC_DEPLOYMENT", "from-launcher"}, {"EXTRA", "1"}};
+  const std::vector<std::string> expected = {
+      "podman", "run", "--rm", "--name", "tsmpc-recorder-42-0", "--label", "io.tsmpc.launch.project=tsmpc",
+      "--network", "host", "--ipc", "host", "--stop-signal", "SIGINT", "--stop-timeout", "3",
+      "--sig-proxy=true", "-v", "/srv/tsmpc/runs:/opt/tsmpc/runs", "-v", "/etc/tsmpc:/etc/tsmpc:ro",
+      "-v", "/home/op/sec:/sec", "-e", "TSMPC_DEPLOYMENT=dep-1", "-e", "EMPTY=", "-e", "EXTRA=1",
+      "tsmpc:latest", "tsmpc-recorder", "--domain", "7", "--db", "runs/x.db"};
+  EXPECT_EQ(tl::container_argv(*p.find("recorder"), p, run), expected);
+  // Docker: the same flags; --image replaces the file's image.
+  run.engine = tl::Engine::Docker;
+  run.image = "tsmpc:0123abcd";
+  auto d = tl::container_argv(*p.find("recorder"), p, run);
+  auto e = expected;
+  e.front() = "docker";
+  *std::find(e.begin(), e.end(), "tsmpc:latest") = "tsmpc:0123abcd";
+  EXPECT_EQ(d, e);
+}
+
+TEST(ContainerArgv, EntrypointFirstWordIsTheFlagTheRestFollowsTheImage) {
+  const auto p = container_project();
+  tl::ContainerRun run;
+  run.name = "t";
+  const auto a = tl::container_argv(*p.find("tool"), p, run);
+  const std::vector<std::string> tail = {"-w", "/opt/tsmpc/deploy", "-e", "TSMPC_DEPLOYMENT=", "-e", "EMPTY=",
+                                         "--entrypoint", "tsmpcctl", "tsmpc:latest", "--verbose",
+                                         "swap", "--region", "2"};
+  ASSERT_GE(a.size(), tail.size());
+  EXPECT_EQ(std::vector<std::string>(a.end() - static_cast<std::ptrdiff_t>(tail.size()), a.end()), tail);
+}
+
+TEST(ContainerArgv, WhatCannotBeHonouredIsRefusedByName) {
+  EXPECT_NE(refusal(one_service("    image: i\n")).find("service 's': no network_mode"), std::string::npos);
+  EXPECT_NE(refusal(one_service("    image: i\n    network_mode: service:db\n"))
+                .find("network_mode 'service:db' cannot be honoured by the podman engine"),
+            std::string::npos);
+  EXPECT_NE(refusal(one_service("    image: i\n    network_mode: host\n    ipc: container:x\n"),
+                    tl::Engine::Docker)
+                .find("ipc 'container:x' cannot be honoured by the docker engine"),
+            std::string::npos);
+  EXPECT_NE(refusal(one_service("    network_mode: host\n")).find("no 'image'"), std::string::npos);
+  EXPECT_NE(refusal(one_service("    image: i\n    network_mode: host\n    volumes: [\"data:/d\"]\n"))
+                .find("volume 'data:/d': named volumes are not implemented"),
+            std::string::npos);
+  EXPECT_NE(refusal(one_service("    image: i\n    network_mode: host\n    volumes: [\"/d\"]\n"))
+                .find("volume '/d': expected HOST:CONTAINER"),
+            std::string::npos);
+  EXPECT_NE(refusal(one_service("    image: i\n    network_mode: host\n    volumes: [\"./d:rel\"]\n"))
+                .find("the container path must be absolute"),
+            std::string::npos);
+  EXPECT_NE(refusal(one_service("    image: i\n    network_mode: host\n"
+                                "    volumes: [{type: bind, source: /a, target: /b}]\n"))
+                .find("only the short syntax"),
+            std::string::npos);
+  EXPECT_NE(refusal(one_service("    image: i\n    network_mode: host\n    working_dir: rel\n"))
+                .find("working_dir 'rel' must be absolute inside a container"),
+            std::string::npos);
+  EXPECT_EQ(refusal(one_service("    image: i\n    network_mode: none\n    ipc: private\n")), "");
+  EXPECT_THROW((void)tl::parse_engine("kubernetes"), tl::ComposeError);
+  EXPECT_EQ(tl::parse_engine("docker"), tl::Engine::Docker);
+}
+
+TEST(ContainerArgv, RemoveByNameWithoutWaiting) {
+  EXPECT_EQ(tl::remove_argv(tl::Engine::Podman, {"a", "b"}),
+            (std::vector<std::string>{"podman", "rm", "-f", "-t", "0", "-i", "a", "b"}));
+  EXPECT_EQ(tl::remove_argv(tl::Engine::Docker, {"a"}), (std::vector<std::string>{"docker", "rm", "-f", "a"}));
+}
+
+TEST(ContainerArgv, NativeInfosNameContainerKeysEngineInfosOnlyTheUnused) {
+  tl::LoadOptions opt;
+  opt.read_dotenv = false;
+  const auto native = tl::load_compose_string(kContainerYaml, "/srv/tsmpc/deploy", opt);
+  EXPECT_TRUE(contains(native.infos, "key 'volumes' applies to containers only; ignored natively"));
+  const auto engine = container_project();
+  EXPECT_FALSE(contains(engine.infos, "'volumes'"));
+  EXPECT_TRUE(contains(engine.infos, "key 'build' is not used by the container runner"));
+}
+
+// The supervisor drives the engine CLI: a stand-in `podman` (on --bin-dir) logs its argv and
+// fails its first run, so the restart policy starts a second container under a new name; on the
+// way out the launcher removes every container it started, by name.
+TEST(LaunchUp, EngineRunsTheCliPerServiceAndRemovesItsContainersOnTheWayOut) {
+  TempDir dir;
+  fs::create_directories(dir / "bin");
+  write_file(dir / "bin" / "podman",
+             "#!/bin/sh\necho \"$*\" >> " + (dir / "calls.log").string() +
+                 "\n[ \"$1\" = run ] || exit 0\necho \"in container: CONTAINERS_CONF=$CONTAINERS_CONF\"\n"
+                 "[ -f " + (dir / "failed").string() + " ] && exit 0\ntouch " + (dir / "failed").string() +
+                 "\nexit 3\n");
+  fs::permissions(dir / "bin" / "podman", fs::perms::owner_all);
+  fs::create_directories(dir / "podman");
+  write_file(dir / "podman" / "containers.conf", "[engine]\n");
+  write_file(dir / "compose.yaml",
+             "services:\n  svc:\n    image: img:1\n    network_mode: host\n    restart: on-failure:1\n"
+             "    command: tsmpc-x --a\n    volumes: [\"./out:/out\"]\n");
+  ::unsetenv("CONTAINERS_CONF");
+  Launcher l(dir, {"up", "-f", "compose.yaml", "-p", "eng", "--no-clean-shm", "--engine", "podman",
+                   "--image", "img:2", "--bin-dir", (dir / "bin").string()});
+  ASSERT_EQ(l.wait(), 0) << l.output();
+  const auto calls = lines_of(read_file(dir / "calls.log"));
+  const std::string pid = std::to_string(l.pid());
+  ASSERT_EQ(calls.size(), 3u) << read_file(dir / "calls.log");
+  EXPECT_EQ(calls[0].rfind("run --rm --name eng-svc-" + pid + "-0 --label io.tsmpc.launch.project=eng "
+                           "--network host --stop-signal SIGTERM --stop-timeout 10 --sig-proxy=true -v " +
+                               (dir / "out").string() + ":/out -e TSMPC_DEPLOYMENT=launch-",
+                           0),
+            0u)
+      << calls[0];
+  EXPECT_NE(calls[0].find(" img:2 tsmpc-x --a"), std::string::npos) << calls[0];
+  EXPECT_EQ(calls[1].rfind("run --rm --name eng-svc-" + pid + "-1 ", 0), 0u) << calls[1];
+  EXPECT_EQ(calls[2], "rm -f -t 0 -i eng-svc-" + pid + "-0 eng-svc-" + pid + "-1");
+  EXPECT_TRUE(fs::is_directory(dir / "out")) << "the volume's host directory is made, as compose does";
+  EXPECT_NE(l.output().find("in container: CONTAINERS_CONF=" + (dir / "podman" / "containers.conf").string()),
+            std::string::npos)
+      << l.output();
+}
+
+TEST(LaunchUp, EngineRefusesAFileItCannotHonourBeforeStartingAnything) {
+  TempDir dir;
+  fs::create_directories(dir / "bin");
+  write_file(dir / "bin" / "docker", "#!/bin/sh\ntouch " + (dir / "ran").string() + "\n");
+  fs::permissions(dir / "bin" / "docker", fs::perms::owner_all);
+  write_file(dir / "compose.yaml", "services:\n  a:\n    image: i\n    network_mode: host\n    command: x\n"
+                                   "  b:\n    image: i\n    network_mode: service:a\n    command: x\n");
+  auto [rc, out] = run_launcher(dir, {"up", "-f", "compose.yaml", "-p", "refuse", "--engine", "docker",
+                                      "--bin-dir", (dir / "bin").string()},
+                                "up.log");
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("service 'b': network_mode 'service:a' cannot be honoured by the docker engine"),
+            std::string::npos)
+      << out;
+  EXPECT_FALSE(fs::exists(dir / "ran"));
+  std::tie(rc, out) = run_launcher(dir, {"up", "-f", "compose.yaml", "--image", "i"}, "native.log");
+  EXPECT_EQ(rc, 2) << out;
+  EXPECT_NE(out.find("--image 'i' needs --engine podman or docker"), std::string::npos) << out;
 }
 
 // ---------------------------------------------------------------------------- shm cleanup
