@@ -18,11 +18,13 @@ ARG DEBIAN_FRONTEND=noninteractive
 COPY scripts/install-deps.sh /tmp/install-deps.sh
 RUN bash /tmp/install-deps.sh && rm -rf /var/lib/apt/lists/*
 
-# Build (Release, no tests or benchmarks) and stage every program in /out/bin.
+# Build (Release, no tests or benchmarks) and stage every program in /out/bin. Parallel jobs:
+# ninja's default unless --build-arg TSMPC_BUILD_JOBS=N (a shared machine).
+ARG TSMPC_BUILD_JOBS=
 COPY . /src
 RUN cmake -S /src -B /src/build -G Ninja -DCMAKE_BUILD_TYPE=Release \
           -DTSMPC_BUILD_TESTS=OFF -DTSMPC_BUILD_BENCH=OFF \
- && cmake --build /src/build \
+ && cmake --build /src/build ${TSMPC_BUILD_JOBS:+-j "$TSMPC_BUILD_JOBS"} \
  && bash /src/scripts/stage-programs.sh /src/build /out/bin
 
 FROM debian:12 AS runtime-base

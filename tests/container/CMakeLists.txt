@@ -6,8 +6,9 @@ if(TARGET tsmpc-launch)
   set(_fixture ${CMAKE_CURRENT_SOURCE_DIR}/fixture.sh)
   set(_image_name ${CMAKE_CURRENT_BINARY_DIR}/image-name)
   add_test(NAME container.image COMMAND bash ${_fixture} image ${CMAKE_BINARY_DIR} ${_image_name})
+  # The image build (apt, dpkg) would load the machine under the timing-sensitive DDS tests.
   set_tests_properties(container.image PROPERTIES FIXTURES_SETUP container_image LABELS container
-                       TIMEOUT 1500)
+                       TIMEOUT 1500 RESOURCE_LOCK dds_processes)
   add_test(NAME container.cleanup COMMAND bash ${_fixture} cleanup tsmpc-ct-podman)
   set_tests_properties(container.cleanup PROPERTIES FIXTURES_CLEANUP container_image LABELS container
                        TIMEOUT 120)
