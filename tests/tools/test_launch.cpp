@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -737,6 +738,14 @@ TEST(ContainerArgv, WhatCannotBeHonouredIsRefusedByName) {
   EXPECT_EQ(tl::parse_engine("docker"), tl::Engine::Docker);
 }
 
+TEST(ContainerArgv, StartEventsOfTheProjectFromAGivenTime) {
+  EXPECT_EQ(tl::start_events_argv(tl::Engine::Podman, "p", 1700000000),
+            (std::vector<std::string>{"podman", "events", "--since", "1700000000", "--filter",
+                                      "label=io.tsmpc.launch.project=p", "--filter", "event=start", "--format",
+                                      "{{.Name}}"}));
+  EXPECT_EQ(tl::start_events_argv(tl::Engine::Docker, "p", 5).back(), "{{.Actor.Attributes.name}}");
+}
+
 TEST(ContainerArgv, RemoveByNameWithoutWaiting) {
   EXPECT_EQ(tl::remove_argv(tl::Engine::Podman, {"a", "b"}),
             (std::vector<std::string>{"podman", "rm", "-f", "-t", "0", "-i", "a", "b"}));
@@ -774,7 +783,15 @@ TEST(LaunchUp, EngineRunsTheCliPerServiceAndRemovesItsContainersOnTheWayOut) {
   Launcher l(dir, {"up", "-f", "compose.yaml", "-p", "eng", "--no-clean-shm", "--engine", "podman",
                    "--image", "img:2", "--bin-dir", (dir / "bin").string()});
   ASSERT_EQ(l.wait(), 0) << l.output();
-  const auto calls = lines_of(read_file(dir / "calls.log"));
+  // Its event stream (`events`, which ends at once here: signals then go to the CLI directly)
+  // runs beside the CLIs, so its line may come anywhere.
+  std::vector<std::string> calls;
+  int events = 0;
+  for (const auto& c : lines_of(read_file(dir / "calls.log"))) {
+    if (c.rfind("events ", 0) == 0) ++events;
+    else calls.push_back(c);
+  }
+  EXPECT_EQ(events, 1);
   const std::string pid = std::to_string(l.pid());
   ASSERT_EQ(calls.size(), 3u) << read_file(dir / "calls.log");
   EXPECT_EQ(calls[0].rfind("run --rm --name eng-svc-" + pid + "-0 --label io.tsmpc.launch.project=eng "
@@ -790,6 +807,41 @@ TEST(LaunchUp, EngineRunsTheCliPerServiceAndRemovesItsContainersOnTheWayOut) {
   EXPECT_NE(l.output().find("in container: CONTAINERS_CONF=" + (dir / "podman" / "containers.conf").string()),
             std::string::npos)
       << l.output();
+}
+
+// The engines forward a signal only to a running container: a stop that comes before the
+// container's start event is held until the event, then sent. The stand-in's `events` prints
+// what the test writes into a FIFO, so the start event comes exactly when the test says.
+TEST(LaunchUp, EngineHoldsTheStopSignalUntilTheContainerStartEvent) {
+  TempDir dir;
+  fs::create_directories(dir / "bin");
+  const std::string fifo = (dir / "events.fifo").string(), term = (dir / "term").string();
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  write_file(dir / "bin" / "podman",
+             "#!/bin/sh\ncase \"$1\" in\n  events) echo \"$*\" > " + (dir / "events.args").string() +
+                 "; exec cat " + fifo + " ;;\n  run) trap 'echo TERM > " + term +
+                 "; exit 0' TERM; echo started; while :; do sleep 1 & wait $!; done ;;\nesac\nexit 0\n");
+  fs::permissions(dir / "bin" / "podman", fs::perms::owner_all);
+  write_file(dir / "compose.yaml", "services:\n  svc:\n    image: i\n    network_mode: host\n    command: x\n");
+  Launcher l(dir, {"up", "-f", "compose.yaml", "-p", "hold", "--no-clean-shm", "--engine", "podman",
+                   "--bin-dir", (dir / "bin").string()});
+  proc::Fd writer;
+  ASSERT_TRUE(wait_for([&] {  // the launcher's event stream has opened the FIFO
+    writer = proc::Fd(::open(fifo.c_str(), O_WRONLY | O_NONBLOCK | O_CLOEXEC));
+    return static_cast<bool>(writer);
+  })) << l.output();
+  ASSERT_TRUE(wait_for([&] { return l.output().find("svc | started") != std::string::npos; })) << l.output();
+  l.signal(SIGTERM);
+  ASSERT_TRUE(wait_for([&] {
+    return l.output().find("svc: stopping (SIGTERM once its container runs") != std::string::npos;
+  })) << l.output();
+  EXPECT_FALSE(fs::exists(term)) << "the stop signal went out before the container's start event";
+  const std::string event = "hold-svc-" + std::to_string(l.pid()) + "-0\n";
+  ASSERT_EQ(::write(writer.get(), event.data(), event.size()), static_cast<ssize_t>(event.size()));
+  ASSERT_EQ(l.wait(), 0) << l.output();
+  EXPECT_EQ(read_file(term), "TERM\n") << l.output();
+  EXPECT_NE(l.output().find("svc: container running; sending SIGTERM"), std::string::npos) << l.output();
+  EXPECT_EQ(read_file(dir / "events.args").rfind("events --since ", 0), 0u);
 }
 
 TEST(LaunchUp, EngineRefusesAFileItCannotHonourBeforeStartingAnything) {

@@ -117,6 +117,14 @@ std::vector<std::string> container_argv(const Service& s, const Project& project
   return a;
 }
 
+std::string project_label(const std::string& project) { return "io.tsmpc.launch.project=" + project; }
+
+std::vector<std::string> start_events_argv(Engine engine, const std::string& project, long long since) {
+  return {engine_program(engine), "events", "--since", std::to_string(since), "--filter",
+          "label=" + project_label(project), "--filter", "event=start", "--format",
+          engine == Engine::Docker ? "{{.Actor.Attributes.name}}" : "{{.Name}}"};
+}
+
 std::vector<std::string> remove_argv(Engine engine, const std::vector<std::string>& names) {
   std::vector<std::string> a = {engine_program(engine), "rm", "-f"};
   // podman: no stop timeout, and no error for a container its --rm already removed.

@@ -49,6 +49,15 @@ std::vector<Bind> binds(const Service& s, const Project& project);
 std::vector<std::string> container_argv(const Service& s, const Project& project,
                                         const ContainerRun& run);
 
+// The label every container of `project` carries (what events and the clean-up filter on).
+std::string project_label(const std::string& project);
+
+// Streams, one line each, the names of `project`'s containers as they start, from `since` (Unix
+// seconds; earlier starts are replayed, so nothing between the subscription and a start is lost).
+// The engines forward signals only to a running container: the supervisor holds a service's stop
+// signal until its container's start is seen here.
+std::vector<std::string> start_events_argv(Engine engine, const std::string& project, long long since);
+
 // Removes the named containers, running or not, without waiting (their grace is over): for
 // the launcher's way out, so that an engine CLI killed before its `--rm` did its work leaves
 // no container behind.

@@ -136,6 +136,8 @@ struct Runtime {
   int last_exit = -1;
   bool ever_started = false;
   bool signalled = false;  // stop signal sent
+  std::string container;   // engine runs: this start's container name
+  bool container_up = false;  // its start event was seen (signals can be forwarded)
   bool killed = false;     // SIGKILL sent
   Clock::time_point started{}, restart_at{}, kill_at{};
   double started_wall = 0;
@@ -188,6 +190,14 @@ class Supervisor {
   void reap();
   void read_stream(Stream& s, bool& eof);
   void write_state();
+  // Engine runs: the CLI forwards signals only to a running container, so a stop signal waits
+  // for the container's start event (start_events_argv), unless the event stream is gone.
+  [[nodiscard]] bool holds_signal(const Runtime& r) const {
+    return opt_.engine != Engine::Native && !r.container_up && events_.running();
+  }
+  void start_events();
+  void read_events(bool& eof);
+  void release_held_signals();
   [[nodiscard]] milliseconds grace(const Runtime& r) const {
     return opt_.timeout ? *opt_.timeout : r.svc->stop_grace_period;
   }
@@ -205,7 +215,67 @@ class Supervisor {
   std::optional<int> exit_with_code_;
   bool dirty_ = true;
   std::vector<std::string> containers_;  // every container name started (engine runs)
+  proc::Child events_;                   // engine runs: start events of this project's containers
+  std::string events_buf_;
 };
+
+void Supervisor::start_events() {
+  proc::Options o;
+  // From a second before any container of ours: the engine replays earlier starts.
+  const auto since = std::chrono::duration_cast<std::chrono::seconds>(
+                         std::chrono::system_clock::now().time_since_epoch()).count() - 1;
+  o.argv = start_events_argv(opt_.engine, opt_.project, since);
+  o.search_path = true;
+  o.env["PATH"] = path_;
+  o.in = proc::Stream::null();
+  o.out = proc::Stream::pipe();
+  o.err = proc::Stream::null();
+  o.group = proc::Group::own_group;
+  o.parent_death_signal = SIGKILL;
+  try {
+    events_ = proc::Child::spawn(o);
+    ::fcntl(events_.stdout_pipe().get(), F_SETFL, ::fcntl(events_.stdout_pipe().get(), F_GETFL) | O_NONBLOCK);
+  } catch (const proc::SpawnError& e) {
+    spdlog::warn("{} events: {}; stop signals go to the CLIs at once (lost by a container still starting)",
+                 engine_program(opt_.engine), e.what());
+  }
+}
+
+void Supervisor::read_events(bool& eof) {
+  char buf[4096];
+  for (;;) {
+    const ssize_t n = ::read(events_.stdout_pipe().get(), buf, sizeof buf);
+    if (n > 0) {
+      events_buf_.append(buf, static_cast<std::size_t>(n));
+      for (std::size_t nl; (nl = events_buf_.find('\n')) != std::string::npos; events_buf_.erase(0, nl + 1)) {
+        const std::string name = events_buf_.substr(0, nl);
+        for (auto& r : rt_) {
+          if (r.container != name || r.container_up) continue;
+          r.container_up = true;
+          if (r.state == State::Stopping && !r.signalled && !r.killed) {
+            spdlog::info("{}: container running; sending {}", r.svc->name, r.svc->stop_signal_name);
+            r.child.signal_group(r.svc->stop_signal);
+            r.signalled = true;
+          }
+        }
+      }
+      continue;
+    }
+    if (n < 0 && errno == EINTR) continue;
+    if (n == 0 || (errno != EAGAIN && errno != EWOULDBLOCK)) eof = true;
+    return;
+  }
+}
+
+// The event stream ended (the engine failed?): held signals go out now, as without it.
+void Supervisor::release_held_signals() {
+  for (auto& r : rt_) {
+    if (r.state == State::Stopping && !r.signalled && !r.killed && r.child.running()) {
+      r.child.signal_group(r.svc->stop_signal);
+      r.signalled = true;
+    }
+  }
+}
 
 void Supervisor::print_line(std::size_t svc, std::string_view line) {
   if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
@@ -275,10 +345,12 @@ void Supervisor::spawn(Runtime& r) {
     run.name = opt_.project + "-" + s.name + "-" + std::to_string(::getpid()) + "-" +
                std::to_string(r.restarts);
     run.image = opt_.image;
-    run.labels = {"io.tsmpc.launch.project=" + opt_.project};
+    run.labels = {project_label(opt_.project)};
     run.env = opt_.container_env;
     o.argv = container_argv(s, project_, run);
     containers_.push_back(run.name);
+    r.container = run.name;
+    r.container_up = false;
     // A SIGKILLed launcher: the CLI hands the stop signal to the service, whose exit then lets
     // `run --rm` remove the container (a SIGKILL would leave it running, unsupervised).
     o.parent_death_signal = s.stop_signal;
@@ -394,12 +466,17 @@ void Supervisor::advance_stop() {
     }
     if (!dependents_down) continue;
     const auto g = grace(r);
-    spdlog::info("{}: stopping ({}, grace {} ms)", r.svc->name, r.svc->stop_signal_name, g.count());
-    r.child.signal_group(r.svc->stop_signal);
-    r.signalled = true;
     r.state = State::Stopping;
     r.kill_at = Clock::now() + g;
     dirty_ = true;
+    if (holds_signal(r)) {
+      spdlog::info("{}: stopping ({} once its container runs, grace {} ms)", r.svc->name,
+                   r.svc->stop_signal_name, g.count());
+      continue;
+    }
+    spdlog::info("{}: stopping ({}, grace {} ms)", r.svc->name, r.svc->stop_signal_name, g.count());
+    r.child.signal_group(r.svc->stop_signal);
+    r.signalled = true;
   }
 }
 
@@ -420,6 +497,11 @@ void Supervisor::reap() {
     siginfo_t si{};
     if (::waitid(P_ALL, 0, &si, WEXITED | WNOHANG | WNOWAIT) < 0 || si.si_pid == 0) return;
     bool ours = false;
+    if (events_.running() && events_.pid() == si.si_pid) {
+      ours = true;
+      (void)events_.try_wait();
+      if (!events_.running()) release_held_signals();
+    }
     for (auto& r : rt_) {
       if (r.child.running() && r.child.pid() == si.si_pid) {
         ours = true;
@@ -494,6 +576,7 @@ int Supervisor::run() {
   ::prctl(PR_SET_CHILD_SUBREAPER, 1);
   const auto launched = std::chrono::system_clock::now();
 
+  if (opt_.engine != Engine::Native) start_events();
   start_ready();
   std::optional<Clock::time_point> drain_deadline;
   for (;;) {
@@ -524,8 +607,20 @@ int Supervisor::run() {
     std::vector<pollfd> pfds;
     pfds.push_back({sig.fd(), POLLIN, 0});
     for (const auto& s : streams_) pfds.push_back({s.fd.get(), POLLIN, 0});
+    const bool events_open = events_.running() && events_.stdout_pipe();
+    if (events_open) pfds.push_back({events_.stdout_pipe().get(), POLLIN, 0});
     const int n = ::poll(pfds.data(), pfds.size(), timeout_ms);
     if (n < 0 && errno != EINTR) throw std::runtime_error(std::string("poll: ") + std::strerror(errno));
+    if (events_open && pfds.back().revents != 0) {
+      bool eof = false;
+      read_events(eof);
+      if (eof) {
+        spdlog::warn("{} events ended: stop signals go to the CLIs at once", engine_program(opt_.engine));
+        events_.terminate(milliseconds(1000));
+        release_held_signals();
+      }
+      pfds.pop_back();
+    }
 
     // Output first, so that what a process printed comes before the news of its exit.
     std::vector<std::size_t> closed;
@@ -571,6 +666,7 @@ int Supervisor::run() {
     advance_stop();
   }
   streams_.clear();
+  if (events_.running()) events_.terminate(milliseconds(1000));
 
   // A CLI killed (second Ctrl-C, grace over) before its --rm removed the container leaves the
   // container running: remove every one started, by name, before the orphans (conmon) go.
