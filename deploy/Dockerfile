@@ -7,7 +7,8 @@
 #   podman build -f deploy/Dockerfile -t tsmpc:latest .     (or docker build; context: the repository root)
 #   docker compose -f deploy/compose.yaml up [--profile standby]
 # With --target runtime-prebuilt the build stage is skipped (buildah's --skip-unused-stages, on by
-# default in podman 4.3; BuildKit skips unused stages too). deploy/compose.yaml runs every service
+# default in podman 4.3; BuildKit skips unused stages too; Docker's legacy builder, which runs
+# every stage, would fail on runtime-prebuilt's COPY bin/ in the source context). deploy/compose.yaml runs every service
 # from this image with network_mode: host and ipc: host (Fast DDS shared memory between
 # containers, see the comment there). docs/launch.md has the three ways to run the compose file
 # (native, podman, docker).
