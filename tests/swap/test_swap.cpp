@@ -544,21 +544,41 @@ TEST_F(Swap, DockerfileAndComposeAreConsistentWithTheLauncher) {
                                     "VOLUME", "USER", "WORKDIR", "ARG", "ONBUILD", "STOPSIGNAL", "HEALTHCHECK", "SHELL"};
   ASSERT_FALSE(ins.empty());
   EXPECT_EQ(ins.front().first, "FROM");
-  std::string all_run, workdir;
-  bool base = false, deps_copied = false, deploy_copied = false;
+  std::string all_run, workdir, last_stage;
+  bool deps_copied = false, deploy_copied = false;
+  std::set<std::string> stages;
   for (const auto& [kw, rest] : ins) {
     EXPECT_TRUE(known.count(kw)) << "unknown Dockerfile instruction " << kw;
-    if (kw == "FROM") base = rest.find("debian:12") != std::string::npos || rest.find("bookworm") != std::string::npos;
+    if (kw == "FROM") {  // FROM IMAGE [AS NAME]: Debian 12, or a stage built on it
+      std::istringstream is(rest);
+      std::string image, as, name;
+      is >> image >> as >> name;
+      EXPECT_TRUE(image == "debian:12" || image == "debian:bookworm" || stages.count(image))
+          << "stage " << name << " is not built on Debian 12: FROM " << rest;
+      if (!name.empty()) stages.insert(name);
+      last_stage = name;
+    }
     if (kw == "RUN") all_run += rest + "\n";
     if (kw == "WORKDIR") workdir = rest;
     if (kw == "COPY" && rest.find("scripts/install-deps.sh") != std::string::npos) deps_copied = true;
     if (kw == "COPY" && rest.find("deploy/ /opt/tsmpc/deploy") != std::string::npos) deploy_copied = true;
   }
-  EXPECT_TRUE(base) << "Debian 12 base image";
+  EXPECT_EQ(last_stage, "runtime") << "a build without --target gives the from-source runtime image";
+  EXPECT_TRUE(stages.count("runtime-prebuilt")) << "the target for programs built on the host";
   EXPECT_TRUE(deps_copied && all_run.find("install-deps.sh") != std::string::npos) << "the project's install-deps.sh";
   EXPECT_NE(all_run.find("cmake --build"), std::string::npos);
   EXPECT_NE(workdir.find("/opt/tsmpc"), std::string::npos);
   EXPECT_TRUE(deploy_copied);
+  // The programs the image carries: scripts/stage-programs.sh's list, which the build stage runs.
+  ASSERT_NE(all_run.find("scripts/stage-programs.sh"), std::string::npos) << all_run;
+  std::set<std::string> image_programs;
+  {
+    const std::string sp = tsmpc::test::read_file(kSrc + "/scripts/stage-programs.sh");
+    const auto from = sp.find("programs=(");
+    ASSERT_NE(from, std::string::npos) << "no programs=( list in scripts/stage-programs.sh";
+    std::istringstream words(sp.substr(from + 10, sp.find(')', from) - from - 10));
+    for (std::string w; words >> w;) image_programs.insert(w);
+  }
 
 #ifdef TSMPC_LAUNCH_EXE
   // Compose: parsed by the launcher's own parser with every profile; the same services, each
@@ -583,7 +603,7 @@ TEST_F(Swap, DockerfileAndComposeAreConsistentWithTheLauncher) {
     ASSERT_FALSE(argv.empty()) << s.name;
     const std::string exe = argv.front();
     EXPECT_TRUE(fs::exists(kBin + "/" + exe)) << s.name << ": " << exe << " is not built";
-    EXPECT_NE(all_run.find("/bin/" + exe + " "), std::string::npos) << s.name << ": the image does not install " << exe;
+    EXPECT_TRUE(image_programs.count(exe)) << s.name << ": the image does not install " << exe;
     for (std::size_t i = 0; i + 1 < argv.size(); ++i) {
       if (argv[i] == "--system" || argv[i] == "--config") {
         EXPECT_TRUE(fs::exists(kSrc + "/" + argv[i + 1])) << s.name << ": " << argv[i + 1] << " not in deploy/";
