@@ -9,8 +9,8 @@
 // --attack: for every plant_state(k) it reads, writes a Command for the live run id and step k
 // with full torque, offering the deadline the readers ask for (--deadline-ms; 0 = none) and
 // AUTOMATIC liveliness, so that it matches every command reader. Before the first state it
-// writes a READY event (source "intruder") once its command writer matched `--readers` readers,
-// so a plant started with `--wait-for ...,intruder` runs only once the intruder is in place.
+// writes a READY event (source "intruder") once its command writer matched `--readers` readers
+// and its state reader the plant's writer, so a plant started with `--wait-for ...,intruder` runs only once the intruder is in place.
 // Without --attack it only listens and counts the participants it discovers.
 // Runs until the plant's stop event or SIGTERM/SIGINT; then prints one line:
 //   foreign: writer=<GUID> participants=<N> tsmpc_participants=<M> states=<S> commands=<C> matched=<R>
@@ -173,7 +173,13 @@ int run(const Args& a) {
     if (commands && !ready_sent) {
       fdds::PublicationMatchedStatus m;
       commands->get_publication_matched_status(m);
-      if (m.current_count >= a.readers) {
+      // Its state reader too: the plant no longer counts foreign readers before it writes state 0
+      // (only its own deployment's), and a VOLATILE state written before this reader is matched
+      // never reaches it. Matching here follows the same endpoint discovery exchange as the
+      // plant's side of the match, which the READY below can only arrive after.
+      fdds::SubscriptionMatchedStatus sm;
+      states->get_subscription_matched_status(sm);
+      if (m.current_count >= a.readers && sm.current_count >= 1) {
         tsmpc::msg::RunEvent e;
         e.kind(tsmpc::msg::RunEventKind::EVENT_READY);
         e.source("intruder");
