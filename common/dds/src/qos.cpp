@@ -80,7 +80,7 @@ void deadline(Q& q, Mode mode, Period period) {
 // Periodic heartbeats are time-driven load: each one reaches every matched reader, which arms a
 // response timer (an event-thread wake-up) and answers with an ACKNACK, about three wake-ups per
 // writer-reader pair and heartbeat, ~25 pairs here, whatever the rate (docs/performance.md,
-// issue 16: 20 -> 100 ms cut a fifth of the context switches of a 250 Hz run).
+// issue 16: 20 -> 100 ms cut ~15 % of the context switches of a 250 Hz run).
 // Lockstep: a KEEP_ALL writer frees a sample only once acked, and readers ack on heartbeats (the
 // Fast DDS default of 3 s filled the 2048-sample history at 2,000 steps/s before the first ack);
 // 100 ms holds at most ~200 samples at that rate, and end-of-run wait_acked() waits < 100 ms.
