@@ -3,15 +3,21 @@
 # (pairs), each a dds_bench of --runs unobserved lockstep runs. Prints, per build, the median over
 # all its runs of steps/s and of CPU us and context switches per step (all 8 processes), and the
 # ratios B/A. The machine is shared and noisy: interleaving spreads the noise over both builds.
+# With --period S (realtime; --system a scenario whose Ts is S) it also prints, per build, the
+# missed periods of every run (observed ones included) and the observed sensor-to-actuator
+# median, p90 and p99 (medians over the pairs).
 #
 #   bench/ab.sh A_BIN_DIR B_BIN_DIR [--pairs N (4)] [--runs N (3)] [--steps N (3000)] [--domain D (77)]
+#               [--period S --system FILE]
 set -euo pipefail
 a=${1:?A_BIN_DIR}; b=${2:?B_BIN_DIR}; shift 2
 pairs=4 runs=3 steps=3000 domain=77
+extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --pairs) pairs=$2; shift 2 ;; --runs) runs=$2; shift 2 ;;
     --steps) steps=$2; shift 2 ;; --domain) domain=$2; shift 2 ;;
+    --period|--system) extra+=("$1" "$2"); shift 2 ;;
     *) echo "ab.sh: unknown argument '$1'" >&2; exit 2 ;;
   esac
 done
@@ -20,7 +26,7 @@ out=$(mktemp -d /tmp/tsmpc-ab.XXXXXX)
 for p in $(seq 1 "$pairs"); do
   for side in A B; do
     dir=$a; [ $side = B ] && dir=$b
-    "$dir/dds_bench" --runs "$runs" --steps "$steps" --domain "$domain" > "$out/$side-$p.txt" 2>&1 ||
+    "$dir/dds_bench" --runs "$runs" --steps "$steps" --domain "$domain" "${extra[@]}" > "$out/$side-$p.txt" 2>&1 ||
       { echo "ab.sh: dds_bench of $side failed (pair $p), see $out/$side-$p.txt" >&2; exit 1; }
     echo "ab.sh: pair $p/$pairs $side done" >&2
   done
@@ -40,5 +46,21 @@ print("|---|---:|---:|---:|---|")
 for s in "AB":
     print(f"| {s} | {med[s][0]:.0f} | {med[s][1]:.0f} | {med[s][2]:.1f} | {', '.join(str(r[0]) for r in res[s])} |")
 print(f"| B/A | {med['B'][0]/med['A'][0]:.3f} | {med['B'][1]/med['A'][1]:.3f} | {med['B'][2]/med['A'][2]:.3f} | |")
+def realtime(f):
+    t = open(f).read()
+    missed = [(int(a), int(b)) for a, b in re.findall(r"realtime, .*?: missed (\d+) of (\d+) periods", t)]
+    s2a = re.search(r"\| sensor-to-actuator: [^|]*\| \d+ \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \|", t)
+    return missed, [float(x) for x in s2a.groups()] if s2a else None
+rt = {s: [realtime(f"{out}/{s}-{p}.txt") for p in range(1, pairs + 1)] for s in "AB"}
+if any(m for s in "AB" for m, _ in rt[s]):
+    print()
+    print("| build | missed periods (all runs) | missed % | observed sensor-to-actuator median / p90 / p99 us |")
+    print("|---|---|---:|---|")
+    for s in "AB":
+        ms = [m for p in rt[s] for m in p[0]]
+        tot, n = sum(a for a, _ in ms), sum(b for _, b in ms)
+        s2a = [p[1] for p in rt[s] if p[1]]
+        q = [statistics.median(x[i] for x in s2a) for i in range(3)] if s2a else [float("nan")] * 3
+        print(f"| {s} | {', '.join(str(a) for a, _ in ms)} | {100 * tot / n:.3f} | {q[0]:.0f} / {q[1]:.0f} / {q[2]:.0f} |")
 print(f"(raw outputs: {out})")
 PY

@@ -14,7 +14,12 @@
 //   over /proc/PID/task/*): steadier than throughput on a shared machine, and what a change to
 //   the QoS or the dispatch actually moves.
 //
-// Usage: dds_bench [--steps N] [--runs N] [--domain D] [--system FILE] [--keep]   (binaries: dds_bench's directory)
+// - Realtime (--period S): the same runs at a wall-clock period S (the scenario's Ts must be S,
+//   e.g. deploy/config/paper-step-4ms.yaml for 0.004); the plant's missed periods and late
+//   commands are added to the table, and the hops show where a late step lost its time.
+//
+// Usage: dds_bench [--steps N] [--runs N] [--domain D] [--system FILE] [--period S] [--keep]
+//        (binaries: dds_bench's directory)
 // Throughput is measured in --runs runs (default 3) without the bench's loop readers (median
 // reported), then once with them for the latencies.
 // Never a test: it prints a table. Every child is terminated and reaped; `fastdds shm clean` at
@@ -154,7 +159,7 @@ struct StepStamps {
 
 struct Stats {
   std::size_t n = 0;
-  double median = NAN, p99 = NAN, max = NAN;
+  double median = NAN, p90 = NAN, p99 = NAN, max = NAN;
 };
 Stats stats(std::vector<double> v) {
   Stats s;
@@ -163,6 +168,7 @@ Stats stats(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   auto q = [&](double p) { return v[std::min(v.size() - 1, static_cast<std::size_t>(std::floor(p * double(v.size() - 1) + 0.5)))]; };
   s.median = q(0.5);
+  s.p90 = q(0.9);
   s.p99 = q(0.99);
   s.max = v.back();
   return s;
@@ -196,6 +202,7 @@ std::string field_after(const std::string& text, const std::string& key) {
 struct RunResult {
   int rc = 0;
   double plant_steps_per_s = NAN, plant_wall = NAN;
+  long missed = -1, late = -1, degraded = -1;  // the plant's stop report (realtime)
   int64_t first_state_ns = 0, stop_ns = 0;
   uint64_t n_samples = 0, recv_fallback = 0;
   std::vector<StepStamps> st;
@@ -205,7 +212,7 @@ struct RunResult {
 };
 
 RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string& system, int steps, int domain,
-                     bool observe, const std::string& tag) {
+                     double period_s, bool observe, const std::string& tag) {
   RunResult res;
   res.st.resize(static_cast<std::size_t>(steps) + 1);
   auto& st = res.st;
@@ -220,8 +227,8 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
   bool stopped = false;
   try {
     auto part = tdds::Participant::create(domain, "dds_bench");  // an extra participant id (qos.hpp)
-    const auto mode = tdds::Mode::lockstep;
-    const tdds::Period period{0};
+    const auto mode = period_s > 0 ? tdds::Mode::realtime : tdds::Mode::lockstep;
+    const auto period = std::chrono::duration_cast<tdds::Period>(std::chrono::duration<double>(period_s));
     std::optional<tdds::Reader<msg::PlantState>> states;
     std::optional<tdds::Reader<msg::Membership>> mems;
     std::optional<tdds::Reader<msg::LocalControl>> locals;
@@ -234,8 +241,13 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
     }
     tdds::Reader<msg::RunEvent> events(part, tdds::qos::run_event_reader());
 
-    const std::vector<std::string> common = {"--domain", std::to_string(domain), "--mode", "lockstep",
-                                             "--startup-timeout", "120", "--log-level", "warn"};
+    std::vector<std::string> common = {"--domain", std::to_string(domain), "--mode", tdds::to_string(mode),
+                                       "--startup-timeout", "120", "--log-level", "warn"};
+    if (period_s > 0) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "%.9g", period_s);
+      common.insert(common.end(), {"--period", buf});
+    }
     auto start = [&](const std::string& name, const std::string& exe, std::vector<std::string> args) {
       args.insert(args.begin(), (bin / exe).string());
       args.insert(args.end(), common.begin(), common.end());
@@ -247,7 +259,8 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
       start("mpc-worker-" + std::to_string(r), "tsmpc-mpc-worker", {"--system", system, "--region", std::to_string(r)});
     start("blender", "tsmpc-blender", {"--system", system});
     start("plant", "tsmpc-plant", {"--system", system});
-    std::printf("dds_bench: %s: %d steps, lockstep, domain %d, 8 processes from %s%s\n", tag.c_str(), steps, domain,
+    std::printf("dds_bench: %s: %d steps, %s, domain %d, 8 processes from %s%s\n", tag.c_str(), steps,
+                period_s > 0 ? ("realtime " + std::to_string(period_s * 1e3) + " ms").c_str() : "lockstep", domain,
                 bin.c_str(), observe ? ", observed on every loop topic" : ", not observed");
     std::fflush(stdout);
 
@@ -319,6 +332,9 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
           const std::string text = e.text().to_string();
           plant_steps_per_s = std::atof(field_after(text, "steps_per_s").c_str());
           plant_wall = std::atof(field_after(text, "wall_s").c_str());
+          res.missed = std::atol(field_after(text, "missed_commands").c_str());
+          res.late = std::atol(field_after(text, "late_commands").c_str());
+          res.degraded = std::atol(field_after(text, "degraded_commands").c_str());
           after_stop = Clock::now();
         }
         if (e.kind() == msg::RunEventKind::EVENT_FAULT)
@@ -356,6 +372,7 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
 
 int main(int argc, char** argv) {
   int steps = 3000, domain = 232, runs = 3;
+  double period_s = 0;
   bool keep = false;
   std::string source = std::string(TSMPC_SOURCE_DIR) + "/deploy/config/paper-step.yaml";
   for (int i = 1; i < argc; ++i) {
@@ -368,15 +385,17 @@ int main(int argc, char** argv) {
       runs = std::atoi(argv[++i]);
     else if (a == "--system" && i + 1 < argc)
       source = argv[++i];
+    else if (a == "--period" && i + 1 < argc)
+      period_s = std::atof(argv[++i]);
     else if (a == "--keep")
       keep = true;
     else {
-      std::fprintf(stderr, "usage: dds_bench [--steps N] [--runs N] [--domain 0..232] [--system FILE] [--keep]\n");
+      std::fprintf(stderr, "usage: dds_bench [--steps N] [--runs N] [--domain 0..232] [--system FILE] [--period S] [--keep]\n");
       return 2;
     }
   }
-  if (steps < 10 || domain < 0 || domain > 232 || runs < 1 || runs > 50) {
-    std::fprintf(stderr, "dds_bench: --steps >= 10, --runs 1..50, --domain 0..232\n");
+  if (steps < 10 || domain < 0 || domain > 232 || runs < 1 || runs > 50 || !(period_s >= 0 && period_s <= 1)) {
+    std::fprintf(stderr, "dds_bench: --steps >= 10, --runs 1..50, --domain 0..232, --period 0..1 s (0 = lockstep)\n");
     return 2;
   }
   const fs::path bin = proc::self_dir();
@@ -418,8 +437,16 @@ int main(int argc, char** argv) {
   int rc = 0;
   std::vector<double> unobserved;
   std::vector<RunResult> costed;  // unobserved runs with a cost snapshot
+  std::vector<std::string> misses;  // realtime: the plant's report of each run
+  auto miss_line = [&](const RunResult& r, const std::string& tag) {
+    if (period_s > 0 && r.missed >= 0)
+      misses.push_back(tag + ": missed " + std::to_string(r.missed) + " of " + std::to_string(steps) + " periods (" +
+                       std::to_string(100.0 * double(r.missed) / steps).substr(0, 5) + " %), late " +
+                       std::to_string(r.late) + ", degraded " + std::to_string(r.degraded));
+  };
   for (int i = 0; i < runs; ++i) {
-    RunResult r = run_system(bin, dir, system, steps, domain, false, "unobserved-" + std::to_string(i + 1));
+    RunResult r = run_system(bin, dir, system, steps, domain, period_s, false, "unobserved-" + std::to_string(i + 1));
+    miss_line(r, "unobserved " + std::to_string(i + 1));
     if (r.rc) rc = r.rc;
     else unobserved.push_back(r.plant_steps_per_s);
     if (!r.rc && !r.cost.empty()) {
@@ -427,7 +454,8 @@ int main(int argc, char** argv) {
       costed.push_back(std::move(r));
     }
   }
-  RunResult obs = run_system(bin, dir, system, steps, domain, true, "observed");
+  RunResult obs = run_system(bin, dir, system, steps, domain, period_s, true, "observed");
+  miss_line(obs, "observed");
   if (obs.rc) rc = obs.rc;
   const std::string load_after = loadavg();
   const auto& st = obs.st;
@@ -452,6 +480,9 @@ int main(int argc, char** argv) {
   // Hops (us).
   std::vector<double> d_state, d_mem, d_local, d_cmd;  // delivery to the bench: recv - src
   std::vector<double> h_mem, h_local, h_local_each, h_cmd, h_next, s2a, cycle;
+  // Realtime: the same hops over the steps whose command reached the bench a period or more after
+  // their state was written (late at the plant, give or take the two deliveries' difference).
+  std::vector<double> l_mem, l_local, l_cmd, l_s2a;
   const double us = 1e-3;
   std::size_t complete = 0;
   for (std::size_t k = 0; k < st.size(); ++k) {
@@ -472,8 +503,13 @@ int main(int argc, char** argv) {
     if (all_local) h_local.push_back(double(last_local - p.state.src) * us);
     if (p.cmd.seen()) {
       s2a.push_back(double(p.cmd.recv - p.state.src) * us);
+      const bool late_step = period_s > 0 && double(p.cmd.recv - p.state.src) * 1e-9 >= period_s;
+      if (late_step) l_s2a.push_back(s2a.back());
+      if (late_step && p.mem.seen()) l_mem.push_back(double(p.mem.src - p.state.src) * us);
+      if (late_step && all_local) l_local.push_back(double(last_local - p.state.src) * us);
       if (all_local && p.mem.seen()) {
         h_cmd.push_back(double(p.cmd.src - std::max(last_local, p.mem.src)) * us);
+        if (late_step) l_cmd.push_back(h_cmd.back());
         ++complete;
       }
       if (k + 1 < st.size() && st[k + 1].state.seen()) h_next.push_back(double(st[k + 1].state.src - p.cmd.src) * us);
@@ -501,10 +537,11 @@ int main(int argc, char** argv) {
   std::printf("| ratio distributed (not observed, median) / in-process | %.3f | |\n", u.median / inproc_steps_per_s);
   std::printf("| ratio distributed (observed) / in-process | %.3f | |\n", plant_steps_per_s / inproc_steps_per_s);
 
-  std::printf("\n| latency (us) | n | median | p99 | max |\n|---|---|---|---|---|\n");
+  for (const auto& m : misses) std::printf("realtime, %s\n", m.c_str());
+  std::printf("\n| latency (us) | n | median | p90 | p99 | max |\n|---|---|---|---|---|---|\n");
   auto row = [](const char* name, const std::vector<double>& v) {
     const Stats s = stats(v);
-    std::printf("| %s | %zu | %.1f | %.1f | %.1f |\n", name, s.n, s.median, s.p99, s.max);
+    std::printf("| %s | %zu | %.1f | %.1f | %.1f | %.1f |\n", name, s.n, s.median, s.p90, s.p99, s.max);
   };
   row("hop state(k) -> membership(k) written", h_mem);
   row("hop state(k) -> local_control(k) written (each region)", h_local_each);
@@ -517,6 +554,12 @@ int main(int argc, char** argv) {
   row("delivery membership", d_mem);
   row("delivery local_control", d_local);
   row("delivery command", d_cmd);
+  if (period_s > 0) {
+    row("late steps: sensor-to-actuator", l_s2a);
+    row("late steps: state(k) -> membership(k) written", l_mem);
+    row("late steps: state(k) -> slowest local_control(k) written", l_local);
+    row("late steps: last input of k -> command(k) written", l_cmd);
+  }
 
   // Cost per step, not observed: per process, the median over the runs (start -> stop events).
   if (!costed.empty()) {

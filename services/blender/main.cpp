@@ -80,7 +80,6 @@ int main(int argc, char** argv) {
                       expect_readers);
       return 3;
     }
-    for (auto* c : {&states.condition(), &mems.condition()}) c->set_enabled_statuses(fdds::StatusMask::data_available());
     // LocalControl: also wake when a writer is lost (liveliness or match), to ask for a resend.
     locals.condition().set_enabled_statuses(fdds::StatusMask::data_available() << fdds::StatusMask::liveliness_changed()
                                             << fdds::StatusMask::subscription_matched());
@@ -97,11 +96,19 @@ int main(int argc, char** argv) {
     });
     StepTracker state_steps(ctx.mode());
 
-    // Lockstep: every loop sample is handled on the receive thread (tdds::DataCallback: one
-    // wake-up per delivery) and the step blended there; this thread handles the control plane
-    // (lost writers and resends, admin requests, events). Realtime: this thread does it all, as
-    // it must wake at the deadlines anyway. Both run under `lock`.
+    // Every loop sample is handled on the receive thread (tdds::DataCallback: one wake-up per
+    // delivery) and a complete step blended there at once; this thread handles the control plane
+    // (lost writers and resends, admin requests, events) and, in realtime, the deadlines. Both run
+    // under `lock`. A handler that moved the next deadline earlier than this thread's wake-up
+    // wakes it (`rewake`): in realtime, once per step (the state that opens it).
     std::mutex lock;
+    std::optional<Clock::time_point> waking_at;  // under `lock`: this thread's next wake-up (nullopt: none)
+    fdds::GuardCondition rewake;
+    auto blend = [&] {
+      scheduler.blend_ready(Clock::now());
+      if (const auto next = scheduler.next_wake(); next && (!waking_at || *next < *waking_at))
+        rewake.set_trigger_value(true);
+    };
     auto take_states = [&] {
       msg::PlantState s;
       while (take_state(states, state_steps, ctx, s)) {
@@ -124,19 +131,17 @@ int main(int argc, char** argv) {
         scheduler.on_local(l, Clock::now());
       }
     };
+    // Before READY: no loop sample is written before every service is ready.
     std::vector<tdds::DataCallbackGuard> hot;
-    if (!realtime) {  // before READY: no loop sample is written before every service is ready
-      hot.push_back(states.on_data(lock, [&] { take_states(); scheduler.blend_ready(Clock::now()); }));
-      hot.push_back(mems.on_data(lock, [&] { take_mems(); scheduler.blend_ready(Clock::now()); }));
-      hot.push_back(locals.on_data(lock, [&] { take_locals(); scheduler.blend_ready(Clock::now()); }));
-    }
+    hot.push_back(states.on_data(lock, [&] { take_states(); blend(); }));
+    hot.push_back(mems.on_data(lock, [&] { take_mems(); blend(); }));
+    hot.push_back(locals.on_data(lock, [&] { take_locals(); blend(); }));
     ctx.ready("workers " + std::to_string(locals.matched()));
 
     tdds::Waiter w;
     w.attach(sig.guard());
-    w.attach(states.condition());
-    w.attach(mems.condition());
-    w.attach(locals.condition());
+    w.attach(rewake);
+    w.attach(locals.condition());  // lost writers (the data goes to the handlers)
     w.attach(events.condition());
     w.attach(admin_in.condition());
     w.attach(replies_in.condition());
@@ -146,11 +151,13 @@ int main(int argc, char** argv) {
       {
         std::lock_guard g(lock);
         next = scheduler.next_wake();
+        waking_at = next;
       }
       if (next)
         w.wait(*next - Clock::now());
       else
         w.wait_forever();
+      rewake.set_trigger_value(false);  // before `next` is computed again: no handler's change is lost
       for (auto& h : hot) h.rethrow_if_failed();
 
       // A LocalControl writer lost (a killed owner, a worker that exited): lockstep re-asks. Read
@@ -162,12 +169,7 @@ int main(int argc, char** argv) {
         ctx.log().info("a local-control writer was lost ({})", lost);
         scheduler.on_writer_lost(Clock::now());
       }
-      if (realtime) {
-        take_states();
-        take_mems();
-        take_locals();
-        scheduler.blend_ready(Clock::now());
-      }
+      if (realtime) scheduler.blend_ready(Clock::now());  // the deadlines that passed
       for (const auto& rq : scheduler.due_resends(Clock::now()))
         ctx.checked_write(requests_out.write(rq), "admin resend request", rq.step());
       msg::AdminReply rp;
