@@ -49,18 +49,20 @@ print(f"| B/A | {med['B'][0]/med['A'][0]:.3f} | {med['B'][1]/med['A'][1]:.3f} | 
 def realtime(f):
     t = open(f).read()
     missed = [(int(a), int(b)) for a, b in re.findall(r"realtime, .*?: missed (\d+) of (\d+) periods", t)]
+    steal = [float(x) for x in re.findall(r"; steal ([\d.]+) %", t)]
     s2a = re.search(r"\| sensor-to-actuator: [^|]*\| \d+ \| ([\d.]+) \| ([\d.]+) \| ([\d.]+) \|", t)
-    return missed, [float(x) for x in s2a.groups()] if s2a else None
+    return missed, [float(x) for x in s2a.groups()] if s2a else None, steal
 rt = {s: [realtime(f"{out}/{s}-{p}.txt") for p in range(1, pairs + 1)] for s in "AB"}
-if any(m for s in "AB" for m, _ in rt[s]):
+if any(r[0] for s in "AB" for r in rt[s]):
     print()
-    print("| build | missed periods (all runs) | missed % | observed sensor-to-actuator median / p90 / p99 us |")
-    print("|---|---|---:|---|")
+    print("| build | missed periods (all runs) | missed % | steal % (all runs) | observed sensor-to-actuator median / p90 / p99 us |")
+    print("|---|---|---:|---|---|")
     for s in "AB":
         ms = [m for p in rt[s] for m in p[0]]
         tot, n = sum(a for a, _ in ms), sum(b for _, b in ms)
         s2a = [p[1] for p in rt[s] if p[1]]
         q = [statistics.median(x[i] for x in s2a) for i in range(3)] if s2a else [float("nan")] * 3
-        print(f"| {s} | {', '.join(str(a) for a, _ in ms)} | {100 * tot / n:.3f} | {q[0]:.0f} / {q[1]:.0f} / {q[2]:.0f} |")
+        st = ', '.join(f"{x:.1f}" for p in rt[s] for x in p[2])
+        print(f"| {s} | {', '.join(str(a) for a, _ in ms)} | {100 * tot / n:.3f} | {st} | {q[0]:.0f} / {q[1]:.0f} / {q[2]:.0f} |")
 print(f"(raw outputs: {out})")
 PY

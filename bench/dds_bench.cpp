@@ -148,6 +148,17 @@ ProcCost proc_cost(pid_t pid) {
   return c;
 }
 
+// The machine's steal time so far (all CPUs, s): time the hypervisor ran something else while a
+// vCPU of ours had work. A realtime run's misses are read against it (docs/performance.md).
+double steal_s() {
+  std::ifstream in("/proc/stat");
+  std::string cpu;
+  unsigned long long v[8] = {};
+  in >> cpu;
+  for (auto& x : v) in >> x;
+  return double(v[7]) / double(::sysconf(_SC_CLK_TCK));
+}
+
 struct Stamp {
   int64_t src = 0, recv = 0;  // ns, system clock; 0 = not seen
   bool seen() const { return src != 0; }
@@ -203,6 +214,7 @@ struct RunResult {
   int rc = 0;
   double plant_steps_per_s = NAN, plant_wall = NAN;
   long missed = -1, late = -1, degraded = -1;  // the plant's stop report (realtime)
+  double steal_pct = NAN;  // steal time between the start and stop events, % of all CPUs
   int64_t first_state_ns = 0, stop_ns = 0;
   uint64_t n_samples = 0, recv_fallback = 0;
   std::vector<StepStamps> st;
@@ -280,6 +292,8 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
       return step < st.size() ? &st[step] : nullptr;
     };
     std::vector<ProcCost> cost_at_start;
+    double steal_at_start = 0;
+    Clock::time_point started_at{};
     auto snapshot = [&] {
       std::vector<ProcCost> v;
       for (const auto& c : children) v.push_back(c.proc.running() ? proc_cost(c.proc.pid()) : ProcCost{});
@@ -317,11 +331,17 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
         }
       msg::RunEvent e;
       while (events.take(e, info)) {
-        if (e.kind() == msg::RunEventKind::EVENT_START && e.source() == "plant" && cost_at_start.empty())
+        if (e.kind() == msg::RunEventKind::EVENT_START && e.source() == "plant" && cost_at_start.empty()) {
           cost_at_start = snapshot();
+          steal_at_start = steal_s();
+          started_at = Clock::now();
+        }
         if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant" && !stopped) {
           stopped = true;
           if (!cost_at_start.empty()) {
+            const double wall = std::chrono::duration<double>(Clock::now() - started_at).count();
+            if (wall > 0)
+              res.steal_pct = 100.0 * (steal_s() - steal_at_start) / (wall * std::thread::hardware_concurrency());
             const auto end = snapshot();
             for (std::size_t i = 0; i < children.size(); ++i) {
               res.names.push_back(children[i].name);
@@ -442,7 +462,8 @@ int main(int argc, char** argv) {
     if (period_s > 0 && r.missed >= 0)
       misses.push_back(tag + ": missed " + std::to_string(r.missed) + " of " + std::to_string(steps) + " periods (" +
                        std::to_string(100.0 * double(r.missed) / steps).substr(0, 5) + " %), late " +
-                       std::to_string(r.late) + ", degraded " + std::to_string(r.degraded));
+                       std::to_string(r.late) + ", degraded " + std::to_string(r.degraded) + "; steal " +
+                       std::to_string(r.steal_pct).substr(0, 4) + " % of the CPUs");
   };
   for (int i = 0; i < runs; ++i) {
     RunResult r = run_system(bin, dir, system, steps, domain, period_s, false, "unobserved-" + std::to_string(i + 1));

@@ -6,7 +6,8 @@
 # and reader deadline misses), loop latency percentiles (PlantState k -> Command k at an observer
 # participant, tsmpc_sec_probe latency), VmHWM (peak RSS) and VmRSS of every process at the start
 # and the end of the run (/proc/PID/status), CPU % of one core per process over the run
-# (/proc/PID/stat), and recorder completeness (published vs stored per
+# (/proc/PID/stat), the machine's steal time over the run (/proc/stat: a vCPU of ours had work
+# and the hypervisor ran something else), and recorder completeness (published vs stored per
 # topic). Not a unit test: run it by hand (docs/operations.md, "Soak").
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
@@ -62,7 +63,8 @@ declare -A hwm0 rss0 hwm1 rss1 cpu0 cpu1
 status_kb() { awk -v k="$2:" '$1 == k { print $2 }' "/proc/$1/status" 2>/dev/null || true; }
 # CPU seconds so far (utime + stime of every thread; the fields after the parenthesised comm).
 cpu_s() { sed 's/.*) //' "/proc/$1/stat" 2>/dev/null | awk -v hz="$(getconf CLK_TCK)" '{ printf "%.2f", ($12 + $13) / hz }' || true; }
-t0="" t1=
+t0="" t1= steal0="" steal1=""
+steal_s() { awk -v hz="$(getconf CLK_TCK)" '$1 == "cpu" { printf "%.2f", $9 / hz }' /proc/stat; }
 started=0
 while kill -0 "${pid[plant]}" 2>/dev/null; do
   if [[ $started == 0 ]] && [[ -f $db ]] && [[ $(sqlite3 "$db" "select count(*) from plant_state where run_id='$run_id'" 2>/dev/null || echo 0) -gt 0 ]]; then
@@ -76,7 +78,8 @@ while kill -0 "${pid[plant]}" 2>/dev/null; do
     if [[ $started == 1 && -z ${hwm0[$n]:-} ]]; then hwm0[$n]=$h; rss0[$n]=$r; cpu0[$n]=$c; t0=${t0:-$(date +%s.%N)}; fi
     hwm1[$n]=$h; rss1[$n]=$r; cpu1[$n]=$c
   done
-  [[ $started == 1 ]] && t1=$(date +%s.%N)
+  [[ $started == 1 && -z $steal0 ]] && steal0=$(steal_s)
+  [[ $started == 1 ]] && { t1=$(date +%s.%N); steal1=$(steal_s); }
   sleep "$sample"
 done
 plant_rc=0; wait "${pid[plant]}" || plant_rc=$?
@@ -92,6 +95,10 @@ echo
 echo "== soak report: run $run_id (plant exit $plant_rc) =="
 grep -o 'ended after.*' "$logs/plant.log" | tail -1 | sed 's/^/plant: /' || true
 grep -o 'stopping: .*' "$logs/blender.log" | tail -1 | sed 's/^/blender: /' || true
+if [[ -n $steal0 && -n $t0 && -n $t1 ]]; then
+  awk -v a="$steal0" -v b="$steal1" -v t0="$t0" -v t1="$t1" -v n="$(nproc)" \
+    'BEGIN { if (t1 > t0) printf "steal: %.2f %% of the %d CPUs over the run (%.1f s)\n", 100 * (b - a) / ((t1 - t0) * n), n, b - a }'
+fi
 echo "deadline_miss events recorded: $(q "select count(*) from events where run_id='$run_id' and kind='deadline_miss'")"
 [[ -f $logs/latency.log ]] && grep -o 'latency .*' "$logs/latency.log" | sed 's/^/loop /' || echo "loop latency: (no tsmpc_sec_probe found)"
 echo

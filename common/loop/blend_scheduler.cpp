@@ -15,7 +15,6 @@ namespace {
 Vec3 vec3(const std::array<double, 3>& a) { return Vec3(a[0], a[1], a[2]); }
 std::array<double, 3> arr3(const Vec3& v) { return {v[0], v[1], v[2]}; }
 
-constexpr const char* kState = tsmpc::dds::topic::plant_state;
 constexpr const char* kMembership = tsmpc::dds::topic::membership;
 constexpr const char* kLocal = tsmpc::dds::topic::local_control;
 
@@ -62,7 +61,7 @@ bool BlendScheduler::admit(const char* topic, uint32_t step) {
 
 BlendScheduler::Pending& BlendScheduler::open_step(uint32_t step, Clock::time_point now) {
   auto& p = pending_[step];
-  if (s_.realtime && !p.stale_at) p.stale_at = now + s_.budget + s_.stale_after;
+  if (s_.realtime && !p.deadline) p.deadline = now + s_.budget;
   return p;
 }
 
@@ -80,13 +79,6 @@ void BlendScheduler::drop_below(uint32_t base, const std::string& why) {
     r_.log(Level::warn,
            "steps " + range + " dropped without a command: " + why + " [" + std::to_string(n_.dropped) + " dropped]");
   r_.event(msg::RunEventKind::EVENT_LATE_SAMPLE, from, "steps " + range + " dropped: " + why);
-}
-
-void BlendScheduler::on_state(const msg::PlantState& s, Clock::time_point now) {
-  if (!admit(kState, s.step())) return;
-  auto& p = open_step(s.step(), now);
-  p.state = s;
-  if (s_.realtime) p.deadline = now + s_.budget;
 }
 
 void BlendScheduler::on_membership(const msg::Membership& m, Clock::time_point now) {
@@ -115,9 +107,24 @@ void BlendScheduler::on_local(const msg::LocalControl& l, Clock::time_point now)
   }
 }
 
+// u(k-1): u_j - du_j of the first local control present (u_j = u(k-1) + du_j, within an ulp),
+// else the last command (the plant holds it too), else u0.
+std::array<double, 3> BlendScheduler::u_prev(const Pending& p) const {
+  for (const auto& l : p.local)
+    if (l) return arr3(vec3(l->u()) - vec3(l->du()));
+  return last_u_.value_or(s_.u0);
+}
+
+std::string BlendScheduler::run_id(const Pending& p) const {
+  if (p.mem) return p.mem->run_id().to_string();
+  for (const auto& l : p.local)
+    if (l) return l->run_id().to_string();
+  return {};  // not reached: a step is opened by a sample
+}
+
 void BlendScheduler::publish(uint32_t step, Pending& p) {
-  const msg::PlantState& s = *p.state;
-  const Vec3 u_prev = vec3(s.u_prev());
+  const std::array<double, 3> u_prev_a = u_prev(p);
+  const Vec3 u_prev = vec3(u_prev_a);
   std::array<Vec3, kRegions> u_local;
   for (int j = 0; j < kRegions; ++j) {
     const auto& l = p.local[static_cast<std::size_t>(j)];
@@ -145,7 +152,7 @@ void BlendScheduler::publish(uint32_t step, Pending& p) {
     r_.event(std::move(e));
   }
   msg::Command c;
-  c.run_id(s.run_id());
+  c.run_id(run_id(p));
   c.step(step);
   if (p.mem) {
     const auto b = tsmpc::control::blend(p.mem->mu(), u_local, p.mask(), u_prev);
@@ -154,12 +161,13 @@ void BlendScheduler::publish(uint32_t step, Pending& p) {
     c.degraded(b.degraded);
     if (b.held) ++n_.held;
   } else {  // no memberships: nothing to weigh with, hold u(k-1)
-    c.u(s.u_prev());
+    c.u(u_prev_a);
     c.regions_mask(0);
     c.degraded(true);
     ++n_.held;
   }
   publish_(c);
+  last_u_ = c.u();
   ++n_.published;
   if (c.degraded()) {
     ++n_.degraded;
@@ -181,21 +189,9 @@ void BlendScheduler::blend_ready(Clock::time_point now) {
   while (!pending_.empty()) {
     auto it = pending_.begin();
     Pending& p = it->second;
-    if (!p.state) {  // never blend without u(k-1)
-      bool later_state = false;
-      for (auto j = std::next(it); j != pending_.end(); ++j) later_state = later_state || j->second.state.has_value();
-      const bool stale = s_.realtime && p.stale_at && now >= *p.stale_at;
-      if (s_.realtime && (later_state || stale)) {  // state k lost (KEEP_LAST) or far too late
-        drop_below(it->first + 1, later_state ? "plant state never received, a newer state exists"
-                                              : "plant state not received within " +
-                                                    std::to_string(s_.stale_periods) + " periods");
-        continue;
-      }
-      break;
-    }
     const bool expired = s_.realtime && p.deadline && now >= *p.deadline;
-    const bool newer_state = s_.realtime && std::next(it) != pending_.end() && std::next(it)->second.state;
-    if (!(p.complete() || expired || newer_state)) break;
+    const bool newer_step = s_.realtime && std::next(it) != pending_.end();
+    if (!(p.complete() || expired || newer_step)) break;
     publish(it->first, p);
   }
 }
@@ -206,8 +202,6 @@ std::optional<Clock::time_point> BlendScheduler::next_wake() const {
     if (t && (!next || *t < *next)) next = t;
   };
   for (const auto& [k, p] : pending_) earliest(p.deadline);
-  // Only the oldest open step is ever dropped as stale.
-  if (!pending_.empty() && !pending_.begin()->second.state) earliest(pending_.begin()->second.stale_at);
   earliest(resend_at_);
   return next;
 }
@@ -223,7 +217,7 @@ std::vector<msg::AdminRequest> BlendScheduler::due_resends(Clock::time_point now
   if (!resend_at_ || now < *resend_at_) return out;
   resend_at_.reset();
   const auto it = pending_.begin();
-  if (it == pending_.end() || !it->second.state) return out;
+  if (it == pending_.end()) return out;
   for (int j = 0; j < kRegions; ++j) {
     if (it->second.local[static_cast<std::size_t>(j)]) continue;
     const std::string& lost = used_[static_cast<std::size_t>(j)].id;

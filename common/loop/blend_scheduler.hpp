@@ -2,14 +2,17 @@
 // The blender's decisions, without DDS: which step to blend when, with which samples, and what
 // to do when samples are missing, late or superseded.
 //
-// Step window: samples of steps after the last closed one are buffered per step (Pending).
-// Lockstep blends a step when its state, its memberships and all four local controls are in, in
-// step order, and never drops one. Realtime blends at the deadline (budget after state k
-// arrived) over the regions that answered (renormalised, degraded) or holds u(k-1) when none
-// did; it never gets stuck on a step whose state never came: such a step is dropped when a newer
-// state exists, when its first sample is stale_after + budget old, or when a sample beyond the
-// window arrives (the window moves so that the newest step is inside it). Dropped steps are
-// counted and reported (late_sample events).
+// Step window: samples of steps after the last closed one are buffered per step (Pending); the
+// first sample of a step opens it. The blender reads no plant state: u(k-1), which stands in for
+// a missing region and is held when nothing can be blended, is u_j(k) - du_j(k) of any local
+// control of step k (the workers' u_j = u(k-1) + du_j), else the last command published (what
+// the plant itself holds), else u0. That is one delivery per step fewer (docs/performance.md).
+// Lockstep blends a step when its memberships and all four local controls are in, in step
+// order, and never drops one. Realtime blends at the deadline (budget after the step's first
+// sample arrived), or at once when a sample of a newer step arrives (its state was published, so
+// this step's period is over), over the regions that answered (renormalised, degraded), or holds
+// u(k-1) when none did. A sample beyond the window moves the window so that the newest step is
+// inside it; the steps it leaves behind are dropped, counted and reported (late_sample events).
 //
 // Controllers: per region and step exactly one local control is used; of two for one step (an
 // ownership change between them, or a standby writing again) the stronger is kept. A change of
@@ -36,9 +39,8 @@ constexpr int kRegions = tsmpc::control::kRegions;
 
 struct BlendSettings {
   bool realtime = false;                  ///< false: lockstep (waits for everything, never drops)
-  Clock::duration budget{};               ///< realtime: blend this long after state k arrived
-  Clock::duration stale_after{};          ///< realtime: drop a step without state this long after budget
-  int stale_periods = 4;                  ///< stale_after in periods (for the reports' text)
+  Clock::duration budget{};               ///< realtime: blend this long after step k's first sample arrived
+  std::array<double, 3> u0{};             ///< u(-1): held before the first command (the scenario's u_prev0)
   uint32_t window = 64;                   ///< steps ahead of the last closed one that are buffered
   /// lockstep: the first resend this long after the loss, and between rounds. Every reader of the
   /// topic (the recorder too) must have released the dead owner's instance by then, or it drops
@@ -75,13 +77,12 @@ class BlendScheduler {
   BlendScheduler(BlendSettings settings, Reporter& reporter, std::function<void(const tsmpc::msg::Command&)> publish);
 
   // Samples already validated (tdds::invalid) and admitted (their writer is the expected one).
-  // The state must also be in step order (StepTracker). Each is refused, counted late or taken.
-  void on_state(const tsmpc::msg::PlantState& s, Clock::time_point now);
+  // Each is refused, counted late or taken.
   void on_membership(const tsmpc::msg::Membership& m, Clock::time_point now);
   void on_local(const tsmpc::msg::LocalControl& l, Clock::time_point now);
 
   // Blends, in step order, every step that is due: complete; realtime also an expired deadline or
-  // a newer state; drops (realtime) an oldest step whose state is stale or superseded.
+  // a newer step opened.
   void blend_ready(Clock::time_point now);
 
   // When blend_ready or due_resends next has something to do without a new sample (realtime
@@ -105,19 +106,19 @@ class BlendScheduler {
 
  private:
   struct Pending {
-    std::optional<tsmpc::msg::PlantState> state;
     std::optional<tsmpc::msg::Membership> mem;
     std::array<std::optional<tsmpc::msg::LocalControl>, kRegions> local;
     std::optional<Clock::time_point> deadline;  // realtime: blend by then
-    std::optional<Clock::time_point> stale_at;  // realtime: drop the step if its state is not here by then
     uint8_t mask() const;
-    bool complete() const { return state && mem && mask() == tsmpc::control::kAllRegions; }
+    bool complete() const { return mem && mask() == tsmpc::control::kAllRegions; }
   };
 
   bool admit(const char* topic, uint32_t step);
   Pending& open_step(uint32_t step, Clock::time_point now);
   void drop_below(uint32_t base, const std::string& why);
   void publish(uint32_t step, Pending& p);
+  std::array<double, 3> u_prev(const Pending& p) const;
+  std::string run_id(const Pending& p) const;
 
   BlendSettings s_;
   Reporter& r_;
@@ -125,6 +126,7 @@ class BlendScheduler {
   std::map<uint32_t, Pending> pending_;
   std::optional<uint32_t> last_done_;  // last blended step
   std::optional<uint32_t> closed_;     // last closed step: blended, or (realtime) dropped
+  std::optional<std::array<double, 3>> last_u_;  // the last command published
   std::array<UsedController, kRegions> used_{};
   std::set<std::string> retiring_;
   std::optional<Clock::time_point> resend_at_;

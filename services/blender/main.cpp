@@ -1,5 +1,5 @@
 // tsmpc-blender: for step k, the memberships mu(k) and the four local controls u_j(k) -> the
-// command u(k). The decisions (step window, deadlines, degraded or held commands, which
+// command u(k); it reads no plant state (loop::BlendScheduler: u(k-1) from the local controls). The decisions (step window, deadlines, degraded or held commands, which
 // controller is used, resends after a lost owner) are loop::BlendScheduler's
 // (common/loop/blend_scheduler.hpp); this file wires it to the readers and writers, answers
 // ADMIN_STATUS with the controllers in use, and asks for the scheduler's RESENDs.
@@ -20,10 +20,6 @@ using namespace tsmpc::svc;
 namespace fdds = eprosima::fastdds::dds;
 using Clock = std::chrono::steady_clock;
 
-// Realtime: a step whose plant state has not arrived this many periods after its first sample
-// (local control or memberships) is dropped: the state was lost (KEEP_LAST) or is hopelessly late.
-constexpr int kStalePeriods = 4;
-
 int main(int argc, char** argv) {
   tdds::ShutdownSignal sig;
   CLI::App app{"tsmpc-blender: blends the local controls with the memberships into the command u(k)"};
@@ -34,7 +30,7 @@ int main(int argc, char** argv) {
   int expect_readers = 2, expect_workers = 4;
   app.add_option("--system", system_path, "System configuration (YAML)")->required()->check(CLI::ExistingFile);
   app.add_option("--deadline", deadline_fraction,
-                 "Realtime: blend at this fraction of the period after state k arrived")
+                 "Realtime: blend at this fraction of the period after step k's first sample arrived")
       ->check(CLI::Range(0.05, 0.95))
       ->capture_default_str();
   app.add_option("--expect-readers", expect_readers, "Command readers to wait for (plant, recorder)")
@@ -52,7 +48,6 @@ int main(int argc, char** argv) {
     const bool realtime = ctx.mode() == Mode::realtime;
     const auto budget = std::chrono::duration_cast<Clock::duration>(ctx.period() * deadline_fraction);
     auto part = ctx.participant();
-    tdds::Reader<msg::PlantState> states(part, tdds::qos::plant_state_reader(ctx.mode(), ctx.period()));
     tdds::Reader<msg::Membership> mems(part, tdds::qos::membership_reader(ctx.mode(), ctx.period()));
     tdds::Reader<msg::LocalControl> locals(part, tdds::qos::local_control_reader(ctx.mode(), ctx.period(), ctx.failover()));
     tdds::Writer<msg::Command> out(part, tdds::qos::command_writer(ctx.mode(), ctx.period()));
@@ -69,14 +64,13 @@ int main(int argc, char** argv) {
     const auto sm = fdds::StatusMask::subscription_matched();
     if (!ctx.wait_until(
             [&] {
-              return states.matched() >= 1 && mems.matched() >= 1 && locals.matched() >= expect_workers &&
+              return mems.matched() >= 1 && locals.matched() >= expect_workers &&
                      out.matched_in_deployment() >= expect_readers;
             },
-            {&states.condition(sm), &mems.condition(sm), &locals.condition(sm), &out.condition(matched_mask())},
+            {&mems.condition(sm), &locals.condition(sm), &out.condition(matched_mask())},
             seconds(o.startup_timeout_s))) {
       if (sig.requested()) return 0;
-      ctx.log().error("start-up timeout: plant {}, estimator {}, workers {}/{}, command readers {}/{}",
-                      states.matched(), mems.matched(), locals.matched(), expect_workers, out.matched_in_deployment(),
+      ctx.log().error("start-up timeout: estimator {}, workers {}/{}, command readers {}/{}", mems.matched(), locals.matched(), expect_workers, out.matched_in_deployment(),
                       expect_readers);
       return 3;
     }
@@ -88,13 +82,11 @@ int main(int argc, char** argv) {
     loop::BlendSettings bs;
     bs.realtime = realtime;
     bs.budget = budget;
-    bs.stale_after = std::chrono::duration_cast<Clock::duration>(ctx.period() * kStalePeriods);
-    bs.stale_periods = kStalePeriods;
+    for (int i = 0; i < 3; ++i) bs.u0[static_cast<std::size_t>(i)] = cfg.scenario.u_prev0[i];
     bs.request_prefix = "blender-" + std::to_string(::getpid());
     loop::BlendScheduler scheduler(bs, reporter, [&](const msg::Command& c) {
       ctx.checked_write(out.write(c), "command", c.step());
     });
-    StepTracker state_steps(ctx.mode());
 
     // Every loop sample is handled on the receive thread (tdds::DataCallback: one wake-up per
     // delivery) and a complete step blended there at once; this thread handles the control plane
@@ -109,18 +101,12 @@ int main(int argc, char** argv) {
       if (const auto next = scheduler.next_wake(); next && (!waking_at || *next < *waking_at))
         rewake.set_trigger_value(true);
     };
-    auto take_states = [&] {
-      msg::PlantState s;
-      while (take_state(states, state_steps, ctx, s)) {
-        if (!ctx.has_run_id()) ctx.set_run_id(s.run_id().to_string());
-        scheduler.on_state(s, Clock::now());
-      }
-    };
     auto take_mems = [&] {
       msg::Membership m;
       while (mems.take(m)) {
         if (auto bad = tdds::invalid(m)) { ctx.refuse(tdds::topic::membership, m.step(), *bad); continue; }
         mems.bind_to_last_writer();  // the estimator of the first valid membership is the run's
+        if (!ctx.has_run_id()) ctx.set_run_id(m.run_id().to_string());
         scheduler.on_membership(m, Clock::now());
       }
     };
@@ -128,12 +114,12 @@ int main(int argc, char** argv) {
       msg::LocalControl l;
       while (locals.take(l)) {
         if (auto bad = tdds::invalid(l)) { ctx.refuse(tdds::topic::local_control, l.step(), *bad); continue; }
+        if (!ctx.has_run_id()) ctx.set_run_id(l.run_id().to_string());
         scheduler.on_local(l, Clock::now());
       }
     };
     // Before READY: no loop sample is written before every service is ready.
     std::vector<tdds::DataCallbackGuard> hot;
-    hot.push_back(states.on_data(lock, [&] { take_states(); blend(); }));
     hot.push_back(mems.on_data(lock, [&] { take_mems(); blend(); }));
     hot.push_back(locals.on_data(lock, [&] { take_locals(); blend(); }));
     ctx.ready("workers " + std::to_string(locals.matched()));
@@ -189,7 +175,7 @@ int main(int argc, char** argv) {
                    "{} write failures, {} foreign samples ({} intrusions)",
                    n.published, n.degraded, n.held, n.late, n.dropped, n.window_moves, ctx.refused(),
                    locals.requested_deadline_missed_total(), n.superseded, n.resend_requests, ctx.write_failures(),
-                   states.foreign() + mems.foreign() + locals.foreign(), ctx.intrusions());
+                   mems.foreign() + locals.foreign(), ctx.intrusions());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return 0;

@@ -27,7 +27,7 @@ int main(int argc, char** argv) {
   tdds::add_common_options(app, o);
   std::string system_path, run_id;
   std::string wait_for = "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder";
-  int steps_override = -1, expect_readers = 7;  // estimator, 4 workers, blender, recorder
+  int steps_override = -1, expect_readers = 6;  // estimator, 4 workers, recorder (the blender reads none)
   double step_timeout_s = 10.0;
   app.add_option("--system", system_path, "System configuration (YAML): vehicle, scenario, integrator")
       ->required()->check(CLI::ExistingFile);

@@ -74,10 +74,11 @@ TEST_F(System, BadMessagesAreRefusedAndRecorded) {
       w.attach(sw.condition(eprosima::fastdds::dds::StatusMask::publication_matched()));
       w.attach(lw.condition(eprosima::fastdds::dds::StatusMask::publication_matched()));
       const auto until = std::chrono::steady_clock::now() + 60s;
-      while (run_id.empty() || sw.matched() < 7 || lw.matched() < 2) {
+      // State readers: estimator, the 4 workers, the recorder (the blender reads none).
+      while (run_id.empty() || sw.matched() < 6 || lw.matched() < 2) {
         msg::RunInfo ri;
         while (info_r.take(ri)) run_id = ri.run_id().to_string();
-        if (run_id.size() && sw.matched() >= 7 && lw.matched() >= 2) break;
+        if (run_id.size() && sw.matched() >= 6 && lw.matched() >= 2) break;
         ASSERT_LT(std::chrono::steady_clock::now(), until) << "services not up";
         w.wait(until - std::chrono::steady_clock::now());
       }
@@ -118,8 +119,9 @@ TEST_F(System, BadMessagesAreRefusedAndRecorded) {
     if (e.text.find("non-finite x") != std::string::npos) ++nan_refusals[e.source];
     if (e.text.find("region 7 out of range") != std::string::npos) ++region_refusals[e.source];
   }
-  for (const char* s : {"estimator", "mpc-worker-1", "mpc-worker-2", "mpc-worker-3", "mpc-worker-4", "blender", "recorder"})
+  for (const char* s : {"estimator", "mpc-worker-1", "mpc-worker-2", "mpc-worker-3", "mpc-worker-4", "recorder"})
     EXPECT_EQ(nan_refusals[s], 1) << s << " did not refuse the NaN state";
+  EXPECT_EQ(nan_refusals.count("blender"), 0u) << "the blender reads no plant state";
   EXPECT_EQ(region_refusals["blender"], 1);
   EXPECT_EQ(region_refusals["recorder"], 1);
 }

@@ -16,16 +16,10 @@ using K = msg::RunEventKind;
 
 namespace {
 
-const std::array<double, 3> kUPrev{0.1, -0.2, 0.3};
+// u(k-1) as the workers see it, and u(-1): dyadic, so that u_j - du_j gives u(k-1) exactly here.
+const std::array<double, 3> kUPrev{0.25, -0.5, 0.75};
+const std::array<double, 3> kU0{0.125, 0.0, -0.125};
 const std::array<double, 4> kMu{0.4, 0.3, 0.2, 0.1};
-
-msg::PlantState state(uint32_t k) {
-  msg::PlantState s;
-  s.run_id("run-1");
-  s.step(k);
-  s.u_prev(kUPrev);
-  return s;
-}
 msg::Membership mem(uint32_t k) {
   msg::Membership m;
   m.run_id("run-1");
@@ -41,6 +35,8 @@ msg::LocalControl local(uint32_t k, int region, const std::string& id = "", int3
   l.region(static_cast<uint8_t>(region));
   l.controller_id(id.empty() ? "oa" + std::to_string(region) : id);
   l.u(u_of(region));
+  const auto u = u_of(region);
+  l.du({u[0] - kUPrev[0], u[1] - kUPrev[1], u[2] - kUPrev[2]});
   l.strength(strength);
   return l;
 }
@@ -62,12 +58,10 @@ struct Fixture {
     loop::BlendSettings s;
     s.realtime = realtime;
     s.budget = 6ms;
-    s.stale_after = 40ms;
-    s.stale_periods = 4;
+    s.u0 = kU0;
     sched = std::make_unique<loop::BlendScheduler>(s, rep, [this](const msg::Command& c) { commands.push_back(c); });
   }
   void all_but(uint32_t k, std::initializer_list<int> missing_regions, bool with_mem = true) {
-    sched->on_state(state(k), clock.now());
     if (with_mem) sched->on_membership(mem(k), clock.now());
     for (int j = 1; j <= 4; ++j)
       if (std::find(missing_regions.begin(), missing_regions.end(), j) == missing_regions.end())
@@ -109,11 +103,12 @@ TEST(BlendScheduler, LockstepBlendsEachCompleteStepInOrderAndNeverDrops) {
 
   // A sample of a blended step, or one far beyond the window, is refused (never acted on).
   f.sched->on_local(local(1, 2), f.clock.now());
-  f.sched->on_state(state(2 + 64), f.clock.now());
+  f.sched->on_membership(mem(2 + 64), f.clock.now());
   ASSERT_EQ(f.rep.refusals.size(), 2u);
   EXPECT_EQ(f.rep.refusals[0].reason, "step already blended (last 1)");
   EXPECT_EQ(f.rep.refusals[0].topic, "tsmpc/local_control");
   EXPECT_EQ(f.rep.refusals[1].reason, "step too far ahead of 2");
+  EXPECT_EQ(f.rep.refusals[1].topic, "tsmpc/membership");
   EXPECT_EQ(f.sched->counters().late, 0u);
   EXPECT_EQ(f.sched->open_steps(), 0u);
 }
@@ -130,7 +125,6 @@ TEST(BlendScheduler, EachControllerChangeIsReportedOnceWithTypedFields) {
   EXPECT_EQ(first.strength(), 10);
   EXPECT_EQ(first.step(), 0u);
 
-  f.sched->on_state(state(1), f.clock.now());
   f.sched->on_membership(mem(1), f.clock.now());
   for (int j : {1, 3, 4}) f.sched->on_local(local(1, j), f.clock.now());
   f.sched->on_local(local(1, 2, "oa2-heavy", 20), f.clock.now());
@@ -150,7 +144,6 @@ TEST(BlendScheduler, EachControllerChangeIsReportedOnceWithTypedFields) {
 
 TEST(BlendScheduler, OfTwoLocalControlsOfAStepTheStrongerIsUsed) {
   Fixture f(false);
-  f.sched->on_state(state(0), f.clock.now());
   f.sched->on_membership(mem(0), f.clock.now());
   auto weak = local(0, 3, "weak", 10);
   weak.u({9, 9, 9});
@@ -173,7 +166,7 @@ TEST(BlendScheduler, RealtimeBlendsAtTheDeadlineOverTheRegionsThatAnswered) {
   f.sched->blend_ready(f.clock.now());
   EXPECT_TRUE(f.commands.empty());
   ASSERT_TRUE(f.sched->next_wake());
-  EXPECT_EQ(*f.sched->next_wake(), f.clock.now() + 6ms);  // the budget after state 0
+  EXPECT_EQ(*f.sched->next_wake(), f.clock.now() + 6ms);  // the budget after step 0's first sample
   f.clock.advance(5ms);
   f.sched->blend_ready(f.clock.now());
   EXPECT_TRUE(f.commands.empty());
@@ -198,75 +191,87 @@ TEST(BlendScheduler, RealtimeBlendsAtTheDeadlineOverTheRegionsThatAnswered) {
 
 TEST(BlendScheduler, RealtimeHoldsTheLastCommandWithoutMembershipsOrAnswers) {
   Fixture f(true);
-  f.all_but(0, {1, 2, 3, 4}, /*with_mem=*/false);
+  // Memberships and no answer before any command: u(-1), the scenario's u0, is held.
+  f.all_but(0, {1, 2, 3, 4});
   f.clock.advance(6ms);
   f.sched->blend_ready(f.clock.now());
   ASSERT_EQ(f.commands.size(), 1u);
-  EXPECT_EQ(f.commands[0].u(), kUPrev);
+  EXPECT_EQ(f.commands[0].u(), kU0);
   EXPECT_TRUE(f.commands[0].degraded());
   EXPECT_EQ(f.commands[0].regions_mask(), 0);
   EXPECT_EQ(f.sched->counters().held, 1u);
-  EXPECT_EQ(f.rep.events.back().text(), "blend deadline: missing memberships region1 region2 region3 region4");
+  EXPECT_EQ(f.rep.events.back().text(), "blend deadline: missing region1 region2 region3 region4");
 
-  f.all_but(1, {1, 2, 3, 4});  // memberships, no answer: control::blend holds
-  f.clock.advance(6ms);
+  f.all_but(1, {});
   f.sched->blend_ready(f.clock.now());
   ASSERT_EQ(f.commands.size(), 2u);
-  EXPECT_EQ(f.commands[1].u(), kUPrev);
+  EXPECT_EQ(f.commands[1].u(), blended(0x0F));
+
+  // Memberships, no answer: the last command is held (what the plant holds when none comes).
+  f.all_but(2, {1, 2, 3, 4});
+  f.clock.advance(6ms);
+  f.sched->blend_ready(f.clock.now());
+  ASSERT_EQ(f.commands.size(), 3u);
+  EXPECT_EQ(f.commands[2].u(), blended(0x0F));
   EXPECT_EQ(f.sched->counters().held, 2u);
+
+  // An answer and no memberships: nothing to weigh with; u(k-1) = u_j - du_j of the answer.
+  f.all_but(3, {2, 3, 4}, /*with_mem=*/false);
+  f.clock.advance(6ms);
+  f.sched->blend_ready(f.clock.now());
+  ASSERT_EQ(f.commands.size(), 4u);
+  EXPECT_EQ(f.commands[3].u(), kUPrev);
+  EXPECT_EQ(f.commands[3].regions_mask(), 0);
+  EXPECT_EQ(f.sched->counters().held, 3u);
+  EXPECT_EQ(f.rep.events.back().text(), "blend deadline: missing memberships region2 region3 region4");
 }
 
-TEST(BlendScheduler, RealtimeDropsAStepWhoseStateIsStaleOrSuperseded) {
+TEST(BlendScheduler, RealtimeBlendsAStepAsSoonAsANewerStepOpens) {
   Fixture f(true);
-  // Step 0 blended; step 1's answers come, its state never does.
-  f.all_but(0, {});
+  // Step 0 opens with a local control (no plant state is read): its deadline is the budget after it.
+  const auto t0 = f.clock.now();
+  f.sched->on_local(local(0, 1), t0);
+  ASSERT_TRUE(f.sched->next_wake());
+  EXPECT_EQ(*f.sched->next_wake(), t0 + 6ms);
+  f.clock.advance(2ms);
+  f.sched->on_membership(mem(0), f.clock.now());
+  f.sched->on_local(local(0, 2), f.clock.now());
+  EXPECT_EQ(*f.sched->next_wake(), t0 + 6ms);  // later samples do not move it
+  f.sched->blend_ready(f.clock.now());
+  EXPECT_TRUE(f.commands.empty());
+  // A sample of step 1: state 1 was published, so step 0's period is over: blended now, degraded.
+  f.clock.advance(1ms);
+  f.sched->on_local(local(1, 3), f.clock.now());
   f.sched->blend_ready(f.clock.now());
   ASSERT_EQ(f.commands.size(), 1u);
-  const auto t1 = f.clock.now();
-  f.sched->on_local(local(1, 1), t1);
-  ASSERT_TRUE(f.sched->next_wake());
-  EXPECT_EQ(*f.sched->next_wake(), t1 + 6ms + 40ms);  // budget + stale_after after its first sample
-  f.clock.advance(45ms);
-  f.sched->blend_ready(f.clock.now());
+  EXPECT_EQ(f.commands[0].step(), 0u);
+  EXPECT_TRUE(f.commands[0].degraded());
+  EXPECT_EQ(f.commands[0].regions_mask(), 0x03);
+  EXPECT_EQ(f.commands[0].u(), blended(0x03));
   EXPECT_EQ(f.sched->counters().dropped, 0u);
-  f.clock.advance(1ms);
-  f.sched->blend_ready(f.clock.now());
-  EXPECT_EQ(f.sched->counters().dropped, 1u);
-  EXPECT_EQ(f.rep.events.back().kind(), K::EVENT_LATE_SAMPLE);
-  EXPECT_EQ(f.rep.events.back().step(), 1u);
-  EXPECT_EQ(f.rep.events.back().text(), "steps 1..1 dropped: plant state not received within 4 periods");
-
-  // Step 2 lacks its state while step 3's state is here: step 2 is dropped at once and step 3
-  // blended at its deadline.
-  f.sched->on_membership(mem(2), f.clock.now());
-  f.all_but(3, {});
-  f.sched->blend_ready(f.clock.now());
-  EXPECT_EQ(f.sched->counters().dropped, 2u);
-  ASSERT_EQ(f.commands.size(), 2u);  // step 3 was complete
-  EXPECT_EQ(f.commands[1].step(), 3u);
-  EXPECT_FALSE(f.commands[1].degraded());
-  EXPECT_NE(f.rep.events.back().text().to_string().find("steps 2..2 dropped: plant state never received"), std::string::npos)
-      << f.rep.events.back().text();
-  EXPECT_EQ(f.sched->counters().drops, 2u);
+  EXPECT_EQ(*f.sched->next_wake(), f.clock.now() + 6ms);  // step 1's own deadline
 }
 
 TEST(BlendScheduler, RealtimeSampleBeyondTheWindowMovesIt) {
   Fixture f(true);
   f.all_but(0, {});
   f.sched->blend_ready(f.clock.now());
-  f.sched->on_local(local(5, 1), f.clock.now());       // buffered: step 5 open
-  f.sched->on_state(state(1 + 64 + 10), f.clock.now());  // 10 beyond the window of 64 after step 0
+  f.sched->on_local(local(5, 1), f.clock.now());            // buffered: step 5 open
+  f.sched->on_membership(mem(1 + 64 + 10), f.clock.now());  // 10 beyond the window of 64 after step 0
   EXPECT_EQ(f.sched->counters().window_moves, 1u);
   EXPECT_EQ(f.sched->counters().dropped, 11u);  // steps 1..11 closed, 12..75 is the window now
   EXPECT_EQ(f.rep.events.back().text(),
-            "steps 1..11 dropped: tsmpc/plant_state of step 75 is beyond the window of 64 steps");
-  // A newer state: every open step before it is closed as soon as it is, in step order.
+            "steps 1..11 dropped: tsmpc/membership of step 75 is beyond the window of 64 steps");
+  EXPECT_EQ(f.sched->counters().drops, 1u);
+  // Step 5 was closed by the move (below 12); step 75 waits for its deadline.
   f.sched->blend_ready(f.clock.now());
-  EXPECT_EQ(f.sched->open_steps(), 1u);  // step 75 waits for its deadline
+  EXPECT_EQ(f.sched->open_steps(), 1u);
+  ASSERT_EQ(f.commands.size(), 1u);
   f.clock.advance(6ms);
   f.sched->blend_ready(f.clock.now());
   ASSERT_EQ(f.commands.size(), 2u);
   EXPECT_EQ(f.commands[1].step(), 75u);
+  EXPECT_EQ(f.commands[1].u(), blended(0x0F)) << "no answer for step 75: the last command is held";
 }
 
 TEST(BlendScheduler, LockstepAsksTheStandbysOfARegionWhoseOwnerWasLost) {
