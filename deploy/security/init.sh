@@ -101,7 +101,7 @@ rules_for() {
       # the readers check that a sample's region matches its writer's partition).
       printf '%s\n' "pub $T/local_control region-$n" "pub $T/controller_config" "pub $T/run_event" "pub $T/run_diagnostic" \
                     "sub $T/plant_state" "sub $T/run_event" "${ADMIN[@]}" ;;
-    blender) printf '%s\n' "pub $T/command" "pub $T/run_event" "pub $T/run_diagnostic" "sub $T/plant_state" "sub $T/membership" \
+    blender) printf '%s\n' "pub $T/command" "pub $T/run_event" "pub $T/run_diagnostic" "sub $T/membership" \
                            "sub $T/local_control region-1 region-2 region-3 region-4" "sub $T/run_event" \
                            "${ADMIN[@]}" ;;
     # The recorder publishes nothing but its READY/refusal events (the start-up protocol).
