@@ -84,6 +84,7 @@ std::optional<Clock::time_point> StepClock::lockstep_due(Clock::time_point now) 
 void StepClock::publish(Clock::time_point now) {
   if (now > tick() + cfg_.period / 2) ++n_.overruns;  // published more than P/2 late
   plant_.publish(k_);
+  open_ = true;
 }
 
 void StepClock::end_period() {
@@ -102,7 +103,27 @@ void StepClock::end_period() {
   }
   plant_.apply(u_latest_);
   u_k_.reset();
+  open_ = false;
   ++k_;
+}
+
+bool StepClock::realtime_command() {
+  if (!open_ || !u_k_) return false;
+  end_period();
+  return !running();
+}
+
+std::optional<Clock::time_point> StepClock::realtime_due() const {
+  if (!running()) return std::nullopt;
+  return open_ ? period_end() : tick();
+}
+
+void StepClock::realtime_tick(Clock::time_point now) {
+  if (open_) {
+    if (now < period_end()) return;
+    end_period();
+  }
+  if (running() && now >= tick()) publish(now);
 }
 
 }  // namespace tsmpc::loop

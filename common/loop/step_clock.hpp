@@ -72,6 +72,18 @@ class StepClock {
   Clock::time_point period_end() const { return tick() + cfg_.period; }
   void end_period();
 
+  // Realtime with the commands taken on the receive thread, the service thread waking once per
+  // period (both under one lock, as lockstep):
+  // - realtime_command(), after the commands of one delivery: u(k) of the open period (state k
+  //   published, period not ended) is applied at once. True when that ended the run.
+  // - realtime_due(): when the service thread wakes next: the end of the open period, else the
+  //   next tick; nullopt once the run is over.
+  // - realtime_tick(now), at that time: ends an open period whose u(k) never came (a miss, the
+  //   latest command held), then publishes the state of the tick that came.
+  bool realtime_command();
+  std::optional<Clock::time_point> realtime_due() const;
+  void realtime_tick(Clock::time_point now);
+
   bool running() const { return k_ < cfg_.steps && !fault_; }
   uint32_t step() const { return k_; }  // steps run (the state being awaited)
   bool fault() const { return fault_; }
@@ -88,6 +100,7 @@ class StepClock {
   Reporter& rep_;
   uint32_t k_ = 0;
   bool fault_ = false;
+  bool open_ = false;  // realtime: state k published, its period not ended
   Clock::time_point start_{};
   Clock::time_point last_progress_{};  // lockstep: the last step applied (or the start)
   std::optional<control::Vec3> u_k_;    // u(k), when it came

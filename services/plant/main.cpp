@@ -118,7 +118,6 @@ int main(int argc, char** argv) {
     }
     // Commands only from the blender whose READY started the run (admission.hpp).
     if (const auto b = events.ready_participant("blender")) cmds.bind_to(*b);
-    cmds.condition(fdds::StatusMask::data_available());  // realtime: the service thread takes them
     ctx.event(msg::RunEventKind::EVENT_START, 0, "run " + run_id + " started (" + tdds::to_string(ctx.mode()) + ")");
 
     ContextReporter reporter(ctx);
@@ -130,49 +129,35 @@ int main(int argc, char** argv) {
       return clock.has_command();
     };
 
-    if (!realtime) {
-      // u(k) is applied and state k+1 written on the receive thread as soon as u(k) arrives
-      // (tdds::DataCallback: one wake-up per command); this thread watches the step timeout.
-      std::mutex lock;
-      fdds::GuardCondition finished;
-      auto hot = cmds.on_data(lock, [&] {
-        take_commands();
-        if (clock.lockstep_step(Clock::now())) finished.set_trigger_value(true);
-      });
-      tdds::Waiter w;
-      w.attach(sig.guard());
-      w.attach(finished);
-      w.attach(hot.failed());
-      auto locked = [&](auto f) {
-        std::lock_guard g(lock);
-        return f();
-      };
-      locked([&] { clock.start(Clock::now()); });  // state 0
-      while (!sig.requested()) {
-        const auto due = locked([&] { return clock.lockstep_due(Clock::now()); });  // none: ended or timed out
-        if (!due) break;
-        w.wait(*due - Clock::now());
-        hot.rethrow_if_failed();
-      }
-      hot.stop();  // from here on this thread alone
-    } else {
-      tdds::Waiter w, tick_w;  // a command arrived; the next tick (commands stay queued meanwhile)
-      w.attach(sig.guard());
-      w.attach(cmds.condition());
-      tick_w.attach(sig.guard());
-      clock.start(Clock::now());
-      while (clock.running() && !sig.requested()) {
-        // Integration of step k-1 is done: wait (never busy) for the tick of state k.
-        while (!sig.requested() && Clock::now() < clock.tick()) tick_w.wait(clock.tick() - Clock::now());
-        if (sig.requested()) break;
-        clock.publish(Clock::now());
-        // Wait for u(k) until tick k+1; it is applied as soon as it is here.
-        while (!sig.requested() && !take_commands() && Clock::now() < clock.period_end())
-          w.wait(clock.period_end() - Clock::now());
-        if (sig.requested()) break;
-        clock.end_period();
-      }
+    // Both modes: u(k) is applied on the receive thread as soon as it arrives (tdds::DataCallback:
+    // one wake-up per command; lockstep also writes state k+1 there). This thread watches the
+    // time: lockstep the step timeout; realtime the ticks, once per period (it ends a period whose
+    // u(k) never came and publishes the state).
+    std::mutex lock;
+    fdds::GuardCondition finished;
+    auto hot = cmds.on_data(lock, [&] {
+      take_commands();
+      const bool ended = realtime ? clock.realtime_command() : clock.lockstep_step(Clock::now());
+      if (ended) finished.set_trigger_value(true);
+    });
+    tdds::Waiter w;
+    w.attach(sig.guard());
+    w.attach(finished);
+    w.attach(hot.failed());
+    auto locked = [&](auto f) {
+      std::lock_guard g(lock);
+      return f();
+    };
+    locked([&] { clock.start(Clock::now()); });  // lockstep: state 0
+    while (!sig.requested() && !finished.get_trigger_value()) {
+      // Lockstep: none once ended or timed out. Realtime: none once over.
+      const auto due = locked([&] { return realtime ? clock.realtime_due() : clock.lockstep_due(Clock::now()); });
+      if (!due) break;
+      w.wait(*due - Clock::now());
+      hot.rethrow_if_failed();
+      if (realtime && Clock::now() >= *due) locked([&] { clock.realtime_tick(Clock::now()); });
     }
+    hot.stop();  // from here on this thread alone
     const uint32_t k = clock.step();
     const auto& c = clock.counts();
     const double wall = std::chrono::duration<double>(Clock::now() - clock.started()).count();

@@ -201,6 +201,45 @@ TEST(StepClock, RealtimeRefusesDuplicatesAndFutureSteps) {
   EXPECT_EQ(f.plant.applied.back(), 2.0);
 }
 
+TEST(StepClock, RealtimeOnTheReceiveThreadAppliesUkAtOnceAndTicksOncePerPeriod) {
+  Fixture f(true, 3);
+  const auto t0 = f.clock.now();
+  f.clock_.start(t0);
+  EXPECT_EQ(f.clock_.realtime_due(), t0) << "state 0 is due at tick 0";
+  EXPECT_FALSE(f.clock_.realtime_command()) << "no period is open before state 0";
+  f.clock_.realtime_tick(t0);
+  EXPECT_EQ(f.plant.published, (std::vector<uint32_t>{0}));
+  EXPECT_EQ(f.clock_.realtime_due(), t0 + 10ms) << "the open period's end";
+  f.clock_.realtime_tick(t0 + 9ms);  // early: nothing
+  EXPECT_EQ(f.plant.published.size(), 1u);
+  EXPECT_TRUE(f.plant.applied.empty());
+
+  // u(0) arrives on the receive thread: applied at once, the next wake-up is tick 1.
+  f.clock.advance(3ms);
+  f.clock_.command(command(0, 5.0));
+  EXPECT_FALSE(f.clock_.realtime_command());
+  EXPECT_EQ(f.plant.applied, (std::vector<double>{5.0}));
+  EXPECT_EQ(f.clock_.realtime_due(), t0 + 10ms);
+  EXPECT_FALSE(f.clock_.realtime_command()) << "u(0) is applied once";
+  f.clock_.realtime_tick(t0 + 10ms);
+  EXPECT_EQ(f.plant.published, (std::vector<uint32_t>{0, 1}));
+
+  // No u(1): at tick 2 its period ends (u(0) held, a miss) and state 2 is published, one wake-up.
+  f.clock_.realtime_tick(t0 + 20ms);
+  EXPECT_EQ(f.plant.applied, (std::vector<double>{5.0, 5.0}));
+  EXPECT_EQ(f.clock_.counts().missed, 1u);
+  EXPECT_EQ(f.plant.published, (std::vector<uint32_t>{0, 1, 2}));
+  f.clock_.command(command(1, 6.0));  // u(1) late: counted, becomes the latest, not u(2)
+  EXPECT_FALSE(f.clock_.realtime_command());
+  EXPECT_EQ(f.clock_.counts().late, 1u);
+  f.clock_.command(command(2, 7.0));
+  EXPECT_TRUE(f.clock_.realtime_command()) << "u(2) ends the last period, and the run";
+  EXPECT_FALSE(f.clock_.realtime_due());
+  EXPECT_EQ(f.plant.applied, (std::vector<double>{5.0, 5.0, 7.0}));
+  EXPECT_EQ(f.clock_.counts().on_time, 2u);
+  EXPECT_EQ(f.plant.published.size(), 3u) << "no state after the last step";
+}
+
 TEST(StepClock, RepeatedMissesAreLoggedRateLimitedButAlwaysReported) {
   Fixture f(true, 30);
   f.clock_.start(f.clock.now());
