@@ -5,7 +5,9 @@
 # ratios B/A. The machine is shared and noisy: interleaving spreads the noise over both builds.
 # With --period S (realtime; --system a scenario whose Ts is S) it also prints, per build, the
 # missed periods of every run (observed ones included) and the observed sensor-to-actuator
-# median, p90 and p99 (medians over the pairs).
+# median, p90 and p99 (medians over the pairs), and writes steal.csv (build, missed %, steal % per
+# run) and missed-vs-steal.png (gnuplot) next to the raw outputs: on a VM the misses follow the
+# hypervisor's steal time (docs/performance.md).
 #
 #   bench/ab.sh A_BIN_DIR B_BIN_DIR [--pairs N (4)] [--runs N (3)] [--steps N (3000)] [--domain D (77)]
 #               [--period S --system FILE]
@@ -64,5 +66,25 @@ if any(r[0] for s in "AB" for r in rt[s]):
         q = [statistics.median(x[i] for x in s2a) for i in range(3)] if s2a else [float("nan")] * 3
         st = ', '.join(f"{x:.1f}" for p in rt[s] for x in p[2])
         print(f"| {s} | {', '.join(str(a) for a, _ in ms)} | {100 * tot / n:.3f} | {st} | {q[0]:.0f} / {q[1]:.0f} / {q[2]:.0f} |")
+    with open(f"{out}/steal.csv", "w") as csv:
+        csv.write("build,missed_pct,steal_pct\n")
+        for s in "AB":
+            for p in rt[s]:
+                for (a, b), st in zip(p[0], p[2]):
+                    csv.write(f"{s},{100 * a / b:.4f},{st:.3f}\n")
 print(f"(raw outputs: {out})")
 PY
+if [ -f "$out/steal.csv" ] && command -v gnuplot > /dev/null; then
+  gnuplot <<GP
+set terminal pngcairo size 800,500
+set output "$out/missed-vs-steal.png"
+set datafile separator ","
+set key top left
+set xlabel "steal time over the run, % of the CPUs (/proc/stat)"
+set ylabel "missed periods, %"
+set grid
+plot "< grep '^A,' $out/steal.csv" using 3:2 with points pt 7 ps 1.2 title "A", \\
+     "< grep '^B,' $out/steal.csv" using 3:2 with points pt 5 ps 1.2 title "B"
+GP
+  echo "ab.sh: plot $out/missed-vs-steal.png" >&2
+fi

@@ -5,7 +5,8 @@
 # (blender), CPU per step of all eight processes, and whether the recording is complete. CPU per
 # step is the difference of two runs (user + sys of the launcher and every service it reaped):
 # the long one less a 10-step one, over the steps between them, so start-up, discovery and the
-# recorder's drain are not counted as loop cost. Writes capacity.md (a table),
+# recorder's drain are not counted as loop cost. Also the machine's steal time over the long run
+# (/proc/stat, % of the CPUs): on a VM the misses follow it (docs/performance.md). Writes capacity.md (a table),
 # capacity.csv and capacity.png (missed % against the rate) into --out.
 #   bench/capacity.sh [--rates "250 500 1000"] [--seconds 10] [--out DIR] [--bin DIR] [--domain N]
 # A benchmark, never a test: the machine is shared, so read the numbers next to the load shown.
@@ -38,7 +39,8 @@ cd "$root"  # compose.yaml's relative paths (deploy/config, runs) resolve from t
 base="$root/deploy/config/paper-step-4ms.yaml"
 
 csv="$out/capacity.csv"
-echo "rate_hz,ts_s,steps,missed,missed_pct,degraded,degraded_pct,cpu_us_per_step,complete,load1" > "$csv"
+echo "rate_hz,ts_s,steps,missed,missed_pct,degraded,degraded_pct,cpu_us_per_step,complete,load1,steal_pct" > "$csv"
+steal_ticks() { awk '$1 == "cpu" { print $9 }' /proc/stat; }
 for r in $rates; do
   ts=$(awk -v r="$r" 'BEGIN{printf "%.9g", 1.0 / r}')
   steps=$((r * seconds))
@@ -62,11 +64,13 @@ for r in $rates; do
   launch "$short_cfg" "$out/fixed.db" "$out/time-${r}hz-10.txt" "$out/launch-${r}hz-10.log" ||
     echo "capacity: ${r} Hz: the 10-step run failed; see $out/launch-${r}hz-10.log" >&2
   times_file="$out/time-${r}hz.txt"
+  st0=$(steal_ticks)
   launch "$cfg" "$db" "$times_file" "$out/launch-${r}hz.log" ||
     echo "capacity: ${r} Hz: the run failed; see $out/launch-${r}hz.log" >&2
+  st1=$(steal_ticks)
   run=$(sqlite3 "$db" "SELECT run_id FROM runs ORDER BY started_at DESC LIMIT 1" 2>/dev/null || true)
   if [ -z "$run" ]; then
-    echo "$r,$ts,$steps,,,,,,no,$load1" >> "$csv"
+    echo "$r,$ts,$steps,,,,,,no,$load1," >> "$csv"
     continue
   fi
   stop=$(sqlite3 "$db" "SELECT text FROM events WHERE run_id='$run' AND kind='stop' AND source='plant' LIMIT 1")
@@ -77,15 +81,17 @@ for r in $rates; do
   read -r u s e < "$times_file"
   read -r u0 s0 e0 < "$out/time-${r}hz-10.txt"
   awk -v r="$r" -v ts="$ts" -v n="${done_steps:-0}" -v m="${missed:-0}" -v d="${degraded:-0}" -v u="$u" -v s="$s" \
-      -v u0="$u0" -v s0="$s0" -v c="$complete" -v l="$load1" 'BEGIN{
+      -v u0="$u0" -v s0="$s0" -v c="$complete" -v l="$load1" -v st="$((st1 - st0))" -v e="$e" -v hz="$(getconf CLK_TCK)" \
+      -v cpus="$(nproc)" 'BEGIN{
         mp = n ? 100.0 * m / n : 0; dp = n ? 100.0 * d / n : 0; cpu = n > 10 ? 1e6 * (u + s - u0 - s0) / (n - 10) : 0
-        printf "%d,%s,%d,%d,%.4f,%d,%.4f,%.0f,%s,%s\n", r, ts, n, m, mp, d, dp, cpu, (c > 0 ? "yes" : "no"), l }' >> "$csv"
+        sp = e > 0 ? 100.0 * st / hz / (e * cpus) : 0
+        printf "%d,%s,%d,%d,%.4f,%d,%.4f,%.0f,%s,%s,%.2f\n", r, ts, n, m, mp, d, dp, cpu, (c > 0 ? "yes" : "no"), l, sp }' >> "$csv"
 done
 
 {
-  echo "| rate | Ts | steps | missed periods | degraded commands | CPU per step (8 processes) | recording complete | load before |"
-  echo "|---:|---:|---:|---:|---:|---:|---|---:|"
-  tail -n +2 "$csv" | awk -F, '{printf "| %s Hz | %s s | %s | %s (%s %%) | %s (%s %%) | %s us | %s | %s |\n", $1, $2, $3, $4, $5, $6, $7, $8, $9, $10}'
+  echo "| rate | Ts | steps | missed periods | degraded commands | CPU per step (8 processes) | recording complete | load before | steal (% of CPUs) |"
+  echo "|---:|---:|---:|---:|---:|---:|---|---:|---:|"
+  tail -n +2 "$csv" | awk -F, '{printf "| %s Hz | %s s | %s | %s (%s %%) | %s (%s %%) | %s us | %s | %s | %s |\n", $1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11}'
 } > "$out/capacity.md"
 cat "$out/capacity.md"
 
