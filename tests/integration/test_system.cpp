@@ -183,10 +183,14 @@ TEST_F(System, RealtimeWithStoppedWorkerDegradesAndKeepsCommanding) {
   EXPECT_EQ(std::stoi(stop_text.substr(pos + 18)), plant_misses_events);
 }
 
-// The blender paused for far more than its 64-step window (and its 32-deep histories): when it
-// resumes, every state it gets is beyond the window. It must drop the stale steps (counted,
-// late_sample event) and follow the newest state, not refuse everything for the rest of the run.
-TEST_F(System, RealtimeBlenderPausedBeyondItsWindowFollowsTheNewestState) {
+// The blender paused for far more than its 64-step window (and its 32-deep histories). When it
+// resumes it gets what its shared-memory port kept of the backlog, in order, then the newest
+// samples: each step is closed as soon as a newer one opens (the samples of a closed step are
+// late), and a sample beyond the window moves it (the steps left behind are dropped). Which of
+// the two happens depends on how much of the backlog the port kept; either way the pause is
+// recorded (late_sample events) and the blender follows the newest step, rather than refusing
+// everything for the rest of the run.
+TEST_F(System, RealtimeBlenderPausedBeyondItsWindowFollowsTheNewestStep) {
   const int steps = 500;  // 5 s at 10 ms
   system_ = system_with_ts("0.01");
   // A participant lease longer than the pause: the blender stays matched (no rediscovery after
@@ -235,10 +239,10 @@ TEST_F(System, RealtimeBlenderPausedBeyondItsWindowFollowsTheNewestState) {
   expect_clean_exit("recorder", 30s);
   tsmpc::recording::RunReader r(db_);
   const std::string run = only_run(r);
-  int dropped_events = 0;
+  int late_events = 0;
   for (const auto& e : r.events(run))
-    if (e.kind == "late_sample" && e.source == "blender" && e.text.find("dropped") != std::string::npos) ++dropped_events;
-  EXPECT_GE(dropped_events, 1) << "the stale steps are recorded";
+    if (e.kind == "late_sample" && e.source == "blender") ++late_events;
+  EXPECT_GE(late_events, 1) << "the pause's late samples or dropped steps are recorded";
   const auto cmds = r.commands(run);
   ASSERT_FALSE(cmds.empty());
   EXPECT_GT(cmds.back().step, static_cast<std::int64_t>(steps - 50)) << "commands until the end of the run";
