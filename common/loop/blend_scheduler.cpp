@@ -115,11 +115,12 @@ std::array<double, 3> BlendScheduler::u_prev(const Pending& p) const {
   return last_u_.value_or(s_.u0);
 }
 
-std::string BlendScheduler::run_id(const Pending& p) const {
-  if (p.mem) return p.mem->run_id().to_string();
+const eprosima::fastrtps::fixed_string<64>& BlendScheduler::run_id(const Pending& p) {
+  if (p.mem) return p.mem->run_id();
   for (const auto& l : p.local)
-    if (l) return l->run_id().to_string();
-  return {};  // not reached: a step is opened by a sample
+    if (l) return l->run_id();
+  static const eprosima::fastrtps::fixed_string<64> none;  // not reached: a sample opens a step
+  return none;
 }
 
 void BlendScheduler::publish(uint32_t step, Pending& p) {

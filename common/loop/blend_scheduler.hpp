@@ -118,7 +118,8 @@ class BlendScheduler {
   void drop_below(uint32_t base, const std::string& why);
   void publish(uint32_t step, Pending& p);
   std::array<double, 3> u_prev(const Pending& p) const;
-  std::string run_id(const Pending& p) const;
+  // The run id of the step's first membership or local control (no copy: per step, on the hot path).
+  static const eprosima::fastrtps::fixed_string<64>& run_id(const Pending& p);
 
   BlendSettings s_;
   Reporter& r_;

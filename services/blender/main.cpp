@@ -1,6 +1,7 @@
 // tsmpc-blender: for step k, the memberships mu(k) and the four local controls u_j(k) -> the
-// command u(k); it reads no plant state (loop::BlendScheduler: u(k-1) from the local controls). The decisions (step window, deadlines, degraded or held commands, which
-// controller is used, resends after a lost owner) are loop::BlendScheduler's
+// command u(k); it reads no plant state (u(k-1) comes from the local controls). The decisions
+// (step window, deadlines, degraded or held commands, which controller is used, resends after a
+// lost owner) are loop::BlendScheduler's
 // (common/loop/blend_scheduler.hpp); this file wires it to the readers and writers, answers
 // ADMIN_STATUS with the controllers in use, and asks for the scheduler's RESENDs.
 #include <unistd.h>
@@ -70,8 +71,8 @@ int main(int argc, char** argv) {
             {&mems.condition(sm), &locals.condition(sm), &out.condition(matched_mask())},
             seconds(o.startup_timeout_s))) {
       if (sig.requested()) return 0;
-      ctx.log().error("start-up timeout: estimator {}, workers {}/{}, command readers {}/{}", mems.matched(), locals.matched(), expect_workers, out.matched_in_deployment(),
-                      expect_readers);
+      ctx.log().error("start-up timeout: estimator {}, workers {}/{}, command readers {}/{}", mems.matched(),
+                      locals.matched(), expect_workers, out.matched_in_deployment(), expect_readers);
       return 3;
     }
     // LocalControl: also wake when a writer is lost (liveliness or match), to ask for a resend.
@@ -92,7 +93,7 @@ int main(int argc, char** argv) {
     // delivery) and a complete step blended there at once; this thread handles the control plane
     // (lost writers and resends, admin requests, events) and, in realtime, the deadlines. Both run
     // under `lock`. A handler that moved the next deadline earlier than this thread's wake-up
-    // wakes it (`rewake`): in realtime, once per step (the state that opens it).
+    // wakes it (`rewake`): in realtime, once per step (the first sample opens its deadline).
     std::mutex lock;
     std::optional<Clock::time_point> waking_at;  // under `lock`: this thread's next wake-up (nullopt: none)
     fdds::GuardCondition rewake;

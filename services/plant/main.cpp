@@ -124,9 +124,8 @@ int main(int argc, char** argv) {
     tsmpc::loop::StepClock clock(
         {realtime, static_cast<uint32_t>(n), run_id, ctx.period(), step_timeout_s, sc.u_prev0, tdds::topic::command},
         model, reporter);
-    auto take_commands = [&] {  // the commands that arrived; true once u(k) is here
+    auto take_commands = [&] {  // the commands that arrived (receive thread)
       for (msg::Command c; cmds.take(c);) clock.command(c, tdds::invalid(c));
-      return clock.has_command();
     };
 
     // Both modes: u(k) is applied on the receive thread as soon as it arrives (tdds::DataCallback:

@@ -181,6 +181,10 @@ TEST_F(System, RealtimeWithStoppedWorkerDegradesAndKeepsCommanding) {
   const auto pos = stop_text.find("\"missed_commands\":");
   ASSERT_NE(pos, std::string::npos) << stop_text;
   EXPECT_EQ(std::stoi(stop_text.substr(pos + 18)), plant_misses_events);
+  // The degraded commands are blended at the blender's deadline (0.6 of the period after the
+  // step's first sample), within their period: a blender that waited for the next step instead
+  // would make the plant miss every one of them.
+  EXPECT_LT(plant_misses_events, degraded / 2) << "degraded commands must come within their period";
 }
 
 // The blender paused for far more than its 64-step window (and its 32-deep histories). When it
