@@ -4,13 +4,15 @@
 //   estimator: memberships(x(k)) -> mu(k)
 //   worker j:  LocalMpc::update({x(k), x(k-1), u(k-1), y_des(k)}) -> u_j(k)
 //   blender:   blend(mu(k), u_j(k)) -> u(k)
-//   plant:     CvodePlant::advance(x(k), u(k), Ts) -> x(k+1)
-// Deterministic: no clocks or threads influence the numbers.
+//   plant:     SimulatedPlant::advance(u(k)) -> x(k+1) and its measurement
+// Deterministic: no clocks or threads influence the numbers (the plant's generators are seeded by
+// the configuration).
 #include <iosfwd>
 #include <vector>
 
 #include "control/blend.hpp"
 #include "control/config.hpp"
+#include "control/simulated_plant.hpp"
 
 namespace tsmpc::control {
 
@@ -18,8 +20,11 @@ namespace tsmpc::control {
 struct StepRecord {
   int step = 0;
   double t = 0.0;
-  Vec6 x = Vec6::Zero();       ///< x(k)
-  Vec6 x_prev = Vec6::Zero();  ///< x(k-1) (x(0) at k = 0)
+  Vec6 x = Vec6::Zero();       ///< x(k) as the loop received it (measured; the true state without sensor errors)
+  Vec6 x_prev = Vec6::Zero();  ///< the loop's x(k-1) (x(0) at k = 0)
+  Vec6 x_true = Vec6::Zero();  ///< the true x(k): indexes are computed on it
+  Vec3 disturbance = Vec3::Zero();  ///< disturbance torque d(t_k), N m
+  Vec3 torque = Vec3::Zero();       ///< actuator torque at t_k (delayed / lagged command)
   Vec3 u_prev = Vec3::Zero();  ///< u(k-1)
   Vec3 y_des = Vec3::Zero();   ///< y_des(k)
   Memberships mem;             ///< weights used for u(k)
@@ -41,15 +46,22 @@ struct ClosedLoopOptions {
 
 struct ClosedLoopResult {
   std::vector<StepRecord> steps;
-  Vec6 final_state = Vec6::Zero();  ///< x(N), after the last command
+  Vec6 final_state = Vec6::Zero();  ///< true x(N), after the last command
   long integrator_steps = 0;        ///< CVODE internal steps
 };
 
+using Controllers = std::array<std::unique_ptr<LocalMpc>, kRegions>;
+
 /// The four local controllers of a tuning set, built and activated (not real-time).
-std::array<std::unique_ptr<LocalMpc>, kRegions> make_controllers(const SystemConfig& cfg, const TuningSet& tuning);
+Controllers make_controllers(const SystemConfig& cfg, const TuningSet& tuning);
 
 /// Runs the scenario. Throws std::runtime_error if the plant integration fails.
 ClosedLoopResult run_closed_loop(const SystemConfig& cfg, const TuningSet& tuning,
+                                 const ClosedLoopOptions& options = {});
+/// The same with controllers built by the caller (make_controllers), so many runs of one tuning
+/// share the construction; each is activated first (the warm start is forgotten), and a swap in
+/// options.changes replaces the caller's controller. Equal to the overload above, bit for bit.
+ClosedLoopResult run_closed_loop(const SystemConfig& cfg, Controllers& controllers,
                                  const ClosedLoopOptions& options = {});
 
 /// One CSV row per sample: step,t,phi..psi_dot,u1..u3,mu1..mu4,ydes1..3, then per region the

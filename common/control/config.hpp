@@ -1,7 +1,9 @@
 #pragma once
 // The system configuration (YAML) shared by tsmpc-sim, the tuners and every service: vehicle,
 // T-S premises, scenario, constraints, MPC and solver settings, and the tunings of the four
-// local controllers. Loading validates everything and names the offending key.
+// local controllers; `plant:`, `disturbances:` and `sensors:` say what the plant simulates
+// beyond the model (control/plant_spec.hpp). Loading validates everything and names the
+// offending key.
 #include <yaml-cpp/yaml.h>
 
 #include <stdexcept>
@@ -10,6 +12,7 @@
 
 #include "control/mpc.hpp"
 #include "control/plant.hpp"
+#include "control/plant_spec.hpp"
 #include "control/ts_model.hpp"
 
 namespace tsmpc::control {
@@ -52,6 +55,7 @@ struct SystemConfig {
   double output_weight = 1.0;
   qp::QpSettings qp;
   IntegratorSettings integrator;
+  PlantSpec plant;          ///< what the plant simulates beyond `vehicle:` (nominal when absent)
   TuningSet tuning;
   std::string source;       ///< file the configuration came from
   std::string source_text;  ///< its text, recorded with every run

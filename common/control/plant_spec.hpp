@@ -1,0 +1,81 @@
+#pragma once
+// What the plant simulates when it is not the model: parameter mismatch, actuator delay and lag,
+// torque disturbances and sensor errors (reference model-and-scenario.md section 6). Plain data,
+// read from the system YAML's `plant:`, `disturbances:` and `sensors:` keys (control/config.hpp).
+// The controllers, the estimator and the tuners never read it: they use the nominal `vehicle:`.
+// A default-constructed PlantSpec is the nominal plant, simulated exactly as without these keys.
+#include <cstdint>
+#include <optional>
+#include <vector>
+
+#include "control/vehicle.hpp"
+
+namespace tsmpc::control {
+
+/// Multipliers of the vehicle's parameters in the plant's equations (1 = nominal).
+struct PlantScale {
+  double Ixx = 1.0;        ///< roll inertia factor
+  double Iyy = 1.0;        ///< pitch inertia factor
+  double Izz = 1.0;        ///< yaw inertia factor
+  double k = 1.0;          ///< lift coefficient factor (mixer only)
+  double l = 1.0;          ///< arm length factor (mixer only)
+  double lambda_tr = 1.0;  ///< torque/force ratio factor (mixer only)
+};
+
+/// Between the command and the vehicle.
+struct ActuatorSpec {
+  int delay_steps = 0;  ///< the torque applied over sample k is the command of sample k - delay_steps
+  double lag_s = 0.0;   ///< first-order lag time constant T (T dtau/dt = u - tau) inside the ODE; 0 = none
+};
+
+/// A torque step acting from scenario time t on (also between samples: the integrator stops at t).
+struct StepDisturbance {
+  double t = 0.0;                ///< s
+  Vec3 torque = Vec3::Zero();    ///< N m
+};
+
+/// amplitude * sin(2 pi f (t' - t) + phase) for t' >= t, integrated as a function of time.
+struct SineDisturbance {
+  double t = 0.0;                   ///< start, s
+  Vec3 amplitude = Vec3::Zero();    ///< N m
+  double frequency_hz = 0.0;        ///< > 0
+  double phase = 0.0;               ///< rad
+};
+
+/// Per-axis Ornstein-Uhlenbeck torque, sampled at each sample instant and held over the sample:
+/// g(k+1) = a g(k) + sigma sqrt(1 - a^2) w(k), a = exp(-Ts/tau), g(0) ~ N(0, sigma^2).
+struct GustDisturbance {
+  Vec3 sigma = Vec3::Zero();  ///< stationary standard deviation, N m (>= 0)
+  double tau_s = 1.0;         ///< correlation time, s (> 0)
+  std::uint64_t seed = 0;     ///< seeds this gust's own generator (control/noise.hpp)
+};
+
+/// x_meas(k) = x(k) + bias + n(k), n(k) ~ N(0, diag(noise_sigma^2)).
+struct SensorSpec {
+  Vec6 noise_sigma = Vec6::Zero();  ///< per state, >= 0
+  Vec6 bias = Vec6::Zero();         ///< per state
+  std::uint64_t seed = 0;           ///< seeds the sensor generator
+};
+
+struct PlantSpec {
+  std::optional<VehicleParams> vehicle;  ///< full override of the simulated vehicle (`plant.vehicle`)
+  PlantScale scale;                      ///< applied after the override
+  ActuatorSpec actuator;
+  std::vector<StepDisturbance> steps;
+  std::vector<SineDisturbance> sines;
+  std::vector<GustDisturbance> gusts;
+  SensorSpec sensors;
+
+  /// The vehicle the plant integrates: (override or nominal) with the scale applied.
+  VehicleParams simulated(const VehicleParams& nominal) const;
+  /// True when some disturbance acts (step, sine or gust with sigma != 0).
+  bool disturbed() const;
+  /// True when the plant is exactly the model: the simulation is bit for bit the nominal one.
+  bool nominal() const;
+};
+
+/// Throws std::invalid_argument naming the key (plant.scale.Ixx, disturbances[2].sigma, ...) when a
+/// value is out of range: a scale <= 0, a negative delay, lag, sigma or frequency, tau <= 0, NaN.
+void validate(const PlantSpec& spec);
+
+}  // namespace tsmpc::control

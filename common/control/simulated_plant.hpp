@@ -1,0 +1,61 @@
+#pragma once
+// The plant as simulated: the nonlinear vehicle of eq. (23) with the PlantSpec's mismatch,
+// actuator delay and lag, torque disturbances and sensor errors, one sample at a time. The one
+// plant of the project: the in-process loop (closed_loop.hpp), the plant service
+// (loop/plant_model.hpp) and the campaigns run this class, so a seeded perturbed scenario gives
+// the same numbers bit for bit wherever it runs. It owns its random generators (gusts, sensors).
+//
+// Sample k covers scenario time [t_k, t_k + Ts), t_k = k Ts. sample() is what exists at t_k:
+// the true state, the measurement the loop receives, and the disturbance torque at t_k.
+// advance(u) applies the command of sample k and integrates to t_{k+1} with CVODE: step
+// disturbances take effect at their own time (the integrator stops there), sines are functions of
+// the integrator's time, the gust g(k) is held over the sample, the lag state is part of the ODE.
+// With a nominal PlantSpec the integration is CvodePlant::advance, as it always was.
+#include <memory>
+
+#include "control/plant.hpp"
+#include "control/plant_spec.hpp"
+
+namespace tsmpc::control {
+
+/// What the plant holds at sample instant t_k.
+struct PlantSample {
+  int step = 0;                     ///< k
+  double t = 0.0;                   ///< t_k = k Ts
+  Vec6 x_true = Vec6::Zero();       ///< x(k), what the vehicle does (indexes are computed on it)
+  Vec6 x_meas = Vec6::Zero();       ///< x(k) + bias + n(k), what the loop receives
+  Vec3 disturbance = Vec3::Zero();  ///< d(t_k): steps and sines at t_k plus the gust held over sample k
+  Vec3 torque = Vec3::Zero();       ///< actuator torque at t_k (the delayed command, or the lag state)
+};
+
+class SimulatedPlant {
+ public:
+  /// Not real-time: builds the integrator and the generators, draws g(0) and n(0).
+  /// nominal: the model's vehicle (cfg.vehicle); spec: what differs; x0, u_prev0 and Ts as given.
+  SimulatedPlant(const VehicleParams& nominal, const PlantSpec& spec, const IntegratorSettings& integrator,
+                 double Ts, const Vec6& x0, const Vec3& u_prev0);
+  ~SimulatedPlant();
+  SimulatedPlant(const SimulatedPlant&) = delete;
+  SimulatedPlant& operator=(const SimulatedPlant&) = delete;
+
+  /// The current sample (k = number of advance() calls so far).
+  const PlantSample& sample() const { return s_; }
+  /// The measurement of the previous sample (x_meas(k-1); x_meas(0) at k = 0): the loop's x(k-1).
+  const Vec6& previous_measurement() const { return x_meas_prev_; }
+
+  /// Applies u_cmd as the command of sample k, integrates to t_{k+1}, then draws the gust and
+  /// the sensor noise of sample k+1. Throws std::invalid_argument on a non-finite command and
+  /// std::runtime_error when CVODE fails (a plant fault: the state is then unusable).
+  void advance(const Vec3& u_cmd);
+
+  const VehicleParams& vehicle() const;  ///< the simulated (mismatched) vehicle
+  long integrator_steps() const;         ///< CVODE internal steps since construction
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  PlantSample s_;
+  Vec6 x_meas_prev_ = Vec6::Zero();
+};
+
+}  // namespace tsmpc::control
