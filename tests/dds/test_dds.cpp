@@ -214,6 +214,14 @@ TEST(Validate, RefusesNonFiniteAndOutOfRangeRegion) {
   EXPECT_FALSE(tdds::invalid(s));
   s.x()[3] = NAN;
   EXPECT_TRUE(tdds::invalid(s));
+  s.x()[3] = 0.0;
+  s.x_true()[5] = NAN;
+  EXPECT_EQ(tdds::invalid(s), "non-finite x_true");
+  s.x_true()[5] = 0.0;
+  s.disturbance()[2] = -INFINITY;
+  EXPECT_EQ(tdds::invalid(s), "non-finite disturbance");
+  s.disturbance()[2] = 0.0;
+  EXPECT_FALSE(tdds::invalid(s));
   tsmpc::msg::LocalControl l;
   l.region(0);
   EXPECT_TRUE(tdds::invalid(l));

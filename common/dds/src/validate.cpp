@@ -8,6 +8,8 @@ std::optional<std::string> invalid(const tsmpc::msg::PlantState& s) {
   if (!all_finite(s.x_prev())) return "non-finite x_prev";
   if (!all_finite(s.u_prev())) return "non-finite u_prev";
   if (!all_finite(s.y_des())) return "non-finite y_des";
+  if (!all_finite(s.x_true())) return "non-finite x_true";
+  if (!all_finite(s.disturbance())) return "non-finite disturbance";
   return std::nullopt;
 }
 
