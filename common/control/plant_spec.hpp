@@ -28,26 +28,26 @@ struct ActuatorSpec {
   double lag_s = 0.0;   ///< first-order lag time constant T (T dtau/dt = u - tau) inside the ODE; 0 = none
 };
 
-/// A torque step acting from scenario time t on (also between samples: the integrator stops at t).
-struct StepDisturbance {
-  double t = 0.0;                ///< s
-  Vec3 torque = Vec3::Zero();    ///< N m
-};
+enum class DisturbanceKind { Step, Sine, Gust };
+const char* to_string(DisturbanceKind k);  ///< "step", "sine", "gust" (the YAML `kind`)
 
-/// amplitude * sin(2 pi f (t' - t) + phase) for t' >= t, integrated as a function of time.
-struct SineDisturbance {
-  double t = 0.0;                   ///< start, s
-  Vec3 amplitude = Vec3::Zero();    ///< N m
-  double frequency_hz = 0.0;        ///< > 0
-  double phase = 0.0;               ///< rad
-};
-
-/// Per-axis Ornstein-Uhlenbeck torque, sampled at each sample instant and held over the sample:
-/// g(k+1) = a g(k) + sigma sqrt(1 - a^2) w(k), a = exp(-Ts/tau), g(0) ~ N(0, sigma^2).
-struct GustDisturbance {
-  Vec3 sigma = Vec3::Zero();  ///< stationary standard deviation, N m (>= 0)
-  double tau_s = 1.0;         ///< correlation time, s (> 0)
-  std::uint64_t seed = 0;     ///< seeds this gust's own generator (control/noise.hpp)
+/// One entry of `disturbances:`, a torque in N m added to the control torque. The fields of the
+/// other kinds are ignored.
+///  step  torque from scenario time t on (also between samples: the integrator stops at t)
+///  sine  amplitude * sin(2 pi frequency_hz (t' - t) + phase) for t' >= t, integrated as a sine
+///  gust  per-axis Ornstein-Uhlenbeck, sampled at each sample instant and held over the sample:
+///        g(k+1) = a g(k) + sigma sqrt(1 - a^2) w(k), a = exp(-Ts/tau_s), g(0) ~ N(0, sigma^2),
+///        w from this gust's own NormalSource(seed) (control/noise.hpp)
+struct Disturbance {
+  DisturbanceKind kind = DisturbanceKind::Step;
+  double t = 0.0;                  ///< step, sine: start time, s
+  Vec3 torque = Vec3::Zero();      ///< step: N m
+  Vec3 amplitude = Vec3::Zero();   ///< sine: N m
+  double frequency_hz = 1.0;       ///< sine: Hz, > 0
+  double phase = 0.0;              ///< sine: rad
+  Vec3 sigma = Vec3::Zero();       ///< gust: stationary standard deviation, N m, >= 0
+  double tau_s = 1.0;              ///< gust: correlation time, s, > 0
+  std::uint64_t seed = 0;          ///< gust: generator seed
 };
 
 /// x_meas(k) = x(k) + bias + n(k), n(k) ~ N(0, diag(noise_sigma^2)).
@@ -61,9 +61,7 @@ struct PlantSpec {
   std::optional<VehicleParams> vehicle;  ///< full override of the simulated vehicle (`plant.vehicle`)
   PlantScale scale;                      ///< applied after the override
   ActuatorSpec actuator;
-  std::vector<StepDisturbance> steps;
-  std::vector<SineDisturbance> sines;
-  std::vector<GustDisturbance> gusts;
+  std::vector<Disturbance> disturbances;  ///< in YAML order (errors name disturbances[i])
   SensorSpec sensors;
 
   /// The vehicle the plant integrates: (override or nominal) with the scale applied.
@@ -75,7 +73,9 @@ struct PlantSpec {
 };
 
 /// Throws std::invalid_argument naming the key (plant.scale.Ixx, disturbances[2].sigma, ...) when a
-/// value is out of range: a scale <= 0, a negative delay, lag, sigma or frequency, tau <= 0, NaN.
+/// value is out of range: a scale <= 0, a delay outside 0..kMaxDelaySteps, a negative lag or sigma,
+/// a frequency or tau <= 0, anything not finite.
+inline constexpr int kMaxDelaySteps = 10000;
 void validate(const PlantSpec& spec);
 
 }  // namespace tsmpc::control
