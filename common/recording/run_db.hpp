@@ -1,9 +1,11 @@
 // The run database: one SQLite file per deployment holding every recorded run.
 // Schema, writer and reader live together so the three cannot drift apart.
 //
-// Schema version 2 (PRAGMA user_version = 2, mirrored in meta('schema_version')):
+// Schema version 3 (PRAGMA user_version = 3, mirrored in meta('schema_version')):
 //   runs(run_id PK, started_at, ended_at NULL, mode, scenario, config_json, complete)
-//   plant_state(run_id, step, t, x1..x6, u_prev1..u_prev3, ydes1..ydes3)       PK(run_id, step)
+//   plant_state(run_id, step, t, x1..x6, u_prev1..u_prev3, ydes1..ydes3,
+//               xt1..xt6, d1..d3)                                               PK(run_id, step)
+//     (x: the state the plant published, i.e. measured; xt: its true state; d: the disturbance)
 //   membership(run_id, step, theta1, theta2, mu1..mu4, outside)                 PK(run_id, step)
 //   local_control(run_id, step, region, controller_id, u1..u3, du1..du3,
 //                 status, iterations, solve_us)          PK(run_id, step, region, controller_id)
@@ -11,8 +13,11 @@
 //   controller_config(run_id, region, controller_id, method, nc, np, lambda_json,
 //                     strength, received_step)
 //   events(run_id, step, kind, source, text, region, from_controller, to_controller, strength)
-//     (the last four: controller_change's typed fields, NULL for the other kinds; version 2:
-//     a RunWriter adds them to a version 1 file in place, a RunReader reads version 1 as it is)
+//     (the last four: controller_change's typed fields, NULL for the other kinds)
+// Older files: a RunWriter migrates them in place, additively, one version at a time (1 -> 2
+// adds the events columns, NULL in the old rows; 2 -> 3 adds xt1..xt6 = x1..x6 and d1..d3 = 0 to
+// the old rows, which a nominal plant wrote). A RunReader reads them without writing, as their
+// migration would fill them.
 // Times are ISO 8601 UTC strings; the row structs below carry everything but run_id,
 // which the writer takes from the run opened by begin_run().
 #pragma once
@@ -38,7 +43,7 @@ struct sqlite3;
 
 namespace tsmpc::recording {
 
-inline constexpr int kSchemaVersion = 2;
+inline constexpr int kSchemaVersion = 3;
 
 struct RunInfo {
   std::string run_id;
@@ -53,9 +58,11 @@ struct RunInfo {
 struct PlantStateRow {
   std::int64_t step = 0;
   double t = 0;
-  std::array<double, 6> x{};
-  std::array<double, 3> u_prev{};
-  std::array<double, 3> ydes{};
+  std::array<double, 6> x{};            // x(k) as published, i.e. measured (what the controllers read)
+  std::array<double, 3> u_prev{};       // u(k-1), the command applied
+  std::array<double, 3> ydes{};         // y_des(k)
+  std::array<double, 6> x_true{};       // the plant's true x(k)
+  std::array<double, 3> disturbance{};  // d(t_k), N m
 };
 
 struct MembershipRow {
@@ -110,7 +117,7 @@ struct EventRow {
 };
 
 // Thrown (by writer and reader) when a file's schema version is neither kSchemaVersion nor one
-// they migrate (writer) or read (reader): 1.
+// they migrate (writer) or read (reader): 1 and 2.
 class SchemaVersionError : public std::runtime_error {
  public:
   SchemaVersionError(const std::filesystem::path& file, int found);
@@ -210,14 +217,15 @@ class RunWriter {
 class RunReader {
  public:
   // Throws std::runtime_error naming the file if it cannot be opened, SchemaVersionError when
-  // its schema version differs from kSchemaVersion.
+  // its schema version is neither kSchemaVersion nor an older one it reads (1, 2).
   explicit RunReader(const std::filesystem::path& file);
   ~RunReader();
   RunReader(RunReader&&) noexcept;
   RunReader& operator=(RunReader&&) noexcept;
 
   const std::filesystem::path& file() const noexcept { return file_; }
-  // The file's version: kSchemaVersion, or 1 (read as it is; a RunWriter migrates it to 2).
+  // The file's version: kSchemaVersion, or 1 or 2 (read as their migration would fill them;
+  // a RunWriter migrates the file itself).
   int schema_version() const noexcept { return version_; }
 
   std::vector<RunInfo> runs() const;  // ordered by started_at, run_id
@@ -234,7 +242,9 @@ class RunReader {
   std::vector<EventRow> events(std::string_view run_id) const;
 
   // Every table (all runs) as <dir>/<table>.csv with a header row (RFC 4180 quoting, doubles
-  // in shortest round-trip form, NULL as an empty field). Creates dir; returns the files.
+  // in shortest round-trip form, NULL as an empty field), with the current version's columns
+  // also for an older file (filled as its migration would; meta.csv keeps the file's version).
+  // Creates dir; returns the files.
   std::vector<std::filesystem::path> export_csv(const std::filesystem::path& dir) const;
 
  private:

@@ -40,6 +40,16 @@ std::vector<Row> load(sqlite3* db, const char* sql, std::string_view run_id, Fil
   return rows;
 }
 
+// Every column of `table` in the current schema's order; an older file's missing columns are
+// filled as its migration fills them.
+std::string export_query(std::string_view table, int version) {
+  std::string q = "SELECT *";
+  if (table == "events" && version < 2) q += ", NULL AS region, NULL AS from_controller, NULL AS to_controller, NULL AS strength";
+  if (table == "plant_state" && version < 3)
+    q += ", x1 AS xt1, x2 AS xt2, x3 AS xt3, x4 AS xt4, x5 AS xt5, x6 AS xt6, 0.0 AS d1, 0.0 AS d2, 0.0 AS d3";
+  return q + " FROM " + std::string(table);
+}
+
 }  // namespace
 
 RunReader::RunReader(const std::filesystem::path& file) : file_(file) {
@@ -78,12 +88,20 @@ std::vector<std::string> RunReader::incomplete_runs() const {
 std::vector<PlantStateRow> RunReader::plant_state(std::string_view run_id) const {
   return load<PlantStateRow>(
       db_.get(),
-      "SELECT step, t, x1, x2, x3, x4, x5, x6, u_prev1, u_prev2, u_prev3, ydes1, ydes2, ydes3"
-      " FROM plant_state WHERE run_id = ?1 ORDER BY step",
+      version_ >= 3 ? "SELECT step, t, x1, x2, x3, x4, x5, x6, u_prev1, u_prev2, u_prev3, ydes1, ydes2, ydes3,"
+                      " xt1, xt2, xt3, xt4, xt5, xt6, d1, d2, d3"
+                      " FROM plant_state WHERE run_id = ?1 ORDER BY step"
+                    : "SELECT step, t, x1, x2, x3, x4, x5, x6, u_prev1, u_prev2, u_prev3, ydes1, ydes2, ydes3,"
+                      " x1, x2, x3, x4, x5, x6, 0.0, 0.0, 0.0"
+                      " FROM plant_state WHERE run_id = ?1 ORDER BY step",
       run_id, [](PlantStateRow& r, const Stmt& s) {
         r.step = s.col_int(0);
         r.t = s.col_double(1);
-        read_array(s, read_array(s, read_array(s, 2, r.x), r.u_prev), r.ydes);
+        int c = read_array(s, 2, r.x);
+        c = read_array(s, c, r.u_prev);
+        c = read_array(s, c, r.ydes);
+        c = read_array(s, c, r.x_true);
+        read_array(s, c, r.disturbance);
       });
 }
 
@@ -172,7 +190,7 @@ std::vector<std::filesystem::path> RunReader::export_csv(const std::filesystem::
     std::ofstream out(path, std::ios::binary);
     if (!out) throw std::runtime_error("cannot write " + path.string());
     // Table names come from our own constant list, never from input.
-    Stmt s(db_.get(), std::string("SELECT * FROM ") + table);
+    Stmt s(db_.get(), export_query(table, version_));
     const int ncol = sqlite3_column_count(s.get());
     for (int c = 0; c < ncol; ++c) {
       if (c) out << ',';

@@ -19,7 +19,7 @@ struct RunWriter::Statements {
         end_run(db, "UPDATE runs SET ended_at = ?2, complete = 1 WHERE run_id = ?1"),
         plant(db,
               "INSERT INTO plant_state VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12,"
-              " ?13, ?14, ?15)"),
+              " ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20, ?21, ?22, ?23, ?24)"),
         membership(db, "INSERT INTO membership VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"),
         local(db,
               "INSERT INTO local_control VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12,"
@@ -176,7 +176,11 @@ void RunWriter::write_batch(std::vector<detail::Item>& batch) {
     if (const auto* r = std::get_if<PlantStateRow>(&item)) {
       auto& q = s.plant;
       q.bind(1, s.run_id).bind(2, r->step).bind(3, r->t);
-      bind_array(q, bind_array(q, bind_array(q, 4, r->x), r->u_prev), r->ydes);
+      int c = bind_array(q, 4, r->x);
+      c = bind_array(q, c, r->u_prev);
+      c = bind_array(q, c, r->ydes);
+      c = bind_array(q, c, r->x_true);
+      bind_array(q, c, r->disturbance);
       q.run();
     } else if (const auto* r = std::get_if<MembershipRow>(&item)) {
       auto& q = s.membership;

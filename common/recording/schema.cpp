@@ -1,4 +1,4 @@
-// Schema version 2 and the SQLite helpers shared by writer and reader.
+// Schema version 3 and the SQLite helpers shared by writer and reader.
 #include <ctime>
 #include <string>
 
@@ -20,6 +20,8 @@ CREATE TABLE plant_state(
   x1 REAL, x2 REAL, x3 REAL, x4 REAL, x5 REAL, x6 REAL,
   u_prev1 REAL, u_prev2 REAL, u_prev3 REAL,
   ydes1 REAL, ydes2 REAL, ydes3 REAL,
+  xt1 REAL, xt2 REAL, xt3 REAL, xt4 REAL, xt5 REAL, xt6 REAL,
+  d1 REAL, d2 REAL, d3 REAL,
   PRIMARY KEY(run_id, step)) WITHOUT ROWID;
 CREATE TABLE membership(
   run_id TEXT NOT NULL, step INTEGER NOT NULL, theta1 REAL, theta2 REAL,
@@ -201,14 +203,31 @@ void ensure_schema(sqlite3* db, const std::filesystem::path& file) {
       exec(db, ("INSERT INTO meta(key, value) VALUES('schema_version', '" +
                 std::to_string(kSchemaVersion) + "')").c_str());
       exec(db, ("PRAGMA user_version = " + std::to_string(kSchemaVersion)).c_str());
-    } else if (version == 1) {
-      // 1 -> 2: controller_change's typed fields, NULL in the rows written before.
-      exec(db, "ALTER TABLE events ADD COLUMN region INTEGER;"
-               "ALTER TABLE events ADD COLUMN from_controller TEXT;"
-               "ALTER TABLE events ADD COLUMN to_controller TEXT;"
-               "ALTER TABLE events ADD COLUMN strength INTEGER;"
-               "UPDATE meta SET value = '2' WHERE key = 'schema_version';"
-               "PRAGMA user_version = 2;");
+    } else if (version >= kOldestMigrated && version < kSchemaVersion) {
+      // Each step migrates one version, additively, so an old file goes 1 -> 2 -> 3 in one
+      // transaction. New columns come last: a migrated table has a fresh one's column order.
+      if (version == 1) {
+        // 1 -> 2: controller_change's typed fields, NULL in the rows written before.
+        exec(db, "ALTER TABLE events ADD COLUMN region INTEGER;"
+                 "ALTER TABLE events ADD COLUMN from_controller TEXT;"
+                 "ALTER TABLE events ADD COLUMN to_controller TEXT;"
+                 "ALTER TABLE events ADD COLUMN strength INTEGER;"
+                 "UPDATE meta SET value = '2' WHERE key = 'schema_version';"
+                 "PRAGMA user_version = 2;");
+      }
+      if (version <= 2) {
+        // 2 -> 3: the plant's true state and disturbance. The rows written before came from the
+        // nominal plant, whose state is its true state and which no disturbance acts on.
+        exec(db, "ALTER TABLE plant_state ADD COLUMN xt1 REAL; ALTER TABLE plant_state ADD COLUMN xt2 REAL;"
+                 "ALTER TABLE plant_state ADD COLUMN xt3 REAL; ALTER TABLE plant_state ADD COLUMN xt4 REAL;"
+                 "ALTER TABLE plant_state ADD COLUMN xt5 REAL; ALTER TABLE plant_state ADD COLUMN xt6 REAL;"
+                 "ALTER TABLE plant_state ADD COLUMN d1 REAL; ALTER TABLE plant_state ADD COLUMN d2 REAL;"
+                 "ALTER TABLE plant_state ADD COLUMN d3 REAL;"
+                 "UPDATE plant_state SET xt1 = x1, xt2 = x2, xt3 = x3, xt4 = x4, xt5 = x5, xt6 = x6,"
+                 " d1 = 0.0, d2 = 0.0, d3 = 0.0;"
+                 "UPDATE meta SET value = '3' WHERE key = 'schema_version';"
+                 "PRAGMA user_version = 3;");
+      }
     }
     exec(db, "COMMIT");
   } catch (...) {

@@ -24,7 +24,8 @@ using Clock = std::chrono::steady_clock;
 namespace {
 
 recording::PlantStateRow row(const msg::PlantState& s) {
-  return {.step = s.step(), .t = s.t(), .x = s.x(), .u_prev = s.u_prev(), .ydes = s.y_des()};
+  return {.step = s.step(), .t = s.t(), .x = s.x(), .u_prev = s.u_prev(), .ydes = s.y_des(), .x_true = s.x_true(),
+          .disturbance = s.disturbance()};
 }
 recording::MembershipRow row(const msg::Membership& m) {
   return {.step = m.step(), .theta1 = m.theta()[0], .theta2 = m.theta()[1], .mu = m.mu(), .outside = m.outside()};
@@ -137,7 +138,7 @@ int main(int argc, char** argv) {
         if (!acct.own_run(s.run_id().to_string(), topic, s.step(), rep)) continue;
         db.push(row(s));
         acct.recorded(t, s.step());
-        if constexpr (std::is_same_v<T, msg::PlantState>) summary.state(s.step(), s.x(), s.y_des());
+        if constexpr (std::is_same_v<T, msg::PlantState>) summary.state(s.step(), s.x_true(), s.y_des());  // indexes on the true state
         if constexpr (std::is_same_v<T, msg::LocalControl>) summary.solve(s.solve_us());
       }
     };

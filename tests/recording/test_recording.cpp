@@ -52,7 +52,90 @@ PlantStateRow plant(std::int64_t k) {
   for (int i = 0; i < 6; ++i) r.x[i] = 0.1 * i + 1e-3 * static_cast<double>(k) + 1.0 / 3.0;
   r.u_prev = {1.5, -2.25, 1e-9 * static_cast<double>(k)};
   r.ydes = {0.1, 0.2, 0.3};
+  for (int i = 0; i < 6; ++i) r.x_true[i] = r.x[i] - 1e-4 * (i + 1);  // the measurement's error
+  r.disturbance = {0.05, -0.025, 1e-6 * static_cast<double>(k)};
   return r;
+}
+
+// The version 2 schema as that version created it (the tables a version 2 recorder wrote).
+constexpr const char* kVersion2Sql = R"sql(
+CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE runs(
+  run_id TEXT PRIMARY KEY, started_at TEXT NOT NULL, ended_at TEXT NULL,
+  mode TEXT NOT NULL, scenario TEXT NOT NULL, config_json TEXT NOT NULL,
+  complete INTEGER NOT NULL DEFAULT 0);
+CREATE TABLE plant_state(
+  run_id TEXT NOT NULL, step INTEGER NOT NULL, t REAL NOT NULL,
+  x1 REAL, x2 REAL, x3 REAL, x4 REAL, x5 REAL, x6 REAL,
+  u_prev1 REAL, u_prev2 REAL, u_prev3 REAL,
+  ydes1 REAL, ydes2 REAL, ydes3 REAL,
+  PRIMARY KEY(run_id, step)) WITHOUT ROWID;
+CREATE TABLE membership(
+  run_id TEXT NOT NULL, step INTEGER NOT NULL, theta1 REAL, theta2 REAL,
+  mu1 REAL, mu2 REAL, mu3 REAL, mu4 REAL, outside INTEGER NOT NULL,
+  PRIMARY KEY(run_id, step)) WITHOUT ROWID;
+CREATE TABLE local_control(
+  run_id TEXT NOT NULL, step INTEGER NOT NULL, region INTEGER NOT NULL,
+  controller_id TEXT NOT NULL,
+  u1 REAL, u2 REAL, u3 REAL, du1 REAL, du2 REAL, du3 REAL,
+  status INTEGER, iterations INTEGER, solve_us REAL,
+  PRIMARY KEY(run_id, step, region, controller_id)) WITHOUT ROWID;
+CREATE TABLE command(
+  run_id TEXT NOT NULL, step INTEGER NOT NULL, u1 REAL, u2 REAL, u3 REAL,
+  regions_mask INTEGER NOT NULL, degraded INTEGER NOT NULL,
+  PRIMARY KEY(run_id, step)) WITHOUT ROWID;
+CREATE TABLE controller_config(
+  run_id TEXT NOT NULL, region INTEGER NOT NULL, controller_id TEXT NOT NULL,
+  method TEXT, nc INTEGER, np INTEGER, lambda_json TEXT, strength INTEGER,
+  received_step INTEGER);
+CREATE INDEX controller_config_run ON controller_config(run_id, received_step);
+CREATE TABLE events(
+  run_id TEXT NOT NULL, step INTEGER, kind TEXT NOT NULL, source TEXT, text TEXT,
+  region INTEGER, from_controller TEXT, to_controller TEXT, strength INTEGER);
+CREATE INDEX events_run ON events(run_id, step);
+INSERT INTO meta VALUES('schema_version', '2');
+INSERT INTO runs VALUES('v2run', '2024-01-01T00:00:00.000Z', '2024-01-01T00:00:01.000Z', 'lockstep', 'step_roll',
+                        '{}', 1);
+INSERT INTO plant_state VALUES('v2run', 0, 0.0, 0.25, -0.5, 0.125, 1.0, -2.0, 3.0, 0.5, 0.75, -0.125, 0.1, 0.2, 0.3);
+INSERT INTO plant_state VALUES('v2run', 1, 0.01, 0.3, -0.4, 0.2, 1.5, -2.5, 3.5, 0.6, 0.7, -0.1, 0.1, 0.2, 0.3);
+INSERT INTO events VALUES('v2run', 1, 'controller_change', 'blender', 'region 3: - -> c', 3, '-', 'c', 30);
+PRAGMA user_version = 2;
+)sql";
+
+// What kVersion2Sql's plant_state rows are, with the values version 3 gives them.
+std::vector<PlantStateRow> version2_rows() {
+  std::vector<PlantStateRow> rows(2);
+  rows[0] = {0, 0.0, {0.25, -0.5, 0.125, 1.0, -2.0, 3.0}, {0.5, 0.75, -0.125}, {0.1, 0.2, 0.3}, {}, {}};
+  rows[1] = {1, 0.01, {0.3, -0.4, 0.2, 1.5, -2.5, 3.5}, {0.6, 0.7, -0.1}, {0.1, 0.2, 0.3}, {}, {}};
+  for (auto& r : rows) r.x_true = r.x;  // disturbance stays 0
+  return rows;
+}
+
+// The column names of a table, in order.
+std::vector<std::string> columns(const fs::path& file, const char* table) {
+  sqlite3* db = nullptr;
+  std::vector<std::string> out;
+  if (sqlite3_open_v2(file.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) return out;
+  sqlite3_stmt* s = nullptr;
+  if (sqlite3_prepare_v2(db, (std::string("PRAGMA table_info(") + table + ")").c_str(), -1, &s, nullptr) == SQLITE_OK)
+    while (sqlite3_step(s) == SQLITE_ROW) out.emplace_back(reinterpret_cast<const char*>(sqlite3_column_text(s, 1)));
+  sqlite3_finalize(s);
+  sqlite3_close(db);
+  return out;
+}
+
+void expect_rows(const std::vector<PlantStateRow>& got, const std::vector<PlantStateRow>& want) {
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t k = 0; k < got.size(); ++k) {
+    SCOPED_TRACE("step " + std::to_string(want[k].step));
+    EXPECT_EQ(got[k].step, want[k].step);
+    EXPECT_EQ(got[k].t, want[k].t);
+    EXPECT_EQ(got[k].x, want[k].x);
+    EXPECT_EQ(got[k].u_prev, want[k].u_prev);
+    EXPECT_EQ(got[k].ydes, want[k].ydes);
+    EXPECT_EQ(got[k].x_true, want[k].x_true);
+    EXPECT_EQ(got[k].disturbance, want[k].disturbance);
+  }
 }
 
 // Raw sqlite for setting up foreign files in the tests.
@@ -130,6 +213,9 @@ TEST_F(RecordingTest, RoundTripEveryTable) {
     EXPECT_EQ(ps[k].x, want.x);  // bit-exact: REAL is an IEEE double
     EXPECT_EQ(ps[k].u_prev, want.u_prev);
     EXPECT_EQ(ps[k].ydes, want.ydes);
+    EXPECT_EQ(ps[k].x_true, want.x_true);
+    EXPECT_EQ(ps[k].disturbance, want.disturbance);
+    EXPECT_NE(ps[k].x_true, ps[k].x);  // stored apart, not copied from x
   }
   const auto ms = r.membership("r1");
   ASSERT_EQ(ms.size(), 1u);
@@ -197,11 +283,15 @@ TEST_F(RecordingTest, ExportCsvHasHeaderAndQuoting) {
   ASSERT_EQ(files.size(), 8u);
   for (const auto& f : files) EXPECT_TRUE(fs::exists(f)) << f;
   const auto ps = slurp(dir_ / "csv" / "plant_state.csv");
-  EXPECT_EQ(ps.rfind("run_id,step,t,x1,x2,x3,x4,x5,x6,u_prev1,u_prev2,u_prev3,ydes1,ydes2,ydes3\r\n",
+  EXPECT_EQ(ps.rfind("run_id,step,t,x1,x2,x3,x4,x5,x6,u_prev1,u_prev2,u_prev3,ydes1,ydes2,ydes3,"
+                     "xt1,xt2,xt3,xt4,xt5,xt6,d1,d2,d3\r\n",
                      0),
             0u)
       << ps;
   EXPECT_NE(ps.find("r1,0,0,0.3333333333333333,"), std::string::npos) << ps;
+  // After ydes: xt1 (1/3 - 1e-4, shortest round-trip form) ... and the disturbance of step 0.
+  EXPECT_NE(ps.find(",0.1,0.2,0.3,0.3332333333333333,"), std::string::npos) << ps;
+  EXPECT_NE(ps.find(",0.05,-0.025,0\r\n"), std::string::npos) << ps;
   const auto ev = slurp(dir_ / "csv" / "events.csv");
   EXPECT_NE(ev.find("\"a,b \"\"c\"\"\""), std::string::npos) << ev;
   const auto meta = slurp(dir_ / "csv" / "meta.csv");
@@ -346,19 +436,30 @@ TEST_F(RecordingTest, NewerSchemaVersionRejected) {
   EXPECT_THROW(RunWriter w(db()), SchemaVersionError);
 }
 
-// A version 1 file (before controller_change's typed fields) is read as it is and migrated in
-// place, additively, by the first writer that opens it: no recorded row is lost.
+// A version 1 file (before controller_change's typed fields and the plant's true state) is read
+// as it is and migrated in place, additively (1 -> 2 -> 3), by the first writer that opens it:
+// no recorded row is lost.
 TEST_F(RecordingTest, VersionOneFileIsReadAndMigratedInPlace) {
+  PlantStateRow old_state = plant(5);
+  old_state.x_true = old_state.x;  // what version 3 makes of a version 1 row
+  old_state.disturbance = {};
   {
     RunWriter w(db());
     w.begin_run(make_run("old"));
     w.push(EventRow{3, "controller_change", "blender", "region 1: - -> a", ControllerChange{1, "-", "a", 10}});
+    w.push(plant(5));
     w.end_run();
   }
   // Turn it into what version 1 wrote (SQLite >= 3.35 drops columns).
   raw_exec(db(), "ALTER TABLE events DROP COLUMN region; ALTER TABLE events DROP COLUMN from_controller;"
                  "ALTER TABLE events DROP COLUMN to_controller; ALTER TABLE events DROP COLUMN strength;"
+                 "ALTER TABLE plant_state DROP COLUMN xt1; ALTER TABLE plant_state DROP COLUMN xt2;"
+                 "ALTER TABLE plant_state DROP COLUMN xt3; ALTER TABLE plant_state DROP COLUMN xt4;"
+                 "ALTER TABLE plant_state DROP COLUMN xt5; ALTER TABLE plant_state DROP COLUMN xt6;"
+                 "ALTER TABLE plant_state DROP COLUMN d1; ALTER TABLE plant_state DROP COLUMN d2;"
+                 "ALTER TABLE plant_state DROP COLUMN d3;"
                  "UPDATE meta SET value = '1' WHERE key = 'schema_version'; PRAGMA user_version = 1;");
+  ASSERT_EQ(columns(db(), "plant_state").size(), 15u);
   {
     RunReader r(db());
     EXPECT_EQ(r.schema_version(), 1);
@@ -366,6 +467,7 @@ TEST_F(RecordingTest, VersionOneFileIsReadAndMigratedInPlace) {
     ASSERT_EQ(es.size(), 1u);
     EXPECT_EQ(es[0].text, "region 1: - -> a");
     EXPECT_FALSE(es[0].change.has_value());
+    expect_rows(r.plant_state("old"), {old_state});
   }
   {
     RunWriter w(db());
@@ -384,6 +486,68 @@ TEST_F(RecordingTest, VersionOneFileIsReadAndMigratedInPlace) {
   EXPECT_EQ(es[0].change->region, 2);
   EXPECT_EQ(es[0].change->to, "b");
   EXPECT_EQ(r.runs().size(), 2u);
+  expect_rows(r.plant_state("old"), {old_state});
+  // The migrated tables have a fresh file's columns, in its order.
+  const fs::path fresh = dir_ / "fresh.db";
+  { RunWriter w(fresh); }
+  for (const char* table : {"plant_state", "events"}) EXPECT_EQ(columns(db(), table), columns(fresh, table)) << table;
+}
+
+// A version 2 file, as a version 2 recorder wrote it (raw SQL), is read with xt = x and d = 0,
+// exported with the version 3 columns, and migrated in place by the first writer: its rows get
+// xt = x and d = 0, the new rows their own true state and disturbance.
+TEST_F(RecordingTest, VersionTwoFileIsReadAndMigratedInPlace) {
+  raw_exec(db(), kVersion2Sql);
+  const auto v2_columns = columns(db(), "plant_state");
+  ASSERT_EQ(v2_columns.size(), 15u);
+  {
+    RunReader r(db());
+    EXPECT_EQ(r.schema_version(), 2);
+    expect_rows(r.plant_state("v2run"), version2_rows());
+    const auto es = r.events("v2run");
+    ASSERT_EQ(es.size(), 1u);
+    ASSERT_TRUE(es[0].change.has_value());
+    EXPECT_EQ(es[0].change->to, "c");
+    // The export has the version 3 columns, filled as the migration fills them.
+    r.export_csv(dir_ / "csv2");
+    const auto ps = slurp(dir_ / "csv2" / "plant_state.csv");
+    EXPECT_EQ(ps.rfind("run_id,step,t,x1,x2,x3,x4,x5,x6,u_prev1,u_prev2,u_prev3,ydes1,ydes2,ydes3,"
+                       "xt1,xt2,xt3,xt4,xt5,xt6,d1,d2,d3\r\n", 0), 0u) << ps;
+    EXPECT_NE(ps.find("v2run,0,0,0.25,-0.5,0.125,1,-2,3,0.5,0.75,-0.125,0.1,0.2,0.3,0.25,-0.5,0.125,1,-2,3,0,0,0\r\n"),
+              std::string::npos) << ps;
+  }
+  EXPECT_EQ(columns(db(), "plant_state"), v2_columns);  // the reader wrote nothing
+  {
+    RunWriter w(db());
+    w.begin_run(make_run("v3run"));
+    w.push(plant(0));
+    w.end_run();
+    EXPECT_TRUE(w.last_error().empty()) << w.last_error();
+  }
+  RunReader r(db());
+  EXPECT_EQ(r.schema_version(), 3);
+  expect_rows(r.plant_state("v2run"), version2_rows());
+  expect_rows(r.plant_state("v3run"), {plant(0)});
+  ASSERT_EQ(r.events("v2run").size(), 1u);
+  EXPECT_EQ(r.events("v2run")[0].change->strength, 30);
+  EXPECT_EQ(r.runs().size(), 2u);
+  const fs::path fresh = dir_ / "fresh.db";
+  { RunWriter w(fresh); }
+  EXPECT_EQ(columns(db(), "plant_state"), columns(fresh, "plant_state"));
+  // The values are stored, not computed on read: raw SQL sees them in the file.
+  sqlite3* raw = nullptr;
+  ASSERT_EQ(sqlite3_open_v2(db().c_str(), &raw, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(raw,
+                               "SELECT count(*) FROM plant_state WHERE run_id = 'v2run' AND xt1 = x1 AND xt2 = x2"
+                               " AND xt3 = x3 AND xt4 = x4 AND xt5 = x5 AND xt6 = x6 AND d1 = 0 AND d2 = 0 AND d3 = 0"
+                               " AND typeof(d1) = 'real'",
+                               -1, &st, nullptr),
+            SQLITE_OK);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_EQ(sqlite3_column_int(st, 0), 2);
+  sqlite3_finalize(st);
+  sqlite3_close(raw);
 }
 
 TEST_F(RecordingTest, OlderOrForeignSchemaRejected) {
