@@ -142,6 +142,103 @@ TuningSet parse_tuning_with(const Reader& r, const YAML::Node& n, const std::str
   return ts;
 }
 
+// The vehicle keys, shared by `vehicle:` and `plant.vehicle:`.
+void parse_vehicle(const Reader& r, const YAML::Node& v, const std::string& key, VehicleParams& p) {
+  r.only_keys(v, key, {"Ixx", "Iyy", "Izz", "k", "l", "lambda_tr"});
+  p.Ixx = r.number(v, key, "Ixx", false, p.Ixx);
+  p.Iyy = r.number(v, key, "Iyy", false, p.Iyy);
+  p.Izz = r.number(v, key, "Izz", false, p.Izz);
+  p.k = r.number(v, key, "k", false, p.k);
+  p.l = r.number(v, key, "l", false, p.l);
+  p.lambda_tr = r.number(v, key, "lambda_tr", false, p.lambda_tr);
+}
+
+std::uint64_t parse_seed(const Reader& r, const YAML::Node& n, const std::string& key) {
+  const YAML::Node c = n["seed"];
+  if (!c) return 0;
+  if (!c.IsScalar()) r.fail(key + ".seed", "must be an integer >= 0");
+  try {
+    return c.as<std::uint64_t>();
+  } catch (const YAML::Exception&) {
+    r.fail(key + ".seed", "must be an integer >= 0, got '" + c.Scalar() + "'");
+  }
+}
+
+// `plant:`, `disturbances:` and `sensors:` (control/plant_spec.hpp); `nominal` is `vehicle:`.
+PlantSpec parse_plant_spec(const Reader& r, const YAML::Node& root, const VehicleParams& nominal) {
+  PlantSpec s;
+  if (const auto p = root["plant"]) {
+    r.only_keys(p, "plant", {"vehicle", "scale", "actuator"});
+    if (const auto v = p["vehicle"]) {
+      VehicleParams o = nominal;
+      parse_vehicle(r, v, "plant.vehicle", o);
+      s.vehicle = o;
+    }
+    if (const auto sc = p["scale"]) {
+      r.only_keys(sc, "plant.scale", {"Ixx", "Iyy", "Izz", "k", "l", "lambda_tr"});
+      auto& f = s.scale;
+      f.Ixx = r.number(sc, "plant.scale", "Ixx", false, f.Ixx);
+      f.Iyy = r.number(sc, "plant.scale", "Iyy", false, f.Iyy);
+      f.Izz = r.number(sc, "plant.scale", "Izz", false, f.Izz);
+      f.k = r.number(sc, "plant.scale", "k", false, f.k);
+      f.l = r.number(sc, "plant.scale", "l", false, f.l);
+      f.lambda_tr = r.number(sc, "plant.scale", "lambda_tr", false, f.lambda_tr);
+    }
+    if (const auto a = p["actuator"]) {
+      r.only_keys(a, "plant.actuator", {"delay_steps", "lag_s"});
+      const long d = r.integer(a, "plant.actuator", "delay_steps", false, 0);
+      if (d < 0 || d > kMaxDelaySteps)
+        r.fail("plant.actuator.delay_steps", "must be in 0.." + std::to_string(kMaxDelaySteps) + ", got " + std::to_string(d));
+      s.actuator.delay_steps = static_cast<int>(d);
+      s.actuator.lag_s = r.number(a, "plant.actuator", "lag_s", false, 0.0);
+    }
+  }
+  if (const auto ds = root["disturbances"]) {
+    if (!ds.IsSequence()) r.fail("disturbances", "must be a list of {kind: step|sine|gust, ...}");
+    for (std::size_t i = 0; i < ds.size(); ++i) {
+      const std::string k = "disturbances[" + std::to_string(i) + "]";
+      const YAML::Node n = ds[i];
+      if (!n.IsMap()) r.fail(k, "must be a map with a kind");
+      const std::string kind = r.text(n, k, "kind", true, "");
+      Disturbance d;
+      if (kind == "step") {
+        r.only_keys(n, k, {"kind", "t", "torque"});
+        d.kind = DisturbanceKind::Step;
+        d.t = r.number(n, k, "t", true, 0.0);
+        d.torque = r.fixed<kNu>(n, k, "torque", true, Vec3::Zero());
+      } else if (kind == "sine") {
+        r.only_keys(n, k, {"kind", "t", "amplitude", "frequency_hz", "phase"});
+        d.kind = DisturbanceKind::Sine;
+        d.t = r.number(n, k, "t", false, 0.0);
+        d.amplitude = r.fixed<kNu>(n, k, "amplitude", true, Vec3::Zero());
+        d.frequency_hz = r.number(n, k, "frequency_hz", true, 0.0);
+        d.phase = r.number(n, k, "phase", false, 0.0);
+      } else if (kind == "gust") {
+        r.only_keys(n, k, {"kind", "sigma", "tau_s", "seed"});
+        d.kind = DisturbanceKind::Gust;
+        d.sigma = r.fixed<kNu>(n, k, "sigma", true, Vec3::Zero());
+        d.tau_s = r.number(n, k, "tau_s", true, 0.0);
+        d.seed = parse_seed(r, n, k);
+      } else {
+        r.fail(k + ".kind", "unknown disturbance kind '" + kind + "' (step, sine or gust)");
+      }
+      s.disturbances.push_back(d);
+    }
+  }
+  if (const auto sn = root["sensors"]) {
+    r.only_keys(sn, "sensors", {"noise_sigma", "bias", "seed"});
+    s.sensors.noise_sigma = r.fixed<kNx>(sn, "sensors", "noise_sigma", false, s.sensors.noise_sigma);
+    s.sensors.bias = r.fixed<kNx>(sn, "sensors", "bias", false, s.sensors.bias);
+    s.sensors.seed = parse_seed(r, sn, "sensors");
+  }
+  try {
+    validate(s);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(r.source + ": " + e.what());
+  }
+  return s;
+}
+
 }  // namespace
 
 Vec3 Scenario::reference_at(int k) const {
@@ -210,21 +307,13 @@ SystemConfig parse_system_config(const std::string& text, const std::string& sou
   } catch (const YAML::Exception& e) {
     throw ConfigError(source + ": malformed YAML: " + e.what());
   }
-  r.only_keys(root, "", {"vehicle", "premises", "scenario", "constraints", "mpc", "integrator", "tuning"});
+  r.only_keys(root, "", {"vehicle", "premises", "scenario", "constraints", "mpc", "integrator", "tuning", "plant",
+                         "disturbances", "sensors"});
   SystemConfig c;
   c.source = source;
   c.source_text = text;
 
-  if (const auto v = root["vehicle"]) {
-    r.only_keys(v, "vehicle", {"Ixx", "Iyy", "Izz", "k", "l", "lambda_tr"});
-    auto& p = c.vehicle;
-    p.Ixx = r.number(v, "vehicle", "Ixx", false, p.Ixx);
-    p.Iyy = r.number(v, "vehicle", "Iyy", false, p.Iyy);
-    p.Izz = r.number(v, "vehicle", "Izz", false, p.Izz);
-    p.k = r.number(v, "vehicle", "k", false, p.k);
-    p.l = r.number(v, "vehicle", "l", false, p.l);
-    p.lambda_tr = r.number(v, "vehicle", "lambda_tr", false, p.lambda_tr);
-  }
+  if (const auto v = root["vehicle"]) parse_vehicle(r, v, "vehicle", c.vehicle);
   if (const auto v = root["premises"]) {
     r.only_keys(v, "premises", {"theta1", "theta2"});
     for (int p = 0; p < 2; ++p) {
@@ -310,6 +399,11 @@ SystemConfig parse_system_config(const std::string& text, const std::string& sou
 
   try {
     validate(c.vehicle);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(source + ": " + e.what());
+  }
+  c.plant = parse_plant_spec(r, root, c.vehicle);
+  try {
     validate(c.premises);
     validate(c.bounds);
   } catch (const std::invalid_argument& e) {

@@ -1,5 +1,7 @@
 #include "control/plant.hpp"
 
+#include "control/cvode_session.hpp"
+
 #include <cvode/cvode.h>
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
@@ -28,40 +30,69 @@ void check(int flag, const char* what) {
 }
 }  // namespace
 
-struct CvodePlant::Impl {
-  SUNContext ctx = nullptr;
-  N_Vector y = nullptr;
-  void* mem = nullptr;
-  SUNNonlinearSolver nls = nullptr;
-  RhsData data;
-  long steps = 0;
-  ~Impl() {
-    if (mem) CVodeFree(&mem);
-    if (nls) SUNNonlinSolFree(nls);
-    if (y) N_VDestroy(y);
-    if (ctx) SUNContext_Free(&ctx);
-  }
-};
+namespace detail {
 
-CvodePlant::CvodePlant(const VehicleParams& params, const IntegratorSettings& s) : impl_(std::make_unique<Impl>()) {
-  validate(params);
+CvodeSession::CvodeSession(int n, CVRhsFn f, void* user, const IntegratorSettings& s) : n_(n) {
   if (!(s.rtol > 0) || !(s.atol > 0) || s.max_steps <= 0)
     throw std::invalid_argument("integrator: rtol, atol and max_steps must be > 0");
-  auto& I = *impl_;
-  I.data.params = params;
-  check(SUNContext_Create(nullptr, &I.ctx), "SUNContext_Create");
-  I.y = N_VNew_Serial(kNx, I.ctx);
-  if (!I.y) throw std::runtime_error("CVODE: N_VNew_Serial failed");
-  N_VConst(0.0, I.y);
-  I.mem = CVodeCreate(CV_ADAMS, I.ctx);
-  if (!I.mem) throw std::runtime_error("CVODE: CVodeCreate failed");
-  check(CVodeInit(I.mem, rhs, 0.0, I.y), "CVodeInit");
-  check(CVodeSStolerances(I.mem, s.rtol, s.atol), "CVodeSStolerances");
-  check(CVodeSetUserData(I.mem, &I.data), "CVodeSetUserData");
-  check(CVodeSetMaxNumSteps(I.mem, s.max_steps), "CVodeSetMaxNumSteps");
-  I.nls = SUNNonlinSol_FixedPoint(I.y, 0, I.ctx);
-  if (!I.nls) throw std::runtime_error("CVODE: SUNNonlinSol_FixedPoint failed");
-  check(CVodeSetNonlinearSolver(I.mem, I.nls), "CVodeSetNonlinearSolver");
+  try {
+    check(SUNContext_Create(nullptr, &ctx_), "SUNContext_Create");
+    y_ = N_VNew_Serial(n, ctx_);
+    if (!y_) throw std::runtime_error("CVODE: N_VNew_Serial failed");
+    N_VConst(0.0, y_);
+    mem_ = CVodeCreate(CV_ADAMS, ctx_);
+    if (!mem_) throw std::runtime_error("CVODE: CVodeCreate failed");
+    check(CVodeInit(mem_, f, 0.0, y_), "CVodeInit");
+    check(CVodeSStolerances(mem_, s.rtol, s.atol), "CVodeSStolerances");
+    check(CVodeSetUserData(mem_, user), "CVodeSetUserData");
+    check(CVodeSetMaxNumSteps(mem_, s.max_steps), "CVodeSetMaxNumSteps");
+    nls_ = SUNNonlinSol_FixedPoint(y_, 0, ctx_);
+    if (!nls_) throw std::runtime_error("CVODE: SUNNonlinSol_FixedPoint failed");
+    check(CVodeSetNonlinearSolver(mem_, nls_), "CVodeSetNonlinearSolver");
+  } catch (...) {
+    release();  // the destructor does not run for a constructor that throws
+    throw;
+  }
+}
+
+CvodeSession::~CvodeSession() { release(); }
+
+void CvodeSession::release() noexcept {
+  if (mem_) CVodeFree(&mem_);
+  if (nls_) SUNNonlinSolFree(nls_);
+  if (y_) N_VDestroy(y_);
+  if (ctx_) SUNContext_Free(&ctx_);
+  mem_ = nullptr;
+  nls_ = nullptr;
+  y_ = nullptr;
+  ctx_ = nullptr;
+}
+
+long CvodeSession::integrate(double* y, double dt) {
+  double* v = N_VGetArrayPointer(y_);
+  for (int i = 0; i < n_; ++i) v[i] = y[i];
+  check(CVodeReInit(mem_, 0.0, y_), "CVodeReInit");
+  check(CVodeSetStopTime(mem_, dt), "CVodeSetStopTime");
+  sunrealtype t = 0.0;
+  check(CVode(mem_, dt, y_, &t, CV_NORMAL), "CVode");
+  long steps = 0;
+  CVodeGetNumSteps(mem_, &steps);
+  for (int i = 0; i < n_; ++i) y[i] = v[i];
+  return steps;
+}
+
+}  // namespace detail
+
+struct CvodePlant::Impl {
+  RhsData data;
+  detail::CvodeSession session;
+  long steps = 0;
+  Impl(const VehicleParams& p, const IntegratorSettings& s) : data{p}, session(kNx, rhs, &data, s) {}
+};
+
+CvodePlant::CvodePlant(const VehicleParams& params, const IntegratorSettings& s) {
+  validate(params);
+  impl_ = std::make_unique<Impl>(params, s);
 }
 
 CvodePlant::~CvodePlant() = default;
@@ -71,15 +102,9 @@ Vec6 CvodePlant::advance(const Vec6& x, const Vec3& u, double dt) {
     throw std::invalid_argument("plant: non-finite state/command or non-positive dt");
   auto& I = *impl_;
   I.data.u = u;
-  Eigen::Map<Vec6>(N_VGetArrayPointer(I.y)) = x;
-  check(CVodeReInit(I.mem, 0.0, I.y), "CVodeReInit");
-  check(CVodeSetStopTime(I.mem, dt), "CVodeSetStopTime");
-  sunrealtype t = 0.0;
-  check(CVode(I.mem, dt, I.y, &t, CV_NORMAL), "CVode");
-  long n = 0;
-  CVodeGetNumSteps(I.mem, &n);
-  I.steps += n;
-  return Eigen::Map<const Vec6>(N_VGetArrayPointer(I.y));
+  Vec6 y = x;
+  I.steps += I.session.integrate(y.data(), dt);
+  return y;
 }
 
 long CvodePlant::total_steps() const { return impl_->steps; }

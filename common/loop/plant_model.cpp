@@ -6,9 +6,7 @@ namespace tsmpc::loop {
 
 PlantModel::PlantModel(const control::SystemConfig& cfg, const std::string& run_id, Write write)
     : sc_(cfg.scenario),
-      plant_(cfg.vehicle, cfg.integrator),
-      x_(sc_.x0),
-      x_prev_(sc_.x0),
+      plant_(cfg.vehicle, cfg.plant, cfg.integrator, sc_.Ts, sc_.x0, sc_.u_prev0),
       u_prev_(sc_.u_prev0),
       write_(std::move(write)) {
   s_.run_id(run_id);
@@ -17,16 +15,16 @@ PlantModel::PlantModel(const control::SystemConfig& cfg, const std::string& run_
 const tsmpc::msg::PlantState& PlantModel::state(uint32_t k) {
   s_.step(k);
   s_.t(k * sc_.Ts);
-  s_.x(to_arr<6>(x_));
-  s_.x_prev(to_arr<6>(x_prev_));
+  const auto& p = plant_.sample();
+  s_.x(to_arr<6>(p.x_meas));
+  s_.x_prev(to_arr<6>(plant_.previous_measurement()));
   s_.u_prev(to_arr<3>(u_prev_));
   s_.y_des(to_arr<3>(sc_.reference_at(static_cast<int>(k))));
   return s_;
 }
 
 void PlantModel::apply(const control::Vec3& u) {
-  x_prev_ = x_;
-  x_ = plant_.advance(x_, u, sc_.Ts);  // realtime: Ts == period, one tick of real time
+  plant_.advance(u);  // realtime: Ts == period, one tick of real time
   u_prev_ = u;
 }
 

@@ -1,13 +1,14 @@
 #pragma once
-// The simulated plant over a run: x(k), x(k-1) and u(k-1) as the controllers read them, advanced
-// by the core's CVODE plant one Ts at a time. tsmpc::loop::StepClock decides what is applied when.
+// The simulated plant over a run: x(k), x(k-1) and u(k-1) as the controllers read them (x as
+// measured), with the true x(k) and the disturbance for the recorder, advanced by the core's
+// control::SimulatedPlant one Ts at a time. tsmpc::loop::StepClock decides what is applied when.
 #include <cstdint>
 #include <ctime>
 #include <functional>
 #include <string>
 
 #include "control/config.hpp"
-#include "control/plant.hpp"
+#include "control/simulated_plant.hpp"
 #include "loop/step_clock.hpp"
 
 namespace tsmpc::loop {
@@ -22,12 +23,11 @@ class PlantModel final : public StepClock::Plant {
   void publish(uint32_t k) override { write_(state(k)); }
   // Integrates one Ts with u held; u becomes u(k-1) of the next state.
   void apply(const control::Vec3& u) override;
-  const control::Vec6& x() const { return x_; }
+  const control::Vec6& x() const { return plant_.sample().x_true; }  ///< the true x(k)
 
  private:
   const control::Scenario& sc_;
-  control::CvodePlant plant_;
-  control::Vec6 x_, x_prev_;
+  control::SimulatedPlant plant_;
   control::Vec3 u_prev_;
   tsmpc::msg::PlantState s_;
   Write write_;

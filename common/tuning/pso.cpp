@@ -28,7 +28,7 @@ CostBreakdown closed_loop_cost(const control::SystemConfig& cfg, const control::
   const double Ts = cfg.scenario.Ts;
   const int N = static_cast<int>(r.steps.size());
   for (int k = 0; k <= N; ++k) {
-    const control::Vec6& x = k < N ? r.steps[static_cast<std::size_t>(k)].x : r.final_state;
+    const control::Vec6& x = k < N ? r.steps[static_cast<std::size_t>(k)].x_true : r.final_state;
     const control::Vec3 yd = k < N ? r.steps[static_cast<std::size_t>(k)].y_des : cfg.scenario.reference_at(N);
     const control::Vec3 y(x[0], x[2], x[4]);
     for (int i = 0; i < 3; ++i) b.itae[static_cast<std::size_t>(i)] += Ts * (k * Ts) * std::abs(yd[i] - y[i]);

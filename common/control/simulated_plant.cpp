@@ -1,0 +1,210 @@
+#include "control/simulated_plant.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "control/cvode_session.hpp"
+#include "control/noise.hpp"
+
+namespace tsmpc::control {
+
+namespace {
+
+using Vec9 = Eigen::Matrix<double, kNx + kNu, 1>;
+
+// What acts on the vehicle over one piece of a sample: the command after the delay line, the torque
+// held over the piece (gusts and the steps already on) and the sines, functions of time.
+struct Forcing {
+  VehicleParams p;
+  double lag_s = 0.0;           // > 0: y[6..8] is the actuator torque
+  Vec3 u = Vec3::Zero();        // command reaching the actuator over the piece
+  Vec3 held = Vec3::Zero();
+  double t0 = 0.0;              // scenario time at the piece's local time 0
+  std::vector<Disturbance> sines;
+  std::vector<char> on;         // sines[i] has started by the piece's start (fixed over a piece, so
+                                // an evaluation at a piece's end never sees the next piece's jump)
+
+  static Vec3 sine(const Disturbance& s, double t) {
+    return s.amplitude * std::sin(2.0 * std::numbers::pi * s.frequency_hz * (t - s.t) + s.phase);
+  }
+  Vec3 sine_torque(double t) const {
+    Vec3 d = Vec3::Zero();
+    for (std::size_t i = 0; i < sines.size(); ++i)
+      if (on[i]) d += sine(sines[i], t);
+    return d;
+  }
+  void switch_at(double t, double eps) {
+    for (std::size_t i = 0; i < sines.size(); ++i) on[i] = sines[i].t <= t + eps;
+  }
+};
+
+int forced_rhs(sunrealtype t, N_Vector y, N_Vector ydot, void* user) {
+  const auto* f = static_cast<const Forcing*>(user);
+  const double* v = N_VGetArrayPointer(y);
+  double* dv = N_VGetArrayPointer(ydot);
+  const Eigen::Map<const Vec6> x(v);
+  Vec3 tau = f->lag_s > 0 ? Vec3(Eigen::Map<const Vec3>(v + kNx)) : f->u;
+  tau += f->held + f->sine_torque(f->t0 + t);
+  Eigen::Map<Vec6> dx(dv);
+  dx = attitude_rhs(f->p, x, tau);
+  if (f->lag_s > 0) Eigen::Map<Vec3>(dv + kNx) = (f->u - Eigen::Map<const Vec3>(v + kNx)) / f->lag_s;
+  return 0;
+}
+
+}  // namespace
+
+struct SimulatedPlant::Impl {
+  VehicleParams vehicle;
+  PlantSpec spec;
+  double Ts = 0.0;
+  double eps = 0.0;  // times this close to a sample instant count as that instant
+  Forcing forcing;
+  std::unique_ptr<CvodePlant> plain;           // no lag, no disturbance: the nominal integration
+  std::unique_ptr<detail::CvodeSession> forced;  // otherwise
+  Vec9 z = Vec9::Zero();                       // x, then the lag state
+  std::vector<double> breaks;                  // step and sine start times, sorted
+  std::vector<Vec3> delay_line;                // the last delay_steps commands, oldest at head
+  std::size_t head = 0;
+  std::vector<NormalSource> gust_rng;
+  std::vector<Vec3> gust;                      // g(k) of each gust disturbance
+  std::vector<double> gust_a;                  // exp(-Ts/tau)
+  std::vector<Vec3> gust_sigma;
+  NormalSource sensor_rng{0};
+  bool noisy = false, biased = false;
+  long steps = 0;
+
+  Impl(const VehicleParams& nominal, const PlantSpec& s, const IntegratorSettings& ig, double ts, const Vec3& u0)
+      : vehicle(s.simulated(nominal)), spec(s), Ts(ts), eps(1e-9 * ts), sensor_rng(s.sensors.seed) {
+    validate(spec);
+    validate(vehicle);
+    if (!(Ts > 0) || !std::isfinite(Ts)) throw std::invalid_argument("plant: Ts must be finite and > 0");
+    forcing.p = vehicle;
+    forcing.lag_s = spec.actuator.lag_s;
+    for (const auto& d : spec.disturbances) {
+      if (d.kind == DisturbanceKind::Sine) forcing.sines.push_back(d);
+      if (d.kind != DisturbanceKind::Gust) breaks.push_back(d.t);
+      if (d.kind == DisturbanceKind::Gust) {
+        gust_rng.emplace_back(d.seed);
+        gust_a.push_back(std::exp(-Ts / d.tau_s));
+        gust_sigma.push_back(d.sigma);
+        Vec3 g;
+        for (int i = 0; i < kNu; ++i) g[i] = d.sigma[i] * gust_rng.back().next();
+        gust.push_back(g);
+      }
+    }
+    std::sort(breaks.begin(), breaks.end());
+    forcing.on.assign(forcing.sines.size(), 0);
+    if (spec.actuator.lag_s == 0.0 && !spec.disturbed())
+      plain = std::make_unique<CvodePlant>(vehicle, ig);
+    else
+      forced = std::make_unique<detail::CvodeSession>(spec.actuator.lag_s > 0 ? kNx + kNu : kNx, forced_rhs,
+                                                      &forcing, ig);
+    delay_line.assign(static_cast<std::size_t>(spec.actuator.delay_steps), u0);
+    noisy = (spec.sensors.noise_sigma.array() != 0).any();
+    biased = (spec.sensors.bias.array() != 0).any();
+  }
+
+  Vec3 gusts() const {
+    Vec3 g = Vec3::Zero();
+    for (const auto& v : gust) g += v;
+    return g;
+  }
+  // Steps on at scenario time t, plus the gusts held over the sample.
+  Vec3 held_at(double t) const {
+    Vec3 d = gusts();
+    for (const auto& s : spec.disturbances)
+      if (s.kind == DisturbanceKind::Step && s.t <= t + eps) d += s.torque;
+    return d;
+  }
+  // d(t) at a sample instant: what acts over the sample that starts there.
+  Vec3 disturbance_at(double t) {
+    forcing.switch_at(t, eps);
+    return held_at(t) + forcing.sine_torque(t);
+  }
+  Vec3 delayed(const Vec3& u) {
+    if (delay_line.empty()) return u;
+    const Vec3 out = delay_line[head];
+    delay_line[head] = u;
+    head = (head + 1) % delay_line.size();
+    return out;
+  }
+  Vec6 measure(const Vec6& x) {
+    Vec6 m = x;
+    if (noisy)
+      for (int i = 0; i < kNx; ++i) m[i] += spec.sensors.noise_sigma[i] * sensor_rng.next();
+    if (biased) m += spec.sensors.bias;
+    return m;
+  }
+  // Integrates [t_k, t_k + Ts) in pieces split at the step and sine start times inside it.
+  void integrate_forced(double tk, const Vec3& u) {
+    forcing.u = u;
+    double a = 0.0;  // local time of the piece's start
+    auto piece = [&](double b) {
+      forcing.t0 = tk + a;
+      forcing.held = held_at(tk + a);
+      forcing.switch_at(tk + a, eps);
+      steps += forced->integrate(z.data(), b - a);
+      a = b;
+    };
+    for (const double tb : breaks) {
+      const double s = tb - tk;
+      if (s > a + eps && s < Ts - eps) piece(s);
+    }
+    piece(Ts);
+  }
+};
+
+SimulatedPlant::SimulatedPlant(const VehicleParams& nominal, const PlantSpec& spec, const IntegratorSettings& ig,
+                               double Ts, const Vec6& x0, const Vec3& u_prev0)
+    : impl_(std::make_unique<Impl>(nominal, spec, ig, Ts, u_prev0)) {
+  if (!x0.allFinite() || !u_prev0.allFinite()) throw std::invalid_argument("plant: non-finite x0 or u_prev0");
+  auto& I = *impl_;
+  I.z.head<kNx>() = x0;
+  I.z.tail<kNu>() = u_prev0;  // tau_a(0) = u(-1)
+  s_.x_true = x0;
+  s_.x_meas = I.measure(x0);
+  s_.disturbance = I.disturbance_at(0.0);
+  s_.torque = u_prev0;
+  x_meas_prev_ = s_.x_meas;
+}
+
+SimulatedPlant::~SimulatedPlant() = default;
+
+void SimulatedPlant::advance(const Vec3& u_cmd) {
+  if (!u_cmd.allFinite()) throw std::invalid_argument("plant: non-finite command");
+  auto& I = *impl_;
+  const double tk = s_.step * I.Ts;
+  const Vec3 u = I.delayed(u_cmd);
+  if (I.plain) {
+    I.z.head<kNx>() = I.plain->advance(I.z.head<kNx>(), u, I.Ts);
+  } else {
+    I.integrate_forced(tk, u);
+  }
+  const int k = s_.step + 1;
+  const double t = k * I.Ts;
+  if (!I.z.allFinite())
+    throw std::runtime_error("plant: the state is no longer finite at t = " + std::to_string(t) + " s");
+  for (std::size_t g = 0; g < I.gust.size(); ++g) {
+    const double a = I.gust_a[g], b = std::sqrt(1.0 - a * a);
+    for (int i = 0; i < kNu; ++i) I.gust[g][i] = a * I.gust[g][i] + I.gust_sigma[g][i] * b * I.gust_rng[g].next();
+  }
+  x_meas_prev_ = s_.x_meas;
+  s_.step = k;
+  s_.t = t;
+  s_.x_true = I.z.head<kNx>();
+  s_.x_meas = I.measure(s_.x_true);
+  s_.disturbance = I.disturbance_at(t);
+  s_.torque = I.forcing.lag_s > 0 ? Vec3(I.z.tail<kNu>()) : u;
+}
+
+const VehicleParams& SimulatedPlant::vehicle() const { return impl_->vehicle; }
+
+long SimulatedPlant::integrator_steps() const {
+  return impl_->plain ? impl_->plain->total_steps() : impl_->steps;
+}
+
+}  // namespace tsmpc::control
