@@ -93,4 +93,54 @@ class CampaignReader {
   std::filesystem::path file_;
 };
 
+/// The campaign-table keys that make two databases the same campaign: a resumed or merged
+/// database must agree on them (file_hash covers the campaign file: seed, sampling, factors,
+/// tunings; base_text the base scenario; samples may come from --samples).
+inline const std::vector<std::string> kIdentityKeys{"file_hash", "base_text", "samples"};
+
+/// Read-write access for the runner and merge, one writer thread. WAL with synchronous=NORMAL:
+/// a committed transaction survives the process being killed (only a power loss may lose the
+/// last ones), so a killed campaign keeps every run written.
+class CampaignWriter {
+ public:
+  /// Opens `file`, creating it and the schema when it does not exist. On a new file `meta` is
+  /// stored as the campaign table; on an existing one the stored table must agree with `meta` on
+  /// kIdentityKeys (std::runtime_error naming the file and the key otherwise: "a campaign file
+  /// whose hash differs is refused").
+  CampaignWriter(const std::filesystem::path& file, const std::map<std::string, std::string>& meta);
+  ~CampaignWriter();
+  CampaignWriter(CampaignWriter&&) noexcept;
+  CampaignWriter& operator=(CampaignWriter&&) noexcept;
+
+  const std::filesystem::path& file() const noexcept { return file_; }
+  std::map<std::string, std::string> meta() const;
+  /// name -> {method, tuning_yaml}.
+  std::map<std::string, std::pair<std::string, std::string>> tunings() const;
+  /// Stores a resolved tuning; a name already stored with another method or YAML is an error.
+  void put_tuning(const std::string& name, const std::string& method, const std::string& yaml);
+  std::vector<std::string> run_keys() const;
+  /// One transaction. trajectories is empty or has one entry per row (possibly empty).
+  void write(const std::vector<RunRow>& rows, const std::vector<std::vector<TrajectoryRow>>& trajectories = {});
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  std::filesystem::path file_;
+};
+
+struct MergeSummary {
+  std::int64_t inputs = 0;        ///< databases read
+  std::int64_t runs_added = 0;    ///< rows new to the output
+  std::int64_t runs_same = 0;     ///< rows the output had already, with the same values
+  std::int64_t trajectory_rows = 0;  ///< trajectory samples added
+};
+
+/// Merges campaign databases (the shards of one campaign, or partial runs of it) into `output`,
+/// in one transaction: the output is unchanged when anything is refused. The output may exist
+/// (a campaign database of the same campaign) or is created with the first input's campaign
+/// table (its `shard` set to "merged"). Refused, naming the files: inputs of different campaigns
+/// (kIdentityKeys), a tuning stored with different YAML, a run_key present twice with different
+/// values (every column but wall_us compared). A new output is removed on failure.
+MergeSummary merge(const std::vector<std::filesystem::path>& inputs, const std::filesystem::path& output);
+
 }  // namespace tsmpc::campaign
