@@ -20,6 +20,8 @@ const tsmpc::msg::PlantState& PlantModel::state(uint32_t k) {
   s_.x_prev(to_arr<6>(plant_.previous_measurement()));
   s_.u_prev(to_arr<3>(u_prev_));
   s_.y_des(to_arr<3>(sc_.reference_at(static_cast<int>(k))));
+  s_.x_true(to_arr<6>(p.x_true));
+  s_.disturbance(to_arr<3>(p.disturbance));
   return s_;
 }
 

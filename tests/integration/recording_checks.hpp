@@ -57,7 +57,8 @@ inline void expect_same_recording(const tsmpc::recording::RunReader& a, const st
   for (std::size_t k = 0; k < sa.size(); ++k) {
     ASSERT_EQ(sa[k].step, sb[k].step);
     ASSERT_TRUE(same_bits(sa[k].t, sb[k].t) && same_bits(sa[k].x, sb[k].x) && same_bits(sa[k].u_prev, sb[k].u_prev) &&
-                same_bits(sa[k].ydes, sb[k].ydes))
+                same_bits(sa[k].ydes, sb[k].ydes) && same_bits(sa[k].x_true, sb[k].x_true) &&
+                same_bits(sa[k].disturbance, sb[k].disturbance))
         << "plant state of step " << sa[k].step;
   }
   const auto ma = a.membership(run_a), mb = b.membership(run_b);

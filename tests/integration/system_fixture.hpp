@@ -87,6 +87,10 @@ void expect_equal_to_sim(const tsmpc::recording::RunReader& r, const std::string
   const char* xs[] = {"phi", "phi_dot", "theta", "theta_dot", "psi", "psi_dot"};
   for (std::size_t k = 0; k < 100; ++k) {
     for (int i = 0; i < 6; ++i) ASSERT_NEAR(st[k].x[i], val(xs[i], k), tol) << "x" << i << " step " << k;
+    for (int i = 0; i < 6; ++i)
+      ASSERT_NEAR(st[k].x_true[i], val(std::string(xs[i]) + "_true", k), tol) << "true x" << i << " step " << k;
+    for (int i = 0; i < 3; ++i)
+      ASSERT_NEAR(st[k].disturbance[i], val("d" + std::to_string(i + 1), k), tol) << "d" << i << " step " << k;
     for (int j = 0; j < 4; ++j) ASSERT_NEAR(mem[k].mu[j], val("mu" + std::to_string(j + 1), k), tol) << "mu step " << k;
     for (int i = 0; i < 3; ++i) ASSERT_NEAR(cmd[k].u[i], val("u" + std::to_string(i + 1), k), tol) << "u step " << k;
     for (int j = 0; j < 4; ++j) {

@@ -50,6 +50,84 @@ TEST_F(System, LockstepEqualsInProcessLoopSampleForSample) {
   expect_equal_to_sim(r, run, csv);
 }
 
+namespace {
+// The default scenario's file with `extra` (plant:, disturbances:, sensors: keys) appended, written
+// into the test's directory; steps replaces scenario.steps when > 0.
+std::string perturbed_system(const std::string& dir, const std::string& extra, int steps = 0) {
+  std::ifstream f(kSystem);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  std::string text = ss.str();
+  if (steps > 0) {
+    const auto at = text.find("  steps: 100");
+    text.replace(at, 12, "  steps: " + std::to_string(steps));
+  }
+  const std::string path = dir + "/perturbed.yaml";
+  std::ofstream(path) << text << extra;
+  return path;
+}
+}  // namespace
+
+// Every perturbation at once, gusts and noise included: the plant service's seeded generators give
+// the in-process loop's numbers bit for bit (tsmpc-sim's CSV has 17 digits, so tolerance 0 is exact).
+TEST_F(System, LockstepPerturbedPlantEqualsInProcessLoopBitForBit) {
+  system_ = perturbed_system(dir_, R"(
+plant:
+  scale: {Ixx: 1.3, Iyy: 0.7, Izz: 1.0}
+  actuator: {delay_steps: 1, lag_s: 0.02}
+disturbances:
+  - {kind: step, t: 3.05, torque: [0.008, -0.006, 0.003]}
+  - {kind: sine, t: 0.0, amplitude: [0.002, 0.001, 0.0005], frequency_hz: 0.4, phase: 0.3}
+  - {kind: gust, sigma: [0.002, 0.002, 0.001], tau_s: 0.5, seed: 7}
+sensors:
+  noise_sigma: [0.001, 0.002, 0.001, 0.002, 0.001, 0.002]
+  bias: [0.001, 0, 0, 0, 0, 0]
+  seed: 3
+)");
+  const std::string csv = dir_ + "/sim.csv";
+  Process sim("sim", {kBin + "/tsmpc-sim", "--config", system_, "--out", csv, "--quiet"}, dir_ + "/sim.log");
+  auto src = sim.wait(60s);
+  ASSERT_TRUE(src);
+  ASSERT_EQ(*src, 0);
+  start_system();
+  expect_clean_exit("plant");
+  expect_clean_exit("recorder");
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  check_complete(r, run, 100);
+  expect_equal_to_sim(r, run, csv, 0.0);
+  // The loop ran on measurements: the recorded state is not the true one.
+  const auto st = r.plant_state(run);
+  EXPECT_NE(st[50].x, st[50].x_true);
+  EXPECT_NE(st[50].disturbance, (std::array<double, 3>{}));
+}
+
+// Integral action across the distributed loop: +-30 % inertia error and a torque step inside the
+// input margins, and every output returns to its reference.
+TEST_F(System, LockstepTracksWithoutOffsetUnderMismatchAndATorqueStep) {
+  system_ = perturbed_system(dir_, R"(
+plant:
+  scale: {Ixx: 0.7, Iyy: 1.3, Izz: 0.7}
+disturbances:
+  - {kind: step, t: 3.05, torque: [0.008, -0.006, 0.003]}
+)", 250);
+  start_system();
+  expect_clean_exit("plant");
+  expect_clean_exit("recorder");
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  check_complete(r, run, 250);
+  double worst = 0, kick = 0;
+  for (const auto& s : r.plant_state(run))
+    for (int i = 0; i < 3; ++i) {
+      const double e = std::abs(s.x_true[2 * i] - s.ydes[i]);
+      if (s.t >= 15.0) worst = std::max(worst, e);
+      if (s.t > 3.05 && s.t < 6.0) kick = std::max(kick, e);
+    }
+  EXPECT_GT(kick, 1e-3);  // the step did push the outputs away
+  EXPECT_LT(worst, 1e-6);
+}
+
 TEST_F(System, BadMessagesAreRefusedAndRecorded) {
   // An injector joins the run: the plant also waits for its ready event.
   start_system("lockstep", 0.0,
