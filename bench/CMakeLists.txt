@@ -27,3 +27,10 @@ add_executable(pingpong pingpong.cpp)
 target_link_libraries(pingpong PRIVATE tsmpc_proc tsmpc_dds tsmpc_warnings)
 set_target_properties(pingpong PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${TSMPC_RUNTIME_DIR})
 # ---- end pingpong ----------------------------------------------------------------------------
+
+# ---- campaign_bench (owner: campaign; common/campaign) -------------------------------------
+# The 1000-run default campaign with 1 and 2 jobs against the nominal in-process loop, same run.
+add_executable(campaign_bench campaign_bench.cpp)
+target_link_libraries(campaign_bench PRIVATE tsmpc_campaign tsmpc_metrics tsmpc_warnings)
+target_compile_definitions(campaign_bench PRIVATE TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+# ---- end campaign_bench ----------------------------------------------------------------------

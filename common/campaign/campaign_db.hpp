@@ -6,10 +6,11 @@
 //   campaign(key TEXT PRIMARY KEY, value TEXT)
 //     keys: schema_version, file (path as given), file_text (the campaign YAML), file_hash
 //     (SHA-256 hex of file_text), base_scenario (the base system YAML's path), base_text (its text),
-//     samples, sampling ("lhs" | "grid"), seed, created_at
+//     samples, sampling ("lhs" | "grid"), seed, created_at (UTC, ISO 8601), name (the campaign's
+//     name), shard ("i/N" as run, 1-based; "merged" in a merge's output)
 //   tunings(name TEXT PRIMARY KEY, method TEXT, tuning_yaml TEXT)    the resolved tunings
 //   runs(run_key TEXT PRIMARY KEY,            "<tuning>/<sample>"
-//        tuning TEXT, sample INTEGER, seed INTEGER, factors_json TEXT,   {"plant.scale.Ixx": 1.21, ...}
+//        tuning TEXT, sample INTEGER, seed INTEGER (63 bits, >= 0), factors_json TEXT,   {"plant.scale.Ixx": 1.21, ...}
 //        status TEXT,                          "ok" | "diverged" | "error"
 //        diverged INTEGER, outside INTEGER, saturated INTEGER, not_settled INTEGER, failed INTEGER,
 //        outside_steps INTEGER, longest_saturation INTEGER, steps INTEGER,

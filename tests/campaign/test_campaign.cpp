@@ -509,7 +509,10 @@ TEST(CampaignRun, StoppedCampaignResumesToTheUninterruptedDatabase) {
   EXPECT_EQ(run_campaign(spec, options(w.dir / "part.db")).done, 0);
 }
 
-TEST(CampaignRun, KilledProcessResumesToTheUninterruptedDatabase) {
+// Starts the CLI on the campaign, reads its progress lines until 3 runs are committed, sends
+// `sig`, and returns how it ended; then resumes it to the end and checks the database equals an
+// uninterrupted one.
+static void interrupt_and_resume(int sig) {
   Workdir w(100);
   const std::string text = std::regex_replace(std::string(kSmall), std::regex("samples: 6"), "samples: 40");
   const auto file = w.campaign("c.yaml", text);
@@ -536,9 +539,15 @@ TEST(CampaignRun, KilledProcessResumesToTheUninterruptedDatabase) {
     buf.clear();
   }
   ASSERT_GE(done, 3);
-  child.signal(SIGKILL);
+  child.signal(sig);
   const auto ex = child.wait();
-  ASSERT_TRUE(ex && ex->signaled) << "the campaign ended before it was killed";
+  ASSERT_TRUE(ex);
+  if (sig == SIGKILL) {
+    ASSERT_TRUE(ex->signaled) << "the campaign ended before it was killed";
+  } else {
+    // SIGINT: the runs under way are finished and written, the exit code says "stopped".
+    ASSERT_EQ(ex->code(), 130) << "the campaign ended before it was stopped";
+  }
   const auto kept = CampaignReader(w.dir / "killed.db").runs();
   EXPECT_GE(kept.size(), 3u);
   EXPECT_LT(kept.size(), 80u);
@@ -552,6 +561,10 @@ TEST(CampaignRun, KilledProcessResumesToTheUninterruptedDatabase) {
   expect_same_runs(a.runs(), b.runs());
   expect_same_trajectories(a, b, a.runs());
 }
+
+TEST(CampaignRun, KilledProcessResumesToTheUninterruptedDatabase) { interrupt_and_resume(SIGKILL); }
+
+TEST(CampaignRun, InterruptedProcessStopsCleanlyAndResumes) { interrupt_and_resume(SIGINT); }
 
 TEST(CampaignRun, ADifferentCampaignFileIsRefusedOnResume) {
   Workdir w;
@@ -733,4 +746,15 @@ TEST(CampaignCli, BadInputExitsNonZeroNamingTheInput) {
   EXPECT_EQ(run({"run", file.string(), "--out", db, "--shard", "1/2", "-q"}).first, 0);
   EXPECT_EQ(run({"merge", (w.dir / "m.db").string(), db}).first, 0);
   EXPECT_EQ(CampaignReader(w.dir / "m.db").runs().size(), 6u);
+  // --tunings-only: a database with the resolved tunings and no run, to copy to every shard.
+  const std::string t = (w.dir / "t.db").string();
+  EXPECT_EQ(run({"run", file.string(), "--out", t, "--tunings-only", "-q"}).first, 0);
+  EXPECT_EQ(CampaignReader(t).runs().size(), 0u);
+  EXPECT_EQ(CampaignReader(t).info().tunings_yaml.size(), 2u);
+  // Merging into a database of another campaign is refused, naming the key.
+  const auto other = w.campaign("o.yaml", std::string(kSmall) + "# other\n");
+  EXPECT_EQ(run({"run", other.string(), "--out", (w.dir / "o.db").string(), "-q"}).first, 0);
+  const auto [code, err] = run({"merge", (w.dir / "m.db").string(), (w.dir / "o.db").string()});
+  EXPECT_NE(code, 0);
+  EXPECT_NE(err.find("campaign.file_hash differs"), std::string::npos) << err;
 }
