@@ -6,6 +6,9 @@
 #                              runtime stage of deploy/Dockerfile)
 #   install-deps.sh --containers  what building and running the image with podman needs here
 #                              (scripts/container-image.sh, the `container` tests; docs/launch.md)
+#   install-deps.sh --test-tools  Node.js, npm and Chromium, and the tests' independent Node.js peers
+#                              (tests/node, pinned by its package-lock.json; npm ci when they are
+#                              missing or older than the lock file)
 set -euo pipefail
 
 RUNTIME_PACKAGES=(
@@ -16,6 +19,8 @@ RUNTIME_PACKAGES=(
   libspdlog1.10 libfmt9
   libdsdp-5.8gf liblapack3 libblas3 libgfortran5
 )
+
+TEST_TOOL_PACKAGES=(nodejs chromium)
 
 # crun refuses this machine's cgroup v1, hence runc; no registry, hence debootstrap for debian:12.
 CONTAINER_PACKAGES=(podman runc debootstrap)
@@ -35,14 +40,17 @@ PACKAGES=(
   libdsdp-dev
   gnuplot-nox
   openssl iproute2 procps
+  libwebsocketpp-dev libasio-dev libzstd-dev
 )
 
 if [ "${1:-}" = "--runtime" ]; then
   PACKAGES=("${RUNTIME_PACKAGES[@]}")
 elif [ "${1:-}" = "--containers" ]; then
   PACKAGES=("${CONTAINER_PACKAGES[@]}")
+elif [ "${1:-}" = "--test-tools" ]; then
+  PACKAGES=("${TEST_TOOL_PACKAGES[@]}")
 elif [ $# -gt 0 ]; then
-  echo "install-deps: unknown option '$1' (--runtime or --containers)" >&2
+  echo "install-deps: unknown option '$1' (--runtime, --containers or --test-tools)" >&2
   exit 2
 fi
 
@@ -53,8 +61,24 @@ for p in "${PACKAGES[@]}"; do
   fi
 done
 
+node_peers() {
+  [ "${1:-}" = "--test-tools" ] || return 0
+  local dir
+  dir="$(cd "$(dirname "$0")/.." && pwd)/tests/node"
+  if [ ! -f "$dir/node_modules/.package-lock.json" ] || [ "$dir/package-lock.json" -nt "$dir/node_modules/.package-lock.json" ]; then
+    echo "install-deps: npm ci in tests/node"
+    (cd "$dir" && npm ci --no-audit --no-fund)
+  fi
+}
+
+# npm: Debian's package, unless the installed nodejs brings its own (NodeSource's conflicts with it).
+if [ "${1:-}" = "--test-tools" ] && ! command -v npm >/dev/null 2>&1; then
+  missing+=(npm)
+fi
+
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#PACKAGES[@]} packages present"
+  node_peers "$@"
   exit 0
 fi
 
@@ -67,3 +91,4 @@ echo "install-deps: installing ${missing[*]}"
 export DEBIAN_FRONTEND=noninteractive
 apt-get update -q
 apt-get install -y -q --no-install-recommends "${missing[@]}"
+node_peers "$@"
