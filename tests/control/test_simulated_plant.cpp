@@ -298,24 +298,12 @@ TEST(PlantConfig, AbsentKeysAreTheNominalPlant) {
 }
 
 TEST(PlantConfig, ReadsEveryKey) {
-  const SystemConfig c = parse_system_config(with_plant_keys(R"(
-plant:
-  scale: {Ixx: 1.3, Iyy: 0.7, Izz: 1.0}
-  actuator: {delay_steps: 1, lag_s: 0.02}
-disturbances:
-  - {kind: step, t: 3.05, torque: [0.008, -0.006, 0.003]}
-  - {kind: sine, t: 0.0, amplitude: [0.002, 0.001, 0.0005], frequency_hz: 0.4, phase: 0.3}
-  - {kind: gust, sigma: [0.002, 0.002, 0.001], tau_s: 0.5, seed: 7}
-sensors:
-  noise_sigma: [0.001, 0.002, 0.001, 0.002, 0.001, 0.002]
-  bias: [0, 0, 0, 0, 0, 0]
-  seed: 3
-)"), "test.yaml");
+  const SystemConfig c = load_system_config(TSMPC_SOURCE_DIR "/deploy/config/paper-step-perturbed.yaml");
   const PlantSpec& p = c.plant;
   EXPECT_FALSE(p.nominal());
   EXPECT_DOUBLE_EQ(p.scale.Ixx, 1.3);
   EXPECT_DOUBLE_EQ(p.scale.Iyy, 0.7);
-  EXPECT_EQ(p.actuator.delay_steps, 1);
+  EXPECT_EQ(p.actuator.delay_steps, 0);
   EXPECT_DOUBLE_EQ(p.actuator.lag_s, 0.02);
   ASSERT_EQ(p.disturbances.size(), 3u);
   EXPECT_EQ(p.disturbances[0].kind, DisturbanceKind::Step);

@@ -49,6 +49,10 @@ class System : public tsmpc::test::SystemTest {
     for (const auto& s : tsmpc::test::deployment(system_, db_, plant_extra)) start_service(s, c);
   }
 
+  // tsmpc-sim on system_, then the distributed lockstep run of the same file: the recording is
+  // complete and equals the in-process CSV to `tol`. Sets `run` to the recorded run id.
+  void expect_system_equals_sim(double tol, std::string& run);
+
   std::string system_ = kSystem;
 };
 
@@ -102,6 +106,21 @@ void expect_equal_to_sim(const tsmpc::recording::RunReader& r, const std::string
             << "local u region " << j + 1 << " step " << k;
     }
   }
+}
+
+void System::expect_system_equals_sim(double tol, std::string& run) {
+  const std::string csv = dir_ + "/sim.csv";
+  Process sim("sim", {kBin + "/tsmpc-sim", "--config", system_, "--out", csv, "--quiet"}, dir_ + "/sim.log");
+  auto src = sim.wait(60s);
+  ASSERT_TRUE(src);
+  ASSERT_EQ(*src, 0);
+  start_system();
+  expect_clean_exit("plant");
+  expect_clean_exit("recorder");
+  tsmpc::recording::RunReader r(db_);
+  run = only_run(r);
+  check_complete(r, run, 100);
+  expect_equal_to_sim(r, run, csv, tol);
 }
 
 }  // namespace

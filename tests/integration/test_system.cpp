@@ -35,67 +35,38 @@ TEST_F(System, LockstepEndToEndRecordsEveryStepAndTracks) {
 }
 
 TEST_F(System, LockstepEqualsInProcessLoopSampleForSample) {
-  const std::string csv = dir_ + "/sim.csv";
-  Process sim("sim", {kBin + "/tsmpc-sim", "--config", kSystem, "--out", csv, "--quiet"}, dir_ + "/sim.log");
-  auto src = sim.wait(60s);
-  ASSERT_TRUE(src);
-  ASSERT_EQ(*src, 0);
-  start_system();
-  expect_clean_exit("plant");
-  expect_clean_exit("recorder");
-  tsmpc::recording::RunReader r(db_);
-  const std::string run = only_run(r);
-  check_complete(r, run, 100);
-
-  expect_equal_to_sim(r, run, csv);
+  std::string run;
+  expect_system_equals_sim(1e-12, run);
 }
 
 namespace {
-// The default scenario's file with `extra` (plant:, disturbances:, sensors: keys) appended, written
-// into the test's directory; steps replaces scenario.steps when > 0.
-std::string perturbed_system(const std::string& dir, const std::string& extra, int steps = 0) {
-  std::ifstream f(kSystem);
+// The text of `file` with each `edits` pair (from, to) replaced once, written into `dir`.
+std::string edited_system(const std::string& dir, const std::string& file,
+                          const std::vector<std::pair<std::string, std::string>>& edits, const std::string& extra = {}) {
+  std::ifstream f(file);
   std::stringstream ss;
   ss << f.rdbuf();
   std::string text = ss.str();
-  if (steps > 0) {
-    const auto at = text.find("  steps: 100");
-    text.replace(at, 12, "  steps: " + std::to_string(steps));
+  for (const auto& [from, to] : edits) {
+    const auto at = text.find(from);
+    if (at == std::string::npos) throw std::runtime_error(file + ": no '" + from + "' to replace");
+    text.replace(at, from.size(), to);
   }
-  const std::string path = dir + "/perturbed.yaml";
+  const std::string path = dir + "/system.yaml";
   std::ofstream(path) << text << extra;
   return path;
 }
+const std::string kPerturbed = tsmpc::test::kSrc + "/deploy/config/paper-step-perturbed.yaml";
 }  // namespace
 
 // Every perturbation at once, gusts and noise included: the plant service's seeded generators give
 // the in-process loop's numbers bit for bit (tsmpc-sim's CSV has 17 digits, so tolerance 0 is exact).
 TEST_F(System, LockstepPerturbedPlantEqualsInProcessLoopBitForBit) {
-  system_ = perturbed_system(dir_, R"(
-plant:
-  scale: {Ixx: 1.3, Iyy: 0.7, Izz: 1.0}
-  actuator: {delay_steps: 1, lag_s: 0.02}
-disturbances:
-  - {kind: step, t: 3.05, torque: [0.008, -0.006, 0.003]}
-  - {kind: sine, t: 0.0, amplitude: [0.002, 0.001, 0.0005], frequency_hz: 0.4, phase: 0.3}
-  - {kind: gust, sigma: [0.002, 0.002, 0.001], tau_s: 0.5, seed: 7}
-sensors:
-  noise_sigma: [0.001, 0.002, 0.001, 0.002, 0.001, 0.002]
-  bias: [0.001, 0, 0, 0, 0, 0]
-  seed: 3
-)");
-  const std::string csv = dir_ + "/sim.csv";
-  Process sim("sim", {kBin + "/tsmpc-sim", "--config", system_, "--out", csv, "--quiet"}, dir_ + "/sim.log");
-  auto src = sim.wait(60s);
-  ASSERT_TRUE(src);
-  ASSERT_EQ(*src, 0);
-  start_system();
-  expect_clean_exit("plant");
-  expect_clean_exit("recorder");
+  // The shipped perturbed scenario with the delay line and a bias too.
+  system_ = edited_system(dir_, kPerturbed, {{"delay_steps: 0", "delay_steps: 1"}, {"bias: [0, 0", "bias: [0.001, 0"}});
+  std::string run;
+  expect_system_equals_sim(0.0, run);
   tsmpc::recording::RunReader r(db_);
-  const std::string run = only_run(r);
-  check_complete(r, run, 100);
-  expect_equal_to_sim(r, run, csv, 0.0);
   // The loop ran on measurements: the recorded state is not the true one.
   const auto st = r.plant_state(run);
   EXPECT_NE(st[50].x, st[50].x_true);
@@ -105,12 +76,12 @@ sensors:
 // Integral action across the distributed loop: +-30 % inertia error and a torque step inside the
 // input margins, and every output returns to its reference.
 TEST_F(System, LockstepTracksWithoutOffsetUnderMismatchAndATorqueStep) {
-  system_ = perturbed_system(dir_, R"(
+  system_ = edited_system(dir_, kSystem, {{"  steps: 100", "  steps: 250"}}, R"(
 plant:
   scale: {Ixx: 0.7, Iyy: 1.3, Izz: 0.7}
 disturbances:
   - {kind: step, t: 3.05, torque: [0.008, -0.006, 0.003]}
-)", 250);
+)");
   start_system();
   expect_clean_exit("plant");
   expect_clean_exit("recorder");
