@@ -33,6 +33,9 @@ class AnalysisError : public std::runtime_error {
 
 inline constexpr int kChannels = 3;  // outputs phi, theta, psi paired with inputs u1..u3
 inline constexpr int kRegions = control::kRegions;
+/// A command within this distance (N m) of u_min or u_max sits on the bound (the QP's active
+/// bounds are met to ~1e-10 relative; blending equal commands moves them by ulps).
+inline constexpr double kSaturationTolerance = 1e-9;
 
 // ---------------------------------------------------------------------------------------------
 // Recording an in-process run.
@@ -55,7 +58,8 @@ std::array<std::string, kRegions> default_controller_ids(const control::TuningSe
 /// Writes `result` as run `run_id` into `writer`, in the schema the recorder uses:
 ///   runs         config_json = recording::RunConfig (the plant's RunInfo format) with
 ///                "system_yaml" = cfg.source_text, never truncated
-///   plant_state  x(k), u_prev = the command of step k-1 (u_prev0 at k = 0), y_des(k)
+///   plant_state  x(k) as the loop received it (measured), u_prev = the command of step k-1
+///                (u_prev0 at k = 0), y_des(k), x_true(k), disturbance d(t_k)
 ///   membership   theta, mu, outside
 ///   local_control one row per region: u, du, status = int(qp::QpStatus), iterations, solve_us
 ///   command      u(k), regions_mask, degraded
@@ -76,8 +80,10 @@ void record_closed_loop(const control::ClosedLoopResult& result, const control::
 struct RunSeries {
   std::vector<std::int64_t> step;
   std::vector<double> t;
-  std::array<std::vector<double>, kChannels> y;     ///< phi, theta, psi = x1, x3, x5
-  std::array<std::vector<double>, kChannels> ydes;  ///< references
+  std::array<std::vector<double>, kChannels> y;       ///< true outputs phi, theta, psi = xt1, xt3, xt5 (indexes use them)
+  std::array<std::vector<double>, kChannels> y_meas;  ///< measured outputs x1, x3, x5 (what the controllers read)
+  std::array<std::vector<double>, kChannels> disturbance;  ///< d1..d3 (N m), the torque disturbance at t_k
+  std::array<std::vector<double>, kChannels> ydes;    ///< references
   std::array<std::vector<double>, kChannels> u;     ///< blended command u(k) (command table)
   std::array<std::vector<double>, kRegions> mu;     ///< memberships
   /// local[j][i]: region j+1's command on channel i (the row of the controller that answered;
@@ -97,6 +103,10 @@ struct ChannelIndexes {
   bool rose = false, settled = false;
   double sdi = 0;  ///< the run's SDI (the same for every channel); NaN when unavailable
   double varu = 0, cse = 0, cee = 0;
+  /// The blended command u_i(k) on its input bound (metrics::saturation with kSaturationTolerance
+  /// and the configuration's u_min/u_max, over the command rows in step order); nullopt when the
+  /// configuration (so the bounds) is unavailable or no command was recorded.
+  std::optional<metrics::Saturation> saturation;
   std::string note;
 };
 
@@ -153,6 +163,11 @@ struct RunReport {
   bool certificate_available = false;
   bool certified = false;
   std::string certificate;  ///< the verdict, or why it is unavailable
+
+  /// max_k |y_meas - y| per output (rad): the sensor error on the outputs; 0 for an ideal sensor.
+  std::array<double, kChannels> sensor_error_max{};
+  /// max_k |d_i(t_k)| per axis (N m); 0 when no disturbance acts.
+  std::array<double, kChannels> disturbance_max{};
 
   std::array<RegionHealth, kRegions> regions;
   std::int64_t degraded_steps = 0;   ///< command rows with degraded = 1
@@ -214,7 +229,8 @@ Comparison compare_runs(const std::vector<RunReport>& reports);
 
 void write_markdown(std::ostream& out, const RunReport& report);
 void write_markdown(std::ostream& out, const Comparison& cmp, const std::vector<RunReport>& reports);
-/// channel,output,input,y0,r,RT,ST,OV,SE,SDI,VARU,CSE,CEE,rose,settled,note
+/// channel,output,input,y0,r,RT,ST,OV,SE,SDI,VARU,CSE,CEE,rose,settled,sat_samples,sat_longest,
+/// sat_beyond,note (the saturation fields empty when unknown)
 void write_indexes_csv(const std::filesystem::path& file, const RunReport& report);
 /// region,n,median_us,p99_us,max_us,mean_us,not_solved,<status counts...>,spectral_radius
 void write_health_csv(const std::filesystem::path& file, const RunReport& report);
@@ -232,8 +248,10 @@ struct PlotOptions {
   std::string gnuplot = "gnuplot";  ///< program (searched in PATH)
 };
 
-/// The report's plots, written into `dir`: outputs.png (Fig. 3), controls.png (Fig. 4),
-/// memberships.png, local_vs_blended.png, solve_times.png. Returns the files.
+/// The report's plots, written into `dir`: outputs.png (Fig. 3: true outputs, the measured ones
+/// as points where they differ, references), controls.png (Fig. 4), memberships.png,
+/// local_vs_blended.png, solve_times.png, and disturbance.png when some d_i(t_k) != 0 (else a
+/// disturbance.png of an earlier report in `dir` is removed). Returns the files written.
 std::vector<std::filesystem::path> plot_report(const RunReport& report, const std::filesystem::path& dir,
                                                const PlotOptions& options = {});
 /// Overlays: compare_outputs.png, compare_controls.png.

@@ -1,6 +1,7 @@
 // analyze_run: indexes, health and completeness of one recorded run.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <unordered_map>
@@ -126,8 +127,12 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
     s.step.push_back(ps[k].step);
     s.t.push_back(ps[k].t);
     for (int i = 0; i < kChannels; ++i) {
-      s.y[i].push_back(ps[k].x[2 * i]);
+      s.y[i].push_back(ps[k].x_true[2 * i]);
+      s.y_meas[i].push_back(ps[k].x[2 * i]);
+      s.disturbance[i].push_back(ps[k].disturbance[i]);
       s.ydes[i].push_back(ps[k].ydes[i]);
+      rep.sensor_error_max[i] = std::max(rep.sensor_error_max[i], std::abs(ps[k].x[2 * i] - ps[k].x_true[2 * i]));
+      rep.disturbance_max[i] = std::max(rep.disturbance_max[i], std::abs(ps[k].disturbance[i]));
     }
   }
   const std::size_t N = ps.size();
@@ -298,6 +303,15 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
         c.varu = c.cse = c.cee = kNaN;
         c.note += std::string(c.note.empty() ? "" : "; ") + "control indexes undefined: " + e.what();
       }
+      if (!s.u_min || !s.u_max) {
+        c.note += std::string(c.note.empty() ? "" : "; ") + "saturation unknown: no input bounds (" + cfg_why + ")";
+      } else {
+        try {
+          c.saturation = metrics::saturation(u, (*s.u_min)[i], (*s.u_max)[i], kSaturationTolerance);
+        } catch (const std::exception& e) {
+          c.note += std::string(c.note.empty() ? "" : "; ") + "saturation unknown: " + e.what();
+        }
+      }
     }
   }
 
@@ -325,6 +339,14 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
     rep.warnings.push_back(std::to_string(rep.actuation.mismatches.size()) + " of " +
                            std::to_string(rep.actuation.checked) +
                            " steps: the input the plant applied is not the recorded command (section Actuation)");
+  for (int i = 0; i < kChannels; ++i) {
+    const auto& c = rep.channels[i];
+    if (!c.saturation || c.saturation->beyond == 0) continue;
+    char bounds[64];
+    std::snprintf(bounds, sizeof bounds, "[%.6g, %.6g]", (*s.u_min)[i], (*s.u_max)[i]);
+    rep.warnings.push_back(c.input + ": " + std::to_string(c.saturation->beyond) +
+                           " commands beyond the configuration's input bounds " + bounds + " (section Saturation)");
+  }
   return rep;
 }
 

@@ -125,10 +125,11 @@ void run_gnuplot(const PlotOptions& o, const TempDir& tmp, const fs::path& png, 
 constexpr std::array<const char*, kChannels> kOut{"phi", "theta", "psi"};
 constexpr std::array<const char*, kChannels> kIn{"u1 (tau_phi)", "u2 (tau_theta)", "u3 (tau_psi)"};
 
-// Columns: 1 t | 2-4 y | 5-7 ydes | 8-10 u | 11-14 mu | 15-26 local u (region-major).
+// Columns: 1 t | 2-4 y (true) | 5-7 ydes | 8-10 u | 11-14 mu | 15-26 local u (region-major) |
+// 27-29 y measured | 30-32 d.
 fs::path write_series(const RunSeries& s, const fs::path& file) {
   std::ofstream f(file);
-  f << "# t y1 y2 y3 ydes1 ydes2 ydes3 u1 u2 u3 mu1 mu2 mu3 mu4 local(j,i)\n";
+  f << "# t y1 y2 y3 ydes1 ydes2 ydes3 u1 u2 u3 mu1 mu2 mu3 mu4 local(j,i) ymeas1 ymeas2 ymeas3 d1 d2 d3\n";
   for (std::size_t k = 0; k < s.t.size(); ++k) {
     f << num(s.t[k]);
     for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.y[i][k]);
@@ -137,10 +138,26 @@ fs::path write_series(const RunSeries& s, const fs::path& file) {
     for (int j = 0; j < kRegions; ++j) f << ' ' << num(s.mu[j][k]);
     for (int j = 0; j < kRegions; ++j)
       for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.local[j][i][k]);
+    for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.y_meas[i][k]);
+    for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.disturbance[i][k]);
     f << '\n';
   }
   if (!f) throw std::runtime_error(file.string() + ": cannot write");
   return file;
+}
+
+// True when channel i's measured output is not its true output at some sample.
+bool measured_differs(const RunSeries& s, int i) {
+  for (std::size_t k = 0; k < s.y[i].size(); ++k)
+    if (s.y_meas[i][k] != s.y[i][k] && !(std::isnan(s.y_meas[i][k]) && std::isnan(s.y[i][k]))) return true;
+  return false;
+}
+
+bool disturbed(const RunSeries& s) {
+  for (const auto& d : s.disturbance)
+    for (double v : d)
+      if (v != 0.0 && !std::isnan(v)) return true;
+  return false;
 }
 
 std::string layout(const std::string& title) {
@@ -173,11 +190,16 @@ std::vector<fs::path> plot_report(const RunReport& r, const fs::path& dir, const
 
   {  // outputs with references (Fig. 3)
     std::ostringstream b;
-    b << layout("Outputs and references, run " + id) << "set xlabel 't [s]'\n";
-    for (int i = 0; i < kChannels; ++i)
+    b << layout("Outputs (true; measured where it differs) and references, run " + id) << "set xlabel 't [s]'\n";
+    for (int i = 0; i < kChannels; ++i) {
       b << "set ylabel " << q(std::string(kOut[i]) + " [rad]") << "\nplot " << data << " u 1:" << 2 + i
-        << " w l lw 2 t " << q(kOut[i]) << ", " << data << " u 1:" << 5 + i << " w l dt 2 lw 1.5 lc rgb 'black' t "
-        << q(std::string(kOut[i]) + "_des") << "\n";
+        << " w l lw 2 lc rgb '#0060ad' t " << q(std::string(kOut[i]) + " true") << ", " << data << " u 1:" << 5 + i
+        << " w l dt 2 lw 1.5 lc rgb 'black' t " << q(std::string(kOut[i]) + "_des");
+      if (measured_differs(s, i))  // on top of the true line, small enough to show it
+        b << ", " << data << " u 1:" << 27 + i << " w p pt 7 ps 0.5 lc rgb '#e07000' t "
+          << q(std::string(kOut[i]) + " measured");
+      b << "\n";
+    }
     out.push_back(dir / "outputs.png");
     run_gnuplot(o, tmp, out.back(), b.str(), "outputs");
   }
@@ -255,6 +277,19 @@ std::vector<fs::path> plot_report(const RunReport& r, const fs::path& dir, const
     }
     out.push_back(dir / "solve_times.png");
     run_gnuplot(o, tmp, out.back(), b.str(), "solve_times");
+  }
+  if (disturbed(s)) {  // the torque disturbance per axis
+    std::ostringstream b;
+    b << layout("Torque disturbance d(t_k), run " + id) << "set xlabel 't [s]'\n";
+    for (int i = 0; i < kChannels; ++i)
+      b << "set ylabel " << q("d" + std::to_string(i + 1) + " [N m]") << "\nplot " << data << " u 1:" << 30 + i
+        << " w l lw 2 t " << q("d" + std::to_string(i + 1) + " (" + kOut[i] + " axis)") << "\n";
+    out.push_back(dir / "disturbance.png");
+    run_gnuplot(o, tmp, out.back(), b.str(), "disturbance");
+  } else {
+    // An earlier report's plot in the same directory would describe another run.
+    std::error_code ec;
+    fs::remove(dir / "disturbance.png", ec);
   }
   return out;
 }

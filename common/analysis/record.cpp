@@ -97,6 +97,8 @@ void record_closed_loop(const control::ClosedLoopResult& result, const control::
     // u_prev = the command of the previous step (the scenario's u(-1) at k = 0)
     p.u_prev = k == 0 ? arr<3>(cfg.scenario.u_prev0) : arr<3>(result.steps[static_cast<std::size_t>(k - 1)].blend.u);
     p.ydes = arr<3>(s.y_des);
+    p.x_true = arr<6>(s.x_true);
+    p.disturbance = arr<3>(s.disturbance);
     writer.push(p);
 
     recording::MembershipRow m;

@@ -123,9 +123,40 @@ void write_markdown(std::ostream& out, const RunReport& r) {
     out << "| " << c.output << " | " << c.input << " | " << md_num(c.rt) << " | " << md_num(c.st) << " | "
         << md_num(c.ov) << " | " << md_num(c.se) << " | " << md_num(c.sdi) << " | " << md_num(c.varu) << " | "
         << md_num(c.cse) << " | " << md_num(c.cee) << " | " << md_cell(c.note) << " |\n";
-  out << "\n" << r.sdi_note << ".\n\n";
+  out << "\nIndexes are computed on the true outputs (plant_state xt1, xt3, xt5); the controllers read the "
+         "measured ones (x1, x3, x5).\n\n"
+      << r.sdi_note << ".\n\n";
   out << "Blended-loop stability certificate (unconstrained region, `tsmpc-tune certify` for the decay rate): "
       << r.certificate << ".\n\n";
+  std::int64_t commands = 0;
+  for (const auto& t : r.completeness)
+    if (t.table == "command") commands = t.rows;
+  out << "## Saturation\n\n"
+      << "The blended command u(k) on an input bound (within " << md_num(kSaturationTolerance)
+      << " N m of the configuration's u_min or u_max), over the " << commands << " recorded commands:\n\n"
+      << "| input | u_min [N m] | u_max [N m] | on a bound [samples] | on a bound [%] | longest run [samples] | "
+         "longest run [s] | beyond the bounds [samples] |\n"
+      << "|---|---:|---:|---:|---:|---:|---:|---:|\n";
+  for (int i = 0; i < kChannels; ++i) {
+    const auto& c = r.channels[i];
+    const bool bounds = r.series.u_min && r.series.u_max;
+    out << "| " << c.input << " | " << (bounds ? md_num((*r.series.u_min)[i]) : "n/a") << " | "
+        << (bounds ? md_num((*r.series.u_max)[i]) : "n/a") << " | ";
+    if (c.saturation) {
+      const auto& sat = *c.saturation;
+      const double pct = commands > 0 ? 100.0 * static_cast<double>(sat.samples) / static_cast<double>(commands) : 0.0;
+      out << sat.samples << " | " << md_num(pct) << " | " << sat.longest << " | "
+          << md_num(static_cast<double>(sat.longest) * r.Ts) << " | " << sat.beyond << " |\n";
+    } else {
+      out << "n/a | n/a | n/a | n/a | n/a |\n";
+    }
+  }
+  out << "\n## Plant\n\n"
+      << "| output | max \\|y_meas - y\\| [rad] | disturbance | max \\|d\\| [N m] |\n|---|---:|---|---:|\n";
+  for (int i = 0; i < kChannels; ++i)
+    out << "| " << r.channels[i].output << " | " << md_num(r.sensor_error_max[i]) << " | d" << i + 1 << " | "
+        << md_num(r.disturbance_max[i]) << " |\n";
+  out << "\n";
   out << "## Loop health\n\n"
       << "| region | controllers | solves | median [us] | p99 [us] | max [us] | not solved | statuses | rho |\n"
       << "|---|---|---:|---:|---:|---:|---:|---|---:|\n";
@@ -204,13 +235,18 @@ void write_markdown(std::ostream& out, const Comparison& cmp, const std::vector<
 
 void write_indexes_csv(const std::filesystem::path& file, const RunReport& r) {
   auto f = open_out(file);
-  f << "channel,output,input,y0,r,RT,ST,OV,SE,SDI,VARU,CSE,CEE,rose,settled,note\n";
+  f << "channel,output,input,y0,r,RT,ST,OV,SE,SDI,VARU,CSE,CEE,rose,settled,sat_samples,sat_longest,sat_beyond,note\n";
   for (int i = 0; i < kChannels; ++i) {
     const auto& c = r.channels[i];
     f << i + 1 << ',' << c.output << ',' << c.input << ',' << csv_num(c.y0) << ',' << csv_num(c.r) << ','
       << csv_num(c.rt) << ',' << csv_num(c.st) << ',' << csv_num(c.ov) << ',' << csv_num(c.se) << ','
       << csv_num(c.sdi) << ',' << csv_num(c.varu) << ',' << csv_num(c.cse) << ',' << csv_num(c.cee) << ','
-      << int(c.rose) << ',' << int(c.settled) << ',' << csv_field(c.note) << '\n';
+      << int(c.rose) << ',' << int(c.settled) << ',';
+    if (c.saturation)
+      f << c.saturation->samples << ',' << c.saturation->longest << ',' << c.saturation->beyond << ',';
+    else
+      f << ",,,";
+    f << csv_field(c.note) << '\n';
   }
   close_out(f, file);
 }
@@ -275,7 +311,13 @@ void write_json(const std::filesystem::path& file, const RunReport& r) {
                              {"RT", jnum(c.rt)},   {"ST", jnum(c.st)},   {"OV", jnum(c.ov)},
                              {"SE", jnum(c.se)},   {"SDI", jnum(c.sdi)}, {"VARU", jnum(c.varu)},
                              {"CSE", jnum(c.cse)}, {"CEE", jnum(c.cee)}, {"rose", c.rose},
-                             {"settled", c.settled}, {"note", c.note}});
+                             {"settled", c.settled}, {"note", c.note},
+                             {"saturation", c.saturation ? nlohmann::json{{"samples", c.saturation->samples},
+                                                                          {"longest", c.saturation->longest},
+                                                                          {"beyond", c.saturation->beyond}}
+                                                         : nlohmann::json(nullptr)}});
+  j["saturation_tolerance"] = kSaturationTolerance;
+  j["plant"] = {{"sensor_error_max", r.sensor_error_max}, {"disturbance_max", r.disturbance_max}};
   for (const auto& h : r.regions) {
     nlohmann::json x = {{"region", h.region},
                         {"controller_ids", h.controller_ids},

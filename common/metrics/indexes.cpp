@@ -137,4 +137,27 @@ Summary summarize(std::span<const double> samples) {
   return {median, v[rank - 1], v.back(), sum / static_cast<double>(n), n};
 }
 
+Saturation saturation(std::span<const double> u, double lo, double hi, double tol) {
+  constexpr const char* fn = "saturation";
+  require_signal(fn, "u", u);
+  if (std::isnan(lo)) bad(fn, "lo", "must not be NaN");
+  if (std::isnan(hi)) bad(fn, "hi", "must not be NaN");
+  if (lo > hi) bad(fn, "lo", "must not exceed hi");
+  if (!std::isfinite(tol) || tol < 0) bad(fn, "tol", "must be finite and >= 0");
+  Saturation s{0, 0, 0};
+  std::size_t run = 0;
+  for (const double v : u) {
+    // |v - b| <= tol is false for an infinite b, so an absent bound never counts.
+    const bool on = std::abs(v - lo) <= tol || std::abs(v - hi) <= tol;
+    if (on) {
+      ++s.samples;
+      s.longest = std::max(s.longest, ++run);
+    } else {
+      run = 0;
+      if (v < lo - tol || v > hi + tol) ++s.beyond;
+    }
+  }
+  return s;
+}
+
 }  // namespace tsmpc::metrics

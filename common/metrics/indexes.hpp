@@ -57,4 +57,18 @@ struct Summary {
 
 Summary summarize(std::span<const double> samples);
 
+// Samples of an input signal u(k) on its bounds [lo, hi]. A sample is on a bound when
+// |u - lo| <= tol or |u - hi| <= tol, beyond the bounds when u < lo - tol or u > hi + tol.
+//  samples  samples on a bound (either one)
+//  longest  the longest run of consecutive samples on a bound; a jump from one bound to the other
+//           between consecutive samples continues the run (the input is saturated throughout)
+//  beyond   samples beyond the bounds (a violated constraint; neither on a bound nor counted in a run)
+// lo = -inf or hi = +inf: no bound on that side. Throws on an empty or non-finite u, NaN bounds,
+// lo > hi, or tol negative or non-finite.
+struct Saturation {
+  std::size_t samples, longest, beyond;
+};
+
+Saturation saturation(std::span<const double> u, double lo, double hi, double tol);
+
 }  // namespace tsmpc::metrics

@@ -438,6 +438,14 @@ TEST(Analysis, SdiUnavailableWhenTheConfigCannotBeParsed) {
   EXPECT_FALSE(rep.certificate_available);
   EXPECT_EQ(rep.certificate.rfind("certificate unavailable: ", 0), 0u) << rep.certificate;
   EXPECT_TRUE(std::isfinite(rep.channels[0].ov));  // the other indexes are still computed
+  // Without the configuration there are no bounds: saturation is unknown, not zero.
+  for (const auto& c : rep.channels) {
+    EXPECT_FALSE(c.saturation.has_value());
+    EXPECT_NE(c.note.find("saturation unknown: no input bounds"), std::string::npos) << c.note;
+  }
+  std::ostringstream md;
+  an::write_markdown(md, rep);
+  EXPECT_NE(md.str().find("| u1 | n/a | n/a | n/a | n/a | n/a | n/a | n/a |"), std::string::npos) << md.str();
 }
 
 TEST(Analysis, ControllerChangesAreRecordedAndCounted) {
@@ -525,4 +533,164 @@ TEST(Analysis, ActuationListsEveryStepWhereTheAppliedInputIsNotTheRecordedComman
   an::write_markdown(md, rep);
   EXPECT_NE(md.str().find("2 mismatches"), std::string::npos) << md.str();
   EXPECT_NE(md.str().find("| 2 | 9, 9, 9 | 2, 2, 2 |"), std::string::npos) << md.str();
+}
+
+namespace {
+
+// A perturbed run made by hand from the nominal one: its trajectory is the true state, the
+// measurement carries a bias and a deterministic error, and a disturbance acts from t = 0.3 s.
+LoopRun perturbed_by_hand() {
+  LoopRun r = run_lambda1();
+  for (auto& s : r.result.steps) {
+    s.x_true = s.x;
+    for (int i = 0; i < 6; ++i) s.x[i] = s.x_true[i] + 0.02 + 0.005 * std::sin(0.7 * s.step + i);
+    s.disturbance = s.t >= 0.3 ? ctl::Vec3(0.01, -0.02, 0.0) : ctl::Vec3::Zero();
+  }
+  return r;
+}
+
+std::vector<double> true_output(const ctl::ClosedLoopResult& r, int i) {
+  std::vector<double> y;
+  for (const auto& s : r.steps) y.push_back(s.x_true[2 * i]);
+  return y;
+}
+
+}  // namespace
+
+// The indexes are computed on the recorded true state (xt), not on the measured x.
+TEST(Analysis, IndexesAreComputedOnTheTrueOutputs) {
+  TempDir tmp;
+  const LoopRun run = perturbed_by_hand();
+  const fs::path db = record(tmp.path() / "run.db", run, "p1");
+  rec::RunReader reader(db);
+  const auto rows = reader.plant_state("p1");
+  ASSERT_EQ(rows.size(), run.result.steps.size());
+  for (std::size_t k = 0; k < rows.size(); ++k) {
+    const auto& s = run.result.steps[k];
+    for (int i = 0; i < 6; ++i) {
+      ASSERT_EQ(rows[k].x[i], s.x[i]);
+      ASSERT_EQ(rows[k].x_true[i], s.x_true[i]);
+    }
+    for (int i = 0; i < 3; ++i) ASSERT_EQ(rows[k].disturbance[i], s.disturbance[i]);
+  }
+
+  const an::RunReport rep = an::analyze_run(reader, "p1");
+  const double Ts = run.cfg.scenario.Ts;
+  int differ = 0;
+  std::array<double, an::kChannels> errs{};
+  for (int i = 0; i < an::kChannels; ++i) {
+    const auto y = true_output(run.result, i), ym = output(run.result, i);
+    const double r = run.result.steps.back().y_des[i];
+    const auto st = tsmpc::metrics::step_indexes(y, Ts, y.front(), r);
+    const auto& c = rep.channels[i];
+    SCOPED_TRACE(c.output);
+    EXPECT_EQ(c.y0, y.front());
+    expect_same(c.rt, st.rise_time);
+    expect_same(c.st, st.settling_time);
+    expect_same(c.ov, st.overshoot_pct);
+    expect_same(c.se, st.static_error);
+    // The measured series gives other numbers: the test sees which one was used.
+    const auto sm = tsmpc::metrics::step_indexes(ym, Ts, ym.front(), r);
+    if (std::abs(sm.static_error - st.static_error) > 1e-3) ++differ;
+
+    EXPECT_EQ(rep.series.y[i], y);
+    EXPECT_EQ(rep.series.y_meas[i], ym);
+    double err = 0, dmax = 0;
+    for (std::size_t k = 0; k < y.size(); ++k) {
+      err = std::max(err, std::abs(ym[k] - y[k]));
+      dmax = std::max(dmax, std::abs(run.result.steps[k].disturbance[i]));
+      ASSERT_EQ(rep.series.disturbance[i][k], run.result.steps[k].disturbance[i]);
+    }
+    EXPECT_EQ(rep.sensor_error_max[i], err);
+    errs[i] = err;
+    EXPECT_EQ(rep.disturbance_max[i], dmax);
+  }
+  EXPECT_EQ(differ, an::kChannels);
+  EXPECT_EQ(rep.disturbance_max[0], 0.01);
+  EXPECT_EQ(rep.disturbance_max[1], 0.02);
+  EXPECT_EQ(rep.disturbance_max[2], 0.0);
+
+  std::ostringstream md;
+  an::write_markdown(md, rep);
+  EXPECT_NE(md.str().find("Indexes are computed on the true outputs"), std::string::npos);
+  char row[96];
+  std::snprintf(row, sizeof row, "| theta | %.6g | d2 | 0.02 |", errs[1]);
+  EXPECT_NE(md.str().find(row), std::string::npos) << row << "\n" << md.str();
+  an::write_json(tmp.path() / "report.json", rep);
+  const auto j = nlohmann::json::parse(read_bytes(tmp.path() / "report.json"));
+  EXPECT_EQ(j["plant"]["disturbance_max"][1].get<double>(), 0.02);
+
+  // The plots: outputs with the measured points, and the disturbance, which a nominal run has not
+  // (its report in the same directory removes the perturbed run's disturbance.png).
+  an::PlotOptions o;
+  o.width = 640;
+  o.height = 480;
+  const auto files = an::plot_report(rep, tmp.path() / "plots", o);
+  ASSERT_EQ(files.size(), 6u);
+  EXPECT_EQ(files.back(), tmp.path() / "plots" / "disturbance.png");
+  for (const auto& f : files) {
+    const Png p = read_png(f);
+    SCOPED_TRACE(f.string());
+    EXPECT_TRUE(p.signature);
+    EXPECT_EQ(p.width, 640u);
+    EXPECT_EQ(p.height, 480u);
+  }
+  const fs::path nominal_db = record(tmp.path() / "nominal.db", run_lambda1(), "n1");
+  const auto nominal = an::analyze_run(rec::RunReader(nominal_db));
+  for (int i = 0; i < an::kChannels; ++i) {
+    EXPECT_EQ(nominal.sensor_error_max[i], 0.0);
+    EXPECT_EQ(nominal.disturbance_max[i], 0.0);
+  }
+  EXPECT_EQ(an::plot_report(nominal, tmp.path() / "plots", o).size(), 5u);
+  EXPECT_FALSE(fs::exists(tmp.path() / "plots" / "disturbance.png"));
+}
+
+// Saturation per input against a hand-made command series with known runs on the bounds.
+TEST(Analysis, SaturationIsCountedFromTheBlendedCommands) {
+  TempDir tmp;
+  LoopRun run = run_lambda1();
+  const ctl::Vec3 lo = run.cfg.bounds.u_min, hi = run.cfg.bounds.u_max;
+  const int n = static_cast<int>(run.result.steps.size());
+  ASSERT_GE(n, 50);
+  for (int k = 0; k < n; ++k) {
+    ctl::Vec3& u = run.result.steps[static_cast<std::size_t>(k)].blend.u;
+    u = 0.5 * hi;                                // inside the bounds
+    if (k >= 3 && k < 8) u[0] = hi[0];           // 5 on u_max
+    if (k >= 10 && k < 12) u[0] = lo[0];         // 2 on u_min
+    if (k == 20) u[0] = hi[0] - 0.5e-9;          // within the tolerance: on the bound
+    if (k == 21) u[0] = hi[0] - 5e-9;            // not
+    if (k == 40) u[1] = hi[1] + 1e-6;            // beyond the bound
+    if (k >= 41 && k < 44) u[1] = lo[1];         // 3 on u_min
+  }
+  const fs::path db = record(tmp.path() / "run.db", run, "sat");
+  const auto rep = an::analyze_run(rec::RunReader(db));
+  const std::array<std::array<std::size_t, 3>, 3> want{{{8, 5, 0}, {3, 3, 1}, {0, 0, 0}}};  // samples, longest, beyond
+  for (int i = 0; i < an::kChannels; ++i) {
+    SCOPED_TRACE(i);
+    ASSERT_TRUE(rep.channels[i].saturation.has_value()) << rep.channels[i].note;
+    EXPECT_EQ(rep.channels[i].saturation->samples, want[i][0]);
+    EXPECT_EQ(rep.channels[i].saturation->longest, want[i][1]);
+    EXPECT_EQ(rep.channels[i].saturation->beyond, want[i][2]);
+  }
+  ASSERT_FALSE(rep.warnings.empty());
+  EXPECT_EQ(rep.warnings.back(), "u2: 1 commands beyond the configuration's input bounds [-0.1, 0.1] (section Saturation)");
+
+  std::ostringstream md;
+  an::write_markdown(md, rep);
+  EXPECT_NE(md.str().find("## Saturation"), std::string::npos);
+  EXPECT_NE(md.str().find("| u1 | -0.1 | 0.1 | 8 | 8 | 5 | 0.5 | 0 |"), std::string::npos) << md.str();
+  EXPECT_NE(md.str().find("| u2 | -0.1 | 0.1 | 3 | 3 | 3 | 0.3 | 1 |"), std::string::npos) << md.str();
+  EXPECT_NE(md.str().find("| u3 | -0.05 | 0.05 | 0 | 0 | 0 | 0 | 0 |"), std::string::npos) << md.str();
+  an::write_indexes_csv(tmp.path() / "indexes.csv", rep);
+  const auto csv = lines(tmp.path() / "indexes.csv");
+  ASSERT_EQ(csv.size(), 4u);
+  EXPECT_NE(csv[0].find(",rose,settled,sat_samples,sat_longest,sat_beyond,note"), std::string::npos) << csv[0];
+  EXPECT_NE(csv[1].find(",8,5,0,"), std::string::npos) << csv[1];
+  EXPECT_NE(csv[2].find(",3,3,1,"), std::string::npos) << csv[2];
+  an::write_json(tmp.path() / "report.json", rep);
+  const auto j = nlohmann::json::parse(read_bytes(tmp.path() / "report.json"));
+  EXPECT_EQ(j["channels"][0]["saturation"]["samples"].get<int>(), 8);
+  EXPECT_EQ(j["channels"][0]["saturation"]["longest"].get<int>(), 5);
+  EXPECT_EQ(j["channels"][1]["saturation"]["beyond"].get<int>(), 1);
+  EXPECT_EQ(j["saturation_tolerance"].get<double>(), an::kSaturationTolerance);
 }

@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <functional>
 #include <numbers>
 #include <stdexcept>
@@ -211,4 +213,84 @@ TEST(Summarize, SmallAndOddSamples) {
   EXPECT_DOUBLE_EQ(summarize(k1000).p99, 990.0);
   expect_invalid([] { summarize({}); }, "samples");
   expect_invalid([] { summarize(std::vector<double>{1, NAN}); }, "samples");
+}
+
+TEST(Saturation, CountsSamplesAndTheLongestRunOnEitherBound) {
+  const double lo = -0.1, hi = 0.1, tol = 1e-9;
+  // on:      0    1   1    0   1   1   1    0     1      1 (tol/2)     0 (2 tol)      1 (tol/2)
+  const std::vector<double> u{0.0, lo, lo, 0.05, hi, hi, hi, -0.02, hi, hi - 0.5e-9, hi - 2e-9, lo + 0.5e-9};
+  const Saturation s = saturation(u, lo, hi, tol);
+  EXPECT_EQ(s.samples, 8u);
+  EXPECT_EQ(s.longest, 3u);  // u[4..6]; u[8..9] is 2, u[11] alone
+  EXPECT_EQ(s.beyond, 0u);
+  // A jump from one bound to the other continues the run.
+  EXPECT_EQ(saturation(std::vector<double>{0, hi, lo, hi, lo, 0}, lo, hi, tol).longest, 4u);
+  // tol = 0: only exact hits.
+  EXPECT_EQ(saturation(u, lo, hi, 0.0).samples, 6u);
+  // Nothing on a bound.
+  const Saturation none = saturation(std::vector<double>{0, 0.01, -0.01}, lo, hi, tol);
+  EXPECT_EQ(none.samples, 0u);
+  EXPECT_EQ(none.longest, 0u);
+}
+
+TEST(Saturation, BeyondTheBoundsIsCountedApartAndBreaksARun) {
+  const double lo = -1, hi = 2, tol = 1e-9;
+  const std::vector<double> u{hi, hi, hi + 1e-6, hi, lo - 3, lo, lo + 2e-9};
+  const Saturation s = saturation(u, lo, hi, tol);
+  EXPECT_EQ(s.beyond, 2u);
+  EXPECT_EQ(s.samples, 4u);
+  EXPECT_EQ(s.longest, 2u);
+}
+
+TEST(Saturation, InfiniteBoundIsNoBound) {
+  const std::vector<double> u{-1e308, 5, 5, 5};
+  const Saturation s = saturation(u, -INFINITY, 5, 1e-9);
+  EXPECT_EQ(s.samples, 3u);
+  EXPECT_EQ(s.longest, 3u);
+  EXPECT_EQ(s.beyond, 0u);
+  EXPECT_EQ(saturation(u, -INFINITY, INFINITY, 1e-9).samples, 0u);
+}
+
+// Against a brute-force count on random series that visit both bounds: for every start, extend
+// while on a bound.
+TEST(Saturation, MatchesBruteForceOnRandomSeries) {
+  std::uint64_t state = 12345;
+  auto next = [&] {
+    state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<double>(state >> 11) / 9007199254740992.0;  // [0, 1)
+  };
+  const double lo = -0.05, hi = 0.05, tol = 1e-9;
+  for (int trial = 0; trial < 50; ++trial) {
+    std::vector<double> u(200);
+    for (auto& v : u) {
+      const double p = next();
+      v = p < 0.3 ? hi : p < 0.5 ? lo : p < 0.55 ? hi + 1e-3 : lo + (hi - lo) * next();
+    }
+    auto on = [&](double v) { return v == lo || v == hi; };
+    std::size_t samples = 0, longest = 0, beyond = 0;
+    for (std::size_t a = 0; a < u.size(); ++a) {
+      if (on(u[a])) ++samples;
+      if (u[a] > hi) ++beyond;
+      std::size_t b = a;
+      while (b < u.size() && on(u[b])) ++b;
+      longest = std::max(longest, b - a);
+    }
+    const Saturation s = saturation(u, lo, hi, tol);
+    SCOPED_TRACE(trial);
+    EXPECT_EQ(s.samples, samples);
+    EXPECT_EQ(s.longest, longest);
+    EXPECT_EQ(s.beyond, beyond);
+  }
+}
+
+TEST(Saturation, RejectsBadInput) {
+  const std::vector<double> u{0, 1};
+  expect_invalid([&] { saturation({}, 0, 1, 1e-9); }, "u");
+  expect_invalid([&] { saturation(std::vector<double>{0, NAN}, 0, 1, 1e-9); }, "u");
+  expect_invalid([&] { saturation(std::vector<double>{0, INFINITY}, 0, 1, 1e-9); }, "u");
+  expect_invalid([&] { saturation(u, NAN, 1, 1e-9); }, "lo");
+  expect_invalid([&] { saturation(u, 0, NAN, 1e-9); }, "hi");
+  expect_invalid([&] { saturation(u, 2, 1, 1e-9); }, "lo");
+  expect_invalid([&] { saturation(u, 0, 1, -1e-9); }, "tol");
+  expect_invalid([&] { saturation(u, 0, 1, NAN); }, "tol");
 }
