@@ -429,11 +429,12 @@ void CampaignWriter::write(const std::vector<RunRow>& rows, const std::vector<st
 
 MergeSummary merge(const std::vector<std::filesystem::path>& inputs, const std::filesystem::path& output) {
   if (inputs.empty()) throw std::invalid_argument("merge: no input databases");
-  for (const auto& in : inputs)
+  std::vector<CampaignInfo> infos;
+  for (const auto& in : inputs) {
+    infos.push_back(CampaignReader(in).info());  // each must be a campaign database
     if (std::filesystem::exists(output) && std::filesystem::equivalent(in, output))
       throw std::invalid_argument("merge: " + in.string() + " is also the output");
-  std::vector<CampaignInfo> infos;
-  for (const auto& in : inputs) infos.push_back(CampaignReader(in).info());  // checks each is a campaign db
+  }
   for (std::size_t i = 1; i < inputs.size(); ++i)
     check_identity(infos[0].meta, infos[i].meta, inputs[i].string() + " vs " + inputs[0].string());
 
