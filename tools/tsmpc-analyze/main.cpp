@@ -5,9 +5,14 @@
 //   simulate CONFIG.yaml --db OUT.db [--run ID] [--tuning FILE]
 //                                             records the in-process closed loop (for analysis
 //                                             without the distributed system)
+//   campaign CAMPAIGN.db [--out DIR] [--primary INDEX]
+//                                             statistics, failure rates, survived mismatch and
+//                                             verdict of a Monte Carlo campaign; MD, CSV, JSON, PNG
+//   merge OUT.db SHARD.db...                  campaign shards into one database (campaign::merge)
 // Exit codes: 0 ok (also for an incomplete run, with a warning), 1 usage, 2 cannot read the input
-// (missing file, not a run database, other schema version), 3 nothing to analyse (empty database,
-// unknown run, no samples), 4 an output could not be written (e.g. gnuplot failed).
+// (missing file, not a run or campaign database, other schema version, a merge refused), 3 nothing
+// to analyse (empty database, unknown run, no samples, a campaign without runs), 4 an output could
+// not be written (e.g. gnuplot failed).
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
@@ -17,6 +22,7 @@
 #include <sstream>
 
 #include "analysis/analysis.hpp"
+#include "campaign/report.hpp"
 
 namespace fs = std::filesystem;
 namespace an = tsmpc::analysis;
@@ -179,6 +185,95 @@ int cmd_simulate(const std::string& config, const std::string& tuning, const fs:
   return 0;
 }
 
+namespace cp = tsmpc::campaign;
+
+cp::CampaignReader open_campaign(const fs::path& db) {
+  std::error_code ec;
+  if (!fs::exists(db, ec)) throw Failure{2, db.string() + ": no such file"};
+  if (fs::is_directory(db, ec)) throw Failure{2, db.string() + ": is a directory, not a campaign database"};
+  try {
+    return cp::CampaignReader(db);
+  } catch (const std::exception& e) {
+    const std::string what = e.what();
+    throw Failure{2, what.find(db.string()) != std::string::npos
+                         ? what
+                         : db.string() + ": cannot read as a campaign database: " + what};
+  }
+}
+
+const std::vector<std::string> kCampaignFiles{"campaign.md", "indexes.csv", "failures.csv", "mismatch.csv",
+                                              "campaign.json"};
+
+int cmd_campaign(const fs::path& db, const std::string& out, const std::string& primary, int width, int height) {
+  cp::ReportOptions ro;
+  try {
+    ro.primary = cp::parse_index_id(primary);
+  } catch (const std::invalid_argument& e) {
+    throw Failure{1, std::string("--primary: ") + e.what()};
+  }
+  const auto reader = open_campaign(db);
+  cp::CampaignReport rep;
+  try {
+    rep = cp::analyze_campaign(reader, ro);
+  } catch (const std::exception& e) {
+    throw Failure{3, e.what()};
+  }
+  const fs::path dir = out.empty() ? fs::path("analysis-" + db.stem().string()) : fs::path(out);
+  std::vector<std::string> names = kCampaignFiles;
+  for (const auto& f : cp::plot_files(rep)) names.push_back(f);
+  check_outputs(dir, names, {db});
+  for (const auto& w : rep.warnings) warn(w);
+  std::ostringstream md;
+  cp::write_markdown(md, rep);
+  std::cout << md.str() << std::flush;
+  try {
+    fs::create_directories(dir);
+    std::ofstream(dir / "campaign.md") << md.str();
+    cp::write_indexes_csv(dir / "indexes.csv", rep);
+    cp::write_failures_csv(dir / "failures.csv", rep);
+    cp::write_mismatch_csv(dir / "mismatch.csv", rep);
+    cp::write_json(dir / "campaign.json", rep);
+  } catch (const std::exception& e) {
+    throw Failure{4, e.what()};
+  }
+  int rc = 0;
+  try {
+    cp::plot_campaign(rep, &reader, dir, {width, height, "gnuplot"});
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tsmpc-analyze: error: plots not written: %s\n", e.what());
+    rc = 4;
+  }
+  std::fprintf(stderr, "tsmpc-analyze: campaign report of %zu runs (%zu tunings) written to %s\n", rep.runs.size(),
+               rep.tunings.size(), dir.c_str());
+  return rc;
+}
+
+int cmd_merge(const fs::path& out, const std::vector<std::string>& shards) {
+  std::vector<fs::path> inputs(shards.begin(), shards.end());
+  for (const auto& in : inputs) {
+    std::error_code ec;
+    if (!fs::exists(in, ec)) throw Failure{2, in.string() + ": no such file"};
+    if (fs::is_directory(in, ec)) throw Failure{2, in.string() + ": is a directory, not a campaign database"};
+  }
+  try {
+    an::ensure_not_input(out, inputs);
+  } catch (const std::invalid_argument& e) {
+    throw Failure{1, e.what()};
+  }
+  cp::MergeSummary s;
+  try {
+    s = cp::merge(inputs, out);
+  } catch (const std::exception& e) {
+    std::string names;
+    for (const auto& in : inputs) names += (names.empty() ? "" : ", ") + in.string();
+    throw Failure{2, "merge of " + names + " into " + out.string() + " refused: " + e.what()};
+  }
+  std::printf("merged %lld databases into %s: %lld runs added, %lld already there, %lld trajectory rows\n",
+              static_cast<long long>(s.inputs), out.c_str(), static_cast<long long>(s.runs_added),
+              static_cast<long long>(s.runs_same), static_cast<long long>(s.trajectory_rows));
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -213,12 +308,29 @@ int main(int argc, char** argv) {
   sim->add_option("--run", s_run, "run id (default: sim-<scenario>-<method>)");
   sim->add_option("--tuning", s_tuning, "tuning file (overrides the configuration's tuning)");
 
+  std::string k_db, k_out, k_primary = tsmpc::campaign::kMaxAbsError;
+  auto* camp = app.add_subcommand("campaign", "statistics, failure rates and verdict of a Monte Carlo campaign "
+                                              "(Markdown on stdout; CSV, JSON, PNG into --out)");
+  camp->add_option("db", k_db, "campaign database (tsmpc-campaign run)")->required();
+  camp->add_option("--out", k_out, "output directory (default: ./analysis-<database stem>)");
+  camp->add_option("--primary", k_primary, "index the verdict and the worst run use: max_abs_error or INDEX.CHANNEL "
+                                           "(e.g. ST.theta)")->capture_default_str();
+
+  std::string m_out;
+  std::vector<std::string> m_in;
+  auto* mrg = app.add_subcommand("merge", "merge campaign databases (the shards of one campaign) into one");
+  mrg->add_option("out", m_out, "output campaign database (created, or added to when it is of the same campaign)")
+      ->required();
+  mrg->add_option("shards", m_in, "input campaign databases")->required();
+
   CLI11_PARSE(app, argc, argv);
   try {
     if (report->parsed()) return cmd_report(r_db, r_run, r_out, width, height);
     if (compare->parsed()) return cmd_compare(c_dbs, c_run, c_out, width, height);
     if (exp->parsed()) return cmd_export(e_db, e_dir);
     if (sim->parsed()) return cmd_simulate(s_cfg, s_tuning, s_db, s_run);
+    if (camp->parsed()) return cmd_campaign(k_db, k_out, k_primary, width, height);
+    if (mrg->parsed()) return cmd_merge(m_out, m_in);
   } catch (const Failure& f) {
     std::fprintf(stderr, "tsmpc-analyze: error: %s\n", f.message.c_str());
     return f.code;
