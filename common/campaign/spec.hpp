@@ -11,7 +11,8 @@
 //   factors:                           map, in file order; may be empty (then only the seeds vary)
 //     plant.scale.Ixx: {range: [0.7, 1.3]}          continuous over [lo, hi] (lo <= hi)
 //     plant.actuator.delay_steps: {values: [0, 1, 2]}   a list of levels
-//     disturbances[0].sigma: {range: [0.5, 2.0], levels: 4}   grid: 4 evenly spaced levels
+//     disturbances[0].sigma: {range: [0.5, 2.0], levels: 4}   grid: 4 evenly spaced levels (lhs
+//                                                              ignores levels: it draws from the range)
 //   tunings:                           non-empty list; names unique, [A-Za-z0-9_.-]+
 //     - {name: analytical, method: analytical}      tuning/analytical.hpp on the base config;
 //                                                    optional np0, nc0, lambda0, np_max,
