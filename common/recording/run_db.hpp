@@ -4,20 +4,24 @@
 // Schema version 3 (PRAGMA user_version = 3, mirrored in meta('schema_version')):
 //   runs(run_id PK, started_at, ended_at NULL, mode, scenario, config_json, complete)
 //   plant_state(run_id, step, t, x1..x6, u_prev1..u_prev3, ydes1..ydes3,
-//               xt1..xt6, d1..d3)                                               PK(run_id, step)
+//               xt1..xt6, d1..d3, recv_ns, src_ns)                              PK(run_id, step)
 //     (x: the state the plant published, i.e. measured; xt: its true state; d: the disturbance)
-//   membership(run_id, step, theta1, theta2, mu1..mu4, outside)                 PK(run_id, step)
+//   membership(run_id, step, theta1, theta2, mu1..mu4, outside, recv_ns, src_ns) PK(run_id, step)
 //   local_control(run_id, step, region, controller_id, u1..u3, du1..du3,
-//                 status, iterations, solve_us)          PK(run_id, step, region, controller_id)
-//   command(run_id, step, u1..u3, regions_mask, degraded)                       PK(run_id, step)
+//                 status, iterations, solve_us, recv_ns, src_ns)
+//                                                        PK(run_id, step, region, controller_id)
+//   command(run_id, step, u1..u3, regions_mask, degraded, recv_ns, src_ns)      PK(run_id, step)
 //   controller_config(run_id, region, controller_id, method, nc, np, lambda_json,
 //                     strength, received_step)
-//   events(run_id, step, kind, source, text, region, from_controller, to_controller, strength)
-//     (the last four: controller_change's typed fields, NULL for the other kinds)
+//   events(run_id, step, kind, source, text, region, from_controller, to_controller, strength,
+//          recv_ns, src_ns)
+//     (region..strength: controller_change's typed fields, NULL for the other kinds)
+//   recv_ns, src_ns: when the recorder received the sample (its clock) and when the writer wrote
+//     it (DDS source timestamp), ns since the Unix epoch; NULL for rows of in-process tools.
 // Older files: a RunWriter migrates them in place, additively, one version at a time (1 -> 2
 // adds the events columns, NULL in the old rows; 2 -> 3 adds xt1..xt6 = x1..x6 and d1..d3 = 0 to
-// the old rows, which a nominal plant wrote). A RunReader reads them without writing, as their
-// migration would fill them.
+// the old rows, which a nominal plant wrote, and recv_ns/src_ns, NULL). A RunReader reads them
+// without writing, as their migration would fill them.
 // Times are ISO 8601 UTC strings; the row structs below carry everything but run_id,
 // which the writer takes from the run opened by begin_run().
 #pragma once
@@ -55,6 +59,14 @@ struct RunInfo {
   bool complete = false;  // set by end_run(); false means the recorder stopped early
 };
 
+// A recorded sample's times, ns since the Unix epoch: recv_ns = the recorder's clock when its
+// DDS reader received the sample, src_ns = the writer's clock when it wrote it (source timestamp).
+struct SampleTimes {
+  std::int64_t recv_ns = 0;
+  std::int64_t src_ns = 0;
+  bool operator==(const SampleTimes&) const = default;
+};
+
 struct PlantStateRow {
   std::int64_t step = 0;
   double t = 0;
@@ -63,6 +75,7 @@ struct PlantStateRow {
   std::array<double, 3> ydes{};         // y_des(k)
   std::array<double, 6> x_true{};       // the plant's true x(k)
   std::array<double, 3> disturbance{};  // d(t_k), N m
+  std::optional<SampleTimes> times;     // recorded from DDS; nullopt for in-process rows
 };
 
 struct MembershipRow {
@@ -70,6 +83,7 @@ struct MembershipRow {
   double theta1 = 0, theta2 = 0;
   std::array<double, 4> mu{};
   bool outside = false;  // premise variables outside the modelled sector
+  std::optional<SampleTimes> times;
 };
 
 struct LocalControlRow {
@@ -81,6 +95,7 @@ struct LocalControlRow {
   int status = 0;
   int iterations = 0;
   double solve_us = 0;
+  std::optional<SampleTimes> times;
 };
 
 struct CommandRow {
@@ -88,6 +103,7 @@ struct CommandRow {
   std::array<double, 3> u{};
   std::int64_t regions_mask = 0;
   bool degraded = false;
+  std::optional<SampleTimes> times;
 };
 
 struct ControllerConfigRow {
@@ -114,6 +130,7 @@ struct EventRow {
   std::string source;
   std::string text;                       // for people; programs read the typed fields
   std::optional<ControllerChange> change;  // kind "controller_change"
+  std::optional<SampleTimes> times;        // nullopt also for the recorder's own events
 };
 
 // Thrown (by writer and reader) when a file's schema version is neither kSchemaVersion nor one

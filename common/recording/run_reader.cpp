@@ -31,8 +31,17 @@ RunInfo read_run(const Stmt& s) {
 constexpr const char* kRunColumns =
     "SELECT run_id, started_at, ended_at, mode, scenario, config_json, complete FROM runs";
 
+// recv_ns, src_ns at column c; nullopt when NULL (in-process rows, files before version 3).
+std::optional<SampleTimes> read_times(const Stmt& s, int c) {
+  if (s.col_null(c) || s.col_null(c + 1)) return std::nullopt;
+  return SampleTimes{s.col_int(c), s.col_int(c + 1)};
+}
+
+// The times' select list of a file of `version` (before 3 there are none).
+std::string times_columns(int version) { return version >= 3 ? ", recv_ns, src_ns" : ", NULL, NULL"; }
+
 template <typename Row, typename Fill>
-std::vector<Row> load(sqlite3* db, const char* sql, std::string_view run_id, Fill fill) {
+std::vector<Row> load(sqlite3* db, const std::string& sql, std::string_view run_id, Fill fill) {
   Stmt s(db, sql);
   s.bind(1, run_id);
   std::vector<Row> rows;
@@ -47,6 +56,9 @@ std::string export_query(std::string_view table, int version) {
   if (table == "events" && version < 2) q += ", NULL AS region, NULL AS from_controller, NULL AS to_controller, NULL AS strength";
   if (table == "plant_state" && version < 3)
     q += ", x1 AS xt1, x2 AS xt2, x3 AS xt3, x4 AS xt4, x5 AS xt5, x6 AS xt6, 0.0 AS d1, 0.0 AS d2, 0.0 AS d3";
+  if (version < 3 && (table == "plant_state" || table == "membership" || table == "local_control" ||
+                      table == "command" || table == "events"))
+    q += ", NULL AS recv_ns, NULL AS src_ns";
   return q + " FROM " + std::string(table);
 }
 
@@ -88,12 +100,11 @@ std::vector<std::string> RunReader::incomplete_runs() const {
 std::vector<PlantStateRow> RunReader::plant_state(std::string_view run_id) const {
   return load<PlantStateRow>(
       db_.get(),
-      version_ >= 3 ? "SELECT step, t, x1, x2, x3, x4, x5, x6, u_prev1, u_prev2, u_prev3, ydes1, ydes2, ydes3,"
-                      " xt1, xt2, xt3, xt4, xt5, xt6, d1, d2, d3"
-                      " FROM plant_state WHERE run_id = ?1 ORDER BY step"
-                    : "SELECT step, t, x1, x2, x3, x4, x5, x6, u_prev1, u_prev2, u_prev3, ydes1, ydes2, ydes3,"
-                      " x1, x2, x3, x4, x5, x6, 0.0, 0.0, 0.0"
-                      " FROM plant_state WHERE run_id = ?1 ORDER BY step",
+      std::string(version_ >= 3 ? "SELECT step, t, x1, x2, x3, x4, x5, x6, u_prev1, u_prev2, u_prev3, ydes1, ydes2,"
+                                  " ydes3, xt1, xt2, xt3, xt4, xt5, xt6, d1, d2, d3"
+                                : "SELECT step, t, x1, x2, x3, x4, x5, x6, u_prev1, u_prev2, u_prev3, ydes1, ydes2,"
+                                  " ydes3, x1, x2, x3, x4, x5, x6, 0.0, 0.0, 0.0") +
+          times_columns(version_) + " FROM plant_state WHERE run_id = ?1 ORDER BY step",
       run_id, [](PlantStateRow& r, const Stmt& s) {
         r.step = s.col_int(0);
         r.t = s.col_double(1);
@@ -101,29 +112,30 @@ std::vector<PlantStateRow> RunReader::plant_state(std::string_view run_id) const
         c = read_array(s, c, r.u_prev);
         c = read_array(s, c, r.ydes);
         c = read_array(s, c, r.x_true);
-        read_array(s, c, r.disturbance);
+        r.times = read_times(s, read_array(s, c, r.disturbance));
       });
 }
 
 std::vector<MembershipRow> RunReader::membership(std::string_view run_id) const {
   return load<MembershipRow>(
       db_.get(),
-      "SELECT step, theta1, theta2, mu1, mu2, mu3, mu4, outside FROM membership"
-      " WHERE run_id = ?1 ORDER BY step",
+      "SELECT step, theta1, theta2, mu1, mu2, mu3, mu4, outside" + times_columns(version_) +
+          " FROM membership WHERE run_id = ?1 ORDER BY step",
       run_id, [](MembershipRow& r, const Stmt& s) {
         r.step = s.col_int(0);
         r.theta1 = s.col_double(1);
         r.theta2 = s.col_double(2);
         read_array(s, 3, r.mu);
         r.outside = s.col_int(7) != 0;
+        r.times = read_times(s, 8);
       });
 }
 
 std::vector<LocalControlRow> RunReader::local_control(std::string_view run_id) const {
   return load<LocalControlRow>(
       db_.get(),
-      "SELECT step, region, controller_id, u1, u2, u3, du1, du2, du3, status, iterations,"
-      " solve_us FROM local_control WHERE run_id = ?1 ORDER BY step, region, controller_id",
+      "SELECT step, region, controller_id, u1, u2, u3, du1, du2, du3, status, iterations, solve_us" +
+          times_columns(version_) + " FROM local_control WHERE run_id = ?1 ORDER BY step, region, controller_id",
       run_id, [](LocalControlRow& r, const Stmt& s) {
         r.step = s.col_int(0);
         r.region = static_cast<int>(s.col_int(1));
@@ -132,18 +144,20 @@ std::vector<LocalControlRow> RunReader::local_control(std::string_view run_id) c
         r.status = static_cast<int>(s.col_int(9));
         r.iterations = static_cast<int>(s.col_int(10));
         r.solve_us = s.col_double(11);
+        r.times = read_times(s, 12);
       });
 }
 
 std::vector<CommandRow> RunReader::commands(std::string_view run_id) const {
   return load<CommandRow>(db_.get(),
-                          "SELECT step, u1, u2, u3, regions_mask, degraded FROM command"
-                          " WHERE run_id = ?1 ORDER BY step",
+                          "SELECT step, u1, u2, u3, regions_mask, degraded" + times_columns(version_) +
+                              " FROM command WHERE run_id = ?1 ORDER BY step",
                           run_id, [](CommandRow& r, const Stmt& s) {
                             r.step = s.col_int(0);
                             read_array(s, 1, r.u);
                             r.regions_mask = s.col_int(4);
                             r.degraded = s.col_int(5) != 0;
+                            r.times = read_times(s, 6);
                           });
 }
 
@@ -167,10 +181,10 @@ std::vector<ControllerConfigRow> RunReader::controller_configs(std::string_view 
 
 std::vector<EventRow> RunReader::events(std::string_view run_id) const {
   return load<EventRow>(db_.get(),
-                        version_ >= 2 ? "SELECT step, kind, source, text, region, from_controller, to_controller,"
-                                        " strength FROM events WHERE run_id = ?1 ORDER BY step, rowid"
-                                      : "SELECT step, kind, source, text, NULL, NULL, NULL, NULL"
-                                        " FROM events WHERE run_id = ?1 ORDER BY step, rowid",
+                        std::string(version_ >= 2 ? "SELECT step, kind, source, text, region, from_controller,"
+                                                    " to_controller, strength"
+                                                  : "SELECT step, kind, source, text, NULL, NULL, NULL, NULL") +
+                            times_columns(version_) + " FROM events WHERE run_id = ?1 ORDER BY step, rowid",
                         run_id, [](EventRow& r, const Stmt& s) {
                           r.step = s.col_int(0);
                           r.kind = s.col_text(1);
@@ -179,6 +193,7 @@ std::vector<EventRow> RunReader::events(std::string_view run_id) const {
                           if (!s.col_null(4))
                             r.change = ControllerChange{static_cast<int>(s.col_int(4)), s.col_text(5), s.col_text(6),
                                                         static_cast<int>(s.col_int(7))};
+                          r.times = read_times(s, 8);
                         });
 }
 

@@ -19,14 +19,14 @@ struct RunWriter::Statements {
         end_run(db, "UPDATE runs SET ended_at = ?2, complete = 1 WHERE run_id = ?1"),
         plant(db,
               "INSERT INTO plant_state VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12,"
-              " ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20, ?21, ?22, ?23, ?24)"),
-        membership(db, "INSERT INTO membership VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"),
+              " ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20, ?21, ?22, ?23, ?24, ?25, ?26)"),
+        membership(db, "INSERT INTO membership VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)"),
         local(db,
               "INSERT INTO local_control VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12,"
-              " ?13)"),
-        command(db, "INSERT INTO command VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7)"),
+              " ?13, ?14, ?15)"),
+        command(db, "INSERT INTO command VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"),
         config(db, "INSERT INTO controller_config VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"),
-        event(db, "INSERT INTO events VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)") {}
+        event(db, "INSERT INTO events VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)") {}
 
   Stmt begin, commit, rollback, run, end_run, plant, membership, local, command, config, event;
   std::string run_id;  // the run rows are attributed to, as seen in queue order
@@ -38,6 +38,15 @@ template <std::size_t N>
 int bind_array(Stmt& s, int first, const std::array<double, N>& a) {
   for (std::size_t i = 0; i < N; ++i) s.bind(first + static_cast<int>(i), a[i]);
   return first + static_cast<int>(N);
+}
+
+// recv_ns, src_ns at `first`, first + 1; NULL when the row has no times.
+void bind_times(Stmt& s, int first, const std::optional<SampleTimes>& t) {
+  if (t) {
+    s.bind(first, t->recv_ns).bind(first + 1, t->src_ns);
+  } else {
+    s.bind_null(first).bind_null(first + 1);
+  }
 }
 
 }  // namespace
@@ -180,23 +189,29 @@ void RunWriter::write_batch(std::vector<detail::Item>& batch) {
       c = bind_array(q, c, r->u_prev);
       c = bind_array(q, c, r->ydes);
       c = bind_array(q, c, r->x_true);
-      bind_array(q, c, r->disturbance);
+      bind_times(q, bind_array(q, c, r->disturbance), r->times);
       q.run();
     } else if (const auto* r = std::get_if<MembershipRow>(&item)) {
       auto& q = s.membership;
       q.bind(1, s.run_id).bind(2, r->step).bind(3, r->theta1).bind(4, r->theta2);
       bind_array(q, 5, r->mu);
-      q.bind(9, r->outside).run();
+      q.bind(9, r->outside);
+      bind_times(q, 10, r->times);
+      q.run();
     } else if (const auto* r = std::get_if<LocalControlRow>(&item)) {
       auto& q = s.local;
       q.bind(1, s.run_id).bind(2, r->step).bind(3, r->region).bind(4, r->controller_id);
       bind_array(q, bind_array(q, 5, r->u), r->du);
-      q.bind(11, r->status).bind(12, r->iterations).bind(13, r->solve_us).run();
+      q.bind(11, r->status).bind(12, r->iterations).bind(13, r->solve_us);
+      bind_times(q, 14, r->times);
+      q.run();
     } else if (const auto* r = std::get_if<CommandRow>(&item)) {
       auto& q = s.command;
       q.bind(1, s.run_id).bind(2, r->step);
       bind_array(q, 3, r->u);
-      q.bind(6, r->regions_mask).bind(7, r->degraded).run();
+      q.bind(6, r->regions_mask).bind(7, r->degraded);
+      bind_times(q, 8, r->times);
+      q.run();
     } else if (const auto* r = std::get_if<ControllerConfigRow>(&item)) {
       auto& q = s.config;
       q.bind(1, s.run_id).bind(2, r->region).bind(3, r->controller_id).bind(4, r->method);
@@ -210,6 +225,7 @@ void RunWriter::write_batch(std::vector<detail::Item>& batch) {
       } else {
         s.event.bind_null(6).bind_null(7).bind_null(8).bind_null(9);
       }
+      bind_times(s.event, 10, r->times);
       s.event.run();
     }
     return true;

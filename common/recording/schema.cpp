@@ -21,21 +21,22 @@ CREATE TABLE plant_state(
   u_prev1 REAL, u_prev2 REAL, u_prev3 REAL,
   ydes1 REAL, ydes2 REAL, ydes3 REAL,
   xt1 REAL, xt2 REAL, xt3 REAL, xt4 REAL, xt5 REAL, xt6 REAL,
-  d1 REAL, d2 REAL, d3 REAL,
+  d1 REAL, d2 REAL, d3 REAL, recv_ns INTEGER, src_ns INTEGER,
   PRIMARY KEY(run_id, step)) WITHOUT ROWID;
 CREATE TABLE membership(
   run_id TEXT NOT NULL, step INTEGER NOT NULL, theta1 REAL, theta2 REAL,
   mu1 REAL, mu2 REAL, mu3 REAL, mu4 REAL, outside INTEGER NOT NULL,
+  recv_ns INTEGER, src_ns INTEGER,
   PRIMARY KEY(run_id, step)) WITHOUT ROWID;
 CREATE TABLE local_control(
   run_id TEXT NOT NULL, step INTEGER NOT NULL, region INTEGER NOT NULL,
   controller_id TEXT NOT NULL,
   u1 REAL, u2 REAL, u3 REAL, du1 REAL, du2 REAL, du3 REAL,
-  status INTEGER, iterations INTEGER, solve_us REAL,
+  status INTEGER, iterations INTEGER, solve_us REAL, recv_ns INTEGER, src_ns INTEGER,
   PRIMARY KEY(run_id, step, region, controller_id)) WITHOUT ROWID;
 CREATE TABLE command(
   run_id TEXT NOT NULL, step INTEGER NOT NULL, u1 REAL, u2 REAL, u3 REAL,
-  regions_mask INTEGER NOT NULL, degraded INTEGER NOT NULL,
+  regions_mask INTEGER NOT NULL, degraded INTEGER NOT NULL, recv_ns INTEGER, src_ns INTEGER,
   PRIMARY KEY(run_id, step)) WITHOUT ROWID;
 CREATE TABLE controller_config(
   run_id TEXT NOT NULL, region INTEGER NOT NULL, controller_id TEXT NOT NULL,
@@ -44,7 +45,8 @@ CREATE TABLE controller_config(
 CREATE INDEX controller_config_run ON controller_config(run_id, received_step);
 CREATE TABLE events(
   run_id TEXT NOT NULL, step INTEGER, kind TEXT NOT NULL, source TEXT, text TEXT,
-  region INTEGER, from_controller TEXT, to_controller TEXT, strength INTEGER);
+  region INTEGER, from_controller TEXT, to_controller TEXT, strength INTEGER,
+  recv_ns INTEGER, src_ns INTEGER);
 CREATE INDEX events_run ON events(run_id, step);
 )sql";
 
@@ -216,8 +218,9 @@ void ensure_schema(sqlite3* db, const std::filesystem::path& file) {
                  "PRAGMA user_version = 2;");
       }
       if (version <= 2) {
-        // 2 -> 3: the plant's true state and disturbance. The rows written before came from the
-        // nominal plant, whose state is its true state and which no disturbance acts on.
+        // 2 -> 3: the plant's true state and disturbance, and the samples' times. The rows written
+        // before came from the nominal plant, whose state is its true state and which no
+        // disturbance acts on.
         exec(db, "ALTER TABLE plant_state ADD COLUMN xt1 REAL; ALTER TABLE plant_state ADD COLUMN xt2 REAL;"
                  "ALTER TABLE plant_state ADD COLUMN xt3 REAL; ALTER TABLE plant_state ADD COLUMN xt4 REAL;"
                  "ALTER TABLE plant_state ADD COLUMN xt5 REAL; ALTER TABLE plant_state ADD COLUMN xt6 REAL;"
@@ -225,6 +228,12 @@ void ensure_schema(sqlite3* db, const std::filesystem::path& file) {
                  "ALTER TABLE plant_state ADD COLUMN d3 REAL;"
                  "UPDATE plant_state SET xt1 = x1, xt2 = x2, xt3 = x3, xt4 = x4, xt5 = x5, xt6 = x6,"
                  " d1 = 0.0, d2 = 0.0, d3 = 0.0;"
+                 // The recorder's receive and source times: not kept before, NULL.
+                 "ALTER TABLE plant_state ADD COLUMN recv_ns INTEGER; ALTER TABLE plant_state ADD COLUMN src_ns INTEGER;"
+                 "ALTER TABLE membership ADD COLUMN recv_ns INTEGER; ALTER TABLE membership ADD COLUMN src_ns INTEGER;"
+                 "ALTER TABLE local_control ADD COLUMN recv_ns INTEGER; ALTER TABLE local_control ADD COLUMN src_ns INTEGER;"
+                 "ALTER TABLE command ADD COLUMN recv_ns INTEGER; ALTER TABLE command ADD COLUMN src_ns INTEGER;"
+                 "ALTER TABLE events ADD COLUMN recv_ns INTEGER; ALTER TABLE events ADD COLUMN src_ns INTEGER;"
                  "UPDATE meta SET value = '3' WHERE key = 'schema_version';"
                  "PRAGMA user_version = 3;");
       }

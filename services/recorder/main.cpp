@@ -37,6 +37,15 @@ recording::LocalControlRow row(const msg::LocalControl& l) {
 recording::CommandRow row(const msg::Command& c) {
   return {.step = c.step(), .u = c.u(), .regions_mask = c.regions_mask(), .degraded = c.degraded()};
 }
+// The receive time is the middleware's reception timestamp (this host's clock when the sample
+// arrived, not when a batch took it); both are ns since the Unix epoch.
+recording::SampleTimes times(const fdds::SampleInfo& i) {
+  const std::int64_t recv = i.reception_timestamp.to_ns();
+  return {.recv_ns = recv > 0 ? recv
+                              : std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                    std::chrono::system_clock::now().time_since_epoch()).count(),
+          .src_ns = i.source_timestamp.to_ns()};
+}
 
 }  // namespace
 
@@ -133,10 +142,13 @@ int main(int argc, char** argv) {
     for (const auto& cc : early_configs) record_config(cc);
     // Stores what arrived on a loop topic; invalid samples and another run's are refused, not stored.
     auto take_loop = [&]<class T>(tdds::Reader<T>& reader, const char* topic, loop::LoopTopic t) {
-      for (T s; reader.take(s);) {
+      T s;
+      for (fdds::SampleInfo si; reader.take(s, si);) {
         if (auto bad = tdds::invalid(s)) { rep.refuse(topic, s.step(), *bad); continue; }
         if (!acct.own_run(s.run_id().to_string(), topic, s.step(), rep)) continue;
-        db.push(row(s));
+        auto r = row(s);
+        r.times = times(si);
+        db.push(r);
         acct.recorded(t, s.step());
         if constexpr (std::is_same_v<T, msg::PlantState>) summary.state(s.step(), s.x_true(), s.y_des());  // indexes on the true state
         if constexpr (std::is_same_v<T, msg::LocalControl>) summary.solve(s.solve_us());
@@ -153,10 +165,11 @@ int main(int argc, char** argv) {
       msg::ControllerConfig cc;
       while (configs.take(cc)) record_config(cc);
       msg::RunEvent e;
+      fdds::SampleInfo ei;
       // Diagnostics first: the plant's stop waits until its diagnostics are acked.
       for (;;) {
-        const bool diagnostic = diagnostics.take(e);
-        if (!diagnostic && !events.take(e)) break;
+        const bool diagnostic = diagnostics.take(e, ei);
+        if (!diagnostic && !events.take(e, ei)) break;
         if (!acct.own_event(e.run_id().to_string())) continue;  // another run's event (same domain)
         // An event whose writer's participant is not the service it names is recorded as what
         // it is, and never acted on (admission.hpp).
@@ -167,7 +180,8 @@ int main(int argc, char** argv) {
             .source = genuine ? e.source().to_string() : "foreign:" + e.source().to_string(), .text = e.text().to_string(),
             .change = change ? std::optional(recording::ControllerChange{e.region(), e.from_controller().to_string(),
                                                                          e.to_controller().to_string(), e.strength()})
-                             : std::nullopt});
+                             : std::nullopt,
+            .times = times(ei)});
         acct.event(e, genuine, Clock::now(), rep);
       }
       // Every loop writer gone (the services exit after the stop, once their samples are acked):

@@ -135,6 +135,7 @@ void expect_rows(const std::vector<PlantStateRow>& got, const std::vector<PlantS
     EXPECT_EQ(got[k].ydes, want[k].ydes);
     EXPECT_EQ(got[k].x_true, want[k].x_true);
     EXPECT_EQ(got[k].disturbance, want[k].disturbance);
+    EXPECT_EQ(got[k].times, want[k].times);
   }
 }
 
@@ -284,14 +285,14 @@ TEST_F(RecordingTest, ExportCsvHasHeaderAndQuoting) {
   for (const auto& f : files) EXPECT_TRUE(fs::exists(f)) << f;
   const auto ps = slurp(dir_ / "csv" / "plant_state.csv");
   EXPECT_EQ(ps.rfind("run_id,step,t,x1,x2,x3,x4,x5,x6,u_prev1,u_prev2,u_prev3,ydes1,ydes2,ydes3,"
-                     "xt1,xt2,xt3,xt4,xt5,xt6,d1,d2,d3\r\n",
+                     "xt1,xt2,xt3,xt4,xt5,xt6,d1,d2,d3,recv_ns,src_ns\r\n",
                      0),
             0u)
       << ps;
   EXPECT_NE(ps.find("r1,0,0,0.3333333333333333,"), std::string::npos) << ps;
   // After ydes: xt1 (1/3 - 1e-4, shortest round-trip form) ... and the disturbance of step 0.
   EXPECT_NE(ps.find(",0.1,0.2,0.3,0.3332333333333333,"), std::string::npos) << ps;
-  EXPECT_NE(ps.find(",0.05,-0.025,0\r\n"), std::string::npos) << ps;
+  EXPECT_NE(ps.find(",0.05,-0.025,0,,\r\n"), std::string::npos) << ps;  // no sample times: NULL
   const auto ev = slurp(dir_ / "csv" / "events.csv");
   EXPECT_NE(ev.find("\"a,b \"\"c\"\"\""), std::string::npos) << ev;
   const auto meta = slurp(dir_ / "csv" / "meta.csv");
@@ -458,6 +459,11 @@ TEST_F(RecordingTest, VersionOneFileIsReadAndMigratedInPlace) {
                  "ALTER TABLE plant_state DROP COLUMN xt5; ALTER TABLE plant_state DROP COLUMN xt6;"
                  "ALTER TABLE plant_state DROP COLUMN d1; ALTER TABLE plant_state DROP COLUMN d2;"
                  "ALTER TABLE plant_state DROP COLUMN d3;"
+                 "ALTER TABLE plant_state DROP COLUMN recv_ns; ALTER TABLE plant_state DROP COLUMN src_ns;"
+                 "ALTER TABLE membership DROP COLUMN recv_ns; ALTER TABLE membership DROP COLUMN src_ns;"
+                 "ALTER TABLE local_control DROP COLUMN recv_ns; ALTER TABLE local_control DROP COLUMN src_ns;"
+                 "ALTER TABLE command DROP COLUMN recv_ns; ALTER TABLE command DROP COLUMN src_ns;"
+                 "ALTER TABLE events DROP COLUMN recv_ns; ALTER TABLE events DROP COLUMN src_ns;"
                  "UPDATE meta SET value = '1' WHERE key = 'schema_version'; PRAGMA user_version = 1;");
   ASSERT_EQ(columns(db(), "plant_state").size(), 15u);
   {
@@ -490,7 +496,8 @@ TEST_F(RecordingTest, VersionOneFileIsReadAndMigratedInPlace) {
   // The migrated tables have a fresh file's columns, in its order.
   const fs::path fresh = dir_ / "fresh.db";
   { RunWriter w(fresh); }
-  for (const char* table : {"plant_state", "events"}) EXPECT_EQ(columns(db(), table), columns(fresh, table)) << table;
+  for (const char* table : {"plant_state", "membership", "local_control", "command", "events"})
+    EXPECT_EQ(columns(db(), table), columns(fresh, table)) << table;
 }
 
 // A version 2 file, as a version 2 recorder wrote it (raw SQL), is read with xt = x and d = 0,
@@ -512,8 +519,8 @@ TEST_F(RecordingTest, VersionTwoFileIsReadAndMigratedInPlace) {
     r.export_csv(dir_ / "csv2");
     const auto ps = slurp(dir_ / "csv2" / "plant_state.csv");
     EXPECT_EQ(ps.rfind("run_id,step,t,x1,x2,x3,x4,x5,x6,u_prev1,u_prev2,u_prev3,ydes1,ydes2,ydes3,"
-                       "xt1,xt2,xt3,xt4,xt5,xt6,d1,d2,d3\r\n", 0), 0u) << ps;
-    EXPECT_NE(ps.find("v2run,0,0,0.25,-0.5,0.125,1,-2,3,0.5,0.75,-0.125,0.1,0.2,0.3,0.25,-0.5,0.125,1,-2,3,0,0,0\r\n"),
+                       "xt1,xt2,xt3,xt4,xt5,xt6,d1,d2,d3,recv_ns,src_ns\r\n", 0), 0u) << ps;
+    EXPECT_NE(ps.find("v2run,0,0,0.25,-0.5,0.125,1,-2,3,0.5,0.75,-0.125,0.1,0.2,0.3,0.25,-0.5,0.125,1,-2,3,0,0,0,,\r\n"),
               std::string::npos) << ps;
   }
   EXPECT_EQ(columns(db(), "plant_state"), v2_columns);  // the reader wrote nothing
@@ -642,5 +649,61 @@ TEST_F(RecordingTest, WriterUsesWal) {
   ASSERT_EQ(sqlite3_step(s), SQLITE_ROW);
   EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(s, 0)), "wal");
   sqlite3_finalize(s);
+  sqlite3_close(raw);
+}
+
+// The recorder's receive and source times of every loop table and the events are stored as
+// given (int64 ns, beyond 2^53 so a REAL would round them) and read back; a row without them
+// (in-process tools) stores NULL and reads back without them.
+TEST_F(RecordingTest, SampleTimesRoundTripAndNullWhenAbsent) {
+  const SampleTimes t0{1766280000123456789, 1766280000123400001};
+  const SampleTimes t1{t0.recv_ns + 7, t0.src_ns + 11};
+  PlantStateRow p0 = plant(0), p1 = plant(1);
+  p0.times = t0;
+  MembershipRow m{.step = 0, .theta1 = 0.1, .theta2 = 0.2, .mu = {0.25, 0.25, 0.25, 0.25}, .outside = false, .times = t1};
+  LocalControlRow l{.step = 0, .region = 2, .controller_id = "c2", .u = {}, .du = {}, .status = 0, .iterations = 3,
+                    .solve_us = 4.5, .times = t0};
+  CommandRow c{.step = 0, .u = {1, 2, 3}, .regions_mask = 15, .degraded = false, .times = t1};
+  EventRow e{.step = 0, .kind = "start", .source = "plant", .text = "", .change = std::nullopt, .times = t0};
+  {
+    RunWriter w(db());
+    w.begin_run(make_run("times"));
+    w.push(p0);
+    w.push(p1);
+    w.push(m);
+    w.push(l);
+    w.push(c);
+    w.push(e);
+    w.push(EventRow{1, "recording_complete", "recorder", "{}"});
+    w.end_run();
+    EXPECT_TRUE(w.last_error().empty()) << w.last_error();
+  }
+  RunReader r(db());
+  expect_rows(r.plant_state("times"), {p0, p1});
+  ASSERT_EQ(r.membership("times").size(), 1u);
+  EXPECT_EQ(r.membership("times")[0].times, t1);
+  ASSERT_EQ(r.local_control("times").size(), 1u);
+  EXPECT_EQ(r.local_control("times")[0].times, t0);
+  ASSERT_EQ(r.commands("times").size(), 1u);
+  EXPECT_EQ(r.commands("times")[0].times, t1);
+  const auto es = r.events("times");
+  ASSERT_EQ(es.size(), 2u);
+  EXPECT_EQ(es[0].times, t0);
+  EXPECT_FALSE(es[1].times.has_value());
+  sqlite3* raw = nullptr;
+  ASSERT_EQ(sqlite3_open_v2(db().c_str(), &raw, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
+  sqlite3_stmt* st = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(raw,
+                               "SELECT typeof(recv_ns), typeof(src_ns), recv_ns FROM plant_state WHERE run_id = 'times'"
+                               " ORDER BY step",
+                               -1, &st, nullptr),
+            SQLITE_OK);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "integer");
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 1)), "integer");
+  EXPECT_EQ(sqlite3_column_int64(st, 2), t0.recv_ns);
+  ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
+  EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "null");
+  sqlite3_finalize(st);
   sqlite3_close(raw);
 }
