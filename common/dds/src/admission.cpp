@@ -68,6 +68,8 @@ std::optional<std::string> expected_writer(const std::string& topic, int region)
 
 bool is_loop_topic(const std::string& topic) { return expected_writer(topic).has_value(); }
 
+bool is_observer(const std::string& service) { return service == "bridge"; }
+
 const char* to_string(Verdict v) {
   switch (v) {
     case Verdict::admitted: return "admitted";

@@ -198,7 +198,7 @@ int Participant::in_deployment(const std::vector<GuidPrefix>& peers) const {
       continue;
     }
     const auto a = tracker_->announced(prefix);
-    if (a && a->deployment == announcement_.deployment) ++n;
+    if (a && a->deployment == announcement_.deployment && !admission::is_observer(a->service)) ++n;
   }
   return n;
 }

@@ -351,5 +351,18 @@ fdds::DataReaderQos recorder_reader(fdds::DataReaderQos base) {
   return base;
 }
 
+fdds::DataReaderQos observer_reader(fdds::DataReaderQos base) {
+  base.reliability().kind = fdds::BEST_EFFORT_RELIABILITY_QOS;
+  base.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
+  base.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
+  base.history().depth = kObserverDepth;
+  base.resource_limits().max_instances = kMaxInstances;
+  base.resource_limits().max_samples_per_instance = kObserverDepth;
+  base.resource_limits().max_samples = kMaxInstances * kObserverDepth;
+  base.resource_limits().allocated_samples = 64;
+  base.deadline().period = eprosima::fastrtps::c_TimeInfinite;
+  return base;
+}
+
 }  // namespace qos
 }  // namespace tsmpc::dds

@@ -40,6 +40,9 @@ std::string deployment_from_env();
 // (anyone may write it; the services check those samples' contents).
 std::optional<std::string> expected_writer(const std::string& topic, int region = 0);
 bool is_loop_topic(const std::string& topic);
+// Services that only observe the run (the bridge): their readers never count towards a start-up
+// (Writer::matched_in_deployment), so a run neither waits for them nor starts on their account.
+bool is_observer(const std::string& service);
 
 enum class Verdict {
   admitted,

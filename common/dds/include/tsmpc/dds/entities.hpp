@@ -125,7 +125,8 @@ class Participant {
     const auto a = announced_by(writer);
     return a && a->service == service && a->deployment == announcement_.deployment;
   }
-  // How many of `peers` are this participant or announced a tsmpc service of its deployment.
+  // How many of `peers` are this participant or announced a tsmpc service of its deployment
+  // (observers, admission::is_observer, excepted).
   int in_deployment(const std::vector<GuidPrefix>& peers) const;
   // The live remote participants that announced themselves as tsmpc services.
   std::vector<std::pair<GuidPrefix, admission::Announcement>> announced_peers() const;
@@ -221,7 +222,7 @@ class Writer {
   // The matched readers whose participant is this one or announces this deployment (admission.hpp):
   // what a start-up waits for. A foreign reader matches too (DDS matches by topic and QoS), and
   // counting it could start a run before a reader of ours is matched on this side, which loses
-  // a VOLATILE sample written meanwhile.
+  // a VOLATILE sample written meanwhile. An observer's (the bridge's) readers do not count either.
   int matched_in_deployment() const { return p_->in_deployment(matches_->participants()); }
   // The participants of the matched readers (one entry per reader), as the listener saw them.
   std::vector<GuidPrefix> matched_participants() const { return matches_->participants(); }

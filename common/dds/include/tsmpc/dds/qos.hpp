@@ -96,6 +96,12 @@ fdds::DataReaderQos run_info_reader();
 // The recorder reads everything and must lose nothing: KEEP_ALL on every reader.
 fdds::DataReaderQos recorder_reader(fdds::DataReaderQos base);
 
+// An observer's (the bridge's) reader of a loop or event topic: `base` made BEST_EFFORT, VOLATILE,
+// KEEP_LAST kObserverDepth, so no writer ever waits for it (no acks to hold a KEEP_ALL lockstep
+// writer's history, no wait_for_acknowledgments at exit) and a stalled observer only loses samples.
+inline constexpr int kObserverDepth = 256;
+fdds::DataReaderQos observer_reader(fdds::DataReaderQos base);
+
 // MANUAL_BY_TOPIC liveliness lease of the local-control writers (with failover on).
 Period local_control_lease(Mode mode, Period period);
 

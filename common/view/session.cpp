@@ -1,0 +1,192 @@
+#include "view/session.hpp"
+
+#include <algorithm>
+#include <stdexcept>
+#include <type_traits>
+#include <variant>
+
+namespace tsmpc::view {
+
+Session::Session(const std::vector<Channel>& channels, size_t capacity) : channels_(channels), capacity_(capacity) {
+  if (capacity == 0) throw std::invalid_argument("client queue capacity must be at least 1");
+}
+
+std::vector<std::string> Session::handle_text(std::string_view text) {
+  std::vector<std::string> replies;
+  const auto error = [&](const std::string& m) { replies.push_back(status_json(StatusLevel::error, m)); };
+  std::visit(
+      [&](auto&& m) {
+        using M = std::decay_t<decltype(m)>;
+        if constexpr (std::is_same_v<M, ParseError>) {
+          error("bad message: " + m.message);
+        } else if constexpr (std::is_same_v<M, Unsupported>) {
+          error("op \"" + m.op + "\" is not supported by this server (read-only: subscribe and unsubscribe)");
+        } else if constexpr (std::is_same_v<M, Subscribe>) {
+          for (const auto& it : m.items) {
+            if (it.channel_id == 0 || it.channel_id > channels_.size()) {
+              error("subscribe: unknown channel " + std::to_string(it.channel_id));
+            } else if (by_subscription_.count(it.subscription_id)) {
+              error("subscribe: subscription id " + std::to_string(it.subscription_id) + " is already in use");
+            } else if (by_channel_.count(it.channel_id)) {
+              error("subscribe: channel " + std::to_string(it.channel_id) + " is already subscribed (subscription " +
+                    std::to_string(by_channel_.at(it.channel_id)) + ")");
+            } else {
+              by_subscription_[it.subscription_id] = it.channel_id;
+              by_channel_[it.channel_id] = it.subscription_id;
+            }
+          }
+        } else {
+          for (const uint32_t id : m.subscription_ids) {
+            const auto found = by_subscription_.find(id);
+            if (found == by_subscription_.end()) {
+              error("unsubscribe: unknown subscription " + std::to_string(id));
+              continue;
+            }
+            by_channel_.erase(found->second);
+            by_subscription_.erase(found);
+            // What is queued for it is no longer wanted (not a drop).
+            std::erase_if(queue_, [id](const Queued& q) { return q.subscription == id; });
+          }
+        }
+      },
+      parse_client_message(text));
+  return replies;
+}
+
+std::string Session::handle_binary(size_t size) const {
+  return status_json(StatusLevel::error, "binary message of " + std::to_string(size) +
+                                             " bytes refused: this server is read-only (no clientPublish)");
+}
+
+void Session::offer(const Sample& s) {
+  const auto it = by_channel_.find(s.channel);
+  if (it == by_channel_.end()) return;
+  if (queue_.size() >= capacity_) {
+    ++dropped_since_report_[queue_.front().sample.channel];
+    ++dropped_total_;
+    queue_.pop_front();
+  }
+  queue_.push_back({it->second, s});
+}
+
+bool Session::next_frame(std::vector<uint8_t>& out) {
+  if (queue_.empty()) return false;
+  const Queued& q = queue_.front();
+  message_data_frame(q.subscription, q.sample.receive_time_ns, q.sample.cdr->data(), q.sample.cdr->size(), out);
+  queue_.pop_front();
+  return true;
+}
+
+std::optional<std::string> Session::drop_report() {
+  if (dropped_since_report_.empty()) return std::nullopt;
+  std::string m = "client too slow: dropped the oldest of its queue (" + std::to_string(capacity_) + " samples):";
+  bool first = true;
+  for (const auto& [channel, n] : dropped_since_report_) {
+    m += (first ? " " : ", ") + std::to_string(n) + " of " + channels_[channel - 1].topic;
+    first = false;
+  }
+  m += " (" + std::to_string(dropped_total_) + " in all)";
+  dropped_since_report_.clear();
+  return status_json(StatusLevel::warning, m);
+}
+
+std::optional<uint32_t> Session::subscription_of(uint32_t channel) const {
+  const auto it = by_channel_.find(channel);
+  if (it == by_channel_.end()) return std::nullopt;
+  return it->second;
+}
+
+Hub::Hub(std::vector<Channel> channels, size_t capacity)
+    : channels_(std::move(channels)), capacity_(capacity),
+      subscribers_(std::make_unique<std::atomic<int>[]>(channels_.size())) {
+  for (size_t i = 0; i < channels_.size(); ++i)
+    if (channels_[i].id != i + 1) throw std::invalid_argument("channel ids must be 1..N in order");
+}
+
+std::optional<uint32_t> Hub::channel_of(std::string_view topic) const {
+  for (const auto& c : channels_)
+    if (c.topic == topic) return c.id;
+  return std::nullopt;
+}
+
+void Hub::open(uint64_t client) {
+  std::lock_guard g(mutex_);
+  sessions_[client] = std::make_unique<Session>(channels_, capacity_);
+}
+
+void Hub::close(uint64_t client) {
+  std::lock_guard g(mutex_);
+  sessions_.erase(client);
+  recount();
+}
+
+std::vector<std::string> Hub::handle_text(uint64_t client, std::string_view text) {
+  std::lock_guard g(mutex_);
+  const auto it = sessions_.find(client);
+  if (it == sessions_.end()) return {};
+  auto replies = it->second->handle_text(text);
+  recount();
+  return replies;
+}
+
+std::string Hub::handle_binary(uint64_t client, size_t size) {
+  std::lock_guard g(mutex_);
+  const auto it = sessions_.find(client);
+  return it == sessions_.end() ? std::string() : it->second->handle_binary(size);
+}
+
+bool Hub::wanted(uint32_t channel) const {
+  return channel >= 1 && channel <= channels_.size() && subscribers_[channel - 1].load(std::memory_order_relaxed) > 0;
+}
+
+bool Hub::publish(const Sample& s) {
+  std::lock_guard g(mutex_);
+  bool any = false;
+  for (auto& [id, session] : sessions_) {
+    if (!session->subscription_of(s.channel)) continue;
+    session->offer(s);
+    any = true;
+  }
+  return any;
+}
+
+bool Hub::next_frame(uint64_t client, std::vector<uint8_t>& out) {
+  std::lock_guard g(mutex_);
+  const auto it = sessions_.find(client);
+  return it != sessions_.end() && it->second->next_frame(out);
+}
+
+size_t Hub::queued(uint64_t client) const {
+  std::lock_guard g(mutex_);
+  const auto it = sessions_.find(client);
+  return it == sessions_.end() ? 0 : it->second->queued();
+}
+
+std::vector<uint64_t> Hub::clients() const {
+  std::lock_guard g(mutex_);
+  std::vector<uint64_t> ids;
+  for (const auto& [id, s] : sessions_) ids.push_back(id);
+  return ids;
+}
+
+std::optional<std::string> Hub::drop_report(uint64_t client) {
+  std::lock_guard g(mutex_);
+  const auto it = sessions_.find(client);
+  return it == sessions_.end() ? std::nullopt : it->second->drop_report();
+}
+
+uint64_t Hub::dropped(uint64_t client) const {
+  std::lock_guard g(mutex_);
+  const auto it = sessions_.find(client);
+  return it == sessions_.end() ? 0 : it->second->dropped();
+}
+
+void Hub::recount() {
+  for (size_t i = 0; i < channels_.size(); ++i) {
+    int n = 0;
+    for (const auto& [id, s] : sessions_) n += s->subscription_of(static_cast<uint32_t>(i + 1)) ? 1 : 0;
+    subscribers_[i].store(n, std::memory_order_relaxed);
+  }
+}
+
+}  // namespace tsmpc::view

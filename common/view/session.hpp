@@ -1,0 +1,99 @@
+#pragma once
+// What the bridge keeps per WebSocket client: its subscriptions and a bounded queue of the
+// samples waiting to be sent (the oldest is dropped when it is full, and counted), so a slow or
+// stalled client costs the DDS side one bounded push and never waits. The Hub holds every
+// session behind one mutex: the DDS receive threads publish into it, the WebSocket thread
+// drains it. No network or DDS code here (unit-tested in tests/bridge).
+#include <atomic>
+#include <cstdint>
+#include <deque>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "view/protocol.hpp"
+
+namespace tsmpc::view {
+
+// One DDS sample as received: its channel, receive time and CDR bytes (encapsulation included).
+struct Sample {
+  uint32_t channel = 0;
+  uint64_t receive_time_ns = 0;
+  std::shared_ptr<const std::vector<uint8_t>> cdr;  // shared by every client's queue
+};
+
+class Session {
+ public:
+  // capacity: samples queued at most (over all its subscriptions).
+  Session(const std::vector<Channel>& channels, size_t capacity);
+
+  // A text message of the client: subscriptions applied; returns the status messages (JSON) to
+  // send back: one error per malformed message, unknown channel, duplicate or unknown id.
+  std::vector<std::string> handle_text(std::string_view text);
+  // A binary message of the client: we advertise no clientPublish, so it is an error status.
+  std::string handle_binary(size_t size) const;
+
+  // Queues s for the subscription of its channel (if any); drops the oldest when full.
+  void offer(const Sample& s);
+  // The next message-data frame into out; false when nothing is queued.
+  bool next_frame(std::vector<uint8_t>& out);
+  size_t queued() const { return queue_.size(); }
+  // Samples dropped for this client (queue full), total.
+  uint64_t dropped() const { return dropped_total_; }
+  // A warning status naming the channels with drops since the last call; nullopt if none.
+  std::optional<std::string> drop_report();
+  // The subscription id of a channel, if subscribed.
+  std::optional<uint32_t> subscription_of(uint32_t channel) const;
+
+ private:
+  struct Queued {
+    uint32_t subscription;
+    Sample sample;
+  };
+  const std::vector<Channel>& channels_;
+  size_t capacity_;
+  std::map<uint32_t, uint32_t> by_subscription_;  // subscription id -> channel id
+  std::map<uint32_t, uint32_t> by_channel_;       // channel id -> subscription id
+  std::deque<Queued> queue_;
+  std::map<uint32_t, uint64_t> dropped_since_report_;  // channel -> count
+  uint64_t dropped_total_ = 0;
+};
+
+// Every client session. Thread-safe.
+class Hub {
+ public:
+  Hub(std::vector<Channel> channels, size_t capacity);
+  const std::vector<Channel>& channels() const { return channels_; }
+  // The channel of a topic; nullopt when not advertised.
+  std::optional<uint32_t> channel_of(std::string_view topic) const;
+
+  void open(uint64_t client);
+  void close(uint64_t client);
+  std::vector<std::string> handle_text(uint64_t client, std::string_view text);
+  std::string handle_binary(uint64_t client, size_t size);
+
+  // Whether any client subscribes to `channel` now (lock-free: the DDS side skips serialising
+  // samples nobody wants).
+  bool wanted(uint32_t channel) const;
+  // Queues s for every client subscribed to its channel; returns whether any was.
+  bool publish(const Sample& s);
+  bool next_frame(uint64_t client, std::vector<uint8_t>& out);
+  size_t queued(uint64_t client) const;
+  std::vector<uint64_t> clients() const;
+  std::optional<std::string> drop_report(uint64_t client);
+  uint64_t dropped(uint64_t client) const;
+
+ private:
+  void recount();  // subscribers_ from the sessions (under mutex_)
+  std::vector<Channel> channels_;
+  size_t capacity_;
+  mutable std::mutex mutex_;
+  std::map<uint64_t, std::unique_ptr<Session>> sessions_;
+  std::unique_ptr<std::atomic<int>[]> subscribers_;  // per channel index (id - 1)
+};
+
+}  // namespace tsmpc::view
