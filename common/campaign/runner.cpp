@@ -392,6 +392,7 @@ RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt) {
   for (int t = 0; t < nthreads; ++t) threads.emplace_back(worker);
 
   auto last_progress = Clock::now() - std::chrono::hours(1);
+  std::int64_t shown = -1;  // done at the last progress call
   std::exception_ptr write_failure;
   for (;;) {
     std::vector<Finished> batch;
@@ -419,8 +420,9 @@ RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt) {
         abort = true;
       }
     }
-    if (opt.progress && (finished || seconds_since(last_progress) >= opt.progress_interval_s)) {
+    if (opt.progress && ((finished && p.done != shown) || seconds_since(last_progress) >= opt.progress_interval_s)) {
       last_progress = Clock::now();
+      shown = p.done;
       p.elapsed_s = seconds_since(r0);
       p.runs_per_s = p.elapsed_s > 0 ? double(p.done) / p.elapsed_s : 0.0;
       p.eta_s = p.runs_per_s > 0 ? double(p.todo - p.done) / p.runs_per_s : 0.0;
