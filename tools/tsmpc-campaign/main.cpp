@@ -69,6 +69,7 @@ int main(int argc, char** argv) {
     };
     if (!quiet)
       opt.progress = [](const Progress& p) {
+        if (p.todo == 0) return;
         std::fprintf(stderr, "tsmpc-campaign: %lld/%lld runs (%.1f %%), %.1f runs/s, %lld failed, ETA %.1f s\n",
                      static_cast<long long>(p.done), static_cast<long long>(p.todo),
                      p.todo > 0 ? 100.0 * double(p.done) / double(p.todo) : 100.0, p.runs_per_s,
@@ -81,7 +82,9 @@ int main(int argc, char** argv) {
                 static_cast<long long>(s.skipped), out.c_str(), static_cast<long long>(s.done),
                 static_cast<long long>(s.failed), s.run_s, s.run_s > 0 ? double(s.done) / s.run_s : 0.0,
                 s.run_s > 0 ? double(s.steps) / s.run_s : 0.0, s.jobs, s.resolve_s,
-                s.complete ? "" : " - incomplete: run the same command again to resume");
+                s.complete ? ""
+                : opt.tunings_only ? " - tunings stored (--tunings-only): give each shard a copy of this database"
+                                   : " - incomplete: run the same command again to resume");
     if (g_stop.load() && !s.complete) return 130;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-campaign: error: %s\n", e.what());
