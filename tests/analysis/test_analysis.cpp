@@ -694,3 +694,30 @@ TEST(Analysis, SaturationIsCountedFromTheBlendedCommands) {
   EXPECT_EQ(j["channels"][1]["saturation"]["beyond"].get<int>(), 1);
   EXPECT_EQ(j["saturation_tolerance"].get<double>(), an::kSaturationTolerance);
 }
+
+// A torque beyond what the inputs can cancel: the report shows the command on its bound for the
+// rest of the run and the output lost, not a tracking result.
+TEST(Analysis, TorqueBeyondTheInputBoundsIsReportedAsSaturation) {
+  TempDir tmp;
+  std::ifstream f(kConfig);
+  std::stringstream text;
+  text << f.rdbuf();
+  std::string yaml = text.str();
+  yaml.replace(yaml.find("  steps: 100"), 12, "  steps: 150");
+  yaml += "disturbances:\n  - {kind: step, t: 4.0, torque: [0.0, 0.0, 0.08]}\n";  // |u3| <= 0.05
+  LoopRun run{ctl::parse_system_config(yaml, "beyond.yaml"), {}};
+  run.result = ctl::run_closed_loop(run.cfg, run.cfg.tuning);
+  const fs::path db = record(tmp.path() / "run.db", run, "beyond");
+  rec::RunReader reader(db);
+  const an::RunReport rep = an::analyze_run(reader, "beyond");
+  const auto& psi = rep.channels[2];
+  ASSERT_TRUE(psi.saturation);
+  EXPECT_GT(psi.saturation->longest, 100u);  // from shortly after t = 4 s to the end
+  EXPECT_EQ(psi.saturation->beyond, 0u);     // on the bound, never past it
+  EXPECT_FALSE(psi.settled);
+  EXPECT_GT(psi.se, 0.1);
+  EXPECT_NEAR(rep.disturbance_max[2], 0.08, 1e-15);
+  std::ostringstream md;
+  an::write_markdown(md, rep);
+  EXPECT_NE(md.str().find("## Saturation"), std::string::npos);
+}
