@@ -18,6 +18,7 @@ RUNTIME_PACKAGES=(
   libsqlite3-0
   libspdlog1.10 libfmt9
   libdsdp-5.8gf liblapack3 libblas3 libgfortran5
+  libzstd1
 )
 
 TEST_TOOL_PACKAGES=(nodejs chromium)
