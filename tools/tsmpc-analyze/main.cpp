@@ -2,6 +2,9 @@
 //   report RUN.db [--run ID] [--out DIR]      Markdown on stdout; CSV, JSON, PNGs into DIR
 //   compare A.db B.db ... [--run ID] [--out DIR]  indexes side by side, better value marked
 //   export RUN.db --csv DIR                   every table as CSV
+//   export RUN.db --format mcap --out FILE [--run ID]
+//                                             the runs as MCAP (one channel per DDS topic, omgidl
+//                                             schemas, CDR messages) for Foxglove and MCAP readers
 //   simulate CONFIG.yaml --db OUT.db [--run ID] [--tuning FILE]
 //                                             records the in-process closed loop (for analysis
 //                                             without the distributed system)
@@ -22,6 +25,7 @@
 #include <sstream>
 
 #include "analysis/analysis.hpp"
+#include "mcap/export.hpp"
 #include "campaign/report.hpp"
 
 namespace fs = std::filesystem;
@@ -162,6 +166,42 @@ int cmd_export(const fs::path& db, const fs::path& dir) {
   return 0;
 }
 
+// MCAP (common/mcap/export.hpp): every run, or --run, as the DDS samples it recorded.
+int cmd_export_mcap(const fs::path& db, const fs::path& out, const std::string& run) {
+  auto reader = open_reader(db);
+  try {
+    an::ensure_not_input(out, {db});
+  } catch (const std::invalid_argument& e) {
+    throw Failure{1, e.what()};
+  }
+  if (reader.empty()) throw Failure{3, db.string() + ": no runs recorded"};
+  if (!run.empty() && !reader.find_run(run)) {
+    std::string ids;
+    for (const auto& r : reader.runs()) ids += (ids.empty() ? "" : ", ") + r.run_id;
+    throw Failure{3, db.string() + ": no run '" + run + "' (runs: " + ids + ")"};
+  }
+  for (const auto& id : reader.incomplete_runs())
+    if (run.empty() || id == run) warn(rec::incomplete_run_warning(id));
+  tsmpc::mcap::ExportStats st;
+  try {
+    st = tsmpc::mcap::export_mcap(reader, run.empty() ? std::vector<std::string>{} : std::vector<std::string>{run}, out);
+  } catch (const tsmpc::mcap::InputError& e) {
+    throw Failure{2, e.what()};
+  } catch (const std::exception& e) {
+    throw Failure{4, e.what()};
+  }
+  for (const auto& why : st.left_out) warn("not exported: " + why);
+  std::size_t n = 0;
+  for (const auto& [topic, k] : st.messages) n += k;
+  std::fprintf(stderr, "tsmpc-analyze: %zu run%s, %zu messages (%zu with recorded times), %u zstd chunks "
+                       "(%llu -> %llu bytes) written to %s\n",
+               st.runs, st.runs == 1 ? "" : "s", n, st.recorded_times, st.file.chunks,
+               static_cast<unsigned long long>(st.file.uncompressed_bytes),
+               static_cast<unsigned long long>(st.file.compressed_bytes), out.c_str());
+  std::cout << out.string() << "\n";
+  return 0;
+}
+
 int cmd_simulate(const std::string& config, const std::string& tuning, const fs::path& db, std::string run) {
   namespace ctl = tsmpc::control;
   ctl::SystemConfig cfg;
@@ -297,10 +337,13 @@ int main(int argc, char** argv) {
   compare->add_option("--run", c_run, "run id to take from every database (default: the last run of each)");
   compare->add_option("--out", c_out, "output directory (default: ./analysis-compare)");
 
-  std::string e_db, e_dir;
-  auto* exp = app.add_subcommand("export", "every table as CSV");
+  std::string e_db, e_dir, e_format = "csv", e_out, e_run;
+  auto* exp = app.add_subcommand("export", "every table as CSV, or the runs as MCAP");
   exp->add_option("db", e_db, "run database")->required();
-  exp->add_option("--csv", e_dir, "output directory")->required();
+  exp->add_option("--csv", e_dir, "output directory (--format csv)");
+  exp->add_option("--format", e_format, "csv or mcap")->capture_default_str();
+  exp->add_option("--out", e_out, "output file (--format mcap)");
+  exp->add_option("--run", e_run, "run id (--format mcap; default: every run)");
 
   std::string s_cfg, s_tuning, s_db, s_run;
   auto* sim = app.add_subcommand("simulate", "run the in-process closed loop and record it as a run");
@@ -328,7 +371,16 @@ int main(int argc, char** argv) {
   try {
     if (report->parsed()) return cmd_report(r_db, r_run, r_out, width, height);
     if (compare->parsed()) return cmd_compare(c_dbs, c_run, c_out, width, height);
-    if (exp->parsed()) return cmd_export(e_db, e_dir);
+    if (exp->parsed() && e_format != "csv" && e_format != "mcap")
+      throw Failure{1, "export --format " + e_format + ": not csv or mcap"};
+    if (exp->parsed() && e_format == "mcap") {
+      if (e_out.empty()) throw Failure{1, "export --format mcap needs --out FILE"};
+      return cmd_export_mcap(e_db, e_out, e_run);
+    }
+    if (exp->parsed()) {
+      if (e_dir.empty()) throw Failure{1, "export --format csv needs --csv DIR"};
+      return cmd_export(e_db, e_dir);
+    }
     if (sim->parsed()) return cmd_simulate(s_cfg, s_tuning, s_db, s_run);
     if (camp->parsed()) return cmd_campaign(k_db, k_out, k_primary, width, height);
     if (mrg->parsed()) return cmd_merge(m_out, m_in);
