@@ -29,6 +29,10 @@
 # (--failover on the workers, the blender and the recorder: local-control liveliness and
 # deadlines, about half of a step's context switches, so off unless there is a standby).
 # `tsmpcctl swap` replaces a controller live (strength + 10), failover or not.
+# Profile `view` adds the live view (tsmpc-bridge, docs/view.md): the page at
+# http://127.0.0.1:8765/ and Foxglove's ws://127.0.0.1:8765; it only reads, never delays the loop:
+#   tsmpc-launch up --profile view        (TSMPC_VIEW_PORT; TSMPC_VIEW_ADDRESS beyond loopback
+#                                          needs TSMPC_VIEW_ALLOW_REMOTE=1: anyone reaching it reads the run)
 name: tsmpc
 
 x-tsmpc-service: &tsmpc
@@ -57,6 +61,16 @@ x-tsmpc-service: &tsmpc
   stop_grace_period: 10s
 
 services:
+  bridge:
+    <<: *tsmpc
+    command: >-
+      tsmpc-bridge --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      --period ${TSMPC_PERIOD:-0} ${TSMPC_FAILOVER:+--failover}
+      --address ${TSMPC_VIEW_ADDRESS:-127.0.0.1} --port ${TSMPC_VIEW_PORT:-8765}
+      ${TSMPC_VIEW_ALLOW_REMOTE:+--allow-remote}
+    profiles: [view]
+    restart: "no"
+
   recorder:
     <<: *tsmpc
     command: >-

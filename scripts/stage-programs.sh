@@ -5,7 +5,7 @@
 set -euo pipefail
 [ $# -eq 2 ] || { echo "stage-programs: usage: stage-programs.sh BUILD_DIR OUT_DIR" >&2; exit 2; }
 build="$1" out="$2"
-programs=(tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder tsmpcctl
+programs=(tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder tsmpc-bridge tsmpcctl
           tsmpc-launch tsmpc-sim tsmpc-tune tsmpc-analyze)
 missing=()
 for p in "${programs[@]}"; do [ -x "$build/bin/$p" ] || missing+=("$p"); done

@@ -7,7 +7,8 @@
 
 namespace tsmpc::view {
 
-Session::Session(const std::vector<Channel>& channels, size_t capacity) : channels_(channels), capacity_(capacity) {
+Session::Session(const std::vector<Channel>& channels, size_t capacity) : capacity_(capacity) {
+  for (const auto& c : channels) topics_.push_back(c.topic);
   if (capacity == 0) throw std::invalid_argument("client queue capacity must be at least 1");
 }
 
@@ -23,7 +24,7 @@ std::vector<std::string> Session::handle_text(std::string_view text) {
           error("op \"" + m.op + "\" is not supported by this server (read-only: subscribe and unsubscribe)");
         } else if constexpr (std::is_same_v<M, Subscribe>) {
           for (const auto& it : m.items) {
-            if (it.channel_id == 0 || it.channel_id > channels_.size()) {
+            if (it.channel_id == 0 || it.channel_id > topics_.size()) {
               error("subscribe: unknown channel " + std::to_string(it.channel_id));
             } else if (by_subscription_.count(it.subscription_id)) {
               error("subscribe: subscription id " + std::to_string(it.subscription_id) + " is already in use");
@@ -82,7 +83,7 @@ std::optional<std::string> Session::drop_report() {
   std::string m = "client too slow: dropped the oldest of its queue (" + std::to_string(capacity_) + " samples):";
   bool first = true;
   for (const auto& [channel, n] : dropped_since_report_) {
-    m += (first ? " " : ", ") + std::to_string(n) + " of " + channels_[channel - 1].topic;
+    m += (first ? " " : ", ") + std::to_string(n) + " of " + topics_[channel - 1];
     first = false;
   }
   m += " (" + std::to_string(dropped_total_) + " in all)";

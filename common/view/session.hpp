@@ -54,7 +54,7 @@ class Session {
     uint32_t subscription;
     Sample sample;
   };
-  const std::vector<Channel>& channels_;
+  std::vector<std::string> topics_;  // by channel id - 1
   size_t capacity_;
   std::map<uint32_t, uint32_t> by_subscription_;  // subscription id -> channel id
   std::map<uint32_t, uint32_t> by_channel_;       // channel id -> subscription id

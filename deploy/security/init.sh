@@ -11,7 +11,7 @@
 #                                                read and write access control on every topic
 #   DIR/<id>/cert.pem key.pem                    one identity per service (CN=<id>, O=tsmpc)
 #   DIR/<id>/permissions.xml + permissions.smime what <id> may publish/subscribe, signed by the CA
-# for id in plant estimator mpc-worker-1..4 blender recorder tsmpcctl.
+# for id in plant estimator mpc-worker-1..4 blender recorder tsmpcctl bridge.
 #
 # Services use it with TSMPC_SECURITY_DIR=DIR (or --security-dir DIR); the identity is the
 # service name (TSMPC_SECURITY_IDENTITY overrides). DIR holds private keys: never commit it
@@ -32,7 +32,7 @@ while [[ $# -gt 0 ]]; do
 done
 command -v openssl >/dev/null || { echo "$0: openssl not found" >&2; exit 1; }
 
-IDS=(plant estimator mpc-worker-1 mpc-worker-2 mpc-worker-3 mpc-worker-4 blender recorder tsmpcctl)
+IDS=(plant estimator mpc-worker-1 mpc-worker-2 mpc-worker-3 mpc-worker-4 blender recorder tsmpcctl bridge)
 umask 077
 mkdir -p "$DIR/ca"
 chmod 700 "$DIR"
@@ -104,8 +104,9 @@ rules_for() {
     blender) printf '%s\n' "pub $T/command" "pub $T/run_event" "pub $T/run_diagnostic" "sub $T/membership" \
                            "sub $T/local_control region-1 region-2 region-3 region-4" "sub $T/run_event" \
                            "${ADMIN[@]}" ;;
-    # The recorder publishes nothing but its READY/refusal events (the start-up protocol).
-    recorder|tsmpcctl) printf '%s\n' "pub $T/run_event" "pub $T/run_diagnostic" "sub $T/plant_state" "sub $T/membership" \
+    # The recorder publishes nothing but its READY/refusal events (the start-up protocol); the
+    # bridge (live view, read-only) nothing but its intrusion events.
+    recorder|tsmpcctl|bridge) printf '%s\n' "pub $T/run_event" "pub $T/run_diagnostic" "sub $T/plant_state" "sub $T/membership" \
                            "sub $T/local_control region-1 region-2 region-3 region-4" "sub $T/command" \
                            "sub $T/controller_config" "sub $T/run_event" "sub $T/run_diagnostic" "sub $T/run_info" \
                            "sub $T/admin_request" "sub $T/admin_reply"

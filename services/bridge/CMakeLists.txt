@@ -21,7 +21,7 @@ add_custom_command(OUTPUT ${embedded}
   COMMAND ${CMAKE_COMMAND} -DOUT=${embedded} -DBASE=${CMAKE_CURRENT_SOURCE_DIR}/www "-DFILES=${TSMPC_WWW}"
           -DIDL=${PROJECT_SOURCE_DIR}/idl/tsmpc.idl -P ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
   DEPENDS ${TSMPC_WWW_PATHS} ${PROJECT_SOURCE_DIR}/idl/tsmpc.idl ${CMAKE_CURRENT_SOURCE_DIR}/embed.cmake
-  COMMENT "Embedding the bridge's web page and IDL")
+  COMMENT "Embedding the bridge's web page and IDL" VERBATIM)
 
 add_executable(tsmpc-bridge main.cpp ${embedded})
 target_include_directories(tsmpc-bridge PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})

@@ -598,7 +598,7 @@ TEST_F(Swap, DockerfileAndComposeAreConsistentWithTheLauncher) {
   for (const auto& s : p.services) names.insert(s.name);
   const std::set<std::string> expected{"recorder", "estimator", "mpc-oa1", "mpc-oa2", "mpc-oa3", "mpc-oa4", "blender",
                                        "plant", "mpc-oa1-standby", "mpc-oa2-standby", "mpc-oa3-standby",
-                                       "mpc-oa4-standby"};
+                                       "mpc-oa4-standby", "bridge"};
   EXPECT_EQ(names, expected);
   std::set<std::string> ids;
   for (const auto& s : p.services) {

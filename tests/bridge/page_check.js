@@ -1,0 +1,69 @@
+// Loads the bridge's built-in page in headless Chromium (Debian's chromium) and reads the page's
+// own state through the DevTools protocol (over ws, tests/node's pinned package):
+//   node page_check.js URL OUT.json SHOT.png
+// prints "subscribed N" once the page subscribed, waits until the page saw the bridge close the
+// connection (end of run), then writes tsmpcView.lastPlotted() and the status line to OUT and a
+// screenshot of the finished run to SHOT.
+"use strict";
+const fs = require("fs");
+const os = require("os");
+const path = require("path");
+const { spawn } = require("child_process");
+const WebSocket = require("ws");
+
+const [url, out, shot] = process.argv.slice(2);
+if (!url || !out || !shot) { console.error("usage: node page_check.js URL OUT.json SHOT.png"); process.exit(2); }
+const profile = fs.mkdtempSync(path.join(os.tmpdir(), "tsmpc-chromium-"));
+const browser = spawn(process.env.CHROMIUM || "chromium",
+  ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--remote-debugging-port=0",
+   `--user-data-dir=${profile}`, "--window-size=1500,1100", "about:blank"], { stdio: ["ignore", "ignore", "pipe"] });
+const finish = (code) => { browser.kill("SIGKILL"); fs.rmSync(profile, { recursive: true, force: true }); process.exit(code); };
+browser.on("exit", (c) => { console.error(`chromium exited (${c})`); process.exit(1); });
+
+let stderr = "";
+browser.stderr.on("data", (d) => {
+  stderr += d.toString();
+  const m = stderr.match(/DevTools listening on (ws:\/\/\S+)/);
+  if (m && !browser.connected) { browser.connected = true; drive(m[1]).catch((e) => { console.error(e); finish(1); }); }
+});
+
+async function drive(endpoint) {
+  const ws = new WebSocket(endpoint);
+  await new Promise((r, j) => { ws.on("open", r); ws.on("error", j); });
+  let next = 1;
+  const pending = new Map();
+  ws.on("message", (data) => {
+    const m = JSON.parse(data.toString());
+    if (m.id && pending.has(m.id)) { const { resolve, reject } = pending.get(m.id); pending.delete(m.id); m.error ? reject(new Error(JSON.stringify(m.error))) : resolve(m.result); }
+  });
+  const send = (method, params = {}, sessionId) => new Promise((resolve, reject) => {
+    const id = next++; pending.set(id, { resolve, reject }); ws.send(JSON.stringify({ id, method, params, sessionId }));
+  });
+  const { targetId } = await send("Target.createTarget", { url: "about:blank" });
+  const { sessionId } = await send("Target.attachToTarget", { targetId, flatten: true });
+  const call = (m, p) => send(m, p, sessionId);
+  await call("Page.enable");
+  await call("Runtime.enable");
+  await call("Emulation.setDeviceMetricsOverride", { width: 1500, height: 1100, deviceScaleFactor: 1, mobile: false });
+  const loaded = new Promise((r) => ws.on("message", (d) => { const m = JSON.parse(d.toString()); if (m.method === "Page.loadEventFired") r(); }));
+  await call("Page.navigate", { url });
+  await loaded;
+  const evaluate = async (expression) => {
+    const r = await call("Runtime.evaluate", { expression, awaitPromise: true, returnByValue: true });
+    if (r.exceptionDetails) throw new Error(`page: ${JSON.stringify(r.exceptionDetails)}`);
+    return r.result.value;
+  };
+  const n = await evaluate("window.tsmpcView.whenSubscribed()");
+  process.stdout.write(`subscribed ${n}\n`);
+  await evaluate("window.tsmpcView.whenClosed()");
+  const result = await evaluate("({ last: window.tsmpcView.lastPlotted(), status: window.tsmpcView.status(), " +
+                                "state: { runId: window.tsmpcView.state.runId, mode: window.tsmpcView.state.mode, " +
+                                "samples: window.tsmpcView.state.samples, statuses: window.tsmpcView.state.statuses } })");
+  // Two animation frames: the last draw is on the canvas before the screenshot.
+  await evaluate("new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)))");
+  const png = await call("Page.captureScreenshot", { format: "png" });
+  fs.writeFileSync(shot, Buffer.from(png.data, "base64"));
+  fs.writeFileSync(out, JSON.stringify(result));
+  process.stdout.write("done\n");
+  finish(0);
+}

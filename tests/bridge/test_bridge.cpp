@@ -1,0 +1,252 @@
+// The bridge against real deployments (services/bridge): an independent Foxglove client
+// (tests/bridge/foxglove_client.js: @foxglove/ws-protocol, CDR decoded by
+// @foxglove/omgidl-serialization against the advertised schema) receives what the recorder
+// recorded, nothing of a foreign writer; bad input gets status errors and the bridge goes on; the
+// built-in page in headless Chromium ends on the recorded last state. A domain per test;
+// synchronised on the bridge's and the clients' output lines and on process exits.
+#include <poll.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "system_fixture.hpp"
+
+namespace {
+
+using nlohmann::json;
+namespace proc = tsmpc::proc;
+const std::string kForeign = TSMPC_FOREIGN;
+const std::string kNodeModules = tsmpc::test::kSrc + "/tests/node/node_modules";
+
+// Reads `fd` until a line containing `token` (returned), EOF or the timeout (""); what it read
+// is appended to `log`.
+std::string wait_line(int fd, const std::string& token, std::chrono::milliseconds timeout, std::string& log) {
+  const auto until = std::chrono::steady_clock::now() + timeout;
+  std::string buf;
+  for (;;) {
+    for (size_t nl; (nl = buf.find('\n')) != std::string::npos;) {
+      const std::string line = buf.substr(0, nl);
+      buf.erase(0, nl + 1);
+      log += line + "\n";
+      if (line.find(token) != std::string::npos) return line;
+    }
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(until - std::chrono::steady_clock::now());
+    if (left.count() <= 0) return {};
+    pollfd p{fd, POLLIN, 0};
+    if (::poll(&p, 1, static_cast<int>(left.count())) <= 0) return {};
+    char chunk[4096];
+    const ssize_t n = ::read(fd, chunk, sizeof chunk);
+    if (n <= 0) return {};
+    buf.append(chunk, static_cast<size_t>(n));
+  }
+}
+
+class Bridge : public System {
+ protected:
+  // Starts the bridge on a free port and returns it (from its "listening on" line).
+  int start_bridge(const std::string& mode, double period) {
+    proc::Options o;
+    o.argv = {kBin + "/tsmpc-bridge", "--port", "0"};
+    for (const auto& a : common(mode, period)) o.argv.push_back(a);
+    o.out = proc::Stream::pipe();
+    o.err = proc::Stream::file(dir_ + "/bridge.log");
+    bridge_ = proc::Child::spawn(o);
+    const std::string line = wait_line(bridge_.stdout_pipe().get(), "listening on", std::chrono::seconds(60), bridge_out_);
+    const auto colon = line.find("127.0.0.1:");
+    if (colon == std::string::npos) return 0;
+    return std::atoi(line.c_str() + colon + 10);
+  }
+  // A node script of tests/bridge (or an absolute path) with NODE_PATH on tests/node's packages.
+  proc::Child& start_node(const std::vector<std::string>& args) {
+    proc::Options o;
+    o.argv = {"node"};
+    o.search_path = true;
+    for (const auto& a : args) o.argv.push_back(a);
+    o.env["NODE_PATH"] = kNodeModules;
+    o.out = proc::Stream::pipe();
+    o.err = proc::Stream::file(dir_ + "/node.log");
+    node_ = proc::Child::spawn(o);
+    return node_;
+  }
+  std::string script(const std::string& name) const { return tsmpc::test::kSrc + "/tests/bridge/" + name; }
+  void TearDown() override {
+    if (HasFailure()) {
+      std::cerr << "---- bridge ----\n" << bridge_out_ << tsmpc::test::read_file(dir_ + "/bridge.log");
+      std::cerr << "---- node ----\n" << node_out_ << tsmpc::test::read_file(dir_ + "/node.log");
+    }
+    if (node_.running()) node_.terminate(std::chrono::seconds(5));
+    if (bridge_.running()) bridge_.terminate(std::chrono::seconds(5));
+    System::TearDown();
+  }
+  json read_json(const std::string& path) {
+    std::ifstream f(path);
+    return json::parse(f);
+  }
+
+  proc::Child bridge_, node_;
+  std::string bridge_out_, node_out_;
+};
+
+}  // namespace
+
+// A lockstep run with a foreign commander on the domain: the independent client, subscribed to
+// every channel before the run, decodes every PlantState and Command it gets against the schema
+// the bridge advertised, and each equals the recorded row of its step (bit for bit); it got the
+// last step of both; no foreign command reached it (the bridge's readers pass admission) and the
+// bridge said so in a status message.
+TEST_F(Bridge, IndependentClientDecodesWhatWasRecordedAndNothingForeign) {
+  const int port = start_bridge("lockstep", 0.0);
+  ASSERT_GT(port, 0) << "no listening line";
+  const std::string out = dir_ + "/client.json";
+  start_node({script("foxglove_client.js"), "run", "ws://127.0.0.1:" + std::to_string(port), out});
+  ASSERT_NE(wait_line(node_.stdout_pipe().get(), "subscribed", std::chrono::seconds(60), node_out_), "")
+      << "the client never subscribed";
+  procs_.push_back(std::make_unique<Process>(
+      "foreign",
+      std::vector<std::string>{kForeign, "--domain", std::to_string(domain_), "--attack", "--readers", "3"},
+      dir_ + "/foreign.log"));
+  start_system("lockstep", 0.0,
+               {"--wait-for", "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder,intruder"});
+  expect_clean_exit("plant");
+  expect_clean_exit("recorder");
+  ASSERT_NE(wait_line(node_.stdout_pipe().get(), "closed", std::chrono::seconds(60), node_out_), "")
+      << "the bridge never closed the client at the end of the run";
+  ASSERT_TRUE(node_.wait(std::chrono::seconds(30)).value_or(proc::Exit{true, 0}).success());
+  const auto b = bridge_.wait(std::chrono::seconds(30));
+  ASSERT_TRUE(b && b->success()) << "the bridge did not exit 0 after the run";
+
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  const auto states = r.plant_state(run);
+  const auto cmds = r.commands(run);
+  ASSERT_EQ(states.size(), 100u);
+  ASSERT_EQ(cmds.size(), 100u);
+  const json got = read_json(out);
+  EXPECT_EQ(got["close"]["code"], 1000);
+  ASSERT_EQ(got["channels"].size(), 10u);
+  const json& gs = got["samples"]["tsmpc/plant_state"];
+  const json& gc = got["samples"]["tsmpc/command"];
+  ASSERT_FALSE(gs.empty());
+  ASSERT_FALSE(gc.empty());
+  for (const auto& s : gs) {
+    const size_t k = s["step"].get<size_t>();
+    ASSERT_LT(k, states.size());
+    EXPECT_EQ(s["run_id"], run);
+    for (int i = 0; i < 6; ++i) {
+      EXPECT_EQ(s["x"][i].get<double>(), states[k].x[i]) << "step " << k << " x" << i;
+      EXPECT_EQ(s["x_true"][i].get<double>(), states[k].x_true[i]) << "step " << k;
+    }
+    for (int i = 0; i < 3; ++i) {
+      EXPECT_EQ(s["y_des"][i].get<double>(), states[k].ydes[i]) << "step " << k;
+      EXPECT_EQ(s["u_prev"][i].get<double>(), states[k].u_prev[i]) << "step " << k;
+    }
+    EXPECT_EQ(s["t"].get<double>(), states[k].t);
+  }
+  std::set<size_t> command_steps;
+  for (const auto& c : gc) {
+    const size_t k = c["step"].get<size_t>();
+    ASSERT_LT(k, cmds.size());
+    EXPECT_TRUE(command_steps.insert(k).second) << "two commands for step " << k << " (a foreign one?)";
+    for (int i = 0; i < 3; ++i) EXPECT_EQ(c["u"][i].get<double>(), cmds[k].u[i]) << "step " << k;
+    EXPECT_EQ(c["degraded"].get<bool>(), cmds[k].degraded);
+    EXPECT_EQ(c["regions_mask"].get<int64_t>(), cmds[k].regions_mask);
+  }
+  EXPECT_EQ(gs.back()["step"], 99);
+  EXPECT_EQ(gc.back()["step"], 99);
+  std::cerr << "client decoded " << gs.size() << " states, " << gc.size() << " commands, "
+            << got["samples"]["tsmpc/local_control"].size() << " local controls, "
+            << got["samples"]["tsmpc/membership"].size() << " memberships\n";
+  bool reported_foreign = false;
+  for (const auto& st : got["statuses"])
+    if (st["message"].get<std::string>().find("tsmpc/command: ") == 0 &&
+        st["message"].get<std::string>().find(" 0 samples of writers not admitted") == std::string::npos)
+      reported_foreign = true;
+  EXPECT_TRUE(reported_foreign) << got["statuses"].dump();
+  // The receive times are the bridge's clock, ns since the epoch, in order per topic.
+  const json& times = got["receiveTimes"]["tsmpc/plant_state"];
+  for (size_t i = 1; i < times.size(); ++i) EXPECT_LE(times[i - 1].get<int64_t>(), times[i].get<int64_t>());
+  EXPECT_GT(times[0].get<int64_t>(), 1'600'000'000'000'000'000);
+}
+
+// Garbage text, a JSON non-object, a malformed subscribe, an unknown channel, an unknown
+// subscription, an op we do not serve, a binary message, a client that goes mid-frame: each a
+// status error (or a closed connection), and a new client is served after them all; the bridge
+// then exits 0 on SIGTERM.
+TEST_F(Bridge, BadInputGetsStatusErrorsAndTheBridgeGoesOn) {
+  const int port = start_bridge("lockstep", 0.0);
+  ASSERT_GT(port, 0);
+  const std::string out = dir_ + "/bad.json";
+  start_node({script("foxglove_client.js"), "bad", "ws://127.0.0.1:" + std::to_string(port), out});
+  const auto rc = node_.wait(std::chrono::seconds(60));
+  ASSERT_TRUE(rc && rc->success()) << "the bad-input client did not finish";
+  const json got = read_json(out);
+  const auto only = [&](const char* key) {
+    const json& s = got[key];
+    EXPECT_TRUE(s["serverInfo"].get<bool>()) << key;
+    EXPECT_EQ(s["channels"], 10) << key;
+    EXPECT_EQ(s["statuses"].size(), 1u) << key;
+    EXPECT_EQ(s["statuses"][0]["level"], 2) << key;
+    return s["statuses"][0]["message"].get<std::string>();
+  };
+  EXPECT_EQ(only("garbage"), "bad message: not JSON");
+  EXPECT_EQ(only("notObject"), "bad message: not a JSON object");
+  EXPECT_EQ(only("malformedSubscribe"), "bad message: subscribe: subscriptions[0].id is not an unsigned 32-bit integer");
+  EXPECT_EQ(only("unknownChannel"), "subscribe: unknown channel 999");
+  EXPECT_EQ(only("unknownSubscription"), "unsubscribe: unknown subscription 42");
+  EXPECT_EQ(only("unsupportedOp"), "op \"advertise\" is not supported by this server (read-only: subscribe and unsubscribe)");
+  EXPECT_EQ(only("binary"), "binary message of 5 bytes refused: this server is read-only (no clientPublish)");
+  EXPECT_EQ(got["halfFrame"], "HTTP/1.1 101 Switching Protocols");
+  EXPECT_EQ(only("after"), "subscribe: subscription id 7 is already in use");
+  ASSERT_TRUE(bridge_.running()) << "the bridge died of bad input";
+  const auto ex = bridge_.terminate(std::chrono::seconds(10));
+  EXPECT_TRUE(ex.success()) << "exit " << ex.code();
+}
+
+// A realtime run (10 ms) with the bridge; the built-in page, loaded in headless Chromium before
+// the run, ends on what the recording ends with: its last plotted y, y_des and u are the last
+// recorded state's x1, x3, x5, its y_des and the last recorded command (exactly), and its status
+// line names the run, the mode and the last step. The screenshot goes to TSMPC_VIEW_SHOT when set
+// (docs/view.md's picture), else into the test's directory.
+TEST_F(Bridge, PageInHeadlessChromiumEndsOnTheRecordedLastState) {
+  system_ = system_with_ts("0.01");
+  const int port = start_bridge("realtime", 0.01);
+  ASSERT_GT(port, 0);
+  const std::string out = dir_ + "/page.json";
+  const char* shot_env = ::getenv("TSMPC_VIEW_SHOT");
+  const std::string shot = shot_env ? shot_env : dir_ + "/page.png";
+  start_node({script("page_check.js"), "http://127.0.0.1:" + std::to_string(port) + "/", out, shot});
+  ASSERT_NE(wait_line(node_.stdout_pipe().get(), "subscribed", std::chrono::seconds(90), node_out_), "")
+      << "the page never subscribed";
+  start_system("realtime", 0.01);
+  expect_clean_exit("plant");
+  expect_clean_exit("recorder");
+  const auto rc = node_.wait(std::chrono::seconds(60));
+  ASSERT_TRUE(rc && rc->success()) << "the page check did not finish";
+  const auto b = bridge_.wait(std::chrono::seconds(30));
+  ASSERT_TRUE(b && b->success());
+
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  const auto states = r.plant_state(run);
+  const auto cmds = r.commands(run);
+  ASSERT_FALSE(states.empty());
+  ASSERT_FALSE(cmds.empty());
+  const json got = read_json(out);
+  const json& last = got["last"];
+  const auto& s = states.back();
+  EXPECT_EQ(last["step"].get<int64_t>(), s.step);
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(last["y"][i].get<double>(), s.x[2 * i]) << "y" << i + 1;
+    EXPECT_EQ(last["y_des"][i].get<double>(), s.ydes[i]) << "y_des" << i + 1;
+    EXPECT_EQ(last["u"][i].get<double>(), cmds.back().u[i]) << "u" << i + 1;
+  }
+  const std::string status = got["status"].get<std::string>();
+  EXPECT_NE(status.find("run " + run), std::string::npos) << status;
+  EXPECT_NE(status.find("mode realtime"), std::string::npos) << status;
+  EXPECT_NE(status.find("step " + std::to_string(s.step)), std::string::npos) << status;
+  EXPECT_TRUE(std::filesystem::file_size(shot) > 10000) << "screenshot " << shot;
+  std::cerr << "page: " << status << ", " << got["state"]["samples"] << " samples decoded\n";
+}

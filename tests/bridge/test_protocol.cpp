@@ -1,0 +1,151 @@
+// The bridge's protocol and client sessions in-process (common/view): frames byte by byte against
+// the spec's layout, the client messages' errors, the bounded queue's drop-oldest accounting.
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+
+#include "view/protocol.hpp"
+#include "view/session.hpp"
+
+namespace view = tsmpc::view;
+using nlohmann::json;
+
+namespace {
+
+std::vector<view::Channel> two_channels() {
+  return {{1, "tsmpc/plant_state", "tsmpc::msg::PlantState", "module tsmpc {};"},
+          {2, "tsmpc/command", "tsmpc::msg::Command", "module tsmpc {};"}};
+}
+
+view::Sample sample(uint32_t channel, uint64_t t, std::vector<uint8_t> bytes) {
+  return {channel, t, std::make_shared<const std::vector<uint8_t>>(std::move(bytes))};
+}
+
+std::string message_of(const std::string& status) { return json::parse(status).at("message").get<std::string>(); }
+
+}  // namespace
+
+TEST(BridgeProtocol, MessageDataFrameIsLittleEndianOpcodeSubscriptionTimePayload) {
+  std::vector<uint8_t> out;
+  const uint8_t payload[] = {0x00, 0x01, 0x00, 0x00, 0xAB};
+  view::message_data_frame(0x01020304u, 0x1122334455667788ull, payload, sizeof payload, out);
+  const std::vector<uint8_t> expected = {0x01, 0x04, 0x03, 0x02, 0x01, 0x88, 0x77, 0x66, 0x55,
+                                         0x44, 0x33, 0x22, 0x11, 0x00, 0x01, 0x00, 0x00, 0xAB};
+  EXPECT_EQ(out, expected);
+}
+
+TEST(BridgeProtocol, SubprotocolIsEitherFoxgloveName) {
+  EXPECT_EQ(view::choose_subprotocol({"foxglove.websocket.v1"}), "foxglove.websocket.v1");
+  EXPECT_EQ(view::choose_subprotocol({"x", "foxglove.sdk.v1"}), "foxglove.sdk.v1");
+  EXPECT_FALSE(view::choose_subprotocol({}));
+  EXPECT_FALSE(view::choose_subprotocol({"foxglove.websocket.v2"}));
+}
+
+TEST(BridgeProtocol, AdvertiseAndServerInfoCarryTheSpecFields) {
+  const json a = json::parse(view::advertise_json(two_channels()));
+  EXPECT_EQ(a["op"], "advertise");
+  ASSERT_EQ(a["channels"].size(), 2u);
+  EXPECT_EQ(a["channels"][1]["id"], 2);
+  EXPECT_EQ(a["channels"][1]["topic"], "tsmpc/command");
+  EXPECT_EQ(a["channels"][1]["encoding"], "cdr");
+  EXPECT_EQ(a["channels"][1]["schemaEncoding"], "omgidl");
+  EXPECT_EQ(a["channels"][1]["schemaName"], "tsmpc::msg::Command");
+  const json s = json::parse(view::server_info_json("b", "7", {{"run_id", "r1"}}));
+  EXPECT_EQ(s["op"], "serverInfo");
+  EXPECT_EQ(s["metadata"]["run_id"], "r1");
+  EXPECT_TRUE(s["capabilities"].is_array());
+  const json st = json::parse(view::status_json(view::StatusLevel::error, "m"));
+  EXPECT_EQ(st["level"], 2);
+}
+
+TEST(BridgeProtocol, BadClientMessagesAreNamedErrors) {
+  view::Session s(two_channels(), 4);
+  const auto one = [&](const std::string& text) {
+    const auto r = s.handle_text(text);
+    EXPECT_EQ(r.size(), 1u) << text;
+    return r.empty() ? std::string() : message_of(r[0]);
+  };
+  EXPECT_EQ(one("{not json"), "bad message: not JSON");
+  EXPECT_EQ(one("42"), "bad message: not a JSON object");
+  EXPECT_EQ(one(R"({"subscriptions": []})"), "bad message: no \"op\" string");
+  EXPECT_EQ(one(R"({"op":"subscribe","subscriptions":{}})"), "bad message: subscribe: \"subscriptions\" is not an array");
+  EXPECT_EQ(one(R"({"op":"subscribe","subscriptions":[{"id":1}]})"),
+            "bad message: subscribe: subscriptions[0].channelId is missing");
+  EXPECT_EQ(one(R"({"op":"subscribe","subscriptions":[{"id":-1,"channelId":1}]})"),
+            "bad message: subscribe: subscriptions[0].id is not an unsigned 32-bit integer");
+  EXPECT_EQ(one(R"({"op":"subscribe","subscriptions":[{"id":4294967296,"channelId":1}]})"),
+            "bad message: subscribe: subscriptions[0].id is not an unsigned 32-bit integer");
+  EXPECT_EQ(one(R"({"op":"subscribe","subscriptions":[{"id":1,"channelId":3}]})"), "subscribe: unknown channel 3");
+  EXPECT_EQ(one(R"({"op":"subscribe","subscriptions":[{"id":1,"channelId":0}]})"), "subscribe: unknown channel 0");
+  EXPECT_EQ(one(R"({"op":"unsubscribe","subscriptionIds":[9]})"), "unsubscribe: unknown subscription 9");
+  EXPECT_EQ(one(R"({"op":"unsubscribe","subscriptionIds":["a"]})"),
+            "bad message: unsubscribe: subscriptionIds[0] is not an unsigned 32-bit integer");
+  EXPECT_EQ(one(R"({"op":"getParameters","parameterNames":[]})"),
+            "op \"getParameters\" is not supported by this server (read-only: subscribe and unsubscribe)");
+  EXPECT_TRUE(s.handle_text(R"({"op":"subscribe","subscriptions":[{"id":5,"channelId":1}]})").empty());
+  EXPECT_EQ(one(R"({"op":"subscribe","subscriptions":[{"id":5,"channelId":2}]})"),
+            "subscribe: subscription id 5 is already in use");
+  EXPECT_EQ(one(R"({"op":"subscribe","subscriptions":[{"id":6,"channelId":1}]})"),
+            "subscribe: channel 1 is already subscribed (subscription 5)");
+  EXPECT_EQ(message_of(s.handle_binary(3)), "binary message of 3 bytes refused: this server is read-only (no clientPublish)");
+  EXPECT_EQ(s.subscription_of(1), 5u);
+  EXPECT_FALSE(s.subscription_of(2));
+}
+
+TEST(BridgeProtocol, FullQueueDropsTheOldestAndCountsIt) {
+  view::Session s(two_channels(), 3);
+  ASSERT_TRUE(s.handle_text(R"({"op":"subscribe","subscriptions":[{"id":10,"channelId":1},{"id":20,"channelId":2}]})").empty());
+  // 1..5 alternate between the channels: 1, 2 (oldest) are dropped, 3, 4, 5 stay in order.
+  for (uint8_t i = 1; i <= 5; ++i) s.offer(sample(i % 2 ? 1 : 2, i, {i}));
+  EXPECT_EQ(s.queued(), 3u);
+  EXPECT_EQ(s.dropped(), 2u);
+  const auto report = s.drop_report();
+  ASSERT_TRUE(report);
+  EXPECT_EQ(json::parse(*report)["level"], 1);
+  EXPECT_EQ(message_of(*report), "client too slow: dropped the oldest of its queue (3 samples): 1 of tsmpc/plant_state, "
+                                 "1 of tsmpc/command (2 in all)");
+  EXPECT_FALSE(s.drop_report()) << "reported once";
+  std::vector<uint8_t> f;
+  const std::vector<std::pair<uint32_t, uint8_t>> expected = {{10, 3}, {20, 4}, {10, 5}};
+  for (const auto& [sub, value] : expected) {
+    ASSERT_TRUE(s.next_frame(f));
+    ASSERT_EQ(f.size(), view::kMessageDataHeader + 1);
+    EXPECT_EQ(f[1], sub);
+    EXPECT_EQ(f[5], value) << "receive time";
+    EXPECT_EQ(f[13], value) << "payload";
+  }
+  EXPECT_FALSE(s.next_frame(f));
+}
+
+TEST(BridgeProtocol, UnsubscribeForgetsWhatWasQueuedWithoutCountingADrop) {
+  view::Session s(two_channels(), 8);
+  ASSERT_TRUE(s.handle_text(R"({"op":"subscribe","subscriptions":[{"id":1,"channelId":1},{"id":2,"channelId":2}]})").empty());
+  s.offer(sample(1, 1, {1}));
+  s.offer(sample(2, 2, {2}));
+  ASSERT_TRUE(s.handle_text(R"({"op":"unsubscribe","subscriptionIds":[1]})").empty());
+  EXPECT_EQ(s.queued(), 1u);
+  EXPECT_EQ(s.dropped(), 0u);
+  s.offer(sample(1, 3, {3}));  // no longer subscribed
+  EXPECT_EQ(s.queued(), 1u);
+}
+
+TEST(BridgeProtocol, HubQueuesOnlyForSubscribersAndSaysWhoWantsAChannel) {
+  view::Hub hub(two_channels(), 2);
+  hub.open(1);
+  hub.open(2);
+  EXPECT_FALSE(hub.wanted(1));
+  EXPECT_TRUE(hub.handle_text(1, R"({"op":"subscribe","subscriptions":[{"id":0,"channelId":1}]})").empty());
+  EXPECT_TRUE(hub.wanted(1));
+  EXPECT_FALSE(hub.wanted(2));
+  EXPECT_FALSE(hub.wanted(3));
+  EXPECT_TRUE(hub.publish(sample(1, 1, {1})));
+  EXPECT_FALSE(hub.publish(sample(2, 1, {1})));
+  EXPECT_EQ(hub.queued(1), 1u);
+  EXPECT_EQ(hub.queued(2), 0u);
+  for (int i = 0; i < 3; ++i) hub.publish(sample(1, 1, {1}));
+  EXPECT_EQ(hub.dropped(1), 2u);
+  hub.close(1);
+  EXPECT_FALSE(hub.wanted(1)) << "the subscriber left";
+  EXPECT_EQ(hub.channel_of("tsmpc/command"), 2u);
+  EXPECT_FALSE(hub.channel_of("tsmpc/nothing"));
+}
