@@ -22,7 +22,7 @@
    - our programs (tsmpc*, from --bin): `NAME [subcommand...] --help` must list the subcommand
      chain and every option used on the line (CLI11's help: Options and Subcommands);
    - the benchmarks (build*/bin/X with bench/X.cpp): every option must be a string literal of
-     bench/X.cpp (they take no --help; some would run the benchmark);
+     bench/X.cpp (they take no --help, some would run the benchmark; so no binary is needed);
    - scripts: the file exists and every option is one of its `case` labels.
    Placeholders are skipped: [...] and | mark optional and alternative options, words in capitals or
    <...> are values. A program that is not in --bin is a failure when it is in --targets (the
@@ -292,13 +292,10 @@ def check_program(name, argv, bindir, targets, notes):
     return [f"{' '.join([name, *chain])}: option {o} is not in its --help" for o in dict.fromkeys(bad)]
 
 
-def check_bench(name, argv, root, bindir, targets, notes):
+def check_bench(name, argv, root):
     src = root / "bench" / f"{name}.cpp"
     if not src.exists():
         return [f"{name}: neither a tsmpc program nor a benchmark (bench/{name}.cpp)"]
-    exe = bindir / name if bindir else None
-    if (exe is None or not exe.exists()) and name in targets:
-        return [f"{name}: its target is in this build but {exe} does not exist (build it first)"]
     allowed = set(re.findall(r"\"(--?[A-Za-z][\w-]*)\"", src.read_text(errors="replace")))
     bad = [o for o in option_words(argv) if o not in allowed]
     return [f"{name}: option {o} is not an option of bench/{name}.cpp" for o in dict.fromkeys(bad)]
@@ -378,7 +375,7 @@ def main():
             elif name.startswith("tsmpc"):
                 errs = check_program(name, argv, bindir, targets, notes)
             else:
-                errs = check_bench(name, argv, root, bindir, targets, notes)
+                errs = check_bench(name, argv, root)
             if a.verbose:
                 print(f"{rel}:{i}: command {'ok' if not errs else 'BAD'}: {' '.join(argv)}")
             failures += [f"{rel}:{i}: {e}  [{' '.join(argv)}]" for e in errs]
