@@ -216,15 +216,6 @@ def option_words(argv):
     return opts
 
 
-def leading_positionals(argv):
-    out = []
-    for w in argv[1:]:
-        if w.startswith("-") or w.startswith("["):
-            break
-        out.append(w)
-    return out
-
-
 HELP_CACHE = {}
 
 
@@ -275,19 +266,31 @@ def check_program(name, argv, bindir, targets, notes):
         return [f"{name} --help exited {code}: {text.strip()[:200]}"]
     allowed = help_options(text)
     chain = []
-    for w in leading_positionals(argv):
-        subs = help_subcommands(text)
+    subs = help_subcommands(text)
+    depth, first, after_option = 0, True, False
+    for w in argv[1:]:
+        inside = depth > 0 or w.startswith("[")
+        depth += w.count("[") - w.count("]")
+        if inside:
+            after_option = False
+            continue
+        if w.startswith("-"):
+            after_option = True
+            continue
         if not subs:
             break
-        if is_placeholder(w):
-            break
-        if w not in subs:
+        if w in subs:
+            chain.append(w)
+            code, text = run_help(exe, chain)
+            if code != 0:
+                return [f"{name} {' '.join(chain)} --help exited {code}: {text.strip()[:200]}"]
+            allowed |= help_options(text)
+            subs = help_subcommands(text)
+            first, after_option = True, False
+            continue
+        if first and not after_option and not is_placeholder(w):
             return [f"{name}: '{w}' is not a subcommand of '{' '.join([name, *chain])}' (it has: {', '.join(sorted(subs))})"]
-        chain.append(w)
-        code, text = run_help(exe, chain)
-        if code != 0:
-            return [f"{name} {' '.join(chain)} --help exited {code}: {text.strip()[:200]}"]
-        allowed |= help_options(text)
+        first, after_option = False, False
     bad = [o for o in option_words(argv) if o not in allowed]
     return [f"{' '.join([name, *chain])}: option {o} is not in its --help" for o in dict.fromkeys(bad)]
 
