@@ -3,19 +3,19 @@
 
     scripts/check-docs.py [--root DIR] [--bin DIR] [--targets "a,b,c"] [-v]
 
-1. Log texts. A quoted text (`...` or "...") is a log text when
-   - just before it (same line, or the line above for a quote that opens a line) stand logs, logged,
-     prints, says or warns and at most 30
-     characters of words, or the word warning, error, stderr or stdout; then ":", "(" or "e.g."
-     may follow; or
+1. Log texts. A quoted text (`...` or "...") outside code blocks is a log text when
+   - just before it (same line, or the line above for a quote that opens a line) stand "logs",
+     "logged", "prints", "says" or "warns" and at most 30 characters of words, or the word
+     "warning", "error", "stderr" or "stdout"; then ":", "(" or "e.g." may follow; or
    - it follows another log text of the same line, separated only by ",", ";", "and", "or",
      "then"; or
    - it stands in the column named "logs" (or "log", "message") of a Markdown table;
    except when another program is named just before it (this line and the one above: Fast DDS,
    DSDP, CVODE, SQLite, podman, docker, gnuplot, CLI11): that program's texts are not ours.
-   Each must occur in the code (common/ services/ tools/ bench/ scripts/): the text is cut into fragments at placeholders ({...}, <...>, "...", "…", numbers,
-   one-letter words, and words in capitals such as N, ID, FILE) and every fragment of three or more
-   characters must be in one source file.
+   Each must occur in the code (common/ services/ tools/ bench/ scripts/): the text is cut into
+   fragments at placeholders ({...}, <...>, "...", "…", numbers, one-letter words, and words in
+   capitals such as N, ID, FILE), and every fragment of three or more characters must be in a
+   source file (a message may be assembled from pieces in several).
 2. Command lines. In fenced or indented code blocks, a line (or a command after "&&", ";" or a
    spaced "|") whose first word, after VAR=value prefixes and "bash", is build*/bin/NAME, tsmpc-*,
    tsmpcctl, scripts/* or bench/*.sh:
@@ -32,7 +32,6 @@
 Exit 0 when everything checks, 1 otherwise, 2 for bad arguments.
 """
 import argparse
-import os
 import re
 import shlex
 import subprocess
