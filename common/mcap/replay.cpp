@@ -2,27 +2,37 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <stdexcept>
 #include <string>
 
 namespace tsmpc::mcap {
 
+namespace {
+std::string num(double v) {
+  char b[32];
+  std::snprintf(b, sizeof b, "%g", v);
+  return b;
+}
+}  // namespace
+
 ReplayPlan plan_replay(const RunSamples& run, double rate, double from_s) {
-  if (!std::isfinite(rate) || rate <= 0) throw std::invalid_argument("--rate " + std::to_string(rate) + ": must be > 0");
+  if (!std::isfinite(rate) || rate <= 0) throw std::invalid_argument("--rate " + num(rate) + ": must be > 0");
   if (!std::isfinite(from_s) || from_s < 0)
-    throw std::invalid_argument("--from " + std::to_string(from_s) + ": must be >= 0 s");
+    throw std::invalid_argument("--from " + num(from_s) + ": must be >= 0 s");
   ReplayPlan p;
   p.from_ns = static_cast<std::int64_t>(std::llround(from_s * 1e9));
   const std::int64_t start = run.info_ns + p.from_ns;
   if (run.samples.empty() || run.samples.back().log_ns < start)
-    throw std::invalid_argument("--from " + std::to_string(from_s) + ": past the run's last sample (" +
-                                std::to_string(run.samples.empty() ? 0.0 : (run.samples.back().log_ns - run.info_ns) * 1e-9) +
+    throw std::invalid_argument("--from " + num(from_s) + ": past the run's last sample (" +
+                                num(run.samples.empty() ? 0.0 : static_cast<double>(run.samples.back().log_ns - run.info_ns) * 1e-9) +
                                 " s)");
   for (std::size_t i = 0; i < run.samples.size(); ++i) {
     const auto& s = run.samples[i];
     if (s.log_ns < start && std::holds_alternative<msg::ControllerConfig>(s.sample)) {
       p.order.push_back(i);
       p.due_ns.push_back(0);
+      p.at_ns.push_back(start);
     }
   }
   for (std::size_t i = 0; i < run.samples.size(); ++i) {
@@ -30,6 +40,7 @@ ReplayPlan plan_replay(const RunSamples& run, double rate, double from_s) {
     if (s.log_ns < start) continue;
     p.order.push_back(i);
     p.due_ns.push_back(static_cast<std::int64_t>(std::llround(static_cast<double>(s.log_ns - start) / rate)));
+    p.at_ns.push_back(s.log_ns);
   }
   return p;
 }

@@ -13,6 +13,8 @@ namespace tsmpc::mcap {
 struct ReplayPlan {
   std::vector<std::size_t> order;    // indices into RunSamples::samples, in publishing order
   std::vector<std::int64_t> due_ns;  // wall time after the pass's start at which order[i] is due
+  std::vector<std::int64_t> at_ns;   // the recorded time order[i] stands for (the pass's start for the
+                                     // configurations recorded before it), for pace_stats
   std::int64_t from_ns = 0;          // recorded time of the pass's start, after the run's start
 };
 

@@ -97,7 +97,9 @@ int main(int argc, char** argv) {
     if (!ctx.wait_until(
             [&] {
               msg::RunInfo ri;
-              while (infos.take(ri)) info = ri;
+              // A replay (tsmpc-replay) on the domain is no run to record: its database exists.
+              while (infos.take(ri))
+                if (ri.mode() != "replay") info = ri;
               msg::ControllerConfig cc;
               while (configs.take(cc)) { acct.config_seen(cc.region()); early_configs.push_back(cc); }
               return info && states.matched() >= 1 && mems.matched() >= 1 && locals.matched() >= expect_workers &&
@@ -130,6 +132,8 @@ int main(int argc, char** argv) {
     pause.attach(sig.guard());
     loop::RunSummary summary;  // end-of-run indexes (common/metrics)
     auto record_config = [&](const msg::ControllerConfig& cc) {
+      // Another run's configuration (a replay's, or a deployment's on the same domain).
+      if (cc.run_id().size() != 0 && cc.run_id().to_string() != acct.run_id()) return;
       if (!tdds::region_in_range(cc.region())) {
         ctx.refuse(tdds::topic::controller_config, 0, "region " + std::to_string(int(cc.region())) + " out of range 1..4");
         return;

@@ -1,0 +1,271 @@
+// tsmpc-replay: publishes a recorded run on the DDS topics at R times its recorded pace, so the
+// page, Foxglove and any DDS tool can watch an old run.
+//   tsmpc-replay RUN.db [--run ID] [--rate R] [--from T] [--loop] [--domain D]
+//                [--deployment TOKEN] [--wait-readers N] [--startup-timeout S]
+// Each pass is a run of its own, "<original>-replay-<n>" (RunInfo mode "replay"), written by one
+// participant per role (plant, estimator, mpc-worker-1..4, blender: what the topics' readers
+// admit) that announce a deployment token of the replay's own (default "replay-<pid>"): the live
+// services of a deployment never act on its samples (they are foreign to them), and readers
+// started with TSMPC_DEPLOYMENT=<token> (the bridge, a recorder, a test) take them.
+// Exit codes: 0 done (or stopped by SIGINT/SIGTERM), 1 usage, 2 cannot read the input, 3 no
+// reader came within --startup-timeout, 4 DDS error.
+#include <CLI/CLI.hpp>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <tsmpc/dds/entities.hpp>
+#include <tsmpc/dds/qos.hpp>
+#include <tsmpc/dds/signals.hpp>
+
+#include "mcap/replay.hpp"
+#include "mcap/run_samples.hpp"
+#include "recording/run_db.hpp"
+
+namespace tdds = tsmpc::dds;
+namespace mc = tsmpc::mcap;
+namespace msg = tsmpc::msg;
+namespace fdds = eprosima::fastdds::dds;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+struct Failure {
+  int code;
+  std::string message;
+};
+
+std::int64_t since(Clock::time_point t0) {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t0).count();
+}
+
+// One role of the deployment: its participant and the event writers of the events it wrote.
+struct Role {
+  tdds::ParticipantPtr part;
+  std::unique_ptr<tdds::Writer<msg::RunEvent>> events, diagnostics;
+  Role(int domain, const std::string& service, tdds::Mode mode)
+      : part(tdds::Participant::create(domain, "tsmpc-" + service,
+                                       {.lease = tdds::qos::participant_lease(mode),
+                                        .announcement = tdds::qos::participant_lease(mode) / 5,
+                                        .participant_id = tdds::qos::extra_participant_id()})),
+        events(std::make_unique<tdds::Writer<msg::RunEvent>>(part, tdds::qos::run_event_writer())),
+        diagnostics(std::make_unique<tdds::Writer<msg::RunEvent>>(part, tdds::qos::run_event_writer(),
+                                                                  tdds::topic::run_diagnostic)) {}
+};
+
+// The writers of every topic, on the participant of the role that writes it. Realtime QoS
+// (KEEP_LAST, never blocking): a stalled viewer must not hold the replay's pace.
+struct Writers {
+  Writers(int domain, tdds::Period period, const std::map<int, int>& strength)
+      : plant(domain, "plant", tdds::Mode::realtime),
+        estimator(domain, "estimator", tdds::Mode::realtime),
+        blender(domain, "blender", tdds::Mode::realtime),
+        info(plant.part, tdds::qos::run_info_writer()),
+        states(plant.part, tdds::qos::plant_state_writer(tdds::Mode::realtime, period)),
+        memberships(estimator.part, tdds::qos::membership_writer(tdds::Mode::realtime, period)),
+        commands(blender.part, tdds::qos::command_writer(tdds::Mode::realtime, period)) {
+    for (int r = 1; r <= tdds::kRegions; ++r) {
+      const auto s = strength.find(r);
+      auto& w = workers.emplace_back(std::make_unique<Role>(domain, "mpc-worker-" + std::to_string(r), tdds::Mode::realtime));
+      locals.push_back(std::make_unique<tdds::Writer<msg::LocalControl>>(
+          w->part, tdds::qos::local_control_writer(tdds::Mode::realtime, period, s != strength.end() ? s->second : 10)));
+      configs.push_back(std::make_unique<tdds::Writer<msg::ControllerConfig>>(w->part, tdds::qos::controller_config_writer()));
+    }
+  }
+  // The role whose service wrote an event (its source); the plant's for the others.
+  Role& role_of(const std::string& source) {
+    if (source == "estimator") return estimator;
+    if (source == "blender") return blender;
+    for (int r = 1; r <= tdds::kRegions; ++r)
+      if (source == "mpc-worker-" + std::to_string(r)) return *workers[static_cast<std::size_t>(r - 1)];
+    return plant;
+  }
+  bool write(const msg::RunEvent& e) {
+    auto& role = role_of(e.source().to_string());
+    return (tdds::is_diagnostic(e.kind()) ? role.diagnostics : role.events)->write(e);
+  }
+  bool write(const msg::PlantState& s) { return states.write(s); }
+  bool write(const msg::Membership& s) { return memberships.write(s); }
+  bool write(const msg::Command& s) { return commands.write(s); }
+  bool write(const msg::LocalControl& s) {
+    const int r = s.region();
+    if (r < 1 || r > tdds::kRegions) return false;
+    return locals[static_cast<std::size_t>(r - 1)]->write(s);
+  }
+  bool write(const msg::ControllerConfig& s) {
+    const int r = s.region();
+    if (r < 1 || r > tdds::kRegions) return false;
+    return configs[static_cast<std::size_t>(r - 1)]->write(s);
+  }
+  // Bounded: every matched reliable reader has what was written.
+  void wait_acked(std::chrono::milliseconds t) {
+    info.wait_acked(t);
+    states.wait_acked(t);
+    memberships.wait_acked(t);
+    commands.wait_acked(t);
+    for (auto& w : locals) w->wait_acked(t);
+    for (auto* r : {&plant, &estimator, &blender}) r->events->wait_acked(t), r->diagnostics->wait_acked(t);
+    for (auto& r : workers) r->events->wait_acked(t), r->diagnostics->wait_acked(t);
+  }
+
+  Role plant, estimator, blender;
+  std::vector<std::unique_ptr<Role>> workers;
+  tdds::Writer<msg::RunInfo> info;
+  tdds::Writer<msg::PlantState> states;
+  tdds::Writer<msg::Membership> memberships;
+  tdds::Writer<msg::Command> commands;
+  std::vector<std::unique_ptr<tdds::Writer<msg::LocalControl>>> locals;
+  std::vector<std::unique_ptr<tdds::Writer<msg::ControllerConfig>>> configs;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  tdds::ShutdownSignal sig;
+  CLI::App app{"tsmpc-replay: publishes a recorded run on the DDS topics at R times its recorded pace"};
+  std::string db, run_id, deployment;
+  double rate = 1.0, from = 0.0, startup_timeout = 30.0;
+  bool loop = false;
+  int domain = 0, wait_readers = 0;
+  app.add_option("db", db, "run database")->required();
+  app.add_option("--run", run_id, "run id (default: the last run)");
+  app.add_option("--rate", rate, "R: times the recorded pace (> 0)")->capture_default_str();
+  app.add_option("--from", from, "start T seconds into the run")->capture_default_str();
+  app.add_flag("--loop", loop, "start again at --from after the end (until SIGINT/SIGTERM)");
+  app.add_option("--domain", domain, "DDS domain")->check(CLI::Range(0, 232))->capture_default_str();
+  app.add_option("--deployment", deployment, "deployment token the replay announces (default replay-<pid>)");
+  app.add_option("--wait-readers", wait_readers, "wait for N readers on every loop topic before each pass")
+      ->check(CLI::Range(0, 1000))->capture_default_str();
+  app.add_option("--startup-timeout", startup_timeout, "seconds to wait for them")
+      ->check(CLI::Range(0.0, 3600.0))->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    if (deployment.empty()) deployment = "replay-" + std::to_string(::getpid());
+    // Our participants announce it (admission.hpp reads TSMPC_DEPLOYMENT).
+    ::setenv("TSMPC_DEPLOYMENT", deployment.c_str(), 1);
+
+    std::optional<tsmpc::recording::RunReader> reader;
+    try {
+      reader.emplace(db);
+    } catch (const std::exception& e) {
+      throw Failure{2, e.what()};
+    }
+    if (run_id.empty()) {
+      const auto runs = reader->runs();
+      if (runs.empty()) throw Failure{2, db + ": no runs recorded"};
+      run_id = runs.back().run_id;
+    }
+    mc::RunSamples run;
+    mc::ReplayPlan plan;
+    try {
+      run = mc::run_samples(*reader, run_id);
+    } catch (const std::exception& e) {
+      throw Failure{2, e.what()};
+    }
+    try {
+      plan = mc::plan_replay(run, rate, from);
+    } catch (const std::invalid_argument& e) {
+      throw Failure{1, e.what()};
+    }
+    for (const auto& why : run.left_out) std::fprintf(stderr, "tsmpc-replay: warning: not replayed: %s\n", why.c_str());
+
+    std::map<int, int> strength;  // per region: the strongest controller of the run
+    for (const auto& s : run.samples)
+      if (const auto* c = std::get_if<msg::ControllerConfig>(&s.sample))
+        strength[c->region()] = std::max(strength.count(c->region()) ? strength[c->region()] : c->strength(), c->strength());
+    const auto period = std::chrono::duration_cast<tdds::Period>(std::chrono::duration<double>(std::max(run.ts / rate, 1e-3)));
+    Writers w(domain, period, strength);
+    tdds::Waiter pause;  // pacing waits end at once on SIGINT/SIGTERM
+    pause.attach(sig.guard());
+    std::fprintf(stderr, "tsmpc-replay: run %s of %s (%zu samples, %zu with recorded times) on domain %d, "
+                         "deployment %s, rate %g, from %g s%s\n",
+                 run_id.c_str(), db.c_str(), plan.order.size(), run.recorded, domain, deployment.c_str(), rate, from,
+                 loop ? ", looping" : "");
+
+    std::size_t write_failures = 0;
+    for (int pass = 1; !sig.requested(); ++pass) {
+      if (wait_readers > 0) {
+        // Every loop writer matched N readers: VOLATILE samples written before a match are lost.
+        const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(startup_timeout));
+        tdds::Waiter matched;
+        matched.attach(sig.guard());
+        std::vector<fdds::StatusCondition*> conds{&w.states.condition(fdds::StatusMask::publication_matched()),
+                                                  &w.memberships.condition(fdds::StatusMask::publication_matched()),
+                                                  &w.commands.condition(fdds::StatusMask::publication_matched())};
+        for (auto& l : w.locals) conds.push_back(&l->condition(fdds::StatusMask::publication_matched()));
+        for (auto* c : conds) matched.attach(*c);
+        const auto fewest = [&] {
+          int n = std::min({w.states.matched(), w.memberships.matched(), w.commands.matched()});
+          for (auto& l : w.locals) n = std::min(n, l->matched());
+          return n;
+        };
+        while (fewest() < wait_readers && !sig.requested() && Clock::now() < until) {
+          matched.wait(until - Clock::now());
+          for (auto* c : conds) tdds::consume_matched_status(*c);
+        }
+        if (sig.requested()) break;
+        if (fewest() < wait_readers)
+          throw Failure{3, std::to_string(fewest()) + " of " + std::to_string(wait_readers) +
+                               " readers on every loop topic within " + std::to_string(startup_timeout) + " s"};
+      }
+      const std::string id = run_id + "-replay-" + std::to_string(pass);
+      msg::RunInfo info = run.info;
+      info.run_id(id);
+      info.mode("replay");
+      std::vector<std::int64_t> recorded, due, actual;
+      const auto t0 = Clock::now();
+      if (!w.info.write(info)) ++write_failures;
+      const std::size_t n = plan.order.size();
+      std::size_t next_report = n / 10;
+      for (std::size_t i = 0; i < n && !sig.requested(); ++i) {
+        const auto& s = run.samples[plan.order[i]];
+        const auto at = t0 + std::chrono::nanoseconds(plan.due_ns[i]);
+        while (!sig.requested() && Clock::now() < at) pause.wait(at - Clock::now());
+        if (sig.requested()) break;
+        const bool ok = std::visit(
+            [&](auto m) {
+              m.run_id(id);
+              return w.write(m);
+            },
+            s.sample);
+        actual.push_back(since(t0));
+        if (!ok) ++write_failures;
+        recorded.push_back(plan.at_ns[i]);
+        due.push_back(plan.due_ns[i]);
+        if (i + 1 >= next_report && n >= 10) {
+          std::fprintf(stderr, "tsmpc-replay: pass %d: %ld %%\n", pass, std::lround(100.0 * static_cast<double>(i + 1) / static_cast<double>(n)));
+          next_report += n / 10;
+        }
+      }
+      const auto st = mc::pace_stats(recorded, due, actual);
+      std::printf("pass %d (%s): %zu samples, %.3f s recorded in %.3f s: achieved rate %.4f (target %g, %+.3f %%), "
+                  "lateness median %.3f ms, p99 %.3f ms, max %.3f ms%s\n",
+                  pass, id.c_str(), st.samples, st.recorded_s, st.wall_s, st.achieved_rate, rate,
+                  st.achieved_rate > 0 ? (st.achieved_rate / rate - 1.0) * 100.0 : 0.0, st.lateness_median_ms,
+                  st.lateness_p99_ms, st.lateness_max_ms, sig.requested() ? " (stopped)" : "");
+      std::fflush(stdout);
+      if (!loop) break;
+    }
+    w.wait_acked(std::chrono::milliseconds(2000));
+    if (write_failures) std::fprintf(stderr, "tsmpc-replay: warning: %zu writes failed\n", write_failures);
+    return 0;
+  } catch (const Failure& f) {
+    std::fprintf(stderr, "tsmpc-replay: error: %s\n", f.message.c_str());
+    return f.code;
+  } catch (const tdds::DdsError& e) {
+    std::fprintf(stderr, "tsmpc-replay: DDS error: %s\n", e.what());
+    return 4;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tsmpc-replay: error: %s\n", e.what());
+    return 4;
+  }
+}
