@@ -3,7 +3,7 @@
 # scripts' case labels); conventions in scripts/check-docs.py. Programs whose target is in this
 # build must be built; a program with no target here (one being written) is only noted. The
 # benchmarks' options are read from their sources (no binary needed).
-find_package(Python3 REQUIRED COMPONENTS Interpreter)
+find_package(Python3 REQUIRED COMPONENTS Interpreter)  # install-deps.sh brings it (fastdds-tools needs it)
 set(_programs tsmpc-sim tsmpc-tune tsmpc-analyze tsmpc-launch tsmpcctl tsmpc-reproduce tsmpc-campaign
     tsmpc-bridge tsmpc-replay tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder)
 set(_targets "")
