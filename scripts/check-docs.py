@@ -17,13 +17,15 @@
    capitals such as N, ID, FILE), and every fragment of three or more characters must be in a
    source file (a message may be assembled from pieces in several).
 2. Command lines. In fenced or indented code blocks, a line (or a command after "&&", ";" or a
-   spaced "|") whose first word, after VAR=value prefixes and "bash", is build*/bin/NAME, tsmpc-*,
+   spaced "|"), and in prose a backticked text (`tsmpc-X` alone is a name, not checked), whose
+   first word, after VAR=value prefixes and "bash", is build*/bin/NAME, tsmpc-*,
    tsmpcctl, scripts/* or bench/*.sh:
    - our programs (tsmpc*, from --bin): `NAME [subcommand...] --help` must list the subcommand
      chain and every option used on the line (CLI11's help: Options and Subcommands);
    - the benchmarks (build*/bin/X with bench/X.cpp): every option must be a string literal of
      bench/X.cpp (they take no --help, some would run the benchmark; so no binary is needed);
-   - scripts: the file exists and every option is one of its `case` labels.
+   - scripts: the file exists and every option is one of its `case` labels (or a `[ "$1" = "--x" ]`
+     test).
    Placeholders are skipped: [...] and | mark optional and alternative options, words in capitals or
    <...> are values. A program that is not in --bin is a failure when it is in --targets (the
    build's targets: it should have been built) and a note otherwise (a tool being written).
@@ -177,6 +179,25 @@ def commands(lines):
     return out
 
 
+def inline_commands(lines):
+    """(line number, argv) of backticked command lines in prose: `build*/bin/X ...`, `scripts/X ...`,
+    `bench/X.sh ...` or `tsmpc-X word ...` (a program name alone is a name, not a command line)."""
+    out = []
+    for i, line, code in blocks(lines):
+        if code:
+            continue
+        for m in re.finditer(r"`([^`]+)`", line):
+            argv = split_words(re.sub(r"\$\([^)]*\)", "VALUE", m.group(1)))
+            while argv and re.match(r"^[A-Z_][A-Z0-9_]*=", argv[0]):
+                argv = argv[1:]
+            if not argv or not COMMAND_START.match(argv[0]):
+                continue
+            if argv[0].startswith("tsmpc") and len(argv) < 2:
+                continue
+            out.append((i, argv))
+    return out
+
+
 def split_commands(text):
     """Splits at "&&", ";" and a spaced "|" outside [...] (inside, "|" separates alternatives)."""
     parts, cur, depth = [], "", 0
@@ -311,6 +332,7 @@ def check_script(path, argv, root):
     allowed = set()
     for m in re.finditer(r"((?:--?[A-Za-z][\w-]*\|)*--?[A-Za-z][\w-]*)\)", text):
         allowed |= set(m.group(1).split("|"))
+    allowed |= set(re.findall(r"==?\s*[\"']?(--?[A-Za-z][\w-]*)[\"']?\s*\]", text))  # [ "$1" = "--x" ]
     bad = [o for o in option_words(argv) if o not in allowed]
     return [f"{path}: option {o} is not one of its case labels" for o in dict.fromkeys(bad)]
 
@@ -367,7 +389,7 @@ def main():
                 print(f"{rel}:{i}: section {'ok' if ok else 'MISSING'}: {f} \"{section}\"")
             if not ok:
                 failures.append(f"{rel}:{i}: docs/{f} has no heading \"{section}\"")
-        for i, argv in commands(lines):
+        for i, argv in commands(lines) + inline_commands(lines):
             n_cmds += 1
             word = argv[0]
             m = re.match(r"^build[\w.-]*/bin/([\w.-]+)$", word)
