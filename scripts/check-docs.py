@@ -30,7 +30,9 @@
    <...> are values. A program that is not in --bin is a failure when it is in --targets (the
    build's targets: it should have been built) and a note otherwise (a tool being written).
 3. Section references. A reference NAME.md "Section" (also NAME.md, "Section" and
-   NAME.md ("Section")) in README.md or docs/ names a heading of docs/NAME.md that contains Section.
+   NAME.md ("Section")) in README.md or docs/ names a heading or a bold paragraph lead (**...**) of
+   docs/NAME.md that contains Section (case aside). The same references in the code are printed as
+   warnings (the code is not this check's to fail).
 Exit 0 when everything checks, 1 otherwise, 2 for bad arguments.
 """
 import argparse
@@ -340,6 +342,16 @@ def check_script(path, argv, root):
 SECTION_REF = re.compile(r"([\w-]+\.md),? \(?\"([^\"]+)\"")
 
 
+def has_section(target, section):
+    """Whether a heading or a bold paragraph lead (**...**) of the file contains section."""
+    if not target.exists():
+        return False
+    text = target.read_text(errors="replace")
+    anchors = [h.lstrip("#").strip() for h in text.splitlines() if h.startswith("#")]
+    anchors += re.findall(r"^\s*(?:[-*]\s+|\d+\.\s+)?\*\*([^*]+)\*\*", text, re.MULTILINE)
+    return any(section.lower() in a.lower() for a in anchors)
+
+
 def section_refs(root, lines):
     """(line number, file, section, ok) of every section reference of a Markdown file."""
     out = []
@@ -351,9 +363,7 @@ def section_refs(root, lines):
             if not target.exists():
                 out.append((i, m.group(1), m.group(2), False))
                 continue
-            heads = [h.lstrip("#").strip() for h in target.read_text(errors="replace").splitlines()
-                     if h.startswith("#")]
-            out.append((i, m.group(1), m.group(2), any(m.group(2) in h for h in heads)))
+            out.append((i, m.group(1), m.group(2), has_section(target, m.group(2))))
     return out
 
 
@@ -388,7 +398,7 @@ def main():
             if a.verbose:
                 print(f"{rel}:{i}: section {'ok' if ok else 'MISSING'}: {f} \"{section}\"")
             if not ok:
-                failures.append(f"{rel}:{i}: docs/{f} has no heading \"{section}\"")
+                failures.append(f"{rel}:{i}: docs/{f} has no heading or bold lead \"{section}\"")
         for i, argv in commands(lines) + inline_commands(lines):
             n_cmds += 1
             word = argv[0]
@@ -403,6 +413,14 @@ def main():
             if a.verbose:
                 print(f"{rel}:{i}: command {'ok' if not errs else 'BAD'}: {' '.join(argv)}")
             failures += [f"{rel}:{i}: {e}  [{' '.join(argv)}]" for e in errs]
+    for path, body in sorted(corpus.items()):  # the code's references to a docs section: warnings
+        if path.name == "check-docs.py":
+            continue
+        for ln, line in enumerate(body.splitlines(), 1):
+            for m in re.finditer(r"docs/([\w-]+\.md),? \(?\"([^\"]+)\"", line):
+                if not has_section(root / "docs" / m.group(1), m.group(2)):
+                    notes.add(f"warning: {path.relative_to(root)}:{ln}: docs/{m.group(1)} has no heading "
+                              f"or bold lead \"{m.group(2)}\"")
     for n in sorted(notes):
         print(n)
     for f in failures:
