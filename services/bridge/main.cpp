@@ -105,7 +105,7 @@ int main(int argc, char** argv) {
   tdds::add_common_options(app, o);
   std::string address = "127.0.0.1";
   int port = 8765;
-  int queue = 8192;
+  int queue = 8192, expect_workers = 4;
   bool allow_remote = false;
   app.add_option("--address", address, "Address to listen on (beyond loopback only with --allow-remote)")
       ->capture_default_str();
@@ -113,6 +113,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 65535))->capture_default_str();
   app.add_option("--queue", queue, "Samples queued per client at most; the oldest is dropped beyond (counted)")
       ->check(CLI::Range(1, 1 << 22))->capture_default_str();
+  app.add_option("--expect-workers", expect_workers, "LocalControl writers matched before the bridge's READY event")
+      ->check(CLI::Range(0, 64))->capture_default_str();
   app.add_flag("--allow-remote", allow_remote,
                "Listen on an address beyond loopback: anyone who reaches it sees the run (no authentication)");
   tdds::parse_or_exit(app, argc, argv);
@@ -262,6 +264,20 @@ int main(int argc, char** argv) {
     install(diags);
     install(requests);
     install(replies);
+    // What the bridge did not forward, to every client when it changed: once a second and at the end.
+    const auto report_now = [&] {
+      std::vector<std::string> lines;
+      {
+        std::lock_guard g(mu);
+        for (auto r : {states.report(), mems.report(), locals.report(), cmds.report(), events.report(), diags.report()})
+          if (r) lines.push_back(*r);
+      }
+      for (const uint64_t c : hub.clients()) {
+        for (const auto& l : lines) server->send_text(c, view::status_json(view::StatusLevel::warning, l));
+        if (auto d = hub.drop_report(c)) server->send_text(c, *d);
+      }
+      for (const auto& l : lines) ctx.log().warn("{}", l);
+    };
     // After the stop: the queues are sent (bounded: 3 s), then every client is closed and the server stops.
     std::function<void()> drain_step;
     drain_step = [&] {
@@ -271,6 +287,7 @@ int main(int argc, char** argv) {
         server->after(std::chrono::milliseconds(10), drain_step);
         return;
       }
+      report_now();
       for (const uint64_t c : server->clients()) server->close(c, 1000, "run ended");
       server->stop();
     };
@@ -286,32 +303,42 @@ int main(int argc, char** argv) {
       }
     }));
 
-    // Once a second: what the bridge did not forward, to every client (only when it changed).
     std::function<void()> report;
     report = [&] {
-      std::vector<std::string> lines;
-      {
-        std::lock_guard g(mu);
-        for (auto r : {states.report(), mems.report(), locals.report(), cmds.report(), events.report(), diags.report()})
-          if (r) lines.push_back(*r);
-      }
-      for (const uint64_t c : hub.clients()) {
-        for (const auto& l : lines) server->send_text(c, view::status_json(view::StatusLevel::warning, l));
-        if (auto d = hub.drop_report(c)) server->send_text(c, *d);
-      }
-      for (const auto& l : lines) ctx.log().warn("{}", l);
+      report_now();
       server->after(std::chrono::seconds(1), report);
     };
     server->after(std::chrono::seconds(1), report);
 
-    // SIGINT/SIGTERM and a failed handler end the server from this watcher thread.
+    // The watcher thread: SIGINT/SIGTERM and a failed handler end the server; and once every loop
+    // topic's writers are matched (plant, estimator, --expect-workers workers, blender) it publishes
+    // READY, for a plant started with the bridge in its --wait-for (the default list does not
+    // name it: a run never waits for its view unless asked to).
     fdds::GuardCondition done;
     tdds::Waiter w;
     w.attach(sig.guard());
     w.attach(done);
     for (auto& g : guards) w.attach(g.failed());
+    const auto sm = fdds::StatusMask::subscription_matched();
+    for (auto* c : {&states.reader().condition(sm), &mems.reader().condition(sm), &locals.reader().condition(sm),
+                    &cmds.reader().condition(sm)})
+      w.attach(*c);
     std::thread watcher([&] {
-      w.wait_forever();
+      bool ready = false;
+      for (;;) {
+        w.wait_forever();
+        if (sig.requested() || done.get_trigger_value()) break;
+        bool failed = false;
+        for (auto& g : guards) failed |= g.failed().get_trigger_value();
+        if (failed) break;
+        // Reading the matched counts also clears the conditions.
+        const int s = states.reader().matched(), m = mems.reader().matched(), l = locals.reader().matched(),
+                  c = cmds.reader().matched();
+        if (!ready && s >= 1 && m >= 1 && l >= expect_workers && c >= 1) {
+          ready = true;
+          ctx.ready("observing: plant_state, membership, local_control x" + std::to_string(l) + ", command matched");
+        }
+      }
       server->stop();
     });
     std::printf("tsmpc-bridge: listening on http://%s:%u/ (ws://%s:%u, subprotocol %s)\n", address.c_str(),

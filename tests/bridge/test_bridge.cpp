@@ -20,6 +20,7 @@ using nlohmann::json;
 namespace proc = tsmpc::proc;
 const std::string kForeign = TSMPC_FOREIGN;
 const std::string kNodeModules = tsmpc::test::kSrc + "/tests/node/node_modules";
+constexpr const char* kWaitFor = "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder,bridge";
 
 // Reads `fd` until a line containing `token` (returned), EOF or the timeout (""); what it read
 // is appended to `log`.
@@ -95,7 +96,7 @@ class Bridge : public System {
 // A lockstep run with a foreign commander on the domain: the independent client, subscribed to
 // every channel before the run, decodes every PlantState and Command it gets against the schema
 // the bridge advertised, and each equals the recorded row of its step (bit for bit); it got the
-// last step of both; no foreign command reached it (the bridge's readers pass admission) and the
+// last step of both (the plant waited for the bridge's READY); no foreign command reached it (the bridge's readers pass admission) and the
 // bridge said so in a status message.
 TEST_F(Bridge, IndependentClientDecodesWhatWasRecordedAndNothingForeign) {
   const int port = start_bridge("lockstep", 0.0);
@@ -108,8 +109,9 @@ TEST_F(Bridge, IndependentClientDecodesWhatWasRecordedAndNothingForeign) {
       "foreign",
       std::vector<std::string>{kForeign, "--domain", std::to_string(domain_), "--attack", "--readers", "3"},
       dir_ + "/foreign.log"));
-  start_system("lockstep", 0.0,
-               {"--wait-for", "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder,intruder"});
+  // The plant waits for the bridge's READY (its readers matched every loop writer), by name:
+  // the default --wait-for does not name it.
+  start_system("lockstep", 0.0, {"--wait-for", std::string(kWaitFor) + ",intruder"});
   expect_clean_exit("plant");
   expect_clean_exit("recorder");
   ASSERT_NE(wait_line(node_.stdout_pipe().get(), "closed", std::chrono::seconds(60), node_out_), "")
@@ -129,6 +131,10 @@ TEST_F(Bridge, IndependentClientDecodesWhatWasRecordedAndNothingForeign) {
   ASSERT_EQ(got["channels"].size(), 10u);
   const json& gs = got["samples"]["tsmpc/plant_state"];
   const json& gc = got["samples"]["tsmpc/command"];
+  // Best effort loses nothing here (shared memory, a bridge that takes on the receive thread);
+  // a loss would also be in the bridge's status messages.
+  EXPECT_EQ(gs.size(), 100u) << got["statuses"].dump();
+  EXPECT_EQ(gc.size(), 100u) << got["statuses"].dump();
   ASSERT_FALSE(gs.empty());
   ASSERT_FALSE(gc.empty());
   for (const auto& s : gs) {
@@ -205,14 +211,13 @@ TEST_F(Bridge, BadInputGetsStatusErrorsAndTheBridgeGoesOn) {
   EXPECT_TRUE(ex.success()) << "exit " << ex.code();
 }
 
-// A realtime run (10 ms) with the bridge; the built-in page, loaded in headless Chromium before
+// A realtime run (the default scenario at its Ts, 100 ms: 10 s) with the bridge; the built-in page, loaded in headless Chromium before
 // the run, ends on what the recording ends with: its last plotted y, y_des and u are the last
 // recorded state's x1, x3, x5, its y_des and the last recorded command (exactly), and its status
 // line names the run, the mode and the last step. The screenshot goes to TSMPC_VIEW_SHOT when set
 // (docs/view.md's picture), else into the test's directory.
 TEST_F(Bridge, PageInHeadlessChromiumEndsOnTheRecordedLastState) {
-  system_ = system_with_ts("0.01");
-  const int port = start_bridge("realtime", 0.01);
+  const int port = start_bridge("realtime", 0.1);
   ASSERT_GT(port, 0);
   const std::string out = dir_ + "/page.json";
   const char* shot_env = ::getenv("TSMPC_VIEW_SHOT");
@@ -220,7 +225,7 @@ TEST_F(Bridge, PageInHeadlessChromiumEndsOnTheRecordedLastState) {
   start_node({script("page_check.js"), "http://127.0.0.1:" + std::to_string(port) + "/", out, shot});
   ASSERT_NE(wait_line(node_.stdout_pipe().get(), "subscribed", std::chrono::seconds(90), node_out_), "")
       << "the page never subscribed";
-  start_system("realtime", 0.01);
+  start_system("realtime", 0.1, {"--wait-for", kWaitFor});
   expect_clean_exit("plant");
   expect_clean_exit("recorder");
   const auto rc = node_.wait(std::chrono::seconds(60));

@@ -125,7 +125,7 @@ const view = (() => {
     },
     "tsmpc/run_diagnostic": (m) => {
       if (!ownRun(m.run_id)) return;
-      if (m.kind === "EVENT_DEADLINE_MISS" && m.source === "plant") { state.misses++; faults[0].push(timeOf(m.step), state.misses); }
+      if (m.kind === "EVENT_DEADLINE_MISS" && m.source === "plant") state.misses++;  // plotted at the next command
     },
   };
 
