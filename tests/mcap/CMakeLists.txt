@@ -17,5 +17,5 @@ target_link_libraries(test_replay PRIVATE tsmpc_mcap tsmpc_analysis tsmpc_proc t
   GTest::gtest_main tsmpc_warnings)
 target_compile_definitions(test_replay PRIVATE
   TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TSMPC_BIN_DIR="${TSMPC_RUNTIME_DIR}")
-add_dependencies(test_replay tsmpc-replay tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder)
+add_dependencies(test_replay tsmpc-replay tsmpcctl tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder)
 gtest_discover_tests(test_replay PROPERTIES TIMEOUT 240 RESOURCE_LOCK dds_processes)

@@ -259,3 +259,21 @@ TEST_F(Replay, LiveDeploymentBesideALoopingReplayIsUndisturbedAndExports) {
   tsmpc::test::expect_well_formed(file);
   EXPECT_EQ(tsmpc::test::expect_run_equals(file, live, run, 0), file.at("messages").size());
 }
+
+// tsmpcctl status on a domain where only a replay runs: its run, as a replay.
+TEST_F(Replay, TsmpcctlStatusShowsTheReplay) {
+  const fs::path db = dir_ + "/src.db";
+  record_in_process(db, "orig", 1.0);
+  auto& replay = spawn("replay", {kReplay, db.string(), "--domain", std::to_string(domain_), "--loop"});
+  tsmpc::proc::Options o;
+  o.argv = {std::string(TSMPC_BIN_DIR) + "/tsmpcctl", "status", "--domain", std::to_string(domain_)};
+  o.out = tsmpc::proc::Stream::pipe();
+  o.err = tsmpc::proc::Stream::to_stdout();
+  const auto r = tsmpc::proc::run(o, std::chrono::seconds(60));
+  EXPECT_EQ(r.exit.code(), 0) << r.out;
+  EXPECT_NE(r.out.find("run orig-replay-1  mode replay"), std::string::npos) << r.out;
+  replay.signal(SIGTERM);
+  const auto rc = replay.wait(30s);
+  ASSERT_TRUE(rc.has_value());
+  EXPECT_EQ(*rc, 0) << tsmpc::test::read_file(replay.log_file());
+}

@@ -166,6 +166,12 @@ int cmd_status(int domain) {
   Bus bus(domain);
   const int matched = bus.discover(3000ms);
   if (matched <= 0) {
+    // A replay (tsmpc-replay) publishes a run but has no controller to answer.
+    if (bus.info && bus.info->mode() == "replay") {
+      std::printf("run %s  mode replay  scenario %s  steps %u  (tsmpc-replay: no controller answers)\n",
+                  bus.info->run_id().c_str(), bus.info->scenario().c_str(), bus.info->steps());
+      return 0;
+    }
     std::fprintf(stderr, "tsmpcctl: nothing answers on domain %d (no worker or blender running?)\n", domain);
     return 1;
   }
