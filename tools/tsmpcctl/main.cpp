@@ -73,6 +73,8 @@ struct Bus {
   void drain() {
     msg::RunInfo ri;
     while (infos.take(ri)) {
+      // A live run's RunInfo over a replay's (tsmpc-replay, mode replay): swap joins the live one.
+      if (ri.mode() == "replay" && info && info->mode() != "replay") continue;
       info = ri;
       info_writer = infos.last_writer();
     }
