@@ -17,8 +17,14 @@ const profile = fs.mkdtempSync(path.join(os.tmpdir(), "tsmpc-chromium-"));
 const browser = spawn(process.env.CHROMIUM || "chromium",
   ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--remote-debugging-port=0",
    `--user-data-dir=${profile}`, "--window-size=1500,1100", "about:blank"], { stdio: ["ignore", "ignore", "pipe"] });
-const finish = (code) => { browser.kill("SIGKILL"); fs.rmSync(profile, { recursive: true, force: true }); process.exit(code); };
-browser.on("exit", (c) => { console.error(`chromium exited (${c})`); process.exit(1); });
+let finishing = null;
+// Chromium is stopped and gone before its profile is removed (it writes there until it exits).
+const finish = (code) => { finishing = code; browser.kill("SIGKILL"); };
+browser.on("exit", (c) => {
+  fs.rmSync(profile, { recursive: true, force: true });
+  if (finishing === null) console.error(`chromium exited (${c})`);
+  process.exit(finishing === null ? 1 : finishing);
+});
 
 let stderr = "";
 browser.stderr.on("data", (d) => {
