@@ -249,6 +249,11 @@ TEST_F(Replay, LiveDeploymentBesideALoopingReplayIsUndisturbedAndExports) {
     EXPECT_GE(s.times->recv_ns, s.times->src_ns) << "step " << s.step;
   }
   for (const auto& l : live.local_control(run)) ASSERT_TRUE(l.times.has_value());
+  std::vector<std::int64_t> transit;
+  for (const auto& s : a) transit.push_back(s.times->recv_ns - s.times->src_ns);
+  std::sort(transit.begin(), transit.end());
+  std::cout << "plant state, source to reception: median " << transit[transit.size() / 2] * 1e-3 << " us, max "
+            << transit.back() * 1e-3 << " us\n";
   const fs::path out = dir_ + "/live.mcap";
   const auto st = mc::export_mcap(live, {}, out);
   EXPECT_TRUE(st.left_out.size() <= 1) << st.left_out.front();  // the recorder's verdict event
