@@ -348,12 +348,14 @@ Verdict decide(const std::vector<TuningStats>& tunings, const IndexId& primary) 
     v.text = s.str();
     return v;
   }
-  std::vector<std::string> others;
+  std::vector<std::string> others, tied;
   for (const auto& [t, m] : med) {
-    if (std::isfinite(m) && analysis::same_value(m, m_best))
+    if (std::isfinite(m) && analysis::same_value(m, m_best)) {
       v.winners.push_back(t->name);
-    else
+      tied.push_back("**" + t->name + "** " + num(m) + " " + unit_of(primary));
+    } else {
       others.push_back(num(m) + " " + unit_of(primary) + " for " + t->name);
+    }
   }
   const std::string what = "the median of " + primary.name() + " over the runs that did not diverge";
   if (v.winners.size() == 1) {
@@ -364,12 +366,12 @@ Verdict decide(const std::vector<TuningStats>& tunings, const IndexId& primary) 
     s << ".";
   } else {
     v.basis = Verdict::Basis::tie;
-    s << "By " << what << " they tie: " << join(v.winners) << " share the lowest value " << num(m_best) << " "
-      << unit_of(primary);
+    s << "By " << what << " they tie: ";
+    for (std::size_t i = 0; i < tied.size(); ++i) s << (i ? (i + 1 == tied.size() ? " and " : ", ") : "") << tied[i];
+    s << " are the same value within 1e-9 (relative to max(1, |value|))";
     if (!others.empty()) {
-      s << " (against ";
+      s << ", against ";
       for (std::size_t i = 0; i < others.size(); ++i) s << (i ? ", " : "") << others[i];
-      s << ")";
     }
     s << ", so no single tuning is named the more robust.";
   }

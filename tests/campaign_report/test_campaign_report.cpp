@@ -322,6 +322,8 @@ TEST(CampaignReport, VerdictTiesAreStated) {
   EXPECT_EQ(v.basis, cp::Verdict::Basis::tie);
   EXPECT_EQ(v.winners, (std::vector<std::string>{"a", "b"}));
   EXPECT_NE(v.text.find("tie"), std::string::npos) << v.text;
+  EXPECT_NE(v.text.find("**a** 0.02"), std::string::npos) << v.text;
+  EXPECT_NE(v.text.find("against 0.05 rad for c"), std::string::npos) << v.text;
   // Equal failure rates, equal intervals, the median decides.
   v = cp::decide({stats("a", 0, 30, 0.05), stats("b", 0, 30, 0.04)}, kPrimary);
   EXPECT_EQ(v.basis, cp::Verdict::Basis::primary_median);

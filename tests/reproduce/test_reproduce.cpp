@@ -206,7 +206,9 @@ TEST(Reproduce, EndToEndOnAShortBudgetAndTheSameCommandGivesTheSameTables) {
                                          "--domain", std::to_string(kDomain),
                                          "--pso-population", "4", "--pso-iterations", "2", "--seed", "7",
                                          "--steps", std::to_string(kSteps),
-                                         "--bin-dir", TSMPC_BIN_DIR};
+                                         "--bin-dir", TSMPC_BIN_DIR,
+                                         "--robustness-campaign", "tests/reproduce/robustness-tiny.yaml",
+                                         "--robustness-samples", "3"};
   const int rc1 = run_tool(args, tmp.path / "tool-1.log", std::chrono::seconds(120));
   ASSERT_EQ(rc1, 0) << read_file(tmp.path / "tool-1.log");
   const std::string doc1 = read_file(doc_dir / "reproduction.md");
@@ -228,6 +230,17 @@ TEST(Reproduce, EndToEndOnAShortBudgetAndTheSameCommandGivesTheSameTables) {
     EXPECT_EQ(check_conclusions(doc1), "above PSO's whole range");
   }
   EXPECT_FALSE(fs::exists(fs::path(TSMPC_SOURCE_DIR) / "docs" / "reproduction.md.tmp"));
+  {
+    SCOPED_TRACE("robustness");
+    const auto at = doc1.find("## Beyond the paper: robustness");
+    ASSERT_NE(at, std::string::npos);
+    const std::string sec = doc1.substr(at, doc1.find(kVolatileHeading) - at);
+    EXPECT_NE(sec.find("tests/reproduce/robustness-tiny.yaml"), std::string::npos) << sec;
+    EXPECT_NE(sec.find("| tuning | method | runs | failed | 95 % interval |"), std::string::npos) << sec;
+    for (const char* row : {"\n| lambda01 | manual | 3 | ", "\n| lambda1 | manual | 3 | "})
+      EXPECT_NE(sec.find(row), std::string::npos) << row << sec;
+    EXPECT_TRUE(fs::exists(work / "robustness.db"));
+  }
 
   // The same command again (same work directory and report path): identical tables.
   const int rc2 = run_tool(args, tmp.path / "tool-2.log", std::chrono::seconds(120));
@@ -254,11 +267,13 @@ TEST(Reproduce, ConclusionsFollowTheNumbersOnASecondVehicle) {
                                          "--domain", std::to_string(kDomain),
                                          "--pso-population", "4", "--pso-iterations", "2", "--seed", "7",
                                          "--steps", std::to_string(kSteps),
-                                         "--bin-dir", TSMPC_BIN_DIR};
+                                         "--bin-dir", TSMPC_BIN_DIR,
+                                         "--robustness-samples", "0"};
   const int rc = run_tool(args, tmp.path / "tool.log", std::chrono::seconds(120));
   ASSERT_EQ(rc, 0) << read_file(tmp.path / "tool.log");
   const std::string text = read_file(doc);
   check_tables(text);
+  EXPECT_NE(text.find("## Beyond the paper: robustness\n\nSkipped (`--robustness-samples 0`)"), std::string::npos);
   EXPECT_NE(check_conclusions(text), "above PSO's whole range");
 }
 

@@ -8,7 +8,7 @@
 //   simulate CONFIG.yaml --db OUT.db [--run ID] [--tuning FILE]
 //                                             records the in-process closed loop (for analysis
 //                                             without the distributed system)
-//   campaign CAMPAIGN.db [--out DIR] [--primary INDEX]
+//   campaign CAMPAIGN.db [--out DIR] [--primary INDEX] [--summary]
 //                                             statistics, failure rates, survived mismatch and
 //                                             verdict of a Monte Carlo campaign; MD, CSV, JSON, PNG
 //   merge OUT.db SHARD.db...                  campaign shards into one database (campaign::merge)
@@ -78,8 +78,7 @@ void warn(const std::string& w) { std::fprintf(stderr, "tsmpc-analyze: warning: 
 
 const std::vector<std::string> kReportFiles{"report.md",    "indexes.csv",     "health.csv",
                                             "report.json",  "outputs.png",     "controls.png",
-                                            "memberships.png", "local_vs_blended.png", "solve_times.png",
-                                            "disturbance.png"};
+                                            "memberships.png", "local_vs_blended.png", "solve_times.png"};
 const std::vector<std::string> kCompareFiles{"compare.md", "compare.csv", "compare.json", "compare_outputs.png",
                                              "compare_controls.png"};
 
@@ -245,7 +244,8 @@ cp::CampaignReader open_campaign(const fs::path& db) {
 const std::vector<std::string> kCampaignFiles{"campaign.md", "indexes.csv", "failures.csv", "mismatch.csv",
                                               "campaign.json"};
 
-int cmd_campaign(const fs::path& db, const std::string& out, const std::string& primary, int width, int height) {
+int cmd_campaign(const fs::path& db, const std::string& out, const std::string& primary, bool summary, int width,
+                 int height) {
   cp::ReportOptions ro;
   try {
     ro.primary = cp::parse_index_id(primary);
@@ -266,7 +266,11 @@ int cmd_campaign(const fs::path& db, const std::string& out, const std::string& 
   for (const auto& w : rep.warnings) warn(w);
   std::ostringstream md;
   cp::write_markdown(md, rep);
-  std::cout << md.str() << std::flush;
+  if (summary)
+    cp::write_summary_markdown(std::cout, rep);
+  else
+    std::cout << md.str();
+  std::cout << std::flush;
   try {
     fs::create_directories(dir);
     std::ofstream(dir / "campaign.md") << md.str();
@@ -353,12 +357,14 @@ int main(int argc, char** argv) {
   sim->add_option("--tuning", s_tuning, "tuning file (overrides the configuration's tuning)");
 
   std::string k_db, k_out, k_primary = tsmpc::campaign::kMaxAbsError;
+  bool k_summary = false;
   auto* camp = app.add_subcommand("campaign", "statistics, failure rates and verdict of a Monte Carlo campaign "
                                               "(Markdown on stdout; CSV, JSON, PNG into --out)");
   camp->add_option("db", k_db, "campaign database (tsmpc-campaign run)")->required();
   camp->add_option("--out", k_out, "output directory (default: ./analysis-<database stem>)");
   camp->add_option("--primary", k_primary, "index the verdict and the worst run use: max_abs_error or INDEX.CHANNEL "
                                            "(e.g. ST.theta)")->capture_default_str();
+  camp->add_flag("--summary", k_summary, "print only the per-tuning table and the verdict (campaign.md has everything)");
 
   std::string m_out;
   std::vector<std::string> m_in;
@@ -382,7 +388,7 @@ int main(int argc, char** argv) {
       return cmd_export(e_db, e_dir);
     }
     if (sim->parsed()) return cmd_simulate(s_cfg, s_tuning, s_db, s_run);
-    if (camp->parsed()) return cmd_campaign(k_db, k_out, k_primary, width, height);
+    if (camp->parsed()) return cmd_campaign(k_db, k_out, k_primary, k_summary, width, height);
     if (mrg->parsed()) return cmd_merge(m_out, m_in);
   } catch (const Failure& f) {
     std::fprintf(stderr, "tsmpc-analyze: error: %s\n", f.message.c_str());

@@ -2,7 +2,8 @@
 add_library(tsmpc_reproduce_conclusions STATIC conclusions.cpp)
 target_include_directories(tsmpc_reproduce_conclusions PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tsmpc_reproduce_conclusions PRIVATE tsmpc_analysis tsmpc_warnings)
-add_executable(tsmpc-reproduce main.cpp reproduce.cpp)
-target_link_libraries(tsmpc-reproduce PRIVATE tsmpc_proc tsmpc_reproduce_conclusions tsmpc_tuning tsmpc_analysis tsmpc_warnings)
+add_executable(tsmpc-reproduce main.cpp reproduce.cpp robustness.cpp)
+target_link_libraries(tsmpc-reproduce PRIVATE tsmpc_proc tsmpc_reproduce_conclusions tsmpc_tuning tsmpc_analysis
+  tsmpc_campaign_report tsmpc_warnings)
 # The pipeline runs the distributed system through tsmpc-launch from the same bin directory.
 add_dependencies(tsmpc-reproduce tsmpc-launch tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder)

@@ -1,7 +1,8 @@
 // tsmpc-reproduce: the paper's experiment in one command (see reproduce.hpp, docs/reproduction.md).
 //   tsmpc-reproduce [--config deploy/config/paper-step.yaml] [--out-doc docs/reproduction.md]
 //                   [--work runs/reproduce] [--domain N] [--pso-population P --pso-iterations I
-//                   --seed S] [--steps N] [--bin-dir DIR]
+//                   --seed S] [--steps N] [--bin-dir DIR] [--robustness-campaign FILE]
+//                   [--robustness-samples N]
 // Run from the repository root (the Compose file's relative paths resolve there).
 // Exit codes: 0 ok, 1 a step failed (message on stderr), 2 bad command line.
 #include <CLI/CLI.hpp>
@@ -46,6 +47,12 @@ int main(int argc, char** argv) {
   app.add_option("--bin-dir", bin_dir, "directory of tsmpc-launch and the services (default: this program's)");
   app.add_option("--run-timeout", o.run_timeout_s, "seconds per distributed run before it is stopped")
       ->check(CLI::PositiveNumber)->capture_default_str();
+  std::string robustness_campaign = o.robustness_campaign.string();
+  app.add_option("--robustness-campaign", robustness_campaign, "campaign of the \"beyond the paper: robustness\" section")
+      ->capture_default_str();
+  app.add_option("--robustness-samples", o.robustness_samples,
+                 "samples per tuning of that campaign (0 = skip the section)")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_flag("-q,--quiet", o.quiet, "no progress lines");
   try {
     app.parse(argc, argv);
@@ -58,6 +65,7 @@ int main(int argc, char** argv) {
   o.work = work;
   o.figures_dir = figures;
   o.compose = compose;
+  o.robustness_campaign = robustness_campaign;
   o.bin_dir = bin_dir.empty() ? tsmpc::proc::self_dir() : std::filesystem::path(bin_dir);
   o.command_line = "tsmpc-reproduce";
   for (int i = 1; i < argc; ++i) o.command_line += " " + quote(argv[i]);

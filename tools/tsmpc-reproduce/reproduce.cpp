@@ -14,6 +14,7 @@
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
@@ -25,6 +26,7 @@
 #include "control/prediction.hpp"
 #include "proc/process.hpp"
 #include "recording/run_db.hpp"
+#include "robustness.hpp"
 #include "tuning/analytical.hpp"
 #include "tuning/certify.hpp"
 #include "tuning/pso.hpp"
@@ -277,6 +279,7 @@ struct Inputs {
   std::array<Experiment, 3>* exps;  // 0 PSO, 1 analytical at (5, 29), 2 analytical own
   std::vector<fs::path> figures;    // fig 3, fig 4
   double ana_wall_s = 0, fixed_wall_s = 0, pso_wall_s = 0;
+  const RobustnessSection* robustness = nullptr;  // null: skipped (--robustness-samples 0)
 };
 
 void write_table1(std::ostream& md, const Inputs& in, const fs::path& doc_dir) {
@@ -555,6 +558,11 @@ void write_report(const Inputs& in) {
      << "**Figure 4: control signals (blended commands) and their bounds.**\n\n![Figure 4: control signals]("
      << link(in.figures[1], doc_dir) << ")\n\n";
   write_discussion(md, in, counts);
+  md << "## Beyond the paper: robustness\n\n";
+  if (in.robustness)
+    md << in.robustness->markdown << "\n";
+  else
+    md << "Skipped (`--robustness-samples 0`); docs/robustness.md has the study.\n\n";
 
   md << kVolatileHeading << " (differ between runs)\n\n"
      << "| tuning method | wall time | what |\n|---|---|---|\n"
@@ -565,8 +573,11 @@ void write_report(const Inputs& in) {
      << " threads) | " << fmt("%.2f", in.pso_wall_s) << " s | " << in.pso->simulations << " closed-loop simulations |\n\n"
      << "Ratio PSO / analytical (own): **" << fmt("%.3g", in.pso_wall_s / std::max(in.ana_wall_s, 1e-9))
      << " x**; PSO / analytical λ at (5, 29): " << fmt("%.3g", in.pso_wall_s / std::max(in.fixed_wall_s, 1e-9))
-     << " x. Wall times on a shared machine; see docs/tuning.md sec. 3 for repeated measurements.\n\n"
-     << "| run | run id | database | launch log | wall | QP not solved (OA1-4) | solve µs median / p99 (OA1) | "
+     << " x. Wall times on a shared machine; see docs/tuning.md sec. 3 for repeated measurements.\n\n";
+  if (in.robustness)
+    md << "Robustness campaign: " << in.robustness->runs << " closed loops in " << fmt("%.2f", in.robustness->runs_s)
+       << " s, its tunings (PSO included) resolved in " << fmt("%.2f", in.robustness->tunings_s) << " s.\n\n";
+  md << "| run | run id | database | launch log | wall | QP not solved (OA1-4) | solve µs median / p99 (OA1) | "
         "degraded steps | deadline misses |\n|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& e : ex) {
     md << "| " << e.label << " | " << e.run_id << " | [" << e.db.filename().string() << "](" << link(e.db, doc_dir)
@@ -603,6 +614,7 @@ int run(const Options& o_in) {
     o.bin_dir = fs::absolute(o.bin_dir);
     if (!fs::exists(o.bin_dir / "tsmpc-launch")) throw Failure((o.bin_dir / "tsmpc-launch").string() + ": not found");
     if (!fs::exists(o.compose)) throw Failure(o.compose.string() + ": not found (run from the repository root)");
+    if (o.robustness_samples > 0) check_robustness_campaign(o.robustness_campaign);
 
     control::SystemConfig cfg = control::load_system_config(o.config.string());
     if (o.steps > 0) cfg.scenario.steps = o.steps;
@@ -704,7 +716,16 @@ int run(const Options& o_in) {
     po.height = 675;
     const fs::path plot_dir = o.work / "plots";
     analysis::plot_compare(reports, plot_labels, plot_dir, po);
-    Inputs in{&o, &cfg, &ana, &fixed, &pso, &ex, {}, ana_wall, fixed.wall_time_s, pso_wall};
+    // ---- 4. beyond the paper: the robustness campaign, in-process ---------------------------
+    std::optional<RobustnessSection> robust;
+    if (o.robustness_samples > 0) {
+      info(o, "robustness: campaign " + o.robustness_campaign.string() + ", " + std::to_string(o.robustness_samples) +
+                  " samples per tuning");
+      robust = robustness_section({o.robustness_campaign, o.robustness_samples, o.pso_threads,
+                                   o.work / "robustness.db", o.quiet});
+    }
+    Inputs in{&o, &cfg, &ana, &fixed, &pso, &ex, {}, ana_wall, fixed.wall_time_s, pso_wall,
+              robust ? &*robust : nullptr};
     for (const auto& [src, dst] : {std::pair{"compare_outputs.png", "fig3-outputs.png"},
                                    std::pair{"compare_controls.png", "fig4-controls.png"}}) {
       const fs::path from = plot_dir / src, to = o.figures_dir / dst;

@@ -4,8 +4,10 @@
 //      horizons (Nc 5, Np 29), PSO at the same horizons (seeded); tuning files in the work dir;
 //   2. run each tuning on the distributed system (tsmpc-launch up, lockstep), one db per run;
 //   3. analyse (analyze_run), compare (compare_runs), plot (plot_compare);
-//   4. write the Markdown report: Table I, Tables II-IV next to the paper's values, Figures 3-4,
-//      the discussion, and a last section with what is not reproducible (timings, run ids).
+//   4. beyond the paper: the robustness campaign, in-process, a small sample count (robustness.hpp);
+//   5. write the Markdown report: Table I, Tables II-IV next to the paper's values, Figures 3-4,
+//      the discussion, the robustness table, and a last section with what is not reproducible
+//      (timings, run ids).
 // All logic of tuning, running, analysing and plotting lives in the libraries and tools it calls.
 #include <cstdint>
 #include <filesystem>
@@ -27,6 +29,8 @@ struct Options {
   int pso_threads = 0;
   int steps = 0;              ///< 0: the configuration's scenario.steps
   double run_timeout_s = 900;  ///< per distributed run
+  std::filesystem::path robustness_campaign = "deploy/campaigns/robustness.yaml";  ///< "Beyond the paper"
+  std::int64_t robustness_samples = 30;  ///< samples per tuning of that campaign; 0 = skip the section
   bool quiet = false;
   std::string command_line;  ///< as typed, recorded in the report
 };
