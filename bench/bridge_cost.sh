@@ -2,7 +2,9 @@
 # The bridge's cost (docs/performance.md, "The bridge"): bench/dds_bench interleaved without and
 # with tsmpc-bridge plus one connected Foxglove client (tests/bridge/foxglove_client.js, subscribed
 # to every channel before the run), PAIRS pairs of single dds_bench runs on one domain.
-#   bench/bridge_cost.sh [--build DIR] [--pairs N] [--steps N] [--period S --system FILE]
+#   bench/bridge_cost.sh [--build DIR] [--pairs N] [--steps N] [--period S --system FILE] [--client run|count]
+# --client run (default): the client decodes every sample's CDR (@foxglove/omgidl-serialization);
+# count: it only counts them (a viewer's own decoding cost left out).
 # Prints per run the plant's steps/s, the 8 processes' CPU per step (dds_bench's own table), the
 # bridge's CPU per step (/proc between before and after dds_bench, over the 2 x STEPS states
 # dds_bench's two runs publish) and, realtime, dds_bench's missed periods; then the medians and
@@ -10,7 +12,7 @@
 # Needs `bash scripts/install-deps.sh --test-tools` (node and tests/node's packages).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-build=$root/build pairs=5 steps=3000 period= system=
+build=$root/build pairs=5 steps=3000 period= system= client=run
 while [[ $# -gt 0 ]]; do
   case $1 in
     --build) build=$2; shift 2 ;;
@@ -18,6 +20,7 @@ while [[ $# -gt 0 ]]; do
     --steps) steps=$2; shift 2 ;;
     --period) period=$2; shift 2 ;;
     --system) system=$2; shift 2 ;;
+    --client) client=$2; shift 2 ;;
     *) echo "usage: $0 [--build DIR] [--pairs N] [--steps N] [--period S --system FILE]" >&2; exit 2 ;;
   esac
 done
@@ -62,7 +65,7 @@ for ((i = 1; i <= pairs; i++)); do
     kill -0 $bridge_pid 2>/dev/null || { echo "bridge exited:" >&2; cat "$work/bridge$i.err" >&2; exit 1; }
     sleep 0.1
   done
-  NODE_PATH=$root/tests/node/node_modules node "$root/tests/bridge/foxglove_client.js" run "ws://127.0.0.1:$port" \
+  NODE_PATH=$root/tests/node/node_modules node "$root/tests/bridge/foxglove_client.js" "$client" "ws://127.0.0.1:$port" \
       "$work/client$i.json" >"$work/client$i.out" 2>"$work/client$i.err" &
   client_pid=$!
   until grep -q '^subscribed' "$work/client$i.out"; do
@@ -82,7 +85,7 @@ done
 median() { printf '%s\n' "$@" | sort -g | awk '{v[NR] = $1} END { print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }'; }
 ms=$(median "${a_sps[@]}") mb=$(median "${b_sps[@]}") ca=$(median "${a_cpu[@]}") cb=$(median "${b_cpu[@]}") cbr=$(median "${b_br[@]}")
 echo
-echo "medians of $pairs pairs ($mode, $steps steps): steps/s $ms without, $mb with the bridge and a client" \
+echo "medians of $pairs pairs ($mode, $steps steps, client $client): steps/s $ms without, $mb with the bridge and a client" \
      "($(awk -v a="$ms" -v b="$mb" 'BEGIN { printf "%+.1f %%", 100 * (b / a - 1) }'));" \
      "CPU per step (8 processes) $ca us without, $cb us with, + the bridge's $cbr us:" \
      "$(awk -v a="$ca" -v b="$cb" -v c="$cbr" 'BEGIN { printf "%+.1f %% in all (%+.1f %% of the 8 processes alone)", 100 * ((b + c) / a - 1), 100 * (b / a - 1) }')"

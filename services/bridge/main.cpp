@@ -62,16 +62,22 @@ class Forward {
   }
   tdds::Reader<T>& reader() { return reader_; }
   const char* topic() const { return topic_; }
-  // What the bridge did not forward, as a line, when it changed since the last call (service mutex held).
-  std::optional<std::string> report() {
-    fdds::SampleLostStatus lost;
-    reader_.get()->get_sample_lost_status(lost);
+  // Samples lost before the bridge (best effort). Never with the service mutex held: Fast DDS
+  // holds the reader's mutex while a handler waits for the service mutex (lock order reader -> service).
+  uint64_t lost() const {
+    fdds::SampleLostStatus st;
+    reader_.get()->get_sample_lost_status(st);
+    return static_cast<uint64_t>(st.total_count);
+  }
+  // What the bridge did not forward, as a line, when it changed since the last call (service mutex
+  // held; `lost` from lost(), taken before).
+  std::optional<std::string> report(uint64_t lost) {
     const uint64_t foreign = reader_.foreign();
-    if (foreign == foreign_reported_ && static_cast<uint64_t>(lost.total_count) == lost_reported_ &&
+    if (foreign == foreign_reported_ && lost == lost_reported_ &&
         serialize_failures_ == failures_reported_)
       return std::nullopt;
     foreign_reported_ = foreign;
-    lost_reported_ = static_cast<uint64_t>(lost.total_count);
+    lost_reported_ = lost;
     failures_reported_ = serialize_failures_;
     return std::string(topic_) + ": " + std::to_string(foreign) + " samples of writers not admitted (not forwarded), " +
            std::to_string(lost_reported_) + " lost before the bridge (best effort), " +
@@ -105,7 +111,7 @@ int main(int argc, char** argv) {
   tdds::add_common_options(app, o);
   std::string address = "127.0.0.1";
   int port = 8765;
-  int queue = 8192, expect_workers = 4;
+  int queue = 8192, expect_workers = 4, flush_ms = 20;
   bool allow_remote = false;
   app.add_option("--address", address, "Address to listen on (beyond loopback only with --allow-remote)")
       ->capture_default_str();
@@ -113,6 +119,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 65535))->capture_default_str();
   app.add_option("--queue", queue, "Samples queued per client at most; the oldest is dropped beyond (counted)")
       ->check(CLI::Range(1, 1 << 22))->capture_default_str();
+  app.add_option("--flush-ms", flush_ms, "Send what the clients' queues hold at most once per this many ms (0 = at once)")
+      ->check(CLI::Range(0, 1000))->capture_default_str();
   app.add_option("--expect-workers", expect_workers, "LocalControl writers matched before the bridge's READY event")
       ->check(CLI::Range(0, 64))->capture_default_str();
   app.add_flag("--allow-remote", allow_remote,
@@ -240,8 +248,14 @@ int main(int argc, char** argv) {
         });
       }
     };
+    // One flush per --flush-ms at most: the first sample after a flush schedules the next one, so
+    // the WebSocket thread (and the client) wake up once per batch, not once per sample.
     const auto notify = [&] {
-      if (!flush_pending.exchange(true)) server->post(flush);
+      if (flush_pending.exchange(true)) return;
+      if (flush_ms == 0)
+        server->post(flush);
+      else
+        server->post([&] { server->after(std::chrono::milliseconds(flush_ms), flush); });
     };
 
     // The plant's stop (only from the participant announcing the plant, as every service checks).
@@ -267,9 +281,12 @@ int main(int argc, char** argv) {
     // What the bridge did not forward, to every client when it changed: once a second and at the end.
     const auto report_now = [&] {
       std::vector<std::string> lines;
+      const uint64_t ls = states.lost(), lm = mems.lost(), ll = locals.lost(), lc = cmds.lost(), le = events.lost(),
+                     ld = diags.lost();
       {
         std::lock_guard g(mu);
-        for (auto r : {states.report(), mems.report(), locals.report(), cmds.report(), events.report(), diags.report()})
+        for (auto r : {states.report(ls), mems.report(lm), locals.report(ll), cmds.report(lc), events.report(le),
+                       diags.report(ld)})
           if (r) lines.push_back(*r);
       }
       for (const uint64_t c : hub.clients()) {

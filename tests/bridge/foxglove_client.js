@@ -3,6 +3,7 @@
 // @foxglove/omgidl-parser): nothing of ours. Used by tests/bridge.
 //   node foxglove_client.js run URL OUT.json   subscribe to every channel, print "subscribed N",
 //                                              decode everything until the server closes, write OUT
+//   node foxglove_client.js count URL OUT.json counts what it gets per channel (no decoding)
 //   node foxglove_client.js bad URL OUT.json   bad input (garbage, malformed subscribe, unknown
 //                                              channel, binary, a half frame), then a fresh client
 //                                              must still get serverInfo; write the statuses to OUT
@@ -125,4 +126,20 @@ async function bad() {
   process.exit(0);
 }
 
-if (mode === "run") run(); else if (mode === "bad") bad(); else { console.error(`unknown mode ${mode}`); process.exit(2); }
+// A viewer that only counts what it gets (bench/bridge_cost.sh --client count): subscribes to
+// every channel, prints "subscribed N", and on SIGTERM writes the counts per channel to OUT.
+function count() {
+  const client = new FoxgloveClient({ ws: new WebSocket(url, [FoxgloveClient.SUPPORTED_SUBPROTOCOL]) });
+  const counts = {};
+  const topicOf = new Map();
+  client.on("advertise", (channels) => {
+    for (const c of channels) { topicOf.set(client.subscribe(c.id), c.topic); counts[c.topic] = 0; }
+    process.stdout.write(`subscribed ${channels.length}\n`);
+  });
+  client.on("message", ({ subscriptionId }) => { counts[topicOf.get(subscriptionId)]++; });
+  const done = () => { fs.writeFileSync(out, JSON.stringify(counts)); process.exit(0); };
+  process.on("SIGTERM", done);
+  client.on("close", done);
+}
+
+if (mode === "count") count(); else if (mode === "run") run(); else if (mode === "bad") bad(); else { console.error(`unknown mode ${mode}`); process.exit(2); }
