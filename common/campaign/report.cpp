@@ -45,7 +45,7 @@ std::string csv_field(const std::string& s) {
 
 /// "k of n (rate %, 95 % interval lo-hi %)".
 std::string proportion_text(const Proportion& p) {
-  return std::to_string(p.k) + " of " + std::to_string(p.n) + " runs (" + pct(p.rate) + ", 95 % Wilson interval " +
+  return std::to_string(p.k) + " of " + std::to_string(p.n) + (p.n == 1 ? " run (" : " runs (") + pct(p.rate) + ", 95 % Wilson interval " +
          fmt("%.3g", 100 * p.lo) + "-" + fmt("%.3g", 100 * p.hi) + " %)";
 }
 
@@ -396,8 +396,13 @@ CampaignReport build_report(const CampaignInfo& info, std::vector<RunRow> runs, 
   }
   for (const auto& [name, yaml] : info.tunings_yaml) names.insert(name);
   rep.factors.assign(factors.begin(), factors.end());
-  for (const auto& f : rep.factors)
+  for (const auto& f : rep.factors) {
     if (f.rfind("plant.scale.", 0) == 0) rep.mismatch_factors.push_back(f);
+    std::set<double> values;
+    for (const auto& r : runs)
+      if (const auto it = r.factors.find(f); it != r.factors.end()) values.insert(it->second);
+    if (values.size() > 1) rep.varied_factors.push_back(f);
+  }
   for (const auto& name : names) {
     std::vector<RunRow> mine;
     for (const auto& r : runs)
@@ -699,7 +704,7 @@ std::vector<std::string> plot_files(const CampaignReport& r) {
   std::vector<std::string> f;
   for (const auto& i : kRunIndexes) f.push_back("box_" + i + ".png");
   f.push_back(std::string("box_") + kMaxAbsError + ".png");
-  for (const auto& x : r.factors) f.push_back("vs_" + file_safe(x) + ".png");
+  for (const auto& x : r.varied_factors) f.push_back("vs_" + file_safe(x) + ".png");
   for (const auto& t : r.tunings) f.push_back("worst_" + file_safe(t.name) + ".png");
   return f;
 }

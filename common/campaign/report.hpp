@@ -139,6 +139,7 @@ struct CampaignReport {
   CampaignInfo info;
   std::vector<std::string> factors;     ///< every factor name of the runs, sorted
   std::vector<std::string> mismatch_factors;  ///< those starting with plant.scale.
+  std::vector<std::string> varied_factors;    ///< those with two or more distinct values (plotted)
   std::vector<TuningStats> tunings;     ///< campaign order of the tunings table (name order)
   std::vector<RunRow> runs;             ///< every run, ordered by tuning, sample
   IndexId primary;
@@ -174,8 +175,8 @@ struct CampaignPlotOptions {
   std::string gnuplot = "gnuplot";  ///< program (searched in PATH)
 };
 /// The PNGs into dir: box_<INDEX>.png (one box per tuning, a panel per channel; box_max_abs_error
-/// one panel), vs_<factor>.png (every index on its worst channel against the factor, one point
-/// per run, failed runs marked), worst_<tuning>.png (the worst run's trajectory, only when the
+/// one panel), vs_<factor>.png for each varied factor (every index on its worst channel against
+/// the factor, one point per run, failed runs marked), worst_<tuning>.png (the worst run's trajectory, only when the
 /// database kept trajectories: `reader` non-null). Returns the files written.
 std::vector<std::filesystem::path> plot_campaign(const CampaignReport& report, const CampaignReader* reader,
                                                  const std::filesystem::path& dir,

@@ -217,7 +217,7 @@ std::vector<fs::path> plot_campaign(const CampaignReport& r, const CampaignReade
   }
 
   // Indexes against each factor: 2 x 4 panels, the worst channel of each index, per tuning.
-  for (const auto& factor : r.factors) {
+  for (const auto& factor : r.varied_factors) {
     std::vector<fs::path> data(r.tunings.size());
     std::vector<std::size_t> points(r.tunings.size(), 0);
     for (std::size_t k = 0; k < r.tunings.size(); ++k) {

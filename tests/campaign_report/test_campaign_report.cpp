@@ -390,6 +390,17 @@ TEST(CampaignReport, BuildReportAndNominalSdi) {
   ASSERT_EQ(rep.tunings.size(), 2u);
   EXPECT_EQ(rep.factors, (std::vector<std::string>{"disturbances[0].sigma", "plant.scale.Ixx"}));
   EXPECT_EQ(rep.mismatch_factors, (std::vector<std::string>{"plant.scale.Ixx"}));
+  EXPECT_EQ(rep.varied_factors, rep.factors);
+  {  // A factor held at one value is listed but not plotted against.
+    auto runs = hand_runs();
+    for (auto& r : runs) r.factors["sensors.noise_sigma"] = 0.0;
+    const auto held = cp::build_report(info_for_paper_step(), runs);
+    EXPECT_EQ(held.factors.size(), 3u);
+    EXPECT_EQ(held.varied_factors, rep.factors);
+    const auto files = cp::plot_files(held);
+    EXPECT_EQ(std::count(files.begin(), files.end(), "vs_sensors.noise_sigma.png"), 0);
+    EXPECT_EQ(std::count(files.begin(), files.end(), "vs_plant.scale.Ixx.png"), 1);
+  }
   const auto& a = rep.tunings[0];
   EXPECT_EQ(a.name, "lambda1");
   EXPECT_EQ(a.method, "manual");
