@@ -78,7 +78,8 @@ void warn(const std::string& w) { std::fprintf(stderr, "tsmpc-analyze: warning: 
 
 const std::vector<std::string> kReportFiles{"report.md",    "indexes.csv",     "health.csv",
                                             "report.json",  "outputs.png",     "controls.png",
-                                            "memberships.png", "local_vs_blended.png", "solve_times.png"};
+                                            "memberships.png", "local_vs_blended.png", "solve_times.png",
+                                            "disturbance.png"};
 const std::vector<std::string> kCompareFiles{"compare.md", "compare.csv", "compare.json", "compare_outputs.png",
                                              "compare_controls.png"};
 
