@@ -18,6 +18,7 @@ namespace {
 
 using nlohmann::json;
 namespace proc = tsmpc::proc;
+namespace fdds = eprosima::fastdds::dds;
 const std::string kForeign = TSMPC_FOREIGN;
 const std::string kNodeModules = tsmpc::test::kSrc + "/tests/node/node_modules";
 constexpr const char* kWaitFor = "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder,bridge";
@@ -254,4 +255,28 @@ TEST_F(Bridge, PageInHeadlessChromiumEndsOnTheRecordedLastState) {
   EXPECT_NE(status.find("step " + std::to_string(s.step)), std::string::npos) << status;
   EXPECT_TRUE(std::filesystem::file_size(shot) > 10000) << "screenshot " << shot;
   std::cerr << "page: " << status << ", " << got["state"]["samples"] << " samples decoded\n";
+}
+
+// The bridge's readers (participant tsmpc-bridge, qos::observer_reader) match the plant's state
+// writer but never count towards a start-up, and are best effort: no writer waits for them.
+TEST_F(Bridge, ObserverReadersMatchButNeverCountAtStartUp) {
+  const auto mode = tdds::Mode::lockstep;
+  auto plant = tdds::Participant::create(domain_, "tsmpc-plant");
+  tdds::Writer<msg::PlantState> w(plant, tdds::qos::plant_state_writer(mode, {}));
+  auto bridge = tdds::Participant::create(domain_, "tsmpc-bridge");
+  const auto q = tdds::qos::observer_reader(tdds::qos::plant_state_reader(mode, {}));
+  EXPECT_EQ(q.reliability().kind, fdds::BEST_EFFORT_RELIABILITY_QOS);
+  EXPECT_EQ(q.durability().kind, fdds::VOLATILE_DURABILITY_QOS);
+  EXPECT_EQ(q.history().kind, fdds::KEEP_LAST_HISTORY_QOS);
+  EXPECT_EQ(q.history().depth, tdds::qos::kObserverDepth);
+  tdds::Reader<msg::PlantState> rb(bridge, q);
+  auto est = tdds::Participant::create(domain_, "tsmpc-estimator");
+  tdds::Reader<msg::PlantState> re(est, tdds::qos::plant_state_reader(mode, {}));
+  tdds::Waiter wait;
+  wait.attach(w.condition(fdds::StatusMask::publication_matched()));
+  while (w.matched_participants().size() < 2) ASSERT_FALSE(wait.wait(10s).empty()) << "the readers never matched";
+  EXPECT_EQ(w.matched(), 2);
+  EXPECT_EQ(w.matched_in_deployment(), 1) << "the bridge's reader was counted";
+  EXPECT_TRUE(tdds::admission::is_observer("bridge"));
+  EXPECT_FALSE(tdds::admission::is_observer("recorder"));
 }
