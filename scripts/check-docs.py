@@ -150,7 +150,7 @@ def check_log(text, corpus):
     return all(any(f in body for body in corpus.values()) for f in frags)
 
 
-COMMAND_START = re.compile(r"^(build[\w.-]*/bin/[\w.-]+|tsmpc[\w-]*|scripts/[\w./-]+|bench/[\w.-]+\.sh)$")
+COMMAND_START = re.compile(r"^(build[\w.-]*/bin/[\w.-]+|tsmpc-[\w-]+|tsmpcctl|scripts/[\w./-]+|bench/[\w.-]+\.sh)$")
 
 
 def commands(lines):
