@@ -1,6 +1,6 @@
 find_package(nlohmann_json REQUIRED)
 
-add_library(tsmpc_analysis STATIC record.cpp analyze.cpp actuation.cpp writers.cpp plot.cpp)
+add_library(tsmpc_analysis STATIC record.cpp analyze.cpp actuation.cpp writers.cpp plot.cpp gnuplot.cpp)
 target_include_directories(tsmpc_analysis PUBLIC ${PROJECT_SOURCE_DIR}/common)
 target_link_libraries(tsmpc_analysis
   PUBLIC tsmpc_recording tsmpc_metrics tsmpc_control

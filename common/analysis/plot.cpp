@@ -1,17 +1,12 @@
-// Plots drawn by gnuplot: this file writes data files and a script into a private temporary
-// directory, runs `gnuplot script` (proc::run, no shell) and checks its exit status.
-#include <unistd.h>
-
+// The run report's and the comparison's plots: data files and scripts for analysis::Gnuplot.
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
-#include <mutex>
 #include <sstream>
 
 #include "analysis/analysis.hpp"
-#include "proc/process.hpp"
+#include "analysis/gnuplot.hpp"
 
 namespace tsmpc::analysis {
 
@@ -19,108 +14,14 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// A private temporary directory, removed on destruction.
-class TempDir {
- public:
-  TempDir() {
-    static std::atomic<unsigned> counter{0};
-    for (int attempt = 0; attempt < 100; ++attempt) {
-      path_ = fs::temp_directory_path() /
-              ("tsmpc-plot-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-      if (fs::create_directory(path_)) return;
-    }
-    throw std::runtime_error("cannot create a temporary directory for gnuplot");
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
-
-// gnuplot single-quoted string: '' is a literal quote.
-std::string q(const std::string& s) {
-  std::string o = "'";
-  for (char c : s) o += c == '\'' ? std::string("''") : std::string(1, c);
-  return o + "'";
-}
-
-std::string num(double v) {
-  if (!std::isfinite(v)) return "NaN";
-  char b[40];
-  std::snprintf(b, sizeof b, "%.17g", v);
-  return b;
-}
-
 std::string short_num(double v) {
   char b[32];
   std::snprintf(b, sizeof b, "%.4g", v);
   return b;
 }
 
-// Exit code of `program args...` (no shell, output into `log`), or -1 if it cannot be started.
-int spawn_wait(const std::string& program, const std::vector<std::string>& args, const fs::path& log) {
-  proc::Options o;
-  o.argv = {program};
-  o.argv.insert(o.argv.end(), args.begin(), args.end());
-  o.search_path = true;
-  o.out = proc::Stream::file(log);
-  o.err = proc::Stream::to_stdout();
-  try {
-    return proc::run(o).exit.code();
-  } catch (const proc::SpawnError&) {
-    return -1;
-  }
-}
-
-std::string read_all(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
-// pngcairo when gnuplot has it, else png (checked once per program).
-std::string terminal(const PlotOptions& o) {
-  static std::mutex mu;
-  static std::map<std::string, std::string> cache;
-  std::lock_guard lock(mu);
-  if (auto it = cache.find(o.gnuplot); it != cache.end()) return it->second;
-  TempDir tmp;
-  const fs::path script = tmp.path() / "probe.gp";
-  std::ofstream(script) << "set terminal pngcairo\n";
-  const int rc = spawn_wait(o.gnuplot, {script.string()}, tmp.path() / "probe.log");
-  if (rc < 0) throw std::runtime_error("cannot run '" + o.gnuplot + "' (is gnuplot installed and in PATH?)");
-  return cache[o.gnuplot] = rc == 0 ? "pngcairo" : "png";
-}
-
-// Runs one script; `body` plots into `png`.
-void run_gnuplot(const PlotOptions& o, const TempDir& tmp, const fs::path& png, const std::string& body,
-                 const std::string& name) {
-  const std::string term = terminal(o);
-  const fs::path script = tmp.path() / (name + ".gp");
-  {
-    std::ofstream f(script);
-    f << "set terminal " << term << " size " << o.width << "," << o.height
-      << (term == "pngcairo" ? " font 'Sans,10'" : "") << " noenhanced\n"
-      << "set output " << q(fs::absolute(png).string()) << "\n"
-      << "set datafile missing 'NaN'\nset grid\nset key outside right top\n"
-      << body << "unset multiplot\nset output\n";
-    if (!f) throw std::runtime_error(script.string() + ": cannot write");
-  }
-  const fs::path log = tmp.path() / (name + ".log");
-  const int rc = spawn_wait(o.gnuplot, {script.string()}, log);
-  if (rc < 0) throw std::runtime_error("cannot run '" + o.gnuplot + "' (is gnuplot installed and in PATH?)");
-  if (rc != 0) throw std::runtime_error("gnuplot failed on " + png.filename().string() + " (exit " +
-                                        std::to_string(rc) + "): " + read_all(log));
-  if (!fs::exists(png) || fs::file_size(png) == 0)
-    throw std::runtime_error("gnuplot wrote no " + png.string() + ": " + read_all(log));
-}
+// Every run-report plot: NaN is missing, a grid, the key outside on the right.
+const std::string kPreamble = "set datafile missing 'NaN'\nset grid\nset key outside right top\n";
 
 constexpr std::array<const char*, kChannels> kOut{"phi", "theta", "psi"};
 constexpr std::array<const char*, kChannels> kIn{"u1 (tau_phi)", "u2 (tau_theta)", "u3 (tau_psi)"};
@@ -131,15 +32,15 @@ fs::path write_series(const RunSeries& s, const fs::path& file) {
   std::ofstream f(file);
   f << "# t y1 y2 y3 ydes1 ydes2 ydes3 u1 u2 u3 mu1 mu2 mu3 mu4 local(j,i) ymeas1 ymeas2 ymeas3 d1 d2 d3\n";
   for (std::size_t k = 0; k < s.t.size(); ++k) {
-    f << num(s.t[k]);
-    for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.y[i][k]);
-    for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.ydes[i][k]);
-    for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.u[i][k]);
-    for (int j = 0; j < kRegions; ++j) f << ' ' << num(s.mu[j][k]);
+    f << gp_num(s.t[k]);
+    for (int i = 0; i < kChannels; ++i) f << ' ' << gp_num(s.y[i][k]);
+    for (int i = 0; i < kChannels; ++i) f << ' ' << gp_num(s.ydes[i][k]);
+    for (int i = 0; i < kChannels; ++i) f << ' ' << gp_num(s.u[i][k]);
+    for (int j = 0; j < kRegions; ++j) f << ' ' << gp_num(s.mu[j][k]);
     for (int j = 0; j < kRegions; ++j)
-      for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.local[j][i][k]);
-    for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.y_meas[i][k]);
-    for (int i = 0; i < kChannels; ++i) f << ' ' << num(s.disturbance[i][k]);
+      for (int i = 0; i < kChannels; ++i) f << ' ' << gp_num(s.local[j][i][k]);
+    for (int i = 0; i < kChannels; ++i) f << ' ' << gp_num(s.y_meas[i][k]);
+    for (int i = 0; i < kChannels; ++i) f << ' ' << gp_num(s.disturbance[i][k]);
     f << '\n';
   }
   if (!f) throw std::runtime_error(file.string() + ": cannot write");
@@ -161,12 +62,12 @@ bool disturbed(const RunSeries& s) {
 }
 
 std::string layout(const std::string& title) {
-  return "set multiplot layout 3,1 title " + q(title) + "\nset lmargin 12\nset rmargin 22\n";
+  return "set multiplot layout 3,1 title " + gp_quote(title) + "\nset lmargin 12\nset rmargin 22\n";
 }
 
 std::string bounds_lines(const RunSeries& s, int i) {
   if (!s.u_min || !s.u_max) return "";
-  return ", " + num((*s.u_min)[i]) + " w l dt 3 lw 1.5 lc rgb 'red' t 'u_min', " + num((*s.u_max)[i]) +
+  return ", " + gp_num((*s.u_min)[i]) + " w l dt 3 lw 1.5 lc rgb 'red' t 'u_min', " + gp_num((*s.u_max)[i]) +
          " w l dt 3 lw 1.5 lc rgb 'red' t 'u_max'";
 }
 
@@ -175,16 +76,16 @@ std::string yrange_for_bounds(const RunSeries& s, int i) {
   const double lo = (*s.u_min)[i], hi = (*s.u_max)[i];
   if (!std::isfinite(lo) || !std::isfinite(hi)) return "set autoscale y\n";
   const double pad = 0.1 * (hi - lo);
-  return "set yrange [" + num(lo - pad) + ":" + num(hi + pad) + "]\n";
+  return "set yrange [" + gp_num(lo - pad) + ":" + gp_num(hi + pad) + "]\n";
 }
 
 }  // namespace
 
 std::vector<fs::path> plot_report(const RunReport& r, const fs::path& dir, const PlotOptions& o) {
   fs::create_directories(dir);
-  TempDir tmp;
+  Gnuplot gp(o.gnuplot, o.width, o.height);
   const RunSeries& s = r.series;
-  const std::string data = q(write_series(s, tmp.path() / "series.dat").string());
+  const std::string data = gp_quote(write_series(s, gp.dir() / "series.dat").string());
   const std::string id = r.info.run_id;
   std::vector<fs::path> out;
 
@@ -192,53 +93,53 @@ std::vector<fs::path> plot_report(const RunReport& r, const fs::path& dir, const
     std::ostringstream b;
     b << layout("Outputs (true; measured where it differs) and references, run " + id) << "set xlabel 't [s]'\n";
     for (int i = 0; i < kChannels; ++i) {
-      b << "set ylabel " << q(std::string(kOut[i]) + " [rad]") << "\nplot " << data << " u 1:" << 2 + i
-        << " w l lw 2 lc rgb '#0060ad' t " << q(std::string(kOut[i]) + " true") << ", " << data << " u 1:" << 5 + i
-        << " w l dt 2 lw 1.5 lc rgb 'black' t " << q(std::string(kOut[i]) + "_des");
+      b << "set ylabel " << gp_quote(std::string(kOut[i]) + " [rad]") << "\nplot " << data << " u 1:" << 2 + i
+        << " w l lw 2 lc rgb '#0060ad' t " << gp_quote(std::string(kOut[i]) + " true") << ", " << data << " u 1:" << 5 + i
+        << " w l dt 2 lw 1.5 lc rgb 'black' t " << gp_quote(std::string(kOut[i]) + "_des");
       if (measured_differs(s, i))  // on top of the true line, small enough to show it
         b << ", " << data << " u 1:" << 27 + i << " w p pt 7 ps 0.5 lc rgb '#e07000' t "
-          << q(std::string(kOut[i]) + " measured");
+          << gp_quote(std::string(kOut[i]) + " measured");
       b << "\n";
     }
     out.push_back(dir / "outputs.png");
-    run_gnuplot(o, tmp, out.back(), b.str(), "outputs");
+    gp.run(out.back(), b.str(), "outputs", kPreamble);
   }
   {  // control signals with bounds (Fig. 4)
     std::ostringstream b;
     b << layout("Control signals and bounds, run " + id) << "set xlabel 't [s]'\n";
     for (int i = 0; i < kChannels; ++i)
-      b << yrange_for_bounds(s, i) << "set ylabel " << q(std::string(kIn[i]) + " [N m]") << "\nplot " << data
-        << " u 1:" << 8 + i << " w steps lw 2 t " << q(std::string("u") + std::to_string(i + 1))
+      b << yrange_for_bounds(s, i) << "set ylabel " << gp_quote(std::string(kIn[i]) + " [N m]") << "\nplot " << data
+        << " u 1:" << 8 + i << " w steps lw 2 t " << gp_quote(std::string("u") + std::to_string(i + 1))
         << bounds_lines(s, i) << "\n";
     out.push_back(dir / "controls.png");
-    run_gnuplot(o, tmp, out.back(), b.str(), "controls");
+    gp.run(out.back(), b.str(), "controls", kPreamble);
   }
   {  // memberships
     std::ostringstream b;
-    b << "set title " << q("Memberships, run " + id) << "\nset xlabel 't [s]'\nset ylabel 'mu'\nset yrange [-0.05:1.05]\nplot ";
+    b << "set title " << gp_quote("Memberships, run " + id) << "\nset xlabel 't [s]'\nset ylabel 'mu'\nset yrange [-0.05:1.05]\nplot ";
     for (int j = 0; j < kRegions; ++j)
-      b << (j ? ", " : "") << data << " u 1:" << 11 + j << " w l lw 2 t " << q("mu" + std::to_string(j + 1) + " (OA" + std::to_string(j + 1) + ")");
+      b << (j ? ", " : "") << data << " u 1:" << 11 + j << " w l lw 2 t " << gp_quote("mu" + std::to_string(j + 1) + " (OA" + std::to_string(j + 1) + ")");
     b << "\n";
     out.push_back(dir / "memberships.png");
-    run_gnuplot(o, tmp, out.back(), b.str(), "memberships");
+    gp.run(out.back(), b.str(), "memberships", kPreamble);
   }
   {  // local versus blended commands
     std::ostringstream b;
     b << layout("Local versus blended commands, run " + id) << "set xlabel 't [s]'\n";
     for (int i = 0; i < kChannels; ++i) {
-      b << "set ylabel " << q(std::string(kIn[i]) + " [N m]") << "\nplot ";
+      b << "set ylabel " << gp_quote(std::string(kIn[i]) + " [N m]") << "\nplot ";
       for (int j = 0; j < kRegions; ++j)
-        b << data << " u 1:" << 15 + 3 * j + i << " w steps lw 1 t " << q("OA" + std::to_string(j + 1)) << ", ";
+        b << data << " u 1:" << 15 + 3 * j + i << " w steps lw 1 t " << gp_quote("OA" + std::to_string(j + 1)) << ", ";
       b << data << " u 1:" << 8 + i << " w steps lw 2.5 lc rgb 'black' t 'blended'\n";
     }
     out.push_back(dir / "local_vs_blended.png");
-    run_gnuplot(o, tmp, out.back(), b.str(), "local");
+    gp.run(out.back(), b.str(), "local", kPreamble);
   }
   {  // solve-time histogram, bins computed here
     std::vector<double> all;
     for (const auto& v : s.solve_us) all.insert(all.end(), v.begin(), v.end());
     std::ostringstream b;
-    b << "set title " << q("QP solve times, run " + id) << "\nset xlabel 'solve time [us]'\nset ylabel 'solves'\n";
+    b << "set title " << gp_quote("QP solve times, run " + id) << "\nset xlabel 'solve time [us]'\nset ylabel 'solves'\n";
     if (all.empty()) {
       b << "set label 1 'no solve times recorded' at graph 0.5,0.5 center\nset xrange [0:1]\nset yrange [0:1]\n"
            "plot -1 notitle\n";
@@ -251,7 +152,7 @@ std::vector<fs::path> plot_report(const RunReport& r, const fs::path& dir, const
       const double p99 = metrics::summarize(all).p99;
       if (hi > 10 * p99 && p99 > lo) {
         const auto above = std::count_if(all.begin(), all.end(), [&](double v) { return v > p99; });
-        b << "set label 2 " << q(std::to_string(above) + " solves above the p99 " + short_num(p99) + " us (max " + short_num(hi) +
+        b << "set label 2 " << gp_quote(std::to_string(above) + " solves above the p99 " + short_num(p99) + " us (max " + short_num(hi) +
                                  " us) are counted in the last bin")
           << " at graph 0.98,0.95 right\n";
         hi = p99;
@@ -261,31 +162,31 @@ std::vector<fs::path> plot_report(const RunReport& r, const fs::path& dir, const
       std::vector<std::array<long, kRegions>> count(bins, std::array<long, kRegions>{});
       for (int j = 0; j < kRegions; ++j)
         for (double v : s.solve_us[j]) ++count[std::clamp(static_cast<int>((v - lo) / w), 0, bins - 1)][j];
-      const fs::path hist = tmp.path() / "hist.dat";
+      const fs::path hist = gp.dir() / "hist.dat";
       {
         std::ofstream f(hist);
         for (int k = 0; k < bins; ++k) {
-          f << num(lo + (k + 0.5) * w);
+          f << gp_num(lo + (k + 0.5) * w);
           for (int j = 0; j < kRegions; ++j) f << ' ' << count[k][j];
           f << '\n';
         }
       }
-      b << "set style fill transparent solid 0.35 noborder\nset boxwidth " << num(w) << " absolute\nplot ";
+      b << "set style fill transparent solid 0.35 noborder\nset boxwidth " << gp_num(w) << " absolute\nplot ";
       for (int j = 0; j < kRegions; ++j)
-        b << (j ? ", " : "") << q(hist.string()) << " u 1:" << 2 + j << " w boxes t " << q("OA" + std::to_string(j + 1));
+        b << (j ? ", " : "") << gp_quote(hist.string()) << " u 1:" << 2 + j << " w boxes t " << gp_quote("OA" + std::to_string(j + 1));
       b << "\n";
     }
     out.push_back(dir / "solve_times.png");
-    run_gnuplot(o, tmp, out.back(), b.str(), "solve_times");
+    gp.run(out.back(), b.str(), "solve_times", kPreamble);
   }
   if (disturbed(s)) {  // the torque disturbance per axis
     std::ostringstream b;
     b << layout("Torque disturbance d(t_k), run " + id) << "set xlabel 't [s]'\n";
     for (int i = 0; i < kChannels; ++i)
-      b << "set ylabel " << q("d" + std::to_string(i + 1) + " [N m]") << "\nplot " << data << " u 1:" << 30 + i
-        << " w l lw 2 t " << q("d" + std::to_string(i + 1) + " (" + kOut[i] + " axis)") << "\n";
+      b << "set ylabel " << gp_quote("d" + std::to_string(i + 1) + " [N m]") << "\nplot " << data << " u 1:" << 30 + i
+        << " w l lw 2 t " << gp_quote("d" + std::to_string(i + 1) + " (" + kOut[i] + " axis)") << "\n";
     out.push_back(dir / "disturbance.png");
-    run_gnuplot(o, tmp, out.back(), b.str(), "disturbance");
+    gp.run(out.back(), b.str(), "disturbance", kPreamble);
   } else {
     // An earlier report's plot in the same directory would describe another run.
     std::error_code ec;
@@ -298,35 +199,35 @@ std::vector<fs::path> plot_compare(const std::vector<RunReport>& reports, const 
                                    const fs::path& dir, const PlotOptions& o) {
   if (reports.empty()) throw std::invalid_argument("plot_compare: no runs");
   fs::create_directories(dir);
-  TempDir tmp;
+  Gnuplot gp(o.gnuplot, o.width, o.height);
   std::vector<std::string> data;
   for (std::size_t k = 0; k < reports.size(); ++k)
-    data.push_back(q(write_series(reports[k].series, tmp.path() / ("run" + std::to_string(k) + ".dat")).string()));
+    data.push_back(gp_quote(write_series(reports[k].series, gp.dir() / ("run" + std::to_string(k) + ".dat")).string()));
   auto label = [&](std::size_t k) { return k < labels.size() ? labels[k] : reports[k].info.run_id; };
   std::vector<fs::path> out;
   {
     std::ostringstream b;
     b << layout("Outputs of " + std::to_string(reports.size()) + " runs") << "set xlabel 't [s]'\n";
     for (int i = 0; i < kChannels; ++i) {
-      b << "set ylabel " << q(std::string(kOut[i]) + " [rad]") << "\nplot ";
+      b << "set ylabel " << gp_quote(std::string(kOut[i]) + " [rad]") << "\nplot ";
       for (std::size_t k = 0; k < reports.size(); ++k)
-        b << data[k] << " u 1:" << 2 + i << " w l lw 2 t " << q(label(k)) << ", ";
-      b << data[0] << " u 1:" << 5 + i << " w l dt 2 lw 1.5 lc rgb 'black' t " << q(std::string(kOut[i]) + "_des") << "\n";
+        b << data[k] << " u 1:" << 2 + i << " w l lw 2 t " << gp_quote(label(k)) << ", ";
+      b << data[0] << " u 1:" << 5 + i << " w l dt 2 lw 1.5 lc rgb 'black' t " << gp_quote(std::string(kOut[i]) + "_des") << "\n";
     }
     out.push_back(dir / "compare_outputs.png");
-    run_gnuplot(o, tmp, out.back(), b.str(), "compare_outputs");
+    gp.run(out.back(), b.str(), "compare_outputs", kPreamble);
   }
   {
     std::ostringstream b;
     b << layout("Control signals of " + std::to_string(reports.size()) + " runs") << "set xlabel 't [s]'\n";
     for (int i = 0; i < kChannels; ++i) {
-      b << yrange_for_bounds(reports[0].series, i) << "set ylabel " << q(std::string(kIn[i]) + " [N m]") << "\nplot ";
+      b << yrange_for_bounds(reports[0].series, i) << "set ylabel " << gp_quote(std::string(kIn[i]) + " [N m]") << "\nplot ";
       for (std::size_t k = 0; k < reports.size(); ++k)
-        b << (k ? ", " : "") << data[k] << " u 1:" << 8 + i << " w steps lw 2 t " << q(label(k));
+        b << (k ? ", " : "") << data[k] << " u 1:" << 8 + i << " w steps lw 2 t " << gp_quote(label(k));
       b << bounds_lines(reports[0].series, i) << "\n";
     }
     out.push_back(dir / "compare_controls.png");
-    run_gnuplot(o, tmp, out.back(), b.str(), "compare_controls");
+    gp.run(out.back(), b.str(), "compare_controls", kPreamble);
   }
   return out;
 }

@@ -1,118 +1,20 @@
-// The campaign report's plots (report.hpp, plot_campaign), drawn by gnuplot the way the run
-// report draws its own (common/analysis/plot.cpp): data files and a script in a private
-// temporary directory, `gnuplot script` run without a shell, its exit status checked.
-#include <unistd.h>
-
+// The campaign report's plots (report.hpp, plot_campaign): data files and scripts for
+// analysis::Gnuplot, the driver the run report uses too.
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
 
+#include "analysis/gnuplot.hpp"
 #include "campaign/report.hpp"
-#include "proc/process.hpp"
 
 namespace tsmpc::campaign {
 
 namespace {
 
 namespace fs = std::filesystem;
-
-class TempDir {
- public:
-  TempDir() {
-    static std::atomic<unsigned> counter{0};
-    for (int attempt = 0; attempt < 100; ++attempt) {
-      path_ = fs::temp_directory_path() /
-              ("tsmpc-campaign-plot-" + std::to_string(::getpid()) + "-" + std::to_string(counter++));
-      if (fs::create_directory(path_)) return;
-    }
-    throw std::runtime_error("cannot create a temporary directory for gnuplot");
-  }
-  ~TempDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-  const fs::path& path() const { return path_; }
-
- private:
-  fs::path path_;
-};
-
-std::string q(const std::string& s) {
-  std::string o = "'";
-  for (char c : s) o += c == '\'' ? std::string("''") : std::string(1, c);
-  return o + "'";
-}
-
-std::string num(double v) {
-  if (!std::isfinite(v)) return "NaN";
-  char b[40];
-  std::snprintf(b, sizeof b, "%.17g", v);
-  return b;
-}
-
-std::string read_all(const fs::path& p) {
-  std::ifstream f(p);
-  std::stringstream s;
-  s << f.rdbuf();
-  return s.str();
-}
-
-int spawn_wait(const std::string& program, const fs::path& script, const fs::path& log) {
-  proc::Options o;
-  o.argv = {program, script.string()};
-  o.search_path = true;
-  o.out = proc::Stream::file(log);
-  o.err = proc::Stream::to_stdout();
-  try {
-    return proc::run(o).exit.code();
-  } catch (const proc::SpawnError&) {
-    return -1;
-  }
-}
-
-class Gnuplot {
- public:
-  explicit Gnuplot(const CampaignPlotOptions& o) : o_(o) {
-    const fs::path probe = tmp_.path() / "probe.gp";
-    std::ofstream(probe) << "set terminal pngcairo\n";
-    const int rc = spawn_wait(o_.gnuplot, probe, tmp_.path() / "probe.log");
-    if (rc < 0) throw std::runtime_error("cannot run '" + o_.gnuplot + "' (is gnuplot installed and in PATH?)");
-    term_ = rc == 0 ? "pngcairo" : "png";
-  }
-  const TempDir& tmp() const { return tmp_; }
-
-  void run(const fs::path& png, const std::string& body, const std::string& name) {
-    const fs::path script = tmp_.path() / (name + ".gp");
-    {
-      std::ofstream f(script);
-      f << "set terminal " << term_ << " size " << o_.width << "," << o_.height
-        << (term_ == "pngcairo" ? " font 'Sans,10'" : "") << " noenhanced\n"
-        << "set output " << q(fs::absolute(png).string()) << "\n"
-        << "set datafile missing 'NaN'\nset grid\n"
-        << body << "unset multiplot\nset output\n";
-      if (!f) throw std::runtime_error(script.string() + ": cannot write");
-    }
-    const fs::path log = tmp_.path() / (name + ".log");
-    const int rc = spawn_wait(o_.gnuplot, script, log);
-    if (rc < 0) throw std::runtime_error("cannot run '" + o_.gnuplot + "' (is gnuplot installed and in PATH?)");
-    if (rc != 0)
-      throw std::runtime_error("gnuplot failed on " + png.filename().string() + " (exit " + std::to_string(rc) +
-                               "): " + read_all(log));
-    if (!fs::exists(png) || fs::file_size(png) == 0)
-      throw std::runtime_error("gnuplot wrote no " + png.string() + ": " + read_all(log));
-  }
-
- private:
-  CampaignPlotOptions o_;
-  TempDir tmp_;
-  std::string term_;
-};
 
 constexpr const char* kNoData = "set label 1 'no defined value' at graph 0.5,0.5 center\nplot [0:1][0:1] NaN notitle\nunset label 1\n";
 
@@ -149,7 +51,7 @@ std::string x_tics(double lo, double hi) {
   if (!(span > 0) || !std::isfinite(span)) return "set xtics autofreq font ',8'\n";
   const double raw = span / 4, p = std::pow(10.0, std::floor(std::log10(raw))), m = raw / p;
   const double step = (m < 1.5 ? 1 : m < 3.5 ? 2 : m < 7.5 ? 5 : 10) * p;
-  return "set xtics " + num(step) + " font ',8'\n";
+  return "set xtics " + analysis::gp_num(step) + " font ',8'\n";
 }
 
 /// A colour per tuning that stays distinct side by side (Okabe-Ito).
@@ -159,13 +61,13 @@ std::string colour(std::size_t k) {
 }
 
 std::string layout(int rows, int cols, const std::string& title) {
-  return "set multiplot layout " + std::to_string(rows) + "," + std::to_string(cols) + " title " + q(title) + "\n";
+  return "set multiplot layout " + std::to_string(rows) + "," + std::to_string(cols) + " title " + analysis::gp_quote(title) + "\n";
 }
 
 std::string xtics(const CampaignReport& r) {
   std::string s = "set xtics (";
   for (std::size_t k = 0; k < r.tunings.size(); ++k)
-    s += (k ? ", " : "") + q(r.tunings[k].name) + " " + std::to_string(k + 1);
+    s += (k ? ", " : "") + analysis::gp_quote(r.tunings[k].name) + " " + std::to_string(k + 1);
   return s + ")\nset xrange [0.5:" + std::to_string(r.tunings.size()) + ".5]\n";
 }
 
@@ -174,8 +76,8 @@ std::string xtics(const CampaignReport& r) {
 std::vector<fs::path> plot_campaign(const CampaignReport& r, const CampaignReader* reader, const fs::path& dir,
                                     const CampaignPlotOptions& o) {
   fs::create_directories(dir);
-  Gnuplot gp(o);
-  const fs::path tmp = gp.tmp().path();
+  analysis::Gnuplot gp(o.gnuplot, o.width, o.height);
+  const fs::path tmp = gp.dir();
   std::vector<fs::path> out;
 
   // Box plots: one data file per (tuning, index id), finite values of the analysed runs.
@@ -200,16 +102,16 @@ std::vector<fs::path> plot_campaign(const CampaignReport& r, const CampaignReade
         for (const RunRow* x : runs_of(r, r.tunings[k].name)) {
           const double v = index_of(*x, id);
           if (analysed(*x) && std::isfinite(v)) {
-            d << num(v) << "\n";
+            d << analysis::gp_num(v) << "\n";
             lo = std::min(lo, v);
             ++n;
           }
         }
         if (n == 0) continue;
-        plot << (any ? ", " : "plot ") << q(f.string()) << " using (" << k + 1 << "):1 lc " << colour(k);
+        plot << (any ? ", " : "plot ") << analysis::gp_quote(f.string()) << " using (" << k + 1 << "):1 lc " << colour(k);
         any = true;
       }
-      b << "set title " << q(per_channel ? id.name() : std::string(kMaxAbsError) + " [rad]") << "\n" << y_axis(index, lo)
+      b << "set title " << analysis::gp_quote(per_channel ? id.name() : std::string(kMaxAbsError) + " [rad]") << "\n" << y_axis(index, lo)
         << (any ? plot.str() + "\n" : std::string(kNoData));
     }
     out.push_back(dir / ("box_" + index + ".png"));
@@ -227,15 +129,15 @@ std::vector<fs::path> plot_campaign(const CampaignReport& r, const CampaignReade
       for (const RunRow* x : runs_of(r, r.tunings[k].name)) {
         const auto it = x->factors.find(factor);
         if (it == x->factors.end() || !analysed(*x)) continue;
-        d << num(it->second) << " " << num(x->max_abs_error);
-        for (const auto& i : kRunIndexes) d << " " << num(worst_channel(*x, i));
+        d << analysis::gp_num(it->second) << " " << analysis::gp_num(x->max_abs_error);
+        for (const auto& i : kRunIndexes) d << " " << analysis::gp_num(worst_channel(*x, i));
         d << " " << (failed(*x) ? 1 : 0) << "\n";
         ++points[k];
       }
     }
     std::ostringstream b;
     b << layout(2, 4, "Indexes against " + factor + " (worst channel; x: failed run; diverged runs not drawn)")
-      << "set xlabel " << q(factor) << "\n";
+      << "set xlabel " << analysis::gp_quote(factor) << "\n";
     {
       double lo = INFINITY, hi = -INFINITY;
       for (const auto& x : r.runs)
@@ -253,14 +155,14 @@ std::vector<fs::path> plot_campaign(const CampaignReport& r, const CampaignReade
     for (std::size_t p = 0; p < panels.size(); ++p) {
       const int col = static_cast<int>(p) + 2;
       // One key, in the first panel: the others keep their data clear.
-      b << "set title " << q(panels[p]) << "\n" << (p == 0 ? "set key top left font ',8' opaque\n" : "unset key\n");
+      b << "set title " << analysis::gp_quote(panels[p]) << "\n" << (p == 0 ? "set key top left font ',8' opaque\n" : "unset key\n");
       std::ostringstream plot;
       bool any = false;
       for (std::size_t k = 0; k < r.tunings.size(); ++k) {
         if (points[k] == 0) continue;
-        const std::string f = q(data[k].string());
+        const std::string f = analysis::gp_quote(data[k].string());
         plot << (any ? ", " : "plot ") << f << " using 1:($10 == 0 ? $" << col << " : NaN) w p pt 7 ps 0.6 lc " << colour(k)
-             << " t " << q(r.tunings[k].name) << ", " << f << " using 1:($10 == 1 ? $" << col
+             << " t " << analysis::gp_quote(r.tunings[k].name) << ", " << f << " using 1:($10 == 1 ? $" << col
              << " : NaN) w p pt 2 ps 1 lc " << colour(k) << " notitle";
         any = true;
       }
@@ -291,24 +193,24 @@ std::vector<fs::path> plot_campaign(const CampaignReport& r, const CampaignReade
         std::ofstream d(f);
         d << "# t y1..3 ym1..3 ydes1..3 u1..3 d1..3\n";
         for (const auto& s : traj) {
-          d << num(s.t);
+          d << analysis::gp_num(s.t);
           for (const auto* a : {&s.y, &s.y_meas, &s.y_des, &s.u, &s.d})
-            for (double v : *a) d << " " << num(v);
+            for (double v : *a) d << " " << analysis::gp_num(v);
           d << "\n";
         }
       }
-      const std::string df = q(f.string());
+      const std::string df = analysis::gp_quote(f.string());
       std::ostringstream b;
       b << layout(kChannels, 2, "Worst run of " + t.name + ": " + t.worst_run) << "set key outside right top font ',8'\n"
         << "set xlabel 't [s]'\n";
       for (int c = 0; c < kChannels; ++c) {
         const std::string ch = kChannelNames[static_cast<std::size_t>(c)];
-        b << "set ylabel " << q(ch + " [rad]") << "\nplot " << df << " using 1:" << 5 + c << " w l lw 1 lc rgb 'gray' t "
-          << q(ch + " measured") << ", " << df << " using 1:" << 2 + c << " w l lw 2 lc 1 t " << q(ch + " true") << ", "
-          << df << " using 1:" << 8 + c << " w l dt 2 lw 1.5 lc rgb 'black' t " << q(ch + "_des") << "\n"
+        b << "set ylabel " << analysis::gp_quote(ch + " [rad]") << "\nplot " << df << " using 1:" << 5 + c << " w l lw 1 lc rgb 'gray' t "
+          << analysis::gp_quote(ch + " measured") << ", " << df << " using 1:" << 2 + c << " w l lw 2 lc 1 t " << analysis::gp_quote(ch + " true") << ", "
+          << df << " using 1:" << 8 + c << " w l dt 2 lw 1.5 lc rgb 'black' t " << analysis::gp_quote(ch + "_des") << "\n"
           << "set ylabel 'N m'\nplot " << df << " using 1:" << 11 + c << " w steps lw 2 lc 2 t "
-          << q("u" + std::to_string(c + 1)) << ", " << df << " using 1:" << 14 + c << " w l lw 1 lc 7 t "
-          << q("d" + std::to_string(c + 1)) << "\n";
+          << analysis::gp_quote("u" + std::to_string(c + 1)) << ", " << df << " using 1:" << 14 + c << " w l lw 1 lc 7 t "
+          << analysis::gp_quote("d" + std::to_string(c + 1)) << "\n";
       }
       out.push_back(dir / ("worst_" + file_safe(t.name) + ".png"));
       gp.run(out.back(), b.str(), "worst_" + file_safe(t.name));
