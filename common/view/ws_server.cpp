@@ -46,12 +46,18 @@ struct WsServer::Impl {
   }
 };
 
-WsServer::WsServer(const std::string& address, uint16_t port, WsHandlers handlers) : impl_(std::make_unique<Impl>()) {
+WsServer::WsServer(const std::string& address, uint16_t port, WsHandlers handlers, int socket_buffer)
+    : impl_(std::make_unique<Impl>()) {
   auto& s = impl_->server;
   impl_->h = std::move(handlers);
   Impl* im = impl_.get();
   s.init_asio();
   s.set_reuse_addr(true);
+  if (socket_buffer > 0)
+    s.set_socket_init_handler([socket_buffer](Hdl, asio::ip::tcp::socket& sock) {
+      asio::error_code ec;
+      sock.set_option(asio::socket_base::send_buffer_size(socket_buffer), ec);
+    });
   s.set_validate_handler([im](Hdl hdl) {
     auto c = im->server.get_con_from_hdl(hdl);
     const auto chosen = im->h.subprotocol ? im->h.subprotocol(c->get_requested_subprotocols()) : std::nullopt;

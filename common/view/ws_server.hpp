@@ -31,7 +31,9 @@ struct WsHandlers {
 class WsServer {
  public:
   // Listens on address:port (port 0: any free one). Throws std::runtime_error naming the address.
-  WsServer(const std::string& address, uint16_t port, WsHandlers handlers);
+  // socket_buffer > 0: each connection's SO_SNDBUF (bytes), which bounds what the kernel holds for
+  // a client that does not read (0: the system's autotuning, megabytes on loopback).
+  WsServer(const std::string& address, uint16_t port, WsHandlers handlers, int socket_buffer = 0);
   ~WsServer();
   WsServer(const WsServer&) = delete;
   WsServer& operator=(const WsServer&) = delete;

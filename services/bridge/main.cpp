@@ -111,7 +111,7 @@ int main(int argc, char** argv) {
   tdds::add_common_options(app, o);
   std::string address = "127.0.0.1";
   int port = 8765;
-  int queue = 8192, expect_workers = 4, flush_ms = 20;
+  int queue = 8192, expect_workers = 4, flush_ms = 20, socket_buffer = 0;
   bool allow_remote = false;
   app.add_option("--address", address, "Address to listen on (beyond loopback only with --allow-remote)")
       ->capture_default_str();
@@ -121,6 +121,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1 << 22))->capture_default_str();
   app.add_option("--flush-ms", flush_ms, "Send what the clients' queues hold at most once per this many ms (0 = at once)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
+  app.add_option("--socket-buffer", socket_buffer, "Each client's TCP send buffer in bytes (0 = the system's)")
+      ->check(CLI::Range(0, 1 << 26))->capture_default_str();
   app.add_option("--expect-workers", expect_workers, "LocalControl writers matched before the bridge's READY event")
       ->check(CLI::Range(0, 64))->capture_default_str();
   app.add_flag("--allow-remote", allow_remote,
@@ -229,7 +231,7 @@ int main(int argc, char** argv) {
         if (a.path == path) return view::HttpReply{200, std::string(a.content_type), std::string(a.data, a.size)};
       return view::HttpReply{404, "text/plain", "not found: " + path + "\n"};
     };
-    server = std::make_unique<view::WsServer>(address, static_cast<uint16_t>(port), std::move(h));
+    server = std::make_unique<view::WsServer>(address, static_cast<uint16_t>(port), std::move(h), socket_buffer);
     // Sends what the clients' queues hold, as far as each socket takes it; a client whose socket
     // is full is retried in 5 ms (its queue keeps filling meanwhile, oldest dropped).
     flush = [&] {

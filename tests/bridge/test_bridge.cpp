@@ -49,9 +49,10 @@ std::string wait_line(int fd, const std::string& token, std::chrono::millisecond
 class Bridge : public System {
  protected:
   // Starts the bridge on a free port and returns it (from its "listening on" line).
-  int start_bridge(const std::string& mode, double period) {
+  int start_bridge(const std::string& mode, double period, const std::vector<std::string>& extra = {}) {
     proc::Options o;
     o.argv = {kBin + "/tsmpc-bridge", "--port", "0"};
+    o.argv.insert(o.argv.end(), extra.begin(), extra.end());
     for (const auto& a : common(mode, period)) o.argv.push_back(a);
     o.out = proc::Stream::pipe();
     o.err = proc::Stream::file(dir_ + "/bridge.log");
@@ -279,4 +280,46 @@ TEST_F(Bridge, ObserverReadersMatchButNeverCountAtStartUp) {
   EXPECT_EQ(w.matched_in_deployment(), 1) << "the bridge's reader was counted";
   EXPECT_TRUE(tdds::admission::is_observer("bridge"));
   EXPECT_FALSE(tdds::admission::is_observer("recorder"));
+}
+
+// A client that stops reading (SIGSTOP) during a 2000-step lockstep run, with a 64-sample queue
+// and a 64 KiB socket buffer: the run completes and is recorded whole (the loop never waits for
+// the client); once resumed, the client has the newest samples (the oldest were dropped: it ends
+// on step 1999), fewer than all, and a status warning saying what was dropped.
+TEST_F(Bridge, StalledClientLosesItsOldestSamplesAndTheRunGoesOn) {
+  const int port = start_bridge("lockstep", 0.0, {"--queue", "64", "--socket-buffer", "65536"});
+  ASSERT_GT(port, 0);
+  const std::string out = dir_ + "/client.json";
+  start_node({script("foxglove_client.js"), "run", "ws://127.0.0.1:" + std::to_string(port), out});
+  ASSERT_NE(wait_line(node_.stdout_pipe().get(), "subscribed", std::chrono::seconds(60), node_out_), "");
+  ASSERT_TRUE(node_.signal(SIGSTOP));
+  start_system("lockstep", 0.0, {"--wait-for", kWaitFor, "--steps", "2000"});
+  expect_clean_exit("plant");
+  ASSERT_TRUE(node_.signal(SIGCONT));
+  expect_clean_exit("recorder");
+  ASSERT_NE(wait_line(node_.stdout_pipe().get(), "closed", std::chrono::seconds(60), node_out_), "");
+  ASSERT_TRUE(node_.wait(std::chrono::seconds(30)).value_or(proc::Exit{true, 0}).success());
+  const auto b = bridge_.wait(std::chrono::seconds(30));
+  ASSERT_TRUE(b && b->success());
+
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  check_complete(r, run, 2000);
+  const auto states = r.plant_state(run);
+  const json got = read_json(out);
+  const json& gs = got["samples"]["tsmpc/plant_state"];
+  ASSERT_FALSE(gs.empty());
+  EXPECT_LT(gs.size(), 2000u) << "nothing was dropped: the client did not stall the bridge's queue";
+  EXPECT_EQ(gs.back()["step"], 1999) << "the newest sample is kept";
+  for (const auto& s : gs) {
+    const size_t k = s["step"].get<size_t>();
+    ASSERT_LT(k, states.size());
+    EXPECT_EQ(s["x"][0].get<double>(), states[k].x[0]) << "step " << k;
+  }
+  bool warned = false;
+  for (const auto& st : got["statuses"])
+    if (st["level"] == 1 && st["message"].get<std::string>().rfind("client too slow: dropped the oldest", 0) == 0)
+      warned = true;
+  EXPECT_TRUE(warned) << got["statuses"].dump();
+  std::cerr << "stalled client kept " << gs.size() << " of 2000 states\n";
 }
