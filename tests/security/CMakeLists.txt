@@ -9,5 +9,5 @@ target_link_libraries(test_security PRIVATE tsmpc_proc tsmpc_dds tsmpc_shm tsmpc
 target_compile_definitions(test_security PRIVATE
   TSMPC_BIN_DIR="${TSMPC_RUNTIME_DIR}" TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   TSMPC_PROBE="$<TARGET_FILE:tsmpc_sec_probe>")
-add_dependencies(test_security tsmpc_sec_probe tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder)
+add_dependencies(test_security tsmpc_sec_probe tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder tsmpc-bridge)
 gtest_discover_tests(test_security PROPERTIES TIMEOUT 300 RESOURCE_LOCK dds_processes)

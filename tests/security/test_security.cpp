@@ -169,7 +169,7 @@ TEST_F(Security, SecureLockstepRunEqualsPlainRun) {
 TEST(SecurityStartupRace, MatchingIsSerialisedInEveryExecutable) {
   EXPECT_TRUE(tsmpc::dds::security::startup_race_workaround_active());
   for (const std::string exe : {"tsmpc-plant", "tsmpc-estimator", "tsmpc-mpc-worker", "tsmpc-blender", "tsmpc-recorder",
-                                "tsmpcctl"}) {
+                                "tsmpcctl", "tsmpc-bridge"}) {
     for (const char* sym : {"_ZN8eprosima8fastrtps4rtps8security15SecurityManager23match_builtin_endpointsERKNS1_20Par"
                             "ticipantProxyDataE",
                             "_ZN8eprosima8fastrtps4rtps8security15SecurityManager36match_builtin_key_exchange_endpoint"
