@@ -44,7 +44,7 @@ struct BlendSettings {
   uint32_t window = 64;                   ///< steps ahead of the last closed one that are buffered
   /// lockstep: the first resend this long after the loss, and between rounds. Every reader of the
   /// topic (the recorder too) must have released the dead owner's instance by then, or it drops
-  /// the standby's repeated sample (20 ms was too short under load).
+  /// the standby's repeated sample (20 ms is too short on a busy machine).
   Clock::duration resend_interval = std::chrono::milliseconds(200);
   int max_resend_rounds = 50;             ///< lockstep: resend rounds after a lost writer
   std::string request_prefix = "blender";  ///< AdminRequest ids: "<prefix>-<n>" (unique per process)

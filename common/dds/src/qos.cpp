@@ -79,8 +79,8 @@ void deadline(Q& q, Mode mode, Period period) {
 
 // Periodic heartbeats are time-driven load: each one reaches every matched reader, which arms a
 // response timer (an event-thread wake-up) and answers with an ACKNACK, about three wake-ups per
-// writer-reader pair and heartbeat, ~25 pairs here, whatever the rate (docs/performance.md,
-// issue 16: 20 -> 100 ms cut ~15 % of the context switches of a 250 Hz run).
+// writer-reader pair and heartbeat, ~25 pairs here, whatever the rate (docs/performance.md:
+// 100 ms instead of 20 ms cuts ~15 % of the context switches of a 250 Hz run).
 // Lockstep: a KEEP_ALL writer frees a sample only once acked, and readers ack on heartbeats (the
 // Fast DDS default of 3 s filled the 2048-sample history at 2,000 steps/s before the first ack);
 // 100 ms holds at most ~200 samples at that rate, and end-of-run wait_acked() waits < 100 ms.
@@ -109,7 +109,8 @@ fdds::DataWriterQos writer_base(Mode mode, Period period) {
   // No heartbeat piggybacked on data: Fast DDS 2.9 adds one to every write while a reader's
   // acks lag behind the oldest sample held (KEEP_LAST realtime under load), and every reader
   // answers each with an ACKNACK: under overload the repair traffic grew with the lag (1 ms
-  // soak, one pair with and without: loop p50 45 vs 12 ms). The 20 ms periodic heartbeat stays.
+  // soak, one pair with and without: loop p50 45 vs 12 ms). The periodic heartbeat
+  // (heartbeat_period) still lets a reader ask for a lost sample.
   q.reliable_writer_qos().disable_heartbeat_piggyback = true;
   // Synchronous publication: the sample leaves in write(), one thread less on the hot path.
   q.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
@@ -244,8 +245,8 @@ fdds::DomainParticipantQos participant(const std::string& name, const Participan
 // No DDS deadline on plant_state, membership and command: the services detect a missed period
 // themselves (the plant's held command, the blender's degraded command, each counted and an
 // event), and a reader deadline re-arms a timer on every sample (an event-thread wake-up per
-// sample per reader, ~8 per step: docs/performance.md, issue 16). local_control keeps its
-// deadline, which is part of the ownership hand-off.
+// sample per reader, ~8 per step: docs/performance.md). local_control has one only with
+// failover (Failover::on), where it is part of the ownership hand-off.
 fdds::DataWriterQos plant_state_writer(Mode mode, Period period) { return writer_base(mode, period); }
 fdds::DataReaderQos plant_state_reader(Mode mode, Period) { return reader_base(mode); }
 fdds::DataWriterQos membership_writer(Mode mode, Period period) { return writer_base(mode, period); }
@@ -255,8 +256,8 @@ Period local_control_lease(Mode mode, Period period) {
   // Realtime: 1.5 periods. A standby must own the region within 3 periods of the owner's death:
   // the lease ends at most 1.5 periods after the owner's last write and the standby's next sample
   // follows within one more period, which leaves half a period for delivery and scheduling (with
-  // a 2-period lease the bound was exactly 3 periods and a loaded machine exceeded it: 30.5 ms at
-  // 10 ms). Half a period of jitter on a live owner's write is still tolerated.
+  // a 2-period lease the bound is exactly 3 periods, which scheduling delay exceeds: 30.5 ms at
+  // 10 ms was measured). Half a period of jitter on a live owner's write is still tolerated.
   if (mode == Mode::realtime && period.count() > 0) return 3 * period / 2;
   return std::chrono::seconds(2);  // lockstep: generous; a step may wait on the slowest process
 }

@@ -27,9 +27,9 @@ struct ParticipantSettings {
 // The services' participant lease. It is NOT what detects a dead or hung controller: that is
 // the local-control writer liveliness (local_control_lease) and the deadlines. A remote
 // participant whose lease expires is unmatched and re-discovered, and every VOLATILE sample
-// written in between is lost to it; with 500 ms, processes starved of CPU on a loaded 2-core
-// machine were dropped and re-matched mid-run, which stalled lockstep runs (a lost state or
-// local control) and left realtime readers without plant state. Lockstep: 10 s (a lost sample
+// written in between is lost to it; with 500 ms, processes starved of CPU on a busy 2-core
+// machine are dropped and re-matched mid-run, which stalls lockstep runs (a lost state or
+// local control) and leaves realtime readers without plant state. Lockstep: 10 s (a lost sample
 // stops the run); realtime: 2 s (a crashed process's endpoints are gone after 2 s; Fast DDS's
 // default is 20 s).
 std::chrono::milliseconds participant_lease(Mode mode);
@@ -51,8 +51,7 @@ inline constexpr uint32_t kLocalParticipantIds = 56;
 // automatic id makes every process probe the ports from id 0 upwards, so eight services starting
 // together open each other's shared-memory ports, and a port's health check (1 s) can declare a
 // live but descheduled owner dead and take its port: that participant then receives nothing and
-// matches nobody (seen on this loaded 2-core machine as start-ups where one service never
-// matched). Each service therefore has its own id: plant 0, estimator 1, mpc-worker-N 1+N,
+// matches nobody (on a busy 2-core machine: start-ups where one service never matches). Each service therefore has its own id: plant 0, estimator 1, mpc-worker-N 1+N,
 // blender 6, recorder 7 (by participant name "tsmpc-<service>"); any other participant, and a
 // second worker of a region (standby, takeover), gets extra_participant_id().
 int participant_id(const std::string& participant_name);
