@@ -19,6 +19,7 @@ RUNTIME_PACKAGES=(
   libspdlog1.10 libfmt9
   libdsdp-5.8gf liblapack3 libblas3 libgfortran5
   libzstd1
+  libnetfilter-queue1 libnfnetlink0
 )
 
 TEST_TOOL_PACKAGES=(nodejs chromium)
@@ -42,6 +43,7 @@ PACKAGES=(
   gnuplot-nox
   openssl iproute2 procps
   libwebsocketpp-dev libasio-dev libzstd-dev
+  libnetfilter-queue-dev iptables nftables
 )
 
 if [ "${1:-}" = "--runtime" ]; then

@@ -4,6 +4,9 @@
 // one-host run to 1e-12 with simple (multicast) discovery and with the Discovery Server; a cut link
 // degrades a realtime run (deadline events) and the run recovers; in lockstep the run pauses and
 // resumes without losing or duplicating a step. Needs root and `ip netns` (skipped otherwise).
+// Impaired links (scripts/impair.sh, tsmpc-impair; skipped without them or iptables): the probe
+// measures the delay and loss asked for, and the realtime loop survives delay, jitter and loss
+// on the plant's host.
 #include <gtest/gtest.h>
 #include <stdlib.h>
 #include <unistd.h>
@@ -14,7 +17,11 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <set>
+#include <sstream>
 #include <thread>
+
+#include "analysis/analysis.hpp"
 
 #include "process.hpp"
 #include "recording/run_db.hpp"
@@ -27,6 +34,8 @@ namespace rec = tsmpc::recording;
 
 namespace {
 
+using tsmpc::test::kBin;
+using tsmpc::test::kSrc;
 using tsmpc::test::kSystem;
 
 int sh(const std::string& cmd) { return std::system((cmd + " >/dev/null 2>&1").c_str()); }
@@ -75,6 +84,7 @@ class Multihost : public tsmpc::test::SystemTest {
   }
   void after_processes() override {
     if (!created_) return;
+    for (const int i : std::set<int>(impaired_)) lift(i);
     for (const char* h : {"a", "b", "c", "br"}) {
       const int rc = std::system(("ip netns del " + ns(h)).c_str());
       if (rc != 0) std::cerr << "teardown: ip netns del " << ns(h) << " failed (" << rc << ")\n";
@@ -164,7 +174,45 @@ class Multihost : public tsmpc::test::SystemTest {
     return false;
   }
 
+  // Impairment of host i's eth0 (both directions) by scripts/impair.sh; "" when the tools for it
+  // are missing.
+  static std::string impair_skip_reason() {
+    if (!fs::exists(kBin + "/tsmpc-impair")) return "tsmpc-impair not built (libnetfilter-queue-dev missing)";
+    if (sh("command -v iptables") != 0) return "iptables (iptables-nft) is not installed";
+    return {};
+  }
+  std::string impair_cmd(const std::string& verb, int i) const {
+    return "TSMPC_IMPAIR=" + kBin + "/tsmpc-impair " + kSrc + "/scripts/impair.sh " + verb + " --netns " + ns(host(i));
+  }
+  // Applies `args` on host i; the script's exit status (its output goes to the test's directory).
+  int impair(int i, const std::string& args) {
+    impaired_.insert(i);
+    const std::string log = dir_ + "/impair-" + host(i) + ".log";
+    const int rc = std::system((impair_cmd("apply", i) + " " + args + " >" + log + " 2>&1").c_str());
+    if (rc != 0) std::cerr << "impair.sh apply failed:\n" << tsmpc::test::read_file(log);
+    return rc;
+  }
+  // Lifts it; what tsmpc-impair did ("name value" lines).
+  std::map<std::string, double> lift(int i) {
+    impaired_.erase(i);
+    return figures(out_of(impair_cmd("lift", i) + " 2>&1"));
+  }
+  static std::map<std::string, double> figures(const std::string& text) {
+    std::map<std::string, double> m;
+    std::istringstream in(text);
+    std::string k;
+    double v = 0;
+    while (in >> k >> v) m[k] = v;
+    return m;
+  }
+  // tsmpc-impair probe from host `from` to host `to`: one-way delay and loss of `n` datagrams.
+  std::map<std::string, double> probe(int from, int to, int n) {
+    return figures(out_of(kBin + "/tsmpc-impair probe --from-netns " + ns(host(from)) + " --to-netns " + ns(host(to)) +
+                          " --to " + addr(to) + " --count " + std::to_string(n) + " --interval-ms 1"));
+  }
+
   static inline int counter_ = 0;
+  std::set<int> impaired_;
   bool created_ = false;
   std::string prefix_;
   std::string system_ = kSystem;  // the system file every service gets
@@ -311,4 +359,62 @@ TEST_F(Multihost, LockstepCutLinkPausesAndResumesWithoutLosingAStep) {
   EXPECT_EQ(r.commands("mh").size(), n);
   EXPECT_EQ(r.local_control("mh").size(), 4 * n);
   for (const auto& e : r.events("mh")) EXPECT_NE(e.kind, "fault") << e.text;
+}
+
+// 5 ms +- 20 % (uniform) and 5 % loss on A's link, both directions, then lifted. The probe sends
+// 2000 datagrams each way 1 ms apart: the median one-way delay is within 0.5 ms of 5 ms (the
+// probe's and the queue reader's wake-ups add to the hold), none arrives sooner than 4 ms, the
+// Wilson 95 % interval of each direction's loss contains 5 %, and every datagram lost is one
+// tsmpc-impair dropped. Lifted: no loss and a median under 0.5 ms.
+TEST_F(Multihost, ImpairedLinkDelaysAndDropsAsAsked) {
+  if (const std::string why = impair_skip_reason(); !why.empty()) GTEST_SKIP() << why;
+  const auto before = probe(0, 1, 200);
+  ASSERT_EQ(before.at("lost"), 0) << "the link drops without impairment";
+  ASSERT_EQ(impair(0, "--delay-ms 5 --jitter 0.2 --loss 5 --seed 24 --rt-priority 10"), 0);
+  const auto out = probe(0, 1, 2000), in = probe(1, 0, 2000);
+  const auto did = lift(0);
+  for (const auto* p : {&out, &in}) {
+    const auto& m = *p;
+    const char* dir = p == &out ? "A -> B" : "B -> A";
+    std::cout << dir << ": delay p50 " << m.at("delay_ms_p50") << " ms p99 " << m.at("delay_ms_p99") << " min "
+              << m.at("delay_ms_min") << " max " << m.at("delay_ms_max") << ", loss " << m.at("loss_pct") << " % ["
+              << m.at("loss_pct_lo95") << ", " << m.at("loss_pct_hi95") << "], reordered " << m.at("reordered") << "\n";
+    EXPECT_EQ(m.at("sent"), 2000);
+    EXPECT_NEAR(m.at("delay_ms_p50"), 5.0, 0.5) << dir;
+    EXPECT_GE(m.at("delay_ms_min"), 4.0) << dir;
+    EXPECT_LE(m.at("loss_pct_lo95"), 5.0) << dir;
+    EXPECT_GE(m.at("loss_pct_hi95"), 5.0) << dir;
+    EXPECT_GT(m.at("reordered"), 0) << dir << ": +-1 ms jitter on packets 1 ms apart reorders some";
+    EXPECT_EQ(m.at("duplicates"), 0) << dir;
+  }
+  ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures";
+  EXPECT_EQ(did.at("packets"), 4000) << "the impairer saw other packets than the probe's";
+  EXPECT_EQ(did.at("dropped"), out.at("lost") + in.at("lost"));
+  EXPECT_EQ(did.at("delayed"), out.at("received") + in.at("received"));
+  EXPECT_EQ(did.at("kernel_queue_dropped"), 0);
+  EXPECT_GE(did.at("hold_ms_min"), 4.0);
+  EXPECT_LE(did.at("hold_ms_p50"), 5.5);
+  const auto after = probe(0, 1, 500);
+  EXPECT_EQ(after.at("lost"), 0) << "lifted, the link still drops";
+  EXPECT_LT(after.at("delay_ms_p50"), 0.5) << "lifted, the link still delays";
+  // Lifted is lifted: nothing of the impairment is left in A.
+  EXPECT_NE(sh("ip netns exec " + ns("a") + " iptables -t mangle -S TSMPC_IMPAIR_OUT"), 0);
+  EXPECT_EQ(out_of(impair_cmd("status", 0)), "tsmpc-impair not running\n");
+  EXPECT_EQ(out_of(impair_cmd("lift", 0) + " >/dev/null 2>&1; echo $?"), "0\n") << "a second lift is not a no-op";
+}
+
+// A value tsmpc-impair cannot apply: named, non-zero, and nothing applied.
+TEST_F(Multihost, ImpairRefusesBadValuesByName) {
+  if (const std::string why = impair_skip_reason(); !why.empty()) GTEST_SKIP() << why;
+  for (const char* bad : {"--loss 100", "--jitter 1.5", "--delay-ms -1", "--jitter-dist cauchy"}) {
+    const std::string opt = std::string(bad).substr(0, std::string(bad).find(' '));
+    const std::string text = out_of(impair_cmd("apply", 0) + " " + bad + " 2>&1; echo rc=$?");
+    EXPECT_NE(text.find(opt), std::string::npos) << bad << ": " << text;
+    EXPECT_EQ(text.find("rc=0"), std::string::npos) << bad << ": " << text;
+    EXPECT_EQ(out_of(impair_cmd("status", 0)), "tsmpc-impair not running\n") << bad;
+  }
+  const std::string text = out_of("TSMPC_IMPAIR=" + kBin + "/tsmpc-impair " + kSrc +
+                                  "/scripts/impair.sh apply --netns no-such-ns-h24 2>&1; echo rc=$?");
+  EXPECT_NE(text.find("no-such-ns-h24"), std::string::npos) << text;
+  EXPECT_EQ(text.find("rc=0"), std::string::npos) << text;
 }

@@ -1,0 +1,3 @@
+add_executable(test_netimpair test_netimpair.cpp)
+target_link_libraries(test_netimpair PRIVATE tsmpc_netimpair GTest::gtest_main tsmpc_warnings)
+gtest_discover_tests(test_netimpair)

@@ -1,0 +1,11 @@
+# The userspace impairer needs libnetfilter_queue; without it the tool is left out.
+find_package(PkgConfig)
+if(PkgConfig_FOUND)
+  pkg_check_modules(NFQUEUE IMPORTED_TARGET libnetfilter_queue)
+endif()
+if(NOT NFQUEUE_FOUND)
+  message(STATUS "tsmpc-impair not built: libnetfilter_queue not found (Debian: libnetfilter-queue-dev)")
+  return()
+endif()
+add_executable(tsmpc-impair main.cpp)
+target_link_libraries(tsmpc-impair PRIVATE tsmpc_netimpair PkgConfig::NFQUEUE tsmpc_warnings)
