@@ -22,6 +22,7 @@
 #include <thread>
 
 #include "analysis/analysis.hpp"
+#include "netimpair/netimpair.hpp"
 
 #include "process.hpp"
 #include "recording/run_db.hpp"
@@ -144,6 +145,8 @@ class Multihost : public tsmpc::test::SystemTest {
     for (const auto& s : tsmpc::test::deployment(system_, db(), plant_args)) {
       const int h = s.region ? 1 : (s.name == "plant" || s.name == "estimator") ? 0 : 2;
       std::vector<std::string> extra = common;
+      if (const auto own = service_args_.find(s.name); own != service_args_.end())
+        extra.insert(extra.end(), own->second.begin(), own->second.end());
       extra.insert(extra.end(), {"--domain", std::to_string(domain_), "--startup-timeout", "40"});
       spawn_on(h, d, s.name, tsmpc::test::command_of(s, extra));
     }
@@ -212,6 +215,7 @@ class Multihost : public tsmpc::test::SystemTest {
   }
 
   static inline int counter_ = 0;
+  std::map<std::string, std::vector<std::string>> service_args_;  // a service's own extra arguments
   std::set<int> impaired_;
   bool created_ = false;
   std::string prefix_;
@@ -417,4 +421,146 @@ TEST_F(Multihost, ImpairRefusesBadValuesByName) {
                                   "/scripts/impair.sh apply --netns no-such-ns-h24 2>&1; echo rc=$?");
   EXPECT_NE(text.find("no-such-ns-h24"), std::string::npos) << text;
   EXPECT_EQ(text.find("rc=0"), std::string::npos) << text;
+}
+
+namespace {
+
+// What a realtime run did, from its recording: the largest output error over the run and over its
+// last `tail` steps, per output (y_i = x_true[2 i], rad).
+struct LoopFigures {
+  std::size_t states = 0, commands = 0, degraded = 0;
+  std::map<std::string, std::size_t> events;  // by kind
+  std::array<double, 3> max_error{}, tail_error{};
+  std::array<double, 3> overshoot{};  // max (y_i - y_des_i) / y_des_i: beyond the reference, as a fraction of it
+};
+
+LoopFigures loop_figures(const rec::RunReader& r, std::size_t tail) {
+  LoopFigures f;
+  const auto st = r.plant_state("mh");
+  const auto cmds = r.commands("mh");
+  f.states = st.size();
+  f.commands = cmds.size();
+  for (const auto& c : cmds) f.degraded += c.degraded ? 1 : 0;
+  for (const auto& e : r.events("mh")) ++f.events[e.kind];
+  for (std::size_t k = 0; k < st.size(); ++k)
+    for (std::size_t i = 0; i < 3; ++i) {
+      const double e = std::abs(st[k].x_true[2 * i] - st[k].ydes[i]);
+      f.max_error[i] = std::max(f.max_error[i], e);
+      if (k + tail >= st.size()) f.tail_error[i] = std::max(f.tail_error[i], e);
+      if (st[k].ydes[i] != 0)
+        f.overshoot[i] = std::max(f.overshoot[i], (st[k].x_true[2 * i] - st[k].ydes[i]) / st[k].ydes[i]);
+    }
+  return f;
+}
+
+// The Wilson 95 % interval of k of n, in %.
+std::pair<double, double> wilson95_pct(double k, double n) {
+  const auto i = tsmpc::netimpair::wilson95(static_cast<uint64_t>(k), static_cast<uint64_t>(n));
+  return {100 * i.lo, 100 * i.hi};
+}
+
+std::ostream& operator<<(std::ostream& o, const LoopFigures& f) {
+  o << f.states << " states, " << f.commands << " commands, " << f.degraded << " degraded;";
+  for (const auto& [k, n] : f.events) o << " " << k << " " << n;
+  o << "; max |y - y_des| " << f.max_error[0] << " " << f.max_error[1] << " " << f.max_error[2] << ", over the tail "
+    << f.tail_error[0] << " " << f.tail_error[1] << " " << f.tail_error[2] << "; overshoot " << f.overshoot[0] << " "
+    << f.overshoot[1] << " " << f.overshoot[2];
+  return o;
+}
+
+}  // namespace
+
+// Realtime at 10 ms with A's outgoing traffic (the state and estimate the controllers need)
+// held 5 ms +- 20 % (uniform) and 5 % of it dropped. The blender blends 0.4 P after a step's first
+// sample: with its default 0.6 P that sample's 5 ms in transit leave no time for the command to
+// reach the plant in its period. The run completes, every state and command is recorded, every
+// input the plant applied is the recorded command or a documented hold (the actuation check), and
+// the outputs stay bounded: within 2 |y_des| of the reference over the run (the unimpaired run at
+// 10 ms: 0.08, 0.18, 0.38 |y_des|; impaired, measured: up to 1.44 |y_des| on theta) and, over
+// the last 100 steps, within 0.05 rad (phi, theta) and 0.4 rad (psi, still settling at 5 s:
+// 0.14 rad unimpaired).
+TEST_F(Multihost, RealtimeDelayJitterLossOnThePlantHostSurvives) {
+  if (const std::string why = impair_skip_reason(); !why.empty()) GTEST_SKIP() << why;
+  ASSERT_EQ(impair(0, "--direction egress --delay-ms 5 --jitter 0.2 --loss 5 --seed 24 --rt-priority 10"), 0);
+  system_ = tsmpc::test::system_with_ts(kSystem, "0.01", dir_);
+  service_args_["blender"] = {"--deadline", "0.4"};
+  const std::size_t n = 500;
+  start_system(Discovery::simple, {"--mode", "realtime", "--period", "0.01", "--participant-lease-ms", "2000"},
+               {"--steps", std::to_string(n)});
+  expect_clean_exit("plant", 60s);
+  expect_clean_exit("recorder", 30s);
+  const auto did = lift(0);
+  ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures";
+  // The impairment was applied as asked, to the loop's own traffic.
+  const auto ci = wilson95_pct(did.at("dropped"), did.at("packets"));
+  std::cout << "impairer: " << did.at("packets") << " packets, dropped " << did.at("dropped_pct") << " % [" << ci.first
+            << ", " << ci.second << "], hold p50 " << did.at("hold_ms_p50") << " ms p99 " << did.at("hold_ms_p99")
+            << " max " << did.at("hold_ms_max") << ", reordered " << did.at("reordered") << "\n";
+  EXPECT_GT(did.at("packets"), 1000);
+  EXPECT_LE(ci.first, 5.0);
+  EXPECT_GE(ci.second, 5.0);
+  EXPECT_NEAR(did.at("hold_ms_p50"), 5.0, 0.5);
+  rec::RunReader r(db());
+  auto info = r.find_run("mh");
+  ASSERT_TRUE(info);
+  const auto f = loop_figures(r, 100);
+  std::cout << "loop: " << f << "\n";
+  EXPECT_EQ(f.states, n);
+  EXPECT_EQ(f.commands, n);
+  EXPECT_GT(f.degraded, 0u) << "the impairment did not reach the loop";
+  const auto act = tsmpc::analysis::check_actuation(r, "mh");
+  EXPECT_EQ(act.checked, static_cast<std::int64_t>(n) - 1);
+  EXPECT_TRUE(act.ok()) << act.mismatches.size() << " applied inputs are not in the recording, the first at step "
+                        << act.mismatches.front().step << ": " << act.mismatches.front().why;
+  std::cout << "actuation: " << act.checked << " checked, " << act.holds << " documented holds\n";
+  const std::array<double, 3> tail_bound{0.05, 0.05, 0.4};
+  const auto st = r.plant_state("mh");
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_LE(f.max_error[i], 2 * std::abs(st.back().ydes[i])) << "y" << i + 1 << " left its bound";
+    EXPECT_LE(f.tail_error[i], tail_bound[i]) << "y" << i + 1 << " over the last 100 steps";
+  }
+}
+
+// 20 % loss on A's link (both directions) from step 100 to step 300 of a realtime run at 10 ms:
+// the loop degrades (degraded commands and deadline_miss events recorded) and recovers once it is
+// lifted (of the last 100 steps, at least 95 have a command blending all four regions; the
+// unimpaired run at 10 ms: 1 degraded of 500). The outputs are printed, not asserted: they do
+// not recover (measured: theta 4.6 rad from its reference at the end, the vehicle is lost).
+TEST_F(Multihost, RealtimeHeavyLossDegradesAndBlendingRecovers) {
+  if (const std::string why = impair_skip_reason(); !why.empty()) GTEST_SKIP() << why;
+  system_ = tsmpc::test::system_with_ts(kSystem, "0.01", dir_);
+  const std::size_t n = 600;
+  start_system(Discovery::simple, {"--mode", "realtime", "--period", "0.01", "--participant-lease-ms", "2000"},
+               {"--steps", std::to_string(n)});
+  ASSERT_TRUE(wait_recorded(100, 40s)) << "the run did not start";
+  ASSERT_EQ(impair(0, "--loss 20 --seed 24 --rt-priority 10"), 0);
+  ASSERT_TRUE(wait_recorded(300, 40s)) << "the run stalled under loss";
+  const auto did = lift(0);
+  expect_clean_exit("plant", 60s);
+  expect_clean_exit("recorder", 30s);
+  ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures";
+  const auto ci = wilson95_pct(did.at("dropped"), did.at("packets"));
+  std::cout << "impairer: " << did.at("packets") << " packets, dropped " << did.at("dropped_pct") << " % [" << ci.first
+            << ", " << ci.second << "]\n";
+  EXPECT_LE(ci.first, 20.0);
+  EXPECT_GE(ci.second, 20.0);
+  rec::RunReader r(db());
+  const auto f = loop_figures(r, 100);
+  std::cout << "loop: " << f << "\n";
+  // Not asserted: the states and commands recorded. Realtime writers keep the last 32 samples
+  // (0.32 s here) for repair, and the blender closes steps it cannot blend: both lose samples
+  // under 20 % loss (printed, with the recorder's own account).
+  for (const auto& e : r.events("mh"))
+    if (e.kind == "recording_incomplete") std::cout << "recorder: " << e.text << "\n";
+  const auto cmds = r.commands("mh");
+  std::size_t degraded_during = 0, full_after = 0;
+  for (const auto& c : cmds) {
+    if (c.step >= 100 && c.step < 300) degraded_during += c.degraded ? 1 : 0;
+    if (c.step >= static_cast<std::int64_t>(n) - 100) full_after += c.regions_mask == 0x0F && !c.degraded;
+  }
+  std::cout << "degraded under loss " << degraded_during << " of 200, full blends in the last 100 " << full_after << "\n";
+  EXPECT_GE(degraded_during, 20u) << "20 % loss was not seen by the blender";
+  EXPECT_GE(f.events.count("deadline_miss") ? f.events.at("deadline_miss") : 0, 10u);
+  EXPECT_GE(full_after, 95u) << "the loop did not recover after the loss was lifted";
+  EXPECT_TRUE(tsmpc::analysis::check_actuation(r, "mh").ok());
 }
