@@ -478,7 +478,8 @@ std::ostream& operator<<(std::ostream& o, const LoopFigures& f) {
 // the outputs stay bounded: within 2 |y_des| of the reference over the run (the unimpaired run at
 // 10 ms: 0.08, 0.18, 0.38 |y_des|; impaired, measured: up to 1.44 |y_des| on theta) and, over
 // the last 100 steps, within 0.05 rad (phi, theta) and 0.4 rad (psi, still settling at 5 s:
-// 0.14 rad unimpaired).
+// 0.14 rad unimpaired). A command that arrives after its period is counted late and is not
+// applied at its step.
 TEST_F(Multihost, RealtimeDelayJitterLossOnThePlantHostSurvives) {
   if (const std::string why = impair_skip_reason(); !why.empty()) GTEST_SKIP() << why;
   ASSERT_EQ(impair(0, "--direction egress --delay-ms 5 --jitter 0.2 --loss 5 --seed 24 --rt-priority 10"), 0);
@@ -513,6 +514,19 @@ TEST_F(Multihost, RealtimeDelayJitterLossOnThePlantHostSurvives) {
   EXPECT_TRUE(act.ok()) << act.mismatches.size() << " applied inputs are not in the recording, the first at step "
                         << act.mismatches.front().step << ": " << act.mismatches.front().why;
   std::cout << "actuation: " << act.checked << " checked, " << act.holds << " documented holds\n";
+  // Jitter reorders and delays commands past their period: each one the plant counted late
+  // (a late_sample event at its step j) had missed its period (a deadline_miss at j), so it was
+  // never applied at its own step.
+  std::set<std::int64_t> missed;
+  std::vector<std::int64_t> late;
+  for (const auto& e : r.events("mh")) {
+    if (e.source != "plant") continue;
+    if (e.kind == "deadline_miss") missed.insert(e.step);
+    if (e.kind == "late_sample") late.push_back(e.step);
+  }
+  EXPECT_GT(late.size(), 0u) << "no command arrived after its period";
+  for (const auto j : late) EXPECT_TRUE(missed.count(j)) << "u(" << j << ") counted late but not missed at its step";
+  std::cout << "plant: " << late.size() << " late commands, " << missed.size() << " missed periods\n";
   const std::array<double, 3> tail_bound{0.05, 0.05, 0.4};
   const auto st = r.plant_state("mh");
   for (std::size_t i = 0; i < 3; ++i) {
