@@ -321,6 +321,9 @@ fdds::DataWriterQos run_event_writer() {
   q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
   q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
   q.history().depth = 1000;  // events are rare except deadline misses; a late recorder gets the last 1000
+  // A lost event is repaired within the 1 s a service waits for acks before it exits: with the
+  // 3 s default a stop event lost on a lossy link is never repaired, and the recorder waits for it.
+  q.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 100000000);
   q.resource_limits().max_instances = 1;
   q.resource_limits().max_samples = 1000;
   q.resource_limits().max_samples_per_instance = 1000;
