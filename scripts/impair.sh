@@ -88,7 +88,7 @@ case $verb in
     mkdir -p "$state"
     # Bound before the rules exist: no packet waits for a reader that is not there yet.
     in_ns "$tool" run --queue "$queue" "${tool_args[@]}" --daemon --pid-file "$state/pid" --log "$state/log" \
-      --stats "$state/stats" || { cat "$state/log" 2>/dev/null >&2; rm -rf "$state"; exit 1; }
+      --stats "$state/stats" || { cat "$state/log" >&2 2> /dev/null || true; rm -rf "$state"; exit 1; }
     target=(-p udp -j NFQUEUE --queue-num "$queue" --queue-bypass)
     if [[ $direction != ingress ]]; then
       ipt -N TSMPC_IMPAIR_OUT

@@ -405,6 +405,7 @@ TEST_F(Multihost, ImpairedLinkDelaysAndDropsAsAsked) {
   EXPECT_NE(sh("ip netns exec " + ns("a") + " iptables -t mangle -S TSMPC_IMPAIR_OUT"), 0);
   EXPECT_EQ(out_of(impair_cmd("status", 0)), "tsmpc-impair not running\n");
   EXPECT_EQ(out_of(impair_cmd("lift", 0) + " >/dev/null 2>&1; echo $?"), "0\n") << "a second lift is not a no-op";
+  EXPECT_FALSE(fs::exists("/run/tsmpc-impair/" + ns("a"))) << "its state directory is left";
 }
 
 // A value tsmpc-impair cannot apply: named, non-zero, and nothing applied.
@@ -416,6 +417,7 @@ TEST_F(Multihost, ImpairRefusesBadValuesByName) {
     EXPECT_NE(text.find(opt), std::string::npos) << bad << ": " << text;
     EXPECT_EQ(text.find("rc=0"), std::string::npos) << bad << ": " << text;
     EXPECT_EQ(out_of(impair_cmd("status", 0)), "tsmpc-impair not running\n") << bad;
+    EXPECT_FALSE(fs::exists("/run/tsmpc-impair/" + ns("a"))) << bad << ": its state directory is left";
   }
   const std::string text = out_of("TSMPC_IMPAIR=" + kBin + "/tsmpc-impair " + kSrc +
                                   "/scripts/impair.sh apply --netns no-such-ns-h24 2>&1; echo rc=$?");
