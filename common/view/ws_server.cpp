@@ -101,7 +101,7 @@ WsServer::WsServer(const std::string& address, uint16_t port, WsHandlers handler
   });
   websocketpp::lib::error_code ec;
   asio::ip::address addr = asio::ip::make_address(address, ec);
-  if (ec) throw std::runtime_error("bridge: --address " + address + " is not an IP address: " + ec.message());
+  if (ec) throw std::invalid_argument("bridge: --address " + address + " is not an IP address: " + ec.message());
   s.listen(asio::ip::tcp::endpoint(addr, port), ec);
   if (ec) throw std::runtime_error("bridge: cannot listen on " + address + ":" + std::to_string(port) + ": " + ec.message());
   s.start_accept(ec);

@@ -30,7 +30,8 @@ struct WsHandlers {
 
 class WsServer {
  public:
-  // Listens on address:port (port 0: any free one). Throws std::runtime_error naming the address.
+  // Listens on address:port (port 0: any free one). Throws std::invalid_argument when address is
+  // not an IP address, std::runtime_error when it cannot listen there; both name the address.
   // socket_buffer > 0: each connection's SO_SNDBUF (bytes), which bounds what the kernel holds for
   // a client that does not read (0: the system's autotuning, megabytes on loopback).
   WsServer(const std::string& address, uint16_t port, WsHandlers handlers, int socket_buffer = 0);

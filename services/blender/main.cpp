@@ -11,6 +11,7 @@
 #include <optional>
 
 #include "service_util.hpp"
+#include "proc/exit_code.hpp"
 
 #include "loop/blend_scheduler.hpp"
 
@@ -18,6 +19,7 @@ namespace tdds = tsmpc::dds;
 namespace control = tsmpc::control;
 namespace loop = tsmpc::loop;
 using namespace tsmpc::svc;
+using tsmpc::ExitCode;
 namespace fdds = eprosima::fastdds::dds;
 using Clock = std::chrono::steady_clock;
 
@@ -70,10 +72,10 @@ int main(int argc, char** argv) {
             },
             {&mems.condition(sm), &locals.condition(sm), &out.condition(matched_mask())},
             seconds(o.startup_timeout_s))) {
-      if (sig.requested()) return 0;
+      if (sig.requested()) return to_int(ExitCode::ok);
       ctx.log().error("start-up timeout: estimator {}, workers {}/{}, command readers {}/{}", mems.matched(),
                       locals.matched(), expect_workers, out.matched_in_deployment(), expect_readers);
-      return 3;
+      return to_int(ExitCode::startup_timeout);
     }
     // LocalControl: also wake when a writer is lost (liveliness or match), to ask for a resend.
     locals.condition().set_enabled_statuses(fdds::StatusMask::data_available() << fdds::StatusMask::liveliness_changed()
@@ -179,9 +181,9 @@ int main(int argc, char** argv) {
                    mems.foreign() + locals.foreign(), ctx.intrusions());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
-    return 0;
+    return to_int(ExitCode::ok);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-blender: error: %s\n", e.what());
-    return 1;
+    return to_int(ExitCode::failure);
   }
 }

@@ -14,12 +14,14 @@
 
 #include "assets.hpp"
 #include "service_util.hpp"
+#include "proc/exit_code.hpp"
 #include "view/session.hpp"
 #include "view/ws_server.hpp"
 
 namespace tdds = tsmpc::dds;
 namespace view = tsmpc::view;
 using namespace tsmpc::svc;
+using tsmpc::ExitCode;
 namespace fdds = eprosima::fastdds::dds;
 
 namespace {
@@ -133,7 +135,7 @@ int main(int argc, char** argv) {
                  "tsmpc-bridge: error: --address %s is beyond loopback: anyone reaching it reads the run "
                  "unauthenticated; add --allow-remote to do it anyway\n",
                  address.c_str());
-    return 2;
+    return to_int(ExitCode::bad_input);
   }
 
   try {
@@ -231,7 +233,12 @@ int main(int argc, char** argv) {
         if (a.path == path) return view::HttpReply{200, std::string(a.content_type), std::string(a.data, a.size)};
       return view::HttpReply{404, "text/plain", "not found: " + path + "\n"};
     };
-    server = std::make_unique<view::WsServer>(address, static_cast<uint16_t>(port), std::move(h), socket_buffer);
+    try {
+      server = std::make_unique<view::WsServer>(address, static_cast<uint16_t>(port), std::move(h), socket_buffer);
+    } catch (const std::invalid_argument& e) {  // --address is not an IP address
+      std::fprintf(stderr, "tsmpc-bridge: error: %s\n", e.what());
+      return to_int(ExitCode::bad_input);
+    }
     // Sends what the clients' queues hold, as far as each socket takes it; a client whose socket
     // is full is retried in 5 ms (its queue keeps filling meanwhile, oldest dropped).
     flush = [&] {
@@ -372,9 +379,9 @@ int main(int argc, char** argv) {
     for (auto& g : guards) g.rethrow_if_failed();
     ctx.log().info("bridge stopped");
     ctx.flush();
-    return 0;
+    return to_int(ExitCode::ok);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-bridge: error: %s\n", e.what());
-    return 1;
+    return to_int(ExitCode::failure);
   }
 }

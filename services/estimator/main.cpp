@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "service_util.hpp"
+#include "proc/exit_code.hpp"
 
 #include "control/ts_model.hpp"
 #include "loop/premise_watch.hpp"
@@ -13,6 +14,7 @@ namespace tdds = tsmpc::dds;
 namespace control = tsmpc::control;
 namespace qp = tsmpc::qp;
 using namespace tsmpc::svc;
+using tsmpc::ExitCode;
 namespace fdds = eprosima::fastdds::dds;
 
 int main(int argc, char** argv) {
@@ -44,10 +46,10 @@ int main(int argc, char** argv) {
     if (!ctx.wait_until([&] { return states.matched() >= 1 && out.matched_in_deployment() >= expect_readers; },
                         {&states.condition(fdds::StatusMask::subscription_matched()), &out.condition(matched_mask())},
                         seconds(o.startup_timeout_s))) {
-      if (sig.requested()) return 0;
+      if (sig.requested()) return to_int(ExitCode::ok);
       ctx.log().error("start-up timeout: plant matched {}, membership readers {}/{}", states.matched(),
                       out.matched_in_deployment(), expect_readers);
-      return 3;
+      return to_int(ExitCode::startup_timeout);
     }
     // The hot path runs on the receive thread (tdds::DataCallback): one wake-up per state.
     std::mutex lock;
@@ -101,9 +103,9 @@ int main(int argc, char** argv) {
                    ctx.refused(), steps.gaps(), states.foreign(), ctx.intrusions());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
-    return 0;
+    return to_int(ExitCode::ok);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-estimator: error: %s\n", e.what());
-    return 1;
+    return to_int(ExitCode::failure);
   }
 }

@@ -8,6 +8,7 @@
 #include <mutex>
 
 #include "service_util.hpp"
+#include "proc/exit_code.hpp"
 
 #include "control/mpc.hpp"
 #include "loop/handover.hpp"
@@ -16,6 +17,7 @@
 namespace tdds = tsmpc::dds;
 namespace control = tsmpc::control;
 using namespace tsmpc::svc;
+using tsmpc::ExitCode;
 namespace fdds = eprosima::fastdds::dds;
 using Clock = std::chrono::steady_clock;
 
@@ -86,10 +88,10 @@ int main(int argc, char** argv) {
     if (!ctx.wait_until([&] { return states.matched() >= 1 && out.matched_in_deployment() >= expect_readers; },
                         {&states.condition(fdds::StatusMask::subscription_matched()), &out.condition(matched_mask())},
                         seconds(o.startup_timeout_s))) {
-      if (sig.requested()) return 0;
+      if (sig.requested()) return to_int(ExitCode::ok);
       ctx.log().error("start-up timeout: plant matched {}, local-control readers {}/{}", states.matched(),
                       out.matched_in_deployment(), expect_readers);
-      return 3;
+      return to_int(ExitCode::startup_timeout);
     }
 
     // The MPC and the writers under the handover's decisions; every write is checked (ctx).
@@ -171,9 +173,9 @@ int main(int argc, char** argv) {
                    states.foreign(), ctx.intrusions());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
-    return 0;
+    return to_int(ExitCode::ok);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-mpc-worker: error: %s\n", e.what());
-    return 1;
+    return to_int(ExitCode::failure);
   }
 }

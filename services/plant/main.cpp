@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "service_util.hpp"
+#include "proc/exit_code.hpp"
 
 #include "loop/plant_model.hpp"
 #include "loop/step_clock.hpp"
@@ -17,6 +18,7 @@
 namespace tdds = tsmpc::dds;
 namespace control = tsmpc::control;
 using namespace tsmpc::svc;
+using tsmpc::ExitCode;
 namespace fdds = eprosima::fastdds::dds;
 using Clock = std::chrono::steady_clock;
 
@@ -60,7 +62,7 @@ int main(int argc, char** argv) {
                    "are discretised at Ts, so the plant integrates exactly one Ts per wall-clock tick. Use a system "
                    "configuration whose scenario.Ts is the period (e.g. deploy/config/paper-step-1ms.yaml for 1 ms) "
                    "or omit --period.\n", period_s, sc.Ts, system_path.c_str());
-      return 2;
+      return to_int(ExitCode::bad_input);
     }
     auto part = ctx.participant();
     tdds::Writer<msg::PlantState> out(part, tdds::qos::plant_state_writer(ctx.mode(), ctx.period()));
@@ -109,12 +111,12 @@ int main(int argc, char** argv) {
                         {&events.condition(), &out.condition(matched_mask()),
                          &cmds.condition(fdds::StatusMask::subscription_matched())},
                         seconds(o.startup_timeout_s))) {
-      if (sig.requested()) return 0;
+      if (sig.requested()) return to_int(ExitCode::ok);
       ctx.log().error("start-up timeout: not ready:{}; state readers {}/{}, command writers {}", missing(),
                       out.matched_in_deployment(), expect_readers, cmds.matched());
       ctx.event(msg::RunEventKind::EVENT_FAULT, 0, "start-up timeout, not ready:" + missing());
       ctx.flush();
-      return 3;
+      return to_int(ExitCode::startup_timeout);
     }
     // Commands only from the blender whose READY started the run (admission.hpp).
     if (const auto b = events.ready_participant("blender")) cmds.bind_to(*b);
@@ -174,9 +176,9 @@ int main(int argc, char** argv) {
                    ctx.write_failures(), ctx.refused());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
-    return clock.fault() ? 4 : 0;
+    return to_int(clock.fault() ? ExitCode::run_fault : ExitCode::ok);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-plant: error: %s\n", e.what());
-    return 1;
+    return to_int(ExitCode::failure);
   }
 }

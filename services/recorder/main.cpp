@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "service_util.hpp"
+#include "proc/exit_code.hpp"
 
 #include "loop/completeness.hpp"
 #include "loop/run_summary.hpp"
@@ -18,6 +19,7 @@ namespace tdds = tsmpc::dds;
 namespace loop = tsmpc::loop;
 namespace recording = tsmpc::recording;
 using namespace tsmpc::svc;
+using tsmpc::ExitCode;
 namespace fdds = eprosima::fastdds::dds;
 using Clock = std::chrono::steady_clock;
 
@@ -108,11 +110,11 @@ int main(int argc, char** argv) {
             {&infos.condition(), &configs.condition(), &states.condition(sm), &mems.condition(sm), &locals.condition(sm),
              &cmds.condition(sm)},
             seconds(o.startup_timeout_s))) {
-      if (sig.requested()) return 0;
+      if (sig.requested()) return to_int(ExitCode::ok);
       ctx.log().error("start-up timeout: run info {}, plant {}, estimator {}, workers {}/{}, blender {}, configs {}/{}",
                       info ? "yes" : "no", states.matched(), mems.matched(), locals.matched(), expect_workers,
                       cmds.matched(), acct.config_regions(), expect_workers);
-      return 3;
+      return to_int(ExitCode::startup_timeout);
     }
     ctx.set_run_id(info->run_id().to_string());
     acct.begin(info->run_id().to_string());
@@ -211,9 +213,9 @@ int main(int argc, char** argv) {
                    st.rows_failed ? " (" + db.last_error() + ")" : std::string());
     if (ended) for (const auto& line : summary.lines(info->ts())) ctx.log().info("{}", line);
     ctx.flush();
-    return 0;
+    return to_int(ExitCode::ok);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-recorder: error: %s\n", e.what());
-    return 1;
+    return to_int(ExitCode::failure);
   }
 }

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "analysis/analysis.hpp"
+#include "proc/exit_code.hpp"
 #include "tuning/certify.hpp"
 
 namespace fs = std::filesystem;
@@ -412,13 +413,13 @@ TEST(Analysis, MissingEmptyAndUnknownRunAreClearErrors) {
   const fs::path empty = tmp.path() / "empty.db";
   { rec::RunWriter w(empty); }
   t = tool(tmp, "report '" + empty.string() + "'");
-  EXPECT_EQ(t.rc, 3);
+  EXPECT_EQ(t.rc, tsmpc::to_int(tsmpc::ExitCode::no_data));
   EXPECT_NE(t.err.find("no runs recorded"), std::string::npos) << t.err;
 
   const fs::path db = record(tmp.path() / "run.db", run_lambda1(), "r1");
   EXPECT_THROW(an::analyze_run(rec::RunReader(db), "r9"), an::AnalysisError);
   t = tool(tmp, "report '" + db.string() + "' --run r9");
-  EXPECT_EQ(t.rc, 3);
+  EXPECT_EQ(t.rc, tsmpc::to_int(tsmpc::ExitCode::no_data));
   EXPECT_NE(t.err.find("no run 'r9' (runs: r1)"), std::string::npos) << t.err;
 }
 

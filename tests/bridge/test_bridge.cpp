@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "system_fixture.hpp"
+#include "proc/exit_code.hpp"
 
 namespace {
 
@@ -324,19 +325,19 @@ TEST_F(Bridge, StalledClientLosesItsOldestSamplesAndTheRunGoesOn) {
   std::cerr << "stalled client kept " << gs.size() << " of 2000 states\n";
 }
 
-// An address beyond loopback is refused (exit 2, naming the address and the flag) unless
-// --allow-remote says so; an address that is not one is a clear error.
+// An address beyond loopback is refused (bad_input, naming the address and the flag) unless
+// --allow-remote says so; an address that is not one is bad input too, named.
 TEST_F(Bridge, AddressBeyondLoopbackNeedsAllowRemote) {
   proc::Options o;
   o.argv = {kBin + "/tsmpc-bridge", "--domain", std::to_string(domain_), "--address", "0.0.0.0"};
   o.out = proc::Stream::pipe();
   o.err = proc::Stream::to_stdout();
   auto r = proc::run(o, std::chrono::seconds(60));
-  EXPECT_EQ(r.exit.code(), 2) << r.out;
+  EXPECT_EQ(r.exit.code(), tsmpc::to_int(tsmpc::ExitCode::bad_input)) << r.out;
   EXPECT_NE(r.out.find("--address 0.0.0.0 is beyond loopback"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("--allow-remote"), std::string::npos) << r.out;
   o.argv = {kBin + "/tsmpc-bridge", "--domain", std::to_string(domain_), "--address", "no.such.address", "--allow-remote"};
   r = proc::run(o, std::chrono::seconds(60));
-  EXPECT_EQ(r.exit.code(), 1) << r.out;
+  EXPECT_EQ(r.exit.code(), tsmpc::to_int(tsmpc::ExitCode::bad_input)) << r.out;
   EXPECT_NE(r.out.find("--address no.such.address is not an IP address"), std::string::npos) << r.out;
 }

@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "campaign/report.hpp"
+#include "proc/exit_code.hpp"
 #include "proc/process.hpp"
 
 namespace fs = std::filesystem;
@@ -604,7 +605,7 @@ TEST(CampaignReport, CliRefusesBadInputsNamingThem) {
   // A campaign database without runs: nothing to analyse.
   const fs::path empty = write_campaign_db(tmp.path() / "empty.db", info_for_paper_step(), {});
   r = analyze(tmp, {"campaign", empty.string(), "--out", (tmp.path() / "o").string()});
-  EXPECT_EQ(r.rc, 3);
+  EXPECT_EQ(r.rc, tsmpc::to_int(tsmpc::ExitCode::no_data));
   EXPECT_NE(r.err.find(empty.string()), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(tmp.path() / "o"));
 
@@ -612,7 +613,7 @@ TEST(CampaignReport, CliRefusesBadInputsNamingThem) {
   const fs::path db = write_campaign_db(tmp.path() / "c.db", info_for_paper_step(), hand_runs());
   const std::string before = read_text(db);
   r = analyze(tmp, {"campaign", db.string(), "--out", db.string()});
-  EXPECT_EQ(r.rc, 1);
+  EXPECT_EQ(r.rc, tsmpc::to_int(tsmpc::ExitCode::bad_input));
   EXPECT_EQ(read_text(db), before);
 }
 
@@ -652,7 +653,7 @@ TEST(CampaignReport, CliMergesShardsAndRefusesBadOnes) {
   EXPECT_EQ(r.rc, 2);
   EXPECT_NE(r.err.find(c.string()), std::string::npos) << r.err;
   EXPECT_EQ(read_text(out), before);
-  // The output onto an input: a usage error.
+  // The output onto an input: bad input.
   r = analyze(tmp, {"merge", a.string(), b.string(), a.string()});
-  EXPECT_EQ(r.rc, 1);
+  EXPECT_EQ(r.rc, tsmpc::to_int(tsmpc::ExitCode::bad_input));
 }

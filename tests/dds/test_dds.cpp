@@ -74,7 +74,7 @@ TEST(Qos, LocalControlWithoutFailoverHasNoPerSampleTimers) {
   }
 }
 
-// Timers are load (issue 16): no DDS deadline where the services detect a missed period
+// Timers are load: no DDS deadline where the services detect a missed period
 // themselves, and heartbeats spaced so that lockstep's KEEP_ALL history is still acked far ahead
 // of its limit and a realtime reader can still ask for a lost sample the writer holds.
 TEST(Qos, LoopTimersAreOnlyWhereTheyAreNeeded) {

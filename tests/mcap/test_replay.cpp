@@ -16,6 +16,7 @@
 #include "control/closed_loop.hpp"
 #include "control/config.hpp"
 #include "mcap/export.hpp"
+#include "proc/exit_code.hpp"
 #include "mcap/replay.hpp"
 #include "mcap_checks.hpp"
 #include "recording_checks.hpp"
@@ -281,4 +282,34 @@ TEST_F(Replay, TsmpcctlStatusShowsTheReplay) {
   const auto rc = replay.wait(30s);
   ASSERT_TRUE(rc.has_value());
   EXPECT_EQ(*rc, 0) << tsmpc::test::read_file(replay.log_file());
+}
+
+// What the replay refuses before it publishes anything, each with its exit code and the input named:
+// a missing database (bad_input), a database without runs and an unknown run (no_data).
+TEST_F(Replay, InputsWithNothingToReplayAreRefusedWithTheirCodes) {
+  using tsmpc::ExitCode;
+  const auto replay = [&](std::vector<std::string> args) {
+    tsmpc::proc::Options o;
+    o.argv = {kReplay};
+    o.argv.insert(o.argv.end(), args.begin(), args.end());
+    o.out = tsmpc::proc::Stream::pipe();
+    o.err = tsmpc::proc::Stream::to_stdout();
+    return tsmpc::proc::run(o, std::chrono::seconds(60));
+  };
+  const std::string domain = std::to_string(domain_);
+  auto r = replay({dir_ + "/missing.db", "--domain", domain});
+  EXPECT_EQ(r.exit.code(), to_int(ExitCode::bad_input)) << r.out;
+  EXPECT_NE(r.out.find("missing.db"), std::string::npos) << r.out;
+
+  const fs::path empty = dir_ + "/empty.db";
+  { tsmpc::recording::RunWriter w(empty); }
+  r = replay({empty.string(), "--domain", domain});
+  EXPECT_EQ(r.exit.code(), to_int(ExitCode::no_data)) << r.out;
+  EXPECT_NE(r.out.find("no runs recorded"), std::string::npos) << r.out;
+
+  const fs::path db = dir_ + "/src.db";
+  record_in_process(db, "orig", 1.0);
+  r = replay({db.string(), "--run", "r9", "--domain", domain});
+  EXPECT_EQ(r.exit.code(), to_int(ExitCode::no_data)) << r.out;
+  EXPECT_NE(r.out.find("no run 'r9' (runs: orig)"), std::string::npos) << r.out;
 }

@@ -426,8 +426,8 @@ TEST_F(Swap, RealtimeFailoverToStandbyWithinThreePeriods) {
   const double gap_ms = std::chrono::duration<double, std::milli>(max_gap).count();
   std::cout << "takeover: standby's first sample " << takeover_ms << " ms after kill -9 (period 10 ms); "
             << "largest gap between commands " << gap_ms << " ms\n";
-  // The primary owns region 2 while alive; only a write later than the 2T lease/deadline (load
-  // jitter of this shared machine) lets a standby sample through.
+  // The primary owns region 2 while alive; only a write later than the 2T lease/deadline (a
+  // primary descheduled under load) lets a standby sample through.
   EXPECT_LE(standby_before_kill, 5) << "the primary owns region 2 while alive";
   EXPECT_LE(takeover_ms, 3.0 * 10.0) << "takeover within 3 periods";
   EXPECT_LT(gap_ms, 2.5 * 10.0) << "a command every period during the takeover";

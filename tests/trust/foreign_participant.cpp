@@ -173,9 +173,8 @@ int run(const Args& a) {
     if (commands && !ready_sent) {
       fdds::PublicationMatchedStatus m;
       commands->get_publication_matched_status(m);
-      // Its state reader too: the plant no longer counts foreign readers before it writes state 0
-      // (only its own deployment's), and a VOLATILE state written before this reader is matched
-      // never reaches it. Matching here follows the same endpoint discovery exchange as the
+      // Its state reader too: the plant counts only its own deployment's readers before it writes
+      // state 0, and a VOLATILE state written before this reader is matched never reaches it. Matching here follows the same endpoint discovery exchange as the
       // plant's side of the match, which the READY below can only arrive after.
       fdds::SubscriptionMatchedStatus sm;
       states->get_subscription_matched_status(sm);

@@ -197,8 +197,9 @@ TEST_F(Trust, ForeignCommandsOnTheDefaultDeploymentAreNeverObeyed) {
 }
 
 // The same intruder against a realtime run (10 ms), where a matched command with the right step
-// used to be applied as it came (theta ran away): no recorded command and no applied input is
-// ever the intruder's, the vehicle follows its reference, and the intrusion is recorded.
+// would be applied as it comes if it were admitted (theta would run away): no recorded command and
+// no applied input is ever the intruder's, the vehicle follows its reference, and the intrusion is
+// recorded.
 TEST_F(Trust, ForeignCommandsInARealtimeRunAreNeverObeyed) {
   system_ = system_with_ts("0.01");
   start_intruder();

@@ -12,10 +12,11 @@
 //                                             statistics, failure rates, survived mismatch and
 //                                             verdict of a Monte Carlo campaign; MD, CSV, JSON, PNG
 //   merge OUT.db SHARD.db...                  campaign shards into one database (campaign::merge)
-// Exit codes: 0 ok (also for an incomplete run, with a warning), 1 usage, 2 cannot read the input
-// (missing file, not a run or campaign database, other schema version, a merge refused), 3 nothing
-// to analyse (empty database, unknown run, no samples, a campaign without runs), 4 an output could
-// not be written (e.g. gnuplot failed).
+// Exit codes (proc/exit_code.hpp): ok (also for an incomplete run, with a warning); bad_input for
+// bad options and inputs it cannot read (missing file, not a run or campaign database, other schema
+// version, an output onto an input, a merge refused); no_data when there is nothing to analyse
+// (empty database, unknown run, no samples, a campaign without runs); output_failed when an output
+// could not be written (e.g. gnuplot failed).
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
@@ -27,6 +28,7 @@
 #include "analysis/analysis.hpp"
 #include "mcap/export.hpp"
 #include "campaign/report.hpp"
+#include "proc/exit_code.hpp"
 
 namespace fs = std::filesystem;
 namespace an = tsmpc::analysis;
@@ -34,21 +36,23 @@ namespace rec = tsmpc::recording;
 
 namespace {
 
+using tsmpc::ExitCode;
+
 struct Failure {
-  int code;
+  ExitCode code;
   std::string message;
 };
 
 rec::RunReader open_reader(const fs::path& db) {
   std::error_code ec;
-  if (!fs::exists(db, ec)) throw Failure{2, db.string() + ": no such file"};
-  if (fs::is_directory(db, ec)) throw Failure{2, db.string() + ": is a directory, not a run database"};
+  if (!fs::exists(db, ec)) throw Failure{ExitCode::bad_input, db.string() + ": no such file"};
+  if (fs::is_directory(db, ec)) throw Failure{ExitCode::bad_input, db.string() + ": is a directory, not a run database"};
   try {
     return rec::RunReader(db);
   } catch (const rec::SchemaVersionError& e) {
-    throw Failure{2, std::string(e.what()) + "; refusing to analyse it"};
+    throw Failure{ExitCode::bad_input, std::string(e.what()) + "; refusing to analyse it"};
   } catch (const std::exception& e) {
-    throw Failure{2, db.string() + ": cannot read as a run database: " + e.what()};
+    throw Failure{ExitCode::bad_input, db.string() + ": cannot read as a run database: " + e.what()};
   }
 }
 
@@ -56,7 +60,7 @@ an::RunReport analyze(const rec::RunReader& reader, const std::string& run) {
   try {
     return an::analyze_run(reader, run);
   } catch (const an::AnalysisError& e) {
-    throw Failure{3, e.what()};
+    throw Failure{ExitCode::no_data, e.what()};
   }
 }
 
@@ -67,11 +71,11 @@ void check_outputs(const fs::path& dir, const std::vector<std::string>& names, c
     an::ensure_not_input(dir, inputs);
     for (const auto& n : names) an::ensure_not_input(dir / n, inputs);
   } catch (const std::invalid_argument& e) {
-    throw Failure{1, e.what()};
+    throw Failure{ExitCode::bad_input, e.what()};
   }
   std::error_code ec;
   if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
-    throw Failure{1, dir.string() + ": exists and is not a directory"};
+    throw Failure{ExitCode::bad_input, dir.string() + ": exists and is not a directory"};
 }
 
 void warn(const std::string& w) { std::fprintf(stderr, "tsmpc-analyze: warning: %s\n", w.c_str()); }
@@ -92,7 +96,7 @@ int cmd_report(const fs::path& db, const std::string& run, std::string out, int 
   std::ostringstream md;
   an::write_markdown(md, rep);
   std::cout << md.str() << std::flush;
-  int rc = 0;
+  int rc = to_int(ExitCode::ok);
   try {
     fs::create_directories(dir);
     std::ofstream(dir / "report.md") << md.str();
@@ -100,20 +104,20 @@ int cmd_report(const fs::path& db, const std::string& run, std::string out, int 
     an::write_health_csv(dir / "health.csv", rep);
     an::write_json(dir / "report.json", rep);
   } catch (const std::exception& e) {
-    throw Failure{4, e.what()};
+    throw Failure{ExitCode::output_failed, e.what()};
   }
   try {
     an::plot_report(rep, dir, {width, height, "gnuplot"});
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-analyze: error: plots not written: %s\n", e.what());
-    rc = 4;
+    rc = to_int(ExitCode::output_failed);
   }
   std::fprintf(stderr, "tsmpc-analyze: report of run %s written to %s\n", rep.info.run_id.c_str(), dir.c_str());
   return rc;
 }
 
 int cmd_compare(const std::vector<std::string>& dbs, const std::string& run, std::string out, int width, int height) {
-  if (dbs.size() < 2) throw Failure{1, "compare needs at least two run databases"};
+  if (dbs.size() < 2) throw Failure{ExitCode::bad_input, "compare needs at least two run databases"};
   std::vector<fs::path> inputs(dbs.begin(), dbs.end());
   std::vector<an::RunReport> reps;
   for (const auto& db : inputs) {
@@ -128,20 +132,20 @@ int cmd_compare(const std::vector<std::string>& dbs, const std::string& run, std
   std::ostringstream md;
   an::write_markdown(md, cmp, reps);
   std::cout << md.str() << std::flush;
-  int rc = 0;
+  int rc = to_int(ExitCode::ok);
   try {
     fs::create_directories(dir);
     std::ofstream(dir / "compare.md") << md.str();
     an::write_compare_csv(dir / "compare.csv", cmp);
     an::write_compare_json(dir / "compare.json", cmp);
   } catch (const std::exception& e) {
-    throw Failure{4, e.what()};
+    throw Failure{ExitCode::output_failed, e.what()};
   }
   try {
     an::plot_compare(reps, cmp.labels, dir, {width, height, "gnuplot"});
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-analyze: error: plots not written: %s\n", e.what());
-    rc = 4;
+    rc = to_int(ExitCode::output_failed);
   }
   std::fprintf(stderr, "tsmpc-analyze: comparison of %zu runs written to %s\n", reps.size(), dir.c_str());
   return rc;
@@ -160,10 +164,10 @@ int cmd_export(const fs::path& db, const fs::path& dir) {
   try {
     files = reader.export_csv(dir);
   } catch (const std::exception& e) {
-    throw Failure{4, e.what()};
+    throw Failure{ExitCode::output_failed, e.what()};
   }
   for (const auto& f : files) std::cout << f.string() << "\n";
-  return 0;
+  return to_int(ExitCode::ok);
 }
 
 // MCAP (common/mcap/export.hpp): every run, or --run, as the DDS samples it recorded.
@@ -172,13 +176,13 @@ int cmd_export_mcap(const fs::path& db, const fs::path& out, const std::string& 
   try {
     an::ensure_not_input(out, {db});
   } catch (const std::invalid_argument& e) {
-    throw Failure{1, e.what()};
+    throw Failure{ExitCode::bad_input, e.what()};
   }
-  if (reader.empty()) throw Failure{3, db.string() + ": no runs recorded"};
+  if (reader.empty()) throw Failure{ExitCode::no_data, db.string() + ": no runs recorded"};
   if (!run.empty() && !reader.find_run(run)) {
     std::string ids;
     for (const auto& r : reader.runs()) ids += (ids.empty() ? "" : ", ") + r.run_id;
-    throw Failure{3, db.string() + ": no run '" + run + "' (runs: " + ids + ")"};
+    throw Failure{ExitCode::no_data, db.string() + ": no run '" + run + "' (runs: " + ids + ")"};
   }
   for (const auto& id : reader.incomplete_runs())
     if (run.empty() || id == run) warn(rec::incomplete_run_warning(id));
@@ -186,9 +190,9 @@ int cmd_export_mcap(const fs::path& db, const fs::path& out, const std::string& 
   try {
     st = tsmpc::mcap::export_mcap(reader, run.empty() ? std::vector<std::string>{} : std::vector<std::string>{run}, out);
   } catch (const tsmpc::mcap::InputError& e) {
-    throw Failure{2, e.what()};
+    throw Failure{ExitCode::bad_input, e.what()};
   } catch (const std::exception& e) {
-    throw Failure{4, e.what()};
+    throw Failure{ExitCode::output_failed, e.what()};
   }
   for (const auto& why : st.left_out) warn("not exported: " + why);
   std::size_t n = 0;
@@ -199,7 +203,7 @@ int cmd_export_mcap(const fs::path& db, const fs::path& out, const std::string& 
                static_cast<unsigned long long>(st.file.uncompressed_bytes),
                static_cast<unsigned long long>(st.file.compressed_bytes), out.c_str());
   std::cout << out.string() << "\n";
-  return 0;
+  return to_int(ExitCode::ok);
 }
 
 int cmd_simulate(const std::string& config, const std::string& tuning, const fs::path& db, std::string run) {
@@ -209,7 +213,7 @@ int cmd_simulate(const std::string& config, const std::string& tuning, const fs:
     cfg = ctl::load_system_config(config);
     if (!tuning.empty()) cfg.tuning = ctl::load_tuning_file(tuning);
   } catch (const std::exception& e) {
-    throw Failure{2, e.what()};
+    throw Failure{ExitCode::bad_input, e.what()};
   }
   if (run.empty()) run = "sim-" + cfg.scenario.name + "-" + cfg.tuning.method;
   const ctl::ClosedLoopResult res = ctl::run_closed_loop(cfg, cfg.tuning);
@@ -217,26 +221,26 @@ int cmd_simulate(const std::string& config, const std::string& tuning, const fs:
     rec::RunWriter w(db);
     an::record_closed_loop(res, cfg, w, run, an::default_controller_ids(cfg.tuning));
   } catch (const rec::SchemaVersionError& e) {
-    throw Failure{2, e.what()};
+    throw Failure{ExitCode::bad_input, e.what()};
   } catch (const std::exception& e) {
-    throw Failure{4, db.string() + ": " + e.what()};
+    throw Failure{ExitCode::output_failed, db.string() + ": " + e.what()};
   }
   std::fprintf(stderr, "tsmpc-analyze: recorded run %s (%zu steps) into %s\n", run.c_str(), res.steps.size(),
                db.c_str());
-  return 0;
+  return to_int(ExitCode::ok);
 }
 
 namespace cp = tsmpc::campaign;
 
 cp::CampaignReader open_campaign(const fs::path& db) {
   std::error_code ec;
-  if (!fs::exists(db, ec)) throw Failure{2, db.string() + ": no such file"};
-  if (fs::is_directory(db, ec)) throw Failure{2, db.string() + ": is a directory, not a campaign database"};
+  if (!fs::exists(db, ec)) throw Failure{ExitCode::bad_input, db.string() + ": no such file"};
+  if (fs::is_directory(db, ec)) throw Failure{ExitCode::bad_input, db.string() + ": is a directory, not a campaign database"};
   try {
     return cp::CampaignReader(db);
   } catch (const std::exception& e) {
     const std::string what = e.what();
-    throw Failure{2, what.find(db.string()) != std::string::npos
+    throw Failure{ExitCode::bad_input, what.find(db.string()) != std::string::npos
                          ? what
                          : db.string() + ": cannot read as a campaign database: " + what};
   }
@@ -251,14 +255,14 @@ int cmd_campaign(const fs::path& db, const std::string& out, const std::string& 
   try {
     ro.primary = cp::parse_index_id(primary);
   } catch (const std::invalid_argument& e) {
-    throw Failure{1, std::string("--primary: ") + e.what()};
+    throw Failure{ExitCode::bad_input, std::string("--primary: ") + e.what()};
   }
   const auto reader = open_campaign(db);
   cp::CampaignReport rep;
   try {
     rep = cp::analyze_campaign(reader, ro);
   } catch (const std::exception& e) {
-    throw Failure{3, e.what()};
+    throw Failure{ExitCode::no_data, e.what()};
   }
   const fs::path dir = out.empty() ? fs::path("analysis-" + db.stem().string()) : fs::path(out);
   std::vector<std::string> names = kCampaignFiles;
@@ -280,14 +284,14 @@ int cmd_campaign(const fs::path& db, const std::string& out, const std::string& 
     cp::write_mismatch_csv(dir / "mismatch.csv", rep);
     cp::write_json(dir / "campaign.json", rep);
   } catch (const std::exception& e) {
-    throw Failure{4, e.what()};
+    throw Failure{ExitCode::output_failed, e.what()};
   }
-  int rc = 0;
+  int rc = to_int(ExitCode::ok);
   try {
     cp::plot_campaign(rep, &reader, dir, {width, height, "gnuplot"});
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-analyze: error: plots not written: %s\n", e.what());
-    rc = 4;
+    rc = to_int(ExitCode::output_failed);
   }
   std::fprintf(stderr, "tsmpc-analyze: campaign report of %zu runs (%zu tunings) written to %s\n", rep.runs.size(),
                rep.tunings.size(), dir.c_str());
@@ -298,13 +302,13 @@ int cmd_merge(const fs::path& out, const std::vector<std::string>& shards) {
   std::vector<fs::path> inputs(shards.begin(), shards.end());
   for (const auto& in : inputs) {
     std::error_code ec;
-    if (!fs::exists(in, ec)) throw Failure{2, in.string() + ": no such file"};
-    if (fs::is_directory(in, ec)) throw Failure{2, in.string() + ": is a directory, not a campaign database"};
+    if (!fs::exists(in, ec)) throw Failure{ExitCode::bad_input, in.string() + ": no such file"};
+    if (fs::is_directory(in, ec)) throw Failure{ExitCode::bad_input, in.string() + ": is a directory, not a campaign database"};
   }
   try {
     an::ensure_not_input(out, inputs);
   } catch (const std::invalid_argument& e) {
-    throw Failure{1, e.what()};
+    throw Failure{ExitCode::bad_input, e.what()};
   }
   cp::MergeSummary s;
   try {
@@ -312,12 +316,12 @@ int cmd_merge(const fs::path& out, const std::vector<std::string>& shards) {
   } catch (const std::exception& e) {
     std::string names;
     for (const auto& in : inputs) names += (names.empty() ? "" : ", ") + in.string();
-    throw Failure{2, "merge of " + names + " into " + out.string() + " refused: " + e.what()};
+    throw Failure{ExitCode::bad_input, "merge of " + names + " into " + out.string() + " refused: " + e.what()};
   }
   std::printf("merged %lld databases into %s: %lld runs added, %lld already there, %lld trajectory rows\n",
               static_cast<long long>(s.inputs), out.c_str(), static_cast<long long>(s.runs_added),
               static_cast<long long>(s.runs_same), static_cast<long long>(s.trajectory_rows));
-  return 0;
+  return to_int(ExitCode::ok);
 }
 
 }  // namespace
@@ -374,18 +378,22 @@ int main(int argc, char** argv) {
       ->required();
   mrg->add_option("shards", m_in, "input campaign databases")->required();
 
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return tsmpc::cli_exit(app.exit(e));
+  }
   try {
     if (report->parsed()) return cmd_report(r_db, r_run, r_out, width, height);
     if (compare->parsed()) return cmd_compare(c_dbs, c_run, c_out, width, height);
     if (exp->parsed() && e_format != "csv" && e_format != "mcap")
-      throw Failure{1, "export --format " + e_format + ": not csv or mcap"};
+      throw Failure{ExitCode::bad_input, "export --format " + e_format + ": not csv or mcap"};
     if (exp->parsed() && e_format == "mcap") {
-      if (e_out.empty()) throw Failure{1, "export --format mcap needs --out FILE"};
+      if (e_out.empty()) throw Failure{ExitCode::bad_input, "export --format mcap needs --out FILE"};
       return cmd_export_mcap(e_db, e_out, e_run);
     }
     if (exp->parsed()) {
-      if (e_dir.empty()) throw Failure{1, "export --format csv needs --csv DIR"};
+      if (e_dir.empty()) throw Failure{ExitCode::bad_input, "export --format csv needs --csv DIR"};
       return cmd_export(e_db, e_dir);
     }
     if (sim->parsed()) return cmd_simulate(s_cfg, s_tuning, s_db, s_run);
@@ -393,10 +401,10 @@ int main(int argc, char** argv) {
     if (mrg->parsed()) return cmd_merge(m_out, m_in);
   } catch (const Failure& f) {
     std::fprintf(stderr, "tsmpc-analyze: error: %s\n", f.message.c_str());
-    return f.code;
+    return to_int(f.code);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-analyze: error: %s\n", e.what());
-    return 4;
+    return to_int(ExitCode::failure);
   }
-  return 1;
+  return to_int(ExitCode::bad_input);  // no subcommand
 }

@@ -3,8 +3,10 @@
 //   tsmpc-campaign run CAMPAIGN.yaml --out campaign.db [--samples N] [--jobs J] [--shard i/N]
 //                      [--trajectories] [--tunings-only] [--progress-interval S] [-q]
 //   tsmpc-campaign merge OUT.db IN.db...
-// Exit codes: 0 done, 1 error (bad input, a database of another campaign, ...), 130 stopped by
-// SIGINT/SIGTERM (every finished run is written; run the same command again to resume).
+// Exit codes (proc/exit_code.hpp): ok when done; bad_input for bad options, a campaign file it
+// cannot load and a merge refused (a database of another campaign, ...); failure for an error
+// while running; interrupted when stopped by SIGINT/SIGTERM (every finished run is written; run
+// the same command again to resume).
 #include <CLI/CLI.hpp>
 
 #include <atomic>
@@ -12,6 +14,7 @@
 #include <cstdio>
 
 #include "campaign/runner.hpp"
+#include "proc/exit_code.hpp"
 
 namespace {
 std::atomic<bool> g_stop{false};
@@ -44,8 +47,14 @@ int main(int argc, char** argv) {
   mrg->add_option("out", merge_out, "output database (created, or added to)")->required();
   mrg->add_option("inputs", merge_in, "input databases")->required();
 
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return tsmpc::cli_exit(app.exit(e));
+  }
 
+  using tsmpc::ExitCode;
+  ExitCode on_error = ExitCode::bad_input;  // until the campaign runs: the options and the inputs
   try {
     if (*mrg) {
       std::vector<std::filesystem::path> in(merge_in.begin(), merge_in.end());
@@ -53,7 +62,7 @@ int main(int argc, char** argv) {
       std::printf("tsmpc-campaign: merged %lld databases into %s: %lld runs added, %lld already there, %lld trajectory rows\n",
                   static_cast<long long>(s.inputs), merge_out.c_str(), static_cast<long long>(s.runs_added),
                   static_cast<long long>(s.runs_same), static_cast<long long>(s.trajectory_rows));
-      return 0;
+      return to_int(ExitCode::ok);
     }
     if (opt.samples < 0 || (run->count("--samples") && opt.samples < 1))
       throw std::invalid_argument("--samples: must be >= 1, got " + std::to_string(opt.samples));
@@ -75,6 +84,7 @@ int main(int argc, char** argv) {
                      p.todo > 0 ? 100.0 * double(p.done) / double(p.todo) : 100.0, p.runs_per_s,
                      static_cast<long long>(p.failed), p.eta_s);
       };
+    on_error = ExitCode::failure;
     const RunSummary s = run_campaign(spec, opt);
     std::printf("tsmpc-campaign: %s shard %d/%d: %lld runs, %lld already in %s, %lld run now (%lld failed) in %.2f s "
                 "(%.1f runs/s, %.0f steps/s, %d jobs; tunings %.2f s)%s\n",
@@ -85,10 +95,10 @@ int main(int argc, char** argv) {
                 s.complete ? ""
                 : opt.tunings_only ? " - tunings stored (--tunings-only): give each shard a copy of this database"
                                    : " - incomplete: run the same command again to resume");
-    if (g_stop.load() && !s.complete) return 130;
+    if (g_stop.load() && !s.complete) return to_int(ExitCode::interrupted);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-campaign: error: %s\n", e.what());
-    return 1;
+    return to_int(on_error);
   }
-  return 0;
+  return to_int(ExitCode::ok);
 }

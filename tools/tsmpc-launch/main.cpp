@@ -8,6 +8,7 @@
 #include "compose.hpp"
 #include "engine.hpp"
 #include "supervisor.hpp"
+#include "proc/exit_code.hpp"
 #include "proc/process.hpp"
 
 #include <CLI/CLI.hpp>
@@ -23,6 +24,7 @@
 #include <iostream>
 
 namespace tl = tsmpc::launch;
+using tsmpc::ExitCode;
 
 namespace {
 
@@ -133,8 +135,7 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);  // prints help or the error
-    return rc == 0 ? 0 : 2;
+    return tsmpc::cli_exit(app.exit(e));  // prints help or the error
   }
   if (quiet) spdlog::set_level(spdlog::level::warn);
 
@@ -158,7 +159,7 @@ int main(int argc, char** argv) {
     const tl::Engine engine = *up ? tl::parse_engine(engine_name) : tl::Engine::Native;
     if (engine == tl::Engine::Native && !image.empty()) {
       spdlog::error("--image '{}' needs --engine podman or docker", image);
-      return 2;
+      return to_int(ExitCode::bad_input);
     }
     tl::Project project = load(file, profiles, engine != tl::Engine::Native);
     if (*config) {
@@ -167,7 +168,7 @@ int main(int argc, char** argv) {
       } else {
         std::cout << tl::to_yaml(project);
       }
-      return 0;
+      return to_int(ExitCode::ok);
     }
     tl::UpOptions opt;
     opt.bin_dir = bin_dir;
@@ -176,12 +177,13 @@ int main(int argc, char** argv) {
     opt.exit_with = exit_with;
     if (!exit_with.empty() && project.find(exit_with) == nullptr) {
       spdlog::error("--exit-with names service '{}', which is not defined or not enabled", exit_with);
-      return 2;
+      return to_int(ExitCode::bad_input);
     }
     opt.project = tl::project_name(project, project_name, env);
     opt.state_file = tl::state_file_path(opt.project);
     opt.clean_shm = clean_shm;
-    if (engine != tl::Engine::Native && !prepare_engine(engine, image, project, opt)) return 2;
+    if (engine != tl::Engine::Native && !prepare_engine(engine, image, project, opt))
+      return to_int(ExitCode::bad_input);
     if (!project.disabled.empty()) {
       std::string d;
       for (const auto& s : project.disabled) d += (d.empty() ? "" : ", ") + s;
@@ -192,9 +194,9 @@ int main(int argc, char** argv) {
     return tl::run_up(project, opt);
   } catch (const tl::ComposeError& e) {
     spdlog::error("{}", e.what());
-    return 2;
-  } catch (const std::exception& e) {
+    return to_int(ExitCode::bad_input);
+  } catch (const std::exception& e) {  // reading the file and the environment (run_up returns its code)
     spdlog::error("{}", e.what());
-    return 2;
+    return to_int(ExitCode::bad_input);
   }
 }

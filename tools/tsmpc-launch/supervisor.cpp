@@ -2,6 +2,7 @@
 
 #include <tsmpc/dds/shm.hpp>
 
+#include "proc/exit_code.hpp"
 #include "proc/process.hpp"
 
 #include <nlohmann/json.hpp>
@@ -722,7 +723,7 @@ int Supervisor::run() {
     return *exit_with_code_;
   }
   if (failure_) spdlog::error("a service failed; exit code 1");
-  return failure_ ? 1 : 0;
+  return to_int(failure_ ? ExitCode::failure : ExitCode::ok);
 }
 
 }  // namespace
@@ -752,7 +753,7 @@ int run_up(const Project& project, const UpOptions& options) {
       if (pid_alive(pid, s->value("launcher_start", 0ull)) && pid != ::getpid()) {
         spdlog::error("project '{}' is already running (launcher pid {}, state file {}); "
                       "use another --project-name", options.project, pid, options.state_file.string());
-        return 2;
+        return to_int(ExitCode::bad_input);
       }
     }  // absent, stale or partial: overwritten
   }
@@ -766,12 +767,12 @@ int run_ps(const std::filesystem::path& state_file, std::FILE* out) {
     std::fprintf(out, "%-7s %8s %-12s %8s %8s\n", "SERVICE", "PID", "STATE", "RESTARTS", "UPTIME");
     std::fflush(out);
     spdlog::info("nothing runs: no state file {}", state_file.string());
-    return 0;
+    return to_int(ExitCode::ok);
   }
   if (!state->is_object() || !state->contains("services") || !(*state)["services"].is_array()) {
     spdlog::error("cannot read state file {}: not a tsmpc-launch state (JSON object with services)",
                   state_file.string());
-    return 2;
+    return to_int(ExitCode::bad_input);
   }
   const nlohmann::json& s = *state;
   const auto lpid = s.value("launcher_pid", pid_t{0});
@@ -801,7 +802,7 @@ int run_ps(const std::filesystem::path& state_file, std::FILE* out) {
   std::fflush(out);
   if (!launcher_alive)
     spdlog::warn("launcher pid {} is not running: stale state file {}", lpid, state_file.string());
-  return 0;
+  return to_int(ExitCode::ok);
 }
 
 int clean_shm(std::chrono::system_clock::time_point since, const std::filesystem::path& shm_dir) {

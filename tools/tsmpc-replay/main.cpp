@@ -7,8 +7,9 @@
 // admit) that announce a deployment token of the replay's own (default "replay-<pid>"): the live
 // services of a deployment never act on its samples (they are foreign to them), and readers
 // started with TSMPC_DEPLOYMENT=<token> (the bridge, a recorder, a test) take them.
-// Exit codes: 0 done (or stopped by SIGINT/SIGTERM), 1 usage, 2 cannot read the input, 3 no
-// reader came within --startup-timeout, 4 DDS error.
+// Exit codes (proc/exit_code.hpp): ok when done (or stopped by SIGINT/SIGTERM); bad_input for bad
+// options and an input it cannot read; no_data for a database without runs; startup_timeout when
+// no reader came within --startup-timeout; failure for a DDS error.
 #include <CLI/CLI.hpp>
 #include <unistd.h>
 
@@ -28,6 +29,7 @@
 
 #include "mcap/replay.hpp"
 #include "mcap/run_samples.hpp"
+#include "proc/exit_code.hpp"
 #include "recording/run_db.hpp"
 
 namespace tdds = tsmpc::dds;
@@ -38,8 +40,10 @@ using Clock = std::chrono::steady_clock;
 
 namespace {
 
+using tsmpc::ExitCode;
+
 struct Failure {
-  int code;
+  ExitCode code;
   std::string message;
 };
 
@@ -146,7 +150,11 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 1000))->capture_default_str();
   app.add_option("--startup-timeout", startup_timeout, "seconds to wait for them")
       ->check(CLI::Range(0.0, 3600.0))->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return tsmpc::cli_exit(app.exit(e));
+  }
 
   try {
     if (deployment.empty()) deployment = "replay-" + std::to_string(::getpid());
@@ -157,24 +165,30 @@ int main(int argc, char** argv) {
     try {
       reader.emplace(db);
     } catch (const std::exception& e) {
-      throw Failure{2, e.what()};
+      throw Failure{ExitCode::bad_input, e.what()};
     }
-    if (run_id.empty()) {
+    {
       const auto runs = reader->runs();
-      if (runs.empty()) throw Failure{2, db + ": no runs recorded"};
-      run_id = runs.back().run_id;
+      if (runs.empty()) throw Failure{ExitCode::no_data, db + ": no runs recorded"};
+      if (run_id.empty()) {
+        run_id = runs.back().run_id;
+      } else if (std::none_of(runs.begin(), runs.end(), [&](const auto& r) { return r.run_id == run_id; })) {
+        std::string ids;
+        for (const auto& r : runs) ids += (ids.empty() ? "" : ", ") + r.run_id;
+        throw Failure{ExitCode::no_data, db + ": no run '" + run_id + "' (runs: " + ids + ")"};
+      }
     }
     mc::RunSamples run;
     mc::ReplayPlan plan;
     try {
       run = mc::run_samples(*reader, run_id);
     } catch (const std::exception& e) {
-      throw Failure{2, e.what()};
+      throw Failure{ExitCode::bad_input, e.what()};
     }
     try {
       plan = mc::plan_replay(run, rate, from);
     } catch (const std::invalid_argument& e) {
-      throw Failure{1, e.what()};
+      throw Failure{ExitCode::bad_input, e.what()};
     }
     for (const auto& why : run.left_out) std::fprintf(stderr, "tsmpc-replay: warning: not replayed: %s\n", why.c_str());
 
@@ -214,7 +228,7 @@ int main(int argc, char** argv) {
         }
         if (sig.requested()) break;
         if (fewest() < wait_readers)
-          throw Failure{3, std::to_string(fewest()) + " of " + std::to_string(wait_readers) +
+          throw Failure{ExitCode::startup_timeout, std::to_string(fewest()) + " of " + std::to_string(wait_readers) +
                                " readers on every loop topic within " + std::to_string(startup_timeout) + " s"};
       }
       const std::string id = run_id + "-replay-" + std::to_string(pass);
@@ -257,15 +271,15 @@ int main(int argc, char** argv) {
     }
     w.wait_acked(std::chrono::milliseconds(2000));
     if (write_failures) std::fprintf(stderr, "tsmpc-replay: warning: %zu writes failed\n", write_failures);
-    return 0;
+    return to_int(ExitCode::ok);
   } catch (const Failure& f) {
     std::fprintf(stderr, "tsmpc-replay: error: %s\n", f.message.c_str());
-    return f.code;
+    return to_int(f.code);
   } catch (const tdds::DdsError& e) {
     std::fprintf(stderr, "tsmpc-replay: DDS error: %s\n", e.what());
-    return 4;
+    return to_int(ExitCode::failure);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-replay: error: %s\n", e.what());
-    return 4;
+    return to_int(ExitCode::failure);
   }
 }

@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <string>
 
+#include "proc/exit_code.hpp"
 #include "proc/process.hpp"
 #include "reproduce.hpp"
 
@@ -57,8 +58,7 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : 2;
+    return tsmpc::cli_exit(app.exit(e));
   }
   o.config = config;
   o.out_doc = out_doc;

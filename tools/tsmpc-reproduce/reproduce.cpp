@@ -24,6 +24,7 @@
 #include "conclusions.hpp"
 #include "control/config.hpp"
 #include "control/prediction.hpp"
+#include "proc/exit_code.hpp"
 #include "proc/process.hpp"
 #include "recording/run_db.hpp"
 #include "robustness.hpp"
@@ -735,10 +736,10 @@ int run(const Options& o_in) {
     }
     write_report(in);
     info(o, "wrote " + o.out_doc.string() + " and " + in.figures[0].string() + ", " + in.figures[1].string());
-    return 0;
+    return to_int(ExitCode::ok);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-reproduce: error: %s\n", e.what());
-    return 1;
+    return to_int(ExitCode::failure);
   }
 }
 

@@ -39,8 +39,8 @@ struct Options {
 /// the same command (wall times, run ids, QP solve times); everything before it may not.
 inline constexpr const char* kVolatileHeading = "## Timing and run records";
 
-/// Runs the pipeline; returns the process exit code (0 ok, 1 a step failed). Progress and
-/// errors go to stderr.
+/// Runs the pipeline; returns the process exit code (ExitCode::ok, or failure when a step
+/// failed). Progress and errors go to stderr.
 int run(const Options& o);
 
 }  // namespace tsmpc::reproduce

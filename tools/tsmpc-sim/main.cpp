@@ -1,5 +1,6 @@
 // tsmpc-sim: runs a scenario with the in-process TSMPC closed loop and writes one CSV row per
-// sample. The reference run the distributed system is checked against.
+// sample. The reference run the distributed system is checked against. Exits bad_input when the
+// configuration or the tuning file cannot be loaded, failure when the run or the output fails.
 #include <CLI/CLI.hpp>
 
 #include <chrono>
@@ -8,6 +9,7 @@
 #include <iostream>
 
 #include "control/closed_loop.hpp"
+#include "proc/exit_code.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"tsmpc-sim: in-process Takagi-Sugeno MPC closed loop of the QTW attitude"};
@@ -19,12 +21,23 @@ int main(int argc, char** argv) {
   app.add_option("--tuning", tuning_path, "tuning file (overrides the configuration's tuning)");
   app.add_option("--steps", steps, "number of samples (overrides scenario.steps)")->check(CLI::PositiveNumber);
   app.add_flag("-q,--quiet", quiet, "no summary on stdout");
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return tsmpc::cli_exit(app.exit(e));
+  }
 
   using namespace tsmpc::control;
+  using tsmpc::ExitCode;
+  SystemConfig cfg;
   try {
-    SystemConfig cfg = load_system_config(config_path);
+    cfg = load_system_config(config_path);
     if (!tuning_path.empty()) cfg.tuning = load_tuning_file(tuning_path);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tsmpc-sim: error: %s\n", e.what());
+    return to_int(ExitCode::bad_input);
+  }
+  try {
     ClosedLoopOptions opt;
     opt.steps = steps;
     const auto t0 = std::chrono::steady_clock::now();
@@ -50,7 +63,7 @@ int main(int argc, char** argv) {
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-sim: error: %s\n", e.what());
-    return 1;
+    return to_int(ExitCode::failure);
   }
-  return 0;
+  return to_int(ExitCode::ok);
 }

@@ -3,9 +3,10 @@
 //   tsmpc-tune analytical --config FILE --out tuned.yaml [--explain] [settings]
 //   tsmpc-tune pso        --config FILE --out tuned.yaml [--seed N --population P --iterations I]
 //   tsmpc-tune certify    TUNING.yaml --config FILE [--tolerance T --margin M --no-bisect ...]
-// Errors (unknown method, bad settings, uncontrollable model, SDP failure) exit non-zero and
-// never leave an output file (write_tuning_file is atomic and runs only after success).
-// certify exits 0 certified, 1 not certified, 2 bad input (or anything that prevents a verdict).
+// Exit codes (proc/exit_code.hpp): bad_input for bad options or a configuration it cannot load;
+// failure when tuning fails (a bad setting, uncontrollable model, SDP failure); no error leaves an output
+// file (write_tuning_file is atomic and runs only after success). certify exits ok when certified,
+// failure when not certified, bad_input for bad input or anything else that prevents a verdict.
 #include <CLI/CLI.hpp>
 
 #include <cstdio>
@@ -16,13 +17,16 @@
 #include "tuning/analytical.hpp"
 #include "tuning/certify.hpp"
 #include "tuning/pso.hpp"
+#include "proc/exit_code.hpp"
 #include "tuning/report.hpp"
 
 namespace {
 
-int fail(const std::string& msg, int code = 1) {
+using tsmpc::ExitCode;
+
+int fail(const std::string& msg, ExitCode code) {
   std::fprintf(stderr, "tsmpc-tune: error: %s\n", msg.c_str());
-  return code;
+  return to_int(code);
 }
 
 void print_progress(const tsmpc::tuning::CertifyProgress& p) {
@@ -55,9 +59,8 @@ int main(int argc, char** argv) {
   if (argc >= 2 && argv[1][0] != '-') {
     const std::string m = argv[1];
     if (m != "analytical" && m != "pso" && m != "certify")
-      return fail("unknown method '" + m + "' (expected 'analytical', 'pso' or 'certify')");
+      return fail("unknown method '" + m + "' (expected 'analytical', 'pso' or 'certify')", ExitCode::bad_input);
   }
-  const bool certifying = argc >= 2 && std::string(argv[1]) == "certify";
   CLI::App app{"tsmpc-tune: tuning of the TSMPC local controllers (analytical per the paper, or PSO)"};
   app.require_subcommand(1);
   std::string config_path, out_path;
@@ -126,8 +129,7 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return certifying && code != 0 ? 2 : code;
+    return tsmpc::cli_exit(app.exit(e));
   }
 
   if (cert->parsed()) {
@@ -150,7 +152,7 @@ int main(int argc, char** argv) {
       }
       tuning::validate(cs);
     } catch (const std::exception& e) {
-      return fail(e.what(), 2);
+      return fail(e.what(), ExitCode::bad_input);
     }
     try {
       std::fprintf(stderr, "tsmpc-tune: certifying %s (method %s) on %s\n", tuning_path.c_str(), t.method.c_str(),
@@ -158,14 +160,19 @@ int main(int argc, char** argv) {
       const tuning::CertifyResult r =
           tuning::certify(loop, cs, quiet ? std::function<void(const tuning::CertifyProgress&)>{} : print_progress);
       std::cout << tuning::certificate_text(r) << std::flush;
-      return r.certified ? 0 : 1;
+      return to_int(r.certified ? ExitCode::ok : ExitCode::failure);
     } catch (const std::exception& e) {
-      return fail(std::string("no verdict: ") + e.what(), 2);
+      return fail(std::string("no verdict: ") + e.what(), ExitCode::bad_input);
     }
   }
 
+  control::SystemConfig cfg;
   try {
-    const control::SystemConfig cfg = control::load_system_config(config_path);
+    cfg = control::load_system_config(config_path);
+  } catch (const std::exception& e) {
+    return fail(e.what(), ExitCode::bad_input);
+  }
+  try {
     if (an->parsed()) {
       if (scale == "umax")
         for (int i = 0; i < 3; ++i) as.input_scale[i] = std::max(std::abs(cfg.bounds.u_min[i]), std::abs(cfg.bounds.u_max[i]));
@@ -193,7 +200,7 @@ int main(int argc, char** argv) {
       control::write_tuning_file(out_path, r.tuning, extra);
     }
   } catch (const std::exception& e) {
-    return fail(e.what());
+    return fail(e.what(), ExitCode::failure);
   }
-  return 0;
+  return to_int(ExitCode::ok);
 }

@@ -26,6 +26,7 @@
 #include <tsmpc/dds/qos.hpp>
 #include <tsmpc/dds/topics.hpp>
 
+#include "proc/exit_code.hpp"
 #include "proc/process.hpp"
 
 namespace tdds = tsmpc::dds;
@@ -34,6 +35,7 @@ namespace fdds = eprosima::fastdds::dds;
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 using namespace std::chrono_literals;
+using tsmpc::ExitCode;
 
 namespace {
 
@@ -172,10 +174,10 @@ int cmd_status(int domain) {
     if (bus.info && bus.info->mode() == "replay") {
       std::printf("run %s  mode replay  scenario %s  steps %u  (tsmpc-replay: no controller answers)\n",
                   bus.info->run_id().c_str(), bus.info->scenario().c_str(), bus.info->steps());
-      return 0;
+      return to_int(ExitCode::ok);
     }
     std::fprintf(stderr, "tsmpcctl: nothing answers on domain %d (no worker or blender running?)\n", domain);
-    return 1;
+    return to_int(ExitCode::failure);
   }
   const auto rs = bus.status(3000ms);
   if (bus.info)
@@ -196,7 +198,7 @@ int cmd_status(int domain) {
       std::printf("%-6d blender uses %s since step %u (last blended step %u)\n", region, active.c_str(),
                   reg.owner->step(), reg.owner->last_step());
   }
-  return 0;
+  return to_int(ExitCode::ok);
 }
 
 struct SwapOptions {
@@ -209,7 +211,7 @@ int cmd_swap(const SwapOptions& o) {
   Bus bus(o.domain);
   if (bus.discover(3000ms) <= 0) {
     std::fprintf(stderr, "tsmpcctl: nothing answers on domain %d (no worker or blender running?)\n", o.domain);
-    return 1;
+    return to_int(ExitCode::failure);
   }
   // A loaded machine may deliver a worker's reply after the quiet window (or before discovery of
   // every admin reader settled): ask again until region N answers, up to 10 s.
@@ -222,7 +224,7 @@ int cmd_swap(const SwapOptions& o) {
   const auto it = regions.find(o.region);
   if (it == regions.end() || it->second.workers.empty()) {
     std::fprintf(stderr, "tsmpcctl: no controller of region %d answers on domain %d\n", o.region, o.domain);
-    return 1;
+    return to_int(ExitCode::failure);
   }
   const Region& reg = it->second;
   const std::string old_id = reg.owner && reg.owner->controller_id().size() != 0
@@ -234,7 +236,7 @@ int cmd_swap(const SwapOptions& o) {
   if (strength <= max_strength) {
     std::fprintf(stderr, "tsmpcctl: --strength %d must exceed region %d's strongest controller (%d)\n", strength,
                  o.region, max_strength);
-    return 2;
+    return to_int(ExitCode::bad_input);
   }
   for (auto until = Clock::now() + 3s; !bus.info && Clock::now() < until;) {
     bus.w.wait(100ms);
@@ -242,7 +244,7 @@ int cmd_swap(const SwapOptions& o) {
   }
   if (!bus.info) {
     std::fprintf(stderr, "tsmpcctl: no run information on domain %d (is the plant running?)\n", o.domain);
-    return 1;
+    return to_int(ExitCode::failure);
   }
   const std::string mode = bus.info->mode().to_string();
   // The new worker joins the plant's deployment (admission.hpp): the running system's readers
@@ -255,7 +257,7 @@ int cmd_swap(const SwapOptions& o) {
   if (!deployment) {
     std::fprintf(stderr, "tsmpcctl: the RunInfo writer on domain %d does not announce itself as a tsmpc plant: "
                          "not starting a worker its blender would not obey\n", o.domain);
-    return 1;
+    return to_int(ExitCode::failure);
   }
   ::setenv("TSMPC_DEPLOYMENT", deployment->c_str(), 1);
   std::printf("tsmpcctl: joining deployment '%s' of the running plant\n", deployment->c_str());
@@ -287,7 +289,7 @@ int cmd_swap(const SwapOptions& o) {
     child = tsmpc::proc::Child::spawn(po);
   } catch (const tsmpc::proc::SpawnError& e) {
     std::fprintf(stderr, "tsmpcctl: cannot start the worker: %s\n", e.what());
-    return 1;
+    return to_int(ExitCode::failure);
   }
   struct Detach {
     tsmpc::proc::Child& c;
@@ -326,18 +328,18 @@ int cmd_swap(const SwapOptions& o) {
     }
     bus.changes.clear();
     std::fflush(stdout);
-    if (changed && (retired || Clock::now() - *changed_at > 3s)) return 0;
+    if (changed && (retired || Clock::now() - *changed_at > 3s)) return to_int(ExitCode::ok);
     if (const auto e = child.try_wait()) {
       std::fprintf(stderr, "tsmpcctl: the new worker exited (%s %d) before taking over; see %s\n",
                    e->signaled ? "signal" : "code", e->value, log.c_str());
-      return 1;
+      return to_int(ExitCode::failure);
     }
   }
   std::fprintf(stderr, "tsmpcctl: region %d: no takeover by %s within %.0f s%s\n", o.region, id.c_str(), o.timeout_s,
                granted ? " (granted, but the blender never used it)" : "");
   if (!granted) child.signal(SIGTERM);  // leave the deployment as it was
   (void)old_id;
-  return 1;
+  return to_int(ExitCode::failure);
 }
 
 }  // namespace
@@ -365,14 +367,13 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : 2;
+    return tsmpc::cli_exit(app.exit(e));
   }
   try {
     if (*st) return cmd_status(status_domain);
     return cmd_swap(so);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpcctl: error: %s\n", e.what());
-    return 1;
+    return to_int(ExitCode::failure);
   }
 }

@@ -8,6 +8,7 @@
 #include <fastdds/dds/log/Log.hpp>
 
 #include "loop/reporter.hpp"  // worth_logging (header only)
+#include "proc/exit_code.hpp"
 
 namespace tsmpc::dds {
 
@@ -69,7 +70,7 @@ void parse_or_exit(CLI::App& app, int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     std::cerr << app.get_name() << ": error: " << e.what() << "\n"
               << "Run with --help for more information.\n";
-    std::exit(2);
+    std::exit(to_int(ExitCode::bad_input));
   }
 }
 
@@ -88,7 +89,7 @@ ServiceContext::ServiceContext(std::string name, const CommonOptions& o, Shutdow
     participant_ = Participant::create(o.domain, "tsmpc-" + name_, settings);
   } catch (const NetworkExposureError& e) {
     std::fprintf(stderr, "tsmpc-%s: error: %s\n", name_.c_str(), e.what());
-    std::exit(2);  // a configuration the user has to change; nothing was started or recorded
+    std::exit(to_int(ExitCode::bad_input));  // a configuration the user has to change; nothing was started or recorded
   }
   events_ = std::make_unique<Writer<tsmpc::msg::RunEvent>>(participant_, qos::run_event_writer());
   diagnostics_ =

@@ -1,5 +1,5 @@
 #pragma once
-// Which writers the system obeys on its loop topics (docs/security.md, "Who may write").
+// Which writers the system obeys on its loop topics (docs/topics.md, "Who is obeyed (admission)").
 //
 // Every tsmpc participant announces itself in its USER_DATA: the service it runs and the
 // deployment it belongs to (TSMPC_DEPLOYMENT, set per launch by tsmpc-launch and

@@ -40,11 +40,12 @@ struct CommonOptions {
 // --security-dir, --insecure-network.
 void add_common_options(CLI::App& app, CommonOptions& o);
 
-// Parses argv; on --help prints and exits 0, on bad input prints a clear message and exits 2.
+// Parses argv; on --help prints and exits ExitCode::ok, on bad input prints a clear message and
+// exits ExitCode::bad_input (proc/exit_code.hpp).
 // Returns only on success.
 void parse_or_exit(CLI::App& app, int argc, char** argv);
 
-// A service's context. Its constructor exits 2 (message on stderr) when the transport profile
+// A service's context. Its constructor exits ExitCode::bad_input (message on stderr) when the transport profile
 // exposes the participant to the network without DDS Security or --insecure-network; with
 // --insecure-network it logs a warning and publishes an insecure_network event. Intrusions
 // (admission.hpp) are logged and published as intrusion events, once per foreign writer, from
