@@ -40,3 +40,6 @@ endif()
 if(TSMPC_BUILD_BENCH AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
 endif()
+
+include(cmake/build_time.cmake)
+tsmpc_build_time_settings()

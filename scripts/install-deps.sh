@@ -28,7 +28,7 @@ TEST_TOOL_PACKAGES=(nodejs chromium)
 CONTAINER_PACKAGES=(podman runc debootstrap)
 
 PACKAGES=(
-  build-essential cmake ninja-build pkg-config
+  build-essential cmake ninja-build pkg-config ccache
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools
   libeigen3-dev
   libsundials-dev

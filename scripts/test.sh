@@ -8,6 +8,10 @@ bash scripts/install-deps.sh --containers
 # Node.js, npm, Chromium and tests/node's pinned peers: independent clients of the bridge and the MCAP export.
 bash scripts/install-deps.sh --test-tools
 BUILD_DIR=${BUILD_DIR:-build}
-cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release
+# ccache (installed with the build tools): a machine that ran the suite before rebuilds only what
+# changed, whatever directory the clone is in; a fresh one pays a few percent for it.
+export CCACHE_DIR=${CCACHE_DIR:-/var/cache/tsmpc/ccache} CCACHE_BASEDIR=${CCACHE_BASEDIR:-$PWD}
+mkdir -p "$CCACHE_DIR"
+cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER_LAUNCHER=ccache
 cmake --build "$BUILD_DIR" -j "$(nproc)"
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$(nproc)" --timeout 600

@@ -11,8 +11,6 @@ namespace tsmpc::campaign {
 
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
 struct DbClose {
   void operator()(sqlite3* d) const noexcept { sqlite3_close_v2(d); }
 };

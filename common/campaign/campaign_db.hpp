@@ -22,6 +22,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -29,6 +30,9 @@
 #include <vector>
 
 namespace tsmpc::campaign {
+
+// An index a run does not have (it failed, or the index is undefined for it).
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 inline constexpr int kCampaignSchemaVersion = 1;
 inline constexpr int kChannels = 3;

@@ -84,9 +84,9 @@ int controllability_rank(const control::AugmentedModel& a, double tol) {
   return rank;
 }
 
-double spectral_radius(const MatrixXd& M) { return M.eigenvalues().cwiseAbs().maxCoeff(); }
-
 }  // namespace
+
+double spectral_radius(const MatrixXd& M) { return M.eigenvalues().cwiseAbs().maxCoeff(); }
 
 void validate(const AnalyticalSettings& s) {
   if (s.nc0 < 1) throw TuningError("analytical: Nc0 must be >= 1, got " + std::to_string(s.nc0));

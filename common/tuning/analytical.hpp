@@ -145,4 +145,7 @@ AnalyticalResult tune_analytical(const control::SystemConfig& cfg, const Analyti
 /// The augmented model of region 1..4, exactly as make_local_problem discretises it.
 control::AugmentedModel region_model(const control::SystemConfig& cfg, int region);
 
+/// max |eig(M)| (closed-loop and Lyapunov checks of the tuning and the certificate).
+double spectral_radius(const Eigen::MatrixXd& M);
+
 }  // namespace tsmpc::tuning

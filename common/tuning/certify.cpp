@@ -8,6 +8,7 @@
 #include <cstdio>
 
 #include "control/prediction.hpp"
+#include "tuning/analytical.hpp"
 
 namespace tsmpc::tuning {
 namespace {
@@ -20,8 +21,6 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-
-double spectral_radius(const MatrixXd& M) { return M.eigenvalues().cwiseAbs().maxCoeff(); }
 
 double lambda_min(const MatrixXd& S) {
   return Eigen::SelfAdjointEigenSolver<MatrixXd>(S, Eigen::EigenvaluesOnly).eigenvalues()(0);

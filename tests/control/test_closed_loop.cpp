@@ -2,12 +2,11 @@
 #include <gtest/gtest.h>
 
 #include "control/closed_loop.hpp"
+#include "default_config.hpp"
 
 using namespace tsmpc::control;
 
-namespace {
-SystemConfig default_config() { return load_system_config(TSMPC_SOURCE_DIR "/deploy/config/paper-step.yaml"); }
-}  // namespace
+using tsmpc::test::default_config;
 
 TEST(ClosedLoop, DefaultScenarioTracksAllThreeReferences) {
   const SystemConfig cfg = default_config();

@@ -2,13 +2,12 @@
 #include <gtest/gtest.h>
 
 #include "control/closed_loop.hpp"
+#include "default_config.hpp"
 #include "qp/kkt.hpp"
 
 using namespace tsmpc::control;
 
-namespace {
-SystemConfig default_config() { return load_system_config(TSMPC_SOURCE_DIR "/deploy/config/paper-step.yaml"); }
-}  // namespace
+using tsmpc::test::default_config;
 
 TEST(LocalMpc, EveryQpOfTheDefaultRunSatisfiesKkt) {
   const SystemConfig cfg = default_config();

@@ -36,8 +36,8 @@ msg::Command command(uint32_t k, double u0, bool degraded = false, const std::st
   return c;
 }
 
-struct Fixture {
-  explicit Fixture(bool realtime, uint32_t steps = 5)
+struct ClockRig {
+  explicit ClockRig(bool realtime, uint32_t steps = 5)
       : clock_({realtime, steps, "run-1", 10ms, 2.0, control::Vec3(-1.0, 0.0, 0.0), "tsmpc/command"}, plant, rep) {}
   FakeClock clock;
   RecordingPlant plant;
@@ -48,7 +48,7 @@ struct Fixture {
 }  // namespace
 
 TEST(StepClock, LockstepAppliesEachCommandAndPublishesTheNextState) {
-  Fixture f(false, 3);
+  ClockRig f(false, 3);
   f.clock_.start(f.clock.now());
   EXPECT_EQ(f.plant.published, (std::vector<uint32_t>{0}));
   EXPECT_FALSE(f.clock_.lockstep_step(f.clock.now())) << "a delivery without u(0) changes nothing";
@@ -69,7 +69,7 @@ TEST(StepClock, LockstepAppliesEachCommandAndPublishesTheNextState) {
 }
 
 TEST(StepClock, LockstepRefusesWrongStepWrongRunDuplicateAndInvalidCommands) {
-  Fixture f(false);
+  ClockRig f(false);
   f.clock_.start(f.clock.now());
   f.clock_.command(command(1, 1.0));                    // the future
   f.clock_.command(command(0, 2.0, false, "run-other"));  // another run
@@ -91,7 +91,7 @@ TEST(StepClock, LockstepRefusesWrongStepWrongRunDuplicateAndInvalidCommands) {
 }
 
 TEST(StepClock, LockstepWithoutACommandWithinTheStepTimeoutIsAFault) {
-  Fixture f(false);
+  ClockRig f(false);
   const auto t0 = f.clock.now();
   f.clock_.start(t0);
   EXPECT_EQ(f.clock_.lockstep_due(t0), t0 + 2s);
@@ -116,7 +116,7 @@ TEST(StepClock, LockstepWithoutACommandWithinTheStepTimeoutIsAFault) {
 }
 
 TEST(StepClock, RealtimeTicksEveryPeriodAndCountsOverruns) {
-  Fixture f(true);
+  ClockRig f(true);
   const auto t0 = f.clock.now();
   f.clock_.start(t0);
   EXPECT_TRUE(f.plant.published.empty()) << "realtime publishes state 0 at tick 0";
@@ -136,7 +136,7 @@ TEST(StepClock, RealtimeTicksEveryPeriodAndCountsOverruns) {
 }
 
 TEST(StepClock, RealtimeHoldsTheLatestCommandWhenUkIsMissing) {
-  Fixture f(true);
+  ClockRig f(true);
   f.clock_.start(f.clock.now());
   f.clock_.publish(f.clock.now());
   f.clock_.end_period();  // no u(0): u(-1) from the scenario is held
@@ -156,20 +156,20 @@ TEST(StepClock, RealtimeHoldsTheLatestCommandWhenUkIsMissing) {
   EXPECT_EQ(f.rep.logs[1], "warn step 2: command missed its period, holding the latest (step 1) [2 missed]");
 }
 
-TEST(StepClock, ALateCommandBecomesTheLatestOnlyIfItIsNewer) {
-  Fixture f(true, 10);
+TEST(StepClock, ALateCommandIsCountedAndNeverApplied) {
+  ClockRig f(true, 10);
   f.clock_.start(f.clock.now());
   for (int i = 0; i < 3; ++i) {  // steps 0..2 missed
     f.clock_.publish(f.clock.now());
     f.clock_.end_period();
   }
   f.clock_.publish(f.clock.now());  // period 3
-  f.clock_.command(command(2, 22.0));
-  f.clock_.command(command(0, 20.0));  // late, and older than u(2): counted, not held
+  f.clock_.command(command(2, 22.0));  // late: counted, dropped
+  f.clock_.command(command(0, 20.0));  // late: counted, dropped
   EXPECT_FALSE(f.clock_.has_command());
   f.clock_.end_period();
-  EXPECT_EQ(f.plant.applied.back(), 22.0) << "the late u(2) is held at step 3";
-  EXPECT_EQ(f.clock_.latest_step(), 2u);
+  EXPECT_EQ(f.plant.applied, (std::vector<double>{-1.0, -1.0, -1.0, -1.0})) << "u0 held: no late command applied";
+  EXPECT_FALSE(f.clock_.latest_step());
   EXPECT_EQ(f.clock_.counts().late, 2u);
   EXPECT_EQ(f.rep.count(msg::RunEventKind::EVENT_LATE_SAMPLE), 2);
   EXPECT_TRUE(f.rep.refusals.empty());
@@ -179,11 +179,15 @@ TEST(StepClock, ALateCommandBecomesTheLatestOnlyIfItIsNewer) {
   f.clock_.command(command(3, 33.0));
   f.clock_.end_period();
   EXPECT_EQ(f.plant.applied.back(), 44.0);
-  EXPECT_EQ(f.clock_.latest_step(), 4u) << "u(4) applied at step 4 is newer than the late u(3)";
+  EXPECT_EQ(f.clock_.latest_step(), 4u) << "the late u(3) changes nothing";
+  f.clock_.publish(f.clock.now());  // period 5 missed: u(4), the last applied, is held
+  f.clock_.end_period();
+  EXPECT_EQ(f.plant.applied.back(), 44.0);
+  EXPECT_EQ(f.clock_.counts().late, 3u);
 }
 
 TEST(StepClock, RealtimeRefusesDuplicatesAndFutureSteps) {
-  Fixture f(true);
+  ClockRig f(true);
   f.clock_.start(f.clock.now());
   f.clock_.publish(f.clock.now());
   f.clock_.command(command(1, 1.0));
@@ -202,7 +206,7 @@ TEST(StepClock, RealtimeRefusesDuplicatesAndFutureSteps) {
 }
 
 TEST(StepClock, RealtimeOnTheReceiveThreadAppliesUkAtOnceAndTicksOncePerPeriod) {
-  Fixture f(true, 3);
+  ClockRig f(true, 3);
   const auto t0 = f.clock.now();
   f.clock_.start(t0);
   EXPECT_EQ(f.clock_.realtime_due(), t0) << "state 0 is due at tick 0";
@@ -229,7 +233,7 @@ TEST(StepClock, RealtimeOnTheReceiveThreadAppliesUkAtOnceAndTicksOncePerPeriod) 
   EXPECT_EQ(f.plant.applied, (std::vector<double>{5.0, 5.0}));
   EXPECT_EQ(f.clock_.counts().missed, 1u);
   EXPECT_EQ(f.plant.published, (std::vector<uint32_t>{0, 1, 2}));
-  f.clock_.command(command(1, 6.0));  // u(1) late: counted, becomes the latest, not u(2)
+  f.clock_.command(command(1, 6.0));  // u(1) late: counted, never applied
   EXPECT_FALSE(f.clock_.realtime_command());
   EXPECT_EQ(f.clock_.counts().late, 1u);
   f.clock_.command(command(2, 7.0));
@@ -241,7 +245,7 @@ TEST(StepClock, RealtimeOnTheReceiveThreadAppliesUkAtOnceAndTicksOncePerPeriod) 
 }
 
 TEST(StepClock, RepeatedMissesAreLoggedRateLimitedButAlwaysReported) {
-  Fixture f(true, 30);
+  ClockRig f(true, 30);
   f.clock_.start(f.clock.now());
   while (f.clock_.running()) {
     f.clock_.publish(f.clock.now());

@@ -1,6 +1,7 @@
 add_executable(test_tuning test_tuning.cpp test_certify.cpp)
 target_link_libraries(test_tuning PRIVATE tsmpc_tuning GTest::gtest_main tsmpc_warnings)
-target_compile_definitions(test_tuning PRIVATE TSMPC_DEFAULT_CONFIG="${PROJECT_SOURCE_DIR}/deploy/config/paper-step.yaml")
+target_compile_definitions(test_tuning PRIVATE TSMPC_DEFAULT_CONFIG="${PROJECT_SOURCE_DIR}/deploy/config/paper-step.yaml"
+  TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(test_tuning)
 # The CLI tests run the real tsmpc-tune binary.
 add_dependencies(test_tuning tsmpc-tune)

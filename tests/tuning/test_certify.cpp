@@ -15,6 +15,7 @@
 
 #include <cstdlib>
 
+#include "../control/default_config.hpp"
 #include "control/config.hpp"
 #include "control/prediction.hpp"
 #include "tuning/analytical.hpp"
@@ -23,13 +24,12 @@
 #include "tuning/report.hpp"
 
 using namespace tsmpc;
+using tsmpc::test::default_config;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 using tuning::Condition;
 
 namespace {
-
-control::SystemConfig default_config() { return control::load_system_config(TSMPC_DEFAULT_CONFIG); }
 
 double rho(const MatrixXd& M) { return M.eigenvalues().cwiseAbs().maxCoeff(); }
 double eig_max(const MatrixXd& S) {

@@ -10,6 +10,7 @@
 
 #include <cstdlib>
 
+#include "../control/default_config.hpp"
 #include "control/config.hpp"
 #include "control/prediction.hpp"
 #include "tuning/analytical.hpp"
@@ -19,12 +20,11 @@
 #include "tuning/sdp.hpp"
 
 using namespace tsmpc;
+using tsmpc::test::default_config;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 
 namespace {
-
-control::SystemConfig default_config() { return control::load_system_config(TSMPC_DEFAULT_CONFIG); }
 
 /// Phi built independently of control::prediction_matrices: column (move j, input i) is the
 /// output response y(1..Np) of the augmented model to a unit impulse of du_i at sample j,
