@@ -3,6 +3,13 @@
 #include <tsmpc.h>
 #include <tsmpcPubSubTypes.h>
 
+#include <cstddef>
+#include <tuple>
+#include <type_traits>
+#include <utility>
+
+#include "control/dimensions.hpp"
+
 namespace tsmpc::dds {
 
 namespace topic {
@@ -19,10 +26,23 @@ inline constexpr const char* admin_request = "tsmpc/admin_request";  // tsmpcctl
 inline constexpr const char* admin_reply = "tsmpc/admin_reply";
 }  // namespace topic
 
-inline constexpr int kRegions = 4;
-inline constexpr int kNx = 6;
-inline constexpr int kNu = 3;
-inline constexpr int kNy = 3;
+using control::kNu;
+using control::kNx;
+using control::kNy;
+using control::kRegions;
+
+// The IDL's arrays have the problem's dimensions.
+namespace detail {
+template <class A>
+inline constexpr std::size_t extent_of = std::tuple_size_v<std::remove_cvref_t<A>>;
+}  // namespace detail
+static_assert(detail::extent_of<decltype(std::declval<msg::PlantState&>().x())> == kNx);
+static_assert(detail::extent_of<decltype(std::declval<msg::PlantState&>().x_true())> == kNx);
+static_assert(detail::extent_of<decltype(std::declval<msg::PlantState&>().u_prev())> == kNu);
+static_assert(detail::extent_of<decltype(std::declval<msg::PlantState&>().y_des())> == kNy);
+static_assert(detail::extent_of<decltype(std::declval<msg::Membership&>().mu())> == kRegions);
+static_assert(detail::extent_of<decltype(std::declval<msg::LocalControl&>().u())> == kNu);
+static_assert(detail::extent_of<decltype(std::declval<msg::Command&>().u())> == kNu);
 
 template <class T>
 struct TypeTraits;
