@@ -157,10 +157,13 @@ class SystemTest : public ::testing::Test {
   }
   void expect_exit(const std::string& name, int code, std::chrono::milliseconds timeout) {
     auto rc = proc(name).wait(timeout);
+    // The log of the process in question first: a long stack dump or the other logs may be cut.
+    if (!rc || *rc != code) std::cout << "---- " << name << ".log ----\n" << tail(read_file(proc(name).log_file()), 6000);
     if (!rc) print_stacks(name);
     ASSERT_TRUE(rc.has_value()) << name << " did not exit";
     EXPECT_EQ(*rc, code) << name << " exit code";
   }
+  static std::string tail(const std::string& s, std::size_t n) { return s.size() <= n ? s : "[...]" + s.substr(s.size() - n); }
   // A process that does not exit is evidence to keep: every thread's stack (gdb, when the
   // machine has it), printed before the fixture kills it.
   void print_stacks(const std::string& name) {
