@@ -33,10 +33,14 @@ void StepClock::command(const msg::Command& c, const std::optional<std::string>&
   }
   if (c.step() != k_) {
     if (cfg_.realtime && c.step() < k_) {
-      // Late: its period is over. Counted and never applied, not even as the held command: what
-      // the plant applies at step k is u(k) or the last command it applied.
+      // Late: its period is over, but it is newer than what we hold: it becomes the latest
+      // command (held if u(k) does not arrive in time).
       ++n_.late;
       rep_.event(msg::RunEventKind::EVENT_LATE_SAMPLE, c.step(), "command arrived after its period");
+      if (!latest_step_ || c.step() > *latest_step_) {
+        latest_step_ = c.step();
+        u_latest_ = to_vec<3>(c.u());
+      }
     } else {
       refuse(c.step(), "step " + std::to_string(c.step()) + " != expected " + std::to_string(k_));
     }

@@ -7,8 +7,7 @@
 // published at once. No u(k) within the step timeout is a fault (the run ends).
 // Realtime: state k is due at tick k = start + k P, and P must equal the scenario's Ts (the
 // controllers are discretised at Ts). u(k) is applied as soon as it arrives; without it by tick
-// k+1 the last command applied is held (a deadline miss); a command for a step already closed is
-// counted late and never applied. The plant never waits longer, so it
+// k+1 the latest command received is held (a deadline miss). The plant never waits longer, so it
 // runs in real time.
 #include <algorithm>
 #include <cmath>
@@ -54,8 +53,8 @@ class StepClock {
   // The run starts now (tick 0); lockstep publishes state 0.
   void start(Clock::time_point now);
   // One command as it arrived, with the reason it is malformed, if it is (tdds::invalid): u(k) is
-  // kept for step k, once; a late one (realtime, step < k) is counted and dropped; the rest are
-  // refused.
+  // kept for step k, once; a late one (realtime, step < k) becomes the latest command if it is
+  // newer; the rest are refused.
   void command(const tsmpc::msg::Command& c, const std::optional<std::string>& invalid = std::nullopt);
 
   // Lockstep, after the commands of one delivery: applies u(k) if it came and publishes state
@@ -105,8 +104,8 @@ class StepClock {
   Clock::time_point start_{};
   Clock::time_point last_progress_{};  // lockstep: the last step applied (or the start)
   std::optional<control::Vec3> u_k_;    // u(k), when it came
-  control::Vec3 u_latest_;              // realtime: the last command applied (u0 before any)
-  std::optional<uint32_t> latest_step_; // its step (none: u0)
+  control::Vec3 u_latest_;              // realtime: the newest command received (any step)
+  std::optional<uint32_t> latest_step_; // its step
   Counts n_;
 };
 
