@@ -192,13 +192,13 @@ TEST(McapExport, AnalyzeCommandWritesTheFileAndRefusesBadInput) {
   rec::RunReader r(db);
   EXPECT_EQ(tsmpc::test::expect_run_equals(file, r, "b", *mc::parse_utc_ns(kStartB)), file.at("messages").size());
 
-  EXPECT_EQ(run_analyze({"export", db.string(), "--format", "mcap", "--out", out.string(), "--run", "zz"}, &log), 3);
+  EXPECT_EQ(run_analyze({"export", db.string(), "--format", "mcap", "--out", out.string(), "--run", "zz"}, &log), 5);  // no_data
   EXPECT_NE(log.find("zz"), std::string::npos) << log;
   EXPECT_EQ(run_analyze({"export", (dir.path() / "missing.db").string(), "--format", "mcap", "--out", out.string()}, &log), 2);
   EXPECT_NE(log.find("missing.db"), std::string::npos) << log;
-  EXPECT_EQ(run_analyze({"export", db.string(), "--format", "mcap", "--out", db.string()}, &log), 1);
-  EXPECT_EQ(run_analyze({"export", db.string(), "--format", "parquet", "--out", out.string()}, &log), 1);
+  EXPECT_EQ(run_analyze({"export", db.string(), "--format", "mcap", "--out", db.string()}, &log), 2);  // bad_input: the output onto the input
+  EXPECT_EQ(run_analyze({"export", db.string(), "--format", "parquet", "--out", out.string()}, &log), 2);
   EXPECT_NE(log.find("parquet"), std::string::npos) << log;
-  EXPECT_EQ(run_analyze({"export", db.string(), "--format", "mcap"}, &log), 1);  // no --out
+  EXPECT_EQ(run_analyze({"export", db.string(), "--format", "mcap"}, &log), 2);  // no --out
   EXPECT_NE(log.find("--out"), std::string::npos) << log;
 }

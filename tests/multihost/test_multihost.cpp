@@ -366,8 +366,10 @@ TEST_F(Multihost, LockstepCutLinkPausesAndResumesWithoutLosingAStep) {
 }
 
 // 5 ms +- 20 % (uniform) and 5 % loss on A's link, both directions, then lifted. The probe sends
-// 2000 datagrams each way 1 ms apart: the median one-way delay is within 0.5 ms of 5 ms (the
-// probe's and the queue reader's wake-ups add to the hold), none arrives sooner than 4 ms, the
+// 2000 datagrams each way 1 ms apart: the median one-way delay is at least the hold's median
+// (5 ms, less 0.1 ms: the sample median of 2000 draws of U(4, 6) has a standard error of 0.02 ms)
+// and at most 1 ms over it (the probe's and the queue reader's wake-ups only add to the hold:
+// 0.2-0.7 ms measured on this VM), none arrives sooner than 4 ms, the
 // Wilson 95 % interval of each direction's loss contains 5 %, and every datagram lost is one
 // tsmpc-impair dropped. Lifted: no loss and a median under 0.5 ms.
 TEST_F(Multihost, ImpairedLinkDelaysAndDropsAsAsked) {
@@ -384,7 +386,8 @@ TEST_F(Multihost, ImpairedLinkDelaysAndDropsAsAsked) {
               << m.at("delay_ms_min") << " max " << m.at("delay_ms_max") << ", loss " << m.at("loss_pct") << " % ["
               << m.at("loss_pct_lo95") << ", " << m.at("loss_pct_hi95") << "], reordered " << m.at("reordered") << "\n";
     EXPECT_EQ(m.at("sent"), 2000);
-    EXPECT_NEAR(m.at("delay_ms_p50"), 5.0, 0.5) << dir;
+    EXPECT_GE(m.at("delay_ms_p50"), 4.9) << dir;
+    EXPECT_LE(m.at("delay_ms_p50"), 6.0) << dir;
     EXPECT_GE(m.at("delay_ms_min"), 4.0) << dir;
     EXPECT_LE(m.at("loss_pct_lo95"), 5.0) << dir;
     EXPECT_GE(m.at("loss_pct_hi95"), 5.0) << dir;
