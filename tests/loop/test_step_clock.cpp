@@ -156,7 +156,7 @@ TEST(StepClock, RealtimeHoldsTheLatestCommandWhenUkIsMissing) {
   EXPECT_EQ(f.rep.logs[1], "warn step 2: command missed its period, holding the latest (step 1) [2 missed]");
 }
 
-TEST(StepClock, ALateCommandIsCountedAndNeverApplied) {
+TEST(StepClock, ALateCommandBecomesTheLatestOnlyIfItIsNewer) {
   ClockRig f(true, 10);
   f.clock_.start(f.clock.now());
   for (int i = 0; i < 3; ++i) {  // steps 0..2 missed
@@ -164,12 +164,12 @@ TEST(StepClock, ALateCommandIsCountedAndNeverApplied) {
     f.clock_.end_period();
   }
   f.clock_.publish(f.clock.now());  // period 3
-  f.clock_.command(command(2, 22.0));  // late: counted, dropped
-  f.clock_.command(command(0, 20.0));  // late: counted, dropped
+  f.clock_.command(command(2, 22.0));
+  f.clock_.command(command(0, 20.0));  // late, and older than u(2): counted, not held
   EXPECT_FALSE(f.clock_.has_command());
   f.clock_.end_period();
-  EXPECT_EQ(f.plant.applied, (std::vector<double>{-1.0, -1.0, -1.0, -1.0})) << "u0 held: no late command applied";
-  EXPECT_FALSE(f.clock_.latest_step());
+  EXPECT_EQ(f.plant.applied.back(), 22.0) << "the late u(2) is held at step 3";
+  EXPECT_EQ(f.clock_.latest_step(), 2u);
   EXPECT_EQ(f.clock_.counts().late, 2u);
   EXPECT_EQ(f.rep.count(msg::RunEventKind::EVENT_LATE_SAMPLE), 2);
   EXPECT_TRUE(f.rep.refusals.empty());
@@ -179,11 +179,7 @@ TEST(StepClock, ALateCommandIsCountedAndNeverApplied) {
   f.clock_.command(command(3, 33.0));
   f.clock_.end_period();
   EXPECT_EQ(f.plant.applied.back(), 44.0);
-  EXPECT_EQ(f.clock_.latest_step(), 4u) << "the late u(3) changes nothing";
-  f.clock_.publish(f.clock.now());  // period 5 missed: u(4), the last applied, is held
-  f.clock_.end_period();
-  EXPECT_EQ(f.plant.applied.back(), 44.0);
-  EXPECT_EQ(f.clock_.counts().late, 3u);
+  EXPECT_EQ(f.clock_.latest_step(), 4u) << "u(4) applied at step 4 is newer than the late u(3)";
 }
 
 TEST(StepClock, RealtimeRefusesDuplicatesAndFutureSteps) {
@@ -233,7 +229,7 @@ TEST(StepClock, RealtimeOnTheReceiveThreadAppliesUkAtOnceAndTicksOncePerPeriod) 
   EXPECT_EQ(f.plant.applied, (std::vector<double>{5.0, 5.0}));
   EXPECT_EQ(f.clock_.counts().missed, 1u);
   EXPECT_EQ(f.plant.published, (std::vector<uint32_t>{0, 1, 2}));
-  f.clock_.command(command(1, 6.0));  // u(1) late: counted, never applied
+  f.clock_.command(command(1, 6.0));  // u(1) late: counted, becomes the latest, not u(2)
   EXPECT_FALSE(f.clock_.realtime_command());
   EXPECT_EQ(f.clock_.counts().late, 1u);
   f.clock_.command(command(2, 7.0));
