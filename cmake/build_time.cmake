@@ -1,5 +1,5 @@
 # Build time: the suite is built from scratch by the test command on a 2-core machine, so every
-# translation unit counts (docs/performance.md, "Build time").
+# translation unit counts (docs/performance.md: the test command's row of "Current figures").
 #
 # - Unity builds: a target's sources are compiled in batches of TSMPC_UNITY_BATCH files, so the
 #   heavy third-party headers (Eigen, Fast DDS and the generated types, yaml-cpp, nlohmann-json,
