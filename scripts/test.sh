@@ -10,7 +10,8 @@ bash scripts/install-deps.sh --test-tools
 BUILD_DIR=${BUILD_DIR:-build}
 # ccache (installed with the build tools): a machine that ran the suite before rebuilds only what
 # changed, whatever directory the clone is in; a fresh one pays a few percent for it.
-export CCACHE_DIR=${CCACHE_DIR:-/var/cache/tsmpc/ccache} CCACHE_BASEDIR=${CCACHE_BASEDIR:-$PWD}
+[ "$(id -u)" -eq 0 ] && default_cache=/var/cache/tsmpc/ccache || default_cache="$HOME/.cache/tsmpc-ccache"
+export CCACHE_DIR=${CCACHE_DIR:-$default_cache} CCACHE_BASEDIR=${CCACHE_BASEDIR:-$PWD}
 mkdir -p "$CCACHE_DIR"
 cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_COMPILER_LAUNCHER=ccache
 cmake --build "$BUILD_DIR" -j "$(nproc)"
