@@ -33,11 +33,11 @@ void StepClock::command(const msg::Command& c, const std::optional<std::string>&
   }
   if (c.step() != k_) {
     if (cfg_.realtime && c.step() < k_) {
-      // Late: its period is over, but it is newer than what we hold: it becomes the latest
-      // command (held if u(k) does not arrive in time).
+      // Late: its period is over. Counted; applied never, or (held_if_newer) held from now on
+      // if newer than what the plant holds.
       ++n_.late;
       rep_.event(msg::RunEventKind::EVENT_LATE_SAMPLE, c.step(), "command arrived after its period");
-      if (!latest_step_ || c.step() > *latest_step_) {
+      if (cfg_.late == LateCommand::held_if_newer && (!latest_step_ || c.step() > *latest_step_)) {
         latest_step_ = c.step();
         u_latest_ = to_vec<3>(c.u());
       }

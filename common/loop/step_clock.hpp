@@ -7,8 +7,9 @@
 // published at once. No u(k) within the step timeout is a fault (the run ends).
 // Realtime: state k is due at tick k = start + k P, and P must equal the scenario's Ts (the
 // controllers are discretised at Ts). u(k) is applied as soon as it arrives; without it by tick
-// k+1 the latest command received is held (a deadline miss). The plant never waits longer, so it
-// runs in real time.
+// k+1 the last command applied is held (a deadline miss); a command for a step already closed is
+// counted late and never applied (LateCommand::never_applied). The plant never waits longer, so
+// it runs in real time.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -19,6 +20,11 @@
 #include "loop/reporter.hpp"
 
 namespace tsmpc::loop {
+
+// What a realtime command for a step already closed becomes: counted late either way; with
+// held_if_newer it is also held from then on if newer than the command held (the alternative the
+// network study compares, docs/network.md).
+enum class LateCommand { never_applied, held_if_newer };
 
 class StepClock {
  public:
@@ -36,6 +42,7 @@ class StepClock {
     double step_timeout_s = 10.0;   // lockstep: the wait for u(k) before a fault
     control::Vec3 u0 = control::Vec3::Zero();  // held until the first command arrives
     std::string topic = "command";  // the topic refusals name
+    LateCommand late = LateCommand::never_applied;  // realtime: a command for a closed step
   };
   struct Counts {
     uint64_t late = 0;      // realtime: commands that arrived after their period
@@ -53,8 +60,8 @@ class StepClock {
   // The run starts now (tick 0); lockstep publishes state 0.
   void start(Clock::time_point now);
   // One command as it arrived, with the reason it is malformed, if it is (tdds::invalid): u(k) is
-  // kept for step k, once; a late one (realtime, step < k) becomes the latest command if it is
-  // newer; the rest are refused.
+  // kept for step k, once; a late one (realtime, step < k) is counted (and held if newer, with
+  // LateCommand::held_if_newer); the rest are refused.
   void command(const tsmpc::msg::Command& c, const std::optional<std::string>& invalid = std::nullopt);
 
   // Lockstep, after the commands of one delivery: applies u(k) if it came and publishes state
@@ -104,8 +111,8 @@ class StepClock {
   Clock::time_point start_{};
   Clock::time_point last_progress_{};  // lockstep: the last step applied (or the start)
   std::optional<control::Vec3> u_k_;    // u(k), when it came
-  control::Vec3 u_latest_;              // realtime: the newest command received (any step)
-  std::optional<uint32_t> latest_step_; // its step
+  control::Vec3 u_latest_;              // realtime: the command held on a miss (u0 before any)
+  std::optional<uint32_t> latest_step_; // its step (none: u0)
   Counts n_;
 };
 

@@ -31,6 +31,7 @@ int main(int argc, char** argv) {
   std::string wait_for = "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder";
   int steps_override = -1, expect_readers = 6;  // estimator, 4 workers, recorder (the blender reads none)
   double step_timeout_s = 10.0;
+  std::string late_commands = "never-applied";
   app.add_option("--system", system_path, "System configuration (YAML): vehicle, scenario, integrator")
       ->required()->check(CLI::ExistingFile);
   app.add_option("--run-id", run_id, "Run id (default: run-<UTC time>-<pid>-<n>)");
@@ -42,6 +43,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--step-timeout", step_timeout_s, "Lockstep: seconds to wait for a command before a fault")
       ->check(CLI::Range(0.01, 3600.0))
+      ->capture_default_str();
+  app.add_option("--late-commands", late_commands,
+                 "Realtime: a command for a step already closed is counted late and never-applied, or "
+                 "held-if-newer (held from then on if newer than the command held; docs/network.md)")
+      ->check(CLI::IsMember({"never-applied", "held-if-newer"}))
       ->capture_default_str();
   tdds::parse_or_exit(app, argc, argv);
 
@@ -124,7 +130,9 @@ int main(int argc, char** argv) {
 
     ContextReporter reporter(ctx);
     tsmpc::loop::StepClock clock(
-        {realtime, static_cast<uint32_t>(n), run_id, ctx.period(), step_timeout_s, sc.u_prev0, tdds::topic::command},
+        {realtime, static_cast<uint32_t>(n), run_id, ctx.period(), step_timeout_s, sc.u_prev0, tdds::topic::command,
+         late_commands == "held-if-newer" ? tsmpc::loop::LateCommand::held_if_newer
+                                          : tsmpc::loop::LateCommand::never_applied},
         model, reporter);
     auto take_commands = [&] {  // the commands that arrived (receive thread)
       for (msg::Command c; cmds.take(c);) clock.command(c, tdds::invalid(c));

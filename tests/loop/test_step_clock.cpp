@@ -37,8 +37,8 @@ msg::Command command(uint32_t k, double u0, bool degraded = false, const std::st
 }
 
 struct ClockRig {
-  explicit ClockRig(bool realtime, uint32_t steps = 5)
-      : clock_({realtime, steps, "run-1", 10ms, 2.0, control::Vec3(-1.0, 0.0, 0.0), "tsmpc/command"}, plant, rep) {}
+  explicit ClockRig(bool realtime, uint32_t steps = 5, loop::LateCommand late = loop::LateCommand::never_applied)
+      : clock_({realtime, steps, "run-1", 10ms, 2.0, control::Vec3(-1.0, 0.0, 0.0), "tsmpc/command", late}, plant, rep) {}
   FakeClock clock;
   RecordingPlant plant;
   RecordingReporter rep;
@@ -156,8 +156,42 @@ TEST(StepClock, RealtimeHoldsTheLatestCommandWhenUkIsMissing) {
   EXPECT_EQ(f.rep.logs[1], "warn step 2: command missed its period, holding the latest (step 1) [2 missed]");
 }
 
-TEST(StepClock, ALateCommandBecomesTheLatestOnlyIfItIsNewer) {
+// The default: a command for a closed step, reordered or not, is counted and never applied; a
+// missed period holds the last command applied.
+TEST(StepClock, ALateCommandIsCountedAndNeverApplied) {
   ClockRig f(true, 10);
+  const auto t0 = f.clock.now();
+  f.clock_.start(t0);
+  for (int i = 0; i <= 3; ++i) f.clock_.realtime_tick(t0 + i * 10ms);  // steps 0..2 missed, period 3 open
+  ASSERT_EQ(f.clock_.counts().missed, 3u);
+  f.clock_.command(command(2, 22.0));
+  f.clock_.command(command(0, 20.0));  // reordered: older than the late u(2)
+  EXPECT_FALSE(f.clock_.realtime_command()) << "no u(3)";
+  f.clock_.realtime_tick(t0 + 40ms);
+  EXPECT_EQ(f.plant.applied, (std::vector<double>{-1.0, -1.0, -1.0, -1.0})) << "u0 held: no command was applied";
+  EXPECT_FALSE(f.clock_.latest_step());
+  EXPECT_EQ(f.clock_.counts().late, 2u);
+  EXPECT_EQ(f.rep.count(msg::RunEventKind::EVENT_LATE_SAMPLE), 2);
+  ASSERT_EQ(f.rep.events.size(), 6u);  // 4 misses and 2 late samples, in order
+  EXPECT_EQ(f.rep.events[3].kind(), msg::RunEventKind::EVENT_LATE_SAMPLE);
+  EXPECT_EQ(f.rep.events[3].step(), 2u);
+  EXPECT_EQ(f.rep.events[4].step(), 0u);
+  EXPECT_TRUE(f.rep.refusals.empty());
+
+  f.clock_.command(command(4, 44.0));  // period 4: u(4) on time, then a late u(3), one delivery
+  f.clock_.command(command(3, 33.0));
+  f.clock_.realtime_command();
+  f.clock_.realtime_tick(t0 + 50ms);
+  f.clock_.realtime_tick(t0 + 60ms);  // no u(5): u(4), the last applied, is held, not u(3)
+  EXPECT_EQ(f.plant.applied, (std::vector<double>{-1.0, -1.0, -1.0, -1.0, 44.0, 44.0}));
+  EXPECT_EQ(f.clock_.latest_step(), 4u);
+  EXPECT_EQ(f.clock_.counts().late, 3u);
+  EXPECT_EQ(f.clock_.counts().on_time, 1u);
+}
+
+// The alternative of the network study: a late command is held from then on if it is newer.
+TEST(StepClock, HeldIfNewerALateCommandBecomesTheLatestOnlyIfItIsNewer) {
+  ClockRig f(true, 10, loop::LateCommand::held_if_newer);
   f.clock_.start(f.clock.now());
   for (int i = 0; i < 3; ++i) {  // steps 0..2 missed
     f.clock_.publish(f.clock.now());
@@ -229,7 +263,7 @@ TEST(StepClock, RealtimeOnTheReceiveThreadAppliesUkAtOnceAndTicksOncePerPeriod) 
   EXPECT_EQ(f.plant.applied, (std::vector<double>{5.0, 5.0}));
   EXPECT_EQ(f.clock_.counts().missed, 1u);
   EXPECT_EQ(f.plant.published, (std::vector<uint32_t>{0, 1, 2}));
-  f.clock_.command(command(1, 6.0));  // u(1) late: counted, becomes the latest, not u(2)
+  f.clock_.command(command(1, 6.0));  // u(1) late: counted, never applied
   EXPECT_FALSE(f.clock_.realtime_command());
   EXPECT_EQ(f.clock_.counts().late, 1u);
   f.clock_.command(command(2, 7.0));
