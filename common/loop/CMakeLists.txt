@@ -5,7 +5,5 @@ find_package(nlohmann_json REQUIRED)
 file(GLOB TSMPC_LOOP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 add_library(tsmpc_loop STATIC ${TSMPC_LOOP_SOURCES})
 target_include_directories(tsmpc_loop PUBLIC ${PROJECT_SOURCE_DIR}/common)
-target_link_libraries(tsmpc_loop PUBLIC tsmpc_idl tsmpc_control
+target_link_libraries(tsmpc_loop PUBLIC tsmpc_deploy tsmpc_idl tsmpc_control
                       PRIVATE tsmpc_metrics nlohmann_json::nlohmann_json tsmpc_warnings)
-# Topic names only (tsmpc/dds/topics.hpp): refusals name the topic of the sample.
-target_include_directories(tsmpc_loop PRIVATE ${PROJECT_SOURCE_DIR}/common/dds/include)

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <utility>
 
-#include <tsmpc/dds/topics.hpp>  // the topic names refusals name (constants only)
+#include "deploy/topics.hpp"  // the topic names refusals name
 
 namespace tsmpc::loop {
 
@@ -15,8 +15,8 @@ namespace {
 Vec3 vec3(const std::array<double, 3>& a) { return Vec3(a[0], a[1], a[2]); }
 std::array<double, 3> arr3(const Vec3& v) { return {v[0], v[1], v[2]}; }
 
-constexpr const char* kMembership = tsmpc::dds::topic::membership;
-constexpr const char* kLocal = tsmpc::dds::topic::local_control;
+constexpr const char* kMembership = tsmpc::deploy::topic::membership;
+constexpr const char* kLocal = tsmpc::deploy::topic::local_control;
 
 }  // namespace
 

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <string>
 
+#include "deploy/log_rate.hpp"
 #include "tsmpc.h"  // the IDL's value types (RunEventKind, samples); no DDS entity
 
 namespace tsmpc::loop {
@@ -36,6 +37,6 @@ const char* to_string(Level level);
 // Shortest round-trip text of a double, as the services' fmt "{}" prints it (5 -> "5").
 std::string number(double v);
 
-inline bool worth_logging(uint64_t n) { return n <= 20 || n % 1000 == 0; }
+using deploy::worth_logging;  // the services' log rate limit (deploy/log_rate.hpp)
 
 }  // namespace tsmpc::loop
