@@ -96,6 +96,72 @@ TEST(Qos, LoopTimersAreOnlyWhereTheyAreNeeded) {
             q::to_duration(64ms));
 }
 
+// Realtime: the services' loop readers are best-effort (a reliable reader holds newer samples
+// back until a lost one is repaired, docs/network.md), the writers reliable with at least
+// kRepairWindow of samples, and the recorder's readers reliable whatever the loop's are. The
+// common options --loop-reliability and --loop-depth choose the variant; lockstep ignores it.
+TEST(Qos, RealtimeLoopReadersAreBestEffortAndTheWritersHoldTheRepairWindow) {
+  namespace q = tdds::qos;
+  const auto rt = tdds::Mode::realtime;
+  for (const auto& r : {q::plant_state_reader(rt, 10ms), q::membership_reader(rt, 10ms), q::command_reader(rt, 10ms),
+                        q::local_control_reader(rt, 10ms)}) {
+    EXPECT_EQ(r.reliability().kind, fdds::BEST_EFFORT_RELIABILITY_QOS);
+    EXPECT_EQ(r.history().kind, fdds::KEEP_LAST_HISTORY_QOS);
+    EXPECT_EQ(r.history().depth, 32);
+  }
+  EXPECT_EQ(q::plant_state_reader(tdds::Mode::lockstep, {}).reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
+  const auto rec = q::recorder_reader(q::plant_state_reader(rt, {}));
+  EXPECT_EQ(rec.reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
+  EXPECT_EQ(rec.history().kind, fdds::KEEP_ALL_HISTORY_QOS);
+  // Writer depth: ceil(1 s / period), at least the readers' 32.
+  const auto depth = [](tdds::Period p) {
+    const auto w = q::plant_state_writer(tdds::Mode::realtime, p);
+    EXPECT_EQ(w.reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
+    EXPECT_EQ(w.resource_limits().max_samples_per_instance, w.history().depth);
+    return w.history().depth;
+  };
+  EXPECT_EQ(depth(10ms), 100);
+  EXPECT_EQ(depth(4ms), 250);
+  EXPECT_EQ(depth(3ms), 334);  // 333.3 rounded up
+  EXPECT_EQ(depth(1ms), 1000);
+  EXPECT_EQ(depth(100ms), 32);
+  EXPECT_EQ(q::command_writer(rt, 1ms).history().depth, 1000);
+  EXPECT_EQ(q::local_control_writer(rt, 1ms, 10).history().depth, 1000);
+
+  // The variant of the common options: reliable readers of 8 samples, heartbeat 4 periods.
+  CLI::App app;
+  tdds::CommonOptions o;
+  tdds::add_common_options(app, o);
+  const char* argv[] = {"svc", "--loop-reliability", "reliable", "--loop-depth", "8"};
+  app.parse(5, const_cast<char**>(argv));
+  EXPECT_EQ(q::realtime_loop().readers, q::Reliability::reliable);
+  EXPECT_EQ(q::realtime_loop().depth, 8);
+  EXPECT_EQ(q::plant_state_reader(rt, 10ms).reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
+  EXPECT_EQ(q::plant_state_reader(rt, 10ms).history().depth, 8);
+  EXPECT_EQ(q::plant_state_writer(rt, 10ms).reliable_writer_qos().times.heartbeatPeriod, q::to_duration(40ms));
+  EXPECT_EQ(q::plant_state_writer(rt, 10ms).history().depth, 100);
+  EXPECT_EQ(q::plant_state_writer(rt, 100ms).history().depth, 10);  // ceil(1 s / 100 ms) > 8
+  EXPECT_EQ(q::plant_state_reader(tdds::Mode::lockstep, {}).history().kind, fdds::KEEP_ALL_HISTORY_QOS);
+  // Bad values are refused by name.
+  for (const char* bad : {"--loop-reliability=sometimes", "--loop-depth=0"}) {
+    CLI::App a;
+    tdds::CommonOptions oo;
+    tdds::add_common_options(a, oo);
+    const char* av[] = {"svc", bad};
+    try {
+      a.parse(2, const_cast<char**>(av));
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const CLI::ParseError& e) {
+      EXPECT_NE(std::string(e.what()).find(std::string(bad).substr(2, std::string(bad).find('=') - 2)), std::string::npos)
+          << bad << ": " << e.what();
+    }
+  }
+  EXPECT_THROW(q::set_realtime_loop({q::Reliability::reliable, 0}), std::invalid_argument);
+  EXPECT_THROW(q::parse_reliability("sometimes"), std::invalid_argument);
+  q::set_realtime_loop({});
+  EXPECT_EQ(q::plant_state_reader(rt, 10ms).reliability().kind, fdds::BEST_EFFORT_RELIABILITY_QOS);
+}
+
 TEST(Qos, LockstepLoopTopicsAreReliableKeepAllVolatile) {
   auto w = tdds::qos::plant_state_writer(tdds::Mode::lockstep, {});
   EXPECT_EQ(w.reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);

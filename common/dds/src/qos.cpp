@@ -31,6 +31,27 @@ Mode parse_mode(const std::string& s) {
 const char* to_string(Mode m) { return m == Mode::lockstep ? "lockstep" : "realtime"; }
 
 namespace qos {
+
+namespace {
+RealtimeLoop g_loop;  // set_realtime_loop, from the common options
+}  // namespace
+
+void set_realtime_loop(const RealtimeLoop& loop) {
+  if (loop.depth < 1) throw std::invalid_argument("loop history depth " + std::to_string(loop.depth) + " is not >= 1");
+  g_loop = loop;
+}
+const RealtimeLoop& realtime_loop() { return g_loop; }
+Reliability parse_reliability(const std::string& s) {
+  if (s == "reliable") return Reliability::reliable;
+  if (s == "best-effort") return Reliability::best_effort;
+  throw std::invalid_argument("unknown reliability '" + s + "' (expected reliable or best-effort)");
+}
+
+int realtime_writer_depth(Period period) {
+  const int64_t window = period.count() > 0 ? (Period(kRepairWindow).count() + period.count() - 1) / period.count() : 0;
+  return static_cast<int>(std::clamp<int64_t>(std::max<int64_t>(window, g_loop.depth), 1, 65536));
+}
+
 namespace {
 
 // Lockstep: every sample of the loop is needed (the run must be deterministic and the recording
@@ -41,15 +62,15 @@ namespace {
 // (the READY protocol), and a reliable writer keeps each sample until its matched readers ack it.
 constexpr int kLockstepMaxSamples = 2048;
 constexpr int kMaxInstances = 256;  // LocalControl key is an octet
-// Realtime: only the latest value is useful; RELIABLE (repair a lost fragment within the period)
-// with KEEP_LAST so a stalled reader never blocks a writer. Depth 32: at a 1 ms period a process
+// Realtime: only the latest value is useful; KEEP_LAST so a stalled reader never blocks a writer.
+// Readers: RealtimeLoop's reliability and depth (default 32: at a 1 ms period a process
 // descheduled for a few ms (2 cores, 8 processes) lost states with depth 4, and a blender that
-// never saw state k could not close step k; 32 periods of history cost nothing (bounded samples).
-constexpr int kRealtimeDepth = 32;
+// never saw state k could not close step k). Writers: RELIABLE, and they hold kRepairWindow of
+// samples so that a reliable reader (the recorder's) is repaired on a lossy link.
 constexpr int kRecorderMaxSamples = 100000;
 
 template <class Q>
-void loop_common(Q& q, Mode mode) {
+void loop_common(Q& q, Mode mode, int realtime_depth) {
   q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   if (mode == Mode::lockstep) {
     q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
@@ -64,10 +85,10 @@ void loop_common(Q& q, Mode mode) {
   } else {
     q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
     q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
-    q.history().depth = kRealtimeDepth;
+    q.history().depth = realtime_depth;
     q.resource_limits().max_instances = kMaxInstances;
-    q.resource_limits().max_samples_per_instance = kRealtimeDepth;
-    q.resource_limits().max_samples = kMaxInstances * kRealtimeDepth;
+    q.resource_limits().max_samples_per_instance = realtime_depth;
+    q.resource_limits().max_samples = kMaxInstances * realtime_depth;
   }
 }
 
@@ -77,6 +98,8 @@ void deadline(Q& q, Mode mode, Period period) {
   if (mode == Mode::realtime && period.count() > 0) q.deadline().period = to_duration(period);
 }
 
+}  // namespace
+
 // Periodic heartbeats are time-driven load: each one reaches every matched reader, which arms a
 // response timer (an event-thread wake-up) and answers with an ACKNACK, about three wake-ups per
 // writer-reader pair and heartbeat, ~25 pairs here, whatever the rate (docs/performance.md:
@@ -84,18 +107,21 @@ void deadline(Q& q, Mode mode, Period period) {
 // Lockstep: a KEEP_ALL writer frees a sample only once acked, and readers ack on heartbeats (the
 // Fast DDS default of 3 s filled the 2048-sample history at 2,000 steps/s before the first ack);
 // 100 ms holds at most ~200 samples at that rate, and end-of-run wait_acked() waits < 100 ms.
-// Realtime: KEEP_LAST frees without acks; heartbeats only let a reader ask for a lost sample,
-// which must still be in the writer's history (kRealtimeDepth periods): half of it, so a loss is
-// asked for while the writer still holds it, within [20 ms, 100 ms].
+
+// Realtime: KEEP_LAST frees without acks; heartbeats only let a reader ask for a lost sample:
+// half the loop readers' history, so a reliable loop reader asks for a loss while it is still of
+// use, within [20 ms, 100 ms] (the writer holds it for kRepairWindow, the recorder's repair).
 Period heartbeat_period(Mode mode, Period period) {
   using std::chrono::milliseconds;
   if (mode == Mode::lockstep || period.count() <= 0) return milliseconds(100);
-  return std::clamp<Period>(period * kRealtimeDepth / 2, milliseconds(20), milliseconds(100));
+  return std::clamp<Period>(period * g_loop.depth / 2, milliseconds(20), milliseconds(100));
 }
+
+namespace {
 
 fdds::DataWriterQos writer_base(Mode mode, Period period) {
   fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
-  loop_common(q, mode);
+  loop_common(q, mode, realtime_writer_depth(period));
   // Data-sharing off: explicit SHM/UDP transports only (see docs/topics.md, Fast DDS 2.9 notes).
   q.data_sharing().off();
   q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(1, 0);
@@ -119,7 +145,9 @@ fdds::DataWriterQos writer_base(Mode mode, Period period) {
 
 fdds::DataReaderQos reader_base(Mode mode) {
   fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
-  loop_common(q, mode);
+  loop_common(q, mode, g_loop.depth);
+  if (mode == Mode::realtime && g_loop.readers == Reliability::best_effort)
+    q.reliability().kind = fdds::BEST_EFFORT_RELIABILITY_QOS;
   q.data_sharing().off();
   return q;
 }
@@ -347,6 +375,7 @@ fdds::DataWriterQos run_info_writer() { return controller_config_writer(); }
 fdds::DataReaderQos run_info_reader() { return controller_config_reader(); }
 
 fdds::DataReaderQos recorder_reader(fdds::DataReaderQos base) {
+  base.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;  // whatever the loop's readers are
   base.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
   base.resource_limits().max_instances = kMaxInstances;
   base.resource_limits().max_samples_per_instance = kRecorderMaxSamples;

@@ -47,6 +47,27 @@ void add_common_options(CLI::App& app, CommonOptions& o) {
   app.add_flag("--failover", o.failover,
                "Hot standby deployment: a dead or hung controller's region passes to its standby "
                "(local-control liveliness and deadline; the same on every service; docs/operations.md)");
+  // The realtime loop readers' QoS (qos::RealtimeLoop; docs/network.md compares the variants).
+  app.add_option_function<std::string>(
+         "--loop-reliability",
+         [](const std::string& s) {
+           auto l = qos::realtime_loop();
+           l.readers = qos::parse_reliability(s);
+           qos::set_realtime_loop(l);
+         },
+         "Realtime loop readers: reliable | best-effort (the writers and the recorder stay reliable)")
+      ->check(CLI::IsMember({"reliable", "best-effort"}))
+      ->default_str(qos::realtime_loop().readers == qos::Reliability::reliable ? "reliable" : "best-effort");
+  app.add_option_function<int>(
+         "--loop-depth",
+         [](int d) {
+           auto l = qos::realtime_loop();
+           l.depth = d;
+           qos::set_realtime_loop(l);
+         },
+         "Realtime loop readers' history depth (KEEP_LAST); the writers' heartbeat is half of it in periods")
+      ->check(CLI::Range(1, 4096))
+      ->default_str(std::to_string(qos::realtime_loop().depth));
   // DDS Security: same as TSMPC_SECURITY_DIR (the option sets it; see docs/security.md).
   app.add_option_function<std::string>(
       "--security-dir", [](const std::string& d) { ::setenv("TSMPC_SECURITY_DIR", d.c_str(), 1); },

@@ -64,6 +64,27 @@ int extra_participant_id();
 // ports (id <= 119): 119 up to domain 231, 62 at domain 232.
 int max_participant_id(int domain);
 
+// The realtime loop topics' QoS (plant_state, membership, local_control, command), one setting
+// per process, chosen by the common options --loop-reliability and --loop-depth before the first
+// endpoint is made; lockstep ignores it (always RELIABLE KEEP_ALL). The writers stay RELIABLE in
+// every variant, so the recorder's readers (recorder_reader: RELIABLE) are repaired whatever the
+// loop's readers are; a writer holds its samples for at least kRepairWindow (the recorder's repair).
+// The network study compares the variants (docs/network.md).
+enum class Reliability { reliable, best_effort };
+struct RealtimeLoop {
+  Reliability readers = Reliability::best_effort;  // the loop readers of the services
+  int depth = 32;                                  // the loop readers' history (KEEP_LAST); heartbeats follow it
+};
+void set_realtime_loop(const RealtimeLoop& loop);  // throws std::invalid_argument on depth < 1
+const RealtimeLoop& realtime_loop();
+Reliability parse_reliability(const std::string& s);  // "reliable" | "best-effort"; throws std::invalid_argument
+inline constexpr std::chrono::milliseconds kRepairWindow{1000};
+// A realtime loop writer's history depth: the loop readers' depth, and at least kRepairWindow of
+// periods (at most 65536).
+int realtime_writer_depth(Period period);
+// The realtime writers' heartbeat period: half the loop readers' history, within [20 ms, 100 ms].
+Period heartbeat_period(Mode mode, Period period);
+
 // Loop topics. period = the realtime wall-clock period (ignored in lockstep).
 fdds::DataWriterQos plant_state_writer(Mode mode, Period period);
 fdds::DataReaderQos plant_state_reader(Mode mode, Period period);
