@@ -11,9 +11,13 @@ add_library(tsmpc_dds STATIC
   src/log.cpp
   src/service.cpp
   src/security.cpp
-  src/admission.cpp)
+  src/admission.cpp
+  src/admission_gate.cpp
+  src/peer_table.cpp
+  src/intrusions.cpp
+  src/region_partitions.cpp)
 target_include_directories(tsmpc_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/common)  # control/dimensions.hpp
-target_link_libraries(tsmpc_dds PUBLIC tsmpc_idl spdlog::spdlog CLI11::CLI11 Threads::Threads PRIVATE tsmpc_warnings)
+target_link_libraries(tsmpc_dds PUBLIC tsmpc_deploy tsmpc_idl spdlog::spdlog CLI11::CLI11 Threads::Threads PRIVATE tsmpc_warnings)
 
 # tsmpc_shm: removal of Fast DDS shared-memory files nobody holds (no Fast DDS dependency, so
 # that the launcher can use it).

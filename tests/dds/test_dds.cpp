@@ -548,8 +548,9 @@ TEST(Admission, AnnouncementRoundTripsAndOtherUserDataIsNoAnnouncement) {
   const std::string no_service = "tsmpc/1 deployment=x";
   EXPECT_FALSE(adm::decode(std::vector<uint8_t>(no_service.begin(), no_service.end())));
   // The service is the participant name without "tsmpc-".
-  EXPECT_EQ(adm::own("tsmpc-blender").service, "blender");
-  EXPECT_EQ(adm::own("observer").service, "observer");
+  EXPECT_EQ(adm::own("tsmpc-blender", "").service, "blender");
+  EXPECT_EQ(adm::own("observer", "").service, "observer");
+  EXPECT_EQ(adm::own("tsmpc-blender", "d7").deployment, "d7");
 }
 
 TEST(Admission, EachLoopTopicObeysOnlyItsServiceOfItsDeployment) {
@@ -610,8 +611,6 @@ TEST(Qos, DefaultTransportsKeepEverythingOnThisHost) {
 }
 
 TEST(Qos, NetworkProfileIsRefusedWithoutSecurityOrAnExplicitInsecureNetwork) {
-  ::unsetenv("TSMPC_SECURITY_DIR");
-  ::unsetenv("TSMPC_INSECURE_NETWORK");
   ASSERT_EQ(fdds::DomainParticipantFactory::get_instance()->load_XML_profiles_file(
                 std::string(TSMPC_SOURCE_DIR) + "/deploy/fastdds/udp.xml"),
             eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK);
@@ -625,16 +624,73 @@ TEST(Qos, NetworkProfileIsRefusedWithoutSecurityOrAnExplicitInsecureNetwork) {
     EXPECT_NE(std::string(e.what()).find("--insecure-network"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("TSMPC_SECURITY_DIR"), std::string::npos) << e.what();
   }
-  // Allowed only by the exact value "1". (Creating the exposed participant here would put its
-  // multicast on this machine's real interfaces; that path runs in the Multihost tests, inside
-  // their private namespaces, where every service records its insecure_network event.)
-  for (const char* v : {"0", "yes", ""}) {
+  // (Creating the exposed participant with trust.insecure_network would put its multicast on this
+  // machine's real interfaces; that path runs in the Multihost tests, inside their private
+  // namespaces, where every service records its insecure_network event.)
+}
+
+// The environment reaches the participant only through the command line (add_common_options):
+// TSMPC_INSECURE_NETWORK allows the exposure with "1" only, "0" and "" do not, anything else is
+// refused with a message naming the variable; TSMPC_DEPLOYMENT and TSMPC_SECURITY_DIR become the
+// settings' token and directory, and an option on the command line wins over its variable.
+TEST(Qos, EnvironmentBecomesSettingsOnlyThroughTheCommandLine) {
+  struct Parsed {
+    bool ok;
+    tdds::CommonOptions o;
+    std::string error;
+  };
+  auto parse = [](std::vector<std::string> args) {
+    CLI::App app;
+    Parsed p{true, {}, {}};
+    tdds::add_common_options(app, p.o);
+    std::vector<const char*> argv{"svc"};
+    for (auto& a : args) argv.push_back(a.c_str());
+    try {
+      app.parse(static_cast<int>(argv.size()), const_cast<char**>(argv.data()));
+    } catch (const CLI::ParseError& e) {
+      p.ok = false;
+      p.error = e.what();
+    }
+    return p;
+  };
+  for (const char* v : {"0", ""}) {
     ::setenv("TSMPC_INSECURE_NETWORK", v, 1);
-    EXPECT_FALSE(tdds::qos::insecure_network_allowed()) << "'" << v << "'";
+    const auto p = parse({});
+    EXPECT_TRUE(p.ok) << p.error;
+    EXPECT_FALSE(p.o.trust.insecure_network) << "'" << v << "'";
   }
   ::setenv("TSMPC_INSECURE_NETWORK", "1", 1);
-  EXPECT_TRUE(tdds::qos::insecure_network_allowed());
+  EXPECT_TRUE(parse({}).o.trust.insecure_network);
+  ::setenv("TSMPC_INSECURE_NETWORK", "yes", 1);
+  const auto bad = parse({});
+  EXPECT_FALSE(bad.ok);
+  EXPECT_NE(bad.error.find("TSMPC_INSECURE_NETWORK"), std::string::npos) << bad.error;
   ::unsetenv("TSMPC_INSECURE_NETWORK");
+  EXPECT_FALSE(parse({}).o.trust.insecure_network);
+  EXPECT_TRUE(parse({"--insecure-network"}).o.trust.insecure_network);
+
+  ::setenv("TSMPC_DEPLOYMENT", "from-env", 1);
+  ::setenv("TSMPC_SECURITY_DIR", "/nonexistent/sec", 1);
+  EXPECT_EQ(parse({}).o.trust.deployment, "from-env");
+  EXPECT_EQ(parse({}).o.trust.security_dir, "/nonexistent/sec");
+  EXPECT_EQ(parse({"--deployment", "given"}).o.trust.deployment, "given");
+  ::unsetenv("TSMPC_DEPLOYMENT");
+  ::unsetenv("TSMPC_SECURITY_DIR");
+  EXPECT_EQ(parse({}).o.trust.deployment, "");
+  EXPECT_EQ(parse({}).o.trust.security_dir, "");
+  // Every variable of the one place names an option that exists.
+  for (const auto& e : tdds::kEnvironmentOptions) EXPECT_STREQ(tdds::environment_variable(e.option), e.variable);
+
+  // The participant's announcement carries the settings' token, whatever the environment says.
+  ::setenv("TSMPC_DEPLOYMENT", "ignored", 1);
+  tdds::qos::ParticipantSettings s;
+  s.trust.deployment = "explicit";
+  const auto q = tdds::qos::participant("tsmpc-plant", s);
+  const auto& ud = q.user_data().getValue();
+  ::unsetenv("TSMPC_DEPLOYMENT");
+  const auto a = adm::decode(std::vector<uint8_t>(ud.begin(), ud.end()));
+  ASSERT_TRUE(a);
+  EXPECT_EQ(a->deployment, "explicit");
 }
 
 TEST(Qos, UdpLoopbackProfileIsClosedToTheNetwork) {
@@ -674,9 +730,9 @@ TEST(Entities, LoopReaderObeysOnlyTheExpectedWriterAndReportsEveryOtherOnce) {
   auto plant = tdds::Participant::create(d, "tsmpc-plant", settings());
   auto stranger = tdds::Participant::create(d, "stranger", settings());
   auto impostor = tdds::Participant::create(d, "tsmpc-plant", settings());
-  ::setenv("TSMPC_DEPLOYMENT", "another", 1);
-  auto other = tdds::Participant::create(d, "tsmpc-plant", settings());
-  ::unsetenv("TSMPC_DEPLOYMENT");
+  auto another = settings();
+  another.trust.deployment = "another";
+  auto other = tdds::Participant::create(d, "tsmpc-plant", another);
   tdds::Writer<tsmpc::msg::PlantState> wp(plant, tdds::qos::plant_state_writer(mode, {}));
   tdds::Writer<tsmpc::msg::PlantState> ws(stranger, tdds::qos::plant_state_writer(mode, {}));
   tdds::Writer<tsmpc::msg::PlantState> wi(impostor, tdds::qos::plant_state_writer(mode, {}));
@@ -757,9 +813,9 @@ TEST(Entities, StartUpCountsOnlyTheReadersOfItsOwnDeployment) {
   const auto mode = tdds::Mode::lockstep;
   auto plant = tdds::Participant::create(d, "tsmpc-plant", settings());
   tdds::Writer<tsmpc::msg::PlantState> w(plant, tdds::qos::plant_state_writer(mode, {}));
-  ::setenv("TSMPC_DEPLOYMENT", "another", 1);
-  auto foreign = tdds::Participant::create(d, "tsmpc-estimator", settings());
-  ::unsetenv("TSMPC_DEPLOYMENT");
+  auto another = settings();
+  another.trust.deployment = "another";
+  auto foreign = tdds::Participant::create(d, "tsmpc-estimator", another);
   tdds::Reader<tsmpc::msg::PlantState> rf(foreign, tdds::qos::plant_state_reader(mode, {}));
   tdds::Waiter wait;
   wait.attach(w.condition(fdds::StatusMask::publication_matched()));

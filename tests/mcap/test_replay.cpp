@@ -116,13 +116,10 @@ TEST_F(Replay, SamplesArriveInOrderWithTheRecordedValues) {
   const fs::path db = dir_ + "/src.db";
   record_in_process(db, "orig", 1.0);
   const std::string token = "replay-test-" + std::to_string(::getpid());
-  ::setenv("TSMPC_DEPLOYMENT", token.c_str(), 1);
-  struct Unset {
-    ~Unset() { ::unsetenv("TSMPC_DEPLOYMENT"); }
-  } unset;
   auto part = tdds::Participant::create(domain_, "tsmpc-replay-test",
                                         {.lease = 2000ms, .announcement = 400ms,
-                                         .participant_id = tdds::qos::extra_participant_id()});
+                                         .participant_id = tdds::qos::extra_participant_id(),
+                                         .trust = {.deployment = token}});
   const tdds::Period period = 5ms;
   const auto rq = [](eprosima::fastdds::dds::DataReaderQos q) { return tdds::qos::recorder_reader(std::move(q)); };
   tdds::Reader<msg::PlantState> states(part, rq(tdds::qos::plant_state_reader(tdds::Mode::realtime, period)));

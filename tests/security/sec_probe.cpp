@@ -23,6 +23,7 @@
 #include <thread>
 
 #include <tsmpc/dds/entities.hpp>
+#include <tsmpc/dds/service.hpp>
 
 namespace tdds = tsmpc::dds;
 namespace msg = tsmpc::msg;
@@ -45,22 +46,28 @@ struct Counter {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 4) {
-    std::fprintf(stderr, "usage: sec_probe MODE DOMAIN SECONDS [ARG]\n");
-    return 2;
-  }
-  const std::string mode = argv[1];
-  const int domain = std::atoi(argv[2]);
-  const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(std::atof(argv[3])));
-  const std::string arg = argc > 4 ? argv[4] : "";
+  CLI::App app{"sec_probe MODE DOMAIN SECONDS [ARG]: a participant of the tests' own"};
+  std::string mode, arg;
+  int domain = 0;
+  double seconds = 0;
+  app.add_option("mode", mode, "pub-state | pub-command | pub-local | sub-state | sub-local | latency")->required();
+  app.add_option("domain", domain, "DDS domain")->required()->check(CLI::Range(0, 232));
+  app.add_option("seconds", seconds, "how long")->required();
+  app.add_option("arg", arg, "mode's argument");
+  // Security and deployment from the environment the tests set (TSMPC_SECURITY_DIR, ...).
+  tdds::qos::TrustSettings trust;
+  tdds::add_participant_options(app, trust);
+  tdds::parse_or_exit(app, argc, argv);
+  const auto end = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(seconds));
   const auto rt = tdds::Mode::realtime;
   const tdds::Period period = std::chrono::milliseconds(10);
   try {
     // It announces the service of its identity (admission.hpp), on ports of its own.
-    const char* id = std::getenv("TSMPC_SECURITY_IDENTITY");
     tdds::qos::ParticipantSettings settings;
     settings.participant_id = tdds::qos::extra_participant_id();
-    auto p = tdds::Participant::create(domain, std::string("tsmpc-") + (id && *id ? id : "probe"), settings);
+    settings.trust = trust;
+    const std::string id = trust.security_identity.empty() ? "probe" : trust.security_identity;
+    auto p = tdds::Participant::create(domain, "tsmpc-" + id, settings);
     std::printf("participant created\n");
     std::fflush(stdout);
     Counter c;

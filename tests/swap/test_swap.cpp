@@ -110,8 +110,9 @@ class Swap : public tsmpc::test::SystemTest {
     // waiting for a reliable repair); with UDP only, never in the same runs (docs/operations.md,
     // "Known limits").
     ::setenv("FASTRTPS_DEFAULT_PROFILES_FILE", (kSrc + "/deploy/fastdds/udp-loopback.xml").c_str(), 1);
-    // One deployment for the services, the launcher's and this test's observers (admission.hpp:
-    // an observer of another deployment would not take the blender's commands).
+    // One deployment for the services, the launcher's and this test's observers (the observers
+    // announce it too: admission.hpp, an observer of another deployment would not take the
+    // blender's commands).
     ::setenv("TSMPC_DEPLOYMENT", "swap-test", 1);
     SystemTest::SetUp();
   }
@@ -226,7 +227,7 @@ TEST_F(Swap, LauncherStartsComposeServicesAndSigtermLeavesNothing) {
   for (const char* v : {"TSMPC_DOMAIN", "TSMPC_DB", "TSMPC_MODE", "TSMPC_PERIOD", "TSMPC_SYSTEM", "TSMPC_PROFILES"})
     ::unsetenv(v);
   {
-    auto part = tdds::Participant::create(domain, "observer");
+    auto part = tdds::Participant::create(domain, "observer", {.trust = {.deployment = "swap-test"}});
     ASSERT_TRUE(wait_run_started(part, 60s)) << "the deployment never started a run";
     tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, 50ms));
     ASSERT_TRUE(wait_commands(cr, 5, 60s)) << "the deployment never commanded the plant";
@@ -275,7 +276,7 @@ TEST_F(Swap, LockstepSwapWithTsmpcctlIsExactAndMatchesInProcessSwitch) {
 
   start_system(domain, "lockstep", 0.0, steps, {}, system);
   {
-    auto part = tdds::Participant::create(domain, "observer");
+    auto part = tdds::Participant::create(domain, "observer", {.trust = {.deployment = "swap-test"}});
     ASSERT_TRUE(wait_run_started(part, 90s)) << "the run did not start";
     tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}));
     ASSERT_TRUE(wait_commands(cr, 10, 90s)) << "the run did not start";
@@ -384,7 +385,7 @@ TEST_F(Swap, RealtimeFailoverToStandbyWithinThreePeriods) {
                {{"mpc-oa2-standby", "--system", system, "--region", "2", "--controller-id", "oa2-standby",
                  "--strength", "5"}},
                system, /*failover=*/true);
-  auto part = tdds::Participant::create(domain, "observer");
+  auto part = tdds::Participant::create(domain, "observer", {.trust = {.deployment = "swap-test"}});
   ASSERT_TRUE(wait_run_started(part, 60s)) << "the run did not start";
   tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, period));
   tdds::Reader<msg::LocalControl> lr(
@@ -470,7 +471,7 @@ TEST_F(Swap, LockstepFailoverToStandbySkipsNoStep) {
                  "--strength", "5"}},
                kSystem, /*failover=*/true);
   {
-    auto part = tdds::Participant::create(domain, "observer");
+    auto part = tdds::Participant::create(domain, "observer", {.trust = {.deployment = "swap-test"}});
     ASSERT_TRUE(wait_run_started(part, 90s)) << "the run did not start";
     tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}));
     ASSERT_TRUE(wait_commands(cr, kill_at, 120s)) << "the run never reached step " << kill_at;

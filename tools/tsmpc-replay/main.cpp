@@ -25,6 +25,7 @@
 
 #include <tsmpc/dds/entities.hpp>
 #include <tsmpc/dds/qos.hpp>
+#include <tsmpc/dds/service.hpp>
 #include <tsmpc/dds/signals.hpp>
 
 #include "mcap/replay.hpp"
@@ -55,11 +56,12 @@ std::int64_t since(Clock::time_point t0) {
 struct Role {
   tdds::ParticipantPtr part;
   std::unique_ptr<tdds::Writer<msg::RunEvent>> events, diagnostics;
-  Role(int domain, const std::string& service, tdds::Mode mode)
+  Role(int domain, const std::string& service, tdds::Mode mode, const tdds::qos::TrustSettings& trust)
       : part(tdds::Participant::create(domain, "tsmpc-" + service,
                                        {.lease = tdds::qos::participant_lease(mode),
                                         .announcement = tdds::qos::participant_lease(mode) / 5,
-                                        .participant_id = tdds::qos::extra_participant_id()})),
+                                        .participant_id = tdds::qos::extra_participant_id(),
+                                        .trust = trust})),
         events(std::make_unique<tdds::Writer<msg::RunEvent>>(part, tdds::qos::run_event_writer())),
         diagnostics(std::make_unique<tdds::Writer<msg::RunEvent>>(part, tdds::qos::run_event_writer(),
                                                                   tdds::topic::run_diagnostic)) {}
@@ -68,17 +70,17 @@ struct Role {
 // The writers of every topic, on the participant of the role that writes it. Realtime QoS
 // (KEEP_LAST, never blocking): a stalled viewer must not hold the replay's pace.
 struct Writers {
-  Writers(int domain, tdds::Period period, const std::map<int, int>& strength)
-      : plant(domain, "plant", tdds::Mode::realtime),
-        estimator(domain, "estimator", tdds::Mode::realtime),
-        blender(domain, "blender", tdds::Mode::realtime),
+  Writers(int domain, tdds::Period period, const std::map<int, int>& strength, const tdds::qos::TrustSettings& trust)
+      : plant(domain, "plant", tdds::Mode::realtime, trust),
+        estimator(domain, "estimator", tdds::Mode::realtime, trust),
+        blender(domain, "blender", tdds::Mode::realtime, trust),
         info(plant.part, tdds::qos::run_info_writer()),
         states(plant.part, tdds::qos::plant_state_writer(tdds::Mode::realtime, period)),
         memberships(estimator.part, tdds::qos::membership_writer(tdds::Mode::realtime, period)),
         commands(blender.part, tdds::qos::command_writer(tdds::Mode::realtime, period)) {
     for (int r = 1; r <= tdds::kRegions; ++r) {
       const auto s = strength.find(r);
-      auto& w = workers.emplace_back(std::make_unique<Role>(domain, "mpc-worker-" + std::to_string(r), tdds::Mode::realtime));
+      auto& w = workers.emplace_back(std::make_unique<Role>(domain, "mpc-worker-" + std::to_string(r), tdds::Mode::realtime, trust));
       locals.push_back(std::make_unique<tdds::Writer<msg::LocalControl>>(
           w->part, tdds::qos::local_control_writer(tdds::Mode::realtime, period, s != strength.end() ? s->second : 10)));
       configs.push_back(std::make_unique<tdds::Writer<msg::ControllerConfig>>(w->part, tdds::qos::controller_config_writer()));
@@ -136,6 +138,7 @@ int main(int argc, char** argv) {
   tdds::ShutdownSignal sig;
   CLI::App app{"tsmpc-replay: publishes a recorded run on the DDS topics at R times its recorded pace"};
   std::string db, run_id, deployment;
+  tdds::qos::TrustSettings trust;  // DDS Security and exposure; its deployment is `deployment`
   double rate = 1.0, from = 0.0, startup_timeout = 30.0;
   bool loop = false;
   int domain = 0, wait_readers = 0;
@@ -145,7 +148,9 @@ int main(int argc, char** argv) {
   app.add_option("--from", from, "start T seconds into the run")->capture_default_str();
   app.add_flag("--loop", loop, "start again at --from after the end (until SIGINT/SIGTERM)");
   app.add_option("--domain", domain, "DDS domain")->check(CLI::Range(0, 232))->capture_default_str();
+  // Its own token, never the environment's: a live deployment must not act on a replay.
   app.add_option("--deployment", deployment, "deployment token the replay announces (default replay-<pid>)");
+  tdds::add_security_options(app, trust);
   app.add_option("--wait-readers", wait_readers, "wait for N readers on every loop topic before each pass")
       ->check(CLI::Range(0, 1000))->capture_default_str();
   app.add_option("--startup-timeout", startup_timeout, "seconds to wait for them")
@@ -158,8 +163,7 @@ int main(int argc, char** argv) {
 
   try {
     if (deployment.empty()) deployment = "replay-" + std::to_string(::getpid());
-    // Our participants announce it (admission.hpp reads TSMPC_DEPLOYMENT).
-    ::setenv("TSMPC_DEPLOYMENT", deployment.c_str(), 1);
+    trust.deployment = deployment;  // what our participants announce (admission.hpp)
 
     std::optional<tsmpc::recording::RunReader> reader;
     try {
@@ -197,7 +201,7 @@ int main(int argc, char** argv) {
       if (const auto* c = std::get_if<msg::ControllerConfig>(&s.sample))
         strength[c->region()] = std::max(strength.count(c->region()) ? strength[c->region()] : c->strength(), c->strength());
     const auto period = std::chrono::duration_cast<tdds::Period>(std::chrono::duration<double>(std::max(run.ts / rate, 1e-3)));
-    Writers w(domain, period, strength);
+    Writers w(domain, period, strength, trust);
     tdds::Waiter pause;  // pacing waits end at once on SIGINT/SIGTERM
     pause.attach(sig.guard());
     std::fprintf(stderr, "tsmpc-replay: run %s of %s (%zu samples, %zu with recorded times) on domain %d, "

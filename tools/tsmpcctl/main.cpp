@@ -24,6 +24,7 @@
 
 #include <tsmpc/dds/entities.hpp>
 #include <tsmpc/dds/qos.hpp>
+#include <tsmpc/dds/service.hpp>
 #include <tsmpc/dds/topics.hpp>
 
 #include "proc/exit_code.hpp"
@@ -40,15 +41,16 @@ using tsmpc::ExitCode;
 namespace {
 
 
-int env_domain() {
-  const char* d = std::getenv("TSMPC_DOMAIN");
-  return d && *d ? std::atoi(d) : 0;
+// Its security identity is tsmpcctl's (deploy/deployment.hpp) unless one is given.
+tdds::qos::TrustSettings with_identity(tdds::qos::TrustSettings t) {
+  if (t.security_identity.empty()) t.security_identity = "tsmpcctl";
+  return t;
 }
 
 // The admin endpoints of one tsmpcctl invocation.
 struct Bus {
-  explicit Bus(int domain)
-      : part(tdds::Participant::create(domain, "tsmpcctl-" + std::to_string(::getpid()))),
+  Bus(int domain, tdds::qos::TrustSettings trust)
+      : part(tdds::Participant::create(domain, "tsmpcctl-" + std::to_string(::getpid()), {.trust = with_identity(trust)})),
         requests(part, tdds::qos::run_event_writer()),
         replies(part, tdds::qos::run_event_reader()),
         events(part, tdds::qos::run_event_reader()),
@@ -166,8 +168,8 @@ std::map<int, Region> by_region(const std::vector<msg::AdminReply>& rs) {
   return m;
 }
 
-int cmd_status(int domain) {
-  Bus bus(domain);
+int cmd_status(int domain, const tdds::qos::TrustSettings& trust) {
+  Bus bus(domain, trust);
   const int matched = bus.discover(3000ms);
   if (matched <= 0) {
     // A replay (tsmpc-replay) publishes a run but has no controller to answer.
@@ -205,10 +207,11 @@ struct SwapOptions {
   int domain = 0, region = 0, strength = -1;
   std::string tuning, system = "deploy/config/paper-step.yaml", controller_id, log, worker;
   double timeout_s = 30.0;
+  tdds::qos::TrustSettings trust;  // tsmpcctl's own participant; the worker gets the security options
 };
 
 int cmd_swap(const SwapOptions& o) {
-  Bus bus(o.domain);
+  Bus bus(o.domain, o.trust);
   if (bus.discover(3000ms) <= 0) {
     std::fprintf(stderr, "tsmpcctl: nothing answers on domain %d (no worker or blender running?)\n", o.domain);
     return to_int(ExitCode::failure);
@@ -259,7 +262,7 @@ int cmd_swap(const SwapOptions& o) {
                          "not starting a worker its blender would not obey\n", o.domain);
     return to_int(ExitCode::failure);
   }
-  ::setenv("TSMPC_DEPLOYMENT", deployment->c_str(), 1);
+  ::setenv("TSMPC_DEPLOYMENT", deployment->c_str(), 1);  // for the worker it starts (its own participant exists)
   std::printf("tsmpcctl: joining deployment '%s' of the running plant\n", deployment->c_str());
   const std::string id = o.controller_id.empty()
                              ? fs::path(o.tuning).stem().string() + "-r" + std::to_string(o.region) + "-" +
@@ -280,6 +283,7 @@ int cmd_swap(const SwapOptions& o) {
   // Detached (own session, output appended to `log`): the worker outlives tsmpcctl on every path.
   tsmpc::proc::Options po;
   po.argv = argv;
+  for (const auto& a : tdds::security_arguments(o.trust)) po.argv.push_back(a);
   po.search_path = true;
   po.out = tsmpc::proc::Stream::file(log, /*append=*/true);
   po.err = tsmpc::proc::Stream::to_stdout();
@@ -347,15 +351,23 @@ int cmd_swap(const SwapOptions& o) {
 int main(int argc, char** argv) {
   CLI::App app{"tsmpcctl: status and live controller swap of a running tsmpc deployment (docs/operations.md)"};
   app.require_subcommand(1);
-  int status_domain = env_domain();
+  int status_domain = 0;
+  tdds::qos::TrustSettings status_trust;
   auto* st = app.add_subcommand("status", "Per region: active controller, strength, method, Nc/Np/lambda, last step");
-  st->add_option("--domain", status_domain, "DDS domain (default $TSMPC_DOMAIN or 0)")->check(CLI::Range(0, 232));
+  st->add_option("--domain", status_domain, "DDS domain")
+      ->check(CLI::Range(0, 232))
+      ->envname(tdds::environment_variable("--domain"))
+      ->capture_default_str();
+  tdds::add_participant_options(*st, status_trust);
   SwapOptions so;
-  so.domain = env_domain();
   auto* sw = app.add_subcommand("swap", "Replace region N's controller at a step boundary (new worker, new tuning)");
   sw->add_option("--region", so.region, "Region 1..4")->required()->check(CLI::Range(1, 4));
   sw->add_option("--tuning", so.tuning, "Tuning file of the new controller")->required()->check(CLI::ExistingFile);
-  sw->add_option("--domain", so.domain, "DDS domain (default $TSMPC_DOMAIN or 0)")->check(CLI::Range(0, 232));
+  sw->add_option("--domain", so.domain, "DDS domain")
+      ->check(CLI::Range(0, 232))
+      ->envname(tdds::environment_variable("--domain"))
+      ->capture_default_str();
+  tdds::add_participant_options(*sw, so.trust);
   sw->add_option("--system", so.system, "System configuration of the deployment")
       ->check(CLI::ExistingFile)
       ->capture_default_str();
@@ -370,7 +382,7 @@ int main(int argc, char** argv) {
     return tsmpc::cli_exit(app.exit(e));
   }
   try {
-    if (*st) return cmd_status(status_domain);
+    if (*st) return cmd_status(status_domain, status_trust);
     return cmd_swap(so);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpcctl: error: %s\n", e.what());

@@ -1,9 +1,10 @@
 #include <tsmpc/dds/admission.hpp>
 
-#include <cstdlib>
 #include <sstream>
 
 #include <tsmpc/dds/topics.hpp>
+
+#include "deploy/deployment.hpp"
 
 namespace tsmpc::dds::admission {
 namespace {
@@ -18,12 +19,10 @@ std::string field(const std::string& text, const std::string& key) {
   return {};
 }
 
-// "mpc-worker-N" with N in 1..kRegions.
-bool is_worker(const std::string& service) {
-  const std::string prefix = "mpc-worker-";
-  if (service.rfind(prefix, 0) != 0 || service.size() != prefix.size() + 1) return false;
-  const char n = service.back();
-  return n >= '1' && n <= static_cast<char>('0' + kRegions);
+// An instance of the per-region service that writes local_control ("mpc-worker-N", N in 1..kRegions).
+bool is_region_writer(const std::string& service) {
+  const auto i = deploy::instance(service);
+  return i && i->region > 0 && i->service == deploy::loop_writer(topic::local_control);
 }
 
 }  // namespace
@@ -47,28 +46,24 @@ std::optional<Announcement> decode(const std::vector<uint8_t>& user_data) {
   return a;
 }
 
-std::string deployment_from_env() {
-  const char* d = std::getenv("TSMPC_DEPLOYMENT");
-  return d ? std::string(d) : std::string();
-}
-
-Announcement own(const std::string& participant_name) {
+Announcement own(const std::string& participant_name, const std::string& deployment) {
   const std::string prefix = "tsmpc-";
   std::string service = participant_name.rfind(prefix, 0) == 0 ? participant_name.substr(prefix.size()) : participant_name;
-  return {service, deployment_from_env()};
+  return {service, deployment};
 }
 
 std::optional<std::string> expected_writer(const std::string& topic, int region) {
-  if (topic == topic::plant_state) return std::string("plant");
-  if (topic == topic::membership) return std::string("estimator");
-  if (topic == topic::command) return std::string("blender");
-  if (topic == topic::local_control) return "mpc-worker-" + std::to_string(region);
-  return std::nullopt;
+  const deploy::Service* s = deploy::loop_writer(topic);
+  if (!s) return std::nullopt;
+  return s->per_region ? std::string(s->name) + "-" + std::to_string(region) : std::string(s->name);
 }
 
-bool is_loop_topic(const std::string& topic) { return expected_writer(topic).has_value(); }
+bool is_loop_topic(const std::string& topic) { return deploy::is_loop_topic(topic); }
 
-bool is_observer(const std::string& service) { return service == "bridge"; }
+bool is_observer(const std::string& service) {
+  const auto i = deploy::instance(service);
+  return i && i->service->role == deploy::Role::observer;
+}
 
 const char* to_string(Verdict v) {
   switch (v) {
@@ -87,7 +82,7 @@ Verdict judge(const std::string& topic, int region, const std::optional<Announce
   if (!is_loop_topic(topic)) return Verdict::admitted;
   if (!announced) return Verdict::not_announced;
   if (topic == topic::local_control) {
-    if (!is_worker(announced->service)) return Verdict::wrong_service;
+    if (!is_region_writer(announced->service)) return Verdict::wrong_service;
     // region 0: at discovery, before any sample says which region it speaks for. A region out of
     // 1..kRegions is left to the services' validation, which refuses the sample as invalid.
     if (region >= 1 && region <= kRegions && announced->service != *expected_writer(topic, region))

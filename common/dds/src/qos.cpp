@@ -17,8 +17,9 @@
 #include <fastrtps/utils/IPLocator.h>
 
 #include <tsmpc/dds/admission.hpp>
-
 #include <tsmpc/dds/security.hpp>
+
+#include "deploy/deployment.hpp"
 
 namespace tsmpc::dds {
 
@@ -165,11 +166,7 @@ std::chrono::milliseconds participant_lease(Mode mode) {
 }
 
 int participant_id(const std::string& participant_name) {
-  static const std::map<std::string, int> ids = {
-      {"tsmpc-plant", 0},        {"tsmpc-estimator", 1},    {"tsmpc-mpc-worker-1", 2}, {"tsmpc-mpc-worker-2", 3},
-      {"tsmpc-mpc-worker-3", 4}, {"tsmpc-mpc-worker-4", 5}, {"tsmpc-blender", 6},      {"tsmpc-recorder", 7}};
-  const auto it = ids.find(participant_name);
-  return it != ids.end() ? it->second : extra_participant_id();
+  return deploy::participant_id(participant_name).value_or(extra_participant_id());
 }
 
 int extra_participant_id() {
@@ -222,6 +219,7 @@ bool loopback(const std::string& address) {
 
 std::optional<std::string> network_exposure(const fdds::DomainParticipantQos& q) {
   namespace rtps = eprosima::fastdds::rtps;
+  // Fast DDS itself reads ROS_DISCOVERY_SERVER (it makes a simple-discovery participant a client).
   if (const char* ds = std::getenv("ROS_DISCOVERY_SERVER"); ds && *ds)
     return std::string("ROS_DISCOVERY_SERVER=") + ds + " (a Discovery Server over UDP)";
   if (q.transport().use_builtin_transports) return std::string("Fast DDS's builtin UDPv4 transport (every interface, multicast)");
@@ -236,19 +234,12 @@ std::optional<std::string> network_exposure(const fdds::DomainParticipantQos& q)
   return std::nullopt;
 }
 
-bool insecure_network_allowed() {
-  const char* v = std::getenv("TSMPC_INSECURE_NETWORK");
-  return v && std::string(v) == "1";
-}
-
 fdds::DomainParticipantQos participant(const std::string& name, const ParticipantSettings& settings) {
   // Start from the factory's default, which is the default participant profile of the XML file
   // in FASTRTPS_DEFAULT_PROFILES_FILE when one is loaded (transports, discovery server: see
   // deploy/fastdds/); the timing that the control loop depends on is then always ours.
   // load_profiles() first: Fast DDS 2.9 loads the XML file only in create_participant(), after
   // this copy of the default would have been taken (idempotent).
-  // An empty FASTRTPS_DEFAULT_PROFILES_FILE (compose.yaml's default) means no file.
-  if (const char* f = std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE"); f && !*f) ::unsetenv("FASTRTPS_DEFAULT_PROFILES_FILE");
   fdds::DomainParticipantFactory::get_instance()->load_profiles();
   fdds::DomainParticipantQos q = fdds::DomainParticipantFactory::get_instance()->get_default_participant_qos();
   q.name(name);
@@ -257,7 +248,7 @@ fdds::DomainParticipantQos participant(const std::string& name, const Participan
       q.wire_protocol().builtin.discovery_config.discoveryProtocol == eprosima::fastrtps::rtps::DiscoveryProtocol_t::SIMPLE)
     local_transports(q);
   // Who this participant is, for the admission of its samples by the others (admission.hpp).
-  const auto ud = admission::encode(admission::own(name));
+  const auto ud = admission::encode(admission::own(name, settings.trust.deployment));
   q.user_data().setValue(std::vector<eprosima::fastrtps::rtps::octet>(ud.begin(), ud.end()));
   auto& d = q.wire_protocol().builtin.discovery_config;
   d.leaseDuration = to_duration(settings.lease);
@@ -265,8 +256,9 @@ fdds::DomainParticipantQos participant(const std::string& name, const Participan
   // Our own ports (participant_id above) unless the XML profile fixed them.
   if (q.wire_protocol().participant_id < 0)
     q.wire_protocol().participant_id = settings.participant_id >= 0 ? settings.participant_id : participant_id(name);
-  // DDS Security when TSMPC_SECURITY_DIR is set (refuses the Discovery Server; security.hpp).
-  if (const auto sec = security::from_env(name)) security::apply(q, *sec);
+  // DDS Security when a security directory is set (refuses the Discovery Server; security.hpp).
+  if (const auto sec = security::settings_for(settings.trust.security_dir, settings.trust.security_identity, name))
+    security::apply(q, *sec);
   return q;
 }
 

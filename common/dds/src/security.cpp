@@ -10,25 +10,23 @@
 
 #include <tsmpc/dds/topics.hpp>
 
+#include "deploy/deployment.hpp"
+
 namespace tsmpc::dds::security {
 namespace fs = std::filesystem;
 namespace fdds = eprosima::fastdds::dds;
 namespace rtps = eprosima::fastrtps::rtps;
 
 namespace {
-std::string env(const char* name) {
-  const char* v = std::getenv(name);
-  return v ? std::string(v) : std::string();
-}
 std::string file_uri(const fs::path& p) { return "file://" + p.string(); }
 }  // namespace
 
-std::optional<Settings> from_env(const std::string& participant_name) {
-  const std::string dir = env("TSMPC_SECURITY_DIR");
+std::optional<Settings> settings_for(const std::string& dir, const std::string& identity,
+                                     const std::string& participant_name) {
   if (dir.empty()) return std::nullopt;
   Settings s;
   s.dir = fs::absolute(dir).lexically_normal().string();
-  s.identity = env("TSMPC_SECURITY_IDENTITY");
+  s.identity = identity;
   if (s.identity.empty()) {
     s.identity = participant_name;
     if (s.identity.rfind("tsmpc-", 0) == 0) s.identity = s.identity.substr(6);
@@ -40,10 +38,12 @@ void apply(fdds::DomainParticipantQos& q, const Settings& s) {
   const auto proto = q.wire_protocol().builtin.discovery_config.discoveryProtocol;
   const bool ds_qos = proto == rtps::DiscoveryProtocol_t::CLIENT || proto == rtps::DiscoveryProtocol_t::SERVER ||
                       proto == rtps::DiscoveryProtocol_t::BACKUP || proto == rtps::DiscoveryProtocol_t::SUPER_CLIENT;
-  const bool ds_env = !env("ROS_DISCOVERY_SERVER").empty();
+  // Fast DDS itself reads ROS_DISCOVERY_SERVER (it makes a simple-discovery participant a client).
+  const char* ds = std::getenv("ROS_DISCOVERY_SERVER");
+  const bool ds_env = ds && *ds;
   if (ds_qos || ds_env)
     throw SecurityError(
-        "DDS Security (TSMPC_SECURITY_DIR=" + s.dir + ") cannot be combined with the Discovery Server in Fast DDS 2.9 " +
+        "DDS Security (" + s.dir + ") cannot be combined with the Discovery Server in Fast DDS 2.9 " +
         (ds_qos ? "(the XML profile makes this participant a discovery CLIENT/SERVER)"
                 : "(ROS_DISCOVERY_SERVER is set)") +
         "; secure discovery servers came with Fast DDS 2.10. Use the shm or udp profile (simple discovery) with "
@@ -78,21 +78,17 @@ void apply(fdds::DomainParticipantQos& q, const Settings& s) {
   });
 }
 
-std::string region_partition(int region) { return "region-" + std::to_string(region); }
+std::string region_partition(int region) { return deploy::region_partition(region); }
 
 std::string local_control_partition(const std::string& identity) {
-  const std::string prefix = "mpc-worker-";
+  const std::string prefix = std::string(deploy::loop_writer(topic::local_control)->name) + "-";
   if (identity.rfind(prefix, 0) != 0 || identity.size() <= prefix.size()) return {};
   const char c = identity[prefix.size()];
   if (c < '1' || c > '0' + kRegions) return {};
   return region_partition(c - '0');
 }
 
-std::vector<std::string> local_control_reader_partitions() {
-  std::vector<std::string> v;
-  for (int r = 1; r <= kRegions; ++r) v.push_back(region_partition(r));
-  return v;
-}
+std::vector<std::string> local_control_reader_partitions() { return deploy::region_partitions(); }
 
 std::string creation_failure(const Settings& s, int domain) {
   return "cannot create the secure participant of identity '" + s.identity + "' on domain " +

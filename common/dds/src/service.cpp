@@ -4,10 +4,11 @@
 #include <cstdlib>
 #include <ctime>
 #include <iostream>
+#include <string_view>
 
 #include <fastdds/dds/log/Log.hpp>
 
-#include "loop/reporter.hpp"  // worth_logging (header only)
+#include "deploy/log_rate.hpp"
 #include "proc/exit_code.hpp"
 
 namespace tsmpc::dds {
@@ -68,15 +69,50 @@ void add_common_options(CLI::App& app, CommonOptions& o) {
          "Realtime loop readers' history depth (KEEP_LAST); the writers' heartbeat is half of it in periods")
       ->check(CLI::Range(1, 4096))
       ->default_str(std::to_string(qos::realtime_loop().depth));
-  // DDS Security: same as TSMPC_SECURITY_DIR (the option sets it; see docs/security.md).
-  app.add_option_function<std::string>(
-      "--security-dir", [](const std::string& d) { ::setenv("TSMPC_SECURITY_DIR", d.c_str(), 1); },
-      "DDS Security material (deploy/security/init.sh DIR); identity = the service name");
-  // Same as TSMPC_INSECURE_NETWORK=1: a profile that reaches beyond this host runs without
-  // DDS Security only when asked for by name (docs/operations.md).
-  app.add_flag_callback(
-      "--insecure-network", [] { ::setenv("TSMPC_INSECURE_NETWORK", "1", 1); },
-      "Allow a transport profile that reaches other hosts without DDS Security (logged, recorded)");
+  add_participant_options(app, o.trust);
+}
+
+const char* environment_variable(const char* option) {
+  for (const auto& e : kEnvironmentOptions)
+    if (std::string_view(e.option) == option) return e.variable;
+  return nullptr;
+}
+
+void add_participant_options(CLI::App& app, qos::TrustSettings& t) {
+  app.add_option("--deployment", t.deployment,
+                 "Deployment token announced to the others; loop readers obey only writers of their own (docs/topics.md)")
+      ->envname(environment_variable("--deployment"));
+  add_security_options(app, t);
+}
+
+std::vector<std::string> security_arguments(const qos::TrustSettings& t) {
+  std::vector<std::string> a;
+  if (!t.security_dir.empty()) a.insert(a.end(), {"--security-dir", t.security_dir});
+  if (t.insecure_network) a.push_back("--insecure-network");
+  return a;
+}
+
+void add_security_options(CLI::App& app, qos::TrustSettings& t) {
+  // An empty value is compose.yaml's "no profile"; Fast DDS reads the variable itself and would try
+  // to open "" (before any participant exists: this runs while the command line is set up).
+  if (const char* f = std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE"); f && !*f) ::unsetenv("FASTRTPS_DEFAULT_PROFILES_FILE");
+  app.add_option("--security-dir", t.security_dir, "DDS Security material (deploy/security/init.sh DIR; docs/security.md)")
+      ->envname(environment_variable("--security-dir"));
+  app.add_option("--security-identity", t.security_identity, "DDS Security identity (default: the service name)")
+      ->envname(environment_variable("--security-identity"));
+  // A profile that reaches beyond this host runs without DDS Security only when asked for by name
+  // (docs/operations.md). The variable takes 1 or 0 only: a typo must not silently mean "no".
+  const CLI::Validator one_or_zero(
+      [](std::string& v) {
+        return v == "1" || v == "0" || v == "true" ? std::string()
+                                                   : std::string("TSMPC_INSECURE_NETWORK / --insecure-network takes 1 "
+                                                                 "or 0, not '") + v + "'";
+      },
+      "1|0");
+  app.add_flag("--insecure-network", t.insecure_network,
+               "Allow a transport profile that reaches other hosts without DDS Security (logged, recorded)")
+      ->envname(environment_variable("--insecure-network"))
+      ->check(one_or_zero);
 }
 
 void parse_or_exit(CLI::App& app, int argc, char** argv) {
@@ -106,6 +142,7 @@ ServiceContext::ServiceContext(std::string name, const CommonOptions& o, Shutdow
   settings.lease = o.lease_ms > 0 ? std::chrono::milliseconds(o.lease_ms) : qos::participant_lease(mode_);
   settings.announcement = std::max<std::chrono::milliseconds>(std::chrono::milliseconds(10), settings.lease / 5);
   settings.participant_id = o.participant_id;
+  settings.trust = o.trust;
   try {
     participant_ = Participant::create(o.domain, "tsmpc-" + name_, settings);
   } catch (const NetworkExposureError& e) {
@@ -170,7 +207,7 @@ void ServiceContext::event(tsmpc::msg::RunEventKind kind, uint32_t step, const s
 bool ServiceContext::checked_write(bool ok, const char* what, uint32_t step) {
   if (ok) return true;
   const uint64_t n = ++write_failures_;
-  if (tsmpc::loop::worth_logging(n)) log_->error("step {}: {} write() failed [{} failures]", step, what, n);
+  if (deploy::worth_logging(n)) log_->error("step {}: {} write() failed [{} failures]", step, what, n);
   event(tsmpc::msg::RunEventKind::EVENT_FAULT, step, std::string(what) + " write() failed");
   return false;
 }
@@ -184,14 +221,14 @@ void ServiceContext::event(tsmpc::msg::RunEvent e) {
   if (kind == tsmpc::msg::RunEventKind::EVENT_STOP) diagnostics_->wait_acked(std::chrono::milliseconds(1000));
   if (!(diagnostic ? diagnostics_ : events_)->write(e)) {  // cannot be published as an event itself: logged and counted
     const uint64_t n = ++event_write_failures_;
-    if (tsmpc::loop::worth_logging(n))
+    if (deploy::worth_logging(n))
       log_->error("RunEvent write() failed ({} at step {}) [{} failures]", to_string(kind), step, n);
   }
 }
 
 void ServiceContext::refuse(const char* topic_name, uint32_t step, const std::string& reason) {
   const uint64_t n = ++refused_;
-  if (tsmpc::loop::worth_logging(n))
+  if (deploy::worth_logging(n))
     log_->warn("refused {} sample (step {}): {} [{} refused so far]", topic_name, step, reason, n);
   event(tsmpc::msg::RunEventKind::EVENT_REFUSED_MESSAGE, step, std::string(topic_name) + ": " + reason);
 }

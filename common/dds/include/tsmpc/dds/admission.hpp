@@ -2,8 +2,8 @@
 // Which writers the system obeys on its loop topics (docs/topics.md, "Who is obeyed (admission)").
 //
 // Every tsmpc participant announces itself in its USER_DATA: the service it runs and the
-// deployment it belongs to (TSMPC_DEPLOYMENT, set per launch by tsmpc-launch and
-// scripts/run-system.sh). A reader on a loop topic admits a sample only when the participant of
+// deployment it belongs to (qos::TrustSettings::deployment: --deployment or TSMPC_DEPLOYMENT,
+// set per launch by tsmpc-launch and scripts/run-system.sh). A reader on a loop topic admits a sample only when the participant of
 // its writer announced the service that writes that topic (plant_state: plant, membership:
 // estimator, command: blender, local_control of region N: mpc-worker-N) in the reader's own
 // deployment and, once the reader is bound to a writer participant (the READY protocol, or the
@@ -21,7 +21,7 @@ namespace tsmpc::dds::admission {
 
 struct Announcement {
   std::string service;     // "plant", "mpc-worker-2", "tsmpcctl-123", ...
-  std::string deployment;  // the process's TSMPC_DEPLOYMENT ("" when unset)
+  std::string deployment;  // the deployment token ("" = none)
   bool operator==(const Announcement& o) const { return service == o.service && deployment == o.deployment; }
 };
 
@@ -31,10 +31,8 @@ std::vector<uint8_t> encode(const Announcement& a);
 std::optional<Announcement> decode(const std::vector<uint8_t>& user_data);
 
 // The announcement of a participant created here: the service is the participant name without
-// its "tsmpc-" prefix, the deployment is TSMPC_DEPLOYMENT.
-Announcement own(const std::string& participant_name);
-// TSMPC_DEPLOYMENT, or "" when unset.
-std::string deployment_from_env();
+// its "tsmpc-" prefix.
+Announcement own(const std::string& participant_name, const std::string& deployment);
 
 // The service that writes `topic`; region = LocalControl's key. nullopt: not a loop topic
 // (anyone may write it; the services check those samples' contents).

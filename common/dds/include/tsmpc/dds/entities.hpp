@@ -37,7 +37,11 @@
 #include <fastdds/rtps/common/InstanceHandle.h>
 
 #include <tsmpc/dds/admission.hpp>
+#include <tsmpc/dds/admission_gate.hpp>
+#include <tsmpc/dds/intrusions.hpp>
+#include <tsmpc/dds/peer_table.hpp>
 #include <tsmpc/dds/qos.hpp>
+#include <tsmpc/dds/region_partitions.hpp>
 #include <tsmpc/dds/security.hpp>
 #include <tsmpc/dds/topics.hpp>
 
@@ -50,7 +54,7 @@ class DdsError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 // A participant whose transports reach beyond this host, neither secure nor allowed by
-// --insecure-network / TSMPC_INSECURE_NETWORK=1 (qos::network_exposure).
+// qos::TrustSettings::insecure_network (--insecure-network, TSMPC_INSECURE_NETWORK=1).
 class NetworkExposureError : public DdsError {
  public:
   using DdsError::DdsError;
@@ -60,22 +64,16 @@ struct ParticipantDeleter {
   void operator()(fdds::DomainParticipant* p) const noexcept;
 };
 using ParticipantHandle = std::unique_ptr<fdds::DomainParticipant, ParticipantDeleter>;
-using GuidPrefix = eprosima::fastrtps::rtps::GuidPrefix_t;
 
-// A writer on a loop topic that the deployment does not expect (admission.hpp).
-struct Intrusion {
-  std::string topic;
-  std::string writer;       // its GUID
-  std::string participant;  // its participant's name as discovered ("" when unknown)
-  std::string announced;    // its announcement, "service=... deployment=...", or "none"
-  admission::Verdict verdict;
-  std::string text() const;  // one line naming all of the above
-};
-
+// The entities: the DomainParticipant, its publisher and subscriber (and, in the secure mode, the
+// partitioned ones of LocalControl), its topics. What the readers judge samples by is in parts of
+// their own, fed by the participant's discovery listener: PeerTable (what discovery reported),
+// admission::Gate (admission), IntrusionLog (writers not admitted, reported once),
+// RegionPartitions (the secure mode's per-region LocalControl partitions).
 class Participant {
  public:
   // domain: 0..232 (UDP port mapping limit). Throws NetworkExposureError for a participant
-  // exposed to the network without DDS Security or an explicit --insecure-network.
+  // exposed to the network without DDS Security or settings.trust.insecure_network.
   static std::shared_ptr<Participant> create(int domain, const std::string& name,
                                              const qos::ParticipantSettings& settings = {});
   ~Participant();
@@ -93,44 +91,48 @@ class Participant {
   const std::optional<security::Settings>& security() const { return security_; }
   fdds::Publisher* publisher_for(const std::string& topic_name);
   fdds::Subscriber* subscriber_for(const std::string& topic_name);
-  // Secure mode: false when the writer of a LocalControl sample (SampleInfo::publication_handle)
-  // publishes in another partition than the sample's region (counted, logged); true when it
-  // publishes in it or discovery has not reported its partitions yet (then admission decides).
-  // Plain: true.
-  bool local_control_allowed(const fdds::InstanceHandle_t& writer, int region);
-  uint64_t partition_refusals() const { return partition_refusals_; }
+  // Secure mode: RegionPartitions::allowed for the writer of a LocalControl sample
+  // (SampleInfo::publication_handle). Plain: true.
+  bool local_control_allowed(const fdds::InstanceHandle_t& writer, int region) {
+    return !security_ || partitions_.allowed(eprosima::fastrtps::rtps::iHandle2GUID(writer), region);
+  }
+  uint64_t partition_refusals() const { return partitions_.refusals(); }
   // Samples whose writer's partition discovery had not reported yet (left to admission).
-  uint64_t partition_unknown() const { return partition_unknown_; }
+  uint64_t partition_unknown() const { return partitions_.unknown(); }
 
-  // Admission (admission.hpp). The verdict on a sample of `topic` (region: LocalControl's key)
-  // from `writer`; `bound`: the participant the reader is bound to (kept while it is alive,
-  // dropped when it left). A writer judged not admitted is reported once to the intrusion sink.
+  // The parts (see above).
+  const PeerTable& peers() const { return peers_; }
+  admission::Gate& admission() { return gate_; }
+  const admission::Gate& admission() const { return gate_; }
+  IntrusionLog& intrusions() { return intrusions_; }
+
+  // admission::Gate::admit for the writer of a sample (SampleInfo::publication_handle).
   admission::Verdict admit(const std::string& topic, const fdds::InstanceHandle_t& writer, int region,
-                           std::optional<GuidPrefix>& bound);
-  // Readers of loop topics register their topic: a remote writer discovered on it whose
-  // participant is not admitted is reported at discovery, before it writes anything.
-  void watch(const std::string& topic);
+                           std::optional<GuidPrefix>& bound) {
+    return gate_.admit(topic, eprosima::fastrtps::rtps::iHandle2GUID(writer), region, bound);
+  }
   // Called once per foreign writer, from a middleware thread or a reader's taking thread:
   // must not block (ServiceContext queues it). Set it before creating readers.
-  void set_intrusion_sink(std::function<void(const Intrusion&)> sink);
+  void set_intrusion_sink(IntrusionLog::Sink sink) { intrusions_.set_sink(std::move(sink)); }
   // Changes whenever a remote participant appears, changes or leaves (readers cache verdicts).
-  uint64_t discovery_epoch() const;
-  bool alive(const GuidPrefix& p) const;
+  uint64_t discovery_epoch() const { return peers_.epoch(); }
+  bool alive(const GuidPrefix& p) const { return gate_.is_own(p) || peers_.alive(p); }
   // What the participant of `writer` announced (this participant's own announcement for its own
   // writers); nullopt when it announced nothing tsmpc or is unknown.
-  std::optional<admission::Announcement> announced_by(const fdds::InstanceHandle_t& writer) const;
+  std::optional<admission::Announcement> announced_by(const fdds::InstanceHandle_t& writer) const {
+    return gate_.announced_by(eprosima::fastrtps::rtps::iHandle2GUID(writer).guidPrefix);
+  }
   // True when the participant of `writer` announced `service` in this participant's deployment
   // (e.g. a RunEvent whose source it names really comes from that service).
   bool announced_as(const fdds::InstanceHandle_t& writer, const std::string& service) const {
-    const auto a = announced_by(writer);
-    return a && a->service == service && a->deployment == announcement_.deployment;
+    return gate_.announced_as(eprosima::fastrtps::rtps::iHandle2GUID(writer).guidPrefix, service);
   }
-  // How many of `peers` are this participant or announced a tsmpc service of its deployment
-  // (observers, admission::is_observer, excepted).
-  int in_deployment(const std::vector<GuidPrefix>& peers) const;
+  int in_deployment(const std::vector<GuidPrefix>& peers) const { return gate_.in_deployment(peers); }
   // The live remote participants that announced themselves as tsmpc services.
-  std::vector<std::pair<GuidPrefix, admission::Announcement>> announced_peers() const;
-  const admission::Announcement& announcement() const { return announcement_; }
+  std::vector<std::pair<GuidPrefix, admission::Announcement>> announced_peers() const {
+    return peers_.announced_peers();
+  }
+  const admission::Announcement& announcement() const { return gate_.own(); }
   // Why this participant's traffic can leave this host (qos::network_exposure); "" when it cannot.
   const std::string& exposure() const { return exposure_; }
 
@@ -145,7 +147,7 @@ class Participant {
   struct Key {};
 
  public:
-  explicit Participant(Key);
+  Participant(Key, admission::Announcement own);
 
  private:
   template <class F>
@@ -164,15 +166,17 @@ class Participant {
     return eprosima::fastrtps::types::ReturnCode_t::RETCODE_OK;
   }
 
-  class DiscoveryTracker;  // DomainParticipantListener: announcements, writers' topics and partitions
+  class DiscoveryListener;  // DomainParticipantListener: feeds peers_ and gate_
   std::optional<security::Settings> security_;
-  admission::Announcement announcement_;
   std::string exposure_;
-  std::unique_ptr<DiscoveryTracker> tracker_;  // declared before participant_: outlives it
+  // Declared before listener_ and participant_: they outlive both.
+  PeerTable peers_;
+  IntrusionLog intrusions_;
+  admission::Gate gate_;
+  RegionPartitions partitions_;
+  std::unique_ptr<DiscoveryListener> listener_;  // declared before participant_: outlives it
   fdds::Publisher* partition_publisher_ = nullptr;    // secure LocalControl writer
   fdds::Subscriber* partition_subscriber_ = nullptr;  // secure LocalControl readers
-  uint64_t partition_refusals_ = 0;
-  uint64_t partition_unknown_ = 0;
 
   ParticipantHandle participant_;
   fdds::Publisher* publisher_ = nullptr;    // owned by participant_ (delete_contained_entities)
@@ -325,7 +329,7 @@ class Reader {
  public:
   Reader(ParticipantPtr p, const fdds::DataReaderQos& q, const char* topic_name = TypeTraits<T>::topic_name)
       : p_(std::move(p)), topic_(topic_name), loop_(admission::is_loop_topic(topic_name)) {
-    if (loop_) p_->watch(topic_);
+    if (loop_) p_->admission().watch(topic_);
     sub_ = p_->subscriber_for(topic_name);
     r_ = sub_->create_datareader(p_->topic<T>(topic_name), q);
     if (!r_) throw DdsError(std::string("cannot create reader on ") + topic_name + " (inconsistent QoS?)");

@@ -19,10 +19,21 @@ using Period = std::chrono::nanoseconds;
 namespace qos {
 namespace fdds = eprosima::fastdds::dds;
 
+// Who a participant is and what it may be exposed to. The program's command line sets it
+// (add_participant_options, service.hpp, maps the TSMPC_* environment to it in one place); the
+// library reads no environment variable of its own.
+struct TrustSettings {
+  std::string deployment;         ///< token announced in USER_DATA; loop readers obey only writers of their own ("" = none)
+  std::string security_dir;       ///< DDS Security material (deploy/security/init.sh DIR); "" = plain
+  std::string security_identity;  ///< identity in security_dir; "" = the participant name without "tsmpc-"
+  bool insecure_network = false;  ///< accept a transport profile that reaches other hosts without DDS Security
+};
+
 struct ParticipantSettings {
-  std::chrono::milliseconds lease{2000};        // participant lease (participant_lease below)
-  std::chrono::milliseconds announcement{400};  // SPDP announcement period
-  int participant_id = -1;                      // ports; -1 = participant_id(name)
+  std::chrono::milliseconds lease{2000};        ///< participant lease (participant_lease below)
+  std::chrono::milliseconds announcement{400};  ///< SPDP announcement period
+  int participant_id = -1;                      ///< ports; -1 = participant_id(name)
+  TrustSettings trust = {};                     ///< deployment, DDS Security, network exposure
 };
 // The services' participant lease. It is NOT what detects a dead or hung controller: that is
 // the local-control writer liveliness (local_control_lease) and the deadlines. A remote
@@ -34,15 +45,14 @@ struct ParticipantSettings {
 // default is 20 s).
 std::chrono::milliseconds participant_lease(Mode mode);
 // The participant QoS: the XML default profile when FASTRTPS_DEFAULT_PROFILES_FILE names one
-// (deploy/fastdds/), else the local transports (this host only: shared memory and UDP on
-// loopback, no multicast); our timing, ids and USER_DATA announcement (admission.hpp); the
-// security properties when TSMPC_SECURITY_DIR is set.
+// (deploy/fastdds/; Fast DDS reads that variable itself), else the local transports (this host
+// only: shared memory and UDP on loopback, no multicast); our timing, ids and USER_DATA
+// announcement (admission.hpp, settings.trust.deployment); the security properties when
+// settings.trust.security_dir is set.
 fdds::DomainParticipantQos participant(const std::string& name, const ParticipantSettings& settings = {});
 // What in q lets traffic leave this host, or nullopt when nothing does. Participant::create
-// refuses an exposed participant unless it is secure or insecure_network_allowed().
+// refuses an exposed participant unless it is secure or TrustSettings::insecure_network.
 std::optional<std::string> network_exposure(const fdds::DomainParticipantQos& q);
-// TSMPC_INSECURE_NETWORK=1 (set by the common option --insecure-network).
-bool insecure_network_allowed();
 inline constexpr const char* kLoopback = "127.0.0.1";
 // Participant ids the local transports announce to: services 0-7, extra_participant_id() 8-55.
 inline constexpr uint32_t kLocalParticipantIds = 56;

@@ -1,8 +1,9 @@
 #pragma once
-// DDS Security of a participant (builtin PKI-DH, Access-Permissions, AES-GCM-GMAC), selected by the
-// environment: TSMPC_SECURITY_DIR = the directory made by deploy/security/init.sh (or the common
-// option --security-dir, which sets it), TSMPC_SECURITY_IDENTITY = the identity to use (default:
-// the participant name without its "tsmpc-" prefix, i.e. the service name). See docs/security.md.
+// DDS Security of a participant (builtin PKI-DH, Access-Permissions, AES-GCM-GMAC), selected by
+// qos::TrustSettings: the directory made by deploy/security/init.sh (--security-dir or
+// TSMPC_SECURITY_DIR) and the identity to use (--security-identity or TSMPC_SECURITY_IDENTITY;
+// default: the participant name without its "tsmpc-" prefix, i.e. the service name). See
+// docs/security.md.
 //
 // Per-region restriction of LocalControl: DDS permissions cannot restrict a key, so in the secure
 // mode an mpc-worker-N identity writes LocalControl in partition "region-N" (the only one its
@@ -28,11 +29,13 @@ struct Settings {
   std::string identity;  // e.g. "plant", "mpc-worker-3"
 };
 
-// nullopt when TSMPC_SECURITY_DIR is unset or empty (the plain deployment).
-std::optional<Settings> from_env(const std::string& participant_name);
+// The settings of a participant called `participant_name` with the material in `dir` and
+// `identity` ("" = the participant name without "tsmpc-"); nullopt when dir is empty (plain).
+std::optional<Settings> settings_for(const std::string& dir, const std::string& identity,
+                                     const std::string& participant_name);
 
 // Adds the dds.sec.* properties to q. Throws SecurityError (clear message) when a file is missing
-// or when q / the environment selects the Discovery Server (Fast DDS 2.9 cannot secure it).
+// or when q or ROS_DISCOVERY_SERVER selects the Discovery Server (Fast DDS 2.9 cannot secure it).
 void apply(eprosima::fastdds::dds::DomainParticipantQos& q, const Settings& s);
 
 // "region-N".

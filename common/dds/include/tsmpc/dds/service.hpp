@@ -33,11 +33,41 @@ struct CommonOptions {
   double startup_timeout_s = 60.0;
   bool exit_on_stop = true;
   bool failover = false;  // qos::Failover of the local-control endpoints (hot standby deployments)
+  qos::TrustSettings trust;  // deployment, DDS Security, network exposure (add_participant_options)
 };
 
+// The environment variables tsmpc programs read, each one the default of an option: the one
+// place where the environment becomes settings (docs/operations.md, "Environment"). The library
+// below reads none; Fast DDS itself reads FASTRTPS_DEFAULT_PROFILES_FILE and ROS_DISCOVERY_SERVER.
+struct EnvironmentOption {
+  const char* variable;  ///< e.g. TSMPC_SECURITY_DIR
+  const char* option;    ///< the option it is the default of, e.g. --security-dir
+};
+inline constexpr EnvironmentOption kEnvironmentOptions[] = {
+    {"TSMPC_DEPLOYMENT", "--deployment"},
+    {"TSMPC_SECURITY_DIR", "--security-dir"},
+    {"TSMPC_SECURITY_IDENTITY", "--security-identity"},
+    {"TSMPC_INSECURE_NETWORK", "--insecure-network"},
+    {"TSMPC_DOMAIN", "--domain"},  // tsmpcctl only: the services get --domain on their command line
+};
+// The variable of `option` in kEnvironmentOptions (nullptr when none).
+const char* environment_variable(const char* option);
+
+// --security-dir, --security-identity, --insecure-network into `t`, each with its variable of
+// kEnvironmentOptions as the default. TSMPC_INSECURE_NETWORK takes 1 or 0 (anything else is a
+// parse error). Also unsets an empty FASTRTPS_DEFAULT_PROFILES_FILE (compose.yaml's default: no
+// profile), which Fast DDS would otherwise try to open.
+void add_security_options(CLI::App& app, qos::TrustSettings& t);
+// The options of add_security_options that pass `t`'s security directory and network exposure on
+// to another program (its identity is its own).
+std::vector<std::string> security_arguments(const qos::TrustSettings& t);
+// add_security_options and --deployment (TSMPC_DEPLOYMENT): a program that joins the deployment
+// of its environment (the services, tsmpcctl).
+void add_participant_options(CLI::App& app, qos::TrustSettings& t);
+
 // --config FILE (TOML/INI, keys = long option names), --domain, --mode, --period, --log-level,
-// --participant-lease-ms, --participant-id, --startup-timeout, --exit-on-stop, --failover,
-// --security-dir, --insecure-network.
+// --participant-lease-ms, --participant-id, --startup-timeout, --exit-on-stop, --failover, and
+// add_participant_options.
 void add_common_options(CLI::App& app, CommonOptions& o);
 
 // Parses argv; on --help prints and exits ExitCode::ok, on bad input prints a clear message and

@@ -1,5 +1,5 @@
 #pragma once
-// Topic names and the type <-> PubSubType mapping. One place for every topic of the system.
+// The topics' types: the IDL type <-> PubSubType mapping of every topic (names: deploy/topics.hpp).
 #include <tsmpc.h>
 #include <tsmpcPubSubTypes.h>
 
@@ -9,22 +9,11 @@
 #include <utility>
 
 #include "control/dimensions.hpp"
+#include "deploy/topics.hpp"
 
 namespace tsmpc::dds {
 
-namespace topic {
-inline constexpr const char* plant_state = "tsmpc/plant_state";
-inline constexpr const char* membership = "tsmpc/membership";
-inline constexpr const char* local_control = "tsmpc/local_control";
-inline constexpr const char* command = "tsmpc/command";
-inline constexpr const char* controller_config = "tsmpc/controller_config";
-inline constexpr const char* run_event = "tsmpc/run_event";
-// RunEvent samples of the per-step kinds (is_diagnostic): read by the recorder and tools only.
-inline constexpr const char* run_diagnostic = "tsmpc/run_diagnostic";
-inline constexpr const char* run_info = "tsmpc/run_info";
-inline constexpr const char* admin_request = "tsmpc/admin_request";  // tsmpcctl, swap, standby
-inline constexpr const char* admin_reply = "tsmpc/admin_reply";
-}  // namespace topic
+namespace topic = ::tsmpc::deploy::topic;  // the names (common/deploy, below this layer and common/loop)
 
 using control::kNu;
 using control::kNx;
