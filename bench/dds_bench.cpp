@@ -49,6 +49,7 @@
 #include <tsmpc/dds/topics.hpp>
 
 #include "control/closed_loop.hpp"
+#include "deploy/deployment.hpp"
 #include "control/config.hpp"
 #include "proc/process.hpp"
 
@@ -265,12 +266,13 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
       args.insert(args.end(), common.begin(), common.end());
       children.push_back(Child{name, spawn(args, (dir / (tag + "-" + name + ".log")).string())});
     };
-    start("recorder", "tsmpc-recorder", {"--db", (dir / "runs.db").string()});
-    start("estimator", "tsmpc-estimator", {"--system", system});
-    for (int r = 1; r <= 4; ++r)
-      start("mpc-worker-" + std::to_string(r), "tsmpc-mpc-worker", {"--system", system, "--region", std::to_string(r)});
-    start("blender", "tsmpc-blender", {"--system", system});
-    start("plant", "tsmpc-plant", {"--system", system});
+    // The loop services of the deployment table, in its start order (the plant last).
+    for (const auto& i : tsmpc::deploy::instances(tsmpc::deploy::Role::loop)) {
+      std::vector<std::string> args = i.name == "recorder" ? std::vector<std::string>{"--db", (dir / "runs.db").string()}
+                                                           : std::vector<std::string>{"--system", system};
+      if (i.region > 0) args.insert(args.end(), {"--region", std::to_string(i.region)});
+      start(i.name, i.service->executable, std::move(args));
+    }
     std::printf("dds_bench: %s: %d steps, %s, domain %d, 8 processes from %s%s\n", tag.c_str(), steps,
                 period_s > 0 ? ("realtime " + std::to_string(period_s * 1e3) + " ms").c_str() : "lockstep", domain,
                 bin.c_str(), observe ? ", observed on every loop topic" : ", not observed");

@@ -11,7 +11,7 @@
 #                                                read and write access control on every topic
 #   DIR/<id>/cert.pem key.pem                    one identity per service (CN=<id>, O=tsmpc)
 #   DIR/<id>/permissions.xml + permissions.smime what <id> may publish/subscribe, signed by the CA
-# for id in plant estimator mpc-worker-1..4 blender recorder tsmpcctl bridge.
+# for id in recorder estimator mpc-worker-1..4 blender plant bridge tsmpcctl.
 #
 # Services use it with TSMPC_SECURITY_DIR=DIR (or --security-dir DIR); the identity is the
 # service name (TSMPC_SECURITY_IDENTITY overrides). DIR holds private keys: never commit it
@@ -32,7 +32,8 @@ while [[ $# -gt 0 ]]; do
 done
 command -v openssl >/dev/null || { echo "$0: openssl not found" >&2; exit 1; }
 
-IDS=(plant estimator mpc-worker-1 mpc-worker-2 mpc-worker-3 mpc-worker-4 blender recorder tsmpcctl bridge)
+# The instances of the deployment table (common/deploy/deployment.hpp).
+IDS=(recorder estimator mpc-worker-1 mpc-worker-2 mpc-worker-3 mpc-worker-4 blender plant bridge tsmpcctl)
 umask 077
 mkdir -p "$DIR/ca"
 chmod 700 "$DIR"
@@ -88,30 +89,34 @@ EOF
 sign "$DIR/governance.xml" "$DIR/governance.smime"
 
 # --- permissions: "pub TOPIC [PARTITION...]" / "sub TOPIC [PARTITION...]" lines per identity ---
+# What each identity writes and reads: the deployment table of common/deploy/deployment.hpp
+# (tests/deploy checks these grants against it). LocalControl: a worker writes only in its
+# region's partition (DDS permissions cannot restrict a key; the readers check that a sample's
+# region is its writer's partition), its readers subscribe to every region's.
 T=tsmpc
-# Administration topics (live swap, hot standby, tsmpcctl): workers, blender and tsmpcctl.
-ADMIN=("pub $T/admin_request" "pub $T/admin_reply" "sub $T/admin_request" "sub $T/admin_reply")
+LOCAL_ALL="local_control region-1 region-2 region-3 region-4"
 rules_for() {
+  local pub=() sub=()
   case $1 in
-    plant) printf '%s\n' "pub $T/plant_state" "pub $T/run_info" "pub $T/run_event" "pub $T/run_diagnostic" \
-                         "sub $T/command" "sub $T/run_event" ;;
-    estimator) printf '%s\n' "pub $T/membership" "pub $T/run_event" "pub $T/run_diagnostic" "sub $T/plant_state" "sub $T/run_event" ;;
-    mpc-worker-*) local n=${1#mpc-worker-}
-      # Local control only in its own region's partition (DDS permissions cannot restrict a key;
-      # the readers check that a sample's region matches its writer's partition).
-      printf '%s\n' "pub $T/local_control region-$n" "pub $T/controller_config" "pub $T/run_event" "pub $T/run_diagnostic" \
-                    "sub $T/plant_state" "sub $T/run_event" "${ADMIN[@]}" ;;
-    blender) printf '%s\n' "pub $T/command" "pub $T/run_event" "pub $T/run_diagnostic" "sub $T/membership" \
-                           "sub $T/local_control region-1 region-2 region-3 region-4" "sub $T/run_event" \
-                           "${ADMIN[@]}" ;;
-    # The recorder publishes nothing but its READY/refusal events (the start-up protocol); the
-    # bridge (live view, read-only) nothing but its intrusion events.
-    recorder|tsmpcctl|bridge) printf '%s\n' "pub $T/run_event" "pub $T/run_diagnostic" "sub $T/plant_state" "sub $T/membership" \
-                           "sub $T/local_control region-1 region-2 region-3 region-4" "sub $T/command" \
-                           "sub $T/controller_config" "sub $T/run_event" "sub $T/run_diagnostic" "sub $T/run_info" \
-                           "sub $T/admin_request" "sub $T/admin_reply"
-               if [[ $1 == tsmpcctl ]]; then echo "pub $T/admin_request"; fi ;;
+    recorder)     pub=(run_event run_diagnostic)  # its READY and refusal events (the start-up protocol)
+                  sub=(plant_state membership "$LOCAL_ALL" command controller_config run_event run_diagnostic run_info) ;;
+    estimator)    pub=(membership run_event run_diagnostic)
+                  sub=(plant_state run_event) ;;
+    mpc-worker-*) pub=("local_control region-${1#mpc-worker-}" controller_config run_event run_diagnostic admin_request admin_reply)
+                  sub=(plant_state run_event admin_request admin_reply) ;;
+    blender)      pub=(command run_event run_diagnostic admin_request admin_reply)
+                  sub=(membership "$LOCAL_ALL" run_event admin_request admin_reply) ;;
+    plant)        pub=(plant_state run_info run_event run_diagnostic)
+                  sub=(command run_event) ;;
+    bridge)       pub=(run_event run_diagnostic)  # its READY and intrusion events; the live view only reads
+                  sub=(plant_state membership "$LOCAL_ALL" command controller_config run_event run_diagnostic run_info
+                       admin_request admin_reply) ;;
+    tsmpcctl)     pub=(admin_request)
+                  sub=(admin_reply run_event run_info) ;;
   esac
+  local t
+  for t in "${pub[@]}"; do echo "pub $T/$t"; done
+  for t in "${sub[@]}"; do echo "sub $T/$t"; done
 }
 
 criteria() {  # criteria pub|sub: one <publish>/<subscribe> element per rule of that kind

@@ -16,6 +16,7 @@
 #include "loop/blend_scheduler.hpp"
 
 namespace tdds = tsmpc::dds;
+namespace deploy = tsmpc::deploy;
 namespace control = tsmpc::control;
 namespace loop = tsmpc::loop;
 using namespace tsmpc::svc;
@@ -30,7 +31,9 @@ int main(int argc, char** argv) {
   tdds::add_common_options(app, o);
   std::string system_path;
   double deadline_fraction = 0.6;
-  int expect_readers = 2, expect_workers = 4;
+  // The deployment (deploy/deployment.hpp): every loop reader of the commands, every local-control writer.
+  int expect_readers = deploy::loop_readers(tdds::topic::command);
+  int expect_workers = deploy::loop_writers(tdds::topic::local_control);
   app.add_option("--system", system_path, "System configuration (YAML)")->required()->check(CLI::ExistingFile);
   app.add_option("--deadline", deadline_fraction,
                  "Realtime: blend at this fraction of the period after step k's first sample arrived")
@@ -67,7 +70,7 @@ int main(int argc, char** argv) {
     const auto sm = fdds::StatusMask::subscription_matched();
     if (!ctx.wait_until(
             [&] {
-              return mems.matched() >= 1 && locals.matched() >= expect_workers &&
+              return mems.matched() >= deploy::loop_writers(tdds::topic::membership) && locals.matched() >= expect_workers &&
                      out.matched_in_deployment() >= expect_readers;
             },
             {&mems.condition(sm), &locals.condition(sm), &out.condition(matched_mask())},
@@ -85,7 +88,7 @@ int main(int argc, char** argv) {
     loop::BlendSettings bs;
     bs.realtime = realtime;
     bs.budget = budget;
-    for (int i = 0; i < 3; ++i) bs.u0[static_cast<std::size_t>(i)] = cfg.scenario.u_prev0[i];
+    for (int i = 0; i < tdds::kNu; ++i) bs.u0[static_cast<std::size_t>(i)] = cfg.scenario.u_prev0[i];
     bs.request_prefix = "blender-" + std::to_string(::getpid());
     loop::BlendScheduler scheduler(bs, reporter, [&](const msg::Command& c) {
       ctx.checked_write(out.write(c), "command", c.step());

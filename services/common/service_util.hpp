@@ -12,6 +12,7 @@
 
 #include "control/config.hpp"
 #include "control/types.hpp"
+#include "deploy/deployment.hpp"
 #include "loop/arrays.hpp"
 #include "loop/reporter.hpp"
 

@@ -11,6 +11,7 @@
 #include "loop/premise_watch.hpp"
 
 namespace tdds = tsmpc::dds;
+namespace deploy = tsmpc::deploy;
 namespace control = tsmpc::control;
 namespace qp = tsmpc::qp;
 using namespace tsmpc::svc;
@@ -23,7 +24,7 @@ int main(int argc, char** argv) {
   tdds::CommonOptions o;
   tdds::add_common_options(app, o);
   std::string system_path;
-  int expect_readers = 2;
+  int expect_readers = deploy::loop_readers(tdds::topic::membership);  // deploy/deployment.hpp
   app.add_option("--system", system_path, "System configuration (YAML), e.g. deploy/config/paper-step.yaml")
       ->required()
       ->check(CLI::ExistingFile);
@@ -43,7 +44,8 @@ int main(int argc, char** argv) {
 
     ctx.log().info("domain {}, mode {}, waiting for the plant and {} membership readers", o.domain,
                    tdds::to_string(ctx.mode()), expect_readers);
-    if (!ctx.wait_until([&] { return states.matched() >= 1 && out.matched_in_deployment() >= expect_readers; },
+    if (!ctx.wait_until([&] { return states.matched() >= deploy::loop_writers(tdds::topic::plant_state) &&
+                                   out.matched_in_deployment() >= expect_readers; },
                         {&states.condition(fdds::StatusMask::subscription_matched()), &out.condition(matched_mask())},
                         seconds(o.startup_timeout_s))) {
       if (sig.requested()) return to_int(ExitCode::ok);

@@ -15,6 +15,7 @@
 #include "loop/worker_mpc.hpp"
 
 namespace tdds = tsmpc::dds;
+namespace deploy = tsmpc::deploy;
 namespace control = tsmpc::control;
 using namespace tsmpc::svc;
 using tsmpc::ExitCode;
@@ -29,11 +30,12 @@ int main(int argc, char** argv) {
   tdds::CommonOptions o;
   tdds::add_common_options(app, o);
   std::string system_path, tuning_path, controller_id;
-  int region = 0, strength = kPrimaryStrength, expect_readers = 2;
+  int region = 0, strength = kPrimaryStrength;
+  int expect_readers = deploy::loop_readers(tdds::topic::local_control);  // deploy/deployment.hpp
   bool takeover = false;
   double takeover_timeout_s = 5.0;
   app.add_option("--system", system_path, "System configuration (YAML)")->required()->check(CLI::ExistingFile);
-  app.add_option("--region", region, "Region 1..4 (OA1..OA4)")->required()->check(CLI::Range(1, 4));
+  app.add_option("--region", region, "Region 1..4 (OA1..OA4)")->required()->check(CLI::Range(1, tdds::kRegions));
   app.add_option("--tuning", tuning_path, "Tuning file (tsmpc-tune output); default: the system file's tuning")
       ->check(CLI::ExistingFile);
   app.add_option("--strength", strength, "Ownership strength of the LocalControl writer (higher wins)")
@@ -85,7 +87,8 @@ int main(int argc, char** argv) {
                    controller_id, cfg.tuning.method, tuning.nc, tuning.np, strength, o.domain,
                    tdds::to_string(ctx.mode()), takeover ? ", taking over" : "");
 
-    if (!ctx.wait_until([&] { return states.matched() >= 1 && out.matched_in_deployment() >= expect_readers; },
+    if (!ctx.wait_until([&] { return states.matched() >= deploy::loop_writers(tdds::topic::plant_state) &&
+                                   out.matched_in_deployment() >= expect_readers; },
                         {&states.condition(fdds::StatusMask::subscription_matched()), &out.condition(matched_mask())},
                         seconds(o.startup_timeout_s))) {
       if (sig.requested()) return to_int(ExitCode::ok);

@@ -16,6 +16,7 @@
 #include "recording/run_config.hpp"
 
 namespace tdds = tsmpc::dds;
+namespace deploy = tsmpc::deploy;
 namespace control = tsmpc::control;
 using namespace tsmpc::svc;
 using tsmpc::ExitCode;
@@ -28,8 +29,9 @@ int main(int argc, char** argv) {
   tdds::CommonOptions o;
   tdds::add_common_options(app, o);
   std::string system_path, run_id;
-  std::string wait_for = "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder";
-  int steps_override = -1, expect_readers = 6;  // estimator, 4 workers, recorder (the blender reads none)
+  // The deployment (deploy/deployment.hpp): every other loop service's READY, and every loop reader of the states.
+  std::string wait_for = deploy::join(deploy::ready_wait_list("plant"));
+  int steps_override = -1, expect_readers = deploy::loop_readers(tdds::topic::plant_state);
   double step_timeout_s = 10.0;
   std::string late_commands = "never-applied";
   app.add_option("--system", system_path, "System configuration (YAML): vehicle, scenario, integrator")
@@ -111,7 +113,8 @@ int main(int argc, char** argv) {
     };
     auto all_ready = [&] {
       events.poll();
-      return missing().empty() && out.matched_in_deployment() >= expect_readers && cmds.matched() >= 1;
+      return missing().empty() && out.matched_in_deployment() >= expect_readers &&
+             cmds.matched() >= deploy::loop_writers(tdds::topic::command);
     };
     if (!ctx.wait_until(all_ready,
                         {&events.condition(), &out.condition(matched_mask()),
@@ -171,7 +174,7 @@ int main(int argc, char** argv) {
     const auto& c = clock.counts();
     const double wall = std::chrono::duration<double>(Clock::now() - clock.started()).count();
     nlohmann::json fin = {{"steps", k}, {"wall_s", wall}, {"steps_per_s", wall > 0 ? k / wall : 0.0},
-                          {"final_state", std::vector<double>(model.x().data(), model.x().data() + 6)},
+                          {"final_state", std::vector<double>(model.x().data(), model.x().data() + tdds::kNx)},
                           {"late_commands", c.late}, {"missed_commands", c.missed}, {"degraded_commands", c.degraded},
                           {"on_time_commands", c.on_time}, {"overruns", c.overruns}, {"states_published", k},
                           {"write_failures", ctx.write_failures()}, {"period_s", info.period()}, {"refused", ctx.refused()},

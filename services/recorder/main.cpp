@@ -16,6 +16,7 @@
 #include "recording/run_db.hpp"
 
 namespace tdds = tsmpc::dds;
+namespace deploy = tsmpc::deploy;
 namespace loop = tsmpc::loop;
 namespace recording = tsmpc::recording;
 using namespace tsmpc::svc;
@@ -57,7 +58,7 @@ int main(int argc, char** argv) {
   tdds::CommonOptions o;
   tdds::add_common_options(app, o);
   std::string db_path = "tsmpc-runs.db";
-  int expect_workers = 4, batch_ms = 10;
+  int expect_workers = deploy::loop_writers(tdds::topic::local_control), batch_ms = 10;  // deploy/deployment.hpp
   double drain_s = 5.0;
   app.add_option("--db", db_path, "Run database (SQLite, created if missing; runs are appended)")->capture_default_str();
   app.add_option("--expect-workers", expect_workers, "LocalControl writers to wait for at start-up")

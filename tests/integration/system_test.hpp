@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "deploy/deployment.hpp"
 #include "process.hpp"
 #include "proc/process.hpp"
 #include "recording/run_db.hpp"
@@ -38,23 +39,27 @@ struct ServiceSpec {
 // The executable of a service named as the default deployment names them ("mpc-worker-3" runs
 // tsmpc-mpc-worker).
 inline std::string service_exe(const std::string& name) {
-  return "tsmpc-" + (name.rfind("mpc-worker", 0) == 0 ? std::string("mpc-worker") : name);
+  const auto i = tsmpc::deploy::instance(name);
+  if (!i) throw std::invalid_argument("no service '" + name + "' in the deployment (deploy/deployment.hpp)");
+  return i->service->executable;
 }
 
-// The eight processes of the default deployment in start order (the plant last), with their
-// role arguments: recorder --db, estimator, the four workers (--region r) and blender --system,
-// plant --system followed by `plant_args`.
+// The processes of the default deployment (its loop services, deploy/deployment.hpp) in start
+// order (the plant last), with their role arguments: recorder --db, every other --system (a
+// worker also --region r), the plant followed by `plant_args`.
 inline std::vector<ServiceSpec> deployment(const std::string& system, const std::string& db,
                                            const std::vector<std::string>& plant_args = {}) {
   std::vector<ServiceSpec> s;
-  s.push_back({"recorder", "tsmpc-recorder", {"--db", db}});
-  s.push_back({"estimator", "tsmpc-estimator", {"--system", system}});
-  for (int r = 1; r <= 4; ++r)
-    s.push_back({"mpc-worker-" + std::to_string(r), "tsmpc-mpc-worker", {"--system", system, "--region", std::to_string(r)}, r});
-  s.push_back({"blender", "tsmpc-blender", {"--system", system}});
-  ServiceSpec plant{"plant", "tsmpc-plant", {"--system", system}};
-  plant.args.insert(plant.args.end(), plant_args.begin(), plant_args.end());
-  s.push_back(std::move(plant));
+  for (const auto& i : tsmpc::deploy::instances(tsmpc::deploy::Role::loop)) {
+    ServiceSpec spec{i.name, i.service->executable, {}, i.region};
+    if (i.name == "recorder")
+      spec.args = {"--db", db};
+    else
+      spec.args = {"--system", system};
+    if (i.region > 0) spec.args.insert(spec.args.end(), {"--region", std::to_string(i.region)});
+    if (i.name == "plant") spec.args.insert(spec.args.end(), plant_args.begin(), plant_args.end());
+    s.push_back(std::move(spec));
+  }
   return s;
 }
 

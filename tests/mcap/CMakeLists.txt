@@ -13,7 +13,7 @@ gtest_discover_tests(test_mcap)
 # tsmpc-replay over real DDS, next to a live deployment: processes, a domain of the test's own.
 add_executable(test_replay test_replay.cpp ${PROJECT_SOURCE_DIR}/tests/integration/process.cpp)
 target_include_directories(test_replay PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
-target_link_libraries(test_replay PRIVATE tsmpc_mcap tsmpc_analysis tsmpc_proc tsmpc_shm nlohmann_json::nlohmann_json
+target_link_libraries(test_replay PRIVATE tsmpc_deploy tsmpc_mcap tsmpc_analysis tsmpc_proc tsmpc_shm nlohmann_json::nlohmann_json
   GTest::gtest_main tsmpc_warnings)
 target_compile_definitions(test_replay PRIVATE
   TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TSMPC_BIN_DIR="${TSMPC_RUNTIME_DIR}")
