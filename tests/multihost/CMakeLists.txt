@@ -8,4 +8,4 @@ add_dependencies(test_multihost tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsm
 if(TARGET tsmpc-impair)
   add_dependencies(test_multihost tsmpc-impair)
 endif()
-gtest_discover_tests(test_multihost PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+gtest_discover_tests(test_multihost PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE LABELS multihost)

@@ -1,22 +1,25 @@
 // Across hosts: three network namespaces (plant + estimator in A, the four workers in B, blender +
 // recorder in C) joined by veth pairs through a bridge namespace, UDPv4 only with the interfaces
 // white-listed to each namespace's own address. The default scenario in lockstep equals the
-// one-host run to 1e-12 with simple (multicast) discovery and with the Discovery Server; a cut link
-// degrades a realtime run (deadline events) and the run recovers; in lockstep the run pauses and
-// resumes without losing or duplicating a step. Needs root and `ip netns` (skipped otherwise).
-// Impaired links (scripts/impair.sh, tsmpc-impair; skipped without them or iptables): the probe
-// measures the delay and loss asked for, and the realtime loop survives delay, jitter and loss
-// on the plant's host.
+// one-host run to 1e-12 with simple (multicast) discovery and with the Discovery Server; a link cut
+// for 2 s degrades a realtime run (deadline events) and the run recovers; in lockstep the run
+// pauses and resumes without losing or duplicating a step (both print the recovery time). Needs
+// root and `ip netns` (skipped otherwise). Impaired links (scripts/impair.sh, tsmpc-impair;
+// skipped without them or iptables): the probe measures the delay and loss asked for, lockstep
+// across an impaired link equals the one-host run, and the realtime loop survives delay, jitter
+// and loss on the plant's host with every state and applied command recorded.
 #include <gtest/gtest.h>
 #include <stdlib.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <memory>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -313,19 +316,51 @@ TEST_F(Multihost, LockstepDiscoveryServerAcrossNamespacesEqualsOneHost) {
   for (int i = 0; i < 3; ++i) EXPECT_GT(tx_bytes(i), 50000u) << "namespace " << host(i);
 }
 
+// The wall clock in ns since the Unix epoch, the clock of the samples' source timestamps (the
+// namespaces share this host's clock).
+std::int64_t epoch_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+// The workers' link cut for 2 s mid-run (the stimulus is the cut's length, not a wait for an
+// event). Recovery time: from the link coming back to the first command after it that blends all
+// four regions and was applied at its own step (no deadline_miss of the plant there), by its
+// source time (the blender's write).
 TEST_F(Multihost, RealtimeCutLinkDegradesAndRecovers) {
-  // 50 ms periods; the workers' link is cut for 0.5 s (10 periods) once 20 states are recorded.
+  // 50 ms periods; the workers' link is cut for 2 s (40 periods) once 20 states are recorded.
   system_ = tsmpc::test::system_with_ts(kSystem, "0.05", dir_);
   start_system(Discovery::simple, {"--mode", "realtime", "--period", "0.05", "--participant-lease-ms", "2000"},
                {"--steps", "160"});
   ASSERT_TRUE(wait_recorded(20, 40s)) << "the run did not start";
   link(1, false);
-  std::this_thread::sleep_for(500ms);
+  std::this_thread::sleep_for(2s);
   link(1, true);
+  const std::int64_t up_ns = epoch_ns();
   expect_clean_exit("plant", 40s);
   expect_clean_exit("recorder", 30s);
   rec::RunReader r(db());
   const auto cmds = r.commands("mh");
+  std::set<std::int64_t> missed_at;
+  for (const auto& e : r.events("mh"))
+    if (e.kind == "deadline_miss" && e.source == "plant") missed_at.insert(e.step);
+  // After the link is up: the first command blending all four regions, and the first that was
+  // also applied at its own step (the recovery).
+  std::optional<std::int64_t> full_ns, recovered_ns;
+  for (const auto& c : cmds) {
+    if (!c.times || c.times->src_ns <= up_ns || c.regions_mask != 0x0F || c.degraded) continue;
+    if (!full_ns) {
+      full_ns = c.times->src_ns;
+      std::cout << "realtime: first full command " << (*full_ns - up_ns) / 1e6 << " ms after link up (step " << c.step
+                << ")\n";
+    }
+    if (!missed_at.count(c.step)) {
+      recovered_ns = c.times->src_ns;
+      std::cout << "realtime recovery: " << (*recovered_ns - up_ns) / 1e6 << " ms from link up to the first on-time "
+                << "full command (step " << c.step << ")\n";
+      break;
+    }
+  }
+  EXPECT_TRUE(recovered_ns) << "no on-time full command after the link came back";
   ASSERT_GT(cmds.size(), 100u);
   std::size_t degraded = 0;
   for (const auto& c : cmds) degraded += c.degraded ? 1 : 0;
@@ -340,6 +375,9 @@ TEST_F(Multihost, RealtimeCutLinkDegradesAndRecovers) {
   EXPECT_GE(misses, 5u) << "no deadline_miss events recorded";
 }
 
+// The workers' link cut for 2 s mid-run: the run pauses, resumes and loses nothing. Recovery
+// time: from the link coming back to the first state the plant published after it (the step
+// that was waiting completed), by its source time.
 TEST_F(Multihost, LockstepCutLinkPausesAndResumesWithoutLosingAStep) {
   const std::size_t n = 3000;
   start_system(Discovery::simple, {"--participant-lease-ms", "5000"}, {"--steps", std::to_string(n), "--step-timeout", "20"});
@@ -347,9 +385,10 @@ TEST_F(Multihost, LockstepCutLinkPausesAndResumesWithoutLosingAStep) {
   link(1, false);
   std::this_thread::sleep_for(300ms);
   const std::size_t during = recorded_states();
-  std::this_thread::sleep_for(900ms);
+  std::this_thread::sleep_for(1700ms);
   const std::size_t later = recorded_states();
   link(1, true);
+  const std::int64_t up_ns = epoch_ns();
   EXPECT_EQ(during, later) << "the lockstep run advanced with its workers cut off";
   expect_clean_exit("plant", 60s);
   expect_clean_exit("recorder", 30s);
@@ -363,6 +402,26 @@ TEST_F(Multihost, LockstepCutLinkPausesAndResumesWithoutLosingAStep) {
   EXPECT_EQ(r.commands("mh").size(), n);
   EXPECT_EQ(r.local_control("mh").size(), 4 * n);
   for (const auto& e : r.events("mh")) EXPECT_NE(e.kind, "fault") << e.text;
+  const auto resumed = std::find_if(st.begin(), st.end(), [&](const auto& s) { return s.times && s.times->src_ns > up_ns; });
+  ASSERT_NE(resumed, st.end()) << "no state published after the link came back";
+  std::cout << "lockstep recovery: " << (resumed->times->src_ns - up_ns) / 1e6 << " ms from link up to state "
+            << resumed->step << " (the run had stopped at state " << resumed->step - 1 << ")\n";
+}
+
+// Lockstep across an impaired link (A's traffic both ways: 1 ms +- 20 %, 5 % loss): reliability
+// repairs every loss, so the run equals the one-host run to 1e-12 and loses nothing.
+TEST_F(Multihost, LockstepAcrossAnImpairedLinkEqualsOneHost) {
+  if (const std::string why = impair_skip_reason(); !why.empty()) GTEST_SKIP() << why;
+  ASSERT_EQ(impair(0, "--delay-ms 1 --jitter 0.2 --loss 5 --seed 24 --rt-priority 10"), 0);
+  start_system(Discovery::simple, {}, {});
+  expect_clean_exit("plant", 60s);
+  expect_clean_exit("recorder", 30s);
+  const auto did = lift(0);
+  ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures";
+  std::cout << "impairer: " << did.at("packets") << " packets, dropped " << did.at("dropped") << ", reordered "
+            << did.at("reordered") << "\n";
+  EXPECT_GT(did.at("dropped"), 0) << "the impairment did not reach the loop";
+  expect_equal_to_reference(db());
 }
 
 // 5 ms +- 20 % (uniform) and 5 % loss on A's link, both directions, then lifted. The probe sends
@@ -510,10 +569,10 @@ TEST_F(Multihost, RealtimeDelayJitterLossOnThePlantHostSurvives) {
   ASSERT_TRUE(info);
   const auto f = loop_figures(r, 100);
   std::cout << "loop: " << f << "\n";
-  // Not asserted: that every state and command is recorded. Under 5 % loss a sample the
-  // recorder missed is sometimes not repaired while its writer still holds it (KEEP_LAST 32),
-  // measured: 999 of 1000 states or commands in 2 of 3 runs (docs/network.md).
-  EXPECT_GE(f.states, n - 10);
+  // Every state is recorded (the recorder's readers are reliable and the writers hold 1 s of
+  // samples for their repair), and every command the plant applied: the actuation check finds
+  // each applied input (u_prev of state k + 1) in the recorded command k or a documented hold.
+  EXPECT_EQ(f.states, n) << "states lost by the recording";
   EXPECT_GT(f.degraded, 0u) << "the impairment did not reach the loop";
   const auto act = tsmpc::analysis::check_actuation(r, "mh");
   EXPECT_EQ(act.checked, static_cast<std::int64_t>(f.states) - 1);
@@ -533,8 +592,14 @@ TEST_F(Multihost, RealtimeDelayJitterLossOnThePlantHostSurvives) {
   EXPECT_GT(late.size(), 0u) << "no command arrived after its period";
   for (const auto j : late) EXPECT_TRUE(missed.count(j)) << "u(" << j << ") counted late but not missed at its step";
   std::cout << "plant: " << late.size() << " late commands, " << missed.size() << " missed periods\n";
-  const std::array<double, 3> tail_bound{0.05, 0.05, 0.4};
+  // Nor later: a missed period k holds the input applied at k - 1 (u_prev of state k), never a
+  // late command.
   const auto st = r.plant_state("mh");
+  for (std::size_t k = 1; k + 1 < st.size(); ++k)
+    if (missed.count(st[k].step))
+      EXPECT_EQ(st[k + 1].u_prev, st[k].u_prev) << "step " << st[k].step << " missed its period and applied "
+                                                  << "another input than the one it held";
+  const std::array<double, 3> tail_bound{0.05, 0.05, 0.4};
   for (std::size_t i = 0; i < 3; ++i) {
     EXPECT_LE(f.max_error[i], 2 * std::abs(st.back().ydes[i])) << "y" << i + 1 << " left its bound";
     EXPECT_LE(f.tail_error[i], tail_bound[i]) << "y" << i + 1 << " over the last 100 steps";
@@ -567,9 +632,8 @@ TEST_F(Multihost, RealtimeHeavyLossDegradesAndBlendingRecovers) {
   rec::RunReader r(db());
   const auto f = loop_figures(r, 100);
   std::cout << "loop: " << f << "\n";
-  // Not asserted: the states and commands recorded. Realtime writers keep the last 32 samples
-  // (0.32 s here) for repair, and the blender closes steps it cannot blend: both lose samples
-  // under 20 % loss (printed, with the recorder's own account).
+  // Printed: the recorder's own account (the blender closes steps it cannot blend, so commands
+  // are missing by design under 20 % loss).
   for (const auto& e : r.events("mh"))
     if (e.kind == "recording_incomplete") std::cout << "recorder: " << e.text << "\n";
   const auto cmds = r.commands("mh");
