@@ -1,5 +1,7 @@
 #include "campaign/spec.hpp"
 
+#include "control/yaml_reader.hpp"
+
 #include <openssl/evp.h>
 
 #include <cmath>
@@ -57,58 +59,7 @@ namespace {
 
 using Field = FactorTarget::Field;
 
-struct Reader {
-  std::string source;
-
-  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
-    throw ConfigError(source + ": " + key + ": " + what);
-  }
-
-  void only_keys(const YAML::Node& n, const std::string& key, std::initializer_list<const char*> allowed) const {
-    if (!n.IsMap()) fail(key, "must be a map");
-    const std::set<std::string> ok(allowed.begin(), allowed.end());
-    for (const auto& kv : n) {
-      const auto k = kv.first.as<std::string>();
-      if (!ok.count(k)) fail(key.empty() ? k : key + "." + k, "unknown key");
-    }
-  }
-
-  double number(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsScalar()) fail(key, "must be a number");
-    double v = 0;
-    try {
-      v = n.as<double>();
-    } catch (const YAML::Exception&) {
-      fail(key, "must be a number, got '" + n.Scalar() + "'");
-    }
-    if (!std::isfinite(v)) fail(key, "must be finite");
-    return v;
-  }
-
-  double number(const YAML::Node& parent, const std::string& key, const char* name, double def) const {
-    const YAML::Node c = parent[name];
-    return c ? number(c, key + "." + name) : def;
-  }
-
-  long integer(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsScalar()) fail(key, "must be an integer");
-    try {
-      return n.as<long>();
-    } catch (const YAML::Exception&) {
-      fail(key, "must be an integer, got '" + n.Scalar() + "'");
-    }
-  }
-
-  long integer(const YAML::Node& parent, const std::string& key, const char* name, long def) const {
-    const YAML::Node c = parent[name];
-    return c ? integer(c, key + "." + name) : def;
-  }
-
-  std::string text(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsScalar()) fail(key, "must be a string");
-    return n.Scalar();
-  }
-};
+using Reader = control::YamlReader;
 
 // --- factor names ------------------------------------------------------------------------------
 
@@ -369,10 +320,84 @@ TuningSpec parse_tuning_spec(const Reader& r, const YAML::Node& n, const std::st
   return t;
 }
 
+// seed, sampling and samples.
+void parse_sampling(const Reader& r, const YAML::Node& root, CampaignSpec& c) {
+  if (root["seed"]) {
+    const long s = r.integer(root["seed"], "seed");
+    if (s < 0) r.fail("seed", "must be >= 0");
+    c.seed = static_cast<std::uint64_t>(s);
+  }
+  if (root["sampling"]) {
+    const std::string s = r.text(root["sampling"], "sampling");
+    if (s == "lhs") c.sampling = Sampling::Lhs;
+    else if (s == "grid") c.sampling = Sampling::Grid;
+    else r.fail("sampling", "must be lhs or grid, got '" + s + "'");
+  }
+  if (root["samples"]) {
+    if (c.sampling == Sampling::Grid) r.fail("samples", "not used with sampling: grid (the grid's size is the product of the levels)");
+    const long n = r.integer(root["samples"], "samples");
+    if (n < 1) r.fail("samples", "must be >= 1, got " + std::to_string(n));
+    c.samples = n;
+  }
+}
+
+// factors; a grid's sample count is the product of the levels.
+void parse_factors(const Reader& r, const YAML::Node& root, CampaignSpec& c) {
+  if (const YAML::Node fs = root["factors"]) {
+    if (!fs.IsMap()) r.fail("factors", "must be a map of factor name -> {range|values}");
+    std::set<std::string> seen;
+    for (const auto& kv : fs) {
+      const std::string name = kv.first.as<std::string>();
+      if (!seen.insert(name).second) r.fail("factors." + name, "appears twice");
+      c.factors.push_back(parse_factor(r, name, kv.second, c.base.plant, c.sampling));
+    }
+  }
+  if (c.sampling == Sampling::Grid) {
+    std::int64_t n = 1;
+    for (const auto& f : c.factors) {
+      n *= f.values.empty() ? f.levels : static_cast<std::int64_t>(f.values.size());
+      if (n > 100000000) r.fail("factors", "the grid has more than 1e8 points");
+    }
+    c.samples = n;
+  }
+}
+
+void parse_tunings(const Reader& r, const YAML::Node& root, const std::filesystem::path& dir, CampaignSpec& c) {
+  const YAML::Node ts = root["tunings"];
+  if (!ts) r.fail("tunings", "missing required key (the tunings to compare)");
+  if (!ts.IsSequence() || ts.size() == 0) r.fail("tunings", "must be a non-empty list");
+  std::set<std::string> names;
+  for (std::size_t i = 0; i < ts.size(); ++i) {
+    TuningSpec t = parse_tuning_spec(r, ts[i], "tunings[" + std::to_string(i) + "]", dir);
+    if (!names.insert(t.name).second) r.fail("tunings[" + std::to_string(i) + "].name", "'" + t.name + "' appears twice");
+    c.tunings.push_back(std::move(t));
+  }
+}
+
+// failure and metrics.
+void parse_limits(const Reader& r, const YAML::Node& root, CampaignSpec& c) {
+  if (const YAML::Node f = root["failure"]) {
+    r.only_keys(f, "failure", {"divergence_rad", "saturation_samples", "saturation_tolerance"});
+    c.failure.divergence_rad = r.number(f, "failure", "divergence_rad", c.failure.divergence_rad);
+    if (!(c.failure.divergence_rad > 0)) r.fail("failure.divergence_rad", "must be > 0");
+    const long s = r.integer(f, "failure", "saturation_samples", c.failure.saturation_samples);
+    if (s < 0) r.fail("failure.saturation_samples", "must be >= 0");
+    c.failure.saturation_samples = static_cast<int>(s);
+    c.failure.saturation_tolerance = r.number(f, "failure", "saturation_tolerance", c.failure.saturation_tolerance);
+    if (!(c.failure.saturation_tolerance >= 0) || c.failure.saturation_tolerance >= 0.5)
+      r.fail("failure.saturation_tolerance", "must be in [0, 0.5)");
+  }
+  if (const YAML::Node m = root["metrics"]) {
+    r.only_keys(m, "metrics", {"settle_window_s"});
+    c.settle_window_s = r.number(m, "metrics", "settle_window_s", c.settle_window_s);
+    if (c.settle_window_s < 0) r.fail("metrics.settle_window_s", "must be >= 0");
+  }
+}
+
 }  // namespace
 
 CampaignSpec parse_campaign(const std::string& text, const std::string& source, const std::filesystem::path& dir) {
-  const Reader r{source};
+  const Reader r{source, true};  // a campaign's numbers are finite
   YAML::Node root;
   try {
     root = YAML::Load(text);
@@ -395,69 +420,10 @@ CampaignSpec parse_campaign(const std::string& text, const std::string& source, 
   } catch (const ConfigError& e) {
     r.fail("base", e.what());
   }
-
-  if (root["seed"]) {
-    const long s = r.integer(root["seed"], "seed");
-    if (s < 0) r.fail("seed", "must be >= 0");
-    c.seed = static_cast<std::uint64_t>(s);
-  }
-  if (root["sampling"]) {
-    const std::string s = r.text(root["sampling"], "sampling");
-    if (s == "lhs") c.sampling = Sampling::Lhs;
-    else if (s == "grid") c.sampling = Sampling::Grid;
-    else r.fail("sampling", "must be lhs or grid, got '" + s + "'");
-  }
-  if (root["samples"]) {
-    if (c.sampling == Sampling::Grid) r.fail("samples", "not used with sampling: grid (the grid's size is the product of the levels)");
-    const long n = r.integer(root["samples"], "samples");
-    if (n < 1) r.fail("samples", "must be >= 1, got " + std::to_string(n));
-    c.samples = n;
-  }
-
-  if (const YAML::Node fs = root["factors"]) {
-    if (!fs.IsMap()) r.fail("factors", "must be a map of factor name -> {range|values}");
-    std::set<std::string> seen;
-    for (const auto& kv : fs) {
-      const std::string name = kv.first.as<std::string>();
-      if (!seen.insert(name).second) r.fail("factors." + name, "appears twice");
-      c.factors.push_back(parse_factor(r, name, kv.second, c.base.plant, c.sampling));
-    }
-  }
-  if (c.sampling == Sampling::Grid) {
-    std::int64_t n = 1;
-    for (const auto& f : c.factors) {
-      n *= f.values.empty() ? f.levels : static_cast<std::int64_t>(f.values.size());
-      if (n > 100000000) r.fail("factors", "the grid has more than 1e8 points");
-    }
-    c.samples = n;
-  }
-
-  const YAML::Node ts = root["tunings"];
-  if (!ts) r.fail("tunings", "missing required key (the tunings to compare)");
-  if (!ts.IsSequence() || ts.size() == 0) r.fail("tunings", "must be a non-empty list");
-  std::set<std::string> names;
-  for (std::size_t i = 0; i < ts.size(); ++i) {
-    TuningSpec t = parse_tuning_spec(r, ts[i], "tunings[" + std::to_string(i) + "]", dir);
-    if (!names.insert(t.name).second) r.fail("tunings[" + std::to_string(i) + "].name", "'" + t.name + "' appears twice");
-    c.tunings.push_back(std::move(t));
-  }
-
-  if (const YAML::Node f = root["failure"]) {
-    r.only_keys(f, "failure", {"divergence_rad", "saturation_samples", "saturation_tolerance"});
-    c.failure.divergence_rad = r.number(f, "failure", "divergence_rad", c.failure.divergence_rad);
-    if (!(c.failure.divergence_rad > 0)) r.fail("failure.divergence_rad", "must be > 0");
-    const long s = r.integer(f, "failure", "saturation_samples", c.failure.saturation_samples);
-    if (s < 0) r.fail("failure.saturation_samples", "must be >= 0");
-    c.failure.saturation_samples = static_cast<int>(s);
-    c.failure.saturation_tolerance = r.number(f, "failure", "saturation_tolerance", c.failure.saturation_tolerance);
-    if (!(c.failure.saturation_tolerance >= 0) || c.failure.saturation_tolerance >= 0.5)
-      r.fail("failure.saturation_tolerance", "must be in [0, 0.5)");
-  }
-  if (const YAML::Node m = root["metrics"]) {
-    r.only_keys(m, "metrics", {"settle_window_s"});
-    c.settle_window_s = r.number(m, "metrics", "settle_window_s", c.settle_window_s);
-    if (c.settle_window_s < 0) r.fail("metrics.settle_window_s", "must be >= 0");
-  }
+  parse_sampling(r, root, c);
+  parse_factors(r, root, c);
+  parse_tunings(r, root, dir, c);
+  parse_limits(r, root, c);
   return c;
 }
 

@@ -1,5 +1,7 @@
 #include "control/config.hpp"
 
+#include "control/yaml_reader.hpp"
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -10,95 +12,7 @@ namespace tsmpc::control {
 
 namespace {
 
-// Reads typed values out of a YAML tree; every error names the dotted key.
-struct Reader {
-  std::string source;
-
-  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
-    throw ConfigError(source + ": " + key + ": " + what);
-  }
-
-  void only_keys(const YAML::Node& n, const std::string& key, std::initializer_list<const char*> allowed) const {
-    if (!n.IsMap()) fail(key.empty() ? "(top level)" : key, "must be a map");
-    std::set<std::string> ok(allowed.begin(), allowed.end());
-    for (const auto& kv : n) {
-      const auto k = kv.first.as<std::string>();
-      if (!ok.count(k)) fail(key.empty() ? k : key + "." + k, "unknown key");
-    }
-  }
-
-  YAML::Node child(const YAML::Node& n, const std::string& key, const char* name, bool required) const {
-    const YAML::Node c = n[name];
-    if (!c && required) fail(join(key, name), "missing required key");
-    return c;
-  }
-
-  static std::string join(const std::string& a, const char* b) { return a.empty() ? b : a + "." + b; }
-
-  double number(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsScalar()) fail(key, "must be a number");
-    double v;
-    try {
-      v = n.as<double>();
-    } catch (const YAML::Exception&) {
-      fail(key, "must be a number, got '" + n.Scalar() + "'");
-    }
-    if (std::isnan(v)) fail(key, "is NaN");
-    return v;
-  }
-
-  double number(const YAML::Node& parent, const std::string& key, const char* name, bool required, double def) const {
-    const YAML::Node c = child(parent, key, name, required);
-    return c ? number(c, join(key, name)) : def;
-  }
-
-  long integer(const YAML::Node& parent, const std::string& key, const char* name, bool required, long def) const {
-    const YAML::Node c = child(parent, key, name, required);
-    if (!c) return def;
-    const std::string k = join(key, name);
-    if (!c.IsScalar()) fail(k, "must be an integer");
-    try {
-      return c.as<long>();
-    } catch (const YAML::Exception&) {
-      fail(k, "must be an integer, got '" + c.Scalar() + "'");
-    }
-  }
-
-  bool boolean(const YAML::Node& parent, const std::string& key, const char* name, bool def) const {
-    const YAML::Node c = parent[name];
-    if (!c) return def;
-    try {
-      return c.as<bool>();
-    } catch (const YAML::Exception&) {
-      fail(join(key, name), "must be true or false");
-    }
-  }
-
-  std::string text(const YAML::Node& parent, const std::string& key, const char* name, bool required,
-                   const std::string& def) const {
-    const YAML::Node c = child(parent, key, name, required);
-    if (!c) return def;
-    if (!c.IsScalar()) fail(join(key, name), "must be a string");
-    return c.Scalar();
-  }
-
-  Eigen::VectorXd vector(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsSequence()) fail(key, "must be a list of numbers");
-    Eigen::VectorXd v(n.size());
-    for (std::size_t i = 0; i < n.size(); ++i) v[i] = number(n[i], key + "[" + std::to_string(i) + "]");
-    return v;
-  }
-
-  template <int N>
-  Eigen::Matrix<double, N, 1> fixed(const YAML::Node& parent, const std::string& key, const char* name,
-                                    bool required, const Eigen::Matrix<double, N, 1>& def) const {
-    const YAML::Node c = child(parent, key, name, required);
-    if (!c) return def;
-    const Eigen::VectorXd v = vector(c, join(key, name));
-    if (v.size() != N) fail(join(key, name), "must have " + std::to_string(N) + " entries, got " + std::to_string(v.size()));
-    return v;
-  }
-};
+using Reader = YamlReader;
 
 RegionTuning parse_region(const Reader& r, const YAML::Node& n, const std::string& key) {
   r.only_keys(n, key, {"region", "nc", "np", "lambda", "controller_id", "diagnostics"});
@@ -299,34 +213,20 @@ void write_tuning_file(const std::string& path, const TuningSet& t, const YAML::
   std::filesystem::rename(tmp, path);
 }
 
-SystemConfig parse_system_config(const std::string& text, const std::string& source, const std::string& base_dir) {
-  const Reader r{source};
-  YAML::Node root;
-  try {
-    root = YAML::Load(text);
-  } catch (const YAML::Exception& e) {
-    throw ConfigError(source + ": malformed YAML: " + e.what());
-  }
-  r.only_keys(root, "", {"vehicle", "premises", "scenario", "constraints", "mpc", "integrator", "tuning", "plant",
-                         "disturbances", "sensors"});
-  SystemConfig c;
-  c.source = source;
-  c.source_text = text;
+namespace {
 
-  if (const auto v = root["vehicle"]) parse_vehicle(r, v, "vehicle", c.vehicle);
-  if (const auto v = root["premises"]) {
-    r.only_keys(v, "premises", {"theta1", "theta2"});
-    for (int p = 0; p < 2; ++p) {
-      const char* name = p == 0 ? "theta1" : "theta2";
-      const Eigen::Vector2d b = r.fixed<2>(v, "premises", name, false,
-                                           Eigen::Vector2d(c.premises.lo[p], c.premises.hi[p]));
-      c.premises.lo[p] = b[0];
-      c.premises.hi[p] = b[1];
-    }
+void parse_premises(const Reader& r, const YAML::Node& v, PremiseBounds& p) {
+  r.only_keys(v, "premises", {"theta1", "theta2"});
+  for (int i = 0; i < 2; ++i) {
+    const char* name = i == 0 ? "theta1" : "theta2";
+    const Eigen::Vector2d b = r.fixed<2>(v, "premises", name, false, Eigen::Vector2d(p.lo[i], p.hi[i]));
+    p.lo[i] = b[0];
+    p.hi[i] = b[1];
   }
-  const YAML::Node sc = r.child(root, "", "scenario", true);
+}
+
+void parse_scenario(const Reader& r, const YAML::Node& sc, Scenario& s) {
   r.only_keys(sc, "scenario", {"name", "Ts", "steps", "x0", "u_prev0", "references"});
-  auto& s = c.scenario;
   s.name = r.text(sc, "scenario", "name", false, s.name);
   s.Ts = r.number(sc, "scenario", "Ts", true, 0.0);
   if (!(s.Ts > 0.0) || !std::isfinite(s.Ts)) r.fail("scenario.Ts", "must be finite and > 0");
@@ -350,69 +250,99 @@ SystemConfig parse_system_config(const std::string& text, const std::string& sou
     if (!s.references.empty() && rs.t < s.references.back().t) r.fail(k + ".t", "references must be in time order");
     s.references.push_back(rs);
   }
+}
 
-  const YAML::Node cs = r.child(root, "", "constraints", true);
+void parse_constraints(const Reader& r, const YAML::Node& cs, MpcBounds& b) {
   r.only_keys(cs, "constraints", {"u_min", "u_max", "du_min", "du_max", "x_min", "x_max"});
-  auto& b = c.bounds;
   b.u_min = r.fixed<kNu>(cs, "constraints", "u_min", true, b.u_min);
   b.u_max = r.fixed<kNu>(cs, "constraints", "u_max", true, b.u_max);
   b.du_min = r.fixed<kNu>(cs, "constraints", "du_min", true, b.du_min);
   b.du_max = r.fixed<kNu>(cs, "constraints", "du_max", true, b.du_max);
   b.x_min = r.fixed<kNx>(cs, "constraints", "x_min", false, b.x_min);
   b.x_max = r.fixed<kNx>(cs, "constraints", "x_max", false, b.x_max);
+}
 
-  if (const auto m = root["mpc"]) {
-    r.only_keys(m, "mpc", {"output_weight", "soft_constraints", "qp"});
-    c.output_weight = r.number(m, "mpc", "output_weight", false, c.output_weight);
-    if (const auto sw = m["soft_constraints"]) {
-      r.only_keys(sw, "mpc.soft_constraints", {"linear", "quadratic"});
-      c.soft.linear = r.number(sw, "mpc.soft_constraints", "linear", false, c.soft.linear);
-      c.soft.quadratic = r.number(sw, "mpc.soft_constraints", "quadratic", false, c.soft.quadratic);
-    }
-    if (const auto q = m["qp"]) {
-      r.only_keys(q, "mpc.qp", {"max_iterations", "tolerance", "warm_start"});
-      c.qp.max_iterations = static_cast<int>(r.integer(q, "mpc.qp", "max_iterations", false, c.qp.max_iterations));
-      c.qp.tolerance = r.number(q, "mpc.qp", "tolerance", false, c.qp.tolerance);
-      c.qp.warm_start = r.boolean(q, "mpc.qp", "warm_start", c.qp.warm_start);
-      if (c.qp.max_iterations < 1) r.fail("mpc.qp.max_iterations", "must be >= 1");
-      if (!(c.qp.tolerance > 0)) r.fail("mpc.qp.tolerance", "must be > 0");
-    }
+// mpc: output_weight, soft_constraints, qp.
+void parse_mpc(const Reader& r, const YAML::Node& m, SystemConfig& c) {
+  r.only_keys(m, "mpc", {"output_weight", "soft_constraints", "qp"});
+  c.output_weight = r.number(m, "mpc", "output_weight", false, c.output_weight);
+  if (const auto sw = m["soft_constraints"]) {
+    r.only_keys(sw, "mpc.soft_constraints", {"linear", "quadratic"});
+    c.soft.linear = r.number(sw, "mpc.soft_constraints", "linear", false, c.soft.linear);
+    c.soft.quadratic = r.number(sw, "mpc.soft_constraints", "quadratic", false, c.soft.quadratic);
   }
-  if (const auto ig = root["integrator"]) {
-    r.only_keys(ig, "integrator", {"rtol", "atol", "max_steps"});
-    c.integrator.rtol = r.number(ig, "integrator", "rtol", false, c.integrator.rtol);
-    c.integrator.atol = r.number(ig, "integrator", "atol", false, c.integrator.atol);
-    c.integrator.max_steps = r.integer(ig, "integrator", "max_steps", false, c.integrator.max_steps);
-    if (!(c.integrator.rtol > 0) || !(c.integrator.atol > 0) || c.integrator.max_steps < 1)
-      r.fail("integrator", "rtol, atol and max_steps must be > 0");
+  if (const auto q = m["qp"]) {
+    r.only_keys(q, "mpc.qp", {"max_iterations", "tolerance", "warm_start"});
+    c.qp.max_iterations = static_cast<int>(r.integer(q, "mpc.qp", "max_iterations", false, c.qp.max_iterations));
+    c.qp.tolerance = r.number(q, "mpc.qp", "tolerance", false, c.qp.tolerance);
+    c.qp.warm_start = r.boolean(q, "mpc.qp", "warm_start", c.qp.warm_start);
+    if (c.qp.max_iterations < 1) r.fail("mpc.qp.max_iterations", "must be >= 1");
+    if (!(c.qp.tolerance > 0)) r.fail("mpc.qp.tolerance", "must be > 0");
   }
+}
 
-  const YAML::Node tn = r.child(root, "", "tuning", true);
-  if (tn.IsMap() && tn["file"]) {
-    r.only_keys(tn, "tuning", {"file"});
-    std::filesystem::path f = r.text(tn, "tuning", "file", true, "");
-    if (f.is_relative()) f = std::filesystem::path(base_dir) / f;
-    c.tuning = load_tuning_file(f.string());
-  } else {
-    c.tuning = parse_tuning_with(r, tn, "tuning");
-  }
+void parse_integrator(const Reader& r, const YAML::Node& ig, IntegratorSettings& s) {
+  r.only_keys(ig, "integrator", {"rtol", "atol", "max_steps"});
+  s.rtol = r.number(ig, "integrator", "rtol", false, s.rtol);
+  s.atol = r.number(ig, "integrator", "atol", false, s.atol);
+  s.max_steps = r.integer(ig, "integrator", "max_steps", false, s.max_steps);
+  if (!(s.rtol > 0) || !(s.atol > 0) || s.max_steps < 1) r.fail("integrator", "rtol, atol and max_steps must be > 0");
+}
 
+// tuning: {file: FILE} (relative to base_dir), or the tuning itself.
+TuningSet parse_tuning_section(const Reader& r, const YAML::Node& tn, const std::string& base_dir) {
+  if (!(tn.IsMap() && tn["file"])) return parse_tuning_with(r, tn, "tuning");
+  r.only_keys(tn, "tuning", {"file"});
+  std::filesystem::path f = r.text(tn, "tuning", "file", true, "");
+  if (f.is_relative()) f = std::filesystem::path(base_dir) / f;
+  return load_tuning_file(f.string());
+}
+
+// The checks across sections, after every section was read.
+void validate_config(const Reader& r, const SystemConfig& c) {
+  try {
+    validate(c.premises);
+    validate(c.bounds);
+  } catch (const std::invalid_argument& e) {
+    throw ConfigError(r.source + ": " + e.what());
+  }
+  if (!(c.output_weight > 0) || !std::isfinite(c.output_weight)) r.fail("mpc.output_weight", "must be finite and > 0");
+  if (!(c.soft.linear >= 0) || !(c.soft.quadratic > 0)) r.fail("mpc.soft_constraints", "linear >= 0, quadratic > 0");
+  const auto& s = c.scenario;
+  const auto& b = c.bounds;
+  if (((s.u_prev0 - b.u_min).array() < 0).any() || ((b.u_max - s.u_prev0).array() < 0).any())
+    r.fail("scenario.u_prev0", "must lie within constraints.u_min/u_max");
+}
+
+}  // namespace
+
+SystemConfig parse_system_config(const std::string& text, const std::string& source, const std::string& base_dir) {
+  const Reader r{source};
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::Exception& e) {
+    throw ConfigError(source + ": malformed YAML: " + e.what());
+  }
+  r.only_keys(root, "", {"vehicle", "premises", "scenario", "constraints", "mpc", "integrator", "tuning", "plant",
+                         "disturbances", "sensors"});
+  SystemConfig c;
+  c.source = source;
+  c.source_text = text;
+  if (const auto v = root["vehicle"]) parse_vehicle(r, v, "vehicle", c.vehicle);
+  if (const auto v = root["premises"]) parse_premises(r, v, c.premises);
+  parse_scenario(r, r.child(root, "", "scenario", true), c.scenario);
+  parse_constraints(r, r.child(root, "", "constraints", true), c.bounds);
+  if (const auto m = root["mpc"]) parse_mpc(r, m, c);
+  if (const auto ig = root["integrator"]) parse_integrator(r, ig, c.integrator);
+  c.tuning = parse_tuning_section(r, r.child(root, "", "tuning", true), base_dir);
   try {
     validate(c.vehicle);
   } catch (const std::invalid_argument& e) {
     throw ConfigError(source + ": " + e.what());
   }
   c.plant = parse_plant_spec(r, root, c.vehicle);
-  try {
-    validate(c.premises);
-    validate(c.bounds);
-  } catch (const std::invalid_argument& e) {
-    throw ConfigError(source + ": " + e.what());
-  }
-  if (!(c.output_weight > 0) || !std::isfinite(c.output_weight)) r.fail("mpc.output_weight", "must be finite and > 0");
-  if (!(c.soft.linear >= 0) || !(c.soft.quadratic > 0)) r.fail("mpc.soft_constraints", "linear >= 0, quadratic > 0");
-  if (((s.u_prev0 - b.u_min).array() < 0).any() || ((b.u_max - s.u_prev0).array() < 0).any())
-    r.fail("scenario.u_prev0", "must lie within constraints.u_min/u_max");
+  validate_config(r, c);
   return c;
 }
 

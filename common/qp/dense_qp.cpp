@@ -69,6 +69,7 @@ DenseQpSolver::DenseQpSolver(const Eigen::MatrixXd& G, const Eigen::MatrixXd& A,
   J_ = J0_;
   R_ = Eigen::MatrixXd::Zero(n_, n_);
 
+  A_ = A;
   At_ = A.transpose();
   row_norm_ = At_.colwise().norm().transpose();
   for (int i = 0; i < m_; ++i) {
@@ -153,7 +154,10 @@ void DenseQpSolver::drop_active(int k) {
 }
 
 void DenseQpSolver::take_step(double t) {
-  if (t != 0.0) x_.noalias() += t * z_;
+  if (t != 0.0) {
+    x_.noalias() += t * z_;
+    ax_current_ = false;
+  }
   u_.head(q_).noalias() -= t * r_.head(q_);
 }
 
@@ -163,6 +167,130 @@ bool DenseQpSolver::is_violated(int row, const Eigen::Ref<const Eigen::VectorXd>
   return (lb(row) - ax > tol * (1.0 + std::abs(lb(row)))) || (ax - ub(row) > tol * (1.0 + std::abs(ub(row))));
 }
 
+// Reject input the algorithm cannot give a meaning to (NaN fails every comparison below).
+bool DenseQpSolver::valid_input(const Eigen::Ref<const Eigen::VectorXd>& g, const Eigen::Ref<const Eigen::VectorXd>& lb,
+                                const Eigen::Ref<const Eigen::VectorXd>& ub) const {
+  if (g.size() != n_ || lb.size() != m_ || ub.size() != m_ || !g.allFinite()) return false;
+  // Non-short-circuit & so that the scan vectorises; lb <= ub is false when either is NaN.
+  bool valid = true;
+  for (int i = 0; i < m_; ++i) valid &= (lb(i) <= ub(i)) & (lb(i) < kInf) & (ub(i) > -kInf);
+  return valid;
+}
+
+// Equalities first: they are always active. Their step length may have either sign and their
+// multipliers are free, so no dual feasibility test applies.
+bool DenseQpSolver::add_equalities(const Eigen::Ref<const Eigen::VectorXd>& lb,
+                                   const Eigen::Ref<const Eigen::VectorXd>& ub) {
+  for (int i = 0; i < m_; ++i) {
+    if (lb(i) != ub(i)) continue;
+    const double d2_sq = compute_directions(i, 1.0);
+    const double s = At_.col(i).dot(x_) - lb(i);
+    if (d2_sq == 0.0) {
+      if (std::abs(s) <= settings_.tolerance * (1.0 + std::abs(lb(i)))) {
+        state_[static_cast<std::size_t>(i)] = RowState::Redundant;  // implied by earlier equalities
+        continue;
+      }
+      return false;  // contradicts earlier equalities
+    }
+    const double t = -s / d2_sq;
+    take_step(t);
+    add_active(i, RowState::ActiveEquality, t);
+  }
+  return true;
+}
+
+// Warm start: re-add the previous active inequalities as full steps. Each is kept only if it is
+// independent and every multiplier stays non-negative, so (x, active set) remains an optimal
+// pair for the subproblem and the main loop proceeds exactly as from a cold start. Returns how
+// many were kept.
+int DenseQpSolver::add_warm_start(const Eigen::Ref<const Eigen::VectorXd>& lb,
+                                  const Eigen::Ref<const Eigen::VectorXd>& ub) {
+  int kept = 0;
+  for (int k = 0; k < prev_count_ && q_ < n_; ++k) {
+    const int i = prev_row_(k);
+    const RowState side = prev_state_[static_cast<std::size_t>(k)];
+    if (lb(i) == ub(i)) continue;  // now an equality, already handled
+    const bool lower = side == RowState::ActiveLower;
+    const double bound = lower ? lb(i) : ub(i);
+    if (!std::isfinite(bound)) continue;
+    const double sign = lower ? 1.0 : -1.0;
+    const double d2_sq = compute_directions(i, sign);
+    if (d2_sq == 0.0) continue;
+    const double t = -sign * (At_.col(i).dot(x_) - bound) / d2_sq;
+    if (t < 0.0) continue;  // slack at this point: its multiplier would be negative
+    bool dual_feasible = true;
+    for (int j = 0; j < q_ && dual_feasible; ++j) {
+      dual_feasible = state_[static_cast<std::size_t>(active_row_(j))] == RowState::ActiveEquality ||
+                      u_(j) - t * r_(j) >= 0.0;
+    }
+    if (!dual_feasible) continue;
+    take_step(t);
+    add_active(i, side, t);
+    ++kept;
+  }
+  return kept;
+}
+
+int DenseQpSolver::most_violated(const Eigen::Ref<const Eigen::VectorXd>& lb,
+                                 const Eigen::Ref<const Eigen::VectorXd>& ub, double& sign) {
+  ax_.noalias() = A_ * x_;
+  ax_current_ = true;
+  int p = -1;
+  double worst = 0.0;
+  for (int i = 0; i < m_; ++i) {
+    // A row inside its bounds is never violated (tolerance > 0): skip the exact test for it.
+    if (lb(i) <= ax_(i) && ax_(i) <= ub(i)) continue;
+    if (state_[static_cast<std::size_t>(i)] != RowState::Inactive || !is_violated(i, lb, ub, ax_(i))) continue;
+    const bool below = lb(i) > ax_(i);
+    const double violation = (below ? lb(i) - ax_(i) : ax_(i) - ub(i)) / row_norm_(i);
+    if (violation > worst) {
+      worst = violation;
+      p = i;
+      sign = below ? 1.0 : -1.0;
+    }
+  }
+  return p;
+}
+
+// Adds the violated constraint p, in the form sign * a_p' x >= bound_p, dropping active ones
+// whose multiplier reaches zero on the way; u_p is its multiplier while it is added.
+bool DenseQpSolver::add_violated(int p, double p_sign, const Eigen::Ref<const Eigen::VectorXd>& lb,
+                                 const Eigen::Ref<const Eigen::VectorXd>& ub) {
+  const double bound = p_sign > 0.0 ? lb(p) : ub(p);
+  double u_p = 0.0;
+  for (;;) {
+    const double d2_sq = compute_directions(p, p_sign);
+    const double s = p_sign * (At_.col(p).dot(x_) - bound);  // < 0 while violated
+    // Full step makes p tight; partial step stops where an active multiplier reaches zero.
+    const double t_full = d2_sq > 0.0 ? std::max(0.0, -s / d2_sq) : kInf;
+    double t_partial = kInf;
+    int k_drop = -1;
+    for (int j = 0; j < q_; ++j) {
+      if (r_(j) <= 0.0 || state_[static_cast<std::size_t>(active_row_(j))] == RowState::ActiveEquality) continue;
+      const double t = u_(j) / r_(j);
+      if (t < t_partial) {
+        t_partial = t;
+        k_drop = j;
+      }
+    }
+    if (t_full == kInf && t_partial == kInf) return false;  // dual step unbounded: no point satisfies p
+    if (t_full == kInf) {  // p is dependent on the active set: step in dual space only
+      u_.head(q_).noalias() -= t_partial * r_.head(q_);
+      u_p += t_partial;
+      drop_active(k_drop);
+      continue;
+    }
+    const double t = std::min(t_full, t_partial);
+    take_step(t);
+    u_p += t;
+    if (t_full <= t_partial) {
+      add_active(p, p_sign > 0.0 ? RowState::ActiveLower : RowState::ActiveUpper, u_p);
+      return true;
+    }
+    drop_active(k_drop);
+  }
+}
+
 QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::VectorXd>& g, const Eigen::Ref<const Eigen::VectorXd>& lb,
                             const Eigen::Ref<const Eigen::VectorXd>& ub) {
   const auto start = std::chrono::steady_clock::now();
@@ -170,13 +298,7 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::VectorXd>& g, const Ei
   auto elapsed_us = [&start] {
     return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
   };
-
-  // Reject input the algorithm cannot give a meaning to (NaN fails every comparison below).
-  bool valid = g.size() == n_ && lb.size() == m_ && ub.size() == m_ && g.allFinite();
-  for (int i = 0; valid && i < m_; ++i) {
-    valid = !std::isnan(lb(i)) && !std::isnan(ub(i)) && lb(i) <= ub(i) && lb(i) < kInf && ub(i) > -kInf;
-  }
-  if (!valid) {
+  if (!valid_input(g, lb, ub)) {
     info.status = QpStatus::InvalidInput;
     info.solve_time_us = elapsed_us();
     return info;
@@ -188,126 +310,31 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::VectorXd>& g, const Ei
   std::fill(state_.begin(), state_.end(), RowState::Inactive);
   work_.noalias() = J0_.transpose() * g;
   x_.noalias() = -J0_ * work_;
-
-  // Equalities first: they are always active. Their step length may have either sign and their
-  // multipliers are free, so no dual feasibility test applies.
-  for (int i = 0; i < m_; ++i) {
-    if (lb(i) != ub(i)) continue;
-    const double d2_sq = compute_directions(i, 1.0);
-    const double s = At_.col(i).dot(x_) - lb(i);
-    if (d2_sq == 0.0) {
-      if (std::abs(s) <= settings_.tolerance * (1.0 + std::abs(lb(i)))) {
-        state_[static_cast<std::size_t>(i)] = RowState::Redundant;  // implied by earlier equalities
-        continue;
-      }
-      info.status = QpStatus::Infeasible;  // contradicts earlier equalities
-      finish(info, g, lb, ub);
-      info.solve_time_us = elapsed_us();
-      return info;
-    }
-    const double t = -s / d2_sq;
-    take_step(t);
-    add_active(i, RowState::ActiveEquality, t);
+  ax_current_ = false;
+  if (!add_equalities(lb, ub)) {
+    info.status = QpStatus::Infeasible;
+    finish(info, g, lb, ub);
+    info.solve_time_us = elapsed_us();
+    return info;
   }
-
-  // Warm start: re-add the previous active inequalities as full steps. Each is kept only if it is
-  // independent and every multiplier stays non-negative, so (x, active set) remains an optimal
-  // pair for the subproblem and the main loop below proceeds exactly as from a cold start.
-  if (settings_.warm_start) {
-    for (int k = 0; k < prev_count_ && q_ < n_; ++k) {
-      const int i = prev_row_(k);
-      const RowState side = prev_state_[static_cast<std::size_t>(k)];
-      if (lb(i) == ub(i)) continue;  // now an equality, already handled
-      const bool lower = side == RowState::ActiveLower;
-      const double bound = lower ? lb(i) : ub(i);
-      if (!std::isfinite(bound)) continue;
-      const double sign = lower ? 1.0 : -1.0;
-      const double d2_sq = compute_directions(i, sign);
-      if (d2_sq == 0.0) continue;
-      const double t = -sign * (At_.col(i).dot(x_) - bound) / d2_sq;
-      if (t < 0.0) continue;  // slack at this point: its multiplier would be negative
-      bool dual_feasible = true;
-      for (int j = 0; j < q_ && dual_feasible; ++j) {
-        dual_feasible = state_[static_cast<std::size_t>(active_row_(j))] == RowState::ActiveEquality ||
-                        u_(j) - t * r_(j) >= 0.0;
-      }
-      if (!dual_feasible) continue;
-      take_step(t);
-      add_active(i, side, t);
-      ++info.warm_start_constraints;
-    }
-  }
+  if (settings_.warm_start) info.warm_start_constraints = add_warm_start(lb, ub);
 
   // Main loop: add the most violated constraint until none is.
   info.status = QpStatus::MaxIterations;
-  while (true) {
-    ax_.noalias() = At_.transpose() * x_;
-    int p = -1;
+  for (;;) {
     double p_sign = 0.0;
-    double worst = 0.0;
-    for (int i = 0; i < m_; ++i) {
-      if (state_[static_cast<std::size_t>(i)] != RowState::Inactive || !is_violated(i, lb, ub, ax_(i))) continue;
-      const bool below = lb(i) > ax_(i);
-      const double violation = (below ? lb(i) - ax_(i) : ax_(i) - ub(i)) / row_norm_(i);
-      if (violation > worst) {
-        worst = violation;
-        p = i;
-        p_sign = below ? 1.0 : -1.0;
-      }
-    }
+    const int p = most_violated(lb, ub, p_sign);
     if (p < 0) {
       info.status = QpStatus::Solved;
       break;
     }
     if (info.iterations >= settings_.max_iterations) break;  // status stays MaxIterations
     ++info.iterations;
-
-    // Constraint p in the form sign * a_p' x >= bound_p; u_p is its multiplier while it is added.
-    const double bound = p_sign > 0.0 ? lb(p) : ub(p);
-    double u_p = 0.0;
-    bool added = false;
-    bool infeasible = false;
-    while (!added) {
-      const double d2_sq = compute_directions(p, p_sign);
-      const double s = p_sign * (At_.col(p).dot(x_) - bound);  // < 0 while violated
-      // Full step makes p tight; partial step stops where an active multiplier reaches zero.
-      const double t_full = d2_sq > 0.0 ? std::max(0.0, -s / d2_sq) : kInf;
-      double t_partial = kInf;
-      int k_drop = -1;
-      for (int j = 0; j < q_; ++j) {
-        if (r_(j) <= 0.0 || state_[static_cast<std::size_t>(active_row_(j))] == RowState::ActiveEquality) continue;
-        const double t = u_(j) / r_(j);
-        if (t < t_partial) {
-          t_partial = t;
-          k_drop = j;
-        }
-      }
-      if (t_full == kInf && t_partial == kInf) {
-        infeasible = true;  // dual step unbounded: no point satisfies p with the active set
-        break;
-      }
-      if (t_full == kInf) {  // p is dependent on the active set: step in dual space only
-        u_.head(q_).noalias() -= t_partial * r_.head(q_);
-        u_p += t_partial;
-        drop_active(k_drop);
-        continue;
-      }
-      const double t = std::min(t_full, t_partial);
-      take_step(t);
-      u_p += t;
-      if (t_full <= t_partial) {
-        add_active(p, p_sign > 0.0 ? RowState::ActiveLower : RowState::ActiveUpper, u_p);
-        added = true;
-      } else {
-        drop_active(k_drop);
-      }
-    }
-    if (infeasible) {
+    if (!add_violated(p, p_sign, lb, ub)) {
       info.status = QpStatus::Infeasible;
       break;
     }
   }
-
   finish(info, g, lb, ub);
   info.solve_time_us = elapsed_us();
   return info;
@@ -337,10 +364,14 @@ void DenseQpSolver::finish(QpInfo& info, const Eigen::Ref<const Eigen::VectorXd>
   work_.noalias() = G_ * x_;
   info.objective = 0.5 * x_.dot(work_) + g.dot(x_);
   work_ += g;
-  work_.noalias() -= At_ * y_;
+  for (int j = 0; j < q_; ++j) {  // A' y: only the active rows have a non-zero multiplier
+    const int i = active_row_(j);
+    work_.noalias() -= y_(i) * At_.col(i);
+  }
   info.dual_residual = work_.lpNorm<Eigen::Infinity>();
 
-  ax_.noalias() = At_.transpose() * x_;
+  // The main loop's last scan computed A x at this very x unless a step came after it.
+  if (!ax_current_) ax_.noalias() = A_ * x_;
   double violation = 0.0;
   for (int i = 0; i < m_; ++i) {
     violation = std::max({violation, lb(i) - ax_(i), ax_(i) - ub(i)});

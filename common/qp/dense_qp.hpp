@@ -98,12 +98,23 @@ class DenseQpSolver {
                    const Eigen::Ref<const Eigen::VectorXd>& ub, double ax) const;
   void finish(QpInfo& info, const Eigen::Ref<const Eigen::VectorXd>& g, const Eigen::Ref<const Eigen::VectorXd>& lb,
               const Eigen::Ref<const Eigen::VectorXd>& ub);
+  // The steps of solve(). Each is false when the problem is found infeasible.
+  bool valid_input(const Eigen::Ref<const Eigen::VectorXd>& g, const Eigen::Ref<const Eigen::VectorXd>& lb,
+                   const Eigen::Ref<const Eigen::VectorXd>& ub) const;
+  bool add_equalities(const Eigen::Ref<const Eigen::VectorXd>& lb, const Eigen::Ref<const Eigen::VectorXd>& ub);
+  int add_warm_start(const Eigen::Ref<const Eigen::VectorXd>& lb, const Eigen::Ref<const Eigen::VectorXd>& ub);
+  // The inactive row of the largest normalised violation (-1: none) and its side (+1 lower, -1 upper).
+  int most_violated(const Eigen::Ref<const Eigen::VectorXd>& lb, const Eigen::Ref<const Eigen::VectorXd>& ub,
+                    double& sign);
+  bool add_violated(int p, double p_sign, const Eigen::Ref<const Eigen::VectorXd>& lb,
+                    const Eigen::Ref<const Eigen::VectorXd>& ub);
 
   int n_ = 0;  // variables
   int m_ = 0;  // constraint rows
   QpSettings settings_;
 
   Eigen::MatrixXd G_;         // Hessian (symmetrised copy)
+  Eigen::MatrixXd A_;         // A, column-major: the full scan A x is a sequence of axpys
   Eigen::MatrixXd At_;        // A' so that each constraint normal is a contiguous column
   Eigen::VectorXd row_norm_;  // ||a_i||, to rank violations independently of row scaling
   Eigen::MatrixXd J0_;        // L^{-T}, the starting J of every solve
@@ -113,6 +124,7 @@ class DenseQpSolver {
   Eigen::VectorXd x_;   // primal iterate / solution
   Eigen::VectorXd y_;   // multipliers per row
   Eigen::VectorXd ax_;  // A x
+  bool ax_current_ = false;  // ax_ was computed at the present x_
   Eigen::VectorXd d_;   // J' n for the candidate normal
   Eigen::VectorXd z_;   // primal step direction
   Eigen::VectorXd r_;   // dual step direction, size n
