@@ -1,5 +1,6 @@
 #pragma once
 // IDL arrays <-> Eigen vectors (the messages carry std::array<double, N>, the control code Eigen).
+// Per-step path: yes (both); fixed-size copies, no allocation.
 #include <array>
 #include <cstddef>
 

@@ -29,7 +29,25 @@ uint8_t BlendScheduler::Pending::mask() const {
 
 BlendScheduler::BlendScheduler(BlendSettings settings, Reporter& reporter,
                                std::function<void(const msg::Command&)> publish)
-    : s_(settings), r_(reporter), publish_(std::move(publish)) {}
+    : s_(settings), r_(reporter), publish_(std::move(publish)) {
+  spare_.reserve(s_.window + 1);
+  for (uint32_t k = 0; k <= s_.window; ++k) {
+    pending_.emplace(k, Pending{});
+    spare_.push_back(pending_.extract(k));
+  }
+}
+
+void BlendScheduler::release(std::map<uint32_t, Pending>::iterator first,
+                             std::map<uint32_t, Pending>::iterator last) {
+  while (first != last) {
+    const auto next = std::next(first);
+    if (spare_.size() < spare_.capacity())
+      spare_.push_back(pending_.extract(first));
+    else
+      pending_.erase(first);
+    first = next;
+  }
+}
 
 // A sample for `step`: refused if its step is closed (lockstep) or too far ahead; late in
 // realtime, where a step beyond the window moves the window (the blender follows the newest step).
@@ -60,7 +78,19 @@ bool BlendScheduler::admit(const char* topic, uint32_t step) {
 }
 
 BlendScheduler::Pending& BlendScheduler::open_step(uint32_t step, Clock::time_point now) {
-  auto& p = pending_[step];
+  auto it = pending_.find(step);
+  if (it == pending_.end()) {
+    if (spare_.empty()) {
+      it = pending_.emplace(step, Pending{}).first;
+    } else {
+      auto node = std::move(spare_.back());
+      spare_.pop_back();
+      node.key() = step;
+      node.mapped() = Pending{};
+      it = pending_.insert(std::move(node)).position;
+    }
+  }
+  Pending& p = it->second;
   if (s_.realtime && !p.deadline) p.deadline = now + s_.budget;
   return p;
 }
@@ -72,7 +102,7 @@ void BlendScheduler::drop_below(uint32_t base, const std::string& why) {
   if (base <= from) return;
   n_.dropped += base - from;
   ++n_.drops;
-  pending_.erase(pending_.begin(), pending_.lower_bound(base));
+  release(pending_.begin(), pending_.lower_bound(base));
   closed_ = base - 1;
   const std::string range = std::to_string(from) + ".." + std::to_string(base - 1);
   if (worth_logging(n_.drops))
@@ -183,7 +213,7 @@ void BlendScheduler::publish(uint32_t step, Pending& p) {
   }
   last_done_ = step;
   closed_ = step;
-  pending_.erase(pending_.begin(), pending_.upper_bound(step));
+  release(pending_.begin(), pending_.upper_bound(step));
 }
 
 void BlendScheduler::blend_ready(Clock::time_point now) {

@@ -71,25 +71,31 @@ struct UsedController {
 };
 
 
+// Per-step path (docs/architecture.md): on_membership, on_local, blend_ready, next_wake; they
+// allocate nothing on the on-time path (tests/loop/test_no_allocation.cpp). A refusal, a late
+// sample, a degraded or held command and a controller change are reported, which allocates.
 class BlendScheduler {
  public:
   // `publish` receives every command, in step order; it must not call back into the scheduler.
+  // Per-step path: no (makes the step window's nodes).
   BlendScheduler(BlendSettings settings, Reporter& reporter, std::function<void(const tsmpc::msg::Command&)> publish);
 
   // Samples already validated (tdds::invalid) and admitted (their writer is the expected one).
-  // Each is refused, counted late or taken.
+  // Each is refused, counted late or taken. Per-step path: yes.
   void on_membership(const tsmpc::msg::Membership& m, Clock::time_point now);
   void on_local(const tsmpc::msg::LocalControl& l, Clock::time_point now);
 
   // Blends, in step order, every step that is due: complete; realtime also an expired deadline or
-  // a newer step opened.
+  // a newer step opened. Per-step path: yes.
   void blend_ready(Clock::time_point now);
 
   // When blend_ready or due_resends next has something to do without a new sample (realtime
   // deadlines and stale steps, the lockstep resend timer); nullopt: only a sample can change it.
+  // Per-step path: yes.
   std::optional<Clock::time_point> next_wake() const;
 
   // Lockstep: a LocalControl writer was lost; resend rounds start resend_interval from now.
+  // Per-step path: no (this and the rest of the class: the control plane).
   void on_writer_lost(Clock::time_point now);
   // A controller handed over or retired: its loss is not a failure, its successor answers.
   void on_retiring(const std::string& controller_id) { retiring_.insert(controller_id); }
@@ -99,6 +105,7 @@ class BlendScheduler {
   // The answer to an ADMIN_STATUS request: one ADMIN_OWNER reply per region it asks about.
   std::vector<tsmpc::msg::AdminReply> owners(const tsmpc::msg::AdminRequest& status) const;
 
+  // Per-step path: no.
   const std::array<UsedController, kRegions>& used() const { return used_; }
   std::optional<uint32_t> last_blended() const { return last_done_; }
   const BlendCounters& counters() const { return n_; }
@@ -124,7 +131,13 @@ class BlendScheduler {
   BlendSettings s_;
   Reporter& r_;
   std::function<void(const tsmpc::msg::Command&)> publish_;
+  // Closes the open steps in [first, last); their nodes go back to spare_.
+  void release(std::map<uint32_t, Pending>::iterator first, std::map<uint32_t, Pending>::iterator last);
+
   std::map<uint32_t, Pending> pending_;
+  // Nodes of closed steps, reused for the next ones: the step window allocates nothing after
+  // construction (window + 1 nodes are made there).
+  std::vector<std::map<uint32_t, Pending>::node_type> spare_;
   std::optional<uint32_t> last_done_;  // last blended step
   std::optional<uint32_t> closed_;     // last closed step: blended, or (realtime) dropped
   std::optional<std::array<double, 3>> last_u_;  // the last command published

@@ -31,6 +31,8 @@ struct RecordingVerdict {
   const char* kind() const { return complete ? "recording_complete" : "recording_incomplete"; }
 };
 
+// Per-step path (docs/architecture.md): no method. The recorder counts every sample, off the
+// loop (it takes in batches on its own thread and queues heap-allocated rows for SQLite).
 class Completeness {
  public:
   Completeness(int expect_workers, Clock::duration drain_timeout);

@@ -19,7 +19,9 @@ Handover::Handover(Config cfg, Outputs out, Reporter& rep)
       region_(std::to_string(cfg_.controller.region())),
       out_(std::move(out)),
       rep_(rep),
-      role_(cfg_.takeover ? Role::joining : Role::active) {}
+      role_(cfg_.takeover ? Role::joining : Role::active),
+      held_(cfg_.keep),
+      answers_(cfg_.keep) {}
 
 std::string Handover::role_name() const {
   if (role_ == Role::joining) return "joining";
@@ -74,7 +76,6 @@ bool Handover::end_of_batch(Clock::time_point now) {
 void Handover::handle(const msg::PlantState& s) {
   if (role_ == Role::joining) {
     held_.push_back(s);
-    if (held_.size() > cfg_.keep) held_.pop_front();
     return;
   }
   if (answer_from_ && s.step() < *answer_from_) return;  // the old owner's step
@@ -83,7 +84,6 @@ void Handover::handle(const msg::PlantState& s) {
     return;
   }
   answers_.push_back(out_.answer(s));
-  if (answers_.size() > cfg_.keep) answers_.pop_front();
   last_answered_ = s.step();
 }
 
@@ -91,9 +91,9 @@ void Handover::become_active(uint32_t from, const std::string& why) {
   role_ = Role::active;
   answer_from_ = from;
   rep_.log(Level::info, "region " + region_ + ": answering from step " + std::to_string(from) + " (" + why + ")");
-  std::deque<msg::PlantState> h;
-  h.swap(held_);
-  for (const auto& s : h) handle(s);
+  // Active now: handle() answers (or skips) each held state and holds no more.
+  for (std::size_t i = 0; i < held_.size(); ++i) handle(held_[i]);
+  held_.clear();
 }
 
 void Handover::reply(const msg::AdminReply& r) {
@@ -157,8 +157,8 @@ void Handover::request(const msg::AdminRequest& rq) {
       break;
     case msg::AdminKind::ADMIN_RESEND:
       if (owner_ == id_) break;  // the owner's sample was delivered already
-      for (const auto& a : answers_)
-        if (a.step() == rq.step()) {
+      for (std::size_t i = 0; i < answers_.size(); ++i)
+        if (const auto& a = answers_[i]; a.step() == rq.step()) {
           out_.write_again(a);
           ++resent_;
           rep_.log(Level::info, "region " + region_ + ": step " + std::to_string(rq.step()) +

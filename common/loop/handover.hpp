@@ -16,16 +16,19 @@
 //   the dead owner lost the instance.
 #include <cstddef>
 #include <cstdint>
-#include <deque>
 #include <functional>
 #include <optional>
 #include <set>
 #include <string>
 
 #include "loop/reporter.hpp"
+#include "loop/ring.hpp"
 
 namespace tsmpc::loop {
 
+// Per-step path (docs/architecture.md): state and end_of_batch (the receive thread); they
+// allocate nothing for an active worker (tests/loop/test_no_allocation.cpp). Everything else is
+// the control plane: per-step path: no.
 class Handover {
  public:
   // The worker's side effects (its MPC and writers; every write is checked there).
@@ -48,18 +51,20 @@ class Handover {
   };
   enum class Role { active, joining, retiring };
 
-  // Not thread-safe: the worker calls it from two threads under one lock.
+  // Not thread-safe: the worker calls it from two threads under one lock. Per-step path: no.
   Handover(Config cfg, Outputs out, Reporter& rep);
 
   // Receive thread: each state accepted in step order, then end_of_batch(). Lockstep handles
   // each at once; realtime only the newest of the batch (an older one's period is over and the
   // blender closed it; answering a backlog only deepens it), the others are counted as skipped.
+  // Per-step path: yes.
   void state(const tsmpc::msg::PlantState& s);
   // True when the control thread must look again (the request was sent, or the worker retired).
+  // Per-step path: yes (a joiner's first request is logged, once).
   bool end_of_batch(Clock::time_point now);
 
   // Control thread, in this order: grants first (the held states are then answered, or not, by
-  // the new role), the join timeout, run events, admin requests.
+  // the new role), the join timeout, run events, admin requests. Per-step path: no.
   void reply(const tsmpc::msg::AdminReply& r);
   void tick(Clock::time_point now);
   // Only events whose writer speaks for their source (admission.hpp); the worker checks that.
@@ -69,6 +74,7 @@ class Handover {
   void send_retired();
 
   // Set while joining once the request went out: take over alone when it passes.
+  // Per-step path: no (this and the accessors below: the control thread and the stop summary).
   std::optional<Clock::time_point> deadline() const;
   bool retired() const { return retired_; }
   bool finished() const { return done_ || retired_; }
@@ -99,8 +105,8 @@ class Handover {
   std::optional<uint32_t> last_seen_;      // the newest state accepted
   std::string owner_;                      // the controller the blender uses for this region
   std::string successor_;
-  std::deque<tsmpc::msg::PlantState> held_;       // joining: states seen before the grant
-  std::deque<tsmpc::msg::LocalControl> answers_;  // the last `keep` answers, for RESEND
+  Ring<tsmpc::msg::PlantState> held_;       // joining: the last `keep` states seen before the grant
+  Ring<tsmpc::msg::LocalControl> answers_;  // the last `keep` answers, for RESEND
   std::optional<tsmpc::msg::PlantState> newest_;  // realtime: the batch's newest state
   std::set<std::string> handled_;                 // admin request ids already handled
   std::optional<Clock::time_point> join_deadline_;

@@ -17,13 +17,15 @@ class PlantModel final : public StepClock::Plant {
  public:
   using Write = std::function<void(const tsmpc::msg::PlantState&)>;
   // Not real-time (creates the integrator). cfg must outlive the model; write publishes a state.
+  // Per-step path: no.
   PlantModel(const control::SystemConfig& cfg, const std::string& run_id, Write write);
-  // State k of the run (t = k Ts, the reference y_des(k)).
+  // State k of the run (t = k Ts, the reference y_des(k)). Per-step path: yes, as publish and
+  // apply; the three allocate nothing (tests/loop/test_no_allocation.cpp).
   const tsmpc::msg::PlantState& state(uint32_t k);
   void publish(uint32_t k) override { write_(state(k)); }
   // Integrates one Ts with u held; u becomes u(k-1) of the next state.
   void apply(const control::Vec3& u) override;
-  const control::Vec6& x() const { return plant_.sample().x_true; }  ///< the true x(k)
+  const control::Vec6& x() const { return plant_.sample().x_true; }  ///< the true x(k); per-step path: no
 
  private:
   const control::Scenario& sc_;
@@ -34,6 +36,7 @@ class PlantModel final : public StepClock::Plant {
 };
 
 // A new run's id: "run-<UTC time>-<pid>-<nonce>" (unique across hosts and restarts in practice).
+// Per-step path: no.
 std::string new_run_id(std::time_t utc, long pid, unsigned nonce);
 
 }  // namespace tsmpc::loop

@@ -13,8 +13,9 @@ namespace tsmpc::loop {
 class PremiseWatch {
  public:
   // The membership computed for `step`: reports an outside_region event on a transition.
+  // Per-step path: yes; allocates nothing but a transition's report (test_no_allocation.cpp).
   void observe(uint32_t step, bool outside, const std::array<double, 2>& theta, Reporter& r);
-  // First step of the current stretch outside the bounds.
+  // First step of the current stretch outside the bounds. Per-step path: no.
   std::optional<uint32_t> outside_since() const { return outside_since_; }
 
  private:

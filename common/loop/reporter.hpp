@@ -14,6 +14,8 @@ using Clock = std::chrono::steady_clock;
 
 enum class Level { info, warn, error };
 
+// Per-step path (docs/architecture.md): no method. A loop class reports only what is not the
+// on-time path (refusals, late samples, misses, faults, controller changes), and a report allocates.
 class Reporter {
  public:
   virtual ~Reporter() = default;

@@ -1,27 +1,13 @@
 #include "loop/run_summary.hpp"
 
 #include <cmath>
-#include <cstdarg>
-#include <cstdio>
 #include <exception>
+
+#include <fmt/format.h>
 
 #include "metrics/indexes.hpp"
 
 namespace tsmpc::loop {
-namespace {
-
-std::string format(const char* f, ...) __attribute__((format(printf, 1, 2)));
-std::string format(const char* f, ...) {
-  char buf[512];
-  va_list ap;
-  va_start(ap, f);
-  std::vsnprintf(buf, sizeof buf, f, ap);
-  va_end(ap);
-  return buf;
-}
-
-}  // namespace
-
 void RunSummary::state(uint32_t step, const std::array<double, 6>& x, const std::array<double, 3>& y_des) {
   ++n_state_;
   if (step >= 10000000) return;  // bounds the per-step arrays against a corrupt step number
@@ -39,8 +25,8 @@ std::vector<std::string> RunSummary::lines(double Ts) const {
   const char* axis[3] = {"phi", "theta", "psi"};
   const std::size_t last = y_.size() - 1;
   std::string err;
-  for (int i = 0; i < 3; ++i) err += format(" %s %.3e", axis[i], ydes_[last][i] - y_[last][i]);
-  out.push_back(format("final tracking error (y_des - y at step %zu):%s rad", last, err.c_str()));
+  for (int i = 0; i < 3; ++i) err += fmt::format(" {} {:.3e}", axis[i], ydes_[last][i] - y_[last][i]);
+  out.push_back(fmt::format("final tracking error (y_des - y at step {}):{} rad", last, err));
   for (int i = 0; i < 3; ++i) {
     // Last reference segment: from the last change of y_des_i; indexes need every step of it.
     std::size_t from = last;
@@ -54,22 +40,22 @@ std::vector<std::string> RunSummary::lines(double Ts) const {
     const double y0 = from > 0 && !std::isnan(y_[from - 1][i]) ? y_[from - 1][i] : seg.front();
     if (gap || seg.size() < 2 || !(Ts > 0) || ydes_[last][i] == y0) {
       out.push_back(
-          format("%s: step indexes not computed (%s)", axis[i], gap ? "missing states" : "no step in the segment"));
+          fmt::format("{}: step indexes not computed ({})", axis[i], gap ? "missing states" : "no step in the segment"));
       continue;
     }
     try {
       const auto si = tsmpc::metrics::step_indexes(seg, Ts, y0, ydes_[last][i]);
-      out.push_back(format("%s: RT %.3f s%s, ST %.3f s%s, OV %.2f %%, static error %.3e (step at %.3f s)", axis[i],
+      out.push_back(fmt::format("{}: RT {:.3f} s{}, ST {:.3f} s{}, OV {:.2f} %, static error {:.3e} (step at {:.3f} s)", axis[i],
                            si.rise_time, si.rose ? "" : " (never rose)", si.settling_time,
                            si.settled ? "" : " (not settled)", si.overshoot_pct, si.static_error,
                            static_cast<double>(from) * Ts));
     } catch (const std::exception& e) {
-      out.push_back(format("%s: step indexes not computed (%s)", axis[i], e.what()));
+      out.push_back(fmt::format("{}: step indexes not computed ({})", axis[i], e.what()));
     }
   }
   if (!solve_us_.empty()) {
     const auto sm = tsmpc::metrics::summarize(solve_us_);
-    out.push_back(format("QP solve time: median %.1f us, p99 %.1f us, max %.1f us over %zu solves", sm.median, sm.p99,
+    out.push_back(fmt::format("QP solve time: median {:.1f} us, p99 {:.1f} us, max {:.1f} us over {} solves", sm.median, sm.p99,
                          sm.max, sm.n));
   }
   return out;

@@ -8,6 +8,8 @@
 
 namespace tsmpc::loop {
 
+// Per-step path (docs/architecture.md): no method; the recorder's, off the loop (state() grows the
+// per-step arrays).
 class RunSummary {
  public:
   // A recorded plant state: y = (x0, x2, x4) = (phi, theta, psi).

@@ -8,11 +8,6 @@ namespace tsmpc::loop {
 
 namespace msg = tsmpc::msg;
 
-namespace {
-
-
-}  // namespace
-
 StepClock::StepClock(Config cfg, Plant& plant, Reporter& rep)
     : cfg_(std::move(cfg)), plant_(plant), rep_(rep), u_latest_(cfg_.u0) {}
 
@@ -81,13 +76,13 @@ std::optional<Clock::time_point> StepClock::lockstep_due(Clock::time_point now) 
   return std::nullopt;
 }
 
-void StepClock::publish(Clock::time_point now) {
+void StepClock::open_period(Clock::time_point now) {
   if (now > tick() + cfg_.period / 2) ++n_.overruns;  // published more than P/2 late
   plant_.publish(k_);
   open_ = true;
 }
 
-void StepClock::end_period() {
+void StepClock::close_period() {
   if (!u_k_) {
     ++n_.missed;
     if (worth_logging(n_.missed))
@@ -109,7 +104,7 @@ void StepClock::end_period() {
 
 bool StepClock::realtime_command() {
   if (!open_ || !u_k_) return false;
-  end_period();
+  close_period();
   return !running();
 }
 
@@ -121,9 +116,9 @@ std::optional<Clock::time_point> StepClock::realtime_due() const {
 void StepClock::realtime_tick(Clock::time_point now) {
   if (open_) {
     if (now < period_end()) return;
-    end_period();
+    close_period();
   }
-  if (running() && now >= tick()) publish(now);
+  if (running() && now >= tick()) open_period(now);
 }
 
 }  // namespace tsmpc::loop

@@ -31,6 +31,7 @@ class StepClock {
   class Plant {
    public:
     virtual ~Plant() = default;
+    // Per-step path: yes (both).
     virtual void publish(uint32_t k) = 0;            // writes state k
     virtual void apply(const control::Vec3& u) = 0;  // integrates one Ts with u held
   };
@@ -52,45 +53,45 @@ class StepClock {
     uint64_t overruns = 0;  // realtime: states published more than P/2 after their tick
   };
 
-  // Not thread-safe: lockstep calls it from two threads under one lock.
+  // Not thread-safe: the receive thread and the service thread call it under one lock.
+  // Every method below says whether it runs on the per-step path (docs/architecture.md); those
+  // that do allocate nothing on the on-time path (a refusal, a late sample, a miss or a fault is
+  // reported, which does), as tests/loop/test_no_allocation.cpp checks.
+
+  // Per-step path: no.
   StepClock(Config cfg, Plant& plant, Reporter& rep);
   // Realtime: the tick must be the scenario's Ts (a different one would be a model mismatch).
+  // Per-step path: no.
   static bool period_fits(double period_s, double ts) { return std::abs(period_s - ts) <= 1e-9 * std::max(1.0, ts); }
 
-  // The run starts now (tick 0); lockstep publishes state 0.
+  // The run starts now (tick 0); lockstep publishes state 0. Per-step path: no.
   void start(Clock::time_point now);
   // One command as it arrived, with the reason it is malformed, if it is (tdds::invalid): u(k) is
   // kept for step k, once; a late one (realtime, step < k) is counted (and held if newer, with
-  // LateCommand::held_if_newer); the rest are refused.
+  // LateCommand::held_if_newer); the rest are refused. Per-step path: yes.
   void command(const tsmpc::msg::Command& c, const std::optional<std::string>& invalid = std::nullopt);
 
   // Lockstep, after the commands of one delivery: applies u(k) if it came and publishes state
-  // k+1. True when that ended the run.
+  // k+1. True when that ended the run. Per-step path: yes.
   bool lockstep_step(Clock::time_point now);
   // Lockstep: the time by which u(k) must arrive; nullopt once the run is over, or when it just
-  // passed (a fault: logged and reported).
+  // passed (a fault: logged and reported). Per-step path: yes.
   std::optional<Clock::time_point> lockstep_due(Clock::time_point now);
 
-  // Realtime, once per step: wait for tick(), publish(now), take commands until has_command()
-  // or period_end(), then end_period().
-  Clock::time_point tick() const { return start_ + static_cast<int64_t>(k_) * cfg_.period; }
-  void publish(Clock::time_point now);
-  bool has_command() const { return u_k_.has_value(); }
-  Clock::time_point period_end() const { return tick() + cfg_.period; }
-  void end_period();
-
-  // Realtime with the commands taken on the receive thread, the service thread waking once per
-  // period (both under one lock, as lockstep):
+  // Realtime, with the commands taken on the receive thread and the service thread waking once
+  // per period (both under one lock, as lockstep):
   // - realtime_command(), after the commands of one delivery: u(k) of the open period (state k
   //   published, period not ended) is applied at once. True when that ended the run.
   // - realtime_due(): when the service thread wakes next: the end of the open period, else the
   //   next tick; nullopt once the run is over.
   // - realtime_tick(now), at that time: ends an open period whose u(k) never came (a miss, the
   //   latest command held), then publishes the state of the tick that came.
+  // Per-step path: yes (all three).
   bool realtime_command();
   std::optional<Clock::time_point> realtime_due() const;
   void realtime_tick(Clock::time_point now);
 
+  // Per-step path: yes (running, step); the others are read at the run's end (no).
   bool running() const { return k_ < cfg_.steps && !fault_; }
   uint32_t step() const { return k_; }  // steps run (the state being awaited)
   bool fault() const { return fault_; }
@@ -100,6 +101,13 @@ class StepClock {
   const control::Vec3& latest() const { return u_latest_; }
 
  private:
+  // Realtime: tick k and the end of its period.
+  Clock::time_point tick() const { return start_ + static_cast<int64_t>(k_) * cfg_.period; }
+  Clock::time_point period_end() const { return tick() + cfg_.period; }
+  // Realtime: publishes state k (an overrun if more than P/2 after its tick); opens its period.
+  void open_period(Clock::time_point now);
+  // Realtime: applies u(k), or holds the latest command (a miss); closes the period.
+  void close_period();
   void refuse(uint32_t step, const std::string& reason) { rep_.refuse(cfg_.topic.c_str(), step, reason); }
 
   Config cfg_;

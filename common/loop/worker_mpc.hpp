@@ -13,10 +13,12 @@ namespace tsmpc::loop {
 
 class WorkerMpc {
  public:
-  // mpc is activated by the caller (not real-time).
+  // mpc is activated by the caller (not real-time). Per-step path: no.
   WorkerMpc(control::LocalMpc& mpc, uint8_t region, const std::string& controller_id, int32_t strength);
   // Solves state s. A failed solve is a fault event, and the sample holds u(k-1).
+  // Per-step path: yes; allocates nothing but a fault's report (tests/loop/test_no_allocation.cpp).
   const tsmpc::msg::LocalControl& answer(const tsmpc::msg::PlantState& s, Reporter& rep);
+  // Per-step path: no (the stop summary).
   uint64_t answered() const { return answered_; }
   uint64_t failed() const { return failed_; }  // answers that hold u(k-1)
 
@@ -29,7 +31,7 @@ class WorkerMpc {
 
 // What a worker announces (durable ControllerConfig: the recorder and late joiners read it, and
 // its admin replies carry the same): the region's tuning in cfg, the ownership strength, the file
-// the tuning came from.
+// the tuning came from. Per-step path: no.
 tsmpc::msg::ControllerConfig controller_config(const control::SystemConfig& cfg, int region,
                                                const std::string& controller_id, int32_t strength,
                                                const std::string& tuning_file);

@@ -124,7 +124,8 @@ int main(int argc, char** argv) {
         scheduler.on_local(l, Clock::now());
       }
     };
-    // Before READY: no loop sample is written before every service is ready.
+    // Before READY: no loop sample is written before every service is ready. The two reader
+    // callbacks: per-step path: yes (docs/architecture.md; their decisions are BlendScheduler's).
     std::vector<tdds::DataCallbackGuard> hot;
     hot.push_back(mems.on_data(lock, [&] { take_mems(); blend(); }));
     hot.push_back(locals.on_data(lock, [&] { take_locals(); blend(); }));

@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
     msg::Membership mm;
     ContextReporter rep(ctx);
     tsmpc::loop::PremiseWatch premises;
-    auto on_states = [&] {
+    auto on_states = [&] {  // the states reader's callback: per-step path: yes (docs/architecture.md)
       // Lockstep: every state in order. Realtime: only the newest state is worth an answer (an
       // older one's period is over); the skipped ones are counted.
       msg::PlantState s;

@@ -121,7 +121,7 @@ int main(int argc, char** argv) {
     std::mutex lock;
     fdds::GuardCondition wake;  // the handler changed something this thread waits on
     StepTracker steps(ctx.mode());
-    auto hot = states.on_data(lock, [&] {
+    auto hot = states.on_data(lock, [&] {  // per-step path: yes (docs/architecture.md; Handover, WorkerMpc)
       msg::PlantState s;
       while (!ho.retired() && take_state(states, steps, ctx, s)) ho.state(s);
       if (ho.end_of_batch(Clock::now())) wake.set_trigger_value(true);

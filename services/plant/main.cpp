@@ -147,7 +147,7 @@ int main(int argc, char** argv) {
     // u(k) never came and publishes the state).
     std::mutex lock;
     fdds::GuardCondition finished;
-    auto hot = cmds.on_data(lock, [&] {
+    auto hot = cmds.on_data(lock, [&] {  // per-step path: yes (docs/architecture.md; StepClock, PlantModel)
       take_commands();
       const bool ended = realtime ? clock.realtime_command() : clock.lockstep_step(Clock::now());
       if (ended) finished.set_trigger_value(true);

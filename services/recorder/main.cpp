@@ -148,6 +148,7 @@ int main(int argc, char** argv) {
     };
     for (const auto& cc : early_configs) record_config(cc);
     // Stores what arrived on a loop topic; invalid samples and another run's are refused, not stored.
+    // Per-step path: no (the service thread takes in batches, off the loop; docs/architecture.md).
     auto take_loop = [&]<class T>(tdds::Reader<T>& reader, const char* topic, loop::LoopTopic t) {
       T s;
       for (fdds::SampleInfo si; reader.take(s, si);) {

@@ -120,31 +120,29 @@ TEST(StepClock, RealtimeTicksEveryPeriodAndCountsOverruns) {
   const auto t0 = f.clock.now();
   f.clock_.start(t0);
   EXPECT_TRUE(f.plant.published.empty()) << "realtime publishes state 0 at tick 0";
-  EXPECT_EQ(f.clock_.tick(), t0);
-  EXPECT_EQ(f.clock_.period_end(), t0 + 10ms);
-  f.clock_.publish(t0);
+  EXPECT_EQ(f.clock_.realtime_due(), t0);
+  f.clock_.realtime_tick(t0);
+  EXPECT_EQ(f.clock_.realtime_due(), t0 + 10ms) << "the end of period 0";
   f.clock_.command(command(0, 1.0));
-  EXPECT_TRUE(f.clock_.has_command());
-  f.clock_.end_period();
-  EXPECT_EQ(f.clock_.tick(), t0 + 10ms);
-  f.clock_.publish(t0 + 15ms);  // P/2 late: not yet an overrun
+  EXPECT_FALSE(f.clock_.realtime_command());
+  EXPECT_EQ(f.clock_.realtime_due(), t0 + 10ms) << "tick 1";
+  f.clock_.realtime_tick(t0 + 15ms);  // P/2 late: not yet an overrun
   EXPECT_EQ(f.clock_.counts().overruns, 0u);
-  f.clock_.end_period();
-  f.clock_.publish(t0 + 25ms + 1us);  // more than P/2 after tick 2
+  f.clock_.realtime_tick(t0 + 25ms + 1us);  // ends period 1, then state 2 more than P/2 after tick 2
   EXPECT_EQ(f.clock_.counts().overruns, 1u);
   EXPECT_EQ(f.plant.published, (std::vector<uint32_t>{0, 1, 2}));
 }
 
 TEST(StepClock, RealtimeHoldsTheLatestCommandWhenUkIsMissing) {
   ClockRig f(true);
-  f.clock_.start(f.clock.now());
-  f.clock_.publish(f.clock.now());
-  f.clock_.end_period();  // no u(0): u(-1) from the scenario is held
-  f.clock_.publish(f.clock.now());
+  const auto t0 = f.clock.now();
+  f.clock_.start(t0);
+  f.clock_.realtime_tick(t0);
+  f.clock_.realtime_tick(t0 + 10ms);  // no u(0): u(-1) from the scenario is held
   f.clock_.command(command(1, 7.0));
-  f.clock_.end_period();
-  f.clock_.publish(f.clock.now());
-  f.clock_.end_period();  // no u(2): u(1) held
+  f.clock_.realtime_command();
+  f.clock_.realtime_tick(t0 + 20ms);
+  f.clock_.realtime_tick(t0 + 30ms);  // no u(2): u(1) held
   EXPECT_EQ(f.plant.applied, (std::vector<double>{-1.0, 7.0, 7.0}));
   EXPECT_EQ(f.clock_.counts().missed, 2u);
   EXPECT_EQ(f.clock_.counts().on_time, 1u);
@@ -192,45 +190,45 @@ TEST(StepClock, ALateCommandIsCountedAndNeverApplied) {
 // The alternative of the network study: a late command is held from then on if it is newer.
 TEST(StepClock, HeldIfNewerALateCommandBecomesTheLatestOnlyIfItIsNewer) {
   ClockRig f(true, 10, loop::LateCommand::held_if_newer);
-  f.clock_.start(f.clock.now());
-  for (int i = 0; i < 3; ++i) {  // steps 0..2 missed
-    f.clock_.publish(f.clock.now());
-    f.clock_.end_period();
-  }
-  f.clock_.publish(f.clock.now());  // period 3
+  const auto t0 = f.clock.now();
+  f.clock_.start(t0);
+  for (int i = 0; i <= 3; ++i) f.clock_.realtime_tick(t0 + i * 10ms);  // steps 0..2 missed, period 3 open
+  ASSERT_EQ(f.clock_.counts().missed, 3u);
   f.clock_.command(command(2, 22.0));
   f.clock_.command(command(0, 20.0));  // late, and older than u(2): counted, not held
-  EXPECT_FALSE(f.clock_.has_command());
-  f.clock_.end_period();
+  EXPECT_FALSE(f.clock_.realtime_command()) << "no u(3)";
+  EXPECT_EQ(f.plant.applied.size(), 3u);
+  f.clock_.realtime_tick(t0 + 40ms);
   EXPECT_EQ(f.plant.applied.back(), 22.0) << "the late u(2) is held at step 3";
   EXPECT_EQ(f.clock_.latest_step(), 2u);
   EXPECT_EQ(f.clock_.counts().late, 2u);
   EXPECT_EQ(f.rep.count(msg::RunEventKind::EVENT_LATE_SAMPLE), 2);
   EXPECT_TRUE(f.rep.refusals.empty());
 
-  f.clock_.publish(f.clock.now());  // period 4: u(4) on time, then a late u(3)
-  f.clock_.command(command(4, 44.0));
+  f.clock_.command(command(4, 44.0));  // period 4: u(4) on time, then a late u(3), one delivery
   f.clock_.command(command(3, 33.0));
-  f.clock_.end_period();
+  f.clock_.realtime_command();
   EXPECT_EQ(f.plant.applied.back(), 44.0);
   EXPECT_EQ(f.clock_.latest_step(), 4u) << "u(4) applied at step 4 is newer than the late u(3)";
 }
 
 TEST(StepClock, RealtimeRefusesDuplicatesAndFutureSteps) {
   ClockRig f(true);
-  f.clock_.start(f.clock.now());
-  f.clock_.publish(f.clock.now());
+  const auto t0 = f.clock.now();
+  f.clock_.start(t0);
+  f.clock_.realtime_tick(t0);
   f.clock_.command(command(1, 1.0));
   f.clock_.command(command(0, 2.0));
   f.clock_.command(command(0, 3.0));
-  f.clock_.end_period();
+  f.clock_.realtime_command();
   EXPECT_EQ(f.plant.applied, (std::vector<double>{2.0}));
   ASSERT_EQ(f.rep.refusals.size(), 2u);
   EXPECT_EQ(f.rep.refusals[0].reason, "step 1 != expected 0");
   EXPECT_EQ(f.rep.refusals[1].reason, "duplicate command");
-  f.clock_.publish(f.clock.now());
+  f.clock_.realtime_tick(t0 + 10ms);
   f.clock_.command(command(0, 4.0));  // the same u(0) again, after its period: late, not newer
-  f.clock_.end_period();
+  f.clock_.realtime_command();
+  f.clock_.realtime_tick(t0 + 20ms);
   EXPECT_EQ(f.clock_.counts().late, 1u);
   EXPECT_EQ(f.plant.applied.back(), 2.0);
 }
@@ -276,11 +274,9 @@ TEST(StepClock, RealtimeOnTheReceiveThreadAppliesUkAtOnceAndTicksOncePerPeriod) 
 
 TEST(StepClock, RepeatedMissesAreLoggedRateLimitedButAlwaysReported) {
   ClockRig f(true, 30);
-  f.clock_.start(f.clock.now());
-  while (f.clock_.running()) {
-    f.clock_.publish(f.clock.now());
-    f.clock_.end_period();
-  }
+  const auto t0 = f.clock.now();
+  f.clock_.start(t0);
+  for (int i = 0; f.clock_.running(); ++i) f.clock_.realtime_tick(t0 + i * 10ms);
   EXPECT_EQ(f.clock_.counts().missed, 30u);
   EXPECT_EQ(f.rep.count(msg::RunEventKind::EVENT_DEADLINE_MISS), 30);
   EXPECT_EQ(f.rep.logs.size(), 20u);

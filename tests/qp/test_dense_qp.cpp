@@ -2,50 +2,13 @@
 // closed forms and brute-force active-set enumeration.
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cmath>
-#include <cstdlib>
 #include <limits>
-#include <new>
 #include <random>
 
+#include "allocation_counter.hpp"
 #include "qp/dense_qp.hpp"
 #include "qp/kkt.hpp"
-
-// ---- Heap-allocation counters (see tests/qp/CMakeLists.txt for the malloc wrapping) ----------
-namespace {
-std::atomic<bool> g_counting{false};
-std::atomic<long> g_allocations{0};
-void note_allocation() {
-  if (g_counting.load(std::memory_order_relaxed)) g_allocations.fetch_add(1, std::memory_order_relaxed);
-}
-}  // namespace
-
-extern "C" {
-void* __real_malloc(std::size_t size);
-void* __real_calloc(std::size_t count, std::size_t size);
-void* __real_realloc(void* ptr, std::size_t size);
-void* __wrap_malloc(std::size_t size) {
-  note_allocation();
-  return __real_malloc(size);
-}
-void* __wrap_calloc(std::size_t count, std::size_t size) {
-  note_allocation();
-  return __real_calloc(count, size);
-}
-void* __wrap_realloc(void* ptr, std::size_t size) {
-  note_allocation();
-  return __real_realloc(ptr, size);
-}
-}
-
-void* operator new(std::size_t size) {
-  note_allocation();
-  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
-  throw std::bad_alloc();
-}
-void* operator new[](std::size_t size) { return ::operator new(size); }
-// The default operator delete frees with std::free, which matches the malloc above.
 
 namespace {
 
@@ -507,27 +470,23 @@ TEST(DenseQp, SolveDoesNotAllocate) {
   if (!std::isfinite(p.ub(0))) lb_crossed(0) = kInf;
 
   // Sanity: the counters do see Eigen's and operator new's allocations.
-  g_allocations = 0;
-  g_counting = true;
   {
+    tsmpc::test::AllocationCount probe_count;
     const VectorXd probe = VectorXd::Ones(100);
     void* raw = ::operator new(16);  // a direct call, which the compiler may not elide
     ::operator delete(raw);
     EXPECT_GT(probe.sum(), 0.0);
+    ASSERT_GE(probe_count.stop(), 2);
   }
-  g_counting = false;
-  ASSERT_GE(g_allocations.load(), 2);
 
   int solved = 0;
-  g_allocations = 0;
-  g_counting = true;
+  tsmpc::test::AllocationCount count;
   for (int k = 0; k < 20; ++k) {
     g += delta;
     solved += solver.solve(g, p.lb, p.ub).status == QpStatus::Solved ? 1 : 0;
   }
   const QpStatus invalid = solver.solve(g, lb_crossed, p.ub).status;
-  g_counting = false;
-  EXPECT_EQ(g_allocations.load(), 0);
+  EXPECT_EQ(count.stop(), 0);
   EXPECT_EQ(solved, 20);
   EXPECT_EQ(invalid, QpStatus::InvalidInput);
 }
