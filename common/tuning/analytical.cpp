@@ -110,29 +110,13 @@ void validate(const AnalyticalSettings& s) {
     throw TuningError("analytical: controllability_tolerance must be in (0, 1)");
 }
 
-RegionResult tune_local_model(const control::AugmentedModel& a, int region, const AnalyticalSettings& s) {
-  validate(s);
-  const std::string pre = region_prefix(region);
-  const int nA = static_cast<int>(a.A.rows());
+namespace {
+
+// III-A: Nc from the effective rank of H = (Phi'Phi + lambda0 I)^-1 at (Np0, Nc0), with the
+// dependence on the free parameters (Nc0, lambda0) when asked for.
+NcStep nc_step(const control::AugmentedModel& a, const AnalyticalSettings& s) {
   const int nu = static_cast<int>(a.B.cols());
-  if (a.A.cols() != nA || a.B.rows() != nA || a.C.cols() != nA)
-    throw TuningError(pre + "inconsistent augmented model dimensions");
-  if (!a.A.allFinite() || !a.B.allFinite() || !a.C.allFinite())
-    throw TuningError(pre + "augmented model has non-finite entries");
-
-  RegionResult r;
-  r.region = region;
-  using clock = std::chrono::steady_clock;
-  auto ms_since = [](clock::time_point t) { return std::chrono::duration<double, std::milli>(clock::now() - t).count(); };
-  auto t_step = clock::now();
-  r.controllability_rank = controllability_rank(a, s.controllability_tolerance);
-  if (r.controllability_rank < nA)
-    throw TuningError(pre + "the augmented model (A, B) is not controllable: rank of [B AB ... A^" +
-                      std::to_string(nA - 1) + "B] is " + std::to_string(r.controllability_rank) + " < n_A = " +
-                      std::to_string(nA));
-
-  // ---------------- III-A: Nc from the effective rank of H --------------------------------
-  NcStep& ncs = r.nc;
+  NcStep ncs;
   ncs.np0 = s.np0;
   ncs.nc0 = s.nc0;
   ncs.lambda0 = s.lambda0;
@@ -166,62 +150,57 @@ RegionResult tune_local_model(const control::AugmentedModel& a, int region, cons
       ncs.sensitivity.push_back(row);
     }
   }
-  const int nc = ncs.nc;
-  r.ms_nc = ms_since(t_step);
-  t_step = clock::now();
+  return ncs;
+}
 
-  // ---------------- III-B: Np --------------------------------------------------------------
-  NpStep& nps = r.np;
-  nps.lmi = solve_norm_lmi(a.A, a.B, s.sdp);
-  nps.gamma_closed_form = norm_lmi_closed_form(a.A, a.B).gamma;
-  nps.norm_condition_holds = nps.lmi.gamma <= s.gamma_max;
-  nps.rho_lmi_gain = spectral_radius(a.A - a.B * nps.lmi.K);
-  r.ms_sdp = ms_since(t_step);
-  t_step = clock::now();
-
-  // (Phi'Phi)^opt implied by K_opt (docs/tuning.md, "element-based identification"):
-  // the move sequence of the feedback K_opt, dU = -Khat x, Khat = [K; K Acl; ...; K Acl^(Nc-1)],
-  // equated with the unconstrained MPC's dU = -H Phi' F x; with the paper's (F F')^-1 read as the
-  // pseudo-inverse, H Phi'Phi = M := Khat F^+ Phi, so (Phi'Phi)^opt = Rbar M (I - M)^-1, at
-  // (Np0, Nc) with Rbar = lambda0 (physical units).
-  {
-    const auto p0 = control::prediction_matrices(a, s.np0, nc);  // Np0 > Nc0 >= ... checked: Nc < Np0
-    const MatrixXd Acl = a.A - a.B * nps.lmi.K;
-    MatrixXd Khat(nu * nc, nA);
-    MatrixXd Kl = nps.lmi.K;
-    for (int l = 0; l < nc; ++l) {
-      Khat.middleRows(l * nu, nu) = Kl;
-      Kl = Kl * Acl;
-    }
-    const MatrixXd Fpinv = Eigen::CompleteOrthogonalDecomposition<MatrixXd>(p0.F).pseudoInverse();
-    const MatrixXd M = Khat * Fpinv * p0.Phi;
-    const VectorXd d = move_scale(s.input_scale, nu, nc);
-    const VectorXd lambda_phys = (s.lambda0 * d.array().square().inverse()).matrix();
-    const MatrixXd ImM = MatrixXd::Identity(nu * nc, nu * nc) - M;
-    const Eigen::FullPivLU<MatrixXd> lu(ImM);
-    if (lu.isInvertible()) {
-      const MatrixXd PtPopt = lambda_phys.asDiagonal() * M * lu.inverse();
-      nps.x_target = PtPopt(0, 0);
-      nps.x_target_valid = std::isfinite(nps.x_target) && nps.x_target > 0.0;
-    } else {
-      nps.x_target = std::numeric_limits<double>::quiet_NaN();
-    }
+// (Phi'Phi)^opt implied by K_opt (docs/tuning.md, "element-based identification"):
+// the move sequence of the feedback K_opt, dU = -Khat x, Khat = [K; K Acl; ...; K Acl^(Nc-1)],
+// equated with the unconstrained MPC's dU = -H Phi' F x; with the paper's (F F')^-1 read as the
+// pseudo-inverse, H Phi'Phi = M := Khat F^+ Phi, so (Phi'Phi)^opt = Rbar M (I - M)^-1, at
+// (Np0, Nc) with Rbar = lambda0 (physical units). Sets x_target and x_target_valid.
+void implied_x_target(const control::AugmentedModel& a, const AnalyticalSettings& s, int nc, NpStep& nps) {
+  const int nA = static_cast<int>(a.A.rows());
+  const int nu = static_cast<int>(a.B.cols());
+  const auto p0 = control::prediction_matrices(a, s.np0, nc);  // Np0 > Nc0 >= ... checked: Nc < Np0
+  const MatrixXd Acl = a.A - a.B * nps.lmi.K;
+  MatrixXd Khat(nu * nc, nA);
+  MatrixXd Kl = nps.lmi.K;
+  for (int l = 0; l < nc; ++l) {
+    Khat.middleRows(l * nu, nu) = Kl;
+    Kl = Kl * Acl;
   }
-
-  const int np_lo = std::max(nc + 1, s.np_min);
-  if (np_lo > s.np_max)
-    throw TuningError(pre + "no candidate Np: Nc + 1 = " + std::to_string(nc + 1) + " exceeds np_max = " +
-                      std::to_string(s.np_max));
-  // X_n for n = 1..np_max (independent of Nc: the first column's Markov parameters).
-  {
-    double x = 0.0;
-    MatrixXd Ai = MatrixXd::Identity(nA, nA);
-    for (int n = 1; n <= s.np_max; ++n) {
-      x += (a.C * Ai * a.B).col(0).squaredNorm();
-      Ai = Ai * a.A;
-      if (nps.x_target_valid && nps.matched_terms == 0 && x >= nps.x_target) nps.matched_terms = n;
-    }
+  const MatrixXd Fpinv = Eigen::CompleteOrthogonalDecomposition<MatrixXd>(p0.F).pseudoInverse();
+  const MatrixXd M = Khat * Fpinv * p0.Phi;
+  const VectorXd d = move_scale(s.input_scale, nu, nc);
+  const VectorXd lambda_phys = (s.lambda0 * d.array().square().inverse()).matrix();
+  const MatrixXd ImM = MatrixXd::Identity(nu * nc, nu * nc) - M;
+  const Eigen::FullPivLU<MatrixXd> lu(ImM);
+  if (lu.isInvertible()) {
+    const MatrixXd PtPopt = lambda_phys.asDiagonal() * M * lu.inverse();
+    nps.x_target = PtPopt(0, 0);
+    nps.x_target_valid = std::isfinite(nps.x_target) && nps.x_target > 0.0;
+  } else {
+    nps.x_target = std::numeric_limits<double>::quiet_NaN();
   }
+}
+
+// The first n with X_n >= x_target, X_n = sum_{i<n} ||(C A^i B)_{:,0}||^2 for n = 1..np_max
+// (independent of Nc: the first column's Markov parameters); 0 when none.
+int matched_terms(const control::AugmentedModel& a, int np_max, const NpStep& nps) {
+  const int nA = static_cast<int>(a.A.rows());
+  double x = 0.0;
+  MatrixXd Ai = MatrixXd::Identity(nA, nA);
+  for (int n = 1; n <= np_max; ++n) {
+    x += (a.C * Ai * a.B).col(0).squaredNorm();
+    Ai = Ai * a.A;
+    if (nps.x_target_valid && x >= nps.x_target) return n;
+  }
+  return 0;
+}
+
+// Every Np in [np_lo, np_max] with lambda = lambda_factor diag(Phi'Phi): X_Np and rho; the least
+// rho and the smallest Np within rho_tolerance of it.
+void np_candidates(const control::AugmentedModel& a, const AnalyticalSettings& s, int nc, int np_lo, NpStep& nps) {
   nps.rho_min = std::numeric_limits<double>::infinity();
   // One prediction at np_max; the prediction of a shorter horizon is its leading row blocks.
   const int ny = static_cast<int>(a.C.rows());
@@ -245,6 +224,11 @@ RegionResult tune_local_model(const control::AugmentedModel& a, int region, cons
       nps.np_fallback = c.np;
       break;
     }
+}
+
+// Np by the element-based identification when it gives a Schur-stable loop, else the least-rho
+// fallback; TuningError when no candidate is Schur stable.
+void choose_np(const AnalyticalSettings& s, int np_lo, const std::string& pre, NpStep& nps) {
   auto rho_at = [&](int np) {
     for (const auto& c : nps.candidates)
       if (c.np == np) return c.rho;
@@ -260,27 +244,72 @@ RegionResult tune_local_model(const control::AugmentedModel& a, int region, cons
     nps.rule = "element-based identification";
     nps.reason = "X_Np reaches (Phi'Phi)^opt(0,0) after " + std::to_string(nps.matched_terms) +
                  " terms and the closed loop at that Np is Schur stable";
-  } else {
-    if (!(nps.rho_min < 1.0))
-      throw TuningError(pre + "no candidate Np in [" + std::to_string(np_lo) + ", " + std::to_string(s.np_max) +
-                        "] gives a Schur-stable unconstrained closed loop (least rho = " +
-                        std::to_string(nps.rho_min) + ")");
-    nps.np = nps.np_fallback;
-    nps.rule = "least-rho fallback";
-    if (!nps.x_target_valid)
-      nps.reason = "the element-based identification has no solution: (Phi'Phi)^opt(0,0) implied by K_opt is " +
-                   std::string(std::isfinite(nps.x_target) ? "not positive" : "undefined (I - M singular)");
-    else if (!nps.identification_found)
-      nps.reason = "the element-based identification has no solution: X_Np stays below (Phi'Phi)^opt(0,0) up to np_max";
-    else
-      nps.reason = "the identified Np = " + std::to_string(nps.np_identified) + " is not Schur stable (rho = " +
-                   std::to_string(nps.rho_identified) + ")";
-    nps.reason += "; smallest Np with rho <= min rho + " + std::to_string(s.rho_tolerance);
+    return;
   }
+  if (!(nps.rho_min < 1.0))
+    throw TuningError(pre + "no candidate Np in [" + std::to_string(np_lo) + ", " + std::to_string(s.np_max) +
+                      "] gives a Schur-stable unconstrained closed loop (least rho = " + std::to_string(nps.rho_min) +
+                      ")");
+  nps.np = nps.np_fallback;
+  nps.rule = "least-rho fallback";
+  if (!nps.x_target_valid)
+    nps.reason = "the element-based identification has no solution: (Phi'Phi)^opt(0,0) implied by K_opt is " +
+                 std::string(std::isfinite(nps.x_target) ? "not positive" : "undefined (I - M singular)");
+  else if (!nps.identification_found)
+    nps.reason = "the element-based identification has no solution: X_Np stays below (Phi'Phi)^opt(0,0) up to np_max";
+  else
+    nps.reason = "the identified Np = " + std::to_string(nps.np_identified) + " is not Schur stable (rho = " +
+                 std::to_string(nps.rho_identified) + ")";
+  nps.reason += "; smallest Np with rho <= min rho + " + std::to_string(s.rho_tolerance);
+}
 
+}  // namespace
+
+RegionResult tune_local_model(const control::AugmentedModel& a, int region, const AnalyticalSettings& s) {
+  validate(s);
+  const std::string pre = region_prefix(region);
+  const int nA = static_cast<int>(a.A.rows());
+  if (a.A.cols() != nA || a.B.rows() != nA || a.C.cols() != nA)
+    throw TuningError(pre + "inconsistent augmented model dimensions");
+  if (!a.A.allFinite() || !a.B.allFinite() || !a.C.allFinite())
+    throw TuningError(pre + "augmented model has non-finite entries");
+
+  RegionResult r;
+  r.region = region;
+  using clock = std::chrono::steady_clock;
+  auto ms_since = [](clock::time_point t) { return std::chrono::duration<double, std::milli>(clock::now() - t).count(); };
+  auto t_step = clock::now();
+  r.controllability_rank = controllability_rank(a, s.controllability_tolerance);
+  if (r.controllability_rank < nA)
+    throw TuningError(pre + "the augmented model (A, B) is not controllable: rank of [B AB ... A^" +
+                      std::to_string(nA - 1) + "B] is " + std::to_string(r.controllability_rank) + " < n_A = " +
+                      std::to_string(nA));
+
+  r.nc = nc_step(a, s);  // III-A
+  const int nc = r.nc.nc;
+  r.ms_nc = ms_since(t_step);
+  t_step = clock::now();
+
+  // III-B: Np from the LMI (15)-(16), the element-based identification and the spectral radius.
+  NpStep& nps = r.np;
+  nps.lmi = solve_norm_lmi(a.A, a.B, s.sdp);
+  nps.gamma_closed_form = norm_lmi_closed_form(a.A, a.B).gamma;
+  nps.norm_condition_holds = nps.lmi.gamma <= s.gamma_max;
+  nps.rho_lmi_gain = spectral_radius(a.A - a.B * nps.lmi.K);
+  r.ms_sdp = ms_since(t_step);
+  t_step = clock::now();
+  implied_x_target(a, s, nc, nps);
+  const int np_lo = std::max(nc + 1, s.np_min);
+  if (np_lo > s.np_max)
+    throw TuningError(pre + "no candidate Np: Nc + 1 = " + std::to_string(nc + 1) + " exceeds np_max = " +
+                      std::to_string(s.np_max));
+  nps.matched_terms = matched_terms(a, s.np_max, nps);
+  np_candidates(a, s, nc, np_lo, nps);
+  choose_np(s, np_lo, pre, nps);
   r.ms_np = ms_since(t_step);
   t_step = clock::now();
-  // ---------------- III-C: lambda = diag(1/2 Phi'Phi) at (Nc, Np) --------------------------
+
+  // III-C: lambda = diag(1/2 Phi'Phi) at (Nc, Np).
   const auto p = control::prediction_matrices(a, nps.np, nc);
   r.lambda.phitphi_diag = (p.Phi.transpose() * p.Phi).diagonal();
   r.lambda.lambda = s.lambda_factor * r.lambda.phitphi_diag;

@@ -4,8 +4,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <cstdarg>
-#include <cstdio>
+
+#include <fmt/format.h>
 
 #include "control/prediction.hpp"
 #include "tuning/analytical.hpp"
@@ -535,15 +535,14 @@ VectorXd balancing_scaling(const BlendedLoop& loop) {
   return d;
 }
 
-CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
-                      const std::function<void(const CertifyProgress&)>& progress) {
-  const auto t0 = Clock::now();
-  validate(loop);
-  validate(s);
-  const int r = loop.regions(), n = loop.states();
-  CertifyResult res;
+namespace {
 
-  // Necessary bounds, from the spectra alone.
+using ScaledPairs = std::vector<std::vector<MatrixXd>>;
+
+// Necessary bounds, from the spectra alone: max rho of G_jj, of G_ij (where), of G(mu) on the
+// simplex grid. Returns the Tanaka-Wang bound, max(rho(G_jj), rho((G_ij + G_ji)/2)).
+double spectral_bounds(const BlendedLoop& loop, const CertifySettings& s, CertifyResult& res) {
+  const int r = loop.regions();
   for (int i = 0; i < r; ++i)
     for (int j = 0; j < r; ++j) {
       const double rho = spectral_radius(loop.G(i, j));
@@ -559,14 +558,122 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
     for (int j = i + 1; j < r; ++j) rho_tw = std::max(rho_tw, spectral_radius(0.5 * (loop.G(i, j) + loop.G(j, i))));
   for (const VectorXd& mu : simplex_grid(r, s.simplex_grid))
     res.max_rho_frozen = std::max(res.max_rho_frozen, spectral_radius(loop.blend(mu)));
+  return rho_tw;
+}
 
-  // Scaled pairs G_z = D^-1 G D.
-  res.scaling = s.scale_states ? balancing_scaling(loop) : VectorXd::Ones(n);
-  std::vector<std::vector<MatrixXd>> Gz(static_cast<std::size_t>(r));
+// The pairs in scaled coordinates, G_z = D^-1 G D.
+ScaledPairs scaled_pairs(const BlendedLoop& loop, const VectorXd& d) {
+  const int r = loop.regions();
+  ScaledPairs Gz(static_cast<std::size_t>(r));
   for (int i = 0; i < r; ++i)
     for (int j = 0; j < r; ++j)
-      Gz[static_cast<std::size_t>(i)].push_back(res.scaling.cwiseInverse().asDiagonal() * loop.G(i, j) *
-                                                res.scaling.asDiagonal());
+      Gz[static_cast<std::size_t>(i)].push_back(d.cwiseInverse().asDiagonal() * loop.G(i, j) * d.asDiagonal());
+  return Gz;
+}
+
+// The numbers of one condition: the solve at a = 1 and its verification, the sampled check of a
+// held certificate, then the bisection of the decay rate. No wording (condition_note).
+ConditionResult check_condition(Condition c, double alpha_lower_bound, const BlendedLoop& loop, const ScaledPairs& Gz,
+                                const VectorXd& scaling, const CertifySettings& s,
+                                const std::function<void(const CertifyProgress&)>& progress,
+                                Clock::time_point t0) {
+  const auto tc = Clock::now();
+  ConditionResult cr;
+  cr.condition = c;
+  cr.alpha_lower_bound = alpha_lower_bound;
+  auto report = [&](double alpha, bool ok, double lo, double hi) {
+    if (progress) progress({c, cr.solves, alpha, ok, lo, hi, seconds_since(t0)});
+  };
+  Outcome one = solve_and_verify(c, Gz, 1.0, s, &cr.blocks, &cr.variables);
+  ++cr.solves;
+  cr.iterations += one.sol.iterations;
+  cr.stop_reason = one.sol.stop_reason;
+  cr.solution_type = one.sol.solution_type;
+  cr.relative_gap = one.sol.relative_gap;
+  cr.margin_t = one.sol.dual_objective;
+  cr.lmi_min_eigenvalue = std::min(one.min_normalised, one.min_p);
+  cr.holds = one.verified;
+  report(1.0, one.verified, std::min(cr.alpha_lower_bound, 1.0), 1.0);
+  if (cr.holds) {
+    cr.P = unscale(one.P, scaling);
+    cr.cond_p = max_cond(cr.P);
+    cr.sampled_contraction = sampled_contraction(loop, cr.P, s.simplex_grid);
+    // The LMIs verified but their consequence does not: a defect, never a certificate.
+    if (!(cr.sampled_contraction < 1.0)) cr.holds = false;
+  }
+  if (cr.holds) {
+    double lo = cr.alpha_lower_bound, hi = 1.0;
+    std::vector<MatrixXd> best = one.P;
+    if (s.bisect) {
+      while (hi - lo > s.alpha_tolerance) {
+        const double mid = 0.5 * (lo + hi);
+        int b = 0, v = 0;
+        Outcome o = solve_and_verify(c, Gz, mid, s, &b, &v);
+        ++cr.solves;
+        cr.iterations += o.sol.iterations;
+        if (o.verified) {
+          hi = mid;
+          best = o.P;
+        } else {
+          lo = mid;
+        }
+        report(mid, o.verified, lo, hi);
+      }
+    }
+    cr.alpha = hi;
+    cr.P_alpha = unscale(best, scaling);
+    cr.cond_p_alpha = max_cond(cr.P_alpha);
+  }
+  cr.seconds = seconds_since(tc);
+  return cr;
+}
+
+// Why a condition does not hold, from its numbers; empty when it holds.
+std::string condition_note(const ConditionResult& cr) {
+  if (cr.holds) return {};
+  if (!cr.P.empty())  // the solve at a = 1 verified (its P is kept), the sampled check did not
+    return fmt::format("LMIs verified but the sampled check failed (contraction {:.6g}): not accepted",
+                       cr.sampled_contraction);
+  if (cr.alpha_lower_bound >= 1.0)
+    return fmt::format("cannot hold: a matrix it bounds has spectral radius {:.6f} >= 1", cr.alpha_lower_bound);
+  return fmt::format("infeasible at decay rate 1 (margin t = {:.3g}, smallest normalised eigenvalue {:.3g}; DSDP: {})",
+                     cr.margin_t, cr.lmi_min_eigenvalue, cr.stop_reason);
+}
+
+// The one-line verdict, from the numbers of the result.
+std::string verdict_of(const CertifyResult& res, const CertifySettings& s) {
+  if (!res.certified) {
+    if (res.counterexample.found)
+      return fmt::format("not certified: counterexample, the linear blended loop grows by a factor {:.6f} per sample "
+                         "along a periodic membership sequence of length {}",
+                         res.counterexample.growth_rate, res.counterexample.period.size());
+    return "not certified (the conditions are only sufficient)";
+  }
+  const auto& h = res.conditions[static_cast<std::size_t>(res.held)];
+  std::string v =
+      s.bisect ? fmt::format("certified by {} ({}): V(k+1) <= a^2 V(k), decay rate a = {:.5f}, cond(P) = {:.3g}",
+                             to_string(h.condition), reference_of(h.condition), h.alpha, h.cond_p)
+               : fmt::format("certified by {} ({}): V(k+1) < V(k), cond(P) = {:.3g} (decay rate not bisected)",
+                             to_string(h.condition), reference_of(h.condition), h.cond_p);
+  const ConditionResult* best = &h;
+  for (const auto& c : res.conditions)
+    if (c.holds && c.alpha < best->alpha) best = &c;
+  if (best != &h) v += fmt::format("; best decay rate {:.5f} ({})", best->alpha, to_string(best->condition));
+  return v;
+}
+
+}  // namespace
+
+CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
+                      const std::function<void(const CertifyProgress&)>& progress) {
+  const auto t0 = Clock::now();
+  validate(loop);
+  validate(s);
+  const int r = loop.regions(), n = loop.states();
+  CertifyResult res;
+  const double rho_tw = spectral_bounds(loop, s, res);
+  res.scaling = s.scale_states ? balancing_scaling(loop) : VectorXd::Ones(n);
+  const ScaledPairs Gz = scaled_pairs(loop, res.scaling);
 
   bool searched = false;
   if (s.counterexample_first) {
@@ -576,68 +683,12 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
   for (Condition c : s.conditions) {
     if (res.counterexample.found) break;  // no condition can hold along a growing sequence
     if (r == 1 && c != Condition::QuadraticPairs) continue;  // one region: the relaxations say nothing more
-    const auto tc = Clock::now();
-    ConditionResult cr;
-    cr.condition = c;
-    switch (c) {
-      case Condition::QuadraticPairs: cr.alpha_lower_bound = res.max_rho_pairs; break;
-      case Condition::QuadraticTanakaWang: cr.alpha_lower_bound = rho_tw; break;
-      default: cr.alpha_lower_bound = res.max_rho_frozen; break;
-    }
-    auto report = [&](double alpha, bool ok, double lo, double hi) {
-      if (progress) progress({c, cr.solves, alpha, ok, lo, hi, seconds_since(t0)});
-    };
-    Outcome one = solve_and_verify(c, Gz, 1.0, s, &cr.blocks, &cr.variables);
-    ++cr.solves;
-    cr.iterations += one.sol.iterations;
-    cr.stop_reason = one.sol.stop_reason;
-    cr.solution_type = one.sol.solution_type;
-    cr.relative_gap = one.sol.relative_gap;
-    cr.margin_t = one.sol.dual_objective;
-    cr.lmi_min_eigenvalue = std::min(one.min_normalised, one.min_p);
-    cr.holds = one.verified;
-    report(1.0, one.verified, std::min(cr.alpha_lower_bound, 1.0), 1.0);
-    if (cr.holds) {
-      cr.P = unscale(one.P, res.scaling);
-      cr.cond_p = max_cond(cr.P);
-      cr.sampled_contraction = sampled_contraction(loop, cr.P, s.simplex_grid);
-      if (!(cr.sampled_contraction < 1.0)) {
-        // The LMIs verified but their consequence does not: a defect, never a certificate.
-        cr.holds = false;
-        cr.note = printf_text("LMIs verified but the sampled check failed (contraction %.6g): not accepted",
-                      cr.sampled_contraction);
-      }
-    } else {
-      cr.note = cr.alpha_lower_bound >= 1.0
-                    ? printf_text("cannot hold: a matrix it bounds has spectral radius %.6f >= 1", cr.alpha_lower_bound)
-                    : printf_text("infeasible at decay rate 1 (margin t = %.3g, smallest normalised eigenvalue %.3g; "
-                          "DSDP: %s)",
-                          cr.margin_t, cr.lmi_min_eigenvalue, cr.stop_reason.c_str());
-    }
-    if (cr.holds) {
-      double lo = cr.alpha_lower_bound, hi = 1.0;
-      std::vector<MatrixXd> best = one.P;
-      if (s.bisect) {
-        while (hi - lo > s.alpha_tolerance) {
-          const double mid = 0.5 * (lo + hi);
-          int b = 0, v = 0;
-          Outcome o = solve_and_verify(c, Gz, mid, s, &b, &v);
-          ++cr.solves;
-          cr.iterations += o.sol.iterations;
-          if (o.verified) {
-            hi = mid;
-            best = o.P;
-          } else {
-            lo = mid;
-          }
-          report(mid, o.verified, lo, hi);
-        }
-      }
-      cr.alpha = hi;
-      cr.P_alpha = unscale(best, res.scaling);
-      cr.cond_p_alpha = max_cond(cr.P_alpha);
-    }
-    cr.seconds = seconds_since(tc);
+    // No a below the spectral radius of a matrix the condition bounds can satisfy it.
+    const double lower = c == Condition::QuadraticPairs        ? res.max_rho_pairs
+                         : c == Condition::QuadraticTanakaWang ? rho_tw
+                                                               : res.max_rho_frozen;
+    ConditionResult cr = check_condition(c, lower, loop, Gz, res.scaling, s, progress, t0);
+    cr.note = condition_note(cr);
     res.conditions.push_back(cr);
     if (cr.holds) {
       if (res.held < 0) res.held = static_cast<int>(res.conditions.size()) - 1;
@@ -646,17 +697,7 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
     }
   }
   res.certified = res.held >= 0;
-  if (res.certified) {
-    const auto& h = res.conditions[static_cast<std::size_t>(res.held)];
-    res.verdict = s.bisect ? printf_text("certified by %s (%s): V(k+1) <= a^2 V(k), decay rate a = %.5f, cond(P) = %.3g",
-                                 to_string(h.condition), reference_of(h.condition), h.alpha, h.cond_p)
-                           : printf_text("certified by %s (%s): V(k+1) < V(k), cond(P) = %.3g (decay rate not bisected)",
-                                 to_string(h.condition), reference_of(h.condition), h.cond_p);
-    const ConditionResult* best = &h;
-    for (const auto& c : res.conditions)
-      if (c.holds && c.alpha < best->alpha) best = &c;
-    if (best != &h) res.verdict += printf_text("; best decay rate %.5f (%s)", best->alpha, to_string(best->condition));
-  } else {
+  if (!res.certified) {
     if (!searched) res.counterexample = search_counterexample(loop, s);
     const auto& w = s.max_weight_step;
     if (w[0] > 0 && w[1] > 0 && loop.two_premise_product) {
@@ -665,13 +706,8 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
       res.rate_limited = rate_limited_search(loop, na, nb, s.rate_limited_length);
       res.rate_limited_searched = true;
     }
-    if (res.counterexample.found)
-      res.verdict = printf_text("not certified: counterexample, the linear blended loop grows by a factor %.6f per sample "
-                        "along a periodic membership sequence of length %d",
-                        res.counterexample.growth_rate, static_cast<int>(res.counterexample.period.size()));
-    else
-      res.verdict = "not certified (the conditions are only sufficient)";
   }
+  res.verdict = verdict_of(res, s);
   res.seconds = seconds_since(t0);
   return res;
 }
@@ -679,55 +715,55 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
 std::string certificate_text(const CertifyResult& r) {
   std::string o;
   o += "Stability certificate of the blended loop x+ = sum_i sum_j mu_i mu_j (A_i - B_i K_j) x\n";
-  o += printf_text("  spectral radius: local loops max_j rho(G_jj) = %.6f, pairs max_ij rho(G_ij) = %.6f (i=%d, j=%d),\n"
-           "  constant blends max rho(G(mu)) on the simplex grid = %.6f\n",
+  o += fmt::format("  spectral radius: local loops max_j rho(G_jj) = {:.6f}, pairs max_ij rho(G_ij) = {:.6f} (i={}, j={}),\n"
+           "  constant blends max rho(G(mu)) on the simplex grid = {:.6f}\n",
            r.max_rho_local, r.max_rho_pairs, r.worst_pair_i + 1, r.worst_pair_j + 1, r.max_rho_frozen);
   o += "  state scaling x = D z, D = [";
-  for (Eigen::Index k = 0; k < r.scaling.size(); ++k) o += printf_text(k ? " %g" : "%g", r.scaling[k]);
+  for (Eigen::Index k = 0; k < r.scaling.size(); ++k) o += fmt::format("{}{:g}", k ? " " : "", r.scaling[k]);
   o += "]\n";
   o += "  condition                                  holds  a lower bound  decay rate a  cond(P)     DSDP at a=1"
        "                 gap      solves  its   time\n";
   for (const auto& c : r.conditions) {
-    o += printf_text("  %-42s %-5s  %.6f       %-12s  %-10s  %-26s  %.1e  %6d  %4d  %.2f s\n", to_string(c.condition),
-             c.holds ? "yes" : "no", c.alpha_lower_bound, c.holds ? printf_text("%.5f", c.alpha).c_str() : "-",
-             c.holds ? printf_text("%.3g", c.cond_p).c_str() : "-", c.stop_reason.c_str(), c.relative_gap, c.solves,
+    o += fmt::format("  {:<42} {:<5}  {:.6f}       {:<12}  {:<10}  {:<26}  {:.1e}  {:6d}  {:4d}  {:.2f} s\n", to_string(c.condition),
+             c.holds ? "yes" : "no", c.alpha_lower_bound, c.holds ? fmt::format("{:.5f}", c.alpha) : std::string("-"),
+             c.holds ? fmt::format("{:.3g}", c.cond_p) : std::string("-"), c.stop_reason, c.relative_gap, c.solves,
              c.iterations, c.seconds);
     if (!c.note.empty()) o += "      " + c.note + "\n";
     if (c.holds)
-      o += printf_text("      verified: smallest normalised LMI eigenvalue %.3g; sampled contraction of sqrt(V) %.6f; "
-               "cond(P) at the best a %.3g\n",
+      o += fmt::format("      verified: smallest normalised LMI eigenvalue {:.3g}; sampled contraction of sqrt(V) {:.6f}; "
+               "cond(P) at the best a {:.3g}\n",
                c.lmi_min_eigenvalue, c.sampled_contraction, c.cond_p_alpha);
   }
   if (!r.certified) {
     const auto& ce = r.counterexample;
     if (ce.found) {
-      o += printf_text("  counterexample: growth factor %.6f per sample, period %d, repeated:\n", ce.growth_rate,
+      o += fmt::format("  counterexample: growth factor {:.6f} per sample, period {}, repeated:\n", ce.growth_rate,
                static_cast<int>(ce.period.size()));
       for (std::size_t k = 0; k < ce.period.size(); ++k) {
-        o += printf_text("    mu(%d) = [", static_cast<int>(k));
-        for (Eigen::Index i = 0; i < ce.period[k].size(); ++i) o += printf_text(i ? " %.4f" : "%.4f", ce.period[k][i]);
+        o += fmt::format("    mu({}) = [", static_cast<int>(k));
+        for (Eigen::Index i = 0; i < ce.period[k].size(); ++i) o += fmt::format("{}{:.4f}", i ? " " : "", ce.period[k][i]);
         o += "]";
         if (!std::isnan(ce.premise_weights[k][0]))
-          o += printf_text("  (lower-vertex weights of theta1, theta2: %.3f, %.3f)", ce.premise_weights[k][0],
+          o += fmt::format("  (lower-vertex weights of theta1, theta2: {:.3f}, {:.3f})", ce.premise_weights[k][0],
                    ce.premise_weights[k][1]);
         o += "\n";
       }
       if (r.conditions.empty()) o += "  (the LMIs were not solved: no condition can hold along this sequence)\n";
     } else {
-      o += printf_text("  no growing membership sequence found (%ld searched, largest growth factor %.6f per sample)\n",
+      o += fmt::format("  no growing membership sequence found ({} searched, largest growth factor {:.6f} per sample)\n",
                ce.sequences, ce.best_rate);
     }
   }
   if (r.rate_limited_searched) {
     const auto& rl = r.rate_limited;
-    o += printf_text("  rate-limited search (lower-vertex weights a, b change by at most one grid cell per sample, "
-             "periods <= %d, %ld sequences): largest growth factor %.6f per sample%s\n",
+    o += fmt::format("  rate-limited search (lower-vertex weights a, b change by at most one grid cell per sample, "
+             "periods <= {}, {} sequences): largest growth factor {:.6f} per sample{}\n",
              rl.longest, rl.sequences, rl.best_rate, rl.found ? " (grows)" : " (no growing sequence found)");
     for (std::size_t k = 0; k < rl.period.size(); ++k)
-      o += printf_text("    (a, b)(%d) = (%.3f, %.3f)\n", static_cast<int>(k), rl.premise_weights[k][0], rl.premise_weights[k][1]);
+      o += fmt::format("    (a, b)({}) = ({:.3f}, {:.3f})\n", static_cast<int>(k), rl.premise_weights[k][0], rl.premise_weights[k][1]);
   }
-  o += printf_text("verdict: %s\n", r.verdict.c_str());
-  o += printf_text("time: %.2f s\n", r.seconds);
+  o += fmt::format("verdict: {}\n", r.verdict);
+  o += fmt::format("time: {:.2f} s\n", r.seconds);
   return o;
 }
 

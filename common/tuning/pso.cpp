@@ -70,34 +70,37 @@ control::TuningSet pso_tuning_set(const Eigen::VectorXd& x, int nc, int np) {
   return t;
 }
 
-PsoResult run_pso(const control::SystemConfig& cfg, const PsoSettings& s,
-                  const std::function<void(const PsoProgress&)>& progress) {
-  validate(s);
-  const auto t0 = std::chrono::steady_clock::now();
-  constexpr int D = control::kRegions * control::kNu;
-  const int P = s.population;
-  const double lo = s.log10_min, hi = s.log10_max;
-  const double vmax = s.vmax_fraction * (hi - lo);
-  int threads = s.threads > 0 ? s.threads : static_cast<int>(std::thread::hardware_concurrency());
-  threads = std::clamp(threads, 1, P);
+namespace {
 
-  std::mt19937_64 rng(s.seed);
-  std::uniform_real_distribution<double> U01(0.0, 1.0);
-  std::vector<Eigen::VectorXd> x(static_cast<std::size_t>(P)), v(static_cast<std::size_t>(P));
-  for (int p = 0; p < P; ++p) {
-    auto& xp = x[static_cast<std::size_t>(p)];
-    auto& vp = v[static_cast<std::size_t>(p)];
-    xp.resize(D);
-    vp.resize(D);
-    for (int d = 0; d < D; ++d) xp[d] = lo + (hi - lo) * U01(rng);
-    for (int d = 0; d < D; ++d) vp[d] = vmax * (2.0 * U01(rng) - 1.0);
+// The particles (log10 lambda per region and input), their velocities and the bests.
+struct Swarm {
+  static constexpr int D = control::kRegions * control::kNu;
+  std::vector<Eigen::VectorXd> x, v, pbest;
+  std::vector<double> pbest_cost;
+  std::vector<CostBreakdown> cost;  // of x, after evaluate
+  Eigen::VectorXd gbest;
+  double gbest_cost = std::numeric_limits<double>::infinity();
+  CostBreakdown gbest_breakdown;
+
+  // Uniform positions in [lo, hi], velocities in [-vmax, vmax], drawn particle by particle.
+  Swarm(int P, double lo, double hi, double vmax, std::mt19937_64& rng, std::uniform_real_distribution<double>& U01)
+      : x(static_cast<std::size_t>(P)), v(static_cast<std::size_t>(P)),
+        pbest_cost(static_cast<std::size_t>(P), std::numeric_limits<double>::infinity()),
+        cost(static_cast<std::size_t>(P)) {
+    for (std::size_t p = 0; p < x.size(); ++p) {
+      x[p].resize(D);
+      v[p].resize(D);
+      for (int d = 0; d < D; ++d) x[p][d] = lo + (hi - lo) * U01(rng);
+      for (int d = 0; d < D; ++d) v[p][d] = vmax * (2.0 * U01(rng) - 1.0);
+    }
+    pbest = x;
+    gbest = x[0];
+    gbest_breakdown.total = gbest_cost;
   }
 
-  PsoResult res;
-  res.settings = s;
-  res.threads = threads;
-  std::vector<CostBreakdown> cost(static_cast<std::size_t>(P));
-  auto evaluate_all = [&]() {
+  // The closed-loop cost of every particle, on `threads` threads.
+  void evaluate(const control::SystemConfig& cfg, const PsoSettings& s, int threads) {
+    const int P = static_cast<int>(x.size());
     std::atomic<int> next{0};
     auto work = [&]() {
       for (int p = next.fetch_add(1); p < P; p = next.fetch_add(1))
@@ -108,49 +111,30 @@ PsoResult run_pso(const control::SystemConfig& cfg, const PsoSettings& s,
     for (int t = 1; t < threads; ++t) pool.emplace_back(work);
     work();
     for (auto& t : pool) t.join();
-    res.simulations += P;
-  };
+  }
 
-  std::vector<Eigen::VectorXd> pbest = x;
-  std::vector<double> pbest_cost(static_cast<std::size_t>(P), std::numeric_limits<double>::infinity());
-  Eigen::VectorXd gbest = x[0];
-  double gbest_cost = std::numeric_limits<double>::infinity();
-  CostBreakdown gbest_breakdown;
-  gbest_breakdown.total = gbest_cost;
-  auto update_bests = [&]() {
-    for (int p = 0; p < P; ++p) {
-      const auto& c = cost[static_cast<std::size_t>(p)];
-      if (c.total < pbest_cost[static_cast<std::size_t>(p)]) {
-        pbest_cost[static_cast<std::size_t>(p)] = c.total;
-        pbest[static_cast<std::size_t>(p)] = x[static_cast<std::size_t>(p)];
+  void update_bests() {
+    for (std::size_t p = 0; p < x.size(); ++p) {
+      const auto& c = cost[p];
+      if (c.total < pbest_cost[p]) {
+        pbest_cost[p] = c.total;
+        pbest[p] = x[p];
       }
       if (c.total < gbest_cost) {
         gbest_cost = c.total;
-        gbest = x[static_cast<std::size_t>(p)];
+        gbest = x[p];
         gbest_breakdown = c;
       }
     }
-    res.history.push_back(gbest_cost);
-  };
-  auto report = [&](int it) {
-    if (!progress) return;
-    PsoProgress pr;
-    pr.iteration = it;
-    pr.iterations = s.iterations;
-    pr.best_cost = gbest_cost;
-    pr.evaluations = res.simulations;
-    pr.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    progress(pr);
-  };
+  }
 
-  evaluate_all();
-  update_bests();
-  report(0);
-  for (int it = 1; it <= s.iterations; ++it) {
-    for (int p = 0; p < P; ++p) {
-      auto& xp = x[static_cast<std::size_t>(p)];
-      auto& vp = v[static_cast<std::size_t>(p)];
-      const auto& pb = pbest[static_cast<std::size_t>(p)];
+  // One velocity and position update; a particle leaving [lo, hi] stops at the bound.
+  void move(const PsoSettings& s, double lo, double hi, double vmax, std::mt19937_64& rng,
+            std::uniform_real_distribution<double>& U01) {
+    for (std::size_t p = 0; p < x.size(); ++p) {
+      auto& xp = x[p];
+      auto& vp = v[p];
+      const auto& pb = pbest[p];
       for (int d = 0; d < D; ++d) {
         const double r1 = U01(rng), r2 = U01(rng);
         double vd = s.inertia * vp[d] + s.c1 * r1 * (pb[d] - xp[d]) + s.c2 * r2 * (gbest[d] - xp[d]);
@@ -167,15 +151,51 @@ PsoResult run_pso(const control::SystemConfig& cfg, const PsoSettings& s,
         vp[d] = vd;
       }
     }
-    evaluate_all();
-    update_bests();
-    report(it);
   }
-  if (!std::isfinite(gbest_cost)) throw TuningError("pso: every closed-loop simulation failed");
-  res.best_log10 = gbest;
-  res.best_cost = gbest_cost;
-  res.best_breakdown = gbest_breakdown;
-  res.tuning = pso_tuning_set(gbest, s.nc, s.np);
+};
+
+}  // namespace
+
+PsoResult run_pso(const control::SystemConfig& cfg, const PsoSettings& s,
+                  const std::function<void(const PsoProgress&)>& progress) {
+  validate(s);
+  const auto t0 = std::chrono::steady_clock::now();
+  const int P = s.population;
+  const double lo = s.log10_min, hi = s.log10_max;
+  const double vmax = s.vmax_fraction * (hi - lo);
+  int threads = s.threads > 0 ? s.threads : static_cast<int>(std::thread::hardware_concurrency());
+  threads = std::clamp(threads, 1, P);
+
+  std::mt19937_64 rng(s.seed);
+  std::uniform_real_distribution<double> U01(0.0, 1.0);
+  Swarm swarm(P, lo, hi, vmax, rng, U01);
+  PsoResult res;
+  res.settings = s;
+  res.threads = threads;
+  auto iterate = [&](int it) {
+    swarm.evaluate(cfg, s, threads);
+    res.simulations += P;
+    swarm.update_bests();
+    res.history.push_back(swarm.gbest_cost);
+    if (!progress) return;
+    PsoProgress pr;
+    pr.iteration = it;
+    pr.iterations = s.iterations;
+    pr.best_cost = swarm.gbest_cost;
+    pr.evaluations = res.simulations;
+    pr.elapsed_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    progress(pr);
+  };
+  iterate(0);
+  for (int it = 1; it <= s.iterations; ++it) {
+    swarm.move(s, lo, hi, vmax, rng, U01);
+    iterate(it);
+  }
+  if (!std::isfinite(swarm.gbest_cost)) throw TuningError("pso: every closed-loop simulation failed");
+  res.best_log10 = swarm.gbest;
+  res.best_cost = swarm.gbest_cost;
+  res.best_breakdown = swarm.gbest_breakdown;
+  res.tuning = pso_tuning_set(swarm.gbest, s.nc, s.np);
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }

@@ -1,8 +1,7 @@
 #include "tuning/report.hpp"
 
 #include <cmath>
-#include <cstdarg>
-#include <cstdio>
+#include <fmt/format.h>
 
 namespace tsmpc::tuning {
 namespace {
@@ -44,20 +43,7 @@ YAML::Node config_inputs(const control::SystemConfig& cfg) {
 }
 
 
-}  // namespace
-
-std::string printf_text(const char* f, ...) {
-  char buf[1024];
-  va_list ap;
-  va_start(ap, f);
-  std::vsnprintf(buf, sizeof buf, f, ap);
-  va_end(ap);
-  return buf;
-}
-
-YAML::Node analytical_extra(const control::SystemConfig& cfg, const AnalyticalResult& r) {
-  const auto& s = r.settings;
-  YAML::Node in = config_inputs(cfg);
+YAML::Node settings_yaml(const AnalyticalSettings& s) {
   YAML::Node st;
   st["np0"] = s.np0;
   st["nc0"] = s.nc0;
@@ -72,92 +58,112 @@ YAML::Node analytical_extra(const control::SystemConfig& cfg, const AnalyticalRe
   st["sdp_solver"] = "DSDP 5";
   st["sdp_gap_tolerance"] = s.sdp.gap_tolerance;
   st["sdp_accept_gap"] = s.sdp.accept_gap;
-  in["settings"] = st;
+  return st;
+}
 
+// III-A of one region.
+YAML::Node nc_yaml(const RegionResult& g) {
+  YAML::Node a;
+  a["np0"] = g.nc.np0;
+  a["nc0"] = g.nc.nc0;
+  a["lambda0"] = g.nc.lambda0;
+  a["sigma"] = seq(g.nc.h0.sigma);
+  a["p"] = seq(g.nc.h0.p);
+  a["entropy"] = g.nc.h0.entropy;
+  a["erank"] = g.nc.h0.erank;
+  a["erank_per_input"] = g.nc.erank_per_input;
+  a["nc_rounded"] = g.nc.nc_rounded;
+  a["clamped"] = g.nc.clamped;
+  a["nc"] = g.nc.nc;
+  a["cond_h0"] = g.nc.cond_h0;
+  a["cond_h"] = g.nc.cond_h;
+  for (const auto& row : g.nc.sensitivity) {
+    YAML::Node q;
+    q["nc0"] = row.nc0;
+    q["lambda0"] = row.lambda0;
+    q["erank"] = row.erank;
+    q["nc"] = row.nc;
+    q.SetStyle(YAML::EmitterStyle::Flow);
+    a["sensitivity"].push_back(q);
+  }
+  return a;
+}
+
+// III-B of one region.
+YAML::Node np_yaml(const RegionResult& g) {
+  YAML::Node b;
+  YAML::Node sdp;
+  sdp["gamma"] = g.np.lmi.gamma;
+  sdp["gamma_closed_form"] = g.np.gamma_closed_form;
+  sdp["achieved_norm"] = g.np.lmi.achieved_norm;
+  sdp["lmi_max_eigenvalue"] = g.np.lmi.lmi_max_eigenvalue;
+  sdp["iterations"] = g.np.lmi.iterations;
+  sdp["stop_reason"] = g.np.lmi.stop_reason;
+  sdp["solution_type"] = g.np.lmi.solution_type;
+  sdp["relative_gap"] = g.np.lmi.relative_gap;
+  sdp["K"] = rows(g.np.lmi.K);
+  b["lmi"] = sdp;
+  b["norm_condition_holds"] = g.np.norm_condition_holds;
+  b["rho_lmi_gain"] = g.np.rho_lmi_gain;
+  b["x_target"] = g.np.x_target;
+  b["x_target_valid"] = g.np.x_target_valid;
+  b["matched_terms"] = g.np.matched_terms;
+  b["identification_found"] = g.np.identification_found;
+  b["np_identified"] = g.np.np_identified;
+  b["rho_identified"] = g.np.rho_identified;
+  Eigen::VectorXd cn(static_cast<Eigen::Index>(g.np.candidates.size())), cx(cn.size()), cr(cn.size());
+  for (std::size_t i = 0; i < g.np.candidates.size(); ++i) {
+    cn[static_cast<Eigen::Index>(i)] = g.np.candidates[i].np;
+    cx[static_cast<Eigen::Index>(i)] = g.np.candidates[i].x_np;
+    cr[static_cast<Eigen::Index>(i)] = g.np.candidates[i].rho;
+  }
+  b["candidates"]["np"] = seq(cn);
+  b["candidates"]["x_np"] = seq(cx);
+  b["candidates"]["rho"] = seq(cr);
+  b["rho_min"] = g.np.rho_min;
+  b["np_rho_min"] = g.np.np_rho_min;
+  b["np_fallback"] = g.np.np_fallback;
+  b["np"] = g.np.np;
+  b["rule"] = g.np.rule;
+  b["reason"] = g.np.reason;
+  return b;
+}
+
+YAML::Node region_yaml(const RegionResult& g) {
+  YAML::Node n;
+  n["region"] = g.region;
+  YAML::Node th(YAML::NodeType::Sequence);
+  th.push_back(g.premises[0]);
+  th.push_back(g.premises[1]);
+  th.SetStyle(YAML::EmitterStyle::Flow);
+  n["premises"] = th;
+  n["controllability_rank"] = g.controllability_rank;
+  n["nc_step"] = nc_yaml(g);
+  n["np_step"] = np_yaml(g);
+  YAML::Node c;
+  c["phitphi_diag"] = seq(g.lambda.phitphi_diag);
+  c["lambda"] = seq(g.lambda.lambda);
+  n["lambda_step"] = c;
+  n["rho"] = g.rho;
+  n["eigenvalue_moduli"] = seq(g.eigenvalues.cwiseAbs());
+  n["step_ms"]["nc"] = g.ms_nc;
+  n["step_ms"]["sdp"] = g.ms_sdp;
+  n["step_ms"]["np"] = g.ms_np;
+  n["step_ms"]["lambda"] = g.ms_lambda;
+  return n;
+}
+
+}  // namespace
+
+YAML::Node analytical_extra(const control::SystemConfig& cfg, const AnalyticalResult& r) {
+  YAML::Node in = config_inputs(cfg);
+  in["settings"] = settings_yaml(r.settings);
   YAML::Node dg;
   dg["wall_time_s"] = r.wall_time_s;
   double max_rho = 0.0;
   for (const auto& g : r.regions) {
     max_rho = std::max(max_rho, g.rho);
-    YAML::Node n;
-    n["region"] = g.region;
-    YAML::Node th(YAML::NodeType::Sequence);
-    th.push_back(g.premises[0]);
-    th.push_back(g.premises[1]);
-    th.SetStyle(YAML::EmitterStyle::Flow);
-    n["premises"] = th;
-    n["controllability_rank"] = g.controllability_rank;
-    YAML::Node a;
-    a["np0"] = g.nc.np0;
-    a["nc0"] = g.nc.nc0;
-    a["lambda0"] = g.nc.lambda0;
-    a["sigma"] = seq(g.nc.h0.sigma);
-    a["p"] = seq(g.nc.h0.p);
-    a["entropy"] = g.nc.h0.entropy;
-    a["erank"] = g.nc.h0.erank;
-    a["erank_per_input"] = g.nc.erank_per_input;
-    a["nc_rounded"] = g.nc.nc_rounded;
-    a["clamped"] = g.nc.clamped;
-    a["nc"] = g.nc.nc;
-    a["cond_h0"] = g.nc.cond_h0;
-    a["cond_h"] = g.nc.cond_h;
-    for (const auto& row : g.nc.sensitivity) {
-      YAML::Node q;
-      q["nc0"] = row.nc0;
-      q["lambda0"] = row.lambda0;
-      q["erank"] = row.erank;
-      q["nc"] = row.nc;
-      q.SetStyle(YAML::EmitterStyle::Flow);
-      a["sensitivity"].push_back(q);
-    }
-    n["nc_step"] = a;
-    YAML::Node b;
-    YAML::Node sdp;
-    sdp["gamma"] = g.np.lmi.gamma;
-    sdp["gamma_closed_form"] = g.np.gamma_closed_form;
-    sdp["achieved_norm"] = g.np.lmi.achieved_norm;
-    sdp["lmi_max_eigenvalue"] = g.np.lmi.lmi_max_eigenvalue;
-    sdp["iterations"] = g.np.lmi.iterations;
-    sdp["stop_reason"] = g.np.lmi.stop_reason;
-    sdp["solution_type"] = g.np.lmi.solution_type;
-    sdp["relative_gap"] = g.np.lmi.relative_gap;
-    sdp["K"] = rows(g.np.lmi.K);
-    b["lmi"] = sdp;
-    b["norm_condition_holds"] = g.np.norm_condition_holds;
-    b["rho_lmi_gain"] = g.np.rho_lmi_gain;
-    b["x_target"] = g.np.x_target;
-    b["x_target_valid"] = g.np.x_target_valid;
-    b["matched_terms"] = g.np.matched_terms;
-    b["identification_found"] = g.np.identification_found;
-    b["np_identified"] = g.np.np_identified;
-    b["rho_identified"] = g.np.rho_identified;
-    Eigen::VectorXd cn(static_cast<Eigen::Index>(g.np.candidates.size())), cx(cn.size()), cr(cn.size());
-    for (std::size_t i = 0; i < g.np.candidates.size(); ++i) {
-      cn[static_cast<Eigen::Index>(i)] = g.np.candidates[i].np;
-      cx[static_cast<Eigen::Index>(i)] = g.np.candidates[i].x_np;
-      cr[static_cast<Eigen::Index>(i)] = g.np.candidates[i].rho;
-    }
-    b["candidates"]["np"] = seq(cn);
-    b["candidates"]["x_np"] = seq(cx);
-    b["candidates"]["rho"] = seq(cr);
-    b["rho_min"] = g.np.rho_min;
-    b["np_rho_min"] = g.np.np_rho_min;
-    b["np_fallback"] = g.np.np_fallback;
-    b["np"] = g.np.np;
-    b["rule"] = g.np.rule;
-    b["reason"] = g.np.reason;
-    n["np_step"] = b;
-    YAML::Node c;
-    c["phitphi_diag"] = seq(g.lambda.phitphi_diag);
-    c["lambda"] = seq(g.lambda.lambda);
-    n["lambda_step"] = c;
-    n["rho"] = g.rho;
-    n["eigenvalue_moduli"] = seq(g.eigenvalues.cwiseAbs());
-    n["step_ms"]["nc"] = g.ms_nc;
-    n["step_ms"]["sdp"] = g.ms_sdp;
-    n["step_ms"]["np"] = g.ms_np;
-    n["step_ms"]["lambda"] = g.ms_lambda;
-    dg["regions"].push_back(n);
+    dg["regions"].push_back(region_yaml(g));
   }
   dg["max_rho"] = max_rho;
   dg["sdi_pct"] = 100.0 * (1.0 - max_rho);
@@ -210,56 +216,56 @@ YAML::Node pso_extra(const control::SystemConfig& cfg, const PsoResult& r) {
 std::string explain(const AnalyticalResult& r) {
   std::string o;
   const auto& s = r.settings;
-  o += printf_text("Analytical tuning (paper sec. III), %d regions, %.3f ms\n", control::kRegions, 1e3 * r.wall_time_s);
-  o += printf_text("settings: Np0=%d Nc0=%d lambda0=%g input_scale=[%g %g %g] Np in [%s, %d] rho_tol=%g gamma_max=%g "
-           "lambda_factor=%g\n",
+  o += fmt::format("Analytical tuning (paper sec. III), {} regions, {:.3f} ms\n", control::kRegions, 1e3 * r.wall_time_s);
+  o += fmt::format("settings: Np0={} Nc0={} lambda0={:g} input_scale=[{:g} {:g} {:g}] Np in [{}, {}] rho_tol={:g} gamma_max={:g} "
+           "lambda_factor={:g}\n",
            s.np0, s.nc0, s.lambda0, s.input_scale[0], s.input_scale[1], s.input_scale[2],
-           s.np_min > 0 ? std::to_string(s.np_min).c_str() : "Nc+1", s.np_max, s.rho_tolerance, s.gamma_max,
+           s.np_min > 0 ? std::to_string(s.np_min) : std::string("Nc+1"), s.np_max, s.rho_tolerance, s.gamma_max,
            s.lambda_factor);
   for (const auto& g : r.regions) {
-    o += printf_text("\n=== region OA%d  (theta1, theta2) = (%g, %g)  controllability rank %d ===\n", g.region, g.premises[0],
+    o += fmt::format("\n=== region OA{}  (theta1, theta2) = ({:g}, {:g})  controllability rank {} ===\n", g.region, g.premises[0],
              g.premises[1], g.controllability_rank);
     o += "III-A  Nc from the effective rank of H = (Phi'Phi + lambda0 I)^-1\n";
-    o += printf_text("  H at Np0=%d, Nc0=%d, lambda0=%g: %d singular values\n", g.nc.np0, g.nc.nc0, g.nc.lambda0,
+    o += fmt::format("  H at Np0={}, Nc0={}, lambda0={:g}: {} singular values\n", g.nc.np0, g.nc.nc0, g.nc.lambda0,
              static_cast<int>(g.nc.h0.sigma.size()));
     o += "    k   sigma_k        p_k\n";
     for (Eigen::Index k = 0; k < g.nc.h0.sigma.size(); ++k)
-      o += printf_text("  %3d   %.6e   %.6f\n", static_cast<int>(k + 1), g.nc.h0.sigma[k], g.nc.h0.p[k]);
-    o += printf_text("  entropy E = %.6f nats   erank = exp(E) = %.4f   erank/n_in = %.4f\n", g.nc.h0.entropy, g.nc.h0.erank,
+      o += fmt::format("  {:3d}   {:.6e}   {:.6f}\n", static_cast<int>(k + 1), g.nc.h0.sigma[k], g.nc.h0.p[k]);
+    o += fmt::format("  entropy E = {:.6f} nats   erank = exp(E) = {:.4f}   erank/n_in = {:.4f}\n", g.nc.h0.entropy, g.nc.h0.erank,
              g.nc.erank_per_input);
-    o += printf_text("  Nc = round(erank/n_in) = %d%s -> Nc = %d   cond(H) at Nc0: %.4e   at Nc: %.4e\n", g.nc.nc_rounded,
+    o += fmt::format("  Nc = round(erank/n_in) = {}{} -> Nc = {}   cond(H) at Nc0: {:.4e}   at Nc: {:.4e}\n", g.nc.nc_rounded,
              g.nc.clamped ? " (clamped to 1 <= Nc < Np0)" : "", g.nc.nc, g.nc.cond_h0, g.nc.cond_h);
     if (!g.nc.sensitivity.empty()) {
       o += "  dependence on the free parameters (at Np0):   Nc0   lambda0     erank   Nc\n";
       for (const auto& q : g.nc.sensitivity)
-        o += printf_text("                                             %4d   %8.3g  %8.4f  %3d\n", q.nc0, q.lambda0, q.erank, q.nc);
+        o += fmt::format("                                             {:4d}   {:8.3g}  {:8.4f}  {:3d}\n", q.nc0, q.lambda0, q.erank, q.nc);
     }
     o += "III-B  Np: LMI (15)-(16), element-based identification, spectral radius\n";
-    o += printf_text("  SDP (DSDP): min gamma s.t. [[-gI, A-BK],[(A-BK)', -gI]] < 0 -> gamma = %.9f (%s, %d its, gap %.1e)\n",
-             g.np.lmi.gamma, g.np.lmi.stop_reason.c_str(), g.np.lmi.iterations, g.np.lmi.relative_gap);
-    o += printf_text("  closed form ||(I - B B^+) A||_2 = %.9f   ||A - B K_opt||_2 = %.9f   LMI max eig = %.3e\n",
+    o += fmt::format("  SDP (DSDP): min gamma s.t. [[-gI, A-BK],[(A-BK)', -gI]] < 0 -> gamma = {:.9f} ({}, {} its, gap {:.1e})\n",
+             g.np.lmi.gamma, g.np.lmi.stop_reason, g.np.lmi.iterations, g.np.lmi.relative_gap);
+    o += fmt::format("  closed form ||(I - B B^+) A||_2 = {:.9f}   ||A - B K_opt||_2 = {:.9f}   LMI max eig = {:.3e}\n",
              g.np.gamma_closed_form, g.np.lmi.achieved_norm, g.np.lmi.lmi_max_eigenvalue);
-    o += printf_text("  gamma <= %g (eq. 15 sufficient condition): %s   rho(A - B K_opt) = %.6f\n", s.gamma_max,
+    o += fmt::format("  gamma <= {:g} (eq. 15 sufficient condition): {}   rho(A - B K_opt) = {:.6f}\n", s.gamma_max,
              g.np.norm_condition_holds ? "holds" : "does NOT hold", g.np.rho_lmi_gain);
-    o += printf_text("  (Phi'Phi)^opt(0,0) implied by K_opt: %.6g (%s); matched terms of X_Np: %d\n", g.np.x_target,
+    o += fmt::format("  (Phi'Phi)^opt(0,0) implied by K_opt: {:.6g} ({}); matched terms of X_Np: {}\n", g.np.x_target,
              g.np.x_target_valid ? "valid" : "invalid", g.np.matched_terms);
     if (g.np.identification_found)
-      o += printf_text("  identified Np = %d, rho there = %.6f\n", g.np.np_identified, g.np.rho_identified);
+      o += fmt::format("  identified Np = {}, rho there = {:.6f}\n", g.np.np_identified, g.np.rho_identified);
     o += "     Np        X_Np          rho(A - B K_mpc)\n";
     for (const auto& c : g.np.candidates)
-      o += printf_text("   %4d   %12.5e   %.6f%s\n", c.np, c.x_np, c.rho,
+      o += fmt::format("   {:4d}   {:12.5e}   {:.6f}{}\n", c.np, c.x_np, c.rho,
                c.np == g.np.np ? "   <- chosen" : (c.np == g.np.np_rho_min ? "   <- least rho" : ""));
-    o += printf_text("  least rho %.6f at Np=%d; smallest Np within %.1e of it: %d\n", g.np.rho_min, g.np.np_rho_min,
+    o += fmt::format("  least rho {:.6f} at Np={}; smallest Np within {:.1e} of it: {}\n", g.np.rho_min, g.np.np_rho_min,
              s.rho_tolerance, g.np.np_fallback);
-    o += printf_text("  Np = %d by rule '%s': %s\n", g.np.np, g.np.rule.c_str(), g.np.reason.c_str());
-    o += printf_text("III-C  lambda = %g * diag(Phi'Phi) at Nc=%d, Np=%d\n", s.lambda_factor, g.tuning.nc, g.tuning.np);
+    o += fmt::format("  Np = {} by rule '{}': {}\n", g.np.np, g.np.rule, g.np.reason);
+    o += fmt::format("III-C  lambda = {:g} * diag(Phi'Phi) at Nc={}, Np={}\n", s.lambda_factor, g.tuning.nc, g.tuning.np);
     o += "    move  input   diag(Phi'Phi)      lambda\n";
     for (Eigen::Index i = 0; i < g.lambda.lambda.size(); ++i)
-      o += printf_text("    %4d  %5d   %13.6e   %13.6e\n", static_cast<int>(i / control::kNu + 1),
+      o += fmt::format("    {:4d}  {:5d}   {:13.6e}   {:13.6e}\n", static_cast<int>(i / control::kNu + 1),
                static_cast<int>(i % control::kNu + 1), g.lambda.phitphi_diag[i], g.lambda.lambda[i]);
-    o += printf_text("result OA%d: Nc=%d Np=%d  rho(A - B K_mpc) = %.6f  (%s)\n", g.region, g.tuning.nc, g.tuning.np, g.rho,
+    o += fmt::format("result OA{}: Nc={} Np={}  rho(A - B K_mpc) = {:.6f}  ({})\n", g.region, g.tuning.nc, g.tuning.np, g.rho,
              g.rho < 1.0 ? "Schur stable" : "NOT Schur stable");
-    o += printf_text("time: III-A %.3f ms, SDP %.3f ms, III-B rest %.3f ms, III-C %.3f ms\n", g.ms_nc, g.ms_sdp, g.ms_np,
+    o += fmt::format("time: III-A {:.3f} ms, SDP {:.3f} ms, III-B rest {:.3f} ms, III-C {:.3f} ms\n", g.ms_nc, g.ms_sdp, g.ms_np,
              g.ms_lambda);
   }
   return o;

@@ -18,9 +18,6 @@ YAML::Node pso_extra(const control::SystemConfig& cfg, const PsoResult& r);
 /// The certificate of the blended loop (tuning/certify.hpp) for diagnostics.certificate.
 YAML::Node certificate_yaml(const CertifyResult& c);
 
-/// printf into a string (at most 1023 characters): the tuners' readable texts.
-std::string printf_text(const char* f, ...) __attribute__((format(printf, 1, 2)));
-
 /// One table per step (III-A, III-B, III-C) per region, plain text.
 std::string explain(const AnalyticalResult& r);
 

@@ -84,6 +84,82 @@ NormLmiClosedForm norm_lmi_closed_form(const Eigen::MatrixXd& A, const Eigen::Ma
   return c;
 }
 
+namespace {
+
+// One sparse matrix of DSDP's packed lower triangle. DSDP keeps pointers to the arrays: they
+// must outlive DSDPSolve.
+struct SparseMat {
+  std::vector<int> idx;
+  std::vector<double> val;
+  void add(int packed_index, double v) {
+    idx.push_back(packed_index);
+    val.push_back(v);
+  }
+};
+
+// The data of eq. (16) times -1 (solve_norm_lmi): C, then A_1 (gamma), then A_rc per K(r, c).
+std::vector<SparseMat> norm_lmi_data(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B) {
+  const int n = static_cast<int>(A.rows());
+  const int nu = static_cast<int>(B.cols());
+  std::vector<SparseMat> d(static_cast<std::size_t>(2 + nu * n));
+  for (int c = 0; c < n; ++c)
+    for (int r = 0; r < n; ++r)
+      if (A(r, c) != 0.0) d[0].add(packed(n + c, r), A(r, c));  // lower-left block entry (n + c, r) = A(r, c)
+  for (int i = 0; i < n; ++i) {
+    d[1].add(packed(i, i), -1.0);
+    d[1].add(packed(n + i, n + i), -1.0);
+  }
+  for (int r = 0; r < nu; ++r)
+    for (int c = 0; c < n; ++c) {
+      auto& v = d[static_cast<std::size_t>(2 + r * n + c)];
+      for (int p = 0; p < n; ++p)
+        if (B(p, r) != 0.0) v.add(packed(n + c, p), B(p, r));
+    }
+  return d;
+}
+
+// The settings both solves share; then DSDPSetup.
+void setup(DSDP dsdp, const SdpSettings& s) {
+  check(DSDPSetYBounds(dsdp, -s.variable_bound, s.variable_bound), "DSDPSetYBounds");
+  check(DSDPSetGapTolerance(dsdp, s.gap_tolerance), "DSDPSetGapTolerance");
+  check(DSDPSetMaxIts(dsdp, s.max_iterations), "DSDPSetMaxIts");
+  check(DSDPSetStandardMonitor(dsdp, 0), "DSDPSetStandardMonitor");
+  check(DSDPSetup(dsdp), "DSDPSetup");
+}
+
+// Iterations, objectives and the relative gap |P - D| / (1 + |D|) of a finished solve.
+template <class Result>
+void read_objectives(DSDP dsdp, Result& res) {
+  DSDPGetIts(dsdp, &res.iterations);
+  DSDPGetPPObjective(dsdp, &res.primal_objective);
+  DSDPGetDDObjective(dsdp, &res.dual_objective);
+  res.relative_gap = std::abs(res.primal_objective - res.dual_objective) / (1.0 + std::abs(res.dual_objective));
+}
+
+// gamma and K from y = [gamma, vec_rowmajor(K)], checked against the LMI in double precision.
+void read_norm_lmi_point(DSDP dsdp, const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, NormLmiResult& res) {
+  const int n = static_cast<int>(A.rows());
+  const int nu = static_cast<int>(B.cols());
+  const int m = 1 + nu * n;
+  std::vector<double> y(static_cast<std::size_t>(m));
+  check(DSDPGetY(dsdp, y.data(), m), "DSDPGetY");
+  res.gamma = y[0];
+  res.K.resize(nu, n);
+  for (int r = 0; r < nu; ++r)
+    for (int c = 0; c < n; ++c) res.K(r, c) = y[static_cast<std::size_t>(1 + r * n + c)];
+  res.achieved_norm = norm2(A - B * res.K);
+  res.lmi_max_eigenvalue =
+      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(norm_lmi_block(A, B, res.K, res.gamma), Eigen::EigenvaluesOnly)
+          .eigenvalues()
+          .maxCoeff();
+  if (!std::isfinite(res.gamma) || !res.K.allFinite()) throw TuningError("SDP (DSDP) returned non-finite values");
+  if (!(res.lmi_max_eigenvalue < 0.0))
+    throw TuningError("SDP (DSDP) returned a point that does not satisfy the LMI (max eigenvalue " +
+                      std::to_string(res.lmi_max_eigenvalue) + ")");
+}
+
+}  // namespace
+
 NormLmiResult solve_norm_lmi(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B, const SdpSettings& s) {
   const int n = static_cast<int>(A.rows());
   const int nu = static_cast<int>(B.cols());
@@ -107,46 +183,18 @@ NormLmiResult solve_norm_lmi(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   check(DSDPCreateSDPCone(dsdp.get(), 1, &cone), "DSDPCreateSDPCone");
   check(SDPConeSetBlockSize(cone, 0, dim), "SDPConeSetBlockSize");
   check(SDPConeSetSparsity(cone, 0, m + 1), "SDPConeSetSparsity");
-
-  // DSDP keeps pointers to the data arrays: they must outlive DSDPSolve.
-  std::vector<std::vector<int>> idx(static_cast<std::size_t>(m + 1));
-  std::vector<std::vector<double>> val(static_cast<std::size_t>(m + 1));
-  for (int c = 0; c < n; ++c)
-    for (int r = 0; r < n; ++r)
-      if (A(r, c) != 0.0) {
-        idx[0].push_back(packed(n + c, r));  // lower-left block entry (n + c, r) = A(r, c)
-        val[0].push_back(A(r, c));
-      }
-  for (int i = 0; i < n; ++i) {
-    idx[1].push_back(packed(i, i));
-    val[1].push_back(-1.0);
-    idx[1].push_back(packed(n + i, n + i));
-    val[1].push_back(-1.0);
-  }
-  for (int r = 0; r < nu; ++r)
-    for (int c = 0; c < n; ++c) {
-      const int v = 2 + r * n + c;
-      for (int p = 0; p < n; ++p)
-        if (B(p, r) != 0.0) {
-          idx[v].push_back(packed(n + c, p));
-          val[v].push_back(B(p, r));
-        }
-    }
+  std::vector<SparseMat> data = norm_lmi_data(A, B);
   for (int v = 0; v <= m; ++v) {
-    if (idx[v].empty()) continue;
-    check(SDPConeSetASparseVecMat(cone, 0, v, dim, 1.0, 0, idx[v].data(), val[v].data(),
-                                  static_cast<int>(idx[v].size())),
+    auto& q = data[static_cast<std::size_t>(v)];
+    if (q.idx.empty()) continue;
+    check(SDPConeSetASparseVecMat(cone, 0, v, dim, 1.0, 0, q.idx.data(), q.val.data(), static_cast<int>(q.idx.size())),
           "SDPConeSetASparseVecMat");
   }
   check(DSDPSetDualObjective(dsdp.get(), 1, -1.0), "DSDPSetDualObjective");
   for (int v = 2; v <= m; ++v) check(DSDPSetDualObjective(dsdp.get(), v, 0.0), "DSDPSetDualObjective");
   // Start inside the cone: gamma0 = 1 + ||A||_2 with K = 0 makes M strictly positive definite.
   check(DSDPSetY0(dsdp.get(), 1, 1.0 + 1.01 * norm2(A)), "DSDPSetY0");
-  check(DSDPSetYBounds(dsdp.get(), -s.variable_bound, s.variable_bound), "DSDPSetYBounds");
-  check(DSDPSetGapTolerance(dsdp.get(), s.gap_tolerance), "DSDPSetGapTolerance");
-  check(DSDPSetMaxIts(dsdp.get(), s.max_iterations), "DSDPSetMaxIts");
-  check(DSDPSetStandardMonitor(dsdp.get(), 0), "DSDPSetStandardMonitor");
-  check(DSDPSetup(dsdp.get()), "DSDPSetup");
+  setup(dsdp.get(), s);
   check(DSDPSolve(dsdp.get()), "DSDPSolve");
 
   DSDPTerminationReason reason = CONTINUE_ITERATING;
@@ -156,10 +204,7 @@ NormLmiResult solve_norm_lmi(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   NormLmiResult res;
   res.stop_reason = reason_text(reason);
   res.solution_type = type_text(type);
-  DSDPGetIts(dsdp.get(), &res.iterations);
-  DSDPGetPPObjective(dsdp.get(), &res.primal_objective);
-  DSDPGetDDObjective(dsdp.get(), &res.dual_objective);
-  res.relative_gap = std::abs(res.primal_objective - res.dual_objective) / (1.0 + std::abs(res.dual_objective));
+  read_objectives(dsdp.get(), res);
   if (type == DSDP_UNBOUNDED || type == DSDP_INFEASIBLE)
     throw TuningError("SDP (DSDP) reports the LMI problem " + res.solution_type);
   // DSDP may stop with a numerical reason after it has already closed the gap (its last steps
@@ -169,22 +214,7 @@ NormLmiResult solve_norm_lmi(const Eigen::MatrixXd& A, const Eigen::MatrixXd& B,
   if (!res.converged && !(res.relative_gap <= s.accept_gap))
     throw TuningError("SDP (DSDP) did not converge: " + res.stop_reason + " (solution type: " + res.solution_type +
                       ", relative gap " + std::to_string(res.relative_gap) + ")");
-
-  std::vector<double> y(static_cast<std::size_t>(m));
-  check(DSDPGetY(dsdp.get(), y.data(), m), "DSDPGetY");
-  res.gamma = y[0];
-  res.K.resize(nu, n);
-  for (int r = 0; r < nu; ++r)
-    for (int c = 0; c < n; ++c) res.K(r, c) = y[static_cast<std::size_t>(1 + r * n + c)];
-  res.achieved_norm = norm2(A - B * res.K);
-  res.lmi_max_eigenvalue =
-      Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(norm_lmi_block(A, B, res.K, res.gamma), Eigen::EigenvaluesOnly)
-          .eigenvalues()
-          .maxCoeff();
-  if (!std::isfinite(res.gamma) || !res.K.allFinite()) throw TuningError("SDP (DSDP) returned non-finite values");
-  if (!(res.lmi_max_eigenvalue < 0.0))
-    throw TuningError("SDP (DSDP) returned a point that does not satisfy the LMI (max eigenvalue " +
-                      std::to_string(res.lmi_max_eigenvalue) + ")");
+  read_norm_lmi_point(dsdp.get(), A, B, res);
   return res;
 }
 
@@ -207,21 +237,14 @@ Eigen::MatrixXd LmiBlock::evaluate(const Eigen::VectorXd& y) const {
   return 0.5 * (F + F.transpose());
 }
 
-LmiSolution solve_lmi_program(const LmiProgram& p, const SdpSettings& s) {
+namespace {
+
+// DSDP: max b'y s.t. C - sum_i y_i A_i >= 0, so C = F0 and A_i = -F_i; variables 1..m, C is 0.
+// Per block, the m + 1 sparse matrices; checks the program's blocks and entries.
+std::vector<std::vector<SparseMat>> program_data(const LmiProgram& p) {
   const int m = p.variables;
   const int nb = static_cast<int>(p.blocks.size());
-  if (m < 1 || nb < 1) throw TuningError("LMI program: no variables or no blocks");
-  if (p.objective.size() != m || p.start.size() != m)
-    throw TuningError("LMI program: objective and start must have one entry per variable");
-  if (!p.objective.allFinite() || !p.start.allFinite()) throw TuningError("LMI program: non-finite objective or start");
-
-  // DSDP: max b'y s.t. C - sum_i y_i A_i >= 0, so C = F0 and A_i = -F_i; variables 1..m, C is 0.
-  // Its sparse data must outlive DSDPSolve: build every array first, then hand out pointers.
-  struct Mat {
-    std::vector<int> idx;
-    std::vector<double> val;
-  };
-  std::vector<std::vector<Mat>> data(static_cast<std::size_t>(nb));
+  std::vector<std::vector<SparseMat>> data(static_cast<std::size_t>(nb));
   for (int k = 0; k < nb; ++k) {
     const LmiBlock& b = p.blocks[static_cast<std::size_t>(k)];
     if (b.size < 1) throw TuningError("LMI program: block " + std::to_string(k) + " has size < 1");
@@ -232,18 +255,27 @@ LmiSolution solve_lmi_program(const LmiProgram& p, const SdpSettings& s) {
     if (b.constant.size())
       for (int c = 0; c < b.size; ++c)
         for (int r = c; r < b.size; ++r)
-          if (b.constant(r, c) != 0.0) {
-            d[0].idx.push_back(packed(r, c));
-            d[0].val.push_back(b.constant(r, c));
-          }
+          if (b.constant(r, c) != 0.0) d[0].add(packed(r, c), b.constant(r, c));
     for (const auto& e : b.entries) {
       if (e.variable < 0 || e.variable >= m || e.row < e.col || e.row >= b.size)
         throw TuningError("LMI program: bad entry in block " + std::to_string(k));
-      auto& q = d[static_cast<std::size_t>(e.variable + 1)];
-      q.idx.push_back(packed(e.row, e.col));
-      q.val.push_back(-e.value);
+      d[static_cast<std::size_t>(e.variable + 1)].add(packed(e.row, e.col), -e.value);
     }
   }
+  return data;
+}
+
+}  // namespace
+
+LmiSolution solve_lmi_program(const LmiProgram& p, const SdpSettings& s) {
+  const int m = p.variables;
+  const int nb = static_cast<int>(p.blocks.size());
+  if (m < 1 || nb < 1) throw TuningError("LMI program: no variables or no blocks");
+  if (p.objective.size() != m || p.start.size() != m)
+    throw TuningError("LMI program: objective and start must have one entry per variable");
+  if (!p.objective.allFinite() || !p.start.allFinite()) throw TuningError("LMI program: non-finite objective or start");
+  // Its sparse data must outlive DSDPSolve: build every array first, then hand out pointers.
+  std::vector<std::vector<SparseMat>> data = program_data(p);
 
   const std::lock_guard<std::mutex> lock(dsdp_mutex());
   DSDP raw = nullptr;
@@ -269,11 +301,7 @@ LmiSolution solve_lmi_program(const LmiProgram& p, const SdpSettings& s) {
     check(DSDPSetDualObjective(dsdp.get(), v + 1, p.objective[v]), "DSDPSetDualObjective");
     check(DSDPSetY0(dsdp.get(), v + 1, p.start[v]), "DSDPSetY0");
   }
-  check(DSDPSetYBounds(dsdp.get(), -s.variable_bound, s.variable_bound), "DSDPSetYBounds");
-  check(DSDPSetGapTolerance(dsdp.get(), s.gap_tolerance), "DSDPSetGapTolerance");
-  check(DSDPSetMaxIts(dsdp.get(), s.max_iterations), "DSDPSetMaxIts");
-  check(DSDPSetStandardMonitor(dsdp.get(), 0), "DSDPSetStandardMonitor");
-  check(DSDPSetup(dsdp.get()), "DSDPSetup");
+  setup(dsdp.get(), s);
   const int solve_info = DSDPSolve(dsdp.get());
 
   LmiSolution res;
@@ -283,10 +311,7 @@ LmiSolution solve_lmi_program(const LmiProgram& p, const SdpSettings& s) {
   DSDPGetSolutionType(dsdp.get(), &type);
   res.stop_reason = solve_info == 0 ? reason_text(reason) : "DSDPSolve error " + std::to_string(solve_info);
   res.solution_type = type_text(type);
-  DSDPGetIts(dsdp.get(), &res.iterations);
-  DSDPGetPPObjective(dsdp.get(), &res.primal_objective);
-  DSDPGetDDObjective(dsdp.get(), &res.dual_objective);
-  res.relative_gap = std::abs(res.primal_objective - res.dual_objective) / (1.0 + std::abs(res.dual_objective));
+  read_objectives(dsdp.get(), res);
   res.y.resize(m);
   check(DSDPGetY(dsdp.get(), res.y.data(), m), "DSDPGetY");
   res.usable = solve_info == 0 && type != DSDP_UNBOUNDED && type != DSDP_INFEASIBLE && res.y.allFinite() &&
