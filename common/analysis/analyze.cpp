@@ -80,79 +80,78 @@ double closed_loop_spectral_radius(const control::SystemConfig& cfg, const contr
   return control::unconstrained_gains(a, p, tuning.lambda).spectral_radius;
 }
 
-RunReport analyze_run(const recording::RunReader& reader, const std::string& run_id_in) {
+namespace {
+
+// The recorded tables of one run.
+struct RunTables {
+  std::vector<recording::PlantStateRow> ps;
+  std::vector<recording::MembershipRow> mem;
+  std::vector<recording::LocalControlRow> loc;
+  std::vector<recording::CommandRow> cmd;
+  std::vector<recording::ControllerConfigRow> ccf;
+  std::vector<recording::EventRow> ev;
+};
+
+// Run `run_id_in` (empty: the last one); AnalysisError naming the known ids when it is not there.
+recording::RunInfo find_run(const recording::RunReader& reader, const std::string& run_id_in) {
   const std::string file = reader.file().string();
   const auto runs = reader.runs();
   if (runs.empty()) throw AnalysisError(file + ": no runs recorded (empty run database)");
-  std::string run_id = run_id_in.empty() ? runs.back().run_id : run_id_in;
+  const std::string run_id = run_id_in.empty() ? runs.back().run_id : run_id_in;
   const auto info = reader.find_run(run_id);
   if (!info) {
     std::string ids;
     for (const auto& r : runs) ids += (ids.empty() ? "" : ", ") + r.run_id;
     throw AnalysisError(file + ": no run '" + run_id + "' (runs: " + ids + ")");
   }
+  return *info;
+}
 
-  RunReport rep;
-  rep.file = reader.file();
-  rep.info = *info;
-  const auto ps = reader.plant_state(run_id);
-  if (ps.empty()) throw AnalysisError(file + ": run " + run_id + " has no plant_state rows: nothing to analyse");
-  const auto mem = reader.membership(run_id);
-  const auto loc = reader.local_control(run_id);
-  const auto cmd = reader.commands(run_id);
-  const auto ccf = reader.controller_configs(run_id);
-  const auto ev = reader.events(run_id);
-  const auto n = static_cast<std::int64_t>(ps.size());
-  rep.steps = n;
-
-  // --- configuration (for Ts, bounds and SDI)
-  std::string cfg_why;
-  const auto cfg = config_of_run(rep.info, &cfg_why);
-  std::optional<std::int64_t> planned_steps;
-  {
-    const auto rc = recording::RunConfig::from_json(rep.info.config_json);
-    if (rc) planned_steps = rc->steps;
-    if (cfg)
-      rep.Ts = cfg->scenario.Ts;
-    else if (rc && rc->ts)
-      rep.Ts = *rc->ts;
-  }
-  if (!(rep.Ts > 0) && n >= 2) rep.Ts = (ps.back().t - ps.front().t) / static_cast<double>(n - 1);
-
-  // --- series
+// The plant's series (true and measured outputs, disturbances, references), the commands and
+// the memberships, on the plant_state steps. Returns step -> row of plant_state.
+std::unordered_map<std::int64_t, std::size_t> plant_series(RunReport& rep, const RunTables& t) {
   RunSeries& s = rep.series;
   std::unordered_map<std::int64_t, std::size_t> index;
-  for (std::size_t k = 0; k < ps.size(); ++k) {
-    index[ps[k].step] = k;
-    s.step.push_back(ps[k].step);
-    s.t.push_back(ps[k].t);
+  for (std::size_t k = 0; k < t.ps.size(); ++k) {
+    const auto& p = t.ps[k];
+    index[p.step] = k;
+    s.step.push_back(p.step);
+    s.t.push_back(p.t);
     for (int i = 0; i < kChannels; ++i) {
-      s.y[i].push_back(ps[k].x_true[2 * i]);
-      s.y_meas[i].push_back(ps[k].x[2 * i]);
-      s.disturbance[i].push_back(ps[k].disturbance[i]);
-      s.ydes[i].push_back(ps[k].ydes[i]);
-      rep.sensor_error_max[i] = std::max(rep.sensor_error_max[i], std::abs(ps[k].x[2 * i] - ps[k].x_true[2 * i]));
-      rep.disturbance_max[i] = std::max(rep.disturbance_max[i], std::abs(ps[k].disturbance[i]));
+      s.y[i].push_back(p.x_true[2 * i]);
+      s.y_meas[i].push_back(p.x[2 * i]);
+      s.disturbance[i].push_back(p.disturbance[i]);
+      s.ydes[i].push_back(p.ydes[i]);
+      rep.sensor_error_max[i] = std::max(rep.sensor_error_max[i], std::abs(p.x[2 * i] - p.x_true[2 * i]));
+      rep.disturbance_max[i] = std::max(rep.disturbance_max[i], std::abs(p.disturbance[i]));
     }
   }
-  const std::size_t N = ps.size();
+  const std::size_t N = t.ps.size();
   for (auto& v : s.u) v.assign(N, kNaN);
   for (auto& v : s.mu) v.assign(N, kNaN);
   for (auto& r : s.local)
     for (auto& v : r) v.assign(N, kNaN);
-  for (const auto& c : cmd)
+  for (const auto& c : t.cmd)
     if (auto it = index.find(c.step); it != index.end())
       for (int i = 0; i < kChannels; ++i) s.u[i][it->second] = c.u[i];
-  for (const auto& m : mem) {
+  for (const auto& m : t.mem) {
     if (m.outside) ++rep.outside_steps;
     if (auto it = index.find(m.step); it != index.end())
       for (int j = 0; j < kRegions; ++j) s.mu[j][it->second] = m.mu[j];
   }
+  return index;
+}
+
+// The local controls: per region its series, solve times and QP statuses. Returns the
+// controller that answered the latest step of each region ("" if none).
+std::array<std::string, kRegions> local_series(RunReport& rep, const RunTables& t,
+                                               const std::unordered_map<std::int64_t, std::size_t>& index) {
+  RunSeries& s = rep.series;
   std::array<std::string, kRegions> last_controller;
   std::array<std::int64_t, kRegions> last_controller_step;
   last_controller_step.fill(-1);
   for (int j = 0; j < kRegions; ++j) rep.regions[j].region = j + 1;
-  for (const auto& l : loc) {
+  for (const auto& l : t.loc) {
     if (l.region < 1 || l.region > kRegions) continue;
     const int j = l.region - 1;
     auto& h = rep.regions[j];
@@ -170,168 +169,168 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
   }
   for (int j = 0; j < kRegions; ++j)
     if (!s.solve_us[j].empty()) rep.regions[j].solve_us = metrics::summarize(s.solve_us[j]);
-  if (cfg) {
-    std::array<double, kChannels> lo{}, hi{};
-    for (int i = 0; i < kChannels; ++i) {
-      lo[i] = cfg->bounds.u_min[i];
-      hi[i] = cfg->bounds.u_max[i];
-    }
-    s.u_min = lo;
-    s.u_max = hi;
+  return last_controller;
+}
+
+std::int64_t event_count(const RunReport& rep, const char* kind) {
+  const auto it = rep.event_counts.find(kind);
+  return it == rep.event_counts.end() ? std::int64_t{0} : it->second;
+}
+
+// The controller_config row of region j+1 SDI is computed from: the controller that answered
+// last; else the strongest, latest row; nullptr when the region has none.
+const recording::ControllerConfigRow* sdi_row(const std::vector<recording::ControllerConfigRow>& ccf, int j,
+                                              const std::string& last_controller) {
+  const recording::ControllerConfigRow* pick = nullptr;
+  for (const auto& c : ccf)
+    if (c.region == j + 1 && c.controller_id == last_controller) pick = &c;
+  if (!pick)
+    for (const auto& c : ccf)
+      if (c.region == j + 1 && (!pick || c.strength > pick->strength ||
+                                (c.strength == pick->strength && c.received_step >= pick->received_step)))
+        pick = &c;
+  return pick;
+}
+
+// The blended loop's certificate at decay rate 1 (no bisection) for the tunings SDI used.
+void certify_run(RunReport& rep, const control::SystemConfig& cfg, const control::TuningSet& used) {
+  try {
+    tuning::CertifySettings cs;
+    cs.bisect = false;
+    cs.stop_at_first = true;
+    cs.counterexample_first = true;
+    const tuning::CertifyResult c = tuning::certify(tuning::blended_loop(cfg, used), cs);
+    rep.certificate_available = true;
+    rep.certified = c.certified;
+    rep.certificate = c.verdict;
+  } catch (const std::exception& e) {
+    rep.certificate = std::string("certificate unavailable: ") + e.what();
   }
+}
 
-  // --- health
-  for (const auto& c : cmd)
-    if (c.degraded) ++rep.degraded_steps;
-  for (const auto& e : ev) ++rep.event_counts[e.kind];
-  auto count = [&](const char* k) {
-    const auto it = rep.event_counts.find(k);
-    return it == rep.event_counts.end() ? std::int64_t{0} : it->second;
-  };
-  rep.deadline_misses = count("deadline_miss");
-  rep.controller_changes = count("controller_change");
-
-  // --- SDI from the config's vertex models and the controller_config rows
+// SDI from the config's vertex models and the controller_config rows, and the certificate of the
+// same tunings; each region's spectral radius (NaN where unknown).
+void stability(RunReport& rep, const control::SystemConfig& cfg, const RunTables& t,
+               const std::array<std::string, kRegions>& last_controller) {
   std::array<double, kRegions> rho;
   rho.fill(kNaN);
-  if (!cfg) {
-    rep.sdi_note = "SDI unavailable: " + cfg_why;
-    rep.certificate = "certificate unavailable: " + cfg_why;
-  } else {
-    std::string why;
-    bool ok = true;
-    std::vector<std::string> from_config;
-    control::TuningSet used;  // what SDI is computed from, for the certificate
-    for (int j = 0; j < kRegions && ok; ++j) {
-      // The controller that answered last in this region; else the strongest, latest config row.
-      const recording::ControllerConfigRow* pick = nullptr;
-      for (const auto& c : ccf)
-        if (c.region == j + 1 && c.controller_id == last_controller[j]) pick = &c;
-      if (!pick)
-        for (const auto& c : ccf)
-          if (c.region == j + 1 && (!pick || c.strength > pick->strength ||
-                                    (c.strength == pick->strength && c.received_step >= pick->received_step)))
-            pick = &c;
-      std::optional<control::RegionTuning> t;
-      if (pick) {
-        t = tuning_of(*pick, why);
-        rep.regions[j].sdi_controller = pick->controller_id;
-      } else {
-        t = cfg->tuning.regions[j];
-        rep.regions[j].sdi_controller = "(config tuning)";
-        from_config.push_back(std::to_string(j + 1));
-      }
-      if (!t) {
-        ok = false;
-        break;
-      }
-      used.regions[j] = *t;
-      try {
-        rho[j] = closed_loop_spectral_radius(*cfg, *t);
-      } catch (const std::exception& e) {
-        why = "region " + std::to_string(j + 1) + ": " + e.what();
-        ok = false;
-      }
-    }
-    if (ok) {
-      rep.sdi_available = true;
-      rep.sdi = metrics::stability_degree_index(rho);
-      rep.sdi_note = "SDI = 100 (1 - max_j rho(A_j - B_j K_mpc,j)) from the run's configuration and controller_config rows";
-      if (!from_config.empty()) {
-        std::string r;
-        for (const auto& x : from_config) r += (r.empty() ? "" : ",") + x;
-        rep.sdi_note += "; regions " + r + " have no controller_config row: the configuration's tuning was used";
-      }
+  std::string why;
+  bool ok = true;
+  std::vector<std::string> from_config;
+  control::TuningSet used;  // what SDI is computed from, for the certificate
+  for (int j = 0; j < kRegions && ok; ++j) {
+    std::optional<control::RegionTuning> tuning;
+    if (const auto* pick = sdi_row(t.ccf, j, last_controller[j])) {
+      tuning = tuning_of(*pick, why);
+      rep.regions[j].sdi_controller = pick->controller_id;
     } else {
-      rep.sdi_note = "SDI unavailable: " + why;
+      tuning = cfg.tuning.regions[j];
+      rep.regions[j].sdi_controller = "(config tuning)";
+      from_config.push_back(std::to_string(j + 1));
     }
-    if (ok) {
-      try {
-        tuning::CertifySettings cs;
-        cs.bisect = false;
-        cs.stop_at_first = true;
-        cs.counterexample_first = true;
-        const tuning::CertifyResult c = tuning::certify(tuning::blended_loop(*cfg, used), cs);
-        rep.certificate_available = true;
-        rep.certified = c.certified;
-        rep.certificate = c.verdict;
-      } catch (const std::exception& e) {
-        rep.certificate = std::string("certificate unavailable: ") + e.what();
-      }
-    } else {
-      rep.certificate = "certificate unavailable: " + why;
+    if (!tuning) {
+      ok = false;
+      break;
     }
-  }
-  if (!rep.sdi_available) rep.sdi = kNaN;
-  for (int j = 0; j < kRegions; ++j) rep.regions[j].spectral_radius = rho[j];
-
-  // --- indexes per channel
-  for (int i = 0; i < kChannels; ++i) {
-    ChannelIndexes& c = rep.channels[i];
-    c.output = kOutputs[i];
-    c.input = kInputs[i];
-    c.y0 = s.y[i].front();
-    c.r = s.ydes[i].back();
-    c.sdi = rep.sdi;
+    used.regions[j] = *tuning;
     try {
-      const auto st = metrics::step_indexes(s.y[i], rep.Ts, c.y0, c.r);
-      c.rt = st.rise_time;
-      c.st = st.settling_time;
-      c.ov = st.overshoot_pct;
-      c.se = st.static_error;
-      c.rose = st.rose;
-      c.settled = st.settled;
-      if (!st.rose) c.note = "never reaches 90 % of the step";
-      else if (!st.settled) c.note = "not settled within the record";
+      rho[j] = closed_loop_spectral_radius(cfg, *tuning);
     } catch (const std::exception& e) {
-      c.rt = c.st = c.ov = kNaN;
-      c.se = std::abs(c.r - s.y[i].back());
-      c.note = std::string("step indexes undefined: ") + e.what();
-    }
-    std::vector<double> u;
-    for (const auto& r : cmd) u.push_back(r.u[i]);
-    if (u.empty()) {
-      c.varu = c.cse = c.cee = kNaN;
-      c.note += std::string(c.note.empty() ? "" : "; ") + "no command rows";
-    } else {
-      try {
-        const auto ci = metrics::control_indexes(u, rep.Ts, ps.front().u_prev[i]);
-        c.varu = ci.varu;
-        c.cse = ci.cse;
-        c.cee = ci.cee;
-      } catch (const std::exception& e) {
-        c.varu = c.cse = c.cee = kNaN;
-        c.note += std::string(c.note.empty() ? "" : "; ") + "control indexes undefined: " + e.what();
-      }
-      if (!s.u_min || !s.u_max) {
-        c.note += std::string(c.note.empty() ? "" : "; ") + "saturation unknown: no input bounds (" + cfg_why + ")";
-      } else {
-        try {
-          c.saturation = metrics::saturation(u, (*s.u_min)[i], (*s.u_max)[i], kSaturationTolerance);
-        } catch (const std::exception& e) {
-          c.note += std::string(c.note.empty() ? "" : "; ") + "saturation unknown: " + e.what();
-        }
-      }
+      why = "region " + std::to_string(j + 1) + ": " + e.what();
+      ok = false;
     }
   }
+  for (int j = 0; j < kRegions; ++j) rep.regions[j].spectral_radius = rho[j];
+  if (!ok) {
+    rep.sdi_note = "SDI unavailable: " + why;
+    rep.certificate = "certificate unavailable: " + why;
+    return;
+  }
+  rep.sdi_available = true;
+  rep.sdi = metrics::stability_degree_index(rho);
+  rep.sdi_note = "SDI = 100 (1 - max_j rho(A_j - B_j K_mpc,j)) from the run's configuration and controller_config rows";
+  if (!from_config.empty()) {
+    std::string r;
+    for (const auto& x : from_config) r += (r.empty() ? "" : ",") + x;
+    rep.sdi_note += "; regions " + r + " have no controller_config row: the configuration's tuning was used";
+  }
+  certify_run(rep, cfg, used);
+}
 
-  // --- completeness
-  const std::int64_t starts = count("start"), stops = count("stop");
+void add_note(ChannelIndexes& c, const std::string& note) { c.note += std::string(c.note.empty() ? "" : "; ") + note; }
+
+// Output i's step indexes and input i's control indexes and saturation.
+void channel_indexes(RunReport& rep, int i, const RunTables& t, const std::string& cfg_why) {
+  const RunSeries& s = rep.series;
+  ChannelIndexes& c = rep.channels[i];
+  c.output = kOutputs[i];
+  c.input = kInputs[i];
+  c.y0 = s.y[i].front();
+  c.r = s.ydes[i].back();
+  c.sdi = rep.sdi;
+  try {
+    const auto st = metrics::step_indexes(s.y[i], rep.Ts, c.y0, c.r);
+    c.rt = st.rise_time;
+    c.st = st.settling_time;
+    c.ov = st.overshoot_pct;
+    c.se = st.static_error;
+    c.rose = st.rose;
+    c.settled = st.settled;
+    if (!st.rose) c.note = "never reaches 90 % of the step";
+    else if (!st.settled) c.note = "not settled within the record";
+  } catch (const std::exception& e) {
+    c.rt = c.st = c.ov = kNaN;
+    c.se = std::abs(c.r - s.y[i].back());
+    c.note = std::string("step indexes undefined: ") + e.what();
+  }
+  std::vector<double> u;
+  for (const auto& r : t.cmd) u.push_back(r.u[i]);
+  if (u.empty()) {
+    c.varu = c.cse = c.cee = kNaN;
+    add_note(c, "no command rows");
+    return;
+  }
+  try {
+    const auto ci = metrics::control_indexes(u, rep.Ts, t.ps.front().u_prev[i]);
+    c.varu = ci.varu;
+    c.cse = ci.cse;
+    c.cee = ci.cee;
+  } catch (const std::exception& e) {
+    c.varu = c.cse = c.cee = kNaN;
+    add_note(c, std::string("control indexes undefined: ") + e.what());
+  }
+  if (!s.u_min || !s.u_max) {
+    add_note(c, "saturation unknown: no input bounds (" + cfg_why + ")");
+    return;
+  }
+  try {
+    c.saturation = metrics::saturation(u, (*s.u_min)[i], (*s.u_max)[i], kSaturationTolerance);
+  } catch (const std::exception& e) {
+    add_note(c, std::string("saturation unknown: ") + e.what());
+  }
+}
+
+// Row counts against what the plant_state steps imply, and the run's warnings.
+void completeness(RunReport& rep, const recording::RunReader& reader, const RunTables& t,
+                  std::optional<std::int64_t> planned_steps) {
+  const std::string& run_id = rep.info.run_id;
+  const std::int64_t n = rep.steps;
+  const std::int64_t starts = event_count(rep, "start"), stops = event_count(rep, "stop");
   rep.completeness = {
       {"plant_state", n, planned_steps ? *planned_steps : n},
-      {"membership", static_cast<std::int64_t>(mem.size()), n},
-      {"local_control", static_cast<std::int64_t>(loc.size()), n * kRegions},
-      {"command", static_cast<std::int64_t>(cmd.size()), n},
-      {"controller_config", static_cast<std::int64_t>(ccf.size()), kRegions},
+      {"membership", static_cast<std::int64_t>(t.mem.size()), n},
+      {"local_control", static_cast<std::int64_t>(t.loc.size()), n * kRegions},
+      {"command", static_cast<std::int64_t>(t.cmd.size()), n},
+      {"controller_config", static_cast<std::int64_t>(t.ccf.size()), kRegions},
       {"events(start+stop)", (starts > 0 ? 1 : 0) + (stops > 0 ? 1 : 0), 2},
   };
   rep.complete = rep.info.complete;
   if (!rep.info.complete) rep.warnings.push_back(recording::incomplete_run_warning(run_id));
-  for (const auto& t : rep.completeness)
-    if (!t.ok()) {
+  for (const auto& c : rep.completeness)
+    if (!c.ok()) {
       rep.complete = false;
-      rep.warnings.push_back("table " + t.table + " of run " + run_id + " has " + std::to_string(t.rows) +
-                             " rows, expected " + std::to_string(t.expected));
+      rep.warnings.push_back("table " + c.table + " of run " + run_id + " has " + std::to_string(c.rows) +
+                             " rows, expected " + std::to_string(c.expected));
     }
   if (!rep.sdi_available) rep.warnings.push_back(rep.sdi_note);
   rep.actuation = check_actuation(reader, run_id);
@@ -339,6 +338,7 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
     rep.warnings.push_back(std::to_string(rep.actuation.mismatches.size()) + " of " +
                            std::to_string(rep.actuation.checked) +
                            " steps: the input the plant applied is not the recorded command (section Actuation)");
+  const RunSeries& s = rep.series;
   for (int i = 0; i < kChannels; ++i) {
     const auto& c = rep.channels[i];
     if (!c.saturation || c.saturation->beyond == 0) continue;
@@ -347,6 +347,68 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
     rep.warnings.push_back(c.input + ": " + std::to_string(c.saturation->beyond) +
                            " commands beyond the configuration's input bounds " + bounds + " (section Saturation)");
   }
+}
+
+}  // namespace
+
+RunReport analyze_run(const recording::RunReader& reader, const std::string& run_id_in) {
+  RunReport rep;
+  rep.file = reader.file();
+  rep.info = find_run(reader, run_id_in);
+  const std::string& run_id = rep.info.run_id;
+  RunTables t;
+  t.ps = reader.plant_state(run_id);
+  if (t.ps.empty())
+    throw AnalysisError(reader.file().string() + ": run " + run_id + " has no plant_state rows: nothing to analyse");
+  t.mem = reader.membership(run_id);
+  t.loc = reader.local_control(run_id);
+  t.cmd = reader.commands(run_id);
+  t.ccf = reader.controller_configs(run_id);
+  t.ev = reader.events(run_id);
+  const auto n = static_cast<std::int64_t>(t.ps.size());
+  rep.steps = n;
+
+  // Configuration: Ts, the input bounds and SDI.
+  std::string cfg_why;
+  const auto cfg = config_of_run(rep.info, &cfg_why);
+  const auto rc = recording::RunConfig::from_json(rep.info.config_json);
+  std::optional<std::int64_t> planned_steps;
+  if (rc) planned_steps = rc->steps;
+  if (cfg)
+    rep.Ts = cfg->scenario.Ts;
+  else if (rc && rc->ts)
+    rep.Ts = *rc->ts;
+  if (!(rep.Ts > 0) && n >= 2) rep.Ts = (t.ps.back().t - t.ps.front().t) / static_cast<double>(n - 1);
+
+  const auto index = plant_series(rep, t);
+  const auto last_controller = local_series(rep, t, index);
+  if (cfg) {
+    std::array<double, kChannels> lo{}, hi{};
+    for (int i = 0; i < kChannels; ++i) {
+      lo[i] = cfg->bounds.u_min[i];
+      hi[i] = cfg->bounds.u_max[i];
+    }
+    rep.series.u_min = lo;
+    rep.series.u_max = hi;
+  }
+
+  // Health.
+  for (const auto& c : t.cmd)
+    if (c.degraded) ++rep.degraded_steps;
+  for (const auto& e : t.ev) ++rep.event_counts[e.kind];
+  rep.deadline_misses = event_count(rep, "deadline_miss");
+  rep.controller_changes = event_count(rep, "controller_change");
+
+  if (cfg) {
+    stability(rep, *cfg, t, last_controller);
+  } else {
+    for (auto& r : rep.regions) r.spectral_radius = kNaN;
+    rep.sdi_note = "SDI unavailable: " + cfg_why;
+    rep.certificate = "certificate unavailable: " + cfg_why;
+  }
+  if (!rep.sdi_available) rep.sdi = kNaN;
+  for (int i = 0; i < kChannels; ++i) channel_indexes(rep, i, t, cfg_why);
+  completeness(rep, reader, t, planned_steps);
   return rep;
 }
 

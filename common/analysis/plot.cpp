@@ -79,6 +79,106 @@ std::string yrange_for_bounds(const RunSeries& s, int i) {
   return "set yrange [" + gp_num(lo - pad) + ":" + gp_num(hi + pad) + "]\n";
 }
 
+// The gnuplot scripts of plot_report; `data` is the quoted series file (write_series).
+std::string outputs_script(const RunSeries& s, const std::string& data, const std::string& id) {  // Fig. 3
+  std::ostringstream b;
+  b << layout("Outputs (true; measured where it differs) and references, run " + id) << "set xlabel 't [s]'\n";
+  for (int i = 0; i < kChannels; ++i) {
+    b << "set ylabel " << gp_quote(std::string(kOut[i]) + " [rad]") << "\nplot " << data << " u 1:" << 2 + i
+      << " w l lw 2 lc rgb '#0060ad' t " << gp_quote(std::string(kOut[i]) + " true") << ", " << data << " u 1:" << 5 + i
+      << " w l dt 2 lw 1.5 lc rgb 'black' t " << gp_quote(std::string(kOut[i]) + "_des");
+    if (measured_differs(s, i))  // on top of the true line, small enough to show it
+      b << ", " << data << " u 1:" << 27 + i << " w p pt 7 ps 0.5 lc rgb '#e07000' t "
+        << gp_quote(std::string(kOut[i]) + " measured");
+    b << "\n";
+  }
+  return b.str();
+}
+
+std::string controls_script(const RunSeries& s, const std::string& data, const std::string& id) {  // Fig. 4
+  std::ostringstream b;
+  b << layout("Control signals and bounds, run " + id) << "set xlabel 't [s]'\n";
+  for (int i = 0; i < kChannels; ++i)
+    b << yrange_for_bounds(s, i) << "set ylabel " << gp_quote(std::string(kIn[i]) + " [N m]") << "\nplot " << data
+      << " u 1:" << 8 + i << " w steps lw 2 t " << gp_quote(std::string("u") + std::to_string(i + 1))
+      << bounds_lines(s, i) << "\n";
+  return b.str();
+}
+
+std::string memberships_script(const std::string& data, const std::string& id) {
+  std::ostringstream b;
+  b << "set title " << gp_quote("Memberships, run " + id) << "\nset xlabel 't [s]'\nset ylabel 'mu'\nset yrange [-0.05:1.05]\nplot ";
+  for (int j = 0; j < kRegions; ++j)
+    b << (j ? ", " : "") << data << " u 1:" << 11 + j << " w l lw 2 t " << gp_quote("mu" + std::to_string(j + 1) + " (OA" + std::to_string(j + 1) + ")");
+  b << "\n";
+  return b.str();
+}
+
+std::string local_script(const std::string& data, const std::string& id) {
+  std::ostringstream b;
+  b << layout("Local versus blended commands, run " + id) << "set xlabel 't [s]'\n";
+  for (int i = 0; i < kChannels; ++i) {
+    b << "set ylabel " << gp_quote(std::string(kIn[i]) + " [N m]") << "\nplot ";
+    for (int j = 0; j < kRegions; ++j)
+      b << data << " u 1:" << 15 + 3 * j + i << " w steps lw 1 t " << gp_quote("OA" + std::to_string(j + 1)) << ", ";
+    b << data << " u 1:" << 8 + i << " w steps lw 2.5 lc rgb 'black' t 'blended'\n";
+  }
+  return b.str();
+}
+
+// The solve-time histogram, bins computed here (written to `hist`).
+std::string solve_times_script(const RunSeries& s, const std::string& id, const fs::path& hist) {
+  std::vector<double> all;
+  for (const auto& v : s.solve_us) all.insert(all.end(), v.begin(), v.end());
+  std::ostringstream b;
+  b << "set title " << gp_quote("QP solve times, run " + id) << "\nset xlabel 'solve time [us]'\nset ylabel 'solves'\n";
+  if (all.empty()) {
+    b << "set label 1 'no solve times recorded' at graph 0.5,0.5 center\nset xrange [0:1]\nset yrange [0:1]\n"
+         "plot -1 notitle\n";
+    return b.str();
+  }
+  const int bins = 40;
+  const double lo = *std::min_element(all.begin(), all.end());
+  double hi = *std::max_element(all.begin(), all.end());
+  // Rare outliers (a page fault, a preemption) would squash the histogram: beyond 10x the
+  // p99 they are gathered in the last bin and named in a label.
+  const double p99 = metrics::summarize(all).p99;
+  if (hi > 10 * p99 && p99 > lo) {
+    const auto above = std::count_if(all.begin(), all.end(), [&](double v) { return v > p99; });
+    b << "set label 2 " << gp_quote(std::to_string(above) + " solves above the p99 " + short_num(p99) + " us (max " + short_num(hi) +
+                             " us) are counted in the last bin")
+      << " at graph 0.98,0.95 right\n";
+    hi = p99;
+  }
+  if (!(hi > lo)) hi = lo + 1;
+  const double w = (hi - lo) / bins;
+  std::vector<std::array<long, kRegions>> count(bins, std::array<long, kRegions>{});
+  for (int j = 0; j < kRegions; ++j)
+    for (double v : s.solve_us[j]) ++count[std::clamp(static_cast<int>((v - lo) / w), 0, bins - 1)][j];
+  {
+    std::ofstream f(hist);
+    for (int k = 0; k < bins; ++k) {
+      f << gp_num(lo + (k + 0.5) * w);
+      for (int j = 0; j < kRegions; ++j) f << ' ' << count[k][j];
+      f << '\n';
+    }
+  }
+  b << "set style fill transparent solid 0.35 noborder\nset boxwidth " << gp_num(w) << " absolute\nplot ";
+  for (int j = 0; j < kRegions; ++j)
+    b << (j ? ", " : "") << gp_quote(hist.string()) << " u 1:" << 2 + j << " w boxes t " << gp_quote("OA" + std::to_string(j + 1));
+  b << "\n";
+  return b.str();
+}
+
+std::string disturbance_script(const std::string& data, const std::string& id) {  // the torque disturbance per axis
+  std::ostringstream b;
+  b << layout("Torque disturbance d(t_k), run " + id) << "set xlabel 't [s]'\n";
+  for (int i = 0; i < kChannels; ++i)
+    b << "set ylabel " << gp_quote("d" + std::to_string(i + 1) + " [N m]") << "\nplot " << data << " u 1:" << 30 + i
+      << " w l lw 2 t " << gp_quote("d" + std::to_string(i + 1) + " (" + kOut[i] + " axis)") << "\n";
+  return b.str();
+}
+
 }  // namespace
 
 std::vector<fs::path> plot_report(const RunReport& r, const fs::path& dir, const PlotOptions& o) {
@@ -88,105 +188,17 @@ std::vector<fs::path> plot_report(const RunReport& r, const fs::path& dir, const
   const std::string data = gp_quote(write_series(s, gp.dir() / "series.dat").string());
   const std::string id = r.info.run_id;
   std::vector<fs::path> out;
-
-  {  // outputs with references (Fig. 3)
-    std::ostringstream b;
-    b << layout("Outputs (true; measured where it differs) and references, run " + id) << "set xlabel 't [s]'\n";
-    for (int i = 0; i < kChannels; ++i) {
-      b << "set ylabel " << gp_quote(std::string(kOut[i]) + " [rad]") << "\nplot " << data << " u 1:" << 2 + i
-        << " w l lw 2 lc rgb '#0060ad' t " << gp_quote(std::string(kOut[i]) + " true") << ", " << data << " u 1:" << 5 + i
-        << " w l dt 2 lw 1.5 lc rgb 'black' t " << gp_quote(std::string(kOut[i]) + "_des");
-      if (measured_differs(s, i))  // on top of the true line, small enough to show it
-        b << ", " << data << " u 1:" << 27 + i << " w p pt 7 ps 0.5 lc rgb '#e07000' t "
-          << gp_quote(std::string(kOut[i]) + " measured");
-      b << "\n";
-    }
-    out.push_back(dir / "outputs.png");
-    gp.run(out.back(), b.str(), "outputs", kPreamble);
-  }
-  {  // control signals with bounds (Fig. 4)
-    std::ostringstream b;
-    b << layout("Control signals and bounds, run " + id) << "set xlabel 't [s]'\n";
-    for (int i = 0; i < kChannels; ++i)
-      b << yrange_for_bounds(s, i) << "set ylabel " << gp_quote(std::string(kIn[i]) + " [N m]") << "\nplot " << data
-        << " u 1:" << 8 + i << " w steps lw 2 t " << gp_quote(std::string("u") + std::to_string(i + 1))
-        << bounds_lines(s, i) << "\n";
-    out.push_back(dir / "controls.png");
-    gp.run(out.back(), b.str(), "controls", kPreamble);
-  }
-  {  // memberships
-    std::ostringstream b;
-    b << "set title " << gp_quote("Memberships, run " + id) << "\nset xlabel 't [s]'\nset ylabel 'mu'\nset yrange [-0.05:1.05]\nplot ";
-    for (int j = 0; j < kRegions; ++j)
-      b << (j ? ", " : "") << data << " u 1:" << 11 + j << " w l lw 2 t " << gp_quote("mu" + std::to_string(j + 1) + " (OA" + std::to_string(j + 1) + ")");
-    b << "\n";
-    out.push_back(dir / "memberships.png");
-    gp.run(out.back(), b.str(), "memberships", kPreamble);
-  }
-  {  // local versus blended commands
-    std::ostringstream b;
-    b << layout("Local versus blended commands, run " + id) << "set xlabel 't [s]'\n";
-    for (int i = 0; i < kChannels; ++i) {
-      b << "set ylabel " << gp_quote(std::string(kIn[i]) + " [N m]") << "\nplot ";
-      for (int j = 0; j < kRegions; ++j)
-        b << data << " u 1:" << 15 + 3 * j + i << " w steps lw 1 t " << gp_quote("OA" + std::to_string(j + 1)) << ", ";
-      b << data << " u 1:" << 8 + i << " w steps lw 2.5 lc rgb 'black' t 'blended'\n";
-    }
-    out.push_back(dir / "local_vs_blended.png");
-    gp.run(out.back(), b.str(), "local", kPreamble);
-  }
-  {  // solve-time histogram, bins computed here
-    std::vector<double> all;
-    for (const auto& v : s.solve_us) all.insert(all.end(), v.begin(), v.end());
-    std::ostringstream b;
-    b << "set title " << gp_quote("QP solve times, run " + id) << "\nset xlabel 'solve time [us]'\nset ylabel 'solves'\n";
-    if (all.empty()) {
-      b << "set label 1 'no solve times recorded' at graph 0.5,0.5 center\nset xrange [0:1]\nset yrange [0:1]\n"
-           "plot -1 notitle\n";
-    } else {
-      const int bins = 40;
-      const double lo = *std::min_element(all.begin(), all.end());
-      double hi = *std::max_element(all.begin(), all.end());
-      // Rare outliers (a page fault, a preemption) would squash the histogram: beyond 10x the
-      // p99 they are gathered in the last bin and named in a label.
-      const double p99 = metrics::summarize(all).p99;
-      if (hi > 10 * p99 && p99 > lo) {
-        const auto above = std::count_if(all.begin(), all.end(), [&](double v) { return v > p99; });
-        b << "set label 2 " << gp_quote(std::to_string(above) + " solves above the p99 " + short_num(p99) + " us (max " + short_num(hi) +
-                                 " us) are counted in the last bin")
-          << " at graph 0.98,0.95 right\n";
-        hi = p99;
-      }
-      if (!(hi > lo)) hi = lo + 1;
-      const double w = (hi - lo) / bins;
-      std::vector<std::array<long, kRegions>> count(bins, std::array<long, kRegions>{});
-      for (int j = 0; j < kRegions; ++j)
-        for (double v : s.solve_us[j]) ++count[std::clamp(static_cast<int>((v - lo) / w), 0, bins - 1)][j];
-      const fs::path hist = gp.dir() / "hist.dat";
-      {
-        std::ofstream f(hist);
-        for (int k = 0; k < bins; ++k) {
-          f << gp_num(lo + (k + 0.5) * w);
-          for (int j = 0; j < kRegions; ++j) f << ' ' << count[k][j];
-          f << '\n';
-        }
-      }
-      b << "set style fill transparent solid 0.35 noborder\nset boxwidth " << gp_num(w) << " absolute\nplot ";
-      for (int j = 0; j < kRegions; ++j)
-        b << (j ? ", " : "") << gp_quote(hist.string()) << " u 1:" << 2 + j << " w boxes t " << gp_quote("OA" + std::to_string(j + 1));
-      b << "\n";
-    }
-    out.push_back(dir / "solve_times.png");
-    gp.run(out.back(), b.str(), "solve_times", kPreamble);
-  }
-  if (disturbed(s)) {  // the torque disturbance per axis
-    std::ostringstream b;
-    b << layout("Torque disturbance d(t_k), run " + id) << "set xlabel 't [s]'\n";
-    for (int i = 0; i < kChannels; ++i)
-      b << "set ylabel " << gp_quote("d" + std::to_string(i + 1) + " [N m]") << "\nplot " << data << " u 1:" << 30 + i
-        << " w l lw 2 t " << gp_quote("d" + std::to_string(i + 1) + " (" + kOut[i] + " axis)") << "\n";
-    out.push_back(dir / "disturbance.png");
-    gp.run(out.back(), b.str(), "disturbance", kPreamble);
+  const auto plot = [&](const char* file, const std::string& script, const char* what) {
+    out.push_back(dir / file);
+    gp.run(out.back(), script, what, kPreamble);
+  };
+  plot("outputs.png", outputs_script(s, data, id), "outputs");
+  plot("controls.png", controls_script(s, data, id), "controls");
+  plot("memberships.png", memberships_script(data, id), "memberships");
+  plot("local_vs_blended.png", local_script(data, id), "local");
+  plot("solve_times.png", solve_times_script(s, id, gp.dir() / "hist.dat"), "solve_times");
+  if (disturbed(s)) {
+    plot("disturbance.png", disturbance_script(data, id), "disturbance");
   } else {
     // An earlier report's plot in the same directory would describe another run.
     std::error_code ec;

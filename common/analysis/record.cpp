@@ -28,6 +28,87 @@ std::array<std::string, kRegions> default_controller_ids(const control::TuningSe
   return ids;
 }
 
+namespace {
+
+recording::ControllerConfigRow config_row(int region, const std::string& id, const std::string& method,
+                                          const control::RegionTuning& t, std::int64_t received_step) {
+  recording::ControllerConfigRow c;
+  c.region = region;
+  c.controller_id = id;
+  c.method = method;
+  c.nc = t.nc;
+  c.np = t.np;
+  c.lambda_json = lambda_json(t.lambda);
+  c.strength = 0;
+  c.received_step = received_step;
+  return c;
+}
+
+// The swaps of step k: a controller_config row and a controller_change event each; `active`
+// follows the controller of each region.
+void record_changes(recording::RunWriter& writer, std::int64_t k, const RecordOptions& options,
+                    const std::string& method, const std::array<std::string, kRegions>& controller_ids,
+                    std::array<std::string, kRegions>& active, const std::string& source) {
+  for (const auto& ch : options.changes) {
+    if (ch.step != k) continue;
+    const int j = ch.tuning.region - 1;
+    if (j < 0 || j >= kRegions) throw std::invalid_argument("RecordOptions.changes: region out of range 1..4");
+    const std::string previous = active[j];
+    active[j] = controller_ids[j] + "-s" + std::to_string(k);
+    writer.push(config_row(ch.tuning.region, active[j], method, ch.tuning, k));
+    recording::EventRow change{k, "controller_change", source, "region " + std::to_string(j + 1) + " -> " + active[j], {}};
+    change.change = recording::ControllerChange{j + 1, previous, active[j], 0};
+    writer.push(change);
+  }
+}
+
+// The rows of one step: plant_state, membership, the four local controls, the command.
+void record_step(recording::RunWriter& writer, const control::ClosedLoopResult& result, std::size_t k,
+                 const control::SystemConfig& cfg, const std::array<std::string, kRegions>& active) {
+  const auto& s = result.steps[k];
+  recording::PlantStateRow p;
+  p.step = s.step;
+  p.t = s.t;
+  p.x = arr<6>(s.x);
+  // u_prev = the command of the previous step (the scenario's u(-1) at k = 0)
+  p.u_prev = k == 0 ? arr<3>(cfg.scenario.u_prev0) : arr<3>(result.steps[k - 1].blend.u);
+  p.ydes = arr<3>(s.y_des);
+  p.x_true = arr<6>(s.x_true);
+  p.disturbance = arr<3>(s.disturbance);
+  writer.push(p);
+
+  recording::MembershipRow m;
+  m.step = s.step;
+  m.theta1 = s.mem.theta[0];
+  m.theta2 = s.mem.theta[1];
+  m.mu = s.mem.mu;
+  m.outside = s.mem.outside();
+  writer.push(m);
+
+  for (int j = 0; j < kRegions; ++j) {
+    const auto& l = s.local[j];
+    recording::LocalControlRow r;
+    r.step = s.step;
+    r.region = j + 1;
+    r.controller_id = active[j];
+    r.u = arr<3>(l.u);
+    r.du = arr<3>(l.du);
+    r.status = static_cast<int>(l.qp_status);
+    r.iterations = l.iterations;
+    r.solve_us = l.solve_us;
+    writer.push(r);
+  }
+
+  recording::CommandRow c;
+  c.step = s.step;
+  c.u = arr<3>(s.blend.u);
+  c.regions_mask = s.blend.regions_mask;
+  c.degraded = s.blend.degraded;
+  writer.push(c);
+}
+
+}  // namespace
+
 void record_closed_loop(const control::ClosedLoopResult& result, const control::SystemConfig& cfg,
                         recording::RunWriter& writer, const std::string& run_id,
                         const std::array<std::string, kRegions>& controller_ids, const RecordOptions& options) {
@@ -51,84 +132,13 @@ void record_closed_loop(const control::ClosedLoopResult& result, const control::
 
   const std::string source = "in-process";
   writer.push(recording::EventRow{0, "start", source, "in-process closed loop, " + std::to_string(n) + " steps"});
-
-  for (int j = 0; j < kRegions; ++j) {
-    const auto& t = tuning.regions[j];
-    recording::ControllerConfigRow c;
-    c.region = j + 1;
-    c.controller_id = controller_ids[j];
-    c.method = tuning.method;
-    c.nc = t.nc;
-    c.np = t.np;
-    c.lambda_json = lambda_json(t.lambda);
-    c.strength = 0;
-    c.received_step = 0;
-    writer.push(c);
-  }
+  for (int j = 0; j < kRegions; ++j)
+    writer.push(config_row(j + 1, controller_ids[j], tuning.method, tuning.regions[j], 0));
 
   std::array<std::string, kRegions> active = controller_ids;
   for (std::int64_t k = 0; k < n; ++k) {
-    const auto& s = result.steps[static_cast<std::size_t>(k)];
-    for (const auto& ch : options.changes) {
-      if (ch.step != k) continue;
-      const int j = ch.tuning.region - 1;
-      if (j < 0 || j >= kRegions) throw std::invalid_argument("RecordOptions.changes: region out of range 1..4");
-      const std::string previous = active[j];
-      active[j] = controller_ids[j] + "-s" + std::to_string(k);
-      recording::ControllerConfigRow c;
-      c.region = ch.tuning.region;
-      c.controller_id = active[j];
-      c.method = tuning.method;
-      c.nc = ch.tuning.nc;
-      c.np = ch.tuning.np;
-      c.lambda_json = lambda_json(ch.tuning.lambda);
-      c.strength = 0;
-      c.received_step = k;
-      writer.push(c);
-      recording::EventRow change{k, "controller_change", source, "region " + std::to_string(j + 1) + " -> " + active[j], {}};
-      change.change = recording::ControllerChange{j + 1, previous, active[j], 0};
-      writer.push(change);
-    }
-
-    recording::PlantStateRow p;
-    p.step = s.step;
-    p.t = s.t;
-    p.x = arr<6>(s.x);
-    // u_prev = the command of the previous step (the scenario's u(-1) at k = 0)
-    p.u_prev = k == 0 ? arr<3>(cfg.scenario.u_prev0) : arr<3>(result.steps[static_cast<std::size_t>(k - 1)].blend.u);
-    p.ydes = arr<3>(s.y_des);
-    p.x_true = arr<6>(s.x_true);
-    p.disturbance = arr<3>(s.disturbance);
-    writer.push(p);
-
-    recording::MembershipRow m;
-    m.step = s.step;
-    m.theta1 = s.mem.theta[0];
-    m.theta2 = s.mem.theta[1];
-    m.mu = s.mem.mu;
-    m.outside = s.mem.outside();
-    writer.push(m);
-
-    for (int j = 0; j < kRegions; ++j) {
-      const auto& l = s.local[j];
-      recording::LocalControlRow r;
-      r.step = s.step;
-      r.region = j + 1;
-      r.controller_id = active[j];
-      r.u = arr<3>(l.u);
-      r.du = arr<3>(l.du);
-      r.status = static_cast<int>(l.qp_status);
-      r.iterations = l.iterations;
-      r.solve_us = l.solve_us;
-      writer.push(r);
-    }
-
-    recording::CommandRow c;
-    c.step = s.step;
-    c.u = arr<3>(s.blend.u);
-    c.regions_mask = s.blend.regions_mask;
-    c.degraded = s.blend.degraded;
-    writer.push(c);
+    record_changes(writer, k, options, tuning.method, controller_ids, active, source);
+    record_step(writer, result, static_cast<std::size_t>(k), cfg, active);
   }
   writer.push(recording::EventRow{n, "stop", source, std::to_string(n)});
   const auto st = writer.flush();

@@ -106,28 +106,10 @@ Comparison compare_runs(const std::vector<RunReport>& reports) {
   return cmp;
 }
 
-void write_markdown(std::ostream& out, const RunReport& r) {
-  out << "# Run " << r.info.run_id << "\n\n";
-  for (const auto& w : r.warnings) out << "> **WARNING:** " << w << "\n";
-  if (!r.warnings.empty()) out << "\n";
-  out << "- file: `" << r.file.string() << "`\n"
-      << "- mode: " << r.info.mode << ", scenario: " << r.info.scenario << "\n"
-      << "- started: " << r.info.started_at << ", ended: " << (r.info.ended_at ? *r.info.ended_at : "(not ended)")
-      << "\n"
-      << "- steps: " << r.steps << ", Ts = " << md_num(r.Ts) << " s, complete: " << (r.complete ? "yes" : "NO")
-      << "\n\n";
-  out << "## Performance indexes\n\n"
-      << "| output | input | RT [s] | ST [s] | OV [%] | SE [rad] | SDI [%] | VARU | CSE | CEE | note |\n"
-      << "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
-  for (const auto& c : r.channels)
-    out << "| " << c.output << " | " << c.input << " | " << md_num(c.rt) << " | " << md_num(c.st) << " | "
-        << md_num(c.ov) << " | " << md_num(c.se) << " | " << md_num(c.sdi) << " | " << md_num(c.varu) << " | "
-        << md_num(c.cse) << " | " << md_num(c.cee) << " | " << md_cell(c.note) << " |\n";
-  out << "\nIndexes are computed on the true outputs (plant_state xt1, xt3, xt5); the controllers read the "
-         "measured ones (x1, x3, x5).\n\n"
-      << r.sdi_note << ".\n\n";
-  out << "Blended-loop stability certificate (unconstrained region, `tsmpc-tune certify` for the decay rate): "
-      << r.certificate << ".\n\n";
+namespace {
+
+// The saturation table: per input, commands on a bound and beyond the bounds.
+void write_saturation(std::ostream& out, const RunReport& r) {
   std::int64_t commands = 0;
   for (const auto& t : r.completeness)
     if (t.table == "command") commands = t.rows;
@@ -151,6 +133,10 @@ void write_markdown(std::ostream& out, const RunReport& r) {
       out << "n/a | n/a | n/a | n/a | n/a |\n";
     }
   }
+}
+
+// The plant table and the loop health: per region solve times, statuses, rho; event counts.
+void write_health(std::ostream& out, const RunReport& r) {
   out << "\n## Plant\n\n"
       << "| output | max \\|y_meas - y\\| [rad] | disturbance | max \\|d\\| [N m] |\n|---|---:|---|---:|\n";
   for (int i = 0; i < kChannels; ++i)
@@ -175,6 +161,10 @@ void write_markdown(std::ostream& out, const RunReport& r) {
       << "\n- events:";
   if (r.event_counts.empty()) out << " none";
   for (const auto& [k, v] : r.event_counts) out << " " << k << " " << v << ";";
+}
+
+// Completeness of the tables and the actuation check.
+void write_completeness(std::ostream& out, const RunReport& r) {
   out << "\n\n## Completeness\n\n| table | rows | expected | |\n|---|---:|---:|---|\n";
   for (const auto& t : r.completeness)
     out << "| " << t.table << " | " << t.rows << " | " << t.expected << " | " << (t.ok() ? "ok" : "MISSING") << " |\n";
@@ -192,6 +182,35 @@ void write_markdown(std::ostream& out, const RunReport& r) {
           << md_cell(m.why) << " |\n";
   }
   out << "\n";
+}
+
+}  // namespace
+
+void write_markdown(std::ostream& out, const RunReport& r) {
+  out << "# Run " << r.info.run_id << "\n\n";
+  for (const auto& w : r.warnings) out << "> **WARNING:** " << w << "\n";
+  if (!r.warnings.empty()) out << "\n";
+  out << "- file: `" << r.file.string() << "`\n"
+      << "- mode: " << r.info.mode << ", scenario: " << r.info.scenario << "\n"
+      << "- started: " << r.info.started_at << ", ended: " << (r.info.ended_at ? *r.info.ended_at : "(not ended)")
+      << "\n"
+      << "- steps: " << r.steps << ", Ts = " << md_num(r.Ts) << " s, complete: " << (r.complete ? "yes" : "NO")
+      << "\n\n";
+  out << "## Performance indexes\n\n"
+      << "| output | input | RT [s] | ST [s] | OV [%] | SE [rad] | SDI [%] | VARU | CSE | CEE | note |\n"
+      << "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+  for (const auto& c : r.channels)
+    out << "| " << c.output << " | " << c.input << " | " << md_num(c.rt) << " | " << md_num(c.st) << " | "
+        << md_num(c.ov) << " | " << md_num(c.se) << " | " << md_num(c.sdi) << " | " << md_num(c.varu) << " | "
+        << md_num(c.cse) << " | " << md_num(c.cee) << " | " << md_cell(c.note) << " |\n";
+  out << "\nIndexes are computed on the true outputs (plant_state xt1, xt3, xt5); the controllers read the "
+         "measured ones (x1, x3, x5).\n\n"
+      << r.sdi_note << ".\n\n";
+  out << "Blended-loop stability certificate (unconstrained region, `tsmpc-tune certify` for the decay rate): "
+      << r.certificate << ".\n\n";
+  write_saturation(out, r);
+  write_health(out, r);
+  write_completeness(out, r);
 }
 
 void write_markdown(std::ostream& out, const Comparison& cmp, const std::vector<RunReport>& reports) {

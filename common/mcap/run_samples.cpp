@@ -66,6 +66,214 @@ std::optional<std::int64_t> parse_utc_ns(const std::string& iso) {
   return static_cast<std::int64_t>(timegm(&tm)) * 1000000000 + frac_ns;
 }
 
+namespace {
+
+// Builds the samples of one run, table by table; what cannot be a sample goes to out.left_out.
+class SampleBuilder {
+ public:
+  SampleBuilder(RunSamples& out, const std::string& where, const std::string& run_id, std::int64_t base_ns,
+                const std::vector<recording::PlantStateRow>& states)
+      : out_(out), bounds_{out.left_out}, where_(where), run_id_(run_id), base_ns_(base_ns) {
+    for (const auto& s : states)
+      if (s.times) state_ns_[s.step] = s.times->recv_ns;
+  }
+
+  // Returns (region, controller id) -> ownership strength.
+  std::map<std::pair<int, std::string>, int> controller_configs(const std::vector<recording::ControllerConfigRow>& rows,
+                                                                bool id_fits);
+  void plant_states(const std::vector<recording::PlantStateRow>& states);
+  void memberships(const std::vector<recording::MembershipRow>& rows);
+  void local_controls(const std::vector<recording::LocalControlRow>& rows,
+                      const std::map<std::pair<int, std::string>, int>& strength);
+  void commands(const std::vector<recording::CommandRow>& rows);
+  void events(const std::vector<recording::EventRow>& rows);
+  Bounds& bounds() { return bounds_; }
+
+ private:
+  std::int64_t ts_ns(std::int64_t steps) const { return static_cast<std::int64_t>(std::llround(steps * out_.ts * 1e9)); }
+  // The time of a step: its recorded plant state's, else the nearest earlier one's plus the
+  // steps since, else started_at + step * Ts.
+  std::int64_t step_ns(std::int64_t step) const {
+    auto it = state_ns_.upper_bound(step);
+    if (it != state_ns_.begin()) {
+      --it;
+      return it->second + ts_ns(step - it->first);
+    }
+    return base_ns_ + ts_ns(step);
+  }
+  void add(const std::optional<recording::SampleTimes>& t, std::int64_t step, const char* topic, Sample sample) {
+    TimedSample ts;
+    ts.recorded = t.has_value();
+    ts.log_ns = t ? t->recv_ns : step_ns(step);
+    ts.publish_ns = t ? t->src_ns : ts.log_ns;
+    ts.topic = topic;
+    ts.sample = std::move(sample);
+    out_.recorded += ts.recorded;
+    out_.samples.push_back(std::move(ts));
+  }
+  bool step32(std::int64_t step, const std::string& table) {
+    if (step < 0 || step > UINT32_MAX) {
+      out_.left_out.push_back(where_ + " " + table + " step " + std::to_string(step) + ": outside unsigned long");
+      return false;
+    }
+    return true;
+  }
+
+  RunSamples& out_;
+  Bounds bounds_;
+  const std::string& where_;
+  const std::string& run_id_;
+  std::int64_t base_ns_;
+  std::map<std::int64_t, std::int64_t> state_ns_;  // step -> the recorder's receive time of its state
+};
+
+std::map<std::pair<int, std::string>, int> SampleBuilder::controller_configs(
+    const std::vector<recording::ControllerConfigRow>& rows, bool id_fits) {
+  std::map<std::pair<int, std::string>, int> strength;
+  for (const auto& c : rows) {
+    strength[{c.region, c.controller_id}] = c.strength;
+    const auto m = method(c.method);
+    const std::string what = where_ + " controller_config region " + std::to_string(c.region) + " " + c.controller_id;
+    if (!m) {
+      out_.left_out.push_back(what + ": method '" + c.method + "' is no Method");
+      continue;
+    }
+    const auto lambda = nlohmann::json::parse(c.lambda_json, nullptr, false);
+    if (!lambda.is_array() || lambda.size() > 256 ||
+        !std::all_of(lambda.begin(), lambda.end(), [](const auto& v) { return v.is_number(); })) {
+      out_.left_out.push_back(what + ": lambda_json is not an array of at most 256 numbers");
+      continue;
+    }
+    if (!id_fits || !bounds_.fits(c.controller_id, 64, what + " controller_id")) continue;
+    if (c.region < 0 || c.region > 255 || c.nc < 0 || c.nc > 65535 || c.np < 0 || c.np > 65535) {
+      out_.left_out.push_back(what + ": region, nc or np out of the IDL type's range");
+      continue;
+    }
+    msg::ControllerConfig m_;
+    m_.region(static_cast<std::uint8_t>(c.region));
+    m_.controller_id(c.controller_id);
+    m_.run_id(run_id_);
+    m_.method(*m);
+    m_.nc(static_cast<std::uint16_t>(c.nc));
+    m_.np(static_cast<std::uint16_t>(c.np));
+    m_.ts(out_.ts);
+    m_.lambda(lambda.get<std::vector<double>>());
+    m_.strength(c.strength);
+    add(std::nullopt, c.received_step, dds::topic::controller_config, std::move(m_));
+  }
+  return strength;
+}
+
+void SampleBuilder::plant_states(const std::vector<recording::PlantStateRow>& states) {
+  std::map<std::int64_t, std::array<double, 6>> x_of;
+  for (const auto& s : states) x_of[s.step] = s.x;
+  for (const auto& s : states) {
+    if (!step32(s.step, "plant_state")) continue;
+    msg::PlantState m;
+    m.run_id(run_id_);
+    m.step(static_cast<std::uint32_t>(s.step));
+    m.t(s.t);
+    m.x(s.x);
+    // x_prev is not recorded: it is the state published one step before (x(0) at step 0).
+    const auto prev = x_of.find(s.step - 1);
+    m.x_prev(prev != x_of.end() ? prev->second : s.x);
+    m.u_prev(s.u_prev);
+    m.y_des(s.ydes);
+    m.x_true(s.x_true);
+    m.disturbance(s.disturbance);
+    add(s.times, s.step, dds::topic::plant_state, std::move(m));
+  }
+}
+
+void SampleBuilder::memberships(const std::vector<recording::MembershipRow>& rows) {
+  for (const auto& r : rows) {
+    if (!step32(r.step, "membership")) continue;
+    msg::Membership m;
+    m.run_id(run_id_);
+    m.step(static_cast<std::uint32_t>(r.step));
+    m.theta({r.theta1, r.theta2});
+    m.mu(r.mu);
+    m.outside(r.outside);
+    add(r.times, r.step, dds::topic::membership, std::move(m));
+  }
+}
+
+void SampleBuilder::local_controls(const std::vector<recording::LocalControlRow>& rows,
+                                   const std::map<std::pair<int, std::string>, int>& strength) {
+  for (const auto& r : rows) {
+    const std::string what =
+        where_ + " local_control step " + std::to_string(r.step) + " region " + std::to_string(r.region);
+    if (!step32(r.step, "local_control") || !bounds_.fits(r.controller_id, 64, what + " controller_id")) continue;
+    if (r.region < 0 || r.region > 255 || r.iterations < 0) {
+      out_.left_out.push_back(what + ": region or iterations out of the IDL type's range");
+      continue;
+    }
+    msg::LocalControl m;
+    m.region(static_cast<std::uint8_t>(r.region));
+    m.run_id(run_id_);
+    m.step(static_cast<std::uint32_t>(r.step));
+    m.u(r.u);
+    m.du(r.du);
+    m.qp_status(r.status);
+    m.iterations(static_cast<std::uint32_t>(r.iterations));
+    m.solve_us(r.solve_us);
+    m.controller_id(r.controller_id);
+    // Not recorded per sample: the strength its controller announced.
+    const auto st = strength.find({r.region, r.controller_id});
+    m.strength(st != strength.end() ? st->second : 0);
+    add(r.times, r.step, dds::topic::local_control, std::move(m));
+  }
+}
+
+void SampleBuilder::commands(const std::vector<recording::CommandRow>& rows) {
+  for (const auto& r : rows) {
+    if (!step32(r.step, "command")) continue;
+    if (r.regions_mask < 0 || r.regions_mask > 255) {
+      out_.left_out.push_back(where_ + " command step " + std::to_string(r.step) + ": regions_mask beyond an octet");
+      continue;
+    }
+    msg::Command m;
+    m.run_id(run_id_);
+    m.step(static_cast<std::uint32_t>(r.step));
+    m.u(r.u);
+    m.regions_mask(static_cast<std::uint8_t>(r.regions_mask));
+    m.degraded(r.degraded);
+    add(r.times, r.step, dds::topic::command, std::move(m));
+  }
+}
+
+void SampleBuilder::events(const std::vector<recording::EventRow>& rows) {
+  for (const auto& e : rows) {
+    const std::string what = where_ + " event '" + e.kind + "' step " + std::to_string(e.step);
+    const auto kind = event_kind(e.kind);
+    if (!kind) {
+      out_.left_out.push_back(what + ": '" + e.kind + "' is no RunEventKind (written by " + e.source + ", not a sample)");
+      continue;
+    }
+    if (!step32(e.step, "events") || !bounds_.fits(e.source, 32, what + " source") ||
+        !bounds_.fits(e.text, 512, what + " text"))
+      continue;
+    msg::RunEvent m;
+    m.run_id(run_id_);
+    m.step(static_cast<std::uint32_t>(e.step));
+    m.kind(*kind);
+    m.source(e.source);
+    m.text(e.text);
+    if (e.change) {
+      if (!bounds_.fits(e.change->from, 64, what + " from_controller") ||
+          !bounds_.fits(e.change->to, 64, what + " to_controller"))
+        continue;
+      m.region(static_cast<std::uint8_t>(e.change->region));
+      m.from_controller(e.change->from);
+      m.to_controller(e.change->to);
+      m.strength(e.change->strength);
+    }
+    add(e.times, e.step, dds::is_diagnostic(*kind) ? dds::topic::run_diagnostic : dds::topic::run_event, std::move(m));
+  }
+}
+
+}  // namespace
+
 RunSamples run_samples(const recording::RunReader& reader, const std::string& run_id) {
   const std::string where = reader.file().string() + ": run " + run_id;
   const auto run = reader.find_run(run_id);
@@ -76,7 +284,6 @@ RunSamples run_samples(const recording::RunReader& reader, const std::string& ru
   const auto config = recording::RunConfig::from_json(run->config_json);
 
   RunSamples out;
-  Bounds bounds{out.left_out};
   if (config && config->ts && *config->ts > 0) {
     out.ts = *config->ts;
   } else if (states.size() >= 2 && states.back().step > states.front().step) {
@@ -85,166 +292,16 @@ RunSamples run_samples(const recording::RunReader& reader, const std::string& ru
   if (!(out.ts > 0) || !std::isfinite(out.ts))
     throw std::runtime_error(where + ": no sample time (no ts in its configuration, fewer than two plant states)");
 
-  // The time of a step: its recorded plant state's, else the nearest earlier one's plus the
-  // steps since, else started_at + step * Ts.
-  std::map<std::int64_t, std::int64_t> state_ns;
-  for (const auto& s : states)
-    if (s.times) state_ns[s.step] = s.times->recv_ns;
-  const auto ts_ns = [&](std::int64_t steps) { return static_cast<std::int64_t>(std::llround(steps * out.ts * 1e9)); };
-  const auto step_ns = [&](std::int64_t step) {
-    auto it = state_ns.upper_bound(step);
-    if (it != state_ns.begin()) {
-      --it;
-      return it->second + ts_ns(step - it->first);
-    }
-    return *base + ts_ns(step);
-  };
-  const auto add = [&](const std::optional<recording::SampleTimes>& t, std::int64_t step, const char* topic,
-                       Sample sample) {
-    TimedSample ts;
-    ts.recorded = t.has_value();
-    ts.log_ns = t ? t->recv_ns : step_ns(step);
-    ts.publish_ns = t ? t->src_ns : ts.log_ns;
-    ts.topic = topic;
-    ts.sample = std::move(sample);
-    out.recorded += ts.recorded;
-    out.samples.push_back(std::move(ts));
-  };
+  SampleBuilder b(out, where, run_id, *base, states);
+  Bounds& bounds = b.bounds();
   const bool id_fits = bounds.fits(run_id, 64, where + " run_id");
-
-  std::map<std::pair<int, std::string>, int> strength;  // (region, controller id) -> ownership strength
-  for (const auto& c : reader.controller_configs(run_id)) {
-    strength[{c.region, c.controller_id}] = c.strength;
-    const auto m = method(c.method);
-    const std::string what = where + " controller_config region " + std::to_string(c.region) + " " + c.controller_id;
-    if (!m) {
-      out.left_out.push_back(what + ": method '" + c.method + "' is no Method");
-      continue;
-    }
-    const auto lambda = nlohmann::json::parse(c.lambda_json, nullptr, false);
-    if (!lambda.is_array() || lambda.size() > 256 ||
-        !std::all_of(lambda.begin(), lambda.end(), [](const auto& v) { return v.is_number(); })) {
-      out.left_out.push_back(what + ": lambda_json is not an array of at most 256 numbers");
-      continue;
-    }
-    if (!id_fits || !bounds.fits(c.controller_id, 64, what + " controller_id")) continue;
-    if (c.region < 0 || c.region > 255 || c.nc < 0 || c.nc > 65535 || c.np < 0 || c.np > 65535) {
-      out.left_out.push_back(what + ": region, nc or np out of the IDL type's range");
-      continue;
-    }
-    msg::ControllerConfig m_;
-    m_.region(static_cast<std::uint8_t>(c.region));
-    m_.controller_id(c.controller_id);
-    m_.run_id(run_id);
-    m_.method(*m);
-    m_.nc(static_cast<std::uint16_t>(c.nc));
-    m_.np(static_cast<std::uint16_t>(c.np));
-    m_.ts(out.ts);
-    m_.lambda(lambda.get<std::vector<double>>());
-    m_.strength(c.strength);
-    add(std::nullopt, c.received_step, dds::topic::controller_config, std::move(m_));
-  }
-
-  const auto step32 = [&](std::int64_t step, const std::string& table) {
-    if (step < 0 || step > UINT32_MAX) {
-      out.left_out.push_back(where + " " + table + " step " + std::to_string(step) + ": outside unsigned long");
-      return false;
-    }
-    return true;
-  };
+  const auto strength = b.controller_configs(reader.controller_configs(run_id), id_fits);
   if (id_fits) {
-    std::map<std::int64_t, std::array<double, 6>> x_of;
-    for (const auto& s : states) x_of[s.step] = s.x;
-    for (const auto& s : states) {
-      if (!step32(s.step, "plant_state")) continue;
-      msg::PlantState m;
-      m.run_id(run_id);
-      m.step(static_cast<std::uint32_t>(s.step));
-      m.t(s.t);
-      m.x(s.x);
-      // x_prev is not recorded: it is the state published one step before (x(0) at step 0).
-      const auto prev = x_of.find(s.step - 1);
-      m.x_prev(prev != x_of.end() ? prev->second : s.x);
-      m.u_prev(s.u_prev);
-      m.y_des(s.ydes);
-      m.x_true(s.x_true);
-      m.disturbance(s.disturbance);
-      add(s.times, s.step, dds::topic::plant_state, std::move(m));
-    }
-    for (const auto& r : reader.membership(run_id)) {
-      if (!step32(r.step, "membership")) continue;
-      msg::Membership m;
-      m.run_id(run_id);
-      m.step(static_cast<std::uint32_t>(r.step));
-      m.theta({r.theta1, r.theta2});
-      m.mu(r.mu);
-      m.outside(r.outside);
-      add(r.times, r.step, dds::topic::membership, std::move(m));
-    }
-    for (const auto& r : reader.local_control(run_id)) {
-      const std::string what = where + " local_control step " + std::to_string(r.step) + " region " +
-                               std::to_string(r.region);
-      if (!step32(r.step, "local_control") || !bounds.fits(r.controller_id, 64, what + " controller_id")) continue;
-      if (r.region < 0 || r.region > 255 || r.iterations < 0) {
-        out.left_out.push_back(what + ": region or iterations out of the IDL type's range");
-        continue;
-      }
-      msg::LocalControl m;
-      m.region(static_cast<std::uint8_t>(r.region));
-      m.run_id(run_id);
-      m.step(static_cast<std::uint32_t>(r.step));
-      m.u(r.u);
-      m.du(r.du);
-      m.qp_status(r.status);
-      m.iterations(static_cast<std::uint32_t>(r.iterations));
-      m.solve_us(r.solve_us);
-      m.controller_id(r.controller_id);
-      // Not recorded per sample: the strength its controller announced.
-      const auto st = strength.find({r.region, r.controller_id});
-      m.strength(st != strength.end() ? st->second : 0);
-      add(r.times, r.step, dds::topic::local_control, std::move(m));
-    }
-    for (const auto& r : reader.commands(run_id)) {
-      if (!step32(r.step, "command")) continue;
-      if (r.regions_mask < 0 || r.regions_mask > 255) {
-        out.left_out.push_back(where + " command step " + std::to_string(r.step) + ": regions_mask beyond an octet");
-        continue;
-      }
-      msg::Command m;
-      m.run_id(run_id);
-      m.step(static_cast<std::uint32_t>(r.step));
-      m.u(r.u);
-      m.regions_mask(static_cast<std::uint8_t>(r.regions_mask));
-      m.degraded(r.degraded);
-      add(r.times, r.step, dds::topic::command, std::move(m));
-    }
-    for (const auto& e : reader.events(run_id)) {
-      const std::string what = where + " event '" + e.kind + "' step " + std::to_string(e.step);
-      const auto kind = event_kind(e.kind);
-      if (!kind) {
-        out.left_out.push_back(what + ": '" + e.kind + "' is no RunEventKind (written by " + e.source + ", not a sample)");
-        continue;
-      }
-      if (!step32(e.step, "events") || !bounds.fits(e.source, 32, what + " source") ||
-          !bounds.fits(e.text, 512, what + " text"))
-        continue;
-      msg::RunEvent m;
-      m.run_id(run_id);
-      m.step(static_cast<std::uint32_t>(e.step));
-      m.kind(*kind);
-      m.source(e.source);
-      m.text(e.text);
-      if (e.change) {
-        if (!bounds.fits(e.change->from, 64, what + " from_controller") ||
-            !bounds.fits(e.change->to, 64, what + " to_controller"))
-          continue;
-        m.region(static_cast<std::uint8_t>(e.change->region));
-        m.from_controller(e.change->from);
-        m.to_controller(e.change->to);
-        m.strength(e.change->strength);
-      }
-      add(e.times, e.step, dds::is_diagnostic(*kind) ? dds::topic::run_diagnostic : dds::topic::run_event, std::move(m));
-    }
+    b.plant_states(states);
+    b.memberships(reader.membership(run_id));
+    b.local_controls(reader.local_control(run_id), strength);
+    b.commands(reader.commands(run_id));
+    b.events(reader.events(run_id));
   }
   std::stable_sort(out.samples.begin(), out.samples.end(),
                    [](const TimedSample& a, const TimedSample& b) { return a.log_ns < b.log_ns; });

@@ -114,70 +114,88 @@ std::filesystem::path find_in_path(const std::string& name, const std::string& p
   return {};
 }
 
+namespace {
+
+// Everything the child needs, built before fork: after it the child may only make
+// async-signal-safe calls. Built in place (argv and envp point into it and into o.argv).
+struct ExecImage {
+  std::vector<std::string> env_s;
+  std::vector<char*> argv, envp;
+  std::string exe, cwd;
+
+  explicit ExecImage(const Options& o) : exe(o.argv[0]), cwd(o.cwd.string()) {
+    for (char** e = environ; e != nullptr && *e != nullptr; ++e) {
+      const std::string_view kv = *e;
+      const auto eq = kv.find('=');
+      if (eq != std::string_view::npos && o.env.count(std::string(kv.substr(0, eq))) != 0) continue;
+      env_s.emplace_back(kv);
+    }
+    for (const auto& [k, v] : o.env) env_s.push_back(k + "=" + v);
+    for (const auto& a : o.argv) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    for (auto& e : env_s) envp.push_back(e.data());
+    envp.push_back(nullptr);
+    if (o.search_path) {
+      const auto p = o.env.find("PATH");
+      const char* inherited = std::getenv("PATH");
+      const std::string path = p != o.env.end() ? p->second : (inherited != nullptr ? inherited : "/usr/bin:/bin");
+      exe = find_in_path(o.argv[0], path).string();
+      if (exe.empty()) throw SpawnError(o.argv[0] + ": not found in PATH (" + path + ")", "exec", ENOENT);
+    }
+  }
+  ExecImage(const ExecImage&) = delete;
+  ExecImage& operator=(const ExecImage&) = delete;
+};
+
+// The child's standard streams after fork (-1: inherit).
+struct ChildFds {
+  int in = -1, out = -1, err = -1;
+  bool err_to_out = false;
+};
+
+// In the child, after fork: group or session, parent-death signal, signal mask, streams, cwd,
+// exec. Async-signal-safe calls only; a failure is reported on `rep` and the child exits.
+[[noreturn]] void exec_child(const Options& o, const ExecImage& img, const ChildFds& fds, pid_t parent, int rep) {
+  if (o.group == Group::own_group && ::setpgid(0, 0) < 0) child_fail(rep, 0, errno);
+  if (o.group == Group::own_session && ::setsid() < 0) child_fail(rep, 1, errno);
+  if (o.parent_death_signal != 0) {
+    ::prctl(PR_SET_PDEATHSIG, o.parent_death_signal);
+    if (::getppid() != parent) ::_exit(127);  // the parent is already gone
+  }
+  sigset_t none;
+  sigemptyset(&none);
+  ::sigprocmask(SIG_SETMASK, &none, nullptr);
+  ::signal(SIGPIPE, SIG_DFL);
+  if (fds.in >= 0 && ::dup2(fds.in, STDIN_FILENO) < 0) child_fail(rep, 2, errno);
+  if (fds.out >= 0 && ::dup2(fds.out, STDOUT_FILENO) < 0) child_fail(rep, 2, errno);
+  if (fds.err_to_out && ::dup2(STDOUT_FILENO, STDERR_FILENO) < 0) child_fail(rep, 2, errno);
+  if (fds.err >= 0 && ::dup2(fds.err, STDERR_FILENO) < 0) child_fail(rep, 2, errno);
+  if (!img.cwd.empty() && ::chdir(img.cwd.c_str()) < 0) child_fail(rep, 3, errno);
+  ::execve(img.exe.c_str(), img.argv.data(), img.envp.data());
+  child_fail(rep, 4, errno);
+}
+
+}  // namespace
+
 Child Child::spawn(const Options& o) {
   if (o.argv.empty()) throw std::invalid_argument("proc::Child::spawn: empty argv");
   if (o.in.kind == Stream::Kind::pipe || o.in.kind == Stream::Kind::to_stdout || o.out.kind == Stream::Kind::to_stdout)
     throw std::invalid_argument("proc::Child::spawn: unsupported stream (stdin: inherit, null or file; "
                                 "to_stdout is for stderr)");
-
-  // Everything the child needs is built here: after fork it may only make async-signal-safe calls.
-  std::vector<std::string> env_s;
-  for (char** e = environ; e != nullptr && *e != nullptr; ++e) {
-    const std::string_view kv = *e;
-    const auto eq = kv.find('=');
-    if (eq != std::string_view::npos && o.env.count(std::string(kv.substr(0, eq))) != 0) continue;
-    env_s.emplace_back(kv);
-  }
-  for (const auto& [k, v] : o.env) env_s.push_back(k + "=" + v);
-  std::vector<char*> argv, envp;
-  for (const auto& a : o.argv) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  for (auto& e : env_s) envp.push_back(e.data());
-  envp.push_back(nullptr);
-
-  std::string exe = o.argv[0];
-  if (o.search_path) {
-    const auto p = o.env.find("PATH");
-    const char* inherited = std::getenv("PATH");
-    const std::string path = p != o.env.end() ? p->second : (inherited != nullptr ? inherited : "/usr/bin:/bin");
-    exe = find_in_path(o.argv[0], path).string();
-    if (exe.empty()) throw SpawnError(o.argv[0] + ": not found in PATH (" + path + ")", "exec", ENOENT);
-  }
-  const std::string cwd = o.cwd.string();
+  const ExecImage img(o);
 
   Fd in = open_stream(o.in, false), out = open_stream(o.out, true), err = open_stream(o.err, true);
   Pipe out_pipe, err_pipe;
   if (o.out.kind == Stream::Kind::pipe) out_pipe = make_pipe();
   if (o.err.kind == Stream::Kind::pipe) err_pipe = make_pipe();
-  const int in_fd = in.get();
-  const int out_fd = out ? out.get() : out_pipe.write.get();
-  const int err_fd = err ? err.get() : err_pipe.write.get();
-  const bool err_to_out = o.err.kind == Stream::Kind::to_stdout;
+  const ChildFds fds{in.get(), out ? out.get() : out_pipe.write.get(), err ? err.get() : err_pipe.write.get(),
+                     o.err.kind == Stream::Kind::to_stdout};
   Pipe report = make_pipe();
 
   const pid_t parent = ::getpid();
   const pid_t pid = ::fork();
   if (pid < 0) fail("fork", o.argv[0], errno);
-  if (pid == 0) {
-    const int rep = report.write.get();
-    if (o.group == Group::own_group && ::setpgid(0, 0) < 0) child_fail(rep, 0, errno);
-    if (o.group == Group::own_session && ::setsid() < 0) child_fail(rep, 1, errno);
-    if (o.parent_death_signal != 0) {
-      ::prctl(PR_SET_PDEATHSIG, o.parent_death_signal);
-      if (::getppid() != parent) ::_exit(127);  // the parent is already gone
-    }
-    sigset_t none;
-    sigemptyset(&none);
-    ::sigprocmask(SIG_SETMASK, &none, nullptr);
-    ::signal(SIGPIPE, SIG_DFL);
-    if (in_fd >= 0 && ::dup2(in_fd, STDIN_FILENO) < 0) child_fail(rep, 2, errno);
-    if (out_fd >= 0 && ::dup2(out_fd, STDOUT_FILENO) < 0) child_fail(rep, 2, errno);
-    if (err_to_out && ::dup2(STDOUT_FILENO, STDERR_FILENO) < 0) child_fail(rep, 2, errno);
-    if (err_fd >= 0 && ::dup2(err_fd, STDERR_FILENO) < 0) child_fail(rep, 2, errno);
-    if (!cwd.empty() && ::chdir(cwd.c_str()) < 0) child_fail(rep, 3, errno);
-    ::execve(exe.c_str(), argv.data(), envp.data());
-    child_fail(rep, 4, errno);
-  }
+  if (pid == 0) exec_child(o, img, fds, parent, report.write.get());
 
   Child c;
   c.pid_ = pid;
@@ -201,7 +219,7 @@ Child Child::spawn(const Options& o) {
   if (n > 0) {  // the child failed before or at exec and has _exited
     c.wait();
     const char* stage = ce.stage >= 0 && ce.stage < 5 ? kStages[ce.stage] : "exec";
-    const std::string what = ce.stage == 3 ? cwd : ce.stage == 4 ? exe : o.argv[0];
+    const std::string what = ce.stage == 3 ? img.cwd : ce.stage == 4 ? img.exe : o.argv[0];
     fail(stage, what, ce.err);
   }
   return c;

@@ -6,6 +6,25 @@ namespace tsmpc::recording {
 
 using detail::Stmt;
 
+namespace {
+
+template <std::size_t N>
+int bind_array(Stmt& s, int first, const std::array<double, N>& a) {
+  for (std::size_t i = 0; i < N; ++i) s.bind(first + static_cast<int>(i), a[i]);
+  return first + static_cast<int>(N);
+}
+
+// recv_ns, src_ns at `first`, first + 1; NULL when the row has no times.
+void bind_times(Stmt& s, int first, const std::optional<SampleTimes>& t) {
+  if (t) {
+    s.bind(first, t->recv_ns).bind(first + 1, t->src_ns);
+  } else {
+    s.bind_null(first).bind_null(first + 1);
+  }
+}
+
+}  // namespace
+
 // One prepared statement per table, prepared once on the constructor's thread and then used
 // only by the worker thread.
 struct RunWriter::Statements {
@@ -28,28 +47,84 @@ struct RunWriter::Statements {
         config(db, "INSERT INTO controller_config VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"),
         event(db, "INSERT INTO events VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)") {}
 
+  // One queued item; true when it is a row (not a run's start or end).
+  bool insert(const detail::Item& item) {
+    return std::visit([this](const auto& x) { return row(x); }, item);
+  }
+
   Stmt begin, commit, rollback, run, end_run, plant, membership, local, command, config, event;
   std::string run_id;  // the run rows are attributed to, as seen in queue order
+
+ private:
+  bool row(const RunInfo& r) {
+    run_id = r.run_id;
+    run.bind(1, r.run_id).bind(2, r.started_at).bind(3, r.mode).bind(4, r.scenario);
+    run.bind(5, r.config_json).run();
+    return false;
+  }
+  bool row(const detail::EndRun& e) {
+    end_run.bind(1, run_id).bind(2, e.ended_at).run();
+    return false;
+  }
+  bool row(const PlantStateRow& r) {
+    auto& q = plant;
+    q.bind(1, run_id).bind(2, r.step).bind(3, r.t);
+    int c = bind_array(q, 4, r.x);
+    c = bind_array(q, c, r.u_prev);
+    c = bind_array(q, c, r.ydes);
+    c = bind_array(q, c, r.x_true);
+    bind_times(q, bind_array(q, c, r.disturbance), r.times);
+    q.run();
+    return true;
+  }
+  bool row(const MembershipRow& r) {
+    auto& q = membership;
+    q.bind(1, run_id).bind(2, r.step).bind(3, r.theta1).bind(4, r.theta2);
+    bind_array(q, 5, r.mu);
+    q.bind(9, r.outside);
+    bind_times(q, 10, r.times);
+    q.run();
+    return true;
+  }
+  bool row(const LocalControlRow& r) {
+    auto& q = local;
+    q.bind(1, run_id).bind(2, r.step).bind(3, r.region).bind(4, r.controller_id);
+    bind_array(q, bind_array(q, 5, r.u), r.du);
+    q.bind(11, r.status).bind(12, r.iterations).bind(13, r.solve_us);
+    bind_times(q, 14, r.times);
+    q.run();
+    return true;
+  }
+  bool row(const CommandRow& r) {
+    auto& q = command;
+    q.bind(1, run_id).bind(2, r.step);
+    bind_array(q, 3, r.u);
+    q.bind(6, r.regions_mask).bind(7, r.degraded);
+    bind_times(q, 8, r.times);
+    q.run();
+    return true;
+  }
+  bool row(const ControllerConfigRow& r) {
+    auto& q = config;
+    q.bind(1, run_id).bind(2, r.region).bind(3, r.controller_id).bind(4, r.method);
+    q.bind(5, r.nc).bind(6, r.np).bind(7, r.lambda_json).bind(8, r.strength);
+    q.bind(9, r.received_step).run();
+    return true;
+  }
+  bool row(const EventRow& r) {
+    event.bind(1, run_id).bind(2, r.step).bind(3, r.kind).bind(4, r.source);
+    event.bind(5, r.text);
+    if (r.change) {
+      event.bind(6, r.change->region).bind(7, r.change->from).bind(8, r.change->to).bind(9, r.change->strength);
+    } else {
+      event.bind_null(6).bind_null(7).bind_null(8).bind_null(9);
+    }
+    bind_times(event, 10, r.times);
+    event.run();
+    return true;
+  }
 };
 
-namespace {
-
-template <std::size_t N>
-int bind_array(Stmt& s, int first, const std::array<double, N>& a) {
-  for (std::size_t i = 0; i < N; ++i) s.bind(first + static_cast<int>(i), a[i]);
-  return first + static_cast<int>(N);
-}
-
-// recv_ns, src_ns at `first`, first + 1; NULL when the row has no times.
-void bind_times(Stmt& s, int first, const std::optional<SampleTimes>& t) {
-  if (t) {
-    s.bind(first, t->recv_ns).bind(first + 1, t->src_ns);
-  } else {
-    s.bind_null(first).bind_null(first + 1);
-  }
-}
-
-}  // namespace
 
 RunWriter::RunWriter(const std::filesystem::path& file, WriterOptions options)
     : file_(file), options_(options) {
@@ -171,72 +246,12 @@ void RunWriter::write_batch(std::vector<detail::Item>& batch) {
   std::uint64_t ok_rows = 0, failed = 0;
   std::string error;
   bool committed = false;
-  auto insert = [&](const detail::Item& item) {
-    if (const auto* r = std::get_if<RunInfo>(&item)) {
-      s.run_id = r->run_id;
-      s.run.bind(1, r->run_id).bind(2, r->started_at).bind(3, r->mode).bind(4, r->scenario);
-      s.run.bind(5, r->config_json).run();
-      return false;
-    }
-    if (const auto* e = std::get_if<detail::EndRun>(&item)) {
-      s.end_run.bind(1, s.run_id).bind(2, e->ended_at).run();
-      return false;
-    }
-    if (const auto* r = std::get_if<PlantStateRow>(&item)) {
-      auto& q = s.plant;
-      q.bind(1, s.run_id).bind(2, r->step).bind(3, r->t);
-      int c = bind_array(q, 4, r->x);
-      c = bind_array(q, c, r->u_prev);
-      c = bind_array(q, c, r->ydes);
-      c = bind_array(q, c, r->x_true);
-      bind_times(q, bind_array(q, c, r->disturbance), r->times);
-      q.run();
-    } else if (const auto* r = std::get_if<MembershipRow>(&item)) {
-      auto& q = s.membership;
-      q.bind(1, s.run_id).bind(2, r->step).bind(3, r->theta1).bind(4, r->theta2);
-      bind_array(q, 5, r->mu);
-      q.bind(9, r->outside);
-      bind_times(q, 10, r->times);
-      q.run();
-    } else if (const auto* r = std::get_if<LocalControlRow>(&item)) {
-      auto& q = s.local;
-      q.bind(1, s.run_id).bind(2, r->step).bind(3, r->region).bind(4, r->controller_id);
-      bind_array(q, bind_array(q, 5, r->u), r->du);
-      q.bind(11, r->status).bind(12, r->iterations).bind(13, r->solve_us);
-      bind_times(q, 14, r->times);
-      q.run();
-    } else if (const auto* r = std::get_if<CommandRow>(&item)) {
-      auto& q = s.command;
-      q.bind(1, s.run_id).bind(2, r->step);
-      bind_array(q, 3, r->u);
-      q.bind(6, r->regions_mask).bind(7, r->degraded);
-      bind_times(q, 8, r->times);
-      q.run();
-    } else if (const auto* r = std::get_if<ControllerConfigRow>(&item)) {
-      auto& q = s.config;
-      q.bind(1, s.run_id).bind(2, r->region).bind(3, r->controller_id).bind(4, r->method);
-      q.bind(5, r->nc).bind(6, r->np).bind(7, r->lambda_json).bind(8, r->strength);
-      q.bind(9, r->received_step).run();
-    } else if (const auto* r = std::get_if<EventRow>(&item)) {
-      s.event.bind(1, s.run_id).bind(2, r->step).bind(3, r->kind).bind(4, r->source);
-      s.event.bind(5, r->text);
-      if (r->change) {
-        s.event.bind(6, r->change->region).bind(7, r->change->from).bind(8, r->change->to).bind(9, r->change->strength);
-      } else {
-        s.event.bind_null(6).bind_null(7).bind_null(8).bind_null(9);
-      }
-      bind_times(s.event, 10, r->times);
-      s.event.run();
-    }
-    return true;
-  };
-
   try {
     s.begin.run();
     // One bad row (say a duplicate step) must not cost the rest of the batch.
     for (const auto& item : batch) {
       try {
-        if (insert(item)) ++ok_rows;
+        if (s.insert(item)) ++ok_rows;
       } catch (const std::exception& e) {
         if (item.index() > 1) ++failed;
         error = e.what();
