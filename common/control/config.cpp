@@ -1,5 +1,7 @@
 #include "control/config.hpp"
 
+#include "control/yaml_reader.hpp"
+
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -10,95 +12,7 @@ namespace tsmpc::control {
 
 namespace {
 
-// Reads typed values out of a YAML tree; every error names the dotted key.
-struct Reader {
-  std::string source;
-
-  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
-    throw ConfigError(source + ": " + key + ": " + what);
-  }
-
-  void only_keys(const YAML::Node& n, const std::string& key, std::initializer_list<const char*> allowed) const {
-    if (!n.IsMap()) fail(key.empty() ? "(top level)" : key, "must be a map");
-    std::set<std::string> ok(allowed.begin(), allowed.end());
-    for (const auto& kv : n) {
-      const auto k = kv.first.as<std::string>();
-      if (!ok.count(k)) fail(key.empty() ? k : key + "." + k, "unknown key");
-    }
-  }
-
-  YAML::Node child(const YAML::Node& n, const std::string& key, const char* name, bool required) const {
-    const YAML::Node c = n[name];
-    if (!c && required) fail(join(key, name), "missing required key");
-    return c;
-  }
-
-  static std::string join(const std::string& a, const char* b) { return a.empty() ? b : a + "." + b; }
-
-  double number(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsScalar()) fail(key, "must be a number");
-    double v;
-    try {
-      v = n.as<double>();
-    } catch (const YAML::Exception&) {
-      fail(key, "must be a number, got '" + n.Scalar() + "'");
-    }
-    if (std::isnan(v)) fail(key, "is NaN");
-    return v;
-  }
-
-  double number(const YAML::Node& parent, const std::string& key, const char* name, bool required, double def) const {
-    const YAML::Node c = child(parent, key, name, required);
-    return c ? number(c, join(key, name)) : def;
-  }
-
-  long integer(const YAML::Node& parent, const std::string& key, const char* name, bool required, long def) const {
-    const YAML::Node c = child(parent, key, name, required);
-    if (!c) return def;
-    const std::string k = join(key, name);
-    if (!c.IsScalar()) fail(k, "must be an integer");
-    try {
-      return c.as<long>();
-    } catch (const YAML::Exception&) {
-      fail(k, "must be an integer, got '" + c.Scalar() + "'");
-    }
-  }
-
-  bool boolean(const YAML::Node& parent, const std::string& key, const char* name, bool def) const {
-    const YAML::Node c = parent[name];
-    if (!c) return def;
-    try {
-      return c.as<bool>();
-    } catch (const YAML::Exception&) {
-      fail(join(key, name), "must be true or false");
-    }
-  }
-
-  std::string text(const YAML::Node& parent, const std::string& key, const char* name, bool required,
-                   const std::string& def) const {
-    const YAML::Node c = child(parent, key, name, required);
-    if (!c) return def;
-    if (!c.IsScalar()) fail(join(key, name), "must be a string");
-    return c.Scalar();
-  }
-
-  Eigen::VectorXd vector(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsSequence()) fail(key, "must be a list of numbers");
-    Eigen::VectorXd v(n.size());
-    for (std::size_t i = 0; i < n.size(); ++i) v[i] = number(n[i], key + "[" + std::to_string(i) + "]");
-    return v;
-  }
-
-  template <int N>
-  Eigen::Matrix<double, N, 1> fixed(const YAML::Node& parent, const std::string& key, const char* name,
-                                    bool required, const Eigen::Matrix<double, N, 1>& def) const {
-    const YAML::Node c = child(parent, key, name, required);
-    if (!c) return def;
-    const Eigen::VectorXd v = vector(c, join(key, name));
-    if (v.size() != N) fail(join(key, name), "must have " + std::to_string(N) + " entries, got " + std::to_string(v.size()));
-    return v;
-  }
-};
+using Reader = YamlReader;
 
 RegionTuning parse_region(const Reader& r, const YAML::Node& n, const std::string& key) {
   r.only_keys(n, key, {"region", "nc", "np", "lambda", "controller_id", "diagnostics"});

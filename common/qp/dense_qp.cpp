@@ -69,6 +69,7 @@ DenseQpSolver::DenseQpSolver(const Eigen::MatrixXd& G, const Eigen::MatrixXd& A,
   J_ = J0_;
   R_ = Eigen::MatrixXd::Zero(n_, n_);
 
+  A_ = A;
   At_ = A.transpose();
   row_norm_ = At_.colwise().norm().transpose();
   for (int i = 0; i < m_; ++i) {
@@ -153,7 +154,10 @@ void DenseQpSolver::drop_active(int k) {
 }
 
 void DenseQpSolver::take_step(double t) {
-  if (t != 0.0) x_.noalias() += t * z_;
+  if (t != 0.0) {
+    x_.noalias() += t * z_;
+    ax_current_ = false;
+  }
   u_.head(q_).noalias() -= t * r_.head(q_);
 }
 
@@ -166,10 +170,10 @@ bool DenseQpSolver::is_violated(int row, const Eigen::Ref<const Eigen::VectorXd>
 // Reject input the algorithm cannot give a meaning to (NaN fails every comparison below).
 bool DenseQpSolver::valid_input(const Eigen::Ref<const Eigen::VectorXd>& g, const Eigen::Ref<const Eigen::VectorXd>& lb,
                                 const Eigen::Ref<const Eigen::VectorXd>& ub) const {
-  bool valid = g.size() == n_ && lb.size() == m_ && ub.size() == m_ && g.allFinite();
-  for (int i = 0; valid && i < m_; ++i) {
-    valid = !std::isnan(lb(i)) && !std::isnan(ub(i)) && lb(i) <= ub(i) && lb(i) < kInf && ub(i) > -kInf;
-  }
+  if (g.size() != n_ || lb.size() != m_ || ub.size() != m_ || !g.allFinite()) return false;
+  // Non-short-circuit & so that the scan vectorises; lb <= ub is false when either is NaN.
+  bool valid = true;
+  for (int i = 0; i < m_; ++i) valid &= (lb(i) <= ub(i)) & (lb(i) < kInf) & (ub(i) > -kInf);
   return valid;
 }
 
@@ -229,7 +233,8 @@ int DenseQpSolver::add_warm_start(const Eigen::Ref<const Eigen::VectorXd>& lb,
 
 int DenseQpSolver::most_violated(const Eigen::Ref<const Eigen::VectorXd>& lb,
                                  const Eigen::Ref<const Eigen::VectorXd>& ub, double& sign) {
-  ax_.noalias() = At_.transpose() * x_;
+  ax_.noalias() = A_ * x_;
+  ax_current_ = true;
   int p = -1;
   double worst = 0.0;
   for (int i = 0; i < m_; ++i) {
@@ -305,6 +310,7 @@ QpInfo DenseQpSolver::solve(const Eigen::Ref<const Eigen::VectorXd>& g, const Ei
   std::fill(state_.begin(), state_.end(), RowState::Inactive);
   work_.noalias() = J0_.transpose() * g;
   x_.noalias() = -J0_ * work_;
+  ax_current_ = false;
   if (!add_equalities(lb, ub)) {
     info.status = QpStatus::Infeasible;
     finish(info, g, lb, ub);
@@ -364,7 +370,8 @@ void DenseQpSolver::finish(QpInfo& info, const Eigen::Ref<const Eigen::VectorXd>
   }
   info.dual_residual = work_.lpNorm<Eigen::Infinity>();
 
-  ax_.noalias() = At_.transpose() * x_;
+  // The main loop's last scan computed A x at this very x unless a step came after it.
+  if (!ax_current_) ax_.noalias() = A_ * x_;
   double violation = 0.0;
   for (int i = 0; i < m_; ++i) {
     violation = std::max({violation, lb(i) - ax_(i), ax_(i) - ub(i)});

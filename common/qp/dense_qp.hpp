@@ -114,6 +114,7 @@ class DenseQpSolver {
   QpSettings settings_;
 
   Eigen::MatrixXd G_;         // Hessian (symmetrised copy)
+  Eigen::MatrixXd A_;         // A, column-major: the full scan A x is a sequence of axpys
   Eigen::MatrixXd At_;        // A' so that each constraint normal is a contiguous column
   Eigen::VectorXd row_norm_;  // ||a_i||, to rank violations independently of row scaling
   Eigen::MatrixXd J0_;        // L^{-T}, the starting J of every solve
@@ -123,6 +124,7 @@ class DenseQpSolver {
   Eigen::VectorXd x_;   // primal iterate / solution
   Eigen::VectorXd y_;   // multipliers per row
   Eigen::VectorXd ax_;  // A x
+  bool ax_current_ = false;  // ax_ was computed at the present x_
   Eigen::VectorXd d_;   // J' n for the candidate normal
   Eigen::VectorXd z_;   // primal step direction
   Eigen::VectorXd r_;   // dual step direction, size n
