@@ -124,6 +124,10 @@ int main(int argc, char** argv) {
       ctx.log().error("start-up timeout: not ready:{}; state readers {}/{}, command writers {}", missing(),
                       out.matched_in_deployment(), expect_readers, cmds.matched());
       ctx.event(msg::RunEventKind::EVENT_FAULT, 0, "start-up timeout, not ready:" + missing());
+      // The run it announced is over at 0 steps: the recorder closes it, and every service
+      // that sees the stop leaves.
+      ctx.event(msg::RunEventKind::EVENT_STOP, 0,
+                nlohmann::json({{"steps", 0}, {"startup_timeout", true}, {"not_ready", missing()}}).dump());
       ctx.flush();
       return to_int(ExitCode::startup_timeout);
     }

@@ -94,9 +94,36 @@ int main(int argc, char** argv) {
     loop::Completeness acct(expect_workers, seconds(drain_s));
     std::optional<msg::RunInfo> info;
     std::vector<msg::ControllerConfig> early_configs;
+    // Events are taken from start-up on: a plant that gives up before every writer matched ends
+    // the run it announced with a stop at 0 steps, and that run is recorded, not waited for.
+    struct TakenEvent {
+      msg::RunEvent e;
+      fdds::SampleInfo info;
+      bool genuine;  // its writer's participant is the service it names (admission.hpp)
+    };
+    std::vector<TakenEvent> early_events;
+    const auto take_events = [&](std::vector<TakenEvent>& into) {
+      for (;;) {
+        TakenEvent t;
+        // Diagnostics first: the plant's stop waits until its diagnostics are acked.
+        const bool diagnostic = diagnostics.take(t.e, t.info);
+        if (!diagnostic && !events.take(t.e, t.info)) return;
+        t.genuine = part->announced_as((diagnostic ? diagnostics : events).last_writer(), t.e.source().to_string());
+        into.push_back(std::move(t));
+      }
+    };
+    const auto announced_run_stopped = [&] {
+      for (const auto& t : early_events)
+        if (info && t.genuine && t.e.kind() == msg::RunEventKind::EVENT_STOP && t.e.source() == "plant" &&
+            t.e.run_id() == info->run_id())
+          return true;
+      return false;
+    };
     const auto sm = fdds::StatusMask::subscription_matched();
     infos.condition(fdds::StatusMask::data_available());
     configs.condition(fdds::StatusMask::data_available());
+    events.condition(fdds::StatusMask::data_available());
+    diagnostics.condition(fdds::StatusMask::data_available());
     if (!ctx.wait_until(
             [&] {
               msg::RunInfo ri;
@@ -105,11 +132,13 @@ int main(int argc, char** argv) {
                 if (ri.mode() != "replay") info = ri;
               msg::ControllerConfig cc;
               while (configs.take(cc)) { acct.config_seen(cc.region()); early_configs.push_back(cc); }
-              return info && states.matched() >= 1 && mems.matched() >= 1 && locals.matched() >= expect_workers &&
-                     cmds.matched() >= 1 && acct.config_regions() >= expect_workers;
+              take_events(early_events);
+              return info && ((states.matched() >= 1 && mems.matched() >= 1 && locals.matched() >= expect_workers &&
+                               cmds.matched() >= 1 && acct.config_regions() >= expect_workers) ||
+                              announced_run_stopped());
             },
-            {&infos.condition(), &configs.condition(), &states.condition(sm), &mems.condition(sm), &locals.condition(sm),
-             &cmds.condition(sm)},
+            {&infos.condition(), &configs.condition(), &events.condition(), &diagnostics.condition(),
+             &states.condition(sm), &mems.condition(sm), &locals.condition(sm), &cmds.condition(sm)},
             seconds(o.startup_timeout_s))) {
       if (sig.requested()) return to_int(ExitCode::ok);
       ctx.log().error("start-up timeout: run info {}, plant {}, estimator {}, workers {}/{}, blender {}, configs {}/{}",
@@ -163,8 +192,11 @@ int main(int argc, char** argv) {
       }
     };
 
+    std::vector<TakenEvent> taken = std::move(early_events);  // handled before the first wait
     for (;;) {
-      if (const auto d = acct.wait_for(Clock::now())) w.wait(*d); else w.wait_forever();
+      if (taken.empty()) {
+        if (const auto d = acct.wait_for(Clock::now())) w.wait(*d); else w.wait_forever();
+      }
       if (sig.requested()) break;
       take_loop(states, tdds::topic::plant_state, loop::LoopTopic::plant_state);
       take_loop(mems, tdds::topic::membership, loop::LoopTopic::membership);
@@ -172,16 +204,11 @@ int main(int argc, char** argv) {
       take_loop(cmds, tdds::topic::command, loop::LoopTopic::command);
       msg::ControllerConfig cc;
       while (configs.take(cc)) record_config(cc);
-      msg::RunEvent e;
-      fdds::SampleInfo ei;
-      // Diagnostics first: the plant's stop waits until its diagnostics are acked.
-      for (;;) {
-        const bool diagnostic = diagnostics.take(e, ei);
-        if (!diagnostic && !events.take(e, ei)) break;
+      take_events(taken);
+      for (const auto& [e, ei, genuine] : taken) {
         if (!acct.own_event(e.run_id().to_string())) continue;  // another run's event (same domain)
         // An event whose writer's participant is not the service it names is recorded as what
         // it is, and never acted on (admission.hpp).
-        const bool genuine = part->announced_as((diagnostic ? diagnostics : events).last_writer(), e.source().to_string());
         const bool change = e.kind() == msg::RunEventKind::EVENT_CONTROLLER_CHANGE;
         db.push(recording::EventRow{
             .step = e.step(), .kind = tdds::to_string(e.kind()),
@@ -192,6 +219,7 @@ int main(int argc, char** argv) {
             .times = times(ei)});
         acct.event(e, genuine, Clock::now(), rep);
       }
+      taken.clear();
       // Every loop writer gone (the services exit after the stop, once their samples are acked):
       // what is not in our histories now will never come.
       const bool writers_gone =

@@ -4,6 +4,7 @@
 #include <signal.h>
 #include <stdlib.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -14,6 +15,7 @@
 #include <tsmpc/dds/entities.hpp>
 #include <tsmpc/dds/qos.hpp>
 
+#include "deploy/deployment.hpp"
 #include "system_fixture.hpp"
 
 
@@ -250,6 +252,10 @@ TEST_F(System, RealtimeBlenderPausedBeyondItsWindowFollowsTheNewestStep) {
   // the pause; that is another test's subject), so only the window logic is exercised.
   auto rt = common("realtime", 0.01);
   rt.insert(rt.end(), {"--participant-lease-ms", "10000"});
+  // Reliable loop readers: the paused blender is then handed the samples of the pause when it
+  // resumes, which is what its window must sort out (best-effort readers, the realtime default,
+  // drop most of them before it sees them).
+  rt.insert(rt.end(), {"--loop-reliability", "reliable"});
   auto with = [&](std::vector<std::string> a) {
     a.insert(a.end(), rt.begin(), rt.end());
     return a;
@@ -299,6 +305,40 @@ TEST_F(System, RealtimeBlenderPausedBeyondItsWindowFollowsTheNewestStep) {
   const auto cmds = r.commands(run);
   ASSERT_FALSE(cmds.empty());
   EXPECT_GT(cmds.back().step, static_cast<std::int64_t>(steps - 50)) << "commands until the end of the run";
+}
+
+TEST_F(System, PlantThatGivesUpAtStartUpEndsTheRunItAnnounced) {
+  // The plant waits for a service that never comes and gives up after its start-up timeout
+  // (exit 3): the run it announced ends at 0 steps, and the recorder closes that run with the
+  // fault that ended it, in or still before its own start-up wait. The plant's 10 s are the
+  // time the recorder has to discover it (well under 1 s on one host).
+  auto c = common("lockstep", 0.0);
+  for (auto& s : tsmpc::test::deployment(system_, db_)) {
+    auto extra = c;
+    if (s.name == "plant") {
+      const auto t = std::find(extra.begin(), extra.end(), "--startup-timeout");
+      ASSERT_NE(t, extra.end());
+      *(t + 1) = "10";
+      extra.insert(extra.end(),
+                   {"--wait-for", tsmpc::deploy::join(tsmpc::deploy::ready_wait_list("plant")) + ",ghost"});
+    }
+    start_service(s, extra);
+  }
+  expect_exit("plant", 3, 90s);
+  expect_clean_exit("recorder", 90s);
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  ASSERT_FALSE(run.empty());
+  EXPECT_TRUE(r.incomplete_runs().empty()) << "the recorder ended the run (end_run)";
+  EXPECT_TRUE(r.plant_state(run).empty());
+  bool fault = false, stop = false;
+  for (const auto& e : r.events(run)) {
+    if (e.source != "plant") continue;
+    fault |= e.kind == "fault" && e.text.find("not ready: ghost") != std::string::npos;
+    stop |= e.kind == "stop" && e.step == 0;
+  }
+  EXPECT_TRUE(fault) << "the plant's start-up fault is recorded, naming who was not ready";
+  EXPECT_TRUE(stop) << "the stop at 0 steps is recorded";
 }
 
 TEST_F(System, RealtimePeriodOtherThanTsIsRefused) {
