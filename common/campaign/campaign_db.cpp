@@ -425,6 +425,81 @@ void CampaignWriter::write(const std::vector<RunRow>& rows, const std::vector<st
 
 // --- merge ----------------------------------------------------------------------------------------
 
+namespace {
+
+// One input's tunings into the output: new ones inserted, an existing one must be the same.
+void merge_tunings(Stmt& tun, std::map<std::string, std::pair<std::string, std::string>>& have, const CampaignInfo& info,
+                   const std::string& name, const std::filesystem::path& output) {
+  for (const auto& [t, yaml] : info.tunings_yaml) {
+    const std::pair<std::string, std::string> v{info.tunings_method.at(t), yaml};
+    const auto it = have.find(t);
+    if (it == have.end()) {
+      tun.bind(1, t).bind(2, v.first).bind(3, v.second).run();
+      have[t] = v;
+    } else if (it->second != v) {
+      throw std::runtime_error(name + ": tuning '" + t + "' differs from the one already merged into " + output.string() +
+                               " (resolve the tunings once: give every shard a copy of one database made "
+                               "with --tunings-only)");
+    }
+  }
+}
+
+// One input's runs and trajectories into the output: a run already there must have the same values.
+void merge_runs(Stmt& find, Stmt& ins, Stmt& traj, const std::filesystem::path& input, const std::filesystem::path& output,
+                MergeSummary& sum) {
+  const std::string name = input.string();
+  Db in = open(input, SQLITE_OPEN_READONLY);
+  Stmt rows(in.get(), select_runs_sql() + " ORDER BY run_key");
+  while (rows.step()) {
+    const RunRow r = read_run(rows);
+    find.bind(1, r.run_key);
+    const bool exists = find.step();
+    const bool equal = exists && same_values(read_run(find), r);
+    find.reset();
+    if (exists && !equal)
+      throw std::runtime_error(name + ": run " + r.run_key + " is also in another input or in " + output.string() +
+                               ", with different values");
+    if (exists) {
+      ++sum.runs_same;
+      continue;
+    }
+    insert_run(ins, r);
+    const auto t = read_trajectory(in.get(), r.run_key);
+    insert_trajectory(traj, r.run_key, t);
+    sum.trajectory_rows += static_cast<std::int64_t>(t.size());
+    ++sum.runs_added;
+  }
+}
+
+// Every input into the output, in one transaction.
+void merge_into(const std::vector<std::filesystem::path>& inputs, const std::vector<CampaignInfo>& infos,
+                const std::filesystem::path& output, MergeSummary& sum) {
+  Db out = open(output, SQLITE_OPEN_READWRITE);
+  sqlite3* o = out.get();
+  exec(o, "BEGIN IMMEDIATE");
+  try {
+    Stmt find(o, select_runs_sql() + " WHERE run_key = ?1");
+    Stmt ins(o, insert_run_sql()), traj(o, kInsertTrajectory);
+    Stmt tun(o, "INSERT INTO tunings(name, method, tuning_yaml) VALUES (?1, ?2, ?3)");
+    std::map<std::string, std::pair<std::string, std::string>> have;
+    {
+      Stmt t(o, "SELECT name, method, tuning_yaml FROM tunings");
+      while (t.step()) have[t.text(0)] = {t.text(1), t.text(2)};
+    }
+    for (std::size_t i = 0; i < inputs.size(); ++i) {
+      merge_tunings(tun, have, infos[i], inputs[i].string(), output);
+      merge_runs(find, ins, traj, inputs[i], output, sum);
+      ++sum.inputs;
+    }
+    exec(o, "COMMIT");
+  } catch (...) {
+    sqlite3_exec(o, "ROLLBACK", nullptr, nullptr, nullptr);
+    throw;
+  }
+}
+
+}  // namespace
+
 MergeSummary merge(const std::vector<std::filesystem::path>& inputs, const std::filesystem::path& output) {
   if (inputs.empty()) throw std::invalid_argument("merge: no input databases");
   std::vector<CampaignInfo> infos;
@@ -442,61 +517,7 @@ MergeSummary merge(const std::vector<std::filesystem::path>& inputs, const std::
     auto meta = infos[0].meta;
     meta["shard"] = "merged";
     { CampaignWriter check(output, meta); }  // creates the schema; an existing output must be the same campaign
-    Db out = open(output, SQLITE_OPEN_READWRITE);
-    sqlite3* o = out.get();
-    exec(o, "BEGIN IMMEDIATE");
-    try {
-      Stmt find(o, select_runs_sql() + " WHERE run_key = ?1");
-      Stmt ins(o, insert_run_sql()), traj(o, kInsertTrajectory);
-      Stmt tun(o, "INSERT INTO tunings(name, method, tuning_yaml) VALUES (?1, ?2, ?3)");
-      std::map<std::string, std::pair<std::string, std::string>> have;
-      {
-        Stmt t(o, "SELECT name, method, tuning_yaml FROM tunings");
-        while (t.step()) have[t.text(0)] = {t.text(1), t.text(2)};
-      }
-      for (std::size_t i = 0; i < inputs.size(); ++i) {
-        const std::string name = inputs[i].string();
-        for (const auto& [t, yaml] : infos[i].tunings_yaml) {
-          const std::pair<std::string, std::string> v{infos[i].tunings_method.at(t), yaml};
-          const auto it = have.find(t);
-          if (it == have.end()) {
-            tun.bind(1, t).bind(2, v.first).bind(3, v.second).run();
-            have[t] = v;
-          } else if (it->second != v) {
-            throw std::runtime_error(name + ": tuning '" + t + "' differs from the one already merged into " +
-                                     output.string() +
-                                     " (resolve the tunings once: give every shard a copy of one database made "
-                                     "with --tunings-only)");
-          }
-        }
-        Db in = open(inputs[i], SQLITE_OPEN_READONLY);
-        Stmt rows(in.get(), select_runs_sql() + " ORDER BY run_key");
-        while (rows.step()) {
-          const RunRow r = read_run(rows);
-          find.bind(1, r.run_key);
-          const bool exists = find.step();
-          const bool equal = exists && same_values(read_run(find), r);
-          find.reset();
-          if (exists && !equal)
-            throw std::runtime_error(name + ": run " + r.run_key + " is also in another input or in " + output.string() +
-                                     ", with different values");
-          if (exists) {
-            ++sum.runs_same;
-            continue;
-          }
-          insert_run(ins, r);
-          const auto t = read_trajectory(in.get(), r.run_key);
-          insert_trajectory(traj, r.run_key, t);
-          sum.trajectory_rows += static_cast<std::int64_t>(t.size());
-          ++sum.runs_added;
-        }
-        ++sum.inputs;
-      }
-      exec(o, "COMMIT");
-    } catch (...) {
-      sqlite3_exec(o, "ROLLBACK", nullptr, nullptr, nullptr);
-      throw;
-    }
+    merge_into(inputs, infos, output, sum);
   } catch (...) {
     if (fresh) {
       std::error_code ec;

@@ -286,6 +286,66 @@ TuningStats tuning_stats(const std::string& name, const std::vector<RunRow>& run
 // ---------------------------------------------------------------------------------------------
 // The verdict.
 
+namespace {
+
+// "a 1/10 (...), b 2/10 (...) and c ...": the tunings with their failure proportions.
+std::string failure_list(const std::vector<const TuningStats*>& ts) {
+  std::string o;
+  for (std::size_t i = 0; i < ts.size(); ++i)
+    o += (i ? (i + 1 == ts.size() ? " and " : ", ") : "") + ts[i]->name + " " + proportion_text(ts[i]->failures.failed);
+  return o;
+}
+
+// Among tunings whose failure rates do not separate: the best median of the primary index
+// (winners, basis and the rest of the text).
+void decide_by_median(const std::vector<const TuningStats*>& overlap, const IndexId& primary, Verdict& v,
+                      std::ostringstream& s) {
+  double m_best = kNaN;
+  std::vector<std::pair<const TuningStats*, double>> med;
+  for (const auto* t : overlap) {
+    const IndexStats* st = t->find(primary);
+    const double m = st ? st->q.median : kNaN;
+    med.emplace_back(t, m);
+    const bool better = std::isnan(m_best) || (lower_is_better(primary) ? m < m_best : m > m_best);
+    if (std::isfinite(m) && better) m_best = m;
+  }
+  if (!std::isfinite(m_best)) {
+    v.basis = Verdict::Basis::none;
+    s << "None of them has a defined median of " << primary.name()
+      << " (no run that did not diverge has a value), so no tuning is named the more robust.";
+    return;
+  }
+  std::vector<std::string> others, tied;
+  for (const auto& [t, m] : med) {
+    if (std::isfinite(m) && analysis::same_value(m, m_best)) {
+      v.winners.push_back(t->name);
+      tied.push_back("**" + t->name + "** " + num(m) + " " + unit_of(primary));
+    } else {
+      others.push_back(num(m) + " " + unit_of(primary) + " for " + t->name);
+    }
+  }
+  const std::string what = "the median of " + primary.name() + " over the runs that did not diverge";
+  if (v.winners.size() == 1) {
+    v.basis = Verdict::Basis::primary_median;
+    s << "By " << what << ", **" << v.winners[0] << "** is the more robust: " << num(m_best) << " " << unit_of(primary)
+      << " against ";
+    for (std::size_t i = 0; i < others.size(); ++i) s << (i ? (i + 1 == others.size() ? " and " : ", ") : "") << others[i];
+    s << ".";
+    return;
+  }
+  v.basis = Verdict::Basis::tie;
+  s << "By " << what << " they tie: ";
+  for (std::size_t i = 0; i < tied.size(); ++i) s << (i ? (i + 1 == tied.size() ? " and " : ", ") : "") << tied[i];
+  s << " are the same value within 1e-9 (relative to max(1, |value|))";
+  if (!others.empty()) {
+    s << ", against ";
+    for (std::size_t i = 0; i < others.size(); ++i) s << (i ? ", " : "") << others[i];
+  }
+  s << ", so no single tuning is named the more robust.";
+}
+
+}  // namespace
+
 Verdict decide(const std::vector<TuningStats>& tunings, const IndexId& primary) {
   Verdict v;
   std::vector<const TuningStats*> with_runs;
@@ -304,12 +364,6 @@ Verdict decide(const std::vector<TuningStats>& tunings, const IndexId& primary) 
   for (const auto* t : with_runs) (t == best || !separated_below(best->failures.failed, t->failures.failed) ? overlap : worse).push_back(t);
 
   std::ostringstream s;
-  auto failure_list = [&](const std::vector<const TuningStats*>& ts) {
-    std::string o;
-    for (std::size_t i = 0; i < ts.size(); ++i)
-      o += (i ? (i + 1 == ts.size() ? " and " : ", ") : "") + ts[i]->name + " " + proportion_text(ts[i]->failures.failed);
-    return o;
-  };
   if (overlap.size() == 1) {
     v.basis = Verdict::Basis::failure_rate;
     v.winners = {best->name};
@@ -331,49 +385,7 @@ Verdict decide(const std::vector<TuningStats>& tunings, const IndexId& primary) 
       << ", intervals above " << best->name << "'s) and " << (wn.size() > 1 ? "are" : "is") << " not considered further";
   }
   s << ". ";
-  double m_best = kNaN;
-  std::vector<std::pair<const TuningStats*, double>> med;
-  for (const auto* t : overlap) {
-    const IndexStats* st = t->find(primary);
-    const double m = st ? st->q.median : kNaN;
-    med.emplace_back(t, m);
-    const bool better = std::isnan(m_best) || (lower_is_better(primary) ? m < m_best : m > m_best);
-    if (std::isfinite(m) && better) m_best = m;
-  }
-  if (!std::isfinite(m_best)) {
-    v.basis = Verdict::Basis::none;
-    s << "None of them has a defined median of " << primary.name()
-      << " (no run that did not diverge has a value), so no tuning is named the more robust.";
-    v.text = s.str();
-    return v;
-  }
-  std::vector<std::string> others, tied;
-  for (const auto& [t, m] : med) {
-    if (std::isfinite(m) && analysis::same_value(m, m_best)) {
-      v.winners.push_back(t->name);
-      tied.push_back("**" + t->name + "** " + num(m) + " " + unit_of(primary));
-    } else {
-      others.push_back(num(m) + " " + unit_of(primary) + " for " + t->name);
-    }
-  }
-  const std::string what = "the median of " + primary.name() + " over the runs that did not diverge";
-  if (v.winners.size() == 1) {
-    v.basis = Verdict::Basis::primary_median;
-    s << "By " << what << ", **" << v.winners[0] << "** is the more robust: " << num(m_best) << " " << unit_of(primary)
-      << " against ";
-    for (std::size_t i = 0; i < others.size(); ++i) s << (i ? (i + 1 == others.size() ? " and " : ", ") : "") << others[i];
-    s << ".";
-  } else {
-    v.basis = Verdict::Basis::tie;
-    s << "By " << what << " they tie: ";
-    for (std::size_t i = 0; i < tied.size(); ++i) s << (i ? (i + 1 == tied.size() ? " and " : ", ") : "") << tied[i];
-    s << " are the same value within 1e-9 (relative to max(1, |value|))";
-    if (!others.empty()) {
-      s << ", against ";
-      for (std::size_t i = 0; i < others.size(); ++i) s << (i ? ", " : "") << others[i];
-    }
-    s << ", so no single tuning is named the more robust.";
-  }
+  decide_by_median(overlap, primary, v, s);
   v.text = s.str();
   return v;
 }
@@ -472,7 +484,10 @@ std::string factors_of(const RunRow& r) {
 
 }  // namespace
 
-void write_markdown(std::ostream& md, const CampaignReport& r) {
+namespace {
+
+// Title, campaign, factors' ranges, warnings and the verdict with its rule.
+void write_head(std::ostream& md, const CampaignReport& r) {
   md << "# Campaign report: " << r.file.filename().string() << "\n\n"
      << "Campaign `" << meta(r, "file") << "` (SHA-256 " << meta(r, "file_hash").substr(0, 12) << "), base scenario `"
      << meta(r, "base_scenario") << "`, " << meta(r, "samples") << " samples (" << meta(r, "sampling") << ", seed "
@@ -499,6 +514,10 @@ void write_markdown(std::ostream& md, const CampaignReport& r) {
      << r.primary.name() << "` among the tunings whose intervals overlap the lowest one's decides (equal values, "
         "within 1e-9 relative, are a tie).\n\n";
 
+}
+
+// Failure rates per tuning with their 95 % intervals.
+void write_failures(std::ostream& md, const CampaignReport& r) {
   md << "## Failures\n\nA run fails when it diverged (integration failed, non-finite, or |y − y_des| beyond the "
         "campaign's limit), a premise left the T-S sector, a command sat on an input bound longer than the "
         "campaign's limit, an output ended outside its 2 % band, or the run threw (error). Rates over all runs of "
@@ -517,6 +536,10 @@ void write_markdown(std::ostream& md, const CampaignReport& r) {
   md << "\nNominal SDI: 100·(1 − max_j ρ(A_j − B_j K_j)) of the tuning on the nominal model (the same for every "
         "run of a tuning).\n\n";
 
+}
+
+// The largest plant mismatch each tuning survived, per plant.scale.* factor.
+void write_mismatch(std::ostream& md, const CampaignReport& r) {
   if (!r.mismatch_factors.empty()) {
     md << "## Largest mismatch survived\n\nPer `plant.scale.*` factor: the largest tested |scale − 1| such that "
           "every run of the tuning with |scale − 1| at or below it did not fail. The other factors vary at the same "
@@ -534,6 +557,10 @@ void write_markdown(std::ostream& md, const CampaignReport& r) {
     md << "\n";
   }
 
+}
+
+// Index statistics per tuning.
+void write_indexes(std::ostream& md, const CampaignReport& r) {
   md << "## Indexes\n\nPer tuning: median / p95 / worst, over the runs that did not diverge (status ok; their "
         "number is in the header). Median: the middle value (mean of the two middle ones for an even count); p95: "
         "nearest rank, the ⌈0.95 n⌉-th smallest value; worst: the largest (every index here is lower-is-better). "
@@ -555,6 +582,10 @@ void write_markdown(std::ostream& md, const CampaignReport& r) {
     }
     md << "\n";
   }
+}
+
+// The worst run of each tuning and the plots.
+void write_worst_and_plots(std::ostream& md, const CampaignReport& r) {
   md << "\n## Worst runs\n\nPer tuning: a diverged or errored run first, then another failed run, then the largest `"
      << r.primary.name() << "`.\n\n| tuning | run | factors | outcome | " << r.primary.name() << " |\n|---|---|---|---|---:|\n";
   for (const auto& t : r.tunings) {
@@ -572,6 +603,16 @@ void write_markdown(std::ostream& md, const CampaignReport& r) {
   if (!r.trajectories)
     md << "The worst runs' trajectories are not plotted: the database kept no trajectory (run `tsmpc-campaign run` "
           "with `--trajectories`).\n\n";
+}
+
+}  // namespace
+
+void write_markdown(std::ostream& md, const CampaignReport& r) {
+  write_head(md, r);
+  write_failures(md, r);
+  write_mismatch(md, r);
+  write_indexes(md, r);
+  write_worst_and_plots(md, r);
 }
 
 void write_summary_markdown(std::ostream& md, const CampaignReport& r) {

@@ -71,6 +71,133 @@ std::string xtics(const CampaignReport& r) {
   return s + ")\nset xrange [0.5:" + std::to_string(r.tunings.size()) + ".5]\n";
 }
 
+// Box plots of one index: one data file per (tuning, channel), finite values of the analysed runs.
+std::string box_script(const CampaignReport& r, const std::string& index, const fs::path& tmp) {
+  const bool per_channel = index != kMaxAbsError;
+  std::ostringstream b;
+  if (per_channel) b << layout(kChannels, 1, index + " per tuning (runs that did not diverge)");
+  b << "set style fill solid 0.3 border -1\nset style boxplot outliers pointtype 7\nset style data boxplot\n"
+       "set boxwidth 0.5\nunset key\n"
+    << xtics(r);
+  for (int c = per_channel ? 0 : -1; c < (per_channel ? kChannels : 0); ++c) {
+    const IndexId id{index, c};
+    std::ostringstream plot;
+    bool any = false;
+    double lo = INFINITY;
+    for (std::size_t k = 0; k < r.tunings.size(); ++k) {
+      const fs::path f = tmp / ("box_" + index + "_" + std::to_string(c + 1) + "_" + std::to_string(k) + ".dat");
+      std::ofstream d(f);
+      std::size_t n = 0;
+      for (const RunRow* x : runs_of(r, r.tunings[k].name)) {
+        const double v = index_of(*x, id);
+        if (analysed(*x) && std::isfinite(v)) {
+          d << analysis::gp_num(v) << "\n";
+          lo = std::min(lo, v);
+          ++n;
+        }
+      }
+      if (n == 0) continue;
+      plot << (any ? ", " : "plot ") << analysis::gp_quote(f.string()) << " using (" << k + 1 << "):1 lc " << colour(k);
+      any = true;
+    }
+    b << "set title " << analysis::gp_quote(per_channel ? id.name() : std::string(kMaxAbsError) + " [rad]") << "\n" << y_axis(index, lo)
+      << (any ? plot.str() + "\n" : std::string(kNoData));
+  }
+  return b.str();
+}
+
+// One panel of the indexes against `factor` (data column col of each tuning's file).
+std::string factor_panel(const CampaignReport& r, const std::string& factor, const std::string& panel, std::size_t p,
+                         const std::vector<fs::path>& data, const std::vector<std::size_t>& points) {
+  const int col = static_cast<int>(p) + 2;
+  std::ostringstream b;
+  // One key, in the first panel: the others keep their data clear.
+  b << "set title " << analysis::gp_quote(panel) << "\n" << (p == 0 ? "set key top left font ',8' opaque\n" : "unset key\n");
+  std::ostringstream plot;
+  bool any = false;
+  for (std::size_t k = 0; k < r.tunings.size(); ++k) {
+    if (points[k] == 0) continue;
+    const std::string f = analysis::gp_quote(data[k].string());
+    plot << (any ? ", " : "plot ") << f << " using 1:($10 == 0 ? $" << col << " : NaN) w p pt 7 ps 0.6 lc " << colour(k)
+         << " t " << analysis::gp_quote(r.tunings[k].name) << ", " << f << " using 1:($10 == 1 ? $" << col
+         << " : NaN) w p pt 2 ps 1 lc " << colour(k) << " notitle";
+    any = true;
+  }
+  // A panel whose every value is undefined would make gnuplot stop on "all points undefined".
+  bool defined = false;
+  double lo = INFINITY;
+  for (const auto& x : r.runs) {
+    const double v = worst_channel(x, panel);
+    if (analysed(x) && x.factors.count(factor) && std::isfinite(v)) {
+      defined = true;
+      lo = std::min(lo, v);
+    }
+  }
+  b << y_axis(panel, lo) << (any && defined ? plot.str() + "\n" : std::string(kNoData));
+  return b.str();
+}
+
+// Indexes against each factor: 2 x 4 panels, the worst channel of each index, per tuning.
+std::string factor_script(const CampaignReport& r, const std::string& factor, const fs::path& tmp) {
+  std::vector<fs::path> data(r.tunings.size());
+  std::vector<std::size_t> points(r.tunings.size(), 0);
+  for (std::size_t k = 0; k < r.tunings.size(); ++k) {
+    data[k] = tmp / ("vs_" + file_safe(factor) + "_" + std::to_string(k) + ".dat");
+    std::ofstream d(data[k]);
+    d << "# factor max_abs_error RT ST OV SE VARU CSE CEE (worst channel) failed\n";
+    for (const RunRow* x : runs_of(r, r.tunings[k].name)) {
+      const auto it = x->factors.find(factor);
+      if (it == x->factors.end() || !analysed(*x)) continue;
+      d << analysis::gp_num(it->second) << " " << analysis::gp_num(x->max_abs_error);
+      for (const auto& i : kRunIndexes) d << " " << analysis::gp_num(worst_channel(*x, i));
+      d << " " << (failed(*x) ? 1 : 0) << "\n";
+      ++points[k];
+    }
+  }
+  std::ostringstream b;
+  b << layout(2, 4, "Indexes against " + factor + " (worst channel; x: failed run; diverged runs not drawn)")
+    << "set xlabel " << analysis::gp_quote(factor) << "\n";
+  double lo = INFINITY, hi = -INFINITY;
+  for (const auto& x : r.runs)
+    if (const auto it = x.factors.find(factor); it != x.factors.end() && std::isfinite(it->second)) {
+      lo = std::min(lo, it->second);
+      hi = std::max(hi, it->second);
+    }
+  b << x_tics(lo, hi);
+  std::vector<std::string> panels{kMaxAbsError};
+  panels.insert(panels.end(), kRunIndexes.begin(), kRunIndexes.end());
+  for (std::size_t p = 0; p < panels.size(); ++p) b << factor_panel(r, factor, panels[p], p, data, points);
+  return b.str();
+}
+
+// The worst run of a tuning, from its kept trajectory (written to f).
+std::string worst_run_script(const TuningStats& t, const std::vector<TrajectoryRow>& traj, const fs::path& f) {
+  {
+    std::ofstream d(f);
+    d << "# t y1..3 ym1..3 ydes1..3 u1..3 d1..3\n";
+    for (const auto& s : traj) {
+      d << analysis::gp_num(s.t);
+      for (const auto* a : {&s.y, &s.y_meas, &s.y_des, &s.u, &s.d})
+        for (double v : *a) d << " " << analysis::gp_num(v);
+      d << "\n";
+    }
+  }
+  const std::string df = analysis::gp_quote(f.string());
+  std::ostringstream b;
+  b << layout(kChannels, 2, "Worst run of " + t.name + ": " + t.worst_run) << "set key outside right top font ',8'\n"
+    << "set xlabel 't [s]'\n";
+  for (int c = 0; c < kChannels; ++c) {
+    const std::string ch = kChannelNames[static_cast<std::size_t>(c)];
+    b << "set ylabel " << analysis::gp_quote(ch + " [rad]") << "\nplot " << df << " using 1:" << 5 + c << " w l lw 1 lc rgb 'gray' t "
+      << analysis::gp_quote(ch + " measured") << ", " << df << " using 1:" << 2 + c << " w l lw 2 lc 1 t " << analysis::gp_quote(ch + " true") << ", "
+      << df << " using 1:" << 8 + c << " w l dt 2 lw 1.5 lc rgb 'black' t " << analysis::gp_quote(ch + "_des") << "\n"
+      << "set ylabel 'N m'\nplot " << df << " using 1:" << 11 + c << " w steps lw 2 lc 2 t "
+      << analysis::gp_quote("u" + std::to_string(c + 1)) << ", " << df << " using 1:" << 14 + c << " w l lw 1 lc 7 t "
+      << analysis::gp_quote("d" + std::to_string(c + 1)) << "\n";
+  }
+  return b.str();
+}
+
 }  // namespace
 
 std::vector<fs::path> plot_campaign(const CampaignReport& r, const CampaignReader* reader, const fs::path& dir,
@@ -79,141 +206,26 @@ std::vector<fs::path> plot_campaign(const CampaignReport& r, const CampaignReade
   analysis::Gnuplot gp(o.gnuplot, o.width, o.height);
   const fs::path tmp = gp.dir();
   std::vector<fs::path> out;
-
-  // Box plots: one data file per (tuning, index id), finite values of the analysed runs.
   std::vector<std::string> box_indexes = kRunIndexes;
   box_indexes.push_back(kMaxAbsError);
   for (const auto& index : box_indexes) {
-    const bool per_channel = index != kMaxAbsError;
-    std::ostringstream b;
-    if (per_channel) b << layout(kChannels, 1, index + " per tuning (runs that did not diverge)");
-    b << "set style fill solid 0.3 border -1\nset style boxplot outliers pointtype 7\nset style data boxplot\n"
-         "set boxwidth 0.5\nunset key\n"
-      << xtics(r);
-    for (int c = per_channel ? 0 : -1; c < (per_channel ? kChannels : 0); ++c) {
-      const IndexId id{index, c};
-      std::ostringstream plot;
-      bool any = false;
-      double lo = INFINITY;
-      for (std::size_t k = 0; k < r.tunings.size(); ++k) {
-        const fs::path f = tmp / ("box_" + index + "_" + std::to_string(c + 1) + "_" + std::to_string(k) + ".dat");
-        std::ofstream d(f);
-        std::size_t n = 0;
-        for (const RunRow* x : runs_of(r, r.tunings[k].name)) {
-          const double v = index_of(*x, id);
-          if (analysed(*x) && std::isfinite(v)) {
-            d << analysis::gp_num(v) << "\n";
-            lo = std::min(lo, v);
-            ++n;
-          }
-        }
-        if (n == 0) continue;
-        plot << (any ? ", " : "plot ") << analysis::gp_quote(f.string()) << " using (" << k + 1 << "):1 lc " << colour(k);
-        any = true;
-      }
-      b << "set title " << analysis::gp_quote(per_channel ? id.name() : std::string(kMaxAbsError) + " [rad]") << "\n" << y_axis(index, lo)
-        << (any ? plot.str() + "\n" : std::string(kNoData));
-    }
+    const std::string script = box_script(r, index, tmp);
     out.push_back(dir / ("box_" + index + ".png"));
-    gp.run(out.back(), b.str(), "box_" + index);
+    gp.run(out.back(), script, "box_" + index);
   }
-
-  // Indexes against each factor: 2 x 4 panels, the worst channel of each index, per tuning.
   for (const auto& factor : r.varied_factors) {
-    std::vector<fs::path> data(r.tunings.size());
-    std::vector<std::size_t> points(r.tunings.size(), 0);
-    for (std::size_t k = 0; k < r.tunings.size(); ++k) {
-      data[k] = tmp / ("vs_" + file_safe(factor) + "_" + std::to_string(k) + ".dat");
-      std::ofstream d(data[k]);
-      d << "# factor max_abs_error RT ST OV SE VARU CSE CEE (worst channel) failed\n";
-      for (const RunRow* x : runs_of(r, r.tunings[k].name)) {
-        const auto it = x->factors.find(factor);
-        if (it == x->factors.end() || !analysed(*x)) continue;
-        d << analysis::gp_num(it->second) << " " << analysis::gp_num(x->max_abs_error);
-        for (const auto& i : kRunIndexes) d << " " << analysis::gp_num(worst_channel(*x, i));
-        d << " " << (failed(*x) ? 1 : 0) << "\n";
-        ++points[k];
-      }
-    }
-    std::ostringstream b;
-    b << layout(2, 4, "Indexes against " + factor + " (worst channel; x: failed run; diverged runs not drawn)")
-      << "set xlabel " << analysis::gp_quote(factor) << "\n";
-    {
-      double lo = INFINITY, hi = -INFINITY;
-      for (const auto& x : r.runs)
-        if (const auto it = x.factors.find(factor); it != x.factors.end() && std::isfinite(it->second)) {
-          lo = std::min(lo, it->second);
-          hi = std::max(hi, it->second);
-        }
-      b << x_tics(lo, hi);
-    }
-    const std::vector<std::string> panels = [] {
-      std::vector<std::string> p{kMaxAbsError};
-      p.insert(p.end(), kRunIndexes.begin(), kRunIndexes.end());
-      return p;
-    }();
-    for (std::size_t p = 0; p < panels.size(); ++p) {
-      const int col = static_cast<int>(p) + 2;
-      // One key, in the first panel: the others keep their data clear.
-      b << "set title " << analysis::gp_quote(panels[p]) << "\n" << (p == 0 ? "set key top left font ',8' opaque\n" : "unset key\n");
-      std::ostringstream plot;
-      bool any = false;
-      for (std::size_t k = 0; k < r.tunings.size(); ++k) {
-        if (points[k] == 0) continue;
-        const std::string f = analysis::gp_quote(data[k].string());
-        plot << (any ? ", " : "plot ") << f << " using 1:($10 == 0 ? $" << col << " : NaN) w p pt 7 ps 0.6 lc " << colour(k)
-             << " t " << analysis::gp_quote(r.tunings[k].name) << ", " << f << " using 1:($10 == 1 ? $" << col
-             << " : NaN) w p pt 2 ps 1 lc " << colour(k) << " notitle";
-        any = true;
-      }
-      // A panel whose every value is undefined would make gnuplot stop on "all points undefined".
-      bool defined = false;
-      double lo = INFINITY;
-      for (const auto& x : r.runs) {
-        const double v = worst_channel(x, panels[p]);
-        if (analysed(x) && x.factors.count(factor) && std::isfinite(v)) {
-          defined = true;
-          lo = std::min(lo, v);
-        }
-      }
-      b << y_axis(panels[p], lo) << (any && defined ? plot.str() + "\n" : std::string(kNoData));
-    }
+    const std::string script = factor_script(r, factor, tmp);
     out.push_back(dir / ("vs_" + file_safe(factor) + ".png"));
-    gp.run(out.back(), b.str(), "vs_" + file_safe(factor));
+    gp.run(out.back(), script, "vs_" + file_safe(factor));
   }
-
-  // The worst run of each tuning, when its trajectory was kept.
-  if (reader) {
+  if (reader) {  // the worst run of each tuning, when its trajectory was kept
     for (const auto& t : r.tunings) {
       if (t.worst_run.empty()) continue;
       const auto traj = reader->trajectory(t.worst_run);
       if (traj.empty()) continue;
-      const fs::path f = tmp / ("traj_" + file_safe(t.name) + ".dat");
-      {
-        std::ofstream d(f);
-        d << "# t y1..3 ym1..3 ydes1..3 u1..3 d1..3\n";
-        for (const auto& s : traj) {
-          d << analysis::gp_num(s.t);
-          for (const auto* a : {&s.y, &s.y_meas, &s.y_des, &s.u, &s.d})
-            for (double v : *a) d << " " << analysis::gp_num(v);
-          d << "\n";
-        }
-      }
-      const std::string df = analysis::gp_quote(f.string());
-      std::ostringstream b;
-      b << layout(kChannels, 2, "Worst run of " + t.name + ": " + t.worst_run) << "set key outside right top font ',8'\n"
-        << "set xlabel 't [s]'\n";
-      for (int c = 0; c < kChannels; ++c) {
-        const std::string ch = kChannelNames[static_cast<std::size_t>(c)];
-        b << "set ylabel " << analysis::gp_quote(ch + " [rad]") << "\nplot " << df << " using 1:" << 5 + c << " w l lw 1 lc rgb 'gray' t "
-          << analysis::gp_quote(ch + " measured") << ", " << df << " using 1:" << 2 + c << " w l lw 2 lc 1 t " << analysis::gp_quote(ch + " true") << ", "
-          << df << " using 1:" << 8 + c << " w l dt 2 lw 1.5 lc rgb 'black' t " << analysis::gp_quote(ch + "_des") << "\n"
-          << "set ylabel 'N m'\nplot " << df << " using 1:" << 11 + c << " w steps lw 2 lc 2 t "
-          << analysis::gp_quote("u" + std::to_string(c + 1)) << ", " << df << " using 1:" << 14 + c << " w l lw 1 lc 7 t "
-          << analysis::gp_quote("d" + std::to_string(c + 1)) << "\n";
-      }
+      const std::string script = worst_run_script(t, traj, tmp / ("traj_" + file_safe(t.name) + ".dat"));
       out.push_back(dir / ("worst_" + file_safe(t.name) + ".png"));
-      gp.run(out.back(), b.str(), "worst_" + file_safe(t.name));
+      gp.run(out.back(), script, "worst_" + file_safe(t.name));
     }
   }
   return out;

@@ -123,38 +123,25 @@ control::TuningSet resolve_tuning(const CampaignSpec& spec, const TuningSpec& t,
   throw std::logic_error("resolve_tuning: unknown method");
 }
 
-RunRow evaluate_run(const CampaignSpec& spec, const control::SystemConfig& cfg, control::Controllers& controllers,
-                    std::vector<TrajectoryRow>* traj, long* steps_out) {
+namespace {
+
+RunRow unfinished(const char* status, const std::exception& e, bool diverged) {
   RunRow row;
   for (auto& ch : row.channels) ch = {kNaN, kNaN, kNaN, kNaN, kNaN, kNaN, kNaN};
   row.max_abs_error = kNaN;
-  control::ClosedLoopResult res;
-  try {
-    res = control::run_closed_loop(cfg, controllers);
-  } catch (const std::runtime_error& e) {  // the plant: CVODE failed
-    row.status = "diverged";
-    row.diverged = row.failed = true;
-    row.error = e.what();
-    return row;
-  } catch (const std::invalid_argument& e) {  // a non-finite command
-    row.status = "diverged";
-    row.diverged = row.failed = true;
-    row.error = e.what();
-    return row;
-  } catch (const std::exception& e) {
-    row.status = "error";
-    row.failed = true;
-    row.error = e.what();
-    return row;
-  }
-  const auto& sc = cfg.scenario;
-  const int N = static_cast<int>(res.steps.size());
-  row.steps = N;
-  if (steps_out) *steps_out += N;
-  constexpr int kOut[3] = {0, 2, 4};
+  row.status = status;
+  row.diverged = diverged;
+  row.failed = true;
+  row.error = e.what();
+  return row;
+}
 
-  // y(k), y_des(k), k = 0..N (true outputs).
-  std::array<std::vector<double>, 3> y, yd;
+constexpr int kOut[3] = {0, 2, 4};
+
+// y(k), y_des(k), k = 0..N (true outputs); false when a true state is not finite.
+bool true_outputs(const control::ClosedLoopResult& res, const control::Scenario& sc,
+                  std::array<std::vector<double>, 3>& y, std::array<std::vector<double>, 3>& yd) {
+  const int N = static_cast<int>(res.steps.size());
   bool finite = res.final_state.allFinite();
   for (int i = 0; i < 3; ++i) {
     y[i].resize(N + 1);
@@ -170,20 +157,14 @@ RunRow evaluate_run(const CampaignSpec& spec, const control::SystemConfig& cfg, 
       yd[i][k] = r[i];
     }
   }
+  return finite;
+}
 
-  double worst = 0;
-  for (int k = 0; k <= N; ++k)
-    for (int i = 0; i < 3; ++i) worst = std::max(worst, std::abs(y[i][k] - yd[i][k]));
-  if (!finite || !(worst <= spec.failure.divergence_rad)) {
-    row.diverged = true;
-    row.status = "diverged";
-    row.error = !finite ? "non-finite true state" : "|y - y_des| = " + std::to_string(worst) + " rad > failure.divergence_rad";
-  }
-
-  // Memberships and saturation.
+// Steps outside the premise bounds and the longest run of commands on an input bound.
+void memberships_and_saturation(const CampaignSpec& spec, const control::SystemConfig& cfg,
+                                const control::ClosedLoopResult& res, RunRow& row) {
   std::array<int, 3> run{};
-  for (int k = 0; k < N; ++k) {
-    const auto& s = res.steps[k];
+  for (const auto& s : res.steps) {
     if (s.mem.outside()) ++row.outside_steps;
     for (int i = 0; i < 3; ++i) {
       const double lo = cfg.bounds.u_min[i], hi = cfg.bounds.u_max[i];
@@ -195,41 +176,100 @@ RunRow evaluate_run(const CampaignSpec& spec, const control::SystemConfig& cfg, 
   }
   row.outside = row.outside_steps > 0;
   row.saturated = row.longest_saturation > spec.failure.saturation_samples;
+}
+
+// Output i's step indexes over the segment from k0 (after the last reference change) and input
+// i's control indexes.
+void channel_indexes(const control::ClosedLoopResult& res, const control::Scenario& sc, int i, int k0,
+                     const std::vector<double>& y, RunRow& row) {
+  const int N = static_cast<int>(res.steps.size());
+  auto& ch = row.channels[i];
+  const std::span<const double> seg(y.data() + k0, y.size() - k0);
+  const double y0 = y[k0], r = sc.reference_at(N)[i];
+  if (r != y0) {
+    try {
+      const auto st = metrics::step_indexes(seg, sc.Ts, y0, r);
+      ch.rt = st.rise_time;
+      ch.st = st.settling_time;
+      ch.ov = st.overshoot_pct;
+      ch.se = st.static_error;
+      if (!st.settled) row.not_settled = true;
+    } catch (const std::invalid_argument&) {
+      ch.se = std::abs(r - y[N]);
+    }
+  } else {
+    ch.se = std::abs(r - y[N]);
+  }
+  if (N == 0) return;
+  std::vector<double> u(N);
+  for (int k = 0; k < N; ++k) u[k] = res.steps[k].blend.u[i];
+  try {
+    const auto ci = metrics::control_indexes(u, sc.Ts, sc.u_prev0[i]);
+    ch.varu = ci.varu;
+    ch.cse = ci.cse;
+    ch.cee = ci.cee;
+  } catch (const std::invalid_argument&) {
+  }
+}
+
+void trajectory(const control::ClosedLoopResult& res, std::vector<TrajectoryRow>& traj) {
+  const int N = static_cast<int>(res.steps.size());
+  traj.resize(N);
+  for (int k = 0; k < N; ++k) {
+    const auto& s = res.steps[k];
+    auto& t = traj[k];
+    t.step = k;
+    t.t = s.t;
+    for (int i = 0; i < 3; ++i) {
+      t.y[i] = s.x_true[kOut[i]];
+      t.y_meas[i] = s.x[kOut[i]];
+      t.y_des[i] = s.y_des[i];
+      t.u[i] = s.blend.u[i];
+      t.d[i] = s.disturbance[i];
+    }
+  }
+}
+
+}  // namespace
+
+RunRow evaluate_run(const CampaignSpec& spec, const control::SystemConfig& cfg, control::Controllers& controllers,
+                    std::vector<TrajectoryRow>* traj, long* steps_out) {
+  control::ClosedLoopResult res;
+  try {
+    res = control::run_closed_loop(cfg, controllers);
+  } catch (const std::runtime_error& e) {  // the plant: CVODE failed
+    return unfinished("diverged", e, true);
+  } catch (const std::invalid_argument& e) {  // a non-finite command
+    return unfinished("diverged", e, true);
+  } catch (const std::exception& e) {
+    return unfinished("error", e, false);
+  }
+  RunRow row;
+  for (auto& ch : row.channels) ch = {kNaN, kNaN, kNaN, kNaN, kNaN, kNaN, kNaN};
+  row.max_abs_error = kNaN;
+  const auto& sc = cfg.scenario;
+  const int N = static_cast<int>(res.steps.size());
+  row.steps = N;
+  if (steps_out) *steps_out += N;
+
+  std::array<std::vector<double>, 3> y, yd;
+  const bool finite = true_outputs(res, sc, y, yd);
+  double worst = 0;
+  for (int k = 0; k <= N; ++k)
+    for (int i = 0; i < 3; ++i) worst = std::max(worst, std::abs(y[i][k] - yd[i][k]));
+  if (!finite || !(worst <= spec.failure.divergence_rad)) {
+    row.diverged = true;
+    row.status = "diverged";
+    row.error = !finite ? "non-finite true state" : "|y - y_des| = " + std::to_string(worst) + " rad > failure.divergence_rad";
+  }
+  memberships_and_saturation(spec, cfg, res, row);
 
   // The segment after the last reference change.
+  const control::Vec3 yd_end = sc.reference_at(N);
   int k0 = N;
   while (k0 > 0 && (res.steps[k0 - 1].y_des - yd_end).cwiseAbs().maxCoeff() == 0) --k0;
   if (finite) {
-    for (int i = 0; i < 3; ++i) {
-      auto& ch = row.channels[i];
-      const std::span<const double> seg(y[i].data() + k0, y[i].size() - k0);
-      const double y0 = y[i][k0], r = yd_end[i];
-      if (r != y0) {
-        try {
-          const auto st = metrics::step_indexes(seg, sc.Ts, y0, r);
-          ch.rt = st.rise_time;
-          ch.st = st.settling_time;
-          ch.ov = st.overshoot_pct;
-          ch.se = st.static_error;
-          if (!st.settled) row.not_settled = true;
-        } catch (const std::invalid_argument&) {
-          ch.se = std::abs(r - y[i][N]);
-        }
-      } else {
-        ch.se = std::abs(r - y[i][N]);
-      }
-      if (N > 0) {
-        std::vector<double> u(N);
-        for (int k = 0; k < N; ++k) u[k] = res.steps[k].blend.u[i];
-        try {
-          const auto ci = metrics::control_indexes(u, sc.Ts, sc.u_prev0[i]);
-          ch.varu = ci.varu;
-          ch.cse = ci.cse;
-          ch.cee = ci.cee;
-        } catch (const std::invalid_argument&) {
-        }
-      }
-    }
+    for (int i = 0; i < 3; ++i) channel_indexes(res, sc, i, k0, y[i], row);
     const int from = std::min(N, k0 + static_cast<int>(std::lround(spec.settle_window_s / sc.Ts)));
     double m = 0;
     for (int k = from; k <= N; ++k)
@@ -237,23 +277,7 @@ RunRow evaluate_run(const CampaignSpec& spec, const control::SystemConfig& cfg, 
     row.max_abs_error = m;
   }
   row.failed = row.diverged || row.outside || row.saturated || row.not_settled;
-
-  if (traj) {
-    traj->resize(N);
-    for (int k = 0; k < N; ++k) {
-      const auto& s = res.steps[k];
-      auto& t = (*traj)[k];
-      t.step = k;
-      t.t = s.t;
-      for (int i = 0; i < 3; ++i) {
-        t.y[i] = s.x_true[kOut[i]];
-        t.y_meas[i] = s.x[kOut[i]];
-        t.y_des[i] = s.y_des[i];
-        t.u[i] = s.blend.u[i];
-        t.d[i] = s.disturbance[i];
-      }
-    }
-  }
+  if (traj) trajectory(res, *traj);
   return row;
 }
 
@@ -271,8 +295,10 @@ struct Finished {
 
 }  // namespace
 
-RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt) {
-  RunSummary sum;
+namespace {
+
+// The number of samples (the file's, or --samples for lhs); the options checked.
+std::int64_t sample_count(const CampaignSpec& spec, const RunOptions& opt) {
   if (opt.samples < 0) throw std::invalid_argument("--samples: must be >= 1, got " + std::to_string(opt.samples));
   std::int64_t samples = spec.samples;
   if (opt.samples > 0) {
@@ -285,32 +311,31 @@ RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt) {
     throw std::invalid_argument("--shard " + std::to_string(opt.shard.index) + "/" + std::to_string(opt.shard.count) +
                                 ": out of range (1-based: 1 <= i <= N)");
   if (opt.jobs < 0) throw std::invalid_argument("--jobs: must be >= 0 (0 = all cores)");
-  sum.jobs = opt.jobs > 0 ? opt.jobs : std::max(1u, std::thread::hardware_concurrency());
+  return samples;
+}
 
-  CampaignWriter db(opt.out, campaign_meta(spec, samples, opt.shard));
-
-  // --- tunings: from the database, else resolved and stored, then read back from the text
-  const auto t0 = Clock::now();
+// The tunings: from the database, else resolved and stored, then read back from the text.
+std::vector<control::TuningSet> campaign_tunings(const CampaignSpec& spec, const RunOptions& opt, CampaignWriter& db) {
   std::vector<control::TuningSet> tunings;
-  {
-    const auto stored = db.tunings();
-    for (const auto& t : spec.tunings) {
-      auto it = stored.find(t.name);
-      std::string yaml;
-      if (it != stored.end()) {
-        yaml = it->second.second;
-        if (opt.log) opt.log("tuning " + t.name + ": from " + opt.out.string());
-      } else {
-        yaml = tuning_yaml(resolve_tuning(spec, t, opt.log));
-        db.put_tuning(t.name, to_string(t.method), yaml);
-      }
-      tunings.push_back(parse_tuning_yaml(yaml, opt.out.string() + ": tunings." + t.name));
+  const auto stored = db.tunings();
+  for (const auto& t : spec.tunings) {
+    auto it = stored.find(t.name);
+    std::string yaml;
+    if (it != stored.end()) {
+      yaml = it->second.second;
+      if (opt.log) opt.log("tuning " + t.name + ": from " + opt.out.string());
+    } else {
+      yaml = tuning_yaml(resolve_tuning(spec, t, opt.log));
+      db.put_tuning(t.name, to_string(t.method), yaml);
     }
+    tunings.push_back(parse_tuning_yaml(yaml, opt.out.string() + ": tunings." + t.name));
   }
-  sum.resolve_s = seconds_since(t0);
+  return tunings;
+}
 
-  // --- the shard's jobs not yet in the database
-  const auto values = campaign_samples(spec, samples);
+// The shard's jobs not yet in the database (sum.total and sum.skipped counted).
+std::vector<Job> pending_jobs(const CampaignSpec& spec, const RunOptions& opt, std::int64_t samples, CampaignWriter& db,
+                              RunSummary& sum) {
   std::set<std::string> have;
   for (auto& k : db.run_keys()) have.insert(std::move(k));
   std::vector<Job> jobs;
@@ -322,11 +347,21 @@ RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt) {
       else
         jobs.push_back({s, t});
     }
-  std::int64_t limit = static_cast<std::int64_t>(jobs.size());
-  if (opt.tunings_only) limit = 0;
-  if (opt.max_runs >= 0) limit = std::min(limit, opt.max_runs);
+  return jobs;
+}
 
-  // --- workers and the writer
+// The worker threads (each runs jobs[next++] until `limit`) and the queue of finished runs the
+// calling thread writes.
+struct Pool {
+  const CampaignSpec& spec;
+  const RunOptions& opt;
+  const std::vector<control::TuningSet>& tunings;
+  const std::vector<std::vector<double>>& values;
+  const std::vector<Job>& jobs;
+  std::int64_t limit = 0;
+  Pool(const CampaignSpec& s, const RunOptions& o, const std::vector<control::TuningSet>& t,
+       const std::vector<std::vector<double>>& v, const std::vector<Job>& j, std::int64_t l)
+      : spec(s), opt(o), tunings(t), values(v), jobs(j), limit(l) {}
   std::mutex mu;
   std::condition_variable cv;
   std::vector<Finished> queue;
@@ -335,9 +370,29 @@ RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt) {
   std::atomic<long> steps{0};
   int running = 0;
   std::exception_ptr failure;
-  auto stopped = [&] { return abort.load() || (opt.stop && opt.stop->load()); };
 
-  auto worker = [&] {
+  bool stopped() const { return abort.load() || (opt.stop && opt.stop->load()); }
+
+  // One job into a finished row.
+  Finished run_job(const Job& j, control::SystemConfig& cfg, std::map<int, control::Controllers>& ctl, long& my_steps) {
+    const auto w0 = Clock::now();
+    Finished f;
+    RunRow& r = f.row;
+    const std::uint64_t seed = run_seed(spec.seed, j.sample);
+    cfg.plant = apply_factors(spec.base.plant, spec.factors, values[j.sample], seed);
+    auto it = ctl.find(j.tuning);
+    if (it == ctl.end()) it = ctl.emplace(j.tuning, control::make_controllers(cfg, tunings[j.tuning])).first;
+    r = evaluate_run(spec, cfg, it->second, opt.trajectories ? &f.traj : nullptr, &my_steps);
+    r.tuning = spec.tunings[j.tuning].name;
+    r.sample = j.sample;
+    r.run_key = r.tuning + "/" + std::to_string(j.sample);
+    r.seed = seed;
+    for (std::size_t k = 0; k < spec.factors.size(); ++k) r.factors[spec.factors[k].name] = values[j.sample][k];
+    r.wall_us = std::chrono::duration<double, std::micro>(Clock::now() - w0).count();
+    return f;
+  }
+
+  void work() {
     try {
       control::SystemConfig cfg = spec.base;
       std::map<int, control::Controllers> ctl;
@@ -346,21 +401,7 @@ RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt) {
         if (stopped()) break;
         const std::int64_t i = next.fetch_add(1);
         if (i >= limit) break;
-        const Job& j = jobs[i];
-        const auto w0 = Clock::now();
-        Finished f;
-        RunRow& r = f.row;
-        const std::uint64_t seed = run_seed(spec.seed, j.sample);
-        cfg.plant = apply_factors(spec.base.plant, spec.factors, values[j.sample], seed);
-        auto it = ctl.find(j.tuning);
-        if (it == ctl.end()) it = ctl.emplace(j.tuning, control::make_controllers(cfg, tunings[j.tuning])).first;
-        r = evaluate_run(spec, cfg, it->second, opt.trajectories ? &f.traj : nullptr, &my_steps);
-        r.tuning = spec.tunings[j.tuning].name;
-        r.sample = j.sample;
-        r.run_key = r.tuning + "/" + std::to_string(j.sample);
-        r.seed = seed;
-        for (std::size_t k = 0; k < spec.factors.size(); ++k) r.factors[spec.factors[k].name] = values[j.sample][k];
-        r.wall_us = std::chrono::duration<double, std::micro>(Clock::now() - w0).count();
+        Finished f = run_job(jobs[i], cfg, ctl, my_steps);
         {
           std::lock_guard lk(mu);
           queue.push_back(std::move(f));
@@ -378,8 +419,71 @@ RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt) {
       --running;
     }
     cv.notify_one();
-  };
+  }
 
+  // Until every worker is done: the finished runs written in batches, progress every
+  // progress_interval_s (and at the end). A write failure stops the workers; it is returned.
+  std::exception_ptr write_all(CampaignWriter& db, Progress& p, Clock::time_point r0) {
+    auto last_progress = Clock::now() - std::chrono::hours(1);
+    std::int64_t shown = -1;  // done at the last progress call
+    std::exception_ptr write_failure;
+    for (;;) {
+      std::vector<Finished> batch;
+      bool finished = false;
+      {
+        std::unique_lock lk(mu);
+        cv.wait_for(lk, std::chrono::duration<double>(std::max(0.05, opt.progress_interval_s)),
+                    [&] { return !queue.empty() || running == 0; });
+        batch.swap(queue);
+        finished = running == 0 && batch.empty();
+      }
+      if (!batch.empty() && !write_failure) {
+        std::vector<RunRow> rows;
+        std::vector<std::vector<TrajectoryRow>> trajs;
+        for (auto& f : batch) {
+          if (f.row.failed) ++p.failed;
+          rows.push_back(std::move(f.row));
+          if (opt.trajectories) trajs.push_back(std::move(f.traj));
+        }
+        try {
+          db.write(rows, trajs);
+          p.done += static_cast<std::int64_t>(rows.size());
+        } catch (...) {
+          write_failure = std::current_exception();
+          abort = true;
+        }
+      }
+      if (opt.progress && ((finished && p.done != shown) || seconds_since(last_progress) >= opt.progress_interval_s)) {
+        last_progress = Clock::now();
+        shown = p.done;
+        p.elapsed_s = seconds_since(r0);
+        p.runs_per_s = p.elapsed_s > 0 ? double(p.done) / p.elapsed_s : 0.0;
+        p.eta_s = p.runs_per_s > 0 ? double(p.todo - p.done) / p.runs_per_s : 0.0;
+        opt.progress(p);
+      }
+      if (finished) return write_failure;
+    }
+  }
+};
+
+}  // namespace
+
+RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt) {
+  RunSummary sum;
+  const std::int64_t samples = sample_count(spec, opt);
+  sum.jobs = opt.jobs > 0 ? opt.jobs : std::max(1u, std::thread::hardware_concurrency());
+  CampaignWriter db(opt.out, campaign_meta(spec, samples, opt.shard));
+  const auto t0 = Clock::now();
+  const std::vector<control::TuningSet> tunings = campaign_tunings(spec, opt, db);
+  sum.resolve_s = seconds_since(t0);
+
+  const auto values = campaign_samples(spec, samples);
+  const std::vector<Job> jobs = pending_jobs(spec, opt, samples, db, sum);
+  std::int64_t limit = static_cast<std::int64_t>(jobs.size());
+  if (opt.tunings_only) limit = 0;
+  if (opt.max_runs >= 0) limit = std::min(limit, opt.max_runs);
+
+  Pool pool(spec, opt, tunings, values, jobs, limit);
   const auto r0 = Clock::now();
   Progress p;
   p.total = sum.total;
@@ -387,56 +491,17 @@ RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt) {
   p.todo = limit;
   std::vector<std::thread> threads;
   const int nthreads = limit > 0 ? static_cast<int>(std::min<std::int64_t>(sum.jobs, limit)) : 0;
-  running = nthreads;
-  for (int t = 0; t < nthreads; ++t) threads.emplace_back(worker);
-
-  auto last_progress = Clock::now() - std::chrono::hours(1);
-  std::int64_t shown = -1;  // done at the last progress call
-  std::exception_ptr write_failure;
-  for (;;) {
-    std::vector<Finished> batch;
-    bool finished = false;
-    {
-      std::unique_lock lk(mu);
-      cv.wait_for(lk, std::chrono::duration<double>(std::max(0.05, opt.progress_interval_s)),
-                  [&] { return !queue.empty() || running == 0; });
-      batch.swap(queue);
-      finished = running == 0 && batch.empty();
-    }
-    if (!batch.empty() && !write_failure) {
-      std::vector<RunRow> rows;
-      std::vector<std::vector<TrajectoryRow>> trajs;
-      for (auto& f : batch) {
-        if (f.row.failed) ++p.failed;
-        rows.push_back(std::move(f.row));
-        if (opt.trajectories) trajs.push_back(std::move(f.traj));
-      }
-      try {
-        db.write(rows, trajs);
-        p.done += static_cast<std::int64_t>(rows.size());
-      } catch (...) {
-        write_failure = std::current_exception();
-        abort = true;
-      }
-    }
-    if (opt.progress && ((finished && p.done != shown) || seconds_since(last_progress) >= opt.progress_interval_s)) {
-      last_progress = Clock::now();
-      shown = p.done;
-      p.elapsed_s = seconds_since(r0);
-      p.runs_per_s = p.elapsed_s > 0 ? double(p.done) / p.elapsed_s : 0.0;
-      p.eta_s = p.runs_per_s > 0 ? double(p.todo - p.done) / p.runs_per_s : 0.0;
-      opt.progress(p);
-    }
-    if (finished) break;
-  }
+  pool.running = nthreads;
+  for (int t = 0; t < nthreads; ++t) threads.emplace_back([&pool] { pool.work(); });
+  const std::exception_ptr write_failure = pool.write_all(db, p, r0);
   for (auto& t : threads) t.join();
   if (write_failure) std::rethrow_exception(write_failure);
-  if (failure) std::rethrow_exception(failure);
+  if (pool.failure) std::rethrow_exception(pool.failure);
 
   sum.run_s = seconds_since(r0);
   sum.done = p.done;
   sum.failed = p.failed;
-  sum.steps = steps.load();
+  sum.steps = pool.steps.load();
   sum.complete = sum.skipped + sum.done == sum.total;
   return sum;
 }
