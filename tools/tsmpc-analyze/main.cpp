@@ -324,81 +324,94 @@ int cmd_merge(const fs::path& out, const std::vector<std::string>& shards) {
   return to_int(ExitCode::ok);
 }
 
+// Every option of the subcommands.
+struct Cli {
+  int width = 1000, height = 750;
+  std::string r_db, r_run, r_out;
+  std::vector<std::string> c_dbs;
+  std::string c_run, c_out;
+  std::string e_db, e_dir, e_format = "csv", e_out, e_run;
+  std::string s_cfg, s_tuning, s_db, s_run;
+  std::string k_db, k_out, k_primary = tsmpc::campaign::kMaxAbsError;
+  bool k_summary = false;
+  std::string m_out;
+  std::vector<std::string> m_in;
+  CLI::App *report = nullptr, *compare = nullptr, *exp = nullptr, *sim = nullptr, *camp = nullptr, *mrg = nullptr;
+};
+
+void add_subcommands(CLI::App& app, Cli& c) {
+  c.report = app.add_subcommand("report", "indexes and health of one run (Markdown on stdout; CSV, JSON, PNG into --out)");
+  c.report->add_option("db", c.r_db, "run database")->required();
+  c.report->add_option("--run", c.r_run, "run id (default: the last run)");
+  c.report->add_option("--out", c.r_out, "output directory (default: ./analysis-<run_id>)");
+
+  c.compare = app.add_subcommand("compare", "the indexes of several runs side by side, better value marked with *");
+  c.compare->add_option("dbs", c.c_dbs, "run databases (the last run of each, or --run)")->required();
+  c.compare->add_option("--run", c.c_run, "run id to take from every database (default: the last run of each)");
+  c.compare->add_option("--out", c.c_out, "output directory (default: ./analysis-compare)");
+
+  c.exp = app.add_subcommand("export", "every table as CSV, or the runs as MCAP");
+  c.exp->add_option("db", c.e_db, "run database")->required();
+  c.exp->add_option("--csv", c.e_dir, "output directory (--format csv)");
+  c.exp->add_option("--format", c.e_format, "csv or mcap")->capture_default_str();
+  c.exp->add_option("--out", c.e_out, "output file (--format mcap)");
+  c.exp->add_option("--run", c.e_run, "run id (--format mcap; default: every run)");
+
+  c.sim = app.add_subcommand("simulate", "run the in-process closed loop and record it as a run");
+  c.sim->add_option("config", c.s_cfg, "system configuration (YAML)")->required();
+  c.sim->add_option("--db", c.s_db, "run database to append to (created if missing)")->required();
+  c.sim->add_option("--run", c.s_run, "run id (default: sim-<scenario>-<method>)");
+  c.sim->add_option("--tuning", c.s_tuning, "tuning file (overrides the configuration's tuning)");
+
+  c.camp = app.add_subcommand("campaign", "statistics, failure rates and verdict of a Monte Carlo campaign "
+                                          "(Markdown on stdout; CSV, JSON, PNG into --out)");
+  c.camp->add_option("db", c.k_db, "campaign database (tsmpc-campaign run)")->required();
+  c.camp->add_option("--out", c.k_out, "output directory (default: ./analysis-<database stem>)");
+  c.camp->add_option("--primary", c.k_primary, "index the verdict and the worst run use: max_abs_error or INDEX.CHANNEL "
+                                               "(e.g. ST.theta)")->capture_default_str();
+  c.camp->add_flag("--summary", c.k_summary, "print only the per-tuning table and the verdict (campaign.md has everything)");
+
+  c.mrg = app.add_subcommand("merge", "merge campaign databases (the shards of one campaign) into one");
+  c.mrg->add_option("out", c.m_out, "output campaign database (created, or added to when it is of the same campaign)")
+      ->required();
+  c.mrg->add_option("shards", c.m_in, "input campaign databases")->required();
+}
+
+int dispatch(const Cli& c) {
+  if (c.report->parsed()) return cmd_report(c.r_db, c.r_run, c.r_out, c.width, c.height);
+  if (c.compare->parsed()) return cmd_compare(c.c_dbs, c.c_run, c.c_out, c.width, c.height);
+  if (c.exp->parsed() && c.e_format != "csv" && c.e_format != "mcap")
+    throw Failure{ExitCode::bad_input, "export --format " + c.e_format + ": not csv or mcap"};
+  if (c.exp->parsed() && c.e_format == "mcap") {
+    if (c.e_out.empty()) throw Failure{ExitCode::bad_input, "export --format mcap needs --out FILE"};
+    return cmd_export_mcap(c.e_db, c.e_out, c.e_run);
+  }
+  if (c.exp->parsed()) {
+    if (c.e_dir.empty()) throw Failure{ExitCode::bad_input, "export --format csv needs --csv DIR"};
+    return cmd_export(c.e_db, c.e_dir);
+  }
+  if (c.sim->parsed()) return cmd_simulate(c.s_cfg, c.s_tuning, c.s_db, c.s_run);
+  if (c.camp->parsed()) return cmd_campaign(c.k_db, c.k_out, c.k_primary, c.k_summary, c.width, c.height);
+  if (c.mrg->parsed()) return cmd_merge(c.m_out, c.m_in);
+  return to_int(ExitCode::bad_input);  // no subcommand
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"tsmpc-analyze: performance indexes, loop health and plots of recorded TSMPC runs"};
   app.require_subcommand(1);
-  int width = 1000, height = 750;
-  app.add_option("--width", width, "PNG width in pixels")->check(CLI::Range(200, 8000));
-  app.add_option("--height", height, "PNG height in pixels")->check(CLI::Range(200, 8000));
-
-  std::string r_db, r_run, r_out;
-  auto* report = app.add_subcommand("report", "indexes and health of one run (Markdown on stdout; CSV, JSON, PNG into --out)");
-  report->add_option("db", r_db, "run database")->required();
-  report->add_option("--run", r_run, "run id (default: the last run)");
-  report->add_option("--out", r_out, "output directory (default: ./analysis-<run_id>)");
-
-  std::vector<std::string> c_dbs;
-  std::string c_run, c_out;
-  auto* compare = app.add_subcommand("compare", "the indexes of several runs side by side, better value marked with *");
-  compare->add_option("dbs", c_dbs, "run databases (the last run of each, or --run)")->required();
-  compare->add_option("--run", c_run, "run id to take from every database (default: the last run of each)");
-  compare->add_option("--out", c_out, "output directory (default: ./analysis-compare)");
-
-  std::string e_db, e_dir, e_format = "csv", e_out, e_run;
-  auto* exp = app.add_subcommand("export", "every table as CSV, or the runs as MCAP");
-  exp->add_option("db", e_db, "run database")->required();
-  exp->add_option("--csv", e_dir, "output directory (--format csv)");
-  exp->add_option("--format", e_format, "csv or mcap")->capture_default_str();
-  exp->add_option("--out", e_out, "output file (--format mcap)");
-  exp->add_option("--run", e_run, "run id (--format mcap; default: every run)");
-
-  std::string s_cfg, s_tuning, s_db, s_run;
-  auto* sim = app.add_subcommand("simulate", "run the in-process closed loop and record it as a run");
-  sim->add_option("config", s_cfg, "system configuration (YAML)")->required();
-  sim->add_option("--db", s_db, "run database to append to (created if missing)")->required();
-  sim->add_option("--run", s_run, "run id (default: sim-<scenario>-<method>)");
-  sim->add_option("--tuning", s_tuning, "tuning file (overrides the configuration's tuning)");
-
-  std::string k_db, k_out, k_primary = tsmpc::campaign::kMaxAbsError;
-  bool k_summary = false;
-  auto* camp = app.add_subcommand("campaign", "statistics, failure rates and verdict of a Monte Carlo campaign "
-                                              "(Markdown on stdout; CSV, JSON, PNG into --out)");
-  camp->add_option("db", k_db, "campaign database (tsmpc-campaign run)")->required();
-  camp->add_option("--out", k_out, "output directory (default: ./analysis-<database stem>)");
-  camp->add_option("--primary", k_primary, "index the verdict and the worst run use: max_abs_error or INDEX.CHANNEL "
-                                           "(e.g. ST.theta)")->capture_default_str();
-  camp->add_flag("--summary", k_summary, "print only the per-tuning table and the verdict (campaign.md has everything)");
-
-  std::string m_out;
-  std::vector<std::string> m_in;
-  auto* mrg = app.add_subcommand("merge", "merge campaign databases (the shards of one campaign) into one");
-  mrg->add_option("out", m_out, "output campaign database (created, or added to when it is of the same campaign)")
-      ->required();
-  mrg->add_option("shards", m_in, "input campaign databases")->required();
-
+  Cli c;
+  app.add_option("--width", c.width, "PNG width in pixels")->check(CLI::Range(200, 8000));
+  app.add_option("--height", c.height, "PNG height in pixels")->check(CLI::Range(200, 8000));
+  add_subcommands(app, c);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return tsmpc::cli_exit(app.exit(e));
   }
   try {
-    if (report->parsed()) return cmd_report(r_db, r_run, r_out, width, height);
-    if (compare->parsed()) return cmd_compare(c_dbs, c_run, c_out, width, height);
-    if (exp->parsed() && e_format != "csv" && e_format != "mcap")
-      throw Failure{ExitCode::bad_input, "export --format " + e_format + ": not csv or mcap"};
-    if (exp->parsed() && e_format == "mcap") {
-      if (e_out.empty()) throw Failure{ExitCode::bad_input, "export --format mcap needs --out FILE"};
-      return cmd_export_mcap(e_db, e_out, e_run);
-    }
-    if (exp->parsed()) {
-      if (e_dir.empty()) throw Failure{ExitCode::bad_input, "export --format csv needs --csv DIR"};
-      return cmd_export(e_db, e_dir);
-    }
-    if (sim->parsed()) return cmd_simulate(s_cfg, s_tuning, s_db, s_run);
-    if (camp->parsed()) return cmd_campaign(k_db, k_out, k_primary, k_summary, width, height);
-    if (mrg->parsed()) return cmd_merge(m_out, m_in);
+    return dispatch(c);
   } catch (const Failure& f) {
     std::fprintf(stderr, "tsmpc-analyze: error: %s\n", f.message.c_str());
     return to_int(f.code);
@@ -406,5 +419,4 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "tsmpc-analyze: error: %s\n", e.what());
     return to_int(ExitCode::failure);
   }
-  return to_int(ExitCode::bad_input);  // no subcommand
 }

@@ -19,6 +19,48 @@
 namespace {
 std::atomic<bool> g_stop{false};
 extern "C" void on_signal(int) { g_stop.store(true); }
+int cmd_merge(const std::vector<std::string>& merge_in, const std::string& merge_out) {
+  using namespace tsmpc::campaign;
+  std::vector<std::filesystem::path> in(merge_in.begin(), merge_in.end());
+  const MergeSummary s = merge(in, merge_out);
+  std::printf("tsmpc-campaign: merged %lld databases into %s: %lld runs added, %lld already there, %lld trajectory rows\n",
+              static_cast<long long>(s.inputs), merge_out.c_str(), static_cast<long long>(s.runs_added),
+              static_cast<long long>(s.runs_same), static_cast<long long>(s.trajectory_rows));
+  return to_int(tsmpc::ExitCode::ok);
+}
+
+// Progress and log lines on stderr unless quiet; SIGINT/SIGTERM stop the runs (resumable).
+void wire(tsmpc::campaign::RunOptions& opt, bool quiet) {
+  using namespace tsmpc::campaign;
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+  opt.stop = &g_stop;
+  opt.log = [quiet](const std::string& m) {
+    if (!quiet) std::fprintf(stderr, "tsmpc-campaign: %s\n", m.c_str());
+  };
+  if (!quiet)
+    opt.progress = [](const Progress& p) {
+      if (p.todo == 0) return;
+      std::fprintf(stderr, "tsmpc-campaign: %lld/%lld runs (%.1f %%), %.1f runs/s, %lld failed, ETA %.1f s\n",
+                   static_cast<long long>(p.done), static_cast<long long>(p.todo),
+                   p.todo > 0 ? 100.0 * double(p.done) / double(p.todo) : 100.0, p.runs_per_s,
+                   static_cast<long long>(p.failed), p.eta_s);
+    };
+}
+
+void print_summary(const tsmpc::campaign::CampaignSpec& spec, const tsmpc::campaign::RunOptions& opt,
+                   const tsmpc::campaign::RunSummary& s, const std::string& out) {
+  std::printf("tsmpc-campaign: %s shard %d/%d: %lld runs, %lld already in %s, %lld run now (%lld failed) in %.2f s "
+              "(%.1f runs/s, %.0f steps/s, %d jobs; tunings %.2f s)%s\n",
+              spec.name.c_str(), opt.shard.index, opt.shard.count, static_cast<long long>(s.total),
+              static_cast<long long>(s.skipped), out.c_str(), static_cast<long long>(s.done),
+              static_cast<long long>(s.failed), s.run_s, s.run_s > 0 ? double(s.done) / s.run_s : 0.0,
+              s.run_s > 0 ? double(s.steps) / s.run_s : 0.0, s.jobs, s.resolve_s,
+              s.complete ? ""
+              : opt.tunings_only ? " - tunings stored (--tunings-only): give each shard a copy of this database"
+                                 : " - incomplete: run the same command again to resume");
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -56,45 +98,17 @@ int main(int argc, char** argv) {
   using tsmpc::ExitCode;
   ExitCode on_error = ExitCode::bad_input;  // until the campaign runs: the options and the inputs
   try {
-    if (*mrg) {
-      std::vector<std::filesystem::path> in(merge_in.begin(), merge_in.end());
-      const MergeSummary s = merge(in, merge_out);
-      std::printf("tsmpc-campaign: merged %lld databases into %s: %lld runs added, %lld already there, %lld trajectory rows\n",
-                  static_cast<long long>(s.inputs), merge_out.c_str(), static_cast<long long>(s.runs_added),
-                  static_cast<long long>(s.runs_same), static_cast<long long>(s.trajectory_rows));
-      return to_int(ExitCode::ok);
-    }
+    if (*mrg) return cmd_merge(merge_in, merge_out);
     if (opt.samples < 0 || (run->count("--samples") && opt.samples < 1))
       throw std::invalid_argument("--samples: must be >= 1, got " + std::to_string(opt.samples));
     if (!(opt.progress_interval_s >= 0)) throw std::invalid_argument("--progress-interval: must be >= 0");
     opt.shard = parse_shard(shard_text);
     opt.out = out;
     const CampaignSpec spec = load_campaign(campaign_file);
-    std::signal(SIGINT, on_signal);
-    std::signal(SIGTERM, on_signal);
-    opt.stop = &g_stop;
-    opt.log = [&](const std::string& m) {
-      if (!quiet) std::fprintf(stderr, "tsmpc-campaign: %s\n", m.c_str());
-    };
-    if (!quiet)
-      opt.progress = [](const Progress& p) {
-        if (p.todo == 0) return;
-        std::fprintf(stderr, "tsmpc-campaign: %lld/%lld runs (%.1f %%), %.1f runs/s, %lld failed, ETA %.1f s\n",
-                     static_cast<long long>(p.done), static_cast<long long>(p.todo),
-                     p.todo > 0 ? 100.0 * double(p.done) / double(p.todo) : 100.0, p.runs_per_s,
-                     static_cast<long long>(p.failed), p.eta_s);
-      };
+    wire(opt, quiet);
     on_error = ExitCode::failure;
     const RunSummary s = run_campaign(spec, opt);
-    std::printf("tsmpc-campaign: %s shard %d/%d: %lld runs, %lld already in %s, %lld run now (%lld failed) in %.2f s "
-                "(%.1f runs/s, %.0f steps/s, %d jobs; tunings %.2f s)%s\n",
-                spec.name.c_str(), opt.shard.index, opt.shard.count, static_cast<long long>(s.total),
-                static_cast<long long>(s.skipped), out.c_str(), static_cast<long long>(s.done),
-                static_cast<long long>(s.failed), s.run_s, s.run_s > 0 ? double(s.done) / s.run_s : 0.0,
-                s.run_s > 0 ? double(s.steps) / s.run_s : 0.0, s.jobs, s.resolve_s,
-                s.complete ? ""
-                : opt.tunings_only ? " - tunings stored (--tunings-only): give each shard a copy of this database"
-                                   : " - incomplete: run the same command again to resume");
+    print_summary(spec, opt, s, out);
     if (g_stop.load() && !s.complete) return to_int(ExitCode::interrupted);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-campaign: error: %s\n", e.what());

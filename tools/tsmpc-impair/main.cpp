@@ -216,6 +216,67 @@ void daemonize(const RunOptions& o) {
   ::dup2(null.get(), STDIN_FILENO);
 }
 
+// The run's counters and the hold-time summary, on stdout and in --stats.
+void report_run(const QueueState& st, const RunOptions& o, uint64_t kernel_queue_dropped, uint64_t kernel_user_dropped) {
+  Report r;
+  put(r, "packets", st.packets);
+  put(r, "dropped", st.dropped);
+  put(r, "delayed", st.delayed);
+  put(r, "reordered", st.reordered);
+  put(r, "flushed", st.flushed);
+  put(r, "clipped", st.sched.clipped());
+  put(r, "kernel_queue_dropped", kernel_queue_dropped);
+  put(r, "kernel_user_dropped", kernel_user_dropped);
+  put(r, "enobufs", st.enobufs);
+  put(r, "verdict_errors", st.verdict_errors);
+  put(r, "dropped_pct", st.packets ? 100.0 * static_cast<double>(st.dropped) / static_cast<double>(st.packets) : 0.0);
+  ni::Summary s{.n = st.hold_ms.count()};
+  if (s.n) {
+    s.mean = st.hold_ms.mean();
+    s.min = st.hold_ms.min();
+    s.max = st.hold_ms.max();
+    s.p50 = st.hold_ms.quantile(0.5);
+    s.p99 = st.hold_ms.quantile(0.99);
+  }
+  put_ms(r, "hold_ms", s);
+  std::fputs(text(r).c_str(), stdout);
+  std::fflush(stdout);
+  if (!o.stats.empty()) {
+    std::ofstream f(o.stats);
+    f << text(r);
+    if (!f) throw Failure{2, "--stats " + o.stats + ": cannot write"};
+  }
+}
+
+// Until SIGINT/SIGTERM: the queue's packets in, the due ones released.
+void serve(nfq_handle* h, int fd, const Fd& sig, QueueState& st) {
+  std::vector<char> buf(1 << 16);
+  for (;;) {
+    pollfd p[2] = {{fd, POLLIN, 0}, {sig.get(), POLLIN, 0}};
+    const auto due = st.held.next_due();
+    timespec wait{};
+    if (due) wait = to_timespec(std::max<int64_t>(0, *due - mono_ns()));
+    if (::ppoll(p, 2, due ? &wait : nullptr, nullptr) < 0 && errno != EINTR) throw Failure{2, sys_error("ppoll")};
+    if (p[1].revents & POLLIN) return;
+    if (p[0].revents & POLLIN) {
+      for (;;) {
+        const ssize_t n = ::recv(fd, buf.data(), buf.size(), 0);
+        if (n < 0) {
+          if (errno == ENOBUFS) {  // the socket overflowed: those packets were never seen
+            ++st.enobufs;
+            continue;
+          }
+          if (errno == EAGAIN || errno == EINTR) break;
+          throw Failure{2, sys_error("recv from the queue")};
+        }
+        nfq_handle_packet(h, buf.data(), static_cast<int>(n));
+      }
+    }
+    const int64_t now = mono_ns();
+    release(st, st.held.pop_due(now), now, false);
+  }
+}
+
 int run(RunOptions o) {
   o.cfg.dist = o.dist == "normal" ? ni::Jitter::normal : ni::Jitter::uniform;
   if (auto why = ni::invalid(o.cfg)) throw Failure{1, *why};
@@ -242,62 +303,10 @@ int run(RunOptions o) {
   std::printf("ready queue %u delay_ms %g jitter %g dist %s loss_pct %g seed %llu fifo %d\n", o.queue, o.cfg.delay_ms,
               o.cfg.jitter, o.dist.c_str(), o.cfg.loss_pct, static_cast<unsigned long long>(o.cfg.seed), o.cfg.fifo ? 1 : 0);
   std::fflush(stdout);
-
-  std::vector<char> buf(1 << 16);
-  for (;;) {
-    pollfd p[2] = {{fd, POLLIN, 0}, {sig.get(), POLLIN, 0}};
-    const auto due = st.held.next_due();
-    timespec wait{};
-    if (due) wait = to_timespec(std::max<int64_t>(0, *due - mono_ns()));
-    if (::ppoll(p, 2, due ? &wait : nullptr, nullptr) < 0 && errno != EINTR) throw Failure{2, sys_error("ppoll")};
-    if (p[1].revents & POLLIN) break;
-    if (p[0].revents & POLLIN) {
-      for (;;) {
-        const ssize_t n = ::recv(fd, buf.data(), buf.size(), 0);
-        if (n < 0) {
-          if (errno == ENOBUFS) {  // the socket overflowed: those packets were never seen
-            ++st.enobufs;
-            continue;
-          }
-          if (errno == EAGAIN || errno == EINTR) break;
-          throw Failure{2, sys_error("recv from the queue")};
-        }
-        nfq_handle_packet(h, buf.data(), static_cast<int>(n));
-      }
-    }
-    const int64_t now = mono_ns();
-    release(st, st.held.pop_due(now), now, false);
-  }
+  serve(h, fd, sig, st);
   const auto [kq, ku] = kernel_drops(o.queue);
   release(st, st.held.pop_all(), mono_ns(), true);
-  Report r;
-  put(r, "packets", st.packets);
-  put(r, "dropped", st.dropped);
-  put(r, "delayed", st.delayed);
-  put(r, "reordered", st.reordered);
-  put(r, "flushed", st.flushed);
-  put(r, "clipped", st.sched.clipped());
-  put(r, "kernel_queue_dropped", kq);
-  put(r, "kernel_user_dropped", ku);
-  put(r, "enobufs", st.enobufs);
-  put(r, "verdict_errors", st.verdict_errors);
-  put(r, "dropped_pct", st.packets ? 100.0 * static_cast<double>(st.dropped) / static_cast<double>(st.packets) : 0.0);
-  ni::Summary s{.n = st.hold_ms.count()};
-  if (s.n) {
-    s.mean = st.hold_ms.mean();
-    s.min = st.hold_ms.min();
-    s.max = st.hold_ms.max();
-    s.p50 = st.hold_ms.quantile(0.5);
-    s.p99 = st.hold_ms.quantile(0.99);
-  }
-  put_ms(r, "hold_ms", s);
-  std::fputs(text(r).c_str(), stdout);
-  std::fflush(stdout);
-  if (!o.stats.empty()) {
-    std::ofstream f(o.stats);
-    f << text(r);
-    if (!f) throw Failure{2, "--stats " + o.stats + ": cannot write"};
-  }
+  report_run(st, o, kq, ku);
   return 0;
 }
 
@@ -321,34 +330,16 @@ Fd udp_socket() {
   return s;
 }
 
-int probe(const ProbeOptions& o) {
-  sockaddr_in dst{};
-  dst.sin_family = AF_INET;
-  dst.sin_port = htons(static_cast<uint16_t>(o.port));
-  if (::inet_pton(AF_INET, o.to.c_str(), &dst.sin_addr) != 1) throw Failure{1, "--to '" + o.to + "' is not an IPv4 address"};
-  if (o.count == 0) throw Failure{1, "--count must be > 0"};
-  if (o.port == 0 || o.port > 65535) throw Failure{1, "--port must be in 1..65535"};
-  if (o.size < sizeof(Datagram) || o.size > 1400) throw Failure{1, "--size must be in 24..1400 bytes"};
-  if (!(std::isfinite(o.interval_ms) && o.interval_ms > 0)) throw Failure{1, "--interval-ms must be > 0"};
-  if (!(std::isfinite(o.wait_ms) && o.wait_ms >= 0)) throw Failure{1, "--wait-ms must be >= 0"};
-  Fd rx = in_netns(o.to_ns, [&] {
-    Fd s = udp_socket();
-    if (::bind(s.get(), reinterpret_cast<const sockaddr*>(&dst), sizeof dst) != 0)
-      throw Failure{2, sys_error("binding " + o.to + ":" + std::to_string(o.port) + " in '" + o.to_ns + "'")};
-    return s;
-  });
-  Fd tx = in_netns(o.from_ns, [] { return udp_socket(); });
-  ::prctl(PR_SET_TIMERSLACK, 1UL);
-
+// What the receiving end saw of the probe's datagrams.
+struct ProbeReceipts {
   std::vector<double> delay_ms;
-  std::vector<bool> seen(o.count, false);
-  uint64_t received = 0, duplicates = 0, reordered = 0, send_errors = 0, max_seq = 0;
+  std::vector<bool> seen;
+  uint64_t received = 0, duplicates = 0, reordered = 0, max_seq = 0;
   bool any = false;
-  std::vector<char> pkt(o.size, 0);
-  const int64_t interval = std::llround(o.interval_ms * 1e6), t0 = mono_ns();
-  int64_t last_send = t0;
-  unsigned next = 0;
-  auto drain = [&] {
+
+  explicit ProbeReceipts(unsigned count) : seen(count, false) {}
+  // Every datagram waiting on rx (pkt: a buffer of the datagrams' size).
+  void drain(const Fd& rx, std::vector<char>& pkt, unsigned count) {
     Datagram d{};
     for (;;) {
       const ssize_t n = ::recv(rx.get(), pkt.data(), pkt.size(), MSG_DONTWAIT);
@@ -356,7 +347,7 @@ int probe(const ProbeOptions& o) {
       const int64_t now = mono_ns();
       if (static_cast<std::size_t>(n) < sizeof d) continue;
       std::memcpy(&d, pkt.data(), sizeof d);
-      if (d.magic != kMagic || d.seq >= o.count) continue;
+      if (d.magic != kMagic || d.seq >= count) continue;
       if (seen[d.seq]) {
         ++duplicates;
         continue;
@@ -368,7 +359,59 @@ int probe(const ProbeOptions& o) {
       if (!any || d.seq > max_seq) max_seq = d.seq;
       any = true;
     }
-  };
+  }
+};
+
+void check(const ProbeOptions& o, sockaddr_in& dst) {
+  dst.sin_family = AF_INET;
+  dst.sin_port = htons(static_cast<uint16_t>(o.port));
+  if (::inet_pton(AF_INET, o.to.c_str(), &dst.sin_addr) != 1) throw Failure{1, "--to '" + o.to + "' is not an IPv4 address"};
+  if (o.count == 0) throw Failure{1, "--count must be > 0"};
+  if (o.port == 0 || o.port > 65535) throw Failure{1, "--port must be in 1..65535"};
+  if (o.size < sizeof(Datagram) || o.size > 1400) throw Failure{1, "--size must be in 24..1400 bytes"};
+  if (!(std::isfinite(o.interval_ms) && o.interval_ms > 0)) throw Failure{1, "--interval-ms must be > 0"};
+  if (!(std::isfinite(o.wait_ms) && o.wait_ms >= 0)) throw Failure{1, "--wait-ms must be >= 0"};
+}
+
+void report_probe(const ProbeOptions& o, const ProbeReceipts& rc, uint64_t send_errors) {
+  const uint64_t lost = o.count - rc.received;
+  const auto ci = ni::wilson95(lost, o.count);
+  Report r;
+  put(r, "sent", o.count);
+  put(r, "send_errors", send_errors);
+  put(r, "received", rc.received);
+  put(r, "lost", lost);
+  char b[3][32];
+  std::snprintf(b[0], sizeof b[0], "%.4f", 100.0 * static_cast<double>(lost) / o.count);
+  std::snprintf(b[1], sizeof b[1], "%.4f", 100.0 * ci.lo);
+  std::snprintf(b[2], sizeof b[2], "%.4f", 100.0 * ci.hi);
+  put(r, "loss_pct", b[0]);
+  put(r, "loss_pct_lo95", b[1]);
+  put(r, "loss_pct_hi95", b[2]);
+  put(r, "duplicates", rc.duplicates);
+  put(r, "reordered", rc.reordered);
+  put_ms(r, "delay_ms", ni::summarize(rc.delay_ms));
+  std::fputs(text(r).c_str(), stdout);
+}
+
+int probe(const ProbeOptions& o) {
+  sockaddr_in dst{};
+  check(o, dst);
+  Fd rx = in_netns(o.to_ns, [&] {
+    Fd s = udp_socket();
+    if (::bind(s.get(), reinterpret_cast<const sockaddr*>(&dst), sizeof dst) != 0)
+      throw Failure{2, sys_error("binding " + o.to + ":" + std::to_string(o.port) + " in '" + o.to_ns + "'")};
+    return s;
+  });
+  Fd tx = in_netns(o.from_ns, [] { return udp_socket(); });
+  ::prctl(PR_SET_TIMERSLACK, 1UL);
+
+  ProbeReceipts rc(o.count);
+  uint64_t send_errors = 0;
+  std::vector<char> pkt(o.size, 0);
+  const int64_t interval = std::llround(o.interval_ms * 1e6), t0 = mono_ns();
+  int64_t last_send = t0;
+  unsigned next = 0;
   for (;;) {
     const int64_t now = mono_ns();
     if (next < o.count && now >= t0 + static_cast<int64_t>(next) * interval) {
@@ -380,31 +423,14 @@ int probe(const ProbeOptions& o) {
       ++next;
       continue;
     }
-    if (next == o.count && (received == o.count || now >= last_send + std::llround(o.wait_ms * 1e6))) break;
+    if (next == o.count && (rc.received == o.count || now >= last_send + std::llround(o.wait_ms * 1e6))) break;
     const int64_t until = next < o.count ? t0 + static_cast<int64_t>(next) * interval : last_send + std::llround(o.wait_ms * 1e6);
     pollfd p{rx.get(), POLLIN, 0};
     const timespec w = to_timespec(std::max<int64_t>(0, until - now));
     ::ppoll(&p, 1, &w, nullptr);
-    drain();
+    rc.drain(rx, pkt, o.count);
   }
-  const uint64_t lost = o.count - received;
-  const auto ci = ni::wilson95(lost, o.count);
-  Report r;
-  put(r, "sent", o.count);
-  put(r, "send_errors", send_errors);
-  put(r, "received", received);
-  put(r, "lost", lost);
-  char b[3][32];
-  std::snprintf(b[0], sizeof b[0], "%.4f", 100.0 * static_cast<double>(lost) / o.count);
-  std::snprintf(b[1], sizeof b[1], "%.4f", 100.0 * ci.lo);
-  std::snprintf(b[2], sizeof b[2], "%.4f", 100.0 * ci.hi);
-  put(r, "loss_pct", b[0]);
-  put(r, "loss_pct_lo95", b[1]);
-  put(r, "loss_pct_hi95", b[2]);
-  put(r, "duplicates", duplicates);
-  put(r, "reordered", reordered);
-  put_ms(r, "delay_ms", ni::summarize(delay_ms));
-  std::fputs(text(r).c_str(), stdout);
+  report_probe(o, rc, send_errors);
   return 0;
 }
 

@@ -325,29 +325,24 @@ std::vector<std::size_t> topo_order(const std::vector<Service>& services) {
   fail("dependency cycle: " + cycle);
 }
 
-Project load(const Node& root, const std::filesystem::path& file, const std::filesystem::path& dir,
-             const LoadOptions& options) {
-  Project project;
-  project.file = file;
-  project.dir = dir;
-  Env env = options.env;
-  if (options.read_dotenv && !dir.empty()) {
-    std::ifstream dotenv(dir / ".env");
-    std::string line;
-    while (std::getline(dotenv, line)) {
-      if (line.empty() || line[0] == '#') continue;
-      const auto eq = line.find('=');
-      if (eq == std::string::npos) continue;
-      std::string value = line.substr(eq + 1);
-      if (value.size() >= 2 && (value.front() == '"' || value.front() == '\'') && value.back() == value.front())
-        value = value.substr(1, value.size() - 2);
-      env.emplace(line.substr(0, eq), value);  // the environment wins over .env
-    }
+// The environment with the .env file of dir under it (the environment wins over .env).
+Env with_dotenv(Env env, const std::filesystem::path& dir) {
+  std::ifstream dotenv(dir / ".env");
+  std::string line;
+  while (std::getline(dotenv, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    const auto eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    std::string value = line.substr(eq + 1);
+    if (value.size() >= 2 && (value.front() == '"' || value.front() == '\'') && value.back() == value.front())
+      value = value.substr(1, value.size() - 2);
+    env.emplace(line.substr(0, eq), value);
   }
-  if (!root.IsMap()) fail("the compose file must be a mapping with a 'services' key");
-  KeyUses container_keys;
-  Context top{env, project, "top level", &container_keys};
+  return env;
+}
 
+// The top-level keys other than the services (name, x-tsmpc-exit-with); returns the services node.
+Node top_level(const Node& root, Context& top, Project& project) {
   Node services_node;
   for (const auto& kv : root) {
     const std::string key = kv.first.Scalar();
@@ -360,43 +355,34 @@ Project load(const Node& root, const std::filesystem::path& file, const std::fil
     } else if (key.rfind("x-", 0) == 0) {
       // extension: accepted silently
     } else {
-      project.warnings.push_back("unknown top-level key '" + key +
-                                 "' is not implemented by tsmpc-launch");
+      project.warnings.push_back("unknown top-level key '" + key + "' is not implemented by tsmpc-launch");
     }
   }
   if (!services_node || !services_node.IsMap() || services_node.size() == 0)
     fail("the compose file has no 'services' mapping");
+  return services_node;
+}
 
-  std::vector<Service> all;
-  std::map<std::string, std::vector<std::string>> optional_deps;
-  std::size_t index = 0;
-  for (const auto& kv : services_node) {
-    const std::string name = kv.first.Scalar();
-    if (name.empty() || !std::all_of(name.begin(), name.end(), [](char c) {
-          return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
-        }))
-      fail("invalid service name '" + name + "' (allowed: letters, digits, '_', '-', '.')");
-    all.push_back(parse_service(name, kv.second, index++, top, optional_deps[name]));
-  }
-  for (const auto& [key, users] : container_keys) {  // one info line per key
+// One info line per container-only key the run does not use, naming the services that set it.
+void note_container_keys(const KeyUses& container_keys, bool containers, Project& project) {
+  for (const auto& [key, users] : container_keys) {
     // The container runner (engine.hpp) uses these; it builds no images and names containers itself.
-    if (options.containers && kEngineKeys.count(key) != 0) continue;
+    if (containers && kEngineKeys.count(key) != 0) continue;
     std::string list;
     for (const auto& u : users) list += (list.empty() ? "" : ", ") + u;
     project.infos.push_back("key '" + key + "' " +
-                            (options.containers ? "is not used by the container runner"
-                                                : "applies to containers only; ignored natively") +
+                            (containers ? "is not used by the container runner"
+                                        : "applies to containers only; ignored natively") +
                             " (" + (users.size() == 1 ? "service " : "services ") + list + ")");
   }
-  std::set<std::string, std::less<>> names;
-  for (const auto& s : all) names.insert(s.name);
-  for (const auto& s : all)
-    for (const auto& d : s.depends_on)
-      if (names.count(d.service) == 0)
-        fail("service '" + s.name + "' depends on unknown service '" + d.service + "'");
-  (void)topo_order(all);  // cycle check over the whole file, whatever the profiles
+}
 
-  // Profile selection: --profile list plus COMPOSE_PROFILES.
+// The services the profiles enable (--profile list plus COMPOSE_PROFILES), with their
+// dependencies on disabled services dropped where optional (a failure otherwise); the others go
+// to project.disabled.
+std::vector<Service> enabled_services(const std::vector<Service>& all, const LoadOptions& options, const Env& env,
+                                      std::map<std::string, std::vector<std::string>>& optional_deps,
+                                      Project& project) {
   std::set<std::string, std::less<>> selected(options.profiles.begin(), options.profiles.end());
   if (auto it = env.find("COMPOSE_PROFILES"); it != env.end()) {
     std::stringstream ss(it->second);
@@ -411,7 +397,7 @@ Project load(const Node& root, const std::filesystem::path& file, const std::fil
   };
   std::vector<Service> chosen;
   std::set<std::string, std::less<>> chosen_names;
-  for (auto& s : all) {
+  for (const auto& s : all) {
     if (enabled(s)) {
       chosen_names.insert(s.name);
       chosen.push_back(s);
@@ -426,16 +412,49 @@ Project load(const Node& root, const std::filesystem::path& file, const std::fil
       if (chosen_names.count(d.service) != 0) {
         kept.push_back(d);
       } else if (std::find(opt.begin(), opt.end(), d.service) == opt.end()) {
-        fail("service '" + s.name + "' depends on '" + d.service +
-             "', which is not enabled by the selected profiles");
+        fail("service '" + s.name + "' depends on '" + d.service + "', which is not enabled by the selected profiles");
       }
     }
     s.depends_on = kept;
   }
+  return chosen;
+}
+
+Project load(const Node& root, const std::filesystem::path& file, const std::filesystem::path& dir,
+             const LoadOptions& options) {
+  Project project;
+  project.file = file;
+  project.dir = dir;
+  const Env env = options.read_dotenv && !dir.empty() ? with_dotenv(options.env, dir) : options.env;
+  if (!root.IsMap()) fail("the compose file must be a mapping with a 'services' key");
+  KeyUses container_keys;
+  Context top{env, project, "top level", &container_keys};
+  const Node services_node = top_level(root, top, project);
+
+  std::vector<Service> all;
+  std::map<std::string, std::vector<std::string>> optional_deps;
+  std::size_t index = 0;
+  for (const auto& kv : services_node) {
+    const std::string name = kv.first.Scalar();
+    if (name.empty() || !std::all_of(name.begin(), name.end(), [](char c) {
+          return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
+        }))
+      fail("invalid service name '" + name + "' (allowed: letters, digits, '_', '-', '.')");
+    all.push_back(parse_service(name, kv.second, index++, top, optional_deps[name]));
+  }
+  note_container_keys(container_keys, options.containers, project);
+  std::set<std::string, std::less<>> names;
+  for (const auto& s : all) names.insert(s.name);
+  for (const auto& s : all)
+    for (const auto& d : s.depends_on)
+      if (names.count(d.service) == 0)
+        fail("service '" + s.name + "' depends on unknown service '" + d.service + "'");
+  (void)topo_order(all);  // cycle check over the whole file, whatever the profiles
+
+  const std::vector<Service> chosen = enabled_services(all, options, env, optional_deps, project);
   for (auto i : topo_order(chosen)) project.services.push_back(chosen[i]);
   if (!project.exit_with.empty() && project.find(project.exit_with) == nullptr)
-    fail("x-tsmpc-exit-with names service '" + project.exit_with +
-         "', which is not defined or not enabled");
+    fail("x-tsmpc-exit-with names service '" + project.exit_with + "', which is not defined or not enabled");
   return project;
 }
 

@@ -83,15 +83,7 @@ bool prepare_engine(tl::Engine engine, const std::string& image, const tl::Proje
   return true;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  auto logger = spdlog::stderr_color_st("tsmpc-launch");
-  logger->set_pattern("%n %^%l%$: %v");
-  spdlog::set_default_logger(logger);
-
-  CLI::App app{"tsmpc-launch: runs a Docker Compose file natively, without Docker"};
-  app.require_subcommand(1);
+struct Cli {
   std::string file = "deploy/compose.yaml";
   std::vector<std::string> profiles;
   std::string project_name;
@@ -103,46 +95,88 @@ int main(int argc, char** argv) {
   bool quiet = false;
   std::string engine_name = "native";
   std::string image;
+  CLI::App* up = nullptr;
+  CLI::App* ps = nullptr;
+  CLI::App* config = nullptr;
+};
 
-  auto* up = app.add_subcommand("up", "start the services and supervise them until they end");
-  auto* ps = app.add_subcommand("ps", "list the services of a running `up`");
-  auto* config = app.add_subcommand("config", "print the resolved services in start order");
-  for (auto* sub : {up, ps, config})
-    sub->add_option("-f,--file", file, "compose file")->capture_default_str();
-  for (auto* sub : {up, config})
-    sub->add_option("--profile", profiles, "enable services of this profile (repeatable; * = all)");
-  for (auto* sub : {up, ps})
-    sub->add_option("-p,--project-name", project_name,
+void add_options(CLI::App& app, Cli& c) {
+  c.up = app.add_subcommand("up", "start the services and supervise them until they end");
+  c.ps = app.add_subcommand("ps", "list the services of a running `up`");
+  c.config = app.add_subcommand("config", "print the resolved services in start order");
+  for (auto* sub : {c.up, c.ps, c.config})
+    sub->add_option("-f,--file", c.file, "compose file")->capture_default_str();
+  for (auto* sub : {c.up, c.config})
+    sub->add_option("--profile", c.profiles, "enable services of this profile (repeatable; * = all)");
+  for (auto* sub : {c.up, c.ps})
+    sub->add_option("-p,--project-name", c.project_name,
                     "project name (default: compose `name`, else the file's directory name)");
-  up->add_option("--bin-dir", bin_dir, "directory prepended to PATH for the services")
+  c.up->add_option("--bin-dir", c.bin_dir, "directory prepended to PATH for the services")
       ->capture_default_str();
-  up->add_option("--timeout", timeout_s,
-                 "stop grace period in seconds for every service (overrides stop_grace_period)");
-  up->add_option("--exit-with", exit_with,
-                 "when SERVICE exits, stop the others and exit with its code "
-                 "(overrides x-tsmpc-exit-with)");
-  up->add_option("--engine", engine_name,
-                 "native: the services as processes here; podman or docker: each service in a "
-                 "container of its own (`<engine> run --rm`, supervised like a process)")
+  c.up->add_option("--timeout", c.timeout_s,
+                   "stop grace period in seconds for every service (overrides stop_grace_period)");
+  c.up->add_option("--exit-with", c.exit_with,
+                   "when SERVICE exits, stop the others and exit with its code "
+                   "(overrides x-tsmpc-exit-with)");
+  c.up->add_option("--engine", c.engine_name,
+                   "native: the services as processes here; podman or docker: each service in a "
+                   "container of its own (`<engine> run --rm`, supervised like a process)")
       ->capture_default_str();
-  up->add_option("--image", image, "with --engine: run every service from IMAGE (e.g. tsmpc:<hash>) "
-                                   "instead of the file's `image`");
-  up->add_flag("--clean-shm,!--no-clean-shm", clean_shm,
-               "after shutdown remove unused Fast DDS shared-memory files (default on)");
-  config->add_flag("--services", services_only, "print only the service names, in start order");
-  app.add_flag("-q,--quiet", quiet, "only warnings and errors from the launcher itself");
+  c.up->add_option("--image", c.image, "with --engine: run every service from IMAGE (e.g. tsmpc:<hash>) "
+                                       "instead of the file's `image`");
+  c.up->add_flag("--clean-shm,!--no-clean-shm", c.clean_shm,
+                 "after shutdown remove unused Fast DDS shared-memory files (default on)");
+  c.config->add_flag("--services", c.services_only, "print only the service names, in start order");
+  app.add_flag("-q,--quiet", c.quiet, "only warnings and errors from the launcher itself");
+}
 
+// `up` of a loaded project: the supervisor's options from the command line, then run_up.
+int up_project(const Cli& c, const tl::Project& project, tl::Engine engine, const tl::Env& env) {
+  tl::UpOptions opt;
+  opt.bin_dir = c.bin_dir;
+  if (c.timeout_s >= 0) opt.timeout = std::chrono::milliseconds(static_cast<long long>(c.timeout_s * 1000 + 0.5));
+  opt.exit_with = c.exit_with;
+  if (!c.exit_with.empty() && project.find(c.exit_with) == nullptr) {
+    spdlog::error("--exit-with names service '{}', which is not defined or not enabled", c.exit_with);
+    return to_int(ExitCode::bad_input);
+  }
+  opt.project = tl::project_name(project, c.project_name, env);
+  opt.state_file = tl::state_file_path(opt.project);
+  opt.clean_shm = c.clean_shm;
+  if (engine != tl::Engine::Native && !prepare_engine(engine, c.image, project, opt))
+    return to_int(ExitCode::bad_input);
+  if (!project.disabled.empty()) {
+    std::string d;
+    for (const auto& s : project.disabled) d += (d.empty() ? "" : ", ") + s;
+    spdlog::info("not enabled by the selected profiles: {}", d);
+  }
+  spdlog::info("project '{}': {} service(s), state file {}", opt.project, project.services.size(),
+               opt.state_file.string());
+  return tl::run_up(project, opt);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  auto logger = spdlog::stderr_color_st("tsmpc-launch");
+  logger->set_pattern("%n %^%l%$: %v");
+  spdlog::set_default_logger(logger);
+
+  CLI::App app{"tsmpc-launch: runs a Docker Compose file natively, without Docker"};
+  app.require_subcommand(1);
+  Cli c;
+  add_options(app, c);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return tsmpc::cli_exit(app.exit(e));  // prints help or the error
   }
-  if (quiet) spdlog::set_level(spdlog::level::warn);
+  if (c.quiet) spdlog::set_level(spdlog::level::warn);
 
   // One deployment token per `up` (admission.hpp): the services obey only writers that
   // announce it, so a second deployment on the same domain is never obeyed. A token already in
   // the environment is kept (a test or an operator joining on purpose).
-  if (*up) {
+  if (*c.up) {
     const char* d = std::getenv("TSMPC_DEPLOYMENT");
     if (!d || !*d) {
       const std::string token = "launch-" + std::to_string(::getpid()) + "-" +
@@ -152,46 +186,25 @@ int main(int argc, char** argv) {
   }
   try {
     const auto env = tl::current_environment();
-    if (*ps) {
-      const auto name = tl::peek_project_name(file, project_name, env);
+    if (*c.ps) {
+      const auto name = tl::peek_project_name(c.file, c.project_name, env);
       return tl::run_ps(tl::state_file_path(name), stdout);
     }
-    const tl::Engine engine = *up ? tl::parse_engine(engine_name) : tl::Engine::Native;
-    if (engine == tl::Engine::Native && !image.empty()) {
-      spdlog::error("--image '{}' needs --engine podman or docker", image);
+    const tl::Engine engine = *c.up ? tl::parse_engine(c.engine_name) : tl::Engine::Native;
+    if (engine == tl::Engine::Native && !c.image.empty()) {
+      spdlog::error("--image '{}' needs --engine podman or docker", c.image);
       return to_int(ExitCode::bad_input);
     }
-    tl::Project project = load(file, profiles, engine != tl::Engine::Native);
-    if (*config) {
-      if (services_only) {
+    const tl::Project project = load(c.file, c.profiles, engine != tl::Engine::Native);
+    if (*c.config) {
+      if (c.services_only) {
         for (const auto& s : project.services) std::cout << s.name << '\n';
       } else {
         std::cout << tl::to_yaml(project);
       }
       return to_int(ExitCode::ok);
     }
-    tl::UpOptions opt;
-    opt.bin_dir = bin_dir;
-    if (timeout_s >= 0)
-      opt.timeout = std::chrono::milliseconds(static_cast<long long>(timeout_s * 1000 + 0.5));
-    opt.exit_with = exit_with;
-    if (!exit_with.empty() && project.find(exit_with) == nullptr) {
-      spdlog::error("--exit-with names service '{}', which is not defined or not enabled", exit_with);
-      return to_int(ExitCode::bad_input);
-    }
-    opt.project = tl::project_name(project, project_name, env);
-    opt.state_file = tl::state_file_path(opt.project);
-    opt.clean_shm = clean_shm;
-    if (engine != tl::Engine::Native && !prepare_engine(engine, image, project, opt))
-      return to_int(ExitCode::bad_input);
-    if (!project.disabled.empty()) {
-      std::string d;
-      for (const auto& s : project.disabled) d += (d.empty() ? "" : ", ") + s;
-      spdlog::info("not enabled by the selected profiles: {}", d);
-    }
-    spdlog::info("project '{}': {} service(s), state file {}", opt.project, project.services.size(),
-                 opt.state_file.string());
-    return tl::run_up(project, opt);
+    return up_project(c, project, engine, env);
   } catch (const tl::ComposeError& e) {
     spdlog::error("{}", e.what());
     return to_int(ExitCode::bad_input);

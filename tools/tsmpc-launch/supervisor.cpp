@@ -39,30 +39,42 @@ using proc::Fd;
 
 // ---------------------------------------------------------------------------- helpers
 
-// Field 22 of /proc/PID/stat (start time in clock ticks since boot), 0 if unavailable.
-unsigned long long proc_start_time(pid_t pid) {
-  std::ifstream f("/proc/" + std::to_string(pid) + "/stat");
+// The fields of /proc/PID/stat the launcher reads; nullopt when the process is gone.
+struct ProcStat {
+  char state = '?';                   // field 3: R, S, D, Z, ...
+  long ppid = 0;                      // field 4
+  unsigned long long start_ticks = 0;  // field 22: start time in clock ticks since boot
+};
+
+std::optional<ProcStat> read_proc_stat(const std::string& pid) {
+  std::ifstream f("/proc/" + pid + "/stat");
   std::string line;
-  if (!std::getline(f, line)) return 0;
-  const auto rp = line.rfind(')');
-  if (rp == std::string::npos) return 0;
+  if (!std::getline(f, line)) return std::nullopt;
+  const auto rp = line.rfind(')');  // the command name may hold spaces and parentheses
+  if (rp == std::string::npos || rp + 2 >= line.size()) return std::nullopt;
   std::istringstream rest(line.substr(rp + 2));
+  ProcStat st;
   std::string field;
-  for (int i = 3; i <= 22 && rest >> field; ++i)
-    if (i == 22) return std::stoull(field);
-  return 0;
+  for (int i = 3; i <= 22 && rest >> field; ++i) {
+    if (i == 3) st.state = field[0];
+    else if (i == 4) st.ppid = std::stol(field);
+    else if (i == 22) st.start_ticks = std::stoull(field);
+  }
+  return st;
+}
+
+// The start time of pid in clock ticks since boot, 0 if unavailable.
+unsigned long long proc_start_time(pid_t pid) {
+  const auto st = read_proc_stat(std::to_string(pid));
+  return st ? st->start_ticks : 0;
 }
 
 bool pid_alive(pid_t pid, unsigned long long start_time) {
   if (pid <= 0) return false;
   if (::kill(pid, 0) < 0 && errno != EPERM) return false;
-  std::ifstream f("/proc/" + std::to_string(pid) + "/stat");
-  std::string line;
-  if (std::getline(f, line)) {
-    const auto rp = line.rfind(')');
-    if (rp != std::string::npos && rp + 2 < line.size() && line[rp + 2] == 'Z') return false;
-  }
-  return start_time == 0 || proc_start_time(pid) == start_time;
+  const auto st = read_proc_stat(std::to_string(pid));
+  if (st && st->state == 'Z') return false;
+  return start_time == 0 || (st && st->start_ticks == start_time);
 }
 
 std::string format_duration(double seconds) {
@@ -198,6 +210,11 @@ class Supervisor {
   }
   void start_events();
   void read_events(bool& eof);
+  [[nodiscard]] int next_timeout_ms(const std::optional<Clock::time_point>& drain_deadline) const;
+  void poll_once(int signal_fd, int timeout_ms);
+  void read_signals(int signal_fd);
+  void fire_timers(Clock::time_point now);
+  void remove_containers();
   void release_held_signals();
   [[nodiscard]] milliseconds grace(const Runtime& r) const {
     return opt_.timeout ? *opt_.timeout : r.svc->stop_grace_period;
@@ -572,6 +589,126 @@ void Supervisor::write_state() {
   if (ec) spdlog::warn("cannot write state file {}: {}", opt_.state_file.string(), ec.message());
 }
 
+// Milliseconds to the nearest timer (restarts, SIGKILL deadlines, the drain); -1: none.
+int Supervisor::next_timeout_ms(const std::optional<Clock::time_point>& drain_deadline) const {
+  std::optional<Clock::time_point> next = drain_deadline;
+  auto consider = [&](Clock::time_point t) { if (!next || t < *next) next = t; };
+  for (const auto& r : rt_) {
+    if (r.state == State::Restarting) consider(r.restart_at);
+    if (r.state == State::Stopping && !r.killed) consider(r.kill_at);
+  }
+  if (!next) return -1;
+  return static_cast<int>(
+      std::max<long long>(0, std::chrono::duration_cast<milliseconds>(*next - Clock::now()).count() + 1));
+}
+
+// Waits for output, engine events or a signal (or the timeout), then handles what came.
+void Supervisor::poll_once(int signal_fd, int timeout_ms) {
+  std::vector<pollfd> pfds;
+  pfds.push_back({signal_fd, POLLIN, 0});
+  for (const auto& s : streams_) pfds.push_back({s.fd.get(), POLLIN, 0});
+  const bool events_open = events_.running() && events_.stdout_pipe();
+  if (events_open) pfds.push_back({events_.stdout_pipe().get(), POLLIN, 0});
+  const int n = ::poll(pfds.data(), pfds.size(), timeout_ms);
+  if (n < 0 && errno != EINTR) throw std::runtime_error(std::string("poll: ") + std::strerror(errno));
+  if (events_open && pfds.back().revents != 0) {
+    bool eof = false;
+    read_events(eof);
+    if (eof) {
+      spdlog::warn("{} events ended: stop signals go to the CLIs at once", engine_program(opt_.engine));
+      events_.terminate(milliseconds(1000));
+      release_held_signals();
+    }
+    pfds.pop_back();
+  }
+
+  // Output first, so that what a process printed comes before the news of its exit.
+  std::vector<std::size_t> closed;
+  for (std::size_t i = 1; i < pfds.size(); ++i) {
+    if (pfds[i].revents == 0) continue;
+    bool eof = false;
+    read_stream(streams_[i - 1], eof);
+    if (eof) closed.push_back(i - 1);
+  }
+  for (auto it = closed.rbegin(); it != closed.rend(); ++it)
+    streams_.erase(streams_.begin() + static_cast<std::ptrdiff_t>(*it));
+
+  if (pfds[0].revents & POLLIN) read_signals(signal_fd);
+  reap();  // cheap; also covers a SIGCHLD coalesced with other signals
+}
+
+// A first stop signal stops the project in order; a second kills everything.
+void Supervisor::read_signals(int signal_fd) {
+  signalfd_siginfo si{};
+  while (::read(signal_fd, &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
+    const int signo = static_cast<int>(si.ssi_signo);
+    if (signo == SIGCHLD) continue;
+    ++stop_requests_;
+    if (stop_requests_ == 1) {
+      begin_stop("received " + signal_name(signo));
+    } else {
+      spdlog::warn("received {} again: killing everything", signal_name(signo));
+      force_kill();
+    }
+  }
+  reap();
+}
+
+// Restarts that are due, and SIGKILL for services past their stop grace period.
+void Supervisor::fire_timers(Clock::time_point now) {
+  for (auto& r : rt_) {
+    if (r.state == State::Restarting && now >= r.restart_at) {
+      if (stopping_) r.state = State::Stopped;
+      else spawn(r);
+    }
+    if (r.state == State::Stopping && !r.killed && now >= r.kill_at) {
+      spdlog::warn("{}: did not stop within {} ms; sending SIGKILL", r.svc->name, grace(r).count());
+      r.child.signal_group(SIGKILL);
+      r.killed = true;
+    }
+  }
+}
+
+// A CLI killed (second Ctrl-C, grace over) before its --rm removed the container leaves the
+// container running: remove every one started, by name, before the orphans (conmon) go.
+void Supervisor::remove_containers() {
+  if (opt_.engine == Engine::Native || containers_.empty()) return;
+  proc::Options o;
+  o.argv = remove_argv(opt_.engine, containers_);
+  o.search_path = true;
+  o.env["PATH"] = path_;  // the CLI the services ran
+  o.out = o.err = proc::Stream::null();
+  o.group = proc::Group::own_group;
+  try {
+    const auto res = proc::run(o, std::chrono::seconds(60), milliseconds(0));
+    if (res.timed_out || res.exit.code() != 0)
+      spdlog::warn("{} rm -f of this run's containers: {}", engine_program(opt_.engine),
+                   res.timed_out ? std::string("timed out") : exit_description(res.exit));
+  } catch (const proc::SpawnError& e) {
+    spdlog::warn("{} rm -f: {}", engine_program(opt_.engine), e.what());
+  }
+}
+
+// Orphans reparented to us (a subreaper) that escaped their process group: kill and reap them.
+void kill_orphans() {
+  if (DIR* d = ::opendir("/proc")) {
+    const pid_t me = ::getpid();
+    std::vector<pid_t> orphans;
+    while (dirent* e = ::readdir(d)) {
+      if (!std::isdigit(static_cast<unsigned char>(e->d_name[0]))) continue;
+      const auto st = read_proc_stat(e->d_name);
+      if (st && st->ppid == me) orphans.push_back(static_cast<pid_t>(std::stol(e->d_name)));
+    }
+    ::closedir(d);
+    for (pid_t p : orphans) {
+      spdlog::warn("killing left-over process {}", p);
+      ::kill(p, SIGKILL);
+    }
+  }
+  while (::waitpid(-1, nullptr, WNOHANG) > 0) {
+  }
+}
+
 int Supervisor::run() {
   SignalScope sig;
   ::prctl(PR_SET_CHILD_SUBREAPER, 1);
@@ -582,136 +719,21 @@ int Supervisor::run() {
   std::optional<Clock::time_point> drain_deadline;
   for (;;) {
     write_state();
-    const bool all_final =
-        std::all_of(rt_.begin(), rt_.end(), [](const Runtime& r) { return is_final(r.state); });
-    if (all_final) {
+    if (std::all_of(rt_.begin(), rt_.end(), [](const Runtime& r) { return is_final(r.state); })) {
       // Give the pipes a moment to deliver what the last processes wrote, then leave.
       if (streams_.empty()) break;
       if (!drain_deadline) drain_deadline = Clock::now() + milliseconds(1000);
       if (Clock::now() >= *drain_deadline) break;
     }
-
-    // Nearest timer: restarts, SIGKILL deadlines, drain.
-    auto now = Clock::now();
-    std::optional<Clock::time_point> next = drain_deadline;
-    auto consider = [&](Clock::time_point t) { if (!next || t < *next) next = t; };
-    for (const auto& r : rt_) {
-      if (r.state == State::Restarting) consider(r.restart_at);
-      if (r.state == State::Stopping && !r.killed) consider(r.kill_at);
-    }
-    int timeout_ms = -1;
-    if (next) {
-      timeout_ms = static_cast<int>(
-          std::max<long long>(0, std::chrono::duration_cast<milliseconds>(*next - now).count() + 1));
-    }
-
-    std::vector<pollfd> pfds;
-    pfds.push_back({sig.fd(), POLLIN, 0});
-    for (const auto& s : streams_) pfds.push_back({s.fd.get(), POLLIN, 0});
-    const bool events_open = events_.running() && events_.stdout_pipe();
-    if (events_open) pfds.push_back({events_.stdout_pipe().get(), POLLIN, 0});
-    const int n = ::poll(pfds.data(), pfds.size(), timeout_ms);
-    if (n < 0 && errno != EINTR) throw std::runtime_error(std::string("poll: ") + std::strerror(errno));
-    if (events_open && pfds.back().revents != 0) {
-      bool eof = false;
-      read_events(eof);
-      if (eof) {
-        spdlog::warn("{} events ended: stop signals go to the CLIs at once", engine_program(opt_.engine));
-        events_.terminate(milliseconds(1000));
-        release_held_signals();
-      }
-      pfds.pop_back();
-    }
-
-    // Output first, so that what a process printed comes before the news of its exit.
-    std::vector<std::size_t> closed;
-    for (std::size_t i = 1; i < pfds.size(); ++i) {
-      if (pfds[i].revents == 0) continue;
-      bool eof = false;
-      read_stream(streams_[i - 1], eof);
-      if (eof) closed.push_back(i - 1);
-    }
-    for (auto it = closed.rbegin(); it != closed.rend(); ++it)
-      streams_.erase(streams_.begin() + static_cast<std::ptrdiff_t>(*it));
-
-    if (pfds[0].revents & POLLIN) {
-      signalfd_siginfo si{};
-      while (::read(sig.fd(), &si, sizeof si) == static_cast<ssize_t>(sizeof si)) {
-        const int signo = static_cast<int>(si.ssi_signo);
-        if (signo == SIGCHLD) continue;
-        ++stop_requests_;
-        if (stop_requests_ == 1) {
-          begin_stop("received " + signal_name(signo));
-        } else {
-          spdlog::warn("received {} again: killing everything", signal_name(signo));
-          force_kill();
-        }
-      }
-      reap();
-    }
-    reap();  // cheap; also covers a SIGCHLD coalesced with other signals
-
-    now = Clock::now();
-    for (auto& r : rt_) {
-      if (r.state == State::Restarting && now >= r.restart_at) {
-        if (stopping_) r.state = State::Stopped;
-        else spawn(r);
-      }
-      if (r.state == State::Stopping && !r.killed && now >= r.kill_at) {
-        spdlog::warn("{}: did not stop within {} ms; sending SIGKILL", r.svc->name, grace(r).count());
-        r.child.signal_group(SIGKILL);
-        r.killed = true;
-      }
-    }
+    poll_once(sig.fd(), next_timeout_ms(drain_deadline));
+    fire_timers(Clock::now());
     start_ready();
     advance_stop();
   }
   streams_.clear();
   if (events_.running()) events_.terminate(milliseconds(1000));
-
-  // A CLI killed (second Ctrl-C, grace over) before its --rm removed the container leaves the
-  // container running: remove every one started, by name, before the orphans (conmon) go.
-  if (opt_.engine != Engine::Native && !containers_.empty()) {
-    proc::Options o;
-    o.argv = remove_argv(opt_.engine, containers_);
-    o.search_path = true;
-    o.env["PATH"] = path_;  // the CLI the services ran
-    o.out = o.err = proc::Stream::null();
-    o.group = proc::Group::own_group;
-    try {
-      const auto res = proc::run(o, std::chrono::seconds(60), milliseconds(0));
-      if (res.timed_out || res.exit.code() != 0)
-        spdlog::warn("{} rm -f of this run's containers: {}", engine_program(opt_.engine),
-                     res.timed_out ? std::string("timed out") : exit_description(res.exit));
-    } catch (const proc::SpawnError& e) {
-      spdlog::warn("{} rm -f: {}", engine_program(opt_.engine), e.what());
-    }
-  }
-
-  // Orphans reparented to us that escaped their process group: kill and reap them.
-  if (DIR* d = ::opendir("/proc")) {
-    const std::string me = std::to_string(::getpid());
-    std::vector<pid_t> orphans;
-    while (dirent* e = ::readdir(d)) {
-      if (!std::isdigit(static_cast<unsigned char>(e->d_name[0]))) continue;
-      std::ifstream f(std::string("/proc/") + e->d_name + "/stat");
-      std::string line;
-      if (!std::getline(f, line)) continue;
-      const auto rp = line.rfind(')');
-      if (rp == std::string::npos) continue;
-      std::istringstream rest(line.substr(rp + 2));
-      std::string state, ppid;
-      rest >> state >> ppid;
-      if (ppid == me) orphans.push_back(static_cast<pid_t>(std::stol(e->d_name)));
-    }
-    ::closedir(d);
-    for (pid_t p : orphans) {
-      spdlog::warn("killing left-over process {}", p);
-      ::kill(p, SIGKILL);
-    }
-  }
-  while (::waitpid(-1, nullptr, WNOHANG) > 0) {
-  }
+  remove_containers();
+  kill_orphans();
   ::prctl(PR_SET_CHILD_SUBREAPER, 0);
 
   if (opt_.clean_shm) {

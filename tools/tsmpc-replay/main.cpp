@@ -132,150 +132,181 @@ struct Writers {
   std::vector<std::unique_ptr<tdds::Writer<msg::ControllerConfig>>> configs;
 };
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  tdds::ShutdownSignal sig;
-  CLI::App app{"tsmpc-replay: publishes a recorded run on the DDS topics at R times its recorded pace"};
+struct Options {
   std::string db, run_id, deployment;
   tdds::qos::TrustSettings trust;  // DDS Security and exposure; its deployment is `deployment`
   double rate = 1.0, from = 0.0, startup_timeout = 30.0;
   bool loop = false;
   int domain = 0, wait_readers = 0;
-  app.add_option("db", db, "run database")->required();
-  app.add_option("--run", run_id, "run id (default: the last run)");
-  app.add_option("--rate", rate, "R: times the recorded pace (> 0)")->capture_default_str();
-  app.add_option("--from", from, "start T seconds into the run")->capture_default_str();
-  app.add_flag("--loop", loop, "start again at --from after the end (until SIGINT/SIGTERM)");
-  app.add_option("--domain", domain, "DDS domain")->check(CLI::Range(0, 232))->capture_default_str();
+};
+
+// The run to replay: run_id, or the last one; Failure no_data when there is none or it is unknown.
+std::string pick_run(const tsmpc::recording::RunReader& reader, const Options& o) {
+  const auto runs = reader.runs();
+  if (runs.empty()) throw Failure{ExitCode::no_data, o.db + ": no runs recorded"};
+  if (o.run_id.empty()) return runs.back().run_id;
+  if (std::none_of(runs.begin(), runs.end(), [&](const auto& r) { return r.run_id == o.run_id; })) {
+    std::string ids;
+    for (const auto& r : runs) ids += (ids.empty() ? "" : ", ") + r.run_id;
+    throw Failure{ExitCode::no_data, o.db + ": no run '" + o.run_id + "' (runs: " + ids + ")"};
+  }
+  return o.run_id;
+}
+
+// Per region: the strongest controller of the run.
+std::map<int, int> strongest(const mc::RunSamples& run) {
+  std::map<int, int> strength;
+  for (const auto& s : run.samples)
+    if (const auto* c = std::get_if<msg::ControllerConfig>(&s.sample))
+      strength[c->region()] = std::max(strength.count(c->region()) ? strength[c->region()] : c->strength(), c->strength());
+  return strength;
+}
+
+// Until every loop writer matched N readers (VOLATILE samples written before a match are lost).
+// False when a stop signal came; Failure startup_timeout when they did not come in time.
+bool wait_for_readers(Writers& w, tdds::ShutdownSignal& sig, const Options& o) {
+  const auto until =
+      Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.startup_timeout));
+  tdds::Waiter matched;
+  matched.attach(sig.guard());
+  std::vector<fdds::StatusCondition*> conds{&w.states.condition(fdds::StatusMask::publication_matched()),
+                                            &w.memberships.condition(fdds::StatusMask::publication_matched()),
+                                            &w.commands.condition(fdds::StatusMask::publication_matched())};
+  for (auto& l : w.locals) conds.push_back(&l->condition(fdds::StatusMask::publication_matched()));
+  for (auto* c : conds) matched.attach(*c);
+  const auto fewest = [&] {
+    int n = std::min({w.states.matched(), w.memberships.matched(), w.commands.matched()});
+    for (auto& l : w.locals) n = std::min(n, l->matched());
+    return n;
+  };
+  while (fewest() < o.wait_readers && !sig.requested() && Clock::now() < until) {
+    matched.wait(until - Clock::now());
+    for (auto* c : conds) tdds::consume_matched_status(*c);
+  }
+  if (sig.requested()) return false;
+  if (fewest() < o.wait_readers)
+    throw Failure{ExitCode::startup_timeout, std::to_string(fewest()) + " of " + std::to_string(o.wait_readers) +
+                                                 " readers on every loop topic within " +
+                                                 std::to_string(o.startup_timeout) + " s"};
+  return true;
+}
+
+// One pass as run `id`, paced by the plan; progress every tenth on stderr, the achieved pace on
+// stdout. Returns the writes that failed.
+std::size_t play_pass(Writers& w, const mc::RunSamples& run, const mc::ReplayPlan& plan, const std::string& id,
+                      int pass, tdds::ShutdownSignal& sig, tdds::Waiter& pause, double rate) {
+  std::size_t write_failures = 0;
+  msg::RunInfo info = run.info;
+  info.run_id(id);
+  info.mode("replay");
+  std::vector<std::int64_t> recorded, due, actual;
+  const auto t0 = Clock::now();
+  if (!w.info.write(info)) ++write_failures;
+  const std::size_t n = plan.order.size();
+  std::size_t next_report = n / 10;
+  for (std::size_t i = 0; i < n && !sig.requested(); ++i) {
+    const auto& s = run.samples[plan.order[i]];
+    const auto at = t0 + std::chrono::nanoseconds(plan.due_ns[i]);
+    while (!sig.requested() && Clock::now() < at) pause.wait(at - Clock::now());
+    if (sig.requested()) break;
+    const bool ok = std::visit(
+        [&](auto m) {
+          m.run_id(id);
+          return w.write(m);
+        },
+        s.sample);
+    actual.push_back(since(t0));
+    if (!ok) ++write_failures;
+    recorded.push_back(plan.at_ns[i]);
+    due.push_back(plan.due_ns[i]);
+    if (i + 1 >= next_report && n >= 10) {
+      std::fprintf(stderr, "tsmpc-replay: pass %d: %ld %%\n", pass,
+                   std::lround(100.0 * static_cast<double>(i + 1) / static_cast<double>(n)));
+      next_report += n / 10;
+    }
+  }
+  const auto st = mc::pace_stats(recorded, due, actual);
+  std::printf("pass %d (%s): %zu samples, %.3f s recorded in %.3f s: achieved rate %.4f (target %g, %+.3f %%), "
+              "lateness median %.3f ms, p99 %.3f ms, max %.3f ms%s\n",
+              pass, id.c_str(), st.samples, st.recorded_s, st.wall_s, st.achieved_rate, rate,
+              st.achieved_rate > 0 ? (st.achieved_rate / rate - 1.0) * 100.0 : 0.0, st.lateness_median_ms,
+              st.lateness_p99_ms, st.lateness_max_ms, sig.requested() ? " (stopped)" : "");
+  std::fflush(stdout);
+  return write_failures;
+}
+
+int replay(Options o, tdds::ShutdownSignal& sig) {
+  if (o.deployment.empty()) o.deployment = "replay-" + std::to_string(::getpid());
+  o.trust.deployment = o.deployment;  // what our participants announce (admission.hpp)
+
+  std::optional<tsmpc::recording::RunReader> reader;
+  try {
+    reader.emplace(o.db);
+  } catch (const std::exception& e) {
+    throw Failure{ExitCode::bad_input, e.what()};
+  }
+  const std::string run_id = pick_run(*reader, o);
+  mc::RunSamples run;
+  mc::ReplayPlan plan;
+  try {
+    run = mc::run_samples(*reader, run_id);
+  } catch (const std::exception& e) {
+    throw Failure{ExitCode::bad_input, e.what()};
+  }
+  try {
+    plan = mc::plan_replay(run, o.rate, o.from);
+  } catch (const std::invalid_argument& e) {
+    throw Failure{ExitCode::bad_input, e.what()};
+  }
+  for (const auto& why : run.left_out) std::fprintf(stderr, "tsmpc-replay: warning: not replayed: %s\n", why.c_str());
+
+  const auto period =
+      std::chrono::duration_cast<tdds::Period>(std::chrono::duration<double>(std::max(run.ts / o.rate, 1e-3)));
+  Writers w(o.domain, period, strongest(run), o.trust);
+  tdds::Waiter pause;  // pacing waits end at once on SIGINT/SIGTERM
+  pause.attach(sig.guard());
+  std::fprintf(stderr, "tsmpc-replay: run %s of %s (%zu samples, %zu with recorded times) on domain %d, "
+                       "deployment %s, rate %g, from %g s%s\n",
+               run_id.c_str(), o.db.c_str(), plan.order.size(), run.recorded, o.domain, o.deployment.c_str(), o.rate,
+               o.from, o.loop ? ", looping" : "");
+
+  std::size_t write_failures = 0;
+  for (int pass = 1; !sig.requested(); ++pass) {
+    if (o.wait_readers > 0 && !wait_for_readers(w, sig, o)) break;
+    write_failures += play_pass(w, run, plan, run_id + "-replay-" + std::to_string(pass), pass, sig, pause, o.rate);
+    if (!o.loop) break;
+  }
+  w.wait_acked(std::chrono::milliseconds(2000));
+  if (write_failures) std::fprintf(stderr, "tsmpc-replay: warning: %zu writes failed\n", write_failures);
+  return to_int(ExitCode::ok);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  tdds::ShutdownSignal sig;
+  CLI::App app{"tsmpc-replay: publishes a recorded run on the DDS topics at R times its recorded pace"};
+  Options o;
+  app.add_option("db", o.db, "run database")->required();
+  app.add_option("--run", o.run_id, "run id (default: the last run)");
+  app.add_option("--rate", o.rate, "R: times the recorded pace (> 0)")->capture_default_str();
+  app.add_option("--from", o.from, "start T seconds into the run")->capture_default_str();
+  app.add_flag("--loop", o.loop, "start again at --from after the end (until SIGINT/SIGTERM)");
+  app.add_option("--domain", o.domain, "DDS domain")->check(CLI::Range(0, 232))->capture_default_str();
   // Its own token, never the environment's: a live deployment must not act on a replay.
-  app.add_option("--deployment", deployment, "deployment token the replay announces (default replay-<pid>)");
-  tdds::add_security_options(app, trust);
-  app.add_option("--wait-readers", wait_readers, "wait for N readers on every loop topic before each pass")
+  app.add_option("--deployment", o.deployment, "deployment token the replay announces (default replay-<pid>)");
+  tdds::add_security_options(app, o.trust);
+  app.add_option("--wait-readers", o.wait_readers, "wait for N readers on every loop topic before each pass")
       ->check(CLI::Range(0, 1000))->capture_default_str();
-  app.add_option("--startup-timeout", startup_timeout, "seconds to wait for them")
+  app.add_option("--startup-timeout", o.startup_timeout, "seconds to wait for them")
       ->check(CLI::Range(0.0, 3600.0))->capture_default_str();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return tsmpc::cli_exit(app.exit(e));
   }
-
   try {
-    if (deployment.empty()) deployment = "replay-" + std::to_string(::getpid());
-    trust.deployment = deployment;  // what our participants announce (admission.hpp)
-
-    std::optional<tsmpc::recording::RunReader> reader;
-    try {
-      reader.emplace(db);
-    } catch (const std::exception& e) {
-      throw Failure{ExitCode::bad_input, e.what()};
-    }
-    {
-      const auto runs = reader->runs();
-      if (runs.empty()) throw Failure{ExitCode::no_data, db + ": no runs recorded"};
-      if (run_id.empty()) {
-        run_id = runs.back().run_id;
-      } else if (std::none_of(runs.begin(), runs.end(), [&](const auto& r) { return r.run_id == run_id; })) {
-        std::string ids;
-        for (const auto& r : runs) ids += (ids.empty() ? "" : ", ") + r.run_id;
-        throw Failure{ExitCode::no_data, db + ": no run '" + run_id + "' (runs: " + ids + ")"};
-      }
-    }
-    mc::RunSamples run;
-    mc::ReplayPlan plan;
-    try {
-      run = mc::run_samples(*reader, run_id);
-    } catch (const std::exception& e) {
-      throw Failure{ExitCode::bad_input, e.what()};
-    }
-    try {
-      plan = mc::plan_replay(run, rate, from);
-    } catch (const std::invalid_argument& e) {
-      throw Failure{ExitCode::bad_input, e.what()};
-    }
-    for (const auto& why : run.left_out) std::fprintf(stderr, "tsmpc-replay: warning: not replayed: %s\n", why.c_str());
-
-    std::map<int, int> strength;  // per region: the strongest controller of the run
-    for (const auto& s : run.samples)
-      if (const auto* c = std::get_if<msg::ControllerConfig>(&s.sample))
-        strength[c->region()] = std::max(strength.count(c->region()) ? strength[c->region()] : c->strength(), c->strength());
-    const auto period = std::chrono::duration_cast<tdds::Period>(std::chrono::duration<double>(std::max(run.ts / rate, 1e-3)));
-    Writers w(domain, period, strength, trust);
-    tdds::Waiter pause;  // pacing waits end at once on SIGINT/SIGTERM
-    pause.attach(sig.guard());
-    std::fprintf(stderr, "tsmpc-replay: run %s of %s (%zu samples, %zu with recorded times) on domain %d, "
-                         "deployment %s, rate %g, from %g s%s\n",
-                 run_id.c_str(), db.c_str(), plan.order.size(), run.recorded, domain, deployment.c_str(), rate, from,
-                 loop ? ", looping" : "");
-
-    std::size_t write_failures = 0;
-    for (int pass = 1; !sig.requested(); ++pass) {
-      if (wait_readers > 0) {
-        // Every loop writer matched N readers: VOLATILE samples written before a match are lost.
-        const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(startup_timeout));
-        tdds::Waiter matched;
-        matched.attach(sig.guard());
-        std::vector<fdds::StatusCondition*> conds{&w.states.condition(fdds::StatusMask::publication_matched()),
-                                                  &w.memberships.condition(fdds::StatusMask::publication_matched()),
-                                                  &w.commands.condition(fdds::StatusMask::publication_matched())};
-        for (auto& l : w.locals) conds.push_back(&l->condition(fdds::StatusMask::publication_matched()));
-        for (auto* c : conds) matched.attach(*c);
-        const auto fewest = [&] {
-          int n = std::min({w.states.matched(), w.memberships.matched(), w.commands.matched()});
-          for (auto& l : w.locals) n = std::min(n, l->matched());
-          return n;
-        };
-        while (fewest() < wait_readers && !sig.requested() && Clock::now() < until) {
-          matched.wait(until - Clock::now());
-          for (auto* c : conds) tdds::consume_matched_status(*c);
-        }
-        if (sig.requested()) break;
-        if (fewest() < wait_readers)
-          throw Failure{ExitCode::startup_timeout, std::to_string(fewest()) + " of " + std::to_string(wait_readers) +
-                               " readers on every loop topic within " + std::to_string(startup_timeout) + " s"};
-      }
-      const std::string id = run_id + "-replay-" + std::to_string(pass);
-      msg::RunInfo info = run.info;
-      info.run_id(id);
-      info.mode("replay");
-      std::vector<std::int64_t> recorded, due, actual;
-      const auto t0 = Clock::now();
-      if (!w.info.write(info)) ++write_failures;
-      const std::size_t n = plan.order.size();
-      std::size_t next_report = n / 10;
-      for (std::size_t i = 0; i < n && !sig.requested(); ++i) {
-        const auto& s = run.samples[plan.order[i]];
-        const auto at = t0 + std::chrono::nanoseconds(plan.due_ns[i]);
-        while (!sig.requested() && Clock::now() < at) pause.wait(at - Clock::now());
-        if (sig.requested()) break;
-        const bool ok = std::visit(
-            [&](auto m) {
-              m.run_id(id);
-              return w.write(m);
-            },
-            s.sample);
-        actual.push_back(since(t0));
-        if (!ok) ++write_failures;
-        recorded.push_back(plan.at_ns[i]);
-        due.push_back(plan.due_ns[i]);
-        if (i + 1 >= next_report && n >= 10) {
-          std::fprintf(stderr, "tsmpc-replay: pass %d: %ld %%\n", pass, std::lround(100.0 * static_cast<double>(i + 1) / static_cast<double>(n)));
-          next_report += n / 10;
-        }
-      }
-      const auto st = mc::pace_stats(recorded, due, actual);
-      std::printf("pass %d (%s): %zu samples, %.3f s recorded in %.3f s: achieved rate %.4f (target %g, %+.3f %%), "
-                  "lateness median %.3f ms, p99 %.3f ms, max %.3f ms%s\n",
-                  pass, id.c_str(), st.samples, st.recorded_s, st.wall_s, st.achieved_rate, rate,
-                  st.achieved_rate > 0 ? (st.achieved_rate / rate - 1.0) * 100.0 : 0.0, st.lateness_median_ms,
-                  st.lateness_p99_ms, st.lateness_max_ms, sig.requested() ? " (stopped)" : "");
-      std::fflush(stdout);
-      if (!loop) break;
-    }
-    w.wait_acked(std::chrono::milliseconds(2000));
-    if (write_failures) std::fprintf(stderr, "tsmpc-replay: warning: %zu writes failed\n", write_failures);
-    return to_int(ExitCode::ok);
+    return replay(o, sig);
   } catch (const Failure& f) {
     std::fprintf(stderr, "tsmpc-replay: error: %s\n", f.message.c_str());
     return to_int(f.code);

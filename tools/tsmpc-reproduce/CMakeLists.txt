@@ -1,7 +1,8 @@
 # The report's conclusions are a library of their own so tests/reproduce can unit-test them.
 add_library(tsmpc_reproduce_conclusions STATIC conclusions.cpp)
 target_include_directories(tsmpc_reproduce_conclusions PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(tsmpc_reproduce_conclusions PRIVATE tsmpc_analysis tsmpc_warnings)
+find_package(fmt REQUIRED)
+target_link_libraries(tsmpc_reproduce_conclusions PRIVATE tsmpc_analysis fmt::fmt tsmpc_warnings)
 add_executable(tsmpc-reproduce main.cpp reproduce.cpp robustness.cpp)
 target_link_libraries(tsmpc-reproduce PRIVATE tsmpc_proc tsmpc_reproduce_conclusions tsmpc_tuning tsmpc_analysis
   tsmpc_campaign_report tsmpc_warnings)

@@ -2,7 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
+#include <fmt/printf.h>
 
 #include "analysis/analysis.hpp"
 
@@ -30,11 +30,7 @@ std::string sdi_pair(const Facts& f) { return "SDI " + num(f.sdi_ana) + " % agai
 
 }  // namespace
 
-std::string fmt(const char* f, double v) {
-  char buf[64];
-  std::snprintf(buf, sizeof buf, f, v);
-  return buf;
-}
+std::string fmt(const char* f, double v) { return ::fmt::sprintf(f, v); }
 
 std::string num(double v) { return std::isfinite(v) ? fmt("%.4g", v) : std::string("n/a"); }
 

@@ -18,6 +18,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "analysis/analysis.hpp"
@@ -406,52 +407,34 @@ std::string join(const std::vector<std::string>& v) {
   return s;
 }
 
-void write_discussion(std::ostream& md, const Inputs& in, const std::array<DirectionCount, 2>& counts) {
+// Rows of the index group `idx` going the paper's way: {same, compared}.
+std::pair<int, int> group(const DirectionCount& c, std::initializer_list<const char*> idx) {
+  int same = 0, n = 0;
+  for (const char* i : idx) {
+    const auto it = c.by_index.find(i);
+    if (it != c.by_index.end()) {
+      same += it->second[0];
+      n += it->second[1];
+    }
+  }
+  return {same, n};
+}
+
+std::pair<double, double> lambda_range(const control::TuningSet& t) {
+  double lo = 1e300, hi = 0;
+  for (const auto& r : t.regions) {
+    lo = std::min(lo, r.lambda.minCoeff());
+    hi = std::max(hi, r.lambda.maxCoeff());
+  }
+  return {lo, hi};
+}
+
+// The numbers the conclusions are chosen by (main comparison: PSO = ex[0], analytical at (5, 29)
+// = ex[1]); no wording.
+Facts facts_of(const Inputs& in, const DirectionCount& m) {
   const auto& ex = *in.exps;
   const auto& g1 = in.ana->regions[0];
-  double lmin = 1e300, lmax = 0;
-  for (const auto& r : in.fixed->tuning.regions) {
-    lmin = std::min(lmin, r.lambda.minCoeff());
-    lmax = std::max(lmax, r.lambda.maxCoeff());
-  }
-  md << "## Discussion\n\n"
-     << "### Closed-loop cost (in-process, the PSO's objective)\n\n"
-     << "J = Σ ITAE_i + " << num(in.pso->settings.cost.energy_weight)
-     << "·Σ CSE_i + (QP steps not solved), on the nonlinear plant (`tuning::closed_loop_cost`), for each tuning:\n\n"
-     << "| tuning | J | ITAE φ, θ, ψ | CSE sum | QP failures | SDI (distributed run) |\n|---|---|---|---|---|---|\n";
-  for (const auto& e : ex) {
-    md << "| " << e.label << " | " << num(e.cost.total) << " | " << num(e.cost.itae[0]) << ", " << num(e.cost.itae[1])
-       << ", " << num(e.cost.itae[2]) << " | " << num(e.cost.cse[0] + e.cost.cse[1] + e.cost.cse[2]) << " | "
-       << e.cost.qp_failures << " | " << num(e.report.sdi) << " % |\n";
-  }
-  const auto& m = counts[0];
-  const auto& own = counts[1];
-  md << "\n### Which rows go the paper's way\n\n"
-     << "Main comparison (both at Nc 5, Np 29): **" << m.same << " of " << (m.same + m.differ + m.undefined)
-     << " rows** go the same way as the paper (" << m.differ << " do not, " << m.undefined << " undefined).\n\n"
-     << "- same direction: " << join(m.same_rows) << ";\n"
-     << "- opposite direction: " << join(m.differ_rows) << ".\n\n"
-     << "With the analytical tuner's own horizons (" << horizons_of(ex[2].tuning) << "): " << own.same
-     << " same, " << own.differ << " opposite, " << own.undefined << " undefined (same: " << join(own.same_rows)
-     << ").\n\n"
-     << "Per index, rows (of the three outputs) going the paper's way in the main comparison:";
-  auto group = [&](const DirectionCount& c, std::initializer_list<const char*> idx) {
-    int same = 0, n = 0;
-    for (const char* i : idx) {
-      const auto it = c.by_index.find(i);
-      if (it != c.by_index.end()) {
-        same += it->second[0];
-        n += it->second[1];
-      }
-    }
-    return std::pair{same, n};
-  };
   const auto to_share = [](std::pair<int, int> p) { return Share{p.first, p.second}; };
-  for (const char* idx : analysis::kIndexNames) {
-    const auto [sm, n] = group(m, {idx});
-    md << " " << idx << " " << sm << "/" << n << (std::string(idx) == "CEE" ? ".\n\n" : ",");
-  }
-  // The numbers the conclusions are chosen by (main comparison: PSO = ex[0], analytical at (5, 29) = ex[1]).
   Facts f;
   f.speed = to_share(group(m, {"RT", "ST"}));
   f.energy = to_share(group(m, {"VARU", "CSE", "CEE"}));
@@ -474,8 +457,7 @@ void write_discussion(std::ostream& md, const Inputs& in, const std::array<Direc
   }
   f.sdi_ana = ex[1].report.sdi;
   f.sdi_pso = ex[0].report.sdi;
-  f.lambda_ana_min = lmin;
-  f.lambda_ana_max = lmax;
+  std::tie(f.lambda_ana_min, f.lambda_ana_max) = lambda_range(in.fixed->tuning);
   f.lambda_pso_min = 1e300;
   for (const auto& r : ex[0].tuning.regions) {
     f.lambda_pso_min = std::min(f.lambda_pso_min, r.lambda.minCoeff());
@@ -501,7 +483,45 @@ void write_discussion(std::ostream& md, const Inputs& in, const std::array<Direc
   f.x_np_max = NAN;
   for (const auto& c : g1.np.candidates)
     if (c.np == f.np_max) f.x_np_max = c.x_np;
+  return f;
+}
 
+void write_cost_table(std::ostream& md, const Inputs& in) {
+  md << "## Discussion\n\n"
+     << "### Closed-loop cost (in-process, the PSO's objective)\n\n"
+     << "J = Σ ITAE_i + " << num(in.pso->settings.cost.energy_weight)
+     << "·Σ CSE_i + (QP steps not solved), on the nonlinear plant (`tuning::closed_loop_cost`), for each tuning:\n\n"
+     << "| tuning | J | ITAE φ, θ, ψ | CSE sum | QP failures | SDI (distributed run) |\n|---|---|---|---|---|---|\n";
+  for (const auto& e : *in.exps) {
+    md << "| " << e.label << " | " << num(e.cost.total) << " | " << num(e.cost.itae[0]) << ", " << num(e.cost.itae[1])
+       << ", " << num(e.cost.itae[2]) << " | " << num(e.cost.cse[0] + e.cost.cse[1] + e.cost.cse[2]) << " | "
+       << e.cost.qp_failures << " | " << num(e.report.sdi) << " % |\n";
+  }
+}
+
+void write_directions(std::ostream& md, const Inputs& in, const std::array<DirectionCount, 2>& counts) {
+  const auto& m = counts[0];
+  const auto& own = counts[1];
+  md << "\n### Which rows go the paper's way\n\n"
+     << "Main comparison (both at Nc 5, Np 29): **" << m.same << " of " << (m.same + m.differ + m.undefined)
+     << " rows** go the same way as the paper (" << m.differ << " do not, " << m.undefined << " undefined).\n\n"
+     << "- same direction: " << join(m.same_rows) << ";\n"
+     << "- opposite direction: " << join(m.differ_rows) << ".\n\n"
+     << "With the analytical tuner's own horizons (" << horizons_of((*in.exps)[2].tuning) << "): " << own.same
+     << " same, " << own.differ << " opposite, " << own.undefined << " undefined (same: " << join(own.same_rows)
+     << ").\n\n"
+     << "Per index, rows (of the three outputs) going the paper's way in the main comparison:";
+  for (const char* idx : analysis::kIndexNames) {
+    const auto [sm, n] = group(m, {idx});
+    md << " " << idx << " " << sm << "/" << n << (std::string(idx) == "CEE" ? ".\n\n" : ",");
+  }
+}
+
+void write_discussion(std::ostream& md, const Inputs& in, const std::array<DirectionCount, 2>& counts) {
+  const auto& g1 = in.ana->regions[0];
+  write_cost_table(md, in);
+  write_directions(md, in, counts);
+  const Facts f = facts_of(in, counts[0]);
   md << "The paper's claim is that the analytical tuning is faster (RT, ST), overshoots less (OV) and uses less "
         "energy (VARU, CSE, CEE), at a somewhat smaller stability degree (its SDI rows). Here the speed rows go the "
         "paper's way in "
@@ -515,7 +535,7 @@ void write_discussion(std::ostream& md, const Inputs& in, const std::array<Direc
         "can be compared, never the digits; the paper's VARU/CSE/CEE magnitudes (1e-7, 1e-4) also imply other "
         "units or input magnitudes than ours.\n"
      << "2. **The scaling is unknown, and λ = ½·diag(Φ'Φ) is scale-dependent.** On our model the rule gives λ from "
-     << num(lmin) << " to " << num(lmax) << " at (5, 29), the paper's Table I shows "
+     << num(f.lambda_ana_min) << " to " << num(f.lambda_ana_max) << " at (5, 29), the paper's Table I shows "
      << num(f.lambda_paper_min) << "-" << num(f.lambda_paper_max) << ". The value of λ "
         "depends on the units of u and y (with u = S ũ the rule gives λ̃ = S²λ); the closed loop of the rule is "
         "invariant to input scaling and to a uniform output scaling (docs/tuning.md, III-C), so the paper's "
@@ -602,122 +622,143 @@ void write_report(const Inputs& in) {
   fs::rename(tmp, o.out_doc);
 }
 
+// The three tunings and their wall times.
+struct Tunings {
+  tuning::AnalyticalSettings as{};
+  tuning::PsoSettings ps;
+  tuning::AnalyticalResult ana;
+  FixedHorizonResult fixed;
+  tuning::PsoResult pso;
+  double ana_wall = 0, pso_wall = 0;
+};
+
+Tunings tune(const Options& o, const control::SystemConfig& cfg) {
+  Tunings t;
+  info(o, "tuning: analytical (tune_analytical, 4 regions)");
+  auto t0 = Clock::now();
+  t.ana = tuning::tune_analytical(cfg, t.as);
+  t.ana_wall = seconds_since(t0);
+  t.ps.population = o.pso_population;
+  t.ps.iterations = o.pso_iterations;
+  t.ps.seed = o.seed;
+  t.ps.threads = o.pso_threads;
+  tuning::validate(t.ps);
+  t.fixed = analytical_lambda_at(cfg, t.ps.nc, t.ps.np, t.as);
+  info(o, "tuning: analytical " + horizons_of(t.ana.tuning) + " in " + fmt("%.2f", 1e3 * t.ana_wall) +
+              " ms; analytical lambda at (" + std::to_string(t.ps.nc) + ", " + std::to_string(t.ps.np) + ") in " +
+              fmt("%.3f", 1e3 * t.fixed.wall_time_s) + " ms");
+  info(o, "tuning: PSO (seed " + std::to_string(o.seed) + ", population " + std::to_string(t.ps.population) + ", " +
+              std::to_string(t.ps.iterations) + " iterations, Nc " + std::to_string(t.ps.nc) + ", Np " +
+              std::to_string(t.ps.np) + ")");
+  auto progress = [&](const tuning::PsoProgress& p) {
+    if (!o.quiet)
+      std::fprintf(stderr, "tsmpc-reproduce: pso iteration %3d/%d  best cost %.6f  evaluations %ld  elapsed %.2f s\n",
+                   p.iteration, p.iterations, p.best_cost, p.evaluations, p.elapsed_s);
+  };
+  t0 = Clock::now();
+  t.pso = tuning::run_pso(cfg, t.ps, progress);
+  t.pso_wall = seconds_since(t0);
+  return t;
+}
+
+// The three experiments with their files; the tuning files written, each tuning's in-process
+// cost and certificate.
+std::array<Experiment, 3> experiments(const Options& o, const control::SystemConfig& cfg, const Tunings& t) {
+  std::array<Experiment, 3> ex;
+  ex[0].key = "pso";
+  ex[0].label = "PSO (5, 29)";
+  ex[0].tuning = t.pso.tuning;
+  ex[1].key = "analytical-nc" + std::to_string(t.ps.nc) + "-np" + std::to_string(t.ps.np);
+  ex[1].label = "analytical λ (5, 29)";
+  ex[1].tuning = t.fixed.tuning;
+  ex[2].key = "analytical";
+  ex[2].label = "analytical own (" + horizons_of(t.ana.tuning) + ")";
+  ex[2].tuning = t.ana.tuning;
+  for (auto& e : ex) {
+    e.tuning_file = o.work / ("tuning-" + e.key + ".yaml");
+    e.system_file = o.work / ("system-" + e.key + ".yaml");
+    e.db = o.work / ("run-" + e.key + ".db");
+    e.log = o.work / ("launch-" + e.key + ".log");
+  }
+  control::write_tuning_file(ex[0].tuning_file.string(), t.pso.tuning, tuning::pso_extra(cfg, t.pso));
+  YAML::Node extra;
+  extra["inputs"]["rule"] = "lambda = lambda_factor * diag(Phi'Phi) at fixed horizons (paper eq. 21-22)";
+  extra["inputs"]["lambda_factor"] = t.as.lambda_factor;
+  extra["inputs"]["nc"] = t.ps.nc;
+  extra["inputs"]["np"] = t.ps.np;
+  extra["inputs"]["configuration"] = o.config.string();
+  for (double r : t.fixed.rho) extra["diagnostics"]["rho"].push_back(r);
+  extra["diagnostics"]["wall_time_s"] = t.fixed.wall_time_s;
+  control::write_tuning_file(ex[1].tuning_file.string(), t.fixed.tuning, extra);
+  control::write_tuning_file(ex[2].tuning_file.string(), t.ana.tuning, tuning::analytical_extra(cfg, t.ana));
+  for (auto& e : ex) {
+    write_system_file(o, cfg, e.tuning, e.system_file);
+    e.cost = tuning::closed_loop_cost(cfg, e.tuning, t.ps.cost);
+    tuning::CertifySettings cs;
+    cs.stop_at_first = true;
+    cs.counterexample_first = true;
+    e.certificate = tuning::certify(tuning::blended_loop(cfg, e.tuning), cs);
+    info(o, "certificate of " + e.label + ": " + e.certificate.verdict + " (" + fmt("%.2f", e.certificate.seconds) +
+                " s)");
+  }
+  return ex;
+}
+
+// compare.md and compare.csv in the work directory; the overlay plots in work/plots.
+fs::path compare_and_plot(const Options& o, const std::array<Experiment, 3>& ex) {
+  std::vector<analysis::RunReport> reports;
+  for (const auto& e : ex) reports.push_back(e.report);
+  const analysis::Comparison cmp = analysis::compare_runs(reports);
+  {
+    std::ofstream f(o.work / "compare.md");
+    analysis::write_markdown(f, cmp, reports);
+  }
+  analysis::write_compare_csv(o.work / "compare.csv", cmp);
+  std::vector<std::string> plot_labels;
+  for (const auto& e : ex) {
+    std::string l = e.label;
+    for (const std::string greek : {"λ"}) {
+      for (auto p = l.find(greek); p != std::string::npos; p = l.find(greek)) l.replace(p, greek.size(), "lambda");
+    }
+    plot_labels.push_back(l);
+  }
+  analysis::PlotOptions po;
+  po.width = 900;
+  po.height = 675;
+  const fs::path plot_dir = o.work / "plots";
+  analysis::plot_compare(reports, plot_labels, plot_dir, po);
+  return plot_dir;
+}
+
+// Fills in the options' defaults and checks the programs and files the run needs.
+Options prepared(const Options& o_in) {
+  Options o = o_in;
+  if (o.figures_dir.empty())
+    o.figures_dir = (o.out_doc.has_parent_path() ? o.out_doc.parent_path() : fs::path(".")) / "figures";
+  fs::create_directories(o.work);
+  fs::create_directories(o.figures_dir);
+  o.work = fs::absolute(o.work);
+  o.bin_dir = fs::absolute(o.bin_dir);
+  if (!fs::exists(o.bin_dir / "tsmpc-launch")) throw Failure((o.bin_dir / "tsmpc-launch").string() + ": not found");
+  if (!fs::exists(o.compose)) throw Failure(o.compose.string() + ": not found (run from the repository root)");
+  if (o.robustness_samples > 0) check_robustness_campaign(o.robustness_campaign);
+  return o;
+}
+
 }  // namespace
 
 int run(const Options& o_in) {
-  Options o = o_in;
   try {
-    if (o.figures_dir.empty())
-      o.figures_dir = (o.out_doc.has_parent_path() ? o.out_doc.parent_path() : fs::path(".")) / "figures";
-    fs::create_directories(o.work);
-    fs::create_directories(o.figures_dir);
-    o.work = fs::absolute(o.work);
-    o.bin_dir = fs::absolute(o.bin_dir);
-    if (!fs::exists(o.bin_dir / "tsmpc-launch")) throw Failure((o.bin_dir / "tsmpc-launch").string() + ": not found");
-    if (!fs::exists(o.compose)) throw Failure(o.compose.string() + ": not found (run from the repository root)");
-    if (o.robustness_samples > 0) check_robustness_campaign(o.robustness_campaign);
-
+    const Options o = prepared(o_in);
     control::SystemConfig cfg = control::load_system_config(o.config.string());
     if (o.steps > 0) cfg.scenario.steps = o.steps;
 
-    // ---- 1. tune -------------------------------------------------------------------------------
-    info(o, "tuning: analytical (tune_analytical, 4 regions)");
-    const tuning::AnalyticalSettings as{};
-    auto t0 = Clock::now();
-    const tuning::AnalyticalResult ana = tuning::tune_analytical(cfg, as);
-    const double ana_wall = seconds_since(t0);
-    tuning::PsoSettings ps;
-    ps.population = o.pso_population;
-    ps.iterations = o.pso_iterations;
-    ps.seed = o.seed;
-    ps.threads = o.pso_threads;
-    tuning::validate(ps);
-    const FixedHorizonResult fixed = analytical_lambda_at(cfg, ps.nc, ps.np, as);
-    info(o, "tuning: analytical " + horizons_of(ana.tuning) + " in " + fmt("%.2f", 1e3 * ana_wall) +
-                " ms; analytical lambda at (" + std::to_string(ps.nc) + ", " + std::to_string(ps.np) + ") in " +
-                fmt("%.3f", 1e3 * fixed.wall_time_s) + " ms");
-    info(o, "tuning: PSO (seed " + std::to_string(o.seed) + ", population " + std::to_string(ps.population) + ", " +
-                std::to_string(ps.iterations) + " iterations, Nc " + std::to_string(ps.nc) + ", Np " +
-                std::to_string(ps.np) + ")");
-    auto progress = [&](const tuning::PsoProgress& p) {
-      if (!o.quiet)
-        std::fprintf(stderr, "tsmpc-reproduce: pso iteration %3d/%d  best cost %.6f  evaluations %ld  elapsed %.2f s\n",
-                     p.iteration, p.iterations, p.best_cost, p.evaluations, p.elapsed_s);
-    };
-    t0 = Clock::now();
-    const tuning::PsoResult pso = tuning::run_pso(cfg, ps, progress);
-    const double pso_wall = seconds_since(t0);
-
-    std::array<Experiment, 3> ex;
-    ex[0].key = "pso";
-    ex[0].label = "PSO (5, 29)";
-    ex[0].tuning = pso.tuning;
-    ex[1].key = "analytical-nc" + std::to_string(ps.nc) + "-np" + std::to_string(ps.np);
-    ex[1].label = "analytical λ (5, 29)";
-    ex[1].tuning = fixed.tuning;
-    ex[2].key = "analytical";
-    ex[2].label = "analytical own (" + horizons_of(ana.tuning) + ")";
-    ex[2].tuning = ana.tuning;
-    for (auto& e : ex) {
-      e.tuning_file = o.work / ("tuning-" + e.key + ".yaml");
-      e.system_file = o.work / ("system-" + e.key + ".yaml");
-      e.db = o.work / ("run-" + e.key + ".db");
-      e.log = o.work / ("launch-" + e.key + ".log");
-    }
-    control::write_tuning_file(ex[0].tuning_file.string(), pso.tuning, tuning::pso_extra(cfg, pso));
-    {
-      YAML::Node extra;
-      extra["inputs"]["rule"] = "lambda = lambda_factor * diag(Phi'Phi) at fixed horizons (paper eq. 21-22)";
-      extra["inputs"]["lambda_factor"] = as.lambda_factor;
-      extra["inputs"]["nc"] = ps.nc;
-      extra["inputs"]["np"] = ps.np;
-      extra["inputs"]["configuration"] = o.config.string();
-      for (double r : fixed.rho) extra["diagnostics"]["rho"].push_back(r);
-      extra["diagnostics"]["wall_time_s"] = fixed.wall_time_s;
-      control::write_tuning_file(ex[1].tuning_file.string(), fixed.tuning, extra);
-    }
-    control::write_tuning_file(ex[2].tuning_file.string(), ana.tuning, tuning::analytical_extra(cfg, ana));
-    for (auto& e : ex) {
-      write_system_file(o, cfg, e.tuning, e.system_file);
-      e.cost = tuning::closed_loop_cost(cfg, e.tuning, ps.cost);
-      tuning::CertifySettings cs;
-      cs.stop_at_first = true;
-      cs.counterexample_first = true;
-      e.certificate = tuning::certify(tuning::blended_loop(cfg, e.tuning), cs);
-      info(o, "certificate of " + e.label + ": " + e.certificate.verdict + " (" + fmt("%.2f", e.certificate.seconds) +
-                  " s)");
-    }
-
-    // ---- 2. run on the distributed system, analyse ---------------------------------------------
+    // 1. tune; 2. run on the distributed system, analyse; 3. figures
+    const Tunings t = tune(o, cfg);
+    std::array<Experiment, 3> ex = experiments(o, cfg, t);
     for (auto& e : ex) run_distributed(o, cfg, e);
-    std::vector<analysis::RunReport> reports;
-    std::vector<std::string> labels;
-    for (const auto& e : ex) {
-      reports.push_back(e.report);
-      labels.push_back(e.label);
-    }
-    const analysis::Comparison cmp = analysis::compare_runs(reports);
-    {
-      std::ofstream f(o.work / "compare.md");
-      analysis::write_markdown(f, cmp, reports);
-    }
-    analysis::write_compare_csv(o.work / "compare.csv", cmp);
-
-    // ---- 3. figures and the report ---------------------------------------------------------
-    std::vector<std::string> plot_labels;
-    for (const auto& e : ex) {
-      std::string l = e.label;
-      for (const std::string greek : {"λ"}) {
-        for (auto p = l.find(greek); p != std::string::npos; p = l.find(greek)) l.replace(p, greek.size(), "lambda");
-      }
-      plot_labels.push_back(l);
-    }
-    analysis::PlotOptions po;
-    po.width = 900;
-    po.height = 675;
-    const fs::path plot_dir = o.work / "plots";
-    analysis::plot_compare(reports, plot_labels, plot_dir, po);
-    // ---- 4. beyond the paper: the robustness campaign, in-process ---------------------------
+    const fs::path plot_dir = compare_and_plot(o, ex);
+    // 4. beyond the paper: the robustness campaign, in-process
     std::optional<RobustnessSection> robust;
     if (o.robustness_samples > 0) {
       info(o, "robustness: campaign " + o.robustness_campaign.string() + ", " + std::to_string(o.robustness_samples) +
@@ -725,7 +766,7 @@ int run(const Options& o_in) {
       robust = robustness_section({o.robustness_campaign, o.robustness_samples, o.pso_threads,
                                    o.work / "robustness.db", o.quiet});
     }
-    Inputs in{&o, &cfg, &ana, &fixed, &pso, &ex, {}, ana_wall, fixed.wall_time_s, pso_wall,
+    Inputs in{&o, &cfg, &t.ana, &t.fixed, &t.pso, &ex, {}, t.ana_wall, t.fixed.wall_time_s, t.pso_wall,
               robust ? &*robust : nullptr};
     for (const auto& [src, dst] : {std::pair{"compare_outputs.png", "fig3-outputs.png"},
                                    std::pair{"compare_controls.png", "fig4-controls.png"}}) {

@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <iostream>
 #include <string>
+#include <vector>
 
 #include "control/config.hpp"
 #include "tuning/analytical.hpp"
@@ -52,30 +53,30 @@ void add_certificate(const tsmpc::control::SystemConfig& cfg, const tsmpc::contr
   }
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  using namespace tsmpc;
-  if (argc >= 2 && argv[1][0] != '-') {
-    const std::string m = argv[1];
-    if (m != "analytical" && m != "pso" && m != "certify")
-      return fail("unknown method '" + m + "' (expected 'analytical', 'pso' or 'certify')", ExitCode::bad_input);
-  }
-  CLI::App app{"tsmpc-tune: tuning of the TSMPC local controllers (analytical per the paper, or PSO)"};
-  app.require_subcommand(1);
+// Every option of the three subcommands.
+struct Cli {
   std::string config_path, out_path;
-
-  tuning::AnalyticalSettings as;
+  tsmpc::tuning::AnalyticalSettings as;
   bool explain = false;
   std::string scale = "none";
+  tsmpc::tuning::PsoSettings ps;
+  bool quiet = false;
+  tsmpc::tuning::CertifySettings cs;
+  std::string tuning_path;
+  bool no_bisect = false, no_scaling = false;
+  std::vector<double> premise_step;
+};
+
+CLI::App* add_analytical(CLI::App& app, Cli& c) {
+  auto& as = c.as;
   auto* an = app.add_subcommand("analytical", "the paper's analytical tuner (sec. III): Nc, Np, lambda per region");
-  an->add_option("--config", config_path, "system configuration (YAML)")->required();
-  an->add_option("--out", out_path, "tuning file to write")->required();
-  an->add_flag("--explain", explain, "print the derivation of every step for every region");
+  an->add_option("--config", c.config_path, "system configuration (YAML)")->required();
+  an->add_option("--out", c.out_path, "tuning file to write")->required();
+  an->add_flag("--explain", c.explain, "print the derivation of every step for every region");
   an->add_option("--np0", as.np0, "Np0: prediction horizon of H in III-A")->capture_default_str();
   an->add_option("--nc0", as.nc0, "Nc0: control horizon of H in III-A")->capture_default_str();
   an->add_option("--lambda0", as.lambda0, "lambda on every move inside H in III-A")->capture_default_str();
-  an->add_option("--input-scale", scale, "input scaling of H in III-A: none (N m) or umax (u / u_max)")
+  an->add_option("--input-scale", c.scale, "input scaling of H in III-A: none (N m) or umax (u / u_max)")
       ->check(CLI::IsMember({"none", "umax"}))
       ->capture_default_str();
   an->add_option("--np-min", as.np_min, "smallest candidate Np (0 = Nc + 1)")->capture_default_str();
@@ -87,12 +88,14 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   an->add_option("--lambda-factor", as.lambda_factor, "Rbar_opt = factor * Phi'Phi (eq. 21: 0.5)")
       ->capture_default_str();
+  return an;
+}
 
-  tuning::PsoSettings ps;
-  bool quiet = false;
+CLI::App* add_pso(CLI::App& app, Cli& c) {
+  auto& ps = c.ps;
   auto* pso = app.add_subcommand("pso", "particle swarm baseline over lambda (Nc, Np fixed)");
-  pso->add_option("--config", config_path, "system configuration (YAML)")->required();
-  pso->add_option("--out", out_path, "tuning file to write")->required();
+  pso->add_option("--config", c.config_path, "system configuration (YAML)")->required();
+  pso->add_option("--out", c.out_path, "tuning file to write")->required();
   pso->add_option("--seed", ps.seed, "std::mt19937_64 seed")->capture_default_str();
   pso->add_option("--population", ps.population, "particles")->capture_default_str();
   pso->add_option("--iterations", ps.iterations, "swarm iterations")->capture_default_str();
@@ -103,102 +106,133 @@ int main(int argc, char** argv) {
   pso->add_option("--threads", ps.threads, "evaluation threads (0 = all cores)")->capture_default_str();
   pso->add_option("--energy-weight", ps.cost.energy_weight, "weight of the control energy in the cost")
       ->capture_default_str();
-  pso->add_flag("-q,--quiet", quiet, "no progress lines on stderr");
+  pso->add_flag("-q,--quiet", c.quiet, "no progress lines on stderr");
+  return pso;
+}
 
-  tuning::CertifySettings cs;
-  std::string tuning_path;
-  bool no_bisect = false, no_scaling = false;
+CLI::App* add_certify(CLI::App& app, Cli& c) {
+  auto& cs = c.cs;
   auto* cert = app.add_subcommand("certify", "stability certificate of the blended loop of a tuning (LMIs, DSDP)");
-  cert->add_option("tuning", tuning_path, "tuning file (as tsmpc-tune writes it)")->required();
-  cert->add_option("--config", config_path, "system configuration (YAML)")->required();
+  cert->add_option("tuning", c.tuning_path, "tuning file (as tsmpc-tune writes it)")->required();
+  cert->add_option("--config", c.config_path, "system configuration (YAML)")->required();
   cert->add_option("--tolerance", cs.alpha_tolerance, "bisection tolerance on the decay rate")->capture_default_str();
   cert->add_option("--margin", cs.margin, "a posteriori check: lambda_min of every LMI matrix >= margin * norm")
       ->capture_default_str();
-  cert->add_flag("--no-bisect", no_bisect, "only the test at decay rate 1 (no best decay rate)");
-  cert->add_flag("--no-scaling", no_scaling, "no diagonal balancing of the state");
+  cert->add_flag("--no-bisect", c.no_bisect, "only the test at decay rate 1 (no best decay rate)");
+  cert->add_flag("--no-scaling", c.no_scaling, "no diagonal balancing of the state");
   cert->add_flag("--stop-at-first", cs.stop_at_first, "stop at the first (most conservative) condition that holds");
   cert->add_option("--periodic-length", cs.periodic_length, "longest membership period of the counterexample search")
       ->capture_default_str();
-  std::vector<double> premise_step;
-  cert->add_option("--max-premise-step", premise_step,
+  cert->add_option("--max-premise-step", c.premise_step,
                    "also search growing sequences whose premises (theta1, theta2) change by at most these "
                    "amounts per sample (rad/s), e.g. 0.29,0.1")
       ->expected(2)
       ->delimiter(',');
-  cert->add_flag("-q,--quiet", quiet, "no progress lines on stderr");
+  cert->add_flag("-q,--quiet", c.quiet, "no progress lines on stderr");
+  return cert;
+}
+
+int run_certify(Cli& c) {
+  using namespace tsmpc;
+  auto& cs = c.cs;
+  cs.bisect = !c.no_bisect;
+  cs.scale_states = !c.no_scaling;
+  control::SystemConfig cfg;
+  control::TuningSet t;
+  tuning::BlendedLoop loop;
+  try {
+    cfg = control::load_system_config(c.config_path);
+    t = control::load_tuning_file(c.tuning_path);
+    loop = tuning::blended_loop(cfg, t);
+    if (!c.premise_step.empty()) {
+      for (std::size_t p = 0; p < 2; ++p) {
+        const double range = cfg.premises.hi[p] - cfg.premises.lo[p];
+        if (!(c.premise_step[p] > 0)) throw std::invalid_argument("--max-premise-step: both steps must be > 0");
+        cs.max_weight_step[p] = std::min(1.0, c.premise_step[p] / range);
+      }
+    }
+    tuning::validate(cs);
+  } catch (const std::exception& e) {
+    return fail(e.what(), ExitCode::bad_input);
+  }
+  try {
+    std::fprintf(stderr, "tsmpc-tune: certifying %s (method %s) on %s\n", c.tuning_path.c_str(), t.method.c_str(),
+                 c.config_path.c_str());
+    const tuning::CertifyResult r =
+        tuning::certify(loop, cs, c.quiet ? std::function<void(const tuning::CertifyProgress&)>{} : print_progress);
+    std::cout << tuning::certificate_text(r) << std::flush;
+    return to_int(r.certified ? ExitCode::ok : ExitCode::failure);
+  } catch (const std::exception& e) {
+    return fail(std::string("no verdict: ") + e.what(), ExitCode::bad_input);
+  }
+}
+
+// Throws on a failed tuning; writes the tuning file only after success.
+void run_analytical(const tsmpc::control::SystemConfig& cfg, Cli& c) {
+  using namespace tsmpc;
+  if (c.scale == "umax")
+    for (int i = 0; i < 3; ++i) c.as.input_scale[i] = std::max(std::abs(cfg.bounds.u_min[i]), std::abs(cfg.bounds.u_max[i]));
+  const tuning::AnalyticalResult r = tuning::tune_analytical(cfg, c.as);
+  if (c.explain) std::cout << tuning::explain(r) << std::flush;
+  YAML::Node extra = tuning::analytical_extra(cfg, r);
+  std::fprintf(stderr, "tsmpc-tune: analytical tuning of %d regions in %.3f ms -> %s\n", control::kRegions,
+               1e3 * r.wall_time_s, c.out_path.c_str());
+  for (const auto& g : r.regions)
+    std::fprintf(stderr, "  OA%d: Nc=%d Np=%d (%s) rho=%.6f\n", g.region, g.tuning.nc, g.tuning.np, g.np.rule.c_str(),
+                 g.rho);
+  add_certificate(cfg, r.tuning, extra);
+  control::write_tuning_file(c.out_path, r.tuning, extra);
+}
+
+// Throws on a failed tuning; writes the tuning file only after success.
+void run_swarm(const tsmpc::control::SystemConfig& cfg, const Cli& c) {
+  using namespace tsmpc;
+  auto progress = [&](const tuning::PsoProgress& p) {
+    if (c.quiet) return;
+    std::fprintf(stderr, "pso: iteration %3d/%d  best cost %.6f  evaluations %ld  elapsed %.2f s\n", p.iteration,
+                 p.iterations, p.best_cost, p.evaluations, p.elapsed_s);
+  };
+  const tuning::PsoResult r = tuning::run_pso(cfg, c.ps, progress);
+  YAML::Node extra = tuning::pso_extra(cfg, r);
+  std::fprintf(stderr, "tsmpc-tune: pso best cost %.6f after %ld closed-loop simulations on %d threads in %.2f s -> %s\n",
+               r.best_cost, r.simulations, r.threads, r.wall_time_s, c.out_path.c_str());
+  add_certificate(cfg, r.tuning, extra);
+  control::write_tuning_file(c.out_path, r.tuning, extra);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace tsmpc;
+  if (argc >= 2 && argv[1][0] != '-') {
+    const std::string m = argv[1];
+    if (m != "analytical" && m != "pso" && m != "certify")
+      return fail("unknown method '" + m + "' (expected 'analytical', 'pso' or 'certify')", ExitCode::bad_input);
+  }
+  CLI::App app{"tsmpc-tune: tuning of the TSMPC local controllers (analytical per the paper, or PSO)"};
+  app.require_subcommand(1);
+  Cli c;
+  auto* an = add_analytical(app, c);
+  add_pso(app, c);
+  auto* cert = add_certify(app, c);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
     return tsmpc::cli_exit(app.exit(e));
   }
-
-  if (cert->parsed()) {
-    cs.bisect = !no_bisect;
-    cs.scale_states = !no_scaling;
-    control::SystemConfig cfg;
-    control::TuningSet t;
-    tuning::BlendedLoop loop;
-    try {
-      cfg = control::load_system_config(config_path);
-      t = control::load_tuning_file(tuning_path);
-      loop = tuning::blended_loop(cfg, t);
-      if (!premise_step.empty()) {
-        for (int p = 0; p < 2; ++p) {
-          const double range = cfg.premises.hi[static_cast<std::size_t>(p)] - cfg.premises.lo[static_cast<std::size_t>(p)];
-          if (!(premise_step[static_cast<std::size_t>(p)] > 0))
-            throw std::invalid_argument("--max-premise-step: both steps must be > 0");
-          cs.max_weight_step[static_cast<std::size_t>(p)] = std::min(1.0, premise_step[static_cast<std::size_t>(p)] / range);
-        }
-      }
-      tuning::validate(cs);
-    } catch (const std::exception& e) {
-      return fail(e.what(), ExitCode::bad_input);
-    }
-    try {
-      std::fprintf(stderr, "tsmpc-tune: certifying %s (method %s) on %s\n", tuning_path.c_str(), t.method.c_str(),
-                   config_path.c_str());
-      const tuning::CertifyResult r =
-          tuning::certify(loop, cs, quiet ? std::function<void(const tuning::CertifyProgress&)>{} : print_progress);
-      std::cout << tuning::certificate_text(r) << std::flush;
-      return to_int(r.certified ? ExitCode::ok : ExitCode::failure);
-    } catch (const std::exception& e) {
-      return fail(std::string("no verdict: ") + e.what(), ExitCode::bad_input);
-    }
-  }
+  if (cert->parsed()) return run_certify(c);
 
   control::SystemConfig cfg;
   try {
-    cfg = control::load_system_config(config_path);
+    cfg = control::load_system_config(c.config_path);
   } catch (const std::exception& e) {
     return fail(e.what(), ExitCode::bad_input);
   }
   try {
-    if (an->parsed()) {
-      if (scale == "umax")
-        for (int i = 0; i < 3; ++i) as.input_scale[i] = std::max(std::abs(cfg.bounds.u_min[i]), std::abs(cfg.bounds.u_max[i]));
-      const tuning::AnalyticalResult r = tuning::tune_analytical(cfg, as);
-      if (explain) std::cout << tuning::explain(r) << std::flush;
-      YAML::Node extra = tuning::analytical_extra(cfg, r);
-      std::fprintf(stderr, "tsmpc-tune: analytical tuning of %d regions in %.3f ms -> %s\n", control::kRegions,
-                   1e3 * r.wall_time_s, out_path.c_str());
-      for (const auto& g : r.regions)
-        std::fprintf(stderr, "  OA%d: Nc=%d Np=%d (%s) rho=%.6f\n", g.region, g.tuning.nc, g.tuning.np,
-                     g.np.rule.c_str(), g.rho);
-      add_certificate(cfg, r.tuning, extra);
-      control::write_tuning_file(out_path, r.tuning, extra);
-    } else {
-      auto progress = [&](const tuning::PsoProgress& p) {
-        if (quiet) return;
-        std::fprintf(stderr, "pso: iteration %3d/%d  best cost %.6f  evaluations %ld  elapsed %.2f s\n", p.iteration,
-                     p.iterations, p.best_cost, p.evaluations, p.elapsed_s);
-      };
-      const tuning::PsoResult r = tuning::run_pso(cfg, ps, progress);
-      YAML::Node extra = tuning::pso_extra(cfg, r);
-      std::fprintf(stderr, "tsmpc-tune: pso best cost %.6f after %ld closed-loop simulations on %d threads in %.2f s -> %s\n",
-                   r.best_cost, r.simulations, r.threads, r.wall_time_s, out_path.c_str());
-      add_certificate(cfg, r.tuning, extra);
-      control::write_tuning_file(out_path, r.tuning, extra);
-    }
+    if (an->parsed())
+      run_analytical(cfg, c);
+    else
+      run_swarm(cfg, c);
   } catch (const std::exception& e) {
     return fail(e.what(), ExitCode::failure);
   }

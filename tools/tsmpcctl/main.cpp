@@ -210,100 +210,60 @@ struct SwapOptions {
   tdds::qos::TrustSettings trust;  // tsmpcctl's own participant; the worker gets the security options
 };
 
-int cmd_swap(const SwapOptions& o) {
-  Bus bus(o.domain, o.trust);
-  if (bus.discover(3000ms) <= 0) {
-    std::fprintf(stderr, "tsmpcctl: nothing answers on domain %d (no worker or blender running?)\n", o.domain);
-    return to_int(ExitCode::failure);
-  }
-  // A loaded machine may deliver a worker's reply after the quiet window (or before discovery of
-  // every admin reader settled): ask again until region N answers, up to 10 s.
+// Region N's controllers, as they answer STATUS. A loaded machine may deliver a worker's reply
+// after the quiet window (or before discovery of every admin reader settled): ask again until
+// region N answers, up to 10 s.
+std::optional<Region> region_status(Bus& bus, int region) {
   std::map<int, Region> regions;
   for (const auto until = Clock::now() + 10s; Clock::now() < until;) {
     regions = by_region(bus.status(3000ms));
-    const auto r = regions.find(o.region);
+    const auto r = regions.find(region);
     if (r != regions.end() && !r->second.workers.empty()) break;
   }
-  const auto it = regions.find(o.region);
-  if (it == regions.end() || it->second.workers.empty()) {
-    std::fprintf(stderr, "tsmpcctl: no controller of region %d answers on domain %d\n", o.region, o.domain);
-    return to_int(ExitCode::failure);
-  }
-  const Region& reg = it->second;
-  const std::string old_id = reg.owner && reg.owner->controller_id().size() != 0
-                                 ? reg.owner->controller_id().to_string()
-                                 : reg.workers.front().controller_id().to_string();
-  int max_strength = 0;
-  for (const auto& w : reg.workers) max_strength = std::max(max_strength, static_cast<int>(w.strength()));
-  const int strength = o.strength >= 0 ? o.strength : max_strength + 10;
-  if (strength <= max_strength) {
-    std::fprintf(stderr, "tsmpcctl: --strength %d must exceed region %d's strongest controller (%d)\n", strength,
-                 o.region, max_strength);
-    return to_int(ExitCode::bad_input);
-  }
-  for (auto until = Clock::now() + 3s; !bus.info && Clock::now() < until;) {
-    bus.w.wait(100ms);
-    bus.drain();
-  }
-  if (!bus.info) {
-    std::fprintf(stderr, "tsmpcctl: no run information on domain %d (is the plant running?)\n", o.domain);
-    return to_int(ExitCode::failure);
-  }
-  const std::string mode = bus.info->mode().to_string();
-  // The new worker joins the plant's deployment (admission.hpp): the running system's readers
-  // obey only workers that announce it. Joining is what the operator asked for.
+  const auto it = regions.find(region);
+  if (it == regions.end() || it->second.workers.empty()) return std::nullopt;
+  return it->second;
+}
+
+// The deployment the plant announces (admission.hpp): the running system's readers obey only
+// workers that announce it. nullopt when the RunInfo writer is not a tsmpc plant.
+std::optional<std::string> plant_deployment(Bus& bus) {
   const auto plant = eprosima::fastrtps::rtps::iHandle2GUID(bus.info_writer).guidPrefix;
   std::optional<std::string> deployment;
   for (auto until = Clock::now() + 3s; !deployment && Clock::now() < until; bus.w.wait(100ms))
     for (const auto& [prefix, a] : bus.part->announced_peers())
       if (prefix == plant && a.service == "plant") deployment = a.deployment;
-  if (!deployment) {
-    std::fprintf(stderr, "tsmpcctl: the RunInfo writer on domain %d does not announce itself as a tsmpc plant: "
-                         "not starting a worker its blender would not obey\n", o.domain);
-    return to_int(ExitCode::failure);
-  }
-  ::setenv("TSMPC_DEPLOYMENT", deployment->c_str(), 1);  // for the worker it starts (its own participant exists)
-  std::printf("tsmpcctl: joining deployment '%s' of the running plant\n", deployment->c_str());
-  const std::string id = o.controller_id.empty()
-                             ? fs::path(o.tuning).stem().string() + "-r" + std::to_string(o.region) + "-" +
-                                   std::to_string(::getpid())
-                             : o.controller_id;
+  return deployment;
+}
+
+// Starts the new worker detached (own session, output appended to `log`): it outlives tsmpcctl
+// on every path. Throws proc::SpawnError.
+tsmpc::proc::Child start_worker(const SwapOptions& o, const std::string& id, const std::string& mode, double period_s,
+                                int strength, const std::string& log) {
   std::string worker = o.worker;
   if (worker.empty()) {
     const fs::path local = tsmpc::proc::sibling_program("tsmpc-mpc-worker");
     worker = fs::exists(local) ? local.string() : std::string("tsmpc-mpc-worker");
   }
-  const std::string log = o.log.empty() ? (fs::temp_directory_path() / ("tsmpcctl-" + id + ".log")).string() : o.log;
   char period[32];
-  std::snprintf(period, sizeof period, "%.9g", mode == "realtime" ? bus.info->period() : 0.0);
-  const std::vector<std::string> argv{worker, "--region", std::to_string(o.region), "--tuning", o.tuning, "--system",
-                                      o.system, "--domain", std::to_string(o.domain), "--mode", mode, "--period",
-                                      period, "--strength", std::to_string(strength), "--controller-id", id,
-                                      "--takeover", "--startup-timeout", "30"};
-  // Detached (own session, output appended to `log`): the worker outlives tsmpcctl on every path.
+  std::snprintf(period, sizeof period, "%.9g", mode == "realtime" ? period_s : 0.0);
   tsmpc::proc::Options po;
-  po.argv = argv;
+  po.argv = {worker, "--region", std::to_string(o.region), "--tuning", o.tuning, "--system",
+             o.system, "--domain", std::to_string(o.domain), "--mode", mode, "--period",
+             period, "--strength", std::to_string(strength), "--controller-id", id,
+             "--takeover", "--startup-timeout", "30"};
   for (const auto& a : tdds::security_arguments(o.trust)) po.argv.push_back(a);
   po.search_path = true;
   po.out = tsmpc::proc::Stream::file(log, /*append=*/true);
   po.err = tsmpc::proc::Stream::to_stdout();
   po.group = tsmpc::proc::Group::own_session;
-  tsmpc::proc::Child child;
-  try {
-    child = tsmpc::proc::Child::spawn(po);
-  } catch (const tsmpc::proc::SpawnError& e) {
-    std::fprintf(stderr, "tsmpcctl: cannot start the worker: %s\n", e.what());
-    return to_int(ExitCode::failure);
-  }
-  struct Detach {
-    tsmpc::proc::Child& c;
-    ~Detach() { c.detach(); }
-  } detach{child};
-  const pid_t pid = child.pid();
-  std::printf("tsmpcctl: region %d: started %s (pid %d, strength %d, %s), log %s\n", o.region, id.c_str(),
-              static_cast<int>(pid), strength, mode.c_str(), log.c_str());
-  std::fflush(stdout);
+  return tsmpc::proc::Child::spawn(po);
+}
 
+// Follows the handover to worker `id` (GRANT, the blender's controller_change, RETIRED) until the
+// blender uses it and the old owner retired (or 3 s passed), the worker exits, or the timeout.
+int await_takeover(Bus& bus, tsmpc::proc::Child& child, const SwapOptions& o, const std::string& id,
+                   const std::string& log) {
   bool granted = false, changed = false, retired = false;
   std::optional<Clock::time_point> changed_at;
   const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.timeout_s));
@@ -342,8 +302,66 @@ int cmd_swap(const SwapOptions& o) {
   std::fprintf(stderr, "tsmpcctl: region %d: no takeover by %s within %.0f s%s\n", o.region, id.c_str(), o.timeout_s,
                granted ? " (granted, but the blender never used it)" : "");
   if (!granted) child.signal(SIGTERM);  // leave the deployment as it was
-  (void)old_id;
   return to_int(ExitCode::failure);
+}
+
+int cmd_swap(const SwapOptions& o) {
+  Bus bus(o.domain, o.trust);
+  if (bus.discover(3000ms) <= 0) {
+    std::fprintf(stderr, "tsmpcctl: nothing answers on domain %d (no worker or blender running?)\n", o.domain);
+    return to_int(ExitCode::failure);
+  }
+  const auto reg = region_status(bus, o.region);
+  if (!reg) {
+    std::fprintf(stderr, "tsmpcctl: no controller of region %d answers on domain %d\n", o.region, o.domain);
+    return to_int(ExitCode::failure);
+  }
+  int max_strength = 0;
+  for (const auto& w : reg->workers) max_strength = std::max(max_strength, static_cast<int>(w.strength()));
+  const int strength = o.strength >= 0 ? o.strength : max_strength + 10;
+  if (strength <= max_strength) {
+    std::fprintf(stderr, "tsmpcctl: --strength %d must exceed region %d's strongest controller (%d)\n", strength,
+                 o.region, max_strength);
+    return to_int(ExitCode::bad_input);
+  }
+  for (auto until = Clock::now() + 3s; !bus.info && Clock::now() < until;) {
+    bus.w.wait(100ms);
+    bus.drain();
+  }
+  if (!bus.info) {
+    std::fprintf(stderr, "tsmpcctl: no run information on domain %d (is the plant running?)\n", o.domain);
+    return to_int(ExitCode::failure);
+  }
+  const std::string mode = bus.info->mode().to_string();
+  // The new worker joins the plant's deployment: joining is what the operator asked for.
+  const std::optional<std::string> deployment = plant_deployment(bus);
+  if (!deployment) {
+    std::fprintf(stderr, "tsmpcctl: the RunInfo writer on domain %d does not announce itself as a tsmpc plant: "
+                         "not starting a worker its blender would not obey\n", o.domain);
+    return to_int(ExitCode::failure);
+  }
+  ::setenv("TSMPC_DEPLOYMENT", deployment->c_str(), 1);  // for the worker it starts (its own participant exists)
+  std::printf("tsmpcctl: joining deployment '%s' of the running plant\n", deployment->c_str());
+  const std::string id = o.controller_id.empty()
+                             ? fs::path(o.tuning).stem().string() + "-r" + std::to_string(o.region) + "-" +
+                                   std::to_string(::getpid())
+                             : o.controller_id;
+  const std::string log = o.log.empty() ? (fs::temp_directory_path() / ("tsmpcctl-" + id + ".log")).string() : o.log;
+  tsmpc::proc::Child child;
+  try {
+    child = start_worker(o, id, mode, bus.info->period(), strength, log);
+  } catch (const tsmpc::proc::SpawnError& e) {
+    std::fprintf(stderr, "tsmpcctl: cannot start the worker: %s\n", e.what());
+    return to_int(ExitCode::failure);
+  }
+  struct Detach {
+    tsmpc::proc::Child& c;
+    ~Detach() { c.detach(); }
+  } detach{child};
+  std::printf("tsmpcctl: region %d: started %s (pid %d, strength %d, %s), log %s\n", o.region, id.c_str(),
+              static_cast<int>(child.pid()), strength, mode.c_str(), log.c_str());
+  std::fflush(stdout);
+  return await_takeover(bus, child, o, id, log);
 }
 
 }  // namespace
