@@ -1,5 +1,7 @@
 #include "campaign/spec.hpp"
 
+#include "control/yaml_reader.hpp"
+
 #include <openssl/evp.h>
 
 #include <cmath>
@@ -57,58 +59,7 @@ namespace {
 
 using Field = FactorTarget::Field;
 
-struct Reader {
-  std::string source;
-
-  [[noreturn]] void fail(const std::string& key, const std::string& what) const {
-    throw ConfigError(source + ": " + key + ": " + what);
-  }
-
-  void only_keys(const YAML::Node& n, const std::string& key, std::initializer_list<const char*> allowed) const {
-    if (!n.IsMap()) fail(key, "must be a map");
-    const std::set<std::string> ok(allowed.begin(), allowed.end());
-    for (const auto& kv : n) {
-      const auto k = kv.first.as<std::string>();
-      if (!ok.count(k)) fail(key.empty() ? k : key + "." + k, "unknown key");
-    }
-  }
-
-  double number(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsScalar()) fail(key, "must be a number");
-    double v = 0;
-    try {
-      v = n.as<double>();
-    } catch (const YAML::Exception&) {
-      fail(key, "must be a number, got '" + n.Scalar() + "'");
-    }
-    if (!std::isfinite(v)) fail(key, "must be finite");
-    return v;
-  }
-
-  double number(const YAML::Node& parent, const std::string& key, const char* name, double def) const {
-    const YAML::Node c = parent[name];
-    return c ? number(c, key + "." + name) : def;
-  }
-
-  long integer(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsScalar()) fail(key, "must be an integer");
-    try {
-      return n.as<long>();
-    } catch (const YAML::Exception&) {
-      fail(key, "must be an integer, got '" + n.Scalar() + "'");
-    }
-  }
-
-  long integer(const YAML::Node& parent, const std::string& key, const char* name, long def) const {
-    const YAML::Node c = parent[name];
-    return c ? integer(c, key + "." + name) : def;
-  }
-
-  std::string text(const YAML::Node& n, const std::string& key) const {
-    if (!n.IsScalar()) fail(key, "must be a string");
-    return n.Scalar();
-  }
-};
+using Reader = control::YamlReader;
 
 // --- factor names ------------------------------------------------------------------------------
 
@@ -446,7 +397,7 @@ void parse_limits(const Reader& r, const YAML::Node& root, CampaignSpec& c) {
 }  // namespace
 
 CampaignSpec parse_campaign(const std::string& text, const std::string& source, const std::filesystem::path& dir) {
-  const Reader r{source};
+  const Reader r{source, true};  // a campaign's numbers are finite
   YAML::Node root;
   try {
     root = YAML::Load(text);
