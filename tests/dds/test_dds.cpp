@@ -110,6 +110,9 @@ TEST(Qos, RealtimeLoopReadersAreBestEffortAndTheWritersHoldTheRepairWindow) {
     EXPECT_EQ(r.history().depth, 32);
   }
   EXPECT_EQ(q::plant_state_reader(tdds::Mode::lockstep, {}).reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
+  // The failover's local-control readers need the heartbeats that carry an idle writer's
+  // liveliness (Entities.AssertedLivelinessKeepsAnIdleLocalControlWriterAlive).
+  EXPECT_EQ(q::local_control_reader(rt, 10ms, q::Failover::on).reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
   const auto rec = q::recorder_reader(q::plant_state_reader(rt, {}));
   EXPECT_EQ(rec.reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
   EXPECT_EQ(rec.history().kind, fdds::KEEP_ALL_HISTORY_QOS);

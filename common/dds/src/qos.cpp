@@ -303,6 +303,10 @@ fdds::DataReaderQos local_control_reader(Mode mode, Period period, Failover fail
   auto q = reader_base(mode);
   q.ownership().kind = fdds::EXCLUSIVE_OWNERSHIP_QOS;
   if (failover == Failover::off) return q;
+  // An idle writer's assert_liveliness travels in a heartbeat, which a best-effort reader
+  // ignores (Fast DDS 2.9.1 StatelessReader::processHeartbeatMsg): the failover's readers stay
+  // reliable, or a standby that is asserting would be reported lost.
+  q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   deadline(q, mode, period.count() > 0 ? local_control_lease(mode, period) : period);  // see the writer
   q.liveliness().kind = fdds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
   q.liveliness().lease_duration = to_duration(local_control_lease(mode, period));
