@@ -13,6 +13,7 @@
 #include <fastdds/rtps/common/SerializedPayload.h>
 
 #include "assets.hpp"
+#include "deploy/deployment.hpp"
 #include "service_util.hpp"
 #include "proc/exit_code.hpp"
 #include "view/session.hpp"
@@ -113,7 +114,8 @@ int main(int argc, char** argv) {
   tdds::add_common_options(app, o);
   std::string address = "127.0.0.1";
   int port = 8765;
-  int queue = 8192, expect_workers = 4, flush_ms = 20, socket_buffer = 0;
+  int queue = 8192, flush_ms = 20, socket_buffer = 0;
+  int expect_workers = tsmpc::deploy::loop_writers(tdds::topic::local_control);  // deploy/deployment.hpp
   bool allow_remote = false;
   app.add_option("--address", address, "Address to listen on (beyond loopback only with --allow-remote)")
       ->capture_default_str();
@@ -360,7 +362,9 @@ int main(int argc, char** argv) {
         // Reading the matched counts also clears the conditions.
         const int s = states.reader().matched(), m = mems.reader().matched(), l = locals.reader().matched(),
                   c = cmds.reader().matched();
-        if (!ready && s >= 1 && m >= 1 && l >= expect_workers && c >= 1) {
+        if (!ready && s >= tsmpc::deploy::loop_writers(tdds::topic::plant_state) &&
+            m >= tsmpc::deploy::loop_writers(tdds::topic::membership) && l >= expect_workers &&
+            c >= tsmpc::deploy::loop_writers(tdds::topic::command)) {
           ready = true;
           ctx.ready("observing: plant_state, membership, local_control x" + std::to_string(l) + ", command matched");
         }
