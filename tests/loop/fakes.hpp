@@ -3,6 +3,7 @@
 #include <string>
 #include <vector>
 
+#include "control/config.hpp"
 #include "loop/reporter.hpp"
 
 namespace tsmpc::loop::test {
@@ -41,5 +42,21 @@ class FakeClock {
  private:
   Clock::time_point now_ = Clock::time_point() + std::chrono::hours(1);
 };
+
+// The plant's state at step k of cfg's scenario standing at its start (x = x_prev = x0,
+// u_prev = u_prev0, the reference at k).
+inline tsmpc::msg::PlantState scenario_state(const control::SystemConfig& cfg, uint32_t k, const std::string& run_id) {
+  tsmpc::msg::PlantState s;
+  s.run_id(run_id);
+  s.step(k);
+  const control::Vec6& x = cfg.scenario.x0;
+  const control::Vec3& u = cfg.scenario.u_prev0;
+  s.x({x[0], x[1], x[2], x[3], x[4], x[5]});
+  s.x_prev(s.x());
+  s.u_prev({u[0], u[1], u[2]});
+  const control::Vec3 y = cfg.scenario.reference_at(static_cast<int>(k));
+  s.y_des({y[0], y[1], y[2]});
+  return s;
+}
 
 }  // namespace tsmpc::loop::test

@@ -51,17 +51,7 @@ std::vector<msg::Command> commands(uint32_t n) {
 }
 
 msg::PlantState plant_state(const control::SystemConfig& cfg, uint32_t k) {
-  msg::PlantState s;
-  s.run_id("run-20261221T000000Z-1234-56789");
-  s.step(k);
-  const control::Vec6& x = cfg.scenario.x0;
-  const control::Vec3& u = cfg.scenario.u_prev0;
-  s.x({x[0], x[1], x[2], x[3], x[4], x[5]});
-  s.x_prev(s.x());
-  s.u_prev({u[0], u[1], u[2]});
-  const control::Vec3 y = cfg.scenario.reference_at(static_cast<int>(k));
-  s.y_des({y[0], y[1], y[2]});
-  return s;
+  return tsmpc::loop::test::scenario_state(cfg, k, "run-20261221T000000Z-1234-56789");  // a run id of the real length
 }
 
 }  // namespace no_alloc

@@ -20,19 +20,7 @@ struct Region2 {
         solver(mpc, 2, "oa2-primary", 10) {
     mpc.activate();
   }
-  msg::PlantState state(uint32_t k) const {
-    msg::PlantState s;
-    s.run_id("run-1");
-    s.step(k);
-    const control::Vec6& x = cfg.scenario.x0;
-    const control::Vec3& u = cfg.scenario.u_prev0;
-    s.x({x[0], x[1], x[2], x[3], x[4], x[5]});
-    s.x_prev(s.x());
-    s.u_prev({u[0], u[1], u[2]});
-    const control::Vec3 y = cfg.scenario.reference_at(static_cast<int>(k));
-    s.y_des({y[0], y[1], y[2]});
-    return s;
-  }
+  msg::PlantState state(uint32_t k) const { return tsmpc::loop::test::scenario_state(cfg, k, "run-1"); }
   control::SystemConfig cfg;
   control::LocalMpc mpc;
   loop::WorkerMpc solver;
