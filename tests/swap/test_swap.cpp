@@ -135,9 +135,17 @@ class Swap : public tsmpc::test::SystemTest {
                     const std::string& system = kSystem, bool failover = false) {
     auto c = tsmpc::test::run_args(domain, mode, period);
     if (failover) c.push_back("--failover");  // hot standby: every service (qos::Failover)
+    // The run starts once the extra workers are matched too (their states from the plant, their
+    // controls by the blender): otherwise a standby can answer alone for its region at first.
+    const int extra = static_cast<int>(extra_workers.size());
+    const auto plus_extra = [&](int n) { return std::to_string(n + extra); };
     for (auto s : tsmpc::test::deployment(system, db_, {"--steps", std::to_string(steps)})) {
-      if (s.name == "blender")
+      if (s.name == "blender") {
         for (const auto& w : extra_workers) start_service({w.front(), "tsmpc-mpc-worker", {w.begin() + 1, w.end()}}, c);
+        if (extra) s.args.insert(s.args.end(), {"--expect-workers", plus_extra(tsmpc::deploy::loop_writers(tdds::topic::local_control))});
+      }
+      if (s.name == "plant" && extra)
+        s.args.insert(s.args.end(), {"--expect-readers", plus_extra(tsmpc::deploy::loop_readers(tdds::topic::plant_state))});
       if (s.region) {
         s.name = "mpc-oa" + std::to_string(s.region);
         s.args.insert(s.args.end(), {"--controller-id", "oa" + std::to_string(s.region) + "-primary"});
