@@ -275,6 +275,8 @@ int main(int argc, char** argv) {
         stop_seen.store(true);
     };
     std::vector<tdds::DataCallbackGuard> guards;
+    // The readers' callbacks: per-step path: no. The bridge is an observer (docs/architecture.md):
+    // its best-effort readers are never waited for, and a callback only queues for the clients.
     const auto install = [&](auto& f) {
       guards.push_back(f.reader().on_data(mu, [&] {
         if (f.drain(hub)) notify();
