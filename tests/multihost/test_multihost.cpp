@@ -646,5 +646,10 @@ TEST_F(Multihost, RealtimeHeavyLossDegradesAndBlendingRecovers) {
   EXPECT_GE(degraded_during, 20u) << "20 % loss was not seen by the blender";
   EXPECT_GE(f.events.count("deadline_miss") ? f.events.at("deadline_miss") : 0, 10u);
   EXPECT_GE(full_after, 95u) << "the loop did not recover after the loss was lifted";
+  // The outputs recover too, within the survival test's tail bounds (measured: phi and theta
+  // below 1e-8 rad, psi 0.012-0.035 rad over the last 100 steps, 5 runs).
+  const std::array<double, 3> tail_bound{0.05, 0.05, 0.4};
+  for (std::size_t i = 0; i < 3; ++i)
+    EXPECT_LE(f.tail_error[i], tail_bound[i]) << "y" << i + 1 << " over the last 100 steps";
   EXPECT_TRUE(tsmpc::analysis::check_actuation(r, "mh").ok());
 }
