@@ -182,13 +182,17 @@ for d in $delays; do
       awk '{ v[NR] = $1 } END { if (NR == 0) { print "nan nan"; exit } i50 = int(0.5 * NR + 0.999); i99 = int(0.99 * NR + 0.999); printf "%.2f %.2f\n", v[i50], v[i99] }')
     idx=$(python3 - "$out/analysis-$tag/report.json" << 'EOF'
 import json, sys
+def num(v, fmt):  # an index that does not exist (never rose, never settled) is null in the JSON
+    return fmt % v if isinstance(v, (int, float)) else "nan"
 try:
     r = json.load(open(sys.argv[1]))
-    c = next(c for c in r["channels"] if c["output"] == "theta")
-    print("%.3f %s %.1f %.4f %.3g %d" % (c["RT"], ("%.3f" % c["ST"]) if c["settled"] else "nan", c["OV"], c["SE"], c["CEE"],
-                                        1 if not r["actuation"]["mismatches"] else 0))
-except Exception as e:
+except Exception:
     print("nan nan nan nan nan 0")
+    sys.exit(0)
+c = next((c for c in r.get("channels", []) if c.get("output") == "theta"), {})
+act = 1 if "actuation" in r and not r["actuation"]["mismatches"] else 0
+print(num(c.get("RT"), "%.3f"), num(c.get("ST"), "%.3f") if c.get("settled") else "nan", num(c.get("OV"), "%.1f"),
+      num(c.get("SE"), "%.4f"), num(c.get("CEE"), "%.3g"), act)
 EOF
 )
     read -r rt st ov se cee act <<< "$idx"
