@@ -45,6 +45,7 @@ extern "C" {
 #include <libnetfilter_queue/libnetfilter_queue.h>
 }
 
+#include "proc/exit_code.hpp"
 #include "netimpair/netimpair.hpp"
 
 namespace ni = tsmpc::netimpair;
@@ -52,9 +53,11 @@ namespace ni = tsmpc::netimpair;
 namespace {
 
 struct Failure {
-  int code;
+  int code;  // the exit code (proc/exit_code.hpp)
   std::string message;
 };
+constexpr int kBadInput = tsmpc::to_int(tsmpc::ExitCode::bad_input);
+constexpr int kFailure = tsmpc::to_int(tsmpc::ExitCode::failure);
 
 int64_t mono_ns() {
   timespec ts{};
@@ -92,7 +95,7 @@ Fd stop_signals() {
   sigaddset(&s, SIGTERM);
   ::sigprocmask(SIG_BLOCK, &s, nullptr);
   Fd fd(::signalfd(-1, &s, SFD_CLOEXEC | SFD_NONBLOCK));
-  if (fd.get() < 0) throw Failure{2, sys_error("signalfd")};
+  if (fd.get() < 0) throw Failure{kFailure, sys_error("signalfd")};
   return fd;
 }
 
@@ -102,11 +105,11 @@ auto in_netns(const std::string& name, F fn) {
   if (name.empty()) return fn();
   Fd self(::open("/proc/self/ns/net", O_RDONLY | O_CLOEXEC));
   Fd target(::open(("/run/netns/" + name).c_str(), O_RDONLY | O_CLOEXEC));
-  if (target.get() < 0) throw Failure{2, sys_error("network namespace '" + name + "'")};
+  if (target.get() < 0) throw Failure{kFailure, sys_error("network namespace '" + name + "'")};
   if (self.get() < 0 || ::setns(target.get(), CLONE_NEWNET) != 0)
-    throw Failure{2, sys_error("entering network namespace '" + name + "' (needs root)")};
+    throw Failure{kFailure, sys_error("entering network namespace '" + name + "' (needs root)")};
   auto r = fn();
-  if (::setns(self.get(), CLONE_NEWNET) != 0) throw Failure{2, sys_error("returning from namespace '" + name + "'")};
+  if (::setns(self.get(), CLONE_NEWNET) != 0) throw Failure{kFailure, sys_error("returning from namespace '" + name + "'")};
   return r;
 }
 
@@ -197,15 +200,15 @@ struct RunOptions {
 
 void daemonize(const RunOptions& o) {
   Fd log(::open(o.log.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644));
-  if (log.get() < 0) throw Failure{2, sys_error("--log " + o.log)};
+  if (log.get() < 0) throw Failure{kFailure, sys_error("--log " + o.log)};
   const pid_t pid = ::fork();
-  if (pid < 0) throw Failure{2, sys_error("fork")};
+  if (pid < 0) throw Failure{kFailure, sys_error("fork")};
   if (pid > 0) {
     const std::string tmp = o.pid_file + ".tmp";
     std::ofstream(tmp) << pid << "\n";
     if (::rename(tmp.c_str(), o.pid_file.c_str()) != 0) {
       ::kill(pid, SIGTERM);
-      throw Failure{2, sys_error("--pid-file " + o.pid_file)};
+      throw Failure{kFailure, sys_error("--pid-file " + o.pid_file)};
     }
     std::_Exit(0);
   }
@@ -244,7 +247,7 @@ void report_run(const QueueState& st, const RunOptions& o, uint64_t kernel_queue
   if (!o.stats.empty()) {
     std::ofstream f(o.stats);
     f << text(r);
-    if (!f) throw Failure{2, "--stats " + o.stats + ": cannot write"};
+    if (!f) throw Failure{kFailure, "--stats " + o.stats + ": cannot write"};
   }
 }
 
@@ -256,7 +259,7 @@ void serve(nfq_handle* h, int fd, const Fd& sig, QueueState& st) {
     const auto due = st.held.next_due();
     timespec wait{};
     if (due) wait = to_timespec(std::max<int64_t>(0, *due - mono_ns()));
-    if (::ppoll(p, 2, due ? &wait : nullptr, nullptr) < 0 && errno != EINTR) throw Failure{2, sys_error("ppoll")};
+    if (::ppoll(p, 2, due ? &wait : nullptr, nullptr) < 0 && errno != EINTR) throw Failure{kFailure, sys_error("ppoll")};
     if (p[1].revents & POLLIN) return;
     if (p[0].revents & POLLIN) {
       for (;;) {
@@ -267,7 +270,7 @@ void serve(nfq_handle* h, int fd, const Fd& sig, QueueState& st) {
             continue;
           }
           if (errno == EAGAIN || errno == EINTR) break;
-          throw Failure{2, sys_error("recv from the queue")};
+          throw Failure{kFailure, sys_error("recv from the queue")};
         }
         nfq_handle_packet(h, buf.data(), static_cast<int>(n));
       }
@@ -279,24 +282,24 @@ void serve(nfq_handle* h, int fd, const Fd& sig, QueueState& st) {
 
 int run(RunOptions o) {
   o.cfg.dist = o.dist == "normal" ? ni::Jitter::normal : ni::Jitter::uniform;
-  if (auto why = ni::invalid(o.cfg)) throw Failure{1, *why};
-  if (o.daemon && (o.pid_file.empty() || o.log.empty())) throw Failure{1, "--daemon needs --pid-file and --log"};
+  if (auto why = ni::invalid(o.cfg)) throw Failure{kBadInput, *why};
+  if (o.daemon && (o.pid_file.empty() || o.log.empty())) throw Failure{kBadInput, "--daemon needs --pid-file and --log"};
   QueueState st{.sched = ni::Scheduler(o.cfg), .held = {}};
   nfq_handle* h = nfq_open();
-  if (!h) throw Failure{2, sys_error("nfq_open (needs root or CAP_NET_ADMIN)")};
+  if (!h) throw Failure{kFailure, sys_error("nfq_open (needs root or CAP_NET_ADMIN)")};
   std::unique_ptr<nfq_handle, int (*)(nfq_handle*)> handle(h, nfq_close);
   st.qh = nfq_create_queue(h, static_cast<uint16_t>(o.queue), on_packet, &st);
-  if (!st.qh) throw Failure{2, sys_error("--queue " + std::to_string(o.queue) + ": cannot bind (another reader holds it?)")};
+  if (!st.qh) throw Failure{kFailure, sys_error("--queue " + std::to_string(o.queue) + ": cannot bind (another reader holds it?)")};
   std::unique_ptr<nfq_q_handle, int (*)(nfq_q_handle*)> queue(st.qh, nfq_destroy_queue);
-  if (nfq_set_mode(st.qh, NFQNL_COPY_META, 0) < 0) throw Failure{2, sys_error("nfq_set_mode")};
-  if (nfq_set_queue_maxlen(st.qh, o.max_held) < 0) throw Failure{2, sys_error("--max-held")};
+  if (nfq_set_mode(st.qh, NFQNL_COPY_META, 0) < 0) throw Failure{kFailure, sys_error("nfq_set_mode")};
+  if (nfq_set_queue_maxlen(st.qh, o.max_held) < 0) throw Failure{kFailure, sys_error("--max-held")};
   nfnl_rcvbufsiz(nfq_nfnlh(h), 8u << 20);
   const int fd = nfq_fd(h);
   ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) | O_NONBLOCK);
   ::prctl(PR_SET_TIMERSLACK, 1UL);  // wake at the due time, not up to 50 us later
   if (o.rt_priority > 0) {
     const sched_param sp{.sched_priority = o.rt_priority};
-    if (::sched_setscheduler(0, SCHED_FIFO, &sp) != 0) throw Failure{2, sys_error("--rt-priority (SCHED_FIFO)")};
+    if (::sched_setscheduler(0, SCHED_FIFO, &sp) != 0) throw Failure{kFailure, sys_error("--rt-priority (SCHED_FIFO)")};
   }
   Fd sig = stop_signals();
   if (o.daemon) daemonize(o);
@@ -326,7 +329,7 @@ struct Datagram {
 
 Fd udp_socket() {
   Fd s(::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0));
-  if (s.get() < 0) throw Failure{2, sys_error("socket")};
+  if (s.get() < 0) throw Failure{kFailure, sys_error("socket")};
   return s;
 }
 
@@ -365,12 +368,12 @@ struct ProbeReceipts {
 void check(const ProbeOptions& o, sockaddr_in& dst) {
   dst.sin_family = AF_INET;
   dst.sin_port = htons(static_cast<uint16_t>(o.port));
-  if (::inet_pton(AF_INET, o.to.c_str(), &dst.sin_addr) != 1) throw Failure{1, "--to '" + o.to + "' is not an IPv4 address"};
-  if (o.count == 0) throw Failure{1, "--count must be > 0"};
-  if (o.port == 0 || o.port > 65535) throw Failure{1, "--port must be in 1..65535"};
-  if (o.size < sizeof(Datagram) || o.size > 1400) throw Failure{1, "--size must be in 24..1400 bytes"};
-  if (!(std::isfinite(o.interval_ms) && o.interval_ms > 0)) throw Failure{1, "--interval-ms must be > 0"};
-  if (!(std::isfinite(o.wait_ms) && o.wait_ms >= 0)) throw Failure{1, "--wait-ms must be >= 0"};
+  if (::inet_pton(AF_INET, o.to.c_str(), &dst.sin_addr) != 1) throw Failure{kBadInput, "--to '" + o.to + "' is not an IPv4 address"};
+  if (o.count == 0) throw Failure{kBadInput, "--count must be > 0"};
+  if (o.port == 0 || o.port > 65535) throw Failure{kBadInput, "--port must be in 1..65535"};
+  if (o.size < sizeof(Datagram) || o.size > 1400) throw Failure{kBadInput, "--size must be in 24..1400 bytes"};
+  if (!(std::isfinite(o.interval_ms) && o.interval_ms > 0)) throw Failure{kBadInput, "--interval-ms must be > 0"};
+  if (!(std::isfinite(o.wait_ms) && o.wait_ms >= 0)) throw Failure{kBadInput, "--wait-ms must be >= 0"};
 }
 
 void report_probe(const ProbeOptions& o, const ProbeReceipts& rc, uint64_t send_errors) {
@@ -400,7 +403,7 @@ int probe(const ProbeOptions& o) {
   Fd rx = in_netns(o.to_ns, [&] {
     Fd s = udp_socket();
     if (::bind(s.get(), reinterpret_cast<const sockaddr*>(&dst), sizeof dst) != 0)
-      throw Failure{2, sys_error("binding " + o.to + ":" + std::to_string(o.port) + " in '" + o.to_ns + "'")};
+      throw Failure{kFailure, sys_error("binding " + o.to + ":" + std::to_string(o.port) + " in '" + o.to_ns + "'")};
     return s;
   });
   Fd tx = in_netns(o.from_ns, [] { return udp_socket(); });
@@ -469,7 +472,7 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e) == 0 ? 0 : 1;
+    return tsmpc::cli_exit(app.exit(e));
   }
   try {
     return *run_cmd ? run(ro) : probe(po);
@@ -478,6 +481,6 @@ int main(int argc, char** argv) {
     return f.code;
   } catch (const std::exception& e) {
     std::cerr << "tsmpc-impair: " << e.what() << "\n";
-    return 2;
+    return kFailure;
   }
 }
