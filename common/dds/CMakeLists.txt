@@ -13,6 +13,7 @@ add_library(tsmpc_dds STATIC
   src/security.cpp
   src/admission.cpp
   src/admission_gate.cpp
+  src/loop_batch.cpp
   src/peer_table.cpp
   src/intrusions.cpp
   src/region_partitions.cpp)

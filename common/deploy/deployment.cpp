@@ -104,13 +104,14 @@ std::string join(const std::vector<std::string>& names, std::string_view separat
 }
 
 const Service* loop_writer(std::string_view topic) {
-  if (!is_loop_topic(topic)) return nullptr;
+  if (!is_guarded_topic(topic)) return nullptr;
   for (const auto& s : kServices)
     if (s.role == Role::loop && s.writes_topic(topic)) return &s;
   return nullptr;
 }
 
 bool is_loop_topic(std::string_view topic) { return contains(kLoopTopics, topic); }
+bool is_guarded_topic(std::string_view topic) { return contains(kGuardedTopics, topic); }
 
 std::string region_partition(int region) { return "region-" + std::to_string(region); }
 

@@ -37,7 +37,7 @@ struct Service {
 
 namespace detail {
 using namespace topic;
-inline constexpr const char* kRecorderWrites[] = {run_event, run_diagnostic};
+inline constexpr const char* kRecorderWrites[] = {run_event, run_diagnostic, loop_batch};
 inline constexpr const char* kRecorderReads[] = {plant_state, membership, local_control,  command,
                                                  controller_config, run_event, run_diagnostic, run_info};
 inline constexpr const char* kEstimatorWrites[] = {membership, run_event, run_diagnostic};
@@ -50,6 +50,9 @@ inline constexpr const char* kBlenderReads[] = {membership, local_control, run_e
 inline constexpr const char* kPlantWrites[] = {plant_state, run_info, run_event, run_diagnostic};
 inline constexpr const char* kPlantReads[] = {command, run_event};
 inline constexpr const char* kBridgeWrites[] = {run_event, run_diagnostic};  // its READY and intrusion events
+// The loop's samples through the recorder's batches, the rest from their writers.
+inline constexpr const char* kBridgeReads[] = {loop_batch, controller_config, run_event, run_diagnostic,
+                                               run_info,   admin_request,     admin_reply};
 inline constexpr const char* kCtlWrites[] = {admin_request};
 inline constexpr const char* kCtlReads[] = {admin_reply, run_event, run_info};
 }  // namespace detail
@@ -61,7 +64,7 @@ inline constexpr Service kServices[] = {
     {"mpc-worker", "tsmpc-mpc-worker", Role::loop, true, 2, detail::kWorkerWrites, detail::kWorkerReads},
     {"blender", "tsmpc-blender", Role::loop, false, 6, detail::kBlenderWrites, detail::kBlenderReads},
     {"plant", "tsmpc-plant", Role::loop, false, 0, detail::kPlantWrites, detail::kPlantReads},
-    {"bridge", "tsmpc-bridge", Role::observer, false, -1, detail::kBridgeWrites, topic::all},
+    {"bridge", "tsmpc-bridge", Role::observer, false, -1, detail::kBridgeWrites, detail::kBridgeReads},
     {"tsmpcctl", "tsmpcctl", Role::tool, false, -1, detail::kCtlWrites, detail::kCtlReads},
 };
 
@@ -94,12 +97,17 @@ std::vector<std::string> ready_wait_list(std::string_view service);
 std::string join(const std::vector<std::string>& names, std::string_view separator = ",");
 
 // The loop service that writes `topic` (admission: the only one obeyed on it), nullptr for a topic
-// outside the loop's.
+// anyone may write.
 const Service* loop_writer(std::string_view topic);
-// The topics of the control loop, on which readers obey only the expected writer (admission).
+// The topics of the control loop.
 inline constexpr const char* kLoopTopics[] = {topic::plant_state, topic::membership, topic::local_control,
                                               topic::command};
 bool is_loop_topic(std::string_view topic);
+// The topics on which readers obey only the one service that writes it (admission): the loop's,
+// and the recorder's batches of them.
+inline constexpr const char* kGuardedTopics[] = {topic::plant_state, topic::membership, topic::local_control,
+                                                 topic::command, topic::loop_batch};
+bool is_guarded_topic(std::string_view topic);
 
 // Partitions of the secure mode: a per-region writer of local_control publishes in its region's
 // partition only, its readers subscribe to every region's (DDS permissions cannot restrict a key).

@@ -14,8 +14,11 @@ inline constexpr const char* run_diagnostic = "tsmpc/run_diagnostic";
 inline constexpr const char* run_info = "tsmpc/run_info";
 inline constexpr const char* admin_request = "tsmpc/admin_request";  // tsmpcctl, swap, standby
 inline constexpr const char* admin_reply = "tsmpc/admin_reply";
+// The recorder's batches of the loop samples it recorded, for observers (the bridge).
+inline constexpr const char* loop_batch = "tsmpc/loop_batch";
 
 // Every topic above, for tables that must name each one.
-inline constexpr const char* all[] = {plant_state, membership,     local_control, command,       controller_config,
-                                      run_event,   run_diagnostic, run_info,      admin_request, admin_reply};
+inline constexpr const char* all[] = {plant_state, membership,    local_control, command,     controller_config,
+                                      run_event,   run_diagnostic, run_info,     admin_request, admin_reply,
+                                      loop_batch};
 }  // namespace tsmpc::deploy::topic

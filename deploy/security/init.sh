@@ -98,7 +98,7 @@ LOCAL_ALL="local_control region-1 region-2 region-3 region-4"
 rules_for() {
   local pub=() sub=()
   case $1 in
-    recorder)     pub=(run_event run_diagnostic)  # its READY and refusal events (the start-up protocol)
+    recorder)     pub=(run_event run_diagnostic loop_batch)  # its READY and refusal events; the loop batches for observers
                   sub=(plant_state membership "$LOCAL_ALL" command controller_config run_event run_diagnostic run_info) ;;
     estimator)    pub=(membership run_event run_diagnostic)
                   sub=(plant_state run_event) ;;
@@ -109,8 +109,7 @@ rules_for() {
     plant)        pub=(plant_state run_info run_event run_diagnostic)
                   sub=(command run_event) ;;
     bridge)       pub=(run_event run_diagnostic)  # its READY and intrusion events; the live view only reads
-                  sub=(plant_state membership "$LOCAL_ALL" command controller_config run_event run_diagnostic run_info
-                       admin_request admin_reply) ;;
+                  sub=(loop_batch controller_config run_event run_diagnostic run_info admin_request admin_reply) ;;
     tsmpcctl)     pub=(admin_request)
                   sub=(admin_reply run_event run_info) ;;
   esac

@@ -1,16 +1,25 @@
 // tsmpc-bridge: the live view of a run. Reads every tsmpc topic (never writes one: its only
 // writers are the ServiceContext's event writers, for its intrusion reports) and serves them on
 // one port with the Foxglove WebSocket protocol (one channel per topic, the sample's CDR bytes
-// against the project's IDL) and the built-in page (services/bridge/www, embedded). It is an
-// observer (admission::is_observer): its readers never count towards a start-up, they are best
-// effort (qos::observer_reader) so no writer waits for them, and each client has a bounded queue
-// (oldest dropped, counted, reported as a status), so neither a slow bridge nor a slow client
-// slows the loop. Loop-topic samples pass the same admission as every service's.
+// against the project's IDL) and the built-in page (services/bridge/www, embedded). The loop
+// topics' samples come from the recorder's batches (tsmpc/loop_batch, dds/loop_batch.hpp), with
+// the recorder's receive times: one delivery per batch instead of seven per step, the bridge's
+// cost (docs/performance.md, "The bridge"); what the recorder admitted and recorded is what is
+// forwarded, and the batches themselves pass admission (the recorder's only). It is an observer
+// (admission::is_observer): its readers never count towards a start-up, they are best effort
+// (qos::observer_reader, qos::loop_batch_reader) so no writer waits for them, and each client has
+// a bounded queue (oldest dropped, counted, reported as a status), so neither a slow bridge nor a
+// slow client slows the loop.
+#include <array>
 #include <atomic>
 #include <cstdio>
+#include <optional>
 #include <thread>
+#include <utility>
 
 #include <fastdds/rtps/common/SerializedPayload.h>
+
+#include <tsmpc/dds/loop_batch.hpp>
 
 #include "assets.hpp"
 #include "deploy/deployment.hpp"
@@ -28,15 +37,66 @@ namespace fdds = eprosima::fastdds::dds;
 namespace {
 
 constexpr size_t kMaxBuffered = 1 << 20;  // bytes in websocketpp's send queue before we hold back
+// After the plant's stop, how long the recorder's last batch is waited for: its drain (the
+// recorder's --drain-timeout, 5 s by default) and a margin.
+constexpr auto kLastBatchWait = std::chrono::seconds(8);
 
-// One DDS topic forwarded to one channel: its reader, the type that re-serialises the samples
-// (the CDR bytes Foxglove's `cdr` encoding expects, encapsulation header included) and the counts.
+int64_t now_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// The samples of one topic to its channel: the type that re-serialises them (the CDR bytes
+// Foxglove's `cdr` encoding expects, encapsulation header included) and what failed.
+template <class T>
+class Encoder {
+ public:
+  explicit Encoder(uint32_t channel) : channel_(channel), payload_(type_.m_typeSize) {}
+  // Receive thread (under the service mutex). Returns whether any client got it.
+  bool publish(view::Hub& hub, const T& s, int64_t receive_ns) {
+    if (!hub.wanted(channel_)) return false;
+    payload_.length = 0;
+    payload_.pos = 0;
+    if (!type_.serialize(const_cast<T*>(&s), &payload_)) {
+      ++failures_;
+      return false;
+    }
+    auto bytes = std::make_shared<const std::vector<uint8_t>>(payload_.data, payload_.data + payload_.length);
+    return hub.publish({channel_, static_cast<uint64_t>(receive_ns > 0 ? receive_ns : now_ns()), std::move(bytes)});
+  }
+  uint64_t failures() const { return failures_; }
+
+ private:
+  uint32_t channel_;
+  typename tdds::TypeTraits<T>::PubSubType type_;
+  eprosima::fastrtps::rtps::SerializedPayload_t payload_;
+  uint64_t failures_ = 0;
+};
+
+// One line of what the bridge did not forward on a topic, when it changed since the last call.
+class Unforwarded {
+ public:
+  std::optional<std::string> report(const std::string& topic, uint64_t foreign, uint64_t lost, uint64_t failures,
+                                     const char* foreign_means) {
+    if (foreign == foreign_ && lost == lost_ && failures == failures_) return std::nullopt;
+    foreign_ = foreign;
+    lost_ = lost;
+    failures_ = failures;
+    return topic + ": " + std::to_string(foreign) + " samples of writers not admitted (" + foreign_means + "), " +
+           std::to_string(lost) + " lost before the bridge (best effort), " + std::to_string(failures) +
+           " not serialisable";
+  }
+
+ private:
+  uint64_t foreign_ = 0, lost_ = 0, failures_ = 0;
+};
+
+// One DDS topic forwarded to one channel: its reader, its encoder and the counts.
 template <class T>
 class Forward {
  public:
-  using Type = typename tdds::TypeTraits<T>::PubSubType;
   Forward(tdds::ParticipantPtr p, const fdds::DataReaderQos& q, const char* topic, uint32_t channel)
-      : reader_(std::move(p), q, topic), topic_(topic), channel_(channel), payload_(type_.m_typeSize) {}
+      : reader_(std::move(p), q, topic), topic_(topic), encoder_(channel) {}
 
   // Receive thread (under the service mutex): everything that arrived to the hub. Returns
   // whether any client got something.
@@ -45,21 +105,8 @@ class Forward {
     T s;
     fdds::SampleInfo info;
     while (reader_.take(s, info)) {
-      ++forwarded_;
       after_take(s);
-      if (!hub.wanted(channel_)) continue;
-      payload_.length = 0;
-      payload_.pos = 0;
-      if (!type_.serialize(&s, &payload_)) {
-        ++serialize_failures_;
-        continue;
-      }
-      int64_t t = info.reception_timestamp.to_ns();
-      if (t <= 0)
-        t = std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
-                .count();
-      auto bytes = std::make_shared<const std::vector<uint8_t>>(payload_.data, payload_.data + payload_.length);
-      any |= hub.publish({channel_, static_cast<uint64_t>(t), std::move(bytes)});
+      any |= encoder_.publish(hub, s, info.reception_timestamp.to_ns());
     }
     return any;
   }
@@ -75,16 +122,7 @@ class Forward {
   // What the bridge did not forward, as a line, when it changed since the last call (service mutex
   // held; `lost` from lost(), taken before).
   std::optional<std::string> report(uint64_t lost) {
-    const uint64_t foreign = reader_.foreign();
-    if (foreign == foreign_reported_ && lost == lost_reported_ &&
-        serialize_failures_ == failures_reported_)
-      return std::nullopt;
-    foreign_reported_ = foreign;
-    lost_reported_ = lost;
-    failures_reported_ = serialize_failures_;
-    return std::string(topic_) + ": " + std::to_string(foreign) + " samples of writers not admitted (not forwarded), " +
-           std::to_string(lost_reported_) + " lost before the bridge (best effort), " +
-           std::to_string(serialize_failures_) + " not serialisable";
+    return unforwarded_.report(topic_, reader_.foreign(), lost, encoder_.failures(), "not forwarded");
   }
   std::function<void(const T&, const fdds::InstanceHandle_t&)> on_sample;  // e.g. the stop watch
 
@@ -94,11 +132,71 @@ class Forward {
   }
   tdds::Reader<T> reader_;
   const char* topic_;
-  uint32_t channel_;
-  Type type_;
-  eprosima::fastrtps::rtps::SerializedPayload_t payload_;
-  uint64_t forwarded_ = 0, serialize_failures_ = 0;
-  uint64_t foreign_reported_ = 0, lost_reported_ = 0, failures_reported_ = 0;
+  Encoder<T> encoder_;
+  Unforwarded unforwarded_;
+};
+
+// The loop topics, from the recorder's batches: each sample to its topic's channel with the
+// recorder's receive time; the counts of what the recorder did not admit and of lost batches
+// come with them (dds/loop_batch.hpp).
+class LoopForward {
+ public:
+  LoopForward(tdds::ParticipantPtr p, const view::Hub& hub)
+      : reader_(std::move(p), tdds::qos::loop_batch_reader()),
+        states_(*hub.channel_of(tdds::topic::plant_state)),
+        mems_(*hub.channel_of(tdds::topic::membership)),
+        locals_(*hub.channel_of(tdds::topic::local_control)),
+        cmds_(*hub.channel_of(tdds::topic::command)) {}
+
+  // Receive thread (under the service mutex).
+  bool drain(view::Hub& hub) {
+    bool any = false;
+    msg::LoopBatch b;
+    while (reader_.take(b)) {
+      greeted_.store(true);
+      gaps_.accept(b);
+      const auto pub = [&](auto& enc, const auto& s, const msg::SampleTimes& t) { any |= enc.publish(hub, s, t.recv_ns()); };
+      for (const auto& s : b.states()) pub(states_, s.sample(), s.times());
+      for (const auto& s : b.memberships()) pub(mems_, s.sample(), s.times());
+      for (const auto& s : b.local_controls()) pub(locals_, s.sample(), s.times());
+      for (const auto& s : b.commands()) pub(cmds_, s.sample(), s.times());
+      last_.store(b.last());
+    }
+    return any;
+  }
+  tdds::Reader<msg::LoopBatch>& reader() { return reader_; }
+  // A batch came: the recorder matched this reader, so what it records from now on reaches it.
+  bool greeted() const { return greeted_.load(); }
+  // The recorder's last batch of a run came.
+  bool last_seen() const { return last_.load(); }
+  // Lines for what changed (service mutex held).
+  std::vector<std::string> report() {
+    std::vector<std::string> lines;
+    const auto add = [&](std::optional<std::string> l) {
+      if (l) lines.push_back(std::move(*l));
+    };
+    using BT = tdds::BatchTopic;
+    add(u_[0].report(tdds::topic::plant_state, gaps_.foreign(BT::plant_state), gaps_.lost(BT::plant_state),
+                     states_.failures(), "by the recorder: not recorded, not forwarded"));
+    add(u_[1].report(tdds::topic::membership, gaps_.foreign(BT::membership), gaps_.lost(BT::membership),
+                     mems_.failures(), "by the recorder: not recorded, not forwarded"));
+    add(u_[2].report(tdds::topic::local_control, gaps_.foreign(BT::local_control), gaps_.lost(BT::local_control),
+                     locals_.failures(), "by the recorder: not recorded, not forwarded"));
+    add(u_[3].report(tdds::topic::command, gaps_.foreign(BT::command), gaps_.lost(BT::command), cmds_.failures(),
+                     "by the recorder: not recorded, not forwarded"));
+    add(u_[4].report(tdds::topic::loop_batch, reader_.foreign(), 0, 0, "not forwarded"));
+    return lines;
+  }
+
+ private:
+  tdds::Reader<msg::LoopBatch> reader_;
+  Encoder<msg::PlantState> states_;
+  Encoder<msg::Membership> mems_;
+  Encoder<msg::LocalControl> locals_;
+  Encoder<msg::Command> cmds_;
+  tdds::LoopBatchGaps gaps_;
+  std::array<Unforwarded, 5> u_;
+  std::atomic<bool> greeted_{false}, last_{false};
 };
 
 bool is_loopback(const std::string& address) {
@@ -115,7 +213,6 @@ int main(int argc, char** argv) {
   std::string address = "127.0.0.1";
   int port = 8765;
   int queue = 8192, flush_ms = 20, socket_buffer = 0;
-  int expect_workers = tsmpc::deploy::loop_writers(tdds::topic::local_control);  // deploy/deployment.hpp
   bool allow_remote = false;
   app.add_option("--address", address, "Address to listen on (beyond loopback only with --allow-remote)")
       ->capture_default_str();
@@ -127,8 +224,6 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 1000))->capture_default_str();
   app.add_option("--socket-buffer", socket_buffer, "Each client's TCP send buffer in bytes (0 = the system's)")
       ->check(CLI::Range(0, 1 << 26))->capture_default_str();
-  app.add_option("--expect-workers", expect_workers, "LocalControl writers matched before the bridge's READY event")
-      ->check(CLI::Range(0, 64))->capture_default_str();
   app.add_flag("--allow-remote", allow_remote,
                "Listen on an address beyond loopback: anyone who reaches it sees the run (no authentication)");
   tdds::parse_or_exit(app, argc, argv);
@@ -148,7 +243,6 @@ int main(int argc, char** argv) {
                      address, port);
     const Mode mode = ctx.mode();
     auto part = ctx.participant();
-    const tdds::Period none{0};
     const auto obs = [](fdds::DataReaderQos q) { return tdds::qos::observer_reader(std::move(q)); };
 
     // One channel per topic, ids 1.. in this order.
@@ -171,14 +265,7 @@ int main(int argc, char** argv) {
     const auto ch = [&](const char* t) { return *hub.channel_of(t); };
 
     std::mutex mu;  // the service mutex of every handler
-    Forward<msg::PlantState> states(part, obs(tdds::qos::plant_state_reader(mode, none)), tdds::topic::plant_state,
-                                    ch(tdds::topic::plant_state));
-    Forward<msg::Membership> mems(part, obs(tdds::qos::membership_reader(mode, none)), tdds::topic::membership,
-                                  ch(tdds::topic::membership));
-    Forward<msg::LocalControl> locals(part, obs(tdds::qos::local_control_reader(mode, none, ctx.failover())),
-                                      tdds::topic::local_control, ch(tdds::topic::local_control));
-    Forward<msg::Command> cmds(part, obs(tdds::qos::command_reader(mode, none)), tdds::topic::command,
-                               ch(tdds::topic::command));
+    LoopForward loop(part, hub);
     // Durable, written once per run or per worker: reliable and TRANSIENT_LOCAL (KEEP_LAST
     // writers: a stalled reader never blocks them), so a client joining late sees them.
     Forward<msg::ControllerConfig> configs(part, tdds::qos::controller_config_reader(), tdds::topic::controller_config,
@@ -282,10 +369,12 @@ int main(int argc, char** argv) {
         if (f.drain(hub)) notify();
       }));
     };
-    install(states);
-    install(mems);
-    install(locals);
-    install(cmds);
+    fdds::GuardCondition greeted;  // the recorder's first batch came (the READY below)
+    bool greet_signalled = false;  // under mu
+    guards.push_back(loop.reader().on_data(mu, [&] {
+      if (loop.drain(hub)) notify();
+      if (loop.greeted() && !std::exchange(greet_signalled, true)) greeted.set_trigger_value(true);
+    }));
     install(configs);
     install(infos);
     install(diags);
@@ -294,12 +383,11 @@ int main(int argc, char** argv) {
     // What the bridge did not forward, to every client when it changed: once a second and at the end.
     const auto report_now = [&] {
       std::vector<std::string> lines;
-      const uint64_t ls = states.lost(), lm = mems.lost(), ll = locals.lost(), lc = cmds.lost(), le = events.lost(),
-                     ld = diags.lost();
+      const uint64_t le = events.lost(), ld = diags.lost();
       {
         std::lock_guard g(mu);
-        for (auto r : {states.report(ls), mems.report(lm), locals.report(ll), cmds.report(lc), events.report(le),
-                       diags.report(ld)})
+        lines = loop.report();
+        for (auto r : {events.report(le), diags.report(ld)})
           if (r) lines.push_back(*r);
       }
       for (const uint64_t c : hub.clients()) {
@@ -308,8 +396,22 @@ int main(int argc, char** argv) {
       }
       for (const auto& l : lines) ctx.log().warn("{}", l);
     };
-    // After the stop: the queues are sent (bounded: 3 s), then every client is closed and the server stops.
-    std::function<void()> drain_step;
+    // After the stop: the recorder's last batch (bounded: kLastBatchWait; none to wait for once
+    // the recorder is gone), then the queues are sent (bounded: 3 s), then every client is closed,
+    // and the server stops once their closing handshakes are done (bounded by the same 3 s:
+    // stopping the server at once would cut the connections before the close frames left).
+    std::function<void()> drain_step, await_last, await_closed;
+    std::optional<std::chrono::steady_clock::time_point> last_deadline;
+    await_last = [&] {
+      if (!last_deadline) last_deadline = std::chrono::steady_clock::now() + kLastBatchWait;
+      if (!loop.last_seen() && loop.reader().matched() > 0 && std::chrono::steady_clock::now() < *last_deadline) {
+        server->after(std::chrono::milliseconds(10), await_last);
+        return;
+      }
+      if (!loop.last_seen()) ctx.log().warn("the recorder's last batch did not come: the view may miss the run's end");
+      drain_step();
+      server->after(std::chrono::seconds(3), [&] { server->stop(); });
+    };
     drain_step = [&] {
       bool empty = true;
       for (const uint64_t c : hub.clients()) empty &= hub.queued(c) == 0 && server->buffered(c) == 0;
@@ -319,16 +421,21 @@ int main(int argc, char** argv) {
       }
       report_now();
       for (const uint64_t c : server->clients()) server->close(c, 1000, "run ended");
-      server->stop();
+      await_closed();
+    };
+    await_closed = [&] {
+      if (server->clients().empty())
+        server->stop();
+      else
+        server->after(std::chrono::milliseconds(10), await_closed);
     };
     guards.push_back(events.reader().on_data(mu, [&] {
       if (events.drain(hub)) notify();
       if (stop_seen.load() && o.exit_on_stop && !draining) {
         draining = true;
         server->post([&] {
-          ctx.log().info("the plant stopped the run: sending what is queued, then closing");
-          drain_step();
-          server->after(std::chrono::seconds(3), [&] { server->stop(); });
+          ctx.log().info("the plant stopped the run: the recorder's last batch, what is queued, then closing");
+          await_last();
         });
       }
     }));
@@ -340,19 +447,16 @@ int main(int argc, char** argv) {
     };
     server->after(std::chrono::seconds(1), report);
 
-    // The watcher thread: SIGINT/SIGTERM and a failed handler end the server; and once every loop
-    // topic's writers are matched (plant, estimator, --expect-workers workers, blender) it publishes
-    // READY, for a plant started with the bridge in its --wait-for (the default list does not
-    // name it: a run never waits for its view unless asked to).
+    // The watcher thread: SIGINT/SIGTERM and a failed handler end the server; and once the
+    // recorder's greeting batch came (its batch writer matched this reader: what it records from
+    // then on reaches the bridge) it publishes READY, for a plant started with the bridge in its
+    // --wait-for (the default list does not name it: a run never waits for its view unless asked to).
     fdds::GuardCondition done;
     tdds::Waiter w;
     w.attach(sig.guard());
     w.attach(done);
+    w.attach(greeted);
     for (auto& g : guards) w.attach(g.failed());
-    const auto sm = fdds::StatusMask::subscription_matched();
-    for (auto* c : {&states.reader().condition(sm), &mems.reader().condition(sm), &locals.reader().condition(sm),
-                    &cmds.reader().condition(sm)})
-      w.attach(*c);
     std::thread watcher([&] {
       bool ready = false;
       for (;;) {
@@ -361,14 +465,10 @@ int main(int argc, char** argv) {
         bool failed = false;
         for (auto& g : guards) failed |= g.failed().get_trigger_value();
         if (failed) break;
-        // Reading the matched counts also clears the conditions.
-        const int s = states.reader().matched(), m = mems.reader().matched(), l = locals.reader().matched(),
-                  c = cmds.reader().matched();
-        if (!ready && s >= tsmpc::deploy::loop_writers(tdds::topic::plant_state) &&
-            m >= tsmpc::deploy::loop_writers(tdds::topic::membership) && l >= expect_workers &&
-            c >= tsmpc::deploy::loop_writers(tdds::topic::command)) {
+        if (!ready && greeted.get_trigger_value()) {
           ready = true;
-          ctx.ready("observing: plant_state, membership, local_control x" + std::to_string(l) + ", command matched");
+          greeted.set_trigger_value(false);
+          ctx.ready("observing: the recorder's loop batches");
         }
       }
       server->stop();

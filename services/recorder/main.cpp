@@ -4,12 +4,15 @@
 // batches (at most one wake-up per --batch-ms, the samples wait in the KEEP_ALL reader
 // histories meanwhile): waking for each of the ~7 samples of a step cost the loop CPU on 2 cores.
 // What it holds of the run, the drain after the stop and the verdict: loop::Completeness.
+// Each batch it took of its run's loop samples also goes out as one LoopBatch (tsmpc/loop_batch)
+// while an observer reads them (dds/loop_batch.hpp): the bridge's one delivery per batch.
 #include <cstdio>
 #include <type_traits>
 #include <nlohmann/json.hpp>
 
 #include "service_util.hpp"
 #include "proc/exit_code.hpp"
+#include <tsmpc/dds/loop_batch.hpp>
 
 #include "loop/completeness.hpp"
 #include "loop/run_summary.hpp"
@@ -86,6 +89,7 @@ int main(int argc, char** argv) {
     tdds::Reader<msg::RunEvent> diagnostics(part, rq(tdds::qos::run_event_reader()), tdds::topic::run_diagnostic);
     tdds::Reader<msg::RunInfo> infos(part, tdds::qos::run_info_reader());
 
+    tdds::LoopBatchWriter out(part);  // the loop batches for observers
     recording::RunWriter db(db_path);
     ctx.log().info("domain {}, mode {}, recording to {}", o.domain, tdds::to_string(mode), db_path);
 
@@ -133,12 +137,13 @@ int main(int argc, char** argv) {
               msg::ControllerConfig cc;
               while (configs.take(cc)) { acct.config_seen(cc.region()); early_configs.push_back(cc); }
               take_events(early_events);
+              out.greet();
               return info && ((states.matched() >= 1 && mems.matched() >= 1 && locals.matched() >= expect_workers &&
                                cmds.matched() >= 1 && acct.config_regions() >= expect_workers) ||
                               announced_run_stopped());
             },
             {&infos.condition(), &configs.condition(), &events.condition(), &diagnostics.condition(),
-             &states.condition(sm), &mems.condition(sm), &locals.condition(sm), &cmds.condition(sm)},
+             &out.matched_condition(), &states.condition(sm), &mems.condition(sm), &locals.condition(sm), &cmds.condition(sm)},
             seconds(o.startup_timeout_s))) {
       if (sig.requested()) return to_int(ExitCode::ok);
       ctx.log().error("start-up timeout: run info {}, plant {}, estimator {}, workers {}/{}, blender {}, configs {}/{}",
@@ -148,6 +153,7 @@ int main(int argc, char** argv) {
     }
     ctx.set_run_id(info->run_id().to_string());
     acct.begin(info->run_id().to_string());
+    out.batcher().begin(info->run_id().to_string());
     db.begin_run({.run_id = info->run_id().to_string(), .started_at = info->started_at().to_string(),
                   .ended_at = std::nullopt, .mode = info->mode().to_string(), .scenario = info->scenario().to_string(),
                   .config_json = info->config_json().to_string(), .complete = false});
@@ -158,6 +164,8 @@ int main(int argc, char** argv) {
       c->set_enabled_statuses(fdds::StatusMask::data_available());
       w.attach(*c);
     }
+    w.attach(out.matched_condition());
+    bool viewed = false;  // an observer reads the loop batches
     ctx.ready("recording run " + acct.run_id() + " to " + db_path);
     ctx.log().info("recording run {} ({} steps)", acct.run_id(), info->steps());
     tdds::Waiter pause;  // batching: only the shutdown guard
@@ -184,7 +192,9 @@ int main(int argc, char** argv) {
         if (auto bad = tdds::invalid(s)) { rep.refuse(topic, s.step(), *bad); continue; }
         if (!acct.own_run(s.run_id().to_string(), topic, s.step(), rep)) continue;
         auto r = row(s);
-        r.times = times(si);
+        const auto when = times(si);
+        r.times = when;
+        if (viewed) out.batcher().add(s, tdds::sample_times(when.recv_ns, when.src_ns));
         db.push(r);
         acct.recorded(t, s.step());
         if constexpr (std::is_same_v<T, msg::PlantState>) summary.state(s.step(), s.x_true(), s.y_des());  // indexes on the true state
@@ -198,10 +208,15 @@ int main(int argc, char** argv) {
         if (const auto d = acct.wait_for(Clock::now())) w.wait(*d); else w.wait_forever();
       }
       if (sig.requested()) break;
+      viewed = out.greet();
       take_loop(states, tdds::topic::plant_state, loop::LoopTopic::plant_state);
       take_loop(mems, tdds::topic::membership, loop::LoopTopic::membership);
       take_loop(locals, tdds::topic::local_control, loop::LoopTopic::local_control);
       take_loop(cmds, tdds::topic::command, loop::LoopTopic::command);
+      if (viewed) {
+        out.batcher().set_foreign({states.foreign(), mems.foreign(), locals.foreign(), cmds.foreign()});
+        out.send();
+      }
       msg::ControllerConfig cc;
       while (configs.take(cc)) record_config(cc);
       take_events(taken);
@@ -228,6 +243,7 @@ int main(int argc, char** argv) {
       if (const auto v = acct.check(writers_gone, foreign, ctx.intrusions(), Clock::now(), rep)) {
         db.push(recording::EventRow{.step = v->steps, .kind = v->kind(), .source = "recorder", .text = v->json,
                                     .change = std::nullopt});
+        if (viewed) out.send(/*last=*/true);
         break;
       }
       if (batch_ms > 0 && !acct.draining()) pause.wait(std::chrono::milliseconds(batch_ms));

@@ -51,7 +51,7 @@ function run() {
     const sub = bySub.get(subscriptionId);
     if (!sub) throw new Error(`message for unknown subscription ${subscriptionId}`);
     result.samples[sub.topic].push(plain(sub.reader.readMessage(data)));
-    result.receiveTimes[sub.topic].push(Number(timestamp));
+    result.receiveTimes[sub.topic].push(timestamp.toString());  // ns: beyond a double's 53 bits
   });
   client.on("error", (e) => { console.error("client error:", e && e.message ? e.message : e); });
   client.on("close", (ev) => {

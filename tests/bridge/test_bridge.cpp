@@ -96,11 +96,13 @@ class Bridge : public System {
 
 }  // namespace
 
-// A lockstep run with a foreign commander on the domain: the independent client, subscribed to
-// every channel before the run, decodes every PlantState and Command it gets against the schema
-// the bridge advertised, and each equals the recorded row of its step (bit for bit); it got the
-// last step of both (the plant waited for the bridge's READY); no foreign command reached it (the bridge's readers pass admission) and the
-// bridge said so in a status message.
+// A lockstep run with a foreign commander on the domain, which also forges the recorder's loop
+// batches: the independent client, subscribed to every channel before the run, decodes every
+// PlantState and Command it gets against the schema the bridge advertised, and each equals the
+// recorded row of its step (bit for bit), with the recorder's receive time; it got the last step
+// of both (the plant waited for the bridge's READY); no foreign command reached it, neither the
+// commands the recorder did not admit nor the forged batches (the bridge's batch reader passes
+// admission), and the bridge said so for both in status messages.
 TEST_F(Bridge, IndependentClientDecodesWhatWasRecordedAndNothingForeign) {
   const int port = start_bridge("lockstep", 0.0);
   ASSERT_GT(port, 0) << "no listening line";
@@ -110,7 +112,7 @@ TEST_F(Bridge, IndependentClientDecodesWhatWasRecordedAndNothingForeign) {
       << "the client never subscribed";
   procs_.push_back(std::make_unique<Process>(
       "foreign",
-      std::vector<std::string>{kForeign, "--domain", std::to_string(domain_), "--attack", "--readers", "3"},
+      std::vector<std::string>{kForeign, "--domain", std::to_string(domain_), "--attack", "--forge-batch", "--readers", "2"},
       dir_ + "/foreign.log"));
   // The plant waits for the bridge's READY (its readers matched every loop writer), by name:
   // the default --wait-for does not name it.
@@ -168,16 +170,23 @@ TEST_F(Bridge, IndependentClientDecodesWhatWasRecordedAndNothingForeign) {
   std::cerr << "client decoded " << gs.size() << " states, " << gc.size() << " commands, "
             << got["samples"]["tsmpc/local_control"].size() << " local controls, "
             << got["samples"]["tsmpc/membership"].size() << " memberships\n";
-  bool reported_foreign = false;
-  for (const auto& st : got["statuses"])
-    if (st["message"].get<std::string>().find("tsmpc/command: ") == 0 &&
-        st["message"].get<std::string>().find(" 0 samples of writers not admitted") == std::string::npos)
-      reported_foreign = true;
-  EXPECT_TRUE(reported_foreign) << got["statuses"].dump();
-  // The receive times are the bridge's clock, ns since the epoch, in order per topic.
+  const auto reported_foreign = [&](const std::string& topic) {
+    for (const auto& st : got["statuses"])
+      if (st["message"].get<std::string>().find(topic + ": ") == 0 &&
+          st["message"].get<std::string>().find(": 0 samples of writers not admitted") == std::string::npos)
+        return true;
+    return false;
+  };
+  EXPECT_TRUE(reported_foreign("tsmpc/command")) << got["statuses"].dump();
+  EXPECT_TRUE(reported_foreign("tsmpc/loop_batch")) << got["statuses"].dump();
+  // The receive times are the recorder's, as recorded (ns since the epoch).
   const json& times = got["receiveTimes"]["tsmpc/plant_state"];
-  for (size_t i = 1; i < times.size(); ++i) EXPECT_LE(times[i - 1].get<int64_t>(), times[i].get<int64_t>());
-  EXPECT_GT(times[0].get<int64_t>(), 1'600'000'000'000'000'000);
+  ASSERT_EQ(times.size(), gs.size());
+  for (size_t i = 0; i < gs.size(); ++i) {
+    const size_t k = gs[i]["step"].get<size_t>();
+    ASSERT_TRUE(states[k].times.has_value()) << "step " << k;
+    EXPECT_EQ(std::stoll(times[i].get<std::string>()), states[k].times->recv_ns) << "step " << k;
+  }
 }
 
 // Garbage text, a JSON non-object, a malformed subscribe, an unknown channel, an unknown

@@ -3,7 +3,7 @@
 // every interface, multicast), announcing nothing about itself - what another team's program,
 // another vendor's tool or an attacker's script on the domain would be.
 //
-//   tsmpc_foreign --domain D [--attack] [--deadline-ms MS] [--readers N] [--peer ADDR[:PORT] ...]
+//   tsmpc_foreign --domain D [--attack [--forge-batch]] [--deadline-ms MS] [--readers N] [--peer ADDR[:PORT] ...]
 //                 [--participant-id ID] [--name NAME] [--max-seconds S]
 //
 // --attack: for every plant_state(k) it reads, writes a Command for the live run id and step k
@@ -11,6 +11,8 @@
 // AUTOMATIC liveliness, so that it matches every command reader. Before the first state it
 // writes a READY event (source "intruder") once its command writer matched `--readers` readers
 // and its state reader the plant's writer, so a plant started with `--wait-for ...,intruder` runs only once the intruder is in place.
+// --forge-batch: also a LoopBatch (the recorder's topic for observers) holding that Command, per
+// state, and its READY waits for that writer to match one reader (the bridge) too.
 // Without --attack it only listens and counts the participants it discovers.
 // Runs until the plant's stop event or SIGTERM/SIGINT; then prints one line:
 //   foreign: writer=<GUID> participants=<N> tsmpc_participants=<M> states=<S> commands=<C> matched=<R>
@@ -57,7 +59,7 @@ void on_signal(int) { g_stop = true; }
 
 struct Args {
   int domain = 0;
-  bool attack = false;
+  bool attack = false, forge_batch = false;
   int deadline_ms = 0;
   int readers = 2;  // plant + recorder
   std::vector<std::string> peers;  // ADDR or ADDR:PORT (unicast discovery to them, besides multicast)
@@ -113,12 +115,15 @@ int run(const Args& a) {
   fdds::TypeSupport st(new tsmpc::msg::PlantStatePubSubType());
   fdds::TypeSupport ct(new tsmpc::msg::CommandPubSubType());
   fdds::TypeSupport et(new tsmpc::msg::RunEventPubSubType());
+  fdds::TypeSupport bt(new tsmpc::msg::LoopBatchPubSubType());
+  bt.register_type(p.get());
   st.register_type(p.get());
   ct.register_type(p.get());
   et.register_type(p.get());
   auto* states_t = p->create_topic("tsmpc/plant_state", st.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
   auto* cmd_t = p->create_topic("tsmpc/command", ct.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
   auto* ev_t = p->create_topic("tsmpc/run_event", et.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
+  auto* batch_t = p->create_topic("tsmpc/loop_batch", bt.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
   auto* sub = p->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
   auto* pub = p->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
 
@@ -144,7 +149,10 @@ int run(const Args& a) {
   ewq.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   ewq.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
   fdds::DataWriter* ready = a.attack ? pub->create_datawriter(ev_t, ewq) : nullptr;
-  if (!states || !events || (a.attack && (!commands || !ready))) {
+  fdds::DataWriterQos bwq = fdds::DATAWRITER_QOS_DEFAULT;
+  bwq.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
+  fdds::DataWriter* batches = a.attack && a.forge_batch ? pub->create_datawriter(batch_t, bwq) : nullptr;
+  if (!states || !events || (a.attack && (!commands || !ready)) || (a.attack && a.forge_batch && !batches)) {
     std::fprintf(stderr, "foreign: cannot create its endpoints\n");
     return 1;
   }
@@ -178,7 +186,9 @@ int run(const Args& a) {
       // plant's side of the match, which the READY below can only arrive after.
       fdds::SubscriptionMatchedStatus sm;
       states->get_subscription_matched_status(sm);
-      if (m.current_count >= a.readers && sm.current_count >= 1) {
+      fdds::PublicationMatchedStatus bm;
+      if (batches) batches->get_publication_matched_status(bm);
+      if (m.current_count >= a.readers && sm.current_count >= 1 && (!batches || bm.current_count >= 1)) {
         tsmpc::msg::RunEvent e;
         e.kind(tsmpc::msg::RunEventKind::EVENT_READY);
         e.source("intruder");
@@ -200,6 +210,15 @@ int run(const Args& a) {
       c.regions_mask(0x0F);
       c.degraded(false);
       if (commands->write(&c)) ++n_commands;
+      if (batches) {
+        tsmpc::msg::LoopBatch b;
+        b.run_id(s.run_id());
+        b.seq(n_states);
+        tsmpc::msg::StampedCommand sc;
+        sc.sample(c);
+        b.commands().push_back(sc);
+        batches->write(&b);
+      }
     }
     tsmpc::msg::RunEvent e;
     while (events->take_next_sample(&e, &info) == RC::RETCODE_OK)
@@ -239,6 +258,7 @@ int main(int argc, char** argv) {
     };
     if (k == "--domain") a.domain = std::atoi(next().c_str());
     else if (k == "--attack") a.attack = true;
+    else if (k == "--forge-batch") a.forge_batch = true;
     else if (k == "--deadline-ms") a.deadline_ms = std::atoi(next().c_str());
     else if (k == "--readers") a.readers = std::atoi(next().c_str());
     else if (k == "--peer") a.peers.push_back(next());

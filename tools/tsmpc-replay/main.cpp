@@ -3,8 +3,8 @@
 //   tsmpc-replay RUN.db [--run ID] [--rate R] [--from T] [--loop] [--domain D]
 //                [--deployment TOKEN] [--wait-readers N] [--startup-timeout S]
 // Each pass is a run of its own, "<original>-replay-<n>" (RunInfo mode "replay"), written by one
-// participant per role (plant, estimator, mpc-worker-1..4, blender: what the topics' readers
-// admit) that announce a deployment token of the replay's own (default "replay-<pid>"): the live
+// participant per role (plant, estimator, mpc-worker-1..4, blender, and the recorder's loop
+// batches for observers: what the topics' readers admit) that announce a deployment token of the replay's own (default "replay-<pid>"): the live
 // services of a deployment never act on its samples (they are foreign to them), and readers
 // started with TSMPC_DEPLOYMENT=<token> (the bridge, a recorder, a test) take them.
 // Exit codes (proc/exit_code.hpp): ok when done (or stopped by SIGINT/SIGTERM); bad_input for bad
@@ -24,6 +24,7 @@
 #include <string>
 
 #include <tsmpc/dds/entities.hpp>
+#include <tsmpc/dds/loop_batch.hpp>
 #include <tsmpc/dds/qos.hpp>
 #include <tsmpc/dds/service.hpp>
 #include <tsmpc/dds/signals.hpp>
@@ -74,6 +75,8 @@ struct Writers {
       : plant(domain, "plant", tdds::Mode::realtime, trust),
         estimator(domain, "estimator", tdds::Mode::realtime, trust),
         blender(domain, "blender", tdds::Mode::realtime, trust),
+        recorder(domain, "recorder", tdds::Mode::realtime, trust),
+        batches(recorder.part),
         info(plant.part, tdds::qos::run_info_writer()),
         states(plant.part, tdds::qos::plant_state_writer(tdds::Mode::realtime, period)),
         memberships(estimator.part, tdds::qos::membership_writer(tdds::Mode::realtime, period)),
@@ -118,11 +121,12 @@ struct Writers {
     memberships.wait_acked(t);
     commands.wait_acked(t);
     for (auto& w : locals) w->wait_acked(t);
-    for (auto* r : {&plant, &estimator, &blender}) r->events->wait_acked(t), r->diagnostics->wait_acked(t);
+    for (auto* r : {&plant, &estimator, &blender, &recorder}) r->events->wait_acked(t), r->diagnostics->wait_acked(t);
     for (auto& r : workers) r->events->wait_acked(t), r->diagnostics->wait_acked(t);
   }
 
-  Role plant, estimator, blender;
+  Role plant, estimator, blender, recorder;
+  tdds::LoopBatchWriter batches;  // what the bridge reads of the loop topics
   std::vector<std::unique_ptr<Role>> workers;
   tdds::Writer<msg::RunInfo> info;
   tdds::Writer<msg::PlantState> states;
@@ -191,6 +195,15 @@ bool wait_for_readers(Writers& w, tdds::ShutdownSignal& sig, const Options& o) {
   return true;
 }
 
+// The loop samples also go out in batches, as the recorder's do (at most one per kBatchPeriod):
+// a batch is sent before a wait that would hold it longer.
+constexpr auto kBatchPeriod = std::chrono::milliseconds(10);
+
+std::int64_t epoch_ns() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
 // One pass as run `id`, paced by the plan; progress every tenth on stderr, the achieved pace on
 // stdout. Returns the writes that failed.
 std::size_t play_pass(Writers& w, const mc::RunSamples& run, const mc::ReplayPlan& plan, const std::string& id,
@@ -202,16 +215,31 @@ std::size_t play_pass(Writers& w, const mc::RunSamples& run, const mc::ReplayPla
   std::vector<std::int64_t> recorded, due, actual;
   const auto t0 = Clock::now();
   if (!w.info.write(info)) ++write_failures;
+  auto& batcher = w.batches.batcher();
+  batcher.begin(id);
+  bool viewed = w.batches.greet();
+  auto batch_sent = t0;
   const std::size_t n = plan.order.size();
   std::size_t next_report = n / 10;
   for (std::size_t i = 0; i < n && !sig.requested(); ++i) {
     const auto& s = run.samples[plan.order[i]];
     const auto at = t0 + std::chrono::nanoseconds(plan.due_ns[i]);
+    if (const auto now = Clock::now(); at - now >= kBatchPeriod || now - batch_sent >= kBatchPeriod) {
+      write_failures += w.batches.send();
+      viewed = w.batches.greet();
+      batch_sent = now;
+    }
     while (!sig.requested() && Clock::now() < at) pause.wait(at - Clock::now());
     if (sig.requested()) break;
     const bool ok = std::visit(
         [&](auto m) {
           m.run_id(id);
+          if constexpr (requires { batcher.add(m, msg::SampleTimes{}); }) {
+            if (viewed) {
+              const auto now = epoch_ns();
+              batcher.add(m, tdds::sample_times(now, now));
+            }
+          }
           return w.write(m);
         },
         s.sample);
@@ -225,6 +253,7 @@ std::size_t play_pass(Writers& w, const mc::RunSamples& run, const mc::ReplayPla
       next_report += n / 10;
     }
   }
+  if (viewed) write_failures += w.batches.send(/*last=*/true);
   const auto st = mc::pace_stats(recorded, due, actual);
   std::printf("pass %d (%s): %zu samples, %.3f s recorded in %.3f s: achieved rate %.4f (target %g, %+.3f %%), "
               "lateness median %.3f ms, p99 %.3f ms, max %.3f ms%s\n",

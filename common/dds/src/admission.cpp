@@ -58,7 +58,7 @@ std::optional<std::string> expected_writer(const std::string& topic, int region)
   return s->per_region ? std::string(s->name) + "-" + std::to_string(region) : std::string(s->name);
 }
 
-bool is_loop_topic(const std::string& topic) { return deploy::is_loop_topic(topic); }
+bool is_guarded(const std::string& topic) { return deploy::is_guarded_topic(topic); }
 
 bool is_observer(const std::string& service) {
   const auto i = deploy::instance(service);
@@ -79,7 +79,7 @@ const char* to_string(Verdict v) {
 
 Verdict judge(const std::string& topic, int region, const std::optional<Announcement>& announced,
               const std::string& own_deployment) {
-  if (!is_loop_topic(topic)) return Verdict::admitted;
+  if (!is_guarded(topic)) return Verdict::admitted;
   if (!announced) return Verdict::not_announced;
   if (topic == topic::local_control) {
     if (!is_region_writer(announced->service)) return Verdict::wrong_service;

@@ -393,5 +393,34 @@ fdds::DataReaderQos observer_reader(fdds::DataReaderQos base) {
   return base;
 }
 
+fdds::DataWriterQos loop_batch_writer() {
+  fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
+  q.data_sharing().off();
+  q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+  q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(0, 100000000);
+  q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
+  q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
+  q.history().depth = kLoopBatchDepth;
+  q.resource_limits().max_instances = 1;
+  q.resource_limits().max_samples = kLoopBatchDepth;
+  q.resource_limits().max_samples_per_instance = kLoopBatchDepth;
+  q.resource_limits().allocated_samples = kLoopBatchDepth;
+  q.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
+  return q;
+}
+fdds::DataReaderQos loop_batch_reader() {
+  fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
+  q.data_sharing().off();
+  q.reliability().kind = fdds::BEST_EFFORT_RELIABILITY_QOS;
+  q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
+  q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
+  q.history().depth = kLoopBatchDepth;
+  q.resource_limits().max_instances = 1;
+  q.resource_limits().max_samples = kLoopBatchDepth;
+  q.resource_limits().max_samples_per_instance = kLoopBatchDepth;
+  q.resource_limits().allocated_samples = kLoopBatchDepth;
+  return q;
+}
+
 }  // namespace qos
 }  // namespace tsmpc::dds

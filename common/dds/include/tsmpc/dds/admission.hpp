@@ -5,7 +5,7 @@
 // deployment it belongs to (qos::TrustSettings::deployment: --deployment or TSMPC_DEPLOYMENT,
 // set per launch by tsmpc-launch and scripts/run-system.sh). A reader on a loop topic admits a sample only when the participant of
 // its writer announced the service that writes that topic (plant_state: plant, membership:
-// estimator, command: blender, local_control of region N: mpc-worker-N) in the reader's own
+// estimator, command: blender, local_control of region N: mpc-worker-N; loop_batch: recorder) in the reader's own
 // deployment and, once the reader is bound to a writer participant (the READY protocol, or the
 // first valid sample), only that participant while it is alive.
 //
@@ -34,10 +34,11 @@ std::optional<Announcement> decode(const std::vector<uint8_t>& user_data);
 // its "tsmpc-" prefix.
 Announcement own(const std::string& participant_name, const std::string& deployment);
 
-// The service that writes `topic`; region = LocalControl's key. nullopt: not a loop topic
-// (anyone may write it; the services check those samples' contents).
+// The service that writes `topic`; region = LocalControl's key. nullopt: a topic anyone may write
+// (the services check those samples' contents).
 std::optional<std::string> expected_writer(const std::string& topic, int region = 0);
-bool is_loop_topic(const std::string& topic);
+// A topic with one writer obeyed (deploy::kGuardedTopics: the loop's, and the recorder's batches).
+bool is_guarded(const std::string& topic);
 // Services that only observe the run (the bridge): their readers never count towards a start-up
 // (Writer::matched_in_deployment), so a run neither waits for them nor starts on their account.
 bool is_observer(const std::string& service);

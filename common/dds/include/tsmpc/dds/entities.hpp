@@ -328,7 +328,7 @@ template <class T>
 class Reader {
  public:
   Reader(ParticipantPtr p, const fdds::DataReaderQos& q, const char* topic_name = TypeTraits<T>::topic_name)
-      : p_(std::move(p)), topic_(topic_name), loop_(admission::is_loop_topic(topic_name)) {
+      : p_(std::move(p)), topic_(topic_name), loop_(admission::is_guarded(topic_name)) {
     if (loop_) p_->admission().watch(topic_);
     sub_ = p_->subscriber_for(topic_name);
     r_ = sub_->create_datareader(p_->topic<T>(topic_name), q);

@@ -132,6 +132,13 @@ fdds::DataReaderQos recorder_reader(fdds::DataReaderQos base);
 inline constexpr int kObserverDepth = 256;
 fdds::DataReaderQos observer_reader(fdds::DataReaderQos base);
 
+// The recorder's loop batches (LoopBatch, at most one per --batch-ms): the writer RELIABLE
+// KEEP_LAST kLoopBatchDepth, VOLATILE, never blocking (KEEP_LAST: a stalled reader only loses
+// batches); an observer's reader BEST_EFFORT with the same depth (observer_reader's reasons).
+inline constexpr int kLoopBatchDepth = 16;
+fdds::DataWriterQos loop_batch_writer();
+fdds::DataReaderQos loop_batch_reader();
+
 // MANUAL_BY_TOPIC liveliness lease of the local-control writers (with failover on).
 Period local_control_lease(Mode mode, Period period);
 

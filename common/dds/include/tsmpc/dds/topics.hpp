@@ -52,6 +52,7 @@ TSMPC_DDS_TYPE(RunEvent, topic::run_event)
 TSMPC_DDS_TYPE(RunInfo, topic::run_info)
 TSMPC_DDS_TYPE(AdminRequest, topic::admin_request)
 TSMPC_DDS_TYPE(AdminReply, topic::admin_reply)
+TSMPC_DDS_TYPE(LoopBatch, topic::loop_batch)
 #undef TSMPC_DDS_TYPE
 
 const char* to_string(tsmpc::msg::RunEventKind kind);
