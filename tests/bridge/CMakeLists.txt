@@ -13,6 +13,6 @@ target_link_libraries(test_bridge PRIVATE tsmpc_proc tsmpc_dds tsmpc_shm tsmpc_r
 target_compile_definitions(test_bridge PRIVATE
   TSMPC_BIN_DIR="${TSMPC_RUNTIME_DIR}" TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   TSMPC_FOREIGN="$<TARGET_FILE:tsmpc_foreign>")
-add_dependencies(test_bridge tsmpc-bridge tsmpc_foreign tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender
+add_dependencies(test_bridge tsmpc-bridge tsmpc-replay tsmpc_foreign tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender
   tsmpc-recorder)
 gtest_discover_tests(test_bridge PROPERTIES TIMEOUT 240 RESOURCE_LOCK dds_processes)

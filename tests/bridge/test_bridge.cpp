@@ -189,6 +189,50 @@ TEST_F(Bridge, IndependentClientDecodesWhatWasRecordedAndNothingForeign) {
   }
 }
 
+// A recorded run replayed under a token of its own, with a bridge of that token: the bridge
+// gets the loop through the replay's batches (as it does through the recorder's) and the client
+// decodes every state of the replayed run, the recorded values under the replay's run id, with the
+// RunInfo saying it is a replay; the replay waited for the bridge as a reader of every loop topic.
+TEST_F(Bridge, ReplayIsViewedThroughItsBatches) {
+  start_system("lockstep", 0.0);
+  expect_clean_exit("plant");
+  expect_clean_exit("recorder");
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  const auto states = r.plant_state(run);
+  ASSERT_EQ(states.size(), 100u);
+
+  const std::string token = "replay-view-" + std::to_string(::getpid());
+  const int port = start_bridge("lockstep", 0.0, {"--deployment", token});
+  ASSERT_GT(port, 0);
+  const std::string out = dir_ + "/client.json";
+  start_node({script("foxglove_client.js"), "run", "ws://127.0.0.1:" + std::to_string(port), out});
+  ASSERT_NE(wait_line(node_.stdout_pipe().get(), "subscribed", std::chrono::seconds(60), node_out_), "");
+  procs_.push_back(std::make_unique<Process>(
+      "replay",
+      std::vector<std::string>{kBin + "/tsmpc-replay", db_, "--domain", std::to_string(domain_), "--deployment", token,
+                               "--rate", "50", "--wait-readers", "1", "--startup-timeout", "60"},
+      dir_ + "/replay.log"));
+  expect_clean_exit("replay");
+  ASSERT_NE(wait_line(node_.stdout_pipe().get(), "closed", std::chrono::seconds(60), node_out_), "")
+      << "the bridge never closed the client after the replayed stop";
+  ASSERT_TRUE(node_.wait(std::chrono::seconds(30)).value_or(proc::Exit{true, 0}).success());
+
+  const json got = read_json(out);
+  const json& gs = got["samples"]["tsmpc/plant_state"];
+  ASSERT_EQ(gs.size(), 100u) << got["statuses"].dump();
+  for (const auto& s : gs) {
+    const size_t k = s["step"].get<size_t>();
+    ASSERT_LT(k, states.size());
+    EXPECT_EQ(s["run_id"], run + "-replay-1");
+    for (int i = 0; i < 6; ++i) EXPECT_EQ(s["x"][i].get<double>(), states[k].x[i]) << "step " << k;
+  }
+  EXPECT_EQ(got["samples"]["tsmpc/command"].size(), 100u);
+  EXPECT_EQ(got["samples"]["tsmpc/local_control"].size(), 400u);
+  ASSERT_FALSE(got["samples"]["tsmpc/run_info"].empty());
+  EXPECT_EQ(got["samples"]["tsmpc/run_info"].back()["mode"], "replay");
+}
+
 // Garbage text, a JSON non-object, a malformed subscribe, an unknown channel, an unknown
 // subscription, an op we do not serve, a binary message, a client that goes mid-frame: each a
 // status error (or a closed connection), and a new client is served after them all; the bridge

@@ -166,7 +166,8 @@ std::map<int, int> strongest(const mc::RunSamples& run) {
   return strength;
 }
 
-// Until every loop writer matched N readers (VOLATILE samples written before a match are lost).
+// Until every loop topic has N readers (VOLATILE samples written before a match are lost): its
+// writer's, and the loop batches' (an observer such as the bridge reads every loop topic there).
 // False when a stop signal came; Failure startup_timeout when they did not come in time.
 bool wait_for_readers(Writers& w, tdds::ShutdownSignal& sig, const Options& o) {
   const auto until =
@@ -177,11 +178,12 @@ bool wait_for_readers(Writers& w, tdds::ShutdownSignal& sig, const Options& o) {
                                             &w.memberships.condition(fdds::StatusMask::publication_matched()),
                                             &w.commands.condition(fdds::StatusMask::publication_matched())};
   for (auto& l : w.locals) conds.push_back(&l->condition(fdds::StatusMask::publication_matched()));
+  conds.push_back(&w.batches.matched_condition());
   for (auto* c : conds) matched.attach(*c);
   const auto fewest = [&] {
     int n = std::min({w.states.matched(), w.memberships.matched(), w.commands.matched()});
     for (auto& l : w.locals) n = std::min(n, l->matched());
-    return n;
+    return n + w.batches.matched();
   };
   while (fewest() < o.wait_readers && !sig.requested() && Clock::now() < until) {
     matched.wait(until - Clock::now());

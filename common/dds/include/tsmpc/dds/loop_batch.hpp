@@ -86,6 +86,7 @@ class LoopBatchWriter {
   fdds::StatusCondition& matched_condition() { return writer_.condition(fdds::StatusMask::publication_matched()); }
   // Greets the readers matched since the last call; true while any is matched.
   bool greet();
+  int matched() const { return writer_.matched(); }
   LoopBatcher& batcher() { return batcher_; }
   // Writes what the batcher holds (LoopBatcher::take); returns the writes that failed.
   std::size_t send(bool last = false);

@@ -1,0 +1,192 @@
+// LoopBatcher and LoopBatchGaps (dds/loop_batch.hpp) against counts kept by hand: every sample
+// added comes out once, in order, in batches within the IDL's bounds that serialise within the
+// type's maximum size; the counts before each batch are the samples of the earlier ones; a
+// receiver counts exactly the samples of the batches it did not get, and nothing before the
+// first batch of a run it joins late.
+#include <gtest/gtest.h>
+
+#include <fastdds/rtps/common/SerializedPayload.h>
+
+#include <tsmpc/dds/loop_batch.hpp>
+
+namespace {
+
+namespace tdds = tsmpc::dds;
+namespace msg = tsmpc::msg;
+using BT = tdds::BatchTopic;
+
+msg::PlantState state(uint32_t k) {
+  msg::PlantState s;
+  s.run_id("run-a");
+  s.step(k);
+  s.t(0.1 * k);
+  s.x({1.0 * k, 0, 0, 0, 0, 0});
+  return s;
+}
+msg::LocalControl local(uint32_t k, uint8_t region) {
+  msg::LocalControl l;
+  l.run_id("run-a");
+  l.step(k);
+  l.region(region);
+  return l;
+}
+msg::Command command(uint32_t k) {
+  msg::Command c;
+  c.run_id("run-a");
+  c.step(k);
+  return c;
+}
+
+// Steps 0..n-1 of a run: a state, four local controls and a command each.
+tdds::LoopBatcher steps(uint32_t n) {
+  tdds::LoopBatcher b;
+  b.begin("run-a");
+  for (uint32_t k = 0; k < n; ++k) {
+    b.add(state(k), tdds::sample_times(1000 + k, 900 + k));
+    for (uint8_t r = 1; r <= 4; ++r) b.add(local(k, r), tdds::sample_times(2000 + k, 0));
+    b.add(command(k), tdds::sample_times(3000 + k, 0));
+  }
+  return b;
+}
+
+TEST(LoopBatch, EverySampleOnceInOrderWithinTheBoundsAndCounted) {
+  auto batcher = steps(100);  // 100 states: 4 batches by the 32-state bound
+  const auto batches = batcher.take();
+  ASSERT_EQ(batches.size(), 4u);
+  uint32_t next_state = 0, next_command = 0;
+  size_t locals = 0;
+  tdds::BatchCounts before{};
+  for (size_t i = 0; i < batches.size(); ++i) {
+    const auto& b = batches[i];
+    EXPECT_EQ(b.seq(), i);
+    EXPECT_EQ(b.run_id().to_string(), "run-a");
+    EXPECT_EQ(b.before(), before) << "batch " << i;
+    EXPECT_LE(b.states().size(), tdds::kBatchCapacity[0]);
+    EXPECT_LE(b.local_controls().size(), tdds::kBatchCapacity[2]);
+    EXPECT_LE(b.commands().size(), tdds::kBatchCapacity[3]);
+    EXPECT_FALSE(b.last());
+    for (const auto& s : b.states()) {
+      EXPECT_EQ(s.sample().step(), next_state);
+      EXPECT_EQ(s.times().recv_ns(), 1000 + next_state);
+      EXPECT_EQ(s.times().src_ns(), 900 + next_state);
+      ++next_state;
+    }
+    for (const auto& c : b.commands()) EXPECT_EQ(c.sample().step(), next_command++);
+    locals += b.local_controls().size();
+    before[0] += b.states().size();
+    before[1] += b.memberships().size();
+    before[2] += b.local_controls().size();
+    before[3] += b.commands().size();
+  }
+  EXPECT_EQ(next_state, 100u);
+  EXPECT_EQ(next_command, 100u);
+  EXPECT_EQ(locals, 400u);
+  EXPECT_TRUE(batcher.empty());
+  EXPECT_TRUE(batcher.take().empty()) << "nothing added since: no batch";
+}
+
+TEST(LoopBatch, LastMarksTheFinalBatchAndIsWrittenEvenEmpty) {
+  auto batcher = steps(3);
+  auto out = batcher.take(/*last=*/true);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].last());
+  EXPECT_EQ(out[0].states().size(), 3u);
+  tdds::LoopBatcher idle;
+  idle.begin("run-b");
+  out = idle.take(true);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_TRUE(out[0].last());
+  EXPECT_TRUE(out[0].states().empty());
+}
+
+TEST(LoopBatch, FullBatchSerialisesWithinTheTypeMaximum) {
+  // Every array at its bound, every string at its longest.
+  const std::string run(64, 'r');
+  msg::LoopBatch full;
+  full.run_id(run);
+  msg::StampedPlantState ss;
+  auto s = state(1);
+  s.run_id(run);
+  ss.sample(s);
+  msg::StampedMembership sm;
+  msg::Membership m;
+  m.run_id(run);
+  sm.sample(m);
+  msg::StampedLocalControl sl;
+  auto l = local(1, 1);
+  l.run_id(run);
+  l.controller_id(std::string(64, 'c'));
+  sl.sample(l);
+  msg::StampedCommand sc;
+  auto c = command(1);
+  c.run_id(run);
+  sc.sample(c);
+  full.states().assign(tdds::kBatchCapacity[0], ss);
+  full.memberships().assign(tdds::kBatchCapacity[1], sm);
+  full.local_controls().assign(tdds::kBatchCapacity[2], sl);
+  full.commands().assign(tdds::kBatchCapacity[3], sc);
+  msg::LoopBatchPubSubType type;
+  eprosima::fastrtps::rtps::SerializedPayload_t payload(type.m_typeSize);
+  ASSERT_TRUE(type.serialize(&full, &payload));
+  EXPECT_LE(payload.length, type.m_typeSize);
+  EXPECT_LT(type.m_typeSize, 64u * 1024u) << "one UDP datagram, no fragmentation";
+  msg::LoopBatch back;
+  ASSERT_TRUE(type.deserialize(&payload, &back));
+  EXPECT_EQ(back, full);
+  // One more state than the bound is what the batcher never writes: it closes a batch when an
+  // array is full.
+  tdds::LoopBatcher batcher;
+  batcher.begin(run);
+  for (size_t k = 0; k <= tdds::kBatchCapacity[0]; ++k) batcher.add(s, tdds::sample_times(1, 1));
+  const auto out = batcher.take();
+  ASSERT_EQ(out.size(), 2u);
+  EXPECT_EQ(out[0].states().size(), tdds::kBatchCapacity[0]);
+  EXPECT_EQ(out[1].states().size(), 1u);
+}
+
+TEST(LoopBatch, ReceiverCountsExactlyTheSamplesOfLostBatches) {
+  auto batcher = steps(100);
+  batcher.set_foreign({0, 0, 0, 7});
+  const auto batches = batcher.take();
+  ASSERT_EQ(batches.size(), 4u);
+  tdds::LoopBatchGaps gaps;
+  gaps.accept(batches[0]);
+  gaps.accept(batches[2]);  // batch 1 lost
+  gaps.accept(batches[3]);
+  EXPECT_EQ(gaps.lost(BT::plant_state), batches[1].states().size());
+  EXPECT_EQ(gaps.lost(BT::local_control), batches[1].local_controls().size());
+  EXPECT_EQ(gaps.lost(BT::command), batches[1].commands().size());
+  EXPECT_EQ(gaps.lost(BT::membership), 0u);
+  EXPECT_EQ(gaps.foreign(BT::command), 7u);
+  EXPECT_EQ(gaps.batches(), 3u);
+}
+
+TEST(LoopBatch, ReceiverJoiningLateCountsNothingBeforeItsFirstBatchAndAGreetingIsNoGap) {
+  auto batcher = steps(100);
+  const auto batches = batcher.take();
+  tdds::LoopBatchGaps late;
+  late.accept(batches[2]);
+  late.accept(batches[3]);
+  EXPECT_EQ(late.lost(BT::plant_state), 0u);
+  EXPECT_EQ(late.lost(BT::command), 0u);
+
+  tdds::LoopBatcher b;
+  b.begin("run-a");
+  tdds::LoopBatchGaps g;
+  g.accept(b.greeting());
+  b.add(state(0), tdds::sample_times(1, 1));
+  for (const auto& x : b.take()) g.accept(x);
+  g.accept(b.greeting());
+  b.add(state(1), tdds::sample_times(1, 1));
+  for (const auto& x : b.take()) g.accept(x);
+  EXPECT_EQ(g.lost(BT::plant_state), 0u);
+  EXPECT_EQ(g.batches(), 4u);
+
+  // A new run starts the counts again, with no loss.
+  b.begin("run-b");
+  b.add(state(0), tdds::sample_times(1, 1));
+  for (const auto& x : b.take()) g.accept(x);
+  EXPECT_EQ(g.lost(BT::plant_state), 0u);
+}
+
+}  // namespace
