@@ -8,7 +8,8 @@
 # Prints per run the plant's steps/s, the 8 processes' CPU per step (dds_bench's own table), the
 # bridge's CPU per step (/proc between before and after dds_bench, over the 2 x STEPS states
 # dds_bench's two runs publish) and, realtime, dds_bench's missed periods; then the medians and
-# ratios. The client (node) is not counted: it stands for a viewer, not for the system.
+# ratios. The client (node) is not counted in the system's CPU: it stands for a viewer, not for
+# the system; its own CPU per step is printed beside (it shares the 2 vCPUs with the loop).
 # Needs `bash scripts/install-deps.sh --test-tools` (node and tests/node's packages).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -52,11 +53,11 @@ run_bench() {  # run_bench TAG -> "steps_s cpu_us_8 missed_line"
   echo "$sps $cpu ${miss:--}"
 }
 hz=$(getconf CLK_TCK)
-printf '| pair | run | steps/s | CPU us/step (8 processes) | bridge CPU us/step | misses (realtime) |\n|---|---|---|---|---|---|\n'
-declare -a a_sps b_sps a_cpu b_cpu b_br
+printf '| pair | run | steps/s | CPU us/step (8 processes) | bridge CPU us/step | client CPU us/step | misses (realtime) |\n|---|---|---|---|---|---|---|\n'
+declare -a a_sps b_sps a_cpu b_cpu b_br b_cl
 for ((i = 1; i <= pairs; i++)); do
   read -r s c m < <(run_bench "a$i")
-  printf '| %d | no bridge | %s | %s | - | %s |\n' "$i" "$s" "$c" "$m"
+  printf '| %d | no bridge | %s | %s | - | - | %s |\n' "$i" "$s" "$c" "$m"
   a_sps+=("$s"); a_cpu+=("$c")
   "$bin/tsmpc-bridge" --domain $domain --mode $mode ${period:+--period $period} --port $port --exit-on-stop false \
       --log-level warn >"$work/bridge$i.out" 2>"$work/bridge$i.err" &
@@ -72,20 +73,22 @@ for ((i = 1; i <= pairs; i++)); do
     kill -0 $client_pid 2>/dev/null || { echo "client exited:" >&2; cat "$work/client$i.err" >&2; exit 1; }
     sleep 0.1
   done
-  t0=$(cpu_ticks $bridge_pid)
+  t0=$(cpu_ticks $bridge_pid) c0=$(cpu_ticks $client_pid)
   read -r s c m < <(run_bench "b$i")
-  t1=$(cpu_ticks $bridge_pid)
+  t1=$(cpu_ticks $bridge_pid) c1=$(cpu_ticks $client_pid)
   br=$(awk -v d=$((t1 - t0)) -v hz="$hz" -v n="$steps" 'BEGIN { printf "%.0f", d / hz * 1e6 / (2 * n) }')
-  printf '| %d | bridge + client | %s | %s | %s | %s |\n' "$i" "$s" "$c" "$br" "$m"
-  b_sps+=("$s"); b_cpu+=("$c"); b_br+=("$br")
+  cl=$(awk -v d=$((c1 - c0)) -v hz="$hz" -v n="$steps" 'BEGIN { printf "%.0f", d / hz * 1e6 / (2 * n) }')
+  printf '| %d | bridge + client | %s | %s | %s | %s | %s |\n' "$i" "$s" "$c" "$br" "$cl" "$m"
+  b_sps+=("$s"); b_cpu+=("$c"); b_br+=("$br"); b_cl+=("$cl")
   grep -h 'dropped\|lost' "$work/bridge$i.err" | tail -3 || true
   kill $client_pid; wait $client_pid 2>/dev/null || true; client_pid=
   kill $bridge_pid; wait $bridge_pid 2>/dev/null || true; bridge_pid=
 done
 median() { printf '%s\n' "$@" | sort -g | awk '{v[NR] = $1} END { print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }'; }
-ms=$(median "${a_sps[@]}") mb=$(median "${b_sps[@]}") ca=$(median "${a_cpu[@]}") cb=$(median "${b_cpu[@]}") cbr=$(median "${b_br[@]}")
+ms=$(median "${a_sps[@]}") mb=$(median "${b_sps[@]}") ca=$(median "${a_cpu[@]}") cb=$(median "${b_cpu[@]}") cbr=$(median "${b_br[@]}") ccl=$(median "${b_cl[@]}")
 echo
 echo "medians of $pairs pairs ($mode, $steps steps, client $client): steps/s $ms without, $mb with the bridge and a client" \
      "($(awk -v a="$ms" -v b="$mb" 'BEGIN { printf "%+.1f %%", 100 * (b / a - 1) }'));" \
      "CPU per step (8 processes) $ca us without, $cb us with, + the bridge's $cbr us:" \
-     "$(awk -v a="$ca" -v b="$cb" -v c="$cbr" 'BEGIN { printf "%+.1f %% in all (%+.1f %% of the 8 processes alone)", 100 * ((b + c) / a - 1), 100 * (b / a - 1) }')"
+     "$(awk -v a="$ca" -v b="$cb" -v c="$cbr" 'BEGIN { printf "%+.1f %% in all (%+.1f %% of the 8 processes alone)", 100 * ((b + c) / a - 1), 100 * (b / a - 1) }');" \
+     "the client's own $ccl us per step"

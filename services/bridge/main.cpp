@@ -12,7 +12,9 @@
 // slow client slows the loop.
 #include <array>
 #include <atomic>
+#include <algorithm>
 #include <cstdio>
+#include <limits>
 #include <optional>
 #include <thread>
 #include <utility>
@@ -155,11 +157,35 @@ class LoopForward {
     while (reader_.take(b)) {
       greeted_.store(true);
       gaps_.accept(b);
-      const auto pub = [&](auto& enc, const auto& s, const msg::SampleTimes& t) { any |= enc.publish(hub, s, t.recv_ns()); };
-      for (const auto& s : b.states()) pub(states_, s.sample(), s.times());
-      for (const auto& s : b.memberships()) pub(mems_, s.sample(), s.times());
-      for (const auto& s : b.local_controls()) pub(locals_, s.sample(), s.times());
-      for (const auto& s : b.commands()) pub(cmds_, s.sample(), s.times());
+      // In the order the recorder received them (each array is), so that a client's drop-oldest
+      // queue keeps the newest samples of every topic, not the last topic's of the batch.
+      std::size_t i = 0, j = 0, k = 0, l = 0;
+      const auto& st = b.states();
+      const auto& me = b.memberships();
+      const auto& lo = b.local_controls();
+      const auto& co = b.commands();
+      constexpr int64_t kNone = std::numeric_limits<int64_t>::max();
+      for (;;) {
+        const int64_t ts = i < st.size() ? st[i].times().recv_ns() : kNone;
+        const int64_t tm = j < me.size() ? me[j].times().recv_ns() : kNone;
+        const int64_t tl = k < lo.size() ? lo[k].times().recv_ns() : kNone;
+        const int64_t tc = l < co.size() ? co[l].times().recv_ns() : kNone;
+        const int64_t first = std::min({ts, tm, tl, tc});
+        if (i == st.size() && j == me.size() && k == lo.size() && l == co.size()) break;
+        if (ts == first) {
+          any |= states_.publish(hub, st[i].sample(), ts);
+          ++i;
+        } else if (tm == first) {
+          any |= mems_.publish(hub, me[j].sample(), tm);
+          ++j;
+        } else if (tl == first) {
+          any |= locals_.publish(hub, lo[k].sample(), tl);
+          ++k;
+        } else {
+          any |= cmds_.publish(hub, co[l].sample(), tc);
+          ++l;
+        }
+      }
       last_.store(b.last());
     }
     return any;

@@ -12,6 +12,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include <tsmpc/dds/loop_batch.hpp>
+
 #include "system_fixture.hpp"
 #include "proc/exit_code.hpp"
 
@@ -312,8 +314,9 @@ TEST_F(Bridge, PageInHeadlessChromiumEndsOnTheRecordedLastState) {
   std::cerr << "page: " << status << ", " << got["state"]["samples"] << " samples decoded\n";
 }
 
-// The bridge's readers (participant tsmpc-bridge, qos::observer_reader) match the plant's state
-// writer but never count towards a start-up, and are best effort: no writer waits for them.
+// The bridge's readers (participant tsmpc-bridge, qos::observer_reader, qos::loop_batch_reader)
+// match their writers (a state writer, the recorder's batch writer) but never count towards a
+// start-up, and are best effort: no writer waits for them.
 TEST_F(Bridge, ObserverReadersMatchButNeverCountAtStartUp) {
   const auto mode = tdds::Mode::lockstep;
   auto plant = tdds::Participant::create(domain_, "tsmpc-plant");
@@ -334,6 +337,18 @@ TEST_F(Bridge, ObserverReadersMatchButNeverCountAtStartUp) {
   EXPECT_EQ(w.matched_in_deployment(), 1) << "the bridge's reader was counted";
   EXPECT_TRUE(tdds::admission::is_observer("bridge"));
   EXPECT_FALSE(tdds::admission::is_observer("recorder"));
+
+  // The loop batches: best effort, never counted either.
+  auto recorder = tdds::Participant::create(domain_, "tsmpc-recorder");
+  tdds::LoopBatchWriter batches(recorder);
+  const auto bq = tdds::qos::loop_batch_reader();
+  EXPECT_EQ(bq.reliability().kind, fdds::BEST_EFFORT_RELIABILITY_QOS);
+  EXPECT_EQ(bq.durability().kind, fdds::VOLATILE_DURABILITY_QOS);
+  tdds::Reader<msg::LoopBatch> rbb(bridge, bq);
+  tdds::Waiter wb;
+  wb.attach(batches.matched_condition());
+  while (batches.matched() < 1) ASSERT_FALSE(wb.wait(10s).empty()) << "the batch reader never matched";
+  EXPECT_TRUE(batches.greet()) << "a matched reader";
 }
 
 // A client that stops reading (SIGSTOP) during a 2000-step lockstep run, with a 64-sample queue
