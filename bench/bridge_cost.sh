@@ -2,9 +2,10 @@
 # The bridge's cost (docs/performance.md, "The bridge"): bench/dds_bench interleaved without and
 # with tsmpc-bridge plus one connected Foxglove client (tests/bridge/foxglove_client.js, subscribed
 # to every channel before the run), PAIRS pairs of single dds_bench runs on one domain.
-#   bench/bridge_cost.sh [--build DIR] [--pairs N] [--steps N] [--period S --system FILE] [--client run|count]
-# --client run (default): the client decodes every sample's CDR (@foxglove/omgidl-serialization);
-# count: it only counts them (a viewer's own decoding cost left out).
+#   bench/bridge_cost.sh [--build DIR] [--pairs N] [--steps N] [--period S --system FILE] [--client run|decode|count]
+# --client run (default): the client decodes every sample's CDR (@foxglove/omgidl-serialization)
+# and keeps every decoded sample (a recording); decode: it decodes every sample and keeps the
+# newest per channel (a plotting viewer); count: it only counts them (no decoding).
 # Prints per run the plant's steps/s, the 8 processes' CPU per step (dds_bench's own table), the
 # bridge's CPU per step (/proc between before and after dds_bench, over the 2 x STEPS states
 # dds_bench's two runs publish) and, realtime, dds_bench's missed periods; then the medians and
@@ -22,9 +23,10 @@ while [[ $# -gt 0 ]]; do
     --period) period=$2; shift 2 ;;
     --system) system=$2; shift 2 ;;
     --client) client=$2; shift 2 ;;
-    *) echo "usage: $0 [--build DIR] [--pairs N] [--steps N] [--period S --system FILE]" >&2; exit 2 ;;
+    *) echo "usage: $0 [--build DIR] [--pairs N] [--steps N] [--period S --system FILE] [--client run|decode|count]" >&2; exit 2 ;;
   esac
 done
+case $client in run | decode | count) ;; *) echo "$0: --client $client: run, decode or count" >&2; exit 2 ;; esac
 bin=$build/bin
 domain=231 port=18765
 for p in dds_bench tsmpc-bridge; do [[ -x $bin/$p ]] || { echo "$0: $bin/$p not built" >&2; exit 1; }; done

@@ -4,6 +4,7 @@
 //   node foxglove_client.js run URL OUT.json   subscribe to every channel, print "subscribed N",
 //                                              decode everything until the server closes, write OUT
 //   node foxglove_client.js count URL OUT.json counts what it gets per channel (no decoding)
+//   node foxglove_client.js decode URL OUT.json decodes everything, keeps the newest per channel
 //   node foxglove_client.js bad URL OUT.json   bad input (garbage, malformed subscribe, unknown
 //                                              channel, binary, a half frame), then a fresh client
 //                                              must still get serverInfo; write the statuses to OUT
@@ -17,7 +18,7 @@ const { MessageReader } = require("@foxglove/omgidl-serialization");
 
 const [mode, url, out] = process.argv.slice(2);
 if (!mode || !url || !out) {
-  console.error("usage: node foxglove_client.js run|bad URL OUT.json");
+  console.error("usage: node foxglove_client.js run|count|decode|bad URL OUT.json");
   process.exit(2);
 }
 
@@ -126,20 +127,36 @@ async function bad() {
   process.exit(0);
 }
 
-// A viewer that only counts what it gets (bench/bridge_cost.sh --client count): subscribes to
-// every channel, prints "subscribed N", and on SIGTERM writes the counts per channel to OUT.
-function count() {
+// A viewer for bench/bridge_cost.sh: subscribes to every channel, prints "subscribed N", and on
+// SIGTERM (or the server's close) writes the counts per channel to OUT. `decode`: it also decodes
+// every message against the advertised schema and keeps the newest per channel, as a plotting
+// viewer does (`run` keeps every decoded sample, a recording); `count`: no decoding.
+function view(decode) {
   const client = new FoxgloveClient({ ws: new WebSocket(url, [FoxgloveClient.SUPPORTED_SUBPROTOCOL]) });
   const counts = {};
-  const topicOf = new Map();
+  const bySub = new Map();
+  const newest = {};
   client.on("advertise", (channels) => {
-    for (const c of channels) { topicOf.set(client.subscribe(c.id), c.topic); counts[c.topic] = 0; }
+    for (const c of channels) {
+      const reader = decode ? new MessageReader(c.schemaName, parseIDL(c.schema)) : null;
+      bySub.set(client.subscribe(c.id), { topic: c.topic, reader });
+      counts[c.topic] = 0;
+    }
     process.stdout.write(`subscribed ${channels.length}\n`);
   });
-  client.on("message", ({ subscriptionId }) => { counts[topicOf.get(subscriptionId)]++; });
-  const done = () => { fs.writeFileSync(out, JSON.stringify(counts)); process.exit(0); };
+  client.on("message", ({ subscriptionId, data }) => {
+    const sub = bySub.get(subscriptionId);
+    counts[sub.topic]++;
+    if (sub.reader) newest[sub.topic] = sub.reader.readMessage(data);
+  });
+  const done = () => {
+    fs.writeFileSync(out, JSON.stringify({ counts, decoded: Object.keys(newest).length }));
+    process.exit(0);
+  };
   process.on("SIGTERM", done);
   client.on("close", done);
 }
 
-if (mode === "count") count(); else if (mode === "run") run(); else if (mode === "bad") bad(); else { console.error(`unknown mode ${mode}`); process.exit(2); }
+const modes = { count: () => view(false), decode: () => view(true), run, bad };
+if (!modes[mode]) { console.error(`unknown mode ${mode}`); process.exit(2); }
+modes[mode]();
