@@ -332,7 +332,10 @@ TEST_F(Bridge, ObserverReadersMatchButNeverCountAtStartUp) {
   tdds::Reader<msg::PlantState> re(est, tdds::qos::plant_state_reader(mode, {}));
   tdds::Waiter wait;
   wait.attach(w.condition(fdds::StatusMask::publication_matched()));
-  while (w.matched_participants().size() < 2) ASSERT_FALSE(wait.wait(10s).empty()) << "the readers never matched";
+  wait.attach(rb.condition(fdds::StatusMask::subscription_matched()));
+  wait.attach(re.condition(fdds::StatusMask::subscription_matched()));
+  while (w.matched_participants().size() < 2 || rb.matched() < 1 || re.matched() < 1)
+    ASSERT_FALSE(wait.wait(10s).empty()) << "the readers never matched";
   EXPECT_EQ(w.matched(), 2);
   EXPECT_EQ(w.matched_in_deployment(), 1) << "the bridge's reader was counted";
   EXPECT_TRUE(tdds::admission::is_observer("bridge"));
@@ -347,7 +350,12 @@ TEST_F(Bridge, ObserverReadersMatchButNeverCountAtStartUp) {
   tdds::Reader<msg::LoopBatch> rbb(bridge, bq);
   tdds::Waiter wb;
   wb.attach(batches.matched_condition());
-  while (batches.matched() < 1) ASSERT_FALSE(wb.wait(10s).empty()) << "the batch reader never matched";
+  wb.attach(rbb.condition(fdds::StatusMask::subscription_matched()));
+  // Both sides: the test ends (and deletes the reader) only once the reader's side of the match
+  // is done too; Fast DDS 2.9.1 crashed in EDP::pairing_remote_writer_with_local_reader once
+  // when the reader went away while its side was still pairing.
+  while (batches.matched() < 1 || rbb.matched() < 1)
+    ASSERT_FALSE(wb.wait(10s).empty()) << "the batch reader never matched";
   EXPECT_TRUE(batches.greet()) << "a matched reader";
 }
 

@@ -100,9 +100,17 @@ class Multihost : public tsmpc::test::SystemTest {
   std::string ns(const std::string& h) const { return prefix_ + "-" + h; }
 
   // The Fast DDS profile of a namespace: UDPv4 only, white-listed to its address; as a client
-  // of the Discovery Server at C's address when asked.
+  // of the Discovery Server at C's address when asked. Written once, complete, under its name
+  // (rename): the processes of a host read it while the next ones are spawned, and a file
+  // rewritten in place was once read truncated (workers started with Fast DDS's defaults).
   std::string profile(int i, Discovery d) {
     const std::string path = dir_ + "/fastdds-" + host(i) + (d == Discovery::server ? "-ds" : "") + ".xml";
+    if (fs::exists(path)) return path;
+    write_profile(path + ".tmp", i, d);
+    fs::rename(path + ".tmp", path);
+    return path;
+  }
+  void write_profile(const std::string& path, int i, Discovery d) {
     std::ofstream f(path);
     f << "<?xml version=\"1.0\" encoding=\"UTF-8\" ?>\n<dds><profiles "
          "xmlns=\"http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles\">\n"
@@ -122,7 +130,6 @@ class Multihost : public tsmpc::test::SystemTest {
         << "</address><port>11811</port></udpv4></locator></metatrafficUnicastLocatorList></RemoteServer>"
            "</discoveryServersList></discovery_config></builtin>";
     f << "</rtps></participant>\n</profiles></dds>\n";
-    return path;
   }
 
   // `argv` in the namespace of host `host_index`, with that host's profile.

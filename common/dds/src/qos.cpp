@@ -393,11 +393,12 @@ fdds::DataReaderQos observer_reader(fdds::DataReaderQos base) {
   return base;
 }
 
-fdds::DataWriterQos loop_batch_writer() {
-  fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
+namespace {
+// The loop batches' writer and reader alike: VOLATILE, one instance, KEEP_LAST kLoopBatchDepth,
+// every sample preallocated (at most 50 kB each).
+template <class Q>
+void loop_batch_common(Q& q) {
   q.data_sharing().off();
-  q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
-  q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(0, 100000000);
   q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
   q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
   q.history().depth = kLoopBatchDepth;
@@ -405,20 +406,21 @@ fdds::DataWriterQos loop_batch_writer() {
   q.resource_limits().max_samples = kLoopBatchDepth;
   q.resource_limits().max_samples_per_instance = kLoopBatchDepth;
   q.resource_limits().allocated_samples = kLoopBatchDepth;
+}
+}  // namespace
+
+fdds::DataWriterQos loop_batch_writer() {
+  fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
+  loop_batch_common(q);
+  q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+  q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(0, 100000000);
   q.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
   return q;
 }
 fdds::DataReaderQos loop_batch_reader() {
   fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
-  q.data_sharing().off();
+  loop_batch_common(q);
   q.reliability().kind = fdds::BEST_EFFORT_RELIABILITY_QOS;
-  q.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
-  q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
-  q.history().depth = kLoopBatchDepth;
-  q.resource_limits().max_instances = 1;
-  q.resource_limits().max_samples = kLoopBatchDepth;
-  q.resource_limits().max_samples_per_instance = kLoopBatchDepth;
-  q.resource_limits().allocated_samples = kLoopBatchDepth;
   return q;
 }
 
