@@ -24,6 +24,12 @@ namespace proc = tsmpc::proc;
 namespace fdds = eprosima::fastdds::dds;
 const std::string kForeign = TSMPC_FOREIGN;
 const std::string kNodeModules = tsmpc::test::kSrc + "/tests/node/node_modules";
+// The foreign participant's id (its ports): with Fast DDS's automatic id, a process's first
+// participant takes id 0's ports, the plant's, before the plant starts (docs/operations.md, "A
+// foreign participant on the deployment's host"). Within the ids the services' discovery reaches
+// (qos::kLocalParticipantIds), outside the services' own; the bridge here takes 55.
+constexpr int kForeignId = 54;
+constexpr int kBridgeId = 55;
 constexpr const char* kWaitFor = "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder,bridge";
 
 // Reads `fd` until a line containing `token` (returned), EOF or the timeout (""); what it read
@@ -54,7 +60,7 @@ class Bridge : public System {
   // Starts the bridge on a free port and returns it (from its "listening on" line).
   int start_bridge(const std::string& mode, double period, const std::vector<std::string>& extra = {}) {
     proc::Options o;
-    o.argv = {kBin + "/tsmpc-bridge", "--port", "0"};
+    o.argv = {kBin + "/tsmpc-bridge", "--port", "0", "--participant-id", std::to_string(kBridgeId)};
     o.argv.insert(o.argv.end(), extra.begin(), extra.end());
     for (const auto& a : common(mode, period)) o.argv.push_back(a);
     o.out = proc::Stream::pipe();
@@ -114,7 +120,8 @@ TEST_F(Bridge, IndependentClientDecodesWhatWasRecordedAndNothingForeign) {
       << "the client never subscribed";
   procs_.push_back(std::make_unique<Process>(
       "foreign",
-      std::vector<std::string>{kForeign, "--domain", std::to_string(domain_), "--attack", "--forge-batch", "--readers", "2"},
+      std::vector<std::string>{kForeign, "--domain", std::to_string(domain_), "--attack", "--forge-batch", "--readers", "2",
+                               "--participant-id", std::to_string(kForeignId)},
       dir_ + "/foreign.log"));
   // The plant waits for the bridge's READY (its readers matched every loop writer), by name:
   // the default --wait-for does not name it.
@@ -316,7 +323,7 @@ TEST_F(Bridge, PageInHeadlessChromiumEndsOnTheRecordedLastState) {
 
 // The bridge's readers (participant tsmpc-bridge, qos::observer_reader, qos::loop_batch_reader)
 // match their writers (a state writer, the recorder's batch writer) but never count towards a
-// start-up, and are best effort: no writer waits for them.
+// start-up, and no writer waits for them (best effort; the batches KEEP_LAST).
 TEST_F(Bridge, ObserverReadersMatchButNeverCountAtStartUp) {
   const auto mode = tdds::Mode::lockstep;
   auto plant = tdds::Participant::create(domain_, "tsmpc-plant");
@@ -341,11 +348,12 @@ TEST_F(Bridge, ObserverReadersMatchButNeverCountAtStartUp) {
   EXPECT_TRUE(tdds::admission::is_observer("bridge"));
   EXPECT_FALSE(tdds::admission::is_observer("recorder"));
 
-  // The loop batches: best effort, never counted either.
+  // The loop batches: KEEP_LAST (never blocks the recorder), never counted either.
   auto recorder = tdds::Participant::create(domain_, "tsmpc-recorder");
   tdds::LoopBatchWriter batches(recorder);
   const auto bq = tdds::qos::loop_batch_reader();
-  EXPECT_EQ(bq.reliability().kind, fdds::BEST_EFFORT_RELIABILITY_QOS);
+  EXPECT_EQ(bq.history().kind, fdds::KEEP_LAST_HISTORY_QOS);
+  EXPECT_EQ(tdds::qos::loop_batch_writer().history().kind, fdds::KEEP_LAST_HISTORY_QOS);
   EXPECT_EQ(bq.durability().kind, fdds::VOLATILE_DURABILITY_QOS);
   tdds::Reader<msg::LoopBatch> rbb(bridge, bq);
   tdds::Waiter wb;

@@ -85,6 +85,12 @@ std::string summary_field(const std::string& log, const std::string& key) {
   return {};
 }
 
+// The foreign commander's id (its ports): with Fast DDS's automatic id, a process's first
+// participant takes id 0's ports, the plant's, before the plant starts (docs/operations.md, "A
+// foreign participant on the deployment's host"). Within the ids the services' discovery reaches
+// (qos::kLocalParticipantIds), outside the services' own.
+constexpr int kForeignId = 54;
+
 class Trust : public System {
  protected:
   // The foreign commander (tests/trust/foreign_participant.cpp): answers every state with a
@@ -94,7 +100,7 @@ class Trust : public System {
     procs_.push_back(std::make_unique<Process>(
         "foreign",
         std::vector<std::string>{kForeign, "--domain", std::to_string(domain_), "--attack", "--deadline-ms", "1",
-                                 "--readers", "2"},
+                                 "--readers", "2", "--participant-id", std::to_string(kForeignId)},
         dir_ + "/foreign.log"));
   }
   static constexpr const char* kWaitForIntruder =

@@ -414,13 +414,17 @@ fdds::DataWriterQos loop_batch_writer() {
   loop_batch_common(q);
   q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(0, 100000000);
+  // A batch that reached a reader before the reader's side of the match was done is dropped
+  // there, the greeting too (it is written as soon as the writer's side matched); the next
+  // heartbeat repairs it. 100 ms: a bridge's READY comes within about that.
+  q.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 100000000);
   q.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
   return q;
 }
 fdds::DataReaderQos loop_batch_reader() {
   fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
   loop_batch_common(q);
-  q.reliability().kind = fdds::BEST_EFFORT_RELIABILITY_QOS;
+  q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   return q;
 }
 

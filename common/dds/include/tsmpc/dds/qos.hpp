@@ -132,9 +132,11 @@ fdds::DataReaderQos recorder_reader(fdds::DataReaderQos base);
 inline constexpr int kObserverDepth = 256;
 fdds::DataReaderQos observer_reader(fdds::DataReaderQos base);
 
-// The recorder's loop batches (LoopBatch, at most one per --batch-ms): the writer RELIABLE
-// KEEP_LAST kLoopBatchDepth, VOLATILE, never blocking (KEEP_LAST: a stalled reader only loses
-// batches); an observer's reader BEST_EFFORT with the same depth (observer_reader's reasons).
+// The recorder's loop batches (LoopBatch, at most one per --batch-ms): writer and reader RELIABLE,
+// KEEP_LAST kLoopBatchDepth, VOLATILE. KEEP_LAST never blocks the writer: a stalled reader only
+// loses batches, and nothing waits for its acks. Reliable so that a batch dropped at a reader
+// whose side of the match was not done yet (the greeting, written once the writer's side
+// matched, which the bridge's READY waits for) is repaired at the next heartbeat (100 ms).
 inline constexpr int kLoopBatchDepth = 16;
 fdds::DataWriterQos loop_batch_writer();
 fdds::DataReaderQos loop_batch_reader();
