@@ -247,10 +247,10 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
     std::optional<tdds::Reader<msg::LocalControl>> locals;
     std::optional<tdds::Reader<msg::Command>> cmds;
     if (observe) {
-      states.emplace(part, passive(tdds::qos::plant_state_reader(mode, period)));
-      mems.emplace(part, passive(tdds::qos::membership_reader(mode, period)));
-      locals.emplace(part, passive(tdds::qos::local_control_reader(mode, period)));
-      cmds.emplace(part, passive(tdds::qos::command_reader(mode, period)));
+      states.emplace(part, passive(tdds::qos::plant_state_reader(mode, period, tdds::qos::RealtimeLoop{})));
+      mems.emplace(part, passive(tdds::qos::membership_reader(mode, period, tdds::qos::RealtimeLoop{})));
+      locals.emplace(part, passive(tdds::qos::local_control_reader(mode, period, tdds::qos::RealtimeLoop{})));
+      cmds.emplace(part, passive(tdds::qos::command_reader(mode, period, tdds::qos::RealtimeLoop{})));
     }
     tdds::Reader<msg::RunEvent> events(part, tdds::qos::run_event_reader());
 

@@ -94,8 +94,8 @@ void wait_matched(tdds::Writer<msg::PlantState>& w, tdds::Reader<msg::PlantState
 // The echo side: every ping is written back from the receive thread.
 int pong(int domain) {
   auto part = tdds::Participant::create(domain, "tsmpc-bench-pong");
-  tdds::Writer<msg::PlantState> out(part, tdds::qos::plant_state_writer(tdds::Mode::lockstep, {}), kPong);
-  tdds::Reader<msg::PlantState> in(part, tdds::qos::plant_state_reader(tdds::Mode::lockstep, {}), kPing);
+  tdds::Writer<msg::PlantState> out(part, tdds::qos::plant_state_writer(tdds::Mode::lockstep, {}, tdds::qos::RealtimeLoop{}), kPong);
+  tdds::Reader<msg::PlantState> in(part, tdds::qos::plant_state_reader(tdds::Mode::lockstep, {}, tdds::qos::RealtimeLoop{}), kPing);
   std::mutex lock;
   std::mutex done_m;
   std::condition_variable done_cv;
@@ -131,8 +131,8 @@ Run ping(int domain, int round_trips, int warmup) {
   tsmpc::proc::Child child = tsmpc::proc::Child::spawn(po);
 
   auto part = tdds::Participant::create(domain, "tsmpc-bench-ping");
-  tdds::Writer<msg::PlantState> out(part, tdds::qos::plant_state_writer(tdds::Mode::lockstep, {}), kPing);
-  tdds::Reader<msg::PlantState> in(part, tdds::qos::plant_state_reader(tdds::Mode::lockstep, {}), kPong);
+  tdds::Writer<msg::PlantState> out(part, tdds::qos::plant_state_writer(tdds::Mode::lockstep, {}, tdds::qos::RealtimeLoop{}), kPing);
+  tdds::Reader<msg::PlantState> in(part, tdds::qos::plant_state_reader(tdds::Mode::lockstep, {}, tdds::qos::RealtimeLoop{}), kPong);
   wait_matched(out, in);
 
   const int total = warmup + round_trips;

@@ -54,9 +54,10 @@ int main(int argc, char** argv) {
     const bool realtime = ctx.mode() == Mode::realtime;
     const auto budget = std::chrono::duration_cast<Clock::duration>(ctx.period() * deadline_fraction);
     auto part = ctx.participant();
-    tdds::Reader<msg::Membership> mems(part, tdds::qos::membership_reader(ctx.mode(), ctx.period()));
-    tdds::Reader<msg::LocalControl> locals(part, tdds::qos::local_control_reader(ctx.mode(), ctx.period(), ctx.failover()));
-    tdds::Writer<msg::Command> out(part, tdds::qos::command_writer(ctx.mode(), ctx.period()));
+    tdds::Reader<msg::Membership> mems(part, tdds::qos::membership_reader(ctx.mode(), ctx.period(), ctx.realtime_loop()));
+    tdds::Reader<msg::LocalControl> locals(
+        part, tdds::qos::local_control_reader(ctx.mode(), ctx.period(), ctx.realtime_loop(), ctx.failover()));
+    tdds::Writer<msg::Command> out(part, tdds::qos::command_writer(ctx.mode(), ctx.period(), ctx.realtime_loop()));
     EventWatcher events(part);
     tdds::Reader<msg::AdminRequest> admin_in(part, tdds::qos::run_event_reader());
     tdds::Reader<msg::AdminReply> replies_in(part, tdds::qos::run_event_reader());

@@ -38,8 +38,8 @@ int main(int argc, char** argv) {
     tdds::ServiceContext ctx("estimator", o, sig);
     if (ctx.period().count() == 0) ctx.set_period(seconds(cfg.scenario.Ts));
     auto part = ctx.participant();
-    tdds::Reader<msg::PlantState> states(part, tdds::qos::plant_state_reader(ctx.mode(), ctx.period()));
-    tdds::Writer<msg::Membership> out(part, tdds::qos::membership_writer(ctx.mode(), ctx.period()));
+    tdds::Reader<msg::PlantState> states(part, tdds::qos::plant_state_reader(ctx.mode(), ctx.period(), ctx.realtime_loop()));
+    tdds::Writer<msg::Membership> out(part, tdds::qos::membership_writer(ctx.mode(), ctx.period(), ctx.realtime_loop()));
     EventWatcher events(part);
 
     ctx.log().info("domain {}, mode {}, waiting for the plant and {} membership readers", o.domain,

@@ -69,8 +69,9 @@ int main(int argc, char** argv) {
     tdds::ServiceContext ctx(name, o, sig);
     if (ctx.period().count() == 0) ctx.set_period(seconds(cfg.scenario.Ts));
     auto part = ctx.participant();
-    tdds::Reader<msg::PlantState> states(part, tdds::qos::plant_state_reader(ctx.mode(), ctx.period()));
-    tdds::Writer<msg::LocalControl> out(part, tdds::qos::local_control_writer(ctx.mode(), ctx.period(), strength, ctx.failover()));
+    tdds::Reader<msg::PlantState> states(part, tdds::qos::plant_state_reader(ctx.mode(), ctx.period(), ctx.realtime_loop()));
+    tdds::Writer<msg::LocalControl> out(
+        part, tdds::qos::local_control_writer(ctx.mode(), ctx.period(), ctx.realtime_loop(), strength, ctx.failover()));
     tdds::Writer<msg::ControllerConfig> config(part, tdds::qos::controller_config_writer());
     tdds::Reader<msg::RunEvent> events(part, tdds::qos::run_event_reader());
     // Admin topics: reliable and durable like the run events (a request written before a

@@ -73,8 +73,8 @@ int main(int argc, char** argv) {
       return to_int(ExitCode::bad_input);
     }
     auto part = ctx.participant();
-    tdds::Writer<msg::PlantState> out(part, tdds::qos::plant_state_writer(ctx.mode(), ctx.period()));
-    tdds::Reader<msg::Command> cmds(part, tdds::qos::command_reader(ctx.mode(), ctx.period()));
+    tdds::Writer<msg::PlantState> out(part, tdds::qos::plant_state_writer(ctx.mode(), ctx.period(), ctx.realtime_loop()));
+    tdds::Reader<msg::Command> cmds(part, tdds::qos::command_reader(ctx.mode(), ctx.period(), ctx.realtime_loop()));
     tdds::Writer<msg::RunInfo> info_w(part, tdds::qos::run_info_writer());
     EventWatcher events(part);
     // Checked: a failed state write is counted in the stop event's write_failures.

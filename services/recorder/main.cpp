@@ -80,10 +80,11 @@ int main(int argc, char** argv) {
     const auto rq = [](fdds::DataReaderQos q) { return tdds::qos::recorder_reader(std::move(q)); };
     // Realtime period is unknown until RunInfo; deadlines are the loop's business, not ours.
     const tdds::Period none{0};
-    tdds::Reader<msg::PlantState> states(part, rq(tdds::qos::plant_state_reader(mode, none)));
-    tdds::Reader<msg::Membership> mems(part, rq(tdds::qos::membership_reader(mode, none)));
-    tdds::Reader<msg::LocalControl> locals(part, rq(tdds::qos::local_control_reader(mode, none, ctx.failover())));
-    tdds::Reader<msg::Command> cmds(part, rq(tdds::qos::command_reader(mode, none)));
+    const auto& loop = ctx.realtime_loop();
+    tdds::Reader<msg::PlantState> states(part, rq(tdds::qos::plant_state_reader(mode, none, loop)));
+    tdds::Reader<msg::Membership> mems(part, rq(tdds::qos::membership_reader(mode, none, loop)));
+    tdds::Reader<msg::LocalControl> locals(part, rq(tdds::qos::local_control_reader(mode, none, loop, ctx.failover())));
+    tdds::Reader<msg::Command> cmds(part, rq(tdds::qos::command_reader(mode, none, loop)));
     tdds::Reader<msg::ControllerConfig> configs(part, tdds::qos::controller_config_reader());
     tdds::Reader<msg::RunEvent> events(part, rq(tdds::qos::run_event_reader()));
     tdds::Reader<msg::RunEvent> diagnostics(part, rq(tdds::qos::run_event_reader()), tdds::topic::run_diagnostic);

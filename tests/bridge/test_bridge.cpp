@@ -320,16 +320,16 @@ TEST_F(Bridge, PageInHeadlessChromiumEndsOnTheRecordedLastState) {
 TEST_F(Bridge, ObserverReadersMatchButNeverCountAtStartUp) {
   const auto mode = tdds::Mode::lockstep;
   auto plant = tdds::Participant::create(domain_, "tsmpc-plant");
-  tdds::Writer<msg::PlantState> w(plant, tdds::qos::plant_state_writer(mode, {}));
+  tdds::Writer<msg::PlantState> w(plant, tdds::qos::plant_state_writer(mode, {}, tdds::qos::RealtimeLoop{}));
   auto bridge = tdds::Participant::create(domain_, "tsmpc-bridge");
-  const auto q = tdds::qos::observer_reader(tdds::qos::plant_state_reader(mode, {}));
+  const auto q = tdds::qos::observer_reader(tdds::qos::plant_state_reader(mode, {}, tdds::qos::RealtimeLoop{}));
   EXPECT_EQ(q.reliability().kind, fdds::BEST_EFFORT_RELIABILITY_QOS);
   EXPECT_EQ(q.durability().kind, fdds::VOLATILE_DURABILITY_QOS);
   EXPECT_EQ(q.history().kind, fdds::KEEP_LAST_HISTORY_QOS);
   EXPECT_EQ(q.history().depth, tdds::qos::kObserverDepth);
   tdds::Reader<msg::PlantState> rb(bridge, q);
   auto est = tdds::Participant::create(domain_, "tsmpc-estimator");
-  tdds::Reader<msg::PlantState> re(est, tdds::qos::plant_state_reader(mode, {}));
+  tdds::Reader<msg::PlantState> re(est, tdds::qos::plant_state_reader(mode, {}, tdds::qos::RealtimeLoop{}));
   tdds::Waiter wait;
   wait.attach(w.condition(fdds::StatusMask::publication_matched()));
   wait.attach(rb.condition(fdds::StatusMask::subscription_matched()));

@@ -39,10 +39,12 @@ class ShmCleanup : public ::testing::Environment {
   }
 };
 const auto* const kShmCleanup = ::testing::AddGlobalTestEnvironment(new ShmCleanup);
+// The realtime loop setting of a program that parses no common options: the options' defaults.
+const tdds::qos::RealtimeLoop kLoop{};
 }  // namespace
 
 TEST(Qos, LocalControlIsExclusiveWithManualLivelinessOfAFewPeriods) {
-  auto q = tdds::qos::local_control_writer(tdds::Mode::realtime, 10ms, 42, tdds::qos::Failover::on);
+  auto q = tdds::qos::local_control_writer(tdds::Mode::realtime, 10ms, kLoop, 42, tdds::qos::Failover::on);
   EXPECT_EQ(q.ownership().kind, fdds::EXCLUSIVE_OWNERSHIP_QOS);
   EXPECT_EQ(q.ownership_strength().value, 42u);
   EXPECT_EQ(q.liveliness().kind, fdds::MANUAL_BY_TOPIC_LIVELINESS_QOS);
@@ -51,7 +53,7 @@ TEST(Qos, LocalControlIsExclusiveWithManualLivelinessOfAFewPeriods) {
   // to the standby whenever one write was a little late).
   EXPECT_EQ(q.liveliness().lease_duration, tdds::qos::to_duration(15ms));
   EXPECT_EQ(q.deadline().period, tdds::qos::to_duration(15ms));
-  const auto r = tdds::qos::local_control_reader(tdds::Mode::realtime, 10ms, tdds::qos::Failover::on);
+  const auto r = tdds::qos::local_control_reader(tdds::Mode::realtime, 10ms, kLoop, tdds::qos::Failover::on);
   EXPECT_EQ(r.liveliness().lease_duration, tdds::qos::to_duration(15ms));
   EXPECT_EQ(r.deadline().period, tdds::qos::to_duration(15ms));
 }
@@ -60,8 +62,8 @@ TEST(Qos, LocalControlIsExclusiveWithManualLivelinessOfAFewPeriods) {
 // by strength) but no timer runs per sample: no liveliness lease, no deadline.
 TEST(Qos, LocalControlWithoutFailoverHasNoPerSampleTimers) {
   for (auto mode : {tdds::Mode::lockstep, tdds::Mode::realtime}) {
-    const auto w = tdds::qos::local_control_writer(mode, 10ms, 7);
-    const auto r = tdds::qos::local_control_reader(mode, 10ms);
+    const auto w = tdds::qos::local_control_writer(mode, 10ms, kLoop, 7);
+    const auto r = tdds::qos::local_control_reader(mode, 10ms, kLoop);
     EXPECT_EQ(w.ownership().kind, fdds::EXCLUSIVE_OWNERSHIP_QOS);
     EXPECT_EQ(w.ownership_strength().value, 7u);
     EXPECT_EQ(r.ownership().kind, fdds::EXCLUSIVE_OWNERSHIP_QOS);
@@ -80,45 +82,48 @@ TEST(Qos, LocalControlWithoutFailoverHasNoPerSampleTimers) {
 TEST(Qos, LoopTimersAreOnlyWhereTheyAreNeeded) {
   namespace q = tdds::qos;
   for (auto mode : {tdds::Mode::lockstep, tdds::Mode::realtime}) {
-    for (const auto& w : {q::plant_state_writer(mode, 4ms), q::membership_writer(mode, 4ms), q::command_writer(mode, 4ms)})
+    for (const auto& w :
+         {q::plant_state_writer(mode, 4ms, kLoop), q::membership_writer(mode, 4ms, kLoop), q::command_writer(mode, 4ms, kLoop)})
       EXPECT_EQ(w.deadline().period, eprosima::fastrtps::c_TimeInfinite);
-    for (const auto& r : {q::plant_state_reader(mode, 4ms), q::membership_reader(mode, 4ms), q::command_reader(mode, 4ms)})
+    for (const auto& r :
+         {q::plant_state_reader(mode, 4ms, kLoop), q::membership_reader(mode, 4ms, kLoop), q::command_reader(mode, 4ms, kLoop)})
       EXPECT_EQ(r.deadline().period, eprosima::fastrtps::c_TimeInfinite);
   }
   const auto hb = [](tdds::Mode m, tdds::Period p) {
-    return q::plant_state_writer(m, p).reliable_writer_qos().times.heartbeatPeriod;
+    return q::plant_state_writer(m, p, kLoop).reliable_writer_qos().times.heartbeatPeriod;
   };
   EXPECT_EQ(hb(tdds::Mode::lockstep, {}), q::to_duration(100ms));
   EXPECT_EQ(hb(tdds::Mode::realtime, 4ms), q::to_duration(64ms));   // half of 32 periods of history
   EXPECT_EQ(hb(tdds::Mode::realtime, 1ms), q::to_duration(20ms));   // floor
   EXPECT_EQ(hb(tdds::Mode::realtime, 100ms), q::to_duration(100ms));  // ceiling
-  EXPECT_EQ(q::local_control_writer(tdds::Mode::realtime, 4ms, 1).reliable_writer_qos().times.heartbeatPeriod,
+  EXPECT_EQ(q::local_control_writer(tdds::Mode::realtime, 4ms, kLoop, 1).reliable_writer_qos().times.heartbeatPeriod,
             q::to_duration(64ms));
 }
 
 // Realtime: the services' loop readers are best-effort (a reliable reader holds newer samples
 // back until a lost one is repaired, docs/network.md), the writers reliable with at least
 // kRepairWindow of samples, and the recorder's readers reliable whatever the loop's are. The
-// common options --loop-reliability and --loop-depth choose the variant; lockstep ignores it.
+// common options --loop-reliability and --loop-depth choose the variant (CommonOptions::loop,
+// passed to every loop-topic QoS function); lockstep ignores it.
 TEST(Qos, RealtimeLoopReadersAreBestEffortAndTheWritersHoldTheRepairWindow) {
   namespace q = tdds::qos;
   const auto rt = tdds::Mode::realtime;
-  for (const auto& r : {q::plant_state_reader(rt, 10ms), q::membership_reader(rt, 10ms), q::command_reader(rt, 10ms),
-                        q::local_control_reader(rt, 10ms)}) {
+  for (const auto& r : {q::plant_state_reader(rt, 10ms, kLoop), q::membership_reader(rt, 10ms, kLoop),
+                        q::command_reader(rt, 10ms, kLoop), q::local_control_reader(rt, 10ms, kLoop)}) {
     EXPECT_EQ(r.reliability().kind, fdds::BEST_EFFORT_RELIABILITY_QOS);
     EXPECT_EQ(r.history().kind, fdds::KEEP_LAST_HISTORY_QOS);
     EXPECT_EQ(r.history().depth, 32);
   }
-  EXPECT_EQ(q::plant_state_reader(tdds::Mode::lockstep, {}).reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
+  EXPECT_EQ(q::plant_state_reader(tdds::Mode::lockstep, {}, kLoop).reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
   // The failover's local-control readers need the heartbeats that carry an idle writer's
   // liveliness (Entities.AssertedLivelinessKeepsAnIdleLocalControlWriterAlive).
-  EXPECT_EQ(q::local_control_reader(rt, 10ms, q::Failover::on).reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
-  const auto rec = q::recorder_reader(q::plant_state_reader(rt, {}));
+  EXPECT_EQ(q::local_control_reader(rt, 10ms, kLoop, q::Failover::on).reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
+  const auto rec = q::recorder_reader(q::plant_state_reader(rt, {}, kLoop));
   EXPECT_EQ(rec.reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
   EXPECT_EQ(rec.history().kind, fdds::KEEP_ALL_HISTORY_QOS);
   // Writer depth: ceil(1 s / period), at least the readers' 32.
   const auto depth = [](tdds::Period p) {
-    const auto w = q::plant_state_writer(tdds::Mode::realtime, p);
+    const auto w = q::plant_state_writer(tdds::Mode::realtime, p, kLoop);
     EXPECT_EQ(w.reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
     EXPECT_EQ(w.resource_limits().max_samples_per_instance, w.history().depth);
     return w.history().depth;
@@ -128,23 +133,41 @@ TEST(Qos, RealtimeLoopReadersAreBestEffortAndTheWritersHoldTheRepairWindow) {
   EXPECT_EQ(depth(3ms), 334);  // 333.3 rounded up
   EXPECT_EQ(depth(1ms), 1000);
   EXPECT_EQ(depth(100ms), 32);
-  EXPECT_EQ(q::command_writer(rt, 1ms).history().depth, 1000);
-  EXPECT_EQ(q::local_control_writer(rt, 1ms, 10).history().depth, 1000);
+  EXPECT_EQ(q::command_writer(rt, 1ms, kLoop).history().depth, 1000);
+  EXPECT_EQ(q::local_control_writer(rt, 1ms, kLoop, 10).history().depth, 1000);
 
+  // The common options' defaults are RealtimeLoop's.
+  {
+    CLI::App app;
+    tdds::CommonOptions o;
+    tdds::add_common_options(app, o);
+    const char* argv[] = {"svc"};
+    app.parse(1, const_cast<char**>(argv));
+    EXPECT_EQ(o.loop.readers, kLoop.readers);
+    EXPECT_EQ(o.loop.depth, kLoop.depth);
+  }
   // The variant of the common options: reliable readers of 8 samples, heartbeat 4 periods.
   CLI::App app;
   tdds::CommonOptions o;
   tdds::add_common_options(app, o);
   const char* argv[] = {"svc", "--loop-reliability", "reliable", "--loop-depth", "8"};
   app.parse(5, const_cast<char**>(argv));
-  EXPECT_EQ(q::realtime_loop().readers, q::Reliability::reliable);
-  EXPECT_EQ(q::realtime_loop().depth, 8);
-  EXPECT_EQ(q::plant_state_reader(rt, 10ms).reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
-  EXPECT_EQ(q::plant_state_reader(rt, 10ms).history().depth, 8);
-  EXPECT_EQ(q::plant_state_writer(rt, 10ms).reliable_writer_qos().times.heartbeatPeriod, q::to_duration(40ms));
-  EXPECT_EQ(q::plant_state_writer(rt, 10ms).history().depth, 100);
-  EXPECT_EQ(q::plant_state_writer(rt, 100ms).history().depth, 10);  // ceil(1 s / 100 ms) > 8
-  EXPECT_EQ(q::plant_state_reader(tdds::Mode::lockstep, {}).history().kind, fdds::KEEP_ALL_HISTORY_QOS);
+  const q::RealtimeLoop& loop = o.loop;
+  EXPECT_EQ(loop.readers, q::Reliability::reliable);
+  EXPECT_EQ(loop.depth, 8);
+  for (const auto& r : {q::plant_state_reader(rt, 10ms, loop), q::membership_reader(rt, 10ms, loop),
+                        q::command_reader(rt, 10ms, loop), q::local_control_reader(rt, 10ms, loop)}) {
+    EXPECT_EQ(r.reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
+    EXPECT_EQ(r.history().depth, 8);
+  }
+  EXPECT_EQ(q::heartbeat_period(rt, 10ms, loop), 40ms);
+  EXPECT_EQ(q::plant_state_writer(rt, 10ms, loop).reliable_writer_qos().times.heartbeatPeriod, q::to_duration(40ms));
+  EXPECT_EQ(q::plant_state_writer(rt, 10ms, loop).history().depth, 100);
+  EXPECT_EQ(q::realtime_writer_depth(100ms, loop), 10);
+  EXPECT_EQ(q::plant_state_writer(rt, 100ms, loop).history().depth, 10);  // ceil(1 s / 100 ms) > 8
+  EXPECT_EQ(q::plant_state_reader(tdds::Mode::lockstep, {}, loop).history().kind, fdds::KEEP_ALL_HISTORY_QOS);
+  // Parsing changed nothing else: the defaults' QoS is still best-effort.
+  EXPECT_EQ(q::plant_state_reader(rt, 10ms, kLoop).reliability().kind, fdds::BEST_EFFORT_RELIABILITY_QOS);
   // Bad values are refused by name.
   for (const char* bad : {"--loop-reliability=sometimes", "--loop-depth=0"}) {
     CLI::App a;
@@ -159,14 +182,15 @@ TEST(Qos, RealtimeLoopReadersAreBestEffortAndTheWritersHoldTheRepairWindow) {
           << bad << ": " << e.what();
     }
   }
-  EXPECT_THROW(q::set_realtime_loop({q::Reliability::reliable, 0}), std::invalid_argument);
+  const q::RealtimeLoop empty{q::Reliability::reliable, 0};
+  EXPECT_THROW(q::validate(empty), std::invalid_argument);
+  EXPECT_THROW(q::plant_state_reader(rt, 10ms, empty), std::invalid_argument);
+  EXPECT_THROW(q::plant_state_writer(rt, 10ms, empty), std::invalid_argument);
   EXPECT_THROW(q::parse_reliability("sometimes"), std::invalid_argument);
-  q::set_realtime_loop({});
-  EXPECT_EQ(q::plant_state_reader(rt, 10ms).reliability().kind, fdds::BEST_EFFORT_RELIABILITY_QOS);
 }
 
 TEST(Qos, LockstepLoopTopicsAreReliableKeepAllVolatile) {
-  auto w = tdds::qos::plant_state_writer(tdds::Mode::lockstep, {});
+  auto w = tdds::qos::plant_state_writer(tdds::Mode::lockstep, {}, kLoop);
   EXPECT_EQ(w.reliability().kind, fdds::RELIABLE_RELIABILITY_QOS);
   EXPECT_EQ(w.history().kind, fdds::KEEP_ALL_HISTORY_QOS);
   EXPECT_EQ(w.durability().kind, fdds::VOLATILE_DURABILITY_QOS);
@@ -261,11 +285,11 @@ TEST(Shm, DomainPortFilesNobodyHoldsAreRemoved) {
 TEST(Qos, DataSharingIsOffOnEveryEndpoint) {
   namespace q = tdds::qos;
   for (auto mode : {tdds::Mode::lockstep, tdds::Mode::realtime}) {
-    for (const auto& w : {q::plant_state_writer(mode, 10ms), q::membership_writer(mode, 10ms),
-                          q::local_control_writer(mode, 10ms, 1), q::command_writer(mode, 10ms)})
+    for (const auto& w : {q::plant_state_writer(mode, 10ms, kLoop), q::membership_writer(mode, 10ms, kLoop),
+                          q::local_control_writer(mode, 10ms, kLoop, 1), q::command_writer(mode, 10ms, kLoop)})
       EXPECT_EQ(w.data_sharing().kind(), fdds::OFF);
-    for (const auto& r : {q::plant_state_reader(mode, 10ms), q::membership_reader(mode, 10ms),
-                          q::local_control_reader(mode, 10ms), q::command_reader(mode, 10ms)}) {
+    for (const auto& r : {q::plant_state_reader(mode, 10ms, kLoop), q::membership_reader(mode, 10ms, kLoop),
+                          q::local_control_reader(mode, 10ms, kLoop), q::command_reader(mode, 10ms, kLoop)}) {
       EXPECT_EQ(r.data_sharing().kind(), fdds::OFF);
       EXPECT_EQ(q::recorder_reader(r).data_sharing().kind(), fdds::OFF);
     }
@@ -305,14 +329,15 @@ TEST(Validate, RefusesNonFiniteAndOutOfRangeRegion) {
 TEST(Entities, EveryTopicQosCreatesEndpointsAndASampleRoundTrips) {
   auto part = tdds::Participant::create(231, "test-dds");
   for (auto mode : {tdds::Mode::lockstep, tdds::Mode::realtime}) {
-    tdds::Writer<tsmpc::msg::LocalControl> w(part, tdds::qos::local_control_writer(mode, 10ms, 1));
-    tdds::Reader<tsmpc::msg::LocalControl> r(part, tdds::qos::local_control_reader(mode, 10ms));
-    tdds::Reader<tsmpc::msg::LocalControl> rr(part, tdds::qos::recorder_reader(tdds::qos::local_control_reader(mode, 10ms)));
-    tdds::Writer<tsmpc::msg::PlantState> sw(part, tdds::qos::plant_state_writer(mode, 10ms));
-    tdds::Reader<tsmpc::msg::PlantState> sr(part, tdds::qos::plant_state_reader(mode, 10ms));
-    tdds::Writer<tsmpc::msg::Membership> mw(part, tdds::qos::membership_writer(mode, 10ms));
-    tdds::Writer<tsmpc::msg::Command> cw(part, tdds::qos::command_writer(mode, 10ms));
-    tdds::Reader<tsmpc::msg::Command> cr(part, tdds::qos::command_reader(mode, 10ms));
+    tdds::Writer<tsmpc::msg::LocalControl> w(part, tdds::qos::local_control_writer(mode, 10ms, kLoop, 1));
+    tdds::Reader<tsmpc::msg::LocalControl> r(part, tdds::qos::local_control_reader(mode, 10ms, kLoop));
+    tdds::Reader<tsmpc::msg::LocalControl> rr(part,
+                                              tdds::qos::recorder_reader(tdds::qos::local_control_reader(mode, 10ms, kLoop)));
+    tdds::Writer<tsmpc::msg::PlantState> sw(part, tdds::qos::plant_state_writer(mode, 10ms, kLoop));
+    tdds::Reader<tsmpc::msg::PlantState> sr(part, tdds::qos::plant_state_reader(mode, 10ms, kLoop));
+    tdds::Writer<tsmpc::msg::Membership> mw(part, tdds::qos::membership_writer(mode, 10ms, kLoop));
+    tdds::Writer<tsmpc::msg::Command> cw(part, tdds::qos::command_writer(mode, 10ms, kLoop));
+    tdds::Reader<tsmpc::msg::Command> cr(part, tdds::qos::command_reader(mode, 10ms, kLoop));
     tdds::Waiter ws;
     ws.attach(r.condition());
     tsmpc::msg::LocalControl l;
@@ -348,11 +373,11 @@ TEST(Entities, EveryTopicQosCreatesEndpointsAndASampleRoundTrips) {
 // count matched_in_deployment() keeps). Waiting again after consume_matched_status times out.
 TEST(Entities, AConsumedMatchedStatusNoLongerWakesAWait) {
   auto part = tdds::Participant::create(83, "test-dds-matched");
-  tdds::Writer<tsmpc::msg::Command> w(part, tdds::qos::command_writer(tdds::Mode::lockstep, {}));
+  tdds::Writer<tsmpc::msg::Command> w(part, tdds::qos::command_writer(tdds::Mode::lockstep, {}, kLoop));
   tdds::Waiter ws;
   ws.attach(w.condition(fdds::StatusMask::publication_matched()));
   EXPECT_TRUE(ws.wait(50ms).empty()) << "nothing matched yet";
-  tdds::Reader<tsmpc::msg::Command> r(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}));
+  tdds::Reader<tsmpc::msg::Command> r(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}, kLoop));
   while (w.matched_in_deployment() < 1) ASSERT_FALSE(ws.wait(5s).empty()) << "the reader never matched";
   // The listener's count does not read the status: the condition stays set, the wait returns at once.
   const auto again = ws.wait(5s);
@@ -368,9 +393,9 @@ TEST(Entities, AConsumedMatchedStatusNoLongerWakesAWait) {
 TEST(Entities, DataCallbackHandlesSamplesReportsItsExceptionAndStops) {
   auto part = tdds::Participant::create(89, "test-dds-callback");
   const auto mode = tdds::Mode::lockstep;
-  tdds::Writer<tsmpc::msg::PlantState> w(part, tdds::qos::plant_state_writer(mode, {}));
-  tdds::Reader<tsmpc::msg::PlantState> r(part, tdds::qos::plant_state_reader(mode, {}));
-  tdds::Reader<tsmpc::msg::PlantState> r2(part, tdds::qos::plant_state_reader(mode, {}));
+  tdds::Writer<tsmpc::msg::PlantState> w(part, tdds::qos::plant_state_writer(mode, {}, kLoop));
+  tdds::Reader<tsmpc::msg::PlantState> r(part, tdds::qos::plant_state_reader(mode, {}, kLoop));
+  tdds::Reader<tsmpc::msg::PlantState> r2(part, tdds::qos::plant_state_reader(mode, {}, kLoop));
   std::mutex lock;
   fdds::GuardCondition progressed;
   std::vector<uint32_t> seen, seen2;
@@ -450,9 +475,9 @@ TEST(Entities, AssertedLivelinessKeepsAnIdleLocalControlWriterAlive) {
   auto wp = tdds::Participant::create(87, "test-dds-liveliness-writer");
   auto rp = tdds::Participant::create(87, "test-dds-liveliness-reader");
   tdds::Writer<tsmpc::msg::LocalControl> w(
-      wp, tdds::qos::local_control_writer(tdds::Mode::realtime, period, 10, tdds::qos::Failover::on));
+      wp, tdds::qos::local_control_writer(tdds::Mode::realtime, period, kLoop, 10, tdds::qos::Failover::on));
   tdds::Reader<tsmpc::msg::LocalControl> r(
-      rp, tdds::qos::local_control_reader(tdds::Mode::realtime, period, tdds::qos::Failover::on));
+      rp, tdds::qos::local_control_reader(tdds::Mode::realtime, period, kLoop, tdds::qos::Failover::on));
   auto liveliness = [&] {
     fdds::LivelinessChangedStatus st;
     r.get()->get_liveliness_changed_status(st);
@@ -729,17 +754,17 @@ TEST(Entities, LoopReaderObeysOnlyTheExpectedWriterAndReportsEveryOtherOnce) {
     cv.notify_all();
   });
   const auto mode = tdds::Mode::lockstep;
-  tdds::Reader<tsmpc::msg::PlantState> r(reader_p, tdds::qos::plant_state_reader(mode, {}));
+  tdds::Reader<tsmpc::msg::PlantState> r(reader_p, tdds::qos::plant_state_reader(mode, {}, kLoop));
   auto plant = tdds::Participant::create(d, "tsmpc-plant", settings());
   auto stranger = tdds::Participant::create(d, "stranger", settings());
   auto impostor = tdds::Participant::create(d, "tsmpc-plant", settings());
   auto another = settings();
   another.trust.deployment = "another";
   auto other = tdds::Participant::create(d, "tsmpc-plant", another);
-  tdds::Writer<tsmpc::msg::PlantState> wp(plant, tdds::qos::plant_state_writer(mode, {}));
-  tdds::Writer<tsmpc::msg::PlantState> ws(stranger, tdds::qos::plant_state_writer(mode, {}));
-  tdds::Writer<tsmpc::msg::PlantState> wi(impostor, tdds::qos::plant_state_writer(mode, {}));
-  tdds::Writer<tsmpc::msg::PlantState> wo(other, tdds::qos::plant_state_writer(mode, {}));
+  tdds::Writer<tsmpc::msg::PlantState> wp(plant, tdds::qos::plant_state_writer(mode, {}, kLoop));
+  tdds::Writer<tsmpc::msg::PlantState> ws(stranger, tdds::qos::plant_state_writer(mode, {}, kLoop));
+  tdds::Writer<tsmpc::msg::PlantState> wi(impostor, tdds::qos::plant_state_writer(mode, {}, kLoop));
+  tdds::Writer<tsmpc::msg::PlantState> wo(other, tdds::qos::plant_state_writer(mode, {}, kLoop));
   // Both sides matched (a VOLATILE sample written before its writer matched the reader is lost).
   for (auto* w : {&wp, &ws, &wi, &wo}) {
     tdds::Waiter wait;
@@ -815,11 +840,11 @@ TEST(Entities, StartUpCountsOnlyTheReadersOfItsOwnDeployment) {
   };
   const auto mode = tdds::Mode::lockstep;
   auto plant = tdds::Participant::create(d, "tsmpc-plant", settings());
-  tdds::Writer<tsmpc::msg::PlantState> w(plant, tdds::qos::plant_state_writer(mode, {}));
+  tdds::Writer<tsmpc::msg::PlantState> w(plant, tdds::qos::plant_state_writer(mode, {}, kLoop));
   auto another = settings();
   another.trust.deployment = "another";
   auto foreign = tdds::Participant::create(d, "tsmpc-estimator", another);
-  tdds::Reader<tsmpc::msg::PlantState> rf(foreign, tdds::qos::plant_state_reader(mode, {}));
+  tdds::Reader<tsmpc::msg::PlantState> rf(foreign, tdds::qos::plant_state_reader(mode, {}, kLoop));
   tdds::Waiter wait;
   wait.attach(w.condition(fdds::StatusMask::publication_matched()));
   while (w.matched_participants().size() < 1) ASSERT_FALSE(wait.wait(10s).empty()) << "the foreign reader never matched";
@@ -827,8 +852,8 @@ TEST(Entities, StartUpCountsOnlyTheReadersOfItsOwnDeployment) {
   EXPECT_EQ(w.matched_in_deployment(), 0) << "a reader of another deployment was counted";
 
   auto ours = tdds::Participant::create(d, "tsmpc-estimator", settings());
-  tdds::Reader<tsmpc::msg::PlantState> ro(ours, tdds::qos::plant_state_reader(mode, {}));
-  tdds::Reader<tsmpc::msg::PlantState> own(plant, tdds::qos::plant_state_reader(mode, {}));  // its own participant
+  tdds::Reader<tsmpc::msg::PlantState> ro(ours, tdds::qos::plant_state_reader(mode, {}, kLoop));
+  tdds::Reader<tsmpc::msg::PlantState> own(plant, tdds::qos::plant_state_reader(mode, {}, kLoop));  // its own participant
   while (w.matched_participants().size() < 3) ASSERT_FALSE(wait.wait(10s).empty()) << "our readers never matched";
   EXPECT_EQ(w.matched(), 3);
   EXPECT_EQ(w.matched_in_deployment(), 2);

@@ -115,8 +115,8 @@ TEST_F(System, BadMessagesAreRefusedAndRecorded) {
     auto worker_part = tdds::Participant::create(domain_, "tsmpc-mpc-worker-1", extra);
     const auto mode = tdds::Mode::lockstep;
     tdds::Reader<msg::RunInfo> info_r(part, tdds::qos::run_info_reader());
-    tdds::Writer<msg::PlantState> sw(part, tdds::qos::plant_state_writer(mode, {}));
-    tdds::Writer<msg::LocalControl> lw(worker_part, tdds::qos::local_control_writer(mode, {}, 1));
+    tdds::Writer<msg::PlantState> sw(part, tdds::qos::plant_state_writer(mode, {}, tdds::qos::RealtimeLoop{}));
+    tdds::Writer<msg::LocalControl> lw(worker_part, tdds::qos::local_control_writer(mode, {}, tdds::qos::RealtimeLoop{}, 1));
     tdds::Writer<msg::RunEvent> ew(part, tdds::qos::run_event_writer());
     std::string run_id;
     {
@@ -182,7 +182,8 @@ TEST_F(System, RealtimeWithStoppedWorkerDegradesAndKeepsCommanding) {
   system_ = system_with_ts("0.01");  // realtime: the period is the scenario's Ts
   start_system("realtime", 0.01, {"--steps", std::to_string(steps)});
   auto part = tdds::Participant::create(domain_, "observer");
-  tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, std::chrono::milliseconds(10)));
+  tdds::Reader<msg::Command> cr(
+      part, tdds::qos::command_reader(tdds::Mode::realtime, std::chrono::milliseconds(10), tdds::qos::RealtimeLoop{}));
   tdds::Waiter w;
   w.attach(cr.condition());
   std::optional<uint32_t> stopped_at;
@@ -266,7 +267,8 @@ TEST_F(System, RealtimeBlenderPausedBeyondItsWindowFollowsTheNewestStep) {
   start("blender", with({"--system", system_}));
   start("plant", with({"--system", system_, "--steps", std::to_string(steps)}));
   auto part = tdds::Participant::create(domain_, "observer");
-  tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, std::chrono::milliseconds(10)));
+  tdds::Reader<msg::Command> cr(
+      part, tdds::qos::command_reader(tdds::Mode::realtime, std::chrono::milliseconds(10), tdds::qos::RealtimeLoop{}));
   tdds::Waiter w;
   w.attach(cr.condition());
   std::optional<uint32_t> stopped_at;

@@ -121,11 +121,12 @@ TEST_F(Replay, SamplesArriveInOrderWithTheRecordedValues) {
                                          .participant_id = tdds::qos::extra_participant_id(),
                                          .trust = {.deployment = token}});
   const tdds::Period period = 5ms;
+  const tdds::qos::RealtimeLoop loop{};  // the services' default, as the replay's writers
   const auto rq = [](eprosima::fastdds::dds::DataReaderQos q) { return tdds::qos::recorder_reader(std::move(q)); };
-  tdds::Reader<msg::PlantState> states(part, rq(tdds::qos::plant_state_reader(tdds::Mode::realtime, period)));
-  tdds::Reader<msg::Membership> mems(part, rq(tdds::qos::membership_reader(tdds::Mode::realtime, period)));
-  tdds::Reader<msg::LocalControl> locals(part, rq(tdds::qos::local_control_reader(tdds::Mode::realtime, period)));
-  tdds::Reader<msg::Command> cmds(part, rq(tdds::qos::command_reader(tdds::Mode::realtime, period)));
+  tdds::Reader<msg::PlantState> states(part, rq(tdds::qos::plant_state_reader(tdds::Mode::realtime, period, loop)));
+  tdds::Reader<msg::Membership> mems(part, rq(tdds::qos::membership_reader(tdds::Mode::realtime, period, loop)));
+  tdds::Reader<msg::LocalControl> locals(part, rq(tdds::qos::local_control_reader(tdds::Mode::realtime, period, loop)));
+  tdds::Reader<msg::Command> cmds(part, rq(tdds::qos::command_reader(tdds::Mode::realtime, period, loop)));
   tdds::Reader<msg::RunInfo> infos(part, tdds::qos::run_info_reader());
   tdds::Reader<msg::RunEvent> events(part, rq(tdds::qos::run_event_reader()));
 

@@ -75,7 +75,7 @@ int main(int argc, char** argv) {
     if (mode == "pub-state" || mode == "pub-command" || mode == "pub-local") {
       try {
         if (mode == "pub-state") {
-          tdds::Writer<msg::PlantState> w(p, tdds::qos::plant_state_writer(rt, period));
+          tdds::Writer<msg::PlantState> w(p, tdds::qos::plant_state_writer(rt, period, tdds::qos::RealtimeLoop{}));
           msg::PlantState s;
           for (uint32_t k = 0; Clock::now() < end; ++k) {
             s.step(k);
@@ -84,7 +84,7 @@ int main(int argc, char** argv) {
             std::this_thread::sleep_for(std::chrono::milliseconds(10));
           }
         } else if (mode == "pub-command") {
-          tdds::Writer<msg::Command> w(p, tdds::qos::command_writer(rt, period));
+          tdds::Writer<msg::Command> w(p, tdds::qos::command_writer(rt, period, tdds::qos::RealtimeLoop{}));
           msg::Command m;
           m.run_id(arg);
           m.u({1e3, -1e3, 1e3});
@@ -96,7 +96,7 @@ int main(int argc, char** argv) {
             std::this_thread::sleep_for(std::chrono::milliseconds(1));
           }
         } else {
-          tdds::Writer<msg::LocalControl> w(p, tdds::qos::local_control_writer(rt, period, 1000));
+          tdds::Writer<msg::LocalControl> w(p, tdds::qos::local_control_writer(rt, period, tdds::qos::RealtimeLoop{}, 1000));
           msg::LocalControl m;
           m.region(static_cast<uint8_t>(std::atoi(arg.c_str())));
           m.u({1e3, 1e3, 1e3});
@@ -113,7 +113,7 @@ int main(int argc, char** argv) {
         return 0;
       }
     } else if (mode == "sub-state") {
-      tdds::Reader<msg::PlantState> r(p, tdds::qos::plant_state_reader(rt, period));
+      tdds::Reader<msg::PlantState> r(p, tdds::qos::plant_state_reader(rt, period, tdds::qos::RealtimeLoop{}));
       msg::PlantState s;
       while (Clock::now() < end) {
         while (r.take(s)) ++received;
@@ -121,7 +121,7 @@ int main(int argc, char** argv) {
         std::this_thread::sleep_for(std::chrono::milliseconds(5));
       }
     } else if (mode == "sub-local") {
-      tdds::Reader<msg::LocalControl> r(p, tdds::qos::local_control_reader(rt, period));
+      tdds::Reader<msg::LocalControl> r(p, tdds::qos::local_control_reader(rt, period, tdds::qos::RealtimeLoop{}));
       msg::LocalControl s;
       while (Clock::now() < end) {
         while (r.take(s)) ++received;
@@ -131,8 +131,8 @@ int main(int argc, char** argv) {
     } else if (mode == "latency") {
       const tdds::Period per = std::chrono::duration_cast<tdds::Period>(
           std::chrono::duration<double>(arg.empty() ? 0.001 : std::atof(arg.c_str())));
-      tdds::Reader<msg::PlantState> states(p, tdds::qos::plant_state_reader(rt, per));
-      tdds::Reader<msg::Command> cmds(p, tdds::qos::command_reader(rt, per));
+      tdds::Reader<msg::PlantState> states(p, tdds::qos::plant_state_reader(rt, per, tdds::qos::RealtimeLoop{}));
+      tdds::Reader<msg::Command> cmds(p, tdds::qos::command_reader(rt, per, tdds::qos::RealtimeLoop{}));
       tdds::Waiter w;
       w.attach(states.condition());
       w.attach(cmds.condition());

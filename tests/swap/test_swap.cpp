@@ -237,7 +237,7 @@ TEST_F(Swap, LauncherStartsComposeServicesAndSigtermLeavesNothing) {
   {
     auto part = tdds::Participant::create(domain, "observer", {.trust = {.deployment = "swap-test"}});
     ASSERT_TRUE(wait_run_started(part, 60s)) << "the deployment never started a run";
-    tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, 50ms));
+    tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, 50ms, tdds::qos::RealtimeLoop{}));
     ASSERT_TRUE(wait_commands(cr, 5, 60s)) << "the deployment never commanded the plant";
     const auto running = processes_on_domain(domain);
     EXPECT_EQ(running.size(), 8u) << "the eight default services run";
@@ -286,7 +286,7 @@ TEST_F(Swap, LockstepSwapWithTsmpcctlIsExactAndMatchesInProcessSwitch) {
   {
     auto part = tdds::Participant::create(domain, "observer", {.trust = {.deployment = "swap-test"}});
     ASSERT_TRUE(wait_run_started(part, 90s)) << "the run did not start";
-    tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}));
+    tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}, tdds::qos::RealtimeLoop{}));
     ASSERT_TRUE(wait_commands(cr, 10, 90s)) << "the run did not start";
   }
   // tsmpcctl without the deployment token, as from another shell: the worker it starts must join
@@ -395,9 +395,9 @@ TEST_F(Swap, RealtimeFailoverToStandbyWithinThreePeriods) {
                system, /*failover=*/true);
   auto part = tdds::Participant::create(domain, "observer", {.trust = {.deployment = "swap-test"}});
   ASSERT_TRUE(wait_run_started(part, 60s)) << "the run did not start";
-  tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, period));
+  tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, period, tdds::qos::RealtimeLoop{}));
   tdds::Reader<msg::LocalControl> lr(
-      part, tdds::qos::local_control_reader(tdds::Mode::realtime, period, tdds::qos::Failover::on));
+      part, tdds::qos::local_control_reader(tdds::Mode::realtime, period, tdds::qos::RealtimeLoop{}, tdds::qos::Failover::on));
   tdds::Waiter w;
   w.attach(cr.condition());
   w.attach(lr.condition());
@@ -481,7 +481,7 @@ TEST_F(Swap, LockstepFailoverToStandbySkipsNoStep) {
   {
     auto part = tdds::Participant::create(domain, "observer", {.trust = {.deployment = "swap-test"}});
     ASSERT_TRUE(wait_run_started(part, 90s)) << "the run did not start";
-    tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}));
+    tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::lockstep, {}, tdds::qos::RealtimeLoop{}));
     ASSERT_TRUE(wait_commands(cr, kill_at, 120s)) << "the run never reached step " << kill_at;
   }
   proc("mpc-oa2").signal(SIGKILL);

@@ -110,7 +110,8 @@ TEST_F(Trust, DefaultRealtimeRunBindsOnlyLoopback) {
   system_ = system_with_ts("0.01");
   start_system("realtime", 0.01, {"--steps", "300"});
   auto part = tdds::Participant::create(domain_, "observer");
-  tdds::Reader<msg::Command> cr(part, tdds::qos::command_reader(tdds::Mode::realtime, std::chrono::milliseconds(10)));
+  tdds::Reader<msg::Command> cr(
+      part, tdds::qos::command_reader(tdds::Mode::realtime, std::chrono::milliseconds(10), tdds::qos::RealtimeLoop{}));
   tdds::Waiter w;
   w.attach(cr.condition());
   bool commanding = false;

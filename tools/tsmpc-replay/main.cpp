@@ -78,14 +78,15 @@ struct Writers {
         recorder(domain, "recorder", tdds::Mode::realtime, trust),
         batches(recorder.part),
         info(plant.part, tdds::qos::run_info_writer()),
-        states(plant.part, tdds::qos::plant_state_writer(tdds::Mode::realtime, period)),
-        memberships(estimator.part, tdds::qos::membership_writer(tdds::Mode::realtime, period)),
-        commands(blender.part, tdds::qos::command_writer(tdds::Mode::realtime, period)) {
+        states(plant.part, tdds::qos::plant_state_writer(tdds::Mode::realtime, period, tdds::qos::RealtimeLoop{})),
+        memberships(estimator.part, tdds::qos::membership_writer(tdds::Mode::realtime, period, tdds::qos::RealtimeLoop{})),
+        commands(blender.part, tdds::qos::command_writer(tdds::Mode::realtime, period, tdds::qos::RealtimeLoop{})) {
     for (int r = 1; r <= tdds::kRegions; ++r) {
       const auto s = strength.find(r);
       auto& w = workers.emplace_back(std::make_unique<Role>(domain, "mpc-worker-" + std::to_string(r), tdds::Mode::realtime, trust));
       locals.push_back(std::make_unique<tdds::Writer<msg::LocalControl>>(
-          w->part, tdds::qos::local_control_writer(tdds::Mode::realtime, period, s != strength.end() ? s->second : 10)));
+          w->part, tdds::qos::local_control_writer(tdds::Mode::realtime, period, tdds::qos::RealtimeLoop{},
+                                                   s != strength.end() ? s->second : 10)));
       configs.push_back(std::make_unique<tdds::Writer<msg::ControllerConfig>>(w->part, tdds::qos::controller_config_writer()));
     }
   }

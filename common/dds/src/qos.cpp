@@ -33,24 +33,18 @@ const char* to_string(Mode m) { return m == Mode::lockstep ? "lockstep" : "realt
 
 namespace qos {
 
-namespace {
-RealtimeLoop g_loop;  // set_realtime_loop, from the common options
-}  // namespace
-
-void set_realtime_loop(const RealtimeLoop& loop) {
+void validate(const RealtimeLoop& loop) {
   if (loop.depth < 1) throw std::invalid_argument("loop history depth " + std::to_string(loop.depth) + " is not >= 1");
-  g_loop = loop;
 }
-const RealtimeLoop& realtime_loop() { return g_loop; }
 Reliability parse_reliability(const std::string& s) {
   if (s == "reliable") return Reliability::reliable;
   if (s == "best-effort") return Reliability::best_effort;
   throw std::invalid_argument("unknown reliability '" + s + "' (expected reliable or best-effort)");
 }
 
-int realtime_writer_depth(Period period) {
+int realtime_writer_depth(Period period, const RealtimeLoop& loop) {
   const int64_t window = period.count() > 0 ? (Period(kRepairWindow).count() + period.count() - 1) / period.count() : 0;
-  return static_cast<int>(std::clamp<int64_t>(std::max<int64_t>(window, g_loop.depth), 1, 65536));
+  return static_cast<int>(std::clamp<int64_t>(std::max<int64_t>(window, loop.depth), 1, 65536));
 }
 
 namespace {
@@ -112,21 +106,22 @@ void deadline(Q& q, Mode mode, Period period) {
 // Realtime: KEEP_LAST frees without acks; heartbeats only let a reader ask for a lost sample:
 // half the loop readers' history, so a reliable loop reader asks for a loss while it is still of
 // use, within [20 ms, 100 ms] (the writer holds it for kRepairWindow, the recorder's repair).
-Period heartbeat_period(Mode mode, Period period) {
+Period heartbeat_period(Mode mode, Period period, const RealtimeLoop& loop) {
   using std::chrono::milliseconds;
   if (mode == Mode::lockstep || period.count() <= 0) return milliseconds(100);
-  return std::clamp<Period>(period * g_loop.depth / 2, milliseconds(20), milliseconds(100));
+  return std::clamp<Period>(period * loop.depth / 2, milliseconds(20), milliseconds(100));
 }
 
 namespace {
 
-fdds::DataWriterQos writer_base(Mode mode, Period period) {
+fdds::DataWriterQos writer_base(Mode mode, Period period, const RealtimeLoop& loop) {
+  validate(loop);
   fdds::DataWriterQos q = fdds::DATAWRITER_QOS_DEFAULT;
-  loop_common(q, mode, realtime_writer_depth(period));
+  loop_common(q, mode, realtime_writer_depth(period, loop));
   // Data-sharing off: explicit SHM/UDP transports only (see docs/topics.md, Fast DDS 2.9 notes).
   q.data_sharing().off();
   q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(1, 0);
-  q.reliable_writer_qos().times.heartbeatPeriod = to_duration(heartbeat_period(mode, period));
+  q.reliable_writer_qos().times.heartbeatPeriod = to_duration(heartbeat_period(mode, period, loop));
   // Fast DDS 2.9 re-arms a nack-suppression timer per remote reader on every write, and a
   // timer re-armed while idle wakes the participant's event thread; with the default 0 s the
   // timer fires at once, so every write cost one such wake-up per reader. 5 ms: one per 5 ms
@@ -144,10 +139,11 @@ fdds::DataWriterQos writer_base(Mode mode, Period period) {
   return q;
 }
 
-fdds::DataReaderQos reader_base(Mode mode) {
+fdds::DataReaderQos reader_base(Mode mode, const RealtimeLoop& loop) {
+  validate(loop);
   fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
-  loop_common(q, mode, g_loop.depth);
-  if (mode == Mode::realtime && g_loop.readers == Reliability::best_effort)
+  loop_common(q, mode, loop.depth);
+  if (mode == Mode::realtime && loop.readers == Reliability::best_effort)
     q.reliability().kind = fdds::BEST_EFFORT_RELIABILITY_QOS;
   q.data_sharing().off();
   return q;
@@ -267,10 +263,14 @@ fdds::DomainParticipantQos participant(const std::string& name, const Participan
 // event), and a reader deadline re-arms a timer on every sample (an event-thread wake-up per
 // sample per reader, ~8 per step: docs/performance.md). local_control has one only with
 // failover (Failover::on), where it is part of the ownership hand-off.
-fdds::DataWriterQos plant_state_writer(Mode mode, Period period) { return writer_base(mode, period); }
-fdds::DataReaderQos plant_state_reader(Mode mode, Period) { return reader_base(mode); }
-fdds::DataWriterQos membership_writer(Mode mode, Period period) { return writer_base(mode, period); }
-fdds::DataReaderQos membership_reader(Mode mode, Period) { return reader_base(mode); }
+fdds::DataWriterQos plant_state_writer(Mode mode, Period period, const RealtimeLoop& loop) {
+  return writer_base(mode, period, loop);
+}
+fdds::DataReaderQos plant_state_reader(Mode mode, Period, const RealtimeLoop& loop) { return reader_base(mode, loop); }
+fdds::DataWriterQos membership_writer(Mode mode, Period period, const RealtimeLoop& loop) {
+  return writer_base(mode, period, loop);
+}
+fdds::DataReaderQos membership_reader(Mode mode, Period, const RealtimeLoop& loop) { return reader_base(mode, loop); }
 
 Period local_control_lease(Mode mode, Period period) {
   // Realtime: 1.5 periods. A standby must own the region within 3 periods of the owner's death:
@@ -282,8 +282,9 @@ Period local_control_lease(Mode mode, Period period) {
   return std::chrono::seconds(2);  // lockstep: generous; a step may wait on the slowest process
 }
 
-fdds::DataWriterQos local_control_writer(Mode mode, Period period, int strength, Failover failover) {
-  auto q = writer_base(mode, period);
+fdds::DataWriterQos local_control_writer(Mode mode, Period period, const RealtimeLoop& loop, int strength,
+                                         Failover failover) {
+  auto q = writer_base(mode, period, loop);
   q.ownership().kind = fdds::EXCLUSIVE_OWNERSHIP_QOS;
   q.ownership_strength().value = static_cast<uint32_t>(strength);
   if (failover == Failover::off) return q;  // AUTOMATIC liveliness, infinite lease, no deadline
@@ -299,8 +300,8 @@ fdds::DataWriterQos local_control_writer(Mode mode, Period period, int strength,
   q.liveliness().announcement_period = to_duration(local_control_lease(mode, period) / 2);
   return q;
 }
-fdds::DataReaderQos local_control_reader(Mode mode, Period period, Failover failover) {
-  auto q = reader_base(mode);
+fdds::DataReaderQos local_control_reader(Mode mode, Period period, const RealtimeLoop& loop, Failover failover) {
+  auto q = reader_base(mode, loop);
   q.ownership().kind = fdds::EXCLUSIVE_OWNERSHIP_QOS;
   if (failover == Failover::off) return q;
   // An idle writer's assert_liveliness travels in a heartbeat, which a best-effort reader
@@ -312,8 +313,10 @@ fdds::DataReaderQos local_control_reader(Mode mode, Period period, Failover fail
   q.liveliness().lease_duration = to_duration(local_control_lease(mode, period));
   return q;
 }
-fdds::DataWriterQos command_writer(Mode mode, Period period) { return writer_base(mode, period); }
-fdds::DataReaderQos command_reader(Mode mode, Period) { return reader_base(mode); }
+fdds::DataWriterQos command_writer(Mode mode, Period period, const RealtimeLoop& loop) {
+  return writer_base(mode, period, loop);
+}
+fdds::DataReaderQos command_reader(Mode mode, Period, const RealtimeLoop& loop) { return reader_base(mode, loop); }
 
 // Data-sharing off on every endpoint, not only the loop ones: Fast DDS 2.9 enables it
 // automatically for bounded types, and a late-joining TRANSIENT_LOCAL reader matched over

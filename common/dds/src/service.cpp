@@ -50,25 +50,15 @@ void add_common_options(CLI::App& app, CommonOptions& o) {
                "(local-control liveliness and deadline; the same on every service; docs/operations.md)");
   // The realtime loop readers' QoS (qos::RealtimeLoop; docs/network.md compares the variants).
   app.add_option_function<std::string>(
-         "--loop-reliability",
-         [](const std::string& s) {
-           auto l = qos::realtime_loop();
-           l.readers = qos::parse_reliability(s);
-           qos::set_realtime_loop(l);
-         },
+         "--loop-reliability", [&o](const std::string& s) { o.loop.readers = qos::parse_reliability(s); },
          "Realtime loop readers: reliable | best-effort (the writers and the recorder stay reliable)")
       ->check(CLI::IsMember({"reliable", "best-effort"}))
-      ->default_str(qos::realtime_loop().readers == qos::Reliability::reliable ? "reliable" : "best-effort");
+      ->default_str(o.loop.readers == qos::Reliability::reliable ? "reliable" : "best-effort");
   app.add_option_function<int>(
-         "--loop-depth",
-         [](int d) {
-           auto l = qos::realtime_loop();
-           l.depth = d;
-           qos::set_realtime_loop(l);
-         },
+         "--loop-depth", [&o](int d) { o.loop.depth = d; },
          "Realtime loop readers' history depth (KEEP_LAST); the writers' heartbeat is half of it in periods")
-      ->check(CLI::Range(1, 4096))
-      ->default_str(std::to_string(qos::realtime_loop().depth));
+      ->check(CLI::Range(1, 4096))  // qos::validate's depth >= 1, refused here by the option's name
+      ->default_str(std::to_string(o.loop.depth));
   add_participant_options(app, o.trust);
 }
 

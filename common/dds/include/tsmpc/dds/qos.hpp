@@ -74,32 +74,37 @@ int extra_participant_id();
 // ports (id <= 119): 119 up to domain 231, 62 at domain 232.
 int max_participant_id(int domain);
 
-// The realtime loop topics' QoS (plant_state, membership, local_control, command), one setting
-// per process, chosen by the common options --loop-reliability and --loop-depth before the first
-// endpoint is made; lockstep ignores it (always RELIABLE KEEP_ALL). The writers stay RELIABLE in
-// every variant, so the recorder's readers (recorder_reader: RELIABLE) are repaired whatever the
-// loop's readers are; a writer holds its samples for at least kRepairWindow (the recorder's repair).
-// The network study compares the variants (docs/network.md).
+// The realtime loop topics' QoS (plant_state, membership, local_control, command): a parameter,
+// without a default, of every loop-topic QoS function, so no endpoint is made without the
+// program's choice. The services take it from the common options --loop-reliability and
+// --loop-depth (CommonOptions::loop, ServiceContext::realtime_loop); tools, benches and tests
+// that parse no common options pass RealtimeLoop{} (the options' defaults). Lockstep ignores it
+// (always RELIABLE KEEP_ALL). The writers stay RELIABLE in every variant, so the recorder's
+// readers (recorder_reader: RELIABLE) are repaired whatever the loop's readers are; a writer
+// holds its samples for at least kRepairWindow (the recorder's repair). The network study
+// compares the variants (docs/network.md).
 enum class Reliability { reliable, best_effort };
 struct RealtimeLoop {
   Reliability readers = Reliability::best_effort;  // the loop readers of the services
-  int depth = 32;                                  // the loop readers' history (KEEP_LAST); heartbeats follow it
+  int depth = 32;                                  // the loop readers' history (KEEP_LAST), >= 1; heartbeats follow it
 };
-void set_realtime_loop(const RealtimeLoop& loop);  // throws std::invalid_argument on depth < 1
-const RealtimeLoop& realtime_loop();
+// Throws std::invalid_argument on depth < 1 (the options refuse it first; the endpoint QoS
+// functions check it too).
+void validate(const RealtimeLoop& loop);
 Reliability parse_reliability(const std::string& s);  // "reliable" | "best-effort"; throws std::invalid_argument
 inline constexpr std::chrono::milliseconds kRepairWindow{1000};
 // A realtime loop writer's history depth: the loop readers' depth, and at least kRepairWindow of
 // periods (at most 65536).
-int realtime_writer_depth(Period period);
+int realtime_writer_depth(Period period, const RealtimeLoop& loop);
 // The realtime writers' heartbeat period: half the loop readers' history, within [20 ms, 100 ms].
-Period heartbeat_period(Mode mode, Period period);
+Period heartbeat_period(Mode mode, Period period, const RealtimeLoop& loop);
 
-// Loop topics. period = the realtime wall-clock period (ignored in lockstep).
-fdds::DataWriterQos plant_state_writer(Mode mode, Period period);
-fdds::DataReaderQos plant_state_reader(Mode mode, Period period);
-fdds::DataWriterQos membership_writer(Mode mode, Period period);
-fdds::DataReaderQos membership_reader(Mode mode, Period period);
+// Loop topics. period = the realtime wall-clock period (ignored in lockstep); loop = the realtime
+// loop's setting (above), always right after the period.
+fdds::DataWriterQos plant_state_writer(Mode mode, Period period, const RealtimeLoop& loop);
+fdds::DataReaderQos plant_state_reader(Mode mode, Period period, const RealtimeLoop& loop);
+fdds::DataWriterQos membership_writer(Mode mode, Period period, const RealtimeLoop& loop);
+fdds::DataReaderQos membership_reader(Mode mode, Period period, const RealtimeLoop& loop);
 // Failover to a hot standby, a property of the whole deployment (--failover on every service,
 // compose: TSMPC_FAILOVER=1): on, a local-control writer's MANUAL_BY_TOPIC liveliness
 // (local_control_lease) and, in realtime, its deadline release a dead or hung owner's region to
@@ -110,10 +115,12 @@ fdds::DataReaderQos membership_reader(Mode mode, Period period);
 // paid only by deployments that have a standby to fail over to. A reader with failover on does
 // not match a writer without it (the liveliness it requests is not offered).
 enum class Failover { off, on };
-fdds::DataWriterQos local_control_writer(Mode mode, Period period, int strength, Failover failover = Failover::off);
-fdds::DataReaderQos local_control_reader(Mode mode, Period period, Failover failover = Failover::off);
-fdds::DataWriterQos command_writer(Mode mode, Period period);
-fdds::DataReaderQos command_reader(Mode mode, Period period);
+fdds::DataWriterQos local_control_writer(Mode mode, Period period, const RealtimeLoop& loop, int strength,
+                                         Failover failover = Failover::off);
+fdds::DataReaderQos local_control_reader(Mode mode, Period period, const RealtimeLoop& loop,
+                                         Failover failover = Failover::off);
+fdds::DataWriterQos command_writer(Mode mode, Period period, const RealtimeLoop& loop);
+fdds::DataReaderQos command_reader(Mode mode, Period period, const RealtimeLoop& loop);
 
 // Durable/system topics (same in both modes).
 fdds::DataWriterQos controller_config_writer();

@@ -33,6 +33,7 @@ struct CommonOptions {
   double startup_timeout_s = 60.0;
   bool exit_on_stop = true;
   bool failover = false;  // qos::Failover of the local-control endpoints (hot standby deployments)
+  qos::RealtimeLoop loop;  // the realtime loop readers' QoS: --loop-reliability, --loop-depth
   qos::TrustSettings trust;  // deployment, DDS Security, network exposure (add_participant_options)
 };
 
@@ -66,8 +67,8 @@ std::vector<std::string> security_arguments(const qos::TrustSettings& t);
 void add_participant_options(CLI::App& app, qos::TrustSettings& t);
 
 // --config FILE (TOML/INI, keys = long option names), --domain, --mode, --period, --log-level,
-// --participant-lease-ms, --participant-id, --startup-timeout, --exit-on-stop, --failover, and
-// add_participant_options.
+// --participant-lease-ms, --participant-id, --startup-timeout, --exit-on-stop, --failover,
+// --loop-reliability, --loop-depth, and add_participant_options.
 void add_common_options(CLI::App& app, CommonOptions& o);
 
 // Parses argv; on --help prints and exits ExitCode::ok, on bad input prints a clear message and
@@ -91,6 +92,8 @@ class ServiceContext {
   void set_period(Period p) { period_ = p; }
   const CommonOptions& options() const { return opts_; }
   qos::Failover failover() const { return opts_.failover ? qos::Failover::on : qos::Failover::off; }
+  // What every loop-topic QoS function of the service takes (CommonOptions::loop).
+  const qos::RealtimeLoop& realtime_loop() const { return opts_.loop; }
   ParticipantPtr participant() const { return participant_; }
   spdlog::logger& log() { return *log_; }
   ShutdownSignal& shutdown() { return sig_; }
