@@ -421,6 +421,10 @@ fdds::DataWriterQos loop_batch_writer() {
   // there, the greeting too (it is written as soon as the writer's side matched); the next
   // heartbeat repairs it. 100 ms: a bridge's READY comes within about that.
   q.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 100000000);
+  // As the loop writers (writer_base): no heartbeat piggybacked on each batch (an ACKNACK back for
+  // every one) and a 5 ms nack suppression (no timer wake-up per write).
+  q.reliable_writer_qos().disable_heartbeat_piggyback = true;
+  q.reliable_writer_qos().times.nackSupressionDuration = eprosima::fastrtps::Duration_t(0, 5000000);
   q.publish_mode().kind = fdds::SYNCHRONOUS_PUBLISH_MODE;
   return q;
 }
