@@ -52,10 +52,16 @@ class Participant::DiscoveryListener : public fdds::DomainParticipantListener {
   admission::Gate& gate_;
 };
 
+// Each call is one reader matched or gone, and a reader's calls alternate: the reader is added
+// when absent and removed when present. current_count_change cannot say which: Fast DDS 2.9.1
+// updates the status and calls this listener on a discovery thread without the writer's lock
+// (DataWriterImpl::update_publication_matched_status), while a start-up wait reads (and resets)
+// the same status on the service thread (consume_matched_status), so a match can arrive here with
+// a change of 0. Counting by the change lost that reader: a plant waited out its start-up with
+// every service READY and "state readers 5/6".
 void MatchedReaders::on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& st) {
   std::lock_guard lock(mutex_);
-  if (st.current_count_change > 0) readers_.insert(st.last_subscription_handle);
-  if (st.current_count_change < 0) readers_.erase(st.last_subscription_handle);
+  if (!readers_.insert(st.last_subscription_handle).second) readers_.erase(st.last_subscription_handle);
 }
 
 std::vector<GuidPrefix> MatchedReaders::participants() const {

@@ -233,22 +233,16 @@ void ServiceContext::ready(const std::string& text) {
 }
 
 bool ServiceContext::wait_until(const std::function<bool()>& pred, const std::vector<fdds::Condition*>& conds,
-                                std::chrono::nanoseconds timeout) {
+                                std::chrono::nanoseconds timeout, std::optional<std::chrono::nanoseconds> every) {
   Waiter w;
   w.attach(sig_.guard());
   for (auto* c : conds) w.attach(*c);
   const auto deadline = std::chrono::steady_clock::now() + timeout;
-  // The predicates also read what discovery reported about the peers' participants (their
-  // announcements: Writer::matched_in_deployment), which no condition signals. Fast DDS can
-  // report a match before that participant's discovery callback ran (the two arrive on different
-  // receive threads), so the predicate is evaluated again at least every kRecheck: a start-up
-  // once waited out its timeout with every service READY and one matched reader uncounted.
-  constexpr std::chrono::milliseconds kRecheck{100};
   while (!pred()) {
     if (sig_.requested()) return false;
     const auto left = deadline - std::chrono::steady_clock::now();
     if (left <= std::chrono::nanoseconds(0)) return false;
-    for (auto* c : w.wait(std::min<std::chrono::nanoseconds>(left, kRecheck)))
+    for (auto* c : w.wait(every ? std::min<std::chrono::nanoseconds>(left, *every) : left))
       consume_matched_status(*c);  // else a condition left set spins
   }
   return true;

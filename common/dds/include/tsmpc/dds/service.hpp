@@ -9,6 +9,7 @@
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -126,10 +127,11 @@ class ServiceContext {
   uint64_t refused() const { return refused_.load(); }
   uint64_t event_write_failures() const { return event_write_failures_.load(); }
 
-  // Waits until pred() holds, re-evaluated on each trigger of conds (and of the shutdown guard).
-  // False on timeout or shutdown.
+  // Waits until pred() holds, re-evaluated on each trigger of conds (and of the shutdown guard),
+  // and at least every `every` when given (for what pred does on a clock, which no condition
+  // signals). False on timeout or shutdown.
   bool wait_until(const std::function<bool()>& pred, const std::vector<fdds::Condition*>& conds,
-                  std::chrono::nanoseconds timeout);
+                  std::chrono::nanoseconds timeout, std::optional<std::chrono::nanoseconds> every = std::nullopt);
 
   // Publishes a READY event (the plant starts the run when every expected service is ready).
   // Secure mode: the text also says how many of Fast DDS 2.9.1's racy builtin matchings were
