@@ -138,14 +138,14 @@ int main(int argc, char** argv) {
               msg::ControllerConfig cc;
               while (configs.take(cc)) { acct.config_seen(cc.region()); early_configs.push_back(cc); }
               take_events(early_events);
-              out.greet();
+              out.greet();  // and repeated (the `every` below)
               return info && ((states.matched() >= 1 && mems.matched() >= 1 && locals.matched() >= expect_workers &&
                                cmds.matched() >= 1 && acct.config_regions() >= expect_workers) ||
                               announced_run_stopped());
             },
             {&infos.condition(), &configs.condition(), &events.condition(), &diagnostics.condition(),
              &out.matched_condition(), &states.condition(sm), &mems.condition(sm), &locals.condition(sm), &cmds.condition(sm)},
-            seconds(o.startup_timeout_s))) {
+            seconds(o.startup_timeout_s), tdds::LoopBatchWriter::kGreetingRepeat)) {
       if (sig.requested()) return to_int(ExitCode::ok);
       ctx.log().error("start-up timeout: run info {}, plant {}, estimator {}, workers {}/{}, blender {}, configs {}/{}",
                       info ? "yes" : "no", states.matched(), mems.matched(), locals.matched(), expect_workers,
@@ -206,7 +206,11 @@ int main(int argc, char** argv) {
     std::vector<TakenEvent> taken = std::move(early_events);  // handled before the first wait
     for (;;) {
       if (taken.empty()) {
-        if (const auto d = acct.wait_for(Clock::now())) w.wait(*d); else w.wait_forever();
+        const auto now = Clock::now();
+        auto d = acct.wait_for(now);
+        // No event need come before a repeated greeting is due (LoopBatchWriter).
+        if (const auto g = out.greeting_due()) d = std::min(d.value_or(Clock::duration::max()), std::max(*g - now, Clock::duration{}));
+        if (d) w.wait(*d); else w.wait_forever();
       }
       if (sig.requested()) break;
       viewed = out.greet();

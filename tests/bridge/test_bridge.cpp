@@ -80,6 +80,9 @@ class Bridge : public System {
     o.env["NODE_PATH"] = kNodeModules;
     o.out = proc::Stream::pipe();
     o.err = proc::Stream::file(dir_ + "/node.log");
+    // Its own group: what it starts (page_check.js's Chromium) goes with it (Child's reap).
+    o.group = proc::Group::own_group;
+    o.parent_death_signal = SIGKILL;
     node_ = proc::Child::spawn(o);
     return node_;
   }
@@ -348,10 +351,11 @@ TEST_F(Bridge, ObserverReadersMatchButNeverCountAtStartUp) {
   EXPECT_TRUE(tdds::admission::is_observer("bridge"));
   EXPECT_FALSE(tdds::admission::is_observer("recorder"));
 
-  // The loop batches: KEEP_LAST (never blocks the recorder), never counted either.
+  // The loop batches: BEST_EFFORT and KEEP_LAST (never block the recorder), never counted either.
   auto recorder = tdds::Participant::create(domain_, "tsmpc-recorder");
   tdds::LoopBatchWriter batches(recorder);
   const auto bq = tdds::qos::loop_batch_reader();
+  EXPECT_EQ(bq.reliability().kind, fdds::BEST_EFFORT_RELIABILITY_QOS);
   EXPECT_EQ(bq.history().kind, fdds::KEEP_LAST_HISTORY_QOS);
   EXPECT_EQ(tdds::qos::loop_batch_writer().history().kind, fdds::KEEP_LAST_HISTORY_QOS);
   EXPECT_EQ(bq.durability().kind, fdds::VOLATILE_DURABILITY_QOS);

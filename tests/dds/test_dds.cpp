@@ -35,7 +35,7 @@ namespace {
 class ShmCleanup : public ::testing::Environment {
  public:
   void TearDown() override {
-    for (int d : {83, 84, 85, 86, 87, 88, 89, 231}) tdds::shm::remove_unheld(tdds::shm::domain_port_files(d));
+    for (int d : {82, 83, 84, 85, 86, 87, 88, 89, 231}) tdds::shm::remove_unheld(tdds::shm::domain_port_files(d));
   }
 };
 const auto* const kShmCleanup = ::testing::AddGlobalTestEnvironment(new ShmCleanup);
@@ -385,6 +385,38 @@ TEST(Entities, AConsumedMatchedStatusNoLongerWakesAWait) {
   tdds::consume_matched_status(*again.front());
   EXPECT_TRUE(ws.wait(100ms).empty()) << "a consumed matched status woke the wait again";
   EXPECT_EQ(w.matched(), 1);
+}
+
+// MatchedReaders follows each reader by its own events, not by the status's count change: the
+// service thread may have read (and reset) the change before the listener ran (Fast DDS 2.9.1
+// calls the listener without the writer's lock), so a match can come with a change of 0.
+TEST(Entities, MatchedReadersFollowEachReaderEvenWhenTheChangeWasReadFirst) {
+  tdds::MatchedReaders m;
+  const auto reader = [](uint8_t participant, uint8_t entity) {
+    tdds::Guid g;
+    g.guidPrefix.value[0] = participant;
+    g.entityId.value[3] = entity;
+    return g;
+  };
+  fdds::PublicationMatchedStatus st;
+  const auto event = [&](const tdds::Guid& g, int change) {
+    st.last_subscription_handle = fdds::InstanceHandle_t(g);
+    st.current_count_change = change;
+    m.on_publication_matched(nullptr, st);
+  };
+  event(reader(1, 1), 1);
+  event(reader(2, 1), 0);  // its change read by the service thread first
+  event(reader(3, 1), 1);
+  event(reader(3, 2), 0);
+  ASSERT_EQ(m.participants().size(), 4u);
+  event(reader(2, 1), 0);  // gone, its change read first too
+  event(reader(1, 1), -1);
+  const auto left = m.participants();
+  ASSERT_EQ(left.size(), 2u);
+  EXPECT_EQ(left[0], reader(3, 1).guidPrefix);
+  EXPECT_EQ(left[1], reader(3, 2).guidPrefix);
+  event(reader(2, 1), 0);  // matched again
+  EXPECT_EQ(m.participants().size(), 3u);
 }
 
 // Reader::on_data: the handler runs (under the service's lock) for arriving samples and takes

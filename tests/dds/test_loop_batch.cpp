@@ -8,12 +8,15 @@
 #include <fastdds/rtps/common/SerializedPayload.h>
 
 #include <tsmpc/dds/loop_batch.hpp>
+#include <tsmpc/dds/qos.hpp>
 
 namespace {
 
 namespace tdds = tsmpc::dds;
 namespace msg = tsmpc::msg;
+namespace fdds = eprosima::fastdds::dds;
 using BT = tdds::BatchTopic;
+using namespace std::chrono_literals;
 
 msg::PlantState state(uint32_t k) {
   msg::PlantState s;
@@ -187,6 +190,61 @@ TEST(LoopBatch, ReceiverJoiningLateCountsNothingBeforeItsFirstBatchAndAGreetingI
   b.add(state(0), tdds::sample_times(1, 1));
   for (const auto& x : b.take()) g.accept(x);
   EXPECT_EQ(g.lost(BT::plant_state), 0u);
+}
+
+// The writer's greeting over real DDS (domain 82, test_dds.cpp's fixed domains): written when a
+// reader matches, repeated every kGreetingRepeat and not sooner, until a batch with samples went
+// out; the batches' sequence numbers say exactly which greetings were written.
+TEST(LoopBatch, WriterRepeatsItsGreetingUntilABatchWithSamplesWentOut) {
+  auto recorder = tdds::Participant::create(82, "tsmpc-recorder");
+  auto bridge = tdds::Participant::create(82, "tsmpc-bridge");
+  tdds::LoopBatchWriter w(recorder);
+  using C = tdds::LoopBatchWriter::Clock;
+  const auto t0 = C::now();
+  EXPECT_FALSE(w.greet(t0)) << "no reader yet";
+  EXPECT_FALSE(w.greeting_due());
+  const auto q = tdds::qos::loop_batch_reader();
+  EXPECT_EQ(q.reliability().kind, fdds::BEST_EFFORT_RELIABILITY_QOS);
+  tdds::Reader<msg::LoopBatch> r(bridge, q);
+  {
+    tdds::Waiter m;
+    m.attach(w.matched_condition());
+    m.attach(r.condition(fdds::StatusMask::subscription_matched()));
+    while (w.matched() < 1 || r.matched() < 1) ASSERT_FALSE(m.wait(10s).empty()) << "the reader never matched";
+  }
+  tdds::Waiter data;
+  data.attach(r.condition(fdds::StatusMask::data_available()));
+  const auto next = [&] {
+    msg::LoopBatch b;
+    while (!r.take(b)) EXPECT_FALSE(data.wait(10s).empty()) << "no batch came";
+    return b;
+  };
+  w.batcher().begin("run-a");
+  EXPECT_TRUE(w.greet(t0));  // seq 0
+  ASSERT_TRUE(w.greeting_due());
+  EXPECT_EQ(*w.greeting_due(), t0 + tdds::LoopBatchWriter::kGreetingRepeat);
+  EXPECT_TRUE(w.greet(t0 + 50ms));   // not due: nothing written
+  EXPECT_TRUE(w.greet(t0 + 100ms));  // seq 1
+  EXPECT_EQ(*w.greeting_due(), t0 + 200ms);
+  EXPECT_EQ(w.send(), 0u);           // nothing batched: nothing written, the repetition goes on
+  ASSERT_TRUE(w.greeting_due());
+  w.batcher().add(state(0), tdds::sample_times(1, 1));
+  EXPECT_EQ(w.send(), 0u);           // seq 2, with a sample
+  EXPECT_FALSE(w.greeting_due()) << "a batch with samples ends the repetition";
+  EXPECT_TRUE(w.greet(t0 + 10s));    // nothing written
+  w.batcher().add(state(1), tdds::sample_times(2, 2));
+  EXPECT_EQ(w.send(/*last=*/true), 0u);  // seq 3
+
+  std::vector<uint64_t> seqs;
+  std::vector<size_t> states;
+  for (;;) {
+    const auto b = next();
+    seqs.push_back(b.seq());
+    states.push_back(b.states().size());
+    if (b.last()) break;
+  }
+  EXPECT_EQ(seqs, (std::vector<uint64_t>{0, 1, 2, 3}));
+  EXPECT_EQ(states, (std::vector<size_t>{0, 0, 1, 1}));
 }
 
 }  // namespace

@@ -103,17 +103,34 @@ void LoopBatchGaps::accept(const msg::LoopBatch& b) {
   foreign_ = b.foreign();
 }
 
-bool LoopBatchWriter::greet() {
+bool LoopBatchWriter::greet(Clock::time_point now) {
   const int m = writer_.matched();
-  if (m > greeted_) writer_.write(batcher_.greeting());
+  const bool joined = m > greeted_;
   greeted_ = m;
-  return m > 0;
+  if (m == 0) {
+    repeating_ = false;
+    return false;
+  }
+  if (joined || (repeating_ && now - greeted_at_ >= kGreetingRepeat)) {
+    writer_.write(batcher_.greeting());
+    repeating_ = true;
+    greeted_at_ = now;
+  }
+  return true;
+}
+
+std::optional<LoopBatchWriter::Clock::time_point> LoopBatchWriter::greeting_due() const {
+  if (!repeating_) return std::nullopt;
+  return greeted_at_ + kGreetingRepeat;
 }
 
 std::size_t LoopBatchWriter::send(bool last) {
   std::size_t failed = 0;
-  for (const auto& b : batcher_.take(last))
+  for (const auto& b : batcher_.take(last)) {
     if (!writer_.write(b)) ++failed;
+    else if (!b.states().empty() || !b.memberships().empty() || !b.local_controls().empty() || !b.commands().empty())
+      repeating_ = false;
+  }
   return failed;
 }
 

@@ -417,9 +417,7 @@ fdds::DataWriterQos loop_batch_writer() {
   loop_batch_common(q);
   q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   q.reliability().max_blocking_time = eprosima::fastrtps::Duration_t(0, 100000000);
-  // A batch that reached a reader before the reader's side of the match was done is dropped
-  // there, the greeting too (it is written as soon as the writer's side matched); the next
-  // heartbeat repairs it. 100 ms: a bridge's READY comes within about that.
+  // For a reliable reader (a DDS tool): a lost batch is repaired within 100 ms.
   q.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 100000000);
   // As the loop writers (writer_base): no heartbeat piggybacked on each batch (an ACKNACK back for
   // every one) and a 5 ms nack suppression (no timer wake-up per write).
@@ -431,7 +429,7 @@ fdds::DataWriterQos loop_batch_writer() {
 fdds::DataReaderQos loop_batch_reader() {
   fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
   loop_batch_common(q);
-  q.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+  q.reliability().kind = fdds::BEST_EFFORT_RELIABILITY_QOS;
   return q;
 }
 

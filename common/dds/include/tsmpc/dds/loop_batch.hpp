@@ -5,8 +5,10 @@
 // bridge"). LoopBatcher fills them (the recorder, tsmpc-replay); LoopBatchGaps reads the counts
 // they carry on the receiving side. Per-step path: no (the recorder's batches, off the loop).
 #include <array>
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -79,13 +81,24 @@ class LoopBatchGaps {
 // The writing side: a LoopBatcher and its writer (qos::loop_batch_writer), which greets each reader
 // that matched with an empty batch. Samples are worth batching only while a reader is matched
 // (greet's answer): without a viewer a batch costs nothing.
+//
+// The readers are BEST_EFFORT (qos::loop_batch_reader), and a reader whose own side of the match
+// is not done yet drops what reaches it: the greeting is written as soon as the writer's side
+// matched, so it is repeated every kGreetingRepeat until a batch with samples was written (which
+// the reader can only have had from a writer that matched it).
 class LoopBatchWriter {
  public:
+  using Clock = std::chrono::steady_clock;
+  static constexpr auto kGreetingRepeat = std::chrono::milliseconds(100);
+
   explicit LoopBatchWriter(ParticipantPtr p) : writer_(std::move(p), qos::loop_batch_writer()) {}
   // Wakes a WaitSet when a reader matches or leaves (greet() reads and clears it).
   fdds::StatusCondition& matched_condition() { return writer_.condition(fdds::StatusMask::publication_matched()); }
-  // Greets the readers matched since the last call; true while any is matched.
-  bool greet();
+  // Greets the readers matched since the last call, and greets again when a repetition is due
+  // (greeting_due); true while any reader is matched.
+  bool greet(Clock::time_point now = Clock::now());
+  // When greet() must be called next to repeat the greeting; none when no repetition is pending.
+  std::optional<Clock::time_point> greeting_due() const;
   int matched() const { return writer_.matched(); }
   LoopBatcher& batcher() { return batcher_; }
   // Writes what the batcher holds (LoopBatcher::take); returns the writes that failed.
@@ -95,6 +108,8 @@ class LoopBatchWriter {
   Writer<msg::LoopBatch> writer_;
   LoopBatcher batcher_;
   int greeted_ = 0;
+  bool repeating_ = false;  // greeted, and no batch with samples written since
+  Clock::time_point greeted_at_{};
 };
 
 }  // namespace tsmpc::dds

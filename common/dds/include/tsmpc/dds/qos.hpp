@@ -139,11 +139,12 @@ fdds::DataReaderQos recorder_reader(fdds::DataReaderQos base);
 inline constexpr int kObserverDepth = 256;
 fdds::DataReaderQos observer_reader(fdds::DataReaderQos base);
 
-// The recorder's loop batches (LoopBatch, at most one per --batch-ms): writer and reader RELIABLE,
-// KEEP_LAST kLoopBatchDepth, VOLATILE. KEEP_LAST never blocks the writer: a stalled reader only
-// loses batches, and nothing waits for its acks. Reliable so that a batch dropped at a reader
-// whose side of the match was not done yet (the greeting, written once the writer's side
-// matched, which the bridge's READY waits for) is repaired at the next heartbeat (100 ms).
+// The recorder's loop batches (LoopBatch, at most one per --batch-ms): the writer RELIABLE (so a
+// reliable DDS tool matches it too), KEEP_LAST kLoopBatchDepth, VOLATILE, never blocking (KEEP_LAST:
+// a stalled reader only loses batches, and nothing waits for acks); an observer's reader BEST_EFFORT
+// with the same depth, for observer_reader's reasons and its cost (no heartbeats, no ACKNACKs). A
+// batch that reaches a reader whose side of the match is not done yet is dropped there: the writer
+// repeats its greeting until a batch with samples went out (LoopBatchWriter).
 inline constexpr int kLoopBatchDepth = 16;
 fdds::DataWriterQos loop_batch_writer();
 fdds::DataReaderQos loop_batch_reader();
