@@ -17,13 +17,43 @@ const profile = fs.mkdtempSync(path.join(os.tmpdir(), "tsmpc-chromium-"));
 const browser = spawn(process.env.CHROMIUM || "chromium",
   ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--remote-debugging-port=0",
    `--user-data-dir=${profile}`, "--window-size=1500,1100", "about:blank"], { stdio: ["ignore", "ignore", "pipe"] });
+// Chromium's renderer, network and storage processes write to the profile too, and outlive a
+// browser process killed alone. They stay in our process group, which the tests' harness leads
+// us in (proc::Child, own group: its kill at the end takes them all): the processes of the group
+// other than this one are Chromium's. Run from a shell that does not give us a group of our own,
+// only the browser process is killed.
+const procStat = (pid) => {
+  const stat = fs.readFileSync(`/proc/${pid}/stat`, "utf8");
+  const f = stat.slice(stat.lastIndexOf(")") + 2).split(" ");  // state, ppid, pgrp, ...
+  return { state: f[0], pgrp: Number(f[2]) };
+};
+const leadsGroup = procStat("self").pgrp === process.pid;
+const others = () => fs.readdirSync("/proc").filter((pid) => {
+  if (!/^[0-9]+$/.test(pid) || Number(pid) === process.pid) return false;
+  try {
+    const s = procStat(pid);
+    return s.pgrp === process.pid && s.state !== "Z" && s.state !== "X";  // a zombie no longer writes
+  } catch { return false; }  // gone meanwhile
+}).map(Number);
+const killChromium = () => {
+  for (const pid of leadsGroup ? others() : [browser.pid]) try { process.kill(pid, "SIGKILL"); } catch { /* gone */ }
+};
 let finishing = null;
-// Chromium is stopped and gone before its profile is removed (it writes there until it exits).
-const finish = (code) => { finishing = code; browser.kill("SIGKILL"); };
+// Every process of the group is stopped and gone before the profile is removed.
+const finish = (code) => { finishing = code; killChromium(); };
 browser.on("exit", (c) => {
-  fs.rmSync(profile, { recursive: true, force: true });
-  if (finishing === null) console.error(`chromium exited (${c})`);
-  process.exit(finishing === null ? 1 : finishing);
+  killChromium();
+  // The group's other processes are not our children and send no exit event: read from /proc.
+  const until = Date.now() + 10000;
+  const removeWhenGone = () => {
+    const left = leadsGroup ? others() : [];
+    if (left.length && Date.now() < until) { killChromium(); setTimeout(removeWhenGone, 10); return; }
+    if (left.length) console.error(`chromium's processes ${left.join(" ")} still run after SIGKILL: ${profile} kept`);
+    else fs.rmSync(profile, { recursive: true, force: true });
+    if (finishing === null) console.error(`chromium exited (${c})`);
+    process.exit(finishing === null ? 1 : finishing);
+  };
+  removeWhenGone();
 });
 
 let stderr = "";
