@@ -130,9 +130,12 @@ double Histogram::quantile(double q) const {
   return max_;  // in the overflow
 }
 
-Interval wilson95(uint64_t k, uint64_t n) {
-  if (n == 0 || k > n) throw std::invalid_argument("wilson95 needs 0 <= k <= n, n > 0");
-  const double z = 1.959963984540054, nn = static_cast<double>(n), p = static_cast<double>(k) / nn;
+Interval wilson95(uint64_t k, uint64_t n) { return wilson(k, n, 1.959963984540054); }
+
+Interval wilson(uint64_t k, uint64_t n, double z) {
+  if (n == 0 || k > n) throw std::invalid_argument("wilson needs 0 <= k <= n, n > 0");
+  if (!(z > 0) || !std::isfinite(z)) throw std::invalid_argument("wilson needs a quantile z > 0");
+  const double nn = static_cast<double>(n), p = static_cast<double>(k) / nn;
   const double c = (p + z * z / (2 * nn)) / (1 + z * z / nn);
   const double h = z / (1 + z * z / nn) * std::sqrt(p * (1 - p) / nn + z * z / (4 * nn * nn));
   return {std::max(0.0, c - h), std::min(1.0, c + h)};

@@ -111,10 +111,12 @@ class Histogram {
   double sum_ = 0, min_ = 0, max_ = 0;
 };
 
-// The Wilson score interval of a proportion k / n at 95 % (z = 1.959964).
+// The Wilson score interval of a proportion k / n for the normal quantile z (two-sided level
+// 2 (1 - Phi(z))), and at 95 % (z = 1.959964).
 struct Interval {
   double lo, hi;
 };
+Interval wilson(uint64_t k, uint64_t n, double z);
 Interval wilson95(uint64_t k, uint64_t n);
 
 }  // namespace tsmpc::netimpair

@@ -431,13 +431,25 @@ TEST_F(Multihost, LockstepAcrossAnImpairedLinkEqualsOneHost) {
   expect_equal_to_reference(db());
 }
 
+namespace {
+// The Wilson interval of k of n, in %, at the two-sided level 1e-5 (z = 4.417173): the
+// impairer's drops vary with the packets' count and order, and an interval that must contain the
+// asked rate fails as often as its level says when the impairer is right (1 run in 20 at 95 %).
+std::pair<double, double> loss_interval_pct(double k, double n) {
+  const auto i = tsmpc::netimpair::wilson(static_cast<uint64_t>(k), static_cast<uint64_t>(n), 4.417173);
+  return {100 * i.lo, 100 * i.hi};
+}
+}  // namespace
+
 // 5 ms +- 20 % (uniform) and 5 % loss on A's link, both directions, then lifted. The probe sends
 // 2000 datagrams each way 1 ms apart: the median one-way delay is at least the hold's median
-// (5 ms, less 0.1 ms: the sample median of 2000 draws of U(4, 6) has a standard error of 0.02 ms)
-// and at most 1 ms over it (the probe's and the queue reader's wake-ups only add to the hold:
-// 0.2-0.7 ms measured on this VM), none arrives sooner than 4 ms, the
-// Wilson 95 % interval of each direction's loss contains 5 %, and every datagram lost is one
-// tsmpc-impair dropped. Lifted: no loss and a median under 0.5 ms.
+// (5 ms, less 0.1 ms: the sample median of 2000 draws of U(4, 6) has a standard error of 0.02 ms),
+// none arrives sooner than 4 ms, the impairer's own hold (at realtime priority) has its median
+// within 0.5 ms of 5 ms, each direction's loss interval (loss_interval_pct) contains 5 %, and every
+// datagram lost is one tsmpc-impair dropped and every one received one it held. The one-way
+// delay's excess over the hold (the probe's and the queue reader's wake-ups: 0.2-0.7 ms on an idle
+// VM, past 1 ms under the test suite's load) is printed, not bounded: it is the host's scheduling,
+// not the impairment. Lifted: no loss and a median under 0.5 ms.
 TEST_F(Multihost, ImpairedLinkDelaysAndDropsAsAsked) {
   if (const std::string why = impair_skip_reason(); !why.empty()) GTEST_SKIP() << why;
   const auto before = probe(0, 1, 200);
@@ -453,10 +465,10 @@ TEST_F(Multihost, ImpairedLinkDelaysAndDropsAsAsked) {
               << m.at("loss_pct_lo95") << ", " << m.at("loss_pct_hi95") << "], reordered " << m.at("reordered") << "\n";
     EXPECT_EQ(m.at("sent"), 2000);
     EXPECT_GE(m.at("delay_ms_p50"), 4.9) << dir;
-    EXPECT_LE(m.at("delay_ms_p50"), 6.0) << dir;
     EXPECT_GE(m.at("delay_ms_min"), 4.0) << dir;
-    EXPECT_LE(m.at("loss_pct_lo95"), 5.0) << dir;
-    EXPECT_GE(m.at("loss_pct_hi95"), 5.0) << dir;
+    const auto ci = loss_interval_pct(m.at("lost"), m.at("sent"));
+    EXPECT_LE(ci.first, 5.0) << dir;
+    EXPECT_GE(ci.second, 5.0) << dir;
     EXPECT_GT(m.at("reordered"), 0) << dir << ": +-1 ms jitter on packets 1 ms apart reorders some";
     EXPECT_EQ(m.at("duplicates"), 0) << dir;
   }
@@ -466,7 +478,10 @@ TEST_F(Multihost, ImpairedLinkDelaysAndDropsAsAsked) {
   EXPECT_EQ(did.at("delayed"), out.at("received") + in.at("received"));
   EXPECT_EQ(did.at("kernel_queue_dropped"), 0);
   EXPECT_GE(did.at("hold_ms_min"), 4.0);
-  EXPECT_LE(did.at("hold_ms_p50"), 5.5);
+  EXPECT_NEAR(did.at("hold_ms_p50"), 5.0, 0.5);
+  for (const auto* p : {&out, &in})
+    std::cout << (p == &out ? "A -> B" : "B -> A") << ": one-way delay p50 over the hold's "
+              << p->at("delay_ms_p50") - did.at("hold_ms_p50") << " ms\n";
   const auto after = probe(0, 1, 500);
   EXPECT_EQ(after.at("lost"), 0) << "lifted, the link still drops";
   EXPECT_LT(after.at("delay_ms_p50"), 0.5) << "lifted, the link still delays";
@@ -524,11 +539,6 @@ LoopFigures loop_figures(const rec::RunReader& r, std::size_t tail) {
   return f;
 }
 
-// The Wilson 95 % interval of k of n, in %.
-std::pair<double, double> wilson95_pct(double k, double n) {
-  const auto i = tsmpc::netimpair::wilson95(static_cast<uint64_t>(k), static_cast<uint64_t>(n));
-  return {100 * i.lo, 100 * i.hi};
-}
 
 std::ostream& operator<<(std::ostream& o, const LoopFigures& f) {
   o << f.states << " states, " << f.commands << " commands, " << f.degraded << " degraded;";
@@ -563,7 +573,7 @@ TEST_F(Multihost, RealtimeDelayJitterLossOnThePlantHostSurvives) {
   const auto did = lift(0);
   ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures";
   // The impairment was applied as asked, to the loop's own traffic.
-  const auto ci = wilson95_pct(did.at("dropped"), did.at("packets"));
+  const auto ci = loss_interval_pct(did.at("dropped"), did.at("packets"));
   std::cout << "impairer: " << did.at("packets") << " packets, dropped " << did.at("dropped_pct") << " % [" << ci.first
             << ", " << ci.second << "], hold p50 " << did.at("hold_ms_p50") << " ms p99 " << did.at("hold_ms_p99")
             << " max " << did.at("hold_ms_max") << ", reordered " << did.at("reordered") << "\n";
@@ -631,7 +641,7 @@ TEST_F(Multihost, RealtimeHeavyLossDegradesAndBlendingRecovers) {
   expect_clean_exit("plant", 60s);
   expect_clean_exit("recorder", 30s);
   ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures";
-  const auto ci = wilson95_pct(did.at("dropped"), did.at("packets"));
+  const auto ci = loss_interval_pct(did.at("dropped"), did.at("packets"));
   std::cout << "impairer: " << did.at("packets") << " packets, dropped " << did.at("dropped_pct") << " % [" << ci.first
             << ", " << ci.second << "]\n";
   EXPECT_LE(ci.first, 20.0);

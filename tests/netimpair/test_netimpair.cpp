@@ -199,4 +199,18 @@ TEST(NetImpair, Wilson95MatchesNewcombe1998) {
       EXPECT_NEAR((ph - p) * (ph - p), z * z * p * (1 - p) / static_cast<double>(r.n), 1e-12);
   }
   EXPECT_THROW(ni::wilson95(3, 2), std::invalid_argument);
+  // Another quantile (the multihost tests' z = 4.417173, two-sided 1e-5): the same defining
+  // equation, an interval that holds the 95 % one, and a refused z.
+  const double z = 4.417173;
+  for (const auto [k, n] : {std::pair<uint64_t, uint64_t>{200, 4000}, {3, 1200}, {0, 50}}) {
+    const auto w = ni::wilson(k, n, z), w95 = ni::wilson95(k, n);
+    const double ph = static_cast<double>(k) / static_cast<double>(n);
+    for (double p : {w.lo, w.hi})
+      if (p > 0) EXPECT_NEAR((ph - p) * (ph - p), z * z * p * (1 - p) / static_cast<double>(n), 1e-12);
+    if (k > 0) EXPECT_LT(w.lo, w95.lo) << k << "/" << n;
+    else EXPECT_NEAR(w.lo, 0.0, 1e-15);
+    EXPECT_GT(w.hi, w95.hi) << k << "/" << n;
+  }
+  EXPECT_THROW(ni::wilson(1, 10, 0.0), std::invalid_argument);
+  EXPECT_THROW(ni::wilson(1, 10, std::nan("")), std::invalid_argument);
 }
