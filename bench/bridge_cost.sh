@@ -3,9 +3,11 @@
 # with tsmpc-bridge plus one connected Foxglove client (tests/bridge/foxglove_client.js, subscribed
 # to every channel before the run), PAIRS pairs of single dds_bench runs on one domain.
 #   bench/bridge_cost.sh [--build DIR] [--pairs N] [--steps N] [--period S --system FILE] [--client run|decode|count]
+#                        [--client-nice N]
 # --client run (default): the client decodes every sample's CDR (@foxglove/omgidl-serialization)
 # and keeps every decoded sample (a recording); decode: it decodes every sample and keeps the
-# newest per channel (a plotting viewer); count: it only counts them (no decoding).
+# newest per channel (a plotting viewer); count: it only counts them (no decoding). --client-nice:
+# the client's nice value (0: the loop's own priority, as a viewer started by hand has).
 # Prints per run the plant's steps/s, the 8 processes' CPU per step (dds_bench's own table), the
 # bridge's CPU per step (/proc between before and after dds_bench, over the 2 x STEPS states
 # dds_bench's two runs publish) and, realtime, dds_bench's missed periods; then the medians and
@@ -14,7 +16,7 @@
 # Needs `bash scripts/install-deps.sh --test-tools` (node and tests/node's packages).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-build=$root/build pairs=5 steps=3000 period= system= client=run
+build=$root/build pairs=5 steps=3000 period= system= client=run client_nice=0
 while [[ $# -gt 0 ]]; do
   case $1 in
     --build) build=$2; shift 2 ;;
@@ -23,7 +25,8 @@ while [[ $# -gt 0 ]]; do
     --period) period=$2; shift 2 ;;
     --system) system=$2; shift 2 ;;
     --client) client=$2; shift 2 ;;
-    *) echo "usage: $0 [--build DIR] [--pairs N] [--steps N] [--period S --system FILE] [--client run|decode|count]" >&2; exit 2 ;;
+    --client-nice) client_nice=$2; shift 2 ;;
+    *) echo "usage: $0 [--build DIR] [--pairs N] [--steps N] [--period S --system FILE] [--client run|decode|count] [--client-nice N]" >&2; exit 2 ;;
   esac
 done
 case $client in run | decode | count) ;; *) echo "$0: --client $client: run, decode or count" >&2; exit 2 ;; esac
@@ -68,7 +71,7 @@ for ((i = 1; i <= pairs; i++)); do
     kill -0 $bridge_pid 2>/dev/null || { echo "bridge exited:" >&2; cat "$work/bridge$i.err" >&2; exit 1; }
     sleep 0.1
   done
-  NODE_PATH=$root/tests/node/node_modules node "$root/tests/bridge/foxglove_client.js" "$client" "ws://127.0.0.1:$port" \
+  NODE_PATH=$root/tests/node/node_modules nice -n "$client_nice" node "$root/tests/bridge/foxglove_client.js" "$client" "ws://127.0.0.1:$port" \
       "$work/client$i.json" >"$work/client$i.out" 2>"$work/client$i.err" &
   client_pid=$!
   until grep -q '^subscribed' "$work/client$i.out"; do
@@ -89,8 +92,17 @@ done
 median() { printf '%s\n' "$@" | sort -g | awk '{v[NR] = $1} END { print (NR % 2) ? v[(NR + 1) / 2] : (v[NR / 2] + v[NR / 2 + 1]) / 2 }'; }
 ms=$(median "${a_sps[@]}") mb=$(median "${b_sps[@]}") ca=$(median "${a_cpu[@]}") cb=$(median "${b_cpu[@]}") cbr=$(median "${b_br[@]}") ccl=$(median "${b_cl[@]}")
 echo
-echo "medians of $pairs pairs ($mode, $steps steps, client $client): steps/s $ms without, $mb with the bridge and a client" \
+echo "medians of $pairs pairs ($mode, $steps steps, client $client at nice $client_nice): steps/s $ms without, $mb with the bridge and a client" \
      "($(awk -v a="$ms" -v b="$mb" 'BEGIN { printf "%+.1f %%", 100 * (b / a - 1) }'));" \
      "CPU per step (8 processes) $ca us without, $cb us with, + the bridge's $cbr us:" \
      "$(awk -v a="$ca" -v b="$cb" -v c="$cbr" 'BEGIN { printf "%+.1f %% in all (%+.1f %% of the 8 processes alone)", 100 * ((b + c) / a - 1), 100 * (b / a - 1) }');" \
      "the client's own $ccl us per step"
+# Each pair's own ratio (with / without), then their median: the host's slow spells, which last
+# longer than a pair, weigh on both runs of a pair alike.
+declare -a r_sps r_cpu
+for ((i = 0; i < pairs; i++)); do
+  r_sps+=("$(awk -v a="${a_sps[i]}" -v b="${b_sps[i]}" 'BEGIN { print b / a }')")
+  r_cpu+=("$(awk -v a="${a_cpu[i]}" -v b="${b_cpu[i]}" -v c="${b_br[i]}" 'BEGIN { print (b + c) / a }')")
+done
+echo "median of the pairs' ratios: steps/s $(awk -v r="$(median "${r_sps[@]}")" 'BEGIN { printf "%+.1f %%", 100 * (r - 1) }')," \
+     "CPU per step in all $(awk -v r="$(median "${r_cpu[@]}")" 'BEGIN { printf "%+.1f %%", 100 * (r - 1) }')"

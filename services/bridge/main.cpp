@@ -10,10 +10,14 @@
 // (qos::observer_reader, qos::loop_batch_reader) so no writer waits for them, and each client has
 // a bounded queue (oldest dropped, counted, reported as a status), so neither a slow bridge nor a
 // slow client slows the loop.
+#include <sys/resource.h>
+
+#include <algorithm>
 #include <array>
 #include <atomic>
-#include <algorithm>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 #include <optional>
 #include <thread>
@@ -238,7 +242,7 @@ int main(int argc, char** argv) {
   tdds::add_common_options(app, o);
   std::string address = "127.0.0.1";
   int port = 8765;
-  int queue = 8192, flush_ms = 20, socket_buffer = 0;
+  int queue = 8192, flush_ms = 20, socket_buffer = 0, nice = 10;
   bool allow_remote = false;
   app.add_option("--address", address, "Address to listen on (beyond loopback only with --allow-remote)")
       ->capture_default_str();
@@ -250,6 +254,10 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 1000))->capture_default_str();
   app.add_option("--socket-buffer", socket_buffer, "Each client's TCP send buffer in bytes (0 = the system's)")
       ->check(CLI::Range(0, 1 << 26))->capture_default_str();
+  app.add_option("--nice", nice,
+                 "CPU priority (nice value) of the whole bridge: above the loop's services' 0, so that on busy "
+                 "cores the loop goes first")
+      ->check(CLI::Range(0, 19))->capture_default_str();
   app.add_flag("--allow-remote", allow_remote,
                "Listen on an address beyond loopback: anyone who reaches it sees the run (no authentication)");
   tdds::parse_or_exit(app, argc, argv);
@@ -258,6 +266,14 @@ int main(int argc, char** argv) {
                  "tsmpc-bridge: error: --address %s is beyond loopback: anyone reaching it reads the run "
                  "unauthenticated; add --allow-remote to do it anyway\n",
                  address.c_str());
+    return to_int(ExitCode::bad_input);
+  }
+
+  // Before any thread starts: Linux gives a thread's nice value to the threads it creates (the
+  // middleware's, the WebSocket server's), and setpriority sets only the calling thread's.
+  errno = 0;
+  if (::setpriority(PRIO_PROCESS, 0, nice) != 0) {
+    std::fprintf(stderr, "tsmpc-bridge: error: --nice %d: %s\n", nice, std::strerror(errno));
     return to_int(ExitCode::bad_input);
   }
 
