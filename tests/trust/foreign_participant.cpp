@@ -12,7 +12,10 @@
 // writes a READY event (source "intruder") once its command writer matched `--readers` readers
 // and its state reader the plant's writer, so a plant started with `--wait-for ...,intruder` runs only once the intruder is in place.
 // --forge-batch: also a LoopBatch (the recorder's topic for observers) holding that Command, per
-// state, and its READY waits for that writer to match one reader (the bridge) too.
+// state, and its READY waits for that writer to match one reader (the bridge) and for the
+// bridge's intrusion event naming that writer: the bridge's reader is best effort, so its own
+// side of the match must be done before the first forged batch (the bridge reports the writer
+// when it discovers it, and pairs its reader with it right after, on the same thread).
 // Without --attack it only listens and counts the participants it discovers.
 // Runs until the plant's stop event or SIGTERM/SIGINT; then prints one line:
 //   foreign: writer=<GUID> participants=<N> tsmpc_participants=<M> states=<S> commands=<C> matched=<R>
@@ -156,7 +159,14 @@ int run(const Args& a) {
     std::fprintf(stderr, "foreign: cannot create its endpoints\n");
     return 1;
   }
-  std::string writer_guid = "none";
+  std::string writer_guid = "none", batch_guid;
+  if (batches) {
+    std::ostringstream g;
+    g << batches->guid();
+    batch_guid = g.str();
+  }
+  bool bridge_saw_batches = false;  // the bridge's intrusion event names batch_guid
+  bool recheck = false;
   if (commands) {
     std::ostringstream g;
     g << commands->guid();
@@ -177,7 +187,8 @@ int run(const Args& a) {
   }
   while (!g_stop && !stopped && std::chrono::steady_clock::now() < until) {
     fdds::ConditionSeq active;
-    ws.wait(active, eprosima::fastrtps::Duration_t(0, 200000000));  // also wakes for SIGTERM
+    if (!recheck) ws.wait(active, eprosima::fastrtps::Duration_t(0, 200000000));  // also wakes for SIGTERM
+    recheck = false;
     if (commands && !ready_sent) {
       fdds::PublicationMatchedStatus m;
       commands->get_publication_matched_status(m);
@@ -188,7 +199,8 @@ int run(const Args& a) {
       states->get_subscription_matched_status(sm);
       fdds::PublicationMatchedStatus bm;
       if (batches) batches->get_publication_matched_status(bm);
-      if (m.current_count >= a.readers && sm.current_count >= 1 && (!batches || bm.current_count >= 1)) {
+      if (m.current_count >= a.readers && sm.current_count >= 1 &&
+          (!batches || (bm.current_count >= 1 && bridge_saw_batches))) {
         tsmpc::msg::RunEvent e;
         e.kind(tsmpc::msg::RunEventKind::EVENT_READY);
         e.source("intruder");
@@ -221,8 +233,15 @@ int run(const Args& a) {
       }
     }
     tsmpc::msg::RunEvent e;
-    while (events->take_next_sample(&e, &info) == RC::RETCODE_OK)
-      if (info.valid_data && e.kind() == tsmpc::msg::RunEventKind::EVENT_STOP && e.source() == "plant") stopped = true;
+    while (events->take_next_sample(&e, &info) == RC::RETCODE_OK) {
+      if (!info.valid_data) continue;
+      if (e.kind() == tsmpc::msg::RunEventKind::EVENT_STOP && e.source() == "plant") stopped = true;
+      if (batches && e.kind() == tsmpc::msg::RunEventKind::EVENT_INTRUSION && e.source() == "bridge" &&
+          e.text().to_string().find(batch_guid) != std::string::npos) {
+        recheck = !bridge_saw_batches && !ready_sent;  // the READY condition again, at once
+        bridge_saw_batches = true;
+      }
+    }
   }
   int matched = 0;
   if (commands) {
