@@ -7,8 +7,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
+#include <future>
 #include <map>
 #include <mutex>
 #include <sstream>
@@ -19,6 +21,7 @@
 #include <vector>
 
 #include <tsmpc/dds/entities.hpp>
+#include "proc/process.hpp"
 #include <tsmpc/dds/qos.hpp>
 #include <tsmpc/dds/shm.hpp>
 #include <tsmpc/dds/service.hpp>
@@ -35,7 +38,7 @@ namespace {
 class ShmCleanup : public ::testing::Environment {
  public:
   void TearDown() override {
-    for (int d : {82, 83, 84, 85, 86, 87, 88, 89, 231}) tdds::shm::remove_unheld(tdds::shm::domain_port_files(d));
+    for (int d : {81, 82, 83, 84, 85, 86, 87, 88, 89, 231}) tdds::shm::remove_unheld(tdds::shm::domain_port_files(d));
   }
 };
 const auto* const kShmCleanup = ::testing::AddGlobalTestEnvironment(new ShmCleanup);
@@ -417,6 +420,65 @@ TEST(Entities, MatchedReadersFollowEachReaderEvenWhenTheChangeWasReadFirst) {
   EXPECT_EQ(left[1], reader(3, 2).guidPrefix);
   event(reader(2, 1), 0);  // matched again
   EXPECT_EQ(m.participants().size(), 3u);
+}
+
+// Fast DDS 2.9.1 can hang for ever deleting a reliable writer that still has unacknowledged
+// samples: its destructor releases the history's changes without the writer's lock
+// (RTPSWriter::deinit) while the events thread's periodic heartbeat walks that history
+// (StatefulWriter::add_gaps_for_holes_in_history_ then loops on a released change; fixed upstream
+// after 2.9.1, eProsima/Fast-DDS#4076). Writer's destructor empties the history under that lock
+// first. Here the reader is in another process (tsmpc_foreign, reliable), stopped (SIGSTOP) so that
+// it acknowledges nothing, and the heartbeat period is 20 us: 40 writers each write 100 states and
+// are deleted. A hang is the failure (reported after 60 s; the process then exits).
+TEST(Entities, DeletingAWriterWithUnacknowledgedSamplesNeverHangs) {
+  constexpr int d = 81;
+  tsmpc::proc::Options o;
+  o.argv = {TSMPC_FOREIGN, "--domain", std::to_string(d), "--max-seconds", "120"};
+  o.out = o.err = tsmpc::proc::Stream::null();
+  o.group = tsmpc::proc::Group::own_group;
+  o.parent_death_signal = SIGKILL;
+  auto foreign = tsmpc::proc::Child::spawn(o);
+  auto part = tdds::Participant::create(d, "test-dds-delete");
+  auto q = tdds::qos::plant_state_writer(tdds::Mode::lockstep, {}, kLoop);
+  q.reliable_writer_qos().times.heartbeatPeriod = eprosima::fastrtps::Duration_t(0, 20000);
+  const auto matched = [&](tdds::Writer<tsmpc::msg::PlantState>& w) {
+    tdds::Waiter m;
+    m.attach(w.condition(fdds::StatusMask::publication_matched()));
+    while (w.matched() < 1)
+      if (m.wait(30s).empty()) return false;
+    return true;
+  };
+  {
+    tdds::Writer<tsmpc::msg::PlantState> first(part, q);
+    ASSERT_TRUE(matched(first)) << "the foreign reader never matched";
+  }
+  ASSERT_TRUE(foreign.signal(SIGSTOP));
+  std::promise<int> done;
+  auto finished = done.get_future();
+  std::thread t([&] {
+    int deleted = 0;
+    for (int i = 0; i < 40; ++i) {
+      tdds::Writer<tsmpc::msg::PlantState> w(part, q);
+      if (!matched(w)) break;  // the stopped reader is known: it matches at once on this side
+      tsmpc::msg::PlantState s;
+      for (uint32_t k = 0; k < 1000; ++k) {
+        s.step(k);
+        w.write(s);
+      }
+      ++deleted;  // at the end of this scope
+    }
+    done.set_value(deleted);
+  });
+  if (finished.wait_for(60s) != std::future_status::ready) {
+    std::fprintf(stderr, "Entities.DeletingAWriterWithUnacknowledgedSamplesNeverHangs: a writer's deletion hung\n");
+    foreign.signal_group(SIGKILL);
+    std::_Exit(1);
+  }
+  t.join();
+  EXPECT_EQ(finished.get(), 40) << "a writer did not match the stopped reader";
+  foreign.signal(SIGCONT);
+  const auto e = foreign.terminate(std::chrono::milliseconds(5000));
+  (void)e;
 }
 
 // Reader::on_data: the handler runs (under the service's lock) for arriving samples and takes

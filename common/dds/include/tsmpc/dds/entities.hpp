@@ -212,7 +212,13 @@ class Writer {
     if (!w_) throw DdsError(std::string("cannot create writer on ") + topic_name + " (inconsistent QoS?)");
   }
   ~Writer() {
-    if (w_) pub_->delete_datawriter(w_);
+    if (!w_) return;
+    // Emptied under the writer's lock first: Fast DDS 2.9.1's deletion releases the history's
+    // changes without it while the periodic heartbeat (due while a reader has not acknowledged
+    // everything) walks that history and then loops for ever on a released change
+    // (eProsima/Fast-DDS#4076, fixed after 2.9.1; Entities.DeletingAWriterWithUnacknowledgedSamplesNeverHangs).
+    w_->clear_history(nullptr);
+    pub_->delete_datawriter(w_);
   }
   Writer(const Writer&) = delete;
   Writer& operator=(const Writer&) = delete;
