@@ -204,7 +204,9 @@ TEST_F(Bridge, IndependentClientDecodesWhatWasRecordedAndNothingForeign) {
 // A recorded run replayed under a token of its own, with a bridge of that token: the bridge
 // gets the loop through the replay's batches (as it does through the recorder's) and the client
 // decodes every state of the replayed run, the recorded values under the replay's run id, with the
-// RunInfo saying it is a replay; the replay waited for the bridge as a reader of every loop topic.
+// RunInfo saying it is a replay; the replay waited for the bridge as a reader of every loop topic
+// and for its READY (the whole pass takes about 5 ms at 50x: before the bridge's best-effort
+// readers are matched on their side, it would be lost).
 TEST_F(Bridge, ReplayIsViewedThroughItsBatches) {
   start_system("lockstep", 0.0);
   expect_clean_exit("plant");
@@ -223,7 +225,7 @@ TEST_F(Bridge, ReplayIsViewedThroughItsBatches) {
   procs_.push_back(std::make_unique<Process>(
       "replay",
       std::vector<std::string>{kBin + "/tsmpc-replay", db_, "--domain", std::to_string(domain_), "--deployment", token,
-                               "--rate", "50", "--wait-readers", "1", "--startup-timeout", "60"},
+                               "--rate", "50", "--wait-readers", "1", "--wait-for", "bridge", "--startup-timeout", "60"},
       dir_ + "/replay.log"));
   expect_clean_exit("replay");
   ASSERT_NE(wait_line(node_.stdout_pipe().get(), "closed", std::chrono::seconds(60), node_out_), "")

@@ -19,6 +19,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <map>
+#include <set>
 #include <memory>
 #include <optional>
 #include <string>
@@ -128,6 +129,7 @@ struct Writers {
 
   Role plant, estimator, blender, recorder;
   tdds::LoopBatchWriter batches;  // what the bridge reads of the loop topics
+  tdds::Reader<msg::RunEvent> ready{plant.part, tdds::qos::run_event_reader()};  // --wait-for's READY events
   std::vector<std::unique_ptr<Role>> workers;
   tdds::Writer<msg::RunInfo> info;
   tdds::Writer<msg::PlantState> states;
@@ -143,6 +145,7 @@ struct Options {
   double rate = 1.0, from = 0.0, startup_timeout = 30.0;
   bool loop = false;
   int domain = 0, wait_readers = 0;
+  std::vector<std::string> wait_for;  // services of the deployment whose READY a pass waits for
 };
 
 // The run to replay: run_id, or the last one; Failure no_data when there is none or it is unknown.
@@ -168,8 +171,9 @@ std::map<int, int> strongest(const mc::RunSamples& run) {
 }
 
 // Until every loop topic has N readers (VOLATILE samples written before a match are lost): its
-// writer's, and the loop batches' (an observer such as the bridge reads every loop topic there).
-// False when a stop signal came; Failure startup_timeout when they did not come in time.
+// writer's, and the loop batches' (an observer such as the bridge reads every loop topic there),
+// and every --wait-for service is READY. False when a stop signal came; Failure startup_timeout
+// when they did not come in time.
 bool wait_for_readers(Writers& w, tdds::ShutdownSignal& sig, const Options& o) {
   const auto until =
       Clock::now() + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(o.startup_timeout));
@@ -186,8 +190,23 @@ bool wait_for_readers(Writers& w, tdds::ShutdownSignal& sig, const Options& o) {
     for (auto& l : w.locals) n = std::min(n, l->matched());
     return n + w.batches.matched();
   };
-  while (fewest() < o.wait_readers && !sig.requested() && Clock::now() < until) {
-    matched.wait(until - Clock::now());
+  // --wait-for: READY events of those services, from their own participants of our deployment.
+  // A bridge's READY says that a batch reached it, so the batches from then on do: a matched
+  // writer's side proves nothing to its best-effort reader (qos::loop_batch_reader).
+  matched.attach(w.ready.condition());
+  std::set<std::string> ready;
+  const auto missing = [&] {
+    msg::RunEvent e;
+    while (w.ready.take(e))
+      if (e.kind() == msg::RunEventKind::EVENT_READY && w.plant.part->announced_as(w.ready.last_writer(), e.source().to_string()))
+        ready.insert(e.source().to_string());
+    std::string m;
+    for (const auto& s : o.wait_for) m += ready.count(s) ? "" : " " + s;
+    return m;
+  };
+  while ((fewest() < o.wait_readers || !missing().empty()) && !sig.requested() && Clock::now() < until) {
+    w.batches.greet();  // and again every kGreetingRepeat while a bridge waits for it
+    matched.wait(std::min<Clock::duration>(until - Clock::now(), tdds::LoopBatchWriter::kGreetingRepeat));
     for (auto* c : conds) tdds::consume_matched_status(*c);
   }
   if (sig.requested()) return false;
@@ -195,6 +214,8 @@ bool wait_for_readers(Writers& w, tdds::ShutdownSignal& sig, const Options& o) {
     throw Failure{ExitCode::startup_timeout, std::to_string(fewest()) + " of " + std::to_string(o.wait_readers) +
                                                  " readers on every loop topic within " +
                                                  std::to_string(o.startup_timeout) + " s"};
+  if (const std::string m = missing(); !m.empty())
+    throw Failure{ExitCode::startup_timeout, "not ready within " + std::to_string(o.startup_timeout) + " s:" + m};
   return true;
 }
 
@@ -304,7 +325,7 @@ int replay(Options o, tdds::ShutdownSignal& sig) {
 
   std::size_t write_failures = 0;
   for (int pass = 1; !sig.requested(); ++pass) {
-    if (o.wait_readers > 0 && !wait_for_readers(w, sig, o)) break;
+    if ((o.wait_readers > 0 || !o.wait_for.empty()) && !wait_for_readers(w, sig, o)) break;
     write_failures += play_pass(w, run, plan, run_id + "-replay-" + std::to_string(pass), pass, sig, pause, o.rate);
     if (!o.loop) break;
   }
@@ -330,6 +351,10 @@ int main(int argc, char** argv) {
   tdds::add_security_options(app, o.trust);
   app.add_option("--wait-readers", o.wait_readers, "wait for N readers on every loop topic before each pass")
       ->check(CLI::Range(0, 1000))->capture_default_str();
+  app.add_option("--wait-for", o.wait_for,
+                 "also wait for the READY of these services of the replay's deployment before each pass "
+                 "(comma-separated; e.g. bridge: its READY says the replay's batches reach it)")
+      ->delimiter(',');
   app.add_option("--startup-timeout", o.startup_timeout, "seconds to wait for them")
       ->check(CLI::Range(0.0, 3600.0))->capture_default_str();
   try {
