@@ -269,8 +269,9 @@ int main(int argc, char** argv) {
     return to_int(ExitCode::bad_input);
   }
 
-  // Before any thread starts: Linux gives a thread's nice value to the threads it creates (the
-  // middleware's, the WebSocket server's), and setpriority sets only the calling thread's.
+  // Before the middleware's and the WebSocket server's threads start: Linux gives a thread's nice
+  // value to the threads it creates, and setpriority sets only the calling thread's (the shutdown
+  // signal's thread, started first and only ever in sigwait, keeps its own).
   errno = 0;
   if (::setpriority(PRIO_PROCESS, 0, nice) != 0) {
     std::fprintf(stderr, "tsmpc-bridge: error: --nice %d: %s\n", nice, std::strerror(errno));
