@@ -7,7 +7,8 @@
 
 namespace tsmpc::view {
 
-Session::Session(const std::vector<Channel>& channels, size_t capacity) : capacity_(capacity) {
+Session::Session(const std::vector<Channel>& channels, size_t capacity)
+    : capacity_(capacity), queues_(channels.size()) {
   for (const auto& c : channels) topics_.push_back(c.topic);
   if (capacity == 0) throw std::invalid_argument("client queue capacity must be at least 1");
 }
@@ -43,10 +44,12 @@ std::vector<std::string> Session::handle_text(std::string_view text) {
               error("unsubscribe: unknown subscription " + std::to_string(id));
               continue;
             }
+            // What is queued for it is no longer wanted (not a drop).
+            auto& q = queues_[found->second - 1];
+            queued_ -= q.size();
+            q.clear();
             by_channel_.erase(found->second);
             by_subscription_.erase(found);
-            // What is queued for it is no longer wanted (not a drop).
-            std::erase_if(queue_, [id](const Queued& q) { return q.subscription == id; });
           }
         }
       },
@@ -60,27 +63,33 @@ std::string Session::handle_binary(size_t size) const {
 }
 
 void Session::offer(const Sample& s) {
-  const auto it = by_channel_.find(s.channel);
-  if (it == by_channel_.end()) return;
-  if (queue_.size() >= capacity_) {
-    ++dropped_since_report_[queue_.front().sample.channel];
+  if (!by_channel_.count(s.channel)) return;
+  auto& q = queues_[s.channel - 1];
+  if (q.size() >= capacity_) {
+    ++dropped_since_report_[s.channel];
     ++dropped_total_;
-    queue_.pop_front();
+    q.pop_front();
+    --queued_;
   }
-  queue_.push_back({it->second, s});
+  q.push_back({offered_++, s});
+  ++queued_;
 }
 
 bool Session::next_frame(std::vector<uint8_t>& out) {
-  if (queue_.empty()) return false;
-  const Queued& q = queue_.front();
-  message_data_frame(q.subscription, q.sample.receive_time_ns, q.sample.cdr->data(), q.sample.cdr->size(), out);
-  queue_.pop_front();
+  std::deque<Queued>* first = nullptr;
+  for (auto& q : queues_)
+    if (!q.empty() && (!first || q.front().order < first->front().order)) first = &q;
+  if (!first) return false;
+  const Sample& s = first->front().sample;
+  message_data_frame(by_channel_.at(s.channel), s.receive_time_ns, s.cdr->data(), s.cdr->size(), out);
+  first->pop_front();
+  --queued_;
   return true;
 }
 
 std::optional<std::string> Session::drop_report() {
   if (dropped_since_report_.empty()) return std::nullopt;
-  std::string m = "client too slow: dropped the oldest of its queue (" + std::to_string(capacity_) + " samples):";
+  std::string m = "client too slow: dropped the oldest of its queues (" + std::to_string(capacity_) + " samples a topic):";
   bool first = true;
   for (const auto& [channel, n] : dropped_since_report_) {
     m += (first ? " " : ", ") + std::to_string(n) + " of " + topics_[channel - 1];

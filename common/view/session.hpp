@@ -1,7 +1,10 @@
 #pragma once
-// What the bridge keeps per WebSocket client: its subscriptions and a bounded queue of the
-// samples waiting to be sent (the oldest is dropped when it is full, and counted), so a slow or
-// stalled client costs the DDS side one bounded push and never waits. The Hub holds every
+// What the bridge keeps per WebSocket client: its subscriptions and, per subscribed channel, a
+// bounded queue of the samples waiting to be sent (the oldest of that channel is dropped when it
+// is full, and counted), so a slow or stalled client costs the DDS side one bounded push and never
+// waits, and keeps the newest samples of every topic: with one queue for all, a burst of one topic
+// (the local controls of the recorder's last batches) pushed out another's newest (the run's last
+// states). Frames leave in the order the samples were offered. The Hub holds every
 // session behind one mutex: the DDS receive threads publish into it, the WebSocket thread
 // drains it. No network or DDS code here (unit-tested in tests/bridge).
 #include <atomic>
@@ -28,7 +31,7 @@ struct Sample {
 
 class Session {
  public:
-  // capacity: samples queued at most (over all its subscriptions).
+  // capacity: samples queued at most per subscribed channel.
   Session(const std::vector<Channel>& channels, size_t capacity);
 
   // A text message of the client: subscriptions applied; returns the status messages (JSON) to
@@ -37,11 +40,12 @@ class Session {
   // A binary message of the client: we advertise no clientPublish, so it is an error status.
   std::string handle_binary(size_t size) const;
 
-  // Queues s for the subscription of its channel (if any); drops the oldest when full.
+  // Queues s for the subscription of its channel (if any); drops that channel's oldest when full.
   void offer(const Sample& s);
-  // The next message-data frame into out; false when nothing is queued.
+  // The next message-data frame (the oldest offered of every channel's queue) into out; false
+  // when nothing is queued.
   bool next_frame(std::vector<uint8_t>& out);
-  size_t queued() const { return queue_.size(); }
+  size_t queued() const { return queued_; }
   // Samples dropped for this client (queue full), total.
   uint64_t dropped() const { return dropped_total_; }
   // A warning status naming the channels with drops since the last call; nullopt if none.
@@ -51,14 +55,16 @@ class Session {
 
  private:
   struct Queued {
-    uint32_t subscription;
+    uint64_t order;  // when it was offered, over every channel
     Sample sample;
   };
   std::vector<std::string> topics_;  // by channel id - 1
   size_t capacity_;
   std::map<uint32_t, uint32_t> by_subscription_;  // subscription id -> channel id
   std::map<uint32_t, uint32_t> by_channel_;       // channel id -> subscription id
-  std::deque<Queued> queue_;
+  std::vector<std::deque<Queued>> queues_;        // by channel id - 1
+  size_t queued_ = 0;
+  uint64_t offered_ = 0;
   std::map<uint32_t, uint64_t> dropped_since_report_;  // channel -> count
   uint64_t dropped_total_ = 0;
 };

@@ -2,6 +2,7 @@
 #define ASIO_STANDALONE
 #include "view/ws_server.hpp"
 
+#include <algorithm>
 #include <map>
 #include <stdexcept>
 
@@ -42,7 +43,10 @@ struct WsServer::Impl {
     const uint64_t id = it->second;
     ids.erase(it);
     by_id.erase(id);
-    if (h.close) h.close(id);
+    websocketpp::lib::error_code ec;
+    const auto c = server.get_con_from_hdl(hdl, ec);
+    const bool answered = !ec && c->get_remote_close_code() != websocketpp::close::status::abnormal_close;
+    if (h.close) h.close(id, answered);
   }
 };
 
@@ -153,9 +157,12 @@ size_t WsServer::buffered(uint64_t client) const {
   return c ? c->get_buffered_amount() : 0;
 }
 
-void WsServer::close(uint64_t client, uint16_t code, const std::string& reason) {
+void WsServer::close(uint64_t client, uint16_t code, const std::string& reason, std::chrono::milliseconds handshake) {
   auto c = impl_->con(client);
   if (!c) return;
+  // websocketpp's timer starts when the frame is queued, not when it is written, so its default
+  // (5 s) would cut a slow client still reading what precedes the frame.
+  c->set_close_handshake_timeout(static_cast<long>(std::max<std::chrono::milliseconds::rep>(1, handshake.count())));
   websocketpp::lib::error_code ec;
   c->close(code, reason, ec);
 }

@@ -24,7 +24,9 @@ struct WsHandlers {
   std::function<void(uint64_t client)> open;
   std::function<void(uint64_t client, const std::string& text)> text;
   std::function<void(uint64_t client, size_t size)> binary;
-  std::function<void(uint64_t client)> close;  // also after a failed or broken connection
+  // Also after a failed or broken connection; `answered`: the client sent a close frame (its own
+  // or the answer to ours), so it read everything sent before ours.
+  std::function<void(uint64_t client, bool answered)> close;
   std::function<HttpReply(const std::string& path)> http;  // a plain HTTP GET
 };
 
@@ -53,7 +55,10 @@ class WsServer {
   bool send_binary(uint64_t client, const std::vector<uint8_t>& bytes);
   // Bytes handed to the socket but not yet written (websocketpp's own send queue).
   size_t buffered(uint64_t client) const;
-  void close(uint64_t client, uint16_t code, const std::string& reason);
+  // Sends the close frame behind what is already queued or being written for the client; the
+  // connection is cut if the client has not answered it within `handshake` (it then loses what
+  // it had not read).
+  void close(uint64_t client, uint16_t code, const std::string& reason, std::chrono::milliseconds handshake);
   std::vector<uint64_t> clients() const;
 
  private:

@@ -8,8 +8,8 @@
 // forwarded, and the batches themselves pass admission (the recorder's only). It is an observer
 // (admission::is_observer): its readers never count towards a start-up, they are best effort
 // (qos::observer_reader, qos::loop_batch_reader) so no writer waits for them, and each client has
-// a bounded queue (oldest dropped, counted, reported as a status), so neither a slow bridge nor a
-// slow client slows the loop.
+// a bounded queue per topic (oldest dropped, counted, reported as a status), so neither a slow
+// bridge nor a slow client slows the loop, and a client that fell behind still gets each topic's newest.
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -20,6 +20,7 @@
 #include <cstring>
 #include <limits>
 #include <optional>
+#include <set>
 #include <thread>
 #include <utility>
 
@@ -243,17 +244,22 @@ int main(int argc, char** argv) {
   std::string address = "127.0.0.1";
   int port = 8765;
   int queue = 8192, flush_ms = 20, socket_buffer = 0, nice = 10;
+  double close_timeout = 10.0;
   bool allow_remote = false;
   app.add_option("--address", address, "Address to listen on (beyond loopback only with --allow-remote)")
       ->capture_default_str();
   app.add_option("--port", port, "TCP port of the WebSocket and the page (0 = any free port, printed)")
       ->check(CLI::Range(0, 65535))->capture_default_str();
-  app.add_option("--queue", queue, "Samples queued per client at most; the oldest is dropped beyond (counted)")
+  app.add_option("--queue", queue, "Samples queued per client and topic at most; that topic's oldest is dropped beyond (counted)")
       ->check(CLI::Range(1, 1 << 22))->capture_default_str();
   app.add_option("--flush-ms", flush_ms, "Send what the clients' queues hold at most once per this many ms (0 = at once)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
   app.add_option("--socket-buffer", socket_buffer, "Each client's TCP send buffer in bytes (0 = the system's)")
       ->check(CLI::Range(0, 1 << 26))->capture_default_str();
+  app.add_option("--close-timeout", close_timeout,
+                 "After the run's last batch, seconds the clients get to take what is held for them; what "
+                 "is still held then is dropped (logged)")
+      ->check(CLI::Range(0.001, 3600.0))->capture_default_str();
   app.add_option("--nice", nice,
                  "CPU priority (nice value) of the whole bridge: above the loop's services' 0, so that on busy "
                  "cores the loop goes first")
@@ -354,8 +360,12 @@ int main(int argc, char** argv) {
       for (const auto& r : hub.handle_text(client, text)) server->send_text(client, r);
     };
     h.binary = [&](uint64_t client, size_t size) { server->send_text(client, hub.handle_binary(client, size)); };
-    h.close = [&](uint64_t client) {
-      ctx.log().info("client {} gone ({} samples dropped for it)", client, hub.dropped(client));
+    h.close = [&](uint64_t client, bool answered) {
+      if (answered)
+        ctx.log().info("client {} gone ({} samples dropped for it)", client, hub.dropped(client));
+      else
+        ctx.log().warn("client {} gone without a close: what it had not read is lost ({} samples dropped for it before)",
+                       client, hub.dropped(client));
       hub.close(client);
     };
     h.http = [](const std::string& resource) {
@@ -423,8 +433,9 @@ int main(int argc, char** argv) {
     install(diags);
     install(requests);
     install(replies);
-    // What the bridge did not forward, to every client when it changed: once a second and at the end.
-    const auto report_now = [&] {
+    // What the bridge did not forward, when it changed: logged, and to every client (once a second)
+    // or to the one being closed (at the end).
+    const auto changed_lines = [&] {
       std::vector<std::string> lines;
       const uint64_t le = events.lost(), ld = diags.lost();
       {
@@ -433,18 +444,28 @@ int main(int argc, char** argv) {
         for (auto r : {events.report(le), diags.report(ld)})
           if (r) lines.push_back(*r);
       }
-      for (const uint64_t c : hub.clients()) {
-        for (const auto& l : lines) server->send_text(c, view::status_json(view::StatusLevel::warning, l));
-        if (auto d = hub.drop_report(c)) server->send_text(c, *d);
-      }
       for (const auto& l : lines) ctx.log().warn("{}", l);
+      return lines;
+    };
+    const auto send_report = [&](uint64_t c, const std::vector<std::string>& lines) {
+      for (const auto& l : lines) server->send_text(c, view::status_json(view::StatusLevel::warning, l));
+      if (auto d = hub.drop_report(c)) server->send_text(c, *d);
+    };
+    const auto report_now = [&] {
+      const auto lines = changed_lines();
+      for (const uint64_t c : hub.clients()) send_report(c, lines);
     };
     // After the stop: the recorder's last batch (bounded: kLastBatchWait; none to wait for once
-    // the recorder is gone), then the queues are sent (bounded: 3 s), then every client is closed,
-    // and the server stops once their closing handshakes are done (bounded by the same 3 s:
-    // stopping the server at once would cut the connections before the close frames left).
-    std::function<void()> drain_step, await_last, await_closed;
+    // the recorder is gone). Then each client, once its queues went to the server's send queue and
+    // that queue to the write under way, gets its statuses and the close frame behind everything
+    // else, so a client that stalled and resumes still gets the run's end and answers the close
+    // only after reading it. The server stops once every client answered, or --close-timeout
+    // after the last batch, when the log says what each remaining client was cut with.
+    std::function<void()> await_last, close_step;
     std::optional<std::chrono::steady_clock::time_point> last_deadline;
+    std::chrono::steady_clock::time_point close_deadline;
+    std::vector<std::string> final_lines;
+    std::set<uint64_t> closing;
     await_last = [&] {
       if (!last_deadline) last_deadline = std::chrono::steady_clock::now() + kLastBatchWait;
       if (!loop.last_seen() && loop.reader().matched() > 0 && std::chrono::steady_clock::now() < *last_deadline) {
@@ -452,25 +473,36 @@ int main(int argc, char** argv) {
         return;
       }
       if (!loop.last_seen()) ctx.log().warn("the recorder's last batch did not come: the view may miss the run's end");
-      drain_step();
-      server->after(std::chrono::seconds(3), [&] { server->stop(); });
+      close_deadline = std::chrono::steady_clock::now() +
+                       std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(close_timeout));
+      final_lines = changed_lines();
+      close_step();
     };
-    drain_step = [&] {
-      bool empty = true;
-      for (const uint64_t c : hub.clients()) empty &= hub.queued(c) == 0 && server->buffered(c) == 0;
-      if (!empty) {
-        server->after(std::chrono::milliseconds(10), drain_step);
+    close_step = [&] {
+      if (std::chrono::steady_clock::now() >= close_deadline) {
+        for (const uint64_t c : server->clients())
+          ctx.log().warn("client {}: not done within --close-timeout {} s: cut, {}; {} samples still queued and {} bytes "
+                         "in the server's send queue dropped, beside the {} dropped while it was too slow",
+                         c, close_timeout, closing.count(c) ? "its close unanswered (not all read)" : "never closed",
+                         hub.queued(c), server->buffered(c), hub.dropped(c));
+        server->stop();
         return;
       }
-      report_now();
-      for (const uint64_t c : server->clients()) server->close(c, 1000, "run ended");
-      await_closed();
-    };
-    await_closed = [&] {
-      if (server->clients().empty())
+      for (const uint64_t c : hub.clients()) {
+        if (closing.count(c) || hub.queued(c) > 0 || server->buffered(c) > 0) continue;
+        closing.insert(c);
+        send_report(c, final_lines);
+        ctx.log().info("client {}: its queues are sent ({} samples dropped for it): closing behind them", c, hub.dropped(c));
+        // The handshake's own bound is later than ours: the deadline above cuts and says so.
+        const auto left =
+            std::chrono::duration_cast<std::chrono::milliseconds>(close_deadline - std::chrono::steady_clock::now());
+        server->close(c, 1000, "run ended", left + std::chrono::seconds(1));
+      }
+      if (server->clients().empty()) {
         server->stop();
-      else
-        server->after(std::chrono::milliseconds(10), await_closed);
+        return;
+      }
+      server->after(std::chrono::milliseconds(10), close_step);
     };
     guards.push_back(events.reader().on_data(mu, [&] {
       if (events.drain(hub)) notify();

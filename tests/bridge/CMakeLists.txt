@@ -15,4 +15,4 @@ target_compile_definitions(test_bridge PRIVATE
   TSMPC_FOREIGN="$<TARGET_FILE:tsmpc_foreign>")
 add_dependencies(test_bridge tsmpc-bridge tsmpc-replay tsmpc_foreign tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender
   tsmpc-recorder)
-gtest_discover_tests(test_bridge PROPERTIES TIMEOUT 240 RESOURCE_LOCK dds_processes)
+gtest_discover_tests(test_bridge PROPERTIES TIMEOUT 240 RESOURCE_LOCK dds_processes LABELS bridge)

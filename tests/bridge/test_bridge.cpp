@@ -373,12 +373,39 @@ TEST_F(Bridge, ObserverReadersMatchButNeverCountAtStartUp) {
   EXPECT_TRUE(batches.greet()) << "a matched reader";
 }
 
+// The statuses' counts for one topic: samples dropped for the client (the drop reports) and lost
+// before the bridge (its "not forwarded" lines, each a running total).
+struct TopicAccount {
+  uint64_t dropped = 0, lost = 0;
+};
+TopicAccount account(const json& statuses, const std::string& topic) {
+  TopicAccount a;
+  for (const auto& st : statuses) {
+    const std::string m = st["message"].get<std::string>();
+    if (m.rfind("client too slow: dropped the oldest", 0) == 0) {
+      const auto at = m.find(" of " + topic);
+      if (at == std::string::npos) continue;
+      auto start = m.rfind(' ', at - 1);
+      a.dropped += std::stoull(m.substr(start + 1, at - start - 1));
+    } else if (m.rfind(topic + ": ", 0) == 0) {
+      const auto at = m.find(" lost before the bridge");
+      if (at == std::string::npos) continue;
+      const auto start = m.rfind(", ", at);
+      a.lost = std::stoull(m.substr(start + 2, at - start - 2));
+    }
+  }
+  return a;
+}
+
 // A client that stops reading (SIGSTOP) during a 2000-step lockstep run, with a 64-sample queue
-// and a 64 KiB socket buffer: the run completes and is recorded whole (the loop never waits for
-// the client); once resumed, the client has the newest samples (the oldest were dropped: it ends
-// on step 1999), fewer than all, and a status warning saying what was dropped.
-TEST_F(Bridge, StalledClientLosesItsOldestSamplesAndTheRunGoesOn) {
-  const int port = start_bridge("lockstep", 0.0, {"--queue", "64", "--socket-buffer", "65536"});
+// and a 64 KiB socket buffer, and resumes once the plant is gone: the run completes and is
+// recorded whole (the loop never waits for the client); the client gets the newest samples up to
+// the run's last step (the bridge closes it only once what it held for it went to its socket),
+// fewer than all, and statuses that account for every state: received + dropped for it + lost
+// before the bridge = 2000. --close-timeout is long: this test is about what arrives, the
+// bound's own test is the next one.
+TEST_F(Bridge, StalledClientLosesItsOldestSamplesAndGetsTheRunsEnd) {
+  const int port = start_bridge("lockstep", 0.0, {"--queue", "64", "--socket-buffer", "65536", "--close-timeout", "120"});
   ASSERT_GT(port, 0);
   const std::string out = dir_ + "/client.json";
   start_node({script("foxglove_client.js"), "run", "ws://127.0.0.1:" + std::to_string(port), out});
@@ -386,9 +413,9 @@ TEST_F(Bridge, StalledClientLosesItsOldestSamplesAndTheRunGoesOn) {
   ASSERT_TRUE(node_.signal(SIGSTOP));
   start_system("lockstep", 0.0, {"--wait-for", kWaitFor, "--steps", "2000"});
   expect_clean_exit("plant");
-  ASSERT_TRUE(node_.signal(SIGCONT));
   expect_clean_exit("recorder");
-  ASSERT_NE(wait_line(node_.stdout_pipe().get(), "closed", std::chrono::seconds(60), node_out_), "");
+  ASSERT_TRUE(node_.signal(SIGCONT));
+  ASSERT_NE(wait_line(node_.stdout_pipe().get(), "closed", std::chrono::seconds(120), node_out_), "");
   ASSERT_TRUE(node_.wait(std::chrono::seconds(30)).value_or(proc::Exit{true, 0}).success());
   const auto b = bridge_.wait(std::chrono::seconds(30));
   ASSERT_TRUE(b && b->success());
@@ -398,21 +425,44 @@ TEST_F(Bridge, StalledClientLosesItsOldestSamplesAndTheRunGoesOn) {
   check_complete(r, run, 2000);
   const auto states = r.plant_state(run);
   const json got = read_json(out);
+  EXPECT_EQ(got["close"]["code"], 1000) << "a clean close, after everything held for the client";
   const json& gs = got["samples"]["tsmpc/plant_state"];
   ASSERT_FALSE(gs.empty());
   EXPECT_LT(gs.size(), 2000u) << "nothing was dropped: the client did not stall the bridge's queue";
-  EXPECT_EQ(gs.back()["step"], 1999) << "the newest sample is kept";
+  EXPECT_EQ(gs.back()["step"], 1999) << "the newest sample is kept: " << got["statuses"].dump();
   for (const auto& s : gs) {
     const size_t k = s["step"].get<size_t>();
     ASSERT_LT(k, states.size());
     EXPECT_EQ(s["x"][0].get<double>(), states[k].x[0]) << "step " << k;
   }
-  bool warned = false;
-  for (const auto& st : got["statuses"])
-    if (st["level"] == 1 && st["message"].get<std::string>().rfind("client too slow: dropped the oldest", 0) == 0)
-      warned = true;
-  EXPECT_TRUE(warned) << got["statuses"].dump();
-  std::cerr << "stalled client kept " << gs.size() << " of 2000 states\n";
+  const TopicAccount a = account(got["statuses"], "tsmpc/plant_state");
+  EXPECT_GT(a.dropped, 0u) << got["statuses"].dump();
+  EXPECT_EQ(gs.size() + a.dropped + a.lost, 2000u) << "received " << gs.size() << ", dropped " << a.dropped
+                                                   << ", lost " << a.lost << ": " << got["statuses"].dump();
+  std::cerr << "stalled client kept " << gs.size() << " of 2000 states (" << a.dropped << " dropped, " << a.lost
+            << " lost before the bridge)\n";
+}
+
+// A client that stalls and never resumes: the bridge does not wait for it beyond --close-timeout
+// after the run's end; it exits by itself and its log says what it dropped for that client.
+TEST_F(Bridge, ClientThatNeverResumesIsDroppedAtTheCloseTimeout) {
+  const int port = start_bridge("lockstep", 0.0, {"--queue", "64", "--socket-buffer", "65536", "--close-timeout", "1"});
+  ASSERT_GT(port, 0);
+  const std::string out = dir_ + "/client.json";
+  start_node({script("foxglove_client.js"), "run", "ws://127.0.0.1:" + std::to_string(port), out});
+  ASSERT_NE(wait_line(node_.stdout_pipe().get(), "subscribed", std::chrono::seconds(60), node_out_), "");
+  ASSERT_TRUE(node_.signal(SIGSTOP));
+  start_system("lockstep", 0.0, {"--wait-for", kWaitFor, "--steps", "2000"});
+  expect_clean_exit("plant");
+  expect_clean_exit("recorder");
+  const auto b = bridge_.wait(std::chrono::seconds(60));
+  ASSERT_TRUE(b && b->success()) << "the bridge waited for a stalled client beyond its bound";
+  const std::string log = tsmpc::test::read_file(dir_ + "/bridge.log");
+  EXPECT_NE(log.find("not done within --close-timeout 1 s: cut, "), std::string::npos) << log;
+  EXPECT_NE(log.find("dropped while it was too slow"), std::string::npos) << log;
+  tsmpc::recording::RunReader r(db_);
+  check_complete(r, only_run(r), 2000);
+  ASSERT_TRUE(node_.signal(SIGCONT));
 }
 
 // An address beyond loopback is refused (bad_input, naming the address and the flag) unless

@@ -92,21 +92,22 @@ TEST(BridgeProtocol, BadClientMessagesAreNamedErrors) {
   EXPECT_FALSE(s.subscription_of(2));
 }
 
-TEST(BridgeProtocol, FullQueueDropsTheOldestAndCountsIt) {
-  view::Session s(two_channels(), 3);
+TEST(BridgeProtocol, FullQueueDropsItsTopicsOldestAndCountsIt) {
+  view::Session s(two_channels(), 2);
   ASSERT_TRUE(s.handle_text(R"({"op":"subscribe","subscriptions":[{"id":10,"channelId":1},{"id":20,"channelId":2}]})").empty());
-  // 1..5 alternate between the channels: 1, 2 (oldest) are dropped, 3, 4, 5 stay in order.
+  // 1..5 alternate between the channels: channel 1 gets 1, 3, 5 and keeps 3, 5 (2 a topic);
+  // channel 2 keeps 2, 4; they leave in the order offered.
   for (uint8_t i = 1; i <= 5; ++i) s.offer(sample(i % 2 ? 1 : 2, i, {i}));
-  EXPECT_EQ(s.queued(), 3u);
-  EXPECT_EQ(s.dropped(), 2u);
+  EXPECT_EQ(s.queued(), 4u);
+  EXPECT_EQ(s.dropped(), 1u);
   const auto report = s.drop_report();
   ASSERT_TRUE(report);
   EXPECT_EQ(json::parse(*report)["level"], 1);
-  EXPECT_EQ(message_of(*report), "client too slow: dropped the oldest of its queue (3 samples): 1 of tsmpc/plant_state, "
-                                 "1 of tsmpc/command (2 in all)");
+  EXPECT_EQ(message_of(*report),
+            "client too slow: dropped the oldest of its queues (2 samples a topic): 1 of tsmpc/plant_state (1 in all)");
   EXPECT_FALSE(s.drop_report()) << "reported once";
   std::vector<uint8_t> f;
-  const std::vector<std::pair<uint32_t, uint8_t>> expected = {{10, 3}, {20, 4}, {10, 5}};
+  const std::vector<std::pair<uint32_t, uint8_t>> expected = {{20, 2}, {10, 3}, {20, 4}, {10, 5}};
   for (const auto& [sub, value] : expected) {
     ASSERT_TRUE(s.next_frame(f));
     ASSERT_EQ(f.size(), view::kMessageDataHeader + 1);
@@ -115,6 +116,28 @@ TEST(BridgeProtocol, FullQueueDropsTheOldestAndCountsIt) {
     EXPECT_EQ(f[13], value) << "payload";
   }
   EXPECT_FALSE(s.next_frame(f));
+  EXPECT_EQ(s.queued(), 0u);
+}
+
+// The end of a run as the recorder's last batches bring it: the last state, then a burst of
+// another topic. The burst drops only its own oldest; the last state is still sent, first.
+TEST(BridgeProtocol, BurstOfOneTopicKeepsAnothersNewest) {
+  view::Session s(two_channels(), 3);
+  ASSERT_TRUE(s.handle_text(R"({"op":"subscribe","subscriptions":[{"id":1,"channelId":1},{"id":2,"channelId":2}]})").empty());
+  s.offer(sample(1, 100, {100}));
+  for (uint8_t i = 1; i <= 10; ++i) s.offer(sample(2, i, {i}));
+  EXPECT_EQ(s.queued(), 4u);
+  EXPECT_EQ(s.dropped(), 7u);
+  std::vector<uint8_t> f;
+  const std::vector<std::pair<uint32_t, uint8_t>> expected = {{1, 100}, {2, 8}, {2, 9}, {2, 10}};
+  for (const auto& [sub, value] : expected) {
+    ASSERT_TRUE(s.next_frame(f));
+    EXPECT_EQ(f[1], sub);
+    EXPECT_EQ(f[13], value) << "payload";
+  }
+  EXPECT_FALSE(s.next_frame(f));
+  EXPECT_EQ(message_of(*s.drop_report()),
+            "client too slow: dropped the oldest of its queues (3 samples a topic): 7 of tsmpc/command (7 in all)");
 }
 
 TEST(BridgeProtocol, UnsubscribeForgetsWhatWasQueuedWithoutCountingADrop) {
@@ -143,7 +166,7 @@ TEST(BridgeProtocol, HubQueuesOnlyForSubscribersAndSaysWhoWantsAChannel) {
   EXPECT_EQ(hub.queued(1), 1u);
   EXPECT_EQ(hub.queued(2), 0u);
   for (int i = 0; i < 3; ++i) hub.publish(sample(1, 1, {1}));
-  EXPECT_EQ(hub.dropped(1), 2u);
+  EXPECT_EQ(hub.dropped(1), 2u) << "2 a topic";
   hub.close(1);
   EXPECT_FALSE(hub.wanted(1)) << "the subscriber left";
   EXPECT_EQ(hub.channel_of("tsmpc/command"), 2u);
