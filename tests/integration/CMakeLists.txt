@@ -7,4 +7,4 @@ add_dependencies(test_integration tsmpc-plant tsmpc-estimator tsmpc-mpc-worker t
 if(TARGET tsmpc-sim)
   add_dependencies(test_integration tsmpc-sim)
 endif()
-gtest_discover_tests(test_integration PROPERTIES TIMEOUT 180 RESOURCE_LOCK dds_processes)
+gtest_discover_tests(test_integration PROPERTIES TIMEOUT 180 RESOURCE_LOCK dds_processes LABELS system)

@@ -18,4 +18,4 @@ target_link_libraries(test_replay PRIVATE tsmpc_deploy tsmpc_mcap tsmpc_analysis
 target_compile_definitions(test_replay PRIVATE
   TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}" TSMPC_BIN_DIR="${TSMPC_RUNTIME_DIR}")
 add_dependencies(test_replay tsmpc-replay tsmpcctl tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder)
-gtest_discover_tests(test_replay PROPERTIES TIMEOUT 240 RESOURCE_LOCK dds_processes)
+gtest_discover_tests(test_replay PROPERTIES TIMEOUT 240 RESOURCE_LOCK dds_processes LABELS replay)

@@ -10,4 +10,4 @@ target_compile_definitions(test_security PRIVATE
   TSMPC_BIN_DIR="${TSMPC_RUNTIME_DIR}" TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   TSMPC_PROBE="$<TARGET_FILE:tsmpc_sec_probe>")
 add_dependencies(test_security tsmpc_sec_probe tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder tsmpc-bridge)
-gtest_discover_tests(test_security PROPERTIES TIMEOUT 300 RESOURCE_LOCK dds_processes)
+gtest_discover_tests(test_security PROPERTIES TIMEOUT 300 RESOURCE_LOCK dds_processes LABELS security)

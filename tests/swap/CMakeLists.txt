@@ -12,4 +12,4 @@ target_compile_definitions(test_swap PRIVATE
   TSMPC_BIN_DIR="${TSMPC_RUNTIME_DIR}" TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(test_swap tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder tsmpcctl)
 # RUN_SERIAL: the realtime failover test measures takeover times in periods.
-gtest_discover_tests(test_swap DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE)
+gtest_discover_tests(test_swap DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 240 RUN_SERIAL TRUE LABELS swap)

@@ -11,4 +11,4 @@ target_compile_definitions(test_trust PRIVATE
   TSMPC_FOREIGN="$<TARGET_FILE:tsmpc_foreign>")
 add_dependencies(test_trust tsmpc_foreign tsmpc-plant tsmpc-estimator tsmpc-mpc-worker tsmpc-blender tsmpc-recorder
   tsmpc-sim)
-gtest_discover_tests(test_trust PROPERTIES TIMEOUT 240 RESOURCE_LOCK dds_processes)
+gtest_discover_tests(test_trust PROPERTIES TIMEOUT 240 RESOURCE_LOCK dds_processes LABELS trust)
