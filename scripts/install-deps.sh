@@ -20,6 +20,7 @@ RUNTIME_PACKAGES=(
   libdsdp-5.8gf liblapack3 libblas3 libgfortran5
   libzstd1
   libnetfilter-queue1 libnfnetlink0
+  libmuparser2v5
 )
 
 TEST_TOOL_PACKAGES=(nodejs chromium)
@@ -44,6 +45,7 @@ PACKAGES=(
   openssl iproute2 procps
   libwebsocketpp-dev libasio-dev libzstd-dev
   libnetfilter-queue-dev iptables nftables
+  libmuparser-dev
 )
 
 if [ "${1:-}" = "--runtime" ]; then
