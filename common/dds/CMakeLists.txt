@@ -16,7 +16,8 @@ add_library(tsmpc_dds STATIC
   src/loop_batch.cpp
   src/peer_table.cpp
   src/intrusions.cpp
-  src/region_partitions.cpp)
+  src/region_partitions.cpp
+  src/run_events.cpp)
 target_include_directories(tsmpc_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/common)  # control/dimensions.hpp
 target_link_libraries(tsmpc_dds PUBLIC tsmpc_deploy tsmpc_idl spdlog::spdlog CLI11::CLI11 Threads::Threads PRIVATE tsmpc_warnings)
 

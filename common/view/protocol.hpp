@@ -23,6 +23,8 @@ struct Channel {
   std::string topic;        // DDS topic name, e.g. "tsmpc/plant_state"
   std::string schema_name;  // fully qualified IDL type, e.g. "tsmpc::msg::PlantState"
   std::string schema;       // the self-contained IDL text (every type of idl/tsmpc.idl)
+  bool durable = false;     // a client that subscribes gets the newest sample of each instance
+                            // first, as a TRANSIENT_LOCAL reader joining late would (RunInfo)
 };
 
 enum class StatusLevel { info = 0, warning = 1, error = 2 };

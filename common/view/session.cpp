@@ -7,8 +7,11 @@
 
 namespace tsmpc::view {
 
-Session::Session(const std::vector<Channel>& channels, size_t capacity)
-    : capacity_(capacity), queues_(channels.size()) {
+namespace {
+uint64_t queue_key(uint32_t channel, uint32_t instance) { return uint64_t{channel} << 32 | instance; }
+}  // namespace
+
+Session::Session(const std::vector<Channel>& channels, size_t capacity) : capacity_(capacity) {
   for (const auto& c : channels) topics_.push_back(c.topic);
   if (capacity == 0) throw std::invalid_argument("client queue capacity must be at least 1");
 }
@@ -45,9 +48,10 @@ std::vector<std::string> Session::handle_text(std::string_view text) {
               continue;
             }
             // What is queued for it is no longer wanted (not a drop).
-            auto& q = queues_[found->second - 1];
-            queued_ -= q.size();
-            q.clear();
+            const auto first = queues_.lower_bound(queue_key(found->second, 0));
+            const auto last = queues_.lower_bound(queue_key(found->second + 1, 0));
+            for (auto q = first; q != last; ++q) queued_ -= q->second.size();
+            queues_.erase(first, last);
             by_channel_.erase(found->second);
             by_subscription_.erase(found);
           }
@@ -64,7 +68,7 @@ std::string Session::handle_binary(size_t size) const {
 
 void Session::offer(const Sample& s) {
   if (!by_channel_.count(s.channel)) return;
-  auto& q = queues_[s.channel - 1];
+  auto& q = queues_[queue_key(s.channel, s.instance)];
   if (q.size() >= capacity_) {
     ++dropped_since_report_[s.channel];
     ++dropped_total_;
@@ -77,7 +81,7 @@ void Session::offer(const Sample& s) {
 
 bool Session::next_frame(std::vector<uint8_t>& out) {
   std::deque<Queued>* first = nullptr;
-  for (auto& q : queues_)
+  for (auto& [key, q] : queues_)
     if (!q.empty() && (!first || q.front().order < first->front().order)) first = &q;
   if (!first) return false;
   const Sample& s = first->front().sample;
@@ -89,7 +93,8 @@ bool Session::next_frame(std::vector<uint8_t>& out) {
 
 std::optional<std::string> Session::drop_report() {
   if (dropped_since_report_.empty()) return std::nullopt;
-  std::string m = "client too slow: dropped the oldest of its queues (" + std::to_string(capacity_) + " samples a topic):";
+  std::string m = "client too slow: dropped the oldest of its queues (" + std::to_string(capacity_) +
+                  " samples a topic and instance):";
   bool first = true;
   for (const auto& [channel, n] : dropped_since_report_) {
     m += (first ? " " : ", ") + std::to_string(n) + " of " + topics_[channel - 1];
@@ -134,7 +139,13 @@ std::vector<std::string> Hub::handle_text(uint64_t client, std::string_view text
   std::lock_guard g(mutex_);
   const auto it = sessions_.find(client);
   if (it == sessions_.end()) return {};
-  auto replies = it->second->handle_text(text);
+  Session& session = *it->second;
+  std::vector<bool> before;
+  for (const auto& c : channels_) before.push_back(session.subscription_of(c.id).has_value());
+  auto replies = session.handle_text(text);
+  // A new subscription to a durable channel starts with what a late-joining DDS reader gets.
+  for (const auto& [key, sample] : newest_)
+    if (!before[key.first - 1] && session.subscription_of(key.first)) session.offer(sample);
   recount();
   return replies;
 }
@@ -146,11 +157,14 @@ std::string Hub::handle_binary(uint64_t client, size_t size) {
 }
 
 bool Hub::wanted(uint32_t channel) const {
-  return channel >= 1 && channel <= channels_.size() && subscribers_[channel - 1].load(std::memory_order_relaxed) > 0;
+  if (channel < 1 || channel > channels_.size()) return false;
+  return channels_[channel - 1].durable || subscribers_[channel - 1].load(std::memory_order_relaxed) > 0;
 }
 
 bool Hub::publish(const Sample& s) {
   std::lock_guard g(mutex_);
+  if (s.channel >= 1 && s.channel <= channels_.size() && channels_[s.channel - 1].durable)
+    newest_.insert_or_assign({s.channel, s.instance}, s);
   bool any = false;
   for (auto& [id, session] : sessions_) {
     if (!session->subscription_of(s.channel)) continue;

@@ -1,10 +1,11 @@
 #pragma once
-// What the bridge keeps per WebSocket client: its subscriptions and, per subscribed channel, a
-// bounded queue of the samples waiting to be sent (the oldest of that channel is dropped when it
-// is full, and counted), so a slow or stalled client costs the DDS side one bounded push and never
-// waits, and keeps the newest samples of every topic: with one queue for all, a burst of one topic
-// (the local controls of the recorder's last batches) pushed out another's newest (the run's last
-// states). Frames leave in the order the samples were offered. The Hub holds every
+// What the bridge keeps per WebSocket client: its subscriptions and, per subscribed channel and
+// instance (a sample's DDS key: the region of a local control), a bounded queue of the samples
+// waiting to be sent (the oldest of that queue is dropped when it is full, and counted), as DDS
+// keeps the last samples per instance. So a slow or stalled client costs the DDS side one bounded
+// push and never waits, and keeps the newest samples of every topic and instance, whatever bursts
+// of another (a region whose samples reached the recorder late) arrive after them. Frames leave
+// in the order the samples were offered. The Hub holds every
 // session behind one mutex: the DDS receive threads publish into it, the WebSocket thread
 // drains it. No network or DDS code here (unit-tested in tests/bridge).
 #include <atomic>
@@ -22,16 +23,18 @@
 
 namespace tsmpc::view {
 
-// One DDS sample as received: its channel, receive time and CDR bytes (encapsulation included).
+// One DDS sample as received: its channel, instance, receive time and CDR bytes (encapsulation
+// included).
 struct Sample {
   uint32_t channel = 0;
+  uint32_t instance = 0;  // its key within the topic (a region); 0 for a topic of one instance
   uint64_t receive_time_ns = 0;
   std::shared_ptr<const std::vector<uint8_t>> cdr;  // shared by every client's queue
 };
 
 class Session {
  public:
-  // capacity: samples queued at most per subscribed channel.
+  // capacity: samples queued at most per subscribed channel and instance.
   Session(const std::vector<Channel>& channels, size_t capacity);
 
   // A text message of the client: subscriptions applied; returns the status messages (JSON) to
@@ -40,10 +43,11 @@ class Session {
   // A binary message of the client: we advertise no clientPublish, so it is an error status.
   std::string handle_binary(size_t size) const;
 
-  // Queues s for the subscription of its channel (if any); drops that channel's oldest when full.
+  // Queues s for the subscription of its channel (if any); drops the oldest of its channel and
+  // instance when that queue is full.
   void offer(const Sample& s);
-  // The next message-data frame (the oldest offered of every channel's queue) into out; false
-  // when nothing is queued.
+  // The next message-data frame (the oldest offered of all queues) into out; false when nothing
+  // is queued.
   bool next_frame(std::vector<uint8_t>& out);
   size_t queued() const { return queued_; }
   // Samples dropped for this client (queue full), total.
@@ -62,7 +66,7 @@ class Session {
   size_t capacity_;
   std::map<uint32_t, uint32_t> by_subscription_;  // subscription id -> channel id
   std::map<uint32_t, uint32_t> by_channel_;       // channel id -> subscription id
-  std::vector<std::deque<Queued>> queues_;        // by channel id - 1
+  std::map<uint64_t, std::deque<Queued>> queues_;  // by channel id << 32 | instance
   size_t queued_ = 0;
   uint64_t offered_ = 0;
   std::map<uint32_t, uint64_t> dropped_since_report_;  // channel -> count
@@ -82,10 +86,11 @@ class Hub {
   std::vector<std::string> handle_text(uint64_t client, std::string_view text);
   std::string handle_binary(uint64_t client, size_t size);
 
-  // Whether any client subscribes to `channel` now (lock-free: the DDS side skips serialising
-  // samples nobody wants).
+  // Whether any client subscribes to `channel` now, or it is durable (lock-free: the DDS side
+  // skips serialising samples nobody wants).
   bool wanted(uint32_t channel) const;
-  // Queues s for every client subscribed to its channel; returns whether any was.
+  // Queues s for every client subscribed to its channel; returns whether any was. A durable
+  // channel's sample is also kept, the newest per instance, for the clients that subscribe later.
   bool publish(const Sample& s);
   bool next_frame(uint64_t client, std::vector<uint8_t>& out);
   size_t queued(uint64_t client) const;
@@ -99,6 +104,7 @@ class Hub {
   size_t capacity_;
   mutable std::mutex mutex_;
   std::map<uint64_t, std::unique_ptr<Session>> sessions_;
+  std::map<std::pair<uint32_t, uint32_t>, Sample> newest_;  // durable channels: (channel, instance)
   std::unique_ptr<std::atomic<int>[]> subscribers_;  // per channel index (id - 1)
 };
 

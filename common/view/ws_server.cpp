@@ -57,10 +57,16 @@ WsServer::WsServer(const std::string& address, uint16_t port, WsHandlers handler
   Impl* im = impl_.get();
   s.init_asio();
   s.set_reuse_addr(true);
+  // After the accept: websocketpp's socket init handler runs on the socket before it is opened,
+  // where the option is refused.
   if (socket_buffer > 0)
-    s.set_socket_init_handler([socket_buffer](Hdl, asio::ip::tcp::socket& sock) {
-      asio::error_code ec;
-      sock.set_option(asio::socket_base::send_buffer_size(socket_buffer), ec);
+    s.set_tcp_post_init_handler([im, socket_buffer](Hdl hdl) {
+      websocketpp::lib::error_code ec;
+      const auto c = im->server.get_con_from_hdl(hdl, ec);
+      if (ec) return;
+      asio::error_code aec;
+      c->get_raw_socket().set_option(asio::socket_base::send_buffer_size(socket_buffer), aec);
+      if (aec) c->terminate(aec);  // a client is never served with a buffer other than asked
     });
   s.set_validate_handler([im](Hdl hdl) {
     auto c = im->server.get_con_from_hdl(hdl);

@@ -8,8 +8,8 @@
 // forwarded, and the batches themselves pass admission (the recorder's only). It is an observer
 // (admission::is_observer): its readers never count towards a start-up, they are best effort
 // (qos::observer_reader, qos::loop_batch_reader) so no writer waits for them, and each client has
-// a bounded queue per topic (oldest dropped, counted, reported as a status), so neither a slow
-// bridge nor a slow client slows the loop, and a client that fell behind still gets each topic's newest.
+// a bounded queue per topic and instance (oldest dropped, counted, reported as a status), so neither
+// a slow bridge nor a slow client slows the loop, and a client that fell behind still gets the newest.
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -43,7 +43,6 @@ namespace fdds = eprosima::fastdds::dds;
 
 namespace {
 
-constexpr size_t kMaxBuffered = 1 << 20;  // bytes in websocketpp's send queue before we hold back
 // After the plant's stop, how long the recorder's last batch is waited for: its drain (the
 // recorder's --drain-timeout, 5 s by default) and a margin.
 constexpr auto kLastBatchWait = std::chrono::seconds(8);
@@ -69,7 +68,10 @@ class Encoder {
       return false;
     }
     auto bytes = std::make_shared<const std::vector<uint8_t>>(payload_.data, payload_.data + payload_.length);
-    return hub.publish({channel_, static_cast<uint64_t>(receive_ns > 0 ? receive_ns : now_ns()), std::move(bytes)});
+    uint32_t instance = 0;  // the key the client's queues keep the newest of (a region)
+    if constexpr (requires { s.region(); }) instance = s.region();
+    return hub.publish(
+        {channel_, instance, static_cast<uint64_t>(receive_ns > 0 ? receive_ns : now_ns()), std::move(bytes)});
   }
   uint64_t failures() const { return failures_; }
 
@@ -243,17 +245,21 @@ int main(int argc, char** argv) {
   tdds::add_common_options(app, o);
   std::string address = "127.0.0.1";
   int port = 8765;
-  int queue = 8192, flush_ms = 20, socket_buffer = 0, nice = 10;
+  int queue = 8192, flush_ms = 20, socket_buffer = 0, send_buffer = 1 << 20, nice = 10;
   double close_timeout = 10.0;
   bool allow_remote = false;
   app.add_option("--address", address, "Address to listen on (beyond loopback only with --allow-remote)")
       ->capture_default_str();
   app.add_option("--port", port, "TCP port of the WebSocket and the page (0 = any free port, printed)")
       ->check(CLI::Range(0, 65535))->capture_default_str();
-  app.add_option("--queue", queue, "Samples queued per client and topic at most; that topic's oldest is dropped beyond (counted)")
+  app.add_option("--queue", queue, "Samples queued per client, topic and instance (region) at most; the oldest is dropped beyond (counted)")
       ->check(CLI::Range(1, 1 << 22))->capture_default_str();
   app.add_option("--flush-ms", flush_ms, "Send what the clients' queues hold at most once per this many ms (0 = at once)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
+  app.add_option("--send-buffer", send_buffer,
+                 "Bytes waiting in the WebSocket library's send queue for a client before the bridge holds "
+                 "back (what it holds then is in the client's queues, oldest dropped)")
+      ->check(CLI::Range(1024, 1 << 28))->capture_default_str();
   app.add_option("--socket-buffer", socket_buffer, "Each client's TCP send buffer in bytes (0 = the system's)")
       ->check(CLI::Range(0, 1 << 26))->capture_default_str();
   app.add_option("--close-timeout", close_timeout,
@@ -308,8 +314,11 @@ int main(int argc, char** argv) {
         {tdds::topic::admin_request, "tsmpc::msg::AdminRequest"},
         {tdds::topic::admin_reply, "tsmpc::msg::AdminReply"}};
     std::vector<view::Channel> channels;
+    // Durable as their DDS topics (TRANSIENT_LOCAL, written once per run or worker): a client
+    // that subscribes during a run gets them first, so a page opened late knows the run's Ts.
+    const auto durable = [](const std::string& t) { return t == tdds::topic::run_info || t == tdds::topic::controller_config; };
     for (const auto& [t, s] : topics)
-      channels.push_back({static_cast<uint32_t>(channels.size() + 1), t, s, idl});
+      channels.push_back({static_cast<uint32_t>(channels.size() + 1), t, s, idl, durable(t)});
     view::Hub hub(channels, static_cast<size_t>(queue));
     const auto ch = [&](const char* t) { return *hub.channel_of(t); };
 
@@ -388,7 +397,7 @@ int main(int argc, char** argv) {
       bool backlog = false;
       std::vector<uint8_t> frame;
       for (const uint64_t c : hub.clients()) {
-        while (server->buffered(c) < kMaxBuffered && hub.next_frame(c, frame)) server->send_binary(c, frame);
+        while (server->buffered(c) < static_cast<size_t>(send_buffer) && hub.next_frame(c, frame)) server->send_binary(c, frame);
         backlog |= hub.queued(c) > 0;
       }
       if (backlog && !retry_armed) {

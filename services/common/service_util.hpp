@@ -1,6 +1,6 @@
 #pragma once
-// Small wiring helpers shared by the services: message <-> Eigen copies, step tracking, the
-// stop/ready watcher on the RunEvent topic, loading the system configuration. No control math.
+// Small wiring helpers shared by the services: message <-> Eigen copies, step tracking, loading
+// the system configuration. No control math.
 #include <array>
 #include <map>
 #include <cstdint>
@@ -8,6 +8,7 @@
 #include <set>
 #include <string>
 
+#include <tsmpc/dds/run_events.hpp>
 #include <tsmpc/dds/service.hpp>
 
 #include "control/config.hpp"
@@ -70,44 +71,7 @@ inline bool take_state(tsmpc::dds::Reader<msg::PlantState>& r, StepTracker& step
   return false;
 }
 
-// Reads the RunEvent topic: the plant's stop, everyone's ready.
-class EventWatcher {
- public:
-  explicit EventWatcher(tsmpc::dds::ParticipantPtr p) : p_(p), reader_(std::move(p), tsmpc::dds::qos::run_event_reader()) {}
-  // Takes what arrived; returns true when the plant's stop event was seen. Only a participant
-  // that announced itself as the plant of this deployment can stop the run (admission.hpp), and
-  // only a READY from the participant of the service it names can bind a reader to it.
-  bool poll() {
-    msg::RunEvent e;
-    while (reader_.take(e)) {
-      const bool from_source = p_->announced_as(reader_.last_writer(), e.source().to_string());
-      if (e.kind() == msg::RunEventKind::EVENT_READY) {
-        ready_.insert(e.source().to_string());
-        if (from_source)
-          ready_from_.emplace(e.source().to_string(),
-                              eprosima::fastrtps::rtps::iHandle2GUID(reader_.last_writer()).guidPrefix);
-      }
-      if (e.kind() == msg::RunEventKind::EVENT_STOP && e.source() == "plant" && from_source) stopped_ = true;
-    }
-    return stopped_;
-  }
-  bool stopped() const { return stopped_; }
-  const std::set<std::string>& ready() const { return ready_; }
-  // The participant that wrote `source`'s first READY event (binds the plant to the blender).
-  std::optional<tsmpc::dds::GuidPrefix> ready_participant(const std::string& source) const {
-    const auto it = ready_from_.find(source);
-    if (it == ready_from_.end()) return std::nullopt;
-    return it->second;
-  }
-  eprosima::fastdds::dds::StatusCondition& condition() { return reader_.condition(); }
-
- private:
-  tsmpc::dds::ParticipantPtr p_;
-  tsmpc::dds::Reader<msg::RunEvent> reader_;
-  std::set<std::string> ready_;
-  std::map<std::string, tsmpc::dds::GuidPrefix> ready_from_;
-  bool stopped_ = false;
-};
+using tsmpc::dds::EventWatcher;  // the plant's stop, the services' READY (dds/run_events.hpp)
 
 // The loop classes report through the service's context.
 class ContextReporter : public tsmpc::loop::Reporter {

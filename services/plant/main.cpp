@@ -106,11 +106,9 @@ int main(int argc, char** argv) {
                    sc.Ts, tdds::to_string(ctx.mode()),
                    realtime ? fmt::format(" period {} ms", ctx.period().count() / 1e6) : std::string(), o.domain,
                    expected.size());
-    auto missing = [&] {  // the --wait-for services not ready yet
-      std::string m;
-      for (const auto& s : expected) m += events.ready().count(s) ? "" : " " + s;
-      return m;
-    };
+    // The --wait-for services not ready yet: a READY counts only from the service's own
+    // participant (dds/run_events.hpp), so no other participant can start the run.
+    auto missing = [&] { return events.missing(expected); };
     auto all_ready = [&] {
       events.poll();
       return missing().empty() && out.matched_in_deployment() >= expect_readers &&
@@ -121,8 +119,9 @@ int main(int argc, char** argv) {
                          &cmds.condition(fdds::StatusMask::subscription_matched())},
                         seconds(o.startup_timeout_s))) {
       if (sig.requested()) return to_int(ExitCode::ok);
-      ctx.log().error("start-up timeout: not ready:{}; state readers {}/{}, command writers {}", missing(),
-                      out.matched_in_deployment(), expect_readers, cmds.matched());
+      ctx.log().error("start-up timeout: not ready:{}; state readers {}/{}, command writers {}; {} events of "
+                      "participants not announcing their source ignored",
+                      missing(), out.matched_in_deployment(), expect_readers, cmds.matched(), events.unannounced());
       ctx.event(msg::RunEventKind::EVENT_FAULT, 0, "start-up timeout, not ready:" + missing());
       // The run it announced is over at 0 steps: the recorder closes it, and every service
       // that sees the stop leaves.

@@ -2,8 +2,8 @@
 // own state through the DevTools protocol (over ws, tests/node's pinned package):
 //   node page_check.js URL OUT.json SHOT.png
 // prints "subscribed N" once the page subscribed, waits until the page saw the bridge close the
-// connection (end of run), then writes tsmpcView.lastPlotted() and the status line to OUT and a
-// screenshot of the finished run to SHOT.
+// connection (end of run), then writes tsmpcView.lastPlotted(), the status line and the pixels of
+// each palette colour drawn on each canvas to OUT, and a screenshot of the finished run to SHOT.
 "use strict";
 const fs = require("fs");
 const os = require("os");
@@ -63,6 +63,32 @@ browser.stderr.on("data", (d) => {
   if (m && !browser.connected) { browser.connected = true; drive(m[1]).catch((e) => { console.error(e); finish(1); }); }
 });
 
+// What is drawn, read off the canvases (not the page's state): per canvas, the pixels of each
+// colour of the palette (within 24 of it per channel, opaque) in the plot area (right of x = 48
+// CSS pixels, where the axis labels are), less the legend's corner (the top 22 CSS pixels of the
+// first 200, where the labels are written in the series' colours). Runs in the page.
+function countPixels() {
+  const palette = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"];
+  const rgb = palette.map((h) => [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16)));
+  const out = {};
+  for (const c of document.querySelectorAll("canvas")) {
+    const dpr = c.width / Math.max(1, c.clientWidth);
+    const x0 = Math.ceil(48 * dpr), legendBottom = Math.ceil(22 * dpr), legendRight = Math.ceil(248 * dpr);
+    const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+    const counts = Object.fromEntries(palette.map((h) => [h, 0]));
+    for (let y = 0; y < c.height; y++)
+      for (let x = y < legendBottom ? legendRight : x0; x < c.width; x++) {
+        const i = 4 * (y * c.width + x);
+        if (d[i + 3] < 200) continue;
+        rgb.forEach((p, k) => {
+          if (Math.abs(d[i] - p[0]) <= 24 && Math.abs(d[i + 1] - p[1]) <= 24 && Math.abs(d[i + 2] - p[2]) <= 24) counts[palette[k]]++;
+        });
+      }
+    out[c.id] = counts;
+  }
+  return out;
+}
+
 async function drive(endpoint) {
   const ws = new WebSocket(endpoint);
   await new Promise((r, j) => { ws.on("open", r); ws.on("error", j); });
@@ -97,6 +123,7 @@ async function drive(endpoint) {
                                 "samples: window.tsmpcView.state.samples, statuses: window.tsmpcView.state.statuses } })");
   // Two animation frames: the last draw is on the canvas before the screenshot.
   await evaluate("new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)))");
+  result.pixels = await evaluate(`(${countPixels.toString()})()`);
   const png = await call("Page.captureScreenshot", { format: "png" });
   fs.writeFileSync(shot, Buffer.from(png.data, "base64"));
   fs.writeFileSync(out, JSON.stringify(result));

@@ -9,6 +9,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <set>
 
 #include <nlohmann/json.hpp>
 
@@ -127,8 +128,10 @@ TEST_F(Bridge, IndependentClientDecodesWhatWasRecordedAndNothingForeign) {
                                "--participant-id", std::to_string(kForeignId)},
       dir_ + "/foreign.log"));
   // The plant waits for the bridge's READY (its readers matched every loop writer), by name:
-  // the default --wait-for does not name it.
-  start_system("lockstep", 0.0, {"--wait-for", std::string(kWaitFor) + ",intruder"});
+  // the default --wait-for does not name it; and for the test's gate, opened once the intruder
+  // said it is in place (its own READY starts nothing).
+  start_system("lockstep", 0.0, {"--wait-for", std::string(kWaitFor) + "," + kGate});
+  release_gate_after("intruder");
   expect_clean_exit("plant");
   expect_clean_exit("recorder");
   ASSERT_NE(wait_line(node_.stdout_pipe().get(), "closed", std::chrono::seconds(60), node_out_), "")
@@ -286,6 +289,31 @@ TEST_F(Bridge, BadInputGetsStatusErrorsAndTheBridgeGoesOn) {
 // recorded state's x1, x3, x5, its y_des and the last recorded command (exactly), and its status
 // line names the run, the mode and the last step. The screenshot goes to TSMPC_VIEW_SHOT when set
 // (docs/view.md's picture), else into the test's directory.
+// What each panel of the page must show, read off its canvas (page_check.js's pixels): the
+// series' colours (the page's palette, services/bridge/www/view.js) in the plot area. Drawn in
+// order, a series hides those it coincides with, so what is required depends on the data: a page
+// opened before the run sees every series apart in the transient (each colour is required, but
+// in the faults panel, where the degraded-commands line covers the missed-periods line wherever
+// both counts are equal: 0 on an unloaded run); one opened mid-run sees the memberships and
+// inputs already merged in pairs, so there the outputs, their references and each panel's
+// last-drawn series (on top of the others) are required.
+void expect_series_drawn(const json& pixels, bool every_series, const std::string& opened) {
+  const std::string blue = "#1f77b4", red = "#d62728", green = "#2ca02c", purple = "#9467bd", orange = "#ff7f0e";
+  const std::vector<std::pair<std::string, std::vector<std::string>>> panels =
+      every_series ? std::vector<std::pair<std::string, std::vector<std::string>>>{
+                         {"y1", {blue, red}}, {"y2", {blue, red}}, {"y3", {blue, red}},
+                         {"u", {blue, red, green}}, {"mu", {blue, red, green, purple}}, {"faults", {orange}}}
+                   : std::vector<std::pair<std::string, std::vector<std::string>>>{
+                         {"y1", {blue, red}}, {"y2", {blue, red}}, {"y3", {blue, red}},
+                         {"u", {green}}, {"mu", {purple}}, {"faults", {orange}}};
+  for (const auto& [panel, colours] : panels) {
+    ASSERT_TRUE(pixels.contains(panel)) << "no canvas " << panel << " (" << opened << ")";
+    for (const auto& c : colours)
+      EXPECT_GT(pixels[panel][c].get<int>(), 20) << "panel " << panel << " draws no series of colour " << c << " ("
+                                                  << opened << "): " << pixels[panel].dump();
+  }
+}
+
 TEST_F(Bridge, PageInHeadlessChromiumEndsOnTheRecordedLastState) {
   const int port = start_bridge("realtime", 0.1);
   ASSERT_GT(port, 0);
@@ -323,7 +351,50 @@ TEST_F(Bridge, PageInHeadlessChromiumEndsOnTheRecordedLastState) {
   EXPECT_NE(status.find("mode realtime"), std::string::npos) << status;
   EXPECT_NE(status.find("step " + std::to_string(s.step)), std::string::npos) << status;
   EXPECT_TRUE(std::filesystem::file_size(shot) > 10000) << "screenshot " << shot;
-  std::cerr << "page: " << status << ", " << got["state"]["samples"] << " samples decoded\n";
+  expect_series_drawn(got["pixels"], true, "opened before the run");
+  std::cerr << "page: " << status << ", " << got["state"]["samples"] << " samples decoded; pixels "
+            << got["pixels"].dump() << "\n";
+}
+
+// The page opened in the middle of a realtime run (once the plant's 10th command was seen): the
+// bridge gives it the run's RunInfo first (durable), so every topic is on the time axis and every
+// panel draws every series (not only the outputs), and it ends on the recorded last state.
+TEST_F(Bridge, PageOpenedMidRunDrawsEveryPanel) {
+  const int port = start_bridge("realtime", 0.1);
+  ASSERT_GT(port, 0);
+  start_system("realtime", 0.1, {"--wait-for", kWaitFor});
+  {
+    auto part = tdds::Participant::create(domain_, "observer");
+    tdds::Reader<msg::Command> cr(
+        part, tdds::qos::command_reader(tdds::Mode::realtime, std::chrono::milliseconds(100), tdds::qos::RealtimeLoop{}));
+    tdds::Waiter w;
+    w.attach(cr.condition());
+    uint32_t step = 0;
+    for (const auto until = std::chrono::steady_clock::now() + 60s; step < 10 && std::chrono::steady_clock::now() < until;) {
+      w.wait(until - std::chrono::steady_clock::now());
+      msg::Command c;
+      while (cr.take(c)) step = std::max(step, c.step());
+    }
+    ASSERT_GE(step, 10u) << "the run never reached step 10";
+  }
+  const std::string out = dir_ + "/page.json";
+  const char* shot_env = ::getenv("TSMPC_VIEW_SHOT_LATE");
+  start_node({script("page_check.js"), "http://127.0.0.1:" + std::to_string(port) + "/", out,
+              shot_env ? shot_env : dir_ + "/page.png"});
+  ASSERT_NE(wait_line(node_.stdout_pipe().get(), "subscribed", std::chrono::seconds(90), node_out_), "")
+      << "the page never subscribed";
+  expect_clean_exit("plant");
+  expect_clean_exit("recorder");
+  const auto rc = node_.wait(std::chrono::seconds(60));
+  ASSERT_TRUE(rc && rc->success()) << "the page check did not finish";
+  ASSERT_TRUE(bridge_.wait(std::chrono::seconds(30)).value_or(proc::Exit{true, 1}).success());
+  tsmpc::recording::RunReader r(db_);
+  const auto states = r.plant_state(only_run(r));
+  ASSERT_FALSE(states.empty());
+  const json got = read_json(out);
+  EXPECT_EQ(got["last"]["step"].get<int64_t>(), states.back().step);
+  expect_series_drawn(got["pixels"], false, "opened mid-run");
+  std::cerr << "page opened mid-run: " << got["status"].get<std::string>() << "; pixels " << got["pixels"].dump() << "\n";
 }
 
 // The bridge's readers (participant tsmpc-bridge, qos::observer_reader, qos::loop_batch_reader)
@@ -398,14 +469,18 @@ TopicAccount account(const json& statuses, const std::string& topic) {
 }
 
 // A client that stops reading (SIGSTOP) during a 2000-step lockstep run, with a 64-sample queue
-// and a 64 KiB socket buffer, and resumes once the plant is gone: the run completes and is
-// recorded whole (the loop never waits for the client); the client gets the newest samples up to
-// the run's last step (the bridge closes it only once what it held for it went to its socket),
-// fewer than all, and statuses that account for every state: received + dropped for it + lost
-// before the bridge = 2000. --close-timeout is long: this test is about what arrives, the
-// bound's own test is the next one.
+// per topic and instance, 16 KiB in the WebSocket library's queue and a 64 KiB socket buffer
+// (together far less than the run's 14,000 loop samples, so the queues overflow however fast the
+// host), and resumes once the recorder is gone: the run completes and is recorded whole (the loop
+// never waits for the client); samples were dropped for the client, yet of every loop topic it
+// gets the newest, the run's last step (each region's, for the local controls: the bridge closes
+// it only once what it held for it went to its socket), and the statuses account for every
+// sample: received + dropped for it + lost before the bridge = what the run wrote. Which topics
+// overflow depends on the host's speed, so no topic is required to. --close-timeout is long: this
+// test is about what arrives, the bound's own test is the next one.
 TEST_F(Bridge, StalledClientLosesItsOldestSamplesAndGetsTheRunsEnd) {
-  const int port = start_bridge("lockstep", 0.0, {"--queue", "64", "--socket-buffer", "65536", "--close-timeout", "120"});
+  const int port = start_bridge("lockstep", 0.0, {"--queue", "64", "--send-buffer", "16384", "--socket-buffer", "65536",
+                                                  "--close-timeout", "120"});
   ASSERT_GT(port, 0);
   const std::string out = dir_ + "/client.json";
   start_node({script("foxglove_client.js"), "run", "ws://127.0.0.1:" + std::to_string(port), out});
@@ -426,21 +501,30 @@ TEST_F(Bridge, StalledClientLosesItsOldestSamplesAndGetsTheRunsEnd) {
   const auto states = r.plant_state(run);
   const json got = read_json(out);
   EXPECT_EQ(got["close"]["code"], 1000) << "a clean close, after everything held for the client";
-  const json& gs = got["samples"]["tsmpc/plant_state"];
-  ASSERT_FALSE(gs.empty());
-  EXPECT_LT(gs.size(), 2000u) << "nothing was dropped: the client did not stall the bridge's queue";
-  EXPECT_EQ(gs.back()["step"], 1999) << "the newest sample is kept: " << got["statuses"].dump();
-  for (const auto& s : gs) {
+  const json& statuses = got["statuses"];
+  uint64_t dropped = 0;
+  for (const auto& [topic, written] : std::vector<std::pair<std::string, size_t>>{
+           {"tsmpc/plant_state", 2000}, {"tsmpc/membership", 2000}, {"tsmpc/local_control", 8000}, {"tsmpc/command", 2000}}) {
+    const json& g = got["samples"][topic];
+    ASSERT_FALSE(g.empty()) << topic;
+    const TopicAccount a = account(statuses, topic);
+    dropped += a.dropped;
+    EXPECT_EQ(g.size() + a.dropped + a.lost, written) << topic << ": received " << g.size() << ", dropped "
+                                                      << a.dropped << ", lost " << a.lost << ": " << statuses.dump();
+    std::set<int64_t> last_regions;
+    for (const auto& s : g)
+      if (s["step"] == 1999) last_regions.insert(s.value("region", 0));
+    EXPECT_EQ(last_regions.size(), topic == "tsmpc/local_control" ? 4u : 1u)
+        << topic << ": the newest sample (step 1999) is kept: " << statuses.dump();
+    std::cerr << "stalled client: " << topic << " received " << g.size() << " of " << written << " (" << a.dropped
+              << " dropped, " << a.lost << " lost before the bridge)\n";
+  }
+  EXPECT_GT(dropped, 0u) << "nothing was dropped: the client did not stall the bridge's queues";
+  for (const auto& s : got["samples"]["tsmpc/plant_state"]) {
     const size_t k = s["step"].get<size_t>();
     ASSERT_LT(k, states.size());
     EXPECT_EQ(s["x"][0].get<double>(), states[k].x[0]) << "step " << k;
   }
-  const TopicAccount a = account(got["statuses"], "tsmpc/plant_state");
-  EXPECT_GT(a.dropped, 0u) << got["statuses"].dump();
-  EXPECT_EQ(gs.size() + a.dropped + a.lost, 2000u) << "received " << gs.size() << ", dropped " << a.dropped
-                                                   << ", lost " << a.lost << ": " << got["statuses"].dump();
-  std::cerr << "stalled client kept " << gs.size() << " of 2000 states (" << a.dropped << " dropped, " << a.lost
-            << " lost before the bridge)\n";
 }
 
 // A client that stalls and never resumes: the bridge does not wait for it beyond --close-timeout

@@ -17,8 +17,8 @@ std::vector<view::Channel> two_channels() {
           {2, "tsmpc/command", "tsmpc::msg::Command", "module tsmpc {};"}};
 }
 
-view::Sample sample(uint32_t channel, uint64_t t, std::vector<uint8_t> bytes) {
-  return {channel, t, std::make_shared<const std::vector<uint8_t>>(std::move(bytes))};
+view::Sample sample(uint32_t channel, uint64_t t, std::vector<uint8_t> bytes, uint32_t instance = 0) {
+  return {channel, instance, t, std::make_shared<const std::vector<uint8_t>>(std::move(bytes))};
 }
 
 std::string message_of(const std::string& status) { return json::parse(status).at("message").get<std::string>(); }
@@ -104,7 +104,7 @@ TEST(BridgeProtocol, FullQueueDropsItsTopicsOldestAndCountsIt) {
   ASSERT_TRUE(report);
   EXPECT_EQ(json::parse(*report)["level"], 1);
   EXPECT_EQ(message_of(*report),
-            "client too slow: dropped the oldest of its queues (2 samples a topic): 1 of tsmpc/plant_state (1 in all)");
+            "client too slow: dropped the oldest of its queues (2 samples a topic and instance): 1 of tsmpc/plant_state (1 in all)");
   EXPECT_FALSE(s.drop_report()) << "reported once";
   std::vector<uint8_t> f;
   const std::vector<std::pair<uint32_t, uint8_t>> expected = {{20, 2}, {10, 3}, {20, 4}, {10, 5}};
@@ -137,7 +137,31 @@ TEST(BridgeProtocol, BurstOfOneTopicKeepsAnothersNewest) {
   }
   EXPECT_FALSE(s.next_frame(f));
   EXPECT_EQ(message_of(*s.drop_report()),
-            "client too slow: dropped the oldest of its queues (3 samples a topic): 7 of tsmpc/command (7 in all)");
+            "client too slow: dropped the oldest of its queues (3 samples a topic and instance): 7 of tsmpc/command (7 in all)");
+}
+
+// One topic of several instances (the regions' local controls): a burst of one region (its
+// samples reached the recorder late) drops only that region's oldest; another's newest stays.
+TEST(BridgeProtocol, BurstOfOneInstanceKeepsAnothersNewest) {
+  view::Session s(two_channels(), 2);
+  ASSERT_TRUE(s.handle_text(R"({"op":"subscribe","subscriptions":[{"id":7,"channelId":2}]})").empty());
+  s.offer(sample(2, 50, {50}, 1));
+  for (uint8_t i = 1; i <= 6; ++i) s.offer(sample(2, i, {i}, 2));
+  EXPECT_EQ(s.queued(), 3u);
+  EXPECT_EQ(s.dropped(), 4u);
+  std::vector<uint8_t> f;
+  for (const uint8_t value : {50, 5, 6}) {
+    ASSERT_TRUE(s.next_frame(f));
+    EXPECT_EQ(f[1], 7);
+    EXPECT_EQ(f[13], value) << "payload";
+  }
+  EXPECT_FALSE(s.next_frame(f));
+  // Unsubscribing forgets every instance's queue of the channel.
+  s.offer(sample(2, 60, {60}, 1));
+  s.offer(sample(2, 61, {61}, 3));
+  ASSERT_TRUE(s.handle_text(R"({"op":"unsubscribe","subscriptionIds":[7]})").empty());
+  EXPECT_EQ(s.queued(), 0u);
+  EXPECT_FALSE(s.next_frame(f));
 }
 
 TEST(BridgeProtocol, UnsubscribeForgetsWhatWasQueuedWithoutCountingADrop) {
@@ -171,4 +195,32 @@ TEST(BridgeProtocol, HubQueuesOnlyForSubscribersAndSaysWhoWantsAChannel) {
   EXPECT_FALSE(hub.wanted(1)) << "the subscriber left";
   EXPECT_EQ(hub.channel_of("tsmpc/command"), 2u);
   EXPECT_FALSE(hub.channel_of("tsmpc/nothing"));
+}
+
+// A durable channel (RunInfo): the hub keeps its newest sample per instance, wanted or not, and
+// a client subscribing later gets those first, as a TRANSIENT_LOCAL reader joining late; a
+// client already subscribed gets each once, and a volatile channel keeps nothing.
+TEST(BridgeProtocol, DurableChannelGivesALateSubscriberItsNewestPerInstance) {
+  std::vector<view::Channel> channels = two_channels();
+  channels[1].durable = true;  // channel 2
+  view::Hub hub(channels, 8);
+  EXPECT_TRUE(hub.wanted(2)) << "durable: kept even with no subscriber";
+  EXPECT_FALSE(hub.wanted(1));
+  hub.publish(sample(2, 1, {1}, 1));
+  hub.publish(sample(2, 2, {2}, 2));
+  hub.publish(sample(2, 3, {3}, 1));  // replaces instance 1's
+  hub.publish(sample(1, 4, {4}));     // volatile: nobody subscribed, nothing kept
+  hub.open(7);
+  ASSERT_TRUE(hub.handle_text(7, R"({"op":"subscribe","subscriptions":[{"id":1,"channelId":1},{"id":2,"channelId":2}]})").empty());
+  EXPECT_EQ(hub.queued(7), 2u);
+  std::vector<uint8_t> f;
+  std::vector<uint8_t> got;
+  while (hub.next_frame(7, f)) got.push_back(f[13]);
+  EXPECT_EQ(got, (std::vector<uint8_t>{3, 2})) << "instance 1's newest, then instance 2's";
+  // Subscribing again to another channel does not repeat them.
+  ASSERT_TRUE(hub.handle_text(7, R"({"op":"unsubscribe","subscriptionIds":[1]})").empty());
+  ASSERT_TRUE(hub.handle_text(7, R"({"op":"subscribe","subscriptions":[{"id":3,"channelId":1}]})").empty());
+  EXPECT_EQ(hub.queued(7), 0u);
+  hub.publish(sample(2, 5, {5}, 2));
+  EXPECT_EQ(hub.queued(7), 1u) << "a subscriber gets each new durable sample once";
 }

@@ -53,7 +53,40 @@ class System : public tsmpc::test::SystemTest {
   // complete and equals the in-process CSV to `tol`. Sets `run` to the recorded run id.
   void expect_system_equals_sim(double tol, std::string& run);
 
+  // A participant of the deployment announced as "gate" (kGate, for a plant's --wait-for):
+  // reads the RunEvent topic until a READY whose source is `source` came from any participant
+  // (a foreign one, whose READY the plant does not count: dds/run_events.hpp), then writes a
+  // READY of its own, which the plant counts. The writer lives until the test ends
+  // (TRANSIENT_LOCAL: a plant matched late still gets it).
+  static constexpr const char* kGate = "gate";
+  void release_gate_after(const std::string& source) {
+    gate_ = tdds::Participant::create(domain_, kGate);
+    tdds::Reader<msg::RunEvent> events(gate_, tdds::qos::run_event_reader());
+    gate_writer_ = std::make_unique<tdds::Writer<msg::RunEvent>>(gate_, tdds::qos::run_event_writer());
+    tdds::Waiter w;
+    w.attach(events.condition());
+    bool seen = false;
+    for (const auto until = std::chrono::steady_clock::now() + 60s; !seen && std::chrono::steady_clock::now() < until;) {
+      w.wait(until - std::chrono::steady_clock::now());
+      msg::RunEvent e;
+      while (events.take(e)) seen |= e.kind() == msg::RunEventKind::EVENT_READY && e.source() == source;
+    }
+    ASSERT_TRUE(seen) << "no READY of '" << source << "' within 60 s";
+    msg::RunEvent e;
+    e.kind(msg::RunEventKind::EVENT_READY);
+    e.source(kGate);
+    e.text("after " + source + "'s READY");
+    ASSERT_TRUE(gate_writer_->write(e));
+  }
+  void TearDown() override {
+    gate_writer_.reset();
+    gate_.reset();
+    SystemTest::TearDown();
+  }
+
   std::string system_ = kSystem;
+  tdds::ParticipantPtr gate_;
+  std::unique_ptr<tdds::Writer<msg::RunEvent>> gate_writer_;
 };
 
 // tsmpc-sim CSV: header -> column.

@@ -6,6 +6,7 @@
 #include <dirent.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cstring>
 #include <optional>
@@ -14,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "analysis/analysis.hpp"
+#include "proc/exit_code.hpp"
 #include "system_fixture.hpp"
 
 namespace {
@@ -95,7 +97,9 @@ class Trust : public System {
  protected:
   // The foreign commander (tests/trust/foreign_participant.cpp): answers every state with a
   // full-torque command, offering a 1 ms deadline; READY ("intruder") once plant and recorder
-  // matched its writer. The plant is started with it in --wait-for (kWaitForIntruder).
+  // matched its writer. Its READY starts nothing (only a service's own participant's does,
+  // dds/run_events.hpp): the plant waits for the test's gate (kWaitForGate) instead, which
+  // this test opens once it saw the intruder's READY (System::release_gate_after).
   void start_intruder() {
     procs_.push_back(std::make_unique<Process>(
         "foreign",
@@ -103,11 +107,39 @@ class Trust : public System {
                                  "--readers", "2", "--participant-id", std::to_string(kForeignId)},
         dir_ + "/foreign.log"));
   }
-  static constexpr const char* kWaitForIntruder =
-      "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder,intruder";
+  static constexpr const char* kWaitForGate =
+      "estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender,recorder,gate";  // System::kGate
 };
 
 }  // namespace
+
+// Only a service's own participant can say it is ready. A participant of the deployment announced
+// as "impostor" writes a READY for "blender" before any service is up, and the blender is never
+// started: the plant does not start the run; it times out (exit 3) naming the blender among the
+// services not ready and saying that it ignored one event of a participant not announcing its source.
+TEST_F(Trust, ReadyFromAnotherParticipantNeverStartsTheRun) {
+  auto part = tdds::Participant::create(domain_, "impostor");
+  tdds::Writer<msg::RunEvent> w(part, tdds::qos::run_event_writer());
+  msg::RunEvent e;
+  e.kind(msg::RunEventKind::EVENT_READY);
+  e.source("blender");
+  e.text("not the blender");
+  ASSERT_TRUE(w.write(e));
+  for (const auto& s : tsmpc::test::deployment(system_, db_)) {
+    if (s.name == "blender") continue;
+    auto args = common("lockstep", 0.0);
+    if (s.name == "plant") *(std::find(args.begin(), args.end(), "--startup-timeout") + 1) = "8";
+    start_service(s, args);
+  }
+  expect_exit("plant", static_cast<int>(tsmpc::ExitCode::startup_timeout), 60s);
+  const std::string log = tsmpc::test::read_file(proc("plant").log_file());
+  // Without the blender no service gets ready (each waits for its readers), so the list is long;
+  // the blender is on it although a READY of "blender" came.
+  const auto line = log.find("start-up timeout: not ready:");
+  ASSERT_NE(line, std::string::npos) << log;
+  EXPECT_NE(log.find(" blender; state readers", line), std::string::npos) << log;
+  EXPECT_NE(log.find("; 1 events of participants not announcing their source ignored"), std::string::npos) << log;
+}
 
 // Point 1 of docs/security.md's threat table: with no profile at all, every socket of every
 // service (and of this test's own observer) is bound to loopback; nothing listens on another
@@ -157,7 +189,8 @@ TEST_F(Trust, ForeignCommandsOnTheDefaultDeploymentAreNeverObeyed) {
   Process sim("sim", {kBin + "/tsmpc-sim", "--config", kSystem, "--out", csv, "--quiet"}, dir_ + "/sim.log");
   ASSERT_EQ(sim.wait(60s).value_or(-1), 0);
   start_intruder();
-  start_system("lockstep", 0.0, {"--wait-for", kWaitForIntruder});
+  start_system("lockstep", 0.0, {"--wait-for", kWaitForGate});
+  release_gate_after("intruder");
   expect_clean_exit("plant");
   expect_clean_exit("recorder");
   ASSERT_EQ(proc("foreign").wait(30s).value_or(-1), 0) << "the foreign program did not see the run end";
@@ -210,7 +243,8 @@ TEST_F(Trust, ForeignCommandsOnTheDefaultDeploymentAreNeverObeyed) {
 TEST_F(Trust, ForeignCommandsInARealtimeRunAreNeverObeyed) {
   system_ = system_with_ts("0.01");
   start_intruder();
-  start_system("realtime", 0.01, {"--steps", "300", "--wait-for", kWaitForIntruder});
+  start_system("realtime", 0.01, {"--steps", "300", "--wait-for", kWaitForGate});
+  release_gate_after("intruder");
   expect_clean_exit("plant");
   expect_clean_exit("recorder");
   ASSERT_EQ(proc("foreign").wait(30s).value_or(-1), 0);

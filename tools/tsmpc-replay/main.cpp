@@ -21,12 +21,12 @@
 #include <map>
 #include <memory>
 #include <optional>
-#include <set>
 #include <string>
 
 #include <tsmpc/dds/entities.hpp>
 #include <tsmpc/dds/loop_batch.hpp>
 #include <tsmpc/dds/qos.hpp>
+#include <tsmpc/dds/run_events.hpp>
 #include <tsmpc/dds/service.hpp>
 #include <tsmpc/dds/signals.hpp>
 
@@ -129,7 +129,7 @@ struct Writers {
 
   Role plant, estimator, blender, recorder;
   tdds::LoopBatchWriter batches;  // what the bridge reads of the loop topics
-  tdds::Reader<msg::RunEvent> ready{plant.part, tdds::qos::run_event_reader()};  // --wait-for's READY events
+  tdds::EventWatcher ready{plant.part};  // --wait-for's READY events
   std::vector<std::unique_ptr<Role>> workers;
   tdds::Writer<msg::RunInfo> info;
   tdds::Writer<msg::PlantState> states;
@@ -190,19 +190,13 @@ bool wait_for_readers(Writers& w, tdds::ShutdownSignal& sig, const Options& o) {
     for (auto& l : w.locals) n = std::min(n, l->matched());
     return n + w.batches.matched();
   };
-  // --wait-for: READY events of those services, from their own participants of our deployment.
-  // A bridge's READY says that a batch reached it, so the batches from then on do: a matched
-  // writer's side proves nothing to its best-effort reader (qos::loop_batch_reader).
+  // --wait-for: READY events of those services, from their own participants of our deployment
+  // (dds/run_events.hpp). A bridge's READY says that a batch reached it, so the batches from then
+  // on do: a matched writer's side proves nothing to its best-effort reader (qos::loop_batch_reader).
   matched.attach(w.ready.condition());
-  std::set<std::string> ready;
   const auto missing = [&] {
-    msg::RunEvent e;
-    while (w.ready.take(e))
-      if (e.kind() == msg::RunEventKind::EVENT_READY && w.plant.part->announced_as(w.ready.last_writer(), e.source().to_string()))
-        ready.insert(e.source().to_string());
-    std::string m;
-    for (const auto& s : o.wait_for) m += ready.count(s) ? "" : " " + s;
-    return m;
+    w.ready.poll();
+    return w.ready.missing(o.wait_for);
   };
   while ((fewest() < o.wait_readers || !missing().empty()) && !sig.requested() && Clock::now() < until) {
     w.batches.greet();  // and again every kGreetingRepeat while a bridge waits for it

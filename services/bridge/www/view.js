@@ -23,6 +23,16 @@ class Series {
   last() { return this.n ? { x: this.x[this.n - 1], y: this.y[this.n - 1] } : null; }
 }
 
+// The y axis's end labels with as many digits as it takes for them to differ (a settled tail
+// spans a few 1e-5 around 0.6: "0.600" at both ends would say nothing).
+function axisLabels(ymin, ymax) {
+  for (let p = 3; p < 12; p++) {
+    const a = ymax.toPrecision(p), b = ymin.toPrecision(p);
+    if (a !== b) return [a, b];
+  }
+  return [ymax.toPrecision(12), ymin.toPrecision(12)];
+}
+
 class Plot {
   constructor(canvas, series) { this.canvas = canvas; this.series = series; }
   draw(xmax) {
@@ -40,7 +50,8 @@ class Plot {
     const X = (x) => L + (x / xmax) * pw, Y = (y) => T + (1 - (y - ymin) / (ymax - ymin)) * ph;
     g.strokeStyle = "#ccc"; g.lineWidth = 1; g.strokeRect(L, T, pw, ph);
     g.fillStyle = "#555"; g.font = `${11 * dpr}px sans-serif`;
-    g.fillText(ymax.toPrecision(3), 2, T + 10 * dpr); g.fillText(ymin.toPrecision(3), 2, T + ph);
+    const [top, bottom] = axisLabels(ymin, ymax);
+    g.fillText(top, 2, T + 10 * dpr); g.fillText(bottom, 2, T + ph);
     g.fillText("0", L, h - 4 * dpr); g.fillText(`${xmax.toPrecision(3)} s`, L + pw - 40 * dpr, h - 4 * dpr);
     if (ymin < 0 && ymax > 0) { g.strokeStyle = "#eee"; g.beginPath(); g.moveTo(L, Y(0)); g.lineTo(L + pw, Y(0)); g.stroke(); }
     let lx = L + 6 * dpr;
