@@ -291,14 +291,14 @@ TEST(Certify, GainsUseTheQpOutputWeight) {
 }
 
 // ---------------------------------------------------------------- the vehicle
-TEST(Certify, ReproducesTheSpectralRadiiOfTheIssue) {
+TEST(Certify, ReproducesTheSpectralRadiiOfTheAnalyticalTuning) {
   const auto cfg = default_config();
   const auto G = pairs_of(cfg, analytical_tuning());
   double local = 0, pairs = 0;
   for (int i = 0; i < 4; ++i)
     for (int j = 0; j < 4; ++j) (i == j ? local : pairs) = std::max(i == j ? local : pairs, rho(G[i][j]));
-  EXPECT_NEAR(local, 0.978, 1e-3);   // issue 14: local loops 0.978
-  EXPECT_NEAR(pairs, 1.0145, 5e-4);  // issue 14: largest pair 1.0145
+  EXPECT_NEAR(local, 0.978, 1e-3);   // local loops 0.978 (docs/reproduction.md)
+  EXPECT_NEAR(pairs, 1.0145, 5e-4);  // largest pair 1.0145 (docs/reproduction.md)
   const auto& r = analytical_quadratic();
   EXPECT_NEAR(r.max_rho_local, local, 1e-12);
   EXPECT_NEAR(r.max_rho_pairs, std::max(local, pairs), 1e-12);

@@ -98,7 +98,7 @@ std::string creation_failure(const Settings& s, int domain) {
          "failed above). Regenerate with deploy/security/init.sh, see docs/security.md.";
 }
 
-// --- Workaround for a Fast DDS 2.9.1 start-up race (docs/security.md, "Why secure start-ups hung") ---
+// --- Workaround for a Fast DDS 2.9.1 start-up race (docs/security.md, "Fast DDS 2.9.1's secure start-up race, and the workaround") ---
 //
 // SecurityManager::match_builtin_endpoints() and match_builtin_key_exchange_endpoints() fill one
 // shared temporary WriterProxyData/ReaderProxyData member each (temp_stateless_*, temp_volatile_*)
