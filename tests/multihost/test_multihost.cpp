@@ -224,6 +224,35 @@ class Multihost : public tsmpc::test::SystemTest {
                           " --to " + addr(to) + " --count " + std::to_string(n) + " --interval-ms 1"));
   }
 
+  // Every loop sample a service wrote is in the recording: the rows of each topic against the
+  // writers' own counts (their "stopping:" lines: what the loop's best-effort readers never got
+  // was never answered, so it was never written). Waits for the writers' exits.
+  void expect_every_written_sample_recorded(std::size_t steps) {
+    const auto count = [&](const std::string& service, const std::string& what) {
+      expect_clean_exit(service, 60s);
+      const std::string log = tsmpc::test::read_file(proc(service).log_file());
+      const auto at = log.find("stopping: ");
+      EXPECT_NE(at, std::string::npos) << service << " said nothing of what it wrote:\n" << log;
+      const auto of = log.find(" " + what, at);
+      return at == std::string::npos || of == std::string::npos
+                 ? std::size_t{0}
+                 : static_cast<std::size_t>(std::strtoul(log.c_str() + at + 10, nullptr, 10));
+    };
+    const std::size_t memberships = count("estimator", "memberships published");
+    std::size_t locals = 0;
+    for (int i = 1; i <= 4; ++i) locals += count("mpc-worker-" + std::to_string(i), "local controls published");
+    const std::size_t commands = count("blender", "commands (");
+    rec::RunReader r(db());
+    std::cout << "written: " << steps << " states, " << memberships << " memberships, " << locals
+              << " local controls, " << commands << " commands; recorded: " << r.plant_state("mh").size() << ", "
+              << r.membership("mh").size() << ", " << r.local_control("mh").size() << ", " << r.commands("mh").size()
+              << "\n";
+    EXPECT_EQ(r.plant_state("mh").size(), steps);
+    EXPECT_EQ(r.membership("mh").size(), memberships);
+    EXPECT_EQ(r.local_control("mh").size(), locals);
+    EXPECT_EQ(r.commands("mh").size(), commands);
+  }
+
   static inline int counter_ = 0;
   std::map<std::string, std::vector<std::string>> service_args_;  // a service's own extra arguments
   std::set<int> impaired_;
@@ -570,6 +599,7 @@ TEST_F(Multihost, RealtimeDelayJitterLossOnThePlantHostSurvives) {
                {"--steps", std::to_string(n)});
   expect_clean_exit("plant", 60s);
   expect_clean_exit("recorder", 30s);
+  expect_every_written_sample_recorded(n);
   const auto did = lift(0);
   ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures";
   // The impairment was applied as asked, to the loop's own traffic.
@@ -640,6 +670,7 @@ TEST_F(Multihost, RealtimeHeavyLossDegradesAndBlendingRecovers) {
   const auto did = lift(0);
   expect_clean_exit("plant", 60s);
   expect_clean_exit("recorder", 30s);
+  expect_every_written_sample_recorded(n);
   ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures";
   const auto ci = loss_interval_pct(did.at("dropped"), did.at("packets"));
   std::cout << "impairer: " << did.at("packets") << " packets, dropped " << did.at("dropped_pct") << " % [" << ci.first
@@ -670,3 +701,45 @@ TEST_F(Multihost, RealtimeHeavyLossDegradesAndBlendingRecovers) {
     EXPECT_LE(f.tail_error[i], tail_bound[i]) << "y" << i + 1 << " over the last 100 steps";
   EXPECT_TRUE(tsmpc::analysis::check_actuation(r, "mh").ok());
 }
+
+// `pct` % of host i's outgoing UDP (every interface: also the plant's states to the estimator
+// beside it) dropped by the kernel (nftables, numgen random), not by the project's impairer: the
+// recorder holds every sample that a service wrote, each topic against the writers' own counts,
+// while the loop's readers stay best effort (the realtime default). Measured: at 5 %, 100 steps
+// at 0.1 s, 95 memberships and 383 local controls written (the rest of the steps' states never
+// reached the estimator or the workers), every one recorded; at 20 %, 500 steps at 20 ms, 407 and
+// 1567, every one recorded. Parameterised over (loss %, steps, period).
+class MultihostLoss : public Multihost, public ::testing::WithParamInterface<std::tuple<int, int, double>> {
+ protected:
+  void drop_egress(int i, int pct) {
+    const std::string n = "ip netns exec " + ns(host(i)) + " nft ";
+    ASSERT_EQ(sh(n + "add table inet tsmpc_loss"), 0);
+    ASSERT_EQ(sh(n + "'add chain inet tsmpc_loss out { type filter hook output priority 0; policy accept; }'"), 0);
+    ASSERT_EQ(sh(n + "add rule inet tsmpc_loss out meta l4proto udp numgen random mod 100 lt " +
+                 std::to_string(pct) + " counter drop"),
+              0);
+  }
+  std::string dropped(int i) { return out_of("ip netns exec " + ns(host(i)) + " nft list table inet tsmpc_loss"); }
+};
+
+TEST_P(MultihostLoss, RecordsEverySampleWritten) {
+  if (sh("command -v nft") != 0) GTEST_SKIP() << "nft (nftables) is not installed";
+  const auto [pct, steps, period] = GetParam();
+  std::ostringstream ts;
+  ts << period;
+  system_ = tsmpc::test::system_with_ts(kSystem, ts.str(), dir_);
+  drop_egress(0, pct);
+  start_system(Discovery::simple, {"--mode", "realtime", "--period", ts.str(), "--participant-lease-ms", "2000"},
+               {"--steps", std::to_string(steps)});
+  expect_clean_exit("plant", 120s);
+  expect_clean_exit("recorder", 60s);
+  std::cout << "nft on A: " << dropped(0) << "\n";
+  expect_every_written_sample_recorded(static_cast<std::size_t>(steps));
+}
+
+INSTANTIATE_TEST_SUITE_P(Nftables, MultihostLoss,
+                         ::testing::Values(std::make_tuple(5, 100, 0.1), std::make_tuple(20, 500, 0.02)),
+                         [](const auto& p) {
+                           return "loss" + std::to_string(std::get<0>(p.param)) + "pct_" +
+                                  std::to_string(std::get<1>(p.param)) + "steps";
+                         });
