@@ -35,8 +35,30 @@ void Completeness::recorded(LoopTopic topic, uint32_t step) {
   }
 }
 
+namespace {
+std::optional<LoopTopic> loop_topic(const std::string& name) {
+  if (name == "tsmpc/plant_state") return LoopTopic::plant_state;
+  if (name == "tsmpc/membership") return LoopTopic::membership;
+  if (name == "tsmpc/local_control") return LoopTopic::local_control;
+  if (name == "tsmpc/command") return LoopTopic::command;
+  return std::nullopt;
+}
+}  // namespace
+
 void Completeness::event(const tsmpc::msg::RunEvent& e, bool genuine, Clock::time_point now, Reporter& r) {
   ++n_.events;
+  if (e.kind() == tsmpc::msg::RunEventKind::EVENT_WRITTEN && genuine) {
+    const auto j = nlohmann::json::parse(e.text().to_string(), nullptr, /*allow_exceptions=*/false);
+    const auto t = j.is_object() && j.contains("topic") && j["topic"].is_string() ? loop_topic(j["topic"]) : std::nullopt;
+    if (!t || !j.contains("written") || !j["written"].is_number_unsigned()) {
+      r.log(Level::warn, "a written event of " + e.source().to_string() + " is malformed, not counted: " + e.text().to_string());
+      return;
+    }
+    const auto i = static_cast<std::size_t>(*t);
+    written_.samples[i] += j["written"].get<uint64_t>();
+    ++written_.writers[i];
+    return;
+  }
   // Only the plant's own participant can end the run (admission.hpp); a repeated stop changes nothing.
   if (e.kind() == tsmpc::msg::RunEventKind::EVENT_STOP && e.source() == "plant" && genuine && !stop_steps_) {
     stop_steps_ = e.step();
@@ -50,10 +72,19 @@ std::optional<Clock::duration> Completeness::wait_for(Clock::time_point now) con
   return std::min<Clock::duration>(drain_until_ - now, std::chrono::milliseconds(50));
 }
 
+uint64_t Completeness::expected(LoopTopic topic) const {
+  const uint64_t k = stop_steps_.value_or(0);
+  const auto i = static_cast<std::size_t>(topic);
+  const bool workers = topic == LoopTopic::local_control;
+  const uint64_t writers = workers ? expect_workers_ : 1;
+  if (static_cast<uint64_t>(written_.writers[i]) >= writers) return written_.samples[i];
+  return workers ? k * expect_workers_ : k;
+}
+
 bool Completeness::complete() const {
   if (!stop_steps_) return false;
-  const uint64_t k = *stop_steps_;
-  return n_.states >= k && n_.memberships >= k && n_.commands >= k && n_.local_controls >= k * expect_workers_;
+  return n_.states >= expected(LoopTopic::plant_state) && n_.memberships >= expected(LoopTopic::membership) &&
+         n_.commands >= expected(LoopTopic::command) && n_.local_controls >= expected(LoopTopic::local_control);
 }
 
 std::optional<RecordingVerdict> Completeness::check(bool writers_gone, const ForeignCounts& foreign,
@@ -65,6 +96,12 @@ std::optional<RecordingVerdict> Completeness::check(bool writers_gone, const For
     drained_after_gone_ = writers_gone;  // one more take after they left, then the verdict
     return std::nullopt;
   }
+  // What the writers said they wrote (null for a topic whose writers did not all tell).
+  const auto told = [&](LoopTopic t) {
+    const auto i = static_cast<std::size_t>(t);
+    const uint64_t writers = t == LoopTopic::local_control ? expect_workers_ : 1;
+    return static_cast<uint64_t>(written_.writers[i]) >= writers ? nlohmann::json(written_.samples[i]) : nlohmann::json();
+  };
   RecordingVerdict v;
   v.complete = done;
   v.steps = *stop_steps_;
@@ -75,6 +112,11 @@ std::optional<RecordingVerdict> Completeness::check(bool writers_gone, const For
                            {"local_controls", n_.local_controls},
                            {"commands", n_.commands},
                            {"expected_local_controls", k * expect_workers_},
+                           {"written",
+                            {{"states", told(LoopTopic::plant_state)},
+                             {"memberships", told(LoopTopic::membership)},
+                             {"local_controls", told(LoopTopic::local_control)},
+                             {"commands", told(LoopTopic::command)}}},
                            {"foreign_samples",
                             {{"plant_state", foreign.plant_state},
                              {"membership", foreign.membership},
@@ -84,8 +126,14 @@ std::optional<RecordingVerdict> Completeness::check(bool writers_gone, const For
                            {"reason", v.reason}})
                .dump();
   const auto of = [](uint64_t n, uint64_t expected) { return std::to_string(n) + "/" + std::to_string(expected); };
-  if (done)
+  const bool per_step = n_.states >= k && n_.memberships >= k && n_.commands >= k && n_.local_controls >= k * expect_workers_;
+  if (done && per_step)
     r.log(Level::info, "drained: every sample of the " + std::to_string(k) + " steps recorded");
+  else if (done)
+    r.log(Level::info, "drained: every sample written recorded (states " + of(n_.states, k) + ", memberships " +
+                           of(n_.memberships, k) + ", local " + of(n_.local_controls, k * expect_workers_) +
+                           ", commands " + of(n_.commands, k) +
+                           " of one per step: the rest were never written, their states lost on the way)");
   else
     r.log(Level::warn, "recording incomplete (" +
                            std::string(writers_gone ? "every loop writer is gone" : "drain timeout") +

@@ -18,6 +18,13 @@ struct RecordedCounts {
   uint64_t states = 0, memberships = 0, local_controls = 0, commands = 0, events = 0;
 };
 
+// What the loop writers said they wrote (their `written` events at their stop), per topic, and
+// how many writers said so.
+struct WrittenCounts {
+  std::array<uint64_t, 4> samples{};  // by LoopTopic
+  std::array<int, 4> writers{};
+};
+
 // Samples of writers the deployment does not expect, per topic (admission.hpp): never stored.
 struct ForeignCounts {
   uint64_t plant_state = 0, membership = 0, local_control = 0, command = 0;
@@ -52,7 +59,10 @@ class Completeness {
   // A stored sample of the run.
   void recorded(LoopTopic topic, uint32_t step);
   // A stored event. The first genuine stop of the plant announces the step count and starts
-  // the drain (until now + drain timeout).
+  // the drain (until now + drain timeout). A genuine `written` event (ServiceContext::
+  // report_written) tells what its writer wrote: once the plant, the estimator, the blender and
+  // every worker told, the recording is complete when it holds what they wrote (under loss a
+  // best-effort loop reader that lost a state never answered it: fewer than one per step).
   void event(const tsmpc::msg::RunEvent& e, bool genuine, Clock::time_point now, Reporter& r);
 
   // The newest plant state step so far (0 before any): a configuration's received_step.
@@ -72,6 +82,10 @@ class Completeness {
 
   bool complete() const;
   const RecordedCounts& counts() const { return n_; }
+  const WrittenCounts& written() const { return written_; }
+  // What complete() asks for of `topic`: what its writers wrote once they all told, else one
+  // sample per step (per step and worker for the local controls).
+  uint64_t expected(LoopTopic topic) const;
 
  private:
   uint64_t expect_workers_;
@@ -80,6 +94,7 @@ class Completeness {
   std::array<bool, 256> config_region_{};
   int config_regions_ = 0;
   RecordedCounts n_;
+  WrittenCounts written_;
   int64_t last_step_ = -1;
   std::optional<uint32_t> stop_steps_;
   Clock::time_point drain_until_{};

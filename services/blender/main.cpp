@@ -184,6 +184,7 @@ int main(int argc, char** argv) {
                    n.published, n.degraded, n.held, n.late, n.dropped, n.window_moves, ctx.refused(),
                    locals.requested_deadline_missed_total(), n.superseded, n.resend_requests, ctx.write_failures(),
                    mems.foreign() + locals.foreign(), ctx.intrusions());
+    ctx.report_written(tdds::topic::command, n.published);
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return to_int(ExitCode::ok);

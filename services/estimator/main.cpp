@@ -103,6 +103,7 @@ int main(int argc, char** argv) {
     ctx.log().info("stopping: {} memberships published, {} write failures, {} stale states skipped (realtime), "
                    "{} refused, {} step gaps, {} foreign samples ({} intrusions)", published, ctx.write_failures(), skipped,
                    ctx.refused(), steps.gaps(), states.foreign(), ctx.intrusions());
+    ctx.report_written(tdds::topic::membership, published);
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return to_int(ExitCode::ok);

@@ -1,6 +1,7 @@
 // tsmpc-mpc-worker --region N: one local MPC of the core (tsmpc::loop::WorkerMpc), with live
 // swap and hot standby (docs/operations.md). What it answers, hands over and retires is
 // tsmpc::loop::Handover's decision; this file wires both to DDS.
+#include <atomic>
 #include <unistd.h>
 
 #include <algorithm>
@@ -101,14 +102,18 @@ int main(int argc, char** argv) {
     // The MPC and the writers under the handover's decisions; every write is checked (ctx).
     ContextReporter reporter(ctx);
     tsmpc::loop::WorkerMpc solver(mpc, static_cast<uint8_t>(region), controller_id, strength);
+    std::atomic<uint64_t> written{0};  // local controls written, answers and resends (report_written)
     tsmpc::loop::Handover::Outputs io{
         [&](const msg::PlantState& s) {
           if (!ctx.has_run_id()) ctx.set_run_id(s.run_id().to_string());
           const msg::LocalControl& a = solver.answer(s, reporter);
-          ctx.checked_write(out.write(a), "local_control", s.step());
+          if (ctx.checked_write(out.write(a), "local_control", s.step())) written.fetch_add(1, std::memory_order_relaxed);
           return a;
         },
-        [&](const msg::LocalControl& a) { ctx.checked_write(out.write(a), "local_control (resend)", a.step()); },
+        [&](const msg::LocalControl& a) {
+          if (ctx.checked_write(out.write(a), "local_control (resend)", a.step()))
+            written.fetch_add(1, std::memory_order_relaxed);
+        },
         [&](const msg::AdminRequest& rq) {
           ctx.checked_write(requests_out.write(rq), "admin handover request", rq.step());
         },
@@ -175,6 +180,7 @@ int main(int argc, char** argv) {
                    "skipped (realtime), {} refused, {} write failures, {} foreign samples ({} intrusions)",
                    solver.answered(), solver.failed(), ho.resent(), ho.skipped(), ctx.refused(), ctx.write_failures(),
                    states.foreign(), ctx.intrusions());
+    ctx.report_written(tdds::topic::local_control, written.load());
     out.wait_acked(std::chrono::milliseconds(1000));
     ctx.flush();
     return to_int(ExitCode::ok);

@@ -183,6 +183,7 @@ int main(int argc, char** argv) {
                           {"write_failures", ctx.write_failures()}, {"period_s", info.period()}, {"refused", ctx.refused()},
                           {"foreign_commands", cmds.foreign()}, {"intrusions", ctx.intrusions()}, {"fault", clock.fault()},
                           {"interrupted", sig.requested()}};
+    ctx.report_written(tdds::topic::plant_state, k);
     ctx.event(msg::RunEventKind::EVENT_STOP, k, fin.dump());
     ctx.log().info("run {} ended after {} steps in {:.3f} s ({:.0f} steps/s); missed {}, late {}, degraded {}, "
                    "overruns {}, write failures {}, refused {}",

@@ -64,7 +64,7 @@ browser.stderr.on("data", (d) => {
 });
 
 // What is drawn, read off the canvases (not the page's state): per canvas, the pixels of each
-// colour of the palette (within 24 of it per channel, opaque) in the plot area (right of x = 48
+// colour of the palette (within 24 of it per channel, alpha at least 96) in the plot area (right of x = 48
 // CSS pixels, where the axis labels are), less the legend's corner (the top 22 CSS pixels of the
 // first 200, where the labels are written in the series' colours). Runs in the page.
 function countPixels() {
@@ -79,7 +79,10 @@ function countPixels() {
     for (let y = 0; y < c.height; y++)
       for (let x = y < legendBottom ? legendRight : x0; x < c.width; x++) {
         const i = 4 * (y * c.width + x);
-        if (d[i + 3] < 200) continue;
+        // The canvas is transparent where nothing is drawn, and getImageData un-premultiplies: a
+        // line's antialiased edge keeps its colour at a partial alpha (a 1.5-pixel line across two
+        // rows has no opaque pixel at all).
+        if (d[i + 3] < 96) continue;
         rgb.forEach((p, k) => {
           if (Math.abs(d[i] - p[0]) <= 24 && Math.abs(d[i + 1] - p[1]) <= 24 && Math.abs(d[i + 2] - p[2]) <= 24) counts[palette[k]]++;
         });

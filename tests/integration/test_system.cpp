@@ -113,11 +113,15 @@ TEST_F(System, BadMessagesAreRefusedAndRecorded) {
     auto part = tdds::Participant::create(domain_, "tsmpc-plant", extra);
     extra.participant_id = tdds::qos::extra_participant_id();
     auto worker_part = tdds::Participant::create(domain_, "tsmpc-mpc-worker-1", extra);
+    // Its READY from a participant announcing "injector": a READY counts only from the
+    // participant of the service it names (dds/run_events.hpp).
+    extra.participant_id = tdds::qos::extra_participant_id();
+    auto injector_part = tdds::Participant::create(domain_, "injector", extra);
     const auto mode = tdds::Mode::lockstep;
     tdds::Reader<msg::RunInfo> info_r(part, tdds::qos::run_info_reader());
     tdds::Writer<msg::PlantState> sw(part, tdds::qos::plant_state_writer(mode, {}, tdds::qos::RealtimeLoop{}));
     tdds::Writer<msg::LocalControl> lw(worker_part, tdds::qos::local_control_writer(mode, {}, tdds::qos::RealtimeLoop{}, 1));
-    tdds::Writer<msg::RunEvent> ew(part, tdds::qos::run_event_writer());
+    tdds::Writer<msg::RunEvent> ew(injector_part, tdds::qos::run_event_writer());
     std::string run_id;
     {
       tdds::Waiter w;

@@ -15,6 +15,14 @@ using namespace std::chrono_literals;
 using test::FakeClock;
 using test::RecordingReporter;
 
+msg::RunEvent written_event(const char* source, const char* topic, uint64_t n) {
+  msg::RunEvent e;
+  e.kind(msg::RunEventKind::EVENT_WRITTEN);
+  e.source(source);
+  e.text(std::string("{\"topic\":\"") + topic + "\",\"written\":" + std::to_string(n) + "}");
+  return e;
+}
+
 msg::RunEvent stop_event(const char* source, uint32_t steps) {
   msg::RunEvent e;
   e.kind(msg::RunEventKind::EVENT_STOP);
@@ -60,7 +68,7 @@ TEST_F(CompletenessTest, CompleteRunEndsAsSoonAsEverySampleIsHeld) {
   EXPECT_EQ(v->json,
             R"({"commands":3,"expected_local_controls":6,"foreign_samples":{"command":0,"local_control":0,)"
             R"("membership":0,"plant_state":0},"intrusions":0,"local_controls":6,"memberships":3,"reason":"complete",)"
-            R"("states":3,"steps":3})");
+            R"("states":3,"steps":3,"written":{"commands":null,"local_controls":null,"memberships":null,"states":null}})");
   EXPECT_EQ(rep.logs.back(), "info drained: every sample of the 3 steps recorded");
   EXPECT_EQ(acct.counts().events, 1u);
   EXPECT_EQ(acct.received_step(), 2u);
@@ -158,6 +166,68 @@ TEST_F(CompletenessTest, ForeignSamplesAndIntrusionsAreCountedInTheVerdict) {
   EXPECT_TRUE(has(v->json, R"("foreign_samples":{"command":2,"local_control":3,"membership":0,"plant_state":1})"))
       << v->json;
   EXPECT_TRUE(has(v->json, R"("intrusions":4)")) << v->json;
+}
+
+// Under loss a best-effort loop reader that lost a state never answers it: the estimator wrote 2
+// memberships and one worker 2 local controls for 3 steps. Once every writer told what it wrote
+// (genuine written events), holding that is complete; before, and with a writer silent or
+// foreign, one sample per step is asked for.
+TEST_F(CompletenessTest, WhatTheWritersWroteIsCompleteOnceTheyAllTold) {
+  for (uint32_t k = 0; k < 3; ++k) {
+    acct.recorded(LoopTopic::plant_state, k);
+    acct.recorded(LoopTopic::command, k);
+    acct.recorded(LoopTopic::local_control, k);
+    if (k != 1) acct.recorded(LoopTopic::membership, k), acct.recorded(LoopTopic::local_control, k);
+  }
+  acct.event(stop_event("plant", 3), true, clock.now(), rep);
+  EXPECT_FALSE(check()) << "one per step asked for while no writer told";
+  EXPECT_EQ(acct.expected(LoopTopic::membership), 3u);
+  acct.event(written_event("plant", "tsmpc/plant_state", 3), true, clock.now(), rep);
+  acct.event(written_event("estimator", "tsmpc/membership", 2), true, clock.now(), rep);
+  acct.event(written_event("blender", "tsmpc/command", 3), true, clock.now(), rep);
+  acct.event(written_event("mpc-worker-1", "tsmpc/local_control", 3), true, clock.now(), rep);
+  acct.event(written_event("intruder", "tsmpc/local_control", 2), false, clock.now(), rep);  // foreign: not counted
+  EXPECT_EQ(acct.expected(LoopTopic::membership), 2u);
+  EXPECT_EQ(acct.expected(LoopTopic::local_control), 6u) << "one worker of two told";
+  EXPECT_FALSE(check());
+  acct.event(written_event("mpc-worker-2", "tsmpc/local_control", 2), true, clock.now(), rep);
+  EXPECT_EQ(acct.expected(LoopTopic::local_control), 5u);
+  const auto v = check();
+  ASSERT_TRUE(v);
+  EXPECT_TRUE(v->complete);
+  EXPECT_TRUE(has(v->json, R"("written":{"commands":3,"local_controls":5,"memberships":2,"states":3})")) << v->json;
+  EXPECT_EQ(rep.logs.back(),
+            "info drained: every sample written recorded (states 3/3, memberships 2/3, local 5/6, commands 3/3 of one "
+            "per step: the rest were never written, their states lost on the way)");
+}
+
+// A writer that wrote more than was recorded: incomplete, whatever one per step would say.
+TEST_F(CompletenessTest, WrittenButNotRecordedIsIncomplete) {
+  record_steps(3);
+  acct.event(written_event("estimator", "tsmpc/membership", 4), true, clock.now(), rep);  // one written again
+  acct.event(written_event("plant", "tsmpc/plant_state", 3), true, clock.now(), rep);
+  acct.event(written_event("blender", "tsmpc/command", 3), true, clock.now(), rep);
+  acct.event(written_event("mpc-worker-1", "tsmpc/local_control", 3), true, clock.now(), rep);
+  acct.event(written_event("mpc-worker-2", "tsmpc/local_control", 3), true, clock.now(), rep);
+  acct.event(stop_event("plant", 3), true, clock.now(), rep);
+  EXPECT_FALSE(acct.complete());
+  clock.advance(5s);
+  const auto v = check();
+  ASSERT_TRUE(v);
+  EXPECT_FALSE(v->complete);
+  EXPECT_TRUE(has(v->json, R"("memberships":4)")) << v->json;
+}
+
+// A malformed written event is logged and not counted.
+TEST_F(CompletenessTest, MalformedWrittenEventIsNotCounted) {
+  msg::RunEvent e = written_event("estimator", "tsmpc/membership", 2);
+  e.text("{\"topic\":\"tsmpc/membership\",\"written\":-1}");
+  acct.event(e, true, clock.now(), rep);
+  e.text("not json");
+  acct.event(e, true, clock.now(), rep);
+  EXPECT_EQ(acct.written().writers[static_cast<std::size_t>(LoopTopic::membership)], 0);
+  ASSERT_EQ(rep.logs.size(), 2u);
+  EXPECT_TRUE(has(rep.logs[0], "a written event of estimator is malformed, not counted")) << rep.logs[0];
 }
 
 TEST(Completeness, StartupCountsDistinctRegionsInRange) {

@@ -735,6 +735,12 @@ TEST_P(MultihostLoss, RecordsEverySampleWritten) {
   expect_clean_exit("recorder", 60s);
   std::cout << "nft on A: " << dropped(0) << "\n";
   expect_every_written_sample_recorded(static_cast<std::size_t>(steps));
+  // And the recorder says so: complete, against what the writers told it they wrote.
+  rec::RunReader r(db());
+  int complete = 0;
+  for (const auto& e : r.events("mh"))
+    if (e.kind == "recording_complete" && e.source == "recorder") ++complete;
+  EXPECT_EQ(complete, 1) << "the recorder's verdict is not recording_complete";
 }
 
 INSTANTIATE_TEST_SUITE_P(Nftables, MultihostLoss,

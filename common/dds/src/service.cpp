@@ -195,6 +195,11 @@ void ServiceContext::event(tsmpc::msg::RunEventKind kind, uint32_t step, const s
   event(std::move(e));
 }
 
+void ServiceContext::report_written(const char* topic, uint64_t n) {
+  event(tsmpc::msg::RunEventKind::EVENT_WRITTEN, 0,
+        std::string("{\"topic\":\"") + topic + "\",\"written\":" + std::to_string(n) + "}");
+}
+
 bool ServiceContext::checked_write(bool ok, const char* what, uint32_t step) {
   if (ok) return true;
   const uint64_t n = ++write_failures_;

@@ -55,6 +55,7 @@ const char* to_string(tsmpc::msg::RunEventKind kind) {
     case K::EVENT_OUTSIDE_REGION: return "outside_region";
     case K::EVENT_INTRUSION: return "intrusion";
     case K::EVENT_INSECURE_NETWORK: return "insecure_network";
+    case K::EVENT_WRITTEN: return "written";
   }
   return "unknown";
 }
@@ -75,6 +76,7 @@ bool is_diagnostic(tsmpc::msg::RunEventKind kind) {
     case K::EVENT_READY:
     case K::EVENT_INTRUSION:         // once per foreign writer
     case K::EVENT_INSECURE_NETWORK:  // once per service
+    case K::EVENT_WRITTEN:           // once per loop writer
       return false;
   }
   return false;

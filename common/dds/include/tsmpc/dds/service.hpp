@@ -118,6 +118,10 @@ class ServiceContext {
   void event(tsmpc::msg::RunEventKind kind, uint32_t step, const std::string& text);
   // The same for an event with typed fields filled in (run id and source are set here).
   void event(tsmpc::msg::RunEvent e);
+  // At a loop writer's stop, before its writers wait for their acks: how many samples of `topic`
+  // it wrote (a `written` event, text {"topic": ..., "written": n}), so that the recorder's
+  // verdict counts what was written, not one sample per step (loop::Completeness).
+  void report_written(const char* topic, uint64_t n);
   // Every write() of a service's loop or control writers goes through this: a failed one is
   // counted, logged (rate-limited) and published as a fault event, never thrown. Returns ok.
   bool checked_write(bool ok, const char* what, uint32_t step);
