@@ -1,5 +1,5 @@
 # The libraries the services and tools share. Order matters: later ones link earlier ones.
-foreach(area deploy proc qp model control tuning recording mcap metrics analysis campaign netimpair)
+foreach(area deploy proc qp model control tuning recording mcap metrics analysis campaign netimpair view)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/CMakeLists.txt)
     add_subdirectory(${area})
   endif()

@@ -1,17 +1,6 @@
 # tsmpc-bridge: the live view. Foxglove WebSocket protocol + the built-in web page on one port.
-# Its protocol and client queues are common/view (tsmpc_view, unit-tested); the WebSocket server
-# (websocketpp 0.8.2, not valid C++20) is the one C++17 target, tsmpc_ws.
-find_package(nlohmann_json REQUIRED)
-set(view ${PROJECT_SOURCE_DIR}/common/view)
-
-add_library(tsmpc_view STATIC ${view}/protocol.cpp ${view}/session.cpp)
-target_include_directories(tsmpc_view PUBLIC ${PROJECT_SOURCE_DIR}/common)
-target_link_libraries(tsmpc_view PRIVATE nlohmann_json::nlohmann_json tsmpc_warnings)
-
-add_library(tsmpc_ws STATIC ${view}/ws_server.cpp)
-set_target_properties(tsmpc_ws PROPERTIES CXX_STANDARD 17)
-target_include_directories(tsmpc_ws PUBLIC ${PROJECT_SOURCE_DIR}/common)
-target_link_libraries(tsmpc_ws PRIVATE Threads::Threads)
+# Its logic is common/view (tsmpc_view, unit-tested; tsmpc_view_dds, its DDS side); the WebSocket
+# server (websocketpp 0.8.2, not valid C++20) is the one C++17 target, tsmpc_ws (common/view).
 
 # The page's assets and the IDL, embedded.
 file(GLOB TSMPC_WWW RELATIVE ${CMAKE_CURRENT_SOURCE_DIR}/www CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/www/*)
@@ -25,5 +14,5 @@ add_custom_command(OUTPUT ${embedded}
 
 add_executable(tsmpc-bridge main.cpp ${embedded})
 target_include_directories(tsmpc-bridge PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(tsmpc-bridge PRIVATE tsmpc_service_util tsmpc_view tsmpc_ws tsmpc_warnings)
+target_link_libraries(tsmpc-bridge PRIVATE tsmpc_service_util tsmpc_view_dds tsmpc_ws tsmpc_warnings)
 set_target_properties(tsmpc-bridge PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${TSMPC_RUNTIME_DIR})

@@ -4,14 +4,11 @@
 #include <string_view>
 #include <vector>
 
+#include "view/site.hpp"
+
 namespace tsmpc::bridge {
 
-struct Asset {
-  std::string_view path;          // "/index.html"
-  std::string_view content_type;  // "text/html; charset=utf-8"
-  const char* data;
-  std::size_t size;
-};
+using Asset = view::Asset;  // served by view::serve_asset
 const std::vector<Asset>& assets();
 // idl/tsmpc.idl as it is: self-contained (no preprocessor directive), what Foxglove's omgidl
 // parser reads.

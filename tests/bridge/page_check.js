@@ -64,20 +64,20 @@ browser.stderr.on("data", (d) => {
 });
 
 // What is drawn, read off the canvases (not the page's state): per canvas, the pixels of each
-// colour of the palette (within 24 of it per channel, alpha at least 96) in the plot area (right of x = 48
-// CSS pixels, where the axis labels are), less the legend's corner (the top 22 CSS pixels of the
-// first 200, where the labels are written in the series' colours). Runs in the page.
+// colour of the palette (within 24 of it per channel, alpha at least 96) in the plot area: right
+// of x = 48 CSS pixels (the axis labels) and below the top 20 (the legend's band, where the labels
+// are written in the series' colours). Runs in the page.
 function countPixels() {
   const palette = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"];
   const rgb = palette.map((h) => [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16)));
   const out = {};
   for (const c of document.querySelectorAll("canvas")) {
     const dpr = c.width / Math.max(1, c.clientWidth);
-    const x0 = Math.ceil(48 * dpr), legendBottom = Math.ceil(22 * dpr), legendRight = Math.ceil(248 * dpr);
+    const x0 = Math.ceil(48 * dpr), y0 = Math.ceil(20 * dpr);
     const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
     const counts = Object.fromEntries(palette.map((h) => [h, 0]));
-    for (let y = 0; y < c.height; y++)
-      for (let x = y < legendBottom ? legendRight : x0; x < c.width; x++) {
+    for (let y = y0; y < c.height; y++)
+      for (let x = x0; x < c.width; x++) {
         const i = 4 * (y * c.width + x);
         // The canvas is transparent where nothing is drawn, and getImageData un-premultiplies: a
         // line's antialiased edge keeps its colour at a partial alpha (a 1.5-pixel line across two

@@ -4,6 +4,7 @@
 "use strict";
 
 const kMaxPoints = 1 << 18;
+const kLegendBand = 20;  // CSS pixels above the plot area, for the series' labels
 const COLORS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"];
 
 class Series {
@@ -41,7 +42,9 @@ class Plot {
     if (c.width !== w || c.height !== h) { c.width = w; c.height = h; }
     const g = c.getContext("2d");
     g.clearRect(0, 0, w, h);
-    const L = 48 * dpr, R = 8 * dpr, T = 6 * dpr, B = 18 * dpr, pw = w - L - R, ph = h - T - B;
+    // The legend has a band of its own above the plot area (the top kLegendBand pixels), so no
+    // series runs under it.
+    const L = 48 * dpr, R = 8 * dpr, T = kLegendBand * dpr, B = 18 * dpr, pw = w - L - R, ph = h - T - B;
     let ymin = Infinity, ymax = -Infinity;
     for (const s of this.series) for (let i = 0; i < s.n; i++) { const v = s.y[i]; if (v < ymin) ymin = v; if (v > ymax) ymax = v; }
     if (!isFinite(ymin)) { ymin = -1; ymax = 1; }
@@ -73,7 +76,7 @@ class Plot {
       }
       flush();
       g.stroke(); g.setLineDash([]);
-      g.fillStyle = s.color; g.fillText(s.label, lx, T + 12 * dpr); lx += g.measureText(s.label).width + 12 * dpr;
+      g.fillStyle = s.color; g.fillText(s.label, lx, (kLegendBand - 5) * dpr); lx += g.measureText(s.label).width + 12 * dpr;
     }
   }
 }
