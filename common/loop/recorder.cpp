@@ -153,4 +153,10 @@ std::string recorded_line(bool ended, const std::string& run_id, const RecordedC
                      st.rows_failed ? " (" + last_error + ")" : std::string());
 }
 
+std::optional<std::string> LastBatchAcks::shortfall() const {
+  if (seen_ >= readers_) return std::nullopt;
+  return std::to_string(seen_) + " of " + std::to_string(readers_) +
+         " loop batch readers said that they took the last batch before the writer had to go";
+}
+
 }  // namespace tsmpc::loop

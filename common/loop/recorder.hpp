@@ -102,6 +102,24 @@ recording::EventRow verdict_row(const RecordingVerdict& v);
 std::optional<Clock::duration> recorder_wait(std::optional<Clock::duration> drain,
                                              std::optional<Clock::time_point> greeting_due, Clock::time_point now);
 
+// After the recorder's last loop batch, the observers that said they took it. A best-effort
+// reader cannot acknowledge it, and the batch writer's deletion is announced by discovery, which
+// can overtake the batch at the reader (Fast DDS then drops it); so the recorder keeps the writer
+// until each matched reader's observer said so (a genuine viewed event), or until `until`.
+class LastBatchAcks {
+ public:
+  LastBatchAcks(int readers, Clock::time_point until) : readers_(readers), until_(until) {}
+  void event(const TakenEvent& t) { seen_ += t.genuine && t.e.kind() == tsmpc::msg::RunEventKind::EVENT_VIEWED; }
+  bool done(Clock::time_point now) const { return seen_ >= readers_ || now >= until_; }
+  Clock::duration left(Clock::time_point now) const { return now < until_ ? until_ - now : Clock::duration{0}; }
+  // The warning when some did not say so in time; nullopt when all did.
+  std::optional<std::string> shortfall() const;
+
+ private:
+  int readers_, seen_ = 0;
+  Clock::time_point until_;
+};
+
 // The recorder's last line: what it recorded of the run and what the database committed.
 std::string recorded_line(bool ended, const std::string& run_id, const RecordedCounts& n,
                           const recording::WriterStats& st, const std::string& last_error);

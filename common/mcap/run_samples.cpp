@@ -30,7 +30,7 @@ struct Bounds {
 };
 
 std::optional<msg::RunEventKind> event_kind(const std::string& name) {
-  for (int k = 0; k <= static_cast<int>(msg::RunEventKind::EVENT_WRITTEN); ++k) {
+  for (int k = 0; k <= static_cast<int>(msg::RunEventKind::EVENT_VIEWED); ++k) {
     const auto kind = static_cast<msg::RunEventKind>(k);
     if (name == dds::to_string(kind)) return kind;
   }

@@ -87,8 +87,7 @@ int main(int argc, char** argv) {
     tdds::ServiceContext ctx("bridge", o, sig);
     if (!view::is_loopback(address))
       ctx.log().warn("listening on {} beyond loopback (--allow-remote): the run is readable, unauthenticated, "
-                     "by anyone who reaches port {}",
-                     address, port);
+                     "by anyone who reaches port {}", address, port);
     const Mode mode = ctx.mode();
     auto part = ctx.participant();
     const auto obs = [](fdds::DataReaderQos q) { return tdds::qos::observer_reader(std::move(q)); };
@@ -96,8 +95,7 @@ int main(int argc, char** argv) {
 
     std::mutex mu;  // the service mutex of every handler
     view::LoopForward loop(part, hub);
-    // Durable, written once per run or per worker: reliable and TRANSIENT_LOCAL (KEEP_LAST
-    // writers: a stalled reader never blocks them), so a client joining late sees them.
+    // Durable (once per run or worker; KEEP_LAST writers: a stalled reader never blocks them).
     view::Forward<msg::ControllerConfig> configs(part, tdds::qos::controller_config_reader(),
                                                  tdds::topic::controller_config, hub);
     view::Forward<msg::RunInfo> infos(part, tdds::qos::run_info_reader(), tdds::topic::run_info, hub);
@@ -139,10 +137,12 @@ int main(int argc, char** argv) {
     // The readers' callbacks: per-step path: no. The bridge is an observer (docs/architecture.md):
     // its best-effort readers are never waited for, and a callback only queues for the clients.
     fdds::GuardCondition greeted;  // the recorder's first batch came (the READY below)
-    bool greet_signalled = false;  // under mu
+    bool greet_signalled = false, last_signalled = false;  // under mu
     guards.push_back(loop.reader().on_data(mu, [&] {
       if (loop.drain(hub)) flusher.notify();
       if (loop.greeted() && !std::exchange(greet_signalled, true)) greeted.set_trigger_value(true);
+      if (loop.last_seen() && !std::exchange(last_signalled, true))  // loop::LastBatchAcks
+        server->post([&] { ctx.event(msg::RunEventKind::EVENT_VIEWED, 0, "the recorder's last loop batch came"); });
     }));
     const auto install = [&](auto&... f) {
       (guards.push_back(f.reader().on_data(mu, [&] {

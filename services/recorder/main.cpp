@@ -1,12 +1,8 @@
-// tsmpc-recorder: subscribes to every topic and writes the run to SQLite through the recording
-// library (recording::RunWriter: push() only enqueues, a background thread commits batches), so
-// the DDS threads and the loop are never slowed down by the database. It takes samples in
-// batches (at most one wake-up per --batch-ms, the samples wait in the KEEP_ALL reader
-// histories meanwhile): waking for each of the ~7 samples of a step cost the loop CPU on 2 cores.
-// What it holds of the run, the drain after the stop and the verdict: loop::Completeness; its
-// start-up, the rows it stores and its lines: loop/recorder.hpp. This file is the wiring.
-// Each batch it took of its run's loop samples also goes out as one LoopBatch (tsmpc/loop_batch)
-// while an observer reads them (dds/loop_batch.hpp): the bridge's one delivery per batch.
+// tsmpc-recorder: writes every topic of the run to SQLite (recording::RunWriter: push() only
+// enqueues, a background thread commits), so the database never slows the DDS threads or the
+// loop; it takes samples at most once per --batch-ms (they wait in the KEEP_ALL readers). Its
+// decisions: loop::Completeness and loop/recorder.hpp; this file is the wiring. Each batch it took
+// also goes out as one LoopBatch while an observer reads them (dds/loop_batch.hpp).
 #include <cstdio>
 
 #include "service_util.hpp"
@@ -141,6 +137,18 @@ int main(int argc, char** argv) {
       }
     };
 
+    const auto store = [&](const loop::TakenEvent& t) {
+      if (const auto r = record.event(t, Clock::now(), rep)) db.push(*r);
+    };
+    const auto await_viewed = [&](int readers) {  // the last batch's readers (loop::LastBatchAcks)
+      loop::LastBatchAcks acks(readers, Clock::now() + seconds(1));
+      for (std::vector<loop::TakenEvent> late; !acks.done(Clock::now()); late.clear()) {
+        w.wait(acks.left(Clock::now()));
+        take_events(late);
+        for (const auto& t : late) acks.event(t), store(t);
+      }
+      if (const auto l = acks.shortfall()) ctx.log().warn("{}", *l);
+    };
     std::vector<loop::TakenEvent> taken = std::move(start.events());  // handled before the first wait
     for (;;) {
       if (taken.empty()) {
@@ -162,8 +170,7 @@ int main(int argc, char** argv) {
       msg::ControllerConfig cc;
       while (configs.take(cc)) record_config(cc);
       take_events(taken);
-      for (const auto& t : taken)
-        if (const auto r = record.event(t, Clock::now(), rep)) db.push(*r);
+      for (const auto& t : taken) store(t);
       taken.clear();
       // Every loop writer gone (the services exit after the stop, once their samples are acked):
       // what is not in our histories now will never come.
@@ -171,7 +178,10 @@ int main(int argc, char** argv) {
       const loop::ForeignCounts foreign{states.foreign(), mems.foreign(), locals.foreign(), cmds.foreign()};
       if (const auto v = acct.check(writers_gone, foreign, ctx.intrusions(), Clock::now(), rep)) {
         db.push(loop::verdict_row(*v));
-        if (viewed) out.send(/*last=*/true);
+        if (viewed) {
+          out.send(/*last=*/true);
+          await_viewed(out.matched());
+        }
         break;
       }
       if (batch_ms > 0 && !acct.draining()) pause.wait(std::chrono::milliseconds(batch_ms));

@@ -146,6 +146,10 @@ TEST_F(Bridge, IndependentClientDecodesWhatWasRecordedAndNothingForeign) {
   const auto cmds = r.commands(run);
   ASSERT_EQ(states.size(), 100u);
   ASSERT_EQ(cmds.size(), 100u);
+  // The bridge said it took the recorder's last batch, and the recorder waited for it (recorded).
+  int viewed = 0;
+  for (const auto& e : r.events(run)) viewed += e.kind == "viewed" && e.source == "bridge";
+  EXPECT_EQ(viewed, 1);
   const json got = read_json(out);
   EXPECT_EQ(got["close"]["code"], 1000);
   ASSERT_EQ(got["channels"].size(), 10u);

@@ -240,6 +240,28 @@ TEST_F(RunRecordTest, EventsAreStoredAsWhatTheyAreAndOnlyGenuineOnesActedOn) {
   EXPECT_EQ(acct.counts().events, 3u);
 }
 
+// After the last batch the recorder keeps its batch writer until each matched reader's observer
+// said it took the batch (genuine viewed events; a foreign one or another kind counts nothing),
+// or until the bound, and then says how many did not.
+TEST(LastBatchAcks, DoneWhenEveryReaderSaidSoOrAtTheBound) {
+  const Clock::time_point t0{};
+  LastBatchAcks acks(2, t0 + 1s);
+  EXPECT_FALSE(acks.done(t0));
+  EXPECT_EQ(acks.left(t0 + 250ms), 750ms);
+  acks.event(taken(msg::RunEventKind::EVENT_VIEWED, "bridge", "", /*genuine=*/false));
+  acks.event(taken(msg::RunEventKind::EVENT_READY, "bridge", "", true));
+  EXPECT_FALSE(acks.done(t0));
+  acks.event(taken(msg::RunEventKind::EVENT_VIEWED, "bridge", "", true));
+  EXPECT_FALSE(acks.done(t0 + 999ms));
+  EXPECT_EQ(acks.shortfall(), "1 of 2 loop batch readers said that they took the last batch before the writer had to go");
+  EXPECT_TRUE(acks.done(t0 + 1s)) << "the bound";
+  EXPECT_EQ(acks.left(t0 + 2s), Clock::duration{0});
+  acks.event(taken(msg::RunEventKind::EVENT_VIEWED, "bridge", "", true));
+  EXPECT_TRUE(acks.done(t0));
+  EXPECT_FALSE(acks.shortfall());
+  EXPECT_TRUE(LastBatchAcks(0, t0).done(t0)) << "no reader matched: nothing to wait for";
+}
+
 TEST(RecorderRows, VerdictIsTheRecordersOwnEvent) {
   RecordingVerdict v;
   v.complete = false;

@@ -56,6 +56,7 @@ const char* to_string(tsmpc::msg::RunEventKind kind) {
     case K::EVENT_INTRUSION: return "intrusion";
     case K::EVENT_INSECURE_NETWORK: return "insecure_network";
     case K::EVENT_WRITTEN: return "written";
+    case K::EVENT_VIEWED: return "viewed";
   }
   return "unknown";
 }
@@ -77,6 +78,7 @@ bool is_diagnostic(tsmpc::msg::RunEventKind kind) {
     case K::EVENT_INTRUSION:         // once per foreign writer
     case K::EVENT_INSECURE_NETWORK:  // once per service
     case K::EVENT_WRITTEN:           // once per loop writer
+    case K::EVENT_VIEWED:            // once per observer and run
       return false;
   }
   return false;
