@@ -17,6 +17,7 @@ WsHandlers Front::handlers(std::function<Metadata()> metadata) {
   };
   h.text = [this](uint64_t client, const std::string& text) {
     for (const auto& r : hub_.handle_text(client, text)) out_->send_text(client, r);
+    if (on_message_) on_message_();
   };
   h.binary = [this](uint64_t client, size_t size) { out_->send_text(client, hub_.handle_binary(client, size)); };
   h.close = [this](uint64_t client, bool answered) {

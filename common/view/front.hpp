@@ -46,6 +46,8 @@ class Front {
   WsHandlers handlers(std::function<Metadata()> metadata);
   // What everything sends through, once it exists (the server is built with the handlers).
   void attach(Outlet& out) { out_ = &out; }
+  // Called after each message of a client (a subscription may have queued the run so far for it).
+  void on_message(std::function<void()> f) { on_message_ = std::move(f); }
 
   // Server thread: the lines as warning statuses, then a status of its drops since the last one.
   void send_report(uint64_t client, const std::vector<std::string>& lines);
@@ -70,6 +72,7 @@ class Front {
   std::optional<RunEnd> end_;
   std::vector<std::string> final_lines_;
   std::function<std::vector<std::string>()> report_lines_;
+  std::function<void()> on_message_;
 };
 
 }  // namespace tsmpc::view

@@ -1,14 +1,8 @@
-// tsmpc-bridge: the live view of a run; this file is its wiring (CLI, QoS, handlers), its logic is
-// common/view. Reads every tsmpc topic (never writes one: its only writers are the ServiceContext's
-// event writers, for its intrusion reports) and serves them on one port with the Foxglove WebSocket
-// protocol (one channel per topic, the sample's CDR bytes against the project's IDL) and the built-in
-// page (services/bridge/www, embedded). The loop topics' samples come from the recorder's batches
-// (tsmpc/loop_batch, dds/loop_batch.hpp), with the recorder's receive times: one delivery per batch
-// instead of seven per step (docs/performance.md, "The bridge"); what the recorder admitted and
-// recorded is what is forwarded. It is an observer (admission::is_observer): its readers never count
-// towards a start-up and are best effort, so no writer waits for them, and each client has a bounded
-// queue per topic and instance (oldest dropped, counted, reported as a status), so neither a slow
-// bridge nor a slow client slows the loop, and a client that fell behind still gets the newest.
+// tsmpc-bridge: the live view of a run (docs/view.md); this file is its wiring (CLI, QoS, handlers),
+// its logic is common/view. Reads every tsmpc topic, the loop topics from the recorder's batches
+// (what was recorded is what is forwarded), and serves them with the Foxglove WebSocket protocol
+// and the built-in page. An observer (admission::is_observer): best-effort readers nobody waits
+// for and bounded client queues, so neither a slow bridge nor a slow client slows the loop.
 #include <sys/resource.h>
 
 #include <atomic>
@@ -38,7 +32,7 @@ int main(int argc, char** argv) {
   tdds::add_common_options(app, o);
   std::string address = "127.0.0.1";
   int port = 8765;
-  int queue = 8192, flush_ms = 20, socket_buffer = 0, send_buffer = 1 << 20, nice = 10;
+  int queue = 8192, history = 1 << 18, flush_ms = 20, socket_buffer = 0, send_buffer = 1 << 20, nice = 10;
   double close_timeout = 10.0;
   bool allow_remote = false;
   app.add_option("--address", address, "Address to listen on (beyond loopback only with --allow-remote)")
@@ -47,6 +41,9 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 65535))->capture_default_str();
   app.add_option("--queue", queue, "Samples queued per client, topic and instance (region) at most; the oldest is dropped beyond (counted)")
       ->check(CLI::Range(1, 1 << 22))->capture_default_str();
+  app.add_option("--history", history, "Samples of the run held for clients that connect late: they get the run "
+                 "from its start (0 = none; beyond, the oldest are let go and such a client told)")
+      ->check(CLI::Range(0, 1 << 26))->capture_default_str();
   app.add_option("--flush-ms", flush_ms, "Send what the clients' queues hold at most once per this many ms (0 = at once)")
       ->check(CLI::Range(0, 1000))->capture_default_str();
   app.add_option("--send-buffer", send_buffer,
@@ -91,7 +88,8 @@ int main(int argc, char** argv) {
     const Mode mode = ctx.mode();
     auto part = ctx.participant();
     const auto obs = [](fdds::DataReaderQos q) { return tdds::qos::observer_reader(std::move(q)); };
-    view::Hub hub(view::bridge_channels(std::string(tsmpc::bridge::idl_text())), static_cast<size_t>(queue));
+    view::Hub hub(view::bridge_channels(std::string(tsmpc::bridge::idl_text())), static_cast<size_t>(queue),
+                  static_cast<size_t>(history));
 
     std::mutex mu;  // the service mutex of every handler
     view::LoopForward loop(part, hub);
@@ -127,6 +125,7 @@ int main(int argc, char** argv) {
     }
     front.attach(*server);
     view::Flusher flusher(hub, *server, std::chrono::milliseconds(flush_ms), static_cast<size_t>(send_buffer));
+    front.on_message([&] { flusher.notify(); });
 
     // The plant's stop (only from the participant announcing the plant, as every service checks).
     events.on_sample = [&](const msg::RunEvent& e, const fdds::InstanceHandle_t& writer) {
@@ -184,8 +183,8 @@ int main(int argc, char** argv) {
     std::printf("tsmpc-bridge: listening on http://%s:%u/ (ws://%s:%u, subprotocol %s)\n", address.c_str(),
                 server->port(), address.c_str(), server->port(), view::kSubprotocol);
     std::fflush(stdout);
-    ctx.log().info("domain {}, mode {}, {} channels, client queue {} samples", o.domain, tdds::to_string(mode),
-                   hub.channels().size(), queue);
+    ctx.log().info("domain {}, mode {}, {} channels, client queue {} samples, history {} samples", o.domain,
+                   tdds::to_string(mode), hub.channels().size(), queue, history);
     server->run();
     watcher.join();
     for (auto& g : guards) g.stop();

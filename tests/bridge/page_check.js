@@ -3,7 +3,7 @@
 //   node page_check.js URL OUT.json SHOT.png
 // prints "subscribed N" once the page subscribed, waits until the page saw the bridge close the
 // connection (end of run), then writes tsmpcView.lastPlotted(), the status line and the pixels of
-// each palette colour drawn on each canvas to OUT, and a screenshot of the finished run to SHOT.
+// each palette colour drawn on each canvas (in all of its plot area, and in its first tenth) to OUT, and a screenshot of the finished run to SHOT.
 "use strict";
 const fs = require("fs");
 const os = require("os");
@@ -65,31 +65,38 @@ browser.stderr.on("data", (d) => {
 
 // What is drawn, read off the canvases (not the page's state): per canvas, the pixels of each
 // colour of the palette (within 24 of it per channel, alpha at least 96) in the plot area: right
-// of x = 48 CSS pixels (the axis labels) and below the top 20 (the legend's band, where the labels
-// are written in the series' colours). Runs in the page.
+// of x = 48 CSS pixels (the axis labels), left of the right margin (8), below the top 20 (the
+// legend's band, where the labels are written in the series' colours). `all` counts the whole
+// plot area, `head` its first tenth (the run's first tenth of time). Runs in the page.
 function countPixels() {
   const palette = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"];
   const rgb = palette.map((h) => [1, 3, 5].map((i) => parseInt(h.slice(i, i + 2), 16)));
-  const out = {};
+  const all = {}, head = {};
   for (const c of document.querySelectorAll("canvas")) {
     const dpr = c.width / Math.max(1, c.clientWidth);
-    const x0 = Math.ceil(48 * dpr), y0 = Math.ceil(20 * dpr);
+    const x0 = Math.ceil(48 * dpr), x1 = c.width - Math.ceil(8 * dpr), y0 = Math.ceil(20 * dpr);
+    const xHead = x0 + Math.floor(0.1 * (x1 - x0));
     const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
     const counts = Object.fromEntries(palette.map((h) => [h, 0]));
+    const early = Object.fromEntries(palette.map((h) => [h, 0]));
     for (let y = y0; y < c.height; y++)
-      for (let x = x0; x < c.width; x++) {
+      for (let x = x0; x < x1; x++) {
         const i = 4 * (y * c.width + x);
         // The canvas is transparent where nothing is drawn, and getImageData un-premultiplies: a
         // line's antialiased edge keeps its colour at a partial alpha (a 1.5-pixel line across two
         // rows has no opaque pixel at all).
         if (d[i + 3] < 96) continue;
         rgb.forEach((p, k) => {
-          if (Math.abs(d[i] - p[0]) <= 24 && Math.abs(d[i + 1] - p[1]) <= 24 && Math.abs(d[i + 2] - p[2]) <= 24) counts[palette[k]]++;
+          if (Math.abs(d[i] - p[0]) <= 24 && Math.abs(d[i + 1] - p[1]) <= 24 && Math.abs(d[i + 2] - p[2]) <= 24) {
+            counts[palette[k]]++;
+            if (x < xHead) early[palette[k]]++;
+          }
         });
       }
-    out[c.id] = counts;
+    all[c.id] = counts;
+    head[c.id] = early;
   }
-  return out;
+  return { all, head };
 }
 
 async function drive(endpoint) {
@@ -126,7 +133,9 @@ async function drive(endpoint) {
                                 "samples: window.tsmpcView.state.samples, statuses: window.tsmpcView.state.statuses } })");
   // Two animation frames: the last draw is on the canvas before the screenshot.
   await evaluate("new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)))");
-  result.pixels = await evaluate(`(${countPixels.toString()})()`);
+  const drawn = await evaluate(`(${countPixels.toString()})()`);
+  result.pixels = drawn.all;
+  result.head = drawn.head;
   const png = await call("Page.captureScreenshot", { format: "png" });
   fs.writeFileSync(shot, Buffer.from(png.data, "base64"));
   fs.writeFileSync(out, JSON.stringify(result));

@@ -58,6 +58,7 @@ std::string wait_line(int fd, const std::string& token, std::chrono::millisecond
 
 class Bridge : public System {
  protected:
+  void page_opened_before_the_run(const std::string& mode, double period);
   // Starts the bridge on a free port and returns it (from its "listening on" line).
   int start_bridge(const std::string& mode, double period, const std::vector<std::string>& extra = {}) {
     proc::Options o;
@@ -288,46 +289,46 @@ TEST_F(Bridge, BadInputGetsStatusErrorsAndTheBridgeGoesOn) {
   EXPECT_TRUE(ex.success()) << "exit " << ex.code();
 }
 
-// A realtime run (the default scenario at its Ts, 100 ms: 10 s) with the bridge; the built-in page, loaded in headless Chromium before
-// the run, ends on what the recording ends with: its last plotted y, y_des and u are the last
-// recorded state's x1, x3, x5, its y_des and the last recorded command (exactly), and its status
-// line names the run, the mode and the last step. The screenshot goes to TSMPC_VIEW_SHOT when set
-// (docs/view.md's picture), else into the test's directory.
-// What each panel of the page must show, read off its canvas (page_check.js's pixels): the
-// series' colours (the page's palette, services/bridge/www/view.js) in the plot area. Drawn in
-// order, a series hides those it coincides with, so what is required depends on the data: a page
-// opened before the run sees every series apart in the transient (each colour is required, but
-// in the faults panel, where the degraded-commands line covers the missed-periods line wherever
-// both counts are equal: 0 on an unloaded run); one opened mid-run sees the memberships and
-// inputs already merged in pairs, so there the outputs, their references and each panel's
-// last-drawn series (on top of the others) are required.
-void expect_series_drawn(const json& pixels, bool every_series, const std::string& opened) {
+// What each panel of the page must show, read off its canvas (page_check.js): the series'
+// colours (the page's palette, services/bridge/www/view.js) in the plot area, and in its first
+// tenth, the run's first second, so that a page opened late has the run from step 0 too (the
+// bridge's history). Drawn in order, a series hides those it coincides with: in the faults panel
+// the degraded-commands line covers the missed-periods line wherever both counts are equal (0 on
+// an unloaded run), so only the top one is required there.
+void expect_series_drawn(const json& got, const std::string& opened) {
   const std::string blue = "#1f77b4", red = "#d62728", green = "#2ca02c", purple = "#9467bd", orange = "#ff7f0e";
-  const std::vector<std::pair<std::string, std::vector<std::string>>> panels =
-      every_series ? std::vector<std::pair<std::string, std::vector<std::string>>>{
-                         {"y1", {blue, red}}, {"y2", {blue, red}}, {"y3", {blue, red}},
-                         {"u", {blue, red, green}}, {"mu", {blue, red, green, purple}}, {"faults", {orange}}}
-                   : std::vector<std::pair<std::string, std::vector<std::string>>>{
-                         {"y1", {blue, red}}, {"y2", {blue, red}}, {"y3", {blue, red}},
-                         {"u", {green}}, {"mu", {purple}}, {"faults", {orange}}};
-  for (const auto& [panel, colours] : panels) {
-    ASSERT_TRUE(pixels.contains(panel)) << "no canvas " << panel << " (" << opened << ")";
-    for (const auto& c : colours)
-      EXPECT_GT(pixels[panel][c].get<int>(), 20) << "panel " << panel << " draws no series of colour " << c << " ("
-                                                  << opened << "): " << pixels[panel].dump();
+  const std::vector<std::pair<std::string, std::vector<std::string>>> panels = {
+      {"y1", {blue, red}}, {"y2", {blue, red}}, {"y3", {blue, red}},
+      {"u", {blue, red, green}}, {"mu", {blue, red, green, purple}}, {"faults", {orange}}};
+  for (const std::string part : {"pixels", "head"}) {
+    const json& pixels = got[part];
+    for (const auto& [panel, colours] : panels) {
+      ASSERT_TRUE(pixels.contains(panel)) << "no canvas " << panel << " (" << opened << ")";
+      for (const auto& c : colours)
+        EXPECT_GT(pixels[panel][c].get<int>(), 20)
+            << "panel " << panel << " draws no series of colour " << c << (part == "head" ? " in its first tenth" : "")
+            << " (" << opened << "): " << pixels[panel].dump();
+    }
   }
 }
 
-TEST_F(Bridge, PageInHeadlessChromiumEndsOnTheRecordedLastState) {
-  const int port = start_bridge("realtime", 0.1);
+// The default scenario (100 steps) with the bridge, in realtime at its Ts (100 ms: 10 s) and in
+// lockstep (as fast as the loop goes); the built-in page, loaded in headless Chromium before the
+// run, ends on what the recording ends with: its last plotted y, y_des and u are the last
+// recorded state's x1, x3, x5, its y_des and the last recorded command (exactly), its status line
+// names the run, the mode and the last step, and every panel draws every series. The realtime
+// run's screenshot goes to TSMPC_VIEW_SHOT when set (docs/view.md's picture), else into the
+// test's directory.
+void Bridge::page_opened_before_the_run(const std::string& mode, double period) {
+  const int port = start_bridge(mode, period);
   ASSERT_GT(port, 0);
   const std::string out = dir_ + "/page.json";
-  const char* shot_env = ::getenv("TSMPC_VIEW_SHOT");
+  const char* shot_env = mode == "realtime" ? ::getenv("TSMPC_VIEW_SHOT") : nullptr;
   const std::string shot = shot_env ? shot_env : dir_ + "/page.png";
   start_node({script("page_check.js"), "http://127.0.0.1:" + std::to_string(port) + "/", out, shot});
   ASSERT_NE(wait_line(node_.stdout_pipe().get(), "subscribed", std::chrono::seconds(90), node_out_), "")
       << "the page never subscribed";
-  start_system("realtime", 0.1, {"--wait-for", kWaitFor});
+  start_system(mode, period, {"--wait-for", kWaitFor});
   expect_clean_exit("plant");
   expect_clean_exit("recorder");
   const auto rc = node_.wait(std::chrono::seconds(60));
@@ -352,17 +353,22 @@ TEST_F(Bridge, PageInHeadlessChromiumEndsOnTheRecordedLastState) {
   }
   const std::string status = got["status"].get<std::string>();
   EXPECT_NE(status.find("run " + run), std::string::npos) << status;
-  EXPECT_NE(status.find("mode realtime"), std::string::npos) << status;
+  EXPECT_NE(status.find("mode " + mode), std::string::npos) << status;
   EXPECT_NE(status.find("step " + std::to_string(s.step)), std::string::npos) << status;
   EXPECT_TRUE(std::filesystem::file_size(shot) > 10000) << "screenshot " << shot;
-  expect_series_drawn(got["pixels"], true, "opened before the run");
+  expect_series_drawn(got, "opened before the " + mode + " run");
   std::cerr << "page: " << status << ", " << got["state"]["samples"] << " samples decoded; pixels "
             << got["pixels"].dump() << "\n";
 }
 
-// The page opened in the middle of a realtime run (once the plant's 10th command was seen): the
-// bridge gives it the run's RunInfo first (durable), so every topic is on the time axis and every
-// panel draws every series (not only the outputs), and it ends on the recorded last state.
+TEST_F(Bridge, PageInHeadlessChromiumEndsOnTheRecordedLastState) { page_opened_before_the_run("realtime", 0.1); }
+
+TEST_F(Bridge, PageOpenedBeforeALockstepRunDrawsEveryPanel) { page_opened_before_the_run("lockstep", 0.0); }
+
+// The page opened in the middle of a realtime run (once the plant's 10th command was seen, the
+// run's first tenth past): the bridge gives it the run's RunInfo first (durable), then the run so
+// far (its history), so every topic is on the time axis from step 0, every panel draws every
+// series from the run's start, and it ends on the recorded last state.
 TEST_F(Bridge, PageOpenedMidRunDrawsEveryPanel) {
   const int port = start_bridge("realtime", 0.1);
   ASSERT_GT(port, 0);
@@ -397,8 +403,9 @@ TEST_F(Bridge, PageOpenedMidRunDrawsEveryPanel) {
   ASSERT_FALSE(states.empty());
   const json got = read_json(out);
   EXPECT_EQ(got["last"]["step"].get<int64_t>(), states.back().step);
-  expect_series_drawn(got["pixels"], false, "opened mid-run");
-  std::cerr << "page opened mid-run: " << got["status"].get<std::string>() << "; pixels " << got["pixels"].dump() << "\n";
+  expect_series_drawn(got, "opened mid-run");
+  std::cerr << "page opened mid-run: " << got["status"].get<std::string>() << "; pixels " << got["pixels"].dump()
+            << "; first tenth " << got["head"].dump() << "\n";
 }
 
 // The bridge's readers (participant tsmpc-bridge, qos::observer_reader, qos::loop_batch_reader)

@@ -224,3 +224,64 @@ TEST(BridgeProtocol, DurableChannelGivesALateSubscriberItsNewestPerInstance) {
   hub.publish(sample(2, 5, {5}, 2));
   EXPECT_EQ(hub.queued(7), 1u) << "a subscriber gets each new durable sample once";
 }
+
+// The run so far, for a client that subscribes late: the hub's history (every sample of the
+// channels that are not durable, in the order published) is replayed to it after the durable
+// samples and before anything published after its subscription, whatever its queue's capacity:
+// a replayed sample is read from the history as the socket takes it, never dropped for a slow
+// client.
+TEST(BridgeProtocol, LateSubscriberGetsTheRunSoFarThenWhatFollows) {
+  std::vector<view::Channel> channels = two_channels();
+  channels.push_back({3, "tsmpc/run_info", "tsmpc::msg::RunInfo", "module tsmpc {};", true});
+  view::Hub hub(channels, 2, 100);
+  EXPECT_TRUE(hub.wanted(1)) << "a history is held: every channel is serialised";
+  hub.publish(sample(3, 0, {100}));  // RunInfo
+  for (uint8_t i = 1; i <= 5; ++i) {
+    hub.publish(sample(1, i, {i}));
+    hub.publish(sample(2, i, {static_cast<uint8_t>(10 + i)}, i % 2));
+  }
+  hub.open(1);
+  ASSERT_TRUE(hub.handle_text(1, R"({"op":"subscribe","subscriptions":[{"id":7,"channelId":1},{"id":8,"channelId":3}]})").empty());
+  EXPECT_EQ(hub.queued(1), 1u + 10u) << "RunInfo queued, and the 10 held samples (of every channel) to read";
+  hub.publish(sample(1, 6, {6}));
+  hub.publish(sample(2, 6, {16}));  // not subscribed
+  std::vector<uint8_t> f, got;
+  std::vector<uint32_t> subs;
+  while (hub.next_frame(1, f)) {
+    got.push_back(f[13]);
+    subs.push_back(f[1] | f[2] << 8 | f[3] << 16 | uint32_t{f[4]} << 24);
+  }
+  EXPECT_EQ(got, (std::vector<uint8_t>{100, 1, 2, 3, 4, 5, 6})) << "RunInfo, the run so far of channel 1, then the new";
+  EXPECT_EQ(subs, (std::vector<uint32_t>{8, 7, 7, 7, 7, 7, 7}));
+  EXPECT_EQ(hub.dropped(1), 0u) << "a replay is not limited by the queue's capacity of 2";
+  EXPECT_EQ(hub.queued(1), 0u);
+
+  // Subscribing to channel 2 later replays its history (not channel 1's again).
+  ASSERT_TRUE(hub.handle_text(1, R"({"op":"subscribe","subscriptions":[{"id":9,"channelId":2}]})").empty());
+  got.clear();
+  while (hub.next_frame(1, f)) got.push_back(f[13]);
+  EXPECT_EQ(got, (std::vector<uint8_t>{11, 12, 13, 14, 15, 16}));
+}
+
+// A bounded history lets the oldest go: a late subscriber is told what it does not get, and what
+// the history lets go of while a replay has not yet read it is counted as dropped for that client.
+TEST(BridgeProtocol, BoundedHistoryTellsWhatALateSubscriberMisses) {
+  view::Hub hub(two_channels(), 8, 4);
+  for (uint8_t i = 1; i <= 6; ++i) hub.publish(sample(1, i, {i}));
+  hub.open(1);
+  const auto replies = hub.handle_text(1, R"({"op":"subscribe","subscriptions":[{"id":1,"channelId":1}]})");
+  ASSERT_EQ(replies.size(), 1u);
+  EXPECT_EQ(message_of(replies[0]),
+            "the bridge holds the run's newest 4 samples (--history): the 2 before them are not replayed");
+  std::vector<uint8_t> f;
+  ASSERT_TRUE(hub.next_frame(1, f));
+  EXPECT_EQ(f[13], 3);
+  for (uint8_t i = 7; i <= 9; ++i) hub.publish(sample(1, i, {i}));  // lets 3, 4 and 5 go
+  std::vector<uint8_t> got;
+  while (hub.next_frame(1, f)) got.push_back(f[13]);
+  EXPECT_EQ(got, (std::vector<uint8_t>{6, 7, 8, 9})) << "4 and 5 were let go before the client took them";
+  EXPECT_EQ(hub.dropped(1), 2u);
+  const auto report = hub.drop_report(1);
+  ASSERT_TRUE(report);
+  EXPECT_NE(message_of(*report).find("2 of the run's replay"), std::string::npos) << *report;
+}
