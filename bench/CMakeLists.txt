@@ -3,6 +3,12 @@ add_executable(qp_bench qp_bench.cpp)
 target_link_libraries(qp_bench PRIVATE tsmpc_control tsmpc_warnings)
 target_compile_definitions(qp_bench PRIVATE TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
+# A model file's plant (deploy/models/qtw.yaml) against the hand-written one: rhs, CVODE sample,
+# and what the difference costs a closed-loop step, same run.
+add_executable(model_bench model_bench.cpp)
+target_link_libraries(model_bench PRIVATE tsmpc_control tsmpc_model tsmpc_metrics tsmpc_warnings)
+target_compile_definitions(model_bench PRIVATE TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
 # ---- tuning_bench (owner: tuning; common/tuning) -------------------------------------------
 # Analytical tuner (4 regions) vs the PSO baseline at its default budget, same run.
 add_executable(tuning_bench tuning_bench.cpp)

@@ -103,9 +103,22 @@ void define_grammar(mu::Parser& p) {
   p.DefineConst(kPi, std::numbers::pi);
 }
 
+// Parameters are constants of the bytecode (their values when compiled): muParser folds what
+// they compute alone, such as (Iyy - Izz)/Ixx, once. A new value recompiles (Program).
 void bind(mu::Parser& p, const Scope& scope) {
-  for (const auto& s : scope.symbols)
-    if (scope.allowed & bit(s.kind)) p.DefineVar(s.name, s.slot);
+  for (const auto& s : scope.symbols) {
+    if (!(scope.allowed & bit(s.kind))) continue;
+    if (s.kind == Kind::Parameter)
+      p.DefineConst(s.name, *s.slot);
+    else
+      p.DefineVar(s.name, s.slot);
+  }
+}
+
+std::string trimmed(const std::string& text) {
+  const auto first = text.find_first_not_of(" \t");
+  if (first == std::string::npos) return {};
+  return text.substr(first, text.find_last_not_of(" \t") - first + 1);
 }
 
 // muParser's message, reworded in the model file's terms, with a position counted from 1.
@@ -178,6 +191,13 @@ Expression::Expression(const std::string& text, const std::string& key, const Sc
       constant_ = first;
       return;
     }
+    // A name alone (phi_dot, the derivative of phi): read where it is bound, without the bytecode.
+    const std::string name = trimmed(text);
+    for (const auto& sym : scope.symbols)
+      if (sym.name == name && sym.kind != Kind::Parameter) {
+        direct_ = sym.slot;
+        return;
+      }
   } catch (const mu::Parser::exception_type& e) {
     fail(key, describe(e, scope));
   }
@@ -188,6 +208,6 @@ Expression::~Expression() = default;
 Expression::Expression(Expression&&) noexcept = default;
 Expression& Expression::operator=(Expression&&) noexcept = default;
 
-double Expression::value() const { return parser_ ? parser_->Eval() : constant_; }
+double Expression::value() const { return direct_ ? *direct_ : parser_ ? parser_->Eval() : constant_; }
 
 }  // namespace tsmpc::model

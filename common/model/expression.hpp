@@ -62,11 +62,13 @@ class Expression {
   /// Evaluates on the current contents of the bound slots. No allocation; not thread-safe (the
   /// bytecode's stack is the parser's).
   double value() const;
-  /// True when the expression names no symbol; value() is then a stored number.
-  bool constant() const { return !parser_; }
+  /// True when the expression names no state, input or premise (parameters are constants of the
+  /// bytecode); value() is then a stored number.
+  bool constant() const { return !parser_ && !direct_; }
 
  private:
-  std::unique_ptr<mu::Parser> parser_;  // null when constant
+  std::unique_ptr<mu::Parser> parser_;  // null when constant or a name alone
+  const double* direct_ = nullptr;      // a name alone: its slot
   double constant_ = 0.0;
 };
 

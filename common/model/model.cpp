@@ -64,11 +64,10 @@ void Model::set_parameter(const std::string& name, double value) {
   const auto it = std::find_if(d_.parameters.begin(), d_.parameters.end(),
                                [&](const Parameter& p) { return p.name == name; });
   if (it == d_.parameters.end()) throw ModelError(d_.source + ": parameters." + name + ": no such parameter");
-  const auto index = static_cast<int>(it - d_.parameters.begin());
   const double old = it->value;
-  const auto assign = [&](double v) {
+  const auto assign = [&](double v) {  // parameters are compiled in: a new value, a new program
     it->value = v;
-    program_->set_parameter(index, v);
+    program_ = std::make_unique<Program>(d_);
   };
   const std::string with = "with parameters." + name + " = " + checks::number(value) + ": ";
   if (!std::isfinite(value)) throw ModelError(d_.source + ": " + with + "not a finite number");

@@ -50,7 +50,7 @@ Program::Program(const ModelDescription& d) {
   for (std::size_t i = 0; i < sizes[1]; ++i) add(d.inputs[i].name, Kind::Input, i);
   for (std::size_t i = 0; i < sizes[2]; ++i) add(d.parameters[i].name, Kind::Parameter, i);
   for (std::size_t i = 0; i < sizes[3]; ++i) add(d.premises[i].name, Kind::Premise, i);
-  for (std::size_t i = 0; i < sizes[2]; ++i) set_parameter(static_cast<int>(i), d.parameters[i].value);
+  for (std::size_t i = 0; i < sizes[2]; ++i) slot(Kind::Parameter)[i] = d.parameters[i].value;
 
   const auto P = bit(Kind::Parameter);
   const Scope f{symbols_, bit(Kind::State) | bit(Kind::Input) | P, "states, inputs and parameters"};

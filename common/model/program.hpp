@@ -1,7 +1,8 @@
 #pragma once
 // Internal to tsmpc_model: a model's compiled expressions and the doubles they read. The slots
 // are one heap block laid out [x | u | parameters | z]; each evaluation copies its arguments into
-// them and runs the bytecode, so nothing allocates after construction. The block never moves, so
+// them and runs the bytecode, so nothing allocates after construction. The parameters are
+// compiled in as constants: a Program is built for one set of parameter values. The block never moves, so
 // the addresses the bytecode holds stay valid for the Program's life (it is neither copied nor
 // moved: Model owns it through a unique_ptr and recompiles for a copy).
 #include <Eigen/Core>
@@ -20,8 +21,6 @@ class Program {
   explicit Program(const ModelDescription& d);
   Program(const Program&) = delete;
   Program& operator=(const Program&) = delete;
-
-  void set_parameter(int i, double value) { slot(Kind::Parameter)[i] = value; }
 
   void rhs(const Eigen::Ref<const Eigen::VectorXd>& x, const Eigen::Ref<const Eigen::VectorXd>& u,
            Eigen::Ref<Eigen::VectorXd> dx) const;

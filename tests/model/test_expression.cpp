@@ -88,14 +88,22 @@ TEST_F(Expressions, GrammarAgainstHandComputedValues) {
   EXPECT_DOUBLE_EQ(eval("(k - u)/k*y"), -0.85);  // (4 - 2)/4 * -1.7
 }
 
-TEST_F(Expressions, BindsTheSlotsNotTheirValues) {
+// States, inputs and premises are read where they are bound, at each evaluation; parameters are
+// compiled in with the values they had (a Model recompiles when one changes).
+TEST_F(Expressions, BindsTheSlotsOfStatesAndInputsAndCompilesParametersIn) {
   const Expression e("x*k + u", "key", all);
   EXPECT_EQ(e.value(), 0.3 * 4.0 + 2.0);
   x = 1.5;
   k = -2.0;
-  EXPECT_EQ(e.value(), 1.5 * -2.0 + 2.0);
+  EXPECT_EQ(e.value(), 1.5 * 4.0 + 2.0);
+  EXPECT_EQ(Expression("x*k + u", "key", all).value(), 1.5 * -2.0 + 2.0) << "compiled again: the new k";
   EXPECT_FALSE(e.constant());
   EXPECT_TRUE(Expression("2*pi + 1", "key", all).constant());
+  EXPECT_TRUE(Expression("k/2", "key", all).constant()) << "a parameter alone is a number of the bytecode";
+  const Expression alone(" x ", "key", all);
+  EXPECT_FALSE(alone.constant());
+  x = -7.25;
+  EXPECT_EQ(alone.value(), -7.25) << "a name alone reads its slot";
 }
 
 TEST_F(Expressions, RefusalsNameTheKeyAndThePosition) {
