@@ -78,6 +78,10 @@ int main(int argc, char** argv) {
   }
   const control::SystemConfig cfg = control::load_system_config(system);
   const model::Model m = model::load_model(model_file);
+  control::VehicleParams vehicle;  // the hand-written model's constants, the model file's values
+  vehicle.Ixx = m.parameter("Ixx");
+  vehicle.Iyy = m.parameter("Iyy");
+  vehicle.Izz = m.parameter("Izz");
 
   // The default run, in-process: its states and commands are the points, its time the loop's.
   std::vector<double> loop_ns;
@@ -98,7 +102,7 @@ int main(int argc, char** argv) {
   for (int b = 0; b < batches; ++b) {
     auto t0 = Clock::now();
     for (int r = 0; r < kRepeat; ++r)
-      for (const auto& p : points) sink = sink + control::attitude_rhs(cfg.vehicle, p.x, p.u)[1];
+      for (const auto& p : points) sink = sink + control::attitude_rhs(vehicle, p.x, p.u)[1];
     hand_ns.push_back(ns_since(t0, kRepeat * points.size()));
     t0 = Clock::now();
     for (int r = 0; r < kRepeat; ++r)
@@ -111,7 +115,7 @@ int main(int argc, char** argv) {
     file_ns.push_back(ns_since(t0, kRepeat * points.size()));
   }
 
-  Hand hand{cfg.vehicle, {}, 0};
+  Hand hand{vehicle, {}, 0};
   FromFile file{&m, Eigen::VectorXd(3), 0};
   control::detail::CvodeSession hs(6, Hand::rhs, &hand, cfg.integrator);
   control::detail::CvodeSession fs(6, FromFile::rhs, &file, cfg.integrator);

@@ -36,7 +36,8 @@ int main(int argc, char** argv) {
   auto ctl = make_controllers(cfg, cfg.tuning);
   std::vector<Problem> qps;
   {
-    CvodePlant plant(cfg.vehicle, cfg.integrator);
+    CvodePlant plant(*cfg.model, cfg.integrator);
+    const MembershipMap memberships(*cfg.model);
     Vec6 x = cfg.scenario.x0, xp = x;
     Vec3 up = cfg.scenario.u_prev0;
     for (int k = 0; k < cfg.scenario.steps; ++k) {
@@ -48,7 +49,7 @@ int main(int argc, char** argv) {
         qps.push_back({j, ctl[j]->last_gradient(), ctl[j]->last_lower(), ctl[j]->last_upper()});
         ul[j] = out.u;
       }
-      const BlendResult b = blend(memberships(cfg.premises, x).mu, ul, kAllRegions, up);
+      const BlendResult b = blend(memberships(x).mu, ul, kAllRegions, up);
       xp = x;
       x = plant.advance(x, b.u, cfg.scenario.Ts);
       up = b.u;

@@ -70,12 +70,22 @@ struct VectorInfo {
 };
 
 FactorTarget resolve_target(const Reader& r, const std::string& key, const std::string& name,
-                            const control::PlantSpec& base) {
+                            const control::SystemConfig& cfg) {
+  const control::PlantSpec& base = cfg.plant;
   FactorTarget t;
+  std::smatch m;
+  static const std::regex parameter_re(R"(plant\.(scale|parameters)\.([A-Za-z_][A-Za-z0-9_]*))");
+  if (std::regex_match(name, m, parameter_re)) {
+    t.field = m[1] == "scale" ? Field::Scale : Field::Parameter;
+    t.parameter = m[2];
+    std::string names;
+    for (const auto& p : cfg.model->parameters()) {
+      if (p.name == t.parameter) return t;
+      names += (names.empty() ? "" : ", ") + p.name;
+    }
+    r.fail(key, "unknown factor: model '" + cfg.model->name() + "' has no parameter " + t.parameter + " (" + names + ")");
+  }
   static const std::pair<const char*, Field> scalars[] = {
-      {"plant.scale.Ixx", Field::ScaleIxx}, {"plant.scale.Iyy", Field::ScaleIyy},
-      {"plant.scale.Izz", Field::ScaleIzz}, {"plant.scale.k", Field::ScaleK},
-      {"plant.scale.l", Field::ScaleL},     {"plant.scale.lambda_tr", Field::ScaleLambdaTr},
       {"plant.actuator.delay_steps", Field::DelaySteps}, {"plant.actuator.lag_s", Field::LagS},
   };
   for (const auto& [n, f] : scalars)
@@ -84,7 +94,6 @@ FactorTarget resolve_target(const Reader& r, const std::string& key, const std::
       t.integer = f == Field::DelaySteps;
       return t;
     }
-  std::smatch m;
   static const std::regex sensor_re(R"(sensors\.(noise_sigma|bias)(?:\[(\d+)\])?)");
   if (std::regex_match(name, m, sensor_re)) {
     t.field = m[1] == "noise_sigma" ? Field::NoiseSigma : Field::Bias;
@@ -96,7 +105,8 @@ FactorTarget resolve_target(const Reader& r, const std::string& key, const std::
   }
   static const std::regex dist_re(R"(disturbances\[(\d+)\]\.([a-z_]+)(?:\[(\d+)\])?)");
   if (!std::regex_match(name, m, dist_re))
-    r.fail(key, "unknown factor (plant.scale.Ixx|Iyy|Izz|k|l|lambda_tr, plant.actuator.delay_steps|lag_s, "
+    r.fail(key, "unknown factor (plant.scale.P, plant.parameters.P for a parameter P of the model, "
+                "plant.actuator.delay_steps|lag_s, "
                 "disturbances[i].t|torque|amplitude|frequency_hz|phase|sigma|tau_s, sensors.noise_sigma|bias, "
                 "a vector field optionally with [j])");
   const std::size_t i = std::stoul(m[1]);
@@ -159,12 +169,8 @@ control::PlantSpec apply_factors(const control::PlantSpec& base, const std::vect
     if (!std::isfinite(v)) throw std::invalid_argument(factors[f].name + ": value is not finite");
     control::Disturbance* d = t.index >= 0 ? &p.disturbances.at(t.index) : nullptr;
     switch (t.field) {
-      case Field::ScaleIxx: p.scale.Ixx = v; break;
-      case Field::ScaleIyy: p.scale.Iyy = v; break;
-      case Field::ScaleIzz: p.scale.Izz = v; break;
-      case Field::ScaleK: p.scale.k = v; break;
-      case Field::ScaleL: p.scale.l = v; break;
-      case Field::ScaleLambdaTr: p.scale.lambda_tr = v; break;
+      case Field::Scale: p.scale[t.parameter] = v; break;
+      case Field::Parameter: p.parameters[t.parameter] = v; break;
       case Field::DelaySteps:
         if (v != std::round(v)) throw std::invalid_argument(factors[f].name + ": must be an integer, got " + std::to_string(v));
         p.actuator.delay_steps = static_cast<int>(v);
@@ -190,7 +196,7 @@ control::PlantSpec apply_factors(const control::PlantSpec& base, const std::vect
 
 namespace {
 
-Factor parse_factor(const Reader& r, const std::string& name, const YAML::Node& n, const control::PlantSpec& base,
+Factor parse_factor(const Reader& r, const std::string& name, const YAML::Node& n, const control::SystemConfig& base,
                     Sampling sampling) {
   const std::string key = "factors." + name;
   Factor f;
@@ -233,7 +239,7 @@ Factor parse_factor(const Reader& r, const std::string& name, const YAML::Node& 
   if (probe.empty()) probe = {f.lo, f.hi};
   for (double v : probe) {
     try {
-      apply_factors(base, {f}, {v}, 0);
+      apply_factors(base.plant, {f}, {v}, 0);
     } catch (const std::invalid_argument& e) {
       r.fail(key, "value " + std::to_string(v) + " gives an invalid plant: " + e.what());
     }
@@ -349,7 +355,7 @@ void parse_factors(const Reader& r, const YAML::Node& root, CampaignSpec& c) {
     for (const auto& kv : fs) {
       const std::string name = kv.first.as<std::string>();
       if (!seen.insert(name).second) r.fail("factors." + name, "appears twice");
-      c.factors.push_back(parse_factor(r, name, kv.second, c.base.plant, c.sampling));
+      c.factors.push_back(parse_factor(r, name, kv.second, c.base, c.sampling));
     }
   }
   if (c.sampling == Sampling::Grid) {

@@ -31,7 +31,8 @@
 //     settle_window_s: 5.0                 max_abs_error counts from the last reference change + this
 //
 // Factors (the YAML path of what they set in the base configuration's plant):
-//   plant.scale.Ixx|Iyy|Izz|k|l|lambda_tr     the scale itself (1 = nominal)
+//   plant.scale.P                             the scale of the model's parameter P itself (1 = nominal)
+//   plant.parameters.P                        the value of the model's parameter P in the plant
 //   plant.actuator.delay_steps                integer: values must be integers; a range [lo, hi]
 //                                             draws each integer lo..hi with equal probability
 //   plant.actuator.lag_s                      s
@@ -65,12 +66,13 @@ const char* to_string(Sampling s);  ///< "lhs" | "grid"
 /// What a factor sets (resolved from its name once, at load time).
 struct FactorTarget {
   enum class Field {
-    ScaleIxx, ScaleIyy, ScaleIzz, ScaleK, ScaleL, ScaleLambdaTr,
+    Scale, Parameter,
     DelaySteps, LagS,
     DistT, DistTorque, DistAmplitude, DistSigma, DistFrequency, DistPhase, DistTau,
     NoiseSigma, Bias,
   };
-  Field field = Field::ScaleIxx;
+  Field field = Field::Scale;
+  std::string parameter;  ///< the model's parameter of Scale and Parameter
   int index = -1;      ///< disturbances[index] for the Dist* fields
   int component = -1;  ///< [j] of a vector field; -1 = the whole vector (a multiplier)
   bool integer = false;  ///< delay_steps

@@ -22,7 +22,8 @@ ClosedLoopResult run_closed_loop(const SystemConfig& cfg, const TuningSet& tunin
 ClosedLoopResult run_closed_loop(const SystemConfig& cfg, Controllers& controllers, const ClosedLoopOptions& opt) {
   for (auto& c : controllers) c->activate();
   const auto& sc = cfg.scenario;
-  SimulatedPlant plant(cfg.vehicle, cfg.plant, cfg.integrator, sc.Ts, sc.x0, sc.u_prev0);
+  SimulatedPlant plant(*cfg.model, cfg.plant, cfg.integrator, sc.Ts, sc.x0, sc.u_prev0);
+  const MembershipMap memberships(*cfg.model);
   const int n = opt.steps > 0 ? opt.steps : sc.steps;
 
   ClosedLoopResult res;
@@ -45,7 +46,7 @@ ClosedLoopResult run_closed_loop(const SystemConfig& cfg, Controllers& controlle
     r.torque = ps.torque;
     r.u_prev = u_prev;
     r.y_des = sc.reference_at(k);
-    r.mem = memberships(cfg.premises, r.x);
+    r.mem = memberships(r.x);
     const MpcInput in{r.x, r.x_prev, u_prev, r.y_des};
     std::array<Vec3, kRegions> u_local;
     for (int j = 0; j < kRegions; ++j) {

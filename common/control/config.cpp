@@ -2,13 +2,22 @@
 
 #include "control/yaml_reader.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
 
+#include "model/model_file.hpp"
+
 namespace tsmpc::control {
+
+namespace detail {
+std::string_view builtin_model_text();  // builtin_model.cpp, generated from deploy/models/qtw.yaml
+}
+
+std::string_view builtin_model_text() { return detail::builtin_model_text(); }
 
 namespace {
 
@@ -56,15 +65,24 @@ TuningSet parse_tuning_with(const Reader& r, const YAML::Node& n, const std::str
   return ts;
 }
 
-// The vehicle keys, shared by `vehicle:` and `plant.vehicle:`.
-void parse_vehicle(const Reader& r, const YAML::Node& v, const std::string& key, VehicleParams& p) {
-  r.only_keys(v, key, {"Ixx", "Iyy", "Izz", "k", "l", "lambda_tr"});
-  p.Ixx = r.number(v, key, "Ixx", false, p.Ixx);
-  p.Iyy = r.number(v, key, "Iyy", false, p.Iyy);
-  p.Izz = r.number(v, key, "Izz", false, p.Izz);
-  p.k = r.number(v, key, "k", false, p.k);
-  p.l = r.number(v, key, "l", false, p.l);
-  p.lambda_tr = r.number(v, key, "lambda_tr", false, p.lambda_tr);
+// A map of the model's parameters (`vehicle:`, `plant.parameters:`, `plant.vehicle:`,
+// `plant.scale:`): each key one of the model's parameter names.
+ParameterValues parse_parameters(const Reader& r, const YAML::Node& v, const std::string& key,
+                                 const model::ModelDescription& m) {
+  if (!v.IsMap()) r.fail(key, "must be a map of the model's parameters");
+  ParameterValues out;
+  for (const auto& kv : v) {
+    const auto name = kv.first.as<std::string>();
+    bool known = false;
+    std::string names;
+    for (const auto& p : m.parameters) {
+      known = known || p.name == name;
+      names += (names.empty() ? "" : ", ") + p.name;
+    }
+    if (!known) r.fail(key + "." + name, "unknown key: model '" + m.name + "' has no parameter " + name + " (" + names + ")");
+    out[name] = r.number(kv.second, key + "." + name);
+  }
+  return out;
 }
 
 std::uint64_t parse_seed(const Reader& r, const YAML::Node& n, const std::string& key) {
@@ -78,26 +96,15 @@ std::uint64_t parse_seed(const Reader& r, const YAML::Node& n, const std::string
   }
 }
 
-// `plant:`, `disturbances:` and `sensors:` (control/plant_spec.hpp); `nominal` is `vehicle:`.
-PlantSpec parse_plant_spec(const Reader& r, const YAML::Node& root, const VehicleParams& nominal) {
+// `plant:`, `disturbances:` and `sensors:` (control/plant_spec.hpp); `nominal` is the model.
+PlantSpec parse_plant_spec(const Reader& r, const YAML::Node& root, const model::Model& nominal) {
   PlantSpec s;
   if (const auto p = root["plant"]) {
-    r.only_keys(p, "plant", {"vehicle", "scale", "actuator"});
-    if (const auto v = p["vehicle"]) {
-      VehicleParams o = nominal;
-      parse_vehicle(r, v, "plant.vehicle", o);
-      s.vehicle = o;
-    }
-    if (const auto sc = p["scale"]) {
-      r.only_keys(sc, "plant.scale", {"Ixx", "Iyy", "Izz", "k", "l", "lambda_tr"});
-      auto& f = s.scale;
-      f.Ixx = r.number(sc, "plant.scale", "Ixx", false, f.Ixx);
-      f.Iyy = r.number(sc, "plant.scale", "Iyy", false, f.Iyy);
-      f.Izz = r.number(sc, "plant.scale", "Izz", false, f.Izz);
-      f.k = r.number(sc, "plant.scale", "k", false, f.k);
-      f.l = r.number(sc, "plant.scale", "l", false, f.l);
-      f.lambda_tr = r.number(sc, "plant.scale", "lambda_tr", false, f.lambda_tr);
-    }
+    r.only_keys(p, "plant", {"parameters", "vehicle", "scale", "actuator"});
+    if (p["parameters"] && p["vehicle"]) r.fail("plant.vehicle", "say it in plant.parameters only");
+    for (const char* k : {"parameters", "vehicle"})
+      if (const auto v = p[k]) s.parameters = parse_parameters(r, v, std::string("plant.") + k, nominal.description());
+    if (const auto sc = p["scale"]) s.scale = parse_parameters(r, sc, "plant.scale", nominal.description());
     if (const auto a = p["actuator"]) {
       r.only_keys(a, "plant.actuator", {"delay_steps", "lag_s"});
       const long d = r.integer(a, "plant.actuator", "delay_steps", false, 0);
@@ -215,14 +222,74 @@ void write_tuning_file(const std::string& path, const TuningSet& t, const YAML::
 
 namespace {
 
-void parse_premises(const Reader& r, const YAML::Node& v, PremiseBounds& p) {
-  r.only_keys(v, "premises", {"theta1", "theta2"});
-  for (int i = 0; i < 2; ++i) {
-    const char* name = i == 0 ? "theta1" : "theta2";
-    const Eigen::Vector2d b = r.fixed<2>(v, "premises", name, false, Eigen::Vector2d(p.lo[i], p.hi[i]));
-    p.lo[i] = b[0];
-    p.hi[i] = b[1];
+// `premises:` NAME: [min, max], replacing the model's sectors.
+void parse_premises(const Reader& r, const YAML::Node& v, model::ModelDescription& d) {
+  if (!v.IsMap()) r.fail("premises", "must be a map of the model's premises, each [min, max]");
+  for (const auto& kv : v) {
+    const auto name = kv.first.as<std::string>();
+    const auto it = std::find_if(d.premises.begin(), d.premises.end(), [&](const auto& p) { return p.name == name; });
+    if (it == d.premises.end()) r.fail("premises." + name, "unknown key: model '" + d.name + "' has no premise " + name);
+    const Eigen::VectorXd b = r.vector(kv.second, "premises." + name);
+    if (b.size() != 2) r.fail("premises." + name, "must be [min, max], got " + std::to_string(b.size()) + " values");
+    if (!b.allFinite()) r.fail("premises." + name, "bounds must be finite");
+    if (!(b[0] < b[1])) r.fail("premises." + name, "lower bound must be < upper bound");
+    it->min = b[0];
+    it->max = b[1];
   }
+}
+
+// The model (`model:` the name of a built-in model, or a model file's PATH relative to the system
+// file; without the key the built-in quad-tilt-wing) with the system file's `vehicle:`
+// (parameters) and `premises:` (sectors), checked for exactness with the inputs within the
+// constraints, and of the sizes the loop carries. A built-in model is named by name alone, so a
+// system file naming one can be copied anywhere (and read back from a recording).
+std::shared_ptr<const model::Model> load_config_model(const Reader& r, const YAML::Node& root, const MpcBounds& b,
+                                                      const std::string& base_dir) {
+  model::ModelDescription d;
+  try {
+    const std::string named = root["model"] ? r.text(root, "", "model", true, "") : kBuiltinModel;
+    if (named == kBuiltinModel) {
+      d = model::read_description(std::string(builtin_model_text()), kBuiltinModelSource);
+    } else {
+      if (named.find('/') == std::string::npos && named.find('.') == std::string::npos)
+        r.fail("model", "no built-in model '" + named + "' (built in: " + kBuiltinModel +
+                            "; a model file is named by its path, NAME.yaml)");
+      std::filesystem::path f = named;
+      if (f.is_relative()) f = std::filesystem::path(base_dir) / f;
+      std::ifstream in(f);
+      if (!in) r.fail("model", "cannot open model file " + f.string());
+      std::stringstream ss;
+      ss << in.rdbuf();
+      d = model::read_description(ss.str(), f.string());
+    }
+  } catch (const model::ModelError& e) {
+    throw ConfigError(r.source + ": model: " + e.what());
+  }
+  // The sizes first: the constraints and the checks are sized by the loop's.
+  const auto nx = d.states.size(), nu = d.inputs.size(), ny = d.outputs.size();
+  const std::size_t nv = d.premises.size() < 16 ? std::size_t{1} << d.premises.size() : 0;
+  if (nx != kNx || nu != kNu || ny != kNy || nv != kRegions)
+    r.fail("model", "model '" + d.name + "' has " + std::to_string(nx) + " states, " + std::to_string(nu) + " inputs, " +
+                        std::to_string(ny) + " outputs and " + std::to_string(nv) + " vertices; the loop carries " +
+                        std::to_string(kNx) + ", " + std::to_string(kNu) + ", " + std::to_string(kNy) + " and " +
+                        std::to_string(kRegions) + " (idl/tsmpc.idl)");
+  const bool overridden = root["vehicle"] || root["premises"];
+  if (const auto v = root["vehicle"]) {
+    for (const auto& [name, value] : parse_parameters(r, v, "vehicle", d))
+      for (auto& p : d.parameters)
+        if (p.name == name) p.value = value;
+  }
+  if (const auto v = root["premises"]) parse_premises(r, v, d);
+  model::CheckOptions o;
+  o.u_min = b.u_min;
+  o.u_max = b.u_max;
+  std::shared_ptr<const model::Model> m;
+  try {
+    m = std::make_shared<const model::Model>(std::move(d), o);
+  } catch (const model::ModelError& e) {
+    throw ConfigError(r.source + (overridden ? ": model (with this file's vehicle: and premises:): " : ": model: ") + e.what());
+  }
+  return m;
 }
 
 void parse_scenario(const Reader& r, const YAML::Node& sc, Scenario& s) {
@@ -300,12 +367,6 @@ TuningSet parse_tuning_section(const Reader& r, const YAML::Node& tn, const std:
 
 // The checks across sections, after every section was read.
 void validate_config(const Reader& r, const SystemConfig& c) {
-  try {
-    validate(c.premises);
-    validate(c.bounds);
-  } catch (const std::invalid_argument& e) {
-    throw ConfigError(r.source + ": " + e.what());
-  }
   if (!(c.output_weight > 0) || !std::isfinite(c.output_weight)) r.fail("mpc.output_weight", "must be finite and > 0");
   if (!(c.soft.linear >= 0) || !(c.soft.quadratic > 0)) r.fail("mpc.soft_constraints", "linear >= 0, quadratic > 0");
   const auto& s = c.scenario;
@@ -324,24 +385,23 @@ SystemConfig parse_system_config(const std::string& text, const std::string& sou
   } catch (const YAML::Exception& e) {
     throw ConfigError(source + ": malformed YAML: " + e.what());
   }
-  r.only_keys(root, "", {"vehicle", "premises", "scenario", "constraints", "mpc", "integrator", "tuning", "plant",
-                         "disturbances", "sensors"});
+  r.only_keys(root, "", {"model", "vehicle", "premises", "scenario", "constraints", "mpc", "integrator", "tuning",
+                         "plant", "disturbances", "sensors"});
   SystemConfig c;
   c.source = source;
   c.source_text = text;
-  if (const auto v = root["vehicle"]) parse_vehicle(r, v, "vehicle", c.vehicle);
-  if (const auto v = root["premises"]) parse_premises(r, v, c.premises);
   parse_scenario(r, r.child(root, "", "scenario", true), c.scenario);
   parse_constraints(r, r.child(root, "", "constraints", true), c.bounds);
-  if (const auto m = root["mpc"]) parse_mpc(r, m, c);
-  if (const auto ig = root["integrator"]) parse_integrator(r, ig, c.integrator);
-  c.tuning = parse_tuning_section(r, r.child(root, "", "tuning", true), base_dir);
   try {
-    validate(c.vehicle);
+    validate(c.bounds);  // before the model's checks sample the inputs within them
   } catch (const std::invalid_argument& e) {
     throw ConfigError(source + ": " + e.what());
   }
-  c.plant = parse_plant_spec(r, root, c.vehicle);
+  if (const auto m = root["mpc"]) parse_mpc(r, m, c);
+  if (const auto ig = root["integrator"]) parse_integrator(r, ig, c.integrator);
+  c.tuning = parse_tuning_section(r, r.child(root, "", "tuning", true), base_dir);
+  c.model = load_config_model(r, root, c.bounds, base_dir);
+  c.plant = parse_plant_spec(r, root, *c.model);
   validate_config(r, c);
   return c;
 }
@@ -355,10 +415,24 @@ SystemConfig load_system_config(const std::string& path) {
   return parse_system_config(ss.str(), path, dir.empty() ? "." : dir.string());
 }
 
+LinearModel vertex_model(const SystemConfig& cfg, int region) {
+  if (region < 1 || region > kRegions) throw std::out_of_range("vertex_model: region " + std::to_string(region));
+  const model::Vertex& v = cfg.model->vertices()[static_cast<std::size_t>(region - 1)];
+  LinearModel m;
+  m.A = v.A;
+  m.B = v.B;
+  m.C = cfg.model->C();
+  return m;
+}
+
+std::array<double, 2> vertex_premises(const SystemConfig& cfg, int region) {
+  const model::Vertex& v = cfg.model->vertices().at(static_cast<std::size_t>(region - 1));
+  return {v.z[0], v.z[1]};
+}
+
 LocalMpcProblem make_local_problem(const SystemConfig& cfg, const RegionTuning& tuning) {
-  const auto th = vertex_premises(cfg.premises, tuning.region - 1);
   LocalMpcProblem p;
-  p.model = discretize_zoh(lpv_model(cfg.vehicle, th[0], th[1]), cfg.scenario.Ts);
+  p.model = discretize_zoh(vertex_model(cfg, tuning.region), cfg.scenario.Ts);
   p.tuning = tuning;
   p.bounds = cfg.bounds;
   p.soft = cfg.soft;

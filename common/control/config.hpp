@@ -1,14 +1,19 @@
 #pragma once
-// The system configuration (YAML) shared by tsmpc-sim, the tuners and every service: vehicle,
-// T-S premises, scenario, constraints, MPC and solver settings, and the tunings of the four
-// local controllers; `plant:`, `disturbances:` and `sensors:` say what the plant simulates
-// beyond the model (control/plant_spec.hpp). Loading validates everything and names the
-// offending key.
+// The system configuration (YAML) shared by tsmpc-sim, the tuners and every service: the model
+// (`model:`, a model file, docs/models.md; `vehicle:` and `premises:` replace its parameters and
+// sectors), scenario, constraints, MPC and solver settings, and the tunings of the four local
+// controllers; `plant:`, `disturbances:` and `sensors:` say what the plant simulates beyond the
+// model (control/plant_spec.hpp). Loading validates everything and names the offending key.
 #include <yaml-cpp/yaml.h>
 
+#include <array>
+#include <memory>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <vector>
+
+#include "model/model.hpp"
 
 #include "control/mpc.hpp"
 #include "control/plant.hpp"
@@ -46,16 +51,23 @@ struct TuningSet {
   std::array<RegionTuning, kRegions> regions;
 };
 
+/// The built-in model, `model: qtw` (and what a system file without `model:` flies):
+/// deploy/models/qtw.yaml, embedded at build time.
+std::string_view builtin_model_text();
+inline constexpr const char* kBuiltinModel = "qtw";
+inline constexpr const char* kBuiltinModelSource = "built-in model qtw (deploy/models/qtw.yaml)";
+
 struct SystemConfig {
-  VehicleParams vehicle;
-  PremiseBounds premises;
+  /// The plant as the controllers know it: sizes, f, premises, C and the vertex models. Shared by
+  /// copies (const; evaluate it through a model::Evaluator of your own in a loop or a thread).
+  std::shared_ptr<const model::Model> model;
   Scenario scenario;
   MpcBounds bounds;
   SoftConstraintWeights soft;
   double output_weight = 1.0;
   qp::QpSettings qp;
   IntegratorSettings integrator;
-  PlantSpec plant;          ///< what the plant simulates beyond `vehicle:` (nominal when absent)
+  PlantSpec plant;          ///< what the plant simulates beyond the model (nominal when absent)
   TuningSet tuning;
   std::string source;       ///< file the configuration came from
   std::string source_text;  ///< its text, recorded with every run
@@ -75,6 +87,10 @@ TuningSet parse_tuning(const YAML::Node& node, const std::string& where);
 /// merged at the top level (inputs, diagnostics, wall time).
 void write_tuning_file(const std::string& path, const TuningSet& tuning, const YAML::Node& extra = {});
 YAML::Node tuning_to_yaml(const TuningSet& tuning);
+
+/// Vertex `region` (1..4) of the model's T-S model, and its premises.
+LinearModel vertex_model(const SystemConfig& cfg, int region);
+std::array<double, 2> vertex_premises(const SystemConfig& cfg, int region);
 
 /// The local QP of `tuning.region` for this configuration: ZOH of the vertex model at Ts.
 LocalMpcProblem make_local_problem(const SystemConfig& cfg, const RegionTuning& tuning);

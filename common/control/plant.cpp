@@ -1,6 +1,7 @@
 #include "control/plant.hpp"
 
 #include "control/cvode_session.hpp"
+#include "model/evaluator.hpp"
 
 #include <cvode/cvode.h>
 #include <nvector/nvector_serial.h>
@@ -14,14 +15,14 @@ namespace tsmpc::control {
 
 namespace {
 struct RhsData {
-  VehicleParams params;
+  model::Evaluator f;
   Vec3 u = Vec3::Zero();
 };
 
 int rhs(sunrealtype /*t*/, N_Vector y, N_Vector ydot, void* user) {
   const auto* d = static_cast<const RhsData*>(user);
-  const Eigen::Map<const Vec6> x(N_VGetArrayPointer(y));
-  Eigen::Map<Vec6>(N_VGetArrayPointer(ydot)) = attitude_rhs(d->params, x, d->u);
+  Eigen::Map<Eigen::VectorXd> dx(N_VGetArrayPointer(ydot), kNx);
+  d->f.rhs(Eigen::Map<const Eigen::VectorXd>(N_VGetArrayPointer(y), kNx), d->u, dx);
   return 0;
 }
 
@@ -87,12 +88,16 @@ struct CvodePlant::Impl {
   RhsData data;
   detail::CvodeSession session;
   long steps = 0;
-  Impl(const VehicleParams& p, const IntegratorSettings& s) : data{p}, session(kNx, rhs, &data, s) {}
+  Impl(model::Evaluator f, const IntegratorSettings& s) : data{std::move(f)}, session(kNx, rhs, &data, s) {}
 };
 
-CvodePlant::CvodePlant(const VehicleParams& params, const IntegratorSettings& s) {
-  validate(params);
-  impl_ = std::make_unique<Impl>(params, s);
+CvodePlant::CvodePlant(const model::Model& m, const IntegratorSettings& s,
+                       const std::vector<std::pair<std::string, double>>& values) {
+  if (m.nx() != kNx || m.nu() != kNu)
+    throw std::invalid_argument("plant: model '" + m.name() + "' has " + std::to_string(m.nx()) + " states and " +
+                                std::to_string(m.nu()) + " inputs; the loop carries " + std::to_string(kNx) +
+                                " and " + std::to_string(kNu));
+  impl_ = std::make_unique<Impl>(model::Evaluator(m, values), s);
 }
 
 CvodePlant::~CvodePlant() = default;

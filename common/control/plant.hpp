@@ -1,11 +1,18 @@
 #pragma once
-// The nonlinear plant integrated with SUNDIALS CVODE over one sample with the command held
-// (zero-order hold). Each sample restarts the integrator (CVodeReInit) because the input jumps at
+// The nonlinear plant, dx/dt = f(x, u) of a model file (model::Evaluator), integrated with
+// SUNDIALS CVODE over one sample with the command held (zero-order hold). Each sample restarts the integrator (CVodeReInit) because the input jumps at
 // sample boundaries; this also makes x(k+1) a function of (x(k), u(k)) only, so the in-process
 // loop and the plant service produce bit-identical trajectories.
 #include <memory>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "control/vehicle.hpp"
+
+namespace tsmpc::model {
+class Model;
+}
 
 namespace tsmpc::control {
 
@@ -18,8 +25,10 @@ struct IntegratorSettings {
 
 class CvodePlant {
  public:
-  /// Not real-time: creates the SUNDIALS context, vector and integrator.
-  CvodePlant(const VehicleParams& params, const IntegratorSettings& settings = {});
+  /// Not real-time: compiles the model's f (with `values` replacing some of its parameters) and
+  /// creates the SUNDIALS context, vector and integrator.
+  explicit CvodePlant(const model::Model& m, const IntegratorSettings& settings = {},
+                      const std::vector<std::pair<std::string, double>>& values = {});
   ~CvodePlant();
   CvodePlant(const CvodePlant&) = delete;
   CvodePlant& operator=(const CvodePlant&) = delete;
@@ -35,7 +44,8 @@ class CvodePlant {
   std::unique_ptr<Impl> impl_;
 };
 
-/// Fixed-step classical RK4 of the same ODE: the independent oracle for CVODE in tests.
+/// Fixed-step classical RK4 of the quad-tilt-wing's hand-written ODE (eq. 23): the independent
+/// oracle for CVODE on deploy/models/qtw.yaml in tests.
 Vec6 rk4_advance(const VehicleParams& p, const Vec6& x, const Vec3& u, double dt, int substeps);
 
 }  // namespace tsmpc::control

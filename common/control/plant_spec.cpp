@@ -1,5 +1,7 @@
 #include "control/plant_spec.hpp"
 
+#include "model/model.hpp"
+
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -15,15 +17,16 @@ const char* to_string(DisturbanceKind k) {
   return "?";
 }
 
-VehicleParams PlantSpec::simulated(const VehicleParams& nominal) const {
-  VehicleParams p = vehicle ? *vehicle : nominal;
-  p.Ixx *= scale.Ixx;
-  p.Iyy *= scale.Iyy;
-  p.Izz *= scale.Izz;
-  p.k *= scale.k;
-  p.l *= scale.l;
-  p.lambda_tr *= scale.lambda_tr;
-  return p;
+std::vector<std::pair<std::string, double>> PlantSpec::simulated(const model::Model& nominal) const {
+  std::vector<std::pair<std::string, double>> out;
+  for (const auto& p : nominal.parameters()) {
+    const auto o = parameters.find(p.name);
+    const auto f = scale.find(p.name);
+    if (o == parameters.end() && (f == scale.end() || f->second == 1.0)) continue;
+    const double v = o == parameters.end() ? p.value : o->second;
+    out.emplace_back(p.name, f == scale.end() ? v : v * f->second);
+  }
+  return out;
 }
 
 bool PlantSpec::disturbed() const {
@@ -36,10 +39,9 @@ bool PlantSpec::disturbed() const {
 }
 
 bool PlantSpec::nominal() const {
-  const PlantScale one;
-  const bool unscaled = scale.Ixx == one.Ixx && scale.Iyy == one.Iyy && scale.Izz == one.Izz && scale.k == one.k &&
-                        scale.l == one.l && scale.lambda_tr == one.lambda_tr;
-  return !vehicle && unscaled && actuator.delay_steps == 0 && actuator.lag_s == 0.0 && !disturbed() &&
+  bool unscaled = true;
+  for (const auto& [name, f] : scale) unscaled = unscaled && f == 1.0;
+  return parameters.empty() && unscaled && actuator.delay_steps == 0 && actuator.lag_s == 0.0 && !disturbed() &&
          (sensors.noise_sigma.array() == 0).all() && (sensors.bias.array() == 0).all();
 }
 
@@ -61,19 +63,9 @@ void positive(double v, const std::string& key) {
 }  // namespace
 
 void validate(const PlantSpec& s) {
-  if (s.vehicle) {
-    try {
-      validate(*s.vehicle);
-    } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument(std::string("plant.") + e.what());  // "plant.vehicle.Ixx: ..."
-    }
-  }
-  positive(s.scale.Ixx, "plant.scale.Ixx");
-  positive(s.scale.Iyy, "plant.scale.Iyy");
-  positive(s.scale.Izz, "plant.scale.Izz");
-  positive(s.scale.k, "plant.scale.k");
-  positive(s.scale.l, "plant.scale.l");
-  positive(s.scale.lambda_tr, "plant.scale.lambda_tr");
+  for (const auto& [name, v] : s.parameters)
+    if (!std::isfinite(v)) bad("plant.parameters." + name, "must be finite");
+  for (const auto& [name, f] : s.scale) positive(f, "plant.scale." + name);
   if (s.actuator.delay_steps < 0 || s.actuator.delay_steps > kMaxDelaySteps)
     bad("plant.actuator.delay_steps", "must be in 0.." + std::to_string(kMaxDelaySteps) + ", got " +
                                           std::to_string(s.actuator.delay_steps));

@@ -1,26 +1,26 @@
 #pragma once
 // What the plant simulates when it is not the model: parameter mismatch, actuator delay and lag,
-// torque disturbances and sensor errors (reference model-and-scenario.md section 6). Plain data,
-// read from the system YAML's `plant:`, `disturbances:` and `sensors:` keys (control/config.hpp).
-// The controllers, the estimator and the tuners never read it: they use the nominal `vehicle:`.
-// A default-constructed PlantSpec is the nominal plant, simulated exactly as without these keys.
+// disturbances at the inputs and sensor errors (reference model-and-scenario.md section 6). Plain
+// data, read from the system YAML's `plant:`, `disturbances:` and `sensors:` keys
+// (control/config.hpp). The controllers, the estimator and the tuners never read it: they use the
+// nominal model. A default-constructed PlantSpec is the nominal plant, simulated exactly as without
+// these keys.
 #include <cstdint>
-#include <optional>
+#include <map>
+#include <string>
+#include <utility>
 #include <vector>
 
-#include "control/vehicle.hpp"
+#include "control/types.hpp"
+
+namespace tsmpc::model {
+class Model;
+}
 
 namespace tsmpc::control {
 
-/// Multipliers of the vehicle's parameters in the plant's equations (1 = nominal).
-struct PlantScale {
-  double Ixx = 1.0;        ///< roll inertia factor
-  double Iyy = 1.0;        ///< pitch inertia factor
-  double Izz = 1.0;        ///< yaw inertia factor
-  double k = 1.0;          ///< lift coefficient factor (mixer only)
-  double l = 1.0;          ///< arm length factor (mixer only)
-  double lambda_tr = 1.0;  ///< torque/force ratio factor (mixer only)
-};
+/// Values of the model's parameters, by name.
+using ParameterValues = std::map<std::string, double>;
 
 /// Between the command and the vehicle.
 struct ActuatorSpec {
@@ -58,14 +58,15 @@ struct SensorSpec {
 };
 
 struct PlantSpec {
-  std::optional<VehicleParams> vehicle;  ///< full override of the simulated vehicle (`plant.vehicle`)
-  PlantScale scale;                      ///< applied after the override
+  ParameterValues parameters;  ///< `plant.parameters` (`plant.vehicle` too): values replacing the model's
+  ParameterValues scale;       ///< `plant.scale`: factors of the parameters, applied after (1 = nominal)
   ActuatorSpec actuator;
   std::vector<Disturbance> disturbances;  ///< in YAML order (errors name disturbances[i])
   SensorSpec sensors;
 
-  /// The vehicle the plant integrates: (override or nominal) with the scale applied.
-  VehicleParams simulated(const VehicleParams& nominal) const;
+  /// The parameter values the plant integrates: (override or the model's) times the scale, for
+  /// the parameters that differ from the model's.
+  std::vector<std::pair<std::string, double>> simulated(const model::Model& nominal) const;
   /// True when some disturbance acts (step, sine or gust with sigma != 0).
   bool disturbed() const;
   /// True when the plant is exactly the model: the simulation is bit for bit the nominal one.
@@ -74,7 +75,8 @@ struct PlantSpec {
 
 /// Throws std::invalid_argument naming the key (plant.scale.Ixx, disturbances[2].sigma, ...) when a
 /// value is out of range: a scale <= 0, a delay outside 0..kMaxDelaySteps, a negative lag or sigma,
-/// a frequency or tau <= 0, anything not finite.
+/// a frequency or tau <= 0, anything not finite. The names are checked against the model where the
+/// spec is read (control/config.hpp).
 inline constexpr int kMaxDelaySteps = 10000;
 void validate(const PlantSpec& spec);
 

@@ -9,6 +9,8 @@
 
 #include "control/cvode_session.hpp"
 #include "control/noise.hpp"
+#include "model/evaluator.hpp"
+#include "model/model.hpp"
 
 namespace tsmpc::control {
 
@@ -19,7 +21,7 @@ using Vec9 = Eigen::Matrix<double, kNx + kNu, 1>;
 // What acts on the vehicle over one piece of a sample: the command after the delay line, the torque
 // held over the piece (gusts and the steps already on) and the sines, functions of time.
 struct Forcing {
-  VehicleParams p;
+  const model::Evaluator* f = nullptr;
   double lag_s = 0.0;           // > 0: y[6..8] is the actuator torque
   Vec3 u = Vec3::Zero();        // command reaching the actuator over the piece
   Vec3 held = Vec3::Zero();
@@ -46,11 +48,10 @@ int forced_rhs(sunrealtype t, N_Vector y, N_Vector ydot, void* user) {
   const auto* f = static_cast<const Forcing*>(user);
   const double* v = N_VGetArrayPointer(y);
   double* dv = N_VGetArrayPointer(ydot);
-  const Eigen::Map<const Vec6> x(v);
   Vec3 tau = f->lag_s > 0 ? Vec3(Eigen::Map<const Vec3>(v + kNx)) : f->u;
   tau += f->held + f->sine_torque(f->t0 + t);
-  Eigen::Map<Vec6> dx(dv);
-  dx = attitude_rhs(f->p, x, tau);
+  Eigen::Map<Eigen::VectorXd> dx(dv, kNx);
+  f->f->rhs(Eigen::Map<const Eigen::VectorXd>(v, kNx), tau, dx);
   if (f->lag_s > 0) Eigen::Map<Vec3>(dv + kNx) = (f->u - Eigen::Map<const Vec3>(v + kNx)) / f->lag_s;
   return 0;
 }
@@ -58,7 +59,8 @@ int forced_rhs(sunrealtype t, N_Vector y, N_Vector ydot, void* user) {
 }  // namespace
 
 struct SimulatedPlant::Impl {
-  VehicleParams vehicle;
+  std::vector<std::pair<std::string, double>> values;  // the parameters that differ from the model's
+  model::Evaluator f;
   PlantSpec spec;
   double Ts = 0.0;
   double eps = 0.0;  // times this close to a sample instant count as that instant
@@ -77,12 +79,11 @@ struct SimulatedPlant::Impl {
   bool noisy = false, biased = false;
   long steps = 0;
 
-  Impl(const VehicleParams& nominal, const PlantSpec& s, const IntegratorSettings& ig, double ts, const Vec3& u0)
-      : vehicle(s.simulated(nominal)), spec(s), Ts(ts), eps(1e-9 * ts), sensor_rng(s.sensors.seed) {
-    validate(spec);
-    validate(vehicle);
+  Impl(const model::Model& nominal, const PlantSpec& s, const IntegratorSettings& ig, double ts, const Vec3& u0)
+      : values((validate(s), s.simulated(nominal))), f(nominal, values), spec(s), Ts(ts), eps(1e-9 * ts),
+        sensor_rng(s.sensors.seed) {
     if (!(Ts > 0) || !std::isfinite(Ts)) throw std::invalid_argument("plant: Ts must be finite and > 0");
-    forcing.p = vehicle;
+    forcing.f = &f;
     forcing.lag_s = spec.actuator.lag_s;
     for (const auto& d : spec.disturbances) {
       if (d.kind == DisturbanceKind::Sine) forcing.sines.push_back(d);
@@ -99,7 +100,7 @@ struct SimulatedPlant::Impl {
     std::sort(breaks.begin(), breaks.end());
     forcing.on.assign(forcing.sines.size(), 0);
     if (spec.actuator.lag_s == 0.0 && !spec.disturbed())
-      plain = std::make_unique<CvodePlant>(vehicle, ig);
+      plain = std::make_unique<CvodePlant>(nominal, ig, values);
     else
       forced = std::make_unique<detail::CvodeSession>(spec.actuator.lag_s > 0 ? kNx + kNu : kNx, forced_rhs,
                                                       &forcing, ig);
@@ -158,7 +159,7 @@ struct SimulatedPlant::Impl {
   }
 };
 
-SimulatedPlant::SimulatedPlant(const VehicleParams& nominal, const PlantSpec& spec, const IntegratorSettings& ig,
+SimulatedPlant::SimulatedPlant(const model::Model& nominal, const PlantSpec& spec, const IntegratorSettings& ig,
                                double Ts, const Vec6& x0, const Vec3& u_prev0)
     : impl_(std::make_unique<Impl>(nominal, spec, ig, Ts, u_prev0)) {
   if (!x0.allFinite() || !u_prev0.allFinite()) throw std::invalid_argument("plant: non-finite x0 or u_prev0");
@@ -201,7 +202,7 @@ void SimulatedPlant::advance(const Vec3& u_cmd) {
   s_.torque = I.forcing.lag_s > 0 ? Vec3(I.z.tail<kNu>()) : u;
 }
 
-const VehicleParams& SimulatedPlant::vehicle() const { return impl_->vehicle; }
+const std::vector<model::Parameter>& SimulatedPlant::parameters() const { return impl_->f.parameters(); }
 
 long SimulatedPlant::integrator_steps() const {
   return impl_->plain ? impl_->plain->total_steps() : impl_->steps;

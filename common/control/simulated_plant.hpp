@@ -1,6 +1,6 @@
 #pragma once
-// The plant as simulated: the nonlinear vehicle of eq. (23) with the PlantSpec's mismatch,
-// actuator delay and lag, torque disturbances and sensor errors, one sample at a time. The one
+// The plant as simulated: the model's nonlinear dynamics f(x, u) with the PlantSpec's mismatch,
+// actuator delay and lag, disturbances at the inputs and sensor errors, one sample at a time. The one
 // plant of the project: the in-process loop (closed_loop.hpp), the plant service
 // (loop/plant_model.hpp) and the campaigns run this class, so a seeded perturbed scenario gives
 // the same numbers bit for bit wherever it runs. It owns its random generators (gusts, sensors).
@@ -12,9 +12,14 @@
 // the integrator's time, the gust g(k) is held over the sample, the lag state is part of the ODE.
 // With a nominal PlantSpec the integration is CvodePlant::advance, as it always was.
 #include <memory>
+#include <vector>
 
 #include "control/plant.hpp"
 #include "control/plant_spec.hpp"
+
+namespace tsmpc::model {
+struct Parameter;
+}
 
 namespace tsmpc::control {
 
@@ -31,8 +36,8 @@ struct PlantSample {
 class SimulatedPlant {
  public:
   /// Not real-time: builds the integrator and the generators, draws g(0) and n(0).
-  /// nominal: the model's vehicle (cfg.vehicle); spec: what differs; x0, u_prev0 and Ts as given.
-  SimulatedPlant(const VehicleParams& nominal, const PlantSpec& spec, const IntegratorSettings& integrator,
+  /// nominal: the model (cfg.model); spec: what differs; x0, u_prev0 and Ts as given.
+  SimulatedPlant(const model::Model& nominal, const PlantSpec& spec, const IntegratorSettings& integrator,
                  double Ts, const Vec6& x0, const Vec3& u_prev0);
   ~SimulatedPlant();
   SimulatedPlant(const SimulatedPlant&) = delete;
@@ -48,7 +53,7 @@ class SimulatedPlant {
   /// std::runtime_error when CVODE fails (a plant fault: the state is then unusable).
   void advance(const Vec3& u_cmd);
 
-  const VehicleParams& vehicle() const;  ///< the simulated (mismatched) vehicle
+  const std::vector<model::Parameter>& parameters() const;  ///< the simulated (mismatched) parameter values
   long integrator_steps() const;         ///< CVODE internal steps since construction
 
  private:

@@ -1,11 +1,35 @@
 #include "control/ts_model.hpp"
 
+#include "model/evaluator.hpp"
+#include "model/model.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 
 namespace tsmpc::control {
+
+MembershipMap::MembershipMap(const model::Model& m)
+    : m_(&m), f_(std::make_unique<model::Evaluator>(m)), z_(Eigen::VectorXd::Zero(m.np())) {
+  if (m.np() != 2 || m.nv() != kRegions)
+    throw std::invalid_argument("memberships: model '" + m.name() + "' has " + std::to_string(m.np()) +
+                                " premises; the loop carries 2 (" + std::to_string(kRegions) + " regions)");
+}
+MembershipMap::~MembershipMap() = default;
+MembershipMap::MembershipMap(MembershipMap&&) noexcept = default;
+MembershipMap& MembershipMap::operator=(MembershipMap&&) noexcept = default;
+
+Memberships MembershipMap::operator()(const Vec6& x) const {
+  Memberships m;
+  f_->premise_values(x, z_);
+  const model::Clamped c = m_->weights(z_, m.mu);
+  for (int p = 0; p < 2; ++p) {
+    m.theta[p] = z_[p];
+    m.clamped[p] = c[static_cast<std::size_t>(p)];
+  }
+  return m;
+}
 
 std::array<double, 2> premises(const Vec6& x) { return {x[1], x[5]}; }
 

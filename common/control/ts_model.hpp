@@ -1,11 +1,21 @@
 #pragma once
-// Takagi-Sugeno decomposition of the attitude model by sector nonlinearity (paper sec. IV-A/B,
-// reference sec. 2): premises theta1 = phi_dot, theta2 = psi_dot, four vertex models, and the
-// membership functions of eq. (25)-(27). The split is exact: A(theta(x)) x + B u = f(x, u).
+// The Takagi-Sugeno model the loop uses: the memberships of a state (MembershipMap, from the
+// model file's premises and sector nonlinearity, model::Model::weights) and the fixed-size types
+// the loop carries. Below them, the quad-tilt-wing's decomposition written by hand (paper sec.
+// IV-A/B, reference sec. 2: premises theta1 = phi_dot, theta2 = psi_dot, four vertex models, eq.
+// (25)-(27)): the independent oracle the tests hold the model file's derivation to.
 #include <array>
+#include <memory>
+
+#include <Eigen/Core>
 
 #include "control/types.hpp"
 #include "control/vehicle.hpp"
+
+namespace tsmpc::model {
+class Model;
+class Evaluator;
+}  // namespace tsmpc::model
 
 namespace tsmpc::control {
 
@@ -28,6 +38,25 @@ struct Memberships {
   Weights mu{0.25, 0.25, 0.25, 0.25};     ///< weights of OA1..OA4, in [0,1], summing to 1
   std::array<bool, 2> clamped{false, false};  ///< premise p was outside [lo_p, hi_p] and clamped
   bool outside() const { return clamped[0] || clamped[1]; }
+};
+
+/// The estimator's map x -> Memberships for a model (premises z(x), then the vertices' weights,
+/// a premise outside its sector clamped and reported). One per thread (it evaluates the model's
+/// premises through its own model::Evaluator); the model must outlive it.
+class MembershipMap {
+ public:
+  /// Not real-time: compiles the model's premises.
+  explicit MembershipMap(const model::Model& m);
+  ~MembershipMap();
+  MembershipMap(MembershipMap&&) noexcept;
+  MembershipMap& operator=(MembershipMap&&) noexcept;
+  /// Real-time: no allocation, no throw.
+  Memberships operator()(const Vec6& x) const;
+
+ private:
+  const model::Model* m_;
+  std::unique_ptr<model::Evaluator> f_;
+  mutable Eigen::VectorXd z_;
 };
 
 /// Premise variables of eq. (25)-(26): (phi_dot, psi_dot).

@@ -6,7 +6,7 @@ namespace tsmpc::loop {
 
 PlantModel::PlantModel(const control::SystemConfig& cfg, const std::string& run_id, Write write)
     : sc_(cfg.scenario),
-      plant_(cfg.vehicle, cfg.plant, cfg.integrator, sc_.Ts, sc_.x0, sc_.u_prev0),
+      plant_(*cfg.model, cfg.plant, cfg.integrator, sc_.Ts, sc_.x0, sc_.u_prev0),
       u_prev_(sc_.u_prev0),
       write_(std::move(write)) {
   s_.run_id(run_id);

@@ -37,7 +37,7 @@ std::vector<Expression> compile_matrix(const std::vector<std::vector<std::string
 
 }  // namespace
 
-Program::Program(const ModelDescription& d) {
+Program::Program(const ModelDescription& d, Parts parts) {
   const std::size_t sizes[4] = {d.states.size(), d.inputs.size(), d.parameters.size(), d.premises.size()};
   offset_[1] = static_cast<int>(sizes[0]);
   offset_[2] = offset_[1] + static_cast<int>(sizes[1]);
@@ -63,6 +63,7 @@ Program::Program(const ModelDescription& d) {
                      [](const Output& o) { return "outputs." + o.name + ".expr"; }, of_x);
   premises_ = compile(d.premises, [](const Premise& p) { return p.expr; },
                       [](const Premise& p) { return "premises." + p.name + ".expr"; }, of_x);
+  if (parts == Parts::per_step) return;
   a_ = compile_matrix(d.A, "quasi_lpv.A", lpv);
   b_ = compile_matrix(d.B, "quasi_lpv.B", lpv);
 }

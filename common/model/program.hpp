@@ -16,9 +16,11 @@ namespace tsmpc::model {
 
 class Program {
  public:
-  /// Compiles every expression of `d` (whose names and sizes are already validated). Throws
+  /// What is compiled: everything, or only what runs each step (dynamics, outputs, premises).
+  enum class Parts { all, per_step };
+  /// Compiles the expressions of `d` (whose names and sizes are already validated). Throws
   /// std::invalid_argument "KEY: what" for an expression it refuses.
-  explicit Program(const ModelDescription& d);
+  explicit Program(const ModelDescription& d, Parts parts = Parts::all);
   Program(const Program&) = delete;
   Program& operator=(const Program&) = delete;
 

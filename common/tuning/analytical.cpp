@@ -340,7 +340,7 @@ AnalyticalResult tune_analytical(const control::SystemConfig& cfg, const Analyti
   auto one = [&](int j) {
     try {
       res.regions[j] = tune_local_model(region_model(cfg, j + 1), j + 1, s);
-      res.regions[j].premises = control::vertex_premises(cfg.premises, j);
+      res.regions[j].premises = control::vertex_premises(cfg, j + 1);
     } catch (...) {
       errors[j] = std::current_exception();
     }

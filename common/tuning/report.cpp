@@ -24,18 +24,19 @@ YAML::Node config_inputs(const control::SystemConfig& cfg) {
   n["config"] = cfg.source;
   n["Ts"] = cfg.scenario.Ts;
   n["scenario"] = cfg.scenario.name;
+  const model::Model& m = *cfg.model;
+  n["model"] = m.name();
+  n["model_sha256"] = m.sha256();
   YAML::Node v;
-  v["Ixx"] = cfg.vehicle.Ixx;
-  v["Iyy"] = cfg.vehicle.Iyy;
-  v["Izz"] = cfg.vehicle.Izz;
+  for (const auto& par : m.parameters()) v[par.name] = par.value;
   n["vehicle"] = v;
   YAML::Node p;
-  for (int i = 0; i < 2; ++i) {
+  for (const auto& z : m.premises()) {
     YAML::Node b(YAML::NodeType::Sequence);
-    b.push_back(cfg.premises.lo[static_cast<std::size_t>(i)]);
-    b.push_back(cfg.premises.hi[static_cast<std::size_t>(i)]);
+    b.push_back(z.min);
+    b.push_back(z.max);
     b.SetStyle(YAML::EmitterStyle::Flow);
-    p["theta" + std::to_string(i + 1)] = b;
+    p[z.name] = b;
   }
   n["premises"] = p;
   n["output_weight"] = cfg.output_weight;

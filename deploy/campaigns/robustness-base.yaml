@@ -3,10 +3,7 @@
 # can settle within the record), with a torque gust on every axis and sensor noise on every
 # state. The campaign's factors multiply the gust's sigma and the noise's sigma and scale the
 # plant's inertias; the controllers always use the nominal `vehicle:`.
-vehicle: {Ixx: 0.03504, Iyy: 0.02011, Izz: 0.05504, k: 5.0e-6, l: 0.2, lambda_tr: 0.1}
-premises:
-  theta1: [-1.0, 1.0]   # phi_dot, rad/s
-  theta2: [-1.0, 1.0]   # psi_dot, rad/s
+model: qtw   # the quad-tilt-wing's attitude, deploy/models/qtw.yaml as built in (docs/models.md)
 scenario:
   name: robustness-step
   Ts: 0.1

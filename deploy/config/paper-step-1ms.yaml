@@ -9,10 +9,7 @@
 #    (2 %) in ~1.2 s with 4 %/10 % overshoot, psi in ~4.3 s with ~35 % overshoot (its torque limit
 #    is half the others'), final error < 2e-5 rad; ~60 us per QP on this machine.
 # Measured numbers: docs/performance.md.
-vehicle: {Ixx: 0.03504, Iyy: 0.02011, Izz: 0.05504, k: 5.0e-6, l: 0.2, lambda_tr: 0.1}
-premises:
-  theta1: [-1.0, 1.0]   # phi_dot, rad/s
-  theta2: [-1.0, 1.0]   # psi_dot, rad/s
+model: qtw   # the quad-tilt-wing's attitude, deploy/models/qtw.yaml as built in (docs/models.md)
 scenario:
   name: paper-step-1ms
   Ts: 0.001

@@ -5,10 +5,7 @@
 #  - Ts = 0.002 s, 5000 samples (10 s of real time; scripts/soak.sh and bench/capacity.sh set
 #    their own length);
 #  - Np = 150: the same 0.3 s prediction horizon as the 1 ms file's Np = 300.
-vehicle: {Ixx: 0.03504, Iyy: 0.02011, Izz: 0.05504, k: 5.0e-6, l: 0.2, lambda_tr: 0.1}
-premises:
-  theta1: [-1.0, 1.0]   # phi_dot, rad/s
-  theta2: [-1.0, 1.0]   # psi_dot, rad/s
+model: qtw   # the quad-tilt-wing's attitude, deploy/models/qtw.yaml as built in (docs/models.md)
 scenario:
   name: paper-step-2ms
   Ts: 0.002

@@ -3,10 +3,7 @@
 # sample 30, a sine and a gust, noisy gyros. The controllers, the estimator and the tuners read only
 # `vehicle:` (nominal); the plant simulates the rest. With `delay_steps: 1` the lambda = 1 tuning
 # no longer settles: roll enters a limit cycle of about +-0.3 rad.
-vehicle: {Ixx: 0.03504, Iyy: 0.02011, Izz: 0.05504, k: 5.0e-6, l: 0.2, lambda_tr: 0.1}
-premises:
-  theta1: [-1.0, 1.0]   # phi_dot, rad/s
-  theta2: [-1.0, 1.0]   # psi_dot, rad/s
+model: qtw   # the quad-tilt-wing's attitude, deploy/models/qtw.yaml as built in (docs/models.md)
 scenario:
   name: paper-step-perturbed
   Ts: 0.1

@@ -1,9 +1,6 @@
 # The reference's default scenario ("paper step", ../shared/reference/model-and-scenario.md sec. 5):
 # Ts = 0.1 s, 100 samples, steps at t = 0 to y_des = [0.6, 0.5, 1.0] rad, Nc = 5, Np = 29.
-vehicle: {Ixx: 0.03504, Iyy: 0.02011, Izz: 0.05504, k: 5.0e-6, l: 0.2, lambda_tr: 0.1}
-premises:
-  theta1: [-1.0, 1.0]   # phi_dot, rad/s
-  theta2: [-1.0, 1.0]   # psi_dot, rad/s
+model: qtw   # the quad-tilt-wing's attitude, deploy/models/qtw.yaml as built in (docs/models.md)
 scenario:
   name: paper-step
   Ts: 0.1

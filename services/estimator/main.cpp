@@ -35,6 +35,7 @@ int main(int argc, char** argv) {
 
   try {
     const control::SystemConfig cfg = load_system(system_path);
+    const control::MembershipMap memberships(*cfg.model);  // the per-step premises, compiled once
     tdds::ServiceContext ctx("estimator", o, sig);
     if (ctx.period().count() == 0) ctx.set_period(seconds(cfg.scenario.Ts));
     auto part = ctx.participant();
@@ -76,7 +77,7 @@ int main(int argc, char** argv) {
         }
       }
       for (const msg::PlantState& st : todo) {
-        const control::Memberships m = control::memberships(cfg.premises, to_vec<6>(st.x()));
+        const control::Memberships m = memberships(to_vec<6>(st.x()));
         mm.run_id(st.run_id());
         mm.step(st.step());
         mm.theta(m.theta);

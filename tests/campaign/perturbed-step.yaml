@@ -1,10 +1,7 @@
 # The default scenario of the campaign tests and bench/campaign_bench: the paper step (100 samples,
 # deploy/config/paper-step.yaml) on a plant that is not the model: 20 % more roll inertia, a gust
 # on every axis and noisy sensors (../shared/reference/model-and-scenario.md sec. 6).
-vehicle: {Ixx: 0.03504, Iyy: 0.02011, Izz: 0.05504, k: 5.0e-6, l: 0.2, lambda_tr: 0.1}
-premises:
-  theta1: [-1.0, 1.0]   # phi_dot, rad/s
-  theta2: [-1.0, 1.0]   # psi_dot, rad/s
+model: qtw   # the quad-tilt-wing's attitude, deploy/models/qtw.yaml as built in (docs/models.md)
 scenario:
   name: perturbed-step
   Ts: 0.1

@@ -268,13 +268,16 @@ factors:
   disturbances[0].tau_s: {range: [0.1, 1]}
   sensors.noise_sigma: {range: [0, 3]}
   sensors.bias[1]: {range: [-0.01, 0.01]}
+  plant.parameters.Izz: {range: [0.05, 0.06]}
 tunings: [{name: m, lambda: 1}]
 )");
   const auto s = load_campaign(w.campaign("c.yaml", text));
   const auto& base = s.base.plant;
-  const auto p = apply_factors(base, s.factors, {1.25, 2, 0.05, 3.0, 0.007, 0.3, 2.0, 0.004}, 99);
-  EXPECT_EQ(p.scale.Iyy, 1.25);
-  EXPECT_EQ(p.scale.Ixx, base.scale.Ixx);  // not a factor: the base's 1.2
+  const auto p = apply_factors(base, s.factors, {1.25, 2, 0.05, 3.0, 0.007, 0.3, 2.0, 0.004, 0.055}, 99);
+  EXPECT_EQ(p.parameters.at("Izz"), 0.055) << "the plant's value of the model's parameter Izz";
+  EXPECT_EQ(p.scale.at("Iyy"), 1.25);
+  EXPECT_FALSE(p.parameters.count("Iyy")) << "a scale, not a value";
+  EXPECT_EQ(p.scale.at("Ixx"), base.scale.at("Ixx"));  // not a factor: the base's 1.2
   EXPECT_EQ(p.actuator.delay_steps, 2);
   EXPECT_EQ(p.actuator.lag_s, 0.05);
   // sigma scaled by 3, then its component 2 set (factor order).
@@ -289,9 +292,10 @@ tunings: [{name: m, lambda: 1}]
   EXPECT_EQ(p.disturbances[0].seed, stream_seed(99, 0));
   EXPECT_EQ(p.sensors.seed, stream_seed(99, kSensorStream));
   EXPECT_NE(p.disturbances[0].seed, p.sensors.seed);
-  EXPECT_NE(apply_factors(base, s.factors, {1.25, 2, 0.05, 3.0, 0.007, 0.3, 2.0, 0.004}, 100).sensors.seed, p.sensors.seed);
+  EXPECT_NE(apply_factors(base, s.factors, {1.25, 2, 0.05, 3.0, 0.007, 0.3, 2.0, 0.004, 0.055}, 100).sensors.seed,
+            p.sensors.seed);
   // A value the plant refuses names the factor's key.
-  EXPECT_NE(error_of([&] { apply_factors(base, s.factors, {-1, 0, 0, 1, 0, 0.3, 1, 0}, 1); }).find("plant.scale.Iyy"),
+  EXPECT_NE(error_of([&] { apply_factors(base, s.factors, {-1, 0, 0, 1, 0, 0.3, 1, 0, 0.055}, 1); }).find("plant.scale.Iyy"),
             std::string::npos);
 }
 
@@ -304,7 +308,10 @@ TEST(CampaignSpec, BadInputNamesTheKey) {
     std::string text, expect;
   };
   const std::vector<Case> cases{
-      {head + "factors:\n  plant.scale.Ixy: {range: [1, 2]}\n" + tail, "factors.plant.scale.Ixy: unknown factor"},
+      {head + "factors:\n  plant.scale.Ixy: {range: [1, 2]}\n" + tail,
+       "factors.plant.scale.Ixy: unknown factor: model 'qtw' has no parameter Ixy (Ixx, Iyy, Izz, k, l, lambda_tr)"},
+      {head + "factors:\n  plant.parameters.mass: {range: [1, 2]}\n" + tail,
+       "factors.plant.parameters.mass: unknown factor: model 'qtw' has no parameter mass"},
       {head + "factors:\n  plant.scale.Ixx: {range: [1.3, 0.7]}\n" + tail, "factors.plant.scale.Ixx.range: lo > hi"},
       {head + "factors:\n  plant.scale.Ixx: {range: [0, 1]}\n" + tail, "factors.plant.scale.Ixx: value 0"},
       {head + "factors:\n  disturbances[3].sigma: {range: [1, 2]}\n" + tail, "factors.disturbances[3].sigma: the base scenario has 1"},

@@ -46,7 +46,7 @@ TEST(ClosedLoop, CvodeMatchesFineFixedStepReplayOfTheCommands) {
   double worst = 0;
   for (const auto& s : r.steps) {
     worst = std::max(worst, (x - s.x).cwiseAbs().maxCoeff());
-    x = rk4_advance(cfg.vehicle, x, s.blend.u, cfg.scenario.Ts, 1000);
+    x = rk4_advance(tsmpc::test::vehicle_of(*cfg.model), x, s.blend.u, cfg.scenario.Ts, 1000);
   }
   worst = std::max(worst, (x - r.final_state).cwiseAbs().maxCoeff());
   EXPECT_LT(worst, 1e-8);

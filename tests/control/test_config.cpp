@@ -36,7 +36,7 @@ TEST(Config, ShippedDefaultMatchesTheReferenceScenario) {
   EXPECT_EQ(c.scenario.reference_at(0), Vec3(0.6, 0.5, 1.0));
   EXPECT_EQ(c.bounds.u_max, Vec3(0.1, 0.1, 0.05));
   EXPECT_EQ(c.bounds.du_max, Vec3(0.02, 0.02, 0.01));
-  EXPECT_DOUBLE_EQ(c.vehicle.Iyy, 0.02011);
+  EXPECT_DOUBLE_EQ(c.model->parameter("Iyy"), 0.02011);
   for (const auto& r : c.tuning.regions) {
     EXPECT_EQ(r.nc, 5);
     EXPECT_EQ(r.np, 29);
@@ -51,7 +51,7 @@ TEST(Config, RejectsBadInputNamingTheKey) {
   expect_rejected(edit("Ts: 0.1", "Ts: -0.1"), "scenario.Ts");
   expect_rejected(edit("Ts: 0.1", "Ts: .nan"), "scenario.Ts");                   // NaN
   expect_rejected(edit("np: 29", "np: 5"), "np");                                // Nc >= Np
-  expect_rejected(edit("Ixx: 0.03504", "Ixx: .nan"), "vehicle.Ixx");
+  expect_rejected(read_default() + "vehicle: {Ixx: .nan}\n", "vehicle.Ixx");
   expect_rejected(edit("u_max: \\[0.1", "u_max: [-0.2"), "u_min/u_max");
   expect_rejected(edit("steps: 100", "steps: 1.5"), "scenario.steps");
   expect_rejected(edit("lambda: \\[1.0, 1.0, 1.0\\]", "lambda: [1.0, 1.0]"), "lambda");

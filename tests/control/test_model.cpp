@@ -5,6 +5,7 @@
 
 #include "control/plant.hpp"
 #include "control/ts_model.hpp"
+#include "default_config.hpp"
 
 using namespace tsmpc::control;
 
@@ -95,8 +96,8 @@ TEST(TsModel, VertexOrderAndClampingReported) {
 }
 
 TEST(Plant, CvodeMatchesFineRk4) {
-  const VehicleParams p;
-  CvodePlant plant(p);
+  const VehicleParams p;  // the hand-written model's constants (eq. 23), the RK4 oracle's
+  CvodePlant plant(tsmpc::test::qtw_model());
   std::mt19937_64 rng(11);
   std::uniform_real_distribution<double> du(-0.1, 0.1);
   Vec6 xc = Vec6::Zero(), xr = Vec6::Zero();
@@ -111,7 +112,7 @@ TEST(Plant, CvodeMatchesFineRk4) {
 }
 
 TEST(Plant, RejectsNonFinite) {
-  CvodePlant plant(VehicleParams{});
+  CvodePlant plant(tsmpc::test::qtw_model());
   Vec6 x = Vec6::Zero();
   x[2] = std::nan("");
   EXPECT_THROW(plant.advance(x, Vec3::Zero(), 0.1), std::invalid_argument);

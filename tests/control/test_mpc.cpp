@@ -12,7 +12,8 @@ using tsmpc::test::default_config;
 TEST(LocalMpc, EveryQpOfTheDefaultRunSatisfiesKkt) {
   const SystemConfig cfg = default_config();
   auto ctl = make_controllers(cfg, cfg.tuning);
-  CvodePlant plant(cfg.vehicle, cfg.integrator);
+  CvodePlant plant(*cfg.model, cfg.integrator);
+  const MembershipMap memberships(*cfg.model);
   Vec6 x = cfg.scenario.x0, x_prev = x;
   Vec3 u_prev = cfg.scenario.u_prev0;
   int active_rows_seen = 0;
@@ -29,7 +30,7 @@ TEST(LocalMpc, EveryQpOfTheDefaultRunSatisfiesKkt) {
       active_rows_seen += (m.solver().y().array() != 0.0).count();
       ul[j] = out.u;
     }
-    const BlendResult b = blend(memberships(cfg.premises, x).mu, ul, kAllRegions, u_prev);
+    const BlendResult b = blend(memberships(x).mu, ul, kAllRegions, u_prev);
     x_prev = x;
     x = plant.advance(x, b.u, cfg.scenario.Ts);
     u_prev = b.u;

@@ -43,9 +43,9 @@ class OffsetFree : public ::testing::TestWithParam<double> {};
 TEST_P(OffsetFree, ConstantTorqueAndInertiaMismatchLeaveNoSteadyStateError) {
   SystemConfig cfg = base(250);
   const double s = GetParam();
-  cfg.plant.scale.Ixx = s;
-  cfg.plant.scale.Iyy = 2.0 - s;
-  cfg.plant.scale.Izz = s;
+  cfg.plant.scale["Ixx"] = s;
+  cfg.plant.scale["Iyy"] = 2.0 - s;
+  cfg.plant.scale["Izz"] = s;
   cfg.plant.disturbances.push_back(step_torque(3.05, Vec3(0.008, -0.006, 0.003)));
   const ClosedLoopResult r = run_closed_loop(cfg, cfg.tuning);
   // The disturbance really moved the outputs away from the reference after the first transient.
@@ -122,7 +122,7 @@ TEST(RobustLoop, SeededGustsAndNoiseAreReproducibleAndSeedDependent) {
 
 TEST(RobustLoop, PrebuiltControllersGiveTheSameRunBitForBit) {
   SystemConfig cfg = base(40);
-  cfg.plant.scale.Ixx = 1.2;
+  cfg.plant.scale["Ixx"] = 1.2;
   cfg.plant.disturbances.push_back(step_torque(0.55, Vec3(0.004, 0.0, -0.002)));
   const ClosedLoopResult a = run_closed_loop(cfg, cfg.tuning);
   Controllers ctl = make_controllers(cfg, cfg.tuning);

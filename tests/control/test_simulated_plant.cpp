@@ -12,6 +12,7 @@
 #include "control/config.hpp"
 #include "control/noise.hpp"
 #include "control/simulated_plant.hpp"
+#include "default_config.hpp"
 
 using namespace tsmpc::control;
 
@@ -47,8 +48,8 @@ Vec6 moving_state() {
 TEST(SimulatedPlant, NominalSpecIsTheModelPlantBitForBit) {
   PlantSpec spec;
   ASSERT_TRUE(spec.nominal());
-  SimulatedPlant sim(kVehicle, spec, {}, kTs, moving_state(), Vec3::Zero());
-  CvodePlant ref(kVehicle);
+  SimulatedPlant sim(tsmpc::test::qtw_model(), spec, {}, kTs, moving_state(), Vec3::Zero());
+  CvodePlant ref(tsmpc::test::qtw_model());
   Vec6 x = moving_state();
   for (int k = 0; k < 20; ++k) {
     const Vec3 u(0.01 * std::sin(k), -0.02 * std::cos(k), 0.005 * k / 20.0);
@@ -63,16 +64,21 @@ TEST(SimulatedPlant, NominalSpecIsTheModelPlantBitForBit) {
 
 TEST(SimulatedPlant, ScaleMultipliesTheSimulatedVehicleOnly) {
   PlantSpec spec;
-  spec.scale.Ixx = 1.3;
-  spec.scale.Iyy = 0.7;
+  spec.scale["Ixx"] = 1.3;
+  spec.scale["Iyy"] = 0.7;
   EXPECT_FALSE(spec.nominal());
-  const VehicleParams v = spec.simulated(kVehicle);
-  EXPECT_DOUBLE_EQ(v.Ixx, 1.3 * kVehicle.Ixx);
-  EXPECT_DOUBLE_EQ(v.Iyy, 0.7 * kVehicle.Iyy);
-  EXPECT_DOUBLE_EQ(v.Izz, kVehicle.Izz);
+  const auto values = spec.simulated(tsmpc::test::qtw_model());
+  ASSERT_EQ(values.size(), 2u) << "only the parameters that differ";
+  EXPECT_EQ(values[0].first, "Ixx");
+  EXPECT_DOUBLE_EQ(values[0].second, 1.3 * kVehicle.Ixx);
+  EXPECT_EQ(values[1].first, "Iyy");
+  EXPECT_DOUBLE_EQ(values[1].second, 0.7 * kVehicle.Iyy);
+  VehicleParams v = kVehicle;  // the hand-written model's, for the oracle
+  v.Ixx = values[0].second;
+  v.Iyy = values[1].second;
   // a1..a3 follow from the scaled inertias.
   EXPECT_DOUBLE_EQ(v.a1(), (v.Iyy - v.Izz) / v.Ixx);
-  SimulatedPlant sim(kVehicle, spec, {}, kTs, moving_state(), Vec3::Zero());
+  SimulatedPlant sim(tsmpc::test::qtw_model(), spec, {}, kTs, moving_state(), Vec3::Zero());
   const Vec3 u(0.05, -0.03, 0.01);
   sim.advance(u);
   const Vec6 want = rk4(v, moving_state(), u, [](double) { return Vec3::Zero().eval(); }, 0, kTs, 2000);
@@ -86,7 +92,7 @@ TEST(SimulatedPlant, StepInsideASampleActsFromItsOwnTime) {
   d.t = 0.35;  // inside sample 3 = [0.3, 0.4)
   d.torque = Vec3(0.008, -0.006, 0.003);
   spec.disturbances.push_back(d);
-  SimulatedPlant sim(kVehicle, spec, {}, kTs, moving_state(), Vec3::Zero());
+  SimulatedPlant sim(tsmpc::test::qtw_model(), spec, {}, kTs, moving_state(), Vec3::Zero());
   const Vec3 u(0.01, 0.02, -0.01);
   Vec6 x = moving_state();
   for (int k = 0; k < 6; ++k) {
@@ -103,7 +109,7 @@ TEST(SimulatedPlant, StepInsideASampleActsFromItsOwnTime) {
     EXPECT_EQ(sim.sample().disturbance, (k + 1) * kTs >= d.t ? d.torque : Vec3::Zero()) << "d at t_" << k + 1;
   }
   // Acting from the start of its sample instead would be visibly different.
-  SimulatedPlant again(kVehicle, spec, {}, kTs, moving_state(), Vec3::Zero());
+  SimulatedPlant again(tsmpc::test::qtw_model(), spec, {}, kTs, moving_state(), Vec3::Zero());
   Vec6 y = moving_state();
   for (int k = 0; k < 4; ++k) {
     y = rk4(kVehicle, y, u, [&](double t) { return t >= 0.3 - 1e-12 ? d.torque : Vec3::Zero().eval(); }, k * kTs,
@@ -126,7 +132,7 @@ TEST(SimulatedPlant, SineIsIntegratedAsAFunctionOfTime) {
     return (d.amplitude * std::sin(2 * std::numbers::pi * d.frequency_hz * (t - d.t) + d.phase)).eval();
   };
   auto none = [](double) { return Vec3::Zero().eval(); };
-  SimulatedPlant sim(kVehicle, spec, {}, kTs, moving_state(), Vec3::Zero());
+  SimulatedPlant sim(tsmpc::test::qtw_model(), spec, {}, kTs, moving_state(), Vec3::Zero());
   const Vec3 u(-0.01, 0.0, 0.02);
   Vec6 x = moving_state();
   for (int k = 0; k < 10; ++k) {
@@ -150,7 +156,7 @@ TEST(SimulatedPlant, LagFollowsTheFirstOrderClosedForm) {
   PlantSpec spec;
   spec.actuator.lag_s = 0.05;
   const double T = spec.actuator.lag_s, tau0 = 0.01, u = 0.04;
-  SimulatedPlant sim(kVehicle, spec, {}, kTs, Vec6::Zero(), Vec3(tau0, 0, 0));
+  SimulatedPlant sim(tsmpc::test::qtw_model(), spec, {}, kTs, Vec6::Zero(), Vec3(tau0, 0, 0));
   EXPECT_DOUBLE_EQ(sim.sample().torque[0], tau0);
   for (int k = 1; k <= 5; ++k) {
     sim.advance(Vec3(u, 0, 0));
@@ -168,8 +174,8 @@ TEST(SimulatedPlant, DelayAppliesTheCommandOfDelayStepsEarlier) {
   PlantSpec spec;
   spec.actuator.delay_steps = 2;
   const Vec3 u0(0.01, -0.01, 0.0);
-  SimulatedPlant sim(kVehicle, spec, {}, kTs, moving_state(), u0);
-  CvodePlant ref(kVehicle);
+  SimulatedPlant sim(tsmpc::test::qtw_model(), spec, {}, kTs, moving_state(), u0);
+  CvodePlant ref(tsmpc::test::qtw_model());
   Vec6 x = moving_state();
   std::vector<Vec3> cmds;
   for (int k = 0; k < 8; ++k) {
@@ -190,7 +196,7 @@ TEST(SimulatedPlant, GustIsTheOrnsteinUhlenbeckRecursionOfItsOwnGenerator) {
   g.tau_s = 0.5;
   g.seed = 7;
   spec.disturbances.push_back(g);
-  SimulatedPlant sim(kVehicle, spec, {}, kTs, Vec6::Zero(), Vec3::Zero());
+  SimulatedPlant sim(tsmpc::test::qtw_model(), spec, {}, kTs, Vec6::Zero(), Vec3::Zero());
   NormalSource w(g.seed);
   const double a = std::exp(-kTs / g.tau_s), b = std::sqrt(1 - a * a);
   Vec3 want;
@@ -224,8 +230,8 @@ TEST(SimulatedPlant, SensorsAddBiasAndSeededNoiseToTheTrueState) {
   spec.sensors.noise_sigma << 0.001, 0.002, 0.001, 0.002, 0.001, 0.002;
   spec.sensors.bias << 0.01, 0, -0.02, 0, 0, 0.005;
   spec.sensors.seed = 3;
-  SimulatedPlant sim(kVehicle, spec, {}, kTs, moving_state(), Vec3::Zero());
-  CvodePlant ref(kVehicle);
+  SimulatedPlant sim(tsmpc::test::qtw_model(), spec, {}, kTs, moving_state(), Vec3::Zero());
+  CvodePlant ref(tsmpc::test::qtw_model());
   NormalSource w(3);
   Vec6 x = moving_state(), prev_meas;
   for (int k = 0; k < 10; ++k) {
@@ -271,7 +277,7 @@ TEST(NormalSource, DrawsHaveStandardNormalMoments) {
 }
 
 TEST(SimulatedPlant, RefusesANonFiniteCommand) {
-  SimulatedPlant sim(kVehicle, {}, {}, kTs, Vec6::Zero(), Vec3::Zero());
+  SimulatedPlant sim(tsmpc::test::qtw_model(), {}, {}, kTs, Vec6::Zero(), Vec3::Zero());
   EXPECT_THROW(sim.advance(Vec3(std::nan(""), 0, 0)), std::invalid_argument);
 }
 
@@ -301,8 +307,8 @@ TEST(PlantConfig, ReadsEveryKey) {
   const SystemConfig c = load_system_config(TSMPC_SOURCE_DIR "/deploy/config/paper-step-perturbed.yaml");
   const PlantSpec& p = c.plant;
   EXPECT_FALSE(p.nominal());
-  EXPECT_DOUBLE_EQ(p.scale.Ixx, 1.3);
-  EXPECT_DOUBLE_EQ(p.scale.Iyy, 0.7);
+  EXPECT_DOUBLE_EQ(p.scale.at("Ixx"), 1.3);
+  EXPECT_DOUBLE_EQ(p.scale.at("Iyy"), 0.7);
   EXPECT_EQ(p.actuator.delay_steps, 0);
   EXPECT_DOUBLE_EQ(p.actuator.lag_s, 0.02);
   ASSERT_EQ(p.disturbances.size(), 3u);
@@ -318,8 +324,8 @@ TEST(PlantConfig, ReadsEveryKey) {
   EXPECT_DOUBLE_EQ(p.sensors.noise_sigma[3], 0.002);
   EXPECT_EQ(p.sensors.seed, 3u);
   // The controllers' vehicle stays nominal.
-  EXPECT_DOUBLE_EQ(c.vehicle.Ixx, 0.03504);
-  EXPECT_DOUBLE_EQ(p.simulated(c.vehicle).Ixx, 1.3 * 0.03504);
+  EXPECT_DOUBLE_EQ(c.model->parameter("Ixx"), 0.03504);
+  EXPECT_DOUBLE_EQ(p.simulated(*c.model).at(0).second, 1.3 * 0.03504);
 }
 
 TEST(PlantConfig, BadValuesNameTheKey) {
@@ -328,7 +334,8 @@ TEST(PlantConfig, BadValuesNameTheKey) {
   EXPECT_NE(config_error("plant: {actuator: {delay_steps: -1}}\n").find("plant.actuator.delay_steps"),
             std::string::npos);
   EXPECT_NE(config_error("plant: {actuator: {lag_s: -0.1}}\n").find("plant.actuator.lag_s"), std::string::npos);
-  EXPECT_NE(config_error("plant: {vehicle: {Izz: -1}}\n").find("plant.vehicle.Izz"), std::string::npos);
+  EXPECT_NE(config_error("plant: {vehicle: {Izy: 1}}\n").find("plant.vehicle.Izy: unknown key"), std::string::npos);
+  EXPECT_NE(config_error("plant: {parameters: {Izz: .nan}}\n").find("plant.parameters.Izz: is NaN"), std::string::npos);
   EXPECT_NE(config_error("disturbances:\n  - {kind: step, t: 1, torque: [0, 0, 0]}\n  - {kind: gust, sigma: [0, -1, 0], "
                          "tau_s: 1}\n")
                 .find("disturbances[1].sigma: must be >= 0"),

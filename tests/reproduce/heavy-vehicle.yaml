@@ -1,6 +1,7 @@
 # A second vehicle for the reproduction report test (tests/reproduce): the paper-step scenario on a
 # vehicle with 100 times the inertias, so the analytical lambda (proportional to B squared) fall
 # by 1e4 and the conclusions that compare them must follow.
+model: qtw   # the quad-tilt-wing's attitude, deploy/models/qtw.yaml as built in (docs/models.md)
 vehicle: {Ixx: 3.504, Iyy: 2.011, Izz: 5.504, k: 5.0e-6, l: 0.2, lambda_tr: 0.1}
 premises:
   theta1: [-1.0, 1.0]   # phi_dot, rad/s

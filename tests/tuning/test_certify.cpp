@@ -259,15 +259,17 @@ TEST(Certify, ProductMembershipsAreTheControllersMemberships) {
   // The counterexample search stays in the set the estimator can produce: control::memberships
   // of a state with premises (phi_dot, psi_dot), F0 = (hi - theta) / (hi - lo).
   const auto cfg = default_config();
+  const control::MembershipMap memberships(*cfg.model);
   std::mt19937_64 g(9);
   std::uniform_real_distribution<double> U(-1.0, 1.0);
   for (int k = 0; k < 50; ++k) {
     control::Vec6 x = control::Vec6::Zero();
     x[1] = U(g);  // phi_dot = theta1
     x[5] = U(g);  // psi_dot = theta2
-    const auto m = control::memberships(cfg.premises, x);
-    const double a = (cfg.premises.hi[0] - x[1]) / (cfg.premises.hi[0] - cfg.premises.lo[0]);
-    const double b = (cfg.premises.hi[1] - x[5]) / (cfg.premises.hi[1] - cfg.premises.lo[1]);
+    const auto m = memberships(x);
+    const auto& z = cfg.model->premises();
+    const double a = (z[0].max - x[1]) / (z[0].max - z[0].min);
+    const double b = (z[1].max - x[5]) / (z[1].max - z[1].min);
     const VectorXd mu = tuning::product_memberships(a, b);
     for (int i = 0; i < 4; ++i) EXPECT_NEAR(mu[i], m.mu[static_cast<std::size_t>(i)], 1e-12);
   }

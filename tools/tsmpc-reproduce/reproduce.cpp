@@ -88,6 +88,13 @@ fs::path write_system_file(const Options& o, const control::SystemConfig& cfg, c
                            const fs::path& file) {
   YAML::Node root = YAML::LoadFile(o.config.string());
   root["scenario"]["steps"] = cfg.scenario.steps;
+  // The copy lives elsewhere: a model file (not a built-in model's name) named relative to the
+  // original is named absolutely.
+  if (root["model"]) {
+    const std::string m = root["model"].as<std::string>();
+    if (m.find_first_of("/.") != std::string::npos && fs::path(m).is_relative())
+      root["model"] = fs::absolute(o.config.parent_path() / m).lexically_normal().string();
+  }
   root["tuning"] = control::tuning_to_yaml(t);
   YAML::Emitter out;
   out.SetDoublePrecision(17);

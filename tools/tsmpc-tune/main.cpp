@@ -146,7 +146,8 @@ int run_certify(Cli& c) {
     loop = tuning::blended_loop(cfg, t);
     if (!c.premise_step.empty()) {
       for (std::size_t p = 0; p < 2; ++p) {
-        const double range = cfg.premises.hi[p] - cfg.premises.lo[p];
+        const auto& z = cfg.model->premises()[p];
+        const double range = z.max - z.min;
         if (!(c.premise_step[p] > 0)) throw std::invalid_argument("--max-premise-step: both steps must be > 0");
         cs.max_weight_step[p] = std::min(1.0, c.premise_step[p] / range);
       }

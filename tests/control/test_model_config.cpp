@@ -1,0 +1,138 @@
+// The model in the system configuration: `model:` (a built-in model's name or a model file's path),
+// the system file's `vehicle:` and `premises:` over it, and the loop's T-S model derived from it,
+// held to the quad-tilt-wing's hand-written decomposition (eq. 23-27) as the independent oracle.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <regex>
+#include <sstream>
+
+#include "control/config.hpp"
+#include "control/ts_model.hpp"
+#include "default_config.hpp"
+
+using namespace tsmpc::control;
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string read(const std::string& path) {
+  std::ifstream f(path);
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
+}
+
+std::string default_text() { return read(TSMPC_SOURCE_DIR "/deploy/config/paper-step.yaml"); }
+
+// The default file with its `model:` line replaced by `line` ("" drops it).
+std::string with_model_line(const std::string& line) {
+  return std::regex_replace(default_text(), std::regex("model: qtw[^\n]*\n"), line.empty() ? "" : line + "\n");
+}
+
+std::string error_of(const std::string& text, const std::string& dir = ".") {
+  try {
+    parse_system_config(text, "test.yaml", dir);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+struct TempDir {
+  fs::path path = fs::temp_directory_path() / ("tsmpc-model-config-" + std::to_string(::getpid()));
+  TempDir() { fs::create_directories(path); }
+  ~TempDir() { fs::remove_all(path); }
+};
+
+}  // namespace
+
+TEST(ModelConfig, TheDefaultScenarioNamesTheBuiltInModelWhichIsTheModelFile) {
+  const SystemConfig named = default_config();
+  const SystemConfig unnamed = parse_system_config(with_model_line(""), "test.yaml");
+  ASSERT_TRUE(named.model && unnamed.model);
+  EXPECT_EQ(named.model->name(), "qtw");
+  EXPECT_EQ(named.model->text(), read(TSMPC_SOURCE_DIR "/deploy/models/qtw.yaml")) << "embedded byte for byte";
+  EXPECT_EQ(unnamed.model->sha256(), named.model->sha256());
+  EXPECT_EQ(named.model->source(), kBuiltinModelSource);
+}
+
+TEST(ModelConfig, AModelFileIsReadRelativeToTheSystemFile) {
+  TempDir t;
+  fs::create_directories(t.path / "models");
+  std::string model = read(TSMPC_SOURCE_DIR "/deploy/models/qtw.yaml");
+  model = std::regex_replace(model, std::regex("Ixx: 0.03504"), "Ixx: 0.04");
+  std::ofstream(t.path / "models" / "heavier.yaml") << model;
+  std::ofstream(t.path / "system.yaml") << with_model_line("model: models/heavier.yaml");
+  const SystemConfig c = load_system_config((t.path / "system.yaml").string());
+  EXPECT_EQ(c.model->parameter("Ixx"), 0.04);
+  EXPECT_EQ(c.model->source(), (t.path / "models" / "heavier.yaml").string());
+  EXPECT_NE(error_of(with_model_line("model: models/missing.yaml"), t.path.string())
+                .find("test.yaml: model: cannot open model file " + (t.path / "models" / "missing.yaml").string()),
+            std::string::npos);
+}
+
+TEST(ModelConfig, RefusalsNameTheKey) {
+  EXPECT_NE(error_of(with_model_line("model: qtv")).find("test.yaml: model: no built-in model 'qtv'"), std::string::npos);
+  // The quadruple tank is a model the loop cannot carry yet (4 states, 2 inputs, 16 vertices).
+  const std::string tank = error_of(with_model_line("model: " TSMPC_SOURCE_DIR "/deploy/models/quadruple-tank.yaml"));
+  EXPECT_NE(tank.find("test.yaml: model: model 'quadruple-tank' has 4 states, 2 inputs, 2 outputs and 16 vertices; "
+                      "the loop carries 6, 3, 3 and 4 (idl/tsmpc.idl)"),
+            std::string::npos)
+      << tank;
+  EXPECT_NE(error_of(default_text() + "vehicle: {Ixy: 1}\n").find("test.yaml: vehicle.Ixy: unknown key: model 'qtw' has no "
+                                                                   "parameter Ixy (Ixx, Iyy, Izz, k, l, lambda_tr)"),
+            std::string::npos);
+  EXPECT_NE(error_of(default_text() + "premises: {theta3: [-1, 1]}\n").find("test.yaml: premises.theta3: unknown key"),
+            std::string::npos);
+  EXPECT_NE(error_of(default_text() + "premises: {theta1: [1, -1]}\n").find("premises.theta1: lower bound must be < upper"),
+            std::string::npos);
+  EXPECT_NE(error_of(default_text() + "plant: {scale: {Izx: 2}}\n").find("test.yaml: plant.scale.Izx: unknown key"),
+            std::string::npos);
+}
+
+// `vehicle:` and `premises:` replace the model's parameters and sectors: the vertex models and the
+// memberships follow, equal to the hand-written decomposition of the same numbers.
+TEST(ModelConfig, VehicleAndPremisesKeysGiveTheHandWrittenVerticesExactly) {
+  const SystemConfig c =
+      parse_system_config(default_text() + "vehicle: {Ixx: 0.07, Iyy: 0.04}\npremises: {theta1: [-2, 1.5], theta2: [-0.5, 0.8]}\n",
+                          "test.yaml");
+  VehicleParams v;
+  v.Ixx = 0.07;
+  v.Iyy = 0.04;
+  const PremiseBounds b{{-2.0, -0.5}, {1.5, 0.8}};
+  const auto hand = vertex_models(v, b);
+  for (int j = 1; j <= kRegions; ++j) {
+    const LinearModel m = vertex_model(c, j);
+    EXPECT_EQ(m.A, hand[j - 1].A) << "OA" << j;
+    EXPECT_EQ(m.B, hand[j - 1].B) << "OA" << j;
+    EXPECT_EQ(m.C, hand[j - 1].C) << "OA" << j;
+    EXPECT_EQ(vertex_premises(c, j), vertex_premises(b, j - 1)) << "OA" << j;
+  }
+  const MembershipMap mu(*c.model);
+  std::mt19937_64 g(4);
+  std::uniform_real_distribution<double> U(-3.0, 3.0);
+  for (int k = 0; k < 1000; ++k) {
+    Vec6 x;
+    for (int i = 0; i < kNx; ++i) x[i] = U(g);
+    const Memberships want = memberships(b, x), got = mu(x);
+    EXPECT_EQ(got.mu, want.mu) << "at " << x.transpose();
+    EXPECT_EQ(got.theta, want.theta);
+    EXPECT_EQ(got.clamped, want.clamped);
+  }
+}
+
+TEST(ModelConfig, PlantParametersAndScaleNameTheModelsParameters) {
+  const SystemConfig c =
+      parse_system_config(default_text() + "plant: {parameters: {Izz: 0.06}, scale: {Ixx: 1.5, Izz: 2}}\n", "test.yaml");
+  const auto values = c.plant.simulated(*c.model);
+  ASSERT_EQ(values.size(), 2u);
+  EXPECT_EQ(values[0], (std::pair<std::string, double>{"Ixx", 1.5 * 0.03504}));
+  EXPECT_EQ(values[1], (std::pair<std::string, double>{"Izz", 2 * 0.06}));
+  EXPECT_EQ(c.model->parameter("Izz"), 0.05504) << "the controllers' model stays nominal";
+  EXPECT_NE(error_of(default_text() + "plant: {parameters: {Izz: 0.06}, vehicle: {Izz: 0.06}}\n")
+                .find("plant.vehicle: say it in plant.parameters only"),
+            std::string::npos);
+}
