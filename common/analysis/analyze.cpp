@@ -54,7 +54,9 @@ std::optional<control::SystemConfig> config_of_run(const recording::RunInfo& inf
     return std::nullopt;
   };
   std::string yaml = info.config_json, source = "run " + info.run_id + " config_json", base = ".";
+  std::optional<std::string> model;  // as the run recorded it (runs before models were recorded: none)
   if (const auto rc = recording::RunConfig::from_json(info.config_json)) {
+    model = rc->model_yaml;
     if (rc->system_yaml_truncated)
       return fail("the run's config_json holds no system YAML (it was truncated by the plant)");
     if (!rc->system_yaml) return fail("the run's config_json has no \"system_yaml\" text");
@@ -67,7 +69,7 @@ std::optional<control::SystemConfig> config_of_run(const recording::RunInfo& inf
   }
   if (yaml.empty()) return fail("the run's config_json is empty");
   try {
-    return control::parse_system_config(yaml, source, base);
+    return control::parse_system_config(yaml, source, base, model);
   } catch (const std::exception& e) {
     return fail(std::string("cannot parse the run's configuration: ") + e.what());
   }

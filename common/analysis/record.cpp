@@ -126,7 +126,10 @@ void record_closed_loop(const control::ClosedLoopResult& result, const control::
                                           .ts = cfg.scenario.Ts,
                                           .period = 0.0,
                                           .tuning_method = tuning.method,
-                                          .system_yaml = cfg.source_text}
+                                          .system_yaml = cfg.source_text,
+                                          .model_name = cfg.model->name(),
+                                          .model_sha256 = cfg.model->sha256(),
+                                          .model_yaml = cfg.model->text()}
                          .to_json();
   writer.begin_run(info);
 

@@ -244,11 +244,14 @@ void parse_premises(const Reader& r, const YAML::Node& v, model::ModelDescriptio
 // constraints, and of the sizes the loop carries. A built-in model is named by name alone, so a
 // system file naming one can be copied anywhere (and read back from a recording).
 std::shared_ptr<const model::Model> load_config_model(const Reader& r, const YAML::Node& root, const MpcBounds& b,
-                                                      const std::string& base_dir) {
+                                                      const std::string& base_dir,
+                                                      const std::optional<std::string>& recorded) {
   model::ModelDescription d;
   try {
     const std::string named = root["model"] ? r.text(root, "", "model", true, "") : kBuiltinModel;
-    if (named == kBuiltinModel) {
+    if (recorded) {
+      d = model::read_description(*recorded, "model " + named + " (as recorded with the run)");
+    } else if (named == kBuiltinModel) {
       d = model::read_description(std::string(builtin_model_text()), kBuiltinModelSource);
     } else {
       if (named.find('/') == std::string::npos && named.find('.') == std::string::npos)
@@ -377,7 +380,8 @@ void validate_config(const Reader& r, const SystemConfig& c) {
 
 }  // namespace
 
-SystemConfig parse_system_config(const std::string& text, const std::string& source, const std::string& base_dir) {
+SystemConfig parse_system_config(const std::string& text, const std::string& source, const std::string& base_dir,
+                                 const std::optional<std::string>& recorded_model) {
   const Reader r{source};
   YAML::Node root;
   try {
@@ -400,7 +404,7 @@ SystemConfig parse_system_config(const std::string& text, const std::string& sou
   if (const auto m = root["mpc"]) parse_mpc(r, m, c);
   if (const auto ig = root["integrator"]) parse_integrator(r, ig, c.integrator);
   c.tuning = parse_tuning_section(r, r.child(root, "", "tuning", true), base_dir);
-  c.model = load_config_model(r, root, c.bounds, base_dir);
+  c.model = load_config_model(r, root, c.bounds, base_dir, recorded_model);
   c.plant = parse_plant_spec(r, root, *c.model);
   validate_config(r, c);
   return c;

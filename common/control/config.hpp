@@ -8,6 +8,7 @@
 
 #include <array>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <string_view>
@@ -75,8 +76,11 @@ struct SystemConfig {
 
 /// Loads and validates; throws ConfigError naming the file and key.
 SystemConfig load_system_config(const std::string& path);
+/// `recorded_model`: the model file's text as a run recorded it, read instead of what `model:`
+/// names (which may have changed or gone since).
 SystemConfig parse_system_config(const std::string& yaml_text, const std::string& source,
-                                 const std::string& base_dir = ".");
+                                 const std::string& base_dir = ".",
+                                 const std::optional<std::string>& recorded_model = std::nullopt);
 
 /// A tuning file as written by tsmpc-tune: `method`, `regions: [{region, nc, np, lambda}]`,
 /// optional `inputs` and `diagnostics` maps (kept opaque here).

@@ -21,10 +21,15 @@ struct RunConfig {
   std::string tuning_method;
   std::optional<std::string> system_yaml;  // the system file's text; absent when truncated
   bool system_yaml_truncated = false;
+  std::string model_name;                 // the model the run flew (docs/models.md)
+  std::string model_sha256;               // of the model file's text
+  std::optional<std::string> model_yaml;  // the model file's text; absent when truncated
+  bool model_yaml_truncated = false;
 
-  // {"system_file", "mode", "steps", "ts", "period", "tuning_method", "system_yaml"} (members
-  // without a value left out). When that is longer than `limit` bytes, "system_yaml" is left out
-  // and "system_yaml_truncated": true written instead (the other members are small).
+  // {"system_file", "mode", "steps", "ts", "period", "tuning_method", "system_yaml", "model_name",
+  // "model_sha256", "model_yaml"} (members without a value left out). When that is longer than
+  // `limit` bytes, "model_yaml" is left out and "model_yaml_truncated": true written instead, then
+  // the same for "system_yaml" (the other members are small).
   std::string to_json(std::size_t limit = std::string::npos) const;
   // nullopt if `json` is not a JSON object (older runs stored the bare YAML text). A member of
   // another type than the writer's counts as absent.

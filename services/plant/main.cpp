@@ -95,7 +95,10 @@ int main(int argc, char** argv) {
                                                  .ts = sc.Ts,
                                                  .period = info.period(),
                                                  .tuning_method = cfg.tuning.method,
-                                                 .system_yaml = cfg.source_text};
+                                                 .system_yaml = cfg.source_text,
+                                                 .model_name = cfg.model->name(),
+                                                 .model_sha256 = cfg.model->sha256(),
+                                                 .model_yaml = cfg.model->text()};
     info.config_json(run_config.to_json(tsmpc::recording::kRunInfoConfigJsonLimit));
     if (!info_w.write(info)) throw std::runtime_error("cannot publish RunInfo (write failed)");
 

@@ -10,10 +10,12 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <regex>
 #include <sstream>
 
 #include "analysis/analysis.hpp"
 #include "proc/exit_code.hpp"
+#include "recording/run_config.hpp"
 #include "tuning/certify.hpp"
 
 namespace fs = std::filesystem;
@@ -721,4 +723,47 @@ TEST(Analysis, TorqueBeyondTheInputBoundsIsReportedAsSaturation) {
   std::ostringstream md;
   an::write_markdown(md, rep);
   EXPECT_NE(md.str().find("## Saturation"), std::string::npos);
+}
+
+// A run records the model it flew (its name, SHA-256 and text, in config_json); the analysis reads
+// the run's configuration with that text, not with the model file as it is now (edited or gone).
+TEST(Analysis, TheRunsConfigurationUsesTheModelItRecorded) {
+  TempDir tmp;
+  std::string model;
+  {
+    std::ifstream f(std::string(TSMPC_SOURCE_DIR) + "/deploy/models/qtw.yaml");
+    model.assign(std::istreambuf_iterator<char>(f), {});
+  }
+  const std::string heavier = std::regex_replace(model, std::regex("Ixx: 0.03504"), "Ixx: 0.05");
+  std::ofstream(tmp.path() / "heavier.yaml") << heavier;
+  std::string system;
+  {
+    std::ifstream f(kConfig);
+    system.assign(std::istreambuf_iterator<char>(f), {});
+  }
+  std::ofstream(tmp.path() / "system.yaml") << std::regex_replace(system, std::regex("model: qtw"), "model: heavier.yaml");
+  LoopRun run{ctl::load_system_config((tmp.path() / "system.yaml").string()), {}};
+  ASSERT_EQ(run.cfg.model->parameter("Ixx"), 0.05);
+  run.result = ctl::run_closed_loop(run.cfg, run.cfg.tuning, ctl::ClosedLoopOptions{.changes = {}, .steps = 5});
+  const fs::path db = tmp.path() / "run.db";
+  {
+    rec::RunWriter w(db);
+    an::record_closed_loop(run.result, run.cfg, w, "r1", an::default_controller_ids(run.cfg.tuning));
+  }
+  const auto info = rec::RunReader(db).runs().at(0);
+  const auto rc = rec::RunConfig::from_json(info.config_json);
+  ASSERT_TRUE(rc);
+  EXPECT_EQ(rc->model_name, "qtw");
+  EXPECT_EQ(rc->model_sha256, run.cfg.model->sha256());
+  EXPECT_EQ(rc->model_yaml, heavier);
+  std::ofstream(tmp.path() / "heavier.yaml") << model;  // edited since the run
+  std::string why;
+  auto cfg = an::config_of_run(info, &why);
+  ASSERT_TRUE(cfg) << why;
+  EXPECT_EQ(cfg->model->parameter("Ixx"), 0.05) << "the recorded model, not the file as it is now";
+  EXPECT_EQ(cfg->model->sha256(), run.cfg.model->sha256());
+  fs::remove(tmp.path() / "heavier.yaml");  // and gone
+  cfg = an::config_of_run(info, &why);
+  ASSERT_TRUE(cfg) << why;
+  EXPECT_EQ(cfg->model->parameter("Ixx"), 0.05);
 }

@@ -30,6 +30,10 @@ void expect_same(const RunConfig& a, const RunConfig& b) {
   EXPECT_EQ(a.tuning_method, b.tuning_method);
   EXPECT_EQ(a.system_yaml, b.system_yaml);
   EXPECT_EQ(a.system_yaml_truncated, b.system_yaml_truncated);
+  EXPECT_EQ(a.model_name, b.model_name);
+  EXPECT_EQ(a.model_sha256, b.model_sha256);
+  EXPECT_EQ(a.model_yaml, b.model_yaml);
+  EXPECT_EQ(a.model_yaml_truncated, b.model_yaml_truncated);
 }
 
 }  // namespace
@@ -92,4 +96,30 @@ TEST(RecordingRunConfig, ReaderToleratesOtherShapes) {
   EXPECT_FALSE(partial->system_yaml_truncated);
   EXPECT_EQ(partial->mode, "lockstep");
   EXPECT_EQ(partial->system_file, "");
+}
+
+// The model the run flew: its name and SHA-256 always, its text while it fits; over the limit the
+// model's text goes first, then the system file's.
+TEST(RecordingRunConfig, ModelTextGoesFirstWhenTheLimitIsReached) {
+  RunConfig c = sample("x: 1\n");
+  c.model_name = "qtw";
+  c.model_sha256 = std::string(64, 'a');
+  c.model_yaml = "name: qtw\n";
+  const auto back = RunConfig::from_json(c.to_json(kRunInfoConfigJsonLimit));
+  ASSERT_TRUE(back);
+  expect_same(*back, c);
+
+  c.model_yaml = std::string(kRunInfoConfigJsonLimit - 600, 'm');
+  c.system_yaml = std::string(400, 'y');
+  const auto cut = RunConfig::from_json(c.to_json(kRunInfoConfigJsonLimit));
+  ASSERT_TRUE(cut);
+  EXPECT_FALSE(cut->model_yaml);
+  EXPECT_TRUE(cut->model_yaml_truncated);
+  EXPECT_EQ(cut->system_yaml, c.system_yaml) << "the system file's text still fits";
+  EXPECT_EQ(cut->model_sha256, c.model_sha256);
+
+  c.system_yaml = std::string(kRunInfoConfigJsonLimit, 'y');
+  const auto both = RunConfig::from_json(c.to_json(kRunInfoConfigJsonLimit));
+  EXPECT_TRUE(both->model_yaml_truncated);
+  EXPECT_TRUE(both->system_yaml_truncated);
 }
