@@ -63,13 +63,21 @@ ClosedLoopResult run_closed_loop(const SystemConfig& cfg, Controllers& controlle
   return res;
 }
 
-void write_csv(std::ostream& out, const ClosedLoopResult& r) {
-  out << "step,t,phi,phi_dot,theta,theta_dot,psi,psi_dot,u1,u2,u3,mu1,mu2,mu3,mu4,ydes1,ydes2,ydes3,"
-         "theta1,theta2,outside,degraded";
-  for (int j = 1; j <= kRegions; ++j)
-    out << ",oa" << j << "_u1,oa" << j << "_u2,oa" << j << "_u3,oa" << j << "_status,oa" << j << "_iter,oa" << j
-        << "_solve_us";
-  out << ",phi_true,phi_dot_true,theta_true,theta_dot_true,psi_true,psi_dot_true,d1,d2,d3,torque1,torque2,torque3";
+void write_csv(std::ostream& out, const ClosedLoopResult& r, const model::Model& m) {
+  out << "step,t";
+  for (const auto& s : m.states()) out << ',' << s.name;
+  for (int i = 1; i <= m.nu(); ++i) out << ",u" << i;
+  for (int j = 1; j <= m.nv(); ++j) out << ",mu" << j;
+  for (int i = 1; i <= m.ny(); ++i) out << ",ydes" << i;
+  for (const auto& z : m.premises()) out << ',' << z.name;
+  out << ",outside,degraded";
+  for (int j = 1; j <= m.nv(); ++j) {
+    for (int i = 1; i <= m.nu(); ++i) out << ",oa" << j << "_u" << i;
+    out << ",oa" << j << "_status,oa" << j << "_iter,oa" << j << "_solve_us";
+  }
+  for (const auto& s : m.states()) out << ',' << s.name << "_true";
+  for (int i = 1; i <= m.nu(); ++i) out << ",d" << i;
+  for (int i = 1; i <= m.nu(); ++i) out << ",torque" << i;
   out << '\n' << std::setprecision(17);
   for (const auto& s : r.steps) {
     out << s.step << ',' << s.t;

@@ -64,9 +64,10 @@ ClosedLoopResult run_closed_loop(const SystemConfig& cfg, const TuningSet& tunin
 ClosedLoopResult run_closed_loop(const SystemConfig& cfg, Controllers& controllers,
                                  const ClosedLoopOptions& options = {});
 
-/// One CSV row per sample: step,t,phi..psi_dot (as measured),u1..u3,mu1..mu4,ydes1..3, then per
-/// region the local command, its QP status and iterations, then the true state phi_true..psi_dot_true,
-/// the disturbance d1..d3 and the actuator torque torque1..3. Full precision (round-trips doubles).
-void write_csv(std::ostream& out, const ClosedLoopResult& r);
+/// One CSV row per sample: step,t, the model's state names (as measured), u1..um, mu1..muV,
+/// ydes1..ydes_ny, its premise names, outside, degraded, then per region the local command, its QP
+/// status, iterations and solve time, then the true state (NAME_true), the disturbance d1..dm and the
+/// actuator torque torque1..m. Full precision (round-trips doubles).
+void write_csv(std::ostream& out, const ClosedLoopResult& r, const model::Model& m);
 
 }  // namespace tsmpc::control

@@ -27,10 +27,12 @@ CostBreakdown closed_loop_cost(const control::SystemConfig& cfg, const control::
   }
   const double Ts = cfg.scenario.Ts;
   const int N = static_cast<int>(r.steps.size());
+  const control::Mat36 C = cfg.model->C();  // y = C x, the model's outputs
   for (int k = 0; k <= N; ++k) {
     const control::Vec6& x = k < N ? r.steps[static_cast<std::size_t>(k)].x_true : r.final_state;
     const control::Vec3 yd = k < N ? r.steps[static_cast<std::size_t>(k)].y_des : cfg.scenario.reference_at(N);
-    const control::Vec3 y(x[0], x[2], x[4]);
+    control::Vec3 y;
+    y.noalias() = C * x;
     for (int i = 0; i < 3; ++i) b.itae[static_cast<std::size_t>(i)] += Ts * (k * Ts) * std::abs(yd[i] - y[i]);
   }
   for (const auto& s : r.steps) {

@@ -12,7 +12,7 @@
 #include "proc/exit_code.hpp"
 
 int main(int argc, char** argv) {
-  CLI::App app{"tsmpc-sim: in-process Takagi-Sugeno MPC closed loop of the QTW attitude"};
+  CLI::App app{"tsmpc-sim: in-process Takagi-Sugeno MPC closed loop of the system file's model (default: the quad-tilt-wing's attitude)"};
   std::string config_path, out_path, tuning_path;
   int steps = -1;
   bool quiet = false;
@@ -48,7 +48,7 @@ int main(int argc, char** argv) {
     {
       std::ofstream f(tmp, std::ios::trunc);
       if (!f) throw std::runtime_error(out_path + ": cannot write");
-      write_csv(f, res);
+      write_csv(f, res, *cfg.model);
       if (!f.flush()) throw std::runtime_error(out_path + ": write failed");
     }
     if (std::rename(tmp.c_str(), out_path.c_str()) != 0) throw std::runtime_error(out_path + ": rename failed");
@@ -57,9 +57,13 @@ int main(int argc, char** argv) {
       const auto& last = res.steps.back();
       std::printf("tsmpc-sim: %zu samples of '%s' (tuning: %s) in %.3f s -> %s\n", res.steps.size(),
                   cfg.scenario.name.c_str(), cfg.tuning.method.c_str(), wall, out_path.c_str());
-      const Vec3 y(res.final_state[0], res.final_state[2], res.final_state[4]);
-      const Vec3 err = last.y_des - y;
-      std::printf("  final tracking error  phi %.3e  theta %.3e  psi %.3e rad\n", err[0], err[1], err[2]);
+      const Eigen::VectorXd err = last.y_des - cfg.model->C() * res.final_state;
+      std::printf("  final tracking error");
+      for (int i = 0; i < cfg.model->ny(); ++i) {
+        const auto& y = cfg.model->outputs()[static_cast<std::size_t>(i)];
+        std::printf("  %s %.3e%s%s", y.name.c_str(), err[i], y.unit.empty() ? "" : " ", y.unit.c_str());
+      }
+      std::printf("\n");
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-sim: error: %s\n", e.what());
