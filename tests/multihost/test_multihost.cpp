@@ -653,15 +653,15 @@ TEST_F(Multihost, RealtimeDelayJitterLossOnThePlantHostSurvives) {
   }
 }
 
-// 20 % loss on A's link (both directions) from step 100 to step 300 of a realtime run (Ts 10 ms,
-// paced at 50 ms: a host stall of this machine's worst wake-up lateness, 19.8 ms, is under half a
-// period, so what the recovery count sees is the loss, not the host; at a 10 ms pace beside two
-// CPU hogs and a build, 336 of 600 periods were missed and 85 of the last 100 blends were full):
-// the loop degrades (degraded commands and deadline_miss events recorded) and recovers once it is
-// lifted (of the last 100 steps, at least 95 have a command blending all four regions).
+// 20 % loss on A's link (both directions) from step 100 to step 300 of a realtime run at 50 ms (a
+// host stall of this machine's worst wake-up lateness, 19.8 ms, is under half a period, so what
+// the recovery count sees is the loss, not the host; at 10 ms beside two CPU hogs 336 and 317 of
+// 600 periods were missed and 85 and 94 of the last 100 blends were full): the loop degrades
+// (degraded commands and deadline_miss events recorded) and recovers once it is lifted (of the
+// last 100 steps, at least 95 have a command blending all four regions).
 TEST_F(Multihost, RealtimeHeavyLossDegradesAndBlendingRecovers) {
   if (const std::string why = impair_skip_reason(); !why.empty()) GTEST_SKIP() << why;
-  system_ = tsmpc::test::system_with_ts(kSystem, "0.01", dir_);
+  system_ = tsmpc::test::system_with_ts(kSystem, "0.05", dir_);
   const std::size_t n = 600;
   start_system(Discovery::simple, {"--mode", "realtime", "--period", "0.05", "--participant-lease-ms", "2000"},
                {"--steps", std::to_string(n)});
