@@ -48,6 +48,10 @@ class Plot {
     let ymin = Infinity, ymax = -Infinity;
     for (const s of this.series) for (let i = 0; i < s.n; i++) { const v = s.y[i]; if (v < ymin) ymin = v; if (v > ymax) ymax = v; }
     if (!isFinite(ymin)) { ymin = -1; ymax = 1; }
+    // The zero line only where the data have both signs: drawn at the floor of data that never go
+    // below 0 (the counts, the memberships: the axis padded below it), it would lie under every
+    // series resting at 0, whose antialiased 1.5-pixel line it tints grey in every row.
+    const zeroLine = ymin < 0 && ymax > 0;
     if (ymax - ymin < 1e-9) { ymin -= 0.5; ymax += 0.5; }
     const pad = 0.05 * (ymax - ymin); ymin -= pad; ymax += pad;
     const X = (x) => L + (x / xmax) * pw, Y = (y) => T + (1 - (y - ymin) / (ymax - ymin)) * ph;
@@ -56,7 +60,7 @@ class Plot {
     const [top, bottom] = axisLabels(ymin, ymax);
     g.fillText(top, 2, T + 10 * dpr); g.fillText(bottom, 2, T + ph);
     g.fillText("0", L, h - 4 * dpr); g.fillText(`${xmax.toPrecision(3)} s`, L + pw - 40 * dpr, h - 4 * dpr);
-    if (ymin < 0 && ymax > 0) { g.strokeStyle = "#eee"; g.beginPath(); g.moveTo(L, Y(0)); g.lineTo(L + pw, Y(0)); g.stroke(); }
+    if (zeroLine) { g.strokeStyle = "#eee"; g.beginPath(); g.moveTo(L, Y(0)); g.lineTo(L + pw, Y(0)); g.stroke(); }
     let lx = L + 6 * dpr;
     for (const s of this.series) {
       g.strokeStyle = s.color; g.lineWidth = 1.5 * dpr; g.setLineDash(s.dashed ? [5 * dpr, 4 * dpr] : []);
