@@ -4,9 +4,13 @@ target_link_libraries(qp_bench PRIVATE tsmpc_control tsmpc_warnings)
 target_compile_definitions(qp_bench PRIVATE TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # A model file's plant (deploy/models/qtw.yaml) against the hand-written one: rhs, CVODE sample,
-# and what the difference costs a closed-loop step, same run.
+# and what the difference costs a closed-loop step, same run. The hand-written quad-tilt-wing is
+# tests/support's tsmpc_qtw_reference, defined there also when the tests are not built.
+if(NOT TARGET tsmpc_qtw_reference)
+  add_subdirectory(${PROJECT_SOURCE_DIR}/tests/support ${CMAKE_BINARY_DIR}/qtw_reference)
+endif()
 add_executable(model_bench model_bench.cpp)
-target_link_libraries(model_bench PRIVATE tsmpc_control tsmpc_model tsmpc_metrics tsmpc_warnings)
+target_link_libraries(model_bench PRIVATE tsmpc_control tsmpc_model tsmpc_metrics tsmpc_qtw_reference tsmpc_warnings)
 target_compile_definitions(model_bench PRIVATE TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 # ---- tuning_bench (owner: tuning; common/tuning) -------------------------------------------

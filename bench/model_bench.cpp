@@ -1,11 +1,12 @@
 // What a plant described by a model file costs against the hand-written one, on the quad-tilt-wing
-// (deploy/models/qtw.yaml against control::attitude_rhs, eq. 23), all measured in this run:
+// (deploy/models/qtw.yaml against qtw::attitude_rhs of tests/support/qtw_reference, eq. 23), all
+// measured in this run:
 //  rhs     one evaluation of dx/dt = f(x, u) at the default run's own states and commands;
 //  sample  one sample of the default run integrated by CVODE (the plant's whole cost per step:
 //          the same integrator and tolerances, only the right-hand side differs), with the number
 //          of right-hand-side evaluations CVODE made per sample;
-//  loop    one step of the in-process closed loop (run_closed_loop on the hand-written plant), the
-//          denominator of what the plant's difference would cost the loop.
+//  loop    one step of the in-process closed loop (run_closed_loop), the denominator of what the
+//          plant's difference would cost the loop.
 // A and B are interleaved batch by batch, so a busy machine slows both alike; medians and p99
 // (nearest rank) of the per-batch means, and the ratios of the medians.
 //   model_bench [SYSTEM.yaml] [MODEL.yaml] [BATCHES]
@@ -19,6 +20,7 @@
 #include "control/cvode_session.hpp"
 #include "metrics/indexes.hpp"
 #include "model/model_file.hpp"
+#include "qtw_reference.hpp"
 
 using namespace tsmpc;
 using Clock = std::chrono::steady_clock;
@@ -26,20 +28,20 @@ using Clock = std::chrono::steady_clock;
 namespace {
 
 struct Point {
-  control::Vec6 x;
-  control::Vec3 u;
+  qtw::Vec6 x;
+  qtw::Vec3 u;
 };
 
 // The two right-hand sides as CVODE calls them, counting their calls.
 struct Hand {
-  control::VehicleParams p;
-  control::Vec3 u;
+  qtw::VehicleParams p;
+  qtw::Vec3 u;
   long calls = 0;
   static int rhs(double, N_Vector y, N_Vector ydot, void* self) {
     auto* h = static_cast<Hand*>(self);
     ++h->calls;
-    Eigen::Map<control::Vec6>(N_VGetArrayPointer(ydot)) =
-        control::attitude_rhs(h->p, Eigen::Map<const control::Vec6>(N_VGetArrayPointer(y)), h->u);
+    Eigen::Map<qtw::Vec6>(N_VGetArrayPointer(ydot)) =
+        qtw::attitude_rhs(h->p, Eigen::Map<const qtw::Vec6>(N_VGetArrayPointer(y)), h->u);
     return 0;
   }
 };
@@ -78,7 +80,7 @@ int main(int argc, char** argv) {
   }
   const control::SystemConfig cfg = control::load_system_config(system);
   const model::Model m = model::load_model(model_file);
-  control::VehicleParams vehicle;  // the hand-written model's constants, the model file's values
+  qtw::VehicleParams vehicle;  // the hand-written model's constants, the model file's values
   vehicle.Ixx = m.parameter("Ixx");
   vehicle.Iyy = m.parameter("Iyy");
   vehicle.Izz = m.parameter("Izz");
@@ -93,6 +95,11 @@ int main(int argc, char** argv) {
     loop_ns.push_back(ns_since(t0, run.steps.size()));
   }
   std::vector<Point> points;
+  if (cfg.model->nx() != 6 || cfg.model->nu() != 3 || m.nx() != 6 || m.nu() != 3) {
+    std::fprintf(stderr, "model_bench: error: the hand-written model has 6 states and 3 inputs; '%s' has %d and %d, '%s' %d and %d\n",
+                 system.c_str(), cfg.model->nx(), cfg.model->nu(), model_file.c_str(), m.nx(), m.nu());
+    return 2;
+  }
   for (const auto& s : run.steps) points.push_back({s.x_true, s.blend.u});
 
   std::vector<double> hand_ns, file_ns;
@@ -102,7 +109,7 @@ int main(int argc, char** argv) {
   for (int b = 0; b < batches; ++b) {
     auto t0 = Clock::now();
     for (int r = 0; r < kRepeat; ++r)
-      for (const auto& p : points) sink = sink + control::attitude_rhs(vehicle, p.x, p.u)[1];
+      for (const auto& p : points) sink = sink + qtw::attitude_rhs(vehicle, p.x, p.u)[1];
     hand_ns.push_back(ns_since(t0, kRepeat * points.size()));
     t0 = Clock::now();
     for (int r = 0; r < kRepeat; ++r)
@@ -124,7 +131,7 @@ int main(int argc, char** argv) {
   for (int b = 0; b < batches; ++b) {
     auto t0 = Clock::now();
     for (const auto& p : points) {
-      control::Vec6 y = p.x;
+      qtw::Vec6 y = p.x;
       hand.u = p.u;
       hs.integrate(y.data(), cfg.scenario.Ts);
       sink = sink + y[0];
@@ -132,7 +139,7 @@ int main(int argc, char** argv) {
     hand_sample_ns.push_back(ns_since(t0, points.size()));
     t0 = Clock::now();
     for (const auto& p : points) {
-      control::Vec6 y = p.x;
+      qtw::Vec6 y = p.x;
       file.u = p.u;
       fs.integrate(y.data(), cfg.scenario.Ts);
       sink = sink + y[0];
@@ -140,7 +147,7 @@ int main(int argc, char** argv) {
     file_sample_ns.push_back(ns_since(t0, points.size()));
   }
   for (const auto& p : points) {  // the two plants' next states, for the record
-    control::Vec6 a = p.x, c = p.x;
+    qtw::Vec6 a = p.x, c = p.x;
     hand.u = p.u;
     file.u = p.u;
     hs.integrate(a.data(), cfg.scenario.Ts);
@@ -151,11 +158,11 @@ int main(int argc, char** argv) {
   const auto med = [](const std::vector<double>& v) { return metrics::summarize(v).median; };
   std::printf("model bench: '%s' (%d states, %d inputs) against the hand-written model, %zu points of '%s', %d batches\n",
               m.name().c_str(), m.nx(), m.nu(), points.size(), cfg.scenario.name.c_str(), batches);
-  row("rhs, hand-written (control::attitude_rhs)", hand_ns, "ns");
+  row("rhs, hand-written (qtw::attitude_rhs)", hand_ns, "ns");
   row("rhs, model file (model::Model::rhs)", file_ns, "ns");
   row("CVODE sample, hand-written", hand_sample_ns, "ns");
   row("CVODE sample, model file", file_sample_ns, "ns");
-  row("closed-loop step, in-process (hand-written)", loop_ns, "ns");
+  row("closed-loop step, in-process", loop_ns, "ns");
   const double per_sample = static_cast<double>(hand.calls) / static_cast<double>((batches + 1) * points.size());
   std::printf("ratios (medians): rhs model file / hand-written %.2f; CVODE sample %.2f\n", med(file_ns) / med(hand_ns),
               med(file_sample_ns) / med(hand_sample_ns));

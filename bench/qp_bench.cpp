@@ -1,4 +1,5 @@
-// QP solve-time benchmark over the real QPs of the default scenario (4 regions x 100 steps):
+// QP solve-time benchmark over the real QPs of the default scenario (4 regions x 100 steps; any
+// system file's: one QP per vertex of its model and step):
 // cold start, warm start (in run order, as the workers solve them) and the floor, a plain Eigen
 // LDLT solve of the unconstrained problem with the same factored Hessian. Reports median, p99,
 // max and iterations, and ratios against the floor measured in the same run.
@@ -34,22 +35,23 @@ int main(int argc, char** argv) {
 
   // Record every QP of the run in order.
   auto ctl = make_controllers(cfg, cfg.tuning);
+  const int nv = cfg.model->nv();
   std::vector<Problem> qps;
   {
     CvodePlant plant(*cfg.model, cfg.integrator);
     const MembershipMap memberships(*cfg.model);
-    Vec6 x = cfg.scenario.x0, xp = x;
-    Vec3 up = cfg.scenario.u_prev0;
+    StateVec x = cfg.scenario.x0, xp = x;
+    InputVec up = cfg.scenario.u_prev0;
+    std::vector<InputVec> ul(static_cast<std::size_t>(nv));
     for (int k = 0; k < cfg.scenario.steps; ++k) {
       const MpcInput in{x, xp, up, cfg.scenario.reference_at(k)};
-      std::array<Vec3, kRegions> ul;
-      for (int j = 0; j < kRegions; ++j) {
+      for (int j = 0; j < nv; ++j) {
         LocalControl out;
         ctl[j]->update(in, out);
         qps.push_back({j, ctl[j]->last_gradient(), ctl[j]->last_lower(), ctl[j]->last_upper()});
         ul[j] = out.u;
       }
-      const BlendResult b = blend(memberships(x).mu, ul, kAllRegions, up);
+      const BlendResult b = blend(memberships(x).mu, ul, all_regions(nv), up);
       xp = x;
       x = plant.advance(x, b.u, cfg.scenario.Ts);
       up = b.u;
@@ -58,7 +60,7 @@ int main(int argc, char** argv) {
 
   std::vector<std::unique_ptr<tsmpc::qp::DenseQpSolver>> warm, cold;
   std::vector<Eigen::LLT<Eigen::MatrixXd>> floor_llt;
-  for (int j = 0; j < kRegions; ++j) {
+  for (int j = 0; j < nv; ++j) {
     tsmpc::qp::QpSettings s = cfg.qp;
     s.warm_start = true;
     warm.push_back(std::make_unique<tsmpc::qp::DenseQpSolver>(ctl[j]->hessian(), ctl[j]->constraint_matrix(), s));

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "control/closed_loop.hpp"
+#include "control/dimensions.hpp"
 #include "control/config.hpp"
 #include "metrics/indexes.hpp"
 #include "recording/run_db.hpp"
@@ -31,6 +32,8 @@ class AnalysisError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+// The sizes of a recording (schema version 3: x1..x6, mu1..mu4, three outputs paired with three
+// inputs), those of the messages the loop carries (control/dimensions.hpp).
 inline constexpr int kChannels = 3;  // outputs phi, theta, psi paired with inputs u1..u3
 inline constexpr int kRegions = control::kRegions;
 /// A command within this distance (N m) of u_min or u_max sits on the bound (the QP's active

@@ -36,9 +36,9 @@ std::optional<control::RegionTuning> tuning_of(const recording::ControllerConfig
     const auto j = nlohmann::json::parse(c.lambda_json);
     const auto v = j.get<std::vector<double>>();
     Eigen::VectorXd l = Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
-    if (l.size() == control::kNu && c.nc > 1) l = l.replicate(c.nc, 1).eval();
+    if (l.size() == kChannels && c.nc > 1) l = l.replicate(c.nc, 1).eval();
     t.lambda = l;
-    control::validate(t);
+    control::validate(t, kChannels, kRegions);
   } catch (const std::exception& e) {
     why = "controller " + c.controller_id + " (region " + std::to_string(c.region) + "): " + e.what();
     return std::nullopt;
@@ -220,6 +220,7 @@ void stability(RunReport& rep, const control::SystemConfig& cfg, const RunTables
   bool ok = true;
   std::vector<std::string> from_config;
   control::TuningSet used;  // what SDI is computed from, for the certificate
+  used.regions.resize(kRegions);
   for (int j = 0; j < kRegions && ok; ++j) {
     std::optional<control::RegionTuning> tuning;
     if (const auto* pick = sdi_row(t.ccf, j, last_controller[j])) {

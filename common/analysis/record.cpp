@@ -13,8 +13,8 @@ std::string lambda_json(const Eigen::VectorXd& lambda) {
   return nlohmann::json(v).dump();
 }
 
-template <int N>
-std::array<double, N> arr(const Eigen::Matrix<double, N, 1>& v) {
+template <int N, class V>
+std::array<double, N> arr(const V& v) {
   std::array<double, N> a{};
   for (int i = 0; i < N; ++i) a[i] = v[i];
   return a;
@@ -81,7 +81,7 @@ void record_step(recording::RunWriter& writer, const control::ClosedLoopResult& 
   m.step = s.step;
   m.theta1 = s.mem.theta[0];
   m.theta2 = s.mem.theta[1];
-  m.mu = s.mem.mu;
+  m.mu = arr<kRegions>(s.mem.mu);
   m.outside = s.mem.outside();
   writer.push(m);
 
@@ -114,6 +114,11 @@ void record_closed_loop(const control::ClosedLoopResult& result, const control::
                         const std::array<std::string, kRegions>& controller_ids, const RecordOptions& options) {
   const control::TuningSet& tuning = options.tuning ? *options.tuning : cfg.tuning;
   const auto n = static_cast<std::int64_t>(result.steps.size());
+  if (const auto& m = *cfg.model; m.nx() != control::kNx || m.nu() != control::kNu || m.ny() != control::kNy ||
+                                  m.nv() != kRegions || m.np() != 2)
+    throw std::invalid_argument("record: model '" + m.name() + "' has " + std::to_string(m.nx()) + " states, " +
+                                std::to_string(m.nu()) + " inputs, " + std::to_string(m.ny()) + " outputs and " +
+                                std::to_string(m.nv()) + " vertices; a recording (schema 3) holds 6, 3, 3 and 4");
 
   recording::RunInfo info;
   info.run_id = run_id;

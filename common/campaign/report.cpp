@@ -87,7 +87,7 @@ double nominal_sdi(const CampaignInfo& info, const std::string& tuning, std::str
     const auto src = info.meta.count("base_scenario") ? info.meta.at("base_scenario") : std::string("base scenario");
     const fs::path dir = fs::path(src).has_parent_path() ? fs::path(src).parent_path() : fs::path(".");
     const control::SystemConfig cfg = control::parse_system_config(base->second, src, dir.string());
-    const control::TuningSet ts = control::parse_tuning(YAML::Load(t->second), "tunings." + tuning);
+    const control::TuningSet ts = control::parse_tuning(YAML::Load(t->second), "tunings." + tuning, *cfg.model);
     std::vector<double> rho;
     for (const auto& r : ts.regions) rho.push_back(analysis::closed_loop_spectral_radius(cfg, r));
     return metrics::stability_degree_index(rho);

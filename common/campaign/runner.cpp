@@ -76,9 +76,9 @@ std::string tuning_yaml(const control::TuningSet& t) {
   return std::string(out.c_str()) + "\n";
 }
 
-control::TuningSet parse_tuning_yaml(const std::string& yaml, const std::string& where) {
+control::TuningSet parse_tuning_yaml(const std::string& yaml, const std::string& where, const model::Model& m) {
   try {
-    return control::parse_tuning(YAML::Load(yaml), where);
+    return control::parse_tuning(YAML::Load(yaml), where, m);
   } catch (const YAML::Exception& e) {
     throw control::ConfigError(where + ": malformed tuning YAML: " + e.what());
   }
@@ -93,9 +93,10 @@ control::TuningSet resolve_tuning(const CampaignSpec& spec, const TuningSpec& t,
     case TuningSpec::Method::Manual: {
       control::TuningSet s;
       s.method = "manual";
-      for (int j = 0; j < control::kRegions; ++j) {
+      s.regions.resize(static_cast<std::size_t>(spec.base.model->nv()));
+      for (std::size_t j = 0; j < s.regions.size(); ++j) {
         auto& r = s.regions[j];
-        r.region = j + 1;
+        r.region = static_cast<int>(j) + 1;
         r.nc = t.nc;
         r.np = t.np;
         r.lambda = t.lambda.replicate(t.nc, 1);
@@ -104,7 +105,7 @@ control::TuningSet resolve_tuning(const CampaignSpec& spec, const TuningSpec& t,
     }
     case TuningSpec::Method::File:
       say("tuning " + t.name + ": reading " + t.file.string());
-      return control::load_tuning_file(t.file.string());
+      return control::load_tuning_file(t.file.string(), *spec.base.model);
     case TuningSpec::Method::Analytical: {
       say("tuning " + t.name + ": analytical tuner on the base configuration");
       const auto r = tuning::tune_analytical(spec.base, t.analytical);
@@ -136,24 +137,26 @@ RunRow unfinished(const char* status, const std::exception& e, bool diverged) {
   return row;
 }
 
-constexpr int kOut[3] = {0, 2, 4};
 
 // y(k), y_des(k), k = 0..N (true outputs); false when a true state is not finite.
-bool true_outputs(const control::ClosedLoopResult& res, const control::Scenario& sc,
+bool true_outputs(const control::ClosedLoopResult& res, const control::SystemConfig& cfg,
                   std::array<std::vector<double>, 3>& y, std::array<std::vector<double>, 3>& yd) {
+  const control::Scenario& sc = cfg.scenario;
+  const control::OutputMat C = cfg.model->C();
   const int N = static_cast<int>(res.steps.size());
   bool finite = res.final_state.allFinite();
   for (int i = 0; i < 3; ++i) {
     y[i].resize(N + 1);
     yd[i].resize(N + 1);
   }
-  const control::Vec3 yd_end = sc.reference_at(N);
+  const control::OutputVec yd_end = sc.reference_at(N);
   for (int k = 0; k <= N; ++k) {
-    const control::Vec6& x = k < N ? res.steps[k].x_true : res.final_state;
-    const control::Vec3& r = k < N ? res.steps[k].y_des : yd_end;
+    const control::StateVec& x = k < N ? res.steps[k].x_true : res.final_state;
+    const control::OutputVec& r = k < N ? res.steps[k].y_des : yd_end;
     finite = finite && x.allFinite();
+    const control::OutputVec yk = C * x;
     for (int i = 0; i < 3; ++i) {
-      y[i][k] = x[kOut[i]];
+      y[i][k] = yk[i];
       yd[i][k] = r[i];
     }
   }
@@ -212,7 +215,7 @@ void channel_indexes(const control::ClosedLoopResult& res, const control::Scenar
   }
 }
 
-void trajectory(const control::ClosedLoopResult& res, std::vector<TrajectoryRow>& traj) {
+void trajectory(const control::ClosedLoopResult& res, const control::OutputMat& C, std::vector<TrajectoryRow>& traj) {
   const int N = static_cast<int>(res.steps.size());
   traj.resize(N);
   for (int k = 0; k < N; ++k) {
@@ -220,9 +223,10 @@ void trajectory(const control::ClosedLoopResult& res, std::vector<TrajectoryRow>
     auto& t = traj[k];
     t.step = k;
     t.t = s.t;
+    const control::OutputVec y = C * s.x_true, y_meas = C * s.x;
     for (int i = 0; i < 3; ++i) {
-      t.y[i] = s.x_true[kOut[i]];
-      t.y_meas[i] = s.x[kOut[i]];
+      t.y[i] = y[i];
+      t.y_meas[i] = y_meas[i];
       t.y_des[i] = s.y_des[i];
       t.u[i] = s.blend.u[i];
       t.d[i] = s.disturbance[i];
@@ -253,7 +257,7 @@ RunRow evaluate_run(const CampaignSpec& spec, const control::SystemConfig& cfg, 
   if (steps_out) *steps_out += N;
 
   std::array<std::vector<double>, 3> y, yd;
-  const bool finite = true_outputs(res, sc, y, yd);
+  const bool finite = true_outputs(res, cfg, y, yd);
   double worst = 0;
   for (int k = 0; k <= N; ++k)
     for (int i = 0; i < 3; ++i) worst = std::max(worst, std::abs(y[i][k] - yd[i][k]));
@@ -265,7 +269,7 @@ RunRow evaluate_run(const CampaignSpec& spec, const control::SystemConfig& cfg, 
   memberships_and_saturation(spec, cfg, res, row);
 
   // The segment after the last reference change.
-  const control::Vec3 yd_end = sc.reference_at(N);
+  const control::OutputVec yd_end = sc.reference_at(N);
   int k0 = N;
   while (k0 > 0 && (res.steps[k0 - 1].y_des - yd_end).cwiseAbs().maxCoeff() == 0) --k0;
   if (finite) {
@@ -277,7 +281,7 @@ RunRow evaluate_run(const CampaignSpec& spec, const control::SystemConfig& cfg, 
     row.max_abs_error = m;
   }
   row.failed = row.diverged || row.outside || row.saturated || row.not_settled;
-  if (traj) trajectory(res, *traj);
+  if (traj) trajectory(res, cfg.model->C(), *traj);
   return row;
 }
 
@@ -328,7 +332,7 @@ std::vector<control::TuningSet> campaign_tunings(const CampaignSpec& spec, const
       yaml = tuning_yaml(resolve_tuning(spec, t, opt.log));
       db.put_tuning(t.name, to_string(t.method), yaml);
     }
-    tunings.push_back(parse_tuning_yaml(yaml, opt.out.string() + ": tunings." + t.name));
+    tunings.push_back(parse_tuning_yaml(yaml, opt.out.string() + ": tunings." + t.name, *spec.base.model));
   }
   return tunings;
 }

@@ -108,7 +108,7 @@ std::map<std::string, std::string> campaign_meta(const CampaignSpec& spec, std::
 
 /// A resolved tuning as stored: the YAML text (17 significant digits) of control::tuning_to_yaml.
 std::string tuning_yaml(const control::TuningSet& t);
-control::TuningSet parse_tuning_yaml(const std::string& yaml, const std::string& where);
+control::TuningSet parse_tuning_yaml(const std::string& yaml, const std::string& where, const model::Model& m);
 /// Computes one tuning of the campaign (analytical or PSO on spec.base, manual, file).
 control::TuningSet resolve_tuning(const CampaignSpec& spec, const TuningSpec& t,
                                   const std::function<void(const std::string&)>& log = {});

@@ -1,5 +1,6 @@
 #include "campaign/spec.hpp"
 
+#include "campaign/campaign_db.hpp"
 #include "control/yaml_reader.hpp"
 
 #include <openssl/evp.h>
@@ -69,6 +70,15 @@ struct VectorInfo {
   int size;
 };
 
+// Component `text` of a vector of n entries.
+int component_in(const Reader& r, const std::string& key, const std::string& text, int n, const char* what) {
+  const int c = std::stoi(text);
+  if (c >= n)
+    r.fail(key, "component [" + text + "] out of range: " + what + " " + std::to_string(n) + " (0.." +
+                    std::to_string(n - 1) + ")");
+  return c;
+}
+
 FactorTarget resolve_target(const Reader& r, const std::string& key, const std::string& name,
                             const control::SystemConfig& cfg) {
   const control::PlantSpec& base = cfg.plant;
@@ -98,8 +108,7 @@ FactorTarget resolve_target(const Reader& r, const std::string& key, const std::
   if (std::regex_match(name, m, sensor_re)) {
     t.field = m[1] == "noise_sigma" ? Field::NoiseSigma : Field::Bias;
     if (m[2].matched) {
-      t.component = std::stoi(m[2]);
-      if (t.component > 5) r.fail(key, "component [" + m[2].str() + "] out of range: the sensors have 6 (0..5)");
+      t.component = component_in(r, key, m[2], cfg.model->nx(), "the sensors have");
     }
     return t;
   }
@@ -139,8 +148,7 @@ FactorTarget resolve_target(const Reader& r, const std::string& key, const std::
     t.field = e.field;
     if (m[3].matched) {
       if (!e.vector) r.fail(key, "'" + field + "' is a number, it has no components");
-      t.component = std::stoi(m[3]);
-      if (t.component > 2) r.fail(key, "component [" + m[3].str() + "] out of range: torques have 3 (0..2)");
+      t.component = component_in(r, key, m[3], cfg.model->nu(), "the model's inputs are");
     }
     return t;
   }
@@ -149,6 +157,8 @@ FactorTarget resolve_target(const Reader& r, const std::string& key, const std::
 
 template <typename V>
 void set_vector(V& v, int component, double value) {
+  if (component >= v.size())
+    throw std::invalid_argument("component [" + std::to_string(component) + "] of a vector of " + std::to_string(v.size()));
   if (component < 0)
     v *= value;
   else
@@ -426,6 +436,11 @@ CampaignSpec parse_campaign(const std::string& text, const std::string& source, 
   } catch (const ConfigError& e) {
     r.fail("base", e.what());
   }
+  if (const auto& m = *c.base.model; m.ny() != campaign::kChannels || m.nu() != campaign::kChannels)
+    r.fail("base", "a campaign records " + std::to_string(campaign::kChannels) + " outputs and " + std::to_string(campaign::kChannels) +
+                       " inputs per run (campaign schema " + std::to_string(campaign::kCampaignSchemaVersion) + "); model '" +
+                       m.name() + "' has " + std::to_string(m.ny()) + " outputs and " + std::to_string(m.nu()) +
+                       " inputs");
   parse_sampling(r, root, c);
   parse_factors(r, root, c);
   parse_tunings(r, root, dir, c);

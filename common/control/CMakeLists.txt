@@ -9,7 +9,7 @@ add_custom_command(OUTPUT ${builtin_model}
   COMMENT "Embedding deploy/models/qtw.yaml")
 
 add_library(tsmpc_control STATIC
-  vehicle.cpp ts_model.cpp prediction.cpp mpc.cpp blend.cpp plant.cpp plant_spec.cpp noise.cpp
+  ts_model.cpp prediction.cpp mpc.cpp blend.cpp plant.cpp plant_spec.cpp noise.cpp
   simulated_plant.cpp config.cpp closed_loop.cpp ${builtin_model})
 target_include_directories(tsmpc_control PUBLIC ${PROJECT_SOURCE_DIR}/common)
 target_link_libraries(tsmpc_control

@@ -6,10 +6,14 @@
 namespace tsmpc::control {
 
 Controllers make_controllers(const SystemConfig& cfg, const TuningSet& tuning) {
+  if (tuning.regions.size() != static_cast<std::size_t>(cfg.model->nv()))
+    throw std::invalid_argument("controllers: a tuning of " + std::to_string(tuning.regions.size()) +
+                                " regions for model '" + cfg.model->name() + "' of " + std::to_string(cfg.model->nv()) +
+                                " vertices");
   Controllers c;
-  for (int j = 0; j < kRegions; ++j) {
-    c[j] = std::make_unique<LocalMpc>(make_local_problem(cfg, tuning.regions[j]), cfg.qp);
-    c[j]->activate();
+  for (const auto& t : tuning.regions) {
+    c.push_back(std::make_unique<LocalMpc>(make_local_problem(cfg, t), cfg.qp));
+    c.back()->activate();
   }
   return c;
 }
@@ -26,9 +30,11 @@ ClosedLoopResult run_closed_loop(const SystemConfig& cfg, Controllers& controlle
   const MembershipMap memberships(*cfg.model);
   const int n = opt.steps > 0 ? opt.steps : sc.steps;
 
+  const std::size_t nv = controllers.size();
   ClosedLoopResult res;
   res.steps.reserve(n);
-  Vec3 u_prev = sc.u_prev0;
+  InputVec u_prev = sc.u_prev0;
+  std::vector<InputVec> u_local(nv);
   for (int k = 0; k < n; ++k) {
     for (const auto& ch : opt.changes)
       if (ch.step == k) {
@@ -48,12 +54,13 @@ ClosedLoopResult run_closed_loop(const SystemConfig& cfg, Controllers& controlle
     r.y_des = sc.reference_at(k);
     r.mem = memberships(r.x);
     const MpcInput in{r.x, r.x_prev, u_prev, r.y_des};
-    std::array<Vec3, kRegions> u_local;
-    for (int j = 0; j < kRegions; ++j) {
+    r.local.resize(nv);
+    r.status.resize(nv);
+    for (std::size_t j = 0; j < nv; ++j) {
       r.status[j] = controllers[j]->update(in, r.local[j]);
       u_local[j] = r.local[j].u;
     }
-    r.blend = blend(r.mem.mu, u_local, kAllRegions, u_prev);
+    r.blend = blend(r.mem.mu, u_local, all_regions(static_cast<int>(nv)), u_prev);
     plant.advance(r.blend.u);
     u_prev = r.blend.u;
     res.steps.push_back(r);
@@ -79,21 +86,24 @@ void write_csv(std::ostream& out, const ClosedLoopResult& r, const model::Model&
   for (int i = 1; i <= m.nu(); ++i) out << ",d" << i;
   for (int i = 1; i <= m.nu(); ++i) out << ",torque" << i;
   out << '\n' << std::setprecision(17);
+  const auto row = [&out](const auto& v) {
+    for (Eigen::Index i = 0; i < v.size(); ++i) out << ',' << v[i];
+  };
   for (const auto& s : r.steps) {
     out << s.step << ',' << s.t;
-    for (int i = 0; i < kNx; ++i) out << ',' << s.x[i];
-    for (int i = 0; i < kNu; ++i) out << ',' << s.blend.u[i];
-    for (int j = 0; j < kRegions; ++j) out << ',' << s.mem.mu[j];
-    for (int i = 0; i < kNy; ++i) out << ',' << s.y_des[i];
-    out << ',' << s.mem.theta[0] << ',' << s.mem.theta[1] << ',' << int(s.mem.outside()) << ','
-        << int(s.blend.degraded);
-    for (int j = 0; j < kRegions; ++j) {
-      for (int i = 0; i < kNu; ++i) out << ',' << s.local[j].u[i];
-      out << ',' << qp::to_string(s.local[j].qp_status) << ',' << s.local[j].iterations << ',' << s.local[j].solve_us;
+    row(s.x);
+    row(s.blend.u);
+    row(s.mem.mu);
+    row(s.y_des);
+    row(s.mem.theta);
+    out << ',' << int(s.mem.outside()) << ',' << int(s.blend.degraded);
+    for (const auto& l : s.local) {
+      row(l.u);
+      out << ',' << qp::to_string(l.qp_status) << ',' << l.iterations << ',' << l.solve_us;
     }
-    for (int i = 0; i < kNx; ++i) out << ',' << s.x_true[i];
-    for (int i = 0; i < kNu; ++i) out << ',' << s.disturbance[i];
-    for (int i = 0; i < kNu; ++i) out << ',' << s.torque[i];
+    row(s.x_true);
+    row(s.disturbance);
+    row(s.torque);
     out << '\n';
   }
 }

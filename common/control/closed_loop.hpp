@@ -20,17 +20,17 @@ namespace tsmpc::control {
 struct StepRecord {
   int step = 0;
   double t = 0.0;
-  Vec6 x = Vec6::Zero();       ///< x(k) as the loop received it (measured; the true state without sensor errors)
-  Vec6 x_prev = Vec6::Zero();  ///< the loop's x(k-1) (x(0) at k = 0)
-  Vec6 x_true = Vec6::Zero();  ///< the true x(k): indexes are computed on it
-  Vec3 disturbance = Vec3::Zero();  ///< disturbance torque d(t_k), N m
-  Vec3 torque = Vec3::Zero();       ///< actuator torque at t_k (delayed / lagged command)
-  Vec3 u_prev = Vec3::Zero();  ///< u(k-1)
-  Vec3 y_des = Vec3::Zero();   ///< y_des(k)
-  Memberships mem;             ///< weights used for u(k)
-  std::array<LocalControl, kRegions> local;    ///< each local controller's answer
-  std::array<UpdateStatus, kRegions> status{};  ///< each local controller's status
-  BlendResult blend;           ///< u(k), applied over [t_k, t_k + Ts)
+  StateVec x;            ///< x(k) as the loop received it (measured; the true state without sensor errors)
+  StateVec x_prev;       ///< the loop's x(k-1) (x(0) at k = 0)
+  StateVec x_true;       ///< the true x(k): indexes are computed on it
+  InputVec disturbance;  ///< disturbance d(t_k) at the inputs
+  InputVec torque;       ///< actuator output at t_k (delayed / lagged command)
+  InputVec u_prev;       ///< u(k-1)
+  OutputVec y_des;       ///< y_des(k)
+  Memberships mem;       ///< weights used for u(k)
+  std::vector<LocalControl> local;   ///< each local controller's answer, region order
+  std::vector<UpdateStatus> status;  ///< each local controller's status
+  BlendResult blend;     ///< u(k), applied over [t_k, t_k + Ts)
 };
 
 /// Replace region `tuning.region`'s controller from `step` on (a live swap, in-process).
@@ -46,13 +46,14 @@ struct ClosedLoopOptions {
 
 struct ClosedLoopResult {
   std::vector<StepRecord> steps;
-  Vec6 final_state = Vec6::Zero();  ///< true x(N), after the last command
+  StateVec final_state;             ///< true x(N), after the last command
   long integrator_steps = 0;        ///< CVODE internal steps
 };
 
-using Controllers = std::array<std::unique_ptr<LocalMpc>, kRegions>;
+/// One local controller per vertex, region order.
+using Controllers = std::vector<std::unique_ptr<LocalMpc>>;
 
-/// The four local controllers of a tuning set, built and activated (not real-time).
+/// The local controllers of a tuning set, built and activated (not real-time).
 Controllers make_controllers(const SystemConfig& cfg, const TuningSet& tuning);
 
 /// Runs the scenario. Throws std::runtime_error if the plant integration fails.

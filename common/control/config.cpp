@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <set>
 #include <sstream>
 
@@ -23,7 +24,7 @@ namespace {
 
 using Reader = YamlReader;
 
-RegionTuning parse_region(const Reader& r, const YAML::Node& n, const std::string& key) {
+RegionTuning parse_region(const Reader& r, const YAML::Node& n, const std::string& key, const model::Model& m) {
   r.only_keys(n, key, {"region", "nc", "np", "lambda", "controller_id", "diagnostics"});
   RegionTuning t;
   t.region = static_cast<int>(r.integer(n, key, "region", true, 0));
@@ -32,35 +33,41 @@ RegionTuning parse_region(const Reader& r, const YAML::Node& n, const std::strin
   const std::string lk = key + ".lambda";
   const YAML::Node l = r.child(n, key, "lambda", true);
   const Eigen::VectorXd v = r.vector(l, lk);
-  if (v.size() == kNu * t.nc) {
+  const int nu = m.nu();
+  if (v.size() == nu * t.nc) {
     t.lambda = v;
-  } else if (v.size() == kNu) {  // one value per input, repeated over the control horizon
+  } else if (v.size() == nu) {  // one value per input, repeated over the control horizon
     t.lambda = v.replicate(t.nc, 1);
   } else {
-    r.fail(lk, "must have n_in*Nc = " + std::to_string(kNu * t.nc) + " (or n_in = 3) values, got " +
-                   std::to_string(v.size()));
+    r.fail(lk, "must have n_in*Nc = " + std::to_string(nu * t.nc) + " (or n_in = " + std::to_string(nu) +
+                   ") values for model '" + m.name() + "', got " + std::to_string(v.size()));
   }
   try {
-    validate(t);
+    validate(t, nu, m.nv());
   } catch (const std::invalid_argument& e) {
     r.fail(key, e.what());
   }
   return t;
 }
 
-TuningSet parse_tuning_with(const Reader& r, const YAML::Node& n, const std::string& key) {
+TuningSet parse_tuning_with(const Reader& r, const YAML::Node& n, const std::string& key, const model::Model& m) {
   if (!n.IsMap()) r.fail(key.empty() ? "(top level)" : key, "must be a map");
   TuningSet ts;
   ts.method = r.text(n, key, "method", false, "manual");
   const YAML::Node regs = r.child(n, key, "regions", true);
   const std::string rk = Reader::join(key, "regions");
-  if (!regs.IsSequence() || regs.size() != kRegions) r.fail(rk, "must be a list of 4 regions");
-  std::array<bool, kRegions> seen{};
+  const auto nv = static_cast<std::size_t>(m.nv());
+  if (!regs.IsSequence() || regs.size() != nv)
+    r.fail(rk, "must be a list of " + std::to_string(nv) + " regions (one per vertex of model '" + m.name() + "'), got " +
+                   (regs.IsSequence() ? std::to_string(regs.size()) : std::string("no list")));
+  ts.regions.resize(nv);
+  std::vector<bool> seen(nv);
   for (std::size_t i = 0; i < regs.size(); ++i) {
-    const RegionTuning t = parse_region(r, regs[i], rk + "[" + std::to_string(i) + "]");
-    if (seen[t.region - 1]) r.fail(rk, "region " + std::to_string(t.region) + " appears twice");
-    seen[t.region - 1] = true;
-    ts.regions[t.region - 1] = t;
+    const RegionTuning t = parse_region(r, regs[i], rk + "[" + std::to_string(i) + "]", m);
+    const auto j = static_cast<std::size_t>(t.region - 1);
+    if (seen[j]) r.fail(rk, "region " + std::to_string(t.region) + " appears twice");
+    seen[j] = true;
+    ts.regions[j] = t;
   }
   return ts;
 }
@@ -99,6 +106,8 @@ std::uint64_t parse_seed(const Reader& r, const YAML::Node& n, const std::string
 // `plant:`, `disturbances:` and `sensors:` (control/plant_spec.hpp); `nominal` is the model.
 PlantSpec parse_plant_spec(const Reader& r, const YAML::Node& root, const model::Model& nominal) {
   PlantSpec s;
+  s.sensors.noise_sigma = StateVec::Zero(nominal.nx());  // sized, so a campaign factor can set one entry
+  s.sensors.bias = StateVec::Zero(nominal.nx());
   if (const auto p = root["plant"]) {
     r.only_keys(p, "plant", {"parameters", "vehicle", "scale", "actuator"});
     if (p["parameters"] && p["vehicle"]) r.fail("plant.vehicle", "say it in plant.parameters only");
@@ -126,18 +135,18 @@ PlantSpec parse_plant_spec(const Reader& r, const YAML::Node& root, const model:
         r.only_keys(n, k, {"kind", "t", "torque"});
         d.kind = DisturbanceKind::Step;
         d.t = r.number(n, k, "t", true, 0.0);
-        d.torque = r.fixed<kNu>(n, k, "torque", true, Vec3::Zero());
+        d.torque = r.sized(n, k, "torque", true, nominal.nu(), "input");
       } else if (kind == "sine") {
         r.only_keys(n, k, {"kind", "t", "amplitude", "frequency_hz", "phase"});
         d.kind = DisturbanceKind::Sine;
         d.t = r.number(n, k, "t", false, 0.0);
-        d.amplitude = r.fixed<kNu>(n, k, "amplitude", true, Vec3::Zero());
+        d.amplitude = r.sized(n, k, "amplitude", true, nominal.nu(), "input");
         d.frequency_hz = r.number(n, k, "frequency_hz", true, 0.0);
         d.phase = r.number(n, k, "phase", false, 0.0);
       } else if (kind == "gust") {
         r.only_keys(n, k, {"kind", "sigma", "tau_s", "seed"});
         d.kind = DisturbanceKind::Gust;
-        d.sigma = r.fixed<kNu>(n, k, "sigma", true, Vec3::Zero());
+        d.sigma = r.sized(n, k, "sigma", true, nominal.nu(), "input");
         d.tau_s = r.number(n, k, "tau_s", true, 0.0);
         d.seed = parse_seed(r, n, k);
       } else {
@@ -148,12 +157,12 @@ PlantSpec parse_plant_spec(const Reader& r, const YAML::Node& root, const model:
   }
   if (const auto sn = root["sensors"]) {
     r.only_keys(sn, "sensors", {"noise_sigma", "bias", "seed"});
-    s.sensors.noise_sigma = r.fixed<kNx>(sn, "sensors", "noise_sigma", false, s.sensors.noise_sigma);
-    s.sensors.bias = r.fixed<kNx>(sn, "sensors", "bias", false, s.sensors.bias);
+    s.sensors.noise_sigma = r.sized(sn, "sensors", "noise_sigma", false, nominal.nx(), "state", s.sensors.noise_sigma);
+    s.sensors.bias = r.sized(sn, "sensors", "bias", false, nominal.nx(), "state", s.sensors.bias);
     s.sensors.seed = parse_seed(r, sn, "sensors");
   }
   try {
-    validate(s);
+    validate(s, nominal);
   } catch (const std::invalid_argument& e) {
     throw ConfigError(r.source + ": " + e.what());
   }
@@ -162,19 +171,19 @@ PlantSpec parse_plant_spec(const Reader& r, const YAML::Node& root, const model:
 
 }  // namespace
 
-Vec3 Scenario::reference_at(int k) const {
+OutputVec Scenario::reference_at(int k) const {
   const double t = k * Ts + 1e-3 * Ts;
-  Vec3 y = Vec3::Zero();
+  OutputVec y = OutputVec::Zero(references.empty() ? 0 : references.front().y_des.size());
   for (const auto& r : references)
     if (r.t <= t) y = r.y_des;
   return y;
 }
 
-TuningSet parse_tuning(const YAML::Node& node, const std::string& where) {
-  return parse_tuning_with(Reader{where}, node, "");
+TuningSet parse_tuning(const YAML::Node& node, const std::string& where, const model::Model& m) {
+  return parse_tuning_with(Reader{where}, node, "", m);
 }
 
-TuningSet load_tuning_file(const std::string& path) {
+TuningSet load_tuning_file(const std::string& path, const model::Model& m) {
   YAML::Node n;
   try {
     n = YAML::LoadFile(path);
@@ -185,7 +194,7 @@ TuningSet load_tuning_file(const std::string& path) {
   }
   const Reader r{path};
   if (!n.IsMap()) r.fail("(top level)", "must be a map");
-  return parse_tuning_with(r, n, "");
+  return parse_tuning_with(r, n, "", m);
 }
 
 YAML::Node tuning_to_yaml(const TuningSet& t) {
@@ -238,14 +247,13 @@ void parse_premises(const Reader& r, const YAML::Node& v, model::ModelDescriptio
   }
 }
 
-// The model (`model:` the name of a built-in model, or a model file's PATH relative to the system
-// file; without the key the built-in quad-tilt-wing) with the system file's `vehicle:`
-// (parameters) and `premises:` (sectors), checked for exactness with the inputs within the
-// constraints, and of the sizes the loop carries. A built-in model is named by name alone, so a
-// system file naming one can be copied anywhere (and read back from a recording).
-std::shared_ptr<const model::Model> load_config_model(const Reader& r, const YAML::Node& root, const MpcBounds& b,
-                                                      const std::string& base_dir,
-                                                      const std::optional<std::string>& recorded) {
+// The model file as the system file names it (`model:` the name of a built-in model, or a model
+// file's PATH relative to the system file; without the key the built-in quad-tilt-wing), with the
+// system file's `vehicle:` (parameters) and `premises:` (sectors), its sizes within the limits.
+// A built-in model is named by name alone, so a system file naming one can be copied anywhere
+// (and read back from a recording).
+model::ModelDescription read_config_model(const Reader& r, const YAML::Node& root, const std::string& base_dir,
+                                          const std::optional<std::string>& recorded) {
   model::ModelDescription d;
   try {
     const std::string named = root["model"] ? r.text(root, "", "model", true, "") : kBuiltinModel;
@@ -265,37 +273,36 @@ std::shared_ptr<const model::Model> load_config_model(const Reader& r, const YAM
       ss << in.rdbuf();
       d = model::read_description(ss.str(), f.string());
     }
+    model::validate(d);  // the sizes every other section is read with
   } catch (const model::ModelError& e) {
     throw ConfigError(r.source + ": model: " + e.what());
   }
-  // The sizes first: the constraints and the checks are sized by the loop's.
-  const auto nx = d.states.size(), nu = d.inputs.size(), ny = d.outputs.size();
-  const std::size_t nv = d.premises.size() < 16 ? std::size_t{1} << d.premises.size() : 0;
-  if (nx != kNx || nu != kNu || ny != kNy || nv != kRegions)
-    r.fail("model", "model '" + d.name + "' has " + std::to_string(nx) + " states, " + std::to_string(nu) + " inputs, " +
-                        std::to_string(ny) + " outputs and " + std::to_string(nv) + " vertices; the loop carries " +
-                        std::to_string(kNx) + ", " + std::to_string(kNu) + ", " + std::to_string(kNy) + " and " +
-                        std::to_string(kRegions) + " (idl/tsmpc.idl)");
-  const bool overridden = root["vehicle"] || root["premises"];
   if (const auto v = root["vehicle"]) {
     for (const auto& [name, value] : parse_parameters(r, v, "vehicle", d))
       for (auto& p : d.parameters)
         if (p.name == name) p.value = value;
   }
   if (const auto v = root["premises"]) parse_premises(r, v, d);
+  return d;
+}
+
+// The model built and checked for exactness with the inputs within the constraints.
+std::shared_ptr<const model::Model> build_config_model(const Reader& r, const YAML::Node& root,
+                                                       model::ModelDescription d, const MpcBounds& b) {
+  const bool overridden = root["vehicle"] || root["premises"];
   model::CheckOptions o;
   o.u_min = b.u_min;
   o.u_max = b.u_max;
-  std::shared_ptr<const model::Model> m;
   try {
-    m = std::make_shared<const model::Model>(std::move(d), o);
+    return std::make_shared<const model::Model>(std::move(d), o);
   } catch (const model::ModelError& e) {
     throw ConfigError(r.source + (overridden ? ": model (with this file's vehicle: and premises:): " : ": model: ") + e.what());
   }
-  return m;
 }
 
-void parse_scenario(const Reader& r, const YAML::Node& sc, Scenario& s) {
+void parse_scenario(const Reader& r, const YAML::Node& sc, const model::ModelDescription& m, Scenario& s) {
+  const int nx = static_cast<int>(m.states.size()), nu = static_cast<int>(m.inputs.size()),
+            ny = static_cast<int>(m.outputs.size());
   r.only_keys(sc, "scenario", {"name", "Ts", "steps", "x0", "u_prev0", "references"});
   s.name = r.text(sc, "scenario", "name", false, s.name);
   s.Ts = r.number(sc, "scenario", "Ts", true, 0.0);
@@ -303,8 +310,8 @@ void parse_scenario(const Reader& r, const YAML::Node& sc, Scenario& s) {
   const long steps = r.integer(sc, "scenario", "steps", true, 0);
   if (steps < 1 || steps > 100000000) r.fail("scenario.steps", "must be in 1..1e8");
   s.steps = static_cast<int>(steps);
-  s.x0 = r.fixed<kNx>(sc, "scenario", "x0", false, s.x0);
-  s.u_prev0 = r.fixed<kNu>(sc, "scenario", "u_prev0", false, s.u_prev0);
+  s.x0 = r.sized(sc, "scenario", "x0", false, nx, "state", Eigen::VectorXd::Zero(nx));
+  s.u_prev0 = r.sized(sc, "scenario", "u_prev0", false, nu, "input", Eigen::VectorXd::Zero(nu));
   if (!s.x0.allFinite()) r.fail("scenario.x0", "must be finite");
   if (!s.u_prev0.allFinite()) r.fail("scenario.u_prev0", "must be finite");
   const YAML::Node refs = r.child(sc, "scenario", "references", true);
@@ -315,21 +322,23 @@ void parse_scenario(const Reader& r, const YAML::Node& sc, Scenario& s) {
     r.only_keys(refs[i], k, {"t", "y_des"});
     ReferenceStep rs;
     rs.t = r.number(refs[i], k, "t", true, 0.0);
-    rs.y_des = r.fixed<kNy>(refs[i], k, "y_des", true, Vec3::Zero());
+    rs.y_des = r.sized(refs[i], k, "y_des", true, ny, "output");
     if (!std::isfinite(rs.t) || !rs.y_des.allFinite()) r.fail(k, "must be finite");
     if (!s.references.empty() && rs.t < s.references.back().t) r.fail(k + ".t", "references must be in time order");
     s.references.push_back(rs);
   }
 }
 
-void parse_constraints(const Reader& r, const YAML::Node& cs, MpcBounds& b) {
+void parse_constraints(const Reader& r, const YAML::Node& cs, const model::ModelDescription& m, MpcBounds& b) {
+  const int nx = static_cast<int>(m.states.size()), nu = static_cast<int>(m.inputs.size());
+  const double inf = std::numeric_limits<double>::infinity();
   r.only_keys(cs, "constraints", {"u_min", "u_max", "du_min", "du_max", "x_min", "x_max"});
-  b.u_min = r.fixed<kNu>(cs, "constraints", "u_min", true, b.u_min);
-  b.u_max = r.fixed<kNu>(cs, "constraints", "u_max", true, b.u_max);
-  b.du_min = r.fixed<kNu>(cs, "constraints", "du_min", true, b.du_min);
-  b.du_max = r.fixed<kNu>(cs, "constraints", "du_max", true, b.du_max);
-  b.x_min = r.fixed<kNx>(cs, "constraints", "x_min", false, b.x_min);
-  b.x_max = r.fixed<kNx>(cs, "constraints", "x_max", false, b.x_max);
+  b.u_min = r.sized(cs, "constraints", "u_min", true, nu, "input");
+  b.u_max = r.sized(cs, "constraints", "u_max", true, nu, "input");
+  b.du_min = r.sized(cs, "constraints", "du_min", true, nu, "input");
+  b.du_max = r.sized(cs, "constraints", "du_max", true, nu, "input");
+  b.x_min = r.sized(cs, "constraints", "x_min", false, nx, "state", Eigen::VectorXd::Constant(nx, -inf));
+  b.x_max = r.sized(cs, "constraints", "x_max", false, nx, "state", Eigen::VectorXd::Constant(nx, inf));
 }
 
 // mpc: output_weight, soft_constraints, qp.
@@ -360,12 +369,13 @@ void parse_integrator(const Reader& r, const YAML::Node& ig, IntegratorSettings&
 }
 
 // tuning: {file: FILE} (relative to base_dir), or the tuning itself.
-TuningSet parse_tuning_section(const Reader& r, const YAML::Node& tn, const std::string& base_dir) {
-  if (!(tn.IsMap() && tn["file"])) return parse_tuning_with(r, tn, "tuning");
+TuningSet parse_tuning_section(const Reader& r, const YAML::Node& tn, const std::string& base_dir,
+                               const model::Model& m) {
+  if (!(tn.IsMap() && tn["file"])) return parse_tuning_with(r, tn, "tuning", m);
   r.only_keys(tn, "tuning", {"file"});
   std::filesystem::path f = r.text(tn, "tuning", "file", true, "");
   if (f.is_relative()) f = std::filesystem::path(base_dir) / f;
-  return load_tuning_file(f.string());
+  return load_tuning_file(f.string(), m);
 }
 
 // The checks across sections, after every section was read.
@@ -394,17 +404,18 @@ SystemConfig parse_system_config(const std::string& text, const std::string& sou
   SystemConfig c;
   c.source = source;
   c.source_text = text;
-  parse_scenario(r, r.child(root, "", "scenario", true), c.scenario);
-  parse_constraints(r, r.child(root, "", "constraints", true), c.bounds);
+  model::ModelDescription d = read_config_model(r, root, base_dir, recorded_model);
+  parse_scenario(r, r.child(root, "", "scenario", true), d, c.scenario);
+  parse_constraints(r, r.child(root, "", "constraints", true), d, c.bounds);
   try {
-    validate(c.bounds);  // before the model's checks sample the inputs within them
+    validate(c.bounds, static_cast<int>(d.inputs.size()), static_cast<int>(d.states.size()));  // before the model's checks sample the inputs within them
   } catch (const std::invalid_argument& e) {
     throw ConfigError(source + ": " + e.what());
   }
   if (const auto m = root["mpc"]) parse_mpc(r, m, c);
   if (const auto ig = root["integrator"]) parse_integrator(r, ig, c.integrator);
-  c.tuning = parse_tuning_section(r, r.child(root, "", "tuning", true), base_dir);
-  c.model = load_config_model(r, root, c.bounds, base_dir, recorded_model);
+  c.model = build_config_model(r, root, std::move(d), c.bounds);
+  c.tuning = parse_tuning_section(r, r.child(root, "", "tuning", true), base_dir, *c.model);
   c.plant = parse_plant_spec(r, root, *c.model);
   validate_config(r, c);
   return c;
@@ -420,7 +431,7 @@ SystemConfig load_system_config(const std::string& path) {
 }
 
 LinearModel vertex_model(const SystemConfig& cfg, int region) {
-  if (region < 1 || region > kRegions) throw std::out_of_range("vertex_model: region " + std::to_string(region));
+  if (region < 1 || region > cfg.model->nv()) throw std::out_of_range("vertex_model: region " + std::to_string(region));
   const model::Vertex& v = cfg.model->vertices()[static_cast<std::size_t>(region - 1)];
   LinearModel m;
   m.A = v.A;
@@ -429,9 +440,8 @@ LinearModel vertex_model(const SystemConfig& cfg, int region) {
   return m;
 }
 
-std::array<double, 2> vertex_premises(const SystemConfig& cfg, int region) {
-  const model::Vertex& v = cfg.model->vertices().at(static_cast<std::size_t>(region - 1));
-  return {v.z[0], v.z[1]};
+Eigen::VectorXd vertex_premises(const SystemConfig& cfg, int region) {
+  return cfg.model->vertices().at(static_cast<std::size_t>(region - 1)).z;
 }
 
 LocalMpcProblem make_local_problem(const SystemConfig& cfg, const RegionTuning& tuning) {

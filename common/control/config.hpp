@@ -1,12 +1,11 @@
 #pragma once
 // The system configuration (YAML) shared by tsmpc-sim, the tuners and every service: the model
 // (`model:`, a model file, docs/models.md; `vehicle:` and `premises:` replace its parameters and
-// sectors), scenario, constraints, MPC and solver settings, and the tunings of the four local
-// controllers; `plant:`, `disturbances:` and `sensors:` say what the plant simulates beyond the
+// sectors), scenario, constraints, MPC and solver settings, and the tunings of the local
+// controllers, one per vertex of the model's T-S model; every vector is sized by the model; `plant:`, `disturbances:` and `sensors:` say what the plant simulates beyond the
 // model (control/plant_spec.hpp). Loading validates everything and names the offending key.
 #include <yaml-cpp/yaml.h>
 
-#include <array>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -32,24 +31,25 @@ class ConfigError : public std::runtime_error {
 /// y_des from time t on (piecewise constant).
 struct ReferenceStep {
   double t = 0.0;
-  Vec3 y_des = Vec3::Zero();
+  OutputVec y_des;  ///< one value per output
 };
 
 struct Scenario {
   std::string name = "paper-step";    ///< shown in recordings
   double Ts = 0.1;                    ///< sample time, s
   int steps = 100;                    ///< samples to run
-  Vec6 x0 = Vec6::Zero();             ///< initial state
-  Vec3 u_prev0 = Vec3::Zero();        ///< u(-1)
-  std::vector<ReferenceStep> references{{0.0, Vec3(0.6, 0.5, 1.0)}};
-  /// y_des(k): the last reference whose time is <= k Ts (with a tolerance of Ts/1000).
-  Vec3 reference_at(int k) const;
+  StateVec x0;                        ///< initial state (zero when the file says none)
+  InputVec u_prev0;                   ///< u(-1) (zero when the file says none)
+  std::vector<ReferenceStep> references;  ///< in time order, at least one
+  /// y_des(k): the last reference whose time is <= k Ts (with a tolerance of Ts/1000); zero before
+  /// the first.
+  OutputVec reference_at(int k) const;
 };
 
-/// The four local controllers' tunings, in region order (regions[j].region == j + 1).
+/// The local controllers' tunings, one per vertex, in region order (regions[j].region == j + 1).
 struct TuningSet {
   std::string method = "manual";  ///< manual, analytical, pso, ...
-  std::array<RegionTuning, kRegions> regions;
+  std::vector<RegionTuning> regions;
 };
 
 /// The built-in model, `model: qtw` (and what a system file without `model:` flies):
@@ -83,18 +83,20 @@ SystemConfig parse_system_config(const std::string& yaml_text, const std::string
                                  const std::optional<std::string>& recorded_model = std::nullopt);
 
 /// A tuning file as written by tsmpc-tune: `method`, `regions: [{region, nc, np, lambda}]`,
-/// optional `inputs` and `diagnostics` maps (kept opaque here).
-TuningSet load_tuning_file(const std::string& path);
-TuningSet parse_tuning(const YAML::Node& node, const std::string& where);
+/// optional `inputs` and `diagnostics` maps (kept opaque here); checked against model m: one
+/// region per vertex, each lambda n_in * Nc values (or n_in, repeated over Nc). Throws ConfigError
+/// naming the file, the key and both sizes.
+TuningSet load_tuning_file(const std::string& path, const model::Model& m);
+TuningSet parse_tuning(const YAML::Node& node, const std::string& where, const model::Model& m);
 
 /// Writes a tuning file atomically (temporary file + rename: never a half file). `extra` is
 /// merged at the top level (inputs, diagnostics, wall time).
 void write_tuning_file(const std::string& path, const TuningSet& tuning, const YAML::Node& extra = {});
 YAML::Node tuning_to_yaml(const TuningSet& tuning);
 
-/// Vertex `region` (1..4) of the model's T-S model, and its premises.
+/// Vertex `region` (1..V) of the model's T-S model, and its premises.
 LinearModel vertex_model(const SystemConfig& cfg, int region);
-std::array<double, 2> vertex_premises(const SystemConfig& cfg, int region);
+Eigen::VectorXd vertex_premises(const SystemConfig& cfg, int region);
 
 /// The local QP of `tuning.region` for this configuration: ZOH of the vertex model at Ts.
 LocalMpcProblem make_local_problem(const SystemConfig& cfg, const RegionTuning& tuning);

@@ -1,14 +1,14 @@
 #pragma once
-// The dimensions of the QTW attitude problem: the one definition every layer uses (the IDL's
-// array sizes are checked against it in tsmpc/dds/topics.hpp). No Eigen here, so the DDS layer
-// can include it.
+// The fixed array sizes of the DDS messages (idl/tsmpc.idl), checked against the IDL in
+// tsmpc/dds/topics.hpp: the distributed loop carries models of exactly these sizes (the
+// quad-tilt-wing's) and the services refuse others by name. The control code is sized by the
+// model (control/types.hpp) and never reads these. No Eigen here, so the DDS layer can include it.
 
 namespace tsmpc::control {
 
-inline constexpr int kNx = 6;          ///< plant states: phi, phi_dot, theta, theta_dot, psi, psi_dot
-inline constexpr int kNu = 3;          ///< inputs: tau_phi, tau_theta, tau_psi
-inline constexpr int kNy = 3;          ///< outputs: phi, theta, psi
-inline constexpr int kNa = kNx + kNy;  ///< augmented state (Wang 2009): [dx_m; y]
-inline constexpr int kRegions = 4;     ///< T-S vertices / local controllers OA1..OA4
+inline constexpr int kNx = 6;          ///< states in PlantState.x
+inline constexpr int kNu = 3;          ///< inputs in LocalControl.u and Command.u
+inline constexpr int kNy = 3;          ///< outputs in PlantState.y_des
+inline constexpr int kRegions = 4;     ///< weights in Membership.mu, regions in regions_mask
 
 }  // namespace tsmpc::control

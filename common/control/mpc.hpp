@@ -20,14 +20,15 @@
 
 namespace tsmpc::control {
 
-/// Box constraints of the paper (sec. II). Infinite entries mean "no bound".
+/// Box constraints of the paper (sec. II), sized by the model (nu, nx). Infinite entries of the
+/// state bounds mean "no bound".
 struct MpcBounds {
-  Vec3 u_min = Vec3::Constant(-0.1);   ///< lower input bound, N m
-  Vec3 u_max = Vec3::Constant(0.1);    ///< upper input bound, N m
-  Vec3 du_min = Vec3::Constant(-0.02); ///< lower rate bound, N m per sample
-  Vec3 du_max = Vec3::Constant(0.02);  ///< upper rate bound, N m per sample
-  Vec6 x_min = Vec6::Constant(-std::numeric_limits<double>::infinity());  ///< soft state bound
-  Vec6 x_max = Vec6::Constant(std::numeric_limits<double>::infinity());   ///< soft state bound
+  InputVec u_min, u_max;    ///< input bounds, in the inputs' units
+  InputVec du_min, du_max;  ///< rate bounds, input units per sample
+  StateVec x_min, x_max;    ///< soft state bounds (+-inf: none)
+  /// Bounds of a model with nu inputs and nx states that bound nothing of the state.
+  static MpcBounds open_states(int nx, const InputVec& u_min, const InputVec& u_max, const InputVec& du_min,
+                               const InputVec& du_max);
 };
 
 /// Penalty on the slack of the soft state constraints (halved-cost units: 1/2 q s^2 + l s).
@@ -38,7 +39,7 @@ struct SoftConstraintWeights {
 
 /// Horizons and weights of one local controller (what a tuner produces).
 struct RegionTuning {
-  int region = 1;          ///< 1..4 (OA1..OA4)
+  int region = 1;          ///< 1..V, the model's vertex (OA1..OA4 for the quad-tilt-wing)
   int nc = 5;              ///< control horizon
   int np = 29;             ///< prediction horizon, > nc
   Eigen::VectorXd lambda;  ///< diagonal of Rbar, n_in*Nc entries, each > 0
@@ -55,16 +56,16 @@ struct LocalMpcProblem {
 
 /// Input of one step: a worker is a pure function of it.
 struct MpcInput {
-  Vec6 x = Vec6::Zero();       ///< x(k)
-  Vec6 x_prev = Vec6::Zero();  ///< x(k-1), for dx_m(k) = x(k) - x(k-1)
-  Vec3 u_prev = Vec3::Zero();  ///< u(k-1), the command actually applied (the blend)
-  Vec3 y_des = Vec3::Zero();   ///< y_des(k), held over the horizon
+  StateVec x;       ///< x(k)
+  StateVec x_prev;  ///< x(k-1), for dx_m(k) = x(k) - x(k-1)
+  InputVec u_prev;  ///< u(k-1), the command actually applied (the blend)
+  OutputVec y_des;  ///< y_des(k), held over the horizon
 };
 
 /// Output of one step of one local controller.
 struct LocalControl {
-  Vec3 u = Vec3::Zero();   ///< u_j(k) = u(k-1) + du_j(k)
-  Vec3 du = Vec3::Zero();  ///< first move du_j(k)
+  InputVec u;   ///< u_j(k) = u(k-1) + du_j(k)
+  InputVec du;  ///< first move du_j(k)
   qp::QpStatus qp_status = qp::QpStatus::NotSetUp;  ///< solver status of this step
   int iterations = 0;      ///< QP main-loop iterations
   double solve_us = 0.0;   ///< QP solve time, microseconds
@@ -75,7 +76,7 @@ struct LocalControl {
 enum class UpdateStatus : std::uint8_t {
   Ok,            ///< QP solved, the first move is applied
   HeldQpFailed,  ///< QP not solved (infeasible or iteration cap): du = 0, u = u(k-1)
-  RejectedInput, ///< NaN/Inf in the input: du = 0, u = u(k-1), nothing computed
+  RejectedInput, ///< NaN/Inf in the input, or sizes not the model's: du = 0, u = u(k-1), nothing computed
   NotActive,     ///< update() before activate()
 };
 const char* to_string(UpdateStatus s);
@@ -118,13 +119,17 @@ class LocalMpc {
   Eigen::MatrixXd Sx_rows_;  // rows of Sx of the bounded state components
   Eigen::VectorXi soft_component_;  // state component of each soft row pair
   Eigen::VectorXd g_, lb_, ub_;
-  Eigen::Matrix<double, kNa, 1> xa_;
+  BoundedVec<kMaxStates + kMaxOutputs> xa_;  // [dx_m; y]
+  StateVec dx_;
   std::unique_ptr<qp::DenseQpSolver> solver_;
   bool active_ = false;
 };
 
-/// Throws std::invalid_argument naming the field when bounds are inconsistent or not a number.
-void validate(const MpcBounds& b);
-void validate(const RegionTuning& t);
+/// Throws std::invalid_argument naming the field when bounds are inconsistent, not a number, or
+/// not sized for nu inputs and nx states.
+void validate(const MpcBounds& b, int nu, int nx);
+/// Throws std::invalid_argument naming the field unless the tuning fits a model of nu inputs and
+/// nv vertices (region 1..nv, Nc < Np, nu * Nc positive weights).
+void validate(const RegionTuning& t, int nu, int nv);
 
 }  // namespace tsmpc::control

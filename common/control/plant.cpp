@@ -16,13 +16,14 @@ namespace tsmpc::control {
 namespace {
 struct RhsData {
   model::Evaluator f;
-  Vec3 u = Vec3::Zero();
+  InputVec u;
 };
 
 int rhs(sunrealtype /*t*/, N_Vector y, N_Vector ydot, void* user) {
   const auto* d = static_cast<const RhsData*>(user);
-  Eigen::Map<Eigen::VectorXd> dx(N_VGetArrayPointer(ydot), kNx);
-  d->f.rhs(Eigen::Map<const Eigen::VectorXd>(N_VGetArrayPointer(y), kNx), d->u, dx);
+  const int nx = d->f.nx();
+  Eigen::Map<Eigen::VectorXd> dx(N_VGetArrayPointer(ydot), nx);
+  d->f.rhs(Eigen::Map<const Eigen::VectorXd>(N_VGetArrayPointer(y), nx), d->u, dx);
   return 0;
 }
 
@@ -88,43 +89,32 @@ struct CvodePlant::Impl {
   RhsData data;
   detail::CvodeSession session;
   long steps = 0;
-  Impl(model::Evaluator f, const IntegratorSettings& s) : data{std::move(f)}, session(kNx, rhs, &data, s) {}
+  Impl(model::Evaluator f, const IntegratorSettings& s) : data{std::move(f), {}}, session(data.f.nx(), rhs, &data, s) {
+    data.u.setZero(data.f.nu());
+  }
 };
 
 CvodePlant::CvodePlant(const model::Model& m, const IntegratorSettings& s,
                        const std::vector<std::pair<std::string, double>>& values) {
-  if (m.nx() != kNx || m.nu() != kNu)
-    throw std::invalid_argument("plant: model '" + m.name() + "' has " + std::to_string(m.nx()) + " states and " +
-                                std::to_string(m.nu()) + " inputs; the loop carries " + std::to_string(kNx) +
-                                " and " + std::to_string(kNu));
   impl_ = std::make_unique<Impl>(model::Evaluator(m, values), s);
 }
 
 CvodePlant::~CvodePlant() = default;
 
-Vec6 CvodePlant::advance(const Vec6& x, const Vec3& u, double dt) {
+StateVec CvodePlant::advance(const StateVec& x, const InputVec& u, double dt) {
+  auto& I = *impl_;
+  if (x.size() != I.data.f.nx() || u.size() != I.data.f.nu())
+    throw std::invalid_argument("plant: a state of " + std::to_string(x.size()) + " and a command of " +
+                                std::to_string(u.size()) + " entries for a model of " + std::to_string(I.data.f.nx()) +
+                                " states and " + std::to_string(I.data.f.nu()) + " inputs");
   if (!x.allFinite() || !u.allFinite() || !(dt > 0))
     throw std::invalid_argument("plant: non-finite state/command or non-positive dt");
-  auto& I = *impl_;
   I.data.u = u;
-  Vec6 y = x;
+  StateVec y = x;
   I.steps += I.session.integrate(y.data(), dt);
   return y;
 }
 
 long CvodePlant::total_steps() const { return impl_->steps; }
-
-Vec6 rk4_advance(const VehicleParams& p, const Vec6& x0, const Vec3& u, double dt, int substeps) {
-  Vec6 x = x0;
-  const double h = dt / substeps;
-  for (int i = 0; i < substeps; ++i) {
-    const Vec6 k1 = attitude_rhs(p, x, u);
-    const Vec6 k2 = attitude_rhs(p, x + 0.5 * h * k1, u);
-    const Vec6 k3 = attitude_rhs(p, x + 0.5 * h * k2, u);
-    const Vec6 k4 = attitude_rhs(p, x + h * k3, u);
-    x += h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4);
-  }
-  return x;
-}
 
 }  // namespace tsmpc::control

@@ -8,7 +8,7 @@
 #include <utility>
 #include <vector>
 
-#include "control/vehicle.hpp"
+#include "control/types.hpp"
 
 namespace tsmpc::model {
 class Model;
@@ -35,7 +35,8 @@ class CvodePlant {
 
   /// Integrates x_dot = f(x, u) from x over [0, dt] with u held. Throws std::runtime_error with
   /// CVODE's flag when the integration fails (a plant fault, not a recoverable condition).
-  Vec6 advance(const Vec6& x, const Vec3& u, double dt);
+  /// x has the model's nx entries and u its nu (std::invalid_argument otherwise).
+  StateVec advance(const StateVec& x, const InputVec& u, double dt);
 
   long total_steps() const;  ///< CVODE internal steps since construction (diagnostics)
 
@@ -43,9 +44,5 @@ class CvodePlant {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
-
-/// Fixed-step classical RK4 of the quad-tilt-wing's hand-written ODE (eq. 23): the independent
-/// oracle for CVODE on deploy/models/qtw.yaml in tests.
-Vec6 rk4_advance(const VehicleParams& p, const Vec6& x, const Vec3& u, double dt, int substeps);
 
 }  // namespace tsmpc::control

@@ -95,4 +95,24 @@ void validate(const PlantSpec& s) {
   finite(s.sensors.bias, "sensors.bias");
 }
 
+void validate(const PlantSpec& s, const model::Model& m) {
+  validate(s);
+  auto sized = [](const auto& v, int n, const std::string& key, const char* what) {
+    if (v.size() != n)
+      bad(key, "must have " + std::to_string(n) + " entries (one per " + what + "), got " + std::to_string(v.size()));
+  };
+  for (std::size_t i = 0; i < s.disturbances.size(); ++i) {
+    const auto& d = s.disturbances[i];
+    const std::string k = "disturbances[" + std::to_string(i) + "]";
+    switch (d.kind) {
+      case DisturbanceKind::Step: sized(d.torque, m.nu(), k + ".torque", "input"); break;
+      case DisturbanceKind::Sine: sized(d.amplitude, m.nu(), k + ".amplitude", "input"); break;
+      case DisturbanceKind::Gust: sized(d.sigma, m.nu(), k + ".sigma", "input"); break;
+    }
+  }
+  // Empty sensor vectors: no noise, no bias.
+  if (s.sensors.noise_sigma.size()) sized(s.sensors.noise_sigma, m.nx(), "sensors.noise_sigma", "state");
+  if (s.sensors.bias.size()) sized(s.sensors.bias, m.nx(), "sensors.bias", "state");
+}
+
 }  // namespace tsmpc::control

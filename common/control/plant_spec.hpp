@@ -31,7 +31,8 @@ struct ActuatorSpec {
 enum class DisturbanceKind { Step, Sine, Gust };
 const char* to_string(DisturbanceKind k);  ///< "step", "sine", "gust" (the YAML `kind`)
 
-/// One entry of `disturbances:`, a torque in N m added to the control torque. The fields of the
+/// One entry of `disturbances:`, added at the plant's inputs in their units (for the quad-tilt-wing
+/// a torque in N m; the key is `torque` for every model). The fields of the
 /// other kinds are ignored.
 ///  step  torque from scenario time t on (also between samples: the integrator stops at t)
 ///  sine  amplitude * sin(2 pi frequency_hz (t' - t) + phase) for t' >= t, integrated as a sine
@@ -41,19 +42,19 @@ const char* to_string(DisturbanceKind k);  ///< "step", "sine", "gust" (the YAML
 struct Disturbance {
   DisturbanceKind kind = DisturbanceKind::Step;
   double t = 0.0;                  ///< step, sine: start time, s
-  Vec3 torque = Vec3::Zero();      ///< step: N m
-  Vec3 amplitude = Vec3::Zero();   ///< sine: N m
+  InputVec torque;                 ///< step: per input, in its unit
+  InputVec amplitude;              ///< sine: per input
   double frequency_hz = 1.0;       ///< sine: Hz, > 0
   double phase = 0.0;              ///< sine: rad
-  Vec3 sigma = Vec3::Zero();       ///< gust: stationary standard deviation, N m, >= 0
+  InputVec sigma;                  ///< gust: stationary standard deviation per input, >= 0
   double tau_s = 1.0;              ///< gust: correlation time, s, > 0
   std::uint64_t seed = 0;          ///< gust: generator seed
 };
 
 /// x_meas(k) = x(k) + bias + n(k), n(k) ~ N(0, diag(noise_sigma^2)).
 struct SensorSpec {
-  Vec6 noise_sigma = Vec6::Zero();  ///< per state, >= 0
-  Vec6 bias = Vec6::Zero();         ///< per state
+  StateVec noise_sigma;  ///< per state, >= 0; empty: no noise
+  StateVec bias;         ///< per state; empty: no bias
   std::uint64_t seed = 0;           ///< seeds the sensor generator
 };
 
@@ -79,5 +80,7 @@ struct PlantSpec {
 /// spec is read (control/config.hpp).
 inline constexpr int kMaxDelaySteps = 10000;
 void validate(const PlantSpec& spec);
+/// The same, and the vectors sized for model m (disturbances per input, sensors per state).
+void validate(const PlantSpec& spec, const model::Model& m);
 
 }  // namespace tsmpc::control

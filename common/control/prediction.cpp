@@ -12,29 +12,31 @@ DiscreteModel discretize_zoh(const LinearModel& m, double Ts) {
   if (!(Ts > 0.0) || !std::isfinite(Ts))
     throw std::invalid_argument("discretize_zoh: Ts must be finite and > 0, got " +
                                 std::to_string(Ts));
-  Eigen::Matrix<double, kNx + kNu, kNx + kNu> M = Eigen::Matrix<double, kNx + kNu, kNx + kNu>::Zero();
-  M.topLeftCorner<kNx, kNx>() = m.A * Ts;
-  M.topRightCorner<kNx, kNu>() = m.B * Ts;
-  const Eigen::Matrix<double, kNx + kNu, kNx + kNu> E = M.exp();
+  const auto nx = m.A.rows(), nu = m.B.cols();
+  Eigen::MatrixXd M = Eigen::MatrixXd::Zero(nx + nu, nx + nu);
+  M.topLeftCorner(nx, nx) = m.A * Ts;
+  M.topRightCorner(nx, nu) = m.B * Ts;
+  const Eigen::MatrixXd E = M.exp();
   DiscreteModel d;
-  d.Ad = E.topLeftCorner<kNx, kNx>();
-  d.Bd = E.topRightCorner<kNx, kNu>();
+  d.Ad = E.topLeftCorner(nx, nx);
+  d.Bd = E.topRightCorner(nx, nu);
   d.Cd = m.C;
   d.Ts = Ts;
   return d;
 }
 
 AugmentedModel augment(const DiscreteModel& d) {
+  const auto nx = d.Ad.rows(), nu = d.Bd.cols(), ny = d.Cd.rows(), na = nx + ny;
   AugmentedModel a;
-  a.A = Eigen::MatrixXd::Zero(kNa, kNa);
-  a.A.topLeftCorner(kNx, kNx) = d.Ad;
-  a.A.bottomLeftCorner(kNy, kNx) = d.Cd * d.Ad;
-  a.A.bottomRightCorner(kNy, kNy).setIdentity();
-  a.B = Eigen::MatrixXd::Zero(kNa, kNu);
-  a.B.topRows(kNx) = d.Bd;
-  a.B.bottomRows(kNy) = d.Cd * d.Bd;
-  a.C = Eigen::MatrixXd::Zero(kNy, kNa);
-  a.C.rightCols(kNy).setIdentity();
+  a.A = Eigen::MatrixXd::Zero(na, na);
+  a.A.topLeftCorner(nx, nx) = d.Ad;
+  a.A.bottomLeftCorner(ny, nx) = d.Cd * d.Ad;
+  a.A.bottomRightCorner(ny, ny).setIdentity();
+  a.B = Eigen::MatrixXd::Zero(na, nu);
+  a.B.topRows(nx) = d.Bd;
+  a.B.bottomRows(ny) = d.Cd * d.Bd;
+  a.C = Eigen::MatrixXd::Zero(ny, na);
+  a.C.rightCols(ny).setIdentity();
   return a;
 }
 
@@ -89,20 +91,21 @@ UnconstrainedGains unconstrained_gains(const AugmentedModel& a, const Prediction
 
 StatePrediction state_prediction(const DiscreteModel& d, int np, int nc) {
   check_horizons(np, nc);
+  const auto nx = d.Ad.rows(), nu = d.Bd.cols();
   StatePrediction s;
-  s.Sx = Eigen::MatrixXd::Zero(kNx * np, kNx);
-  s.Su = Eigen::MatrixXd::Zero(kNx * np, kNu * nc);
+  s.Sx = Eigen::MatrixXd::Zero(nx * np, nx);
+  s.Su = Eigen::MatrixXd::Zero(nx * np, nu * nc);
   // powers[p] = Am^p, partial[p] = sum_{q=0..p} Am^q Bm
-  std::vector<Mat6> powers(np + 1);
-  powers[0] = Mat6::Identity();
+  std::vector<Eigen::MatrixXd> powers(np + 1);
+  powers[0] = Eigen::MatrixXd::Identity(nx, nx);
   for (int i = 1; i <= np; ++i) powers[i] = powers[i - 1] * d.Ad;
-  std::vector<Mat63> partial(np);
-  Mat6 sum_pow = Mat6::Zero();
-  for (int p = 0; p < np; ++p) partial[p] = (p ? partial[p - 1] : Mat63::Zero()) + powers[p] * d.Bd;
+  std::vector<Eigen::MatrixXd> partial(np);
+  Eigen::MatrixXd sum_pow = Eigen::MatrixXd::Zero(nx, nx);
+  for (int p = 0; p < np; ++p) partial[p] = (p ? partial[p - 1] : Eigen::MatrixXd::Zero(nx, nu)) + powers[p] * d.Bd;
   for (int l = 1; l <= np; ++l) {
     sum_pow += powers[l];
-    s.Sx.middleRows((l - 1) * kNx, kNx) = sum_pow;
-    for (int j = 0; j < std::min(l, nc); ++j) s.Su.block((l - 1) * kNx, j * kNu, kNx, kNu) = partial[l - 1 - j];
+    s.Sx.middleRows((l - 1) * nx, nx) = sum_pow;
+    for (int j = 0; j < std::min(l, nc); ++j) s.Su.block((l - 1) * nx, j * nu, nx, nu) = partial[l - 1 - j];
   }
   return s;
 }

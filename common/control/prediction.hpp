@@ -12,17 +12,17 @@ namespace tsmpc::control {
 
 /// Discrete-time model x(k+1) = Ad x(k) + Bd u(k), y = Cd x.
 struct DiscreteModel {
-  Mat6 Ad = Mat6::Identity();
-  Mat63 Bd = Mat63::Zero();
-  Mat36 Cd = Mat36::Zero();
+  StateMat Ad;   ///< nx x nx
+  InputMat Bd;   ///< nx x nu
+  OutputMat Cd;  ///< ny x nx
   double Ts = 0.0;
 };
 
 /// Augmented model x_a = [dx_m; y]: A = [[Am, 0], [Cm Am, I]], B = [Bm; Cm Bm], C = [0, I].
 struct AugmentedModel {
-  Eigen::MatrixXd A;  ///< n_A x n_A (9 x 9)
-  Eigen::MatrixXd B;  ///< n_A x n_in (9 x 3)
-  Eigen::MatrixXd C;  ///< n_out x n_A (3 x 9)
+  Eigen::MatrixXd A;  ///< n_A x n_A, n_A = nx + ny
+  Eigen::MatrixXd B;  ///< n_A x n_in
+  Eigen::MatrixXd C;  ///< n_out x n_A
 };
 
 /// Zero-order hold by the matrix exponential of [[A, B], [0, 0]] Ts (exact for held inputs).

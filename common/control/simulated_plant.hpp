@@ -27,10 +27,10 @@ namespace tsmpc::control {
 struct PlantSample {
   int step = 0;                     ///< k
   double t = 0.0;                   ///< t_k = k Ts
-  Vec6 x_true = Vec6::Zero();       ///< x(k), what the vehicle does (indexes are computed on it)
-  Vec6 x_meas = Vec6::Zero();       ///< x(k) + bias + n(k), what the loop receives
-  Vec3 disturbance = Vec3::Zero();  ///< d(t_k): steps and sines at t_k plus the gust held over sample k
-  Vec3 torque = Vec3::Zero();       ///< actuator torque at t_k (the delayed command, or the lag state)
+  StateVec x_true;       ///< x(k), what the plant does (indexes are computed on it)
+  StateVec x_meas;       ///< x(k) + bias + n(k), what the loop receives
+  InputVec disturbance;  ///< d(t_k): steps and sines at t_k plus the gust held over sample k, input units
+  InputVec torque;       ///< actuator output at t_k (the delayed command, or the lag state)
 };
 
 class SimulatedPlant {
@@ -38,7 +38,7 @@ class SimulatedPlant {
   /// Not real-time: builds the integrator and the generators, draws g(0) and n(0).
   /// nominal: the model (cfg.model); spec: what differs; x0, u_prev0 and Ts as given.
   SimulatedPlant(const model::Model& nominal, const PlantSpec& spec, const IntegratorSettings& integrator,
-                 double Ts, const Vec6& x0, const Vec3& u_prev0);
+                 double Ts, const StateVec& x0, const InputVec& u_prev0);
   ~SimulatedPlant();
   SimulatedPlant(const SimulatedPlant&) = delete;
   SimulatedPlant& operator=(const SimulatedPlant&) = delete;
@@ -46,12 +46,12 @@ class SimulatedPlant {
   /// The current sample (k = number of advance() calls so far).
   const PlantSample& sample() const { return s_; }
   /// The measurement of the previous sample (x_meas(k-1); x_meas(0) at k = 0): the loop's x(k-1).
-  const Vec6& previous_measurement() const { return x_meas_prev_; }
+  const StateVec& previous_measurement() const { return x_meas_prev_; }
 
   /// Applies u_cmd as the command of sample k, integrates to t_{k+1}, then draws the gust and
   /// the sensor noise of sample k+1. Throws std::invalid_argument on a non-finite command and
   /// std::runtime_error when CVODE fails (a plant fault: the state is then unusable).
-  void advance(const Vec3& u_cmd);
+  void advance(const InputVec& u_cmd);
 
   const std::vector<model::Parameter>& parameters() const;  ///< the simulated (mismatched) parameter values
   long integrator_steps() const;         ///< CVODE internal steps since construction
@@ -60,7 +60,7 @@ class SimulatedPlant {
   struct Impl;
   std::unique_ptr<Impl> impl_;
   PlantSample s_;
-  Vec6 x_meas_prev_ = Vec6::Zero();
+  StateVec x_meas_prev_;
 };
 
 }  // namespace tsmpc::control

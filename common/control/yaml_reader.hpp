@@ -105,13 +105,16 @@ struct YamlReader {
     return v;
   }
 
-  template <int N>
-  Eigen::Matrix<double, N, 1> fixed(const YAML::Node& parent, const std::string& key, const char* name,
-                                    bool required, const Eigen::Matrix<double, N, 1>& def) const {
+  /// A list of exactly n numbers (`what`: one per what, for the message), or def when absent and
+  /// not required.
+  Eigen::VectorXd sized(const YAML::Node& parent, const std::string& key, const char* name, bool required, int n,
+                        const char* what, const Eigen::VectorXd& def = {}) const {
     const YAML::Node c = child(parent, key, name, required);
     if (!c) return def;
     const Eigen::VectorXd v = vector(c, join(key, name));
-    if (v.size() != N) fail(join(key, name), "must have " + std::to_string(N) + " entries, got " + std::to_string(v.size()));
+    if (v.size() != n)
+      fail(join(key, name), "must have " + std::to_string(n) + " entries (one per " + what + " of the model), got " +
+                                std::to_string(v.size()));
     return v;
   }
 };

@@ -4,16 +4,17 @@
 #include <utility>
 
 #include "deploy/topics.hpp"  // the topic names refusals name
+#include "loop/arrays.hpp"
 
 namespace tsmpc::loop {
 
 namespace msg = tsmpc::msg;
-using tsmpc::control::Vec3;
+using tsmpc::control::InputVec;
 
 namespace {
 
-Vec3 vec3(const std::array<double, 3>& a) { return Vec3(a[0], a[1], a[2]); }
-std::array<double, 3> arr3(const Vec3& v) { return {v[0], v[1], v[2]}; }
+InputVec vec3(const std::array<double, 3>& a) { return InputVec(to_vec<3>(a)); }
+std::array<double, 3> arr3(const InputVec& v) { return to_arr<3>(v); }
 
 constexpr const char* kMembership = tsmpc::deploy::topic::membership;
 constexpr const char* kLocal = tsmpc::deploy::topic::local_control;
@@ -155,8 +156,8 @@ const eprosima::fastrtps::fixed_string<64>& BlendScheduler::run_id(const Pending
 
 void BlendScheduler::publish(uint32_t step, Pending& p) {
   const std::array<double, 3> u_prev_a = u_prev(p);
-  const Vec3 u_prev = vec3(u_prev_a);
-  std::array<Vec3, kRegions> u_local;
+  const InputVec u_prev = vec3(u_prev_a);
+  std::array<InputVec, kRegions> u_local;
   for (int j = 0; j < kRegions; ++j) {
     const auto& l = p.local[static_cast<std::size_t>(j)];
     u_local[static_cast<std::size_t>(j)] = l ? vec3(l->u()) : u_prev;
@@ -186,9 +187,10 @@ void BlendScheduler::publish(uint32_t step, Pending& p) {
   c.run_id(run_id(p));
   c.step(step);
   if (p.mem) {
-    const auto b = tsmpc::control::blend(p.mem->mu(), u_local, p.mask(), u_prev);
+    const tsmpc::control::Weights mu = to_vec<kRegions>(p.mem->mu());
+    const auto b = tsmpc::control::blend(mu, u_local, p.mask(), u_prev);
     c.u(arr3(b.u));
-    c.regions_mask(b.regions_mask);
+    c.regions_mask(static_cast<uint8_t>(b.regions_mask));
     c.degraded(b.degraded);
     if (b.held) ++n_.held;
   } else {  // no memberships: nothing to weigh with, hold u(k-1)

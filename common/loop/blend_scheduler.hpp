@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "control/blend.hpp"
+#include "control/dimensions.hpp"
 #include "loop/reporter.hpp"
 
 namespace tsmpc::loop {
@@ -117,7 +118,7 @@ class BlendScheduler {
     std::array<std::optional<tsmpc::msg::LocalControl>, kRegions> local;
     std::optional<Clock::time_point> deadline;  // realtime: blend by then
     uint8_t mask() const;
-    bool complete() const { return mem && mask() == tsmpc::control::kAllRegions; }
+    bool complete() const { return mem && mask() == tsmpc::control::all_regions(kRegions); }
   };
 
   bool admit(const char* topic, uint32_t step);

@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <nlohmann/json.hpp>
 
-#include "control/types.hpp"
+#include "control/dimensions.hpp"
 
 namespace tsmpc::loop {
 

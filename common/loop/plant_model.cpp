@@ -5,7 +5,7 @@
 namespace tsmpc::loop {
 
 PlantModel::PlantModel(const control::SystemConfig& cfg, const std::string& run_id, Write write)
-    : sc_(cfg.scenario),
+    : sc_((require_message_sizes(*cfg.model), cfg.scenario)),  // the messages' sizes first
       plant_(*cfg.model, cfg.plant, cfg.integrator, sc_.Ts, sc_.x0, sc_.u_prev0),
       u_prev_(sc_.u_prev0),
       write_(std::move(write)) {
@@ -25,7 +25,7 @@ const tsmpc::msg::PlantState& PlantModel::state(uint32_t k) {
   return s_;
 }
 
-void PlantModel::apply(const control::Vec3& u) {
+void PlantModel::apply(const control::InputVec& u) {
   plant_.advance(u);  // realtime: Ts == period, one tick of real time
   u_prev_ = u;
 }

@@ -24,13 +24,13 @@ class PlantModel final : public StepClock::Plant {
   const tsmpc::msg::PlantState& state(uint32_t k);
   void publish(uint32_t k) override { write_(state(k)); }
   // Integrates one Ts with u held; u becomes u(k-1) of the next state.
-  void apply(const control::Vec3& u) override;
-  const control::Vec6& x() const { return plant_.sample().x_true; }  ///< the true x(k); per-step path: no
+  void apply(const control::InputVec& u) override;
+  const control::StateVec& x() const { return plant_.sample().x_true; }  ///< the true x(k); per-step path: no
 
  private:
   const control::Scenario& sc_;
   control::SimulatedPlant plant_;
-  control::Vec3 u_prev_;
+  control::InputVec u_prev_;
   tsmpc::msg::PlantState s_;
   Write write_;
 };

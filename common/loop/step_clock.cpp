@@ -51,7 +51,7 @@ void StepClock::command(const msg::Command& c, const std::optional<std::string>&
 
 bool StepClock::lockstep_step(Clock::time_point now) {
   // u(k) counts for the delivery it came in: one taken after the end or a fault is dropped.
-  const std::optional<control::Vec3> u = u_k_;
+  const std::optional<control::InputVec> u = u_k_;
   u_k_.reset();
   if (!u || !running()) return false;
   ++n_.on_time;

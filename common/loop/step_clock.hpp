@@ -33,7 +33,7 @@ class StepClock {
     virtual ~Plant() = default;
     // Per-step path: yes (both).
     virtual void publish(uint32_t k) = 0;            // writes state k
-    virtual void apply(const control::Vec3& u) = 0;  // integrates one Ts with u held
+    virtual void apply(const control::InputVec& u) = 0;  // integrates one Ts with u held
   };
   struct Config {
     bool realtime = false;
@@ -41,7 +41,7 @@ class StepClock {
     std::string run_id;  // commands of another run are refused
     Clock::duration period{};       // realtime: the tick
     double step_timeout_s = 10.0;   // lockstep: the wait for u(k) before a fault
-    control::Vec3 u0 = control::Vec3::Zero();  // held until the first command arrives
+    control::InputVec u0 = control::InputVec::Zero(control::kNu);  // held until the first command arrives
     std::string topic = "command";  // the topic refusals name
     LateCommand late = LateCommand::never_applied;  // realtime: a command for a closed step
   };
@@ -98,7 +98,7 @@ class StepClock {
   const Counts& counts() const { return n_; }
   Clock::time_point started() const { return start_; }
   std::optional<uint32_t> latest_step() const { return latest_step_; }
-  const control::Vec3& latest() const { return u_latest_; }
+  const control::InputVec& latest() const { return u_latest_; }
 
  private:
   // Realtime: tick k and the end of its period.
@@ -118,8 +118,8 @@ class StepClock {
   bool open_ = false;  // realtime: state k published, its period not ended
   Clock::time_point start_{};
   Clock::time_point last_progress_{};  // lockstep: the last step applied (or the start)
-  std::optional<control::Vec3> u_k_;    // u(k), when it came
-  control::Vec3 u_latest_;              // realtime: the command held on a miss (u0 before any)
+  std::optional<control::InputVec> u_k_;    // u(k), when it came
+  control::InputVec u_latest_;              // realtime: the command held on a miss (u0 before any)
   std::optional<uint32_t> latest_step_; // its step (none: u0)
   Counts n_;
 };

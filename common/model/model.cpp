@@ -9,6 +9,14 @@
 
 namespace tsmpc::model {
 
+void validate(const ModelDescription& d) {
+  try {
+    checks::validate(d);
+  } catch (const std::invalid_argument& e) {
+    throw ModelError(d.source + ": " + e.what());
+  }
+}
+
 Model::Model(ModelDescription d, CheckOptions options) : d_(std::move(d)), options_(std::move(options)) {
   try {
     checks::validate(d_);

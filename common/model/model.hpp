@@ -74,6 +74,10 @@ using Clamped = std::bitset<kMaxPremises>;
 
 class Program;
 
+/// The description's names, sizes (within model/limits.hpp), matrices' shapes and numbers, before
+/// anything is compiled (what Model checks first). Throws ModelError "SOURCE: KEY: what".
+void validate(const ModelDescription& d);
+
 /// Not thread-safe: evaluation writes its arguments into storage the compiled expressions read.
 /// Copy a Model per thread (a copy recompiles its expressions onto its own storage).
 class Model {

@@ -19,17 +19,20 @@ using Eigen::VectorXd;
 std::string region_prefix(int region) { return "region " + std::to_string(region) + ": "; }
 
 /// Block-diagonal input scaling over Nc moves: Phi_scaled = Phi * D.
-VectorXd move_scale(const Eigen::Vector3d& s, int nu, int nc) {
+VectorXd move_scale(const VectorXd& s, int nu, int nc) {
+  if (s.size() != 0 && s.size() != nu)
+    throw TuningError("analytical: input_scale has " + std::to_string(s.size()) + " entries for " + std::to_string(nu) +
+                      " inputs");
   VectorXd d(nu * nc);
   for (int j = 0; j < nc; ++j)
-    for (int i = 0; i < nu; ++i) d[j * nu + i] = s[i];
+    for (int i = 0; i < nu; ++i) d[j * nu + i] = s.size() ? s[i] : 1.0;
   return d;
 }
 
 /// The Gram matrix G = Phi_s'Phi_s of the scaled prediction at (np, nc_max), Phi_s = Phi diag(d).
 /// The Phi of a shorter control horizon nc is the leading n_in nc columns of Phi(np, nc_max), so
 /// its Gram matrix is the leading block of G: one prediction serves every nc <= nc_max.
-MatrixXd scaled_gram(const control::AugmentedModel& a, int np, int nc_max, const Eigen::Vector3d& scale) {
+MatrixXd scaled_gram(const control::AugmentedModel& a, int np, int nc_max, const VectorXd& scale) {
   const auto p = control::prediction_matrices(a, np, nc_max);
   const VectorXd d = move_scale(scale, static_cast<int>(a.B.cols()), nc_max);
   const MatrixXd Phis = p.Phi * d.asDiagonal();
@@ -95,7 +98,7 @@ void validate(const AnalyticalSettings& s) {
                       " Nc0=" + std::to_string(s.nc0));
   if (!(s.lambda0 > 0.0) || !std::isfinite(s.lambda0))
     throw TuningError("analytical: lambda0 (inside H) must be finite and > 0");
-  for (int i = 0; i < 3; ++i)
+  for (Eigen::Index i = 0; i < s.input_scale.size(); ++i)
     if (!(s.input_scale[i] > 0.0) || !std::isfinite(s.input_scale[i]))
       throw TuningError("analytical: input_scale entries must be finite and > 0");
   if (s.np_max < 2) throw TuningError("analytical: np_max must be >= 2");
@@ -335,8 +338,12 @@ AnalyticalResult tune_analytical(const control::SystemConfig& cfg, const Analyti
   validate(s);
   AnalyticalResult res;
   res.settings = s;
+  if (res.settings.input_scale.size() == 0) res.settings.input_scale = VectorXd::Ones(cfg.model->nu());  // as used
   res.tuning.method = "analytical";
-  std::array<std::exception_ptr, control::kRegions> errors{};
+  const int nv = cfg.model->nv();
+  res.regions.resize(static_cast<std::size_t>(nv));
+  res.tuning.regions.resize(static_cast<std::size_t>(nv));
+  std::vector<std::exception_ptr> errors(static_cast<std::size_t>(nv));
   auto one = [&](int j) {
     try {
       res.regions[j] = tune_local_model(region_model(cfg, j + 1), j + 1, s);
@@ -346,13 +353,13 @@ AnalyticalResult tune_analytical(const control::SystemConfig& cfg, const Analyti
     }
   };
   int threads = s.threads > 0 ? s.threads : static_cast<int>(std::thread::hardware_concurrency());
-  threads = std::clamp(threads, 1, control::kRegions);
+  threads = std::clamp(threads, 1, nv);
   if (threads == 1) {
-    for (int j = 0; j < control::kRegions; ++j) one(j);
+    for (int j = 0; j < nv; ++j) one(j);
   } else {
     std::atomic<int> next{0};
     auto work = [&]() {
-      for (int j = next.fetch_add(1); j < control::kRegions; j = next.fetch_add(1)) one(j);
+      for (int j = next.fetch_add(1); j < nv; j = next.fetch_add(1)) one(j);
     };
     std::vector<std::thread> pool;
     for (int t = 1; t < threads; ++t) pool.emplace_back(work);
@@ -361,7 +368,7 @@ AnalyticalResult tune_analytical(const control::SystemConfig& cfg, const Analyti
   }
   for (const auto& e : errors)  // the first failing region, in region order (deterministic)
     if (e) std::rethrow_exception(e);
-  for (int j = 0; j < control::kRegions; ++j) res.tuning.regions[j] = res.regions[j].tuning;
+  for (int j = 0; j < nv; ++j) res.tuning.regions[j] = res.regions[j].tuning;
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }

@@ -24,9 +24,10 @@ struct AnalyticalSettings {
   int np0 = 40;          ///< Np0: the "large" prediction horizon H is built at (> nc0)
   int nc0 = 10;          ///< Nc0: the "large" control horizon H is built at (>= 1)
   double lambda0 = 1.0;  ///< the lambda on every move inside H = (Phi'Phi + lambda0 I)^-1 (scaled units)
-  /// Input scaling for the Nc step: H is built for u_scaled = u / input_scale. 1 = physical
-  /// N m. The lambda of III-C is invariant to it (see docs/tuning.md), the erank is not.
-  Eigen::Vector3d input_scale = Eigen::Vector3d::Ones();
+  /// Input scaling for the Nc step: H is built for u_scaled = u / input_scale, one entry per
+  /// input (empty: 1, the physical units). The lambda of III-C is invariant to it (see
+  /// docs/tuning.md), the erank is not.
+  Eigen::VectorXd input_scale;
   /// The dependence of erank (and Nc) on Nc0 and lambda0 is reported over this grid (at np0).
   std::vector<int> sensitivity_nc0{5, 10, 20};
   std::vector<double> sensitivity_lambda0{0.01, 1.0, 100.0};
@@ -115,8 +116,8 @@ struct LambdaStep {
 };
 
 struct RegionResult {
-  int region = 0;                      ///< 1..4
-  std::array<double, 2> premises{};    ///< vertex (theta1, theta2)
+  int region = 0;                      ///< 1..V
+  Eigen::VectorXd premises;            ///< the vertex's premises z (np values)
   int controllability_rank = 0;        ///< of the augmented (A, B)
   NcStep nc;
   NpStep np;
@@ -130,7 +131,7 @@ struct RegionResult {
 
 struct AnalyticalResult {
   AnalyticalSettings settings;
-  std::array<RegionResult, control::kRegions> regions;
+  std::vector<RegionResult> regions;  ///< one per vertex of the model, region order
   control::TuningSet tuning;  ///< method "analytical"
   double wall_time_s = 0.0;   ///< the whole tuner (reported, not part of the numbers)
 };

@@ -425,8 +425,14 @@ void validate(const BlendedLoop& loop) {
 
 BlendedLoop blended_loop(const control::SystemConfig& cfg, const control::TuningSet& tuning) {
   BlendedLoop loop;
-  loop.two_premise_product = true;
-  for (int j = 0; j < control::kRegions; ++j) {
+  // The product set of two premises (the quad-tilt-wing's); any other model's memberships are
+  // searched over the whole simplex (a superset of its product set, so never less conservative).
+  loop.two_premise_product = cfg.model->np() == 2;
+  const int nv = cfg.model->nv();
+  if (static_cast<int>(tuning.regions.size()) != nv)
+    throw TuningError("tuning: " + std::to_string(tuning.regions.size()) + " regions for model '" + cfg.model->name() +
+                      "' of " + std::to_string(nv) + " vertices");
+  for (int j = 0; j < nv; ++j) {
     const control::RegionTuning& t = tuning.regions[static_cast<std::size_t>(j)];
     const std::string w = "tuning region " + std::to_string(j + 1) + ": ";
     if (t.region != j + 1) throw TuningError(w + "has region number " + std::to_string(t.region));

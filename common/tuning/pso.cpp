@@ -27,21 +27,26 @@ CostBreakdown closed_loop_cost(const control::SystemConfig& cfg, const control::
   }
   const double Ts = cfg.scenario.Ts;
   const int N = static_cast<int>(r.steps.size());
-  const control::Mat36 C = cfg.model->C();  // y = C x, the model's outputs
+  const control::OutputMat C = cfg.model->C();  // y = C x, the model's outputs
+  const int ny = cfg.model->ny(), nu = cfg.model->nu();
+  b.itae.assign(static_cast<std::size_t>(ny), 0.0);
+  b.cse.assign(static_cast<std::size_t>(nu), 0.0);
   for (int k = 0; k <= N; ++k) {
-    const control::Vec6& x = k < N ? r.steps[static_cast<std::size_t>(k)].x_true : r.final_state;
-    const control::Vec3 yd = k < N ? r.steps[static_cast<std::size_t>(k)].y_des : cfg.scenario.reference_at(N);
-    control::Vec3 y;
+    const control::StateVec& x = k < N ? r.steps[static_cast<std::size_t>(k)].x_true : r.final_state;
+    const control::OutputVec yd = k < N ? r.steps[static_cast<std::size_t>(k)].y_des : cfg.scenario.reference_at(N);
+    control::OutputVec y;
     y.noalias() = C * x;
-    for (int i = 0; i < 3; ++i) b.itae[static_cast<std::size_t>(i)] += Ts * (k * Ts) * std::abs(yd[i] - y[i]);
+    for (int i = 0; i < ny; ++i) b.itae[static_cast<std::size_t>(i)] += Ts * (k * Ts) * std::abs(yd[i] - y[i]);
   }
   for (const auto& s : r.steps) {
-    for (int i = 0; i < 3; ++i) b.cse[static_cast<std::size_t>(i)] += Ts * s.blend.u[i] * s.blend.u[i];
+    for (int i = 0; i < nu; ++i) b.cse[static_cast<std::size_t>(i)] += Ts * s.blend.u[i] * s.blend.u[i];
     for (const auto st : s.status)
       if (st != control::UpdateStatus::Ok) ++b.qp_failures;
   }
   b.total = c.failure_penalty * b.qp_failures;
-  for (int i = 0; i < 3; ++i) b.total += b.itae[static_cast<std::size_t>(i)] + c.energy_weight * b.cse[static_cast<std::size_t>(i)];
+  // The outputs' and the inputs' terms in index order (ny == nu for the quad-tilt-wing: pairwise).
+  for (std::size_t i = 0; i < std::max(b.itae.size(), b.cse.size()); ++i)
+    b.total += (i < b.itae.size() ? b.itae[i] : 0.0) + c.energy_weight * (i < b.cse.size() ? b.cse[i] : 0.0);
   if (!std::isfinite(b.total)) b.total = std::numeric_limits<double>::infinity();
   return b;
 }
@@ -57,17 +62,18 @@ void validate(const PsoSettings& s) {
   if (!(s.inertia >= 0.0) || !(s.c1 >= 0.0) || !(s.c2 >= 0.0)) throw TuningError("pso: w, c1, c2 must be >= 0");
 }
 
-control::TuningSet pso_tuning_set(const Eigen::VectorXd& x, int nc, int np) {
+control::TuningSet pso_tuning_set(const Eigen::VectorXd& x, int nc, int np, int nu, int nv) {
   control::TuningSet t;
   t.method = "pso";
-  for (int j = 0; j < control::kRegions; ++j) {
+  t.regions.resize(static_cast<std::size_t>(nv));
+  for (int j = 0; j < nv; ++j) {
     auto& r = t.regions[static_cast<std::size_t>(j)];
     r.region = j + 1;
     r.nc = nc;
     r.np = np;
-    r.lambda.resize(control::kNu * nc);
+    r.lambda.resize(nu * nc);
     for (int m = 0; m < nc; ++m)
-      for (int i = 0; i < control::kNu; ++i) r.lambda[m * control::kNu + i] = std::pow(10.0, x[j * control::kNu + i]);
+      for (int i = 0; i < nu; ++i) r.lambda[m * nu + i] = std::pow(10.0, x[j * nu + i]);
   }
   return t;
 }
@@ -76,7 +82,7 @@ namespace {
 
 // The particles (log10 lambda per region and input), their velocities and the bests.
 struct Swarm {
-  static constexpr int D = control::kRegions * control::kNu;
+  int nu = 0, nv = 0, D = 0;  // the model's inputs and vertices; D = nv * nu
   std::vector<Eigen::VectorXd> x, v, pbest;
   std::vector<double> pbest_cost;
   std::vector<CostBreakdown> cost;  // of x, after evaluate
@@ -85,8 +91,9 @@ struct Swarm {
   CostBreakdown gbest_breakdown;
 
   // Uniform positions in [lo, hi], velocities in [-vmax, vmax], drawn particle by particle.
-  Swarm(int P, double lo, double hi, double vmax, std::mt19937_64& rng, std::uniform_real_distribution<double>& U01)
-      : x(static_cast<std::size_t>(P)), v(static_cast<std::size_t>(P)),
+  Swarm(const model::Model& m, int P, double lo, double hi, double vmax, std::mt19937_64& rng,
+        std::uniform_real_distribution<double>& U01)
+      : nu(m.nu()), nv(m.nv()), D(m.nu() * m.nv()), x(static_cast<std::size_t>(P)), v(static_cast<std::size_t>(P)),
         pbest_cost(static_cast<std::size_t>(P), std::numeric_limits<double>::infinity()),
         cost(static_cast<std::size_t>(P)) {
     for (std::size_t p = 0; p < x.size(); ++p) {
@@ -107,7 +114,7 @@ struct Swarm {
     auto work = [&]() {
       for (int p = next.fetch_add(1); p < P; p = next.fetch_add(1))
         cost[static_cast<std::size_t>(p)] =
-            closed_loop_cost(cfg, pso_tuning_set(x[static_cast<std::size_t>(p)], s.nc, s.np), s.cost);
+            closed_loop_cost(cfg, pso_tuning_set(x[static_cast<std::size_t>(p)], s.nc, s.np, nu, nv), s.cost);
     };
     std::vector<std::thread> pool;
     for (int t = 1; t < threads; ++t) pool.emplace_back(work);
@@ -170,7 +177,7 @@ PsoResult run_pso(const control::SystemConfig& cfg, const PsoSettings& s,
 
   std::mt19937_64 rng(s.seed);
   std::uniform_real_distribution<double> U01(0.0, 1.0);
-  Swarm swarm(P, lo, hi, vmax, rng, U01);
+  Swarm swarm(*cfg.model, P, lo, hi, vmax, rng, U01);
   PsoResult res;
   res.settings = s;
   res.threads = threads;
@@ -197,7 +204,7 @@ PsoResult run_pso(const control::SystemConfig& cfg, const PsoSettings& s,
   res.best_log10 = swarm.gbest;
   res.best_cost = swarm.gbest_cost;
   res.best_breakdown = swarm.gbest_breakdown;
-  res.tuning = pso_tuning_set(swarm.gbest, s.nc, s.np);
+  res.tuning = pso_tuning_set(swarm.gbest, s.nc, s.np, swarm.nu, swarm.nv);
   res.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return res;
 }

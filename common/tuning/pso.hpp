@@ -36,8 +36,8 @@ struct CostSettings {
 
 struct CostBreakdown {
   double total = 0.0;
-  std::array<double, 3> itae{};
-  std::array<double, 3> cse{};
+  std::vector<double> itae;  ///< per output
+  std::vector<double> cse;   ///< per input
   int qp_failures = 0;
   bool sim_failed = false;
 };
@@ -85,7 +85,7 @@ struct PsoResult {
 };
 
 /// The tuning set of a 12-vector of log10 lambda (each region's 3 values repeated over nc).
-control::TuningSet pso_tuning_set(const Eigen::VectorXd& log10_lambda, int nc, int np);
+control::TuningSet pso_tuning_set(const Eigen::VectorXd& log10_lambda, int nc, int np, int nu, int nv);
 
 PsoResult run_pso(const control::SystemConfig& cfg, const PsoSettings& s,
                   const std::function<void(const PsoProgress&)>& progress = {});

@@ -134,8 +134,7 @@ YAML::Node region_yaml(const RegionResult& g) {
   YAML::Node n;
   n["region"] = g.region;
   YAML::Node th(YAML::NodeType::Sequence);
-  th.push_back(g.premises[0]);
-  th.push_back(g.premises[1]);
+  for (Eigen::Index i = 0; i < g.premises.size(); ++i) th.push_back(g.premises[i]);
   th.SetStyle(YAML::EmitterStyle::Flow);
   n["premises"] = th;
   n["controllability_rank"] = g.controllability_rank;
@@ -217,15 +216,18 @@ YAML::Node pso_extra(const control::SystemConfig& cfg, const PsoResult& r) {
 std::string explain(const AnalyticalResult& r) {
   std::string o;
   const auto& s = r.settings;
-  o += fmt::format("Analytical tuning (paper sec. III), {} regions, {:.3f} ms\n", control::kRegions, 1e3 * r.wall_time_s);
-  o += fmt::format("settings: Np0={} Nc0={} lambda0={:g} input_scale=[{:g} {:g} {:g}] Np in [{}, {}] rho_tol={:g} gamma_max={:g} "
+  o += fmt::format("Analytical tuning (paper sec. III), {} regions, {:.3f} ms\n", r.regions.size(), 1e3 * r.wall_time_s);
+  std::string scale;
+  for (Eigen::Index i = 0; i < s.input_scale.size(); ++i) scale += fmt::format("{}{:g}", i ? " " : "", s.input_scale[i]);
+  o += fmt::format("settings: Np0={} Nc0={} lambda0={:g} input_scale=[{}] Np in [{}, {}] rho_tol={:g} gamma_max={:g} "
            "lambda_factor={:g}\n",
-           s.np0, s.nc0, s.lambda0, s.input_scale[0], s.input_scale[1], s.input_scale[2],
+           s.np0, s.nc0, s.lambda0, s.input_scale.size() ? scale : std::string("1"),
            s.np_min > 0 ? std::to_string(s.np_min) : std::string("Nc+1"), s.np_max, s.rho_tolerance, s.gamma_max,
            s.lambda_factor);
   for (const auto& g : r.regions) {
-    o += fmt::format("\n=== region OA{}  (theta1, theta2) = ({:g}, {:g})  controllability rank {} ===\n", g.region, g.premises[0],
-             g.premises[1], g.controllability_rank);
+    std::string z;
+    for (Eigen::Index i = 0; i < g.premises.size(); ++i) z += fmt::format("{}{:g}", i ? ", " : "", g.premises[i]);
+    o += fmt::format("\n=== region OA{}  premises ({})  controllability rank {} ===\n", g.region, z, g.controllability_rank);
     o += "III-A  Nc from the effective rank of H = (Phi'Phi + lambda0 I)^-1\n";
     o += fmt::format("  H at Np0={}, Nc0={}, lambda0={:g}: {} singular values\n", g.nc.np0, g.nc.nc0, g.nc.lambda0,
              static_cast<int>(g.nc.h0.sigma.size()));
@@ -261,9 +263,10 @@ std::string explain(const AnalyticalResult& r) {
     o += fmt::format("  Np = {} by rule '{}': {}\n", g.np.np, g.np.rule, g.np.reason);
     o += fmt::format("III-C  lambda = {:g} * diag(Phi'Phi) at Nc={}, Np={}\n", s.lambda_factor, g.tuning.nc, g.tuning.np);
     o += "    move  input   diag(Phi'Phi)      lambda\n";
+    const Eigen::Index nu = g.tuning.nc > 0 ? g.lambda.lambda.size() / g.tuning.nc : 1;
     for (Eigen::Index i = 0; i < g.lambda.lambda.size(); ++i)
-      o += fmt::format("    {:4d}  {:5d}   {:13.6e}   {:13.6e}\n", static_cast<int>(i / control::kNu + 1),
-               static_cast<int>(i % control::kNu + 1), g.lambda.phitphi_diag[i], g.lambda.lambda[i]);
+      o += fmt::format("    {:4d}  {:5d}   {:13.6e}   {:13.6e}\n", static_cast<int>(i / nu + 1),
+               static_cast<int>(i % nu + 1), g.lambda.phitphi_diag[i], g.lambda.lambda[i]);
     o += fmt::format("result OA{}: Nc={} Np={}  rho(A - B K_mpc) = {:.6f}  ({})\n", g.region, g.tuning.nc, g.tuning.np, g.rho,
              g.rho < 1.0 ? "Schur stable" : "NOT Schur stable");
     o += fmt::format("time: III-A {:.3f} ms, SDP {:.3f} ms, III-B rest {:.3f} ms, III-C {:.3f} ms\n", g.ms_nc, g.ms_sdp, g.ms_np,

@@ -92,8 +92,16 @@ class ContextReporter : public tsmpc::loop::Reporter {
   tsmpc::dds::ServiceContext& ctx_;
 };
 
+/// The system file, its model of the sizes the messages carry. Throws ConfigError naming the file
+/// and the key.
 inline tsmpc::control::SystemConfig load_system(const std::string& path) {
-  return tsmpc::control::load_system_config(path);  // throws ConfigError naming file and key
+  auto cfg = tsmpc::control::load_system_config(path);
+  try {
+    tsmpc::loop::require_message_sizes(*cfg.model);
+  } catch (const std::invalid_argument& e) {
+    throw tsmpc::control::ConfigError(path + ": model: " + e.what());
+  }
+  return cfg;
 }
 
 inline eprosima::fastdds::dds::StatusMask matched_mask() {

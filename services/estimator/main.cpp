@@ -80,11 +80,12 @@ int main(int argc, char** argv) {
         const control::Memberships m = memberships(to_vec<6>(st.x()));
         mm.run_id(st.run_id());
         mm.step(st.step());
-        mm.theta(m.theta);
-        mm.mu(m.mu);
+        const std::array<double, 2> theta = to_arr<2>(m.theta);
+        mm.theta(theta);
+        mm.mu(to_arr<control::kRegions>(m.mu));
         mm.outside(m.outside());
         if (ctx.checked_write(out.write(mm), "Membership", st.step())) ++published;
-        premises.observe(st.step(), m.outside(), m.theta, rep);
+        premises.observe(st.step(), m.outside(), theta, rep);
       }
       todo.clear();
     };

@@ -56,7 +56,7 @@ int main(int argc, char** argv) {
 
   try {
     control::SystemConfig cfg = load_system(system_path);
-    if (!tuning_path.empty()) cfg.tuning = control::load_tuning_file(tuning_path);
+    if (!tuning_path.empty()) cfg.tuning = control::load_tuning_file(tuning_path, *cfg.model);
     const control::RegionTuning& tuning = cfg.tuning.regions[static_cast<std::size_t>(region - 1)];
     if (controller_id.empty())
       controller_id = cfg.tuning.method + "-r" + std::to_string(region) + "-" + std::to_string(::getpid());

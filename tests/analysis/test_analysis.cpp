@@ -547,7 +547,7 @@ LoopRun perturbed_by_hand() {
   for (auto& s : r.result.steps) {
     s.x_true = s.x;
     for (int i = 0; i < 6; ++i) s.x[i] = s.x_true[i] + 0.02 + 0.005 * std::sin(0.7 * s.step + i);
-    s.disturbance = s.t >= 0.3 ? ctl::Vec3(0.01, -0.02, 0.0) : ctl::Vec3::Zero();
+    s.disturbance = s.t >= 0.3 ? Eigen::Vector3d(0.01, -0.02, 0.0) : Eigen::Vector3d::Zero();
   }
   return r;
 }
@@ -652,11 +652,11 @@ TEST(Analysis, IndexesAreComputedOnTheTrueOutputs) {
 TEST(Analysis, SaturationIsCountedFromTheBlendedCommands) {
   TempDir tmp;
   LoopRun run = run_lambda1();
-  const ctl::Vec3 lo = run.cfg.bounds.u_min, hi = run.cfg.bounds.u_max;
+  const ctl::InputVec lo = run.cfg.bounds.u_min, hi = run.cfg.bounds.u_max;
   const int n = static_cast<int>(run.result.steps.size());
   ASSERT_GE(n, 50);
   for (int k = 0; k < n; ++k) {
-    ctl::Vec3& u = run.result.steps[static_cast<std::size_t>(k)].blend.u;
+    ctl::InputVec& u = run.result.steps[static_cast<std::size_t>(k)].blend.u;
     u = 0.5 * hi;                                // inside the bounds
     if (k >= 3 && k < 8) u[0] = hi[0];           // 5 on u_max
     if (k >= 10 && k < 12) u[0] = lo[0];         // 2 on u_min

@@ -376,7 +376,7 @@ TEST(CampaignRun, RowsMatchAnIndependentEvaluationOfTheTrueOutputs) {
     EXPECT_EQ(v, samples[r.sample]);
     EXPECT_EQ(r.seed, run_seed(7, r.sample));
     cfg.plant = apply_factors(spec.base.plant, spec.factors, v, r.seed);
-    const auto tuning = parse_tuning_yaml(info.tunings_yaml.at(r.tuning), "db");
+    const auto tuning = parse_tuning_yaml(info.tunings_yaml.at(r.tuning), "db", *spec.base.model);
     const auto res = control::run_closed_loop(cfg, tuning);
     ASSERT_EQ(r.steps, 30);
     const double Ts = cfg.scenario.Ts;
@@ -593,6 +593,7 @@ TEST(CampaignRun, ADifferentCampaignFileIsRefusedOnResume) {
 TEST(CampaignRun, TuningsAreResolvedOnceAndStored) {
   Workdir w;
   control::TuningSet t;
+  t.regions.resize(4);
   for (int j = 0; j < 4; ++j) t.regions[j] = {j + 1, 4, 20, Eigen::VectorXd::Constant(12, 3.0)};
   t.method = "manual";
   control::write_tuning_file((w.dir / "t.yaml").string(), t);
@@ -606,15 +607,15 @@ TEST(CampaignRun, TuningsAreResolvedOnceAndStored) {
   control::write_tuning_file((w.dir / "t.yaml").string(), t);
   run_campaign(spec, options(w.dir / "c.db"));
   const auto info = CampaignReader(w.dir / "c.db").info();
-  const auto stored = parse_tuning_yaml(info.tunings_yaml.at("filed"), "db");
+  const auto stored = parse_tuning_yaml(info.tunings_yaml.at("filed"), "db", *spec.base.model);
   EXPECT_EQ(stored.regions[2].lambda, Eigen::VectorXd::Constant(12, 3.0));
   EXPECT_EQ(stored.regions[2].nc, 4);
   EXPECT_EQ(info.tunings_method.at("filed"), "file");
-  const auto soft = parse_tuning_yaml(info.tunings_yaml.at("soft"), "db");
+  const auto soft = parse_tuning_yaml(info.tunings_yaml.at("soft"), "db", *spec.base.model);
   EXPECT_EQ(soft.regions[0].nc, 5);
   EXPECT_EQ(soft.regions[0].np, 29);
   EXPECT_EQ(soft.regions[0].lambda, Eigen::VectorXd::Constant(15, 1.0));
-  const auto stiff = parse_tuning_yaml(info.tunings_yaml.at("stiff"), "db");
+  const auto stiff = parse_tuning_yaml(info.tunings_yaml.at("stiff"), "db", *spec.base.model);
   EXPECT_EQ(stiff.regions[3].lambda[2], 20.0);
   EXPECT_EQ(stiff.regions[3].lambda[14], 20.0);
   EXPECT_EQ(stiff.regions[3].lambda[13], 10.0);
@@ -641,8 +642,8 @@ tunings:
   ps.iterations = 2;
   const auto pso = tuning::run_pso(spec.base, ps).tuning;
   const auto an = tuning::tune_analytical(spec.base).tuning;
-  const auto sp = parse_tuning_yaml(info.tunings_yaml.at("pso"), "db");
-  const auto sa = parse_tuning_yaml(info.tunings_yaml.at("analytical"), "db");
+  const auto sp = parse_tuning_yaml(info.tunings_yaml.at("pso"), "db", *spec.base.model);
+  const auto sa = parse_tuning_yaml(info.tunings_yaml.at("analytical"), "db", *spec.base.model);
   for (int j = 0; j < 4; ++j) {
     EXPECT_EQ(sp.regions[j].lambda, pso.regions[j].lambda);  // 17 digits round-trip exactly
     EXPECT_EQ(sa.regions[j].lambda, an.regions[j].lambda);

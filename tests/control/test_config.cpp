@@ -4,11 +4,15 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <regex>
 
 #include "control/config.hpp"
+#include "eigen_checks.hpp"
 
 using namespace tsmpc::control;
+using tsmpc::test::Same;
+using tsmpc::test::vec;
 
 namespace {
 std::string read_default() {
@@ -33,9 +37,10 @@ TEST(Config, ShippedDefaultMatchesTheReferenceScenario) {
   const SystemConfig c = load_system_config(TSMPC_SOURCE_DIR "/deploy/config/paper-step.yaml");
   EXPECT_DOUBLE_EQ(c.scenario.Ts, 0.1);
   EXPECT_EQ(c.scenario.steps, 100);
-  EXPECT_EQ(c.scenario.reference_at(0), Vec3(0.6, 0.5, 1.0));
-  EXPECT_EQ(c.bounds.u_max, Vec3(0.1, 0.1, 0.05));
-  EXPECT_EQ(c.bounds.du_max, Vec3(0.02, 0.02, 0.01));
+  EXPECT_TRUE(Same(c.scenario.reference_at(0), vec({0.6, 0.5, 1.0})));
+  EXPECT_TRUE(Same(c.bounds.u_max, vec({0.1, 0.1, 0.05})));
+  EXPECT_TRUE(Same(c.bounds.du_max, vec({0.02, 0.02, 0.01})));
+  ASSERT_EQ(c.tuning.regions.size(), 4u);
   EXPECT_DOUBLE_EQ(c.model->parameter("Iyy"), 0.02011);
   for (const auto& r : c.tuning.regions) {
     EXPECT_EQ(r.nc, 5);
@@ -59,6 +64,89 @@ TEST(Config, RejectsBadInputNamingTheKey) {
   expect_rejected("scenario: [1, 2", "malformed YAML");
 }
 
+// Every vector of a system file is sized by its model (here the quad-tilt-wing's 6 states, 3 inputs
+// and 3 outputs): a wrong size is refused with the key, the size the model needs and the size given.
+TEST(Config, VectorsOfTheWrongSizeNameTheKeyAndBothSizes) {
+  const auto error_of = [](const std::string& text) -> std::string {
+    try {
+      parse_system_config(text, "test.yaml");
+    } catch (const ConfigError& e) {
+      return e.what();
+    }
+    return "(accepted)";
+  };
+  const auto expect_message = [&](const std::string& text, const std::string& message) {
+    const std::string e = error_of(text);
+    EXPECT_NE(e.find("test.yaml: " + message), std::string::npos) << e;
+  };
+  expect_message(edit("x0: \\[0, 0, 0, 0, 0, 0\\]", "x0: [0, 0, 0, 0, 0]"),
+                 "scenario.x0: must have 6 entries (one per state of the model), got 5");
+  expect_message(edit("u_prev0: \\[0, 0, 0\\]", "u_prev0: [0, 0]"),
+                 "scenario.u_prev0: must have 3 entries (one per input of the model), got 2");
+  expect_message(edit("y_des: \\[0.6, 0.5, 1.0\\]", "y_des: [0.6, 0.5, 1.0, 0.0]"),
+                 "scenario.references[0].y_des: must have 3 entries (one per output of the model), got 4");
+  expect_message(edit("u_min: \\[-0.1, -0.1, -0.05\\]", "u_min: [-0.1, -0.1]"),
+                 "constraints.u_min: must have 3 entries (one per input of the model), got 2");
+  expect_message(edit("du_max: \\[0.02, 0.02, 0.01\\]", "du_max: [0.02, 0.02, 0.01, 0.01]"),
+                 "constraints.du_max: must have 3 entries (one per input of the model), got 4");
+  expect_message(edit("x_max: \\[", "x_max: [1, "), "constraints.x_max: must have 6 entries (one per state of the model), got 7");
+  expect_message(read_default() + "disturbances:\n  - {kind: step, t: 1, torque: [0, 0]}\n",
+                 "disturbances[0].torque: must have 3 entries (one per input of the model), got 2");
+  expect_message(read_default() + "sensors: {bias: [0, 0, 0, 0, 0, 0, 0]}\n",
+                 "sensors.bias: must have 6 entries (one per state of the model), got 7");
+  // u_min .. du_max are required; without x_min/x_max the states are unbounded, one entry per state.
+  expect_message(edit("  u_max: \\[0.1, 0.1, 0.05\\]\n", ""), "constraints.u_max: missing required key");
+  const SystemConfig open = parse_system_config(
+      std::regex_replace(read_default(), std::regex("  x_(min|max): [^\n]*\n"), ""), "test.yaml");
+  ASSERT_EQ(open.bounds.x_min.size(), 6);
+  ASSERT_EQ(open.bounds.x_max.size(), 6);
+  EXPECT_TRUE((open.bounds.x_min.array() == -std::numeric_limits<double>::infinity()).all());
+  EXPECT_TRUE((open.bounds.x_max.array() == std::numeric_limits<double>::infinity()).all());
+}
+
+// A tuning file is checked against the model: one region per vertex, n_in * Nc (or n_in) weights.
+TEST(Config, TuningFileOfTheWrongShapeNamesBothCounts) {
+  const SystemConfig c = load_system_config(TSMPC_SOURCE_DIR "/deploy/config/paper-step.yaml");
+  const auto dir = std::filesystem::temp_directory_path() / ("tsmpc-cfg-regions-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / "t.yaml").string();
+  const auto error_of = [&](const std::string& text) -> std::string {
+    std::ofstream(path) << text;
+    try {
+      load_tuning_file(path, *c.model);
+    } catch (const ConfigError& e) {
+      return e.what();
+    }
+    return "(accepted)";
+  };
+  const std::string r = "  - {region: 1, nc: 5, np: 29, lambda: [1.0, 1.0, 1.0]}\n";
+  const std::string three = "method: manual\nregions:\n" + r + std::regex_replace(r, std::regex("region: 1"), "region: 2") +
+                            std::regex_replace(r, std::regex("region: 1"), "region: 3");
+  std::string e = error_of(three);
+  EXPECT_NE(e.find(path + ": regions: must be a list of 4 regions (one per vertex of model 'qtw'), got 3"), std::string::npos)
+      << e;
+  e = error_of(three + std::regex_replace(r, std::regex("region: 1"), "region: 4") +
+               std::regex_replace(r, std::regex("region: 1"), "region: 5"));
+  EXPECT_NE(e.find(path + ": regions: must be a list of 4 regions (one per vertex of model 'qtw'), got 5"), std::string::npos)
+      << e;
+  e = error_of(three + std::regex_replace(r, std::regex("region: 1, (.*)\\[1.0, 1.0, 1.0\\]"), "region: 4, $1[1.0, 1.0]"));
+  EXPECT_NE(e.find("regions[3].lambda: must have n_in*Nc = 15 (or n_in = 3) values for model 'qtw', got 2"),
+            std::string::npos)
+      << e;
+  // The same through a system file's tuning section.
+  e.clear();
+  try {
+    parse_system_config(std::regex_replace(read_default(), std::regex("    - \\{region: 4[^\n]*\n"), ""), "test.yaml");
+  } catch (const ConfigError& err) {
+    e = err.what();
+  }
+  EXPECT_NE(e.find("test.yaml: tuning.regions: must be a list of 4 regions (one per vertex of model 'qtw'), got 3"),
+            std::string::npos)
+      << e;
+  EXPECT_EQ(error_of(three + std::regex_replace(r, std::regex("region: 1"), "region: 4")), "(accepted)");
+  std::filesystem::remove_all(dir);
+}
+
 TEST(Config, TuningFileRoundTripIsAtomicAndExact) {
   const SystemConfig c = load_system_config(TSMPC_SOURCE_DIR "/deploy/config/paper-step.yaml");
   TuningSet t = c.tuning;
@@ -71,10 +159,11 @@ TEST(Config, TuningFileRoundTripIsAtomicAndExact) {
   extra["diagnostics"]["note"] = "x";
   write_tuning_file(path, t, extra);
   EXPECT_FALSE(std::filesystem::exists(path + ".tmp"));
-  const TuningSet back = load_tuning_file(path);
+  const TuningSet back = load_tuning_file(path, *c.model);
   EXPECT_EQ(back.method, "test");
-  EXPECT_EQ(back.regions[2].lambda, t.regions[2].lambda);  // bit-exact
-  EXPECT_THROW(load_tuning_file((dir / "missing.yaml").string()), ConfigError);
+  ASSERT_EQ(back.regions.size(), 4u);
+  EXPECT_TRUE(Same(back.regions[2].lambda, t.regions[2].lambda));  // bit-exact
+  EXPECT_THROW(load_tuning_file((dir / "missing.yaml").string(), *c.model), ConfigError);
   std::filesystem::remove_all(dir);
 }
 

@@ -12,9 +12,12 @@
 #include "control/config.hpp"
 #include "control/ts_model.hpp"
 #include "default_config.hpp"
+#include "eigen_checks.hpp"
 
 using namespace tsmpc::control;
 namespace fs = std::filesystem;
+namespace qtw = tsmpc::qtw;
+using tsmpc::test::Same;
 
 namespace {
 
@@ -76,11 +79,10 @@ TEST(ModelConfig, AModelFileIsReadRelativeToTheSystemFile) {
 
 TEST(ModelConfig, RefusalsNameTheKey) {
   EXPECT_NE(error_of(with_model_line("model: qtv")).find("test.yaml: model: no built-in model 'qtv'"), std::string::npos);
-  // The quadruple tank is a model the loop cannot carry yet (4 states, 2 inputs, 16 vertices).
+  // The quadruple tank (4 states, 2 inputs, 2 outputs, 16 vertices) under the quad-tilt-wing's
+  // system file: the first vector read is sized by the model, and refused with both sizes.
   const std::string tank = error_of(with_model_line("model: " TSMPC_SOURCE_DIR "/deploy/models/quadruple-tank.yaml"));
-  EXPECT_NE(tank.find("test.yaml: model: model 'quadruple-tank' has 4 states, 2 inputs, 2 outputs and 16 vertices; "
-                      "the loop carries 6, 3, 3 and 4 (idl/tsmpc.idl)"),
-            std::string::npos)
+  EXPECT_NE(tank.find("test.yaml: scenario.x0: must have 4 entries (one per state of the model), got 6"), std::string::npos)
       << tank;
   EXPECT_NE(error_of(default_text() + "vehicle: {Ixy: 1}\n").find("test.yaml: vehicle.Ixy: unknown key: model 'qtw' has no "
                                                                    "parameter Ixy (Ixx, Iyy, Izz, k, l, lambda_tr)"),
@@ -99,28 +101,40 @@ TEST(ModelConfig, VehicleAndPremisesKeysGiveTheHandWrittenVerticesExactly) {
   const SystemConfig c =
       parse_system_config(default_text() + "vehicle: {Ixx: 0.07, Iyy: 0.04}\npremises: {theta1: [-2, 1.5], theta2: [-0.5, 0.8]}\n",
                           "test.yaml");
-  VehicleParams v;
+  qtw::VehicleParams v;
   v.Ixx = 0.07;
   v.Iyy = 0.04;
-  const PremiseBounds b{{-2.0, -0.5}, {1.5, 0.8}};
-  const auto hand = vertex_models(v, b);
-  for (int j = 1; j <= kRegions; ++j) {
+  const qtw::PremiseBounds b{{-2.0, -0.5}, {1.5, 0.8}};
+  const auto hand = qtw::vertex_models(v, b);
+  ASSERT_EQ(c.model->nv(), static_cast<int>(hand.size()));
+  for (int j = 1; j <= c.model->nv(); ++j) {
     const LinearModel m = vertex_model(c, j);
-    EXPECT_EQ(m.A, hand[j - 1].A) << "OA" << j;
-    EXPECT_EQ(m.B, hand[j - 1].B) << "OA" << j;
-    EXPECT_EQ(m.C, hand[j - 1].C) << "OA" << j;
-    EXPECT_EQ(vertex_premises(c, j), vertex_premises(b, j - 1)) << "OA" << j;
+    EXPECT_TRUE(Same(m.A, hand[j - 1].A)) << "OA" << j;
+    EXPECT_TRUE(Same(m.B, hand[j - 1].B)) << "OA" << j;
+    EXPECT_TRUE(Same(m.C, hand[j - 1].C)) << "OA" << j;
+    const Eigen::VectorXd z = vertex_premises(c, j);
+    const auto zh = qtw::vertex_premises(b, j - 1);
+    ASSERT_EQ(z.size(), 2) << "OA" << j;
+    EXPECT_EQ(z[0], zh[0]) << "OA" << j;
+    EXPECT_EQ(z[1], zh[1]) << "OA" << j;
   }
+  ASSERT_EQ(c.model->nx(), 6);
   const MembershipMap mu(*c.model);
   std::mt19937_64 g(4);
   std::uniform_real_distribution<double> U(-3.0, 3.0);
   for (int k = 0; k < 1000; ++k) {
-    Vec6 x;
-    for (int i = 0; i < kNx; ++i) x[i] = U(g);
-    const Memberships want = memberships(b, x), got = mu(x);
-    EXPECT_EQ(got.mu, want.mu) << "at " << x.transpose();
-    EXPECT_EQ(got.theta, want.theta);
-    EXPECT_EQ(got.clamped, want.clamped);
+    qtw::Vec6 x;
+    for (int i = 0; i < c.model->nx(); ++i) x[i] = U(g);
+    const qtw::Memberships want = qtw::memberships(b, x);
+    const Memberships got = mu(x);
+    ASSERT_EQ(got.mu.size(), 4);
+    ASSERT_EQ(got.theta.size(), 2);
+    for (int j = 0; j < 4; ++j) EXPECT_EQ(got.mu[j], want.mu[static_cast<std::size_t>(j)]) << "at " << x.transpose();
+    EXPECT_EQ(got.theta[0], want.theta[0]);
+    EXPECT_EQ(got.theta[1], want.theta[1]);
+    EXPECT_EQ(got.clamped[0], want.clamped[0]);
+    EXPECT_EQ(got.clamped[1], want.clamped[1]);
+    EXPECT_EQ(got.clamped.count(), static_cast<std::size_t>(want.clamped[0] + want.clamped[1]));
   }
 }
 

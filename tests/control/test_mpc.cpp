@@ -3,24 +3,28 @@
 
 #include "control/closed_loop.hpp"
 #include "default_config.hpp"
+#include "eigen_checks.hpp"
 #include "qp/kkt.hpp"
 
 using namespace tsmpc::control;
 
 using tsmpc::test::default_config;
+using tsmpc::test::Same;
 
 TEST(LocalMpc, EveryQpOfTheDefaultRunSatisfiesKkt) {
   const SystemConfig cfg = default_config();
   auto ctl = make_controllers(cfg, cfg.tuning);
   CvodePlant plant(*cfg.model, cfg.integrator);
   const MembershipMap memberships(*cfg.model);
-  Vec6 x = cfg.scenario.x0, x_prev = x;
-  Vec3 u_prev = cfg.scenario.u_prev0;
+  const int nv = cfg.model->nv();
+  ASSERT_EQ(ctl.size(), static_cast<std::size_t>(nv));
+  StateVec x = cfg.scenario.x0, x_prev = x;
+  InputVec u_prev = cfg.scenario.u_prev0;
   int active_rows_seen = 0;
   for (int k = 0; k < cfg.scenario.steps; ++k) {
     const MpcInput in{x, x_prev, u_prev, cfg.scenario.reference_at(k)};
-    std::array<Vec3, kRegions> ul;
-    for (int j = 0; j < kRegions; ++j) {
+    std::vector<InputVec> ul(static_cast<std::size_t>(nv));
+    for (int j = 0; j < nv; ++j) {
       LocalControl out;
       ASSERT_EQ(ctl[j]->update(in, out), UpdateStatus::Ok) << "k=" << k << " region " << j + 1;
       const auto& m = *ctl[j];
@@ -30,7 +34,8 @@ TEST(LocalMpc, EveryQpOfTheDefaultRunSatisfiesKkt) {
       active_rows_seen += (m.solver().y().array() != 0.0).count();
       ul[j] = out.u;
     }
-    const BlendResult b = blend(memberships(x).mu, ul, kAllRegions, u_prev);
+    const BlendResult b = blend(memberships(x).mu, ul, all_regions(nv), u_prev);
+    ASSERT_FALSE(b.degraded) << "k=" << k;
     x_prev = x;
     x = plant.advance(x, b.u, cfg.scenario.Ts);
     u_prev = b.u;
@@ -50,16 +55,19 @@ TEST(LocalMpc, UnconstrainedLimitEqualsTheGainLaw) {
   mpc.activate();
   EXPECT_EQ(mpc.num_soft_rows(), 0);
   const UnconstrainedGains g = unconstrained_gains(mpc.augmented(), mpc.prediction(), cfg.tuning.regions[2].lambda);
-  MpcInput in;
+  const int nx = cfg.model->nx(), nu = cfg.model->nu(), ny = cfg.model->ny();
+  MpcInput in{StateVec(nx), StateVec(nx), InputVec(nu), OutputVec(ny)};
   in.x << 0.1, 0.2, -0.1, 0.05, 0.3, -0.1;
   in.x_prev << 0.09, 0.19, -0.09, 0.04, 0.29, -0.08;
   in.u_prev << 0.01, -0.02, 0.005;
   in.y_des << 0.6, 0.5, 1.0;
   LocalControl out;
   ASSERT_EQ(mpc.update(in, out), UpdateStatus::Ok);
-  Eigen::VectorXd xa(kNa);
+  Eigen::VectorXd xa(nx + ny);
   xa << in.x - in.x_prev, in.x[0], in.x[2], in.x[4];
-  const Eigen::Vector3d du = g.K_y * in.y_des - g.K_mpc * xa;
+  const Eigen::VectorXd du = g.K_y * in.y_des - g.K_mpc * xa;
+  ASSERT_EQ(out.du.size(), nu);
+  ASSERT_EQ(out.u.size(), nu);
   EXPECT_LT((out.du - du).norm(), 1e-10);
   EXPECT_LT((out.u - (in.u_prev + du)).norm(), 1e-10);
   EXPECT_EQ(out.iterations, 0);
@@ -68,13 +76,15 @@ TEST(LocalMpc, UnconstrainedLimitEqualsTheGainLaw) {
 TEST(LocalMpc, RespectsBoxesAndRejectsNaN) {
   const SystemConfig cfg = default_config();
   LocalMpc mpc(make_local_problem(cfg, cfg.tuning.regions[0]), cfg.qp);
-  MpcInput in;
+  const int nx = cfg.model->nx(), nu = cfg.model->nu(), ny = cfg.model->ny();
+  MpcInput in{StateVec::Zero(nx), StateVec::Zero(nx), InputVec::Zero(nu), OutputVec(ny)};
   in.y_des << 0.6, 0.5, 1.0;
   LocalControl out;
   EXPECT_EQ(mpc.update(in, out), UpdateStatus::NotActive);
   mpc.activate();
   ASSERT_EQ(mpc.update(in, out), UpdateStatus::Ok);
-  for (int i = 0; i < kNu; ++i) {
+  ASSERT_EQ(out.du.size(), nu);
+  for (int i = 0; i < nu; ++i) {
     EXPECT_LE(out.du[i], cfg.bounds.du_max[i] + 1e-12);
     EXPECT_GE(out.du[i], cfg.bounds.du_min[i] - 1e-12);
   }
@@ -82,8 +92,31 @@ TEST(LocalMpc, RespectsBoxesAndRejectsNaN) {
   in.x[3] = std::numeric_limits<double>::quiet_NaN();
   in.u_prev << 0.01, 0.02, 0.03;
   EXPECT_EQ(mpc.update(in, out), UpdateStatus::RejectedInput);
-  EXPECT_EQ(out.du, Vec3::Zero());
-  EXPECT_EQ(out.u, in.u_prev);  // holds, never acts on the bad sample
+  EXPECT_TRUE(Same(out.du, InputVec::Zero(nu)));
+  EXPECT_TRUE(Same(out.u, in.u_prev));  // holds, never acts on the bad sample
+}
+
+// Inputs of sizes other than the model's are refused like a bad sample: nothing is computed.
+TEST(LocalMpc, RejectsInputsNotSizedForTheModel) {
+  const SystemConfig cfg = default_config();
+  LocalMpc mpc(make_local_problem(cfg, cfg.tuning.regions[0]), cfg.qp);
+  mpc.activate();
+  const int nx = cfg.model->nx(), nu = cfg.model->nu(), ny = cfg.model->ny();
+  const MpcInput good{StateVec::Zero(nx), StateVec::Zero(nx), InputVec::Constant(nu, 0.01), OutputVec::Constant(ny, 0.5)};
+  LocalControl out;
+  ASSERT_EQ(mpc.update(good, out), UpdateStatus::Ok);
+  for (int field = 0; field < 4; ++field) {
+    MpcInput in = good;
+    if (field == 0) in.x = StateVec::Zero(nx - 1);
+    if (field == 1) in.x_prev = StateVec::Zero(nx + 1);
+    if (field == 2) in.y_des = OutputVec::Constant(ny - 1, 0.5);
+    if (field == 3) in.u_prev = InputVec::Zero(0);
+    EXPECT_EQ(mpc.update(in, out), UpdateStatus::RejectedInput) << "field " << field;
+    EXPECT_TRUE(Same(out.du, InputVec::Zero(nu))) << "field " << field;
+    if (field < 3) {  // u(k-1) of the right size: held
+      EXPECT_TRUE(Same(out.u, good.u_prev)) << "field " << field;
+    }
+  }
 }
 
 TEST(LocalMpc, SoftStateBoundHoldsTheRateOfRoll) {

@@ -6,8 +6,11 @@
 #include <cmath>
 
 #include "control/closed_loop.hpp"
+#include "eigen_checks.hpp"
 
 using namespace tsmpc::control;
+using tsmpc::test::Same;
+using tsmpc::test::vec;
 
 namespace {
 
@@ -17,7 +20,7 @@ SystemConfig base(int steps) {
   return c;
 }
 
-Disturbance step_torque(double t, const Vec3& torque) {
+Disturbance step_torque(double t, const InputVec& torque) {
   Disturbance d;
   d.kind = DisturbanceKind::Step;
   d.t = t;
@@ -29,8 +32,11 @@ Disturbance step_torque(double t, const Vec3& torque) {
 double max_error_from(const ClosedLoopResult& r, double t_from) {
   double e = 0;
   for (const auto& s : r.steps)
-    if (s.t >= t_from - 1e-9)
-      for (int i = 0; i < kNy; ++i) e = std::max(e, std::abs(s.x_true[2 * i] - s.y_des[i]));
+    if (s.t >= t_from - 1e-9) {
+      EXPECT_EQ(s.y_des.size(), 3);
+      EXPECT_EQ(s.x_true.size(), 6);
+      for (int i = 0; i < s.y_des.size(); ++i) e = std::max(e, std::abs(s.x_true[2 * i] - s.y_des[i]));
+    }
   return e;
 }
 
@@ -46,7 +52,7 @@ TEST_P(OffsetFree, ConstantTorqueAndInertiaMismatchLeaveNoSteadyStateError) {
   cfg.plant.scale["Ixx"] = s;
   cfg.plant.scale["Iyy"] = 2.0 - s;
   cfg.plant.scale["Izz"] = s;
-  cfg.plant.disturbances.push_back(step_torque(3.05, Vec3(0.008, -0.006, 0.003)));
+  cfg.plant.disturbances.push_back(step_torque(3.05, vec({0.008, -0.006, 0.003})));
   const ClosedLoopResult r = run_closed_loop(cfg, cfg.tuning);
   // The disturbance really moved the outputs away from the reference after the first transient.
   double kick = 0;
@@ -64,7 +70,7 @@ TEST(RobustLoop, SineDisturbanceLeavesABoundedError) {
   SystemConfig cfg = base(200);
   Disturbance d;
   d.kind = DisturbanceKind::Sine;
-  d.amplitude = Vec3(0.002, 0.001, 0.0005);
+  d.amplitude = vec({0.002, 0.001, 0.0005});
   d.frequency_hz = 0.4;
   d.phase = 0.3;
   cfg.plant.disturbances.push_back(d);
@@ -75,7 +81,7 @@ TEST(RobustLoop, SineDisturbanceLeavesABoundedError) {
   // Bounded: the second half is no worse than the first half after the transient.
   double first = 0, second = 0;
   for (const auto& st : r.steps)
-    for (int i = 0; i < kNy; ++i) {
+    for (int i = 0; i < st.y_des.size(); ++i) {
       const double err = std::abs(st.x_true[2 * i] - st.y_des[i]);
       if (st.t >= 8.0 && st.t < 14.0) first = std::max(first, err);
       if (st.t >= 14.0) second = std::max(second, err);
@@ -86,7 +92,7 @@ TEST(RobustLoop, SineDisturbanceLeavesABoundedError) {
 TEST(RobustLoop, TorqueBeyondTheInputBoundsSaturatesTheCommand) {
   SystemConfig cfg = base(150);
   // 0.08 N m on yaw against |u3| <= 0.05: no admissible command cancels it.
-  cfg.plant.disturbances.push_back(step_torque(4.0, Vec3(0.0, 0.0, 0.08)));
+  cfg.plant.disturbances.push_back(step_torque(4.0, vec({0.0, 0.0, 0.08})));
   const ClosedLoopResult r = run_closed_loop(cfg, cfg.tuning);
   int at_bound = 0;
   for (const auto& st : r.steps)
@@ -101,37 +107,42 @@ TEST(RobustLoop, SeededGustsAndNoiseAreReproducibleAndSeedDependent) {
   SystemConfig cfg = base(60);
   Disturbance g;
   g.kind = DisturbanceKind::Gust;
-  g.sigma = Vec3(0.002, 0.002, 0.001);
+  g.sigma = vec({0.002, 0.002, 0.001});
   g.tau_s = 0.5;
   g.seed = 7;
   cfg.plant.disturbances.push_back(g);
-  cfg.plant.sensors.noise_sigma << 0.001, 0.002, 0.001, 0.002, 0.001, 0.002;
+  cfg.plant.sensors.noise_sigma = vec({0.001, 0.002, 0.001, 0.002, 0.001, 0.002});
   cfg.plant.sensors.seed = 3;
   const ClosedLoopResult a = run_closed_loop(cfg, cfg.tuning), b = run_closed_loop(cfg, cfg.tuning);
   for (std::size_t k = 0; k < a.steps.size(); ++k) {
-    ASSERT_EQ(a.steps[k].x, b.steps[k].x);
-    ASSERT_EQ(a.steps[k].x_true, b.steps[k].x_true);
-    ASSERT_EQ(a.steps[k].blend.u, b.steps[k].blend.u);
+    ASSERT_TRUE(Same(a.steps[k].x, b.steps[k].x));
+    ASSERT_TRUE(Same(a.steps[k].x_true, b.steps[k].x_true));
+    ASSERT_TRUE(Same(a.steps[k].blend.u, b.steps[k].blend.u));
   }
   // The loop acts on the measurement, which is not the true state.
-  EXPECT_NE(a.steps[10].x, a.steps[10].x_true);
+  ASSERT_EQ(a.steps[10].x.size(), a.steps[10].x_true.size());
+  EXPECT_FALSE(Same(a.steps[10].x, a.steps[10].x_true));
   cfg.plant.sensors.seed = 4;
   const ClosedLoopResult c = run_closed_loop(cfg, cfg.tuning);
-  EXPECT_NE(a.steps[10].x, c.steps[10].x);
+  ASSERT_EQ(a.steps[10].x.size(), c.steps[10].x.size());
+  EXPECT_FALSE(Same(a.steps[10].x, c.steps[10].x));
 }
 
 TEST(RobustLoop, PrebuiltControllersGiveTheSameRunBitForBit) {
   SystemConfig cfg = base(40);
   cfg.plant.scale["Ixx"] = 1.2;
-  cfg.plant.disturbances.push_back(step_torque(0.55, Vec3(0.004, 0.0, -0.002)));
+  cfg.plant.disturbances.push_back(step_torque(0.55, vec({0.004, 0.0, -0.002})));
   const ClosedLoopResult a = run_closed_loop(cfg, cfg.tuning);
   Controllers ctl = make_controllers(cfg, cfg.tuning);
   run_closed_loop(cfg, ctl);  // a first run leaves a warm start behind; activate() forgets it
   const ClosedLoopResult b = run_closed_loop(cfg, ctl);
   ASSERT_EQ(a.steps.size(), b.steps.size());
   for (std::size_t k = 0; k < a.steps.size(); ++k) {
-    ASSERT_EQ(a.steps[k].blend.u, b.steps[k].blend.u) << k;
-    for (int j = 0; j < kRegions; ++j) ASSERT_EQ(a.steps[k].local[j].iterations, b.steps[k].local[j].iterations);
+    ASSERT_TRUE(Same(a.steps[k].blend.u, b.steps[k].blend.u)) << k;
+    ASSERT_EQ(a.steps[k].local.size(), static_cast<std::size_t>(cfg.model->nv()));
+    ASSERT_EQ(b.steps[k].local.size(), a.steps[k].local.size());
+    for (std::size_t j = 0; j < a.steps[k].local.size(); ++j)
+      ASSERT_EQ(a.steps[k].local[j].iterations, b.steps[k].local[j].iterations);
   }
-  EXPECT_EQ(a.final_state, b.final_state);
+  EXPECT_TRUE(Same(a.final_state, b.final_state));
 }

@@ -13,24 +13,29 @@
 #include "control/noise.hpp"
 #include "control/simulated_plant.hpp"
 #include "default_config.hpp"
+#include "eigen_checks.hpp"
 
 using namespace tsmpc::control;
+namespace qtw = tsmpc::qtw;
+using qtw::Vec3;
+using qtw::Vec6;
+using tsmpc::test::Same;
 
 namespace {
 
 constexpr double kTs = 0.1;
-const VehicleParams kVehicle{};
+const qtw::VehicleParams kVehicle{};
 
 // RK4 of eq. (23) with torque u + d(t) over [t0, t0 + h * n], independent of the plant's pieces.
 template <typename D>
-Vec6 rk4(const VehicleParams& p, Vec6 x, const Vec3& u, D d, double t0, double dt, int n) {
+Vec6 rk4(const qtw::VehicleParams& p, Vec6 x, const Vec3& u, D d, double t0, double dt, int n) {
   const double h = dt / n;
   double t = t0;
   for (int i = 0; i < n; ++i) {
-    const Vec6 k1 = attitude_rhs(p, x, u + d(t));
-    const Vec6 k2 = attitude_rhs(p, x + 0.5 * h * k1, u + d(t + 0.5 * h));
-    const Vec6 k3 = attitude_rhs(p, x + 0.5 * h * k2, u + d(t + 0.5 * h));
-    const Vec6 k4 = attitude_rhs(p, x + h * k3, u + d(t + h));
+    const Vec6 k1 = qtw::attitude_rhs(p, x, u + d(t));
+    const Vec6 k2 = qtw::attitude_rhs(p, x + 0.5 * h * k1, u + d(t + 0.5 * h));
+    const Vec6 k3 = qtw::attitude_rhs(p, x + 0.5 * h * k2, u + d(t + 0.5 * h));
+    const Vec6 k4 = qtw::attitude_rhs(p, x + h * k3, u + d(t + h));
     x += h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4);
     t += h;
   }
@@ -53,13 +58,13 @@ TEST(SimulatedPlant, NominalSpecIsTheModelPlantBitForBit) {
   Vec6 x = moving_state();
   for (int k = 0; k < 20; ++k) {
     const Vec3 u(0.01 * std::sin(k), -0.02 * std::cos(k), 0.005 * k / 20.0);
-    ASSERT_EQ(sim.sample().x_true, x);
-    ASSERT_EQ(sim.sample().x_meas, x);
-    ASSERT_EQ(sim.sample().disturbance, Vec3::Zero());
+    ASSERT_TRUE(Same(sim.sample().x_true, x));
+    ASSERT_TRUE(Same(sim.sample().x_meas, x));
+    ASSERT_TRUE(Same(sim.sample().disturbance, Vec3::Zero()));
     sim.advance(u);
     x = ref.advance(x, u, kTs);
   }
-  EXPECT_EQ(sim.sample().x_true, x);
+  EXPECT_TRUE(Same(sim.sample().x_true, x));
 }
 
 TEST(SimulatedPlant, ScaleMultipliesTheSimulatedVehicleOnly) {
@@ -73,7 +78,7 @@ TEST(SimulatedPlant, ScaleMultipliesTheSimulatedVehicleOnly) {
   EXPECT_DOUBLE_EQ(values[0].second, 1.3 * kVehicle.Ixx);
   EXPECT_EQ(values[1].first, "Iyy");
   EXPECT_DOUBLE_EQ(values[1].second, 0.7 * kVehicle.Iyy);
-  VehicleParams v = kVehicle;  // the hand-written model's, for the oracle
+  qtw::VehicleParams v = kVehicle;  // the hand-written model's, for the oracle
   v.Ixx = values[0].second;
   v.Iyy = values[1].second;
   // a1..a3 follow from the scaled inertias.
@@ -90,7 +95,8 @@ TEST(SimulatedPlant, StepInsideASampleActsFromItsOwnTime) {
   Disturbance d;
   d.kind = DisturbanceKind::Step;
   d.t = 0.35;  // inside sample 3 = [0.3, 0.4)
-  d.torque = Vec3(0.008, -0.006, 0.003);
+  const Vec3 torque(0.008, -0.006, 0.003);
+  d.torque = torque;
   spec.disturbances.push_back(d);
   SimulatedPlant sim(tsmpc::test::qtw_model(), spec, {}, kTs, moving_state(), Vec3::Zero());
   const Vec3 u(0.01, 0.02, -0.01);
@@ -100,19 +106,19 @@ TEST(SimulatedPlant, StepInsideASampleActsFromItsOwnTime) {
     // The oracle splits the sample at the step's time itself.
     if (t0 < d.t && d.t < t0 + kTs) {
       x = rk4(kVehicle, x, u, [](double) { return Vec3::Zero().eval(); }, t0, d.t - t0, 1000);
-      x = rk4(kVehicle, x, u, [&](double) { return d.torque; }, d.t, t0 + kTs - d.t, 1000);
+      x = rk4(kVehicle, x, u, [&](double) { return torque; }, d.t, t0 + kTs - d.t, 1000);
     } else {
-      x = rk4(kVehicle, x, u, [&](double t) { return t >= d.t ? d.torque : Vec3::Zero().eval(); }, t0, kTs, 2000);
+      x = rk4(kVehicle, x, u, [&](double t) { return t >= d.t ? torque : Vec3::Zero().eval(); }, t0, kTs, 2000);
     }
     sim.advance(u);
     ASSERT_LT((sim.sample().x_true - x).cwiseAbs().maxCoeff(), 1e-8) << "sample " << k;  // CVODE at rtol 1e-10
-    EXPECT_EQ(sim.sample().disturbance, (k + 1) * kTs >= d.t ? d.torque : Vec3::Zero()) << "d at t_" << k + 1;
+    EXPECT_TRUE(Same(sim.sample().disturbance, (k + 1) * kTs >= d.t ? torque : Vec3::Zero().eval())) << "d at t_" << k + 1;
   }
   // Acting from the start of its sample instead would be visibly different.
   SimulatedPlant again(tsmpc::test::qtw_model(), spec, {}, kTs, moving_state(), Vec3::Zero());
   Vec6 y = moving_state();
   for (int k = 0; k < 4; ++k) {
-    y = rk4(kVehicle, y, u, [&](double t) { return t >= 0.3 - 1e-12 ? d.torque : Vec3::Zero().eval(); }, k * kTs,
+    y = rk4(kVehicle, y, u, [&](double t) { return t >= 0.3 - 1e-12 ? torque : Vec3::Zero().eval(); }, k * kTs,
             kTs, 1000);
     again.advance(u);
   }
@@ -124,12 +130,13 @@ TEST(SimulatedPlant, SineIsIntegratedAsAFunctionOfTime) {
   Disturbance d;
   d.kind = DisturbanceKind::Sine;
   d.t = 0.12;
-  d.amplitude = Vec3(0.02, 0.01, 0.005);
+  const Vec3 amplitude(0.02, 0.01, 0.005);
+  d.amplitude = amplitude;
   d.frequency_hz = 2.3;  // several periods per second: a held value per sample would be far off
   d.phase = 0.3;
   spec.disturbances.push_back(d);
   auto sine = [&](double t) {
-    return (d.amplitude * std::sin(2 * std::numbers::pi * d.frequency_hz * (t - d.t) + d.phase)).eval();
+    return (amplitude * std::sin(2 * std::numbers::pi * d.frequency_hz * (t - d.t) + d.phase)).eval();
   };
   auto none = [](double) { return Vec3::Zero().eval(); };
   SimulatedPlant sim(tsmpc::test::qtw_model(), spec, {}, kTs, moving_state(), Vec3::Zero());
@@ -146,6 +153,7 @@ TEST(SimulatedPlant, SineIsIntegratedAsAFunctionOfTime) {
     sim.advance(u);
     ASSERT_LT((sim.sample().x_true - x).cwiseAbs().maxCoeff(), 1e-8) << "sample " << k;  // CVODE at rtol 1e-10
     const double t1 = (k + 1) * kTs;
+    ASSERT_EQ(sim.sample().disturbance.size(), 3);
     ASSERT_LT((sim.sample().disturbance - (t1 >= d.t ? sine(t1) : none(t1))).cwiseAbs().maxCoeff(), 1e-15);
   }
 }
@@ -183,8 +191,8 @@ TEST(SimulatedPlant, DelayAppliesTheCommandOfDelayStepsEarlier) {
     const Vec3 applied = k >= 2 ? cmds[k - 2] : u0;
     sim.advance(cmds.back());
     x = ref.advance(x, applied, kTs);
-    ASSERT_EQ(sim.sample().x_true, x) << "sample " << k;  // the nominal integration, bit for bit
-    ASSERT_EQ(sim.sample().torque, applied);
+    ASSERT_TRUE(Same(sim.sample().x_true, x)) << "sample " << k;  // the nominal integration, bit for bit
+    ASSERT_TRUE(Same(sim.sample().torque, applied));
   }
 }
 
@@ -202,7 +210,7 @@ TEST(SimulatedPlant, GustIsTheOrnsteinUhlenbeckRecursionOfItsOwnGenerator) {
   Vec3 want;
   for (int i = 0; i < 3; ++i) want[i] = g.sigma[i] * w.next();
   for (int k = 0; k < 50; ++k) {
-    ASSERT_EQ(sim.sample().disturbance, want) << "g(" << k << ")";
+    ASSERT_TRUE(Same(sim.sample().disturbance, want)) << "g(" << k << ")";
     sim.advance(Vec3::Zero());
     for (int i = 0; i < 3; ++i) want[i] = a * want[i] + g.sigma[i] * b * w.next();
   }
@@ -227,20 +235,20 @@ TEST(SimulatedPlant, GustHasItsStationaryVarianceAndCorrelation) {
 
 TEST(SimulatedPlant, SensorsAddBiasAndSeededNoiseToTheTrueState) {
   PlantSpec spec;
-  spec.sensors.noise_sigma << 0.001, 0.002, 0.001, 0.002, 0.001, 0.002;
-  spec.sensors.bias << 0.01, 0, -0.02, 0, 0, 0.005;
+  spec.sensors.noise_sigma = Vec6(0.001, 0.002, 0.001, 0.002, 0.001, 0.002);
+  spec.sensors.bias = Vec6(0.01, 0, -0.02, 0, 0, 0.005);
   spec.sensors.seed = 3;
   SimulatedPlant sim(tsmpc::test::qtw_model(), spec, {}, kTs, moving_state(), Vec3::Zero());
   CvodePlant ref(tsmpc::test::qtw_model());
   NormalSource w(3);
   Vec6 x = moving_state(), prev_meas;
   for (int k = 0; k < 10; ++k) {
-    ASSERT_EQ(sim.sample().x_true, x);  // noise never enters the dynamics
+    ASSERT_TRUE(Same(sim.sample().x_true, x));  // noise never enters the dynamics
     Vec6 meas = x;
     for (int i = 0; i < 6; ++i) meas[i] += spec.sensors.noise_sigma[i] * w.next();
     meas += spec.sensors.bias;
-    ASSERT_EQ(sim.sample().x_meas, meas);
-    ASSERT_EQ(sim.previous_measurement(), k == 0 ? meas : prev_meas);
+    ASSERT_TRUE(Same(sim.sample().x_meas, meas));
+    ASSERT_TRUE(Same(sim.previous_measurement(), k == 0 ? meas : prev_meas));
     prev_meas = meas;
     sim.advance(Vec3(0.01, 0, 0));
     x = ref.advance(x, Vec3(0.01, 0, 0), kTs);
@@ -279,6 +287,37 @@ TEST(NormalSource, DrawsHaveStandardNormalMoments) {
 TEST(SimulatedPlant, RefusesANonFiniteCommand) {
   SimulatedPlant sim(tsmpc::test::qtw_model(), {}, {}, kTs, Vec6::Zero(), Vec3::Zero());
   EXPECT_THROW(sim.advance(Vec3(std::nan(""), 0, 0)), std::invalid_argument);
+}
+
+TEST(SimulatedPlant, RefusesVectorsNotSizedForTheModel) {
+  const auto& m = tsmpc::test::qtw_model();
+  EXPECT_THROW(SimulatedPlant(m, {}, {}, kTs, StateVec::Zero(5), Vec3::Zero()), std::invalid_argument);
+  EXPECT_THROW(SimulatedPlant(m, {}, {}, kTs, Vec6::Zero(), InputVec::Zero(4)), std::invalid_argument);
+  SimulatedPlant sim(m, {}, {}, kTs, Vec6::Zero(), Vec3::Zero());
+  EXPECT_THROW(sim.advance(InputVec::Zero(2)), std::invalid_argument);
+  EXPECT_EQ(sim.sample().step, 0) << "a refused command does not advance";
+  // The spec's vectors: disturbances one entry per input, sensors one per state (or none).
+  const auto message = [&](const PlantSpec& spec) -> std::string {
+    try {
+      validate(spec, m);
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "(accepted)";
+  };
+  PlantSpec spec;
+  EXPECT_EQ(message(spec), "(accepted)") << "empty sensor vectors: no noise, no bias";
+  Disturbance d;
+  d.kind = DisturbanceKind::Step;
+  d.torque = InputVec::Zero(2);
+  spec.disturbances.push_back(d);
+  EXPECT_NE(message(spec).find("disturbances[0].torque: must have 3 entries (one per input), got 2"), std::string::npos)
+      << message(spec);
+  EXPECT_THROW(SimulatedPlant(m, spec, {}, kTs, Vec6::Zero(), Vec3::Zero()), std::invalid_argument);
+  spec.disturbances.clear();
+  spec.sensors.noise_sigma = StateVec::Zero(7);
+  EXPECT_NE(message(spec).find("sensors.noise_sigma: must have 6 entries (one per state), got 7"), std::string::npos)
+      << message(spec);
 }
 
 namespace {

@@ -49,12 +49,12 @@ inline tsmpc::msg::PlantState scenario_state(const control::SystemConfig& cfg, u
   tsmpc::msg::PlantState s;
   s.run_id(run_id);
   s.step(k);
-  const control::Vec6& x = cfg.scenario.x0;
-  const control::Vec3& u = cfg.scenario.u_prev0;
+  const control::StateVec& x = cfg.scenario.x0;
+  const control::InputVec& u = cfg.scenario.u_prev0;
   s.x({x[0], x[1], x[2], x[3], x[4], x[5]});
   s.x_prev(s.x());
   s.u_prev({u[0], u[1], u[2]});
-  const control::Vec3 y = cfg.scenario.reference_at(static_cast<int>(k));
+  const control::OutputVec y = cfg.scenario.reference_at(static_cast<int>(k));
   s.y_des({y[0], y[1], y[2]});
   return s;
 }

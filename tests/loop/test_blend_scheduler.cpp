@@ -43,13 +43,14 @@ msg::LocalControl local(uint32_t k, int region, const std::string& id = "", int3
 
 // u(k) of control::blend over the regions in `mask`, the others standing at u(k-1).
 std::array<double, 3> blended(uint8_t mask) {
-  std::array<control::Vec3, control::kRegions> u;
+  using V3 = Eigen::Vector3d;
+  std::array<control::InputVec, control::kRegions> u;
   for (int j = 0; j < control::kRegions; ++j) {
     const auto a = u_of(j + 1);
-    u[static_cast<std::size_t>(j)] = (mask >> j) & 1u ? control::Vec3(a[0], a[1], a[2])
-                                                      : control::Vec3(kUPrev[0], kUPrev[1], kUPrev[2]);
+    u[static_cast<std::size_t>(j)] = (mask >> j) & 1u ? V3(a[0], a[1], a[2]) : V3(kUPrev[0], kUPrev[1], kUPrev[2]);
   }
-  const auto b = control::blend(kMu, u, mask, control::Vec3(kUPrev[0], kUPrev[1], kUPrev[2]));
+  const control::Weights mu = Eigen::Vector4d(kMu[0], kMu[1], kMu[2], kMu[3]);
+  const auto b = control::blend(mu, u, mask, control::InputVec(V3(kUPrev[0], kUPrev[1], kUPrev[2])));
   return {b.u[0], b.u[1], b.u[2]};
 }
 

@@ -35,7 +35,7 @@ control::SystemConfig paper_step() {
 class CountingPlant : public loop::StepClock::Plant {
  public:
   void publish(uint32_t k) override { last_published = k; }
-  void apply(const control::Vec3& u) override { applied_sum += u[0]; }
+  void apply(const control::InputVec& u) override { applied_sum += u[0]; }
   uint32_t last_published = 0;
   double applied_sum = 0;
 };
@@ -101,7 +101,7 @@ TEST(NoAllocation, PlantModelPublishesAndIntegrates) {
   const control::SystemConfig cfg = no_alloc::paper_step();
   uint32_t written = 0;
   loop::PlantModel m(cfg, "run-20261221T000000Z-1234-56789", [&](const msg::PlantState& s) { written = s.step(); });
-  const control::Vec3 u = cfg.scenario.u_prev0;
+  const control::InputVec u = cfg.scenario.u_prev0;
   m.publish(0);
   AllocationCount count;
   for (uint32_t k = 1; k <= 50; ++k) {

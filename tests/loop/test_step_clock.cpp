@@ -22,7 +22,7 @@ namespace {
 class RecordingPlant : public StepClock::Plant {
  public:
   void publish(uint32_t k) override { published.push_back(k); }
-  void apply(const control::Vec3& u) override { applied.push_back(u[0]); }
+  void apply(const control::InputVec& u) override { applied.push_back(u[0]); }
   std::vector<uint32_t> published;
   std::vector<double> applied;  // u[0] of each command applied
 };
@@ -38,7 +38,7 @@ msg::Command command(uint32_t k, double u0, bool degraded = false, const std::st
 
 struct ClockRig {
   explicit ClockRig(bool realtime, uint32_t steps = 5, loop::LateCommand late = loop::LateCommand::never_applied)
-      : clock_({realtime, steps, "run-1", 10ms, 2.0, control::Vec3(-1.0, 0.0, 0.0), "tsmpc/command", late}, plant, rep) {}
+      : clock_({realtime, steps, "run-1", 10ms, 2.0, control::InputVec(Eigen::Vector3d(-1.0, 0.0, 0.0)), "tsmpc/command", late}, plant, rep) {}
   FakeClock clock;
   RecordingPlant plant;
   RecordingReporter rep;
@@ -295,14 +295,14 @@ TEST(PlantModel, StatesCarryTheReferenceAndTheLastCommandApplied) {
   std::vector<msg::PlantState> written;
   loop::PlantModel m(cfg, "run-1", [&](const msg::PlantState& s) { written.push_back(s); });
   m.publish(0);
-  const control::Vec3 u(0.1, 0.2, 0.3);
+  const control::InputVec u = Eigen::Vector3d(0.1, 0.2, 0.3);
   m.apply(u);
   m.publish(1);
   ASSERT_EQ(written.size(), 2u);
   EXPECT_EQ(written[0].run_id(), "run-1");
   EXPECT_EQ(written[1].step(), 1u);
   EXPECT_DOUBLE_EQ(written[1].t(), cfg.scenario.Ts);
-  const control::Vec3 y = cfg.scenario.reference_at(1);
+  const control::OutputVec y = cfg.scenario.reference_at(1);
   for (int i = 0; i < 3; ++i) {
     EXPECT_EQ(written[1].y_des()[static_cast<std::size_t>(i)], y[i]);
     EXPECT_EQ(written[1].u_prev()[static_cast<std::size_t>(i)], u[i]);

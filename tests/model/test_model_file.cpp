@@ -1,5 +1,5 @@
 // The shipped model files against independent computations: deploy/models/qtw.yaml against the
-// hand-written quad-tilt-wing of common/control (eq. 23, the vertex models OA1..OA4, the
+// hand-written quad-tilt-wing of tests/support/qtw_reference (eq. 23, the vertex models OA1..OA4, the
 // memberships of eq. 25-27), deploy/models/quadruple-tank.yaml against Johansson's equations
 // written out here, the parameter override, copies, the digest, and evaluation without allocation.
 #include <gtest/gtest.h>
@@ -9,14 +9,14 @@
 #include <fstream>
 #include <random>
 #include <sstream>
+#include <tuple>
 
 #include "allocation_counter.hpp"
-#include "control/ts_model.hpp"
-#include "control/vehicle.hpp"
 #include "model/model_file.hpp"
 #include "model/sha256.hpp"
+#include "qtw_reference.hpp"
 
-namespace control = tsmpc::control;
+namespace qtw = tsmpc::qtw;
 using namespace tsmpc::model;
 
 namespace {
@@ -57,11 +57,12 @@ double relative(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
 TEST(QtwModelFile, SizesNamesUnitsAndParameters) {
   const Model m = load_model(kQtw);
   EXPECT_EQ(m.name(), "qtw");
-  EXPECT_EQ(m.nx(), control::kNx);
-  EXPECT_EQ(m.nu(), control::kNu);
-  EXPECT_EQ(m.ny(), control::kNy);
-  EXPECT_EQ(m.np(), 2);
-  EXPECT_EQ(m.nv(), control::kRegions);
+  // The hand-written model's sizes: 6 states, 3 inputs, 3 outputs, 2 premises, 4 vertices.
+  EXPECT_EQ(m.nx(), qtw::Vec6::RowsAtCompileTime);
+  EXPECT_EQ(m.nu(), qtw::Vec3::RowsAtCompileTime);
+  EXPECT_EQ(m.ny(), qtw::Mat36::RowsAtCompileTime);
+  EXPECT_EQ(m.np(), static_cast<int>(std::tuple_size_v<decltype(qtw::Memberships{}.theta)>));
+  EXPECT_EQ(m.nv(), static_cast<int>(std::tuple_size_v<qtw::Weights>));
   EXPECT_EQ(m.states()[3].name, "theta_dot");
   EXPECT_EQ(m.states()[3].unit, "rad/s");
   EXPECT_EQ(m.states()[4].min, -3.14);
@@ -69,7 +70,7 @@ TEST(QtwModelFile, SizesNamesUnitsAndParameters) {
   EXPECT_EQ(m.inputs()[1].unit, "N m");
   EXPECT_EQ(m.outputs()[2].name, "psi");
   EXPECT_EQ(m.premises()[1].name, "theta2");
-  const control::VehicleParams v;
+  const qtw::VehicleParams v;
   EXPECT_EQ(m.parameter("Ixx"), v.Ixx);
   EXPECT_EQ(m.parameter("Iyy"), v.Iyy);
   EXPECT_EQ(m.parameter("Izz"), v.Izz);
@@ -83,12 +84,12 @@ TEST(QtwModelFile, SizesNamesUnitsAndParameters) {
 
 TEST(QtwModelFile, RhsEqualsTheHandWrittenEquation23) {
   const Model m = load_model(kQtw);
-  const control::VehicleParams v;
+  const qtw::VehicleParams v;
   std::mt19937_64 rng(11);
   for (int trial = 0; trial < 1000; ++trial) {
     const Eigen::VectorXd x = random_state(m, rng, trial % 2 ? 1.0 : 3.0);
     const Eigen::VectorXd u = random_input(m.nu(), rng, 0.2);
-    const control::Vec6 expected = control::attitude_rhs(v, x, u);
+    const qtw::Vec6 expected = qtw::attitude_rhs(v, x, u);
     EXPECT_LE(relative(m.rhs(x, u), expected), 1e-12) << "trial " << trial;
   }
 }
@@ -98,7 +99,7 @@ TEST(QtwModelFile, PremisesAreThoseOfTheHandWrittenSplit) {
   std::mt19937_64 rng(12);
   for (int trial = 0; trial < 100; ++trial) {
     const Eigen::VectorXd x = random_state(m, rng, 2.0);
-    const auto th = control::premises(x);
+    const auto th = qtw::premises(x);
     const Eigen::VectorXd z = m.premise_values(x);
     EXPECT_EQ(z[0], th[0]);
     EXPECT_EQ(z[1], th[1]);
@@ -107,10 +108,10 @@ TEST(QtwModelFile, PremisesAreThoseOfTheHandWrittenSplit) {
 
 TEST(QtwModelFile, VerticesAndCEqualOA1ToOA4) {
   const Model m = load_model(kQtw);
-  const auto oa = control::vertex_models(control::VehicleParams{}, control::PremiseBounds{});
+  const auto oa = qtw::vertex_models(qtw::VehicleParams{}, qtw::PremiseBounds{});
   ASSERT_EQ(m.vertices().size(), oa.size());
   for (std::size_t j = 0; j < oa.size(); ++j) {
-    const auto th = control::vertex_premises(control::PremiseBounds{}, static_cast<int>(j));
+    const auto th = qtw::vertex_premises(qtw::PremiseBounds{}, static_cast<int>(j));
     EXPECT_EQ(m.vertices()[j].z[0], th[0]) << "OA" << j + 1;
     EXPECT_EQ(m.vertices()[j].z[1], th[1]) << "OA" << j + 1;
     EXPECT_LE((m.vertices()[j].A - oa[j].A).cwiseAbs().maxCoeff(), 1e-15) << "OA" << j + 1;
@@ -121,12 +122,12 @@ TEST(QtwModelFile, VerticesAndCEqualOA1ToOA4) {
 
 TEST(QtwModelFile, WeightsEqualTheMembershipsOfEq25To27) {
   const Model m = load_model(kQtw);
-  const control::PremiseBounds b;
+  const qtw::PremiseBounds b;
   std::mt19937_64 rng(13);
   std::array<double, 4> mu{};
   for (int trial = 0; trial < 1000; ++trial) {
     const Eigen::VectorXd x = random_state(m, rng, trial % 3 ? 1.0 : 2.5);  // a third outside
-    const control::Memberships expected = control::memberships(b, x);
+    const qtw::Memberships expected = qtw::memberships(b, x);
     const Clamped clamped = m.weights(m.premise_values(x), mu);
     for (std::size_t j = 0; j < mu.size(); ++j) EXPECT_EQ(mu[j], expected.mu[j]) << "trial " << trial;
     EXPECT_EQ(clamped[0], expected.clamped[0]);
@@ -137,16 +138,16 @@ TEST(QtwModelFile, WeightsEqualTheMembershipsOfEq25To27) {
 
 TEST(QtwModelFile, ParameterOverrideReDerivesEverything) {
   Model m = load_model(kQtw);
-  control::VehicleParams v;
+  qtw::VehicleParams v;
   v.Ixx *= 1.3;  // plant.scale.Ixx = 1.3
   m.set_parameter("Ixx", 1.3 * m.parameter("Ixx"));
   EXPECT_EQ(m.parameter("Ixx"), v.Ixx);
   std::mt19937_64 rng(14);
   for (int trial = 0; trial < 100; ++trial) {
     const Eigen::VectorXd x = random_state(m, rng), u = random_input(m.nu(), rng, 0.2);
-    EXPECT_LE(relative(m.rhs(x, u), control::attitude_rhs(v, x, u)), 1e-12);
+    EXPECT_LE(relative(m.rhs(x, u), qtw::attitude_rhs(v, x, u)), 1e-12);
   }
-  const auto oa = control::vertex_models(v, control::PremiseBounds{});
+  const auto oa = qtw::vertex_models(v, qtw::PremiseBounds{});
   for (std::size_t j = 0; j < oa.size(); ++j) {
     EXPECT_LE((m.vertices()[j].A - oa[j].A).cwiseAbs().maxCoeff(), 1e-15) << "OA" << j + 1;
     EXPECT_LE((m.vertices()[j].B - oa[j].B).cwiseAbs().maxCoeff(), 1e-15) << "OA" << j + 1;
@@ -164,7 +165,7 @@ TEST(QtwModelFile, RefusedOverrideLeavesTheModelUnchanged) {
               std::string::npos)
         << e.what();
   }
-  EXPECT_EQ(m.parameter("Iyy"), control::VehicleParams{}.Iyy);
+  EXPECT_EQ(m.parameter("Iyy"), qtw::VehicleParams{}.Iyy);
   EXPECT_TRUE(m.vertices()[0].B == B0);
   EXPECT_THROW(m.set_parameter("Ixy", 1.0), ModelError);
   EXPECT_THROW(m.set_parameter("Ixx", std::nan("")), ModelError);
@@ -175,12 +176,12 @@ TEST(QtwModelFile, ACopyEvaluatesOnItsOwnStorage) {
   Model b = a;
   b.set_parameter("Izz", 2.0 * a.parameter("Izz"));
   const Eigen::VectorXd x = Eigen::VectorXd::Constant(6, 0.5), u = Eigen::VectorXd::Constant(3, 0.1);
-  control::VehicleParams v;
-  EXPECT_LE(relative(a.rhs(x, u), control::attitude_rhs(v, x, u)), 1e-12);
+  qtw::VehicleParams v;
+  EXPECT_LE(relative(a.rhs(x, u), qtw::attitude_rhs(v, x, u)), 1e-12);
   v.Izz *= 2.0;
-  EXPECT_LE(relative(b.rhs(x, u), control::attitude_rhs(v, x, u)), 1e-12);
+  EXPECT_LE(relative(b.rhs(x, u), qtw::attitude_rhs(v, x, u)), 1e-12);
   Model c = std::move(b);  // a move keeps the bytecode's slots
-  EXPECT_LE(relative(c.rhs(x, u), control::attitude_rhs(v, x, u)), 1e-12);
+  EXPECT_LE(relative(c.rhs(x, u), qtw::attitude_rhs(v, x, u)), 1e-12);
 }
 
 TEST(QtwModelFile, PerStepEvaluationsAllocateNothing) {

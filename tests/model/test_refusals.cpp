@@ -140,6 +140,31 @@ TEST(Refusals, LimitsOnTheSizes) {
   EXPECT_EQ(kMaxVertices, 64);
 }
 
+// model::validate checks the description's names, sizes and shapes before anything is compiled,
+// with the same messages as the Model it precedes (what a system file's sections are sized by).
+TEST(Refusals, ValidateAloneChecksTheDescription) {
+  const ModelDescription base = read_description(kPendulum, "pendulum.yaml");
+  EXPECT_NO_THROW(validate(base));
+  const auto message = [](const ModelDescription& d) {
+    try {
+      validate(d);
+    } catch (const ModelError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(accepted)");
+  };
+  ModelDescription d = base;
+  while (d.states.size() <= kMaxStates) d.states.push_back({"x" + std::to_string(d.states.size()), "", -1, 1});
+  expect_refused(message(d), "states", "33 states, expected 1 to 32");
+  EXPECT_EQ(message(d), refusal(d));
+  d = base;
+  while (d.premises.size() <= kMaxPremises) d.premises.push_back({"z" + std::to_string(d.premises.size()), "q", -1, 1});
+  expect_refused(message(d), "premises", "7 premises, expected 0 to 6");
+  EXPECT_EQ(message(d), refusal(d));
+  expect_refused(message(read_description(with("[\"-g/l*s\", \"0\"]", "[\"-g/l*s\", \"0\", \"0\"]"), "pendulum.yaml")),
+                 "quasi_lpv.A[1]", "3 entries, expected 2 (one per state)");
+}
+
 TEST(Refusals, RangesAndNumbers) {
   expect_refused(refusal(with("name: q, unit: rad, min: -1, max: 1", "name: q, unit: rad, min: 1, max: -1")),
                  "states.q", "min 1 must be < max -1");

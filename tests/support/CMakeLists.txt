@@ -6,3 +6,9 @@ add_library(tsmpc_test_alloc OBJECT allocation_counter.cpp)
 target_include_directories(tsmpc_test_alloc PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tsmpc_test_alloc PRIVATE tsmpc_warnings)
 target_link_options(tsmpc_test_alloc INTERFACE "LINKER:--wrap=malloc,--wrap=calloc,--wrap=realloc")
+
+# tsmpc_qtw_reference: the quad-tilt-wing written by hand (qtw_reference.hpp), the oracle the model
+# file and its derivation are held to (bench/model_bench links it too).
+add_library(tsmpc_qtw_reference STATIC qtw_reference.cpp)
+target_include_directories(tsmpc_qtw_reference PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(tsmpc_qtw_reference PUBLIC Eigen3::Eigen PRIVATE tsmpc_warnings)

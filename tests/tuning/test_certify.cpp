@@ -263,7 +263,7 @@ TEST(Certify, ProductMembershipsAreTheControllersMemberships) {
   std::mt19937_64 g(9);
   std::uniform_real_distribution<double> U(-1.0, 1.0);
   for (int k = 0; k < 50; ++k) {
-    control::Vec6 x = control::Vec6::Zero();
+    control::StateVec x = control::StateVec::Zero(cfg.model->nx());
     x[1] = U(g);  // phi_dot = theta1
     x[5] = U(g);  // psi_dot = theta2
     const auto m = memberships(x);
@@ -271,7 +271,8 @@ TEST(Certify, ProductMembershipsAreTheControllersMemberships) {
     const double a = (z[0].max - x[1]) / (z[0].max - z[0].min);
     const double b = (z[1].max - x[5]) / (z[1].max - z[1].min);
     const VectorXd mu = tuning::product_memberships(a, b);
-    for (int i = 0; i < 4; ++i) EXPECT_NEAR(mu[i], m.mu[static_cast<std::size_t>(i)], 1e-12);
+    ASSERT_EQ(m.mu.size(), 4);
+    for (int i = 0; i < 4; ++i) EXPECT_NEAR(mu[i], m.mu[i], 1e-12);
   }
 }
 
@@ -537,6 +538,14 @@ TEST(Certify, RejectsBadInputNamingIt) {
   s.conditions = {Condition::QuadraticTuan, Condition::QuadraticTuan};
   EXPECT_THROW(tuning::validate(s), tuning::TuningError);
   auto t = analytical_tuning();
+  t.regions.pop_back();  // a tuning of 3 regions for the 4 vertices
+  try {
+    tuning::blended_loop(default_config(), t);
+    FAIL();
+  } catch (const tuning::TuningError& e) {
+    EXPECT_NE(std::string(e.what()).find("3 regions for model 'qtw' of 4 vertices"), std::string::npos) << e.what();
+  }
+  t = analytical_tuning();
   t.regions[2].lambda.resize(2);
   try {
     tuning::blended_loop(default_config(), t);

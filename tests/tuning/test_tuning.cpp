@@ -114,7 +114,8 @@ void expect_sdp_matches_closed_form(const MatrixXd& A, const MatrixXd& B) {
 
 TEST(NormLmi, DsdpAgreesWithClosedFormOnEveryRegion) {
   const auto cfg = default_config();
-  for (int j = 1; j <= 4; ++j) {
+  ASSERT_EQ(cfg.model->nv(), 4);
+  for (int j = 1; j <= cfg.model->nv(); ++j) {
     SCOPED_TRACE("region " + std::to_string(j));
     const auto a = tuning::region_model(cfg, j);
     expect_sdp_matches_closed_form(a.A, a.B);
@@ -149,6 +150,7 @@ TEST(NormLmi, ClosedFormIsTheMinimum) {
 TEST(Analytical, LambdaIsHalfDiagonalOfPhiTPhiComputedIndependently) {
   const auto cfg = default_config();
   const auto res = tuning::tune_analytical(cfg);
+  ASSERT_EQ(res.regions.size(), 4u);
   for (int j = 0; j < 4; ++j) {
     const auto& r = res.regions[static_cast<std::size_t>(j)];
     const MatrixXd Phi = phi_by_simulation(tuning::region_model(cfg, j + 1), r.tuning.np, r.tuning.nc);
@@ -169,6 +171,8 @@ TEST(Analytical, DeterministicAndStableOnDefaultModel) {
   par.threads = 4;
   const auto r1 = tuning::tune_analytical(cfg, seq);
   const auto r2 = tuning::tune_analytical(cfg, par);  // regions on threads: same numbers
+  ASSERT_EQ(r1.regions.size(), 4u);
+  ASSERT_EQ(r2.regions.size(), 4u);
   for (int j = 0; j < 4; ++j) {
     const auto& a = r1.regions[static_cast<std::size_t>(j)];
     const auto& b = r2.regions[static_cast<std::size_t>(j)];
@@ -220,8 +224,10 @@ TEST(Analytical, TuningFileRoundTripsThroughTheCoreLoaders) {
   std::filesystem::create_directories(dir);
   const auto file = dir / "tuned.yaml";
   control::write_tuning_file(file.string(), res.tuning, tuning::analytical_extra(cfg, res));
-  const auto back = control::load_tuning_file(file.string());
+  const auto back = control::load_tuning_file(file.string(), *cfg.model);
   EXPECT_EQ(back.method, "analytical");
+  ASSERT_EQ(back.regions.size(), 4u);
+  ASSERT_EQ(res.tuning.regions.size(), 4u);
   for (int j = 0; j < 4; ++j) {
     EXPECT_EQ(back.regions[static_cast<std::size_t>(j)].nc, res.tuning.regions[static_cast<std::size_t>(j)].nc);
     EXPECT_EQ(back.regions[static_cast<std::size_t>(j)].np, res.tuning.regions[static_cast<std::size_t>(j)].np);
@@ -280,6 +286,7 @@ TEST(Pso, ReproducibleAcrossRunsAndThreadCountsWithNonIncreasingBest) {
   for (std::size_t i = 1; i < a.history.size(); ++i) EXPECT_LE(a.history[i], a.history[i - 1]);
   EXPECT_EQ(a.history.back(), a.best_cost);
   EXPECT_TRUE(std::isfinite(a.best_cost));
+  ASSERT_EQ(a.tuning.regions.size(), 4u);
   for (const auto& r : a.tuning.regions) {
     EXPECT_EQ(r.nc, 5);
     EXPECT_EQ(r.np, 29);
@@ -329,7 +336,8 @@ TEST(Cli, WritesLoadableFilesAndRefusesBadInput) {
   const auto a = (dir / "a.yaml").string(), p = (dir / "p.yaml").string(), bad = (dir / "bad.yaml").string();
   ASSERT_EQ(run("analytical --config " + cfg + " --out " + a + " --explain"), 0);
   ASSERT_EQ(run("pso --config " + cfg + " --out " + p + " --population 3 --iterations 1 --seed 5 -q"), 0);
-  const auto ta = control::load_tuning_file(a), tp = control::load_tuning_file(p);
+  const auto model = control::load_system_config(cfg).model;
+  const auto ta = control::load_tuning_file(a, *model), tp = control::load_tuning_file(p, *model);
   EXPECT_EQ(ta.method, "analytical");
   EXPECT_EQ(tp.method, "pso");
   EXPECT_EQ(tp.regions[0].nc, 5);

@@ -59,7 +59,7 @@ void info(const Options& o, const std::string& msg) {
 /// prediction_matrices and unconstrained_gains) with the library's lambda_factor.
 struct FixedHorizonResult {
   control::TuningSet tuning;
-  std::array<double, control::kRegions> rho{};
+  std::vector<double> rho;  ///< per region
   double wall_time_s = 0;
 };
 
@@ -68,7 +68,10 @@ FixedHorizonResult analytical_lambda_at(const control::SystemConfig& cfg, int nc
   const auto t0 = Clock::now();
   FixedHorizonResult r;
   r.tuning.method = "analytical";
-  for (int j = 0; j < control::kRegions; ++j) {
+  const int nv = cfg.model->nv();
+  r.tuning.regions.resize(static_cast<std::size_t>(nv));
+  r.rho.resize(static_cast<std::size_t>(nv));
+  for (int j = 0; j < nv; ++j) {
     const control::AugmentedModel a = tuning::region_model(cfg, j + 1);
     const control::PredictionMatrices p = control::prediction_matrices(a, np, nc);
     auto& t = r.tuning.regions[static_cast<std::size_t>(j)];

@@ -32,7 +32,7 @@ int main(int argc, char** argv) {
   SystemConfig cfg;
   try {
     cfg = load_system_config(config_path);
-    if (!tuning_path.empty()) cfg.tuning = load_tuning_file(tuning_path);
+    if (!tuning_path.empty()) cfg.tuning = load_tuning_file(tuning_path, *cfg.model);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-sim: error: %s\n", e.what());
     return to_int(ExitCode::bad_input);

@@ -142,9 +142,12 @@ int run_certify(Cli& c) {
   tuning::BlendedLoop loop;
   try {
     cfg = control::load_system_config(c.config_path);
-    t = control::load_tuning_file(c.tuning_path);
+    t = control::load_tuning_file(c.tuning_path, *cfg.model);
     loop = tuning::blended_loop(cfg, t);
     if (!c.premise_step.empty()) {
+      if (cfg.model->np() != 2)
+        throw std::invalid_argument("--max-premise-step: the rate-limited search is for two premises; model '" +
+                                    cfg.model->name() + "' has " + std::to_string(cfg.model->np()));
       for (std::size_t p = 0; p < 2; ++p) {
         const auto& z = cfg.model->premises()[p];
         const double range = z.max - z.min;
@@ -172,11 +175,11 @@ int run_certify(Cli& c) {
 void run_analytical(const tsmpc::control::SystemConfig& cfg, Cli& c) {
   using namespace tsmpc;
   if (c.scale == "umax")
-    for (int i = 0; i < 3; ++i) c.as.input_scale[i] = std::max(std::abs(cfg.bounds.u_min[i]), std::abs(cfg.bounds.u_max[i]));
+    c.as.input_scale = cfg.bounds.u_min.cwiseAbs().cwiseMax(cfg.bounds.u_max.cwiseAbs());
   const tuning::AnalyticalResult r = tuning::tune_analytical(cfg, c.as);
   if (c.explain) std::cout << tuning::explain(r) << std::flush;
   YAML::Node extra = tuning::analytical_extra(cfg, r);
-  std::fprintf(stderr, "tsmpc-tune: analytical tuning of %d regions in %.3f ms -> %s\n", control::kRegions,
+  std::fprintf(stderr, "tsmpc-tune: analytical tuning of %zu regions in %.3f ms -> %s\n", r.regions.size(),
                1e3 * r.wall_time_s, c.out_path.c_str());
   for (const auto& g : r.regions)
     std::fprintf(stderr, "  OA%d: Nc=%d Np=%d (%s) rho=%.6f\n", g.region, g.tuning.nc, g.tuning.np, g.np.rule.c_str(),
