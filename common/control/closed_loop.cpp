@@ -42,7 +42,7 @@ ClosedLoopResult run_closed_loop(const SystemConfig& cfg, Controllers& controlle
         controllers[ch.tuning.region - 1]->activate();
       }
     const PlantSample& ps = plant.sample();
-    StepRecord r;
+    StepRecord& r = res.steps.emplace_back();  // filled in place: a record is kilobytes of inline storage
     r.step = k;
     r.t = k * sc.Ts;
     r.x = ps.x_meas;
@@ -63,7 +63,6 @@ ClosedLoopResult run_closed_loop(const SystemConfig& cfg, Controllers& controlle
     r.blend = blend(r.mem.mu, u_local, all_regions(static_cast<int>(nv)), u_prev);
     plant.advance(r.blend.u);
     u_prev = r.blend.u;
-    res.steps.push_back(r);
   }
   res.final_state = plant.sample().x_true;
   res.integrator_steps = plant.integrator_steps();

@@ -77,15 +77,14 @@ void check_shapes(const DiscreteModel& md) {
 LocalMpc::LocalMpc(const LocalMpcProblem& problem, const qp::QpSettings& qp_settings)
     : problem_(problem) {
   check_shapes(problem.model);
-  const int nx = static_cast<int>(problem.model.Ad.rows()), nu = static_cast<int>(problem.model.Bd.cols());
-  const int ny = static_cast<int>(problem.model.Cd.rows());
+  const int nx = static_cast<int>(problem.model.Ad.rows()), nu = static_cast<int>(problem.model.Bd.cols()),
+            ny = static_cast<int>(problem.model.Cd.rows());
   validate(problem.bounds, nu, nx);
   validate(problem.tuning, nu, kMaxVertices);
   if (!(problem.output_weight > 0.0) || !std::isfinite(problem.output_weight))
     throw std::invalid_argument("mpc.output_weight: must be finite and > 0");
   if (!(problem.soft.linear >= 0.0) || !(problem.soft.quadratic > 0.0))
     throw std::invalid_argument("mpc.soft_constraints: linear >= 0 and quadratic > 0 required");
-
   const auto& t = problem.tuning;
   aug_ = augment(problem.model);
   pred_ = prediction_matrices(aug_, t.np, t.nc);
@@ -152,6 +151,7 @@ LocalMpc::LocalMpc(const LocalMpcProblem& problem, const qp::QpSettings& qp_sett
   }
   xa_.resize(nx + ny);
   dx_.resize(nx);
+  soft_offset_.resize(n_soft);
   solver_ = std::make_unique<qp::DenseQpSolver>(G_, A_, qp_settings);
 }
 
@@ -191,9 +191,10 @@ UpdateStatus LocalMpc::update(const MpcInput& in, LocalControl& out) {
     lb_.segment(n_du_ + i * nu, nu) = b.u_min - in.u_prev;
     ub_.segment(n_du_ + i * nu, nu) = b.u_max - in.u_prev;
   }
+  soft_offset_.noalias() = Sx_rows_ * dx_;  // one product for every soft row (a dot per row costs 3x)
   for (int r = 0; r < soft_component_.size(); ++r) {
     const int c = soft_component_[r];
-    const double offset = in.x[c] + Sx_rows_.row(r).dot(dx_);
+    const double offset = in.x[c] + soft_offset_[r];
     lb_[2 * n_du_ + 2 * r] = b.x_min[c] - offset;
     ub_[2 * n_du_ + 2 * r + 1] = b.x_max[c] - offset;
   }

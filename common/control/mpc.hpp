@@ -119,6 +119,7 @@ class LocalMpc {
   Eigen::MatrixXd Sx_rows_;  // rows of Sx of the bounded state components
   Eigen::VectorXi soft_component_;  // state component of each soft row pair
   Eigen::VectorXd g_, lb_, ub_;
+  Eigen::VectorXd soft_offset_;  // Sx_rows_ dx_m(k), per step
   BoundedVec<kMaxStates + kMaxOutputs> xa_;  // [dx_m; y]
   StateVec dx_;
   std::unique_ptr<qp::DenseQpSolver> solver_;
