@@ -149,10 +149,10 @@ bool true_outputs(const control::ClosedLoopResult& res, const control::SystemCon
     y[i].resize(N + 1);
     yd[i].resize(N + 1);
   }
-  const control::OutputVec yd_end = sc.reference_at(N);
+  const Eigen::VectorXd yd_end = sc.reference_at(N);
   for (int k = 0; k <= N; ++k) {
-    const control::StateVec& x = k < N ? res.steps[k].x_true : res.final_state;
-    const control::OutputVec& r = k < N ? res.steps[k].y_des : yd_end;
+    const Eigen::VectorXd& x = k < N ? res.steps[k].x_true : res.final_state;
+    const Eigen::VectorXd& r = k < N ? res.steps[k].y_des : yd_end;
     finite = finite && x.allFinite();
     const control::OutputVec yk = C * x;
     for (int i = 0; i < 3; ++i) {

@@ -35,6 +35,7 @@ ClosedLoopResult run_closed_loop(const SystemConfig& cfg, Controllers& controlle
   res.steps.reserve(n);
   InputVec u_prev = sc.u_prev0;
   std::vector<InputVec> u_local(nv);
+  std::vector<LocalControl> local(nv);
   for (int k = 0; k < n; ++k) {
     for (const auto& ch : opt.changes)
       if (ch.step == k) {
@@ -42,27 +43,31 @@ ClosedLoopResult run_closed_loop(const SystemConfig& cfg, Controllers& controlle
         controllers[ch.tuning.region - 1]->activate();
       }
     const PlantSample& ps = plant.sample();
-    StepRecord& r = res.steps.emplace_back();  // filled in place: a record is kilobytes of inline storage
+    const MpcInput in{ps.x_meas, plant.previous_measurement(), u_prev, sc.reference_at(k)};
+    const Memberships mem = memberships(in.x);
+    StepRecord& r = res.steps.emplace_back();
+    r.status.resize(nv);
+    for (std::size_t j = 0; j < nv; ++j) {
+      r.status[j] = controllers[j]->update(in, local[j]);
+      u_local[j] = local[j].u;
+    }
+    const BlendResult b = blend(mem.mu, u_local, all_regions(static_cast<int>(nv)), u_prev);
     r.step = k;
     r.t = k * sc.Ts;
-    r.x = ps.x_meas;
-    r.x_prev = plant.previous_measurement();
+    r.x = in.x;
+    r.x_prev = in.x_prev;
     r.x_true = ps.x_true;
     r.disturbance = ps.disturbance;
     r.torque = ps.torque;
     r.u_prev = u_prev;
-    r.y_des = sc.reference_at(k);
-    r.mem = memberships(r.x);
-    const MpcInput in{r.x, r.x_prev, u_prev, r.y_des};
-    r.local.resize(nv);
-    r.status.resize(nv);
-    for (std::size_t j = 0; j < nv; ++j) {
-      r.status[j] = controllers[j]->update(in, r.local[j]);
-      u_local[j] = r.local[j].u;
-    }
-    r.blend = blend(r.mem.mu, u_local, all_regions(static_cast<int>(nv)), u_prev);
-    plant.advance(r.blend.u);
-    u_prev = r.blend.u;
+    r.y_des = in.y_des;
+    r.mem = {mem.theta, mem.mu, mem.clamped};
+    r.local.reserve(nv);
+    for (const auto& l : local)
+      r.local.push_back({l.u, l.du, l.qp_status, l.iterations, l.solve_us, l.objective, l.slack});
+    r.blend = {b.u, b.du, b.weights, b.regions_mask, b.degraded, b.held};
+    plant.advance(b.u);
+    u_prev = b.u;
   }
   res.final_state = plant.sample().x_true;
   res.integrator_steps = plant.integrator_steps();

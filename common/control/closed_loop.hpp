@@ -16,21 +16,50 @@
 
 namespace tsmpc::control {
 
+// A record keeps every step, so it holds the model's sizes on the heap: the loop's inline types
+// are sized for the largest model (a step of them is 4.5 KB, a 30,000-step run 134 MB).
+
+/// Memberships as recorded (control::Memberships, sized by the model).
+struct MembershipRecord {
+  Eigen::VectorXd theta;   ///< premise values z(x) (before clamping)
+  Eigen::VectorXd mu;      ///< weights of the regions
+  model::Clamped clamped;  ///< bit p: premise p was clamped
+  bool outside() const { return clamped.any(); }
+};
+
+/// One local controller's answer as recorded (control::LocalControl).
+struct LocalRecord {
+  Eigen::VectorXd u, du;
+  qp::QpStatus qp_status = qp::QpStatus::NotSetUp;
+  int iterations = 0;
+  double solve_us = 0.0;
+  double objective = 0.0;
+  double slack = 0.0;
+};
+
+/// The blend as recorded (control::BlendResult).
+struct BlendRecord {
+  Eigen::VectorXd u, du, weights;
+  RegionMask regions_mask = 0;
+  bool degraded = false;
+  bool held = false;
+};
+
 /// Everything that happened at one sample.
 struct StepRecord {
   int step = 0;
   double t = 0.0;
-  StateVec x;            ///< x(k) as the loop received it (measured; the true state without sensor errors)
-  StateVec x_prev;       ///< the loop's x(k-1) (x(0) at k = 0)
-  StateVec x_true;       ///< the true x(k): indexes are computed on it
-  InputVec disturbance;  ///< disturbance d(t_k) at the inputs
-  InputVec torque;       ///< actuator output at t_k (delayed / lagged command)
-  InputVec u_prev;       ///< u(k-1)
-  OutputVec y_des;       ///< y_des(k)
-  Memberships mem;       ///< weights used for u(k)
-  std::vector<LocalControl> local;   ///< each local controller's answer, region order
+  Eigen::VectorXd x;            ///< x(k) as the loop received it (measured; the true state without sensor errors)
+  Eigen::VectorXd x_prev;       ///< the loop's x(k-1) (x(0) at k = 0)
+  Eigen::VectorXd x_true;       ///< the true x(k): indexes are computed on it
+  Eigen::VectorXd disturbance;  ///< disturbance d(t_k) at the inputs
+  Eigen::VectorXd torque;       ///< actuator output at t_k (delayed / lagged command)
+  Eigen::VectorXd u_prev;       ///< u(k-1)
+  Eigen::VectorXd y_des;        ///< y_des(k)
+  MembershipRecord mem;         ///< weights used for u(k)
+  std::vector<LocalRecord> local;    ///< each local controller's answer, region order
   std::vector<UpdateStatus> status;  ///< each local controller's status
-  BlendResult blend;     ///< u(k), applied over [t_k, t_k + Ts)
+  BlendRecord blend;            ///< u(k), applied over [t_k, t_k + Ts)
 };
 
 /// Replace region `tuning.region`'s controller from `step` on (a live swap, in-process).
@@ -46,7 +75,7 @@ struct ClosedLoopOptions {
 
 struct ClosedLoopResult {
   std::vector<StepRecord> steps;
-  StateVec final_state;             ///< true x(N), after the last command
+  Eigen::VectorXd final_state;      ///< true x(N), after the last command
   long integrator_steps = 0;        ///< CVODE internal steps
 };
 

@@ -99,7 +99,7 @@ void validate(const PlantSpec& s, const model::Model& m) {
   validate(s);
   auto sized = [](const auto& v, int n, const std::string& key, const char* what) {
     if (v.size() != n)
-      bad(key, "must have " + std::to_string(n) + " entries (one per " + what + "), got " + std::to_string(v.size()));
+      bad(key, "must have " + std::to_string(n) + (n == 1 ? " entry" : " entries") + " (one per " + what + "), got " + std::to_string(v.size()));
   };
   for (std::size_t i = 0; i < s.disturbances.size(); ++i) {
     const auto& d = s.disturbances[i];

@@ -113,7 +113,8 @@ struct YamlReader {
     if (!c) return def;
     const Eigen::VectorXd v = vector(c, join(key, name));
     if (v.size() != n)
-      fail(join(key, name), "must have " + std::to_string(n) + " entries (one per " + what + " of the model), got " +
+      fail(join(key, name), "must have " + std::to_string(n) + (n == 1 ? " entry" : " entries") + " (one per " + what +
+                                " of the model), got " +
                                 std::to_string(v.size()));
     return v;
   }

@@ -32,8 +32,8 @@ CostBreakdown closed_loop_cost(const control::SystemConfig& cfg, const control::
   b.itae.assign(static_cast<std::size_t>(ny), 0.0);
   b.cse.assign(static_cast<std::size_t>(nu), 0.0);
   for (int k = 0; k <= N; ++k) {
-    const control::StateVec& x = k < N ? r.steps[static_cast<std::size_t>(k)].x_true : r.final_state;
-    const control::OutputVec yd = k < N ? r.steps[static_cast<std::size_t>(k)].y_des : cfg.scenario.reference_at(N);
+    const Eigen::VectorXd& x = k < N ? r.steps[static_cast<std::size_t>(k)].x_true : r.final_state;
+    const Eigen::VectorXd yd = k < N ? r.steps[static_cast<std::size_t>(k)].y_des : Eigen::VectorXd(cfg.scenario.reference_at(N));
     control::OutputVec y;
     y.noalias() = C * x;
     for (int i = 0; i < ny; ++i) b.itae[static_cast<std::size_t>(i)] += Ts * (k * Ts) * std::abs(yd[i] - y[i]);

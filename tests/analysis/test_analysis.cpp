@@ -656,7 +656,7 @@ TEST(Analysis, SaturationIsCountedFromTheBlendedCommands) {
   const int n = static_cast<int>(run.result.steps.size());
   ASSERT_GE(n, 50);
   for (int k = 0; k < n; ++k) {
-    ctl::InputVec& u = run.result.steps[static_cast<std::size_t>(k)].blend.u;
+    Eigen::VectorXd& u = run.result.steps[static_cast<std::size_t>(k)].blend.u;
     u = 0.5 * hi;                                // inside the bounds
     if (k >= 3 && k < 8) u[0] = hi[0];           // 5 on u_max
     if (k >= 10 && k < 12) u[0] = lo[0];         // 2 on u_min

@@ -285,24 +285,24 @@ TEST(OtherModel, VectorsOfTheWrongSizeNameTheKeyAndBothSizes) {
   expect_message(edit("x0: \\[0, 0\\]", "x0: [0, 0, 0, 0, 0, 0]"),
                  "scenario.x0: must have 2 entries (one per state of the model), got 6");
   expect_message(edit("u_prev0: \\[0\\]", "u_prev0: [0, 0, 0]"),
-                 "scenario.u_prev0: must have 1 entries (one per input of the model), got 3");
+                 "scenario.u_prev0: must have 1 entry (one per input of the model), got 3");
   expect_message(edit("y_des: \\[-0.3\\]", "y_des: [-0.3, 0.0]"),
-                 "scenario.references[1].y_des: must have 1 entries (one per output of the model), got 2");
+                 "scenario.references[1].y_des: must have 1 entry (one per output of the model), got 2");
   expect_message(edit("u_min: \\[-2\\]", "u_min: [-2, -2]"),
-                 "constraints.u_min: must have 1 entries (one per input of the model), got 2");
+                 "constraints.u_min: must have 1 entry (one per input of the model), got 2");
   expect_message(edit("du_max: \\[0.5\\]", "du_max: []"),
-                 "constraints.du_max: must have 1 entries (one per input of the model), got 0");
+                 "constraints.du_max: must have 1 entry (one per input of the model), got 0");
   expect_message(edit("du_max: \\[0.5\\]\n", "du_max: [0.5]\n  x_min: [-1, -1, -1]\n"),
                  "constraints.x_min: must have 2 entries (one per state of the model), got 3");
   expect_message(kSystem + "disturbances:\n  - {kind: sine, amplitude: [0.1, 0.1, 0.1], frequency_hz: 1}\n",
-                 "disturbances[0].amplitude: must have 1 entries (one per input of the model), got 3");
+                 "disturbances[0].amplitude: must have 1 entry (one per input of the model), got 3");
   expect_message(kSystem + "disturbances:\n  - {kind: gust, sigma: [], tau_s: 1}\n",
-                 "disturbances[0].sigma: must have 1 entries (one per input of the model), got 0");
+                 "disturbances[0].sigma: must have 1 entry (one per input of the model), got 0");
   expect_message(kSystem + "sensors: {noise_sigma: [0, 0, 0, 0, 0, 0]}\n",
                  "sensors.noise_sigma: must have 2 entries (one per state of the model), got 6");
   // The quad-tilt-wing's constraints under this model: the first key read names both sizes.
   const std::string qtw_bounds = edit("u_min: \\[-2\\]", "u_min: [-0.1, -0.1, -0.05]");
-  expect_message(qtw_bounds, "constraints.u_min: must have 1 entries (one per input of the model), got 3");
+  expect_message(qtw_bounds, "constraints.u_min: must have 1 entry (one per input of the model), got 3");
 }
 
 TEST(OtherModel, TuningsOfTheWrongShapeNameBothCounts) {
