@@ -166,7 +166,7 @@ struct Stamp {
 };
 struct StepStamps {
   Stamp state, mem, cmd;
-  std::array<Stamp, tdds::kRegions> local{};
+  std::array<Stamp, tsmpc::deploy::kRegions> local{};
 };
 
 struct Stats {
@@ -321,7 +321,7 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
         }
       msg::LocalControl l;
       while (observe && locals->take(l, info))
-        if (auto* p = slot(l.step()); p && l.region() >= 1 && l.region() <= tdds::kRegions) {
+        if (auto* p = slot(l.step()); p && l.region() >= 1 && l.region() <= tsmpc::deploy::kRegions) {
           p->local[static_cast<std::size_t>(l.region() - 1)] = {ns(info.source_timestamp), recv_of(info)};
           ++n_samples;
         }

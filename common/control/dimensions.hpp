@@ -1,8 +1,7 @@
 #pragma once
-// The fixed array sizes of the DDS messages (idl/tsmpc.idl), checked against the IDL in
-// tsmpc/dds/topics.hpp: the distributed loop carries models of exactly these sizes (the
-// quad-tilt-wing's) and the services refuse others by name. The control code is sized by the
-// model (control/types.hpp) and never reads these. No Eigen here, so the DDS layer can include it.
+// The sizes the run database's schema 3 and the analysis of its runs assume (the
+// quad-tilt-wing's); the recorder refuses a run of another model by name. The control code and
+// the DDS messages are sized by the model and never read these.
 
 namespace tsmpc::control {
 

@@ -18,7 +18,7 @@ add_library(tsmpc_dds STATIC
   src/intrusions.cpp
   src/region_partitions.cpp
   src/run_events.cpp)
-target_include_directories(tsmpc_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/common)  # control/dimensions.hpp
+target_include_directories(tsmpc_dds PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/common)
 target_link_libraries(tsmpc_dds PUBLIC tsmpc_deploy tsmpc_idl spdlog::spdlog CLI11::CLI11 Threads::Threads PRIVATE tsmpc_warnings)
 
 # tsmpc_shm: removal of Fast DDS shared-memory files nobody holds (no Fast DDS dependency, so

@@ -5,7 +5,7 @@
 namespace tsmpc::deploy {
 namespace {
 
-static_assert(control::kRegions >= 1 && control::kRegions <= 9, "instance names carry the region as one digit");
+static_assert(kRegions >= 1 && kRegions <= 9, "instance names carry the region as one digit");
 
 bool contains(std::span<const char* const> topics, std::string_view t) {
   return std::any_of(topics.begin(), topics.end(), [&](const char* x) { return t == x; });
@@ -117,7 +117,7 @@ std::string region_partition(int region) { return "region-" + std::to_string(reg
 
 std::vector<std::string> region_partitions() {
   std::vector<std::string> v;
-  for (int r = 1; r <= control::kRegions; ++r) v.push_back(region_partition(r));
+  for (int r = 1; r <= kRegions; ++r) v.push_back(region_partition(r));
   return v;
 }
 

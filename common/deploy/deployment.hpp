@@ -10,10 +10,13 @@
 #include <string_view>
 #include <vector>
 
-#include "control/dimensions.hpp"
 #include "deploy/topics.hpp"
 
 namespace tsmpc::deploy {
+
+/// The deployment's regions: one mpc-worker instance per vertex of the model it flies (the
+/// services refuse a model with another number of vertices).
+inline constexpr int kRegions = 4;
 
 enum class Role {
   loop,      ///< a process of the control loop: started with the deployment, the plant waits for its READY, its readers count at start-up
@@ -30,7 +33,7 @@ struct Service {
   std::span<const char* const> writes;  ///< the topics it publishes
   std::span<const char* const> reads;   ///< the topics it subscribes to
 
-  int instances() const { return per_region ? control::kRegions : 1; }
+  int instances() const { return per_region ? kRegions : 1; }
   bool writes_topic(std::string_view topic) const;
   bool reads_topic(std::string_view topic) const;
 };

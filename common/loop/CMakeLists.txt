@@ -7,11 +7,11 @@ file(GLOB TSMPC_LOOP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp
 list(REMOVE_ITEM TSMPC_LOOP_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/recorder.cpp)
 add_library(tsmpc_loop STATIC ${TSMPC_LOOP_SOURCES})
 target_include_directories(tsmpc_loop PUBLIC ${PROJECT_SOURCE_DIR}/common)
-target_link_libraries(tsmpc_loop PUBLIC tsmpc_deploy tsmpc_idl tsmpc_control
+target_link_libraries(tsmpc_loop PUBLIC tsmpc_deploy tsmpc_idl tsmpc_dds tsmpc_control
                       PRIVATE tsmpc_metrics nlohmann_json::nlohmann_json fmt::fmt tsmpc_warnings)
 
-# The recorder's rows and start-up (recorder.hpp): on the run database's row types and the DDS
-# layer's validation and names (no DDS entity), so only the recorder and its tests link it.
+# The recorder's rows and start-up (recorder.hpp): on the run database's row types, so only the
+# recorder and its tests link it.
 add_library(tsmpc_recorder STATIC recorder.cpp)
 target_link_libraries(tsmpc_recorder PUBLIC tsmpc_loop tsmpc_recording
-                      PRIVATE tsmpc_dds nlohmann_json::nlohmann_json fmt::fmt tsmpc_warnings)
+                      PRIVATE nlohmann_json::nlohmann_json fmt::fmt tsmpc_warnings)

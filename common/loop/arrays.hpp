@@ -1,44 +1,57 @@
 #pragma once
-// IDL arrays <-> Eigen vectors (the messages carry std::array<double, N>, the control code Eigen
-// vectors sized by the model). The services refuse a model whose sizes are not the messages'
-// (require_message_sizes), so every conversion here copies exactly N values.
-// Per-step path: yes (both); fixed-size copies, no allocation.
-#include <array>
-#include <cstddef>
-#include <stdexcept>
-#include <string>
+// Message vectors (the IDL's bounded sequences, std::vector<double>) <-> the control code's Eigen
+// vectors, both sized by the model. Samples are validated against the model's sizes
+// (tdds::invalid) before they are read, so a conversion copies exactly the model's values.
+// Per-step path: yes (both); neither allocates once the message's vector has held that many
+// values (the loop's messages are reused, see each class).
+#include <cstdint>
+#include <vector>
 
-#include <Eigen/Core>
+#include <tsmpc/dds/validate.hpp>
 
-#include "control/dimensions.hpp"
 #include "model/model.hpp"
 
 namespace tsmpc::loop {
 
-template <int N>
-Eigen::Matrix<double, N, 1> to_vec(const std::array<double, N>& a) {
-  Eigen::Matrix<double, N, 1> v;
-  for (int i = 0; i < N; ++i) v[i] = a[static_cast<std::size_t>(i)];
+/// A vector of the control code's types (StateVec, InputVec, ...), inline storage up to the limits.
+template <class V>
+V to_vec(const std::vector<double>& a) {
+  V v(static_cast<Eigen::Index>(a.size()));
+  for (Eigen::Index i = 0; i < v.size(); ++i) v[i] = a[static_cast<std::size_t>(i)];
   return v;
 }
-/// v has N entries (a model of the messages' sizes).
-template <int N, class V>
-std::array<double, N> to_arr(const V& v) {
-  std::array<double, N> a{};
-  for (int i = 0; i < N; ++i) a[static_cast<std::size_t>(i)] = v[i];
-  return a;
+/// Writes v into the message's vector `out` (its capacity reused).
+template <class V>
+void to_msg(std::vector<double>& out, const V& v) {
+  out.resize(static_cast<std::size_t>(v.size()));
+  for (Eigen::Index i = 0; i < v.size(); ++i) out[static_cast<std::size_t>(i)] = v[i];
 }
 
-/// Throws std::invalid_argument naming the model and both sets of sizes unless the model's states,
-/// inputs, outputs and vertices are the messages' (control/dimensions.hpp, idl/tsmpc.idl).
-inline void require_message_sizes(const model::Model& m) {
-  using namespace tsmpc::control;
-  if (m.nx() != kNx || m.nu() != kNu || m.ny() != kNy || m.nv() != kRegions || m.np() != 2)
-    throw std::invalid_argument("model '" + m.name() + "' has " + std::to_string(m.nx()) + " states, " +
-                                std::to_string(m.nu()) + " inputs, " + std::to_string(m.ny()) + " outputs and " +
-                                std::to_string(m.nv()) + " vertices; the distributed loop carries " +
-                                std::to_string(kNx) + ", " + std::to_string(kNu) + ", " + std::to_string(kNy) +
-                                " and " + std::to_string(kRegions) + " (idl/tsmpc.idl; tsmpc-sim runs any model)");
+/// Gives a message's vectors the capacity of the largest model's, so that copying or taking a
+/// sample into it never allocates (the loop's buffers are made once, then reused).
+inline void reserve_largest(tsmpc::msg::PlantState& s) {
+  using namespace tsmpc::model;
+  for (auto* v : {&s.x(), &s.x_prev(), &s.x_true()}) v->reserve(kMaxStates);
+  for (auto* v : {&s.u_prev(), &s.disturbance()}) v->reserve(kMaxInputs);
+  s.y_des().reserve(kMaxOutputs);
+}
+inline void reserve_largest(tsmpc::msg::Membership& m) {
+  m.theta().reserve(tsmpc::model::kMaxPremises);
+  m.mu().reserve(tsmpc::model::kMaxVertices);
+}
+inline void reserve_largest(tsmpc::msg::LocalControl& l) {
+  l.u().reserve(tsmpc::model::kMaxInputs);
+  l.du().reserve(tsmpc::model::kMaxInputs);
+}
+inline void reserve_largest(tsmpc::msg::Command& c) { c.u().reserve(tsmpc::model::kMaxInputs); }
+
+/// The sizes every loop sample of model m carries.
+inline dds::MessageSizes message_sizes(const model::Model& m) {
+  return {.states = static_cast<std::uint32_t>(m.nx()),
+          .inputs = static_cast<std::uint32_t>(m.nu()),
+          .outputs = static_cast<std::uint32_t>(m.ny()),
+          .premises = static_cast<std::uint32_t>(m.np()),
+          .vertices = static_cast<std::uint32_t>(m.nv())};
 }
 
 }  // namespace tsmpc::loop

@@ -1,6 +1,8 @@
 #include "loop/blend_scheduler.hpp"
 
 #include <algorithm>
+#include <stdexcept>
+#include <string>
 #include <utility>
 
 #include "deploy/topics.hpp"  // the topic names refusals name
@@ -13,27 +15,37 @@ using tsmpc::control::InputVec;
 
 namespace {
 
-InputVec vec3(const std::array<double, 3>& a) { return InputVec(to_vec<3>(a)); }
-std::array<double, 3> arr3(const InputVec& v) { return to_arr<3>(v); }
-
 constexpr const char* kMembership = tsmpc::deploy::topic::membership;
 constexpr const char* kLocal = tsmpc::deploy::topic::local_control;
 
 }  // namespace
 
-uint8_t BlendScheduler::Pending::mask() const {
-  uint8_t m = 0;
-  for (int j = 0; j < kRegions; ++j)
-    if (local[static_cast<std::size_t>(j)]) m |= static_cast<uint8_t>(1u << j);
-  return m;
+BlendScheduler::Pending::Pending(int regions) : local(static_cast<std::size_t>(regions)) {
+  reserve_largest(mem);
+  for (auto& l : local) reserve_largest(l);
+}
+
+void BlendScheduler::Pending::clear() {
+  has_mem = false;
+  present = 0;
+  deadline.reset();
 }
 
 BlendScheduler::BlendScheduler(BlendSettings settings, Reporter& reporter,
                                std::function<void(const msg::Command&)> publish)
-    : s_(settings), r_(reporter), publish_(std::move(publish)) {
+    : s_(std::move(settings)),
+      r_(reporter),
+      publish_(std::move(publish)),
+      used_(static_cast<std::size_t>(s_.regions)),
+      u_prev_(s_.u0),
+      u_local_(static_cast<std::size_t>(s_.regions), s_.u0) {
+  if (s_.regions < 1 || s_.regions > model::kMaxVertices)
+    throw std::invalid_argument("BlendSettings.regions " + std::to_string(s_.regions) + " is not in 1.." +
+                                std::to_string(model::kMaxVertices));
+  reserve_largest(command_);
   spare_.reserve(s_.window + 1);
   for (uint32_t k = 0; k <= s_.window; ++k) {
-    pending_.emplace(k, Pending{});
+    pending_.emplace(k, Pending(s_.regions));
     spare_.push_back(pending_.extract(k));
   }
 }
@@ -82,12 +94,12 @@ BlendScheduler::Pending& BlendScheduler::open_step(uint32_t step, Clock::time_po
   auto it = pending_.find(step);
   if (it == pending_.end()) {
     if (spare_.empty()) {
-      it = pending_.emplace(step, Pending{}).first;
+      it = pending_.emplace(step, Pending(s_.regions)).first;
     } else {
       auto node = std::move(spare_.back());
       spare_.pop_back();
       node.key() = step;
-      node.mapped() = Pending{};
+      node.mapped().clear();
       it = pending_.insert(std::move(node)).position;
     }
   }
@@ -115,60 +127,66 @@ void BlendScheduler::drop_below(uint32_t base, const std::string& why) {
 void BlendScheduler::on_membership(const msg::Membership& m, Clock::time_point now) {
   if (!admit(kMembership, m.step())) return;
   auto& p = open_step(m.step(), now);
-  if (p.mem) {
+  if (p.has_mem) {
     r_.refuse(kMembership, m.step(), "duplicate memberships");
     return;
   }
-  p.mem = m;
+  p.mem = m;  // into the node's storage: no allocation
+  p.has_mem = true;
 }
 
 void BlendScheduler::on_local(const msg::LocalControl& l, Clock::time_point now) {
   if (!admit(kLocal, l.step())) return;
-  auto& slot = open_step(l.step(), now).local[static_cast<std::size_t>(l.region() - 1)];
-  if (!slot) {
+  Pending& p = open_step(l.step(), now);
+  const int j = l.region() - 1;
+  auto& slot = p.local[static_cast<std::size_t>(j)];
+  if (!p.has_local(j)) {
     slot = l;
+    p.present |= control::RegionMask{1} << j;
     return;
   }
   ++n_.superseded;  // the stronger one is used (the first on a tie)
-  if (l.strength() > slot->strength()) {
+  if (l.strength() > slot.strength()) {
     r_.log(Level::info, "step " + std::to_string(l.step()) + " region " + std::to_string(int(l.region())) + ": " +
                             l.controller_id().to_string() + " (strength " + std::to_string(l.strength()) +
-                            ") supersedes " + slot->controller_id().to_string());
+                            ") supersedes " + slot.controller_id().to_string());
     slot = l;
   }
 }
 
 // u(k-1): u_j - du_j of the first local control present (u_j = u(k-1) + du_j, within an ulp),
 // else the last command (the plant holds it too), else u0.
-std::array<double, 3> BlendScheduler::u_prev(const Pending& p) const {
-  for (const auto& l : p.local)
-    if (l) return arr3(vec3(l->u()) - vec3(l->du()));
-  return last_u_.value_or(s_.u0);
+const InputVec& BlendScheduler::u_prev(const Pending& p) {
+  for (int j = 0; j < s_.regions; ++j)
+    if (p.has_local(j)) {
+      const auto& l = p.local[static_cast<std::size_t>(j)];
+      u_prev_ = to_vec<InputVec>(l.u()) - to_vec<InputVec>(l.du());
+      return u_prev_;
+    }
+  return last_u_ ? *last_u_ : s_.u0;
 }
 
 const eprosima::fastrtps::fixed_string<64>& BlendScheduler::run_id(const Pending& p) {
-  if (p.mem) return p.mem->run_id();
-  for (const auto& l : p.local)
-    if (l) return l->run_id();
+  if (p.has_mem) return p.mem.run_id();
+  for (std::size_t j = 0; j < p.local.size(); ++j)
+    if (p.has_local(static_cast<int>(j))) return p.local[j].run_id();
   static const eprosima::fastrtps::fixed_string<64> none;  // not reached: a sample opens a step
   return none;
 }
 
 void BlendScheduler::publish(uint32_t step, Pending& p) {
-  const std::array<double, 3> u_prev_a = u_prev(p);
-  const InputVec u_prev = vec3(u_prev_a);
-  std::array<InputVec, kRegions> u_local;
-  for (int j = 0; j < kRegions; ++j) {
+  const InputVec u_prev = this->u_prev(p);
+  for (int j = 0; j < s_.regions; ++j) {
     const auto& l = p.local[static_cast<std::size_t>(j)];
-    u_local[static_cast<std::size_t>(j)] = l ? vec3(l->u()) : u_prev;
+    u_local_[static_cast<std::size_t>(j)] = p.has_local(j) ? to_vec<InputVec>(l.u()) : u_prev;
   }
-  for (int j = 0; j < kRegions; ++j) {
+  for (int j = 0; j < s_.regions; ++j) {
     const auto& l = p.local[static_cast<std::size_t>(j)];
     auto& u = used_[static_cast<std::size_t>(j)];
-    if (!l || l->controller_id() == u.id) continue;
+    if (!p.has_local(j) || l.controller_id() == u.id) continue;
     u.previous = u.id.empty() ? "-" : u.id;
-    u.id = l->controller_id().to_string();
-    u.strength = l->strength();
+    u.id = l.controller_id().to_string();
+    u.strength = l.strength();
     u.since = step;
     const std::string change = "region " + std::to_string(j + 1) + ": " + u.previous + " -> " + u.id +
                                " (strength " + std::to_string(u.strength) + ")";
@@ -183,31 +201,31 @@ void BlendScheduler::publish(uint32_t step, Pending& p) {
     e.text(change);
     r_.event(std::move(e));
   }
-  msg::Command c;
+  msg::Command& c = command_;
   c.run_id(run_id(p));
   c.step(step);
-  if (p.mem) {
-    const tsmpc::control::Weights mu = to_vec<kRegions>(p.mem->mu());
-    const auto b = tsmpc::control::blend(mu, u_local, p.mask(), u_prev);
-    c.u(arr3(b.u));
-    c.regions_mask(static_cast<uint8_t>(b.regions_mask));
+  if (p.has_mem) {
+    const auto b = tsmpc::control::blend(to_vec<control::Weights>(p.mem.mu()), u_local_, p.present, u_prev);
+    to_msg(c.u(), b.u);
+    c.regions_mask(b.regions_mask);
     c.degraded(b.degraded);
+    last_u_ = b.u;
     if (b.held) ++n_.held;
   } else {  // no memberships: nothing to weigh with, hold u(k-1)
-    c.u(u_prev_a);
+    to_msg(c.u(), u_prev);
     c.regions_mask(0);
     c.degraded(true);
+    last_u_ = u_prev;
     ++n_.held;
   }
   publish_(c);
-  last_u_ = c.u();
   ++n_.published;
   if (c.degraded()) {
     ++n_.degraded;
     std::string missing;
-    if (!p.mem) missing += " memberships";
-    for (int j = 0; j < kRegions; ++j)
-      if (!p.local[static_cast<std::size_t>(j)]) missing += " region" + std::to_string(j + 1);
+    if (!p.has_mem) missing += " memberships";
+    for (int j = 0; j < s_.regions; ++j)
+      if (!p.has_local(j)) missing += " region" + std::to_string(j + 1);
     if (worth_logging(n_.degraded))
       r_.log(Level::warn, "step " + std::to_string(step) + ": degraded command, missing:" + missing + " [" +
                               std::to_string(n_.degraded) + " degraded]");
@@ -224,7 +242,7 @@ void BlendScheduler::blend_ready(Clock::time_point now) {
     Pending& p = it->second;
     const bool expired = s_.realtime && p.deadline && now >= *p.deadline;
     const bool newer_step = s_.realtime && std::next(it) != pending_.end();
-    if (!(p.complete() || expired || newer_step)) break;
+    if (!(p.complete(s_.regions) || expired || newer_step)) break;
     publish(it->first, p);
   }
 }
@@ -251,8 +269,8 @@ std::vector<msg::AdminRequest> BlendScheduler::due_resends(Clock::time_point now
   resend_at_.reset();
   const auto it = pending_.begin();
   if (it == pending_.end()) return out;
-  for (int j = 0; j < kRegions; ++j) {
-    if (it->second.local[static_cast<std::size_t>(j)]) continue;
+  for (int j = 0; j < s_.regions; ++j) {
+    if (it->second.has_local(j)) continue;
     const std::string& lost = used_[static_cast<std::size_t>(j)].id;
     if (retiring_.count(lost)) continue;  // its successor answers
     msg::AdminRequest rq;
@@ -273,7 +291,7 @@ std::vector<msg::AdminRequest> BlendScheduler::due_resends(Clock::time_point now
 std::vector<msg::AdminReply> BlendScheduler::owners(const msg::AdminRequest& status) const {
   std::vector<msg::AdminReply> out;
   if (status.kind() != msg::AdminKind::ADMIN_STATUS) return out;
-  for (int j = 0; j < kRegions; ++j) {
+  for (int j = 0; j < s_.regions; ++j) {
     if (status.region() != 0 && status.region() != j + 1) continue;
     const auto& u = used_[static_cast<std::size_t>(j)];
     msg::AdminReply r;

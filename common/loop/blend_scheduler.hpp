@@ -7,7 +7,7 @@
 // a missing region and is held when nothing can be blended, is u_j(k) - du_j(k) of any local
 // control of step k (the workers' u_j = u(k-1) + du_j), else the last command published (what
 // the plant itself holds), else u0. That is one delivery per step fewer (docs/performance.md).
-// Lockstep blends a step when its memberships and all four local controls are in, in step
+// Lockstep blends a step when its memberships and every region's local control are in, in step
 // order, and never drops one. Realtime blends at the deadline (budget after the step's first
 // sample arrived), or at once when a sample of a newer step arrives (its state was published, so
 // this step's period is over), over the regions that answered (renormalised, degraded), or holds
@@ -31,17 +31,15 @@
 #include <vector>
 
 #include "control/blend.hpp"
-#include "control/dimensions.hpp"
 #include "loop/reporter.hpp"
 
 namespace tsmpc::loop {
 
-constexpr int kRegions = tsmpc::control::kRegions;
-
 struct BlendSettings {
   bool realtime = false;                  ///< false: lockstep (waits for everything, never drops)
   Clock::duration budget{};               ///< realtime: blend this long after step k's first sample arrived
-  std::array<double, 3> u0{};             ///< u(-1): held before the first command (the scenario's u_prev0)
+  int regions = 0;                        ///< the model's vertices: regions 1..regions (validated samples)
+  control::InputVec u0;                   ///< u(-1): held before the first command (the scenario's u_prev0; the model's inputs)
   uint32_t window = 64;                   ///< steps ahead of the last closed one that are buffered
   /// lockstep: the first resend this long after the loss, and between rounds. Every reader of the
   /// topic (the recorder too) must have released the dead owner's instance by then, or it drops
@@ -107,25 +105,31 @@ class BlendScheduler {
   std::vector<tsmpc::msg::AdminReply> owners(const tsmpc::msg::AdminRequest& status) const;
 
   // Per-step path: no.
-  const std::array<UsedController, kRegions>& used() const { return used_; }
+  const std::vector<UsedController>& used() const { return used_; }  ///< region j + 1 at j
   std::optional<uint32_t> last_blended() const { return last_done_; }
   const BlendCounters& counters() const { return n_; }
   std::size_t open_steps() const { return pending_.size(); }
 
  private:
+  // One open step. Its samples' storage is made once (for the largest model) and kept when the
+  // step closes and its node is reused: `has_mem` and `present` say what this step holds.
   struct Pending {
-    std::optional<tsmpc::msg::Membership> mem;
-    std::array<std::optional<tsmpc::msg::LocalControl>, kRegions> local;
+    explicit Pending(int regions);
+    void clear();
+    tsmpc::msg::Membership mem;
+    bool has_mem = false;
+    std::vector<tsmpc::msg::LocalControl> local;  // region j + 1 at j; valid where `present` has bit j
+    control::RegionMask present = 0;
     std::optional<Clock::time_point> deadline;  // realtime: blend by then
-    uint8_t mask() const;
-    bool complete() const { return mem && mask() == tsmpc::control::all_regions(kRegions); }
+    bool has_local(int j) const { return (present >> j) & 1u; }
+    bool complete(int regions) const { return has_mem && present == control::all_regions(regions); }
   };
 
   bool admit(const char* topic, uint32_t step);
   Pending& open_step(uint32_t step, Clock::time_point now);
   void drop_below(uint32_t base, const std::string& why);
   void publish(uint32_t step, Pending& p);
-  std::array<double, 3> u_prev(const Pending& p) const;
+  const control::InputVec& u_prev(const Pending& p);
   // The run id of the step's first membership or local control (no copy: per step, on the hot path).
   static const eprosima::fastrtps::fixed_string<64>& run_id(const Pending& p);
 
@@ -141,8 +145,11 @@ class BlendScheduler {
   std::vector<std::map<uint32_t, Pending>::node_type> spare_;
   std::optional<uint32_t> last_done_;  // last blended step
   std::optional<uint32_t> closed_;     // last closed step: blended, or (realtime) dropped
-  std::optional<std::array<double, 3>> last_u_;  // the last command published
-  std::array<UsedController, kRegions> used_{};
+  std::optional<control::InputVec> last_u_;  // the last command published
+  std::vector<UsedController> used_;        // region j + 1 at j
+  control::InputVec u_prev_;                // publish()'s scratch, so it allocates nothing
+  std::vector<control::InputVec> u_local_;
+  tsmpc::msg::Command command_;
   std::set<std::string> retiring_;
   std::optional<Clock::time_point> resend_at_;
   int resend_rounds_ = 0;

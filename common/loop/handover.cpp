@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <charconv>
 
+#include "loop/arrays.hpp"
+
 namespace tsmpc::loop {
 
 namespace msg = tsmpc::msg;
@@ -20,8 +22,10 @@ Handover::Handover(Config cfg, Outputs out, Reporter& rep)
       out_(std::move(out)),
       rep_(rep),
       role_(cfg_.takeover ? Role::joining : Role::active),
-      held_(cfg_.keep),
-      answers_(cfg_.keep) {}
+      held_(cfg_.keep, [](msg::PlantState& s) { reserve_largest(s); }),
+      answers_(cfg_.keep, [](msg::LocalControl& l) { reserve_largest(l); }) {
+  reserve_largest(newest_);
+}
 
 std::string Handover::role_name() const {
   if (role_ == Role::joining) return "joining";
@@ -41,14 +45,15 @@ void Handover::state(const msg::PlantState& s) {
     handle(s);
     return;
   }
-  if (newest_) ++skipped_;
+  if (has_newest_) ++skipped_;
   newest_ = s;
+  has_newest_ = true;
 }
 
 bool Handover::end_of_batch(Clock::time_point now) {
-  if (newest_) {
-    if (!retired_) handle(*newest_);
-    newest_.reset();
+  if (has_newest_) {
+    if (!retired_) handle(newest_);
+    has_newest_ = false;
   }
   bool wake = retired_;
   if (role_ == Role::joining && !join_deadline_ && !held_.empty()) {

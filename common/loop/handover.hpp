@@ -34,7 +34,7 @@ class Handover {
   // The worker's side effects (its MPC and writers; every write is checked there).
   struct Outputs {
     // Solves state s and writes the answer; returns the sample written (kept for RESEND).
-    std::function<tsmpc::msg::LocalControl(const tsmpc::msg::PlantState&)> answer;
+    std::function<const tsmpc::msg::LocalControl&(const tsmpc::msg::PlantState&)> answer;
     std::function<void(const tsmpc::msg::LocalControl&)> write_again;  // RESEND
     std::function<void(const tsmpc::msg::AdminRequest&)> request;
     std::function<void(const tsmpc::msg::AdminReply&)> reply;
@@ -107,7 +107,8 @@ class Handover {
   std::string successor_;
   Ring<tsmpc::msg::PlantState> held_;       // joining: the last `keep` states seen before the grant
   Ring<tsmpc::msg::LocalControl> answers_;  // the last `keep` answers, for RESEND
-  std::optional<tsmpc::msg::PlantState> newest_;  // realtime: the batch's newest state
+  tsmpc::msg::PlantState newest_;                 // realtime: the batch's newest state, if has_newest_
+  bool has_newest_ = false;
   std::set<std::string> handled_;                 // admin request ids already handled
   std::optional<Clock::time_point> join_deadline_;
   bool done_ = false, retired_ = false;

@@ -5,23 +5,24 @@
 namespace tsmpc::loop {
 
 PlantModel::PlantModel(const control::SystemConfig& cfg, const std::string& run_id, Write write)
-    : sc_((require_message_sizes(*cfg.model), cfg.scenario)),  // the messages' sizes first
+    : sc_(cfg.scenario),
       plant_(*cfg.model, cfg.plant, cfg.integrator, sc_.Ts, sc_.x0, sc_.u_prev0),
       u_prev_(sc_.u_prev0),
       write_(std::move(write)) {
   s_.run_id(run_id);
+  reserve_largest(s_);  // state() never allocates
 }
 
 const tsmpc::msg::PlantState& PlantModel::state(uint32_t k) {
   s_.step(k);
   s_.t(k * sc_.Ts);
   const auto& p = plant_.sample();
-  s_.x(to_arr<6>(p.x_meas));
-  s_.x_prev(to_arr<6>(plant_.previous_measurement()));
-  s_.u_prev(to_arr<3>(u_prev_));
-  s_.y_des(to_arr<3>(sc_.reference_at(static_cast<int>(k))));
-  s_.x_true(to_arr<6>(p.x_true));
-  s_.disturbance(to_arr<3>(p.disturbance));
+  to_msg(s_.x(), p.x_meas);
+  to_msg(s_.x_prev(), plant_.previous_measurement());
+  to_msg(s_.u_prev(), u_prev_);
+  to_msg(s_.y_des(), sc_.reference_at(static_cast<int>(k)));
+  to_msg(s_.x_true(), p.x_true);
+  to_msg(s_.disturbance(), p.disturbance);
   return s_;
 }
 

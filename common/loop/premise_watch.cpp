@@ -4,12 +4,13 @@
 
 namespace tsmpc::loop {
 
-void PremiseWatch::observe(uint32_t step, bool outside, const std::array<double, 2>& theta, Reporter& r) {
+void PremiseWatch::observe(uint32_t step, bool outside, const control::PremiseVec& theta, Reporter& r) {
   if (outside && !outside_since_) {
     outside_since_ = step;
+    std::string values;
+    for (Eigen::Index j = 0; j < theta.size(); ++j) values += (j ? ", " : "") + std::to_string(theta[j]);
     r.event(tsmpc::msg::RunEventKind::EVENT_OUTSIDE_REGION, step,
-            "premises left their bounds (clamped from here): theta = [" + std::to_string(theta[0]) + ", " +
-                std::to_string(theta[1]) + "]");
+            "premises left their bounds (clamped from here): theta = [" + values + "]");
   } else if (!outside && outside_since_) {
     r.event(tsmpc::msg::RunEventKind::EVENT_OUTSIDE_REGION, step,
             "premises back within their bounds after " + std::to_string(step - *outside_since_) +

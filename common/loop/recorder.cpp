@@ -1,6 +1,8 @@
 #include "loop/recorder.hpp"
 
 #include <algorithm>
+#include <memory>
+#include <stdexcept>
 #include <type_traits>
 
 #include <fmt/format.h>
@@ -8,11 +10,24 @@
 
 #include <tsmpc/dds/validate.hpp>
 
+#include "control/config.hpp"
 #include "deploy/topics.hpp"
+#include "model/model_file.hpp"
+#include "recording/run_config.hpp"
 
 namespace tsmpc::loop {
 
 namespace msg = tsmpc::msg;
+
+namespace {
+// Until the rows are sized by the model (recording schema 4): the fixed columns of schema 3.
+template <std::size_t N>
+std::array<double, N> arr(const std::vector<double>& v) {
+  std::array<double, N> a{};
+  std::copy_n(v.begin(), std::min(N, v.size()), a.begin());
+  return a;
+}
+}  // namespace
 
 RecorderStartup::RecorderStartup(Completeness& acct, int expect_workers)
     : acct_(acct), expect_workers_(expect_workers) {}
@@ -60,9 +75,23 @@ recording::RunInfo run_row(const msg::RunInfo& ri) {
           .config_json = ri.config_json().to_string(), .complete = false};
 }
 
+std::shared_ptr<const model::Model> run_model(const msg::RunInfo& ri) {
+  const auto c = recording::RunConfig::from_json(ri.config_json().to_string());
+  const std::string run = "run " + ri.run_id().to_string();
+  if (c && c->model_yaml_truncated)
+    throw std::invalid_argument(run + ": its configuration left the model file's text out (too long for RunInfo)");
+  try {
+    if (c && c->model_yaml) return std::make_shared<const model::Model>(model::parse_model(*c->model_yaml, run + "'s model"));
+    return std::make_shared<const model::Model>(
+        model::parse_model(std::string(control::builtin_model_text()), control::kBuiltinModelSource));
+  } catch (const std::exception& e) {
+    throw std::invalid_argument(run + ": " + e.what());
+  }
+}
+
 template <class T>
 bool RunRecord::admit(const T& s, const char* topic, Reporter& r) {
-  if (auto bad = dds::invalid(s)) {
+  if (auto bad = dds::invalid(s, sizes_)) {
     r.refuse(topic, s.step(), *bad);
     return false;
   }
@@ -74,15 +103,16 @@ std::optional<recording::PlantStateRow> RunRecord::sample(const msg::PlantState&
   if (!admit(s, deploy::topic::plant_state, r)) return std::nullopt;
   acct_.recorded(LoopTopic::plant_state, s.step());
   summary_.state(s.step(), s.x_true(), s.y_des());  // the indexes on the true state
-  return recording::PlantStateRow{.step = s.step(), .t = s.t(), .x = s.x(), .u_prev = s.u_prev(), .ydes = s.y_des(),
-                                  .x_true = s.x_true(), .disturbance = s.disturbance(), .times = t};
+  return recording::PlantStateRow{.step = s.step(), .t = s.t(), .x = arr<6>(s.x()), .u_prev = arr<3>(s.u_prev()),
+                                  .ydes = arr<3>(s.y_des()), .x_true = arr<6>(s.x_true()),
+                                  .disturbance = arr<3>(s.disturbance()), .times = t};
 }
 
 std::optional<recording::MembershipRow> RunRecord::sample(const msg::Membership& m, recording::SampleTimes t,
                                                           Reporter& r) {
   if (!admit(m, deploy::topic::membership, r)) return std::nullopt;
   acct_.recorded(LoopTopic::membership, m.step());
-  return recording::MembershipRow{.step = m.step(), .theta1 = m.theta()[0], .theta2 = m.theta()[1], .mu = m.mu(),
+  return recording::MembershipRow{.step = m.step(), .theta1 = m.theta()[0], .theta2 = m.theta()[1], .mu = arr<4>(m.mu()),
                                   .outside = m.outside(), .times = t};
 }
 
@@ -92,7 +122,7 @@ std::optional<recording::LocalControlRow> RunRecord::sample(const msg::LocalCont
   acct_.recorded(LoopTopic::local_control, l.step());
   summary_.solve(l.solve_us());
   return recording::LocalControlRow{.step = l.step(), .region = l.region(),
-                                    .controller_id = l.controller_id().to_string(), .u = l.u(), .du = l.du(),
+                                    .controller_id = l.controller_id().to_string(), .u = arr<3>(l.u()), .du = arr<3>(l.du()),
                                     .status = l.qp_status(), .iterations = static_cast<int>(l.iterations()),
                                     .solve_us = l.solve_us(), .times = t};
 }
@@ -100,14 +130,15 @@ std::optional<recording::LocalControlRow> RunRecord::sample(const msg::LocalCont
 std::optional<recording::CommandRow> RunRecord::sample(const msg::Command& c, recording::SampleTimes t, Reporter& r) {
   if (!admit(c, deploy::topic::command, r)) return std::nullopt;
   acct_.recorded(LoopTopic::command, c.step());
-  return recording::CommandRow{.step = c.step(), .u = c.u(), .regions_mask = c.regions_mask(),
+  return recording::CommandRow{.step = c.step(), .u = arr<3>(c.u()), .regions_mask = static_cast<std::int64_t>(c.regions_mask()),
                                .degraded = c.degraded(), .times = t};
 }
 
 std::optional<recording::ControllerConfigRow> RunRecord::config(const msg::ControllerConfig& cc, Reporter& r) const {
   if (cc.run_id().size() != 0 && cc.run_id().to_string() != acct_.run_id()) return std::nullopt;
-  if (!dds::region_in_range(cc.region())) {
-    r.refuse(deploy::topic::controller_config, 0, "region " + std::to_string(int(cc.region())) + " out of range 1..4");
+  if (!dds::region_in_range(cc.region(), sizes_)) {
+    r.refuse(deploy::topic::controller_config, 0,
+             "region " + std::to_string(int(cc.region())) + " out of range 1.." + std::to_string(sizes_.vertices));
     return std::nullopt;
   }
   return recording::ControllerConfigRow{

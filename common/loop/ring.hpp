@@ -11,6 +11,11 @@ class Ring {
  public:
   // Per-step path: no.
   explicit Ring(std::size_t capacity) : slots_(capacity) {}
+  // Each slot made ready by prepare(T&) (for instance given the capacity pushing will need).
+  template <class Prepare>
+  Ring(std::size_t capacity, Prepare prepare) : slots_(capacity) {
+    for (T& s : slots_) prepare(s);
+  }
 
   // Per-step path: yes (this and the rest; none allocates).
   void push_back(const T& v) {

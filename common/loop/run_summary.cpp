@@ -1,5 +1,6 @@
 #include "loop/run_summary.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <exception>
 
@@ -8,26 +9,38 @@
 #include "metrics/indexes.hpp"
 
 namespace tsmpc::loop {
-void RunSummary::state(uint32_t step, const std::array<double, 6>& x, const std::array<double, 3>& y_des) {
+RunSummary::RunSummary(const model::Model& m) : C_(m.C()) {
+  for (const auto& o : m.outputs()) {
+    names_.push_back(o.name);
+    units_.push_back(o.unit);
+  }
+}
+
+void RunSummary::state(uint32_t step, const std::vector<double>& x, const std::vector<double>& y_des) {
   ++n_state_;
   if (step >= 10000000) return;  // bounds the per-step arrays against a corrupt step number
+  const std::vector<double> gap(names_.size(), NAN);
   if (y_.size() <= step) {
-    y_.resize(step + 1, {NAN, NAN, NAN});
-    ydes_.resize(step + 1, {NAN, NAN, NAN});
+    y_.resize(step + 1, gap);
+    ydes_.resize(step + 1, gap);
   }
-  y_[step] = {x[0], x[2], x[4]};
+  const Eigen::VectorXd y = C_ * Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(x.size()));
+  y_[step].assign(y.data(), y.data() + y.size());
   ydes_[step] = y_des;
 }
 
 std::vector<std::string> RunSummary::lines(double Ts) const {
   std::vector<std::string> out;
   if (y_.empty() || n_state_ == 0) return out;
-  const char* axis[3] = {"phi", "theta", "psi"};
-  const std::size_t last = y_.size() - 1;
+  const auto& axis = names_;
+  const std::size_t last = y_.size() - 1, ny = names_.size();
+  const bool one_unit = std::all_of(units_.begin(), units_.end(), [&](const std::string& u) { return u == units_[0]; });
   std::string err;
-  for (int i = 0; i < 3; ++i) err += fmt::format(" {} {:.3e}", axis[i], ydes_[last][i] - y_[last][i]);
-  out.push_back(fmt::format("final tracking error (y_des - y at step {}):{} rad", last, err));
-  for (int i = 0; i < 3; ++i) {
+  for (std::size_t i = 0; i < ny; ++i)
+    err += fmt::format(" {} {:.3e}{}", axis[i], ydes_[last][i] - y_[last][i], one_unit ? "" : " " + units_[i]);
+  out.push_back(fmt::format("final tracking error (y_des - y at step {}):{}{}", last, err,
+                            one_unit && ny > 0 ? " " + units_[0] : ""));
+  for (std::size_t i = 0; i < ny; ++i) {
     // Last reference segment: from the last change of y_des_i; indexes need every step of it.
     std::size_t from = last;
     while (from > 0 && ydes_[from - 1][i] == ydes_[last][i]) --from;

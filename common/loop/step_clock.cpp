@@ -34,7 +34,7 @@ void StepClock::command(const msg::Command& c, const std::optional<std::string>&
       rep_.event(msg::RunEventKind::EVENT_LATE_SAMPLE, c.step(), "command arrived after its period");
       if (cfg_.late == LateCommand::held_if_newer && (!latest_step_ || c.step() > *latest_step_)) {
         latest_step_ = c.step();
-        u_latest_ = to_vec<3>(c.u());
+        u_latest_ = to_vec<control::InputVec>(c.u());
       }
     } else {
       refuse(c.step(), "step " + std::to_string(c.step()) + " != expected " + std::to_string(k_));
@@ -46,7 +46,7 @@ void StepClock::command(const msg::Command& c, const std::optional<std::string>&
     return;
   }
   if (c.degraded()) ++n_.degraded;
-  u_k_ = to_vec<3>(c.u());
+  u_k_ = to_vec<control::InputVec>(c.u());
 }
 
 bool StepClock::lockstep_step(Clock::time_point now) {

@@ -41,7 +41,7 @@ class StepClock {
     std::string run_id;  // commands of another run are refused
     Clock::duration period{};       // realtime: the tick
     double step_timeout_s = 10.0;   // lockstep: the wait for u(k) before a fault
-    control::InputVec u0 = control::InputVec::Zero(control::kNu);  // held until the first command arrives
+    control::InputVec u0;            // held until the first command arrives (the model's inputs)
     std::string topic = "command";  // the topic refusals name
     LateCommand late = LateCommand::never_applied;  // realtime: a command for a closed step
   };

@@ -11,10 +11,13 @@ WorkerMpc::WorkerMpc(control::LocalMpc& mpc, uint8_t region, const std::string& 
   m_.region(region);
   m_.controller_id(controller_id);
   m_.strength(strength);
+  reserve_largest(m_);  // answer() never allocates
 }
 
 const msg::LocalControl& WorkerMpc::answer(const msg::PlantState& s, Reporter& rep) {
-  const control::MpcInput in{to_vec<6>(s.x()), to_vec<6>(s.x_prev()), to_vec<3>(s.u_prev()), to_vec<3>(s.y_des())};
+  using namespace tsmpc::control;
+  const MpcInput in{to_vec<StateVec>(s.x()), to_vec<StateVec>(s.x_prev()), to_vec<InputVec>(s.u_prev()),
+                    to_vec<OutputVec>(s.y_des())};
   const control::UpdateStatus st = mpc_.update(in, lc_);
   if (st != control::UpdateStatus::Ok) {
     ++failed_;
@@ -24,8 +27,8 @@ const msg::LocalControl& WorkerMpc::answer(const msg::PlantState& s, Reporter& r
   }
   m_.run_id(s.run_id());
   m_.step(s.step());
-  m_.u(to_arr<3>(lc_.u));
-  m_.du(to_arr<3>(lc_.du));
+  to_msg(m_.u(), lc_.u);
+  to_msg(m_.du(), lc_.du);
   m_.qp_status(static_cast<int32_t>(lc_.qp_status));
   m_.iterations(static_cast<uint32_t>(lc_.iterations));
   m_.solve_us(lc_.solve_us);

@@ -17,6 +17,13 @@ namespace tsmpc::mcap {
 
 namespace {
 
+// A recorded vector as the message's sequence.
+template <class V>
+std::vector<double> vec(const V& v) {
+  return std::vector<double>(v.begin(), v.end());
+}
+
+
 // Bounded IDL strings: a value beyond the bound cannot be a sample (the recorder got it from
 // one); it is left out with a reason rather than cut.
 struct Bounds {
@@ -173,14 +180,14 @@ void SampleBuilder::plant_states(const std::vector<recording::PlantStateRow>& st
     m.run_id(run_id_);
     m.step(static_cast<std::uint32_t>(s.step));
     m.t(s.t);
-    m.x(s.x);
+    m.x(vec(s.x));
     // x_prev is not recorded: it is the state published one step before (x(0) at step 0).
     const auto prev = x_of.find(s.step - 1);
-    m.x_prev(prev != x_of.end() ? prev->second : s.x);
-    m.u_prev(s.u_prev);
-    m.y_des(s.ydes);
-    m.x_true(s.x_true);
-    m.disturbance(s.disturbance);
+    m.x_prev(vec(prev != x_of.end() ? prev->second : s.x));
+    m.u_prev(vec(s.u_prev));
+    m.y_des(vec(s.ydes));
+    m.x_true(vec(s.x_true));
+    m.disturbance(vec(s.disturbance));
     add(s.times, s.step, dds::topic::plant_state, std::move(m));
   }
 }
@@ -192,7 +199,7 @@ void SampleBuilder::memberships(const std::vector<recording::MembershipRow>& row
     m.run_id(run_id_);
     m.step(static_cast<std::uint32_t>(r.step));
     m.theta({r.theta1, r.theta2});
-    m.mu(r.mu);
+    m.mu(vec(r.mu));
     m.outside(r.outside);
     add(r.times, r.step, dds::topic::membership, std::move(m));
   }
@@ -212,8 +219,8 @@ void SampleBuilder::local_controls(const std::vector<recording::LocalControlRow>
     m.region(static_cast<std::uint8_t>(r.region));
     m.run_id(run_id_);
     m.step(static_cast<std::uint32_t>(r.step));
-    m.u(r.u);
-    m.du(r.du);
+    m.u(vec(r.u));
+    m.du(vec(r.du));
     m.qp_status(r.status);
     m.iterations(static_cast<std::uint32_t>(r.iterations));
     m.solve_us(r.solve_us);
@@ -228,15 +235,11 @@ void SampleBuilder::local_controls(const std::vector<recording::LocalControlRow>
 void SampleBuilder::commands(const std::vector<recording::CommandRow>& rows) {
   for (const auto& r : rows) {
     if (!step32(r.step, "command")) continue;
-    if (r.regions_mask < 0 || r.regions_mask > 255) {
-      out_.left_out.push_back(where_ + " command step " + std::to_string(r.step) + ": regions_mask beyond an octet");
-      continue;
-    }
     msg::Command m;
     m.run_id(run_id_);
     m.step(static_cast<std::uint32_t>(r.step));
-    m.u(r.u);
-    m.regions_mask(static_cast<std::uint8_t>(r.regions_mask));
+    m.u(vec(r.u));
+    m.regions_mask(static_cast<std::uint64_t>(r.regions_mask));  // the stored 64-bit pattern
     m.degraded(r.degraded);
     add(r.times, r.step, dds::topic::command, std::move(m));
   }
@@ -316,7 +319,7 @@ RunSamples run_samples(const recording::RunReader& reader, const std::string& ru
   info.ts(out.ts);
   info.period(config && config->period ? *config->period : 0.0);
   if (bounds.fits(run->started_at, 32, where + " started_at")) info.started_at(run->started_at);
-  if (bounds.fits(run->config_json, 8192, where + " config_json")) info.config_json(run->config_json);
+  if (bounds.fits(run->config_json, recording::kRunInfoConfigJsonLimit, where + " config_json")) info.config_json(run->config_json);
   out.info_ns = out.samples.empty() ? *base : std::min(*base, out.samples.front().log_ns);
   return out;
 }

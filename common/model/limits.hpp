@@ -1,6 +1,6 @@
 #pragma once
-// The largest model a model file may describe, stated once. No Eigen here, so the DDS layer can
-// size its bounded sequences from it when the services read model files.
+// The largest model a model file may describe. The DDS messages' sequence bounds
+// (idl/tsmpc.idl) are asserted equal to these in tsmpc/dds/topics.hpp. No Eigen here.
 
 namespace tsmpc::model {
 

@@ -89,7 +89,9 @@ int main(int argc, char** argv) {
     loop::BlendSettings bs;
     bs.realtime = realtime;
     bs.budget = budget;
-    for (int i = 0; i < tdds::kNu; ++i) bs.u0[static_cast<std::size_t>(i)] = cfg.scenario.u_prev0[i];
+    bs.regions = cfg.model->nv();
+    bs.u0 = cfg.scenario.u_prev0;
+    const tdds::MessageSizes sizes = loop::message_sizes(*cfg.model);
     bs.request_prefix = "blender-" + std::to_string(::getpid());
     loop::BlendScheduler scheduler(bs, reporter, [&](const msg::Command& c) {
       ctx.checked_write(out.write(c), "command", c.step());
@@ -108,19 +110,20 @@ int main(int argc, char** argv) {
       if (const auto next = scheduler.next_wake(); next && (!waking_at || *next < *waking_at))
         rewake.set_trigger_value(true);
     };
+    // Taken into buffers of the largest model's capacity: the hot path allocates nothing.
+    msg::Membership m = sample_buffer<msg::Membership>();
+    msg::LocalControl l = sample_buffer<msg::LocalControl>();
     auto take_mems = [&] {
-      msg::Membership m;
       while (mems.take(m)) {
-        if (auto bad = tdds::invalid(m)) { ctx.refuse(tdds::topic::membership, m.step(), *bad); continue; }
+        if (auto bad = tdds::invalid(m, sizes)) { ctx.refuse(tdds::topic::membership, m.step(), *bad); continue; }
         mems.bind_to_last_writer();  // the estimator of the first valid membership is the run's
         if (!ctx.has_run_id()) ctx.set_run_id(m.run_id().to_string());
         scheduler.on_membership(m, Clock::now());
       }
     };
     auto take_locals = [&] {
-      msg::LocalControl l;
       while (locals.take(l)) {
-        if (auto bad = tdds::invalid(l)) { ctx.refuse(tdds::topic::local_control, l.step(), *bad); continue; }
+        if (auto bad = tdds::invalid(l, sizes)) { ctx.refuse(tdds::topic::local_control, l.step(), *bad); continue; }
         if (!ctx.has_run_id()) ctx.set_run_id(l.run_id().to_string());
         scheduler.on_local(l, Clock::now());
       }

@@ -22,7 +22,7 @@ namespace tsmpc::svc {
 namespace msg = tsmpc::msg;
 using tsmpc::dds::Mode;
 
-using tsmpc::loop::to_arr;  // message arrays <-> Eigen (loop/arrays.hpp)
+using tsmpc::loop::to_msg;  // message vectors <-> Eigen (loop/arrays.hpp)
 using tsmpc::loop::to_vec;
 
 // Lockstep: after the first accepted step every step must be the previous + 1.
@@ -51,13 +51,13 @@ class StepTracker {
   uint64_t gaps_ = 0;
 };
 
-// Takes the next plant state that is valid (tdds::invalid) and in step order (steps); every
-// other one is refused (logged, counted, an event), never acted on. The first valid one binds
-// the reader to its plant (admission.hpp). False when none is left.
+// Takes the next plant state that is valid for the model (tdds::invalid) and in step order
+// (steps); every other one is refused (logged, counted, an event), never acted on. The first
+// valid one binds the reader to its plant (admission.hpp). False when none is left.
 inline bool take_state(tsmpc::dds::Reader<msg::PlantState>& r, StepTracker& steps, tsmpc::dds::ServiceContext& ctx,
-                       msg::PlantState& s) {
+                       const tsmpc::dds::MessageSizes& sizes, msg::PlantState& s) {
   while (r.take(s)) {
-    if (auto bad = tsmpc::dds::invalid(s)) {
+    if (auto bad = tsmpc::dds::invalid(s, sizes)) {
       ctx.refuse(tsmpc::dds::topic::plant_state, s.step(), *bad);
       continue;
     }
@@ -92,16 +92,25 @@ class ContextReporter : public tsmpc::loop::Reporter {
   tsmpc::dds::ServiceContext& ctx_;
 };
 
-/// The system file, its model of the sizes the messages carry. Throws ConfigError naming the file
-/// and the key.
+/// The system file, its model with as many vertices as the deployment has regions. Throws
+/// ConfigError naming the file and the key.
 inline tsmpc::control::SystemConfig load_system(const std::string& path) {
   auto cfg = tsmpc::control::load_system_config(path);
-  try {
-    tsmpc::loop::require_message_sizes(*cfg.model);
-  } catch (const std::invalid_argument& e) {
-    throw tsmpc::control::ConfigError(path + ": model: " + e.what());
-  }
+  if (cfg.model->nv() != tsmpc::deploy::kRegions)
+    throw tsmpc::control::ConfigError(path + ": model: '" + cfg.model->name() + "' has " +
+                                      std::to_string(cfg.model->nv()) + " vertices; the deployment runs " +
+                                      std::to_string(tsmpc::deploy::kRegions) +
+                                      " local controllers (common/deploy/deployment.hpp; tsmpc-sim runs any model)");
   return cfg;
+}
+
+/// A plant state whose vectors can hold the largest model's (taking a sample into it never
+/// allocates).
+template <class T>
+T sample_buffer() {
+  T s;
+  tsmpc::loop::reserve_largest(s);
+  return s;
 }
 
 inline eprosima::fastdds::dds::StatusMask matched_mask() {

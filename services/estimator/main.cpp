@@ -36,6 +36,7 @@ int main(int argc, char** argv) {
   try {
     const control::SystemConfig cfg = load_system(system_path);
     const control::MembershipMap memberships(*cfg.model);  // the per-step premises, compiled once
+    const tdds::MessageSizes sizes = tsmpc::loop::message_sizes(*cfg.model);
     tdds::ServiceContext ctx("estimator", o, sig);
     if (ctx.period().count() == 0) ctx.set_period(seconds(cfg.scenario.Ts));
     auto part = ctx.participant();
@@ -59,35 +60,37 @@ int main(int argc, char** argv) {
     StepTracker steps(ctx.mode());
     uint64_t published = 0, skipped = 0;
     const bool realtime = ctx.mode() == Mode::realtime;
-    std::vector<msg::PlantState> todo;
-    msg::Membership mm;
+    // Buffers of the largest model's capacity, reused: the hot path allocates nothing.
+    msg::PlantState s = sample_buffer<msg::PlantState>(), newest = sample_buffer<msg::PlantState>();
+    bool pending = false;
+    msg::Membership mm = sample_buffer<msg::Membership>();
     ContextReporter rep(ctx);
     tsmpc::loop::PremiseWatch premises;
+    auto answer = [&](const msg::PlantState& st) {
+      const control::Memberships m = memberships(to_vec<control::StateVec>(st.x()));
+      mm.run_id(st.run_id());
+      mm.step(st.step());
+      to_msg(mm.theta(), m.theta);
+      to_msg(mm.mu(), m.mu);
+      mm.outside(m.outside());
+      if (ctx.checked_write(out.write(mm), "Membership", st.step())) ++published;
+      premises.observe(st.step(), m.outside(), m.theta, rep);
+    };
     auto on_states = [&] {  // the states reader's callback: per-step path: yes (docs/architecture.md)
       // Lockstep: every state in order. Realtime: only the newest state is worth an answer (an
       // older one's period is over); the skipped ones are counted.
-      msg::PlantState s;
-      while (take_state(states, steps, ctx, s)) {
+      while (take_state(states, steps, ctx, sizes, s)) {
         if (!ctx.has_run_id()) ctx.set_run_id(s.run_id().to_string());
-        if (realtime && !todo.empty()) {
-          ++skipped;
-          todo.back() = s;
-        } else {
-          todo.push_back(s);
+        if (!realtime) {
+          answer(s);
+          continue;
         }
+        if (pending) ++skipped;
+        newest = s;
+        pending = true;
       }
-      for (const msg::PlantState& st : todo) {
-        const control::Memberships m = memberships(to_vec<6>(st.x()));
-        mm.run_id(st.run_id());
-        mm.step(st.step());
-        const std::array<double, 2> theta = to_arr<2>(m.theta);
-        mm.theta(theta);
-        mm.mu(to_arr<control::kRegions>(m.mu));
-        mm.outside(m.outside());
-        if (ctx.checked_write(out.write(mm), "Membership", st.step())) ++published;
-        premises.observe(st.step(), m.outside(), theta, rep);
-      }
-      todo.clear();
+      if (pending) answer(newest);
+      pending = false;
     };
     auto hot = states.on_data(lock, on_states);  // before READY: no state is written before every service is ready
     ctx.ready("memberships matched " + std::to_string(out.matched()));

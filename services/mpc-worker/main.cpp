@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
   bool takeover = false;
   double takeover_timeout_s = 5.0;
   app.add_option("--system", system_path, "System configuration (YAML)")->required()->check(CLI::ExistingFile);
-  app.add_option("--region", region, "Region 1..4 (OA1..OA4)")->required()->check(CLI::Range(1, tdds::kRegions));
+  app.add_option("--region", region, "Region 1..V, the model's vertex (deploy/models/)")->required()->check(CLI::Range(1, deploy::kRegions));
   app.add_option("--tuning", tuning_path, "Tuning file (tsmpc-tune output); default: the system file's tuning")
       ->check(CLI::ExistingFile);
   app.add_option("--strength", strength, "Ownership strength of the LocalControl writer (higher wins)")
@@ -104,10 +104,10 @@ int main(int argc, char** argv) {
     tsmpc::loop::WorkerMpc solver(mpc, static_cast<uint8_t>(region), controller_id, strength);
     std::atomic<uint64_t> written{0};  // local controls written, answers and resends (report_written)
     tsmpc::loop::Handover::Outputs io{
-        [&](const msg::PlantState& s) {
-          if (!ctx.has_run_id()) ctx.set_run_id(s.run_id().to_string());
-          const msg::LocalControl& a = solver.answer(s, reporter);
-          if (ctx.checked_write(out.write(a), "local_control", s.step())) written.fetch_add(1, std::memory_order_relaxed);
+        [&](const msg::PlantState& st) -> const msg::LocalControl& {
+          if (!ctx.has_run_id()) ctx.set_run_id(st.run_id().to_string());
+          const msg::LocalControl& a = solver.answer(st, reporter);
+          if (ctx.checked_write(out.write(a), "local_control", st.step())) written.fetch_add(1, std::memory_order_relaxed);
           return a;
         },
         [&](const msg::LocalControl& a) {
@@ -127,9 +127,10 @@ int main(int argc, char** argv) {
     std::mutex lock;
     fdds::GuardCondition wake;  // the handler changed something this thread waits on
     StepTracker steps(ctx.mode());
+    const tdds::MessageSizes sizes = tsmpc::loop::message_sizes(*cfg.model);
+    msg::PlantState s = sample_buffer<msg::PlantState>();  // taken into, never allocating
     auto hot = states.on_data(lock, [&] {  // per-step path: yes (docs/architecture.md; Handover, WorkerMpc)
-      msg::PlantState s;
-      while (!ho.retired() && take_state(states, steps, ctx, s)) ho.state(s);
+      while (!ho.retired() && take_state(states, steps, ctx, sizes, s)) ho.state(s);
       if (ho.end_of_batch(Clock::now())) wake.set_trigger_value(true);
     });  // before READY (a joiner's first states wait for the next one)
     ctx.ready("controller " + controller_id + " strength " + std::to_string(strength) + ", local control readers " +

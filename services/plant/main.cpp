@@ -143,8 +143,10 @@ int main(int argc, char** argv) {
          late_commands == "held-if-newer" ? tsmpc::loop::LateCommand::held_if_newer
                                           : tsmpc::loop::LateCommand::never_applied},
         model, reporter);
+    const tdds::MessageSizes sizes = tsmpc::loop::message_sizes(*cfg.model);
+    msg::Command cmd = sample_buffer<msg::Command>();  // taken into, never allocating
     auto take_commands = [&] {  // the commands that arrived (receive thread)
-      for (msg::Command c; cmds.take(c);) clock.command(c, tdds::invalid(c));
+      while (cmds.take(cmd)) clock.command(cmd, tdds::invalid(cmd, sizes));
     };
 
     // Both modes: u(k) is applied on the receive thread as soon as it arrives (tdds::DataCallback:
@@ -180,7 +182,7 @@ int main(int argc, char** argv) {
     const auto& c = clock.counts();
     const double wall = std::chrono::duration<double>(Clock::now() - clock.started()).count();
     nlohmann::json fin = {{"steps", k}, {"wall_s", wall}, {"steps_per_s", wall > 0 ? k / wall : 0.0},
-                          {"final_state", std::vector<double>(model.x().data(), model.x().data() + tdds::kNx)},
+                          {"final_state", std::vector<double>(model.x().data(), model.x().data() + model.x().size())},
                           {"late_commands", c.late}, {"missed_commands", c.missed}, {"degraded_commands", c.degraded},
                           {"on_time_commands", c.on_time}, {"overruns", c.overruns}, {"states_published", k},
                           {"write_failures", ctx.write_failures()}, {"period_s", info.period()}, {"refused", ctx.refused()},

@@ -101,6 +101,11 @@ int main(int argc, char** argv) {
       return to_int(ExitCode::startup_timeout);
     }
     const msg::RunInfo& info = *start.run_info();
+    const auto model = loop::run_model(info);  // what the samples' sizes must be
+    if (loop::message_sizes(*model) != tdds::MessageSizes{6, 3, 3, 2, 4})
+      throw std::invalid_argument("run " + info.run_id().to_string() + ": model '" + model->name() +
+                                  "' is not of the sizes the run database stores (6 states, 3 inputs, 3 outputs, "
+                                  "2 premises; schema 3)");
     ctx.set_run_id(info.run_id().to_string());
     acct.begin(info.run_id().to_string());
     out.batcher().begin(info.run_id().to_string());
@@ -118,8 +123,8 @@ int main(int argc, char** argv) {
     ctx.log().info("recording run {} ({} steps)", acct.run_id(), info.steps());
     tdds::Waiter pause;  // batching: only the shutdown guard
     pause.attach(sig.guard());
-    loop::RunSummary summary;  // end-of-run indexes (common/metrics)
-    loop::RunRecord record(acct, summary);
+    loop::RunSummary summary(*model);          // end-of-run indexes (common/metrics)
+    loop::RunRecord record(acct, summary, loop::message_sizes(*model));
     const auto record_config = [&](const msg::ControllerConfig& cc) {
       if (const auto r = record.config(cc, rep)) db.push(*r);
     };

@@ -306,27 +306,81 @@ TEST(Qos, DataSharingIsOffOnEveryEndpoint) {
 }
 
 TEST(Validate, RefusesNonFiniteAndOutOfRangeRegion) {
+  const tdds::MessageSizes n{.states = 6, .inputs = 3, .outputs = 3, .premises = 2, .vertices = 4};
   tsmpc::msg::PlantState s;
-  EXPECT_FALSE(tdds::invalid(s));
+  for (auto* v : {&s.x(), &s.x_prev(), &s.x_true()}) v->assign(6, 0.0);
+  for (auto* v : {&s.u_prev(), &s.disturbance(), &s.y_des()}) v->assign(3, 0.0);
+  EXPECT_FALSE(tdds::invalid(s, n));
   s.x()[3] = NAN;
-  EXPECT_TRUE(tdds::invalid(s));
+  EXPECT_EQ(tdds::invalid(s, n), "non-finite x");
   s.x()[3] = 0.0;
   s.x_true()[5] = NAN;
-  EXPECT_EQ(tdds::invalid(s), "non-finite x_true");
+  EXPECT_EQ(tdds::invalid(s, n), "non-finite x_true");
   s.x_true()[5] = 0.0;
   s.disturbance()[2] = -INFINITY;
-  EXPECT_EQ(tdds::invalid(s), "non-finite disturbance");
+  EXPECT_EQ(tdds::invalid(s, n), "non-finite disturbance");
   s.disturbance()[2] = 0.0;
-  EXPECT_FALSE(tdds::invalid(s));
+  EXPECT_FALSE(tdds::invalid(s, n));
   tsmpc::msg::LocalControl l;
+  l.u().assign(3, 0.0);
+  l.du().assign(3, 0.0);
   l.region(0);
-  EXPECT_TRUE(tdds::invalid(l));
+  EXPECT_EQ(tdds::invalid(l, n), "region 0 out of range 1..4");
   l.region(4);
-  EXPECT_FALSE(tdds::invalid(l));
+  EXPECT_FALSE(tdds::invalid(l, n));
+  l.region(5);
+  EXPECT_EQ(tdds::invalid(l, n), "region 5 out of range 1..4");
+  l.region(4);
   l.du()[0] = INFINITY;
-  EXPECT_TRUE(tdds::invalid(l));
+  EXPECT_EQ(tdds::invalid(l, n), "non-finite du");
   EXPECT_FALSE(tdds::check_step(3, 3));
   EXPECT_TRUE(tdds::check_step(4, 3));
+}
+
+// Every vector of a loop sample holds exactly the model's values: a sample of another model (or a
+// truncated one) is refused by field, with both sizes.
+TEST(Validate, RefusesVectorsOfAnotherSizeThanTheModels) {
+  const tdds::MessageSizes n{.states = 2, .inputs = 1, .outputs = 2, .premises = 1, .vertices = 2};
+  tsmpc::msg::PlantState s;
+  for (auto* v : {&s.x(), &s.x_prev(), &s.x_true(), &s.y_des()}) v->assign(2, 0.5);
+  for (auto* v : {&s.u_prev(), &s.disturbance()}) v->assign(1, 0.5);
+  EXPECT_FALSE(tdds::invalid(s, n));
+  s.x_prev().push_back(0.0);
+  EXPECT_EQ(tdds::invalid(s, n), "x_prev has 3 values, not the model's 2 states");
+  s.x_prev().pop_back();
+  s.y_des().clear();
+  EXPECT_EQ(tdds::invalid(s, n), "y_des has 0 values, not the model's 2 outputs");
+
+  tsmpc::msg::Membership m;
+  m.theta({0.1});
+  m.mu({0.25, 0.75});
+  EXPECT_FALSE(tdds::invalid(m, n));
+  m.mu({0.25, 0.25, 0.5});
+  EXPECT_EQ(tdds::invalid(m, n), "mu has 3 values, not the model's 2 vertices");
+  m.mu({0.25, 0.75});
+  m.theta({0.1, 0.2});
+  EXPECT_EQ(tdds::invalid(m, n), "theta has 2 values, not the model's 1 premises");
+
+  tsmpc::msg::LocalControl l;
+  l.region(2);
+  l.u({1.0});
+  l.du({1.0, 2.0});
+  EXPECT_EQ(tdds::invalid(l, n), "du has 2 values, not the model's 1 inputs");
+  l.region(3);
+  EXPECT_EQ(tdds::invalid(l, n), "region 3 out of range 1..2");
+
+  tsmpc::msg::Command c;
+  c.u({0.0});
+  c.regions_mask(0b11);
+  EXPECT_FALSE(tdds::invalid(c, n));
+  c.regions_mask(0b100);
+  EXPECT_EQ(tdds::invalid(c, n), "regions_mask has bits beyond region 2");
+  c.regions_mask(~std::uint64_t{0});
+  EXPECT_FALSE(tdds::invalid(c, {.states = 2, .inputs = 1, .outputs = 2, .premises = 6, .vertices = 64}))
+      << "64 vertices use every bit";
+  c.u({});
+  c.regions_mask(1);
+  EXPECT_EQ(tdds::invalid(c, n), "u has 0 values, not the model's 1 inputs");
 }
 
 TEST(Entities, EveryTopicQosCreatesEndpointsAndASampleRoundTrips) {

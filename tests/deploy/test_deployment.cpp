@@ -70,7 +70,7 @@ TEST(Deployment, StartUpCountsFollowFromWhoReadsWhat) {
   EXPECT_EQ(deploy::loop_readers(deploy::topic::membership), 2);
   EXPECT_EQ(deploy::loop_readers(deploy::topic::local_control), 2);
   EXPECT_EQ(deploy::loop_readers(deploy::topic::command), 2);
-  EXPECT_EQ(deploy::loop_writers(deploy::topic::local_control), tsmpc::control::kRegions);
+  EXPECT_EQ(deploy::loop_writers(deploy::topic::local_control), deploy::kRegions);
   for (const char* t : deploy::kLoopTopics) EXPECT_GE(deploy::loop_writers(t), 1) << t;
   EXPECT_EQ(deploy::join(deploy::ready_wait_list("plant")),
             "recorder,estimator,mpc-worker-1,mpc-worker-2,mpc-worker-3,mpc-worker-4,blender");

@@ -41,10 +41,11 @@ inline void check_complete(const tsmpc::recording::RunReader& r, const std::stri
   EXPECT_EQ(stops, 1);
 }
 
-// Bit for bit: -0.0 differs from 0.0, and a NaN equals the same NaN.
-template <std::size_t N>
-bool same_bits(const std::array<double, N>& a, const std::array<double, N>& b) {
-  return std::memcmp(a.data(), b.data(), sizeof(double) * N) == 0;
+// Bit for bit (std::array or std::vector of doubles, the same number of them): -0.0 differs from
+// 0.0, and a NaN equals the same NaN.
+template <class A, class B>
+bool same_bits(const A& a, const B& b) {
+  return std::size(a) == std::size(b) && std::memcmp(std::data(a), std::data(b), sizeof(double) * std::size(a)) == 0;
 }
 inline bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 

@@ -17,9 +17,9 @@ using K = msg::RunEventKind;
 namespace {
 
 // u(k-1) as the workers see it, and u(-1): dyadic, so that u_j - du_j gives u(k-1) exactly here.
-const std::array<double, 3> kUPrev{0.25, -0.5, 0.75};
-const std::array<double, 3> kU0{0.125, 0.0, -0.125};
-const std::array<double, 4> kMu{0.4, 0.3, 0.2, 0.1};
+const std::vector<double> kUPrev{0.25, -0.5, 0.75};
+const std::vector<double> kU0{0.125, 0.0, -0.125};
+const std::vector<double> kMu{0.4, 0.3, 0.2, 0.1};
 msg::Membership mem(uint32_t k) {
   msg::Membership m;
   m.run_id("run-1");
@@ -27,7 +27,7 @@ msg::Membership mem(uint32_t k) {
   m.mu(kMu);
   return m;
 }
-std::array<double, 3> u_of(int region) { return {1.0 * region, 2.0 * region, -0.5 * region}; }
+std::vector<double> u_of(int region) { return {1.0 * region, 2.0 * region, -0.5 * region}; }
 msg::LocalControl local(uint32_t k, int region, const std::string& id = "", int32_t strength = 10) {
   msg::LocalControl l;
   l.run_id("run-1");
@@ -42,10 +42,10 @@ msg::LocalControl local(uint32_t k, int region, const std::string& id = "", int3
 }
 
 // u(k) of control::blend over the regions in `mask`, the others standing at u(k-1).
-std::array<double, 3> blended(uint8_t mask) {
+std::vector<double> blended(uint8_t mask) {
   using V3 = Eigen::Vector3d;
-  std::array<control::InputVec, control::kRegions> u;
-  for (int j = 0; j < control::kRegions; ++j) {
+  std::vector<control::InputVec> u(4);
+  for (int j = 0; j < 4; ++j) {
     const auto a = u_of(j + 1);
     u[static_cast<std::size_t>(j)] = (mask >> j) & 1u ? V3(a[0], a[1], a[2]) : V3(kUPrev[0], kUPrev[1], kUPrev[2]);
   }
@@ -59,7 +59,8 @@ struct Fixture {
     loop::BlendSettings s;
     s.realtime = realtime;
     s.budget = 6ms;
-    s.u0 = kU0;
+    s.regions = 4;
+    s.u0 = Eigen::Vector3d(kU0[0], kU0[1], kU0[2]);
     sched = std::make_unique<loop::BlendScheduler>(s, rep, [this](const msg::Command& c) { commands.push_back(c); });
   }
   void all_but(uint32_t k, std::initializer_list<int> missing_regions, bool with_mem = true) {

@@ -237,10 +237,10 @@ TEST(Completeness, StartupCountsDistinctRegionsInRange) {
   EXPECT_EQ(acct.received_step(), 0u);  // no state yet
 }
 
-TEST(RunSummary, NothingBeforeAState) { EXPECT_TRUE(RunSummary().lines(0.01).empty()); }
+TEST(RunSummary, NothingBeforeAState) { EXPECT_TRUE(RunSummary(test::qtw_model()).lines(0.01).empty()); }
 
 TEST(RunSummary, StepIndexesOverTheLastReferenceSegment) {
-  RunSummary s;
+  RunSummary s(test::qtw_model());
   // phi steps from 0 to 1 at step 2 and follows it; theta never gets a reference step; psi has a
   // hole (NaN) in its last segment.
   for (uint32_t k = 0; k < 40; ++k) {

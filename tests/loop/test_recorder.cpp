@@ -15,6 +15,12 @@ namespace {
 using namespace std::chrono_literals;
 using test::FakeClock;
 using test::RecordingReporter;
+using test::kQtwSizes;
+using test::qtw_model;
+using test::zero_command;
+using test::zero_local;
+using test::zero_membership;
+using test::zero_state;
 
 msg::RunInfo run_info(const char* id, const char* mode = "lockstep") {
   msg::RunInfo ri;
@@ -99,14 +105,14 @@ struct RunRecordTest : ::testing::Test {
   FakeClock clock;
   RecordingReporter rep;
   Completeness acct{2, 5s};
-  RunSummary summary;
-  RunRecord record{acct, summary};
+  RunSummary summary{qtw_model()};
+  RunRecord record{acct, summary, kQtwSizes};
   const recording::SampleTimes when{1700000000000000000, 1699999999999000000};
   void SetUp() override { acct.begin("run-a"); }
 };
 
 TEST_F(RunRecordTest, SamplesOfTheRunBecomeRowsWithTheirTimesAndAreCounted) {
-  msg::PlantState s;
+  msg::PlantState s = zero_state();
   s.run_id("run-a");
   s.step(7);
   s.t(0.7);
@@ -124,7 +130,7 @@ TEST_F(RunRecordTest, SamplesOfTheRunBecomeRowsWithTheirTimesAndAreCounted) {
   EXPECT_EQ(acct.counts().states, 1u);
   EXPECT_EQ(acct.received_step(), 7u);
 
-  msg::LocalControl l;
+  msg::LocalControl l = zero_local();
   l.run_id("run-a");
   l.step(7);
   l.region(3);
@@ -138,7 +144,7 @@ TEST_F(RunRecordTest, SamplesOfTheRunBecomeRowsWithTheirTimesAndAreCounted) {
   EXPECT_EQ(lr->iterations, 4);
   EXPECT_EQ(lr->solve_us, 12.5);
 
-  msg::Membership m;
+  msg::Membership m = zero_membership();
   m.run_id("run-a");
   m.theta({0.1, 0.2});
   m.mu({0.25, 0.25, 0.25, 0.25});
@@ -148,7 +154,7 @@ TEST_F(RunRecordTest, SamplesOfTheRunBecomeRowsWithTheirTimesAndAreCounted) {
   EXPECT_EQ(mr->theta2, 0.2);
   EXPECT_TRUE(mr->outside);
 
-  msg::Command c;
+  msg::Command c = zero_command();
   c.run_id("run-a");
   c.regions_mask(0x0B);
   c.degraded(true);
@@ -164,14 +170,14 @@ TEST_F(RunRecordTest, SamplesOfTheRunBecomeRowsWithTheirTimesAndAreCounted) {
 }
 
 TEST_F(RunRecordTest, AnotherRunsAndInvalidSamplesAreRefusedNotStored) {
-  msg::PlantState s;
+  msg::PlantState s = zero_state();
   s.run_id("run-b");
   s.step(3);
   EXPECT_FALSE(record.sample(s, when, rep));
   s.run_id("run-a");
   s.x({std::nan(""), 0, 0, 0, 0, 0});
   EXPECT_FALSE(record.sample(s, when, rep));
-  msg::Membership m;
+  msg::Membership m = zero_membership();
   m.run_id("run-a");
   m.mu({2, 0, 0, 0});
   EXPECT_FALSE(record.sample(m, when, rep));
@@ -187,7 +193,7 @@ TEST_F(RunRecordTest, AnotherRunsAndInvalidSamplesAreRefusedNotStored) {
 }
 
 TEST_F(RunRecordTest, ConfigurationsOfTheRunOrOfNoneAreStoredAtTheNewestStep) {
-  msg::PlantState s;
+  msg::PlantState s = zero_state();
   s.run_id("run-a");
   s.step(12);
   ASSERT_TRUE(record.sample(s, when, rep));

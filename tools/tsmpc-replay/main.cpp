@@ -30,6 +30,7 @@
 #include <tsmpc/dds/service.hpp>
 #include <tsmpc/dds/signals.hpp>
 
+#include "deploy/deployment.hpp"
 #include "mcap/replay.hpp"
 #include "mcap/run_samples.hpp"
 #include "proc/exit_code.hpp"
@@ -82,7 +83,7 @@ struct Writers {
         states(plant.part, tdds::qos::plant_state_writer(tdds::Mode::realtime, period, tdds::qos::RealtimeLoop{})),
         memberships(estimator.part, tdds::qos::membership_writer(tdds::Mode::realtime, period, tdds::qos::RealtimeLoop{})),
         commands(blender.part, tdds::qos::command_writer(tdds::Mode::realtime, period, tdds::qos::RealtimeLoop{})) {
-    for (int r = 1; r <= tdds::kRegions; ++r) {
+    for (int r = 1; r <= tsmpc::deploy::kRegions; ++r) {
       const auto s = strength.find(r);
       auto& w = workers.emplace_back(std::make_unique<Role>(domain, "mpc-worker-" + std::to_string(r), tdds::Mode::realtime, trust));
       locals.push_back(std::make_unique<tdds::Writer<msg::LocalControl>>(
@@ -95,7 +96,7 @@ struct Writers {
   Role& role_of(const std::string& source) {
     if (source == "estimator") return estimator;
     if (source == "blender") return blender;
-    for (int r = 1; r <= tdds::kRegions; ++r)
+    for (int r = 1; r <= tsmpc::deploy::kRegions; ++r)
       if (source == "mpc-worker-" + std::to_string(r)) return *workers[static_cast<std::size_t>(r - 1)];
     return plant;
   }
@@ -108,12 +109,12 @@ struct Writers {
   bool write(const msg::Command& s) { return commands.write(s); }
   bool write(const msg::LocalControl& s) {
     const int r = s.region();
-    if (r < 1 || r > tdds::kRegions) return false;
+    if (r < 1 || r > tsmpc::deploy::kRegions) return false;
     return locals[static_cast<std::size_t>(r - 1)]->write(s);
   }
   bool write(const msg::ControllerConfig& s) {
     const int r = s.region();
-    if (r < 1 || r > tdds::kRegions) return false;
+    if (r < 1 || r > tsmpc::deploy::kRegions) return false;
     return configs[static_cast<std::size_t>(r - 1)]->write(s);
   }
   // Bounded: every matched reliable reader has what was written.

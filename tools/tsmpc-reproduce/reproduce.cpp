@@ -24,6 +24,7 @@
 #include "analysis/analysis.hpp"
 #include "conclusions.hpp"
 #include "control/config.hpp"
+#include "deploy/deployment.hpp"
 #include "control/prediction.hpp"
 #include "proc/exit_code.hpp"
 #include "proc/process.hpp"
@@ -164,7 +165,7 @@ void run_distributed(const Options& o, const control::SystemConfig& cfg, Experim
                                             {"TSMPC_SYSTEM", e.system_file.string()},
                                             {"TSMPC_DB", e.db.string()},
                                             {"TSMPC_MODE", "lockstep"}};
-  for (int j = 1; j <= control::kRegions; ++j) env["TSMPC_TUNING_OA" + std::to_string(j)] = e.tuning_file.string();
+  for (int j = 1; j <= deploy::kRegions; ++j) env["TSMPC_TUNING_OA" + std::to_string(j)] = e.tuning_file.string();
   info(o, "run '" + e.label + "': tsmpc-launch up (domain " + std::to_string(o.domain) + ", " +
               std::to_string(cfg.scenario.steps) + " steps, lockstep), log " + e.log.string());
   const auto t0 = Clock::now();

@@ -85,7 +85,7 @@ Verdict judge(const std::string& topic, int region, const std::optional<Announce
     if (!is_region_writer(announced->service)) return Verdict::wrong_service;
     // region 0: at discovery, before any sample says which region it speaks for. A region out of
     // 1..kRegions is left to the services' validation, which refuses the sample as invalid.
-    if (region >= 1 && region <= kRegions && announced->service != *expected_writer(topic, region))
+    if (region >= 1 && region <= deploy::kRegions && announced->service != *expected_writer(topic, region))
       return Verdict::wrong_region;
   } else if (announced->service != *expected_writer(topic, region)) {
     return Verdict::wrong_service;

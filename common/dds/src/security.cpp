@@ -84,7 +84,7 @@ std::string local_control_partition(const std::string& identity) {
   const std::string prefix = std::string(deploy::loop_writer(topic::local_control)->name) + "-";
   if (identity.rfind(prefix, 0) != 0 || identity.size() <= prefix.size()) return {};
   const char c = identity[prefix.size()];
-  if (c < '1' || c > '0' + kRegions) return {};
+  if (c < '1' || c > '0' + deploy::kRegions) return {};
   return region_partition(c - '0');
 }
 

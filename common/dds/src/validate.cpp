@@ -2,36 +2,52 @@
 
 namespace tsmpc::dds {
 
-std::optional<std::string> invalid(const tsmpc::msg::PlantState& s) {
-  if (!std::isfinite(s.t())) return "non-finite t";
-  if (!all_finite(s.x())) return "non-finite x";
-  if (!all_finite(s.x_prev())) return "non-finite x_prev";
-  if (!all_finite(s.u_prev())) return "non-finite u_prev";
-  if (!all_finite(s.y_des())) return "non-finite y_des";
-  if (!all_finite(s.x_true())) return "non-finite x_true";
-  if (!all_finite(s.disturbance())) return "non-finite disturbance";
+namespace {
+
+// "x has 5 values, not the model's 6 states", or "non-finite x".
+std::optional<std::string> vector_fault(const char* field, const std::vector<double>& v, std::uint32_t n,
+                                        const char* what) {
+  if (v.size() != n)
+    return std::string(field) + " has " + std::to_string(v.size()) + " values, not the model's " + std::to_string(n) +
+           " " + what;
+  if (!all_finite(v)) return std::string("non-finite ") + field;
   return std::nullopt;
 }
 
-std::optional<std::string> invalid(const tsmpc::msg::Membership& m) {
-  if (!all_finite(m.theta())) return "non-finite theta";
-  if (!all_finite(m.mu())) return "non-finite mu";
+}  // namespace
+
+std::optional<std::string> invalid(const tsmpc::msg::PlantState& s, const MessageSizes& n) {
+  if (!std::isfinite(s.t())) return "non-finite t";
+  if (auto f = vector_fault("x", s.x(), n.states, "states")) return f;
+  if (auto f = vector_fault("x_prev", s.x_prev(), n.states, "states")) return f;
+  if (auto f = vector_fault("u_prev", s.u_prev(), n.inputs, "inputs")) return f;
+  if (auto f = vector_fault("y_des", s.y_des(), n.outputs, "outputs")) return f;
+  if (auto f = vector_fault("x_true", s.x_true(), n.states, "states")) return f;
+  if (auto f = vector_fault("disturbance", s.disturbance(), n.inputs, "inputs")) return f;
+  return std::nullopt;
+}
+
+std::optional<std::string> invalid(const tsmpc::msg::Membership& m, const MessageSizes& n) {
+  if (auto f = vector_fault("theta", m.theta(), n.premises, "premises")) return f;
+  if (auto f = vector_fault("mu", m.mu(), n.vertices, "vertices")) return f;
   for (double v : m.mu())
     if (v < 0.0 || v > 1.0) return "weight outside [0,1]";
   return std::nullopt;
 }
 
-std::optional<std::string> invalid(const tsmpc::msg::LocalControl& l) {
-  if (!region_in_range(l.region())) return "region " + std::to_string(int(l.region())) + " out of range 1..4";
-  if (!all_finite(l.u())) return "non-finite u";
-  if (!all_finite(l.du())) return "non-finite du";
+std::optional<std::string> invalid(const tsmpc::msg::LocalControl& l, const MessageSizes& n) {
+  if (!region_in_range(l.region(), n))
+    return "region " + std::to_string(int(l.region())) + " out of range 1.." + std::to_string(n.vertices);
+  if (auto f = vector_fault("u", l.u(), n.inputs, "inputs")) return f;
+  if (auto f = vector_fault("du", l.du(), n.inputs, "inputs")) return f;
   if (!std::isfinite(l.solve_us())) return "non-finite solve_us";
   return std::nullopt;
 }
 
-std::optional<std::string> invalid(const tsmpc::msg::Command& c) {
-  if (!all_finite(c.u())) return "non-finite u";
-  if (c.regions_mask() > 0x0F) return "regions_mask has bits beyond region 4";
+std::optional<std::string> invalid(const tsmpc::msg::Command& c, const MessageSizes& n) {
+  if (auto f = vector_fault("u", c.u(), n.inputs, "inputs")) return f;
+  if (n.vertices < 64 && (c.regions_mask() >> n.vertices) != 0)
+    return "regions_mask has bits beyond region " + std::to_string(n.vertices);
   return std::nullopt;
 }
 

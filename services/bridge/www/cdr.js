@@ -1,7 +1,7 @@
 // A small OMG IDL subset parser and XCDR1 decoder for the page: the bridge advertises each
 // channel's schema (idl/tsmpc.idl) and its samples' CDR bytes; this reads them as the schema says.
-// Subset: modules, structs, enums, annotations (ignored), primitive types, bounded strings,
-// sequences and fixed arrays: what the project's IDL uses.
+// Subset: modules, constants (skipped: they only bound sequences), structs, enums, annotations
+// (ignored), primitive types, bounded strings, sequences and fixed arrays: what the project's IDL uses.
 "use strict";
 
 function parseIdl(text) {
@@ -33,6 +33,7 @@ function parseIdl(text) {
     while (i < toks.length && peek() !== "}") {
       const t = next();
       if (t === "@") { skipAnnotation(); continue; }
+      if (t === "const") { while (next() !== ";") { /* a constant: a sequence bound, not a type */ } continue; }
       if (t === "module") { const n = next(); expect("{"); body(scope + n + "::"); expect("}"); if (peek() === ";") next(); continue; }
       if (t === "enum") {
         const n = next(); expect("{"); const values = [];

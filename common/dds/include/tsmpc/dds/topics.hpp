@@ -8,30 +8,20 @@
 #include <type_traits>
 #include <utility>
 
-#include "control/dimensions.hpp"
 #include "deploy/topics.hpp"
+#include "model/limits.hpp"
 
 namespace tsmpc::dds {
 
 namespace topic = ::tsmpc::deploy::topic;  // the names (common/deploy, below this layer and common/loop)
 
-using control::kNu;
-using control::kNx;
-using control::kNy;
-using control::kRegions;
-
-// The IDL's arrays have the problem's dimensions.
-namespace detail {
-template <class A>
-inline constexpr std::size_t extent_of = std::tuple_size_v<std::remove_cvref_t<A>>;
-}  // namespace detail
-static_assert(detail::extent_of<decltype(std::declval<msg::PlantState&>().x())> == kNx);
-static_assert(detail::extent_of<decltype(std::declval<msg::PlantState&>().x_true())> == kNx);
-static_assert(detail::extent_of<decltype(std::declval<msg::PlantState&>().u_prev())> == kNu);
-static_assert(detail::extent_of<decltype(std::declval<msg::PlantState&>().y_des())> == kNy);
-static_assert(detail::extent_of<decltype(std::declval<msg::Membership&>().mu())> == kRegions);
-static_assert(detail::extent_of<decltype(std::declval<msg::LocalControl&>().u())> == kNu);
-static_assert(detail::extent_of<decltype(std::declval<msg::Command&>().u())> == kNu);
+// The IDL's sequence bounds are the model files' limits, so every model that loads fits a sample.
+static_assert(tsmpc::msg::MAX_STATES == tsmpc::model::kMaxStates);
+static_assert(tsmpc::msg::MAX_INPUTS == tsmpc::model::kMaxInputs);
+static_assert(tsmpc::msg::MAX_OUTPUTS == tsmpc::model::kMaxOutputs);
+static_assert(tsmpc::msg::MAX_PREMISES == tsmpc::model::kMaxPremises);
+static_assert(tsmpc::msg::MAX_VERTICES == tsmpc::model::kMaxVertices);
+static_assert(tsmpc::msg::MAX_VERTICES <= 64, "Command.regions_mask holds one bit per vertex");
 
 template <class T>
 struct TypeTraits;
