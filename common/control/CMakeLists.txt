@@ -14,4 +14,4 @@ add_library(tsmpc_control STATIC
 target_include_directories(tsmpc_control PUBLIC ${PROJECT_SOURCE_DIR}/common)
 target_link_libraries(tsmpc_control
   PUBLIC tsmpc_qp tsmpc_model Eigen3::Eigen yaml-cpp
-  PRIVATE tsmpc_warnings SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunnonlinsolfixedpoint_shared)
+  PRIVATE tsmpc_proc tsmpc_warnings SUNDIALS::cvode_shared SUNDIALS::nvecserial_shared SUNDIALS::sunnonlinsolfixedpoint_shared)

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "model/model_file.hpp"
+#include "proc/files.hpp"
 
 namespace tsmpc::control {
 
@@ -219,14 +220,7 @@ void write_tuning_file(const std::string& path, const TuningSet& t, const YAML::
   YAML::Emitter out;
   out.SetDoublePrecision(17);
   out << n;
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::trunc);
-    if (!f) throw std::runtime_error(path + ": cannot write tuning file");
-    f << "# tsmpc tuning file (written by tsmpc)\n" << out.c_str() << "\n";
-    if (!f.flush()) throw std::runtime_error(path + ": write failed");
-  }
-  std::filesystem::rename(tmp, path);
+  tsmpc::proc::write_file_replacing(path, std::string("# tsmpc tuning file (written by tsmpc)\n") + out.c_str() + "\n");
 }
 
 namespace {

@@ -8,7 +8,7 @@ list(REMOVE_ITEM TSMPC_LOOP_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/recorder.cpp)
 add_library(tsmpc_loop STATIC ${TSMPC_LOOP_SOURCES})
 target_include_directories(tsmpc_loop PUBLIC ${PROJECT_SOURCE_DIR}/common)
 target_link_libraries(tsmpc_loop PUBLIC tsmpc_deploy tsmpc_idl tsmpc_dds tsmpc_control
-                      PRIVATE tsmpc_metrics nlohmann_json::nlohmann_json fmt::fmt tsmpc_warnings)
+                      PRIVATE tsmpc_metrics tsmpc_recording nlohmann_json::nlohmann_json fmt::fmt tsmpc_warnings)
 
 # The recorder's rows and start-up (recorder.hpp): on the run database's row types, so only the
 # recorder and its tests link it.

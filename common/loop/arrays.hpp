@@ -33,7 +33,7 @@ inline void reserve_largest(tsmpc::msg::PlantState& s) {
   using namespace tsmpc::model;
   for (auto* v : {&s.x(), &s.x_prev(), &s.x_true()}) v->reserve(kMaxStates);
   for (auto* v : {&s.u_prev(), &s.disturbance()}) v->reserve(kMaxInputs);
-  s.y_des().reserve(kMaxOutputs);
+  for (auto* v : {&s.y_des(), &s.y()}) v->reserve(kMaxOutputs);
 }
 inline void reserve_largest(tsmpc::msg::Membership& m) {
   m.theta().reserve(tsmpc::model::kMaxPremises);
@@ -44,6 +44,19 @@ inline void reserve_largest(tsmpc::msg::LocalControl& l) {
   l.du().reserve(tsmpc::model::kMaxInputs);
 }
 inline void reserve_largest(tsmpc::msg::Command& c) { c.u().reserve(tsmpc::model::kMaxInputs); }
+
+/// y = C x over the nonzero coefficients of C only, so a state an output does not depend on
+/// cannot make it NaN (0 * NaN). Per-step path: yes (no allocation).
+template <class X, class Y>
+void outputs_of(const Eigen::MatrixXd& C, const X& x, Y& y) {
+  y.resize(C.rows());
+  for (Eigen::Index i = 0; i < C.rows(); ++i) {
+    double s = 0.0;
+    for (Eigen::Index j = 0; j < C.cols(); ++j)
+      if (C(i, j) != 0.0) s += C(i, j) * x[j];
+    y[i] = s;
+  }
+}
 
 /// The sizes every loop sample of model m carries.
 inline dds::MessageSizes message_sizes(const model::Model& m) {

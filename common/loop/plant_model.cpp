@@ -7,6 +7,8 @@ namespace tsmpc::loop {
 PlantModel::PlantModel(const control::SystemConfig& cfg, const std::string& run_id, Write write)
     : sc_(cfg.scenario),
       plant_(*cfg.model, cfg.plant, cfg.integrator, sc_.Ts, sc_.x0, sc_.u_prev0),
+      C_(cfg.model->C()),
+      y_(cfg.model->ny()),
       u_prev_(sc_.u_prev0),
       write_(std::move(write)) {
   s_.run_id(run_id);
@@ -22,6 +24,8 @@ const tsmpc::msg::PlantState& PlantModel::state(uint32_t k) {
   to_msg(s_.u_prev(), u_prev_);
   to_msg(s_.y_des(), sc_.reference_at(static_cast<int>(k)));
   to_msg(s_.x_true(), p.x_true);
+  outputs_of(C_, p.x_meas, y_);
+  to_msg(s_.y(), y_);
   to_msg(s_.disturbance(), p.disturbance);
   return s_;
 }

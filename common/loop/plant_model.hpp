@@ -1,6 +1,6 @@
 #pragma once
 // The simulated plant over a run: x(k), x(k-1) and u(k-1) as the controllers read them (x as
-// measured), with the true x(k) and the disturbance for the recorder, advanced by the core's
+// measured), its outputs y(k) = C x(k) for viewers, with the true x(k) and the disturbance for the recorder, advanced by the core's
 // control::SimulatedPlant one Ts at a time. tsmpc::loop::StepClock decides what is applied when.
 #include <cstdint>
 #include <ctime>
@@ -30,6 +30,8 @@ class PlantModel final : public StepClock::Plant {
  private:
   const control::Scenario& sc_;
   control::SimulatedPlant plant_;
+  Eigen::MatrixXd C_;  // y = C x of the measured state
+  control::OutputVec y_;
   control::InputVec u_prev_;
   tsmpc::msg::PlantState s_;
   Write write_;

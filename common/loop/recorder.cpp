@@ -1,8 +1,6 @@
 #include "loop/recorder.hpp"
 
 #include <algorithm>
-#include <memory>
-#include <stdexcept>
 #include <type_traits>
 
 #include <fmt/format.h>
@@ -10,10 +8,7 @@
 
 #include <tsmpc/dds/validate.hpp>
 
-#include "control/config.hpp"
 #include "deploy/topics.hpp"
-#include "model/model_file.hpp"
-#include "recording/run_config.hpp"
 
 namespace tsmpc::loop {
 
@@ -73,20 +68,6 @@ recording::RunInfo run_row(const msg::RunInfo& ri) {
   return {.run_id = ri.run_id().to_string(), .started_at = ri.started_at().to_string(), .ended_at = std::nullopt,
           .mode = ri.mode().to_string(), .scenario = ri.scenario().to_string(),
           .config_json = ri.config_json().to_string(), .complete = false};
-}
-
-std::shared_ptr<const model::Model> run_model(const msg::RunInfo& ri) {
-  const auto c = recording::RunConfig::from_json(ri.config_json().to_string());
-  const std::string run = "run " + ri.run_id().to_string();
-  if (c && c->model_yaml_truncated)
-    throw std::invalid_argument(run + ": its configuration left the model file's text out (too long for RunInfo)");
-  try {
-    if (c && c->model_yaml) return std::make_shared<const model::Model>(model::parse_model(*c->model_yaml, run + "'s model"));
-    return std::make_shared<const model::Model>(
-        model::parse_model(std::string(control::builtin_model_text()), control::kBuiltinModelSource));
-  } catch (const std::exception& e) {
-    throw std::invalid_argument(run + ": " + e.what());
-  }
 }
 
 template <class T>

@@ -6,7 +6,6 @@
 // and pushes the rows (unit-tested in tests/loop with a fake clock).
 // Per-step path (docs/architecture.md): no method; the recorder's, off the loop.
 #include <cstdint>
-#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -70,16 +69,13 @@ recording::SampleTimes stored_times(std::int64_t recv_ns, std::int64_t src_ns);
 
 // The runs row of the announced run (complete once end_run marks it).
 recording::RunInfo run_row(const tsmpc::msg::RunInfo& ri);
-// The model the announced run flies: the model file's text its plant recorded in the run's
-// configuration (recording/run_config.hpp), or the built-in model when it recorded none. Throws
-// std::invalid_argument naming the run when that text is not a model.
-std::shared_ptr<const model::Model> run_model(const tsmpc::msg::RunInfo& ri);
+
 
 // What the recorder stores of what it took during the run, counted in `acct` and summarised in
 // `summary` (the end-of-run indexes).
 class RunRecord {
  public:
-  // Samples of the model of `sizes` (run_model()); others are refused.
+  // Samples of the model of `sizes` (the run's: loop::recorded_model); others are refused.
   RunRecord(Completeness& acct, RunSummary& summary, const dds::MessageSizes& sizes)
       : acct_(acct), summary_(summary), sizes_(sizes) {}
   // A loop sample and its stored times: its row; nullopt (refused through r) when it is invalid

@@ -6,6 +6,7 @@
 
 #include <fmt/format.h>
 
+#include "loop/arrays.hpp"
 #include "metrics/indexes.hpp"
 
 namespace tsmpc::loop {
@@ -24,8 +25,7 @@ void RunSummary::state(uint32_t step, const std::vector<double>& x, const std::v
     y_.resize(step + 1, gap);
     ydes_.resize(step + 1, gap);
   }
-  const Eigen::VectorXd y = C_ * Eigen::Map<const Eigen::VectorXd>(x.data(), static_cast<Eigen::Index>(x.size()));
-  y_[step].assign(y.data(), y.data() + y.size());
+  outputs_of(C_, x, y_[step]);
   ydes_[step] = y_des;
 }
 

@@ -13,5 +13,5 @@ configure_file(idl_text.cpp.in ${CMAKE_CURRENT_BINARY_DIR}/idl_text.cpp @ONLY)
 add_library(tsmpc_mcap STATIC writer.cpp run_samples.cpp export.cpp replay.cpp ${CMAKE_CURRENT_BINARY_DIR}/idl_text.cpp)
 target_include_directories(tsmpc_mcap PUBLIC ${PROJECT_SOURCE_DIR}/common PRIVATE ${ZSTD_INCLUDE_DIR})
 target_link_libraries(tsmpc_mcap
-  PUBLIC tsmpc_recording tsmpc_dds
+  PUBLIC tsmpc_recording tsmpc_dds tsmpc_loop
   PRIVATE ${ZSTD_LIBRARY} nlohmann_json::nlohmann_json tsmpc_warnings)

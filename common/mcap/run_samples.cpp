@@ -11,6 +11,8 @@
 
 #include <tsmpc/dds/topics.hpp>
 
+#include "loop/arrays.hpp"
+#include "loop/run_model.hpp"
 #include "recording/run_config.hpp"
 
 namespace tsmpc::mcap {
@@ -88,7 +90,8 @@ class SampleBuilder {
   // Returns (region, controller id) -> ownership strength.
   std::map<std::pair<int, std::string>, int> controller_configs(const std::vector<recording::ControllerConfigRow>& rows,
                                                                 bool id_fits);
-  void plant_states(const std::vector<recording::PlantStateRow>& states);
+  // y = C x of each recorded (measured) x, as the plant published it.
+  void plant_states(const std::vector<recording::PlantStateRow>& states, const Eigen::MatrixXd& C);
   void memberships(const std::vector<recording::MembershipRow>& rows);
   void local_controls(const std::vector<recording::LocalControlRow>& rows,
                       const std::map<std::pair<int, std::string>, int>& strength);
@@ -171,7 +174,7 @@ std::map<std::pair<int, std::string>, int> SampleBuilder::controller_configs(
   return strength;
 }
 
-void SampleBuilder::plant_states(const std::vector<recording::PlantStateRow>& states) {
+void SampleBuilder::plant_states(const std::vector<recording::PlantStateRow>& states, const Eigen::MatrixXd& C) {
   std::map<std::int64_t, std::array<double, 6>> x_of;
   for (const auto& s : states) x_of[s.step] = s.x;
   for (const auto& s : states) {
@@ -187,6 +190,7 @@ void SampleBuilder::plant_states(const std::vector<recording::PlantStateRow>& st
     m.u_prev(vec(s.u_prev));
     m.y_des(vec(s.ydes));
     m.x_true(vec(s.x_true));
+    loop::outputs_of(C, m.x(), m.y());
     m.disturbance(vec(s.disturbance));
     add(s.times, s.step, dds::topic::plant_state, std::move(m));
   }
@@ -285,6 +289,7 @@ RunSamples run_samples(const recording::RunReader& reader, const std::string& ru
   if (!base) throw std::runtime_error(where + ": started_at '" + run->started_at + "' is not an ISO 8601 UTC time");
   const auto states = reader.plant_state(run_id);
   const auto config = recording::RunConfig::from_json(run->config_json);
+  const auto model = loop::recorded_model(run->config_json, where);
 
   RunSamples out;
   if (config && config->ts && *config->ts > 0) {
@@ -300,7 +305,7 @@ RunSamples run_samples(const recording::RunReader& reader, const std::string& ru
   const bool id_fits = bounds.fits(run_id, 64, where + " run_id");
   const auto strength = b.controller_configs(reader.controller_configs(run_id), id_fits);
   if (id_fits) {
-    b.plant_states(states);
+    b.plant_states(states, model->C());
     b.memberships(reader.membership(run_id));
     b.local_controls(reader.local_control(run_id), strength);
     b.commands(reader.commands(run_id));
@@ -320,6 +325,7 @@ RunSamples run_samples(const recording::RunReader& reader, const std::string& ru
   info.period(config && config->period ? *config->period : 0.0);
   if (bounds.fits(run->started_at, 32, where + " started_at")) info.started_at(run->started_at);
   if (bounds.fits(run->config_json, recording::kRunInfoConfigJsonLimit, where + " config_json")) info.config_json(run->config_json);
+  loop::describe(*model, info);
   out.info_ns = out.samples.empty() ? *base : std::min(*base, out.samples.front().log_ns);
   return out;
 }

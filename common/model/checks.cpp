@@ -50,13 +50,25 @@ class NameSpace {
   std::map<std::string, std::string> seen_;
 };
 
+// Names and units travel in the run's description (RunInfo's channels, idl/tsmpc.idl).
+void short_text(const std::string& text, const std::string& key, std::size_t limit) {
+  if (text.size() > limit)
+    fail(key, "'" + text + "' has " + std::to_string(text.size()) + " characters, at most " + std::to_string(limit) +
+                  " (model/limits.hpp)");
+}
+
 template <class T>
 void add_names(NameSpace& ns, const std::vector<T>& items, const char* list, const char* kind) {
-  for (std::size_t i = 0; i < items.size(); ++i)
-    ns.add(items[i].name, std::string(list) + "[" + std::to_string(i) + "].name", kind);
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    const std::string key = std::string(list) + "[" + std::to_string(i) + "]";
+    ns.add(items[i].name, key + ".name", kind);
+    short_text(items[i].name, key + ".name", kMaxNameLength);
+    if constexpr (requires { items[i].unit; }) short_text(items[i].unit, key + ".unit", kMaxNameLength);
+  }
 }
 
 void validate_names(const ModelDescription& d) {
+  short_text(d.name, "name", 64);
   NameSpace ns, outputs;
   add_names(ns, d.states, "states", "a state");
   add_names(ns, d.inputs, "inputs", "an input");

@@ -9,5 +9,6 @@ inline constexpr int kMaxInputs = 16;
 inline constexpr int kMaxOutputs = 16;
 inline constexpr int kMaxPremises = 6;
 inline constexpr int kMaxVertices = 1 << kMaxPremises;  ///< 64 local models
+inline constexpr int kMaxNameLength = 32;  ///< characters of a name or a unit (RunInfo's channels)
 
 }  // namespace tsmpc::model

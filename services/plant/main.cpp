@@ -12,6 +12,7 @@
 #include "proc/exit_code.hpp"
 
 #include "loop/plant_model.hpp"
+#include "loop/run_model.hpp"
 #include "loop/step_clock.hpp"
 #include "recording/run_config.hpp"
 
@@ -100,6 +101,7 @@ int main(int argc, char** argv) {
                                                  .model_sha256 = cfg.model->sha256(),
                                                  .model_yaml = cfg.model->text()};
     info.config_json(run_config.to_json(tsmpc::recording::kRunInfoConfigJsonLimit));
+    tsmpc::loop::describe(*cfg.model, info);
     if (!info_w.write(info)) throw std::runtime_error("cannot publish RunInfo (write failed)");
 
     std::vector<std::string> expected;  // --wait-for, comma-separated

@@ -10,6 +10,7 @@
 #include <tsmpc/dds/loop_batch.hpp>
 
 #include "loop/recorder.hpp"
+#include "loop/run_model.hpp"
 
 namespace tdds = tsmpc::dds;
 namespace deploy = tsmpc::deploy;
@@ -101,7 +102,7 @@ int main(int argc, char** argv) {
       return to_int(ExitCode::startup_timeout);
     }
     const msg::RunInfo& info = *start.run_info();
-    const auto model = loop::run_model(info);  // what the samples' sizes must be
+    const auto model = loop::recorded_model(info.config_json().to_string(), "run " + info.run_id().to_string());
     if (loop::message_sizes(*model) != tdds::MessageSizes{6, 3, 3, 2, 4})
       throw std::invalid_argument("run " + info.run_id().to_string() + ": model '" + model->name() +
                                   "' is not of the sizes the run database stores (6 states, 3 inputs, 3 outputs, "

@@ -11,7 +11,7 @@ gtest_discover_tests(test_bridge_protocol)
 
 add_executable(test_bridge test_bridge.cpp ${PROJECT_SOURCE_DIR}/tests/integration/process.cpp)
 target_include_directories(test_bridge PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
-target_link_libraries(test_bridge PRIVATE tsmpc_proc tsmpc_dds tsmpc_shm tsmpc_recording nlohmann_json::nlohmann_json
+target_link_libraries(test_bridge PRIVATE tsmpc_proc tsmpc_dds tsmpc_shm tsmpc_recording tsmpc_control nlohmann_json::nlohmann_json
                       GTest::gtest_main tsmpc_warnings)
 target_compile_definitions(test_bridge PRIVATE
   TSMPC_BIN_DIR="${TSMPC_RUNTIME_DIR}" TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

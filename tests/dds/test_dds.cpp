@@ -309,7 +309,7 @@ TEST(Validate, RefusesNonFiniteAndOutOfRangeRegion) {
   const tdds::MessageSizes n{.states = 6, .inputs = 3, .outputs = 3, .premises = 2, .vertices = 4};
   tsmpc::msg::PlantState s;
   for (auto* v : {&s.x(), &s.x_prev(), &s.x_true()}) v->assign(6, 0.0);
-  for (auto* v : {&s.u_prev(), &s.disturbance(), &s.y_des()}) v->assign(3, 0.0);
+  for (auto* v : {&s.u_prev(), &s.disturbance(), &s.y_des(), &s.y()}) v->assign(3, 0.0);
   EXPECT_FALSE(tdds::invalid(s, n));
   s.x()[3] = NAN;
   EXPECT_EQ(tdds::invalid(s, n), "non-finite x");
@@ -342,7 +342,7 @@ TEST(Validate, RefusesNonFiniteAndOutOfRangeRegion) {
 TEST(Validate, RefusesVectorsOfAnotherSizeThanTheModels) {
   const tdds::MessageSizes n{.states = 2, .inputs = 1, .outputs = 2, .premises = 1, .vertices = 2};
   tsmpc::msg::PlantState s;
-  for (auto* v : {&s.x(), &s.x_prev(), &s.x_true(), &s.y_des()}) v->assign(2, 0.5);
+  for (auto* v : {&s.x(), &s.x_prev(), &s.x_true(), &s.y_des(), &s.y()}) v->assign(2, 0.5);
   for (auto* v : {&s.u_prev(), &s.disturbance()}) v->assign(1, 0.5);
   EXPECT_FALSE(tdds::invalid(s, n));
   s.x_prev().push_back(0.0);

@@ -5,6 +5,8 @@
 // first batch of a run it joins late.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include <fastdds/rtps/common/SerializedPayload.h>
 
 #include <tsmpc/dds/loop_batch.hpp>
@@ -52,10 +54,19 @@ tdds::LoopBatcher steps(uint32_t n) {
   return b;
 }
 
+// How many batches steps(n) makes: a batch closes when one of its arrays is full, so the topic
+// that fills its array first decides (the 4 local controls a step, here).
+size_t batches_of(uint32_t n) {
+  const auto full = [](size_t samples, size_t cap) { return (samples + cap - 1) / cap; };
+  return std::max({full(n, tdds::kBatchCapacity[0]), full(4 * n, tdds::kBatchCapacity[2]),
+                   full(n, tdds::kBatchCapacity[3])});
+}
+
 TEST(LoopBatch, EverySampleOnceInOrderWithinTheBoundsAndCounted) {
-  auto batcher = steps(100);  // 100 states: 4 batches by the 32-state bound
+  auto batcher = steps(100);  // 400 local controls: 8 batches by the 56-local-control bound
   const auto batches = batcher.take();
-  ASSERT_EQ(batches.size(), 4u);
+  ASSERT_EQ(batches.size(), batches_of(100));
+  ASSERT_EQ(batches.size(), 8u);
   uint32_t next_state = 0, next_command = 0;
   size_t locals = 0;
   tdds::BatchCounts before{};
@@ -151,7 +162,7 @@ TEST(LoopBatch, ReceiverCountsExactlyTheSamplesOfLostBatches) {
   auto batcher = steps(100);
   batcher.set_foreign({0, 0, 0, 7});
   const auto batches = batcher.take();
-  ASSERT_EQ(batches.size(), 4u);
+  ASSERT_EQ(batches.size(), batches_of(100));
   tdds::LoopBatchGaps gaps;
   gaps.accept(batches[0]);
   gaps.accept(batches[2]);  // batch 1 lost

@@ -16,6 +16,8 @@
 #include <tsmpc/dds/entities.hpp>
 #include <tsmpc/dds/qos.hpp>
 
+#include "control/config.hpp"
+#include "model/model_file.hpp"
 #include "process.hpp"
 #include "recording/run_db.hpp"
 #include "recording_checks.hpp"
@@ -89,6 +91,13 @@ class System : public tsmpc::test::SystemTest {
   std::unique_ptr<tdds::Writer<msg::RunEvent>> gate_writer_;
 };
 
+// The built-in model (the quad-tilt-wing), which the shipped scenarios fly.
+inline const tsmpc::model::Model& qtw_model() {
+  static const tsmpc::model::Model m =
+      tsmpc::model::parse_model(std::string(tsmpc::control::builtin_model_text()), tsmpc::control::kBuiltinModelSource);
+  return m;
+}
+
 // tsmpc-sim CSV: header -> column.
 std::map<std::string, std::vector<std::string>> read_csv(const std::string& path) {
   std::ifstream f(path);
@@ -107,34 +116,43 @@ std::map<std::string, std::vector<std::string>> read_csv(const std::string& path
 }
 
 // The recording of `run` equals the in-process loop's CSV (tsmpc-sim --out, 17 digits: exact) to
-// `tol` (0: bit for bit), sample for sample: states, memberships, commands and every local control.
+// `tol` (0: bit for bit), sample for sample: states, memberships, commands and every local control
+// of the `steps` steps of a run of model m (its state names are the CSV's columns).
 void expect_equal_to_sim(const tsmpc::recording::RunReader& r, const std::string& run, const std::string& csv,
-                         double tol = 1e-12) {
+                         const tsmpc::model::Model& m, double tol = 1e-12, std::size_t steps = 100) {
   auto cols = read_csv(csv);
-  ASSERT_EQ(cols["step"].size(), 100u);
+  ASSERT_EQ(cols["step"].size(), steps);
   auto val = [&](const std::string& c, std::size_t k) { return std::stod(cols.at(c).at(k)); };
   const auto st = r.plant_state(run);
   const auto mem = r.membership(run);
   const auto cmd = r.commands(run);
   const auto loc = r.local_control(run);  // ordered by step, region
-  ASSERT_EQ(st.size(), 100u);
-  ASSERT_EQ(mem.size(), 100u);
-  ASSERT_EQ(cmd.size(), 100u);
-  ASSERT_EQ(loc.size(), 400u);
-  const char* xs[] = {"phi", "phi_dot", "theta", "theta_dot", "psi", "psi_dot"};
-  for (std::size_t k = 0; k < 100; ++k) {
-    for (int i = 0; i < 6; ++i) ASSERT_NEAR(st[k].x[i], val(xs[i], k), tol) << "x" << i << " step " << k;
-    for (int i = 0; i < 6; ++i)
-      ASSERT_NEAR(st[k].x_true[i], val(std::string(xs[i]) + "_true", k), tol) << "true x" << i << " step " << k;
-    for (int i = 0; i < 3; ++i)
+  const auto nx = static_cast<std::size_t>(m.nx()), nu = static_cast<std::size_t>(m.nu()),
+             nv = static_cast<std::size_t>(m.nv());
+  ASSERT_EQ(st.size(), steps);
+  ASSERT_EQ(mem.size(), steps);
+  ASSERT_EQ(cmd.size(), steps);
+  ASSERT_EQ(loc.size(), nv * steps);
+  for (std::size_t k = 0; k < steps; ++k) {
+    ASSERT_EQ(st[k].x.size(), nx);
+    ASSERT_EQ(cmd[k].u.size(), nu);
+    ASSERT_EQ(mem[k].mu.size(), nv);
+    for (std::size_t i = 0; i < nx; ++i) {
+      const std::string& name = m.states()[i].name;
+      ASSERT_NEAR(st[k].x[i], val(name, k), tol) << name << " step " << k;
+      ASSERT_NEAR(st[k].x_true[i], val(name + "_true", k), tol) << "true " << name << " step " << k;
+    }
+    for (std::size_t i = 0; i < nu; ++i)
       ASSERT_NEAR(st[k].disturbance[i], val("d" + std::to_string(i + 1), k), tol) << "d" << i << " step " << k;
-    for (int j = 0; j < 4; ++j) ASSERT_NEAR(mem[k].mu[j], val("mu" + std::to_string(j + 1), k), tol) << "mu step " << k;
-    for (int i = 0; i < 3; ++i) ASSERT_NEAR(cmd[k].u[i], val("u" + std::to_string(i + 1), k), tol) << "u step " << k;
-    for (int j = 0; j < 4; ++j) {
-      const auto& l = loc[4 * k + j];
+    for (std::size_t j = 0; j < nv; ++j)
+      ASSERT_NEAR(mem[k].mu[j], val("mu" + std::to_string(j + 1), k), tol) << "mu step " << k;
+    for (std::size_t i = 0; i < nu; ++i)
+      ASSERT_NEAR(cmd[k].u[i], val("u" + std::to_string(i + 1), k), tol) << "u step " << k;
+    for (std::size_t j = 0; j < nv; ++j) {
+      const auto& l = loc[nv * k + j];
       ASSERT_EQ(l.step, static_cast<int64_t>(k));
-      ASSERT_EQ(l.region, j + 1);
-      for (int i = 0; i < 3; ++i)
+      ASSERT_EQ(l.region, static_cast<int>(j) + 1);
+      for (std::size_t i = 0; i < nu; ++i)
         ASSERT_NEAR(l.u[i], val("oa" + std::to_string(j + 1) + "_u" + std::to_string(i + 1), k), tol)
             << "local u region " << j + 1 << " step " << k;
     }
@@ -153,7 +171,7 @@ void System::expect_system_equals_sim(double tol, std::string& run) {
   tsmpc::recording::RunReader r(db_);
   run = only_run(r);
   check_complete(r, run, 100);
-  expect_equal_to_sim(r, run, csv, tol);
+  expect_equal_to_sim(r, run, csv, *tsmpc::control::load_system_config(system_).model, tol);
 }
 
 }  // namespace

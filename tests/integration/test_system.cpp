@@ -41,6 +41,15 @@ TEST_F(System, LockstepEqualsInProcessLoopSampleForSample) {
   expect_system_equals_sim(1e-12, run);
 }
 
+// A model of other sizes than the quad-tilt-wing's (tests/models/duffing2.yaml: 2 states, 1 input,
+// 1 output, 2 premises, 4 vertices) through the whole distributed loop, the recording included:
+// it equals the in-process loop bit for bit.
+TEST_F(System, LockstepOfAnotherModelEqualsInProcessLoopBitForBit) {
+  system_ = tsmpc::test::kSrc + "/tests/models/duffing2-step.yaml";
+  std::string run;
+  expect_system_equals_sim(0.0, run);
+}
+
 namespace {
 // The text of `file` with each `edits` pair (from, to) replaced once, written into `dir`.
 std::string edited_system(const std::string& dir, const std::string& file,

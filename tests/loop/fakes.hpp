@@ -61,6 +61,8 @@ inline tsmpc::msg::PlantState scenario_state(const control::SystemConfig& cfg, u
   s.disturbance(std::vector<double>(u.size(), 0.0));
   const control::OutputVec y = cfg.scenario.reference_at(static_cast<int>(k));
   s.y_des(std::vector<double>(y.data(), y.data() + y.size()));
+  const Eigen::VectorXd y0 = cfg.model->C() * x;
+  s.y(std::vector<double>(y0.data(), y0.data() + y0.size()));
   return s;
 }
 
@@ -79,6 +81,7 @@ inline tsmpc::msg::PlantState zero_state(const tsmpc::dds::MessageSizes& n = kQt
   for (auto* v : {&s.x(), &s.x_prev(), &s.x_true()}) v->assign(n.states, 0.0);
   for (auto* v : {&s.u_prev(), &s.disturbance()}) v->assign(n.inputs, 0.0);
   s.y_des().assign(n.outputs, 0.0);
+  s.y().assign(n.outputs, 0.0);
   return s;
 }
 inline tsmpc::msg::Membership zero_membership(const tsmpc::dds::MessageSizes& n = kQtwSizes) {

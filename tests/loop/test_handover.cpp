@@ -70,12 +70,11 @@ struct Worker {
     cfg.takeover_timeout_s = 5.0;
     cfg.exit_on_stop = true;
     cfg.keep = 4;
-    Handover::Outputs io{[this](const msg::PlantState& s) {
-                           msg::LocalControl a;
-                           a.step(s.step());
-                           a.u({static_cast<double>(s.step()), 0.0, 0.0});
+    Handover::Outputs io{[this](const msg::PlantState& s) -> const msg::LocalControl& {
+                           answer.step(s.step());
+                           answer.u({static_cast<double>(s.step()), 0.0, 0.0});
                            answered.push_back(s.step());
-                           return a;
+                           return answer;  // as WorkerMpc: its own sample, rewritten per state
                          },
                          [this](const msg::LocalControl& a) { rewritten.push_back(a.step()); },
                          [this](const msg::AdminRequest& rq) { requests.push_back(rq); },
@@ -95,6 +94,7 @@ struct Worker {
 
   FakeClock clock;
   RecordingReporter rep;
+  msg::LocalControl answer;
   std::vector<uint32_t> answered, rewritten;
   std::vector<msg::AdminRequest> requests;
   std::vector<msg::AdminReply> replies;

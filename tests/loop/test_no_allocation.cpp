@@ -59,7 +59,8 @@ msg::PlantState plant_state(const control::SystemConfig& cfg, uint32_t k) {
 TEST(NoAllocation, StepClockLockstep) {
   no_alloc::CountingPlant plant;
   loop::test::RecordingReporter rep;
-  loop::StepClock clock({false, no_alloc::kSteps, "run-20261221T000000Z-1234-56789", {}, 2.0}, plant, rep);
+  loop::StepClock clock({false, no_alloc::kSteps, "run-20261221T000000Z-1234-56789", {}, 2.0, control::InputVec::Zero(3)},
+                        plant, rep);
   const auto cs = no_alloc::commands(no_alloc::kSteps);
   const loop::test::FakeClock t;
   clock.start(t.now());
@@ -79,7 +80,8 @@ TEST(NoAllocation, StepClockLockstep) {
 TEST(NoAllocation, StepClockRealtime) {
   no_alloc::CountingPlant plant;
   loop::test::RecordingReporter rep;
-  loop::StepClock clock({true, no_alloc::kSteps, "run-20261221T000000Z-1234-56789", 10ms, 2.0}, plant, rep);
+  loop::StepClock clock({true, no_alloc::kSteps, "run-20261221T000000Z-1234-56789", 10ms, 2.0, control::InputVec::Zero(3)},
+                        plant, rep);
   const auto cs = no_alloc::commands(no_alloc::kSteps);
   loop::test::FakeClock t;
   clock.start(t.now());
@@ -137,9 +139,9 @@ TEST(NoAllocation, HandoverAnswersEveryStateOfAnActiveWorker) {
     cfg.source = "mpc-worker-2";
     cfg.realtime = realtime;
     uint32_t answered = 0;
-    loop::Handover::Outputs io{[&](const msg::PlantState& s) {
+    msg::LocalControl a = loop::test::zero_local();
+    loop::Handover::Outputs io{[&](const msg::PlantState& s) -> const msg::LocalControl& {
                                  ++answered;
-                                 msg::LocalControl a;
                                  a.step(s.step());
                                  return a;
                                },
@@ -166,6 +168,8 @@ TEST(NoAllocation, BlendSchedulerBlendsEachCompleteStep) {
     loop::BlendSettings s;
     s.realtime = realtime;
     s.budget = 6ms;
+    s.regions = 4;
+    s.u0 = control::InputVec::Zero(3);
     loop::test::RecordingReporter rep;
     msg::Command last;
     uint64_t published = 0;
@@ -217,6 +221,8 @@ TEST(NoAllocation, BlendSchedulerRealtimeStepOpenedByALocalControl) {
   loop::BlendSettings s;
   s.realtime = true;
   s.budget = 6ms;
+  s.regions = 4;
+  s.u0 = control::InputVec::Zero(3);
   loop::test::RecordingReporter rep;
   uint64_t published = 0;
   loop::BlendScheduler sched(s, rep, [&](const msg::Command&) { ++published; });
@@ -229,6 +235,8 @@ TEST(NoAllocation, BlendSchedulerRealtimeStepOpenedByALocalControl) {
       locals[k][static_cast<std::size_t>(j)].step(k);
       locals[k][static_cast<std::size_t>(j)].region(static_cast<uint8_t>(j + 1));
       locals[k][static_cast<std::size_t>(j)].controller_id("oa" + std::to_string(j + 1));
+      locals[k][static_cast<std::size_t>(j)].u({0.1 * j, 0.0, 0.0});
+      locals[k][static_cast<std::size_t>(j)].du({0.01, 0.0, 0.0});
     }
   }
   loop::test::FakeClock t;
@@ -252,8 +260,9 @@ TEST(NoAllocation, BlendSchedulerRealtimeStepOpenedByALocalControl) {
 TEST(NoAllocation, PremiseWatchWithinTheBounds) {
   loop::PremiseWatch w;
   loop::test::RecordingReporter rep;
+  const control::PremiseVec theta = Eigen::Vector2d(0.1, 0.2);
   AllocationCount count;
-  for (uint32_t k = 0; k < no_alloc::kSteps; ++k) w.observe(k, false, {0.1, 0.2}, rep);
+  for (uint32_t k = 0; k < no_alloc::kSteps; ++k) w.observe(k, false, theta, rep);
   EXPECT_EQ(count.stop(), 0);
   EXPECT_TRUE(rep.events.empty());
 }

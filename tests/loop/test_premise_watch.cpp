@@ -9,16 +9,18 @@ namespace {
 
 using test::RecordingReporter;
 
+control::PremiseVec z(double z1, double z2) { return Eigen::Vector2d(z1, z2); }
+
 TEST(PremiseWatch, EventsOnTheTransitionsOnly) {
   RecordingReporter rep;
   PremiseWatch w;
-  w.observe(0, false, {0.1, 0.2}, rep);
-  w.observe(1, true, {2.5, 0.2}, rep);
-  w.observe(2, true, {2.6, 0.2}, rep);
-  w.observe(3, true, {2.7, 0.2}, rep);
+  w.observe(0, false, z(0.1, 0.2), rep);
+  w.observe(1, true, z(2.5, 0.2), rep);
+  w.observe(2, true, z(2.6, 0.2), rep);
+  w.observe(3, true, z(2.7, 0.2), rep);
   EXPECT_EQ(w.outside_since(), 1u);
-  w.observe(4, false, {0.3, 0.2}, rep);
-  w.observe(5, false, {0.3, 0.2}, rep);
+  w.observe(4, false, z(0.3, 0.2), rep);
+  w.observe(5, false, z(0.3, 0.2), rep);
   EXPECT_FALSE(w.outside_since());
   ASSERT_EQ(rep.events.size(), 2u);
   EXPECT_EQ(rep.count(msg::RunEventKind::EVENT_OUTSIDE_REGION), 2);
@@ -31,7 +33,7 @@ TEST(PremiseWatch, EventsOnTheTransitionsOnly) {
 TEST(PremiseWatch, InsideFromTheStartReportsNothing) {
   RecordingReporter rep;
   PremiseWatch w;
-  for (uint32_t k = 0; k < 5; ++k) w.observe(k, false, {0.0, 0.0}, rep);
+  for (uint32_t k = 0; k < 5; ++k) w.observe(k, false, z(0.0, 0.0), rep);
   EXPECT_TRUE(rep.events.empty());
   EXPECT_FALSE(w.outside_since());
 }

@@ -223,7 +223,9 @@ inline std::size_t expect_run_equals(const json& file, const recording::RunReade
     const std::string what = "command step " + std::to_string(cmds[i].step);
     EXPECT_EQ(m.at("step").get<std::int64_t>(), cmds[i].step) << what;
     expect_array(m.at("u"), cmds[i].u, what + " u");
-    EXPECT_EQ(m.at("regions_mask").get<std::int64_t>(), cmds[i].regions_mask) << what;
+    // unsigned long long: a JavaScript BigInt, printed as its decimal digits.
+    EXPECT_EQ(m.at("regions_mask").get<std::string>(), std::to_string(static_cast<std::uint64_t>(cmds[i].regions_mask)))
+        << what;
     EXPECT_EQ(m.at("degraded").get<bool>(), cmds[i].degraded) << what;
     times.expect(km[i], cmds[i].times, cmds[i].step);
   }

@@ -204,7 +204,7 @@ TEST_F(Trust, ForeignCommandsOnTheDefaultDeploymentAreNeverObeyed) {
   tsmpc::recording::RunReader r(db_);
   const std::string run = only_run(r);
   check_complete(r, run, 100);
-  expect_equal_to_sim(r, run, csv, 0.0);  // commands included: none of the intruder's is in the table
+  expect_equal_to_sim(r, run, csv, qtw_model(), 0.0);  // commands included: none of the intruder's is in the table
 
   std::map<std::string, int> intrusions;  // source -> events naming the writer
   std::optional<nlohmann::json> plant_stop, recorder_done;

@@ -3,6 +3,7 @@
 #include <tsmpc/dds/shm.hpp>
 
 #include "proc/exit_code.hpp"
+#include "proc/files.hpp"
 #include "proc/process.hpp"
 
 #include <nlohmann/json.hpp>
@@ -578,15 +579,12 @@ void Supervisor::write_state() {
                             {"launcher_start", proc_start_time(::getpid())},
                             {"stopping", stopping_},
                             {"services", std::move(services)}};
-  const auto tmp = opt_.state_file.string() + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::trunc);
+  try {
     // Names and paths are not guaranteed UTF-8: replace what is not rather than throw.
-    f << j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) << "\n";
+    proc::write_file_replacing(opt_.state_file, j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
+  } catch (const std::runtime_error& e) {
+    spdlog::warn("cannot write state file: {}", e.what());
   }
-  std::error_code ec;
-  std::filesystem::rename(tmp, opt_.state_file, ec);
-  if (ec) spdlog::warn("cannot write state file {}: {}", opt_.state_file.string(), ec.message());
 }
 
 // Milliseconds to the nearest timer (restarts, SIGKILL deadlines, the drain); -1: none.

@@ -27,6 +27,7 @@
 #include "deploy/deployment.hpp"
 #include "control/prediction.hpp"
 #include "proc/exit_code.hpp"
+#include "proc/files.hpp"
 #include "proc/process.hpp"
 #include "recording/run_db.hpp"
 #include "robustness.hpp"
@@ -624,13 +625,11 @@ void write_report(const Inputs& in) {
     for (const auto& w : e.report.warnings) md << "- warning, " << e.label << ": " << w << "\n";
   md << "\n";
   fs::create_directories(doc_dir);
-  const fs::path tmp = o.out_doc.string() + ".tmp";
-  {
-    std::ofstream f(tmp, std::ios::trunc);
-    f << md.str();
-    if (!f.flush()) throw Failure(tmp.string() + ": cannot write");
+  try {
+    tsmpc::proc::write_file_replacing(o.out_doc, md.str());
+  } catch (const std::runtime_error& e) {
+    throw Failure(e.what());
   }
-  fs::rename(tmp, o.out_doc);
 }
 
 // The three tunings and their wall times.

@@ -7,9 +7,11 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <sstream>
 
 #include "control/closed_loop.hpp"
 #include "proc/exit_code.hpp"
+#include "proc/files.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"tsmpc-sim: in-process Takagi-Sugeno MPC closed loop of the system file's model (default: the quad-tilt-wing's attitude)"};
@@ -44,14 +46,9 @@ int main(int argc, char** argv) {
     const ClosedLoopResult res = run_closed_loop(cfg, cfg.tuning, opt);
     const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 
-    const std::string tmp = out_path + ".tmp";
-    {
-      std::ofstream f(tmp, std::ios::trunc);
-      if (!f) throw std::runtime_error(out_path + ": cannot write");
-      write_csv(f, res, *cfg.model);
-      if (!f.flush()) throw std::runtime_error(out_path + ": write failed");
-    }
-    if (std::rename(tmp.c_str(), out_path.c_str()) != 0) throw std::runtime_error(out_path + ": rename failed");
+    std::ostringstream csv;
+    write_csv(csv, res, *cfg.model);
+    tsmpc::proc::write_file_replacing(out_path, csv.str());
 
     if (!quiet) {
       const auto& last = res.steps.back();

@@ -27,6 +27,7 @@
 #include <tsmpc/dds/service.hpp>
 #include <tsmpc/dds/topics.hpp>
 
+#include "deploy/deployment.hpp"
 #include "proc/exit_code.hpp"
 #include "proc/process.hpp"
 
@@ -379,7 +380,7 @@ int main(int argc, char** argv) {
   tdds::add_participant_options(*st, status_trust);
   SwapOptions so;
   auto* sw = app.add_subcommand("swap", "Replace region N's controller at a step boundary (new worker, new tuning)");
-  sw->add_option("--region", so.region, "Region 1..4")->required()->check(CLI::Range(1, 4));
+  sw->add_option("--region", so.region, "Region 1..V (the deployment's regions)")->required()->check(CLI::Range(1, tsmpc::deploy::kRegions));
   sw->add_option("--tuning", so.tuning, "Tuning file of the new controller")->required()->check(CLI::ExistingFile);
   sw->add_option("--domain", so.domain, "DDS domain")
       ->check(CLI::Range(0, 232))

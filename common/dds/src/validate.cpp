@@ -22,6 +22,7 @@ std::optional<std::string> invalid(const tsmpc::msg::PlantState& s, const Messag
   if (auto f = vector_fault("x_prev", s.x_prev(), n.states, "states")) return f;
   if (auto f = vector_fault("u_prev", s.u_prev(), n.inputs, "inputs")) return f;
   if (auto f = vector_fault("y_des", s.y_des(), n.outputs, "outputs")) return f;
+  if (auto f = vector_fault("y", s.y(), n.outputs, "outputs")) return f;
   if (auto f = vector_fault("x_true", s.x_true(), n.states, "states")) return f;
   if (auto f = vector_fault("disturbance", s.disturbance(), n.inputs, "inputs")) return f;
   return std::nullopt;

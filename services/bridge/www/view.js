@@ -88,15 +88,42 @@ class Plot {
 const view = (() => {
   const state = { connected: false, closed: false, runId: "", mode: "", steps: 0, ts: 0, step: -1, t: 0,
                   misses: 0, degraded: 0, commands: 0, samples: 0, regions: {}, owners: {}, statuses: [] };
-  const y = [0, 1, 2].map((i) => [new Series(`y${i + 1}`, COLORS[0]), new Series(`y_des${i + 1}`, COLORS[1], true)]);
-  const u = [0, 1, 2].map((i) => new Series(`u${i + 1}`, COLORS[i]));
-  const mu = [0, 1, 2, 3].map((i) => new Series(`mu${i + 1}`, COLORS[i]));
+  // The panels follow the run's model: one per output (y_i and y_des,i), u(k) with one series per
+  // input and the memberships with one per vertex, sized by RunInfo (the model's channels) or, for
+  // a page that has none yet, by the first samples; titled with the model's names and units.
+  const y = [], u = [], mu = [];
   const faults = [new Series("missed", COLORS[1]), new Series("degraded", COLORS[4])];
-  const all = [...y.flat(), ...u, ...mu, ...faults];
-  const plots = [
-    new Plot(document.getElementById("y1"), y[0]), new Plot(document.getElementById("y2"), y[1]),
-    new Plot(document.getElementById("y3"), y[2]), new Plot(document.getElementById("u"), u),
-    new Plot(document.getElementById("mu"), mu), new Plot(document.getElementById("faults"), faults)];
+  const all = () => [...y.flat(), ...u, ...mu, ...faults];
+  const outputPlots = [];
+  const fixedPlots = [new Plot(document.getElementById("u"), u), new Plot(document.getElementById("mu"), mu),
+                      new Plot(document.getElementById("faults"), faults)];
+  let model = null;  // RunInfo's model, states, inputs, outputs, premises, vertices
+  const label = (c) => (c.unit ? `${c.name} (${c.unit})` : c.name);
+  function titles() {
+    y.forEach((_, i) => {
+      const c = model && model.outputs[i];
+      document.getElementById(`y${i + 1}-title`).textContent = `${c ? label(c) + ": " : ""}y${i + 1} and y_des,${i + 1}`;
+    });
+    const ins = model ? model.inputs.map(label).join(", ") : "";
+    document.getElementById("u-title").textContent = `u(k)${ins ? ": " + ins : ""}`;
+    document.getElementById("mu-title").textContent = `memberships mu_1..${mu.length || "V"}` +
+      (model ? ` (${model.vertices} vertices of ${model.model})` : "");
+  }
+  function sized(ny, nu, nv) {
+    const grew = y.length < ny || u.length < nu || mu.length < nv;
+    while (y.length < ny) {
+      const i = y.length, pair = [new Series(`y${i + 1}`, COLORS[0]), new Series(`y_des${i + 1}`, COLORS[1], true)];
+      const sec = document.createElement("section"), h2 = document.createElement("h2"), c = document.createElement("canvas");
+      sec.className = "plot"; h2.id = `y${i + 1}-title`; c.id = `y${i + 1}`;
+      sec.append(h2, c);
+      document.getElementById("u-panel").before(sec);
+      y.push(pair); outputPlots.push(new Plot(c, pair));
+    }
+    while (u.length < nu) u.push(new Series(`u${u.length + 1}`, COLORS[u.length % COLORS.length]));
+    while (mu.length < nv) mu.push(new Series(`mu${mu.length + 1}`, COLORS[mu.length % COLORS.length]));
+    if (grew) titles();
+  }
+  titles();
   let dirty = true, types = null, resolveSubscribed, resolveClosed;
   const subscribed = new Promise((r) => { resolveSubscribed = r; });
   const closed = new Promise((r) => { resolveClosed = r; });
@@ -109,7 +136,7 @@ const view = (() => {
     while (ul.children.length > 200) ul.removeChild(ul.firstChild);
     ul.scrollTop = ul.scrollHeight;
   }
-  function reset(runId) { for (const s of all) s.clear(); Object.assign(state, { runId, step: -1, misses: 0, degraded: 0, commands: 0, regions: {}, owners: {} }); }
+  function reset(runId) { for (const s of all()) s.clear(); Object.assign(state, { runId, step: -1, misses: 0, degraded: 0, commands: 0, regions: {}, owners: {} }); }
   function ownRun(id) {
     if (!state.runId && id) reset(id);
     return !id || id === state.runId;
@@ -119,20 +146,29 @@ const view = (() => {
     "tsmpc/run_info": (m) => {
       if (m.run_id !== state.runId) reset(m.run_id);
       Object.assign(state, { mode: m.mode, steps: m.steps, ts: m.ts });
+      model = m;
+      sized(m.outputs.length, m.inputs.length, m.vertices);
+      titles();
     },
     "tsmpc/plant_state": (m) => {
       if (!ownRun(m.run_id)) return;
-      for (let i = 0; i < 3; i++) { y[i][0].push(m.t, m.x[2 * i]); y[i][1].push(m.t, m.y_des[i]); }
+      sized(m.y.length, m.u_prev.length, 0);
+      for (let i = 0; i < m.y.length; i++) { y[i][0].push(m.t, m.y[i]); y[i][1].push(m.t, m.y_des[i]); }
       if (m.step > state.step) { state.step = m.step; state.t = m.t; }
     },
     "tsmpc/command": (m) => {
       if (!ownRun(m.run_id)) return;
       const t = timeOf(m.step);
-      for (let i = 0; i < 3; i++) u[i].push(t, m.u[i]);
+      sized(0, m.u.length, 0);
+      for (let i = 0; i < m.u.length; i++) u[i].push(t, m.u[i]);
       state.commands++; if (m.degraded) state.degraded++;
       faults[1].push(t, state.degraded); faults[0].push(t, state.misses);
     },
-    "tsmpc/membership": (m) => { if (ownRun(m.run_id)) for (let i = 0; i < 4; i++) mu[i].push(timeOf(m.step), m.mu[i]); },
+    "tsmpc/membership": (m) => {
+      if (!ownRun(m.run_id)) return;
+      sized(0, 0, m.mu.length);
+      for (let i = 0; i < m.mu.length; i++) mu[i].push(timeOf(m.step), m.mu[i]);
+    },
     "tsmpc/local_control": (m) => {
       if (!ownRun(m.run_id)) return;
       state.regions[m.region] = { controller: m.controller_id, strength: m.strength, step: m.step, qp: m.qp_status, solve: m.solve_us };
@@ -190,7 +226,8 @@ const view = (() => {
   }
   function drawTable() {
     const body = document.querySelector("#regions tbody"); body.textContent = "";
-    for (const r of [1, 2, 3, 4]) {
+    const regions = Math.max(mu.length, ...Object.keys(state.regions).map(Number), ...Object.keys(state.owners).map(Number));
+    for (let r = 1; r <= regions; r++) {
       const l = state.regions[r] || {}, o = state.owners[r] || {};
       const tr = document.createElement("tr");
       for (const v of [r, o.controller || l.controller || "-", o.strength ?? l.strength ?? "-", l.step ?? "-", l.qp ?? "-",
@@ -203,7 +240,7 @@ const view = (() => {
   let lastDrawn = null;
   function draw() {
     const xmax = Math.max(state.steps && state.ts ? state.steps * state.ts : 0, state.t, 1e-3);
-    for (const p of plots) p.draw(xmax);
+    for (const p of [...outputPlots, ...fixedPlots]) p.draw(xmax);
     document.getElementById("status").textContent = status();
     drawTable();
     const lp = (s) => (s.last() ? s.last().y : null);

@@ -21,7 +21,7 @@ namespace tsmpc::dds {
 enum class BatchTopic : std::size_t { plant_state, membership, local_control, command };
 inline constexpr std::size_t kBatchTopics = 4;
 // The IDL's bounds of LoopBatch's sequences, in BatchTopic order.
-inline constexpr std::array<std::size_t, kBatchTopics> kBatchCapacity = {32, 32, 128, 32};
+inline constexpr std::array<std::size_t, kBatchTopics> kBatchCapacity = {16, 16, 56, 16};
 using BatchCounts = std::array<std::uint64_t, kBatchTopics>;
 
 msg::SampleTimes sample_times(std::int64_t recv_ns, std::int64_t src_ns);

@@ -18,7 +18,7 @@ namespace tsmpc::dds {
 struct MessageSizes {
   std::uint32_t states = 0;    ///< PlantState.x, x_prev, x_true
   std::uint32_t inputs = 0;    ///< PlantState.u_prev, disturbance; LocalControl.u, du; Command.u
-  std::uint32_t outputs = 0;   ///< PlantState.y_des
+  std::uint32_t outputs = 0;   ///< PlantState.y_des, y
   std::uint32_t premises = 0;  ///< Membership.theta
   std::uint32_t vertices = 0;  ///< Membership.mu; regions 1..vertices
   bool operator==(const MessageSizes&) const = default;
