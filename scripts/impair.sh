@@ -5,6 +5,7 @@
 #                            [--delay-ms D] [--jitter F] [--jitter-dist uniform|normal] [--loss PCT]
 #                            [--seed S] [--fifo] [--rt-priority P]
 #   scripts/impair.sh lift   --netns NS     (prints what tsmpc-impair did; nothing to lift is fine)
+#     stdout is only tsmpc-impair's "name value" lines; diagnostics go to stderr.
 #   scripts/impair.sh status --netns NS
 # apply replaces an impairment already applied in NS. The rules are iptables-nft NFQUEUE rules in
 # chains of their own (mangle TSMPC_IMPAIR_OUT / TSMPC_IMPAIR_IN, jumped to from OUTPUT / INPUT for
@@ -15,7 +16,7 @@
 set -euo pipefail
 here="$(cd "$(dirname "$0")/.." && pwd)"
 verb=${1:-}
-[[ $verb == apply || $verb == lift || $verb == status ]] || { sed -n 2,14p "$0" >&2; exit 2; }
+[[ $verb == apply || $verb == lift || $verb == status ]] || { sed -n 2,15p "$0" >&2; exit 2; }
 shift
 netns="" dev=eth0 queue=0 direction=both tool_args=()
 while [[ $# -gt 0 ]]; do
@@ -61,13 +62,27 @@ remove_rules() {
   if command -v nft >/dev/null && ! ipt -S | grep -q '^-[AN]'; then in_ns nft delete table ip mangle 2>/dev/null || true; fi
 }
 
+# Whether pid $1 is a tsmpc-impair that has not exited (one that has is a zombie until init
+# reaps it, which can take seconds).
+tool_running() {
+  local stat
+  stat=$(cat "/proc/$1/stat" 2>/dev/null) || return 1
+  [[ $stat == "$1 (tsmpc-impair) "[^Z]* ]]
+}
+
 stop_tool() {
   [[ -f $state/pid ]] || return 0
-  local pid
+  local pid tries
   pid=$(cat "$state/pid")
-  if kill -0 "$pid" 2>/dev/null && [[ $(cat "/proc/$pid/comm" 2>/dev/null) == tsmpc-impair ]]; then
-    kill -TERM "$pid"
-    timeout 10 tail --pid="$pid" -f /dev/null || { echo "impair: tsmpc-impair ($pid) did not stop in 10 s" >&2; exit 1; }
+  if tool_running "$pid"; then
+    kill -TERM "$pid" 2>/dev/null || true  # it may have exited since
+    # Polled, not `tail --pid -f /dev/null`: tail prints whatever that file gets (a /dev/null
+    # replaced by a regular file gets every redirection on the machine), and this is lift's stdout.
+    for ((tries = 0; tries < 500; ++tries)); do
+      tool_running "$pid" || break
+      sleep 0.02
+    done
+    ! tool_running "$pid" || { echo "impair: tsmpc-impair ($pid) did not stop in 10 s" >&2; exit 1; }
   fi
   rm -f "$state/pid"
 }

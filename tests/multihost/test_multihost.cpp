@@ -22,7 +22,10 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <stdexcept>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "analysis/analysis.hpp"
 #include "netimpair/netimpair.hpp"
@@ -62,6 +65,20 @@ std::string skip_reason() {
 }
 
 enum class Discovery { simple, server };
+
+// A command's figures and the text they were read from: a figure it did not print fails the
+// test with that text.
+struct Figures {
+  std::map<std::string, double> values;
+  std::vector<std::string> stray;  // lines that are not "name value"
+  std::string text;
+  bool empty() const { return values.empty(); }
+  double at(const std::string& name) const {
+    const auto it = values.find(name);
+    if (it == values.end()) throw std::runtime_error("no figure '" + name + "' in:\n" + text);
+    return it->second;
+  }
+};
 
 class Multihost : public tsmpc::test::SystemTest {
  protected:
@@ -205,23 +222,36 @@ class Multihost : public tsmpc::test::SystemTest {
     if (rc != 0) std::cerr << "impair.sh apply failed:\n" << tsmpc::test::read_file(log);
     return rc;
   }
-  // Lifts it; what tsmpc-impair did ("name value" lines).
-  std::map<std::string, double> lift(int i) {
+  // Lifts it; what tsmpc-impair did.
+  Figures lift(int i) {
     impaired_.erase(i);
-    return figures(out_of(impair_cmd("lift", i) + " 2>&1"));
+    return figures_of(impair_cmd("lift", i), "lift-" + host(i));
   }
-  static std::map<std::string, double> figures(const std::string& text) {
-    std::map<std::string, double> m;
-    std::istringstream in(text);
-    std::string k;
-    double v = 0;
-    while (in >> k >> v) m[k] = v;
-    return m;
+  // The "name value" lines `cmd` prints on stdout, line by line: any other line fails the test.
+  // Its stderr is kept apart (in the test's directory), not parsed, and shown in those failures.
+  Figures figures_of(const std::string& cmd, const std::string& name) {
+    const std::string err = dir_ + "/" + name + ".stderr";
+    Figures f;
+    f.text = out_of(cmd + " 2>" + err);
+    std::istringstream in(f.text);
+    for (std::string line; std::getline(in, line);) {
+      std::istringstream l(line);
+      std::string k;
+      double v = 0;
+      if (l >> k >> v && (l >> std::ws).eof())
+        f.values[k] = v;
+      else
+        f.stray.push_back(line);
+    }
+    f.text = "---- " + cmd + " (stdout) ----\n" + f.text + "---- (stderr) ----\n" + tsmpc::test::read_file(err);
+    EXPECT_TRUE(f.stray.empty()) << "lines that are not \"name value\":\n" << f.text;
+    return f;
   }
   // tsmpc-impair probe from host `from` to host `to`: one-way delay and loss of `n` datagrams.
-  std::map<std::string, double> probe(int from, int to, int n) {
-    return figures(out_of(kBin + "/tsmpc-impair probe --from-netns " + ns(host(from)) + " --to-netns " + ns(host(to)) +
-                          " --to " + addr(to) + " --count " + std::to_string(n) + " --interval-ms 1"));
+  Figures probe(int from, int to, int n) {
+    return figures_of(kBin + "/tsmpc-impair probe --from-netns " + ns(host(from)) + " --to-netns " + ns(host(to)) +
+                          " --to " + addr(to) + " --count " + std::to_string(n) + " --interval-ms 1",
+                      "probe-" + host(from) + host(to));
   }
 
   // Every loop sample a service wrote is in the recording: the rows of each topic against the
@@ -453,7 +483,7 @@ TEST_F(Multihost, LockstepAcrossAnImpairedLinkEqualsOneHost) {
   expect_clean_exit("plant", 60s);
   expect_clean_exit("recorder", 30s);
   const auto did = lift(0);
-  ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures";
+  ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures:\n" << did.text;
   std::cout << "impairer: " << did.at("packets") << " packets, dropped " << did.at("dropped") << ", reordered "
             << did.at("reordered") << "\n";
   EXPECT_GT(did.at("dropped"), 0) << "the impairment did not reach the loop";
@@ -501,7 +531,7 @@ TEST_F(Multihost, ImpairedLinkDelaysAndDropsAsAsked) {
     EXPECT_GT(m.at("reordered"), 0) << dir << ": +-1 ms jitter on packets 1 ms apart reorders some";
     EXPECT_EQ(m.at("duplicates"), 0) << dir;
   }
-  ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures";
+  ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures:\n" << did.text;
   EXPECT_EQ(did.at("packets"), 4000) << "the impairer saw other packets than the probe's";
   EXPECT_EQ(did.at("dropped"), out.at("lost") + in.at("lost"));
   EXPECT_EQ(did.at("delayed"), out.at("received") + in.at("received"));
@@ -601,7 +631,7 @@ TEST_F(Multihost, RealtimeDelayJitterLossOnThePlantHostSurvives) {
   expect_clean_exit("recorder", 30s);
   expect_every_written_sample_recorded(n);
   const auto did = lift(0);
-  ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures";
+  ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures:\n" << did.text;
   // The impairment was applied as asked, to the loop's own traffic.
   const auto ci = loss_interval_pct(did.at("dropped"), did.at("packets"));
   std::cout << "impairer: " << did.at("packets") << " packets, dropped " << did.at("dropped_pct") << " % [" << ci.first
@@ -672,7 +702,7 @@ TEST_F(Multihost, RealtimeHeavyLossDegradesAndBlendingRecovers) {
   expect_clean_exit("plant", 60s);
   expect_clean_exit("recorder", 30s);
   expect_every_written_sample_recorded(n);
-  ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures";
+  ASSERT_FALSE(did.empty()) << "impair.sh lift printed no figures:\n" << did.text;
   const auto ci = loss_interval_pct(did.at("dropped"), did.at("packets"));
   std::cout << "impairer: " << did.at("packets") << " packets, dropped " << did.at("dropped_pct") << " % [" << ci.first
             << ", " << ci.second << "]\n";
