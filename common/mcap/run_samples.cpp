@@ -316,7 +316,7 @@ RunSamples run_samples(const recording::RunReader& reader, const std::string& ru
   info.ts(out.ts);
   info.period(config && config->period ? *config->period : 0.0);
   if (bounds.fits(run->started_at, 32, where + " started_at")) info.started_at(run->started_at);
-  if (bounds.fits(run->config_json, 8192, where + " config_json")) info.config_json(run->config_json);
+  if (bounds.fits(run->config_json, recording::kRunInfoConfigJsonLimit, where + " config_json")) info.config_json(run->config_json);
   out.info_ns = out.samples.empty() ? *base : std::min(*base, out.samples.front().log_ns);
   return out;
 }

@@ -9,8 +9,8 @@
 
 namespace tsmpc::recording {
 
-// RunInfo.config_json is a string<8192> in idl/tsmpc.idl.
-inline constexpr std::size_t kRunInfoConfigJsonLimit = 8192;
+// RunInfo.config_json is a string<65536> in idl/tsmpc.idl: a run keeps its model file whole.
+inline constexpr std::size_t kRunInfoConfigJsonLimit = 65536;
 
 struct RunConfig {
   std::string system_file;  // path of the system YAML the run was started with

@@ -78,8 +78,10 @@ TEST(RecordingRunConfig, YamlThatDoesNotFitIsLeftOutAndFlagged) {
 }
 
 TEST(RecordingRunConfig, LimitCountsTheEscapedText) {
-  // 3000 quotes are 6000 bytes once escaped: over the limit though the YAML itself is not.
-  const RunConfig c = sample(std::string(3000, '"') + std::string(2500, 'y'));
+  // Quotes take twice their bytes once escaped: over the limit though the YAML itself is not.
+  const std::size_t quotes = kRunInfoConfigJsonLimit / 2 - 500;
+  const RunConfig c = sample(std::string(quotes, '"') + std::string(1500, 'y'));
+  ASSERT_LT(quotes + 1500, kRunInfoConfigJsonLimit);
   EXPECT_TRUE(RunConfig::from_json(c.to_json(kRunInfoConfigJsonLimit))->system_yaml_truncated);
 }
 
