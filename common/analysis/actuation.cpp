@@ -13,12 +13,12 @@ ActuationCheck check_actuation(const recording::RunReader& reader, const std::st
   ActuationCheck out;
   const auto states = reader.plant_state(run_id);
   const auto commands = reader.commands(run_id);
-  std::map<std::int64_t, std::array<double, 3>> cmd;
+  std::map<std::int64_t, std::vector<double>> cmd;
   for (const auto& c : commands) cmd.emplace(c.step, c.u);  // the first row of a step (there is one)
   std::set<std::int64_t> held;  // steps whose command missed its period, by the plant's word
   for (const auto& e : reader.events(run_id))
     if (e.kind == "deadline_miss" && e.source == "plant") held.insert(e.step);
-  std::map<std::int64_t, std::array<double, 3>> applied;  // step k -> u_prev of plant_state(k)
+  std::map<std::int64_t, std::vector<double>> applied;  // step k -> u_prev of plant_state(k)
   for (const auto& s : states) applied.emplace(s.step, s.u_prev);
 
   for (const auto& [k, u_prev] : applied) {

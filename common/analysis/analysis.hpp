@@ -133,8 +133,8 @@ struct TableCount {
 /// A step k whose applied input u(k) (plant_state(k+1).u_prev) is not what the recording says.
 struct ActuationMismatch {
   std::int64_t step = 0;                               ///< k
-  std::array<double, 3> applied{};                     ///< what the plant reports it applied
-  std::optional<std::array<double, 3>> recorded;       ///< command(k), when recorded
+  std::vector<double> applied;                         ///< what the plant reports it applied
+  std::optional<std::vector<double>> recorded;         ///< command(k), when recorded
   std::string why;
 };
 /// The u(k) the plant reports in plant_state(k+1) against the recorded command(k), or a documented

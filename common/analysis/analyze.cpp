@@ -94,6 +94,22 @@ struct RunTables {
   std::vector<recording::EventRow> ev;
 };
 
+// The series hold 6 states, 3 inputs and outputs and 4 regions: refuses a run of other sizes.
+void check_sizes(const recording::RunReader& reader, const std::string& run_id, const RunTables& t) {
+  const auto bad = [&](const char* table, std::int64_t step) {
+    return AnalysisError(reader.file().string() + ": run " + run_id + " " + table + " at step " + std::to_string(step) +
+                         ": the analysis reads runs of 6 states, 3 inputs, 3 outputs, 2 premises and 4 regions");
+  };
+  for (const auto& p : t.ps)
+    if (p.x.size() != 6 || p.u_prev.size() != 3 || p.ydes.size() != 3) throw bad("plant_state", p.step);
+  for (const auto& m : t.mem)
+    if (m.theta.size() != 2 || m.mu.size() != kRegions) throw bad("membership", m.step);
+  for (const auto& l : t.loc)
+    if (l.u.size() != kChannels) throw bad("local_control", l.step);
+  for (const auto& c : t.cmd)
+    if (c.u.size() != kChannels) throw bad("command", c.step);
+}
+
 // Run `run_id_in` (empty: the last one); AnalysisError naming the known ids when it is not there.
 recording::RunInfo find_run(const recording::RunReader& reader, const std::string& run_id_in) {
   const std::string file = reader.file().string();
@@ -368,6 +384,7 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
   t.cmd = reader.commands(run_id);
   t.ccf = reader.controller_configs(run_id);
   t.ev = reader.events(run_id);
+  check_sizes(reader, run_id, t);
   const auto n = static_cast<std::int64_t>(t.ps.size());
   rep.steps = n;
 

@@ -13,11 +13,10 @@ std::string lambda_json(const Eigen::VectorXd& lambda) {
   return nlohmann::json(v).dump();
 }
 
-template <int N, class V>
-std::array<double, N> arr(const V& v) {
-  std::array<double, N> a{};
-  for (int i = 0; i < N; ++i) a[i] = v[i];
-  return a;
+// An Eigen vector's values as a row's array.
+template <class V>
+std::vector<double> values(const V& v) {
+  return {v.data(), v.data() + v.size()};
 }
 
 }  // namespace
@@ -69,19 +68,18 @@ void record_step(recording::RunWriter& writer, const control::ClosedLoopResult& 
   recording::PlantStateRow p;
   p.step = s.step;
   p.t = s.t;
-  p.x = arr<6>(s.x);
+  p.x = values(s.x);
   // u_prev = the command of the previous step (the scenario's u(-1) at k = 0)
-  p.u_prev = k == 0 ? arr<3>(cfg.scenario.u_prev0) : arr<3>(result.steps[k - 1].blend.u);
-  p.ydes = arr<3>(s.y_des);
-  p.x_true = arr<6>(s.x_true);
-  p.disturbance = arr<3>(s.disturbance);
+  p.u_prev = k == 0 ? values(cfg.scenario.u_prev0) : values(result.steps[k - 1].blend.u);
+  p.ydes = values(s.y_des);
+  p.x_true = values(s.x_true);
+  p.disturbance = values(s.disturbance);
   writer.push(p);
 
   recording::MembershipRow m;
   m.step = s.step;
-  m.theta1 = s.mem.theta[0];
-  m.theta2 = s.mem.theta[1];
-  m.mu = arr<kRegions>(s.mem.mu);
+  m.theta = values(s.mem.theta);
+  m.mu = values(s.mem.mu);
   m.outside = s.mem.outside();
   writer.push(m);
 
@@ -91,8 +89,8 @@ void record_step(recording::RunWriter& writer, const control::ClosedLoopResult& 
     r.step = s.step;
     r.region = j + 1;
     r.controller_id = active[j];
-    r.u = arr<3>(l.u);
-    r.du = arr<3>(l.du);
+    r.u = values(l.u);
+    r.du = values(l.du);
     r.status = static_cast<int>(l.qp_status);
     r.iterations = l.iterations;
     r.solve_us = l.solve_us;
@@ -101,8 +99,8 @@ void record_step(recording::RunWriter& writer, const control::ClosedLoopResult& 
 
   recording::CommandRow c;
   c.step = s.step;
-  c.u = arr<3>(s.blend.u);
-  c.regions_mask = s.blend.regions_mask;
+  c.u = values(s.blend.u);
+  c.regions_mask = static_cast<std::int64_t>(s.blend.regions_mask);  // the uint64 mask's bits
   c.degraded = s.blend.degraded;
   writer.push(c);
 }

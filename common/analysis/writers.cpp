@@ -174,8 +174,10 @@ void write_completeness(std::ostream& out, const RunReport& r) {
       << " equal, " << a.holds << " documented holds (deadline_miss), " << a.mismatches.size() << " mismatches.\n";
   if (!a.mismatches.empty()) {
     out << "\n| step k | applied u(k) | recorded command(k) | |\n|---:|---|---|---|\n";
-    auto vec = [](const std::array<double, 3>& v) {
-      return md_num(v[0]) + ", " + md_num(v[1]) + ", " + md_num(v[2]);
+    auto vec = [](const std::vector<double>& v) {
+      std::string s;
+      for (const double x : v) s += (s.empty() ? "" : ", ") + md_num(x);
+      return s;
     };
     for (const auto& m : a.mismatches)
       out << "| " << m.step << " | " << vec(m.applied) << " | " << (m.recorded ? vec(*m.recorded) : "none") << " | "

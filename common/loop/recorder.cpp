@@ -74,16 +74,25 @@ std::optional<recording::PlantStateRow> RunRecord::sample(const msg::PlantState&
   if (!admit(s, deploy::topic::plant_state, r)) return std::nullopt;
   acct_.recorded(LoopTopic::plant_state, s.step());
   summary_.state(s.step(), s.x_true(), s.y_des());  // the indexes on the true state
-  return recording::PlantStateRow{.step = s.step(), .t = s.t(), .x = s.x(), .u_prev = s.u_prev(), .ydes = s.y_des(),
-                                  .x_true = s.x_true(), .disturbance = s.disturbance(), .times = t};
+  return recording::PlantStateRow{.step = s.step(),
+                                  .t = s.t(),
+                                  .x = {s.x().begin(), s.x().end()},
+                                  .u_prev = {s.u_prev().begin(), s.u_prev().end()},
+                                  .ydes = {s.y_des().begin(), s.y_des().end()},
+                                  .x_true = {s.x_true().begin(), s.x_true().end()},
+                                  .disturbance = {s.disturbance().begin(), s.disturbance().end()},
+                                  .times = t};
 }
 
 std::optional<recording::MembershipRow> RunRecord::sample(const msg::Membership& m, recording::SampleTimes t,
                                                           Reporter& r) {
   if (!admit(m, deploy::topic::membership, r)) return std::nullopt;
   acct_.recorded(LoopTopic::membership, m.step());
-  return recording::MembershipRow{.step = m.step(), .theta1 = m.theta()[0], .theta2 = m.theta()[1], .mu = m.mu(),
-                                  .outside = m.outside(), .times = t};
+  return recording::MembershipRow{.step = m.step(),
+                                  .theta = {m.theta().begin(), m.theta().end()},
+                                  .mu = {m.mu().begin(), m.mu().end()},
+                                  .outside = m.outside(),
+                                  .times = t};
 }
 
 std::optional<recording::LocalControlRow> RunRecord::sample(const msg::LocalControl& l, recording::SampleTimes t,
@@ -92,7 +101,8 @@ std::optional<recording::LocalControlRow> RunRecord::sample(const msg::LocalCont
   acct_.recorded(LoopTopic::local_control, l.step());
   summary_.solve(l.solve_us());
   return recording::LocalControlRow{.step = l.step(), .region = l.region(),
-                                    .controller_id = l.controller_id().to_string(), .u = l.u(), .du = l.du(),
+                                    .controller_id = l.controller_id().to_string(), .u = {l.u().begin(), l.u().end()},
+                                    .du = {l.du().begin(), l.du().end()},
                                     .status = l.qp_status(), .iterations = static_cast<int>(l.iterations()),
                                     .solve_us = l.solve_us(), .times = t};
 }
@@ -100,7 +110,7 @@ std::optional<recording::LocalControlRow> RunRecord::sample(const msg::LocalCont
 std::optional<recording::CommandRow> RunRecord::sample(const msg::Command& c, recording::SampleTimes t, Reporter& r) {
   if (!admit(c, deploy::topic::command, r)) return std::nullopt;
   acct_.recorded(LoopTopic::command, c.step());
-  return recording::CommandRow{.step = c.step(), .u = c.u(), .regions_mask = c.regions_mask(),
+  return recording::CommandRow{.step = c.step(), .u = {c.u().begin(), c.u().end()}, .regions_mask = c.regions_mask(),
                                .degraded = c.degraded(), .times = t};
 }
 

@@ -29,6 +29,24 @@ struct Bounds {
   }
 };
 
+// A recorded array into a message's: a sequence takes it whole, a fixed-size array only a row of
+// its size (else the row is left out, `what` naming table, step and column).
+template <class Field>
+bool copy_array(Field& field, const std::vector<double>& v, const std::string& what,
+                std::vector<std::string>& left_out) {
+  if constexpr (requires { field.assign(v.begin(), v.end()); }) {
+    field.assign(v.begin(), v.end());
+  } else {
+    if (v.size() != field.size()) {
+      left_out.push_back(what + ": " + std::to_string(v.size()) + " values where the message holds " +
+                         std::to_string(field.size()));
+      return false;
+    }
+    std::copy(v.begin(), v.end(), field.begin());
+  }
+  return true;
+}
+
 std::optional<msg::RunEventKind> event_kind(const std::string& name) {
   for (int k = 0; k <= static_cast<int>(msg::RunEventKind::EVENT_VIEWED); ++k) {
     const auto kind = static_cast<msg::RunEventKind>(k);
@@ -101,6 +119,11 @@ class SampleBuilder {
     }
     return base_ns_ + ts_ns(step);
   }
+  // Column `column` of the row of `table` at `step` into `field`; false (left out) when it cannot.
+  template <class Field>
+  bool copy(Field& field, const std::vector<double>& v, const char* table, std::int64_t step, const char* column) {
+    return copy_array(field, v, where_ + " " + table + " step " + std::to_string(step) + " " + column, out_.left_out);
+  }
   void add(const std::optional<recording::SampleTimes>& t, std::int64_t step, const char* topic, Sample sample) {
     TimedSample ts;
     ts.recorded = t.has_value();
@@ -165,22 +188,21 @@ std::map<std::pair<int, std::string>, int> SampleBuilder::controller_configs(
 }
 
 void SampleBuilder::plant_states(const std::vector<recording::PlantStateRow>& states) {
-  std::map<std::int64_t, std::array<double, 6>> x_of;
-  for (const auto& s : states) x_of[s.step] = s.x;
+  std::map<std::int64_t, const std::vector<double>*> x_of;
+  for (const auto& s : states) x_of[s.step] = &s.x;
+  constexpr const char* t = "plant_state";
   for (const auto& s : states) {
-    if (!step32(s.step, "plant_state")) continue;
+    if (!step32(s.step, t)) continue;
     msg::PlantState m;
     m.run_id(run_id_);
     m.step(static_cast<std::uint32_t>(s.step));
     m.t(s.t);
-    m.x(s.x);
     // x_prev is not recorded: it is the state published one step before (x(0) at step 0).
     const auto prev = x_of.find(s.step - 1);
-    m.x_prev(prev != x_of.end() ? prev->second : s.x);
-    m.u_prev(s.u_prev);
-    m.y_des(s.ydes);
-    m.x_true(s.x_true);
-    m.disturbance(s.disturbance);
+    if (!copy(m.x(), s.x, t, s.step, "x") || !copy(m.x_prev(), prev != x_of.end() ? *prev->second : s.x, t, s.step, "x") ||
+        !copy(m.u_prev(), s.u_prev, t, s.step, "u_prev") || !copy(m.y_des(), s.ydes, t, s.step, "ydes") ||
+        !copy(m.x_true(), s.x_true, t, s.step, "x_true") || !copy(m.disturbance(), s.disturbance, t, s.step, "d"))
+      continue;
     add(s.times, s.step, dds::topic::plant_state, std::move(m));
   }
 }
@@ -191,8 +213,8 @@ void SampleBuilder::memberships(const std::vector<recording::MembershipRow>& row
     msg::Membership m;
     m.run_id(run_id_);
     m.step(static_cast<std::uint32_t>(r.step));
-    m.theta({r.theta1, r.theta2});
-    m.mu(r.mu);
+    if (!copy(m.theta(), r.theta, "membership", r.step, "theta") || !copy(m.mu(), r.mu, "membership", r.step, "mu"))
+      continue;
     m.outside(r.outside);
     add(r.times, r.step, dds::topic::membership, std::move(m));
   }
@@ -212,8 +234,7 @@ void SampleBuilder::local_controls(const std::vector<recording::LocalControlRow>
     m.region(static_cast<std::uint8_t>(r.region));
     m.run_id(run_id_);
     m.step(static_cast<std::uint32_t>(r.step));
-    m.u(r.u);
-    m.du(r.du);
+    if (!copy(m.u(), r.u, "local_control", r.step, "u") || !copy(m.du(), r.du, "local_control", r.step, "du")) continue;
     m.qp_status(r.status);
     m.iterations(static_cast<std::uint32_t>(r.iterations));
     m.solve_us(r.solve_us);
@@ -235,7 +256,7 @@ void SampleBuilder::commands(const std::vector<recording::CommandRow>& rows) {
     msg::Command m;
     m.run_id(run_id_);
     m.step(static_cast<std::uint32_t>(r.step));
-    m.u(r.u);
+    if (!copy(m.u(), r.u, "command", r.step, "u")) continue;
     m.regions_mask(static_cast<std::uint8_t>(r.regions_mask));
     m.degraded(r.degraded);
     add(r.times, r.step, dds::topic::command, std::move(m));

@@ -5,6 +5,7 @@ add_library(tsmpc_recording STATIC
   schema.cpp
   run_writer.cpp
   run_reader.cpp
+  loop_rows.cpp
   run_config.cpp)
 target_include_directories(tsmpc_recording PUBLIC ${PROJECT_SOURCE_DIR}/common)
 target_link_libraries(tsmpc_recording

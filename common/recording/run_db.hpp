@@ -1,27 +1,35 @@
 // The run database: one SQLite file per deployment holding every recorded run.
 // Schema, writer and reader live together so the three cannot drift apart.
 //
-// Schema version 3 (PRAGMA user_version = 3, mirrored in meta('schema_version')):
+// Schema version 4 (PRAGMA user_version = 4, mirrored in meta('schema_version')):
 //   runs(run_id PK, started_at, ended_at NULL, mode, scenario, config_json, complete)
-//   plant_state(run_id, step, t, x1..x6, u_prev1..u_prev3, ydes1..ydes3,
-//               xt1..xt6, d1..d3, recv_ns, src_ns)                              PK(run_id, step)
-//     (x: the state the plant published, i.e. measured; xt: its true state; d: the disturbance)
-//   membership(run_id, step, theta1, theta2, mu1..mu4, outside, recv_ns, src_ns) PK(run_id, step)
-//   local_control(run_id, step, region, controller_id, u1..u3, du1..du3,
+//   plant_state(run_id, step, t, x, u_prev, ydes, x_true, d, recv_ns, src_ns)   PK(run_id, step)
+//     (x: the state the plant published, i.e. measured; x_true: its true state; d: the disturbance)
+//   membership(run_id, step, theta, mu, outside, recv_ns, src_ns)               PK(run_id, step)
+//   local_control(run_id, step, region, controller_id, u, du,
 //                 status, iterations, solve_us, recv_ns, src_ns)
 //                                                        PK(run_id, step, region, controller_id)
-//   command(run_id, step, u1..u3, regions_mask, degraded, recv_ns, src_ns)      PK(run_id, step)
+//   command(run_id, step, u, regions_mask, degraded, recv_ns, src_ns)           PK(run_id, step)
 //   controller_config(run_id, region, controller_id, method, nc, np, lambda_json,
 //                     strength, received_step)
 //   events(run_id, step, kind, source, text, region, from_controller, to_controller, strength,
 //          recv_ns, src_ns)
 //     (region..strength: controller_change's typed fields, NULL for the other kinds)
+//   x, u_prev, ydes, x_true, d, theta, mu, u, du: TEXT, a JSON array of the run's model's size
+//     (nx, nu, ny, nx, nu, np, nv, nu, nu), each number in shortest round-trip form, so the values
+//     read back bit for bit and SQL reads them with json_extract(x, '$[0]'). Only finite values:
+//     the loop refuses non-finite samples before recording them. Every row of a run has the
+//     sizes of its first row of the table (x_true those of x, d those of u_prev, du those of u).
+//   regions_mask: bit j-1 set = region j answered (regions 1..64), the uint64's bit pattern.
 //   recv_ns, src_ns: when the recorder received the sample (its clock) and when the writer wrote
 //     it (DDS source timestamp), ns since the Unix epoch; NULL for rows of in-process tools.
-// Older files: a RunWriter migrates them in place, additively, one version at a time (1 -> 2
-// adds the events columns, NULL in the old rows; 2 -> 3 adds xt1..xt6 = x1..x6 and d1..d3 = 0 to
-// the old rows, which a nominal plant wrote, and recv_ns/src_ns, NULL). A RunReader reads them
-// without writing, as their migration would fill them.
+// Older files: a RunWriter migrates them in place, one version at a time, in one transaction
+// (1 -> 2 adds the events columns, NULL in the old rows; 2 -> 3 adds xt1..xt6 = x1..x6 and
+// d1..d3 = 0 to the old rows, which a nominal plant wrote, and recv_ns/src_ns, NULL; 3 -> 4
+// rebuilds plant_state, membership, local_control and command with the arrays, each old row
+// read as a RunReader reads it (x = [x1..x6], theta = [theta1, theta2], mu = [mu1..mu4],
+// u = [u1..u3], a NULL value as 0) and written as a RunWriter writes it, so exactly).
+// A RunReader reads them without writing, as their migration would fill them.
 // Times are ISO 8601 UTC strings; the row structs below carry everything but run_id,
 // which the writer takes from the run opened by begin_run().
 #pragma once
@@ -47,7 +55,7 @@ struct sqlite3;
 
 namespace tsmpc::recording {
 
-inline constexpr int kSchemaVersion = 3;
+inline constexpr int kSchemaVersion = 4;
 
 struct RunInfo {
   std::string run_id;
@@ -70,18 +78,18 @@ struct SampleTimes {
 struct PlantStateRow {
   std::int64_t step = 0;
   double t = 0;
-  std::array<double, 6> x{};            // x(k) as published, i.e. measured (what the controllers read)
-  std::array<double, 3> u_prev{};       // u(k-1), the command applied
-  std::array<double, 3> ydes{};         // y_des(k)
-  std::array<double, 6> x_true{};       // the plant's true x(k)
-  std::array<double, 3> disturbance{};  // d(t_k), N m
+  std::vector<double> x;            // x(k) as published, i.e. measured (what the controllers read)
+  std::vector<double> u_prev;       // u(k-1), the command applied
+  std::vector<double> ydes;         // y_des(k)
+  std::vector<double> x_true;       // the plant's true x(k)
+  std::vector<double> disturbance;  // d(t_k) at the inputs
   std::optional<SampleTimes> times;     // recorded from DDS; nullopt for in-process rows
 };
 
 struct MembershipRow {
   std::int64_t step = 0;
-  double theta1 = 0, theta2 = 0;
-  std::array<double, 4> mu{};
+  std::vector<double> theta;  // the premise values z(x(k)), np of them
+  std::vector<double> mu;     // the regions' weights, nv of them
   bool outside = false;  // premise variables outside the modelled sector
   std::optional<SampleTimes> times;
 };
@@ -90,8 +98,8 @@ struct LocalControlRow {
   std::int64_t step = 0;
   int region = 0;
   std::string controller_id;
-  std::array<double, 3> u{};
-  std::array<double, 3> du{};
+  std::vector<double> u;
+  std::vector<double> du;
   int status = 0;
   int iterations = 0;
   double solve_us = 0;
@@ -100,8 +108,8 @@ struct LocalControlRow {
 
 struct CommandRow {
   std::int64_t step = 0;
-  std::array<double, 3> u{};
-  std::int64_t regions_mask = 0;
+  std::vector<double> u;
+  std::int64_t regions_mask = 0;  // bit j-1 = region j; the uint64 mask's bit pattern
   bool degraded = false;
   std::optional<SampleTimes> times;
 };
@@ -134,7 +142,7 @@ struct EventRow {
 };
 
 // Thrown (by writer and reader) when a file's schema version is neither kSchemaVersion nor one
-// they migrate (writer) or read (reader): 1 and 2.
+// they migrate (writer) or read (reader): 1, 2 and 3.
 class SchemaVersionError : public std::runtime_error {
  public:
   SchemaVersionError(const std::filesystem::path& file, int found);
@@ -173,6 +181,10 @@ struct EndRun {
 };
 using Item = std::variant<RunInfo, EndRun, PlantStateRow, MembershipRow, LocalControlRow,
                           CommandRow, ControllerConfigRow, EventRow>;
+// The sizes of one run's arrays, each set by the run's first row holding it (sqlite_util.hpp).
+struct RunShape {
+  std::array<std::optional<std::size_t>, 7> sizes;
+};
 }  // namespace detail
 
 // Writes runs from any number of producer threads. push() only enqueues under a mutex; a
@@ -190,7 +202,9 @@ class RunWriter {
   // Marks the open run complete with ended_at = now and waits for it to be committed.
   void end_run();
 
-  // Enqueue only; throw std::logic_error when no run is open.
+  // Enqueue only; throw std::logic_error when no run is open, std::invalid_argument naming the
+  // file, table, column and step when a vector holds a non-finite value or its size differs from
+  // the run's earlier rows of the table (see the schema above).
   void push(const PlantStateRow& row);
   void push(const MembershipRow& row);
   void push(const LocalControlRow& row);
@@ -224,6 +238,7 @@ class RunWriter {
   std::size_t flush_waiters_ = 0;
   bool stop_ = false;
   bool run_open_ = false;
+  detail::RunShape shape_;  // of the open run
   WriterStats stats_;
   std::string last_error_;
   std::thread worker_;  // last member: started after everything above exists
@@ -234,14 +249,14 @@ class RunWriter {
 class RunReader {
  public:
   // Throws std::runtime_error naming the file if it cannot be opened, SchemaVersionError when
-  // its schema version is neither kSchemaVersion nor an older one it reads (1, 2).
+  // its schema version is neither kSchemaVersion nor an older one it reads (1, 2, 3).
   explicit RunReader(const std::filesystem::path& file);
   ~RunReader();
   RunReader(RunReader&&) noexcept;
   RunReader& operator=(RunReader&&) noexcept;
 
   const std::filesystem::path& file() const noexcept { return file_; }
-  // The file's version: kSchemaVersion, or 1 or 2 (read as their migration would fill them;
+  // The file's version: kSchemaVersion, or 1, 2 or 3 (read as their migration would fill them;
   // a RunWriter migrates the file itself).
   int schema_version() const noexcept { return version_; }
 
@@ -250,7 +265,9 @@ class RunReader {
   std::optional<RunInfo> find_run(std::string_view run_id) const;
   std::vector<std::string> incomplete_runs() const;  // ids of runs with complete = 0
 
-  // Each table of one run, ordered by step (then region, controller_id).
+  // Each table of one run, ordered by step (then region, controller_id). Throw
+  // std::runtime_error naming the file, table, column and step when an array is not a JSON array
+  // of numbers or its size differs from the run's earlier rows of the table.
   std::vector<PlantStateRow> plant_state(std::string_view run_id) const;
   std::vector<MembershipRow> membership(std::string_view run_id) const;
   std::vector<LocalControlRow> local_control(std::string_view run_id) const;
@@ -259,8 +276,9 @@ class RunReader {
   std::vector<EventRow> events(std::string_view run_id) const;
 
   // Every table (all runs) as <dir>/<table>.csv with a header row (RFC 4180 quoting, doubles
-  // in shortest round-trip form, NULL as an empty field), with the current version's columns
-  // also for an older file (filled as its migration would; meta.csv keeps the file's version).
+  // in shortest round-trip form, arrays as their JSON text, NULL as an empty field), with the
+  // current version's columns also for an older file (filled as its migration would; meta.csv
+  // keeps the file's version).
   // Creates dir; returns the files.
   std::vector<std::filesystem::path> export_csv(const std::filesystem::path& dir) const;
 

@@ -6,15 +6,11 @@
 
 namespace tsmpc::recording {
 
+using detail::read_times;
 using detail::Stmt;
+using detail::times_columns;
 
 namespace {
-
-template <std::size_t N>
-int read_array(const Stmt& s, int first, std::array<double, N>& a) {
-  for (std::size_t i = 0; i < N; ++i) a[i] = s.col_double(first + static_cast<int>(i));
-  return first + static_cast<int>(N);
-}
 
 RunInfo read_run(const Stmt& s) {
   RunInfo r;
@@ -31,15 +27,6 @@ RunInfo read_run(const Stmt& s) {
 constexpr const char* kRunColumns =
     "SELECT run_id, started_at, ended_at, mode, scenario, config_json, complete FROM runs";
 
-// recv_ns, src_ns at column c; nullopt when NULL (in-process rows, files before version 3).
-std::optional<SampleTimes> read_times(const Stmt& s, int c) {
-  if (s.col_null(c) || s.col_null(c + 1)) return std::nullopt;
-  return SampleTimes{s.col_int(c), s.col_int(c + 1)};
-}
-
-// The times' select list of a file of `version` (before 3 there are none).
-std::string times_columns(int version) { return version >= 3 ? ", recv_ns, src_ns" : ", NULL, NULL"; }
-
 template <typename Row, typename Fill>
 std::vector<Row> load(sqlite3* db, const std::string& sql, std::string_view run_id, Fill fill) {
   Stmt s(db, sql);
@@ -49,16 +36,36 @@ std::vector<Row> load(sqlite3* db, const std::string& sql, std::string_view run_
   return rows;
 }
 
+// tsmpc_array(v1, ..., vn): the JSON array a RunWriter writes of those values (NULL as 0, as a
+// RunReader reads it), for the export of an older file; SQL's json_array prints 15 digits.
+void json_array_function(sqlite3_context* ctx, int argc, sqlite3_value** argv) {
+  std::vector<double> v(static_cast<std::size_t>(argc));
+  for (int i = 0; i < argc; ++i) v[static_cast<std::size_t>(i)] = sqlite3_value_double(argv[i]);
+  std::string text;
+  detail::append_json_array(text, v);
+  sqlite3_result_text(ctx, text.data(), static_cast<int>(text.size()), SQLITE_TRANSIENT);
+}
+
 // Every column of `table` in the current schema's order; an older file's missing columns are
 // filled as its migration fills them.
 std::string export_query(std::string_view table, int version) {
+  const std::string times = version >= 3 ? ", recv_ns, src_ns" : ", NULL AS recv_ns, NULL AS src_ns";
+  const auto a = [](std::string_view prefix, int n) { return "tsmpc_array(" + detail::numbered(prefix, n) + ")"; };
+  if (version < 4 && table == "plant_state")
+    return "SELECT run_id, step, t, " + a("x", 6) + " AS x, " + a("u_prev", 3) + " AS u_prev, " + a("ydes", 3) +
+           " AS ydes, " + (version >= 3 ? a("xt", 6) + " AS x_true, " + a("d", 3) : a("x", 6) + " AS x_true, tsmpc_array(0, 0, 0)") +
+           " AS d" + times + " FROM plant_state";
+  if (version < 4 && table == "membership")
+    return "SELECT run_id, step, tsmpc_array(theta1, theta2) AS theta, " + a("mu", 4) + " AS mu, outside" + times +
+           " FROM membership";
+  if (version < 4 && table == "local_control")
+    return "SELECT run_id, step, region, controller_id, " + a("u", 3) + " AS u, " + a("du", 3) +
+           " AS du, status, iterations, solve_us" + times + " FROM local_control";
+  if (version < 4 && table == "command")
+    return "SELECT run_id, step, " + a("u", 3) + " AS u, regions_mask, degraded" + times + " FROM command";
   std::string q = "SELECT *";
   if (table == "events" && version < 2) q += ", NULL AS region, NULL AS from_controller, NULL AS to_controller, NULL AS strength";
-  if (table == "plant_state" && version < 3)
-    q += ", x1 AS xt1, x2 AS xt2, x3 AS xt3, x4 AS xt4, x5 AS xt5, x6 AS xt6, 0.0 AS d1, 0.0 AS d2, 0.0 AS d3";
-  if (version < 3 && (table == "plant_state" || table == "membership" || table == "local_control" ||
-                      table == "command" || table == "events"))
-    q += ", NULL AS recv_ns, NULL AS src_ns";
+  if (table == "events" && version < 3) q += ", NULL AS recv_ns, NULL AS src_ns";
   return q + " FROM " + std::string(table);
 }
 
@@ -68,6 +75,10 @@ RunReader::RunReader(const std::filesystem::path& file) : file_(file) {
   // open_v2 with READONLY fails on a missing file instead of creating one.
   db_ = detail::open_db(file_, SQLITE_OPEN_READONLY | SQLITE_OPEN_NOMUTEX);
   version_ = detail::check_schema(db_.get(), file_, 1);
+  if (version_ < kSchemaVersion &&
+      sqlite3_create_function_v2(db_.get(), "tsmpc_array", -1, SQLITE_UTF8 | SQLITE_DETERMINISTIC, nullptr,
+                                 json_array_function, nullptr, nullptr, nullptr) != SQLITE_OK)
+    throw std::runtime_error(file_.string() + ": " + sqlite3_errmsg(db_.get()));
 }
 
 RunReader::~RunReader() = default;
@@ -98,67 +109,19 @@ std::vector<std::string> RunReader::incomplete_runs() const {
 }
 
 std::vector<PlantStateRow> RunReader::plant_state(std::string_view run_id) const {
-  return load<PlantStateRow>(
-      db_.get(),
-      std::string(version_ >= 3 ? "SELECT step, t, x1, x2, x3, x4, x5, x6, u_prev1, u_prev2, u_prev3, ydes1, ydes2,"
-                                  " ydes3, xt1, xt2, xt3, xt4, xt5, xt6, d1, d2, d3"
-                                : "SELECT step, t, x1, x2, x3, x4, x5, x6, u_prev1, u_prev2, u_prev3, ydes1, ydes2,"
-                                  " ydes3, x1, x2, x3, x4, x5, x6, 0.0, 0.0, 0.0") +
-          times_columns(version_) + " FROM plant_state WHERE run_id = ?1 ORDER BY step",
-      run_id, [](PlantStateRow& r, const Stmt& s) {
-        r.step = s.col_int(0);
-        r.t = s.col_double(1);
-        int c = read_array(s, 2, r.x);
-        c = read_array(s, c, r.u_prev);
-        c = read_array(s, c, r.ydes);
-        c = read_array(s, c, r.x_true);
-        r.times = read_times(s, read_array(s, c, r.disturbance));
-      });
+  return detail::read_plant_state({db_.get(), file_, version_}, run_id);
 }
 
 std::vector<MembershipRow> RunReader::membership(std::string_view run_id) const {
-  return load<MembershipRow>(
-      db_.get(),
-      "SELECT step, theta1, theta2, mu1, mu2, mu3, mu4, outside" + times_columns(version_) +
-          " FROM membership WHERE run_id = ?1 ORDER BY step",
-      run_id, [](MembershipRow& r, const Stmt& s) {
-        r.step = s.col_int(0);
-        r.theta1 = s.col_double(1);
-        r.theta2 = s.col_double(2);
-        read_array(s, 3, r.mu);
-        r.outside = s.col_int(7) != 0;
-        r.times = read_times(s, 8);
-      });
+  return detail::read_membership({db_.get(), file_, version_}, run_id);
 }
 
 std::vector<LocalControlRow> RunReader::local_control(std::string_view run_id) const {
-  return load<LocalControlRow>(
-      db_.get(),
-      "SELECT step, region, controller_id, u1, u2, u3, du1, du2, du3, status, iterations, solve_us" +
-          times_columns(version_) + " FROM local_control WHERE run_id = ?1 ORDER BY step, region, controller_id",
-      run_id, [](LocalControlRow& r, const Stmt& s) {
-        r.step = s.col_int(0);
-        r.region = static_cast<int>(s.col_int(1));
-        r.controller_id = s.col_text(2);
-        read_array(s, read_array(s, 3, r.u), r.du);
-        r.status = static_cast<int>(s.col_int(9));
-        r.iterations = static_cast<int>(s.col_int(10));
-        r.solve_us = s.col_double(11);
-        r.times = read_times(s, 12);
-      });
+  return detail::read_local_control({db_.get(), file_, version_}, run_id);
 }
 
 std::vector<CommandRow> RunReader::commands(std::string_view run_id) const {
-  return load<CommandRow>(db_.get(),
-                          "SELECT step, u1, u2, u3, regions_mask, degraded" + times_columns(version_) +
-                              " FROM command WHERE run_id = ?1 ORDER BY step",
-                          run_id, [](CommandRow& r, const Stmt& s) {
-                            r.step = s.col_int(0);
-                            read_array(s, 1, r.u);
-                            r.regions_mask = s.col_int(4);
-                            r.degraded = s.col_int(5) != 0;
-                            r.times = read_times(s, 6);
-                          });
+  return detail::read_commands({db_.get(), file_, version_}, run_id);
 }
 
 std::vector<ControllerConfigRow> RunReader::controller_configs(std::string_view run_id) const {

@@ -6,25 +6,6 @@ namespace tsmpc::recording {
 
 using detail::Stmt;
 
-namespace {
-
-template <std::size_t N>
-int bind_array(Stmt& s, int first, const std::array<double, N>& a) {
-  for (std::size_t i = 0; i < N; ++i) s.bind(first + static_cast<int>(i), a[i]);
-  return first + static_cast<int>(N);
-}
-
-// recv_ns, src_ns at `first`, first + 1; NULL when the row has no times.
-void bind_times(Stmt& s, int first, const std::optional<SampleTimes>& t) {
-  if (t) {
-    s.bind(first, t->recv_ns).bind(first + 1, t->src_ns);
-  } else {
-    s.bind_null(first).bind_null(first + 1);
-  }
-}
-
-}  // namespace
-
 // One prepared statement per table, prepared once on the constructor's thread and then used
 // only by the worker thread.
 struct RunWriter::Statements {
@@ -36,14 +17,7 @@ struct RunWriter::Statements {
             "INSERT INTO runs(run_id, started_at, ended_at, mode, scenario, config_json, complete)"
             " VALUES(?1, ?2, NULL, ?3, ?4, ?5, 0)"),
         end_run(db, "UPDATE runs SET ended_at = ?2, complete = 1 WHERE run_id = ?1"),
-        plant(db,
-              "INSERT INTO plant_state VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12,"
-              " ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20, ?21, ?22, ?23, ?24, ?25, ?26)"),
-        membership(db, "INSERT INTO membership VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)"),
-        local(db,
-              "INSERT INTO local_control VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12,"
-              " ?13, ?14, ?15)"),
-        command(db, "INSERT INTO command VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"),
+        loop(db),
         config(db, "INSERT INTO controller_config VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)"),
         event(db, "INSERT INTO events VALUES(?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)") {}
 
@@ -52,7 +26,9 @@ struct RunWriter::Statements {
     return std::visit([this](const auto& x) { return row(x); }, item);
   }
 
-  Stmt begin, commit, rollback, run, end_run, plant, membership, local, command, config, event;
+  Stmt begin, commit, rollback, run, end_run;
+  detail::LoopInserts loop;
+  Stmt config, event;
   std::string run_id;  // the run rows are attributed to, as seen in queue order
 
  private:
@@ -66,44 +42,10 @@ struct RunWriter::Statements {
     end_run.bind(1, run_id).bind(2, e.ended_at).run();
     return false;
   }
-  bool row(const PlantStateRow& r) {
-    auto& q = plant;
-    q.bind(1, run_id).bind(2, r.step).bind(3, r.t);
-    int c = bind_array(q, 4, r.x);
-    c = bind_array(q, c, r.u_prev);
-    c = bind_array(q, c, r.ydes);
-    c = bind_array(q, c, r.x_true);
-    bind_times(q, bind_array(q, c, r.disturbance), r.times);
-    q.run();
-    return true;
-  }
-  bool row(const MembershipRow& r) {
-    auto& q = membership;
-    q.bind(1, run_id).bind(2, r.step).bind(3, r.theta1).bind(4, r.theta2);
-    bind_array(q, 5, r.mu);
-    q.bind(9, r.outside);
-    bind_times(q, 10, r.times);
-    q.run();
-    return true;
-  }
-  bool row(const LocalControlRow& r) {
-    auto& q = local;
-    q.bind(1, run_id).bind(2, r.step).bind(3, r.region).bind(4, r.controller_id);
-    bind_array(q, bind_array(q, 5, r.u), r.du);
-    q.bind(11, r.status).bind(12, r.iterations).bind(13, r.solve_us);
-    bind_times(q, 14, r.times);
-    q.run();
-    return true;
-  }
-  bool row(const CommandRow& r) {
-    auto& q = command;
-    q.bind(1, run_id).bind(2, r.step);
-    bind_array(q, 3, r.u);
-    q.bind(6, r.regions_mask).bind(7, r.degraded);
-    bind_times(q, 8, r.times);
-    q.run();
-    return true;
-  }
+  bool row(const PlantStateRow& r) { loop.insert(run_id, r); return true; }
+  bool row(const MembershipRow& r) { loop.insert(run_id, r); return true; }
+  bool row(const LocalControlRow& r) { loop.insert(run_id, r); return true; }
+  bool row(const CommandRow& r) { loop.insert(run_id, r); return true; }
   bool row(const ControllerConfigRow& r) {
     auto& q = config;
     q.bind(1, run_id).bind(2, r.region).bind(3, r.controller_id).bind(4, r.method);
@@ -119,7 +61,11 @@ struct RunWriter::Statements {
     } else {
       event.bind_null(6).bind_null(7).bind_null(8).bind_null(9);
     }
-    bind_times(event, 10, r.times);
+    if (r.times) {
+      event.bind(10, r.times->recv_ns).bind(11, r.times->src_ns);
+    } else {
+      event.bind_null(10).bind_null(11);
+    }
     event.run();
     return true;
   }
@@ -160,6 +106,7 @@ void RunWriter::enqueue(detail::Item item, bool is_row) {
   {
     std::lock_guard lk(mu_);
     if (is_row && !run_open_) throw std::logic_error("RunWriter::push before begin_run");
+    if (auto why = detail::check_row(shape_, item)) throw std::invalid_argument(file_.string() + ": " + *why);
     queue_.push_back(std::move(item));
     ++enqueued_;
     if (is_row) ++stats_.rows_queued;
@@ -176,6 +123,7 @@ void RunWriter::begin_run(RunInfo info) {
     std::lock_guard lk(mu_);
     if (run_open_) throw std::logic_error("RunWriter::begin_run: a run is already open");
     run_open_ = true;
+    shape_ = {};
   }
   enqueue(std::move(info), false);
 }

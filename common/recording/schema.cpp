@@ -1,4 +1,4 @@
-// Schema version 3 and the SQLite helpers shared by writer and reader.
+// The schema (run_db.hpp), its migrations, and the SQLite helpers shared by writer and reader.
 #include <ctime>
 #include <string>
 
@@ -6,38 +6,41 @@
 
 namespace tsmpc::recording {
 
+namespace detail {
+
+// WITHOUT ROWID: looked up by (run_id, step, ...) and stored in that order.
+const char* const kLoopTablesSql = R"sql(
+CREATE TABLE plant_state(
+  run_id TEXT NOT NULL, step INTEGER NOT NULL, t REAL NOT NULL,
+  x TEXT NOT NULL, u_prev TEXT NOT NULL, ydes TEXT NOT NULL, x_true TEXT NOT NULL, d TEXT NOT NULL,
+  recv_ns INTEGER, src_ns INTEGER,
+  PRIMARY KEY(run_id, step)) WITHOUT ROWID;
+CREATE TABLE membership(
+  run_id TEXT NOT NULL, step INTEGER NOT NULL, theta TEXT NOT NULL, mu TEXT NOT NULL,
+  outside INTEGER NOT NULL, recv_ns INTEGER, src_ns INTEGER,
+  PRIMARY KEY(run_id, step)) WITHOUT ROWID;
+CREATE TABLE local_control(
+  run_id TEXT NOT NULL, step INTEGER NOT NULL, region INTEGER NOT NULL,
+  controller_id TEXT NOT NULL, u TEXT NOT NULL, du TEXT NOT NULL,
+  status INTEGER, iterations INTEGER, solve_us REAL, recv_ns INTEGER, src_ns INTEGER,
+  PRIMARY KEY(run_id, step, region, controller_id)) WITHOUT ROWID;
+CREATE TABLE command(
+  run_id TEXT NOT NULL, step INTEGER NOT NULL, u TEXT NOT NULL,
+  regions_mask INTEGER NOT NULL, degraded INTEGER NOT NULL, recv_ns INTEGER, src_ns INTEGER,
+  PRIMARY KEY(run_id, step)) WITHOUT ROWID;
+)sql";
+
+}  // namespace detail
+
 namespace {
 
-// WITHOUT ROWID: every keyed table is looked up by (run_id, step, ...) and stored in that order.
+// The tables but the loop tables (kLoopTablesSql).
 constexpr const char* kSchemaSql = R"sql(
 CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);
 CREATE TABLE runs(
   run_id TEXT PRIMARY KEY, started_at TEXT NOT NULL, ended_at TEXT NULL,
   mode TEXT NOT NULL, scenario TEXT NOT NULL, config_json TEXT NOT NULL,
   complete INTEGER NOT NULL DEFAULT 0);
-CREATE TABLE plant_state(
-  run_id TEXT NOT NULL, step INTEGER NOT NULL, t REAL NOT NULL,
-  x1 REAL, x2 REAL, x3 REAL, x4 REAL, x5 REAL, x6 REAL,
-  u_prev1 REAL, u_prev2 REAL, u_prev3 REAL,
-  ydes1 REAL, ydes2 REAL, ydes3 REAL,
-  xt1 REAL, xt2 REAL, xt3 REAL, xt4 REAL, xt5 REAL, xt6 REAL,
-  d1 REAL, d2 REAL, d3 REAL, recv_ns INTEGER, src_ns INTEGER,
-  PRIMARY KEY(run_id, step)) WITHOUT ROWID;
-CREATE TABLE membership(
-  run_id TEXT NOT NULL, step INTEGER NOT NULL, theta1 REAL, theta2 REAL,
-  mu1 REAL, mu2 REAL, mu3 REAL, mu4 REAL, outside INTEGER NOT NULL,
-  recv_ns INTEGER, src_ns INTEGER,
-  PRIMARY KEY(run_id, step)) WITHOUT ROWID;
-CREATE TABLE local_control(
-  run_id TEXT NOT NULL, step INTEGER NOT NULL, region INTEGER NOT NULL,
-  controller_id TEXT NOT NULL,
-  u1 REAL, u2 REAL, u3 REAL, du1 REAL, du2 REAL, du3 REAL,
-  status INTEGER, iterations INTEGER, solve_us REAL, recv_ns INTEGER, src_ns INTEGER,
-  PRIMARY KEY(run_id, step, region, controller_id)) WITHOUT ROWID;
-CREATE TABLE command(
-  run_id TEXT NOT NULL, step INTEGER NOT NULL, u1 REAL, u2 REAL, u3 REAL,
-  regions_mask INTEGER NOT NULL, degraded INTEGER NOT NULL, recv_ns INTEGER, src_ns INTEGER,
-  PRIMARY KEY(run_id, step)) WITHOUT ROWID;
 CREATE TABLE controller_config(
   run_id TEXT NOT NULL, region INTEGER NOT NULL, controller_id TEXT NOT NULL,
   method TEXT, nc INTEGER, np INTEGER, lambda_json TEXT, strength INTEGER,
@@ -50,7 +53,7 @@ CREATE TABLE events(
 CREATE INDEX events_run ON events(run_id, step);
 )sql";
 
-// The oldest version a writer migrates (in place, additively) and a reader reads.
+// The oldest version a writer migrates (in place) and a reader reads.
 constexpr int kOldestMigrated = 1;
 
 std::string describe_mismatch(const std::filesystem::path& file, int found) {
@@ -114,6 +117,10 @@ Stmt& Stmt::bind(int i, std::string_view v) {
   check(sqlite3_bind_text(s_.get(), i, v.data(), static_cast<int>(v.size()), SQLITE_TRANSIENT));
   return *this;
 }
+Stmt& Stmt::bind_static(int i, std::string_view v) {
+  check(sqlite3_bind_text(s_.get(), i, v.data(), static_cast<int>(v.size()), SQLITE_STATIC));
+  return *this;
+}
 Stmt& Stmt::bind_null(int i) {
   check(sqlite3_bind_null(s_.get(), i));
   return *this;
@@ -137,6 +144,13 @@ void Stmt::run() {
 void Stmt::reset() noexcept {
   sqlite3_reset(s_.get());
   sqlite3_clear_bindings(s_.get());
+}
+
+std::string_view Stmt::col_view(int c) const {
+  const auto* p = sqlite3_column_text(s_.get(), c);
+  return p ? std::string_view(reinterpret_cast<const char*>(p),
+                              static_cast<std::size_t>(sqlite3_column_bytes(s_.get(), c)))
+           : std::string_view();
 }
 
 std::string Stmt::col_text(int c) const {
@@ -188,6 +202,38 @@ int check_schema(sqlite3* db, const std::filesystem::path& file, int min_version
   return static_cast<int>(version);
 }
 
+namespace {
+
+// 3 -> 4: the loop tables rebuilt with the arrays, each old row read as a RunReader reads a
+// version 3 file and written as a RunWriter writes it: exactly (SQL's json_array would print
+// the numbers with 15 digits).
+void migrate_loop_tables(sqlite3* db, const std::filesystem::path& file) {
+  constexpr const char* kTablesV3[] = {"plant_state", "membership", "local_control", "command"};
+  for (const std::string t : kTablesV3) exec(db, ("ALTER TABLE " + t + " RENAME TO " + t + "_v3").c_str());
+  exec(db, kLoopTablesSql);
+  LoopInserts insert(db);
+  const LoopSource v3{db, file, 3};
+  for (const std::string t : kTablesV3) {
+    const std::string old = t + "_v3";
+    std::vector<std::string> runs;
+    for (Stmt s(db, "SELECT DISTINCT run_id FROM " + old); s.step();) runs.push_back(s.col_text(0));
+    for (const auto& run : runs) {
+      if (t == "plant_state")
+        for (const auto& r : read_plant_state(v3, run, old)) insert.insert(run, r);
+      else if (t == "membership")
+        for (const auto& r : read_membership(v3, run, old)) insert.insert(run, r);
+      else if (t == "local_control")
+        for (const auto& r : read_local_control(v3, run, old)) insert.insert(run, r);
+      else
+        for (const auto& r : read_commands(v3, run, old)) insert.insert(run, r);
+    }
+    exec(db, ("DROP TABLE " + old).c_str());
+  }
+  exec(db, "UPDATE meta SET value = '4' WHERE key = 'schema_version'; PRAGMA user_version = 4;");
+}
+
+}  // namespace
+
 void ensure_schema(sqlite3* db, const std::filesystem::path& file) {
   // Refuse a foreign or other-version file before writing anything to it (not even the WAL switch).
   const auto found = query_int(db, "PRAGMA user_version");
@@ -202,12 +248,13 @@ void ensure_schema(sqlite3* db, const std::filesystem::path& file) {
     const auto objects = query_int(db, "SELECT count(*) FROM sqlite_schema");
     if (version == 0 && objects == 0) {
       exec(db, kSchemaSql);
+      exec(db, kLoopTablesSql);
       exec(db, ("INSERT INTO meta(key, value) VALUES('schema_version', '" +
                 std::to_string(kSchemaVersion) + "')").c_str());
       exec(db, ("PRAGMA user_version = " + std::to_string(kSchemaVersion)).c_str());
     } else if (version >= kOldestMigrated && version < kSchemaVersion) {
-      // Each step migrates one version, additively, so an old file goes 1 -> 2 -> 3 in one
-      // transaction. New columns come last: a migrated table has a fresh one's column order.
+      // Each step migrates one version, so an old file goes 1 -> 2 -> 3 -> 4 in one transaction.
+      // New columns come last: a migrated table has a fresh one's column order.
       if (version == 1) {
         // 1 -> 2: controller_change's typed fields, NULL in the rows written before.
         exec(db, "ALTER TABLE events ADD COLUMN region INTEGER;"
@@ -237,6 +284,7 @@ void ensure_schema(sqlite3* db, const std::filesystem::path& file) {
                  "UPDATE meta SET value = '3' WHERE key = 'schema_version';"
                  "PRAGMA user_version = 3;");
       }
+      if (version <= 3) migrate_loop_tables(db, file);
     }
     exec(db, "COMMIT");
   } catch (...) {

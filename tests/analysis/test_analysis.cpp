@@ -501,15 +501,17 @@ TEST(Analysis, ActuationListsEveryStepWhereTheAppliedInputIsNotTheRecordedComman
     w.begin_run(info);
     const std::array<std::array<double, 3>, 5> applied{{{0, 0, 0}, {1, 1, 1}, {1, 1, 1}, {9, 9, 9}, {4, 4, 4}}};
     for (int k = 0; k < 5; ++k) {
-      rec::PlantStateRow s;
+      rec::PlantStateRow s;  // zeros of the quad-tilt-wing's sizes but the applied input
       s.step = k;
-      s.u_prev = applied[static_cast<std::size_t>(k)];
+      s.x = s.x_true = std::vector<double>(6);
+      s.ydes = s.disturbance = std::vector<double>(3);
+      s.u_prev.assign(applied[static_cast<std::size_t>(k)].begin(), applied[static_cast<std::size_t>(k)].end());
       w.push(s);
     }
     for (const auto& [k, u] : std::vector<std::pair<int, std::array<double, 3>>>{{0, {1, 1, 1}}, {2, {2, 2, 2}}}) {
       rec::CommandRow c;
       c.step = k;
-      c.u = u;
+      c.u.assign(u.begin(), u.end());
       w.push(c);
     }
     rec::EventRow miss;

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <array>
 #include <cstring>
+#include <iterator>
 #include <string>
 #include <tuple>
 
@@ -42,9 +43,10 @@ inline void check_complete(const tsmpc::recording::RunReader& r, const std::stri
 }
 
 // Bit for bit: -0.0 differs from 0.0, and a NaN equals the same NaN.
-template <std::size_t N>
-bool same_bits(const std::array<double, N>& a, const std::array<double, N>& b) {
-  return std::memcmp(a.data(), b.data(), sizeof(double) * N) == 0;
+// Arrays of doubles (a row's vector, a message's array or sequence), their sizes included.
+template <class A, class B>
+bool same_bits(const A& a, const B& b) {
+  return std::size(a) == std::size(b) && std::memcmp(std::data(a), std::data(b), sizeof(double) * std::size(a)) == 0;
 }
 inline bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
 
@@ -64,8 +66,8 @@ inline void expect_same_recording(const tsmpc::recording::RunReader& a, const st
   const auto ma = a.membership(run_a), mb = b.membership(run_b);
   ASSERT_EQ(ma.size(), mb.size());
   for (std::size_t k = 0; k < ma.size(); ++k)
-    ASSERT_TRUE(ma[k].step == mb[k].step && same_bits(ma[k].theta1, mb[k].theta1) &&
-                same_bits(ma[k].theta2, mb[k].theta2) && same_bits(ma[k].mu, mb[k].mu) && ma[k].outside == mb[k].outside)
+    ASSERT_TRUE(ma[k].step == mb[k].step && same_bits(ma[k].theta, mb[k].theta) &&
+                same_bits(ma[k].mu, mb[k].mu) && ma[k].outside == mb[k].outside)
         << "membership of step " << ma[k].step;
   const auto la = a.local_control(run_a), lb = b.local_control(run_b);
   ASSERT_EQ(la.size(), lb.size());

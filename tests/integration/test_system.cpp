@@ -72,7 +72,7 @@ TEST_F(System, LockstepPerturbedPlantEqualsInProcessLoopBitForBit) {
   // The loop ran on measurements: the recorded state is not the true one.
   const auto st = r.plant_state(run);
   EXPECT_NE(st[50].x, st[50].x_true);
-  EXPECT_NE(st[50].disturbance, (std::array<double, 3>{}));
+  EXPECT_NE(st[50].disturbance, std::vector<double>(3));
 }
 
 // Integral action across the distributed loop: +-30 % inertia error and a torque step inside the

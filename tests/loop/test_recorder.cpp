@@ -145,7 +145,7 @@ TEST_F(RunRecordTest, SamplesOfTheRunBecomeRowsWithTheirTimesAndAreCounted) {
   m.outside(true);
   const auto mr = record.sample(m, when, rep);
   ASSERT_TRUE(mr);
-  EXPECT_EQ(mr->theta2, 0.2);
+  EXPECT_EQ(mr->theta, (std::vector<double>{0.1, 0.2}));
   EXPECT_TRUE(mr->outside);
 
   msg::Command c;

@@ -42,11 +42,10 @@ inline json read_with_node(const fs::path& file) {
   return json::parse(r.out);
 }
 
-template <std::size_t N>
-void expect_array(const json& j, const std::array<double, N>& want, const std::string& what) {
+inline void expect_array(const json& j, const std::vector<double>& want, const std::string& what) {
   ASSERT_TRUE(j.is_array()) << what;
-  ASSERT_EQ(j.size(), N) << what;
-  for (std::size_t i = 0; i < N; ++i) EXPECT_EQ(j[i].get<double>(), want[i]) << what << "[" << i << "]";
+  ASSERT_EQ(j.size(), want.size()) << what;
+  for (std::size_t i = 0; i < want.size(); ++i) EXPECT_EQ(j[i].get<double>(), want[i]) << what << "[" << i << "]";
 }
 
 // Whole-file checks: every channel omgidl/cdr with the IDL type of its topic, statistics and
@@ -162,7 +161,7 @@ inline std::size_t expect_run_equals(const json& file, const recording::RunReade
     const auto& m = mm[i].at("message");
     const std::string what = "membership step " + std::to_string(mems[i].step);
     EXPECT_EQ(m.at("step").get<std::int64_t>(), mems[i].step) << what;
-    expect_array(m.at("theta"), std::array<double, 2>{mems[i].theta1, mems[i].theta2}, what + " theta");
+    expect_array(m.at("theta"), mems[i].theta, what + " theta");
     expect_array(m.at("mu"), mems[i].mu, what + " mu");
     EXPECT_EQ(m.at("outside").get<bool>(), mems[i].outside) << what;
     times.expect(mm[i], mems[i].times, mems[i].step);

@@ -157,7 +157,9 @@ TEST(McapExport, RowsNoMessageCarriesAreNamed) {
     info.scenario = "s";
     info.config_json = R"({"ts":0.5})";
     w.begin_run(info);
-    rec::PlantStateRow p;
+    rec::PlantStateRow p;  // zeros of the quad-tilt-wing's sizes, as its messages hold
+    p.x = p.x_true = std::vector<double>(6);
+    p.u_prev = p.ydes = p.disturbance = std::vector<double>(3);
     w.push(p);
     w.push(rec::EventRow{0, "start", "plant", "ok"});
     w.push(rec::EventRow{0, "recording_complete", "recorder", "{}"});

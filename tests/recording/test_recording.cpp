@@ -5,9 +5,13 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
+#include <type_traits>
+#include <variant>
 
 #include "recording/run_db.hpp"
 
@@ -49,9 +53,11 @@ PlantStateRow plant(std::int64_t k) {
   PlantStateRow r;
   r.step = k;
   r.t = 0.01 * static_cast<double>(k);
+  r.x.resize(6);
   for (int i = 0; i < 6; ++i) r.x[i] = 0.1 * i + 1e-3 * static_cast<double>(k) + 1.0 / 3.0;
   r.u_prev = {1.5, -2.25, 1e-9 * static_cast<double>(k)};
   r.ydes = {0.1, 0.2, 0.3};
+  r.x_true.resize(6);
   for (int i = 0; i < 6; ++i) r.x_true[i] = r.x[i] - 1e-4 * (i + 1);  // the measurement's error
   r.disturbance = {0.05, -0.025, 1e-6 * static_cast<double>(k)};
   return r;
@@ -102,13 +108,195 @@ INSERT INTO events VALUES('v2run', 1, 'controller_change', 'blender', 'region 3:
 PRAGMA user_version = 2;
 )sql";
 
-// What kVersion2Sql's plant_state rows are, with the values version 3 gives them.
+// What kVersion2Sql's plant_state rows are, with the values its migration gives them.
 std::vector<PlantStateRow> version2_rows() {
   std::vector<PlantStateRow> rows(2);
   rows[0] = {0, 0.0, {0.25, -0.5, 0.125, 1.0, -2.0, 3.0}, {0.5, 0.75, -0.125}, {0.1, 0.2, 0.3}, {}, {}};
   rows[1] = {1, 0.01, {0.3, -0.4, 0.2, 1.5, -2.5, 3.5}, {0.6, 0.7, -0.1}, {0.1, 0.2, 0.3}, {}, {}};
-  for (auto& r : rows) r.x_true = r.x;  // disturbance stays 0
+  for (auto& r : rows) {
+    r.x_true = r.x;
+    r.disturbance = {0, 0, 0};
+  }
   return rows;
+}
+
+// The version 3 schema as that version created it.
+constexpr const char* kVersion3Sql = R"sql(
+CREATE TABLE meta(key TEXT PRIMARY KEY, value TEXT NOT NULL);
+CREATE TABLE runs(
+  run_id TEXT PRIMARY KEY, started_at TEXT NOT NULL, ended_at TEXT NULL,
+  mode TEXT NOT NULL, scenario TEXT NOT NULL, config_json TEXT NOT NULL,
+  complete INTEGER NOT NULL DEFAULT 0);
+CREATE TABLE plant_state(
+  run_id TEXT NOT NULL, step INTEGER NOT NULL, t REAL NOT NULL,
+  x1 REAL, x2 REAL, x3 REAL, x4 REAL, x5 REAL, x6 REAL,
+  u_prev1 REAL, u_prev2 REAL, u_prev3 REAL,
+  ydes1 REAL, ydes2 REAL, ydes3 REAL,
+  xt1 REAL, xt2 REAL, xt3 REAL, xt4 REAL, xt5 REAL, xt6 REAL,
+  d1 REAL, d2 REAL, d3 REAL, recv_ns INTEGER, src_ns INTEGER,
+  PRIMARY KEY(run_id, step)) WITHOUT ROWID;
+CREATE TABLE membership(
+  run_id TEXT NOT NULL, step INTEGER NOT NULL, theta1 REAL, theta2 REAL,
+  mu1 REAL, mu2 REAL, mu3 REAL, mu4 REAL, outside INTEGER NOT NULL,
+  recv_ns INTEGER, src_ns INTEGER,
+  PRIMARY KEY(run_id, step)) WITHOUT ROWID;
+CREATE TABLE local_control(
+  run_id TEXT NOT NULL, step INTEGER NOT NULL, region INTEGER NOT NULL,
+  controller_id TEXT NOT NULL,
+  u1 REAL, u2 REAL, u3 REAL, du1 REAL, du2 REAL, du3 REAL,
+  status INTEGER, iterations INTEGER, solve_us REAL, recv_ns INTEGER, src_ns INTEGER,
+  PRIMARY KEY(run_id, step, region, controller_id)) WITHOUT ROWID;
+CREATE TABLE command(
+  run_id TEXT NOT NULL, step INTEGER NOT NULL, u1 REAL, u2 REAL, u3 REAL,
+  regions_mask INTEGER NOT NULL, degraded INTEGER NOT NULL, recv_ns INTEGER, src_ns INTEGER,
+  PRIMARY KEY(run_id, step)) WITHOUT ROWID;
+CREATE TABLE controller_config(
+  run_id TEXT NOT NULL, region INTEGER NOT NULL, controller_id TEXT NOT NULL,
+  method TEXT, nc INTEGER, np INTEGER, lambda_json TEXT, strength INTEGER,
+  received_step INTEGER);
+CREATE INDEX controller_config_run ON controller_config(run_id, received_step);
+CREATE TABLE events(
+  run_id TEXT NOT NULL, step INTEGER, kind TEXT NOT NULL, source TEXT, text TEXT,
+  region INTEGER, from_controller TEXT, to_controller TEXT, strength INTEGER,
+  recv_ns INTEGER, src_ns INTEGER);
+CREATE INDEX events_run ON events(run_id, step);
+INSERT INTO meta VALUES('schema_version', '3');
+PRAGMA user_version = 3;
+)sql";
+
+// Writes rows as a version 3 recorder did: fixed REAL columns bound as doubles.
+class Version3File {
+ public:
+  using Value = std::variant<std::nullptr_t, std::int64_t, double, std::string>;
+  explicit Version3File(const fs::path& file) {
+    EXPECT_EQ(sqlite3_open(file.c_str(), &db_), SQLITE_OK);
+    EXPECT_EQ(sqlite3_exec(db_, kVersion3Sql, nullptr, nullptr, nullptr), SQLITE_OK) << sqlite3_errmsg(db_);
+  }
+  ~Version3File() { sqlite3_close(db_); }
+  Version3File(const Version3File&) = delete;
+  Version3File& operator=(const Version3File&) = delete;
+
+  void run(const std::string& id) {
+    insert("runs", {id, std::string("2024-01-01T00:00:00.000Z"), std::string("2024-01-01T00:00:01.000Z"),
+                    std::string("lockstep"), std::string("step_roll"), std::string("{}"), std::int64_t{1}});
+  }
+  void plant(const std::string& id, const PlantStateRow& r) {
+    std::vector<Value> v{id, r.step, r.t};
+    for (const auto* a : {&r.x, &r.u_prev, &r.ydes, &r.x_true, &r.disturbance}) v.insert(v.end(), a->begin(), a->end());
+    insert("plant_state", times(std::move(v), r.times));
+  }
+  void membership(const std::string& id, const MembershipRow& r) {
+    std::vector<Value> v{id, r.step};
+    for (const auto* a : {&r.theta, &r.mu}) v.insert(v.end(), a->begin(), a->end());
+    v.emplace_back(std::int64_t{r.outside});
+    insert("membership", times(std::move(v), r.times));
+  }
+  void local(const std::string& id, const LocalControlRow& r) {
+    std::vector<Value> v{id, r.step, std::int64_t{r.region}, r.controller_id};
+    for (const auto* a : {&r.u, &r.du}) v.insert(v.end(), a->begin(), a->end());
+    v.insert(v.end(), {std::int64_t{r.status}, std::int64_t{r.iterations}, r.solve_us});
+    insert("local_control", times(std::move(v), r.times));
+  }
+  void command(const std::string& id, const CommandRow& r) {
+    std::vector<Value> v{id, r.step};
+    v.insert(v.end(), r.u.begin(), r.u.end());
+    v.insert(v.end(), {r.regions_mask, std::int64_t{r.degraded}});
+    insert("command", times(std::move(v), r.times));
+  }
+  void event(const std::string& id, const EventRow& e) {
+    std::vector<Value> v{id, e.step, e.kind, e.source, e.text};
+    if (e.change)
+      v.insert(v.end(), {std::int64_t{e.change->region}, e.change->from, e.change->to, std::int64_t{e.change->strength}});
+    else
+      v.insert(v.end(), 4, nullptr);
+    insert("events", times(std::move(v), e.times));
+  }
+
+ private:
+  static std::vector<Value> times(std::vector<Value> v, const std::optional<SampleTimes>& t) {
+    v.push_back(t ? Value{t->recv_ns} : Value{nullptr});
+    v.push_back(t ? Value{t->src_ns} : Value{nullptr});
+    return v;
+  }
+  void insert(const std::string& table, const std::vector<Value>& values) {
+    std::string sql = "INSERT INTO " + table + " VALUES(";
+    for (std::size_t i = 0; i < values.size(); ++i) sql += i ? ", ?" : "?";
+    sqlite3_stmt* s = nullptr;
+    ASSERT_EQ(sqlite3_prepare_v2(db_, (sql + ")").c_str(), -1, &s, nullptr), SQLITE_OK) << sqlite3_errmsg(db_);
+    for (std::size_t i = 0; i < values.size(); ++i) {
+      const int c = static_cast<int>(i) + 1;
+      std::visit(
+          [&](const auto& x) {
+            using T = std::decay_t<decltype(x)>;
+            if constexpr (std::is_same_v<T, std::nullptr_t>) sqlite3_bind_null(s, c);
+            else if constexpr (std::is_same_v<T, std::int64_t>) sqlite3_bind_int64(s, c, x);
+            else if constexpr (std::is_same_v<T, double>) sqlite3_bind_double(s, c, x);
+            else sqlite3_bind_text(s, c, x.c_str(), -1, SQLITE_TRANSIENT);
+          },
+          values[i]);
+    }
+    EXPECT_EQ(sqlite3_step(s), SQLITE_DONE) << table << ": " << sqlite3_errmsg(db_);
+    sqlite3_finalize(s);
+  }
+  sqlite3* db_ = nullptr;
+};
+
+// Bit for bit, sizes included (-0.0 differs from 0.0).
+bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
+  return a.size() == b.size() && std::memcmp(a.data(), b.data(), sizeof(double) * a.size()) == 0;
+}
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof a) == 0; }
+
+void expect_same(const std::vector<PlantStateRow>& got, const std::vector<PlantStateRow>& want) {
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t k = 0; k < got.size(); ++k) {
+    SCOPED_TRACE("plant_state step " + std::to_string(want[k].step));
+    EXPECT_EQ(got[k].step, want[k].step);
+    EXPECT_TRUE(same_bits(got[k].t, want[k].t));
+    EXPECT_TRUE(same_bits(got[k].x, want[k].x));
+    EXPECT_TRUE(same_bits(got[k].u_prev, want[k].u_prev));
+    EXPECT_TRUE(same_bits(got[k].ydes, want[k].ydes));
+    EXPECT_TRUE(same_bits(got[k].x_true, want[k].x_true));
+    EXPECT_TRUE(same_bits(got[k].disturbance, want[k].disturbance));
+    EXPECT_EQ(got[k].times, want[k].times);
+  }
+}
+void expect_same(const std::vector<MembershipRow>& got, const std::vector<MembershipRow>& want) {
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t k = 0; k < got.size(); ++k) {
+    SCOPED_TRACE("membership step " + std::to_string(want[k].step));
+    EXPECT_EQ(got[k].step, want[k].step);
+    EXPECT_TRUE(same_bits(got[k].theta, want[k].theta));
+    EXPECT_TRUE(same_bits(got[k].mu, want[k].mu));
+    EXPECT_EQ(got[k].outside, want[k].outside);
+    EXPECT_EQ(got[k].times, want[k].times);
+  }
+}
+void expect_same(const std::vector<LocalControlRow>& got, const std::vector<LocalControlRow>& want) {
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t k = 0; k < got.size(); ++k) {
+    SCOPED_TRACE("local_control step " + std::to_string(want[k].step) + " region " + std::to_string(want[k].region));
+    EXPECT_EQ(got[k].step, want[k].step);
+    EXPECT_EQ(got[k].region, want[k].region);
+    EXPECT_EQ(got[k].controller_id, want[k].controller_id);
+    EXPECT_TRUE(same_bits(got[k].u, want[k].u));
+    EXPECT_TRUE(same_bits(got[k].du, want[k].du));
+    EXPECT_EQ(got[k].status, want[k].status);
+    EXPECT_EQ(got[k].iterations, want[k].iterations);
+    EXPECT_TRUE(same_bits(got[k].solve_us, want[k].solve_us));
+    EXPECT_EQ(got[k].times, want[k].times);
+  }
+}
+void expect_same(const std::vector<CommandRow>& got, const std::vector<CommandRow>& want) {
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t k = 0; k < got.size(); ++k) {
+    SCOPED_TRACE("command step " + std::to_string(want[k].step));
+    EXPECT_EQ(got[k].step, want[k].step);
+    EXPECT_TRUE(same_bits(got[k].u, want[k].u));
+    EXPECT_EQ(got[k].regions_mask, want[k].regions_mask);
+    EXPECT_EQ(got[k].degraded, want[k].degraded);
+    EXPECT_EQ(got[k].times, want[k].times);
+  }
 }
 
 // The column names of a table, in order.
@@ -169,7 +357,7 @@ std::string slurp(const fs::path& p) {
 }  // namespace
 
 TEST_F(RecordingTest, RoundTripEveryTable) {
-  MembershipRow m{7, 0.25, -0.5, {0.1, 0.2, 0.3, 0.4}, true};
+  MembershipRow m{7, {0.25, -0.5}, {0.1, 0.2, 0.3, 0.4}, true};
   LocalControlRow lc1{7, 2, "mpc-b", {1, 2, 3}, {0.1, 0.2, 0.3}, 0, 12, 85.5};
   LocalControlRow lc0{7, 0, "mpc-a", {4, 5, 6}, {-0.1, -0.2, -0.3}, 3, 40, 120.25};
   CommandRow c{7, {0.5, 0.6, 0.7}, 0b1011, true};
@@ -221,8 +409,7 @@ TEST_F(RecordingTest, RoundTripEveryTable) {
   const auto ms = r.membership("r1");
   ASSERT_EQ(ms.size(), 1u);
   EXPECT_EQ(ms[0].step, 7);
-  EXPECT_EQ(ms[0].theta1, 0.25);
-  EXPECT_EQ(ms[0].theta2, -0.5);
+  EXPECT_EQ(ms[0].theta, (std::vector<double>{0.25, -0.5}));
   EXPECT_EQ(ms[0].mu, m.mu);
   EXPECT_TRUE(ms[0].outside);
 
@@ -284,15 +471,11 @@ TEST_F(RecordingTest, ExportCsvHasHeaderAndQuoting) {
   ASSERT_EQ(files.size(), 8u);
   for (const auto& f : files) EXPECT_TRUE(fs::exists(f)) << f;
   const auto ps = slurp(dir_ / "csv" / "plant_state.csv");
-  EXPECT_EQ(ps.rfind("run_id,step,t,x1,x2,x3,x4,x5,x6,u_prev1,u_prev2,u_prev3,ydes1,ydes2,ydes3,"
-                     "xt1,xt2,xt3,xt4,xt5,xt6,d1,d2,d3,recv_ns,src_ns\r\n",
-                     0),
-            0u)
-      << ps;
-  EXPECT_NE(ps.find("r1,0,0,0.3333333333333333,"), std::string::npos) << ps;
-  // After ydes: xt1 (1/3 - 1e-4, shortest round-trip form) ... and the disturbance of step 0.
-  EXPECT_NE(ps.find(",0.1,0.2,0.3,0.3332333333333333,"), std::string::npos) << ps;
-  EXPECT_NE(ps.find(",0.05,-0.025,0,,\r\n"), std::string::npos) << ps;  // no sample times: NULL
+  EXPECT_EQ(ps.rfind("run_id,step,t,x,u_prev,ydes,x_true,d,recv_ns,src_ns\r\n", 0), 0u) << ps;
+  EXPECT_NE(ps.find("r1,0,0,\"[0.3333333333333333,"), std::string::npos) << ps;
+  // After ydes: x_true[0] (1/3 - 1e-4, shortest round-trip form) ... and the disturbance of step 0.
+  EXPECT_NE(ps.find(",\"[0.1,0.2,0.3]\",\"[0.3332333333333333,"), std::string::npos) << ps;
+  EXPECT_NE(ps.find(",\"[0.05,-0.025,0]\",,\r\n"), std::string::npos) << ps;  // no sample times: NULL
   const auto ev = slurp(dir_ / "csv" / "events.csv");
   EXPECT_NE(ev.find("\"a,b \"\"c\"\"\""), std::string::npos) << ev;
   const auto meta = slurp(dir_ / "csv" / "meta.csv");
@@ -438,18 +621,17 @@ TEST_F(RecordingTest, NewerSchemaVersionRejected) {
 }
 
 // A version 1 file (before controller_change's typed fields and the plant's true state) is read
-// as it is and migrated in place, additively (1 -> 2 -> 3), by the first writer that opens it:
-// no recorded row is lost.
+// as it is and migrated in place (1 -> 2 -> 3 -> 4) by the first writer that opens it: no
+// recorded row is lost.
 TEST_F(RecordingTest, VersionOneFileIsReadAndMigratedInPlace) {
   PlantStateRow old_state = plant(5);
-  old_state.x_true = old_state.x;  // what version 3 makes of a version 1 row
-  old_state.disturbance = {};
+  old_state.x_true = old_state.x;  // what the migration makes of a version 1 row
+  old_state.disturbance = {0, 0, 0};
   {
-    RunWriter w(db());
-    w.begin_run(make_run("old"));
-    w.push(EventRow{3, "controller_change", "blender", "region 1: - -> a", ControllerChange{1, "-", "a", 10}});
-    w.push(plant(5));
-    w.end_run();
+    Version3File v3(db());
+    v3.run("old");
+    v3.event("old", EventRow{3, "controller_change", "blender", "region 1: - -> a", ControllerChange{1, "-", "a", 10}});
+    v3.plant("old", plant(5));
   }
   // Turn it into what version 1 wrote (SQLite >= 3.35 drops columns).
   raw_exec(db(), "ALTER TABLE events DROP COLUMN region; ALTER TABLE events DROP COLUMN from_controller;"
@@ -500,9 +682,9 @@ TEST_F(RecordingTest, VersionOneFileIsReadAndMigratedInPlace) {
     EXPECT_EQ(columns(db(), table), columns(fresh, table)) << table;
 }
 
-// A version 2 file, as a version 2 recorder wrote it (raw SQL), is read with xt = x and d = 0,
-// exported with the version 3 columns, and migrated in place by the first writer: its rows get
-// xt = x and d = 0, the new rows their own true state and disturbance.
+// A version 2 file, as a version 2 recorder wrote it (raw SQL), is read with x_true = x and
+// d = 0, exported with the current columns, and migrated in place by the first writer: its rows
+// get x_true = x and d = 0, the new rows their own true state and disturbance.
 TEST_F(RecordingTest, VersionTwoFileIsReadAndMigratedInPlace) {
   raw_exec(db(), kVersion2Sql);
   const auto v2_columns = columns(db(), "plant_state");
@@ -515,12 +697,12 @@ TEST_F(RecordingTest, VersionTwoFileIsReadAndMigratedInPlace) {
     ASSERT_EQ(es.size(), 1u);
     ASSERT_TRUE(es[0].change.has_value());
     EXPECT_EQ(es[0].change->to, "c");
-    // The export has the version 3 columns, filled as the migration fills them.
+    // The export has the current columns, filled as the migration fills them.
     r.export_csv(dir_ / "csv2");
     const auto ps = slurp(dir_ / "csv2" / "plant_state.csv");
-    EXPECT_EQ(ps.rfind("run_id,step,t,x1,x2,x3,x4,x5,x6,u_prev1,u_prev2,u_prev3,ydes1,ydes2,ydes3,"
-                       "xt1,xt2,xt3,xt4,xt5,xt6,d1,d2,d3,recv_ns,src_ns\r\n", 0), 0u) << ps;
-    EXPECT_NE(ps.find("v2run,0,0,0.25,-0.5,0.125,1,-2,3,0.5,0.75,-0.125,0.1,0.2,0.3,0.25,-0.5,0.125,1,-2,3,0,0,0,,\r\n"),
+    EXPECT_EQ(ps.rfind("run_id,step,t,x,u_prev,ydes,x_true,d,recv_ns,src_ns\r\n", 0), 0u) << ps;
+    EXPECT_NE(ps.find("v2run,0,0,\"[0.25,-0.5,0.125,1,-2,3]\",\"[0.5,0.75,-0.125]\",\"[0.1,0.2,0.3]\","
+                      "\"[0.25,-0.5,0.125,1,-2,3]\",\"[0,0,0]\",,\r\n"),
               std::string::npos) << ps;
   }
   EXPECT_EQ(columns(db(), "plant_state"), v2_columns);  // the reader wrote nothing
@@ -532,7 +714,7 @@ TEST_F(RecordingTest, VersionTwoFileIsReadAndMigratedInPlace) {
     EXPECT_TRUE(w.last_error().empty()) << w.last_error();
   }
   RunReader r(db());
-  EXPECT_EQ(r.schema_version(), 3);
+  EXPECT_EQ(r.schema_version(), kSchemaVersion);
   expect_rows(r.plant_state("v2run"), version2_rows());
   expect_rows(r.plant_state("v3run"), {plant(0)});
   ASSERT_EQ(r.events("v2run").size(), 1u);
@@ -546,9 +728,9 @@ TEST_F(RecordingTest, VersionTwoFileIsReadAndMigratedInPlace) {
   ASSERT_EQ(sqlite3_open_v2(db().c_str(), &raw, SQLITE_OPEN_READONLY, nullptr), SQLITE_OK);
   sqlite3_stmt* st = nullptr;
   ASSERT_EQ(sqlite3_prepare_v2(raw,
-                               "SELECT count(*) FROM plant_state WHERE run_id = 'v2run' AND xt1 = x1 AND xt2 = x2"
-                               " AND xt3 = x3 AND xt4 = x4 AND xt5 = x5 AND xt6 = x6 AND d1 = 0 AND d2 = 0 AND d3 = 0"
-                               " AND typeof(d1) = 'real'",
+                               "SELECT count(*) FROM plant_state WHERE run_id = 'v2run' AND x_true = x"
+                               " AND d = '[0,0,0]' AND json_extract(x_true, '$[5]') = json_extract(x, '$[5]')"
+                               " AND typeof(x) = 'text'",
                                -1, &st, nullptr),
             SQLITE_OK);
   ASSERT_EQ(sqlite3_step(st), SQLITE_ROW);
@@ -660,7 +842,7 @@ TEST_F(RecordingTest, SampleTimesRoundTripAndNullWhenAbsent) {
   const SampleTimes t1{t0.recv_ns + 7, t0.src_ns + 11};
   PlantStateRow p0 = plant(0), p1 = plant(1);
   p0.times = t0;
-  MembershipRow m{.step = 0, .theta1 = 0.1, .theta2 = 0.2, .mu = {0.25, 0.25, 0.25, 0.25}, .outside = false, .times = t1};
+  MembershipRow m{.step = 0, .theta = {0.1, 0.2}, .mu = {0.25, 0.25, 0.25, 0.25}, .outside = false, .times = t1};
   LocalControlRow l{.step = 0, .region = 2, .controller_id = "c2", .u = {}, .du = {}, .status = 0, .iterations = 3,
                     .solve_us = 4.5, .times = t0};
   CommandRow c{.step = 0, .u = {1, 2, 3}, .regions_mask = 15, .degraded = false, .times = t1};
@@ -706,4 +888,288 @@ TEST_F(RecordingTest, SampleTimesRoundTripAndNullWhenAbsent) {
   EXPECT_STREQ(reinterpret_cast<const char*>(sqlite3_column_text(st, 0)), "null");
   sqlite3_finalize(st);
   sqlite3_close(raw);
+}
+
+namespace {
+
+// Values whose text a naive formatter would not bring back: the smallest subnormal, -0.0, the
+// largest doubles, sums with no short decimal form.
+const std::vector<double> kHardValues{std::numeric_limits<double>::denorm_min(),
+                                      -0.0,
+                                      1e308,
+                                      0.1 + 0.2,
+                                      std::numeric_limits<double>::max(),
+                                      -std::numeric_limits<double>::min(),
+                                      1.0 / 3.0,
+                                      -123456789.12345679};
+
+// kHardValues[i], cycling.
+double hard(std::size_t i) { return kHardValues[i % kHardValues.size()]; }
+
+// A run of another model's sizes: 2 states, 1 input, 2 outputs, 1 premise, 2 regions.
+struct SmallRun {
+  std::vector<PlantStateRow> ps;
+  std::vector<MembershipRow> mem;
+  std::vector<LocalControlRow> loc;
+  std::vector<CommandRow> cmd;
+};
+
+SmallRun small_run() {
+  SmallRun r;
+  std::size_t n = 0;
+  const auto next = [&] { return hard(n++); };
+  for (std::int64_t k = 0; k < 3; ++k) {
+    const std::optional<SampleTimes> times =
+        k == 1 ? std::nullopt : std::optional<SampleTimes>{SampleTimes{1766280000123456789 + k, 1766280000123400001 + k}};
+    r.ps.push_back({k, 0.05 * static_cast<double>(k), {next(), next()}, {next()}, {next(), next()}, {next(), next()},
+                    {next()}, times});
+    r.mem.push_back({k, {next()}, {next(), next()}, k == 2, times});
+    for (int region = 1; region <= 2; ++region)
+      r.loc.push_back({k, region, "c" + std::to_string(region), {next()}, {next()}, 0, 3 + region,
+                       12.5 + static_cast<double>(k), times});  // a REAL column: SQLite keeps no -0.0
+    // Bit 63 set: a mask of 64 regions is the uint64's bit pattern.
+    r.cmd.push_back({k, {next()}, static_cast<std::int64_t>((std::uint64_t{1} << 63) | 3u), k == 1, times});
+  }
+  return r;
+}
+
+void push_all(RunWriter& w, const SmallRun& r) {
+  for (const auto& x : r.ps) w.push(x);
+  for (const auto& x : r.mem) w.push(x);
+  for (const auto& x : r.loc) w.push(x);
+  for (const auto& x : r.cmd) w.push(x);
+}
+
+void expect_run(const RunReader& reader, const std::string& id, const SmallRun& want) {
+  expect_same(reader.plant_state(id), want.ps);
+  expect_same(reader.membership(id), want.mem);
+  expect_same(reader.local_control(id), want.loc);
+  expect_same(reader.commands(id), want.cmd);
+}
+
+// One text value of raw SQL on the file.
+std::string query_text(const fs::path& file, const std::string& sql) {
+  sqlite3* raw = nullptr;
+  std::string out = "(no row)";
+  if (sqlite3_open_v2(file.c_str(), &raw, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) return "(cannot open)";
+  sqlite3_stmt* st = nullptr;
+  if (sqlite3_prepare_v2(raw, sql.c_str(), -1, &st, nullptr) != SQLITE_OK) out = sqlite3_errmsg(raw);
+  else if (sqlite3_step(st) == SQLITE_ROW && sqlite3_column_text(st, 0))
+    out = reinterpret_cast<const char*>(sqlite3_column_text(st, 0));
+  sqlite3_finalize(st);
+  sqlite3_close(raw);
+  return out;
+}
+
+}  // namespace
+
+// A run of another model's sizes reads back bit for bit, beside a run of the quad-tilt-wing's
+// sizes in the same file: the arrays hold each run's sizes. SQL reads them with json_extract.
+TEST_F(RecordingTest, RunOfAnotherSizeRoundTripsBitForBit) {
+  const SmallRun small = small_run();
+  {
+    RunWriter w(db());
+    w.begin_run(make_run("small"));
+    push_all(w, small);
+    w.end_run();
+    w.begin_run(make_run("qtw"));
+    w.push(plant(0));
+    w.end_run();
+    EXPECT_TRUE(w.last_error().empty()) << w.last_error();
+    EXPECT_EQ(w.stats().rows_committed, small.ps.size() + small.mem.size() + small.loc.size() + small.cmd.size() + 1);
+  }
+  RunReader r(db());
+  expect_run(r, "small", small);
+  expect_same(r.plant_state("qtw"), {plant(0)});
+  // The text a RunWriter writes: shortest round-trip numbers, -0 kept.
+  EXPECT_EQ(query_text(db(), "SELECT x FROM plant_state WHERE run_id = 'small' AND step = 0"), "[5e-324,-0]");
+  EXPECT_EQ(query_text(db(), "SELECT ydes FROM plant_state WHERE run_id = 'small' AND step = 0"),
+            "[0.30000000000000004,1.7976931348623157e+308]");
+  EXPECT_EQ(query_text(db(), "SELECT json_extract(ydes, '$[1]') > 1e308 AND json_extract(u_prev, '$[0]') = 1e308"
+                             " FROM plant_state WHERE run_id = 'small' AND step = 0"),
+            "1");
+  EXPECT_EQ(query_text(db(), "SELECT json_array_length(mu) FROM membership WHERE run_id = 'small'"), "2");
+  EXPECT_EQ(query_text(db(), "SELECT regions_mask FROM command WHERE run_id = 'small' AND step = 0"),
+            std::to_string(static_cast<std::int64_t>((std::uint64_t{1} << 63) | 3u)));
+}
+
+// A version 3 file (its own schema, rows bound as doubles) is read as it is, exported with the
+// current columns, and migrated in place exactly: the same rows bit for bit and the same export
+// before and after, the text of each array the one a RunWriter writes.
+TEST_F(RecordingTest, VersionThreeFileIsReadAndMigratedExactly) {
+  // A version 3 file holds the quad-tilt-wing's sizes; SQLite keeps no -0.0 in a REAL column.
+  SmallRun want;
+  std::size_t n = 0;  // kHardValues[1] is -0.0
+  const auto next = [&] {
+    if (n % kHardValues.size() == 1) ++n;
+    return hard(n++);
+  };
+  const auto values = [&](int count) {
+    std::vector<double> v;
+    for (int i = 0; i < count; ++i) v.push_back(next());
+    return v;
+  };
+  for (std::int64_t k = 0; k < 2; ++k) {
+    const std::optional<SampleTimes> times = k == 0 ? std::optional<SampleTimes>{SampleTimes{1766280000123456789, 7}}
+                                                    : std::nullopt;
+    want.ps.push_back({k, 0.01 * static_cast<double>(k), values(6), values(3), values(3), values(6), values(3), times});
+    want.mem.push_back({k, values(2), values(4), k == 1, times});
+    for (int region = 1; region <= 4; ++region)
+      want.loc.push_back({k, region, "m" + std::to_string(region), values(3), values(3), 0, 7, next(), times});
+    want.cmd.push_back({k, values(3), 0b1011, false, times});
+  }
+  {
+    Version3File v3(db());
+    v3.run("v3run");
+    for (const auto& x : want.ps) v3.plant("v3run", x);
+    for (const auto& x : want.mem) v3.membership("v3run", x);
+    for (const auto& x : want.loc) v3.local("v3run", x);
+    for (const auto& x : want.cmd) v3.command("v3run", x);
+  }
+  const char* kLoopTables[] = {"plant_state", "membership", "local_control", "command"};
+  {
+    RunReader r(db());
+    EXPECT_EQ(r.schema_version(), 3);
+    expect_run(r, "v3run", want);
+    r.export_csv(dir_ / "before");
+  }
+  { RunWriter w(db()); }  // migrates
+  RunReader r(db());
+  EXPECT_EQ(r.schema_version(), kSchemaVersion);
+  expect_run(r, "v3run", want);
+  r.export_csv(dir_ / "after");
+  for (const char* table : kLoopTables) {
+    const std::string before = slurp(dir_ / "before" / (std::string(table) + ".csv"));
+    EXPECT_EQ(before, slurp(dir_ / "after" / (std::string(table) + ".csv"))) << table;
+    EXPECT_NE(before.find("\r\nv3run,"), std::string::npos) << table << ": " << before;
+  }
+  EXPECT_NE(slurp(dir_ / "before" / "plant_state.csv").find(",\"[5e-324,1e+308,0.30000000000000004,"), std::string::npos)
+      << slurp(dir_ / "before" / "plant_state.csv");
+  EXPECT_EQ(query_text(db(), "SELECT x FROM plant_state WHERE step = 0"),
+            "[5e-324,1e+308,0.30000000000000004,1.7976931348623157e+308,-2.2250738585072014e-308,"
+            "0.3333333333333333]");
+  const fs::path fresh = dir_ / "fresh.db";
+  { RunWriter w(fresh); }
+  for (const char* table : kLoopTables) EXPECT_EQ(columns(db(), table), columns(fresh, table)) << table;
+  EXPECT_EQ(query_text(db(), "SELECT count(*) FROM sqlite_schema WHERE name LIKE '%_v3'"), "0");
+}
+
+// An array that is not a JSON array of numbers, or not of its run's size, is refused on read with
+// the file, table, column and step named.
+TEST_F(RecordingTest, MalformedArraysAreRefusedByName) {
+  {
+    RunWriter w(db());
+    w.begin_run(make_run("r"));
+    push_all(w, small_run());
+    w.end_run();
+  }
+  struct Case {
+    const char* table;
+    const char* column;
+    std::int64_t step;
+    const char* text;
+    const char* why;
+  };
+  const Case cases[] = {
+      {"plant_state", "x", 1, "not json", "not a JSON array of numbers: 'not json'"},
+      {"plant_state", "x", 1, "[1,\"a\"]", "not a JSON array of numbers"},
+      {"plant_state", "x", 1, "[1,2", "not a JSON array of numbers"},
+      {"plant_state", "x", 1, "[1,2,]", "not a JSON array of numbers"},
+      {"plant_state", "x", 1, "[1,2] x", "not a JSON array of numbers"},
+      {"plant_state", "x", 1, "[nan,1]", "not a JSON array of numbers"},
+      {"plant_state", "x", 1, "[1,inf]", "not a JSON array of numbers"},
+      {"plant_state", "x", 1, "[+1,2]", "not a JSON array of numbers"},
+      {"plant_state", "x", 1, "[.5,2]", "not a JSON array of numbers"},
+      {"plant_state", "x", 1, "[1e400,2]", "not a JSON array of numbers"},
+      {"plant_state", "x", 1, "[1,2,3]", "3 values where the run's rows have 2"},
+      {"plant_state", "x_true", 0, "[1]", "1 values where the run's rows have 2"},
+      {"plant_state", "d", 2, "[]", "0 values where the run's rows have 1"},
+      {"membership", "mu", 2, "{\"mu\": 1}", "not a JSON array of numbers"},
+      {"membership", "theta", 1, "[1,2]", "2 values where the run's rows have 1"},
+      {"local_control", "du", 0, "[1,2]", "2 values where the run's rows have 1"},
+      {"command", "u", 2, "", "not a JSON array of numbers: ''"},
+  };
+  for (const auto& c : cases) {
+    SCOPED_TRACE(std::string(c.table) + "." + c.column + " = " + c.text);
+    const std::string set = std::string("UPDATE ") + c.table + " SET " + c.column + " = ?1 WHERE step = " +
+                            std::to_string(c.step) + (std::string(c.table) == "local_control" ? " AND region = 1" : "");
+    const std::string original = query_text(db(), std::string("SELECT ") + c.column + " FROM " + c.table +
+                                                      " WHERE step = " + std::to_string(c.step));
+    const auto update = [&](const std::string& text) {
+      sqlite3* raw = nullptr;
+      ASSERT_EQ(sqlite3_open(db().c_str(), &raw), SQLITE_OK);
+      sqlite3_stmt* st = nullptr;
+      ASSERT_EQ(sqlite3_prepare_v2(raw, set.c_str(), -1, &st, nullptr), SQLITE_OK) << sqlite3_errmsg(raw);
+      sqlite3_bind_text(st, 1, text.c_str(), -1, SQLITE_TRANSIENT);
+      EXPECT_EQ(sqlite3_step(st), SQLITE_DONE) << sqlite3_errmsg(raw);
+      sqlite3_finalize(st);
+      sqlite3_close(raw);
+    };
+    update(c.text);
+    RunReader r(db());
+    try {
+      const std::string t = c.table;
+      if (t == "plant_state") r.plant_state("r");
+      else if (t == "membership") r.membership("r");
+      else if (t == "local_control") r.local_control("r");
+      else r.commands("r");
+      ADD_FAILURE() << "expected a refusal";
+    } catch (const std::runtime_error& e) {
+      const std::string msg = e.what();
+      const std::string named = db().string() + ": " + c.table + "." + c.column + " at step " + std::to_string(c.step) + ": ";
+      EXPECT_EQ(msg.rfind(named, 0), 0u) << msg;
+      EXPECT_NE(msg.find(c.why), std::string::npos) << msg;
+    }
+    update(original);
+    EXPECT_NO_THROW(expect_run(RunReader(db()), "r", small_run()));
+  }
+}
+
+// A writer refuses, at push, a non-finite value (the loop records none) and an array of another
+// size than the run's earlier rows, naming file, table, column and step; the run's other rows
+// are recorded, and the next run has sizes of its own.
+TEST_F(RecordingTest, NonFiniteOrMisSizedRowsAreRefusedAtPush) {
+  RunWriter w(db());
+  w.begin_run(make_run("r"));
+  const auto refused = [&](const auto& row, const std::string& named, const std::string& why) {
+    try {
+      w.push(row);
+      ADD_FAILURE() << "expected a refusal: " << named;
+    } catch (const std::invalid_argument& e) {
+      const std::string msg = e.what();
+      EXPECT_EQ(msg.rfind(db().string() + ": " + named + ": ", 0), 0u) << msg;
+      EXPECT_NE(msg.find(why), std::string::npos) << msg;
+    }
+  };
+  PlantStateRow nan_row = plant(0);
+  nan_row.x_true[3] = std::numeric_limits<double>::quiet_NaN();
+  refused(nan_row, "plant_state.x_true at step 0", "non-finite value nan (the loop records only finite values)");
+  CommandRow inf_cmd{4, {1.0, std::numeric_limits<double>::infinity(), 0.0}, 1, false};
+  refused(inf_cmd, "command.u at step 4", "non-finite value inf");
+  w.push(plant(0));
+  PlantStateRow short_row = plant(1);
+  short_row.x.pop_back();
+  refused(short_row, "plant_state.x at step 1", "5 values where the run's rows have 6");
+  PlantStateRow short_d = plant(1);
+  short_d.disturbance.push_back(0.0);
+  refused(short_d, "plant_state.d at step 1", "4 values where the run's rows have 3");
+  refused(MembershipRow{1, {0.5}, {0.25, -std::numeric_limits<double>::infinity()}, false}, "membership.mu at step 1",
+          "non-finite value -inf");
+  w.push(MembershipRow{1, {0.5}, {0.25, 0.75}, false});
+  refused(MembershipRow{2, {0.5, 0.1}, {0.25, 0.75}, false}, "membership.theta at step 2",
+          "2 values where the run's rows have 1");
+  refused(LocalControlRow{1, 1, "c", {1, 2}, {1}, 0, 1, 2.0}, "local_control.du at step 1",
+          "1 values where the run's rows have 2");
+  w.push(plant(1));
+  w.end_run();
+  w.begin_run(make_run("other"));
+  w.push(small_run().ps[0]);
+  w.end_run();
+  EXPECT_TRUE(w.last_error().empty()) << w.last_error();
+  EXPECT_EQ(w.stats().rows_queued, 4u);
+  RunReader r(db());
+  expect_same(r.plant_state("r"), {plant(0), plant(1)});
+  EXPECT_EQ(r.membership("r").size(), 1u);
+  EXPECT_TRUE(r.commands("r").empty());
+  expect_same(r.plant_state("other"), {small_run().ps[0]});
 }

@@ -252,7 +252,7 @@ TEST_F(Trust, ForeignCommandsInARealtimeRunAreNeverObeyed) {
   ASSERT_GE(std::atoi(summary_field(log, "commands").c_str()), 100) << log;
   tsmpc::recording::RunReader r(db_);
   const std::string run = only_run(r);
-  const std::array<double, 3> intruder{50.0, -50.0, 50.0};
+  const std::vector<double> intruder{50.0, -50.0, 50.0};
   for (const auto& c : r.commands(run)) ASSERT_NE(c.u, intruder) << "an intruder's command was recorded at step " << c.step;
   const auto states = r.plant_state(run);
   ASSERT_EQ(states.size(), 300u);
