@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <optional>
 #include <ostream>
 #include <stdexcept>
@@ -19,7 +20,6 @@
 #include <vector>
 
 #include "control/closed_loop.hpp"
-#include "control/dimensions.hpp"
 #include "control/config.hpp"
 #include "metrics/indexes.hpp"
 #include "recording/run_db.hpp"
@@ -32,12 +32,11 @@ class AnalysisError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// The sizes of a recording (schema version 3: x1..x6, mu1..mu4, three outputs paired with three
-// inputs), those of the messages the loop carries (control/dimensions.hpp).
-inline constexpr int kChannels = 3;  // outputs phi, theta, psi paired with inputs u1..u3
-inline constexpr int kRegions = control::kRegions;
-/// A command within this distance (N m) of u_min or u_max sits on the bound (the QP's active
-/// bounds are met to ~1e-10 relative; blending equal commands moves them by ulps).
+// A run is analysed with the sizes of the model it flew (model_of_run): its ny outputs and nu
+// inputs, channel i pairing output i with input u_i (max(ny, nu) channels, the model's order),
+// and its V regions 1..V.
+/// A command within this distance (in its input's unit) of u_min or u_max sits on the bound (the
+/// QP's active bounds are met to ~1e-10 relative; blending equal commands moves them by ulps).
 inline constexpr double kSaturationTolerance = 1e-9;
 
 // ---------------------------------------------------------------------------------------------
@@ -49,14 +48,14 @@ struct RecordOptions {
   bool end_run = true;              ///< false leaves the run incomplete (as a killed recorder)
   /// Swaps that were passed to run_closed_loop (ClosedLoopOptions::changes): each one adds a
   /// controller_config row and a controller_change event; its controller id is
-  /// "<region's id>-s<step>".
+  /// "<region's id>-s<step>" (region 1..V).
   std::vector<control::TuningChange> changes;
   /// Tuning the run started with; cfg.tuning when not set.
   std::optional<control::TuningSet> tuning;
 };
 
-/// The default controller ids: "<method>-r<region>" (region 1..4).
-std::array<std::string, kRegions> default_controller_ids(const control::TuningSet& tuning);
+/// The default controller ids: "<method>-r<region>", one per region of `tuning` (1..V).
+std::vector<std::string> default_controller_ids(const control::TuningSet& tuning);
 
 /// Writes `result` as run `run_id` into `writer`, in the schema the recorder uses:
 ///   runs         config_json = recording::RunConfig (the plant's RunInfo format) with
@@ -64,43 +63,53 @@ std::array<std::string, kRegions> default_controller_ids(const control::TuningSe
 ///   plant_state  x(k) as the loop received it (measured), u_prev = the command of step k-1
 ///                (u_prev0 at k = 0), y_des(k), x_true(k), disturbance d(t_k)
 ///   membership   theta, mu, outside
-///   local_control one row per region: u, du, status = int(qp::QpStatus), iterations, solve_us
+///   local_control one row per region (1..V): u, du, status = int(qp::QpStatus), iterations, solve_us
 ///   command      u(k), regions_mask, degraded
 ///   controller_config one row per region (method, nc, np, lambda as a JSON array), plus swaps
 ///   events       start (step 0) and stop (step N, text = N) from source "in-process"
+/// Every array has the model's size (any model: the recording is sized by it).
 /// Then flushes, and calls end_run() unless options.end_run is false.
-/// Throws std::logic_error if a run is already open in `writer`, std::runtime_error if a row
-/// was rejected (e.g. a duplicate run id).
+/// Throws std::invalid_argument unless controller_ids has one id per region of the model,
+/// std::logic_error if a run is already open in `writer`, std::runtime_error if a row was
+/// rejected (e.g. a duplicate run id).
 void record_closed_loop(const control::ClosedLoopResult& result, const control::SystemConfig& cfg,
                         recording::RunWriter& writer, const std::string& run_id,
-                        const std::array<std::string, kRegions>& controller_ids,
-                        const RecordOptions& options = {});
+                        const std::vector<std::string>& controller_ids, const RecordOptions& options = {});
 
 // ---------------------------------------------------------------------------------------------
 // Analysis.
 
-/// The time series of one run (aligned with plant_state steps; NaN where a row is missing).
+/// An output or input of the run's model: its name and unit (model::Output, model::Input).
+struct Signal {
+  std::string name, unit;
+};
+
+/// The time series of one run (aligned with plant_state steps; NaN where a row is missing), one
+/// vector per output (ny), input (nu) or region (V) of the run's model.
 struct RunSeries {
+  std::vector<Signal> outputs;  ///< the model's outputs, e.g. phi, theta, psi [rad]
+  std::vector<Signal> inputs;   ///< the model's inputs, e.g. tau_phi, tau_theta, tau_psi [N m]
   std::vector<std::int64_t> step;
   std::vector<double> t;
-  std::array<std::vector<double>, kChannels> y;       ///< true outputs phi, theta, psi = xt1, xt3, xt5 (indexes use them)
-  std::array<std::vector<double>, kChannels> y_meas;  ///< measured outputs x1, x3, x5 (what the controllers read)
-  std::array<std::vector<double>, kChannels> disturbance;  ///< d1..d3 (N m), the torque disturbance at t_k
-  std::array<std::vector<double>, kChannels> ydes;    ///< references
-  std::array<std::vector<double>, kChannels> u;     ///< blended command u(k) (command table)
-  std::array<std::vector<double>, kRegions> mu;     ///< memberships
-  /// local[j][i]: region j+1's command on channel i (the row of the controller that answered;
+  std::vector<std::vector<double>> y;            ///< true outputs: the model's outputs of x_true (indexes use them)
+  std::vector<std::vector<double>> y_meas;       ///< measured outputs: of x (what the controllers read)
+  std::vector<std::vector<double>> disturbance;  ///< d_i at t_k, per input, in the input's unit
+  std::vector<std::vector<double>> ydes;         ///< references, per output
+  std::vector<std::vector<double>> u;            ///< blended command u(k) (command table), per input
+  std::vector<std::vector<double>> mu;           ///< memberships, per region
+  /// local[j][i]: region j+1's command on input i (the row of the controller that answered;
   /// with several controllers per region, the last one in controller_id order).
-  std::array<std::array<std::vector<double>, kChannels>, kRegions> local;
-  std::array<std::vector<double>, kRegions> solve_us;  ///< every solve time of region j+1
-  std::optional<std::array<double, kChannels>> u_min, u_max;  ///< input bounds from the config
+  std::vector<std::vector<std::vector<double>>> local;
+  std::vector<std::vector<double>> solve_us;           ///< every solve time of region j+1
+  std::optional<std::vector<double>> u_min, u_max;     ///< input bounds from the config
 };
 
 /// Indexes of one channel (output i with input u_i). NaN where an index is undefined (no rise,
-/// no settling, no step, no samples) with the reason in `note`.
+/// no settling, no step, no samples, no output or no input of that number) with the reason in
+/// `note`.
 struct ChannelIndexes {
-  std::string output;  ///< "phi", "theta", "psi"
-  std::string input;   ///< "u1", "u2", "u3"
+  std::string output;  ///< the model's output name, e.g. "phi"; empty when i >= ny
+  std::string input;   ///< "u1", "u2", ...; empty when i >= nu
   double y0 = 0, r = 0;
   double rt = 0, st = 0, ov = 0, se = 0;
   bool rose = false, settled = false;
@@ -126,7 +135,7 @@ struct RegionHealth {
 struct TableCount {
   std::string table;
   std::int64_t rows = 0;
-  std::int64_t expected = 0;  ///< from the plant_state steps (local_control: 4 per step)
+  std::int64_t expected = 0;  ///< from the plant_state steps (local_control: V per step)
   bool ok() const { return rows >= expected; }
 };
 
@@ -153,7 +162,8 @@ struct RunReport {
   recording::RunInfo info;
   std::int64_t steps = 0;  ///< plant_state rows
   double Ts = 0;           ///< from the config, else from the sample times
-  std::array<ChannelIndexes, kChannels> channels;
+  std::string model;  ///< the name of the model the run flew (model_of_run)
+  std::vector<ChannelIndexes> channels;  ///< max(ny, nu) of them
 
   bool sdi_available = false;
   std::string sdi_note;  ///< why SDI is unavailable, or how it was computed
@@ -167,12 +177,12 @@ struct RunReport {
   bool certified = false;
   std::string certificate;  ///< the verdict, or why it is unavailable
 
-  /// max_k |y_meas - y| per output (rad): the sensor error on the outputs; 0 for an ideal sensor.
-  std::array<double, kChannels> sensor_error_max{};
-  /// max_k |d_i(t_k)| per axis (N m); 0 when no disturbance acts.
-  std::array<double, kChannels> disturbance_max{};
+  /// max_k |y_meas - y| per output: the sensor error on the outputs; 0 for an ideal sensor.
+  std::vector<double> sensor_error_max;
+  /// max_k |d_i(t_k)| per input; 0 when no disturbance acts.
+  std::vector<double> disturbance_max;
 
-  std::array<RegionHealth, kRegions> regions;
+  std::vector<RegionHealth> regions;  ///< 1..V
   std::int64_t degraded_steps = 0;   ///< command rows with degraded = 1
   std::int64_t outside_steps = 0;    ///< membership rows with outside = 1
   std::int64_t deadline_misses = 0;  ///< events of kind "deadline_miss"
@@ -187,9 +197,11 @@ struct RunReport {
   RunSeries series;
 };
 
-/// Analyses run `run_id` (empty: the last run by started_at). Throws AnalysisError when the
-/// database holds no runs, the run is unknown (the message lists the ids) or has no plant_state
-/// rows. An incomplete run is analysed and flagged (complete = false, warnings).
+/// Analyses run `run_id` (empty: the last run by started_at) with the sizes of its model. Throws
+/// AnalysisError when the database holds no runs, the run is unknown (the message lists the ids),
+/// has no plant_state rows, its model cannot be known, or a row's array is not of the model's
+/// size (naming table, column, step and both sizes). An incomplete run is analysed and flagged
+/// (complete = false, warnings).
 RunReport analyze_run(const recording::RunReader& reader, const std::string& run_id = {});
 
 /// The spectral radius rho(A - B K_mpc) of one region's unconstrained closed loop (eq. 13-14).
@@ -198,6 +210,11 @@ double closed_loop_spectral_radius(const control::SystemConfig& cfg, const contr
 /// Parses a run's config_json: the plant's JSON with "system_yaml" (and "system_file" for the
 /// base directory of relative paths), or a bare SystemConfig YAML text. nullopt + `why` if not.
 std::optional<control::SystemConfig> config_of_run(const recording::RunInfo& info, std::string* why = nullptr);
+/// The model run `info` flew: `cfg`'s (its configuration, when available), else the model text
+/// the run recorded, else the built-in quad-tilt-wing for runs recorded before models were
+/// (no "model_yaml" nor "model_name" other than qtw). Throws AnalysisError when neither is known.
+std::shared_ptr<const model::Model> model_of_run(const recording::RunInfo& info,
+                                                 const std::optional<control::SystemConfig>& cfg);
 
 // ---------------------------------------------------------------------------------------------
 // Comparison.

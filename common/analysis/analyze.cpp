@@ -8,6 +8,7 @@
 
 #include "analysis/analysis.hpp"
 #include "control/prediction.hpp"
+#include "model/model_file.hpp"
 #include "qp/dense_qp.hpp"
 #include "recording/run_config.hpp"
 #include "tuning/certify.hpp"
@@ -17,8 +18,6 @@ namespace tsmpc::analysis {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-constexpr std::array<const char*, kChannels> kOutputs{"phi", "theta", "psi"};
-constexpr std::array<const char*, kChannels> kInputs{"u1", "u2", "u3"};
 
 std::string status_name(int status) {
   if (status >= static_cast<int>(qp::QpStatus::Solved) && status <= static_cast<int>(qp::QpStatus::NotSetUp))
@@ -26,8 +25,9 @@ std::string status_name(int status) {
   return "status " + std::to_string(status);
 }
 
-// lambda_json of a controller_config row: n_in*Nc values, or n_in values held over Nc.
-std::optional<control::RegionTuning> tuning_of(const recording::ControllerConfigRow& c, std::string& why) {
+// lambda_json of a controller_config row: nu*Nc values, or nu values held over Nc.
+std::optional<control::RegionTuning> tuning_of(const recording::ControllerConfigRow& c, const model::Model& m,
+                                               std::string& why) {
   control::RegionTuning t;
   t.region = c.region;
   t.nc = c.nc;
@@ -36,9 +36,9 @@ std::optional<control::RegionTuning> tuning_of(const recording::ControllerConfig
     const auto j = nlohmann::json::parse(c.lambda_json);
     const auto v = j.get<std::vector<double>>();
     Eigen::VectorXd l = Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
-    if (l.size() == kChannels && c.nc > 1) l = l.replicate(c.nc, 1).eval();
+    if (l.size() == m.nu() && c.nc > 1) l = l.replicate(c.nc, 1).eval();
     t.lambda = l;
-    control::validate(t, kChannels, kRegions);
+    control::validate(t, m.nu(), m.nv());
   } catch (const std::exception& e) {
     why = "controller " + c.controller_id + " (region " + std::to_string(c.region) + "): " + e.what();
     return std::nullopt;
@@ -75,6 +75,24 @@ std::optional<control::SystemConfig> config_of_run(const recording::RunInfo& inf
   }
 }
 
+std::shared_ptr<const model::Model> model_of_run(const recording::RunInfo& info,
+                                                 const std::optional<control::SystemConfig>& cfg) {
+  if (cfg) return cfg->model;
+  const auto rc = recording::RunConfig::from_json(info.config_json);
+  const std::string run = "run " + info.run_id;
+  try {
+    if (rc && rc->model_yaml) return std::make_shared<const model::Model>(model::parse_model(*rc->model_yaml, run + " model_yaml"));
+    if (!rc || rc->model_name.empty() || rc->model_name == control::kBuiltinModel)
+      return std::make_shared<const model::Model>(
+          model::parse_model(std::string(control::builtin_model_text()), control::kBuiltinModelSource));
+  } catch (const std::exception& e) {
+    throw AnalysisError(run + ": its model cannot be read: " + e.what());
+  }
+  throw AnalysisError(run + " flew model '" + rc->model_name +
+                      "', whose text it did not record (model_yaml_truncated) and whose configuration is "
+                      "unavailable: its sizes are unknown");
+}
+
 double closed_loop_spectral_radius(const control::SystemConfig& cfg, const control::RegionTuning& tuning) {
   const control::LocalMpcProblem prob = control::make_local_problem(cfg, tuning);
   const control::AugmentedModel a = control::augment(prob.model);
@@ -94,20 +112,31 @@ struct RunTables {
   std::vector<recording::EventRow> ev;
 };
 
-// The series hold 6 states, 3 inputs and outputs and 4 regions: refuses a run of other sizes.
-void check_sizes(const recording::RunReader& reader, const std::string& run_id, const RunTables& t) {
-  const auto bad = [&](const char* table, std::int64_t step) {
-    return AnalysisError(reader.file().string() + ": run " + run_id + " " + table + " at step " + std::to_string(step) +
-                         ": the analysis reads runs of 6 states, 3 inputs, 3 outputs, 2 premises and 4 regions");
+// Every array of the run has its model's size; AnalysisError naming table, column and step if not.
+void check_sizes(const recording::RunReader& reader, const std::string& run_id, const RunTables& t,
+                 const model::Model& m) {
+  const auto check = [&](const char* table, const char* column, std::int64_t step, std::size_t n, int want) {
+    if (n == static_cast<std::size_t>(want)) return;
+    throw AnalysisError(reader.file().string() + ": run " + run_id + " " + table + "." + column + " at step " +
+                        std::to_string(step) + ": " + std::to_string(n) + " values where its model '" + m.name() +
+                        "' has " + std::to_string(want));
   };
-  for (const auto& p : t.ps)
-    if (p.x.size() != 6 || p.u_prev.size() != 3 || p.ydes.size() != 3) throw bad("plant_state", p.step);
-  for (const auto& m : t.mem)
-    if (m.theta.size() != 2 || m.mu.size() != kRegions) throw bad("membership", m.step);
-  for (const auto& l : t.loc)
-    if (l.u.size() != kChannels) throw bad("local_control", l.step);
-  for (const auto& c : t.cmd)
-    if (c.u.size() != kChannels) throw bad("command", c.step);
+  for (const auto& p : t.ps) {
+    check("plant_state", "x", p.step, p.x.size(), m.nx());
+    check("plant_state", "u_prev", p.step, p.u_prev.size(), m.nu());
+    check("plant_state", "ydes", p.step, p.ydes.size(), m.ny());
+    check("plant_state", "x_true", p.step, p.x_true.size(), m.nx());
+    check("plant_state", "d", p.step, p.disturbance.size(), m.nu());
+  }
+  for (const auto& r : t.mem) {
+    check("membership", "theta", r.step, r.theta.size(), m.np());
+    check("membership", "mu", r.step, r.mu.size(), m.nv());
+  }
+  for (const auto& l : t.loc) {
+    check("local_control", "u", l.step, l.u.size(), m.nu());
+    check("local_control", "du", l.step, l.du.size(), m.nu());
+  }
+  for (const auto& c : t.cmd) check("command", "u", c.step, c.u.size(), m.nu());
 }
 
 // Run `run_id_in` (empty: the last one); AnalysisError naming the known ids when it is not there.
@@ -125,53 +154,79 @@ recording::RunInfo find_run(const recording::RunReader& reader, const std::strin
   return *info;
 }
 
+// The report's vectors sized by the run's model m, over N plant_state steps.
+void size_report(RunReport& rep, const model::Model& m, std::size_t N) {
+  const auto ny = static_cast<std::size_t>(m.ny()), nu = static_cast<std::size_t>(m.nu()),
+             nv = static_cast<std::size_t>(m.nv());
+  RunSeries& s = rep.series;
+  rep.model = m.name();
+  for (const auto& o : m.outputs()) s.outputs.push_back({o.name, o.unit});
+  for (const auto& i : m.inputs()) s.inputs.push_back({i.name, i.unit});
+  s.y.resize(ny);
+  s.y_meas.resize(ny);
+  s.ydes.resize(ny);
+  s.disturbance.resize(nu);
+  s.u.assign(nu, std::vector<double>(N, kNaN));
+  s.mu.assign(nv, std::vector<double>(N, kNaN));
+  s.local.assign(nv, std::vector<std::vector<double>>(nu, std::vector<double>(N, kNaN)));
+  s.solve_us.resize(nv);
+  rep.sensor_error_max.assign(ny, 0.0);
+  rep.disturbance_max.assign(nu, 0.0);
+  rep.regions.resize(nv);
+  for (std::size_t j = 0; j < nv; ++j) rep.regions[j].region = static_cast<int>(j) + 1;
+  rep.channels.resize(std::max(ny, nu));
+}
+
 // The plant's series (true and measured outputs, disturbances, references), the commands and
 // the memberships, on the plant_state steps. Returns step -> row of plant_state.
-std::unordered_map<std::int64_t, std::size_t> plant_series(RunReport& rep, const RunTables& t) {
+std::unordered_map<std::int64_t, std::size_t> plant_series(RunReport& rep, const RunTables& t, const model::Model& m) {
   RunSeries& s = rep.series;
   std::unordered_map<std::int64_t, std::size_t> index;
+  Eigen::VectorXd y(m.ny()), y_meas(m.ny());
+  const auto vec = [](const std::vector<double>& v) {
+    return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+  };
   for (std::size_t k = 0; k < t.ps.size(); ++k) {
     const auto& p = t.ps[k];
     index[p.step] = k;
     s.step.push_back(p.step);
     s.t.push_back(p.t);
-    for (int i = 0; i < kChannels; ++i) {
-      s.y[i].push_back(p.x_true[2 * i]);
-      s.y_meas[i].push_back(p.x[2 * i]);
-      s.disturbance[i].push_back(p.disturbance[i]);
+    m.output_values(vec(p.x_true), y);
+    m.output_values(vec(p.x), y_meas);
+    for (std::size_t i = 0; i < s.y.size(); ++i) {
+      const auto e = static_cast<Eigen::Index>(i);
+      s.y[i].push_back(y[e]);
+      s.y_meas[i].push_back(y_meas[e]);
       s.ydes[i].push_back(p.ydes[i]);
-      rep.sensor_error_max[i] = std::max(rep.sensor_error_max[i], std::abs(p.x[2 * i] - p.x_true[2 * i]));
+      rep.sensor_error_max[i] = std::max(rep.sensor_error_max[i], std::abs(y_meas[e] - y[e]));
+    }
+    for (std::size_t i = 0; i < s.disturbance.size(); ++i) {
+      s.disturbance[i].push_back(p.disturbance[i]);
       rep.disturbance_max[i] = std::max(rep.disturbance_max[i], std::abs(p.disturbance[i]));
     }
   }
-  const std::size_t N = t.ps.size();
-  for (auto& v : s.u) v.assign(N, kNaN);
-  for (auto& v : s.mu) v.assign(N, kNaN);
-  for (auto& r : s.local)
-    for (auto& v : r) v.assign(N, kNaN);
   for (const auto& c : t.cmd)
     if (auto it = index.find(c.step); it != index.end())
-      for (int i = 0; i < kChannels; ++i) s.u[i][it->second] = c.u[i];
-  for (const auto& m : t.mem) {
-    if (m.outside) ++rep.outside_steps;
-    if (auto it = index.find(m.step); it != index.end())
-      for (int j = 0; j < kRegions; ++j) s.mu[j][it->second] = m.mu[j];
+      for (std::size_t i = 0; i < s.u.size(); ++i) s.u[i][it->second] = c.u[i];
+  for (const auto& r : t.mem) {
+    if (r.outside) ++rep.outside_steps;
+    if (auto it = index.find(r.step); it != index.end())
+      for (std::size_t j = 0; j < s.mu.size(); ++j) s.mu[j][it->second] = r.mu[j];
   }
   return index;
 }
 
 // The local controls: per region its series, solve times and QP statuses. Returns the
 // controller that answered the latest step of each region ("" if none).
-std::array<std::string, kRegions> local_series(RunReport& rep, const RunTables& t,
-                                               const std::unordered_map<std::int64_t, std::size_t>& index) {
+std::vector<std::string> local_series(RunReport& rep, const RunTables& t,
+                                      const std::unordered_map<std::int64_t, std::size_t>& index) {
   RunSeries& s = rep.series;
-  std::array<std::string, kRegions> last_controller;
-  std::array<std::int64_t, kRegions> last_controller_step;
-  last_controller_step.fill(-1);
-  for (int j = 0; j < kRegions; ++j) rep.regions[j].region = j + 1;
+  const int nv = static_cast<int>(rep.regions.size());
+  std::vector<std::string> last_controller(rep.regions.size());
+  std::vector<std::int64_t> last_controller_step(rep.regions.size(), -1);
   for (const auto& l : t.loc) {
-    if (l.region < 1 || l.region > kRegions) continue;
-    const int j = l.region - 1;
+    if (l.region < 1 || l.region > nv) continue;
+    const auto j = static_cast<std::size_t>(l.region - 1);
     auto& h = rep.regions[j];
     s.solve_us[j].push_back(l.solve_us);
     ++h.status_counts[status_name(l.status)];
@@ -183,9 +238,9 @@ std::array<std::string, kRegions> local_series(RunReport& rep, const RunTables& 
       last_controller[j] = l.controller_id;
     }
     if (auto it = index.find(l.step); it != index.end())
-      for (int i = 0; i < kChannels; ++i) s.local[j][i][it->second] = l.u[i];
+      for (std::size_t i = 0; i < s.local[j].size(); ++i) s.local[j][i][it->second] = l.u[i];
   }
-  for (int j = 0; j < kRegions; ++j)
+  for (std::size_t j = 0; j < rep.regions.size(); ++j)
     if (!s.solve_us[j].empty()) rep.regions[j].solve_us = metrics::summarize(s.solve_us[j]);
   return last_controller;
 }
@@ -229,18 +284,18 @@ void certify_run(RunReport& rep, const control::SystemConfig& cfg, const control
 // SDI from the config's vertex models and the controller_config rows, and the certificate of the
 // same tunings; each region's spectral radius (NaN where unknown).
 void stability(RunReport& rep, const control::SystemConfig& cfg, const RunTables& t,
-               const std::array<std::string, kRegions>& last_controller) {
-  std::array<double, kRegions> rho;
-  rho.fill(kNaN);
+               const std::vector<std::string>& last_controller) {
+  const int nv = cfg.model->nv();
+  std::vector<double> rho(static_cast<std::size_t>(nv), kNaN);
   std::string why;
   bool ok = true;
   std::vector<std::string> from_config;
   control::TuningSet used;  // what SDI is computed from, for the certificate
-  used.regions.resize(kRegions);
-  for (int j = 0; j < kRegions && ok; ++j) {
+  used.regions.resize(static_cast<std::size_t>(nv));
+  for (int j = 0; j < nv && ok; ++j) {
     std::optional<control::RegionTuning> tuning;
-    if (const auto* pick = sdi_row(t.ccf, j, last_controller[j])) {
-      tuning = tuning_of(*pick, why);
+    if (const auto* pick = sdi_row(t.ccf, j, last_controller[static_cast<std::size_t>(j)])) {
+      tuning = tuning_of(*pick, *cfg.model, why);
       rep.regions[j].sdi_controller = pick->controller_id;
     } else {
       tuning = cfg.tuning.regions[j];
@@ -259,7 +314,7 @@ void stability(RunReport& rep, const control::SystemConfig& cfg, const RunTables
       ok = false;
     }
   }
-  for (int j = 0; j < kRegions; ++j) rep.regions[j].spectral_radius = rho[j];
+  for (std::size_t j = 0; j < rho.size(); ++j) rep.regions[j].spectral_radius = rho[j];
   if (!ok) {
     rep.sdi_note = "SDI unavailable: " + why;
     rep.certificate = "certificate unavailable: " + why;
@@ -278,15 +333,12 @@ void stability(RunReport& rep, const control::SystemConfig& cfg, const RunTables
 
 void add_note(ChannelIndexes& c, const std::string& note) { c.note += std::string(c.note.empty() ? "" : "; ") + note; }
 
-// Output i's step indexes and input i's control indexes and saturation.
-void channel_indexes(RunReport& rep, int i, const RunTables& t, const std::string& cfg_why) {
+// Output i's step indexes.
+void output_indexes(const RunReport& rep, ChannelIndexes& c, std::size_t i) {
   const RunSeries& s = rep.series;
-  ChannelIndexes& c = rep.channels[i];
-  c.output = kOutputs[i];
-  c.input = kInputs[i];
+  c.output = s.outputs[i].name;
   c.y0 = s.y[i].front();
   c.r = s.ydes[i].back();
-  c.sdi = rep.sdi;
   try {
     const auto st = metrics::step_indexes(s.y[i], rep.Ts, c.y0, c.r);
     c.rt = st.rise_time;
@@ -302,6 +354,13 @@ void channel_indexes(RunReport& rep, int i, const RunTables& t, const std::strin
     c.se = std::abs(c.r - s.y[i].back());
     c.note = std::string("step indexes undefined: ") + e.what();
   }
+}
+
+// Input i's control indexes and saturation.
+void input_indexes(const RunReport& rep, ChannelIndexes& c, std::size_t i, const RunTables& t,
+                   const std::string& cfg_why) {
+  const RunSeries& s = rep.series;
+  c.input = "u" + std::to_string(i + 1);
   std::vector<double> u;
   for (const auto& r : t.cmd) u.push_back(r.u[i]);
   if (u.empty()) {
@@ -329,18 +388,39 @@ void channel_indexes(RunReport& rep, int i, const RunTables& t, const std::strin
   }
 }
 
+// Channel i: output i's step indexes and input i's control indexes, NaN for a side the model
+// has not (more outputs than inputs, or the other way).
+void channel_indexes(RunReport& rep, std::size_t i, const RunTables& t, const std::string& cfg_why) {
+  const RunSeries& s = rep.series;
+  ChannelIndexes& c = rep.channels[i];
+  c.sdi = rep.sdi;
+  if (i < s.outputs.size()) {
+    output_indexes(rep, c, i);
+  } else {
+    c.y0 = c.r = c.rt = c.st = c.ov = c.se = kNaN;
+    c.note = "no output " + std::to_string(i + 1) + " (the model has " + std::to_string(s.outputs.size()) + ")";
+  }
+  if (i < s.inputs.size()) {
+    input_indexes(rep, c, i, t, cfg_why);
+  } else {
+    c.varu = c.cse = c.cee = kNaN;
+    add_note(c, "no input u" + std::to_string(i + 1) + " (the model has " + std::to_string(s.inputs.size()) + ")");
+  }
+}
+
 // Row counts against what the plant_state steps imply, and the run's warnings.
 void completeness(RunReport& rep, const recording::RunReader& reader, const RunTables& t,
                   std::optional<std::int64_t> planned_steps) {
   const std::string& run_id = rep.info.run_id;
   const std::int64_t n = rep.steps;
+  const auto nv = static_cast<std::int64_t>(rep.regions.size());
   const std::int64_t starts = event_count(rep, "start"), stops = event_count(rep, "stop");
   rep.completeness = {
       {"plant_state", n, planned_steps ? *planned_steps : n},
       {"membership", static_cast<std::int64_t>(t.mem.size()), n},
-      {"local_control", static_cast<std::int64_t>(t.loc.size()), n * kRegions},
+      {"local_control", static_cast<std::int64_t>(t.loc.size()), n * nv},
       {"command", static_cast<std::int64_t>(t.cmd.size()), n},
-      {"controller_config", static_cast<std::int64_t>(t.ccf.size()), kRegions},
+      {"controller_config", static_cast<std::int64_t>(t.ccf.size()), nv},
       {"events(start+stop)", (starts > 0 ? 1 : 0) + (stops > 0 ? 1 : 0), 2},
   };
   rep.complete = rep.info.complete;
@@ -358,9 +438,9 @@ void completeness(RunReport& rep, const recording::RunReader& reader, const RunT
                            std::to_string(rep.actuation.checked) +
                            " steps: the input the plant applied is not the recorded command (section Actuation)");
   const RunSeries& s = rep.series;
-  for (int i = 0; i < kChannels; ++i) {
+  for (std::size_t i = 0; i < rep.channels.size(); ++i) {
     const auto& c = rep.channels[i];
-    if (!c.saturation || c.saturation->beyond == 0) continue;
+    if (!c.saturation || c.saturation->beyond == 0) continue;  // only an input has one
     char bounds[64];
     std::snprintf(bounds, sizeof bounds, "[%.6g, %.6g]", (*s.u_min)[i], (*s.u_max)[i]);
     rep.warnings.push_back(c.input + ": " + std::to_string(c.saturation->beyond) +
@@ -384,13 +464,15 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
   t.cmd = reader.commands(run_id);
   t.ccf = reader.controller_configs(run_id);
   t.ev = reader.events(run_id);
-  check_sizes(reader, run_id, t);
   const auto n = static_cast<std::int64_t>(t.ps.size());
   rep.steps = n;
 
-  // Configuration: Ts, the input bounds and SDI.
+  // Configuration: the model, Ts, the input bounds and SDI.
   std::string cfg_why;
   const auto cfg = config_of_run(rep.info, &cfg_why);
+  const auto model = model_of_run(rep.info, cfg);
+  check_sizes(reader, run_id, t, *model);
+  size_report(rep, *model, t.ps.size());
   const auto rc = recording::RunConfig::from_json(rep.info.config_json);
   std::optional<std::int64_t> planned_steps;
   if (rc) planned_steps = rc->steps;
@@ -400,16 +482,11 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
     rep.Ts = *rc->ts;
   if (!(rep.Ts > 0) && n >= 2) rep.Ts = (t.ps.back().t - t.ps.front().t) / static_cast<double>(n - 1);
 
-  const auto index = plant_series(rep, t);
+  const auto index = plant_series(rep, t, *model);
   const auto last_controller = local_series(rep, t, index);
   if (cfg) {
-    std::array<double, kChannels> lo{}, hi{};
-    for (int i = 0; i < kChannels; ++i) {
-      lo[i] = cfg->bounds.u_min[i];
-      hi[i] = cfg->bounds.u_max[i];
-    }
-    rep.series.u_min = lo;
-    rep.series.u_max = hi;
+    rep.series.u_min = std::vector<double>(cfg->bounds.u_min.begin(), cfg->bounds.u_min.end());
+    rep.series.u_max = std::vector<double>(cfg->bounds.u_max.begin(), cfg->bounds.u_max.end());
   }
 
   // Health.
@@ -427,7 +504,7 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
     rep.certificate = "certificate unavailable: " + cfg_why;
   }
   if (!rep.sdi_available) rep.sdi = kNaN;
-  for (int i = 0; i < kChannels; ++i) channel_indexes(rep, i, t, cfg_why);
+  for (std::size_t i = 0; i < rep.channels.size(); ++i) channel_indexes(rep, i, t, cfg_why);
   completeness(rep, reader, t, planned_steps);
   return rep;
 }

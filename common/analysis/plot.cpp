@@ -23,24 +23,59 @@ std::string short_num(double v) {
 // Every run-report plot: NaN is missing, a grid, the key outside on the right.
 const std::string kPreamble = "set datafile missing 'NaN'\nset grid\nset key outside right top\n";
 
-constexpr std::array<const char*, kChannels> kOut{"phi", "theta", "psi"};
-constexpr std::array<const char*, kChannels> kIn{"u1 (tau_phi)", "u2 (tau_theta)", "u3 (tau_psi)"};
+// The series file's columns (1-based, gnuplot's), from the run's sizes: t | y (ny) | ydes (ny) |
+// u (nu) | mu (V) | local u (region-major, V nu) | y measured (ny) | d (nu).
+struct Columns {
+  explicit Columns(const RunSeries& s)
+      : ny(static_cast<int>(s.outputs.size())), nu(static_cast<int>(s.inputs.size())), nv(static_cast<int>(s.mu.size())) {}
+  int ny, nu, nv;
+  int y(int i) const { return 2 + i; }
+  int ydes(int i) const { return 2 + ny + i; }
+  int u(int i) const { return 2 + 2 * ny + i; }
+  int mu(int j) const { return 2 + 2 * ny + nu + j; }
+  int local(int j, int i) const { return 2 + 2 * ny + nu + nv + nu * j + i; }
+  int y_meas(int i) const { return 2 + 2 * ny + nu + nv + nu * nv + i; }
+  int d(int i) const { return 2 + 3 * ny + nu + nv + nu * nv + i; }
+};
 
-// Columns: 1 t | 2-4 y (true) | 5-7 ydes | 8-10 u | 11-14 mu | 15-26 local u (region-major) |
-// 27-29 y measured | 30-32 d.
+// Output i's name, its label with the unit ("phi [rad]"); input i's ("u1 (tau_phi) [N m]").
+std::string out_name(const RunSeries& s, int i) { return s.outputs[static_cast<std::size_t>(i)].name; }
+std::string with_unit(const std::string& label, const std::string& unit) {
+  return unit.empty() ? label : label + " [" + unit + "]";
+}
+std::string out_label(const RunSeries& s, int i) {
+  return with_unit(out_name(s, i), s.outputs[static_cast<std::size_t>(i)].unit);
+}
+std::string in_label(const RunSeries& s, int i) {
+  const auto& in = s.inputs[static_cast<std::size_t>(i)];
+  return with_unit("u" + std::to_string(i + 1) + " (" + in.name + ")", in.unit);
+}
+
 fs::path write_series(const RunSeries& s, const fs::path& file) {
+  const Columns c(s);
   std::ofstream f(file);
-  f << "# t y1 y2 y3 ydes1 ydes2 ydes3 u1 u2 u3 mu1 mu2 mu3 mu4 local(j,i) ymeas1 ymeas2 ymeas3 d1 d2 d3\n";
+  const auto names = [&](const char* prefix, int n) {
+    for (int i = 1; i <= n; ++i) f << ' ' << prefix << i;
+  };
+  f << "# t";
+  names("y", c.ny);
+  names("ydes", c.ny);
+  names("u", c.nu);
+  names("mu", c.nv);
+  f << " local(j,i)";
+  names("ymeas", c.ny);
+  names("d", c.nu);
+  f << '\n';
   for (std::size_t k = 0; k < s.t.size(); ++k) {
     f << gp_num(s.t[k]);
-    for (int i = 0; i < kChannels; ++i) f << ' ' << gp_num(s.y[i][k]);
-    for (int i = 0; i < kChannels; ++i) f << ' ' << gp_num(s.ydes[i][k]);
-    for (int i = 0; i < kChannels; ++i) f << ' ' << gp_num(s.u[i][k]);
-    for (int j = 0; j < kRegions; ++j) f << ' ' << gp_num(s.mu[j][k]);
-    for (int j = 0; j < kRegions; ++j)
-      for (int i = 0; i < kChannels; ++i) f << ' ' << gp_num(s.local[j][i][k]);
-    for (int i = 0; i < kChannels; ++i) f << ' ' << gp_num(s.y_meas[i][k]);
-    for (int i = 0; i < kChannels; ++i) f << ' ' << gp_num(s.disturbance[i][k]);
+    for (const auto& v : s.y) f << ' ' << gp_num(v[k]);
+    for (const auto& v : s.ydes) f << ' ' << gp_num(v[k]);
+    for (const auto& v : s.u) f << ' ' << gp_num(v[k]);
+    for (const auto& v : s.mu) f << ' ' << gp_num(v[k]);
+    for (const auto& region : s.local)
+      for (const auto& v : region) f << ' ' << gp_num(v[k]);
+    for (const auto& v : s.y_meas) f << ' ' << gp_num(v[k]);
+    for (const auto& v : s.disturbance) f << ' ' << gp_num(v[k]);
     f << '\n';
   }
   if (!f) throw std::runtime_error(file.string() + ": cannot write");
@@ -48,7 +83,8 @@ fs::path write_series(const RunSeries& s, const fs::path& file) {
 }
 
 // True when channel i's measured output is not its true output at some sample.
-bool measured_differs(const RunSeries& s, int i) {
+bool measured_differs(const RunSeries& s, int c) {
+  const auto i = static_cast<std::size_t>(c);
   for (std::size_t k = 0; k < s.y[i].size(); ++k)
     if (s.y_meas[i][k] != s.y[i][k] && !(std::isnan(s.y_meas[i][k]) && std::isnan(s.y[i][k]))) return true;
   return false;
@@ -61,19 +97,22 @@ bool disturbed(const RunSeries& s) {
   return false;
 }
 
-std::string layout(const std::string& title) {
-  return "set multiplot layout 3,1 title " + gp_quote(title) + "\nset lmargin 12\nset rmargin 22\n";
+// One panel per output or input, stacked.
+std::string layout(int panels, const std::string& title) {
+  return "set multiplot layout " + std::to_string(panels) + ",1 title " + gp_quote(title) +
+         "\nset lmargin 12\nset rmargin 22\n";
 }
 
 std::string bounds_lines(const RunSeries& s, int i) {
   if (!s.u_min || !s.u_max) return "";
-  return ", " + gp_num((*s.u_min)[i]) + " w l dt 3 lw 1.5 lc rgb 'red' t 'u_min', " + gp_num((*s.u_max)[i]) +
+  const auto k = static_cast<std::size_t>(i);
+  return ", " + gp_num((*s.u_min)[k]) + " w l dt 3 lw 1.5 lc rgb 'red' t 'u_min', " + gp_num((*s.u_max)[k]) +
          " w l dt 3 lw 1.5 lc rgb 'red' t 'u_max'";
 }
 
 std::string yrange_for_bounds(const RunSeries& s, int i) {
   if (!s.u_min || !s.u_max) return "set autoscale y\n";
-  const double lo = (*s.u_min)[i], hi = (*s.u_max)[i];
+  const double lo = (*s.u_min)[static_cast<std::size_t>(i)], hi = (*s.u_max)[static_cast<std::size_t>(i)];
   if (!std::isfinite(lo) || !std::isfinite(hi)) return "set autoscale y\n";
   const double pad = 0.1 * (hi - lo);
   return "set yrange [" + gp_num(lo - pad) + ":" + gp_num(hi + pad) + "]\n";
@@ -81,47 +120,52 @@ std::string yrange_for_bounds(const RunSeries& s, int i) {
 
 // The gnuplot scripts of plot_report; `data` is the quoted series file (write_series).
 std::string outputs_script(const RunSeries& s, const std::string& data, const std::string& id) {  // Fig. 3
+  const Columns c(s);
   std::ostringstream b;
-  b << layout("Outputs (true; measured where it differs) and references, run " + id) << "set xlabel 't [s]'\n";
-  for (int i = 0; i < kChannels; ++i) {
-    b << "set ylabel " << gp_quote(std::string(kOut[i]) + " [rad]") << "\nplot " << data << " u 1:" << 2 + i
-      << " w l lw 2 lc rgb '#0060ad' t " << gp_quote(std::string(kOut[i]) + " true") << ", " << data << " u 1:" << 5 + i
-      << " w l dt 2 lw 1.5 lc rgb 'black' t " << gp_quote(std::string(kOut[i]) + "_des");
+  b << layout(c.ny, "Outputs (true; measured where it differs) and references, run " + id) << "set xlabel 't [s]'\n";
+  for (int i = 0; i < c.ny; ++i) {
+    b << "set ylabel " << gp_quote(out_label(s, i)) << "\nplot " << data << " u 1:" << c.y(i)
+      << " w l lw 2 lc rgb '#0060ad' t " << gp_quote(out_name(s, i) + " true") << ", " << data << " u 1:" << c.ydes(i)
+      << " w l dt 2 lw 1.5 lc rgb 'black' t " << gp_quote(out_name(s, i) + "_des");
     if (measured_differs(s, i))  // on top of the true line, small enough to show it
-      b << ", " << data << " u 1:" << 27 + i << " w p pt 7 ps 0.5 lc rgb '#e07000' t "
-        << gp_quote(std::string(kOut[i]) + " measured");
+      b << ", " << data << " u 1:" << c.y_meas(i) << " w p pt 7 ps 0.5 lc rgb '#e07000' t "
+        << gp_quote(out_name(s, i) + " measured");
     b << "\n";
   }
   return b.str();
 }
 
 std::string controls_script(const RunSeries& s, const std::string& data, const std::string& id) {  // Fig. 4
+  const Columns c(s);
   std::ostringstream b;
-  b << layout("Control signals and bounds, run " + id) << "set xlabel 't [s]'\n";
-  for (int i = 0; i < kChannels; ++i)
-    b << yrange_for_bounds(s, i) << "set ylabel " << gp_quote(std::string(kIn[i]) + " [N m]") << "\nplot " << data
-      << " u 1:" << 8 + i << " w steps lw 2 t " << gp_quote(std::string("u") + std::to_string(i + 1))
+  b << layout(c.nu, "Control signals and bounds, run " + id) << "set xlabel 't [s]'\n";
+  for (int i = 0; i < c.nu; ++i)
+    b << yrange_for_bounds(s, i) << "set ylabel " << gp_quote(in_label(s, i)) << "\nplot " << data
+      << " u 1:" << c.u(i) << " w steps lw 2 t " << gp_quote(std::string("u") + std::to_string(i + 1))
       << bounds_lines(s, i) << "\n";
   return b.str();
 }
 
-std::string memberships_script(const std::string& data, const std::string& id) {
+std::string memberships_script(const RunSeries& s, const std::string& data, const std::string& id) {
+  const Columns c(s);
   std::ostringstream b;
   b << "set title " << gp_quote("Memberships, run " + id) << "\nset xlabel 't [s]'\nset ylabel 'mu'\nset yrange [-0.05:1.05]\nplot ";
-  for (int j = 0; j < kRegions; ++j)
-    b << (j ? ", " : "") << data << " u 1:" << 11 + j << " w l lw 2 t " << gp_quote("mu" + std::to_string(j + 1) + " (OA" + std::to_string(j + 1) + ")");
+  for (int j = 0; j < c.nv; ++j)
+    b << (j ? ", " : "") << data << " u 1:" << c.mu(j) << " w l lw 2 t "
+      << gp_quote("mu" + std::to_string(j + 1) + " (OA" + std::to_string(j + 1) + ")");
   b << "\n";
   return b.str();
 }
 
-std::string local_script(const std::string& data, const std::string& id) {
+std::string local_script(const RunSeries& s, const std::string& data, const std::string& id) {
+  const Columns c(s);
   std::ostringstream b;
-  b << layout("Local versus blended commands, run " + id) << "set xlabel 't [s]'\n";
-  for (int i = 0; i < kChannels; ++i) {
-    b << "set ylabel " << gp_quote(std::string(kIn[i]) + " [N m]") << "\nplot ";
-    for (int j = 0; j < kRegions; ++j)
-      b << data << " u 1:" << 15 + 3 * j + i << " w steps lw 1 t " << gp_quote("OA" + std::to_string(j + 1)) << ", ";
-    b << data << " u 1:" << 8 + i << " w steps lw 2.5 lc rgb 'black' t 'blended'\n";
+  b << layout(c.nu, "Local versus blended commands, run " + id) << "set xlabel 't [s]'\n";
+  for (int i = 0; i < c.nu; ++i) {
+    b << "set ylabel " << gp_quote(in_label(s, i)) << "\nplot ";
+    for (int j = 0; j < c.nv; ++j)
+      b << data << " u 1:" << c.local(j, i) << " w steps lw 1 t " << gp_quote("OA" + std::to_string(j + 1)) << ", ";
+    b << data << " u 1:" << c.u(i) << " w steps lw 2.5 lc rgb 'black' t 'blended'\n";
   }
   return b.str();
 }
@@ -152,30 +196,37 @@ std::string solve_times_script(const RunSeries& s, const std::string& id, const 
   }
   if (!(hi > lo)) hi = lo + 1;
   const double w = (hi - lo) / bins;
-  std::vector<std::array<long, kRegions>> count(bins, std::array<long, kRegions>{});
-  for (int j = 0; j < kRegions; ++j)
-    for (double v : s.solve_us[j]) ++count[std::clamp(static_cast<int>((v - lo) / w), 0, bins - 1)][j];
+  const std::size_t nv = s.solve_us.size();
+  std::vector<std::vector<long>> count(bins, std::vector<long>(nv));
+  for (std::size_t j = 0; j < nv; ++j)
+    for (double v : s.solve_us[j]) ++count[static_cast<std::size_t>(std::clamp(static_cast<int>((v - lo) / w), 0, bins - 1))][j];
   {
     std::ofstream f(hist);
     for (int k = 0; k < bins; ++k) {
       f << gp_num(lo + (k + 0.5) * w);
-      for (int j = 0; j < kRegions; ++j) f << ' ' << count[k][j];
+      for (const long n : count[static_cast<std::size_t>(k)]) f << ' ' << n;
       f << '\n';
     }
   }
   b << "set style fill transparent solid 0.35 noborder\nset boxwidth " << gp_num(w) << " absolute\nplot ";
-  for (int j = 0; j < kRegions; ++j)
+  for (std::size_t j = 0; j < nv; ++j)
     b << (j ? ", " : "") << gp_quote(hist.string()) << " u 1:" << 2 + j << " w boxes t " << gp_quote("OA" + std::to_string(j + 1));
   b << "\n";
   return b.str();
 }
 
-std::string disturbance_script(const std::string& data, const std::string& id) {  // the torque disturbance per axis
+// The disturbance per input; d_i acts on the axis of output i when the model has one.
+std::string disturbance_script(const RunSeries& s, const std::string& data, const std::string& id) {
+  const Columns c(s);
   std::ostringstream b;
-  b << layout("Torque disturbance d(t_k), run " + id) << "set xlabel 't [s]'\n";
-  for (int i = 0; i < kChannels; ++i)
-    b << "set ylabel " << gp_quote("d" + std::to_string(i + 1) + " [N m]") << "\nplot " << data << " u 1:" << 30 + i
-      << " w l lw 2 t " << gp_quote("d" + std::to_string(i + 1) + " (" + kOut[i] + " axis)") << "\n";
+  b << layout(c.nu, "Torque disturbance d(t_k), run " + id) << "set xlabel 't [s]'\n";
+  for (int i = 0; i < c.nu; ++i) {
+    const std::string d = "d" + std::to_string(i + 1);
+    b << "set ylabel " << gp_quote(with_unit(d, s.inputs[static_cast<std::size_t>(i)].unit)) << "\nplot " << data
+      << " u 1:" << c.d(i) << " w l lw 2 t "
+      << gp_quote(d + " (" + (i < c.ny ? out_name(s, i) + " axis" : s.inputs[static_cast<std::size_t>(i)].name) + ")")
+      << "\n";
+  }
   return b.str();
 }
 
@@ -194,11 +245,11 @@ std::vector<fs::path> plot_report(const RunReport& r, const fs::path& dir, const
   };
   plot("outputs.png", outputs_script(s, data, id), "outputs");
   plot("controls.png", controls_script(s, data, id), "controls");
-  plot("memberships.png", memberships_script(data, id), "memberships");
-  plot("local_vs_blended.png", local_script(data, id), "local");
+  plot("memberships.png", memberships_script(s, data, id), "memberships");
+  plot("local_vs_blended.png", local_script(s, data, id), "local");
   plot("solve_times.png", solve_times_script(s, id, gp.dir() / "hist.dat"), "solve_times");
   if (disturbed(s)) {
-    plot("disturbance.png", disturbance_script(data, id), "disturbance");
+    plot("disturbance.png", disturbance_script(s, data, id), "disturbance");
   } else {
     // An earlier report's plot in the same directory would describe another run.
     std::error_code ec;
@@ -217,26 +268,32 @@ std::vector<fs::path> plot_compare(const std::vector<RunReport>& reports, const 
     data.push_back(gp_quote(write_series(reports[k].series, gp.dir() / ("run" + std::to_string(k) + ".dat")).string()));
   auto label = [&](std::size_t k) { return k < labels.size() ? labels[k] : reports[k].info.run_id; };
   std::vector<fs::path> out;
+  // On the first run's outputs and inputs; a run without output or input i is left out of its panel.
+  const RunSeries& s0 = reports[0].series;
+  const Columns c0(s0);
   {
     std::ostringstream b;
-    b << layout("Outputs of " + std::to_string(reports.size()) + " runs") << "set xlabel 't [s]'\n";
-    for (int i = 0; i < kChannels; ++i) {
-      b << "set ylabel " << gp_quote(std::string(kOut[i]) + " [rad]") << "\nplot ";
+    b << layout(c0.ny, "Outputs of " + std::to_string(reports.size()) + " runs") << "set xlabel 't [s]'\n";
+    for (int i = 0; i < c0.ny; ++i) {
+      b << "set ylabel " << gp_quote(out_label(s0, i)) << "\nplot ";
       for (std::size_t k = 0; k < reports.size(); ++k)
-        b << data[k] << " u 1:" << 2 + i << " w l lw 2 t " << gp_quote(label(k)) << ", ";
-      b << data[0] << " u 1:" << 5 + i << " w l dt 2 lw 1.5 lc rgb 'black' t " << gp_quote(std::string(kOut[i]) + "_des") << "\n";
+        if (const Columns c(reports[k].series); i < c.ny)
+          b << data[k] << " u 1:" << c.y(i) << " w l lw 2 t " << gp_quote(label(k)) << ", ";
+      b << data[0] << " u 1:" << c0.ydes(i) << " w l dt 2 lw 1.5 lc rgb 'black' t " << gp_quote(out_name(s0, i) + "_des")
+        << "\n";
     }
     out.push_back(dir / "compare_outputs.png");
     gp.run(out.back(), b.str(), "compare_outputs", kPreamble);
   }
   {
     std::ostringstream b;
-    b << layout("Control signals of " + std::to_string(reports.size()) + " runs") << "set xlabel 't [s]'\n";
-    for (int i = 0; i < kChannels; ++i) {
-      b << yrange_for_bounds(reports[0].series, i) << "set ylabel " << gp_quote(std::string(kIn[i]) + " [N m]") << "\nplot ";
+    b << layout(c0.nu, "Control signals of " + std::to_string(reports.size()) + " runs") << "set xlabel 't [s]'\n";
+    for (int i = 0; i < c0.nu; ++i) {
+      b << yrange_for_bounds(s0, i) << "set ylabel " << gp_quote(in_label(s0, i)) << "\nplot ";
       for (std::size_t k = 0; k < reports.size(); ++k)
-        b << (k ? ", " : "") << data[k] << " u 1:" << 8 + i << " w steps lw 2 t " << gp_quote(label(k));
-      b << bounds_lines(reports[0].series, i) << "\n";
+        if (const Columns c(reports[k].series); i < c.nu)
+          b << (k ? ", " : "") << data[k] << " u 1:" << c.u(i) << " w steps lw 2 t " << gp_quote(label(k));
+      b << bounds_lines(s0, i) << "\n";
     }
     out.push_back(dir / "compare_controls.png");
     gp.run(out.back(), b.str(), "compare_controls", kPreamble);

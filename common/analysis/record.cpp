@@ -21,9 +21,9 @@ std::vector<double> values(const V& v) {
 
 }  // namespace
 
-std::array<std::string, kRegions> default_controller_ids(const control::TuningSet& tuning) {
-  std::array<std::string, kRegions> ids;
-  for (int j = 0; j < kRegions; ++j) ids[j] = tuning.method + "-r" + std::to_string(j + 1);
+std::vector<std::string> default_controller_ids(const control::TuningSet& tuning) {
+  std::vector<std::string> ids;
+  for (std::size_t j = 0; j < tuning.regions.size(); ++j) ids.push_back(tuning.method + "-r" + std::to_string(j + 1));
   return ids;
 }
 
@@ -46,12 +46,15 @@ recording::ControllerConfigRow config_row(int region, const std::string& id, con
 // The swaps of step k: a controller_config row and a controller_change event each; `active`
 // follows the controller of each region.
 void record_changes(recording::RunWriter& writer, std::int64_t k, const RecordOptions& options,
-                    const std::string& method, const std::array<std::string, kRegions>& controller_ids,
-                    std::array<std::string, kRegions>& active, const std::string& source) {
+                    const std::string& method, const std::vector<std::string>& controller_ids,
+                    std::vector<std::string>& active, const std::string& source) {
+  const int nv = static_cast<int>(active.size());
   for (const auto& ch : options.changes) {
     if (ch.step != k) continue;
     const int j = ch.tuning.region - 1;
-    if (j < 0 || j >= kRegions) throw std::invalid_argument("RecordOptions.changes: region out of range 1..4");
+    if (j < 0 || j >= nv)
+      throw std::invalid_argument("RecordOptions.changes: region " + std::to_string(ch.tuning.region) +
+                                  " out of range 1.." + std::to_string(nv));
     const std::string previous = active[j];
     active[j] = controller_ids[j] + "-s" + std::to_string(k);
     writer.push(config_row(ch.tuning.region, active[j], method, ch.tuning, k));
@@ -61,9 +64,9 @@ void record_changes(recording::RunWriter& writer, std::int64_t k, const RecordOp
   }
 }
 
-// The rows of one step: plant_state, membership, the four local controls, the command.
+// The rows of one step: plant_state, membership, a local control per region, the command.
 void record_step(recording::RunWriter& writer, const control::ClosedLoopResult& result, std::size_t k,
-                 const control::SystemConfig& cfg, const std::array<std::string, kRegions>& active) {
+                 const control::SystemConfig& cfg, const std::vector<std::string>& active) {
   const auto& s = result.steps[k];
   recording::PlantStateRow p;
   p.step = s.step;
@@ -83,11 +86,11 @@ void record_step(recording::RunWriter& writer, const control::ClosedLoopResult& 
   m.outside = s.mem.outside();
   writer.push(m);
 
-  for (int j = 0; j < kRegions; ++j) {
-    const auto& l = s.local[j];
+  for (std::size_t j = 0; j < active.size(); ++j) {
+    const auto& l = s.local.at(j);
     recording::LocalControlRow r;
     r.step = s.step;
-    r.region = j + 1;
+    r.region = static_cast<int>(j) + 1;
     r.controller_id = active[j];
     r.u = values(l.u);
     r.du = values(l.du);
@@ -109,14 +112,14 @@ void record_step(recording::RunWriter& writer, const control::ClosedLoopResult& 
 
 void record_closed_loop(const control::ClosedLoopResult& result, const control::SystemConfig& cfg,
                         recording::RunWriter& writer, const std::string& run_id,
-                        const std::array<std::string, kRegions>& controller_ids, const RecordOptions& options) {
+                        const std::vector<std::string>& controller_ids, const RecordOptions& options) {
   const control::TuningSet& tuning = options.tuning ? *options.tuning : cfg.tuning;
   const auto n = static_cast<std::int64_t>(result.steps.size());
-  if (const auto& m = *cfg.model; m.nx() != control::kNx || m.nu() != control::kNu || m.ny() != control::kNy ||
-                                  m.nv() != kRegions || m.np() != 2)
-    throw std::invalid_argument("record: model '" + m.name() + "' has " + std::to_string(m.nx()) + " states, " +
-                                std::to_string(m.nu()) + " inputs, " + std::to_string(m.ny()) + " outputs and " +
-                                std::to_string(m.nv()) + " vertices; a recording (schema 3) holds 6, 3, 3 and 4");
+  const int nv = cfg.model->nv();
+  if (static_cast<int>(controller_ids.size()) != nv || static_cast<int>(tuning.regions.size()) != nv)
+    throw std::invalid_argument("record: model '" + cfg.model->name() + "' has " + std::to_string(nv) + " regions; " +
+                                std::to_string(controller_ids.size()) + " controller ids and " +
+                                std::to_string(tuning.regions.size()) + " tunings were given");
 
   recording::RunInfo info;
   info.run_id = run_id;
@@ -138,10 +141,11 @@ void record_closed_loop(const control::ClosedLoopResult& result, const control::
 
   const std::string source = "in-process";
   writer.push(recording::EventRow{0, "start", source, "in-process closed loop, " + std::to_string(n) + " steps"});
-  for (int j = 0; j < kRegions; ++j)
-    writer.push(config_row(j + 1, controller_ids[j], tuning.method, tuning.regions[j], 0));
+  for (int j = 0; j < nv; ++j)
+    writer.push(config_row(j + 1, controller_ids[static_cast<std::size_t>(j)], tuning.method,
+                           tuning.regions[static_cast<std::size_t>(j)], 0));
 
-  std::array<std::string, kRegions> active = controller_ids;
+  std::vector<std::string> active = controller_ids;
   for (std::int64_t k = 0; k < n; ++k) {
     record_changes(writer, k, options, tuning.method, controller_ids, active, source);
     record_step(writer, result, static_cast<std::size_t>(k), cfg, active);

@@ -49,11 +49,34 @@ void close_out(std::ofstream& f, const std::filesystem::path& file) {
   if (!f) throw std::runtime_error(file.string() + ": write failed");
 }
 
-const char* unit(const std::string& index) {
+// A table column of one value per output or input: the unit in its header when the signals share
+// one, else after each value.
+class UnitColumn {
+ public:
+  explicit UnitColumn(const std::vector<Signal>& signals) : signals_(signals) {
+    for (const auto& x : signals) common_ = common_ && x.unit == signals.front().unit;
+  }
+  std::string unit() const { return common_ && !signals_.empty() ? signals_.front().unit : ""; }
+  std::string header() const { return unit().empty() ? "" : " [" + unit() + "]"; }
+  std::string cell(const std::string& value, std::size_t i) const {
+    return common_ || i >= signals_.size() || signals_[i].unit.empty() ? value : value + " " + signals_[i].unit;
+  }
+
+ private:
+  const std::vector<Signal>& signals_;
+  bool common_ = true;
+};
+
+// The unit of an index: SE is in the outputs' unit (the first report's).
+std::string unit(const std::string& index, const std::vector<RunReport>& reports) {
   if (index == "RT" || index == "ST") return "s";
   if (index == "OV" || index == "SDI") return "%";
-  if (index == "SE") return "rad";
+  if (index == "SE" && !reports.empty()) return UnitColumn(reports.front().series.outputs).unit();
   return "";
+}
+
+std::string channel_name(const ChannelIndexes& c) {
+  return (c.output.empty() ? "-" : c.output) + "/" + (c.input.empty() ? "-" : c.input);
 }
 
 }  // namespace
@@ -79,15 +102,16 @@ double index_value(const ChannelIndexes& c, const std::string& index) {
 Comparison compare_runs(const std::vector<RunReport>& reports) {
   Comparison cmp;
   for (const auto& r : reports) cmp.labels.push_back(r.file.stem().string() + ":" + r.info.run_id);
-  for (int i = 0; i < kChannels; ++i)
+  const std::size_t channels = reports.empty() ? 0 : reports[0].channels.size();
+  for (std::size_t i = 0; i < channels; ++i)
     for (const char* idx : kIndexNames) {
       CompareRow row;
       row.index = idx;
-      row.channel = reports.empty() ? "" : reports[0].channels[i].output + "/" + reports[0].channels[i].input;
+      row.channel = channel_name(reports[0].channels[i]);
       bool any = false;
       double best = 0;
       for (const auto& r : reports) {
-        const double v = index_value(r.channels[i], idx);
+        const double v = i < r.channels.size() ? index_value(r.channels[i], idx) : std::nan("");
         row.values.push_back(v);
         if (!std::isfinite(v)) continue;
         if (!any || (lower_is_better(idx) ? v < best : v > best)) best = v;
@@ -113,17 +137,20 @@ void write_saturation(std::ostream& out, const RunReport& r) {
   std::int64_t commands = 0;
   for (const auto& t : r.completeness)
     if (t.table == "command") commands = t.rows;
+  const UnitColumn in(r.series.inputs);
   out << "## Saturation\n\n"
-      << "The blended command u(k) on an input bound (within " << md_num(kSaturationTolerance)
-      << " N m of the configuration's u_min or u_max), over the " << commands << " recorded commands:\n\n"
-      << "| input | u_min [N m] | u_max [N m] | on a bound [samples] | on a bound [%] | longest run [samples] | "
+      << "The blended command u(k) on an input bound (within " << md_num(kSaturationTolerance) << " "
+      << (in.unit().empty() ? "in its input's unit" : in.unit()) << " of the configuration's u_min or u_max), over the "
+      << commands << " recorded commands:\n\n"
+      << "| input | u_min" << in.header() << " | u_max" << in.header()
+      << " | on a bound [samples] | on a bound [%] | longest run [samples] | "
          "longest run [s] | beyond the bounds [samples] |\n"
       << "|---|---:|---:|---:|---:|---:|---:|---:|\n";
-  for (int i = 0; i < kChannels; ++i) {
+  for (std::size_t i = 0; i < r.series.inputs.size(); ++i) {
     const auto& c = r.channels[i];
     const bool bounds = r.series.u_min && r.series.u_max;
-    out << "| " << c.input << " | " << (bounds ? md_num((*r.series.u_min)[i]) : "n/a") << " | "
-        << (bounds ? md_num((*r.series.u_max)[i]) : "n/a") << " | ";
+    out << "| " << c.input << " | " << (bounds ? in.cell(md_num((*r.series.u_min)[i]), i) : "n/a") << " | "
+        << (bounds ? in.cell(md_num((*r.series.u_max)[i]), i) : "n/a") << " | ";
     if (c.saturation) {
       const auto& sat = *c.saturation;
       const double pct = commands > 0 ? 100.0 * static_cast<double>(sat.samples) / static_cast<double>(commands) : 0.0;
@@ -137,11 +164,17 @@ void write_saturation(std::ostream& out, const RunReport& r) {
 
 // The plant table and the loop health: per region solve times, statuses, rho; event counts.
 void write_health(std::ostream& out, const RunReport& r) {
+  const UnitColumn y(r.series.outputs), d(r.series.inputs);
   out << "\n## Plant\n\n"
-      << "| output | max \\|y_meas - y\\| [rad] | disturbance | max \\|d\\| [N m] |\n|---|---:|---|---:|\n";
-  for (int i = 0; i < kChannels; ++i)
-    out << "| " << r.channels[i].output << " | " << md_num(r.sensor_error_max[i]) << " | d" << i + 1 << " | "
-        << md_num(r.disturbance_max[i]) << " |\n";
+      << "| output | max \\|y_meas - y\\|" << y.header() << " | disturbance | max \\|d\\|" << d.header()
+      << " |\n|---|---:|---|---:|\n";
+  for (std::size_t i = 0; i < r.channels.size(); ++i) {
+    const bool has_y = i < r.sensor_error_max.size(), has_d = i < r.disturbance_max.size();
+    out << "| " << (has_y ? r.channels[i].output : "-") << " | "
+        << (has_y ? y.cell(md_num(r.sensor_error_max[i]), i) : "") << " | "
+        << (has_d ? "d" + std::to_string(i + 1) : "-") << " | " << (has_d ? d.cell(md_num(r.disturbance_max[i]), i) : "")
+        << " |\n";
+  }
   out << "\n";
   out << "## Loop health\n\n"
       << "| region | controllers | solves | median [us] | p99 [us] | max [us] | not solved | statuses | rho |\n"
@@ -198,15 +231,20 @@ void write_markdown(std::ostream& out, const RunReport& r) {
       << "\n"
       << "- steps: " << r.steps << ", Ts = " << md_num(r.Ts) << " s, complete: " << (r.complete ? "yes" : "NO")
       << "\n\n";
+  const UnitColumn y(r.series.outputs);
   out << "## Performance indexes\n\n"
-      << "| output | input | RT [s] | ST [s] | OV [%] | SE [rad] | SDI [%] | VARU | CSE | CEE | note |\n"
+      << "| output | input | RT [s] | ST [s] | OV [%] | SE" << y.header()
+      << " | SDI [%] | VARU | CSE | CEE | note |\n"
       << "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
-  for (const auto& c : r.channels)
-    out << "| " << c.output << " | " << c.input << " | " << md_num(c.rt) << " | " << md_num(c.st) << " | "
-        << md_num(c.ov) << " | " << md_num(c.se) << " | " << md_num(c.sdi) << " | " << md_num(c.varu) << " | "
-        << md_num(c.cse) << " | " << md_num(c.cee) << " | " << md_cell(c.note) << " |\n";
-  out << "\nIndexes are computed on the true outputs (plant_state xt1, xt3, xt5); the controllers read the "
-         "measured ones (x1, x3, x5).\n\n"
+  for (std::size_t i = 0; i < r.channels.size(); ++i) {
+    const auto& c = r.channels[i];
+    out << "| " << (c.output.empty() ? "-" : c.output) << " | " << (c.input.empty() ? "-" : c.input) << " | "
+        << md_num(c.rt) << " | " << md_num(c.st) << " | " << md_num(c.ov) << " | " << y.cell(md_num(c.se), i) << " | "
+        << md_num(c.sdi) << " | " << md_num(c.varu) << " | " << md_num(c.cse) << " | " << md_num(c.cee) << " | "
+        << md_cell(c.note) << " |\n";
+  }
+  out << "\nIndexes are computed on the true outputs (model " << r.model
+      << "'s outputs of plant_state x_true); the controllers read the measured ones (of x).\n\n"
       << r.sdi_note << ".\n\n";
   out << "Blended-loop stability certificate (unconstrained region, `tsmpc-tune certify` for the decay rate): "
       << r.certificate << ".\n\n";
@@ -228,8 +266,8 @@ void write_markdown(std::ostream& out, const Comparison& cmp, const std::vector<
   for (std::size_t k = 0; k < cmp.labels.size(); ++k) out << "---:|";
   out << "\n";
   for (const auto& row : cmp.rows) {
-    const char* u = unit(row.index);
-    out << "| " << row.channel << " | " << row.index << (*u ? std::string(" [") + u + "]" : "") << " |";
+    const std::string u = unit(row.index, reports);
+    out << "| " << row.channel << " | " << row.index << (u.empty() ? "" : " [" + u + "]") << " |";
     for (std::size_t k = 0; k < row.values.size(); ++k)
       out << " " << md_num(row.values[k]) << (row.best[k] ? " *" : "") << " |";
     out << "\n";
@@ -240,7 +278,7 @@ void write_markdown(std::ostream& out, const Comparison& cmp, const std::vector<
     const auto& r = reports[k];
     std::vector<double> all;
     std::int64_t bad = 0;
-    for (int j = 0; j < kRegions; ++j) {
+    for (std::size_t j = 0; j < r.regions.size(); ++j) {
       all.insert(all.end(), r.series.solve_us[j].begin(), r.series.solve_us[j].end());
       bad += r.regions[j].not_solved;
     }
@@ -257,7 +295,7 @@ void write_markdown(std::ostream& out, const Comparison& cmp, const std::vector<
 void write_indexes_csv(const std::filesystem::path& file, const RunReport& r) {
   auto f = open_out(file);
   f << "channel,output,input,y0,r,RT,ST,OV,SE,SDI,VARU,CSE,CEE,rose,settled,sat_samples,sat_longest,sat_beyond,note\n";
-  for (int i = 0; i < kChannels; ++i) {
+  for (std::size_t i = 0; i < r.channels.size(); ++i) {
     const auto& c = r.channels[i];
     f << i + 1 << ',' << c.output << ',' << c.input << ',' << csv_num(c.y0) << ',' << csv_num(c.r) << ','
       << csv_num(c.rt) << ',' << csv_num(c.st) << ',' << csv_num(c.ov) << ',' << csv_num(c.se) << ','

@@ -25,6 +25,9 @@ namespace rec = tsmpc::recording;
 
 namespace {
 
+// The quad-tilt-wing's channels: its outputs phi, theta, psi paired with its inputs u1..u3.
+constexpr int kChannels = 3;
+
 const std::string kConfig = std::string(TSMPC_SOURCE_DIR) + "/deploy/config/paper-step.yaml";
 
 struct LoopRun {
@@ -168,7 +171,7 @@ TEST(Analysis, ReportIndexesEqualDirectMetrics) {
   const double sdi = tsmpc::metrics::stability_degree_index(rho);
   EXPECT_NEAR(rep.sdi, sdi, 1e-12);
 
-  for (int i = 0; i < an::kChannels; ++i) {
+  for (int i = 0; i < kChannels; ++i) {
     const auto y = output(run.result, i);
     const double r = run.result.steps.back().y_des[i];
     const auto st = tsmpc::metrics::step_indexes(y, run.cfg.scenario.Ts, y.front(), r);
@@ -582,8 +585,8 @@ TEST(Analysis, IndexesAreComputedOnTheTrueOutputs) {
   const an::RunReport rep = an::analyze_run(reader, "p1");
   const double Ts = run.cfg.scenario.Ts;
   int differ = 0;
-  std::array<double, an::kChannels> errs{};
-  for (int i = 0; i < an::kChannels; ++i) {
+  std::array<double, kChannels> errs{};
+  for (int i = 0; i < kChannels; ++i) {
     const auto y = true_output(run.result, i), ym = output(run.result, i);
     const double r = run.result.steps.back().y_des[i];
     const auto st = tsmpc::metrics::step_indexes(y, Ts, y.front(), r);
@@ -610,7 +613,7 @@ TEST(Analysis, IndexesAreComputedOnTheTrueOutputs) {
     errs[i] = err;
     EXPECT_EQ(rep.disturbance_max[i], dmax);
   }
-  EXPECT_EQ(differ, an::kChannels);
+  EXPECT_EQ(differ, kChannels);
   EXPECT_EQ(rep.disturbance_max[0], 0.01);
   EXPECT_EQ(rep.disturbance_max[1], 0.02);
   EXPECT_EQ(rep.disturbance_max[2], 0.0);
@@ -642,7 +645,7 @@ TEST(Analysis, IndexesAreComputedOnTheTrueOutputs) {
   }
   const fs::path nominal_db = record(tmp.path() / "nominal.db", run_lambda1(), "n1");
   const auto nominal = an::analyze_run(rec::RunReader(nominal_db));
-  for (int i = 0; i < an::kChannels; ++i) {
+  for (int i = 0; i < kChannels; ++i) {
     EXPECT_EQ(nominal.sensor_error_max[i], 0.0);
     EXPECT_EQ(nominal.disturbance_max[i], 0.0);
   }
@@ -670,7 +673,7 @@ TEST(Analysis, SaturationIsCountedFromTheBlendedCommands) {
   const fs::path db = record(tmp.path() / "run.db", run, "sat");
   const auto rep = an::analyze_run(rec::RunReader(db));
   const std::array<std::array<std::size_t, 3>, 3> want{{{8, 5, 0}, {3, 3, 1}, {0, 0, 0}}};  // samples, longest, beyond
-  for (int i = 0; i < an::kChannels; ++i) {
+  for (int i = 0; i < kChannels; ++i) {
     SCOPED_TRACE(i);
     ASSERT_TRUE(rep.channels[i].saturation.has_value()) << rep.channels[i].note;
     EXPECT_EQ(rep.channels[i].saturation->samples, want[i][0]);
@@ -768,4 +771,167 @@ TEST(Analysis, TheRunsConfigurationUsesTheModelItRecorded) {
   cfg = an::config_of_run(info, &why);
   ASSERT_TRUE(cfg) << why;
   EXPECT_EQ(cfg->model->parameter("Ixx"), 0.05);
+}
+
+namespace {
+
+// A model of other sizes than the quad-tilt-wing's: a Duffing oscillator (2 states, 1 input,
+// premise z = q^2: 2 regions) with 2 outputs (position and velocity, of other units), so channel 2
+// has an output and no input.
+const std::string kDuffing = R"yaml(name: duffing2
+states:
+  - {name: q, unit: m, min: -1, max: 1}
+  - {name: w, unit: m/s, min: -2, max: 2}
+inputs: [{name: f, unit: N}]
+outputs: [{name: position, unit: m, expr: "q"}, {name: velocity, unit: m/s, expr: "w"}]
+parameters: {m: 1.0, k: 1.0, k3: 2.0, c: 0.5}
+dynamics:
+  q: "w"
+  w: "(-k*q - k3*q^3 - c*w + f)/m"
+premises:
+  - {name: z, expr: "q^2", min: 0, max: 1}
+quasi_lpv:
+  A: [["0", "1"], ["-(k + k3*z)/m", "-c/m"]]
+  B: [["0"], ["1/m"]]
+)yaml";
+
+const std::string kDuffingSystem = R"yaml(model: duffing2.yaml
+scenario:
+  name: duffing-step
+  Ts: 0.1
+  steps: 80
+  x0: [0, 0]
+  u_prev0: [0]
+  references:
+    - {t: 0.0, y_des: [0.5, 0]}
+constraints:
+  u_min: [-2]
+  u_max: [2]
+  du_min: [-0.5]
+  du_max: [0.5]
+mpc:
+  output_weight: 1.0
+  soft_constraints: {linear: 1000.0, quadratic: 100.0}
+  qp: {max_iterations: 500, tolerance: 1.0e-10, warm_start: true}
+integrator: {rtol: 1.0e-10, atol: 1.0e-12, max_steps: 100000}
+tuning:
+  method: manual
+  regions:
+    - {region: 1, nc: 4, np: 20, lambda: [0.1]}
+    - {region: 2, nc: 4, np: 20, lambda: [0.1]}
+)yaml";
+
+}  // namespace
+
+// A run of another model is recorded in-process, analysed and reported with its model's sizes,
+// names and units: its outputs' indexes on the true state, its input's control indexes, its two
+// regions; the tool simulates and reports it too.
+TEST(Analysis, ARunOfAnotherModelIsAnalysedWithItsSizes) {
+  TempDir tmp;
+  std::ofstream(tmp.path() / "duffing2.yaml") << kDuffing;
+  std::ofstream(tmp.path() / "system.yaml") << kDuffingSystem;
+  LoopRun run{ctl::load_system_config((tmp.path() / "system.yaml").string()), {}};
+  ASSERT_EQ(run.cfg.model->nv(), 2);
+  run.result = ctl::run_closed_loop(run.cfg, run.cfg.tuning);
+  const fs::path db = record(tmp.path() / "run.db", run, "duffing");
+  const auto rep = an::analyze_run(rec::RunReader(db), "duffing");
+  EXPECT_EQ(rep.model, "duffing2");
+  ASSERT_EQ(rep.steps, 80);
+  EXPECT_TRUE(rep.complete) << (rep.warnings.empty() ? "" : rep.warnings.front());
+  ASSERT_TRUE(rep.sdi_available) << rep.sdi_note;
+  ASSERT_EQ(rep.channels.size(), 2u);
+  ASSERT_EQ(rep.regions.size(), 2u);
+  ASSERT_EQ(rep.series.mu.size(), 2u);
+  ASSERT_EQ(rep.series.local.size(), 2u);
+  ASSERT_EQ(rep.series.local[1].size(), 1u);
+  ASSERT_EQ(rep.series.u.size(), 1u);
+  for (const auto& t : rep.completeness)
+    if (t.table == "local_control" || t.table == "controller_config")
+      EXPECT_EQ(t.expected, t.table == "local_control" ? 2 * rep.steps : 2) << t.table;
+
+  // Output i is the model's output of the true state: x_true[i] here, bit for bit.
+  for (std::size_t i = 0; i < 2; ++i) {
+    std::vector<double> y;
+    for (const auto& s : run.result.steps) y.push_back(s.x_true[static_cast<Eigen::Index>(i)]);
+    EXPECT_EQ(rep.series.y[i], y) << i;
+    const double r = run.result.steps.back().y_des[static_cast<Eigen::Index>(i)];
+    const auto& c = rep.channels[i];
+    if (i == 0) {
+      const auto st = tsmpc::metrics::step_indexes(y, 0.1, y.front(), r);
+      EXPECT_EQ(c.output, "position");
+      expect_same(c.rt, st.rise_time);
+      expect_same(c.st, st.settling_time);
+      expect_same(c.ov, st.overshoot_pct);
+      expect_same(c.se, st.static_error);
+    }
+  }
+  const auto ci = tsmpc::metrics::control_indexes(input(run.result, 0), 0.1, 0.0);
+  EXPECT_EQ(rep.channels[0].input, "u1");
+  expect_same(rep.channels[0].varu, ci.varu);
+  expect_same(rep.channels[0].cse, ci.cse);
+  expect_same(rep.channels[0].cee, ci.cee);
+  ASSERT_TRUE(rep.channels[0].saturation);
+  EXPECT_EQ(rep.channels[1].output, "velocity");
+  EXPECT_EQ(rep.channels[1].input, "");
+  EXPECT_TRUE(std::isnan(rep.channels[1].varu));
+  EXPECT_NE(rep.channels[1].note.find("no input u2 (the model has 1)"), std::string::npos) << rep.channels[1].note;
+  for (const auto& h : rep.regions) {
+    EXPECT_EQ(h.solve_us.n, 80u);
+    EXPECT_TRUE(std::isfinite(h.spectral_radius));
+  }
+
+  std::ostringstream md;
+  an::write_markdown(md, rep);
+  for (const char* s : {"| position | u1 |", "| velocity | - |", "| SE | SDI [%] |", "| OA2 |", "u_min [N]",
+                        "| position | 0 m | d1 |", "model duffing2's outputs"})
+    EXPECT_NE(md.str().find(s), std::string::npos) << s << "\n" << md.str();
+  an::write_indexes_csv(tmp.path() / "indexes.csv", rep);
+  EXPECT_EQ(lines(tmp.path() / "indexes.csv").size(), 3u);
+  an::write_json(tmp.path() / "report.json", rep);
+  const auto j = nlohmann::json::parse(read_bytes(tmp.path() / "report.json"));
+  EXPECT_EQ(j["channels"].size(), 2u);
+  EXPECT_EQ(j["regions"].size(), 2u);
+  EXPECT_EQ(j["plant"]["disturbance_max"].size(), 1u);
+
+  // The tool: simulate records it, report analyses and plots it.
+  const fs::path db2 = tmp.path() / "sim.db", out = tmp.path() / "out";
+  const auto sim = tool(tmp, "simulate '" + (tmp.path() / "system.yaml").string() + "' --db '" + db2.string() + "'");
+  ASSERT_EQ(sim.rc, 0) << sim.err;
+  const auto t = tool(tmp, "--width 640 --height 480 report '" + db2.string() + "' --out '" + out.string() + "'");
+  ASSERT_EQ(t.rc, 0) << t.err;
+  EXPECT_NE(t.out.find("| velocity | - |"), std::string::npos) << t.out;
+  for (const char* f : {"outputs.png", "controls.png", "memberships.png", "local_vs_blended.png", "solve_times.png"}) {
+    const Png p = read_png(out / f);
+    SCOPED_TRACE(f);
+    EXPECT_TRUE(p.signature);
+    EXPECT_EQ(p.width, 640u);
+  }
+}
+
+// A row whose array is not of its run's model's size is refused by name.
+TEST(Analysis, ARowNotOfTheModelsSizeIsRefused) {
+  TempDir tmp;
+  const fs::path db = tmp.path() / "run.db";
+  {
+    rec::RunWriter w(db);
+    rec::RunInfo info;
+    info.run_id = "short";
+    info.mode = "realtime";
+    info.scenario = "hand-made";
+    info.config_json = "{}";  // before models were recorded: the quad-tilt-wing
+    w.begin_run(info);
+    rec::PlantStateRow s;
+    s.x = s.x_true = std::vector<double>(5);
+    s.u_prev = s.ydes = s.disturbance = std::vector<double>(3);
+    w.push(s);
+    w.end_run();
+  }
+  try {
+    an::analyze_run(rec::RunReader(db), "short");
+    FAIL() << "expected an AnalysisError";
+  } catch (const an::AnalysisError& e) {
+    EXPECT_NE(std::string(e.what()).find("run short plant_state.x at step 0: 5 values where its model 'qtw' has 6"),
+              std::string::npos)
+        << e.what();
+  }
 }

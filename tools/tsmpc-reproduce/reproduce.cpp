@@ -40,6 +40,9 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
+// The paper's channels (Tables II-IV): the quad-tilt-wing's outputs phi, theta, psi with its inputs.
+constexpr int kChannels = 3;
+
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 struct Failure : std::runtime_error {
@@ -164,7 +167,7 @@ void run_distributed(const Options& o, const control::SystemConfig& cfg, Experim
                                             {"TSMPC_SYSTEM", e.system_file.string()},
                                             {"TSMPC_DB", e.db.string()},
                                             {"TSMPC_MODE", "lockstep"}};
-  for (int j = 1; j <= control::kRegions; ++j) env["TSMPC_TUNING_OA" + std::to_string(j)] = e.tuning_file.string();
+  for (int j = 1; j <= cfg.model->nv(); ++j) env["TSMPC_TUNING_OA" + std::to_string(j)] = e.tuning_file.string();
   info(o, "run '" + e.label + "': tsmpc-launch up (domain " + std::to_string(o.domain) + ", " +
               std::to_string(cfg.scenario.steps) + " steps, lockstep), log " + e.log.string());
   const auto t0 = Clock::now();
@@ -366,7 +369,7 @@ void write_tables_2_4(std::ostream& md, const Inputs& in, std::array<DirectionCo
         "An RT or ST that is undefined (the output never rose / never settled in the run) is `n/a` and counts as "
         "worse. The main comparison is PSO vs analytical λ at the same horizons (5, 29), as in the paper; the "
         "last two columns repeat the verdict for the analytical tuner's own horizons.\n\n";
-  for (int c = 0; c < analysis::kChannels; ++c) {
+  for (int c = 0; c < kChannels; ++c) {
     const auto& ch0 = ex[0].report.channels[static_cast<std::size_t>(c)];
     md << "### Table " << roman[c] << ": y" << (c + 1) << " (" << ch0.output << ", input " << ch0.input << ")\n\n"
        << "| index | unit | " << ex[0].label << " | " << ex[1].label << " | " << ex[2].label
@@ -450,8 +453,8 @@ Facts facts_of(const Inputs& in, const DirectionCount& m) {
   f.energy = to_share(group(m, {"VARU", "CSE", "CEE"}));
   f.energy_ratio_min = 1e300;
   f.energy_ratio_max = -1e300;
-  f.channels = analysis::kChannels;
-  for (std::size_t c = 0; c < analysis::kChannels; ++c) {
+  f.channels = kChannels;
+  for (std::size_t c = 0; c < kChannels; ++c) {
     f.ov_ana[c] = ex[1].report.channels[c].ov;
     f.ov_pso[c] = ex[0].report.channels[c].ov;
     f.unsettled_ana += !ex[1].report.channels[c].settled;
