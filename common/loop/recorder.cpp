@@ -110,7 +110,8 @@ std::optional<recording::LocalControlRow> RunRecord::sample(const msg::LocalCont
 std::optional<recording::CommandRow> RunRecord::sample(const msg::Command& c, recording::SampleTimes t, Reporter& r) {
   if (!admit(c, deploy::topic::command, r)) return std::nullopt;
   acct_.recorded(LoopTopic::command, c.step());
-  return recording::CommandRow{.step = c.step(), .u = {c.u().begin(), c.u().end()}, .regions_mask = c.regions_mask(),
+  return recording::CommandRow{.step = c.step(), .u = {c.u().begin(), c.u().end()},
+                               .regions_mask = static_cast<std::int64_t>(c.regions_mask()),
                                .degraded = c.degraded(), .times = t};
 }
 

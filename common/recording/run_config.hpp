@@ -9,7 +9,7 @@
 
 namespace tsmpc::recording {
 
-// RunInfo.config_json is a string<65536> in idl/tsmpc.idl: a run keeps its model file whole.
+// RunInfo.config_json is a string<65536> in idl/tsmpc.idl.
 inline constexpr std::size_t kRunInfoConfigJsonLimit = 65536;
 
 struct RunConfig {

@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <array>
 #include <cstring>
-#include <iterator>
 #include <string>
 #include <tuple>
 
@@ -42,8 +41,8 @@ inline void check_complete(const tsmpc::recording::RunReader& r, const std::stri
   EXPECT_EQ(stops, 1);
 }
 
-// Bit for bit: -0.0 differs from 0.0, and a NaN equals the same NaN.
-// Arrays of doubles (a row's vector, a message's array or sequence), their sizes included.
+// Bit for bit (std::array or std::vector of doubles, the same number of them): -0.0 differs from
+// 0.0, and a NaN equals the same NaN.
 template <class A, class B>
 bool same_bits(const A& a, const B& b) {
   return std::size(a) == std::size(b) && std::memcmp(std::data(a), std::data(b), sizeof(double) * std::size(a)) == 0;
