@@ -17,9 +17,11 @@
 //     (region..strength: controller_change's typed fields, NULL for the other kinds)
 //   x, u_prev, ydes, x_true, d, theta, mu, u, du: TEXT, a JSON array of the run's model's size
 //     (nx, nu, ny, nx, nu, np, nv, nu, nu), each number in shortest round-trip form, so the values
-//     read back bit for bit and SQL reads them with json_extract(x, '$[0]'). Only finite values:
-//     the loop refuses non-finite samples before recording them. Every row of a run has the
-//     sizes of its first row of the table (x_true those of x, d those of u_prev, du those of u).
+//     read back bit for bit and SQL reads them with json_extract(x, '$[0]') (the REAL columns t
+//     and solve_us are SQLite's: a -0.0 there reads back as 0). Only finite values: the loop
+//     refuses non-finite samples before recording them, a RunWriter any row holding one. Every
+//     row of a run has the sizes of its first row of the table (x_true those of x, d those of
+//     u_prev, du those of u).
 //   regions_mask: bit j-1 set = region j answered (regions 1..64), the uint64's bit pattern.
 //   recv_ns, src_ns: when the recorder received the sample (its clock) and when the writer wrote
 //     it (DDS source timestamp), ns since the Unix epoch; NULL for rows of in-process tools.
