@@ -42,6 +42,12 @@ inline json read_with_node(const fs::path& file) {
   return json::parse(r.out);
 }
 
+// An unsigned integer field: the reader writes a 64-bit one as a decimal string (a JavaScript
+// BigInt), a narrower one as a number.
+inline std::uint64_t as_u64(const json& j) {
+  return j.is_string() ? std::stoull(j.get<std::string>()) : j.get<std::uint64_t>();
+}
+
 inline void expect_array(const json& j, const std::vector<double>& want, const std::string& what) {
   ASSERT_TRUE(j.is_array()) << what;
   ASSERT_EQ(j.size(), want.size()) << what;
@@ -222,7 +228,7 @@ inline std::size_t expect_run_equals(const json& file, const recording::RunReade
     const std::string what = "command step " + std::to_string(cmds[i].step);
     EXPECT_EQ(m.at("step").get<std::int64_t>(), cmds[i].step) << what;
     expect_array(m.at("u"), cmds[i].u, what + " u");
-    EXPECT_EQ(m.at("regions_mask").get<std::int64_t>(), cmds[i].regions_mask) << what;
+    EXPECT_EQ(as_u64(m.at("regions_mask")), static_cast<std::uint64_t>(cmds[i].regions_mask)) << what;
     EXPECT_EQ(m.at("degraded").get<bool>(), cmds[i].degraded) << what;
     times.expect(km[i], cmds[i].times, cmds[i].step);
   }
