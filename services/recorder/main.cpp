@@ -103,10 +103,6 @@ int main(int argc, char** argv) {
     }
     const msg::RunInfo& info = *start.run_info();
     const auto model = loop::recorded_model(info.config_json().to_string(), "run " + info.run_id().to_string());
-    if (loop::message_sizes(*model) != tdds::MessageSizes{6, 3, 3, 2, 4})
-      throw std::invalid_argument("run " + info.run_id().to_string() + ": model '" + model->name() +
-                                  "' is not of the sizes the run database stores (6 states, 3 inputs, 3 outputs, "
-                                  "2 premises; schema 3)");
     ctx.set_run_id(info.run_id().to_string());
     acct.begin(info.run_id().to_string());
     out.batcher().begin(info.run_id().to_string());

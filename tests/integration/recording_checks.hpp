@@ -65,8 +65,8 @@ inline void expect_same_recording(const tsmpc::recording::RunReader& a, const st
   const auto ma = a.membership(run_a), mb = b.membership(run_b);
   ASSERT_EQ(ma.size(), mb.size());
   for (std::size_t k = 0; k < ma.size(); ++k)
-    ASSERT_TRUE(ma[k].step == mb[k].step && same_bits(ma[k].theta1, mb[k].theta1) &&
-                same_bits(ma[k].theta2, mb[k].theta2) && same_bits(ma[k].mu, mb[k].mu) && ma[k].outside == mb[k].outside)
+    ASSERT_TRUE(ma[k].step == mb[k].step && same_bits(ma[k].theta, mb[k].theta) &&
+                same_bits(ma[k].mu, mb[k].mu) && ma[k].outside == mb[k].outside)
         << "membership of step " << ma[k].step;
   const auto la = a.local_control(run_a), lb = b.local_control(run_b);
   ASSERT_EQ(la.size(), lb.size());

@@ -42,11 +42,16 @@ inline json read_with_node(const fs::path& file) {
   return json::parse(r.out);
 }
 
-template <std::size_t N>
-void expect_array(const json& j, const std::array<double, N>& want, const std::string& what) {
+// An unsigned integer field: the reader writes a 64-bit one as a decimal string (a JavaScript
+// BigInt), a narrower one as a number.
+inline std::uint64_t as_u64(const json& j) {
+  return j.is_string() ? std::stoull(j.get<std::string>()) : j.get<std::uint64_t>();
+}
+
+inline void expect_array(const json& j, const std::vector<double>& want, const std::string& what) {
   ASSERT_TRUE(j.is_array()) << what;
-  ASSERT_EQ(j.size(), N) << what;
-  for (std::size_t i = 0; i < N; ++i) EXPECT_EQ(j[i].get<double>(), want[i]) << what << "[" << i << "]";
+  ASSERT_EQ(j.size(), want.size()) << what;
+  for (std::size_t i = 0; i < want.size(); ++i) EXPECT_EQ(j[i].get<double>(), want[i]) << what << "[" << i << "]";
 }
 
 // Whole-file checks: every channel omgidl/cdr with the IDL type of its topic, statistics and
@@ -162,7 +167,7 @@ inline std::size_t expect_run_equals(const json& file, const recording::RunReade
     const auto& m = mm[i].at("message");
     const std::string what = "membership step " + std::to_string(mems[i].step);
     EXPECT_EQ(m.at("step").get<std::int64_t>(), mems[i].step) << what;
-    expect_array(m.at("theta"), std::array<double, 2>{mems[i].theta1, mems[i].theta2}, what + " theta");
+    expect_array(m.at("theta"), mems[i].theta, what + " theta");
     expect_array(m.at("mu"), mems[i].mu, what + " mu");
     EXPECT_EQ(m.at("outside").get<bool>(), mems[i].outside) << what;
     times.expect(mm[i], mems[i].times, mems[i].step);
@@ -223,9 +228,7 @@ inline std::size_t expect_run_equals(const json& file, const recording::RunReade
     const std::string what = "command step " + std::to_string(cmds[i].step);
     EXPECT_EQ(m.at("step").get<std::int64_t>(), cmds[i].step) << what;
     expect_array(m.at("u"), cmds[i].u, what + " u");
-    // unsigned long long: a JavaScript BigInt, printed as its decimal digits.
-    EXPECT_EQ(m.at("regions_mask").get<std::string>(), std::to_string(static_cast<std::uint64_t>(cmds[i].regions_mask)))
-        << what;
+    EXPECT_EQ(as_u64(m.at("regions_mask")), static_cast<std::uint64_t>(cmds[i].regions_mask)) << what;
     EXPECT_EQ(m.at("degraded").get<bool>(), cmds[i].degraded) << what;
     times.expect(km[i], cmds[i].times, cmds[i].step);
   }
