@@ -104,7 +104,7 @@ inline tsmpc::control::SystemConfig load_system(const std::string& path) {
   return cfg;
 }
 
-/// A plant state whose vectors can hold the largest model's (taking a sample into it never
+/// A loop sample whose vectors can hold the largest model's (taking a sample into it never
 /// allocates).
 template <class T>
 T sample_buffer() {

@@ -381,3 +381,31 @@ TEST_F(System, ParticipantIdWhosePortsDoNotExistIsRefused) {
   EXPECT_NE(log.find("--participant-id"), std::string::npos) << log;
   EXPECT_NE(log.find("domain 232 (at most 62)"), std::string::npos) << log;
 }
+
+// The deployment runs deploy::kRegions workers: a model with another number of vertices (here
+// duffing2.yaml without its damper premise: 2 vertices) is refused by a service at start, naming
+// the file, the model and both counts.
+TEST_F(System, ModelWithAnotherNumberOfVerticesThanTheDeploymentIsRefusedByName) {
+  std::string model = tsmpc::test::read_file(tsmpc::test::kSrc + "/tests/models/duffing2.yaml");
+  std::string system = tsmpc::test::read_file(tsmpc::test::kSrc + "/tests/models/duffing2-step.yaml");
+  const auto cut = [](std::string& text, const std::string& what, const std::string& with) {
+    const auto at = text.find(what);
+    ASSERT_NE(at, std::string::npos) << what;
+    text.replace(at, what.size(), with);
+  };
+  cut(model, "name: duffing2", "name: duffing1");
+  cut(model, "  - {name: z2, expr: \"w^2\", min: 0, max: 4}\n", "");
+  cut(model, "-(c + c3*z2)/m", "-c/m");
+  cut(model, " - c3*w^3", "");
+  cut(system, "    - {region: 3, nc: 4, np: 20, lambda: [0.3]}\n    - {region: 4, nc: 4, np: 20, lambda: [0.4]}\n", "");
+  std::ofstream(dir_ + "/duffing2.yaml") << model;
+  std::ofstream(dir_ + "/system.yaml") << system;
+  auto& p = start("estimator", {"--system", dir_ + "/system.yaml", "--domain", std::to_string(domain_)});
+  auto rc = p.wait(30s);
+  ASSERT_TRUE(rc.has_value());
+  EXPECT_NE(*rc, 0);
+  const std::string log = tsmpc::test::read_file(p.log_file());
+  EXPECT_NE(log.find(dir_ + "/system.yaml: model: 'duffing1' has 2 vertices; the deployment runs 4 local controllers"),
+            std::string::npos)
+      << log;
+}
