@@ -211,6 +211,11 @@ class RunWriter {
   void push(const MembershipRow& row);
   void push(const LocalControlRow& row);
   void push(const CommandRow& row);
+  // The loop's rows moved in: their vectors are queued, not copied (the recorder's path).
+  void push(PlantStateRow&& row);
+  void push(MembershipRow&& row);
+  void push(LocalControlRow&& row);
+  void push(CommandRow&& row);
   void push(const ControllerConfigRow& row);
   void push(const EventRow& row);
 

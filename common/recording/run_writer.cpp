@@ -142,6 +142,10 @@ void RunWriter::push(const PlantStateRow& row) { enqueue(row, true); }
 void RunWriter::push(const MembershipRow& row) { enqueue(row, true); }
 void RunWriter::push(const LocalControlRow& row) { enqueue(row, true); }
 void RunWriter::push(const CommandRow& row) { enqueue(row, true); }
+void RunWriter::push(PlantStateRow&& row) { enqueue(std::move(row), true); }
+void RunWriter::push(MembershipRow&& row) { enqueue(std::move(row), true); }
+void RunWriter::push(LocalControlRow&& row) { enqueue(std::move(row), true); }
+void RunWriter::push(CommandRow&& row) { enqueue(std::move(row), true); }
 void RunWriter::push(const ControllerConfigRow& row) { enqueue(row, true); }
 void RunWriter::push(const EventRow& row) { enqueue(row, true); }
 

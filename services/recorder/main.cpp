@@ -132,10 +132,10 @@ int main(int argc, char** argv) {
       T s;
       for (fdds::SampleInfo si; reader.take(s, si);) {
         const auto when = loop::stored_times(si.reception_timestamp.to_ns(), si.source_timestamp.to_ns());
-        const auto r = record.sample(s, when, rep);
+        auto r = record.sample(s, when, rep);
         if (!r) continue;
         if (viewed) out.batcher().add(s, tdds::sample_times(when.recv_ns, when.src_ns));
-        db.push(*r);
+        db.push(std::move(*r));
       }
     };
 
