@@ -253,19 +253,36 @@ std::optional<Clock::time_point> BlendScheduler::next_wake() const {
     if (t && (!next || *t < *next)) next = t;
   };
   for (const auto& [k, p] : pending_) earliest(p.deadline);
-  earliest(resend_at_);
+  // Waiting for the recorder's release: its event wakes the caller; the timeout is ours.
+  if (resend_at_) earliest(awaiting_release() ? std::max(*resend_at_, lost_at_ + s_.release_timeout) : *resend_at_);
   return next;
 }
 
-void BlendScheduler::on_writer_lost(Clock::time_point now) {
+void BlendScheduler::on_writer_lost(const std::string& writer, Clock::time_point now) {
   if (s_.realtime) return;  // realtime blends degraded at the deadline instead
-  resend_at_ = now + s_.resend_interval;
+  unreleased_.insert(writer);
+  lost_at_ = now;
+  resend_at_ = now;
   resend_rounds_ = 0;
+}
+
+void BlendScheduler::on_released(bool recorder, const std::set<std::string>& released) {
+  recorder_ = recorder;
+  std::erase_if(unreleased_, [&](const std::string& w) { return released.count(w) > 0; });
 }
 
 std::vector<msg::AdminRequest> BlendScheduler::due_resends(Clock::time_point now) {
   std::vector<msg::AdminRequest> out;
   if (!resend_at_ || now < *resend_at_) return out;
+  if (awaiting_release()) {
+    if (now < lost_at_ + s_.release_timeout) return out;
+    std::string writers;
+    for (const auto& w : unreleased_) writers += " " + w;
+    r_.log(Level::warn, "the recorder reported no release of the lost local-control writer(s)" + writers + " within " +
+                            std::to_string(std::chrono::duration_cast<std::chrono::milliseconds>(s_.release_timeout).count()) +
+                            " ms: resending anyway (the recorder may drop the answer)");
+  }
+  unreleased_.clear();  // one wait per loss: a release reported later changes nothing
   resend_at_.reset();
   const auto it = pending_.begin();
   if (it == pending_.end()) return out;

@@ -20,7 +20,10 @@
 // Lockstep resend: when a LocalControl writer is lost while the oldest step waits for its
 // region, that region's other workers are asked to write the step again (AdminRequest RESEND),
 // every resend_interval, up to max_resend_rounds rounds; a controller that handed over or retired
-// is not asked for (its successor answers).
+// is not asked for (its successor answers). Every EXCLUSIVE reader drops the standby's repeated
+// answer until its own history has released the dead owner, so when the recorder runs the first
+// round waits until the recorder reported releasing each writer the blender lost (its
+// writer_lost events), at most release_timeout.
 #include <array>
 #include <cstdint>
 #include <functional>
@@ -41,10 +44,10 @@ struct BlendSettings {
   int regions = 0;                        ///< the model's vertices: regions 1..regions (validated samples)
   control::InputVec u0;                   ///< u(-1): held before the first command (the scenario's u_prev0; the model's inputs)
   uint32_t window = 64;                   ///< steps ahead of the last closed one that are buffered
-  /// lockstep: the first resend this long after the loss, and between rounds. Every reader of the
-  /// topic (the recorder too) must have released the dead owner's instance by then, or it drops
-  /// the standby's repeated sample (20 ms is too short on a busy machine).
-  Clock::duration resend_interval = std::chrono::milliseconds(200);
+  Clock::duration resend_interval = std::chrono::milliseconds(200);  ///< lockstep: between resend rounds
+  /// lockstep: the longest wait for the recorder's release of a lost writer before the first
+  /// round (then it resends anyway, warned: the recorder may drop that answer).
+  Clock::duration release_timeout = std::chrono::seconds(2);
   int max_resend_rounds = 50;             ///< lockstep: resend rounds after a lost writer
   std::string request_prefix = "blender";  ///< AdminRequest ids: "<prefix>-<n>" (unique per process)
 };
@@ -93,9 +96,12 @@ class BlendScheduler {
   // Per-step path: yes.
   std::optional<Clock::time_point> next_wake() const;
 
-  // Lockstep: a LocalControl writer was lost; resend rounds start resend_interval from now.
-  // Per-step path: no (this and the rest of the class: the control plane).
-  void on_writer_lost(Clock::time_point now);
+  // Lockstep: the LocalControl writer `writer` (its GUID) was lost; the resend rounds start once
+  // the recorder released it (or at once without a recorder). Per-step path: no (this and the
+  // rest of the class: the control plane).
+  void on_writer_lost(const std::string& writer, Clock::time_point now);
+  // Whether a recorder runs (its READY came), and the writers it reported releasing so far.
+  void on_released(bool recorder, const std::set<std::string>& released);
   // A controller handed over or retired: its loss is not a failure, its successor answers.
   void on_retiring(const std::string& controller_id) { retiring_.insert(controller_id); }
   // The RESEND requests due now (each counted and logged): one per region without a local
@@ -151,7 +157,11 @@ class BlendScheduler {
   std::vector<control::InputVec> u_local_;
   tsmpc::msg::Command command_;
   std::set<std::string> retiring_;
-  std::optional<Clock::time_point> resend_at_;
+  std::optional<Clock::time_point> resend_at_;  // the next resend round
+  std::set<std::string> unreleased_;  // writers lost here that the recorder has not released yet
+  bool recorder_ = false;
+  Clock::time_point lost_at_{};
+  bool awaiting_release() const { return recorder_ && !unreleased_.empty(); }
   int resend_rounds_ = 0;
   uint64_t request_seq_ = 0;
   BlendCounters n_;

@@ -35,6 +35,21 @@ void Completeness::recorded(LoopTopic topic, uint32_t step) {
   }
 }
 
+void Completeness::recorded_local(uint32_t step, int region) {
+  recorded(LoopTopic::local_control, step);
+  if (region < 1 || region > 64) return;  // refused before (dds::invalid): never counted as an answer
+  // The announced steps were reserved at begin(); a later step (a plant that ran longer than it
+  // announced) grows the table.
+  if (answered_.size() <= step) answered_.resize(std::max<std::size_t>(step + 1, 2 * answered_.size()));
+  const uint64_t bit = uint64_t{1} << (region - 1);
+  if (answered_[step] & bit) {
+    ++n_.local_repeats;
+    return;
+  }
+  answered_[step] |= bit;
+  ++n_.local_pairs;
+}
+
 namespace {
 std::optional<LoopTopic> loop_topic(const std::string& name) {
   if (name == "tsmpc/plant_state") return LoopTopic::plant_state;
@@ -83,8 +98,13 @@ uint64_t Completeness::expected(LoopTopic topic) const {
 
 bool Completeness::complete() const {
   if (!stop_steps_) return false;
+  // Local controls: every region of every step, or (once every writer told) every row written.
+  const uint64_t k = *stop_steps_;
+  const bool locals = n_.local_pairs >= k * expect_workers_ ||
+                      (expected(LoopTopic::local_control) < k * expect_workers_ &&
+                       n_.local_controls >= expected(LoopTopic::local_control));
   return n_.states >= expected(LoopTopic::plant_state) && n_.memberships >= expected(LoopTopic::membership) &&
-         n_.commands >= expected(LoopTopic::command) && n_.local_controls >= expected(LoopTopic::local_control);
+         n_.commands >= expected(LoopTopic::command) && locals;
 }
 
 std::optional<RecordingVerdict> Completeness::check(bool writers_gone, const ForeignCounts& foreign,
@@ -110,6 +130,8 @@ std::optional<RecordingVerdict> Completeness::check(bool writers_gone, const For
                            {"states", n_.states},
                            {"memberships", n_.memberships},
                            {"local_controls", n_.local_controls},
+                           {"local_control_pairs", n_.local_pairs},
+                           {"local_control_repeats", n_.local_repeats},
                            {"commands", n_.commands},
                            {"expected_local_controls", k * expect_workers_},
                            {"written",
@@ -126,19 +148,19 @@ std::optional<RecordingVerdict> Completeness::check(bool writers_gone, const For
                            {"reason", v.reason}})
                .dump();
   const auto of = [](uint64_t n, uint64_t expected) { return std::to_string(n) + "/" + std::to_string(expected); };
-  const bool per_step = n_.states >= k && n_.memberships >= k && n_.commands >= k && n_.local_controls >= k * expect_workers_;
+  const bool per_step = n_.states >= k && n_.memberships >= k && n_.commands >= k && n_.local_pairs >= k * expect_workers_;
   if (done && per_step)
     r.log(Level::info, "drained: every sample of the " + std::to_string(k) + " steps recorded");
   else if (done)
     r.log(Level::info, "drained: every sample written recorded (states " + of(n_.states, k) + ", memberships " +
-                           of(n_.memberships, k) + ", local " + of(n_.local_controls, k * expect_workers_) +
+                           of(n_.memberships, k) + ", local " + of(n_.local_pairs, k * expect_workers_) +
                            ", commands " + of(n_.commands, k) +
                            " of one per step: the rest were never written, their states lost on the way)");
   else
     r.log(Level::warn, "recording incomplete (" +
                            std::string(writers_gone ? "every loop writer is gone" : "drain timeout") +
                            "): states " + of(n_.states, k) + ", memberships " + of(n_.memberships, k) + ", local " +
-                           of(n_.local_controls, k * expect_workers_) + ", commands " + of(n_.commands, k));
+                           of(n_.local_pairs, k * expect_workers_) + ", commands " + of(n_.commands, k));
   return v;
 }
 

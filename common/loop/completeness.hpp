@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "loop/reporter.hpp"
 
@@ -16,6 +17,10 @@ enum class LoopTopic { plant_state, membership, local_control, command };
 
 struct RecordedCounts {
   uint64_t states = 0, memberships = 0, local_controls = 0, commands = 0, events = 0;
+  // Distinct (step, region) pairs of the local controls, and rows for a pair already held (a
+  // standby's answer taken before the owner's, or around a failover): a region answered a step
+  // when its pair is held, however many rows it has.
+  uint64_t local_pairs = 0, local_repeats = 0;
 };
 
 // What the loop writers said they wrote (their `written` events at their stop), per topic, and
@@ -48,16 +53,21 @@ class Completeness {
   void config_seen(int region);
   int config_regions() const { return config_regions_; }
 
-  // The run announced by the plant's RunInfo; every later sample is checked against it.
-  void begin(std::string run_id) { run_ = std::move(run_id); }
+  // The run announced by the plant's RunInfo, with its step count; every later sample is
+  // checked against it.
+  void begin(std::string run_id, uint32_t steps = 0) {
+    run_ = std::move(run_id);
+    answered_.assign(steps, 0);
+  }
   const std::string& run_id() const { return run_; }
   // True for a sample of the recorded run; otherwise it is refused through `r`.
   bool own_run(const std::string& id, const char* topic, uint32_t step, Reporter& r) const;
   // Events without a run id (before the service had one) belong to every run.
   bool own_event(const std::string& id) const { return id.empty() || id == run_; }
 
-  // A stored sample of the run.
+  // A stored sample of the run; a local control with its region (1..64).
   void recorded(LoopTopic topic, uint32_t step);
+  void recorded_local(uint32_t step, int region);
   // A stored event. The first genuine stop of the plant announces the step count and starts
   // the drain (until now + drain timeout). A genuine `written` event (ServiceContext::
   // report_written) tells what its writer wrote: once the plant, the estimator, the blender and
@@ -84,7 +94,7 @@ class Completeness {
   const RecordedCounts& counts() const { return n_; }
   const WrittenCounts& written() const { return written_; }
   // What complete() asks for of `topic`: what its writers wrote once they all told, else one
-  // sample per step (per step and worker for the local controls).
+  // sample per step (per step and worker for the local controls, as distinct pairs).
   uint64_t expected(LoopTopic topic) const;
 
  private:
@@ -96,6 +106,7 @@ class Completeness {
   RecordedCounts n_;
   WrittenCounts written_;
   int64_t last_step_ = -1;
+  std::vector<uint64_t> answered_;  // per step: the regions (bit region - 1) whose local control is held
   std::optional<uint32_t> stop_steps_;
   Clock::time_point drain_until_{};
   bool drained_after_gone_ = false;

@@ -99,7 +99,7 @@ std::optional<recording::MembershipRow> RunRecord::sample(const msg::Membership&
 std::optional<recording::LocalControlRow> RunRecord::sample(const msg::LocalControl& l, recording::SampleTimes t,
                                                             Reporter& r) {
   if (!admit(l, deploy::topic::local_control, r)) return std::nullopt;
-  acct_.recorded(LoopTopic::local_control, l.step());
+  acct_.recorded_local(l.step(), l.region());
   summary_.solve(l.solve_us());
   return recording::LocalControlRow{.step = l.step(), .region = l.region(),
                                     .controller_id = l.controller_id().to_string(), .u = {l.u().begin(), l.u().end()},
@@ -159,10 +159,12 @@ std::optional<Clock::duration> recorder_wait(std::optional<Clock::duration> drai
 
 std::string recorded_line(bool ended, const std::string& run_id, const RecordedCounts& n,
                           const recording::WriterStats& st, const std::string& last_error) {
-  return fmt::format("{} run {}: {} states, {} memberships, {} local controls, {} commands, {} events; "
+  const std::string repeats =
+      n.local_repeats ? fmt::format(" ({} of a (step, region) already held)", n.local_repeats) : std::string();
+  return fmt::format("{} run {}: {} states, {} memberships, {} local controls{}, {} commands, {} events; "
                      "{} rows committed in {} batches, {} failed{}",
                      ended ? "recorded" : "interrupted", run_id, n.states, n.memberships, n.local_controls,
-                     n.commands, n.events, st.rows_committed, st.batches, st.rows_failed,
+                     repeats, n.commands, n.events, st.rows_committed, st.batches, st.rows_failed,
                      st.rows_failed ? " (" + last_error + ")" : std::string());
 }
 

@@ -51,7 +51,7 @@ bool copy_array(Field& field, const std::vector<double>& v, const std::string& w
 }
 
 std::optional<msg::RunEventKind> event_kind(const std::string& name) {
-  for (int k = 0; k <= static_cast<int>(msg::RunEventKind::EVENT_VIEWED); ++k) {
+  for (int k = 0; k <= static_cast<int>(dds::kLastRunEventKind); ++k) {
     const auto kind = static_cast<msg::RunEventKind>(k);
     if (name == dds::to_string(kind)) return kind;
   }

@@ -157,15 +157,17 @@ int main(int argc, char** argv) {
       rewake.set_trigger_value(false);  // before `next` is computed again: no handler's change is lost
       for (auto& h : hot) h.rethrow_if_failed();
 
-      // A LocalControl writer lost (a killed owner, a worker that exited): lockstep re-asks. Read
-      // before taking `lock`: the reader's status takes the reader's own mutex.
-      std::string lost;
-      const bool writer_lost = locals.writer_lost(&lost);
+      // A LocalControl writer lost (a killed owner, a worker that exited): lockstep re-asks once
+      // the recorder released it too. Read before taking `lock`: the reader's status takes the
+      // reader's own mutex.
+      const auto lost = locals.writer_lost();
+      const bool stopped = events.poll();
       std::lock_guard g(lock);
-      if (writer_lost) {
-        ctx.log().info("a local-control writer was lost ({})", lost);
-        scheduler.on_writer_lost(Clock::now());
+      if (lost) {
+        ctx.log().info("a local-control writer was lost ({}; {})", lost->writer, lost->detail());
+        scheduler.on_writer_lost(lost->writer, Clock::now());
       }
+      scheduler.on_released(events.ready("recorder"), events.released("recorder"));
       if (realtime) scheduler.blend_ready(Clock::now());  // the deadlines that passed
       for (const auto& rq : scheduler.due_resends(Clock::now()))
         ctx.checked_write(requests_out.write(rq), "admin resend request", rq.step());
@@ -177,7 +179,7 @@ int main(int argc, char** argv) {
       while (admin_in.take(rq))
         for (const auto& r : scheduler.owners(rq))
           ctx.checked_write(admin_out.write(r), "admin owner reply", r.last_step());
-      if (events.poll() && o.exit_on_stop) break;
+      if (stopped && o.exit_on_stop) break;
     }
     hot.clear();  // from here on this thread alone
     const auto& n = scheduler.counters();

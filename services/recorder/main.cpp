@@ -104,7 +104,7 @@ int main(int argc, char** argv) {
     const msg::RunInfo& info = *start.run_info();
     const auto model = loop::recorded_model(info.config_json().to_string(), "run " + info.run_id().to_string());
     ctx.set_run_id(info.run_id().to_string());
-    acct.begin(info.run_id().to_string());
+    acct.begin(info.run_id().to_string(), info.steps());
     out.batcher().begin(info.run_id().to_string());
     db.begin_run(loop::run_row(info));
     tdds::Waiter w;
@@ -114,6 +114,10 @@ int main(int argc, char** argv) {
       c->set_enabled_statuses(fdds::StatusMask::data_available());
       w.attach(*c);
     }
+    // LocalControl: also wake when a writer is lost, to report its release (the blender's resend
+    // waits for it: our EXCLUSIVE reader drops a standby's answer until then).
+    locals.condition().set_enabled_statuses(fdds::StatusMask::data_available() << fdds::StatusMask::liveliness_changed()
+                                            << fdds::StatusMask::subscription_matched());
     w.attach(out.matched_condition());
     bool viewed = false;  // an observer reads the loop batches
     ctx.ready("recording run " + acct.run_id() + " to " + db_path);
@@ -160,6 +164,17 @@ int main(int argc, char** argv) {
         if (d) w.wait(*d); else w.wait_forever();
       }
       if (sig.requested()) break;
+      // Before the take: the history released the lost writer already, so the answers in it and
+      // every later one come from the new owner (Reader::writer_lost).
+      if (const auto lost = locals.writer_lost()) {
+        ctx.log().info("a local-control writer was lost ({}; {}): released", lost->writer, lost->detail());
+        msg::RunEvent e;
+        e.kind(msg::RunEventKind::EVENT_WRITER_LOST);
+        e.step(acct.received_step());
+        e.text("local_control writer " + lost->writer + " lost (" + lost->detail() + "), released");
+        e.writer(lost->writer);
+        rep.event(std::move(e));
+      }
       viewed = out.greet();
       take_loop(states);
       take_loop(mems);

@@ -4,6 +4,7 @@
 // test starts (terminated at the end, their logs printed when the test failed), and the removal
 // of the shared-memory files they leave. The suites add only what is theirs (environment, network
 // namespaces, security material, controller ids).
+#include <cstdlib>
 #include <gtest/gtest.h>
 #include <stdlib.h>
 
@@ -106,7 +107,7 @@ class SystemTest : public ::testing::Test {
 
   void TearDown() override {
     for (auto& p : procs_) p->terminate();
-    if (HasFailure())
+    if (HasFailure() || std::getenv("TSMPC_TEST_LOGS"))  // the services' logs: on failure, or asked for
       for (auto& p : procs_) std::cerr << "---- " << p->name() << " ----\n" << read_file(p->log_file());
     procs_.clear();
     if (!prepared_) return;

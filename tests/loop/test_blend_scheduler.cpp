@@ -282,11 +282,10 @@ TEST(BlendScheduler, LockstepAsksTheStandbysOfARegionWhoseOwnerWasLost) {
   f.sched->blend_ready(f.clock.now());
   f.sched->on_retiring("oa4");  // region 4's owner handed over: its successor answers unasked
   f.all_but(1, {2, 4});
-  f.sched->on_writer_lost(f.clock.now());
-  EXPECT_TRUE(f.sched->due_resends(f.clock.now()).empty());  // not before the interval
+  f.sched->on_writer_lost("guid-oa2", f.clock.now());
+  // No recorder runs: nothing else must release the lost writer, the first round is due at once.
   ASSERT_TRUE(f.sched->next_wake());
-  EXPECT_EQ(*f.sched->next_wake(), f.clock.now() + 200ms);
-  f.clock.advance(200ms);
+  EXPECT_EQ(*f.sched->next_wake(), f.clock.now());
   auto rs = f.sched->due_resends(f.clock.now());
   ASSERT_EQ(rs.size(), 1u);
   EXPECT_EQ(rs[0].kind(), msg::AdminKind::ADMIN_RESEND);
@@ -313,10 +312,59 @@ TEST(BlendScheduler, LockstepAsksTheStandbysOfARegionWhoseOwnerWasLost) {
   EXPECT_FALSE(f.commands[1].degraded());
 }
 
+// With a recorder, the first round waits until it reported releasing the lost writer: its
+// EXCLUSIVE reader drops the standby's answer until its own history released the dead owner.
+TEST(BlendScheduler, LockstepResendWaitsForTheRecordersReleaseOfTheLostWriter) {
+  Fixture f(false);
+  f.all_but(0, {});
+  f.sched->blend_ready(f.clock.now());
+  f.all_but(1, {2});
+  f.sched->on_released(true, {});
+  f.sched->on_writer_lost("guid-oa2", f.clock.now());
+  f.sched->on_released(true, {"guid-other"});  // another writer's release changes nothing
+  EXPECT_TRUE(f.sched->due_resends(f.clock.now()).empty());
+  ASSERT_TRUE(f.sched->next_wake());
+  EXPECT_EQ(*f.sched->next_wake(), f.clock.now() + 2s) << "woken by the release, or at the timeout";
+  f.clock.advance(700ms);
+  EXPECT_TRUE(f.sched->due_resends(f.clock.now()).empty());
+  f.sched->on_released(true, {"guid-other", "guid-oa2"});
+  ASSERT_TRUE(f.sched->next_wake());
+  EXPECT_LE(*f.sched->next_wake(), f.clock.now()) << "released: due now";
+  const auto rs = f.sched->due_resends(f.clock.now());
+  ASSERT_EQ(rs.size(), 1u);
+  EXPECT_EQ(rs[0].region(), 2);
+  EXPECT_EQ(rs[0].step(), 1u);
+  for (const auto& l : f.rep.logs) EXPECT_EQ(l.find("resending anyway"), std::string::npos) << l;
+  // The next round follows the interval, as without a recorder.
+  EXPECT_TRUE(f.sched->due_resends(f.clock.now() + 199ms).empty());
+  EXPECT_EQ(f.sched->due_resends(f.clock.now() + 200ms).size(), 1u);
+}
+
+// A recorder that never reports the release (its event lost, or it reported another writer of
+// the same loss): the blender resends after release_timeout, and says so.
+TEST(BlendScheduler, LockstepResendsAfterTheReleaseTimeoutWhenTheRecorderNeverReports) {
+  Fixture f(false);
+  f.all_but(0, {});
+  f.sched->blend_ready(f.clock.now());
+  f.all_but(1, {3});
+  f.sched->on_released(true, {});
+  f.sched->on_writer_lost("guid-oa3", f.clock.now());
+  f.clock.advance(1999ms);
+  EXPECT_TRUE(f.sched->due_resends(f.clock.now()).empty());
+  f.clock.advance(1ms);
+  const auto rs = f.sched->due_resends(f.clock.now());
+  ASSERT_EQ(rs.size(), 1u);
+  EXPECT_EQ(rs[0].region(), 3);
+  bool warned = false;
+  for (const auto& l : f.rep.logs)
+    warned |= l.find("reported no release of the lost local-control writer(s) guid-oa3 within 2000 ms") != std::string::npos;
+  EXPECT_TRUE(warned);
+}
+
 TEST(BlendScheduler, RealtimeNeverAsksForResends) {
   Fixture f(true);
   f.all_but(0, {2});
-  f.sched->on_writer_lost(f.clock.now());
+  f.sched->on_writer_lost("guid-oa2", f.clock.now());
   f.clock.advance(1s);
   EXPECT_TRUE(f.sched->due_resends(f.clock.now()).empty());
 }

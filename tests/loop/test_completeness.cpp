@@ -44,7 +44,7 @@ struct CompletenessTest : ::testing::Test {
       const bool last = k + 1 == steps;
       acct.recorded(LoopTopic::plant_state, k);
       acct.recorded(LoopTopic::membership, k);
-      for (int w = 0; w < (last ? last_locals : 2); ++w) acct.recorded(LoopTopic::local_control, k);
+      for (int w = 0; w < (last ? last_locals : 2); ++w) acct.recorded_local(k, w + 1);
       if (!last || last_command) acct.recorded(LoopTopic::command, k);
     }
   }
@@ -67,11 +67,46 @@ TEST_F(CompletenessTest, CompleteRunEndsAsSoonAsEverySampleIsHeld) {
   EXPECT_EQ(v->steps, 3u);
   EXPECT_EQ(v->json,
             R"({"commands":3,"expected_local_controls":6,"foreign_samples":{"command":0,"local_control":0,)"
-            R"("membership":0,"plant_state":0},"intrusions":0,"local_controls":6,"memberships":3,"reason":"complete",)"
+            R"("membership":0,"plant_state":0},"intrusions":0,"local_control_pairs":6,"local_control_repeats":0,)"
+            R"("local_controls":6,"memberships":3,"reason":"complete",)"
             R"("states":3,"steps":3,"written":{"commands":null,"local_controls":null,"memberships":null,"states":null}})");
   EXPECT_EQ(rep.logs.back(), "info drained: every sample of the 3 steps recorded");
   EXPECT_EQ(acct.counts().events, 1u);
   EXPECT_EQ(acct.received_step(), 2u);
+}
+
+// A region answers a step once however many rows it has: a standby's answer taken before the
+// owner's, or both around a failover, repeat a (step, region) and never stand in for another.
+// The rows are as many as one per pair, yet one pair is missing: incomplete, said as pairs.
+TEST_F(CompletenessTest, ARepeatedAnswerNeverStandsInForAMissingOne) {
+  for (uint32_t k = 0; k < 3; ++k) {
+    acct.recorded(LoopTopic::plant_state, k);
+    acct.recorded(LoopTopic::membership, k);
+    acct.recorded(LoopTopic::command, k);
+    acct.recorded_local(k, 1);
+    if (k != 2) acct.recorded_local(k, 2);
+  }
+  acct.recorded_local(0, 2);  // region 2's step 0 twice
+  acct.event(stop_event("plant", 3), true, clock.now(), rep);
+  EXPECT_EQ(acct.counts().local_controls, 6u);
+  EXPECT_EQ(acct.counts().local_pairs, 5u);
+  EXPECT_EQ(acct.counts().local_repeats, 1u);
+  EXPECT_FALSE(acct.complete());
+  // The written counts of every writer (a standby's included) do not make it complete either.
+  acct.event(written_event("mpc-worker-1", "tsmpc/local_control", 3), true, clock.now(), rep);
+  acct.event(written_event("mpc-worker-2", "tsmpc/local_control", 3), true, clock.now(), rep);
+  acct.event(written_event("mpc-worker-2", "tsmpc/local_control", 4), true, clock.now(), rep);
+  EXPECT_FALSE(acct.complete());
+  clock.advance(5s);
+  const auto v = check();
+  ASSERT_TRUE(v);
+  EXPECT_FALSE(v->complete);
+  EXPECT_TRUE(has(v->json, R"("local_control_pairs":5,"local_control_repeats":1,"local_controls":6)")) << v->json;
+  EXPECT_EQ(rep.logs.back(),
+            "warn recording incomplete (drain timeout): states 3/3, memberships 3/3, local 5/6, commands 3/3");
+  // The missing answer arrives late: complete.
+  acct.recorded_local(2, 2);
+  EXPECT_TRUE(acct.complete());
 }
 
 TEST_F(CompletenessTest, MissingSampleArrivingLateCompletesTheRecording) {
@@ -176,8 +211,8 @@ TEST_F(CompletenessTest, WhatTheWritersWroteIsCompleteOnceTheyAllTold) {
   for (uint32_t k = 0; k < 3; ++k) {
     acct.recorded(LoopTopic::plant_state, k);
     acct.recorded(LoopTopic::command, k);
-    acct.recorded(LoopTopic::local_control, k);
-    if (k != 1) acct.recorded(LoopTopic::membership, k), acct.recorded(LoopTopic::local_control, k);
+    acct.recorded_local(k, 1);
+    if (k != 1) acct.recorded(LoopTopic::membership, k), acct.recorded_local(k, 2);
   }
   acct.event(stop_event("plant", 3), true, clock.now(), rep);
   EXPECT_FALSE(check()) << "one per step asked for while no writer told";

@@ -239,7 +239,7 @@ inline std::size_t expect_run_equals(const json& file, const recording::RunReade
   std::multiset<std::string> want_ev, got_ev;
   for (const auto& e : r.events(run)) {
     int k = -1;
-    for (int i = 0; i <= static_cast<int>(msg::RunEventKind::EVENT_VIEWED); ++i)
+    for (int i = 0; i <= static_cast<int>(dds::kLastRunEventKind); ++i)
       if (e.kind == dds::to_string(static_cast<msg::RunEventKind>(i))) k = i;
     if (k < 0) {
       EXPECT_EQ(e.source, "recorder") << e.kind;  // only the recorder's verdicts are no sample

@@ -507,15 +507,33 @@ TEST_F(Swap, LockstepFailoverToStandbySkipsNoStep) {
   const std::optional<int64_t> change_step = last_change_to(r, run, 2, "oa2-standby");
   ASSERT_TRUE(change_step) << "the recorder logs the change";
   EXPECT_GE(*change_step, kill_at);
-  std::set<int64_t> region2_steps;
+  std::map<int64_t, std::vector<std::string>> region2;  // step -> the controllers of its rows
   for (const auto& l : r.local_control(run))
     if (l.region == 2) {
-      region2_steps.insert(l.step);
+      region2[l.step].push_back(l.controller_id);
       if (l.step > *change_step) {
         ASSERT_EQ(l.controller_id, "oa2-standby") << "step " << l.step;
       }
     }
-  EXPECT_EQ(region2_steps.size(), static_cast<std::size_t>(steps)) << "region 2 answered every step";
+  std::string odd;  // the steps without exactly one row, named
+  for (int k = 0; k < steps; ++k) {
+    const auto it = region2.find(k);
+    if (it == region2.end()) odd += " " + std::to_string(k) + ": none;";
+    else if (it->second.size() != 1) {
+      odd += " " + std::to_string(k) + ":";
+      for (const auto& id : it->second) odd += " " + id;
+      odd += ";";
+    }
+  }
+  EXPECT_EQ(region2.size(), static_cast<std::size_t>(steps)) << "region 2 answered every step;" << odd;
+  // The blender asked for the answer again only once the recorder had released the dead owner
+  // (its writer_lost event), so the recorder took the standby's answer too.
+  int released = 0;
+  for (const auto& e : r.events(run)) released += e.kind == "writer_lost" && e.source == "recorder";
+  EXPECT_GE(released, 1) << "the recorder reports the release of the killed primary's writer";
+  const auto verdict = r.events(run);
+  EXPECT_TRUE(std::any_of(verdict.begin(), verdict.end(), [](const auto& e) { return e.kind == "recording_complete"; }))
+      << "the recorder's own verdict: every (step, region) held";
   // The same trajectory as the in-process loop: nothing was lost, repeated or reordered.
   const control::SystemConfig cfg = control::load_system_config(kSystem);
   control::ClosedLoopOptions opt;

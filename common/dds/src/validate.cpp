@@ -74,6 +74,7 @@ const char* to_string(tsmpc::msg::RunEventKind kind) {
     case K::EVENT_INSECURE_NETWORK: return "insecure_network";
     case K::EVENT_WRITTEN: return "written";
     case K::EVENT_VIEWED: return "viewed";
+    case K::EVENT_WRITER_LOST: return "writer_lost";
   }
   return "unknown";
 }
@@ -96,6 +97,7 @@ bool is_diagnostic(tsmpc::msg::RunEventKind kind) {
     case K::EVENT_INSECURE_NETWORK:  // once per service
     case K::EVENT_WRITTEN:           // once per loop writer
     case K::EVENT_VIEWED:            // once per observer and run
+    case K::EVENT_WRITER_LOST:       // once per lost writer; the blender reads it (run_event)
       return false;
   }
   return false;

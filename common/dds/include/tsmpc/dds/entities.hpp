@@ -12,6 +12,7 @@
 #include <stdexcept>
 #include <optional>
 #include <set>
+#include <sstream>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -330,6 +331,21 @@ class [[nodiscard]] DataCallbackGuard {
   DataCallback* c_;
 };
 
+// A writer's GUID as text, the same in every participant that matched it.
+inline std::string guid_string(const fdds::InstanceHandle_t& writer) {
+  std::ostringstream s;
+  s << eprosima::fastrtps::rtps::iHandle2GUID(writer);
+  return s.str();
+}
+
+// A matched writer a reader lost (Reader::writer_lost), with what it still has.
+struct LostWriter {
+  std::string writer;  ///< the lost writer's GUID (guid_string)
+  int alive = 0;       ///< writers alive after the loss
+  int matched = 0;     ///< writers matched after the loss
+  std::string detail() const { return "alive " + std::to_string(alive) + ", matched " + std::to_string(matched); }
+};
+
 template <class T>
 class Reader {
  public:
@@ -393,20 +409,24 @@ class Reader {
     r_->get_subscription_matched_status(st);
     return st.current_count;
   }
-  // Since the last call: whether a matched writer was lost (not alive any more, or unmatched);
-  // `detail` says how many are alive and matched now. Enable liveliness_changed and
-  // subscription_matched on condition() to be woken for it. Not from a DataCallback.
-  bool writer_lost(std::string* detail = nullptr) {
+  // Since the last call: the matched writer that was lost (not alive any more, or unmatched),
+  // nullopt if none. Enable liveliness_changed and subscription_matched on condition() to be
+  // woken for it. When it returns, this reader's history has released the writer (Fast DDS 2.9.1
+  // DataReaderImpl::update_liveliness_status): an EXCLUSIVE instance it owned has a new owner.
+  // Not from a DataCallback.
+  std::optional<LostWriter> writer_lost() {
     const fdds::StatusMask changes = r_->get_status_changes();
     if (!changes.is_active(fdds::StatusMask::liveliness_changed()) &&
         !changes.is_active(fdds::StatusMask::subscription_matched()))
-      return false;
+      return std::nullopt;
     fdds::LivelinessChangedStatus lv;
     fdds::SubscriptionMatchedStatus ms;
     r_->get_liveliness_changed_status(lv);  // both reset their status change
     r_->get_subscription_matched_status(ms);
-    if (detail) *detail = "alive " + std::to_string(lv.alive_count) + ", matched " + std::to_string(ms.current_count);
-    return lv.not_alive_count_change > 0 || lv.alive_count_change < 0 || ms.current_count_change < 0;
+    const bool not_alive = lv.not_alive_count_change > 0 || lv.alive_count_change < 0;
+    if (!not_alive && ms.current_count_change >= 0) return std::nullopt;
+    return LostWriter{guid_string(not_alive ? lv.last_publication_handle : ms.last_publication_handle),
+                      lv.alive_count, ms.current_count};
   }
   uint32_t requested_deadline_missed_total() const {
     fdds::RequestedDeadlineMissedStatus st;

@@ -30,7 +30,10 @@ class EventWatcher {
   std::string missing(const std::vector<std::string>& services) const;
   // The participant that wrote `service`'s first READY (binds the plant to the blender).
   std::optional<GuidPrefix> ready_participant(const std::string& service) const;
-  // READY and STOP events whose writer's participant did not announce their source: not counted.
+  // The LocalControl writers `service` reported its reader released (writer_lost events, their
+  // `writer` GUIDs): the blender's lockstep resend waits for the recorder's (BlendScheduler).
+  const std::set<std::string>& released(const std::string& service) const;
+  // READY, STOP and writer_lost events whose writer's participant did not announce their source: not counted.
   uint64_t unannounced() const { return unannounced_; }
   fdds::StatusCondition& condition() { return reader_.condition(); }
 
@@ -38,6 +41,7 @@ class EventWatcher {
   ParticipantPtr p_;
   Reader<msg::RunEvent> reader_;
   std::map<std::string, GuidPrefix> ready_from_;
+  std::map<std::string, std::set<std::string>> released_;
   uint64_t unannounced_ = 0;
   bool stopped_ = false;
 };

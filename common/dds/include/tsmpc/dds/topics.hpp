@@ -46,6 +46,8 @@ TSMPC_DDS_TYPE(LoopBatch, topic::loop_batch)
 #undef TSMPC_DDS_TYPE
 
 const char* to_string(tsmpc::msg::RunEventKind kind);
+// The last RunEventKind: the kinds are 0..kLastRunEventKind.
+inline constexpr tsmpc::msg::RunEventKind kLastRunEventKind = tsmpc::msg::RunEventKind::EVENT_WRITER_LOST;
 // Per-step diagnostics (deadline_miss, late_sample, refused_message, outside_region, degraded):
 // up to a few per period, so they go to topic::run_diagnostic, which no service reads. The
 // control events (start, stop, ready, fault, controller_change) stay on topic::run_event, which
