@@ -44,11 +44,16 @@ class System : public tsmpc::test::SystemTest {
   std::vector<std::string> common(const std::string& mode, double period) const {
     return tsmpc::test::run_args(domain_, mode, period);
   }
-  // The eight processes. plant_extra: e.g. --steps, --wait-for.
+  // The eight processes. plant_extra: e.g. --steps, --wait-for; extra: more arguments by service name.
   void start_system(const std::string& mode = "lockstep", double period = 0.0,
-                    std::vector<std::string> plant_extra = {}) {
+                    std::vector<std::string> plant_extra = {},
+                    const std::map<std::string, std::vector<std::string>>& extra = {}) {
     const auto c = common(mode, period);
-    for (const auto& s : tsmpc::test::deployment(system_, db_, plant_extra)) start_service(s, c);
+    for (const auto& s : tsmpc::test::deployment(system_, db_, plant_extra)) {
+      auto args = c;
+      if (const auto it = extra.find(s.name); it != extra.end()) args.insert(args.end(), it->second.begin(), it->second.end());
+      start_service(s, args);
+    }
   }
 
   // tsmpc-sim on system_, then the distributed lockstep run of the same file: the recording is

@@ -190,13 +190,16 @@ TEST_F(System, BadMessagesAreRefusedAndRecorded) {
   EXPECT_EQ(region_refusals["recorder"], 1);
 }
 
+// Period 0.1 s and the blender's deadline at 0.2 of it: a degraded command then has 80 ms to
+// reach the plant within its period, four times this host's worst wake-up lateness (19.8 ms,
+// docs/operations.md "Failures"); at 10 ms (a 4 ms margin) a stalled host alone made it late.
 TEST_F(System, RealtimeWithStoppedWorkerDegradesAndKeepsCommanding) {
-  const int steps = 400;  // 4 s at 10 ms
-  system_ = system_with_ts("0.01");  // realtime: the period is the scenario's Ts
-  start_system("realtime", 0.01, {"--steps", std::to_string(steps)});
+  const int steps = 200;  // 20 s at 0.1 s: region 2 stopped for 120 of them
+  system_ = system_with_ts("0.1");  // realtime: the period is the scenario's Ts
+  start_system("realtime", 0.1, {"--steps", std::to_string(steps)}, {{"blender", {"--deadline", "0.2"}}});
   auto part = tdds::Participant::create(domain_, "observer");
   tdds::Reader<msg::Command> cr(
-      part, tdds::qos::command_reader(tdds::Mode::realtime, std::chrono::milliseconds(10), tdds::qos::RealtimeLoop{}));
+      part, tdds::qos::command_reader(tdds::Mode::realtime, std::chrono::milliseconds(100), tdds::qos::RealtimeLoop{}));
   tdds::Waiter w;
   w.attach(cr.condition());
   std::optional<uint32_t> stopped_at;
@@ -207,7 +210,7 @@ TEST_F(System, RealtimeWithStoppedWorkerDegradesAndKeepsCommanding) {
     w.wait(200ms);
     msg::Command c;
     while (cr.take(c)) {
-      if (!stopped_at && c.step() >= 50) {
+      if (!stopped_at && c.step() >= 20) {
         proc("mpc-worker-2").signal(SIGSTOP);
         stopped_at = c.step();
       }
@@ -215,7 +218,7 @@ TEST_F(System, RealtimeWithStoppedWorkerDegradesAndKeepsCommanding) {
         degraded_seen += c.degraded();
         without_region2 += (c.regions_mask() & 0x2) == 0;
       }
-      if (stopped_at && !resumed_at && c.step() >= *stopped_at + 150) {
+      if (stopped_at && !resumed_at && c.step() >= *stopped_at + 120) {
         proc("mpc-worker-2").signal(SIGCONT);
         resumed_at = c.step();
       }
@@ -246,7 +249,7 @@ TEST_F(System, RealtimeWithStoppedWorkerDegradesAndKeepsCommanding) {
   const auto pos = stop_text.find("\"missed_commands\":");
   ASSERT_NE(pos, std::string::npos) << stop_text;
   EXPECT_EQ(std::stoi(stop_text.substr(pos + 18)), plant_misses_events);
-  // The degraded commands are blended at the blender's deadline (0.6 of the period after the
+  // The degraded commands are blended at the blender's deadline (0.2 of the period after the
   // step's first sample), within their period: a blender that waited for the next step instead
   // would make the plant miss every one of them.
   EXPECT_LT(plant_misses_events, degraded / 2) << "degraded commands must come within their period";
@@ -293,7 +296,7 @@ TEST_F(System, RealtimeBlenderPausedBeyondItsWindowFollowsTheNewestStep) {
     w.wait(50ms);
     msg::Command c;
     while (cr.take(c)) {
-      if (!stopped_at && c.step() >= 50) {
+      if (!stopped_at && c.step() >= 20) {
         proc("blender").signal(SIGSTOP);
         stopped_at = c.step();
         stop_time = std::chrono::steady_clock::now();
