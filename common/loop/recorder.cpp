@@ -157,6 +157,15 @@ std::optional<Clock::duration> recorder_wait(std::optional<Clock::duration> drai
   return std::min(drain.value_or(Clock::duration::max()), std::max(*greeting_due - now, Clock::duration{}));
 }
 
+msg::RunEvent writer_lost_event(const std::string& writer, const std::string& detail, uint32_t step) {
+  msg::RunEvent e;
+  e.kind(msg::RunEventKind::EVENT_WRITER_LOST);
+  e.step(step);
+  e.text("local_control writer " + writer + " lost (" + detail + "), released");
+  e.writer(writer);
+  return e;
+}
+
 std::string recorded_line(bool ended, const std::string& run_id, const RecordedCounts& n,
                           const recording::WriterStats& st, const std::string& last_error) {
   const std::string repeats =

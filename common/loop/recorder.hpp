@@ -127,6 +127,10 @@ class LastBatchAcks {
 };
 
 // The recorder's last line: what it recorded of the run and what the database committed.
+// The event that says the recorder's LocalControl reader released `writer` (its GUID) at the
+// newest state `step`: the blender's lockstep resend waits for it (BlendScheduler).
+tsmpc::msg::RunEvent writer_lost_event(const std::string& writer, const std::string& detail, uint32_t step);
+
 std::string recorded_line(bool ended, const std::string& run_id, const RecordedCounts& n,
                           const recording::WriterStats& st, const std::string& last_error);
 

@@ -80,10 +80,8 @@ int main(int argc, char** argv) {
       return loop::LoopMatches{states.matched(), mems.matched(), locals.matched(), cmds.matched()};
     };
     const auto sm = fdds::StatusMask::subscription_matched();
-    infos.condition(fdds::StatusMask::data_available());
-    configs.condition(fdds::StatusMask::data_available());
-    events.condition(fdds::StatusMask::data_available());
-    diagnostics.condition(fdds::StatusMask::data_available());
+    for (auto* c : {&infos.condition(), &configs.condition(), &events.condition(), &diagnostics.condition()})
+      c->set_enabled_statuses(fdds::StatusMask::data_available());
     if (!ctx.wait_until(
             [&] {
               msg::RunInfo ri;
@@ -142,7 +140,6 @@ int main(int argc, char** argv) {
         db.push(std::move(*r));
       }
     };
-
     const auto store = [&](const loop::TakenEvent& t) {
       if (const auto r = record.event(t, Clock::now(), rep)) db.push(*r);
     };
@@ -164,41 +161,27 @@ int main(int argc, char** argv) {
         if (d) w.wait(*d); else w.wait_forever();
       }
       if (sig.requested()) break;
-      // Before the take: the history released the lost writer already, so the answers in it and
-      // every later one come from the new owner (Reader::writer_lost).
+      // Before the take: our history released the lost writer, so what it holds is the new owner's.
       if (const auto lost = locals.writer_lost()) {
         ctx.log().info("a local-control writer was lost ({}; {}): released", lost->writer, lost->detail());
-        msg::RunEvent e;
-        e.kind(msg::RunEventKind::EVENT_WRITER_LOST);
-        e.step(acct.received_step());
-        e.text("local_control writer " + lost->writer + " lost (" + lost->detail() + "), released");
-        e.writer(lost->writer);
-        rep.event(std::move(e));
+        rep.event(loop::writer_lost_event(lost->writer, lost->detail(), acct.received_step()));
       }
       viewed = out.greet();
-      take_loop(states);
-      take_loop(mems);
-      take_loop(locals);
-      take_loop(cmds);
+      take_loop(states), take_loop(mems), take_loop(locals), take_loop(cmds);
       if (viewed) {
         out.batcher().set_foreign({states.foreign(), mems.foreign(), locals.foreign(), cmds.foreign()});
         out.send();
       }
-      msg::ControllerConfig cc;
-      while (configs.take(cc)) record_config(cc);
+      for (msg::ControllerConfig cc; configs.take(cc);) record_config(cc);
       take_events(taken);
       for (const auto& t : taken) store(t);
       taken.clear();
       // Every loop writer gone (the services exit after the stop, once their samples are acked):
       // what is not in our histories now will never come.
-      const bool writers_gone = matches().none();
       const loop::ForeignCounts foreign{states.foreign(), mems.foreign(), locals.foreign(), cmds.foreign()};
-      if (const auto v = acct.check(writers_gone, foreign, ctx.intrusions(), Clock::now(), rep)) {
+      if (const auto v = acct.check(matches().none(), foreign, ctx.intrusions(), Clock::now(), rep)) {
         db.push(loop::verdict_row(*v));
-        if (viewed) {
-          out.send(/*last=*/true);
-          await_viewed(out.matched());
-        }
+        if (viewed) out.send(/*last=*/true), await_viewed(out.matched());
         break;
       }
       if (batch_ms > 0 && !acct.draining()) pause.wait(std::chrono::milliseconds(batch_ms));

@@ -330,6 +330,22 @@ TEST(RecorderRows, LastLineSaysWhatWasRecordedAndCommitted) {
   EXPECT_EQ(recorded_line(false, "run-a", n, st, "UNIQUE constraint failed"),
             "interrupted run run-a: 100 states, 100 memberships, 400 local controls, 100 commands, 12 events; "
             "712 rows committed in 9 batches, 2 failed (UNIQUE constraint failed)");
+  n.local_controls = 401;
+  n.local_repeats = 1;
+  st.rows_failed = 0;
+  EXPECT_EQ(recorded_line(true, "run-a", n, st, ""),
+            "recorded run run-a: 100 states, 100 memberships, 401 local controls (1 of a (step, region) already held), "
+            "100 commands, 12 events; 712 rows committed in 9 batches, 0 failed");
+}
+
+TEST(RecorderRows, WriterLostEventNamesTheReleasedWriterInItsTypedField) {
+  const auto e = writer_lost_event("01.0f.aa|0.0.4.2", "alive 4, matched 5", 506);
+  EXPECT_EQ(e.kind(), msg::RunEventKind::EVENT_WRITER_LOST);
+  EXPECT_EQ(e.step(), 506u);
+  EXPECT_EQ(e.writer().to_string(), "01.0f.aa|0.0.4.2");
+  EXPECT_EQ(e.text().to_string(), "local_control writer 01.0f.aa|0.0.4.2 lost (alive 4, matched 5), released");
+  EXPECT_FALSE(dds::is_diagnostic(e.kind())) << "on run_event, which the blender reads";
+  EXPECT_STREQ(dds::to_string(e.kind()), "writer_lost");
 }
 
 TEST(RecorderRows, NoWriterMatchedIsEveryLoopWriterGone) {
