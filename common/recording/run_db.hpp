@@ -164,6 +164,11 @@ std::string utc_now_iso8601();
 struct WriterOptions {
   std::size_t batch_rows = 1000;                  // rows per transaction at most
   std::chrono::milliseconds max_latency{50};      // a queued row waits at most this long
+  // A run is one transaction, committed by end_run() only if every row of it was stored, else
+  // rolled back (also when the writer goes without end_run): a command that records a finished
+  // result (tsmpc-analyze simulate) leaves the file as it was when it fails. Off for the
+  // recorder, whose committed batches must survive the run's failure.
+  bool one_transaction = false;
 };
 
 struct WriterStats {
@@ -229,6 +234,8 @@ class RunWriter {
   void enqueue(detail::Item item, bool is_row);
   void run_loop();
   void write_batch(std::vector<detail::Item>& batch);
+  void write_in_run_transaction(std::vector<detail::Item>& batch);  // one_transaction
+  void roll_back_run(const std::string& why);
 
   std::filesystem::path file_;
   WriterOptions options_;
@@ -248,6 +255,10 @@ class RunWriter {
   detail::RunShape shape_;  // of the open run
   WriterStats stats_;
   std::string last_error_;
+  // one_transaction, the worker's: the open run's transaction, its rows so far, its first error.
+  bool in_run_ = false;
+  std::uint64_t run_rows_ = 0;
+  std::string run_error_;
   std::thread worker_;  // last member: started after everything above exists
 };
 

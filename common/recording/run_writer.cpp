@@ -191,9 +191,12 @@ void RunWriter::run_loop() {
     processed_ += n;
     done_cv_.notify_all();
   }
+  lk.unlock();
+  if (in_run_) roll_back_run("the writer closed before the run ended");
 }
 
 void RunWriter::write_batch(std::vector<detail::Item>& batch) {
+  if (options_.one_transaction) return write_in_run_transaction(batch);
   auto& s = *stmts_;
   std::uint64_t ok_rows = 0, failed = 0;
   std::string error;
@@ -226,6 +229,46 @@ void RunWriter::write_batch(std::vector<detail::Item>& batch) {
   stats_.rows_failed += failed;
   if (committed) ++stats_.batches;
   if (!error.empty()) last_error_ = error;
+}
+
+void RunWriter::write_in_run_transaction(std::vector<detail::Item>& batch) {
+  auto& s = *stmts_;
+  for (const auto& item : batch) {
+    const bool ends = std::holds_alternative<detail::EndRun>(item);
+    if (!in_run_) {
+      s.begin.run();
+      in_run_ = true;
+      run_rows_ = 0;
+      run_error_.clear();
+    }
+    if (item.index() > 1) ++run_rows_;  // a row, not the run's start or end
+    if (run_error_.empty()) try {
+        s.insert(item);
+      } catch (const std::exception& e) {
+        run_error_ = e.what();  // the first error: the run is rolled back at its end
+      }
+    if (!ends) continue;
+    if (!run_error_.empty()) {
+      roll_back_run(run_error_);
+      continue;
+    }
+    s.commit.run();
+    in_run_ = false;
+    std::lock_guard lk(mu_);
+    stats_.rows_committed += run_rows_;
+    ++stats_.batches;
+  }
+}
+
+void RunWriter::roll_back_run(const std::string& why) {
+  try {
+    stmts_->rollback.run();
+  } catch (const std::exception&) {  // no transaction left to roll back
+  }
+  in_run_ = false;
+  std::lock_guard lk(mu_);
+  stats_.rows_failed += run_rows_;
+  last_error_ = "run not stored (rolled back): " + why;
 }
 
 }  // namespace tsmpc::recording

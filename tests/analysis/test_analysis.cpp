@@ -908,6 +908,33 @@ TEST(Analysis, ARunOfAnotherModelIsAnalysedWithItsSizes) {
   }
 }
 
+// A command that fails writes nothing: simulate into a database that holds the run already is
+// refused before anything is written, and the database keeps exactly what it had.
+TEST(Analysis, SimulateIntoARunThatExistsIsRefusedAndWritesNothing) {
+  TempDir tmp;
+  const fs::path db = tmp.path() / "runs.db";
+  const std::string sim = "simulate '" + kConfig + "' --db '" +
+                          db.string() + "' --run demo";
+  const auto first = tool(tmp, sim);
+  ASSERT_EQ(first.rc, 0) << first.err;
+  const auto count = [&] {
+    rec::RunReader r(db);
+    std::size_t rows = 0;
+    for (const auto& run : r.runs())
+      rows += r.plant_state(run.run_id).size() + r.local_control(run.run_id).size() + r.commands(run.run_id).size() +
+              r.events(run.run_id).size() + r.controller_configs(run.run_id).size();
+    return std::make_pair(r.runs().size(), rows);
+  };
+  const auto before = count();
+  const auto again = tool(tmp, sim);
+  EXPECT_EQ(again.rc, 2) << again.err;
+  EXPECT_NE(again.err.find("already holds run 'demo': give another --run"), std::string::npos) << again.err;
+  EXPECT_EQ(count(), before);
+  rec::RunReader r(db);
+  ASSERT_EQ(r.runs().size(), 1u);
+  EXPECT_EQ(r.incomplete_runs().size(), 0u);
+}
+
 // A row whose array is not of its run's model's size is refused by name.
 TEST(Analysis, ARowNotOfTheModelsSizeIsRefused) {
   TempDir tmp;

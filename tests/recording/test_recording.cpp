@@ -515,6 +515,57 @@ TEST_F(RecordingTest, DuplicateRowIsCountedNotFatal) {
   EXPECT_FALSE(w.last_error().empty());
 }
 
+// One transaction per run (tsmpc-analyze simulate): a run whose rows fail, or that never ends,
+// leaves no row behind; a run that ends is stored whole.
+TEST_F(RecordingTest, OneTransactionRunIsStoredWholeOrNotAtAll) {
+  WriterOptions opt;
+  opt.one_transaction = true;
+  opt.batch_rows = 7;  // the run spans many batches
+  {
+    RunWriter w(db(), opt);
+    w.begin_run(make_run("demo"));
+    for (int k = 0; k < 50; ++k) w.push(plant(k));
+    w.end_run();
+    const auto st = w.stats();
+    EXPECT_EQ(st.rows_committed, 50u);
+    EXPECT_EQ(st.rows_failed, 0u);
+    EXPECT_EQ(st.batches, 1u);
+  }
+  {  // the same run id again: its run row fails, nothing of it is stored
+    RunWriter w(db(), opt);
+    w.begin_run(make_run("demo"));
+    for (int k = 0; k < 50; ++k) w.push(plant(k));
+    w.end_run();
+    const auto st = w.stats();
+    EXPECT_EQ(st.rows_committed, 0u);
+    EXPECT_EQ(st.rows_failed, 50u);
+    EXPECT_NE(w.last_error().find("run not stored (rolled back): "), std::string::npos) << w.last_error();
+    EXPECT_NE(w.last_error().find("UNIQUE"), std::string::npos) << w.last_error();
+  }
+  {  // a duplicate row in the middle of a new run
+    RunWriter w(db(), opt);
+    w.begin_run(make_run("other"));
+    for (int k = 0; k < 20; ++k) w.push(plant(k));
+    w.push(plant(3));
+    for (int k = 20; k < 30; ++k) w.push(plant(k));
+    w.end_run();
+    EXPECT_EQ(w.stats().rows_committed, 0u);
+    EXPECT_EQ(w.stats().rows_failed, 31u);
+  }
+  {  // a writer that goes without end_run
+    RunWriter w(db(), opt);
+    w.begin_run(make_run("unended"));
+    for (int k = 0; k < 30; ++k) w.push(plant(k));
+    w.flush();
+  }
+  RunReader r(db());
+  ASSERT_EQ(r.runs().size(), 1u);
+  EXPECT_EQ(r.runs()[0].run_id, "demo");
+  EXPECT_EQ(r.plant_state("demo").size(), 50u);
+  EXPECT_TRUE(r.plant_state("other").empty());
+  EXPECT_TRUE(r.plant_state("unended").empty());
+}
+
 TEST_F(RecordingTest, PushBeforeBeginRunThrows) {
   RunWriter w(db());
   EXPECT_THROW(w.push(plant(0)), std::logic_error);

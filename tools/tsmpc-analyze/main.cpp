@@ -216,10 +216,16 @@ int cmd_simulate(const std::string& config, const std::string& tuning, const fs:
     throw Failure{ExitCode::bad_input, e.what()};
   }
   if (run.empty()) run = "sim-" + cfg.scenario.name + "-" + cfg.tuning.method;
+  if (std::error_code ec; fs::exists(db, ec)) {
+    const auto reader = open_reader(db);
+    if (reader.find_run(run))
+      throw Failure{ExitCode::bad_input, db.string() + " already holds run '" + run + "': give another --run"};
+  }
   const ctl::ClosedLoopResult res = ctl::run_closed_loop(cfg, cfg.tuning);
   try {
-    rec::RunWriter w(db);
+    rec::RunWriter w(db, {.one_transaction = true});  // all of the run or nothing
     an::record_closed_loop(res, cfg, w, run, an::default_controller_ids(cfg.tuning));
+    if (const auto st = w.stats(); st.rows_failed > 0) throw std::runtime_error(w.last_error());
   } catch (const rec::SchemaVersionError& e) {
     throw Failure{ExitCode::bad_input, e.what()};
   } catch (const std::exception& e) {
