@@ -193,6 +193,14 @@ int check_schema(sqlite3* db, const std::filesystem::path& file, int min_version
   } catch (const std::exception& e) {
     throw std::runtime_error(file.string() + ": not a readable SQLite database: " + e.what());
   }
+  const auto has_table = [&](const char* name) {
+    Stmt t(db, "SELECT 1 FROM sqlite_master WHERE type = 'table' AND name = ?1");
+    t.bind(1, std::string_view(name));
+    return t.step();
+  };
+  if (!has_table("meta") && has_table("campaign"))
+    throw std::runtime_error(file.string() + ": a campaign database (tsmpc-campaign), not a run database: read it "
+                             "with `tsmpc-analyze campaign " + file.string() + "`");
   if (version < min_version || version > kSchemaVersion) throw SchemaVersionError(file, static_cast<int>(version));
   // meta must agree: a mismatch means someone edited one but not the other.
   Stmt meta(db, "SELECT value FROM meta WHERE key = 'schema_version'");

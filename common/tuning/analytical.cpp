@@ -92,25 +92,26 @@ int controllability_rank(const control::AugmentedModel& a, double tol) {
 double spectral_radius(const MatrixXd& M) { return M.eigenvalues().cwiseAbs().maxCoeff(); }
 
 void validate(const AnalyticalSettings& s) {
-  if (s.nc0 < 1) throw TuningError("analytical: Nc0 must be >= 1, got " + std::to_string(s.nc0));
+  if (s.nc0 < 1) throw SettingsError("analytical: Nc0 must be >= 1, got " + std::to_string(s.nc0));
   if (s.np0 <= s.nc0)
-    throw TuningError("analytical: Np0 must be > Nc0 (the paper's Nc < Np), got Np0=" + std::to_string(s.np0) +
+    throw SettingsError("analytical: Np0 must be > Nc0 (the paper's Nc < Np), got Np0=" + std::to_string(s.np0) +
                       " Nc0=" + std::to_string(s.nc0));
   if (!(s.lambda0 > 0.0) || !std::isfinite(s.lambda0))
-    throw TuningError("analytical: lambda0 (inside H) must be finite and > 0");
+    throw SettingsError("analytical: lambda0 (inside H) must be finite and > 0");
   for (Eigen::Index i = 0; i < s.input_scale.size(); ++i)
     if (!(s.input_scale[i] > 0.0) || !std::isfinite(s.input_scale[i]))
-      throw TuningError("analytical: input_scale entries must be finite and > 0");
-  if (s.np_max < 2) throw TuningError("analytical: np_max must be >= 2");
+      throw SettingsError("analytical: input_scale entries must be finite and > 0");
+  if (s.np_max < 2) throw SettingsError("analytical: np_max must be >= 2, got " + std::to_string(s.np_max));
   if (s.np_min < 0 || (s.np_min > 0 && s.np_min > s.np_max))
-    throw TuningError("analytical: need 0 <= np_min <= np_max");
-  if (!(s.rho_tolerance >= 0.0)) throw TuningError("analytical: rho_tolerance must be >= 0");
-  if (!(s.gamma_max > 0.0)) throw TuningError("analytical: gamma_max must be > 0");
+    throw SettingsError("analytical: need 0 <= np_min <= np_max, got np_min " + std::to_string(s.np_min) + ", np_max " +
+                      std::to_string(s.np_max));
+  if (!(s.rho_tolerance >= 0.0)) throw SettingsError("analytical: rho_tolerance must be >= 0");
+  if (!(s.gamma_max > 0.0)) throw SettingsError("analytical: gamma_max must be > 0");
   if (!(s.lambda_factor > 0.0) || !std::isfinite(s.lambda_factor))
-    throw TuningError("analytical: lambda_factor must be finite and > 0");
-  if (s.threads < 0) throw TuningError("analytical: threads must be >= 0");
+    throw SettingsError("analytical: lambda_factor must be finite and > 0");
+  if (s.threads < 0) throw SettingsError("analytical: threads must be >= 0");
   if (!(s.controllability_tolerance > 0.0 && s.controllability_tolerance < 1.0))
-    throw TuningError("analytical: controllability_tolerance must be in (0, 1)");
+    throw SettingsError("analytical: controllability_tolerance must be in (0, 1)");
 }
 
 namespace {

@@ -4,6 +4,8 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+
+#include <fmt/format.h>
 #include <limits>
 #include <random>
 #include <string>
@@ -52,14 +54,16 @@ CostBreakdown closed_loop_cost(const control::SystemConfig& cfg, const control::
 }
 
 void validate(const PsoSettings& s) {
-  if (s.population < 1) throw TuningError("pso: population must be >= 1");
-  if (s.iterations < 0) throw TuningError("pso: iterations must be >= 0");
+  const auto num = [](double v) { return fmt::format("{}", v); };
+  if (s.population < 1) throw SettingsError("pso: population must be >= 1, got " + std::to_string(s.population));
+  if (s.iterations < 0) throw SettingsError("pso: iterations must be >= 0, got " + std::to_string(s.iterations));
   if (!(s.log10_min < s.log10_max) || !std::isfinite(s.log10_min) || !std::isfinite(s.log10_max))
-    throw TuningError("pso: need finite log10_min < log10_max");
-  if (s.nc < 1 || s.np <= s.nc) throw TuningError("pso: need 1 <= nc < np");
-  if (!(s.vmax_fraction > 0.0)) throw TuningError("pso: vmax_fraction must be > 0");
-  if (s.threads < 0) throw TuningError("pso: threads must be >= 0");
-  if (!(s.inertia >= 0.0) || !(s.c1 >= 0.0) || !(s.c2 >= 0.0)) throw TuningError("pso: w, c1, c2 must be >= 0");
+    throw SettingsError("pso: need finite log10_min < log10_max, got " + num(s.log10_min) + " and " + num(s.log10_max));
+  if (s.nc < 1 || s.np <= s.nc)
+    throw SettingsError("pso: need 1 <= nc < np, got nc " + std::to_string(s.nc) + ", np " + std::to_string(s.np));
+  if (!(s.vmax_fraction > 0.0)) throw SettingsError("pso: vmax_fraction must be > 0, got " + num(s.vmax_fraction));
+  if (s.threads < 0) throw SettingsError("pso: threads must be >= 0, got " + std::to_string(s.threads));
+  if (!(s.inertia >= 0.0) || !(s.c1 >= 0.0) || !(s.c2 >= 0.0)) throw SettingsError("pso: w, c1, c2 must be >= 0");
 }
 
 control::TuningSet pso_tuning_set(const Eigen::VectorXd& x, int nc, int np, int nu, int nv) {

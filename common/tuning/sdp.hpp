@@ -19,6 +19,12 @@ class TuningError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Settings out of their range: the input is wrong (the tools exit 2), not the method.
+class SettingsError : public TuningError {
+ public:
+  using TuningError::TuningError;
+};
+
 /// Options handed to DSDP (all documented in DSDP 5.8's user guide).
 struct SdpSettings {
   double gap_tolerance = 1e-7;   ///< DSDPSetGapTolerance (1e-8 and below makes DSDP 5.8 stop on an indefinite Schur matrix)

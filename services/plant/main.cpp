@@ -8,6 +8,7 @@
 #include <random>
 #include <sstream>
 
+#include "proc/cli.hpp"
 #include "service_util.hpp"
 #include "proc/exit_code.hpp"
 
@@ -38,7 +39,7 @@ int main(int argc, char** argv) {
   app.add_option("--system", system_path, "System configuration (YAML): vehicle, scenario, integrator")
       ->required()->check(CLI::ExistingFile);
   app.add_option("--run-id", run_id, "Run id (default: run-<UTC time>-<pid>-<n>)");
-  app.add_option("--steps", steps_override, "Number of samples (overrides scenario.steps)")->check(CLI::PositiveNumber);
+  app.add_option("--steps", steps_override, "Number of samples (overrides scenario.steps)")->check(tsmpc::cli::at_least(1));
   app.add_option("--wait-for", wait_for, "Services whose ready event starts the run (comma-separated; '' = none)")
       ->capture_default_str();
   app.add_option("--expect-readers", expect_readers, "PlantState readers of this deployment to wait for (a foreign reader does not count)")

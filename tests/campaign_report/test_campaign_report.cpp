@@ -575,6 +575,22 @@ TEST(CampaignReport, CliWritesEveryOutput) {
   EXPECT_NE(bad.err.find("'XX'"), std::string::npos) << bad.err;
 }
 
+// A campaign database handed to the run tools: they say what it is and which command reads it.
+TEST(CampaignReport, RunToolsNameACampaignDatabaseAndTheCommandForIt) {
+  TempDir tmp;
+  const fs::path db = write_campaign_db(tmp.path() / "c.db", info_for_paper_step(), hand_runs());
+  for (const std::vector<std::string>& args :
+       {std::vector<std::string>{"report", db.string()}, {"simulate", std::string(TSMPC_SOURCE_DIR) +
+                                                                          "/deploy/config/paper-step.yaml", "--db", db.string()}}) {
+    const auto r = analyze(tmp, args);
+    EXPECT_EQ(r.rc, 2) << args[0];
+    EXPECT_NE(r.err.find(db.string() + ": a campaign database (tsmpc-campaign), not a run database: read it with "
+                                       "`tsmpc-analyze campaign " + db.string() + "`"),
+              std::string::npos)
+        << r.err;
+  }
+}
+
 TEST(CampaignReport, CliRefusesBadInputsNamingThem) {
   TempDir tmp;
   const fs::path missing = tmp.path() / "missing.db";

@@ -344,11 +344,22 @@ TEST(Cli, WritesLoadableFilesAndRefusesBadInput) {
   const YAML::Node na = YAML::LoadFile(a), np = YAML::LoadFile(p);
   EXPECT_TRUE(na["inputs"] && na["diagnostics"]["regions"] && na["diagnostics"]["wall_time_s"]);
   EXPECT_EQ(np["diagnostics"]["simulations"].as<long>(), 6);
-  EXPECT_NE(run("gradient --config " + cfg + " --out " + bad), 0);
-  EXPECT_NE(run("analytical --config " + cfg + " --out " + bad + " --np0 5 --nc0 5"), 0);
-  EXPECT_NE(run("analytical --config " + cfg + " --out " + bad + " --np-max 4"), 0);
-  EXPECT_NE(run("pso --config " + cfg + " --out " + bad + " --population 0"), 0);
-  EXPECT_NE(run("analytical --config /nonexistent.yaml --out " + bad), 0);
+  // Bad input exits 2 (docs/operations.md, exit codes), settings out of range too.
+  EXPECT_EQ(run("gradient --config " + cfg + " --out " + bad), 2);
+  EXPECT_EQ(run("analytical --config " + cfg + " --out " + bad + " --np0 5 --nc0 5"), 2);
+  // In range, but the method finds no candidate (Nc + 1 = 8 > np_max): the tuning fails (1).
+  EXPECT_EQ(run("analytical --config " + cfg + " --out " + bad + " --np-max 4"), 1);
+  EXPECT_EQ(run("pso --config " + cfg + " --out " + bad + " --population 0"), 2);
+  EXPECT_EQ(run("pso --config " + cfg + " --out " + bad + " --np -5"), 2);
+  EXPECT_EQ(run("analytical --config /nonexistent.yaml --out " + bad), 2);
+  try {
+    tuning::PsoSettings s;
+    s.np = -5;
+    tuning::validate(s);
+    ADD_FAILURE() << "np -5 accepted";
+  } catch (const tuning::SettingsError& e) {
+    EXPECT_NE(std::string(e.what()).find("need 1 <= nc < np, got nc 5, np -5"), std::string::npos) << e.what();
+  }
   EXPECT_FALSE(std::filesystem::exists(bad));
   EXPECT_FALSE(std::filesystem::exists(bad + ".tmp"));
   std::filesystem::remove_all(dir);

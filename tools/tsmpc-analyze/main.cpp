@@ -52,7 +52,10 @@ rec::RunReader open_reader(const fs::path& db) {
   } catch (const rec::SchemaVersionError& e) {
     throw Failure{ExitCode::bad_input, std::string(e.what()) + "; refusing to analyse it"};
   } catch (const std::exception& e) {
-    throw Failure{ExitCode::bad_input, db.string() + ": cannot read as a run database: " + e.what()};
+    const std::string what = e.what();
+    throw Failure{ExitCode::bad_input, what.find(db.string()) != std::string::npos
+                                           ? what
+                                           : db.string() + ": cannot read as a run database: " + what};
   }
 }
 

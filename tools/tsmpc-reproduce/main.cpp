@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <string>
 
+#include "proc/cli.hpp"
 #include "proc/exit_code.hpp"
 #include "proc/process.hpp"
 #include "reproduce.hpp"
@@ -38,22 +39,22 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--compose", compose, "Compose file run by tsmpc-launch")->capture_default_str();
   app.add_option("--domain", o.domain, "DDS domain id of the runs")->check(CLI::Range(0, 232))->capture_default_str();
-  app.add_option("--pso-population", o.pso_population, "PSO particles")->check(CLI::PositiveNumber)->capture_default_str();
-  app.add_option("--pso-iterations", o.pso_iterations, "PSO iterations")->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--pso-population", o.pso_population, "PSO particles")->check(tsmpc::cli::at_least(1))->capture_default_str();
+  app.add_option("--pso-iterations", o.pso_iterations, "PSO iterations")->check(tsmpc::cli::at_least(0))->capture_default_str();
   app.add_option("--seed", o.seed, "PSO seed")->capture_default_str();
   app.add_option("--pso-threads", o.pso_threads, "PSO evaluation threads (0 = all cores; no effect on the result)")
       ->capture_default_str();
   app.add_option("--steps", o.steps, "samples per run (0 = the configuration's scenario.steps)")
-      ->check(CLI::NonNegativeNumber)->capture_default_str();
+      ->check(tsmpc::cli::at_least(0))->capture_default_str();
   app.add_option("--bin-dir", bin_dir, "directory of tsmpc-launch and the services (default: this program's)");
   app.add_option("--run-timeout", o.run_timeout_s, "seconds per distributed run before it is stopped")
-      ->check(CLI::PositiveNumber)->capture_default_str();
+      ->check(tsmpc::cli::positive())->capture_default_str();
   std::string robustness_campaign = o.robustness_campaign.string();
   app.add_option("--robustness-campaign", robustness_campaign, "campaign of the \"beyond the paper: robustness\" section")
       ->capture_default_str();
   app.add_option("--robustness-samples", o.robustness_samples,
                  "samples per tuning of that campaign (0 = skip the section)")
-      ->check(CLI::NonNegativeNumber)->capture_default_str();
+      ->check(tsmpc::cli::at_least(0))->capture_default_str();
   app.add_flag("-q,--quiet", o.quiet, "no progress lines");
   try {
     app.parse(argc, argv);

@@ -9,6 +9,7 @@
 #include <iostream>
 #include <sstream>
 
+#include "proc/cli.hpp"
 #include "control/closed_loop.hpp"
 #include "proc/exit_code.hpp"
 #include "proc/files.hpp"
@@ -21,7 +22,7 @@ int main(int argc, char** argv) {
   app.add_option("--config", config_path, "system configuration (YAML)")->required();
   app.add_option("--out", out_path, "CSV output, one row per sample")->required();
   app.add_option("--tuning", tuning_path, "tuning file (overrides the configuration's tuning)");
-  app.add_option("--steps", steps, "number of samples (overrides scenario.steps)")->check(CLI::PositiveNumber);
+  app.add_option("--steps", steps, "number of samples (overrides scenario.steps)")->check(tsmpc::cli::at_least(1));
   app.add_flag("-q,--quiet", quiet, "no summary on stdout");
   try {
     app.parse(argc, argv);

@@ -237,6 +237,8 @@ int main(int argc, char** argv) {
       run_analytical(cfg, c);
     else
       run_swarm(cfg, c);
+  } catch (const tsmpc::tuning::SettingsError& e) {
+    return fail(e.what(), ExitCode::bad_input);
   } catch (const std::exception& e) {
     return fail(e.what(), ExitCode::failure);
   }
