@@ -7,8 +7,31 @@
 #include <charconv>
 #include <cstdlib>
 #include <string>
+#include <string_view>
 
 namespace tsmpc::cli {
+
+// The environment variables tsmpc programs read, each one the default of an option: the one
+// place where the environment becomes settings (docs/operations.md, "Environment"). The
+// libraries read none; Fast DDS itself reads FASTRTPS_DEFAULT_PROFILES_FILE and ROS_DISCOVERY_SERVER.
+struct EnvironmentOption {
+  const char* variable;  ///< e.g. TSMPC_SECURITY_DIR
+  const char* option;    ///< the option it is the default of, e.g. --security-dir
+};
+inline constexpr EnvironmentOption kEnvironmentOptions[] = {
+    {"TSMPC_DEPLOYMENT", "--deployment"},
+    {"TSMPC_SECURITY_DIR", "--security-dir"},
+    {"TSMPC_SECURITY_IDENTITY", "--security-identity"},
+    {"TSMPC_INSECURE_NETWORK", "--insecure-network"},
+    // The tools' (tsmpcctl, tsmpc-replay, tsmpc-reproduce): the services get --domain on their command line.
+    {"TSMPC_DOMAIN", "--domain"},
+};
+// The variable of `option` in kEnvironmentOptions (nullptr when none).
+inline const char* environment_variable(const char* option) {
+  for (const auto& e : kEnvironmentOptions)
+    if (std::string_view(e.option) == option) return e.variable;
+  return nullptr;
+}
 
 namespace detail {
 inline std::string shortest(double v) {

@@ -340,7 +340,10 @@ int main(int argc, char** argv) {
   app.add_option("--rate", o.rate, "R: times the recorded pace (> 0)")->capture_default_str();
   app.add_option("--from", o.from, "start T seconds into the run")->capture_default_str();
   app.add_flag("--loop", o.loop, "start again at --from after the end (until SIGINT/SIGTERM)");
-  app.add_option("--domain", o.domain, "DDS domain")->check(CLI::Range(0, 232))->capture_default_str();
+  app.add_option("--domain", o.domain, "DDS domain (default: TSMPC_DOMAIN, as the launch)")
+      ->check(CLI::Range(0, 232))
+      ->envname(tdds::environment_variable("--domain"))
+      ->capture_default_str();
   // Its own token, never the environment's: a live deployment must not act on a replay.
   app.add_option("--deployment", o.deployment, "deployment token the replay announces (default replay-<pid>)");
   tdds::add_security_options(app, o.trust);

@@ -38,7 +38,10 @@ int main(int argc, char** argv) {
   app.add_option("--work", work, "work directory: tuning files, system files, run databases, logs")
       ->capture_default_str();
   app.add_option("--compose", compose, "Compose file run by tsmpc-launch")->capture_default_str();
-  app.add_option("--domain", o.domain, "DDS domain id of the runs")->check(CLI::Range(0, 232))->capture_default_str();
+  app.add_option("--domain", o.domain, "DDS domain id of the runs (default: TSMPC_DOMAIN if set)")
+      ->check(CLI::Range(0, 232))
+      ->envname(tsmpc::cli::environment_variable("--domain"))
+      ->capture_default_str();
   app.add_option("--pso-population", o.pso_population, "PSO particles")->check(tsmpc::cli::at_least(1))->capture_default_str();
   app.add_option("--pso-iterations", o.pso_iterations, "PSO iterations")->check(tsmpc::cli::at_least(0))->capture_default_str();
   app.add_option("--seed", o.seed, "PSO seed")->capture_default_str();

@@ -63,12 +63,6 @@ void add_common_options(CLI::App& app, CommonOptions& o) {
   add_participant_options(app, o.trust);
 }
 
-const char* environment_variable(const char* option) {
-  for (const auto& e : kEnvironmentOptions)
-    if (std::string_view(e.option) == option) return e.variable;
-  return nullptr;
-}
-
 void add_participant_options(CLI::App& app, qos::TrustSettings& t) {
   app.add_option("--deployment", t.deployment,
                  "Deployment token announced to the others; loop readers obey only writers of their own (docs/topics.md)")

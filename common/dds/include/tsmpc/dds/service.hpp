@@ -22,6 +22,8 @@
 #include <tsmpc/dds/signals.hpp>
 #include <tsmpc/dds/validate.hpp>
 
+#include "proc/cli.hpp"
+
 namespace tsmpc::dds {
 
 struct CommonOptions {
@@ -38,22 +40,10 @@ struct CommonOptions {
   qos::TrustSettings trust;  // deployment, DDS Security, network exposure (add_participant_options)
 };
 
-// The environment variables tsmpc programs read, each one the default of an option: the one
-// place where the environment becomes settings (docs/operations.md, "Environment"). The library
-// below reads none; Fast DDS itself reads FASTRTPS_DEFAULT_PROFILES_FILE and ROS_DISCOVERY_SERVER.
-struct EnvironmentOption {
-  const char* variable;  ///< e.g. TSMPC_SECURITY_DIR
-  const char* option;    ///< the option it is the default of, e.g. --security-dir
-};
-inline constexpr EnvironmentOption kEnvironmentOptions[] = {
-    {"TSMPC_DEPLOYMENT", "--deployment"},
-    {"TSMPC_SECURITY_DIR", "--security-dir"},
-    {"TSMPC_SECURITY_IDENTITY", "--security-identity"},
-    {"TSMPC_INSECURE_NETWORK", "--insecure-network"},
-    {"TSMPC_DOMAIN", "--domain"},  // tsmpcctl only: the services get --domain on their command line
-};
-// The variable of `option` in kEnvironmentOptions (nullptr when none).
-const char* environment_variable(const char* option);
+// The environment variables tsmpc programs read (proc/cli.hpp, also for the tools without DDS).
+using tsmpc::cli::EnvironmentOption;
+using tsmpc::cli::environment_variable;
+using tsmpc::cli::kEnvironmentOptions;
 
 // --security-dir, --security-identity, --insecure-network into `t`, each with its variable of
 // kEnvironmentOptions as the default. TSMPC_INSECURE_NETWORK takes 1 or 0 (anything else is a
