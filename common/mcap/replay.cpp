@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <optional>
+#include <variant>
+#include <vector>
 #include <stdexcept>
 #include <string>
 
@@ -16,31 +19,52 @@ std::string num(double v) {
 }
 }  // namespace
 
-ReplayPlan plan_replay(const RunSamples& run, double rate, double from_s) {
+// Each sample's time (ns since the epoch, as log_ns) by `pace`; never decreasing, so the
+// samples keep their recorded order.
+std::vector<std::int64_t> sample_times(const RunSamples& run, Pace pace) {
+  std::vector<std::int64_t> t(run.samples.size());
+  std::int64_t last = run.info_ns;
+  for (std::size_t i = 0; i < run.samples.size(); ++i) {
+    const auto& s = run.samples[i];
+    if (pace == Pace::recorded) {
+      t[i] = s.log_ns;
+      continue;
+    }
+    const auto step = std::visit([](const auto& m) -> std::optional<std::uint32_t> {
+      if constexpr (requires { m.step(); }) return static_cast<std::uint32_t>(m.step());
+      else return std::nullopt;
+    }, s.sample);
+    if (step) last = std::max(last, run.info_ns + static_cast<std::int64_t>(std::llround(*step * run.ts * 1e9)));
+    t[i] = last;
+  }
+  return t;
+}
+
+ReplayPlan plan_replay(const RunSamples& run, double rate, double from_s, Pace pace) {
   if (!std::isfinite(rate) || rate <= 0) throw std::invalid_argument("--rate " + num(rate) + ": must be > 0");
   if (!std::isfinite(from_s) || from_s < 0)
     throw std::invalid_argument("--from " + num(from_s) + ": must be >= 0 s");
+  if (pace == Pace::steps && !(run.ts > 0)) throw std::invalid_argument("--pace steps: the run has no sample time");
   ReplayPlan p;
   p.from_ns = static_cast<std::int64_t>(std::llround(from_s * 1e9));
   const std::int64_t start = run.info_ns + p.from_ns;
-  if (run.samples.empty() || run.samples.back().log_ns < start)
+  const auto t = sample_times(run, pace);
+  if (run.samples.empty() || t.back() < start)
     throw std::invalid_argument("--from " + num(from_s) + ": past the run's last sample (" +
-                                num(run.samples.empty() ? 0.0 : static_cast<double>(run.samples.back().log_ns - run.info_ns) * 1e-9) +
+                                num(run.samples.empty() ? 0.0 : static_cast<double>(t.back() - run.info_ns) * 1e-9) +
                                 " s)");
   for (std::size_t i = 0; i < run.samples.size(); ++i) {
-    const auto& s = run.samples[i];
-    if (s.log_ns < start && std::holds_alternative<msg::ControllerConfig>(s.sample)) {
+    if (t[i] < start && std::holds_alternative<msg::ControllerConfig>(run.samples[i].sample)) {
       p.order.push_back(i);
       p.due_ns.push_back(0);
       p.at_ns.push_back(start);
     }
   }
   for (std::size_t i = 0; i < run.samples.size(); ++i) {
-    const auto& s = run.samples[i];
-    if (s.log_ns < start) continue;
+    if (t[i] < start) continue;
     p.order.push_back(i);
-    p.due_ns.push_back(static_cast<std::int64_t>(std::llround(static_cast<double>(s.log_ns - start) / rate)));
-    p.at_ns.push_back(s.log_ns);
+    p.due_ns.push_back(static_cast<std::int64_t>(std::llround(static_cast<double>(t[i] - start) / rate)));
+    p.at_ns.push_back(t[i]);
   }
   return p;
 }

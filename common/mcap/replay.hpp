@@ -18,11 +18,16 @@ struct ReplayPlan {
   std::int64_t from_ns = 0;          // recorded time of the pass's start, after the run's start
 };
 
-// The samples recorded at or after `from_s` seconds into the run, due at (t - from) / rate; the
-// controller configurations recorded before from_s come first, due at 0 (a viewer needs the
-// controllers in use). Throws std::invalid_argument naming the option: rate not finite and > 0,
-// from_s negative, not finite or past the last sample.
-ReplayPlan plan_replay(const RunSamples& run, double rate, double from_s);
+// What a sample's time t is. recorded: when the recorder received it. steps: its step times the
+// run's Ts (a sample without a step, a controller configuration, at the step before it), which
+// is what a lockstep run stands for: its recorded pace is as fast as the machine ran the loop.
+enum class Pace { recorded, steps };
+
+// The samples of time t at or after `from_s` seconds into the run, due at (t - from) / rate; the
+// controller configurations before from_s come first, due at 0 (a viewer needs the controllers
+// in use). Throws std::invalid_argument naming the option: rate not finite and > 0, from_s
+// negative, not finite or past the last sample.
+ReplayPlan plan_replay(const RunSamples& run, double rate, double from_s, Pace pace = Pace::recorded);
 
 // How a pass kept to its plan, from the recorded and the actual wall times of what it published.
 struct PaceStats {

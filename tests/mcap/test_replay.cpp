@@ -93,6 +93,36 @@ TEST(ReplayPlan, DueTimesAreRecordedTimesOverRateFromTheStart) {
   }
 }
 
+// A lockstep run recorded in 30 ms (steps 0..3, Ts 0.5 s) with a configuration received after
+// step 1 and an event of step 1 received after step 2: at the steps' pace each sample stands for
+// its step times Ts, the configuration and the late event at the newest step before them, so the
+// recorded order is kept.
+TEST(ReplayPlan, StepsPaceIsTheStepTimesTsInTheRecordedOrder) {
+  mc::RunSamples run;
+  run.info_ns = 1000000000;
+  run.ts = 0.5;
+  const auto state = [](std::uint32_t k) {
+    msg::PlantState s;
+    s.step(k);
+    return s;
+  };
+  msg::RunEvent late;
+  late.step(1);
+  run.samples = {at(run.info_ns, state(0)), at(run.info_ns + 10000000, state(1)),
+                 at(run.info_ns + 12000000, msg::ControllerConfig{}), at(run.info_ns + 20000000, state(2)),
+                 at(run.info_ns + 21000000, late), at(run.info_ns + 30000000, state(3))};
+  const auto p = mc::plan_replay(run, 1.0, 0.0, mc::Pace::steps);
+  EXPECT_EQ(p.order, (std::vector<std::size_t>{0, 1, 2, 3, 4, 5}));
+  EXPECT_EQ(p.due_ns, (std::vector<std::int64_t>{0, 500000000, 500000000, 1000000000, 1000000000, 1500000000}));
+  const auto from = mc::plan_replay(run, 2.0, 0.75, mc::Pace::steps);  // from 0.75 s at twice the pace
+  EXPECT_EQ(from.order, (std::vector<std::size_t>{2, 3, 4, 5})) << "the configuration before it first";
+  EXPECT_EQ(from.due_ns, (std::vector<std::int64_t>{0, 125000000, 125000000, 375000000}));
+  const auto recorded = mc::plan_replay(run, 1.0, 0.0, mc::Pace::recorded);
+  EXPECT_EQ(recorded.due_ns.back(), 30000000);
+  run.ts = 0;
+  EXPECT_THROW(mc::plan_replay(run, 1.0, 0.0, mc::Pace::steps), std::invalid_argument);
+}
+
 TEST(ReplayPlan, PaceStatsByHand) {
   // 2 s recorded published over 1.002 s; lateness 1, 2, 3 ms.
   const auto st = mc::pace_stats({0, 1000000000, 2000000000}, {0, 500000000, 1000000000},

@@ -1,6 +1,7 @@
-// tsmpc-replay: publishes a recorded run on the DDS topics at R times its recorded pace, so the
-// page, Foxglove and any DDS tool can watch an old run.
-//   tsmpc-replay RUN.db [--run ID] [--rate R] [--from T] [--loop] [--domain D]
+// tsmpc-replay: publishes a recorded run on the DDS topics at R times its pace, so the page,
+// Foxglove and any DDS tool can watch an old run. A lockstep run's pace is its scenario's (Ts per
+// step: its recorded pace is as fast as the machine ran the loop), any other run's as recorded.
+//   tsmpc-replay RUN.db [--run ID] [--rate R] [--pace auto|steps|recorded] [--from T] [--loop] [--domain D]
 //                [--deployment TOKEN] [--wait-readers N] [--startup-timeout S]
 // Each pass is a run of its own, "<original>-replay-<n>" (RunInfo mode "replay"), written by one
 // participant per role (plant, estimator, mpc-worker-1..4, blender, and the recorder's loop
@@ -144,6 +145,7 @@ struct Options {
   std::string db, run_id, deployment;
   tdds::qos::TrustSettings trust;  // DDS Security and exposure; its deployment is `deployment`
   double rate = 1.0, from = 0.0, startup_timeout = 30.0;
+  std::string pace = "auto";  // steps for a lockstep run, else recorded
   bool loop = false;
   int domain = 0, wait_readers = 0;
   std::vector<std::string> wait_for;  // services of the deployment whose READY a pass waits for
@@ -302,7 +304,8 @@ int replay(Options o, tdds::ShutdownSignal& sig) {
     throw Failure{ExitCode::bad_input, e.what()};
   }
   try {
-    plan = mc::plan_replay(run, o.rate, o.from);
+    const bool steps = o.pace == "steps" || (o.pace == "auto" && run.info.mode() == "lockstep");
+    plan = mc::plan_replay(run, o.rate, o.from, steps ? mc::Pace::steps : mc::Pace::recorded);
   } catch (const std::invalid_argument& e) {
     throw Failure{ExitCode::bad_input, e.what()};
   }
@@ -337,7 +340,11 @@ int main(int argc, char** argv) {
   Options o;
   app.add_option("db", o.db, "run database")->required();
   app.add_option("--run", o.run_id, "run id (default: the last run)");
-  app.add_option("--rate", o.rate, "R: times the recorded pace (> 0)")->capture_default_str();
+  app.add_option("--rate", o.rate, "R: times the run's pace (> 0)")->capture_default_str();
+  app.add_option("--pace", o.pace, "the run's pace: steps (Ts per step), recorded (as received), auto (steps for "
+                                   "a lockstep run, else recorded)")
+      ->check(CLI::IsMember({"auto", "steps", "recorded"}))
+      ->capture_default_str();
   app.add_option("--from", o.from, "start T seconds into the run")->capture_default_str();
   app.add_flag("--loop", o.loop, "start again at --from after the end (until SIGINT/SIGTERM)");
   app.add_option("--domain", o.domain, "DDS domain (default: TSMPC_DOMAIN, as the launch)")
