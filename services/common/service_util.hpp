@@ -2,6 +2,8 @@
 // Small wiring helpers shared by the services: message <-> Eigen copies, step tracking, loading
 // the system configuration. No control math.
 #include <array>
+#include <cstdio>
+#include <stdexcept>
 #include <map>
 #include <cstdint>
 #include <optional>
@@ -12,6 +14,8 @@
 #include <tsmpc/dds/service.hpp>
 
 #include "control/config.hpp"
+#include "model/model.hpp"
+#include "proc/exit_code.hpp"
 #include "control/types.hpp"
 #include "deploy/deployment.hpp"
 #include "loop/arrays.hpp"
@@ -91,6 +95,16 @@ class ContextReporter : public tsmpc::loop::Reporter {
  private:
   tsmpc::dds::ServiceContext& ctx_;
 };
+
+/// A service's exit on the error `e` that ended it, after saying so on stderr: bad_input (2) for
+/// what the user gave (a configuration, a model or tuning file, an option's value), which no
+/// restart can mend, failure (1) for the rest (docs/operations.md, exit codes).
+inline int exit_on_error(const char* program, const std::exception& e) {
+  std::fprintf(stderr, "%s: error: %s\n", program, e.what());
+  const bool input = dynamic_cast<const tsmpc::control::ConfigError*>(&e) ||
+                     dynamic_cast<const tsmpc::model::ModelError*>(&e) || dynamic_cast<const std::invalid_argument*>(&e);
+  return tsmpc::to_int(input ? tsmpc::ExitCode::bad_input : tsmpc::ExitCode::failure);
+}
 
 /// The system file, its model with as many vertices as the deployment has regions. Throws
 /// ConfigError naming the file and the key.

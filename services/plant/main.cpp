@@ -201,7 +201,6 @@ int main(int argc, char** argv) {
     ctx.flush();
     return to_int(clock.fault() ? ExitCode::run_fault : ExitCode::ok);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "tsmpc-plant: error: %s\n", e.what());
-    return to_int(ExitCode::failure);
+    return exit_on_error("tsmpc-plant", e);
   }
 }

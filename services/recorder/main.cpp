@@ -194,7 +194,6 @@ int main(int argc, char** argv) {
     ctx.flush();
     return to_int(ExitCode::ok);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "tsmpc-recorder: error: %s\n", e.what());
-    return to_int(ExitCode::failure);
+    return exit_on_error("tsmpc-recorder", e);
   }
 }

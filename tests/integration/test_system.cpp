@@ -373,6 +373,28 @@ TEST_F(System, RealtimePeriodOtherThanTsIsRefused) {
   EXPECT_NE(log.find("paper-step-1ms.yaml"), std::string::npos) << log;
 }
 
+// A mistake in the system file is bad input, which no restart mends: every service that reads it
+// exits 2 at once, naming the file and the key (as tsmpc-sim does).
+TEST_F(System, ServicesExitTwoOnABadSystemFileNamingTheKey) {
+  std::string system = tsmpc::test::read_file(kSystem);
+  const auto at = system.find("  steps: ");
+  ASSERT_NE(at, std::string::npos);
+  system.replace(at, 9, "  stpes: ");
+  const std::string bad = dir_ + "/bad.yaml";
+  std::ofstream(bad) << system;
+  for (const std::vector<std::string>& svc : {std::vector<std::string>{"plant"}, {"estimator"}, {"blender"},
+                                              {"mpc-worker-2", "--region", "2"}}) {
+    std::vector<std::string> args{"--system", bad, "--domain", std::to_string(domain_)};
+    args.insert(args.end(), svc.begin() + 1, svc.end());
+    auto& p = start(svc[0], args);
+    const auto rc = p.wait(30s);
+    ASSERT_TRUE(rc.has_value()) << svc[0];
+    EXPECT_EQ(*rc, 2) << svc[0];
+    const std::string log = tsmpc::test::read_file(p.log_file());
+    EXPECT_NE(log.find(bad + ": scenario.stpes: unknown key"), std::string::npos) << svc[0] << ": " << log;
+  }
+}
+
 TEST_F(System, ParticipantIdWhosePortsDoNotExistIsRefused) {
   // Domain 232 leaves room for ids up to 62 (ports <= 65535): 63 is a usage error naming the
   // option, the domain and the bound, before any DDS entity exists.
