@@ -2,6 +2,7 @@
 
 #include "control/yaml_reader.hpp"
 
+#include <charconv>
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -196,6 +197,46 @@ TuningSet load_tuning_file(const std::string& path, const model::Model& m) {
   const Reader r{path};
   if (!n.IsMap()) r.fail("(top level)", "must be a map");
   return parse_tuning_with(r, n, "", m);
+}
+
+namespace {
+std::string shortest(double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+}  // namespace
+
+std::optional<std::string> foreign_tuning(const YAML::Node& file, const SystemConfig& cfg) {
+  const YAML::Node in = file.IsMap() ? file["inputs"] : YAML::Node();
+  if (!in || !in.IsMap()) return std::nullopt;
+  const model::Model& m = *cfg.model;
+  const auto differs = [](const std::string& key, const std::string& theirs, const std::string& ours) {
+    return "inputs." + key + ": derived for " + theirs + ", the configuration has " + ours;
+  };
+  try {
+    if (in["Ts"] && in["Ts"].as<double>() != cfg.scenario.Ts)
+      return differs("Ts", shortest(in["Ts"].as<double>()) + " s", shortest(cfg.scenario.Ts) + " s");
+    if (in["model"] && in["model"].as<std::string>() != m.name())
+      return differs("model", "'" + in["model"].as<std::string>() + "'", "'" + m.name() + "'");
+    if (const YAML::Node p = in["vehicle"]; p && p.IsMap())
+      for (const auto& par : m.parameters())
+        if (p[par.name] && p[par.name].as<double>() != par.value)
+          return differs("vehicle." + par.name, shortest(p[par.name].as<double>()), shortest(par.value));
+    if (in["model_sha256"] && in["model_sha256"].as<std::string>() != m.sha256())
+      return differs("model_sha256", in["model_sha256"].as<std::string>(), m.sha256() + " (another model file text)");
+  } catch (const YAML::Exception& e) {
+    return std::string("inputs: malformed: ") + e.what();
+  }
+  return std::nullopt;
+}
+
+TuningSet load_tuning_file(const std::string& path, const SystemConfig& cfg, bool allow_foreign) {
+  TuningSet t = load_tuning_file(path, *cfg.model);
+  if (allow_foreign) return t;
+  if (const auto why = foreign_tuning(YAML::LoadFile(path), cfg))
+    throw ConfigError(path + ": " + *why + " (" + cfg.source + "); --allow-foreign-tuning uses it all the same");
+  return t;
 }
 
 YAML::Node tuning_to_yaml(const TuningSet& t) {

@@ -89,6 +89,15 @@ SystemConfig parse_system_config(const std::string& yaml_text, const std::string
 TuningSet load_tuning_file(const std::string& path, const model::Model& m);
 TuningSet parse_tuning(const YAML::Node& node, const std::string& where, const model::Model& m);
 
+/// What a tuning file says it was derived for (its `inputs` as tsmpc-tune writes them: Ts, the
+/// model's name and SHA-256, its parameters under `vehicle`) against the configuration it is used
+/// with: nullopt when they agree or the file says nothing (written by hand), else the first field
+/// that differs, with both values ("inputs.Ts: derived for 0.05, the configuration has 0.1").
+std::optional<std::string> foreign_tuning(const YAML::Node& file, const SystemConfig& cfg);
+/// load_tuning_file for use with cfg: a tuning derived for another configuration throws
+/// ConfigError naming the file, the field and both values, unless allow_foreign.
+TuningSet load_tuning_file(const std::string& path, const SystemConfig& cfg, bool allow_foreign = false);
+
 /// Writes a tuning file atomically (temporary file + rename: never a half file). `extra` is
 /// merged at the top level (inputs, diagnostics, wall time).
 void write_tuning_file(const std::string& path, const TuningSet& tuning, const YAML::Node& extra = {});

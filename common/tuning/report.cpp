@@ -19,29 +19,6 @@ YAML::Node rows(const Eigen::MatrixXd& M) {
   return n;
 }
 
-YAML::Node config_inputs(const control::SystemConfig& cfg) {
-  YAML::Node n;
-  n["config"] = cfg.source;
-  n["Ts"] = cfg.scenario.Ts;
-  n["scenario"] = cfg.scenario.name;
-  const model::Model& m = *cfg.model;
-  n["model"] = m.name();
-  n["model_sha256"] = m.sha256();
-  YAML::Node v;
-  for (const auto& par : m.parameters()) v[par.name] = par.value;
-  n["vehicle"] = v;
-  YAML::Node p;
-  for (const auto& z : m.premises()) {
-    YAML::Node b(YAML::NodeType::Sequence);
-    b.push_back(z.min);
-    b.push_back(z.max);
-    b.SetStyle(YAML::EmitterStyle::Flow);
-    p[z.name] = b;
-  }
-  n["premises"] = p;
-  n["output_weight"] = cfg.output_weight;
-  return n;
-}
 
 
 YAML::Node settings_yaml(const AnalyticalSettings& s) {
@@ -154,6 +131,30 @@ YAML::Node region_yaml(const RegionResult& g) {
 }
 
 }  // namespace
+
+YAML::Node config_inputs(const control::SystemConfig& cfg) {
+  YAML::Node n;
+  n["config"] = cfg.source;
+  n["Ts"] = cfg.scenario.Ts;
+  n["scenario"] = cfg.scenario.name;
+  const model::Model& m = *cfg.model;
+  n["model"] = m.name();
+  n["model_sha256"] = m.sha256();
+  YAML::Node v;
+  for (const auto& par : m.parameters()) v[par.name] = par.value;
+  n["vehicle"] = v;
+  YAML::Node p;
+  for (const auto& z : m.premises()) {
+    YAML::Node b(YAML::NodeType::Sequence);
+    b.push_back(z.min);
+    b.push_back(z.max);
+    b.SetStyle(YAML::EmitterStyle::Flow);
+    p[z.name] = b;
+  }
+  n["premises"] = p;
+  n["output_weight"] = cfg.output_weight;
+  return n;
+}
 
 YAML::Node analytical_extra(const control::SystemConfig& cfg, const AnalyticalResult& r) {
   YAML::Node in = config_inputs(cfg);

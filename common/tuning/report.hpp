@@ -11,6 +11,9 @@
 
 namespace tsmpc::tuning {
 
+/// The `inputs` map: what a tuning is derived for (the configuration's Ts, the model's name,
+/// SHA-256 and parameters); control::foreign_tuning compares it with the configuration of use.
+YAML::Node config_inputs(const control::SystemConfig& cfg);
 /// {inputs: ..., diagnostics: ...} for write_tuning_file's `extra`.
 YAML::Node analytical_extra(const control::SystemConfig& cfg, const AnalyticalResult& r);
 YAML::Node pso_extra(const control::SystemConfig& cfg, const PsoResult& r);

@@ -5,5 +5,6 @@ target_compile_definitions(test_tuning PRIVATE TSMPC_DEFAULT_CONFIG="${PROJECT_S
   TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 gtest_discover_tests(test_tuning)
 # The CLI tests run the real tsmpc-tune binary.
-add_dependencies(test_tuning tsmpc-tune)
-target_compile_definitions(test_tuning PRIVATE TSMPC_TUNE_EXE="$<TARGET_FILE:tsmpc-tune>")
+add_dependencies(test_tuning tsmpc-tune tsmpc-sim)
+target_compile_definitions(test_tuning PRIVATE TSMPC_TUNE_EXE="$<TARGET_FILE:tsmpc-tune>"
+  TSMPC_SIM_EXE="$<TARGET_FILE:tsmpc-sim>")

@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <random>
 
 #include <sys/wait.h>
@@ -318,6 +319,58 @@ TEST(NormLmi, FailsCleanlyOnBadInput) {
   A(0, 0) = std::nan("");
   EXPECT_THROW(tuning::solve_norm_lmi(A, B), tuning::TuningError);
   EXPECT_THROW(tuning::solve_norm_lmi(MatrixXd::Identity(3, 3), MatrixXd::Ones(2, 1)), tuning::TuningError);
+}
+
+// A tuning file says what it was derived for (inputs); used with another configuration it is
+// refused naming the field and both values, unless asked for; a file without inputs (written by
+// hand) is taken as it is.
+TEST(ForeignTuning, ATuningDerivedForAnotherConfigurationIsRefusedByField) {
+  const auto cfg = control::load_system_config(TSMPC_DEFAULT_CONFIG);
+  const auto dir = std::filesystem::temp_directory_path() / ("tsmpc_foreign_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string path = (dir / "t.yaml").string(), plain = (dir / "plain.yaml").string();
+  YAML::Node extra;
+  extra["inputs"] = tuning::config_inputs(cfg);
+  control::write_tuning_file(path, cfg.tuning, extra);
+  control::write_tuning_file(plain, cfg.tuning);
+  EXPECT_NO_THROW(control::load_tuning_file(path, cfg)) << "the configuration it was derived for";
+
+  std::string text = cfg.source_text;
+  const auto at = text.find("Ts: 0.1");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 7, "Ts: 0.05");
+  const auto other = control::parse_system_config(text, "other.yaml", TSMPC_SOURCE_DIR "/deploy/config");
+  try {
+    control::load_tuning_file(path, other);
+    ADD_FAILURE() << "a tuning for Ts 0.1 s taken at Ts 0.05 s";
+  } catch (const control::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find(path + ": inputs.Ts: derived for 0.1 s, the configuration has 0.05 s "
+                                                "(other.yaml); --allow-foreign-tuning uses it all the same"),
+              std::string::npos)
+        << e.what();
+  }
+  EXPECT_NO_THROW(control::load_tuning_file(path, other, /*allow_foreign=*/true));
+  EXPECT_NO_THROW(control::load_tuning_file(plain, other)) << "no inputs: nothing to compare";
+  // Another model text or another parameter value, each named.
+  YAML::Node file = YAML::LoadFile(path);
+  file["inputs"]["vehicle"]["Ixx"] = 0.07;
+  EXPECT_EQ(control::foreign_tuning(file, cfg), "inputs.vehicle.Ixx: derived for 0.07, the configuration has 0.03504");
+  file = YAML::LoadFile(path);
+  file["inputs"]["model_sha256"] = "00";
+  EXPECT_EQ(control::foreign_tuning(file, cfg).value_or("").rfind("inputs.model_sha256: derived for 00, ", 0), 0u);
+
+  // The tools: tsmpc-sim and certify refuse it (2), and take it when asked.
+  std::ofstream(dir / "other.yaml") << text;  // the built-in model: no relative path to mend
+  const std::string other_cfg = (dir / "other.yaml").string(), out = (dir / "run.csv").string();
+  const auto sim = [&](const std::string& more) {
+    const std::string cmd = std::string(TSMPC_SIM_EXE " --config ") + other_cfg + " --tuning " + path +
+                            " --out " + out + " -q " + more + " >/dev/null 2>&1";
+    const int rc = std::system(cmd.c_str());
+    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  };
+  EXPECT_EQ(sim(""), 2);
+  EXPECT_EQ(sim("--allow-foreign-tuning"), 0);
+  std::filesystem::remove_all(dir);
 }
 
 // ---------------------------------------------------------------- tsmpc-tune CLI

@@ -214,7 +214,7 @@ int cmd_simulate(const std::string& config, const std::string& tuning, const fs:
   ctl::SystemConfig cfg;
   try {
     cfg = ctl::load_system_config(config);
-    if (!tuning.empty()) cfg.tuning = ctl::load_tuning_file(tuning, *cfg.model);
+    if (!tuning.empty()) cfg.tuning = ctl::load_tuning_file(tuning, cfg);
   } catch (const std::exception& e) {
     throw Failure{ExitCode::bad_input, e.what()};
   }

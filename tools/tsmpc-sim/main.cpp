@@ -18,11 +18,12 @@ int main(int argc, char** argv) {
   CLI::App app{"tsmpc-sim: in-process Takagi-Sugeno MPC closed loop of the system file's model (default: the quad-tilt-wing's attitude)"};
   std::string config_path, out_path, tuning_path;
   int steps = -1;
-  bool quiet = false;
+  bool quiet = false, allow_foreign = false;
   app.add_option("--config", config_path, "system configuration (YAML)")->required();
   app.add_option("--out", out_path, "CSV output, one row per sample")->required();
   app.add_option("--tuning", tuning_path, "tuning file (overrides the configuration's tuning)");
   app.add_option("--steps", steps, "number of samples (overrides scenario.steps)")->check(tsmpc::cli::at_least(1));
+  app.add_flag("--allow-foreign-tuning", allow_foreign, "use a tuning file derived for another configuration (its inputs: Ts, model, parameters)");
   app.add_flag("-q,--quiet", quiet, "no summary on stdout");
   try {
     app.parse(argc, argv);
@@ -35,7 +36,7 @@ int main(int argc, char** argv) {
   SystemConfig cfg;
   try {
     cfg = load_system_config(config_path);
-    if (!tuning_path.empty()) cfg.tuning = load_tuning_file(tuning_path, *cfg.model);
+    if (!tuning_path.empty()) cfg.tuning = load_tuning_file(tuning_path, cfg, allow_foreign);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-sim: error: %s\n", e.what());
     return to_int(ExitCode::bad_input);

@@ -63,7 +63,7 @@ struct Cli {
   bool quiet = false;
   tsmpc::tuning::CertifySettings cs;
   std::string tuning_path;
-  bool no_bisect = false, no_scaling = false;
+  bool no_bisect = false, no_scaling = false, allow_foreign = false;
   std::vector<double> premise_step;
 };
 
@@ -118,6 +118,7 @@ CLI::App* add_certify(CLI::App& app, Cli& c) {
   cert->add_option("--tolerance", cs.alpha_tolerance, "bisection tolerance on the decay rate")->capture_default_str();
   cert->add_option("--margin", cs.margin, "a posteriori check: lambda_min of every LMI matrix >= margin * norm")
       ->capture_default_str();
+  cert->add_flag("--allow-foreign-tuning", c.allow_foreign, "use a tuning file derived for another configuration (its inputs: Ts, model, parameters)");
   cert->add_flag("--no-bisect", c.no_bisect, "only the test at decay rate 1 (no best decay rate)");
   cert->add_flag("--no-scaling", c.no_scaling, "no diagonal balancing of the state");
   cert->add_flag("--stop-at-first", cs.stop_at_first, "stop at the first (most conservative) condition that holds");
@@ -142,7 +143,7 @@ int run_certify(Cli& c) {
   tuning::BlendedLoop loop;
   try {
     cfg = control::load_system_config(c.config_path);
-    t = control::load_tuning_file(c.tuning_path, *cfg.model);
+    t = control::load_tuning_file(c.tuning_path, cfg, c.allow_foreign);
     loop = tuning::blended_loop(cfg, t);
     if (!c.premise_step.empty()) {
       if (cfg.model->np() != 2)
