@@ -166,7 +166,7 @@ struct Stamp {
 };
 struct StepStamps {
   Stamp state, mem, cmd;
-  std::array<Stamp, tsmpc::deploy::kRegions> local{};
+  std::vector<Stamp> local;  // one per region
 };
 
 struct Stats {
@@ -227,7 +227,8 @@ struct RunResult {
 RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string& system, int steps, int domain,
                      double period_s, bool observe, const std::string& tag) {
   RunResult res;
-  res.st.resize(static_cast<std::size_t>(steps) + 1);
+  const tsmpc::deploy::Deployment dep(tsmpc::control::load_system_config(system).model->nv());
+  res.st.assign(static_cast<std::size_t>(steps) + 1, StepStamps{{}, {}, {}, std::vector<Stamp>(static_cast<std::size_t>(dep.regions()))});
   auto& st = res.st;
   int& rc = res.rc;
   double& plant_steps_per_s = res.plant_steps_per_s;
@@ -267,9 +268,9 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
       children.push_back(Child{name, spawn(args, (dir / (tag + "-" + name + ".log")).string())});
     };
     // The loop services of the deployment table, in its start order (the plant last).
-    for (const auto& i : tsmpc::deploy::instances(tsmpc::deploy::Role::loop)) {
-      std::vector<std::string> args = i.name == "recorder" ? std::vector<std::string>{"--db", (dir / "runs.db").string()}
-                                                           : std::vector<std::string>{"--system", system};
+    for (const auto& i : dep.instances(tsmpc::deploy::Role::loop)) {
+      std::vector<std::string> args{"--system", system};
+      if (i.name == "recorder") args.insert(args.end(), {"--db", (dir / "runs.db").string()});
       if (i.region > 0) args.insert(args.end(), {"--region", std::to_string(i.region)});
       start(i.name, i.service->executable, std::move(args));
     }
@@ -321,7 +322,7 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
         }
       msg::LocalControl l;
       while (observe && locals->take(l, info))
-        if (auto* p = slot(l.step()); p && l.region() >= 1 && l.region() <= tsmpc::deploy::kRegions) {
+        if (auto* p = slot(l.step()); p && l.region() >= 1 && l.region() <= dep.regions()) {
           p->local[static_cast<std::size_t>(l.region() - 1)] = {ns(info.source_timestamp), recv_of(info)};
           ++n_samples;
         }

@@ -136,7 +136,7 @@ for d in $delays; do
       pids+=($!)
     }
     pids=()
-    start c recorder "$bin/tsmpc-recorder" --db "$db"
+    start c recorder "$bin/tsmpc-recorder" --system "$system" --db "$db"
     recorder=${pids[-1]}
     start a estimator "$bin/tsmpc-estimator" --system "$system"
     for r in 1 2 3 4; do start b "worker-$r" "$bin/tsmpc-mpc-worker" --system "$system" --region "$r"; done

@@ -5,7 +5,7 @@
 #   runtime-prebuilt  runtime-base + programs already built on a Debian 12 host, from the context's
 #                     bin/ (scripts/container-image.sh --from-build BUILD_DIR stages that context)
 #   podman build -f deploy/Dockerfile -t tsmpc:latest .     (or docker build; context: the repository root)
-#   docker compose -f deploy/compose.yaml up [--profile standby]
+#   build/bin/tsmpc-launch up --engine docker|podman [--profile standby]   (docs/launch.md)
 # With --target runtime-prebuilt the build stage is skipped (buildah's --skip-unused-stages, on by
 # default in podman 4.3; BuildKit skips unused stages too; Docker's legacy builder, which runs
 # every stage, would fail on runtime-prebuilt's COPY bin/ in the source context). deploy/compose.yaml runs every service

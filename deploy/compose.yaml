@@ -3,7 +3,8 @@
 # Three ways to run it (docs/launch.md), from the repository root:
 #   build/bin/tsmpc-launch up [-f deploy/compose.yaml] [--profile standby]      natively (standby: TSMPC_FAILOVER=1)
 #   build/bin/tsmpc-launch up --engine podman [--image tsmpc:<hash>] [...]     one podman container per service
-#   docker compose -f deploy/compose.yaml up [--profile standby]               (or tsmpc-launch --engine docker)
+#   build/bin/tsmpc-launch up --engine docker [...]                             Docker (plain docker compose refuses
+#                                                                              the per-region services: docs/launch.md)
 # The image: scripts/container-image.sh [--from-build build] (deploy/Dockerfile).
 #
 # Environment (interpolated by both docker compose and tsmpc-launch):
@@ -12,7 +13,7 @@
 #   TSMPC_DB       run database (SQLite)               TSMPC_PROFILES Fast DDS XML (transport; empty = this host only)
 #   TSMPC_RUNS     containers: the host directory mounted as runs/ in the recorder's container
 #                  (default ../runs, relative to this file); with it, TSMPC_DB=runs/NAME.db
-#   TSMPC_TUNING_OA1..4  per-region tuning files (default: the system file's own tuning)
+#   TSMPC_TUNING_OA<N>   region N's tuning file, N = 1..V (default: the system file's own tuning)
 #   TSMPC_SECURITY_DIR   secure mode: DDS Security material from deploy/security/init.sh DIR
 #                        (empty = plain; each service uses the identity of its name; with Docker
 #                        mount DIR read-only at the same path). Not with discovery-server.xml.
@@ -34,6 +35,11 @@
 #   tsmpc-launch up --profile view        (TSMPC_VIEW_PORT; TSMPC_VIEW_ADDRESS beyond loopback
 #                                          needs TSMPC_VIEW_ALLOW_REMOTE=1: anyone reaching it reads the run)
 name: tsmpc
+
+# The regions: the vertices of this system file's model (read by tsmpc-launch; the services read
+# the same file). The per-region services below have one instance per region.
+x-tsmpc-regions:
+  system: ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
 
 x-tsmpc-service: &tsmpc
   image: tsmpc:latest
@@ -75,7 +81,8 @@ services:
     <<: *tsmpc
     command: >-
       tsmpc-recorder --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
-      --period ${TSMPC_PERIOD:-0} --db ${TSMPC_DB:-runs/tsmpc-runs.db} ${TSMPC_FAILOVER:+--failover}
+      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
+      --db ${TSMPC_DB:-runs/tsmpc-runs.db} ${TSMPC_FAILOVER:+--failover}
     # Container: the run database outlives the container (default relative to this file: ../runs).
     volumes: ["${TSMPC_RUNS:-../runs}:/opt/tsmpc/runs"]
     restart: "no"
@@ -88,86 +95,35 @@ services:
     depends_on: [recorder]
     restart: on-failure:3
 
-  mpc-oa1:
+  # One worker per region, as many regions as the model of TSMPC_SYSTEM has vertices
+  # (x-tsmpc-regions above): tsmpc-launch makes instance N of each per-region service with
+  # TSMPC_REGION=N and TSMPC_REGION_TUNING=$TSMPC_TUNING_OA<N> (docs/launch.md, "Per-region
+  # services"). docker compose has no per-instance index: it refuses this file (TSMPC_REGION).
+  mpc-oa:
     <<: *tsmpc
+    x-tsmpc-per-region:
+      name: mpc-oa${TSMPC_REGION}
+      variables: {TSMPC_REGION_TUNING: TSMPC_TUNING_OA}
     command: >-
-      tsmpc-mpc-worker --region 1 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      tsmpc-mpc-worker --region ${TSMPC_REGION:?set per instance by tsmpc-launch (docs/launch.md)}
+      --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
-      ${TSMPC_TUNING_OA1:+--tuning ${TSMPC_TUNING_OA1}}
-      --controller-id oa1-primary --strength 10 ${TSMPC_FAILOVER:+--failover}
+      ${TSMPC_REGION_TUNING:+--tuning ${TSMPC_REGION_TUNING}}
+      --controller-id oa${TSMPC_REGION}-primary --strength 10 ${TSMPC_FAILOVER:+--failover}
     depends_on: [recorder]
     restart: on-failure:3
 
-  mpc-oa1-standby:
+  mpc-oa-standby:
     <<: *tsmpc
+    x-tsmpc-per-region:
+      name: mpc-oa${TSMPC_REGION}-standby
+      variables: {TSMPC_REGION_TUNING: TSMPC_TUNING_OA}
     command: >-
-      tsmpc-mpc-worker --region 1 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
+      tsmpc-mpc-worker --region ${TSMPC_REGION:?set per instance by tsmpc-launch (docs/launch.md)}
+      --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
-      ${TSMPC_TUNING_OA1:+--tuning ${TSMPC_TUNING_OA1}}
-      --controller-id oa1-standby --strength 5 ${TSMPC_FAILOVER:+--failover}
-    profiles: [standby]
-    depends_on: [recorder]
-    restart: on-failure:3
-
-  mpc-oa2:
-    <<: *tsmpc
-    command: >-
-      tsmpc-mpc-worker --region 2 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
-      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
-      ${TSMPC_TUNING_OA2:+--tuning ${TSMPC_TUNING_OA2}}
-      --controller-id oa2-primary --strength 10 ${TSMPC_FAILOVER:+--failover}
-    depends_on: [recorder]
-    restart: on-failure:3
-
-  mpc-oa2-standby:
-    <<: *tsmpc
-    command: >-
-      tsmpc-mpc-worker --region 2 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
-      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
-      ${TSMPC_TUNING_OA2:+--tuning ${TSMPC_TUNING_OA2}}
-      --controller-id oa2-standby --strength 5 ${TSMPC_FAILOVER:+--failover}
-    profiles: [standby]
-    depends_on: [recorder]
-    restart: on-failure:3
-
-  mpc-oa3:
-    <<: *tsmpc
-    command: >-
-      tsmpc-mpc-worker --region 3 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
-      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
-      ${TSMPC_TUNING_OA3:+--tuning ${TSMPC_TUNING_OA3}}
-      --controller-id oa3-primary --strength 10 ${TSMPC_FAILOVER:+--failover}
-    depends_on: [recorder]
-    restart: on-failure:3
-
-  mpc-oa3-standby:
-    <<: *tsmpc
-    command: >-
-      tsmpc-mpc-worker --region 3 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
-      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
-      ${TSMPC_TUNING_OA3:+--tuning ${TSMPC_TUNING_OA3}}
-      --controller-id oa3-standby --strength 5 ${TSMPC_FAILOVER:+--failover}
-    profiles: [standby]
-    depends_on: [recorder]
-    restart: on-failure:3
-
-  mpc-oa4:
-    <<: *tsmpc
-    command: >-
-      tsmpc-mpc-worker --region 4 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
-      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
-      ${TSMPC_TUNING_OA4:+--tuning ${TSMPC_TUNING_OA4}}
-      --controller-id oa4-primary --strength 10 ${TSMPC_FAILOVER:+--failover}
-    depends_on: [recorder]
-    restart: on-failure:3
-
-  mpc-oa4-standby:
-    <<: *tsmpc
-    command: >-
-      tsmpc-mpc-worker --region 4 --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
-      --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
-      ${TSMPC_TUNING_OA4:+--tuning ${TSMPC_TUNING_OA4}}
-      --controller-id oa4-standby --strength 5 ${TSMPC_FAILOVER:+--failover}
+      ${TSMPC_REGION_TUNING:+--tuning ${TSMPC_REGION_TUNING}}
+      --controller-id oa${TSMPC_REGION}-standby --strength 5 ${TSMPC_FAILOVER:+--failover}
     profiles: [standby]
     depends_on: [recorder]
     restart: on-failure:3
@@ -178,7 +134,7 @@ services:
       tsmpc-blender --domain ${TSMPC_DOMAIN:-0} --mode ${TSMPC_MODE:-lockstep}
       --period ${TSMPC_PERIOD:-0} --system ${TSMPC_SYSTEM:-deploy/config/paper-step.yaml}
       ${TSMPC_FAILOVER:+--failover}
-    depends_on: [recorder, estimator, mpc-oa1, mpc-oa2, mpc-oa3, mpc-oa4]
+    depends_on: [recorder, estimator, mpc-oa]
     restart: on-failure:3
 
   plant:

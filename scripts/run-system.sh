@@ -55,7 +55,7 @@ start() {  # name, binary, args...
   "$@" >"$logs/$name.log" 2>&1 &
   pids+=("$!")
 }
-start recorder "$bin/tsmpc-recorder" --domain "$domain" --mode "$mode" --period "$period" --db "$db"
+start recorder "$bin/tsmpc-recorder" "${common[@]}" --db "$db"
 rec_pid=${pids[-1]}
 start estimator "$bin/tsmpc-estimator" "${common[@]}"
 for r in 1 2 3 4; do start "mpc-worker-$r" "$bin/tsmpc-mpc-worker" "${common[@]}" --region "$r"; done

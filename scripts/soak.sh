@@ -50,7 +50,7 @@ cleanup() {
 trap cleanup EXIT INT TERM
 common=(--domain "$domain" --mode realtime --period "$period" --startup-timeout 60)
 start() { local n=$1; shift; "$@" >"$logs/$n.log" 2>&1 & pid[$n]=$!; }
-start recorder "$bin/tsmpc-recorder" "${common[@]}" --db "$db"
+start recorder "$bin/tsmpc-recorder" "${common[@]}" --system "$system" --db "$db"
 start estimator "$bin/tsmpc-estimator" "${common[@]}" --system "$system"
 for r in 1 2 3 4; do start "mpc-worker-$r" "$bin/tsmpc-mpc-worker" "${common[@]}" --system "$system" --region "$r"; done
 start blender "$bin/tsmpc-blender" "${common[@]}" --system "$system"

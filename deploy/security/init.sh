@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# tsmpc DDS Security material: deploy/security/init.sh DIR [--days N] [--domains MIN-MAX]
+# tsmpc DDS Security material: deploy/security/init.sh DIR [--days N] [--domains MIN-MAX] [--regions V]
 #
 # Creates, with openssl only:
 #   DIR/identity_ca.pem, DIR/permissions_ca.pem  the CA certificate (ECDSA P-256; one CA signs
@@ -11,29 +11,38 @@
 #                                                read and write access control on every topic
 #   DIR/<id>/cert.pem key.pem                    one identity per service (CN=<id>, O=tsmpc)
 #   DIR/<id>/permissions.xml + permissions.smime what <id> may publish/subscribe, signed by the CA
-# for id in recorder estimator mpc-worker-1..4 blender plant bridge tsmpcctl.
+# for id in recorder estimator mpc-worker-1..V blender plant bridge tsmpcctl: V regions, the vertices
+# of the deployment's model (default 4, deploy/models/qtw.yaml's; 1..64).
 #
 # Services use it with TSMPC_SECURITY_DIR=DIR (or --security-dir DIR); the identity is the
 # service name (TSMPC_SECURITY_IDENTITY overrides). DIR holds private keys: never commit it
 # (.gitignore ignores /deploy/security/out*/ and *.key), keep it mode 0700.
 set -euo pipefail
 
-usage() { echo "usage: $0 DIR [--days N] [--domains MIN-MAX]" >&2; exit 2; }
+usage() { echo "usage: $0 DIR [--days N] [--domains MIN-MAX] [--regions V]" >&2; exit 2; }
 [[ $# -ge 1 ]] || usage
 DIR=$1; shift
 DAYS=365
 DMIN=0; DMAX=232
+REGIONS=4
 while [[ $# -gt 0 ]]; do
   case $1 in
     --days) DAYS=${2:?}; shift 2 ;;
     --domains) DMIN=${2%-*}; DMAX=${2#*-}; shift 2 ;;
+    --regions) REGIONS=${2:?}; shift 2 ;;
     *) usage ;;
   esac
 done
+if ! [[ $REGIONS =~ ^[1-9][0-9]*$ ]] || ((REGIONS > 64)); then
+  echo "$0: --regions $REGIONS: the regions are the model's vertices, 1..64" >&2
+  exit 2
+fi
 command -v openssl >/dev/null || { echo "$0: openssl not found" >&2; exit 1; }
 
 # The instances of the deployment table (common/deploy/deployment.hpp).
-IDS=(recorder estimator mpc-worker-1 mpc-worker-2 mpc-worker-3 mpc-worker-4 blender plant bridge tsmpcctl)
+WORKERS=()
+for ((r = 1; r <= REGIONS; r++)); do WORKERS+=("mpc-worker-$r"); done
+IDS=(recorder estimator "${WORKERS[@]}" blender plant bridge tsmpcctl)
 umask 077
 mkdir -p "$DIR/ca"
 chmod 700 "$DIR"
@@ -94,7 +103,8 @@ sign "$DIR/governance.xml" "$DIR/governance.smime"
 # region's partition (DDS permissions cannot restrict a key; the readers check that a sample's
 # region is its writer's partition), its readers subscribe to every region's.
 T=tsmpc
-LOCAL_ALL="local_control region-1 region-2 region-3 region-4"
+LOCAL_ALL="local_control"
+for ((r = 1; r <= REGIONS; r++)); do LOCAL_ALL+=" region-$r"; done
 rules_for() {
   local pub=() sub=()
   case $1 in

@@ -32,23 +32,23 @@ int main(int argc, char** argv) {
   std::string system_path;
   double deadline_fraction = 0.6;
   // The deployment (deploy/deployment.hpp): every loop reader of the commands, every local-control writer.
-  int expect_readers = deploy::loop_readers(tdds::topic::command);
-  int expect_workers = deploy::loop_writers(tdds::topic::local_control);
+  int expect_readers = -1, expect_workers = -1;  // -1: the deployment's, once the model is read
   app.add_option("--system", system_path, "System configuration (YAML)")->required()->check(CLI::ExistingFile);
   app.add_option("--deadline", deadline_fraction,
                  "Realtime: blend at this fraction of the period after step k's first sample arrived")
       ->check(CLI::Range(0.05, 0.95))
       ->capture_default_str();
-  app.add_option("--expect-readers", expect_readers, "Command readers to wait for (plant, recorder)")
-      ->check(CLI::Range(0, 64))
-      ->capture_default_str();
-  app.add_option("--expect-workers", expect_workers, "LocalControl writers to wait for at start-up")
-      ->check(CLI::Range(0, 64))
-      ->capture_default_str();
+  app.add_option("--expect-readers", expect_readers, derived_help("Command readers to wait for (plant, recorder)"))
+      ->check(CLI::Range(0, 64));
+  app.add_option("--expect-workers", expect_workers, derived_help("LocalControl writers to wait for at start-up"))
+      ->check(CLI::Range(0, 64));
   tdds::parse_or_exit(app, argc, argv);
 
   try {
-    const control::SystemConfig cfg = load_system(system_path);
+    const control::SystemConfig cfg = load_system(system_path, o);
+    const deploy::Deployment dep = deployment_of(o);
+    expect_readers = or_derived(expect_readers, dep.loop_readers(tdds::topic::command));
+    expect_workers = or_derived(expect_workers, dep.loop_writers(tdds::topic::local_control));
     tdds::ServiceContext ctx("blender", o, sig);
     if (ctx.period().count() == 0) ctx.set_period(seconds(cfg.scenario.Ts));
     const bool realtime = ctx.mode() == Mode::realtime;
@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
     const auto sm = fdds::StatusMask::subscription_matched();
     if (!ctx.wait_until(
             [&] {
-              return mems.matched() >= deploy::loop_writers(tdds::topic::membership) && locals.matched() >= expect_workers &&
+              return mems.matched() >= dep.loop_writers(tdds::topic::membership) && locals.matched() >= expect_workers &&
                      out.matched_in_deployment() >= expect_readers;
             },
             {&mems.condition(sm), &locals.condition(sm), &out.condition(matched_mask())},

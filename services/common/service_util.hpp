@@ -92,17 +92,24 @@ class ContextReporter : public tsmpc::loop::Reporter {
   tsmpc::dds::ServiceContext& ctx_;
 };
 
-/// The system file, its model with as many vertices as the deployment has regions. Throws
-/// ConfigError naming the file and the key.
-inline tsmpc::control::SystemConfig load_system(const std::string& path) {
+/// The system file; its model's vertices are the deployment's regions (o.regions: the
+/// participant id, the secure LocalControl partitions; deployment_of). Throws ConfigError naming
+/// the file and the key.
+inline tsmpc::control::SystemConfig load_system(const std::string& path, tsmpc::dds::CommonOptions& o) {
   auto cfg = tsmpc::control::load_system_config(path);
-  if (cfg.model->nv() != tsmpc::deploy::kRegions)
-    throw tsmpc::control::ConfigError(path + ": model: '" + cfg.model->name() + "' has " +
-                                      std::to_string(cfg.model->nv()) + " vertices; the deployment runs " +
-                                      std::to_string(tsmpc::deploy::kRegions) +
-                                      " local controllers (common/deploy/deployment.hpp; tsmpc-sim runs any model)");
+  o.regions = cfg.model->nv();
   return cfg;
 }
+
+/// The deployment of the model load_system read.
+inline tsmpc::deploy::Deployment deployment_of(const tsmpc::dds::CommonOptions& o) {
+  return tsmpc::deploy::Deployment(o.regions);
+}
+
+/// A start-up count: an option's value when given (>= 0), else what the deployment derives.
+inline int or_derived(int given, int derived) { return given >= 0 ? given : derived; }
+/// The help of such an option.
+inline std::string derived_help(const std::string& what) { return what + " (default: the deployment's, deploy/deployment.hpp)"; }
 
 /// A loop sample whose vectors can hold the largest model's (taking a sample into it never
 /// allocates).

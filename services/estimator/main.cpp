@@ -24,17 +24,18 @@ int main(int argc, char** argv) {
   tdds::CommonOptions o;
   tdds::add_common_options(app, o);
   std::string system_path;
-  int expect_readers = deploy::loop_readers(tdds::topic::membership);  // deploy/deployment.hpp
+  int expect_readers = -1;
   app.add_option("--system", system_path, "System configuration (YAML), e.g. deploy/config/paper-step.yaml")
       ->required()
       ->check(CLI::ExistingFile);
-  app.add_option("--expect-readers", expect_readers, "Membership readers to wait for (blender, recorder)")
-      ->check(CLI::Range(0, 64))
-      ->capture_default_str();
+  app.add_option("--expect-readers", expect_readers, derived_help("Membership readers to wait for (blender, recorder)"))
+      ->check(CLI::Range(0, 64));
   tdds::parse_or_exit(app, argc, argv);
 
   try {
-    const control::SystemConfig cfg = load_system(system_path);
+    const control::SystemConfig cfg = load_system(system_path, o);
+    const deploy::Deployment dep = deployment_of(o);
+    expect_readers = or_derived(expect_readers, dep.loop_readers(tdds::topic::membership));
     const control::MembershipMap memberships(*cfg.model);  // the per-step premises, compiled once
     const tdds::MessageSizes sizes = tsmpc::loop::message_sizes(*cfg.model);
     tdds::ServiceContext ctx("estimator", o, sig);
@@ -46,7 +47,7 @@ int main(int argc, char** argv) {
 
     ctx.log().info("domain {}, mode {}, waiting for the plant and {} membership readers", o.domain,
                    tdds::to_string(ctx.mode()), expect_readers);
-    if (!ctx.wait_until([&] { return states.matched() >= deploy::loop_writers(tdds::topic::plant_state) &&
+    if (!ctx.wait_until([&] { return states.matched() >= dep.loop_writers(tdds::topic::plant_state) &&
                                    out.matched_in_deployment() >= expect_readers; },
                         {&states.condition(fdds::StatusMask::subscription_matched()), &out.condition(matched_mask())},
                         seconds(o.startup_timeout_s))) {

@@ -32,20 +32,19 @@ int main(int argc, char** argv) {
   tdds::add_common_options(app, o);
   std::string system_path, tuning_path, controller_id;
   int region = 0, strength = kPrimaryStrength;
-  int expect_readers = deploy::loop_readers(tdds::topic::local_control);  // deploy/deployment.hpp
+  int expect_readers = -1;  // the deployment's (deploy/deployment.hpp)
   bool takeover = false;
   double takeover_timeout_s = 5.0;
   app.add_option("--system", system_path, "System configuration (YAML)")->required()->check(CLI::ExistingFile);
-  app.add_option("--region", region, "Region 1..V, the model's vertex (deploy/models/)")->required()->check(CLI::Range(1, deploy::kRegions));
+  app.add_option("--region", region, "Region 1..V, the model's vertex (deploy/models/)")->required()->check(CLI::Range(1, deploy::kMaxRegions));
   app.add_option("--tuning", tuning_path, "Tuning file (tsmpc-tune output); default: the system file's tuning")
       ->check(CLI::ExistingFile);
   app.add_option("--strength", strength, "Ownership strength of the LocalControl writer (higher wins)")
       ->check(CLI::Range(0, 1000000))
       ->capture_default_str();
   app.add_option("--controller-id", controller_id, "Controller id (default: <method>-r<region>-<pid>)");
-  app.add_option("--expect-readers", expect_readers, "LocalControl readers to wait for (blender, recorder)")
-      ->check(CLI::Range(0, 64))
-      ->capture_default_str();
+  app.add_option("--expect-readers", expect_readers, derived_help("LocalControl readers to wait for (blender, recorder)"))
+      ->check(CLI::Range(0, 64));
   app.add_flag("--takeover", takeover,
                "Join a running loop: ask the region's owner for a step boundary and answer from it on");
   app.add_option("--takeover-timeout", takeover_timeout_s,
@@ -55,7 +54,13 @@ int main(int argc, char** argv) {
   tdds::parse_or_exit(app, argc, argv);
 
   try {
-    control::SystemConfig cfg = load_system(system_path);
+    control::SystemConfig cfg = load_system(system_path, o);
+    if (region > cfg.model->nv())
+      throw control::ConfigError("--region " + std::to_string(region) + ": the model '" + cfg.model->name() + "' of " +
+                                 system_path + " has " + std::to_string(cfg.model->nv()) + " vertices (regions 1.." +
+                                 std::to_string(cfg.model->nv()) + ")");
+    const deploy::Deployment dep = deployment_of(o);
+    expect_readers = or_derived(expect_readers, dep.loop_readers(tdds::topic::local_control));
     if (!tuning_path.empty()) cfg.tuning = control::load_tuning_file(tuning_path, *cfg.model);
     const control::RegionTuning& tuning = cfg.tuning.regions[static_cast<std::size_t>(region - 1)];
     if (controller_id.empty())
@@ -89,7 +94,7 @@ int main(int argc, char** argv) {
                    controller_id, cfg.tuning.method, tuning.nc, tuning.np, strength, o.domain,
                    tdds::to_string(ctx.mode()), takeover ? ", taking over" : "");
 
-    if (!ctx.wait_until([&] { return states.matched() >= deploy::loop_writers(tdds::topic::plant_state) &&
+    if (!ctx.wait_until([&] { return states.matched() >= dep.loop_writers(tdds::topic::plant_state) &&
                                    out.matched_in_deployment() >= expect_readers; },
                         {&states.condition(fdds::StatusMask::subscription_matched()), &out.condition(matched_mask())},
                         seconds(o.startup_timeout_s))) {

@@ -30,20 +30,21 @@ int main(int argc, char** argv) {
   tdds::CommonOptions o;
   tdds::add_common_options(app, o);
   std::string system_path, run_id;
-  // The deployment (deploy/deployment.hpp): every other loop service's READY, and every loop reader of the states.
-  std::string wait_for = deploy::join(deploy::ready_wait_list("plant"));
-  int steps_override = -1, expect_readers = deploy::loop_readers(tdds::topic::plant_state);
+  // Unset: the deployment's (deploy/deployment.hpp), every other loop service's READY and every
+  // loop reader of the states, once the model says how many regions it has.
+  std::optional<std::string> wait_for;
+  int steps_override = -1, expect_readers = -1;
   double step_timeout_s = 10.0;
   std::string late_commands = "never-applied";
   app.add_option("--system", system_path, "System configuration (YAML): vehicle, scenario, integrator")
       ->required()->check(CLI::ExistingFile);
   app.add_option("--run-id", run_id, "Run id (default: run-<UTC time>-<pid>-<n>)");
   app.add_option("--steps", steps_override, "Number of samples (overrides scenario.steps)")->check(CLI::PositiveNumber);
-  app.add_option("--wait-for", wait_for, "Services whose ready event starts the run (comma-separated; '' = none)")
-      ->capture_default_str();
-  app.add_option("--expect-readers", expect_readers, "PlantState readers of this deployment to wait for (a foreign reader does not count)")
-      ->check(CLI::Range(0, 64))
-      ->capture_default_str();
+  app.add_option("--wait-for", wait_for,
+                 derived_help("Services whose ready event starts the run (comma-separated; '' = none)"));
+  app.add_option("--expect-readers", expect_readers,
+                 derived_help("PlantState readers of this deployment to wait for (a foreign reader does not count)"))
+      ->check(CLI::Range(0, 128));
   app.add_option("--step-timeout", step_timeout_s, "Lockstep: seconds to wait for a command before a fault")
       ->check(CLI::Range(0.01, 3600.0))
       ->capture_default_str();
@@ -55,7 +56,10 @@ int main(int argc, char** argv) {
   tdds::parse_or_exit(app, argc, argv);
 
   try {
-    const control::SystemConfig cfg = load_system(system_path);
+    const control::SystemConfig cfg = load_system(system_path, o);
+    const deploy::Deployment dep = deployment_of(o);
+    if (!wait_for) wait_for = deploy::join(dep.ready_wait_list("plant"));
+    expect_readers = or_derived(expect_readers, dep.loop_readers(tdds::topic::plant_state));
     const auto& sc = cfg.scenario;
     const int n = steps_override > 0 ? steps_override : sc.steps;
     if (run_id.empty()) run_id = tsmpc::loop::new_run_id(std::time(nullptr), ::getpid(), std::random_device{}() % 10000);
@@ -105,7 +109,7 @@ int main(int argc, char** argv) {
     if (!info_w.write(info)) throw std::runtime_error("cannot publish RunInfo (write failed)");
 
     std::vector<std::string> expected;  // --wait-for, comma-separated
-    std::stringstream wait_list(wait_for);
+    std::stringstream wait_list(*wait_for);
     for (std::string item; std::getline(wait_list, item, ',');) if (!item.empty()) expected.push_back(item);
     ctx.log().info("run {}: '{}' {} steps, Ts {} s, mode {}{}, domain {}; waiting for {} services", run_id, sc.name, n,
                    sc.Ts, tdds::to_string(ctx.mode()),
@@ -117,7 +121,7 @@ int main(int argc, char** argv) {
     auto all_ready = [&] {
       events.poll();
       return missing().empty() && out.matched_in_deployment() >= expect_readers &&
-             cmds.matched() >= deploy::loop_writers(tdds::topic::command);
+             cmds.matched() >= dep.loop_writers(tdds::topic::command);
     };
     if (!ctx.wait_until(all_ready,
                         {&events.condition(), &out.condition(matched_mask()),

@@ -26,12 +26,14 @@ int main(int argc, char** argv) {
   CLI::App app{"tsmpc-recorder: records every topic of a run into a SQLite run database"};
   tdds::CommonOptions o;
   tdds::add_common_options(app, o);
-  std::string db_path = "tsmpc-runs.db";
-  int expect_workers = deploy::loop_writers(tdds::topic::local_control), batch_ms = 10;  // deploy/deployment.hpp
+  std::string db_path = "tsmpc-runs.db", system_path;
+  int expect_workers = -1, batch_ms = 10;  // -1: the deployment's (deploy/deployment.hpp)
   double drain_s = 5.0;
   app.add_option("--db", db_path, "Run database (SQLite, created if missing; runs are appended)")->capture_default_str();
-  app.add_option("--expect-workers", expect_workers, "LocalControl writers to wait for at start-up")
-      ->check(CLI::Range(0, 64))->capture_default_str();
+  app.add_option("--system", system_path, "System configuration (YAML): its model's vertices are the deployment's regions")
+      ->required()->check(CLI::ExistingFile);
+  app.add_option("--expect-workers", expect_workers, derived_help("LocalControl writers to wait for at start-up"))
+      ->check(CLI::Range(0, 64));
   app.add_option("--drain-timeout", drain_s, "Seconds to wait for the last samples after the stop event")
       ->check(CLI::Range(0.0, 600.0))->capture_default_str();
   app.add_option("--batch-ms", batch_ms, "Take samples at most once per this many ms (0 = on every sample)")
@@ -39,6 +41,8 @@ int main(int argc, char** argv) {
   tdds::parse_or_exit(app, argc, argv);
 
   try {
+    load_system(system_path, o);
+    expect_workers = or_derived(expect_workers, deployment_of(o).loop_writers(tdds::topic::local_control));
     tdds::ServiceContext ctx("recorder", o, sig);
     ContextReporter rep(ctx);
     const Mode mode = ctx.mode();

@@ -15,7 +15,7 @@ if(TARGET tsmpc-launch)
 
   add_executable(test_container test_container.cpp ${PROJECT_SOURCE_DIR}/tests/integration/process.cpp)
   target_include_directories(test_container PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
-  target_link_libraries(test_container PRIVATE tsmpc_proc tsmpc_dds tsmpc_shm tsmpc_recording GTest::gtest_main
+  target_link_libraries(test_container PRIVATE tsmpc_proc tsmpc_dds tsmpc_shm tsmpc_recording tsmpc_control GTest::gtest_main
                         tsmpc_warnings)
   target_compile_definitions(test_container PRIVATE
     TSMPC_BIN_DIR="${TSMPC_RUNTIME_DIR}" TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -212,22 +212,27 @@ TEST(Qos, LockstepLoopTopicsAreReliableKeepAllVolatile) {
 }
 
 // Each service has its own participant id (its own ports), so services starting together never
-// probe each other's shared-memory ports; everything else is outside that range.
+// probe each other's shared-memory ports; everything else is outside that range. The ids follow
+// the deployment's regions (ParticipantSettings::regions, from the model): here 4.
 TEST(Qos, EveryServiceHasItsOwnParticipantIdAndOthersAreOutsideTheirRange) {
   std::set<int> ids;
+  tdds::qos::ParticipantSettings four;
+  four.regions = 4;
   for (const char* s : {"plant", "estimator", "mpc-worker-1", "mpc-worker-2", "mpc-worker-3", "mpc-worker-4",
                         "blender", "recorder"}) {
-    const int id = tdds::qos::participant_id(std::string("tsmpc-") + s);
+    const int id = tdds::qos::participant_id(std::string("tsmpc-") + s, 4);
     EXPECT_GE(id, 0) << s;
     EXPECT_LT(id, 8) << s;
     ids.insert(id);
-    EXPECT_EQ(tdds::qos::participant(std::string("tsmpc-") + s).wire_protocol().participant_id, id);
+    EXPECT_EQ(tdds::qos::participant(std::string("tsmpc-") + s, four).wire_protocol().participant_id, id);
   }
   EXPECT_EQ(ids.size(), 8u);
+  EXPECT_EQ(tdds::qos::participant_id("tsmpc-blender", 4), 6);
+  EXPECT_EQ(tdds::qos::participant_id("tsmpc-recorder", 4), 7);
   for (const char* other : {"tsmpcctl", "dds-bench", "tsmpc-mpc-worker-5", "tsmpc-injector"}) {
-    const int id = tdds::qos::participant_id(other);
-    EXPECT_GE(id, 8) << other;
-    EXPECT_LT(7400 + 250 * 232 + 11 + 2 * id, 65536) << other;  // a valid UDP port even at domain 232
+    const int id = tdds::qos::participant_id(other, 4);
+    EXPECT_GE(id, 68) << other << ": inside the ids of a deployment of up to 64 regions";
+    EXPECT_LT(7400 + 250 * 231 + 11 + 2 * id, 65536) << other;  // a valid UDP port up to domain 231
   }
   tdds::qos::ParticipantSettings explicit_id;
   explicit_id.participant_id = 42;
@@ -243,7 +248,9 @@ TEST(Qos, MaxParticipantIdKeepsEveryPortValidOnEveryDomain) {
     const auto port = [d](int id) { return 7400 + 250 * d + 11 + 2 * id; };
     EXPECT_LE(port(max_id), 65535) << "domain " << d;
     EXPECT_TRUE(max_id == 119 || port(max_id + 1) > 65535) << "domain " << d << ": " << max_id << " is not the largest";
-    EXPECT_GE(max_id, 55) << "domain " << d << ": the extra participant ids (8..55) must fit";
+    if (d <= 231) {
+      EXPECT_EQ(max_id, 119) << "domain " << d << ": the extra participant ids (68..119) must fit";
+    }
   }
   EXPECT_EQ(tdds::qos::max_participant_id(0), 119);
   EXPECT_EQ(tdds::qos::max_participant_id(231), 119);
@@ -751,10 +758,15 @@ TEST(Admission, EachLoopTopicObeysOnlyItsServiceOfItsDeployment) {
     EXPECT_EQ(judge(tdds::topic::local_control, r % 4 + 1, adm::Announcement{mine, "d1"}), V::wrong_region);
     EXPECT_EQ(judge(tdds::topic::local_control, 0, adm::Announcement{mine, "d1"}), V::admitted);  // discovery
   }
-  // Out of range: left to validation (the sample is refused as invalid), but only from a worker.
-  EXPECT_EQ(judge(tdds::topic::local_control, 7, adm::Announcement{"mpc-worker-1", "d1"}), V::admitted);
+  // Names are judged for any model (regions 1..64, two digits too): another region's worker is
+  // the wrong one; a region beyond 64 is left to validation (the sample is refused as invalid),
+  // but only from a worker.
+  EXPECT_EQ(judge(tdds::topic::local_control, 16, adm::Announcement{"mpc-worker-16", "d1"}), V::admitted);
+  EXPECT_EQ(judge(tdds::topic::local_control, 7, adm::Announcement{"mpc-worker-1", "d1"}), V::wrong_region);
+  EXPECT_EQ(judge(tdds::topic::local_control, 1, adm::Announcement{"mpc-worker-9", "d1"}), V::wrong_region);
+  EXPECT_EQ(judge(tdds::topic::local_control, 65, adm::Announcement{"mpc-worker-1", "d1"}), V::admitted);
   EXPECT_EQ(judge(tdds::topic::local_control, 1, adm::Announcement{"blender", "d1"}), V::wrong_service);
-  EXPECT_EQ(judge(tdds::topic::local_control, 1, adm::Announcement{"mpc-worker-9", "d1"}), V::wrong_service);
+  EXPECT_EQ(judge(tdds::topic::local_control, 1, adm::Announcement{"mpc-worker-65", "d1"}), V::wrong_service);
   // Other topics are not the loop's: anyone may write them (their contents are checked).
   for (const char* t : {tdds::topic::run_event, tdds::topic::admin_request, tdds::topic::run_info})
     EXPECT_EQ(judge(t, 0, std::nullopt), V::admitted) << t;

@@ -23,15 +23,21 @@ inline void check_complete(const tsmpc::recording::RunReader& r, const std::stri
   const auto st = r.plant_state(run);
   ASSERT_EQ(st.size(), steps);
   for (std::size_t k = 0; k < steps; ++k) EXPECT_EQ(st[k].step, static_cast<int64_t>(k));
-  EXPECT_EQ(r.membership(run).size(), steps);
-  EXPECT_EQ(r.local_control(run).size(), 4 * steps);
+  const auto mem = r.membership(run);
+  ASSERT_EQ(mem.size(), steps);
+  ASSERT_GT(steps, 0u);
+  // One local control per region (the model's vertices, the memberships' count) and step, every
+  // region in every command, one controller per region.
+  const std::size_t regions = mem.front().mu.size();
+  EXPECT_EQ(r.local_control(run).size(), regions * steps);
   const auto cmds = r.commands(run);
   ASSERT_EQ(cmds.size(), steps);
+  const auto all = regions >= 64 ? ~uint64_t{0} : (uint64_t{1} << regions) - 1;
   for (const auto& c : cmds) {
-    EXPECT_EQ(c.regions_mask, 0x0F);
+    EXPECT_EQ(static_cast<uint64_t>(c.regions_mask), all);
     EXPECT_FALSE(c.degraded);
   }
-  EXPECT_EQ(r.controller_configs(run).size(), 4u);
+  EXPECT_EQ(r.controller_configs(run).size(), regions);
   int starts = 0, stops = 0;
   for (const auto& e : r.events(run)) {
     starts += e.kind == "start";

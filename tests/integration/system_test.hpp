@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "control/config.hpp"
 #include "deploy/deployment.hpp"
 #include "process.hpp"
 #include "proc/process.hpp"
@@ -33,29 +34,32 @@ inline const std::string kSystem = kSrc + "/deploy/config/paper-step.yaml";
 struct ServiceSpec {
   std::string name, exe;
   std::vector<std::string> args;
-  int region = 0;  // 1..4 for an mpc-worker
+  int region = 0;  // 1..V for an mpc-worker
 };
 
 // The executable of a service named as the default deployment names them ("mpc-worker-3" runs
 // tsmpc-mpc-worker).
 inline std::string service_exe(const std::string& name) {
-  const auto i = tsmpc::deploy::instance(name);
+  const auto i = tsmpc::deploy::parse_instance(name);
   if (!i) throw std::invalid_argument("no service '" + name + "' in the deployment (deploy/deployment.hpp)");
   return i->service->executable;
 }
 
-// The processes of the default deployment (its loop services, deploy/deployment.hpp) in start
-// order (the plant last), with their role arguments: recorder --db, every other --system (a
-// worker also --region r), the plant followed by `plant_args`.
+// The deployment of the model of the system file `system`: its vertices are the regions.
+inline tsmpc::deploy::Deployment deployment_of(const std::string& system) {
+  return tsmpc::deploy::Deployment(tsmpc::control::load_system_config(system).model->nv());
+}
+
+// The processes of the deployment of `system`'s model (its loop services, deploy/deployment.hpp)
+// in start order (the plant last), with their role arguments: every one --system (a worker also
+// --region r, the recorder also --db), the plant followed by `plant_args`.
 inline std::vector<ServiceSpec> deployment(const std::string& system, const std::string& db,
                                            const std::vector<std::string>& plant_args = {}) {
   std::vector<ServiceSpec> s;
-  for (const auto& i : tsmpc::deploy::instances(tsmpc::deploy::Role::loop)) {
-    ServiceSpec spec{i.name, i.service->executable, {}, i.region};
-    if (i.name == "recorder")
-      spec.args = {"--db", db};
-    else
-      spec.args = {"--system", system};
+  const auto dep = deployment_of(system);
+  for (const auto& i : dep.instances(tsmpc::deploy::Role::loop)) {
+    ServiceSpec spec{i.name, i.service->executable, {"--system", system}, i.region};
+    if (i.name == "recorder") spec.args.insert(spec.args.end(), {"--db", db});
     if (i.region > 0) spec.args.insert(spec.args.end(), {"--region", std::to_string(i.region)});
     if (i.name == "plant") spec.args.insert(spec.args.end(), plant_args.begin(), plant_args.end());
     s.push_back(std::move(spec));

@@ -50,6 +50,47 @@ TEST_F(System, LockstepOfAnotherModelEqualsInProcessLoopBitForBit) {
   expect_system_equals_sim(0.0, run);
 }
 
+// A model of 16 vertices (tests/models/duffing-pair.yaml, 4 premises) launched as the deployment
+// is, by `tsmpc-launch up` of deploy/compose.yaml with TSMPC_SYSTEM naming it: the launcher
+// starts 16 workers from the one per-region service, and the lockstep recording (16 regions per
+// step) equals the in-process loop's to the last bit. It waits only for the launcher's exit.
+TEST_F(System, SixteenWorkersFromTheComposeFileEqualTheInProcessLoopBitForBit) {
+  system_ = tsmpc::test::kSrc + "/tests/models/duffing-pair-step.yaml";
+  constexpr std::size_t kSteps = 60;  // the scenario's
+  const std::string csv = dir_ + "/sim.csv";
+  Process sim("sim", {kBin + "/tsmpc-sim", "--config", system_, "--out", csv, "--quiet"}, dir_ + "/sim.log");
+  const auto src = sim.wait(60s);
+  ASSERT_TRUE(src);
+  ASSERT_EQ(*src, 0);
+  const std::string project = "tsmpc-it16-" + std::to_string(domain_);
+  auto& up = spawn(project,
+                   {kBin + "/tsmpc-launch", "up", "-f", tsmpc::test::kSrc + "/deploy/compose.yaml", "--bin-dir", kBin,
+                    "-p", project},
+                   {{"TSMPC_SYSTEM", system_}, {"TSMPC_DOMAIN", std::to_string(domain_)}, {"TSMPC_MODE", "lockstep"},
+                    {"TSMPC_DB", db_}});
+  const auto rc = up.wait(300s);
+  const std::string log = tsmpc::test::read_file(up.log_file());
+  ASSERT_TRUE(rc.has_value()) << "the launcher did not end\n" << tail(log, 6000);
+  ASSERT_EQ(*rc, 0) << tail(log, 6000);
+  EXPECT_NE(log.find("16 regions (the model of " + system_ + ")"), std::string::npos) << log;
+  for (int r = 1; r <= 16; ++r)
+    EXPECT_NE(log.find("mpc-oa" + std::to_string(r) + ": started"), std::string::npos) << "mpc-oa" << r;
+  EXPECT_EQ(log.find("mpc-oa17"), std::string::npos);
+  // The plant's throughput, for the record (docs/launch.md).
+  if (const auto at = log.find(" steps/s)"); at != std::string::npos) {
+    const auto from = log.rfind('(', at);
+    RecordProperty("plant_steps_per_s", log.substr(from + 1, at - from - 1));
+    std::cout << "plant: " << log.substr(log.rfind('\n', at) + 1, log.find('\n', at) - log.rfind('\n', at) - 1) << "\n";
+  }
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  check_complete(r, run, kSteps);
+  const auto model = tsmpc::control::load_system_config(system_).model;
+  ASSERT_EQ(model->nv(), 16);
+  EXPECT_EQ(r.local_control(run).size(), 16 * kSteps);
+  expect_equal_to_sim(r, run, csv, *model, 0.0, kSteps);
+}
+
 namespace {
 // The text of `file` with each `edits` pair (from, to) replaced once, written into `dir`.
 std::string edited_system(const std::string& dir, const std::string& file,
@@ -274,7 +315,7 @@ TEST_F(System, RealtimeBlenderPausedBeyondItsWindowFollowsTheNewestStep) {
     a.insert(a.end(), rt.begin(), rt.end());
     return a;
   };
-  start("recorder", with({"--db", db_}));
+  start("recorder", with({"--system", system_, "--db", db_}));
   start("estimator", with({"--system", system_}));
   for (int r = 1; r <= 4; ++r) start("mpc-worker-" + std::to_string(r), with({"--system", system_, "--region", std::to_string(r)}));
   start("blender", with({"--system", system_}));
@@ -335,7 +376,7 @@ TEST_F(System, PlantThatGivesUpAtStartUpEndsTheRunItAnnounced) {
       ASSERT_NE(t, extra.end());
       *(t + 1) = "10";
       extra.insert(extra.end(),
-                   {"--wait-for", tsmpc::deploy::join(tsmpc::deploy::ready_wait_list("plant")) + ",ghost"});
+                   {"--wait-for", tsmpc::deploy::join(tsmpc::test::deployment_of(system_).ready_wait_list("plant")) + ",ghost"});
     }
     start_service(s, extra);
   }
@@ -382,10 +423,10 @@ TEST_F(System, ParticipantIdWhosePortsDoNotExistIsRefused) {
   EXPECT_NE(log.find("domain 232 (at most 62)"), std::string::npos) << log;
 }
 
-// The deployment runs deploy::kRegions workers: a model with another number of vertices (here
-// duffing2.yaml without its damper premise: 2 vertices) is refused by a service at start, naming
-// the file, the model and both counts.
-TEST_F(System, ModelWithAnotherNumberOfVerticesThanTheDeploymentIsRefusedByName) {
+// The deployment runs one worker per vertex of its model: a worker asked for a region the model
+// does not have (here duffing2.yaml without its damper premise: 2 vertices, region 3) is refused
+// at start, naming the option, the model and its vertices.
+TEST_F(System, WorkerOfARegionTheModelDoesNotHaveIsRefusedByName) {
   std::string model = tsmpc::test::read_file(tsmpc::test::kSrc + "/tests/models/duffing2.yaml");
   std::string system = tsmpc::test::read_file(tsmpc::test::kSrc + "/tests/models/duffing2-step.yaml");
   const auto cut = [](std::string& text, const std::string& what, const std::string& with) {
@@ -400,12 +441,13 @@ TEST_F(System, ModelWithAnotherNumberOfVerticesThanTheDeploymentIsRefusedByName)
   cut(system, "    - {region: 3, nc: 4, np: 20, lambda: [0.3]}\n    - {region: 4, nc: 4, np: 20, lambda: [0.4]}\n", "");
   std::ofstream(dir_ + "/duffing2.yaml") << model;
   std::ofstream(dir_ + "/system.yaml") << system;
-  auto& p = start("estimator", {"--system", dir_ + "/system.yaml", "--domain", std::to_string(domain_)});
+  auto& p = start("mpc-worker-3",
+                  {"--system", dir_ + "/system.yaml", "--region", "3", "--domain", std::to_string(domain_)});
   auto rc = p.wait(30s);
   ASSERT_TRUE(rc.has_value());
   EXPECT_NE(*rc, 0);
   const std::string log = tsmpc::test::read_file(p.log_file());
-  EXPECT_NE(log.find(dir_ + "/system.yaml: model: 'duffing1' has 2 vertices; the deployment runs 4 local controllers"),
+  EXPECT_NE(log.find("--region 3: the model 'duffing1' of " + dir_ + "/system.yaml has 2 vertices (regions 1..2)"),
             std::string::npos)
       << log;
 }

@@ -65,6 +65,7 @@ int main(int argc, char** argv) {
     // It announces the service of its identity (admission.hpp), on ports of its own.
     tdds::qos::ParticipantSettings settings;
     settings.participant_id = tdds::qos::extra_participant_id();
+    settings.regions = 4;  // the material of init.sh without --regions
     settings.trust = trust;
     const std::string id = trust.security_identity.empty() ? "probe" : trust.security_identity;
     auto p = tdds::Participant::create(domain, "tsmpc-" + id, settings);

@@ -142,10 +142,10 @@ class Swap : public tsmpc::test::SystemTest {
     for (auto s : tsmpc::test::deployment(system, db_, {"--steps", std::to_string(steps)})) {
       if (s.name == "blender") {
         for (const auto& w : extra_workers) start_service({w.front(), "tsmpc-mpc-worker", {w.begin() + 1, w.end()}}, c);
-        if (extra) s.args.insert(s.args.end(), {"--expect-workers", plus_extra(tsmpc::deploy::loop_writers(tdds::topic::local_control))});
+        if (extra) s.args.insert(s.args.end(), {"--expect-workers", plus_extra(tsmpc::test::deployment_of(system).loop_writers(tdds::topic::local_control))});
       }
       if (s.name == "plant" && extra)
-        s.args.insert(s.args.end(), {"--expect-readers", plus_extra(tsmpc::deploy::loop_readers(tdds::topic::plant_state))});
+        s.args.insert(s.args.end(), {"--expect-readers", plus_extra(tsmpc::test::deployment_of(system).loop_readers(tdds::topic::plant_state))});
       if (s.region) {
         s.name = "mpc-oa" + std::to_string(s.region);
         s.args.insert(s.args.end(), {"--controller-id", "oa" + std::to_string(s.region) + "-primary"});
@@ -605,6 +605,7 @@ TEST_F(Swap, DockerfileAndComposeAreConsistentWithTheLauncher) {
   lo.profiles = {"*"};
   lo.env = {};
   lo.read_dotenv = false;
+  lo.regions_of = [](const std::string& s) { return tsmpc::test::deployment_of(kSrc + "/" + s).regions(); };
   const launch::Project p = launch::load_compose_file(kSrc + "/deploy/compose.yaml", lo);
   for (const auto& wmsg : p.warnings)
     EXPECT_EQ(wmsg.find("not implemented"), std::string::npos) << "launcher warning: " << wmsg;

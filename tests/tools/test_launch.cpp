@@ -322,6 +322,65 @@ TEST(ComposeParse, ErrorsCycleUnknownDependencyMalformed) {
   EXPECT_THROW(parse("x-tsmpc-exit-with: b\nservices:\n  a: {command: x}\n"), tl::ComposeError);
 }
 
+// A per-region service: one instance per region of x-tsmpc-regions.system's model, each with
+// TSMPC_REGION and its region's variables; dependencies on it name every instance; a file the
+// expansion cannot make sense of is refused by name.
+TEST(ComposeParse, PerRegionServiceIsOneInstancePerRegion) {
+  const std::string yaml =
+      "x-tsmpc-regions: {system: \"${SYS:-default.yaml}\"}\n"
+      "services:\n"
+      "  w:\n"
+      "    x-tsmpc-per-region: {name: \"w${TSMPC_REGION}\", variables: {T: TUNE_}}\n"
+      "    command: run --region ${TSMPC_REGION:?per instance} ${T:+--tuning ${T}}\n"
+      "  b: {command: x, depends_on: [w]}\n";
+  const auto load = [&](tl::Env env, int regions, std::string* asked) {
+    tl::LoadOptions opt;
+    opt.env = std::move(env);
+    opt.read_dotenv = false;
+    opt.regions_of = [regions, asked](const std::string& system) {
+      *asked = system;
+      return regions;
+    };
+    return tl::load_compose_string(yaml, "/tmp", opt);
+  };
+  std::string asked;
+  const auto p = load({{"SYS", "m.yaml"}, {"TUNE_2", "t2.yaml"}}, 3, &asked);
+  EXPECT_EQ(asked, "m.yaml");
+  EXPECT_EQ(p.regions, 3);
+  EXPECT_EQ(names(p), (std::vector<std::string>{"w1", "w2", "w3", "b"}));
+  EXPECT_EQ(p.find("w1")->argv(), (std::vector<std::string>{"run", "--region", "1"}));
+  EXPECT_EQ(p.find("w2")->argv(), (std::vector<std::string>{"run", "--region", "2", "--tuning", "t2.yaml"}));
+  EXPECT_EQ(p.find("w3")->region, 3);
+  EXPECT_EQ(p.find("w3")->per_region_of, "w");
+  ASSERT_EQ(p.find("b")->depends_on.size(), 3u);
+  EXPECT_EQ(p.find("b")->depends_on[2].service, "w3");
+  // Refused by name: a count outside 1..64, a model that cannot be read, no x-tsmpc-regions, one
+  // name for every region.
+  const auto refusal = [](const std::function<void()>& f) {
+    try {
+      f();
+    } catch (const tl::ComposeError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  EXPECT_NE(refusal([&] { load({}, 65, &asked); }).find("65 regions, not 1..64"), std::string::npos);
+  tl::LoadOptions bad;
+  bad.read_dotenv = false;
+  bad.regions_of = [](const std::string& system) -> int { throw std::runtime_error(system + ": no such file"); };
+  EXPECT_NE(refusal([&] { tl::load_compose_string(yaml, "/tmp", bad); })
+                .find("x-tsmpc-regions.system 'default.yaml': default.yaml: no such file"),
+            std::string::npos);
+  EXPECT_NE(refusal([&] { tl::load_compose_string(yaml.substr(yaml.find("services:")), "/tmp", bad); })
+                .find("need the top-level key x-tsmpc-regions"),
+            std::string::npos);
+  std::string same = yaml;
+  same.replace(same.find("w${TSMPC_REGION}"), 16, "w");
+  bad.regions_of = [](const std::string&) { return 2; };
+  EXPECT_NE(refusal([&] { tl::load_compose_string(same, "/tmp", bad); }).find("the same for two regions"),
+            std::string::npos);
+}
+
 TEST(ComposeParse, DurationsSignalsAndMergeKeys) {
   EXPECT_EQ(tl::parse_duration("10s"), 10s);
   EXPECT_EQ(tl::parse_duration("500ms"), 500ms);

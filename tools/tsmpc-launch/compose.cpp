@@ -10,6 +10,8 @@
 #include <set>
 #include <sstream>
 
+#include "deploy/deployment.hpp"
+
 extern char** environ;
 
 namespace tsmpc::launch {
@@ -352,6 +354,9 @@ Node top_level(const Node& root, Context& top, Project& project) {
       services_node = kv.second;
     } else if (key == "x-tsmpc-exit-with") {
       project.exit_with = top.str(kv.second, key);
+    } else if (key == "x-tsmpc-regions") {
+      if (!kv.second.IsMap() || !kv.second["system"]) fail("x-tsmpc-regions must be a mapping with a 'system' key");
+      project.regions_system = top.str(kv.second["system"], "x-tsmpc-regions.system");
     } else if (key.rfind("x-", 0) == 0) {
       // extension: accepted silently
     } else {
@@ -420,6 +425,94 @@ std::vector<Service> enabled_services(const std::vector<Service>& all, const Loa
   return chosen;
 }
 
+void check_service_name(const std::string& name) {
+  if (name.empty() || !std::all_of(name.begin(), name.end(), [](char c) {
+        return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
+      }))
+    fail("invalid service name '" + name + "' (allowed: letters, digits, '_', '-', '.')");
+}
+
+// The regions of the per-region services: the vertices of x-tsmpc-regions.system's model, asked once.
+int project_regions(Project& project, const LoadOptions& options) {
+  if (project.regions > 0) return project.regions;
+  if (project.regions_system.empty())
+    fail("per-region services (x-tsmpc-per-region) need the top-level key x-tsmpc-regions: {system: FILE}");
+  if (!options.regions_of) fail("per-region services: no reader of the model of " + project.regions_system);
+  int v = 0;
+  try {
+    v = options.regions_of(project.regions_system);
+  } catch (const std::exception& e) {
+    fail("x-tsmpc-regions.system '" + project.regions_system + "': " + e.what());
+  }
+  if (v < 1 || v > deploy::kMaxRegions)
+    fail("x-tsmpc-regions.system '" + project.regions_system + "': " + std::to_string(v) + " regions, not 1.." +
+         std::to_string(deploy::kMaxRegions));
+  return project.regions = v;
+}
+
+// The interpolation environment of region r's instance of a per-region service.
+Env region_env(const Env& env, const Node& per, int r, const std::string& where) {
+  Env out = env;
+  out["TSMPC_REGION"] = std::to_string(r);
+  const Node vars = per["variables"];
+  if (!vars) return out;
+  if (!vars.IsMap()) fail(where + ": x-tsmpc-per-region.variables must be a mapping");
+  for (const auto& kv : vars) {
+    const std::string k = kv.first.Scalar();
+    out.erase(k);
+    if (const auto it = env.find(kv.second.Scalar() + std::to_string(r)); it != env.end()) out[k] = it->second;
+  }
+  return out;
+}
+
+// The services of one entry of `services`: the service, or a per-region service's instances
+// (recorded in `instances` under the name as written).
+void add_services(const std::string& name, const Node& raw, std::size_t& index, Context& top, const LoadOptions& options,
+                  std::vector<Service>& all, std::map<std::string, std::vector<std::string>>& optional_deps,
+                  std::map<std::string, std::vector<std::string>>& instances) {
+  check_service_name(name);
+  const Node per = raw.IsMap() ? resolve_merge(raw)["x-tsmpc-per-region"] : Node();
+  if (!per) {
+    all.push_back(parse_service(name, raw, index++, top, optional_deps[name]));
+    return;
+  }
+  const std::string where = "service '" + name + "'";
+  if (!per.IsMap() || !per["name"]) fail(where + ": x-tsmpc-per-region must be a mapping with a 'name' key");
+  const int v = project_regions(top.project, options);
+  for (int r = 1; r <= v; ++r) {
+    const Env env = region_env(top.env, per, r, where);
+    Context ctx{env, top.project, where, top.container_keys};
+    const std::string inst = ctx.str(per["name"], "x-tsmpc-per-region.name");
+    check_service_name(inst);
+    if (std::find(instances[name].begin(), instances[name].end(), inst) != instances[name].end())
+      fail(where + ": x-tsmpc-per-region.name '" + inst + "' is the same for two regions (use ${TSMPC_REGION})");
+    Service s = parse_service(inst, raw, index++, ctx, optional_deps[inst]);
+    s.per_region_of = name;
+    s.region = r;
+    all.push_back(std::move(s));
+    instances[name].push_back(inst);
+  }
+}
+
+// Dependencies on a per-region service become dependencies on each of its instances.
+void expand_dependencies(std::vector<Service>& all, std::map<std::string, std::vector<std::string>>& optional_deps,
+                         const std::map<std::string, std::vector<std::string>>& instances) {
+  for (auto& s : all) {
+    std::vector<Dependency> deps;
+    for (const auto& d : s.depends_on) {
+      const auto it = instances.find(d.service);
+      if (it == instances.end()) {
+        deps.push_back(d);
+        continue;
+      }
+      for (const auto& i : it->second) deps.push_back({i, d.condition});
+      auto& opt = optional_deps[s.name];
+      if (std::find(opt.begin(), opt.end(), d.service) != opt.end()) opt.insert(opt.end(), it->second.begin(), it->second.end());
+    }
+    s.depends_on = std::move(deps);
+  }
+}
+
 Project load(const Node& root, const std::filesystem::path& file, const std::filesystem::path& dir,
              const LoadOptions& options) {
   Project project;
@@ -432,16 +525,11 @@ Project load(const Node& root, const std::filesystem::path& file, const std::fil
   const Node services_node = top_level(root, top, project);
 
   std::vector<Service> all;
-  std::map<std::string, std::vector<std::string>> optional_deps;
+  std::map<std::string, std::vector<std::string>> optional_deps, instances;
   std::size_t index = 0;
-  for (const auto& kv : services_node) {
-    const std::string name = kv.first.Scalar();
-    if (name.empty() || !std::all_of(name.begin(), name.end(), [](char c) {
-          return std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.';
-        }))
-      fail("invalid service name '" + name + "' (allowed: letters, digits, '_', '-', '.')");
-    all.push_back(parse_service(name, kv.second, index++, top, optional_deps[name]));
-  }
+  for (const auto& kv : services_node)
+    add_services(kv.first.Scalar(), kv.second, index, top, options, all, optional_deps, instances);
+  expand_dependencies(all, optional_deps, instances);
   note_container_keys(container_keys, options.containers, project);
   std::set<std::string, std::less<>> names;
   for (const auto& s : all) names.insert(s.name);

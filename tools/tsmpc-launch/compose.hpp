@@ -9,6 +9,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <stdexcept>
 #include <string>
@@ -52,6 +53,9 @@ struct Service {
   std::vector<std::string> volumes;          // short syntax as written (interpolated)
   std::string volume_error;                  // volumes the container runner cannot read (why)
   std::string container_working_dir;         // working_dir as written: a path in the container
+  // An instance of a per-region service (x-tsmpc-per-region): the service as written, its region.
+  std::string per_region_of;                 // empty for an ordinary service
+  int region = 0;                            // 1..regions
 
   [[nodiscard]] std::vector<std::string> argv() const;
   [[nodiscard]] std::string restart_string() const;
@@ -64,6 +68,8 @@ struct Project {
   std::vector<Service> services;             // enabled services, in start order
   std::vector<std::string> disabled;         // services left out by profile selection
   std::string exit_with;                     // x-tsmpc-exit-with (may be empty)
+  std::string regions_system;                // x-tsmpc-regions.system: the system file whose model's vertices are the regions
+  int regions = 0;                           // its model's vertices; 0 when no service is per-region
   std::vector<std::string> warnings;         // unknown keys, unset variables, ...
   std::vector<std::string> infos;            // container-only keys ignored natively, ...
 
@@ -77,7 +83,15 @@ struct LoadOptions {
   Env env;                                   // interpolation source (the launcher's environment)
   bool read_dotenv = true;                   // also read `.env` next to the compose file
   bool containers = false;                   // for a container engine: no "ignored natively" infos
+  // The regions of a system file (x-tsmpc-regions.system, interpolated): its model's vertices.
+  // Throws with a message naming the file. Needed only by a file with per-region services.
+  std::function<int(const std::string& system)> regions_of;
 };
+
+// A per-region service (key x-tsmpc-per-region: {name: N, variables: {K: P, ...}}) is V services,
+// V = options.regions_of(x-tsmpc-regions.system); instance r is parsed with TSMPC_REGION=r and,
+// for each K: P, K = the value of the variable P<r> (unset when P<r> is), and is named N
+// interpolated so. A depends_on naming the per-region service names every instance.
 
 // The process environment as a map.
 Env current_environment();

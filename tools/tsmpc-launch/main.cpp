@@ -6,6 +6,7 @@
 //   tsmpc-launch ps     [-f FILE] [--project-name NAME]
 //   tsmpc-launch config [-f FILE] [--profile P ...] [--services]
 #include "compose.hpp"
+#include "control/config.hpp"
 #include "engine.hpp"
 #include "supervisor.hpp"
 #include "proc/exit_code.hpp"
@@ -33,9 +34,13 @@ tl::Project load(const std::string& file, const std::vector<std::string>& profil
   opt.profiles = profiles;
   opt.containers = containers;
   opt.env = tl::current_environment();
+  // The per-region services' count: the system file's model (relative to the working directory,
+  // where the services resolve it too), checked as every service checks it.
+  opt.regions_of = [](const std::string& system) { return tsmpc::control::load_system_config(system).model->nv(); };
   tl::Project p = tl::load_compose_file(file, opt);
   for (const auto& w : p.warnings) spdlog::warn("{}", w);
   for (const auto& i : p.infos) spdlog::info("{}", i);
+  if (p.regions > 0) spdlog::info("{} regions (the model of {}): one instance of each per-region service per region", p.regions, p.regions_system);
   return p;
 }
 

@@ -73,8 +73,11 @@ struct Role {
 // The writers of every topic, on the participant of the role that writes it. Realtime QoS
 // (KEEP_LAST, never blocking): a stalled viewer must not hold the replay's pace.
 struct Writers {
-  Writers(int domain, tdds::Period period, const std::map<int, int>& strength, const tdds::qos::TrustSettings& trust)
-      : plant(domain, "plant", tdds::Mode::realtime, trust),
+  // `regions`: the recorded run's (its RunInfo's vertices), one worker role each.
+  Writers(int domain, tdds::Period period, int regions, const std::map<int, int>& strength,
+          const tdds::qos::TrustSettings& trust)
+      : regions(regions),
+        plant(domain, "plant", tdds::Mode::realtime, trust),
         estimator(domain, "estimator", tdds::Mode::realtime, trust),
         blender(domain, "blender", tdds::Mode::realtime, trust),
         recorder(domain, "recorder", tdds::Mode::realtime, trust),
@@ -83,7 +86,7 @@ struct Writers {
         states(plant.part, tdds::qos::plant_state_writer(tdds::Mode::realtime, period, tdds::qos::RealtimeLoop{})),
         memberships(estimator.part, tdds::qos::membership_writer(tdds::Mode::realtime, period, tdds::qos::RealtimeLoop{})),
         commands(blender.part, tdds::qos::command_writer(tdds::Mode::realtime, period, tdds::qos::RealtimeLoop{})) {
-    for (int r = 1; r <= tsmpc::deploy::kRegions; ++r) {
+    for (int r = 1; r <= regions; ++r) {
       const auto s = strength.find(r);
       auto& w = workers.emplace_back(std::make_unique<Role>(domain, "mpc-worker-" + std::to_string(r), tdds::Mode::realtime, trust));
       locals.push_back(std::make_unique<tdds::Writer<msg::LocalControl>>(
@@ -96,7 +99,7 @@ struct Writers {
   Role& role_of(const std::string& source) {
     if (source == "estimator") return estimator;
     if (source == "blender") return blender;
-    for (int r = 1; r <= tsmpc::deploy::kRegions; ++r)
+    for (int r = 1; r <= regions; ++r)
       if (source == "mpc-worker-" + std::to_string(r)) return *workers[static_cast<std::size_t>(r - 1)];
     return plant;
   }
@@ -109,12 +112,12 @@ struct Writers {
   bool write(const msg::Command& s) { return commands.write(s); }
   bool write(const msg::LocalControl& s) {
     const int r = s.region();
-    if (r < 1 || r > tsmpc::deploy::kRegions) return false;
+    if (r < 1 || r > regions) return false;
     return locals[static_cast<std::size_t>(r - 1)]->write(s);
   }
   bool write(const msg::ControllerConfig& s) {
     const int r = s.region();
-    if (r < 1 || r > tsmpc::deploy::kRegions) return false;
+    if (r < 1 || r > regions) return false;
     return configs[static_cast<std::size_t>(r - 1)]->write(s);
   }
   // Bounded: every matched reliable reader has what was written.
@@ -128,6 +131,7 @@ struct Writers {
     for (auto& r : workers) r->events->wait_acked(t), r->diagnostics->wait_acked(t);
   }
 
+  int regions;
   Role plant, estimator, blender, recorder;
   tdds::LoopBatchWriter batches;  // what the bridge reads of the loop topics
   tdds::EventWatcher ready{plant.part};  // --wait-for's READY events
@@ -310,7 +314,7 @@ int replay(Options o, tdds::ShutdownSignal& sig) {
 
   const auto period =
       std::chrono::duration_cast<tdds::Period>(std::chrono::duration<double>(std::max(run.ts / o.rate, 1e-3)));
-  Writers w(o.domain, period, strongest(run), o.trust);
+  Writers w(o.domain, period, static_cast<int>(run.info.vertices()), strongest(run), o.trust);
   tdds::Waiter pause;  // pacing waits end at once on SIGINT/SIGTERM
   pause.attach(sig.guard());
   std::fprintf(stderr, "tsmpc-replay: run %s of %s (%zu samples, %zu with recorded times) on domain %d, "

@@ -184,11 +184,16 @@ int cmd_status(int domain, const tdds::qos::TrustSettings& trust) {
   }
   const auto rs = bus.status(3000ms);
   if (bus.info)
-    std::printf("run %s  mode %s  scenario %s  steps %u\n", bus.info->run_id().c_str(), bus.info->mode().c_str(),
-                bus.info->scenario().c_str(), bus.info->steps());
+    std::printf("run %s  mode %s  scenario %s  steps %u  regions %u\n", bus.info->run_id().c_str(),
+                bus.info->mode().c_str(), bus.info->scenario().c_str(), bus.info->steps(), bus.info->vertices());
   std::printf("%-6s %-28s %-8s %8s %-13s %4s %4s %-24s %10s\n", "REGION", "CONTROLLER", "ROLE", "STRENGTH", "METHOD",
               "NC", "NP", "LAMBDA", "LAST STEP");
-  for (const auto& [region, reg] : by_region(rs)) {
+  auto regions = by_region(rs);
+  // Every region of the running model, also one whose controllers are silent.
+  if (bus.info)
+    for (int r = 1; r <= static_cast<int>(bus.info->vertices()); ++r) regions.try_emplace(r);
+  for (const auto& [region, reg] : regions) {
+    if (!reg.owner && reg.workers.empty()) std::printf("%-6d (no controller answers)\n", region);
     const std::string active = reg.owner ? reg.owner->controller_id().to_string() : std::string();
     for (const auto& w : reg.workers) {
       std::string role = w.role().to_string();
@@ -312,6 +317,19 @@ int cmd_swap(const SwapOptions& o) {
     std::fprintf(stderr, "tsmpcctl: nothing answers on domain %d (no worker or blender running?)\n", o.domain);
     return to_int(ExitCode::failure);
   }
+  for (auto until = Clock::now() + 3s; !bus.info && Clock::now() < until;) {
+    bus.w.wait(100ms);
+    bus.drain();
+  }
+  if (!bus.info) {
+    std::fprintf(stderr, "tsmpcctl: no run information on domain %d (is the plant running?)\n", o.domain);
+    return to_int(ExitCode::failure);
+  }
+  if (o.region > static_cast<int>(bus.info->vertices())) {
+    std::fprintf(stderr, "tsmpcctl: --region %d: the running model has %u regions (1..%u)\n", o.region,
+                 bus.info->vertices(), bus.info->vertices());
+    return to_int(ExitCode::bad_input);
+  }
   const auto reg = region_status(bus, o.region);
   if (!reg) {
     std::fprintf(stderr, "tsmpcctl: no controller of region %d answers on domain %d\n", o.region, o.domain);
@@ -324,14 +342,6 @@ int cmd_swap(const SwapOptions& o) {
     std::fprintf(stderr, "tsmpcctl: --strength %d must exceed region %d's strongest controller (%d)\n", strength,
                  o.region, max_strength);
     return to_int(ExitCode::bad_input);
-  }
-  for (auto until = Clock::now() + 3s; !bus.info && Clock::now() < until;) {
-    bus.w.wait(100ms);
-    bus.drain();
-  }
-  if (!bus.info) {
-    std::fprintf(stderr, "tsmpcctl: no run information on domain %d (is the plant running?)\n", o.domain);
-    return to_int(ExitCode::failure);
   }
   const std::string mode = bus.info->mode().to_string();
   // The new worker joins the plant's deployment: joining is what the operator asked for.
@@ -380,7 +390,9 @@ int main(int argc, char** argv) {
   tdds::add_participant_options(*st, status_trust);
   SwapOptions so;
   auto* sw = app.add_subcommand("swap", "Replace region N's controller at a step boundary (new worker, new tuning)");
-  sw->add_option("--region", so.region, "Region 1..V (the deployment's regions)")->required()->check(CLI::Range(1, tsmpc::deploy::kRegions));
+  sw->add_option("--region", so.region, "Region 1..V (V: the running model's vertices, from its RunInfo)")
+      ->required()
+      ->check(CLI::Range(1, tsmpc::deploy::kMaxRegions));
   sw->add_option("--tuning", so.tuning, "Tuning file of the new controller")->required()->check(CLI::ExistingFile);
   sw->add_option("--domain", so.domain, "DDS domain")
       ->check(CLI::Range(0, 232))

@@ -19,9 +19,10 @@ std::string field(const std::string& text, const std::string& key) {
   return {};
 }
 
-// An instance of the per-region service that writes local_control ("mpc-worker-N", N in 1..kRegions).
+// An instance of the per-region service that writes local_control ("mpc-worker-N", N in
+// 1..kMaxRegions: the reader does not need the deployment's V to judge a name).
 bool is_region_writer(const std::string& service) {
-  const auto i = deploy::instance(service);
+  const auto i = deploy::parse_instance(service);
   return i && i->region > 0 && i->service == deploy::loop_writer(topic::local_control);
 }
 
@@ -61,7 +62,7 @@ std::optional<std::string> expected_writer(const std::string& topic, int region)
 bool is_guarded(const std::string& topic) { return deploy::is_guarded_topic(topic); }
 
 bool is_observer(const std::string& service) {
-  const auto i = deploy::instance(service);
+  const auto i = deploy::parse_instance(service);
   return i && i->service->role == deploy::Role::observer;
 }
 
@@ -84,8 +85,8 @@ Verdict judge(const std::string& topic, int region, const std::optional<Announce
   if (topic == topic::local_control) {
     if (!is_region_writer(announced->service)) return Verdict::wrong_service;
     // region 0: at discovery, before any sample says which region it speaks for. A region out of
-    // 1..kRegions is left to the services' validation, which refuses the sample as invalid.
-    if (region >= 1 && region <= deploy::kRegions && announced->service != *expected_writer(topic, region))
+    // 1..kMaxRegions is left to the services' validation (the model's V), which refuses the sample as invalid.
+    if (region >= 1 && region <= deploy::kMaxRegions && announced->service != *expected_writer(topic, region))
       return Verdict::wrong_region;
   } else if (announced->service != *expected_writer(topic, region)) {
     return Verdict::wrong_service;

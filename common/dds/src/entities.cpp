@@ -88,8 +88,12 @@ fdds::Subscriber* Participant::subscriber_for(const std::string& topic_name) {
   if (!security_ || topic_name != topic::local_control) return subscriber_;
   std::lock_guard lock(mutex_);
   if (!partition_subscriber_) {
+    // Exactly the partitions granted (init.sh --regions V): Fast DDS refuses a reader asking for more.
+    if (regions_ <= 0)
+      throw DdsError("a secure LocalControl reader subscribes to its deployment's region partitions: "
+                     "the participant's settings name no number of regions (ParticipantSettings::regions)");
     fdds::SubscriberQos q = fdds::SUBSCRIBER_QOS_DEFAULT;
-    for (const auto& p : security::local_control_reader_partitions()) q.partition().push_back(p.c_str());
+    for (const auto& p : security::local_control_reader_partitions(regions_)) q.partition().push_back(p.c_str());
     partition_subscriber_ = participant_->create_subscriber(q);
     if (!partition_subscriber_) throw DdsError("cannot create the LocalControl subscriber (partitions region-*)");
   }
@@ -101,6 +105,7 @@ std::shared_ptr<Participant> Participant::create(int domain, const std::string& 
   if (domain < 0 || domain > 232) throw DdsError("domain id " + std::to_string(domain) + " out of range 0..232");
   auto self = std::make_shared<Participant>(Key{}, admission::own(name, settings.trust.deployment));
   self->domain_ = domain;
+  self->regions_ = settings.regions;
   self->security_ = security::settings_for(settings.trust.security_dir, settings.trust.security_identity, name);
   const fdds::DomainParticipantQos pq = qos::participant(name, settings);  // adds the security properties
   if (const auto why = qos::network_exposure(pq)) {

@@ -161,14 +161,16 @@ std::chrono::milliseconds participant_lease(Mode mode) {
   return mode == Mode::lockstep ? std::chrono::milliseconds(10000) : std::chrono::milliseconds(2000);
 }
 
-int participant_id(const std::string& participant_name) {
-  return deploy::participant_id(participant_name).value_or(extra_participant_id());
+int participant_id(const std::string& participant_name, int regions) {
+  // Unknown regions: the largest deployment's ids, which no extra id takes.
+  return deploy::Deployment(regions > 0 ? regions : deploy::kMaxRegions).participant_id(participant_name).value_or(extra_participant_id());
 }
 
 int extra_participant_id() {
   // Distinct within the process too: Fast DDS refuses a second participant with the same id.
   static std::atomic<int> next{0};
-  return 8 + static_cast<int>((::getpid() + next++) % 48);
+  constexpr int first = deploy::kMaxLoopParticipantId + 1, count = 120 - first;
+  return first + static_cast<int>((::getpid() + next++) % count);
 }
 
 int max_participant_id(int domain) {
@@ -183,7 +185,7 @@ namespace {
 // for user data; UDPv4 on loopback only (white-list 127.0.0.1) for discovery and for peers
 // without shared memory; no multicast at all (a multicast socket is bound to the group address
 // and would join it on every interface): discovery announces to the unicast ports of every
-// participant id on 127.0.0.1 that services (0-7), standbys and tools (8-55) use. A participant
+// participant id on 127.0.0.1 that services (0..V+3), standbys and tools (68-119) use. A participant
 // whose id is outside that range still finds the services: its own announcements reach them, and
 // they answer it directly.
 void local_transports(fdds::DomainParticipantQos& q) {
@@ -251,7 +253,8 @@ fdds::DomainParticipantQos participant(const std::string& name, const Participan
   d.leaseDuration_announcementperiod = to_duration(settings.announcement);
   // Our own ports (participant_id above) unless the XML profile fixed them.
   if (q.wire_protocol().participant_id < 0)
-    q.wire_protocol().participant_id = settings.participant_id >= 0 ? settings.participant_id : participant_id(name);
+    q.wire_protocol().participant_id =
+        settings.participant_id >= 0 ? settings.participant_id : participant_id(name, settings.regions);
   // DDS Security when a security directory is set (refuses the Discovery Server; security.hpp).
   if (const auto sec = security::settings_for(settings.trust.security_dir, settings.trust.security_identity, name))
     security::apply(q, *sec);
@@ -331,6 +334,15 @@ fdds::DataWriterQos controller_config_writer() {
   q.history().depth = 1;  // per instance (region, controller_id): the current config
   return q;
 }
+namespace {
+// Every controller's config (region, controller_id): Fast DDS's default of 10 instances held only
+// 10 of a 16-region deployment's.
+void every_controller(fdds::DataReaderQos& q) {
+  q.resource_limits().max_instances = kMaxInstances;
+  q.resource_limits().max_samples_per_instance = 1;
+  q.resource_limits().max_samples = kMaxInstances;
+}
+}  // namespace
 fdds::DataReaderQos controller_config_reader() {
   fdds::DataReaderQos q = fdds::DATAREADER_QOS_DEFAULT;
   q.data_sharing().off();
@@ -338,6 +350,7 @@ fdds::DataReaderQos controller_config_reader() {
   q.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
   q.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
   q.history().depth = 1;
+  every_controller(q);
   return q;
 }
 fdds::DataWriterQos run_event_writer() {

@@ -81,14 +81,18 @@ void apply(fdds::DomainParticipantQos& q, const Settings& s) {
 std::string region_partition(int region) { return deploy::region_partition(region); }
 
 std::string local_control_partition(const std::string& identity) {
+  // The instance is the identity up to a suffix after its region ("mpc-worker-12-standby").
   const std::string prefix = std::string(deploy::loop_writer(topic::local_control)->name) + "-";
-  if (identity.rfind(prefix, 0) != 0 || identity.size() <= prefix.size()) return {};
-  const char c = identity[prefix.size()];
-  if (c < '1' || c > '0' + deploy::kRegions) return {};
-  return region_partition(c - '0');
+  if (identity.rfind(prefix, 0) != 0) return {};
+  const auto end = identity.find('-', prefix.size());
+  const auto i = deploy::parse_instance(identity.substr(0, end));
+  if (!i || i->region < 1) return {};
+  return region_partition(i->region);
 }
 
-std::vector<std::string> local_control_reader_partitions() { return deploy::region_partitions(); }
+std::vector<std::string> local_control_reader_partitions(int regions) {
+  return deploy::Deployment(regions).region_partitions();
+}
 
 std::string creation_failure(const Settings& s, int domain) {
   return "cannot create the secure participant of identity '" + s.identity + "' on domain " +

@@ -133,6 +133,7 @@ ServiceContext::ServiceContext(std::string name, const CommonOptions& o, Shutdow
   settings.lease = o.lease_ms > 0 ? std::chrono::milliseconds(o.lease_ms) : qos::participant_lease(mode_);
   settings.announcement = std::max<std::chrono::milliseconds>(std::chrono::milliseconds(10), settings.lease / 5);
   settings.participant_id = o.participant_id;
+  settings.regions = o.regions;
   settings.trust = o.trust;
   try {
     participant_ = Participant::create(o.domain, "tsmpc-" + name_, settings);

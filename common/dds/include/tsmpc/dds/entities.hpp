@@ -184,6 +184,7 @@ class Participant {
   std::map<std::string, fdds::Topic*> topics_;
   std::mutex mutex_;
   int domain_ = 0;
+  int regions_ = 0;  // ParticipantSettings::regions: the secure LocalControl readers' partitions
 };
 
 using ParticipantPtr = std::shared_ptr<Participant>;

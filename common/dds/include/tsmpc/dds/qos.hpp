@@ -32,7 +32,8 @@ struct TrustSettings {
 struct ParticipantSettings {
   std::chrono::milliseconds lease{2000};        ///< participant lease (participant_lease below)
   std::chrono::milliseconds announcement{400};  ///< SPDP announcement period
-  int participant_id = -1;                      ///< ports; -1 = participant_id(name)
+  int participant_id = -1;                      ///< ports; -1 = participant_id(name, regions)
+  int regions = 0;                              ///< the deployment's regions (its model's vertices); 0 = unknown
   TrustSettings trust = {};                     ///< deployment, DDS Security, network exposure
 };
 // The services' participant lease. It is NOT what detects a dead or hung controller: that is
@@ -54,20 +55,24 @@ fdds::DomainParticipantQos participant(const std::string& name, const Participan
 // refuses an exposed participant unless it is secure or TrustSettings::insecure_network.
 std::optional<std::string> network_exposure(const fdds::DomainParticipantQos& q);
 inline constexpr const char* kLoopback = "127.0.0.1";
-// Participant ids the local transports announce to: services 0-7, extra_participant_id() 8-55.
-inline constexpr uint32_t kLocalParticipantIds = 56;
+// Participant ids the local transports announce to: the loop's 0..V+3 (at most 67, whatever the
+// model), extra_participant_id() 68-119.
+inline constexpr uint32_t kLocalParticipantIds = 120;
 
 // The participant id, which fixes a participant's ports (7400 + 250 d + 10/11 + 2 id). Fast DDS's
-// automatic id makes every process probe the ports from id 0 upwards, so eight services starting
+// automatic id makes every process probe the ports from id 0 upwards, so services starting
 // together open each other's shared-memory ports, and a port's health check (1 s) can declare a
 // live but descheduled owner dead and take its port: that participant then receives nothing and
-// matches nobody (on a busy 2-core machine: start-ups where one service never matches). Each service therefore has its own id: plant 0, estimator 1, mpc-worker-N 1+N,
-// blender 6, recorder 7 (by participant name "tsmpc-<service>"); any other participant, and a
-// second worker of a region (standby, takeover), gets extra_participant_id().
-int participant_id(const std::string& participant_name);
-// 8 + (pid + n) mod 48 for the process's n-th call: outside the services' ids, distinct within
-// a process (Fast DDS refuses a second participant with the same id), ports below 65536 up to
-// domain 232.
+// matches nobody (on a busy 2-core machine: start-ups where one service never matches). Each
+// service therefore has its own id, from the deployment of `regions` regions
+// (deploy::Deployment::participant_id: plant 0, estimator 1, mpc-worker-N 1+N, blender V+2,
+// recorder V+3, by participant name "tsmpc-<service>"; `regions` 0, unknown: those of 64 regions);
+// any other participant, and a second worker of a region (standby, takeover), gets
+// extra_participant_id().
+int participant_id(const std::string& participant_name, int regions);
+// 68 + (pid + n) mod 52 for the process's n-th call: above every deployment's own ids (at most
+// 67, 64 regions), distinct within a process (Fast DDS refuses a second participant with the same
+// id), ports below 65536 up to domain 231.
 int extra_participant_id();
 // The largest participant id whose ports exist on `domain` under the RTPS default port mapping
 // (user unicast port 7400 + 250 domain + 11 + 2 id <= 65535) and stay below the next domain's

@@ -41,10 +41,10 @@ void apply(eprosima::fastdds::dds::DomainParticipantQos& q, const Settings& s);
 // "region-N".
 std::string region_partition(int region);
 // The partition in which `identity` writes LocalControl: region-N for mpc-worker-N (any suffix
-// after N, e.g. mpc-worker-2-standby, keeps N), empty for other identities.
+// after N and a '-', e.g. mpc-worker-12-standby, keeps N; N in 1..64), empty for other identities.
 std::string local_control_partition(const std::string& identity);
-// The partitions of a LocalControl reader: region-1..region-4.
-std::vector<std::string> local_control_reader_partitions();
+// The partitions of a LocalControl reader of a deployment of `regions` regions: region-1..region-V.
+std::vector<std::string> local_control_reader_partitions(int regions);
 
 // The message for a secure participant that Fast DDS refused to create.
 std::string creation_failure(const Settings& s, int domain);

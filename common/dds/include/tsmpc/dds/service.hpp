@@ -30,7 +30,8 @@ struct CommonOptions {
   double period_s = 0.0;  // realtime wall-clock period; 0 = the scenario's Ts
   std::string log_level = "info";
   int lease_ms = 0;  // participant lease; 0 = qos::participant_lease(mode)
-  int participant_id = -1;  // -1 = qos::participant_id(service)
+  int participant_id = -1;  // -1 = qos::participant_id(service, regions)
+  int regions = 0;          // the deployment's regions, its model's vertices (svc::load_system sets it); 0 = unknown
   double startup_timeout_s = 60.0;
   bool exit_on_stop = true;
   bool failover = false;  // qos::Failover of the local-control endpoints (hot standby deployments)
