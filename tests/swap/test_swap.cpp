@@ -639,9 +639,9 @@ TEST_F(Swap, DockerfileAndComposeAreConsistentWithTheLauncher) {
   for (const auto& i : p.infos) infos += i + "\n";
   for (const char* k : {"image", "build", "network_mode", "ipc"})
     EXPECT_NE(infos.find(std::string("'") + k + "'"), std::string::npos) << "compose lacks " << k << "\n" << infos;
-  // The launcher itself accepts the file with every profile.
+  // The launcher itself accepts the file with every profile (from the root: it reads TSMPC_SYSTEM's model).
   Process cfgp("config", {TSMPC_LAUNCH_EXE, "config", "-f", kSrc + "/deploy/compose.yaml", "--profile", "*"},
-               dir_ + "/config.log");
+               dir_ + "/config.log", kSrc);
   auto rc = cfgp.wait(30s);
   ASSERT_TRUE(rc);
   EXPECT_EQ(*rc, 0) << tsmpc::test::read_file(dir_ + "/config.log");

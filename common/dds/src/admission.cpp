@@ -79,14 +79,14 @@ const char* to_string(Verdict v) {
 }
 
 Verdict judge(const std::string& topic, int region, const std::optional<Announcement>& announced,
-              const std::string& own_deployment) {
+              const std::string& own_deployment, int regions) {
   if (!is_guarded(topic)) return Verdict::admitted;
   if (!announced) return Verdict::not_announced;
   if (topic == topic::local_control) {
     if (!is_region_writer(announced->service)) return Verdict::wrong_service;
     // region 0: at discovery, before any sample says which region it speaks for. A region out of
-    // 1..kMaxRegions is left to the services' validation (the model's V), which refuses the sample as invalid.
-    if (region >= 1 && region <= deploy::kMaxRegions && announced->service != *expected_writer(topic, region))
+    // 1..V is left to the services' validation, which refuses the sample as invalid.
+    if (region >= 1 && region <= regions && announced->service != *expected_writer(topic, region))
       return Verdict::wrong_region;
   } else if (announced->service != *expected_writer(topic, region)) {
     return Verdict::wrong_service;

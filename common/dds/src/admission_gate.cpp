@@ -24,7 +24,7 @@ void Gate::writer_discovered(const std::string& topic, const Guid& writer) {
   }
   if (is_own(writer.guidPrefix)) return;
   const Verdict v = peers_.with_peer(writer.guidPrefix, [&](const PeerTable::Peer* r) {
-    return judge(topic, 0, r ? r->announced : std::nullopt, own_.deployment);
+    return judge(topic, 0, r ? r->announced : std::nullopt, own_.deployment, regions_);
   });
   if (v != Verdict::admitted) report(topic, writer, v);
 }
@@ -34,7 +34,7 @@ Verdict Gate::admit(const std::string& topic, const Guid& writer, int region, st
   if (is_own(writer.guidPrefix)) return Verdict::admitted;
   static const std::optional<Announcement> kNone;
   Verdict v = peers_.with_peer(writer.guidPrefix, [&](const PeerTable::Peer* r) {
-    return judge(topic, region, r ? r->announced : kNone, own_.deployment);
+    return judge(topic, region, r ? r->announced : kNone, own_.deployment, regions_);
   });
   if (v == Verdict::admitted && bound && *bound != writer.guidPrefix) {
     if (peers_.alive(*bound))

@@ -106,6 +106,7 @@ std::shared_ptr<Participant> Participant::create(int domain, const std::string& 
   auto self = std::make_shared<Participant>(Key{}, admission::own(name, settings.trust.deployment));
   self->domain_ = domain;
   self->regions_ = settings.regions;
+  self->gate_.set_regions(settings.regions);
   self->security_ = security::settings_for(settings.trust.security_dir, settings.trust.security_identity, name);
   const fdds::DomainParticipantQos pq = qos::participant(name, settings);  // adds the security properties
   if (const auto why = qos::network_exposure(pq)) {

@@ -17,6 +17,8 @@
 #include <string>
 #include <vector>
 
+#include "deploy/deployment.hpp"
+
 namespace tsmpc::dds::admission {
 
 struct Announcement {
@@ -54,8 +56,9 @@ enum class Verdict {
 const char* to_string(Verdict v);
 
 // The verdict on a sample of `topic` whose writer's participant announced `announced` (nullopt:
-// nothing). `own_deployment`: the reader's deployment.
+// nothing). `own_deployment`: the reader's deployment; `regions`: its model's vertices (a region
+// beyond them is left to the services' validation, which refuses the sample by name).
 Verdict judge(const std::string& topic, int region, const std::optional<Announcement>& announced,
-              const std::string& own_deployment);
+              const std::string& own_deployment, int regions = deploy::kMaxRegions);
 
 }  // namespace tsmpc::dds::admission

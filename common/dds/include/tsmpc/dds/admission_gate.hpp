@@ -22,6 +22,8 @@ class Gate {
   Gate(const PeerTable& peers, IntrusionLog& intrusions, Announcement own);
   // This participant's GUID prefix, once it exists: its own writers are always admitted.
   void set_own_prefix(const GuidPrefix& p);
+  // The deployment's regions (its model's vertices; 0, unknown: the most), before any discovery.
+  void set_regions(int regions) { regions_ = regions > 0 ? regions : deploy::kMaxRegions; }
   bool is_own(const GuidPrefix& p) const;
   const Announcement& own() const { return own_; }
 
@@ -50,6 +52,7 @@ class Gate {
   const PeerTable& peers_;
   IntrusionLog& intrusions_;
   const Announcement own_;
+  int regions_ = deploy::kMaxRegions;
   GuidPrefix own_prefix_;
   std::atomic<bool> own_set_{false};  // own_prefix_ is written once, before this is set
   mutable std::mutex watched_mutex_;
