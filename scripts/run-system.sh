@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Runs the distributed TSMPC: the eight processes (plant, estimator, 4 mpc-workers, blender,
-# recorder) on one DDS domain, lockstep by default, on the default scenario. Waits for the run to
+# Runs the distributed TSMPC: its processes (plant, estimator, one mpc-worker per vertex of the
+# system file's model, blender, recorder) on one DDS domain, lockstep by default, on the default scenario. Waits for the run to
 # end, prints where the recording is and a summary.
 #
 #   scripts/run-system.sh [--domain N] [--system FILE] [--db FILE] [--bin DIR] [--mode lockstep|realtime]
@@ -37,6 +37,9 @@ fi
 [ -f "$system" ] || { echo "run-system: system configuration '$system' not found" >&2; exit 2; }
 [[ "$domain" =~ ^[0-9]+$ ]] && [ "$domain" -le 232 ] || { echo "run-system: --domain must be 0..232" >&2; exit 2; }
 [ -n "$db" ] || db="$PWD/tsmpc-runs.db"
+# The regions: the model's vertices, as tsmpc-launch expands deploy/compose.yaml's per-region worker.
+regions=$(cd "$here" && TSMPC_SYSTEM="$(realpath "$system")" "$bin/tsmpc-launch" config --services | grep -c '^mpc-oa[0-9]*$') ||
+  { echo "run-system: cannot read the model of '$system' (tsmpc-launch config above)" >&2; exit 2; }
 [ -n "$logs" ] || logs="$(mktemp -d /tmp/tsmpc-run.XXXXXX)"
 mkdir -p "$logs"
 
@@ -58,7 +61,7 @@ start() {  # name, binary, args...
 start recorder "$bin/tsmpc-recorder" "${common[@]}" --db "$db"
 rec_pid=${pids[-1]}
 start estimator "$bin/tsmpc-estimator" "${common[@]}"
-for r in 1 2 3 4; do start "mpc-worker-$r" "$bin/tsmpc-mpc-worker" "${common[@]}" --region "$r"; done
+for ((r = 1; r <= regions; r++)); do start "mpc-worker-$r" "$bin/tsmpc-mpc-worker" "${common[@]}" --region "$r"; done
 start blender "$bin/tsmpc-blender" "${common[@]}"
 plant_args=("${common[@]}")
 [ -n "$steps" ] && plant_args+=(--steps "$steps")

@@ -38,6 +38,11 @@ for p in "$bin/tsmpc_sec_probe" "$bin/../tests/security/tsmpc_sec_probe"; do [[ 
 [[ -n $logs ]] || logs=$(mktemp -d /tmp/tsmpc-soak.XXXXXX)
 mkdir -p "$logs"
 db="$logs/soak.db"
+# The regions: the model's vertices, as tsmpc-launch expands deploy/compose.yaml's per-region worker.
+regions=$(cd "$here" && TSMPC_SYSTEM="$(realpath "$system")" "$bin/tsmpc-launch" config --services | grep -c '^mpc-oa[0-9]*$') ||
+  { echo "soak: cannot read the model of '$system' (tsmpc-launch config above)" >&2; exit 2; }
+workers=()
+for ((r = 1; r <= regions; r++)); do workers+=("mpc-worker-$r"); done
 steps=$(awk -v d="$duration" -v p="$period" 'BEGIN { printf "%d", d / p }')
 [[ -n $profiles ]] && export FASTRTPS_DEFAULT_PROFILES_FILE=$profiles
 run_id="soak-$(date -u +%Y%m%dT%H%M%S)-$$"
@@ -52,7 +57,7 @@ common=(--domain "$domain" --mode realtime --period "$period" --startup-timeout 
 start() { local n=$1; shift; "$@" >"$logs/$n.log" 2>&1 & pid[$n]=$!; }
 start recorder "$bin/tsmpc-recorder" "${common[@]}" --system "$system" --db "$db"
 start estimator "$bin/tsmpc-estimator" "${common[@]}" --system "$system"
-for r in 1 2 3 4; do start "mpc-worker-$r" "$bin/tsmpc-mpc-worker" "${common[@]}" --system "$system" --region "$r"; done
+for ((r = 1; r <= regions; r++)); do start "mpc-worker-$r" "$bin/tsmpc-mpc-worker" "${common[@]}" --system "$system" --region "$r"; done
 start blender "$bin/tsmpc-blender" "${common[@]}" --system "$system"
 [[ -n $probe ]] && start latency "$probe" latency "$domain" "$((${duration%.*} + 120))" "$period"
 start plant "$bin/tsmpc-plant" "${common[@]}" --system "$system" --steps "$steps" --run-id "$run_id"
@@ -83,7 +88,7 @@ while kill -0 "${pid[plant]}" 2>/dev/null; do
   sleep "$sample"
 done
 plant_rc=0; wait "${pid[plant]}" || plant_rc=$?
-for n in recorder estimator blender mpc-worker-1 mpc-worker-2 mpc-worker-3 mpc-worker-4; do
+for n in recorder estimator blender "${workers[@]}"; do
   wait "${pid[$n]}" 2>/dev/null || true
 done
 [[ -n ${pid[latency]:-} ]] && { kill -TERM "${pid[latency]}" 2>/dev/null || true; wait "${pid[latency]}" 2>/dev/null || true; }
@@ -109,14 +114,14 @@ cpu_pct() {
   awk -v a="${cpu0[$1]}" -v b="${cpu1[$1]}" -v t0="$t0" -v t1="$t1" 'BEGIN { if (t1 > t0) printf "%.0f", 100 * (b - a) / (t1 - t0); else print "?" }'
 }
 printf '%-14s %12s %12s %12s %12s %8s\n' process "HWM0 kB" "HWM1 kB" "RSS0 kB" "RSS1 kB" "CPU %"
-for n in plant estimator mpc-worker-1 mpc-worker-2 mpc-worker-3 mpc-worker-4 blender recorder; do
+for n in plant estimator "${workers[@]}" blender recorder; do
   printf '%-14s %12s %12s %12s %12s %8s\n' "$n" "${hwm0[$n]:-?}" "${hwm1[$n]:-?}" "${rss0[$n]:-?}" "${rss1[$n]:-?}" "$(cpu_pct "$n")"
 done
 echo
 pub_state=$(grep -o 'ended after [0-9]*' "$logs/plant.log" | grep -o '[0-9]*$' || echo "?")
 pub_mem=$(num estimator 'stopping: [0-9]* memberships')
 pub_loc=0
-for r in 1 2 3 4; do n_r=$(num "mpc-worker-$r" 'stopping: [0-9]* local'); pub_loc=$((pub_loc + ${n_r:-0})); done
+for n in "${workers[@]}"; do n_r=$(num "$n" 'stopping: [0-9]* local'); pub_loc=$((pub_loc + ${n_r:-0})); done
 pub_cmd=$(num blender 'stopping: [0-9]* commands')
 printf '%-14s %10s %10s\n' topic published stored
 printf '%-14s %10s %10s\n' plant_state "$pub_state" "$(q "select count(*) from plant_state where run_id='$run_id'")"

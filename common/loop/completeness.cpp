@@ -13,7 +13,7 @@ Completeness::Completeness(int expect_workers, Clock::duration drain_timeout)
 void Completeness::config_seen(int region) {
   if (region < 0 || region >= static_cast<int>(config_region_.size())) return;
   const auto i = static_cast<std::size_t>(region);
-  if (region >= 1 && region <= tsmpc::deploy::kMaxRegions && !config_region_[i]) ++config_regions_;
+  if (region >= 1 && region <= static_cast<int>(expect_workers_) && !config_region_[i]) ++config_regions_;
   config_region_[i] = true;
 }
 

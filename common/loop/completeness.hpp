@@ -44,7 +44,7 @@ class Completeness {
  public:
   Completeness(int expect_workers, Clock::duration drain_timeout);
 
-  // Start-up: the controller configurations seen, as distinct regions in 1..kMaxRegions.
+  // Start-up: the controller configurations seen, as distinct regions in 1..expect_workers (the model's V).
   void config_seen(int region);
   int config_regions() const { return config_regions_; }
 

@@ -71,7 +71,7 @@ int main(int argc, char** argv) {
     const std::string name = "mpc-worker-" + std::to_string(region);
     // A second worker of the region (standby, takeover) must not share the primary's ports.
     if (o.participant_id < 0 && (takeover || strength != kPrimaryStrength))
-      o.participant_id = tdds::qos::extra_participant_id();
+      o.participant_id = tdds::qos::extra_participant_id(o.regions);
     tdds::ServiceContext ctx(name, o, sig);
     if (ctx.period().count() == 0) ctx.set_period(seconds(cfg.scenario.Ts));
     auto part = ctx.participant();

@@ -231,8 +231,8 @@ TEST(Qos, EveryServiceHasItsOwnParticipantIdAndOthersAreOutsideTheirRange) {
   EXPECT_EQ(tdds::qos::participant_id("tsmpc-recorder", 4), 7);
   for (const char* other : {"tsmpcctl", "dds-bench", "tsmpc-mpc-worker-5", "tsmpc-injector"}) {
     const int id = tdds::qos::participant_id(other, 4);
-    EXPECT_GE(id, 68) << other << ": inside the ids of a deployment of up to 64 regions";
-    EXPECT_LT(7400 + 250 * 231 + 11 + 2 * id, 65536) << other;  // a valid UDP port up to domain 231
+    EXPECT_GE(id, 8) << other;
+    EXPECT_LT(7400 + 250 * 232 + 11 + 2 * id, 65536) << other;  // a valid UDP port even at domain 232
   }
   tdds::qos::ParticipantSettings explicit_id;
   explicit_id.participant_id = 42;
@@ -248,9 +248,7 @@ TEST(Qos, MaxParticipantIdKeepsEveryPortValidOnEveryDomain) {
     const auto port = [d](int id) { return 7400 + 250 * d + 11 + 2 * id; };
     EXPECT_LE(port(max_id), 65535) << "domain " << d;
     EXPECT_TRUE(max_id == 119 || port(max_id + 1) > 65535) << "domain " << d << ": " << max_id << " is not the largest";
-    if (d <= 231) {
-      EXPECT_EQ(max_id, 119) << "domain " << d << ": the extra participant ids (68..119) must fit";
-    }
+    EXPECT_GE(max_id, 55) << "domain " << d << ": the extra participant ids (8..55) must fit";
   }
   EXPECT_EQ(tdds::qos::max_participant_id(0), 119);
   EXPECT_EQ(tdds::qos::max_participant_id(231), 119);

@@ -148,7 +148,7 @@ TEST(Deployment, CountsAndNamesFollowTheModelsVertices) {
 }
 
 // Every loop instance has its own participant id: plant 0, estimator 1, workers 2..V+1, blender
-// V+2, recorder V+3 (V = 4: blender 6, recorder 7), all below the extra ids (qos.hpp) and within
+// V+2, recorder V+3 (V = 4: blender 6, recorder 7), below a standby's extra id (qos.hpp) and within
 // one domain's ports (id <= 119: 7400 + 250 d + 11 + 2 id stays below the next domain's);
 // nothing else has a fixed one.
 TEST(Deployment, ParticipantIdsAreDistinctAndBelowTheExtraOnes) {
@@ -175,11 +175,14 @@ TEST(Deployment, ParticipantIdsAreDistinctAndBelowTheExtraOnes) {
       EXPECT_FALSE(d.participant_id(other)) << other;
     EXPECT_FALSE(d.participant_id("tsmpc-mpc-worker-" + std::to_string(v + 1)));
   }
-  for (int i = 0; i < 200; ++i) {
-    const int id = tdds::qos::extra_participant_id();
-    EXPECT_GT(id, deploy::kMaxLoopParticipantId);
-    EXPECT_LE(id, 119);
-  }
+  // An extra participant that knows V (a standby) takes an id above the deployment's.
+  for (int v : {1, 4, 16, 36, 37, 64})
+    for (int i = 0; i < 200; ++i) {
+      const int id = tdds::qos::extra_participant_id(v);
+      EXPECT_GT(id, v + 3) << "V = " << v;
+      EXPECT_GE(id, 8) << "V = " << v;
+      EXPECT_LE(id, v <= 36 ? 55 : 119) << "V = " << v;
+    }
 }
 
 // deploy/compose.yaml runs exactly the table: by default one process per loop instance, the

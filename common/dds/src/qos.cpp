@@ -162,14 +162,20 @@ std::chrono::milliseconds participant_lease(Mode mode) {
 }
 
 int participant_id(const std::string& participant_name, int regions) {
-  // Unknown regions: the largest deployment's ids, which no extra id takes.
-  return deploy::Deployment(regions > 0 ? regions : deploy::kMaxRegions).participant_id(participant_name).value_or(extra_participant_id());
+  // Unknown regions: the largest deployment's ids.
+  return deploy::Deployment(regions > 0 ? regions : deploy::kMaxRegions)
+      .participant_id(participant_name)
+      .value_or(extra_participant_id(regions));
 }
 
-int extra_participant_id() {
+int extra_participant_id(int regions) {
   // Distinct within the process too: Fast DDS refuses a second participant with the same id.
   static std::atomic<int> next{0};
-  constexpr int first = deploy::kMaxLoopParticipantId + 1, count = 120 - first;
+  // Above the deployment's ids (0..V+3) when V is known. Not from 68 up whatever V: measured, a
+  // standby at id 102 and an observer at 94 never exchanged a sample (Swap.RealtimeFailover...),
+  // where the same pair within 8..55 did.
+  const int first = std::max(8, regions + 4);
+  const int count = first <= 40 ? 56 - first : 120 - first;
   return first + static_cast<int>((::getpid() + next++) % count);
 }
 
@@ -185,7 +191,7 @@ namespace {
 // for user data; UDPv4 on loopback only (white-list 127.0.0.1) for discovery and for peers
 // without shared memory; no multicast at all (a multicast socket is bound to the group address
 // and would join it on every interface): discovery announces to the unicast ports of every
-// participant id on 127.0.0.1 that services (0..V+3), standbys and tools (68-119) use. A participant
+// participant id on 127.0.0.1 that services (0..V+3), standbys and tools (8..55, or above V + 3) use. A participant
 // whose id is outside that range still finds the services: its own announcements reach them, and
 // they answer it directly.
 void local_transports(fdds::DomainParticipantQos& q) {

@@ -55,8 +55,8 @@ fdds::DomainParticipantQos participant(const std::string& name, const Participan
 // refuses an exposed participant unless it is secure or TrustSettings::insecure_network.
 std::optional<std::string> network_exposure(const fdds::DomainParticipantQos& q);
 inline constexpr const char* kLoopback = "127.0.0.1";
-// Participant ids the local transports announce to: the loop's 0..V+3 (at most 67, whatever the
-// model), extra_participant_id() 68-119.
+// Participant ids the local transports announce to: every id a domain has (the loop's 0..V+3 go up
+// to 67 for 64 regions; extra_participant_id() below).
 inline constexpr uint32_t kLocalParticipantIds = 120;
 
 // The participant id, which fixes a participant's ports (7400 + 250 d + 10/11 + 2 id). Fast DDS's
@@ -70,10 +70,12 @@ inline constexpr uint32_t kLocalParticipantIds = 120;
 // any other participant, and a second worker of a region (standby, takeover), gets
 // extra_participant_id().
 int participant_id(const std::string& participant_name, int regions);
-// 68 + (pid + n) mod 52 for the process's n-th call: above every deployment's own ids (at most
-// 67, 64 regions), distinct within a process (Fast DDS refuses a second participant with the same
-// id), ports below 65536 up to domain 231.
-int extra_participant_id();
+// first + (pid + n) mod (56 - first) for the process's n-th call, first = max(8, V + 4): above the
+// deployment's own ids when the caller knows its `regions` V (a standby worker), 8..55 when not
+// (0: tsmpcctl, the bridge, tools, which can meet a worker's id in a deployment of more than 6
+// regions); for V above 36, V + 4..119. Distinct within a process (Fast DDS refuses a second
+// participant with the same id), ports below 65536 up to domain 232 for V up to 36.
+int extra_participant_id(int regions = 0);
 // The largest participant id whose ports exist on `domain` under the RTPS default port mapping
 // (user unicast port 7400 + 250 domain + 11 + 2 id <= 65535) and stay below the next domain's
 // ports (id <= 119): 119 up to domain 231, 62 at domain 232.
