@@ -7,7 +7,7 @@
 #                                                                              the per-region services: docs/launch.md)
 # The image: scripts/container-image.sh [--from-build build] (deploy/Dockerfile).
 #
-# Environment (interpolated by both docker compose and tsmpc-launch):
+# Environment (interpolated by tsmpc-launch, as docker compose would):
 #   TSMPC_DOMAIN   DDS domain id (default 0)           TSMPC_MODE    lockstep | realtime
 #   TSMPC_SYSTEM   system configuration (YAML)         TSMPC_PERIOD  realtime period, s (0 = Ts)
 #   TSMPC_DB       run database (SQLite)               TSMPC_PROFILES Fast DDS XML (transport; empty = this host only)
