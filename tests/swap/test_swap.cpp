@@ -142,10 +142,10 @@ class Swap : public tsmpc::test::SystemTest {
     for (auto s : tsmpc::test::deployment(system, db_, {"--steps", std::to_string(steps)})) {
       if (s.name == "blender") {
         for (const auto& w : extra_workers) start_service({w.front(), "tsmpc-mpc-worker", {w.begin() + 1, w.end()}}, c);
-        if (extra) s.args.insert(s.args.end(), {"--expect-workers", plus_extra(tsmpc::deploy::loop_writers(tdds::topic::local_control))});
+        if (extra) s.args.insert(s.args.end(), {"--expect-workers", plus_extra(tsmpc::test::deployment_of(system).loop_writers(tdds::topic::local_control))});
       }
       if (s.name == "plant" && extra)
-        s.args.insert(s.args.end(), {"--expect-readers", plus_extra(tsmpc::deploy::loop_readers(tdds::topic::plant_state))});
+        s.args.insert(s.args.end(), {"--expect-readers", plus_extra(tsmpc::test::deployment_of(system).loop_readers(tdds::topic::plant_state))});
       if (s.region) {
         s.name = "mpc-oa" + std::to_string(s.region);
         s.args.insert(s.args.end(), {"--controller-id", "oa" + std::to_string(s.region) + "-primary"});
@@ -623,6 +623,7 @@ TEST_F(Swap, DockerfileAndComposeAreConsistentWithTheLauncher) {
   lo.profiles = {"*"};
   lo.env = {};
   lo.read_dotenv = false;
+  lo.regions_of = [](const std::string& s) { return tsmpc::test::deployment_of(kSrc + "/" + s).regions(); };
   const launch::Project p = launch::load_compose_file(kSrc + "/deploy/compose.yaml", lo);
   for (const auto& wmsg : p.warnings)
     EXPECT_EQ(wmsg.find("not implemented"), std::string::npos) << "launcher warning: " << wmsg;
@@ -656,9 +657,9 @@ TEST_F(Swap, DockerfileAndComposeAreConsistentWithTheLauncher) {
   for (const auto& i : p.infos) infos += i + "\n";
   for (const char* k : {"image", "build", "network_mode", "ipc"})
     EXPECT_NE(infos.find(std::string("'") + k + "'"), std::string::npos) << "compose lacks " << k << "\n" << infos;
-  // The launcher itself accepts the file with every profile.
+  // The launcher itself accepts the file with every profile (from the root: it reads TSMPC_SYSTEM's model).
   Process cfgp("config", {TSMPC_LAUNCH_EXE, "config", "-f", kSrc + "/deploy/compose.yaml", "--profile", "*"},
-               dir_ + "/config.log");
+               dir_ + "/config.log", kSrc);
   auto rc = cfgp.wait(30s);
   ASSERT_TRUE(rc);
   EXPECT_EQ(*rc, 0) << tsmpc::test::read_file(dir_ + "/config.log");
