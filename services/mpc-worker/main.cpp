@@ -33,12 +33,13 @@ int main(int argc, char** argv) {
   std::string system_path, tuning_path, controller_id;
   int region = 0, strength = kPrimaryStrength;
   int expect_readers = -1;  // the deployment's (deploy/deployment.hpp)
-  bool takeover = false;
+  bool takeover = false, allow_foreign = false;
   double takeover_timeout_s = 5.0;
   app.add_option("--system", system_path, "System configuration (YAML)")->required()->check(CLI::ExistingFile);
   app.add_option("--region", region, "Region 1..V, the model's vertex (deploy/models/)")->required()->check(CLI::Range(1, deploy::kMaxRegions));
   app.add_option("--tuning", tuning_path, "Tuning file (tsmpc-tune output); default: the system file's tuning")
       ->check(CLI::ExistingFile);
+  app.add_flag("--allow-foreign-tuning", allow_foreign, "Use a tuning file derived for another configuration");
   app.add_option("--strength", strength, "Ownership strength of the LocalControl writer (higher wins)")
       ->check(CLI::Range(0, 1000000))
       ->capture_default_str();
@@ -61,7 +62,7 @@ int main(int argc, char** argv) {
                                  std::to_string(cfg.model->nv()) + ")");
     const deploy::Deployment dep = deployment_of(o);
     expect_readers = or_derived(expect_readers, dep.loop_readers(tdds::topic::local_control));
-    if (!tuning_path.empty()) cfg.tuning = control::load_tuning_file(tuning_path, *cfg.model);
+    if (!tuning_path.empty()) cfg.tuning = control::load_tuning_file(tuning_path, cfg, allow_foreign);
     const control::RegionTuning& tuning = cfg.tuning.regions[static_cast<std::size_t>(region - 1)];
     if (controller_id.empty())
       controller_id = cfg.tuning.method + "-r" + std::to_string(region) + "-" + std::to_string(::getpid());

@@ -555,6 +555,27 @@ TEST_F(Swap, LockstepFailoverToStandbySkipsNoStep) {
 }
 
 // (d) deploy/Dockerfile and deploy/compose.yaml: syntax, and consistency with the launcher.
+// A tuning derived for another configuration (here another Ts) is refused before any worker
+// starts or anything is discovered, naming the field and both values (docs/tuning.md).
+TEST_F(Swap, SwapRefusesATuningOfAnotherConfigurationBeforeItStartsAWorker) {
+  const control::SystemConfig cfg = control::load_system_config(kSystem);
+  const std::string tuning_file = dir_ + "/foreign.yaml";
+  YAML::Node extra;
+  extra["inputs"]["Ts"] = 0.05;
+  control::write_tuning_file(tuning_file, cfg.tuning, extra);
+  Process ctl("tsmpcctl",
+              {kBin + "/tsmpcctl", "swap", "--region", "2", "--tuning", tuning_file, "--domain", "94", "--system",
+               kSystem},
+              dir_ + "/tsmpcctl.log");
+  const auto rc = ctl.wait(30s);
+  ASSERT_TRUE(rc.has_value());
+  EXPECT_EQ(*rc, 2);
+  const std::string log = tsmpc::test::read_file(dir_ + "/tsmpcctl.log");
+  EXPECT_NE(log.find(tuning_file + ": inputs.Ts: derived for 0.05 s, the configuration has 0.1 s"), std::string::npos)
+      << log;
+  EXPECT_EQ(log.find("started"), std::string::npos) << "no worker started: " << log;
+}
+
 TEST_F(Swap, DockerfileAndComposeAreConsistentWithTheLauncher) {
   // Dockerfile: instructions (continuations joined), base image, dependency script, build, install.
   std::ifstream df(kSrc + "/deploy/Dockerfile");

@@ -27,6 +27,7 @@
 #include <tsmpc/dds/service.hpp>
 #include <tsmpc/dds/topics.hpp>
 
+#include "control/config.hpp"
 #include "deploy/deployment.hpp"
 #include "proc/exit_code.hpp"
 #include "proc/process.hpp"
@@ -213,6 +214,7 @@ struct SwapOptions {
   int domain = 0, region = 0, strength = -1;
   std::string tuning, system = "deploy/config/paper-step.yaml", controller_id, log, worker;
   double timeout_s = 30.0;
+  bool allow_foreign = false;      // --allow-foreign-tuning, also for the worker
   tdds::qos::TrustSettings trust;  // tsmpcctl's own participant; the worker gets the security options
 };
 
@@ -258,6 +260,7 @@ tsmpc::proc::Child start_worker(const SwapOptions& o, const std::string& id, con
              o.system, "--domain", std::to_string(o.domain), "--mode", mode, "--period",
              period, "--strength", std::to_string(strength), "--controller-id", id,
              "--takeover", "--startup-timeout", "30"};
+  if (o.allow_foreign) po.argv.push_back("--allow-foreign-tuning");
   for (const auto& a : tdds::security_arguments(o.trust)) po.argv.push_back(a);
   po.search_path = true;
   po.out = tsmpc::proc::Stream::file(log, /*append=*/true);
@@ -312,6 +315,12 @@ int await_takeover(Bus& bus, tsmpc::proc::Child& child, const SwapOptions& o, co
 }
 
 int cmd_swap(const SwapOptions& o) {
+  try {  // the worker would refuse it too, after the discovery: say it now
+    tsmpc::control::load_tuning_file(o.tuning, tsmpc::control::load_system_config(o.system), o.allow_foreign);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "tsmpcctl: %s\n", e.what());
+    return to_int(ExitCode::bad_input);
+  }
   Bus bus(o.domain, o.trust);
   if (bus.discover(3000ms) <= 0) {
     std::fprintf(stderr, "tsmpcctl: nothing answers on domain %d (no worker or blender running?)\n", o.domain);
@@ -403,6 +412,7 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile)
       ->capture_default_str();
   sw->add_option("--strength", so.strength, "Ownership strength (default: region's strongest + 10)");
+  sw->add_flag("--allow-foreign-tuning", so.allow_foreign, "Use a tuning file derived for another configuration than --system");
   sw->add_option("--controller-id", so.controller_id, "Controller id (default <tuning stem>-r<N>-<pid>)");
   sw->add_option("--log", so.log, "Output of the new worker (default $TMPDIR/tsmpcctl-<id>.log)");
   sw->add_option("--worker", so.worker, "mpc-worker executable (default: next to tsmpcctl, else PATH)");
