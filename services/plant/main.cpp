@@ -27,7 +27,7 @@ using Clock = std::chrono::steady_clock;
 
 int main(int argc, char** argv) {
   tdds::ShutdownSignal sig;
-  CLI::App app{"tsmpc-plant: the QTW attitude plant (CVODE), owner of the scenario and the run id"};
+  CLI::App app{"tsmpc-plant: the system file's plant (CVODE on its model's dynamics), owner of the scenario and the run id"};
   tdds::CommonOptions o;
   tdds::add_common_options(app, o);
   std::string system_path, run_id;
@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
   int steps_override = -1, expect_readers = -1;
   double step_timeout_s = 10.0;
   std::string late_commands = "never-applied";
-  app.add_option("--system", system_path, "System configuration (YAML): vehicle, scenario, integrator")
+  app.add_option("--system", system_path, "System configuration (YAML): model, scenario, integrator")
       ->required()->check(CLI::ExistingFile);
   app.add_option("--run-id", run_id, "Run id (default: run-<UTC time>-<pid>-<n>)");
   app.add_option("--steps", steps_override, "Number of samples (overrides scenario.steps)")->check(tsmpc::cli::at_least(1));
@@ -70,14 +70,11 @@ int main(int argc, char** argv) {
     ctx.set_run_id(run_id);
     const bool realtime = ctx.mode() == Mode::realtime;
     const double period_s = std::chrono::duration<double>(ctx.period()).count();
-    if (realtime && !tsmpc::loop::StepClock::period_fits(period_s, sc.Ts)) {
-      std::fprintf(stderr,
-                   "tsmpc-plant: error: realtime --period %g s differs from the scenario's Ts %g s (%s): the controllers "
-                   "are discretised at Ts, so the plant integrates exactly one Ts per wall-clock tick. Use a system "
-                   "configuration whose scenario.Ts is the period (e.g. deploy/config/paper-step-1ms.yaml for 1 ms) "
-                   "or omit --period.\n", period_s, sc.Ts, system_path.c_str());
-      return to_int(ExitCode::bad_input);
-    }
+    if (realtime && !tsmpc::loop::StepClock::period_fits(period_s, sc.Ts))  // bad input: exit 2 (exit_on_error)
+      throw std::invalid_argument(fmt::format(
+          "realtime --period {} s differs from the scenario's Ts {} s ({}): the controllers are discretised at Ts, so "
+          "the plant integrates exactly one Ts per wall-clock tick. Use a system configuration whose scenario.Ts is "
+          "the period (e.g. deploy/config/paper-step-1ms.yaml for 1 ms) or omit --period.", period_s, sc.Ts, system_path));
     auto part = ctx.participant();
     tdds::Writer<msg::PlantState> out(part, tdds::qos::plant_state_writer(ctx.mode(), ctx.period(), ctx.realtime_loop()));
     tdds::Reader<msg::Command> cmds(part, tdds::qos::command_reader(ctx.mode(), ctx.period(), ctx.realtime_loop()));

@@ -74,8 +74,7 @@ int main(int argc, char** argv) {
         // Diagnostics first: the plant's stop waits until its diagnostics are acked.
         const bool diagnostic = diagnostics.take(t.e, si);
         if (!diagnostic && !events.take(t.e, si)) return;
-        t.recv_ns = si.reception_timestamp.to_ns();
-        t.src_ns = si.source_timestamp.to_ns();
+        t.recv_ns = si.reception_timestamp.to_ns(), t.src_ns = si.source_timestamp.to_ns();
         t.genuine = part->announced_as((diagnostic ? diagnostics : events).last_writer(), t.e.source().to_string());
         into.push_back(std::move(t));
       }
@@ -116,8 +115,7 @@ int main(int argc, char** argv) {
       c->set_enabled_statuses(fdds::StatusMask::data_available());
       w.attach(*c);
     }
-    // LocalControl: also wake when a writer is lost, to report its release (the blender's resend
-    // waits for it: our EXCLUSIVE reader drops a standby's answer until then).
+    // LocalControl: also wake on a lost writer, to report its release (the blender's resend waits for it).
     locals.condition().set_enabled_statuses(fdds::StatusMask::data_available() << fdds::StatusMask::liveliness_changed()
                                             << fdds::StatusMask::subscription_matched());
     w.attach(out.matched_condition());
@@ -132,8 +130,7 @@ int main(int argc, char** argv) {
       if (const auto r = record.config(cc, rep)) db.push(*r);
     };
     for (const auto& cc : start.configs()) record_config(cc);
-    // Stores what arrived on a loop topic; invalid samples and another run's are refused, not stored.
-    // Per-step path: no (the service thread takes in batches, off the loop; docs/architecture.md).
+    // Stores a loop topic's samples, refusing invalid ones and another run's. Per-step path: no (docs/architecture.md).
     const auto take_loop = [&]<class T>(tdds::Reader<T>& reader) {
       T s;
       for (fdds::SampleInfo si; reader.take(s, si);) {
