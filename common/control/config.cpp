@@ -312,8 +312,11 @@ model::ModelDescription read_config_model(const Reader& r, const YAML::Node& roo
   } catch (const model::ModelError& e) {
     throw ConfigError(r.source + ": model: " + e.what());
   }
-  if (const auto v = root["vehicle"]) {
-    for (const auto& [name, value] : parse_parameters(r, v, "vehicle", d))
+  if (root["parameters"] && root["vehicle"]) r.fail("vehicle", "say it in parameters: only (vehicle: is its older name)");
+  for (const char* key : {"parameters", "vehicle"}) {
+    const auto v = root[key];
+    if (!v) continue;
+    for (const auto& [name, value] : parse_parameters(r, v, key, d))
       for (auto& p : d.parameters)
         if (p.name == name) p.value = value;
   }
@@ -324,14 +327,14 @@ model::ModelDescription read_config_model(const Reader& r, const YAML::Node& roo
 // The model built and checked for exactness with the inputs within the constraints.
 std::shared_ptr<const model::Model> build_config_model(const Reader& r, const YAML::Node& root,
                                                        model::ModelDescription d, const MpcBounds& b) {
-  const bool overridden = root["vehicle"] || root["premises"];
+  const bool overridden = root["parameters"] || root["vehicle"] || root["premises"];
   model::CheckOptions o;
   o.u_min = b.u_min;
   o.u_max = b.u_max;
   try {
     return std::make_shared<const model::Model>(std::move(d), o);
   } catch (const model::ModelError& e) {
-    throw ConfigError(r.source + (overridden ? ": model (with this file's vehicle: and premises:): " : ": model: ") + e.what());
+    throw ConfigError(r.source + (overridden ? ": model (with this file's parameters: and premises:): " : ": model: ") + e.what());
   }
 }
 
@@ -434,7 +437,7 @@ SystemConfig parse_system_config(const std::string& text, const std::string& sou
   } catch (const YAML::Exception& e) {
     throw ConfigError(source + ": malformed YAML: " + e.what());
   }
-  r.only_keys(root, "", {"model", "vehicle", "premises", "scenario", "constraints", "mpc", "integrator", "tuning",
+  r.only_keys(root, "", {"model", "parameters", "vehicle", "premises", "scenario", "constraints", "mpc", "integrator", "tuning",
                          "plant", "disturbances", "sensors"});
   SystemConfig c;
   c.source = source;
