@@ -31,46 +31,21 @@ double cond_spd(const MatrixXd& S) {
   return e(0) > 0 ? e(e.size() - 1) / e(0) : std::numeric_limits<double>::infinity();
 }
 
-/// All points of the simplex in R^r with coordinates k / N.
-std::vector<VectorXd> simplex_grid(int r, int N) {
-  std::vector<VectorXd> out;
-  VectorXd mu(r);
-  std::function<void(int, int)> rec = [&](int i, int left) {
-    if (i == r - 1) {
-      mu[i] = static_cast<double>(left) / N;
-      out.push_back(mu);
-      return;
-    }
-    for (int k = 0; k <= left; ++k) {
-      mu[i] = static_cast<double>(k) / N;
-      rec(i + 1, left - k);
-    }
-  };
-  rec(0, N);
-  return out;
+/// The simplex grid's spacing 1/N the bounds and the sampled check use.
+int simplex_n(const BlendedLoop& loop, const CertifySettings& s) {
+  return coarsened_simplex_grid(loop.regions(), s.simplex_grid, s.max_grid_points);
 }
 
-/// Candidate memberships of the counterexample search, with their premise weights (product set).
-struct Candidates {
-  std::vector<VectorXd> mu;
-  std::vector<std::array<double, 2>> ab;
-};
-
-Candidates candidates(const BlendedLoop& loop, int points) {
-  Candidates c;
-  if (loop.two_premise_product) {
-    for (int p = 0; p < points; ++p)
-      for (int q = 0; q < points; ++q) {
-        const double a = points > 1 ? static_cast<double>(p) / (points - 1) : 0.5;
-        const double b = points > 1 ? static_cast<double>(q) / (points - 1) : 0.5;
-        c.mu.push_back(product_memberships(a, b));
-        c.ab.push_back({a, b});
-      }
-  } else {
-    c.mu = simplex_grid(loop.regions(), std::max(1, points - 1));
-    c.ab.assign(c.mu.size(), {kNaN, kNaN});
+/// Sum over L = 2..length of n^L, saturating above cap.
+long periodic_sequences(long n, int length, long cap) {
+  long total = 0, power = n;
+  for (int L = 2; L <= length; ++L) {
+    if (power > cap / std::max(1L, n)) return cap + 1;
+    power *= n;
+    total += power;
+    if (total > cap) return cap + 1;
   }
-  return c;
+  return total;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -261,12 +236,16 @@ double max_cond(const std::vector<MatrixXd>& P) {
 double sampled_contraction(const BlendedLoop& loop, const std::vector<MatrixXd>& P, int grid) {
   const int r = loop.regions();
   double worst = 0;
-  for (const VectorXd& mu : simplex_grid(r, grid)) {
+  for_each_simplex_point(r, grid, [&](const VectorXd& mu) {
+    if (std::isinf(worst)) return;
     const MatrixXd Gm = loop.blend(mu);
     MatrixXd Pm = MatrixXd::Zero(loop.states(), loop.states());
     for (std::size_t k = 0; k < P.size(); ++k) Pm += (P.size() > 1 ? mu[static_cast<Eigen::Index>(k)] : 1.0) * P[k];
     const Eigen::LLT<MatrixXd> llt(Pm);
-    if (llt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
+    if (llt.info() != Eigen::Success) {
+      worst = std::numeric_limits<double>::infinity();
+      return;
+    }
     const MatrixXd Linv = llt.matrixL().solve(MatrixXd::Identity(loop.states(), loop.states()));
     for (const auto& Pn : P) {
       const MatrixXd S = Linv * Gm.transpose() * Pn * Gm * Linv.transpose();
@@ -275,25 +254,37 @@ double sampled_contraction(const BlendedLoop& loop, const std::vector<MatrixXd>&
                            .maxCoeff();
       worst = std::max(worst, std::sqrt(std::max(0.0, e)));
     }
-  }
+  });
   return worst;
 }
 
 Counterexample search_counterexample(const BlendedLoop& loop, const CertifySettings& s) {
   Counterexample ce;
   // Constant memberships on a fine grid: growth rate rho(G(mu)).
-  const Candidates fine = candidates(loop, s.frozen_grid);
+  const int r = loop.regions();
+  const MembershipGrid fine = membership_grid(loop.premises, r, s.frozen_grid, s.max_grid_points);
+  ce.frozen_points = fine.per_premise;
   for (std::size_t k = 0; k < fine.mu.size(); ++k) {
     ++ce.sequences;
     const double rate = spectral_radius(loop.blend(fine.mu[k]));
     if (rate > ce.best_rate) {
       ce.best_rate = rate;
       ce.period = {fine.mu[k]};
-      ce.premise_weights = {fine.ab[k]};
+      ce.premise_weights = {fine.weights[k]};
     }
   }
-  // Periodic sequences over a coarse grid: rho(G(mu_L-1) ... G(mu_0))^(1/L), depth first.
-  const Candidates coarse = candidates(loop, s.periodic_grid);
+  // Periodic sequences over a coarse grid: rho(G(mu_L-1) ... G(mu_0))^(1/L), depth first; the
+  // grid, then the period, shortened to at most max_sequences sequences.
+  int points = s.periodic_grid, length = s.periodic_length;
+  auto count = [&](int g) {
+    const long n = loop.premises > 0 ? product_points(loop.premises, g, s.max_sequences)
+                                     : simplex_points(r, std::max(1, g - 1), s.max_sequences);
+    return periodic_sequences(n, length, s.max_sequences);
+  };
+  while (points > 2 && count(points) > s.max_sequences) --points;
+  while (length > 1 && count(points) > s.max_sequences) --length;
+  const MembershipGrid coarse = membership_grid(loop.premises, r, points, s.max_sequences);
+  ce.periodic_points = coarse.per_premise;
   std::vector<MatrixXd> Gc;
   for (const auto& mu : coarse.mu) Gc.push_back(loop.blend(mu));
   std::vector<int> seq;
@@ -308,11 +299,11 @@ Counterexample search_counterexample(const BlendedLoop& loop, const CertifySetti
         ce.premise_weights.clear();
         for (int q : seq) {
           ce.period.push_back(coarse.mu[static_cast<std::size_t>(q)]);
-          ce.premise_weights.push_back(coarse.ab[static_cast<std::size_t>(q)]);
+          ce.premise_weights.push_back(coarse.weights[static_cast<std::size_t>(q)]);
         }
       }
     }
-    if (L == s.periodic_length) return;
+    if (L == length) return;
     for (int q = 0; q < static_cast<int>(Gc.size()); ++q) {
       seq.push_back(q);
       rec(Gc[static_cast<std::size_t>(q)] * prod);
@@ -320,28 +311,53 @@ Counterexample search_counterexample(const BlendedLoop& loop, const CertifySetti
     }
   };
   rec(MatrixXd::Identity(loop.states(), loop.states()));
-  ce.longest = std::max(1, s.periodic_length);
+  ce.longest = std::max(1, length);
   // A growth rate within round-off of 1 is no counterexample.
   ce.found = ce.best_rate > 1.0 + 1e-9;
   if (ce.found) ce.growth_rate = ce.best_rate;
   return ce;
 }
 
-/// Periodic sequences on an na x nb grid of the product memberships, moving at most one cell per
-/// premise per sample (the closing step too); each cycle is counted once (it starts at its
-/// smallest grid index).
-Counterexample rate_limited_search(const BlendedLoop& loop, int na, int nb, int length) {
+/// Periodic sequences on a grid of the product memberships with n[i] points for premise i,
+/// moving at most one cell per premise per sample (the closing step too); each cycle is counted
+/// once (it starts at its smallest grid index). The period is shortened until the sequences
+/// examined (at most cells * 3^(p (L-1)) per length L) stay within max_sequences.
+Counterexample rate_limited_search(const BlendedLoop& loop, const std::vector<int>& n, int length, long max_sequences) {
   Counterexample ce;
+  const int p = static_cast<int>(n.size());
   std::vector<MatrixXd> G;
-  std::vector<std::array<int, 2>> cell;
-  for (int p = 0; p < na; ++p)
-    for (int q = 0; q < nb; ++q) {
-      G.push_back(loop.blend(product_memberships(static_cast<double>(p) / (na - 1), static_cast<double>(q) / (nb - 1))));
-      cell.push_back({p, q});
+  std::vector<std::vector<int>> cell;
+  std::vector<VectorXd> weights;
+  std::vector<int> idx(static_cast<std::size_t>(p), 0);
+  for (;;) {
+    VectorXd w(p);
+    for (int i = 0; i < p; ++i)
+      w[i] = static_cast<double>(idx[static_cast<std::size_t>(i)]) / (n[static_cast<std::size_t>(i)] - 1);
+    G.push_back(loop.blend(product_memberships(w)));
+    cell.push_back(idx);
+    weights.push_back(w);
+    int i = p - 1;
+    while (i >= 0 && ++idx[static_cast<std::size_t>(i)] == n[static_cast<std::size_t>(i)]) idx[static_cast<std::size_t>(i--)] = 0;
+    if (i < 0) break;
+  }
+  const long cells = static_cast<long>(G.size()), fan = product_points(p, 3, max_sequences);
+  auto bound = [&](int L) {  // cells * (1 + fan + ... + fan^(L-1)), saturating
+    long total = 0, power = cells;
+    for (int l = 1; l <= L; ++l) {
+      total += power;
+      if (total > max_sequences) return max_sequences + 1;
+      if (l < L && power > max_sequences / fan) return max_sequences + 1;
+      power *= fan;
     }
+    return total;
+  };
+  while (length > 1 && bound(length) > max_sequences) --length;
   auto near = [&](int u, int v) {
-    return std::abs(cell[static_cast<std::size_t>(u)][0] - cell[static_cast<std::size_t>(v)][0]) <= 1 &&
-           std::abs(cell[static_cast<std::size_t>(u)][1] - cell[static_cast<std::size_t>(v)][1]) <= 1;
+    for (int i = 0; i < p; ++i)
+      if (std::abs(cell[static_cast<std::size_t>(u)][static_cast<std::size_t>(i)] -
+                   cell[static_cast<std::size_t>(v)][static_cast<std::size_t>(i)]) > 1)
+        return false;
+    return true;
   };
   std::vector<int> seq;
   std::function<void(const MatrixXd&)> rec = [&](const MatrixXd& prod) {
@@ -354,10 +370,8 @@ Counterexample rate_limited_search(const BlendedLoop& loop, int na, int nb, int 
         ce.period.clear();
         ce.premise_weights.clear();
         for (int q : seq) {
-          const auto& c = cell[static_cast<std::size_t>(q)];
-          const double a = static_cast<double>(c[0]) / (na - 1), b = static_cast<double>(c[1]) / (nb - 1);
-          ce.period.push_back(product_memberships(a, b));
-          ce.premise_weights.push_back({a, b});
+          ce.period.push_back(product_memberships(weights[static_cast<std::size_t>(q)]));
+          ce.premise_weights.push_back(weights[static_cast<std::size_t>(q)]);
         }
       }
     }
@@ -407,7 +421,9 @@ void validate(const BlendedLoop& loop) {
   if (r < 1) throw TuningError("blended loop: no regions");
   if (static_cast<int>(loop.B.size()) != r || static_cast<int>(loop.K.size()) != r)
     throw TuningError("blended loop: A, B and K must have one matrix per region");
-  if (loop.two_premise_product && r != 4) throw TuningError("blended loop: the two-premise product set has 4 regions");
+  if (loop.premises < 0 || loop.premises > 30 || (loop.premises > 0 && r != (1 << loop.premises)))
+    throw TuningError("blended loop: " + std::to_string(loop.premises) + " premises need 2^" +
+                      std::to_string(loop.premises) + " regions, not " + std::to_string(r));
   const int n = loop.states();
   if (n < 1) throw TuningError("blended loop: empty state");
   for (int i = 0; i < r; ++i) {
@@ -425,9 +441,9 @@ void validate(const BlendedLoop& loop) {
 
 BlendedLoop blended_loop(const control::SystemConfig& cfg, const control::TuningSet& tuning) {
   BlendedLoop loop;
-  // The product set of two premises (the quad-tilt-wing's); any other model's memberships are
-  // searched over the whole simplex (a superset of its product set, so never less conservative).
-  loop.two_premise_product = cfg.model->np() == 2;
+  // The memberships of a model by sector nonlinearity are the product set of its premises.
+  loop.premises = cfg.model->np();
+  for (const auto& z : cfg.model->premises()) loop.premise_names.push_back(z.name);
   const int nv = cfg.model->nv();
   if (static_cast<int>(tuning.regions.size()) != nv)
     throw TuningError("tuning: " + std::to_string(tuning.regions.size()) + " regions for model '" + cfg.model->name() +
@@ -453,12 +469,6 @@ BlendedLoop blended_loop(const control::SystemConfig& cfg, const control::Tuning
   }
   validate(loop);
   return loop;
-}
-
-VectorXd product_memberships(double a, double b) {
-  VectorXd mu(4);
-  mu << a * b, a * (1 - b), (1 - a) * b, (1 - a) * (1 - b);
-  return mu;
 }
 
 const char* to_string(Condition c) {
@@ -490,9 +500,9 @@ void validate(const CertifySettings& s) {
   if (s.periodic_length < 1 || s.periodic_length > 8) throw TuningError("certify: periodic_length must be in [1, 8]");
   if (s.conditions.empty()) throw TuningError("certify: no condition to try");
   for (double w : s.max_weight_step)
-    if (!(w >= 0 && w <= 1)) throw TuningError("certify: max_weight_step must be in [0, 1] (0 = off)");
-  if ((s.max_weight_step[0] > 0) != (s.max_weight_step[1] > 0))
-    throw TuningError("certify: max_weight_step needs both premises (or neither)");
+    if (!(w > 0 && w <= 1)) throw TuningError("certify: max_weight_step: every step must be in (0, 1]");
+  if (s.max_grid_points < 1) throw TuningError("certify: max_grid_points must be >= 1");
+  if (s.max_sequences < 1) throw TuningError("certify: max_sequences must be >= 1");
   if (s.rate_limited_length < 1 || s.rate_limited_length > 8)
     throw TuningError("certify: rate_limited_length must be in [1, 8]");
   for (std::size_t i = 0; i < s.conditions.size(); ++i)
@@ -562,8 +572,10 @@ double spectral_bounds(const BlendedLoop& loop, const CertifySettings& s, Certif
   double rho_tw = res.max_rho_local;
   for (int i = 0; i < r; ++i)
     for (int j = i + 1; j < r; ++j) rho_tw = std::max(rho_tw, spectral_radius(0.5 * (loop.G(i, j) + loop.G(j, i))));
-  for (const VectorXd& mu : simplex_grid(r, s.simplex_grid))
+  res.simplex_grid = simplex_n(loop, s);
+  for_each_simplex_point(r, res.simplex_grid, [&](const VectorXd& mu) {
     res.max_rho_frozen = std::max(res.max_rho_frozen, spectral_radius(loop.blend(mu)));
+  });
   return rho_tw;
 }
 
@@ -603,7 +615,7 @@ ConditionResult check_condition(Condition c, double alpha_lower_bound, const Ble
   if (cr.holds) {
     cr.P = unscale(one.P, scaling);
     cr.cond_p = max_cond(cr.P);
-    cr.sampled_contraction = sampled_contraction(loop, cr.P, s.simplex_grid);
+    cr.sampled_contraction = sampled_contraction(loop, cr.P, simplex_n(loop, s));
     // The LMIs verified but their consequence does not: a defect, never a certificate.
     if (!(cr.sampled_contraction < 1.0)) cr.holds = false;
   }
@@ -675,8 +687,15 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
   const auto t0 = Clock::now();
   validate(loop);
   validate(s);
+  if (!s.max_weight_step.empty() && static_cast<int>(s.max_weight_step.size()) != loop.premises)
+    throw TuningError("certify: max_weight_step has " + std::to_string(s.max_weight_step.size()) +
+                      " steps; the loop's memberships are products of " + std::to_string(loop.premises) + " premises");
   const int r = loop.regions(), n = loop.states();
   CertifyResult res;
+  for (int i = 0; i < loop.premises; ++i)
+    res.premise_names.push_back(static_cast<std::size_t>(i) < loop.premise_names.size()
+                                    ? loop.premise_names[static_cast<std::size_t>(i)]
+                                    : "z" + std::to_string(i + 1));
   const double rho_tw = spectral_bounds(loop, s, res);
   res.scaling = s.scale_states ? balancing_scaling(loop) : VectorXd::Ones(n);
   const ScaledPairs Gz = scaled_pairs(loop, res.scaling);
@@ -705,11 +724,10 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
   res.certified = res.held >= 0;
   if (!res.certified) {
     if (!searched) res.counterexample = search_counterexample(loop, s);
-    const auto& w = s.max_weight_step;
-    if (w[0] > 0 && w[1] > 0 && loop.two_premise_product) {
-      const int na = static_cast<int>(std::ceil(1.0 / w[0] - 1e-12)) + 1;
-      const int nb = static_cast<int>(std::ceil(1.0 / w[1] - 1e-12)) + 1;
-      res.rate_limited = rate_limited_search(loop, na, nb, s.rate_limited_length);
+    if (!s.max_weight_step.empty()) {
+      std::vector<int> n;
+      for (double w : s.max_weight_step) n.push_back(static_cast<int>(std::ceil(1.0 / w - 1e-12)) + 1);
+      res.rate_limited = rate_limited_search(loop, n, s.rate_limited_length, s.max_sequences);
       res.rate_limited_searched = true;
     }
   }
@@ -719,11 +737,21 @@ CertifyResult certify(const BlendedLoop& loop, const CertifySettings& s,
 }
 
 std::string certificate_text(const CertifyResult& r) {
-  std::string o;
+  std::string o, names;
+  for (const auto& z : r.premise_names) names += (names.empty() ? "" : ", ") + z;
+  const auto weights = [](const VectorXd& w) {
+    std::string t;
+    for (Eigen::Index i = 0; i < w.size(); ++i) t += fmt::format("{}{:.3f}", i ? ", " : "", w[i]);
+    return t;
+  };
+  const auto grid_of = [&](int g) {
+    return r.premise_names.empty() ? fmt::format("the simplex grid of spacing 1/{}", g)
+                                   : fmt::format("{} points per premise ({}^{})", g, g, r.premise_names.size());
+  };
   o += "Stability certificate of the blended loop x+ = sum_i sum_j mu_i mu_j (A_i - B_i K_j) x\n";
   o += fmt::format("  spectral radius: local loops max_j rho(G_jj) = {:.6f}, pairs max_ij rho(G_ij) = {:.6f} (i={}, j={}),\n"
-           "  constant blends max rho(G(mu)) on the simplex grid = {:.6f}\n",
-           r.max_rho_local, r.max_rho_pairs, r.worst_pair_i + 1, r.worst_pair_j + 1, r.max_rho_frozen);
+           "  constant blends max rho(G(mu)) on the simplex grid of spacing 1/{} = {:.6f}\n",
+           r.max_rho_local, r.max_rho_pairs, r.worst_pair_i + 1, r.worst_pair_j + 1, r.simplex_grid, r.max_rho_frozen);
   o += "  state scaling x = D z, D = [";
   for (Eigen::Index k = 0; k < r.scaling.size(); ++k) o += fmt::format("{}{:g}", k ? " " : "", r.scaling[k]);
   o += "]\n";
@@ -749,24 +777,24 @@ std::string certificate_text(const CertifyResult& r) {
         o += fmt::format("    mu({}) = [", static_cast<int>(k));
         for (Eigen::Index i = 0; i < ce.period[k].size(); ++i) o += fmt::format("{}{:.4f}", i ? " " : "", ce.period[k][i]);
         o += "]";
-        if (!std::isnan(ce.premise_weights[k][0]))
-          o += fmt::format("  (lower-vertex weights of theta1, theta2: {:.3f}, {:.3f})", ce.premise_weights[k][0],
-                   ce.premise_weights[k][1]);
+        if (ce.premise_weights[k].size() > 0) o += "  (lower-vertex weights of " + names + ": " + weights(ce.premise_weights[k]) + ")";
         o += "\n";
       }
       if (r.conditions.empty()) o += "  (the LMIs were not solved: no condition can hold along this sequence)\n";
     } else {
       o += fmt::format("  no growing membership sequence found ({} searched, largest growth factor {:.6f} per sample)\n",
                ce.sequences, ce.best_rate);
+    o += fmt::format("  searched: constant memberships on {}, periodic sequences up to length {} on {}\n",
+                     grid_of(ce.frozen_points), ce.longest, grid_of(ce.periodic_points));
     }
   }
   if (r.rate_limited_searched) {
     const auto& rl = r.rate_limited;
-    o += fmt::format("  rate-limited search (lower-vertex weights a, b change by at most one grid cell per sample, "
+    o += fmt::format("  rate-limited search (lower-vertex weights of {} change by at most one grid cell per sample, "
              "periods <= {}, {} sequences): largest growth factor {:.6f} per sample{}\n",
-             rl.longest, rl.sequences, rl.best_rate, rl.found ? " (grows)" : " (no growing sequence found)");
+             names, rl.longest, rl.sequences, rl.best_rate, rl.found ? " (grows)" : " (no growing sequence found)");
     for (std::size_t k = 0; k < rl.period.size(); ++k)
-      o += fmt::format("    (a, b)({}) = ({:.3f}, {:.3f})\n", static_cast<int>(k), rl.premise_weights[k][0], rl.premise_weights[k][1]);
+      o += fmt::format("    ({})({}) = ({})\n", names, static_cast<int>(k), weights(rl.premise_weights[k]));
   }
   o += fmt::format("verdict: {}\n", r.verdict);
   o += fmt::format("time: {:.2f} s\n", r.seconds);

@@ -39,6 +39,7 @@
 #include <vector>
 
 #include "control/config.hpp"
+#include "tuning/membership_grid.hpp"
 #include "tuning/sdp.hpp"
 
 namespace tsmpc::tuning {
@@ -48,10 +49,11 @@ struct BlendedLoop {
   std::vector<Eigen::MatrixXd> A;  ///< A_i, n x n (here the augmented ZOH vertex models)
   std::vector<Eigen::MatrixXd> B;  ///< B_i, n x n_in
   std::vector<Eigen::MatrixXd> K;  ///< K_j, n_in x n (unconstrained gains, first move)
-  /// true: the memberships are products of two premises' weights in the OA order
-  /// (mu = (ab, a(1-b), (1-a)b, (1-a)(1-b)), r = 4); the counterexample search stays in that
-  /// set. false: any point of the simplex.
-  bool two_premise_product = false;
+  /// p > 0: the memberships are products of p premises' weights in the vertex order of a model
+  /// by sector nonlinearity (r = 2^p, product_memberships); the counterexample searches stay in
+  /// that set. 0: any point of the simplex.
+  int premises = 0;
+  std::vector<std::string> premise_names;  ///< for the text (empty: z1..zp)
 
   int regions() const { return static_cast<int>(A.size()); }
   int states() const { return A.empty() ? 0 : static_cast<int>(A.front().rows()); }
@@ -67,8 +69,6 @@ void validate(const BlendedLoop& loop);
 /// gain the local QP has when no constraint is active. Throws TuningError naming the region.
 BlendedLoop blended_loop(const control::SystemConfig& cfg, const control::TuningSet& tuning);
 
-/// Memberships of the product premise set at lower-vertex weights (a, b) of theta1, theta2.
-Eigen::VectorXd product_memberships(double a, double b);
 
 enum class Condition { QuadraticPairs, QuadraticTanakaWang, QuadraticTuan, MembershipDependent };
 inline constexpr std::array<Condition, 4> kConditions{Condition::QuadraticPairs, Condition::QuadraticTanakaWang,
@@ -93,11 +93,16 @@ struct CertifySettings {
   int frozen_grid = 21;       ///< counterexample search, constant memberships: points per premise (or simplex)
   int periodic_grid = 3;      ///< counterexample search, periodic sequences: points per premise
   int periodic_length = 4;    ///< longest period searched
-  /// Optional second search (product memberships only; 0 = off): periodic sequences whose
-  /// lower-vertex weights (a, b) change by at most these amounts per sample, as a rate-limited
-  /// premise can make them (grid cells no larger than the steps, one cell per sample).
-  std::array<double, 2> max_weight_step{0.0, 0.0};
+  /// Optional second search (product memberships only; empty = off): periodic sequences whose
+  /// lower-vertex weights change by at most these amounts per sample, one per premise, as
+  /// rate-limited premises can make them (grid cells no larger than the steps, one cell per sample).
+  std::vector<double> max_weight_step;
   int rate_limited_length = 5;  ///< longest period of the rate-limited search
+  /// Every membership grid (simplex_grid, frozen_grid) is coarsened to at most this many points.
+  long max_grid_points = 200000;
+  /// The periodic searches shorten their grid, then their longest period, to examine at most
+  /// this many sequences (the counts grow as points^length).
+  long max_sequences = 2000000;
   SdpSettings sdp;            ///< DSDP options
 };
 
@@ -141,9 +146,11 @@ struct Counterexample {
   bool found = false;
   double growth_rate = 0;   ///< rho(G(mu_L-1) ... G(mu_0))^(1/L) per sample (> 1 when found)
   std::vector<Eigen::VectorXd> period;  ///< mu(0..L-1)
-  std::vector<std::array<double, 2>> premise_weights;  ///< (a, b) of each mu, product set only
+  std::vector<Eigen::VectorXd> premise_weights;  ///< lower-vertex weights of each mu (empty vectors on the simplex)
   long sequences = 0;        ///< sequences examined
   int longest = 0;           ///< longest period searched
+  int frozen_points = 0;     ///< points per premise (or simplex spacing 1/N) of the constant memberships
+  int periodic_points = 0;   ///< the same for the periodic sequences (the rate-limited search: 0)
   double best_rate = 0;      ///< the largest rate seen (the found one, or the best below 1)
 };
 
@@ -156,6 +163,8 @@ struct CertifyResult {
   double max_rho_pairs = 0;   ///< max_ij rho(G_ij)
   int worst_pair_i = 0, worst_pair_j = 0;  ///< 0-based, where max_rho_pairs is attained
   double max_rho_frozen = 0;  ///< max rho(G(mu)) over the simplex grid
+  int simplex_grid = 0;       ///< its spacing 1/N: the setting, coarsened to max_grid_points
+  std::vector<std::string> premise_names;  ///< the loop's (z1..zp when it names none)
   Eigen::VectorXd scaling;    ///< D of x = D z (ones when scaling is off)
   Counterexample counterexample;  ///< searched when not certified (or first, counterexample_first)
   /// The rate-limited search (max_weight_step), when not certified and enabled; `found` = grows.

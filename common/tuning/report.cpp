@@ -286,6 +286,7 @@ YAML::Node certificate_yaml(const CertifyResult& c) {
   n["max_rho_local"] = c.max_rho_local;
   n["max_rho_pairs"] = c.max_rho_pairs;
   n["max_rho_frozen"] = c.max_rho_frozen;
+  n["simplex_grid"] = c.simplex_grid;
   n["scaling"] = seq(c.scaling);
   n["seconds"] = c.seconds;
   for (const auto& k : c.conditions) {
@@ -315,6 +316,11 @@ YAML::Node certificate_yaml(const CertifyResult& c) {
     ce["best_rate"] = c.counterexample.best_rate;
     ce["sequences"] = c.counterexample.sequences;
     for (const auto& mu : c.counterexample.period) ce["period"].push_back(seq(mu));
+    for (const auto& w : c.counterexample.premise_weights)
+      if (w.size() > 0) ce["premise_weights"].push_back(seq(w));
+    ce["longest"] = c.counterexample.longest;
+    ce["frozen_points"] = c.counterexample.frozen_points;
+    ce["periodic_points"] = c.counterexample.periodic_points;
     n["counterexample"] = ce;
   }
   return n;

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "control/config.hpp"
+#include "model/limits.hpp"
 #include "tuning/analytical.hpp"
 #include "tuning/certify.hpp"
 #include "tuning/pso.hpp"
@@ -125,10 +126,15 @@ CLI::App* add_certify(CLI::App& app, Cli& c) {
   cert->add_option("--periodic-length", cs.periodic_length, "longest membership period of the counterexample search")
       ->capture_default_str();
   cert->add_option("--max-premise-step", c.premise_step,
-                   "also search growing sequences whose premises (theta1, theta2) change by at most these "
-                   "amounts per sample (rad/s), e.g. 0.29,0.1")
-      ->expected(2)
+                   "also search growing sequences whose premises change by at most these amounts per sample, one "
+                   "per premise in the model's units (the quad-tilt-wing's theta1,theta2 in rad/s: 0.29,0.1)")
+      ->expected(1, tsmpc::model::kMaxPremises)
       ->delimiter(',');
+  cert->add_option("--max-grid-points", cs.max_grid_points, "coarsen every membership grid to at most this many points")
+      ->capture_default_str();
+  cert->add_option("--max-sequences", cs.max_sequences,
+                   "shorten the periodic searches' grid, then their period, to at most this many sequences")
+      ->capture_default_str();
   cert->add_flag("-q,--quiet", c.quiet, "no progress lines on stderr");
   return cert;
 }
@@ -146,14 +152,15 @@ int run_certify(Cli& c) {
     t = control::load_tuning_file(c.tuning_path, cfg, c.allow_foreign);
     loop = tuning::blended_loop(cfg, t);
     if (!c.premise_step.empty()) {
-      if (cfg.model->np() != 2)
-        throw std::invalid_argument("--max-premise-step: the rate-limited search is for two premises; model '" +
-                                    cfg.model->name() + "' has " + std::to_string(cfg.model->np()));
-      for (std::size_t p = 0; p < 2; ++p) {
-        const auto& z = cfg.model->premises()[p];
-        const double range = z.max - z.min;
-        if (!(c.premise_step[p] > 0)) throw std::invalid_argument("--max-premise-step: both steps must be > 0");
-        cs.max_weight_step[p] = std::min(1.0, c.premise_step[p] / range);
+      const auto& zs = cfg.model->premises();
+      if (c.premise_step.size() != zs.size())
+        throw std::invalid_argument("--max-premise-step: " + std::to_string(c.premise_step.size()) +
+                                    " steps; model '" + cfg.model->name() + "' has " + std::to_string(zs.size()) +
+                                    " premises, one step each");
+      for (std::size_t p = 0; p < zs.size(); ++p) {
+        if (!(c.premise_step[p] > 0))
+          throw std::invalid_argument("--max-premise-step: the step of " + zs[p].name + " must be > 0");
+        cs.max_weight_step.push_back(std::min(1.0, c.premise_step[p] / (zs[p].max - zs[p].min)));
       }
     }
     tuning::validate(cs);
