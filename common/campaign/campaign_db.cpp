@@ -6,6 +6,9 @@
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <tuple>
+
+#include "model/limits.hpp"
 
 namespace tsmpc::campaign {
 
@@ -89,30 +92,39 @@ Db open(const std::filesystem::path& file, int flags) {
   return db;
 }
 
-// The column list of `runs` after run_key, in schema order.
-const std::vector<std::string>& run_columns() {
-  static const std::vector<std::string> cols = [] {
-    std::vector<std::string> c{"tuning", "sample", "seed", "factors_json", "status", "diverged", "outside",
-                               "saturated", "not_settled", "failed", "outside_steps", "longest_saturation", "steps"};
-    for (int ch = 1; ch <= kChannels; ++ch)
-      for (const char* n : {"rt", "st", "ov", "se", "varu", "cse", "cee"}) c.push_back(n + std::to_string(ch));
-    for (const char* n : {"max_abs_error", "wall_us", "error"}) c.push_back(n);
-    return c;
-  }();
-  return cols;
+// The column list of `runs` after run_key, in schema order: the outputs' step indexes, then the
+// inputs' control indexes.
+std::vector<std::string> run_columns(const CampaignModel& m) {
+  std::vector<std::string> c{"tuning", "sample", "seed", "factors_json", "status", "diverged", "outside",
+                             "saturated", "not_settled", "failed", "outside_steps", "longest_saturation", "steps"};
+  for (int i = 1; i <= m.ny(); ++i)
+    for (const char* n : {"rt", "st", "ov", "se"}) c.push_back(n + std::to_string(i));
+  for (int j = 1; j <= m.nu(); ++j)
+    for (const char* n : {"varu", "cse", "cee"}) c.push_back(n + std::to_string(j));
+  for (const char* n : {"max_abs_error", "wall_us", "error"}) c.push_back(n);
+  return c;
 }
 
-std::string schema_sql() {
+// The columns of `trajectories` after run_key, step and t.
+std::vector<std::string> trajectory_columns(const CampaignModel& m) {
+  std::vector<std::string> c;
+  for (const char* g : {"y", "ym", "ydes"})
+    for (int i = 1; i <= m.ny(); ++i) c.push_back(g + std::to_string(i));
+  for (const char* g : {"u", "d"})
+    for (int j = 1; j <= m.nu(); ++j) c.push_back(g + std::to_string(j));
+  return c;
+}
+
+std::string schema_sql(const CampaignModel& m) {
   std::string runs = "CREATE TABLE IF NOT EXISTS runs(run_key TEXT PRIMARY KEY, tuning TEXT NOT NULL, sample INTEGER NOT NULL, "
                      "seed INTEGER NOT NULL, factors_json TEXT NOT NULL, status TEXT NOT NULL, diverged INTEGER NOT NULL, "
                      "outside INTEGER NOT NULL, saturated INTEGER NOT NULL, not_settled INTEGER NOT NULL, failed INTEGER NOT NULL, "
                      "outside_steps INTEGER NOT NULL, longest_saturation INTEGER NOT NULL, steps INTEGER NOT NULL";
-  for (int ch = 1; ch <= kChannels; ++ch)
-    for (const char* n : {"rt", "st", "ov", "se", "varu", "cse", "cee"}) runs += ", " + (n + std::to_string(ch)) + " REAL";
+  const auto cols = run_columns(m);
+  for (std::size_t k = 13; k + 3 < cols.size(); ++k) runs += ", " + cols[k] + " REAL";
   runs += ", max_abs_error REAL, wall_us REAL, error TEXT);";
   std::string traj = "CREATE TABLE IF NOT EXISTS trajectories(run_key TEXT NOT NULL, step INTEGER NOT NULL, t REAL";
-  for (const char* g : {"y", "ym", "ydes", "u", "d"})
-    for (int i = 1; i <= 3; ++i) traj += std::string(", ") + g + std::to_string(i) + " REAL";
+  for (const auto& c : trajectory_columns(m)) traj += ", " + c + " REAL";
   traj += ", PRIMARY KEY(run_key, step)) WITHOUT ROWID;";
   return "CREATE TABLE IF NOT EXISTS campaign(key TEXT PRIMARY KEY, value TEXT);"
          "CREATE TABLE IF NOT EXISTS tunings(name TEXT PRIMARY KEY, method TEXT NOT NULL, tuning_yaml TEXT NOT NULL);" +
@@ -145,6 +157,32 @@ int user_version(sqlite3* db) {
   return s.step() ? static_cast<int>(s.integer(0)) : 0;
 }
 
+// The schema version of an existing database: 1 or kCampaignSchemaVersion, else refused naming
+// the file (`doing` ends the message: what was refused).
+int stored_version(sqlite3* db, const std::filesystem::path& file, const std::string& doing) {
+  int v = 0;
+  try {
+    v = user_version(db);
+    read_meta(db);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(file.string() + ": not a campaign database (" + e.what() + ")" + doing);
+  }
+  if (v != 1 && v != kCampaignSchemaVersion)
+    throw std::runtime_error(file.string() + ": not a campaign database of schema version 1 or " +
+                             std::to_string(kCampaignSchemaVersion) + " (user_version " + std::to_string(v) + ")" + doing);
+  return v;
+}
+
+CampaignModel stored_model(sqlite3* db, int version, const std::filesystem::path& file) {
+  return version == 1 ? schema1_model() : model_from_meta(read_meta(db), file.string());
+}
+
+// "A: model ... vs B: model ...", the units named when they are all that differs.
+std::string models_differ(const std::string& a, const CampaignModel& ma, const std::string& b, const CampaignModel& mb) {
+  const std::string da = ma.describe(), db = mb.describe();
+  return a + ": " + da + " vs " + b + ": " + db + (da == db ? " (the channels' units differ)" : "");
+}
+
 void check_identity(const std::map<std::string, std::string>& have, const std::map<std::string, std::string>& want,
                     const std::string& what) {
   for (const auto& k : kIdentityKeys) {
@@ -160,7 +198,7 @@ void check_identity(const std::map<std::string, std::string>& have, const std::m
   }
 }
 
-RunRow read_run(const Stmt& s) {
+RunRow read_run(const Stmt& s, const CampaignModel& m) {
   RunRow r;
   int c = 0;
   r.run_key = s.text(c++);
@@ -177,17 +215,21 @@ RunRow read_run(const Stmt& s) {
   r.outside_steps = s.integer(c++);
   r.longest_saturation = s.integer(c++);
   r.steps = s.integer(c++);
-  for (auto& ch : r.channels)
-    for (double* v : {&ch.rt, &ch.st, &ch.ov, &ch.se, &ch.varu, &ch.cse, &ch.cee}) *v = s.real(c++);
+  r.outputs.resize(static_cast<std::size_t>(m.ny()));
+  r.inputs.resize(static_cast<std::size_t>(m.nu()));
+  for (auto& o : r.outputs)
+    for (double* v : {&o.rt, &o.st, &o.ov, &o.se}) *v = s.real(c++);
+  for (auto& i : r.inputs)
+    for (double* v : {&i.varu, &i.cse, &i.cee}) *v = s.real(c++);
   r.max_abs_error = s.real(c++);
   r.wall_us = s.real(c++);
   r.error = s.text(c++);
   return r;
 }
 
-std::string select_runs_sql() {
+std::string select_runs_sql(const CampaignModel& m) {
   std::string sql = "SELECT run_key";
-  for (const auto& c : run_columns()) sql += ", " + c;
+  for (const auto& c : run_columns(m)) sql += ", " + c;
   return sql + " FROM runs";
 }
 
@@ -195,7 +237,10 @@ std::string select_runs_sql() {
 
 namespace {
 
-void insert_run(Stmt& s, const RunRow& r) {
+void insert_run(Stmt& s, const RunRow& r, const CampaignModel& m) {
+  if (static_cast<int>(r.outputs.size()) != m.ny() || static_cast<int>(r.inputs.size()) != m.nu())
+    throw std::invalid_argument("run " + r.run_key + ": " + std::to_string(r.outputs.size()) + " outputs and " +
+                                std::to_string(r.inputs.size()) + " inputs for a database of " + m.describe());
   int c = 1;
   s.bind(c++, r.run_key);
   s.bind(c++, r.tuning);
@@ -205,16 +250,23 @@ void insert_run(Stmt& s, const RunRow& r) {
   s.bind(c++, r.status);
   for (bool b : {r.diverged, r.outside, r.saturated, r.not_settled, r.failed}) s.bind(c++, std::int64_t{b});
   for (std::int64_t v : {r.outside_steps, r.longest_saturation, r.steps}) s.bind(c++, v);
-  for (const auto& ch : r.channels)
-    for (double v : {ch.rt, ch.st, ch.ov, ch.se, ch.varu, ch.cse, ch.cee}) s.bind(c++, v);
+  for (const auto& o : r.outputs)
+    for (double v : {o.rt, o.st, o.ov, o.se}) s.bind(c++, v);
+  for (const auto& i : r.inputs)
+    for (double v : {i.varu, i.cse, i.cee}) s.bind(c++, v);
   s.bind(c++, r.max_abs_error);
   s.bind(c++, r.wall_us);
   s.bind(c++, r.error);
   s.run();
 }
 
-void insert_trajectory(Stmt& t, const std::string& run_key, const std::vector<TrajectoryRow>& rows) {
+void insert_trajectory(Stmt& t, const std::string& run_key, const std::vector<TrajectoryRow>& rows,
+                       const CampaignModel& m) {
+  const auto ny = static_cast<std::size_t>(m.ny()), nu = static_cast<std::size_t>(m.nu());
   for (const auto& p : rows) {
+    if (p.y.size() != ny || p.y_meas.size() != ny || p.y_des.size() != ny || p.u.size() != nu || p.d.size() != nu)
+      throw std::invalid_argument("trajectory of run " + run_key + ", step " + std::to_string(p.step) +
+                                  ": not sized for a database of " + m.describe());
     t.bind(1, run_key);
     t.bind(2, p.step);
     t.bind(3, p.t);
@@ -225,35 +277,54 @@ void insert_trajectory(Stmt& t, const std::string& run_key, const std::vector<Tr
   }
 }
 
-std::string insert_run_sql() {
-  std::string cols = "run_key", qs = "?1";
-  int i = 2;
-  for (const auto& c : run_columns()) {
-    cols += ", " + c;
-    qs += ", ?" + std::to_string(i++);
+std::string insert_sql(const char* table, const std::vector<std::string>& columns) {
+  std::string cols, qs;
+  int i = 1;
+  for (const auto& c : columns) {
+    cols += (i > 1 ? ", " : "") + c;
+    qs += (i > 1 ? ", ?" : "?") + std::to_string(i);
+    ++i;
   }
-  return "INSERT INTO runs(" + cols + ") VALUES (" + qs + ")";
+  return std::string("INSERT INTO ") + table + "(" + cols + ") VALUES (" + qs + ")";
 }
 
-const char* kInsertTrajectory =
-    "INSERT INTO trajectories VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18)";
+std::string insert_run_sql(const CampaignModel& m) {
+  auto cols = run_columns(m);
+  cols.insert(cols.begin(), "run_key");
+  return insert_sql("runs", cols);
+}
 
-const char* kSelectTrajectory =
-    "SELECT step, t, y1, y2, y3, ym1, ym2, ym3, ydes1, ydes2, ydes3, u1, u2, u3, d1, d2, d3 "
-    "FROM trajectories WHERE run_key = ?1 ORDER BY step";
+std::string insert_trajectory_sql(const CampaignModel& m) {
+  auto cols = trajectory_columns(m);
+  cols.insert(cols.begin(), {"run_key", "step", "t"});
+  return insert_sql("trajectories", cols);
+}
 
-std::vector<TrajectoryRow> read_trajectory(sqlite3* db, const std::string& run_key) {
+std::string select_trajectory_sql(const CampaignModel& m) {
+  std::string sql = "SELECT step, t";
+  for (const auto& c : trajectory_columns(m)) sql += ", " + c;
+  return sql + " FROM trajectories WHERE run_key = ?1 ORDER BY step";
+}
+
+std::vector<TrajectoryRow> read_trajectory(sqlite3* db, const std::string& run_key, const CampaignModel& m) {
   std::vector<TrajectoryRow> out;
-  Stmt s(db, kSelectTrajectory);
+  Stmt s(db, select_trajectory_sql(m));
   s.bind(1, run_key);
+  const auto ny = static_cast<std::size_t>(m.ny()), nu = static_cast<std::size_t>(m.nu());
   while (s.step()) {
     TrajectoryRow r;
     r.step = s.integer(0);
     r.t = s.real(1);
     int c = 2;
-    for (auto* a : {&r.y, &r.y_meas, &r.y_des, &r.u, &r.d})
-      for (int i = 0; i < 3; ++i) (*a)[i] = s.real(c++);
-    out.push_back(r);
+    for (auto* a : {&r.y, &r.y_meas, &r.y_des}) {
+      a->resize(ny);
+      for (double& v : *a) v = s.real(c++);
+    }
+    for (auto* a : {&r.u, &r.d}) {
+      a->resize(nu);
+      for (double& v : *a) v = s.real(c++);
+    }
+    out.push_back(std::move(r));
   }
   return out;
 }
@@ -272,44 +343,105 @@ bool same_values(const RunRow& a, const RunRow& b) {
     const auto it = b.factors.find(k);
     if (it == b.factors.end() || !same(v, it->second)) return false;
   }
-  for (int c = 0; c < kChannels; ++c) {
-    const auto &p = a.channels[c], &q = b.channels[c];
-    if (!same(p.rt, q.rt) || !same(p.st, q.st) || !same(p.ov, q.ov) || !same(p.se, q.se) || !same(p.varu, q.varu) ||
-        !same(p.cse, q.cse) || !same(p.cee, q.cee))
-      return false;
+  if (a.outputs.size() != b.outputs.size() || a.inputs.size() != b.inputs.size()) return false;
+  for (std::size_t i = 0; i < a.outputs.size(); ++i) {
+    const auto &p = a.outputs[i], &q = b.outputs[i];
+    if (!same(p.rt, q.rt) || !same(p.st, q.st) || !same(p.ov, q.ov) || !same(p.se, q.se)) return false;
+  }
+  for (std::size_t j = 0; j < a.inputs.size(); ++j) {
+    const auto &p = a.inputs[j], &q = b.inputs[j];
+    if (!same(p.varu, q.varu) || !same(p.cse, q.cse) || !same(p.cee, q.cee)) return false;
   }
   return true;
 }
 
 }  // namespace
 
+// --- the model the columns follow ----------------------------------------------------------------
+
+std::string CampaignModel::describe() const {
+  auto names = [](const std::vector<Channel>& c) {
+    std::string s;
+    for (const auto& x : c) s += (s.empty() ? "" : ", ") + x.name;
+    return s;
+  };
+  return "model '" + name + "' (" + std::to_string(ny()) + (ny() == 1 ? " output: " : " outputs: ") + names(outputs) +
+         "; " + std::to_string(nu()) + (nu() == 1 ? " input: " : " inputs: ") + names(inputs) + ")";
+}
+
+CampaignModel schema1_model() {
+  return {"qtw", {{"phi", "rad"}, {"theta", "rad"}, {"psi", "rad"}}, {{"tau_phi", "N m"}, {"tau_theta", "N m"}, {"tau_psi", "N m"}}};
+}
+
+namespace {
+
+std::string channels_json(const std::vector<Channel>& c) {
+  nlohmann::json j = nlohmann::json::array();
+  for (const auto& x : c) j.push_back({{"name", x.name}, {"unit", x.unit}});
+  return j.dump();
+}
+
+std::vector<Channel> channels_from_json(const std::string& text, const std::string& where) {
+  std::vector<Channel> c;
+  try {
+    for (const auto& x : nlohmann::json::parse(text)) c.push_back({x.at("name").get<std::string>(), x.at("unit").get<std::string>()});
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error(where + ": not a list of {\"name\", \"unit\"} (" + e.what() + ")");
+  }
+  return c;
+}
+
+}  // namespace
+
+void put_model(std::map<std::string, std::string>& meta, const CampaignModel& m) {
+  meta["model"] = m.name;
+  meta["ny"] = std::to_string(m.ny());
+  meta["nu"] = std::to_string(m.nu());
+  meta["outputs"] = channels_json(m.outputs);
+  meta["inputs"] = channels_json(m.inputs);
+}
+
+CampaignModel model_from_meta(const std::map<std::string, std::string>& meta, const std::string& where) {
+  auto get = [&](const std::string& key) -> const std::string& {
+    const auto it = meta.find(key);
+    if (it == meta.end()) throw std::runtime_error(where + ": campaign." + key + " missing (the model the columns follow)");
+    return it->second;
+  };
+  CampaignModel m;
+  m.name = get("model");
+  m.outputs = channels_from_json(get("outputs"), where + ": campaign.outputs");
+  m.inputs = channels_from_json(get("inputs"), where + ": campaign.inputs");
+  for (const auto& [key, n, max] : {std::tuple{"ny", m.ny(), model::kMaxOutputs}, std::tuple{"nu", m.nu(), model::kMaxInputs}}) {
+    const std::string& v = get(key);
+    if (v != std::to_string(n) || n < 1 || n > max)
+      throw std::runtime_error(where + ": campaign." + key + " = '" + v + "' with " + std::to_string(n) +
+                               " channels listed (1.." + std::to_string(max) + " expected, and equal)");
+  }
+  return m;
+}
+
 // --- reader ---------------------------------------------------------------------------------------
 
 struct CampaignReader::Impl {
   Db db;
+  CampaignModel model;
 };
 
 CampaignReader::CampaignReader(const std::filesystem::path& file) : impl_(std::make_unique<Impl>()), file_(file) {
   if (!std::filesystem::exists(file)) throw std::runtime_error(file.string() + ": no such campaign database");
   impl_->db = open(file, SQLITE_OPEN_READONLY);
-  int v = 0;
-  try {
-    v = user_version(impl_->db.get());
-    read_meta(impl_->db.get());
-  } catch (const std::exception& e) {
-    throw std::runtime_error(file.string() + ": not a campaign database (" + e.what() + ")");
-  }
-  if (v != kCampaignSchemaVersion)
-    throw std::runtime_error(file.string() + ": not a campaign database of schema version " +
-                             std::to_string(kCampaignSchemaVersion) + " (user_version " + std::to_string(v) + ")");
+  impl_->model = stored_model(impl_->db.get(), stored_version(impl_->db.get(), file, ""), file);
 }
 CampaignReader::~CampaignReader() = default;
 CampaignReader::CampaignReader(CampaignReader&&) noexcept = default;
 CampaignReader& CampaignReader::operator=(CampaignReader&&) noexcept = default;
 
+const CampaignModel& CampaignReader::model() const { return impl_->model; }
+
 CampaignInfo CampaignReader::info() const {
   CampaignInfo i;
   i.meta = read_meta(impl_->db.get());
+  i.model = impl_->model;
   Stmt s(impl_->db.get(), "SELECT name, method, tuning_yaml FROM tunings ORDER BY name");
   while (s.step()) {
     i.tunings_method[s.text(0)] = s.text(1);
@@ -320,43 +452,35 @@ CampaignInfo CampaignReader::info() const {
 
 std::vector<RunRow> CampaignReader::runs() const {
   std::vector<RunRow> out;
-  Stmt s(impl_->db.get(), select_runs_sql() + " ORDER BY tuning, sample");
-  while (s.step()) out.push_back(read_run(s));
+  Stmt s(impl_->db.get(), select_runs_sql(impl_->model) + " ORDER BY tuning, sample");
+  while (s.step()) out.push_back(read_run(s, impl_->model));
   return out;
 }
 
 std::vector<TrajectoryRow> CampaignReader::trajectory(const std::string& run_key) const {
-  return read_trajectory(impl_->db.get(), run_key);
+  return read_trajectory(impl_->db.get(), run_key, impl_->model);
 }
 
 // --- writer ---------------------------------------------------------------------------------------
 
 struct CampaignWriter::Impl {
   Db db;
+  CampaignModel model;
   std::unique_ptr<Stmt> insert_run, insert_traj;
 };
 
 CampaignWriter::CampaignWriter(const std::filesystem::path& file, const std::map<std::string, std::string>& meta)
     : impl_(std::make_unique<Impl>()), file_(file) {
+  impl_->model = model_from_meta(meta, "the campaign to write into " + file.string());
+  const CampaignModel& want = impl_->model;
   const bool fresh = !std::filesystem::exists(file);
   impl_->db = open(file, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE);
   sqlite3* db = impl_->db.get();
-  if (!fresh) {
-    int v = 0;
-    try {
-      v = user_version(db);
-    } catch (const std::exception& e) {
-      throw std::runtime_error(file.string() + ": not a campaign database (" + e.what() + ")");
-    }
-    if (v != kCampaignSchemaVersion)
-      throw std::runtime_error(file.string() + ": not a campaign database of schema version " +
-                               std::to_string(kCampaignSchemaVersion) + " (user_version " + std::to_string(v) +
-                               "); refusing to write to it");
-  }
+  const int version = fresh ? kCampaignSchemaVersion : stored_version(db, file, "; refusing to write to it");
   exec(db, "PRAGMA journal_mode=WAL; PRAGMA synchronous=NORMAL;");
   if (fresh || read_meta(db).empty()) {
     exec(db, "BEGIN IMMEDIATE");
-    exec(db, schema_sql());
+    exec(db, schema_sql(want));
     Stmt put(db, "INSERT OR REPLACE INTO campaign(key, value) VALUES (?1, ?2)");
     auto m = meta;
     m["schema_version"] = std::to_string(kCampaignSchemaVersion);
@@ -364,10 +488,15 @@ CampaignWriter::CampaignWriter(const std::filesystem::path& file, const std::map
     exec(db, "PRAGMA user_version = " + std::to_string(kCampaignSchemaVersion));
     exec(db, "COMMIT");
   } else {
+    // A schema-1 database is the quad-tilt-wing's 3 x 3 case of the same columns: written as it is.
+    if (const CampaignModel have = stored_model(db, version, file); have != want)
+      throw std::runtime_error(models_differ(file.string(), have, "the campaign of base scenario " +
+                                             (meta.count("base_scenario") ? meta.at("base_scenario") : std::string("?")), want) +
+                               ": refusing to mix them in one database");
     check_identity(read_meta(db), meta, file.string());
   }
-  impl_->insert_run = std::make_unique<Stmt>(db, insert_run_sql());
-  impl_->insert_traj = std::make_unique<Stmt>(db, kInsertTrajectory);
+  impl_->insert_run = std::make_unique<Stmt>(db, insert_run_sql(want));
+  impl_->insert_traj = std::make_unique<Stmt>(db, insert_trajectory_sql(want));
 }
 CampaignWriter::~CampaignWriter() = default;
 CampaignWriter::CampaignWriter(CampaignWriter&&) noexcept = default;
@@ -411,8 +540,8 @@ void CampaignWriter::write(const std::vector<RunRow>& rows, const std::vector<st
   exec(db, "BEGIN IMMEDIATE");
   try {
     for (std::size_t n = 0; n < rows.size(); ++n) {
-      insert_run(*impl_->insert_run, rows[n]);
-      if (!trajectories.empty()) insert_trajectory(*impl_->insert_traj, rows[n].run_key, trajectories[n]);
+      insert_run(*impl_->insert_run, rows[n], impl_->model);
+      if (!trajectories.empty()) insert_trajectory(*impl_->insert_traj, rows[n].run_key, trajectories[n], impl_->model);
     }
     exec(db, "COMMIT");
   } catch (...) {
@@ -446,15 +575,15 @@ void merge_tunings(Stmt& tun, std::map<std::string, std::pair<std::string, std::
 
 // One input's runs and trajectories into the output: a run already there must have the same values.
 void merge_runs(Stmt& find, Stmt& ins, Stmt& traj, const std::filesystem::path& input, const std::filesystem::path& output,
-                MergeSummary& sum) {
+                const CampaignModel& m, MergeSummary& sum) {
   const std::string name = input.string();
   Db in = open(input, SQLITE_OPEN_READONLY);
-  Stmt rows(in.get(), select_runs_sql() + " ORDER BY run_key");
+  Stmt rows(in.get(), select_runs_sql(m) + " ORDER BY run_key");
   while (rows.step()) {
-    const RunRow r = read_run(rows);
+    const RunRow r = read_run(rows, m);
     find.bind(1, r.run_key);
     const bool exists = find.step();
-    const bool equal = exists && same_values(read_run(find), r);
+    const bool equal = exists && same_values(read_run(find, m), r);
     find.reset();
     if (exists && !equal)
       throw std::runtime_error(name + ": run " + r.run_key + " is also in another input or in " + output.string() +
@@ -463,23 +592,24 @@ void merge_runs(Stmt& find, Stmt& ins, Stmt& traj, const std::filesystem::path& 
       ++sum.runs_same;
       continue;
     }
-    insert_run(ins, r);
-    const auto t = read_trajectory(in.get(), r.run_key);
-    insert_trajectory(traj, r.run_key, t);
+    insert_run(ins, r, m);
+    const auto t = read_trajectory(in.get(), r.run_key, m);
+    insert_trajectory(traj, r.run_key, t, m);
     sum.trajectory_rows += static_cast<std::int64_t>(t.size());
     ++sum.runs_added;
   }
 }
 
-// Every input into the output, in one transaction.
+// Every input into the output, in one transaction (all of model infos[0].model).
 void merge_into(const std::vector<std::filesystem::path>& inputs, const std::vector<CampaignInfo>& infos,
                 const std::filesystem::path& output, MergeSummary& sum) {
+  const CampaignModel& m = infos.at(0).model;
   Db out = open(output, SQLITE_OPEN_READWRITE);
   sqlite3* o = out.get();
   exec(o, "BEGIN IMMEDIATE");
   try {
-    Stmt find(o, select_runs_sql() + " WHERE run_key = ?1");
-    Stmt ins(o, insert_run_sql()), traj(o, kInsertTrajectory);
+    Stmt find(o, select_runs_sql(m) + " WHERE run_key = ?1");
+    Stmt ins(o, insert_run_sql(m)), traj(o, insert_trajectory_sql(m));
     Stmt tun(o, "INSERT INTO tunings(name, method, tuning_yaml) VALUES (?1, ?2, ?3)");
     std::map<std::string, std::pair<std::string, std::string>> have;
     {
@@ -488,7 +618,7 @@ void merge_into(const std::vector<std::filesystem::path>& inputs, const std::vec
     }
     for (std::size_t i = 0; i < inputs.size(); ++i) {
       merge_tunings(tun, have, infos[i], inputs[i].string(), output);
-      merge_runs(find, ins, traj, inputs[i], output, sum);
+      merge_runs(find, ins, traj, inputs[i], output, m, sum);
       ++sum.inputs;
     }
     exec(o, "COMMIT");
@@ -508,14 +638,19 @@ MergeSummary merge(const std::vector<std::filesystem::path>& inputs, const std::
     if (std::filesystem::exists(output) && std::filesystem::equivalent(in, output))
       throw std::invalid_argument("merge: " + in.string() + " is also the output");
   }
-  for (std::size_t i = 1; i < inputs.size(); ++i)
+  for (std::size_t i = 1; i < inputs.size(); ++i) {
+    if (infos[i].model != infos[0].model)
+      throw std::runtime_error(models_differ(inputs[i].string(), infos[i].model, inputs[0].string(), infos[0].model) +
+                               ": not the same campaign");
     check_identity(infos[0].meta, infos[i].meta, inputs[i].string() + " vs " + inputs[0].string());
+  }
 
   const bool fresh = !std::filesystem::exists(output);
   MergeSummary sum;
   try {
     auto meta = infos[0].meta;
     meta["shard"] = "merged";
+    put_model(meta, infos[0].model);  // a schema-1 input's output is written as schema 2
     { CampaignWriter check(output, meta); }  // creates the schema; an existing output must be the same campaign
     merge_into(inputs, infos, output, sum);
   } catch (...) {

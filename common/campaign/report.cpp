@@ -48,6 +48,9 @@ std::string proportion_text(const Proportion& p) {
          fmt("%.3g", 100 * p.lo) + "-" + fmt("%.3g", 100 * p.hi) + " %)";
 }
 
+// "0.5 rad", or "0.5" for a dimensionless value.
+std::string with_unit(const std::string& value, const std::string& unit) { return unit.empty() ? value : value + " " + unit; }
+
 std::string join(const std::vector<std::string>& v, const std::string& last_sep = " and ") {
   std::string s;
   for (std::size_t i = 0; i < v.size(); ++i) {
@@ -57,13 +60,6 @@ std::string join(const std::vector<std::string>& v, const std::string& last_sep 
   return s;
 }
 
-std::string unit_of(const IndexId& id) {
-  static const std::map<std::string, std::string> u{{"RT", "s"},      {"ST", "s"},       {"OV", "%"},
-                                                    {"SE", "rad"},    {"VARU", "(N m)²"}, {"CSE", "N² m² s"},
-                                                    {"CEE", "N² m² s"}, {kMaxAbsError, "rad"}};
-  const auto it = u.find(id.index);
-  return it == u.end() ? "" : it->second;
-}
 
 void write_file(const fs::path& file, const std::string& text) {
   if (file.has_parent_path()) fs::create_directories(file.parent_path());
@@ -86,7 +82,10 @@ double nominal_sdi(const CampaignInfo& info, const std::string& tuning, std::str
   try {
     const auto src = info.meta.count("base_scenario") ? info.meta.at("base_scenario") : std::string("base scenario");
     const fs::path dir = fs::path(src).has_parent_path() ? fs::path(src).parent_path() : fs::path(".");
-    const control::SystemConfig cfg = control::parse_system_config(base->second, src, dir.string());
+    // The model file as the campaign ran it, when recorded: the base's model: path may have moved.
+    std::optional<std::string> model_text;
+    if (const auto m = info.meta.find("model_text"); m != info.meta.end() && !m->second.empty()) model_text = m->second;
+    const control::SystemConfig cfg = control::parse_system_config(base->second, src, dir.string(), model_text);
     const control::TuningSet ts = control::parse_tuning(YAML::Load(t->second), "tunings." + tuning, *cfg.model);
     std::vector<double> rho;
     for (const auto& r : ts.regions) rho.push_back(analysis::closed_loop_spectral_radius(cfg, r));
@@ -145,40 +144,92 @@ Quantiles quantiles(std::vector<double> v) {
   return q;
 }
 
-std::string IndexId::name() const { return channel < 0 ? index : index + "." + kChannelNames.at(channel); }
+std::string IndexId::name() const { return channel < 0 ? index : index + "." + channel_name; }
 
-IndexId parse_index_id(const std::string& text) {
-  if (text == kMaxAbsError) return {kMaxAbsError, -1};
+bool output_index(const std::string& index) { return index == "RT" || index == "ST" || index == "OV" || index == "SE"; }
+
+const std::vector<Channel>& channels_of(const std::string& index, const CampaignModel& m) {
+  return output_index(index) ? m.outputs : m.inputs;
+}
+
+namespace {
+// "u" as a factor of a product: "(N m)" when it has a space, nothing when dimensionless.
+std::string squared(const std::string& u) {
+  if (u.empty()) return "";
+  return (u.find(' ') == std::string::npos ? u : "(" + u + ")") + "²";
+}
+}  // namespace
+
+std::string unit_of(const IndexId& id, const CampaignModel& m) {
+  if (id.index == "RT" || id.index == "ST") return "s";
+  if (id.index == "OV") return "%";
+  if (id.index == kMaxAbsError) {
+    for (const auto& o : m.outputs)
+      if (o.unit != m.outputs.front().unit) return "";
+    return m.outputs.empty() ? "" : m.outputs.front().unit;
+  }
+  const auto& ch = channels_of(id.index, m).at(static_cast<std::size_t>(id.channel));
+  if (id.index == "SE") return ch.unit;
+  if (id.index == "VARU") return squared(ch.unit);
+  return ch.unit.empty() ? "s" : squared(ch.unit) + " s";
+}
+
+IndexId index_id(const std::string& index, int channel, const CampaignModel& m) {
+  if (index == kMaxAbsError) return {kMaxAbsError, -1, "", unit_of({kMaxAbsError, -1, "", ""}, m)};
+  if (std::find(kRunIndexes.begin(), kRunIndexes.end(), index) == kRunIndexes.end())
+    throw std::invalid_argument("unknown index " + index);
+  const auto& chs = channels_of(index, m);
+  if (channel < 0 || channel >= static_cast<int>(chs.size()))
+    throw std::invalid_argument(index + " of channel " + std::to_string(channel + 1) + ": " + m.describe() + " has " +
+                                std::to_string(chs.size()) + (output_index(index) ? " outputs" : " inputs"));
+  IndexId id{index, channel, chs[static_cast<std::size_t>(channel)].name, ""};
+  id.unit = unit_of(id, m);
+  return id;
+}
+
+IndexId parse_index_id(const std::string& text, const CampaignModel& m) {
+  if (text == kMaxAbsError) return index_id(kMaxAbsError, -1, m);
+  auto names = [](const std::vector<Channel>& c) {
+    std::string s;
+    for (const auto& x : c) s += (s.empty() ? "" : " ") + x.name;
+    return s;
+  };
   const auto dot = text.find('.');
   if (dot != std::string::npos) {
     const std::string idx = text.substr(0, dot), ch = text.substr(dot + 1);
-    const auto i = std::find(kRunIndexes.begin(), kRunIndexes.end(), idx);
-    const auto c = std::find(kChannelNames.begin(), kChannelNames.end(), ch);
-    if (i != kRunIndexes.end() && c != kChannelNames.end())
-      return {idx, static_cast<int>(c - kChannelNames.begin())};
+    if (std::find(kRunIndexes.begin(), kRunIndexes.end(), idx) != kRunIndexes.end()) {
+      const auto& chs = channels_of(idx, m);
+      for (std::size_t c = 0; c < chs.size(); ++c)
+        if (chs[c].name == ch) return index_id(idx, static_cast<int>(c), m);
+      throw std::invalid_argument("'" + text + "': " + idx + " is per " + (output_index(idx) ? "output" : "input") +
+                                  ", and the " + (output_index(idx) ? "outputs" : "inputs") + " of model '" + m.name +
+                                  "' are " + names(chs));
+    }
   }
   throw std::invalid_argument("'" + text + "' is not an index: expected max_abs_error or INDEX.CHANNEL with INDEX "
-                              "one of RT ST OV SE VARU CSE CEE and CHANNEL one of phi theta psi");
+                              "one of RT ST OV SE (CHANNEL an output: " + names(m.outputs) + ") or VARU CSE CEE "
+                              "(CHANNEL an input: " + names(m.inputs) + ")");
 }
 
-std::vector<IndexId> all_index_ids() {
+std::vector<IndexId> all_index_ids(const CampaignModel& m) {
   std::vector<IndexId> ids;
   for (const auto& i : kRunIndexes)
-    for (int c = 0; c < kChannels; ++c) ids.push_back({i, c});
-  ids.push_back({kMaxAbsError, -1});
+    for (std::size_t c = 0; c < channels_of(i, m).size(); ++c) ids.push_back(index_id(i, static_cast<int>(c), m));
+  ids.push_back(index_id(kMaxAbsError, -1, m));
   return ids;
 }
 
 double index_of(const RunRow& r, const IndexId& id) {
   if (id.channel < 0) return r.max_abs_error;
-  const ChannelResult& c = r.channels.at(static_cast<std::size_t>(id.channel));
-  if (id.index == "RT") return c.rt;
-  if (id.index == "ST") return c.st;
-  if (id.index == "OV") return c.ov;
-  if (id.index == "SE") return c.se;
-  if (id.index == "VARU") return c.varu;
-  if (id.index == "CSE") return c.cse;
-  if (id.index == "CEE") return c.cee;
+  const auto c = static_cast<std::size_t>(id.channel);
+  if (output_index(id.index)) {
+    const OutputIndexes& o = r.outputs.at(c);
+    return id.index == "RT" ? o.rt : id.index == "ST" ? o.st : id.index == "OV" ? o.ov : o.se;
+  }
+  const InputIndexes& i = r.inputs.at(c);
+  if (id.index == "VARU") return i.varu;
+  if (id.index == "CSE") return i.cse;
+  if (id.index == "CEE") return i.cee;
   throw std::invalid_argument("unknown index " + id.index);
 }
 
@@ -244,7 +295,8 @@ std::optional<std::size_t> worst_run(const std::vector<RunRow>& runs, const Inde
 }
 
 TuningStats tuning_stats(const std::string& name, const std::vector<RunRow>& runs,
-                         const std::vector<std::string>& mismatch_factors, const IndexId& primary) {
+                         const std::vector<std::string>& mismatch_factors, const IndexId& primary,
+                         const CampaignModel& m) {
   TuningStats t;
   t.name = name;
   t.runs = runs.size();
@@ -263,7 +315,7 @@ TuningStats tuning_stats(const std::string& name, const std::vector<RunRow>& run
   const std::size_t n = runs.size();
   t.failures = {wilson(div, n), wilson(out, n), wilson(sat, n), wilson(uns, n), wilson(err, n), wilson(fail, n)};
   t.analysed = ok.size();
-  for (const auto& id : all_index_ids()) {
+  for (const auto& id : all_index_ids(m)) {
     IndexStats s;
     s.id = id;
     std::vector<double> v;
@@ -319,15 +371,15 @@ void decide_by_median(const std::vector<const TuningStats*>& overlap, const Inde
   for (const auto& [t, m] : med) {
     if (std::isfinite(m) && analysis::same_value(m, m_best)) {
       v.winners.push_back(t->name);
-      tied.push_back("**" + t->name + "** " + num(m) + " " + unit_of(primary));
+      tied.push_back("**" + t->name + "** " + with_unit(num(m), primary.unit));
     } else {
-      others.push_back(num(m) + " " + unit_of(primary) + " for " + t->name);
+      others.push_back(with_unit(num(m), primary.unit) + " for " + t->name);
     }
   }
   const std::string what = "the median of " + primary.name() + " over the runs that did not diverge";
   if (v.winners.size() == 1) {
     v.basis = Verdict::Basis::primary_median;
-    s << "By " << what << ", **" << v.winners[0] << "** is the more robust: " << num(m_best) << " " << unit_of(primary)
+    s << "By " << what << ", **" << v.winners[0] << "** is the more robust: " << with_unit(num(m_best), primary.unit)
       << " against ";
     for (std::size_t i = 0; i < others.size(); ++i) s << (i ? (i + 1 == others.size() ? " and " : ", ") : "") << others[i];
     s << ".";
@@ -396,7 +448,11 @@ Verdict decide(const std::vector<TuningStats>& tunings, const IndexId& primary) 
 CampaignReport build_report(const CampaignInfo& info, std::vector<RunRow> runs, const ReportOptions& options) {
   CampaignReport rep;
   rep.info = info;
-  rep.primary = options.primary;
+  rep.primary = index_id(options.primary.index, options.primary.channel, info.model);
+  for (const auto& r : runs)
+    if (r.outputs.size() != info.model.outputs.size() || r.inputs.size() != info.model.inputs.size())
+      throw std::invalid_argument("run " + r.run_key + ": " + std::to_string(r.outputs.size()) + " outputs and " +
+                                  std::to_string(r.inputs.size()) + " inputs, the campaign's " + info.model.describe());
   std::stable_sort(runs.begin(), runs.end(), [](const RunRow& a, const RunRow& b) {
     return a.tuning != b.tuning ? a.tuning < b.tuning : a.sample < b.sample;
   });
@@ -418,7 +474,7 @@ CampaignReport build_report(const CampaignInfo& info, std::vector<RunRow> runs, 
     std::vector<RunRow> mine;
     for (const auto& r : runs)
       if (r.tuning == name) mine.push_back(r);
-    TuningStats t = tuning_stats(name, mine, rep.mismatch_factors, rep.primary);
+    TuningStats t = tuning_stats(name, mine, rep.mismatch_factors, rep.primary, info.model);
     if (const auto m = info.tunings_method.find(name); m != info.tunings_method.end()) t.method = m->second;
     std::string why;
     t.nominal_sdi = nominal_sdi(info, name, &why);
@@ -448,6 +504,13 @@ namespace {
 std::string meta(const CampaignReport& r, const std::string& key) {
   const auto it = r.info.meta.find(key);
   return it == r.info.meta.end() ? std::string("?") : it->second;
+}
+
+// "phi [rad], theta [rad]": names with their units.
+std::string channel_list(const std::vector<Channel>& c) {
+  std::string s;
+  for (const auto& x : c) s += (s.empty() ? "" : ", ") + x.name + (x.unit.empty() ? "" : " [" + x.unit + "]");
+  return s;
 }
 
 std::string survival_cell(const MismatchSurvival& m) {
@@ -491,7 +554,8 @@ void write_head(std::ostream& md, const CampaignReport& r) {
   md << "# Campaign report: " << r.file.filename().string() << "\n\n"
      << "Campaign `" << meta(r, "file") << "` (SHA-256 " << meta(r, "file_hash").substr(0, 12) << "), base scenario `"
      << meta(r, "base_scenario") << "`, " << meta(r, "samples") << " samples (" << meta(r, "sampling") << ", seed "
-     << meta(r, "seed") << ") per tuning, " << r.tunings.size() << " tunings, " << r.runs.size() << " runs.\n\n";
+     << meta(r, "seed") << ") per tuning, " << r.tunings.size() << " tunings, " << r.runs.size() << " runs, "
+     << r.info.model.describe() << ".\n\n";
   if (!r.factors.empty()) {
     md << "Factors (range over the runs):";
     for (const auto& f : r.factors) {
@@ -565,15 +629,17 @@ void write_indexes(std::ostream& md, const CampaignReport& r) {
         "number is in the header). Median: the middle value (mean of the two middle ones for an even count); p95: "
         "nearest rank, the ⌈0.95 n⌉-th smallest value; worst: the largest (every index here is lower-is-better). "
         "A value that is undefined in a run (RT of an output that never reached 90 %, ST of an unsettled one) is "
-        "left out and counted as n/a. Indexes on the true outputs; channel phi, theta, psi with input u1, u2, u3; "
-        "max_abs_error is max_k max_i |y_i − y_des_i| after the last reference change and the settle window.\n\n"
+        "left out and counted as n/a. Indexes on the true outputs of model `"
+     << r.info.model.name << "`: RT, ST, OV and SE per output (" << channel_list(r.info.model.outputs)
+     << "), VARU, CSE and CEE per input (" << channel_list(r.info.model.inputs)
+     << "); max_abs_error is max_k max_i |y_i − y_des_i| after the last reference change and the settle window.\n\n"
      << "| index | unit |";
   for (const auto& t : r.tunings) md << " " << t.name << " (" << t.analysed << " runs) |";
   md << "\n|---|---|";
   for (std::size_t i = 0; i < r.tunings.size(); ++i) md << "---|";
   md << "\n";
-  for (const auto& id : all_index_ids()) {
-    md << "| " << id.name() << " | " << unit_of(id) << " |";
+  for (const auto& id : all_index_ids(r.info.model)) {
+    md << "| " << id.name() << " | " << id.unit << " |";
     for (const auto& t : r.tunings) {
       const IndexStats* s = t.find(id);
       md << " " << num(s->q.median) << " / " << num(s->q.p95) << " / " << num(s->worst);
@@ -617,7 +683,7 @@ void write_markdown(std::ostream& md, const CampaignReport& r) {
 
 void write_summary_markdown(std::ostream& md, const CampaignReport& r) {
   md << "| tuning | method | runs | failed | 95 % interval | diverged | not settled | " << r.primary.name()
-     << " median / p95 / worst" << (unit_of(r.primary).empty() ? "" : " [" + unit_of(r.primary) + "]") << " |";
+     << " median / p95 / worst" << (r.primary.unit.empty() ? "" : " [" + r.primary.unit + "]") << " |";
   for (const auto& f : r.mismatch_factors) md << " survived " << f << " |";
   md << "\n|---|---|---:|---:|---|---:|---:|---|";
   for (std::size_t i = 0; i < r.mismatch_factors.size(); ++i) md << "---|";
@@ -649,7 +715,7 @@ void write_indexes_csv(const fs::path& file, const CampaignReport& r) {
   o << "tuning,index,channel,runs,undefined,median,p95,worst,min,max\n";
   for (const auto& t : r.tunings)
     for (const auto& s : t.indexes)
-      o << csv_field(t.name) << "," << s.id.index << "," << (s.id.channel < 0 ? "" : kChannelNames[s.id.channel])
+      o << csv_field(t.name) << "," << s.id.index << "," << s.id.channel_name
         << "," << s.q.n << "," << s.undefined << "," << csv_num(s.q.median) << "," << csv_num(s.q.p95) << ","
         << csv_num(s.worst) << "," << csv_num(s.q.min) << "," << csv_num(s.q.max) << "\n";
   write_file(file, o.str());

@@ -40,21 +40,36 @@ struct Quantiles {
 };
 Quantiles quantiles(std::vector<double> values);
 
-/// The indexes of a run the report summarises: the seven per-channel ones and max_abs_error.
+/// The indexes of a run the report summarises: the four step indexes of each output, the three
+/// control indexes of each input, and max_abs_error.
 inline const std::vector<std::string> kRunIndexes{"RT", "ST", "OV", "SE", "VARU", "CSE", "CEE"};
-inline const std::vector<std::string> kChannelNames{"phi", "theta", "psi"};
 inline constexpr const char* kMaxAbsError = "max_abs_error";
+/// RT, ST, OV, SE: one per output of the model (VARU, CSE, CEE: one per input).
+bool output_index(const std::string& index);
+/// The outputs or the inputs `index` has one value per.
+const std::vector<Channel>& channels_of(const std::string& index, const CampaignModel& m);
 
-/// Index id: "RT.phi", ..., "CEE.psi", or "max_abs_error" (channel -1).
+/// Index id: INDEX.CHANNEL with the channel an output's name (RT, ST, OV, SE) or an input's
+/// (VARU, CSE, CEE), e.g. "ST.theta", "CEE.tau_psi"; or "max_abs_error" (channel -1).
 struct IndexId {
-  std::string index;  ///< RT, ST, OV, SE, VARU, CSE, CEE or max_abs_error
-  int channel = -1;   ///< 0..2 = phi, theta, psi; -1 for max_abs_error
+  std::string index;    ///< RT, ST, OV, SE, VARU, CSE, CEE or max_abs_error
+  int channel = -1;     ///< 0-based output or input; -1 for max_abs_error
+  std::string channel_name;  ///< that output's or input's name
+  std::string unit;     ///< unit_of (index_id and parse_index_id fill it)
   std::string name() const;
 };
-/// Parses "ST.theta" or "max_abs_error"; throws std::invalid_argument naming the text otherwise.
-IndexId parse_index_id(const std::string& text);
-/// Every id, channel-major within each index: RT.phi RT.theta RT.psi ST.phi ... max_abs_error.
-std::vector<IndexId> all_index_ids();
+/// The id of `index` on output or input `channel` of m (-1 for max_abs_error); std::invalid_argument
+/// when m has no such channel.
+IndexId index_id(const std::string& index, int channel, const CampaignModel& m);
+/// Parses "ST.theta" or "max_abs_error" against m's channels; throws std::invalid_argument naming
+/// the text and the channels otherwise.
+IndexId parse_index_id(const std::string& text, const CampaignModel& m);
+/// Every id, channel-major within each index: RT.<output 1> ... RT.<output ny> ST.<output 1> ...
+/// VARU.<input 1> ... CEE.<input nu>, max_abs_error.
+std::vector<IndexId> all_index_ids(const CampaignModel& m);
+/// The unit of id's values: s, %, the output's unit, its square (VARU), its square times s (CSE,
+/// CEE); max_abs_error the outputs' unit when they share one ("" otherwise).
+std::string unit_of(const IndexId& id, const CampaignModel& m);
 /// The value of id in run r (NaN when undefined).
 double index_of(const RunRow& r, const IndexId& id);
 /// Lower is better for every run index (analysis::lower_is_better; SDI would be the exception).
@@ -112,9 +127,10 @@ struct TuningStats {
 /// largest value of `primary` (NaN last within a group); ties by run_key. Empty set: nullopt.
 std::optional<std::size_t> worst_run(const std::vector<RunRow>& runs, const IndexId& primary);
 
-/// Statistics of one tuning's runs. mismatch_factors: the plant.scale.* factors to survey.
+/// Statistics of one tuning's runs (of model m). mismatch_factors: the plant.scale.* factors to survey.
 TuningStats tuning_stats(const std::string& name, const std::vector<RunRow>& runs,
-                         const std::vector<std::string>& mismatch_factors, const IndexId& primary);
+                         const std::vector<std::string>& mismatch_factors, const IndexId& primary,
+                         const CampaignModel& m);
 
 /// The verdict, from the statistics alone. Rule: the tuning with the lowest failure rate is the
 /// more robust when its Wilson interval lies below every other tuning's; otherwise, among the
@@ -130,7 +146,8 @@ struct Verdict {
 Verdict decide(const std::vector<TuningStats>& tunings, const IndexId& primary);
 
 struct ReportOptions {
-  IndexId primary{kMaxAbsError, -1};  ///< the index the verdict and the worst run use
+  IndexId primary{kMaxAbsError, -1, "", ""};  ///< the index the verdict and the worst run use (its index
+                                      ///< and channel; build_report names it by the model)
 };
 
 /// The whole analysis of a campaign database.
@@ -148,7 +165,9 @@ struct CampaignReport {
   std::vector<std::string> warnings;    ///< e.g. a tuning without runs, SDI unavailable
 };
 
-/// Builds the report from runs and info (no database needed: the tests use hand-made runs).
+/// Builds the report from runs and info (no database needed: the tests use hand-made runs); the
+/// channels are info.model's. A primary index on a channel the model does not have is
+/// std::invalid_argument.
 CampaignReport build_report(const CampaignInfo& info, std::vector<RunRow> runs, const ReportOptions& options = {});
 /// Reads the database (CampaignReader) and builds the report. Throws std::runtime_error naming
 /// the file when it cannot be read, and when it holds no run.

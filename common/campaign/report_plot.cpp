@@ -27,12 +27,14 @@ std::vector<const RunRow*> runs_of(const CampaignReport& r, const std::string& t
   return v;
 }
 
-/// Index on its worst channel: the largest finite value over phi, theta, psi (NaN when none).
+/// Index on its worst channel: the largest finite value over the outputs (RT, ST, OV, SE) or the
+/// inputs (VARU, CSE, CEE) (NaN when none).
 double worst_channel(const RunRow& r, const std::string& index) {
   if (index == kMaxAbsError) return r.max_abs_error;
   double w = NAN;
-  for (int c = 0; c < kChannels; ++c) {
-    const double v = index_of(r, {index, c});
+  const int n = static_cast<int>(output_index(index) ? r.outputs.size() : r.inputs.size());
+  for (int c = 0; c < n; ++c) {
+    const double v = index_of(r, {index, c, "", ""});
     if (std::isfinite(v) && !(v <= w)) w = v;
   }
   return w;
@@ -73,14 +75,16 @@ std::string xtics(const CampaignReport& r) {
 
 // Box plots of one index: one data file per (tuning, channel), finite values of the analysed runs.
 std::string box_script(const CampaignReport& r, const std::string& index, const fs::path& tmp) {
+  const CampaignModel& m = r.info.model;
   const bool per_channel = index != kMaxAbsError;
+  const int channels = per_channel ? static_cast<int>(channels_of(index, m).size()) : 0;
   std::ostringstream b;
-  if (per_channel) b << layout(kChannels, 1, index + " per tuning (runs that did not diverge)");
+  if (per_channel) b << layout(channels, 1, index + " per tuning (runs that did not diverge)");
   b << "set style fill solid 0.3 border -1\nset style boxplot outliers pointtype 7\nset style data boxplot\n"
        "set boxwidth 0.5\nunset key\n"
     << xtics(r);
-  for (int c = per_channel ? 0 : -1; c < (per_channel ? kChannels : 0); ++c) {
-    const IndexId id{index, c};
+  for (int c = per_channel ? 0 : -1; c < channels; ++c) {
+    const IndexId id = index_id(index, c, m);
     std::ostringstream plot;
     bool any = false;
     double lo = INFINITY;
@@ -100,7 +104,7 @@ std::string box_script(const CampaignReport& r, const std::string& index, const 
       plot << (any ? ", " : "plot ") << analysis::gp_quote(f.string()) << " using (" << k + 1 << "):1 lc " << colour(k);
       any = true;
     }
-    b << "set title " << analysis::gp_quote(per_channel ? id.name() : std::string(kMaxAbsError) + " [rad]") << "\n" << y_axis(index, lo)
+    b << "set title " << analysis::gp_quote(id.name() + (id.unit.empty() ? "" : " [" + id.unit + "]")) << "\n" << y_axis(index, lo)
       << (any ? plot.str() + "\n" : std::string(kNoData));
   }
   return b.str();
@@ -170,30 +174,49 @@ std::string factor_script(const CampaignReport& r, const std::string& factor, co
   return b.str();
 }
 
-// The worst run of a tuning, from its kept trajectory (written to f).
-std::string worst_run_script(const TuningStats& t, const std::vector<TrajectoryRow>& traj, const fs::path& f) {
-  {
-    std::ofstream d(f);
-    d << "# t y1..3 ym1..3 ydes1..3 u1..3 d1..3\n";
-    for (const auto& s : traj) {
-      d << analysis::gp_num(s.t);
-      for (const auto* a : {&s.y, &s.y_meas, &s.y_des, &s.u, &s.d})
-        for (double v : *a) d << " " << analysis::gp_num(v);
-      d << "\n";
-    }
+// "name [unit]" for an axis label.
+std::string label(const Channel& c) { return c.unit.empty() ? c.name : c.name + " [" + c.unit + "]"; }
+
+// The worst run's data file: t, y1..ny, ym1..ny, ydes1..ny, u1..nu, d1..nu.
+void write_trajectory(const std::vector<TrajectoryRow>& traj, const fs::path& f) {
+  std::ofstream d(f);
+  d << "# t y1..ny ym1..ny ydes1..ny u1..nu d1..nu\n";
+  for (const auto& s : traj) {
+    d << analysis::gp_num(s.t);
+    for (const auto* a : {&s.y, &s.y_meas, &s.y_des, &s.u, &s.d})
+      for (double v : *a) d << " " << analysis::gp_num(v);
+    d << "\n";
   }
+}
+
+// The worst run of a tuning, from its kept trajectory (written to f): a row per output (left:
+// true, measured and reference) and per input (right: command and disturbance).
+std::string worst_run_script(const TuningStats& t, const CampaignModel& m, const std::vector<TrajectoryRow>& traj,
+                             const fs::path& f) {
+  write_trajectory(traj, f);
+  const int ny = m.ny(), nu = m.nu();
   const std::string df = analysis::gp_quote(f.string());
   std::ostringstream b;
-  b << layout(kChannels, 2, "Worst run of " + t.name + ": " + t.worst_run) << "set key outside right top font ',8'\n"
+  b << layout(std::max(ny, nu), 2, "Worst run of " + t.name + ": " + t.worst_run) << "set key outside right top font ',8'\n"
     << "set xlabel 't [s]'\n";
-  for (int c = 0; c < kChannels; ++c) {
-    const std::string ch = kChannelNames[static_cast<std::size_t>(c)];
-    b << "set ylabel " << analysis::gp_quote(ch + " [rad]") << "\nplot " << df << " using 1:" << 5 + c << " w l lw 1 lc rgb 'gray' t "
-      << analysis::gp_quote(ch + " measured") << ", " << df << " using 1:" << 2 + c << " w l lw 2 lc 1 t " << analysis::gp_quote(ch + " true") << ", "
-      << df << " using 1:" << 8 + c << " w l dt 2 lw 1.5 lc rgb 'black' t " << analysis::gp_quote(ch + "_des") << "\n"
-      << "set ylabel 'N m'\nplot " << df << " using 1:" << 11 + c << " w steps lw 2 lc 2 t "
-      << analysis::gp_quote("u" + std::to_string(c + 1)) << ", " << df << " using 1:" << 14 + c << " w l lw 1 lc 7 t "
-      << analysis::gp_quote("d" + std::to_string(c + 1)) << "\n";
+  for (int row = 0; row < std::max(ny, nu); ++row) {
+    if (row < ny) {
+      const std::string ch = m.outputs[static_cast<std::size_t>(row)].name;
+      b << "set ylabel " << analysis::gp_quote(label(m.outputs[static_cast<std::size_t>(row)])) << "\nplot " << df
+        << " using 1:" << 2 + ny + row << " w l lw 1 lc rgb 'gray' t " << analysis::gp_quote(ch + " measured") << ", " << df
+        << " using 1:" << 2 + row << " w l lw 2 lc 1 t " << analysis::gp_quote(ch + " true") << ", " << df << " using 1:"
+        << 2 + 2 * ny + row << " w l dt 2 lw 1.5 lc rgb 'black' t " << analysis::gp_quote(ch + "_des") << "\n";
+    } else {
+      b << "set multiplot next\n";
+    }
+    if (row < nu) {
+      const Channel& in = m.inputs[static_cast<std::size_t>(row)];
+      b << "set ylabel " << analysis::gp_quote(label(in)) << "\nplot " << df << " using 1:" << 2 + 3 * ny + row
+        << " w steps lw 2 lc 2 t " << analysis::gp_quote(in.name) << ", " << df << " using 1:" << 2 + 3 * ny + nu + row
+        << " w l lw 1 lc 7 t " << analysis::gp_quote("disturbance on " + in.name) << "\n";
+    } else {
+      b << "set multiplot next\n";
+    }
   }
   return b.str();
 }
@@ -223,7 +246,7 @@ std::vector<fs::path> plot_campaign(const CampaignReport& r, const CampaignReade
       if (t.worst_run.empty()) continue;
       const auto traj = reader->trajectory(t.worst_run);
       if (traj.empty()) continue;
-      const std::string script = worst_run_script(t, traj, tmp / ("traj_" + file_safe(t.name) + ".dat"));
+      const std::string script = worst_run_script(t, r.info.model, traj, tmp / ("traj_" + file_safe(t.name) + ".dat"));
       out.push_back(dir / ("worst_" + file_safe(t.name) + ".png"));
       gp.run(out.back(), script, "worst_" + file_safe(t.name));
     }

@@ -52,8 +52,16 @@ Shard parse_shard(const std::string& text) {
   return s;
 }
 
+CampaignModel campaign_model(const model::Model& m) {
+  CampaignModel c;
+  c.name = m.name();
+  for (const auto& o : m.outputs()) c.outputs.push_back({o.name, o.unit});
+  for (const auto& i : m.inputs()) c.inputs.push_back({i.name, i.unit});
+  return c;
+}
+
 std::map<std::string, std::string> campaign_meta(const CampaignSpec& spec, std::int64_t samples, const Shard& shard) {
-  return {
+  std::map<std::string, std::string> meta{
       {"schema_version", std::to_string(kCampaignSchemaVersion)},
       {"name", spec.name},
       {"file", spec.file.string()},
@@ -66,7 +74,11 @@ std::map<std::string, std::string> campaign_meta(const CampaignSpec& spec, std::
       {"seed", std::to_string(spec.seed)},
       {"shard", std::to_string(shard.index) + "/" + std::to_string(shard.count)},
       {"created_at", utc_now()},
+      {"model_sha256", spec.base.model->sha256()},
+      {"model_text", spec.base.model->text()},
   };
+  put_model(meta, campaign_model(*spec.base.model));
+  return meta;
 }
 
 std::string tuning_yaml(const control::TuningSet& t) {
@@ -126,10 +138,17 @@ control::TuningSet resolve_tuning(const CampaignSpec& spec, const TuningSpec& t,
 
 namespace {
 
-RunRow unfinished(const char* status, const std::exception& e, bool diverged) {
+// A row of the model's sizes with every index undefined.
+RunRow undefined_row(const model::Model& m) {
   RunRow row;
-  for (auto& ch : row.channels) ch = {kNaN, kNaN, kNaN, kNaN, kNaN, kNaN, kNaN};
+  row.outputs.resize(static_cast<std::size_t>(m.ny()));
+  row.inputs.resize(static_cast<std::size_t>(m.nu()));
   row.max_abs_error = kNaN;
+  return row;
+}
+
+RunRow unfinished(const model::Model& m, const char* status, const std::exception& e, bool diverged) {
+  RunRow row = undefined_row(m);
   row.status = status;
   row.diverged = diverged;
   row.failed = true;
@@ -140,22 +159,20 @@ RunRow unfinished(const char* status, const std::exception& e, bool diverged) {
 
 // y(k), y_des(k), k = 0..N (true outputs); false when a true state is not finite.
 bool true_outputs(const control::ClosedLoopResult& res, const control::SystemConfig& cfg,
-                  std::array<std::vector<double>, 3>& y, std::array<std::vector<double>, 3>& yd) {
+                  std::vector<std::vector<double>>& y, std::vector<std::vector<double>>& yd) {
   const control::Scenario& sc = cfg.scenario;
   const control::OutputMat C = cfg.model->C();
-  const int N = static_cast<int>(res.steps.size());
+  const int N = static_cast<int>(res.steps.size()), ny = cfg.model->ny();
   bool finite = res.final_state.allFinite();
-  for (int i = 0; i < 3; ++i) {
-    y[i].resize(N + 1);
-    yd[i].resize(N + 1);
-  }
+  y.assign(ny, std::vector<double>(N + 1));
+  yd.assign(ny, std::vector<double>(N + 1));
   const Eigen::VectorXd yd_end = sc.reference_at(N);
   for (int k = 0; k <= N; ++k) {
     const Eigen::VectorXd& x = k < N ? res.steps[k].x_true : res.final_state;
     const Eigen::VectorXd& r = k < N ? res.steps[k].y_des : yd_end;
     finite = finite && x.allFinite();
     const control::OutputVec yk = C * x;
-    for (int i = 0; i < 3; ++i) {
+    for (int i = 0; i < ny; ++i) {
       y[i][k] = yk[i];
       yd[i][k] = r[i];
     }
@@ -166,10 +183,10 @@ bool true_outputs(const control::ClosedLoopResult& res, const control::SystemCon
 // Steps outside the premise bounds and the longest run of commands on an input bound.
 void memberships_and_saturation(const CampaignSpec& spec, const control::SystemConfig& cfg,
                                 const control::ClosedLoopResult& res, RunRow& row) {
-  std::array<int, 3> run{};
+  std::vector<int> run(static_cast<std::size_t>(cfg.model->nu()), 0);
   for (const auto& s : res.steps) {
     if (s.mem.outside()) ++row.outside_steps;
-    for (int i = 0; i < 3; ++i) {
+    for (int i = 0; i < cfg.model->nu(); ++i) {
       const double lo = cfg.bounds.u_min[i], hi = cfg.bounds.u_max[i];
       const double tol = spec.failure.saturation_tolerance * (hi - lo);
       const double u = s.blend.u[i];
@@ -181,12 +198,11 @@ void memberships_and_saturation(const CampaignSpec& spec, const control::SystemC
   row.saturated = row.longest_saturation > spec.failure.saturation_samples;
 }
 
-// Output i's step indexes over the segment from k0 (after the last reference change) and input
-// i's control indexes.
-void channel_indexes(const control::ClosedLoopResult& res, const control::Scenario& sc, int i, int k0,
-                     const std::vector<double>& y, RunRow& row) {
+// Output i's step indexes over the segment from k0 (after the last reference change).
+void output_indexes(const control::ClosedLoopResult& res, const control::Scenario& sc, int i, int k0,
+                    const std::vector<double>& y, RunRow& row) {
   const int N = static_cast<int>(res.steps.size());
-  auto& ch = row.channels[i];
+  auto& ch = row.outputs[i];
   const std::span<const double> seg(y.data() + k0, y.size() - k0);
   const double y0 = y[k0], r = sc.reference_at(N)[i];
   if (r != y0) {
@@ -203,11 +219,17 @@ void channel_indexes(const control::ClosedLoopResult& res, const control::Scenar
   } else {
     ch.se = std::abs(r - y[N]);
   }
+}
+
+// Input j's control indexes over the run.
+void input_indexes(const control::ClosedLoopResult& res, const control::Scenario& sc, int j, RunRow& row) {
+  const int N = static_cast<int>(res.steps.size());
   if (N == 0) return;
+  auto& ch = row.inputs[j];
   std::vector<double> u(N);
-  for (int k = 0; k < N; ++k) u[k] = res.steps[k].blend.u[i];
+  for (int k = 0; k < N; ++k) u[k] = res.steps[k].blend.u[j];
   try {
-    const auto ci = metrics::control_indexes(u, sc.Ts, sc.u_prev0[i]);
+    const auto ci = metrics::control_indexes(u, sc.Ts, sc.u_prev0[j]);
     ch.varu = ci.varu;
     ch.cse = ci.cse;
     ch.cee = ci.cee;
@@ -215,8 +237,9 @@ void channel_indexes(const control::ClosedLoopResult& res, const control::Scenar
   }
 }
 
-void trajectory(const control::ClosedLoopResult& res, const control::OutputMat& C, std::vector<TrajectoryRow>& traj) {
-  const int N = static_cast<int>(res.steps.size());
+void trajectory(const control::ClosedLoopResult& res, const model::Model& m, std::vector<TrajectoryRow>& traj) {
+  const int N = static_cast<int>(res.steps.size()), ny = m.ny(), nu = m.nu();
+  const control::OutputMat C = m.C();
   traj.resize(N);
   for (int k = 0; k < N; ++k) {
     const auto& s = res.steps[k];
@@ -224,13 +247,11 @@ void trajectory(const control::ClosedLoopResult& res, const control::OutputMat& 
     t.step = k;
     t.t = s.t;
     const control::OutputVec y = C * s.x_true, y_meas = C * s.x;
-    for (int i = 0; i < 3; ++i) {
-      t.y[i] = y[i];
-      t.y_meas[i] = y_meas[i];
-      t.y_des[i] = s.y_des[i];
-      t.u[i] = s.blend.u[i];
-      t.d[i] = s.disturbance[i];
-    }
+    t.y.assign(y.data(), y.data() + ny);
+    t.y_meas.assign(y_meas.data(), y_meas.data() + ny);
+    t.y_des.assign(s.y_des.data(), s.y_des.data() + ny);
+    t.u.assign(s.blend.u.data(), s.blend.u.data() + nu);
+    t.d.assign(s.disturbance.data(), s.disturbance.data() + nu);
   }
 }
 
@@ -242,29 +263,29 @@ RunRow evaluate_run(const CampaignSpec& spec, const control::SystemConfig& cfg, 
   try {
     res = control::run_closed_loop(cfg, controllers);
   } catch (const std::runtime_error& e) {  // the plant: CVODE failed
-    return unfinished("diverged", e, true);
+    return unfinished(*cfg.model, "diverged", e, true);
   } catch (const std::invalid_argument& e) {  // a non-finite command
-    return unfinished("diverged", e, true);
+    return unfinished(*cfg.model, "diverged", e, true);
   } catch (const std::exception& e) {
-    return unfinished("error", e, false);
+    return unfinished(*cfg.model, "error", e, false);
   }
-  RunRow row;
-  for (auto& ch : row.channels) ch = {kNaN, kNaN, kNaN, kNaN, kNaN, kNaN, kNaN};
-  row.max_abs_error = kNaN;
+  RunRow row = undefined_row(*cfg.model);
+  const int ny = cfg.model->ny(), nu = cfg.model->nu();
   const auto& sc = cfg.scenario;
   const int N = static_cast<int>(res.steps.size());
   row.steps = N;
   if (steps_out) *steps_out += N;
 
-  std::array<std::vector<double>, 3> y, yd;
+  std::vector<std::vector<double>> y, yd;
   const bool finite = true_outputs(res, cfg, y, yd);
   double worst = 0;
   for (int k = 0; k <= N; ++k)
-    for (int i = 0; i < 3; ++i) worst = std::max(worst, std::abs(y[i][k] - yd[i][k]));
+    for (int i = 0; i < ny; ++i) worst = std::max(worst, std::abs(y[i][k] - yd[i][k]));
   if (!finite || !(worst <= spec.failure.divergence_rad)) {
     row.diverged = true;
     row.status = "diverged";
-    row.error = !finite ? "non-finite true state" : "|y - y_des| = " + std::to_string(worst) + " rad > failure.divergence_rad";
+    row.error = !finite ? "non-finite true state"
+                        : "|y - y_des| = " + std::to_string(worst) + " > failure.divergence_rad (in the outputs' units)";
   }
   memberships_and_saturation(spec, cfg, res, row);
 
@@ -273,15 +294,16 @@ RunRow evaluate_run(const CampaignSpec& spec, const control::SystemConfig& cfg, 
   int k0 = N;
   while (k0 > 0 && (res.steps[k0 - 1].y_des - yd_end).cwiseAbs().maxCoeff() == 0) --k0;
   if (finite) {
-    for (int i = 0; i < 3; ++i) channel_indexes(res, sc, i, k0, y[i], row);
+    for (int i = 0; i < ny; ++i) output_indexes(res, sc, i, k0, y[i], row);
+    for (int j = 0; j < nu; ++j) input_indexes(res, sc, j, row);
     const int from = std::min(N, k0 + static_cast<int>(std::lround(spec.settle_window_s / sc.Ts)));
     double m = 0;
     for (int k = from; k <= N; ++k)
-      for (int i = 0; i < 3; ++i) m = std::max(m, std::abs(y[i][k] - yd[i][k]));
+      for (int i = 0; i < ny; ++i) m = std::max(m, std::abs(y[i][k] - yd[i][k]));
     row.max_abs_error = m;
   }
   row.failed = row.diverged || row.outside || row.saturated || row.not_settled;
-  if (traj) trajectory(res, cfg.model->C(), *traj);
+  if (traj) trajectory(res, *cfg.model, *traj);
   return row;
 }
 

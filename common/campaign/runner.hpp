@@ -22,8 +22,8 @@
 //   and (deterministic) tunings, so merged shards equal the unsharded campaign row for row
 //   (but wall_us).
 //
-// Per run (all on the TRUE outputs y = (phi, theta, psi) of StepRecord::x_true, k = 0..N-1, and
-// final_state at k = N; y_des(N) = scenario.reference_at(N)):
+// Per run (all on the TRUE outputs y = C x of StepRecord::x_true, the model's ny outputs, k = 0..N-1,
+// and final_state at k = N; y_des(N) = scenario.reference_at(N)):
 //   diverged     run_closed_loop threw (CVODE failed, a non-finite command), a true state is not
 //                finite, or max_k max_i |y_i - y_des,i| > failure.divergence_rad. status
 //                "diverged" (the exception text in `error`); "error" for any other exception.
@@ -33,14 +33,15 @@
 //                longest run of consecutive samples in which one blended command u_i(k) lies
 //                within saturation_tolerance (u_max,i - u_min,i) of u_min,i or u_max,i.
 //   not_settled  metrics::step_indexes(...).settled is false on a channel with a step.
-//   indexes      per channel on the segment after the last reference change k0 (the first k from
-//                which y_des stays at its final value): step_indexes(y[k0..N], Ts, y(k0), y_des(N))
-//                for RT, ST, OV, SE (NULL where undefined; a channel without a step gets only
-//                SE = |y_des - y(N)|), control_indexes(u[0..N-1], Ts, u_prev0) for VARU, CSE, CEE.
+//   indexes      per output i on the segment after the last reference change k0 (the first k from
+//                which y_des stays at its final value): step_indexes(y_i[k0..N], Ts, y_i(k0),
+//                y_des,i(N)) for RT, ST, OV, SE (NULL where undefined; an output without a step gets
+//                only SE = |y_des,i - y_i(N)|); per input j: control_indexes(u_j[0..N-1], Ts,
+//                u_prev0,j) for VARU, CSE, CEE.
 //   max_abs_error  max over k from k0 + round(settle_window_s / Ts) (at most N) to N of
 //                max_i |y_i(k) - y_des,i(k)|.
 // Trajectories (optional): one row per sample k = 0..N-1: y (true), y_meas (what the loop
-// received), y_des, the blended u and the disturbance torque d(t_k).
+// received), y_des, the blended u and the disturbance d(t_k) on each input.
 #include <atomic>
 #include <cstdint>
 #include <filesystem>
@@ -103,7 +104,11 @@ struct RunSummary {
 /// campaign or a tuning that cannot be resolved; runs already written stay written.
 RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt);
 
-/// The campaign table a run writes (and a resumed or merged database must agree with).
+/// The sizes, names and units of a model, as a database records them.
+CampaignModel campaign_model(const model::Model& m);
+
+/// The campaign table a run writes (and a resumed or merged database must agree with), the
+/// base scenario's model among it.
 std::map<std::string, std::string> campaign_meta(const CampaignSpec& spec, std::int64_t samples, const Shard& shard);
 
 /// A resolved tuning as stored: the YAML text (17 significant digits) of control::tuning_to_yaml.

@@ -1,6 +1,5 @@
 #include "campaign/spec.hpp"
 
-#include "campaign/campaign_db.hpp"
 #include "control/yaml_reader.hpp"
 
 #include <openssl/evp.h>
@@ -258,7 +257,7 @@ Factor parse_factor(const Reader& r, const std::string& name, const YAML::Node& 
 }
 
 TuningSpec parse_tuning_spec(const Reader& r, const YAML::Node& n, const std::string& key,
-                             const std::filesystem::path& dir) {
+                             const std::filesystem::path& dir, int nu) {
   if (!n.IsMap()) r.fail(key, "must be a map");
   TuningSpec t;
   const YAML::Node name = n["name"];
@@ -280,9 +279,12 @@ TuningSpec parse_tuning_spec(const Reader& r, const YAML::Node& n, const std::st
       r.fail(k + ".method", "lambda: goes with method: manual");
     t.method = TuningSpec::Method::Manual;
     const YAML::Node l = n["lambda"];
+    t.lambda.resize(nu);
     if (l.IsSequence()) {
-      if (l.size() != 3) r.fail(k + ".lambda", "must be a number or 3 numbers (one per input)");
-      for (int i = 0; i < 3; ++i) t.lambda[i] = r.number(l[i], k + ".lambda[" + std::to_string(i) + "]");
+      if (l.size() != static_cast<std::size_t>(nu))
+        r.fail(k + ".lambda", "must be a number or " + std::to_string(nu) + " numbers (one per input of the model), got " +
+                                  std::to_string(l.size()));
+      for (int i = 0; i < nu; ++i) t.lambda[i] = r.number(l[i], k + ".lambda[" + std::to_string(i) + "]");
     } else {
       t.lambda.setConstant(r.number(l, k + ".lambda"));
     }
@@ -384,7 +386,7 @@ void parse_tunings(const Reader& r, const YAML::Node& root, const std::filesyste
   if (!ts.IsSequence() || ts.size() == 0) r.fail("tunings", "must be a non-empty list");
   std::set<std::string> names;
   for (std::size_t i = 0; i < ts.size(); ++i) {
-    TuningSpec t = parse_tuning_spec(r, ts[i], "tunings[" + std::to_string(i) + "]", dir);
+    TuningSpec t = parse_tuning_spec(r, ts[i], "tunings[" + std::to_string(i) + "]", dir, c.base.model->nu());
     if (!names.insert(t.name).second) r.fail("tunings[" + std::to_string(i) + "].name", "'" + t.name + "' appears twice");
     c.tunings.push_back(std::move(t));
   }
@@ -436,11 +438,6 @@ CampaignSpec parse_campaign(const std::string& text, const std::string& source, 
   } catch (const ConfigError& e) {
     r.fail("base", e.what());
   }
-  if (const auto& m = *c.base.model; m.ny() != campaign::kChannels || m.nu() != campaign::kChannels)
-    r.fail("base", "a campaign records " + std::to_string(campaign::kChannels) + " outputs and " + std::to_string(campaign::kChannels) +
-                       " inputs per run (campaign schema " + std::to_string(campaign::kCampaignSchemaVersion) + "); model '" +
-                       m.name() + "' has " + std::to_string(m.ny()) + " outputs and " + std::to_string(m.nu()) +
-                       " inputs");
   parse_sampling(r, root, c);
   parse_factors(r, root, c);
   parse_tunings(r, root, dir, c);

@@ -20,11 +20,12 @@
 //     - {name: pso, method: pso, seed: 1}           tuning/pso.hpp on the base config; optional
 //                                                    population, iterations, log10_min, log10_max,
 //                                                    nc, np, energy_weight, threads
-//     - {name: manual, lambda: 1.0}                 uniform lambda (a number, or one per input),
+//     - {name: manual, lambda: 1.0}                 uniform lambda (a number, or one per input of the model),
 //                                                    Table I horizons; optional nc (5), np (29)
 //     - {name: tuned, file: tuned.yaml}             a tuning file (relative to the campaign file)
 //   failure:                           optional
-//     divergence_rad: 1.5707963267948966   |y - y_des| beyond it on a true output = diverged
+//     divergence_rad: 1.5707963267948966   |y - y_des| beyond it on a true output = diverged (in the
+//                                          outputs' units, rad for the quad-tilt-wing)
 //     saturation_samples: 10               a command on a bound longer than this = saturated
 //     saturation_tolerance: 1.0e-6         "on a bound": within this fraction of u_max - u_min
 //   metrics:                           optional
@@ -39,13 +40,14 @@
 //   disturbances[i].t                         step or sine start time, s
 //   disturbances[i].torque | .amplitude | .sigma   (step | sine | gust) a MULTIPLIER of the base
 //                                             entry's vector
-//   disturbances[i].torque[j] | .amplitude[j] | .sigma[j]   component j (0..2) itself, N m
+//   disturbances[i].torque[j] | .amplitude[j] | .sigma[j]   component j (0..nu-1) itself, in input j's unit
 //   disturbances[i].frequency_hz | .phase     sine
 //   disturbances[i].tau_s                     gust
 //   sensors.noise_sigma | sensors.bias        a MULTIPLIER of the base vector
-//   sensors.noise_sigma[j] | sensors.bias[j]  component j (0..5) itself
+//   sensors.noise_sigma[j] | sensors.bias[j]  component j (0..nx-1) itself
 // i indexes the base scenario's `disturbances:` list; the field must belong to that entry's kind.
 // So a vector named without an index scales the base's vector, everything else is set.
+// The base scenario may use any model (model/limits.hpp): the database is sized by it.
 // The resulting plant is validated (control::validate), and a factor whose range can produce a
 // value the plant refuses (a scale <= 0, a negative sigma, ...) is refused at load time.
 #include <cstdint>
@@ -93,14 +95,14 @@ struct TuningSpec {
   Method method = Method::Manual;
   tuning::AnalyticalSettings analytical;  ///< Method::Analytical
   tuning::PsoSettings pso;                ///< Method::Pso
-  Eigen::Vector3d lambda = Eigen::Vector3d::Ones();  ///< Method::Manual, per input
+  Eigen::VectorXd lambda;                 ///< Method::Manual, one per input of the base's model
   int nc = 5, np = 29;                    ///< Method::Manual
   std::filesystem::path file;             ///< Method::File (resolved against the campaign dir)
 };
 const char* to_string(TuningSpec::Method m);  ///< "analytical" | "pso" | "manual" | "file"
 
 struct FailureLimits {
-  double divergence_rad = 1.5707963267948966;  ///< on |y_true - y_des|, any channel, any sample
+  double divergence_rad = 1.5707963267948966;  ///< on |y_true - y_des|, any output, any sample (its unit)
   int saturation_samples = 10;                 ///< longest run on a bound must not exceed it
   double saturation_tolerance = 1e-6;          ///< relative to u_max - u_min
 };

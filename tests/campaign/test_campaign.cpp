@@ -92,12 +92,18 @@ void expect_same_runs(const std::vector<RunRow>& a, const std::vector<RunRow>& b
     EXPECT_EQ(x.outside_steps, y.outside_steps);
     EXPECT_EQ(x.longest_saturation, y.longest_saturation);
     EXPECT_EQ(x.steps, y.steps);
-    for (int c = 0; c < kChannels; ++c) {
-      const auto &p = x.channels[c], &q = y.channels[c];
+    ASSERT_EQ(x.outputs.size(), y.outputs.size());
+    ASSERT_EQ(x.inputs.size(), y.inputs.size());
+    for (std::size_t c = 0; c < x.outputs.size(); ++c) {
+      const auto &p = x.outputs[c], &q = y.outputs[c];
       EXPECT_TRUE(same_double(p.rt, q.rt) && same_double(p.st, q.st) && same_double(p.ov, q.ov) &&
-                  same_double(p.se, q.se) && same_double(p.varu, q.varu) && same_double(p.cse, q.cse) &&
-                  same_double(p.cee, q.cee))
-          << "channel " << c + 1;
+                  same_double(p.se, q.se))
+          << "output " << c + 1;
+    }
+    for (std::size_t c = 0; c < x.inputs.size(); ++c) {
+      const auto &p = x.inputs[c], &q = y.inputs[c];
+      EXPECT_TRUE(same_double(p.varu, q.varu) && same_double(p.cse, q.cse) && same_double(p.cee, q.cee))
+          << "input " << c + 1;
     }
     EXPECT_TRUE(same_double(x.max_abs_error, y.max_abs_error));
     EXPECT_EQ(x.error, y.error);
@@ -408,14 +414,14 @@ TEST(CampaignRun, RowsMatchAnIndependentEvaluationOfTheTrueOutputs) {
       const double ref = cfg.scenario.references[0].y_des[i];
       const auto st = metrics::step_indexes(y, Ts, 0.0, ref);
       const auto ci = metrics::control_indexes(u, Ts, 0.0);
-      EXPECT_TRUE(same_double(r.channels[i].rt, st.rise_time));
-      EXPECT_TRUE(same_double(r.channels[i].st, st.settling_time));
-      EXPECT_EQ(r.channels[i].ov, st.overshoot_pct);
-      EXPECT_EQ(r.channels[i].se, st.static_error);
-      EXPECT_EQ(r.channels[i].se, std::abs(ref - y.back()));
-      EXPECT_EQ(r.channels[i].cse, ci.cse);
-      EXPECT_EQ(r.channels[i].cee, ci.cee);
-      EXPECT_EQ(r.channels[i].varu, ci.varu);
+      EXPECT_TRUE(same_double(r.outputs[i].rt, st.rise_time));
+      EXPECT_TRUE(same_double(r.outputs[i].st, st.settling_time));
+      EXPECT_EQ(r.outputs[i].ov, st.overshoot_pct);
+      EXPECT_EQ(r.outputs[i].se, st.static_error);
+      EXPECT_EQ(r.outputs[i].se, std::abs(ref - y.back()));
+      EXPECT_EQ(r.inputs[i].cse, ci.cse);
+      EXPECT_EQ(r.inputs[i].cee, ci.cee);
+      EXPECT_EQ(r.inputs[i].varu, ci.varu);
       not_settled = not_settled || !st.settled;
       // The indexes are on the true outputs: the measured ones differ (noise).
       EXPECT_NE(ym, std::vector<double>(y.begin(), y.end() - 1));
@@ -765,4 +771,288 @@ TEST(CampaignCli, BadInputExitsNonZeroNamingTheInput) {
   const auto [code, err] = run({"merge", (w.dir / "m.db").string(), (w.dir / "o.db").string()});
   EXPECT_NE(code, 0);
   EXPECT_NE(err.find("campaign.file_hash differs"), std::string::npos) << err;
+}
+
+// ---- other models and schema 1 ---------------------------------------------------------------------
+
+namespace {
+
+// A campaign on a base scenario of tests/models/ (models of other sizes than the quad-tilt-wing's).
+std::string other_model_campaign(const std::string& base, const std::string& stiff_lambda) {
+  return "name: other-model\nbase: " + (fs::path(TSMPC_SOURCE_DIR) / "tests/models" / base).string() +
+         "\nseed: 3\nsamples: 4\nfactors:\n  plant.scale.k3: {range: [0.5, 1.5]}\n"
+         "  sensors.noise_sigma[0]: {range: [0.001, 0.01]}\n"
+         "tunings:\n  - {name: soft, lambda: 0.2, nc: 4, np: 20}\n  - {name: stiff, lambda: " +
+         stiff_lambda + ", nc: 4, np: 20}\n";
+}
+
+sqlite3* open_db(const fs::path& file) {
+  sqlite3* db = nullptr;
+  if (sqlite3_open(file.c_str(), &db) != SQLITE_OK) throw std::runtime_error("cannot open " + file.string());
+  return db;
+}
+
+void exec(sqlite3* db, const std::string& sql) {
+  char* err = nullptr;
+  if (sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
+    const std::string m = err ? err : "?";
+    sqlite3_free(err);
+    throw std::runtime_error(m + " in: " + sql);
+  }
+}
+
+// The rows of a one-column query.
+std::vector<std::string> strings(const fs::path& file, const std::string& sql, int column = 0) {
+  sqlite3* db = open_db(file);
+  sqlite3_stmt* s = nullptr;
+  std::vector<std::string> out;
+  if (sqlite3_prepare_v2(db, sql.c_str(), -1, &s, nullptr) == SQLITE_OK)
+    while (sqlite3_step(s) == SQLITE_ROW) out.emplace_back(reinterpret_cast<const char*>(sqlite3_column_text(s, column)));
+  sqlite3_finalize(s);
+  sqlite3_close(db);
+  return out;
+}
+
+std::vector<std::string> columns_of(const fs::path& file, const std::string& table) {
+  return strings(file, "PRAGMA table_info(" + table + ")", 1);
+}
+
+// A copy of a quad-tilt-wing campaign database in schema 1, the layout campaign_db.cpp wrote
+// before databases were sized by the model: 3 channels of rt st ov se varu cse cee each, no model
+// keys, user_version 1. Only the first `keep` runs (by run_key) and their trajectories.
+void write_schema1_copy(const fs::path& from, const fs::path& to, int keep) {
+  std::string cols, traj;
+  for (int c = 1; c <= 3; ++c)
+    for (const char* i : {"rt", "st", "ov", "se", "varu", "cse", "cee"}) cols += std::string(", ") + i + std::to_string(c) + " REAL";
+  for (const char* g : {"y", "ym", "ydes", "u", "d"})
+    for (int i = 1; i <= 3; ++i) traj += std::string(", ") + g + std::to_string(i) + " REAL";
+  sqlite3* db = open_db(to);
+  exec(db, "CREATE TABLE campaign(key TEXT PRIMARY KEY, value TEXT);"
+           "CREATE TABLE tunings(name TEXT PRIMARY KEY, method TEXT NOT NULL, tuning_yaml TEXT NOT NULL);"
+           "CREATE TABLE runs(run_key TEXT PRIMARY KEY, tuning TEXT NOT NULL, sample INTEGER NOT NULL, seed INTEGER NOT NULL,"
+           " factors_json TEXT NOT NULL, status TEXT NOT NULL, diverged INTEGER NOT NULL, outside INTEGER NOT NULL,"
+           " saturated INTEGER NOT NULL, not_settled INTEGER NOT NULL, failed INTEGER NOT NULL, outside_steps INTEGER NOT NULL,"
+           " longest_saturation INTEGER NOT NULL, steps INTEGER NOT NULL" + cols + ", max_abs_error REAL, wall_us REAL, error TEXT);"
+           "CREATE TABLE trajectories(run_key TEXT NOT NULL, step INTEGER NOT NULL, t REAL" + traj +
+           ", PRIMARY KEY(run_key, step)) WITHOUT ROWID;"
+           "CREATE INDEX runs_by_tuning ON runs(tuning, sample);");
+  std::string names = "run_key, tuning, sample, seed, factors_json, status, diverged, outside, saturated, not_settled, "
+                      "failed, outside_steps, longest_saturation, steps";
+  for (int c = 1; c <= 3; ++c)
+    for (const char* i : {"rt", "st", "ov", "se", "varu", "cse", "cee"}) names += std::string(", ") + i + std::to_string(c);
+  names += ", max_abs_error, wall_us, error";
+  exec(db, "ATTACH " + std::string("'") + from.string() + "' AS src;"
+           "INSERT INTO campaign SELECT key, value FROM src.campaign WHERE key NOT IN "
+           "('model', 'ny', 'nu', 'outputs', 'inputs', 'model_sha256', 'model_text');"
+           "UPDATE campaign SET value = '1' WHERE key = 'schema_version';"
+           "INSERT INTO tunings SELECT name, method, tuning_yaml FROM src.tunings;"
+           "INSERT INTO runs(" + names + ") SELECT " + names + " FROM src.runs ORDER BY run_key LIMIT " +
+           std::to_string(keep) + ";"
+           "INSERT INTO trajectories SELECT * FROM src.trajectories WHERE run_key IN (SELECT run_key FROM runs);"
+           "DETACH src; PRAGMA user_version = 1;");
+  sqlite3_close(db);
+}
+
+}  // namespace
+
+TEST(CampaignOtherModels, RowsAreSizedByTheModelAndMatchAnIndependentEvaluation) {
+  struct Case {
+    const char* base;
+    const char* stiff_lambda;
+    int ny, nu;
+    std::vector<std::string> outputs;
+  };
+  for (const Case& c : {Case{"duffing2-step.yaml", "[1.0]", 1, 1, {"position"}},
+                        Case{"duffing-pair-step.yaml", "[1.0, 2.0]", 2, 2, {"position1", "position2"}}}) {
+    SCOPED_TRACE(c.base);
+    Workdir w;
+    const auto spec = load_campaign(w.campaign("c.yaml", other_model_campaign(c.base, c.stiff_lambda)));
+    const model::Model& m = *spec.base.model;
+    ASSERT_EQ(m.ny(), c.ny);
+    ASSERT_EQ(m.nu(), c.nu);
+    const auto sum = run_campaign(spec, options(w.dir / "c.db"));
+    ASSERT_TRUE(sum.complete);
+    ASSERT_EQ(sum.done, 8);
+    const fs::path file = w.dir / "c.db";
+    const CampaignReader db(file);
+    // The model's sizes, names and units are recorded, and size the columns.
+    EXPECT_EQ(db.model(), campaign_model(m));
+    std::vector<std::string> names;
+    for (const auto& o : db.model().outputs) names.push_back(o.name);
+    EXPECT_EQ(names, c.outputs);
+    EXPECT_EQ(db.model().inputs.at(0).unit, "N");
+    const auto info = db.info();
+    EXPECT_EQ(info.meta.at("model"), m.name());
+    EXPECT_EQ(info.meta.at("ny"), std::to_string(c.ny));
+    EXPECT_EQ(info.meta.at("nu"), std::to_string(c.nu));
+    EXPECT_EQ(info.meta.at("model_sha256"), m.sha256());
+    EXPECT_EQ(info.meta.at("schema_version"), std::to_string(kCampaignSchemaVersion));
+    std::vector<std::string> runs_cols{"run_key", "tuning", "sample", "seed", "factors_json", "status", "diverged",
+                                       "outside", "saturated", "not_settled", "failed", "outside_steps",
+                                       "longest_saturation", "steps"};
+    std::vector<std::string> traj_cols{"run_key", "step", "t"};
+    for (int i = 1; i <= c.ny; ++i)
+      for (const char* n : {"rt", "st", "ov", "se"}) runs_cols.push_back(n + std::to_string(i));
+    for (int j = 1; j <= c.nu; ++j)
+      for (const char* n : {"varu", "cse", "cee"}) runs_cols.push_back(n + std::to_string(j));
+    for (const char* n : {"max_abs_error", "wall_us", "error"}) runs_cols.push_back(n);
+    for (const char* g : {"y", "ym", "ydes"})
+      for (int i = 1; i <= c.ny; ++i) traj_cols.push_back(g + std::to_string(i));
+    for (const char* g : {"u", "d"})
+      for (int j = 1; j <= c.nu; ++j) traj_cols.push_back(g + std::to_string(j));
+    EXPECT_EQ(columns_of(file, "runs"), runs_cols);
+    EXPECT_EQ(columns_of(file, "trajectories"), traj_cols);
+
+    bool noise_seen = false;
+    for (const auto& r : db.runs()) {
+      SCOPED_TRACE(r.run_key);
+      ASSERT_EQ(r.outputs.size(), static_cast<std::size_t>(c.ny));
+      ASSERT_EQ(r.inputs.size(), static_cast<std::size_t>(c.nu));
+      // Re-simulate the run from its stored factors and seed; outputs through the model's own
+      // output expressions (not C).
+      control::SystemConfig cfg = spec.base;
+      std::vector<double> v;
+      for (const auto& f : spec.factors) v.push_back(r.factors.at(f.name));
+      cfg.plant = apply_factors(spec.base.plant, spec.factors, v, r.seed);
+      const auto res = control::run_closed_loop(cfg, parse_tuning_yaml(info.tunings_yaml.at(r.tuning), "db", m));
+      const int N = static_cast<int>(res.steps.size());
+      ASSERT_EQ(r.steps, N);
+      auto outputs_at = [&](const Eigen::VectorXd& x) {
+        Eigen::VectorXd y(c.ny);
+        m.output_values(x, y);
+        return y;
+      };
+      const double Ts = cfg.scenario.Ts;
+      const Eigen::VectorXd ref = cfg.scenario.references.at(0).y_des;
+      const int from = std::min(N, static_cast<int>(std::lround(5.0 / Ts)));  // settle window 5 s after k0 = 0
+      bool not_settled = false;
+      double max_err = 0;
+      for (int i = 0; i < c.ny; ++i) {
+        std::vector<double> y;
+        for (const auto& s : res.steps) y.push_back(outputs_at(s.x_true)[i]);
+        y.push_back(outputs_at(res.final_state)[i]);
+        const auto st = metrics::step_indexes(y, Ts, y[0], ref[i]);
+        EXPECT_TRUE(same_double(r.outputs[i].rt, st.rise_time)) << "output " << i;
+        EXPECT_TRUE(same_double(r.outputs[i].st, st.settling_time)) << "output " << i;
+        EXPECT_EQ(r.outputs[i].ov, st.overshoot_pct) << "output " << i;
+        EXPECT_EQ(r.outputs[i].se, std::abs(ref[i] - y.back())) << "output " << i;
+        not_settled = not_settled || !st.settled;
+        for (int k = from; k <= N; ++k) max_err = std::max(max_err, std::abs(y[k] - ref[i]));
+      }
+      for (int j = 0; j < c.nu; ++j) {
+        std::vector<double> u;
+        for (const auto& s : res.steps) u.push_back(s.blend.u[j]);
+        const auto ci = metrics::control_indexes(u, Ts, cfg.scenario.u_prev0[j]);
+        EXPECT_EQ(r.inputs[j].varu, ci.varu) << "input " << j;
+        EXPECT_EQ(r.inputs[j].cse, ci.cse) << "input " << j;
+        EXPECT_EQ(r.inputs[j].cee, ci.cee) << "input " << j;
+      }
+      EXPECT_EQ(r.not_settled, not_settled);
+      EXPECT_EQ(r.max_abs_error, max_err);
+      EXPECT_EQ(r.status, "ok");
+      // The stored trajectory is the re-simulated one, sized by the model.
+      const auto t = db.trajectory(r.run_key);
+      ASSERT_EQ(static_cast<int>(t.size()), N);
+      for (int k = 0; k < N; ++k) {
+        ASSERT_EQ(t[k].y.size(), static_cast<std::size_t>(c.ny));
+        ASSERT_EQ(t[k].u.size(), static_cast<std::size_t>(c.nu));
+        for (int i = 0; i < c.ny; ++i) {
+          EXPECT_EQ(t[k].y[i], outputs_at(res.steps[k].x_true)[i]);
+          EXPECT_EQ(t[k].y_meas[i], outputs_at(res.steps[k].x)[i]);
+          EXPECT_EQ(t[k].y_des[i], ref[i]);
+        }
+        for (int j = 0; j < c.nu; ++j) {
+          EXPECT_EQ(t[k].u[j], res.steps[k].blend.u[j]);
+          EXPECT_EQ(t[k].d[j], res.steps[k].disturbance[j]);
+        }
+        noise_seen = noise_seen || t[k].y_meas[0] != t[k].y[0];
+      }
+    }
+    EXPECT_TRUE(noise_seen);  // sensors.noise_sigma[0] drew noise on the first output
+  }
+}
+
+TEST(CampaignOtherModels, ALambdaListHasOneEntryPerInputOfTheModel) {
+  Workdir w;
+  const std::string e =
+      error_of([&] { load_campaign(w.campaign("c.yaml", other_model_campaign("duffing-pair-step.yaml", "[1.0, 2.0, 3.0]"))); });
+  EXPECT_NE(e.find("tunings[1] (stiff).lambda: must be a number or 2 numbers (one per input of the model), got 3"),
+            std::string::npos)
+      << e;
+}
+
+TEST(CampaignOtherModels, ResumeAndMergeRefuseAnotherModelNamingBoth) {
+  Workdir w;
+  const auto qtw = load_campaign(w.campaign("q.yaml", kSmall));
+  const auto pair = load_campaign(w.campaign("p.yaml", other_model_campaign("duffing-pair-step.yaml", "[1.0, 2.0]")));
+  auto o = options(w.dir / "q.db");
+  o.max_runs = 2;
+  run_campaign(qtw, o);
+  o.out = w.dir / "p.db";
+  run_campaign(pair, o);
+  auto names_both = [](const std::string& e) {
+    return e.find("model 'qtw' (3 outputs: phi, theta, psi; 3 inputs: tau_phi, tau_theta, tau_psi)") != std::string::npos &&
+           e.find("model 'duffing-pair' (2 outputs: position1, position2; 2 inputs: f1, f2)") != std::string::npos;
+  };
+  // Resume into a database of another model.
+  const std::string e = error_of([&] { run_campaign(pair, options(w.dir / "q.db")); });
+  EXPECT_TRUE(names_both(e)) << e;
+  EXPECT_NE(e.find((w.dir / "q.db").string()), std::string::npos) << e;
+  EXPECT_EQ(CampaignReader(w.dir / "q.db").runs().size(), 2u);
+  // Merge of shards of two models, and into an output of another model.
+  const std::string e2 = error_of([&] { merge({w.dir / "q.db", w.dir / "p.db"}, w.dir / "m.db"); });
+  EXPECT_TRUE(names_both(e2)) << e2;
+  EXPECT_NE(e2.find((w.dir / "q.db").string()), std::string::npos) << e2;
+  EXPECT_NE(e2.find((w.dir / "p.db").string()), std::string::npos) << e2;
+  EXPECT_FALSE(fs::exists(w.dir / "m.db"));
+  merge({w.dir / "q.db"}, w.dir / "m.db");
+  const std::string e3 = error_of([&] { merge({w.dir / "p.db"}, w.dir / "m.db"); });
+  EXPECT_TRUE(names_both(e3)) << e3;
+  EXPECT_NE(e3.find((w.dir / "m.db").string()), std::string::npos) << e3;
+  EXPECT_EQ(CampaignReader(w.dir / "m.db").runs().size(), 2u);
+}
+
+TEST(CampaignSchema1, ADatabaseOfSchemaOneIsReadResumedAndMerged) {
+  Workdir w;
+  const auto spec = load_campaign(w.campaign("c.yaml", kSmall));
+  run_campaign(spec, options(w.dir / "full.db"));
+  write_schema1_copy(w.dir / "full.db", w.dir / "old.db", 5);
+  const CampaignReader full(w.dir / "full.db");
+  const auto all = full.runs();
+  {
+    const CampaignReader old(w.dir / "old.db");
+    // Schema 1 is read as the quad-tilt-wing's, which is what the model file says.
+    EXPECT_EQ(old.model(), schema1_model());
+    EXPECT_EQ(schema1_model(), campaign_model(*spec.base.model));
+    const auto runs = old.runs();
+    ASSERT_EQ(runs.size(), 5u);
+    std::vector<RunRow> first;
+    for (const auto& r : all)
+      if (r.tuning == "soft" && r.sample < 5) first.push_back(r);
+    expect_same_runs(runs, first);
+    expect_same_trajectories(old, full, runs);
+  }
+  // Resumed in place: the missing runs are added to the schema-1 tables, which stay schema 1.
+  const auto sum = run_campaign(spec, options(w.dir / "old.db"));
+  EXPECT_EQ(sum.skipped, 5);
+  EXPECT_EQ(sum.done, 7);
+  EXPECT_EQ(strings(w.dir / "old.db", "PRAGMA user_version"), std::vector<std::string>{"1"});
+  const CampaignReader resumed(w.dir / "old.db");
+  expect_same_runs(resumed.runs(), all);
+  expect_same_trajectories(resumed, full, all);
+  // Merged with a shard of schema 2 of the same campaign: a schema-2 output of the model.
+  auto s2 = options(w.dir / "s2.db");
+  s2.shard = {2, 2};
+  run_campaign(spec, s2);
+  merge({w.dir / "old.db", w.dir / "s2.db"}, w.dir / "merged.db");
+  const CampaignReader merged(w.dir / "merged.db");
+  EXPECT_EQ(merged.info().meta.at("schema_version"), std::to_string(kCampaignSchemaVersion));
+  EXPECT_EQ(merged.info().meta.at("ny"), "3");
+  EXPECT_EQ(merged.model(), schema1_model());
+  expect_same_runs(merged.runs(), all);
+  // A campaign of another model does not resume into it.
+  const auto pair = load_campaign(w.campaign("p.yaml", other_model_campaign("duffing-pair-step.yaml", "[1.0, 2.0]")));
+  const std::string e = error_of([&] { run_campaign(pair, options(w.dir / "old.db")); });
+  EXPECT_NE(e.find("model 'qtw'"), std::string::npos) << e;
+  EXPECT_NE(e.find("model 'duffing-pair'"), std::string::npos) << e;
 }

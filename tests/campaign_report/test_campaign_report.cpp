@@ -58,7 +58,8 @@ cp::RunRow run(const std::string& tuning, std::int64_t sample, double v, std::ma
   r.run_key = tuning + "/" + std::to_string(sample);
   r.seed = static_cast<std::uint64_t>(sample) + 100;
   r.factors = std::move(factors);
-  for (auto& c : r.channels) c = {v, v, v, v, v, v, v};
+  r.outputs.assign(3, {v, v, v, v});
+  r.inputs.assign(3, {v, v, v});
   r.max_abs_error = v;
   r.steps = 100;
   return r;
@@ -85,6 +86,9 @@ cp::RunRow failing(cp::RunRow r, const char* how) {
   return r;
 }
 
+const cp::CampaignModel kQtw = cp::schema1_model();
+const cp::IndexId kPrimary = cp::index_id(cp::kMaxAbsError, -1, kQtw);
+
 /// A TuningStats with only what the verdict reads: the failure count and the primary median.
 cp::TuningStats stats(const std::string& name, std::size_t fails, std::size_t n, double median) {
   cp::TuningStats t;
@@ -92,14 +96,12 @@ cp::TuningStats stats(const std::string& name, std::size_t fails, std::size_t n,
   t.runs = n;
   t.failures.failed = cp::wilson(fails, n);
   cp::IndexStats s;
-  s.id = {cp::kMaxAbsError, -1};
+  s.id = kPrimary;
   s.q.n = n - fails;
   s.q.median = median;
   t.indexes.push_back(s);
   return t;
 }
-
-const cp::IndexId kPrimary{cp::kMaxAbsError, -1};
 
 }  // namespace
 
@@ -167,21 +169,53 @@ TEST(CampaignReport, WilsonIntervalClosedFormsAndDefinition) {
 }
 
 TEST(CampaignReport, IndexIds) {
-  EXPECT_EQ(cp::parse_index_id("ST.theta").channel, 1);
-  EXPECT_EQ(cp::parse_index_id("ST.theta").index, "ST");
-  EXPECT_EQ(cp::parse_index_id("max_abs_error").channel, -1);
-  EXPECT_EQ(cp::parse_index_id("CEE.psi").name(), "CEE.psi");
+  EXPECT_EQ(cp::parse_index_id("ST.theta", kQtw).channel, 1);
+  EXPECT_EQ(cp::parse_index_id("ST.theta", kQtw).index, "ST");
+  EXPECT_EQ(cp::parse_index_id("max_abs_error", kQtw).channel, -1);
+  // The control indexes are per input, named by the input.
+  EXPECT_EQ(cp::parse_index_id("CEE.tau_psi", kQtw).name(), "CEE.tau_psi");
+  EXPECT_EQ(cp::parse_index_id("CEE.tau_psi", kQtw).channel, 2);
   try {
-    cp::parse_index_id("SDI.phi");
+    cp::parse_index_id("CEE.psi", kQtw);
+    FAIL() << "CEE.psi accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("the inputs of model 'qtw' are tau_phi tau_theta tau_psi"), std::string::npos)
+        << e.what();
+  }
+  try {
+    cp::parse_index_id("SDI.phi", kQtw);
     FAIL() << "SDI.phi accepted";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("'SDI.phi'"), std::string::npos);
   }
-  EXPECT_THROW(cp::parse_index_id("RT.roll"), std::invalid_argument);
-  EXPECT_EQ(cp::all_index_ids().size(), 7u * 3 + 1);
+  EXPECT_THROW(cp::parse_index_id("RT.roll", kQtw), std::invalid_argument);
+  EXPECT_EQ(cp::all_index_ids(kQtw).size(), 7u * 3 + 1);
   cp::RunRow r = run("a", 0, 1);
-  r.channels[2].cse = 42;
-  EXPECT_EQ(cp::index_of(r, cp::parse_index_id("CSE.psi")), 42);
+  r.inputs[2].cse = 42;
+  r.outputs[1].ov = 7;
+  EXPECT_EQ(cp::index_of(r, cp::parse_index_id("CSE.tau_psi", kQtw)), 42);
+  EXPECT_EQ(cp::index_of(r, cp::parse_index_id("OV.theta", kQtw)), 7);
+  // Units from the model's channels.
+  EXPECT_EQ(cp::parse_index_id("SE.psi", kQtw).unit, "rad");
+  EXPECT_EQ(cp::parse_index_id("VARU.tau_phi", kQtw).unit, "(N m)²");
+  EXPECT_EQ(cp::parse_index_id("CSE.tau_phi", kQtw).unit, "(N m)² s");
+  EXPECT_EQ(cp::parse_index_id("max_abs_error", kQtw).unit, "rad");
+  // A model of one output and two inputs: 4 + 2 * 3 + 1 ids, and max_abs_error's unit is the
+  // output's; mixed output units have none.
+  cp::CampaignModel m{"m", {{"level", "V"}}, {{"v1", "V"}, {"v2", ""}}};
+  const auto ids = cp::all_index_ids(m);
+  EXPECT_EQ(ids.size(), 4u + 2 * 3 + 1);
+  EXPECT_EQ(ids[0].name(), "RT.level");
+  EXPECT_EQ(ids[4].name(), "VARU.v1");
+  EXPECT_EQ(ids[5].name(), "VARU.v2");
+  EXPECT_EQ(cp::parse_index_id("SE.level", m).unit, "V");
+  EXPECT_EQ(cp::parse_index_id("VARU.v1", m).unit, "V²");
+  EXPECT_EQ(cp::parse_index_id("CEE.v2", m).unit, "s");
+  EXPECT_EQ(cp::parse_index_id("max_abs_error", m).unit, "V");
+  EXPECT_THROW(cp::parse_index_id("RT.v1", m), std::invalid_argument);
+  EXPECT_THROW(cp::index_id("ST", 1, m), std::invalid_argument);
+  m.outputs.push_back({"angle", "rad"});
+  EXPECT_EQ(cp::parse_index_id("max_abs_error", m).unit, "");
 }
 
 TEST(CampaignReport, TuningStatisticsByHand) {
@@ -189,21 +223,21 @@ TEST(CampaignReport, TuningStatisticsByHand) {
   // (value 1000, must not count), one not settled (value 6, counts: status ok), one error.
   std::vector<cp::RunRow> runs;
   for (int i = 1; i <= 5; ++i) runs.push_back(run("t", i, i));
-  for (auto& c : runs[1].channels) c.st = kNaN;
+  for (auto& c : runs[1].outputs) c.st = kNaN;
   runs.push_back(failing(run("t", 6, 1000), "diverged"));
   runs.push_back(failing(run("t", 7, 6), "not_settled"));
   runs.push_back(failing(run("t", 8, 2000), "error"));
-  const cp::TuningStats t = cp::tuning_stats("t", runs, {}, kPrimary);
+  const cp::TuningStats t = cp::tuning_stats("t", runs, {}, kPrimary, kQtw);
   EXPECT_EQ(t.runs, 8u);
   EXPECT_EQ(t.analysed, 6u);
-  const cp::IndexStats* rt = t.find({"RT", 0});
+  const cp::IndexStats* rt = t.find(cp::index_id("RT", 0, kQtw));
   ASSERT_NE(rt, nullptr);
   EXPECT_EQ(rt->q.n, 6u);  // 1..6
   EXPECT_EQ(rt->undefined, 0u);
   EXPECT_EQ(rt->q.median, 3.5);
   EXPECT_EQ(rt->q.p95, 6);  // ceil(5.7) = 6th
   EXPECT_EQ(rt->worst, 6);
-  const cp::IndexStats* st = t.find({"ST", 2});
+  const cp::IndexStats* st = t.find(cp::index_id("ST", 2, kQtw));
   EXPECT_EQ(st->q.n, 5u);  // 1, 3, 4, 5, 6
   EXPECT_EQ(st->undefined, 1u);
   EXPECT_EQ(st->q.median, 4);
@@ -362,6 +396,7 @@ cp::CampaignInfo info_for_paper_step() {
                {"sampling", "lhs"},
                {"seed", "1"},
                {"created_at", "2026-12-21T00:00:00Z"}};
+  info.model = kQtw;
   const std::string lambda1 =
       "method: manual\nregions:\n"
       "  - {region: 1, nc: 5, np: 29, lambda: [1.0, 1.0, 1.0]}\n  - {region: 2, nc: 5, np: 29, lambda: [1.0, 1.0, 1.0]}\n"
@@ -475,7 +510,9 @@ std::string sq(const std::string& s) {
   return o + "'";
 }
 
-/// A campaign database of `runs`, with trajectories for those in `with_traj`.
+/// A campaign database of `runs`, with trajectories for those in `with_traj`, in schema 1: the
+/// layout campaign_db.cpp wrote before databases were sized by the model (3 channels of rt st ov
+/// se varu cse cee each, user_version 1), which is still read.
 fs::path write_campaign_db(const fs::path& file, const cp::CampaignInfo& info, const std::vector<cp::RunRow>& runs,
                            const std::vector<std::string>& with_traj = {}) {
   sqlite3* db = nullptr;
@@ -512,8 +549,11 @@ fs::path write_campaign_db(const fs::path& file, const cp::CampaignInfo& info, c
                        "," + std::to_string(r.not_settled) + "," + std::to_string(r.failed) + "," +
                        std::to_string(r.outside_steps) + "," + std::to_string(r.longest_saturation) + "," +
                        std::to_string(r.steps);
-    for (const auto& c : r.channels)
-      for (double v : {c.rt, c.st, c.ov, c.se, c.varu, c.cse, c.cee}) vals += "," + n(v);
+    for (std::size_t c = 0; c < 3; ++c) {
+      const cp::OutputIndexes& o = r.outputs.at(c);
+      const cp::InputIndexes& i = r.inputs.at(c);
+      for (double v : {o.rt, o.st, o.ov, o.se, i.varu, i.cse, i.cee}) vals += "," + n(v);
+    }
     vals += "," + n(r.max_abs_error) + "," + n(r.wall_us) + "," + sq(r.error);
     exec(db, "INSERT INTO runs VALUES(" + vals + ");");
   }

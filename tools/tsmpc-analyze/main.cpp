@@ -260,13 +260,13 @@ const std::vector<std::string> kCampaignFiles{"campaign.md", "indexes.csv", "fai
 
 int cmd_campaign(const fs::path& db, const std::string& out, const std::string& primary, bool summary, int width,
                  int height) {
+  const auto reader = open_campaign(db);
   cp::ReportOptions ro;
   try {
-    ro.primary = cp::parse_index_id(primary);
+    ro.primary = cp::parse_index_id(primary, reader.model());  // the channels are the campaign's model's
   } catch (const std::invalid_argument& e) {
     throw Failure{ExitCode::bad_input, std::string("--primary: ") + e.what()};
   }
-  const auto reader = open_campaign(db);
   cp::CampaignReport rep;
   try {
     rep = cp::analyze_campaign(reader, ro);
@@ -376,7 +376,8 @@ void add_subcommands(CLI::App& app, Cli& c) {
                                           "(Markdown on stdout; CSV, JSON, PNG into --out)");
   c.camp->add_option("db", c.k_db, "campaign database (tsmpc-campaign run)")->required();
   c.camp->add_option("--out", c.k_out, "output directory (default: ./analysis-<database stem>)");
-  c.camp->add_option("--primary", c.k_primary, "index the verdict and the worst run use: max_abs_error or INDEX.CHANNEL "
+  c.camp->add_option("--primary", c.k_primary, "index the verdict and the worst run use: max_abs_error or INDEX.CHANNEL, "
+                                               "CHANNEL an output's name for RT ST OV SE, an input's for VARU CSE CEE "
                                                "(e.g. ST.theta)")->capture_default_str();
   c.camp->add_flag("--summary", c.k_summary, "print only the per-tuning table and the verdict (campaign.md has everything)");
 
