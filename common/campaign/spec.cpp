@@ -256,6 +256,27 @@ Factor parse_factor(const Reader& r, const std::string& name, const YAML::Node& 
   return f;
 }
 
+// A manual tuning: lambda (a number, or one per input of the model's nu), nc and np.
+void parse_manual(const Reader& r, const YAML::Node& n, const std::string& k, int nu, TuningSpec& t) {
+  r.only_keys(n, k, {"name", "lambda", "nc", "np", "method"});
+  if (n["method"] && r.text(n["method"], k + ".method") != "manual") r.fail(k + ".method", "lambda: goes with method: manual");
+  t.method = TuningSpec::Method::Manual;
+  const YAML::Node l = n["lambda"];
+  t.lambda.resize(nu);
+  if (l.IsSequence()) {
+    if (l.size() != static_cast<std::size_t>(nu))
+      r.fail(k + ".lambda", "must be a number or " + std::to_string(nu) + " numbers (one per input of the model), got " +
+                                std::to_string(l.size()));
+    for (int i = 0; i < nu; ++i) t.lambda[i] = r.number(l[i], k + ".lambda[" + std::to_string(i) + "]");
+  } else {
+    t.lambda.setConstant(r.number(l, k + ".lambda"));
+  }
+  if ((t.lambda.array() <= 0).any()) r.fail(k + ".lambda", "must be > 0");
+  t.nc = static_cast<int>(r.integer(n, k, "nc", 5));
+  t.np = static_cast<int>(r.integer(n, k, "np", 29));
+  if (t.nc < 1 || t.np <= t.nc) r.fail(k, "needs 1 <= nc < np");
+}
+
 TuningSpec parse_tuning_spec(const Reader& r, const YAML::Node& n, const std::string& key,
                              const std::filesystem::path& dir, int nu) {
   if (!n.IsMap()) r.fail(key, "must be a map");
@@ -274,24 +295,7 @@ TuningSpec parse_tuning_spec(const Reader& r, const YAML::Node& n, const std::st
     return t;
   }
   if (n["lambda"]) {
-    r.only_keys(n, k, {"name", "lambda", "nc", "np", "method"});
-    if (n["method"] && r.text(n["method"], k + ".method") != "manual")
-      r.fail(k + ".method", "lambda: goes with method: manual");
-    t.method = TuningSpec::Method::Manual;
-    const YAML::Node l = n["lambda"];
-    t.lambda.resize(nu);
-    if (l.IsSequence()) {
-      if (l.size() != static_cast<std::size_t>(nu))
-        r.fail(k + ".lambda", "must be a number or " + std::to_string(nu) + " numbers (one per input of the model), got " +
-                                  std::to_string(l.size()));
-      for (int i = 0; i < nu; ++i) t.lambda[i] = r.number(l[i], k + ".lambda[" + std::to_string(i) + "]");
-    } else {
-      t.lambda.setConstant(r.number(l, k + ".lambda"));
-    }
-    if ((t.lambda.array() <= 0).any()) r.fail(k + ".lambda", "must be > 0");
-    t.nc = static_cast<int>(r.integer(n, k, "nc", 5));
-    t.np = static_cast<int>(r.integer(n, k, "np", 29));
-    if (t.nc < 1 || t.np <= t.nc) r.fail(k, "needs 1 <= nc < np");
+    parse_manual(r, n, k, nu, t);
     return t;
   }
   if (!n["method"]) r.fail(k, "needs method: analytical|pso, lambda: or file:");

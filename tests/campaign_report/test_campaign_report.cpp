@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "campaign/report.hpp"
+#include "campaign/runner.hpp"
 #include "proc/exit_code.hpp"
 #include "proc/process.hpp"
 
@@ -712,4 +713,92 @@ TEST(CampaignReport, CliMergesShardsAndRefusesBadOnes) {
   // The output onto an input: bad input.
   r = analyze(tmp, {"merge", a.string(), b.string(), a.string()});
   EXPECT_EQ(r.rc, tsmpc::to_int(tsmpc::ExitCode::bad_input));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Campaigns of other models: labelled by the model's outputs and inputs.
+
+TEST(CampaignReport, ACampaignOfAnotherModelIsLabelledByItsChannels) {
+  TempDir tmp;
+  const fs::path file = tmp.path() / "pair.yaml";
+  std::ofstream(file) << "name: pair\nbase: " << TSMPC_SOURCE_DIR << "/tests/models/duffing-pair-step.yaml\n"
+                      << "seed: 2\nsamples: 3\nfactors:\n  plant.scale.k3: {range: [0.5, 1.5]}\n"
+                         "tunings:\n  - {name: soft, lambda: 0.2, nc: 4, np: 20}\n"
+                         "  - {name: stiff, lambda: [1.0, 2.0], nc: 4, np: 20}\n";
+  cp::RunOptions ro;
+  ro.out = tmp.path() / "pair.db";
+  ro.jobs = 2;
+  ro.trajectories = true;
+  ASSERT_TRUE(cp::run_campaign(cp::load_campaign(file), ro).complete);
+  const fs::path out = tmp.path() / "out";
+  const auto r = analyze(tmp, {"--width", "400", "--height", "300", "campaign", ro.out.string(), "--out", out.string()});
+  ASSERT_EQ(r.rc, 0) << r.err;
+  for (const char* s : {"model 'duffing-pair' (2 outputs: position1, position2; 2 inputs: f1, f2)",
+                        "RT, ST, OV and SE per output (position1 [m], position2 [m]), VARU, CSE and CEE per input (f1 [N], f2 [N])",
+                        "| RT.position1 | s |", "| SE.position2 | m |", "| VARU.f2 | N² |", "| CSE.f1 | N² s |",
+                        "| max_abs_error | m |"})
+    EXPECT_NE(r.out.find(s), std::string::npos) << s;
+  for (const char* s : {"phi", "theta", "psi", "rad", "N m", "tau_"}) EXPECT_EQ(r.out.find(s), std::string::npos) << s;
+  // The nominal SDI is computed from the model text the campaign recorded.
+  EXPECT_EQ(r.err.find("nominal SDI"), std::string::npos) << r.err;
+  const std::string idx = read_text(out / "indexes.csv");
+  EXPECT_EQ(std::count(idx.begin(), idx.end(), '\n'), 1 + 2 * (4 * 2 + 3 * 2 + 1)) << idx;
+  EXPECT_NE(idx.find("soft,SE,position2,3,"), std::string::npos) << idx;
+  EXPECT_NE(idx.find("stiff,CEE,f2,3,"), std::string::npos) << idx;
+  for (const char* f : {"box_RT.png", "box_CEE.png", "vs_plant.scale.k3.png", "worst_soft.png", "worst_stiff.png"})
+    EXPECT_TRUE(is_png(out / f)) << f;
+  // --primary names the model's channels.
+  const auto p = analyze(tmp, {"campaign", ro.out.string(), "--out", (tmp.path() / "o2").string(), "--primary", "ST.position2"});
+  EXPECT_EQ(p.rc, 0) << p.err;
+  EXPECT_NE(p.out.find("median of ST.position2"), std::string::npos);
+  const auto bad = analyze(tmp, {"campaign", ro.out.string(), "--out", (tmp.path() / "o3").string(), "--primary", "ST.theta"});
+  EXPECT_EQ(bad.rc, tsmpc::to_int(tsmpc::ExitCode::bad_input));
+  EXPECT_NE(bad.err.find("the outputs of model 'duffing-pair' are position1 position2"), std::string::npos) << bad.err;
+}
+
+TEST(CampaignReport, PlotsOfAModelWithMoreInputsThanOutputs) {
+  TempDir tmp;
+  const cp::CampaignModel m{"tank", {{"level", "cm"}}, {{"pump", "V"}, {"valve", ""}}};
+  std::map<std::string, std::string> meta{{"file_hash", std::string(64, 'c')}, {"base_text", ""}, {"samples", "4"}};
+  cp::put_model(meta, m);
+  const fs::path file = tmp.path() / "tank.db";
+  {
+    cp::CampaignWriter w(file, meta);
+    std::vector<cp::RunRow> rows;
+    std::vector<std::vector<cp::TrajectoryRow>> trajs;
+    for (int s = 0; s < 4; ++s)
+      for (const char* t : {"a", "b"}) {
+        cp::RunRow r = run(t, s, 0.1 * (s + 1) * (t[0] == 'a' ? 1 : 2), {{"plant.scale.k", 0.8 + 0.1 * s}});
+        r.outputs.resize(1);
+        r.inputs.resize(2);
+        rows.push_back(r);
+        std::vector<cp::TrajectoryRow> traj;
+        for (int k = 0; k < 20; ++k)
+          traj.push_back({k, 0.5 * k, {1 - std::exp(-0.1 * k)}, {1.01 - std::exp(-0.1 * k)}, {1}, {0.5, 0.2}, {0.01, 0}});
+        trajs.push_back(traj);
+      }
+    // A row sized for another model is refused by name.
+    cp::RunRow wrong = rows[0];
+    wrong.run_key = "a/99";
+    wrong.outputs.resize(3);
+    try {
+      w.write({wrong});
+      FAIL() << "a 3-output row accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("run a/99: 3 outputs and 2 inputs for a database of model 'tank'"),
+                std::string::npos)
+          << e.what();
+    }
+    w.write(rows, trajs);
+  }
+  const cp::CampaignReader reader(file);
+  EXPECT_EQ(reader.model(), m);
+  EXPECT_EQ(reader.trajectory("b/3").at(7).u, (std::vector<double>{0.5, 0.2}));
+  const auto rep = cp::analyze_campaign(reader);
+  EXPECT_EQ(rep.tunings[0].indexes.size(), 4u * 1 + 3 * 2 + 1);
+  EXPECT_NE(rep.tunings[0].find(cp::parse_index_id("CSE.valve", m)), nullptr);
+  const auto files = cp::plot_campaign(rep, &reader, tmp.path() / "plots", {400, 300, "gnuplot"});
+  // 8 box plots, 1 factor, 2 worst runs (one output row beside two input rows).
+  ASSERT_EQ(files.size(), 11u);
+  for (const auto& f : files) EXPECT_TRUE(is_png(f)) << f;
 }
