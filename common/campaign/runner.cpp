@@ -494,6 +494,11 @@ struct Pool {
 
 }  // namespace
 
+void check_campaign_inputs(const CampaignSpec& spec, const RunOptions& opt) {
+  const std::int64_t samples = sample_count(spec, opt);
+  if (std::filesystem::exists(opt.out)) CampaignWriter db(opt.out, campaign_meta(spec, samples, opt.shard));
+}
+
 RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt) {
   RunSummary sum;
   const std::int64_t samples = sample_count(spec, opt);

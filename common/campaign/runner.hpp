@@ -104,6 +104,11 @@ struct RunSummary {
 /// campaign or a tuning that cannot be resolved; runs already written stay written.
 RunSummary run_campaign(const CampaignSpec& spec, const RunOptions& opt);
 
+/// The refusals run_campaign makes before any run, without running: bad options
+/// (std::invalid_argument) and an existing opt.out that is not a database of this campaign and
+/// model (std::runtime_error naming it). A command line reports them as bad input.
+void check_campaign_inputs(const CampaignSpec& spec, const RunOptions& opt);
+
 /// The sizes, names and units of a model, as a database records them.
 CampaignModel campaign_model(const model::Model& m);
 

@@ -17,6 +17,7 @@
 #include "campaign/runner.hpp"
 #include "campaign/sampling.hpp"
 #include "metrics/indexes.hpp"
+#include "proc/exit_code.hpp"
 #include "proc/process.hpp"
 
 using namespace tsmpc;
@@ -69,6 +70,15 @@ tunings:
   - {name: soft, lambda: 1.0}
   - {name: stiff, lambda: [10.0, 10.0, 20.0]}
 )";
+
+// A campaign on a base scenario of tests/models/ (models of other sizes than the quad-tilt-wing's).
+std::string other_model_campaign(const std::string& base, const std::string& stiff_lambda) {
+  return "name: other-model\nbase: " + (fs::path(TSMPC_SOURCE_DIR) / "tests/models" / base).string() +
+         "\nseed: 3\nsamples: 4\nfactors:\n  plant.scale.k3: {range: [0.5, 1.5]}\n"
+         "  sensors.noise_sigma[0]: {range: [0.001, 0.01]}\n"
+         "tunings:\n  - {name: soft, lambda: 0.2, nc: 4, np: 20}\n  - {name: stiff, lambda: " +
+         stiff_lambda + ", nc: 4, np: 20}\n";
+}
 
 bool same_double(double a, double b) { return (std::isnan(a) && std::isnan(b)) || a == b; }
 
@@ -771,20 +781,21 @@ TEST(CampaignCli, BadInputExitsNonZeroNamingTheInput) {
   const auto [code, err] = run({"merge", (w.dir / "m.db").string(), (w.dir / "o.db").string()});
   EXPECT_NE(code, 0);
   EXPECT_NE(err.find("campaign.file_hash differs"), std::string::npos) << err;
+  // Resuming into a database of another campaign or of another model is bad input, naming both.
+  const auto [code2, err2] = run({"run", other.string(), "--out", db, "-q"});
+  EXPECT_EQ(code2, to_int(ExitCode::bad_input)) << err2;
+  EXPECT_NE(err2.find("campaign.file_hash differs"), std::string::npos) << err2;
+  const auto pair = w.campaign("p.yaml", other_model_campaign("duffing-pair-step.yaml", "[1.0, 2.0]"));
+  const auto [code3, err3] = run({"run", pair.string(), "--out", db, "-q"});
+  EXPECT_EQ(code3, to_int(ExitCode::bad_input)) << err3;
+  EXPECT_NE(err3.find(db + ": model 'qtw'"), std::string::npos) << err3;
+  EXPECT_NE(err3.find("model 'duffing-pair'"), std::string::npos) << err3;
+  EXPECT_EQ(CampaignReader(db).runs().size(), 6u);
 }
 
 // ---- other models and schema 1 ---------------------------------------------------------------------
 
 namespace {
-
-// A campaign on a base scenario of tests/models/ (models of other sizes than the quad-tilt-wing's).
-std::string other_model_campaign(const std::string& base, const std::string& stiff_lambda) {
-  return "name: other-model\nbase: " + (fs::path(TSMPC_SOURCE_DIR) / "tests/models" / base).string() +
-         "\nseed: 3\nsamples: 4\nfactors:\n  plant.scale.k3: {range: [0.5, 1.5]}\n"
-         "  sensors.noise_sigma[0]: {range: [0.001, 0.01]}\n"
-         "tunings:\n  - {name: soft, lambda: 0.2, nc: 4, np: 20}\n  - {name: stiff, lambda: " +
-         stiff_lambda + ", nc: 4, np: 20}\n";
-}
 
 sqlite3* open_db(const fs::path& file) {
   sqlite3* db = nullptr;

@@ -106,6 +106,7 @@ int main(int argc, char** argv) {
     opt.out = out;
     const CampaignSpec spec = load_campaign(campaign_file);
     wire(opt, quiet);
+    check_campaign_inputs(spec, opt);  // another campaign's or another model's database is bad input
     on_error = ExitCode::failure;
     const RunSummary s = run_campaign(spec, opt);
     print_summary(spec, opt, s, out);
