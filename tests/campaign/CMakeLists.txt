@@ -1,6 +1,6 @@
 find_package(SQLite3 REQUIRED)
 add_executable(test_campaign test_campaign.cpp)
-target_link_libraries(test_campaign PRIVATE tsmpc_campaign tsmpc_proc SQLite::SQLite3 GTest::gtest_main tsmpc_warnings)
+target_link_libraries(test_campaign PRIVATE tsmpc_campaign tsmpc_proc tsmpc_test_campaign_schema1 GTest::gtest_main tsmpc_warnings)
 target_compile_definitions(test_campaign PRIVATE
   TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   TSMPC_CAMPAIGN_EXE="$<TARGET_FILE:tsmpc-campaign>")

@@ -16,6 +16,7 @@
 
 #include "campaign/runner.hpp"
 #include "campaign/sampling.hpp"
+#include "campaign_schema1.hpp"
 #include "metrics/indexes.hpp"
 #include "proc/exit_code.hpp"
 #include "proc/process.hpp"
@@ -803,15 +804,6 @@ sqlite3* open_db(const fs::path& file) {
   return db;
 }
 
-void exec(sqlite3* db, const std::string& sql) {
-  char* err = nullptr;
-  if (sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
-    const std::string m = err ? err : "?";
-    sqlite3_free(err);
-    throw std::runtime_error(m + " in: " + sql);
-  }
-}
-
 // The rows of a one-column query.
 std::vector<std::string> strings(const fs::path& file, const std::string& sql, int column = 0) {
   sqlite3* db = open_db(file);
@@ -828,39 +820,21 @@ std::vector<std::string> columns_of(const fs::path& file, const std::string& tab
   return strings(file, "PRAGMA table_info(" + table + ")", 1);
 }
 
-// A copy of a quad-tilt-wing campaign database in schema 1, the layout campaign_db.cpp wrote
-// before databases were sized by the model: 3 channels of rt st ov se varu cse cee each, no model
-// keys, user_version 1. Only the first `keep` runs (by run_key) and their trajectories.
+// A copy of a quad-tilt-wing campaign database in schema 1 (campaign_schema1.hpp): only the
+// first `keep` runs (by run_key) and their trajectories.
 void write_schema1_copy(const fs::path& from, const fs::path& to, int keep) {
-  std::string cols, traj;
-  for (int c = 1; c <= 3; ++c)
-    for (const char* i : {"rt", "st", "ov", "se", "varu", "cse", "cee"}) cols += std::string(", ") + i + std::to_string(c) + " REAL";
-  for (const char* g : {"y", "ym", "ydes", "u", "d"})
-    for (int i = 1; i <= 3; ++i) traj += std::string(", ") + g + std::to_string(i) + " REAL";
+  const std::string names = test::schema1_run_columns();
   sqlite3* db = open_db(to);
-  exec(db, "CREATE TABLE campaign(key TEXT PRIMARY KEY, value TEXT);"
-           "CREATE TABLE tunings(name TEXT PRIMARY KEY, method TEXT NOT NULL, tuning_yaml TEXT NOT NULL);"
-           "CREATE TABLE runs(run_key TEXT PRIMARY KEY, tuning TEXT NOT NULL, sample INTEGER NOT NULL, seed INTEGER NOT NULL,"
-           " factors_json TEXT NOT NULL, status TEXT NOT NULL, diverged INTEGER NOT NULL, outside INTEGER NOT NULL,"
-           " saturated INTEGER NOT NULL, not_settled INTEGER NOT NULL, failed INTEGER NOT NULL, outside_steps INTEGER NOT NULL,"
-           " longest_saturation INTEGER NOT NULL, steps INTEGER NOT NULL" + cols + ", max_abs_error REAL, wall_us REAL, error TEXT);"
-           "CREATE TABLE trajectories(run_key TEXT NOT NULL, step INTEGER NOT NULL, t REAL" + traj +
-           ", PRIMARY KEY(run_key, step)) WITHOUT ROWID;"
-           "CREATE INDEX runs_by_tuning ON runs(tuning, sample);");
-  std::string names = "run_key, tuning, sample, seed, factors_json, status, diverged, outside, saturated, not_settled, "
-                      "failed, outside_steps, longest_saturation, steps";
-  for (int c = 1; c <= 3; ++c)
-    for (const char* i : {"rt", "st", "ov", "se", "varu", "cse", "cee"}) names += std::string(", ") + i + std::to_string(c);
-  names += ", max_abs_error, wall_us, error";
-  exec(db, "ATTACH " + std::string("'") + from.string() + "' AS src;"
-           "INSERT INTO campaign SELECT key, value FROM src.campaign WHERE key NOT IN "
-           "('model', 'ny', 'nu', 'outputs', 'inputs', 'model_sha256', 'model_text');"
-           "UPDATE campaign SET value = '1' WHERE key = 'schema_version';"
-           "INSERT INTO tunings SELECT name, method, tuning_yaml FROM src.tunings;"
-           "INSERT INTO runs(" + names + ") SELECT " + names + " FROM src.runs ORDER BY run_key LIMIT " +
-           std::to_string(keep) + ";"
-           "INSERT INTO trajectories SELECT * FROM src.trajectories WHERE run_key IN (SELECT run_key FROM runs);"
-           "DETACH src; PRAGMA user_version = 1;");
+  test::sqlite_exec(db, test::schema1_sql());
+  test::sqlite_exec(db, "ATTACH '" + from.string() + "' AS src;"
+                    "INSERT INTO campaign SELECT key, value FROM src.campaign WHERE key NOT IN "
+                    "('model', 'ny', 'nu', 'outputs', 'inputs', 'model_sha256', 'model_text');"
+                    "UPDATE campaign SET value = '1' WHERE key = 'schema_version';"
+                    "INSERT INTO tunings SELECT name, method, tuning_yaml FROM src.tunings;"
+                    "INSERT INTO runs(" + names + ") SELECT " + names + " FROM src.runs ORDER BY run_key LIMIT " +
+                    std::to_string(keep) + ";"
+                    "INSERT INTO trajectories SELECT * FROM src.trajectories WHERE run_key IN (SELECT run_key FROM runs);"
+                    "DETACH src;");
   sqlite3_close(db);
 }
 

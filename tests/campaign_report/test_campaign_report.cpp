@@ -15,6 +15,7 @@
 
 #include "campaign/report.hpp"
 #include "campaign/runner.hpp"
+#include "campaign_schema1.hpp"
 #include "proc/exit_code.hpp"
 #include "proc/process.hpp"
 
@@ -496,14 +497,7 @@ TEST(CampaignReport, WritersAndPlotsProduceTheFiles) {
 
 namespace {
 
-void exec(sqlite3* db, const std::string& sql) {
-  char* err = nullptr;
-  if (sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
-    const std::string m = err ? err : "?";
-    sqlite3_free(err);
-    throw std::runtime_error(m + " in: " + sql);
-  }
-}
+using tsmpc::test::sqlite_exec;
 
 std::string sq(const std::string& s) {
   std::string o = "'";
@@ -511,29 +505,16 @@ std::string sq(const std::string& s) {
   return o + "'";
 }
 
-/// A campaign database of `runs`, with trajectories for those in `with_traj`, in schema 1: the
-/// layout campaign_db.cpp wrote before databases were sized by the model (3 channels of rt st ov
-/// se varu cse cee each, user_version 1), which is still read.
+/// A campaign database of `runs`, with trajectories for those in `with_traj`, in schema 1
+/// (campaign_schema1.hpp), which is still read.
 fs::path write_campaign_db(const fs::path& file, const cp::CampaignInfo& info, const std::vector<cp::RunRow>& runs,
                            const std::vector<std::string>& with_traj = {}) {
   sqlite3* db = nullptr;
   if (sqlite3_open(file.c_str(), &db) != SQLITE_OK) throw std::runtime_error("open " + file.string());
-  std::string cols;
-  for (int c = 1; c <= 3; ++c)
-    for (const char* i : {"rt", "st", "ov", "se", "varu", "cse", "cee"}) cols += std::string(", ") + i + std::to_string(c) + " REAL";
-  exec(db, "PRAGMA user_version = 1;"
-           "CREATE TABLE campaign(key TEXT PRIMARY KEY, value TEXT);"
-           "CREATE TABLE tunings(name TEXT PRIMARY KEY, method TEXT, tuning_yaml TEXT);"
-           "CREATE TABLE runs(run_key TEXT PRIMARY KEY, tuning TEXT, sample INTEGER, seed INTEGER, factors_json TEXT,"
-           " status TEXT, diverged INTEGER, outside INTEGER, saturated INTEGER, not_settled INTEGER, failed INTEGER,"
-           " outside_steps INTEGER, longest_saturation INTEGER, steps INTEGER" + cols +
-           ", max_abs_error REAL, wall_us REAL, error TEXT);"
-           "CREATE TABLE trajectories(run_key TEXT, step INTEGER, t REAL, y1 REAL, y2 REAL, y3 REAL, ym1 REAL, ym2 REAL,"
-           " ym3 REAL, ydes1 REAL, ydes2 REAL, ydes3 REAL, u1 REAL, u2 REAL, u3 REAL, d1 REAL, d2 REAL, d3 REAL,"
-           " PRIMARY KEY(run_key, step)) WITHOUT ROWID;");
-  for (const auto& [k, v] : info.meta) exec(db, "INSERT INTO campaign VALUES(" + sq(k) + "," + sq(v) + ");");
+  sqlite_exec(db, tsmpc::test::schema1_sql());
+  for (const auto& [k, v] : info.meta) sqlite_exec(db, "INSERT INTO campaign VALUES(" + sq(k) + "," + sq(v) + ");");
   for (const auto& [k, v] : info.tunings_yaml)
-    exec(db, "INSERT INTO tunings VALUES(" + sq(k) + "," + sq(info.tunings_method.at(k)) + "," + sq(v) + ");");
+    sqlite_exec(db, "INSERT INTO tunings VALUES(" + sq(k) + "," + sq(info.tunings_method.at(k)) + "," + sq(v) + ");");
   auto n = [](double v) {
     if (!std::isfinite(v)) return std::string("NULL");
     std::ostringstream o;
@@ -556,7 +537,7 @@ fs::path write_campaign_db(const fs::path& file, const cp::CampaignInfo& info, c
       for (double v : {o.rt, o.st, o.ov, o.se, i.varu, i.cse, i.cee}) vals += "," + n(v);
     }
     vals += "," + n(r.max_abs_error) + "," + n(r.wall_us) + "," + sq(r.error);
-    exec(db, "INSERT INTO runs VALUES(" + vals + ");");
+    sqlite_exec(db, "INSERT INTO runs VALUES(" + vals + ");");
   }
   for (const auto& key : with_traj)
     for (int k = 0; k < 50; ++k) {
@@ -567,7 +548,7 @@ fs::path write_campaign_db(const fs::path& file, const cp::CampaignInfo& info, c
       for (int c = 0; c < 3; ++c) v += "," + n(0.5 + 0.2 * c);
       for (int c = 0; c < 3; ++c) v += "," + n(0.01 * std::exp(-t));
       for (int c = 0; c < 3; ++c) v += "," + n(0.001 * std::sin(t + c));
-      exec(db, "INSERT INTO trajectories VALUES(" + v + ");");
+      sqlite_exec(db, "INSERT INTO trajectories VALUES(" + v + ");");
     }
   sqlite3_close(db);
   return file;
@@ -645,7 +626,7 @@ TEST(CampaignReport, CliRefusesBadInputsNamingThem) {
   {
     sqlite3* db = nullptr;
     ASSERT_EQ(sqlite3_open(other.c_str(), &db), SQLITE_OK);
-    exec(db, "CREATE TABLE x(a INTEGER); INSERT INTO x VALUES(1);");
+    sqlite_exec(db, "CREATE TABLE x(a INTEGER); INSERT INTO x VALUES(1);");
     sqlite3_close(db);
   }
   r = analyze(tmp, {"campaign", other.string(), "--out", (tmp.path() / "o").string()});

@@ -12,3 +12,9 @@ target_link_options(tsmpc_test_alloc INTERFACE "LINKER:--wrap=malloc,--wrap=call
 add_library(tsmpc_qtw_reference STATIC qtw_reference.cpp)
 target_include_directories(tsmpc_qtw_reference PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(tsmpc_qtw_reference PUBLIC Eigen3::Eigen PRIVATE tsmpc_warnings)
+
+# tsmpc_test_campaign_schema1: the SQL of campaign database schema 1 (campaign_schema1.hpp).
+find_package(SQLite3 REQUIRED)
+add_library(tsmpc_test_campaign_schema1 INTERFACE)
+target_include_directories(tsmpc_test_campaign_schema1 INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(tsmpc_test_campaign_schema1 INTERFACE SQLite::SQLite3)
