@@ -14,6 +14,8 @@
 #include <sstream>
 
 #include "campaign/report.hpp"
+#include "campaign/runner.hpp"
+#include "campaign_schema1.hpp"
 #include "proc/exit_code.hpp"
 #include "proc/process.hpp"
 
@@ -58,7 +60,8 @@ cp::RunRow run(const std::string& tuning, std::int64_t sample, double v, std::ma
   r.run_key = tuning + "/" + std::to_string(sample);
   r.seed = static_cast<std::uint64_t>(sample) + 100;
   r.factors = std::move(factors);
-  for (auto& c : r.channels) c = {v, v, v, v, v, v, v};
+  r.outputs.assign(3, {v, v, v, v});
+  r.inputs.assign(3, {v, v, v});
   r.max_abs_error = v;
   r.steps = 100;
   return r;
@@ -85,6 +88,9 @@ cp::RunRow failing(cp::RunRow r, const char* how) {
   return r;
 }
 
+const cp::CampaignModel kQtw = cp::schema1_model();
+const cp::IndexId kPrimary = cp::index_id(cp::kMaxAbsError, -1, kQtw);
+
 /// A TuningStats with only what the verdict reads: the failure count and the primary median.
 cp::TuningStats stats(const std::string& name, std::size_t fails, std::size_t n, double median) {
   cp::TuningStats t;
@@ -92,14 +98,12 @@ cp::TuningStats stats(const std::string& name, std::size_t fails, std::size_t n,
   t.runs = n;
   t.failures.failed = cp::wilson(fails, n);
   cp::IndexStats s;
-  s.id = {cp::kMaxAbsError, -1};
+  s.id = kPrimary;
   s.q.n = n - fails;
   s.q.median = median;
   t.indexes.push_back(s);
   return t;
 }
-
-const cp::IndexId kPrimary{cp::kMaxAbsError, -1};
 
 }  // namespace
 
@@ -167,21 +171,53 @@ TEST(CampaignReport, WilsonIntervalClosedFormsAndDefinition) {
 }
 
 TEST(CampaignReport, IndexIds) {
-  EXPECT_EQ(cp::parse_index_id("ST.theta").channel, 1);
-  EXPECT_EQ(cp::parse_index_id("ST.theta").index, "ST");
-  EXPECT_EQ(cp::parse_index_id("max_abs_error").channel, -1);
-  EXPECT_EQ(cp::parse_index_id("CEE.psi").name(), "CEE.psi");
+  EXPECT_EQ(cp::parse_index_id("ST.theta", kQtw).channel, 1);
+  EXPECT_EQ(cp::parse_index_id("ST.theta", kQtw).index, "ST");
+  EXPECT_EQ(cp::parse_index_id("max_abs_error", kQtw).channel, -1);
+  // The control indexes are per input, named by the input.
+  EXPECT_EQ(cp::parse_index_id("CEE.tau_psi", kQtw).name(), "CEE.tau_psi");
+  EXPECT_EQ(cp::parse_index_id("CEE.tau_psi", kQtw).channel, 2);
   try {
-    cp::parse_index_id("SDI.phi");
+    cp::parse_index_id("CEE.psi", kQtw);
+    FAIL() << "CEE.psi accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("the inputs of model 'qtw' are tau_phi tau_theta tau_psi"), std::string::npos)
+        << e.what();
+  }
+  try {
+    cp::parse_index_id("SDI.phi", kQtw);
     FAIL() << "SDI.phi accepted";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("'SDI.phi'"), std::string::npos);
   }
-  EXPECT_THROW(cp::parse_index_id("RT.roll"), std::invalid_argument);
-  EXPECT_EQ(cp::all_index_ids().size(), 7u * 3 + 1);
+  EXPECT_THROW(cp::parse_index_id("RT.roll", kQtw), std::invalid_argument);
+  EXPECT_EQ(cp::all_index_ids(kQtw).size(), 7u * 3 + 1);
   cp::RunRow r = run("a", 0, 1);
-  r.channels[2].cse = 42;
-  EXPECT_EQ(cp::index_of(r, cp::parse_index_id("CSE.psi")), 42);
+  r.inputs[2].cse = 42;
+  r.outputs[1].ov = 7;
+  EXPECT_EQ(cp::index_of(r, cp::parse_index_id("CSE.tau_psi", kQtw)), 42);
+  EXPECT_EQ(cp::index_of(r, cp::parse_index_id("OV.theta", kQtw)), 7);
+  // Units from the model's channels.
+  EXPECT_EQ(cp::parse_index_id("SE.psi", kQtw).unit, "rad");
+  EXPECT_EQ(cp::parse_index_id("VARU.tau_phi", kQtw).unit, "(N m)²");
+  EXPECT_EQ(cp::parse_index_id("CSE.tau_phi", kQtw).unit, "(N m)² s");
+  EXPECT_EQ(cp::parse_index_id("max_abs_error", kQtw).unit, "rad");
+  // A model of one output and two inputs: 4 + 2 * 3 + 1 ids, and max_abs_error's unit is the
+  // output's; mixed output units have none.
+  cp::CampaignModel m{"m", {{"level", "V"}}, {{"v1", "V"}, {"v2", ""}}};
+  const auto ids = cp::all_index_ids(m);
+  EXPECT_EQ(ids.size(), 4u + 2 * 3 + 1);
+  EXPECT_EQ(ids[0].name(), "RT.level");
+  EXPECT_EQ(ids[4].name(), "VARU.v1");
+  EXPECT_EQ(ids[5].name(), "VARU.v2");
+  EXPECT_EQ(cp::parse_index_id("SE.level", m).unit, "V");
+  EXPECT_EQ(cp::parse_index_id("VARU.v1", m).unit, "V²");
+  EXPECT_EQ(cp::parse_index_id("CEE.v2", m).unit, "s");
+  EXPECT_EQ(cp::parse_index_id("max_abs_error", m).unit, "V");
+  EXPECT_THROW(cp::parse_index_id("RT.v1", m), std::invalid_argument);
+  EXPECT_THROW(cp::index_id("ST", 1, m), std::invalid_argument);
+  m.outputs.push_back({"angle", "rad"});
+  EXPECT_EQ(cp::parse_index_id("max_abs_error", m).unit, "");
 }
 
 TEST(CampaignReport, TuningStatisticsByHand) {
@@ -189,21 +225,21 @@ TEST(CampaignReport, TuningStatisticsByHand) {
   // (value 1000, must not count), one not settled (value 6, counts: status ok), one error.
   std::vector<cp::RunRow> runs;
   for (int i = 1; i <= 5; ++i) runs.push_back(run("t", i, i));
-  for (auto& c : runs[1].channels) c.st = kNaN;
+  for (auto& c : runs[1].outputs) c.st = kNaN;
   runs.push_back(failing(run("t", 6, 1000), "diverged"));
   runs.push_back(failing(run("t", 7, 6), "not_settled"));
   runs.push_back(failing(run("t", 8, 2000), "error"));
-  const cp::TuningStats t = cp::tuning_stats("t", runs, {}, kPrimary);
+  const cp::TuningStats t = cp::tuning_stats("t", runs, {}, kPrimary, kQtw);
   EXPECT_EQ(t.runs, 8u);
   EXPECT_EQ(t.analysed, 6u);
-  const cp::IndexStats* rt = t.find({"RT", 0});
+  const cp::IndexStats* rt = t.find(cp::index_id("RT", 0, kQtw));
   ASSERT_NE(rt, nullptr);
   EXPECT_EQ(rt->q.n, 6u);  // 1..6
   EXPECT_EQ(rt->undefined, 0u);
   EXPECT_EQ(rt->q.median, 3.5);
   EXPECT_EQ(rt->q.p95, 6);  // ceil(5.7) = 6th
   EXPECT_EQ(rt->worst, 6);
-  const cp::IndexStats* st = t.find({"ST", 2});
+  const cp::IndexStats* st = t.find(cp::index_id("ST", 2, kQtw));
   EXPECT_EQ(st->q.n, 5u);  // 1, 3, 4, 5, 6
   EXPECT_EQ(st->undefined, 1u);
   EXPECT_EQ(st->q.median, 4);
@@ -362,6 +398,7 @@ cp::CampaignInfo info_for_paper_step() {
                {"sampling", "lhs"},
                {"seed", "1"},
                {"created_at", "2026-12-21T00:00:00Z"}};
+  info.model = kQtw;
   const std::string lambda1 =
       "method: manual\nregions:\n"
       "  - {region: 1, nc: 5, np: 29, lambda: [1.0, 1.0, 1.0]}\n  - {region: 2, nc: 5, np: 29, lambda: [1.0, 1.0, 1.0]}\n"
@@ -460,14 +497,7 @@ TEST(CampaignReport, WritersAndPlotsProduceTheFiles) {
 
 namespace {
 
-void exec(sqlite3* db, const std::string& sql) {
-  char* err = nullptr;
-  if (sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
-    const std::string m = err ? err : "?";
-    sqlite3_free(err);
-    throw std::runtime_error(m + " in: " + sql);
-  }
-}
+using tsmpc::test::sqlite_exec;
 
 std::string sq(const std::string& s) {
   std::string o = "'";
@@ -475,27 +505,16 @@ std::string sq(const std::string& s) {
   return o + "'";
 }
 
-/// A campaign database of `runs`, with trajectories for those in `with_traj`.
+/// A campaign database of `runs`, with trajectories for those in `with_traj`, in schema 1
+/// (campaign_schema1.hpp), which is still read.
 fs::path write_campaign_db(const fs::path& file, const cp::CampaignInfo& info, const std::vector<cp::RunRow>& runs,
                            const std::vector<std::string>& with_traj = {}) {
   sqlite3* db = nullptr;
   if (sqlite3_open(file.c_str(), &db) != SQLITE_OK) throw std::runtime_error("open " + file.string());
-  std::string cols;
-  for (int c = 1; c <= 3; ++c)
-    for (const char* i : {"rt", "st", "ov", "se", "varu", "cse", "cee"}) cols += std::string(", ") + i + std::to_string(c) + " REAL";
-  exec(db, "PRAGMA user_version = 1;"
-           "CREATE TABLE campaign(key TEXT PRIMARY KEY, value TEXT);"
-           "CREATE TABLE tunings(name TEXT PRIMARY KEY, method TEXT, tuning_yaml TEXT);"
-           "CREATE TABLE runs(run_key TEXT PRIMARY KEY, tuning TEXT, sample INTEGER, seed INTEGER, factors_json TEXT,"
-           " status TEXT, diverged INTEGER, outside INTEGER, saturated INTEGER, not_settled INTEGER, failed INTEGER,"
-           " outside_steps INTEGER, longest_saturation INTEGER, steps INTEGER" + cols +
-           ", max_abs_error REAL, wall_us REAL, error TEXT);"
-           "CREATE TABLE trajectories(run_key TEXT, step INTEGER, t REAL, y1 REAL, y2 REAL, y3 REAL, ym1 REAL, ym2 REAL,"
-           " ym3 REAL, ydes1 REAL, ydes2 REAL, ydes3 REAL, u1 REAL, u2 REAL, u3 REAL, d1 REAL, d2 REAL, d3 REAL,"
-           " PRIMARY KEY(run_key, step)) WITHOUT ROWID;");
-  for (const auto& [k, v] : info.meta) exec(db, "INSERT INTO campaign VALUES(" + sq(k) + "," + sq(v) + ");");
+  sqlite_exec(db, tsmpc::test::schema1_sql());
+  for (const auto& [k, v] : info.meta) sqlite_exec(db, "INSERT INTO campaign VALUES(" + sq(k) + "," + sq(v) + ");");
   for (const auto& [k, v] : info.tunings_yaml)
-    exec(db, "INSERT INTO tunings VALUES(" + sq(k) + "," + sq(info.tunings_method.at(k)) + "," + sq(v) + ");");
+    sqlite_exec(db, "INSERT INTO tunings VALUES(" + sq(k) + "," + sq(info.tunings_method.at(k)) + "," + sq(v) + ");");
   auto n = [](double v) {
     if (!std::isfinite(v)) return std::string("NULL");
     std::ostringstream o;
@@ -512,10 +531,13 @@ fs::path write_campaign_db(const fs::path& file, const cp::CampaignInfo& info, c
                        "," + std::to_string(r.not_settled) + "," + std::to_string(r.failed) + "," +
                        std::to_string(r.outside_steps) + "," + std::to_string(r.longest_saturation) + "," +
                        std::to_string(r.steps);
-    for (const auto& c : r.channels)
-      for (double v : {c.rt, c.st, c.ov, c.se, c.varu, c.cse, c.cee}) vals += "," + n(v);
+    for (std::size_t c = 0; c < 3; ++c) {
+      const cp::OutputIndexes& o = r.outputs.at(c);
+      const cp::InputIndexes& i = r.inputs.at(c);
+      for (double v : {o.rt, o.st, o.ov, o.se, i.varu, i.cse, i.cee}) vals += "," + n(v);
+    }
     vals += "," + n(r.max_abs_error) + "," + n(r.wall_us) + "," + sq(r.error);
-    exec(db, "INSERT INTO runs VALUES(" + vals + ");");
+    sqlite_exec(db, "INSERT INTO runs VALUES(" + vals + ");");
   }
   for (const auto& key : with_traj)
     for (int k = 0; k < 50; ++k) {
@@ -526,7 +548,7 @@ fs::path write_campaign_db(const fs::path& file, const cp::CampaignInfo& info, c
       for (int c = 0; c < 3; ++c) v += "," + n(0.5 + 0.2 * c);
       for (int c = 0; c < 3; ++c) v += "," + n(0.01 * std::exp(-t));
       for (int c = 0; c < 3; ++c) v += "," + n(0.001 * std::sin(t + c));
-      exec(db, "INSERT INTO trajectories VALUES(" + v + ");");
+      sqlite_exec(db, "INSERT INTO trajectories VALUES(" + v + ");");
     }
   sqlite3_close(db);
   return file;
@@ -604,7 +626,7 @@ TEST(CampaignReport, CliRefusesBadInputsNamingThem) {
   {
     sqlite3* db = nullptr;
     ASSERT_EQ(sqlite3_open(other.c_str(), &db), SQLITE_OK);
-    exec(db, "CREATE TABLE x(a INTEGER); INSERT INTO x VALUES(1);");
+    sqlite_exec(db, "CREATE TABLE x(a INTEGER); INSERT INTO x VALUES(1);");
     sqlite3_close(db);
   }
   r = analyze(tmp, {"campaign", other.string(), "--out", (tmp.path() / "o").string()});
@@ -672,4 +694,92 @@ TEST(CampaignReport, CliMergesShardsAndRefusesBadOnes) {
   // The output onto an input: bad input.
   r = analyze(tmp, {"merge", a.string(), b.string(), a.string()});
   EXPECT_EQ(r.rc, tsmpc::to_int(tsmpc::ExitCode::bad_input));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Campaigns of other models: labelled by the model's outputs and inputs.
+
+TEST(CampaignReport, ACampaignOfAnotherModelIsLabelledByItsChannels) {
+  TempDir tmp;
+  const fs::path file = tmp.path() / "pair.yaml";
+  std::ofstream(file) << "name: pair\nbase: " << TSMPC_SOURCE_DIR << "/tests/models/duffing-pair-step.yaml\n"
+                      << "seed: 2\nsamples: 3\nfactors:\n  plant.scale.k3: {range: [0.5, 1.5]}\n"
+                         "tunings:\n  - {name: soft, lambda: 0.2, nc: 4, np: 20}\n"
+                         "  - {name: stiff, lambda: [1.0, 2.0], nc: 4, np: 20}\n";
+  cp::RunOptions ro;
+  ro.out = tmp.path() / "pair.db";
+  ro.jobs = 2;
+  ro.trajectories = true;
+  ASSERT_TRUE(cp::run_campaign(cp::load_campaign(file), ro).complete);
+  const fs::path out = tmp.path() / "out";
+  const auto r = analyze(tmp, {"--width", "400", "--height", "300", "campaign", ro.out.string(), "--out", out.string()});
+  ASSERT_EQ(r.rc, 0) << r.err;
+  for (const char* s : {"model 'duffing-pair' (2 outputs: position1, position2; 2 inputs: f1, f2)",
+                        "RT, ST, OV and SE per output (position1 [m], position2 [m]), VARU, CSE and CEE per input (f1 [N], f2 [N])",
+                        "| RT.position1 | s |", "| SE.position2 | m |", "| VARU.f2 | N² |", "| CSE.f1 | N² s |",
+                        "| max_abs_error | m |"})
+    EXPECT_NE(r.out.find(s), std::string::npos) << s;
+  for (const char* s : {"phi", "theta", "psi", "rad", "N m", "tau_"}) EXPECT_EQ(r.out.find(s), std::string::npos) << s;
+  // The nominal SDI is computed from the model text the campaign recorded.
+  EXPECT_EQ(r.err.find("nominal SDI"), std::string::npos) << r.err;
+  const std::string idx = read_text(out / "indexes.csv");
+  EXPECT_EQ(std::count(idx.begin(), idx.end(), '\n'), 1 + 2 * (4 * 2 + 3 * 2 + 1)) << idx;
+  EXPECT_NE(idx.find("soft,SE,position2,3,"), std::string::npos) << idx;
+  EXPECT_NE(idx.find("stiff,CEE,f2,3,"), std::string::npos) << idx;
+  for (const char* f : {"box_RT.png", "box_CEE.png", "vs_plant.scale.k3.png", "worst_soft.png", "worst_stiff.png"})
+    EXPECT_TRUE(is_png(out / f)) << f;
+  // --primary names the model's channels.
+  const auto p = analyze(tmp, {"campaign", ro.out.string(), "--out", (tmp.path() / "o2").string(), "--primary", "ST.position2"});
+  EXPECT_EQ(p.rc, 0) << p.err;
+  EXPECT_NE(p.out.find("median of ST.position2"), std::string::npos);
+  const auto bad = analyze(tmp, {"campaign", ro.out.string(), "--out", (tmp.path() / "o3").string(), "--primary", "ST.theta"});
+  EXPECT_EQ(bad.rc, tsmpc::to_int(tsmpc::ExitCode::bad_input));
+  EXPECT_NE(bad.err.find("the outputs of model 'duffing-pair' are position1 position2"), std::string::npos) << bad.err;
+}
+
+TEST(CampaignReport, PlotsOfAModelWithMoreInputsThanOutputs) {
+  TempDir tmp;
+  const cp::CampaignModel m{"tank", {{"level", "cm"}}, {{"pump", "V"}, {"valve", ""}}};
+  std::map<std::string, std::string> meta{{"file_hash", std::string(64, 'c')}, {"base_text", ""}, {"samples", "4"}};
+  cp::put_model(meta, m);
+  const fs::path file = tmp.path() / "tank.db";
+  {
+    cp::CampaignWriter w(file, meta);
+    std::vector<cp::RunRow> rows;
+    std::vector<std::vector<cp::TrajectoryRow>> trajs;
+    for (int s = 0; s < 4; ++s)
+      for (const char* t : {"a", "b"}) {
+        cp::RunRow r = run(t, s, 0.1 * (s + 1) * (t[0] == 'a' ? 1 : 2), {{"plant.scale.k", 0.8 + 0.1 * s}});
+        r.outputs.resize(1);
+        r.inputs.resize(2);
+        rows.push_back(r);
+        std::vector<cp::TrajectoryRow> traj;
+        for (int k = 0; k < 20; ++k)
+          traj.push_back({k, 0.5 * k, {1 - std::exp(-0.1 * k)}, {1.01 - std::exp(-0.1 * k)}, {1}, {0.5, 0.2}, {0.01, 0}});
+        trajs.push_back(traj);
+      }
+    // A row sized for another model is refused by name.
+    cp::RunRow wrong = rows[0];
+    wrong.run_key = "a/99";
+    wrong.outputs.resize(3);
+    try {
+      w.write({wrong});
+      FAIL() << "a 3-output row accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("run a/99: 3 outputs and 2 inputs for a database of model 'tank'"),
+                std::string::npos)
+          << e.what();
+    }
+    w.write(rows, trajs);
+  }
+  const cp::CampaignReader reader(file);
+  EXPECT_EQ(reader.model(), m);
+  EXPECT_EQ(reader.trajectory("b/3").at(7).u, (std::vector<double>{0.5, 0.2}));
+  const auto rep = cp::analyze_campaign(reader);
+  EXPECT_EQ(rep.tunings[0].indexes.size(), 4u * 1 + 3 * 2 + 1);
+  EXPECT_NE(rep.tunings[0].find(cp::parse_index_id("CSE.valve", m)), nullptr);
+  const auto files = cp::plot_campaign(rep, &reader, tmp.path() / "plots", {400, 300, "gnuplot"});
+  // 8 box plots, 1 factor, 2 worst runs (one output row beside two input rows).
+  ASSERT_EQ(files.size(), 11u);
+  for (const auto& f : files) EXPECT_TRUE(is_png(f)) << f;
 }
