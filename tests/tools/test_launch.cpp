@@ -492,6 +492,33 @@ services:
   EXPECT_NE(out.find("restart limit reached"), std::string::npos) << out;
 }
 
+// Exit code 2 is bad input: a restart would read the same input again, so the service is not
+// restarted and the whole deployment stops, with one line naming the service and its error.
+// The steady service would run for an hour; the launcher ends because it stops it.
+TEST(LaunchUp, BadInputIsNotRestartedAndStopsTheDeploymentNamingTheCause) {
+  TempDir dir;
+  write_file(dir / "compose.yaml", R"(
+services:
+  steady:
+    command: sh -c 'echo up > up.txt; exec sleep 3600'
+  refuses:
+    command: ["sh", "-c", 'echo run >> runs.txt; printf "\033[31mrefuses: error: scenario.stpes: unknown key\033[0m\n" >&2; exit 2']
+    restart: on-failure:3
+    depends_on: [steady]
+)");
+  Launcher l(dir, {"up", "-f", "compose.yaml", "-p", dir.project(), "--no-clean-shm"});
+  ASSERT_EQ(l.wait(), 2) << l.output();
+  EXPECT_EQ(lines_of(read_file(dir / "runs.txt")).size(), 1U) << "never restarted";
+  const auto out = l.output();
+  EXPECT_NE(out.find("refuses: exited with code 2 (bad input; not restarted): refuses: error: scenario.stpes: unknown key\n"),
+            std::string::npos)
+      << out;
+  EXPECT_EQ(out.find("restarting"), std::string::npos) << out;
+  EXPECT_NE(out.find("stopping all services: 'refuses' refused its input"), std::string::npos) << out;
+  EXPECT_NE(out.find("steady: killed by SIGTERM (code 143) (stopped)"), std::string::npos) << out;
+  EXPECT_EQ(out.find("\033["), std::string::npos) << "the escapes reach a pipe";
+}
+
 TEST(LaunchUp, AlwaysRestartsUntilStopped) {
   TempDir dir;
   write_file(dir / "compose.yaml", R"(

@@ -153,6 +153,7 @@ struct Runtime {
   std::string container;   // engine runs: this start's container name
   bool container_up = false;  // its start event was seen (signals can be forwarded)
   bool killed = false;     // SIGKILL sent
+  std::string last_error;  // its last output line that reports an error (the cause a bad-input exit names)
   Clock::time_point started{}, restart_at{}, kill_at{};
   double started_wall = 0;
   milliseconds backoff{100};
@@ -168,6 +169,7 @@ class Supervisor {
  public:
   Supervisor(const Project& p, const UpOptions& o) : project_(p), opt_(o) {
     exit_with_ = opt_.exit_with.empty() ? p.exit_with : opt_.exit_with;
+    tty_ = ::isatty(::fileno(opt_.out)) == 1;
     for (const auto& s : p.services) {
       rt_.emplace_back();
       rt_.back().svc = &s;
@@ -231,6 +233,8 @@ class Supervisor {
   bool stopping_ = false;
   int stop_requests_ = 0;
   bool failure_ = false;
+  bool bad_input_ = false;  // a service exited with code 2
+  bool tty_ = false;        // the output is a terminal (keeps the services' colours)
   std::optional<int> exit_with_code_;
   bool dirty_ = true;
   std::vector<std::string> containers_;  // every container name started (engine runs)
@@ -296,8 +300,26 @@ void Supervisor::release_held_signals() {
   }
 }
 
-void Supervisor::print_line(std::size_t svc, std::string_view line) {
-  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+// Fast DDS colours its log lines; a log file or a pipe gets them without the escapes.
+std::string without_ansi(std::string_view line) {
+  std::string out;
+  out.reserve(line.size());
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    if (line[i] == '\x1b' && i + 1 < line.size() && line[i + 1] == '[') {
+      std::size_t j = i + 2;
+      while (j < line.size() && !(line[j] >= '@' && line[j] <= '~')) ++j;
+      i = j;
+      continue;
+    }
+    out += line[i];
+  }
+  return out;
+}
+
+void Supervisor::print_line(std::size_t svc, std::string_view raw) {
+  if (!raw.empty() && raw.back() == '\r') raw.remove_suffix(1);
+  const std::string line = tty_ ? std::string(raw) : without_ansi(raw);
+  if (line.find("error") != std::string::npos) rt_[svc].last_error = without_ansi(line);
   std::string out = rt_[svc].svc->name;
   out.resize(width_, ' ');
   out += " | ";
@@ -425,6 +447,22 @@ void Supervisor::on_exit(Runtime& r, const proc::Exit& status) {
   if (r.state == State::Stopping || stopping_) {
     spdlog::info("{}: {} (stopped)", s.name, exit_description(status));
     r.state = State::Stopped;
+    return;
+  }
+  if (code == to_int(ExitCode::bad_input)) {
+    // Its input is wrong: a restart reads the same input again. The deployment cannot run as
+    // configured, so it stops now, naming the cause (the service's error line, read to the end).
+    for (auto& st : streams_)
+      if (rt_[st.svc].svc == r.svc) {
+        bool eof = false;
+        read_stream(st, eof);
+      }
+    r.state = State::Exited;
+    failure_ = bad_input_ = true;
+    spdlog::error("{}: exited with code 2 (bad input; not restarted): {}", s.name,
+                  r.last_error.empty() ? std::string("see its output above") : r.last_error);
+    if (s.name == exit_with_) exit_with_code_ = code;
+    begin_stop("'" + s.name + "' refused its input");
     return;
   }
   bool restart = false;
@@ -741,6 +779,10 @@ int Supervisor::run() {
   if (exit_with_code_) {
     spdlog::info("exit code {} (from '{}')", *exit_with_code_, exit_with_);
     return *exit_with_code_;
+  }
+  if (bad_input_) {
+    spdlog::error("a service refused its input; exit code 2");
+    return to_int(ExitCode::bad_input);
   }
   if (failure_) spdlog::error("a service failed; exit code 1");
   return to_int(failure_ ? ExitCode::failure : ExitCode::ok);
