@@ -59,6 +59,11 @@ class System : public tsmpc::test::SystemTest {
   // tsmpc-sim on system_, then the distributed lockstep run of the same file: the recording is
   // complete and equals the in-process CSV to `tol`. Sets `run` to the recorded run id.
   void expect_system_equals_sim(double tol, std::string& run);
+  // `tsmpc-launch up` of deploy/compose.yaml with TSMPC_SYSTEM naming `system` (lockstep): the
+  // launcher starts one worker per vertex from the one per-region service, and the recording (V
+  // regions per step) equals the in-process loop's to the last bit. It waits only for the
+  // launcher's exit.
+  void expect_launch_equals_sim(const std::string& system, std::size_t steps, int vertices);
 
   // A participant of the deployment announced as "gate" (kGate, for a plant's --wait-for):
   // reads the RunEvent topic until a READY whose source is `source` came from any participant
@@ -177,6 +182,41 @@ void System::expect_system_equals_sim(double tol, std::string& run) {
   run = only_run(r);
   check_complete(r, run, 100);
   expect_equal_to_sim(r, run, csv, *tsmpc::control::load_system_config(system_).model, tol);
+}
+
+void System::expect_launch_equals_sim(const std::string& system, std::size_t steps, int vertices) {
+  const std::string csv = dir_ + "/sim.csv";
+  Process sim("sim", {kBin + "/tsmpc-sim", "--config", system, "--out", csv, "--quiet"}, dir_ + "/sim.log");
+  const auto src = sim.wait(60s);
+  ASSERT_TRUE(src);
+  ASSERT_EQ(*src, 0);
+  const std::string project = "tsmpc-it" + std::to_string(vertices) + "-" + std::to_string(domain_);
+  auto& up = spawn(project,
+                     {kBin + "/tsmpc-launch", "up", "-f", tsmpc::test::kSrc + "/deploy/compose.yaml", "--bin-dir", kBin,
+                      "-p", project},
+                     {{"TSMPC_SYSTEM", system}, {"TSMPC_DOMAIN", std::to_string(domain_)}, {"TSMPC_MODE", "lockstep"},
+                      {"TSMPC_DB", db_}});
+  const auto rc = up.wait(300s);
+  const std::string log = tsmpc::test::read_file(up.log_file());
+  ASSERT_TRUE(rc.has_value()) << "the launcher did not end\n" << tail(log, 6000);
+  ASSERT_EQ(*rc, 0) << tail(log, 6000);
+  EXPECT_NE(log.find(std::to_string(vertices) + " regions (the model of " + system + ")"), std::string::npos) << log;
+  for (int r = 1; r <= vertices; ++r)
+    EXPECT_NE(log.find("mpc-oa" + std::to_string(r) + ": started"), std::string::npos) << "mpc-oa" << r;
+  EXPECT_EQ(log.find("mpc-oa" + std::to_string(vertices + 1)), std::string::npos);
+  // The plant's throughput, for the record (docs/launch.md).
+  if (const auto at = log.find(" steps/s)"); at != std::string::npos) {
+    const auto from = log.rfind('(', at);
+    RecordProperty("plant_steps_per_s", log.substr(from + 1, at - from - 1));
+    std::cout << "plant: " << log.substr(log.rfind('\n', at) + 1, log.find('\n', at) - log.rfind('\n', at) - 1) << "\n";
+  }
+  tsmpc::recording::RunReader r(db_);
+  const std::string run = only_run(r);
+  check_complete(r, run, steps);
+  const auto model = tsmpc::control::load_system_config(system).model;
+  ASSERT_EQ(model->nv(), vertices);
+  EXPECT_EQ(r.local_control(run).size(), static_cast<std::size_t>(vertices) * steps);
+  expect_equal_to_sim(r, run, csv, *model, 0.0, steps);
 }
 
 }  // namespace

@@ -50,45 +50,16 @@ TEST_F(System, LockstepOfAnotherModelEqualsInProcessLoopBitForBit) {
   expect_system_equals_sim(0.0, run);
 }
 
-// A model of 16 vertices (tests/models/duffing-pair.yaml, 4 premises) launched as the deployment
-// is, by `tsmpc-launch up` of deploy/compose.yaml with TSMPC_SYSTEM naming it: the launcher
-// starts 16 workers from the one per-region service, and the lockstep recording (16 regions per
-// step) equals the in-process loop's to the last bit. It waits only for the launcher's exit.
+// A model of 16 vertices (tests/models/duffing-pair.yaml, 4 premises) launched as the deployment is.
 TEST_F(System, SixteenWorkersFromTheComposeFileEqualTheInProcessLoopBitForBit) {
-  system_ = tsmpc::test::kSrc + "/tests/models/duffing-pair-step.yaml";
-  constexpr std::size_t kSteps = 60;  // the scenario's
-  const std::string csv = dir_ + "/sim.csv";
-  Process sim("sim", {kBin + "/tsmpc-sim", "--config", system_, "--out", csv, "--quiet"}, dir_ + "/sim.log");
-  const auto src = sim.wait(60s);
-  ASSERT_TRUE(src);
-  ASSERT_EQ(*src, 0);
-  const std::string project = "tsmpc-it16-" + std::to_string(domain_);
-  auto& up = spawn(project,
-                   {kBin + "/tsmpc-launch", "up", "-f", tsmpc::test::kSrc + "/deploy/compose.yaml", "--bin-dir", kBin,
-                    "-p", project},
-                   {{"TSMPC_SYSTEM", system_}, {"TSMPC_DOMAIN", std::to_string(domain_)}, {"TSMPC_MODE", "lockstep"},
-                    {"TSMPC_DB", db_}});
-  const auto rc = up.wait(300s);
-  const std::string log = tsmpc::test::read_file(up.log_file());
-  ASSERT_TRUE(rc.has_value()) << "the launcher did not end\n" << tail(log, 6000);
-  ASSERT_EQ(*rc, 0) << tail(log, 6000);
-  EXPECT_NE(log.find("16 regions (the model of " + system_ + ")"), std::string::npos) << log;
-  for (int r = 1; r <= 16; ++r)
-    EXPECT_NE(log.find("mpc-oa" + std::to_string(r) + ": started"), std::string::npos) << "mpc-oa" << r;
-  EXPECT_EQ(log.find("mpc-oa17"), std::string::npos);
-  // The plant's throughput, for the record (docs/launch.md).
-  if (const auto at = log.find(" steps/s)"); at != std::string::npos) {
-    const auto from = log.rfind('(', at);
-    RecordProperty("plant_steps_per_s", log.substr(from + 1, at - from - 1));
-    std::cout << "plant: " << log.substr(log.rfind('\n', at) + 1, log.find('\n', at) - log.rfind('\n', at) - 1) << "\n";
-  }
-  tsmpc::recording::RunReader r(db_);
-  const std::string run = only_run(r);
-  check_complete(r, run, kSteps);
-  const auto model = tsmpc::control::load_system_config(system_).model;
-  ASSERT_EQ(model->nv(), 16);
-  EXPECT_EQ(r.local_control(run).size(), 16 * kSteps);
-  expect_equal_to_sim(r, run, csv, *model, 0.0, kSteps);
+  expect_launch_equals_sim(tsmpc::test::kSrc + "/tests/models/duffing-pair-step.yaml", 60, 16);
+}
+
+// The quadruple tank at its non-minimum-phase point (deploy/config/quadtank-nonmin-phase.yaml:
+// 4 premises, 16 vertices, 400 steps of 5 s, the model's parameters changed by the system file)
+// launched as the deployment is: the recording equals the in-process loop bit for bit.
+TEST_F(System, QuadrupleTankSixteenWorkersEqualTheInProcessLoopBitForBit) {
+  expect_launch_equals_sim(tsmpc::test::kSrc + "/deploy/config/quadtank-nonmin-phase.yaml", 400, 16);
 }
 
 namespace {
