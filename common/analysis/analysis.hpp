@@ -122,6 +122,25 @@ struct ChannelIndexes {
   std::string note;
 };
 
+/// One step of one output's reference: where the reference of output `output` changes (or, at
+/// sample 0, differs from the output), to the sample before the next step of any output or the
+/// record's end.
+/// The step indexes are metrics::step_indexes on that segment, times from the step.
+struct ReferenceStep {
+  std::size_t output = 0;  ///< 0-based
+  std::int64_t k = 0;      ///< the sample the new reference first applies at
+  double t = 0;            ///< its time
+  std::int64_t samples = 0;  ///< the segment's length
+  double y0 = 0, r = 0;    ///< the output at the step, the reference after it
+  double rt = 0, st = 0, ov = 0;  ///< NaN when undefined (see note)
+  double se = 0;           ///< |r - y| at the segment's last sample
+  bool rose = false, settled = false;
+  /// max |y_j - ydes_j| over the other outputs j in the segment: the step's interaction with
+  /// them; NaN when another output's reference steps at the same sample.
+  double interaction = 0;
+  std::string note;
+};
+
 struct RegionHealth {
   int region = 1;
   metrics::Summary solve_us{0, 0, 0, 0, 0};  ///< n = 0 when the region never answered
@@ -163,7 +182,8 @@ struct RunReport {
   std::int64_t steps = 0;  ///< plant_state rows
   double Ts = 0;           ///< from the config, else from the sample times
   std::string model;  ///< the name of the model the run flew (model_of_run)
-  std::vector<ChannelIndexes> channels;  ///< max(ny, nu) of them
+  std::vector<ChannelIndexes> channels;  ///< max(ny, nu) of them; an output's step indexes are its first reference step's
+  std::vector<ReferenceStep> reference_steps;  ///< every output's, in time order (then output order)
 
   bool sdi_available = false;
   std::string sdi_note;  ///< why SDI is unavailable, or how it was computed

@@ -4,7 +4,10 @@
 #include <cstdio>
 #include <limits>
 #include <nlohmann/json.hpp>
+#include <span>
 #include <unordered_map>
+
+#include <fmt/format.h>
 
 #include "analysis/analysis.hpp"
 #include "control/prediction.hpp"
@@ -333,12 +336,81 @@ void stability(RunReport& rep, const control::SystemConfig& cfg, const RunTables
 
 void add_note(ChannelIndexes& c, const std::string& note) { c.note += std::string(c.note.empty() ? "" : "; ") + note; }
 
-// Output i's step indexes.
+// The samples at which output i's reference steps: 0 when it differs from the output there, and
+// every change after.
+std::vector<std::int64_t> step_samples(const RunSeries& s, std::size_t i) {
+  std::vector<std::int64_t> out;
+  const auto& r = s.ydes[i];
+  for (std::size_t k = 0; k < r.size(); ++k)
+    if (k == 0 ? r[0] != s.y[i][0] : r[k] != r[k - 1]) out.push_back(static_cast<std::int64_t>(k));
+  return out;
+}
+
+// Every output's reference steps, each measured on its segment: from the step to the sample
+// before the next step of any output (whose response would otherwise count as this one's).
+std::vector<ReferenceStep> reference_steps(const RunSeries& s, double Ts) {
+  std::vector<ReferenceStep> out;
+  const std::size_t ny = s.outputs.size();
+  std::vector<std::vector<std::int64_t>> at(ny);
+  for (std::size_t i = 0; i < ny; ++i) at[i] = step_samples(s, i);
+  for (std::size_t i = 0; i < ny; ++i)
+    for (std::size_t n = 0; n < at[i].size(); ++n) {
+      ReferenceStep st;
+      st.output = i;
+      st.k = at[i][n];
+      const auto kk = static_cast<std::size_t>(st.k);
+      std::size_t end = s.y[i].size();  // the next step of any output ends the segment
+      for (const auto& other : at)
+        for (const auto k : other)
+          if (k > st.k) end = std::min(end, static_cast<std::size_t>(k));
+      st.t = s.t[kk];
+      st.samples = static_cast<std::int64_t>(end - kk);
+      st.y0 = s.y[i][kk];
+      st.r = s.ydes[i][kk];
+      st.se = std::abs(st.r - s.y[i][end - 1]);
+      try {
+        const auto m = metrics::step_indexes(std::span<const double>(s.y[i]).subspan(kk, end - kk), Ts, st.y0, st.r);
+        st.rt = m.rise_time, st.st = m.settling_time, st.ov = m.overshoot_pct;
+        st.rose = m.rose, st.settled = m.settled;
+        if (!m.rose) st.note = "never reaches 90 % of the step";
+        else if (!m.settled) st.note = "not settled before the next reference step";
+      } catch (const std::exception& e) {
+        st.rt = st.st = st.ov = kNaN;
+        st.note = std::string("step indexes undefined: ") + e.what();
+      }
+      bool alone = true;
+      for (std::size_t j = 0; j < ny; ++j)
+        if (j != i && std::find(at[j].begin(), at[j].end(), st.k) != at[j].end()) alone = false;
+      st.interaction = alone ? 0.0 : kNaN;
+      for (std::size_t j = 0; alone && j < ny; ++j)
+        for (std::size_t k = kk; j != i && k < end; ++k)
+          st.interaction = std::max(st.interaction, std::abs(s.y[j][k] - s.ydes[j][k]));
+      out.push_back(st);
+    }
+  std::stable_sort(out.begin(), out.end(), [](const ReferenceStep& a, const ReferenceStep& b) { return a.k < b.k; });
+  return out;
+}
+
+// Output i's step indexes: those of its first reference step, on that step's segment (the whole
+// record for a single step at t = 0); SE at the record's end against the last reference.
 void output_indexes(const RunReport& rep, ChannelIndexes& c, std::size_t i) {
   const RunSeries& s = rep.series;
   c.output = s.outputs[i].name;
   c.y0 = s.y[i].front();
   c.r = s.ydes[i].back();
+  const auto first = std::find_if(rep.reference_steps.begin(), rep.reference_steps.end(),
+                                  [&](const ReferenceStep& st) { return st.output == i; });
+  if (first != rep.reference_steps.end() && (first->k != 0 || first->samples != static_cast<std::int64_t>(s.y[i].size()))) {
+    c.y0 = first->y0;
+    c.rt = first->rt, c.st = first->st, c.ov = first->ov;
+    c.rose = first->rose, c.settled = first->settled;
+    c.se = std::abs(c.r - s.y[i].back());
+    const auto n = std::count_if(rep.reference_steps.begin(), rep.reference_steps.end(),
+                                 [&](const ReferenceStep& st) { return st.output == i; });
+    c.note = fmt::format("RT, ST, OV of the first of {} reference steps (t = {:g} s, to {:g})", n, first->t, first->r);
+    if (!first->note.empty()) c.note += ": " + first->note;
+    return;
+  }
   try {
     const auto st = metrics::step_indexes(s.y[i], rep.Ts, c.y0, c.r);
     c.rt = st.rise_time;
@@ -504,6 +576,7 @@ RunReport analyze_run(const recording::RunReader& reader, const std::string& run
     rep.certificate = "certificate unavailable: " + cfg_why;
   }
   if (!rep.sdi_available) rep.sdi = kNaN;
+  rep.reference_steps = reference_steps(rep.series, rep.Ts);
   for (std::size_t i = 0; i < rep.channels.size(); ++i) channel_indexes(rep, i, t, cfg_why);
   completeness(rep, reader, t, planned_steps);
   return rep;

@@ -221,6 +221,26 @@ void write_completeness(std::ostream& out, const RunReport& r) {
 
 }  // namespace
 
+// Every reference step when the run has more than the one at t = 0 (which the indexes above are).
+void write_reference_steps(std::ostream& out, const RunReport& r) {
+  const auto& steps = r.reference_steps;
+  if (steps.empty() || (steps.size() <= r.series.outputs.size() &&
+                        std::all_of(steps.begin(), steps.end(), [](const ReferenceStep& s) { return s.k == 0; })))
+    return;
+  const UnitColumn y(r.series.outputs);
+  out << "## Reference steps\n\n"
+      << "Each output's steps, measured from the step to the sample before the next step of any output; "
+         "interaction: the largest |y - y_des| of the other outputs meanwhile (- when one of them steps too).\n\n"
+      << "| t [s] | output | from | to | RT [s] | ST [s] | OV [%] | SE at its end" << y.header()
+      << " | interaction" << y.header() << " | note |\n|---:|---|---:|---:|---:|---:|---:|---:|---:|---|\n";
+  for (const auto& s : steps)
+    out << "| " << md_num(s.t) << " | " << r.series.outputs[s.output].name << " | " << md_num(s.y0) << " | "
+        << md_num(s.r) << " | " << md_num(s.rt) << " | " << md_num(s.st) << " | " << md_num(s.ov) << " | "
+        << y.cell(md_num(s.se), s.output) << " | " << (std::isnan(s.interaction) ? "-" : md_num(s.interaction))
+        << " | " << md_cell(s.note) << " |\n";
+  out << "\n";
+}
+
 void write_markdown(std::ostream& out, const RunReport& r) {
   out << "# Run " << r.info.run_id << "\n\n";
   for (const auto& w : r.warnings) out << "> **WARNING:** " << w << "\n";
@@ -248,6 +268,7 @@ void write_markdown(std::ostream& out, const RunReport& r) {
       << r.sdi_note << ".\n\n";
   out << "Blended-loop stability certificate (unconstrained region, `tsmpc-tune certify` for the decay rate): "
       << r.certificate << ".\n\n";
+  write_reference_steps(out, r);
   write_saturation(out, r);
   write_health(out, r);
   write_completeness(out, r);
@@ -365,6 +386,12 @@ void write_json(const std::filesystem::path& file, const RunReport& r) {
                     {"recorded", m.recorded ? nlohmann::json(*m.recorded) : nlohmann::json(nullptr)}, {"why", m.why}});
   j["actuation"] = {{"checked", r.actuation.checked}, {"holds", r.actuation.holds}, {"mismatches", mism}};
   j["certificate"] = {{"available", r.certificate_available}, {"certified", r.certified}, {"verdict", r.certificate}};
+  j["reference_steps"] = nlohmann::json::array();
+  for (const auto& st : r.reference_steps)
+    j["reference_steps"].push_back({{"output", r.series.outputs[st.output].name}, {"step", st.k}, {"t", st.t},
+                                    {"samples", st.samples}, {"y0", jnum(st.y0)}, {"r", jnum(st.r)}, {"RT", jnum(st.rt)},
+                                    {"ST", jnum(st.st)}, {"OV", jnum(st.ov)}, {"SE", jnum(st.se)}, {"rose", st.rose},
+                                    {"settled", st.settled}, {"interaction", jnum(st.interaction)}, {"note", st.note}});
   for (const auto& c : r.channels)
     j["channels"].push_back({{"output", c.output}, {"input", c.input}, {"y0", c.y0},   {"r", c.r},
                              {"RT", jnum(c.rt)},   {"ST", jnum(c.st)},   {"OV", jnum(c.ov)},

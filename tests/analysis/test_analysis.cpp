@@ -962,3 +962,74 @@ TEST(Analysis, ARowNotOfTheModelsSizeIsRefused) {
         << e.what();
   }
 }
+
+// A scenario with several reference steps (the quadruple tank at P-: y1 steps at 0, 1000 and
+// 1500 s, y2 at 500 and 1500 s): each step is measured on its own segment, from the step to the
+// sample before the next step of any output, with metrics::step_indexes on the outputs this test
+// recomputes from the recorded true levels (y = kc h); the channel's RT/ST/OV are its output's
+// first step's, its SE the record's last sample against the last reference.
+TEST(Analysis, EveryReferenceStepIsMeasuredOnItsOwnSegment) {
+  TempDir tmp;
+  const fs::path db = tmp.path() / "tank.db";
+  const std::string cfg = std::string(TSMPC_SOURCE_DIR) + "/deploy/config/quadtank-min-phase.yaml";
+  const auto sim = tool(tmp, "simulate '" + cfg + "' --db '" + db.string() + "' --run tank");
+  ASSERT_EQ(sim.rc, 0) << sim.err;
+  const rec::RunReader reader(db);
+  const auto rep = an::analyze_run(reader, "tank");
+  const auto ps = reader.plant_state("tank");
+  ASSERT_EQ(ps.size(), 400u);
+  const double kc = 0.5, Ts = 5.0;
+  struct Expected {
+    std::size_t output;
+    std::size_t k, end;
+    double r;
+  };
+  const std::vector<Expected> want{{0, 0, 100, 6.7}, {1, 100, 200, 5.85}, {0, 200, 300, 5.7}, {0, 300, 400, 6.2},
+                                   {1, 300, 400, 6.85}};
+  ASSERT_EQ(rep.reference_steps.size(), want.size());
+  for (std::size_t n = 0; n < want.size(); ++n) {
+    const auto& w = want[n];
+    const auto& got = rep.reference_steps[n];
+    SCOPED_TRACE("step " + std::to_string(n));
+    EXPECT_EQ(got.output, w.output);
+    EXPECT_EQ(got.k, static_cast<std::int64_t>(w.k));
+    EXPECT_EQ(got.samples, static_cast<std::int64_t>(w.end - w.k));
+    EXPECT_DOUBLE_EQ(got.r, w.r);
+    std::vector<double> y;
+    for (std::size_t k = w.k; k < w.end; ++k) y.push_back(kc * ps[k].x_true[w.output]);
+    const auto m = tsmpc::metrics::step_indexes(y, Ts, y.front(), w.r);
+    EXPECT_NEAR(got.y0, y.front(), 1e-12);
+    EXPECT_NEAR(got.rt, m.rise_time, 1e-9);
+    EXPECT_NEAR(got.st, m.settling_time, 1e-9);
+    EXPECT_NEAR(got.ov, m.overshoot_pct, 1e-9);
+    EXPECT_NEAR(got.se, std::abs(w.r - y.back()), 1e-12);
+    // The other output's largest error meanwhile, unless it steps at the same sample.
+    if (w.k == 300) {
+      EXPECT_TRUE(std::isnan(got.interaction));
+    } else {
+      double worst = 0;
+      for (std::size_t k = w.k; k < w.end; ++k)
+        worst = std::max(worst, std::abs(kc * ps[k].x_true[1 - w.output] - ps[k].ydes[1 - w.output]));
+      EXPECT_NEAR(got.interaction, worst, 1e-12);
+      EXPECT_GT(got.interaction, 0.0);
+    }
+  }
+  ASSERT_EQ(rep.channels.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    const auto& first = rep.reference_steps[i];  // y1's at 0 s, y2's at 500 s
+    EXPECT_EQ(rep.channels[i].rt, first.rt);
+    EXPECT_EQ(rep.channels[i].st, first.st);
+    EXPECT_EQ(rep.channels[i].ov, first.ov);
+    EXPECT_NEAR(rep.channels[i].se, std::abs(rep.channels[i].r - kc * ps.back().x_true[i]), 1e-12);
+  }
+  std::ostringstream md;
+  an::write_markdown(md, rep);
+  EXPECT_NE(md.str().find("## Reference steps"), std::string::npos);
+  // The paper's single step at t = 0 has no such section: its indexes are the table's.
+  const auto one = an::analyze_run(rec::RunReader(record(tmp.path() / "qtw.db", run_lambda1(), "r1")), "r1");
+  ASSERT_EQ(one.reference_steps.size(), 3u);
+  for (const auto& s : one.reference_steps) EXPECT_EQ(s.samples, one.steps);
+  std::ostringstream md1;
+  an::write_markdown(md1, one);
+  EXPECT_EQ(md1.str().find("## Reference steps"), std::string::npos);
+}
