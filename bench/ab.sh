@@ -39,7 +39,7 @@ out, pairs = sys.argv[1], int(sys.argv[2])
 def parse(f):
     t = open(f).read()
     m = re.search(r"not observed: median of \d+ runs \(min, max\), plant's report \| (\d+) \((\d+), (\d+)\)", t)
-    cpu = re.search(r"\*\*all 8 processes\*\* \| \*\*(\d+)\*\* \| \*\*([\d.]+)\*\*", t)
+    cpu = re.search(r"\*\*all \d+ processes\*\* \| \*\*(\d+)\*\* \| \*\*([\d.]+)\*\*", t)
     return (int(m.group(1)) if m else None, int(cpu.group(1)) if cpu else None, float(cpu.group(2)) if cpu else None)
 res = {s: [parse(f"{out}/{s}-{p}.txt") for p in range(1, pairs + 1)] for s in "AB"}
 med = {s: [statistics.median([r[i] for r in res[s] if r[i] is not None]) for i in range(3)] for s in "AB"}

@@ -52,8 +52,8 @@ run_bench() {  # run_bench TAG -> "steps_s cpu_us_8 missed_line"
   local out=$work/$1.txt
   "$bin/dds_bench" "${extra[@]}" >"$out" 2>&1 || { echo "dds_bench failed ($1):" >&2; tail -20 "$out" >&2; exit 1; }
   local sps cpu miss
-  sps=$(grep -m1 '8 processes, not observed: median' "$out" | awk -F'|' '{print $3}' | awk '{print $1}')
-  cpu=$(grep -m1 'all 8 processes' "$out" | awk -F'|' '{print $3}' | tr -d '* ')
+  sps=$(grep -m1 'loop processes, not observed: median' "$out" | awk -F'|' '{print $3}' | awk '{print $1}')
+  cpu=$(grep -m1 -E 'all [0-9]+ processes' "$out" | awk -F'|' '{print $3}' | tr -d '* ')
   miss=$(grep -m1 '^realtime, unobserved' "$out" | sed 's/^realtime, unobserved-1: //' || true)
   echo "$sps $cpu ${miss:--}"
 }

@@ -208,7 +208,7 @@ std::string field_after(const std::string& text, const std::string& key) {
   return text.substr(b, e - b);
 }
 
-// One run of the 8 processes. observe: the bench's own best-effort readers on every loop topic
+// One run of the loop processes (V + 4: plant, estimator, V workers, blender, recorder). observe: the bench's own best-effort readers on every loop topic
 // (latency); without them the bench reads only the run events (throughput without the
 // observer's ~7 extra deliveries per step).
 struct RunResult {
@@ -274,9 +274,9 @@ RunResult run_system(const fs::path& bin, const fs::path& dir, const std::string
       if (i.region > 0) args.insert(args.end(), {"--region", std::to_string(i.region)});
       start(i.name, i.service->executable, std::move(args));
     }
-    std::printf("dds_bench: %s: %d steps, %s, domain %d, 8 processes from %s%s\n", tag.c_str(), steps,
+    std::printf("dds_bench: %s: %d steps, %s, domain %d, %zu processes from %s%s\n", tag.c_str(), steps,
                 period_s > 0 ? ("realtime " + std::to_string(period_s * 1e3) + " ms").c_str() : "lockstep", domain,
-                bin.c_str(), observe ? ", observed on every loop topic" : ", not observed");
+                dep.instances(tsmpc::deploy::Role::loop).size(), bin.c_str(), observe ? ", observed on every loop topic" : ", not observed");
     std::fflush(stdout);
 
     tdds::Waiter w;
@@ -452,6 +452,7 @@ int main(int argc, char** argv) {
     return 1;
   }
   yaml = std::regex_replace(yaml, steps_re, "\n  steps: " + std::to_string(steps), std::regex_constants::format_first_only);
+  yaml = tsmpc::control::with_model_named_absolutely(yaml, fs::path(source).parent_path());
   const std::string system = (dir / "system.yaml").string();
   std::ofstream(system) << yaml;
 
@@ -552,10 +553,10 @@ int main(int argc, char** argv) {
   double u_min = NAN;
   if (!unobserved.empty()) u_min = *std::min_element(unobserved.begin(), unobserved.end());
   std::printf("\n| throughput | steps/s | wall s |\n|---|---|---|\n");
-  std::printf("| 8 processes, not observed: median of %zu runs (min, max), plant's report | %.0f (%.0f, %.0f) | |\n",
+  std::printf("| loop processes, not observed: median of %zu runs (min, max), plant's report | %.0f (%.0f, %.0f) | |\n",
               u.n, u.median, u_min, u.max);
-  std::printf("| 8 processes, observed: plant's report | %.0f | %.3f |\n", plant_steps_per_s, plant_wall);
-  std::printf("| 8 processes, observed: bench (first state -> stop event) | %.0f | %.3f |\n", bench_steps_per_s,
+  std::printf("| loop processes, observed: plant's report | %.0f | %.3f |\n", plant_steps_per_s, plant_wall);
+  std::printf("| loop processes, observed: bench (first state -> stop event) | %.0f | %.3f |\n", bench_steps_per_s,
               first_state_ns && stop_ns ? double(stop_ns - first_state_ns) * 1e-9 : NAN);
   std::printf("| in-process run_closed_loop | %.0f | %.3f |\n", inproc_steps_per_s, inproc_wall);
   std::printf("| ratio distributed (not observed, median) / in-process | %.3f | |\n", u.median / inproc_steps_per_s);
@@ -606,7 +607,8 @@ int main(int argc, char** argv) {
         }
       std::printf("| %s | %.0f | %.1f |\n", names[i].c_str(), stats(c).median, stats(x).median);
     }
-    std::printf("| **all 8 processes** | **%.0f** | **%.1f** |\n", stats(cpu_total).median, stats(ctx_total).median);
+    std::printf("| **all %zu processes** | **%.0f** | **%.1f** |\n", names.size(), stats(cpu_total).median,
+                stats(ctx_total).median);
   }
 
   // Clean up: segments no live process holds.

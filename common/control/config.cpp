@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <regex>
 #include <set>
 #include <sstream>
 
@@ -229,6 +230,16 @@ std::optional<std::string> foreign_tuning(const YAML::Node& file, const SystemCo
     return std::string("inputs: malformed: ") + e.what();
   }
   return std::nullopt;
+}
+
+std::string with_model_named_absolutely(const std::string& text, const std::filesystem::path& base_dir) {
+  static const std::regex line(R"((^|\n)model:[ \t]*(["']?)([^"'#\n]*?)\2([ \t]*(#[^\n]*)?)(?=\n|$))");
+  std::smatch m;
+  if (!std::regex_search(text, m, line)) return text;
+  const std::string named = m[3].str();
+  if (named.find_first_of("/.") == std::string::npos || std::filesystem::path(named).is_absolute()) return text;
+  const std::string abs = std::filesystem::absolute(base_dir / named).lexically_normal().string();
+  return m.prefix().str() + m[1].str() + "model: " + abs + m[4].str() + m.suffix().str();
 }
 
 TuningSet load_tuning_file(const std::string& path, const SystemConfig& cfg, bool allow_foreign) {

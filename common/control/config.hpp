@@ -7,6 +7,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <memory>
+#include <filesystem>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -102,6 +103,11 @@ TuningSet load_tuning_file(const std::string& path, const SystemConfig& cfg, boo
 /// merged at the top level (inputs, diagnostics, wall time).
 void write_tuning_file(const std::string& path, const TuningSet& tuning, const YAML::Node& extra = {});
 YAML::Node tuning_to_yaml(const TuningSet& tuning);
+
+/// The text of a system file written elsewhere than `base_dir`, its own folder: a top-level
+/// `model:` naming a model file by a relative path is named absolutely (a built-in model's name
+/// and everything else, comments included, are kept).
+std::string with_model_named_absolutely(const std::string& system_text, const std::filesystem::path& base_dir);
 
 /// Vertex `region` (1..V) of the model's T-S model, and its premises.
 LinearModel vertex_model(const SystemConfig& cfg, int region);

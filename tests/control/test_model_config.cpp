@@ -150,3 +150,24 @@ TEST(ModelConfig, PlantParametersAndScaleNameTheModelsParameters) {
                 .find("plant.vehicle: say it in plant.parameters only"),
             std::string::npos);
 }
+
+// A copy of a system file elsewhere names its model file absolutely; a built-in model's name, an
+// absolute path, the comments and every other line are kept.
+TEST(ModelConfig, ACopyNamesItsModelFileAbsolutely) {
+  const std::string text = "# a scenario\nmodel: ../models/quadruple-tank.yaml   # the tank\nscenario:\n  steps: 4\n";
+  EXPECT_EQ(with_model_named_absolutely(text, "/srv/deploy/config"),
+            "# a scenario\nmodel: /srv/deploy/models/quadruple-tank.yaml   # the tank\nscenario:\n  steps: 4\n");
+  EXPECT_EQ(with_model_named_absolutely("model: \"plant.yaml\"\n", "/a/b"), "model: /a/b/plant.yaml\n");
+  for (const std::string same : {std::string("model: qtw  # built in\nscenario: {}\n"), std::string("model: /abs/m.yaml\n"),
+                                 std::string("scenario:\n  model: x/y.yaml\n"), std::string("steps: 3\n")})
+    EXPECT_EQ(with_model_named_absolutely(same, "/a/b"), same);
+  // The copy reads back with the same model from anywhere.
+  std::ifstream f(TSMPC_SOURCE_DIR "/deploy/config/quadtank-nonmin-phase.yaml");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  const std::string copy = with_model_named_absolutely(ss.str(), TSMPC_SOURCE_DIR "/deploy/config");
+  const SystemConfig a = load_system_config(TSMPC_SOURCE_DIR "/deploy/config/quadtank-nonmin-phase.yaml");
+  const SystemConfig b = parse_system_config(copy, "/tmp/elsewhere/copy.yaml", "/tmp/elsewhere");
+  EXPECT_EQ(a.model->sha256(), b.model->sha256());
+  EXPECT_EQ(b.model->nv(), 16);
+}

@@ -123,6 +123,8 @@ CLI::App* add_certify(CLI::App& app, Cli& c) {
   cert->add_flag("--no-bisect", c.no_bisect, "only the test at decay rate 1 (no best decay rate)");
   cert->add_flag("--no-scaling", c.no_scaling, "no diagonal balancing of the state");
   cert->add_flag("--stop-at-first", cs.stop_at_first, "stop at the first (most conservative) condition that holds");
+  cert->add_flag("--counterexample-first", cs.counterexample_first,
+                 "search a growing membership sequence before the LMIs and skip them when one is found");
   cert->add_option("--periodic-length", cs.periodic_length, "longest membership period of the counterexample search")
       ->capture_default_str();
   cert->add_option("--max-premise-step", c.premise_step,
