@@ -1,6 +1,6 @@
 # End-to-end test of tsmpc-reproduce on a shortened budget (real tuners, real distributed runs).
 add_executable(test_reproduce test_reproduce.cpp)
-target_link_libraries(test_reproduce PRIVATE tsmpc_proc tsmpc_recording GTest::gtest_main tsmpc_warnings)
+target_link_libraries(test_reproduce PRIVATE tsmpc_proc tsmpc_recording tsmpc_analysis tsmpc_metrics GTest::gtest_main tsmpc_warnings)
 target_compile_definitions(test_reproduce PRIVATE
   TSMPC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   TSMPC_BIN_DIR="${TSMPC_RUNTIME_DIR}"

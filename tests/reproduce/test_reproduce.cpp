@@ -1,14 +1,19 @@
 // tsmpc-reproduce end to end on a shortened budget: PSO population 4, 2 iterations, 30 samples,
-// three distributed runs on DDS domain 57 (used by no other test: integration/security/multihost
-// hash into 100-230, dds uses 231, swap 90-92), everything in a private temporary directory.
+// three distributed runs on DDS domain 57 (56 for the quadruple tank's study report below; used by
+// no other test: integration/security/multihost hash into 100-230, dds uses 231, swap 90-92),
+// everything in a private temporary directory.
 // Then the same command again: the report minus its last (timing) section must be identical.
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <array>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <set>
 #include <sstream>
@@ -16,6 +21,9 @@
 #include <thread>
 #include <vector>
 
+#include "analysis/analysis.hpp"
+#include "control/config.hpp"
+#include "metrics/indexes.hpp"
 #include "proc/process.hpp"
 #include "recording/run_db.hpp"
 
@@ -275,6 +283,189 @@ TEST(Reproduce, ConclusionsFollowTheNumbersOnASecondVehicle) {
   check_tables(text);
   EXPECT_NE(text.find("## Beyond the paper: robustness\n\nSkipped (`--robustness-samples 0`)"), std::string::npos);
   EXPECT_NE(check_conclusions(text), "above PSO's whole range");
+}
+
+}  // namespace
+
+namespace {
+
+// The quadruple tank (deploy/models/quadruple-tank.yaml, P-): not the paper's model, so the study
+// report: one table per output with the indexes of the three runs, the 16 regions' tunings, no
+// paper columns. DDS domain 56 (57 is the paper's tests').
+constexpr int kStudyDomain = 56;
+constexpr int kStudySteps = 120;  // 600 s: y1's step at 0 s and y2's at 500 s
+constexpr double kStudyTs = 5.0;  // the scenario's
+constexpr double kLevelSensor = 0.5;  // kc, V/cm: y_i = kc h_i
+
+/// The lines of the Markdown table that follows `heading` (empty when the heading is missing).
+std::vector<std::vector<std::string>> table_after(const std::string& doc, const std::string& heading) {
+  std::vector<std::vector<std::string>> rows;
+  auto at = doc.find(heading);
+  if (at == std::string::npos) return rows;
+  at = doc.find("\n|", at);
+  std::istringstream in(doc.substr(at + 1));
+  for (std::string line; std::getline(in, line) && line.rfind("|", 0) == 0;) {
+    if (line.rfind("|---", 0) == 0) continue;
+    std::vector<std::string> cells;
+    std::stringstream ls(line.substr(1));
+    for (std::string c; std::getline(ls, c, '|');) {
+      const auto b = c.find_first_not_of(' '), e = c.find_last_not_of(' ');
+      cells.push_back(b == std::string::npos ? "" : c.substr(b, e - b + 1));
+    }
+    rows.push_back(cells);
+  }
+  return rows;
+}
+
+std::string unbold(const std::string& s) {
+  return s.size() > 4 && s.rfind("**", 0) == 0 ? s.substr(2, s.size() - 4) : s;
+}
+
+// The indexes of output and input c of one run, recomputed from its recorded rows without
+// common/analysis's run analysis: the true levels of plant_state as y = kc h, one step from y(0)
+// to the last reference (metrics::step_indexes); the blended commands of the command table with
+// u(-1) the first plant_state's u_prev; SDI from the run's tunings (inline in the system file the
+// services read) and the vertex models.
+std::map<std::string, double> recomputed(const tsmpc::recording::RunReader& r, const std::string& id,
+                                         const fs::path& system_file, std::size_t c) {
+  const auto ps = r.plant_state(id);
+  const auto cmd = r.commands(id);
+  std::vector<double> y;
+  for (const auto& row : ps) y.push_back(kLevelSensor * row.x_true[c]);
+  const auto st = tsmpc::metrics::step_indexes(y, kStudyTs, y.front(), ps.back().ydes[c]);
+  double sum = 0, sq = 0, dsq = 0, prev = ps.front().u_prev[c];
+  for (const auto& row : cmd) {
+    sum += row.u[c];
+    sq += row.u[c] * row.u[c];
+    dsq += (row.u[c] - prev) * (row.u[c] - prev);
+    prev = row.u[c];
+  }
+  const double n = static_cast<double>(cmd.size()), mean = sum / n;
+  double var = 0;
+  for (const auto& row : cmd) var += (row.u[c] - mean) * (row.u[c] - mean);
+  const auto cfg = tsmpc::control::load_system_config(system_file.string());
+  double rho = 0;
+  for (const auto& t : cfg.tuning.regions) rho = std::max(rho, tsmpc::analysis::closed_loop_spectral_radius(cfg, t));
+  return {{"RT", st.rise_time}, {"ST", st.settling_time}, {"OV", st.overshoot_pct}, {"SE", st.static_error},
+          {"SDI", 100 * (1 - rho)}, {"VARU", var / n}, {"CSE", kStudyTs * sq}, {"CEE", kStudyTs * dsq}};
+}
+
+// Each output's table holds, per run, the indexes recomputed from that run's database.
+void check_study_indexes(const std::string& doc, const fs::path& work) {
+  const std::vector<std::string> keys = {"pso", "analytical-nc5-np29", "analytical"};
+  const std::array<std::string, 2> headings = {"### Output y1 [V], input v1 [V]", "### Output y2 [V], input v2 [V]"};
+  const std::map<std::string, std::string> units = {{"RT", "s"}, {"ST", "s"}, {"OV", "%"}, {"SE", "V"},
+                                                    {"SDI", "%"}, {"VARU", "V²"}, {"CSE", "V² s"}, {"CEE", "V² s"}};
+  for (std::size_t c = 0; c < headings.size(); ++c) {
+    SCOPED_TRACE(headings[c]);
+    const auto rows = table_after(doc, headings[c]);
+    ASSERT_EQ(rows.size(), 1u + units.size()) << doc;
+    ASSERT_EQ(rows[0].size(), 5u) << "index, unit and the three runs: no paper columns";
+    EXPECT_EQ(rows[0][2], "PSO (5, 29)");
+    EXPECT_EQ(rows[0][3], "analytical λ (5, 29)");
+    EXPECT_EQ(rows[0][4].rfind("analytical own (Nc ", 0), 0u) << rows[0][4];
+    for (std::size_t k = 0; k < keys.size(); ++k) {
+      const tsmpc::recording::RunReader reader(work / ("run-" + keys[k] + ".db"));
+      const auto runs = reader.runs();
+      ASSERT_EQ(runs.size(), 1u);
+      ASSERT_EQ(reader.plant_state(runs[0].run_id).size(), static_cast<std::size_t>(kStudySteps));
+      const auto want = recomputed(reader, runs[0].run_id, work / ("system-" + keys[k] + ".yaml"), c);
+      for (std::size_t i = 1; i < rows.size(); ++i) {
+        const auto& row = rows[i];
+        ASSERT_EQ(row.size(), 5u);
+        EXPECT_EQ(row[1], units.at(row[0])) << row[0];
+        const double v = want.at(row[0]);
+        const std::string cell = unbold(row[k + 2]);
+        if (!std::isfinite(v)) {
+          EXPECT_EQ(cell, "n/a") << row[0] << " of " << keys[k];
+          continue;
+        }
+        ASSERT_NE(cell, "n/a") << row[0] << " of " << keys[k];
+        // 4 significant digits in the report.
+        EXPECT_NEAR(std::stod(cell), v, 6e-4 * std::abs(v) + 1e-12) << row[0] << " of " << keys[k];
+      }
+    }
+  }
+}
+
+TEST(Reproduce, StudyReportOfTheQuadrupleTankHoldsEachOutputsIndexesOfTheRecordedRuns) {
+  const TempDir tmp;
+  const fs::path doc_path = tmp.path / "doc" / "quadtank.md", work = tmp.path / "work";
+  const std::vector<std::string> args = {"--config", "deploy/config/quadtank-min-phase.yaml",
+                                         "--out-doc", doc_path.string(),
+                                         "--work", work.string(),
+                                         "--domain", std::to_string(kStudyDomain),
+                                         "--pso-population", "2", "--pso-iterations", "1", "--seed", "3",
+                                         "--steps", std::to_string(kStudySteps),
+                                         "--bin-dir", TSMPC_BIN_DIR,
+                                         "--robustness-campaign", "tests/reproduce/quadtank-tiny.yaml",
+                                         "--robustness-samples", "2"};
+  const int rc = run_tool(args, tmp.path / "tool.log", std::chrono::seconds(120));
+  ASSERT_EQ(rc, 0) << read_file(tmp.path / "tool.log");
+  const std::string doc = read_file(doc_path);
+  EXPECT_NE(read_file(tmp.path / "tool.log").find("tuning: analytical (tune_analytical, 16 regions)"), std::string::npos);
+  EXPECT_NE(doc.find("# Tuning study: quadruple-tank, quadtank-min-phase"), std::string::npos) << doc;
+  {
+    SCOPED_TRACE("indexes");
+    check_study_indexes(doc, work);
+  }
+  const std::regex output_table("\n### Output ");
+  EXPECT_EQ(std::distance(std::sregex_iterator(doc.begin(), doc.end(), output_table), std::sregex_iterator()), 2);
+  // The tuning table: one row per vertex, each with the three tunings' Nc / Np, λ and ρ.
+  const auto tunings = table_after(doc, "## Tunings of the 16 local controllers");
+  ASSERT_EQ(tunings.size(), 17u) << doc;
+  EXPECT_EQ(tunings[0][1], "premises (z1 z2 z3 z4)");
+  for (int j = 1; j <= 16; ++j) {
+    EXPECT_EQ(tunings[static_cast<std::size_t>(j)][0], "OA" + std::to_string(j));
+    ASSERT_EQ(tunings[static_cast<std::size_t>(j)].size(), 11u);
+    EXPECT_EQ(tunings[static_cast<std::size_t>(j)][2], "5 / 29") << "PSO's horizons";
+    EXPECT_EQ(std::count(tunings[static_cast<std::size_t>(j)][3].begin(), tunings[static_cast<std::size_t>(j)][3].end(), ','), 1)
+        << "one λ per input (v1, v2)";
+  }
+  for (const char* paper : {"paper meta", "paper ana", "paper unit", "same direction", "the paper's way", "| same |",
+                            "Table II", "## Beyond the paper"})
+    EXPECT_EQ(doc.find(paper), std::string::npos) << paper;
+  {
+    SCOPED_TRACE("robustness");
+    const auto at = doc.find("## Robustness");
+    ASSERT_NE(at, std::string::npos);
+    const std::string sec = doc.substr(at, doc.find(kVolatileHeading) - at);
+    EXPECT_NE(sec.find("tests/reproduce/quadtank-tiny.yaml"), std::string::npos) << sec;
+    EXPECT_NE(sec.find("beyond 2 V on a true output"), std::string::npos) << sec;
+    for (const char* row : {"\n| lambda1 | manual | 2 | ", "\n| lambda10 | manual | 2 | "})
+      EXPECT_NE(sec.find(row), std::string::npos) << row << sec;
+  }
+  // The figures: PNGs of the outputs and the commands, linked from the report.
+  for (const char* png : {"quadtank-min-phase-outputs.png", "quadtank-min-phase-controls.png"}) {
+    EXPECT_NE(doc.find(std::string("(figures/") + png + ")"), std::string::npos) << png;
+    const std::string bytes = read_file(doc_path.parent_path() / "figures" / png);
+    ASSERT_GT(bytes.size(), 1000u) << png;
+    EXPECT_EQ(bytes.substr(0, 8), std::string("\x89PNG\r\n\x1a\n", 8)) << png;
+  }
+}
+
+// A campaign whose base flies another model than --config's is refused before anything runs,
+// naming both models, either way round.
+TEST(Reproduce, ACampaignOfAnotherModelIsRefusedNamingBothModels) {
+  const TempDir tmp;
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"deploy/config/quadtank-min-phase.yaml", "deploy/campaigns/robustness.yaml"},
+      {"deploy/config/paper-step.yaml", "deploy/campaigns/quadtank-min-phase.yaml"}};
+  for (const auto& [config, campaign] : cases) {
+    SCOPED_TRACE(config + " with " + campaign);
+    const fs::path log = tmp.path / "tool.log", doc = tmp.path / "doc" / "report.md";
+    const int rc = run_tool({"--config", config, "--robustness-campaign", campaign, "--out-doc", doc.string(), "--work",
+                             (tmp.path / "work").string(), "--domain", std::to_string(kStudyDomain), "--bin-dir",
+                             TSMPC_BIN_DIR},
+                            log, std::chrono::seconds(30));
+    const std::string text = read_file(log);
+    EXPECT_EQ(rc, 2) << text;
+    EXPECT_NE(text.find("--robustness-campaign " + campaign), std::string::npos) << text;
+    EXPECT_NE(text.find("model 'qtw'"), std::string::npos) << text;
+    EXPECT_NE(text.find("model 'quadruple-tank'"), std::string::npos) << text;
+    EXPECT_FALSE(fs::exists(doc)) << "nothing written";
+    EXPECT_FALSE(fs::exists(tmp.path / "work")) << "nothing written";
+  }
 }
 
 }  // namespace

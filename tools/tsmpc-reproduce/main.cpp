@@ -4,7 +4,8 @@
 //                   --seed S] [--steps N] [--bin-dir DIR] [--robustness-campaign FILE]
 //                   [--robustness-samples N]
 // Run from the repository root (the Compose file's relative paths resolve there).
-// Exit codes: 0 ok, 1 a step failed (message on stderr), 2 bad command line.
+// Exit codes: 0 ok, 1 a step failed (message on stderr), 2 bad command line, configuration or
+// campaign (one whose base flies another model than --config's).
 #include <CLI/CLI.hpp>
 
 #include <filesystem>
@@ -31,7 +32,8 @@ int main(int argc, char** argv) {
   std::string config = o.config.string(), out_doc = o.out_doc.string(), work = o.work.string(),
               figures, compose = o.compose.string(), bin_dir;
   CLI::App app{"tsmpc-reproduce: tune (analytical and PSO), run each tuning on the distributed system, analyse, "
-               "and write the paper's Tables I-IV and Figures 3-4 into a Markdown report"};
+               "and write the paper's Tables I-IV and Figures 3-4 into a Markdown report (for a model other than "
+               "the paper's qtw: a study report, one index table per output)"};
   app.add_option("--config", config, "system configuration (YAML)")->capture_default_str();
   app.add_option("--out-doc", out_doc, "Markdown report to write")->capture_default_str();
   app.add_option("--figures-dir", figures, "where the PNGs go (default: <report dir>/figures)");
@@ -53,7 +55,7 @@ int main(int argc, char** argv) {
   app.add_option("--run-timeout", o.run_timeout_s, "seconds per distributed run before it is stopped")
       ->check(tsmpc::cli::positive())->capture_default_str();
   std::string robustness_campaign = o.robustness_campaign.string();
-  app.add_option("--robustness-campaign", robustness_campaign, "campaign of the \"beyond the paper: robustness\" section")
+  app.add_option("--robustness-campaign", robustness_campaign, "campaign of the robustness section (its base must fly --config's model)")
       ->capture_default_str();
   app.add_option("--robustness-samples", o.robustness_samples,
                  "samples per tuning of that campaign (0 = skip the section)")

@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <future>
 #include <map>
 #include <optional>
 #include <sstream>
@@ -23,6 +24,7 @@
 
 #include "analysis/analysis.hpp"
 #include "conclusions.hpp"
+#include "pipeline.hpp"
 #include "control/config.hpp"
 #include "control/prediction.hpp"
 #include "proc/exit_code.hpp"
@@ -40,13 +42,15 @@ namespace {
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
+using namespace pipeline;
 
-// The paper's channels (Tables II-IV): the quad-tilt-wing's outputs phi, theta, psi with its inputs.
-constexpr int kChannels = 3;
+// The paper's report is that of the paper's model; any other model gets the study report.
+bool is_paper_model(const control::SystemConfig& cfg) { return cfg.model->name() == "qtw"; }
 
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-struct Failure : std::runtime_error {
+/// An input (the configuration against the campaign) is refused: exit code bad_input.
+struct BadInput : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
@@ -61,11 +65,6 @@ void info(const Options& o, const std::string& msg) {
 /// applied at fixed horizons, for Table I's (Nc, Np). The library runs this step only at the
 /// horizons its own III-A/III-B chose, so this calls its pieces (region_model, the core's
 /// prediction_matrices and unconstrained_gains) with the library's lambda_factor.
-struct FixedHorizonResult {
-  control::TuningSet tuning;
-  std::vector<double> rho;  ///< per region
-  double wall_time_s = 0;
-};
 
 FixedHorizonResult analytical_lambda_at(const control::SystemConfig& cfg, int nc, int np,
                                         const tuning::AnalyticalSettings& s) {
@@ -129,32 +128,6 @@ std::string tail_of(const fs::path& file, std::size_t lines) {
 
 // ---------------------------------------------------------------------------------------------
 // The three experiments.
-
-struct Experiment {
-  std::string key;    ///< file names: tuning-<key>.yaml, run-<key>.db, launch-<key>.log
-  std::string label;  ///< tables and plots
-  control::TuningSet tuning;
-  fs::path tuning_file, system_file, db, log;
-  std::string run_id;
-  double run_wall_s = 0;
-  analysis::RunReport report;
-  tuning::CostBreakdown cost;  ///< PSO's closed-loop cost of this tuning, in-process
-  tuning::CertifyResult certificate;  ///< blended-loop certificate of the tuning (Table I)
-};
-
-/// Table I's cell: the most conservative condition that held and its decay rate, or the growth
-/// of the counterexample, or "not certified (the conditions are only sufficient)".
-std::string certificate_cell(const tuning::CertifyResult& c) {
-  if (c.certified) {
-    const auto& h = c.conditions[static_cast<std::size_t>(c.held)];
-    return std::string("certified: ") + tuning::to_string(h.condition) + ", decay rate " + fmt("%.4f", h.alpha) +
-           ", cond(P) " + fmt("%.3g", h.cond_p);
-  }
-  if (c.counterexample.found)
-    return "**not certified**: grows by " + fmt("%.4f", c.counterexample.growth_rate) +
-           " per sample along a membership period of " + std::to_string(c.counterexample.period.size());
-  return c.verdict;
-}
 
 void run_distributed(const Options& o, const control::SystemConfig& cfg, Experiment& e) {
   for (const char* suffix : {"", "-wal", "-shm", "-journal"}) {
@@ -228,6 +201,10 @@ constexpr std::array<std::array<std::array<double, 2>, 8>, 3> kPaper{{
     {{{2.0358, 1.3415}, {3.7998, 2.6161}, {2.0401, 0}, {0.0245, 0.0002}, {1.9984, 1.2273}, {5.4068, 5.4026},
       {1.6959, 1.5961}, {2.9200, 2.9107}}},
 }};
+/// The paper's Tables II-IV, one per output of the quad-tilt-wing.
+constexpr std::array<const char*, 3> kRoman{"II", "III", "IV"};
+static_assert(kRoman.size() == kPaper.size());
+constexpr std::size_t kPaperChannels = kPaper.size();
 /// How the paper prints each index (its VARU, CSE and CEE columns are scaled).
 constexpr std::array<const char*, 8> kPaperUnit{"s", "s", "%", "–", "%", "×1e-7", "×1e-4", "×1e-4"};
 constexpr std::array<const char*, 8> kOurUnit{"s", "s", "%", "rad", "%", "(N m)²", "N² m² s", "N² m² s"};
@@ -261,42 +238,8 @@ std::string same_direction(Verdict paper, Verdict ours) {
   return paper == ours ? "**yes**" : "no";
 }
 
-std::string lambda_triplet(const Eigen::VectorXd& l, int move) {
-  std::string s;
-  for (int i = 0; i < 3; ++i) s += (i ? ", " : "") + num(l[3 * move + i]);
-  return s;
-}
-
-std::string link(const fs::path& target, const fs::path& from_dir) {
-  std::error_code ec;
-  const fs::path rel = fs::relative(fs::absolute(target), fs::absolute(from_dir), ec);
-  return (ec || rel.empty() ? fs::absolute(target) : rel).generic_string();
-}
-
-std::string horizons_of(const control::TuningSet& t) {
-  bool same = true;
-  for (const auto& r : t.regions) same = same && r.nc == t.regions[0].nc && r.np == t.regions[0].np;
-  if (same) return "Nc " + std::to_string(t.regions[0].nc) + ", Np " + std::to_string(t.regions[0].np);
-  std::string s;
-  for (const auto& r : t.regions)
-    s += (s.empty() ? "" : "; ") + ("OA" + std::to_string(r.region) + " " + std::to_string(r.nc) + "/" + std::to_string(r.np));
-  return s;
-}
-
 // ---------------------------------------------------------------------------------------------
 // Step 3: the report.
-
-struct Inputs {
-  const Options* o;
-  const control::SystemConfig* cfg;
-  const tuning::AnalyticalResult* ana;
-  const FixedHorizonResult* fixed;
-  const tuning::PsoResult* pso;
-  std::array<Experiment, 3>* exps;  // 0 PSO, 1 analytical at (5, 29), 2 analytical own
-  std::vector<fs::path> figures;    // fig 3, fig 4
-  double ana_wall_s = 0, fixed_wall_s = 0, pso_wall_s = 0;
-  const RobustnessSection* robustness = nullptr;  // null: skipped (--robustness-samples 0)
-};
 
 void write_table1(std::ostream& md, const Inputs& in, const fs::path& doc_dir) {
   const auto& ex = *in.exps;
@@ -323,9 +266,9 @@ void write_table1(std::ostream& md, const Inputs& in, const fs::path& doc_dir) {
     md << "| " << ex[k].label << " | Nc / Np |";
     for (const auto& r : t.regions) md << " " << r.nc << " / " << r.np << " |";
     md << "\n| | λ, first move |";
-    for (const auto& r : t.regions) md << " " << lambda_triplet(r.lambda, 0) << " |";
+    for (const auto& r : t.regions) md << " " << lambda_of_move(r.lambda, in.cfg->model->nu(), 0) << " |";
     md << "\n| | λ, last move |";
-    for (const auto& r : t.regions) md << " " << lambda_triplet(r.lambda, r.nc - 1) << " |";
+    for (const auto& r : t.regions) md << " " << lambda_of_move(r.lambda, in.cfg->model->nu(), r.nc - 1) << " |";
     md << "\n| | ρ(A − B K_mpc) |";
     for (const auto& r : t.regions) md << " " << fmt("%.6f", analysis::closed_loop_spectral_radius(*in.cfg, r)) << " |";
     const auto& c = ex[k].certificate;
@@ -358,7 +301,6 @@ struct DirectionCount {
 
 void write_tables_2_4(std::ostream& md, const Inputs& in, std::array<DirectionCount, 2>& counts) {
   const auto& ex = *in.exps;
-  const char* roman[] = {"II", "III", "IV"};
   md << "## Tables II-IV: performance per output\n\n"
      << "Indexes as defined in `../shared/reference/tuning-and-metrics.md` sec. 3 (computed by "
         "`analysis::analyze_run` from the run databases of the distributed runs): RT 10-90 % rise time, ST 2 % "
@@ -370,17 +312,17 @@ void write_tables_2_4(std::ostream& md, const Inputs& in, std::array<DirectionCo
         "An RT or ST that is undefined (the output never rose / never settled in the run) is `n/a` and counts as "
         "worse. The main comparison is PSO vs analytical λ at the same horizons (5, 29), as in the paper; the "
         "last two columns repeat the verdict for the analytical tuner's own horizons.\n\n";
-  for (int c = 0; c < kChannels; ++c) {
+  for (std::size_t c = 0; c < kPaperChannels; ++c) {
     const auto& ch0 = ex[0].report.channels[static_cast<std::size_t>(c)];
-    md << "### Table " << roman[c] << ": y" << (c + 1) << " (" << ch0.output << ", input " << ch0.input << ")\n\n"
+    md << "### Table " << kRoman[c] << ": y" << (c + 1) << " (" << ch0.output << ", input " << ch0.input << ")\n\n"
        << "| index | unit | " << ex[0].label << " | " << ex[1].label << " | " << ex[2].label
        << " | paper meta | paper ana | paper unit | paper: ana vs meta | ours (5, 29): ana vs meta | same | "
           "ours (own): ana vs meta | same |\n"
        << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
     for (std::size_t i = 0; i < analysis::kIndexNames.size(); ++i) {
       const std::string idx = analysis::kIndexNames[i];
-      std::array<double, 3> v{};
-      for (std::size_t k = 0; k < 3; ++k)
+      std::array<double, kRuns> v{};
+      for (std::size_t k = 0; k < kRuns; ++k)
         v[k] = analysis::index_value(ex[k].report.channels[static_cast<std::size_t>(c)], idx);
       const auto& p = kPaper[static_cast<std::size_t>(c)][i];
       const Verdict vp = verdict(idx, p[0], p[1], true);
@@ -405,7 +347,7 @@ void write_tables_2_4(std::ostream& md, const Inputs& in, std::array<DirectionCo
       md << " |\n";
     }
     std::string notes;
-    for (std::size_t k = 0; k < 3; ++k) {
+    for (std::size_t k = 0; k < kRuns; ++k) {
       const auto& ch = ex[k].report.channels[static_cast<std::size_t>(c)];
       if (!ch.note.empty()) notes += (notes.empty() ? "" : "; ") + ex[k].label + ": " + ch.note;
     }
@@ -454,8 +396,8 @@ Facts facts_of(const Inputs& in, const DirectionCount& m) {
   f.energy = to_share(group(m, {"VARU", "CSE", "CEE"}));
   f.energy_ratio_min = 1e300;
   f.energy_ratio_max = -1e300;
-  f.channels = kChannels;
-  for (std::size_t c = 0; c < kChannels; ++c) {
+  f.channels = static_cast<int>(kPaperChannels);
+  for (std::size_t c = 0; c < kPaperChannels; ++c) {
     f.ov_ana[c] = ex[1].report.channels[c].ov;
     f.ov_pso[c] = ex[0].report.channels[c].ov;
     f.unsettled_ana += !ex[1].report.channels[c].settled;
@@ -506,11 +448,7 @@ void write_cost_table(std::ostream& md, const Inputs& in) {
      << "J = Σ ITAE_i + " << num(in.pso->settings.cost.energy_weight)
      << "·Σ CSE_i + (QP steps not solved), on the nonlinear plant (`tuning::closed_loop_cost`), for each tuning:\n\n"
      << "| tuning | J | ITAE φ, θ, ψ | CSE sum | QP failures | SDI (distributed run) |\n|---|---|---|---|---|---|\n";
-  for (const auto& e : *in.exps) {
-    md << "| " << e.label << " | " << num(e.cost.total) << " | " << num(e.cost.itae[0]) << ", " << num(e.cost.itae[1])
-       << ", " << num(e.cost.itae[2]) << " | " << num(e.cost.cse[0] + e.cost.cse[1] + e.cost.cse[2]) << " | "
-       << e.cost.qp_failures << " | " << num(e.report.sdi) << " % |\n";
-  }
+  write_cost_rows(md, in);
 }
 
 void write_directions(std::ostream& md, const Inputs& in, const std::array<DirectionCount, 2>& counts) {
@@ -576,9 +514,9 @@ void write_report(const Inputs& in) {
      << "Scenario: " << in.cfg->scenario.name << " from `" << o.config.generic_string() << "`, Ts "
      << num(in.cfg->scenario.Ts) << " s, " << in.cfg->scenario.steps << " samples, reference steps";
   for (const auto& r : in.cfg->scenario.references)
-    md << " at t = " << num(r.t) << " s to y_des = [" << num(r.y_des[0]) << ", " << num(r.y_des[1]) << ", "
-       << num(r.y_des[2]) << "] rad";
-  md << ". Each tuning ran on the distributed system (8 processes over Fast DDS, `tsmpc-launch up -f "
+    md << " at t = " << num(r.t) << " s to y_des = [" << join_values(r.y_des) << "] rad";
+  md << ". Each tuning ran on the distributed system (" << in.cfg->model->nv() + kServicesBesideWorkers
+     << " processes over Fast DDS, `tsmpc-launch up -f "
      << o.compose.generic_string() << "`, lockstep mode, DDS domain " << o.domain
      << "), recorded into its own run database and analysed from it. Three runs:\n\n";
   for (const auto& e : ex) md << "- **" << e.label << "** (`" << e.key << "`)\n";
@@ -599,41 +537,9 @@ void write_report(const Inputs& in) {
   else
     md << "Skipped (`--robustness-samples 0`); docs/robustness.md has the study.\n\n";
 
-  md << kVolatileHeading << " (differ between runs)\n\n"
-     << "| tuning method | wall time | what |\n|---|---|---|\n"
-     << "| analytical (own Nc, Np; `tune_analytical`, 4 regions) | " << fmt("%.2f", 1e3 * in.ana_wall_s)
-     << " ms | erank, DSDP LMI, ρ scan over Np, λ |\n"
-     << "| analytical λ at (5, 29) | " << fmt("%.3f", 1e3 * in.fixed_wall_s) << " ms | λ step only |\n"
-     << "| PSO (population " << o.pso_population << ", " << o.pso_iterations << " iterations, " << in.pso->threads
-     << " threads) | " << fmt("%.2f", in.pso_wall_s) << " s | " << in.pso->simulations << " closed-loop simulations |\n\n"
-     << "Ratio PSO / analytical (own): **" << fmt("%.3g", in.pso_wall_s / std::max(in.ana_wall_s, 1e-9))
-     << " x**; PSO / analytical λ at (5, 29): " << fmt("%.3g", in.pso_wall_s / std::max(in.fixed_wall_s, 1e-9))
-     << " x. Wall times on a shared machine; see docs/tuning.md sec. 3 for repeated measurements.\n\n";
-  if (in.robustness)
-    md << "Robustness campaign: " << in.robustness->runs << " closed loops in " << fmt("%.2f", in.robustness->runs_s)
-       << " s, its tunings (PSO included) resolved in " << fmt("%.2f", in.robustness->tunings_s) << " s.\n\n";
-  md << "| run | run id | database | launch log | wall | QP not solved (OA1-4) | solve µs median / p99 (OA1) | "
-        "degraded steps | deadline misses |\n|---|---|---|---|---|---|---|---|---|\n";
-  for (const auto& e : ex) {
-    md << "| " << e.label << " | " << e.run_id << " | [" << e.db.filename().string() << "](" << link(e.db, doc_dir)
-       << ") | [" << e.log.filename().string() << "](" << link(e.log, doc_dir) << ") | " << fmt("%.1f", e.run_wall_s)
-       << " s |";
-    for (const auto& r : e.report.regions) md << " " << r.not_solved;
-    md << " | " << num(e.report.regions[0].solve_us.median) << " / " << num(e.report.regions[0].solve_us.p99) << " | "
-       << e.report.degraded_steps << " | " << e.report.deadline_misses << " |\n";
-  }
-  md << "\n";
-  for (const auto& e : ex)
-    for (const auto& w : e.report.warnings) md << "- warning, " << e.label << ": " << w << "\n";
-  md << "\n";
-  fs::create_directories(doc_dir);
-  try {
-    tsmpc::proc::write_file_replacing(o.out_doc, md.str());
-  } catch (const std::runtime_error& e) {
-    throw Failure(e.what());
-  }
+  write_volatile(md, in, doc_dir);
+  write_doc(o, md.str());
 }
-
 // The three tunings and their wall times.
 struct Tunings {
   tuning::AnalyticalSettings as{};
@@ -646,7 +552,7 @@ struct Tunings {
 
 Tunings tune(const Options& o, const control::SystemConfig& cfg) {
   Tunings t;
-  info(o, "tuning: analytical (tune_analytical, 4 regions)");
+  info(o, "tuning: analytical (tune_analytical, " + std::to_string(cfg.model->nv()) + " regions)");
   auto t0 = Clock::now();
   t.ana = tuning::tune_analytical(cfg, t.as);
   t.ana_wall = seconds_since(t0);
@@ -674,17 +580,19 @@ Tunings tune(const Options& o, const control::SystemConfig& cfg) {
 }
 
 // The three experiments with their files; the tuning files written, each tuning's in-process
-// cost and certificate.
-std::array<Experiment, 3> experiments(const Options& o, const control::SystemConfig& cfg, const Tunings& t) {
-  std::array<Experiment, 3> ex;
+// cost.
+std::array<Experiment, kRuns> experiments(const Options& o, const control::SystemConfig& cfg, const Tunings& t) {
+  std::array<Experiment, kRuns> ex;
+  const std::string horizons = "(" + std::to_string(t.ps.nc) + ", " + std::to_string(t.ps.np) + ")";
   ex[0].key = "pso";
-  ex[0].label = "PSO (5, 29)";
+  ex[0].label = "PSO " + horizons;
   ex[0].tuning = t.pso.tuning;
   ex[1].key = "analytical-nc" + std::to_string(t.ps.nc) + "-np" + std::to_string(t.ps.np);
-  ex[1].label = "analytical λ (5, 29)";
+  ex[1].label = "analytical λ " + horizons;
   ex[1].tuning = t.fixed.tuning;
   ex[2].key = "analytical";
-  ex[2].label = "analytical own (" + horizons_of(t.ana.tuning) + ")";
+  // A study's label stays short for its many regions (its tuning table has each one's horizons).
+  ex[2].label = "analytical own (" + (is_paper_model(cfg) ? horizons_of(t.ana.tuning) : horizon_ranges(t.ana.tuning)) + ")";
   ex[2].tuning = t.ana.tuning;
   for (auto& e : ex) {
     e.tuning_file = o.work / ("tuning-" + e.key + ".yaml");
@@ -706,18 +614,26 @@ std::array<Experiment, 3> experiments(const Options& o, const control::SystemCon
   for (auto& e : ex) {
     write_system_file(o, cfg, e.tuning, e.system_file);
     e.cost = tuning::closed_loop_cost(cfg, e.tuning, t.ps.cost);
-    tuning::CertifySettings cs;
-    cs.stop_at_first = true;
-    cs.counterexample_first = true;
-    e.certificate = tuning::certify(tuning::blended_loop(cfg, e.tuning), cs);
-    info(o, "certificate of " + e.label + ": " + e.certificate.verdict + " (" + fmt("%.2f", e.certificate.seconds) +
-                " s)");
   }
   return ex;
 }
 
+// The blended-loop certificate of each tuning (label, tuning), in order.
+std::vector<tuning::CertifyResult> certificates(const Options& o, const control::SystemConfig& cfg,
+                                                const std::vector<std::pair<std::string, control::TuningSet>>& tunings) {
+  std::vector<tuning::CertifyResult> out;
+  for (const auto& [label, t] : tunings) {
+    tuning::CertifySettings cs;
+    cs.stop_at_first = true;
+    cs.counterexample_first = true;
+    out.push_back(tuning::certify(tuning::blended_loop(cfg, t), cs));
+    info(o, "certificate of " + label + ": " + out.back().verdict + " (" + fmt("%.2f", out.back().seconds) + " s)");
+  }
+  return out;
+}
+
 // compare.md and compare.csv in the work directory; the overlay plots in work/plots.
-fs::path compare_and_plot(const Options& o, const std::array<Experiment, 3>& ex) {
+fs::path compare_and_plot(const Options& o, const std::array<Experiment, kRuns>& ex) {
   std::vector<analysis::RunReport> reports;
   for (const auto& e : ex) reports.push_back(e.report);
   const analysis::Comparison cmp = analysis::compare_runs(reports);
@@ -742,6 +658,24 @@ fs::path compare_and_plot(const Options& o, const std::array<Experiment, 3>& ex)
   return plot_dir;
 }
 
+// The configuration, and the robustness campaign against it (before the long steps, so a bad
+// input fails at once and nothing is written). Throws control::ConfigError or BadInput.
+control::SystemConfig checked_inputs(const Options& o) {
+  control::SystemConfig cfg = control::load_system_config(o.config.string());
+  if (o.steps > 0) cfg.scenario.steps = o.steps;
+  if (o.robustness_samples > 0) {
+    const std::string campaign_model = robustness_campaign_model(o.robustness_campaign);
+    if (campaign_model != cfg.model->name())
+      throw BadInput("--robustness-campaign " + o.robustness_campaign.string() + ": its base flies model '" +
+                     campaign_model + "', --config " + o.config.string() + " flies model '" + cfg.model->name() +
+                     "'; give a campaign of the same model (or --robustness-samples 0)");
+  }
+  if (is_paper_model(cfg) && cfg.model->ny() != static_cast<int>(kPaperChannels))
+    throw BadInput("--config " + o.config.string() + ": model 'qtw' with " + std::to_string(cfg.model->ny()) +
+                   " outputs; the paper's tables have " + std::to_string(kPaperChannels));
+  return cfg;
+}
+
 // Fills in the options' defaults and checks the programs and files the run needs.
 Options prepared(const Options& o_in) {
   Options o = o_in;
@@ -753,43 +687,71 @@ Options prepared(const Options& o_in) {
   o.bin_dir = fs::absolute(o.bin_dir);
   if (!fs::exists(o.bin_dir / "tsmpc-launch")) throw Failure((o.bin_dir / "tsmpc-launch").string() + ": not found");
   if (!fs::exists(o.compose)) throw Failure(o.compose.string() + ": not found (run from the repository root)");
-  if (o.robustness_samples > 0) check_robustness_campaign(o.robustness_campaign);
   return o;
+}
+
+// Copies plot_compare's overlays to the report's figures: Figures 3-4 of the paper's report, or
+// <scenario>-outputs.png, <scenario>-controls.png of a study report.
+std::vector<fs::path> copy_figures(const Options& o, const control::SystemConfig& cfg, const fs::path& plot_dir) {
+  const bool paper = is_paper_model(cfg);
+  const std::string stem = cfg.scenario.name;
+  std::vector<fs::path> figures;
+  for (const auto& [src, dst] : {std::pair{"compare_outputs.png", paper ? "fig3-outputs.png" : stem + "-outputs.png"},
+                                 std::pair{"compare_controls.png", paper ? "fig4-controls.png" : stem + "-controls.png"}}) {
+    const fs::path from = plot_dir / src, to = o.figures_dir / dst;
+    if (!fs::exists(from)) throw Failure(from.string() + ": plot_compare did not write it");
+    fs::copy_file(from, to, fs::copy_options::overwrite_existing);
+    figures.push_back(to);
+  }
+  return figures;
+}
+
+int run_pipeline(const Options& o, const control::SystemConfig& cfg) {
+  // 1. tune; 2. run on the distributed system, analyse; 3. figures
+  const Tunings t = tune(o, cfg);
+  std::array<Experiment, kRuns> ex = experiments(o, cfg, t);
+  // The certificates (seconds per tuning with many vertices) are computed while the runs go: they
+  // depend on the tunings only.
+  std::vector<std::pair<std::string, control::TuningSet>> tunings;
+  for (const auto& e : ex) tunings.emplace_back(e.label, e.tuning);
+  auto certified = std::async(std::launch::async, [&o, &cfg, tunings] { return certificates(o, cfg, tunings); });
+  for (auto& e : ex) run_distributed(o, cfg, e);
+  const std::vector<tuning::CertifyResult> certs = certified.get();
+  for (std::size_t k = 0; k < ex.size(); ++k) ex[k].certificate = certs[k];
+  const fs::path plot_dir = compare_and_plot(o, ex);
+  // 4. the robustness campaign, in-process
+  std::optional<RobustnessSection> robust;
+  if (o.robustness_samples > 0) {
+    info(o, "robustness: campaign " + o.robustness_campaign.string() + ", " + std::to_string(o.robustness_samples) +
+                " samples per tuning");
+    robust = robustness_section({o.robustness_campaign, o.robustness_samples, o.pso_threads, o.work / "robustness.db",
+                                 o.quiet, is_paper_model(cfg)});
+  }
+  Inputs in{&o, &cfg, &t.ana, &t.fixed, &t.pso, &ex, copy_figures(o, cfg, plot_dir), t.ana_wall, t.fixed.wall_time_s,
+            t.pso_wall, robust ? &*robust : nullptr};
+  if (is_paper_model(cfg))
+    write_report(in);
+  else
+    write_study_report(in);
+  info(o, "wrote " + o.out_doc.string() + " and " + in.figures[0].string() + ", " + in.figures[1].string());
+  return to_int(ExitCode::ok);
 }
 
 }  // namespace
 
 int run(const Options& o_in) {
+  control::SystemConfig cfg;
   try {
-    const Options o = prepared(o_in);
-    control::SystemConfig cfg = control::load_system_config(o.config.string());
-    if (o.steps > 0) cfg.scenario.steps = o.steps;
-
-    // 1. tune; 2. run on the distributed system, analyse; 3. figures
-    const Tunings t = tune(o, cfg);
-    std::array<Experiment, 3> ex = experiments(o, cfg, t);
-    for (auto& e : ex) run_distributed(o, cfg, e);
-    const fs::path plot_dir = compare_and_plot(o, ex);
-    // 4. beyond the paper: the robustness campaign, in-process
-    std::optional<RobustnessSection> robust;
-    if (o.robustness_samples > 0) {
-      info(o, "robustness: campaign " + o.robustness_campaign.string() + ", " + std::to_string(o.robustness_samples) +
-                  " samples per tuning");
-      robust = robustness_section({o.robustness_campaign, o.robustness_samples, o.pso_threads,
-                                   o.work / "robustness.db", o.quiet});
-    }
-    Inputs in{&o, &cfg, &t.ana, &t.fixed, &t.pso, &ex, {}, t.ana_wall, t.fixed.wall_time_s, t.pso_wall,
-              robust ? &*robust : nullptr};
-    for (const auto& [src, dst] : {std::pair{"compare_outputs.png", "fig3-outputs.png"},
-                                   std::pair{"compare_controls.png", "fig4-controls.png"}}) {
-      const fs::path from = plot_dir / src, to = o.figures_dir / dst;
-      if (!fs::exists(from)) throw Failure(from.string() + ": plot_compare did not write it");
-      fs::copy_file(from, to, fs::copy_options::overwrite_existing);
-      in.figures.push_back(to);
-    }
-    write_report(in);
-    info(o, "wrote " + o.out_doc.string() + " and " + in.figures[0].string() + ", " + in.figures[1].string());
-    return to_int(ExitCode::ok);
+    cfg = checked_inputs(o_in);
+  } catch (const control::ConfigError& e) {
+    std::fprintf(stderr, "tsmpc-reproduce: error: %s\n", e.what());
+    return to_int(ExitCode::bad_input);
+  } catch (const BadInput& e) {
+    std::fprintf(stderr, "tsmpc-reproduce: error: %s\n", e.what());
+    return to_int(ExitCode::bad_input);
+  }
+  try {
+    return run_pipeline(prepared(o_in), cfg);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "tsmpc-reproduce: error: %s\n", e.what());
     return to_int(ExitCode::failure);

@@ -1,5 +1,6 @@
 #pragma once
-// tsmpc-reproduce: the paper's experiment end to end (docs/reproduction.md is its output).
+// tsmpc-reproduce: the paper's experiment end to end (docs/reproduction.md is its output), on the
+// paper's model (the built-in qtw) or on any other (a study report, docs/models.md).
 //   1. tune: analytical (the tuner's own Nc, Np, lambda), analytical lambda at Table I's
 //      horizons (Nc 5, Np 29), PSO at the same horizons (seeded); tuning files in the work dir;
 //   2. run each tuning on the distributed system (tsmpc-launch up, lockstep), one db per run;
@@ -7,7 +8,9 @@
 //   4. beyond the paper: the robustness campaign, in-process, a small sample count (robustness.hpp);
 //   5. write the Markdown report: Table I, Tables II-IV next to the paper's values, Figures 3-4,
 //      the discussion, the robustness table, and a last section with what is not reproducible
-//      (timings, run ids).
+//      (timings, run ids). Another model has no published values: its study report (study.cpp)
+//      has the tunings of its V regions, one index table per output with the three runs side by
+//      side, the figures, the robustness table and the same last section.
 // All logic of tuning, running, analysing and plotting lives in the libraries and tools it calls.
 #include <cstdint>
 #include <filesystem>
@@ -39,8 +42,9 @@ struct Options {
 /// the same command (wall times, run ids, QP solve times); everything before it may not.
 inline constexpr const char* kVolatileHeading = "## Timing and run records";
 
-/// Runs the pipeline; returns the process exit code (ExitCode::ok, or failure when a step
-/// failed). Progress and errors go to stderr.
+/// Runs the pipeline; returns the process exit code (ExitCode::ok, bad_input when the
+/// configuration or the campaign is refused, e.g. a campaign of another model, or failure when a
+/// step failed). Progress and errors go to stderr.
 int run(const Options& o);
 
 }  // namespace tsmpc::reproduce

@@ -13,7 +13,27 @@ namespace tsmpc::reproduce {
 
 namespace fs = std::filesystem;
 
-void check_robustness_campaign(const fs::path& campaign) { campaign::load_campaign(campaign); }
+namespace {
+
+std::string fmt_number(double v) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.4g", v);
+  return b;
+}
+
+// " V" when the base model's outputs share a unit, else "" (the bound is in each output's own).
+std::string unit_suffix(const campaign::CampaignSpec& spec) {
+  const auto& out = spec.base.model->outputs();
+  for (const auto& y : out)
+    if (y.unit != out.front().unit) return " (each output's unit)";
+  return out.empty() || out.front().unit.empty() ? "" : " " + out.front().unit;
+}
+
+}  // namespace
+
+std::string robustness_campaign_model(const fs::path& campaign) {
+  return campaign::load_campaign(campaign).base.model->name();
+}
 
 RobustnessSection robustness_section(const RobustnessOptions& o) {
   if (o.samples <= 0) throw std::invalid_argument("robustness_section: samples must be > 0");
@@ -45,8 +65,10 @@ RobustnessSection robustness_section(const RobustnessOptions& o) {
   s.tunings_s = sum.resolve_s;
   s.runs_s = sum.run_s;
   std::ostringstream md;
-  md << "The paper compares the tunings on the model itself. Here the same tunings meet a plant that is not the "
-        "model: the campaign `"
+  md << (o.paper ? "The paper compares the tunings on the model itself. Here the same tunings meet a plant that is "
+                    "not the model: the campaign `"
+                  : "The tables above compare the tunings on the model itself. Here tunings by the same methods "
+                    "meet a plant that is not the model: the campaign `")
      << o.campaign.generic_string() << "` (" << spec.tunings.size() << " tunings on the same " << rep.runs.size() / std::max<std::size_t>(spec.tunings.size(), 1)
      << " samples, " << campaign::to_string(spec.sampling) << ", seed " << spec.seed << ", base `"
      << spec.base_file.filename().generic_string() << "`; factors:";
@@ -64,8 +86,11 @@ RobustnessSection robustness_section(const RobustnessOptions& o) {
     md << (&f == &spec.factors.back() ? "" : ",");
   }
   md << "), run in-process (`campaign::run_campaign`) with a small sample count, so the intervals are wide; "
-        "docs/robustness.md has the full study (`scripts/robustness-study.sh`), its definitions and plots. "
-        "Failures: diverged, a premise outside the T-S sector, a command on a bound longer than "
+     << (o.paper ? "docs/robustness.md has the full study (`scripts/robustness-study.sh`), its definitions and plots. "
+                   "Failures: diverged, "
+                 : "docs/robustness.md has the definitions. Failures: diverged (|y_i − y_des,i| beyond " +
+                       fmt_number(spec.failure.divergence_rad) + unit_suffix(spec) + " on a true output), ")
+     << "a premise outside the T-S sector, a command on a bound longer than "
      << spec.failure.saturation_samples << " samples, or an output not settled at the end. `"
      << rep.primary.name() << "`: max_k max_i |y_i − y_des,i| from " << spec.settle_window_s
      << " s after the last reference change on; median / p95 (nearest rank) / worst over the runs that did not "

@@ -1,6 +1,6 @@
 #pragma once
-// tsmpc-reproduce's "Beyond the paper: robustness" section: the shipped campaign
-// (deploy/campaigns/robustness.yaml) run in-process with a small sample count through the
+// tsmpc-reproduce's robustness section: a campaign of the report's model (for the paper's,
+// deploy/campaigns/robustness.yaml) run in-process with a small sample count through the
 // campaign library (campaign::run_campaign), analysed by campaign::analyze_campaign, and its
 // per-tuning table (campaign::write_summary_markdown). docs/robustness.md has the full study.
 #include <cstdint>
@@ -15,6 +15,7 @@ struct RobustnessOptions {
   int jobs = 0;                    ///< worker threads, 0 = all cores (no effect on the numbers)
   std::filesystem::path db;        ///< the campaign database to write (replaced)
   bool quiet = false;              ///< no progress lines
+  bool paper = true;               ///< the paper's report (its text sets the section against the paper)
 };
 
 struct RobustnessSection {
@@ -24,9 +25,9 @@ struct RobustnessSection {
   double runs_s = 0;          ///< running them
 };
 
-/// Loads the campaign file (before the long steps, so a bad file fails at once); throws
-/// control::ConfigError naming the file and key.
-void check_robustness_campaign(const std::filesystem::path& campaign);
+/// Loads the campaign file (before the long steps, so a bad file fails at once) and returns the
+/// name of the model its base flies; throws control::ConfigError naming the file and key.
+std::string robustness_campaign_model(const std::filesystem::path& campaign);
 
 /// Throws std::runtime_error (naming the campaign file or the database) when a step fails.
 RobustnessSection robustness_section(const RobustnessOptions& o);
