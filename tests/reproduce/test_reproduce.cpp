@@ -388,6 +388,45 @@ void check_study_indexes(const std::string& doc, const fs::path& work) {
   }
 }
 
+// The table of each reference change: y1's step at 0 s (samples 0..99, until y2's reference
+// changes at 500 s) and y2's at 500 s (samples 100..119), RT, ST, OV of each run recomputed from
+// its recorded true levels.
+void check_reference_steps(const std::string& doc, const fs::path& work) {
+  const auto rows = table_after(doc, "### Step indexes of each reference change");
+  ASSERT_EQ(rows.size(), 1u + 2 * 3) << doc;
+  struct Step {
+    std::size_t output, k0, k1;
+    std::string label;
+  };
+  const std::vector<Step> steps = {{0, 0, 100, "t = 0 s, y_des 6.2 → 6.7 V"}, {1, 100, 120, "t = 500 s, y_des 6.35 → 5.85 V"}};
+  const std::vector<std::string> keys = {"pso", "analytical-nc5-np29", "analytical"};
+  for (std::size_t k = 0; k < keys.size(); ++k) {
+    const tsmpc::recording::RunReader reader(work / ("run-" + keys[k] + ".db"));
+    const auto ps = reader.plant_state(reader.runs().at(0).run_id);
+    for (std::size_t s = 0; s < steps.size(); ++s) {
+      const Step& st = steps[s];
+      std::vector<double> y;
+      for (std::size_t j = st.k0; j < st.k1; ++j) y.push_back(kLevelSensor * ps.at(j).x_true[st.output]);
+      const auto want = tsmpc::metrics::step_indexes(y, kStudyTs, y.front(), ps.at(st.k0).ydes[st.output]);
+      const std::array<double, 3> v = {want.rise_time, want.settling_time, want.overshoot_pct};
+      for (std::size_t i = 0; i < 3; ++i) {
+        const auto& row = rows[1 + 3 * s + i];
+        ASSERT_EQ(row.size(), 6u);
+        EXPECT_EQ(row[0], st.output == 0 ? "y1" : "y2");
+        EXPECT_EQ(row[1], st.label);
+        EXPECT_EQ(row[2], (std::array<const char*, 3>{"RT", "ST", "OV"})[i]);
+        const std::string cell = unbold(row[3 + k]);
+        if (!std::isfinite(v[i])) {
+          EXPECT_EQ(cell, "n/a") << row[1] << " " << row[2] << " of " << keys[k];
+        } else {
+          ASSERT_NE(cell, "n/a") << row[1] << " " << row[2] << " of " << keys[k];
+          EXPECT_NEAR(std::stod(cell), v[i], 6e-4 * std::abs(v[i]) + 1e-12) << row[1] << " " << row[2] << " of " << keys[k];
+        }
+      }
+    }
+  }
+}
+
 TEST(Reproduce, StudyReportOfTheQuadrupleTankHoldsEachOutputsIndexesOfTheRecordedRuns) {
   const TempDir tmp;
   const fs::path doc_path = tmp.path / "doc" / "quadtank.md", work = tmp.path / "work";
@@ -408,6 +447,10 @@ TEST(Reproduce, StudyReportOfTheQuadrupleTankHoldsEachOutputsIndexesOfTheRecorde
   {
     SCOPED_TRACE("indexes");
     check_study_indexes(doc, work);
+  }
+  {
+    SCOPED_TRACE("reference steps");
+    check_reference_steps(doc, work);
   }
   const std::regex output_table("\n### Output ");
   EXPECT_EQ(std::distance(std::sregex_iterator(doc.begin(), doc.end(), output_table), std::sregex_iterator()), 2);

@@ -2,12 +2,16 @@
 // tunings and distributed runs as the paper's report, compared with each other only (no model but
 // the paper's has published values), labelled with the model's names and units.
 #include <algorithm>
+#include <array>
+#include <cmath>
 #include <map>
+#include <span>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "conclusions.hpp"
+#include "metrics/indexes.hpp"
 #include "pipeline.hpp"
 
 namespace tsmpc::reproduce::pipeline {
@@ -178,7 +182,7 @@ void write_index_tables(std::ostream& md, const Inputs& in) {
     md << " The step indexes take the record as one step from y(0) to the last reference (as `analyze_run` "
           "does), so with this scenario's " << in.cfg->scenario.references.size() << " reference changes they "
           "describe the whole record, and an output whose last reference is its start has no step (RT, ST, OV "
-          "`n/a`).";
+          "`n/a`); \"Step indexes of each reference change\" below has each change's own.";
   md << "\n\n";
   std::vector<int> best(ex.size(), 0);
   int rows = 0;
@@ -219,6 +223,85 @@ void write_index_tables(std::ostream& md, const Inputs& in) {
   md << ".\n\n";
 }
 
+// One reference change of one output: samples [k0, k1) up to the next change of any reference.
+struct ReferenceStep {
+  std::size_t output = 0;
+  std::size_t k0 = 0, k1 = 0;
+  double from = 0, r = 0;  ///< the reference before (y(0) at k = 0) and after the change
+};
+
+// The reference changes of the first run (every run flies the same scenario): at k = 0 where the
+// reference differs from y(0), then where it changes.
+std::vector<ReferenceStep> reference_steps(const analysis::RunSeries& s) {
+  std::vector<std::size_t> changes;
+  const std::size_t n = s.t.size();
+  for (std::size_t k = 1; k < n; ++k)
+    for (const auto& d : s.ydes)
+      if (d[k] != d[k - 1]) {
+        changes.push_back(k);
+        break;
+      }
+  std::vector<ReferenceStep> steps;
+  for (std::size_t i = 0; i < s.ydes.size(); ++i)
+    for (std::size_t k0 = 0; k0 < n; ++k0) {
+      if (k0 == 0 ? s.ydes[i][0] == s.y[i][0] : s.ydes[i][k0] == s.ydes[i][k0 - 1]) continue;
+      const auto next = std::upper_bound(changes.begin(), changes.end(), k0);
+      steps.push_back({i, k0, next == changes.end() ? n : *next, k0 == 0 ? s.y[i][0] : s.ydes[i][k0 - 1], s.ydes[i][k0]});
+    }
+  return steps;
+}
+
+// RT, ST, OV of one reference step of one run (metrics::step_indexes on its samples, from the
+// run's own y at the change); NaN when undefined (fewer than two samples).
+std::array<double, 3> step_of(const analysis::RunReport& rep, const ReferenceStep& st) {
+  const auto& y = rep.series.y[st.output];
+  if (st.k1 > y.size() || st.k1 < st.k0 + 2) return {NAN, NAN, NAN};
+  try {
+    const auto x = metrics::step_indexes(std::span<const double>(y.data() + st.k0, st.k1 - st.k0), rep.Ts, y[st.k0], st.r);
+    return {x.rise_time, x.settling_time, x.overshoot_pct};
+  } catch (const std::invalid_argument&) {
+    return {NAN, NAN, NAN};
+  }
+}
+
+// With several reference changes, the step indexes of each one: the record's indexes above take
+// it as a single step.
+void write_reference_steps(std::ostream& md, const Inputs& in) {
+  const auto& ex = *in.exps;
+  const model::Model& m = *in.cfg->model;
+  const std::vector<ReferenceStep> steps = reference_steps(ex[0].report.series);
+  if (in.cfg->scenario.references.size() < 2 || steps.empty()) return;
+  md << "### Step indexes of each reference change\n\n"
+     << "RT, ST and OV of each output's reference changes, each on its own samples: from the change to the next "
+        "change of any reference (or the end of the record), from the run's y at the change to the new reference "
+        "(`metrics::step_indexes`); bold as above.\n\n| output | step | index |";
+  for (const auto& e : ex) md << " " << e.label << " |";
+  md << "\n|---|---|---|";
+  for (std::size_t k = 0; k < ex.size(); ++k) md << "---:|";
+  md << "\n";
+  for (const auto& st : steps) {
+    const auto& y = m.outputs()[st.output];
+    const std::string unit = y.unit.empty() ? "" : " " + y.unit;
+    std::vector<std::array<double, 3>> v;
+    for (const auto& e : ex) v.push_back(step_of(e.report, st));
+    for (std::size_t i = 0; i < 3; ++i) {
+      md << "| " << y.name << " | t = " << num(ex[0].report.series.t[st.k0]) << " s, y_des " << num(st.from) << " → " << num(st.r)
+         << unit << " | " << analysis::kIndexNames[i] << " |";
+      double best = NAN;
+      for (const auto& r : v)
+        if (std::isfinite(r[i]) && !(r[i] >= best)) best = r[i];
+      int marked = 0;
+      for (const auto& r : v) marked += std::isfinite(r[i]) && analysis::same_value(r[i], best);
+      for (const auto& r : v) {
+        const bool b = marked < static_cast<int>(v.size()) && std::isfinite(r[i]) && analysis::same_value(r[i], best);
+        md << " " << (b ? "**" + num(r[i]) + "**" : num(r[i])) << " |";
+      }
+      md << "\n";
+    }
+  }
+  md << "\n";
+}
+
 void write_cost_and_figures(std::ostream& md, const Inputs& in, const fs::path& doc_dir) {
   const model::Model& m = *in.cfg->model;
   md << "## Closed-loop cost (in-process, the PSO's objective)\n\n"
@@ -243,6 +326,7 @@ void write_study_report(const Inputs& in) {
   write_header(md, in);
   write_tunings(md, in, doc_dir);
   write_index_tables(md, in);
+  write_reference_steps(md, in);
   write_cost_and_figures(md, in, doc_dir);
   md << "## Robustness\n\n";
   if (in.robustness)
