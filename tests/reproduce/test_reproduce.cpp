@@ -439,7 +439,8 @@ TEST(Reproduce, StudyReportOfTheQuadrupleTankHoldsEachOutputsIndexesOfTheRecorde
                                          "--bin-dir", TSMPC_BIN_DIR,
                                          "--robustness-campaign", "tests/reproduce/quadtank-tiny.yaml",
                                          "--robustness-samples", "2"};
-  const int rc = run_tool(args, tmp.path / "tool.log", std::chrono::seconds(120));
+  // ~60 s on an idle machine (16 vertices: the blended-loop certificates take most of it).
+  const int rc = run_tool(args, tmp.path / "tool.log", std::chrono::seconds(200));
   ASSERT_EQ(rc, 0) << read_file(tmp.path / "tool.log");
   const std::string doc = read_file(doc_path);
   EXPECT_NE(read_file(tmp.path / "tool.log").find("tuning: analytical (tune_analytical, 16 regions)"), std::string::npos);

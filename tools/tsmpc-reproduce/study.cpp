@@ -223,6 +223,10 @@ void write_index_tables(std::ostream& md, const Inputs& in) {
   md << ".\n\n";
 }
 
+/// The step indexes of a reference change, in step_of's order.
+constexpr std::array<const char*, 3> kStepIndexes{"RT", "ST", "OV"};
+using StepValues = std::array<double, kStepIndexes.size()>;
+
 // One reference change of one output: samples [k0, k1) up to the next change of any reference.
 struct ReferenceStep {
   std::size_t output = 0;
@@ -253,7 +257,7 @@ std::vector<ReferenceStep> reference_steps(const analysis::RunSeries& s) {
 
 // RT, ST, OV of one reference step of one run (metrics::step_indexes on its samples, from the
 // run's own y at the change); NaN when undefined (fewer than two samples).
-std::array<double, 3> step_of(const analysis::RunReport& rep, const ReferenceStep& st) {
+StepValues step_of(const analysis::RunReport& rep, const ReferenceStep& st) {
   const auto& y = rep.series.y[st.output];
   if (st.k1 > y.size() || st.k1 < st.k0 + 2) return {NAN, NAN, NAN};
   try {
@@ -282,11 +286,11 @@ void write_reference_steps(std::ostream& md, const Inputs& in) {
   for (const auto& st : steps) {
     const auto& y = m.outputs()[st.output];
     const std::string unit = y.unit.empty() ? "" : " " + y.unit;
-    std::vector<std::array<double, 3>> v;
+    std::vector<StepValues> v;
     for (const auto& e : ex) v.push_back(step_of(e.report, st));
-    for (std::size_t i = 0; i < 3; ++i) {
+    for (std::size_t i = 0; i < kStepIndexes.size(); ++i) {
       md << "| " << y.name << " | t = " << num(ex[0].report.series.t[st.k0]) << " s, y_des " << num(st.from) << " → " << num(st.r)
-         << unit << " | " << analysis::kIndexNames[i] << " |";
+         << unit << " | " << kStepIndexes[i] << " |";
       double best = NAN;
       for (const auto& r : v)
         if (std::isfinite(r[i]) && !(r[i] >= best)) best = r[i];
