@@ -79,6 +79,14 @@ void write_cost_rows(std::ostream& md, const Inputs& in) {
   }
 }
 
+void write_robustness(std::ostream& md, const Inputs& in, const std::string& heading, const std::string& skipped_note) {
+  md << heading << "\n\n";
+  if (in.robustness)
+    md << in.robustness->markdown << "\n";
+  else
+    md << "Skipped (`--robustness-samples 0`)" << skipped_note << ".\n\n";
+}
+
 void write_volatile(std::ostream& md, const Inputs& in, const fs::path& doc_dir) {
   const Options& o = *in.o;
   const std::string fixed = fixed_horizons(in);

@@ -78,6 +78,8 @@ std::string join_values(const Eigen::VectorXd& v);
 /// One row per run of the closed-loop cost table: | label | J | ITAE per output | CSE sum | QP
 /// failures | SDI |.
 void write_cost_rows(std::ostream& md, const Inputs& in);
+/// The robustness section under `heading`, or that it was skipped (then `skipped_note` follows).
+void write_robustness(std::ostream& md, const Inputs& in, const std::string& heading, const std::string& skipped_note);
 /// The report's last section (kVolatileHeading): tuning wall times, run ids, files, loop health.
 void write_volatile(std::ostream& md, const Inputs& in, const std::filesystem::path& doc_dir);
 /// Writes the report to o.out_doc (replacing it whole).

@@ -531,12 +531,7 @@ void write_report(const Inputs& in) {
      << "**Figure 4: control signals (blended commands) and their bounds.**\n\n![Figure 4: control signals]("
      << link(in.figures[1], doc_dir) << ")\n\n";
   write_discussion(md, in, counts);
-  md << "## Beyond the paper: robustness\n\n";
-  if (in.robustness)
-    md << in.robustness->markdown << "\n";
-  else
-    md << "Skipped (`--robustness-samples 0`); docs/robustness.md has the study.\n\n";
-
+  write_robustness(md, in, "## Beyond the paper: robustness", "; docs/robustness.md has the study");
   write_volatile(md, in, doc_dir);
   write_doc(o, md.str());
 }

@@ -332,11 +332,7 @@ void write_study_report(const Inputs& in) {
   write_index_tables(md, in);
   write_reference_steps(md, in);
   write_cost_and_figures(md, in, doc_dir);
-  md << "## Robustness\n\n";
-  if (in.robustness)
-    md << in.robustness->markdown << "\n";
-  else
-    md << "Skipped (`--robustness-samples 0`).\n\n";
+  write_robustness(md, in, "## Robustness", "");
   write_volatile(md, in, doc_dir);
   write_doc(o, md.str());
 }
