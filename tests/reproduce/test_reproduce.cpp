@@ -322,17 +322,20 @@ std::string unbold(const std::string& s) {
 }
 
 // The indexes of output and input c of one run, recomputed from its recorded rows without
-// common/analysis's run analysis: the true levels of plant_state as y = kc h, one step from y(0)
-// to the last reference (metrics::step_indexes); the blended commands of the command table with
+// common/analysis's run analysis: the true levels of plant_state as y = kc h; RT, ST, OV of the
+// output's first reference step on its samples (y1: 0..99, up to y2's step at 500 s; y2: 100..119)
+// by metrics::step_indexes, SE at the last sample against the last reference; the blended commands of the command table with
 // u(-1) the first plant_state's u_prev; SDI from the run's tunings (inline in the system file the
 // services read) and the vertex models.
 std::map<std::string, double> recomputed(const tsmpc::recording::RunReader& r, const std::string& id,
                                          const fs::path& system_file, std::size_t c) {
   const auto ps = r.plant_state(id);
   const auto cmd = r.commands(id);
+  const std::size_t k0 = c == 0 ? 0 : 100, k1 = c == 0 ? 100 : ps.size();
   std::vector<double> y;
-  for (const auto& row : ps) y.push_back(kLevelSensor * row.x_true[c]);
-  const auto st = tsmpc::metrics::step_indexes(y, kStudyTs, y.front(), ps.back().ydes[c]);
+  for (std::size_t k = k0; k < k1; ++k) y.push_back(kLevelSensor * ps[k].x_true[c]);
+  auto st = tsmpc::metrics::step_indexes(y, kStudyTs, y.front(), ps[k0].ydes[c]);
+  st.static_error = std::abs(ps.back().ydes[c] - kLevelSensor * ps.back().x_true[c]);
   double sum = 0, sq = 0, dsq = 0, prev = ps.front().u_prev[c];
   for (const auto& row : cmd) {
     sum += row.u[c];
@@ -438,8 +441,9 @@ TEST(Reproduce, StudyReportOfTheQuadrupleTankHoldsEachOutputsIndexesOfTheRecorde
                                          "--steps", std::to_string(kStudySteps),
                                          "--bin-dir", TSMPC_BIN_DIR,
                                          "--robustness-campaign", "tests/reproduce/quadtank-tiny.yaml",
-                                         "--robustness-samples", "2"};
-  // ~60 s on an idle machine (16 vertices: the blended-loop certificates take most of it).
+                                         "--robustness-samples", "2", "--no-certificate-bisect"};
+  // 16 vertices: the blended-loop certificates take most of the time; without the bisection one
+  // LMI solve each.
   const int rc = run_tool(args, tmp.path / "tool.log", std::chrono::seconds(200));
   ASSERT_EQ(rc, 0) << read_file(tmp.path / "tool.log");
   const std::string doc = read_file(doc_path);

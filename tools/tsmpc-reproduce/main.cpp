@@ -57,6 +57,8 @@ int main(int argc, char** argv) {
   std::string robustness_campaign = o.robustness_campaign.string();
   app.add_option("--robustness-campaign", robustness_campaign, "campaign of the robustness section (its base must fly --config's model)")
       ->capture_default_str();
+  app.add_flag("!--no-certificate-bisect", o.certificate_bisect,
+               "blended-loop certificates without the decay-rate bisection (one LMI solve per condition)");
   app.add_option("--robustness-samples", o.robustness_samples,
                  "samples per tuning of that campaign (0 = skip the section)")
       ->check(tsmpc::cli::at_least(0))->capture_default_str();

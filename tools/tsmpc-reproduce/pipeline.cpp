@@ -56,8 +56,9 @@ std::string join_values(const Eigen::VectorXd& v) {
 std::string certificate_cell(const tuning::CertifyResult& c) {
   if (c.certified) {
     const auto& h = c.conditions[static_cast<std::size_t>(c.held)];
-    return std::string("certified: ") + tuning::to_string(h.condition) + ", decay rate " + fmt("%.4f", h.alpha) +
-           ", cond(P) " + fmt("%.3g", h.cond_p);
+    // One solve: held at a = 1, the decay rate not bisected (--no-certificate-bisect).
+    const std::string rate = h.solves > 1 ? "decay rate " + fmt("%.4f", h.alpha) : std::string("V(k+1) < V(k)");
+    return std::string("certified: ") + tuning::to_string(h.condition) + ", " + rate + ", cond(P) " + fmt("%.3g", h.cond_p);
   }
   if (c.counterexample.found)
     return "**not certified**: grows by " + fmt("%.4f", c.counterexample.growth_rate) +

@@ -621,6 +621,7 @@ std::vector<tuning::CertifyResult> certificates(const Options& o, const control:
     tuning::CertifySettings cs;
     cs.stop_at_first = true;
     cs.counterexample_first = true;
+    cs.bisect = o.certificate_bisect;
     out.push_back(tuning::certify(tuning::blended_loop(cfg, t), cs));
     info(o, "certificate of " + label + ": " + out.back().verdict + " (" + fmt("%.2f", out.back().seconds) + " s)");
   }

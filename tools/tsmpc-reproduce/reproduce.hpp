@@ -34,6 +34,7 @@ struct Options {
   double run_timeout_s = 900;  ///< per distributed run
   std::filesystem::path robustness_campaign = "deploy/campaigns/robustness.yaml";  ///< "Beyond the paper"
   std::int64_t robustness_samples = 30;  ///< samples per tuning of that campaign; 0 = skip the section
+  bool certificate_bisect = true;  ///< false: the blended-loop certificates without the decay-rate bisection
   bool quiet = false;
   std::string command_line;  ///< as typed, recorded in the report
 };

@@ -179,10 +179,10 @@ void write_index_tables(std::ostream& md, const Inputs& in) {
         "none when every run is equal). An RT or ST that is undefined (the output never rose / never settled in "
         "the run) is `n/a`.";
   if (in.cfg->scenario.references.size() > 1)
-    md << " The step indexes take the record as one step from y(0) to the last reference (as `analyze_run` "
-          "does), so with this scenario's " << in.cfg->scenario.references.size() << " reference changes they "
-          "describe the whole record, and an output whose last reference is its start has no step (RT, ST, OV "
-          "`n/a`); \"Step indexes of each reference change\" below has each change's own.";
+    md << " With this scenario's " << in.cfg->scenario.references.size() << " reference changes, RT, ST and OV "
+          "are each output's first step's (to the next change of any reference) and SE the record's last sample "
+          "against the last reference (as `analyze_run` does); \"Step indexes of each reference change\" below "
+          "has every change's own.";
   md << "\n\n";
   std::vector<int> best(ex.size(), 0);
   int rows = 0;
@@ -223,62 +223,29 @@ void write_index_tables(std::ostream& md, const Inputs& in) {
   md << ".\n\n";
 }
 
-/// The step indexes of a reference change, in step_of's order.
+/// The step indexes of a reference change, in the table's order.
 constexpr std::array<const char*, 3> kStepIndexes{"RT", "ST", "OV"};
 using StepValues = std::array<double, kStepIndexes.size()>;
 
-// One reference change of one output: samples [k0, k1) up to the next change of any reference.
-struct ReferenceStep {
-  std::size_t output = 0;
-  std::size_t k0 = 0, k1 = 0;
-  double from = 0, r = 0;  ///< the reference before (y(0) at k = 0) and after the change
-};
-
-// The reference changes of the first run (every run flies the same scenario): at k = 0 where the
-// reference differs from y(0), then where it changes.
-std::vector<ReferenceStep> reference_steps(const analysis::RunSeries& s) {
-  std::vector<std::size_t> changes;
-  const std::size_t n = s.t.size();
-  for (std::size_t k = 1; k < n; ++k)
-    for (const auto& d : s.ydes)
-      if (d[k] != d[k - 1]) {
-        changes.push_back(k);
-        break;
-      }
-  std::vector<ReferenceStep> steps;
-  for (std::size_t i = 0; i < s.ydes.size(); ++i)
-    for (std::size_t k0 = 0; k0 < n; ++k0) {
-      if (k0 == 0 ? s.ydes[i][0] == s.y[i][0] : s.ydes[i][k0] == s.ydes[i][k0 - 1]) continue;
-      const auto next = std::upper_bound(changes.begin(), changes.end(), k0);
-      steps.push_back({i, k0, next == changes.end() ? n : *next, k0 == 0 ? s.y[i][0] : s.ydes[i][k0 - 1], s.ydes[i][k0]});
-    }
-  return steps;
+// RT, ST, OV of one run's step of output `output` at sample k (analysis::ReferenceStep); NaN
+// when the run has no such step.
+StepValues step_of(const analysis::RunReport& rep, std::size_t output, std::int64_t k) {
+  for (const auto& st : rep.reference_steps)
+    if (st.output == output && st.k == k) return {st.rt, st.st, st.ov};
+  return {NAN, NAN, NAN};
 }
 
-// RT, ST, OV of one reference step of one run (metrics::step_indexes on its samples, from the
-// run's own y at the change); NaN when undefined (fewer than two samples).
-StepValues step_of(const analysis::RunReport& rep, const ReferenceStep& st) {
-  const auto& y = rep.series.y[st.output];
-  if (st.k1 > y.size() || st.k1 < st.k0 + 2) return {NAN, NAN, NAN};
-  try {
-    const auto x = metrics::step_indexes(std::span<const double>(y.data() + st.k0, st.k1 - st.k0), rep.Ts, y[st.k0], st.r);
-    return {x.rise_time, x.settling_time, x.overshoot_pct};
-  } catch (const std::invalid_argument&) {
-    return {NAN, NAN, NAN};
-  }
-}
-
-// With several reference changes, the step indexes of each one: the record's indexes above take
-// it as a single step.
+// With several reference changes, the step indexes of each one (analysis::RunReport's
+// reference_steps; every run flies the same scenario, so the first run's steps name the rows).
 void write_reference_steps(std::ostream& md, const Inputs& in) {
   const auto& ex = *in.exps;
   const model::Model& m = *in.cfg->model;
-  const std::vector<ReferenceStep> steps = reference_steps(ex[0].report.series);
+  const auto& steps = ex[0].report.reference_steps;
   if (in.cfg->scenario.references.size() < 2 || steps.empty()) return;
   md << "### Step indexes of each reference change\n\n"
      << "RT, ST and OV of each output's reference changes, each on its own samples: from the change to the next "
         "change of any reference (or the end of the record), from the run's y at the change to the new reference "
-        "(`metrics::step_indexes`); bold as above.\n\n| output | step | index |";
+        "(`analysis::analyze_run`, docs/analysis.md); bold as above.\n\n| output | step | index |";
   for (const auto& e : ex) md << " " << e.label << " |";
   md << "\n|---|---|---|";
   for (std::size_t k = 0; k < ex.size(); ++k) md << "---:|";
@@ -287,9 +254,10 @@ void write_reference_steps(std::ostream& md, const Inputs& in) {
     const auto& y = m.outputs()[st.output];
     const std::string unit = y.unit.empty() ? "" : " " + y.unit;
     std::vector<StepValues> v;
-    for (const auto& e : ex) v.push_back(step_of(e.report, st));
+    for (const auto& e : ex) v.push_back(step_of(e.report, st.output, st.k));
+    const double from = st.k == 0 ? st.y0 : ex[0].report.series.ydes[st.output][static_cast<std::size_t>(st.k) - 1];
     for (std::size_t i = 0; i < kStepIndexes.size(); ++i) {
-      md << "| " << y.name << " | t = " << num(ex[0].report.series.t[st.k0]) << " s, y_des " << num(st.from) << " → " << num(st.r)
+      md << "| " << y.name << " | t = " << num(st.t) << " s, y_des " << num(from) << " → " << num(st.r)
          << unit << " | " << kStepIndexes[i] << " |";
       double best = NAN;
       for (const auto& r : v)
