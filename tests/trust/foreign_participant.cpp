@@ -176,6 +176,7 @@ int run(const Args& a) {
   }
 
   uint64_t n_states = 0, n_commands = 0;
+  std::set<uint32_t> seen_steps;  // which states came: a missing one names itself in the summary
   bool ready_sent = false, stopped = false;
   const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(a.max_s);
   fdds::WaitSet ws;
@@ -214,6 +215,7 @@ int run(const Args& a) {
     while (states->take_next_sample(&s, &info) == RC::RETCODE_OK) {
       if (!info.valid_data) continue;
       ++n_states;
+      seen_steps.insert(s.step());
       if (!commands) continue;
       tsmpc::msg::Command c;
       c.run_id(s.run_id());
@@ -251,9 +253,19 @@ int run(const Args& a) {
   }
   {
     std::lock_guard g(listener.m);
-    std::printf("foreign: writer=%s participants=%zu tsmpc_participants=%d states=%llu commands=%llu matched=%d\n",
+    std::string missing;  // gaps below the last step seen (a state lost before or while matching)
+    if (!seen_steps.empty())
+      for (uint32_t k = 0; k < *seen_steps.rbegin(); ++k)
+        if (!seen_steps.count(k)) {
+          if (!missing.empty()) missing += ',';
+          missing += std::to_string(k);
+        }
+    std::printf("foreign: writer=%s participants=%zu tsmpc_participants=%d states=%llu commands=%llu matched=%d "
+                "first_step=%d last_step=%d missing_steps=%s\n",
                 writer_guid.c_str(), listener.names.size(), listener.tsmpc, static_cast<unsigned long long>(n_states),
-                static_cast<unsigned long long>(n_commands), matched);
+                static_cast<unsigned long long>(n_commands), matched,
+                seen_steps.empty() ? -1 : static_cast<int>(*seen_steps.begin()),
+                seen_steps.empty() ? -1 : static_cast<int>(*seen_steps.rbegin()), missing.empty() ? "none" : missing.c_str());
   }
   std::fflush(stdout);
   ws.detach_condition(states->get_statuscondition());

@@ -198,7 +198,10 @@ TEST_F(Trust, ForeignCommandsOnTheDefaultDeploymentAreNeverObeyed) {
   const std::string writer = summary_field(log, "writer");
   ASSERT_FALSE(writer.empty()) << log;
   const int foreign_commands = std::atoi(summary_field(log, "commands").c_str());
-  EXPECT_EQ(foreign_commands, 100) << "the intruder should have answered every state:\n" << log;
+  EXPECT_EQ(foreign_commands, 100) << "the intruder should have answered every state (missing: "
+                                   << summary_field(log, "missing_steps") << ", first "
+                                   << summary_field(log, "first_step") << ", last " << summary_field(log, "last_step")
+                                   << "):\n" << log;
   EXPECT_GE(std::atoi(summary_field(log, "matched").c_str()), 2) << log;
 
   tsmpc::recording::RunReader r(db_);
