@@ -194,7 +194,7 @@ int main(int argc, char** argv) {
                           {"interrupted", sig.requested()}};
     ctx.report_written(tdds::topic::plant_state, k);
     ctx.event(msg::RunEventKind::EVENT_STOP, k, fin.dump());
-    ctx.log().info("run {} ended after {} steps in {:.3f} s ({:.0f} steps/s); missed {}, late {}, degraded {}, "
+    ctx.log().info("run {} ended after {} steps in {:.3f} s ({:.4g} steps/s); missed {}, late {}, degraded {}, "
                    "overruns {}, write failures {}, refused {}",
                    run_id, k, wall, wall > 0 ? k / wall : 0.0, c.missed, c.late, c.degraded, c.overruns,
                    ctx.write_failures(), ctx.refused());
