@@ -2,6 +2,7 @@
 #include <nlohmann/json.hpp>
 
 #include "analysis/analysis.hpp"
+#include "control/method_class.hpp"
 #include "recording/run_config.hpp"
 
 namespace tsmpc::analysis {
@@ -34,7 +35,7 @@ recording::ControllerConfigRow config_row(int region, const std::string& id, con
   recording::ControllerConfigRow c;
   c.region = region;
   c.controller_id = id;
-  c.method = method;
+  c.method = control::method_class(method);
   c.nc = t.nc;
   c.np = t.np;
   c.lambda_json = lambda_json(t.lambda);

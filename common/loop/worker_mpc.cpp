@@ -1,5 +1,7 @@
 #include "loop/worker_mpc.hpp"
 
+#include "control/method_class.hpp"
+
 #include "loop/arrays.hpp"
 
 namespace tsmpc::loop {
@@ -43,9 +45,10 @@ msg::ControllerConfig controller_config(const control::SystemConfig& cfg, int re
   msg::ControllerConfig cc;
   cc.region(static_cast<uint8_t>(region));
   cc.controller_id(controller_id);
-  cc.method(m == "analytical" ? msg::Method::METHOD_ANALYTICAL
-            : m == "manual"   ? msg::Method::METHOD_MANUAL
-                              : msg::Method::METHOD_METAHEURISTIC);  // pso, gwo, ...
+  const std::string cls = control::method_class(m);
+  cc.method(cls == "analytical" ? msg::Method::METHOD_ANALYTICAL
+            : cls == "manual"   ? msg::Method::METHOD_MANUAL
+                                : msg::Method::METHOD_METAHEURISTIC);
   cc.nc(static_cast<uint16_t>(t.nc));
   cc.np(static_cast<uint16_t>(t.np));
   cc.ts(cfg.scenario.Ts);

@@ -1033,3 +1033,22 @@ TEST(Analysis, EveryReferenceStepIsMeasuredOnItsOwnSegment) {
   an::write_markdown(md1, one);
   EXPECT_EQ(md1.str().find("## Reference steps"), std::string::npos);
 }
+
+// An in-process run of a search tuner's tuning records its method's class, as the distributed
+// loop's ControllerConfig does ("metaheuristic" for pso), so the MCAP export takes its rows.
+TEST(Analysis, AnInProcessPsoRunRecordsTheMethodClassTheExportReads) {
+  TempDir tmp;
+  LoopRun run = make_run(1.0);
+  run.cfg.tuning.method = "pso";
+  const fs::path db = record(tmp.path() / "pso.db", run, "p1");
+  const rec::RunReader reader(db);
+  const auto rows = reader.controller_configs("p1");
+  ASSERT_EQ(rows.size(), 4u);
+  for (const auto& c : rows) {
+    EXPECT_EQ(c.method, "metaheuristic");
+    EXPECT_EQ(c.controller_id.rfind("pso-r", 0), 0u) << c.controller_id;
+  }
+  const auto out = tool(tmp, "export '" + db.string() + "' --format mcap --out '" + (tmp.path() / "p.mcap").string() + "'");
+  ASSERT_EQ(out.rc, 0) << out.err;
+  EXPECT_EQ(out.err.find("not exported"), std::string::npos) << out.err;
+}
