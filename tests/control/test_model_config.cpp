@@ -171,3 +171,19 @@ TEST(ModelConfig, ACopyNamesItsModelFileAbsolutely) {
   EXPECT_EQ(a.model->sha256(), b.model->sha256());
   EXPECT_EQ(b.model->nv(), 16);
 }
+
+// A system file's `parameters:` replaces model parameter values for the controllers, the
+// estimator, the tuners and the plant; `vehicle:` is its older name; both at once are refused.
+TEST(ModelConfig, ParametersReplaceTheModelsValuesUnderEitherName) {
+  const SystemConfig p = parse_system_config(with_model_line("model: qtw\nparameters: {Ixx: 0.04}"), "test.yaml");
+  const SystemConfig v = parse_system_config(with_model_line("model: qtw\nvehicle: {Ixx: 0.04}"), "test.yaml");
+  EXPECT_EQ(p.model->parameter("Ixx"), 0.04);
+  EXPECT_EQ(v.model->sha256(), p.model->sha256());
+  EXPECT_EQ(v.model->parameter("Ixx"), 0.04);
+  EXPECT_NE(error_of(with_model_line("model: qtw\nparameters: {Ixx: 0.04}\nvehicle: {Iyy: 0.04}"))
+                .find("test.yaml: vehicle: say it in parameters: only (vehicle: is its older name)"),
+            std::string::npos);
+  EXPECT_NE(error_of(with_model_line("model: qtw\nparameters: {Ixz: 0.04}"))
+                .find("parameters.Ixz: unknown key: model 'qtw' has no parameter Ixz"),
+            std::string::npos);
+}
