@@ -258,6 +258,18 @@ services:
                tl::ComposeError);
   EXPECT_NO_THROW(parse("services:\n  a: {command: x, depends_on: {b: {required: false}}}\n"
                         "  b: {command: x, profiles: [p]}\n"));
+  // A profile no service has (a typo) is refused, naming it and the file's profiles.
+  for (const auto& [profiles, env, want] :
+       std::vector<std::tuple<std::vector<std::string>, tl::Env, std::string>>{
+           {{"standy"}, {}, "--profile standy: no service has this profile (profiles: all, debug, standby)"},
+           {{}, {{"COMPOSE_PROFILES", "standby,vieww"}}, "COMPOSE_PROFILES vieww: no service has this profile"}}) {
+    try {
+      parse(yaml, profiles, env);
+      ADD_FAILURE() << want;
+    } catch (const tl::ComposeError& e) {
+      EXPECT_NE(std::string(e.what()).find(want), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(ComposeParse, UnknownKeysWarnContainerKeysInfo) {

@@ -395,6 +395,18 @@ std::vector<Service> enabled_services(const std::vector<Service>& all, const Loa
     while (std::getline(ss, p, ','))
       if (!p.empty()) selected.insert(p);
   }
+  // A profile no service has is a typo (`--profile standy`): refused with the file's profiles,
+  // where docker compose would run the default deployment without a word.
+  std::set<std::string, std::less<>> known;
+  for (const auto& s : all) known.insert(s.profiles.begin(), s.profiles.end());
+  for (const auto& p : selected)
+    if (p != "*" && known.count(p) == 0) {
+      std::string list;
+      for (const auto& k : known) list += (list.empty() ? "" : ", ") + k;
+      const bool from_env = std::find(options.profiles.begin(), options.profiles.end(), p) == options.profiles.end();
+      fail(std::string(from_env ? "COMPOSE_PROFILES" : "--profile") + " " + p + ": no service has this profile (" +
+           (list.empty() ? std::string("the file has no profiles") : "profiles: " + list) + ")");
+    }
   auto enabled = [&](const Service& s) {
     if (s.profiles.empty() || selected.count("*") != 0) return true;
     return std::any_of(s.profiles.begin(), s.profiles.end(),
