@@ -4,7 +4,7 @@
 #include "control/closed_loop.hpp"
 #include "default_config.hpp"
 #include "eigen_checks.hpp"
-#include "qp/kkt.hpp"
+#include "kkt_run.hpp"
 
 using namespace tsmpc::control;
 
@@ -13,33 +13,8 @@ using tsmpc::test::Same;
 
 TEST(LocalMpc, EveryQpOfTheDefaultRunSatisfiesKkt) {
   const SystemConfig cfg = default_config();
-  auto ctl = make_controllers(cfg, cfg.tuning);
-  CvodePlant plant(*cfg.model, cfg.integrator);
-  const MembershipMap memberships(*cfg.model);
-  const int nv = cfg.model->nv();
-  ASSERT_EQ(ctl.size(), static_cast<std::size_t>(nv));
-  StateVec x = cfg.scenario.x0, x_prev = x;
-  InputVec u_prev = cfg.scenario.u_prev0;
-  int active_rows_seen = 0;
-  for (int k = 0; k < cfg.scenario.steps; ++k) {
-    const MpcInput in{x, x_prev, u_prev, cfg.scenario.reference_at(k)};
-    std::vector<InputVec> ul(static_cast<std::size_t>(nv));
-    for (int j = 0; j < nv; ++j) {
-      LocalControl out;
-      ASSERT_EQ(ctl[j]->update(in, out), UpdateStatus::Ok) << "k=" << k << " region " << j + 1;
-      const auto& m = *ctl[j];
-      const auto rep = tsmpc::qp::check_kkt(m.hessian(), m.last_gradient(), m.constraint_matrix(), m.last_lower(),
-                                            m.last_upper(), m.solver().x(), m.solver().y());
-      EXPECT_LT(rep.max(), 1e-8) << "k=" << k << " region " << j + 1;
-      active_rows_seen += (m.solver().y().array() != 0.0).count();
-      ul[j] = out.u;
-    }
-    const BlendResult b = blend(memberships(x).mu, ul, all_regions(nv), u_prev);
-    ASSERT_FALSE(b.degraded) << "k=" << k;
-    x_prev = x;
-    x = plant.advance(x, b.u, cfg.scenario.Ts);
-    u_prev = b.u;
-  }
+  long active_rows_seen = 0;
+  tsmpc::test::expect_kkt_along_run(cfg, cfg.scenario.steps, active_rows_seen);
   EXPECT_GT(active_rows_seen, 50);  // the default scenario really is constrained
 }
 

@@ -11,7 +11,7 @@
 
 #include "control/closed_loop.hpp"
 #include "control/config.hpp"
-#include "qp/kkt.hpp"
+#include "kkt_run.hpp"
 
 using namespace tsmpc::control;
 
@@ -55,31 +55,8 @@ TEST(QuadrupleTank, EveryLocalQpOfBothPhasesSatisfiesKkt) {
     SCOPED_TRACE(file);
     const SystemConfig cfg = load_system_config(file);
     ASSERT_EQ(cfg.model->nv(), 16);
-    auto ctl = make_controllers(cfg, cfg.tuning);
-    CvodePlant plant(*cfg.model, cfg.integrator);
-    const MembershipMap memberships(*cfg.model);
-    StateVec x = cfg.scenario.x0, x_prev = x;
-    InputVec u_prev = cfg.scenario.u_prev0;
     long active = 0;
-    for (int k = 0; k < 120; ++k) {  // the first step of y1 and the first of y2
-      const MpcInput in{x, x_prev, u_prev, cfg.scenario.reference_at(k)};
-      std::vector<InputVec> ul(16);
-      for (std::size_t j = 0; j < 16; ++j) {
-        LocalControl out;
-        ASSERT_EQ(ctl[j]->update(in, out), UpdateStatus::Ok) << "k=" << k << " region " << j + 1;
-        const auto& m = *ctl[j];
-        const auto rep = tsmpc::qp::check_kkt(m.hessian(), m.last_gradient(), m.constraint_matrix(), m.last_lower(),
-                                              m.last_upper(), m.solver().x(), m.solver().y());
-        EXPECT_LT(rep.max(), 1e-8) << "k=" << k << " region " << j + 1;
-        active += (m.solver().y().array() != 0.0).count();
-        ul[j] = out.u;
-      }
-      const BlendResult b = blend(memberships(x).mu, ul, all_regions(16), u_prev);
-      ASSERT_FALSE(b.degraded) << "k=" << k;
-      x_prev = x;
-      x = plant.advance(x, b.u, cfg.scenario.Ts);
-      u_prev = b.u;
-    }
+    tsmpc::test::expect_kkt_along_run(cfg, 120, active);  // the first step of y1 and the first of y2
     EXPECT_GT(active, 0) << "the rate bound binds on the first moves";
   }
 }

@@ -92,15 +92,9 @@ FixedHorizonResult analytical_lambda_at(const control::SystemConfig& cfg, int nc
 /// inline (so the recorded configuration is the one that ran; the workers also get the file).
 fs::path write_system_file(const Options& o, const control::SystemConfig& cfg, const control::TuningSet& t,
                            const fs::path& file) {
-  YAML::Node root = YAML::LoadFile(o.config.string());
+  // The copy lives elsewhere: its model file is named absolutely.
+  YAML::Node root = YAML::Load(control::with_model_named_absolutely(cfg.source_text, o.config.parent_path()));
   root["scenario"]["steps"] = cfg.scenario.steps;
-  // The copy lives elsewhere: a model file (not a built-in model's name) named relative to the
-  // original is named absolutely.
-  if (root["model"]) {
-    const std::string m = root["model"].as<std::string>();
-    if (m.find_first_of("/.") != std::string::npos && fs::path(m).is_relative())
-      root["model"] = fs::absolute(o.config.parent_path() / m).lexically_normal().string();
-  }
   root["tuning"] = control::tuning_to_yaml(t);
   YAML::Emitter out;
   out.SetDoublePrecision(17);
